@@ -1,0 +1,190 @@
+//! Compute kernels: a pipeline built from embedded SPIR-V with specialization constants,
+//! push constants and a push-descriptor set layout, checked against the SPIR-V's reflection.
+
+use std::sync::Arc;
+
+use ash::vk;
+
+use super::context::{Context, DeviceShared};
+use super::error::{vk_err, GpuError};
+use super::reflect::{reflect, DescriptorKind};
+
+/// What the host binds at one binding slot of set 0 (in slot order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BindingKind {
+    StorageBuffer,
+    /// A 3-D image read with texelFetch through a combined image sampler.
+    SampledImage,
+}
+
+impl BindingKind {
+    fn descriptor(self) -> DescriptorKind {
+        match self {
+            BindingKind::StorageBuffer => DescriptorKind::StorageBuffer,
+            BindingKind::SampledImage => DescriptorKind::CombinedImageSampler,
+        }
+    }
+    pub(crate) fn vk(self) -> vk::DescriptorType {
+        match self {
+            BindingKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
+            BindingKind::SampledImage => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+        }
+    }
+}
+
+/// One specialization constant: its `constant_id` and 32-bit value (bools are 0 or 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SpecConstant {
+    pub id: u32,
+    pub value: u32,
+}
+
+impl SpecConstant {
+    pub fn bool(id: u32, value: bool) -> Self {
+        SpecConstant { id, value: value as u32 }
+    }
+}
+
+/// Everything the host says about a kernel; checked against its SPIR-V.
+pub struct KernelDesc<'a> {
+    pub name: &'a str,
+    pub spirv: &'a [u8],
+    pub bindings: &'a [BindingKind],
+    pub push_constant_bytes: u32,
+    pub spec_constants: &'a [SpecConstant],
+}
+
+/// A compute pipeline and its layouts; destroyed on drop.
+pub struct Kernel {
+    shared: Arc<DeviceShared>,
+    pub(crate) pipeline: vk::Pipeline,
+    pub(crate) layout: vk::PipelineLayout,
+    set_layout: vk::DescriptorSetLayout,
+    pub(crate) bindings: Vec<BindingKind>,
+    pub(crate) push_constant_bytes: u32,
+    local_size: [u32; 3],
+    name: String,
+}
+
+impl Kernel {
+    /// Builds the pipeline after checking bindings, push-constant size and spec ids against the SPIR-V.
+    pub fn new(ctx: &Context, desc: &KernelDesc<'_>) -> Result<Kernel, GpuError> {
+        let mismatch = |problem: String| GpuError::Interface { kernel: desc.name.into(), problem };
+        let declared = reflect(desc.name, desc.spirv)?;
+        let host: Vec<(u32, u32, DescriptorKind)> =
+            desc.bindings.iter().enumerate().map(|(i, b)| (0, i as u32, b.descriptor())).collect();
+        if declared.bindings != host {
+            return Err(mismatch(format!("shader declares bindings {:?}, host binds {:?}", declared.bindings, host)));
+        }
+        if declared.push_constant_bytes != desc.push_constant_bytes {
+            return Err(mismatch(format!(
+                "shader declares {} push-constant bytes, host pushes {}",
+                declared.push_constant_bytes, desc.push_constant_bytes
+            )));
+        }
+        for constant in desc.spec_constants {
+            if !declared.spec_ids.contains(&constant.id) {
+                return Err(mismatch(format!("host sets specialization constant {} the shader lacks", constant.id)));
+            }
+        }
+        let invocations: u32 = declared.local_size.iter().product();
+        if invocations > ctx.info().max_compute_workgroup_invocations {
+            return Err(GpuError::Unsupported(format!("{} invocations per workgroup in {}", invocations, desc.name)));
+        }
+
+        let shared = ctx.shared.clone();
+        let device = &shared.device;
+        let words: Vec<u32> = desc.spirv.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let module = unsafe { device.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None) }
+            .map_err(vk_err("vkCreateShaderModule"))?;
+
+        let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = desc
+            .bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(i as u32)
+                    .descriptor_type(b.vk())
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let set_info = vk::DescriptorSetLayoutCreateInfo::default()
+            .flags(vk::DescriptorSetLayoutCreateFlags::PUSH_DESCRIPTOR_KHR)
+            .bindings(&layout_bindings);
+        let set_layout = unsafe { device.create_descriptor_set_layout(&set_info, None) };
+        let set_layout = match set_layout {
+            Ok(l) => l,
+            Err(e) => {
+                unsafe { device.destroy_shader_module(module, None) };
+                return Err(GpuError::vk("vkCreateDescriptorSetLayout", e));
+            }
+        };
+        let push_ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            .offset(0)
+            .size(desc.push_constant_bytes)];
+        let set_layouts = [set_layout];
+        let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
+        if desc.push_constant_bytes > 0 {
+            layout_info = layout_info.push_constant_ranges(&push_ranges);
+        }
+        let mut kernel = Kernel {
+            shared: shared.clone(),
+            pipeline: vk::Pipeline::null(),
+            layout: vk::PipelineLayout::null(),
+            set_layout,
+            bindings: desc.bindings.to_vec(),
+            push_constant_bytes: desc.push_constant_bytes,
+            local_size: declared.local_size,
+            name: desc.name.into(),
+        };
+        let built = (|| {
+            kernel.layout = unsafe { device.create_pipeline_layout(&layout_info, None) }.map_err(vk_err("vkCreatePipelineLayout"))?;
+            let entries: Vec<vk::SpecializationMapEntry> = desc
+                .spec_constants
+                .iter()
+                .enumerate()
+                .map(|(i, c)| vk::SpecializationMapEntry { constant_id: c.id, offset: 4 * i as u32, size: 4 })
+                .collect();
+            let data: Vec<u8> = desc.spec_constants.iter().flat_map(|c| c.value.to_le_bytes()).collect();
+            let specialization = vk::SpecializationInfo::default().map_entries(&entries).data(&data);
+            let stage = vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::COMPUTE)
+                .module(module)
+                .name(c"main")
+                .specialization_info(&specialization);
+            let info = vk::ComputePipelineCreateInfo::default().stage(stage).layout(kernel.layout);
+            let pipelines = unsafe { device.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) }
+                .map_err(|(_, e)| GpuError::vk("vkCreateComputePipelines", e))?;
+            kernel.pipeline = pipelines[0];
+            Ok::<(), GpuError>(())
+        })();
+        unsafe { device.destroy_shader_module(module, None) };
+        built?;
+        shared.name(kernel.pipeline, desc.name);
+        shared.name(kernel.layout, &format!("{}.layout", desc.name));
+        shared.name(set_layout, &format!("{}.set_layout", desc.name));
+        Ok(kernel)
+    }
+
+    /// The workgroup size the SPIR-V declares; dispatches are sized by item count from it.
+    pub fn local_size(&self) -> [u32; 3] {
+        self.local_size
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+impl Drop for Kernel {
+    fn drop(&mut self) {
+        unsafe {
+            self.shared.device.destroy_pipeline(self.pipeline, None);
+            self.shared.device.destroy_pipeline_layout(self.layout, None);
+            self.shared.device.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}

@@ -1,0 +1,317 @@
+//! Buffers and 3-D images on gpu-allocator, with staging upload and download.
+
+use std::sync::Arc;
+
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+
+use super::context::{Context, DeviceShared};
+use super::error::{vk_err, GpuError};
+use super::recorder::Recorder;
+
+/// Where a buffer lives and what it is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BufferUsage {
+    /// Device-local storage buffer, filled and read back through staging copies.
+    Storage,
+    /// Host-visible storage buffer the host writes directly (small parameter blocks).
+    HostStorage,
+    /// Host-visible source of an upload.
+    Upload,
+    /// Host-visible destination of a download.
+    Readback,
+}
+
+impl BufferUsage {
+    fn flags(self) -> vk::BufferUsageFlags {
+        let transfer = vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST;
+        match self {
+            BufferUsage::Storage | BufferUsage::HostStorage => vk::BufferUsageFlags::STORAGE_BUFFER | transfer,
+            BufferUsage::Upload => vk::BufferUsageFlags::TRANSFER_SRC,
+            BufferUsage::Readback => vk::BufferUsageFlags::TRANSFER_DST,
+        }
+    }
+    fn location(self) -> MemoryLocation {
+        match self {
+            BufferUsage::Storage => MemoryLocation::GpuOnly,
+            BufferUsage::HostStorage | BufferUsage::Upload => MemoryLocation::CpuToGpu,
+            BufferUsage::Readback => MemoryLocation::GpuToCpu,
+        }
+    }
+}
+
+fn allocate(
+    shared: &DeviceShared,
+    name: &str,
+    requirements: vk::MemoryRequirements,
+    location: MemoryLocation,
+    linear: bool,
+) -> Result<Allocation, GpuError> {
+    let mut guard = shared.allocator.lock().map_err(|_| GpuError::Allocation {
+        what: name.into(),
+        message: "allocator lock poisoned".into(),
+    })?;
+    let allocator = guard.as_mut().ok_or_else(|| GpuError::Allocation { what: name.into(), message: "device closed".into() })?;
+    allocator
+        .allocate(&AllocationCreateDesc {
+            name,
+            requirements,
+            location,
+            linear,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        })
+        .map_err(|e| match e {
+            gpu_allocator::AllocationError::OutOfMemory => {
+                GpuError::OutOfMemory { what: name.into(), bytes: requirements.size }
+            }
+            other => GpuError::Allocation { what: name.into(), message: other.to_string() },
+        })
+}
+
+fn free(shared: &DeviceShared, allocation: Option<Allocation>) {
+    if let (Some(allocation), Ok(mut guard)) = (allocation, shared.allocator.lock()) {
+        if let Some(allocator) = guard.as_mut() {
+            // Freeing can only fail for an allocation of another allocator; ours never is.
+            let _ = allocator.free(allocation);
+        }
+    }
+}
+
+/// A buffer and its memory; destroyed on drop.
+pub struct Buffer {
+    shared: Arc<DeviceShared>,
+    pub(crate) buffer: vk::Buffer,
+    allocation: Option<Allocation>,
+    size: u64,
+    usage: BufferUsage,
+    name: String,
+}
+
+impl Buffer {
+    /// A buffer of `size` bytes (at least 4), named `name` in validation messages and captures.
+    pub fn new(ctx: &Context, name: &str, size: u64, usage: BufferUsage) -> Result<Buffer, GpuError> {
+        let size = size.max(4).next_multiple_of(4);
+        let limit = ctx.info().max_storage_buffer_range as u64;
+        if matches!(usage, BufferUsage::Storage | BufferUsage::HostStorage) && size > limit {
+            return Err(GpuError::Unsupported(format!(
+                "a storage buffer of {size} bytes for {name} (maxStorageBufferRange is {limit}); use a smaller image"
+            )));
+        }
+        let shared = ctx.shared.clone();
+        let info = vk::BufferCreateInfo::default().size(size).usage(usage.flags()).sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let buffer = unsafe { shared.device.create_buffer(&info, None) }.map_err(vk_err("vkCreateBuffer"))?;
+        let requirements = unsafe { shared.device.get_buffer_memory_requirements(buffer) };
+        let allocation = match allocate(&shared, name, requirements, usage.location(), true) {
+            Ok(a) => a,
+            Err(e) => {
+                unsafe { shared.device.destroy_buffer(buffer, None) };
+                return Err(e);
+            }
+        };
+        let bound = unsafe { shared.device.bind_buffer_memory(buffer, allocation.memory(), allocation.offset()) };
+        let result = Buffer { shared: shared.clone(), buffer, allocation: Some(allocation), size, usage, name: name.into() };
+        bound.map_err(vk_err("vkBindBufferMemory"))?;
+        shared.name(buffer, name);
+        Ok(result)
+    }
+
+    /// A device-local storage buffer holding `bytes`, uploaded through a staging buffer.
+    pub fn with_data(ctx: &Context, name: &str, bytes: &[u8]) -> Result<Buffer, GpuError> {
+        let buffer = Buffer::new(ctx, name, bytes.len() as u64, BufferUsage::Storage)?;
+        let mut staging = Buffer::new(ctx, &format!("{name}.staging"), bytes.len() as u64, BufferUsage::Upload)?;
+        staging.write(0, bytes)?;
+        let mut recorder = Recorder::new(ctx, &format!("upload {name}"))?;
+        recorder.copy_buffer(&staging, &buffer, bytes.len() as u64);
+        recorder.submit()?;
+        Ok(buffer)
+    }
+
+    pub fn size(&self) -> u64 {
+        self.size
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Writes into a host-visible buffer.
+    pub fn write(&mut self, offset: u64, bytes: &[u8]) -> Result<(), GpuError> {
+        let name = self.name.clone();
+        let slice = self
+            .allocation
+            .as_mut()
+            .and_then(|a| a.mapped_slice_mut())
+            .ok_or_else(|| GpuError::Interface { kernel: name.clone(), problem: "buffer is not host-visible".into() })?;
+        let start = offset as usize;
+        let end = start + bytes.len();
+        if end > slice.len() {
+            return Err(GpuError::Interface { kernel: name, problem: format!("write of {end} bytes past the end") });
+        }
+        slice[start..end].copy_from_slice(bytes);
+        Ok(())
+    }
+
+    /// The contents of a host-visible buffer.
+    pub fn read(&self) -> Result<&[u8], GpuError> {
+        self.allocation
+            .as_ref()
+            .and_then(|a| a.mapped_slice())
+            .map(|s| &s[..self.size as usize])
+            .ok_or_else(|| GpuError::Interface { kernel: self.name.clone(), problem: "buffer is not host-visible".into() })
+    }
+
+    /// Copies a device-local buffer back to the host.
+    pub fn download(&self, ctx: &Context) -> Result<Vec<u8>, GpuError> {
+        if self.usage != BufferUsage::Storage {
+            return self.read().map(|s| s.to_vec());
+        }
+        let readback = Buffer::new(ctx, &format!("{}.readback", self.name), self.size, BufferUsage::Readback)?;
+        let mut recorder = Recorder::new(ctx, &format!("download {}", self.name))?;
+        recorder.copy_buffer(self, &readback, self.size);
+        recorder.submit()?;
+        readback.read().map(|s| s.to_vec())
+    }
+}
+
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        unsafe { self.shared.device.destroy_buffer(self.buffer, None) };
+        free(&self.shared, self.allocation.take());
+    }
+}
+
+/// Texel formats a volume can be stored in on the GPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VoxelFormat {
+    R8Unorm,
+    R16Unorm,
+    R32Float,
+}
+
+impl VoxelFormat {
+    pub(crate) fn vk(self) -> vk::Format {
+        match self {
+            VoxelFormat::R8Unorm => vk::Format::R8_UNORM,
+            VoxelFormat::R16Unorm => vk::Format::R16_UNORM,
+            VoxelFormat::R32Float => vk::Format::R32_SFLOAT,
+        }
+    }
+    pub fn bytes(self) -> u64 {
+        match self {
+            VoxelFormat::R8Unorm => 1,
+            VoxelFormat::R16Unorm => 2,
+            VoxelFormat::R32Float => 4,
+        }
+    }
+}
+
+/// A sampled 3-D image (read with texelFetch) with its view and a nearest sampler.
+pub struct Image3d {
+    shared: Arc<DeviceShared>,
+    pub(crate) image: vk::Image,
+    pub(crate) view: vk::ImageView,
+    pub(crate) sampler: vk::Sampler,
+    allocation: Option<Allocation>,
+    extent: [u32; 3],
+}
+
+impl Image3d {
+    /// Creates the image and uploads `texels` (tightly packed, x fastest) through staging.
+    pub fn with_data(ctx: &Context, name: &str, extent: [u32; 3], format: VoxelFormat, texels: &[u8]) -> Result<Image3d, GpuError> {
+        let limit = ctx.info().max_image_dimension_3d;
+        if extent.iter().any(|&e| e > limit || e == 0) {
+            return Err(GpuError::Unsupported(format!(
+                "a 3-D image of {}x{}x{} (maxImageDimension3D is {limit}); resample to NAME@{limit} or smaller",
+                extent[0], extent[1], extent[2]
+            )));
+        }
+        if !ctx.supports_sampled(format.vk()) {
+            return Err(GpuError::Unsupported(format!("sampled 3-D images of format {:?}", format.vk())));
+        }
+        let expected = extent.iter().map(|&e| e as u64).product::<u64>() * format.bytes();
+        debug_assert_eq!(expected, texels.len() as u64);
+        let shared = ctx.shared.clone();
+        let device = &shared.device;
+        let info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_3D)
+            .format(format.vk())
+            .extent(vk::Extent3D { width: extent[0], height: extent[1], depth: extent[2] })
+            .mip_levels(1)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        let image = unsafe { device.create_image(&info, None) }.map_err(vk_err("vkCreateImage"))?;
+        let requirements = unsafe { device.get_image_memory_requirements(image) };
+        let allocation = match allocate(&shared, name, requirements, MemoryLocation::GpuOnly, false) {
+            Ok(a) => a,
+            Err(e) => {
+                unsafe { device.destroy_image(image, None) };
+                return Err(e);
+            }
+        };
+        let mut result = Image3d {
+            shared: shared.clone(),
+            image,
+            view: vk::ImageView::null(),
+            sampler: vk::Sampler::null(),
+            allocation: Some(allocation),
+            extent,
+        };
+        let allocation = result.allocation.as_ref().map(|a| (unsafe { a.memory() }, a.offset()));
+        if let Some((memory, offset)) = allocation {
+            unsafe { device.bind_image_memory(image, memory, offset) }.map_err(vk_err("vkBindImageMemory"))?;
+        }
+        shared.name(image, name);
+        let view_info = vk::ImageViewCreateInfo::default()
+            .image(image)
+            .view_type(vk::ImageViewType::TYPE_3D)
+            .format(format.vk())
+            .subresource_range(color_range());
+        result.view = unsafe { device.create_image_view(&view_info, None) }.map_err(vk_err("vkCreateImageView"))?;
+        shared.name(result.view, &format!("{name}.view"));
+        let sampler_info = vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::NEAREST)
+            .min_filter(vk::Filter::NEAREST)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
+        result.sampler = unsafe { device.create_sampler(&sampler_info, None) }.map_err(vk_err("vkCreateSampler"))?;
+        shared.name(result.sampler, &format!("{name}.sampler"));
+
+        let mut staging = Buffer::new(ctx, &format!("{name}.staging"), texels.len() as u64, BufferUsage::Upload)?;
+        staging.write(0, texels)?;
+        let mut recorder = Recorder::new(ctx, &format!("upload {name}"))?;
+        recorder.upload_image(&staging, &result);
+        recorder.submit()?;
+        Ok(result)
+    }
+
+    pub fn extent(&self) -> [u32; 3] {
+        self.extent
+    }
+}
+
+pub(crate) fn color_range() -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        aspect_mask: vk::ImageAspectFlags::COLOR,
+        base_mip_level: 0,
+        level_count: 1,
+        base_array_layer: 0,
+        layer_count: 1,
+    }
+}
+
+impl Drop for Image3d {
+    fn drop(&mut self) {
+        unsafe {
+            self.shared.device.destroy_sampler(self.sampler, None);
+            self.shared.device.destroy_image_view(self.view, None);
+            self.shared.device.destroy_image(self.image, None);
+        }
+        free(&self.shared, self.allocation.take());
+    }
+}

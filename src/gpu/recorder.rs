@@ -1,0 +1,340 @@
+//! Command recording: dispatches with push descriptors, named barriers, copies, and
+//! named timestamp scopes whose query slots are allocated by name.
+
+use std::ffi::CString;
+use std::marker::PhantomData;
+use std::sync::Arc;
+
+use ash::vk;
+
+use super::context::{Context, DeviceShared};
+use super::error::{vk_err, GpuError};
+use super::kernel::{BindingKind, Kernel};
+use super::memory::{color_range, Buffer, Image3d};
+
+/// Most timestamp scopes one recording may open.
+const MAX_SCOPES: u32 = 256;
+
+/// A resource bound to one slot of a dispatch.
+pub enum Binding<'a> {
+    Buffer(&'a Buffer),
+    Image(&'a Image3d),
+}
+
+/// GPU time of each named scope of one submission, in recording order.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct StageTimes {
+    /// (scope name, nanoseconds); a name that recurs appears once per scope.
+    pub scopes: Vec<(String, f64)>,
+}
+
+impl StageTimes {
+    /// Sum of all scopes named `name`, in milliseconds.
+    pub fn ms(&self, name: &str) -> f64 {
+        self.scopes.iter().filter(|(n, _)| n == name).map(|(_, ns)| ns / 1e6).sum()
+    }
+}
+
+/// One command buffer being recorded; `submit` runs it and waits. Resources bound or
+/// copied must outlive the recorder, which the lifetime `'a` enforces.
+pub struct Recorder<'a> {
+    shared: Arc<DeviceShared>,
+    pool: vk::CommandPool,
+    command_buffer: vk::CommandBuffer,
+    fence: vk::Fence,
+    queries: vk::QueryPool,
+    scopes: Vec<String>,
+    open: Vec<u32>,
+    name: String,
+    _resources: PhantomData<&'a ()>,
+}
+
+impl<'a> Recorder<'a> {
+    pub fn new(ctx: &Context, name: &str) -> Result<Recorder<'a>, GpuError> {
+        let shared = ctx.shared.clone();
+        let device = &shared.device;
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(shared.queue_family)
+            .flags(vk::CommandPoolCreateFlags::TRANSIENT);
+        let pool = unsafe { device.create_command_pool(&pool_info, None) }.map_err(vk_err("vkCreateCommandPool"))?;
+        let mut recorder = Recorder {
+            shared: shared.clone(),
+            pool,
+            command_buffer: vk::CommandBuffer::null(),
+            fence: vk::Fence::null(),
+            queries: vk::QueryPool::null(),
+            scopes: Vec::new(),
+            open: Vec::new(),
+            name: name.into(),
+            _resources: PhantomData,
+        };
+        let info = vk::CommandBufferAllocateInfo::default()
+            .command_pool(pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        recorder.command_buffer = unsafe { device.allocate_command_buffers(&info) }.map_err(vk_err("vkAllocateCommandBuffers"))?[0];
+        recorder.fence = unsafe { device.create_fence(&vk::FenceCreateInfo::default(), None) }.map_err(vk_err("vkCreateFence"))?;
+        if shared.timestamp_valid_bits > 0 {
+            let query_info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(2 * MAX_SCOPES);
+            recorder.queries = unsafe { device.create_query_pool(&query_info, None) }.map_err(vk_err("vkCreateQueryPool"))?;
+        }
+        shared.name(recorder.command_buffer, name);
+        let begin = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        unsafe { device.begin_command_buffer(recorder.command_buffer, &begin) }.map_err(vk_err("vkBeginCommandBuffer"))?;
+        if recorder.queries != vk::QueryPool::null() {
+            unsafe { device.cmd_reset_query_pool(recorder.command_buffer, recorder.queries, 0, 2 * MAX_SCOPES) };
+        }
+        Ok(recorder)
+    }
+
+    /// Opens a debug label and a timestamp pair named `name`, records `body`, closes both.
+    pub fn scope<R>(&mut self, name: &str, body: impl FnOnce(&mut Self) -> R) -> R {
+        self.begin_scope(name);
+        let result = body(self);
+        self.end_scope();
+        result
+    }
+
+    fn begin_scope(&mut self, name: &str) {
+        let device = &self.shared.device;
+        if let (Some(debug), Ok(label)) = (&self.shared.debug_device, CString::new(name)) {
+            let info = vk::DebugUtilsLabelEXT::default().label_name(&label);
+            unsafe { debug.cmd_begin_debug_utils_label(self.command_buffer, &info) };
+        }
+        let slot = self.scopes.len() as u32;
+        debug_assert!(slot < MAX_SCOPES, "more than {MAX_SCOPES} timestamp scopes in one recording");
+        self.scopes.push(name.into());
+        self.open.push(slot);
+        if self.queries != vk::QueryPool::null() && slot < MAX_SCOPES {
+            unsafe {
+                device.cmd_write_timestamp2(self.command_buffer, vk::PipelineStageFlags2::ALL_COMMANDS, self.queries, 2 * slot)
+            };
+        }
+    }
+
+    fn end_scope(&mut self) {
+        let Some(slot) = self.open.pop() else { return };
+        if self.queries != vk::QueryPool::null() && slot < MAX_SCOPES {
+            unsafe {
+                self.shared.device.cmd_write_timestamp2(
+                    self.command_buffer,
+                    vk::PipelineStageFlags2::ALL_COMMANDS,
+                    self.queries,
+                    2 * slot + 1,
+                )
+            };
+        }
+        if let Some(debug) = &self.shared.debug_device {
+            unsafe { debug.cmd_end_debug_utils_label(self.command_buffer) };
+        }
+    }
+
+    /// Dispatches `kernel` over `items` invocations (not groups), binding `bindings` to
+    /// slots 0.. in order and pushing `push` as the push-constant block.
+    pub fn dispatch(&mut self, kernel: &'a Kernel, bindings: &[Binding<'a>], push: &[u8], items: [u32; 3]) {
+        debug_assert_eq!(bindings.len(), kernel.bindings.len(), "kernel {} binding count", kernel.name());
+        debug_assert_eq!(push.len() as u32, kernel.push_constant_bytes, "kernel {} push size", kernel.name());
+        let device = &self.shared.device;
+        let buffer_infos: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::Buffer(buffer) => [vk::DescriptorBufferInfo { buffer: buffer.buffer, offset: 0, range: vk::WHOLE_SIZE }],
+                Binding::Image(_) => [vk::DescriptorBufferInfo::default()],
+            })
+            .collect();
+        let image_infos: Vec<[vk::DescriptorImageInfo; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::Image(image) => [vk::DescriptorImageInfo {
+                    sampler: image.sampler,
+                    image_view: image.view,
+                    image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                }],
+                Binding::Buffer(_) => [vk::DescriptorImageInfo::default()],
+            })
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet> = bindings
+            .iter()
+            .enumerate()
+            .map(|(slot, binding)| {
+                let kind = kernel.bindings[slot];
+                let write = vk::WriteDescriptorSet::default().dst_binding(slot as u32).descriptor_type(kind.vk());
+                match (binding, kind) {
+                    (Binding::Buffer(_), BindingKind::StorageBuffer) => write.buffer_info(&buffer_infos[slot]),
+                    (Binding::Image(_), BindingKind::SampledImage) => write.image_info(&image_infos[slot]),
+                    _ => {
+                        debug_assert!(false, "kernel {} slot {slot}: resource kind does not match", kernel.name());
+                        write
+                    }
+                }
+            })
+            .collect();
+        let local = kernel.local_size();
+        let groups = [
+            items[0].div_ceil(local[0]),
+            items[1].div_ceil(local[1]),
+            items[2].div_ceil(local[2]),
+        ];
+        unsafe {
+            device.cmd_bind_pipeline(self.command_buffer, vk::PipelineBindPoint::COMPUTE, kernel.pipeline);
+            self.shared.push_descriptor.cmd_push_descriptor_set(
+                self.command_buffer,
+                vk::PipelineBindPoint::COMPUTE,
+                kernel.layout,
+                0,
+                &writes,
+            );
+            if !push.is_empty() {
+                device.cmd_push_constants(self.command_buffer, kernel.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
+            }
+            if groups.iter().all(|&g| g > 0) {
+                device.cmd_dispatch(self.command_buffer, groups[0], groups[1], groups[2]);
+            }
+        }
+    }
+
+    fn memory_barrier(&mut self, src: vk::PipelineStageFlags2, src_access: vk::AccessFlags2, dst: vk::PipelineStageFlags2, dst_access: vk::AccessFlags2) {
+        let barrier = [vk::MemoryBarrier2::default()
+            .src_stage_mask(src)
+            .src_access_mask(src_access)
+            .dst_stage_mask(dst)
+            .dst_access_mask(dst_access)];
+        let dependency = vk::DependencyInfo::default().memory_barriers(&barrier);
+        unsafe { self.shared.device.cmd_pipeline_barrier2(self.command_buffer, &dependency) };
+    }
+
+    /// Orders compute-shader writes before later compute-shader reads and writes.
+    pub fn barrier_compute_to_compute(&mut self) {
+        self.memory_barrier(
+            vk::PipelineStageFlags2::COMPUTE_SHADER,
+            vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            vk::PipelineStageFlags2::COMPUTE_SHADER,
+            vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE,
+        );
+    }
+
+    /// Orders compute-shader writes before a copy reads them.
+    pub fn barrier_compute_to_transfer(&mut self) {
+        self.memory_barrier(
+            vk::PipelineStageFlags2::COMPUTE_SHADER,
+            vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            vk::PipelineStageFlags2::COPY,
+            vk::AccessFlags2::TRANSFER_READ,
+        );
+    }
+
+    /// Orders copies before later compute-shader reads and copies.
+    fn barrier_transfer_to_all(&mut self) {
+        self.memory_barrier(
+            vk::PipelineStageFlags2::COPY,
+            vk::AccessFlags2::TRANSFER_WRITE,
+            vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
+            vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+        );
+    }
+
+    /// Copies `bytes` from the start of `src` to the start of `dst`, then makes them visible.
+    pub fn copy_buffer(&mut self, src: &'a Buffer, dst: &'a Buffer, bytes: u64) {
+        let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: bytes }];
+        unsafe { self.shared.device.cmd_copy_buffer(self.command_buffer, src.buffer, dst.buffer, &region) };
+        self.barrier_transfer_to_all();
+    }
+
+    /// Fills a whole 3-D image from `staging` and leaves it ready for shader reads.
+    pub(crate) fn upload_image(&mut self, staging: &'a Buffer, image: &'a Image3d) {
+        let extent = image.extent();
+        let to_transfer = [vk::ImageMemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::NONE)
+            .dst_stage_mask(vk::PipelineStageFlags2::COPY)
+            .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+            .old_layout(vk::ImageLayout::UNDEFINED)
+            .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+            .image(image.image)
+            .subresource_range(color_range())];
+        let to_shader = [vk::ImageMemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::COPY)
+            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+            .dst_stage_mask(vk::PipelineStageFlags2::COMPUTE_SHADER)
+            .dst_access_mask(vk::AccessFlags2::SHADER_SAMPLED_READ)
+            .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+            .new_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
+            .image(image.image)
+            .subresource_range(color_range())];
+        let region = [vk::BufferImageCopy {
+            buffer_offset: 0,
+            buffer_row_length: 0,
+            buffer_image_height: 0,
+            image_subresource: vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            },
+            image_offset: vk::Offset3D::default(),
+            image_extent: vk::Extent3D { width: extent[0], height: extent[1], depth: extent[2] },
+        }];
+        let device = &self.shared.device;
+        unsafe {
+            device.cmd_pipeline_barrier2(self.command_buffer, &vk::DependencyInfo::default().image_memory_barriers(&to_transfer));
+            device.cmd_copy_buffer_to_image(
+                self.command_buffer,
+                staging.buffer,
+                image.image,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &region,
+            );
+            device.cmd_pipeline_barrier2(self.command_buffer, &vk::DependencyInfo::default().image_memory_barriers(&to_shader));
+        }
+    }
+
+    /// Ends recording, submits, waits for completion and returns the scopes' GPU times.
+    pub fn submit(mut self) -> Result<StageTimes, GpuError> {
+        while !self.open.is_empty() {
+            self.end_scope();
+        }
+        let device = &self.shared.device;
+        unsafe { device.end_command_buffer(self.command_buffer) }.map_err(vk_err("vkEndCommandBuffer"))?;
+        let buffers = [self.command_buffer];
+        let submit = [vk::SubmitInfo::default().command_buffers(&buffers)];
+        {
+            let _queue = self.shared.queue_lock.lock().map_err(|_| GpuError::DeviceLost(self.name.clone()))?;
+            unsafe { device.queue_submit(self.shared.queue, &submit, self.fence) }.map_err(vk_err("vkQueueSubmit"))?;
+        }
+        unsafe { device.wait_for_fences(&[self.fence], true, u64::MAX) }.map_err(vk_err("vkWaitForFences"))?;
+        let mut times = StageTimes::default();
+        let count = self.scopes.len().min(MAX_SCOPES as usize);
+        if self.queries != vk::QueryPool::null() && count > 0 {
+            let mut ticks = vec![0u64; 2 * count];
+            unsafe {
+                device.get_query_pool_results(
+                    self.queries,
+                    0,
+                    &mut ticks,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+            }
+            .map_err(vk_err("vkGetQueryPoolResults"))?;
+            let bits = self.shared.timestamp_valid_bits;
+            let mask = if bits >= 64 { u64::MAX } else { (1u64 << bits) - 1 };
+            for (i, name) in self.scopes.iter().take(count).enumerate() {
+                let elapsed = (ticks[2 * i + 1] & mask).wrapping_sub(ticks[2 * i] & mask) & mask;
+                times.scopes.push((name.clone(), elapsed as f64 * self.shared.timestamp_period_ns));
+            }
+        }
+        Ok(times)
+    }
+}
+
+impl Drop for Recorder<'_> {
+    fn drop(&mut self) {
+        unsafe {
+            // A recorder dropped without submit may still be recording: waiting on its
+            // fence is unnecessary because it was never submitted; a submitted one was waited for.
+            if self.queries != vk::QueryPool::null() {
+                self.shared.device.destroy_query_pool(self.queries, None);
+            }
+            self.shared.device.destroy_fence(self.fence, None);
+            self.shared.device.destroy_command_pool(self.pool, None);
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! frameless: adaptive frameless ray casting of volume data on a hand-written Vulkan
+//! compute engine.
+//!
+//! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data
+//! ([`volume`], [`transfer`], [`camera`]), the GPU stages ([`raycast`]) with their CPU
+//! references ([`reference`]), and the renderers ([`render`]) that the command line sits on.
+
+pub mod camera;
+pub mod gpu;
+pub mod raycast;
+pub mod reference;
+pub mod render;
+pub mod transfer;
+pub mod types;
+pub mod volume;
+
+/// SPIR-V of every `glsl/*.comp`, compiled by `build.rs`.
+pub mod shaders {
+    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+}
+
+/// Everything the library reports to its callers.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Gpu(#[from] gpu::GpuError),
+    #[error(transparent)]
+    Volume(#[from] volume::VolumeError),
+    #[error(transparent)]
+    Transfer(#[from] transfer::TransferError),
+    #[error("{0}")]
+    Settings(String),
+    #[error("cannot write output: {0}")]
+    Output(String),
+}

@@ -1,0 +1,272 @@
+//! The `raycast` stage: framed ray casting, one ray per pixel. Owns the kernel, its
+//! bindings and dispatch size, and prepares the parameters and the macro-cell map that
+//! the CPU reference (`reference::raycast`) consumes too.
+
+use glam::DVec3;
+
+use crate::camera::Camera;
+use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image3d, Kernel, KernelDesc, Recorder, SpecConstant, VoxelFormat};
+use crate::shaders;
+use crate::types::RaycastParams;
+use crate::volume::{Volume, VoxelData};
+
+/// Edge of a macro cell in voxels.
+pub const CELL_EDGE: u32 = 8;
+
+/// Entries of the transfer-function lookup table.
+pub const LUT_ENTRIES: usize = 1024;
+
+/// Effects compiled into the kernel (specialization constants).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RaycastVariant {
+    /// Gradient (central difference) Blinn-Phong shading with a headlight.
+    pub shading: bool,
+    /// Skip macro cells whose values all map to zero opacity.
+    pub empty_space_skipping: bool,
+}
+
+impl Default for RaycastVariant {
+    fn default() -> Self {
+        RaycastVariant { shading: false, empty_space_skipping: true }
+    }
+}
+
+/// Image and sampling settings of one render.
+#[derive(Clone, Debug)]
+pub struct RaycastSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Sample distance along the ray in voxels (of the smallest voxel edge).
+    pub step_voxels: f64,
+    pub ert_threshold: f64,
+    /// Sub-pixel jitter amplitude in pixels, 0 .. 0.5.
+    pub jitter: f64,
+    pub jitter_seed: u32,
+    pub background: [f64; 3],
+}
+
+impl Default for RaycastSettings {
+    fn default() -> Self {
+        RaycastSettings {
+            width: 512,
+            height: 512,
+            step_voxels: 1.0,
+            ert_threshold: 0.99,
+            jitter: 0.0,
+            jitter_seed: 0,
+            background: [0.08, 0.08, 0.1],
+        }
+    }
+}
+
+/// Longest ray we allow, in loop iterations; a finer step over a larger volume is refused.
+pub const MAX_STEPS: u32 = 1 << 24;
+
+/// Per-cell value bounds of a volume, including the one-voxel apron that trilinear
+/// interpolation reads, so a cell's bounds hold every value sampled inside it.
+pub struct MacroCells {
+    pub dims: [u32; 3],
+    pub bounds: Vec<(f64, f64)>,
+}
+
+impl MacroCells {
+    pub fn build(volume: &Volume) -> MacroCells {
+        let dims = volume.dims.map(|d| d.div_ceil(CELL_EDGE));
+        let mut bounds = Vec::with_capacity(dims.iter().map(|&d| d as usize).product());
+        let last = volume.dims.map(|d| d - 1);
+        for cz in 0..dims[2] {
+            for cy in 0..dims[1] {
+                for cx in 0..dims[0] {
+                    let c = [cx, cy, cz];
+                    let lo = c.map(|v| (v * CELL_EDGE).saturating_sub(1));
+                    let hi: [u32; 3] = std::array::from_fn(|i| ((c[i] + 1) * CELL_EDGE).min(last[i]));
+                    let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
+                    for z in lo[2]..=hi[2] {
+                        for y in lo[1]..=hi[1] {
+                            let row = volume.index(0, y, z);
+                            for x in lo[0]..=hi[0] {
+                                let v = volume.data.value(row + x as usize);
+                                min = min.min(v);
+                                max = max.max(v);
+                            }
+                        }
+                    }
+                    bounds.push((min, max));
+                }
+            }
+        }
+        MacroCells { dims, bounds }
+    }
+
+    /// Flags each cell whose every possible sample maps to opacity exactly 0, and returns
+    /// the voxel-space box around the other cells (empty box: min > max).
+    pub fn empty_cells(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, volume_dims: [u32; 3]) -> (Vec<u32>, [f32; 3], [f32; 3]) {
+        let last = lut.len() - 1;
+        let position = |v: f64| ((v - value_offset) * value_scale).clamp(0.0, 1.0) * last as f64;
+        let mut box_min = [f32::MAX; 3];
+        let mut box_max = [f32::MIN; 3];
+        let mut flags = Vec::with_capacity(self.bounds.len());
+        for (i, &(lo, hi)) in self.bounds.iter().enumerate() {
+            // One entry of margin each side absorbs f32 rounding in the kernel's lookup.
+            let first = (position(lo).floor() as usize).saturating_sub(1);
+            let end = ((position(hi).ceil() as usize) + 1).min(last);
+            let empty = lut[first..=end].iter().all(|e| e[3] == 0.0);
+            flags.push(empty as u32);
+            if !empty {
+                let cx = i as u32 % self.dims[0];
+                let cy = (i as u32 / self.dims[0]) % self.dims[1];
+                let cz = i as u32 / (self.dims[0] * self.dims[1]);
+                for (axis, c) in [cx, cy, cz].into_iter().enumerate() {
+                    box_min[axis] = box_min[axis].min((c * CELL_EDGE) as f32);
+                    box_max[axis] = box_max[axis].max((((c + 1) * CELL_EDGE).min(volume_dims[axis])) as f32);
+                }
+            }
+        }
+        (flags, box_min, box_max)
+    }
+}
+
+/// Transfer-function coordinate mapping: x = (value - offset) * scale spans the value range.
+pub fn value_mapping(volume: &Volume) -> (f64, f64) {
+    let (lo, hi) = volume.value_range;
+    if hi > lo {
+        (lo, 1.0 / (hi - lo))
+    } else {
+        (lo, 1.0)
+    }
+}
+
+/// Builds the kernel's parameters for `camera`; the CPU reference reads the same struct.
+pub fn params(volume: &Volume, camera: &Camera, settings: &RaycastSettings, lut_entries: usize) -> Result<RaycastParams, String> {
+    camera.validate()?;
+    if settings.width == 0 || settings.height == 0 {
+        return Err("the image must be at least 1x1 pixels".into());
+    }
+    if !(settings.step_voxels.is_finite() && settings.step_voxels > 0.0) {
+        return Err(format!("step {} must be a positive number of voxels", settings.step_voxels));
+    }
+    if !(0.0..=0.5).contains(&settings.jitter) {
+        return Err(format!("jitter {} must lie in 0 .. 0.5 pixels", settings.jitter));
+    }
+    if !(settings.ert_threshold > 0.0 && settings.ert_threshold <= 1.0) {
+        return Err(format!("early-termination threshold {} must lie in (0, 1]", settings.ert_threshold));
+    }
+    let size = DVec3::from_array(volume.world_size());
+    let dims = DVec3::new(volume.dims[0] as f64, volume.dims[1] as f64, volume.dims[2] as f64);
+    let world_to_voxel = dims / size;
+    let voxel_world = (size / dims).min_element();
+    let step_world = settings.step_voxels * voxel_world;
+    let diagonal = size.length();
+    let lattice = (diagonal / step_world).ceil() + 4.0;
+    if lattice > MAX_STEPS as f64 {
+        return Err(format!(
+            "step {} voxels gives {lattice:.0} samples per ray, more than the {MAX_STEPS} allowed; use a larger step",
+            settings.step_voxels
+        ));
+    }
+    let basis = camera.basis();
+    let tan = (camera.fov_y_degrees.to_radians() / 2.0).tan();
+    let aspect = settings.width as f64 / settings.height as f64;
+    let eye_voxel = (camera.eye + size / 2.0) * world_to_voxel;
+    let (value_offset, value_scale) = value_mapping(volume);
+    let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+    let bg = settings.background;
+    Ok(RaycastParams {
+        eye_voxel: v4(eye_voxel),
+        forward: v4(basis.forward),
+        right: v4(basis.right * tan * aspect),
+        up: v4(basis.up * tan),
+        world_to_voxel: v4(world_to_voxel),
+        dims: v4(dims),
+        skip_box_min: [0.0; 4],
+        skip_box_max: v4(dims),
+        background: [bg[0] as f32, bg[1] as f32, bg[2] as f32, 1.0],
+        cell_dims: [1, 1, 1, CELL_EDGE],
+        image: [settings.width, settings.height, lut_entries as u32, 0],
+        step_world: step_world as f32,
+        ert_threshold: settings.ert_threshold as f32,
+        value_offset: value_offset as f32,
+        value_scale: value_scale as f32,
+        jitter: settings.jitter as f32,
+        jitter_seed: settings.jitter_seed,
+        max_steps: lattice as u32,
+        pad0: 0,
+    })
+}
+
+/// The volume as the kernel reads it.
+pub struct GpuVolume {
+    pub image: Image3d,
+    pub cells: MacroCells,
+}
+
+impl GpuVolume {
+    pub fn upload(ctx: &Context, volume: &Volume) -> Result<GpuVolume, GpuError> {
+        let format = match volume.data {
+            VoxelData::U8(_) => VoxelFormat::R8Unorm,
+            VoxelData::U16(_) => VoxelFormat::R16Unorm,
+            VoxelData::F32(_) => VoxelFormat::R32Float,
+        };
+        let image = Image3d::with_data(ctx, &format!("volume {}", volume.name), volume.dims, format, volume.data.as_bytes())?;
+        Ok(GpuVolume { image, cells: MacroCells::build(volume) })
+    }
+}
+
+/// The compiled `raycast` kernel of one variant.
+pub struct Raycast {
+    kernel: Kernel,
+    pub variant: RaycastVariant,
+}
+
+/// Buffers one dispatch reads and writes.
+pub struct RaycastBindings<'a> {
+    pub params: &'a Buffer,
+    pub volume: &'a Image3d,
+    pub lut: &'a Buffer,
+    pub cell_empty: &'a Buffer,
+    pub colour: &'a Buffer,
+    pub ray_info: &'a Buffer,
+}
+
+impl Raycast {
+    pub fn new(ctx: &Context, variant: RaycastVariant) -> Result<Raycast, GpuError> {
+        let kernel = Kernel::new(
+            ctx,
+            &KernelDesc {
+                name: "raycast",
+                spirv: shaders::RAYCAST,
+                bindings: &[
+                    BindingKind::StorageBuffer, // params
+                    BindingKind::SampledImage,  // volume
+                    BindingKind::StorageBuffer, // lut
+                    BindingKind::StorageBuffer, // cell_empty
+                    BindingKind::StorageBuffer, // colour
+                    BindingKind::StorageBuffer, // ray_info
+                ],
+                push_constant_bytes: 0,
+                spec_constants: &[
+                    SpecConstant::bool(0, /* SHADING= */ variant.shading),
+                    SpecConstant::bool(1, /* EMPTY_SPACE_SKIPPING= */ variant.empty_space_skipping),
+                ],
+            },
+        )?;
+        Ok(Raycast { kernel, variant })
+    }
+
+    /// Records one ray per pixel of a `width` x `height` image.
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, bindings: &RaycastBindings<'a>, width: u32, height: u32) {
+        recorder.dispatch(
+            &self.kernel,
+            &[
+                Binding::Buffer(bindings.params),
+                Binding::Image(bindings.volume),
+                Binding::Buffer(bindings.lut),
+                Binding::Buffer(bindings.cell_empty),
+                Binding::Buffer(bindings.colour),
+                Binding::Buffer(bindings.ray_info),
+            ],
+            &[],
+            [width, height, 1],
+        );
+    }
+}

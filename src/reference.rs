@@ -1,0 +1,147 @@
+//! CPU references of the GPU stages, in f64, fed the same inputs as the kernels.
+//! `raycast` mirrors `glsl/raycast.comp` without empty-space skipping (which must not
+//! change the image), so agreement also checks that the skipping is exact.
+
+use glam::DVec3;
+
+use crate::types::RaycastParams;
+use crate::volume::Volume;
+
+/// The kernel's PCG hash, bit for bit.
+pub fn pcg_hash(v: u32) -> u32 {
+    let state = v.wrapping_mul(747_796_405).wrapping_add(2_891_336_453);
+    let word = ((state >> ((state >> 28) + 4)) ^ state).wrapping_mul(277_803_737);
+    (word >> 22) ^ word
+}
+
+fn hash_unit(v: u32) -> f64 {
+    (pcg_hash(v) >> 8) as f64 / 16_777_216.0
+}
+
+/// The kernel's slab test in f64.
+pub fn slab_test(origin: DVec3, dir: DVec3, box_min: DVec3, box_max: DVec3) -> Option<(f64, f64)> {
+    let (mut near, mut far) = (f64::NEG_INFINITY, f64::INFINITY);
+    for axis in 0..3 {
+        let (o, d) = (origin[axis], dir[axis]);
+        if d == 0.0 {
+            if o < box_min[axis] || o > box_max[axis] {
+                return None;
+            }
+        } else {
+            let t0 = (box_min[axis] - o) / d;
+            let t1 = (box_max[axis] - o) / d;
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
+    }
+    (near <= far).then_some((near, far))
+}
+
+/// Trilinear value at voxel-space `p`, clamp-to-edge, voxel centres at i + 0.5.
+pub fn sample_trilinear(volume: &Volume, p: DVec3) -> f64 {
+    let q = p - DVec3::splat(0.5);
+    let base = q.floor();
+    let f = q - base;
+    let dims = volume.dims.map(|d| d as i64);
+    let clamp = |v: f64, axis: usize| (v as i64).clamp(0, dims[axis] - 1) as u32;
+    let i0 = [clamp(base.x, 0), clamp(base.y, 1), clamp(base.z, 2)];
+    let i1 = [clamp(base.x + 1.0, 0), clamp(base.y + 1.0, 1), clamp(base.z + 1.0, 2)];
+    let at = |x: u32, y: u32, z: u32| volume.data.value(volume.index(x, y, z));
+    let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+    let c00 = lerp(at(i0[0], i0[1], i0[2]), at(i1[0], i0[1], i0[2]), f.x);
+    let c10 = lerp(at(i0[0], i1[1], i0[2]), at(i1[0], i1[1], i0[2]), f.x);
+    let c01 = lerp(at(i0[0], i0[1], i1[2]), at(i1[0], i0[1], i1[2]), f.x);
+    let c11 = lerp(at(i0[0], i1[1], i1[2]), at(i1[0], i1[1], i1[2]), f.x);
+    lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
+}
+
+fn transfer(params: &RaycastParams, lut: &[[f32; 4]], value: f64) -> [f64; 4] {
+    let x = ((value - params.value_offset as f64) * params.value_scale as f64).clamp(0.0, 1.0);
+    let last = lut.len() - 1;
+    let position = x * last as f64;
+    let i0 = (position as usize).min(last);
+    let i1 = (i0 + 1).min(last);
+    let t = position - i0 as f64;
+    std::array::from_fn(|c| lut[i0][c] as f64 + (lut[i1][c] as f64 - lut[i0][c] as f64) * t)
+}
+
+fn shade(params: &RaycastParams, volume: &Volume, rgb: DVec3, p: DVec3, view: DVec3) -> DVec3 {
+    let axis = [DVec3::X, DVec3::Y, DVec3::Z];
+    let g = DVec3::from_array(axis.map(|a| sample_trilinear(volume, p + a) - sample_trilinear(volume, p - a)));
+    let w2v = DVec3::new(params.world_to_voxel[0] as f64, params.world_to_voxel[1] as f64, params.world_to_voxel[2] as f64);
+    let g_world = 0.5 * g * w2v;
+    let len = g_world.length();
+    if !(len > 1e-6) {
+        return rgb;
+    }
+    let lambert = (g_world / len).dot(view).abs();
+    (rgb * (0.3 + 0.7 * lambert) + DVec3::splat(0.2 * lambert.powf(20.0))).clamp(DVec3::ZERO, DVec3::ONE)
+}
+
+/// One pixel's result: composited RGBA and whether the ray hit the box.
+#[derive(Clone, Copy, Debug)]
+pub struct ReferencePixel {
+    pub colour: [f64; 4],
+    pub hit: bool,
+}
+
+/// Ray casts every pixel of `params.image` in f64, optionally with shading.
+pub fn raycast(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: bool) -> Vec<ReferencePixel> {
+    let v3 = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    let (width, height) = (params.image[0], params.image[1]);
+    let dims = v3(params.dims);
+    let w2v = v3(params.world_to_voxel);
+    let origin = v3(params.eye_voxel);
+    let background = v3(params.background);
+    let dt = params.step_world as f64;
+    let mut out = Vec::with_capacity((width * height) as usize);
+    for y in 0..height {
+        for x in 0..width {
+            let index = y * width + x;
+            let mut offset = [0.5, 0.5];
+            if params.jitter > 0.0 {
+                let h = index.wrapping_mul(2).wrapping_add(params.jitter_seed.wrapping_mul(0x9E37_79B9));
+                offset[0] += params.jitter as f64 * (2.0 * hash_unit(h) - 1.0);
+                offset[1] += params.jitter as f64 * (2.0 * hash_unit(h.wrapping_add(1)) - 1.0);
+            }
+            let ndc_x = 2.0 * (x as f64 + offset[0]) / width as f64 - 1.0;
+            let ndc_y = 1.0 - 2.0 * (y as f64 + offset[1]) / height as f64;
+            let dir_world = (v3(params.forward) + ndc_x * v3(params.right) + ndc_y * v3(params.up)).normalize();
+            let dir = dir_world * w2v;
+            let mut rgb = DVec3::ZERO;
+            let mut alpha = 0.0;
+            let hit = match slab_test(origin, dir, DVec3::ZERO, dims) {
+                Some((near, far)) if far >= 0.0 => {
+                    let t_begin = near.max(0.0);
+                    let mut k = (t_begin / dt - 0.5).ceil().max(0.0);
+                    for _ in 0..params.max_steps {
+                        let t = (k + 0.5) * dt;
+                        if t > far {
+                            break;
+                        }
+                        let p = origin + t * dir;
+                        let s = transfer(params, lut, sample_trilinear(volume, p));
+                        if s[3] > 0.0 {
+                            let mut colour = DVec3::new(s[0], s[1], s[2]);
+                            if shading {
+                                colour = shade(params, volume, colour, p, -dir_world);
+                            }
+                            let weight = (1.0 - alpha) * s[3];
+                            rgb += weight * colour;
+                            alpha += weight;
+                            if alpha >= params.ert_threshold as f64 {
+                                break;
+                            }
+                        }
+                        k += 1.0;
+                    }
+                    true
+                }
+                _ => false,
+            };
+            let c = rgb + (1.0 - alpha) * background;
+            out.push(ReferencePixel { colour: [c.x, c.y, c.z, alpha], hit });
+        }
+    }
+    out
+}

@@ -1,0 +1,180 @@
+//! Framed rendering: everything one `frameless render` needs on the GPU, and the frame
+//! it returns. The frame is recorded top to bottom in `FramedRenderer::render`.
+
+use std::path::Path;
+
+use crate::camera::Camera;
+use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
+use crate::raycast::{self, GpuVolume, Raycast, RaycastBindings, RaycastSettings, RaycastVariant, LUT_ENTRIES};
+use crate::transfer::TransferFunction;
+use crate::types::RaycastParams;
+use crate::volume::Volume;
+use crate::Error;
+
+/// One rendered image with its per-pixel ray statistics and GPU stage times.
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// Composited over the background; alpha is the accumulated opacity.
+    pub colour: Vec<[f32; 4]>,
+    /// Bit 31: the ray hit the volume box; bits 0..30: samples taken.
+    pub ray_info: Vec<u32>,
+    pub times: StageTimes,
+}
+
+impl Frame {
+    /// Pixels with a NaN or infinite channel.
+    pub fn nan_pixels(&self) -> usize {
+        self.colour.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count()
+    }
+
+    /// Rays that hit the volume box.
+    pub fn hit_pixels(&self) -> usize {
+        self.ray_info.iter().filter(|&&r| r & 0x8000_0000 != 0).count()
+    }
+
+    /// Samples taken over all rays.
+    pub fn samples(&self) -> u64 {
+        self.ray_info.iter().map(|&r| (r & 0x7FFF_FFFF) as u64).sum()
+    }
+
+    /// 8-bit sRGB-agnostic RGB (values clamped to [0, 1] and rounded).
+    pub fn rgb8(&self) -> Vec<u8> {
+        self.colour
+            .iter()
+            .flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8))
+            .collect()
+    }
+
+    pub fn write_png(&self, path: &Path) -> Result<(), Error> {
+        write_png(path, self.width, self.height, &self.rgb8())
+    }
+}
+
+/// Writes an 8-bit RGB PNG.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), Error> {
+    let io = |e: std::io::Error| Error::Output(format!("{}: {e}", path.display()));
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(|e| Error::Output(format!("{}: {e}", path.display())))?;
+    writer.write_image_data(rgb).map_err(|e| Error::Output(format!("{}: {e}", path.display())))?;
+    writer.finish().map_err(|e| Error::Output(format!("{}: {e}", path.display())))
+}
+
+/// A volume on the GPU with its transfer function, ready to render framed images.
+pub struct FramedRenderer {
+    ctx: Context,
+    raycast: Raycast,
+    volume_gpu: GpuVolume,
+    lut: Vec<[f32; 4]>,
+    lut_buffer: Buffer,
+    cell_empty: Buffer,
+    params_buffer: Buffer,
+    colour: Buffer,
+    ray_info: Buffer,
+    colour_readback: Buffer,
+    ray_info_readback: Buffer,
+    skip_box: ([f32; 3], [f32; 3]),
+    cell_dims: [u32; 3],
+    settings: RaycastSettings,
+    volume: Volume,
+}
+
+impl FramedRenderer {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
+        let info = ctx.info();
+        volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes)?;
+        // Fail on bad settings before anything is uploaded.
+        raycast::params(&volume, &Camera::orbit(0.0, 0.0, 2.5, 40.0), &settings, LUT_ENTRIES).map_err(Error::Settings)?;
+        let lut = tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range);
+        let volume_gpu = GpuVolume::upload(ctx, &volume)?;
+        let (offset, scale) = raycast::value_mapping(&volume);
+        let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_cells(&lut, offset, scale, volume.dims);
+        if !variant.empty_space_skipping {
+            flags.iter_mut().for_each(|f| *f = 0);
+            box_min = [0.0; 3];
+            box_max = volume.dims.map(|d| d as f32);
+        } else if box_min[0] > box_max[0] {
+            // Nothing is visible: a box outside the volume gives every ray an empty interval.
+            box_min = [-2.0; 3];
+            box_max = [-1.0; 3];
+        }
+        let pixels = settings.width as u64 * settings.height as u64;
+        let raycast = Raycast::new(ctx, variant)?;
+        let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&lut))?;
+        let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
+        let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
+        let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
+        let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
+        let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;
+        let ray_info_readback = Buffer::new(ctx, "raycast.ray_info.readback", pixels * 4, BufferUsage::Readback)?;
+        let cell_dims = volume_gpu.cells.dims;
+        Ok(FramedRenderer {
+            ctx: ctx.clone(),
+            raycast,
+            volume_gpu,
+            lut,
+            lut_buffer,
+            cell_empty,
+            params_buffer,
+            colour,
+            ray_info,
+            colour_readback,
+            ray_info_readback,
+            skip_box: (box_min, box_max),
+            cell_dims,
+            settings,
+            volume,
+        })
+    }
+
+    /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
+    pub fn params(&self, camera: &Camera) -> Result<RaycastParams, Error> {
+        let mut params = raycast::params(&self.volume, camera, &self.settings, self.lut.len()).map_err(Error::Settings)?;
+        params.skip_box_min = [self.skip_box.0[0], self.skip_box.0[1], self.skip_box.0[2], 0.0];
+        params.skip_box_max = [self.skip_box.1[0], self.skip_box.1[1], self.skip_box.1[2], 0.0];
+        params.cell_dims = [self.cell_dims[0], self.cell_dims[1], self.cell_dims[2], raycast::CELL_EDGE];
+        Ok(params)
+    }
+
+    pub fn lut(&self) -> &[[f32; 4]] {
+        &self.lut
+    }
+
+    pub fn volume(&self) -> &Volume {
+        &self.volume
+    }
+
+    pub fn settings(&self) -> &RaycastSettings {
+        &self.settings
+    }
+
+    /// Renders one framed image: raycast, then copy the results back.
+    pub fn render(&mut self, camera: &Camera) -> Result<Frame, Error> {
+        let params = self.params(camera)?;
+        self.params_buffer.write(0, bytemuck::bytes_of(&params))?;
+        let (width, height) = (self.settings.width, self.settings.height);
+        let bindings = RaycastBindings {
+            params: &self.params_buffer,
+            volume: &self.volume_gpu.image,
+            lut: &self.lut_buffer,
+            cell_empty: &self.cell_empty,
+            colour: &self.colour,
+            ray_info: &self.ray_info,
+        };
+        let mut recorder = Recorder::new(&self.ctx, "framed render")?;
+        recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));
+        recorder.barrier_compute_to_transfer();
+        recorder.scope("readback", |r| {
+            r.copy_buffer(&self.colour, &self.colour_readback, self.colour.size());
+            r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
+        });
+        let times = recorder.submit()?;
+        let pixels = (width * height) as usize;
+        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..pixels * 16]);
+        let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
+        Ok(Frame { width, height, colour, ray_info, times })
+    }
+}

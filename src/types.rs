@@ -1,0 +1,54 @@
+//! `#[repr(C)]` mirrors of the structs in `glsl/shared/`, with compile-time size and
+//! offset assertions so a field moved on one side fails the build.
+
+use std::mem::{offset_of, size_of};
+
+use bytemuck::{Pod, Zeroable};
+
+/// Mirror of `RaycastParams` in `glsl/shared/raycast_params.glsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct RaycastParams {
+    pub eye_voxel: [f32; 4],
+    pub forward: [f32; 4],
+    pub right: [f32; 4],
+    pub up: [f32; 4],
+    pub world_to_voxel: [f32; 4],
+    pub dims: [f32; 4],
+    pub skip_box_min: [f32; 4],
+    pub skip_box_max: [f32; 4],
+    pub background: [f32; 4],
+    pub cell_dims: [u32; 4],
+    pub image: [u32; 4],
+    pub step_world: f32,
+    pub ert_threshold: f32,
+    pub value_offset: f32,
+    pub value_scale: f32,
+    pub jitter: f32,
+    pub jitter_seed: u32,
+    pub max_steps: u32,
+    pub pad0: u32,
+}
+
+const _: () = {
+    assert!(size_of::<RaycastParams>() == 208);
+    assert!(offset_of!(RaycastParams, eye_voxel) == 0);
+    assert!(offset_of!(RaycastParams, forward) == 16);
+    assert!(offset_of!(RaycastParams, right) == 32);
+    assert!(offset_of!(RaycastParams, up) == 48);
+    assert!(offset_of!(RaycastParams, world_to_voxel) == 64);
+    assert!(offset_of!(RaycastParams, dims) == 80);
+    assert!(offset_of!(RaycastParams, skip_box_min) == 96);
+    assert!(offset_of!(RaycastParams, skip_box_max) == 112);
+    assert!(offset_of!(RaycastParams, background) == 128);
+    assert!(offset_of!(RaycastParams, cell_dims) == 144);
+    assert!(offset_of!(RaycastParams, image) == 160);
+    assert!(offset_of!(RaycastParams, step_world) == 176);
+    assert!(offset_of!(RaycastParams, ert_threshold) == 180);
+    assert!(offset_of!(RaycastParams, value_offset) == 184);
+    assert!(offset_of!(RaycastParams, value_scale) == 188);
+    assert!(offset_of!(RaycastParams, jitter) == 192);
+    assert!(offset_of!(RaycastParams, jitter_seed) == 196);
+    assert!(offset_of!(RaycastParams, max_steps) == 200);
+    assert!(offset_of!(RaycastParams, pad0) == 204);
+};

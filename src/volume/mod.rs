@@ -1,0 +1,305 @@
+//! Volumes as plain data: voxel grids with spacing, loaded from raw, NRRD and NIfTI-1
+//! files or generated procedurally, and checked against a device before upload.
+
+mod nifti;
+mod nrrd;
+mod procedural;
+mod raw;
+
+pub use procedural::{procedural, PROCEDURAL_NAMES};
+pub use raw::{DataType, Endian, RawLayout};
+
+use std::path::{Path, PathBuf};
+
+/// What a user can get wrong about a volume.
+#[derive(Debug, thiserror::Error)]
+pub enum VolumeError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {problem}")]
+    Format { path: PathBuf, problem: String },
+    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz) or one of bucky, jet, chameleon (optionally NAME@N)")]
+    Unknown(String),
+    #[error("unknown data type '{0}': use u8, u16, i16 or f32")]
+    DataType(String),
+    #[error("bad dimensions '{0}': use WxHxD with positive integers, for example 256x256x128")]
+    Dims(String),
+    #[error("{0}")]
+    Invalid(String),
+    #[error("volume {name} does not fit the device: {problem}")]
+    TooLarge { name: String, problem: String },
+}
+
+impl VolumeError {
+    pub(crate) fn format(path: &Path, problem: impl Into<String>) -> Self {
+        VolumeError::Format { path: path.to_path_buf(), problem: problem.into() }
+    }
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        VolumeError::Io { path: path.to_path_buf(), source }
+    }
+}
+
+/// Voxel values as they are stored on the GPU: unsigned normalised integers or floats.
+/// Every loader maps its source type onto one of these without loss (u8, u16, i16 + 32768)
+/// or, for floats, normalises to [0, 1] in f64.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VoxelData {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+    F32(Vec<f32>),
+}
+
+impl VoxelData {
+    pub fn len(&self) -> usize {
+        match self {
+            VoxelData::U8(v) => v.len(),
+            VoxelData::U16(v) => v.len(),
+            VoxelData::F32(v) => v.len(),
+        }
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The stored value at `index` as the GPU reads it (unorm / float), in f64.
+    #[inline]
+    pub fn value(&self, index: usize) -> f64 {
+        match self {
+            VoxelData::U8(v) => v[index] as f64 / 255.0,
+            VoxelData::U16(v) => v[index] as f64 / 65535.0,
+            VoxelData::F32(v) => v[index] as f64,
+        }
+    }
+    pub fn bytes_per_voxel(&self) -> u64 {
+        match self {
+            VoxelData::U8(_) => 1,
+            VoxelData::U16(_) => 2,
+            VoxelData::F32(_) => 4,
+        }
+    }
+    pub fn as_bytes(&self) -> &[u8] {
+        match self {
+            VoxelData::U8(v) => v,
+            VoxelData::U16(v) => bytemuck::cast_slice(v),
+            VoxelData::F32(v) => bytemuck::cast_slice(v),
+        }
+    }
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            VoxelData::U8(_) => "uint8",
+            VoxelData::U16(_) => "uint16",
+            VoxelData::F32(_) => "float32",
+        }
+    }
+}
+
+/// A voxel grid: `dims` voxels of `spacing` (any unit, only ratios matter) each.
+#[derive(Clone, Debug)]
+pub struct Volume {
+    pub name: String,
+    pub dims: [u32; 3],
+    pub spacing: [f64; 3],
+    pub data: VoxelData,
+    /// Smallest and largest stored value (as `VoxelData::value` reads them); the
+    /// transfer function's [0, 1] domain spans this range.
+    pub value_range: (f64, f64),
+    /// The same range in the source's units (after scl_slope/scl_inter), for ParaView maps.
+    pub source_range: (f64, f64),
+    /// Things the loader fixed and the user should know (NaN voxels, 4-D files).
+    pub warnings: Vec<String>,
+}
+
+impl Volume {
+    /// Builds a volume and computes its value range; `source_of` maps a stored value back to source units.
+    pub fn new(name: &str, dims: [u32; 3], spacing: [f64; 3], data: VoxelData, source_of: impl Fn(f64) -> f64) -> Result<Volume, VolumeError> {
+        let count = dims.iter().map(|&d| d as u64).product::<u64>();
+        if dims.contains(&0) {
+            return Err(VolumeError::Invalid(format!("volume {name} has a zero dimension {}x{}x{}", dims[0], dims[1], dims[2])));
+        }
+        if count != data.len() as u64 {
+            return Err(VolumeError::Invalid(format!("volume {name}: {count} voxels expected, {} given", data.len())));
+        }
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(VolumeError::Invalid(format!(
+                "volume {name}: voxel spacing {:?} must be positive and finite",
+                spacing
+            )));
+        }
+        let (lo, hi) = value_range(&data);
+        Ok(Volume {
+            name: name.into(),
+            dims,
+            spacing,
+            data,
+            value_range: (lo, hi),
+            source_range: (source_of(lo), source_of(hi)),
+            warnings: Vec::new(),
+        })
+    }
+
+    pub fn voxel_count(&self) -> u64 {
+        self.dims.iter().map(|&d| d as u64).product()
+    }
+
+    pub fn bytes(&self) -> u64 {
+        self.voxel_count() * self.data.bytes_per_voxel()
+    }
+
+    /// Linear index of voxel (x, y, z), x fastest.
+    #[inline]
+    pub fn index(&self, x: u32, y: u32, z: u32) -> usize {
+        (z as usize * self.dims[1] as usize + y as usize) * self.dims[0] as usize + x as usize
+    }
+
+    /// Size of the volume's box in world units: proportional to dims x spacing, longest side 1.
+    pub fn world_size(&self) -> [f64; 3] {
+        let extent = [0, 1, 2].map(|i| self.dims[i] as f64 * self.spacing[i]);
+        let longest = extent.iter().cloned().fold(0.0, f64::max);
+        extent.map(|e| e / longest)
+    }
+
+    /// Refuses a volume the device cannot hold, naming the limit and a way out.
+    pub fn check_fits(&self, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
+        let longest = *self.dims.iter().max().unwrap_or(&1);
+        if longest > max_dimension_3d {
+            return Err(VolumeError::TooLarge {
+                name: self.name.clone(),
+                problem: format!(
+                    "{}x{}x{} exceeds maxImageDimension3D = {max_dimension_3d}; resample it (for procedural volumes: NAME@{max_dimension_3d})",
+                    self.dims[0], self.dims[1], self.dims[2]
+                ),
+            });
+        }
+        // The image plus its staging copy, with headroom for the other buffers.
+        let needed = 2 * self.bytes() + (64 << 20);
+        if needed > heap_bytes {
+            let scale = ((heap_bytes as f64 / needed as f64).cbrt() * longest as f64 * 0.9) as u32;
+            return Err(VolumeError::TooLarge {
+                name: self.name.clone(),
+                problem: format!(
+                    "{}x{}x{} {} needs {:.0} MiB (image + staging) but the device heap has {:.0} MiB; use a smaller volume, for procedural ones NAME@{}",
+                    self.dims[0],
+                    self.dims[1],
+                    self.dims[2],
+                    self.data.type_name(),
+                    needed as f64 / 1048576.0,
+                    heap_bytes as f64 / 1048576.0,
+                    scale.max(1)
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+fn value_range(data: &VoxelData) -> (f64, f64) {
+    let (lo, hi) = match data {
+        VoxelData::U8(v) => v.iter().fold((u8::MAX, 0), |(a, b), &x| (a.min(x), b.max(x))),
+        VoxelData::U16(v) => {
+            let (a, b) = v.iter().fold((u16::MAX, 0), |(a, b), &x| (a.min(x), b.max(x)));
+            return (a as f64 / 65535.0, b as f64 / 65535.0);
+        }
+        VoxelData::F32(v) => {
+            let (a, b) = v.iter().fold((f32::MAX, f32::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+            return (a as f64, b as f64);
+        }
+    };
+    (lo as f64 / 255.0, hi as f64 / 255.0)
+}
+
+/// Converts source values (already in physical units) to stored f32 in [0, 1]; NaN and
+/// Inf voxels become the minimum and are counted in a warning.
+pub(crate) fn normalise_floats(name: &str, values: Vec<f64>) -> Result<(VoxelData, Vec<String>, (f64, f64)), VolumeError> {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    let mut bad = 0usize;
+    for &v in &values {
+        if v.is_finite() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        } else {
+            bad += 1;
+        }
+    }
+    if bad == values.len() {
+        return Err(VolumeError::Invalid(format!("volume {name}: every voxel is NaN or infinite")));
+    }
+    let span = hi - lo;
+    let data: Vec<f32> = values
+        .iter()
+        .map(|&v| if v.is_finite() && span > 0.0 { ((v - lo) / span) as f32 } else { 0.0 })
+        .collect();
+    let warnings = if bad > 0 {
+        vec![format!("volume {name}: {bad} NaN or infinite voxel(s) replaced by the minimum value {lo}")]
+    } else {
+        vec![]
+    };
+    Ok((VoxelData::F32(data), warnings, (lo, hi)))
+}
+
+/// Where a volume comes from, as given on the command line or in a scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VolumeSpec {
+    /// `bucky`, `jet`, `chameleon`, optionally `@N` (longest side N voxels).
+    Procedural { name: String, longest_side: Option<u32> },
+    File { path: PathBuf, raw: Option<RawLayout> },
+}
+
+impl VolumeSpec {
+    /// Parses `NAME[@N]` or a path; `raw` gives the layout of a headerless file.
+    pub fn parse(text: &str, raw: Option<RawLayout>) -> Result<VolumeSpec, VolumeError> {
+        let (name, size) = match text.split_once('@') {
+            Some((n, s)) => (n, Some(s)),
+            None => (text, None),
+        };
+        if PROCEDURAL_NAMES.contains(&name) {
+            let longest_side = match size {
+                Some(s) => Some(
+                    s.parse::<u32>()
+                        .ok()
+                        .filter(|&n| (1..=16384).contains(&n))
+                        .ok_or_else(|| VolumeError::Invalid(format!("'{text}': N in NAME@N must be an integer from 1 to 16384")))?,
+                ),
+                None => None,
+            };
+            return Ok(VolumeSpec::Procedural { name: name.into(), longest_side });
+        }
+        let path = PathBuf::from(text);
+        if !path.exists() {
+            if path.extension().is_none() && !text.contains('/') {
+                return Err(VolumeError::Unknown(text.into()));
+            }
+            return Err(VolumeError::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")));
+        }
+        Ok(VolumeSpec::File { path, raw })
+    }
+
+    /// Loads or generates the volume.
+    pub fn load(&self) -> Result<Volume, VolumeError> {
+        match self {
+            VolumeSpec::Procedural { name, longest_side } => procedural(name, *longest_side),
+            VolumeSpec::File { path, raw } => load_file(path, raw.as_ref()),
+        }
+    }
+}
+
+/// Loads a file by its name: NIfTI-1, NRRD, or raw (with a layout or an Open SciVis name).
+pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, VolumeError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let lower = name.to_lowercase();
+    if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
+        return nifti::load(path);
+    }
+    if lower.ends_with(".nrrd") || lower.ends_with(".nhdr") {
+        return nrrd::load(path);
+    }
+    let layout = match raw_layout {
+        Some(layout) => layout.clone(),
+        None => RawLayout::from_scivis_name(&name).ok_or_else(|| {
+            VolumeError::format(
+                path,
+                "unknown format: a raw file needs --dims WxHxD --dtype u8|u16|i16|f32, or an Open SciVis name like name_256x256x256_uint8.raw",
+            )
+        })?,
+    };
+    raw::load(path, &layout)
+}
