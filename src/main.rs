@@ -182,11 +182,13 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     };
     let variant = RaycastVariant { shading: args.shading, empty_space_skipping: !args.no_skipping };
 
-    let volume = VolumeSpec::parse(&args.volume, raw)?.load()?;
+    let spec = VolumeSpec::parse(&args.volume, raw)?;
+    let ctx = open_context()?;
+    spec.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
+    let volume = spec.load()?;
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
     }
-    let ctx = open_context()?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
     let mut renderer = FramedRenderer::new(&ctx, volume, &tf, settings, variant)?;

@@ -6,7 +6,7 @@ mod nrrd;
 mod procedural;
 mod raw;
 
-pub use procedural::{procedural, PROCEDURAL_NAMES};
+pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
 pub use raw::{DataType, Endian, RawLayout};
 
 use std::path::{Path, PathBuf};
@@ -159,36 +159,37 @@ impl Volume {
 
     /// Refuses a volume the device cannot hold, naming the limit and a way out.
     pub fn check_fits(&self, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
-        let longest = *self.dims.iter().max().unwrap_or(&1);
-        if longest > max_dimension_3d {
-            return Err(VolumeError::TooLarge {
-                name: self.name.clone(),
-                problem: format!(
-                    "{}x{}x{} exceeds maxImageDimension3D = {max_dimension_3d}; resample it (for procedural volumes: NAME@{max_dimension_3d})",
-                    self.dims[0], self.dims[1], self.dims[2]
-                ),
-            });
-        }
-        // The image plus its staging copy, with headroom for the other buffers.
-        let needed = 2 * self.bytes() + (64 << 20);
-        if needed > heap_bytes {
-            let scale = ((heap_bytes as f64 / needed as f64).cbrt() * longest as f64 * 0.9) as u32;
-            return Err(VolumeError::TooLarge {
-                name: self.name.clone(),
-                problem: format!(
-                    "{}x{}x{} {} needs {:.0} MiB (image + staging) but the device heap has {:.0} MiB; use a smaller volume, for procedural ones NAME@{}",
-                    self.dims[0],
-                    self.dims[1],
-                    self.dims[2],
-                    self.data.type_name(),
-                    needed as f64 / 1048576.0,
-                    heap_bytes as f64 / 1048576.0,
-                    scale.max(1)
-                ),
-            });
-        }
-        Ok(())
+        check_fits(&self.name, self.dims, self.data.bytes_per_voxel(), self.data.type_name(), max_dimension_3d, heap_bytes)
     }
+}
+
+/// Refuses a grid of `dims` voxels of `bytes_per_voxel` that the device cannot hold (checked
+/// before a procedural volume is generated, too).
+pub fn check_fits(name: &str, dims: [u32; 3], bytes_per_voxel: u64, type_name: &str, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
+    let longest = *dims.iter().max().unwrap_or(&1);
+    let too_large = |problem: String| VolumeError::TooLarge { name: name.into(), problem };
+    if longest > max_dimension_3d {
+        return Err(too_large(format!(
+            "{}x{}x{} exceeds maxImageDimension3D = {max_dimension_3d}; resample it (for procedural volumes: NAME@{max_dimension_3d})",
+            dims[0], dims[1], dims[2]
+        )));
+    }
+    let bytes = dims.iter().map(|&d| d as u64).product::<u64>() * bytes_per_voxel;
+    // The image plus its staging copy, with headroom for the other buffers.
+    let needed = 2 * bytes + (64 << 20);
+    if needed > heap_bytes {
+        let scale = ((heap_bytes as f64 / needed as f64).cbrt() * longest as f64 * 0.9) as u32;
+        return Err(too_large(format!(
+            "{}x{}x{} {type_name} needs {:.0} MiB (image + staging) but the device heap has {:.0} MiB; use a smaller volume, for procedural ones NAME@{}",
+            dims[0],
+            dims[1],
+            dims[2],
+            needed as f64 / 1048576.0,
+            heap_bytes as f64 / 1048576.0,
+            scale.max(1)
+        )));
+    }
+    Ok(())
 }
 
 fn value_range(data: &VoxelData) -> (f64, f64) {
@@ -271,6 +272,19 @@ impl VolumeSpec {
             return Err(VolumeError::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")));
         }
         Ok(VolumeSpec::File { path, raw })
+    }
+
+    /// Refuses a procedural volume the device cannot hold before generating it.
+    pub fn check_fits_before_load(&self, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
+        match self {
+            VolumeSpec::Procedural { name, longest_side } => {
+                let (dims, bytes) = procedural_layout(name, *longest_side)?;
+                let label = longest_side.map(|n| format!("{name}@{n}")).unwrap_or_else(|| name.clone());
+                let type_name = if bytes == 1 { "uint8" } else { "uint16" };
+                check_fits(&label, dims, bytes, type_name, max_dimension_3d, heap_bytes)
+            }
+            VolumeSpec::File { .. } => Ok(()),
+        }
     }
 
     /// Loads or generates the volume.

@@ -8,19 +8,7 @@ pub const PROCEDURAL_NAMES: [&str; 3] = ["bucky", "jet", "chameleon"];
 
 /// Generates `name` at its native size, or with its longest side scaled to `longest_side`.
 pub fn procedural(name: &str, longest_side: Option<u32>) -> Result<Volume, VolumeError> {
-    let native: [u32; 3] = match name {
-        "bucky" => [32, 32, 32],
-        "jet" => [720, 320, 320],
-        "chameleon" => [1024, 1024, 1080],
-        _ => return Err(VolumeError::Unknown(name.into())),
-    };
-    let dims = match longest_side {
-        None => native,
-        Some(n) => {
-            let longest = *native.iter().max().unwrap_or(&1) as f64;
-            native.map(|d| ((d as f64 * n as f64 / longest).round() as u32).max(1))
-        }
-    };
+    let (dims, _) = procedural_layout(name, longest_side)?;
     let label = match longest_side {
         Some(n) => format!("{name}@{n}"),
         None => name.to_string(),
@@ -31,6 +19,24 @@ pub fn procedural(name: &str, longest_side: Option<u32>) -> Result<Volume, Volum
         _ => VoxelData::U16(generate(dims, chameleon_density, |v| (v.clamp(0.0, 1.0) * 4095.0).round() as u16)),
     };
     Volume::new(&label, dims, [1.0; 3], data, |v| v)
+}
+
+/// Grid size and bytes per voxel of a procedural volume, known before it is generated.
+pub fn procedural_layout(name: &str, longest_side: Option<u32>) -> Result<([u32; 3], u64), VolumeError> {
+    let (native, bytes): ([u32; 3], u64) = match name {
+        "bucky" => ([32, 32, 32], 1),
+        "jet" => ([720, 320, 320], 1),
+        "chameleon" => ([1024, 1024, 1080], 2),
+        _ => return Err(VolumeError::Unknown(name.into())),
+    };
+    let dims = match longest_side {
+        None => native,
+        Some(n) => {
+            let longest = *native.iter().max().unwrap_or(&1) as f64;
+            native.map(|d| ((d as f64 * n as f64 / longest).round() as u32).max(1))
+        }
+    };
+    Ok((dims, bytes))
 }
 
 /// Evaluates `density` at every voxel centre, in coordinates normalised to [-1, 1] per

@@ -1,0 +1,191 @@
+//! The `raycast` kernel against the f64 CPU reference, under validation: ordinary cameras,
+//! real volumes, every variant, and the hard cases that must stay numerically stable.
+
+mod common;
+
+use common::{assert_validation_clean, gpu, image_difference, MAX_BOUND, MEAN_BOUND};
+use frameless::camera::Camera;
+use frameless::raycast::{RaycastSettings, RaycastVariant};
+use frameless::reference;
+use frameless::render::FramedRenderer;
+use frameless::transfer::TransferFunction;
+use frameless::volume::{procedural, Volume, VolumeSpec, VoxelData};
+use glam::DVec3;
+
+struct Case<'a> {
+    label: &'a str,
+    volume: Volume,
+    tf: &'a str,
+    settings: RaycastSettings,
+    variant: RaycastVariant,
+    cameras: Vec<Camera>,
+}
+
+fn small(width: u32, height: u32) -> RaycastSettings {
+    RaycastSettings { width, height, ..RaycastSettings::default() }
+}
+
+/// Renders every camera on the GPU and on the CPU and checks the bound, NaN-freedom,
+/// the hit flags and validation.
+fn check(case: Case<'_>) {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::from_spec(case.tf).expect("preset");
+    let shading = case.variant.shading;
+    let mut renderer = FramedRenderer::new(ctx, case.volume, &tf, case.settings, case.variant).expect("renderer");
+    for (i, camera) in case.cameras.iter().enumerate() {
+        let frame = renderer.render(camera).expect("render");
+        assert_eq!(frame.nan_pixels(), 0, "{} camera {i}: NaN or Inf pixels", case.label);
+        let params = renderer.params(camera).expect("params");
+        let expected = reference::raycast(&params, renderer.volume(), renderer.lut(), shading);
+        let colours: Vec<[f64; 4]> = expected.iter().map(|p| p.colour).collect();
+        let (mean, max) = image_difference(&frame.colour, &colours);
+        assert!(
+            mean < MEAN_BOUND && max < MAX_BOUND,
+            "{} camera {i}: mean |diff| {mean:.5} (bound {MEAN_BOUND:.5}), max {max:.5} (bound {MAX_BOUND:.5})",
+            case.label
+        );
+        let hits_gpu: Vec<bool> = frame.ray_info.iter().map(|r| r & 0x8000_0000 != 0).collect();
+        let hits_ref: Vec<bool> = expected.iter().map(|p| p.hit).collect();
+        let disagree = hits_gpu.iter().zip(&hits_ref).filter(|(a, b)| a != b).count();
+        // Rays that graze the box within f32 rounding may legitimately differ.
+        assert!(disagree * 200 <= hits_gpu.len().max(200), "{} camera {i}: {disagree} hit flags differ", case.label);
+        assert!(frame.times.ms("raycast") > 0.0, "no timestamp for raycast");
+    }
+    assert_validation_clean(ctx);
+}
+
+fn orbit_cameras() -> Vec<Camera> {
+    vec![
+        Camera::orbit(30.0, 20.0, 2.2, 40.0),
+        Camera::orbit(-120.0, -35.0, 1.8, 50.0),
+        Camera::orbit(90.0, 89.0, 2.5, 30.0),
+    ]
+}
+
+fn synthetic(dims: [u32; 3], spacing: [f64; 3], f: impl Fn(u32, u32, u32) -> u8) -> Volume {
+    let mut data = Vec::new();
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                data.push(f(x, y, z));
+            }
+        }
+    }
+    Volume::new("synthetic", dims, spacing, VoxelData::U8(data), |v| v).expect("volume")
+}
+
+fn ball(dims: [u32; 3]) -> Volume {
+    synthetic(dims, [1.0; 3], |x, y, z| {
+        let c = [x, y, z].iter().zip(dims).map(|(&v, d)| ((v as f64 + 0.5) / d as f64 - 0.5).powi(2)).sum::<f64>();
+        (255.0 * (1.0 - 2.5 * c.sqrt()).clamp(0.0, 1.0)) as u8
+    })
+}
+
+#[test]
+fn procedural_volumes_match_reference() {
+    for (spec, tf) in [("bucky", "bone"), ("chameleon@40", "bone"), ("jet@48", "fire")] {
+        let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
+        check(Case { label: spec, volume, tf, settings: small(80, 64), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+    }
+}
+
+#[test]
+fn real_nifti_volume_matches_reference() {
+    let volume = VolumeSpec::parse(common::data_file("anatomical.nii").to_str().unwrap(), None).unwrap().load().unwrap();
+    check(Case { label: "anatomical.nii", volume, tf: "mri", settings: small(64, 64), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+}
+
+#[test]
+fn shading_jitter_and_no_skipping_match_reference() {
+    let volume = procedural("bucky", None).unwrap();
+    let settings = RaycastSettings { jitter: 0.5, jitter_seed: 7, ..small(64, 48) };
+    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras: orbit_cameras() });
+    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false }, cameras: orbit_cameras() });
+}
+
+#[test]
+fn empty_space_skipping_is_exact() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let camera = Camera::orbit(40.0, 25.0, 2.0, 40.0);
+    let render = |skipping: bool| {
+        let volume = procedural("chameleon", Some(48)).unwrap();
+        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96), RaycastVariant { shading: false, empty_space_skipping: skipping }).unwrap();
+        renderer.render(&camera).unwrap()
+    };
+    let (skipped, full) = (render(true), render(false));
+    let max = skipped.colour.iter().zip(&full.colour).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+    assert!(max < 1e-5, "skipping changed the image by {max}");
+    assert!(skipped.samples() < full.samples(), "skipping took {} samples, not fewer than {}", skipped.samples(), full.samples());
+    assert_validation_clean(ctx);
+}
+
+/// A camera at `eye` looking at `target` whose centre pixel (odd image size) has the exact
+/// direction target - eye, so axis-aligned views produce direction components exactly 0.
+fn look(eye: [f64; 3], target: [f64; 3]) -> Camera {
+    Camera { eye: DVec3::from_array(eye), target: DVec3::from_array(target), up: DVec3::Y, fov_y_degrees: 40.0 }
+}
+
+#[test]
+fn axis_parallel_grazing_and_inside_cameras_are_stable() {
+    let cameras = vec![
+        look([0.0, 0.0, 2.0], [0.0, 0.0, 0.0]),  // centre ray along -z: x and y exactly 0
+        look([0.5, 0.0, 2.0], [0.5, 0.0, 0.0]),  // rays in the plane x = face
+        look([0.5, 0.5, 2.0], [0.5, 0.5, 0.0]),  // centre ray along an edge
+        look([2.0, 2.0, 2.0], [0.5, 0.5, 0.5]),  // centre ray through a corner
+        look([0.1, 0.05, 0.0], [1.0, 0.3, 0.2]), // inside the volume
+        look([0.5, 0.0, 0.0], [0.0, 0.0, 0.0]),  // on a face, looking in
+        look([0.0, 0.0, 0.5], [0.0, 0.0, 3.0]),  // on a face, looking out
+    ];
+    check(Case { label: "hard cameras", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant::default(), cameras: cameras.clone() });
+    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras });
+}
+
+#[test]
+fn degenerate_volume_shapes_are_stable() {
+    let cameras = orbit_cameras().into_iter().chain([look([0.0, 0.0, 2.0], [0.0, 0.0, 0.0]), look([2.0, 0.0, 0.0], [0.0, 0.0, 0.0])]).collect::<Vec<_>>();
+    for dims in [[1, 1, 1], [1, 16, 16], [16, 1, 1], [2, 1, 1]] {
+        let volume = synthetic(dims, [1.0; 3], |x, y, z| (40 + 50 * ((x + y + z) % 4)) as u8);
+        check(Case { label: &format!("{dims:?}"), volume, tf: "grayscale", settings: small(33, 25), variant: RaycastVariant::default(), cameras: cameras.clone() });
+    }
+}
+
+#[test]
+fn extreme_spacing_and_steps_are_stable() {
+    let needle = synthetic([16, 16, 16], [1.0, 1.0, 100.0], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
+    check(Case { label: "spacing 100:1", volume: needle, tf: "grayscale", settings: small(41, 41), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+    let fine = RaycastSettings { step_voxels: 0.01, ..small(21, 21) };
+    check(Case { label: "step 0.01", volume: ball([8, 8, 8]), tf: "bone", settings: fine, variant: RaycastVariant::default(), cameras: vec![Camera::orbit(20.0, 10.0, 2.0, 40.0)] });
+    let coarse = RaycastSettings { step_voxels: 100.0, ..small(33, 33) };
+    check(Case { label: "step 100", volume: ball([16, 16, 16]), tf: "opaque", settings: coarse, variant: RaycastVariant::default(), cameras: orbit_cameras() });
+}
+
+#[test]
+fn opaque_and_transparent_transfer_functions_are_stable() {
+    for tf in ["opaque", "transparent"] {
+        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras: orbit_cameras() });
+    }
+}
+
+#[test]
+fn extreme_float_and_full_range_16_bit_data_are_stable() {
+    let dims = [12u32, 12, 12];
+    let count = (dims[0] * dims[1] * dims[2]) as usize;
+    // Floats spanning 1e-30 .. 1e30 logarithmically.
+    let floats: Vec<f64> = (0..count).map(|i| 10f64.powf(-30.0 + 60.0 * i as f64 / (count - 1) as f64)).collect();
+    let bytes: Vec<u8> = floats.iter().flat_map(|&v| (v as f32).to_le_bytes()).collect();
+    let dir = std::env::temp_dir().join(format!("frameless-float-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("extreme_12x12x12_float32.raw");
+    std::fs::write(&path, bytes).unwrap();
+    let volume = VolumeSpec::parse(path.to_str().unwrap(), None).unwrap().load().unwrap();
+    assert!(volume.warnings.is_empty());
+    check(Case { label: "floats 1e-30..1e30", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+
+    let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
+    assert_eq!((full[0], full[count - 1]), (0, 65535));
+    let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
+    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras: orbit_cameras() });
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,199 @@
+//! Loaders against the real NIfTI volumes and against files written here: raw, Open
+//! SciVis names, NRRD raw/gzip/detached, NaN handling, scaling, 4-D files and bad input.
+
+mod common;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use frameless::volume::{load_file, DataType, Endian, RawLayout, VolumeError, VolumeSpec, VoxelData};
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(label: &str) -> TempDir {
+        let dir = std::env::temp_dir().join(format!("frameless-{label}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+    fn write(&self, name: &str, bytes: &[u8]) -> PathBuf {
+        let path = self.0.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        path
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        std::fs::remove_dir_all(&self.0).ok();
+    }
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    encoder.write_all(bytes).unwrap();
+    encoder.finish().unwrap()
+}
+
+fn load(path: &Path) -> frameless::volume::Volume {
+    load_file(path, None).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn real_nifti_volumes_load_with_their_grids_ranges_and_spacing() {
+    let ch2 = load(&common::data_file("ch2.nii.gz"));
+    assert_eq!(ch2.dims, [181, 217, 181]);
+    assert_eq!(ch2.spacing, [1.0; 3]);
+    assert!(matches!(ch2.data, VoxelData::U8(_)));
+    assert_eq!(ch2.source_range, (0.0, 254.0));
+
+    let kmeans = load(&common::data_file("KmeansTest_T1UCharRaw.nii.gz"));
+    assert_eq!(kmeans.dims, [128, 128, 62]);
+    assert_eq!(kmeans.spacing, [2.0, 2.0, 3.0]);
+    let (lo, hi) = kmeans.source_range;
+    assert!((lo - 0.0).abs() < 1e-9 && (hi - 255.0).abs() < 1e-9, "{lo} {hi}");
+    // Anisotropic voxels give the right proportions: 256 x 256 x 186 mm.
+    let size = kmeans.world_size();
+    assert!((size[2] - 186.0 / 256.0).abs() < 1e-12, "{size:?}");
+
+    let anatomical = load(&common::data_file("anatomical.nii"));
+    assert_eq!(anatomical.dims, [33, 41, 25]);
+    assert_eq!(anatomical.spacing, [2.0; 3]);
+    let (lo, hi) = anatomical.source_range;
+    assert!((lo + 610.0).abs() < 1e-9 && (hi - 30393.0).abs() < 1e-9, "big-endian int16 range {lo} {hi}");
+}
+
+/// A copy of anatomical.nii with its header changed by `edit` (offsets of NIfTI-1, big-endian).
+fn edited_anatomical(dir: &TempDir, name: &str, edit: impl Fn(&mut Vec<u8>)) -> PathBuf {
+    let mut bytes = std::fs::read(common::data_file("anatomical.nii")).unwrap();
+    edit(&mut bytes);
+    dir.write(name, &bytes)
+}
+
+#[test]
+fn nifti_scaling_four_dimensional_and_truncated_files() {
+    let dir = TempDir::new("nifti");
+    let scaled = edited_anatomical(&dir, "scaled.nii", |b| {
+        b[112..116].copy_from_slice(&2.0f32.to_be_bytes()); // scl_slope
+        b[116..120].copy_from_slice(&10.0f32.to_be_bytes()); // scl_inter
+    });
+    let volume = load(&scaled);
+    let (lo, hi) = volume.source_range;
+    assert!((lo - (-1210.0)).abs() < 1e-6 && (hi - 60796.0).abs() < 1e-6, "scaled range {lo} {hi}");
+
+    let four_d = edited_anatomical(&dir, "four_d.nii", |b| {
+        b[40..42].copy_from_slice(&4i16.to_be_bytes()); // dim[0]
+        b[48..50].copy_from_slice(&2i16.to_be_bytes()); // dim[4]
+        let voxels = b[352..].to_vec();
+        b.extend(voxels.iter().map(|v| v.wrapping_add(1)));
+    });
+    let volume = load(&four_d);
+    assert_eq!(volume.dims, [33, 41, 25]);
+    assert_eq!(volume.data, load(&common::data_file("anatomical.nii")).data, "first volume of the 4-D file");
+    assert!(volume.warnings.iter().any(|w| w.contains("first")), "{:?}", volume.warnings);
+
+    let truncated = edited_anatomical(&dir, "truncated.nii", |b| b.truncate(b.len() - 100));
+    let error = load_file(&truncated, None).unwrap_err().to_string();
+    assert!(error.contains("truncated"), "{error}");
+
+    let garbage = dir.write("garbage.nii", &[7u8; 400]);
+    assert!(load_file(&garbage, None).is_err());
+    let short = dir.write("short.nii", &[0u8; 20]);
+    assert!(load_file(&short, None).unwrap_err().to_string().contains("too short"));
+}
+
+#[test]
+fn raw_files_with_layouts_and_scivis_names() {
+    let dir = TempDir::new("raw");
+    let values: Vec<u16> = (0..4 * 3 * 2).map(|i| 1000 + i as u16 * 7).collect();
+    let big: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let path = dir.write("data.bin", &big);
+    let layout = RawLayout { dims: [4, 3, 2], dtype: DataType::U16, endian: Endian::Big, spacing: [1.0, 1.0, 2.5] };
+    let volume = load_file(&path, Some(&layout)).unwrap();
+    assert_eq!(volume.data, VoxelData::U16(values.clone()));
+    assert_eq!(volume.spacing, [1.0, 1.0, 2.5]);
+
+    let little: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let named = dir.write("tooth_4x3x2_uint16.raw", &little);
+    assert_eq!(load(&named).data, VoxelData::U16(values));
+
+    let signed: Vec<u8> = [-32768i16, -1, 0, 32767].iter().flat_map(|v| v.to_le_bytes()).collect();
+    let named = dir.write("s_2x2x1_int16.raw", &signed);
+    let volume = load(&named);
+    assert_eq!(volume.data, VoxelData::U16(vec![0, 32767, 32768, 65535]));
+    assert_eq!(volume.source_range, (-32768.0, 32767.0));
+
+    let wrong = dir.write("wrong_4x4x4_uint8.raw", &[0u8; 63]);
+    let error = load_file(&wrong, None).unwrap_err().to_string();
+    assert!(error.contains("64 bytes") && error.contains("63"), "{error}");
+    let unnamed = dir.write("plain.raw", &[0u8; 8]);
+    assert!(load_file(&unnamed, None).unwrap_err().to_string().contains("--dims"));
+    assert!(matches!(DataType::parse("u12"), Err(VolumeError::DataType(_))));
+    assert!(matches!(RawLayout::parse_dims("4x0x2"), Err(VolumeError::Dims(_))));
+}
+
+#[test]
+fn floats_with_nan_and_inf_load_with_a_counted_warning() {
+    let dir = TempDir::new("nan");
+    let values = [1.0f32, f32::NAN, 3.0, f32::INFINITY, -1.0, 2.0, f32::NEG_INFINITY, 0.5];
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let volume = load(&dir.write("n_2x2x2_float32.raw", &bytes));
+    assert!(volume.warnings.iter().any(|w| w.contains("3 NaN")), "{:?}", volume.warnings);
+    let VoxelData::F32(stored) = &volume.data else { panic!("floats stay floats") };
+    assert!(stored.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)), "{stored:?}");
+    assert_eq!(volume.source_range, (-1.0, 3.0));
+}
+
+fn nrrd(header: &str, payload: &[u8]) -> Vec<u8> {
+    let mut bytes = header.as_bytes().to_vec();
+    bytes.extend_from_slice(payload);
+    bytes
+}
+
+#[test]
+fn nrrd_raw_gzip_detached_and_malformed() {
+    let dir = TempDir::new("nrrd");
+    let voxels: Vec<u8> = (0..24).collect();
+    let header = "NRRD0004\n# comment\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nspacings: 1 2 3\nencoding: raw\n\n";
+    let volume = load(&dir.write("a.nrrd", &nrrd(header, &voxels)));
+    assert_eq!((volume.dims, volume.spacing), ([4, 3, 2], [1.0, 2.0, 3.0]));
+    assert_eq!(volume.data, VoxelData::U8(voxels.clone()));
+
+    let shorts: Vec<u8> = (0..24i16).flat_map(|v| (v - 5).to_be_bytes()).collect();
+    let header = "NRRD0005\ntype: short\ndimension: 3\nsizes: 4 3 2\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,2)\nendian: big\nencoding: gzip\n\n";
+    let volume = load(&dir.write("b.nrrd", &nrrd(header, &gzip(&shorts))));
+    assert_eq!(volume.spacing, [0.5, 0.5, 2.0]);
+    assert_eq!(volume.source_range, (-5.0, 18.0));
+
+    dir.write("c.raw", &voxels);
+    let header = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\nencoding: raw\ndata file: c.raw\n";
+    assert_eq!(load(&dir.write("c.nhdr", header.as_bytes())).data, VoxelData::U8(voxels.clone()));
+
+    for (name, header, problem) in [
+        ("bad_magic.nrrd", "NOPE\n\n", "magic"),
+        ("bad_type.nrrd", "NRRD0004\ntype: complex\ndimension: 3\nsizes: 1 1 1\n\n", "type"),
+        ("bad_sizes.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 x 2\n\n", "sizes"),
+        ("bad_line.nrrd", "NRRD0004\nthis line has no colon\n\n", "malformed"),
+        ("bad_encoding.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: bzip2\n\n", "encoding"),
+        ("short.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 9\nencoding: raw\n\n", "truncated"),
+    ] {
+        let error = load_file(&dir.write(name, &nrrd(header, &voxels)), None).unwrap_err().to_string();
+        assert!(error.contains(problem), "{name}: {error}");
+    }
+    let corrupt = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: gzip\n\n";
+    let error = load_file(&dir.write("corrupt.nrrd", &nrrd(corrupt, &[0x1f, 0x8b, 8, 0, 1, 2, 3])), None).unwrap_err().to_string();
+    assert!(error.contains("gzip"), "{error}");
+}
+
+#[test]
+fn procedural_specs_parse_and_scale() {
+    assert_eq!(VolumeSpec::parse("chameleon@512", None).unwrap(), VolumeSpec::Procedural { name: "chameleon".into(), longest_side: Some(512) });
+    assert!(VolumeSpec::parse("chameleon@0", None).is_err());
+    assert!(VolumeSpec::parse("chameleon@big", None).is_err());
+    assert!(matches!(VolumeSpec::parse("teapot", None), Err(VolumeError::Unknown(_))));
+    let jet = VolumeSpec::parse("jet@72", None).unwrap().load().unwrap();
+    assert_eq!(jet.dims, [72, 32, 32]);
+    let bucky = VolumeSpec::parse("bucky", None).unwrap().load().unwrap();
+    assert_eq!(bucky.dims, [32, 32, 32]);
+    assert!(bucky.value_range.1 > 0.5, "the cage is dense");
+}
