@@ -1,0 +1,83 @@
+//! The GPU layer: reflection of the kernels' interfaces, interface checks at pipeline
+//! creation, timestamp scopes, buffer round trips, device limits; all under validation.
+
+mod common;
+
+use common::{assert_validation_clean, gpu};
+use frameless::gpu::{reflect, BindingKind, Buffer, BufferUsage, DescriptorKind, GpuError, Kernel, KernelDesc, SpecConstant};
+use frameless::shaders;
+use frameless::types::RaycastParams;
+
+const RAYCAST_BINDINGS: [BindingKind; 6] = [
+    BindingKind::StorageBuffer,
+    BindingKind::SampledImage,
+    BindingKind::StorageBuffer,
+    BindingKind::StorageBuffer,
+    BindingKind::StorageBuffer,
+    BindingKind::StorageBuffer,
+];
+
+#[test]
+fn raycast_reflection_matches_the_host_side() {
+    let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
+    assert_eq!(reflection.local_size, [8, 8, 1]);
+    assert_eq!(reflection.push_constant_bytes, 0);
+    assert_eq!(reflection.spec_ids, vec![0, 1]);
+    let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
+    assert_eq!(kinds[1], DescriptorKind::CombinedImageSampler);
+    assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 5);
+    assert!(std::mem::size_of::<RaycastParams>() == 208);
+}
+
+#[test]
+fn malformed_spirv_is_an_error_not_a_panic() {
+    assert!(matches!(reflect("x", &[1, 2, 3]), Err(GpuError::Spirv { .. })));
+    assert!(matches!(reflect("x", &[0u8; 64]), Err(GpuError::Spirv { .. })));
+    let mut truncated = shaders::RAYCAST.to_vec();
+    truncated.truncate(shaders::RAYCAST.len() / 2);
+    assert!(reflect("x", &truncated).is_err());
+}
+
+#[test]
+fn kernel_interface_mismatches_are_refused_at_pipeline_creation() {
+    let (_guard, ctx) = gpu();
+    let desc = |bindings: &'static [BindingKind], push: u32, spec: &'static [SpecConstant]| KernelDesc {
+        name: "raycast",
+        spirv: shaders::RAYCAST,
+        bindings,
+        push_constant_bytes: push,
+        spec_constants: spec,
+    };
+    assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, 0, &[])).is_ok());
+    let too_few = &[BindingKind::StorageBuffer, BindingKind::SampledImage];
+    let wrong_kind = &[BindingKind::SampledImage; 6];
+    for bad in [desc(too_few, 0, &[]), desc(wrong_kind, 0, &[]), desc(&RAYCAST_BINDINGS, 16, &[]), desc(&RAYCAST_BINDINGS, 0, &[SpecConstant { id: 9, value: 1 }])] {
+        match Kernel::new(ctx, &bad) {
+            Err(GpuError::Interface { kernel, problem }) => assert!(kernel == "raycast" && !problem.is_empty()),
+            Err(other) => panic!("wrong error {other}"),
+            Ok(_) => panic!("a mismatched interface was accepted"),
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn buffers_round_trip_and_refuse_oversized_storage() {
+    let (_guard, ctx) = gpu();
+    let data: Vec<u8> = (0..100_000u32).map(|i| (i * 31 % 251) as u8).collect();
+    let buffer = Buffer::with_data(ctx, "round_trip", &data).unwrap();
+    assert_eq!(&buffer.download(ctx).unwrap()[..data.len()], &data[..]);
+    let limit = ctx.info().max_storage_buffer_range as u64;
+    assert!(matches!(Buffer::new(ctx, "too_big", limit + 4, BufferUsage::Storage), Err(GpuError::Unsupported(_))));
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn device_reports_subgroups_and_timestamps() {
+    let (_guard, ctx) = gpu();
+    let info = ctx.info();
+    assert!(info.subgroup_size >= 1 && info.subgroup_in_compute);
+    assert!(info.timestamp_valid_bits > 0, "timestamps are needed for the stage timings");
+    assert!(info.timestamp_period_ns > 0.0);
+    assert!(info.validation);
+}
