@@ -1,1 +1,85 @@
-fn main(){}
+//! Framed rendering benchmark: each procedural data set at 1024x768 and 512x512, plus a
+//! 256^3 volume at 512x512 (the size of the VTK comparison) and the cost of each effect.
+//! Prints per-stage GPU timestamps (mean, sigma, min over the runs after one warm-up) as a
+//! Markdown table. `FRAMELESS_BENCH_RUNS` sets the number of runs (default 5).
+
+use frameless::camera::Camera;
+use frameless::gpu::{Context, ContextOptions};
+use frameless::raycast::{RaycastSettings, RaycastVariant};
+use frameless::render::FramedRenderer;
+use frameless::stats::Summary;
+use frameless::transfer::TransferFunction;
+use frameless::volume::{Volume, VolumeSpec};
+
+fn fitting(ctx: &Context, spec: &str, fallback: &str) -> anyhow::Result<Volume> {
+    let info = ctx.info();
+    let parsed = VolumeSpec::parse(spec, None)?;
+    let chosen = match parsed.check_fits_before_load(info.max_image_dimension_3d, info.device_local_heap_bytes) {
+        Ok(()) => parsed,
+        Err(e) => {
+            eprintln!("{spec} does not fit this device ({e}); measuring {fallback} instead");
+            VolumeSpec::parse(fallback, None)?
+        }
+    };
+    Ok(chosen.load()?)
+}
+
+fn measure(ctx: &Context, volume: &Volume, tf: &str, width: u32, height: u32, variant: RaycastVariant, runs: usize) -> anyhow::Result<(Summary, u64)> {
+    let tf = TransferFunction::from_spec(tf)?;
+    let settings = RaycastSettings { width, height, ..RaycastSettings::default() };
+    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, settings, variant)?;
+    let camera = Camera::orbit(30.0, 20.0, 2.2, 40.0);
+    renderer.render(&camera)?; // warm-up, excluded
+    let mut raycast_ms = Vec::with_capacity(runs);
+    let mut samples = 0;
+    for _ in 0..runs {
+        let frame = renderer.render(&camera)?;
+        raycast_ms.push(frame.times.ms("raycast"));
+        samples = frame.samples();
+    }
+    Ok((Summary::of(&raycast_ms), samples))
+}
+
+fn row(label: &str, volume: &Volume, width: u32, height: u32, variant: &str, summary: Summary, samples: u64) {
+    println!(
+        "| {label} | {}x{}x{} | {width}x{height} | {variant} | raycast | {:.2} | {:.2} | {:.2} | {} | {:.1} |",
+        volume.dims[0], volume.dims[1], volume.dims[2], summary.mean, summary.sigma, summary.min, summary.runs, samples as f64 / 1e6
+    );
+}
+
+fn main() -> anyhow::Result<()> {
+    let runs: usize = std::env::var("FRAMELESS_BENCH_RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(5).max(1);
+    let ctx = Context::new(&ContextOptions::from_env())?;
+    println!("device: {} ({}), {} runs after 1 warm-up, step 1 voxel, GPU timestamps in ms\n", ctx.info().name, ctx.info().driver_info, runs);
+    println!("| volume | grid | image | variant | stage | mean | sigma | min | runs | Msamples |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let plain = RaycastVariant::default();
+    for (spec, fallback, tf) in [("bucky", "bucky", "bone"), ("jet", "jet@512", "fire"), ("chameleon", "chameleon@512", "bone")] {
+        let volume = fitting(&ctx, spec, fallback)?;
+        for (width, height) in [(1024, 768), (512, 512)] {
+            let (summary, samples) = measure(&ctx, &volume, tf, width, height, plain, runs)?;
+            row(&volume.name, &volume, width, height, "plain", summary, samples);
+        }
+    }
+    // The VTK comparison: 256^3 uint8 at 512x512, equal sample distance (1 voxel).
+    let cube = VolumeSpec::parse("bucky@256", None)?.load()?;
+    let variants = [
+        ("plain", plain),
+        ("shading", RaycastVariant { shading: true, empty_space_skipping: true }),
+        ("no skipping", RaycastVariant { shading: false, empty_space_skipping: false }),
+    ];
+    for (label, variant) in variants {
+        let (summary, samples) = measure(&ctx, &cube, "bone", 512, 512, variant, runs)?;
+        row("bucky@256", &cube, 512, 512, label, summary, samples);
+    }
+    let chameleon = VolumeSpec::parse("chameleon@256", None)?.load()?;
+    for (label, variant) in variants {
+        let (summary, samples) = measure(&ctx, &chameleon, "bone", 512, 512, variant, runs)?;
+        row("chameleon@256", &chameleon, 512, 512, label, summary, samples);
+    }
+    let messages = ctx.validation_messages();
+    if !messages.is_empty() {
+        anyhow::bail!("validation reported {} message(s)", messages.len());
+    }
+    Ok(())
+}

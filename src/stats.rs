@@ -1,0 +1,51 @@
+//! Summary statistics of repeated GPU timings: mean, sample standard deviation, min, max.
+
+/// Summary of one series of measurements.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Summary {
+    pub mean: f64,
+    pub sigma: f64,
+    pub min: f64,
+    pub max: f64,
+    pub runs: usize,
+}
+
+impl Summary {
+    /// Welford's algorithm, so a long series of near-equal values loses no precision.
+    pub fn of(values: &[f64]) -> Summary {
+        let (mut mean, mut m2) = (0.0, 0.0);
+        let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (i, &v) in values.iter().enumerate() {
+            let delta = v - mean;
+            mean += delta / (i + 1) as f64;
+            m2 += delta * (v - mean);
+            min = min.min(v);
+            max = max.max(v);
+        }
+        let n = values.len();
+        let sigma = if n > 1 { (m2 / (n - 1) as f64).sqrt() } else { 0.0 };
+        if n == 0 {
+            return Summary { mean: 0.0, sigma: 0.0, min: 0.0, max: 0.0, runs: 0 };
+        }
+        Summary { mean, sigma, min, max, runs: n }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Summary;
+
+    #[test]
+    fn summary_of_a_known_series() {
+        let s = Summary::of(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
+        assert_eq!((s.mean, s.min, s.max, s.runs), (5.0, 2.0, 9.0, 8));
+        assert!((s.sigma - (32.0f64 / 7.0).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn summary_is_stable_for_large_offsets() {
+        let values: Vec<f64> = (0..1000).map(|i| 1e9 + if i % 2 == 0 { 1e-3 } else { -1e-3 }).collect();
+        let s = Summary::of(&values);
+        assert!((s.sigma - 1e-3).abs() / 1e-3 < 1e-3, "{}", s.sigma);
+    }
+}
