@@ -5,6 +5,8 @@
 // would have had opacity 0. Gradient shading only when SHADING is set.
 #extension GL_GOOGLE_include_directive : require
 
+layout(constant_id = 2) const bool HARDWARE_FILTER = false;
+
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
 
@@ -101,14 +103,21 @@ void main() {
         // Samples sit on the lattice t_k = (k + 0.5) dt anchored at the eye, so skipping
         // never shifts the samples that are taken.
         float k = max(ceil(t_begin / dt - 0.5), 0.0);
+        // Samples before t_checked lie in a macro cell already known to be non-empty.
+        float t_checked = -1.0;
         for (uint iteration = 0u; iteration < params.max_steps; ++iteration) {
             float t = (k + 0.5) * dt;
             if (t > t_end) break;
             vec3 p = origin + t * dir;
-            uvec3 cell;
-            if (EMPTY_SPACE_SKIPPING && cell_is_empty(p, cell)) {
-                k = max(k + 1.0, ceil(cell_exit(origin, dir, cell) / dt - 0.5));
-                continue;
+            if (EMPTY_SPACE_SKIPPING && t >= t_checked) {
+                uvec3 cell;
+                bool empty = cell_is_empty(p, cell);
+                float t_exit = cell_exit(origin, dir, cell);
+                if (empty) {
+                    k = max(k + 1.0, ceil(t_exit / dt - 0.5));
+                    continue;
+                }
+                t_checked = t_exit;
             }
             steps += 1u;
             vec4 s = transfer(sample_trilinear(volume, p, dims));

@@ -96,6 +96,9 @@ struct RenderArgs {
     /// Turn off empty-space skipping (for measuring what it saves).
     #[arg(long)]
     no_skipping: bool,
+    /// Interpolate with the texture unit's trilinear filter instead of eight exact fetches.
+    #[arg(long)]
+    hardware_filter: bool,
     /// Output PNG.
     #[arg(long, default_value = "frameless.png")]
     out: PathBuf,
@@ -180,7 +183,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         jitter: args.jitter,
         ..RaycastSettings::default()
     };
-    let variant = RaycastVariant { shading: args.shading, empty_space_skipping: !args.no_skipping };
+    let variant = RaycastVariant { shading: args.shading, empty_space_skipping: !args.no_skipping, hardware_filter: args.hardware_filter };
 
     let spec = VolumeSpec::parse(&args.volume, raw)?;
     let ctx = open_context()?;

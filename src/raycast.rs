@@ -23,11 +23,14 @@ pub struct RaycastVariant {
     pub shading: bool,
     /// Skip macro cells whose values all map to zero opacity.
     pub empty_space_skipping: bool,
+    /// Trilinear interpolation by the texture unit instead of eight texelFetch: faster,
+    /// but the device's filter precision decides the accuracy.
+    pub hardware_filter: bool,
 }
 
 impl Default for RaycastVariant {
     fn default() -> Self {
-        RaycastVariant { shading: false, empty_space_skipping: true }
+        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false }
     }
 }
 
@@ -247,6 +250,7 @@ impl Raycast {
                 spec_constants: &[
                     SpecConstant::bool(0, /* SHADING= */ variant.shading),
                     SpecConstant::bool(1, /* EMPTY_SPACE_SKIPPING= */ variant.empty_space_skipping),
+                    SpecConstant::bool(2, /* HARDWARE_FILTER= */ variant.hardware_filter),
                 ],
             },
         )?;

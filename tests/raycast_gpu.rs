@@ -99,8 +99,8 @@ fn real_nifti_volume_matches_reference() {
 fn shading_jitter_and_no_skipping_match_reference() {
     let volume = procedural("bucky", None).unwrap();
     let settings = RaycastSettings { jitter: 0.5, jitter_seed: 7, ..small(64, 48) };
-    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras: orbit_cameras() });
-    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false }, cameras: orbit_cameras() });
+    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
+    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false }, cameras: orbit_cameras() });
 }
 
 #[test]
@@ -110,7 +110,7 @@ fn empty_space_skipping_is_exact() {
     let camera = Camera::orbit(40.0, 25.0, 2.0, 40.0);
     let render = |skipping: bool| {
         let volume = procedural("chameleon", Some(48)).unwrap();
-        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96), RaycastVariant { shading: false, empty_space_skipping: skipping }).unwrap();
+        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96), RaycastVariant { shading: false, empty_space_skipping: skipping, hardware_filter: false }).unwrap();
         renderer.render(&camera).unwrap()
     };
     let (skipped, full) = (render(true), render(false));
@@ -138,7 +138,7 @@ fn axis_parallel_grazing_and_inside_cameras_are_stable() {
         look([0.0, 0.0, 0.5], [0.0, 0.0, 3.0]),  // on a face, looking out
     ];
     check(Case { label: "hard cameras", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant::default(), cameras: cameras.clone() });
-    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras });
+    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras });
 }
 
 #[test]
@@ -164,7 +164,7 @@ fn extreme_spacing_and_steps_are_stable() {
 fn opaque_and_transparent_transfer_functions_are_stable() {
     for tf in ["opaque", "transparent"] {
         check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant::default(), cameras: orbit_cameras() });
-        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras: orbit_cameras() });
+        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
     }
 }
 
@@ -186,6 +186,6 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
     let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
     assert_eq!((full[0], full[count - 1]), (0, 65535));
     let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
-    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true }, cameras: orbit_cameras() });
+    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -39,6 +39,7 @@ bool slab_test(vec3 origin, vec3 dir, vec3 box_min, vec3 box_max, out float t_ne
 
 // Value at voxel-space position p (voxel centres at i + 0.5), clamp-to-edge.
 float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
+    if (HARDWARE_FILTER) return texture(volume, p / vec3(dims)).r;
     vec3 q = p - 0.5;
     vec3 base = floor(q);
     vec3 f = q - base;

@@ -206,7 +206,7 @@ impl VoxelFormat {
     }
 }
 
-/// A sampled 3-D image (read with texelFetch) with its view and a nearest sampler.
+/// A sampled 3-D image with its view and a trilinear, clamp-to-edge sampler (texelFetch ignores the filter).
 pub struct Image3d {
     shared: Arc<DeviceShared>,
     pub(crate) image: vk::Image,
@@ -274,8 +274,8 @@ impl Image3d {
         result.view = unsafe { device.create_image_view(&view_info, None) }.map_err(vk_err("vkCreateImageView"))?;
         shared.name(result.view, &format!("{name}.view"));
         let sampler_info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::NEAREST)
-            .min_filter(vk::Filter::NEAREST)
+            .mag_filter(vk::Filter::LINEAR)
+            .min_filter(vk::Filter::LINEAR)
             .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
             .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
             .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE);
