@@ -39,6 +39,7 @@ fn check(case: Case<'_>) {
         let expected = reference::raycast(&params, renderer.volume(), renderer.lut(), shading);
         let colours: Vec<[f64; 4]> = expected.iter().map(|p| p.colour).collect();
         let (mean, max) = image_difference(&frame.colour, &colours);
+        eprintln!("{} camera {i}: mean |diff| {mean:.2e}, max {max:.2e}", case.label);
         assert!(
             mean < MEAN_BOUND && max < MAX_BOUND,
             "{} camera {i}: mean |diff| {mean:.5} (bound {MEAN_BOUND:.5}), max {max:.5} (bound {MAX_BOUND:.5})",
@@ -188,4 +189,13 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
     let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
     check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn hardware_filter_matches_reference() {
+    for (spec, tf) in [("bucky", "bone"), ("chameleon@40", "bone")] {
+        let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
+        let variant = RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true };
+        check(Case { label: spec, volume, tf, settings: small(80, 64), variant, cameras: orbit_cameras() });
+    }
 }
