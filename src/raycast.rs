@@ -5,7 +5,7 @@
 use glam::DVec3;
 
 use crate::camera::Camera;
-use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image3d, Kernel, KernelDesc, Recorder, SpecConstant, VoxelFormat};
+use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant, TexelFormat};
 use crate::shaders;
 use crate::types::RaycastParams;
 use crate::volume::{Volume, VoxelData};
@@ -199,18 +199,18 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RaycastSettings, lut_
 
 /// The volume as the kernel reads it.
 pub struct GpuVolume {
-    pub image: Image3d,
+    pub image: Image,
     pub cells: MacroCells,
 }
 
 impl GpuVolume {
     pub fn upload(ctx: &Context, volume: &Volume) -> Result<GpuVolume, GpuError> {
         let format = match volume.data {
-            VoxelData::U8(_) => VoxelFormat::R8Unorm,
-            VoxelData::U16(_) => VoxelFormat::R16Unorm,
-            VoxelData::F32(_) => VoxelFormat::R32Float,
+            VoxelData::U8(_) => TexelFormat::R8Unorm,
+            VoxelData::U16(_) => TexelFormat::R16Unorm,
+            VoxelData::F32(_) => TexelFormat::R32Float,
         };
-        let image = Image3d::with_data(ctx, &format!("volume {}", volume.name), volume.dims, format, volume.data.as_bytes())?;
+        let image = Image::new_3d(ctx, &format!("volume {}", volume.name), volume.dims, format, volume.data.as_bytes())?;
         Ok(GpuVolume { image, cells: MacroCells::build(volume) })
     }
 }
@@ -224,7 +224,7 @@ pub struct Raycast {
 /// Buffers one dispatch reads and writes.
 pub struct RaycastBindings<'a> {
     pub params: &'a Buffer,
-    pub volume: &'a Image3d,
+    pub volume: &'a Image,
     pub lut: &'a Buffer,
     pub cell_empty: &'a Buffer,
     pub colour: &'a Buffer,

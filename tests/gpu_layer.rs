@@ -4,7 +4,7 @@
 mod common;
 
 use common::{assert_validation_clean, gpu};
-use frameless::gpu::{reflect, BindingKind, Buffer, BufferUsage, DescriptorKind, GpuError, Kernel, KernelDesc, SpecConstant};
+use frameless::gpu::{reflect, BindingKind, Buffer, BufferUsage, DescriptorKind, GpuError, Image, Kernel, KernelDesc, SpecConstant, TexelFormat};
 use frameless::shaders;
 use frameless::types::RaycastParams;
 
@@ -26,7 +26,8 @@ fn raycast_reflection_matches_the_host_side() {
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     assert_eq!(kinds[1], DescriptorKind::CombinedImageSampler);
     assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 5);
-    assert!(std::mem::size_of::<RaycastParams>() == 208);
+    // The Rust mirror has the size the compiler gave the GLSL struct.
+    assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
 }
 
 #[test]
@@ -80,4 +81,20 @@ fn device_reports_subgroups_and_timestamps() {
     assert!(info.timestamp_valid_bits > 0, "timestamps are needed for the stage timings");
     assert!(info.timestamp_period_ns > 0.0);
     assert!(info.validation);
+}
+
+#[test]
+fn images_round_trip_in_2d_and_3d() {
+    let (_guard, ctx) = gpu();
+    let volume: Vec<u8> = (0..5 * 7 * 3 * 2u32).map(|i| (i * 97 % 256) as u8).collect();
+    let image = Image::new_3d(ctx, "round_trip_3d", [5, 7, 3], TexelFormat::R16Unorm, &volume).unwrap();
+    assert!(image.is_3d());
+    assert_eq!(image.download(ctx).unwrap(), volume);
+    let picture: Vec<u8> = (0..9 * 4 * 4u32).map(|i| (i * 13 % 256) as u8).collect();
+    let image = Image::new_2d(ctx, "round_trip_2d", [9, 4], TexelFormat::Rgba8Unorm, &picture).unwrap();
+    assert_eq!(image.download(ctx).unwrap(), picture);
+    assert!(Image::new_2d(ctx, "wrong_size", [9, 4], TexelFormat::Rgba8Unorm, &picture[1..]).is_err());
+    let limit = ctx.info().max_image_dimension_3d;
+    assert!(matches!(Image::new_3d(ctx, "too_big", [limit + 1, 1, 1], TexelFormat::R8Unorm, &vec![0; limit as usize + 1]), Err(GpuError::Unsupported(_))));
+    assert_validation_clean(ctx);
 }

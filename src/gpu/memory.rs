@@ -181,44 +181,54 @@ impl Drop for Buffer {
     }
 }
 
-/// Texel formats a volume can be stored in on the GPU.
+/// Texel formats of sampled images.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum VoxelFormat {
+pub enum TexelFormat {
     R8Unorm,
     R16Unorm,
     R32Float,
+    Rgba8Unorm,
+    Rgba32Float,
 }
 
-impl VoxelFormat {
+impl TexelFormat {
     pub(crate) fn vk(self) -> vk::Format {
         match self {
-            VoxelFormat::R8Unorm => vk::Format::R8_UNORM,
-            VoxelFormat::R16Unorm => vk::Format::R16_UNORM,
-            VoxelFormat::R32Float => vk::Format::R32_SFLOAT,
+            TexelFormat::R8Unorm => vk::Format::R8_UNORM,
+            TexelFormat::R16Unorm => vk::Format::R16_UNORM,
+            TexelFormat::R32Float => vk::Format::R32_SFLOAT,
+            TexelFormat::Rgba8Unorm => vk::Format::R8G8B8A8_UNORM,
+            TexelFormat::Rgba32Float => vk::Format::R32G32B32A32_SFLOAT,
         }
     }
     pub fn bytes(self) -> u64 {
         match self {
-            VoxelFormat::R8Unorm => 1,
-            VoxelFormat::R16Unorm => 2,
-            VoxelFormat::R32Float => 4,
+            TexelFormat::R8Unorm => 1,
+            TexelFormat::R16Unorm => 2,
+            TexelFormat::R32Float | TexelFormat::Rgba8Unorm => 4,
+            TexelFormat::Rgba32Float => 16,
         }
     }
 }
 
-/// A sampled 3-D image with its view and a trilinear, clamp-to-edge sampler (texelFetch ignores the filter).
-pub struct Image3d {
+/// A sampled 2-D or 3-D image with its view and a trilinear, clamp-to-edge sampler
+/// (texelFetch ignores the filter). Between uploads and downloads it is in
+/// SHADER_READ_ONLY_OPTIMAL layout.
+pub struct Image {
     shared: Arc<DeviceShared>,
     pub(crate) image: vk::Image,
     pub(crate) view: vk::ImageView,
     pub(crate) sampler: vk::Sampler,
     allocation: Option<Allocation>,
     extent: [u32; 3],
+    three_d: bool,
+    format: TexelFormat,
+    name: String,
 }
 
-impl Image3d {
-    /// Creates the image and uploads `texels` (tightly packed, x fastest) through staging.
-    pub fn with_data(ctx: &Context, name: &str, extent: [u32; 3], format: VoxelFormat, texels: &[u8]) -> Result<Image3d, GpuError> {
+impl Image {
+    /// A 3-D image filled with `texels` (tightly packed, x fastest) through staging.
+    pub fn new_3d(ctx: &Context, name: &str, extent: [u32; 3], format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
         let limit = ctx.info().max_image_dimension_3d;
         if extent.iter().any(|&e| e > limit || e == 0) {
             return Err(GpuError::Unsupported(format!(
@@ -226,22 +236,37 @@ impl Image3d {
                 extent[0], extent[1], extent[2]
             )));
         }
+        Image::create(ctx, name, extent, true, format, texels)
+    }
+
+    /// A 2-D image filled with `texels` (tightly packed rows) through staging.
+    pub fn new_2d(ctx: &Context, name: &str, extent: [u32; 2], format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
+        let limit = ctx.info().max_image_dimension_2d;
+        if extent.iter().any(|&e| e > limit || e == 0) {
+            return Err(GpuError::Unsupported(format!("a 2-D image of {}x{} (maxImageDimension2D is {limit})", extent[0], extent[1])));
+        }
+        Image::create(ctx, name, [extent[0], extent[1], 1], false, format, texels)
+    }
+
+    fn create(ctx: &Context, name: &str, extent: [u32; 3], three_d: bool, format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
         if !ctx.supports_sampled(format.vk()) {
-            return Err(GpuError::Unsupported(format!("sampled 3-D images of format {:?}", format.vk())));
+            return Err(GpuError::Unsupported(format!("sampled images of format {:?}", format.vk())));
         }
         let expected = extent.iter().map(|&e| e as u64).product::<u64>() * format.bytes();
-        debug_assert_eq!(expected, texels.len() as u64);
+        if expected != texels.len() as u64 {
+            return Err(GpuError::Interface { kernel: name.into(), problem: format!("{} texel bytes given, {expected} needed", texels.len()) });
+        }
         let shared = ctx.shared.clone();
         let device = &shared.device;
         let info = vk::ImageCreateInfo::default()
-            .image_type(vk::ImageType::TYPE_3D)
+            .image_type(if three_d { vk::ImageType::TYPE_3D } else { vk::ImageType::TYPE_2D })
             .format(format.vk())
             .extent(vk::Extent3D { width: extent[0], height: extent[1], depth: extent[2] })
             .mip_levels(1)
             .array_layers(1)
             .samples(vk::SampleCountFlags::TYPE_1)
             .tiling(vk::ImageTiling::OPTIMAL)
-            .usage(vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST)
+            .usage(vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST | vk::ImageUsageFlags::TRANSFER_SRC)
             .sharing_mode(vk::SharingMode::EXCLUSIVE)
             .initial_layout(vk::ImageLayout::UNDEFINED);
         let image = unsafe { device.create_image(&info, None) }.map_err(vk_err("vkCreateImage"))?;
@@ -253,13 +278,16 @@ impl Image3d {
                 return Err(e);
             }
         };
-        let mut result = Image3d {
+        let mut result = Image {
             shared: shared.clone(),
             image,
             view: vk::ImageView::null(),
             sampler: vk::Sampler::null(),
             allocation: Some(allocation),
             extent,
+            three_d,
+            format,
+            name: name.into(),
         };
         let allocation = result.allocation.as_ref().map(|a| (unsafe { a.memory() }, a.offset()));
         if let Some((memory, offset)) = allocation {
@@ -268,7 +296,7 @@ impl Image3d {
         shared.name(image, name);
         let view_info = vk::ImageViewCreateInfo::default()
             .image(image)
-            .view_type(vk::ImageViewType::TYPE_3D)
+            .view_type(if three_d { vk::ImageViewType::TYPE_3D } else { vk::ImageViewType::TYPE_2D })
             .format(format.vk())
             .subresource_range(color_range());
         result.view = unsafe { device.create_image_view(&view_info, None) }.map_err(vk_err("vkCreateImageView"))?;
@@ -290,8 +318,22 @@ impl Image3d {
         Ok(result)
     }
 
+    /// Copies the image back to the host, tightly packed.
+    pub fn download(&self, ctx: &Context) -> Result<Vec<u8>, GpuError> {
+        let bytes = self.extent.iter().map(|&e| e as u64).product::<u64>() * self.format.bytes();
+        let readback = Buffer::new(ctx, &format!("{}.readback", self.name), bytes, BufferUsage::Readback)?;
+        let mut recorder = Recorder::new(ctx, &format!("download {}", self.name))?;
+        recorder.download_image(self, &readback);
+        recorder.submit()?;
+        readback.read().map(|s| s[..bytes as usize].to_vec())
+    }
+
     pub fn extent(&self) -> [u32; 3] {
         self.extent
+    }
+
+    pub fn is_3d(&self) -> bool {
+        self.three_d
     }
 }
 
@@ -305,7 +347,7 @@ pub(crate) fn color_range() -> vk::ImageSubresourceRange {
     }
 }
 
-impl Drop for Image3d {
+impl Drop for Image {
     fn drop(&mut self) {
         unsafe {
             self.shared.device.destroy_sampler(self.sampler, None);

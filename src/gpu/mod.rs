@@ -18,6 +18,6 @@ mod reflect;
 pub use context::{Context, ContextOptions, DeviceInfo, DeviceKind};
 pub use error::GpuError;
 pub use kernel::{BindingKind, Kernel, KernelDesc, SpecConstant};
-pub use memory::{Buffer, BufferUsage, Image3d, VoxelFormat};
+pub use memory::{Buffer, BufferUsage, Image, TexelFormat};
 pub use recorder::{Binding, Recorder, StageTimes};
 pub use reflect::{reflect, DescriptorKind, Reflection};

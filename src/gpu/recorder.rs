@@ -10,7 +10,7 @@ use ash::vk;
 use super::context::{Context, DeviceShared};
 use super::error::{vk_err, GpuError};
 use super::kernel::{BindingKind, Kernel};
-use super::memory::{color_range, Buffer, Image3d};
+use super::memory::{color_range, Buffer, Image};
 
 /// Most timestamp scopes one recording may open.
 const MAX_SCOPES: u32 = 256;
@@ -18,7 +18,7 @@ const MAX_SCOPES: u32 = 256;
 /// A resource bound to one slot of a dispatch.
 pub enum Binding<'a> {
     Buffer(&'a Buffer),
-    Image(&'a Image3d),
+    Image(&'a Image),
 }
 
 /// GPU time of each named scope of one submission, in recording order.
@@ -240,27 +240,23 @@ impl<'a> Recorder<'a> {
         self.barrier_transfer_to_all();
     }
 
-    /// Fills a whole 3-D image from `staging` and leaves it ready for shader reads.
-    pub(crate) fn upload_image(&mut self, staging: &'a Buffer, image: &'a Image3d) {
+    /// Moves `image` between layouts, ordering `src` work before `dst` work.
+    fn image_barrier(&mut self, image: &Image, from: (vk::ImageLayout, vk::PipelineStageFlags2, vk::AccessFlags2), to: (vk::ImageLayout, vk::PipelineStageFlags2, vk::AccessFlags2)) {
+        let barrier = [vk::ImageMemoryBarrier2::default()
+            .src_stage_mask(from.1)
+            .src_access_mask(from.2)
+            .dst_stage_mask(to.1)
+            .dst_access_mask(to.2)
+            .old_layout(from.0)
+            .new_layout(to.0)
+            .image(image.image)
+            .subresource_range(color_range())];
+        unsafe { self.shared.device.cmd_pipeline_barrier2(self.command_buffer, &vk::DependencyInfo::default().image_memory_barriers(&barrier)) };
+    }
+
+    fn whole_image(image: &Image) -> [vk::BufferImageCopy; 1] {
         let extent = image.extent();
-        let to_transfer = [vk::ImageMemoryBarrier2::default()
-            .src_stage_mask(vk::PipelineStageFlags2::NONE)
-            .dst_stage_mask(vk::PipelineStageFlags2::COPY)
-            .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-            .old_layout(vk::ImageLayout::UNDEFINED)
-            .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-            .image(image.image)
-            .subresource_range(color_range())];
-        let to_shader = [vk::ImageMemoryBarrier2::default()
-            .src_stage_mask(vk::PipelineStageFlags2::COPY)
-            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-            .dst_stage_mask(vk::PipelineStageFlags2::COMPUTE_SHADER)
-            .dst_access_mask(vk::AccessFlags2::SHADER_SAMPLED_READ)
-            .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-            .new_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
-            .image(image.image)
-            .subresource_range(color_range())];
-        let region = [vk::BufferImageCopy {
+        [vk::BufferImageCopy {
             buffer_offset: 0,
             buffer_row_length: 0,
             buffer_image_height: 0,
@@ -272,19 +268,41 @@ impl<'a> Recorder<'a> {
             },
             image_offset: vk::Offset3D::default(),
             image_extent: vk::Extent3D { width: extent[0], height: extent[1], depth: extent[2] },
-        }];
-        let device = &self.shared.device;
+        }]
+    }
+
+    /// Fills a whole image from `staging` and leaves it ready for shader reads.
+    pub(crate) fn upload_image(&mut self, staging: &'a Buffer, image: &'a Image) {
+        let transfer_dst = (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE);
+        self.image_barrier(image, (vk::ImageLayout::UNDEFINED, vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE), transfer_dst);
         unsafe {
-            device.cmd_pipeline_barrier2(self.command_buffer, &vk::DependencyInfo::default().image_memory_barriers(&to_transfer));
-            device.cmd_copy_buffer_to_image(
+            self.shared.device.cmd_copy_buffer_to_image(
                 self.command_buffer,
                 staging.buffer,
                 image.image,
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                &region,
-            );
-            device.cmd_pipeline_barrier2(self.command_buffer, &vk::DependencyInfo::default().image_memory_barriers(&to_shader));
-        }
+                &Self::whole_image(image),
+            )
+        };
+        let shader_read = (vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL, vk::PipelineStageFlags2::COMPUTE_SHADER, vk::AccessFlags2::SHADER_SAMPLED_READ);
+        self.image_barrier(image, transfer_dst, shader_read);
+    }
+
+    /// Copies a whole image into `readback` and returns it to shader-read layout.
+    pub(crate) fn download_image(&mut self, image: &'a Image, readback: &'a Buffer) {
+        let shader_read = (vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL, vk::PipelineStageFlags2::COMPUTE_SHADER, vk::AccessFlags2::SHADER_SAMPLED_READ);
+        let transfer_src = (vk::ImageLayout::TRANSFER_SRC_OPTIMAL, vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_READ);
+        self.image_barrier(image, shader_read, transfer_src);
+        unsafe {
+            self.shared.device.cmd_copy_image_to_buffer(
+                self.command_buffer,
+                image.image,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                readback.buffer,
+                &Self::whole_image(image),
+            )
+        };
+        self.image_barrier(image, transfer_src, shader_read);
     }
 
     /// Ends recording, submits, waits for completion and returns the scopes' GPU times.

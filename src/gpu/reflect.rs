@@ -23,6 +23,9 @@ pub struct Reflection {
     pub local_size: [u32; 3],
     pub push_constant_bytes: u32,
     pub spec_ids: Vec<u32>,
+    /// (binding, bytes) of each buffer block's fixed part (a trailing runtime array counts 0),
+    /// so tests can hold the Rust mirrors of GLSL structs to what the compiler laid out.
+    pub block_bytes: Vec<(u32, u32)>,
 }
 
 const OP_EXECUTION_MODE: u16 = 16;
@@ -195,10 +198,14 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
             (STORAGE_UNIFORM_CONSTANT, Some(Type::Sampler)) => DescriptorKind::Sampler,
             _ => return Err(bad(&format!("binding {binding} has a descriptor type this engine does not bind"))),
         };
+        if matches!(kind, DescriptorKind::StorageBuffer | DescriptorKind::UniformBuffer) {
+            reflection.block_bytes.push((binding, size_of(pointee, &types, &constants, &strides, &offsets)));
+        }
         reflection.bindings.push((set, binding, kind));
     }
     reflection.bindings.sort_by_key(|b| (b.0, b.1));
     reflection.spec_ids.sort_unstable();
+    reflection.block_bytes.sort_unstable();
     if reflection.local_size == [0, 0, 0] {
         return Err(bad("no LocalSize execution mode (is it a compute shader?)"));
     }

@@ -40,29 +40,49 @@ pub fn procedural_layout(name: &str, longest_side: Option<u32>) -> Result<([u32;
 }
 
 /// Evaluates `density` at every voxel centre, in coordinates normalised to [-1, 1] per
-/// axis, on all cores (z slabs per thread).
+/// axis, on all cores (z slabs per thread). Large volumes show a progress bar on a terminal.
 fn generate<T: Copy + Default + Send>(dims: [u32; 3], density: impl Fn([f64; 3]) -> f64 + Sync, store: impl Fn(f64) -> T + Sync) -> Vec<T> {
+    use std::io::IsTerminal;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
     let [w, h, d] = dims.map(|v| v as usize);
     let mut out = vec![T::default(); w * h * d];
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(d.max(1));
     let slab = d.div_ceil(threads) * w * h;
+    let slices_done = AtomicUsize::new(0);
+    let show_progress = w * h * d >= 8 << 20 && std::io::stderr().is_terminal();
     std::thread::scope(|scope| {
         for (chunk_index, chunk) in out.chunks_mut(slab.max(1)).enumerate() {
             let density = &density;
             let store = &store;
+            let slices_done = &slices_done;
             scope.spawn(move || {
                 let z0 = chunk_index * slab / (w * h);
-                for (i, voxel) in chunk.iter_mut().enumerate() {
-                    let x = i % w;
-                    let y = (i / w) % h;
-                    let z = z0 + i / (w * h);
-                    let p = [
-                        2.0 * (x as f64 + 0.5) / w as f64 - 1.0,
-                        2.0 * (y as f64 + 0.5) / h as f64 - 1.0,
-                        2.0 * (z as f64 + 0.5) / d as f64 - 1.0,
-                    ];
-                    *voxel = store(density(p));
+                for (slice, plane) in chunk.chunks_mut(w * h).enumerate() {
+                    let z = z0 + slice;
+                    for (i, voxel) in plane.iter_mut().enumerate() {
+                        let (x, y) = (i % w, i / w);
+                        let p = [
+                            2.0 * (x as f64 + 0.5) / w as f64 - 1.0,
+                            2.0 * (y as f64 + 0.5) / h as f64 - 1.0,
+                            2.0 * (z as f64 + 0.5) / d as f64 - 1.0,
+                        ];
+                        *voxel = store(density(p));
+                    }
+                    slices_done.fetch_add(1, Ordering::Relaxed);
                 }
+            });
+        }
+        if show_progress {
+            scope.spawn(|| loop {
+                let done = slices_done.load(Ordering::Relaxed);
+                let filled = done * 40 / d;
+                eprint!("\rgenerating {w}x{h}x{d} [{}{}] {:3}%", "#".repeat(filled), " ".repeat(40 - filled), done * 100 / d);
+                if done >= d {
+                    eprintln!();
+                    break;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(200));
             });
         }
     });
