@@ -171,4 +171,17 @@ mod tests {
             assert!(lut.iter().flatten().all(|v| v.is_finite() && (0.0..=1.0).contains(v)), "{name}");
         }
     }
+
+    #[test]
+    fn paraview_export_maps_data_units_onto_the_value_range() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paraview-bone.json");
+        let tf = TransferFunction::from_spec(path).unwrap();
+        assert_eq!(tf.domain, Domain::Source);
+        assert_eq!(tf.name, "bone (ParaView export)");
+        // Over a 0..255 source range the entry at data value 160 has the file's colour.
+        let lut = tf.lut(256, 1.0, (0.0, 255.0));
+        assert!((lut[160][0] - 1.0).abs() < 1e-6 && (lut[160][2] - 0.85).abs() < 1e-6);
+        assert!((lut[160][3] - 0.6).abs() < 1e-6);
+        assert_eq!(lut[30][3], 0.0);
+    }
 }
