@@ -10,6 +10,7 @@ pub mod gpu;
 pub mod raycast;
 pub mod reference;
 pub mod render;
+pub mod sort;
 pub mod stats;
 pub mod transfer;
 pub mod types;

@@ -119,12 +119,24 @@ impl Buffer {
     /// A device-local storage buffer holding `bytes`, uploaded through a staging buffer.
     pub fn with_data(ctx: &Context, name: &str, bytes: &[u8]) -> Result<Buffer, GpuError> {
         let buffer = Buffer::new(ctx, name, bytes.len() as u64, BufferUsage::Storage)?;
-        let mut staging = Buffer::new(ctx, &format!("{name}.staging"), bytes.len() as u64, BufferUsage::Upload)?;
-        staging.write(0, bytes)?;
-        let mut recorder = Recorder::new(ctx, &format!("upload {name}"))?;
-        recorder.copy_buffer(&staging, &buffer, bytes.len() as u64);
-        recorder.submit()?;
+        buffer.upload(ctx, bytes)?;
         Ok(buffer)
+    }
+
+    /// Replaces the start of a device-local buffer with `bytes` through a staging buffer.
+    pub fn upload(&self, ctx: &Context, bytes: &[u8]) -> Result<(), GpuError> {
+        if bytes.len() as u64 > self.size {
+            return Err(GpuError::Interface { kernel: self.name.clone(), problem: format!("upload of {} bytes into {}", bytes.len(), self.size) });
+        }
+        if bytes.is_empty() {
+            return Ok(());
+        }
+        let mut staging = Buffer::new(ctx, &format!("{}.staging", self.name), bytes.len() as u64, BufferUsage::Upload)?;
+        staging.write(0, bytes)?;
+        let mut recorder = Recorder::new(ctx, &format!("upload {}", self.name))?;
+        recorder.copy_buffer(&staging, self, bytes.len() as u64);
+        recorder.submit()?;
+        Ok(())
     }
 
     pub fn size(&self) -> u64 {

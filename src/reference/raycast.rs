@@ -1,4 +1,4 @@
-//! CPU references of the GPU stages, in f64, fed the same inputs as the kernels.
+//! Reference of the `raycast` stage, in f64, fed the same inputs as the kernel.
 //! `raycast` mirrors `glsl/raycast.comp` without empty-space skipping (which must not
 //! change the image), so agreement also checks that the skipping is exact.
 

@@ -1,0 +1,7 @@
+//! CPU references of the GPU stages, fed the same inputs as the kernels. Integer stages
+//! match exactly; float stages within the tolerance their tests state.
+
+pub mod raycast;
+pub mod sort;
+
+pub use raycast::{pcg_hash, raycast, sample_trilinear, slab_test, ReferencePixel};

@@ -1,0 +1,127 @@
+//! The `sort` stage: our own LSD radix sort of (key, value) pairs on the GPU, replacing the
+//! thesis' Thrust sort of leaf variances. Four stable 8-bit passes; subgroup ballots rank
+//! equal digits, subgroup scans build the prefix sums. Small inputs take one one-workgroup
+//! dispatch (`sort_small`); large ones three dispatches per pass (`sort_histogram`,
+//! `sort_scan`, `sort_scatter`). The CPU reference is `reference::sort`.
+
+use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
+use crate::shaders;
+
+/// Elements one workgroup of the multi-workgroup path owns (`SORT_BLOCK` in radix.glsl).
+pub const SORT_BLOCK: u32 = 128 * 8;
+
+/// Largest input the one-workgroup path takes by default.
+pub const SMALL_MAX: u32 = 16384;
+
+/// Which path a sort takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SortPath {
+    /// `sort_small` up to `SMALL_MAX` elements, the multi-workgroup path above.
+    Auto,
+    OneWorkgroup,
+    MultiWorkgroup,
+}
+
+/// Key/value arrays and the scratch a sort of up to `capacity` pairs needs.
+pub struct SortBuffers {
+    pub keys: Buffer,
+    pub values: Buffer,
+    scratch_keys: Buffer,
+    scratch_values: Buffer,
+    histogram: Buffer,
+    capacity: u32,
+}
+
+impl SortBuffers {
+    pub fn new(ctx: &Context, name: &str, capacity: u32) -> Result<SortBuffers, GpuError> {
+        let bytes = capacity.max(1) as u64 * 4;
+        let blocks = capacity.div_ceil(SORT_BLOCK).max(1) as u64;
+        Ok(SortBuffers {
+            keys: Buffer::new(ctx, &format!("{name}.keys"), bytes, BufferUsage::Storage)?,
+            values: Buffer::new(ctx, &format!("{name}.values"), bytes, BufferUsage::Storage)?,
+            scratch_keys: Buffer::new(ctx, &format!("{name}.scratch_keys"), bytes, BufferUsage::Storage)?,
+            scratch_values: Buffer::new(ctx, &format!("{name}.scratch_values"), bytes, BufferUsage::Storage)?,
+            histogram: Buffer::new(ctx, &format!("{name}.histogram"), 256 * blocks * 4, BufferUsage::Storage)?,
+            capacity,
+        })
+    }
+
+    pub fn capacity(&self) -> u32 {
+        self.capacity
+    }
+}
+
+/// The compiled sort kernels.
+pub struct RadixSort {
+    small: Kernel,
+    histogram: Kernel,
+    scan: Kernel,
+    scatter: Kernel,
+}
+
+impl RadixSort {
+    pub fn new(ctx: &Context) -> Result<RadixSort, GpuError> {
+        let info = ctx.info();
+        if info.min_subgroup_size.max(info.subgroup_size) < 8 || !info.subgroup_operations.contains(&"ballot") || !info.subgroup_operations.contains(&"arithmetic") {
+            return Err(GpuError::Unsupported(format!(
+                "the radix sort needs subgroups of at least 8 lanes with ballot and arithmetic operations (device: {} lanes, {:?})",
+                info.subgroup_size, info.subgroup_operations
+            )));
+        }
+        let storage = BindingKind::StorageBuffer;
+        let kernel = |name: &str, spirv: &[u8], bindings: &[BindingKind], push_constant_bytes: u32| {
+            Kernel::new(ctx, &KernelDesc { name, spirv, bindings, push_constant_bytes, spec_constants: &[] })
+        };
+        Ok(RadixSort {
+            small: kernel("sort_small", shaders::SORT_SMALL, &[storage; 4], 4)?,
+            histogram: kernel("sort_histogram", shaders::SORT_HISTOGRAM, &[storage; 2], 12)?,
+            scan: kernel("sort_scan", shaders::SORT_SCAN, &[storage; 1], 4)?,
+            scatter: kernel("sort_scatter", shaders::SORT_SCATTER, &[storage; 5], 12)?,
+        })
+    }
+
+    /// Records a stable sort of the first `count` pairs of `buffers` by key, in place.
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, buffers: &'a SortBuffers, count: u32, path: SortPath) {
+        debug_assert!(count <= buffers.capacity);
+        if count <= 1 {
+            return;
+        }
+        let one_workgroup = match path {
+            SortPath::Auto => count <= SMALL_MAX,
+            SortPath::OneWorkgroup => true,
+            SortPath::MultiWorkgroup => false,
+        };
+        if one_workgroup {
+            let bindings = [
+                Binding::Buffer(&buffers.keys),
+                Binding::Buffer(&buffers.values),
+                Binding::Buffer(&buffers.scratch_keys),
+                Binding::Buffer(&buffers.scratch_values),
+            ];
+            recorder.dispatch(&self.small, &bindings, bytemuck::bytes_of(&count), [128, 1, 1]);
+            recorder.barrier_compute_to_compute();
+            return;
+        }
+        let blocks = count.div_ceil(SORT_BLOCK);
+        let entries = 256 * blocks;
+        let mut from = (&buffers.keys, &buffers.values);
+        let mut to = (&buffers.scratch_keys, &buffers.scratch_values);
+        for pass in 0..4u32 {
+            let push = [count, pass * 8, blocks];
+            recorder.dispatch(&self.histogram, &[Binding::Buffer(from.0), Binding::Buffer(&buffers.histogram)], bytemuck::bytes_of(&push), [blocks * 128, 1, 1]);
+            recorder.barrier_compute_to_compute();
+            recorder.dispatch(&self.scan, &[Binding::Buffer(&buffers.histogram)], bytemuck::bytes_of(&entries), [128, 1, 1]);
+            recorder.barrier_compute_to_compute();
+            let bindings = [
+                Binding::Buffer(from.0),
+                Binding::Buffer(from.1),
+                Binding::Buffer(&buffers.histogram),
+                Binding::Buffer(to.0),
+                Binding::Buffer(to.1),
+            ];
+            recorder.dispatch(&self.scatter, &bindings, bytemuck::bytes_of(&push), [blocks * 128, 1, 1]);
+            recorder.barrier_compute_to_compute();
+            std::mem::swap(&mut from, &mut to);
+        }
+    }
+}
