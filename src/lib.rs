@@ -5,14 +5,18 @@
 //! ([`volume`], [`transfer`], [`camera`]), the GPU stages ([`raycast`]) with their CPU
 //! references ([`reference`]), and the renderers ([`render`]) that the command line sits on.
 
+pub mod assess;
 pub mod camera;
+pub mod condition;
 pub mod gpu;
 pub mod raycast;
 pub mod reference;
 pub mod render;
 pub mod sort;
+pub mod split_merge;
 pub mod stats;
 pub mod transfer;
+pub mod tree;
 pub mod types;
 pub mod volume;
 

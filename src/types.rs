@@ -52,3 +52,38 @@ const _: () = {
     assert!(offset_of!(RaycastParams, max_steps) == 200);
     assert!(offset_of!(RaycastParams, pad0) == 204);
 };
+
+/// Mirror of `TreeNode` in `glsl/shared/tree.glsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct TreeNode {
+    /// x0, y0, x1, y1 (exclusive), in pixels.
+    pub bounds: [u32; 4],
+    pub parent: u32,
+    pub child0: u32,
+    pub child1: u32,
+    pub leaf_pos: u32,
+}
+
+/// Mirror of `TreeHeader` in `glsl/shared/tree.glsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct TreeHeader {
+    pub root: u32,
+    pub merge_count: u32,
+    pub split_count: u32,
+    pub pad: u32,
+}
+
+const _: () = {
+    assert!(size_of::<TreeNode>() == 32);
+    assert!(offset_of!(TreeNode, bounds) == 0);
+    assert!(offset_of!(TreeNode, parent) == 16);
+    assert!(offset_of!(TreeNode, child0) == 20);
+    assert!(offset_of!(TreeNode, child1) == 24);
+    assert!(offset_of!(TreeNode, leaf_pos) == 28);
+    assert!(size_of::<TreeHeader>() == 16);
+    assert!(offset_of!(TreeHeader, root) == 0);
+    assert!(offset_of!(TreeHeader, merge_count) == 4);
+    assert!(offset_of!(TreeHeader, split_count) == 8);
+};

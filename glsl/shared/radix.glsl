@@ -8,6 +8,8 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_GOOGLE_include_directive : require
+#include "scan.glsl"
 
 #define RADIX 256u
 #define SORT_GROUP 128u
@@ -20,7 +22,6 @@
 
 shared uint sort_subgroup_counts[SORT_MAX_SUBGROUPS][RADIX];
 shared uint sort_running[RADIX];
-shared uint sort_partials[SORT_MAX_SUBGROUPS];
 
 // The lanes of this subgroup whose digit equals ours (9 bits: NO_DIGIT matches only itself).
 uvec4 digit_match(uint digit) {
@@ -39,22 +40,6 @@ void histogram_add(uint digit) {
     if (digit != NO_DIGIT && subgroupBallotFindLSB(same) == gl_SubgroupInvocationID) {
         atomicAdd(sort_running[digit], subgroupBallotBitCount(same));
     }
-}
-
-// Exclusive prefix sum of one value per invocation across the workgroup.
-uint workgroup_exclusive_add(uint value, out uint total) {
-    uint within = subgroupExclusiveAdd(value);
-    if (gl_SubgroupInvocationID == gl_SubgroupSize - 1u) sort_partials[gl_SubgroupID] = within + value;
-    barrier();
-    uint before = 0u;
-    total = 0u;
-    for (uint sg = 0u; sg < gl_NumSubgroups; ++sg) {
-        uint partial = sort_partials[sg];
-        if (sg < gl_SubgroupID) before += partial;
-        total += partial;
-    }
-    barrier();
-    return before + within;
 }
 
 // Stable destination of this invocation's element among the elements of this chunk and of

@@ -3,5 +3,6 @@
 
 pub mod raycast;
 pub mod sort;
+pub mod tree;
 
 pub use raycast::{pcg_hash, raycast, sample_trilinear, slab_test, ReferencePixel};

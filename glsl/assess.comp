@@ -1,0 +1,95 @@
+#version 460
+// assess: per-leaf luminance variance (thesis 2.4.2: the variance of the RGB vector, the sum
+// of the channels' variances) of the reconstructed image, one workgroup per leaf with subgroup
+// reductions. Sums are taken of differences from a pivot pixel, so a tile of values
+// 1000 +- 1e-3 keeps its variance in f32 where E[x^2] - E[x]^2 would cancel to noise.
+// Big tiles are estimated from every stride-th pixel, the phase rotating each iteration.
+// Writes the sort keys (order-preserving bits of the score) and values (leaf positions).
+// The order of the sort input rotates each iteration; see `tie_rotation`.
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#include "tree.glsl"
+
+#define ASSESS_GROUP 64u
+#define ASSESS_MAX_SUBGROUPS 64u
+layout(local_size_x = ASSESS_GROUP) in;
+
+// 0: plain variance, 1: weighted by tile area (thesis 3.2.2), 2: weighted except miss leaves (3.3.3).
+layout(constant_id = 0) const uint SCORE_MODE = 1u;
+
+layout(std430, set = 0, binding = 0) readonly buffer Nodes { TreeNode nodes[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Leaves { uint leaves[]; };
+layout(std430, set = 0, binding = 2) readonly buffer LeafState { uint leaf_state[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Image { vec4 image[]; };
+layout(std430, set = 0, binding = 4) writeonly buffer LeafScore { float leaf_score[]; };
+layout(std430, set = 0, binding = 5) writeonly buffer Keys { uint keys[]; };
+layout(std430, set = 0, binding = 6) writeonly buffer Values { uint values[]; };
+
+layout(push_constant) uniform Push {
+    uint leaf_count;
+    uint width;
+    uint iteration;
+    uint budget;      // most pixels evaluated per leaf and iteration; 0 = all
+    uint rotation;    // leaf position p goes to sort input (p + rotation) % leaf_count
+} push;
+
+shared vec4 partial_sum[ASSESS_MAX_SUBGROUPS];
+shared vec4 partial_square[ASSESS_MAX_SUBGROUPS];
+
+uint ordered_key(float value) {
+    uint bits = floatBitsToUint(value);
+    return (bits & 0x80000000u) != 0u ? ~bits : (bits | 0x80000000u);
+}
+
+void main() {
+    uint tid = gl_LocalInvocationIndex;
+    for (uint position = gl_WorkGroupID.x; position < push.leaf_count; position += gl_NumWorkGroups.x) {
+        TreeNode node = nodes[leaves[position]];
+        uint w = node.bounds.z - node.bounds.x;
+        uint area = node_area(node);
+        uint stride = (push.budget == 0u || area <= push.budget) ? 1u : (area + push.budget - 1u) / push.budget;
+        uint phase = push.iteration % stride;
+        uint evaluated = (area - phase + stride - 1u) / stride;
+        uint pivot_index = (node.bounds.y + phase / w) * push.width + node.bounds.x + phase % w;
+        vec3 pivot = image[pivot_index].rgb;
+        vec3 sum = vec3(0.0);
+        vec3 square = vec3(0.0);
+        for (uint k = tid; k < evaluated; k += ASSESS_GROUP) {
+            uint linear = k * stride + phase;
+            uint x = node.bounds.x + linear % w;
+            uint y = node.bounds.y + linear / w;
+            vec3 d = image[y * push.width + x].rgb - pivot;
+            sum += d;
+            square += d * d;
+        }
+        sum = subgroupAdd(sum);
+        square = subgroupAdd(square);
+        if (subgroupElect()) {
+            partial_sum[gl_SubgroupID] = vec4(sum, 0.0);
+            partial_square[gl_SubgroupID] = vec4(square, 0.0);
+        }
+        barrier();
+        if (tid == 0u) {
+            vec3 total_sum = vec3(0.0);
+            vec3 total_square = vec3(0.0);
+            for (uint sg = 0u; sg < gl_NumSubgroups; ++sg) {
+                total_sum += partial_sum[sg].xyz;
+                total_square += partial_square[sg].xyz;
+            }
+            float n = float(max(evaluated, 1u));
+            vec3 mean = total_sum / n;
+            vec3 variance = max(total_square / n - mean * mean, vec3(0.0));
+            float score = variance.r + variance.g + variance.b;
+            bool weighted = SCORE_MODE == 1u || (SCORE_MODE == 2u && leaf_state[position] != LEAF_MISS);
+            if (weighted) score *= float(area);
+            leaf_score[position] = score;
+            // Rotating where each leaf enters the stable sort rotates which of many equal
+            // scores (the empty background) rank lowest, so every such leaf gets its turn.
+            uint slot = (position + push.rotation) % push.leaf_count;
+            keys[slot] = ordered_key(score);
+            values[slot] = position;
+        }
+        barrier();
+    }
+}

@@ -1,0 +1,55 @@
+// The 2-d tree that tiles the image (thesis 3.2.1). Nodes live in a pool of 2L - 1 slots;
+// the leaf array holds the slot of each of the L leaves. Per-leaf data (score, hit state,
+// sample count) is indexed by leaf position. Mirrored by `frameless::types::{TreeNode, TreeHeader}`.
+#ifndef TREE_GLSL
+#define TREE_GLSL
+
+#define NONE 0xFFFFFFFFu
+
+struct TreeNode {
+    uvec4 bounds;     // x0, y0, x1, y1 (exclusive), pixels
+    uint parent;      // NONE at the root
+    uint child0;      // NONE at a leaf
+    uint child1;
+    uint leaf_pos;    // position in the leaf array, NONE for inner nodes
+};
+
+struct TreeHeader {
+    uint root;
+    uint merge_count;
+    uint split_count;
+    uint pad;
+};
+
+// Leaf states of the bounding-volume hit test (thesis 3.3.2), ordered so atomicMax moves
+// undefined -> miss -> hit and never back.
+#define LEAF_UNDEFINED 0u
+#define LEAF_MISS 1u
+#define LEAF_HIT 2u
+
+uint node_area(TreeNode n) {
+    return (n.bounds.z - n.bounds.x) * (n.bounds.w - n.bounds.y);
+}
+
+// The k-d split rule: halve the longer side (x on ties); a side of 1 pixel cannot be halved.
+// Returns false when the node cannot be split.
+bool split_bounds(uvec4 b, out uvec4 first, out uvec4 second) {
+    uint w = b.z - b.x;
+    uint h = b.w - b.y;
+    first = b;
+    second = b;
+    if (w >= h) {
+        if (w < 2u) return false;
+        uint mid = b.x + w / 2u;
+        first.z = mid;
+        second.x = mid;
+    } else {
+        if (h < 2u) return false;
+        uint mid = b.y + h / 2u;
+        first.w = mid;
+        second.y = mid;
+    }
+    return true;
+}
+
+#endif

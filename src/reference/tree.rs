@@ -1,0 +1,144 @@
+//! References of the tree stages: `assess` in f64, and the integer tree update
+//! (`sort` -> `condition` -> `split_merge`), which must reproduce the GPU's tree exactly.
+
+use super::sort::{ordered_key, sort_pairs};
+use crate::tree::{area, split_bounds, ScoreMode, Tree, TreeLimits, LEAF_MISS, LEAF_UNDEFINED, NONE};
+use crate::types::TreeNode;
+
+/// Score of every leaf position, as `assess.comp` computes it, in f64.
+pub fn assess(tree: &Tree, image: &[[f32; 4]], iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f64> {
+    tree.leaves
+        .iter()
+        .enumerate()
+        .map(|(position, &slot)| {
+            let b = tree.nodes[slot as usize].bounds;
+            let w = b[2] - b[0];
+            let tile = area(b);
+            let stride = if budget == 0 || tile <= budget { 1 } else { tile.div_ceil(budget) };
+            let phase = iteration % stride;
+            // Two passes in f64: the mean, then the squared deviations.
+            let pixels: Vec<[f32; 4]> = (phase..tile)
+                .step_by(stride as usize)
+                .map(|linear| image[((b[1] + linear / w) * tree.width + b[0] + linear % w) as usize])
+                .collect();
+            let n = pixels.len().max(1) as f64;
+            let variance: f64 = (0..3)
+                .map(|ch| {
+                    let mean = pixels.iter().map(|p| p[ch] as f64).sum::<f64>() / n;
+                    pixels.iter().map(|p| (p[ch] as f64 - mean).powi(2)).sum::<f64>() / n
+                })
+                .sum();
+            let weighted = match mode {
+                ScoreMode::Variance => false,
+                ScoreMode::Weighted => true,
+                ScoreMode::WeightedHitCheck => tree.leaf_state[position] != LEAF_MISS,
+            };
+            if weighted {
+                variance * tile as f64
+            } else {
+                variance
+            }
+        })
+        .collect()
+}
+
+/// Counts of one tree update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct UpdateCounts {
+    pub merges: u32,
+    pub splits: u32,
+}
+
+/// The sort input `assess` writes: leaf position p's key and p at (p + rotation) % L.
+pub fn sort_input(keys_by_position: &[u32], rotation: u32) -> (Vec<u32>, Vec<u32>) {
+    let n = keys_by_position.len();
+    let mut keys = vec![0u32; n];
+    let mut values = vec![0u32; n];
+    for (p, &key) in keys_by_position.iter().enumerate() {
+        let slot = (p + rotation as usize) % n;
+        keys[slot] = key;
+        values[slot] = p as u32;
+    }
+    (keys, values)
+}
+
+/// sort -> condition -> split_merge on the CPU, from the sort key of each leaf position and
+/// the tie rotation of the iteration.
+pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: &TreeLimits) -> UpdateCounts {
+    let leaf_count = tree.leaves.len() as u32;
+    let (input_keys, input_values) = sort_input(keys_by_position, rotation);
+    let (sorted_keys, sorted_values) = sort_pairs(&input_keys, &input_values);
+    let ops = limits.ops.min(leaf_count / 2);
+    if ops == 0 {
+        return UpdateCounts::default();
+    }
+    let mut rank = vec![0u32; leaf_count as usize];
+    for (r, &p) in sorted_values.iter().enumerate() {
+        rank[p as usize] = r as u32;
+    }
+    let threshold = sorted_keys[ops as usize - 1];
+    let mut merge_list = Vec::new();
+    let mut split_list = Vec::new();
+    for r in 0..ops as usize {
+        let position = sorted_values[r];
+        let slot = tree.leaves[position as usize];
+        let parent_slot = tree.nodes[slot as usize].parent;
+        if parent_slot != NONE {
+            let parent = tree.nodes[parent_slot as usize];
+            if parent.child0 == slot {
+                let sibling = tree.nodes[parent.child1 as usize];
+                if sibling.child0 == NONE && sorted_keys[rank[sibling.leaf_pos as usize] as usize] <= threshold && area(parent.bounds) <= limits.max_area {
+                    merge_list.push(position);
+                }
+            }
+        }
+        let high = leaf_count as usize - 1 - r;
+        let split_position = sorted_values[high];
+        if sorted_keys[high] > threshold {
+            if let Some((a, b)) = split_bounds(tree.nodes[tree.leaves[split_position as usize] as usize].bounds) {
+                if area(a).min(area(b)) >= limits.min_area {
+                    split_list.push(split_position);
+                }
+            }
+        }
+    }
+    let pairs = merge_list.len().min(split_list.len());
+    for k in 0..pairs {
+        let left_position = merge_list[k];
+        let left = tree.leaves[left_position as usize];
+        let parent_slot = tree.nodes[left as usize].parent;
+        let parent = tree.nodes[parent_slot as usize];
+        let sibling = parent.child1;
+        let sibling_position = tree.nodes[sibling as usize].leaf_pos;
+        tree.nodes[sibling as usize] = TreeNode { bounds: parent.bounds, parent: parent.parent, child0: NONE, child1: NONE, leaf_pos: sibling_position };
+        let grandparent = parent.parent;
+        if grandparent == NONE {
+            tree.root = sibling;
+        } else if tree.nodes[grandparent as usize].child0 == parent_slot {
+            tree.nodes[grandparent as usize].child0 = sibling;
+        } else {
+            tree.nodes[grandparent as usize].child1 = sibling;
+        }
+        tree.leaf_state[sibling_position as usize] = LEAF_UNDEFINED;
+
+        let split_position = split_list[k];
+        let node = tree.leaves[split_position as usize];
+        let (first, second) = split_bounds(tree.nodes[node as usize].bounds).expect("split candidates can be split");
+        tree.nodes[left as usize] = TreeNode { bounds: first, parent: node, child0: NONE, child1: NONE, leaf_pos: split_position };
+        tree.nodes[parent_slot as usize] = TreeNode { bounds: second, parent: node, child0: NONE, child1: NONE, leaf_pos: left_position };
+        let n = &mut tree.nodes[node as usize];
+        n.child0 = left;
+        n.child1 = parent_slot;
+        n.leaf_pos = NONE;
+        tree.leaves[split_position as usize] = left;
+        tree.leaves[left_position as usize] = parent_slot;
+        tree.leaf_state[split_position as usize] = LEAF_UNDEFINED;
+        tree.leaf_state[left_position as usize] = LEAF_UNDEFINED;
+    }
+    UpdateCounts { merges: merge_list.len() as u32, splits: split_list.len() as u32 }
+}
+
+/// Sort keys of f32 scores.
+pub fn keys_of(scores: &[f32]) -> Vec<u32> {
+    scores.iter().map(|&s| ordered_key(s)).collect()
+}

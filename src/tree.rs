@@ -1,0 +1,238 @@
+//! The 2-d tree that tiles the image (thesis 3.2.1): the plain-data tree with its initial
+//! build and invariants, and its GPU buffers. The stages that change it are `assess`,
+//! `sort`, `condition` and `split_merge`.
+
+use crate::gpu::{Buffer, BufferUsage, Context, GpuError};
+use crate::types::{TreeHeader, TreeNode};
+
+/// No node (a root's parent, a leaf's children, an inner node's leaf position).
+pub const NONE: u32 = u32::MAX;
+
+/// Leaf states of the bounding-volume hit test (thesis 3.3.2), in atomicMax order.
+pub const LEAF_UNDEFINED: u32 = 0;
+pub const LEAF_MISS: u32 = 1;
+pub const LEAF_HIT: u32 = 2;
+
+/// How a leaf's score is computed from its luminance variance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScoreMode {
+    /// Variance (thesis 2.4.2).
+    Variance = 0,
+    /// Variance times tile area (thesis 3.2.2).
+    Weighted = 1,
+    /// Weighted, except leaves in the miss state (thesis 3.3.3).
+    WeightedHitCheck = 2,
+}
+
+/// Size limits and the number of leaves examined per iteration for each operation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TreeLimits {
+    /// Smallest tile a split may create, in pixels.
+    pub min_area: u32,
+    /// Largest tile a merge may create, in pixels.
+    pub max_area: u32,
+    /// The x lowest leaves are checked for merging, the x highest for splitting.
+    pub ops: u32,
+}
+
+impl TreeLimits {
+    /// Defaults after the thesis (3.2.4): with t = samples / L, a tile of t pixels is the
+    /// smallest that may still be split (so the children are at least t/2). Requiring children
+    /// of t would forbid every split of a balanced tiling at sample ratios above 1/2, and
+    /// merges only happen paired with splits. No upper limit; x = L/32.
+    pub fn for_budget(width: u32, height: u32, leaves: u32, samples: u32) -> TreeLimits {
+        TreeLimits {
+            min_area: (samples / leaves.max(1) / 2).max(1),
+            max_area: width * height,
+            ops: (leaves / 32).clamp(1, (leaves / 2).max(1)),
+        }
+    }
+}
+
+/// Halves the longer side (x on ties); `None` when that side is a single pixel.
+pub fn split_bounds(b: [u32; 4]) -> Option<([u32; 4], [u32; 4])> {
+    let (w, h) = (b[2] - b[0], b[3] - b[1]);
+    if w >= h {
+        (w >= 2).then(|| {
+            let mid = b[0] + w / 2;
+            ([b[0], b[1], mid, b[3]], [mid, b[1], b[2], b[3]])
+        })
+    } else {
+        (h >= 2).then(|| {
+            let mid = b[1] + h / 2;
+            ([b[0], b[1], b[2], mid], [b[0], mid, b[2], b[3]])
+        })
+    }
+}
+
+pub fn area(b: [u32; 4]) -> u32 {
+    (b[2] - b[0]) * (b[3] - b[1])
+}
+
+/// The tree as plain data, laid out exactly as on the GPU.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Tree {
+    pub width: u32,
+    pub height: u32,
+    pub nodes: Vec<TreeNode>,
+    /// Node slot of each leaf position.
+    pub leaves: Vec<u32>,
+    pub root: u32,
+    /// Hit state per leaf position.
+    pub leaf_state: Vec<u32>,
+}
+
+impl Tree {
+    /// A balanced tiling of `width` x `height` with `leaf_count` leaves, splitting leaves
+    /// breadth first; 2L - 1 node slots.
+    pub fn build(width: u32, height: u32, leaf_count: u32) -> Result<Tree, String> {
+        if width == 0 || height == 0 {
+            return Err("the image must be at least 1x1 pixels".into());
+        }
+        if leaf_count == 0 || leaf_count as u64 > width as u64 * height as u64 {
+            return Err(format!("{leaf_count} leaves cannot tile a {width}x{height} image: use 1 .. {} leaves", width as u64 * height as u64));
+        }
+        let leaf = |bounds, parent, leaf_pos| TreeNode { bounds, parent, child0: NONE, child1: NONE, leaf_pos };
+        let mut nodes = vec![leaf([0, 0, width, height], NONE, 0)];
+        let mut leaves = vec![0u32];
+        // Breadth first: split leaves in the order they were made, so the tiling is balanced.
+        let mut queue = std::collections::VecDeque::from([0usize]);
+        while leaves.len() < leaf_count as usize {
+            let Some(position) = queue.pop_front() else {
+                return Err(format!("{leaf_count} leaves cannot tile a {width}x{height} image"));
+            };
+            let slot = leaves[position];
+            let Some((first, second)) = split_bounds(nodes[slot as usize].bounds) else { continue };
+            let (a, b) = (nodes.len() as u32, nodes.len() as u32 + 1);
+            let new_position = leaves.len();
+            nodes.push(leaf(first, slot, position as u32));
+            nodes.push(leaf(second, slot, new_position as u32));
+            let n = &mut nodes[slot as usize];
+            n.child0 = a;
+            n.child1 = b;
+            n.leaf_pos = NONE;
+            leaves[position] = a;
+            leaves.push(b);
+            queue.push_back(position);
+            queue.push_back(new_position);
+        }
+        let count = leaves.len();
+        Ok(Tree { width, height, nodes, leaves, root: 0, leaf_state: vec![LEAF_UNDEFINED; count] })
+    }
+
+    /// Checks the invariants: the leaves tile the image exactly, every leaf position is
+    /// consistent, parent/child links agree, children halve their parent, and every leaf's
+    /// area lies in `area_range` when given.
+    pub fn check(&self, area_range: Option<(u32, u32)>) -> Result<(), String> {
+        let mut cover = vec![0u8; (self.width * self.height) as usize];
+        for (position, &slot) in self.leaves.iter().enumerate() {
+            let node = self.nodes.get(slot as usize).ok_or(format!("leaf {position} points past the pool"))?;
+            if node.leaf_pos != position as u32 || node.child0 != NONE || node.child1 != NONE {
+                return Err(format!("leaf position {position} (slot {slot}) is inconsistent: {node:?}"));
+            }
+            let b = node.bounds;
+            if b[0] >= b[2] || b[1] >= b[3] || b[2] > self.width || b[3] > self.height {
+                return Err(format!("leaf {position} has bad bounds {b:?}"));
+            }
+            for y in b[1]..b[3] {
+                for x in b[0]..b[2] {
+                    let c = &mut cover[(y * self.width + x) as usize];
+                    *c += 1;
+                    if *c > 1 {
+                        return Err(format!("pixel ({x}, {y}) is covered twice"));
+                    }
+                }
+            }
+        }
+        if let Some(p) = cover.iter().position(|&c| c == 0) {
+            return Err(format!("pixel ({}, {}) is covered by no leaf", p as u32 % self.width, p as u32 / self.width));
+        }
+        // Walk from the root: every reachable inner node has two children that halve it.
+        let mut stack = vec![self.root];
+        let mut reached_leaves = 0;
+        let mut visited = 0;
+        while let Some(slot) = stack.pop() {
+            visited += 1;
+            if visited > self.nodes.len() {
+                return Err("the tree has a cycle".into());
+            }
+            let node = self.nodes[slot as usize];
+            if node.child0 == NONE {
+                reached_leaves += 1;
+                continue;
+            }
+            let expected = split_bounds(node.bounds).ok_or(format!("inner node {slot} cannot have been split"))?;
+            for (child, bounds) in [(node.child0, expected.0), (node.child1, expected.1)] {
+                let c = self.nodes.get(child as usize).ok_or(format!("node {slot} has child {child} past the pool"))?;
+                if c.parent != slot || c.bounds != bounds {
+                    return Err(format!("node {slot}'s child {child} disagrees: parent {}, bounds {:?} vs {:?}", c.parent, c.bounds, bounds));
+                }
+                stack.push(child);
+            }
+        }
+        if reached_leaves != self.leaves.len() {
+            return Err(format!("{reached_leaves} leaves reachable from the root, {} in the leaf array", self.leaves.len()));
+        }
+        if let Some((min, max)) = area_range {
+            for &slot in &self.leaves {
+                let a = area(self.nodes[slot as usize].bounds);
+                if a < min || a > max {
+                    return Err(format!("a leaf of {a} pixels is outside the size limits {min} ..= {max}"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The tree on the GPU, with the per-leaf arrays and the lists `condition` fills.
+pub struct TreeBuffers {
+    pub nodes: Buffer,
+    pub leaves: Buffer,
+    pub header: Buffer,
+    pub leaf_state: Buffer,
+    pub leaf_score: Buffer,
+    pub leaf_rank: Buffer,
+    pub merge_list: Buffer,
+    pub split_list: Buffer,
+    pub leaf_count: u32,
+}
+
+impl TreeBuffers {
+    pub fn new(ctx: &Context, tree: &Tree) -> Result<TreeBuffers, GpuError> {
+        let leaf_count = tree.leaves.len() as u32;
+        let per_leaf = leaf_count as u64 * 4;
+        let buffers = TreeBuffers {
+            nodes: Buffer::new(ctx, "tree.nodes", (2 * leaf_count as u64) * 32, BufferUsage::Storage)?,
+            leaves: Buffer::new(ctx, "tree.leaves", per_leaf, BufferUsage::Storage)?,
+            header: Buffer::new(ctx, "tree.header", 16, BufferUsage::Storage)?,
+            leaf_state: Buffer::new(ctx, "tree.leaf_state", per_leaf, BufferUsage::Storage)?,
+            leaf_score: Buffer::new(ctx, "tree.leaf_score", per_leaf, BufferUsage::Storage)?,
+            leaf_rank: Buffer::new(ctx, "tree.leaf_rank", per_leaf, BufferUsage::Storage)?,
+            merge_list: Buffer::new(ctx, "tree.merge_list", per_leaf, BufferUsage::Storage)?,
+            split_list: Buffer::new(ctx, "tree.split_list", per_leaf, BufferUsage::Storage)?,
+            leaf_count,
+        };
+        buffers.upload(ctx, tree)?;
+        Ok(buffers)
+    }
+
+    /// Replaces the GPU tree with `tree` (same leaf count).
+    pub fn upload(&self, ctx: &Context, tree: &Tree) -> Result<(), GpuError> {
+        self.nodes.upload(ctx, bytemuck::cast_slice(&tree.nodes))?;
+        self.leaves.upload(ctx, bytemuck::cast_slice(&tree.leaves))?;
+        self.leaf_state.upload(ctx, bytemuck::cast_slice(&tree.leaf_state))?;
+        let header = TreeHeader { root: tree.root, ..TreeHeader::default() };
+        self.header.upload(ctx, bytemuck::bytes_of(&header))
+    }
+
+    /// Reads the GPU tree back (tests and debugging only, never inside the frame loop).
+    pub fn download(&self, ctx: &Context, width: u32, height: u32) -> Result<(Tree, TreeHeader), GpuError> {
+        let n = self.leaf_count as usize;
+        let nodes: Vec<TreeNode> = bytemuck::pod_collect_to_vec(&self.nodes.download(ctx)?[..(2 * n - 1) * 32]);
+        let leaves: Vec<u32> = bytemuck::pod_collect_to_vec(&self.leaves.download(ctx)?[..n * 4]);
+        let leaf_state: Vec<u32> = bytemuck::pod_collect_to_vec(&self.leaf_state.download(ctx)?[..n * 4]);
+        let header: TreeHeader = bytemuck::pod_read_unaligned(&self.header.download(ctx)?[..16]);
+        Ok((Tree { width, height, nodes, leaves, root: header.root, leaf_state }, header))
+    }
+}

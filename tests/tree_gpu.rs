@@ -1,0 +1,194 @@
+//! The tree stages: `assess` against its f64 reference (including the cancellation-prone
+//! tile), and the integer tree update (sort -> condition -> split_merge) against the CPU
+//! reference, exactly, plus the tree's invariants over 10^5 randomized iterations.
+
+mod common;
+
+use common::{assert_validation_clean, gpu};
+use frameless::assess::{tie_rotation, Assess};
+use frameless::condition::Condition;
+use frameless::gpu::{Buffer, Context, Recorder};
+use frameless::reference::tree::{self as reference, keys_of};
+use frameless::sort::{RadixSort, SortBuffers, SortPath};
+use frameless::split_merge::SplitMerge;
+use frameless::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits, LEAF_HIT, LEAF_MISS};
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u32 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 16) as u32
+    }
+    fn unit(&mut self) -> f32 {
+        (self.next() >> 8) as f32 / 16_777_216.0
+    }
+}
+
+/// Random scores with many ties, as real tiles produce (empty background tiles score 0).
+fn random_scores(rng: &mut Rng, count: usize) -> Vec<f32> {
+    (0..count).map(|_| if rng.next() % 3 == 0 { 0.0 } else { (rng.next() % 50) as f32 * 0.25 }).collect()
+}
+
+/// Scores of a scene: a disc at (cx, cy) that moves each iteration scores by area and noise,
+/// the background scores 0.
+fn scene_scores(rng: &mut Rng, tree: &Tree, iteration: u32) -> Vec<f32> {
+    let t = iteration as f32 * 0.01;
+    let (cx, cy) = (tree.width as f32 * (0.5 + 0.3 * t.cos()), tree.height as f32 * (0.5 + 0.3 * (1.3 * t).sin()));
+    let radius = tree.width.min(tree.height) as f32 * 0.25;
+    tree.leaves
+        .iter()
+        .map(|&slot| {
+            let b = tree.nodes[slot as usize].bounds;
+            let (x, y) = ((b[0] + b[2]) as f32 / 2.0, (b[1] + b[3]) as f32 / 2.0);
+            let inside = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt() < radius;
+            if inside { frameless::tree::area(b) as f32 * (0.5 + rng.unit()) } else { 0.0 }
+        })
+        .collect()
+}
+
+#[test]
+fn tree_invariants_hold_over_a_hundred_thousand_iterations() {
+    let mut tree = Tree::build(96, 64, 64).unwrap();
+    let limits = TreeLimits { min_area: 4, max_area: 2048, ops: 8 };
+    let initial_max = tree.leaves.iter().map(|&s| frameless::tree::area(tree.nodes[s as usize].bounds)).max().unwrap();
+    tree.check(Some((limits.min_area, initial_max.max(limits.max_area)))).unwrap();
+    let mut rng = Rng(0x5eed);
+    let (mut merges, mut pairs) = (0u64, 0u64);
+    for iteration in 0..100_000u32 {
+        let scores = if iteration % 2 == 0 { scene_scores(&mut rng, &tree, iteration) } else { random_scores(&mut rng, tree.leaves.len()) };
+        let keys = keys_of(&scores);
+        let counts = reference::update(&mut tree, &keys, tie_rotation(iteration, 64), &limits);
+        merges += counts.merges as u64;
+        pairs += counts.merges.min(counts.splits) as u64;
+        assert_eq!(tree.leaves.len(), 64, "iteration {iteration}: the leaf count changed");
+        if let Err(e) = tree.check(Some((limits.min_area, initial_max.max(limits.max_area)))) {
+            panic!("iteration {iteration}: {e}");
+        }
+    }
+    assert!(pairs > 10_000, "the property test must actually change the tree ({pairs} pairs, {merges} merge candidates)");
+}
+
+fn gpu_update(ctx: &Context, stages: &(RadixSort, Condition, SplitMerge), tree: &TreeBuffers, sort: &SortBuffers, keys: &[u32], rotation: u32, limits: &TreeLimits, path: SortPath) {
+    let (input_keys, input_values) = reference::sort_input(keys, rotation);
+    sort.keys.upload(ctx, bytemuck::cast_slice(&input_keys)).unwrap();
+    sort.values.upload(ctx, bytemuck::cast_slice(&input_values)).unwrap();
+    let mut recorder = Recorder::new(ctx, "tree update test").unwrap();
+    recorder.scope("sort", |r| stages.0.record(r, sort, tree.leaf_count, path));
+    recorder.scope("condition", |r| stages.1.record(r, tree, sort, limits));
+    recorder.scope("split_merge", |r| stages.2.record(r, tree));
+    recorder.submit().unwrap();
+}
+
+#[test]
+fn gpu_tree_update_reproduces_the_cpu_reference_exactly() {
+    let (_guard, ctx) = gpu();
+    let stages = (RadixSort::new(ctx).unwrap(), Condition::new(ctx).unwrap(), SplitMerge::new(ctx).unwrap());
+    let mut rng = Rng(42);
+    for (width, height, leaves, iterations, path) in [(160, 120, 256, 300, SortPath::Auto), (1024, 768, 1024, 20, SortPath::Auto), (512, 512, 32768, 3, SortPath::MultiWorkgroup)] {
+        let mut tree = Tree::build(width, height, leaves).unwrap();
+        for (i, state) in tree.leaf_state.iter_mut().enumerate() {
+            *state = [LEAF_MISS, LEAF_HIT][i % 2];
+        }
+        let limits = TreeLimits::for_budget(width, height, leaves, width * height * 3 / 4);
+        let buffers = TreeBuffers::new(ctx, &tree).unwrap();
+        let sort = SortBuffers::new(ctx, "tree_test", leaves).unwrap();
+        let mut changed = 0;
+        for iteration in 0..iterations as u32 {
+            let scores = if iteration % 2 == 0 { scene_scores(&mut rng, &tree, iteration) } else { random_scores(&mut rng, leaves as usize) };
+            let keys = keys_of(&scores);
+            let rotation = tie_rotation(iteration, leaves);
+            gpu_update(ctx, &stages, &buffers, &sort, &keys, rotation, &limits, path);
+            let counts = reference::update(&mut tree, &keys, rotation, &limits);
+            changed += counts.merges.min(counts.splits);
+            let (gpu_tree, header) = buffers.download(ctx, width, height).unwrap();
+            assert_eq!((header.merge_count, header.split_count), (counts.merges, counts.splits), "{leaves} leaves, iteration {iteration}: candidate counts");
+            assert!(gpu_tree == tree, "{leaves} leaves, iteration {iteration}: the GPU tree differs from the CPU reference");
+            tree.check(None).unwrap();
+        }
+        assert!(changed > 0, "{leaves} leaves: no pair was carried out");
+    }
+    assert_validation_clean(ctx);
+}
+
+fn assess_on_gpu(ctx: &Context, tree: &Tree, image: &[[f32; 4]], iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f32> {
+    let buffers = TreeBuffers::new(ctx, tree).unwrap();
+    let sort = SortBuffers::new(ctx, "assess_test", tree.leaves.len() as u32).unwrap();
+    let image_buffer = Buffer::with_data(ctx, "assess_test.image", bytemuck::cast_slice(image)).unwrap();
+    let assess = Assess::new(ctx, mode).unwrap();
+    let mut recorder = Recorder::new(ctx, "assess test").unwrap();
+    recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, tree.width, iteration, budget, &sort));
+    recorder.submit().unwrap();
+    let scores: Vec<f32> = bytemuck::pod_collect_to_vec(&buffers.leaf_score.download(ctx).unwrap()[..tree.leaves.len() * 4]);
+    let keys: Vec<u32> = bytemuck::pod_collect_to_vec(&sort.keys.download(ctx).unwrap()[..tree.leaves.len() * 4]);
+    let values: Vec<u32> = bytemuck::pod_collect_to_vec(&sort.values.download(ctx).unwrap()[..tree.leaves.len() * 4]);
+    let expected = reference::sort_input(&keys_of(&scores), tie_rotation(iteration, tree.leaves.len() as u32));
+    assert!((keys, values) == expected, "the sort input is the ordered bits of the scores, rotated");
+    scores
+}
+
+#[test]
+fn assess_matches_the_f64_reference() {
+    let (_guard, ctx) = gpu();
+    let (width, height) = (200, 150);
+    let mut rng = Rng(7);
+    // Smooth regions, an edge and noise, so the variance varies across tiles.
+    let image: Vec<[f32; 4]> = (0..width * height)
+        .map(|i| {
+            let (x, y) = ((i % width) as f32, (i / width) as f32);
+            let edge = if x + 0.5 * y > 140.0 { 0.8 } else { 0.1 };
+            [edge + 0.05 * rng.unit(), 0.3 + 0.002 * x, (0.5 * (y / 20.0).sin()).abs(), 1.0]
+        })
+        .collect();
+    let mut tree = Tree::build(width, height, 100).unwrap();
+    for (i, state) in tree.leaf_state.iter_mut().enumerate() {
+        *state = [LEAF_MISS, LEAF_HIT, 0][i % 3];
+    }
+    // Relative 1e-4 of the score plus 1e-6 per pixel of the tile: f32 sums of up to 300 terms.
+    for mode in [ScoreMode::Variance, ScoreMode::Weighted, ScoreMode::WeightedHitCheck] {
+        for (iteration, budget) in [(0, 0), (5, 64), (6, 64), (11, 17)] {
+            let gpu_scores = assess_on_gpu(ctx, &tree, &image, iteration, budget, mode);
+            let expected = reference::assess(&tree, &image, iteration, budget, mode);
+            for (position, (&g, &e)) in gpu_scores.iter().zip(&expected).enumerate() {
+                let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
+                let bound = 1e-4 * e.abs() + 1e-6 * tile;
+                assert!(g.is_finite() && (g as f64 - e).abs() <= bound, "{mode:?} budget {budget} leaf {position}: GPU {g} vs {e} (bound {bound:e})");
+            }
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn assess_is_stable_where_the_naive_formula_cancels() {
+    let (_guard, ctx) = gpu();
+    let (width, height) = (1000, 1000);
+    let mut rng = Rng(1234);
+    let image: Vec<[f32; 4]> = (0..width * height)
+        .map(|_| {
+            let v = 1000.0 + 2e-3 * (rng.unit() - 0.5);
+            [v, v, v, 1.0]
+        })
+        .collect();
+    let tree = Tree::build(width, height, 1).unwrap();
+    let gpu_score = assess_on_gpu(ctx, &tree, &image, 0, 0, ScoreMode::Variance)[0] as f64;
+    let expected = reference::assess(&tree, &image, 0, 0, ScoreMode::Variance)[0];
+    // Exact two-pass variance of the same f32 values, for the bound.
+    let n = image.len() as f64;
+    let mean = image.iter().map(|p| p[0] as f64).sum::<f64>() / n;
+    let exact = 3.0 * image.iter().map(|p| (p[0] as f64 - mean).powi(2)).sum::<f64>() / n;
+    assert!((expected - exact).abs() / exact < 1e-6, "the f64 reference itself: {expected} vs {exact}");
+    let relative = (gpu_score - exact).abs() / exact;
+    assert!(relative < 1e-3, "GPU variance {gpu_score:e} vs exact {exact:e}: relative error {relative:e}");
+    // The naive single-pass formula in f32 is useless here, which is why assess shifts.
+    let (mut sum, mut square) = (0f32, 0f32);
+    for p in &image {
+        sum += p[0];
+        square += p[0] * p[0];
+    }
+    let naive = 3.0 * (square / n as f32 - (sum / n as f32).powi(2)) as f64;
+    assert!((naive - exact).abs() / exact > 0.5, "naive f32 would have passed ({naive:e}), so this test would prove nothing");
+    assert_validation_clean(ctx);
+}
