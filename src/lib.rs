@@ -8,10 +8,15 @@
 pub mod assess;
 pub mod camera;
 pub mod condition;
+pub mod deep_buffer;
+pub mod frameless;
 pub mod gpu;
 pub mod raycast;
+pub mod reconstruct;
 pub mod reference;
 pub mod render;
+pub mod sample;
+pub mod scene;
 pub mod sort;
 pub mod split_merge;
 pub mod stats;

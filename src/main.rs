@@ -12,6 +12,11 @@ use frameless::gpu::{Context, ContextOptions};
 use frameless::raycast::{RaycastSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
 use frameless::transfer::{TransferFunction, PRESETS};
+use frameless::frameless::{FramelessRenderer, FramelessSettings, STAGES};
+use frameless::sample::Distribution;
+use frameless::scene::Motion;
+use frameless::stats::Summary;
+use frameless::tree::ScoreMode;
 use frameless::volume::{DataType, Endian, RawLayout, VolumeSpec};
 
 #[derive(Parser)]
@@ -33,10 +38,71 @@ enum Command {
     },
     /// Render one framed image of a volume to a PNG and print the GPU time of each stage.
     Render(RenderArgs),
+    /// Run the adaptive frameless renderer for a number of iterations: PNG frames, a CSV of
+    /// per-iteration stage times and a JSON summary (mean, sigma, min, max per stage).
+    Run(RunArgs),
 }
 
 #[derive(Args)]
 struct RenderArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Output PNG.
+    #[arg(long, default_value = "frameless.png")]
+    out: PathBuf,
+    /// Print one JSON object on stdout instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Iterations to run.
+    #[arg(long, default_value_t = 100)]
+    iterations: u32,
+    /// Camera path: static, rotate:DEG, shift:DX,DY, sudden_shift:DX,DY@ITER,
+    /// gradual_shift:DX,DY@START+DURATION, zoom:FACTOR (per iteration; shifts in world units).
+    #[arg(long, default_value = "static", allow_hyphen_values = true)]
+    motion: String,
+    /// Samples per iteration as a fraction of the pixels.
+    #[arg(long, default_value_t = 0.75)]
+    ratio: f64,
+    /// Sampling distribution: random, tiles or coherent.
+    #[arg(long, default_value = "coherent")]
+    distribution: String,
+    /// Leaves of the 2-d tree.
+    #[arg(long, default_value_t = 1024)]
+    leaves: u32,
+    /// Deep-buffer depth (samples kept per pixel), 1 ..= 8.
+    #[arg(long, default_value_t = 1)]
+    depth: u32,
+    /// Tile score: variance, weighted, or weighted_hit (weighted, miss tiles unweighted).
+    #[arg(long, default_value = "weighted_hit")]
+    score: String,
+    /// Reconstruction filter (raw for now).
+    #[arg(long, default_value = "raw")]
+    filter: String,
+    /// Write a PNG every this many iterations (0: only the last).
+    #[arg(long, default_value_t = 0)]
+    every: u32,
+    /// Seed of the sampling hash.
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Draw the 2-d tree's tile boundaries over the written frames.
+    #[arg(long)]
+    tiles: bool,
+    /// Output folder.
+    #[arg(long, default_value = "frameless-run")]
+    out: PathBuf,
+    /// Print the JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct CommonArgs {
     /// The volume: bucky, jet or chameleon (optionally NAME@N: longest side N voxels), or a file
     /// (.nii, .nii.gz, .nrrd, .nhdr, or .raw with --dims/--dtype or an Open SciVis name).
     #[arg(long, default_value = "bucky")]
@@ -99,12 +165,6 @@ struct RenderArgs {
     /// Interpolate with the texture unit's trilinear filter instead of eight exact fetches.
     #[arg(long)]
     hardware_filter: bool,
-    /// Output PNG.
-    #[arg(long, default_value = "frameless.png")]
-    out: PathBuf,
-    /// Print one JSON object on stdout instead of text.
-    #[arg(long)]
-    json: bool,
 }
 
 fn parse_vec3(text: &str, what: &str) -> anyhow::Result<DVec3> {
@@ -149,7 +209,17 @@ fn info(json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn render(args: &RenderArgs) -> anyhow::Result<()> {
+/// What both `render` and `run` set up from the common arguments.
+struct Setup {
+    ctx: Context,
+    volume: frameless::volume::Volume,
+    tf: TransferFunction,
+    camera: Camera,
+    settings: RaycastSettings,
+    variant: RaycastVariant,
+}
+
+fn setup(args: &CommonArgs) -> anyhow::Result<Setup> {
     let raw = match (&args.dims, &args.dtype) {
         (Some(dims), Some(dtype)) => Some(RawLayout {
             dims: RawLayout::parse_dims(dims)?,
@@ -192,6 +262,11 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
     }
+    Ok(Setup { ctx, volume, tf, camera, settings, variant })
+}
+
+fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    let Setup { ctx, volume, tf, camera, settings, variant } = setup(&args.common)?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
     let mut renderer = FramedRenderer::new(&ctx, volume, &tf, settings, variant)?;
@@ -233,11 +308,130 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let motion = Motion::parse(&args.motion).map_err(anyhow::Error::msg)?;
+    let distribution = Distribution::parse(&args.distribution).map_err(anyhow::Error::msg)?;
+    let score = match args.score.as_str() {
+        "variance" => ScoreMode::Variance,
+        "weighted" => ScoreMode::Weighted,
+        "weighted_hit" => ScoreMode::WeightedHitCheck,
+        other => bail!("unknown score '{other}': use variance, weighted or weighted_hit"),
+    };
+    if args.filter != "raw" {
+        bail!("unknown filter '{}': only raw is built so far", args.filter);
+    }
+    if args.iterations == 0 {
+        bail!("--iterations must be at least 1");
+    }
+    let Setup { ctx, volume, tf, camera, settings, variant } = setup(&args.common)?;
+    let frameless_settings = FramelessSettings { raycast: settings, variant, ratio: args.ratio, distribution, leaves: args.leaves, depth: args.depth, score, seed: args.seed, ..FramelessSettings::default() };
+    let (width, height) = (frameless_settings.raycast.width, frameless_settings.raycast.height);
+    let name = volume.name.clone();
+    let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, frameless_settings)?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut csv = format!("iteration,{}\n", STAGES.map(|s| format!("{s}_ms")).join(","));
+    let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); STAGES.len()];
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr()) && !args.json;
+    let mut frames = Vec::new();
+    for i in 0..args.iterations {
+        let times = renderer.iterate(&motion.camera(&camera, i))?;
+        let row: Vec<f64> = STAGES.iter().map(|s| times.ms(s)).collect();
+        csv += &format!("{i},{}\n", row.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(","));
+        // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
+        if i > 0 {
+            for (stage, v) in row.iter().enumerate() {
+                per_stage[stage].push(*v);
+            }
+        }
+        let last = i + 1 == args.iterations;
+        if last || (args.every > 0 && (i + 1) % args.every == 0) {
+            let path = args.out.join(format!("frame_{:06}.png", i + 1));
+            let image = renderer.image()?;
+            if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
+                bail!("iteration {}: the image has NaN or infinite pixels", i + 1);
+            }
+            let mut rgb: Vec<u8> = image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
+            if args.tiles && renderer.settings().uses_tree() {
+                draw_tiles(&mut rgb, width, &renderer.tree()?);
+            }
+            frameless::render::write_png(&path, width, height, &rgb)?;
+            frames.push(path.display().to_string());
+        }
+        if progress {
+            let done = (i + 1) as usize * 40 / args.iterations as usize;
+            eprint!("\riterating [{}{}] {}/{}", "#".repeat(done), " ".repeat(40 - done), i + 1, args.iterations);
+        }
+    }
+    if progress {
+        eprintln!();
+    }
+    let csv_path = args.out.join("stages.csv");
+    std::fs::write(&csv_path, csv).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    let mut stages = serde_json::Map::new();
+    for (stage, values) in STAGES.iter().zip(&per_stage) {
+        stages.insert(stage.to_string(), serde_json::to_value(Summary::of(values))?);
+    }
+    let iteration_ms: Vec<f64> = (0..per_stage[0].len()).map(|i| per_stage.iter().map(|v| v[i]).sum()).collect();
+    let summary = serde_json::json!({
+        "device": ctx.info().name,
+        "volume": name,
+        "width": width,
+        "height": height,
+        "iterations": args.iterations,
+        "warmup_iterations": 1,
+        "samples_per_iteration": renderer.settings().samples_per_iteration(),
+        "distribution": distribution.name(),
+        "leaves": args.leaves,
+        "depth": args.depth,
+        "motion": args.motion,
+        "stage_ms": stages,
+        "iteration_ms": Summary::of(&iteration_ms),
+        "frames": frames,
+        "validation_messages": ctx.validation_messages().len(),
+    });
+    std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    if args.json {
+        println!("{summary}");
+    } else {
+        println!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, args.iterations, renderer.settings().samples_per_iteration(), distribution.name(), ctx.info().name);
+        println!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
+        for (stage, values) in STAGES.iter().zip(&per_stage) {
+            let s = Summary::of(values);
+            println!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
+        }
+        println!("  wrote {} frame(s), {} and summary.json to {}", frames.len(), csv_path.display(), args.out.display());
+    }
+    Ok(())
+}
+
+/// Outlines every leaf's tile in green (hit), red (miss) or grey (undefined).
+fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::tree::Tree) {
+    for (position, &slot) in tree.leaves.iter().enumerate() {
+        let b = tree.nodes[slot as usize].bounds;
+        let colour = match tree.leaf_state[position] {
+            frameless::tree::LEAF_HIT => [40, 200, 60],
+            frameless::tree::LEAF_MISS => [200, 50, 40],
+            _ => [120, 120, 120],
+        };
+        let mut put = |x: u32, y: u32| {
+            let i = ((y * width + x) * 3) as usize;
+            rgb[i..i + 3].copy_from_slice(&colour);
+        };
+        for x in b[0]..b[2] {
+            put(x, b[1]);
+        }
+        for y in b[1]..b[3] {
+            put(b[0], y);
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Info { json } => info(*json),
         Command::Render(args) => render(args),
+        Command::Run(args) => run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -63,27 +63,22 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(),
     writer.finish().map_err(|e| Error::Output(format!("{}: {e}", path.display())))
 }
 
-/// A volume on the GPU with its transfer function, ready to render framed images.
-pub struct FramedRenderer {
-    ctx: Context,
-    raycast: Raycast,
-    volume_gpu: GpuVolume,
-    lut: Vec<[f32; 4]>,
-    lut_buffer: Buffer,
-    cell_empty: Buffer,
-    params_buffer: Buffer,
-    colour: Buffer,
-    ray_info: Buffer,
-    colour_readback: Buffer,
-    ray_info_readback: Buffer,
+/// A volume on the GPU with its transfer function, macro-cell map and ray parameters:
+/// what every ray-marching stage (`raycast`, `sample`) binds.
+pub struct RayInputs {
+    pub volume_gpu: GpuVolume,
+    pub lut: Vec<[f32; 4]>,
+    pub lut_buffer: Buffer,
+    pub cell_empty: Buffer,
+    pub params_buffer: Buffer,
     skip_box: ([f32; 3], [f32; 3]),
     cell_dims: [u32; 3],
-    settings: RaycastSettings,
-    volume: Volume,
+    pub settings: RaycastSettings,
+    pub volume: Volume,
 }
 
-impl FramedRenderer {
-    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
+impl RayInputs {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<RayInputs, Error> {
         let info = ctx.info();
         volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes)?;
         // Fail on bad settings before anything is uploaded.
@@ -101,36 +96,14 @@ impl FramedRenderer {
             box_min = [-2.0; 3];
             box_max = [-1.0; 3];
         }
-        let pixels = settings.width as u64 * settings.height as u64;
-        let raycast = Raycast::new(ctx, variant)?;
         let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&lut))?;
         let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
-        let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
-        let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
-        let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;
-        let ray_info_readback = Buffer::new(ctx, "raycast.ray_info.readback", pixels * 4, BufferUsage::Readback)?;
         let cell_dims = volume_gpu.cells.dims;
-        Ok(FramedRenderer {
-            ctx: ctx.clone(),
-            raycast,
-            volume_gpu,
-            lut,
-            lut_buffer,
-            cell_empty,
-            params_buffer,
-            colour,
-            ray_info,
-            colour_readback,
-            ray_info_readback,
-            skip_box: (box_min, box_max),
-            cell_dims,
-            settings,
-            volume,
-        })
+        Ok(RayInputs { volume_gpu, lut, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
     }
 
-    /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
+    /// The parameters the kernels get for `camera` (what the CPU reference is fed too).
     pub fn params(&self, camera: &Camera) -> Result<RaycastParams, Error> {
         let mut params = raycast::params(&self.volume, camera, &self.settings, self.lut.len()).map_err(Error::Settings)?;
         params.skip_box_min = [self.skip_box.0[0], self.skip_box.0[1], self.skip_box.0[2], 0.0];
@@ -139,28 +112,64 @@ impl FramedRenderer {
         Ok(params)
     }
 
+    /// Writes the parameters for `camera` into the buffer the kernels read.
+    pub fn set_camera(&mut self, camera: &Camera) -> Result<RaycastParams, Error> {
+        let params = self.params(camera)?;
+        self.params_buffer.write(0, bytemuck::bytes_of(&params))?;
+        Ok(params)
+    }
+}
+
+/// A volume on the GPU with its transfer function, ready to render framed images.
+pub struct FramedRenderer {
+    ctx: Context,
+    raycast: Raycast,
+    inputs: RayInputs,
+    colour: Buffer,
+    ray_info: Buffer,
+    colour_readback: Buffer,
+    ray_info_readback: Buffer,
+}
+
+impl FramedRenderer {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
+        let pixels = settings.width as u64 * settings.height as u64;
+        let inputs = RayInputs::new(ctx, volume, tf, settings, variant)?;
+        let raycast = Raycast::new(ctx, variant)?;
+        let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
+        let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
+        let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;
+        let ray_info_readback = Buffer::new(ctx, "raycast.ray_info.readback", pixels * 4, BufferUsage::Readback)?;
+        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback })
+    }
+
+    /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
+    pub fn params(&self, camera: &Camera) -> Result<RaycastParams, Error> {
+        self.inputs.params(camera)
+    }
+
     pub fn lut(&self) -> &[[f32; 4]] {
-        &self.lut
+        &self.inputs.lut
     }
 
     pub fn volume(&self) -> &Volume {
-        &self.volume
+        &self.inputs.volume
     }
 
     pub fn settings(&self) -> &RaycastSettings {
-        &self.settings
+        &self.inputs.settings
     }
 
     /// Renders one framed image: raycast, then copy the results back.
     pub fn render(&mut self, camera: &Camera) -> Result<Frame, Error> {
-        let params = self.params(camera)?;
-        self.params_buffer.write(0, bytemuck::bytes_of(&params))?;
-        let (width, height) = (self.settings.width, self.settings.height);
+        self.inputs.set_camera(camera)?;
+        let (width, height) = (self.inputs.settings.width, self.inputs.settings.height);
+        let inputs = &self.inputs;
         let bindings = RaycastBindings {
-            params: &self.params_buffer,
-            volume: &self.volume_gpu.image,
-            lut: &self.lut_buffer,
-            cell_empty: &self.cell_empty,
+            params: &inputs.params_buffer,
+            volume: &inputs.volume_gpu.image,
+            lut: &inputs.lut_buffer,
+            cell_empty: &inputs.cell_empty,
             colour: &self.colour,
             ray_info: &self.ray_info,
         };

@@ -223,14 +223,20 @@ impl<'a> Recorder<'a> {
         );
     }
 
-    /// Orders copies before later compute-shader reads and copies.
+    /// Orders copies and fills before later compute-shader access and copies.
     fn barrier_transfer_to_all(&mut self) {
         self.memory_barrier(
             vk::PipelineStageFlags2::COPY,
             vk::AccessFlags2::TRANSFER_WRITE,
             vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
-            vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+            vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE | vk::AccessFlags2::TRANSFER_READ | vk::AccessFlags2::TRANSFER_WRITE,
         );
+    }
+
+    /// Fills a whole buffer with the 32-bit `value`, then makes it visible to later work.
+    pub fn fill_buffer(&mut self, buffer: &'a Buffer, value: u32) {
+        unsafe { self.shared.device.cmd_fill_buffer(self.command_buffer, buffer.buffer, 0, vk::WHOLE_SIZE, value) };
+        self.barrier_transfer_to_all();
     }
 
     /// Copies `bytes` from the start of `src` to the start of `dst`, then makes them visible.

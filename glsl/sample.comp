@@ -1,0 +1,157 @@
+#version 460
+// sample: one frameless sample per invocation (thesis 3.1, 3.2.5, 3.3): choose a pixel by the
+// sampling distribution, march its ray through a jittered sub-pixel position, push the sample
+// into the deep buffer, and feed the tree: the leaf's hit state and its sample count.
+// Only what the scene asks for is compiled in: ring work for DEPTH > 1, gradients, feedback.
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_ballot : require
+
+layout(constant_id = 0) const bool SHADING = false;
+layout(constant_id = 1) const bool EMPTY_SPACE_SKIPPING = true;
+layout(constant_id = 2) const bool HARDWARE_FILTER = false;
+// 0: random (Bishop et al.), 1: tiles (every tile equally likely), 2: coherent (one tile per subgroup).
+layout(constant_id = 3) const uint DISTRIBUTION = 1u;
+layout(constant_id = 4) const uint DEPTH = 1u;
+layout(constant_id = 5) const bool GRADIENTS = false;
+layout(constant_id = 6) const bool HIT_FEEDBACK = false;
+layout(constant_id = 7) const bool SAMPLE_COUNTS = false;
+// 0: random jitter, 1: a regular 4x4 pattern cycled by iteration.
+layout(constant_id = 8) const uint JITTER_PATTERN = 0u;
+
+#include "raycast_params.glsl"
+#include "raycast_common.glsl"
+#include "tree.glsl"
+#include "deep_buffer.glsl"
+
+#define SAMPLE_GROUP 64u
+layout(local_size_x = SAMPLE_GROUP) in;
+
+layout(std430, set = 0, binding = 0) readonly buffer ParamsBlock { RaycastParams params; };
+layout(set = 0, binding = 1) uniform sampler3D volume;
+layout(std430, set = 0, binding = 2) readonly buffer LutBlock { vec4 lut[]; };
+layout(std430, set = 0, binding = 3) readonly buffer CellBlock { uint cell_empty[]; };
+layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
+layout(std430, set = 0, binding = 5) readonly buffer Leaves { uint leaves[]; };
+layout(std430, set = 0, binding = 6) buffer DeepColour { vec4 deep_colour[]; };
+layout(std430, set = 0, binding = 7) buffer DeepMeta { uvec2 deep_meta[]; };
+layout(std430, set = 0, binding = 8) buffer Ring { uint ring[]; };
+layout(std430, set = 0, binding = 9) buffer DeepGradient { vec4 deep_gradient[]; };
+layout(std430, set = 0, binding = 10) buffer LeafState { uint leaf_state[]; };
+layout(std430, set = 0, binding = 11) buffer LeafSamples { uint leaf_samples[]; };
+
+layout(push_constant) uniform Push {
+    uint iteration;
+    uint sample_count;
+    uint leaf_count;
+    uint seed;
+} push;
+
+#include "march.glsl"
+
+// Uniform integer in [0, n) from a 32-bit hash: the high word of hash * n.
+uint below(uint hash, uint n) {
+    uint high, low;
+    umulExtended(hash, n, high, low);
+    return high;
+}
+
+uint newest_layer(uint pixel) {
+    return DEPTH > 1u ? ring[pixel] : 0u;
+}
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    bool live = i < push.sample_count;
+    uint pixels = params.image.x * params.image.y;
+    uint seed = pcg_hash(push.iteration * 0x9E3779B9u + push.seed);
+    uint h1 = pcg_hash(i ^ seed);
+    uint h2 = pcg_hash(h1);
+    uint h3 = pcg_hash(h2);
+
+    // Which pixel, and in which leaf (NONE for random sampling).
+    uint pixel;
+    uint leaf_position = NONE;
+    if (DISTRIBUTION == 0u) {
+        pixel = below(h1, pixels);
+    } else {
+        if (DISTRIBUTION == 1u) {
+            leaf_position = below(h1, push.leaf_count);
+        } else {
+            // One tile per subgroup, tiles rotating with the iteration when there are more
+            // tiles than subgroups in a dispatch.
+            uint subgroups = gl_NumWorkGroups.x * gl_NumSubgroups;
+            uint subgroup = gl_WorkGroupID.x * gl_NumSubgroups + gl_SubgroupID;
+            leaf_position = (subgroup + push.iteration * subgroups) % push.leaf_count;
+        }
+        uvec4 b = nodes[leaves[leaf_position]].bounds;
+        pixel = (b.y + below(h3, b.w - b.y)) * params.image.x + b.x + below(h2, b.z - b.x);
+    }
+
+    vec2 offset = vec2(0.5);
+    if (params.jitter > 0.0) {
+        vec2 unit;
+        if (JITTER_PATTERN == 0u) {
+            unit = vec2(hash_unit(h3 ^ 0x68E31DA4u), hash_unit(h2 ^ 0xB5297A4Du));
+        } else {
+            uint cell = (push.iteration + pixel) & 15u;
+            unit = (vec2(cell & 3u, cell >> 2u) + 0.5) / 4.0;
+        }
+        offset += params.jitter * (2.0 * unit - 1.0);
+    }
+
+    bool hit = false;
+    uint steps = 0u;
+    vec4 colour = vec4(0.0);
+    if (live) {
+        uvec2 xy = uvec2(pixel % params.image.x, pixel / params.image.x);
+        colour = march_ray(vec2(xy) + offset, hit, steps);
+
+        uint previous = newest_layer(pixel);
+        uint layer = 0u;
+        if (DEPTH > 1u) {
+            // Claim the next layer; concurrent samples of one pixel each get their own.
+            uint expected = ring[pixel];
+            while (true) {
+                uint next = (expected + 1u) % DEPTH;
+                uint seen = atomicCompSwap(ring[pixel], expected, next);
+                if (seen == expected) { layer = next; break; }
+                expected = seen;
+            }
+        }
+        if (GRADIENTS) {
+            float here = luminance(colour.rgb);
+            uint x = xy.x;
+            uint y = xy.y;
+            uint left = y * params.image.x + (x > 0u ? x - 1u : x);
+            uint right = y * params.image.x + min(x + 1u, params.image.x - 1u);
+            uint up = (y > 0u ? y - 1u : y) * params.image.x + x;
+            uint down = min(y + 1u, params.image.y - 1u) * params.image.x + x;
+            float gx = 0.5 * (abs(luminance(deep_colour[newest_layer(left) * pixels + left].rgb) - here)
+                            + abs(luminance(deep_colour[newest_layer(right) * pixels + right].rgb) - here));
+            float gy = 0.5 * (abs(luminance(deep_colour[newest_layer(up) * pixels + up].rgb) - here)
+                            + abs(luminance(deep_colour[newest_layer(down) * pixels + down].rgb) - here));
+            uvec2 before = deep_meta[previous * pixels + pixel];
+            float gt = 0.0;
+            if ((before.y & SAMPLE_VALID) != 0u) {
+                uint age = max(sample_age(push.iteration, before.x), 1u);
+                gt = abs(here - luminance(deep_colour[previous * pixels + pixel].rgb)) / float(age);
+            }
+            deep_gradient[layer * pixels + pixel] = vec4(gx, gy, gt, 0.0);
+        }
+        deep_colour[layer * pixels + pixel] = colour;
+        deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
+        if (HIT_FEEDBACK && leaf_position != NONE) {
+            atomicMax(leaf_state[leaf_position], hit ? LEAF_HIT : LEAF_MISS);
+        }
+    }
+    if (SAMPLE_COUNTS && leaf_position != NONE) {
+        if (DISTRIBUTION == 2u) {
+            // The whole subgroup shares its tile: one atomic per subgroup.
+            uint count = subgroupBallotBitCount(subgroupBallot(live));
+            if (subgroupElect() && count > 0u) atomicAdd(leaf_samples[leaf_position], count);
+        } else if (live) {
+            atomicAdd(leaf_samples[leaf_position], 1u);
+        }
+    }
+}

@@ -1,0 +1,235 @@
+//! The adaptive frameless renderer: the loop of thesis Figure 3.1, entirely on the GPU.
+//! `FramelessRenderer::iterate` records one iteration top to bottom:
+//!
+//!     sample -> reconstruct -> assess -> sort -> condition -> split_merge
+//!
+//! with no host readback inside it (the stage timestamps aside).
+
+use crate::assess::{tie_rotation, Assess};
+use crate::camera::Camera;
+use crate::condition::Condition;
+use crate::deep_buffer::{DeepBuffer, MAX_DEPTH};
+use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
+use crate::raycast::{RaycastSettings, RaycastVariant};
+use crate::reconstruct::Reconstruct;
+use crate::render::RayInputs;
+use crate::sample::{Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
+use crate::sort::{RadixSort, SortBuffers, SortPath};
+use crate::split_merge::SplitMerge;
+use crate::transfer::TransferFunction;
+use crate::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits};
+use crate::volume::Volume;
+use crate::Error;
+
+/// Stage names in loop order, as they appear in every timing table.
+pub const STAGES: [&str; 6] = ["sample", "reconstruct", "assess", "sort", "condition", "split_merge"];
+
+/// Everything that decides what one iteration does.
+#[derive(Clone, Debug)]
+pub struct FramelessSettings {
+    pub raycast: RaycastSettings,
+    pub variant: RaycastVariant,
+    /// Samples per iteration / pixels (thesis 3.1.1; 0.75 in its timing runs).
+    pub ratio: f64,
+    pub distribution: Distribution,
+    pub leaves: u32,
+    pub depth: u32,
+    pub jitter_pattern: JitterPattern,
+    pub score: ScoreMode,
+    /// Most pixels `assess` evaluates per leaf and iteration (0: all).
+    pub assess_budget: u32,
+    /// Size limits and operations per iteration; derived from the budget when `None`.
+    pub limits: Option<TreeLimits>,
+    /// Gradient estimates in the deep buffer (only filters that read them need them).
+    pub gradients: bool,
+    /// Per-leaf sample counts of the last iteration (the local sampling rate R).
+    pub sample_counts: bool,
+    pub seed: u32,
+}
+
+impl Default for FramelessSettings {
+    fn default() -> Self {
+        FramelessSettings {
+            raycast: RaycastSettings { width: 1024, height: 768, ..RaycastSettings::default() },
+            variant: RaycastVariant::default(),
+            ratio: 0.75,
+            distribution: Distribution::Coherent,
+            leaves: 1024,
+            depth: 1,
+            jitter_pattern: JitterPattern::Random,
+            score: ScoreMode::WeightedHitCheck,
+            assess_budget: 1024,
+            limits: None,
+            gradients: false,
+            sample_counts: false,
+            seed: 0,
+        }
+    }
+}
+
+impl FramelessSettings {
+    pub fn pixels(&self) -> u32 {
+        self.raycast.width * self.raycast.height
+    }
+
+    pub fn samples_per_iteration(&self) -> u32 {
+        ((self.ratio * self.pixels() as f64).round() as u32).max(1)
+    }
+
+    pub fn tree_limits(&self) -> TreeLimits {
+        self.limits.unwrap_or_else(|| TreeLimits::for_budget(self.raycast.width, self.raycast.height, self.leaves, self.samples_per_iteration()))
+    }
+
+    /// Whether the tree is used at all (random sampling ignores it).
+    pub fn uses_tree(&self) -> bool {
+        self.distribution != Distribution::Random
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        let bad = |m: String| Err(Error::Settings(m));
+        if !(self.ratio > 0.0 && self.ratio <= 16.0) {
+            return bad(format!("sample ratio {} must lie in (0, 16]", self.ratio));
+        }
+        if !(1..=MAX_DEPTH).contains(&self.depth) {
+            return bad(format!("deep-buffer depth {} must lie in 1 ..= {MAX_DEPTH}", self.depth));
+        }
+        if !(1..=65536).contains(&self.leaves) {
+            return bad(format!("{} leaves: use 1 ..= 65536", self.leaves));
+        }
+        Ok(())
+    }
+}
+
+/// The GPU state of an adaptive frameless renderer.
+pub struct FramelessRenderer {
+    ctx: Context,
+    inputs: RayInputs,
+    sample: Sample,
+    reconstruct: Reconstruct,
+    assess: Assess,
+    sort: RadixSort,
+    condition: Condition,
+    split_merge: SplitMerge,
+    deep: DeepBuffer,
+    tree: TreeBuffers,
+    sort_buffers: SortBuffers,
+    leaf_samples: Buffer,
+    image: Buffer,
+    settings: FramelessSettings,
+    limits: TreeLimits,
+    iteration: u32,
+}
+
+impl FramelessRenderer {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
+        settings.validate()?;
+        let (width, height) = (settings.raycast.width, settings.raycast.height);
+        let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
+        let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;
+        let score = settings.score;
+        let variant = SampleVariant {
+            raycast: settings.variant,
+            distribution: settings.distribution,
+            depth: settings.depth,
+            gradients: settings.gradients,
+            hit_feedback: settings.uses_tree() && score == ScoreMode::WeightedHitCheck,
+            sample_counts: settings.uses_tree() && settings.sample_counts,
+            jitter_pattern: settings.jitter_pattern,
+        };
+        let leaves = settings.leaves;
+        Ok(FramelessRenderer {
+            ctx: ctx.clone(),
+            sample: Sample::new(ctx, variant)?,
+            reconstruct: Reconstruct::new(ctx, settings.depth)?,
+            assess: Assess::new(ctx, score)?,
+            sort: RadixSort::new(ctx)?,
+            condition: Condition::new(ctx)?,
+            split_merge: SplitMerge::new(ctx)?,
+            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.gradients)?,
+            tree: TreeBuffers::new(ctx, &tree_model)?,
+            sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
+            leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
+            image: Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?,
+            limits: settings.tree_limits(),
+            settings,
+            inputs,
+            iteration: 0,
+        })
+    }
+
+    /// One iteration of the loop for `camera`; returns the GPU time of each stage.
+    pub fn iterate(&mut self, camera: &Camera) -> Result<StageTimes, Error> {
+        self.inputs.set_camera(camera)?;
+        let s = &self.settings;
+        let iteration = self.iteration;
+        let samples = s.samples_per_iteration();
+        let width = s.raycast.width;
+        let background = s.raycast.background.map(|c| c as f32);
+        let uses_tree = s.uses_tree();
+        let sample_bindings = SampleBindings {
+            params: &self.inputs.params_buffer,
+            volume: &self.inputs.volume_gpu.image,
+            lut: &self.inputs.lut_buffer,
+            cell_empty: &self.inputs.cell_empty,
+            tree: &self.tree,
+            deep: &self.deep,
+            leaf_samples: &self.leaf_samples,
+        };
+        let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
+        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed));
+        r.scope("reconstruct", |r| self.reconstruct.record(r, &self.deep, &self.image, background));
+        if uses_tree {
+            r.scope("assess", |r| self.assess.record(r, &self.tree, &self.image, width, iteration, s.assess_budget, &self.sort_buffers));
+            r.scope("sort", |r| self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto));
+            r.scope("condition", |r| self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits));
+            r.scope("split_merge", |r| self.split_merge.record(r, &self.tree));
+        }
+        let times = r.submit()?;
+        self.iteration = self.iteration.wrapping_add(1);
+        Ok(times)
+    }
+
+    /// The reconstructed image (a readback: for output, never inside the loop).
+    pub fn image(&self) -> Result<Vec<[f32; 4]>, Error> {
+        let pixels = self.settings.pixels() as usize;
+        Ok(bytemuck::pod_collect_to_vec(&self.image.download(&self.ctx)?[..pixels * 16]))
+    }
+
+    /// The tree as it is on the GPU now (a readback).
+    pub fn tree(&self) -> Result<Tree, Error> {
+        Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
+    }
+
+    /// Per-leaf sample counts of the last iteration (zeros unless `sample_counts`).
+    pub fn leaf_samples(&self) -> Result<Vec<u32>, Error> {
+        Ok(bytemuck::pod_collect_to_vec(&self.leaf_samples.download(&self.ctx)?[..self.settings.leaves as usize * 4]))
+    }
+
+    /// The deep buffer's meta words (iteration, packed offset) of every layer (a readback).
+    pub fn deep_meta(&self) -> Result<Vec<[u32; 2]>, Error> {
+        let n = (self.deep.pixels * self.deep.depth) as usize;
+        Ok(bytemuck::pod_collect_to_vec(&self.deep.meta.download(&self.ctx)?[..n * 8]))
+    }
+
+    pub fn settings(&self) -> &FramelessSettings {
+        &self.settings
+    }
+
+    pub fn iteration(&self) -> u32 {
+        self.iteration
+    }
+
+    /// Starts the iteration counter at `iteration` (to exercise its wrap-around).
+    pub fn set_iteration(&mut self, iteration: u32) {
+        self.iteration = iteration;
+    }
+
+    pub fn inputs(&self) -> &RayInputs {
+        &self.inputs
+    }
+
+    /// The tie rotation `assess` used in the iteration just run.
+    pub fn last_tie_rotation(&self) -> u32 {
+        tie_rotation(self.iteration.wrapping_sub(1), self.settings.leaves)
+    }
+}

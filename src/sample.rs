@@ -1,0 +1,127 @@
+//! The `sample` stage: frameless samples chosen by a sampling distribution, marched, pushed
+//! into the deep buffer, with feedback to the tree. CPU references: `reference::sample`
+//! (pixel choice, exact) and `reference::raycast` (the marched colour).
+
+use crate::deep_buffer::DeepBuffer;
+use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::raycast::RaycastVariant;
+use crate::shaders;
+use crate::tree::TreeBuffers;
+
+/// How samples are spread over the image (thesis 3.2.5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Distribution {
+    /// Uniform over all pixels (Bishop et al.); the tree is not used.
+    Random = 0,
+    /// Every tile equally likely, then a uniform pixel in it; each invocation on its own.
+    Tiles = 1,
+    /// The thesis' "fixed per tile": each subgroup samples one tile.
+    Coherent = 2,
+}
+
+impl Distribution {
+    pub fn parse(text: &str) -> Result<Distribution, String> {
+        match text {
+            "random" => Ok(Distribution::Random),
+            "tiles" => Ok(Distribution::Tiles),
+            "coherent" => Ok(Distribution::Coherent),
+            _ => Err(format!("unknown distribution '{text}': use random, tiles or coherent")),
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Distribution::Random => "random",
+            Distribution::Tiles => "tiles",
+            Distribution::Coherent => "coherent",
+        }
+    }
+}
+
+/// Sub-pixel jitter positions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JitterPattern {
+    Random = 0,
+    /// A regular 4x4 pattern cycled by iteration.
+    Regular = 1,
+}
+
+/// What the sampling kernel is compiled with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SampleVariant {
+    pub raycast: RaycastVariant,
+    pub distribution: Distribution,
+    pub depth: u32,
+    pub gradients: bool,
+    pub hit_feedback: bool,
+    pub sample_counts: bool,
+    pub jitter_pattern: JitterPattern,
+}
+
+/// Everything one sampling dispatch binds.
+pub struct SampleBindings<'a> {
+    pub params: &'a Buffer,
+    pub volume: &'a Image,
+    pub lut: &'a Buffer,
+    pub cell_empty: &'a Buffer,
+    pub tree: &'a TreeBuffers,
+    pub deep: &'a DeepBuffer,
+    pub leaf_samples: &'a Buffer,
+}
+
+pub struct Sample {
+    kernel: Kernel,
+    pub variant: SampleVariant,
+}
+
+impl Sample {
+    pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
+        let storage = BindingKind::StorageBuffer;
+        let mut bindings = vec![storage; 12];
+        bindings[1] = BindingKind::SampledImage;
+        let kernel = Kernel::new(
+            ctx,
+            &KernelDesc {
+                name: "sample",
+                spirv: shaders::SAMPLE,
+                bindings: &bindings,
+                push_constant_bytes: 16,
+                spec_constants: &[
+                    SpecConstant::bool(0, /* SHADING= */ variant.raycast.shading),
+                    SpecConstant::bool(1, /* EMPTY_SPACE_SKIPPING= */ variant.raycast.empty_space_skipping),
+                    SpecConstant::bool(2, /* HARDWARE_FILTER= */ variant.raycast.hardware_filter),
+                    SpecConstant { id: 3, value: /* DISTRIBUTION= */ variant.distribution as u32 },
+                    SpecConstant { id: 4, value: /* DEPTH= */ variant.depth },
+                    SpecConstant::bool(5, /* GRADIENTS= */ variant.gradients),
+                    SpecConstant::bool(6, /* HIT_FEEDBACK= */ variant.hit_feedback),
+                    SpecConstant::bool(7, /* SAMPLE_COUNTS= */ variant.sample_counts),
+                    SpecConstant { id: 8, value: /* JITTER_PATTERN= */ variant.jitter_pattern as u32 },
+                ],
+            },
+        )?;
+        Ok(Sample { kernel, variant })
+    }
+
+    /// Takes `samples` samples in `iteration`.
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32) {
+        if self.variant.sample_counts {
+            recorder.fill_buffer(b.leaf_samples, 0);
+        }
+        let push = [iteration, samples, b.tree.leaf_count, seed];
+        let bindings = [
+            Binding::Buffer(b.params),
+            Binding::Image(b.volume),
+            Binding::Buffer(b.lut),
+            Binding::Buffer(b.cell_empty),
+            Binding::Buffer(&b.tree.nodes),
+            Binding::Buffer(&b.tree.leaves),
+            Binding::Buffer(&b.deep.colour),
+            Binding::Buffer(&b.deep.meta),
+            Binding::Buffer(&b.deep.ring),
+            Binding::Buffer(&b.deep.gradient),
+            Binding::Buffer(&b.tree.leaf_state),
+            Binding::Buffer(b.leaf_samples),
+        ];
+        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [samples, 1, 1]);
+        recorder.barrier_compute_to_compute();
+    }
+}
