@@ -211,6 +211,20 @@ impl FramelessRenderer {
         Ok(bytemuck::pod_collect_to_vec(&self.deep.meta.download(&self.ctx)?[..n * 8]))
     }
 
+    /// The deep buffer's colours of every layer (a readback).
+    pub fn deep_colour(&self) -> Result<Vec<[f32; 4]>, Error> {
+        let n = (self.deep.pixels * self.deep.depth) as usize;
+        Ok(bytemuck::pod_collect_to_vec(&self.deep.colour.download(&self.ctx)?[..n * 16]))
+    }
+
+    /// The newest layer of every pixel (all 0 at depth 1; a readback).
+    pub fn deep_ring(&self) -> Result<Vec<u32>, Error> {
+        if self.deep.depth == 1 {
+            return Ok(vec![0; self.deep.pixels as usize]);
+        }
+        Ok(bytemuck::pod_collect_to_vec(&self.deep.ring.download(&self.ctx)?[..self.deep.pixels as usize * 4]))
+    }
+
     pub fn settings(&self) -> &FramelessSettings {
         &self.settings
     }

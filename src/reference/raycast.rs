@@ -85,15 +85,9 @@ pub struct ReferencePixel {
     pub hit: bool,
 }
 
-/// Ray casts every pixel of `params.image` in f64, optionally with shading.
+/// Ray casts every pixel of `params.image` in f64 (pixel centres plus the kernel's jitter).
 pub fn raycast(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: bool) -> Vec<ReferencePixel> {
-    let v3 = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
     let (width, height) = (params.image[0], params.image[1]);
-    let dims = v3(params.dims);
-    let w2v = v3(params.world_to_voxel);
-    let origin = v3(params.eye_voxel);
-    let background = v3(params.background);
-    let dt = params.step_world as f64;
     let mut out = Vec::with_capacity((width * height) as usize);
     for y in 0..height {
         for x in 0..width {
@@ -104,44 +98,57 @@ pub fn raycast(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shadin
                 offset[0] += params.jitter as f64 * (2.0 * hash_unit(h) - 1.0);
                 offset[1] += params.jitter as f64 * (2.0 * hash_unit(h.wrapping_add(1)) - 1.0);
             }
-            let ndc_x = 2.0 * (x as f64 + offset[0]) / width as f64 - 1.0;
-            let ndc_y = 1.0 - 2.0 * (y as f64 + offset[1]) / height as f64;
-            let dir_world = (v3(params.forward) + ndc_x * v3(params.right) + ndc_y * v3(params.up)).normalize();
-            let dir = dir_world * w2v;
-            let mut rgb = DVec3::ZERO;
-            let mut alpha = 0.0;
-            let hit = match slab_test(origin, dir, DVec3::ZERO, dims) {
-                Some((near, far)) if far >= 0.0 => {
-                    let t_begin = near.max(0.0);
-                    let mut k = (t_begin / dt - 0.5).ceil().max(0.0);
-                    for _ in 0..params.max_steps {
-                        let t = (k + 0.5) * dt;
-                        if t > far {
-                            break;
-                        }
-                        let p = origin + t * dir;
-                        let s = transfer(params, lut, sample_trilinear(volume, p));
-                        if s[3] > 0.0 {
-                            let mut colour = DVec3::new(s[0], s[1], s[2]);
-                            if shading {
-                                colour = shade(params, volume, colour, p, -dir_world);
-                            }
-                            let weight = (1.0 - alpha) * s[3];
-                            rgb += weight * colour;
-                            alpha += weight;
-                            if alpha >= params.ert_threshold as f64 {
-                                break;
-                            }
-                        }
-                        k += 1.0;
-                    }
-                    true
-                }
-                _ => false,
-            };
-            let c = rgb + (1.0 - alpha) * background;
-            out.push(ReferencePixel { colour: [c.x, c.y, c.z, alpha], hit });
+            out.push(ray(params, volume, lut, shading, [x as f64 + offset[0], y as f64 + offset[1]]));
         }
     }
     out
+}
+
+/// One ray through image position `position` (pixels from the top-left corner), as
+/// `march_ray` in glsl/shared/march.glsl.
+pub fn ray(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: bool, position: [f64; 2]) -> ReferencePixel {
+    let v3 = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    let (width, height) = (params.image[0], params.image[1]);
+    let dims = v3(params.dims);
+    let w2v = v3(params.world_to_voxel);
+    let origin = v3(params.eye_voxel);
+    let background = v3(params.background);
+    let dt = params.step_world as f64;
+    let ndc_x = 2.0 * position[0] / width as f64 - 1.0;
+    let ndc_y = 1.0 - 2.0 * position[1] / height as f64;
+    let dir_world = (v3(params.forward) + ndc_x * v3(params.right) + ndc_y * v3(params.up)).normalize();
+    let dir = dir_world * w2v;
+    let mut rgb = DVec3::ZERO;
+    let mut alpha = 0.0;
+    let hit = match slab_test(origin, dir, DVec3::ZERO, dims) {
+        Some((near, far)) if far >= 0.0 => {
+            let t_begin = near.max(0.0);
+            let mut k = (t_begin / dt - 0.5).ceil().max(0.0);
+            for _ in 0..params.max_steps {
+                let t = (k + 0.5) * dt;
+                if t > far {
+                    break;
+                }
+                let p = origin + t * dir;
+                let s = transfer(params, lut, sample_trilinear(volume, p));
+                if s[3] > 0.0 {
+                    let mut colour = DVec3::new(s[0], s[1], s[2]);
+                    if shading {
+                        colour = shade(params, volume, colour, p, -dir_world);
+                    }
+                    let weight = (1.0 - alpha) * s[3];
+                    rgb += weight * colour;
+                    alpha += weight;
+                    if alpha >= params.ert_threshold as f64 {
+                        break;
+                    }
+                }
+                k += 1.0;
+            }
+            true
+        }
+        _ => false,
+    };
+    let c = rgb + (1.0 - alpha) * background;
+    ReferencePixel { colour: [c.x, c.y, c.z, alpha], hit }
 }

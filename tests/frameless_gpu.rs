@@ -1,0 +1,230 @@
+//! The frameless loop: the sampler's choices against the CPU reference (exactly), sample
+//! colours against the f64 ray, the distributions' histograms (chi-square), the deep
+//! buffer's ring order across the wrap of the iteration counter, convergence of a static
+//! scene to the framed image, and the tree's invariants inside the running loop.
+
+mod common;
+
+use std::collections::{HashMap, HashSet};
+
+use common::{assert_validation_clean, gpu};
+use frameless::camera::Camera;
+use frameless::frameless::{FramelessRenderer, FramelessSettings};
+use frameless::raycast::RaycastSettings;
+use frameless::reference::{self, sample::choose};
+use frameless::render::FramedRenderer;
+use frameless::sample::{Distribution, JitterPattern};
+use frameless::transfer::TransferFunction;
+use frameless::tree::Tree;
+use frameless::volume::procedural;
+
+fn settings(width: u32, height: u32, distribution: Distribution, leaves: u32, ratio: f64) -> FramelessSettings {
+    FramelessSettings {
+        raycast: RaycastSettings { width, height, ..RaycastSettings::default() },
+        distribution,
+        leaves,
+        ratio,
+        ..FramelessSettings::default()
+    }
+}
+
+fn camera() -> Camera {
+    Camera::orbit(30.0, 20.0, 1.6, 40.0)
+}
+
+/// Upper 0.1% point of chi-square with `dof` degrees of freedom (Wilson-Hilferty).
+fn chi_square_critical(dof: f64) -> f64 {
+    let z = 3.09;
+    dof * (1.0 - 2.0 / (9.0 * dof) + z * (2.0 / (9.0 * dof)).sqrt()).powi(3)
+}
+
+fn chi_square(counts: &[u64], expected: &[f64]) -> f64 {
+    counts.iter().zip(expected).map(|(&c, &e)| (c as f64 - e).powi(2) / e).sum()
+}
+
+#[test]
+fn sample_choices_and_colours_match_the_reference() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let subgroup = ctx.info().subgroup_size;
+    for distribution in [Distribution::Random, Distribution::Tiles, Distribution::Coherent] {
+        for (jitter, pattern) in [(0.0, JitterPattern::Random), (0.4, JitterPattern::Random), (0.5, JitterPattern::Regular)] {
+            let mut s = settings(48, 40, distribution, 32, 0.5);
+            s.raycast.jitter = jitter;
+            s.jitter_pattern = pattern;
+            s.seed = 99;
+            let tree = Tree::build(48, 40, 32).unwrap();
+            let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+            renderer.set_iteration(7);
+            renderer.iterate(&camera()).unwrap();
+            let samples = s.samples_per_iteration();
+            let mut expected: HashMap<u32, Vec<[f64; 2]>> = HashMap::new();
+            for i in 0..samples {
+                let c = choose(i, samples, 7, 99, distribution, &tree, subgroup, jitter, pattern);
+                expected.entry(c.pixel).or_default().push(c.offset);
+            }
+            let meta = renderer.deep_meta().unwrap();
+            let colour = renderer.deep_colour().unwrap();
+            let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][1] & 0x8000_0000 != 0).collect();
+            let wanted: HashSet<u32> = expected.keys().copied().collect();
+            assert!(sampled == wanted, "{distribution:?} jitter {jitter}: {} pixels sampled, {} expected", sampled.len(), wanted.len());
+            let params = renderer.inputs().params(&camera()).unwrap();
+            for &p in &sampled {
+                assert_eq!(meta[p as usize][0], 7, "the iteration is stored");
+                let packed = meta[p as usize][1];
+                let offset = [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0];
+                let candidates = &expected[&p];
+                let matched = candidates.iter().find(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
+                let o = matched.unwrap_or_else(|| panic!("{distribution:?}: pixel {p} has offset {offset:?}, expected one of {candidates:?}"));
+                let (x, y) = ((p % 48) as f64, (p / 48) as f64);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, [x + o[0], y + o[1]]);
+                for c in 0..4 {
+                    let d = (colour[p as usize][c] as f64 - r.colour[c]).abs();
+                    assert!(d < 8.0 / 255.0, "{distribution:?}: pixel {p} channel {c}: GPU {} vs reference {}", colour[p as usize][c], r.colour[c]);
+                }
+            }
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn distributions_have_the_intended_probabilities() {
+    let (_guard, ctx) = gpu();
+    let subgroup = ctx.info().subgroup_size;
+    let mut tree = Tree::build(128, 96, 64).unwrap();
+    // An uneven tiling: some leaves merged, others split, as after adaptation.
+    let limits = frameless::tree::TreeLimits { min_area: 8, max_area: 128 * 96, ops: 8 };
+    for k in 0..20u32 {
+        let keys: Vec<u32> = (0..64u32).map(|p| if (p + k) % 5 == 0 { 0x8000_0000 } else { 0x8000_0000 + p * 7 + k }).collect();
+        reference::tree::update(&mut tree, &keys, 0, &limits);
+    }
+    tree.check(None).unwrap();
+    let samples = 200_000u32;
+    // random: uniform over pixels, binned into 8x8-pixel blocks.
+    let mut blocks = vec![0u64; (128 / 8) * (96 / 8)];
+    for i in 0..samples {
+        let c = choose(i, samples, 3, 1, Distribution::Random, &tree, subgroup, 0.0, JitterPattern::Random);
+        blocks[((c.pixel / 128 / 8) * 16 + (c.pixel % 128) / 8) as usize] += 1;
+    }
+    let expected = vec![samples as f64 / blocks.len() as f64; blocks.len()];
+    let x2 = chi_square(&blocks, &expected);
+    assert!(x2 < chi_square_critical(blocks.len() as f64 - 1.0), "random: chi-square {x2}");
+    // tiles: every leaf equally likely, and uniform inside it (by quadrant).
+    let mut leaves = vec![0u64; 64];
+    let mut quadrants = vec![0u64; 4];
+    for i in 0..samples {
+        let c = choose(i, samples, 3, 1, Distribution::Tiles, &tree, subgroup, 0.0, JitterPattern::Random);
+        let leaf = c.leaf.unwrap();
+        leaves[leaf as usize] += 1;
+        let b = tree.nodes[tree.leaves[leaf as usize] as usize].bounds;
+        let (x, y) = (c.pixel % 128, c.pixel / 128);
+        assert!(x >= b[0] && x < b[2] && y >= b[1] && y < b[3], "a sample left its tile");
+        if (b[2] - b[0]) % 2 == 0 && (b[3] - b[1]) % 2 == 0 {
+            quadrants[(((x - b[0]) * 2 / (b[2] - b[0])) + 2 * ((y - b[1]) * 2 / (b[3] - b[1]))) as usize] += 1;
+        }
+    }
+    let x2 = chi_square(&leaves, &vec![samples as f64 / 64.0; 64]);
+    assert!(x2 < chi_square_critical(63.0), "tiles: chi-square over leaves {x2}");
+    let total: u64 = quadrants.iter().sum();
+    let x2 = chi_square(&quadrants, &vec![total as f64 / 4.0; 4]);
+    assert!(x2 < chi_square_critical(3.0), "tiles: chi-square over quadrants {x2}");
+    // coherent: every leaf gets the same number of samples, within one subgroup.
+    let mut coherent = vec![0u64; 64];
+    for i in 0..samples {
+        coherent[choose(i, samples, 3, 1, Distribution::Coherent, &tree, subgroup, 0.0, JitterPattern::Random).leaf.unwrap() as usize] += 1;
+    }
+    let (lo, hi) = (coherent.iter().min().unwrap(), coherent.iter().max().unwrap());
+    assert!(hi - lo <= subgroup as u64, "coherent: leaf counts {lo} .. {hi}");
+
+    // The GPU's per-leaf sample counts are the reference's histogram, exactly.
+    let tf = TransferFunction::preset("bone").unwrap();
+    for distribution in [Distribution::Tiles, Distribution::Coherent] {
+        let mut s = settings(128, 96, distribution, 64, 2.0);
+        s.sample_counts = true;
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+        renderer.iterate(&camera()).unwrap();
+        let initial = Tree::build(128, 96, 64).unwrap();
+        let n = s.samples_per_iteration();
+        let mut expected = vec![0u32; 64];
+        for i in 0..n {
+            expected[choose(i, n, 0, 0, distribution, &initial, subgroup, 0.0, JitterPattern::Random).leaf.unwrap() as usize] += 1;
+        }
+        assert_eq!(renderer.leaf_samples().unwrap(), expected, "{distribution:?}: GPU sample counts per leaf");
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn deep_buffer_keeps_newest_first_across_the_counter_wrap() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let mut s = settings(24, 16, Distribution::Random, 8, 1.5);
+    s.depth = 4;
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+    let start = u32::MAX - 3;
+    renderer.set_iteration(start);
+    for _ in 0..8 {
+        renderer.iterate(&camera()).unwrap();
+    }
+    let now = renderer.iteration().wrapping_sub(1);
+    assert_eq!(now, 3, "the counter wrapped");
+    let meta = renderer.deep_meta().unwrap();
+    let ring = renderer.deep_ring().unwrap();
+    let pixels = 24 * 16;
+    let mut full = 0;
+    for p in 0..pixels {
+        // From the newest layer backwards the ages never decrease, and each is below 8.
+        let mut last_age = 0u32;
+        let mut valid = 0;
+        for k in 0..4 {
+            let layer = (ring[p] + 4 - k) % 4;
+            let [iteration, packed] = meta[layer as usize * pixels + p];
+            if packed & 0x8000_0000 == 0 {
+                continue;
+            }
+            valid += 1;
+            let age = now.wrapping_sub(iteration);
+            assert!(age < 8, "pixel {p}: age {age} from iteration {iteration}");
+            assert!(age >= last_age, "pixel {p}: layer order is not newest first");
+            last_age = age;
+        }
+        if valid == 4 {
+            full += 1;
+        }
+    }
+    assert!(full > pixels / 2, "most pixels should hold four samples after 8 iterations at ratio 1.5 ({full})");
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn a_static_scene_converges_to_the_framed_image() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (64, 48);
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default())
+        .unwrap()
+        .render(&camera())
+        .unwrap();
+    for distribution in [Distribution::Random, Distribution::Tiles, Distribution::Coherent] {
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(width, height, distribution, 64, 1.0)).unwrap();
+        for iteration in 0..60 {
+            let times = renderer.iterate(&camera()).unwrap();
+            assert!(times.ms("sample") > 0.0);
+            if distribution != Distribution::Random {
+                let tree = renderer.tree().unwrap();
+                assert_eq!(tree.leaves.len(), 64);
+                if let Err(e) = tree.check(None) {
+                    panic!("{distribution:?} iteration {iteration}: {e}");
+                }
+            }
+        }
+        let image = renderer.image().unwrap();
+        let meta = renderer.deep_meta().unwrap();
+        let unsampled = meta.iter().filter(|m| m[1] & 0x8000_0000 == 0).count();
+        assert_eq!(unsampled, 0, "{distribution:?}: {unsampled} pixels never sampled in 60 iterations");
+        let max = image.iter().zip(&framed.colour).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+        assert!(max < 1e-5, "{distribution:?}: the converged raw image differs from the framed one by {max}");
+    }
+    assert_validation_clean(ctx);
+}
