@@ -1,7 +1,9 @@
 //! The adaptive frameless renderer: the loop of thesis Figure 3.1, entirely on the GPU.
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
-//!     sample -> reconstruct -> assess -> sort -> condition -> split_merge
+//! ```text
+//! sample -> reconstruct -> assess -> sort -> condition -> split_merge
+//! ```
 //!
 //! with no host readback inside it (the stage timestamps aside).
 
