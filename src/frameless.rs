@@ -2,7 +2,7 @@
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
 //! ```text
-//! sample -> reconstruct -> assess -> sort -> condition -> split_merge
+//! sample -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge
 //! ```
 //!
 //! with no host readback inside it (the stage timestamps aside).
@@ -13,7 +13,7 @@ use crate::condition::Condition;
 use crate::deep_buffer::{DeepBuffer, MAX_DEPTH};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::raycast::{RaycastSettings, RaycastVariant};
-use crate::reconstruct::Reconstruct;
+use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::sample::{Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
 use crate::sort::{RadixSort, SortBuffers, SortPath};
@@ -46,6 +46,8 @@ pub struct FramelessSettings {
     pub gradients: bool,
     /// Per-leaf sample counts of the last iteration (the local sampling rate R).
     pub sample_counts: bool,
+    /// The main reconstruction filter and whether `hit` follows it.
+    pub reconstruction: Reconstruction,
     pub seed: u32,
 }
 
@@ -64,6 +66,7 @@ impl Default for FramelessSettings {
             limits: None,
             gradients: false,
             sample_counts: false,
+            reconstruction: Reconstruction::default(),
             seed: 0,
         }
     }
@@ -87,8 +90,9 @@ impl FramelessSettings {
         self.distribution != Distribution::Random
     }
 
-    fn validate(&self) -> Result<(), Error> {
-        let bad = |m: String| Err(Error::Settings(m));
+    /// Checks the settings; the message names the setting.
+    pub fn check(&self) -> Result<(), String> {
+        let bad = Err;
         if !(self.ratio > 0.0 && self.ratio <= 16.0) {
             return bad(format!("sample ratio {} must lie in (0, 16]", self.ratio));
         }
@@ -98,7 +102,38 @@ impl FramelessSettings {
         if !(1..=65536).contains(&self.leaves) {
             return bad(format!("{} leaves: use 1 ..= 65536", self.leaves));
         }
+        self.reconstruction.filter.validate()?;
+        if self.reconstruction.needs_tree() && !self.uses_tree() {
+            return bad(format!("filter {} reads the 2-d tree, which random sampling does not keep: use tiles or coherent", self.reconstruction.name()));
+        }
         Ok(())
+    }
+
+    /// Gradient estimates in the deep buffer: asked for, or read by the filter.
+    pub fn wants_gradients(&self) -> bool {
+        self.gradients || self.reconstruction.filter.needs_gradients()
+    }
+
+    /// Per-leaf sample counts: asked for, or read by the filter (tree distributions only).
+    pub fn wants_sample_counts(&self) -> bool {
+        self.uses_tree() && (self.sample_counts || self.reconstruction.filter.needs_sample_counts())
+    }
+
+    /// Hit states fed back into the leaves: read by the hit-check score or the hit filter.
+    pub fn wants_hit_feedback(&self) -> bool {
+        self.uses_tree() && (self.score == ScoreMode::WeightedHitCheck || self.reconstruction.hit)
+    }
+
+    /// The timing scopes one iteration records, in loop order.
+    pub fn stages(&self) -> Vec<&'static str> {
+        let mut stages = vec!["sample", "reconstruct"];
+        if self.reconstruction.hit {
+            stages.push("hit");
+        }
+        if self.uses_tree() {
+            stages.extend(&STAGES[2..]);
+        }
+        stages
     }
 }
 
@@ -120,34 +155,36 @@ pub struct FramelessRenderer {
     settings: FramelessSettings,
     limits: TreeLimits,
     iteration: u32,
+    /// Iteration of the last camera change, and the camera since then.
+    epoch: u32,
+    camera: Option<Camera>,
 }
 
 impl FramelessRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
-        settings.validate()?;
+        settings.check().map_err(Error::Settings)?;
         let (width, height) = (settings.raycast.width, settings.raycast.height);
         let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
         let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;
-        let score = settings.score;
         let variant = SampleVariant {
             raycast: settings.variant,
             distribution: settings.distribution,
             depth: settings.depth,
-            gradients: settings.gradients,
-            hit_feedback: settings.uses_tree() && score == ScoreMode::WeightedHitCheck,
-            sample_counts: settings.uses_tree() && settings.sample_counts,
+            gradients: settings.wants_gradients(),
+            hit_feedback: settings.wants_hit_feedback(),
+            sample_counts: settings.wants_sample_counts(),
             jitter_pattern: settings.jitter_pattern,
         };
         let leaves = settings.leaves;
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, variant)?,
-            reconstruct: Reconstruct::new(ctx, settings.depth)?,
-            assess: Assess::new(ctx, score)?,
+            reconstruct: Reconstruct::new(ctx, settings.depth, settings.reconstruction)?,
+            assess: Assess::new(ctx, settings.score)?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
-            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.gradients)?,
+            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients())?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
@@ -156,17 +193,23 @@ impl FramelessRenderer {
             settings,
             inputs,
             iteration: 0,
+            epoch: 0,
+            camera: None,
         })
     }
 
     /// One iteration of the loop for `camera`; returns the GPU time of each stage.
     pub fn iterate(&mut self, camera: &Camera) -> Result<StageTimes, Error> {
-        self.inputs.set_camera(camera)?;
+        if self.camera != Some(*camera) {
+            self.inputs.set_camera(camera)?;
+            self.camera = Some(*camera);
+            self.epoch = self.iteration;
+        }
         let s = &self.settings;
         let iteration = self.iteration;
         let samples = s.samples_per_iteration();
         let width = s.raycast.width;
-        let background = s.raycast.background.map(|c| c as f32);
+        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.raycast.background.map(|c| c as f32), width, height: s.raycast.height };
         let uses_tree = s.uses_tree();
         let sample_bindings = SampleBindings {
             params: &self.inputs.params_buffer,
@@ -179,7 +222,10 @@ impl FramelessRenderer {
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed));
-        r.scope("reconstruct", |r| self.reconstruct.record(r, &self.deep, &self.image, background));
+        r.scope("reconstruct", |r| self.reconstruct.record(r, &self.deep, &self.tree, &self.leaf_samples, &self.image, frame));
+        if s.reconstruction.hit {
+            r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, &self.image, frame));
+        }
         if uses_tree {
             r.scope("assess", |r| self.assess.record(r, &self.tree, &self.image, width, iteration, s.assess_budget, &self.sort_buffers));
             r.scope("sort", |r| self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto));
@@ -238,6 +284,7 @@ impl FramelessRenderer {
     /// Starts the iteration counter at `iteration` (to exercise its wrap-around).
     pub fn set_iteration(&mut self, iteration: u32) {
         self.iteration = iteration;
+        self.epoch = iteration;
     }
 
     pub fn inputs(&self) -> &RayInputs {

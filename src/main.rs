@@ -5,19 +5,13 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context as _};
 use clap::{Args, Parser, Subcommand};
-use glam::DVec3;
 
-use frameless::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::{RaycastSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
 use frameless::transfer::{TransferFunction, PRESETS};
-use frameless::frameless::{FramelessRenderer, FramelessSettings, STAGES};
-use frameless::sample::Distribution;
-use frameless::scene::Motion;
+use frameless::frameless::FramelessRenderer;
+use frameless::scene::{ResolvedScene, Scene};
 use frameless::stats::Summary;
-use frameless::tree::ScoreMode;
-use frameless::volume::{DataType, Endian, RawLayout, VolumeSpec};
 
 #[derive(Parser)]
 #[command(name = "frameless", version, about = "Adaptive frameless ray casting of volume data on Vulkan compute.",
@@ -59,37 +53,58 @@ struct RenderArgs {
 struct RunArgs {
     #[command(flatten)]
     common: CommonArgs,
-    /// Iterations to run.
-    #[arg(long, default_value_t = 100)]
-    iterations: u32,
-    /// Camera path: static, rotate:DEG, shift:DX,DY, sudden_shift:DX,DY@ITER,
-    /// gradual_shift:DX,DY@START+DURATION, zoom:FACTOR (per iteration; shifts in world units).
-    #[arg(long, default_value = "static", allow_hyphen_values = true)]
-    motion: String,
-    /// Samples per iteration as a fraction of the pixels.
-    #[arg(long, default_value_t = 0.75)]
-    ratio: f64,
-    /// Sampling distribution: random, tiles or coherent.
-    #[arg(long, default_value = "coherent")]
-    distribution: String,
-    /// Leaves of the 2-d tree.
-    #[arg(long, default_value_t = 1024)]
-    leaves: u32,
-    /// Deep-buffer depth (samples kept per pixel), 1 ..= 8.
-    #[arg(long, default_value_t = 1)]
-    depth: u32,
-    /// Tile score: variance, weighted, or weighted_hit (weighted, miss tiles unweighted).
-    #[arg(long, default_value = "weighted_hit")]
-    score: String,
-    /// Reconstruction filter (raw for now).
-    #[arg(long, default_value = "raw")]
-    filter: String,
-    /// Write a PNG every this many iterations (0: only the last).
-    #[arg(long, default_value_t = 0)]
-    every: u32,
-    /// Seed of the sampling hash.
-    #[arg(long, default_value_t = 0)]
-    seed: u32,
+    /// Iterations to run [default: 100].
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Camera path: static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER,
+    /// gradual_shift:DX,DY@START+DURATION, zoom:FACTOR (per iteration; shifts in world units)
+    /// [default: static].
+    #[arg(long, allow_hyphen_values = true)]
+    motion: Option<String>,
+    /// Samples per iteration as a fraction of the pixels [default: 0.75].
+    #[arg(long)]
+    ratio: Option<f64>,
+    /// Sampling distribution: random, tiles or coherent [default: coherent].
+    #[arg(long)]
+    distribution: Option<String>,
+    /// Leaves of the 2-d tree [default: 1024].
+    #[arg(long)]
+    leaves: Option<u32>,
+    /// Deep-buffer depth (samples kept per pixel), 1 ..= 8 [default: 1].
+    #[arg(long)]
+    depth: Option<u32>,
+    /// Tile score: variance, weighted, or weighted_hit (weighted, miss tiles unweighted)
+    /// [default: weighted_hit].
+    #[arg(long)]
+    score: Option<String>,
+    /// Reconstruction filter: raw, gauss, adaptive_gauss, dayal or age, optionally followed by
+    /// the hit filter as NAME+hit [default: raw].
+    #[arg(long)]
+    filter: Option<String>,
+    /// Radius of the static Gaussian, 0 ..= 3 (7x7) [default: 3].
+    #[arg(long)]
+    gauss_radius: Option<u32>,
+    /// Sigma of the static Gaussian, pixels [default: 1.5].
+    #[arg(long)]
+    gauss_sigma: Option<f32>,
+    /// Age filter: newer neighbours (of 8) that make a pixel a spot; 8 strict, ~5 lenient [default: 5].
+    #[arg(long)]
+    age_k: Option<u32>,
+    /// Dayal's age weighting: exp, pow2_age, pow2_depth, newest_one or equal [default: exp].
+    #[arg(long)]
+    dayal_weighting: Option<String>,
+    /// Dayal's "tube" shape: 2-d Gaussian on the newest layer, older samples only at the pixel.
+    #[arg(long)]
+    dayal_tube: bool,
+    /// Sub-pixel jitter positions: random or regular (a 4x4 pattern) [default: random].
+    #[arg(long)]
+    jitter_pattern: Option<String>,
+    /// Write a PNG every this many iterations (0: only the last) [default: 0].
+    #[arg(long)]
+    every: Option<u32>,
+    /// Seed of the sampling hash [default: 0].
+    #[arg(long)]
+    seed: Option<u32>,
     /// Draw the 2-d tree's tile boundaries over the written frames.
     #[arg(long)]
     tiles: bool,
@@ -101,61 +116,67 @@ struct RunArgs {
     json: bool,
 }
 
+/// Settings shared by `render` and `run`. Each flag overrides the same key of the scene file.
 #[derive(Args)]
 struct CommonArgs {
+    /// A scene file (TOML; see examples/scenes/). Flags given as well override its keys.
+    #[arg(long)]
+    scene: Option<PathBuf>,
     /// The volume: bucky, jet or chameleon (optionally NAME@N: longest side N voxels), or a file
-    /// (.nii, .nii.gz, .nrrd, .nhdr, or .raw with --dims/--dtype or an Open SciVis name).
-    #[arg(long, default_value = "bucky")]
-    volume: String,
+    /// (.nii, .nii.gz, .nrrd, .nhdr, or .raw with --dims/--dtype or an Open SciVis name)
+    /// [default: bucky].
+    #[arg(long)]
+    volume: Option<String>,
     /// Size of a headerless raw file, WxHxD.
     #[arg(long)]
     dims: Option<String>,
     /// Voxel type of a headerless raw file: u8, u16, i16 or f32.
     #[arg(long)]
     dtype: Option<String>,
-    /// Byte order of a headerless raw file.
-    #[arg(long, default_value = "little")]
-    endian: String,
+    /// Byte order of a headerless raw file: little or big [default: little].
+    #[arg(long)]
+    endian: Option<String>,
     /// Voxel spacing of a headerless raw file, X,Y,Z.
     #[arg(long)]
     spacing: Option<String>,
-    /// Transfer function: a preset or a ParaView colour-map .json.
-    #[arg(long, default_value = "bone", help = format!("Transfer function: a preset ({}) or a ParaView colour-map .json", PRESETS.join(", ")))]
-    tf: String,
-    #[arg(long, default_value_t = 512)]
-    width: u32,
-    #[arg(long, default_value_t = 512)]
-    height: u32,
-    /// Orbit camera: degrees about the vertical axis.
-    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
-    azimuth: f64,
-    /// Orbit camera: degrees above the horizontal plane.
-    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
-    elevation: f64,
-    /// Orbit camera: distance from the volume's centre, in units of its longest side.
-    #[arg(long, default_value_t = 2.2)]
-    distance: f64,
+    #[arg(long, help = format!("Transfer function: a preset ({}) or a ParaView colour-map .json [default: bone]", PRESETS.join(", ")))]
+    tf: Option<String>,
+    /// Image width [default: 512].
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height [default: 512].
+    #[arg(long)]
+    height: Option<u32>,
+    /// Orbit camera: degrees about the vertical axis [default: 30].
+    #[arg(long, allow_negative_numbers = true)]
+    azimuth: Option<f64>,
+    /// Orbit camera: degrees above the horizontal plane [default: 20].
+    #[arg(long, allow_negative_numbers = true)]
+    elevation: Option<f64>,
+    /// Orbit camera: distance from the volume's centre, in units of its longest side [default: 2.2].
+    #[arg(long)]
+    distance: Option<f64>,
     /// Explicit camera position X,Y,Z (overrides the orbit; needs --target).
     #[arg(long, allow_hyphen_values = true)]
     eye: Option<String>,
     /// Point the explicit camera looks at, X,Y,Z.
     #[arg(long, allow_hyphen_values = true)]
     target: Option<String>,
-    /// Up direction of the explicit camera, X,Y,Z.
-    #[arg(long, default_value = "0,1,0", allow_hyphen_values = true)]
-    up: String,
-    /// Vertical field of view in degrees.
-    #[arg(long, default_value_t = 40.0)]
-    fov: f64,
-    /// Distance between samples along a ray, in voxels.
-    #[arg(long, default_value_t = 1.0)]
-    step: f64,
-    /// Early ray termination once the accumulated opacity reaches this.
-    #[arg(long, default_value_t = 0.99)]
-    ert: f64,
-    /// Sub-pixel jitter amplitude in pixels (0 .. 0.5).
-    #[arg(long, default_value_t = 0.0)]
-    jitter: f64,
+    /// Up direction of the explicit camera, X,Y,Z [default: 0,1,0].
+    #[arg(long, allow_hyphen_values = true)]
+    up: Option<String>,
+    /// Vertical field of view in degrees [default: 40].
+    #[arg(long)]
+    fov: Option<f64>,
+    /// Distance between samples along a ray, in voxels [default: 1].
+    #[arg(long)]
+    step: Option<f64>,
+    /// Early ray termination once the accumulated opacity reaches this [default: 0.99].
+    #[arg(long)]
+    ert: Option<f64>,
+    /// Sub-pixel jitter amplitude in pixels, 0 ..= 0.5 [default: 0].
+    #[arg(long)]
+    jitter: Option<f64>,
     /// Gradient shading (compiled in only when asked for).
     #[arg(long)]
     shading: bool,
@@ -167,15 +188,86 @@ struct CommonArgs {
     hardware_filter: bool,
 }
 
-fn parse_vec3(text: &str, what: &str) -> anyhow::Result<DVec3> {
+fn parse_vec3(text: &str, what: &str) -> anyhow::Result<[f64; 3]> {
     let parts: Vec<f64> = text
         .split(',')
         .map(|p| p.trim().parse::<f64>())
         .collect::<Result<_, _>>()
         .with_context(|| format!("--{what} '{text}': expected X,Y,Z"))?;
     match parts.as_slice() {
-        [x, y, z] => Ok(DVec3::new(*x, *y, *z)),
+        [x, y, z] => Ok([*x, *y, *z]),
         _ => bail!("--{what} '{text}': expected three numbers X,Y,Z"),
+    }
+}
+
+/// The scene file (or the defaults) with the flags given on the command line on top.
+fn scene_of(common: &CommonArgs, run: Option<&RunArgs>) -> anyhow::Result<ResolvedScene> {
+    let mut scene = match &common.scene {
+        Some(path) => Scene::load(path).map_err(anyhow::Error::msg)?,
+        None => Scene::default(),
+    };
+    let c = common;
+    set(&mut scene.volume.spec, &c.volume);
+    if c.dims.is_some() {
+        scene.volume.dims = c.dims.clone();
+    }
+    if c.dtype.is_some() {
+        scene.volume.dtype = c.dtype.clone();
+    }
+    set(&mut scene.volume.endian, &c.endian);
+    if let Some(spacing) = &c.spacing {
+        scene.volume.spacing = Some(parse_vec3(spacing, "spacing")?);
+    }
+    set(&mut scene.volume.tf, &c.tf);
+    set(&mut scene.image.width, &c.width);
+    set(&mut scene.image.height, &c.height);
+    set(&mut scene.camera.azimuth, &c.azimuth);
+    set(&mut scene.camera.elevation, &c.elevation);
+    set(&mut scene.camera.distance, &c.distance);
+    set(&mut scene.camera.fov, &c.fov);
+    if let Some(eye) = &c.eye {
+        scene.camera.eye = Some(parse_vec3(eye, "eye")?);
+    }
+    if let Some(target) = &c.target {
+        scene.camera.target = Some(parse_vec3(target, "target")?);
+    }
+    if let Some(up) = &c.up {
+        scene.camera.up = parse_vec3(up, "up")?;
+    }
+    set(&mut scene.raycast.step, &c.step);
+    set(&mut scene.raycast.ert, &c.ert);
+    set(&mut scene.sampler.jitter, &c.jitter);
+    scene.raycast.shading |= c.shading;
+    scene.raycast.empty_space_skipping &= !c.no_skipping;
+    scene.raycast.hardware_filter |= c.hardware_filter;
+    if let Some(r) = run {
+        set(&mut scene.run.iterations, &r.iterations);
+        set(&mut scene.run.every, &r.every);
+        set(&mut scene.camera.motion, &r.motion);
+        set(&mut scene.sampler.ratio, &r.ratio);
+        set(&mut scene.sampler.distribution, &r.distribution);
+        set(&mut scene.sampler.leaves, &r.leaves);
+        set(&mut scene.sampler.depth, &r.depth);
+        set(&mut scene.sampler.score, &r.score);
+        set(&mut scene.sampler.jitter_pattern, &r.jitter_pattern);
+        set(&mut scene.sampler.seed, &r.seed);
+        set(&mut scene.filter.name, &r.filter);
+        set(&mut scene.filter.gauss_radius, &r.gauss_radius);
+        set(&mut scene.filter.gauss_sigma, &r.gauss_sigma);
+        set(&mut scene.filter.age_k, &r.age_k);
+        set(&mut scene.filter.dayal_weighting, &r.dayal_weighting);
+        scene.filter.dayal_tube |= r.dayal_tube;
+    }
+    let origin = match &common.scene {
+        Some(path) => format!("scene {}", path.display()),
+        None => "settings".into(),
+    };
+    scene.resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
+}
+
+fn set<T: Clone>(key: &mut T, flag: &Option<T>) {
+    if let Some(value) = flag {
+        *key = value.clone();
     }
 }
 
@@ -209,68 +301,31 @@ fn info(json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// What both `render` and `run` set up from the common arguments.
+/// What both `render` and `run` set up.
 struct Setup {
     ctx: Context,
     volume: frameless::volume::Volume,
     tf: TransferFunction,
-    camera: Camera,
-    settings: RaycastSettings,
-    variant: RaycastVariant,
+    scene: ResolvedScene,
 }
 
-fn setup(args: &CommonArgs) -> anyhow::Result<Setup> {
-    let raw = match (&args.dims, &args.dtype) {
-        (Some(dims), Some(dtype)) => Some(RawLayout {
-            dims: RawLayout::parse_dims(dims)?,
-            dtype: DataType::parse(dtype)?,
-            endian: Endian::parse(&args.endian)?,
-            spacing: match &args.spacing {
-                Some(s) => parse_vec3(s, "spacing")?.to_array(),
-                None => [1.0; 3],
-            },
-        }),
-        (None, None) => None,
-        _ => bail!("a raw file needs both --dims WxHxD and --dtype u8|u16|i16|f32"),
-    };
-    let tf = TransferFunction::from_spec(&args.tf)?;
-    let camera = match (&args.eye, &args.target) {
-        (Some(eye), Some(target)) => Camera {
-            eye: parse_vec3(eye, "eye")?,
-            target: parse_vec3(target, "target")?,
-            up: parse_vec3(&args.up, "up")?,
-            fov_y_degrees: args.fov,
-        },
-        (None, None) => Camera::orbit(args.azimuth, args.elevation, args.distance, args.fov),
-        _ => bail!("--eye and --target go together"),
-    };
-    camera.validate().map_err(|e| anyhow::anyhow!("camera: {e}"))?;
-    let settings = RaycastSettings {
-        width: args.width,
-        height: args.height,
-        step_voxels: args.step,
-        ert_threshold: args.ert,
-        jitter: args.jitter,
-        ..RaycastSettings::default()
-    };
-    let variant = RaycastVariant { shading: args.shading, empty_space_skipping: !args.no_skipping, hardware_filter: args.hardware_filter };
-
-    let spec = VolumeSpec::parse(&args.volume, raw)?;
+fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
+    let tf = TransferFunction::from_spec(&scene.tf)?;
     let ctx = open_context()?;
-    spec.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
-    let volume = spec.load()?;
+    scene.volume.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
+    let volume = scene.volume.load()?;
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
     }
-    Ok(Setup { ctx, volume, tf, camera, settings, variant })
+    Ok(Setup { ctx, volume, tf, scene })
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
-    let Setup { ctx, volume, tf, camera, settings, variant } = setup(&args.common)?;
+    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, None)?)?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
-    let mut renderer = FramedRenderer::new(&ctx, volume, &tf, settings, variant)?;
-    let frame = renderer.render(&camera)?;
+    let mut renderer = FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?;
+    let frame = renderer.render(&scene.camera)?;
     frame.write_png(&args.out)?;
     let nan_pixels = frame.nan_pixels();
     let validation = ctx.validation_messages();
@@ -309,33 +364,20 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
 }
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let motion = Motion::parse(&args.motion).map_err(anyhow::Error::msg)?;
-    let distribution = Distribution::parse(&args.distribution).map_err(anyhow::Error::msg)?;
-    let score = match args.score.as_str() {
-        "variance" => ScoreMode::Variance,
-        "weighted" => ScoreMode::Weighted,
-        "weighted_hit" => ScoreMode::WeightedHitCheck,
-        other => bail!("unknown score '{other}': use variance, weighted or weighted_hit"),
-    };
-    if args.filter != "raw" {
-        bail!("unknown filter '{}': only raw is built so far", args.filter);
-    }
-    if args.iterations == 0 {
-        bail!("--iterations must be at least 1");
-    }
-    let Setup { ctx, volume, tf, camera, settings, variant } = setup(&args.common)?;
-    let frameless_settings = FramelessSettings { raycast: settings, variant, ratio: args.ratio, distribution, leaves: args.leaves, depth: args.depth, score, seed: args.seed, ..FramelessSettings::default() };
-    let (width, height) = (frameless_settings.raycast.width, frameless_settings.raycast.height);
+    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, Some(args))?)?;
+    let (width, height) = (scene.settings.raycast.width, scene.settings.raycast.height);
     let name = volume.name.clone();
-    let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, frameless_settings)?;
+    let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
+    let stages = scene.settings.stages();
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut csv = format!("iteration,{}\n", STAGES.map(|s| format!("{s}_ms")).join(","));
-    let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); STAGES.len()];
+    let mut csv = format!("iteration,{}\n", stages.iter().map(|s| format!("{s}_ms")).collect::<Vec<_>>().join(","));
+    let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr()) && !args.json;
     let mut frames = Vec::new();
-    for i in 0..args.iterations {
-        let times = renderer.iterate(&motion.camera(&camera, i))?;
-        let row: Vec<f64> = STAGES.iter().map(|s| times.ms(s)).collect();
+    let iterations = scene.iterations;
+    for i in 0..iterations {
+        let times = renderer.iterate(&scene.motion.camera(&scene.camera, i))?;
+        let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
         csv += &format!("{i},{}\n", row.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(","));
         // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
         if i > 0 {
@@ -343,8 +385,8 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
                 per_stage[stage].push(*v);
             }
         }
-        let last = i + 1 == args.iterations;
-        if last || (args.every > 0 && (i + 1) % args.every == 0) {
+        let last = i + 1 == iterations;
+        if last || (scene.every > 0 && (i + 1) % scene.every == 0) {
             let path = args.out.join(format!("frame_{:06}.png", i + 1));
             let image = renderer.image()?;
             if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
@@ -358,8 +400,8 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
             frames.push(path.display().to_string());
         }
         if progress {
-            let done = (i + 1) as usize * 40 / args.iterations as usize;
-            eprint!("\riterating [{}{}] {}/{}", "#".repeat(done), " ".repeat(40 - done), i + 1, args.iterations);
+            let done = (i + 1) as usize * 40 / iterations as usize;
+            eprint!("\riterating [{}{}] {}/{}", "#".repeat(done), " ".repeat(40 - done), i + 1, iterations);
         }
     }
     if progress {
@@ -367,9 +409,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let csv_path = args.out.join("stages.csv");
     std::fs::write(&csv_path, csv).with_context(|| format!("cannot write {}", csv_path.display()))?;
-    let mut stages = serde_json::Map::new();
-    for (stage, values) in STAGES.iter().zip(&per_stage) {
-        stages.insert(stage.to_string(), serde_json::to_value(Summary::of(values))?);
+    let mut stage_ms = serde_json::Map::new();
+    for (stage, values) in stages.iter().zip(&per_stage) {
+        stage_ms.insert(stage.to_string(), serde_json::to_value(Summary::of(values))?);
     }
     let iteration_ms: Vec<f64> = (0..per_stage[0].len()).map(|i| per_stage.iter().map(|v| v[i]).sum()).collect();
     let summary = serde_json::json!({
@@ -377,14 +419,15 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "volume": name,
         "width": width,
         "height": height,
-        "iterations": args.iterations,
+        "iterations": iterations,
         "warmup_iterations": 1,
         "samples_per_iteration": renderer.settings().samples_per_iteration(),
-        "distribution": distribution.name(),
-        "leaves": args.leaves,
-        "depth": args.depth,
-        "motion": args.motion,
-        "stage_ms": stages,
+        "distribution": scene.settings.distribution.name(),
+        "leaves": scene.settings.leaves,
+        "depth": scene.settings.depth,
+        "filter": scene.settings.reconstruction.name(),
+        "motion": format!("{:?}", scene.motion),
+        "stage_ms": stage_ms,
         "iteration_ms": Summary::of(&iteration_ms),
         "frames": frames,
         "validation_messages": ctx.validation_messages().len(),
@@ -393,9 +436,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{summary}");
     } else {
-        println!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, args.iterations, renderer.settings().samples_per_iteration(), distribution.name(), ctx.info().name);
+        println!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, iterations, renderer.settings().samples_per_iteration(), scene.settings.distribution.name(), ctx.info().name);
         println!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
-        for (stage, values) in STAGES.iter().zip(&per_stage) {
+        for (stage, values) in stages.iter().zip(&per_stage) {
             let s = Summary::of(values);
             println!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
         }

@@ -1,35 +1,274 @@
-//! The `reconstruct` stage: turns the deep buffer into the displayed image. Raw mode for
-//! now (newest sample per pixel, background where none). CPU reference: `reference::reconstruct`.
+//! The `reconstruct` stage (thesis chapter 4): turns the deep buffer into the displayed
+//! image with one main filter, optionally followed by the subsequent `hit` filter. Kernels
+//! `glsl/reconstruct.comp` (the filter is a specialization constant: each filter its own
+//! pipeline) and `glsl/hit.comp`. CPU reference: `reference::reconstruct`.
 
 use crate::deep_buffer::DeepBuffer;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
+use crate::tree::TreeBuffers;
 
+/// Largest filter radius (7x7).
+pub const MAX_RADIUS: u32 = 3;
+
+/// How Dayal's filter weighs older samples (thesis 4.1.1); `a` is a sample's age in iterations
+/// measured from the filtered pixel's newest sample (normalized, the same as absolute ages).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgeWeighting {
+    /// e^(-3.47 a), as Dayal et al.
+    Exp = 0,
+    /// 2^(-a).
+    Pow2Age = 1,
+    /// 2^(-d), d the step into the deep buffer.
+    Pow2Depth = 2,
+    /// The newest sample of each pixel weighs 1, older ones e^(-3.47 a).
+    NewestOne = 3,
+    /// Every sample alike.
+    Equal = 4,
+}
+
+impl AgeWeighting {
+    pub const NAMES: &'static str = "exp, pow2_age, pow2_depth, newest_one, equal";
+
+    pub fn parse(text: &str) -> Result<AgeWeighting, String> {
+        Ok(match text {
+            "exp" => AgeWeighting::Exp,
+            "pow2_age" => AgeWeighting::Pow2Age,
+            "pow2_depth" => AgeWeighting::Pow2Depth,
+            "newest_one" => AgeWeighting::NewestOne,
+            "equal" => AgeWeighting::Equal,
+            other => return Err(format!("unknown age weighting '{other}': use {}", Self::NAMES)),
+        })
+    }
+}
+
+/// The main reconstruction filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Filter {
+    /// Newest sample per pixel (4.1.2).
+    Raw,
+    /// Static Gaussian over the newest samples (4.1.3).
+    Gauss { radius: u32, sigma: f32 },
+    /// Gaussian sized by the leaf's sampling rate (4.1.4).
+    AdaptiveGauss,
+    /// Dayal et al.'s adaptive space-time filter (4.1.1).
+    Dayal { weighting: AgeWeighting, tube: bool },
+    /// Spot filter by age signature: at least `k` of 8 neighbours newer (4.2).
+    Age { k: u32 },
+}
+
+impl Filter {
+    pub const NAMES: &'static str = "raw, gauss, adaptive_gauss, dayal, age";
+
+    /// The filter called `name` with default parameters.
+    pub fn named(name: &str) -> Result<Filter, String> {
+        Ok(match name {
+            "raw" => Filter::Raw,
+            "gauss" => Filter::Gauss { radius: MAX_RADIUS, sigma: 1.5 },
+            "adaptive_gauss" => Filter::AdaptiveGauss,
+            "dayal" => Filter::Dayal { weighting: AgeWeighting::Exp, tube: false },
+            "age" => Filter::Age { k: 5 },
+            other => return Err(format!("unknown filter '{other}': use {}", Self::NAMES)),
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Filter::Raw => "raw",
+            Filter::Gauss { .. } => "gauss",
+            Filter::AdaptiveGauss => "adaptive_gauss",
+            Filter::Dayal { .. } => "dayal",
+            Filter::Age { .. } => "age",
+        }
+    }
+
+    fn code(&self) -> u32 {
+        match self {
+            Filter::Raw => 0,
+            Filter::Gauss { .. } => 1,
+            Filter::AdaptiveGauss => 2,
+            Filter::Dayal { .. } => 3,
+            Filter::Age { .. } => 4,
+        }
+    }
+
+    /// Whether the filter reads the leaves' sampling rates R.
+    pub fn needs_sample_counts(&self) -> bool {
+        matches!(self, Filter::AdaptiveGauss | Filter::Dayal { .. })
+    }
+
+    /// Whether the filter reads the deep buffer's gradient estimates.
+    pub fn needs_gradients(&self) -> bool {
+        matches!(self, Filter::Dayal { .. })
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        match *self {
+            Filter::Gauss { radius, sigma } => {
+                if radius > MAX_RADIUS {
+                    return Err(format!("gauss radius {radius}: at most {MAX_RADIUS} (7x7)"));
+                }
+                if !(sigma.is_finite() && sigma > 0.0) {
+                    return Err(format!("gauss sigma {sigma}: must be a positive number"));
+                }
+            }
+            Filter::Age { k } if !(1..=8).contains(&k) => return Err(format!("age filter k = {k}: use 1 ..= 8 newer neighbours")),
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// The main filter and whether the `hit` filter follows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reconstruction {
+    pub filter: Filter,
+    pub hit: bool,
+}
+
+impl Default for Reconstruction {
+    fn default() -> Self {
+        Reconstruction { filter: Filter::Raw, hit: false }
+    }
+}
+
+impl Reconstruction {
+    /// `NAME` or `NAME+hit` (a main filter followed by the hit filter), default parameters.
+    pub fn parse(text: &str) -> Result<Reconstruction, String> {
+        let mut parts = text.split('+').map(str::trim);
+        let filter = Filter::named(parts.next().unwrap_or(""))?;
+        let mut hit = false;
+        for subsequent in parts {
+            match subsequent {
+                "hit" if !hit => hit = true,
+                "hit" => return Err(format!("filter '{text}': hit appears twice")),
+                other => return Err(format!("filter '{text}': unknown subsequent filter '{other}' (there is hit)")),
+            }
+        }
+        Ok(Reconstruction { filter, hit })
+    }
+
+    pub fn name(&self) -> String {
+        format!("{}{}", self.filter.name(), if self.hit { "+hit" } else { "" })
+    }
+
+    /// Whether the filters read the 2-d tree (sampling rates or hit states).
+    pub fn needs_tree(&self) -> bool {
+        self.hit || self.filter.needs_sample_counts()
+    }
+}
+
+/// Per-dispatch inputs of the filters.
+#[derive(Clone, Copy, Debug)]
+pub struct FilterFrame {
+    pub iteration: u32,
+    /// Iteration of the last camera change: samples from then on are current.
+    pub epoch: u32,
+    pub background: [f32; 3],
+    pub width: u32,
+    pub height: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ReconstructPush {
+    background: [f32; 4],
+    width: u32,
+    height: u32,
+    iteration: u32,
+    epoch: u32,
+    sigma: f32,
+    radius: u32,
+    age_k: u32,
+    pad: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<ReconstructPush>() == 48);
+
+/// The filter kernels of one reconstruction.
 pub struct Reconstruct {
     kernel: Kernel,
+    hit: Option<Kernel>,
+    pub reconstruction: Reconstruction,
 }
 
 impl Reconstruct {
-    pub fn new(ctx: &Context, depth: u32) -> Result<Reconstruct, GpuError> {
+    pub fn new(ctx: &Context, depth: u32, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
+        let (weighting, tube) = match reconstruction.filter {
+            Filter::Dayal { weighting, tube } => (weighting as u32, tube as u32),
+            _ => (0, 0),
+        };
+        let name = format!("reconstruct.{}", reconstruction.filter.name());
         let kernel = Kernel::new(
             ctx,
             &KernelDesc {
-                name: "reconstruct",
+                name: &name,
                 spirv: shaders::RECONSTRUCT,
-                bindings: &[BindingKind::StorageBuffer; 4],
-                push_constant_bytes: 20,
-                spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }],
+                bindings: &[BindingKind::StorageBuffer; 8],
+                push_constant_bytes: 48,
+                spec_constants: &[
+                    SpecConstant { id: 0, value: /* DEPTH= */ depth },
+                    SpecConstant { id: 1, value: /* FILTER= */ reconstruction.filter.code() },
+                    SpecConstant { id: 2, value: /* WEIGHTING= */ weighting },
+                    SpecConstant { id: 3, value: /* TUBE= */ tube },
+                ],
             },
         )?;
-        Ok(Reconstruct { kernel })
+        let hit = if reconstruction.hit {
+            Some(Kernel::new(
+                ctx,
+                &KernelDesc { name: "hit", spirv: shaders::HIT, bindings: &[BindingKind::StorageBuffer; 4], push_constant_bytes: 24, spec_constants: &[] },
+            )?)
+        } else {
+            None
+        };
+        Ok(Reconstruct { kernel, hit, reconstruction })
     }
 
-    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, deep: &'a DeepBuffer, image: &'a Buffer, background: [f32; 3]) {
-        let mut push = [0u32; 5];
-        push[..3].copy_from_slice(&background.map(f32::to_bits));
-        push[4] = deep.pixels;
-        let bindings = [Binding::Buffer(&deep.colour), Binding::Buffer(&deep.meta), Binding::Buffer(&deep.ring), Binding::Buffer(image)];
-        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [deep.pixels, 1, 1]);
-        recorder.barrier_compute_to_compute();
+    fn push(&self, frame: &FilterFrame) -> ReconstructPush {
+        let (radius, sigma) = match self.reconstruction.filter {
+            Filter::Gauss { radius, sigma } => (radius, sigma),
+            _ => (0, 1.0),
+        };
+        let age_k = match self.reconstruction.filter {
+            Filter::Age { k } => k,
+            _ => 0,
+        };
+        let [red, green, blue] = frame.background;
+        ReconstructPush {
+            background: [red, green, blue, 0.0],
+            width: frame.width,
+            height: frame.height,
+            iteration: frame.iteration,
+            epoch: frame.epoch,
+            sigma,
+            radius,
+            age_k,
+            pad: 0,
+        }
+    }
+
+    /// Records the main filter into `image`.
+    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, tree: &'a TreeBuffers, leaf_samples: &'a Buffer, image: &'a Buffer, frame: FilterFrame) {
+        let bindings = [
+            Binding::Buffer(&deep.colour),
+            Binding::Buffer(&deep.meta),
+            Binding::Buffer(&deep.ring),
+            Binding::Buffer(&deep.gradient),
+            Binding::Buffer(&tree.nodes),
+            Binding::Buffer(&tree.header),
+            Binding::Buffer(leaf_samples),
+            Binding::Buffer(image),
+        ];
+        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&self.push(&frame)), [frame.width * frame.height, 1, 1]);
+        r.barrier_compute_to_compute();
+    }
+
+    /// Records the subsequent hit filter over `image` (nothing unless it was asked for).
+    pub fn record_hit<'a>(&'a self, r: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, frame: FilterFrame) {
+        let Some(hit) = &self.hit else { return };
+        let bindings = [Binding::Buffer(&tree.nodes), Binding::Buffer(&tree.header), Binding::Buffer(&tree.leaf_state), Binding::Buffer(image)];
+        r.dispatch(hit, &bindings, &bytemuck::bytes_of(&self.push(&frame))[..24], [frame.width * frame.height, 1, 1]);
+        r.barrier_compute_to_compute();
     }
 }

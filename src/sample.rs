@@ -45,6 +45,16 @@ pub enum JitterPattern {
     Regular = 1,
 }
 
+impl JitterPattern {
+    pub fn parse(text: &str) -> Result<JitterPattern, String> {
+        match text {
+            "random" => Ok(JitterPattern::Random),
+            "regular" => Ok(JitterPattern::Regular),
+            _ => Err(format!("unknown jitter pattern '{text}': use random or regular")),
+        }
+    }
+}
+
 /// What the sampling kernel is compiled with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SampleVariant {

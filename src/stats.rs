@@ -1,7 +1,7 @@
 //! Summary statistics of repeated GPU timings: mean, sample standard deviation, min, max.
 
 /// Summary of one series of measurements.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Summary {
     pub mean: f64,
     pub sigma: f64,

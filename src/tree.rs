@@ -24,6 +24,25 @@ pub enum ScoreMode {
     WeightedHitCheck = 2,
 }
 
+impl ScoreMode {
+    pub fn parse(text: &str) -> Result<ScoreMode, String> {
+        match text {
+            "variance" => Ok(ScoreMode::Variance),
+            "weighted" => Ok(ScoreMode::Weighted),
+            "weighted_hit" => Ok(ScoreMode::WeightedHitCheck),
+            _ => Err(format!("unknown score '{text}': use variance, weighted or weighted_hit")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ScoreMode::Variance => "variance",
+            ScoreMode::Weighted => "weighted",
+            ScoreMode::WeightedHitCheck => "weighted_hit",
+        }
+    }
+}
+
 /// Size limits and the number of leaves examined per iteration for each operation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TreeLimits {

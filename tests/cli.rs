@@ -95,3 +95,84 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
         assert!(lines[0].to_lowercase().contains(&problem.to_lowercase()), "{args:?}: '{}' does not name '{problem}'", lines[0]);
     }
 }
+
+#[test]
+fn run_writes_frames_stage_times_and_a_summary() {
+    let out = scratch("run");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/scenes/rotating-bucky-age.toml");
+    let (ok, stdout, stderr) = frameless(&["run", "--scene", scene, "--iterations", "6", "--every", "3", "--width", "48", "--height", "32", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
+    assert_eq!(summary["iterations"], 6);
+    assert_eq!(summary["filter"], "age+hit");
+    assert_eq!(summary["leaves"], 16);
+    assert_eq!(summary["validation_messages"], 0);
+    for stage in ["sample", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"] {
+        let s = &summary["stage_ms"][stage];
+        assert_eq!(s["runs"], 5, "{stage}: the warm-up iteration is left out");
+        assert!(s["mean"].as_f64().unwrap() > 0.0 && s["min"].as_f64().unwrap() <= s["mean"].as_f64().unwrap(), "{stage}: {s}");
+    }
+    let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "iteration,sample_ms,reconstruct_ms,hit_ms,assess_ms,sort_ms,condition_ms,split_merge_ms");
+    assert_eq!(lines.len(), 7);
+    for frame in ["frame_000003.png", "frame_000006.png"] {
+        let decoder = png::Decoder::new(std::fs::File::open(out.join(frame)).unwrap());
+        assert_eq!(decoder.read_info().unwrap().info().width, 48);
+    }
+    // Random sampling dispatches no tree stage.
+    let (ok, stdout, stderr) = frameless(&["run", "--distribution", "random", "--iterations", "2", "--width", "32", "--height", "32", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert!(summary["stage_ms"]["assess"].is_null());
+}
+
+#[test]
+fn bad_run_settings_and_scene_files_name_the_key() {
+    let dir = scratch("scenes");
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, text: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let unknown_key = write("unknown.toml", "[sampler]\nratoi = 0.5\n");
+    let wrong_type = write("type.toml", "[sampler]\nleaves = \"many\"\n");
+    let bad_value = write("value.toml", "[filter]\nname = \"bilateral\"\n");
+    let bad_motion = write("motion.toml", "[camera]\nmotion = \"spin\"\n");
+    let not_toml = write("broken.toml", "[sampler\n");
+    let out = scratch("never-run");
+    let out = out.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--scene", "/no/such/scene.toml"], "cannot read scene"),
+        (vec!["--scene", &unknown_key], "ratoi"),
+        (vec!["--scene", &wrong_type], "leaves"),
+        (vec!["--scene", &bad_value], "filter.name"),
+        (vec!["--scene", &bad_motion], "camera.motion"),
+        (vec!["--scene", &not_toml], "broken.toml"),
+        (vec!["--distribution", "blue-noise"], "sampler.distribution"),
+        (vec!["--motion", "rotate:fast"], "camera.motion"),
+        (vec!["--motion", "rotate:1@0,0,0"], "axis"),
+        (vec!["--depth", "9"], "sampler.depth"),
+        (vec!["--ratio", "0"], "sampler.ratio"),
+        (vec!["--leaves", "0"], "sampler.leaves"),
+        (vec!["--score", "best"], "sampler.score"),
+        (vec!["--filter", "gauss", "--gauss-radius", "5"], "filter.gauss_radius"),
+        (vec!["--filter", "age", "--age-k", "9"], "filter.age_k"),
+        (vec!["--filter", "dayal", "--dayal-weighting", "linear"], "filter.dayal_weighting"),
+        (vec!["--filter", "raw+blur"], "subsequent"),
+        (vec!["--filter", "adaptive_gauss", "--distribution", "random"], "random sampling"),
+        (vec!["--iterations", "0"], "run.iterations"),
+        (vec!["--jitter-pattern", "spiral"], "jitter_pattern"),
+    ];
+    for (args, problem) in cases {
+        let mut full = vec!["run", "--width", "16", "--height", "16", "--out", out];
+        full.extend(&args);
+        let (ok, _, stderr) = frameless(&full);
+        assert!(!ok, "{args:?} succeeded");
+        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("WARNING: lavapipe")).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: expected one line, got {stderr}");
+        assert!(lines[0].contains(problem), "{args:?}: '{}' does not name '{problem}'", lines[0]);
+    }
+}

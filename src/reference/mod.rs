@@ -2,6 +2,7 @@
 //! match exactly; float stages within the tolerance their tests state.
 
 pub mod raycast;
+pub mod reconstruct;
 pub mod sample;
 pub mod sort;
 pub mod tree;

@@ -1,0 +1,192 @@
+//! Frameless benchmark, the thesis' configuration (1024x768, 589,824 samples per iteration,
+//! 1024 leaves): per-stage GPU times of the loop per data set (thesis Table 5.1) with the
+//! shares of the tree stages and the sort, the sampling distributions (Table 5.5), the cost
+//! of each scene-declared effect on and off, and the reconstruction filters on a static and a
+//! rotating scene (Tables 5.6, 5.7). Every figure is mean, sigma and min over the iterations
+//! after a warm-up, from GPU timestamps. `FRAMELESS_BENCH_ITERATIONS` (default 20) and
+//! `FRAMELESS_BENCH_WARMUP` (default 10, enough for the tree to settle) set the counts;
+//! `FRAMELESS_BENCH_SIZE=WxH` another image size.
+
+use frameless::camera::Camera;
+use frameless::frameless::{FramelessRenderer, FramelessSettings};
+use frameless::gpu::{Context, ContextOptions};
+use frameless::raycast::{RaycastSettings, RaycastVariant};
+use frameless::reconstruct::{AgeWeighting, Filter, Reconstruction};
+use frameless::sample::Distribution;
+use frameless::scene::Motion;
+use frameless::stats::Summary;
+use frameless::transfer::TransferFunction;
+use frameless::volume::{Volume, VolumeSpec};
+
+struct Bench {
+    ctx: Context,
+    width: u32,
+    height: u32,
+    warmup: u32,
+    iterations: u32,
+}
+
+/// Per-stage times of one configuration, in the order of `FramelessSettings::stages`.
+struct Measured {
+    stages: Vec<&'static str>,
+    times: Vec<Summary>,
+    iteration: Summary,
+}
+
+impl Measured {
+    fn stage(&self, name: &str) -> Summary {
+        self.stages.iter().position(|s| *s == name).map(|i| self.times[i]).unwrap_or_default()
+    }
+}
+
+impl Bench {
+    fn settings(&self) -> FramelessSettings {
+        FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, ..FramelessSettings::default() }
+    }
+
+    fn measure(&self, volume: &Volume, tf: &TransferFunction, settings: FramelessSettings, motion: Motion) -> anyhow::Result<Measured> {
+        let stages = settings.stages();
+        let mut renderer = FramelessRenderer::new(&self.ctx, volume.clone(), tf, settings)?;
+        let base = Camera::orbit(30.0, 20.0, 2.2, 40.0);
+        let mut per_stage = vec![Vec::new(); stages.len()];
+        let mut per_iteration = Vec::new();
+        for i in 0..self.warmup + self.iterations {
+            let times = renderer.iterate(&motion.camera(&base, i))?;
+            if i >= self.warmup {
+                let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
+                per_iteration.push(row.iter().sum());
+                for (all, v) in per_stage.iter_mut().zip(row) {
+                    all.push(v);
+                }
+            }
+        }
+        Ok(Measured { times: per_stage.iter().map(|v| Summary::of(v)).collect(), stages, iteration: Summary::of(&per_iteration) })
+    }
+}
+
+fn cell(s: Summary) -> String {
+    format!("{:.2} ± {:.2} (min {:.2})", s.mean, s.sigma, s.min)
+}
+
+fn fitting(ctx: &Context, spec: &str, fallback: &str) -> anyhow::Result<Volume> {
+    let info = ctx.info();
+    let parsed = VolumeSpec::parse(spec, None)?;
+    let chosen = match parsed.check_fits_before_load(info.max_image_dimension_3d, info.device_local_heap_bytes) {
+        Ok(()) => parsed,
+        Err(e) => {
+            eprintln!("{spec} does not fit this device ({e}); measuring {fallback} instead");
+            VolumeSpec::parse(fallback, None)?
+        }
+    };
+    Ok(chosen.load()?)
+}
+
+fn env_u32(name: &str, default: u32) -> u32 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+fn main() -> anyhow::Result<()> {
+    let (width, height) = match std::env::var("FRAMELESS_BENCH_SIZE").ok().and_then(|s| s.split_once('x').map(|(w, h)| (w.parse(), h.parse()))) {
+        Some((Ok(w), Ok(h))) => (w, h),
+        _ => (1024, 768),
+    };
+    let bench = Bench {
+        ctx: Context::new(&ContextOptions::from_env())?,
+        width,
+        height,
+        warmup: env_u32("FRAMELESS_BENCH_WARMUP", 10),
+        iterations: env_u32("FRAMELESS_BENCH_ITERATIONS", 20).max(2),
+    };
+    let base = bench.settings();
+    println!(
+        "device: {} ({}); {}x{}, {} samples per iteration (ratio {}), {} leaves; {} iterations after {} warm-up; GPU timestamps in ms, mean ± sigma (min)\n",
+        bench.ctx.info().name,
+        bench.ctx.info().driver_info,
+        width,
+        height,
+        base.samples_per_iteration(),
+        base.ratio,
+        base.leaves,
+        bench.iterations,
+        bench.warmup
+    );
+    let bone = TransferFunction::from_spec("bone")?;
+    let fire = TransferFunction::from_spec("fire")?;
+    let sets = [("bucky", fitting(&bench.ctx, "bucky", "bucky")?, &bone), ("jet@256", fitting(&bench.ctx, "jet@256", "jet@128")?, &fire), ("chameleon@256", fitting(&bench.ctx, "chameleon@256", "chameleon@128")?, &bone)];
+
+    println!("### Phase times, static scene, coherent sampling, raw reconstruction (thesis Table 5.1)\n");
+    println!("| data set | sample | reconstruct | assess | sort | condition | split_merge | iteration | tree stages / iteration | sort / iteration |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (name, volume, tf) in &sets {
+        let m = bench.measure(volume, tf, base.clone(), Motion::Static)?;
+        let tree: f64 = ["assess", "sort", "condition", "split_merge"].iter().map(|s| m.stage(s).mean).sum();
+        print!("| {name} |");
+        for stage in ["sample", "reconstruct", "assess", "sort", "condition", "split_merge"] {
+            print!(" {} |", cell(m.stage(stage)));
+        }
+        println!(" {} | {:.1}% | {:.2}% |", cell(m.iteration), 100.0 * tree / m.iteration.mean, 100.0 * m.stage("sort").mean / m.iteration.mean);
+    }
+
+    let (bucky, bucky_tf) = (&sets[0].1, sets[0].2);
+    println!("\n### Sampling distributions, bucky, static (thesis Table 5.5)\n");
+    println!("| distribution | sample | iteration | sample / coherent |");
+    println!("|---|---|---|---|");
+    let mut coherent_ms = 0.0;
+    for distribution in [Distribution::Coherent, Distribution::Tiles, Distribution::Random] {
+        let m = bench.measure(bucky, bucky_tf, FramelessSettings { distribution, ..base.clone() }, Motion::Static)?;
+        if distribution == Distribution::Coherent {
+            coherent_ms = m.stage("sample").mean;
+        }
+        println!("| {} | {} | {} | {:.2} |", distribution.name(), cell(m.stage("sample")), cell(m.iteration), m.stage("sample").mean / coherent_ms);
+    }
+
+    println!("\n### Effects on and off, bucky, rotating 1°/iteration\n");
+    println!("Each effect is a specialization constant or a dispatch that only a scene asking for it gets. The first row measures the plain scene twice: its ratio is the noise floor of \"costs nothing\".\n");
+    println!("| effect | stage | off | on | on / off |");
+    println!("|---|---|---|---|---|");
+    let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
+    let plain = bench.measure(bucky, bucky_tf, base.clone(), rotate)?;
+    let effects: Vec<(&str, &str, FramelessSettings)> = vec![
+        ("none (plain scene again)", "sample", base.clone()),
+        ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
+        ("deep buffer depth 4 (ring)", "sample", FramelessSettings { depth: 4, ..base.clone() }),
+        ("gradients", "sample", FramelessSettings { gradients: true, ..base.clone() }),
+        ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
+        ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
+    ];
+    for (label, stage, settings) in effects {
+        let m = bench.measure(bucky, bucky_tf, settings, rotate)?;
+        let (off, on) = (plain.stage(stage), m.stage(stage));
+        let ratio = if off.mean > 0.0 { format!("{:.3}", on.mean / off.mean) } else { "(not dispatched when off)".into() };
+        println!("| {label} | {stage} | {} | {} | {ratio} |", cell(off), cell(on));
+    }
+    // Without hit feedback (plain variance score): the sample kernel loses its atomics.
+    let variance = bench.measure(bucky, bucky_tf, FramelessSettings { score: frameless::tree::ScoreMode::Variance, ..base.clone() }, rotate)?;
+    println!("| hit feedback (off: variance score) | sample | {} | {} | {:.3} |", cell(variance.stage("sample")), cell(plain.stage("sample")), plain.stage("sample").mean / variance.stage("sample").mean);
+
+    println!("\n### Reconstruction filters, static and rotating 1°/iteration (thesis Tables 5.6, 5.7)\n");
+    println!("| data set | filter | reconstruct, static | reconstruct, rotating | rotating / static | share of the rotating iteration |");
+    println!("|---|---|---|---|---|---|");
+    let filters = [
+        Filter::Raw,
+        Filter::Gauss { radius: 3, sigma: 1.5 },
+        Filter::AdaptiveGauss,
+        Filter::Age { k: 5 },
+        Filter::Dayal { weighting: AgeWeighting::Exp, tube: false },
+    ];
+    for (name, volume, tf) in &sets {
+        for filter in filters {
+            let settings = FramelessSettings { reconstruction: Reconstruction { filter, hit: false }, depth: if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }, ..base.clone() };
+            let still = bench.measure(volume, tf, settings.clone(), Motion::Static)?;
+            let moving = bench.measure(volume, tf, settings, rotate)?;
+            let (a, b) = (still.stage("reconstruct"), moving.stage("reconstruct"));
+            println!("| {name} | {} | {} | {} | {:.2} | {:.1}% |", filter.name(), cell(a), cell(b), b.mean / a.mean, 100.0 * b.mean / moving.iteration.mean);
+        }
+    }
+    let messages = bench.ctx.validation_messages();
+    if !messages.is_empty() {
+        anyhow::bail!("validation reported {} message(s)", messages.len());
+    }
+    Ok(())
+}

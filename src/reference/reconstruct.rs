@@ -1,0 +1,281 @@
+//! Reference of the `reconstruct` and `hit` stages: every filter of `glsl/reconstruct.comp`
+//! and `glsl/hit.comp` on the same deep buffer and tree. Decisions (filter radius, Dayal's
+//! box) are made in f32 exactly as the kernel makes them; weighted means are computed in f64,
+//! so the GPU matches within the f32 rounding of its sums (tests state the bound).
+
+use crate::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruction, MAX_RADIUS};
+use crate::tree::{Tree, LEAF_MISS};
+
+const VALID: u32 = 0x8000_0000;
+const NEVER: u32 = u32::MAX;
+
+/// A deep buffer as the GPU holds it (layer l of pixel p at l * pixels + p).
+pub struct DeepSamples<'a> {
+    pub width: u32,
+    pub height: u32,
+    pub depth: u32,
+    pub colour: &'a [[f32; 4]],
+    /// (iteration, valid bit | packed sub-pixel offset)
+    pub meta: &'a [[u32; 2]],
+    /// Newest layer per pixel (ignored at depth 1).
+    pub ring: &'a [u32],
+    /// (g_x, g_y, g_t, 0) per sample; may be empty unless Dayal's filter reads it.
+    pub gradient: &'a [[f32; 4]],
+}
+
+/// What the filters read of the tree: the leaf of every pixel, and per leaf its tile area,
+/// the samples it got in the last iteration and its hit state.
+pub struct LeafMap {
+    pub leaf_of_pixel: Vec<u32>,
+    pub area: Vec<u32>,
+    pub samples: Vec<u32>,
+    pub state: Vec<u32>,
+}
+
+impl LeafMap {
+    /// Fills the leaf of each pixel from the tiles themselves (not by the kernel's walk).
+    pub fn new(tree: &Tree, samples: &[u32]) -> LeafMap {
+        let mut leaf_of_pixel = vec![u32::MAX; (tree.width * tree.height) as usize];
+        let mut area = Vec::with_capacity(tree.leaves.len());
+        for (position, &slot) in tree.leaves.iter().enumerate() {
+            let b = tree.nodes[slot as usize].bounds;
+            area.push((b[2] - b[0]) * (b[3] - b[1]));
+            for y in b[1]..b[3] {
+                for x in b[0]..b[2] {
+                    leaf_of_pixel[(y * tree.width + x) as usize] = position as u32;
+                }
+            }
+        }
+        LeafMap { leaf_of_pixel, area, samples: samples.to_vec(), state: tree.leaf_state.clone() }
+    }
+
+    fn rate(&self, pixel: u32) -> f32 {
+        let leaf = self.leaf_of_pixel[pixel as usize] as usize;
+        self.samples[leaf] as f32 / self.area[leaf] as f32
+    }
+}
+
+/// The radius of the adaptive Gaussian for sampling rate `rate` (thesis 4.1.4).
+pub fn adaptive_radius(rate: f32) -> u32 {
+    if !(rate < 1.0) {
+        return 0;
+    }
+    let size = if rate > 0.0 { (1.0 / rate).sqrt() - 1.0 } else { 7.0 };
+    MAX_RADIUS.min((0.5 * size + 0.5).floor() as u32)
+}
+
+pub fn adaptive_sigma(radius: u32) -> f32 {
+    0.5 * radius as f32 + 0.25
+}
+
+/// Dayal's box: (radius, layers) for rate R, spatial and temporal gradient.
+pub fn dayal_box(rate: f32, spatial: f32, temporal: f32, depth: u32) -> (u32, u32) {
+    let epsilon = 1.0f32 / 255.0;
+    let volume = (if rate > 0.0 { 1.0 / rate } else { 1.0e30 }).clamp(1.0, 49.0 * depth as f32);
+    let aspect = (spatial + epsilon) / (temporal + epsilon);
+    let side = (volume / aspect).powf(1.0 / 3.0).clamp(1.0, 7.0);
+    let layers = (volume / (side * side) + 0.5).floor().clamp(1.0, depth as f32);
+    (MAX_RADIUS.min((0.5 * (side - 1.0) + 0.5).floor() as u32), layers as u32)
+}
+
+/// Weighted mean of colours with weights exp(log_w).
+#[derive(Default)]
+struct Mean {
+    terms: Vec<([f32; 4], f64)>,
+}
+
+impl Mean {
+    fn add(&mut self, colour: [f32; 4], log_w: f64) {
+        self.terms.push((colour, log_w));
+    }
+
+    fn resolve(&self) -> Option<[f32; 4]> {
+        let top = self.terms.iter().map(|t| t.1).fold(f64::NEG_INFINITY, f64::max);
+        if self.terms.is_empty() {
+            return None;
+        }
+        let mut sum = [0.0f64; 4];
+        let mut weight = 0.0;
+        for (c, l) in &self.terms {
+            let w = (l - top).exp();
+            weight += w;
+            for k in 0..4 {
+                sum[k] += w * c[k] as f64;
+            }
+        }
+        Some(sum.map(|s| (s / weight) as f32))
+    }
+}
+
+struct View<'a> {
+    deep: &'a DeepSamples<'a>,
+    frame: FilterFrame,
+}
+
+impl View<'_> {
+    fn pixels(&self) -> u32 {
+        self.deep.width * self.deep.height
+    }
+
+    fn index(&self, pixel: u32, d: u32) -> usize {
+        let depth = self.deep.depth;
+        let newest = if depth > 1 { self.deep.ring[pixel as usize] } else { 0 };
+        (((newest + depth - d) % depth) * self.pixels() + pixel) as usize
+    }
+
+    fn valid(&self, index: usize) -> bool {
+        self.deep.meta[index][1] & VALID != 0
+    }
+
+    fn effective_age(&self, index: usize) -> u32 {
+        let age = self.frame.iteration.wrapping_sub(self.deep.meta[index][0]);
+        if age <= self.frame.iteration.wrapping_sub(self.frame.epoch) {
+            0
+        } else {
+            age
+        }
+    }
+
+    fn is_current(&self, pixel: u32) -> bool {
+        let i = self.index(pixel, 0);
+        self.valid(i) && self.effective_age(i) == 0
+    }
+
+    fn background(&self) -> [f32; 4] {
+        let [r, g, b] = self.frame.background;
+        [r, g, b, 0.0]
+    }
+
+    fn raw(&self, pixel: u32) -> [f32; 4] {
+        let i = self.index(pixel, 0);
+        if self.valid(i) {
+            self.deep.colour[i]
+        } else {
+            self.background()
+        }
+    }
+
+    fn neighbour(&self, x: u32, y: u32, dx: i32, dy: i32) -> Option<u32> {
+        let (qx, qy) = (x as i64 + dx as i64, y as i64 + dy as i64);
+        (qx >= 0 && qy >= 0 && qx < self.deep.width as i64 && qy < self.deep.height as i64).then(|| qy as u32 * self.deep.width + qx as u32)
+    }
+
+    fn gaussian(&self, x: u32, y: u32, radius: u32, sigma: f32) -> [f32; 4] {
+        let r = radius as i32;
+        let mut mean = Mean::default();
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let Some(q) = self.neighbour(x, y, dx, dy) else { continue };
+                let i = self.index(q, 0);
+                if self.valid(i) {
+                    mean.add(self.deep.colour[i], -((dx * dx + dy * dy) as f64) / (2.0 * sigma as f64 * sigma as f64));
+                }
+            }
+        }
+        mean.resolve().unwrap_or_else(|| self.raw(y * self.deep.width + x))
+    }
+
+    /// `age`: iterations older than the pixel's newest sample.
+    fn age_log_weight(weighting: AgeWeighting, age: i32, d: u32) -> f64 {
+        let ln2 = std::f64::consts::LN_2;
+        match weighting {
+            AgeWeighting::Exp => -3.47 * age as f64,
+            AgeWeighting::Pow2Age => -ln2 * age as f64,
+            AgeWeighting::Pow2Depth => -ln2 * d as f64,
+            AgeWeighting::NewestOne if d == 0 => 0.0,
+            AgeWeighting::NewestOne => -3.47 * age as f64,
+            AgeWeighting::Equal => 0.0,
+        }
+    }
+
+    fn dayal(&self, x: u32, y: u32, leaves: &LeafMap, weighting: AgeWeighting, tube: bool) -> [f32; 4] {
+        let pixel = y * self.deep.width + x;
+        let newest = self.index(pixel, 0);
+        if !self.valid(newest) {
+            return self.gaussian(x, y, MAX_RADIUS, adaptive_sigma(MAX_RADIUS));
+        }
+        let g = self.deep.gradient[newest];
+        let (box_radius, layers) = dayal_box(leaves.rate(pixel), 0.5 * (g[0] + g[1]), g[2], self.deep.depth);
+        let radius = if self.is_current(pixel) { 0 } else { box_radius };
+        let base = self.effective_age(newest);
+        let sigma = adaptive_sigma(radius) as f64;
+        let r = radius as i32;
+        let mut mean = Mean::default();
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let Some(q) = self.neighbour(x, y, dx, dy) else { continue };
+                let reach = if tube && (dx != 0 || dy != 0) { 1 } else { layers };
+                for d in 0..reach {
+                    let i = self.index(q, d);
+                    if !self.valid(i) {
+                        break;
+                    }
+                    let packed = self.deep.meta[i][1];
+                    let offset = [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0];
+                    let at = [dx as f64 + offset[0] - 0.5, dy as f64 + offset[1] - 0.5];
+                    let spatial = if radius == 0 { 0.0 } else { -(at[0] * at[0] + at[1] * at[1]) / (2.0 * sigma * sigma) };
+                    mean.add(self.deep.colour[i], spatial + Self::age_log_weight(weighting, self.effective_age(i).wrapping_sub(base) as i32, d));
+                }
+            }
+        }
+        mean.resolve().unwrap_or_else(|| self.raw(pixel))
+    }
+
+    fn age(&self, x: u32, y: u32, k: u32) -> [f32; 4] {
+        let pixel = y * self.deep.width + x;
+        let centre = self.index(pixel, 0);
+        let own = if self.valid(centre) { self.effective_age(centre) } else { NEVER };
+        let mut newer = 0;
+        let mut mean = Mean::default();
+        for dy in -1i32..=1 {
+            for dx in -1i32..=1 {
+                if dx == 0 && dy == 0 {
+                    continue;
+                }
+                let Some(q) = self.neighbour(x, y, dx, dy) else { continue };
+                let i = self.index(q, 0);
+                if self.valid(i) && self.effective_age(i) < own {
+                    newer += 1;
+                    mean.add(self.deep.colour[i], -0.5 * (dx * dx + dy * dy) as f64);
+                }
+            }
+        }
+        if newer >= k {
+            mean.resolve().unwrap_or_else(|| self.raw(pixel))
+        } else {
+            self.raw(pixel)
+        }
+    }
+}
+
+/// The image `reconstruction` makes of `deep` (the main filter, then `hit` if asked for).
+pub fn reconstruct(reconstruction: &Reconstruction, deep: &DeepSamples, leaves: &LeafMap, frame: FilterFrame) -> Vec<[f32; 4]> {
+    let view = View { deep, frame };
+    let mut image: Vec<[f32; 4]> = (0..view.pixels())
+        .map(|pixel| {
+            let (x, y) = (pixel % deep.width, pixel / deep.width);
+            match reconstruction.filter {
+                Filter::Raw => view.raw(pixel),
+                Filter::Gauss { radius, sigma } => view.gaussian(x, y, radius.min(MAX_RADIUS), sigma),
+                Filter::AdaptiveGauss => {
+                    let radius = if view.is_current(pixel) { 0 } else { adaptive_radius(leaves.rate(pixel)) };
+                    if radius == 0 {
+                        view.raw(pixel)
+                    } else {
+                        view.gaussian(x, y, radius, adaptive_sigma(radius))
+                    }
+                }
+                Filter::Dayal { weighting, tube } => view.dayal(x, y, leaves, weighting, tube),
+                Filter::Age { k } => view.age(x, y, k),
+            }
+        })
+        .collect();
+    if reconstruction.hit {
+        for (pixel, colour) in image.iter_mut().enumerate() {
+            if leaves.state[leaves.leaf_of_pixel[pixel] as usize] == LEAF_MISS {
+                *colour = view.background();
+            }
+        }
+    }
+    image
+}

@@ -1,0 +1,75 @@
+//! Scene files: the reference file states the defaults, every example resolves, and what a
+//! scene asks for decides what is compiled in (gradients, sample counts, hit feedback).
+
+use std::path::Path;
+
+use frameless::reconstruct::Filter;
+use frameless::scene::{Motion, Scene};
+
+fn example(name: &str) -> Scene {
+    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes").join(name)).unwrap()
+}
+
+#[test]
+fn the_reference_scene_states_the_defaults() {
+    let written = example("reference.toml").resolve().unwrap();
+    let defaults = Scene::default().resolve().unwrap();
+    assert_eq!(format!("{:?}", written.settings), format!("{:?}", defaults.settings));
+    assert_eq!(written.camera, defaults.camera);
+    assert_eq!(written.motion, Motion::Static);
+    assert_eq!((written.iterations, written.every, written.tf.as_str()), (defaults.iterations, defaults.every, defaults.tf.as_str()));
+}
+
+#[test]
+fn every_example_scene_resolves() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
+    let mut count = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            scene.resolve().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            count += 1;
+        }
+    }
+    assert!(count >= 4);
+}
+
+#[test]
+fn a_scene_compiles_in_only_the_effects_it_names() {
+    let plain = Scene::default().resolve().unwrap().settings;
+    assert!(!plain.wants_gradients() && !plain.wants_sample_counts() && !plain.variant.shading);
+    assert_eq!(plain.depth, 1);
+    let dayal = example("dayal-antialiasing.toml").resolve().unwrap().settings;
+    assert!(dayal.wants_gradients() && dayal.wants_sample_counts());
+    assert!(matches!(dayal.reconstruction.filter, Filter::Dayal { .. }));
+    assert_eq!(dayal.depth, 8);
+    let age = example("rotating-bucky-age.toml").resolve().unwrap();
+    assert!(!age.settings.wants_gradients() && !age.settings.wants_sample_counts() && age.settings.wants_hit_feedback());
+    assert_eq!(age.settings.stages(), ["sample", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"]);
+    assert!(matches!(age.motion, Motion::Rotate(d, _) if d == 1.0));
+    // Without the hit-check score and the hit filter, no hit feedback.
+    let mut variance = Scene::default();
+    variance.sampler.score = "variance".into();
+    assert!(!variance.resolve().unwrap().settings.wants_hit_feedback());
+}
+
+#[test]
+fn bad_keys_are_named() {
+    for (text, key) in [
+        ("[image]\nwidth = -3\n", "width"),
+        ("[sampler]\njitter = 0.9\n", "sampler.jitter"),
+        ("[volume]\ndims = \"4x4x4\"\n", "volume.dtype"),
+        ("[camera]\neye = [0.0, 0.0, 1.0]\n", "camera.target"),
+        ("[sampler]\nmin_area = 0\n", "sampler.min_area"),
+        ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.0\n", "filter.gauss_sigma"),
+        ("[raycast]\nert = 1.5\n", "raycast.ert"),
+        ("[run]\nframes = 3\n", "frames"),
+    ] {
+        let message = match Scene::parse(text) {
+            Err(e) => e,
+            Ok(scene) => scene.resolve().unwrap_err().to_string(),
+        };
+        assert!(message.contains(key), "{text:?}: '{message}' does not name {key}");
+    }
+}
