@@ -124,24 +124,31 @@ vec4 dayal(uvec2 xy) {
 }
 
 // A pixel with at least k newer neighbours (of 8) is a spot: replace it by a 3x3 Gaussian
-// (sigma 1) of its newer neighbours. Every other pixel is exactly its raw value.
+// (sigma 1) of its newer neighbours. Every other pixel is exactly its raw value. The weights
+// are constants (no underflow), and every pixel does the same work whether or not the scene
+// moves, which keeps the filter's time independent of motion.
 vec4 age_filter(uvec2 xy) {
+    const float EDGE = 0.60653066;     // e^(-1/2)
+    const float DIAGONAL = 0.36787944; // e^(-1)
     uint pixel = xy.y * push.width + xy.x;
     uint centre = sample_index(pixel, 0u);
     uint own = is_valid(centre) ? effective_age(centre) : NEVER;
     uint newer = 0u;
-    Accumulator acc = accumulator();
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
             ivec2 q = ivec2(xy) + ivec2(dx, dy);
             if ((dx == 0 && dy == 0) || !inside(q)) continue;
             uint index = sample_index(uint(q.y) * push.width + uint(q.x), 0u);
-            if (!is_valid(index) || effective_age(index) >= own) continue;
-            newer += 1u;
-            add(acc, deep_colour[index], -0.5 * float(dx * dx + dy * dy));
+            bool is_newer = is_valid(index) && effective_age(index) < own;
+            float w = is_newer ? (dx == 0 || dy == 0 ? EDGE : DIAGONAL) : 0.0;
+            newer += is_newer ? 1u : 0u;
+            sum += w * deep_colour[index];
+            weight += w;
         }
     }
-    return newer >= push.age_k ? resolve(acc, pixel) : raw(pixel);
+    return newer >= max(push.age_k, 1u) ? sum / weight : raw(pixel);
 }
 
 void main() {

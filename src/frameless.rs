@@ -265,6 +265,16 @@ impl FramelessRenderer {
         Ok(bytemuck::pod_collect_to_vec(&self.deep.colour.download(&self.ctx)?[..n * 16]))
     }
 
+    /// The deep buffer's gradient estimates (g_x, g_y, g_t, 0) of every layer (a readback;
+    /// zeros unless gradients are on).
+    pub fn deep_gradient(&self) -> Result<Vec<[f32; 4]>, Error> {
+        if !self.settings.wants_gradients() {
+            return Ok(vec![[0.0; 4]; (self.deep.pixels * self.deep.depth) as usize]);
+        }
+        let n = (self.deep.pixels * self.deep.depth) as usize;
+        Ok(bytemuck::pod_collect_to_vec(&self.deep.gradient.download(&self.ctx)?[..n * 16]))
+    }
+
     /// The newest layer of every pixel (all 0 at depth 1; a readback).
     pub fn deep_ring(&self) -> Result<Vec<u32>, Error> {
         if self.deep.depth == 1 {

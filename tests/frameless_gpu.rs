@@ -228,3 +228,88 @@ fn a_static_scene_converges_to_the_framed_image() {
     }
     assert_validation_clean(ctx);
 }
+
+fn luminance(c: [f32; 4]) -> f64 {
+    0.2126 * c[0] as f64 + 0.7152 * c[1] as f64 + 0.0722 * c[2] as f64
+}
+
+#[test]
+fn gradients_of_a_converged_static_scene_match_the_framed_image() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (48, 40);
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default())
+        .unwrap()
+        .render(&camera())
+        .unwrap();
+    let mut s = settings(width, height, Distribution::Tiles, 32, 0.75);
+    s.depth = 2;
+    s.gradients = true;
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+    for _ in 0..40 {
+        renderer.iterate(&camera()).unwrap();
+    }
+    // Once every layer holds a sample, every neighbour shows the framed colour, whatever the
+    // order of samples within an iteration: g_x, g_y are the framed image's absolute
+    // luminance differences (thesis 2.4.1, clamped at the border) and g_t is 0.
+    let last = renderer.iteration().wrapping_sub(1);
+    let (meta, gradient) = (renderer.deep_meta().unwrap(), renderer.deep_gradient().unwrap());
+    let pixels = (width * height) as usize;
+    assert!(meta.iter().all(|m| m[1] & 0x8000_0000 != 0), "some layer never got a sample");
+    let lum = |x: u32, y: u32| luminance(framed.colour[(y * width + x) as usize]);
+    let mut checked = 0;
+    for (i, (m, g)) in meta.iter().zip(&gradient).enumerate() {
+        if m[0] != last {
+            continue;
+        }
+        let p = i % pixels;
+        let (x, y) = ((p as u32) % width, (p as u32) / width);
+        let here = lum(x, y);
+        let gx = 0.5 * ((lum(x.saturating_sub(1), y) - here).abs() + (lum((x + 1).min(width - 1), y) - here).abs());
+        let gy = 0.5 * ((lum(x, y.saturating_sub(1)) - here).abs() + (lum(x, (y + 1).min(height - 1)) - here).abs());
+        assert!((g[0] as f64 - gx).abs() < 1e-5 && (g[1] as f64 - gy).abs() < 1e-5, "pixel ({x}, {y}): gradient {g:?}, framed ({gx}, {gy})");
+        assert!(g[2].abs() < 1e-5, "pixel ({x}, {y}): temporal gradient {} of a static scene", g[2]);
+        checked += 1;
+    }
+    assert!(checked > pixels / 3, "only {checked} samples from the last iteration");
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn leaf_hit_states_follow_the_rays() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (64, 48);
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default())
+        .unwrap()
+        .render(&Camera::orbit(30.0, 20.0, 3.0, 40.0))
+        .unwrap();
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(width, height, Distribution::Coherent, 64, 1.0)).unwrap();
+    for _ in 0..10 {
+        renderer.iterate(&Camera::orbit(30.0, 20.0, 3.0, 40.0)).unwrap();
+    }
+    let tree = renderer.tree().unwrap();
+    let (mut hit, mut miss) = (0, 0);
+    for (position, &slot) in tree.leaves.iter().enumerate() {
+        let b = tree.nodes[slot as usize].bounds;
+        let rays: Vec<bool> = (b[1]..b[3]).flat_map(|y| (b[0]..b[2]).map(move |x| (x, y))).map(|(x, y)| framed.ray_info[(y * width + x) as usize] & 0x8000_0000 != 0).collect();
+        let state = tree.leaf_state[position];
+        // Every leaf is sampled each iteration here: all rays in the box means hit, none means
+        // miss, except for leaves that the last split_merge created (undefined until sampled).
+        if rays.iter().all(|&h| h) {
+            assert_ne!(state, frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits the box");
+        }
+        if rays.iter().all(|&h| !h) {
+            assert_ne!(state, frameless::tree::LEAF_HIT, "leaf {position} {b:?}: no ray hits the box");
+        }
+        if state == frameless::tree::LEAF_HIT {
+            assert!(rays.iter().any(|&h| h), "leaf {position} {b:?} is a hit leaf without a hitting ray");
+            hit += 1;
+        } else if state == frameless::tree::LEAF_MISS {
+            miss += 1;
+        }
+    }
+    assert!(hit > 0 && miss > 0, "{hit} hit and {miss} miss leaves: the camera should see both");
+    assert!(hit + miss >= 56, "only {} of 64 leaves have a state after 10 iterations", hit + miss);
+    assert_validation_clean(ctx);
+}

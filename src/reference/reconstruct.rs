@@ -226,7 +226,7 @@ impl View<'_> {
         let centre = self.index(pixel, 0);
         let own = if self.valid(centre) { self.effective_age(centre) } else { NEVER };
         let mut newer = 0;
-        let mut mean = Mean::default();
+        let (mut sum, mut weight) = ([0.0f64; 4], 0.0);
         for dy in -1i32..=1 {
             for dx in -1i32..=1 {
                 if dx == 0 && dy == 0 {
@@ -236,12 +236,16 @@ impl View<'_> {
                 let i = self.index(q, 0);
                 if self.valid(i) && self.effective_age(i) < own {
                     newer += 1;
-                    mean.add(self.deep.colour[i], -0.5 * (dx * dx + dy * dy) as f64);
+                    let w = (-0.5 * (dx * dx + dy * dy) as f64).exp();
+                    for (s, c) in sum.iter_mut().zip(self.deep.colour[i]) {
+                        *s += w * c as f64;
+                    }
+                    weight += w;
                 }
             }
         }
-        if newer >= k {
-            mean.resolve().unwrap_or_else(|| self.raw(pixel))
+        if k >= 1 && newer >= k {
+            sum.map(|s| (s / weight) as f32)
         } else {
             self.raw(pixel)
         }
