@@ -5,7 +5,8 @@
 //! rotating scene (Tables 5.6, 5.7). Every figure is mean, sigma and min over the iterations
 //! after a warm-up, from GPU timestamps. `FRAMELESS_BENCH_ITERATIONS` (default 20) and
 //! `FRAMELESS_BENCH_WARMUP` (default 10, enough for the tree to settle) set the counts;
-//! `FRAMELESS_BENCH_SIZE=WxH` another image size.
+//! `FRAMELESS_BENCH_SIZE=WxH` another image size. Configurations that a table compares run
+//! side by side, an iteration of each in turn.
 
 use frameless::camera::Camera;
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
@@ -44,23 +45,36 @@ impl Bench {
         FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, ..FramelessSettings::default() }
     }
 
-    fn measure(&self, volume: &Volume, tf: &TransferFunction, settings: FramelessSettings, motion: Motion) -> anyhow::Result<Measured> {
-        let stages = settings.stages();
-        let mut renderer = FramelessRenderer::new(&self.ctx, volume.clone(), tf, settings)?;
+    /// Runs the configurations side by side, one iteration of each in turn, so that drift of
+    /// the machine (frequent on lavapipe) hits all of them alike and their ratios are fair.
+    fn measure(&self, runs: &[(&Volume, &TransferFunction, FramelessSettings, Motion)]) -> anyhow::Result<Vec<Measured>> {
         let base = Camera::orbit(30.0, 20.0, 2.2, 40.0);
-        let mut per_stage = vec![Vec::new(); stages.len()];
-        let mut per_iteration = Vec::new();
+        let mut renderers = Vec::with_capacity(runs.len());
+        for (volume, tf, settings, _) in runs {
+            renderers.push(FramelessRenderer::new(&self.ctx, (*volume).clone(), tf, settings.clone())?);
+        }
+        let stages: Vec<Vec<&'static str>> = runs.iter().map(|r| r.2.stages()).collect();
+        let mut per_stage: Vec<Vec<Vec<f64>>> = stages.iter().map(|s| vec![Vec::new(); s.len()]).collect();
+        let mut per_iteration = vec![Vec::new(); runs.len()];
         for i in 0..self.warmup + self.iterations {
-            let times = renderer.iterate(&motion.camera(&base, i))?;
-            if i >= self.warmup {
-                let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
-                per_iteration.push(row.iter().sum());
-                for (all, v) in per_stage.iter_mut().zip(row) {
-                    all.push(v);
+            for (k, renderer) in renderers.iter_mut().enumerate() {
+                let times = renderer.iterate(&runs[k].3.camera(&base, i))?;
+                if i >= self.warmup {
+                    let row: Vec<f64> = stages[k].iter().map(|s| times.ms(s)).collect();
+                    per_iteration[k].push(row.iter().sum());
+                    for (all, v) in per_stage[k].iter_mut().zip(row) {
+                        all.push(v);
+                    }
                 }
             }
         }
-        Ok(Measured { times: per_stage.iter().map(|v| Summary::of(v)).collect(), stages, iteration: Summary::of(&per_iteration) })
+        Ok((0..runs.len())
+            .map(|k| Measured { times: per_stage[k].iter().map(|v| Summary::of(v)).collect(), stages: stages[k].clone(), iteration: Summary::of(&per_iteration[k]) })
+            .collect())
+    }
+
+    fn measure_one(&self, volume: &Volume, tf: &TransferFunction, settings: FramelessSettings, motion: Motion) -> anyhow::Result<Measured> {
+        Ok(self.measure(&[(volume, tf, settings, motion)])?.remove(0))
     }
 }
 
@@ -118,7 +132,7 @@ fn main() -> anyhow::Result<()> {
     println!("| data set | sample | reconstruct | assess | sort | condition | split_merge | iteration | tree stages / iteration | sort / iteration |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for (name, volume, tf) in &sets {
-        let m = bench.measure(volume, tf, base.clone(), Motion::Static)?;
+        let m = bench.measure_one(volume, tf, base.clone(), Motion::Static)?;
         let tree: f64 = ["assess", "sort", "condition", "split_merge"].iter().map(|s| m.stage(s).mean).sum();
         print!("| {name} |");
         for stage in ["sample", "reconstruct", "assess", "sort", "condition", "split_merge"] {
@@ -131,12 +145,11 @@ fn main() -> anyhow::Result<()> {
     println!("\n### Sampling distributions, bucky, static (thesis Table 5.5)\n");
     println!("| distribution | sample | iteration | sample / coherent |");
     println!("|---|---|---|---|");
-    let mut coherent_ms = 0.0;
-    for distribution in [Distribution::Coherent, Distribution::Tiles, Distribution::Random] {
-        let m = bench.measure(bucky, bucky_tf, FramelessSettings { distribution, ..base.clone() }, Motion::Static)?;
-        if distribution == Distribution::Coherent {
-            coherent_ms = m.stage("sample").mean;
-        }
+    let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
+    let runs: Vec<_> = distributions.iter().map(|&distribution| (bucky, bucky_tf, FramelessSettings { distribution, ..base.clone() }, Motion::Static)).collect();
+    let measured = bench.measure(&runs)?;
+    let coherent_ms = measured[0].stage("sample").mean;
+    for (distribution, m) in distributions.iter().zip(&measured) {
         println!("| {} | {} | {} | {:.2} |", distribution.name(), cell(m.stage("sample")), cell(m.iteration), m.stage("sample").mean / coherent_ms);
     }
 
@@ -145,9 +158,8 @@ fn main() -> anyhow::Result<()> {
     println!("| effect | stage | off | on | on / off |");
     println!("|---|---|---|---|---|");
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let plain = bench.measure(bucky, bucky_tf, base.clone(), rotate)?;
     let effects: Vec<(&str, &str, FramelessSettings)> = vec![
-        ("none (plain scene again)", "sample", base.clone()),
+        ("none (the plain scene again)", "sample", base.clone()),
         ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
         ("deep buffer depth 4 (ring)", "sample", FramelessSettings { depth: 4, ..base.clone() }),
         ("gradients", "sample", FramelessSettings { gradients: true, ..base.clone() }),
@@ -155,14 +167,18 @@ fn main() -> anyhow::Result<()> {
         ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
     ];
-    for (label, stage, settings) in effects {
-        let m = bench.measure(bucky, bucky_tf, settings, rotate)?;
+    // The plain scene scores with the hit check, so it has hit feedback; without it (the
+    // variance score) the sample kernel loses its atomics.
+    let variance = FramelessSettings { score: frameless::tree::ScoreMode::Variance, ..base.clone() };
+    let mut runs = vec![(bucky, bucky_tf, base.clone(), rotate), (bucky, bucky_tf, variance, rotate)];
+    runs.extend(effects.iter().map(|e| (bucky, bucky_tf, e.2.clone(), rotate)));
+    let measured = bench.measure(&runs)?;
+    let (plain, variance) = (&measured[0], &measured[1]);
+    for ((label, stage, _), m) in effects.iter().zip(&measured[2..]) {
         let (off, on) = (plain.stage(stage), m.stage(stage));
         let ratio = if off.mean > 0.0 { format!("{:.3}", on.mean / off.mean) } else { "(not dispatched when off)".into() };
         println!("| {label} | {stage} | {} | {} | {ratio} |", cell(off), cell(on));
     }
-    // Without hit feedback (plain variance score): the sample kernel loses its atomics.
-    let variance = bench.measure(bucky, bucky_tf, FramelessSettings { score: frameless::tree::ScoreMode::Variance, ..base.clone() }, rotate)?;
     println!("| hit feedback (off: variance score) | sample | {} | {} | {:.3} |", cell(variance.stage("sample")), cell(plain.stage("sample")), plain.stage("sample").mean / variance.stage("sample").mean);
 
     println!("\n### Reconstruction filters, static and rotating 1°/iteration (thesis Tables 5.6, 5.7)\n");
@@ -176,12 +192,16 @@ fn main() -> anyhow::Result<()> {
         Filter::Dayal { weighting: AgeWeighting::Exp, tube: false },
     ];
     for (name, volume, tf) in &sets {
+        let mut runs = Vec::new();
         for filter in filters {
             let settings = FramelessSettings { reconstruction: Reconstruction { filter, hit: false }, depth: if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }, ..base.clone() };
-            let still = bench.measure(volume, tf, settings.clone(), Motion::Static)?;
-            let moving = bench.measure(volume, tf, settings, rotate)?;
-            let (a, b) = (still.stage("reconstruct"), moving.stage("reconstruct"));
-            println!("| {name} | {} | {} | {} | {:.2} | {:.1}% |", filter.name(), cell(a), cell(b), b.mean / a.mean, 100.0 * b.mean / moving.iteration.mean);
+            runs.push((volume, *tf, settings.clone(), Motion::Static));
+            runs.push((volume, *tf, settings, rotate));
+        }
+        let measured = bench.measure(&runs)?;
+        for (filter, pair) in filters.iter().zip(measured.chunks(2)) {
+            let (a, b) = (pair[0].stage("reconstruct"), pair[1].stage("reconstruct"));
+            println!("| {name} | {} | {} | {} | {:.2} | {:.1}% |", filter.name(), cell(a), cell(b), b.mean / a.mean, 100.0 * b.mean / pair[1].iteration.mean);
         }
     }
     let messages = bench.ctx.validation_messages();
