@@ -83,16 +83,11 @@ fn cell(s: Summary) -> String {
 }
 
 fn fitting(ctx: &Context, spec: &str, fallback: &str) -> anyhow::Result<Volume> {
-    let info = ctx.info();
-    let parsed = VolumeSpec::parse(spec, None)?;
-    let chosen = match parsed.check_fits_before_load(info.max_image_dimension_3d, info.device_local_heap_bytes) {
-        Ok(()) => parsed,
-        Err(e) => {
-            eprintln!("{spec} does not fit this device ({e}); measuring {fallback} instead");
-            VolumeSpec::parse(fallback, None)?
-        }
-    };
-    Ok(chosen.load()?)
+    let (volume, note) = VolumeSpec::load_fitting(spec, fallback, ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
+    if let Some(note) = note {
+        eprintln!("{note}");
+    }
+    Ok(volume)
 }
 
 fn env_u32(name: &str, default: u32) -> u32 {

@@ -19,6 +19,17 @@ fn frameless(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// The command fails with one line on stderr that names `problem` (case-insensitive), and
+/// does not panic.
+fn assert_fails_naming(args: &[&str], problem: &str) {
+    let (ok, _, stderr) = frameless(args);
+    assert!(!ok, "{args:?} succeeded");
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("WARNING: lavapipe")).collect();
+    assert_eq!(lines.len(), 1, "{args:?}: expected one line, got {stderr}");
+    assert!(lines[0].to_lowercase().contains(&problem.to_lowercase()), "{args:?}: '{}' does not name '{problem}'", lines[0]);
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("frameless-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -87,12 +98,7 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     for (args, problem) in cases {
         let mut full = vec!["render", "--out", out];
         full.extend(&args);
-        let (ok, _, stderr) = frameless(&full);
-        assert!(!ok, "{args:?} succeeded");
-        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-        let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("WARNING: lavapipe")).collect();
-        assert_eq!(lines.len(), 1, "{args:?}: expected one line, got {stderr}");
-        assert!(lines[0].to_lowercase().contains(&problem.to_lowercase()), "{args:?}: '{}' does not name '{problem}'", lines[0]);
+        assert_fails_naming(&full, problem);
     }
 }
 
@@ -168,11 +174,6 @@ fn bad_run_settings_and_scene_files_name_the_key() {
     for (args, problem) in cases {
         let mut full = vec!["run", "--width", "16", "--height", "16", "--out", out];
         full.extend(&args);
-        let (ok, _, stderr) = frameless(&full);
-        assert!(!ok, "{args:?} succeeded");
-        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-        let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("WARNING: lavapipe")).collect();
-        assert_eq!(lines.len(), 1, "{args:?}: expected one line, got {stderr}");
-        assert!(lines[0].contains(problem), "{args:?}: '{}' does not name '{problem}'", lines[0]);
+        assert_fails_naming(&full, problem);
     }
 }

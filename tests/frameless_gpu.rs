@@ -28,6 +28,13 @@ fn settings(width: u32, height: u32, distribution: Distribution, leaves: u32, ra
     }
 }
 
+/// The framed image of bucky (bone) as the reference of a converged frameless one.
+fn framed_bucky(ctx: &frameless::gpu::Context, width: u32, height: u32, camera: &Camera) -> frameless::render::Frame {
+    let tf = TransferFunction::preset("bone").unwrap();
+    let settings = RaycastSettings { width, height, ..RaycastSettings::default() };
+    FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings, Default::default()).unwrap().render(camera).unwrap()
+}
+
 fn camera() -> Camera {
     Camera::orbit(30.0, 20.0, 1.6, 40.0)
 }
@@ -202,10 +209,7 @@ fn a_static_scene_converges_to_the_framed_image() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (64, 48);
-    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default())
-        .unwrap()
-        .render(&camera())
-        .unwrap();
+    let framed = framed_bucky(ctx, width, height, &camera());
     for distribution in [Distribution::Random, Distribution::Tiles, Distribution::Coherent] {
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(width, height, distribution, 64, 1.0)).unwrap();
         for iteration in 0..60 {
@@ -238,10 +242,7 @@ fn gradients_of_a_converged_static_scene_match_the_framed_image() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (48, 40);
-    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default())
-        .unwrap()
-        .render(&camera())
-        .unwrap();
+    let framed = framed_bucky(ctx, width, height, &camera());
     let mut s = settings(width, height, Distribution::Tiles, 32, 0.75);
     s.depth = 2;
     s.gradients = true;
@@ -280,10 +281,7 @@ fn leaf_hit_states_follow_the_rays() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (64, 48);
-    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default())
-        .unwrap()
-        .render(&Camera::orbit(30.0, 20.0, 3.0, 40.0))
-        .unwrap();
+    let framed = framed_bucky(ctx, width, height, &Camera::orbit(30.0, 20.0, 3.0, 40.0));
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(width, height, Distribution::Coherent, 64, 1.0)).unwrap();
     for _ in 0..10 {
         renderer.iterate(&Camera::orbit(30.0, 20.0, 3.0, 40.0)).unwrap();

@@ -287,6 +287,16 @@ impl VolumeSpec {
         }
     }
 
+    /// Loads `spec`, or `fallback` when `spec` does not fit the device (benchmarks, which
+    /// say so on stderr). Returns the volume and the message when the fallback was taken.
+    pub fn load_fitting(spec: &str, fallback: &str, max_dimension_3d: u32, heap_bytes: u64) -> Result<(Volume, Option<String>), VolumeError> {
+        let parsed = VolumeSpec::parse(spec, None)?;
+        match parsed.check_fits_before_load(max_dimension_3d, heap_bytes) {
+            Ok(()) => Ok((parsed.load()?, None)),
+            Err(e) => Ok((VolumeSpec::parse(fallback, None)?.load()?, Some(format!("{spec} does not fit this device ({e}); measuring {fallback} instead")))),
+        }
+    }
+
     /// Loads or generates the volume.
     pub fn load(&self) -> Result<Volume, VolumeError> {
         match self {
