@@ -243,6 +243,26 @@ impl FramelessRenderer {
         Ok(bytemuck::pod_collect_to_vec(&self.image.download(&self.ctx)?[..pixels * 16]))
     }
 
+    /// What the viewer's `display` stage reads: the image of the last iteration and the
+    /// deep buffer and tree behind it.
+    pub fn display_inputs(&self) -> crate::display::DisplayInputs<'_> {
+        crate::display::DisplayInputs {
+            image: &self.image,
+            deep_meta: &self.deep.meta,
+            ring: &self.deep.ring,
+            nodes: &self.tree.nodes,
+            header: &self.tree.header,
+            leaf_state: &self.tree.leaf_state,
+            leaf_rank: &self.tree.leaf_rank,
+            width: self.settings.raycast.width,
+            height: self.settings.raycast.height,
+            depth: self.settings.depth,
+            leaf_count: self.settings.leaves,
+            iteration: self.iteration.wrapping_sub(1),
+            background: self.settings.raycast.background.map(|c| c as f32),
+        }
+    }
+
     /// The tree as it is on the GPU now (a readback).
     pub fn tree(&self) -> Result<Tree, Error> {
         Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)

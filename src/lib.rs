@@ -9,6 +9,7 @@ pub mod assess;
 pub mod camera;
 pub mod condition;
 pub mod deep_buffer;
+pub mod display;
 pub mod frameless;
 pub mod gpu;
 pub mod raycast;
@@ -23,6 +24,7 @@ pub mod stats;
 pub mod transfer;
 pub mod tree;
 pub mod types;
+pub mod view;
 pub mod volume;
 
 /// SPIR-V of every `glsl/*.comp`, compiled by `build.rs`.

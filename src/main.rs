@@ -35,6 +35,9 @@ enum Command {
     /// Run the adaptive frameless renderer for a number of iterations: PNG frames, a CSV of
     /// per-iteration stage times and a JSON summary (mean, sigma, min, max per stage).
     Run(RunArgs),
+    /// Open a window and explore the volume interactively, rendered frameless (H in the
+    /// window lists the keys). Needs X11 or Wayland.
+    View(ViewArgs),
 }
 
 #[derive(Args)]
@@ -53,6 +56,8 @@ struct RenderArgs {
 struct RunArgs {
     #[command(flatten)]
     common: CommonArgs,
+    #[command(flatten)]
+    sampler: SamplerArgs,
     /// Iterations to run [default: 100].
     #[arg(long)]
     iterations: Option<u32>,
@@ -61,6 +66,47 @@ struct RunArgs {
     /// [default: static].
     #[arg(long, allow_hyphen_values = true)]
     motion: Option<String>,
+    /// Write a PNG every this many iterations (0: only the last) [default: 0].
+    #[arg(long)]
+    every: Option<u32>,
+    /// Draw the 2-d tree's tile boundaries over the written frames.
+    #[arg(long)]
+    tiles: bool,
+    /// Output folder.
+    #[arg(long, default_value = "frameless-run")]
+    out: PathBuf,
+    /// Print the JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct ViewArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    #[command(flatten)]
+    sampler: SamplerArgs,
+    /// Sampling time per displayed frame, ms (at least one iteration a frame).
+    #[arg(long, default_value_t = 16.0)]
+    budget_ms: f64,
+    /// Save the window's image to this PNG after --after displayed frames, then exit.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    /// Displayed frames before --screenshot is taken.
+    #[arg(long, default_value_t = 60)]
+    after: u32,
+    /// Folder for the screenshots the P key saves (shot_000.png, ...).
+    #[arg(long, default_value = ".")]
+    shots: PathBuf,
+    /// Overlays to start with, comma-separated: tiles (by hit state), scores (tiles by score
+    /// rank), ages (heat map of sample age).
+    #[arg(long, value_delimiter = ',')]
+    overlay: Vec<String>,
+}
+
+/// The adaptive sampler's settings, shared by `run` and `view`.
+#[derive(Args)]
+struct SamplerArgs {
     /// Samples per iteration as a fraction of the pixels [default: 0.75].
     #[arg(long)]
     ratio: Option<f64>,
@@ -99,24 +145,12 @@ struct RunArgs {
     /// Sub-pixel jitter positions: random or regular (a 4x4 pattern) [default: random].
     #[arg(long)]
     jitter_pattern: Option<String>,
-    /// Write a PNG every this many iterations (0: only the last) [default: 0].
-    #[arg(long)]
-    every: Option<u32>,
     /// Seed of the sampling hash [default: 0].
     #[arg(long)]
     seed: Option<u32>,
-    /// Draw the 2-d tree's tile boundaries over the written frames.
-    #[arg(long)]
-    tiles: bool,
-    /// Output folder.
-    #[arg(long, default_value = "frameless-run")]
-    out: PathBuf,
-    /// Print the JSON summary on stdout.
-    #[arg(long)]
-    json: bool,
 }
 
-/// Settings shared by `render` and `run`. Each flag overrides the same key of the scene file.
+/// Settings shared by `render`, `run` and `view`. Each flag overrides the same key of the scene file.
 #[derive(Args)]
 struct CommonArgs {
     /// A scene file (TOML; see examples/scenes/). Flags given as well override its keys.
@@ -201,7 +235,7 @@ fn parse_vec3(text: &str, what: &str) -> anyhow::Result<[f64; 3]> {
 }
 
 /// The scene file (or the defaults) with the flags given on the command line on top.
-fn scene_of(common: &CommonArgs, run: Option<&RunArgs>) -> anyhow::Result<ResolvedScene> {
+fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&RunArgs>) -> anyhow::Result<ResolvedScene> {
     let mut scene = match &common.scene {
         Some(path) => Scene::load(path).map_err(anyhow::Error::msg)?,
         None => Scene::default(),
@@ -244,6 +278,8 @@ fn scene_of(common: &CommonArgs, run: Option<&RunArgs>) -> anyhow::Result<Resolv
         set(&mut scene.run.iterations, &r.iterations);
         set(&mut scene.run.every, &r.every);
         set(&mut scene.camera.motion, &r.motion);
+    }
+    if let Some(r) = sampler {
         set(&mut scene.sampler.ratio, &r.ratio);
         set(&mut scene.sampler.distribution, &r.distribution);
         set(&mut scene.sampler.leaves, &r.leaves);
@@ -321,7 +357,7 @@ fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
-    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, None)?)?;
+    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, None, None)?)?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
     let mut renderer = FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?;
@@ -364,7 +400,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
 }
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, Some(args))?)?;
+    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, Some(&args.sampler), Some(args))?)?;
     let (width, height) = (scene.settings.raycast.width, scene.settings.raycast.height);
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
@@ -447,6 +483,42 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn view(args: &ViewArgs) -> anyhow::Result<()> {
+    if !(args.budget_ms.is_finite() && args.budget_ms >= 0.0) {
+        bail!("--budget-ms {}: a time in milliseconds, 0 or more", args.budget_ms);
+    }
+    if args.screenshot.is_some() && args.after == 0 {
+        bail!("--after must be at least 1 displayed frame");
+    }
+    let mut overlay = 0;
+    for name in &args.overlay {
+        overlay |= match name.as_str() {
+            "tiles" => frameless::display::TILES_BY_STATE,
+            "scores" => frameless::display::TILES_BY_SCORE,
+            "ages" => frameless::display::AGE_HEAT,
+            other => bail!("unknown overlay '{other}': use tiles, scores or ages"),
+        };
+    }
+    let scene = scene_of(&args.common, Some(&args.sampler), None)?;
+    let tf = TransferFunction::from_spec(&scene.tf)?;
+    let volume = scene.volume.load()?;
+    for warning in &volume.warnings {
+        eprintln!("warning: {warning}");
+    }
+    frameless::view::run(frameless::view::ViewOptions {
+        volume,
+        tf,
+        settings: scene.settings,
+        camera: scene.camera,
+        budget: std::time::Duration::from_secs_f64(args.budget_ms / 1e3),
+        screenshot: args.screenshot.clone().map(|path| (path, args.after)),
+        shots: args.shots.clone(),
+        overlay,
+        validation: false,
+    })?;
+    Ok(())
+}
+
 /// Outlines every leaf's tile in green (hit), red (miss) or grey (undefined).
 fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::tree::Tree) {
     for (position, &slot) in tree.leaves.iter().enumerate() {
@@ -475,6 +547,7 @@ fn main() -> ExitCode {
         Command::Info { json } => info(*json),
         Command::Render(args) => render(args),
         Command::Run(args) => run(args),
+        Command::View(args) => view(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

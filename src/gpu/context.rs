@@ -18,6 +18,9 @@ pub struct ContextOptions {
     pub validation: bool,
     /// Device index or case-insensitive name substring; `None` picks discrete > integrated > CPU.
     pub device: Option<String>,
+    /// The window system to present to (the viewer): enables its surface extensions and
+    /// `VK_KHR_swapchain`, and a queue family that can present.
+    pub display: Option<raw_window_handle::RawDisplayHandle>,
 }
 
 impl ContextOptions {
@@ -26,6 +29,7 @@ impl ContextOptions {
         ContextOptions {
             validation: std::env::var("FRAMELESS_VALIDATION").is_ok_and(|v| v == "1"),
             device: std::env::var("FRAMELESS_DEVICE").ok().filter(|v| !v.is_empty()),
+            display: None,
         }
     }
 }
@@ -110,7 +114,7 @@ pub(crate) struct DeviceShared {
     pub(crate) timestamp_valid_bits: u32,
     debug_instance: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     _log: Arc<ValidationLog>,
-    _entry: ash::Entry,
+    pub(crate) entry: ash::Entry,
 }
 
 impl DeviceShared {
@@ -193,7 +197,12 @@ impl Context {
             .engine_name(c"frameless")
             .api_version(vk::API_VERSION_1_3);
         let layer_names: Vec<*const i8> = if options.validation { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
-        let extension_names: Vec<*const i8> = if has_debug_utils { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
+        let mut extension_names: Vec<*const i8> = if has_debug_utils { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
+        if let Some(display) = options.display {
+            let surface = ash_window::enumerate_required_extensions(display)
+                .map_err(|e| GpuError::Unsupported(format!("presenting to this window system ({e})")))?;
+            extension_names.extend_from_slice(surface);
+        }
         let create = vk::InstanceCreateInfo::default()
             .application_info(&app)
             .enabled_layer_names(&layer_names)
@@ -242,7 +251,7 @@ impl Context {
                     timestamp_valid_bits: info.timestamp_valid_bits,
                     debug_instance,
                     _log: log.clone(),
-                    _entry: entry,
+                    entry,
                 });
                 Ok(Context { shared, log, info: DeviceInfo { validation: options.validation, ..info }, devices })
             }
@@ -277,6 +286,9 @@ impl Context {
                 .iter()
                 .enumerate()
                 .filter(|(_, f)| f.queue_flags.contains(vk::QueueFlags::COMPUTE))
+                // Presenting needs a family that can present; graphics families can on the
+                // desktop drivers (checked against the surface when it is made).
+                .filter(|(_, f)| options.display.is_none() || f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
                 .max_by_key(|(_, f)| (f.timestamp_valid_bits > 0, !f.queue_flags.contains(vk::QueueFlags::GRAPHICS)))
                 .map(|(i, f)| (i as u32, f.timestamp_valid_bits));
             if props.api_version < vk::API_VERSION_1_3 {
@@ -307,7 +319,13 @@ impl Context {
         let mut features12 = vk::PhysicalDeviceVulkan12Features::default();
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
-        let extension_names = [ash::khr::push_descriptor::NAME.as_ptr()];
+        let mut extension_names = vec![ash::khr::push_descriptor::NAME.as_ptr()];
+        if options.display.is_some() {
+            if !device_extensions.iter().any(|e| e.extension_name_as_c_str() == Ok(ash::khr::swapchain::NAME)) {
+                return Err(GpuError::Unsupported("VK_KHR_swapchain".into()));
+            }
+            extension_names.push(ash::khr::swapchain::NAME.as_ptr());
+        }
         let create = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_extension_names(&extension_names)

@@ -12,6 +12,7 @@ mod context;
 mod error;
 mod kernel;
 mod memory;
+mod present;
 mod recorder;
 mod reflect;
 
@@ -19,5 +20,6 @@ pub use context::{Context, ContextOptions, DeviceInfo, DeviceKind};
 pub use error::GpuError;
 pub use kernel::{BindingKind, Kernel, KernelDesc, SpecConstant};
 pub use memory::{Buffer, BufferUsage, Image, TexelFormat};
+pub use present::{Presented, Presenter};
 pub use recorder::{Binding, Recorder, StageTimes};
 pub use reflect::{reflect, DescriptorKind, Reflection};

@@ -13,7 +13,7 @@ static SERIAL: Mutex<()> = Mutex::new(());
 pub fn gpu() -> (MutexGuard<'static, ()>, &'static Context) {
     let guard = SERIAL.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let ctx = CONTEXT.get_or_init(|| {
-        Context::new(&ContextOptions { validation: true, device: std::env::var("FRAMELESS_DEVICE").ok() })
+        Context::new(&ContextOptions { validation: true, device: std::env::var("FRAMELESS_DEVICE").ok(), display: None })
             .expect("a Vulkan device with the validation layer (run the README's test command, which installs both)")
     });
     (guard, ctx)

@@ -1,0 +1,99 @@
+//! The `display` stage of the viewer: the reconstructed image scaled into the window's
+//! pixels, packed to 8 bits, with the overlays (tile boundaries by hit state or score rank,
+//! age heat map). Kernel `glsl/display.comp`. Display only: nothing feeds back into sampling.
+
+use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::shaders;
+
+/// Overlay bits of `glsl/display.comp`.
+pub const TILES_BY_STATE: u32 = 1;
+pub const TILES_BY_SCORE: u32 = 2;
+pub const AGE_HEAT: u32 = 4;
+
+/// What `display` reads of a frameless renderer.
+pub struct DisplayInputs<'a> {
+    pub image: &'a Buffer,
+    pub deep_meta: &'a Buffer,
+    pub ring: &'a Buffer,
+    pub nodes: &'a Buffer,
+    pub header: &'a Buffer,
+    pub leaf_state: &'a Buffer,
+    pub leaf_rank: &'a Buffer,
+    pub width: u32,
+    pub height: u32,
+    pub depth: u32,
+    pub leaf_count: u32,
+    /// The iteration the image shows.
+    pub iteration: u32,
+    pub background: [f32; 3],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct DisplayPush {
+    background: [f32; 4],
+    width: u32,
+    height: u32,
+    out_width: u32,
+    out_height: u32,
+    iteration: u32,
+    overlay: u32,
+    leaf_count: u32,
+    bgra: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<DisplayPush>() == 48);
+
+pub struct Display {
+    kernel: Kernel,
+    depth: u32,
+}
+
+impl Display {
+    pub fn new(ctx: &Context, depth: u32) -> Result<Display, GpuError> {
+        let kernel = Kernel::new(
+            ctx,
+            &KernelDesc {
+                name: "display",
+                spirv: shaders::DISPLAY,
+                bindings: &[BindingKind::StorageBuffer; 8],
+                push_constant_bytes: 48,
+                spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }],
+            },
+        )?;
+        Ok(Display { kernel, depth })
+    }
+
+    /// The deep-buffer depth this kernel was made for.
+    pub fn depth(&self) -> u32 {
+        self.depth
+    }
+
+    /// Fills `pixels` (out_width x out_height, 4 bytes each, B-G-R-A when `bgra`).
+    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, inputs: &DisplayInputs<'a>, pixels: &'a Buffer, out: [u32; 2], overlay: u32, bgra: bool) {
+        let [red, green, blue] = inputs.background;
+        let push = DisplayPush {
+            background: [red, green, blue, 0.0],
+            width: inputs.width,
+            height: inputs.height,
+            out_width: out[0],
+            out_height: out[1],
+            iteration: inputs.iteration,
+            overlay,
+            leaf_count: inputs.leaf_count,
+            bgra: bgra as u32,
+        };
+        let bindings = [
+            Binding::Buffer(inputs.image),
+            Binding::Buffer(inputs.deep_meta),
+            Binding::Buffer(inputs.ring),
+            Binding::Buffer(inputs.nodes),
+            Binding::Buffer(inputs.header),
+            Binding::Buffer(inputs.leaf_state),
+            Binding::Buffer(inputs.leaf_rank),
+            Binding::Buffer(pixels),
+        ];
+        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [out[0] * out[1], 1, 1]);
+        r.barrier_compute_to_transfer();
+    }
+}
