@@ -1,8 +1,8 @@
 #version 460
 // condition (thesis 3.2.3): the `ops` lowest-scored leaves are checked for merging (a left
 // child whose sibling is a leaf scoring no more than the ops-th lowest, parent within the size
-// limit), the `ops` highest for splitting (both halves at least min_area pixels, score above
-// the ops-th lowest). A sibling is compared by score, not by rank, so among tied scores (the
+// limit); for splitting, the `ops` highest-scored leaves that can be split (both halves at
+// least min_area pixels, score above the ops-th lowest). A sibling is compared by score, not by rank, so among tied scores (the
 // empty background) siblings still merge; and since split candidates score strictly above
 // that threshold, no leaf can be both merged and split. Candidates are compacted in rank order by a workgroup scan, so the
 // lists, and with them the whole tree update, are deterministic.
@@ -38,13 +38,10 @@ void main() {
     barrier();
     uint merge_threshold = sorted_keys[ops - 1u];
     uint merges = 0u;
-    uint splits = 0u;
     for (uint base = 0u; base < ops; base += CONDITION_GROUP) {
         uint r = base + tid;
         bool merge = false;
-        bool split = false;
         uint merge_position = 0u;
-        uint split_position = 0u;
         if (r < ops) {
             merge_position = sorted_values[r];
             uint slot = leaves[merge_position];
@@ -56,6 +53,22 @@ void main() {
                     merge = sibling.child0 == NONE && sorted_keys[leaf_rank[sibling.leaf_pos]] <= merge_threshold && node_area(parent) <= push.max_area;
                 }
             }
+        }
+        uint merge_total;
+        uint merge_offset = workgroup_exclusive_add(merge ? 1u : 0u, merge_total);
+        if (merge) merge_list[merges + merge_offset] = merge_position;
+        merges += merge_total;
+    }
+    // Splits: the `ops` highest-scored leaves that can be split, searched downwards from the
+    // top as far as the scores stay above the threshold. (Taking only the `ops` highest, as
+    // the thesis does, lets tiles too small to split hold those places for ever and freezes
+    // the tree.)
+    uint splits = 0u;
+    for (uint base = 0u; base < leaf_count - ops && splits < ops; base += CONDITION_GROUP) {
+        uint r = base + tid;
+        bool split = false;
+        uint split_position = 0u;
+        if (r < leaf_count - ops) {
             uint high = leaf_count - 1u - r;
             split_position = sorted_values[high];
             uvec4 first, second;
@@ -63,13 +76,10 @@ void main() {
                 && split_bounds(nodes[leaves[split_position]].bounds, first, second)
                 && min((first.z - first.x) * (first.w - first.y), (second.z - second.x) * (second.w - second.y)) >= push.min_area;
         }
-        uint merge_total, split_total;
-        uint merge_offset = workgroup_exclusive_add(merge ? 1u : 0u, merge_total);
+        uint split_total;
         uint split_offset = workgroup_exclusive_add(split ? 1u : 0u, split_total);
-        if (merge) merge_list[merges + merge_offset] = merge_position;
-        if (split) split_list[splits + split_offset] = split_position;
-        merges += merge_total;
-        splits += split_total;
+        if (split && splits + split_offset < ops) split_list[splits + split_offset] = split_position;
+        splits = min(splits + split_total, ops);
     }
     if (tid == 0u) {
         header.merge_count = merges;

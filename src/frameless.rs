@@ -268,6 +268,13 @@ impl FramelessRenderer {
         Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
     }
 
+    /// Merge and split candidates `condition` found in the last iteration (a readback);
+    /// `split_merge` applied the smaller number of each.
+    pub fn tree_operations(&self) -> Result<(u32, u32), Error> {
+        let (_, header) = self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?;
+        Ok((header.merge_count, header.split_count))
+    }
+
     /// Per-leaf sample counts of the last iteration (zeros unless `sample_counts`).
     pub fn leaf_samples(&self) -> Result<Vec<u32>, Error> {
         Ok(bytemuck::pod_collect_to_vec(&self.leaf_samples.download(&self.ctx)?[..self.settings.leaves as usize * 4]))

@@ -92,13 +92,16 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
                 }
             }
         }
-        let high = leaf_count as usize - 1 - r;
+    }
+    // The `ops` highest-scored leaves that can be split, above the threshold.
+    for high in (0..leaf_count as usize).rev() {
+        if split_list.len() == ops as usize || sorted_keys[high] <= threshold {
+            break;
+        }
         let split_position = sorted_values[high];
-        if sorted_keys[high] > threshold {
-            if let Some((a, b)) = split_bounds(tree.nodes[tree.leaves[split_position as usize] as usize].bounds) {
-                if area(a).min(area(b)) >= limits.min_area {
-                    split_list.push(split_position);
-                }
+        if let Some((a, b)) = split_bounds(tree.nodes[tree.leaves[split_position as usize] as usize].bounds) {
+            if area(a).min(area(b)) >= limits.min_area {
+                split_list.push(split_position);
             }
         }
     }
