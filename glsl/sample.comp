@@ -6,6 +6,7 @@
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
 
 layout(constant_id = 0) const bool SHADING = false;
 layout(constant_id = 1) const bool EMPTY_SPACE_SKIPPING = true;
@@ -18,6 +19,8 @@ layout(constant_id = 6) const bool HIT_FEEDBACK = false;
 layout(constant_id = 7) const bool SAMPLE_COUNTS = false;
 // 0: random jitter, 1: a regular 4x4 pattern cycled by iteration.
 layout(constant_id = 8) const uint JITTER_PATTERN = 0u;
+// Count SIMD utilisation exactly: per subgroup the sum and the maximum of its lanes' ray steps.
+layout(constant_id = 9) const bool COHERENCE = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -39,6 +42,16 @@ layout(std430, set = 0, binding = 8) buffer Ring { uint ring[]; };
 layout(std430, set = 0, binding = 9) buffer DeepGradient { vec4 deep_gradient[]; };
 layout(std430, set = 0, binding = 10) buffer LeafState { uint leaf_state[]; };
 layout(std430, set = 0, binding = 11) buffer LeafSamples { uint leaf_samples[]; };
+// Mirrored by `frameless::sample::CoherenceStats`; 64-bit sums as low and high words.
+#define UTILISATION_BINS 20u
+layout(std430, set = 0, binding = 12) buffer Coherence {
+    uint steps_low;       // steps taken by all lanes
+    uint steps_high;
+    uint slots_low;       // sum over subgroups of (most steps of a lane) x subgroup size
+    uint slots_high;
+    uint subgroups;       // subgroups that marched at least one step
+    uint histogram[UTILISATION_BINS]; // those subgroups by utilisation, bins of 1/20
+} coherence;
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -54,6 +67,17 @@ uint below(uint hash, uint n) {
     uint high, low;
     umulExtended(hash, n, high, low);
     return high;
+}
+
+// 64-bit atomic adds from 32-bit atomics: the add that wraps the low word carries.
+void add_steps(uint value) {
+    uint before = atomicAdd(coherence.steps_low, value);
+    if (before + value < before) atomicAdd(coherence.steps_high, 1u);
+}
+
+void add_slots(uint value) {
+    uint before = atomicAdd(coherence.slots_low, value);
+    if (before + value < before) atomicAdd(coherence.slots_high, 1u);
 }
 
 uint newest_layer(uint pixel) {
@@ -143,6 +167,22 @@ void main() {
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
         if (HIT_FEEDBACK && leaf_position != NONE) {
             atomicMax(leaf_state[leaf_position], hit ? LEAF_HIT : LEAF_MISS);
+        }
+    }
+    if (COHERENCE) {
+        // Every lane of the subgroup takes part (dead lanes with 0 steps: they idle too).
+        uint sum = subgroupAdd(steps);
+        uint most = subgroupMax(steps);
+        if (subgroupElect() && most > 0u) {
+            add_steps(sum);
+            add_slots(most * gl_SubgroupSize);
+            atomicAdd(coherence.subgroups, 1u);
+            // Integer bins, so that the CPU reference finds the same (float only for sums
+            // that would overflow 32 bits times 20).
+            uint slots = most * gl_SubgroupSize;
+            uint bin = sum < (1u << 27) ? sum * UTILISATION_BINS / slots : uint(float(sum) / float(slots) * float(UTILISATION_BINS));
+            bin = min(bin, UTILISATION_BINS - 1u);
+            atomicAdd(coherence.histogram[bin], 1u);
         }
     }
     if (SAMPLE_COUNTS && leaf_position != NONE) {

@@ -15,7 +15,7 @@ use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::raycast::{RaycastSettings, RaycastVariant};
 use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
-use crate::sample::{Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
+use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
@@ -48,6 +48,8 @@ pub struct FramelessSettings {
     pub sample_counts: bool,
     /// The main reconstruction filter and whether `hit` follows it.
     pub reconstruction: Reconstruction,
+    /// Count the sampler's SIMD utilisation (`FramelessRenderer::coherence`).
+    pub coherence: bool,
     pub seed: u32,
 }
 
@@ -67,6 +69,7 @@ impl Default for FramelessSettings {
             gradients: false,
             sample_counts: false,
             reconstruction: Reconstruction::default(),
+            coherence: false,
             seed: 0,
         }
     }
@@ -151,6 +154,7 @@ pub struct FramelessRenderer {
     tree: TreeBuffers,
     sort_buffers: SortBuffers,
     leaf_samples: Buffer,
+    coherence: Buffer,
     image: Buffer,
     settings: FramelessSettings,
     limits: TreeLimits,
@@ -174,6 +178,7 @@ impl FramelessRenderer {
             hit_feedback: settings.wants_hit_feedback(),
             sample_counts: settings.wants_sample_counts(),
             jitter_pattern: settings.jitter_pattern,
+            coherence: settings.coherence,
         };
         let leaves = settings.leaves;
         Ok(FramelessRenderer {
@@ -188,6 +193,7 @@ impl FramelessRenderer {
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
+            coherence: Buffer::new(ctx, "sample.coherence", if settings.coherence { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
             image: Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?,
             limits: settings.tree_limits(),
             settings,
@@ -219,6 +225,7 @@ impl FramelessRenderer {
             tree: &self.tree,
             deep: &self.deep,
             leaf_samples: &self.leaf_samples,
+            coherence: &self.coherence,
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed));
@@ -273,6 +280,16 @@ impl FramelessRenderer {
     pub fn tree_operations(&self) -> Result<(u32, u32), Error> {
         let (_, header) = self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?;
         Ok((header.merge_count, header.split_count))
+    }
+
+    /// The sampler's SIMD utilisation in the last iteration (a readback; `None` unless
+    /// `coherence` is on).
+    pub fn coherence(&self) -> Result<Option<CoherenceStats>, Error> {
+        if !self.settings.coherence {
+            return Ok(None);
+        }
+        let words: Vec<u32> = bytemuck::pod_collect_to_vec(&self.coherence.download(&self.ctx)?[..CoherenceStats::BYTES as usize]);
+        Ok(Some(CoherenceStats::from_words(&words)))
     }
 
     /// Per-leaf sample counts of the last iteration (zeros unless `sample_counts`).

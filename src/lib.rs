@@ -12,6 +12,7 @@ pub mod deep_buffer;
 pub mod display;
 pub mod frameless;
 pub mod gpu;
+pub mod quality;
 pub mod raycast;
 pub mod reconstruct;
 pub mod reference;

@@ -65,6 +65,57 @@ pub struct SampleVariant {
     pub hit_feedback: bool,
     pub sample_counts: bool,
     pub jitter_pattern: JitterPattern,
+    /// Count SIMD utilisation (per-subgroup sums and maxima of ray steps).
+    pub coherence: bool,
+}
+
+/// Bins of the per-subgroup utilisation histogram.
+pub const UTILISATION_BINS: usize = 20;
+
+/// SIMD utilisation of one sampling dispatch, counted exactly by the kernel: each subgroup
+/// adds its lanes' ray steps and its slowest lane's steps times the subgroup size (what the
+/// SIMD unit spends). Mirror of the `Coherence` block of `glsl/sample.comp`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CoherenceStats {
+    pub lane_steps: u64,
+    pub lane_slots: u64,
+    pub subgroups: u32,
+    /// Subgroups by utilisation, bin k holding [k/20, (k+1)/20) (the last includes 1).
+    pub histogram: [u32; UTILISATION_BINS],
+}
+
+impl CoherenceStats {
+    /// Bytes of the GPU block.
+    pub const BYTES: u64 = 4 * (5 + UTILISATION_BINS as u64);
+
+    pub fn from_words(words: &[u32]) -> CoherenceStats {
+        let mut histogram = [0; UTILISATION_BINS];
+        histogram.copy_from_slice(&words[5..5 + UTILISATION_BINS]);
+        CoherenceStats {
+            lane_steps: words[0] as u64 | (words[1] as u64) << 32,
+            lane_slots: words[2] as u64 | (words[3] as u64) << 32,
+            subgroups: words[4],
+            histogram,
+        }
+    }
+
+    /// Useful lane steps over the lane steps the subgroups occupied (1: perfectly coherent).
+    pub fn utilisation(&self) -> f64 {
+        if self.lane_slots == 0 {
+            return 1.0;
+        }
+        self.lane_steps as f64 / self.lane_slots as f64
+    }
+
+    /// Sums over several dispatches.
+    pub fn add(&mut self, other: &CoherenceStats) {
+        self.lane_steps += other.lane_steps;
+        self.lane_slots += other.lane_slots;
+        self.subgroups += other.subgroups;
+        for (a, b) in self.histogram.iter_mut().zip(other.histogram) {
+            *a += b;
+        }
+    }
 }
 
 /// Everything one sampling dispatch binds.
@@ -76,6 +127,8 @@ pub struct SampleBindings<'a> {
     pub tree: &'a TreeBuffers,
     pub deep: &'a DeepBuffer,
     pub leaf_samples: &'a Buffer,
+    /// The `CoherenceStats` block (a placeholder unless counting).
+    pub coherence: &'a Buffer,
 }
 
 pub struct Sample {
@@ -86,7 +139,7 @@ pub struct Sample {
 impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let storage = BindingKind::StorageBuffer;
-        let mut bindings = vec![storage; 12];
+        let mut bindings = vec![storage; 13];
         bindings[1] = BindingKind::SampledImage;
         let kernel = Kernel::new(
             ctx,
@@ -105,6 +158,7 @@ impl Sample {
                     SpecConstant::bool(6, /* HIT_FEEDBACK= */ variant.hit_feedback),
                     SpecConstant::bool(7, /* SAMPLE_COUNTS= */ variant.sample_counts),
                     SpecConstant { id: 8, value: /* JITTER_PATTERN= */ variant.jitter_pattern as u32 },
+                    SpecConstant::bool(9, /* COHERENCE= */ variant.coherence),
                 ],
             },
         )?;
@@ -115,6 +169,9 @@ impl Sample {
     pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32) {
         if self.variant.sample_counts {
             recorder.fill_buffer(b.leaf_samples, 0);
+        }
+        if self.variant.coherence {
+            recorder.fill_buffer(b.coherence, 0);
         }
         let push = [iteration, samples, b.tree.leaf_count, seed];
         let bindings = [
@@ -130,6 +187,7 @@ impl Sample {
             Binding::Buffer(&b.deep.gradient),
             Binding::Buffer(&b.tree.leaf_state),
             Binding::Buffer(b.leaf_samples),
+            Binding::Buffer(b.coherence),
         ];
         recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [samples, 1, 1]);
         recorder.barrier_compute_to_compute();
