@@ -38,6 +38,10 @@ enum Command {
     /// Open a window and explore the volume interactively, rendered frameless (H in the
     /// window lists the keys). Needs X11 or Wayland.
     View(ViewArgs),
+    /// Run the evaluation (thesis chapter 5): phase, distribution, SIMD-utilisation, effect and
+    /// filter timings and image quality over time; writes report.md, SVG plots, CSV, JSON and
+    /// a Chrome trace (open trace.json in Perfetto or chrome://tracing).
+    Bench(BenchArgs),
 }
 
 #[derive(Args)]
@@ -78,6 +82,27 @@ struct RunArgs {
     /// Print the JSON summary on stdout.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// quick (small images, minutes on 2 CPU cores) or thesis (1024x768, 589,824 samples,
+    /// 1000 iterations per configuration).
+    #[arg(long, default_value = "quick")]
+    suite: String,
+    /// Volumes, comma-separated [default: bucky,jet@64,chameleon@64 (quick) or
+    /// bucky,jet@256,chameleon@256 (thesis)].
+    #[arg(long, value_delimiter = ',')]
+    volumes: Vec<String>,
+    /// Image size WxH instead of the suite's.
+    #[arg(long)]
+    size: Option<String>,
+    /// Measured iterations per configuration instead of the suite's.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Output folder.
+    #[arg(long, default_value = "frameless-bench")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -483,6 +508,34 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    use frameless::evaluation::{EvaluationOptions, Suite};
+    let suite = Suite::parse(&args.suite).map_err(anyhow::Error::msg)?;
+    let size = match &args.size {
+        Some(text) => {
+            let parsed = text.split_once('x').and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)));
+            match parsed {
+                Some((w, h)) if w > 0 && h > 0 => Some((w, h)),
+                _ => bail!("--size '{text}': expected WxH, for example 512x384"),
+            }
+        }
+        None => None,
+    };
+    if args.iterations == Some(0) {
+        bail!("--iterations must be at least 1");
+    }
+    let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
+    let ctx = open_context()?;
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, progress: std::io::IsTerminal::is_terminal(&std::io::stderr()) };
+    let written = frameless::evaluation::run(&ctx, &options)?;
+    println!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
+    let messages = ctx.validation_messages();
+    if !messages.is_empty() {
+        bail!("the validation layer reported {} message(s)", messages.len());
+    }
+    Ok(())
+}
+
 fn view(args: &ViewArgs) -> anyhow::Result<()> {
     if !(args.budget_ms.is_finite() && args.budget_ms >= 0.0) {
         bail!("--budget-ms {}: a time in milliseconds, 0 or more", args.budget_ms);
@@ -548,6 +601,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(args),
         Command::Run(args) => run(args),
         Command::View(args) => view(args),
+        Command::Bench(args) => bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

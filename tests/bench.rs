@@ -1,0 +1,72 @@
+//! `frameless bench --suite quick`, whole, under the validation layer: every file of the
+//! report is written and holds what it should.
+
+use std::process::Command;
+
+#[test]
+fn the_quick_suite_writes_its_report_data_plots_and_trace() {
+    let out = std::env::temp_dir().join(format!("frameless-bench-{}", std::process::id()));
+    let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
+        .args(["bench", "--suite", "quick", "--out", out.to_str().unwrap()])
+        .env("FRAMELESS_VALIDATION", "1")
+        .output()
+        .expect("run frameless bench");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Effects on and off", "## Filter times", "## Image quality over time"] {
+        assert!(report.contains(heading), "report.md lacks '{heading}'");
+    }
+    for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg"] {
+        assert!(report.contains(plot), "report.md does not embed {plot}");
+        let svg = std::fs::read_to_string(out.join(plot)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
+    }
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv"] {
+        let text = std::fs::read_to_string(out.join(csv)).unwrap();
+        assert!(text.lines().count() > 2, "{csv} holds no rows");
+        assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
+    }
+
+    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let phases = results["experiments"]["phases"].as_array().unwrap();
+    assert_eq!(phases.len(), 9, "3 volumes x 3 motions");
+    for p in phases {
+        let sample = &p["stage_ms"]["sample"];
+        assert_eq!(sample["runs"], 15);
+        assert!(sample["min"].as_f64().unwrap() > 0.0 && sample["min"].as_f64() <= sample["mean"].as_f64());
+    }
+    let distributions = results["experiments"]["distributions"].as_array().unwrap();
+    let utilisation = |i: usize| distributions[i]["simd_utilisation"].as_f64().unwrap();
+    for i in 0..3 {
+        assert!(utilisation(i) > 0.0 && utilisation(i) <= 1.0);
+    }
+    // Coherent sampling (one tile per subgroup) keeps lanes together better than random.
+    assert!(utilisation(0) > utilisation(2), "coherent {} vs random {}", utilisation(0), utilisation(2));
+    let quality = results["experiments"]["quality"].as_object().unwrap();
+    assert_eq!(quality.len(), 12, "2 motions x 6 filters");
+    for (name, q) in quality {
+        for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()) {
+            assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");
+        }
+    }
+
+    let trace: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("trace.json")).unwrap()).unwrap();
+    let events = trace["traceEvents"].as_array().unwrap();
+    let kernels: Vec<&serde_json::Value> = events.iter().filter(|e| e["ph"] == "X").collect();
+    assert!(kernels.len() > 100);
+    assert!(kernels.iter().all(|e| e["dur"].as_f64().is_some_and(|d| d >= 0.0) && e["name"].is_string()));
+    assert!(kernels.iter().any(|e| e["name"] == "sort") && kernels.iter().any(|e| e["name"] == "sample"));
+}
+
+#[test]
+fn bad_bench_arguments_are_refused() {
+    for (args, problem) in [(vec!["--suite", "huge"], "suite"), (vec!["--size", "0x10"], "--size"), (vec!["--volumes", "teapot"], "unknown volume"), (vec!["--iterations", "0"], "iterations")] {
+        let mut full = vec!["bench", "--out", "/tmp/frameless-bench-never"];
+        full.extend(&args);
+        let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
