@@ -393,7 +393,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    let _ = writeln!(out.report, "\n## Image quality over time, {first_spec} (PSNR and SSIM against the framed image at the same camera)\n\n| motion | filter | mean PSNR dB | min PSNR dB | mean SSIM | final PSNR dB |\n|---|---|---|---|---|---|");
+    let _ = writeln!(out.report, "\n## Image quality over time, {first_spec} (PSNR and SSIM against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer).");
     let mut quality_json = serde_json::Map::new();
     let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim\n");
     for (motion_name, motion) in [("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.003, 0.0015))] {
@@ -418,6 +418,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
             }
             tick();
         }
+        let _ = writeln!(out.report, "\n| motion | filter | mean PSNR dB | min PSNR dB | mean SSIM | final PSNR dB |\n|---|---|---|---|---|---|");
         for (k, (name, points)) in series.iter().enumerate() {
             // The first iterations fill the empty buffer; the means leave the first 5 out.
             let settled: Vec<f64> = points.iter().skip(5).map(|p| p.1).collect();
