@@ -69,6 +69,9 @@ struct Plan {
     warmup: u32,
     iterations: u32,
     quality_iterations: u32,
+    /// Adaptation: the shift happens here and is watched this long.
+    shift_at: u32,
+    observe: u32,
 }
 
 impl Plan {
@@ -79,7 +82,11 @@ impl Plan {
         };
         let (width, height) = options.size.unwrap_or((width, height));
         let iterations = options.iterations.unwrap_or(iterations).max(2);
-        Plan { width, height, warmup, iterations, quality_iterations: quality_iterations.max(iterations.min(quality_iterations)) }
+        let (shift_at, observe) = match options.suite {
+            Suite::Quick => (40, 80),
+            Suite::Thesis => (100, 300),
+        };
+        Plan { width, height, warmup, iterations, quality_iterations: quality_iterations.max(iterations.min(quality_iterations)), shift_at, observe }
     }
 
     fn settings(&self) -> FramelessSettings {
@@ -250,7 +257,11 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let n = plan.warmup + plan.iterations;
     // Progress: one tick per interleaved iteration of every experiment.
     let volume_count = volumes.len() as u64;
-    let total_ticks = (n as u64) * (volume_count /* phases */ + 2 /* ratios, distributions */ + 1 /* effects */ + volume_count /* filters */) + 2 * plan.quality_iterations as u64;
+    let total_ticks = (n as u64) * (volume_count /* phases */ + 2 /* ratios, distributions */ + 1 /* effects */ + volume_count /* filters */)
+        + 2 * plan.quality_iterations as u64
+        + 2 * (plan.shift_at + plan.observe) as u64
+        + plan.quality_iterations as u64
+        + PARETO_KNOBS as u64 * plan.quality_iterations as u64;
     let mut done = 0u64;
     let progress = options.progress;
     let mut tick = move || {
@@ -436,10 +447,10 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     out.write("quality.csv", &quality_csv)?;
     out.json.insert("quality".into(), serde_json::Value::Object(quality_json));
 
-    let _ = writeln!(
-        out.report,
-        "\n## Not measured yet\n\nTree adaptation after sudden and gradual shifts (Table 5.8), framed against frameless at equal sample budgets, the accuracy/time Pareto front, FLIP, workgroup- and subgroup-size sweeps.\n"
-    );
+    adaptation(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
+    equal_budget(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
+    pareto(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
+    let _ = writeln!(out.report, "\n## Not measured yet\n\nFLIP, workgroup- and subgroup-size sweeps, fp16 buffers.\n");
     if progress {
         eprintln!();
     }
@@ -452,4 +463,224 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let report = out.report.clone();
     out.write("report.md", &report)?;
     Ok(Written { report: options.out.join("report.md"), files: out.files })
+}
+
+/// Mean, over the pixels that show the volume (framed opacity above 0.05), of the area of the
+/// tile holding them: small once the tree has refined the volume, large while the volume sits
+/// in tiles made for the background.
+fn tile_area_over_volume(tree: &crate::tree::Tree, framed: &[[f32; 4]]) -> f64 {
+    let mut area_of_pixel = vec![0u32; (tree.width * tree.height) as usize];
+    for &slot in &tree.leaves {
+        let b = tree.nodes[slot as usize].bounds;
+        let area = (b[2] - b[0]) * (b[3] - b[1]);
+        for y in b[1]..b[3] {
+            area_of_pixel[(y * tree.width + b[0]) as usize..(y * tree.width + b[2]) as usize].fill(area);
+        }
+    }
+    let (mut sum, mut count) = (0.0, 0u64);
+    for (area, colour) in area_of_pixel.iter().zip(framed) {
+        if colour[3] > 0.05 {
+            sum += *area as f64;
+            count += 1;
+        }
+    }
+    if count == 0 {
+        0.0
+    } else {
+        sum / count as f64
+    }
+}
+
+/// 5.2.2 (Table 5.8): iterations until the tree has adapted after a sudden and a gradual
+/// shift, per score. Adapted: the mean tile area over the pixels that show the volume (see
+/// `tile_area_over_volume`) is back within 10% of its mean over the 10 iterations before the
+/// shift; counted from the end of the movement.
+#[allow(clippy::too_many_arguments)]
+fn adaptation(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, out: &mut Output, tick: &mut impl FnMut()) -> Result<(), Error> {
+    use crate::tree::ScoreMode;
+    let scores = [ScoreMode::Variance, ScoreMode::Weighted, ScoreMode::WeightedHitCheck];
+    let duration = 20;
+    let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at), plan.shift_at), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration), plan.shift_at + duration)];
+    let _ = writeln!(
+        out.report,
+        "\n## Tree adaptation after a shift, {spec} (thesis Table 5.8)\n\nThe volume moves by a quarter of its size, suddenly at iteration {} or gradually over {duration} iterations from there. Adapted: the mean tile area over the pixels that show the volume (framed opacity above 0.05) is back within 10% of its mean over the 10 iterations before the shift, counted from the end of the movement; watched for {} iterations.\n\n| shift | score | tile area before | tile area right after | iterations to adapt |\n|---|---|---|---|---|",
+        plan.shift_at, plan.observe
+    );
+    let mut csv = String::from("shift,score,iteration,mean_tile_area_over_volume\n");
+    let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
+    for (name, motion, end) in motions {
+        let mut renderers = Vec::new();
+        for score in scores {
+            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { score, ..base.clone() })?);
+        }
+        let mut areas = vec![Vec::new(); scores.len()];
+        let mut shown: Option<(Camera, Vec<[f32; 4]>)> = None;
+        for i in 0..plan.shift_at + plan.observe {
+            let camera = motion.camera(&base_camera(), i);
+            if shown.as_ref().is_none_or(|(c, _)| *c != camera) {
+                shown = Some((camera, framed.render(&camera)?.colour));
+            }
+            let info = &shown.as_ref().expect("rendered above").1;
+            for (k, renderer) in renderers.iter_mut().enumerate() {
+                renderer.iterate(&camera)?;
+                let area = tile_area_over_volume(&renderer.tree()?, info);
+                areas[k].push(area);
+                let _ = writeln!(csv, "{name},{},{i},{area:.2}", scores[k].name());
+            }
+            tick();
+        }
+        for (k, score) in scores.iter().enumerate() {
+            let before = areas[k][(plan.shift_at - 10) as usize..plan.shift_at as usize].iter().sum::<f64>() / 10.0;
+            let after = areas[k][end as usize];
+            let adapted = (end as usize..areas[k].len()).find(|&i| areas[k][i] <= 1.1 * before).map(|i| (i - end as usize).to_string()).unwrap_or_else(|| format!("not within {}", areas[k].len() - end as usize));
+            let _ = writeln!(out.report, "| {name} | {} | {before:.1} | {after:.1} | {adapted} |", score.name());
+        }
+    }
+    out.write("adaptation.csv", &csv)
+}
+
+/// Framed against frameless rendering at equal sample budgets, rotating 2°/iteration: a
+/// framed renderer with b samples per iteration completes a frame every 1/ratio iterations
+/// and shows the last completed one; frameless renderers show their newest reconstruction.
+#[allow(clippy::too_many_arguments)]
+fn equal_budget(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, out: &mut Output, tick: &mut impl FnMut()) -> Result<(), Error> {
+    let ratios = [0.125, 0.25, 0.5, 1.0];
+    let methods: [(&str, Distribution, Reconstruction); 4] = [
+        ("frameless random (Bishop), raw", Distribution::Random, Reconstruction { filter: Filter::Raw, hit: false }),
+        ("adaptive, raw", Distribution::Coherent, Reconstruction { filter: Filter::Raw, hit: false }),
+        ("adaptive, age", Distribution::Coherent, Reconstruction { filter: Filter::Age { k: 5 }, hit: false }),
+        ("adaptive, gauss 3x3", Distribution::Coherent, Reconstruction { filter: Filter::Gauss { radius: 1, sigma: 0.75 }, hit: false }),
+    ];
+    let motion = Motion::Rotate(2.0, glam::DVec3::Y);
+    let mut renderers = Vec::new();
+    for &ratio in &ratios {
+        for (_, distribution, reconstruction) in &methods {
+            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { ratio, distribution: *distribution, reconstruction: *reconstruction, ..base.clone() })?);
+        }
+    }
+    let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
+    let frames: Vec<u32> = ratios.iter().map(|r| (1.0 / r).round() as u32).collect();
+    let longest = *frames.iter().max().unwrap_or(&1);
+    let mut references: Vec<Vec<[f32; 4]>> = Vec::new();
+    let mut psnr = vec![Vec::new(); ratios.len() * (methods.len() + 1)];
+    for i in 0..plan.quality_iterations {
+        let camera = motion.camera(&base_camera(), i);
+        references.push(framed.render(&camera)?.colour);
+        let reference = &references[i as usize];
+        let measured = i >= 2 * longest;
+        for (b, &f) in frames.iter().enumerate() {
+            // The frame started at iteration f * (k - 1) is complete and shown during [f k, f (k + 1)).
+            if measured {
+                let shown = (f * (i / f)).saturating_sub(f) as usize;
+                psnr[b * (methods.len() + 1)].push(quality::psnr(&references[shown], reference));
+            }
+            for m in 0..methods.len() {
+                let renderer = &mut renderers[b * methods.len() + m];
+                renderer.iterate(&camera)?;
+                if measured {
+                    psnr[b * (methods.len() + 1) + 1 + m].push(quality::psnr(&renderer.image()?, reference));
+                }
+            }
+        }
+        tick();
+    }
+    let mut names = vec!["framed (last complete frame)".to_string()];
+    names.extend(methods.iter().map(|m| m.0.to_string()));
+    let _ = writeln!(
+        out.report,
+        "\n## Framed against frameless at equal sample budgets, {spec}, rotating 2°/iteration\n\nMean PSNR (dB) against the framed image at the current camera, after {} iterations of warm-up. A framed renderer at ratio r completes a frame every 1/r iterations and shows the last complete one.\n\n| method | {} | lowest ratio reaching framed rendering's PSNR at ratio 1 |\n|---|{}---|",
+        2 * longest,
+        ratios.iter().map(|r| format!("ratio {r}")).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(ratios.len())
+    );
+    let mean = |v: &Vec<f64>| Summary::of(v).mean;
+    let target = mean(&psnr[(ratios.len() - 1) * (methods.len() + 1)]);
+    let mut csv = String::from("method,ratio,mean_psnr_db\n");
+    for (m, name) in names.iter().enumerate() {
+        let values: Vec<f64> = (0..ratios.len()).map(|b| mean(&psnr[b * (methods.len() + 1) + m])).collect();
+        let reaches = ratios.iter().zip(&values).find(|(_, v)| **v >= target).map(|(r, _)| r.to_string()).unwrap_or_else(|| "none measured".into());
+        let _ = writeln!(out.report, "| {name} | {} | {reaches} |", values.iter().map(|v| format!("{v:.2}")).collect::<Vec<_>>().join(" | "));
+        for (r, v) in ratios.iter().zip(&values) {
+            let _ = writeln!(csv, "{name},{r},{v:.4}");
+        }
+    }
+    out.write("equal_budget.csv", &csv)
+}
+
+const PARETO_KNOBS: usize = 12;
+
+/// What accuracy costs in time: GPU time per displayed image against the error of the image
+/// (against a framed reference at half the step), rotating 2°/iteration, one knob changed at
+/// a time from the default; the Pareto front and its knee (the point farthest from the
+/// line through the front's ends, in normalized coordinates).
+#[allow(clippy::too_many_arguments)]
+fn pareto(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, out: &mut Output, tick: &mut impl FnMut()) -> Result<(), Error> {
+    let with_step = |step: f64| FramelessSettings { raycast: RaycastSettings { step_voxels: step, ..base.raycast.clone() }, ..base.clone() };
+    let knobs: [(&str, FramelessSettings); PARETO_KNOBS] = [
+        ("default", base.clone()),
+        ("step 0.5", with_step(0.5)),
+        ("step 2", with_step(2.0)),
+        ("ratio 0.25", FramelessSettings { ratio: 0.25, ..base.clone() }),
+        ("ratio 0.5", FramelessSettings { ratio: 0.5, ..base.clone() }),
+        ("ratio 1.5", FramelessSettings { ratio: 1.5, ..base.clone() }),
+        ("depth 4 + dayal", FramelessSettings { depth: 4, reconstruction: Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false }, ..base.clone() }),
+        ("age filter", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Age { k: 5 }, hit: false }, ..base.clone() }),
+        ("gauss 7x7", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Gauss { radius: 3, sigma: 1.5 }, hit: false }, ..base.clone() }),
+        ("jitter 0.5", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("256 leaves", FramelessSettings { leaves: 256, ..base.clone() }),
+        ("4096 leaves", FramelessSettings { leaves: 4096.min(base.pixels() / 4).max(2), ..base.clone() }),
+    ];
+    let motion = Motion::Rotate(2.0, glam::DVec3::Y);
+    let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, RaycastSettings { step_voxels: 0.5, ..base.raycast.clone() }, base.variant)?;
+    let mut renderers = Vec::new();
+    for (_, settings) in &knobs {
+        renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);
+    }
+    let mut time = vec![Vec::new(); knobs.len()];
+    let mut error = vec![Vec::new(); knobs.len()];
+    for i in 0..plan.quality_iterations {
+        let camera = motion.camera(&base_camera(), i);
+        let truth = reference.render(&camera)?.colour;
+        for (k, renderer) in renderers.iter_mut().enumerate() {
+            let times = renderer.iterate(&camera)?;
+            if i >= 5 {
+                time[k].push(times.scopes.iter().map(|(_, ns)| ns / 1e6).sum::<f64>());
+                error[k].push(quality::mse(&renderer.image()?, &truth));
+            }
+            tick();
+        }
+    }
+    let points: Vec<(f64, f64)> = (0..knobs.len()).map(|k| (Summary::of(&time[k]).mean, Summary::of(&error[k]).mean)).collect();
+    let front: Vec<usize> = (0..points.len()).filter(|&a| !(0..points.len()).any(|b| b != a && points[b].0 <= points[a].0 && points[b].1 <= points[a].1 && (points[b].0 < points[a].0 || points[b].1 < points[a].1))).collect();
+    let mut sorted_front = front.clone();
+    sorted_front.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0));
+    let knee = knee_of(&sorted_front.iter().map(|&k| points[k]).collect::<Vec<_>>()).map(|i| sorted_front[i]);
+    let _ = writeln!(out.report, "\n## What accuracy costs in time, {spec}, rotating 2°/iteration\n\nGPU time of an iteration (one displayed image) against the mean squared error of the image, the reference rendered framed at half the step. One knob changed at a time from the default (coherent, ratio 0.75, 1024 leaves, raw, step 1).\n\n| configuration | ms per image | MSE | PSNR dB | on the Pareto front |\n|---|---|---|---|---|");
+    let mut csv = String::from("configuration,ms_per_image,mse\n");
+    for (k, (name, _)) in knobs.iter().enumerate() {
+        let mark = if Some(k) == knee { "yes (knee)" } else if front.contains(&k) { "yes" } else { "" };
+        let _ = writeln!(out.report, "| {name} | {:.2} | {:.3e} | {:.2} | {mark} |", points[k].0, points[k].1, -10.0 * points[k].1.max(1e-10).log10());
+        let _ = writeln!(csv, "{name},{:.4},{:.6e}", points[k].0, points[k].1);
+    }
+    let series: Vec<(String, Vec<(f64, f64)>)> = vec![
+        ("configurations".to_string(), points.iter().map(|p| (p.0, -10.0 * p.1.max(1e-10).log10())).collect()),
+        ("Pareto front".to_string(), sorted_front.iter().map(|&k| (points[k].0, -10.0 * points[k].1.max(1e-10).log10())).collect()),
+    ];
+    out.write("pareto.svg", &crate::plot::scatter("PSNR against time per image", "ms per image", "PSNR dB", &series))?;
+    let _ = writeln!(out.report, "\n![pareto](pareto.svg)\n");
+    out.write("pareto.csv", &csv)
+}
+
+/// Index of the point farthest from the line through the first and last (normalized to the
+/// unit square); `None` for fewer than three points.
+fn knee_of(front: &[(f64, f64)]) -> Option<usize> {
+    if front.len() < 3 {
+        return None;
+    }
+    let (x0, x1) = (front[0].0, front[front.len() - 1].0);
+    let (ylo, yhi) = front.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let norm = |p: &(f64, f64)| ((p.0 - x0) / (x1 - x0).max(1e-12), (p.1 - ylo) / (yhi - ylo).max(1e-12));
+    let (a, b) = (norm(&front[0]), norm(&front[front.len() - 1]));
+    let distance = |p: (f64, f64)| ((b.1 - a.1) * p.0 - (b.0 - a.0) * p.1 + b.0 * a.1 - b.1 * a.0).abs();
+    (1..front.len() - 1).max_by(|&i, &j| distance(norm(&front[i])).total_cmp(&distance(norm(&front[j]))))
 }

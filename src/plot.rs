@@ -54,6 +54,34 @@ pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(
     svg
 }
 
+/// Scatter series (the first as points, the others as points joined by lines).
+pub fn scatter(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(f64, f64)>)]) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 420)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let (x0, x1) = finite_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
+        let (y0, y1) = finite_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
+        let chart = ChartBuilder::on(&root).caption(title, ("sans-serif", 18)).margin(12).x_label_area_size(36).y_label_area_size(56).build_cartesian_2d(x0..x1, y0..y1);
+        if let Ok(mut chart) = chart {
+            let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw();
+            for (k, (name, points)) in series.iter().enumerate() {
+                let colour = COLOURS[k % COLOURS.len()];
+                let finite: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+                if k > 0 {
+                    let _ = chart.draw_series(LineSeries::new(finite.clone(), colour.stroke_width(1)));
+                }
+                if let Ok(drawn) = chart.draw_series(finite.iter().map(|&p| Circle::new(p, if k == 0 { 4 } else { 6 }, colour.stroke_width(2)))) {
+                    drawn.label(name.as_str()).legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.stroke_width(2)));
+                }
+            }
+            let _ = chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw();
+        }
+        let _ = root.present();
+    }
+    svg
+}
+
 /// Horizontal stacked bars: per row (name, value per part), each row scaled to 100%.
 pub fn stacked_bars(title: &str, parts: &[&str], rows: &[(String, Vec<f64>)]) -> String {
     let mut svg = String::new();

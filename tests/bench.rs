@@ -15,15 +15,15 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
 
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Effects on and off", "## Filter times", "## Image quality over time"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
-    for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg"] {
+    for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "pareto.svg"] {
         assert!(report.contains(plot), "report.md does not embed {plot}");
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv"] {
         let text = std::fs::read_to_string(out.join(csv)).unwrap();
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -51,6 +51,9 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
             assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");
         }
     }
+
+    // The Pareto table marks a front and its knee.
+    assert!(report.contains("yes (knee)"), "no knee marked on the Pareto front");
 
     let trace: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("trace.json")).unwrap()).unwrap();
     let events = trace["traceEvents"].as_array().unwrap();
