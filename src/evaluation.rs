@@ -404,9 +404,9 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    let _ = writeln!(out.report, "\n## Image quality over time, {first_spec} (PSNR and SSIM against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer).");
+    let _ = writeln!(out.report, "\n## Image quality over time, {first_spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer).");
     let mut quality_json = serde_json::Map::new();
-    let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim\n");
+    let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim,flip\n");
     for (motion_name, motion) in [("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.003, 0.0015))] {
         let mut framed = FramedRenderer::new(ctx, first.clone(), &bone, base.raycast.clone(), base.variant)?;
         let mut renderers = Vec::new();
@@ -415,6 +415,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         }
         let mut series: Vec<(String, Vec<(f64, f64)>)> = quality_filters.iter().map(|r| (r.name(), Vec::new())).collect();
         let mut ssims = vec![Vec::new(); quality_filters.len()];
+        let mut flips = vec![Vec::new(); quality_filters.len()];
         for i in 0..plan.quality_iterations {
             let camera = motion.camera(&base_camera(), i);
             let reference = framed.render(&camera)?.colour;
@@ -423,22 +424,25 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
                 let image = renderer.image()?;
                 let psnr = quality::psnr(&image, &reference);
                 let ssim = quality::ssim(&image, &reference, plan.width, plan.height);
+                let flip = quality::flip(&image, &reference, plan.width, plan.height);
                 series[k].1.push((i as f64, psnr));
                 ssims[k].push(ssim);
-                let _ = writeln!(quality_csv, "{motion_name},{},{i},{psnr:.4},{ssim:.5}", series[k].0);
+                flips[k].push(flip);
+                let _ = writeln!(quality_csv, "{motion_name},{},{i},{psnr:.4},{ssim:.5},{flip:.5}", series[k].0);
             }
             tick();
         }
-        let _ = writeln!(out.report, "\n| motion | filter | mean PSNR dB | min PSNR dB | mean SSIM | final PSNR dB |\n|---|---|---|---|---|---|");
+        let _ = writeln!(out.report, "\n| motion | filter | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB |\n|---|---|---|---|---|---|---|");
         for (k, (name, points)) in series.iter().enumerate() {
             // The first iterations fill the empty buffer; the means leave the first 5 out.
             let settled: Vec<f64> = points.iter().skip(5).map(|p| p.1).collect();
             let settled_ssim: Vec<f64> = ssims[k].iter().skip(5).copied().collect();
             let p = Summary::of(&settled);
             let s = Summary::of(&settled_ssim);
+            let f = Summary::of(&flips[k].iter().skip(5).copied().collect::<Vec<_>>());
             let last = points.last().map(|p| p.1).unwrap_or(0.0);
-            let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {last:.2} |", p.mean, p.min, s.mean);
-            quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k]}));
+            let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {:.4} | {last:.2} |", p.mean, p.min, s.mean, f.mean);
+            quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k]}));
         }
         let file = format!("quality_{}.svg", motion_name.split(' ').next().unwrap_or("motion"));
         out.write(&file, &crate::plot::lines(&format!("PSNR over time, {motion_name}"), "iteration", "PSNR dB", &series))?;
@@ -450,7 +454,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     adaptation(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     equal_budget(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     pareto(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    let _ = writeln!(out.report, "\n## Not measured yet\n\nFLIP, workgroup- and subgroup-size sweeps, fp16 buffers.\n");
+    let _ = writeln!(out.report, "\n## Not measured yet\n\nWorkgroup- and subgroup-size sweeps, fp16 buffers.\n");
     if progress {
         eprintln!();
     }

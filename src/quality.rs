@@ -1,7 +1,8 @@
 //! Image error metrics against a reference image (plain data, f64): mean squared error and
-//! PSNR over RGB, and SSIM (Wang et al. 2004) of the luminance with the usual 11x11 Gaussian
-//! window (sigma 1.5, K1 = 0.01, K2 = 0.03, dynamic range 1). Colours are clamped to [0, 1]
-//! as they are displayed.
+//! PSNR over RGB, SSIM (Wang et al. 2004) of the luminance with the usual 11x11 Gaussian
+//! window (sigma 1.5, K1 = 0.01, K2 = 0.03, dynamic range 1), and NVIDIA's perceptual LDR-FLIP
+//! (Andersson et al. 2020, through the `nv-flip` crate) on the 8-bit images as displayed.
+//! Colours are clamped to [0, 1] as they are displayed.
 
 /// Mean squared RGB error.
 pub fn mse(image: &[[f32; 4]], reference: &[[f32; 4]]) -> f64 {
@@ -84,6 +85,21 @@ pub fn ssim(image: &[[f32; 4]], reference: &[[f32; 4]], width: u32, height: u32)
     total / (w * h).max(1) as f64
 }
 
+fn rgb8(image: &[[f32; 4]]) -> Vec<u8> {
+    image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (clamp(c) * 255.0).round() as u8)).collect()
+}
+
+/// Mean LDR-FLIP error (0 identical, 1 worst) at FLIP's default viewing conditions (67
+/// pixels per degree: a 0.7 m wide 4K monitor seen from 0.7 m).
+pub fn flip(image: &[[f32; 4]], reference: &[[f32; 4]], width: u32, height: u32) -> f64 {
+    assert_eq!(image.len(), reference.len(), "images of different sizes");
+    assert_eq!(image.len(), (width * height) as usize);
+    let test = nv_flip::FlipImageRgb8::with_data(width, height, &rgb8(image));
+    let truth = nv_flip::FlipImageRgb8::with_data(width, height, &rgb8(reference));
+    let error = nv_flip::flip(truth, test, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    nv_flip::FlipPool::from_image(&error).mean() as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,6 +120,7 @@ mod tests {
         assert_eq!(mse(&a, &a), 0.0);
         assert_eq!(psnr(&a, &a), 100.0);
         assert!((ssim(&a, &a, 40, 30) - 1.0).abs() < 1e-12);
+        assert!(flip(&a, &a, 40, 30).abs() < 1e-6);
     }
 
     #[test]
@@ -113,6 +130,7 @@ mod tests {
         let far = pattern(40, 30, 3.0);
         assert!(psnr(&a, &near) > psnr(&a, &far));
         assert!(ssim(&near, &a, 40, 30) > ssim(&far, &a, 40, 30));
+        assert!(flip(&near, &a, 40, 30) < flip(&far, &a, 40, 30));
         // A uniform offset of 0.1: MSE 0.01, PSNR 20 dB.
         let offset: Vec<[f32; 4]> = a.iter().map(|p| [p[0] + 0.1, p[1] + 0.1, p[2] + 0.1, 1.0]).collect();
         assert!((psnr(&offset, &a) - 20.0).abs() < 1e-4);

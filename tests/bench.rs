@@ -47,7 +47,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let quality = results["experiments"]["quality"].as_object().unwrap();
     assert_eq!(quality.len(), 12, "2 motions x 6 filters");
     for (name, q) in quality {
-        for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()) {
+        for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()).chain(q["flip"].as_array().unwrap()) {
             assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");
         }
     }
