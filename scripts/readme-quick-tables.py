@@ -19,7 +19,7 @@ def section(title):
 
 titles = ["## Sampling distributions and SIMD utilisation", "## Image quality over time", "## Tree adaptation", "## Framed against frameless", "## What accuracy costs"]
 head = readme.index("From a `quick` run")
-head = readme.index("\n", head) + 1
+head = readme.index("\n\n", head) + 1
 tail = readme.index("At equal sample budgets")
 body = "\n" + "\n\n".join(section(t) for t in titles) + "\n\n"
 open("README.md", "w").write(readme[:head] + body + readme[tail:])
