@@ -1,5 +1,7 @@
 //! Compiles every `glsl/*.comp` to SPIR-V with shaderc (glslang), resolving `#include`
 //! from `glsl/shared/`, and writes `$OUT_DIR/shaders.rs` with one `&[u8]` per kernel.
+//! A kernel with a line `// variants: MACRO=V1,V2,...` is also compiled once per value with
+//! that macro defined (`NAME_V1`, ... and `NAME_VARIANTS`, a list of (value, SPIR-V)).
 //! A shader error fails the build with `file:line: message` lines.
 
 use std::fmt::Write as _;
@@ -26,36 +28,26 @@ fn main() {
         println!("cargo:rerun-if-changed={}", path.display());
         let name = path.file_stem().and_then(|s| s.to_str()).expect("kernel file names are UTF-8").to_string();
         let source = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let mut options = shaderc::CompileOptions::new().expect("shaderc options");
-        options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_2 as u32);
-        options.set_target_spirv(shaderc::SpirvVersion::V1_5);
-        options.set_optimization_level(shaderc::OptimizationLevel::Performance);
-        options.set_generate_debug_info();
-        let shared_dir = shared.clone();
-        options.set_include_callback(move |requested, _kind, requester, _depth| {
-            let file = shared_dir.join(requested);
-            std::fs::read_to_string(&file)
-                .map(|content| shaderc::ResolvedInclude { resolved_name: file.display().to_string(), content })
-                .map_err(|e| format!("{requester}: cannot include {requested} from glsl/shared/: {e}"))
-        });
-        let display = format!("glsl/{name}.comp");
-        match compiler.compile_into_spirv(&source, shaderc::ShaderKind::Compute, &display, "main", Some(&options)) {
-            Ok(artifact) => {
-                if artifact.get_num_warnings() > 0 {
-                    for line in artifact.get_warning_messages().lines() {
-                        println!("cargo:warning={line}");
-                    }
-                }
-                let spv = out.join(format!("{name}.spv"));
-                std::fs::write(&spv, artifact.as_binary_u8()).expect("write SPIR-V to OUT_DIR");
-                let _ = writeln!(
-                    generated,
-                    "pub const {}: &[u8] = include_bytes!({:?});",
-                    name.to_uppercase(),
-                    spv.display().to_string()
-                );
+        let variants = source.lines().find_map(|l| l.trim().strip_prefix("// variants:")).and_then(|v| v.trim().split_once('='));
+        let mut builds: Vec<(String, Option<(String, String)>)> = vec![(name.to_uppercase(), None)];
+        if let Some((macro_name, values)) = variants {
+            for value in values.split(',').map(str::trim) {
+                builds.push((format!("{}_{value}", name.to_uppercase()), Some((macro_name.trim().to_string(), value.to_string()))));
             }
-            Err(error) => failures.push(error.to_string()),
+        }
+        for (constant, define) in &builds {
+            match compile(&compiler, &shared, &name, &source, define.as_ref()) {
+                Ok(binary) => {
+                    let spv = out.join(format!("{constant}.spv"));
+                    std::fs::write(&spv, binary).expect("write SPIR-V to OUT_DIR");
+                    let _ = writeln!(generated, "pub const {constant}: &[u8] = include_bytes!({:?});", spv.display().to_string());
+                }
+                Err(error) => failures.push(error),
+            }
+        }
+        if builds.len() > 1 {
+            let list: Vec<String> = builds[1..].iter().map(|(c, d)| format!("({:?}, {c})", d.as_ref().map(|d| d.1.as_str()).unwrap_or(""))).collect();
+            let _ = writeln!(generated, "pub const {}_VARIANTS: &[(&str, &[u8])] = &[{}];", name.to_uppercase(), list.join(", "));
         }
     }
     if !failures.is_empty() {
@@ -69,6 +61,33 @@ fn main() {
         std::process::exit(1);
     }
     std::fs::write(out.join("shaders.rs"), generated).expect("write shaders.rs");
+}
+
+/// One kernel to SPIR-V, with `define` (macro, value) set; warnings go to cargo.
+fn compile(compiler: &shaderc::Compiler, shared: &Path, name: &str, source: &str, define: Option<&(String, String)>) -> Result<Vec<u8>, String> {
+    let mut options = shaderc::CompileOptions::new().expect("shaderc options");
+    options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_2 as u32);
+    options.set_target_spirv(shaderc::SpirvVersion::V1_5);
+    options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+    options.set_generate_debug_info();
+    if let Some((macro_name, value)) = define {
+        options.add_macro_definition(macro_name, Some(value));
+    }
+    let shared_dir = shared.to_path_buf();
+    options.set_include_callback(move |requested, _kind, requester, _depth| {
+        let file = shared_dir.join(requested);
+        std::fs::read_to_string(&file)
+            .map(|content| shaderc::ResolvedInclude { resolved_name: file.display().to_string(), content })
+            .map_err(|e| format!("{requester}: cannot include {requested} from glsl/shared/: {e}"))
+    });
+    let display = format!("glsl/{name}.comp");
+    let artifact = compiler.compile_into_spirv(source, shaderc::ShaderKind::Compute, &display, "main", Some(&options)).map_err(|e| e.to_string())?;
+    if artifact.get_num_warnings() > 0 {
+        for line in artifact.get_warning_messages().lines() {
+            println!("cargo:warning={line}");
+        }
+    }
+    Ok(artifact.as_binary_u8().to_vec())
 }
 
 fn list(dir: &Path, extension: &str) -> Vec<PathBuf> {

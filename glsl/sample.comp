@@ -27,7 +27,11 @@ layout(constant_id = 9) const bool COHERENCE = false;
 #include "tree.glsl"
 #include "deep_buffer.glsl"
 
-#define SAMPLE_GROUP 64u
+// The workgroup size; build.rs also builds the sizes of the sweep in `frameless bench`.
+// variants: SAMPLE_GROUP=32,48,128,256
+#ifndef SAMPLE_GROUP
+#define SAMPLE_GROUP 64
+#endif
 layout(local_size_x = SAMPLE_GROUP) in;
 
 layout(std430, set = 0, binding = 0) readonly buffer ParamsBlock { RaycastParams params; };

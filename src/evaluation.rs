@@ -257,7 +257,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let n = plan.warmup + plan.iterations;
     // Progress: one tick per interleaved iteration of every experiment.
     let volume_count = volumes.len() as u64;
-    let total_ticks = (n as u64) * (volume_count /* phases */ + 2 /* ratios, distributions */ + 1 /* effects */ + volume_count /* filters */)
+    let total_ticks = (n as u64) * (volume_count /* phases */ + 3 /* ratios, distributions, workgroups */ + 1 /* effects */ + volume_count /* filters */)
         + 2 * plan.quality_iterations as u64
         + 2 * (plan.shift_at + plan.observe) as u64
         + plan.quality_iterations as u64
@@ -350,6 +350,34 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     out.json.insert("distributions".into(), json_of_times(&measured));
     out.trace("distributions", &measured);
 
+    // Workgroup sizes (the thesis settled on 48 threads); subgroup sizes where they vary.
+    let mut runs = Vec::new();
+    for distribution in [Distribution::Coherent, Distribution::Tiles] {
+        for workgroup in crate::sample::WORKGROUPS {
+            runs.push(Run { label: format!("{} {workgroup}", distribution.name()), volume: first, tf: &bone, settings: FramelessSettings { distribution, workgroup, coherence: true, ..base.clone() }, motion: Motion::Static });
+        }
+    }
+    let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
+    let info = ctx.info();
+    let _ = writeln!(
+        out.report,
+        "## Workgroup sizes, {first_spec}
+
+The device runs subgroups of {} lanes (it allows {} to {}{}).
+
+| distribution | workgroup | sample | SIMD utilisation |
+|---|---|---|---|",
+        info.subgroup_size,
+        info.min_subgroup_size,
+        info.max_subgroup_size,
+        if info.min_subgroup_size == info.max_subgroup_size { ", so there is no subgroup size to sweep" } else { "; the sweep over subgroup sizes is not built yet" }
+    );
+    for (run, m) in runs.iter().zip(&measured) {
+        let _ = writeln!(out.report, "| {} | {} | {} | {:.3} |", run.settings.distribution.name(), run.settings.workgroup, cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
+    }
+    out.write("workgroups.csv", &csv_of_times(&measured))?;
+    out.json.insert("workgroups".into(), json_of_times(&measured));
+
     // Effects on and off (what a scene does not ask for costs nothing).
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
     let effects: Vec<(&str, &str, FramelessSettings)> = vec![
@@ -365,7 +393,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let mut runs = vec![Run { label: "plain".into(), volume: first, tf: &bone, settings: base.clone(), motion: rotate }];
     runs.extend(effects.iter().map(|(label, _, settings)| Run { label: label.to_string(), volume: first, tf: &bone, settings: settings.clone(), motion: rotate }));
     let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
-    let _ = writeln!(out.report, "## Effects on and off, {first_spec}, rotating\n\nThe first row measures the plain scene twice: its ratio is the noise floor.\n\n| effect | stage | off | on | on / off |\n|---|---|---|---|---|");
+    let _ = writeln!(out.report, "\n## Effects on and off, {first_spec}, rotating\n\nThe first row measures the plain scene twice: its ratio is the noise floor.\n\n| effect | stage | off | on | on / off |\n|---|---|---|---|---|");
     for ((label, stage, _), m) in effects.iter().zip(&measured[1..]) {
         let (off, on) = (measured[0].stage(stage), m.stage(stage));
         let ratio = if off.mean > 0.0 { format!("{:.3}", on.mean / off.mean) } else { "not dispatched when off".into() };
@@ -454,7 +482,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     adaptation(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     equal_budget(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     pareto(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    let _ = writeln!(out.report, "\n## Not measured yet\n\nWorkgroup- and subgroup-size sweeps, fp16 buffers.\n");
+    let _ = writeln!(out.report, "\n## Not measured yet\n\nSubgroup-size sweeps (VK_EXT_subgroup_size_control) on devices that allow several sizes, fp16 buffers.\n");
     if progress {
         eprintln!();
     }

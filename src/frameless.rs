@@ -50,6 +50,8 @@ pub struct FramelessSettings {
     pub reconstruction: Reconstruction,
     /// Count the sampler's SIMD utilisation (`FramelessRenderer::coherence`).
     pub coherence: bool,
+    /// Invocations per workgroup of the sampling kernel (`sample::WORKGROUPS`).
+    pub workgroup: u32,
     pub seed: u32,
 }
 
@@ -70,6 +72,7 @@ impl Default for FramelessSettings {
             sample_counts: false,
             reconstruction: Reconstruction::default(),
             coherence: false,
+            workgroup: 64,
             seed: 0,
         }
     }
@@ -101,6 +104,9 @@ impl FramelessSettings {
         }
         if !(1..=MAX_DEPTH).contains(&self.depth) {
             return bad(format!("deep-buffer depth {} must lie in 1 ..= {MAX_DEPTH}", self.depth));
+        }
+        if !crate::sample::WORKGROUPS.contains(&self.workgroup) {
+            return bad(format!("sampling workgroup of {} invocations: use one of {:?}", self.workgroup, crate::sample::WORKGROUPS));
         }
         if !(1..=65536).contains(&self.leaves) {
             return bad(format!("{} leaves: use 1 ..= 65536", self.leaves));
@@ -179,6 +185,7 @@ impl FramelessRenderer {
             sample_counts: settings.wants_sample_counts(),
             jitter_pattern: settings.jitter_pattern,
             coherence: settings.coherence,
+            workgroup: settings.workgroup,
         };
         let leaves = settings.leaves;
         Ok(FramelessRenderer {

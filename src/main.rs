@@ -173,6 +173,9 @@ struct SamplerArgs {
     /// Seed of the sampling hash [default: 0].
     #[arg(long)]
     seed: Option<u32>,
+    /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256 [default: 64].
+    #[arg(long)]
+    workgroup: Option<u32>,
 }
 
 /// Settings shared by `render`, `run` and `view`. Each flag overrides the same key of the scene file.
@@ -312,6 +315,7 @@ fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&Run
         set(&mut scene.sampler.score, &r.score);
         set(&mut scene.sampler.jitter_pattern, &r.jitter_pattern);
         set(&mut scene.sampler.seed, &r.seed);
+        set(&mut scene.sampler.workgroup, &r.workgroup);
         set(&mut scene.filter.name, &r.filter);
         set(&mut scene.filter.gauss_radius, &r.gauss_radius);
         set(&mut scene.filter.gauss_sigma, &r.gauss_sigma);

@@ -67,6 +67,23 @@ pub struct SampleVariant {
     pub jitter_pattern: JitterPattern,
     /// Count SIMD utilisation (per-subgroup sums and maxima of ray steps).
     pub coherence: bool,
+    /// Invocations per workgroup: 64, or a size of `WORKGROUPS`.
+    pub workgroup: u32,
+}
+
+/// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA
+/// kernel settled on 48).
+pub const WORKGROUPS: [u32; 5] = [32, 48, 64, 128, 256];
+
+fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
+    if workgroup == crate::reference::sample::SAMPLE_GROUP {
+        return Ok(shaders::SAMPLE);
+    }
+    shaders::SAMPLE_VARIANTS
+        .iter()
+        .find(|(size, _)| size.parse::<u32>().ok() == Some(workgroup))
+        .map(|(_, spirv)| *spirv)
+        .ok_or_else(|| GpuError::Unsupported(format!("a sampling workgroup of {workgroup} invocations (built: {WORKGROUPS:?})")))
 }
 
 /// Bins of the per-subgroup utilisation histogram.
@@ -145,7 +162,7 @@ impl Sample {
             ctx,
             &KernelDesc {
                 name: "sample",
-                spirv: shaders::SAMPLE,
+                spirv: spirv_for(variant.workgroup)?,
                 bindings: &bindings,
                 push_constant_bytes: 16,
                 spec_constants: &[

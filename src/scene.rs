@@ -233,6 +233,8 @@ pub struct SamplerSection {
     pub jitter_pattern: String,
     pub seed: u32,
     pub assess_budget: u32,
+    /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256.
+    pub workgroup: u32,
     pub min_area: Option<u32>,
     pub max_area: Option<u32>,
 }
@@ -250,6 +252,7 @@ impl Default for SamplerSection {
             jitter_pattern: "random".into(),
             seed: 0,
             assess_budget: f.assess_budget,
+            workgroup: f.workgroup,
             min_area: None,
             max_area: None,
         }
@@ -407,6 +410,7 @@ impl Scene {
             jitter_pattern,
             score,
             assess_budget: s.assess_budget,
+            workgroup: s.workgroup,
             limits: None,
             reconstruction,
             seed: s.seed,
@@ -427,6 +431,8 @@ impl Scene {
                 "sampler.depth"
             } else if e.contains("leaves") {
                 "sampler.leaves"
+            } else if e.contains("workgroup") {
+                "sampler.workgroup"
             } else {
                 "filter.name"
             };

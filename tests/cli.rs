@@ -170,6 +170,7 @@ fn bad_run_settings_and_scene_files_name_the_key() {
         (vec!["--filter", "adaptive_gauss", "--distribution", "random"], "random sampling"),
         (vec!["--iterations", "0"], "run.iterations"),
         (vec!["--jitter-pattern", "spiral"], "jitter_pattern"),
+        (vec!["--workgroup", "100"], "sampler.workgroup"),
     ];
     for (args, problem) in cases {
         let mut full = vec!["run", "--width", "16", "--height", "16", "--out", out];

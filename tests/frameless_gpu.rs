@@ -321,22 +321,27 @@ fn simd_utilisation_is_counted_exactly() {
     // Every sample's ray is the framed ray through its pixel centre (no jitter): the framed
     // renderer's step counts give each lane's steps.
     let framed = framed_bucky(ctx, width, height, &camera());
-    for distribution in [Distribution::Random, Distribution::Tiles, Distribution::Coherent] {
+    for (distribution, workgroup) in [(Distribution::Random, 64), (Distribution::Tiles, 64), (Distribution::Coherent, 64), (Distribution::Coherent, 48), (Distribution::Tiles, 256)] {
         let mut s = settings(width, height, distribution, 32, 0.6);
         s.coherence = true;
         s.seed = 5;
+        s.workgroup = workgroup;
         let samples = s.samples_per_iteration();
         let tree = Tree::build(width, height, 32).unwrap();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         renderer.iterate(&camera()).unwrap();
         let stats = renderer.coherence().unwrap().expect("counting is on");
 
-        let invocations = samples.div_ceil(reference::sample::SAMPLE_GROUP) * reference::sample::SAMPLE_GROUP;
+        let invocations = samples.div_ceil(workgroup) * workgroup;
         let steps: Vec<u32> = (0..invocations)
-            .map(|i| if i < samples { framed.ray_info[choose(i, samples, 0, 5, distribution, &tree, subgroup, 0.0, JitterPattern::Random).pixel as usize] & 0x7FFF_FFFF } else { 0 })
+            .map(|i| {
+                let choice = reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, subgroup, 0.0, JitterPattern::Random);
+                if i < samples { framed.ray_info[choice.pixel as usize] & 0x7FFF_FFFF } else { 0 }
+            })
             .collect();
         let mut expected = frameless::sample::CoherenceStats::default();
-        for lanes in steps.chunks(subgroup as usize) {
+        // Subgroups never span two workgroups.
+        for lanes in steps.chunks(workgroup as usize).flat_map(|group| group.chunks(subgroup as usize)) {
             let (sum, most) = (lanes.iter().sum::<u32>(), *lanes.iter().max().unwrap());
             if most == 0 {
                 continue;
@@ -348,10 +353,10 @@ fn simd_utilisation_is_counted_exactly() {
             let bin = if sum < 1 << 27 { sum * 20 / slots } else { (sum as f32 / slots as f32 * 20.0) as u32 };
             expected.histogram[bin.min(19) as usize] += 1;
         }
-        assert_eq!(stats, expected, "{distribution:?}");
+        assert_eq!(stats, expected, "{distribution:?}, workgroup {workgroup}");
         let u = stats.utilisation();
         assert!(u > 0.0 && u <= 1.0, "{distribution:?}: utilisation {u}");
-        eprintln!("{distribution:?}: SIMD utilisation {u:.3} over {} subgroups", stats.subgroups);
+        eprintln!("{distribution:?}, workgroup {workgroup}: SIMD utilisation {u:.3} over {} subgroups", stats.subgroups);
     }
     assert_validation_clean(ctx);
 }

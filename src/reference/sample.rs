@@ -5,7 +5,7 @@ use super::raycast::pcg_hash;
 use crate::sample::{Distribution, JitterPattern};
 use crate::tree::Tree;
 
-/// Invocations per workgroup of `sample.comp` (SAMPLE_GROUP).
+/// Invocations per workgroup of `sample.comp` (SAMPLE_GROUP) unless a variant is chosen.
 pub const SAMPLE_GROUP: u32 = 64;
 
 fn below(hash: u32, n: u32) -> u32 {
@@ -27,9 +27,16 @@ pub struct Choice {
 }
 
 /// What sample invocation `i` of `samples` chooses in `iteration`, assuming subgroups of
-/// `subgroup_size` consecutive invocations (as on lavapipe and NVIDIA).
+/// `subgroup_size` consecutive invocations (as on lavapipe and NVIDIA) and the default
+/// workgroup size.
 #[allow(clippy::too_many_arguments)]
 pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, subgroup_size: u32, jitter: f64, pattern: JitterPattern) -> Choice {
+    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, subgroup_size, jitter, pattern)
+}
+
+/// `choose` for workgroups of `workgroup` invocations (a subgroup never spans two).
+#[allow(clippy::too_many_arguments)]
+pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, subgroup_size: u32, jitter: f64, pattern: JitterPattern) -> Choice {
     let width = tree.width;
     let pixels = tree.width * tree.height;
     let leaf_count = tree.leaves.len() as u32;
@@ -43,9 +50,10 @@ pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Dis
             let leaf = if distribution == Distribution::Tiles {
                 below(h1, leaf_count)
             } else {
-                let groups = samples.div_ceil(SAMPLE_GROUP);
-                let subgroups = groups * (SAMPLE_GROUP / subgroup_size);
-                ((i / subgroup_size).wrapping_add(iteration.wrapping_mul(subgroups))) % leaf_count
+                let per_group = workgroup.div_ceil(subgroup_size);
+                let subgroups = samples.div_ceil(workgroup) * per_group;
+                let subgroup = (i / workgroup) * per_group + (i % workgroup) / subgroup_size;
+                (subgroup.wrapping_add(iteration.wrapping_mul(subgroups))) % leaf_count
             };
             let b = tree.nodes[tree.leaves[leaf as usize] as usize].bounds;
             ((b[1] + below(h3, b[3] - b[1])) * width + b[0] + below(h2, b[2] - b[0]), Some(leaf))
