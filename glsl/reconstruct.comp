@@ -25,6 +25,8 @@ layout(constant_id = 1) const uint FILTER = 0u;
 layout(constant_id = 2) const uint WEIGHTING = 0u;
 // Dayal's "tube": a 2-d Gaussian on the newest layer plus older samples at the pixel only.
 layout(constant_id = 3) const bool TUBE = false;
+// Deep-buffer colours as f16 instead of f32.
+layout(constant_id = 4) const bool HALF_COLOUR = false;
 
 #define RECONSTRUCT_GROUP 64u
 layout(local_size_x = RECONSTRUCT_GROUP) in;
@@ -37,6 +39,7 @@ layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; }
 layout(std430, set = 0, binding = 5) readonly buffer Header { TreeHeader header; };
 layout(std430, set = 0, binding = 6) readonly buffer LeafSamples { uint leaf_samples[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer Image { vec4 image[]; };
+layout(std430, set = 0, binding = 8) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
 
 layout(push_constant) uniform Push {
     vec4 background;
@@ -50,6 +53,7 @@ layout(push_constant) uniform Push {
     uint pad;
 } push;
 
+#include "deep_colour.glsl"
 #include "filter.glsl"
 
 vec4 raw(uint pixel) {
@@ -66,7 +70,7 @@ vec4 gaussian(uvec2 xy, uint r, float sigma) {
             if (!inside(q)) continue;
             uint index = sample_index(uint(q.y) * push.width + uint(q.x), 0u);
             if (!is_valid(index)) continue;
-            add(acc, deep_colour[index], -float(dx * dx + dy * dy) / (2.0 * sigma * sigma));
+            add(acc, load_colour(index), -float(dx * dx + dy * dy) / (2.0 * sigma * sigma));
         }
     }
     return resolve(acc, xy.y * push.width + xy.x);
@@ -116,7 +120,7 @@ vec4 dayal(uvec2 xy) {
                 if (!is_valid(index)) break;
                 vec2 at = vec2(dx, dy) + unpack_offset(deep_meta[index].y) - 0.5;
                 float spatial = r == 0u ? 0.0 : -dot(at, at) / (2.0 * sigma * sigma);
-                add(acc, deep_colour[index], spatial + age_log_weight(int(effective_age(index) - base), d));
+                add(acc, load_colour(index), spatial + age_log_weight(int(effective_age(index) - base), d));
             }
         }
     }
@@ -144,7 +148,7 @@ vec4 age_filter(uvec2 xy) {
             bool is_newer = is_valid(index) && effective_age(index) < own;
             float w = is_newer ? (dx == 0 || dy == 0 ? EDGE : DIAGONAL) : 0.0;
             newer += is_newer ? 1u : 0u;
-            sum += w * deep_colour[index];
+            sum += w * load_colour(index);
             weight += w;
         }
     }

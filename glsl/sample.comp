@@ -21,6 +21,8 @@ layout(constant_id = 7) const bool SAMPLE_COUNTS = false;
 layout(constant_id = 8) const uint JITTER_PATTERN = 0u;
 // Count SIMD utilisation exactly: per subgroup the sum and the maximum of its lanes' ray steps.
 layout(constant_id = 9) const bool COHERENCE = false;
+// Deep-buffer colours as f16 instead of f32.
+layout(constant_id = 10) const bool HALF_COLOUR = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -56,6 +58,7 @@ layout(std430, set = 0, binding = 12) buffer Coherence {
     uint subgroups;       // subgroups that marched at least one step
     uint histogram[UTILISATION_BINS]; // those subgroups by utilisation, bins of 1/20
 } coherence;
+layout(std430, set = 0, binding = 13) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -65,6 +68,15 @@ layout(push_constant) uniform Push {
 } push;
 
 #include "march.glsl"
+#include "deep_colour.glsl"
+
+void store_colour(uint index, vec4 colour) {
+    if (HALF_COLOUR) {
+        deep_colour_half[index] = uvec2(packHalf2x16(colour.rg), packHalf2x16(colour.ba));
+    } else {
+        deep_colour[index] = colour;
+    }
+}
 
 // Uniform integer in [0, n) from a 32-bit hash: the high word of hash * n.
 uint below(uint hash, uint n) {
@@ -155,19 +167,19 @@ void main() {
             uint right = y * params.image.x + min(x + 1u, params.image.x - 1u);
             uint up = (y > 0u ? y - 1u : y) * params.image.x + x;
             uint down = min(y + 1u, params.image.y - 1u) * params.image.x + x;
-            float gx = 0.5 * (abs(luminance(deep_colour[newest_layer(left) * pixels + left].rgb) - here)
-                            + abs(luminance(deep_colour[newest_layer(right) * pixels + right].rgb) - here));
-            float gy = 0.5 * (abs(luminance(deep_colour[newest_layer(up) * pixels + up].rgb) - here)
-                            + abs(luminance(deep_colour[newest_layer(down) * pixels + down].rgb) - here));
+            float gx = 0.5 * (abs(luminance(load_colour(newest_layer(left) * pixels + left).rgb) - here)
+                            + abs(luminance(load_colour(newest_layer(right) * pixels + right).rgb) - here));
+            float gy = 0.5 * (abs(luminance(load_colour(newest_layer(up) * pixels + up).rgb) - here)
+                            + abs(luminance(load_colour(newest_layer(down) * pixels + down).rgb) - here));
             uvec2 before = deep_meta[previous * pixels + pixel];
             float gt = 0.0;
             if ((before.y & SAMPLE_VALID) != 0u) {
                 uint age = max(sample_age(push.iteration, before.x), 1u);
-                gt = abs(here - luminance(deep_colour[previous * pixels + pixel].rgb)) / float(age);
+                gt = abs(here - luminance(load_colour(previous * pixels + pixel).rgb)) / float(age);
             }
             deep_gradient[layer * pixels + pixel] = vec4(gx, gy, gt, 0.0);
         }
-        deep_colour[layer * pixels + pixel] = colour;
+        store_colour(layer * pixels + pixel, colour);
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
         if (HIT_FEEDBACK && leaf_position != NONE) {
             atomicMax(leaf_state[leaf_position], hit ? LEAF_HIT : LEAF_MISS);

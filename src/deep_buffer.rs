@@ -16,20 +16,23 @@ pub struct DeepBuffer {
     pub gradient: Buffer,
     pub depth: u32,
     pub pixels: u32,
+    /// Colours as f16 (8 bytes a sample) instead of f32 (16 bytes).
+    pub half: bool,
 }
 
 impl DeepBuffer {
-    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, gradients: bool) -> Result<DeepBuffer, GpuError> {
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, gradients: bool, half: bool) -> Result<DeepBuffer, GpuError> {
         debug_assert!((1..=MAX_DEPTH).contains(&depth));
         let pixels = width * height;
         let samples = pixels as u64 * depth as u64;
         let buffer = DeepBuffer {
-            colour: Buffer::new(ctx, "deep_buffer.colour", samples * 16, BufferUsage::Storage)?,
+            colour: Buffer::new(ctx, "deep_buffer.colour", samples * if half { 8 } else { 16 }, BufferUsage::Storage)?,
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * 8, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
             gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { samples * 16 } else { 16 }, BufferUsage::Storage)?,
             depth,
             pixels,
+            half,
         };
         // No sample yet: every meta word invalid, every ring at layer 0.
         let mut recorder = Recorder::new(ctx, "clear deep buffer")?;
@@ -39,5 +42,66 @@ impl DeepBuffer {
         recorder.fill_buffer(&buffer.gradient, 0);
         recorder.submit()?;
         Ok(buffer)
+    }
+}
+
+/// The f32 value of IEEE half-precision bits (what GLSL's `unpackHalf2x16` gives).
+pub fn f16_to_f32(bits: u16) -> f32 {
+    let sign = ((bits >> 15) as u32) << 31;
+    let exponent = ((bits >> 10) & 0x1F) as u32;
+    let mantissa = (bits & 0x3FF) as u32;
+    let magnitude = match exponent {
+        0 => {
+            let v = mantissa as f32 * 2f32.powi(-24);
+            return if sign != 0 { -v } else { v };
+        }
+        0x1F => 0x7F80_0000 | (mantissa << 13),
+        _ => ((exponent + 127 - 15) << 23) | (mantissa << 13),
+    };
+    f32::from_bits(sign | magnitude)
+}
+
+/// Half-precision bits of `value`, rounded to nearest even (what `packHalf2x16` gives for
+/// values in range).
+pub fn f32_to_f16(value: f32) -> u16 {
+    let bits = value.to_bits();
+    let sign = ((bits >> 16) & 0x8000) as u16;
+    let exponent = ((bits >> 23) & 0xFF) as i32;
+    let mantissa = bits & 0x7F_FFFF;
+    if exponent == 0xFF {
+        return sign | 0x7C00 | if mantissa != 0 { 0x200 } else { 0 };
+    }
+    let e = exponent - 127 + 15;
+    if e >= 0x1F {
+        return sign | 0x7C00;
+    }
+    if e <= 0 {
+        if e < -10 {
+            return sign;
+        }
+        let m = (mantissa | 0x80_0000) >> (1 - e);
+        let rounded = (m + 0xFFF + ((m >> 13) & 1)) >> 13;
+        return sign | rounded as u16;
+    }
+    let rounded = ((e as u32) << 10 | (mantissa >> 13)) + (((mantissa & 0x1FFF) + ((mantissa >> 13) & 1) + 0xFFF) >> 13);
+    sign | rounded as u16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_conversion_round_trips_and_rounds_to_nearest() {
+        for bits in 0u16..=0xFFFF {
+            let v = f16_to_f32(bits);
+            if v.is_finite() {
+                assert_eq!(f32_to_f16(v), bits, "bits {bits:#06x} -> {v}");
+            }
+        }
+        assert_eq!(f16_to_f32(f32_to_f16(1.0)), 1.0);
+        assert_eq!(f16_to_f32(f32_to_f16(0.1)), 0.099975586);
+        assert_eq!(f32_to_f16(1.0 + 1.0 / 2048.0), 0x3C00, "ties to even");
+        assert_eq!(f32_to_f16(1.0 + 3.0 / 2048.0), 0x3C02, "ties to even");
     }
 }

@@ -482,7 +482,7 @@ The device runs subgroups of {} lanes (it allows {} to {}{}).
     adaptation(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     equal_budget(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     pareto(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    let _ = writeln!(out.report, "\n## Not measured yet\n\nSubgroup-size sweeps (VK_EXT_subgroup_size_control) on devices that allow several sizes, fp16 buffers.\n");
+    let _ = writeln!(out.report, "\n## Not measured yet\n\nSubgroup-size sweeps (VK_EXT_subgroup_size_control) on devices that allow several sizes.\n");
     if progress {
         eprintln!();
     }
@@ -639,7 +639,7 @@ fn equal_budget(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Tr
     out.write("equal_budget.csv", &csv)
 }
 
-const PARETO_KNOBS: usize = 12;
+const PARETO_KNOBS: usize = 13;
 
 /// What accuracy costs in time: GPU time per displayed image against the error of the image
 /// (against a framed reference at half the step), rotating 2°/iteration, one knob changed at
@@ -661,6 +661,7 @@ fn pareto(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Transfer
         ("jitter 0.5", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
         ("256 leaves", FramelessSettings { leaves: 256, ..base.clone() }),
         ("4096 leaves", FramelessSettings { leaves: 4096.min(base.pixels() / 4).max(2), ..base.clone() }),
+        ("f16 deep buffer", FramelessSettings { half_colour: true, ..base.clone() }),
     ];
     let motion = Motion::Rotate(2.0, glam::DVec3::Y);
     let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, RaycastSettings { step_voxels: 0.5, ..base.raycast.clone() }, base.variant)?;

@@ -52,6 +52,9 @@ pub struct FramelessSettings {
     pub coherence: bool,
     /// Invocations per workgroup of the sampling kernel (`sample::WORKGROUPS`).
     pub workgroup: u32,
+    /// Deep-buffer colours in f16 instead of f32 (half the memory and bandwidth; an error
+    /// of at most 2^-11 relative per channel).
+    pub half_colour: bool,
     pub seed: u32,
 }
 
@@ -73,6 +76,7 @@ impl Default for FramelessSettings {
             reconstruction: Reconstruction::default(),
             coherence: false,
             workgroup: 64,
+            half_colour: false,
             seed: 0,
         }
     }
@@ -186,17 +190,18 @@ impl FramelessRenderer {
             jitter_pattern: settings.jitter_pattern,
             coherence: settings.coherence,
             workgroup: settings.workgroup,
+            half_colour: settings.half_colour,
         };
         let leaves = settings.leaves;
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, variant)?,
-            reconstruct: Reconstruct::new(ctx, settings.depth, settings.reconstruction)?,
+            reconstruct: Reconstruct::new(ctx, settings.depth, settings.half_colour, settings.reconstruction)?,
             assess: Assess::new(ctx, settings.score)?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
-            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients())?,
+            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour)?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
@@ -310,10 +315,15 @@ impl FramelessRenderer {
         Ok(bytemuck::pod_collect_to_vec(&self.deep.meta.download(&self.ctx)?[..n * 8]))
     }
 
-    /// The deep buffer's colours of every layer (a readback).
+    /// The deep buffer's colours of every layer (a readback; f16 colours widened).
     pub fn deep_colour(&self) -> Result<Vec<[f32; 4]>, Error> {
         let n = (self.deep.pixels * self.deep.depth) as usize;
-        Ok(bytemuck::pod_collect_to_vec(&self.deep.colour.download(&self.ctx)?[..n * 16]))
+        let bytes = self.deep.colour.download(&self.ctx)?;
+        if self.deep.half {
+            let halves: Vec<u16> = bytemuck::pod_collect_to_vec(&bytes[..n * 8]);
+            return Ok(halves.chunks_exact(4).map(|h| [0, 1, 2, 3].map(|c| crate::deep_buffer::f16_to_f32(h[c]))).collect());
+        }
+        Ok(bytemuck::pod_collect_to_vec(&bytes[..n * 16]))
     }
 
     /// The deep buffer's gradient estimates (g_x, g_y, g_t, 0) of every layer (a readback;

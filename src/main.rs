@@ -176,6 +176,9 @@ struct SamplerArgs {
     /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256 [default: 64].
     #[arg(long)]
     workgroup: Option<u32>,
+    /// Keep deep-buffer colours as f16 instead of f32 (half the memory and bandwidth).
+    #[arg(long)]
+    half_colour: bool,
 }
 
 /// Settings shared by `render`, `run` and `view`. Each flag overrides the same key of the scene file.
@@ -316,6 +319,7 @@ fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&Run
         set(&mut scene.sampler.jitter_pattern, &r.jitter_pattern);
         set(&mut scene.sampler.seed, &r.seed);
         set(&mut scene.sampler.workgroup, &r.workgroup);
+        scene.sampler.half_colour |= r.half_colour;
         set(&mut scene.filter.name, &r.filter);
         set(&mut scene.filter.gauss_radius, &r.gauss_radius);
         set(&mut scene.filter.gauss_sigma, &r.gauss_sigma);

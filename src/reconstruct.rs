@@ -193,7 +193,7 @@ pub struct Reconstruct {
 }
 
 impl Reconstruct {
-    pub fn new(ctx: &Context, depth: u32, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
+    pub fn new(ctx: &Context, depth: u32, half_colour: bool, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
         let (weighting, tube) = match reconstruction.filter {
             Filter::Dayal { weighting, tube } => (weighting as u32, tube as u32),
             _ => (0, 0),
@@ -204,13 +204,14 @@ impl Reconstruct {
             &KernelDesc {
                 name: &name,
                 spirv: shaders::RECONSTRUCT,
-                bindings: &[BindingKind::StorageBuffer; 8],
+                bindings: &[BindingKind::StorageBuffer; 9],
                 push_constant_bytes: 48,
                 spec_constants: &[
                     SpecConstant { id: 0, value: /* DEPTH= */ depth },
                     SpecConstant { id: 1, value: /* FILTER= */ reconstruction.filter.code() },
                     SpecConstant { id: 2, value: /* WEIGHTING= */ weighting },
                     SpecConstant { id: 3, value: /* TUBE= */ tube },
+                    SpecConstant::bool(4, /* HALF_COLOUR= */ half_colour),
                 ],
             },
         )?;
@@ -259,6 +260,8 @@ impl Reconstruct {
             Binding::Buffer(&tree.header),
             Binding::Buffer(leaf_samples),
             Binding::Buffer(image),
+            // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
+            Binding::Buffer(&deep.colour),
         ];
         r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&self.push(&frame)), [frame.width * frame.height, 1, 1]);
         r.barrier_compute_to_compute();

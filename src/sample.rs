@@ -69,6 +69,8 @@ pub struct SampleVariant {
     pub coherence: bool,
     /// Invocations per workgroup: 64, or a size of `WORKGROUPS`.
     pub workgroup: u32,
+    /// Deep-buffer colours stored as f16.
+    pub half_colour: bool,
 }
 
 /// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA
@@ -156,7 +158,7 @@ pub struct Sample {
 impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let storage = BindingKind::StorageBuffer;
-        let mut bindings = vec![storage; 13];
+        let mut bindings = vec![storage; 14];
         bindings[1] = BindingKind::SampledImage;
         let kernel = Kernel::new(
             ctx,
@@ -176,6 +178,7 @@ impl Sample {
                     SpecConstant::bool(7, /* SAMPLE_COUNTS= */ variant.sample_counts),
                     SpecConstant { id: 8, value: /* JITTER_PATTERN= */ variant.jitter_pattern as u32 },
                     SpecConstant::bool(9, /* COHERENCE= */ variant.coherence),
+                    SpecConstant::bool(10, /* HALF_COLOUR= */ variant.half_colour),
                 ],
             },
         )?;
@@ -205,6 +208,8 @@ impl Sample {
             Binding::Buffer(&b.tree.leaf_state),
             Binding::Buffer(b.leaf_samples),
             Binding::Buffer(b.coherence),
+            // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
+            Binding::Buffer(&b.deep.colour),
         ];
         recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

@@ -235,6 +235,8 @@ pub struct SamplerSection {
     pub assess_budget: u32,
     /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256.
     pub workgroup: u32,
+    /// Deep-buffer colours as f16 instead of f32.
+    pub half_colour: bool,
     pub min_area: Option<u32>,
     pub max_area: Option<u32>,
 }
@@ -253,6 +255,7 @@ impl Default for SamplerSection {
             seed: 0,
             assess_budget: f.assess_budget,
             workgroup: f.workgroup,
+            half_colour: f.half_colour,
             min_area: None,
             max_area: None,
         }
@@ -411,6 +414,7 @@ impl Scene {
             score,
             assess_budget: s.assess_budget,
             workgroup: s.workgroup,
+            half_colour: s.half_colour,
             limits: None,
             reconstruction,
             seed: s.seed,

@@ -210,8 +210,10 @@ fn a_static_scene_converges_to_the_framed_image() {
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (64, 48);
     let framed = framed_bucky(ctx, width, height, &camera());
-    for distribution in [Distribution::Random, Distribution::Tiles, Distribution::Coherent] {
-        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(width, height, distribution, 64, 1.0)).unwrap();
+    for (distribution, half) in [(Distribution::Random, false), (Distribution::Tiles, false), (Distribution::Coherent, false), (Distribution::Coherent, true)] {
+        let mut s = settings(width, height, distribution, 64, 1.0);
+        s.half_colour = half;
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for iteration in 0..60 {
             let times = renderer.iterate(&camera()).unwrap();
             assert!(times.ms("sample") > 0.0);
@@ -228,7 +230,9 @@ fn a_static_scene_converges_to_the_framed_image() {
         let unsampled = meta.iter().filter(|m| m[1] & 0x8000_0000 == 0).count();
         assert_eq!(unsampled, 0, "{distribution:?}: {unsampled} pixels never sampled in 60 iterations");
         let max = image.iter().zip(&framed.colour).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
-        assert!(max < 1e-5, "{distribution:?}: the converged raw image differs from the framed one by {max}");
+        // f16 colours hold 11 significant bits: half an ulp of values below 1 is 2^-12.
+        let bound = if half { 1.0 / 4096.0 } else { 1e-5 };
+        assert!(max < bound, "{distribution:?} (f16 colours: {half}): the converged raw image differs from the framed one by {max}");
     }
     assert_validation_clean(ctx);
 }

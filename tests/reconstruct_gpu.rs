@@ -8,7 +8,7 @@ mod common;
 
 use common::{assert_validation_clean, gpu};
 use frameless::camera::Camera;
-use frameless::deep_buffer::DeepBuffer;
+use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
 use frameless::raycast::RaycastSettings;
@@ -32,6 +32,8 @@ struct Synthetic {
     meta: Vec<[u32; 2]>,
     ring: Vec<u32>,
     gradient: Vec<[f32; 4]>,
+    /// Colours stored as f16 on the GPU (`colour` then holds the values the halves decode to).
+    half: bool,
     tree: Tree,
     leaf_samples: Vec<u32>,
     frame: FilterFrame,
@@ -73,7 +75,7 @@ impl Synthetic {
         });
         let leaf_samples = leaf_samples.collect();
         let frame = FilterFrame { iteration, epoch: iteration.wrapping_sub(epoch_age), background: [0.08, 0.08, 0.1], width, height };
-        Synthetic { width, height, depth, colour, meta, ring, gradient, tree, leaf_samples, frame }
+        Synthetic { width, height, depth, colour, meta, ring, gradient, half: false, tree, leaf_samples, frame }
     }
 
     fn samples(&self) -> DeepSamples<'_> {
@@ -86,8 +88,13 @@ impl Synthetic {
 
     /// The same buffers on the GPU through the `reconstruct` (and `hit`) kernels.
     fn gpu(&self, ctx: &Context, reconstruction: Reconstruction) -> Vec<[f32; 4]> {
-        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true).unwrap();
-        deep.colour.upload(ctx, bytemuck::cast_slice(&self.colour)).unwrap();
+        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true, self.half).unwrap();
+        if self.half {
+            let halves: Vec<u16> = self.colour.iter().flat_map(|c| c.map(f32_to_f16)).collect();
+            deep.colour.upload(ctx, bytemuck::cast_slice(&halves)).unwrap();
+        } else {
+            deep.colour.upload(ctx, bytemuck::cast_slice(&self.colour)).unwrap();
+        }
         deep.meta.upload(ctx, bytemuck::cast_slice(&self.meta)).unwrap();
         if self.depth > 1 {
             deep.ring.upload(ctx, bytemuck::cast_slice(&self.ring)).unwrap();
@@ -97,7 +104,7 @@ impl Synthetic {
         let leaf_samples = Buffer::with_data(ctx, "test.leaf_samples", bytemuck::cast_slice(&self.leaf_samples)).unwrap();
         let pixels = (self.width * self.height) as usize;
         let image = Buffer::new(ctx, "test.image", pixels as u64 * 16, BufferUsage::Storage).unwrap();
-        let kernels = Reconstruct::new(ctx, self.depth, reconstruction).unwrap();
+        let kernels = Reconstruct::new(ctx, self.depth, self.half, reconstruction).unwrap();
         let mut r = Recorder::new(ctx, "test reconstruct").unwrap();
         r.scope("reconstruct", |r| kernels.record(r, &deep, &tree, &leaf_samples, &image, self.frame));
         r.scope("hit", |r| kernels.record_hit(r, &tree, &image, self.frame));
@@ -138,9 +145,16 @@ fn all_filters() -> Vec<Reconstruction> {
 #[test]
 fn every_filter_matches_the_cpu_reference() {
     let (_guard, ctx) = gpu();
-    for (seed, depth, iteration, epoch_age) in [(1, 1, 1000, 5), (2, 3, 7, 0), (3, 8, 3, 20), (4, 8, 123_456, 1000)] {
+    for (seed, depth, iteration, epoch_age, half) in [(1, 1, 1000, 5, false), (2, 3, 7, 0, false), (3, 8, 3, 20, false), (4, 8, 123_456, 1000, false), (5, 4, 9, 3, true)] {
         // Iteration 3 or 7 with ages up to 40: samples from before the counter's wrap.
-        let data = Synthetic::random(seed, 61, 37, depth, iteration, epoch_age);
+        let mut data = Synthetic::random(seed, 61, 37, depth, iteration, epoch_age);
+        if half {
+            // f16 colours: the reference reads the values the halves hold.
+            data.half = true;
+            for c in data.colour.iter_mut() {
+                *c = c.map(|v| f16_to_f32(f32_to_f16(v)));
+            }
+        }
         for reconstruction in all_filters() {
             let gpu_image = data.gpu(ctx, reconstruction);
             let reference = data.reference(&reconstruction);

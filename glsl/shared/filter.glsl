@@ -1,5 +1,5 @@
-// Helpers of the reconstruction filters (reconstruct.comp, hit.comp). Expects DEPTH, the
-// deep-buffer and tree blocks and `push` with width, height, iteration, epoch, background.
+// Helpers of the reconstruction filters (reconstruct.comp). Expects DEPTH, HALF_COLOUR, the
+// deep-buffer and tree blocks, `load_colour` and `push` with width, height, iteration, epoch, background.
 #ifndef FILTER_GLSL
 #define FILTER_GLSL
 
@@ -42,7 +42,7 @@ vec4 background_colour() {
 
 vec4 newest_or_background(uint pixel) {
     uint index = sample_index(pixel, 0u);
-    return is_valid(index) ? deep_colour[index] : background_colour();
+    return is_valid(index) ? load_colour(index) : background_colour();
 }
 
 // Weighted mean with weights exp(log_w), kept relative to the largest log weight so far:
