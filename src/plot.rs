@@ -29,8 +29,11 @@ fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Line series (name, points) in one chart.
-pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(f64, f64)>)]) -> String {
+type XyChart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// An x-y chart over the finite range of `series`, each series drawn by `draw` (with its
+/// finite points and colour) and labelled in a legend.
+fn xy_chart(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(f64, f64)>)], mut draw: impl FnMut(&mut XyChart, usize, &str, Vec<(f64, f64)>, RGBColor)) -> String {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 420)).into_drawing_area();
@@ -41,11 +44,8 @@ pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(
         if let Ok(mut chart) = chart {
             let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw();
             for (k, (name, points)) in series.iter().enumerate() {
-                let colour = COLOURS[k % COLOURS.len()];
                 let finite: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
-                if let Ok(drawn) = chart.draw_series(LineSeries::new(finite, colour.stroke_width(2))) {
-                    drawn.label(name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
-                }
+                draw(&mut chart, k, name, finite, COLOURS[k % COLOURS.len()]);
             }
             let _ = chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw();
         }
@@ -54,32 +54,25 @@ pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(
     svg
 }
 
+/// Line series (name, points) in one chart.
+pub fn lines(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(f64, f64)>)]) -> String {
+    xy_chart(title, x_label, y_label, series, |chart, _, name, points, colour| {
+        if let Ok(drawn) = chart.draw_series(LineSeries::new(points, colour.stroke_width(2))) {
+            drawn.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+        }
+    })
+}
+
 /// Scatter series (the first as points, the others as points joined by lines).
 pub fn scatter(title: &str, x_label: &str, y_label: &str, series: &[(String, Vec<(f64, f64)>)]) -> String {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 420)).into_drawing_area();
-        let _ = root.fill(&WHITE);
-        let (x0, x1) = finite_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
-        let (y0, y1) = finite_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
-        let chart = ChartBuilder::on(&root).caption(title, ("sans-serif", 18)).margin(12).x_label_area_size(36).y_label_area_size(56).build_cartesian_2d(x0..x1, y0..y1);
-        if let Ok(mut chart) = chart {
-            let _ = chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw();
-            for (k, (name, points)) in series.iter().enumerate() {
-                let colour = COLOURS[k % COLOURS.len()];
-                let finite: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
-                if k > 0 {
-                    let _ = chart.draw_series(LineSeries::new(finite.clone(), colour.stroke_width(1)));
-                }
-                if let Ok(drawn) = chart.draw_series(finite.iter().map(|&p| Circle::new(p, if k == 0 { 4 } else { 6 }, colour.stroke_width(2)))) {
-                    drawn.label(name.as_str()).legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.stroke_width(2)));
-                }
-            }
-            let _ = chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw();
+    xy_chart(title, x_label, y_label, series, |chart, k, name, points, colour| {
+        if k > 0 {
+            let _ = chart.draw_series(LineSeries::new(points.clone(), colour.stroke_width(1)));
         }
-        let _ = root.present();
-    }
-    svg
+        if let Ok(drawn) = chart.draw_series(points.iter().map(|&p| Circle::new(p, if k == 0 { 4 } else { 6 }, colour.stroke_width(2)))) {
+            drawn.label(name).legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.stroke_width(2)));
+        }
+    })
 }
 
 /// Horizontal stacked bars: per row (name, value per part), each row scaled to 100%.

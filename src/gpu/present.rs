@@ -155,16 +155,7 @@ impl Presenter {
         unsafe {
             device.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty()).map_err(vk_err("vkResetCommandBuffer"))?;
             device.begin_command_buffer(cb, &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT)).map_err(vk_err("vkBeginCommandBuffer"))?;
-            let to_transfer = [vk::ImageMemoryBarrier2::default()
-                .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                .src_access_mask(vk::AccessFlags2::NONE)
-                .dst_stage_mask(vk::PipelineStageFlags2::COPY)
-                .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                .old_layout(vk::ImageLayout::UNDEFINED)
-                .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-                .image(image)
-                .subresource_range(color_range())];
-            device.cmd_pipeline_barrier2(cb, &vk::DependencyInfo::default().image_memory_barriers(&to_transfer));
+            transition(device, cb, image, (vk::ImageLayout::UNDEFINED, vk::AccessFlags2::NONE), (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::AccessFlags2::TRANSFER_WRITE));
             let region = [vk::BufferImageCopy {
                 buffer_offset: 0,
                 buffer_row_length: 0,
@@ -174,16 +165,7 @@ impl Presenter {
                 image_extent: vk::Extent3D { width: self.extent.width, height: self.extent.height, depth: 1 },
             }];
             device.cmd_copy_buffer_to_image(cb, pixels.buffer, image, vk::ImageLayout::TRANSFER_DST_OPTIMAL, &region);
-            let to_present = [vk::ImageMemoryBarrier2::default()
-                .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                .dst_stage_mask(vk::PipelineStageFlags2::NONE)
-                .dst_access_mask(vk::AccessFlags2::NONE)
-                .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-                .new_layout(vk::ImageLayout::PRESENT_SRC_KHR)
-                .image(image)
-                .subresource_range(color_range())];
-            device.cmd_pipeline_barrier2(cb, &vk::DependencyInfo::default().image_memory_barriers(&to_present));
+            transition(device, cb, image, (vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::AccessFlags2::TRANSFER_WRITE), (vk::ImageLayout::PRESENT_SRC_KHR, vk::AccessFlags2::NONE));
             device.end_command_buffer(cb).map_err(vk_err("vkEndCommandBuffer"))?;
         }
         let waits = [vk::SemaphoreSubmitInfo::default().semaphore(self.acquired).stage_mask(vk::PipelineStageFlags2::COPY)];
@@ -223,6 +205,21 @@ impl Presenter {
         self.swapchain = vk::SwapchainKHR::null();
         self.images.clear();
     }
+}
+
+/// A layout transition of a swapchain image around the copy (the presentation engine needs
+/// no access mask; the acquire semaphore orders the first one).
+unsafe fn transition(device: &ash::Device, cb: vk::CommandBuffer, image: vk::Image, from: (vk::ImageLayout, vk::AccessFlags2), to: (vk::ImageLayout, vk::AccessFlags2)) {
+    let barrier = [vk::ImageMemoryBarrier2::default()
+        .src_stage_mask(vk::PipelineStageFlags2::COPY)
+        .src_access_mask(from.1)
+        .dst_stage_mask(if to.0 == vk::ImageLayout::PRESENT_SRC_KHR { vk::PipelineStageFlags2::NONE } else { vk::PipelineStageFlags2::COPY })
+        .dst_access_mask(to.1)
+        .old_layout(from.0)
+        .new_layout(to.0)
+        .image(image)
+        .subresource_range(color_range())];
+    unsafe { device.cmd_pipeline_barrier2(cb, &vk::DependencyInfo::default().image_memory_barriers(&barrier)) };
 }
 
 impl Drop for Presenter {
