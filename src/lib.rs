@@ -1,9 +1,13 @@
 //! frameless: adaptive frameless ray casting of volume data on a hand-written Vulkan
 //! compute engine.
 //!
-//! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data
-//! ([`volume`], [`transfer`], [`camera`]), the GPU stages ([`raycast`]) with their CPU
-//! references ([`reference`]), and the renderers ([`render`]) that the command line sits on.
+//! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data ([`volume`],
+//! [`transfer`], [`camera`], [`scene`]), the GPU stages with their CPU references
+//! ([`reference`]): the framed [`raycast`], and the frameless loop's [`sample`],
+//! [`reconstruct`], [`assess`], [`sort`], [`condition`], [`split_merge`] over the
+//! [`deep_buffer`] and the [`tree`]; the renderers ([`render`], [`frameless`]); and what sits
+//! on them: the viewer ([`view`], [`display`]) and the evaluation ([`evaluation`],
+//! [`quality`], [`plot`]).
 
 pub mod assess;
 pub mod camera;
