@@ -3,7 +3,7 @@
 //!
 //! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data ([`volume`],
 //! [`transfer`], [`camera`], [`scene`]), the GPU stages with their CPU references
-//! ([`reference`]): the framed [`raycast`], and the frameless loop's [`sample`],
+//! ([`reference`](mod@reference)): the framed [`raycast`], and the frameless loop's [`sample`],
 //! [`reconstruct`], [`assess`], [`sort`], [`condition`], [`split_merge`] over the
 //! [`deep_buffer`] and the [`tree`]; the renderers ([`render`], [`frameless`]); and what sits
 //! on them: the viewer ([`view`], [`display`]) and the evaluation ([`evaluation`],
