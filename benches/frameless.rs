@@ -8,8 +8,8 @@
 //! `FRAMELESS_BENCH_SIZE=WxH` another image size. Configurations that a table compares run
 //! side by side, an iteration of each in turn.
 
-use frameless::camera::Camera;
-use frameless::frameless::{FramelessRenderer, FramelessSettings};
+use frameless::evaluation::{Measured, Run};
+use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
 use frameless::raycast::{RaycastSettings, RaycastVariant};
 use frameless::reconstruct::{AgeWeighting, Filter, Reconstruction};
@@ -27,50 +27,15 @@ struct Bench {
     iterations: u32,
 }
 
-/// Per-stage times of one configuration, in the order of `FramelessSettings::stages`.
-struct Measured {
-    stages: Vec<&'static str>,
-    times: Vec<Summary>,
-    iteration: Summary,
-}
-
-impl Measured {
-    fn stage(&self, name: &str) -> Summary {
-        self.stages.iter().position(|s| *s == name).map(|i| self.times[i]).unwrap_or_default()
-    }
-}
-
 impl Bench {
     fn settings(&self) -> FramelessSettings {
         FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, ..FramelessSettings::default() }
     }
 
-    /// Runs the configurations side by side, one iteration of each in turn, so that drift of
-    /// the machine (frequent on lavapipe) hits all of them alike and their ratios are fair.
+    /// The configurations side by side (`evaluation::measure`: an iteration of each in turn).
     fn measure(&self, runs: &[(&Volume, &TransferFunction, FramelessSettings, Motion)]) -> anyhow::Result<Vec<Measured>> {
-        let base = Camera::orbit(30.0, 20.0, 2.2, 40.0);
-        let mut renderers = Vec::with_capacity(runs.len());
-        for (volume, tf, settings, _) in runs {
-            renderers.push(FramelessRenderer::new(&self.ctx, (*volume).clone(), tf, settings.clone())?);
-        }
-        let stages: Vec<Vec<&'static str>> = runs.iter().map(|r| r.2.stages()).collect();
-        let mut per_stage: Vec<Vec<Vec<f64>>> = stages.iter().map(|s| vec![Vec::new(); s.len()]).collect();
-        let mut per_iteration = vec![Vec::new(); runs.len()];
-        for i in 0..self.warmup + self.iterations {
-            for (k, renderer) in renderers.iter_mut().enumerate() {
-                let times = renderer.iterate(&runs[k].3.camera(&base, i))?;
-                if i >= self.warmup {
-                    let row: Vec<f64> = stages[k].iter().map(|s| times.ms(s)).collect();
-                    per_iteration[k].push(row.iter().sum());
-                    for (all, v) in per_stage[k].iter_mut().zip(row) {
-                        all.push(v);
-                    }
-                }
-            }
-        }
-        Ok((0..runs.len())
-            .map(|k| Measured { times: per_stage[k].iter().map(|v| Summary::of(v)).collect(), stages: stages[k].clone(), iteration: Summary::of(&per_iteration[k]) })
-            .collect())
+        let runs: Vec<Run> = runs.iter().map(|(volume, tf, settings, motion)| Run { label: String::new(), volume, tf, settings: settings.clone(), motion: *motion }).collect();
+        Ok(frameless::evaluation::measure(&self.ctx, &runs, self.warmup, self.iterations, || {})?)
     }
 
     fn measure_one(&self, volume: &Volume, tf: &TransferFunction, settings: FramelessSettings, motion: Motion) -> anyhow::Result<Measured> {
