@@ -350,30 +350,40 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     out.json.insert("distributions".into(), json_of_times(&measured));
     out.trace("distributions", &measured);
 
-    // Workgroup sizes (the thesis settled on 48 threads); subgroup sizes where they vary.
+    // Workgroup sizes (the thesis settled on 48 threads), and the subgroup sizes the device
+    // lets a kernel require (VK_EXT_subgroup_size_control, core in Vulkan 1.3).
+    let info = ctx.info();
+    let subgroup_sizes: Vec<Option<u32>> = if info.subgroup_size_control {
+        (0..8).map(|k| 1u32 << k).filter(|s| (info.min_subgroup_size..=info.max_subgroup_size).contains(s)).map(Some).collect()
+    } else {
+        vec![None]
+    };
     let mut runs = Vec::new();
     for distribution in [Distribution::Coherent, Distribution::Tiles] {
-        for workgroup in crate::sample::WORKGROUPS {
-            runs.push(Run { label: format!("{} {workgroup}", distribution.name()), volume: first, tf: &bone, settings: FramelessSettings { distribution, workgroup, coherence: true, ..base.clone() }, motion: Motion::Static });
+        for &subgroup_size in &subgroup_sizes {
+            for workgroup in crate::sample::WORKGROUPS {
+                let settings = FramelessSettings { distribution, workgroup, subgroup_size, coherence: true, ..base.clone() };
+                let label = format!("{} {workgroup}/{}", distribution.name(), subgroup_size.unwrap_or(info.subgroup_size));
+                runs.push(Run { label, volume: first, tf: &bone, settings, motion: Motion::Static });
+            }
         }
     }
     let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
-    let info = ctx.info();
+    let choice = if !info.subgroup_size_control {
+        " but does not let kernels choose, so only its own choice is measured"
+    } else if subgroup_sizes.len() == 1 {
+        ", a single size"
+    } else {
+        ", each of which is measured"
+    };
     let _ = writeln!(
         out.report,
-        "## Workgroup sizes, {first_spec}
-
-The device runs subgroups of {} lanes (it allows {} to {}{}).
-
-| distribution | workgroup | sample | SIMD utilisation |
-|---|---|---|---|",
-        info.subgroup_size,
-        info.min_subgroup_size,
-        info.max_subgroup_size,
-        if info.min_subgroup_size == info.max_subgroup_size { ", so there is no subgroup size to sweep" } else { "; the sweep over subgroup sizes is not built yet" }
+        "## Workgroup and subgroup sizes, {first_spec}\n\nThe device allows subgroups of {} to {} lanes{choice}.\n\n| distribution | workgroup | subgroup | sample | SIMD utilisation |\n|---|---|---|---|---|",
+        info.min_subgroup_size, info.max_subgroup_size
     );
     for (run, m) in runs.iter().zip(&measured) {
-        let _ = writeln!(out.report, "| {} | {} | {} | {:.3} |", run.settings.distribution.name(), run.settings.workgroup, cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
+        let s = &run.settings;
+        let _ = writeln!(out.report, "| {} | {} | {} | {} | {:.3} |", s.distribution.name(), s.workgroup, s.subgroup_size.unwrap_or(info.subgroup_size), cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
     }
     out.write("workgroups.csv", &csv_of_times(&measured))?;
     out.json.insert("workgroups".into(), json_of_times(&measured));
@@ -482,7 +492,6 @@ The device runs subgroups of {} lanes (it allows {} to {}{}).
     adaptation(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     equal_budget(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
     pareto(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    let _ = writeln!(out.report, "\n## Not measured yet\n\nSubgroup-size sweeps (VK_EXT_subgroup_size_control) on devices that allow several sizes.\n");
     if progress {
         eprintln!();
     }

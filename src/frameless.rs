@@ -55,6 +55,9 @@ pub struct FramelessSettings {
     /// Deep-buffer colours in f16 instead of f32 (half the memory and bandwidth; an error
     /// of at most 2^-11 relative per channel).
     pub half_colour: bool,
+    /// Subgroups of the sampling kernel this many lanes wide (needs subgroup size control);
+    /// the device's choice if `None`.
+    pub subgroup_size: Option<u32>,
     pub seed: u32,
 }
 
@@ -77,6 +80,7 @@ impl Default for FramelessSettings {
             coherence: false,
             workgroup: 64,
             half_colour: false,
+            subgroup_size: None,
             seed: 0,
         }
     }
@@ -191,6 +195,7 @@ impl FramelessRenderer {
             coherence: settings.coherence,
             workgroup: settings.workgroup,
             half_colour: settings.half_colour,
+            subgroup_size: settings.subgroup_size,
         };
         let leaves = settings.leaves;
         Ok(FramelessRenderer {

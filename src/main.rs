@@ -179,6 +179,10 @@ struct SamplerArgs {
     /// Keep deep-buffer colours as f16 instead of f32 (half the memory and bandwidth).
     #[arg(long)]
     half_colour: bool,
+    /// Lanes per subgroup of the sampling kernel, where the device lets kernels choose
+    /// (`frameless info` shows the range) [default: the device's choice].
+    #[arg(long)]
+    subgroup_size: Option<u32>,
 }
 
 /// Settings shared by `render`, `run` and `view`. Each flag overrides the same key of the scene file.
@@ -320,6 +324,7 @@ fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&Run
         set(&mut scene.sampler.seed, &r.seed);
         set(&mut scene.sampler.workgroup, &r.workgroup);
         scene.sampler.half_colour |= r.half_colour;
+        set(&mut scene.sampler.subgroup_size, &r.subgroup_size);
         set(&mut scene.filter.name, &r.filter);
         set(&mut scene.filter.gauss_radius, &r.gauss_radius);
         set(&mut scene.filter.gauss_sigma, &r.gauss_sigma);

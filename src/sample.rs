@@ -71,6 +71,8 @@ pub struct SampleVariant {
     pub workgroup: u32,
     /// Deep-buffer colours stored as f16.
     pub half_colour: bool,
+    /// Subgroups of this many lanes (subgroup size control); the device's choice if `None`.
+    pub subgroup_size: Option<u32>,
 }
 
 /// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA
@@ -160,9 +162,7 @@ impl Sample {
         let storage = BindingKind::StorageBuffer;
         let mut bindings = vec![storage; 14];
         bindings[1] = BindingKind::SampledImage;
-        let kernel = Kernel::new(
-            ctx,
-            &KernelDesc {
+        let desc = KernelDesc {
                 name: "sample",
                 spirv: spirv_for(variant.workgroup)?,
                 bindings: &bindings,
@@ -180,8 +180,11 @@ impl Sample {
                     SpecConstant::bool(9, /* COHERENCE= */ variant.coherence),
                     SpecConstant::bool(10, /* HALF_COLOUR= */ variant.half_colour),
                 ],
-            },
-        )?;
+            };
+        let kernel = match variant.subgroup_size {
+            Some(size) => Kernel::with_subgroup_size(ctx, &desc, size)?,
+            None => Kernel::new(ctx, &desc)?,
+        };
         Ok(Sample { kernel, variant })
     }
 

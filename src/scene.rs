@@ -237,6 +237,9 @@ pub struct SamplerSection {
     pub workgroup: u32,
     /// Deep-buffer colours as f16 instead of f32.
     pub half_colour: bool,
+    /// Lanes per subgroup of the sampling kernel (needs subgroup size control); 0: the
+    /// device's choice.
+    pub subgroup_size: u32,
     pub min_area: Option<u32>,
     pub max_area: Option<u32>,
 }
@@ -256,6 +259,7 @@ impl Default for SamplerSection {
             assess_budget: f.assess_budget,
             workgroup: f.workgroup,
             half_colour: f.half_colour,
+            subgroup_size: 0,
             min_area: None,
             max_area: None,
         }
@@ -375,6 +379,9 @@ impl Scene {
         }
         let distribution = Distribution::parse(&s.distribution).map_err(|e| bad("sampler.distribution", e))?;
         let score = ScoreMode::parse(&s.score).map_err(|e| bad("sampler.score", e))?;
+        if s.subgroup_size > 0 && !s.subgroup_size.is_power_of_two() {
+            return Err(bad("sampler.subgroup_size", format!("{}: a power of two (or 0 for the device's choice)", s.subgroup_size)));
+        }
         let jitter_pattern = JitterPattern::parse(&s.jitter_pattern).map_err(|e| bad("sampler.jitter_pattern", e))?;
 
         let f = &self.filter;
@@ -415,6 +422,7 @@ impl Scene {
             assess_budget: s.assess_budget,
             workgroup: s.workgroup,
             half_colour: s.half_colour,
+            subgroup_size: (s.subgroup_size > 0).then_some(s.subgroup_size),
             limits: None,
             reconstruction,
             seed: s.seed,

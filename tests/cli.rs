@@ -171,6 +171,8 @@ fn bad_run_settings_and_scene_files_name_the_key() {
         (vec!["--iterations", "0"], "run.iterations"),
         (vec!["--jitter-pattern", "spiral"], "jitter_pattern"),
         (vec!["--workgroup", "100"], "sampler.workgroup"),
+        (vec!["--subgroup-size", "12"], "sampler.subgroup_size"),
+        (vec!["--subgroup-size", "4096"], "subgroups of 4096 lanes"),
     ];
     for (args, problem) in cases {
         let mut full = vec!["run", "--width", "16", "--height", "16", "--out", out];

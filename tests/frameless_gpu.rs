@@ -325,11 +325,16 @@ fn simd_utilisation_is_counted_exactly() {
     // Every sample's ray is the framed ray through its pixel centre (no jitter): the framed
     // renderer's step counts give each lane's steps.
     let framed = framed_bucky(ctx, width, height, &camera());
-    for (distribution, workgroup) in [(Distribution::Random, 64), (Distribution::Tiles, 64), (Distribution::Coherent, 64), (Distribution::Coherent, 48), (Distribution::Tiles, 256)] {
+    // The last case asks for the smallest subgroup size the device allows, where it lets
+    // kernels choose.
+    let required = ctx.info().subgroup_size_control.then_some(ctx.info().min_subgroup_size);
+    for (distribution, workgroup, subgroup_size) in [(Distribution::Random, 64, None), (Distribution::Tiles, 64, None), (Distribution::Coherent, 64, None), (Distribution::Coherent, 48, None), (Distribution::Tiles, 256, None), (Distribution::Coherent, 64, required)] {
+        let subgroup = subgroup_size.unwrap_or(subgroup);
         let mut s = settings(width, height, distribution, 32, 0.6);
         s.coherence = true;
         s.seed = 5;
         s.workgroup = workgroup;
+        s.subgroup_size = subgroup_size;
         let samples = s.samples_per_iteration();
         let tree = Tree::build(width, height, 32).unwrap();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();

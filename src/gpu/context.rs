@@ -81,6 +81,9 @@ pub struct DeviceInfo {
     pub max_subgroup_size: u32,
     pub subgroup_operations: Vec<&'static str>,
     pub subgroup_in_compute: bool,
+    /// Whether a compute kernel may require a subgroup size in [min, max]
+    /// (subgroupSizeControl with compute in requiredSubgroupSizeStages).
+    pub subgroup_size_control: bool,
     pub timestamp_period_ns: f32,
     pub timestamp_valid_bits: u32,
     pub max_image_dimension_2d: u32,
@@ -315,7 +318,11 @@ impl Context {
         if !device_extensions.iter().any(|e| e.extension_name_as_c_str() == Ok(ash::khr::push_descriptor::NAME)) {
             return Err(GpuError::Unsupported("VK_KHR_push_descriptor".into()));
         }
-        let mut features13 = vk::PhysicalDeviceVulkan13Features::default().synchronization2(true);
+        let mut supported13 = vk::PhysicalDeviceVulkan13Features::default();
+        let mut supported = vk::PhysicalDeviceFeatures2::default().push_next(&mut supported13);
+        unsafe { instance.get_physical_device_features2(physical, &mut supported) };
+        let size_control = supported13.subgroup_size_control == vk::TRUE;
+        let mut features13 = vk::PhysicalDeviceVulkan13Features::default().synchronization2(true).subgroup_size_control(size_control);
         let mut features12 = vk::PhysicalDeviceVulkan12Features::default();
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
@@ -348,7 +355,8 @@ impl Context {
         let push_descriptor = ash::khr::push_descriptor::Device::new(&instance, &device);
         let debug_device = has_debug_utils.then(|| ash::ext::debug_utils::Device::new(&instance, &device));
 
-        let info = describe(&instance, physical, index, name.clone(), kind, timestamp_valid_bits);
+        let mut info = describe(&instance, physical, index, name.clone(), kind, timestamp_valid_bits);
+        info.subgroup_size_control &= size_control;
         Ok((DeviceParts { device, physical, queue, queue_family, allocator, push_descriptor, debug_device }, info, devices))
     }
 
@@ -443,6 +451,7 @@ fn describe(
         max_subgroup_size: props13.max_subgroup_size,
         subgroup_operations: named.iter().filter(|(f, _)| ops.contains(*f)).map(|(_, n)| *n).collect(),
         subgroup_in_compute: subgroup.supported_stages.contains(vk::ShaderStageFlags::COMPUTE),
+        subgroup_size_control: props13.required_subgroup_size_stages.contains(vk::ShaderStageFlags::COMPUTE),
         timestamp_period_ns: limits.timestamp_period,
         timestamp_valid_bits,
         max_image_dimension_2d: limits.max_image_dimension2_d,

@@ -69,6 +69,23 @@ pub struct Kernel {
 impl Kernel {
     /// Builds the pipeline after checking bindings, push-constant size and spec ids against the SPIR-V.
     pub fn new(ctx: &Context, desc: &KernelDesc<'_>) -> Result<Kernel, GpuError> {
+        Self::build(ctx, desc, None)
+    }
+
+    /// `new`, with every subgroup of the kernel `subgroup_size` lanes wide (Vulkan 1.3
+    /// subgroup size control; refused where the device cannot).
+    pub fn with_subgroup_size(ctx: &Context, desc: &KernelDesc<'_>, subgroup_size: u32) -> Result<Kernel, GpuError> {
+        let info = ctx.info();
+        if !info.subgroup_size_control {
+            return Err(GpuError::Unsupported("choosing the subgroup size of a compute kernel (subgroupSizeControl)".into()));
+        }
+        if !subgroup_size.is_power_of_two() || !(info.min_subgroup_size..=info.max_subgroup_size).contains(&subgroup_size) {
+            return Err(GpuError::Unsupported(format!("subgroups of {subgroup_size} lanes (the device allows powers of two from {} to {})", info.min_subgroup_size, info.max_subgroup_size)));
+        }
+        Self::build(ctx, desc, Some(subgroup_size))
+    }
+
+    fn build(ctx: &Context, desc: &KernelDesc<'_>, subgroup_size: Option<u32>) -> Result<Kernel, GpuError> {
         let mismatch = |problem: String| GpuError::Interface { kernel: desc.name.into(), problem };
         let declared = reflect(desc.name, desc.spirv)?;
         let host: Vec<(u32, u32, DescriptorKind)> =
@@ -150,11 +167,15 @@ impl Kernel {
                 .collect();
             let data: Vec<u8> = desc.spec_constants.iter().flat_map(|c| c.value.to_le_bytes()).collect();
             let specialization = vk::SpecializationInfo::default().map_entries(&entries).data(&data);
-            let stage = vk::PipelineShaderStageCreateInfo::default()
+            let mut required = vk::PipelineShaderStageRequiredSubgroupSizeCreateInfo::default().required_subgroup_size(subgroup_size.unwrap_or(0));
+            let mut stage = vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::COMPUTE)
                 .module(module)
                 .name(c"main")
                 .specialization_info(&specialization);
+            if subgroup_size.is_some() {
+                stage = stage.push_next(&mut required);
+            }
             let info = vk::ComputePipelineCreateInfo::default().stage(stage).layout(kernel.layout);
             let pipelines = unsafe { device.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) }
                 .map_err(|(_, e)| GpuError::vk("vkCreateComputePipelines", e))?;
