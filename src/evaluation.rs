@@ -448,12 +448,17 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     for (motion_name, motion) in [("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.003, 0.0015))] {
         let mut framed = FramedRenderer::new(ctx, first.clone(), &bone, base.raycast.clone(), base.variant)?;
         let mut renderers = Vec::new();
-        for reconstruction in quality_filters {
-            renderers.push(FramelessRenderer::new(ctx, first.clone(), &bone, FramelessSettings { reconstruction, depth: 4, ..base.clone() })?);
+        // Every filter at the default sample ratio, and at a quarter of the pixels.
+        let mut labels = Vec::new();
+        for ratio in [base.ratio, 0.25] {
+            for reconstruction in quality_filters {
+                renderers.push(FramelessRenderer::new(ctx, first.clone(), &bone, FramelessSettings { reconstruction, depth: 4, ratio, ..base.clone() })?);
+                labels.push((reconstruction.name(), ratio));
+            }
         }
-        let mut series: Vec<(String, Vec<(f64, f64)>)> = quality_filters.iter().map(|r| (r.name(), Vec::new())).collect();
-        let mut ssims = vec![Vec::new(); quality_filters.len()];
-        let mut flips = vec![Vec::new(); quality_filters.len()];
+        let mut series: Vec<(String, Vec<(f64, f64)>)> = labels.iter().map(|(name, ratio)| (format!("{name} @{ratio}"), Vec::new())).collect();
+        let mut ssims = vec![Vec::new(); labels.len()];
+        let mut flips = vec![Vec::new(); labels.len()];
         for i in 0..plan.quality_iterations {
             let camera = motion.camera(&base_camera(), i);
             let reference = framed.render(&camera)?.colour;
@@ -470,7 +475,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
             }
             tick();
         }
-        let _ = writeln!(out.report, "\n| motion | filter | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB |\n|---|---|---|---|---|---|---|");
+        let _ = writeln!(out.report, "\n| motion | filter @ sample ratio | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB |\n|---|---|---|---|---|---|---|");
         for (k, (name, points)) in series.iter().enumerate() {
             // The first iterations fill the empty buffer; the means leave the first 5 out.
             let settled: Vec<f64> = points.iter().skip(5).map(|p| p.1).collect();
@@ -483,7 +488,9 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
             quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k]}));
         }
         let file = format!("quality_{}.svg", motion_name.split(' ').next().unwrap_or("motion"));
-        out.write(&file, &crate::plot::lines(&format!("PSNR over time, {motion_name}"), "iteration", "PSNR dB", &series))?;
+        // The plot shows the default ratio (all of them would crowd it); the table has both.
+        let plotted: Vec<(String, Vec<(f64, f64)>)> = series.iter().zip(&labels).filter(|(_, l)| l.1 == base.ratio).map(|(s, _)| s.clone()).collect();
+        out.write(&file, &crate::plot::lines(&format!("PSNR over time, {motion_name}, ratio {}", base.ratio), "iteration", "PSNR dB", &plotted))?;
         let _ = writeln!(out.report, "\n![quality {motion_name}]({file})\n");
     }
     out.write("quality.csv", &quality_csv)?;

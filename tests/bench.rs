@@ -45,7 +45,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Coherent sampling (one tile per subgroup) keeps lanes together better than random.
     assert!(utilisation(0) > utilisation(2), "coherent {} vs random {}", utilisation(0), utilisation(2));
     let quality = results["experiments"]["quality"].as_object().unwrap();
-    assert_eq!(quality.len(), 12, "2 motions x 6 filters");
+    assert_eq!(quality.len(), 24, "2 motions x 6 filters x 2 sample ratios");
     for (name, q) in quality {
         for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()).chain(q["flip"].as_array().unwrap()) {
             assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");
@@ -61,6 +61,23 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert!(kernels.len() > 100);
     assert!(kernels.iter().all(|e| e["dur"].as_f64().is_some_and(|d| d >= 0.0) && e["name"].is_string()));
     assert!(kernels.iter().any(|e| e["name"] == "sort") && kernels.iter().any(|e| e["name"] == "sample"));
+}
+
+#[test]
+fn a_real_volume_goes_through_the_same_experiments() {
+    let mri = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/KmeansTest_T1UCharRaw.nii.gz");
+    let mri = std::env::var_os("FRAMELESS_DATA").map(|d| std::path::PathBuf::from(d).join("KmeansTest_T1UCharRaw.nii.gz")).unwrap_or(mri);
+    assert!(mri.exists(), "{} is missing: set FRAMELESS_DATA to the folder with the test volumes", mri.display());
+    let out = std::env::temp_dir().join(format!("frameless-bench-mri-{}", std::process::id()));
+    let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
+        .args(["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()])
+        .env("FRAMELESS_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("KmeansTest_T1UCharRaw"), "the report does not name the MRI");
 }
 
 #[test]
