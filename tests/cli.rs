@@ -172,7 +172,7 @@ fn bad_run_settings_and_scene_files_name_the_key() {
         (vec!["--jitter-pattern", "spiral"], "jitter_pattern"),
         (vec!["--workgroup", "100"], "sampler.workgroup"),
         (vec!["--subgroup-size", "12"], "sampler.subgroup_size"),
-        (vec!["--subgroup-size", "4096"], "subgroups of 4096 lanes"),
+        (vec!["--subgroup-size", "4096", "--leaves", "16"], "subgroups of 4096 lanes"),
     ];
     for (args, problem) in cases {
         let mut full = vec!["run", "--width", "16", "--height", "16", "--out", out];
