@@ -11,8 +11,8 @@
 use frameless::evaluation::{Measured, Run};
 use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::{RaycastSettings, RaycastVariant};
-use frameless::reconstruct::{AgeWeighting, Filter, Reconstruction};
+use frameless::raycast::RaycastSettings;
+use frameless::reconstruct::{Filter, Reconstruction};
 use frameless::sample::Distribution;
 use frameless::scene::Motion;
 use frameless::stats::Summary;
@@ -118,15 +118,7 @@ fn main() -> anyhow::Result<()> {
     println!("| effect | stage | off | on | on / off |");
     println!("|---|---|---|---|---|");
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let effects: Vec<(&str, &str, FramelessSettings)> = vec![
-        ("none (the plain scene again)", "sample", base.clone()),
-        ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
-        ("deep buffer depth 4 (ring)", "sample", FramelessSettings { depth: 4, ..base.clone() }),
-        ("gradients", "sample", FramelessSettings { gradients: true, ..base.clone() }),
-        ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
-        ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
-        ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
-    ];
+    let effects = frameless::evaluation::effects(&base);
     // The plain scene scores with the hit check, so it has hit feedback; without it (the
     // variance score) the sample kernel loses its atomics.
     let variance = FramelessSettings { score: frameless::tree::ScoreMode::Variance, ..base.clone() };
@@ -144,13 +136,7 @@ fn main() -> anyhow::Result<()> {
     println!("\n### Reconstruction filters, static and rotating 1°/iteration (thesis Tables 5.6, 5.7)\n");
     println!("| data set | filter | reconstruct, static | reconstruct, rotating | rotating / static | share of the rotating iteration |");
     println!("|---|---|---|---|---|---|");
-    let filters = [
-        Filter::Raw,
-        Filter::Gauss { radius: 3, sigma: 1.5 },
-        Filter::AdaptiveGauss,
-        Filter::Age { k: 5 },
-        Filter::Dayal { weighting: AgeWeighting::Exp, tube: false },
-    ];
+    let filters = frameless::evaluation::TIMED_FILTERS;
     for (name, volume, tf) in &sets {
         let mut runs = Vec::new();
         for filter in filters {

@@ -163,6 +163,24 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
     Ok(measured)
 }
 
+/// The scene-declared effects one at a time on top of `base`: (label, the stage that pays for
+/// it, settings). The first is `base` itself, to measure the noise floor.
+pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, FramelessSettings)> {
+    vec![
+        ("none (the plain scene again)", "sample", base.clone()),
+        ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
+        ("deep buffer depth 4 (ring)", "sample", FramelessSettings { depth: 4, ..base.clone() }),
+        ("gradients", "sample", FramelessSettings { gradients: true, ..base.clone() }),
+        ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
+        ("SIMD utilisation counting", "sample", FramelessSettings { coherence: true, ..base.clone() }),
+        ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
+    ]
+}
+
+/// The filters whose times the thesis' Tables 5.6 and 5.7 compare (Dayal's over depth 4).
+pub const TIMED_FILTERS: [Filter; 5] = [Filter::Raw, Filter::Gauss { radius: 3, sigma: 1.5 }, Filter::AdaptiveGauss, Filter::Age { k: 5 }, Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }];
+
 /// A time as the report prints it.
 pub fn cell(s: Summary) -> String {
     format!("{:.2} ± {:.2} (min {:.2}, n {})", s.mean, s.sigma, s.min, s.runs)
@@ -390,16 +408,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
 
     // Effects on and off (what a scene does not ask for costs nothing).
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let effects: Vec<(&str, &str, FramelessSettings)> = vec![
-        ("none (the plain scene again)", "sample", base.clone()),
-        ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
-        ("deep buffer depth 4", "sample", FramelessSettings { depth: 4, ..base.clone() }),
-        ("gradients", "sample", FramelessSettings { gradients: true, ..base.clone() }),
-        ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
-        ("SIMD utilisation counting", "sample", FramelessSettings { coherence: true, ..base.clone() }),
-        ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
-        ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
-    ];
+    let effects = effects(&base);
     let mut runs = vec![Run { label: "plain".into(), volume: first, tf: &bone, settings: base.clone(), motion: rotate }];
     runs.extend(effects.iter().map(|(label, _, settings)| Run { label: label.to_string(), volume: first, tf: &bone, settings: settings.clone(), motion: rotate }));
     let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
@@ -413,7 +422,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     out.json.insert("effects".into(), json_of_times(&measured));
 
     // 5.1.4: filter times, static and rotating (Tables 5.6, 5.7).
-    let filters = [Filter::Raw, Filter::Gauss { radius: 3, sigma: 1.5 }, Filter::AdaptiveGauss, Filter::Age { k: 5 }, Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }];
+    let filters = TIMED_FILTERS;
     let _ = writeln!(out.report, "\n## Filter times, static and rotating (thesis Tables 5.6, 5.7)\n\n| data set | filter | reconstruct, static | reconstruct, rotating | rotating / static | share of the rotating iteration |\n|---|---|---|---|---|---|");
     let mut filter_times = Vec::new();
     for (spec, volume) in &volumes {
