@@ -89,8 +89,11 @@ impl Plan {
         Plan { width, height, warmup, iterations, quality_iterations: quality_iterations.max(iterations.min(quality_iterations)), shift_at, observe }
     }
 
+    /// The defaults at the plan's size; small images get fewer leaves (at least 2 pixels each).
     fn settings(&self) -> FramelessSettings {
-        FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, ..FramelessSettings::default() }
+        let defaults = FramelessSettings::default();
+        let leaves = defaults.leaves.min((self.width * self.height / 2).max(1));
+        FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, leaves, ..defaults }
     }
 }
 
@@ -684,8 +687,8 @@ fn pareto(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Transfer
         ("age filter", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Age { k: 5 }, hit: false }, ..base.clone() }),
         ("gauss 7x7", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Gauss { radius: 3, sigma: 1.5 }, hit: false }, ..base.clone() }),
         ("jitter 0.5", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
-        ("256 leaves", FramelessSettings { leaves: 256, ..base.clone() }),
-        ("4096 leaves", FramelessSettings { leaves: 4096.min(base.pixels() / 4).max(2), ..base.clone() }),
+        ("a quarter of the leaves", FramelessSettings { leaves: (base.leaves / 4).max(1), ..base.clone() }),
+        ("4x the leaves", FramelessSettings { leaves: (base.leaves * 4).min(base.pixels() / 2).max(1), ..base.clone() }),
         ("f16 deep buffer", FramelessSettings { half_colour: true, ..base.clone() }),
     ];
     let motion = Motion::Rotate(2.0, glam::DVec3::Y);
@@ -713,7 +716,7 @@ fn pareto(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Transfer
     let mut sorted_front = front.clone();
     sorted_front.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0));
     let knee = knee_of(&sorted_front.iter().map(|&k| points[k]).collect::<Vec<_>>()).map(|i| sorted_front[i]);
-    let _ = writeln!(out.report, "\n## What accuracy costs in time, {spec}, rotating 2°/iteration\n\nGPU time of an iteration (one displayed image) against the mean squared error of the image, the reference rendered framed at half the step. One knob changed at a time from the default (coherent, ratio 0.75, 1024 leaves, raw, step 1).\n\n| configuration | ms per image | MSE | PSNR dB | on the Pareto front |\n|---|---|---|---|---|");
+    let _ = writeln!(out.report, "\n## What accuracy costs in time, {spec}, rotating 2°/iteration\n\nGPU time of an iteration (one displayed image) against the mean squared error of the image, the reference rendered framed at half the step. One knob changed at a time from the default (coherent, ratio 0.75, {} leaves, raw, step 1).\n\n| configuration | ms per image | MSE | PSNR dB | on the Pareto front |\n|---|---|---|---|---|", base.leaves);
     let mut csv = String::from("configuration,ms_per_image,mse\n");
     for (k, (name, _)) in knobs.iter().enumerate() {
         let mark = if Some(k) == knee { "yes (knee)" } else if front.contains(&k) { "yes" } else { "" };
