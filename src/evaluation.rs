@@ -574,13 +574,14 @@ fn adaptation(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Tran
             renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { score, ..base.clone() })?);
         }
         let mut areas = vec![Vec::new(); scores.len()];
-        let mut shown: Option<(Camera, Vec<[f32; 4]>)> = None;
+        // The framed image of the current camera, rendered again only when the camera moves.
+        let mut shown = (base_camera(), framed.render(&base_camera())?.colour);
         for i in 0..plan.shift_at + plan.observe {
             let camera = motion.camera(&base_camera(), i);
-            if shown.as_ref().is_none_or(|(c, _)| *c != camera) {
-                shown = Some((camera, framed.render(&camera)?.colour));
+            if shown.0 != camera {
+                shown = (camera, framed.render(&camera)?.colour);
             }
-            let info = &shown.as_ref().expect("rendered above").1;
+            let info = &shown.1;
             for (k, renderer) in renderers.iter_mut().enumerate() {
                 renderer.iterate(&camera)?;
                 let area = tile_area_over_volume(&renderer.tree()?, info);

@@ -233,11 +233,14 @@ impl Viewer {
                 break times;
             }
         };
-        if session.pixels.as_ref().is_none_or(|(_, size)| *size != [width, height]) {
-            session.pixels = None;
-            session.pixels = Some((Buffer::new(&session.ctx, "display.pixels", width as u64 * height as u64 * 4, BufferUsage::Storage)?, [width, height]));
-        }
-        let pixels = &session.pixels.as_ref().expect("made above").0;
+        // The window's pixels, remade when its size changes (the old buffer is freed first).
+        let pixels = match &mut session.pixels {
+            Some((buffer, size)) if *size == [width, height] => &*buffer,
+            slot => {
+                *slot = None;
+                &slot.insert((Buffer::new(&session.ctx, "display.pixels", width as u64 * height as u64 * 4, BufferUsage::Storage)?, [width, height])).0
+            }
+        };
         let bgra = session.presenter.bgra();
         {
             let inputs = session.renderer.display_inputs();
