@@ -2,10 +2,11 @@
 // condition (thesis 3.2.3): the `ops` lowest-scored leaves are checked for merging (a left
 // child whose sibling is a leaf scoring no more than the ops-th lowest, parent within the size
 // limit); for splitting, the `ops` highest-scored leaves that can be split (both halves at
-// least min_area pixels, score above the ops-th lowest). A sibling is compared by score, not by rank, so among tied scores (the
-// empty background) siblings still merge; and since split candidates score strictly above
-// that threshold, no leaf can be both merged and split. Candidates are compacted in rank order by a workgroup scan, so the
-// lists, and with them the whole tree update, are deterministic.
+// least min_area pixels, score above the ops-th lowest). A sibling is compared by score, not
+// by rank, so among tied scores (the empty background) siblings still merge; and since split
+// candidates score strictly above that threshold, no leaf can be both merged and split.
+// Candidates are compacted in rank order by a workgroup scan, so the lists, and with them the
+// whole tree update, are deterministic.
 #extension GL_GOOGLE_include_directive : require
 #include "tree.glsl"
 #include "scan.glsl"

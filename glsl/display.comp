@@ -50,7 +50,7 @@ void main() {
     uint o = gl_GlobalInvocationID.x;
     if (o >= push.out_width * push.out_height) return;
     uvec2 out_xy = uvec2(o % push.out_width, o / push.out_width);
-    // Largest integer-free scale that fits, centred.
+    // The largest scale at which the whole image fits, centred.
     float scale = min(float(push.out_width) / float(push.width), float(push.out_height) / float(push.height));
     vec2 shown = vec2(push.width, push.height) * scale;
     vec2 origin = 0.5 * (vec2(push.out_width, push.out_height) - shown);

@@ -190,12 +190,12 @@ void main() {
         uint sum = subgroupAdd(steps);
         uint most = subgroupMax(steps);
         if (subgroupElect() && most > 0u) {
+            uint slots = most * gl_SubgroupSize;
             add_steps(sum);
-            add_slots(most * gl_SubgroupSize);
+            add_slots(slots);
             atomicAdd(coherence.subgroups, 1u);
             // Integer bins, so that the CPU reference finds the same (float only for sums
             // that would overflow 32 bits times 20).
-            uint slots = most * gl_SubgroupSize;
             uint bin = sum < (1u << 27) ? sum * UTILISATION_BINS / slots : uint(float(sum) / float(slots) * float(UTILISATION_BINS));
             bin = min(bin, UTILISATION_BINS - 1u);
             atomicAdd(coherence.histogram[bin], 1u);

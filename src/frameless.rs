@@ -21,7 +21,7 @@ use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
 use crate::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits};
 use crate::volume::Volume;
-use crate::Error;
+use crate::{Error, SettingError};
 
 /// Stage names in loop order, as they appear in every timing table.
 pub const STAGES: [&str; 6] = ["sample", "reconstruct", "assess", "sort", "condition", "split_merge"];
@@ -105,23 +105,23 @@ impl FramelessSettings {
     }
 
     /// Checks the settings; the message names the setting.
-    pub fn check(&self) -> Result<(), String> {
-        let bad = Err;
+    pub fn check(&self) -> Result<(), SettingError> {
+        let bad = |key, message: String| Err(SettingError::new(key, message));
         if !(self.ratio > 0.0 && self.ratio <= 16.0) {
-            return bad(format!("sample ratio {} must lie in (0, 16]", self.ratio));
+            return bad("sampler.ratio", format!("sample ratio {} must lie in (0, 16]", self.ratio));
         }
         if !(1..=MAX_DEPTH).contains(&self.depth) {
-            return bad(format!("deep-buffer depth {} must lie in 1 ..= {MAX_DEPTH}", self.depth));
+            return bad("sampler.depth", format!("deep-buffer depth {} must lie in 1 ..= {MAX_DEPTH}", self.depth));
         }
         if !crate::sample::WORKGROUPS.contains(&self.workgroup) {
-            return bad(format!("sampling workgroup of {} invocations: use one of {:?}", self.workgroup, crate::sample::WORKGROUPS));
+            return bad("sampler.workgroup", format!("sampling workgroup of {} invocations: use one of {:?}", self.workgroup, crate::sample::WORKGROUPS));
         }
         if !(1..=65536).contains(&self.leaves) {
-            return bad(format!("{} leaves: use 1 ..= 65536", self.leaves));
+            return bad("sampler.leaves", format!("{} leaves: use 1 ..= 65536", self.leaves));
         }
         self.reconstruction.filter.validate()?;
         if self.reconstruction.needs_tree() && !self.uses_tree() {
-            return bad(format!("filter {} reads the 2-d tree, which random sampling does not keep: use tiles or coherent", self.reconstruction.name()));
+            return bad("filter.name", format!("filter {} reads the 2-d tree, which random sampling does not keep: use tiles or coherent", self.reconstruction.name()));
         }
         Ok(())
     }
@@ -180,7 +180,7 @@ pub struct FramelessRenderer {
 
 impl FramelessRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
-        settings.check().map_err(Error::Settings)?;
+        settings.check().map_err(|e| Error::Settings(e.to_string()))?;
         let (width, height) = (settings.raycast.width, settings.raycast.height);
         let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
         let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;

@@ -39,6 +39,21 @@ pub mod shaders {
     include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
 }
 
+/// A setting that cannot be used: the scene key that holds it (`section.name`, also what the
+/// command-line flag of the same name sets) and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+#[error("`{key}`: {message}")]
+pub struct SettingError {
+    pub key: &'static str,
+    pub message: String,
+}
+
+impl SettingError {
+    pub fn new(key: &'static str, message: impl std::fmt::Display) -> SettingError {
+        SettingError { key, message: message.to_string() }
+    }
+}
+
 /// Everything the library reports to its callers.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {

@@ -7,6 +7,7 @@ use crate::deep_buffer::DeepBuffer;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 use crate::tree::TreeBuffers;
+use crate::SettingError;
 
 /// Largest filter radius (7x7).
 pub const MAX_RADIUS: u32 = 3;
@@ -102,17 +103,17 @@ impl Filter {
         matches!(self, Filter::Dayal { .. })
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SettingError> {
         match *self {
             Filter::Gauss { radius, sigma } => {
                 if radius > MAX_RADIUS {
-                    return Err(format!("gauss radius {radius}: at most {MAX_RADIUS} (7x7)"));
+                    return Err(SettingError::new("filter.gauss_radius", format!("gauss radius {radius}: at most {MAX_RADIUS} (7x7)")));
                 }
                 if !(sigma.is_finite() && sigma > 0.0) {
-                    return Err(format!("gauss sigma {sigma}: must be a positive number"));
+                    return Err(SettingError::new("filter.gauss_sigma", format!("gauss sigma {sigma}: must be a positive number")));
                 }
             }
-            Filter::Age { k } if !(1..=8).contains(&k) => return Err(format!("age filter k = {k}: use 1 ..= 8 newer neighbours")),
+            Filter::Age { k } if !(1..=8).contains(&k) => return Err(SettingError::new("filter.age_k", format!("age filter k = {k}: use 1 ..= 8 newer neighbours"))),
             _ => {}
         }
         Ok(())

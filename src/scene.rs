@@ -122,15 +122,10 @@ impl Motion {
 }
 
 /// A bad scene: the key (`section.name`) and what is wrong with it.
-#[derive(Debug, thiserror::Error)]
-#[error("`{key}`: {message}")]
-pub struct SceneError {
-    pub key: String,
-    pub message: String,
-}
+pub type SceneError = crate::SettingError;
 
-fn bad(key: &str, message: impl std::fmt::Display) -> SceneError {
-    SceneError { key: key.into(), message: message.to_string() }
+fn bad(key: &'static str, message: impl std::fmt::Display) -> SceneError {
+    SceneError::new(key, message)
 }
 
 /// A scene as written in a TOML file; every key is optional (the defaults are shown by
@@ -392,13 +387,6 @@ impl Scene {
             Filter::Dayal { .. } => Filter::Dayal { weighting: AgeWeighting::parse(&f.dayal_weighting).map_err(|e| bad("filter.dayal_weighting", e))?, tube: f.dayal_tube },
             other => other,
         };
-        let key = match reconstruction.filter {
-            Filter::Gauss { radius, .. } if radius > crate::reconstruct::MAX_RADIUS => "filter.gauss_radius",
-            Filter::Gauss { .. } => "filter.gauss_sigma",
-            Filter::Age { .. } => "filter.age_k",
-            _ => "filter.name",
-        };
-        reconstruction.filter.validate().map_err(|e| bad(key, e))?;
 
         let raycast = RaycastSettings {
             width: i.width,
@@ -436,20 +424,7 @@ impl Scene {
             }
             settings.limits = Some(limits);
         }
-        settings.check().map_err(|e| {
-            let key = if e.contains("ratio") {
-                "sampler.ratio"
-            } else if e.contains("depth") {
-                "sampler.depth"
-            } else if e.contains("leaves") {
-                "sampler.leaves"
-            } else if e.contains("workgroup") {
-                "sampler.workgroup"
-            } else {
-                "filter.name"
-            };
-            bad(key, e)
-        })?;
+        settings.check()?;
         if self.run.iterations == 0 {
             return Err(bad("run.iterations", "at least 1"));
         }

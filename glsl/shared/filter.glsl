@@ -1,5 +1,6 @@
 // Helpers of the reconstruction filters (reconstruct.comp). Expects DEPTH, HALF_COLOUR, the
-// deep-buffer and tree blocks, `load_colour` and `push` with width, height, iteration, epoch, background.
+// deep-buffer and tree blocks, `load_colour`, and `push` with width, height, iteration,
+// epoch and background.
 #ifndef FILTER_GLSL
 #define FILTER_GLSL
 
