@@ -3,7 +3,7 @@
 // window's pixels, packed to 8 bits in the swapchain's byte order, with the viewer's
 // optional overlays: the 2-d tree's tile boundaries coloured by hit state or by the rank of
 // their score, and a heat map of each pixel's newest-sample age. Display only: nothing here
-// feeds back into sampling.
+// feeds back into sampling. Mirrored by `frameless::reference::display`.
 #extension GL_GOOGLE_include_directive : require
 #include "deep_buffer.glsl"
 #include "tree.glsl"
@@ -50,14 +50,16 @@ void main() {
     uint o = gl_GlobalInvocationID.x;
     if (o >= push.out_width * push.out_height) return;
     uvec2 out_xy = uvec2(o % push.out_width, o / push.out_width);
-    // The largest scale at which the whole image fits, centred.
-    float scale = min(float(push.out_width) / float(push.width), float(push.out_height) / float(push.height));
-    vec2 shown = vec2(push.width, push.height) * scale;
-    vec2 origin = 0.5 * (vec2(push.out_width, push.out_height) - shown);
-    vec2 at = (vec2(out_xy) + 0.5 - origin) / scale;
+    // The largest scale num/den at which the whole image fits, centred; integer arithmetic,
+    // so that the CPU reference maps every window pixel to the same image pixel.
+    bool by_width = push.out_width * push.height <= push.out_height * push.width;
+    uint num = by_width ? push.out_width : push.out_height;
+    uint den = by_width ? push.width : push.height;
+    uvec2 shown = uvec2(push.width, push.height) * num / den;
+    ivec2 at = ivec2(out_xy) - ivec2((uvec2(push.out_width, push.out_height) - shown) / 2u);
     vec3 rgb = push.background.rgb * 0.5;
-    if (all(greaterThanEqual(at, vec2(0.0))) && all(lessThan(at, vec2(push.width, push.height)))) {
-        uvec2 xy = min(uvec2(at), uvec2(push.width - 1u, push.height - 1u));
+    if (all(greaterThanEqual(at, ivec2(0))) && all(lessThan(at, ivec2(shown)))) {
+        uvec2 xy = min(uvec2(at) * den / num, uvec2(push.width - 1u, push.height - 1u));
         uint pixel = xy.y * push.width + xy.x;
         rgb = image[pixel].rgb;
         if ((push.overlay & AGE_HEAT) != 0u) {
@@ -68,9 +70,12 @@ void main() {
         }
         if ((push.overlay & (TILES_BY_STATE | TILES_BY_SCORE)) != 0u) {
             TreeNode leaf = nodes[leaf_of(xy)];
-            // A tile's left and top edges, one window pixel wide.
-            uvec2 edge = uvec2((vec2(leaf.bounds.xy) * scale + origin));
-            if (out_xy.x == edge.x || out_xy.y == edge.y) {
+            // A tile's left and top edges: the first window pixel that shows its first column
+            // or row.
+            uvec2 before = uvec2(max(at - 1, ivec2(0))) * den / num;
+            bool left = xy.x == leaf.bounds.x && (at.x == 0 || before.x != xy.x);
+            bool top = xy.y == leaf.bounds.y && (at.y == 0 || before.y != xy.y);
+            if (left || top) {
                 if ((push.overlay & TILES_BY_SCORE) != 0u) {
                     rgb = heat(float(leaf_rank[leaf.leaf_pos]) / float(max(push.leaf_count - 1u, 1u)));
                 } else {

@@ -292,13 +292,6 @@ impl FramelessRenderer {
         Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
     }
 
-    /// Merge and split candidates `condition` found in the last iteration (a readback);
-    /// `split_merge` applied the smaller number of each.
-    pub fn tree_operations(&self) -> Result<(u32, u32), Error> {
-        let (_, header) = self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?;
-        Ok((header.merge_count, header.split_count))
-    }
-
     /// The sampler's SIMD utilisation in the last iteration (a readback; `None` unless
     /// `coherence` is on).
     pub fn coherence(&self) -> Result<Option<CoherenceStats>, Error> {

@@ -190,7 +190,7 @@ const _: () = assert!(std::mem::size_of::<ReconstructPush>() == 48);
 pub struct Reconstruct {
     kernel: Kernel,
     hit: Option<Kernel>,
-    pub reconstruction: Reconstruction,
+    reconstruction: Reconstruction,
 }
 
 impl Reconstruct {

@@ -1,0 +1,88 @@
+//! Reference of the viewer's `display` stage (`glsl/display.comp`): the same integer mapping
+//! of window pixels to image pixels and the same overlays, in f32. Tests allow 1 in 255 per
+//! channel (the GPU's log2 and fused multiply-adds may round the other way).
+
+use crate::display::{AGE_HEAT, TILES_BY_SCORE, TILES_BY_STATE};
+use crate::tree::{Tree, LEAF_HIT, LEAF_MISS};
+
+const VALID: u32 = 0x8000_0000;
+
+/// What `display` reads, as plain data.
+pub struct DisplayData<'a> {
+    pub width: u32,
+    pub height: u32,
+    pub depth: u32,
+    pub image: &'a [[f32; 4]],
+    pub meta: &'a [[u32; 2]],
+    pub ring: &'a [u32],
+    pub tree: &'a Tree,
+    pub leaf_rank: &'a [u32],
+    pub iteration: u32,
+    pub background: [f32; 3],
+}
+
+fn heat(t: f32) -> [f32; 3] {
+    let t = t.clamp(0.0, 1.0);
+    [3.0, 2.0, 1.0].map(|c| (1.5 - (4.0 * t - c).abs()).clamp(0.0, 1.0))
+}
+
+/// The window's pixels, 4 bytes each in the swapchain's byte order.
+pub fn display(d: &DisplayData, out: [u32; 2], overlay: u32, bgra: bool) -> Vec<u32> {
+    let (w, h) = (d.width, d.height);
+    let by_width = out[0] * h <= out[1] * w;
+    let (num, den) = if by_width { (out[0], w) } else { (out[1], h) };
+    let shown = [w * num / den, h * num / den];
+    let origin = [((out[0] - shown[0]) / 2) as i64, ((out[1] - shown[1]) / 2) as i64];
+    // Leaf of every image pixel.
+    let mut leaf_of = vec![0u32; (w * h) as usize];
+    for (position, &slot) in d.tree.leaves.iter().enumerate() {
+        let b = d.tree.nodes[slot as usize].bounds;
+        for y in b[1]..b[3] {
+            for x in b[0]..b[2] {
+                leaf_of[(y * w + x) as usize] = position as u32;
+            }
+        }
+    }
+    let mut pixels = Vec::with_capacity((out[0] * out[1]) as usize);
+    for oy in 0..out[1] {
+        for ox in 0..out[0] {
+            let at = [ox as i64 - origin[0], oy as i64 - origin[1]];
+            let mut rgb = d.background.map(|c| c * 0.5);
+            if at[0] >= 0 && at[1] >= 0 && at[0] < shown[0] as i64 && at[1] < shown[1] as i64 {
+                let map = |a: i64, limit: u32| ((a as u32 * den) / num).min(limit - 1);
+                let xy = [map(at[0], w), map(at[1], h)];
+                let pixel = (xy[1] * w + xy[0]) as usize;
+                let c = d.image[pixel];
+                rgb = [c[0], c[1], c[2]];
+                if overlay & AGE_HEAT != 0 {
+                    let layer = if d.depth > 1 { d.ring[pixel] } else { 0 };
+                    let m = d.meta[(layer * w * h) as usize + pixel];
+                    let age = if m[1] & VALID != 0 { d.iteration.wrapping_sub(m[0]) as f32 } else { 64.0 };
+                    let hot = heat((1.0 + age).log2() / 6.0);
+                    rgb = [0, 1, 2].map(|k| rgb[k] + (hot[k] - rgb[k]) * 0.6);
+                }
+                if overlay & (TILES_BY_STATE | TILES_BY_SCORE) != 0 {
+                    let position = leaf_of[pixel] as usize;
+                    let b = d.tree.nodes[d.tree.leaves[position] as usize].bounds;
+                    let before = [map((at[0] - 1).max(0), w), map((at[1] - 1).max(0), h)];
+                    let left = xy[0] == b[0] && (at[0] == 0 || before[0] != xy[0]);
+                    let top = xy[1] == b[1] && (at[1] == 0 || before[1] != xy[1]);
+                    if left || top {
+                        rgb = if overlay & TILES_BY_SCORE != 0 {
+                            heat(d.leaf_rank[position] as f32 / (d.tree.leaves.len() as u32 - 1).max(1) as f32)
+                        } else {
+                            match d.tree.leaf_state[position] {
+                                LEAF_HIT => [0.16, 0.78, 0.24],
+                                LEAF_MISS => [0.78, 0.2, 0.16],
+                                _ => [0.47; 3],
+                            }
+                        };
+                    }
+                }
+            }
+            let q = rgb.map(|c| (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u32);
+            pixels.push(if bgra { q[2] | q[1] << 8 | q[0] << 16 | 255 << 24 } else { q[0] | q[1] << 8 | q[2] << 16 | 255 << 24 });
+        }
+    }
+    pixels
+}
