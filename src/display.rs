@@ -46,7 +46,6 @@ const _: () = assert!(std::mem::size_of::<DisplayPush>() == 48);
 
 pub struct Display {
     kernel: Kernel,
-    depth: u32,
 }
 
 impl Display {
@@ -61,12 +60,7 @@ impl Display {
                 spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }],
             },
         )?;
-        Ok(Display { kernel, depth })
-    }
-
-    /// The deep-buffer depth this kernel was made for.
-    pub fn depth(&self) -> u32 {
-        self.depth
+        Ok(Display { kernel })
     }
 
     /// Fills `pixels` (out_width x out_height, 4 bytes each, B-G-R-A when `bgra`).

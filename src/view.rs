@@ -145,9 +145,19 @@ impl Viewer {
             eprintln!("not changed: {problem}");
             return Ok(());
         }
-        session.renderer = FramelessRenderer::new(&session.ctx, self.options.volume.clone(), &self.options.tf, settings.clone())?;
-        if session.display.depth() != settings.depth {
-            session.display = Display::new(&session.ctx, settings.depth)?;
+        // Made before the old one goes, so that a renderer the device refuses leaves the
+        // view as it was.
+        let made = FramelessRenderer::new(&session.ctx, self.options.volume.clone(), &self.options.tf, settings.clone())
+            .and_then(|renderer| Ok((renderer, Display::new(&session.ctx, settings.depth)?)));
+        match made {
+            Ok((renderer, display)) => {
+                session.renderer = renderer;
+                session.display = display;
+            }
+            Err(problem) => {
+                eprintln!("not changed: {problem}");
+                return Ok(());
+            }
         }
         println!("{}", describe(&settings));
         self.options.settings = settings;
@@ -192,7 +202,10 @@ impl Viewer {
                 "p" | "P" => {
                     let path = self.options.shots.join(format!("shot_{:03}.png", self.shots));
                     self.shots += 1;
-                    self.save(&path)?;
+                    // A screenshot that cannot be written is reported; the view goes on.
+                    if let Err(problem) = self.save(&path) {
+                        eprintln!("screenshot not saved: {problem}");
+                    }
                 }
                 _ => {}
             },
