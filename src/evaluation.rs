@@ -86,7 +86,7 @@ impl Plan {
             Suite::Quick => (40, 80),
             Suite::Thesis => (100, 300),
         };
-        Plan { width, height, warmup, iterations, quality_iterations: quality_iterations.max(iterations.min(quality_iterations)), shift_at, observe }
+        Plan { width, height, warmup, iterations, quality_iterations, shift_at, observe }
     }
 
     /// The defaults at the plan's size; small images get fewer leaves (at least 2 pixels each).
