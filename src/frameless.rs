@@ -116,6 +116,9 @@ impl FramelessSettings {
         if !crate::sample::WORKGROUPS.contains(&self.workgroup) {
             return bad("sampler.workgroup", format!("sampling workgroup of {} invocations: use one of {:?}", self.workgroup, crate::sample::WORKGROUPS));
         }
+        if let Some(lanes) = self.subgroup_size.filter(|n| !n.is_power_of_two()) {
+            return bad("sampler.subgroup_size", format!("subgroups of {lanes} lanes: a power of two (or 0 for the device's choice)"));
+        }
         if !(1..=65536).contains(&self.leaves) {
             return bad("sampler.leaves", format!("{} leaves: use 1 ..= 65536", self.leaves));
         }

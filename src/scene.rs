@@ -374,9 +374,6 @@ impl Scene {
         }
         let distribution = Distribution::parse(&s.distribution).map_err(|e| bad("sampler.distribution", e))?;
         let score = ScoreMode::parse(&s.score).map_err(|e| bad("sampler.score", e))?;
-        if s.subgroup_size > 0 && !s.subgroup_size.is_power_of_two() {
-            return Err(bad("sampler.subgroup_size", format!("{}: a power of two (or 0 for the device's choice)", s.subgroup_size)));
-        }
         let jitter_pattern = JitterPattern::parse(&s.jitter_pattern).map_err(|e| bad("sampler.jitter_pattern", e))?;
 
         let f = &self.filter;
