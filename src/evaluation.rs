@@ -59,8 +59,10 @@ pub struct EvaluationOptions {
     pub size: Option<(u32, u32)>,
     /// Overrides the suite's measured iterations per configuration.
     pub iterations: Option<u32>,
+    /// Only these experiments (names of `EXPERIMENTS`); all when empty.
+    pub only: Vec<String>,
     /// Progress on stderr.
-    pub progress: bool,
+    pub progress: ProgressStyle,
 }
 
 struct Plan {
@@ -202,6 +204,7 @@ struct Output {
     files: Vec<PathBuf>,
     trace: Vec<serde_json::Value>,
     trace_threads: usize,
+    progress: Progress,
 }
 
 impl Output {
@@ -258,12 +261,119 @@ fn json_of_times(measured: &[Measured]) -> serde_json::Value {
     )
 }
 
-/// Runs the suite and writes `report.md`, the plots, `*.csv`, `results.json` and `trace.json`
-/// into `options.out`.
+/// The experiments in the order a run takes them; `--only` picks some of them by these names.
+pub const EXPERIMENTS: [&str; 10] = ["phases", "ratios", "distributions", "workgroups", "effects", "filters", "quality", "adaptation", "equal_budget", "pareto"];
+
+/// Checks experiment names against `EXPERIMENTS`.
+pub fn check_experiments(names: &[String]) -> Result<(), Error> {
+    match names.iter().find(|n| !EXPERIMENTS.contains(&n.as_str())) {
+        Some(unknown) => Err(Error::Settings(format!("unknown experiment '{unknown}': use {}", EXPERIMENTS.join(", ")))),
+        None => Ok(()),
+    }
+}
+
+/// How a run shows its progress on stderr.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressStyle {
+    Off,
+    /// A bar redrawn in place, for a terminal.
+    Bar,
+    /// A line at every whole percent, for a log file.
+    Lines,
+}
+
+/// One tick per interleaved iteration of an experiment.
+struct Progress {
+    style: ProgressStyle,
+    done: u64,
+    total: u64,
+    percent: u64,
+}
+
+impl Progress {
+    fn tick(&mut self) {
+        self.done += 1;
+        let total = self.total.max(1);
+        match self.style {
+            ProgressStyle::Off => {}
+            ProgressStyle::Bar => {
+                let filled = (self.done * 40 / total).min(40) as usize;
+                eprint!("\rframeless bench [{}{}] {}/{total}", "#".repeat(filled), " ".repeat(40 - filled), self.done);
+            }
+            ProgressStyle::Lines => {
+                let percent = self.done * 100 / total;
+                if percent > self.percent {
+                    self.percent = percent;
+                    eprintln!("frameless bench: {percent}% ({}/{total})", self.done);
+                }
+            }
+        }
+    }
+}
+
+/// What every experiment reads.
+struct Setup<'a> {
+    ctx: &'a Context,
+    plan: Plan,
+    volumes: Vec<(String, Volume)>,
+    bone: TransferFunction,
+    base: FramelessSettings,
+}
+
+impl Setup<'_> {
+    /// The data set the single-volume experiments use.
+    fn first(&self) -> (&str, &Volume) {
+        (&self.volumes[0].0, &self.volumes[0].1)
+    }
+
+    fn run<'s>(&'s self, label: String, volume: &'s Volume, settings: FramelessSettings, motion: Motion) -> Run<'s> {
+        Run { label, volume, tf: &self.bone, settings, motion }
+    }
+
+    fn measure(&self, runs: &[Run], out: &mut Output) -> Result<Vec<Measured>, Error> {
+        measure(self.ctx, runs, self.plan.warmup, self.plan.iterations, || out.progress.tick())
+    }
+
+    /// Progress ticks the experiment takes.
+    fn ticks(&self, experiment: &str) -> u64 {
+        let n = (self.plan.warmup + self.plan.iterations) as u64;
+        let volumes = self.volumes.len() as u64;
+        let quality = self.plan.quality_iterations as u64;
+        match experiment {
+            "phases" | "filters" => n * volumes,
+            "quality" => 2 * quality,
+            "adaptation" => 2 * (self.plan.shift_at + self.plan.observe) as u64,
+            "equal_budget" => quality,
+            "pareto" => PARETO_KNOBS as u64 * quality,
+            _ => n,
+        }
+    }
+}
+
+type Experiment = fn(&Setup, &mut Output) -> Result<(), Error>;
+
+fn experiment(name: &str) -> Experiment {
+    match name {
+        "phases" => phases,
+        "ratios" => ratios,
+        "distributions" => distributions,
+        "workgroups" => workgroups,
+        "effects" => effects_on_and_off,
+        "filters" => filter_times,
+        "quality" => quality_over_time,
+        "adaptation" => adaptation,
+        "equal_budget" => equal_budget,
+        _ => pareto,
+    }
+}
+
+/// Runs the suite (or the experiments of `options.only`) and writes `report.md`, the plots,
+/// `*.csv`, `results.json` and `trace.json` into `options.out`.
 pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error> {
+    check_experiments(&options.only)?;
+    let chosen: Vec<&str> = EXPERIMENTS.iter().copied().filter(|e| options.only.is_empty() || options.only.iter().any(|o| o == e)).collect();
     let plan = Plan::of(options);
     std::fs::create_dir_all(&options.out).map_err(|e| Error::Output(format!("{}: {e}", options.out.display())))?;
-    let mut out = Output { dir: options.out.clone(), report: String::new(), json: serde_json::Map::new(), files: Vec::new(), trace: Vec::new(), trace_threads: 0 };
     let mut volumes = Vec::new();
     for spec in &options.volumes {
         let parsed = VolumeSpec::parse(spec, None)?;
@@ -273,51 +383,56 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     if volumes.is_empty() {
         return Err(Error::Settings("no volume to measure".into()));
     }
-    let bone = TransferFunction::from_spec("bone")?;
     let base = plan.settings();
-    let n = plan.warmup + plan.iterations;
-    // Progress: one tick per interleaved iteration of every experiment.
-    let volume_count = volumes.len() as u64;
-    let total_ticks = (n as u64) * (volume_count /* phases */ + 3 /* ratios, distributions, workgroups */ + 1 /* effects */ + volume_count /* filters */)
-        + 2 * plan.quality_iterations as u64
-        + 2 * (plan.shift_at + plan.observe) as u64
-        + plan.quality_iterations as u64
-        + PARETO_KNOBS as u64 * plan.quality_iterations as u64;
-    let mut done = 0u64;
-    let progress = options.progress;
-    let mut tick = move || {
-        done += 1;
-        if progress {
-            let filled = (done * 40 / total_ticks.max(1)).min(40) as usize;
-            eprint!("\rframeless bench [{}{}] {done}/{total_ticks}", "#".repeat(filled), " ".repeat(40 - filled));
-        }
-    };
+    let setup = Setup { ctx, plan, volumes, bone: TransferFunction::from_spec("bone")?, base };
+    let total = chosen.iter().map(|e| setup.ticks(e)).sum();
+    let progress = Progress { style: options.progress, done: 0, total, percent: 0 };
+    let mut out = Output { dir: options.out.clone(), report: String::new(), json: serde_json::Map::new(), files: Vec::new(), trace: Vec::new(), trace_threads: 0, progress };
 
+    let plan = &setup.plan;
+    let which = if options.only.is_empty() { String::new() } else { format!(" Experiments: {}.", chosen.join(", ")) };
     let _ = writeln!(
         out.report,
-        "# frameless bench ({:?} suite)\n\nDevice: {} ({}). Image {}x{}, {} samples per iteration (ratio {}), {} leaves, coherent sampling and raw reconstruction unless a table says otherwise. {} iterations per configuration after {} warm-up; GPU timestamps in ms as mean ± sigma (min, n). Configurations within a table ran side by side.\n",
+        "# frameless bench ({:?} suite)\n\nDevice: {} ({}). Image {}x{}, {} samples per iteration (ratio {}), {} leaves, coherent sampling and raw reconstruction unless a table says otherwise. {} iterations per configuration after {} warm-up; GPU timestamps in ms as mean ± sigma (min, n). Configurations within a table ran side by side.{which}\n",
         options.suite,
         ctx.info().name,
         ctx.info().driver_info,
         plan.width,
         plan.height,
-        base.samples_per_iteration(),
-        base.ratio,
-        base.leaves,
+        setup.base.samples_per_iteration(),
+        setup.base.ratio,
+        setup.base.leaves,
         plan.iterations,
         plan.warmup
     );
+    for name in &chosen {
+        experiment(name)(&setup, &mut out)?;
+    }
+    if out.progress.style == ProgressStyle::Bar {
+        eprintln!();
+    }
+    let trace = serde_json::json!({"traceEvents": out.trace, "displayTimeUnit": "ms", "otherData": {"note": "GPU time of each kernel, laid end to end per configuration"}});
+    let trace_text = serde_json::to_string(&trace).map_err(|e| Error::Output(e.to_string()))?;
+    out.write("trace.json", &trace_text)?;
+    let results = serde_json::json!({"suite": format!("{:?}", options.suite), "device": ctx.info().name, "width": plan.width, "height": plan.height, "iterations": plan.iterations, "warmup_iterations": plan.warmup, "experiments": out.json});
+    let results_text = serde_json::to_string_pretty(&results).map_err(|e| Error::Output(e.to_string()))?;
+    out.write("results.json", &results_text)?;
+    let report = out.report.clone();
+    out.write("report.md", &report)?;
+    Ok(Written { report: options.out.join("report.md"), files: out.files })
+}
 
-    // 5.1.1/5.1.2: phase times per data set and motion (Tables 5.1-5.3), shares (Figure 5.1).
+/// 5.1.1/5.1.2: phase times per data set and motion (Tables 5.1-5.3), shares (Figure 5.1).
+fn phases(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let motions = [("static", Motion::Static), ("rotating", Motion::Rotate(1.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.002, 0.0))];
     let stage_names = ["sample", "reconstruct", "assess", "sort", "condition", "split_merge"];
     let _ = writeln!(out.report, "## Phase times (thesis Tables 5.1-5.3, Figure 5.1)\n");
     let _ = writeln!(out.report, "| data set | motion | {} | iteration | tree stages / iteration | sort / iteration |", stage_names.join(" | "));
     let _ = writeln!(out.report, "|---|---|{}---|---|---|", "---|".repeat(stage_names.len()));
     let mut all_phases = Vec::new();
-    for (spec, volume) in &volumes {
-        let runs: Vec<Run> = motions.iter().map(|(name, motion)| Run { label: format!("{spec} {name}"), volume, tf: &bone, settings: base.clone(), motion: *motion }).collect();
-        let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
+    for (spec, volume) in &s.volumes {
+        let runs: Vec<Run> = motions.iter().map(|(name, motion)| s.run(format!("{spec} {name}"), volume, s.base.clone(), *motion)).collect();
+        let measured = s.measure(&runs, out)?;
         for ((name, _), m) in motions.iter().zip(&measured) {
             let tree: f64 = stage_names[2..].iter().map(|s| m.stage(s).mean).sum();
             let cells: Vec<String> = stage_names.iter().map(|s| cell(m.stage(s))).collect();
@@ -331,30 +446,35 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let _ = writeln!(out.report, "\n![phase shares](phase_shares.svg)\n");
     out.write("phases.csv", &csv_of_times(&all_phases))?;
     out.json.insert("phases".into(), json_of_times(&all_phases));
+    Ok(())
+}
 
-    // 5.1.3: sample ratios (Table 5.4) and distributions with exact SIMD utilisation (Table 5.5).
-    let (first_spec, first) = (&volumes[0].0, &volumes[0].1);
+/// 5.1.3: samples against sampling time at several ratios (Table 5.4).
+fn ratios(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (spec, volume) = s.first();
     let ratios = [0.25, 0.5, 0.75, 1.0];
-    let runs: Vec<Run> = ratios.iter().map(|&ratio| Run { label: format!("ratio {ratio}"), volume: first, tf: &bone, settings: FramelessSettings { ratio, ..base.clone() }, motion: Motion::Static }).collect();
-    let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
-    let _ = writeln!(out.report, "## Samples against sampling time, {first_spec} (thesis Table 5.4)\n\n| ratio | samples | sample | µs per 1000 samples |\n|---|---|---|---|");
+    let runs: Vec<Run> = ratios.iter().map(|&ratio| s.run(format!("ratio {ratio}"), volume, FramelessSettings { ratio, ..s.base.clone() }, Motion::Static)).collect();
+    let measured = s.measure(&runs, out)?;
+    let _ = writeln!(out.report, "## Samples against sampling time, {spec} (thesis Table 5.4)\n\n| ratio | samples | sample | µs per 1000 samples |\n|---|---|---|---|");
     for (run, m) in runs.iter().zip(&measured) {
         let samples = run.settings.samples_per_iteration();
         let _ = writeln!(out.report, "| {} | {samples} | {} | {:.2} |", run.settings.ratio, cell(m.stage("sample")), 1e6 * m.stage("sample").mean / samples as f64);
     }
     out.write("ratios.csv", &csv_of_times(&measured))?;
     out.json.insert("ratios".into(), json_of_times(&measured));
+    Ok(())
+}
 
+/// 5.1.3: the sampling distributions with their exact SIMD utilisation (Table 5.5).
+fn distributions(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (spec, volume) = s.first();
     let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
-    let runs: Vec<Run> = distributions
-        .iter()
-        .map(|&distribution| Run { label: distribution.name().into(), volume: first, tf: &bone, settings: FramelessSettings { distribution, coherence: true, ..base.clone() }, motion: Motion::Static })
-        .collect();
-    let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
+    let runs: Vec<Run> = distributions.iter().map(|&distribution| s.run(distribution.name().into(), volume, FramelessSettings { distribution, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
+    let measured = s.measure(&runs, out)?;
     let _ = writeln!(
         out.report,
-        "\n## Sampling distributions and SIMD utilisation, {first_spec} (thesis Table 5.5)\n\nUtilisation is counted by the sampling kernel, not inferred from time: the sum of all lanes' ray steps over the sum, per subgroup of {} lanes, of its slowest lane's steps times the subgroup size.\n\n| distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% |\n|---|---|---|---|---|",
-        ctx.info().subgroup_size
+        "\n## Sampling distributions and SIMD utilisation, {spec} (thesis Table 5.5)\n\nUtilisation is counted by the sampling kernel, not inferred from time: the sum of all lanes' ray steps over the sum, per subgroup of {} lanes, of its slowest lane's steps times the subgroup size.\n\n| distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% |\n|---|---|---|---|---|",
+        s.ctx.info().subgroup_size
     );
     let coherent_ms = measured[0].stage("sample").mean;
     let mut histograms = Vec::new();
@@ -370,10 +490,14 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     out.write("distributions.csv", &csv_of_times(&measured))?;
     out.json.insert("distributions".into(), json_of_times(&measured));
     out.trace("distributions", &measured);
+    Ok(())
+}
 
-    // Workgroup sizes (the thesis settled on 48 threads), and the subgroup sizes the device
-    // lets a kernel require (VK_EXT_subgroup_size_control, core in Vulkan 1.3).
-    let info = ctx.info();
+/// Workgroup sizes (the thesis settled on 48 threads), and the subgroup sizes the device lets
+/// a kernel require (VK_EXT_subgroup_size_control, core in Vulkan 1.3).
+fn workgroups(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (spec, volume) = s.first();
+    let info = s.ctx.info();
     let subgroup_sizes: Vec<Option<u32>> = if info.subgroup_size_control {
         (0..8).map(|k| 1u32 << k).filter(|s| (info.min_subgroup_size..=info.max_subgroup_size).contains(s)).map(Some).collect()
     } else {
@@ -383,13 +507,13 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     for distribution in [Distribution::Coherent, Distribution::Tiles] {
         for &subgroup_size in &subgroup_sizes {
             for workgroup in crate::sample::WORKGROUPS {
-                let settings = FramelessSettings { distribution, workgroup, subgroup_size, coherence: true, ..base.clone() };
+                let settings = FramelessSettings { distribution, workgroup, subgroup_size, coherence: true, ..s.base.clone() };
                 let label = format!("{} {workgroup}/{}", distribution.name(), subgroup_size.unwrap_or(info.subgroup_size));
-                runs.push(Run { label, volume: first, tf: &bone, settings, motion: Motion::Static });
+                runs.push(s.run(label, volume, settings, Motion::Static));
             }
         }
     }
-    let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
+    let measured = s.measure(&runs, out)?;
     let choice = if !info.subgroup_size_control {
         " but does not let kernels choose, so only its own choice is measured"
     } else if subgroup_sizes.len() == 1 {
@@ -399,23 +523,27 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     };
     let _ = writeln!(
         out.report,
-        "## Workgroup and subgroup sizes, {first_spec}\n\nThe device allows subgroups of {} to {} lanes{choice}.\n\n| distribution | workgroup | subgroup | sample | SIMD utilisation |\n|---|---|---|---|---|",
+        "## Workgroup and subgroup sizes, {spec}\n\nThe device allows subgroups of {} to {} lanes{choice}.\n\n| distribution | workgroup | subgroup | sample | SIMD utilisation |\n|---|---|---|---|---|",
         info.min_subgroup_size, info.max_subgroup_size
     );
     for (run, m) in runs.iter().zip(&measured) {
-        let s = &run.settings;
-        let _ = writeln!(out.report, "| {} | {} | {} | {} | {:.3} |", s.distribution.name(), s.workgroup, s.subgroup_size.unwrap_or(info.subgroup_size), cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
+        let settings = &run.settings;
+        let _ = writeln!(out.report, "| {} | {} | {} | {} | {:.3} |", settings.distribution.name(), settings.workgroup, settings.subgroup_size.unwrap_or(info.subgroup_size), cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
     }
     out.write("workgroups.csv", &csv_of_times(&measured))?;
     out.json.insert("workgroups".into(), json_of_times(&measured));
+    Ok(())
+}
 
-    // Effects on and off (what a scene does not ask for costs nothing).
+/// Effects on and off (what a scene does not ask for costs nothing).
+fn effects_on_and_off(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (spec, volume) = s.first();
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let effects = effects(&base);
-    let mut runs = vec![Run { label: "plain".into(), volume: first, tf: &bone, settings: base.clone(), motion: rotate }];
-    runs.extend(effects.iter().map(|(label, _, settings)| Run { label: label.to_string(), volume: first, tf: &bone, settings: settings.clone(), motion: rotate }));
-    let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
-    let _ = writeln!(out.report, "\n## Effects on and off, {first_spec}, rotating\n\nThe first row measures the plain scene twice: its ratio is the noise floor.\n\n| effect | stage | off | on | on / off |\n|---|---|---|---|---|");
+    let effects = effects(&s.base);
+    let mut runs = vec![s.run("plain".into(), volume, s.base.clone(), rotate)];
+    runs.extend(effects.iter().map(|(label, _, settings)| s.run(label.to_string(), volume, settings.clone(), rotate)));
+    let measured = s.measure(&runs, out)?;
+    let _ = writeln!(out.report, "\n## Effects on and off, {spec}, rotating\n\nThe first row measures the plain scene twice: its ratio is the noise floor.\n\n| effect | stage | off | on | on / off |\n|---|---|---|---|---|");
     for ((label, stage, _), m) in effects.iter().zip(&measured[1..]) {
         let (off, on) = (measured[0].stage(stage), m.stage(stage));
         let ratio = if off.mean > 0.0 { format!("{:.3}", on.mean / off.mean) } else { "not dispatched when off".into() };
@@ -423,29 +551,37 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     }
     out.write("effects.csv", &csv_of_times(&measured))?;
     out.json.insert("effects".into(), json_of_times(&measured));
+    Ok(())
+}
 
-    // 5.1.4: filter times, static and rotating (Tables 5.6, 5.7).
-    let filters = TIMED_FILTERS;
+/// 5.1.4: filter times, static and rotating (Tables 5.6, 5.7).
+fn filter_times(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
     let _ = writeln!(out.report, "\n## Filter times, static and rotating (thesis Tables 5.6, 5.7)\n\n| data set | filter | reconstruct, static | reconstruct, rotating | rotating / static | share of the rotating iteration |\n|---|---|---|---|---|---|");
-    let mut filter_times = Vec::new();
-    for (spec, volume) in &volumes {
+    let mut all = Vec::new();
+    for (spec, volume) in &s.volumes {
         let mut runs = Vec::new();
-        for filter in filters {
-            let settings = FramelessSettings { reconstruction: Reconstruction { filter, hit: false }, depth: if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }, ..base.clone() };
-            runs.push(Run { label: format!("{spec} {} static", filter.name()), volume, tf: &bone, settings: settings.clone(), motion: Motion::Static });
-            runs.push(Run { label: format!("{spec} {} rotating", filter.name()), volume, tf: &bone, settings, motion: rotate });
+        for filter in TIMED_FILTERS {
+            let settings = FramelessSettings { reconstruction: Reconstruction { filter, hit: false }, depth: if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }, ..s.base.clone() };
+            runs.push(s.run(format!("{spec} {} static", filter.name()), volume, settings.clone(), Motion::Static));
+            runs.push(s.run(format!("{spec} {} rotating", filter.name()), volume, settings, rotate));
         }
-        let measured = measure(ctx, &runs, plan.warmup, plan.iterations, &mut tick)?;
-        for (filter, pair) in filters.iter().zip(measured.chunks(2)) {
+        let measured = s.measure(&runs, out)?;
+        for (filter, pair) in TIMED_FILTERS.iter().zip(measured.chunks(2)) {
             let (a, b) = (pair[0].stage("reconstruct"), pair[1].stage("reconstruct"));
             let _ = writeln!(out.report, "| {spec} | {} | {} | {} | {:.2} | {:.1}% |", filter.name(), cell(a), cell(b), b.mean / a.mean, 100.0 * b.mean / pair[1].iteration.mean);
         }
-        filter_times.extend(measured);
+        all.extend(measured);
     }
-    out.write("filters.csv", &csv_of_times(&filter_times))?;
-    out.json.insert("filters".into(), json_of_times(&filter_times));
+    out.write("filters.csv", &csv_of_times(&all))?;
+    out.json.insert("filters".into(), json_of_times(&all));
+    Ok(())
+}
 
-    // Image quality over time against the framed reference at the same camera.
+/// Image quality over time against the framed reference at the same camera.
+fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (spec, volume) = s.first();
+    let (plan, base) = (&s.plan, &s.base);
     let quality_filters = [
         Reconstruction { filter: Filter::Raw, hit: false },
         Reconstruction { filter: Filter::Gauss { radius: 1, sigma: 0.75 }, hit: false },
@@ -454,17 +590,17 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    let _ = writeln!(out.report, "\n## Image quality over time, {first_spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer).");
+    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer).");
     let mut quality_json = serde_json::Map::new();
     let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim,flip\n");
     for (motion_name, motion) in [("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.003, 0.0015))] {
-        let mut framed = FramedRenderer::new(ctx, first.clone(), &bone, base.raycast.clone(), base.variant)?;
+        let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, base.raycast.clone(), base.variant)?;
         let mut renderers = Vec::new();
         // Every filter at the default sample ratio, and at a quarter of the pixels.
         let mut labels = Vec::new();
         for ratio in [base.ratio, 0.25] {
             for reconstruction in quality_filters {
-                renderers.push(FramelessRenderer::new(ctx, first.clone(), &bone, FramelessSettings { reconstruction, depth: 4, ratio, ..base.clone() })?);
+                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { reconstruction, depth: 4, ratio, ..base.clone() })?);
                 labels.push((reconstruction.name(), ratio));
             }
         }
@@ -485,7 +621,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
                 flips[k].push(flip);
                 let _ = writeln!(quality_csv, "{motion_name},{},{i},{psnr:.4},{ssim:.5},{flip:.5}", series[k].0);
             }
-            tick();
+            out.progress.tick();
         }
         let _ = writeln!(out.report, "\n| motion | filter @ sample ratio | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB |\n|---|---|---|---|---|---|---|");
         for (k, (name, points)) in series.iter().enumerate() {
@@ -507,22 +643,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     }
     out.write("quality.csv", &quality_csv)?;
     out.json.insert("quality".into(), serde_json::Value::Object(quality_json));
-
-    adaptation(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    equal_budget(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    pareto(ctx, &plan, first_spec, first, &bone, &base, &mut out, &mut tick)?;
-    if progress {
-        eprintln!();
-    }
-    let trace = serde_json::json!({"traceEvents": out.trace, "displayTimeUnit": "ms", "otherData": {"note": "GPU time of each kernel, laid end to end per configuration"}});
-    let trace_text = serde_json::to_string(&trace).map_err(|e| Error::Output(e.to_string()))?;
-    out.write("trace.json", &trace_text)?;
-    let results = serde_json::json!({"suite": format!("{:?}", options.suite), "device": ctx.info().name, "width": plan.width, "height": plan.height, "iterations": plan.iterations, "warmup_iterations": plan.warmup, "experiments": out.json});
-    let results_text = serde_json::to_string_pretty(&results).map_err(|e| Error::Output(e.to_string()))?;
-    out.write("results.json", &results_text)?;
-    let report = out.report.clone();
-    out.write("report.md", &report)?;
-    Ok(Written { report: options.out.join("report.md"), files: out.files })
+    Ok(())
 }
 
 /// Mean, over the pixels that show the volume (framed opacity above 0.05), of the area of the
@@ -555,8 +676,9 @@ fn tile_area_over_volume(tree: &crate::tree::Tree, framed: &[[f32; 4]]) -> f64 {
 /// shift, per score. Adapted: the mean tile area over the pixels that show the volume (see
 /// `tile_area_over_volume`) is back within 10% of its mean over the 10 iterations before the
 /// shift; counted from the end of the movement.
-#[allow(clippy::too_many_arguments)]
-fn adaptation(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, out: &mut Output, tick: &mut impl FnMut()) -> Result<(), Error> {
+fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
+    let (spec, volume) = s.first();
     use crate::tree::ScoreMode;
     let scores = [ScoreMode::Variance, ScoreMode::Weighted, ScoreMode::WeightedHitCheck];
     let duration = 20;
@@ -588,7 +710,7 @@ fn adaptation(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Tran
                 areas[k].push(area);
                 let _ = writeln!(csv, "{name},{},{i},{area:.2}", scores[k].name());
             }
-            tick();
+            out.progress.tick();
         }
         for (k, score) in scores.iter().enumerate() {
             let before = areas[k][(plan.shift_at - 10) as usize..plan.shift_at as usize].iter().sum::<f64>() / 10.0;
@@ -603,8 +725,9 @@ fn adaptation(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Tran
 /// Framed against frameless rendering at equal sample budgets, rotating 2°/iteration: a
 /// framed renderer with b samples per iteration completes a frame every 1/ratio iterations
 /// and shows the last completed one; frameless renderers show their newest reconstruction.
-#[allow(clippy::too_many_arguments)]
-fn equal_budget(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, out: &mut Output, tick: &mut impl FnMut()) -> Result<(), Error> {
+fn equal_budget(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
+    let (spec, volume) = s.first();
     let ratios = [0.125, 0.25, 0.5, 1.0];
     let methods: [(&str, Distribution, Reconstruction); 4] = [
         ("frameless random (Bishop), raw", Distribution::Random, Reconstruction { filter: Filter::Raw, hit: false }),
@@ -643,7 +766,7 @@ fn equal_budget(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Tr
                 }
             }
         }
-        tick();
+        out.progress.tick();
     }
     let mut names = vec!["framed (last complete frame)".to_string()];
     names.extend(methods.iter().map(|m| m.0.to_string()));
@@ -674,8 +797,9 @@ const PARETO_KNOBS: usize = 13;
 /// (against a framed reference at half the step), rotating 2°/iteration, one knob changed at
 /// a time from the default; the Pareto front and its knee (the point farthest from the
 /// line through the front's ends, in normalized coordinates).
-#[allow(clippy::too_many_arguments)]
-fn pareto(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, out: &mut Output, tick: &mut impl FnMut()) -> Result<(), Error> {
+fn pareto(s: &Setup, out: &mut Output) -> Result<(), Error> {
+    let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
+    let (spec, volume) = s.first();
     let with_step = |step: f64| FramelessSettings { raycast: RaycastSettings { step_voxels: step, ..base.raycast.clone() }, ..base.clone() };
     let knobs: [(&str, FramelessSettings); PARETO_KNOBS] = [
         ("default", base.clone()),
@@ -709,7 +833,7 @@ fn pareto(ctx: &Context, plan: &Plan, spec: &str, volume: &Volume, tf: &Transfer
                 time[k].push(times.scopes.iter().map(|(_, ns)| ns / 1e6).sum::<f64>());
                 error[k].push(quality::mse(&renderer.image()?, &truth));
             }
-            tick();
+            out.progress.tick();
         }
     }
     let points: Vec<(f64, f64)> = (0..knobs.len()).map(|k| (Summary::of(&time[k]).mean, Summary::of(&error[k]).mean)).collect();

@@ -100,6 +100,10 @@ struct BenchArgs {
     /// Measured iterations per configuration instead of the suite's.
     #[arg(long)]
     iterations: Option<u32>,
+    /// Only these experiments, comma-separated: phases, ratios, distributions, workgroups,
+    /// effects, filters, quality, adaptation, equal_budget, pareto [default: all].
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
     /// Output folder.
     #[arg(long, default_value = "frameless-bench")]
     out: PathBuf,
@@ -522,8 +526,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
 }
 
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
-    use frameless::evaluation::{EvaluationOptions, Suite};
+    use frameless::evaluation::{EvaluationOptions, ProgressStyle, Suite};
     let suite = Suite::parse(&args.suite).map_err(anyhow::Error::msg)?;
+    frameless::evaluation::check_experiments(&args.only)?;
     let size = match &args.size {
         Some(text) => {
             let parsed = text.split_once('x').and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)));
@@ -539,7 +544,9 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     }
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
     let ctx = open_context()?;
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, progress: std::io::IsTerminal::is_terminal(&std::io::stderr()) };
+    // A bar on a terminal; a line a percent when stderr goes to a log.
+    let progress = if std::io::IsTerminal::is_terminal(&std::io::stderr()) { ProgressStyle::Bar } else { ProgressStyle::Lines };
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress };
     let written = frameless::evaluation::run(&ctx, &options)?;
     println!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();
