@@ -3,11 +3,14 @@
 // invocation per pixel. The filter is a specialization constant, so each filter is its own
 // pipeline and a scene pays only for the one it names:
 //   0 raw             newest sample per pixel (4.1.2)
-//   1 gauss           static Gaussian over the newest samples, radius <= 3 (4.1.3)
+//   1 gauss           static Gaussian over the newest samples, radius <= 3 (4.1.3); separable:
+//                     the `gauss_rows` pass (5) first filters each row into `rows`, and this
+//                     pass filters those along the columns
 //   2 adaptive_gauss  Gaussian of size sqrt(1/R) - 1 from the leaf's sampling rate R (4.1.4)
 //   3 dayal           space-time Gaussian over the deep buffer shaped by 1/R and the
 //                     gradients, with age weights (4.1.1, Dayal et al. 2005)
 //   4 age             spot filter by age signature (4.2)
+//   5 gauss_rows      the row pass of gauss
 // Staleness: a sample taken at or after `epoch` (the last camera change) shows the current
 // scene and counts as age 0; the adaptive filters leave a pixel whose newest sample is current
 // as it is, so they switch themselves off on a converged static scene. While the camera
@@ -40,6 +43,8 @@ layout(std430, set = 0, binding = 5) readonly buffer Header { TreeHeader header;
 layout(std430, set = 0, binding = 6) readonly buffer LeafSamples { uint leaf_samples[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer Image { vec4 image[]; };
 layout(std430, set = 0, binding = 8) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+// gauss: per pixel the row pass' accumulator, (sum) and (weight, top log weight, 0, 0).
+layout(std430, set = 0, binding = 9) buffer GaussRows { vec4 rows[]; };
 
 layout(push_constant) uniform Push {
     vec4 background;
@@ -72,6 +77,38 @@ vec4 gaussian(uvec2 xy, uint r, float sigma) {
             if (!is_valid(index)) continue;
             add(acc, load_colour(index), -float(dx * dx + dy * dy) / (2.0 * sigma * sigma));
         }
+    }
+    return resolve(acc, xy.y * push.width + xy.x);
+}
+
+// The static Gaussian, separable because its weight is e^(-dx^2/2s^2) e^(-dy^2/2s^2): the
+// row pass keeps, per pixel, the log-space accumulator of its row's newest valid samples;
+// the column pass merges the accumulators of the column, each shifted by its row's log
+// weight. The result is the 2-d filter's (`gaussian`) up to rounding, underflow included.
+void gauss_rows(uvec2 xy, uint r, float sigma) {
+    Accumulator acc = accumulator();
+    int ir = int(r);
+    for (int dx = -ir; dx <= ir; ++dx) {
+        ivec2 q = ivec2(xy) + ivec2(dx, 0);
+        if (!inside(q)) continue;
+        uint index = sample_index(xy.y * push.width + uint(q.x), 0u);
+        if (!is_valid(index)) continue;
+        add(acc, load_colour(index), -float(dx * dx) / (2.0 * sigma * sigma));
+    }
+    uint pixel = xy.y * push.width + xy.x;
+    rows[2u * pixel] = acc.sum;
+    rows[2u * pixel + 1u] = vec4(acc.weight, acc.top, 0.0, 0.0);
+}
+
+vec4 gauss_columns(uvec2 xy, uint r, float sigma) {
+    Accumulator acc = accumulator();
+    int ir = int(r);
+    for (int dy = -ir; dy <= ir; ++dy) {
+        ivec2 q = ivec2(xy) + ivec2(0, dy);
+        if (!inside(q)) continue;
+        uint p = uint(q.y) * push.width + xy.x;
+        vec4 row = rows[2u * p + 1u];
+        if (row.x > 0.0) merge(acc, rows[2u * p], row.x, row.y - float(dy * dy) / (2.0 * sigma * sigma));
     }
     return resolve(acc, xy.y * push.width + xy.x);
 }
@@ -159,9 +196,13 @@ void main() {
     uint pixel = gl_GlobalInvocationID.x;
     if (pixel >= push.width * push.height) return;
     uvec2 xy = uvec2(pixel % push.width, pixel / push.width);
+    if (FILTER == 5u) {
+        gauss_rows(xy, min(push.radius, MAX_RADIUS), push.sigma);
+        return;
+    }
     vec4 colour;
     switch (FILTER) {
-        case 1u: colour = gaussian(xy, min(push.radius, MAX_RADIUS), push.sigma); break;
+        case 1u: colour = gauss_columns(xy, min(push.radius, MAX_RADIUS), push.sigma); break;
         case 2u: colour = adaptive_gauss(xy); break;
         case 3u: colour = dayal(xy); break;
         case 4u: colour = age_filter(xy); break;

@@ -204,7 +204,7 @@ impl FramelessRenderer {
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, variant)?,
-            reconstruct: Reconstruct::new(ctx, settings.depth, settings.half_colour, settings.reconstruction)?,
+            reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
             assess: Assess::new(ctx, settings.score)?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,

@@ -4,7 +4,7 @@
 //! pipeline) and `glsl/hit.comp`. CPU reference: `reference::reconstruct`.
 
 use crate::deep_buffer::DeepBuffer;
-use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 use crate::tree::TreeBuffers;
 use crate::SettingError;
@@ -109,8 +109,9 @@ impl Filter {
                 if radius > MAX_RADIUS {
                     return Err(SettingError::new("filter.gauss_radius", format!("gauss radius {radius}: at most {MAX_RADIUS} (7x7)")));
                 }
-                if !(sigma.is_finite() && sigma > 0.0) {
-                    return Err(SettingError::new("filter.gauss_sigma", format!("gauss sigma {sigma}: must be a positive number")));
+                // Narrower than a hundredth of a pixel is the raw image; 2 sigma^2 must not underflow.
+                if !(sigma.is_finite() && sigma >= 0.01) {
+                    return Err(SettingError::new("filter.gauss_sigma", format!("gauss sigma {sigma}: must be a number of at least 0.01 pixels")));
                 }
             }
             Filter::Age { k } if !(1..=8).contains(&k) => return Err(SettingError::new("filter.age_k", format!("age filter k = {k}: use 1 ..= 8 newer neighbours"))),
@@ -186,36 +187,48 @@ struct ReconstructPush {
 
 const _: () = assert!(std::mem::size_of::<ReconstructPush>() == 48);
 
+/// The kernel code of the static Gaussian's row pass.
+const GAUSS_ROWS: u32 = 5;
+
 /// The filter kernels of one reconstruction.
 pub struct Reconstruct {
     kernel: Kernel,
+    /// The static Gaussian's row pass and the rows it writes (two vec4 a pixel).
+    gauss_rows: Option<(Kernel, Buffer)>,
     hit: Option<Kernel>,
     reconstruction: Reconstruction,
 }
 
 impl Reconstruct {
-    pub fn new(ctx: &Context, depth: u32, half_colour: bool, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
+    /// The kernels for an image of `pixels` pixels.
+    pub fn new(ctx: &Context, pixels: u32, depth: u32, half_colour: bool, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
         let (weighting, tube) = match reconstruction.filter {
             Filter::Dayal { weighting, tube } => (weighting as u32, tube as u32),
             _ => (0, 0),
         };
-        let name = format!("reconstruct.{}", reconstruction.filter.name());
-        let kernel = Kernel::new(
-            ctx,
-            &KernelDesc {
-                name: &name,
-                spirv: shaders::RECONSTRUCT,
-                bindings: &[BindingKind::StorageBuffer; 9],
-                push_constant_bytes: 48,
-                spec_constants: &[
-                    SpecConstant { id: 0, value: /* DEPTH= */ depth },
-                    SpecConstant { id: 1, value: /* FILTER= */ reconstruction.filter.code() },
-                    SpecConstant { id: 2, value: /* WEIGHTING= */ weighting },
-                    SpecConstant { id: 3, value: /* TUBE= */ tube },
-                    SpecConstant::bool(4, /* HALF_COLOUR= */ half_colour),
-                ],
-            },
-        )?;
+        let pass = |name: &str, code: u32| {
+            Kernel::new(
+                ctx,
+                &KernelDesc {
+                    name,
+                    spirv: shaders::RECONSTRUCT,
+                    bindings: &[BindingKind::StorageBuffer; 10],
+                    push_constant_bytes: 48,
+                    spec_constants: &[
+                        SpecConstant { id: 0, value: /* DEPTH= */ depth },
+                        SpecConstant { id: 1, value: /* FILTER= */ code },
+                        SpecConstant { id: 2, value: /* WEIGHTING= */ weighting },
+                        SpecConstant { id: 3, value: /* TUBE= */ tube },
+                        SpecConstant::bool(4, /* HALF_COLOUR= */ half_colour),
+                    ],
+                },
+            )
+        };
+        let kernel = pass(&format!("reconstruct.{}", reconstruction.filter.name()), reconstruction.filter.code())?;
+        let gauss_rows = match reconstruction.filter {
+            Filter::Gauss { .. } => Some((pass("reconstruct.gauss_rows", GAUSS_ROWS)?, Buffer::new(ctx, "reconstruct.gauss_rows", pixels as u64 * 32, BufferUsage::Storage)?)),
+            _ => None,
+        };
         let hit = if reconstruction.hit {
             Some(Kernel::new(
                 ctx,
@@ -224,7 +237,7 @@ impl Reconstruct {
         } else {
             None
         };
-        Ok(Reconstruct { kernel, hit, reconstruction })
+        Ok(Reconstruct { kernel, gauss_rows, hit, reconstruction })
     }
 
     fn push(&self, frame: &FilterFrame) -> ReconstructPush {
@@ -263,8 +276,15 @@ impl Reconstruct {
             Binding::Buffer(image),
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
             Binding::Buffer(&deep.colour),
+            // Only the static Gaussian uses rows; the others see the image there, untouched.
+            Binding::Buffer(self.gauss_rows.as_ref().map_or(image, |(_, rows)| rows)),
         ];
-        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&self.push(&frame)), [frame.width * frame.height, 1, 1]);
+        let push = self.push(&frame);
+        if let Some((rows, _)) = &self.gauss_rows {
+            r.dispatch(rows, &bindings, bytemuck::bytes_of(&push), [frame.width * frame.height, 1, 1]);
+            r.barrier_compute_to_compute();
+        }
+        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [frame.width * frame.height, 1, 1]);
         r.barrier_compute_to_compute();
     }
 

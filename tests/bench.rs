@@ -90,3 +90,28 @@ fn bad_bench_arguments_are_refused() {
         assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn only_runs_the_named_experiments() {
+    let out = std::env::temp_dir().join(format!("frameless-bench-only-{}", std::process::id()));
+    let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
+        .args(["bench", "--only", "ratios,adaptation", "--volumes", "bucky", "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()])
+        .env("FRAMELESS_VALIDATION", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    // stderr is not a terminal: the progress is a line a percent, ending at 100%.
+    assert!(stderr.lines().any(|l| l.starts_with("frameless bench: 100% (")), "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("Experiments: ratios, adaptation."), "the report does not say which experiments ran");
+    assert!(report.contains("## Samples against sampling time") && report.contains("## Tree adaptation after a shift"));
+    for absent in ["## Phase times", "## Sampling distributions", "## Effects on and off", "## What accuracy costs in time"] {
+        assert!(!report.contains(absent), "'{absent}' ran though not asked for");
+    }
+    assert!(out.join("ratios.csv").exists() && out.join("adaptation.csv").exists());
+    assert!(!out.join("phases.csv").exists() && !out.join("pareto.csv").exists());
+    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let experiments: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
+    assert_eq!(experiments, ["ratios"]);
+}

@@ -180,3 +180,22 @@ fn bad_run_settings_and_scene_files_name_the_key() {
         assert_fails_naming(&full, problem);
     }
 }
+
+#[test]
+fn bad_bench_options_name_the_problem() {
+    let out = scratch("bench-never");
+    let out = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (&["--only", "ratios,teapot"], "unknown experiment 'teapot'"),
+        (&["--suite", "huge"], "unknown suite 'huge'"),
+        (&["--size", "0x48"], "--size"),
+        (&["--size", "64"], "WxH"),
+        (&["--iterations", "0"], "--iterations"),
+    ];
+    for (args, problem) in cases {
+        let mut full = vec!["bench", "--out", out];
+        full.extend(args);
+        assert_fails_naming(&full, problem);
+    }
+    assert!(!std::path::Path::new(out).exists(), "a refused bench wrote its output folder");
+}

@@ -104,7 +104,7 @@ impl Synthetic {
         let leaf_samples = Buffer::with_data(ctx, "test.leaf_samples", bytemuck::cast_slice(&self.leaf_samples)).unwrap();
         let pixels = (self.width * self.height) as usize;
         let image = Buffer::new(ctx, "test.image", pixels as u64 * 16, BufferUsage::Storage).unwrap();
-        let kernels = Reconstruct::new(ctx, self.depth, self.half, reconstruction).unwrap();
+        let kernels = Reconstruct::new(ctx, self.width * self.height, self.depth, self.half, reconstruction).unwrap();
         let mut r = Recorder::new(ctx, "test reconstruct").unwrap();
         r.scope("reconstruct", |r| kernels.record(r, &deep, &tree, &leaf_samples, &image, self.frame));
         r.scope("hit", |r| kernels.record_hit(r, &tree, &image, self.frame));

@@ -63,6 +63,7 @@ fn bad_keys_are_named() {
         ("[camera]\neye = [0.0, 0.0, 1.0]\n", "camera.target"),
         ("[sampler]\nmin_area = 0\n", "sampler.min_area"),
         ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.0\n", "filter.gauss_sigma"),
+        ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.001\n", "filter.gauss_sigma"),
         ("[raycast]\nert = 1.5\n", "raycast.ert"),
         ("[run]\nframes = 3\n", "frames"),
     ] {

@@ -59,7 +59,8 @@ Accumulator accumulator() {
     return Accumulator(vec4(0.0), 0.0, -1.0e30);
 }
 
-void add(inout Accumulator acc, vec4 colour, float log_w) {
+// Adds `weight` samples summing to `sum`, each of log weight `log_w`.
+void merge(inout Accumulator acc, vec4 sum, float weight, float log_w) {
     if (log_w > acc.top) {
         float rescale = exp(acc.top - log_w);
         acc.sum *= rescale;
@@ -67,8 +68,12 @@ void add(inout Accumulator acc, vec4 colour, float log_w) {
         acc.top = log_w;
     }
     float w = exp(log_w - acc.top);
-    acc.sum += w * colour;
-    acc.weight += w;
+    acc.sum += w * sum;
+    acc.weight += w * weight;
+}
+
+void add(inout Accumulator acc, vec4 colour, float log_w) {
+    merge(acc, colour, 1.0, log_w);
 }
 
 vec4 resolve(Accumulator acc, uint pixel) {
