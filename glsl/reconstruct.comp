@@ -37,7 +37,12 @@ layout(local_size_x = RECONSTRUCT_GROUP) in;
 layout(std430, set = 0, binding = 0) readonly buffer DeepColour { vec4 deep_colour[]; };
 layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };
 layout(std430, set = 0, binding = 2) readonly buffer Ring { uint ring[]; };
-layout(std430, set = 0, binding = 3) readonly buffer DeepGradient { vec4 deep_gradient[]; };
+// The `gradients` stage's record per pixel (see gradients.comp): g = (g_x, g_y, g_t, lum).
+struct PixelGradient {
+    vec4 g;
+    uvec4 history;
+};
+layout(std430, set = 0, binding = 3) readonly buffer Gradients { PixelGradient gradients[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Header { TreeHeader header; };
 layout(std430, set = 0, binding = 6) readonly buffer LeafSamples { uint leaf_samples[]; };
@@ -139,7 +144,7 @@ vec4 dayal(uvec2 xy) {
     uint newest = sample_index(pixel, 0u);
     if (!is_valid(newest)) return gaussian(xy, MAX_RADIUS, adaptive_sigma(MAX_RADIUS));
     // Box volume 1/R in pixel-iterations; its shape from the gradients of the newest sample.
-    vec3 g = deep_gradient[newest].xyz;
+    vec3 g = gradients[pixel].g.xyz;
     DayalBox box = dayal_box(leaf_rate(xy), 0.5 * (g.x + g.y), g.z, DEPTH);
     uint r = is_current(pixel) ? 0u : box.radius;
     uint base = effective_age(newest);

@@ -2,7 +2,8 @@
 // sample: one frameless sample per invocation (thesis 3.1, 3.2.5, 3.3): choose a pixel by the
 // sampling distribution, march its ray through a jittered sub-pixel position, push the sample
 // into the deep buffer, and feed the tree: the leaf's hit state and its sample count.
-// Only what the scene asks for is compiled in: ring work for DEPTH > 1, gradients, feedback.
+// Only what the scene asks for is compiled in: ring work for DEPTH > 1, feedback. (Gradients
+// are a stage of their own, `gradients`, which reads the finished deep buffer.)
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
@@ -14,7 +15,6 @@ layout(constant_id = 2) const bool HARDWARE_FILTER = false;
 // 0: random (Bishop et al.), 1: tiles (every tile equally likely), 2: coherent (one tile per subgroup).
 layout(constant_id = 3) const uint DISTRIBUTION = 1u;
 layout(constant_id = 4) const uint DEPTH = 1u;
-layout(constant_id = 5) const bool GRADIENTS = false;
 layout(constant_id = 6) const bool HIT_FEEDBACK = false;
 layout(constant_id = 7) const bool SAMPLE_COUNTS = false;
 // 0: random jitter, 1: a regular 4x4 pattern cycled by iteration.
@@ -45,12 +45,11 @@ layout(std430, set = 0, binding = 5) readonly buffer Leaves { uint leaves[]; };
 layout(std430, set = 0, binding = 6) buffer DeepColour { vec4 deep_colour[]; };
 layout(std430, set = 0, binding = 7) buffer DeepMeta { uvec2 deep_meta[]; };
 layout(std430, set = 0, binding = 8) buffer Ring { uint ring[]; };
-layout(std430, set = 0, binding = 9) buffer DeepGradient { vec4 deep_gradient[]; };
-layout(std430, set = 0, binding = 10) buffer LeafState { uint leaf_state[]; };
-layout(std430, set = 0, binding = 11) buffer LeafSamples { uint leaf_samples[]; };
+layout(std430, set = 0, binding = 9) buffer LeafState { uint leaf_state[]; };
+layout(std430, set = 0, binding = 10) buffer LeafSamples { uint leaf_samples[]; };
 // Mirrored by `frameless::sample::CoherenceStats`; 64-bit sums as low and high words.
 #define UTILISATION_BINS 20u
-layout(std430, set = 0, binding = 12) buffer Coherence {
+layout(std430, set = 0, binding = 11) buffer Coherence {
     uint steps_low;       // steps taken by all lanes
     uint steps_high;
     uint slots_low;       // sum over subgroups of (most steps of a lane) x subgroup size
@@ -58,7 +57,7 @@ layout(std430, set = 0, binding = 12) buffer Coherence {
     uint subgroups;       // subgroups that marched at least one step
     uint histogram[UTILISATION_BINS]; // those subgroups by utilisation, bins of 1/20
 } coherence;
-layout(std430, set = 0, binding = 13) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(std430, set = 0, binding = 12) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -94,10 +93,6 @@ void add_steps(uint value) {
 void add_slots(uint value) {
     uint before = atomicAdd(coherence.slots_low, value);
     if (before + value < before) atomicAdd(coherence.slots_high, 1u);
-}
-
-uint newest_layer(uint pixel) {
-    return DEPTH > 1u ? ring[pixel] : 0u;
 }
 
 void main() {
@@ -147,7 +142,6 @@ void main() {
         uvec2 xy = uvec2(pixel % params.image.x, pixel / params.image.x);
         colour = march_ray(vec2(xy) + offset, hit, steps);
 
-        uint previous = newest_layer(pixel);
         uint layer = 0u;
         if (DEPTH > 1u) {
             // Claim the next layer; concurrent samples of one pixel each get their own.
@@ -158,26 +152,6 @@ void main() {
                 if (seen == expected) { layer = next; break; }
                 expected = seen;
             }
-        }
-        if (GRADIENTS) {
-            float here = luminance(colour.rgb);
-            uint x = xy.x;
-            uint y = xy.y;
-            uint left = y * params.image.x + (x > 0u ? x - 1u : x);
-            uint right = y * params.image.x + min(x + 1u, params.image.x - 1u);
-            uint up = (y > 0u ? y - 1u : y) * params.image.x + x;
-            uint down = min(y + 1u, params.image.y - 1u) * params.image.x + x;
-            float gx = 0.5 * (abs(luminance(load_colour(newest_layer(left) * pixels + left).rgb) - here)
-                            + abs(luminance(load_colour(newest_layer(right) * pixels + right).rgb) - here));
-            float gy = 0.5 * (abs(luminance(load_colour(newest_layer(up) * pixels + up).rgb) - here)
-                            + abs(luminance(load_colour(newest_layer(down) * pixels + down).rgb) - here));
-            uvec2 before = deep_meta[previous * pixels + pixel];
-            float gt = 0.0;
-            if ((before.y & SAMPLE_VALID) != 0u) {
-                uint age = max(sample_age(push.iteration, before.x), 1u);
-                gt = abs(here - luminance(load_colour(previous * pixels + pixel).rgb)) / float(age);
-            }
-            deep_gradient[layer * pixels + pixel] = vec4(gx, gy, gt, 0.0);
         }
         store_colour(layer * pixels + pixel, colour);
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));

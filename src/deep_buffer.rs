@@ -12,7 +12,7 @@ pub struct DeepBuffer {
     pub meta: Buffer,
     /// Newest layer per pixel; a 4-byte placeholder when depth is 1 (no ring work).
     pub ring: Buffer,
-    /// x, y and temporal gradient per sample; a placeholder unless gradients are on.
+    /// The `gradients` stage's record per pixel; a placeholder unless gradients are on.
     pub gradient: Buffer,
     pub depth: u32,
     pub pixels: u32,
@@ -29,7 +29,7 @@ impl DeepBuffer {
             colour: Buffer::new(ctx, "deep_buffer.colour", samples * if half { 8 } else { 16 }, BufferUsage::Storage)?,
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * 8, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
-            gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { samples * 16 } else { 16 }, BufferUsage::Storage)?,
+            gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::gradients::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
             depth,
             pixels,
             half,

@@ -175,7 +175,7 @@ pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, Fra
         ("none (the plain scene again)", "sample", base.clone()),
         ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
         ("deep buffer depth 4 (ring)", "sample", FramelessSettings { depth: 4, ..base.clone() }),
-        ("gradients", "sample", FramelessSettings { gradients: true, ..base.clone() }),
+        ("gradients", "gradients", FramelessSettings { gradients: true, ..base.clone() }),
         ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
         ("SIMD utilisation counting", "sample", FramelessSettings { coherence: true, ..base.clone() }),
         ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),

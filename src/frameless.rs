@@ -2,7 +2,7 @@
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
 //! ```text
-//! sample -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge
+//! sample [-> gradients] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge
 //! ```
 //!
 //! with no host readback inside it (the stage timestamps aside).
@@ -12,6 +12,7 @@ use crate::camera::Camera;
 use crate::condition::Condition;
 use crate::deep_buffer::{DeepBuffer, MAX_DEPTH};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
+use crate::gradients::{Gradients, PixelGradient};
 use crate::raycast::{RaycastSettings, RaycastVariant};
 use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
@@ -42,7 +43,7 @@ pub struct FramelessSettings {
     pub assess_budget: u32,
     /// Size limits and operations per iteration; derived from the budget when `None`.
     pub limits: Option<TreeLimits>,
-    /// Gradient estimates in the deep buffer (only filters that read them need them).
+    /// The `gradients` stage (only filters that read gradients need it).
     pub gradients: bool,
     /// Per-leaf sample counts of the last iteration (the local sampling rate R).
     pub sample_counts: bool,
@@ -129,7 +130,7 @@ impl FramelessSettings {
         Ok(())
     }
 
-    /// Gradient estimates in the deep buffer: asked for, or read by the filter.
+    /// The `gradients` stage: asked for, or read by the filter.
     pub fn wants_gradients(&self) -> bool {
         self.gradients || self.reconstruction.filter.needs_gradients()
     }
@@ -146,7 +147,11 @@ impl FramelessSettings {
 
     /// The timing scopes one iteration records, in loop order.
     pub fn stages(&self) -> Vec<&'static str> {
-        let mut stages = vec!["sample", "reconstruct"];
+        let mut stages = vec!["sample"];
+        if self.wants_gradients() {
+            stages.push("gradients");
+        }
+        stages.push("reconstruct");
         if self.reconstruction.hit {
             stages.push("hit");
         }
@@ -162,6 +167,7 @@ pub struct FramelessRenderer {
     ctx: Context,
     inputs: RayInputs,
     sample: Sample,
+    gradients: Option<Gradients>,
     reconstruct: Reconstruct,
     assess: Assess,
     sort: RadixSort,
@@ -191,7 +197,6 @@ impl FramelessRenderer {
             raycast: settings.variant,
             distribution: settings.distribution,
             depth: settings.depth,
-            gradients: settings.wants_gradients(),
             hit_feedback: settings.wants_hit_feedback(),
             sample_counts: settings.wants_sample_counts(),
             jitter_pattern: settings.jitter_pattern,
@@ -204,6 +209,7 @@ impl FramelessRenderer {
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, variant)?,
+            gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
             assess: Assess::new(ctx, settings.score)?,
             sort: RadixSort::new(ctx)?,
@@ -249,6 +255,9 @@ impl FramelessRenderer {
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed));
+        if let Some(gradients) = &self.gradients {
+            r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
+        }
         r.scope("reconstruct", |r| self.reconstruct.record(r, &self.deep, &self.tree, &self.leaf_samples, &self.image, frame));
         if s.reconstruction.hit {
             r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, &self.image, frame));
@@ -327,14 +336,14 @@ impl FramelessRenderer {
         Ok(bytemuck::pod_collect_to_vec(&bytes[..n * 16]))
     }
 
-    /// The deep buffer's gradient estimates (g_x, g_y, g_t, 0) of every layer (a readback;
-    /// zeros unless gradients are on).
-    pub fn deep_gradient(&self) -> Result<Vec<[f32; 4]>, Error> {
+    /// The `gradients` stage's record of every pixel (a readback; zeros unless gradients
+    /// are on).
+    pub fn deep_gradient(&self) -> Result<Vec<PixelGradient>, Error> {
+        let n = self.deep.pixels as usize;
         if !self.settings.wants_gradients() {
-            return Ok(vec![[0.0; 4]; (self.deep.pixels * self.deep.depth) as usize]);
+            return Ok(vec![PixelGradient::default(); n]);
         }
-        let n = (self.deep.pixels * self.deep.depth) as usize;
-        Ok(bytemuck::pod_collect_to_vec(&self.deep.gradient.download(&self.ctx)?[..n * 16]))
+        Ok(bytemuck::pod_collect_to_vec(&self.deep.gradient.download(&self.ctx)?[..n * PixelGradient::BYTES as usize]))
     }
 
     /// The newest layer of every pixel (all 0 at depth 1; a readback).

@@ -17,6 +17,7 @@ pub mod display;
 pub mod evaluation;
 pub mod frameless;
 pub mod gpu;
+pub mod gradients;
 pub mod plot;
 pub mod quality;
 pub mod raycast;

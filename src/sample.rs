@@ -61,7 +61,6 @@ pub struct SampleVariant {
     pub raycast: RaycastVariant,
     pub distribution: Distribution,
     pub depth: u32,
-    pub gradients: bool,
     pub hit_feedback: bool,
     pub sample_counts: bool,
     pub jitter_pattern: JitterPattern,
@@ -160,7 +159,7 @@ pub struct Sample {
 impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let storage = BindingKind::StorageBuffer;
-        let mut bindings = vec![storage; 14];
+        let mut bindings = vec![storage; 13];
         bindings[1] = BindingKind::SampledImage;
         let desc = KernelDesc {
                 name: "sample",
@@ -173,7 +172,6 @@ impl Sample {
                     SpecConstant::bool(2, /* HARDWARE_FILTER= */ variant.raycast.hardware_filter),
                     SpecConstant { id: 3, value: /* DISTRIBUTION= */ variant.distribution as u32 },
                     SpecConstant { id: 4, value: /* DEPTH= */ variant.depth },
-                    SpecConstant::bool(5, /* GRADIENTS= */ variant.gradients),
                     SpecConstant::bool(6, /* HIT_FEEDBACK= */ variant.hit_feedback),
                     SpecConstant::bool(7, /* SAMPLE_COUNTS= */ variant.sample_counts),
                     SpecConstant { id: 8, value: /* JITTER_PATTERN= */ variant.jitter_pattern as u32 },
@@ -207,7 +205,6 @@ impl Sample {
             Binding::Buffer(&b.deep.colour),
             Binding::Buffer(&b.deep.meta),
             Binding::Buffer(&b.deep.ring),
-            Binding::Buffer(&b.deep.gradient),
             Binding::Buffer(&b.tree.leaf_state),
             Binding::Buffer(b.leaf_samples),
             Binding::Buffer(b.coherence),

@@ -254,26 +254,27 @@ fn gradients_of_a_converged_static_scene_match_the_framed_image() {
     for _ in 0..40 {
         renderer.iterate(&camera()).unwrap();
     }
-    // Once every layer holds a sample, every neighbour shows the framed colour, whatever the
-    // order of samples within an iteration: g_x, g_y are the framed image's absolute
-    // luminance differences (thesis 2.4.1, clamped at the border) and g_t is 0.
+    // Once every layer holds a sample, every neighbour shows the framed colour: g_x, g_y of
+    // the pixels sampled last are the framed image's absolute luminance differences (thesis
+    // 2.4.1, clamped at the border), g_t is 0, and g.w is the pixel's framed luminance.
     let last = renderer.iteration().wrapping_sub(1);
     let (meta, gradient) = (renderer.deep_meta().unwrap(), renderer.deep_gradient().unwrap());
     let pixels = (width * height) as usize;
     assert!(meta.iter().all(|m| m[1] & 0x8000_0000 != 0), "some layer never got a sample");
     let lum = |x: u32, y: u32| luminance(framed.colour[(y * width + x) as usize]);
     let mut checked = 0;
-    for (i, (m, g)) in meta.iter().zip(&gradient).enumerate() {
-        if m[0] != last {
+    for (p, record) in gradient.iter().enumerate() {
+        if record.history != [last, 1, 0, 0] {
             continue;
         }
-        let p = i % pixels;
+        let g = record.g;
         let (x, y) = ((p as u32) % width, (p as u32) / width);
         let here = lum(x, y);
         let gx = 0.5 * ((lum(x.saturating_sub(1), y) - here).abs() + (lum((x + 1).min(width - 1), y) - here).abs());
         let gy = 0.5 * ((lum(x, y.saturating_sub(1)) - here).abs() + (lum(x, (y + 1).min(height - 1)) - here).abs());
         assert!((g[0] as f64 - gx).abs() < 1e-5 && (g[1] as f64 - gy).abs() < 1e-5, "pixel ({x}, {y}): gradient {g:?}, framed ({gx}, {gy})");
         assert!(g[2].abs() < 1e-5, "pixel ({x}, {y}): temporal gradient {} of a static scene", g[2]);
+        assert!((g[3] as f64 - here).abs() < 1e-5, "pixel ({x}, {y}): luminance {} against framed {here}", g[3]);
         checked += 1;
     }
     assert!(checked > pixels / 3, "only {checked} samples from the last iteration");
@@ -367,5 +368,39 @@ fn simd_utilisation_is_counted_exactly() {
         assert!(u > 0.0 && u <= 1.0, "{distribution:?}: utilisation {u}");
         eprintln!("{distribution:?}, workgroup {workgroup}: SIMD utilisation {u:.3} over {} subgroups", stats.subgroups);
     }
+    assert_validation_clean(ctx);
+}
+
+/// Two renderers with the same settings and seed, moving the same way, show bit-identical
+/// images: no stage's result depends on the order in which invocations run. Without jitter:
+/// two samples of one pixel in one iteration are then the same ray and the same colour, so
+/// the order in which they take ring layers does not show (with jitter it does; see README).
+#[test]
+fn the_loop_is_reproducible_for_every_filter() {
+    use frameless::reconstruct::Reconstruction;
+    use frameless::scene::Motion;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let motion = Motion::Rotate(3.0, glam::DVec3::Y);
+    let mut failures = Vec::new();
+    for name in ["raw", "gauss", "adaptive_gauss", "age", "dayal", "dayal+hit"] {
+        let mut s = settings(160, 120, Distribution::Coherent, 256, 0.75);
+        s.reconstruction = Reconstruction::parse(name).unwrap();
+        s.depth = 4;
+        let images: Vec<Vec<[f32; 4]>> = (0..2)
+            .map(|_| {
+                let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+                for i in 0..20 {
+                    renderer.iterate(&motion.camera(&camera(), i)).unwrap();
+                }
+                renderer.image().unwrap()
+            })
+            .collect();
+        let differing = images[0].iter().zip(&images[1]).filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits)).count();
+        if differing > 0 {
+            failures.push(format!("{name}: {differing} pixels"));
+        }
+    }
+    assert!(failures.is_empty(), "pixels differ between two identical runs: {failures:?}");
     assert_validation_clean(ctx);
 }

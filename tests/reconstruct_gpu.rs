@@ -1,6 +1,7 @@
 //! Reconstruction filters: every filter on seeded synthetic deep buffers against the CPU
 //! reference (max |diff| < 1e-4 per channel, a fortieth of an 8-bit step; decisions such as
-//! radii and Dayal's box are identical), the age filter on crafted spots, hard cases (all
+//! radii and Dayal's box are identical), the `gradients` stage that Dayal's filter reads
+//! against its reference (within 1e-6), the age filter on crafted spots, hard cases (all
 //! weights underflowing, empty neighbourhoods, the counter's wrap), the filters' switching
 //! themselves off on a converged static scene, and their error on a moving scene.
 
@@ -11,6 +12,7 @@ use frameless::camera::Camera;
 use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
+use frameless::gradients::{Gradients, PixelGradient};
 use frameless::raycast::RaycastSettings;
 use frameless::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruct, Reconstruction};
 use frameless::reference::pcg_hash;
@@ -31,7 +33,7 @@ struct Synthetic {
     colour: Vec<[f32; 4]>,
     meta: Vec<[u32; 2]>,
     ring: Vec<u32>,
-    gradient: Vec<[f32; 4]>,
+    gradient: Vec<PixelGradient>,
     /// Colours stored as f16 on the GPU (`colour` then holds the values the halves decode to).
     half: bool,
     tree: Tree,
@@ -53,7 +55,6 @@ impl Synthetic {
         let samples = (pixels * depth) as usize;
         let mut colour = Vec::with_capacity(samples);
         let mut meta = Vec::with_capacity(samples);
-        let mut gradient = Vec::with_capacity(samples);
         for _ in 0..samples {
             let alpha = unit(next());
             colour.push([unit(next()) * alpha, unit(next()) * alpha, unit(next()) * alpha, alpha]);
@@ -61,8 +62,12 @@ impl Synthetic {
             let age = next() % 40;
             let offset = (next() & 0x7FFF) | ((next() & 0x7FFF) << 15);
             meta.push([iteration.wrapping_sub(age), if valid { VALID | offset } else { offset }]);
-            gradient.push([unit(next()) * 0.2, unit(next()) * 0.2, unit(next()) * 0.2, 0.0]);
         }
+        // Gradient records: about 1 in 4 pixels without a previous sample, the others up to
+        // 40 iterations back (some across the counter's wrap).
+        let gradient = (0..pixels)
+            .map(|_| PixelGradient { g: [unit(next()) * 0.2, unit(next()) * 0.2, unit(next()) * 0.2, unit(next())], history: [iteration.wrapping_sub(1 + next() % 40), (next() % 4 != 0) as u32, 0, 0] })
+            .collect();
         let ring = (0..pixels).map(|_| next() % depth).collect();
         let mut tree = Tree::build(width, height, 64).unwrap();
         for state in tree.leaf_state.iter_mut() {
@@ -86,8 +91,8 @@ impl Synthetic {
         reconstruct(reconstruction, &self.samples(), &LeafMap::new(&self.tree, &self.leaf_samples), self.frame)
     }
 
-    /// The same buffers on the GPU through the `reconstruct` (and `hit`) kernels.
-    fn gpu(&self, ctx: &Context, reconstruction: Reconstruction) -> Vec<[f32; 4]> {
+    /// The deep buffer on the GPU.
+    fn upload(&self, ctx: &Context) -> DeepBuffer {
         let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true, self.half).unwrap();
         if self.half {
             let halves: Vec<u16> = self.colour.iter().flat_map(|c| c.map(f32_to_f16)).collect();
@@ -100,6 +105,12 @@ impl Synthetic {
             deep.ring.upload(ctx, bytemuck::cast_slice(&self.ring)).unwrap();
         }
         deep.gradient.upload(ctx, bytemuck::cast_slice(&self.gradient)).unwrap();
+        deep
+    }
+
+    /// The same buffers on the GPU through the `reconstruct` (and `hit`) kernels.
+    fn gpu(&self, ctx: &Context, reconstruction: Reconstruction) -> Vec<[f32; 4]> {
+        let deep = self.upload(ctx);
         let tree = TreeBuffers::new(ctx, &self.tree).unwrap();
         let leaf_samples = Buffer::with_data(ctx, "test.leaf_samples", bytemuck::cast_slice(&self.leaf_samples)).unwrap();
         let pixels = (self.width * self.height) as usize;
@@ -110,6 +121,16 @@ impl Synthetic {
         r.scope("hit", |r| kernels.record_hit(r, &tree, &image, self.frame));
         r.submit().unwrap();
         bytemuck::pod_collect_to_vec(&image.download(ctx).unwrap()[..pixels * 16])
+    }
+
+    /// The `gradients` stage on the GPU for the samples of the frame's iteration.
+    fn gpu_gradients(&self, ctx: &Context) -> Vec<PixelGradient> {
+        let deep = self.upload(ctx);
+        let kernel = Gradients::new(ctx, self.depth, self.half).unwrap();
+        let mut r = Recorder::new(ctx, "test gradients").unwrap();
+        r.scope("gradients", |r| kernel.record(r, &deep, self.width, self.height, self.frame.iteration));
+        r.submit().unwrap();
+        bytemuck::pod_collect_to_vec(&deep.gradient.download(ctx).unwrap()[..(self.width * self.height) as usize * 32])
     }
 }
 
@@ -166,6 +187,43 @@ fn every_filter_matches_the_cpu_reference() {
                 assert_eq!(bytemuck::cast_slice::<_, u32>(&gpu_image), bytemuck::cast_slice::<_, u32>(&reference));
             }
         }
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn the_gradients_stage_matches_the_cpu_reference() {
+    let (_guard, ctx) = gpu();
+    // Iteration 5 with records up to 40 back: across the counter's wrap.
+    for (seed, depth, iteration, half) in [(11, 1, 1000, false), (12, 4, 5, false), (13, 8, 77, true)] {
+        let mut data = Synthetic::random(seed, 61, 37, depth, iteration, 3);
+        if half {
+            data.half = true;
+            for c in data.colour.iter_mut() {
+                *c = c.map(|v| f16_to_f32(f32_to_f16(v)));
+            }
+        }
+        // About half the pixels sampled in this iteration (their newest layer), so both
+        // branches and every kind of neighbour (fresh, older, none) occur.
+        let pixels = data.width * data.height;
+        for p in 0..pixels {
+            let newest = if depth > 1 { data.ring[p as usize] } else { 0 };
+            let m = &mut data.meta[(newest * pixels + p) as usize];
+            if pcg_hash(p ^ seed) % 2 == 0 {
+                m[0] = iteration;
+            }
+        }
+        let mut reference = data.gradient.clone();
+        frameless::reference::gradients::gradients(&data.samples(), &mut reference, iteration);
+        let gpu = data.gpu_gradients(ctx);
+        let mut updated = 0;
+        for (p, (a, b)) in gpu.iter().zip(&reference).enumerate() {
+            assert_eq!(a.history, b.history, "pixel {p}, seed {seed}: history");
+            let max = (0..4).map(|c| (a.g[c] - b.g[c]).abs()).fold(0.0f32, f32::max);
+            assert!(a.g.iter().all(|v| v.is_finite()) && max <= 1e-6, "pixel {p}, seed {seed}: GPU {:?}, reference {:?}", a.g, b.g);
+            updated += (b.history[0] == iteration && b.history[1] == 1) as u32;
+        }
+        assert!(updated > pixels / 4, "only {updated} pixels updated");
     }
     assert_validation_clean(ctx);
 }

@@ -2,6 +2,7 @@
 //! match exactly; float stages within the tolerance their tests state.
 
 pub mod display;
+pub mod gradients;
 pub mod raycast;
 pub mod reconstruct;
 pub mod sample;

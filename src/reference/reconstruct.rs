@@ -19,8 +19,8 @@ pub struct DeepSamples<'a> {
     pub meta: &'a [[u32; 2]],
     /// Newest layer per pixel (ignored at depth 1).
     pub ring: &'a [u32],
-    /// (g_x, g_y, g_t, 0) per sample; may be empty unless Dayal's filter reads it.
-    pub gradient: &'a [[f32; 4]],
+    /// The `gradients` stage's record per pixel; may be empty unless Dayal's filter reads it.
+    pub gradient: &'a [crate::gradients::PixelGradient],
 }
 
 /// What the filters read of the tree: the leaf of every pixel, and per leaf its tile area,
@@ -194,7 +194,7 @@ impl View<'_> {
         if !self.valid(newest) {
             return self.gaussian(x, y, MAX_RADIUS, adaptive_sigma(MAX_RADIUS));
         }
-        let g = self.deep.gradient[newest];
+        let g = self.deep.gradient[pixel as usize].g;
         let (box_radius, layers) = dayal_box(leaves.rate(pixel), 0.5 * (g[0] + g[1]), g[2], self.deep.depth);
         let radius = if self.is_current(pixel) { 0 } else { box_radius };
         let base = self.effective_age(newest);

@@ -1,0 +1,57 @@
+//! The `gradients` stage: after `sample`, the spatial and temporal luminance gradients of
+//! every pixel sampled in this iteration, for Dayal's filter (thesis 2.4.1, 4.1.1). Kernel
+//! `glsl/gradients.comp`; CPU reference `reference::gradients`. Dispatched only when a
+//! filter reads gradients (or `gradients` is asked for).
+
+use crate::deep_buffer::DeepBuffer;
+use crate::gpu::{Binding, BindingKind, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::shaders;
+
+/// Per pixel, as `glsl/gradients.comp` keeps it: `g` = (g_x, g_y, g_t, luminance of the
+/// newest sample), `history` = (iteration of that sample, 1 once there is one, 0, 0).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PixelGradient {
+    pub g: [f32; 4],
+    pub history: [u32; 4],
+}
+
+impl PixelGradient {
+    pub const BYTES: u64 = std::mem::size_of::<PixelGradient>() as u64;
+}
+
+pub struct Gradients {
+    kernel: Kernel,
+}
+
+impl Gradients {
+    pub fn new(ctx: &Context, depth: u32, half_colour: bool) -> Result<Gradients, GpuError> {
+        let kernel = Kernel::new(
+            ctx,
+            &KernelDesc {
+                name: "gradients",
+                spirv: shaders::GRADIENTS,
+                bindings: &[BindingKind::StorageBuffer; 5],
+                push_constant_bytes: 12,
+                spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }, SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour)],
+            },
+        )?;
+        Ok(Gradients { kernel })
+    }
+
+    /// Updates `deep.gradient` for the samples of `iteration` (after the sampling dispatch).
+    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, width: u32, height: u32, iteration: u32) {
+        let bindings = [
+            Binding::Buffer(&deep.colour),
+            Binding::Buffer(&deep.meta),
+            Binding::Buffer(&deep.ring),
+            Binding::Buffer(&deep.gradient),
+            // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
+            Binding::Buffer(&deep.colour),
+        ];
+        r.dispatch(&self.kernel, &bindings, bytemuck::cast_slice(&[width, height, iteration]), [width * height, 1, 1]);
+        r.barrier_compute_to_compute();
+    }
+}
+
+const _: () = assert!(PixelGradient::BYTES == 32);
