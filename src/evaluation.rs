@@ -578,6 +578,65 @@ fn filter_times(s: &Setup, out: &mut Output) -> Result<(), Error> {
     Ok(())
 }
 
+/// The fringe compares the reference with the one this many iterations before.
+const FRINGE_LAG: u32 = 4;
+
+/// The framed references of the last iterations, by iteration.
+struct References {
+    kept: std::collections::VecDeque<(u32, Vec<[f32; 4]>)>,
+    span: u32,
+}
+
+impl References {
+    /// Keeps the references of the last `span` iterations.
+    fn new(span: u32) -> References {
+        References { kept: std::collections::VecDeque::new(), span }
+    }
+
+    fn push(&mut self, iteration: u32, image: Vec<[f32; 4]>) {
+        self.kept.push_back((iteration, image));
+        while self.kept.front().is_some_and(|(i, _)| iteration - i > self.span) {
+            self.kept.pop_front();
+        }
+    }
+
+    fn at(&self, iteration: u32) -> &[[f32; 4]] {
+        self.kept.iter().find(|(i, _)| *i == iteration).map(|(_, image)| image.as_slice()).unwrap_or(&[])
+    }
+
+    fn newest(&self) -> &[[f32; 4]] {
+        self.kept.back().map(|(_, image)| image.as_slice()).unwrap_or(&[])
+    }
+
+    /// The fringe of the newest reference (`quality::fringe` against FRINGE_LAG before).
+    fn fringe(&self, iteration: u32) -> Option<Vec<bool>> {
+        (iteration >= FRINGE_LAG).then(|| quality::fringe(self.at(iteration - FRINGE_LAG), self.newest()))
+    }
+}
+
+/// Squared error pooled over the fringe pixels of several images.
+#[derive(Clone, Copy, Debug, Default)]
+struct Pooled {
+    sum: f64,
+    count: u64,
+}
+
+impl Pooled {
+    fn add(&mut self, image: &[[f32; 4]], reference: &[[f32; 4]], mask: &[bool]) {
+        let (sum, count) = quality::masked_squared_error(image, reference, mask);
+        self.sum += sum;
+        self.count += count;
+    }
+
+    fn psnr(&self) -> Option<f64> {
+        (self.count > 0).then(|| quality::psnr_of_mse(self.sum / self.count as f64))
+    }
+
+    fn cell(&self) -> String {
+        self.psnr().map_or_else(|| "no fringe".into(), |p| format!("{p:.2}"))
+    }
+}
+
 /// Image quality over time against the framed reference at the same camera.
 fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let (spec, volume) = s.first();
@@ -590,7 +649,7 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer).");
+    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer). Fringe: the PSNR pooled over the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations, the band the silhouette swept over.");
     let mut quality_json = serde_json::Map::new();
     let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim,flip\n");
     for (motion_name, motion) in [("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.003, 0.0015))] {
@@ -607,15 +666,22 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         let mut series: Vec<(String, Vec<(f64, f64)>)> = labels.iter().map(|(name, ratio)| (format!("{name} @{ratio}"), Vec::new())).collect();
         let mut ssims = vec![Vec::new(); labels.len()];
         let mut flips = vec![Vec::new(); labels.len()];
+        let mut fringes = vec![Pooled::default(); labels.len()];
+        let mut references = References::new(FRINGE_LAG);
         for i in 0..plan.quality_iterations {
             let camera = motion.camera(&base_camera(), i);
-            let reference = framed.render(&camera)?.colour;
+            references.push(i, framed.render(&camera)?.colour);
+            let reference = references.newest();
+            let fringe = if i >= 5 { references.fringe(i) } else { None };
             for (k, renderer) in renderers.iter_mut().enumerate() {
                 renderer.iterate(&camera)?;
                 let image = renderer.image()?;
-                let psnr = quality::psnr(&image, &reference);
-                let ssim = quality::ssim(&image, &reference, plan.width, plan.height);
-                let flip = quality::flip(&image, &reference, plan.width, plan.height);
+                if let Some(mask) = &fringe {
+                    fringes[k].add(&image, reference, mask);
+                }
+                let psnr = quality::psnr(&image, reference);
+                let ssim = quality::ssim(&image, reference, plan.width, plan.height);
+                let flip = quality::flip(&image, reference, plan.width, plan.height);
                 series[k].1.push((i as f64, psnr));
                 ssims[k].push(ssim);
                 flips[k].push(flip);
@@ -623,7 +689,7 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
             }
             out.progress.tick();
         }
-        let _ = writeln!(out.report, "\n| motion | filter @ sample ratio | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB |\n|---|---|---|---|---|---|---|");
+        let _ = writeln!(out.report, "\n| motion | filter @ sample ratio | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB | fringe PSNR dB |\n|---|---|---|---|---|---|---|---|");
         for (k, (name, points)) in series.iter().enumerate() {
             // The first iterations fill the empty buffer; the means leave the first 5 out.
             let settled: Vec<f64> = points.iter().skip(5).map(|p| p.1).collect();
@@ -632,8 +698,8 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
             let s = Summary::of(&settled_ssim);
             let f = Summary::of(&flips[k].iter().skip(5).copied().collect::<Vec<_>>());
             let last = points.last().map(|p| p.1).unwrap_or(0.0);
-            let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {:.4} | {last:.2} |", p.mean, p.min, s.mean, f.mean);
-            quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k]}));
+            let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {:.4} | {last:.2} | {} |", p.mean, p.min, s.mean, f.mean, fringes[k].cell());
+            quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k], "fringe_psnr_db": fringes[k].psnr()}));
         }
         let file = format!("quality_{}.svg", motion_name.split(' ').next().unwrap_or("motion"));
         // The plot shows the default ratio (all of them would crowd it); the table has both.
@@ -745,24 +811,32 @@ fn equal_budget(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
     let frames: Vec<u32> = ratios.iter().map(|r| (1.0 / r).round() as u32).collect();
     let longest = *frames.iter().max().unwrap_or(&1);
-    let mut references: Vec<Vec<[f32; 4]>> = Vec::new();
+    // The oldest frame a framed renderer shows is 2 f - 1 iterations old.
+    let mut references = References::new((2 * longest).max(FRINGE_LAG));
     let mut psnr = vec![Vec::new(); ratios.len() * (methods.len() + 1)];
+    let mut fringes = vec![Pooled::default(); ratios.len() * (methods.len() + 1)];
     for i in 0..plan.quality_iterations {
         let camera = motion.camera(&base_camera(), i);
-        references.push(framed.render(&camera)?.colour);
-        let reference = &references[i as usize];
+        references.push(i, framed.render(&camera)?.colour);
+        let reference = references.newest();
         let measured = i >= 2 * longest;
+        let fringe = if measured { references.fringe(i) } else { None };
+        let mut score = |k: usize, image: &[[f32; 4]]| {
+            psnr[k].push(quality::psnr(image, reference));
+            if let Some(mask) = &fringe {
+                fringes[k].add(image, reference, mask);
+            }
+        };
         for (b, &f) in frames.iter().enumerate() {
             // The frame started at iteration f * (k - 1) is complete and shown during [f k, f (k + 1)).
             if measured {
-                let shown = (f * (i / f)).saturating_sub(f) as usize;
-                psnr[b * (methods.len() + 1)].push(quality::psnr(&references[shown], reference));
+                score(b * (methods.len() + 1), references.at((f * (i / f)).saturating_sub(f)));
             }
             for m in 0..methods.len() {
                 let renderer = &mut renderers[b * methods.len() + m];
                 renderer.iterate(&camera)?;
                 if measured {
-                    psnr[b * (methods.len() + 1) + 1 + m].push(quality::psnr(&renderer.image()?, reference));
+                    score(b * (methods.len() + 1) + 1 + m, &renderer.image()?);
                 }
             }
         }
@@ -779,15 +853,24 @@ fn equal_budget(s: &Setup, out: &mut Output) -> Result<(), Error> {
     );
     let mean = |v: &Vec<f64>| Summary::of(v).mean;
     let target = mean(&psnr[(ratios.len() - 1) * (methods.len() + 1)]);
-    let mut csv = String::from("method,ratio,mean_psnr_db\n");
+    let mut csv = String::from("method,ratio,mean_psnr_db,fringe_psnr_db\n");
+    let mut fringe_table = String::new();
     for (m, name) in names.iter().enumerate() {
         let values: Vec<f64> = (0..ratios.len()).map(|b| mean(&psnr[b * (methods.len() + 1) + m])).collect();
+        let fringe: Vec<&Pooled> = (0..ratios.len()).map(|b| &fringes[b * (methods.len() + 1) + m]).collect();
         let reaches = ratios.iter().zip(&values).find(|(_, v)| **v >= target).map(|(r, _)| r.to_string()).unwrap_or_else(|| "none measured".into());
         let _ = writeln!(out.report, "| {name} | {} | {reaches} |", values.iter().map(|v| format!("{v:.2}")).collect::<Vec<_>>().join(" | "));
-        for (r, v) in ratios.iter().zip(&values) {
-            let _ = writeln!(csv, "{name},{r},{v:.4}");
+        let _ = writeln!(fringe_table, "| {name} | {} |", fringe.iter().map(|p| p.cell()).collect::<Vec<_>>().join(" | "));
+        for ((r, v), p) in ratios.iter().zip(&values).zip(&fringe) {
+            let _ = writeln!(csv, "{name},{r},{v:.4},{}", p.psnr().map_or_else(String::new, |p| format!("{p:.4}")));
         }
     }
+    let _ = writeln!(
+        out.report,
+        "\nAt the fringe (PSNR pooled over the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations):\n\n| method | {} |\n|---|{}\n{fringe_table}",
+        ratios.iter().map(|r| format!("ratio {r}")).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(ratios.len())
+    );
     out.write("equal_budget.csv", &csv)
 }
 

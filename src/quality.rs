@@ -18,12 +18,37 @@ pub fn mse(image: &[[f32; 4]], reference: &[[f32; 4]]) -> f64 {
 /// Peak signal-to-noise ratio in dB (peak 1); identical images give infinity, reported
 /// as 100 dB so that tables and plots stay finite.
 pub fn psnr(image: &[[f32; 4]], reference: &[[f32; 4]]) -> f64 {
-    let e = mse(image, reference);
+    psnr_of_mse(mse(image, reference))
+}
+
+/// PSNR in dB (peak 1) of a mean squared error, 100 dB for no error.
+pub fn psnr_of_mse(e: f64) -> f64 {
     if e <= 1e-10 {
         100.0
     } else {
         -10.0 * e.log10()
     }
+}
+
+/// The fringe: the pixels whose reference opacity changed by more than 0.1 between `before`
+/// and `now`, the band the volume's silhouette swept over, where tiles made for the old view
+/// lag behind (the weak spot the thesis names after fast motion).
+pub fn fringe(before: &[[f32; 4]], now: &[[f32; 4]]) -> Vec<bool> {
+    assert_eq!(before.len(), now.len(), "images of different sizes");
+    before.iter().zip(now).map(|(a, b)| (clamp(a[3]) - clamp(b[3])).abs() > 0.1).collect()
+}
+
+/// Summed squared RGB error and the number of channels summed over the pixels of `mask`,
+/// to be pooled over several images (mean = sum / count).
+pub fn masked_squared_error(image: &[[f32; 4]], reference: &[[f32; 4]], mask: &[bool]) -> (f64, u64) {
+    assert!(image.len() == reference.len() && image.len() == mask.len(), "images of different sizes");
+    let mut sum = 0.0;
+    let mut count = 0;
+    for ((a, b), _) in image.iter().zip(reference).zip(mask).filter(|(_, &m)| m) {
+        sum += (0..3).map(|c| (clamp(a[c]) - clamp(b[c])).powi(2)).sum::<f64>();
+        count += 3;
+    }
+    (sum, count)
 }
 
 fn clamp(v: f32) -> f64 {
@@ -134,6 +159,27 @@ mod tests {
         // A uniform offset of 0.1: MSE 0.01, PSNR 20 dB.
         let offset: Vec<[f32; 4]> = a.iter().map(|p| [p[0] + 0.1, p[1] + 0.1, p[2] + 0.1, 1.0]).collect();
         assert!((psnr(&offset, &a) - 20.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn the_fringe_is_where_opacity_changed_and_its_error_is_pooled_over_it() {
+        let before = pattern(8, 4, 0.0);
+        let mut now = before.clone();
+        // Two pixels change coverage, one only slightly (not fringe), one colour only.
+        now[5] = [0.2, 0.2, 0.2, 0.2];
+        now[9][3] = 0.95;
+        now[12][0] += 0.5;
+        let mask = fringe(&before, &now);
+        assert_eq!(mask.iter().filter(|&&m| m).count(), 1);
+        assert!(mask[5]);
+        let mut image = now.clone();
+        image[5] = [0.5, 0.2, 0.2, 1.0];
+        image[6][0] += 0.5; // outside the fringe: not counted
+        let (sum, count) = masked_squared_error(&image, &now, &mask);
+        assert_eq!(count, 3);
+        assert!((sum - 0.09).abs() < 1e-6, "{sum}");
+        assert!((psnr_of_mse(sum / count as f64) - psnr_of_mse(0.03)).abs() < 1e-5);
+        assert_eq!(masked_squared_error(&image, &now, &[false; 32]), (0.0, 0));
     }
 
     #[test]

@@ -52,6 +52,12 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         }
     }
 
+    // The fringe (the band the silhouette swept over) is measured in both quality tables.
+    assert!(report.contains("| fringe PSNR dB |") && report.contains("At the fringe (PSNR pooled"), "no fringe error in the report");
+    for (name, q) in quality {
+        assert!(q["fringe_psnr_db"].as_f64().is_some_and(f64::is_finite), "{name}: fringe PSNR {}", q["fringe_psnr_db"]);
+    }
+
     // The Pareto table marks a front and its knee.
     assert!(report.contains("yes (knee)"), "no knee marked on the Pareto front");
 
