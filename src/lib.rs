@@ -4,10 +4,13 @@
 //! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data ([`volume`],
 //! [`transfer`], [`camera`], [`scene`]), the GPU stages with their CPU references
 //! ([`reference`](mod@reference)): the framed [`raycast`], and the frameless loop's [`sample`],
-//! [`reconstruct`], [`assess`], [`sort`], [`condition`], [`split_merge`] over the
+//! [`gradients`], [`reconstruct`], [`assess`], [`sort`], [`condition`], [`split_merge`] over the
 //! [`deep_buffer`] and the [`tree`]; the renderers ([`render`], [`frameless`]); and what sits
 //! on them: the viewer ([`view`], [`display`]) and the evaluation ([`evaluation`],
 //! [`quality`], [`plot`]).
+
+// `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod assess;
 pub mod camera;

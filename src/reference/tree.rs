@@ -79,8 +79,7 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
     let threshold = sorted_keys[ops as usize - 1];
     let mut merge_list = Vec::new();
     let mut split_list = Vec::new();
-    for r in 0..ops as usize {
-        let position = sorted_values[r];
+    for &position in sorted_values.iter().take(ops as usize) {
         let slot = tree.leaves[position as usize];
         let parent_slot = tree.nodes[slot as usize].parent;
         if parent_slot != NONE {
