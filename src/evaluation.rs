@@ -18,6 +18,7 @@ use crate::render::FramedRenderer;
 use crate::sample::{CoherenceStats, Distribution, UTILISATION_BINS};
 use crate::scene::Motion;
 use crate::stats::Summary;
+use crate::tree::HitStates;
 use crate::transfer::TransferFunction;
 use crate::volume::{Volume, VolumeSpec};
 use crate::Error;
@@ -341,7 +342,7 @@ impl Setup<'_> {
         let quality = self.plan.quality_iterations as u64;
         match experiment {
             "phases" | "filters" => n * volumes,
-            "quality" => 2 * quality,
+            "quality" => 3 * quality,
             "adaptation" => 2 * (self.plan.shift_at + self.plan.observe) as u64,
             "equal_budget" => quality,
             "pareto" => PARETO_KNOBS as u64 * quality,
@@ -649,18 +650,36 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer). Fringe: the PSNR pooled over the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations, the band the silhouette swept over.");
+    // The filters with per-view hit states (the default), and the hit filter with the
+    // thesis' sticky ones for comparison.
+    let configurations: Vec<(String, Reconstruction, HitStates)> = quality_filters
+        .iter()
+        .map(|r| (r.name(), *r, HitStates::PerView))
+        .chain(std::iter::once(("raw+hit (sticky hit states)".to_string(), Reconstruction { filter: Filter::Raw, hit: true }, HitStates::Sticky)))
+        .collect();
+    // A slow rotation, a slow shift, and a fast motion: a jump by a fifth of the volume's size
+    // a third of the way through.
+    let jump_at = plan.quality_iterations / 3;
+    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer), for the jump (by a fifth of the volume's size at iteration {jump_at}) over the 10 iterations from it. Fringe: the PSNR pooled over the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations, the band the silhouette swept over.");
     let mut quality_json = serde_json::Map::new();
     let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim,flip\n");
-    for (motion_name, motion) in [("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.003, 0.0015))] {
+    // Means over the iterations after the first 5 (which fill the empty buffer), or, for the
+    // jump, over the 10 from the jump on (before and long after it the image is converged).
+    let motions = [
+        ("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y), 5..plan.quality_iterations),
+        ("shifting", Motion::Shift(0.003, 0.0015), 5..plan.quality_iterations),
+        ("jumping", Motion::SuddenShift(0.2, 0.1, jump_at), jump_at..(jump_at + 10).min(plan.quality_iterations)),
+    ];
+    for (motion_name, motion, window) in motions {
+        let (from, count) = (window.start as usize, window.len());
         let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, base.raycast.clone(), base.variant)?;
         let mut renderers = Vec::new();
         // Every filter at the default sample ratio, and at a quarter of the pixels.
         let mut labels = Vec::new();
         for ratio in [base.ratio, 0.25] {
-            for reconstruction in quality_filters {
-                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { reconstruction, depth: 4, ratio, ..base.clone() })?);
-                labels.push((reconstruction.name(), ratio));
+            for (name, reconstruction, hit_states) in &configurations {
+                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { reconstruction: *reconstruction, hit_states: *hit_states, depth: 4, ratio, ..base.clone() })?);
+                labels.push((name.clone(), ratio));
             }
         }
         let mut series: Vec<(String, Vec<(f64, f64)>)> = labels.iter().map(|(name, ratio)| (format!("{name} @{ratio}"), Vec::new())).collect();
@@ -672,7 +691,7 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
             let camera = motion.camera(&base_camera(), i);
             references.push(i, framed.render(&camera)?.colour);
             let reference = references.newest();
-            let fringe = if i >= 5 { references.fringe(i) } else { None };
+            let fringe = if window.contains(&i) { references.fringe(i) } else { None };
             for (k, renderer) in renderers.iter_mut().enumerate() {
                 renderer.iterate(&camera)?;
                 let image = renderer.image()?;
@@ -689,16 +708,18 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
             }
             out.progress.tick();
         }
-        let _ = writeln!(out.report, "\n| motion | filter @ sample ratio | mean PSNR dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB | fringe PSNR dB |\n|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(out.report, "\n| motion | filter @ sample ratio | PSNR of the mean error dB | min PSNR dB | mean SSIM | mean FLIP | final PSNR dB | fringe PSNR dB |\n|---|---|---|---|---|---|---|---|");
         for (k, (name, points)) in series.iter().enumerate() {
             // The first iterations fill the empty buffer; the means leave the first 5 out.
-            let settled: Vec<f64> = points.iter().skip(5).map(|p| p.1).collect();
-            let settled_ssim: Vec<f64> = ssims[k].iter().skip(5).copied().collect();
+            let settled: Vec<f64> = points.iter().skip(from).take(count).map(|p| p.1).collect();
+            let settled_ssim: Vec<f64> = ssims[k].iter().skip(from).take(count).copied().collect();
             let p = Summary::of(&settled);
+            // The PSNR of the mean squared error: an exact image (100 dB) does not swamp it.
+            let pooled = quality::psnr_of_mse(settled.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / settled.len().max(1) as f64);
             let s = Summary::of(&settled_ssim);
-            let f = Summary::of(&flips[k].iter().skip(5).copied().collect::<Vec<_>>());
+            let f = Summary::of(&flips[k].iter().skip(from).take(count).copied().collect::<Vec<_>>());
             let last = points.last().map(|p| p.1).unwrap_or(0.0);
-            let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {:.4} | {last:.2} | {} |", p.mean, p.min, s.mean, f.mean, fringes[k].cell());
+            let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {:.4} | {last:.2} | {} |", pooled, p.min, s.mean, f.mean, fringes[k].cell());
             quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k], "fringe_psnr_db": fringes[k].psnr()}));
         }
         let file = format!("quality_{}.svg", motion_name.split(' ').next().unwrap_or("motion"));

@@ -20,7 +20,7 @@ use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleB
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
-use crate::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits};
+use crate::tree::{HitStates, ScoreMode, Tree, TreeBuffers, TreeLimits};
 use crate::volume::Volume;
 use crate::{Error, SettingError};
 
@@ -39,6 +39,8 @@ pub struct FramelessSettings {
     pub depth: u32,
     pub jitter_pattern: JitterPattern,
     pub score: ScoreMode,
+    /// How long the leaves' hit states hold (for the hit-check score and the hit filter).
+    pub hit_states: HitStates,
     /// Most pixels `assess` evaluates per leaf and iteration (0: all).
     pub assess_budget: u32,
     /// Size limits and operations per iteration; derived from the budget when `None`.
@@ -73,6 +75,7 @@ impl Default for FramelessSettings {
             depth: 1,
             jitter_pattern: JitterPattern::Random,
             score: ScoreMode::WeightedHitCheck,
+            hit_states: HitStates::PerView,
             assess_budget: 1024,
             limits: None,
             gradients: false,
@@ -254,7 +257,9 @@ impl FramelessRenderer {
             coherence: &self.coherence,
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
-        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed));
+        // A new view: with per-view hit states its samples classify every leaf again.
+        let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;
+        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
         }

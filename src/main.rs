@@ -152,6 +152,10 @@ struct SamplerArgs {
     /// [default: weighted_hit].
     #[arg(long)]
     score: Option<String>,
+    /// How long leaf hit states hold: per_view (a camera change starts them again) or sticky
+    /// (until the leaf is split or merged, as in the thesis) [default: per_view].
+    #[arg(long)]
+    hit_states: Option<String>,
     /// Reconstruction filter: raw, gauss, adaptive_gauss, dayal or age, optionally followed by
     /// the hit filter as NAME+hit [default: raw].
     #[arg(long)]
@@ -324,6 +328,7 @@ fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&Run
         set(&mut scene.sampler.leaves, &r.leaves);
         set(&mut scene.sampler.depth, &r.depth);
         set(&mut scene.sampler.score, &r.score);
+        set(&mut scene.sampler.hit_states, &r.hit_states);
         set(&mut scene.sampler.jitter_pattern, &r.jitter_pattern);
         set(&mut scene.sampler.seed, &r.seed);
         set(&mut scene.sampler.workgroup, &r.workgroup);

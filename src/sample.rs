@@ -186,8 +186,12 @@ impl Sample {
         Ok(Sample { kernel, variant })
     }
 
-    /// Takes `samples` samples in `iteration`.
-    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32) {
+    /// Takes `samples` samples in `iteration`; with `new_hit_states` (and hit feedback) the
+    /// leaves' hit states start again from undefined.
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32, new_hit_states: bool) {
+        if new_hit_states && self.variant.hit_feedback {
+            recorder.fill_buffer(&b.tree.leaf_state, crate::tree::LEAF_UNDEFINED);
+        }
         if self.variant.sample_counts {
             recorder.fill_buffer(b.leaf_samples, 0);
         }

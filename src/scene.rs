@@ -14,7 +14,7 @@ use crate::frameless::FramelessSettings;
 use crate::raycast::{RaycastSettings, RaycastVariant};
 use crate::reconstruct::{AgeWeighting, Filter, Reconstruction};
 use crate::sample::{Distribution, JitterPattern};
-use crate::tree::{ScoreMode, TreeLimits};
+use crate::tree::{HitStates, ScoreMode, TreeLimits};
 use crate::volume::{DataType, Endian, RawLayout, VolumeSpec};
 
 /// A camera path, applied to a base camera at each iteration.
@@ -223,6 +223,8 @@ pub struct SamplerSection {
     pub leaves: u32,
     pub depth: u32,
     pub score: String,
+    /// How long leaf hit states hold: per_view or sticky (the thesis').
+    pub hit_states: String,
     /// Sub-pixel jitter amplitude, 0 ..= 0.5 pixel.
     pub jitter: f64,
     pub jitter_pattern: String,
@@ -248,6 +250,7 @@ impl Default for SamplerSection {
             leaves: f.leaves,
             depth: f.depth,
             score: f.score.name().into(),
+            hit_states: f.hit_states.name().into(),
             jitter: 0.0,
             jitter_pattern: "random".into(),
             seed: 0,
@@ -374,6 +377,7 @@ impl Scene {
         }
         let distribution = Distribution::parse(&s.distribution).map_err(|e| bad("sampler.distribution", e))?;
         let score = ScoreMode::parse(&s.score).map_err(|e| bad("sampler.score", e))?;
+        let hit_states = HitStates::parse(&s.hit_states).map_err(|e| bad("sampler.hit_states", e))?;
         let jitter_pattern = JitterPattern::parse(&s.jitter_pattern).map_err(|e| bad("sampler.jitter_pattern", e))?;
 
         let f = &self.filter;
@@ -404,6 +408,7 @@ impl Scene {
             depth: s.depth,
             jitter_pattern,
             score,
+            hit_states,
             assess_budget: s.assess_budget,
             workgroup: s.workgroup,
             half_colour: s.half_colour,

@@ -13,6 +13,35 @@ pub const LEAF_UNDEFINED: u32 = 0;
 pub const LEAF_MISS: u32 = 1;
 pub const LEAF_HIT: u32 = 2;
 
+/// How long a leaf's hit state holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HitStates {
+    /// Until the leaf is split or merged, as in the thesis (3.3.2): once hit, always hit, so a
+    /// leaf the volume has left keeps showing its stale samples until the tree changes it.
+    Sticky,
+    /// Until the view changes: a camera change resets every leaf to undefined (which the hit
+    /// filter leaves alone), and the samples of the new view classify it again, so a leaf the
+    /// volume has left is a miss leaf after one iteration.
+    PerView,
+}
+
+impl HitStates {
+    pub fn parse(text: &str) -> Result<HitStates, String> {
+        match text {
+            "sticky" => Ok(HitStates::Sticky),
+            "per_view" => Ok(HitStates::PerView),
+            _ => Err(format!("unknown hit-state lifetime '{text}': use per_view or sticky")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            HitStates::Sticky => "sticky",
+            HitStates::PerView => "per_view",
+        }
+    }
+}
+
 /// How a leaf's score is computed from its luminance variance.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ScoreMode {

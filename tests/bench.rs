@@ -18,7 +18,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
-    for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "pareto.svg"] {
+    for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg"] {
         assert!(report.contains(plot), "report.md does not embed {plot}");
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
@@ -45,7 +45,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Coherent sampling (one tile per subgroup) keeps lanes together better than random.
     assert!(utilisation(0) > utilisation(2), "coherent {} vs random {}", utilisation(0), utilisation(2));
     let quality = results["experiments"]["quality"].as_object().unwrap();
-    assert_eq!(quality.len(), 24, "2 motions x 6 filters x 2 sample ratios");
+    assert_eq!(quality.len(), 42, "3 motions x 7 configurations x 2 sample ratios");
     for (name, q) in quality {
         for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()).chain(q["flip"].as_array().unwrap()) {
             assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");

@@ -281,6 +281,28 @@ fn gradients_of_a_converged_static_scene_match_the_framed_image() {
     assert_validation_clean(ctx);
 }
 
+/// Hit and miss leaves of `tree` checked against the framed rays: (hit, miss, hit leaves
+/// without a hitting ray). Every leaf is sampled each iteration in the tests that call it.
+fn hit_states_against_rays(tree: &Tree, framed: &frameless::render::Frame, width: u32) -> (u32, u32, u32) {
+    let (mut hit, mut miss, mut stale) = (0, 0, 0);
+    for (position, &slot) in tree.leaves.iter().enumerate() {
+        let b = tree.nodes[slot as usize].bounds;
+        let rays: Vec<bool> = (b[1]..b[3]).flat_map(|y| (b[0]..b[2]).map(move |x| (x, y))).map(|(x, y)| framed.ray_info[(y * width + x) as usize] & 0x8000_0000 != 0).collect();
+        let state = tree.leaf_state[position];
+        // All rays in the box means hit (or undefined: a leaf the last split_merge created).
+        if rays.iter().all(|&h| h) {
+            assert_ne!(state, frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits the box");
+        }
+        if state == frameless::tree::LEAF_HIT {
+            hit += 1;
+            stale += rays.iter().all(|&h| !h) as u32;
+        } else if state == frameless::tree::LEAF_MISS {
+            miss += 1;
+        }
+    }
+    (hit, miss, stale)
+}
+
 #[test]
 fn leaf_hit_states_follow_the_rays() {
     let (_guard, ctx) = gpu();
@@ -291,29 +313,36 @@ fn leaf_hit_states_follow_the_rays() {
     for _ in 0..10 {
         renderer.iterate(&Camera::orbit(30.0, 20.0, 3.0, 40.0)).unwrap();
     }
-    let tree = renderer.tree().unwrap();
-    let (mut hit, mut miss) = (0, 0);
-    for (position, &slot) in tree.leaves.iter().enumerate() {
-        let b = tree.nodes[slot as usize].bounds;
-        let rays: Vec<bool> = (b[1]..b[3]).flat_map(|y| (b[0]..b[2]).map(move |x| (x, y))).map(|(x, y)| framed.ray_info[(y * width + x) as usize] & 0x8000_0000 != 0).collect();
-        let state = tree.leaf_state[position];
-        // Every leaf is sampled each iteration here: all rays in the box means hit, none means
-        // miss, except for leaves that the last split_merge created (undefined until sampled).
-        if rays.iter().all(|&h| h) {
-            assert_ne!(state, frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits the box");
-        }
-        if rays.iter().all(|&h| !h) {
-            assert_ne!(state, frameless::tree::LEAF_HIT, "leaf {position} {b:?}: no ray hits the box");
-        }
-        if state == frameless::tree::LEAF_HIT {
-            assert!(rays.iter().any(|&h| h), "leaf {position} {b:?} is a hit leaf without a hitting ray");
-            hit += 1;
-        } else if state == frameless::tree::LEAF_MISS {
-            miss += 1;
-        }
-    }
+    let (hit, miss, stale) = hit_states_against_rays(&renderer.tree().unwrap(), &framed, width);
+    assert_eq!(stale, 0, "hit leaves without a ray that hits the box");
     assert!(hit > 0 && miss > 0, "{hit} hit and {miss} miss leaves: the camera should see both");
     assert!(hit + miss >= 56, "only {} of 64 leaves have a state after 10 iterations", hit + miss);
+    assert_validation_clean(ctx);
+}
+
+/// After the camera moves away, per-view hit states are those of the new view after one
+/// iteration; the thesis' sticky ones keep leaves the box has left in the hit state.
+#[test]
+fn per_view_hit_states_follow_a_change_of_view() {
+    use frameless::tree::HitStates;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (64, 48);
+    let (near, far) = (Camera::orbit(30.0, 20.0, 1.6, 40.0), Camera::orbit(30.0, 20.0, 4.0, 40.0));
+    let framed = framed_bucky(ctx, width, height, &far);
+    for hit_states in [HitStates::PerView, HitStates::Sticky] {
+        let s = FramelessSettings { hit_states, ..settings(width, height, Distribution::Coherent, 64, 1.0) };
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        for _ in 0..10 {
+            renderer.iterate(&near).unwrap();
+        }
+        renderer.iterate(&far).unwrap();
+        let (hit, miss, stale) = hit_states_against_rays(&renderer.tree().unwrap(), &framed, width);
+        match hit_states {
+            HitStates::PerView => assert!(stale == 0 && miss > 0 && hit > 0, "per view: {hit} hit ({stale} stale), {miss} miss"),
+            HitStates::Sticky => assert!(stale > 0, "sticky: no stale hit leaf ({hit} hit, {miss} miss)"),
+        }
+    }
     assert_validation_clean(ctx);
 }
 

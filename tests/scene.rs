@@ -62,6 +62,7 @@ fn bad_keys_are_named() {
         ("[volume]\ndims = \"4x4x4\"\n", "volume.dtype"),
         ("[camera]\neye = [0.0, 0.0, 1.0]\n", "camera.target"),
         ("[sampler]\nmin_area = 0\n", "sampler.min_area"),
+        ("[sampler]\nhit_states = \"forever\"\n", "sampler.hit_states"),
         ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.0\n", "filter.gauss_sigma"),
         ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.001\n", "filter.gauss_sigma"),
         ("[raycast]\nert = 1.5\n", "raycast.ert"),
