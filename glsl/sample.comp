@@ -84,6 +84,19 @@ uint below(uint hash, uint n) {
     return high;
 }
 
+// A permutation of [0, n) chosen by `hash`: an affine bijection of the next power of two,
+// walked along its cycle until it lands below n (on average under two steps).
+uint permute(uint x, uint n, uint hash) {
+    uint mask = n > 1u ? (0xFFFFFFFFu >> (31 - findMSB(n - 1u))) : 0u;
+    uint multiplier = hash | 1u;
+    uint increment = pcg_hash(hash);
+    uint y = x;
+    do {
+        y = (multiplier * y + increment) & mask;
+    } while (y >= n);
+    return y;
+}
+
 // 64-bit atomic adds from 32-bit atomics: the add that wraps the low word carries.
 void add_steps(uint value) {
     uint before = atomicAdd(coherence.steps_low, value);
@@ -109,18 +122,27 @@ void main() {
     uint leaf_position = NONE;
     if (DISTRIBUTION == 0u) {
         pixel = below(h1, pixels);
-    } else {
-        if (DISTRIBUTION == 1u) {
-            leaf_position = below(h1, push.leaf_count);
-        } else {
-            // One tile per subgroup, tiles rotating with the iteration when there are more
-            // tiles than subgroups in a dispatch.
-            uint subgroups = gl_NumWorkGroups.x * gl_NumSubgroups;
-            uint subgroup = gl_WorkGroupID.x * gl_NumSubgroups + gl_SubgroupID;
-            leaf_position = (subgroup + push.iteration * subgroups) % push.leaf_count;
-        }
+    } else if (DISTRIBUTION == 1u) {
+        leaf_position = below(h1, push.leaf_count);
         uvec4 b = nodes[leaves[leaf_position]].bounds;
         pixel = (b.y + below(h3, b.w - b.y)) * params.image.x + b.x + below(h2, b.z - b.x);
+    } else {
+        // One tile per subgroup, tiles rotating with the iteration when there are more tiles
+        // than subgroups in a dispatch. Subgroups s, s + L, s + 2L, ... share a tile, so this
+        // sample is the tile's number (s / L) * lanes + lane of the iteration, and takes that
+        // place of a permutation of the tile's pixels drawn for the tile and iteration:
+        // without replacement, no pixel twice until every pixel of the tile had its sample.
+        uint leaves_n = push.leaf_count;
+        uint subgroups = gl_NumWorkGroups.x * gl_NumSubgroups;
+        uint subgroup = gl_WorkGroupID.x * gl_NumSubgroups + gl_SubgroupID;
+        uint rotation = ((push.iteration % leaves_n) * (subgroups % leaves_n)) % leaves_n;
+        leaf_position = (subgroup + rotation) % leaves_n;
+        uvec4 b = nodes[leaves[leaf_position]].bounds;
+        uint tile_width = b.z - b.x;
+        uint area = tile_width * (b.w - b.y);
+        uint rank = (subgroup / leaves_n) * gl_SubgroupSize + gl_SubgroupInvocationID;
+        uint place = permute(rank % area, area, pcg_hash(seed ^ pcg_hash(leaf_position)));
+        pixel = (b.y + place / tile_width) * params.image.x + b.x + place % tile_width;
     }
 
     vec2 offset = vec2(0.5);

@@ -16,6 +16,20 @@ fn hash_unit(v: u32) -> f64 {
     (pcg_hash(v) >> 8) as f64 / 16_777_216.0
 }
 
+/// `permute` of sample.comp: a permutation of [0, n) chosen by `hash` (an affine bijection of
+/// the next power of two, walked along its cycle until it lands below n).
+pub fn permute(x: u32, n: u32, hash: u32) -> u32 {
+    let mask = if n > 1 { u32::MAX >> (n - 1).leading_zeros() } else { 0 };
+    let (multiplier, increment) = (hash | 1, pcg_hash(hash));
+    let mut y = x;
+    loop {
+        y = multiplier.wrapping_mul(y).wrapping_add(increment) & mask;
+        if y < n {
+            return y;
+        }
+    }
+}
+
 /// One sample's choice.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Choice {
@@ -44,19 +58,27 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
     let h1 = pcg_hash(i ^ s);
     let h2 = pcg_hash(h1);
     let h3 = pcg_hash(h2);
+    let bounds = |leaf: u32| tree.nodes[tree.leaves[leaf as usize] as usize].bounds;
     let (pixel, leaf) = match distribution {
         Distribution::Random => (below(h1, pixels), None),
-        _ => {
-            let leaf = if distribution == Distribution::Tiles {
-                below(h1, leaf_count)
-            } else {
-                let per_group = workgroup.div_ceil(subgroup_size);
-                let subgroups = samples.div_ceil(workgroup) * per_group;
-                let subgroup = (i / workgroup) * per_group + (i % workgroup) / subgroup_size;
-                (subgroup.wrapping_add(iteration.wrapping_mul(subgroups))) % leaf_count
-            };
-            let b = tree.nodes[tree.leaves[leaf as usize] as usize].bounds;
+        Distribution::Tiles => {
+            let leaf = below(h1, leaf_count);
+            let b = bounds(leaf);
             ((b[1] + below(h3, b[3] - b[1])) * width + b[0] + below(h2, b[2] - b[0]), Some(leaf))
+        }
+        Distribution::Coherent => {
+            let per_group = workgroup.div_ceil(subgroup_size);
+            let subgroups = samples.div_ceil(workgroup) * per_group;
+            let subgroup = (i / workgroup) * per_group + (i % workgroup) / subgroup_size;
+            let lane = (i % workgroup) % subgroup_size;
+            let rotation = ((iteration % leaf_count) * (subgroups % leaf_count)) % leaf_count;
+            let leaf = (subgroup + rotation) % leaf_count;
+            let b = bounds(leaf);
+            let tile_width = b[2] - b[0];
+            let area = tile_width * (b[3] - b[1]);
+            let rank = (subgroup / leaf_count) * subgroup_size + lane;
+            let place = permute(rank % area, area, pcg_hash(s ^ pcg_hash(leaf)));
+            ((b[1] + place / tile_width) * width + b[0] + place % tile_width, Some(leaf))
         }
     };
     let mut offset = [0.5, 0.5];
@@ -71,4 +93,45 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
         offset = [0.5 + jitter * (2.0 * unit[0] - 1.0), 0.5 + jitter * (2.0 * unit[1] - 1.0)];
     }
     Choice { pixel, leaf, offset }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coherent_sampling_takes_no_pixel_of_a_tile_twice_before_all_had_one() {
+        // Tiles of 75 pixels, given fewer, as many and more samples than pixels.
+        let tree = Tree::build(40, 30, 16).unwrap();
+        for (samples, iteration) in [(600, 0), (1200, 7), (2400, 123)] {
+            let mut per_leaf: Vec<Vec<u32>> = vec![Vec::new(); tree.leaves.len()];
+            for i in 0..samples {
+                let c = choose(i, samples, iteration, 5, Distribution::Coherent, &tree, 8, 0.0, JitterPattern::Random);
+                per_leaf[c.leaf.unwrap() as usize].push(c.pixel);
+            }
+            for (leaf, pixels) in per_leaf.iter().enumerate() {
+                let b = tree.nodes[tree.leaves[leaf] as usize].bounds;
+                let area = ((b[2] - b[0]) * (b[3] - b[1])) as usize;
+                let mut distinct = pixels.clone();
+                distinct.sort_unstable();
+                distinct.dedup();
+                assert_eq!(distinct.len(), pixels.len().min(area), "leaf {leaf}: {} samples, area {area}", pixels.len());
+                assert!(pixels.iter().all(|&p| (b[0]..b[2]).contains(&(p % 40)) && (b[1]..b[3]).contains(&(p / 40))));
+            }
+        }
+    }
+
+    #[test]
+    fn permute_is_a_bijection_of_every_size() {
+        for n in [1, 2, 3, 5, 8, 17, 100, 255, 256, 257, 1000, 4097] {
+            for hash in [0, 1, 0xDEAD_BEEF, u32::MAX] {
+                let mut seen = vec![false; n as usize];
+                for x in 0..n {
+                    let y = permute(x, n, hash);
+                    assert!(y < n && !seen[y as usize], "n {n}, hash {hash:#x}: {x} -> {y} twice or out of range");
+                    seen[y as usize] = true;
+                }
+            }
+        }
+    }
 }
