@@ -425,7 +425,9 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
 
 /// 5.1.1/5.1.2: phase times per data set and motion (Tables 5.1-5.3), shares (Figure 5.1).
 fn phases(s: &Setup, out: &mut Output) -> Result<(), Error> {
-    let motions = [("static", Motion::Static), ("rotating", Motion::Rotate(1.0, glam::DVec3::Y)), ("shifting", Motion::Shift(0.002, 0.0))];
+    // Shifting back and forth (0.002 world units per iteration), so that the volume stays in
+    // view over the thesis' 1000 iterations.
+    let motions = [("static", Motion::Static), ("rotating", Motion::Rotate(1.0, glam::DVec3::Y)), ("shifting", Motion::Sway(0.1, 0.0, 200))];
     let stage_names = ["sample", "reconstruct", "assess", "sort", "condition", "split_merge"];
     let _ = writeln!(out.report, "## Phase times (thesis Tables 5.1-5.3, Figure 5.1)\n");
     let _ = writeln!(out.report, "| data set | motion | {} | iteration | tree stages / iteration | sort / iteration |", stage_names.join(" | "));

@@ -31,13 +31,16 @@ pub enum Motion {
     GradualShift(f64, f64, u32, u32),
     /// Multiply the distance to the target by this factor per iteration.
     Zoom(f64),
+    /// Move back and forth between -(right, up) and +(right, up) at constant speed, one
+    /// round trip every `period` iterations (a shift that stays in view however long it runs).
+    Sway(f64, f64, u32),
 }
 
 impl Motion {
     /// `static`, `rotate:DEG` (about the vertical axis) or `rotate:DEG@X,Y,Z`, `shift:DX,DY`, `sudden_shift:DX,DY@ITER`,
-    /// `gradual_shift:DX,DY@START+DURATION`, `zoom:FACTOR`.
+    /// `gradual_shift:DX,DY@START+DURATION`, `zoom:FACTOR`, `sway:DX,DY@PERIOD`.
     pub fn parse(text: &str) -> Result<Motion, String> {
-        let bad = || format!("bad motion '{text}': use static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION or zoom:FACTOR");
+        let bad = || format!("bad motion '{text}': use static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR or sway:DX,DY@PERIOD");
         let number = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad);
         let pair = |s: &str| -> Result<(f64, f64), String> {
             let (a, b) = s.split_once(',').ok_or_else(bad)?;
@@ -79,6 +82,15 @@ impl Motion {
                 let duration: u32 = duration.trim().parse().map_err(|_| bad())?;
                 Motion::GradualShift(dx, dy, start.trim().parse().map_err(|_| bad())?, duration.max(1))
             }
+            "sway" => {
+                let (amplitude, period) = arguments.split_once('@').ok_or_else(bad)?;
+                let (dx, dy) = pair(amplitude)?;
+                let period: u32 = period.trim().parse().map_err(|_| bad())?;
+                if period < 2 {
+                    return Err(format!("motion '{text}': the period is at least 2 iterations"));
+                }
+                Motion::Sway(dx, dy, period)
+            }
             "zoom" => {
                 let factor = number(arguments)?;
                 if factor <= 0.0 {
@@ -117,6 +129,12 @@ impl Motion {
                 shifted(dx * t, dy * t)
             }
             Motion::Zoom(factor) => Camera { eye: base.target + (base.eye - base.target) * factor.powf(i), ..*base },
+            Motion::Sway(dx, dy, period) => {
+                // A triangle wave through 0 at iteration 0: 0 -> 1 -> -1 -> 0 per period.
+                let phase = (iteration % period) as f64 / period as f64;
+                let t = if phase < 0.25 { 4.0 * phase } else if phase < 0.75 { 2.0 - 4.0 * phase } else { 4.0 * phase - 4.0 };
+                shifted(dx * t, dy * t)
+            }
         }
     }
 }

@@ -75,3 +75,23 @@ fn bad_keys_are_named() {
         assert!(message.contains(key), "{text:?}: '{message}' does not name {key}");
     }
 }
+
+#[test]
+fn sway_moves_back_and_forth_and_stays_in_range() {
+    let motion = Motion::parse("sway:0.1,0.05@200").unwrap();
+    assert_eq!(motion, Motion::Sway(0.1, 0.05, 200));
+    let base = frameless::camera::Camera::orbit(30.0, 20.0, 2.2, 40.0);
+    let offset = |i: u32| {
+        let c = motion.camera(&base, i);
+        let d = c.target - base.target;
+        assert!((c.eye - base.eye - d).length() < 1e-12, "eye and target move together");
+        d.length()
+    };
+    // 0 at the start and every period, the full amplitude at a quarter and three quarters.
+    let full = (0.1f64 * 0.1 + 0.05 * 0.05).sqrt();
+    for (i, expected) in [(0, 0.0), (50, full), (100, 0.0), (150, full), (200, 0.0), (25, full / 2.0), (1050, full)] {
+        assert!((offset(i) - expected).abs() < 1e-9, "iteration {i}: {} against {expected}", offset(i));
+    }
+    assert!((0..1000).all(|i| offset(i) <= full + 1e-12));
+    assert!(Motion::parse("sway:0.1,0@1").is_err() && Motion::parse("sway:0.1@10").is_err());
+}
