@@ -359,11 +359,11 @@ fn mse(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
 }
 
 #[test]
-fn age_and_gauss_filters_lower_the_error_of_a_shifting_scene() {
+fn the_hit_filter_lowers_the_error_of_a_shifting_scene() {
     let (_guard, ctx) = gpu();
     let (width, height) = (96, 72);
-    // The elongated jet, so that both motions move its silhouette; half the pixels sampled
-    // per iteration.
+    // The elongated jet, so that both motions move its silhouette; 15% of the pixels sampled
+    // per iteration, so that stale pixels remain.
     let jet = procedural("jet", Some(64)).unwrap();
     let motions = [("rotate 5°", Motion::Rotate(5.0, glam::DVec3::Y)), ("shift", Motion::Shift(0.02, 0.01))];
     let filters = [
@@ -379,7 +379,7 @@ fn age_and_gauss_filters_lower_the_error_of_a_shifting_scene() {
         let references: Vec<Vec<[f32; 4]>> = (warm_up..warm_up + measured).map(|i| framed(ctx, &jet, &motion.camera(&camera(), i), width, height)).collect();
         let mut errors = Vec::new();
         for reconstruction in filters {
-            let mut renderer = frameless(ctx, &jet, reconstruction, width, height, 4, 0.5);
+            let mut renderer = frameless(ctx, &jet, reconstruction, width, height, 4, 0.15);
             let mut total = 0.0;
             for i in 0..warm_up + measured {
                 renderer.iterate(&motion.camera(&camera(), i)).unwrap();
@@ -393,13 +393,13 @@ fn age_and_gauss_filters_lower_the_error_of_a_shifting_scene() {
         for (reconstruction, error) in filters.iter().zip(&errors) {
             eprintln!("  {:<16} {error:.3e}", reconstruction.name());
         }
-        // Measured, not required, under rotation: there the blur of fine detail by the
-        // Gaussian and by the age filter's replacement costs more than the staleness they
-        // hide (see the README's table); after a shift, stale litter pixels dominate the
-        // error, which is what both filters are for.
+        // Measured, not required, for the blurring filters: with coherent sampling without
+        // replacement so few pixels are stale that their blur of fine detail costs more than
+        // the staleness they hide (see the README). After a shift the hit filter, with
+        // per-view hit states, hides the stale samples the box has left behind.
+        assert!(errors.iter().all(|e| e.is_finite()), "{label}: {errors:?}");
         if label == "shift" {
-            assert!(errors[1] < errors[0], "{label}: gauss ({:.3e}) should beat raw ({:.3e})", errors[1], errors[0]);
-            assert!(errors[2] < errors[0], "{label}: age ({:.3e}) should beat raw ({:.3e})", errors[2], errors[0]);
+            assert!(errors[5] < 0.95 * errors[0], "{label}: raw+hit ({:.3e}) should beat raw ({:.3e})", errors[5], errors[0]);
         }
     }
     assert_validation_clean(ctx);
