@@ -72,6 +72,9 @@ struct Plan {
     warmup: u32,
     iterations: u32,
     quality_iterations: u32,
+    /// SSIM and FLIP (seconds an image on the CPU at the thesis' size) every this many
+    /// iterations of a long quality window; PSNR every iteration.
+    perceptual_every: u32,
     /// Adaptation: the shift happens here and is watched this long.
     shift_at: u32,
     observe: u32,
@@ -79,9 +82,9 @@ struct Plan {
 
 impl Plan {
     fn of(options: &EvaluationOptions) -> Plan {
-        let (width, height, warmup, iterations, quality_iterations) = match options.suite {
-            Suite::Quick => (192, 144, 5, 15, 30),
-            Suite::Thesis => (1024, 768, 10, 1000, 200),
+        let (width, height, warmup, iterations, quality_iterations, perceptual_every) = match options.suite {
+            Suite::Quick => (192, 144, 5, 15, 30, 1),
+            Suite::Thesis => (1024, 768, 10, 1000, 200, 10),
         };
         let (width, height) = options.size.unwrap_or((width, height));
         let iterations = options.iterations.unwrap_or(iterations).max(2);
@@ -89,7 +92,7 @@ impl Plan {
             Suite::Quick => (40, 80),
             Suite::Thesis => (100, 300),
         };
-        Plan { width, height, warmup, iterations, quality_iterations, shift_at, observe }
+        Plan { width, height, warmup, iterations, quality_iterations, perceptual_every, shift_at, observe }
     }
 
     /// The defaults at the plan's size; small images get fewer leaves (at least 2 pixels each).
@@ -662,7 +665,7 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
     // A slow rotation, a slow shift, and a fast motion: a jump by a fifth of the volume's size
     // a third of the way through.
     let jump_at = plan.quality_iterations / 3;
-    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer), for the jump (by a fifth of the volume's size at iteration {jump_at}) over the 10 iterations from it. Fringe: the PSNR pooled over the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations, the band the silhouette swept over.");
+    let _ = writeln!(out.report, "\n## Image quality over time, {spec} (PSNR, SSIM and FLIP against the framed image at the same camera)\n\nDeep-buffer depth 4; means over the iterations after the first 5 (which fill the empty buffer), for the jump (by a fifth of the volume's size at iteration {jump_at}) over the 10 iterations from it; SSIM and FLIP over one iteration in {} of the long windows (every one of the jump's). Fringe: the PSNR pooled over the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations, the band the silhouette swept over.", plan.perceptual_every.max(1));
     let mut quality_json = serde_json::Map::new();
     let mut quality_csv = String::from("motion,filter,iteration,psnr_db,ssim,flip\n");
     // Means over the iterations after the first 5 (which fill the empty buffer), or, for the
@@ -674,6 +677,11 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
     ];
     for (motion_name, motion, window) in motions {
         let (from, count) = (window.start as usize, window.len());
+        // The iterations that get SSIM and FLIP: every one of a short window, every
+        // `perceptual_every`-th of a long one.
+        let every = if count > 50 { plan.perceptual_every.max(1) } else { 1 };
+        let perceptual = |i: u32| window.contains(&i) && (i - window.start) % every == 0;
+        let perceptual_iterations: Vec<u32> = window.clone().filter(|&i| perceptual(i)).collect();
         let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, base.raycast.clone(), base.variant)?;
         let mut renderers = Vec::new();
         // Every filter at the default sample ratio, and at a quarter of the pixels.
@@ -701,12 +709,12 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
                     fringes[k].add(&image, reference, mask);
                 }
                 let psnr = quality::psnr(&image, reference);
-                let ssim = quality::ssim(&image, reference, plan.width, plan.height);
-                let flip = quality::flip(&image, reference, plan.width, plan.height);
+                let (ssim, flip) = if perceptual(i) { (Some(quality::ssim(&image, reference, plan.width, plan.height)), Some(quality::flip(&image, reference, plan.width, plan.height))) } else { (None, None) };
                 series[k].1.push((i as f64, psnr));
-                ssims[k].push(ssim);
-                flips[k].push(flip);
-                let _ = writeln!(quality_csv, "{motion_name},{},{i},{psnr:.4},{ssim:.5},{flip:.5}", series[k].0);
+                ssims[k].extend(ssim);
+                flips[k].extend(flip);
+                let text = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.5}"));
+                let _ = writeln!(quality_csv, "{motion_name},{},{i},{psnr:.4},{},{}", series[k].0, text(ssim), text(flip));
             }
             out.progress.tick();
         }
@@ -714,15 +722,15 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         for (k, (name, points)) in series.iter().enumerate() {
             // The first iterations fill the empty buffer; the means leave the first 5 out.
             let settled: Vec<f64> = points.iter().skip(from).take(count).map(|p| p.1).collect();
-            let settled_ssim: Vec<f64> = ssims[k].iter().skip(from).take(count).copied().collect();
+            let settled_ssim = &ssims[k];
             let p = Summary::of(&settled);
             // The PSNR of the mean squared error: an exact image (100 dB) does not swamp it.
             let pooled = quality::psnr_of_mse(settled.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / settled.len().max(1) as f64);
-            let s = Summary::of(&settled_ssim);
-            let f = Summary::of(&flips[k].iter().skip(from).take(count).copied().collect::<Vec<_>>());
+            let s = Summary::of(settled_ssim);
+            let f = Summary::of(&flips[k]);
             let last = points.last().map(|p| p.1).unwrap_or(0.0);
             let _ = writeln!(out.report, "| {motion_name} | {name} | {:.2} | {:.2} | {:.4} | {:.4} | {last:.2} | {} |", pooled, p.min, s.mean, f.mean, fringes[k].cell());
-            quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k], "fringe_psnr_db": fringes[k].psnr()}));
+            quality_json.insert(format!("{motion_name} {name}"), serde_json::json!({"psnr_db": points.iter().map(|p| p.1).collect::<Vec<_>>(), "ssim": ssims[k], "flip": flips[k], "perceptual_iterations": perceptual_iterations, "fringe_psnr_db": fringes[k].psnr()}));
         }
         let file = format!("quality_{}.svg", motion_name.split(' ').next().unwrap_or("motion"));
         // The plot shows the default ratio (all of them would crowd it); the table has both.
