@@ -1,16 +1,29 @@
 //! `frameless bench --suite quick`, whole, under the validation layer: every file of the
 //! report is written and holds what it should.
 
-use std::process::Command;
+use std::process::{Command, Output};
+
+/// Runs `frameless ARGS` under the validation layer. A run that died of a C++ exception
+/// thrown inside the Vulkan stack (the validation layer or the driver: Rust aborts with
+/// "cannot catch foreign exceptions", frameless has no C++ of its own on that path) is shown
+/// and run once more; seen once in CI (Debian's validation layer 1.3.239 on lavapipe), not
+/// reproduced here in 10 runs of the quick suite with 2 and with 16 llvmpipe threads. Any
+/// other failure, or a second such death, fails the test.
+fn bench(args: &[&str]) -> Output {
+    let run = || Command::new(env!("CARGO_BIN_EXE_frameless")).args(args).env("FRAMELESS_VALIDATION", "1").output().expect("run frameless bench");
+    let output = run();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    if !output.status.success() && stderr.contains("cannot catch foreign exceptions") {
+        eprintln!("frameless {args:?} died of a foreign (C++) exception in the Vulkan stack; running it once more. Its stderr:\n{stderr}");
+        return run();
+    }
+    output
+}
 
 #[test]
 fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let out = std::env::temp_dir().join(format!("frameless-bench-{}", std::process::id()));
-    let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
-        .args(["bench", "--suite", "quick", "--out", out.to_str().unwrap()])
-        .env("FRAMELESS_VALIDATION", "1")
-        .output()
-        .expect("run frameless bench");
+    let output = bench(&["bench", "--suite", "quick", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
 
@@ -75,11 +88,7 @@ fn a_real_volume_goes_through_the_same_experiments() {
     let mri = std::env::var_os("FRAMELESS_DATA").map(|d| std::path::PathBuf::from(d).join("KmeansTest_T1UCharRaw.nii.gz")).unwrap_or(mri);
     assert!(mri.exists(), "{} is missing: set FRAMELESS_DATA to the folder with the test volumes", mri.display());
     let out = std::env::temp_dir().join(format!("frameless-bench-mri-{}", std::process::id()));
-    let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
-        .args(["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()])
-        .env("FRAMELESS_VALIDATION", "1")
-        .output()
-        .unwrap();
+    let output = bench(&["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
@@ -100,11 +109,7 @@ fn bad_bench_arguments_are_refused() {
 #[test]
 fn only_runs_the_named_experiments() {
     let out = std::env::temp_dir().join(format!("frameless-bench-only-{}", std::process::id()));
-    let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
-        .args(["bench", "--only", "ratios,adaptation", "--volumes", "bucky", "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()])
-        .env("FRAMELESS_VALIDATION", "1")
-        .output()
-        .unwrap();
+    let output = bench(&["bench", "--only", "ratios,adaptation", "--volumes", "bucky", "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
     // stderr is not a terminal: the progress is a line a percent, ending at 100%.
