@@ -6,6 +6,11 @@
 // Big tiles are estimated from every stride-th pixel, the phase rotating each iteration.
 // Writes the sort keys (order-preserving bits of the score) and values (leaf positions).
 // The order of the sort input rotates each iteration; see `tie_rotation`.
+// With TEMPORAL (beyond the thesis, after Dayal et al.'s temporal gradients) the score adds
+// push.temporal x the mean squared temporal gradient g_t of the evaluated pixels (from the
+// `gradients` stage: the luminance change per iteration at each pixel's newest sample) to
+// the variance before weighting, so that tiles whose content changes, the band a moving
+// silhouette sweeps over among them, keep samples even where the image is flat.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
@@ -17,6 +22,13 @@ layout(local_size_x = ASSESS_GROUP) in;
 
 // 0: plain variance, 1: weighted by tile area (thesis 3.2.2), 2: weighted except miss leaves (3.3.3).
 layout(constant_id = 0) const uint SCORE_MODE = 1u;
+layout(constant_id = 1) const bool TEMPORAL = false;
+
+// Mirrors `frameless::gradients::PixelGradient`: g = (g_x, g_y, g_t, luminance).
+struct PixelGradient {
+    vec4 g;
+    uvec4 history;
+};
 
 layout(std430, set = 0, binding = 0) readonly buffer Nodes { TreeNode nodes[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Leaves { uint leaves[]; };
@@ -25,6 +37,7 @@ layout(std430, set = 0, binding = 3) readonly buffer Image { vec4 image[]; };
 layout(std430, set = 0, binding = 4) writeonly buffer LeafScore { float leaf_score[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Keys { uint keys[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Values { uint values[]; };
+layout(std430, set = 0, binding = 7) readonly buffer Gradients { PixelGradient gradients[]; };
 
 layout(push_constant) uniform Push {
     uint leaf_count;
@@ -32,6 +45,7 @@ layout(push_constant) uniform Push {
     uint iteration;
     uint budget;      // most pixels evaluated per leaf and iteration; 0 = all
     uint rotation;    // leaf position p goes to sort input (p + rotation) % leaf_count
+    float temporal;   // weight of the temporal term (read only with TEMPORAL)
 } push;
 
 shared vec4 partial_sum[ASSESS_MAX_SUBGROUPS];
@@ -55,6 +69,7 @@ void main() {
         vec3 pivot = image[pivot_index].rgb;
         vec3 sum = vec3(0.0);
         vec3 square = vec3(0.0);
+        float change = 0.0;
         for (uint k = tid; k < evaluated; k += ASSESS_GROUP) {
             uint linear = k * stride + phase;
             uint x = node.bounds.x + linear % w;
@@ -62,25 +77,31 @@ void main() {
             vec3 d = image[y * push.width + x].rgb - pivot;
             sum += d;
             square += d * d;
+            if (TEMPORAL) {
+                float gt = gradients[y * push.width + x].g.z;
+                change += gt * gt;
+            }
         }
         sum = subgroupAdd(sum);
         square = subgroupAdd(square);
+        if (TEMPORAL) change = subgroupAdd(change);
         if (subgroupElect()) {
             partial_sum[gl_SubgroupID] = vec4(sum, 0.0);
-            partial_square[gl_SubgroupID] = vec4(square, 0.0);
+            partial_square[gl_SubgroupID] = vec4(square, change);
         }
         barrier();
         if (tid == 0u) {
             vec3 total_sum = vec3(0.0);
-            vec3 total_square = vec3(0.0);
+            vec4 total_square = vec4(0.0);
             for (uint sg = 0u; sg < gl_NumSubgroups; ++sg) {
                 total_sum += partial_sum[sg].xyz;
-                total_square += partial_square[sg].xyz;
+                total_square += partial_square[sg];
             }
             float n = float(max(evaluated, 1u));
             vec3 mean = total_sum / n;
-            vec3 variance = max(total_square / n - mean * mean, vec3(0.0));
+            vec3 variance = max(total_square.xyz / n - mean * mean, vec3(0.0));
             float score = variance.r + variance.g + variance.b;
+            if (TEMPORAL) score += push.temporal * (total_square.w / n);
             bool weighted = SCORE_MODE == 1u || (SCORE_MODE == 2u && leaf_state[position] != LEAF_MISS);
             if (weighted) score *= float(area);
             leaf_score[position] = score;

@@ -1,5 +1,6 @@
 //! The `assess` stage: per-leaf luminance variance of the reconstructed image, written as
-//! sort keys. CPU reference: `reference::tree::assess`.
+//! sort keys; with a temporal weight, plus the leaf's mean squared temporal gradient from the
+//! `gradients` stage. CPU reference: `reference::tree::assess`.
 
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
@@ -18,27 +19,31 @@ pub fn tie_rotation(iteration: u32, leaf_count: u32) -> u32 {
 pub struct Assess {
     kernel: Kernel,
     pub mode: ScoreMode,
+    /// Weight of the temporal term; 0: not compiled in (`TEMPORAL` off).
+    pub temporal: f32,
 }
 
 impl Assess {
-    pub fn new(ctx: &Context, mode: ScoreMode) -> Result<Assess, GpuError> {
+    pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32) -> Result<Assess, GpuError> {
         let kernel = Kernel::new(
             ctx,
             &KernelDesc {
                 name: "assess",
                 spirv: shaders::ASSESS,
-                bindings: &[BindingKind::StorageBuffer; 7],
-                push_constant_bytes: 20,
-                spec_constants: &[SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 }],
+                bindings: &[BindingKind::StorageBuffer; 8],
+                push_constant_bytes: 24,
+                spec_constants: &[SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 }, SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0)],
             },
         )?;
-        Ok(Assess { kernel, mode })
+        Ok(Assess { kernel, mode, temporal })
     }
 
-    /// Scores every leaf from `image` (newest colour per pixel, `width` wide); at most
-    /// `budget` pixels per leaf (0: all), the subsample's phase following `iteration`.
-    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, width: u32, iteration: u32, budget: u32, keys: &'a SortBuffers) {
-        let push = [tree.leaf_count, width, iteration, budget, tie_rotation(iteration, tree.leaf_count)];
+    /// Scores every leaf from `image` (newest colour per pixel, `width` wide) and, with a
+    /// temporal weight, `gradients` (one `PixelGradient` a pixel; any buffer otherwise); at
+    /// most `budget` pixels per leaf (0: all), the subsample's phase following `iteration`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, gradients: &'a Buffer, width: u32, iteration: u32, budget: u32, keys: &'a SortBuffers) {
+        let words = [tree.leaf_count, width, iteration, budget, tie_rotation(iteration, tree.leaf_count), self.temporal.to_bits()];
         let bindings = [
             Binding::Buffer(&tree.nodes),
             Binding::Buffer(&tree.leaves),
@@ -47,9 +52,10 @@ impl Assess {
             Binding::Buffer(&tree.leaf_score),
             Binding::Buffer(&keys.keys),
             Binding::Buffer(&keys.values),
+            Binding::Buffer(gradients),
         ];
         let groups = tree.leaf_count.min(MAX_GROUPS);
-        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [groups * 64, 1, 1]);
+        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&words), [groups * 64, 1, 1]);
         recorder.barrier_compute_to_compute();
     }
 }

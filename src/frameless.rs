@@ -43,6 +43,10 @@ pub struct FramelessSettings {
     pub hit_states: HitStates,
     /// Most pixels `assess` evaluates per leaf and iteration (0: all).
     pub assess_budget: u32,
+    /// Weight of the temporal term of the tile score (the leaf's mean squared temporal
+    /// gradient, added to its variance; beyond the thesis); 0: off, neither compiled in nor
+    /// the `gradients` stage dispatched for it.
+    pub temporal: f32,
     /// Size limits and operations per iteration; derived from the budget when `None`.
     pub limits: Option<TreeLimits>,
     /// The `gradients` stage (only filters that read gradients need it).
@@ -77,6 +81,7 @@ impl Default for FramelessSettings {
             score: ScoreMode::WeightedHitCheck,
             hit_states: HitStates::PerView,
             assess_budget: 1024,
+            temporal: 0.0,
             limits: None,
             gradients: false,
             sample_counts: false,
@@ -126,6 +131,12 @@ impl FramelessSettings {
         if !(1..=65536).contains(&self.leaves) {
             return bad("sampler.leaves", format!("{} leaves: use 1 ..= 65536", self.leaves));
         }
+        if !(self.temporal.is_finite() && (0.0..=1e6).contains(&self.temporal)) {
+            return bad("sampler.temporal", format!("temporal weight {}: use 0 (off) ..= 1e6", self.temporal));
+        }
+        if self.temporal > 0.0 && !self.uses_tree() {
+            return bad("sampler.temporal", "the temporal term scores the 2-d tree's tiles, which random sampling does not keep: use tiles or coherent".into());
+        }
         self.reconstruction.filter.validate()?;
         if self.reconstruction.needs_tree() && !self.uses_tree() {
             return bad("filter.name", format!("filter {} reads the 2-d tree, which random sampling does not keep: use tiles or coherent", self.reconstruction.name()));
@@ -133,9 +144,9 @@ impl FramelessSettings {
         Ok(())
     }
 
-    /// The `gradients` stage: asked for, or read by the filter.
+    /// The `gradients` stage: asked for, or read by the filter or the temporal score.
     pub fn wants_gradients(&self) -> bool {
-        self.gradients || self.reconstruction.filter.needs_gradients()
+        self.gradients || self.reconstruction.filter.needs_gradients() || self.temporal > 0.0
     }
 
     /// Per-leaf sample counts: asked for, or read by the filter (tree distributions only).
@@ -214,7 +225,7 @@ impl FramelessRenderer {
             sample: Sample::new(ctx, variant)?,
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
-            assess: Assess::new(ctx, settings.score)?,
+            assess: Assess::new(ctx, settings.score, settings.temporal)?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
@@ -268,7 +279,7 @@ impl FramelessRenderer {
             r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, &self.image, frame));
         }
         if uses_tree {
-            r.scope("assess", |r| self.assess.record(r, &self.tree, &self.image, width, iteration, s.assess_budget, &self.sort_buffers));
+            r.scope("assess", |r| self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers));
             r.scope("sort", |r| self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto));
             r.scope("condition", |r| self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits));
             r.scope("split_merge", |r| self.split_merge.record(r, &self.tree));

@@ -1,8 +1,9 @@
 //! Scenes (plain data): what a run renders and which effects it asks for, from a TOML file
 //! and/or command-line flags, and the camera paths that move the view between iterations.
 //! Only what a scene names is compiled in and dispatched: shading, jitter, the deep-buffer
-//! ring (depth > 1), gradients (Dayal's filter), hit feedback (hit-check score or hit filter),
-//! per-leaf sample counts (adaptive filters), the hit filter kernel.
+//! ring (depth > 1), gradients (Dayal's filter or the temporal score), the temporal term of
+//! `assess`, hit feedback (hit-check score or hit filter), per-leaf sample counts (adaptive
+//! filters), the hit filter kernel.
 
 use std::path::Path;
 
@@ -248,6 +249,8 @@ pub struct SamplerSection {
     pub jitter_pattern: String,
     pub seed: u32,
     pub assess_budget: u32,
+    /// Weight of the temporal term of the tile score (0: off).
+    pub temporal: f32,
     /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256.
     pub workgroup: u32,
     /// Deep-buffer colours as f16 instead of f32.
@@ -273,6 +276,7 @@ impl Default for SamplerSection {
             jitter_pattern: "random".into(),
             seed: 0,
             assess_budget: f.assess_budget,
+            temporal: f.temporal,
             workgroup: f.workgroup,
             half_colour: f.half_colour,
             subgroup_size: 0,
@@ -428,6 +432,7 @@ impl Scene {
             score,
             hit_states,
             assess_budget: s.assess_budget,
+            temporal: s.temporal,
             workgroup: s.workgroup,
             half_colour: s.half_colour,
             subgroup_size: (s.subgroup_size > 0).then_some(s.subgroup_size),

@@ -52,6 +52,12 @@ fn a_scene_compiles_in_only_the_effects_it_names() {
     let mut variance = Scene::default();
     variance.sampler.score = "variance".into();
     assert!(!variance.resolve().unwrap().settings.wants_hit_feedback());
+    // The temporal score needs the gradients stage, and only it.
+    let mut temporal = Scene::default();
+    temporal.sampler.temporal = 2.0;
+    let temporal = temporal.resolve().unwrap().settings;
+    assert!(temporal.wants_gradients() && !temporal.wants_sample_counts());
+    assert_eq!(temporal.stages(), ["sample", "gradients", "reconstruct", "assess", "sort", "condition", "split_merge"]);
 }
 
 #[test]
@@ -63,6 +69,8 @@ fn bad_keys_are_named() {
         ("[camera]\neye = [0.0, 0.0, 1.0]\n", "camera.target"),
         ("[sampler]\nmin_area = 0\n", "sampler.min_area"),
         ("[sampler]\nhit_states = \"forever\"\n", "sampler.hit_states"),
+        ("[sampler]\ntemporal = -1.0\n", "sampler.temporal"),
+        ("[sampler]\ndistribution = \"random\"\ntemporal = 1.0\n", "sampler.temporal"),
         ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.0\n", "filter.gauss_sigma"),
         ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.001\n", "filter.gauss_sigma"),
         ("[raycast]\nert = 1.5\n", "raycast.ert"),

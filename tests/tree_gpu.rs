@@ -8,6 +8,7 @@ use common::{assert_validation_clean, gpu};
 use frameless::assess::{tie_rotation, Assess};
 use frameless::condition::Condition;
 use frameless::gpu::{Buffer, Context, Recorder};
+use frameless::gradients::PixelGradient;
 use frameless::reference::tree::{self as reference, keys_of};
 use frameless::sort::{RadixSort, SortBuffers, SortPath};
 use frameless::split_merge::SplitMerge;
@@ -113,13 +114,16 @@ fn gpu_tree_update_reproduces_the_cpu_reference_exactly() {
     assert_validation_clean(ctx);
 }
 
-fn assess_on_gpu(ctx: &Context, tree: &Tree, image: &[[f32; 4]], iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f32> {
+fn assess_on_gpu(ctx: &Context, tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient], f32)>, iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f32> {
     let buffers = TreeBuffers::new(ctx, tree).unwrap();
     let sort = SortBuffers::new(ctx, "assess_test", tree.leaves.len() as u32).unwrap();
     let image_buffer = Buffer::with_data(ctx, "assess_test.image", bytemuck::cast_slice(image)).unwrap();
-    let assess = Assess::new(ctx, mode).unwrap();
+    let placeholder = [PixelGradient::default()];
+    let (records, weight) = temporal.unwrap_or((&placeholder, 0.0));
+    let gradient_buffer = Buffer::with_data(ctx, "assess_test.gradients", bytemuck::cast_slice(records)).unwrap();
+    let assess = Assess::new(ctx, mode, weight).unwrap();
     let mut recorder = Recorder::new(ctx, "assess test").unwrap();
-    recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, tree.width, iteration, budget, &sort));
+    recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradient_buffer, tree.width, iteration, budget, &sort));
     recorder.submit().unwrap();
     let scores: Vec<f32> = bytemuck::pod_collect_to_vec(&buffers.leaf_score.download(ctx).unwrap()[..tree.leaves.len() * 4]);
     let keys: Vec<u32> = bytemuck::pod_collect_to_vec(&sort.keys.download(ctx).unwrap()[..tree.leaves.len() * 4]);
@@ -146,18 +150,36 @@ fn assess_matches_the_f64_reference() {
     for (i, state) in tree.leaf_state.iter_mut().enumerate() {
         *state = [LEAF_MISS, LEAF_HIT, 0][i % 3];
     }
+    // Temporal gradients: zero in most of the image, large along a band (a silhouette that
+    // moved), small noise elsewhere; records without a sample keep g_t = 0.
+    let gradients: Vec<PixelGradient> = (0..width * height)
+        .map(|i| {
+            let (x, y) = (i % width, i / width);
+            let band = (x as i32 - y as i32 - 30).abs() < 6;
+            let gt = if band { 0.4 + 0.1 * rng.unit() } else if i % 7 == 0 { 0.01 * rng.unit() } else { 0.0 };
+            PixelGradient { g: [0.0, 0.0, gt, 0.5], history: [3, u32::from(gt > 0.0), 0, 0] }
+        })
+        .collect();
     // Relative 1e-4 of the score plus 1e-6 per pixel of the tile: f32 sums of up to 300 terms.
     for mode in [ScoreMode::Variance, ScoreMode::Weighted, ScoreMode::WeightedHitCheck] {
         for (iteration, budget) in [(0, 0), (5, 64), (6, 64), (11, 17)] {
-            let gpu_scores = assess_on_gpu(ctx, &tree, &image, iteration, budget, mode);
-            let expected = reference::assess(&tree, &image, iteration, budget, mode);
-            for (position, (&g, &e)) in gpu_scores.iter().zip(&expected).enumerate() {
-                let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
-                let bound = 1e-4 * e.abs() + 1e-6 * tile;
-                assert!(g.is_finite() && (g as f64 - e).abs() <= bound, "{mode:?} budget {budget} leaf {position}: GPU {g} vs {e} (bound {bound:e})");
+            for weight in [0.0, 0.5, 4.0] {
+                let temporal = (weight > 0.0).then_some((gradients.as_slice(), weight));
+                let gpu_scores = assess_on_gpu(ctx, &tree, &image, temporal, iteration, budget, mode);
+                let expected = reference::assess(&tree, &image, temporal, iteration, budget, mode);
+                for (position, (&g, &e)) in gpu_scores.iter().zip(&expected).enumerate() {
+                    let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
+                    let bound = 1e-4 * e.abs() + 1e-6 * tile;
+                    assert!(g.is_finite() && (g as f64 - e).abs() <= bound, "{mode:?} budget {budget} weight {weight} leaf {position}: GPU {g} vs {e} (bound {bound:e})");
+                }
             }
         }
     }
+    // The term is there: the band's leaves score higher with it than without.
+    let without = reference::assess(&tree, &image, None, 0, 0, ScoreMode::Weighted);
+    let with = reference::assess(&tree, &image, Some((&gradients, 4.0)), 0, 0, ScoreMode::Weighted);
+    let raised = with.iter().zip(&without).filter(|(w, o)| *w > &(**o * 1.5 + 1e-9)).count();
+    assert!(raised > 0 && with.iter().zip(&without).all(|(w, o)| w >= o), "the temporal term raised {raised} leaves");
     assert_validation_clean(ctx);
 }
 
@@ -173,8 +195,8 @@ fn assess_is_stable_where_the_naive_formula_cancels() {
         })
         .collect();
     let tree = Tree::build(width, height, 1).unwrap();
-    let gpu_score = assess_on_gpu(ctx, &tree, &image, 0, 0, ScoreMode::Variance)[0] as f64;
-    let expected = reference::assess(&tree, &image, 0, 0, ScoreMode::Variance)[0];
+    let gpu_score = assess_on_gpu(ctx, &tree, &image, None, 0, 0, ScoreMode::Variance)[0] as f64;
+    let expected = reference::assess(&tree, &image, None, 0, 0, ScoreMode::Variance)[0];
     // Exact two-pass variance of the same f32 values, for the bound.
     let n = image.len() as f64;
     let mean = image.iter().map(|p| p[0] as f64).sum::<f64>() / n;

@@ -2,11 +2,13 @@
 //! (`sort` -> `condition` -> `split_merge`), which must reproduce the GPU's tree exactly.
 
 use super::sort::{ordered_key, sort_pairs};
+use crate::gradients::PixelGradient;
 use crate::tree::{area, split_bounds, ScoreMode, Tree, TreeLimits, LEAF_MISS, LEAF_UNDEFINED, NONE};
 use crate::types::TreeNode;
 
-/// Score of every leaf position, as `assess.comp` computes it, in f64.
-pub fn assess(tree: &Tree, image: &[[f32; 4]], iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f64> {
+/// Score of every leaf position, as `assess.comp` computes it, in f64; `temporal` = (the
+/// `gradients` stage's records, the weight of the mean squared temporal gradient).
+pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient], f32)>, iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f64> {
     tree.leaves
         .iter()
         .enumerate()
@@ -17,17 +19,19 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], iteration: u32, budget: u32, mode
             let stride = if budget == 0 || tile <= budget { 1 } else { tile.div_ceil(budget) };
             let phase = iteration % stride;
             // Two passes in f64: the mean, then the squared deviations.
-            let pixels: Vec<[f32; 4]> = (phase..tile)
-                .step_by(stride as usize)
-                .map(|linear| image[((b[1] + linear / w) * tree.width + b[0] + linear % w) as usize])
-                .collect();
+            let indices: Vec<usize> = (phase..tile).step_by(stride as usize).map(|linear| ((b[1] + linear / w) * tree.width + b[0] + linear % w) as usize).collect();
+            let pixels: Vec<[f32; 4]> = indices.iter().map(|&i| image[i]).collect();
             let n = pixels.len().max(1) as f64;
-            let variance: f64 = (0..3)
+            let mut variance: f64 = (0..3)
                 .map(|ch| {
                     let mean = pixels.iter().map(|p| p[ch] as f64).sum::<f64>() / n;
                     pixels.iter().map(|p| (p[ch] as f64 - mean).powi(2)).sum::<f64>() / n
                 })
                 .sum();
+            if let Some((gradients, weight)) = temporal.filter(|(_, weight)| *weight > 0.0) {
+                let change: f64 = indices.iter().map(|&i| (gradients[i].g[2] as f64).powi(2)).sum();
+                variance += weight as f64 * change / n;
+            }
             let weighted = match mode {
                 ScoreMode::Variance => false,
                 ScoreMode::Weighted => true,
