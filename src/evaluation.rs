@@ -184,6 +184,7 @@ pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, Fra
         ("SIMD utilisation counting", "sample", FramelessSettings { coherence: true, ..base.clone() }),
         ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
+        ("temporal score term (weight 8; needs gradients)", "assess", FramelessSettings { temporal: 8.0, ..base.clone() }),
     ]
 }
 
@@ -455,6 +456,9 @@ fn phases(s: &Setup, out: &mut Output) -> Result<(), Error> {
     Ok(())
 }
 
+/// Weights of the temporal score term the quality experiment runs (with the raw filter).
+pub const QUALITY_TEMPORAL: [f32; 2] = [32.0, 256.0];
+
 /// 5.1.3: samples against sampling time at several ratios (Table 5.4).
 fn ratios(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let (spec, volume) = s.first();
@@ -655,12 +659,14 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    // The filters with per-view hit states (the default), and the hit filter with the
-    // thesis' sticky ones for comparison.
-    let configurations: Vec<(String, Reconstruction, HitStates)> = quality_filters
+    // The filters with per-view hit states (the default), the hit filter with the thesis'
+    // sticky ones for comparison, and raw with the temporal term in the tile score.
+    let raw = Reconstruction { filter: Filter::Raw, hit: false };
+    let configurations: Vec<(String, Reconstruction, HitStates, f32)> = quality_filters
         .iter()
-        .map(|r| (r.name(), *r, HitStates::PerView))
-        .chain(std::iter::once(("raw+hit (sticky hit states)".to_string(), Reconstruction { filter: Filter::Raw, hit: true }, HitStates::Sticky)))
+        .map(|r| (r.name(), *r, HitStates::PerView, 0.0))
+        .chain(std::iter::once(("raw+hit (sticky hit states)".to_string(), Reconstruction { filter: Filter::Raw, hit: true }, HitStates::Sticky, 0.0)))
+        .chain(QUALITY_TEMPORAL.iter().map(|&t| (format!("raw, temporal score {t}"), raw, HitStates::PerView, t)))
         .collect();
     // A slow rotation, a slow shift, and a fast motion: a jump by a fifth of the volume's size
     // a third of the way through.
@@ -687,8 +693,8 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         // Every filter at the default sample ratio, and at a quarter of the pixels.
         let mut labels = Vec::new();
         for ratio in [base.ratio, 0.25] {
-            for (name, reconstruction, hit_states) in &configurations {
-                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { reconstruction: *reconstruction, hit_states: *hit_states, depth: 4, ratio, ..base.clone() })?);
+            for (name, reconstruction, hit_states, temporal) in &configurations {
+                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { reconstruction: *reconstruction, hit_states: *hit_states, temporal: *temporal, depth: 4, ratio, ..base.clone() })?);
                 labels.push((name.clone(), ratio));
             }
         }
