@@ -783,12 +783,14 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
     let (spec, volume) = s.first();
     use crate::tree::ScoreMode;
-    // Each score with per-view hit states, and the hit-check score with the thesis' sticky ones.
+    // Each score with per-view hit states, the hit-check score with the thesis' sticky ones,
+    // and with the temporal term.
     let scores = [
-        ("variance", ScoreMode::Variance, HitStates::PerView),
-        ("weighted", ScoreMode::Weighted, HitStates::PerView),
-        ("weighted_hit", ScoreMode::WeightedHitCheck, HitStates::PerView),
-        ("weighted_hit (sticky hit states)", ScoreMode::WeightedHitCheck, HitStates::Sticky),
+        ("variance", ScoreMode::Variance, HitStates::PerView, 0.0),
+        ("weighted", ScoreMode::Weighted, HitStates::PerView, 0.0),
+        ("weighted_hit", ScoreMode::WeightedHitCheck, HitStates::PerView, 0.0),
+        ("weighted_hit (sticky hit states)", ScoreMode::WeightedHitCheck, HitStates::Sticky, 0.0),
+        ("weighted_hit + temporal 32", ScoreMode::WeightedHitCheck, HitStates::PerView, 32.0),
     ];
     let duration = 20;
     let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at), plan.shift_at), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration), plan.shift_at + duration)];
@@ -801,8 +803,8 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
     for (name, motion, end) in motions {
         let mut renderers = Vec::new();
-        for (_, score, hit_states) in scores {
-            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { score, hit_states, ..base.clone() })?);
+        for (_, score, hit_states, temporal) in scores {
+            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { score, hit_states, temporal, ..base.clone() })?);
         }
         let mut areas = vec![Vec::new(); scores.len()];
         // The framed image of the current camera, rendered again only when the camera moves.
@@ -821,7 +823,7 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
             }
             out.progress.tick();
         }
-        for (k, (score, _, _)) in scores.iter().enumerate() {
+        for (k, (score, _, _, _)) in scores.iter().enumerate() {
             let before = areas[k][(plan.shift_at - 10) as usize..plan.shift_at as usize].iter().sum::<f64>() / 10.0;
             let after = areas[k][end as usize];
             let adapted = (end as usize..areas[k].len()).find(|&i| areas[k][i] <= 1.1 * before).map(|i| (i - end as usize).to_string()).unwrap_or_else(|| format!("not within {}", areas[k].len() - end as usize));
