@@ -49,6 +49,7 @@ layout(push_constant) uniform Push {
 } push;
 
 shared vec4 partial_sum[ASSESS_MAX_SUBGROUPS];
+// Per subgroup: the squared differences (xyz) and, with TEMPORAL, the sum of g_t^2 (w).
 shared vec4 partial_square[ASSESS_MAX_SUBGROUPS];
 
 uint ordered_key(float value) {

@@ -22,25 +22,26 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
             let indices: Vec<usize> = (phase..tile).step_by(stride as usize).map(|linear| ((b[1] + linear / w) * tree.width + b[0] + linear % w) as usize).collect();
             let pixels: Vec<[f32; 4]> = indices.iter().map(|&i| image[i]).collect();
             let n = pixels.len().max(1) as f64;
-            let mut variance: f64 = (0..3)
+            let variance: f64 = (0..3)
                 .map(|ch| {
                     let mean = pixels.iter().map(|p| p[ch] as f64).sum::<f64>() / n;
                     pixels.iter().map(|p| (p[ch] as f64 - mean).powi(2)).sum::<f64>() / n
                 })
                 .sum();
-            if let Some((gradients, weight)) = temporal.filter(|(_, weight)| *weight > 0.0) {
-                let change: f64 = indices.iter().map(|&i| (gradients[i].g[2] as f64).powi(2)).sum();
-                variance += weight as f64 * change / n;
-            }
+            let change = match temporal {
+                Some((gradients, weight)) if weight > 0.0 => weight as f64 * indices.iter().map(|&i| (gradients[i].g[2] as f64).powi(2)).sum::<f64>() / n,
+                _ => 0.0,
+            };
+            let score = variance + change;
             let weighted = match mode {
                 ScoreMode::Variance => false,
                 ScoreMode::Weighted => true,
                 ScoreMode::WeightedHitCheck => tree.leaf_state[position] != LEAF_MISS,
             };
             if weighted {
-                variance * tile as f64
+                score * tile as f64
             } else {
-                variance
+                score
             }
         })
         .collect()
