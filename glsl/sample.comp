@@ -23,6 +23,9 @@ layout(constant_id = 8) const uint JITTER_PATTERN = 0u;
 layout(constant_id = 9) const bool COHERENCE = false;
 // Deep-buffer colours as f16 instead of f32.
 layout(constant_id = 10) const bool HALF_COLOUR = false;
+// Hit feedback: a ray hits when it meets visible matter (accumulated opacity above 0), not
+// just the volume's box.
+layout(constant_id = 11) const bool HIT_MATTER = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -178,6 +181,7 @@ void main() {
         store_colour(layer * pixels + pixel, colour);
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
         if (HIT_FEEDBACK && leaf_position != NONE) {
+            if (HIT_MATTER) hit = colour.a > 0.0;
             atomicMax(leaf_state[leaf_position], hit ? LEAF_HIT : LEAF_MISS);
         }
     }

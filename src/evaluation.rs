@@ -18,7 +18,7 @@ use crate::render::FramedRenderer;
 use crate::sample::{CoherenceStats, Distribution, UTILISATION_BINS};
 use crate::scene::Motion;
 use crate::stats::Summary;
-use crate::tree::HitStates;
+use crate::tree::{HitStates, HitTest};
 use crate::transfer::TransferFunction;
 use crate::volume::{Volume, VolumeSpec};
 use crate::Error;
@@ -659,14 +659,19 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
-    // The filters with per-view hit states (the default), the hit filter with the thesis'
-    // sticky ones for comparison, and raw with the temporal term in the tile score.
+    // The filters with per-view hit states and the box hit test (the defaults), the hit
+    // filter with the thesis' sticky states and with the matter test for comparison, and raw
+    // with the temporal term in the tile score.
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
-    let configurations: Vec<(String, Reconstruction, HitStates, f32)> = quality_filters
+    let raw_hit = Reconstruction { filter: Filter::Raw, hit: true };
+    let configurations: Vec<(String, FramelessSettings)> = quality_filters
         .iter()
-        .map(|r| (r.name(), *r, HitStates::PerView, 0.0))
-        .chain(std::iter::once(("raw+hit (sticky hit states)".to_string(), Reconstruction { filter: Filter::Raw, hit: true }, HitStates::Sticky, 0.0)))
-        .chain(QUALITY_TEMPORAL.iter().map(|&t| (format!("raw, temporal score {t}"), raw, HitStates::PerView, t)))
+        .map(|&reconstruction| (reconstruction.name(), FramelessSettings { reconstruction, ..base.clone() }))
+        .chain([
+            ("raw+hit (sticky hit states)".to_string(), FramelessSettings { reconstruction: raw_hit, hit_states: HitStates::Sticky, ..base.clone() }),
+            ("raw+hit (matter hit test)".to_string(), FramelessSettings { reconstruction: raw_hit, hit_test: HitTest::Matter, ..base.clone() }),
+        ])
+        .chain(QUALITY_TEMPORAL.iter().map(|&temporal| (format!("raw, temporal score {temporal}"), FramelessSettings { reconstruction: raw, temporal, ..base.clone() })))
         .collect();
     // A slow rotation, a slow shift, and a fast motion: a jump by a fifth of the volume's size
     // a third of the way through.
@@ -693,8 +698,8 @@ fn quality_over_time(s: &Setup, out: &mut Output) -> Result<(), Error> {
         // Every filter at the default sample ratio, and at a quarter of the pixels.
         let mut labels = Vec::new();
         for ratio in [base.ratio, 0.25] {
-            for (name, reconstruction, hit_states, temporal) in &configurations {
-                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { reconstruction: *reconstruction, hit_states: *hit_states, temporal: *temporal, depth: 4, ratio, ..base.clone() })?);
+            for (name, settings) in &configurations {
+                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { depth: 4, ratio, ..settings.clone() })?);
                 labels.push((name.clone(), ratio));
             }
         }
@@ -783,14 +788,16 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
     let (spec, volume) = s.first();
     use crate::tree::ScoreMode;
-    // Each score with per-view hit states, the hit-check score with the thesis' sticky ones,
-    // and with the temporal term.
+    // Each score with per-view hit states and the box hit test, the hit-check score with the
+    // thesis' sticky states, with the matter test, and with the temporal term.
+    let hit_check = ScoreMode::WeightedHitCheck;
     let scores = [
-        ("variance", ScoreMode::Variance, HitStates::PerView, 0.0),
-        ("weighted", ScoreMode::Weighted, HitStates::PerView, 0.0),
-        ("weighted_hit", ScoreMode::WeightedHitCheck, HitStates::PerView, 0.0),
-        ("weighted_hit (sticky hit states)", ScoreMode::WeightedHitCheck, HitStates::Sticky, 0.0),
-        ("weighted_hit + temporal 32", ScoreMode::WeightedHitCheck, HitStates::PerView, 32.0),
+        ("variance", FramelessSettings { score: ScoreMode::Variance, ..base.clone() }),
+        ("weighted", FramelessSettings { score: ScoreMode::Weighted, ..base.clone() }),
+        ("weighted_hit", FramelessSettings { score: hit_check, ..base.clone() }),
+        ("weighted_hit (sticky hit states)", FramelessSettings { score: hit_check, hit_states: HitStates::Sticky, ..base.clone() }),
+        ("weighted_hit (matter hit test)", FramelessSettings { score: hit_check, hit_test: HitTest::Matter, ..base.clone() }),
+        ("weighted_hit + temporal 32", FramelessSettings { score: hit_check, temporal: 32.0, ..base.clone() }),
     ];
     let duration = 20;
     let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at), plan.shift_at), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration), plan.shift_at + duration)];
@@ -803,8 +810,8 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
     for (name, motion, end) in motions {
         let mut renderers = Vec::new();
-        for (_, score, hit_states, temporal) in scores {
-            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { score, hit_states, temporal, ..base.clone() })?);
+        for (_, settings) in &scores {
+            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);
         }
         let mut areas = vec![Vec::new(); scores.len()];
         // The framed image of the current camera, rendered again only when the camera moves.
@@ -823,7 +830,7 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
             }
             out.progress.tick();
         }
-        for (k, (score, _, _, _)) in scores.iter().enumerate() {
+        for (k, (score, _)) in scores.iter().enumerate() {
             let before = areas[k][(plan.shift_at - 10) as usize..plan.shift_at as usize].iter().sum::<f64>() / 10.0;
             let after = areas[k][end as usize];
             let adapted = (end as usize..areas[k].len()).find(|&i| areas[k][i] <= 1.1 * before).map(|i| (i - end as usize).to_string()).unwrap_or_else(|| format!("not within {}", areas[k].len() - end as usize));

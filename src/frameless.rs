@@ -20,7 +20,7 @@ use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleB
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
-use crate::tree::{HitStates, ScoreMode, Tree, TreeBuffers, TreeLimits};
+use crate::tree::{HitStates, HitTest, ScoreMode, Tree, TreeBuffers, TreeLimits};
 use crate::volume::Volume;
 use crate::{Error, SettingError};
 
@@ -41,6 +41,8 @@ pub struct FramelessSettings {
     pub score: ScoreMode,
     /// How long the leaves' hit states hold (for the hit-check score and the hit filter).
     pub hit_states: HitStates,
+    /// What makes a ray a hit for those states: the volume's box (the thesis') or matter.
+    pub hit_test: HitTest,
     /// Most pixels `assess` evaluates per leaf and iteration (0: all).
     pub assess_budget: u32,
     /// Weight of the temporal term of the tile score (the leaf's mean squared temporal
@@ -80,6 +82,7 @@ impl Default for FramelessSettings {
             jitter_pattern: JitterPattern::Random,
             score: ScoreMode::WeightedHitCheck,
             hit_states: HitStates::PerView,
+            hit_test: HitTest::Box,
             assess_budget: 1024,
             temporal: 0.0,
             limits: None,
@@ -212,6 +215,7 @@ impl FramelessRenderer {
             distribution: settings.distribution,
             depth: settings.depth,
             hit_feedback: settings.wants_hit_feedback(),
+            hit_test: settings.hit_test,
             sample_counts: settings.wants_sample_counts(),
             jitter_pattern: settings.jitter_pattern,
             coherence: settings.coherence,

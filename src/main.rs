@@ -156,6 +156,11 @@ struct SamplerArgs {
     /// (until the leaf is split or merged, as in the thesis) [default: per_view].
     #[arg(long)]
     hit_states: Option<String>,
+    /// What makes a ray a hit for the leaf hit states: box (it meets the volume's bounding
+    /// box, as in the thesis) or matter (it meets something the transfer function makes
+    /// visible, so empty space inside the box counts as a miss) [default: box].
+    #[arg(long)]
+    hit_test: Option<String>,
     /// Weight of the temporal term of the tile score: the leaf's mean squared temporal
     /// gradient (luminance change per iteration) added to its variance, so that tiles whose
     /// content changes keep samples (beyond the thesis); 0 is off [default: 0].
@@ -334,6 +339,7 @@ fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&Run
         set(&mut scene.sampler.depth, &r.depth);
         set(&mut scene.sampler.score, &r.score);
         set(&mut scene.sampler.hit_states, &r.hit_states);
+        set(&mut scene.sampler.hit_test, &r.hit_test);
         set(&mut scene.sampler.temporal, &r.temporal);
         set(&mut scene.sampler.jitter_pattern, &r.jitter_pattern);
         set(&mut scene.sampler.seed, &r.seed);

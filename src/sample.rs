@@ -62,6 +62,8 @@ pub struct SampleVariant {
     pub distribution: Distribution,
     pub depth: u32,
     pub hit_feedback: bool,
+    /// What counts as a hit in that feedback (compiled in only with it).
+    pub hit_test: crate::tree::HitTest,
     pub sample_counts: bool,
     pub jitter_pattern: JitterPattern,
     /// Count SIMD utilisation (per-subgroup sums and maxima of ray steps).
@@ -177,6 +179,7 @@ impl Sample {
                     SpecConstant { id: 8, value: /* JITTER_PATTERN= */ variant.jitter_pattern as u32 },
                     SpecConstant::bool(9, /* COHERENCE= */ variant.coherence),
                     SpecConstant::bool(10, /* HALF_COLOUR= */ variant.half_colour),
+                    SpecConstant::bool(11, /* HIT_MATTER= */ variant.hit_feedback && variant.hit_test == crate::tree::HitTest::Matter),
                 ],
             };
         let kernel = match variant.subgroup_size {

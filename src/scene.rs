@@ -15,7 +15,7 @@ use crate::frameless::FramelessSettings;
 use crate::raycast::{RaycastSettings, RaycastVariant};
 use crate::reconstruct::{AgeWeighting, Filter, Reconstruction};
 use crate::sample::{Distribution, JitterPattern};
-use crate::tree::{HitStates, ScoreMode, TreeLimits};
+use crate::tree::{HitStates, HitTest, ScoreMode, TreeLimits};
 use crate::volume::{DataType, Endian, RawLayout, VolumeSpec};
 
 /// A camera path, applied to a base camera at each iteration.
@@ -244,6 +244,8 @@ pub struct SamplerSection {
     pub score: String,
     /// How long leaf hit states hold: per_view or sticky (the thesis').
     pub hit_states: String,
+    /// What makes a ray a hit for those states: box (the thesis') or matter.
+    pub hit_test: String,
     /// Sub-pixel jitter amplitude, 0 ..= 0.5 pixel.
     pub jitter: f64,
     pub jitter_pattern: String,
@@ -272,6 +274,7 @@ impl Default for SamplerSection {
             depth: f.depth,
             score: f.score.name().into(),
             hit_states: f.hit_states.name().into(),
+            hit_test: f.hit_test.name().into(),
             jitter: 0.0,
             jitter_pattern: "random".into(),
             seed: 0,
@@ -400,6 +403,7 @@ impl Scene {
         let distribution = Distribution::parse(&s.distribution).map_err(|e| bad("sampler.distribution", e))?;
         let score = ScoreMode::parse(&s.score).map_err(|e| bad("sampler.score", e))?;
         let hit_states = HitStates::parse(&s.hit_states).map_err(|e| bad("sampler.hit_states", e))?;
+        let hit_test = HitTest::parse(&s.hit_test).map_err(|e| bad("sampler.hit_test", e))?;
         let jitter_pattern = JitterPattern::parse(&s.jitter_pattern).map_err(|e| bad("sampler.jitter_pattern", e))?;
 
         let f = &self.filter;
@@ -431,6 +435,7 @@ impl Scene {
             jitter_pattern,
             score,
             hit_states,
+            hit_test,
             assess_budget: s.assess_budget,
             temporal: s.temporal,
             workgroup: s.workgroup,

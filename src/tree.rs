@@ -8,7 +8,7 @@ use crate::types::{TreeHeader, TreeNode};
 /// No node (a root's parent, a leaf's children, an inner node's leaf position).
 pub const NONE: u32 = u32::MAX;
 
-/// Leaf states of the bounding-volume hit test (thesis 3.3.2), in atomicMax order.
+/// Leaf states of the hit test (thesis 3.3.2; see `HitTest`), in atomicMax order.
 pub const LEAF_UNDEFINED: u32 = 0;
 pub const LEAF_MISS: u32 = 1;
 pub const LEAF_HIT: u32 = 2;
@@ -38,6 +38,35 @@ impl HitStates {
         match self {
             HitStates::Sticky => "sticky",
             HitStates::PerView => "per_view",
+        }
+    }
+}
+
+/// What makes a ray a hit for its leaf's state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HitTest {
+    /// The ray meets the volume's bounding box (the thesis' test, 3.3.2).
+    Box,
+    /// The ray meets visible matter: its accumulated opacity is above zero under the
+    /// transfer function (beyond the thesis). A tile whose rays all cross only transparent
+    /// voxels, inside the box or not, becomes a miss leaf, so the hit filter shows it as
+    /// background and the hit-check score weighs it like empty space.
+    Matter,
+}
+
+impl HitTest {
+    pub fn parse(text: &str) -> Result<HitTest, String> {
+        match text {
+            "box" => Ok(HitTest::Box),
+            "matter" => Ok(HitTest::Matter),
+            _ => Err(format!("unknown hit test '{text}': use box or matter")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            HitTest::Box => "box",
+            HitTest::Matter => "matter",
         }
     }
 }

@@ -58,7 +58,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Coherent sampling (one tile per subgroup) keeps lanes together better than random.
     assert!(utilisation(0) > utilisation(2), "coherent {} vs random {}", utilisation(0), utilisation(2));
     let quality = results["experiments"]["quality"].as_object().unwrap();
-    assert_eq!(quality.len(), 54, "3 motions x 9 configurations x 2 sample ratios");
+    assert_eq!(quality.len(), 60, "3 motions x 10 configurations x 2 sample ratios");
     for (name, q) in quality {
         for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()).chain(q["flip"].as_array().unwrap()) {
             assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");

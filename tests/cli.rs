@@ -163,6 +163,7 @@ fn bad_run_settings_and_scene_files_name_the_key() {
         (vec!["--ratio", "0"], "sampler.ratio"),
         (vec!["--leaves", "0"], "sampler.leaves"),
         (vec!["--score", "best"], "sampler.score"),
+        (vec!["--hit-test", "alpha"], "sampler.hit_test"),
         (vec!["--temporal=-1"], "sampler.temporal"),
         (vec!["--temporal", "nan"], "sampler.temporal"),
         (vec!["--filter", "gauss", "--gauss-radius", "5"], "filter.gauss_radius"),

@@ -15,7 +15,7 @@ use frameless::reference::{self, sample::choose};
 use frameless::render::FramedRenderer;
 use frameless::sample::{Distribution, JitterPattern};
 use frameless::transfer::TransferFunction;
-use frameless::tree::Tree;
+use frameless::tree::{HitTest, Tree};
 use frameless::volume::procedural;
 
 fn settings(width: u32, height: u32, distribution: Distribution, leaves: u32, ratio: f64) -> FramelessSettings {
@@ -281,17 +281,23 @@ fn gradients_of_a_converged_static_scene_match_the_framed_image() {
     assert_validation_clean(ctx);
 }
 
-/// Hit and miss leaves of `tree` checked against the framed rays: (hit, miss, hit leaves
-/// without a hitting ray). Every leaf is sampled each iteration in the tests that call it.
-fn hit_states_against_rays(tree: &Tree, framed: &frameless::render::Frame, width: u32) -> (u32, u32, u32) {
+/// Hit and miss leaves of `tree` checked against the framed rays under `test` (the box hit
+/// bit, or an opacity above 0 for matter): (hit, miss, hit leaves without a hitting ray).
+/// Every leaf is sampled each iteration in the tests that call it, without jitter, so each
+/// sample marches its pixel's framed ray.
+fn hit_states_against_rays(tree: &Tree, framed: &frameless::render::Frame, width: u32, test: HitTest) -> (u32, u32, u32) {
+    let hits = |p: usize| match test {
+        HitTest::Box => framed.ray_info[p] & 0x8000_0000 != 0,
+        HitTest::Matter => framed.colour[p][3] > 0.0,
+    };
     let (mut hit, mut miss, mut stale) = (0, 0, 0);
     for (position, &slot) in tree.leaves.iter().enumerate() {
         let b = tree.nodes[slot as usize].bounds;
-        let rays: Vec<bool> = (b[1]..b[3]).flat_map(|y| (b[0]..b[2]).map(move |x| (x, y))).map(|(x, y)| framed.ray_info[(y * width + x) as usize] & 0x8000_0000 != 0).collect();
+        let rays: Vec<bool> = (b[1]..b[3]).flat_map(|y| (b[0]..b[2]).map(move |x| (x, y))).map(|(x, y)| hits((y * width + x) as usize)).collect();
         let state = tree.leaf_state[position];
-        // All rays in the box means hit (or undefined: a leaf the last split_merge created).
+        // Every ray a hit means hit (or undefined: a leaf the last split_merge created).
         if rays.iter().all(|&h| h) {
-            assert_ne!(state, frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits the box");
+            assert_ne!(state, frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits ({test:?})");
         }
         if state == frameless::tree::LEAF_HIT {
             hit += 1;
@@ -313,10 +319,36 @@ fn leaf_hit_states_follow_the_rays() {
     for _ in 0..10 {
         renderer.iterate(&Camera::orbit(30.0, 20.0, 3.0, 40.0)).unwrap();
     }
-    let (hit, miss, stale) = hit_states_against_rays(&renderer.tree().unwrap(), &framed, width);
+    let (hit, miss, stale) = hit_states_against_rays(&renderer.tree().unwrap(), &framed, width, HitTest::Box);
     assert_eq!(stale, 0, "hit leaves without a ray that hits the box");
     assert!(hit > 0 && miss > 0, "{hit} hit and {miss} miss leaves: the camera should see both");
     assert!(hit + miss >= 56, "only {} of 64 leaves have a state after 10 iterations", hit + miss);
+    assert_validation_clean(ctx);
+}
+
+/// With the matter test a ray hits only where it meets something visible: the leaves follow
+/// the framed rays' opacity, and the empty space inside the box adds miss leaves.
+#[test]
+fn matter_hit_states_follow_the_visible_rays() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (64, 48);
+    let view = Camera::orbit(30.0, 20.0, 3.0, 40.0);
+    let framed = framed_bucky(ctx, width, height, &view);
+    let mut misses = Vec::new();
+    for hit_test in [HitTest::Box, HitTest::Matter] {
+        let s = FramelessSettings { hit_test, ..settings(width, height, Distribution::Coherent, 64, 1.0) };
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        for _ in 0..10 {
+            renderer.iterate(&view).unwrap();
+        }
+        let tree = renderer.tree().unwrap();
+        let (hit, miss, stale) = hit_states_against_rays(&tree, &framed, width, hit_test);
+        assert_eq!(stale, 0, "{hit_test:?}: hit leaves without a hitting ray");
+        assert!(hit > 0 && miss > 0, "{hit_test:?}: {hit} hit and {miss} miss leaves");
+        misses.push(miss);
+    }
+    assert!(misses[1] > misses[0], "miss leaves: {} with the box test, {} with the matter test", misses[0], misses[1]);
     assert_validation_clean(ctx);
 }
 
@@ -337,7 +369,7 @@ fn per_view_hit_states_follow_a_change_of_view() {
             renderer.iterate(&near).unwrap();
         }
         renderer.iterate(&far).unwrap();
-        let (hit, miss, stale) = hit_states_against_rays(&renderer.tree().unwrap(), &framed, width);
+        let (hit, miss, stale) = hit_states_against_rays(&renderer.tree().unwrap(), &framed, width, HitTest::Box);
         match hit_states {
             HitStates::PerView => assert!(stale == 0 && miss > 0 && hit > 0, "per view: {hit} hit ({stale} stale), {miss} miss"),
             HitStates::Sticky => assert!(stale > 0, "sticky: no stale hit leaf ({hit} hit, {miss} miss)"),

@@ -69,6 +69,7 @@ fn bad_keys_are_named() {
         ("[camera]\neye = [0.0, 0.0, 1.0]\n", "camera.target"),
         ("[sampler]\nmin_area = 0\n", "sampler.min_area"),
         ("[sampler]\nhit_states = \"forever\"\n", "sampler.hit_states"),
+        ("[sampler]\nhit_test = \"opacity\"\n", "sampler.hit_test"),
         ("[sampler]\ntemporal = -1.0\n", "sampler.temporal"),
         ("[sampler]\ndistribution = \"random\"\ntemporal = 1.0\n", "sampler.temporal"),
         ("[filter]\nname = \"gauss\"\ngauss_sigma = 0.0\n", "filter.gauss_sigma"),
