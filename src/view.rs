@@ -4,8 +4,8 @@
 //! Sampling is not synchronised with the display: each displayed frame runs as many
 //! iterations as fit its time budget (at least one) and shows the newest reconstruction;
 //! camera input goes into the very next iteration. Settings that are compiled into the
-//! kernels (filter, distribution, ratio, depth, jitter) rebuild the renderer when a key
-//! changes them; the camera and the overlays do not.
+//! kernels (filter, distribution, ratio, depth, jitter, hit test) rebuild the renderer when
+//! a key changes them; the camera and the overlays do not.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -26,6 +26,7 @@ use crate::reconstruct::{Filter, Reconstruction};
 use crate::render::write_png;
 use crate::sample::Distribution;
 use crate::transfer::TransferFunction;
+use crate::tree::HitTest;
 use crate::volume::Volume;
 use crate::Error;
 
@@ -33,6 +34,7 @@ use crate::Error;
 pub const KEYS: &str = "\
 mouse     left drag: orbit   right drag or wheel: zoom   middle or shift+left drag: pan
 1 .. 5    filter: raw, gauss, adaptive_gauss, dayal, age        6  hit filter on/off
+M         hit test: box (the thesis') <-> matter (visible matter only)
 D         sampling distribution: coherent -> tiles -> random
 + / -     sample ratio up / down (x1.25)
 [ / ]     deep-buffer depth down / up (1 ..= 8)
@@ -190,6 +192,12 @@ impl Viewer {
                 "]" => self.change(|s| s.depth = (s.depth + 1).min(crate::deep_buffer::MAX_DEPTH))?,
                 "[" => self.change(|s| s.depth = s.depth.saturating_sub(1).max(1))?,
                 "j" | "J" => self.change(|s| s.raycast.jitter = if s.raycast.jitter > 0.0 { 0.0 } else { 0.5 })?,
+                "m" | "M" => self.change(|s| {
+                    s.hit_test = match s.hit_test {
+                        HitTest::Box => HitTest::Matter,
+                        HitTest::Matter => HitTest::Box,
+                    }
+                })?,
                 "t" | "T" => {
                     self.overlay = match self.overlay & (TILES_BY_STATE | TILES_BY_SCORE) {
                         0 => (self.overlay & AGE_HEAT) | TILES_BY_STATE,
@@ -299,7 +307,7 @@ impl Viewer {
 }
 
 fn describe(s: &FramelessSettings) -> String {
-    format!("{} {}, ratio {:.2}, depth {}, jitter {}", s.reconstruction.name(), s.distribution.name(), s.ratio, s.depth, s.raycast.jitter)
+    format!("{} {}, ratio {:.2}, depth {}, jitter {}, hit test {}", s.reconstruction.name(), s.distribution.name(), s.ratio, s.depth, s.raycast.jitter, s.hit_test.name())
 }
 
 impl ApplicationHandler for Viewer {
