@@ -55,7 +55,7 @@ def thesis(folder):
             continue
         run = dict(line.split(": ", 1) for line in open(os.path.join(d, "run.txt")).read().splitlines() if ": " in line)
         report = open(os.path.join(d, "report.md")).read()
-        header = f"`{run['command'].strip()}` (commit {run['commit']}, {run['device']}, started {run['started']}, took {run['duration']}; all files in [{d}]({d})):"
+        header = f"`{run['command'].strip()}` (commit {run['commit']}, {run['device']}, started {run['started']}, took {run['duration']}{'; ' + run['parts'] if 'parts' in run else ''}; all files in [{d}]({d})):"
         blocks.append(header + "\n\n" + sections(report, plots=d))
     missing = [e for e in EXPERIMENTS if not os.path.exists(os.path.join(folder, e, "report.md"))]
     if missing:
