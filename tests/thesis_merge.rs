@@ -78,10 +78,14 @@ fn parts_run_a_data_set_at_a_time_merge_into_one_experiment() {
     // experiments of different kinds.
     let again = merge(&merged, &filters);
     assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("already holds"));
+    assert_eq!(read(&merged.join("report.md")), report, "a refused merge leaves the folder as it was");
     let phases: Vec<PathBuf> = parts.iter().map(|p| p.join("phases")).collect();
     let plots = merge(&dir.join("phases"), &phases);
     assert!(!plots.status.success() && String::from_utf8_lossy(&plots.stderr).contains("plots"), "{}", String::from_utf8_lossy(&plots.stderr));
     let mixed = merge(&dir.join("mixed"), &[filters[0].clone(), phases[1].clone()]);
     assert!(!mixed.status.success() && String::from_utf8_lossy(&mixed.stderr).contains("thesis-merge:"));
+    for refused in ["phases", "mixed"] {
+        assert!(!dir.join(refused).exists() && !dir.join(format!("{refused}.merging")).exists(), "a refused merge wrote {refused}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
