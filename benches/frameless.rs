@@ -134,8 +134,9 @@ fn main() -> anyhow::Result<()> {
     println!("| hit feedback (off: variance score) | sample | {} | {} | {:.3} |", cell(variance.stage("sample")), cell(plain.stage("sample")), plain.stage("sample").mean / variance.stage("sample").mean);
 
     println!("\n### Reconstruction filters, static and rotating 1°/iteration (thesis Tables 5.6, 5.7)\n");
-    println!("| data set | filter | reconstruct, static | reconstruct, rotating | rotating / static | share of the rotating iteration |");
-    println!("|---|---|---|---|---|---|");
+    println!("{}\n", frameless::evaluation::FILTER_NOTE);
+    println!("| data set | filter | {} |", frameless::evaluation::FILTER_COLUMNS);
+    println!("|---|---|---|---|---|---|---|");
     let filters = frameless::evaluation::TIMED_FILTERS;
     for (name, volume, tf) in &sets {
         let mut runs = Vec::new();
@@ -146,8 +147,7 @@ fn main() -> anyhow::Result<()> {
         }
         let measured = bench.measure(&runs)?;
         for (filter, pair) in filters.iter().zip(measured.chunks(2)) {
-            let (a, b) = (pair[0].stage("reconstruct"), pair[1].stage("reconstruct"));
-            println!("| {name} | {} | {} | {} | {:.2} | {:.1}% |", filter.name(), cell(a), cell(b), b.mean / a.mean, 100.0 * b.mean / pair[1].iteration.mean);
+            println!("| {name} | {} | {} |", filter.name(), frameless::evaluation::filter_cells(&pair[0], &pair[1], cell));
         }
     }
     let messages = bench.ctx.validation_messages();

@@ -44,7 +44,8 @@ struct PixelGradient {
 };
 layout(std430, set = 0, binding = 3) readonly buffer Gradients { PixelGradient gradients[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
-layout(std430, set = 0, binding = 5) readonly buffer Header { TreeHeader header; };
+// The node slot of each pixel's leaf (the `leaf_map` stage; read by the adaptive filters only).
+layout(std430, set = 0, binding = 5) readonly buffer LeafMap { uint leaf_map[]; };
 layout(std430, set = 0, binding = 6) readonly buffer LeafSamples { uint leaf_samples[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer Image { vec4 image[]; };
 layout(std430, set = 0, binding = 8) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
@@ -121,7 +122,7 @@ vec4 gauss_columns(uvec2 xy, uint r, float sigma) {
 vec4 adaptive_gauss(uvec2 xy) {
     uint pixel = xy.y * push.width + xy.x;
     if (is_current(pixel)) return raw(pixel);
-    uint r = adaptive_radius(leaf_rate(xy));
+    uint r = adaptive_radius(leaf_rate(pixel));
     return r == 0u ? raw(pixel) : gaussian(xy, r, adaptive_sigma(r));
 }
 
@@ -145,7 +146,7 @@ vec4 dayal(uvec2 xy) {
     if (!is_valid(newest)) return gaussian(xy, MAX_RADIUS, adaptive_sigma(MAX_RADIUS));
     // Box volume 1/R in pixel-iterations; its shape from the gradients of the newest sample.
     vec3 g = gradients[pixel].g.xyz;
-    DayalBox box = dayal_box(leaf_rate(xy), 0.5 * (g.x + g.y), g.z, DEPTH);
+    DayalBox box = dayal_box(leaf_rate(pixel), 0.5 * (g.x + g.y), g.z, DEPTH);
     uint r = is_current(pixel) ? 0u : box.radius;
     uint base = effective_age(newest);
     float sigma = adaptive_sigma(r);

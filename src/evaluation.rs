@@ -184,6 +184,7 @@ pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, Fra
         ("SIMD utilisation counting", "sample", FramelessSettings { coherence: true, ..base.clone() }),
         ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
+        ("hit filter: the leaf map it reads", "leaf_map", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("temporal score term (weight 8; needs gradients)", "assess", FramelessSettings { temporal: 8.0, ..base.clone() }),
     ]
 }
@@ -564,10 +565,24 @@ fn effects_on_and_off(s: &Setup, out: &mut Output) -> Result<(), Error> {
     Ok(())
 }
 
+/// What the filter-time tables say about their columns.
+pub const FILTER_NOTE: &str = "The adaptive filters and `hit` also need the `leaf_map` stage (each pixel's leaf); the share counts it.";
+
+/// The columns of a filter-time table after the data set and the filter.
+pub const FILTER_COLUMNS: &str = "reconstruct, static | reconstruct, rotating | rotating / static | leaf_map, rotating | share of the rotating iteration";
+
+/// A filter's cells under `FILTER_COLUMNS` from its static and its rotating run, times
+/// formatted by `cell`.
+pub fn filter_cells(still: &Measured, rotating: &Measured, cell: impl Fn(Summary) -> String) -> String {
+    let (a, b, map) = (still.stage("reconstruct"), rotating.stage("reconstruct"), rotating.stage("leaf_map"));
+    let map_cell = if map.runs > 0 { cell(map) } else { "not dispatched".into() };
+    format!("{} | {} | {:.2} | {map_cell} | {:.1}%", cell(a), cell(b), b.mean / a.mean, 100.0 * (b.mean + map.mean) / rotating.iteration.mean)
+}
+
 /// 5.1.4: filter times, static and rotating (Tables 5.6, 5.7).
 fn filter_times(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let _ = writeln!(out.report, "\n## Filter times, static and rotating (thesis Tables 5.6, 5.7)\n\n| data set | filter | reconstruct, static | reconstruct, rotating | rotating / static | share of the rotating iteration |\n|---|---|---|---|---|---|");
+    let _ = writeln!(out.report, "\n## Filter times, static and rotating (thesis Tables 5.6, 5.7)\n\n{FILTER_NOTE}\n\n| data set | filter | {FILTER_COLUMNS} |\n|---|---|---|---|---|---|---|");
     let mut all = Vec::new();
     for (spec, volume) in &s.volumes {
         let mut runs = Vec::new();
@@ -578,8 +593,7 @@ fn filter_times(s: &Setup, out: &mut Output) -> Result<(), Error> {
         }
         let measured = s.measure(&runs, out)?;
         for (filter, pair) in TIMED_FILTERS.iter().zip(measured.chunks(2)) {
-            let (a, b) = (pair[0].stage("reconstruct"), pair[1].stage("reconstruct"));
-            let _ = writeln!(out.report, "| {spec} | {} | {} | {} | {:.2} | {:.1}% |", filter.name(), cell(a), cell(b), b.mean / a.mean, 100.0 * b.mean / pair[1].iteration.mean);
+            let _ = writeln!(out.report, "| {spec} | {} | {} |", filter.name(), filter_cells(&pair[0], &pair[1], cell));
         }
         all.extend(measured);
     }

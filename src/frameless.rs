@@ -2,7 +2,7 @@
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
 //! ```text
-//! sample [-> gradients] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge
+//! sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge
 //! ```
 //!
 //! with no host readback inside it (the stage timestamps aside).
@@ -13,6 +13,7 @@ use crate::condition::Condition;
 use crate::deep_buffer::{DeepBuffer, MAX_DEPTH};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::gradients::{Gradients, PixelGradient};
+use crate::leaf_map::LeafMap;
 use crate::raycast::{RaycastSettings, RaycastVariant};
 use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
@@ -157,6 +158,11 @@ impl FramelessSettings {
         self.uses_tree() && (self.sample_counts || self.reconstruction.filter.needs_sample_counts())
     }
 
+    /// The `leaf_map` stage: read by the filters that look up each pixel's leaf.
+    pub fn wants_leaf_map(&self) -> bool {
+        self.uses_tree() && self.reconstruction.needs_tree()
+    }
+
     /// Hit states fed back into the leaves: read by the hit-check score or the hit filter.
     pub fn wants_hit_feedback(&self) -> bool {
         self.uses_tree() && (self.score == ScoreMode::WeightedHitCheck || self.reconstruction.hit)
@@ -167,6 +173,9 @@ impl FramelessSettings {
         let mut stages = vec!["sample"];
         if self.wants_gradients() {
             stages.push("gradients");
+        }
+        if self.wants_leaf_map() {
+            stages.push("leaf_map");
         }
         stages.push("reconstruct");
         if self.reconstruction.hit {
@@ -185,6 +194,7 @@ pub struct FramelessRenderer {
     inputs: RayInputs,
     sample: Sample,
     gradients: Option<Gradients>,
+    leaf_map: Option<LeafMap>,
     reconstruct: Reconstruct,
     assess: Assess,
     sort: RadixSort,
@@ -228,6 +238,7 @@ impl FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, variant)?,
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
+            leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
             assess: Assess::new(ctx, settings.score, settings.temporal)?,
             sort: RadixSort::new(ctx)?,
@@ -278,9 +289,13 @@ impl FramelessRenderer {
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
         }
-        r.scope("reconstruct", |r| self.reconstruct.record(r, &self.deep, &self.tree, &self.leaf_samples, &self.image, frame));
-        if s.reconstruction.hit {
-            r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, &self.image, frame));
+        if let Some(leaf_map) = &self.leaf_map {
+            r.scope("leaf_map", |r| leaf_map.record(r, &self.tree));
+        }
+        let map = self.leaf_map.as_ref().map(|m| &m.map);
+        r.scope("reconstruct", |r| self.reconstruct.record(r, &self.deep, &self.tree, &self.leaf_samples, map, &self.image, frame));
+        if let (true, Some(map)) = (s.reconstruction.hit, map) {
+            r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, map, &self.image, frame));
         }
         if uses_tree {
             r.scope("assess", |r| self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers));

@@ -4,10 +4,10 @@
 //! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data ([`volume`],
 //! [`transfer`], [`camera`], [`scene`]), the GPU stages with their CPU references
 //! ([`reference`](mod@reference)): the framed [`raycast`], and the frameless loop's [`sample`],
-//! [`gradients`], [`reconstruct`], [`assess`], [`sort`], [`condition`], [`split_merge`] over the
-//! [`deep_buffer`] and the [`tree`]; the renderers ([`render`], [`frameless`]); and what sits
-//! on them: the viewer ([`view`], [`display`]) and the evaluation ([`evaluation`],
-//! [`quality`], [`plot`]).
+//! [`gradients`], [`leaf_map`], [`reconstruct`], [`assess`], [`sort`], [`condition`],
+//! [`split_merge`] over the [`deep_buffer`] and the [`tree`]; the renderers ([`render`],
+//! [`frameless`]); and what sits on them: the viewer ([`view`], [`display`]) and the
+//! evaluation ([`evaluation`], [`quality`], [`plot`]).
 
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -21,6 +21,7 @@ pub mod evaluation;
 pub mod frameless;
 pub mod gpu;
 pub mod gradients;
+pub mod leaf_map;
 pub mod plot;
 pub mod quality;
 pub mod raycast;

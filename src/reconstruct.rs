@@ -154,7 +154,8 @@ impl Reconstruction {
         format!("{}{}", self.filter.name(), if self.hit { "+hit" } else { "" })
     }
 
-    /// Whether the filters read the 2-d tree (sampling rates or hit states).
+    /// Whether the filters read the 2-d tree (sampling rates or hit states), each pixel's leaf
+    /// through the `leaf_map` stage's map.
     pub fn needs_tree(&self) -> bool {
         self.hit || self.filter.needs_sample_counts()
     }
@@ -263,15 +264,19 @@ impl Reconstruct {
         }
     }
 
-    /// Records the main filter into `image`.
-    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, tree: &'a TreeBuffers, leaf_samples: &'a Buffer, image: &'a Buffer, frame: FilterFrame) {
+    /// Records the main filter into `image`. `leaf_map`, the `leaf_map` stage's map of this
+    /// iteration, must be given when the filter reads sampling rates.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, tree: &'a TreeBuffers, leaf_samples: &'a Buffer, leaf_map: Option<&'a Buffer>, image: &'a Buffer, frame: FilterFrame) {
+        debug_assert!(leaf_map.is_some() || !self.reconstruction.filter.needs_sample_counts(), "filter {} reads the leaf map", self.reconstruction.filter.name());
         let bindings = [
             Binding::Buffer(&deep.colour),
             Binding::Buffer(&deep.meta),
             Binding::Buffer(&deep.ring),
             Binding::Buffer(&deep.gradient),
             Binding::Buffer(&tree.nodes),
-            Binding::Buffer(&tree.header),
+            // The filters that do not read the map see the nodes there, untouched.
+            Binding::Buffer(leaf_map.unwrap_or(&tree.nodes)),
             Binding::Buffer(leaf_samples),
             Binding::Buffer(image),
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
@@ -288,10 +293,11 @@ impl Reconstruct {
         r.barrier_compute_to_compute();
     }
 
-    /// Records the subsequent hit filter over `image` (nothing unless it was asked for).
-    pub fn record_hit<'a>(&'a self, r: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, frame: FilterFrame) {
+    /// Records the subsequent hit filter over `image` (nothing unless it was asked for), with
+    /// the `leaf_map` stage's map of this iteration.
+    pub fn record_hit<'a>(&'a self, r: &mut Recorder<'a>, tree: &'a TreeBuffers, leaf_map: &'a Buffer, image: &'a Buffer, frame: FilterFrame) {
         let Some(hit) = &self.hit else { return };
-        let bindings = [Binding::Buffer(&tree.nodes), Binding::Buffer(&tree.header), Binding::Buffer(&tree.leaf_state), Binding::Buffer(image)];
+        let bindings = [Binding::Buffer(&tree.nodes), Binding::Buffer(leaf_map), Binding::Buffer(&tree.leaf_state), Binding::Buffer(image)];
         r.dispatch(hit, &bindings, &bytemuck::bytes_of(&self.push(&frame))[..24], [frame.width * frame.height, 1, 1]);
         r.barrier_compute_to_compute();
     }

@@ -113,14 +113,14 @@ fn run_writes_frames_stage_times_and_a_summary() {
     assert_eq!(summary["filter"], "age+hit");
     assert_eq!(summary["leaves"], 16);
     assert_eq!(summary["validation_messages"], 0);
-    for stage in ["sample", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"] {
+    for stage in ["sample", "leaf_map", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"] {
         let s = &summary["stage_ms"][stage];
         assert_eq!(s["runs"], 5, "{stage}: the warm-up iteration is left out");
         assert!(s["mean"].as_f64().unwrap() > 0.0 && s["min"].as_f64().unwrap() <= s["mean"].as_f64().unwrap(), "{stage}: {s}");
     }
     let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], "iteration,sample_ms,reconstruct_ms,hit_ms,assess_ms,sort_ms,condition_ms,split_merge_ms");
+    assert_eq!(lines[0], "iteration,sample_ms,leaf_map_ms,reconstruct_ms,hit_ms,assess_ms,sort_ms,condition_ms,split_merge_ms");
     assert_eq!(lines.len(), 7);
     for frame in ["frame_000003.png", "frame_000006.png"] {
         let decoder = png::Decoder::new(std::fs::File::open(out.join(frame)).unwrap());

@@ -13,14 +13,15 @@ use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
 use frameless::gradients::{Gradients, PixelGradient};
+use frameless::leaf_map::LeafMap;
 use frameless::raycast::RaycastSettings;
 use frameless::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruct, Reconstruction};
 use frameless::reference::pcg_hash;
-use frameless::reference::reconstruct::{reconstruct, DeepSamples, LeafMap};
+use frameless::reference::reconstruct::{reconstruct, DeepSamples, LeafInputs};
 use frameless::render::FramedRenderer;
 use frameless::scene::Motion;
 use frameless::transfer::TransferFunction;
-use frameless::tree::{Tree, TreeBuffers};
+use frameless::tree::{Tree, TreeBuffers, TreeLimits};
 use frameless::volume::{procedural, Volume};
 
 const VALID: u32 = 0x8000_0000;
@@ -69,7 +70,14 @@ impl Synthetic {
             .map(|_| PixelGradient { g: [unit(next()) * 0.2, unit(next()) * 0.2, unit(next()) * 0.2, unit(next())], history: [iteration.wrapping_sub(1 + next() % 40), (next() % 4 != 0) as u32, 0, 0] })
             .collect();
         let ring = (0..pixels).map(|_| next() % depth).collect();
+        // An irregular tiling: a balanced one after a few updates by random scores.
         let mut tree = Tree::build(width, height, 64).unwrap();
+        let limits = TreeLimits { min_area: 1, max_area: width * height, ops: 8 };
+        for _ in 0..6 {
+            let keys: Vec<u32> = (0..64).map(|_| next() % 16).collect();
+            let rotation = next() % 64;
+            frameless::reference::tree::update(&mut tree, &keys, rotation, &limits);
+        }
         for state in tree.leaf_state.iter_mut() {
             *state = next() % 3;
         }
@@ -88,7 +96,7 @@ impl Synthetic {
     }
 
     fn reference(&self, reconstruction: &Reconstruction) -> Vec<[f32; 4]> {
-        reconstruct(reconstruction, &self.samples(), &LeafMap::new(&self.tree, &self.leaf_samples), self.frame)
+        reconstruct(reconstruction, &self.samples(), &LeafInputs::new(&self.tree, &self.leaf_samples), self.frame)
     }
 
     /// The deep buffer on the GPU.
@@ -108,7 +116,7 @@ impl Synthetic {
         deep
     }
 
-    /// The same buffers on the GPU through the `reconstruct` (and `hit`) kernels.
+    /// The same buffers on the GPU through the `leaf_map`, `reconstruct` (and `hit`) kernels.
     fn gpu(&self, ctx: &Context, reconstruction: Reconstruction) -> Vec<[f32; 4]> {
         let deep = self.upload(ctx);
         let tree = TreeBuffers::new(ctx, &self.tree).unwrap();
@@ -116,9 +124,11 @@ impl Synthetic {
         let pixels = (self.width * self.height) as usize;
         let image = Buffer::new(ctx, "test.image", pixels as u64 * 16, BufferUsage::Storage).unwrap();
         let kernels = Reconstruct::new(ctx, self.width * self.height, self.depth, self.half, reconstruction).unwrap();
+        let leaf_map = LeafMap::new(ctx, self.width, self.height).unwrap();
         let mut r = Recorder::new(ctx, "test reconstruct").unwrap();
-        r.scope("reconstruct", |r| kernels.record(r, &deep, &tree, &leaf_samples, &image, self.frame));
-        r.scope("hit", |r| kernels.record_hit(r, &tree, &image, self.frame));
+        r.scope("leaf_map", |r| leaf_map.record(r, &tree));
+        r.scope("reconstruct", |r| kernels.record(r, &deep, &tree, &leaf_samples, Some(&leaf_map.map), &image, self.frame));
+        r.scope("hit", |r| kernels.record_hit(r, &tree, &leaf_map.map, &image, self.frame));
         r.submit().unwrap();
         bytemuck::pod_collect_to_vec(&image.download(ctx).unwrap()[..pixels * 16])
     }

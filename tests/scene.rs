@@ -38,15 +38,15 @@ fn every_example_scene_resolves() {
 #[test]
 fn a_scene_compiles_in_only_the_effects_it_names() {
     let plain = Scene::default().resolve().unwrap().settings;
-    assert!(!plain.wants_gradients() && !plain.wants_sample_counts() && !plain.variant.shading);
+    assert!(!plain.wants_gradients() && !plain.wants_sample_counts() && !plain.wants_leaf_map() && !plain.variant.shading);
     assert_eq!(plain.depth, 1);
     let dayal = example("dayal-antialiasing.toml").resolve().unwrap().settings;
-    assert!(dayal.wants_gradients() && dayal.wants_sample_counts());
+    assert!(dayal.wants_gradients() && dayal.wants_sample_counts() && dayal.wants_leaf_map());
     assert!(matches!(dayal.reconstruction.filter, Filter::Dayal { .. }));
     assert_eq!(dayal.depth, 8);
     let age = example("rotating-bucky-age.toml").resolve().unwrap();
     assert!(!age.settings.wants_gradients() && !age.settings.wants_sample_counts() && age.settings.wants_hit_feedback());
-    assert_eq!(age.settings.stages(), ["sample", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"]);
+    assert_eq!(age.settings.stages(), ["sample", "leaf_map", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"]);
     assert!(matches!(age.motion, Motion::Rotate(d, _) if d == 1.0));
     // Without the hit-check score and the hit filter, no hit feedback.
     let mut variance = Scene::default();
@@ -56,7 +56,7 @@ fn a_scene_compiles_in_only_the_effects_it_names() {
     let mut temporal = Scene::default();
     temporal.sampler.temporal = 2.0;
     let temporal = temporal.resolve().unwrap().settings;
-    assert!(temporal.wants_gradients() && !temporal.wants_sample_counts());
+    assert!(temporal.wants_gradients() && !temporal.wants_sample_counts() && !temporal.wants_leaf_map());
     assert_eq!(temporal.stages(), ["sample", "gradients", "reconstruct", "assess", "sort", "condition", "split_merge"]);
 }
 

@@ -1,6 +1,7 @@
 //! The tree stages: `assess` against its f64 reference (including the cancellation-prone
 //! tile), and the integer tree update (sort -> condition -> split_merge) against the CPU
-//! reference, exactly, plus the tree's invariants over 10^5 randomized iterations.
+//! reference, exactly, plus the tree's invariants over 10^5 randomized iterations, and the
+//! `leaf_map` stage against its reference, exactly, on trees the updates made irregular.
 
 mod common;
 
@@ -9,10 +10,11 @@ use frameless::assess::{tie_rotation, Assess};
 use frameless::condition::Condition;
 use frameless::gpu::{Buffer, Context, Recorder};
 use frameless::gradients::PixelGradient;
+use frameless::leaf_map::LeafMap;
 use frameless::reference::tree::{self as reference, keys_of};
 use frameless::sort::{RadixSort, SortBuffers, SortPath};
 use frameless::split_merge::SplitMerge;
-use frameless::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits, LEAF_HIT, LEAF_MISS};
+use frameless::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits, LEAF_HIT, LEAF_MISS, NONE};
 
 struct Rng(u64);
 
@@ -212,5 +214,36 @@ fn assess_is_stable_where_the_naive_formula_cancels() {
     }
     let naive = 3.0 * (square / n as f32 - (sum / n as f32).powi(2)) as f64;
     assert!((naive - exact).abs() / exact > 0.5, "naive f32 would have passed ({naive:e}), so this test would prove nothing");
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn the_leaf_map_matches_the_cpu_reference_exactly() {
+    let (_guard, ctx) = gpu();
+    let mut rng = Rng(7);
+    // One leaf, every pixel its own leaf, and irregular tilings after CPU tree updates
+    // (tiles from one pixel to large merged ones, odd sizes, the non-power-of-two image).
+    for (width, height, leaves, iterations) in [(7, 5, 1, 0), (7, 5, 35, 0), (160, 120, 256, 60), (1024, 768, 1024, 40), (97, 61, 512, 30), (512, 512, 32768, 3)] {
+        let mut tree = Tree::build(width, height, leaves).unwrap();
+        let limits = TreeLimits { min_area: 1, max_area: width * height, ops: (leaves / 8).max(1) };
+        for iteration in 0..iterations {
+            let scores = if iteration % 2 == 0 { scene_scores(&mut rng, &tree, iteration) } else { random_scores(&mut rng, leaves as usize) };
+            reference::update(&mut tree, &keys_of(&scores), tie_rotation(iteration, leaves), &limits);
+        }
+        tree.check(None).unwrap();
+        let buffers = TreeBuffers::new(ctx, &tree).unwrap();
+        let stage = LeafMap::new(ctx, width, height).unwrap();
+        let mut recorder = Recorder::new(ctx, "leaf_map test").unwrap();
+        // Every pixel starts as no slot, so a pixel the kernel misses shows.
+        recorder.fill_buffer(&stage.map, NONE);
+        recorder.scope("leaf_map", |r| stage.record(r, &buffers));
+        recorder.submit().unwrap();
+        let expected = reference::leaf_map(&tree);
+        assert!(expected.iter().all(|&slot| tree.nodes[slot as usize].child0 == NONE), "the reference maps a pixel to an inner node");
+        let got = stage.download(ctx).unwrap();
+        if let Some(p) = (0..expected.len()).find(|&p| got[p] != expected[p]) {
+            panic!("{width}x{height}, {leaves} leaves: pixel ({}, {}) maps to slot {}, the reference to {}", p as u32 % width, p as u32 / width, got[p], expected[p]);
+        }
+    }
     assert_validation_clean(ctx);
 }

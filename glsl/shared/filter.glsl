@@ -1,14 +1,12 @@
 // Helpers of the reconstruction filters (reconstruct.comp). Expects DEPTH, HALF_COLOUR, the
-// deep-buffer and tree blocks, `load_colour`, and `push` with width, height, iteration,
-// epoch and background.
+// deep-buffer and tree blocks (`nodes`, `leaf_map`, `leaf_samples`), `load_colour`, and `push`
+// with width, height, iteration, epoch and background.
 #ifndef FILTER_GLSL
 #define FILTER_GLSL
 
 #define MAX_RADIUS 3u
 #define NEVER 0xFFFFFFFFu
 #define LN2 0.69314718
-
-#include "leaf_lookup.glsl"
 
 bool inside(ivec2 q) {
     return q.x >= 0 && q.y >= 0 && q.x < int(push.width) && q.y < int(push.height);
@@ -80,9 +78,10 @@ vec4 resolve(Accumulator acc, uint pixel) {
     return acc.weight > 0.0 ? acc.sum / acc.weight : newest_or_background(pixel);
 }
 
-// The leaf's sampling rate R of the last iteration: samples per pixel of its tile.
-float leaf_rate(uvec2 xy) {
-    TreeNode leaf = nodes[leaf_of(xy)];
+// The sampling rate R of the pixel's leaf in the last iteration: samples per pixel of its
+// tile (the leaf from the `leaf_map` stage's map).
+float leaf_rate(uint pixel) {
+    TreeNode leaf = nodes[leaf_map[pixel]];
     return float(leaf_samples[leaf.leaf_pos]) / float(node_area(leaf));
 }
 

@@ -33,16 +33,8 @@ pub fn display(d: &DisplayData, out: [u32; 2], overlay: u32, bgra: bool) -> Vec<
     let (num, den) = if by_width { (out[0], w) } else { (out[1], h) };
     let shown = [w * num / den, h * num / den];
     let origin = [((out[0] - shown[0]) / 2) as i64, ((out[1] - shown[1]) / 2) as i64];
-    // Leaf of every image pixel.
-    let mut leaf_of = vec![0u32; (w * h) as usize];
-    for (position, &slot) in d.tree.leaves.iter().enumerate() {
-        let b = d.tree.nodes[slot as usize].bounds;
-        for y in b[1]..b[3] {
-            for x in b[0]..b[2] {
-                leaf_of[(y * w + x) as usize] = position as u32;
-            }
-        }
-    }
+    // The leaf (node slot) of every image pixel.
+    let leaf_of = super::tree::leaf_map(d.tree);
     let mut pixels = Vec::with_capacity((out[0] * out[1]) as usize);
     for oy in 0..out[1] {
         for ox in 0..out[0] {
@@ -62,8 +54,8 @@ pub fn display(d: &DisplayData, out: [u32; 2], overlay: u32, bgra: bool) -> Vec<
                     rgb = [0, 1, 2].map(|k| rgb[k] + (hot[k] - rgb[k]) * 0.6);
                 }
                 if overlay & (TILES_BY_STATE | TILES_BY_SCORE) != 0 {
-                    let position = leaf_of[pixel] as usize;
-                    let b = d.tree.nodes[d.tree.leaves[position] as usize].bounds;
+                    let leaf = d.tree.nodes[leaf_of[pixel] as usize];
+                    let (position, b) = (leaf.leaf_pos as usize, leaf.bounds);
                     let before = [map((at[0] - 1).max(0), w), map((at[1] - 1).max(0), h)];
                     let left = xy[0] == b[0] && (at[0] == 0 || before[0] != xy[0]);
                     let top = xy[1] == b[1] && (at[1] == 0 || before[1] != xy[1]);

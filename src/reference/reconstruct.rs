@@ -25,28 +25,19 @@ pub struct DeepSamples<'a> {
 
 /// What the filters read of the tree: the leaf of every pixel, and per leaf its tile area,
 /// the samples it got in the last iteration and its hit state.
-pub struct LeafMap {
+pub struct LeafInputs {
     pub leaf_of_pixel: Vec<u32>,
     pub area: Vec<u32>,
     pub samples: Vec<u32>,
     pub state: Vec<u32>,
 }
 
-impl LeafMap {
-    /// Fills the leaf of each pixel from the tiles themselves (not by the kernel's walk).
-    pub fn new(tree: &Tree, samples: &[u32]) -> LeafMap {
-        let mut leaf_of_pixel = vec![u32::MAX; (tree.width * tree.height) as usize];
-        let mut area = Vec::with_capacity(tree.leaves.len());
-        for (position, &slot) in tree.leaves.iter().enumerate() {
-            let b = tree.nodes[slot as usize].bounds;
-            area.push((b[2] - b[0]) * (b[3] - b[1]));
-            for y in b[1]..b[3] {
-                for x in b[0]..b[2] {
-                    leaf_of_pixel[(y * tree.width + x) as usize] = position as u32;
-                }
-            }
-        }
-        LeafMap { leaf_of_pixel, area, samples: samples.to_vec(), state: tree.leaf_state.clone() }
+impl LeafInputs {
+    /// The leaf of each pixel from the `leaf_map` stage's reference.
+    pub fn new(tree: &Tree, samples: &[u32]) -> LeafInputs {
+        let leaf_of_pixel = super::tree::leaf_map(tree).iter().map(|&slot| tree.nodes[slot as usize].leaf_pos).collect();
+        let area = tree.leaves.iter().map(|&slot| crate::tree::area(tree.nodes[slot as usize].bounds)).collect();
+        LeafInputs { leaf_of_pixel, area, samples: samples.to_vec(), state: tree.leaf_state.clone() }
     }
 
     fn rate(&self, pixel: u32) -> f32 {
@@ -188,7 +179,7 @@ impl View<'_> {
         }
     }
 
-    fn dayal(&self, x: u32, y: u32, leaves: &LeafMap, weighting: AgeWeighting, tube: bool) -> [f32; 4] {
+    fn dayal(&self, x: u32, y: u32, leaves: &LeafInputs, weighting: AgeWeighting, tube: bool) -> [f32; 4] {
         let pixel = y * self.deep.width + x;
         let newest = self.index(pixel, 0);
         if !self.valid(newest) {
@@ -253,7 +244,7 @@ impl View<'_> {
 }
 
 /// The image `reconstruction` makes of `deep` (the main filter, then `hit` if asked for).
-pub fn reconstruct(reconstruction: &Reconstruction, deep: &DeepSamples, leaves: &LeafMap, frame: FilterFrame) -> Vec<[f32; 4]> {
+pub fn reconstruct(reconstruction: &Reconstruction, deep: &DeepSamples, leaves: &LeafInputs, frame: FilterFrame) -> Vec<[f32; 4]> {
     let view = View { deep, frame };
     let mut image: Vec<[f32; 4]> = (0..view.pixels())
         .map(|pixel| {

@@ -149,3 +149,16 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
 pub fn keys_of(scores: &[f32]) -> Vec<u32> {
     scores.iter().map(|&s| ordered_key(s)).collect()
 }
+
+/// Reference of the `leaf_map` stage: the node slot of every pixel's leaf, row by row, filled
+/// from the tiles themselves.
+pub fn leaf_map(tree: &Tree) -> Vec<u32> {
+    let mut map = vec![NONE; (tree.width * tree.height) as usize];
+    for &slot in &tree.leaves {
+        let b = tree.nodes[slot as usize].bounds;
+        for y in b[1]..b[3] {
+            map[(y * tree.width + b[0]) as usize..(y * tree.width + b[2]) as usize].fill(slot);
+        }
+    }
+    map
+}

@@ -1,0 +1,43 @@
+//! The `leaf_map` stage: the node slot of every pixel's leaf, painted tile by tile (one
+//! workgroup per leaf), so that the per-pixel readers of the tree, the adaptive filters and
+//! the `hit` filter, find a pixel's leaf with one load instead of a root-to-leaf walk each
+//! (beyond the thesis). Kernel `glsl/leaf_map.comp`; CPU reference `reference::tree::leaf_map`.
+//! Dispatched only when a filter that reads it is compiled in.
+
+use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
+use crate::shaders;
+use crate::tree::TreeBuffers;
+
+/// The kernel and the map it paints (a u32 node slot per pixel, row by row).
+pub struct LeafMap {
+    kernel: Kernel,
+    pub map: Buffer,
+    width: u32,
+    pixels: usize,
+}
+
+impl LeafMap {
+    /// The stage for a `width` x `height` image.
+    pub fn new(ctx: &Context, width: u32, height: u32) -> Result<LeafMap, GpuError> {
+        let kernel = Kernel::new(
+            ctx,
+            &KernelDesc { name: "leaf_map", spirv: shaders::LEAF_MAP, bindings: &[BindingKind::StorageBuffer; 3], push_constant_bytes: 4, spec_constants: &[] },
+        )?;
+        let map = Buffer::new(ctx, "leaf_map.map", width as u64 * height as u64 * 4, BufferUsage::Storage)?;
+        Ok(LeafMap { kernel, map, width, pixels: width as usize * height as usize })
+    }
+
+    /// Paints the map from the tree as it is now.
+    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, tree: &'a TreeBuffers) {
+        let bindings = [Binding::Buffer(&tree.nodes), Binding::Buffer(&tree.leaves), Binding::Buffer(&self.map)];
+        // One workgroup per leaf position.
+        let invocations = tree.leaf_count * self.kernel.local_size()[0];
+        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&self.width), [invocations, 1, 1]);
+        r.barrier_compute_to_compute();
+    }
+
+    /// The map as it is on the GPU now (a readback, for tests).
+    pub fn download(&self, ctx: &Context) -> Result<Vec<u32>, GpuError> {
+        Ok(bytemuck::pod_collect_to_vec(&self.map.download(ctx)?[..self.pixels * 4]))
+    }
+}
