@@ -466,6 +466,7 @@ fn ratios(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let ratios = [0.25, 0.5, 0.75, 1.0];
     let runs: Vec<Run> = ratios.iter().map(|&ratio| s.run(format!("ratio {ratio}"), volume, FramelessSettings { ratio, ..s.base.clone() }, Motion::Static)).collect();
     let measured = s.measure(&runs, out)?;
+    out.trace("ratios", &measured);
     let _ = writeln!(out.report, "## Samples against sampling time, {spec} (thesis Table 5.4)\n\n| ratio | samples | sample | µs per 1000 samples |\n|---|---|---|---|");
     for (run, m) in runs.iter().zip(&measured) {
         let samples = run.settings.samples_per_iteration();
@@ -525,6 +526,7 @@ fn workgroups(s: &Setup, out: &mut Output) -> Result<(), Error> {
         }
     }
     let measured = s.measure(&runs, out)?;
+    out.trace("workgroups", &measured);
     let choice = if !info.subgroup_size_control {
         " but does not let kernels choose, so only its own choice is measured"
     } else if subgroup_sizes.len() == 1 {
@@ -554,6 +556,7 @@ fn effects_on_and_off(s: &Setup, out: &mut Output) -> Result<(), Error> {
     let mut runs = vec![s.run("plain".into(), volume, s.base.clone(), rotate)];
     runs.extend(effects.iter().map(|(label, _, settings)| s.run(label.to_string(), volume, settings.clone(), rotate)));
     let measured = s.measure(&runs, out)?;
+    out.trace("effects", &measured);
     let _ = writeln!(out.report, "\n## Effects on and off, {spec}, rotating\n\nThe first row measures the plain scene twice: its ratio is the noise floor.\n\n| effect | stage | off | on | on / off |\n|---|---|---|---|---|");
     for ((label, stage, _), m) in effects.iter().zip(&measured[1..]) {
         let (off, on) = (measured[0].stage(stage), m.stage(stage));
@@ -592,6 +595,7 @@ fn filter_times(s: &Setup, out: &mut Output) -> Result<(), Error> {
             runs.push(s.run(format!("{spec} {} rotating", filter.name()), volume, settings, rotate));
         }
         let measured = s.measure(&runs, out)?;
+        out.trace("filters", &measured);
         for (filter, pair) in TIMED_FILTERS.iter().zip(measured.chunks(2)) {
             let _ = writeln!(out.report, "| {spec} | {} | {} |", filter.name(), filter_cells(&pair[0], &pair[1], cell));
         }
