@@ -96,6 +96,11 @@ fn nifti_scaling_four_dimensional_and_truncated_files() {
     let error = load_file(&truncated, None).unwrap_err().to_string();
     assert!(error.contains("truncated"), "{error}");
 
+    // A negative size is refused by name, not read as 4 billion voxels.
+    let negative = edited_anatomical(&dir, "negative.nii", |b| b[42..44].copy_from_slice(&(-41i16).to_be_bytes())); // dim[1]
+    let error = load_file(&negative, None).unwrap_err().to_string();
+    assert!(error.contains("dim[1] = -41"), "{error}");
+
     let garbage = dir.write("garbage.nii", &[7u8; 400]);
     assert!(load_file(&garbage, None).is_err());
     let short = dir.write("short.nii", &[0u8; 20]);
@@ -130,6 +135,9 @@ fn raw_files_with_layouts_and_scivis_names() {
     assert!(load_file(&unnamed, None).unwrap_err().to_string().contains("--dims"));
     assert!(matches!(DataType::parse("u12"), Err(VolumeError::DataType(_))));
     assert!(matches!(RawLayout::parse_dims("4x0x2"), Err(VolumeError::Dims(_))));
+    let huge = RawLayout { dims: [u32::MAX; 3], dtype: DataType::F32, endian: Endian::Little, spacing: [1.0; 3] };
+    let error = load_file(&path, Some(&huge)).unwrap_err().to_string();
+    assert!(error.contains("address"), "{error}");
 }
 
 #[test]
@@ -176,6 +184,8 @@ fn nrrd_raw_gzip_detached_and_malformed() {
         ("bad_line.nrrd", "NRRD0004\nthis line has no colon\n\n", "malformed"),
         ("bad_encoding.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: bzip2\n\n", "encoding"),
         ("short.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 9\nencoding: raw\n\n", "truncated"),
+        // 2^96 voxels: the count overflows 64 bits and is refused, not wrapped.
+        ("huge.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4294967295 4294967295 4294967295\nencoding: raw\n\n", "address"),
     ] {
         let error = load_file(&dir.write(name, &nrrd(header, &voxels)), None).unwrap_err().to_string();
         assert!(error.contains(problem), "{name}: {error}");

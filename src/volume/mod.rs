@@ -111,11 +111,11 @@ pub struct Volume {
 impl Volume {
     /// Builds a volume and computes its value range; `source_of` maps a stored value back to source units.
     pub fn new(name: &str, dims: [u32; 3], spacing: [f64; 3], data: VoxelData, source_of: impl Fn(f64) -> f64) -> Result<Volume, VolumeError> {
-        let count = dims.iter().map(|&d| d as u64).product::<u64>();
+        let count = dims.iter().map(|&d| d as u128).product::<u128>();
         if dims.contains(&0) {
             return Err(VolumeError::Invalid(format!("volume {name} has a zero dimension {}x{}x{}", dims[0], dims[1], dims[2])));
         }
-        if count != data.len() as u64 {
+        if count != data.len() as u128 {
             return Err(VolumeError::Invalid(format!("volume {name}: {count} voxels expected, {} given", data.len())));
         }
         if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
@@ -174,9 +174,9 @@ pub fn check_fits(name: &str, dims: [u32; 3], bytes_per_voxel: u64, type_name: &
             dims[0], dims[1], dims[2]
         )));
     }
-    let bytes = dims.iter().map(|&d| d as u64).product::<u64>() * bytes_per_voxel;
+    let bytes = dims.iter().fold(bytes_per_voxel, |b, &d| b.saturating_mul(d as u64));
     // The image plus its staging copy, with headroom for the other buffers.
-    let needed = 2 * bytes + (64 << 20);
+    let needed = bytes.saturating_mul(2).saturating_add(64 << 20);
     if needed > heap_bytes {
         let scale = ((heap_bytes as f64 / needed as f64).cbrt() * longest as f64 * 0.9) as u32;
         return Err(too_large(format!(

@@ -30,6 +30,10 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
     if !(1..=7).contains(&rank) {
         return Err(VolumeError::format(path, format!("NIfTI dim[0] = {} is not 1..7", dim[0])));
     }
+    // The `nifti` crate reads the signed sizes as u16: a negative one would be 65,000-odd voxels.
+    if let Some(i) = (1..=rank).find(|&i| (dim[i] as i16) < 0) {
+        return Err(VolumeError::format(path, format!("NIfTI dim[{i}] = {} is negative", dim[i] as i16)));
+    }
     let size = |i: usize| if i <= rank { (dim[i] as u32).max(1) } else { 1 };
     let dims = [size(1), size(2), size(3)];
     let mut warnings = Vec::new();
@@ -71,9 +75,8 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
         let s = header.pixdim[i].abs() as f64;
         if s.is_finite() && s > 0.0 { s } else { 1.0 }
     });
-    let count = dims.iter().map(|&d| d as usize).product::<usize>();
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut decoded = decode(&name, &bytes[start..], count, dtype, endian, slope, inter)
+    let mut decoded = decode(&name, &bytes[start..], dims, dtype, endian, slope, inter)
         .map_err(|e| VolumeError::format(path, e.to_string()))?;
     decoded.warnings.extend(warnings);
     decoded.into_volume(&name, dims, spacing)

@@ -132,9 +132,8 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
         }
         other => return Err(VolumeError::format(path, format!("unsupported NRRD encoding '{other}': use raw or gzip"))),
     };
-    let count = dims.iter().map(|&d| d as usize).product::<usize>();
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    decode(&name, &payload, count, dtype, endian, 1.0, 0.0)
+    decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
         .map_err(|e| VolumeError::format(path, e.to_string()))?
         .into_volume(&name, dims, spacing)
 }

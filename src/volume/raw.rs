@@ -105,11 +105,28 @@ impl Decoded {
     }
 }
 
-/// Decodes `count` voxels of `dtype` from `bytes`, applying `slope * v + inter` (NIfTI's
-/// scl_slope/scl_inter; 1 and 0 elsewhere). Integer types of up to 16 bits stay integers;
+/// The number of voxels of `dims` and the bytes they take as `dtype`; an error naming the
+/// grid where that does not fit the address space (a corrupt header, not a real volume).
+pub(crate) fn data_size(name: &str, dims: [u32; 3], dtype: DataType) -> Result<(usize, usize), VolumeError> {
+    dims.iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d as usize))
+        .and_then(|count| Some((count, count.checked_mul(dtype.bytes())?)))
+        .ok_or_else(|| {
+            VolumeError::Invalid(format!(
+                "volume {name}: {}x{}x{} voxels of {} bytes are more than this machine can address",
+                dims[0],
+                dims[1],
+                dims[2],
+                dtype.bytes()
+            ))
+        })
+}
+
+/// Decodes the voxels of a `dims` grid of `dtype` from `bytes`, applying `slope * v + inter`
+/// (NIfTI's scl_slope/scl_inter; 1 and 0 elsewhere). Integer types of up to 16 bits stay integers;
 /// the rest become f32 normalised to [0, 1].
-pub(crate) fn decode(name: &str, bytes: &[u8], count: usize, dtype: DataType, endian: Endian, slope: f64, inter: f64) -> Result<Decoded, VolumeError> {
-    let needed = count * dtype.bytes();
+pub(crate) fn decode(name: &str, bytes: &[u8], dims: [u32; 3], dtype: DataType, endian: Endian, slope: f64, inter: f64) -> Result<Decoded, VolumeError> {
+    let (count, needed) = data_size(name, dims, dtype)?;
     if bytes.len() < needed {
         return Err(VolumeError::Invalid(format!(
             "volume {name} is truncated: {count} voxels of {} bytes need {needed} bytes, the data has {}",
@@ -173,8 +190,8 @@ pub(crate) fn decode(name: &str, bytes: &[u8], count: usize, dtype: DataType, en
 /// Loads a headerless file; its size must match the layout exactly.
 pub(crate) fn load(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeError> {
     let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
-    let count = layout.dims.iter().map(|&d| d as usize).product::<usize>();
-    let expected = count * layout.dtype.bytes();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (_, expected) = data_size(&name, layout.dims, layout.dtype)?;
     if bytes.len() != expected {
         return Err(VolumeError::format(
             path,
@@ -188,6 +205,5 @@ pub(crate) fn load(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeErro
             ),
         ));
     }
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    decode(&name, &bytes, count, layout.dtype, layout.endian, 1.0, 0.0)?.into_volume(&name, layout.dims, layout.spacing)
+    decode(&name, &bytes, layout.dims, layout.dtype, layout.endian, 1.0, 0.0)?.into_volume(&name, layout.dims, layout.spacing)
 }
