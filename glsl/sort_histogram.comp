@@ -18,6 +18,7 @@ void main() {
     for (uint d = tid; d < RADIX; d += SORT_GROUP) sort_running[d] = 0u;
     barrier();
     for (uint chunk = 0u; chunk < SORT_CHUNKS; ++chunk) {
+        // Counting does not depend on order: elements by gl_LocalInvocationIndex.
         uint i = block * SORT_BLOCK + chunk * SORT_GROUP + tid;
         histogram_add(i < push.count ? digit_of(keys[i], push.shift) : NO_DIGIT);
     }

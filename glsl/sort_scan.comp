@@ -11,9 +11,9 @@ layout(std430, set = 0, binding = 0) buffer Histogram { uint histogram[]; };
 layout(push_constant) uniform Push { uint entries; } push;
 
 void main() {
-    uint tid = gl_LocalInvocationIndex;
     uint run = (push.entries + SORT_GROUP - 1u) / SORT_GROUP;
-    uint first = tid * run;
+    // Runs are owned in slot order, the order of `workgroup_exclusive_add`.
+    uint first = workgroup_slot() * run;
     uint last = min(first + run, push.entries);
     uint sum = 0u;
     for (uint i = first; i < last; ++i) sum += histogram[i];

@@ -16,11 +16,13 @@ layout(push_constant) uniform Push { uint count; uint shift; uint blocks; } push
 
 void main() {
     uint tid = gl_LocalInvocationIndex;
+    // Elements are owned in slot order, the order in which `chunk_rank` is stable.
+    uint slot = workgroup_slot();
     uint block = gl_WorkGroupID.x;
     for (uint d = tid; d < RADIX; d += SORT_GROUP) sort_running[d] = histogram[d * push.blocks + block];
     barrier();
     for (uint chunk = 0u; chunk < SORT_CHUNKS; ++chunk) {
-        uint i = block * SORT_BLOCK + chunk * SORT_GROUP + tid;
+        uint i = block * SORT_BLOCK + chunk * SORT_GROUP + slot;
         uint key = 0u;
         uint digit = NO_DIGIT;
         if (i < push.count) {

@@ -16,13 +16,15 @@ layout(push_constant) uniform Push { uint count; } push;
 
 void main() {
     uint tid = gl_LocalInvocationIndex;
+    // Elements and bins are owned in slot order, the order in which ranks and scans are stable.
+    uint slot = workgroup_slot();
     for (uint pass = 0u; pass < 4u; ++pass) {
         uint shift = pass * 8u;
         bool from_a = (pass & 1u) == 0u;
         for (uint d = tid; d < RADIX; d += SORT_GROUP) sort_running[d] = 0u;
         barrier();
         for (uint base = 0u; base < push.count; base += SORT_GROUP) {
-            uint i = base + tid;
+            uint i = base + slot;
             uint digit = NO_DIGIT;
             if (i < push.count) digit = digit_of(from_a ? keys_a[i] : keys_b[i], shift);
             histogram_add(digit);
@@ -33,18 +35,18 @@ void main() {
         uint local_sum = 0u;
         uint counts[RADIX / SORT_GROUP];
         for (uint j = 0u; j < bins_per_thread; ++j) {
-            counts[j] = sort_running[tid * bins_per_thread + j];
+            counts[j] = sort_running[slot * bins_per_thread + j];
             local_sum += counts[j];
         }
         uint total;
         uint start = workgroup_exclusive_add(local_sum, total);
         for (uint j = 0u; j < bins_per_thread; ++j) {
-            sort_running[tid * bins_per_thread + j] = start;
+            sort_running[slot * bins_per_thread + j] = start;
             start += counts[j];
         }
         barrier();
         for (uint base = 0u; base < push.count; base += SORT_GROUP) {
-            uint i = base + tid;
+            uint i = base + slot;
             uint digit = NO_DIGIT;
             uint key = 0u;
             uint value = 0u;

@@ -1,6 +1,7 @@
 //! The `sort` stage: our own LSD radix sort of (key, value) pairs on the GPU, replacing the
 //! thesis' Thrust sort of leaf variances. Four stable 8-bit passes; subgroup ballots rank
-//! equal digits, subgroup scans build the prefix sums. Small inputs take one one-workgroup
+//! equal digits, subgroup scans build the prefix sums, at any subgroup width and with
+//! partial subgroups (see `glsl/shared/radix.glsl`). Small inputs take one one-workgroup
 //! dispatch (`sort_small`); large ones three dispatches per pass (`sort_histogram`,
 //! `sort_scan`, `sort_scatter`). The CPU reference is `reference::sort`.
 
@@ -62,10 +63,10 @@ pub struct RadixSort {
 impl RadixSort {
     pub fn new(ctx: &Context) -> Result<RadixSort, GpuError> {
         let info = ctx.info();
-        if info.min_subgroup_size.max(info.subgroup_size) < 8 || !info.subgroup_operations.contains(&"ballot") || !info.subgroup_operations.contains(&"arithmetic") {
+        if !info.subgroup_operations.contains(&"ballot") || !info.subgroup_operations.contains(&"arithmetic") {
             return Err(GpuError::Unsupported(format!(
-                "the radix sort needs subgroups of at least 8 lanes with ballot and arithmetic operations (device: {} lanes, {:?})",
-                info.subgroup_size, info.subgroup_operations
+                "the radix sort needs subgroup ballot and arithmetic operations in compute (device: {:?})",
+                info.subgroup_operations
             )));
         }
         let storage = BindingKind::StorageBuffer;

@@ -1,7 +1,9 @@
 // Building blocks of the LSD radix sort (8-bit digits), shared by the one-workgroup
 // `sort_small` kernel and the multi-workgroup `sort_histogram` / `sort_scan` / `sort_scatter`.
 // Every function here must be called by the whole workgroup in uniform control flow.
-// Needs subgroups of at least SORT_GROUP / SORT_MAX_SUBGROUPS = 8 lanes (the host checks).
+// Any subgroup width (1 to 128 lanes) and partial subgroups are allowed: ranks count the
+// lanes a ballot sees, and subgroups are taken SORT_MAX_SUBGROUPS at a time. Elements are
+// indexed by `workgroup_slot()`, the order in which the ranks are stable.
 #ifndef RADIX_GLSL
 #define RADIX_GLSL
 
@@ -13,14 +15,18 @@
 
 #define RADIX 256u
 #define SORT_GROUP 128u
-#define SORT_MAX_SUBGROUPS 16u
+// Subgroups ranked per round of `chunk_rank`: every subgroup at 4 lanes and more in one.
+#define SORT_MAX_SUBGROUPS 32u
 // Elements one workgroup of the multi-workgroup path owns (SORT_CHUNKS chunks of SORT_GROUP).
 #define SORT_CHUNKS 8u
 #define SORT_BLOCK (SORT_GROUP * SORT_CHUNKS)
 // "No element": invocations past the end carry this digit and are ranked nowhere.
 #define NO_DIGIT RADIX
+// Per-subgroup digit counts, four 8-bit counts to a word (a count is at most the 128 lanes
+// of a chunk, and so is an exclusive prefix over the subgroups of a chunk).
+#define SORT_COUNT_WORDS (RADIX / 4u)
 
-shared uint sort_subgroup_counts[SORT_MAX_SUBGROUPS][RADIX];
+shared uint sort_subgroup_counts[SORT_MAX_SUBGROUPS][SORT_COUNT_WORDS];
 shared uint sort_running[RADIX];
 
 // The lanes of this subgroup whose digit equals ours (9 bits: NO_DIGIT matches only itself).
@@ -50,24 +56,42 @@ uint chunk_rank(uint digit) {
     uint lane_rank = subgroupBallotExclusiveBitCount(same);
     uint count = subgroupBallotBitCount(same);
     bool leader = subgroupBallotFindLSB(same) == gl_SubgroupInvocationID;
-    barrier();
-    for (uint i = gl_LocalInvocationIndex; i < SORT_MAX_SUBGROUPS * RADIX; i += SORT_GROUP) {
-        sort_subgroup_counts[i / RADIX][i % RADIX] = 0u;
-    }
-    barrier();
-    if (leader && digit != NO_DIGIT) sort_subgroup_counts[gl_SubgroupID][digit] = count;
-    barrier();
-    for (uint d = gl_LocalInvocationIndex; d < RADIX; d += SORT_GROUP) {
-        uint sum = sort_running[d];
-        for (uint sg = 0u; sg < gl_NumSubgroups; ++sg) {
-            uint c = sort_subgroup_counts[sg][d];
-            sort_subgroup_counts[sg][d] = sum;
-            sum += c;
+    uint destination = 0u;
+    for (uint first = 0u; first < gl_NumSubgroups; first += SORT_MAX_SUBGROUPS) {
+        bool mine = gl_SubgroupID >= first && gl_SubgroupID < first + SORT_MAX_SUBGROUPS;
+        barrier();
+        for (uint i = gl_LocalInvocationIndex; i < SORT_MAX_SUBGROUPS * SORT_COUNT_WORDS; i += SORT_GROUP) {
+            sort_subgroup_counts[i / SORT_COUNT_WORDS][i % SORT_COUNT_WORDS] = 0u;
         }
-        sort_running[d] = sum;
+        barrier();
+        if (mine && leader && digit != NO_DIGIT) {
+            atomicOr(sort_subgroup_counts[gl_SubgroupID - first][digit / 4u], count << (8u * (digit % 4u)));
+        }
+        barrier();
+        // Each of the first SORT_COUNT_WORDS invocations turns four digits' counts into
+        // exclusive prefixes over this round's subgroups (bytewise: no byte exceeds 128).
+        uint totals = 0u;
+        uint rounds = min(SORT_MAX_SUBGROUPS, gl_NumSubgroups - first);
+        if (gl_LocalInvocationIndex < SORT_COUNT_WORDS) {
+            uint w = gl_LocalInvocationIndex;
+            for (uint sg = 0u; sg < rounds; ++sg) {
+                uint c = sort_subgroup_counts[sg][w];
+                sort_subgroup_counts[sg][w] = totals;
+                totals += c;
+            }
+        }
+        barrier();
+        if (mine && digit != NO_DIGIT) {
+            uint prefix = (sort_subgroup_counts[gl_SubgroupID - first][digit / 4u] >> (8u * (digit % 4u))) & 0xFFu;
+            destination = sort_running[digit] + prefix + lane_rank;
+        }
+        barrier();
+        if (gl_LocalInvocationIndex < SORT_COUNT_WORDS) {
+            for (uint k = 0u; k < 4u; ++k) sort_running[4u * gl_LocalInvocationIndex + k] += (totals >> (8u * k)) & 0xFFu;
+        }
     }
     barrier();
-    return digit == NO_DIGIT ? 0u : sort_subgroup_counts[gl_SubgroupID][digit] + lane_rank;
+    return destination;
 }
 
 uint digit_of(uint key, uint shift) {
