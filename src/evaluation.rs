@@ -139,7 +139,12 @@ fn base_camera() -> Camera {
 pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut tick: impl FnMut()) -> Result<Vec<Measured>, Error> {
     let mut renderers = Vec::with_capacity(runs.len());
     for run in runs {
-        renderers.push(FramelessRenderer::new(ctx, run.volume.clone(), run.tf, run.settings.clone())?);
+        let renderer = FramelessRenderer::new(ctx, run.volume.clone(), run.tf, run.settings.clone())?;
+        // SIMD utilisation is reported at a width: refuse one the device does not deliver.
+        if run.settings.coherence {
+            renderer.subgroup_layout().require_delivered()?;
+        }
+        renderers.push(renderer);
     }
     let mut measured: Vec<Measured> = runs
         .iter()

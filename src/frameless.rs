@@ -339,6 +339,11 @@ impl FramelessRenderer {
         Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
     }
 
+    /// How the device lays the sampling kernel's workgroups out in subgroups (probed).
+    pub fn subgroup_layout(&self) -> &crate::subgroups::SubgroupLayout {
+        &self.sample.layout
+    }
+
     /// The sampler's SIMD utilisation in the last iteration (a readback; `None` unless
     /// `coherence` is on).
     pub fn coherence(&self) -> Result<Option<CoherenceStats>, Error> {

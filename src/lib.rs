@@ -33,6 +33,7 @@ pub mod scene;
 pub mod sort;
 pub mod split_merge;
 pub mod stats;
+pub mod subgroups;
 pub mod transfer;
 pub mod tree;
 pub mod types;

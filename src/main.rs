@@ -373,8 +373,13 @@ fn open_context() -> anyhow::Result<Context> {
 fn info(json: bool) -> anyhow::Result<()> {
     let ctx = open_context()?;
     let info = ctx.info();
+    // What the device really launches, for the sampling kernel's default workgroup.
+    let layout = frameless::subgroups::probe(&ctx, 64, None)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(info)?);
+        let mut value = serde_json::to_value(info)?;
+        value["subgroup_size_delivered"] = serde_json::json!(layout.delivered());
+        value["subgroup_layout_faithful"] = serde_json::json!(layout.is_faithful());
+        println!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
     println!("devices:");
@@ -384,7 +389,8 @@ fn info(json: bool) -> anyhow::Result<()> {
     println!("device:            {} ({:?}, vendor {:#06x}, device {:#06x})", info.name, info.kind, info.vendor_id, info.device_id);
     println!("driver:            {} {}", info.driver_name, info.driver_info);
     println!("Vulkan API:        {}", info.api_version);
-    println!("subgroup size:     {} (min {}, max {}), in compute: {}", info.subgroup_size, info.min_subgroup_size, info.max_subgroup_size, info.subgroup_in_compute);
+    println!("subgroup size:     {} advertised (min {}, max {}), in compute: {}", info.subgroup_size, info.min_subgroup_size, info.max_subgroup_size, info.subgroup_in_compute);
+    println!("subgroups run:     {}", layout.describe());
     println!("subgroup ops:      {}", info.subgroup_operations.join(", "));
     println!("timestamps:        period {} ns, {} valid bits", info.timestamp_period_ns, info.timestamp_valid_bits);
     println!("max 3-D image:     {}", info.max_image_dimension_3d);

@@ -6,6 +6,7 @@ use crate::deep_buffer::DeepBuffer;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::raycast::RaycastVariant;
 use crate::shaders;
+use crate::subgroups::SubgroupLayout;
 use crate::tree::TreeBuffers;
 
 /// How samples are spread over the image (thesis 3.2.5).
@@ -156,10 +157,15 @@ pub struct SampleBindings<'a> {
 pub struct Sample {
     kernel: Kernel,
     pub variant: SampleVariant,
+    /// How the device lays this kernel's workgroups out in subgroups (probed): coherent
+    /// sampling runs `layout.delivered()` invocations per tile, and CPU references and
+    /// counts take it.
+    pub layout: SubgroupLayout,
 }
 
 impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
+        let layout = crate::subgroups::probe(ctx, variant.workgroup, variant.subgroup_size)?;
         let storage = BindingKind::StorageBuffer;
         let mut bindings = vec![storage; 13];
         bindings[1] = BindingKind::SampledImage;
@@ -180,13 +186,14 @@ impl Sample {
                     SpecConstant::bool(9, /* COHERENCE= */ variant.coherence),
                     SpecConstant::bool(10, /* HALF_COLOUR= */ variant.half_colour),
                     SpecConstant::bool(11, /* HIT_MATTER= */ variant.hit_feedback && variant.hit_test == crate::tree::HitTest::Matter),
+                    SpecConstant { id: 12, value: /* COHERENT_LANES= */ layout.delivered() },
                 ],
             };
         let kernel = match variant.subgroup_size {
             Some(size) => Kernel::with_subgroup_size(ctx, &desc, size)?,
             None => Kernel::new(ctx, &desc)?,
         };
-        Ok(Sample { kernel, variant })
+        Ok(Sample { kernel, variant, layout })
     }
 
     /// Takes `samples` samples in `iteration`; with `new_hit_states` (and hit feedback) the

@@ -53,7 +53,6 @@ fn chi_square(counts: &[u64], expected: &[f64]) -> f64 {
 fn sample_choices_and_colours_match_the_reference() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
-    let subgroup = ctx.info().subgroup_size;
     for distribution in [Distribution::Random, Distribution::Tiles, Distribution::Coherent] {
         for (jitter, pattern) in [(0.0, JitterPattern::Random), (0.4, JitterPattern::Random), (0.5, JitterPattern::Regular)] {
             let mut s = settings(48, 40, distribution, 32, 0.5);
@@ -65,9 +64,10 @@ fn sample_choices_and_colours_match_the_reference() {
             renderer.set_iteration(7);
             renderer.iterate(&camera()).unwrap();
             let samples = s.samples_per_iteration();
+            let lanes = renderer.subgroup_layout().delivered();
             let mut expected: HashMap<u32, Vec<[f64; 2]>> = HashMap::new();
             for i in 0..samples {
-                let c = choose(i, samples, 7, 99, distribution, &tree, subgroup, jitter, pattern);
+                let c = choose(i, samples, 7, 99, distribution, &tree, lanes, jitter, pattern);
                 expected.entry(c.pixel).or_default().push(c.offset);
             }
             let meta = renderer.deep_meta().unwrap();
@@ -98,7 +98,8 @@ fn sample_choices_and_colours_match_the_reference() {
 #[test]
 fn distributions_have_the_intended_probabilities() {
     let (_guard, ctx) = gpu();
-    let subgroup = ctx.info().subgroup_size;
+    // Coherent runs are as wide as the subgroups the device delivers (probed).
+    let subgroup = frameless::subgroups::probe(ctx, 64, None).unwrap().delivered();
     let mut tree = Tree::build(128, 96, 64).unwrap();
     // An uneven tiling: some leaves merged, others split, as after adaptation.
     let limits = frameless::tree::TreeLimits { min_area: 8, max_area: 128 * 96, ops: 8 };
@@ -383,7 +384,6 @@ fn simd_utilisation_is_counted_exactly() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (64, 48);
-    let subgroup = ctx.info().subgroup_size;
     // Every sample's ray is the framed ray through its pixel centre (no jitter): the framed
     // renderer's step counts give each lane's steps.
     let framed = framed_bucky(ctx, width, height, &camera());
@@ -391,7 +391,6 @@ fn simd_utilisation_is_counted_exactly() {
     // kernels choose.
     let required = ctx.info().subgroup_size_control.then_some(ctx.info().min_subgroup_size);
     for (distribution, workgroup, subgroup_size) in [(Distribution::Random, 64, None), (Distribution::Tiles, 64, None), (Distribution::Coherent, 64, None), (Distribution::Coherent, 48, None), (Distribution::Tiles, 256, None), (Distribution::Coherent, 64, required)] {
-        let subgroup = subgroup_size.unwrap_or(subgroup);
         let mut s = settings(width, height, distribution, 32, 0.6);
         s.coherence = true;
         s.seed = 5;
@@ -403,26 +402,32 @@ fn simd_utilisation_is_counted_exactly() {
         renderer.iterate(&camera()).unwrap();
         let stats = renderer.coherence().unwrap().expect("counting is on");
 
+        // The device's own grouping of invocations into subgroups, partial ones included.
+        let layout = renderer.subgroup_layout().clone();
+        eprintln!("{distribution:?}, workgroup {workgroup}: {}", layout.describe());
         let invocations = samples.div_ceil(workgroup) * workgroup;
         let steps: Vec<u32> = (0..invocations)
             .map(|i| {
-                let choice = reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, subgroup, 0.0, JitterPattern::Random);
+                let choice = reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random);
                 if i < samples { framed.ray_info[choice.pixel as usize] & 0x7FFF_FFFF } else { 0 }
             })
             .collect();
         let mut expected = frameless::sample::CoherenceStats::default();
-        // Subgroups never span two workgroups.
-        for lanes in steps.chunks(workgroup as usize).flat_map(|group| group.chunks(subgroup as usize)) {
-            let (sum, most) = (lanes.iter().sum::<u32>(), *lanes.iter().max().unwrap());
-            if most == 0 {
-                continue;
+        // Subgroups never span two workgroups; slots count at the advertised width.
+        for group in steps.chunks(workgroup as usize) {
+            for members in &layout.subgroups {
+                let lanes: Vec<u32> = members.iter().map(|&m| group[m as usize]).collect();
+                let (sum, most) = (lanes.iter().sum::<u32>(), *lanes.iter().max().unwrap());
+                if most == 0 {
+                    continue;
+                }
+                let slots = most * layout.advertised;
+                expected.lane_steps += sum as u64;
+                expected.lane_slots += slots as u64;
+                expected.subgroups += 1;
+                let bin = if sum < 1 << 27 { sum * 20 / slots } else { (sum as f32 / slots as f32 * 20.0) as u32 };
+                expected.histogram[bin.min(19) as usize] += 1;
             }
-            let slots = most * subgroup;
-            expected.lane_steps += sum as u64;
-            expected.lane_slots += slots as u64;
-            expected.subgroups += 1;
-            let bin = if sum < 1 << 27 { sum * 20 / slots } else { (sum as f32 / slots as f32 * 20.0) as u32 };
-            expected.histogram[bin.min(19) as usize] += 1;
         }
         assert_eq!(stats, expected, "{distribution:?}, workgroup {workgroup}");
         let u = stats.utilisation();

@@ -83,6 +83,29 @@ fn device_reports_subgroups_and_timestamps() {
     assert!(info.validation);
 }
 
+/// The probe accounts for every invocation of every workgroup size once, and never says the
+/// device delivers more lanes than it advertises. `FRAMELESS_EXPECT_PARTIAL_SUBGROUPS=1`
+/// (set by `scripts/test` for lavapipe at `LP_NATIVE_VECTOR_WIDTH=1024`) asserts that the
+/// device really launches partial subgroups, so that run keeps testing what it is for.
+#[test]
+fn the_subgroup_probe_accounts_for_every_invocation() {
+    let (_guard, ctx) = gpu();
+    let expect_partial = std::env::var("FRAMELESS_EXPECT_PARTIAL_SUBGROUPS").is_ok_and(|v| v == "1");
+    for workgroup in frameless::sample::WORKGROUPS {
+        let layout = frameless::subgroups::probe(ctx, workgroup, None).unwrap();
+        eprintln!("workgroup {workgroup}: {}", layout.describe());
+        assert_eq!(layout.advertised, ctx.info().subgroup_size);
+        let mut seen: Vec<u32> = layout.subgroups.iter().flatten().copied().collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..workgroup).collect::<Vec<_>>(), "workgroup {workgroup}: every invocation in exactly one subgroup");
+        assert!(layout.delivered() >= 1 && layout.delivered() <= layout.advertised);
+        if expect_partial {
+            assert!(layout.delivered() < layout.advertised, "partial subgroups were expected: {}", layout.describe());
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
 #[test]
 fn images_round_trip_in_2d_and_3d() {
     let (_guard, ctx) = gpu();

@@ -40,17 +40,17 @@ pub struct Choice {
     pub offset: [f64; 2],
 }
 
-/// What sample invocation `i` of `samples` chooses in `iteration`, assuming subgroups of
-/// `subgroup_size` consecutive invocations (as on lavapipe and NVIDIA) and the default
-/// workgroup size.
+/// What sample invocation `i` of `samples` chooses in `iteration`, with the default workgroup
+/// size; coherent sampling gives runs of `lanes` consecutive invocations one tile
+/// (`COHERENT_LANES`: the delivered subgroup width, `Sample::layout`).
 #[allow(clippy::too_many_arguments)]
-pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, subgroup_size: u32, jitter: f64, pattern: JitterPattern) -> Choice {
-    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, subgroup_size, jitter, pattern)
+pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern) -> Choice {
+    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, lanes, jitter, pattern)
 }
 
-/// `choose` for workgroups of `workgroup` invocations (a subgroup never spans two).
+/// `choose` for workgroups of `workgroup` invocations (a run never spans two).
 #[allow(clippy::too_many_arguments)]
-pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, subgroup_size: u32, jitter: f64, pattern: JitterPattern) -> Choice {
+pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern) -> Choice {
     let width = tree.width;
     let pixels = tree.width * tree.height;
     let leaf_count = tree.leaves.len() as u32;
@@ -67,16 +67,16 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
             ((b[1] + below(h3, b[3] - b[1])) * width + b[0] + below(h2, b[2] - b[0]), Some(leaf))
         }
         Distribution::Coherent => {
-            let per_group = workgroup.div_ceil(subgroup_size);
-            let subgroups = samples.div_ceil(workgroup) * per_group;
-            let subgroup = (i / workgroup) * per_group + (i % workgroup) / subgroup_size;
-            let lane = (i % workgroup) % subgroup_size;
-            let rotation = ((iteration % leaf_count) * (subgroups % leaf_count)) % leaf_count;
-            let leaf = (subgroup + rotation) % leaf_count;
+            let per_group = workgroup.div_ceil(lanes);
+            let runs = samples.div_ceil(workgroup) * per_group;
+            let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
+            let lane = (i % workgroup) % lanes;
+            let rotation = ((iteration % leaf_count) * (runs % leaf_count)) % leaf_count;
+            let leaf = (run + rotation) % leaf_count;
             let b = bounds(leaf);
             let tile_width = b[2] - b[0];
             let area = tile_width * (b[3] - b[1]);
-            let rank = (subgroup / leaf_count) * subgroup_size + lane;
+            let rank = (run / leaf_count) * lanes + lane;
             let place = permute(rank % area, area, pcg_hash(s ^ pcg_hash(leaf)));
             ((b[1] + place / tile_width) * width + b[0] + place % tile_width, Some(leaf))
         }
