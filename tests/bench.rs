@@ -1,6 +1,8 @@
 //! `frameless bench --suite quick`, whole, under the validation layer: every file of the
 //! report is written and holds what it should.
 
+mod common;
+
 use std::process::{Command, Output};
 
 /// Runs `frameless ARGS` under the validation layer. A run that died of a C++ exception
@@ -84,9 +86,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
 
 #[test]
 fn a_real_volume_goes_through_the_same_experiments() {
-    let mri = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/KmeansTest_T1UCharRaw.nii.gz");
-    let mri = std::env::var_os("FRAMELESS_DATA").map(|d| std::path::PathBuf::from(d).join("KmeansTest_T1UCharRaw.nii.gz")).unwrap_or(mri);
-    assert!(mri.exists(), "{} is missing: set FRAMELESS_DATA to the folder with the test volumes", mri.display());
+    let mri = common::data_file("KmeansTest_T1UCharRaw.nii.gz");
     let out = std::env::temp_dir().join(format!("frameless-bench-mri-{}", std::process::id()));
     let output = bench(&["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);

@@ -46,11 +46,11 @@ pub fn image_difference(gpu: &[[f32; 4]], reference: &[[f64; 4]]) -> (f64, f64) 
 pub const MEAN_BOUND: f64 = 1.0 / 255.0;
 pub const MAX_BOUND: f64 = 8.0 / 255.0;
 
-/// Where the real volumes live: `FRAMELESS_DATA` or `../shared/data` beside the checkout.
+/// Where the real volumes live: `tests/data` in the repository, or `FRAMELESS_DATA`.
 pub fn data_dir() -> std::path::PathBuf {
     std::env::var_os("FRAMELESS_DATA")
         .map(Into::into)
-        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data"))
 }
 
 /// A real volume by file name; panics with a clear message when the data folder is missing.
