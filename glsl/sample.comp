@@ -8,6 +8,7 @@
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_KHR_shader_subgroup_vote : require
 
 layout(constant_id = 0) const bool SHADING = false;
 layout(constant_id = 1) const bool EMPTY_SPACE_SKIPPING = true;
@@ -26,6 +27,11 @@ layout(constant_id = 10) const bool HALF_COLOUR = false;
 // Hit feedback: a ray hits when it meets visible matter (accumulated opacity above 0), not
 // just the volume's box.
 layout(constant_id = 11) const bool HIT_MATTER = false;
+// Coherent sampling: invocations share a tile in runs of this many, counted in
+// gl_LocalInvocationIndex within a workgroup. The host sets the width the device delivers
+// (probed, `frameless::subgroups`), so that on a device that numbers its lanes in invocation
+// order a run is a subgroup; the choice never depends on how lanes are really grouped.
+layout(constant_id = 12) const uint COHERENT_LANES = 8u;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -130,20 +136,22 @@ void main() {
         uvec4 b = nodes[leaves[leaf_position]].bounds;
         pixel = (b.y + below(h3, b.w - b.y)) * params.image.x + b.x + below(h2, b.z - b.x);
     } else {
-        // One tile per subgroup, tiles rotating with the iteration when there are more tiles
-        // than subgroups in a dispatch. Subgroups s, s + L, s + 2L, ... share a tile, so this
-        // sample is the tile's number (s / L) * lanes + lane of the iteration, and takes that
-        // place of a permutation of the tile's pixels drawn for the tile and iteration:
-        // without replacement, no pixel twice until every pixel of the tile had its sample.
+        // One tile per run of COHERENT_LANES invocations (a subgroup), tiles rotating with the
+        // iteration when there are more tiles than runs in a dispatch. Runs s, s + L, s + 2L, ...
+        // share a tile, so this sample is the tile's number (s / L) * lanes + lane of the
+        // iteration, and takes that place of a permutation of the tile's pixels drawn for the
+        // tile and iteration: without replacement, no pixel twice until every pixel of the
+        // tile had its sample.
         uint leaves_n = push.leaf_count;
-        uint subgroups = gl_NumWorkGroups.x * gl_NumSubgroups;
-        uint subgroup = gl_WorkGroupID.x * gl_NumSubgroups + gl_SubgroupID;
-        uint rotation = ((push.iteration % leaves_n) * (subgroups % leaves_n)) % leaves_n;
-        leaf_position = (subgroup + rotation) % leaves_n;
+        uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
+        uint runs = gl_NumWorkGroups.x * runs_per_group;
+        uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
+        uint rotation = ((push.iteration % leaves_n) * (runs % leaves_n)) % leaves_n;
+        leaf_position = (run + rotation) % leaves_n;
         uvec4 b = nodes[leaves[leaf_position]].bounds;
         uint tile_width = b.z - b.x;
         uint area = tile_width * (b.w - b.y);
-        uint rank = (subgroup / leaves_n) * gl_SubgroupSize + gl_SubgroupInvocationID;
+        uint rank = (run / leaves_n) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
         uint place = permute(rank % area, area, pcg_hash(seed ^ pcg_hash(leaf_position)));
         pixel = (b.y + place / tile_width) * params.image.x + b.x + place % tile_width;
     }
@@ -189,6 +197,8 @@ void main() {
         // Every lane of the subgroup takes part (dead lanes with 0 steps: they idle too).
         uint sum = subgroupAdd(steps);
         uint most = subgroupMax(steps);
+        // Slots at the advertised width: what a SIMD unit of that width spends, the lanes a
+        // partial subgroup did not launch included (the CPU count takes the probed layout).
         if (subgroupElect() && most > 0u) {
             uint slots = most * gl_SubgroupSize;
             add_steps(sum);
@@ -202,8 +212,9 @@ void main() {
         }
     }
     if (SAMPLE_COUNTS && leaf_position != NONE) {
-        if (DISTRIBUTION == 2u) {
-            // The whole subgroup shares its tile: one atomic per subgroup.
+        if (DISTRIBUTION == 2u && subgroupAllEqual(leaf_position)) {
+            // The whole subgroup shares its tile (as it does where runs are subgroups): one
+            // atomic per subgroup.
             uint count = subgroupBallotBitCount(subgroupBallot(live));
             if (subgroupElect() && count > 0u) atomicAdd(leaf_samples[leaf_position], count);
         } else if (live) {

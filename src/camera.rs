@@ -28,6 +28,12 @@ impl Camera {
         Camera { eye, target: DVec3::ZERO, up: DVec3::Y, fov_y_degrees }
     }
 
+    /// The default orbit (azimuth, elevation, distance, vertical field of view): a three-
+    /// quarter view from slightly above, the volume filling about half the image height.
+    pub fn default_orbit() -> (f64, f64, f64, f64) {
+        (30.0, 20.0, 2.2, 40.0)
+    }
+
     /// Checks that the camera can form a view; names the problem otherwise.
     pub fn validate(&self) -> Result<(), String> {
         let finite = [self.eye, self.target, self.up].iter().all(|v| v.is_finite()) && self.fov_y_degrees.is_finite();
@@ -58,3 +64,149 @@ impl Camera {
         CameraBasis { forward, right, up: right.cross(forward) }
     }
 }
+
+/// A camera path, applied to a base camera at each iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Motion {
+    Static,
+    /// Orbit about an axis (world coordinates, through the target), degrees per iteration.
+    Rotate(f64, DVec3),
+    /// Move eye and target in the image plane, world units (right, up) per iteration.
+    Shift(f64, f64),
+    /// Jump by (right, up) at one iteration.
+    SuddenShift(f64, f64, u32),
+    /// Move by (right, up) in total, spread evenly over `duration` iterations from `start`.
+    GradualShift(f64, f64, u32, u32),
+    /// Multiply the distance to the target by this factor per iteration.
+    Zoom(f64),
+    /// Move back and forth between -(right, up) and +(right, up) at constant speed, one
+    /// round trip every `period` iterations (a shift that stays in view however long it runs).
+    Sway(f64, f64, u32),
+}
+
+impl Motion {
+    /// `static`, `rotate:DEG` (about the vertical axis) or `rotate:DEG@X,Y,Z`, `shift:DX,DY`, `sudden_shift:DX,DY@ITER`,
+    /// `gradual_shift:DX,DY@START+DURATION`, `zoom:FACTOR`, `sway:DX,DY@PERIOD`.
+    pub fn parse(text: &str) -> Result<Motion, String> {
+        let bad = || format!("bad motion '{text}': use static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR or sway:DX,DY@PERIOD");
+        let number = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad);
+        let pair = |s: &str| -> Result<(f64, f64), String> {
+            let (a, b) = s.split_once(',').ok_or_else(bad)?;
+            Ok((number(a)?, number(b)?))
+        };
+        let (kind, arguments) = text.split_once(':').unwrap_or((text, ""));
+        Ok(match kind {
+            "static" => Motion::Static,
+            "rotate" => {
+                let (degrees, axis) = match arguments.split_once('@') {
+                    Some((degrees, axis)) => {
+                        let v: Vec<f64> = axis.split(',').map(number).collect::<Result<_, _>>()?;
+                        let axis = match v.as_slice() {
+                            [x, y, z] => DVec3::new(*x, *y, *z),
+                            _ => return Err(bad()),
+                        };
+                        if !(axis.length() > 1e-12) {
+                            return Err(format!("motion '{text}': the rotation axis must not be zero"));
+                        }
+                        (degrees, axis.normalize())
+                    }
+                    None => (arguments, DVec3::Y),
+                };
+                Motion::Rotate(number(degrees)?, axis)
+            }
+            "shift" => {
+                let (dx, dy) = pair(arguments)?;
+                Motion::Shift(dx, dy)
+            }
+            "sudden_shift" => {
+                let (delta, at) = arguments.split_once('@').ok_or_else(bad)?;
+                let (dx, dy) = pair(delta)?;
+                Motion::SuddenShift(dx, dy, at.trim().parse().map_err(|_| bad())?)
+            }
+            "gradual_shift" => {
+                let (delta, when) = arguments.split_once('@').ok_or_else(bad)?;
+                let (start, duration) = when.split_once('+').ok_or_else(bad)?;
+                let (dx, dy) = pair(delta)?;
+                let duration: u32 = duration.trim().parse().map_err(|_| bad())?;
+                Motion::GradualShift(dx, dy, start.trim().parse().map_err(|_| bad())?, duration.max(1))
+            }
+            "sway" => {
+                let (amplitude, period) = arguments.split_once('@').ok_or_else(bad)?;
+                let (dx, dy) = pair(amplitude)?;
+                let period: u32 = period.trim().parse().map_err(|_| bad())?;
+                if period < 2 {
+                    return Err(format!("motion '{text}': the period is at least 2 iterations"));
+                }
+                Motion::Sway(dx, dy, period)
+            }
+            "zoom" => {
+                let factor = number(arguments)?;
+                if factor <= 0.0 {
+                    return Err(bad());
+                }
+                Motion::Zoom(factor)
+            }
+            _ => return Err(bad()),
+        })
+    }
+
+    /// The camera at `iteration`.
+    pub fn camera(&self, base: &Camera, iteration: u32) -> Camera {
+        let basis = base.basis();
+        let shifted = |dx: f64, dy: f64| {
+            let delta = basis.right * dx + basis.up * dy;
+            Camera { eye: base.eye + delta, target: base.target + delta, ..*base }
+        };
+        let i = iteration as f64;
+        match *self {
+            Motion::Static => *base,
+            Motion::Rotate(degrees, axis) => {
+                let rotation = glam::DQuat::from_axis_angle(axis, (degrees * i).to_radians());
+                Camera { eye: base.target + rotation * (base.eye - base.target), ..*base }
+            }
+            Motion::Shift(dx, dy) => shifted(dx * i, dy * i),
+            Motion::SuddenShift(dx, dy, at) => {
+                if iteration >= at {
+                    shifted(dx, dy)
+                } else {
+                    *base
+                }
+            }
+            Motion::GradualShift(dx, dy, start, duration) => {
+                let t = ((i - start as f64) / duration as f64).clamp(0.0, 1.0);
+                shifted(dx * t, dy * t)
+            }
+            Motion::Zoom(factor) => Camera { eye: base.target + (base.eye - base.target) * factor.powf(i), ..*base },
+            Motion::Sway(dx, dy, period) => {
+                // A triangle wave through 0 at iteration 0: 0 -> 1 -> -1 -> 0 per period.
+                let phase = (iteration % period) as f64 / period as f64;
+                let t = if phase < 0.25 { 4.0 * phase } else if phase < 0.75 { 2.0 - 4.0 * phase } else { 4.0 * phase - 4.0 };
+                shifted(dx * t, dy * t)
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for Motion {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Motion, String> {
+        Motion::parse(text)
+    }
+}
+
+/// The form `parse` reads back.
+impl std::fmt::Display for Motion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Motion::Static => write!(f, "static"),
+            Motion::Rotate(degrees, axis) if axis == DVec3::Y => write!(f, "rotate:{degrees}"),
+            Motion::Rotate(degrees, axis) => write!(f, "rotate:{degrees}@{},{},{}", axis.x, axis.y, axis.z),
+            Motion::Shift(dx, dy) => write!(f, "shift:{dx},{dy}"),
+            Motion::SuddenShift(dx, dy, at) => write!(f, "sudden_shift:{dx},{dy}@{at}"),
+            Motion::GradualShift(dx, dy, start, duration) => write!(f, "gradual_shift:{dx},{dy}@{start}+{duration}"),
+            Motion::Zoom(factor) => write!(f, "zoom:{factor}"),
+            Motion::Sway(dx, dy, period) => write!(f, "sway:{dx},{dy}@{period}"),
+        }
+    }
+}
+crate::settings::serde_as_string!(Motion);

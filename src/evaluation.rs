@@ -23,24 +23,9 @@ use crate::transfer::TransferFunction;
 use crate::volume::{Volume, VolumeSpec};
 use crate::Error;
 
-/// How big the experiments are.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Suite {
-    /// Small images and few iterations: minutes on lavapipe (run by a test).
-    Quick,
-    /// The thesis' sizes: 1024x768, 589,824 samples, 1000 iterations.
-    Thesis,
-}
+pub use crate::settings::Suite;
 
 impl Suite {
-    pub fn parse(text: &str) -> Result<Suite, String> {
-        match text {
-            "quick" => Ok(Suite::Quick),
-            "thesis" => Ok(Suite::Thesis),
-            other => Err(format!("unknown suite '{other}': use quick or thesis")),
-        }
-    }
-
     pub fn default_volumes(self) -> Vec<String> {
         let names: &[&str] = match self {
             Suite::Quick => &["bucky", "jet@64", "chameleon@64"],
@@ -813,7 +798,7 @@ fn adaptation(s: &Setup, out: &mut Output) -> Result<(), Error> {
     use crate::tree::ScoreMode;
     // Each score with per-view hit states and the box hit test, the hit-check score with the
     // thesis' sticky states, with the matter test, and with the temporal term.
-    let hit_check = ScoreMode::WeightedHitCheck;
+    let hit_check = ScoreMode::WeightedHit;
     let scores = [
         ("variance", FramelessSettings { score: ScoreMode::Variance, ..base.clone() }),
         ("weighted", FramelessSettings { score: ScoreMode::Weighted, ..base.clone() }),

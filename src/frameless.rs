@@ -74,14 +74,14 @@ pub struct FramelessSettings {
 impl Default for FramelessSettings {
     fn default() -> Self {
         FramelessSettings {
-            raycast: RaycastSettings { width: 1024, height: 768, ..RaycastSettings::default() },
+            raycast: RaycastSettings::default(),
             variant: RaycastVariant::default(),
             ratio: 0.75,
             distribution: Distribution::Coherent,
             leaves: 1024,
             depth: 1,
             jitter_pattern: JitterPattern::Random,
-            score: ScoreMode::WeightedHitCheck,
+            score: ScoreMode::WeightedHit,
             hit_states: HitStates::PerView,
             hit_test: HitTest::Box,
             assess_budget: 1024,
@@ -165,7 +165,7 @@ impl FramelessSettings {
 
     /// Hit states fed back into the leaves: read by the hit-check score or the hit filter.
     pub fn wants_hit_feedback(&self) -> bool {
-        self.uses_tree() && (self.score == ScoreMode::WeightedHitCheck || self.reconstruction.hit)
+        self.uses_tree() && (self.score == ScoreMode::WeightedHit || self.reconstruction.hit)
     }
 
     /// The timing scopes one iteration records, in loop order.
@@ -220,23 +220,10 @@ impl FramelessRenderer {
         let (width, height) = (settings.raycast.width, settings.raycast.height);
         let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
         let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;
-        let variant = SampleVariant {
-            raycast: settings.variant,
-            distribution: settings.distribution,
-            depth: settings.depth,
-            hit_feedback: settings.wants_hit_feedback(),
-            hit_test: settings.hit_test,
-            sample_counts: settings.wants_sample_counts(),
-            jitter_pattern: settings.jitter_pattern,
-            coherence: settings.coherence,
-            workgroup: settings.workgroup,
-            half_colour: settings.half_colour,
-            subgroup_size: settings.subgroup_size,
-        };
         let leaves = settings.leaves;
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
-            sample: Sample::new(ctx, variant)?,
+            sample: Sample::new(ctx, SampleVariant::of(&settings))?,
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
             leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,

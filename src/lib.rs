@@ -30,6 +30,7 @@ pub mod reference;
 pub mod render;
 pub mod sample;
 pub mod scene;
+pub mod settings;
 pub mod sort;
 pub mod split_merge;
 pub mod stats;

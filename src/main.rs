@@ -4,13 +4,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context as _};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use frameless::gpu::{Context, ContextOptions};
 use frameless::render::FramedRenderer;
-use frameless::transfer::{TransferFunction, PRESETS};
 use frameless::frameless::FramelessRenderer;
 use frameless::scene::{ResolvedScene, Scene};
+use frameless::settings::{keys_of, overlay, CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
+use frameless::transfer::TransferFunction;
 use frameless::stats::Summary;
 
 #[derive(Parser)]
@@ -44,10 +45,26 @@ enum Command {
     Bench(BenchArgs),
 }
 
+/// The sections `render` reads: one image needs no sampler, filter or run.
+#[derive(Args)]
+struct FramedScene {
+    #[command(flatten, next_help_heading = "Volume")]
+    volume: VolumeSection,
+    #[command(flatten, next_help_heading = "Image")]
+    image: ImageSection,
+    #[command(flatten, next_help_heading = "Camera")]
+    camera: CameraSection,
+    #[command(flatten, next_help_heading = "Ray casting")]
+    raycast: RaycastSection,
+}
+
 #[derive(Args)]
 struct RenderArgs {
+    /// A scene file (TOML; see examples/scenes/reference.toml). Flags given as well override its keys.
+    #[arg(long)]
+    scene: Option<PathBuf>,
     #[command(flatten)]
-    common: CommonArgs,
+    settings: FramedScene,
     /// Output PNG.
     #[arg(long, default_value = "frameless.png")]
     out: PathBuf,
@@ -58,21 +75,11 @@ struct RenderArgs {
 
 #[derive(Args)]
 struct RunArgs {
-    #[command(flatten)]
-    common: CommonArgs,
-    #[command(flatten)]
-    sampler: SamplerArgs,
-    /// Iterations to run [default: 100].
+    /// A scene file (TOML; see examples/scenes/reference.toml). Flags given as well override its keys.
     #[arg(long)]
-    iterations: Option<u32>,
-    /// Camera path: static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER,
-    /// gradual_shift:DX,DY@START+DURATION, zoom:FACTOR (per iteration; shifts in world units)
-    /// [default: static].
-    #[arg(long, allow_hyphen_values = true)]
-    motion: Option<String>,
-    /// Write a PNG every this many iterations (0: only the last) [default: 0].
-    #[arg(long)]
-    every: Option<u32>,
+    scene: Option<PathBuf>,
+    #[command(flatten)]
+    settings: Scene,
     /// Draw the 2-d tree's tile boundaries over the written frames.
     #[arg(long)]
     tiles: bool,
@@ -88,8 +95,8 @@ struct RunArgs {
 struct BenchArgs {
     /// quick (small images, minutes on 2 CPU cores) or thesis (1024x768, 589,824 samples,
     /// 1000 iterations per configuration).
-    #[arg(long, default_value = "quick")]
-    suite: String,
+    #[arg(long, value_enum, default_value_t = Suite::Quick)]
+    suite: Suite,
     /// Volumes, comma-separated [default: bucky,jet@64,chameleon@64 (quick) or
     /// bucky,jet@256,chameleon@256 (thesis)].
     #[arg(long, value_delimiter = ',')]
@@ -111,10 +118,11 @@ struct BenchArgs {
 
 #[derive(Args)]
 struct ViewArgs {
+    /// A scene file (TOML; see examples/scenes/reference.toml). Flags given as well override its keys.
+    #[arg(long)]
+    scene: Option<PathBuf>,
     #[command(flatten)]
-    common: CommonArgs,
-    #[command(flatten)]
-    sampler: SamplerArgs,
+    settings: Scene,
     /// Sampling time per displayed frame, ms (at least one iteration a frame).
     #[arg(long, default_value_t = 16.0)]
     budget_ms: f64,
@@ -133,237 +141,34 @@ struct ViewArgs {
     overlay: Vec<String>,
 }
 
-/// The adaptive sampler's settings, shared by `run` and `view`.
-#[derive(Args)]
-struct SamplerArgs {
-    /// Samples per iteration as a fraction of the pixels [default: 0.75].
-    #[arg(long)]
-    ratio: Option<f64>,
-    /// Sampling distribution: random, tiles or coherent [default: coherent].
-    #[arg(long)]
-    distribution: Option<String>,
-    /// Leaves of the 2-d tree [default: 1024].
-    #[arg(long)]
-    leaves: Option<u32>,
-    /// Deep-buffer depth (samples kept per pixel), 1 ..= 8 [default: 1].
-    #[arg(long)]
-    depth: Option<u32>,
-    /// Tile score: variance, weighted, or weighted_hit (weighted, miss tiles unweighted)
-    /// [default: weighted_hit].
-    #[arg(long)]
-    score: Option<String>,
-    /// How long leaf hit states hold: per_view (a camera change starts them again) or sticky
-    /// (until the leaf is split or merged, as in the thesis) [default: per_view].
-    #[arg(long)]
-    hit_states: Option<String>,
-    /// What makes a ray a hit for the leaf hit states: box (it meets the volume's bounding
-    /// box, as in the thesis) or matter (it meets something the transfer function makes
-    /// visible, so empty space inside the box counts as a miss) [default: box].
-    #[arg(long)]
-    hit_test: Option<String>,
-    /// Weight of the temporal term of the tile score: the leaf's mean squared temporal
-    /// gradient (luminance change per iteration) added to its variance, so that tiles whose
-    /// content changes keep samples (beyond the thesis); 0 is off [default: 0].
-    #[arg(long)]
-    temporal: Option<f32>,
-    /// Reconstruction filter: raw, gauss, adaptive_gauss, dayal or age, optionally followed by
-    /// the hit filter as NAME+hit [default: raw].
-    #[arg(long)]
-    filter: Option<String>,
-    /// Radius of the static Gaussian, 0 ..= 3 (7x7) [default: 3].
-    #[arg(long)]
-    gauss_radius: Option<u32>,
-    /// Sigma of the static Gaussian, pixels [default: 1.5].
-    #[arg(long)]
-    gauss_sigma: Option<f32>,
-    /// Age filter: newer neighbours (of 8) that make a pixel a spot; 8 strict, ~5 lenient [default: 5].
-    #[arg(long)]
-    age_k: Option<u32>,
-    /// Dayal's age weighting: exp, pow2_age, pow2_depth, newest_one or equal [default: exp].
-    #[arg(long)]
-    dayal_weighting: Option<String>,
-    /// Dayal's "tube" shape: 2-d Gaussian on the newest layer, older samples only at the pixel.
-    #[arg(long)]
-    dayal_tube: bool,
-    /// Sub-pixel jitter positions: random or regular (a 4x4 pattern) [default: random].
-    #[arg(long)]
-    jitter_pattern: Option<String>,
-    /// Seed of the sampling hash [default: 0].
-    #[arg(long)]
-    seed: Option<u32>,
-    /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256 [default: 64].
-    #[arg(long)]
-    workgroup: Option<u32>,
-    /// Keep deep-buffer colours as f16 instead of f32 (half the memory and bandwidth).
-    #[arg(long)]
-    half_colour: bool,
-    /// Lanes per subgroup of the sampling kernel, where the device lets kernels choose
-    /// (`frameless info` shows the range) [default: the device's choice].
-    #[arg(long)]
-    subgroup_size: Option<u32>,
-}
-
-/// Settings shared by `render`, `run` and `view`. Each flag overrides the same key of the scene file.
-#[derive(Args)]
-struct CommonArgs {
-    /// A scene file (TOML; see examples/scenes/). Flags given as well override its keys.
-    #[arg(long)]
-    scene: Option<PathBuf>,
-    /// The volume: bucky, jet or chameleon (optionally NAME@N: longest side N voxels), or a file
-    /// (.nii, .nii.gz, .nrrd, .nhdr, or .raw with --dims/--dtype or an Open SciVis name)
-    /// [default: bucky].
-    #[arg(long)]
-    volume: Option<String>,
-    /// Size of a headerless raw file, WxHxD.
-    #[arg(long)]
-    dims: Option<String>,
-    /// Voxel type of a headerless raw file: u8, u16, i16 or f32.
-    #[arg(long)]
-    dtype: Option<String>,
-    /// Byte order of a headerless raw file: little or big [default: little].
-    #[arg(long)]
-    endian: Option<String>,
-    /// Voxel spacing of a headerless raw file, X,Y,Z.
-    #[arg(long)]
-    spacing: Option<String>,
-    #[arg(long, help = format!("Transfer function: a preset ({}) or a ParaView colour-map .json [default: bone]", PRESETS.join(", ")))]
-    tf: Option<String>,
-    /// Image width [default: 512].
-    #[arg(long)]
-    width: Option<u32>,
-    /// Image height [default: 512].
-    #[arg(long)]
-    height: Option<u32>,
-    /// Orbit camera: degrees about the vertical axis [default: 30].
-    #[arg(long, allow_negative_numbers = true)]
-    azimuth: Option<f64>,
-    /// Orbit camera: degrees above the horizontal plane [default: 20].
-    #[arg(long, allow_negative_numbers = true)]
-    elevation: Option<f64>,
-    /// Orbit camera: distance from the volume's centre, in units of its longest side [default: 2.2].
-    #[arg(long)]
-    distance: Option<f64>,
-    /// Explicit camera position X,Y,Z (overrides the orbit; needs --target).
-    #[arg(long, allow_hyphen_values = true)]
-    eye: Option<String>,
-    /// Point the explicit camera looks at, X,Y,Z.
-    #[arg(long, allow_hyphen_values = true)]
-    target: Option<String>,
-    /// Up direction of the explicit camera, X,Y,Z [default: 0,1,0].
-    #[arg(long, allow_hyphen_values = true)]
-    up: Option<String>,
-    /// Vertical field of view in degrees [default: 40].
-    #[arg(long)]
-    fov: Option<f64>,
-    /// Distance between samples along a ray, in voxels [default: 1].
-    #[arg(long)]
-    step: Option<f64>,
-    /// Early ray termination once the accumulated opacity reaches this [default: 0.99].
-    #[arg(long)]
-    ert: Option<f64>,
-    /// Sub-pixel jitter amplitude in pixels, 0 ..= 0.5 [default: 0].
-    #[arg(long)]
-    jitter: Option<f64>,
-    /// Gradient shading (compiled in only when asked for).
-    #[arg(long)]
-    shading: bool,
-    /// Turn off empty-space skipping (for measuring what it saves).
-    #[arg(long)]
-    no_skipping: bool,
-    /// Interpolate with the texture unit's trilinear filter instead of eight exact fetches.
-    #[arg(long)]
-    hardware_filter: bool,
-}
-
-fn parse_vec3(text: &str, what: &str) -> anyhow::Result<[f64; 3]> {
-    let parts: Vec<f64> = text
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("--{what} '{text}': expected X,Y,Z"))?;
-    match parts.as_slice() {
-        [x, y, z] => Ok([*x, *y, *z]),
-        _ => bail!("--{what} '{text}': expected three numbers X,Y,Z"),
-    }
-}
-
-/// The scene file (or the defaults) with the flags given on the command line on top.
-fn scene_of(common: &CommonArgs, sampler: Option<&SamplerArgs>, run: Option<&RunArgs>) -> anyhow::Result<ResolvedScene> {
-    let mut scene = match &common.scene {
+/// The scene file (or nothing) with the flags given on the command line laid over it, resolved
+/// over the defaults.
+fn scene_of(file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedScene> {
+    let scene = match file {
         Some(path) => Scene::load(path).map_err(anyhow::Error::msg)?,
         None => Scene::default(),
     };
-    let c = common;
-    set(&mut scene.volume.spec, &c.volume);
-    if c.dims.is_some() {
-        scene.volume.dims = c.dims.clone();
-    }
-    if c.dtype.is_some() {
-        scene.volume.dtype = c.dtype.clone();
-    }
-    set(&mut scene.volume.endian, &c.endian);
-    if let Some(spacing) = &c.spacing {
-        scene.volume.spacing = Some(parse_vec3(spacing, "spacing")?);
-    }
-    set(&mut scene.volume.tf, &c.tf);
-    set(&mut scene.image.width, &c.width);
-    set(&mut scene.image.height, &c.height);
-    set(&mut scene.camera.azimuth, &c.azimuth);
-    set(&mut scene.camera.elevation, &c.elevation);
-    set(&mut scene.camera.distance, &c.distance);
-    set(&mut scene.camera.fov, &c.fov);
-    if let Some(eye) = &c.eye {
-        scene.camera.eye = Some(parse_vec3(eye, "eye")?);
-    }
-    if let Some(target) = &c.target {
-        scene.camera.target = Some(parse_vec3(target, "target")?);
-    }
-    if let Some(up) = &c.up {
-        scene.camera.up = parse_vec3(up, "up")?;
-    }
-    set(&mut scene.raycast.step, &c.step);
-    set(&mut scene.raycast.ert, &c.ert);
-    set(&mut scene.sampler.jitter, &c.jitter);
-    scene.raycast.shading |= c.shading;
-    scene.raycast.empty_space_skipping &= !c.no_skipping;
-    scene.raycast.hardware_filter |= c.hardware_filter;
-    if let Some(r) = run {
-        set(&mut scene.run.iterations, &r.iterations);
-        set(&mut scene.run.every, &r.every);
-        set(&mut scene.camera.motion, &r.motion);
-    }
-    if let Some(r) = sampler {
-        set(&mut scene.sampler.ratio, &r.ratio);
-        set(&mut scene.sampler.distribution, &r.distribution);
-        set(&mut scene.sampler.leaves, &r.leaves);
-        set(&mut scene.sampler.depth, &r.depth);
-        set(&mut scene.sampler.score, &r.score);
-        set(&mut scene.sampler.hit_states, &r.hit_states);
-        set(&mut scene.sampler.hit_test, &r.hit_test);
-        set(&mut scene.sampler.temporal, &r.temporal);
-        set(&mut scene.sampler.jitter_pattern, &r.jitter_pattern);
-        set(&mut scene.sampler.seed, &r.seed);
-        set(&mut scene.sampler.workgroup, &r.workgroup);
-        scene.sampler.half_colour |= r.half_colour;
-        set(&mut scene.sampler.subgroup_size, &r.subgroup_size);
-        set(&mut scene.filter.name, &r.filter);
-        set(&mut scene.filter.gauss_radius, &r.gauss_radius);
-        set(&mut scene.filter.gauss_sigma, &r.gauss_sigma);
-        set(&mut scene.filter.age_k, &r.age_k);
-        set(&mut scene.filter.dayal_weighting, &r.dayal_weighting);
-        scene.filter.dayal_tube |= r.dayal_tube;
-    }
-    let origin = match &common.scene {
+    let origin = match file {
         Some(path) => format!("scene {}", path.display()),
         None => "settings".into(),
     };
-    scene.resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
+    overlay(&scene, flags).resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
 }
 
-fn set<T: Clone>(key: &mut T, flag: &Option<T>) {
-    if let Some(value) = flag {
-        *key = value.clone();
-    }
+/// Appends each flag's default, from `Scene::defaults`, to its help: the defaults are written
+/// once, and `--help` shows them.
+fn with_defaults(command: clap::Command) -> clap::Command {
+    let defaults: std::collections::HashMap<String, String> =
+        keys_of(&Scene::defaults()).into_iter().map(|(key, value)| (key.rsplit('.').next().unwrap_or(&key).to_string(), value)).collect();
+    command.mut_subcommands(|sub| {
+        sub.mut_args(|arg| match (defaults.get(arg.get_id().as_str()), arg.get_help()) {
+            (Some(value), Some(help)) => {
+                let help = format!("{help} [default: {value}]");
+                arg.help(help)
+            }
+            _ => arg,
+        })
+    })
 }
 
 fn open_context() -> anyhow::Result<Context> {
@@ -422,7 +227,12 @@ fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
-    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, None, None)?)?;
+    let f = &args.settings;
+    if f.camera.motion.is_some() {
+        bail!("--motion moves the camera of run and view; render draws one image");
+    }
+    let flags = Scene { volume: f.volume.clone(), image: f.image.clone(), camera: f.camera.clone(), raycast: f.raycast.clone(), ..Scene::default() };
+    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.scene, &flags)?)?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
     let mut renderer = FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?;
@@ -465,7 +275,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
 }
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.common, Some(&args.sampler), Some(args))?)?;
+    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.scene, &args.settings)?)?;
     let (width, height) = (scene.settings.raycast.width, scene.settings.raycast.height);
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
@@ -527,7 +337,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "leaves": scene.settings.leaves,
         "depth": scene.settings.depth,
         "filter": scene.settings.reconstruction.name(),
-        "motion": format!("{:?}", scene.motion),
+        "motion": scene.motion.to_string(),
         "stage_ms": stage_ms,
         "iteration_ms": Summary::of(&iteration_ms),
         "frames": frames,
@@ -549,8 +359,8 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
 }
 
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
-    use frameless::evaluation::{EvaluationOptions, ProgressStyle, Suite};
-    let suite = Suite::parse(&args.suite).map_err(anyhow::Error::msg)?;
+    use frameless::evaluation::{EvaluationOptions, ProgressStyle};
+    let suite = args.suite;
     frameless::evaluation::check_experiments(&args.only)?;
     let size = match &args.size {
         Some(text) => {
@@ -595,7 +405,10 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
             other => bail!("unknown overlay '{other}': use tiles, scores or ages"),
         };
     }
-    let scene = scene_of(&args.common, Some(&args.sampler), None)?;
+    if args.settings.run != Default::default() {
+        bail!("--iterations and --every are for run; view runs until its window closes");
+    }
+    let scene = scene_of(&args.scene, &args.settings)?;
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let volume = scene.volume.load()?;
     for warning in &volume.warnings {
@@ -637,8 +450,22 @@ fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::tree::Tree) {
     }
 }
 
+/// Help and version as clap writes them; a usage error as one line (the problem and the
+/// values it would take), like every other error of this program.
+fn exit_with(error: clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    if matches!(error.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand) {
+        error.exit();
+    }
+    let text = error.render().to_string();
+    let line: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with("For more information")).collect();
+    eprintln!("{} (--help lists the options)", line.join(" "));
+    std::process::exit(2);
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = with_defaults(Cli::command()).try_get_matches().unwrap_or_else(|error| exit_with(error));
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|error| exit_with(error));
     let result = match &cli.command {
         Command::Info { json } => info(*json),
         Command::Render(args) => render(args),

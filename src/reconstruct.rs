@@ -12,36 +12,8 @@ use crate::SettingError;
 /// Largest filter radius (7x7).
 pub const MAX_RADIUS: u32 = 3;
 
-/// How Dayal's filter weighs older samples (thesis 4.1.1); `a` is a sample's age in iterations
-/// measured from the filtered pixel's newest sample (normalized, the same as absolute ages).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum AgeWeighting {
-    /// e^(-3.47 a), as Dayal et al.
-    Exp = 0,
-    /// 2^(-a).
-    Pow2Age = 1,
-    /// 2^(-d), d the step into the deep buffer.
-    Pow2Depth = 2,
-    /// The newest sample of each pixel weighs 1, older ones e^(-3.47 a).
-    NewestOne = 3,
-    /// Every sample alike.
-    Equal = 4,
-}
-
-impl AgeWeighting {
-    pub const NAMES: &'static str = "exp, pow2_age, pow2_depth, newest_one, equal";
-
-    pub fn parse(text: &str) -> Result<AgeWeighting, String> {
-        Ok(match text {
-            "exp" => AgeWeighting::Exp,
-            "pow2_age" => AgeWeighting::Pow2Age,
-            "pow2_depth" => AgeWeighting::Pow2Depth,
-            "newest_one" => AgeWeighting::NewestOne,
-            "equal" => AgeWeighting::Equal,
-            other => return Err(format!("unknown age weighting '{other}': use {}", Self::NAMES)),
-        })
-    }
-}
+pub use crate::settings::AgeWeighting;
+use crate::settings::{FilterKind, FilterName};
 
 /// The main reconstruction filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,38 +31,43 @@ pub enum Filter {
 }
 
 impl Filter {
-    pub const NAMES: &'static str = "raw, gauss, adaptive_gauss, dayal, age";
+    /// The default parameters: gauss radius and sigma, age k, Dayal's weighting and tube.
+    pub const DEFAULT_PARAMETERS: (u32, f32, u32, AgeWeighting, bool) = (MAX_RADIUS, 1.5, 5, AgeWeighting::Exp, false);
 
-    /// The filter called `name` with default parameters.
-    pub fn named(name: &str) -> Result<Filter, String> {
-        Ok(match name {
-            "raw" => Filter::Raw,
-            "gauss" => Filter::Gauss { radius: MAX_RADIUS, sigma: 1.5 },
-            "adaptive_gauss" => Filter::AdaptiveGauss,
-            "dayal" => Filter::Dayal { weighting: AgeWeighting::Exp, tube: false },
-            "age" => Filter::Age { k: 5 },
-            other => return Err(format!("unknown filter '{other}': use {}", Self::NAMES)),
-        })
+    /// The filter of `kind` with these parameters (each kind takes its own).
+    pub fn of(kind: FilterKind, gauss_radius: u32, gauss_sigma: f32, age_k: u32, dayal_weighting: AgeWeighting, dayal_tube: bool) -> Filter {
+        match kind {
+            FilterKind::Raw => Filter::Raw,
+            FilterKind::Gauss => Filter::Gauss { radius: gauss_radius, sigma: gauss_sigma },
+            FilterKind::AdaptiveGauss => Filter::AdaptiveGauss,
+            FilterKind::Dayal => Filter::Dayal { weighting: dayal_weighting, tube: dayal_tube },
+            FilterKind::Age => Filter::Age { k: age_k },
+        }
+    }
+
+    /// The filter of `kind` with the default parameters.
+    pub fn default_of(kind: FilterKind) -> Filter {
+        let (radius, sigma, k, weighting, tube) = Filter::DEFAULT_PARAMETERS;
+        Filter::of(kind, radius, sigma, k, weighting, tube)
+    }
+
+    pub fn kind(&self) -> FilterKind {
+        match self {
+            Filter::Raw => FilterKind::Raw,
+            Filter::Gauss { .. } => FilterKind::Gauss,
+            Filter::AdaptiveGauss => FilterKind::AdaptiveGauss,
+            Filter::Dayal { .. } => FilterKind::Dayal,
+            Filter::Age { .. } => FilterKind::Age,
+        }
     }
 
     pub fn name(&self) -> &'static str {
-        match self {
-            Filter::Raw => "raw",
-            Filter::Gauss { .. } => "gauss",
-            Filter::AdaptiveGauss => "adaptive_gauss",
-            Filter::Dayal { .. } => "dayal",
-            Filter::Age { .. } => "age",
-        }
+        self.kind().name()
     }
 
+    /// The kernel's FILTER specialization constant: the kind's declaration order.
     fn code(&self) -> u32 {
-        match self {
-            Filter::Raw => 0,
-            Filter::Gauss { .. } => 1,
-            Filter::AdaptiveGauss => 2,
-            Filter::Dayal { .. } => 3,
-            Filter::Age { .. } => 4,
-        }
+        self.kind() as u32
     }
 
     /// Whether the filter reads the leaves' sampling rates R.
@@ -137,21 +114,17 @@ impl Default for Reconstruction {
 impl Reconstruction {
     /// `NAME` or `NAME+hit` (a main filter followed by the hit filter), default parameters.
     pub fn parse(text: &str) -> Result<Reconstruction, String> {
-        let mut parts = text.split('+').map(str::trim);
-        let filter = Filter::named(parts.next().unwrap_or(""))?;
-        let mut hit = false;
-        for subsequent in parts {
-            match subsequent {
-                "hit" if !hit => hit = true,
-                "hit" => return Err(format!("filter '{text}': hit appears twice")),
-                other => return Err(format!("filter '{text}': unknown subsequent filter '{other}' (there is hit)")),
-            }
-        }
-        Ok(Reconstruction { filter, hit })
+        let name: FilterName = text.parse()?;
+        Ok(Reconstruction { filter: Filter::default_of(name.kind), hit: name.hit })
+    }
+
+    /// The filters as a scene names them.
+    pub fn filter_name(&self) -> FilterName {
+        FilterName { kind: self.filter.kind(), hit: self.hit }
     }
 
     pub fn name(&self) -> String {
-        format!("{}{}", self.filter.name(), if self.hit { "+hit" } else { "" })
+        self.filter_name().to_string()
     }
 
     /// Whether the filters read the 2-d tree (sampling rates or hit states), each pixel's leaf

@@ -9,52 +9,7 @@ use crate::shaders;
 use crate::subgroups::SubgroupLayout;
 use crate::tree::TreeBuffers;
 
-/// How samples are spread over the image (thesis 3.2.5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Distribution {
-    /// Uniform over all pixels (Bishop et al.); the tree is not used.
-    Random = 0,
-    /// Every tile equally likely, then a uniform pixel in it; each invocation on its own.
-    Tiles = 1,
-    /// The thesis' "fixed per tile": each subgroup samples one tile.
-    Coherent = 2,
-}
-
-impl Distribution {
-    pub fn parse(text: &str) -> Result<Distribution, String> {
-        match text {
-            "random" => Ok(Distribution::Random),
-            "tiles" => Ok(Distribution::Tiles),
-            "coherent" => Ok(Distribution::Coherent),
-            _ => Err(format!("unknown distribution '{text}': use random, tiles or coherent")),
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Distribution::Random => "random",
-            Distribution::Tiles => "tiles",
-            Distribution::Coherent => "coherent",
-        }
-    }
-}
-
-/// Sub-pixel jitter positions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum JitterPattern {
-    Random = 0,
-    /// A regular 4x4 pattern cycled by iteration.
-    Regular = 1,
-}
-
-impl JitterPattern {
-    pub fn parse(text: &str) -> Result<JitterPattern, String> {
-        match text {
-            "random" => Ok(JitterPattern::Random),
-            "regular" => Ok(JitterPattern::Regular),
-            _ => Err(format!("unknown jitter pattern '{text}': use random or regular")),
-        }
-    }
-}
+pub use crate::settings::{Distribution, JitterPattern};
 
 /// What the sampling kernel is compiled with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,6 +30,25 @@ pub struct SampleVariant {
     pub half_colour: bool,
     /// Subgroups of this many lanes (subgroup size control); the device's choice if `None`.
     pub subgroup_size: Option<u32>,
+}
+
+impl SampleVariant {
+    /// What the settings ask the sampling kernel to compile in.
+    pub fn of(settings: &crate::frameless::FramelessSettings) -> SampleVariant {
+        SampleVariant {
+            raycast: settings.variant,
+            distribution: settings.distribution,
+            depth: settings.depth,
+            hit_feedback: settings.wants_hit_feedback(),
+            hit_test: settings.hit_test,
+            sample_counts: settings.wants_sample_counts(),
+            jitter_pattern: settings.jitter_pattern,
+            coherence: settings.coherence,
+            workgroup: settings.workgroup,
+            half_colour: settings.half_colour,
+            subgroup_size: settings.subgroup_size,
+        }
+    }
 }
 
 /// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA

@@ -25,6 +25,7 @@ use crate::gpu::{Buffer, BufferUsage, Context, ContextOptions, Presented, Presen
 use crate::reconstruct::{Filter, Reconstruction};
 use crate::render::write_png;
 use crate::sample::Distribution;
+use crate::settings::FilterKind;
 use crate::transfer::TransferFunction;
 use crate::tree::HitTest;
 use crate::volume::Volume;
@@ -175,10 +176,10 @@ impl Viewer {
                 "q" | "Q" => event_loop.exit(),
                 "h" | "H" => println!("{KEYS}"),
                 "1" => self.change(filter(Filter::Raw))?,
-                "2" => self.change(filter(Filter::named("gauss").map_err(Error::Settings)?))?,
+                "2" => self.change(filter(Filter::default_of(FilterKind::Gauss)))?,
                 "3" => self.change(filter(Filter::AdaptiveGauss))?,
-                "4" => self.change(filter(Filter::named("dayal").map_err(Error::Settings)?))?,
-                "5" => self.change(filter(Filter::named("age").map_err(Error::Settings)?))?,
+                "4" => self.change(filter(Filter::default_of(FilterKind::Dayal)))?,
+                "5" => self.change(filter(Filter::default_of(FilterKind::Age)))?,
                 "6" => self.change(|s| s.reconstruction = Reconstruction { hit: !s.reconstruction.hit, ..s.reconstruction })?,
                 "d" | "D" => self.change(|s| {
                     s.distribution = match s.distribution {

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use frameless::reconstruct::Filter;
 use frameless::scene::{Motion, Scene};
+use frameless::settings::{keys_of, Vec3};
 
 fn example(name: &str) -> Scene {
     Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes").join(name)).unwrap()
@@ -12,7 +13,22 @@ fn example(name: &str) -> Scene {
 
 #[test]
 fn the_reference_scene_states_the_defaults() {
-    let written = example("reference.toml").resolve().unwrap();
+    // Key by key: the reference file sets exactly the keys that have a default, to it.
+    let reference = example("reference.toml");
+    assert_eq!(keys_of(&reference), keys_of(&Scene::defaults()));
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/reference.toml")).unwrap();
+    // And it names the keys without a default, commented out.
+    let every_key = Scene {
+        volume: frameless::settings::VolumeSection { dims: Some("1x1x1".parse().unwrap()), dtype: Some(frameless::settings::RawType::U8), spacing: Some(Vec3([1.0; 3])), ..Default::default() },
+        camera: frameless::settings::CameraSection { eye: Some(Vec3([0.0; 3])), target: Some(Vec3([0.0; 3])), ..Default::default() },
+        sampler: frameless::settings::SamplerSection { min_area: Some(1), max_area: Some(1), ..Default::default() },
+        ..Default::default()
+    };
+    for (key, _) in keys_of(&every_key) {
+        let name = key.rsplit('.').next().unwrap();
+        assert!(text.contains(&format!("# {name} = ")), "reference.toml does not mention {key}");
+    }
+    let written = reference.resolve().unwrap();
     let defaults = Scene::default().resolve().unwrap();
     assert_eq!(format!("{:?}", written.settings), format!("{:?}", defaults.settings));
     assert_eq!(written.camera, defaults.camera);
@@ -50,21 +66,33 @@ fn a_scene_compiles_in_only_the_effects_it_names() {
     assert!(matches!(age.motion, Motion::Rotate(d, _) if d == 1.0));
     // Without the hit-check score and the hit filter, no hit feedback.
     let mut variance = Scene::default();
-    variance.sampler.score = "variance".into();
+    variance.sampler.score = Some(frameless::settings::ScoreMode::Variance);
     assert!(!variance.resolve().unwrap().settings.wants_hit_feedback());
     // The temporal score needs the gradients stage, and only it.
     let mut temporal = Scene::default();
-    temporal.sampler.temporal = 2.0;
+    temporal.sampler.temporal = Some(2.0);
     let temporal = temporal.resolve().unwrap().settings;
     assert!(temporal.wants_gradients() && !temporal.wants_sample_counts() && !temporal.wants_leaf_map());
     assert_eq!(temporal.stages(), ["sample", "gradients", "reconstruct", "assess", "sort", "condition", "split_merge"]);
 }
 
 #[test]
+fn a_scene_written_out_reads_back_the_same() {
+    let scene = Scene::defaults();
+    let text = toml::to_string(&scene).unwrap();
+    assert_eq!(Scene::parse(&text).unwrap(), scene, "{text}");
+    for motion in ["rotate:2.5", "rotate:1@1,0,0", "shift:0.01,-0.02", "sudden_shift:0.2,0@40", "gradual_shift:0.2,0@40+20", "zoom:0.99", "sway:0.1,0.05@200", "static"] {
+        assert_eq!(Motion::parse(motion).unwrap().to_string(), motion);
+    }
+}
+
+#[test]
 fn bad_keys_are_named() {
     for (text, key) in [
         ("[image]\nwidth = -3\n", "width"),
-        ("[sampler]\njitter = 0.9\n", "sampler.jitter"),
+        ("[raycast]\njitter = 0.9\n", "raycast.jitter"),
+        ("[sampler]\ndistribution = \"spiral\"\n", "sampler.distribution"),
+        ("[sampler]\njitter = 0.1\n", "jitter"),
         ("[volume]\ndims = \"4x4x4\"\n", "volume.dtype"),
         ("[camera]\neye = [0.0, 0.0, 1.0]\n", "camera.target"),
         ("[sampler]\nmin_area = 0\n", "sampler.min_area"),

@@ -163,7 +163,7 @@ fn assess_matches_the_f64_reference() {
         })
         .collect();
     // Relative 1e-4 of the score plus 1e-6 per pixel of the tile: f32 sums of up to 300 terms.
-    for mode in [ScoreMode::Variance, ScoreMode::Weighted, ScoreMode::WeightedHitCheck] {
+    for mode in [ScoreMode::Variance, ScoreMode::Weighted, ScoreMode::WeightedHit] {
         for (iteration, budget) in [(0, 0), (5, 64), (6, 64), (11, 17)] {
             for weight in [0.0, 0.5, 4.0] {
                 let temporal = (weight > 0.0).then_some((gradients.as_slice(), weight));

@@ -36,7 +36,7 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
             let weighted = match mode {
                 ScoreMode::Variance => false,
                 ScoreMode::Weighted => true,
-                ScoreMode::WeightedHitCheck => tree.leaf_state[position] != LEAF_MISS,
+                ScoreMode::WeightedHit => tree.leaf_state[position] != LEAF_MISS,
             };
             if weighted {
                 score * tile as f64

@@ -7,7 +7,7 @@ mod procedural;
 mod raw;
 
 pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
-pub use raw::{DataType, Endian, RawLayout};
+pub use raw::{DataType, Endian, RawLayout, RawType};
 
 use std::path::{Path, PathBuf};
 

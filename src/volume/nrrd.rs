@@ -84,7 +84,7 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
             }
             "encoding" => encoding = value.to_string(),
             "endian" => {
-                endian = Endian::parse(value).map_err(|_| VolumeError::format(path, format!("bad NRRD endian '{value}'")))?
+                endian = value.parse::<Endian>().map_err(|_| VolumeError::format(path, format!("bad NRRD endian '{value}'")))?
             }
             "spacings" => {
                 spacing = Some(value.split_whitespace().filter_map(|s| s.parse::<f64>().ok()).filter(|s| s.is_finite()).collect())

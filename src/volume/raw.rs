@@ -38,23 +38,18 @@ impl DataType {
     }
 }
 
-/// Byte order of multi-byte voxels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Endian {
-    #[default]
-    Little,
-    Big,
-}
-
-impl Endian {
-    pub fn parse(text: &str) -> Result<Endian, VolumeError> {
-        match text {
-            "little" => Ok(Endian::Little),
-            "big" => Ok(Endian::Big),
-            _ => Err(VolumeError::Invalid(format!("unknown endianness '{text}': use little or big"))),
+impl From<RawType> for DataType {
+    fn from(t: RawType) -> DataType {
+        match t {
+            RawType::U8 => DataType::U8,
+            RawType::U16 => DataType::U16,
+            RawType::I16 => DataType::I16,
+            RawType::F32 => DataType::F32,
         }
     }
 }
+
+pub use crate::settings::{Endian, RawType};
 
 /// Layout of a headerless file.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,0 +1,615 @@
+//! Every setting of a scene in one shape, GPU-free: the choices (enums whose one spelling
+//! serves TOML, the command line, reports and error messages), the value types, and one
+//! struct per scene section that is both the TOML table (serde) and the command-line flags
+//! (clap, flattened into each command). Every key is optional in a section; `Scene::defaults`
+//! (in `scene`) holds every default once, a scene file lies over it and the flags given on
+//! the command line over that (`overlay`), and `Scene::resolve` checks the result and
+//! builds the renderer's settings. The kernels' variants are derived from those settings
+//! by the stage that owns each kernel.
+
+use std::fmt;
+use std::str::FromStr;
+
+use clap::Args;
+use serde::{Deserialize, Serialize};
+
+/// A setting with a fixed set of values, each with one spelling. Declaration order is the
+/// value's code where a kernel takes it as a specialization constant.
+macro_rules! choice {
+    ($(#[$meta:meta])* $name:ident ($what:literal) { $($(#[$vmeta:meta])* $variant:ident = $spelling:literal),+ $(,)? }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
+        pub enum $name {
+            $($(#[$vmeta])* #[value(name = $spelling)] #[serde(rename = $spelling)] $variant,)+
+        }
+
+        impl $name {
+            /// Every value, in declaration order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
+            /// The one spelling of this value.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($name::$variant => $spelling,)+
+                }
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl FromStr for $name {
+            type Err = String;
+            fn from_str(text: &str) -> Result<Self, String> {
+                Self::ALL.iter().copied().find(|v| v.name() == text).ok_or_else(|| {
+                    let names: Vec<&str> = Self::ALL.iter().map(|v| v.name()).collect();
+                    format!("unknown {} '{text}': use {}", $what, names.join(", "))
+                })
+            }
+        }
+    };
+}
+
+choice! {
+    /// How samples are spread over the image (thesis 3.2.5).
+    Distribution ("distribution") {
+        /// Uniform over all pixels (Bishop et al.); the tree is not used.
+        Random = "random",
+        /// Every tile equally likely, then a uniform pixel in it; each invocation on its own.
+        Tiles = "tiles",
+        /// The thesis' "fixed per tile": each subgroup samples one tile.
+        Coherent = "coherent",
+    }
+}
+
+choice! {
+    /// Sub-pixel jitter positions.
+    JitterPattern ("jitter pattern") {
+        /// A random position per sample.
+        Random = "random",
+        /// A regular 4x4 pattern cycled by iteration.
+        Regular = "regular",
+    }
+}
+
+choice! {
+    /// How a leaf's score is computed from its luminance variance.
+    ScoreMode ("score") {
+        /// Variance (thesis 2.4.2).
+        Variance = "variance",
+        /// Variance times tile area (thesis 3.2.2).
+        Weighted = "weighted",
+        /// Weighted, except leaves in the miss state (thesis 3.3.3).
+        WeightedHit = "weighted_hit",
+    }
+}
+
+choice! {
+    /// How long a leaf's hit state holds.
+    HitStates ("hit-state lifetime") {
+        /// Until the view changes: a camera change resets every leaf to undefined (which the
+        /// hit filter leaves alone), and the samples of the new view classify it again.
+        PerView = "per_view",
+        /// Until the leaf is split or merged, as in the thesis (3.3.2): once hit, always hit.
+        Sticky = "sticky",
+    }
+}
+
+choice! {
+    /// What makes a ray a hit for its leaf's state.
+    HitTest ("hit test") {
+        /// The ray meets the volume's bounding box (the thesis' test, 3.3.2).
+        Box = "box",
+        /// The ray meets visible matter: its accumulated opacity is above zero (beyond the
+        /// thesis), so empty space inside the box counts as a miss.
+        Matter = "matter",
+    }
+}
+
+choice! {
+    /// How Dayal's filter weighs older samples (thesis 4.1.1); `a` is a sample's age in
+    /// iterations from the filtered pixel's newest sample.
+    AgeWeighting ("age weighting") {
+        /// e^(-3.47 a), as Dayal et al.
+        Exp = "exp",
+        /// 2^(-a).
+        Pow2Age = "pow2_age",
+        /// 2^(-d), d the step into the deep buffer.
+        Pow2Depth = "pow2_depth",
+        /// The newest sample of each pixel weighs 1, older ones e^(-3.47 a).
+        NewestOne = "newest_one",
+        /// Every sample alike.
+        Equal = "equal",
+    }
+}
+
+choice! {
+    /// The main reconstruction filter (thesis chapter 4); its parameters are keys of their own.
+    FilterKind ("filter") {
+        /// Newest sample per pixel (4.1.2).
+        Raw = "raw",
+        /// Static Gaussian over the newest samples (4.1.3).
+        Gauss = "gauss",
+        /// Gaussian sized by the leaf's sampling rate (4.1.4).
+        AdaptiveGauss = "adaptive_gauss",
+        /// Dayal et al.'s adaptive space-time filter (4.1.1).
+        Dayal = "dayal",
+        /// Spot filter by age signature (4.2).
+        Age = "age",
+    }
+}
+
+choice! {
+    /// The voxel type of a headerless raw file.
+    RawType ("voxel type") {
+        /// Unsigned 8-bit.
+        U8 = "u8",
+        /// Unsigned 16-bit.
+        U16 = "u16",
+        /// Signed 16-bit.
+        I16 = "i16",
+        /// 32-bit float.
+        F32 = "f32",
+    }
+}
+
+choice! {
+    /// Byte order of multi-byte voxels.
+    Endian ("byte order") {
+        /// Least significant byte first.
+        Little = "little",
+        /// Most significant byte first.
+        Big = "big",
+    }
+}
+
+choice! {
+    /// How big the experiments of `frameless bench` are.
+    Suite ("suite") {
+        /// Small images and few iterations: minutes on lavapipe (run by a test).
+        Quick = "quick",
+        /// The thesis' sizes: 1024x768, 589,824 samples, 1000 iterations.
+        Thesis = "thesis",
+    }
+}
+
+/// Serde through `Display` and `FromStr`, for values written as one string (`"age+hit"`).
+macro_rules! serde_as_string {
+    ($name:ty) => {
+        impl serde::Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                serializer.collect_str(self)
+            }
+        }
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+                let text = <String as serde::Deserialize>::deserialize(deserializer)?;
+                text.parse().map_err(serde::de::Error::custom)
+            }
+        }
+    };
+}
+pub(crate) use serde_as_string;
+
+/// The main filter and whether the hit filter follows it: `NAME` or `NAME+hit`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FilterName {
+    pub kind: FilterKind,
+    pub hit: bool,
+}
+
+impl FromStr for FilterName {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let mut parts = text.split('+').map(str::trim);
+        let kind = parts.next().unwrap_or("").parse()?;
+        let mut hit = false;
+        for subsequent in parts {
+            match subsequent {
+                "hit" if !hit => hit = true,
+                "hit" => return Err(format!("filter '{text}': hit appears twice")),
+                other => return Err(format!("filter '{text}': unknown subsequent filter '{other}' (there is hit)")),
+            }
+        }
+        Ok(FilterName { kind, hit })
+    }
+}
+
+impl fmt::Display for FilterName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}{}", self.kind, if self.hit { "+hit" } else { "" })
+    }
+}
+serde_as_string!(FilterName);
+
+/// Three numbers, `X,Y,Z` on the command line and `[x, y, z]` in TOML.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Vec3(pub [f64; 3]);
+
+impl FromStr for Vec3 {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let parts: Vec<f64> = text.split(',').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("'{text}': expected X,Y,Z"))?;
+        match parts.as_slice() {
+            [x, y, z] => Ok(Vec3([*x, *y, *z])),
+            _ => Err(format!("'{text}': expected three numbers X,Y,Z")),
+        }
+    }
+}
+
+impl fmt::Display for Vec3 {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{},{},{}", self.0[0], self.0[1], self.0[2])
+    }
+}
+
+/// A grid size `WxHxD` (each at least 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dims(pub [u32; 3]);
+
+impl FromStr for Dims {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let parts: Vec<Option<u32>> = text.split('x').map(|p| p.trim().parse::<u32>().ok().filter(|&v| v > 0)).collect();
+        match parts.as_slice() {
+            [Some(w), Some(h), Some(d)] => Ok(Dims([*w, *h, *d])),
+            _ => Err(format!("bad dimensions '{text}': expected WxHxD with positive integers")),
+        }
+    }
+}
+
+impl fmt::Display for Dims {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}x{}x{}", self.0[0], self.0[1], self.0[2])
+    }
+}
+serde_as_string!(Dims);
+
+
+/// `[volume]`: what is rendered.
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VolumeSection {
+    /// The volume: bucky, jet or chameleon (NAME@N: longest side N voxels), or a file (.nii,
+    /// .nii.gz, .nrrd, .nhdr, or .raw with dims and dtype or an Open SciVis name); in a scene
+    /// file, relative to it.
+    #[arg(long = "volume", value_name = "SPEC")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spec: Option<String>,
+    /// Size of a headerless raw file, WxHxD.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dims: Option<Dims>,
+    /// Voxel type of a headerless raw file.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dtype: Option<RawType>,
+    /// Byte order of a headerless raw file.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub endian: Option<Endian>,
+    /// Voxel spacing of a headerless raw file, X,Y,Z.
+    #[arg(long, value_name = "X,Y,Z")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spacing: Option<Vec3>,
+    /// Transfer function: a preset (grayscale, bone, mri, fire, cool-warm, opaque,
+    /// transparent) or a ParaView colour-map .json.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tf: Option<String>,
+}
+
+/// `[image]`: the picture.
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImageSection {
+    /// Image width in pixels.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub width: Option<u32>,
+    /// Image height in pixels.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub height: Option<u32>,
+    /// Background colour R,G,B in 0 ..= 1.
+    #[arg(long, value_name = "R,G,B")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub background: Option<Vec3>,
+}
+
+/// `[camera]`: where the view is and how it moves.
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraSection {
+    /// Orbit camera: degrees about the vertical axis.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub azimuth: Option<f64>,
+    /// Orbit camera: degrees above the horizontal plane.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elevation: Option<f64>,
+    /// Orbit camera: distance from the volume's centre, in units of its longest side.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
+    /// Vertical field of view in degrees.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fov: Option<f64>,
+    /// Explicit camera position X,Y,Z (instead of the orbit; needs target).
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eye: Option<Vec3>,
+    /// Point the explicit camera looks at, X,Y,Z.
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target: Option<Vec3>,
+    /// Up direction of the explicit camera, X,Y,Z.
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub up: Option<Vec3>,
+    /// Camera path (run and view): static, rotate:DEG[@X,Y,Z], shift:DX,DY,
+    /// sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR,
+    /// sway:DX,DY@PERIOD (per iteration; shifts in world units).
+    #[arg(long, allow_hyphen_values = true, value_name = "PATH")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::camera::Motion>,
+}
+
+/// `[raycast]`: how a ray is marched.
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RaycastSection {
+    /// Distance between samples along a ray, in voxels.
+    #[arg(long, value_name = "VOXELS")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step: Option<f64>,
+    /// Early ray termination once the accumulated opacity reaches this.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ert: Option<f64>,
+    /// Sub-pixel jitter amplitude in pixels, 0 ..= 0.5.
+    #[arg(long, value_name = "PX")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jitter: Option<f64>,
+    /// Gradient shading (an effect: compiled in only when on).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shading: Option<bool>,
+    /// Skip macro cells the transfer function makes transparent (false: measure what it saves).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub empty_space_skipping: Option<bool>,
+    /// Interpolate with the texture unit's trilinear filter instead of eight exact fetches.
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hardware_filter: Option<bool>,
+}
+
+/// `[sampler]`: the adaptive frameless sampler (run and view).
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SamplerSection {
+    /// Samples per iteration as a fraction of the pixels (thesis 3.1.1).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratio: Option<f64>,
+    /// Sampling distribution.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distribution: Option<Distribution>,
+    /// Leaves of the 2-d tree, 1 ..= 65536.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub leaves: Option<u32>,
+    /// Deep-buffer depth (samples kept per pixel), 1 ..= 8 (ring work only above 1).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth: Option<u32>,
+    /// Tile score.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub score: Option<ScoreMode>,
+    /// How long leaf hit states hold.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hit_states: Option<HitStates>,
+    /// What makes a ray a hit for the leaf hit states.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hit_test: Option<HitTest>,
+    /// Weight of the temporal term of the tile score: the leaf's mean squared temporal
+    /// gradient added to its variance, so that tiles whose content changes keep samples
+    /// (beyond the thesis); 0 is off and compiles nothing in.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temporal: Option<f32>,
+    /// Sub-pixel jitter positions.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jitter_pattern: Option<JitterPattern>,
+    /// Seed of the sampling hash.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u32>,
+    /// Most pixels assessed per leaf and iteration (0: all).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub assess_budget: Option<u32>,
+    /// Invocations per workgroup of the sampling kernel: 32, 48, 64, 128 or 256.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub workgroup: Option<u32>,
+    /// Deep-buffer colours as f16 instead of f32 (half the memory and bandwidth, at most
+    /// 2^-11 relative error per channel).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub half_colour: Option<bool>,
+    /// Lanes per subgroup of the sampling kernel where the device lets kernels choose
+    /// (`frameless info` shows the range); 0: the device's choice.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subgroup_size: Option<u32>,
+    /// Smallest tile a split may create, in pixels (default: from samples / leaves).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_area: Option<u32>,
+    /// Largest tile a merge may create, in pixels (default: no limit).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_area: Option<u32>,
+}
+
+/// `[filter]`: how the deep buffer becomes the displayed image (run and view).
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterSection {
+    /// Reconstruction filter: raw, gauss, adaptive_gauss, dayal or age, optionally followed
+    /// by the hit filter as NAME+hit.
+    #[arg(long = "filter", value_name = "NAME[+hit]")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub name: Option<FilterName>,
+    /// Radius of the static Gaussian, 0 ..= 3 (7x7).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gauss_radius: Option<u32>,
+    /// Sigma of the static Gaussian, pixels.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gauss_sigma: Option<f32>,
+    /// Age filter: newer neighbours (of 8) that make a pixel a spot; 8 strict, ~5 lenient.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub age_k: Option<u32>,
+    /// Dayal's age weighting.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dayal_weighting: Option<AgeWeighting>,
+    /// Dayal's "tube" shape: 2-d Gaussian on the newest layer, older samples only at the pixel.
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dayal_tube: Option<bool>,
+}
+
+/// `[run]`: how long `frameless run` runs and what it writes.
+#[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSection {
+    /// Iterations to run.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<u32>,
+    /// Write a PNG every this many iterations (0: only the last).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub every: Option<u32>,
+}
+
+/// `over` laid over `base`: every key `over` sets replaces `base`'s, section by section.
+/// (Through TOML values, which keep NaN and infinities for the checks to refuse.)
+pub fn overlay<T: Serialize + serde::de::DeserializeOwned>(base: &T, over: &T) -> T {
+    fn merge(base: &mut toml::Value, over: toml::Value) {
+        match (base, over) {
+            (toml::Value::Table(b), toml::Value::Table(o)) => {
+                for (key, value) in o {
+                    match b.get_mut(&key) {
+                        Some(slot) => merge(slot, value),
+                        None => {
+                            b.insert(key, value);
+                        }
+                    }
+                }
+            }
+            (slot, value) => *slot = value,
+        }
+    }
+    let mut value = toml::Value::try_from(base).expect("settings serialize to TOML");
+    merge(&mut value, toml::Value::try_from(over).expect("settings serialize to TOML"));
+    value.try_into().expect("an overlay of two valid settings is valid")
+}
+
+/// Every key a value of `T` sets, as (`section.key` or `key`, the value as a flag writes it).
+pub fn keys_of<T: Serialize>(value: &T) -> Vec<(String, String)> {
+    fn text(value: &toml::Value) -> String {
+        match value {
+            toml::Value::String(s) => s.clone(),
+            toml::Value::Array(items) => items.iter().map(text).collect::<Vec<_>>().join(","),
+            other => other.to_string(),
+        }
+    }
+    fn walk(prefix: &str, value: &toml::Value, out: &mut Vec<(String, String)>) {
+        match value {
+            toml::Value::Table(map) => {
+                for (key, v) in map {
+                    let name = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+                    walk(&name, v, out);
+                }
+            }
+            other => out.push((prefix.into(), text(other))),
+        }
+    }
+    let mut out = Vec::new();
+    walk("", &toml::Value::try_from(value).expect("settings serialize to TOML"), &mut out);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_choice_round_trips_through_its_one_spelling() {
+        fn check<T: Copy + PartialEq + fmt::Debug + fmt::Display + FromStr<Err = String> + Serialize + serde::de::DeserializeOwned + clap::ValueEnum>(all: &[T]) {
+            for &v in all {
+                let name = v.to_string();
+                assert_eq!(name.parse::<T>().unwrap(), v);
+                assert_eq!(serde_json::to_value(v).unwrap(), serde_json::Value::String(name.clone()));
+                assert_eq!(serde_json::from_value::<T>(serde_json::Value::String(name.clone())).unwrap(), v);
+                assert_eq!(<T as clap::ValueEnum>::from_str(&name, false).unwrap(), v, "clap spells {name} the same");
+            }
+            assert!("no such value".parse::<T>().unwrap_err().contains("use"));
+        }
+        check(Distribution::ALL);
+        check(JitterPattern::ALL);
+        check(ScoreMode::ALL);
+        check(HitStates::ALL);
+        check(HitTest::ALL);
+        check(AgeWeighting::ALL);
+        check(FilterKind::ALL);
+        check(Endian::ALL);
+        check(RawType::ALL);
+    }
+
+    #[test]
+    fn filter_names_parse_with_and_without_the_hit_filter() {
+        assert_eq!("age+hit".parse::<FilterName>().unwrap(), FilterName { kind: FilterKind::Age, hit: true });
+        assert_eq!("raw".parse::<FilterName>().unwrap().to_string(), "raw");
+        assert!("raw+hit+hit".parse::<FilterName>().is_err());
+        assert!("raw+blur".parse::<FilterName>().is_err());
+        assert!("blur".parse::<FilterName>().is_err());
+    }
+
+    #[test]
+    fn values_parse_and_print_alike() {
+        assert_eq!("1,-2.5,3".parse::<Vec3>().unwrap(), Vec3([1.0, -2.5, 3.0]));
+        assert!("1,2".parse::<Vec3>().is_err());
+        assert_eq!("4x5x6".parse::<Dims>().unwrap().to_string(), "4x5x6");
+        assert!("4x0x6".parse::<Dims>().is_err());
+    }
+
+    #[test]
+    fn an_overlay_replaces_only_the_keys_it_sets() {
+        let base = SamplerSection { ratio: Some(0.75), leaves: Some(1024), ..Default::default() };
+        let over = SamplerSection { leaves: Some(16), depth: Some(4), ..Default::default() };
+        let merged = overlay(&base, &over);
+        assert_eq!((merged.ratio, merged.leaves, merged.depth, merged.seed), (Some(0.75), Some(16), Some(4), None));
+        // NaN survives, for the checks to refuse it.
+        let nan = overlay(&base, &SamplerSection { temporal: Some(f32::NAN), ..Default::default() });
+        assert!(nan.temporal.is_some_and(f32::is_nan));
+    }
+}
