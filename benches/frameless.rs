@@ -8,7 +8,7 @@
 //! `FRAMELESS_BENCH_SIZE=WxH` another image size. Configurations that a table compares run
 //! side by side, an iteration of each in turn.
 
-use frameless::evaluation::{Measured, Run};
+use frameless::bench::{Measured, Run};
 use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
 use frameless::raycast::RaycastSettings;
@@ -32,10 +32,10 @@ impl Bench {
         FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, ..FramelessSettings::default() }
     }
 
-    /// The configurations side by side (`evaluation::measure`: an iteration of each in turn).
+    /// The configurations side by side (`bench::measure`: an iteration of each in turn).
     fn measure(&self, runs: &[(&Volume, &TransferFunction, FramelessSettings, Motion)]) -> anyhow::Result<Vec<Measured>> {
         let runs: Vec<Run> = runs.iter().map(|(volume, tf, settings, motion)| Run { label: String::new(), volume, tf, settings: settings.clone(), motion: *motion }).collect();
-        Ok(frameless::evaluation::measure(&self.ctx, &runs, self.warmup, self.iterations, || {})?)
+        Ok(frameless::bench::measure(&self.ctx, &runs, self.warmup, self.iterations, || {})?)
     }
 
     fn measure_one(&self, volume: &Volume, tf: &TransferFunction, settings: FramelessSettings, motion: Motion) -> anyhow::Result<Measured> {
@@ -118,7 +118,7 @@ fn main() -> anyhow::Result<()> {
     println!("| effect | stage | off | on | on / off |");
     println!("|---|---|---|---|---|");
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let effects = frameless::evaluation::effects(&base);
+    let effects = frameless::bench::effects(&base);
     // The plain scene scores with the hit check, so it has hit feedback; without it (the
     // variance score) the sample kernel loses its atomics.
     let variance = FramelessSettings { score: frameless::tree::ScoreMode::Variance, ..base.clone() };
@@ -134,10 +134,10 @@ fn main() -> anyhow::Result<()> {
     println!("| hit feedback (off: variance score) | sample | {} | {} | {:.3} |", cell(variance.stage("sample")), cell(plain.stage("sample")), plain.stage("sample").mean / variance.stage("sample").mean);
 
     println!("\n### Reconstruction filters, static and rotating 1°/iteration (thesis Tables 5.6, 5.7)\n");
-    println!("{}\n", frameless::evaluation::FILTER_NOTE);
-    println!("| data set | filter | {} |", frameless::evaluation::FILTER_COLUMNS);
+    println!("{}\n", frameless::bench::FILTER_NOTE);
+    println!("| data set | filter | {} |", frameless::bench::FILTER_COLUMNS);
     println!("|---|---|---|---|---|---|---|");
-    let filters = frameless::evaluation::TIMED_FILTERS;
+    let filters = frameless::bench::TIMED_FILTERS;
     for (name, volume, tf) in &sets {
         let mut runs = Vec::new();
         for filter in filters {
@@ -147,7 +147,7 @@ fn main() -> anyhow::Result<()> {
         }
         let measured = bench.measure(&runs)?;
         for (filter, pair) in filters.iter().zip(measured.chunks(2)) {
-            println!("| {name} | {} | {} |", filter.name(), frameless::evaluation::filter_cells(&pair[0], &pair[1], cell));
+            println!("| {name} | {} | {} |", filter.name(), frameless::bench::filter_cells(&pair[0], &pair[1], cell));
         }
     }
     let messages = bench.ctx.validation_messages();

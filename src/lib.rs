@@ -7,7 +7,8 @@
 //! [`gradients`], [`leaf_map`], [`reconstruct`], [`assess`], [`sort`], [`condition`],
 //! [`split_merge`] over the [`deep_buffer`] and the [`tree`]; the renderers ([`render`],
 //! [`frameless`]); and what sits on them: the viewer ([`view`], [`display`]) and the
-//! evaluation ([`evaluation`], [`quality`], [`plot`]).
+//! evaluation ([`bench`], one file per experiment, with [`quality`] and [`plot`]); the
+//! settings every command reads are one module, [`settings`], free of the GPU.
 
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -17,7 +18,7 @@ pub mod camera;
 pub mod condition;
 pub mod deep_buffer;
 pub mod display;
-pub mod evaluation;
+pub mod bench;
 pub mod frameless;
 pub mod gpu;
 pub mod gradients;

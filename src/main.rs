@@ -3,11 +3,13 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Context as _};
+use anyhow::bail;
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use frameless::gpu::{Context, ContextOptions};
 use frameless::render::FramedRenderer;
+use frameless::bench::report::{Csv, Report};
+use frameless::bench::{Experiment, Progress, ProgressStyle};
 use frameless::frameless::FramelessRenderer;
 use frameless::scene::{ResolvedScene, Scene};
 use frameless::settings::{keys_of, overlay, CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
@@ -107,10 +109,9 @@ struct BenchArgs {
     /// Measured iterations per configuration instead of the suite's.
     #[arg(long)]
     iterations: Option<u32>,
-    /// Only these experiments, comma-separated: phases, ratios, distributions, workgroups,
-    /// effects, filters, quality, adaptation, equal_budget, pareto [default: all].
-    #[arg(long, value_delimiter = ',')]
-    only: Vec<String>,
+    /// Only these experiments, comma-separated [default: all].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    only: Vec<Experiment>,
     /// Output folder.
     #[arg(long, default_value = "frameless-bench")]
     out: PathBuf,
@@ -280,22 +281,28 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
     let stages = scene.settings.stages();
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut csv = format!("iteration,{}\n", stages.iter().map(|s| format!("{s}_ms")).collect::<Vec<_>>().join(","));
-    let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
-    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr()) && !args.json;
-    let mut frames = Vec::new();
     let iterations = scene.iterations;
+    let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
+    let mut report = Report::new(&args.out, Progress::new(style, "frameless run", iterations as u64))?;
+    let mut header = vec!["iteration".to_string()];
+    header.extend(stages.iter().map(|s| format!("{s}_ms")));
+    let mut csv = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
+    let mut timeline = Vec::new();
+    let mut frames = Vec::new();
     for i in 0..iterations {
         let times = renderer.iterate(&scene.motion.camera(&scene.camera, i))?;
         let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
-        csv += &format!("{i},{}\n", row.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(","));
+        let mut fields = vec![i.to_string()];
+        fields.extend(row.iter().map(|v| format!("{v:.4}")));
+        csv.row(&fields);
         // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
         if i > 0 {
             for (stage, v) in row.iter().enumerate() {
                 per_stage[stage].push(*v);
             }
         }
+        timeline.push(times.scopes);
         let last = i + 1 == iterations;
         if last || (scene.every > 0 && (i + 1) % scene.every == 0) {
             let path = args.out.join(format!("frame_{:06}.png", i + 1));
@@ -310,16 +317,10 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
             frameless::render::write_png(&path, width, height, &rgb)?;
             frames.push(path.display().to_string());
         }
-        if progress {
-            let done = (i + 1) as usize * 40 / iterations as usize;
-            eprint!("\riterating [{}{}] {}/{}", "#".repeat(done), " ".repeat(40 - done), i + 1, iterations);
-        }
+        report.progress.tick();
     }
-    if progress {
-        eprintln!();
-    }
-    let csv_path = args.out.join("stages.csv");
-    std::fs::write(&csv_path, csv).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    report.write_csv("stages.csv", csv)?;
+    report.trace_timeline(&format!("run: {name}"), "run", &timeline);
     let mut stage_ms = serde_json::Map::new();
     for (stage, values) in stages.iter().zip(&per_stage) {
         stage_ms.insert(stage.to_string(), serde_json::to_value(Summary::of(values))?);
@@ -343,7 +344,8 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "frames": frames,
         "validation_messages": ctx.validation_messages().len(),
     });
-    std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    report.write("summary.json", &serde_json::to_string_pretty(&summary)?)?;
+    report.finish(None)?;
     if args.json {
         println!("{summary}");
     } else {
@@ -353,15 +355,14 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
             let s = Summary::of(values);
             println!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
         }
-        println!("  wrote {} frame(s), {} and summary.json to {}", frames.len(), csv_path.display(), args.out.display());
+        println!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
     }
     Ok(())
 }
 
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
-    use frameless::evaluation::{EvaluationOptions, ProgressStyle};
+    use frameless::bench::EvaluationOptions;
     let suite = args.suite;
-    frameless::evaluation::check_experiments(&args.only)?;
     let size = match &args.size {
         Some(text) => {
             let parsed = text.split_once('x').and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)));
@@ -378,9 +379,8 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
-    let progress = if std::io::IsTerminal::is_terminal(&std::io::stderr()) { ProgressStyle::Bar } else { ProgressStyle::Lines };
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress };
-    let written = frameless::evaluation::run(&ctx, &options)?;
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr() };
+    let written = frameless::bench::run(&ctx, &options)?;
     println!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();
     if !messages.is_empty() {

@@ -45,6 +45,12 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     }
 
     let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    // Every experiment writes its JSON.
+    let mut written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
+    written.sort();
+    let mut all: Vec<&str> = frameless::bench::Experiment::ALL.iter().map(|e| e.name()).collect();
+    all.sort();
+    assert_eq!(written, all);
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");
     for p in phases {
@@ -124,5 +130,5 @@ fn only_runs_the_named_experiments() {
     assert!(!out.join("phases.csv").exists() && !out.join("pareto.csv").exists());
     let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     let experiments: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
-    assert_eq!(experiments, ["ratios"]);
+    assert_eq!(experiments, ["adaptation", "ratios"]);
 }

@@ -122,6 +122,10 @@ fn run_writes_frames_stage_times_and_a_summary() {
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines[0], "iteration,sample_ms,leaf_map_ms,reconstruct_ms,hit_ms,assess_ms,sort_ms,condition_ms,split_merge_ms");
     assert_eq!(lines.len(), 7);
+    // The Chrome trace holds every kernel of every iteration: 8 stages x 6 iterations.
+    let trace: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("trace.json")).unwrap()).unwrap();
+    let kernels = trace["traceEvents"].as_array().unwrap().iter().filter(|e| e["ph"] == "X").count();
+    assert!(kernels >= 8 * 6, "{kernels} kernel events in the trace");
     for frame in ["frame_000003.png", "frame_000006.png"] {
         let decoder = png::Decoder::new(std::fs::File::open(out.join(frame)).unwrap());
         assert_eq!(decoder.read_info().unwrap().info().width, 48);
@@ -189,7 +193,7 @@ fn bad_bench_options_name_the_problem() {
     let out = scratch("bench-never");
     let out = out.to_str().unwrap();
     let cases: [(&[&str], &str); 5] = [
-        (&["--only", "ratios,teapot"], "unknown experiment 'teapot'"),
+        (&["--only", "ratios,teapot"], "'teapot' for '--only"),
         (&["--suite", "huge"], "'huge' for '--suite"),
         (&["--size", "0x48"], "--size"),
         (&["--size", "64"], "WxH"),

@@ -1,0 +1,160 @@
+//! The one report writer of `frameless bench` and `frameless run`: Markdown (`report.md`),
+//! CSV (the `csv` crate, which quotes a label holding a comma or a quote), JSON
+//! (`results.json`, one entry per experiment) and a Chrome trace of every measured kernel
+//! (`trace.json`, for Perfetto or chrome://tracing).
+
+use std::path::{Path, PathBuf};
+
+use super::measure::Measured;
+use super::progress::Progress;
+use crate::Error;
+
+/// Everything a run wrote.
+pub struct Written {
+    pub report: PathBuf,
+    pub files: Vec<PathBuf>,
+}
+
+/// Rows of a CSV file, quoted as the format needs.
+pub struct Csv {
+    writer: csv::Writer<Vec<u8>>,
+}
+
+impl Csv {
+    pub fn new(header: &[&str]) -> Csv {
+        let mut csv = Csv { writer: csv::Writer::from_writer(Vec::new()) };
+        csv.row(header);
+        csv
+    }
+
+    pub fn row<S: AsRef<str>>(&mut self, fields: &[S]) {
+        // Writing into memory cannot fail; a record of another length is a programmer error.
+        let written = self.writer.write_record(fields.iter().map(|f| f.as_ref()));
+        debug_assert!(written.is_ok(), "CSV record: {written:?}");
+    }
+
+    fn into_text(self) -> String {
+        let bytes = self.writer.into_inner().unwrap_or_default();
+        String::from_utf8(bytes).unwrap_or_default()
+    }
+}
+
+/// What an experiment or a run writes into its folder.
+pub struct Report {
+    dir: PathBuf,
+    /// The Markdown of `report.md`, written by the experiments in order.
+    pub report: String,
+    json: serde_json::Map<String, serde_json::Value>,
+    files: Vec<PathBuf>,
+    trace: Vec<serde_json::Value>,
+    trace_threads: usize,
+    pub progress: Progress,
+}
+
+impl Report {
+    /// A report into `dir`, created if missing.
+    pub fn new(dir: &Path, progress: Progress) -> Result<Report, Error> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::Output(format!("{}: {e}", dir.display())))?;
+        Ok(Report { dir: dir.to_path_buf(), report: String::new(), json: serde_json::Map::new(), files: Vec::new(), trace: Vec::new(), trace_threads: 0, progress })
+    }
+
+    pub fn write(&mut self, name: &str, text: &str) -> Result<(), Error> {
+        let path = self.dir.join(name);
+        std::fs::write(&path, text).map_err(|e| Error::Output(format!("{}: {e}", path.display())))?;
+        self.files.push(path);
+        Ok(())
+    }
+
+    pub fn write_csv(&mut self, name: &str, csv: Csv) -> Result<(), Error> {
+        self.write(name, &csv.into_text())
+    }
+
+    /// The entry of `results.json` for `experiment`.
+    pub fn json(&mut self, experiment: &str, value: serde_json::Value) {
+        self.json.insert(experiment.into(), value);
+    }
+
+    /// Adds the measured iterations of each configuration to the Chrome trace, one thread a
+    /// configuration, the kernels' GPU times laid end to end.
+    pub fn trace(&mut self, experiment: &str, measured: &[Measured]) {
+        for m in measured {
+            self.trace_timeline(&format!("{experiment}: {}", m.label), experiment, &m.timeline);
+        }
+    }
+
+    /// One thread of the trace named `thread`: (stage, GPU ns) per iteration.
+    pub fn trace_timeline(&mut self, thread: &str, category: &str, timeline: &[Vec<(String, f64)>]) {
+        let tid = self.trace_threads;
+        self.trace_threads += 1;
+        self.trace.push(serde_json::json!({"name": "thread_name", "ph": "M", "pid": 1, "tid": tid, "args": {"name": thread}}));
+        let mut t = 0.0;
+        for (i, iteration) in timeline.iter().enumerate() {
+            for (stage, ns) in iteration {
+                self.trace.push(serde_json::json!({"name": stage, "cat": category, "ph": "X", "pid": 1, "tid": tid, "ts": t / 1e3, "dur": ns / 1e3, "args": {"iteration": i}}));
+                t += ns;
+            }
+        }
+    }
+
+    /// Writes `trace.json`, `results.json` (with a `header`: the header's fields and the
+    /// experiments' entries under `experiments`) and `report.md` when it has text.
+    pub fn finish(mut self, header: Option<serde_json::Value>) -> Result<Written, Error> {
+        self.progress.finish();
+        let trace = serde_json::json!({"traceEvents": self.trace, "displayTimeUnit": "ms", "otherData": {"note": "GPU time of each kernel, laid end to end per configuration"}});
+        let text = serde_json::to_string(&trace).map_err(|e| Error::Output(e.to_string()))?;
+        self.write("trace.json", &text)?;
+        if let Some(mut header) = header {
+            header["experiments"] = serde_json::Value::Object(std::mem::take(&mut self.json));
+            let text = serde_json::to_string_pretty(&header).map_err(|e| Error::Output(e.to_string()))?;
+            self.write("results.json", &text)?;
+        }
+        let report = self.dir.join("report.md");
+        if !self.report.is_empty() {
+            let text = std::mem::take(&mut self.report);
+            self.write("report.md", &text)?;
+        }
+        Ok(Written { report, files: self.files })
+    }
+}
+
+/// Per-stage times of several configurations.
+pub fn csv_of_times(measured: &[Measured]) -> Csv {
+    let mut csv = Csv::new(&["configuration", "stage", "mean_ms", "sigma_ms", "min_ms", "max_ms", "runs"]);
+    for m in measured {
+        for (stage, s) in m.stages.iter().map(|s| s.to_string()).zip(m.times.iter().copied()).chain(std::iter::once(("iteration".to_string(), m.iteration))) {
+            csv.row(&[m.label.clone(), stage, format!("{:.4}", s.mean), format!("{:.4}", s.sigma), format!("{:.4}", s.min), format!("{:.4}", s.max), s.runs.to_string()]);
+        }
+    }
+    csv
+}
+
+pub fn json_of_times(measured: &[Measured]) -> serde_json::Value {
+    serde_json::Value::Array(
+        measured
+            .iter()
+            .map(|m| {
+                let stages: serde_json::Map<String, serde_json::Value> = m.stages.iter().zip(&m.times).map(|(s, t)| (s.to_string(), serde_json::to_value(t).unwrap_or_default())).collect();
+                let mut entry = serde_json::json!({"configuration": m.label, "stage_ms": stages, "iteration_ms": m.iteration});
+                if let Some(c) = &m.coherence {
+                    entry["simd_utilisation"] = serde_json::json!(c.utilisation());
+                    entry["utilisation_histogram"] = serde_json::json!(c.histogram);
+                    entry["subgroups"] = serde_json::json!(c.subgroups);
+                }
+                entry
+            })
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_quotes_labels_that_hold_a_comma_or_a_quote() {
+        let mut csv = Csv::new(&["configuration", "ms"]);
+        csv.row(&["raw, temporal score 32", "1.5"]);
+        csv.row(&["the \"age\" filter", "2"]);
+        assert_eq!(csv.into_text(), "configuration,ms\n\"raw, temporal score 32\",1.5\n\"the \"\"age\"\" filter\",2\n");
+    }
+}
