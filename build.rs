@@ -60,7 +60,49 @@ fn main() {
         eprintln!("shader build failed: {} kernel(s) did not compile", failures.len());
         std::process::exit(1);
     }
+    generated.push_str(&interface(&shared.join("interface.glsl")));
     std::fs::write(out.join("shaders.rs"), generated).expect("write shaders.rs");
+}
+
+/// `pub mod interface`: every `#define NAME VALUE` of `interface.glsl` whose value is an
+/// integer (decimal or hex, `u` suffix allowed) or a product of earlier names, as a `u32`
+/// constant with the comment lines above it as its documentation.
+fn interface(path: &Path) -> String {
+    let source = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut values: Vec<(String, u64)> = Vec::new();
+    let mut module = String::from("/// The constants of `glsl/shared/interface.glsl`, shared by the kernels and the host.\npub mod interface {\n");
+    let mut doc: Vec<&str> = Vec::new();
+    for (number, line) in source.lines().enumerate() {
+        let line = line.trim();
+        if let Some(comment) = line.strip_prefix("//") {
+            doc.push(comment.trim());
+            continue;
+        }
+        let parts: Vec<&str> = line.splitn(3, char::is_whitespace).collect();
+        if let ["#define", name, value] = parts.as_slice() {
+            let literal = |text: &str| -> Option<u64> {
+                let text = text.trim().trim_end_matches('u');
+                match text.strip_prefix("0x") {
+                    Some(hex) => u64::from_str_radix(hex, 16).ok(),
+                    None => text.parse().ok(),
+                }
+            };
+            let term = |text: &str| literal(text).or_else(|| values.iter().find(|(n, _)| n == text.trim()).map(|(_, v)| *v));
+            let inner = value.trim().trim_start_matches('(').trim_end_matches(')');
+            let evaluated = inner.split('*').map(term).try_fold(1u64, |product, factor| factor.map(|f| product * f));
+            let Some(value) = evaluated.filter(|v| *v <= u32::MAX as u64) else {
+                panic!("{}:{}: #define {name} {value}: not an integer or a product of earlier names", path.display(), number + 1);
+            };
+            for text in &doc {
+                let _ = writeln!(module, "    /// {text}");
+            }
+            let _ = writeln!(module, "    pub const {name}: u32 = {value:#x};");
+            values.push((name.to_string(), value));
+        }
+        doc.clear();
+    }
+    module.push_str("}\n");
+    module
 }
 
 /// One kernel to SPIR-V, with `define` (macro, value) set; warnings go to cargo.

@@ -24,11 +24,7 @@ layout(local_size_x = ASSESS_GROUP) in;
 layout(constant_id = 0) const uint SCORE_MODE = 1u;
 layout(constant_id = 1) const bool TEMPORAL = false;
 
-// Mirrors `frameless::gradients::PixelGradient`: g = (g_x, g_y, g_t, luminance).
-struct PixelGradient {
-    vec4 g;
-    uvec4 history;
-};
+// PixelGradient: interface.glsl.
 
 layout(std430, set = 0, binding = 0) readonly buffer Nodes { TreeNode nodes[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Leaves { uint leaves[]; };

@@ -22,10 +22,11 @@ layout(std430, set = 0, binding = 5) readonly buffer LeafState { uint leaf_state
 layout(std430, set = 0, binding = 6) readonly buffer LeafRank { uint leaf_rank[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer Pixels { uint pixels[]; };
 
-// Overlay bits.
-#define TILES_BY_STATE 1u
-#define TILES_BY_SCORE 2u
-#define AGE_HEAT 4u
+// Overlay bits: TILES_BY_STATE, TILES_BY_SCORE, AGE_HEAT (interface.glsl).
+
+vec3 unpack_rgb(uint rgb) {
+    return vec3(uvec3(rgb >> 16u, rgb >> 8u, rgb) & 0xFFu) / 255.0;
+}
 
 layout(push_constant) uniform Push {
     vec4 background;
@@ -80,7 +81,7 @@ void main() {
                     rgb = heat(float(leaf_rank[leaf.leaf_pos]) / float(max(push.leaf_count - 1u, 1u)));
                 } else {
                     uint state = leaf_state[leaf.leaf_pos];
-                    rgb = state == LEAF_HIT ? vec3(0.16, 0.78, 0.24) : state == LEAF_MISS ? vec3(0.78, 0.2, 0.16) : vec3(0.47);
+                    rgb = unpack_rgb(state == LEAF_HIT ? TILE_HIT_RGB : state == LEAF_MISS ? TILE_MISS_RGB : TILE_UNDEFINED_RGB);
                 }
             }
         }

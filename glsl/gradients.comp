@@ -16,12 +16,7 @@ layout(constant_id = 1) const bool HALF_COLOUR = false;
 #define GRADIENTS_GROUP 64u
 layout(local_size_x = GRADIENTS_GROUP) in;
 
-// Per pixel: g = (g_x, g_y, g_t, luminance of the newest sample), history = (iteration of
-// that sample, 1 once there is one, 0, 0). Mirrored by `frameless::gradients::PixelGradient`.
-struct PixelGradient {
-    vec4 g;
-    uvec4 history;
-};
+// PixelGradient: interface.glsl.
 
 layout(std430, set = 0, binding = 0) readonly buffer DeepColour { vec4 deep_colour[]; };
 layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };

@@ -6,6 +6,8 @@
 #extension GL_GOOGLE_include_directive : require
 
 layout(constant_id = 2) const bool HARDWARE_FILTER = false;
+// Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).
+layout(constant_id = 3) const bool JITTER = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -32,7 +34,7 @@ void main() {
     if (pixel.x >= params.image.x || pixel.y >= params.image.y) return;
     uint index = pixel.y * params.image.x + pixel.x;
     vec2 offset = vec2(0.5);
-    if (params.jitter > 0.0) {
+    if (JITTER && params.jitter > 0.0) {
         uint h = index * 2u + params.jitter_seed * 0x9E3779B9u;
         offset += params.jitter * (2.0 * vec2(hash_unit(h), hash_unit(h + 1u)) - 1.0);
     }

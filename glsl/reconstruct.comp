@@ -37,11 +37,7 @@ layout(local_size_x = RECONSTRUCT_GROUP) in;
 layout(std430, set = 0, binding = 0) readonly buffer DeepColour { vec4 deep_colour[]; };
 layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };
 layout(std430, set = 0, binding = 2) readonly buffer Ring { uint ring[]; };
-// The `gradients` stage's record per pixel (see gradients.comp): g = (g_x, g_y, g_t, lum).
-struct PixelGradient {
-    vec4 g;
-    uvec4 history;
-};
+// PixelGradient: interface.glsl.
 layout(std430, set = 0, binding = 3) readonly buffer Gradients { PixelGradient gradients[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
 // The node slot of each pixel's leaf (the `leaf_map` stage; read by the adaptive filters only).

@@ -32,6 +32,8 @@ layout(constant_id = 11) const bool HIT_MATTER = false;
 // (probed, `frameless::subgroups`), so that on a device that numbers its lanes in invocation
 // order a run is a subgroup; the choice never depends on how lanes are really grouped.
 layout(constant_id = 12) const uint COHERENT_LANES = 8u;
+// Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).
+layout(constant_id = 13) const bool JITTER = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -41,7 +43,7 @@ layout(constant_id = 12) const uint COHERENT_LANES = 8u;
 // The workgroup size; build.rs also builds the sizes of the sweep in `frameless bench`.
 // variants: SAMPLE_GROUP=32,48,128,256
 #ifndef SAMPLE_GROUP
-#define SAMPLE_GROUP 64
+#define SAMPLE_GROUP DEFAULT_SAMPLE_GROUP
 #endif
 layout(local_size_x = SAMPLE_GROUP) in;
 
@@ -57,7 +59,6 @@ layout(std430, set = 0, binding = 8) buffer Ring { uint ring[]; };
 layout(std430, set = 0, binding = 9) buffer LeafState { uint leaf_state[]; };
 layout(std430, set = 0, binding = 10) buffer LeafSamples { uint leaf_samples[]; };
 // Mirrored by `frameless::sample::CoherenceStats`; 64-bit sums as low and high words.
-#define UTILISATION_BINS 20u
 layout(std430, set = 0, binding = 11) buffer Coherence {
     uint steps_low;       // steps taken by all lanes
     uint steps_high;
@@ -157,7 +158,7 @@ void main() {
     }
 
     vec2 offset = vec2(0.5);
-    if (params.jitter > 0.0) {
+    if (JITTER && params.jitter > 0.0) {
         vec2 unit;
         if (JITTER_PATTERN == 0u) {
             unit = vec2(hash_unit(h3 ^ 0x68E31DA4u), hash_unit(h2 ^ 0xB5297A4Du));

@@ -5,11 +5,13 @@
 // the advertised width with the delivered one and gives the CPU references the layout.
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
+#extension GL_GOOGLE_include_directive : require
+#include "interface.glsl"
 
 // The workgroup sizes of the sampling kernel's sweep, so that each can be probed as it runs.
 // variants: PROBE_GROUP=32,48,128,256
 #ifndef PROBE_GROUP
-#define PROBE_GROUP 64
+#define PROBE_GROUP DEFAULT_SAMPLE_GROUP
 #endif
 layout(local_size_x = PROBE_GROUP) in;
 

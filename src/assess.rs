@@ -2,7 +2,7 @@
 //! sort keys; with a temporal weight, plus the leaf's mean squared temporal gradient from the
 //! `gradients` stage. CPU reference: `reference::tree::assess`.
 
-use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 use crate::sort::SortBuffers;
 use crate::tree::{ScoreMode, TreeBuffers};
@@ -23,6 +23,21 @@ pub struct Assess {
     pub temporal: f32,
 }
 
+crate::push_constants! {
+    /// `Push` of `glsl/assess.comp`.
+    pub struct AssessPush {
+        pub leaf_count: u32,
+        pub width: u32,
+        pub iteration: u32,
+        /// Most pixels evaluated per leaf and iteration; 0 = all.
+        pub budget: u32,
+        /// Leaf position p goes to sort input (p + rotation) % leaf_count.
+        pub rotation: u32,
+        /// Weight of the temporal term (read only with TEMPORAL).
+        pub temporal: f32,
+    }
+}
+
 impl Assess {
     pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32) -> Result<Assess, GpuError> {
         let kernel = Kernel::new(
@@ -31,7 +46,7 @@ impl Assess {
                 name: "assess",
                 spirv: shaders::ASSESS,
                 bindings: &[BindingKind::StorageBuffer; 8],
-                push_constant_bytes: 24,
+                push: AssessPush::FIELDS,
                 spec_constants: &[SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 }, SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0)],
             },
         )?;
@@ -43,7 +58,7 @@ impl Assess {
     /// most `budget` pixels per leaf (0: all), the subsample's phase following `iteration`.
     #[allow(clippy::too_many_arguments)]
     pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, gradients: &'a Buffer, width: u32, iteration: u32, budget: u32, keys: &'a SortBuffers) {
-        let words = [tree.leaf_count, width, iteration, budget, tie_rotation(iteration, tree.leaf_count), self.temporal.to_bits()];
+        let push = AssessPush { leaf_count: tree.leaf_count, width, iteration, budget, rotation: tie_rotation(iteration, tree.leaf_count), temporal: self.temporal };
         let bindings = [
             Binding::Buffer(&tree.nodes),
             Binding::Buffer(&tree.leaves),
@@ -55,7 +70,7 @@ impl Assess {
             Binding::Buffer(gradients),
         ];
         let groups = tree.leaf_count.min(MAX_GROUPS);
-        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&words), [groups * 64, 1, 1]);
+        recorder.dispatch_groups(&self.kernel, &bindings, &push, [groups, 1, 1]);
         recorder.barrier_compute_to_compute();
     }
 }

@@ -1,7 +1,7 @@
 //! The `condition` stage: which of the lowest leaves merge and which of the highest split.
 //! CPU reference: `reference::tree::update`.
 
-use crate::gpu::{Binding, BindingKind, Context, GpuError, Kernel, KernelDesc, Recorder};
+use crate::gpu::{PushConstants, Binding, BindingKind, Context, GpuError, Kernel, KernelDesc, Recorder};
 use crate::shaders;
 use crate::sort::SortBuffers;
 use crate::tree::{TreeBuffers, TreeLimits};
@@ -10,11 +10,22 @@ pub struct Condition {
     kernel: Kernel,
 }
 
+crate::push_constants! {
+    /// `Push` of `glsl/condition.comp`.
+    pub struct ConditionPush {
+        pub leaf_count: u32,
+        /// 1 ..= leaf_count / 2.
+        pub ops: u32,
+        pub min_area: u32,
+        pub max_area: u32,
+    }
+}
+
 impl Condition {
     pub fn new(ctx: &Context) -> Result<Condition, GpuError> {
         let kernel = Kernel::new(
             ctx,
-            &KernelDesc { name: "condition", spirv: shaders::CONDITION, bindings: &[BindingKind::StorageBuffer; 8], push_constant_bytes: 16, spec_constants: &[] },
+            &KernelDesc { name: "condition", spirv: shaders::CONDITION, bindings: &[BindingKind::StorageBuffer; 8], push: ConditionPush::FIELDS, spec_constants: &[] },
         )?;
         Ok(Condition { kernel })
     }
@@ -25,7 +36,7 @@ impl Condition {
         if ops == 0 {
             return;
         }
-        let push = [tree.leaf_count, ops, limits.min_area, limits.max_area];
+        let push = ConditionPush { leaf_count: tree.leaf_count, ops, min_area: limits.min_area, max_area: limits.max_area };
         let bindings = [
             Binding::Buffer(&tree.nodes),
             Binding::Buffer(&tree.leaves),
@@ -36,7 +47,8 @@ impl Condition {
             Binding::Buffer(&tree.merge_list),
             Binding::Buffer(&tree.split_list),
         ];
-        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [128, 1, 1]);
+        // One workgroup takes the whole sorted list.
+        recorder.dispatch_groups(&self.kernel, &bindings, &push, [1, 1, 1]);
         recorder.barrier_compute_to_compute();
     }
 }

@@ -29,7 +29,7 @@ impl DeepBuffer {
             colour: Buffer::new(ctx, "deep_buffer.colour", samples * if half { 8 } else { 16 }, BufferUsage::Storage)?,
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * 8, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
-            gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::gradients::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
+            gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::types::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
             depth,
             pixels,
             half,

@@ -2,13 +2,22 @@
 //! pixels, packed to 8 bits, with the overlays (tile boundaries by hit state or score rank,
 //! age heat map). Kernel `glsl/display.comp`. Display only: nothing feeds back into sampling.
 
-use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 
 /// Overlay bits of `glsl/display.comp`.
-pub const TILES_BY_STATE: u32 = 1;
-pub const TILES_BY_SCORE: u32 = 2;
-pub const AGE_HEAT: u32 = 4;
+pub use crate::shaders::interface::{AGE_HEAT, TILES_BY_SCORE, TILES_BY_STATE};
+
+/// The outline colour of a tile in `state` (`LEAF_HIT`, ...), as (r, g, b) bytes.
+pub fn tile_rgb(state: u32) -> [u8; 3] {
+    use crate::shaders::interface::{TILE_HIT_RGB, TILE_MISS_RGB, TILE_UNDEFINED_RGB};
+    let rgb = match state {
+        crate::tree::LEAF_HIT => TILE_HIT_RGB,
+        crate::tree::LEAF_MISS => TILE_MISS_RGB,
+        _ => TILE_UNDEFINED_RGB,
+    };
+    [(rgb >> 16) as u8, (rgb >> 8) as u8, rgb as u8]
+}
 
 /// What `display` reads of a frameless renderer.
 pub struct DisplayInputs<'a> {
@@ -28,21 +37,22 @@ pub struct DisplayInputs<'a> {
     pub background: [f32; 3],
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct DisplayPush {
-    background: [f32; 4],
-    width: u32,
-    height: u32,
-    out_width: u32,
-    out_height: u32,
-    iteration: u32,
-    overlay: u32,
-    leaf_count: u32,
-    bgra: u32,
+crate::push_constants! {
+    /// `Push` of `glsl/display.comp`.
+    pub struct DisplayPush {
+        pub background: [f32; 4],
+        /// The reconstructed image.
+        pub width: u32,
+        pub height: u32,
+        /// The window.
+        pub out_width: u32,
+        pub out_height: u32,
+        pub iteration: u32,
+        pub overlay: u32,
+        pub leaf_count: u32,
+        pub bgra: u32,
+    }
 }
-
-const _: () = assert!(std::mem::size_of::<DisplayPush>() == 48);
 
 pub struct Display {
     kernel: Kernel,
@@ -56,7 +66,7 @@ impl Display {
                 name: "display",
                 spirv: shaders::DISPLAY,
                 bindings: &[BindingKind::StorageBuffer; 8],
-                push_constant_bytes: 48,
+                push: DisplayPush::FIELDS,
                 spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }],
             },
         )?;
@@ -87,7 +97,7 @@ impl Display {
             Binding::Buffer(inputs.leaf_rank),
             Binding::Buffer(pixels),
         ];
-        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [out[0] * out[1], 1, 1]);
+        r.dispatch(&self.kernel, &bindings, &push, [out[0] * out[1], 1, 1]);
         r.barrier_compute_to_transfer();
     }
 }

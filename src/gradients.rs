@@ -4,24 +4,22 @@
 //! filter reads gradients (or `gradients` is asked for).
 
 use crate::deep_buffer::DeepBuffer;
-use crate::gpu::{Binding, BindingKind, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{PushConstants, Binding, BindingKind, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 
-/// Per pixel, as `glsl/gradients.comp` keeps it: `g` = (g_x, g_y, g_t, luminance of the
-/// newest sample), `history` = (iteration of that sample, 1 once there is one, 0, 0).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct PixelGradient {
-    pub g: [f32; 4],
-    pub history: [u32; 4],
-}
-
-impl PixelGradient {
-    pub const BYTES: u64 = std::mem::size_of::<PixelGradient>() as u64;
-}
+pub use crate::types::PixelGradient;
 
 pub struct Gradients {
     kernel: Kernel,
+}
+
+crate::push_constants! {
+    /// `Push` of `glsl/gradients.comp`.
+    pub struct GradientsPush {
+        pub width: u32,
+        pub height: u32,
+        pub iteration: u32,
+    }
 }
 
 impl Gradients {
@@ -32,7 +30,7 @@ impl Gradients {
                 name: "gradients",
                 spirv: shaders::GRADIENTS,
                 bindings: &[BindingKind::StorageBuffer; 5],
-                push_constant_bytes: 12,
+                push: GradientsPush::FIELDS,
                 spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }, SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour)],
             },
         )?;
@@ -49,9 +47,8 @@ impl Gradients {
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
             Binding::Buffer(&deep.colour),
         ];
-        r.dispatch(&self.kernel, &bindings, bytemuck::cast_slice(&[width, height, iteration]), [width * height, 1, 1]);
+        r.dispatch(&self.kernel, &bindings, &GradientsPush { width, height, iteration }, [width * height, 1, 1]);
         r.barrier_compute_to_compute();
     }
 }
 
-const _: () = assert!(PixelGradient::BYTES == 32);

@@ -4,7 +4,7 @@
 //! (beyond the thesis). Kernel `glsl/leaf_map.comp`; CPU reference `reference::tree::leaf_map`.
 //! Dispatched only when a filter that reads it is compiled in.
 
-use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
 use crate::shaders;
 use crate::tree::TreeBuffers;
 
@@ -16,12 +16,19 @@ pub struct LeafMap {
     pixels: usize,
 }
 
+crate::push_constants! {
+    /// `Push` of `glsl/leaf_map.comp`.
+    pub struct LeafMapPush {
+        pub width: u32,
+    }
+}
+
 impl LeafMap {
     /// The stage for a `width` x `height` image.
     pub fn new(ctx: &Context, width: u32, height: u32) -> Result<LeafMap, GpuError> {
         let kernel = Kernel::new(
             ctx,
-            &KernelDesc { name: "leaf_map", spirv: shaders::LEAF_MAP, bindings: &[BindingKind::StorageBuffer; 3], push_constant_bytes: 4, spec_constants: &[] },
+            &KernelDesc { name: "leaf_map", spirv: shaders::LEAF_MAP, bindings: &[BindingKind::StorageBuffer; 3], push: LeafMapPush::FIELDS, spec_constants: &[] },
         )?;
         let map = Buffer::new(ctx, "leaf_map.map", width as u64 * height as u64 * 4, BufferUsage::Storage)?;
         Ok(LeafMap { kernel, map, width, pixels: width as usize * height as usize })
@@ -31,8 +38,7 @@ impl LeafMap {
     pub fn record<'a>(&'a self, r: &mut Recorder<'a>, tree: &'a TreeBuffers) {
         let bindings = [Binding::Buffer(&tree.nodes), Binding::Buffer(&tree.leaves), Binding::Buffer(&self.map)];
         // One workgroup per leaf position.
-        let invocations = tree.leaf_count * self.kernel.local_size()[0];
-        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&self.width), [invocations, 1, 1]);
+        r.dispatch_groups(&self.kernel, &bindings, &LeafMapPush { width: self.width }, [tree.leaf_count, 1, 1]);
         r.barrier_compute_to_compute();
     }
 

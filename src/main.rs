@@ -432,11 +432,7 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
 fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::tree::Tree) {
     for (position, &slot) in tree.leaves.iter().enumerate() {
         let b = tree.nodes[slot as usize].bounds;
-        let colour = match tree.leaf_state[position] {
-            frameless::tree::LEAF_HIT => [40, 200, 60],
-            frameless::tree::LEAF_MISS => [200, 50, 40],
-            _ => [120, 120, 120],
-        };
+        let colour = frameless::display::tile_rgb(tree.leaf_state[position]);
         let mut put = |x: u32, y: u32| {
             let i = ((y * width + x) * 3) as usize;
             rgb[i..i + 3].copy_from_slice(&colour);

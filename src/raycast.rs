@@ -232,7 +232,8 @@ pub struct RaycastBindings<'a> {
 }
 
 impl Raycast {
-    pub fn new(ctx: &Context, variant: RaycastVariant) -> Result<Raycast, GpuError> {
+    /// The kernel of `variant`, with sub-pixel jitter compiled in when `jitter`.
+    pub fn new(ctx: &Context, variant: RaycastVariant, jitter: bool) -> Result<Raycast, GpuError> {
         let kernel = Kernel::new(
             ctx,
             &KernelDesc {
@@ -246,11 +247,12 @@ impl Raycast {
                     BindingKind::StorageBuffer, // colour
                     BindingKind::StorageBuffer, // ray_info
                 ],
-                push_constant_bytes: 0,
+                push: &[],
                 spec_constants: &[
                     SpecConstant::bool(0, /* SHADING= */ variant.shading),
                     SpecConstant::bool(1, /* EMPTY_SPACE_SKIPPING= */ variant.empty_space_skipping),
                     SpecConstant::bool(2, /* HARDWARE_FILTER= */ variant.hardware_filter),
+                    SpecConstant::bool(3, /* JITTER= */ jitter),
                 ],
             },
         )?;
@@ -269,7 +271,7 @@ impl Raycast {
                 Binding::Buffer(bindings.colour),
                 Binding::Buffer(bindings.ray_info),
             ],
-            &[],
+            &(),
             [width, height, 1],
         );
     }

@@ -4,13 +4,13 @@
 //! pipeline) and `glsl/hit.comp`. CPU reference: `reference::reconstruct`.
 
 use crate::deep_buffer::DeepBuffer;
-use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 use crate::tree::TreeBuffers;
 use crate::SettingError;
 
 /// Largest filter radius (7x7).
-pub const MAX_RADIUS: u32 = 3;
+pub use crate::shaders::interface::MAX_RADIUS;
 
 pub use crate::settings::AgeWeighting;
 use crate::settings::{FilterKind, FilterName};
@@ -145,21 +145,32 @@ pub struct FilterFrame {
     pub height: u32,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct ReconstructPush {
-    background: [f32; 4],
-    width: u32,
-    height: u32,
-    iteration: u32,
-    epoch: u32,
-    sigma: f32,
-    radius: u32,
-    age_k: u32,
-    pad: u32,
+crate::push_constants! {
+    /// `Push` of `glsl/reconstruct.comp`.
+    pub struct ReconstructPush {
+        pub background: [f32; 4],
+        pub width: u32,
+        pub height: u32,
+        pub iteration: u32,
+        pub epoch: u32,
+        /// gauss
+        pub sigma: f32,
+        /// gauss
+        pub radius: u32,
+        /// age: newer neighbours needed
+        pub age_k: u32,
+        pub pad: u32,
+    }
 }
 
-const _: () = assert!(std::mem::size_of::<ReconstructPush>() == 48);
+crate::push_constants! {
+    /// `Push` of `glsl/hit.comp`.
+    pub struct HitPush {
+        pub background: [f32; 4],
+        pub width: u32,
+        pub height: u32,
+    }
+}
 
 /// The kernel code of the static Gaussian's row pass.
 const GAUSS_ROWS: u32 = 5;
@@ -187,7 +198,7 @@ impl Reconstruct {
                     name,
                     spirv: shaders::RECONSTRUCT,
                     bindings: &[BindingKind::StorageBuffer; 10],
-                    push_constant_bytes: 48,
+                    push: ReconstructPush::FIELDS,
                     spec_constants: &[
                         SpecConstant { id: 0, value: /* DEPTH= */ depth },
                         SpecConstant { id: 1, value: /* FILTER= */ code },
@@ -206,7 +217,7 @@ impl Reconstruct {
         let hit = if reconstruction.hit {
             Some(Kernel::new(
                 ctx,
-                &KernelDesc { name: "hit", spirv: shaders::HIT, bindings: &[BindingKind::StorageBuffer; 4], push_constant_bytes: 24, spec_constants: &[] },
+                &KernelDesc { name: "hit", spirv: shaders::HIT, bindings: &[BindingKind::StorageBuffer; 4], push: HitPush::FIELDS, spec_constants: &[] },
             )?)
         } else {
             None
@@ -259,10 +270,10 @@ impl Reconstruct {
         ];
         let push = self.push(&frame);
         if let Some((rows, _)) = &self.gauss_rows {
-            r.dispatch(rows, &bindings, bytemuck::bytes_of(&push), [frame.width * frame.height, 1, 1]);
+            r.dispatch(rows, &bindings, &push, [frame.width * frame.height, 1, 1]);
             r.barrier_compute_to_compute();
         }
-        r.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [frame.width * frame.height, 1, 1]);
+        r.dispatch(&self.kernel, &bindings, &push, [frame.width * frame.height, 1, 1]);
         r.barrier_compute_to_compute();
     }
 
@@ -271,7 +282,9 @@ impl Reconstruct {
     pub fn record_hit<'a>(&'a self, r: &mut Recorder<'a>, tree: &'a TreeBuffers, leaf_map: &'a Buffer, image: &'a Buffer, frame: FilterFrame) {
         let Some(hit) = &self.hit else { return };
         let bindings = [Binding::Buffer(&tree.nodes), Binding::Buffer(leaf_map), Binding::Buffer(&tree.leaf_state), Binding::Buffer(image)];
-        r.dispatch(hit, &bindings, &bytemuck::bytes_of(&self.push(&frame))[..24], [frame.width * frame.height, 1, 1]);
+        let [red, green, blue] = frame.background;
+        let push = HitPush { background: [red, green, blue, 0.0], width: frame.width, height: frame.height };
+        r.dispatch(hit, &bindings, &push, [frame.width * frame.height, 1, 1]);
         r.barrier_compute_to_compute();
     }
 }

@@ -134,8 +134,9 @@ pub struct FramedRenderer {
 impl FramedRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
         let pixels = settings.width as u64 * settings.height as u64;
+        let settings_jitter = settings.jitter > 0.0;
         let inputs = RayInputs::new(ctx, volume, tf, settings, variant)?;
-        let raycast = Raycast::new(ctx, variant)?;
+        let raycast = Raycast::new(ctx, variant, settings_jitter)?;
         let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
         let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
         let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;

@@ -3,7 +3,7 @@
 //! (pixel choice, exact) and `reference::raycast` (the marched colour).
 
 use crate::deep_buffer::DeepBuffer;
-use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::raycast::RaycastVariant;
 use crate::shaders;
 use crate::subgroups::SubgroupLayout;
@@ -30,6 +30,8 @@ pub struct SampleVariant {
     pub half_colour: bool,
     /// Subgroups of this many lanes (subgroup size control); the device's choice if `None`.
     pub subgroup_size: Option<u32>,
+    /// Sub-pixel jitter (an amplitude above 0).
+    pub jitter: bool,
 }
 
 impl SampleVariant {
@@ -47,16 +49,20 @@ impl SampleVariant {
             workgroup: settings.workgroup,
             half_colour: settings.half_colour,
             subgroup_size: settings.subgroup_size,
+            jitter: settings.raycast.jitter > 0.0,
         }
     }
 }
+
+/// Invocations per workgroup of `sample.comp` unless a variant is chosen.
+pub const SAMPLE_GROUP: u32 = crate::shaders::interface::DEFAULT_SAMPLE_GROUP;
 
 /// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA
 /// kernel settled on 48).
 pub const WORKGROUPS: [u32; 5] = [32, 48, 64, 128, 256];
 
 fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
-    if workgroup == crate::reference::sample::SAMPLE_GROUP {
+    if workgroup == SAMPLE_GROUP {
         return Ok(shaders::SAMPLE);
     }
     shaders::SAMPLE_VARIANTS
@@ -67,7 +73,7 @@ fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
 }
 
 /// Bins of the per-subgroup utilisation histogram.
-pub const UTILISATION_BINS: usize = 20;
+pub const UTILISATION_BINS: usize = crate::shaders::interface::UTILISATION_BINS as usize;
 
 /// SIMD utilisation of one sampling dispatch, counted exactly by the kernel: each subgroup
 /// adds its lanes' ray steps and its slowest lane's steps times the subgroup size (what the
@@ -128,6 +134,16 @@ pub struct SampleBindings<'a> {
     pub coherence: &'a Buffer,
 }
 
+crate::push_constants! {
+    /// `Push` of `glsl/sample.comp`.
+    pub struct SamplePush {
+        pub iteration: u32,
+        pub sample_count: u32,
+        pub leaf_count: u32,
+        pub seed: u32,
+    }
+}
+
 pub struct Sample {
     kernel: Kernel,
     pub variant: SampleVariant,
@@ -147,7 +163,7 @@ impl Sample {
                 name: "sample",
                 spirv: spirv_for(variant.workgroup)?,
                 bindings: &bindings,
-                push_constant_bytes: 16,
+                push: SamplePush::FIELDS,
                 spec_constants: &[
                     SpecConstant::bool(0, /* SHADING= */ variant.raycast.shading),
                     SpecConstant::bool(1, /* EMPTY_SPACE_SKIPPING= */ variant.raycast.empty_space_skipping),
@@ -161,6 +177,7 @@ impl Sample {
                     SpecConstant::bool(10, /* HALF_COLOUR= */ variant.half_colour),
                     SpecConstant::bool(11, /* HIT_MATTER= */ variant.hit_feedback && variant.hit_test == crate::tree::HitTest::Matter),
                     SpecConstant { id: 12, value: /* COHERENT_LANES= */ layout.delivered() },
+                    SpecConstant::bool(13, /* JITTER= */ variant.jitter),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -182,7 +199,7 @@ impl Sample {
         if self.variant.coherence {
             recorder.fill_buffer(b.coherence, 0);
         }
-        let push = [iteration, samples, b.tree.leaf_count, seed];
+        let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed };
         let bindings = [
             Binding::Buffer(b.params),
             Binding::Image(b.volume),
@@ -199,7 +216,7 @@ impl Sample {
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
             Binding::Buffer(&b.deep.colour),
         ];
-        recorder.dispatch(&self.kernel, &bindings, bytemuck::bytes_of(&push), [samples, 1, 1]);
+        recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();
     }
 }

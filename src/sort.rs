@@ -5,11 +5,11 @@
 //! dispatch (`sort_small`); large ones three dispatches per pass (`sort_histogram`,
 //! `sort_scan`, `sort_scatter`). The CPU reference is `reference::sort`.
 
-use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
+use crate::gpu::{PushConstants, PushField, Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
 use crate::shaders;
 
-/// Elements one workgroup of the multi-workgroup path owns (`SORT_BLOCK` in radix.glsl).
-pub const SORT_BLOCK: u32 = 128 * 8;
+/// Elements one workgroup of the multi-workgroup path owns (`glsl/shared/interface.glsl`).
+pub use crate::shaders::interface::SORT_BLOCK;
 
 /// Largest input the one-workgroup path takes by default.
 pub const SMALL_MAX: u32 = 16384;
@@ -52,6 +52,29 @@ impl SortBuffers {
     }
 }
 
+crate::push_constants! {
+    /// `Push` of `glsl/sort_small.comp`.
+    pub struct SortSmallPush {
+        pub count: u32,
+    }
+}
+
+crate::push_constants! {
+    /// `Push` of `glsl/sort_histogram.comp` and `glsl/sort_scatter.comp`.
+    pub struct SortPassPush {
+        pub count: u32,
+        pub shift: u32,
+        pub blocks: u32,
+    }
+}
+
+crate::push_constants! {
+    /// `Push` of `glsl/sort_scan.comp`.
+    pub struct SortScanPush {
+        pub entries: u32,
+    }
+}
+
 /// The compiled sort kernels.
 pub struct RadixSort {
     small: Kernel,
@@ -70,14 +93,14 @@ impl RadixSort {
             )));
         }
         let storage = BindingKind::StorageBuffer;
-        let kernel = |name: &str, spirv: &[u8], bindings: &[BindingKind], push_constant_bytes: u32| {
-            Kernel::new(ctx, &KernelDesc { name, spirv, bindings, push_constant_bytes, spec_constants: &[] })
+        let kernel = |name: &str, spirv: &[u8], bindings: &[BindingKind], push: &'static [PushField]| {
+            Kernel::new(ctx, &KernelDesc { name, spirv, bindings, push, spec_constants: &[] })
         };
         Ok(RadixSort {
-            small: kernel("sort_small", shaders::SORT_SMALL, &[storage; 4], 4)?,
-            histogram: kernel("sort_histogram", shaders::SORT_HISTOGRAM, &[storage; 2], 12)?,
-            scan: kernel("sort_scan", shaders::SORT_SCAN, &[storage; 1], 4)?,
-            scatter: kernel("sort_scatter", shaders::SORT_SCATTER, &[storage; 5], 12)?,
+            small: kernel("sort_small", shaders::SORT_SMALL, &[storage; 4], SortSmallPush::FIELDS)?,
+            histogram: kernel("sort_histogram", shaders::SORT_HISTOGRAM, &[storage; 2], SortPassPush::FIELDS)?,
+            scan: kernel("sort_scan", shaders::SORT_SCAN, &[storage; 1], SortScanPush::FIELDS)?,
+            scatter: kernel("sort_scatter", shaders::SORT_SCATTER, &[storage; 5], SortPassPush::FIELDS)?,
         })
     }
 
@@ -99,7 +122,7 @@ impl RadixSort {
                 Binding::Buffer(&buffers.scratch_keys),
                 Binding::Buffer(&buffers.scratch_values),
             ];
-            recorder.dispatch(&self.small, &bindings, bytemuck::bytes_of(&count), [128, 1, 1]);
+            recorder.dispatch_groups(&self.small, &bindings, &SortSmallPush { count }, [1, 1, 1]);
             recorder.barrier_compute_to_compute();
             return;
         }
@@ -108,10 +131,11 @@ impl RadixSort {
         let mut from = (&buffers.keys, &buffers.values);
         let mut to = (&buffers.scratch_keys, &buffers.scratch_values);
         for pass in 0..4u32 {
-            let push = [count, pass * 8, blocks];
-            recorder.dispatch(&self.histogram, &[Binding::Buffer(from.0), Binding::Buffer(&buffers.histogram)], bytemuck::bytes_of(&push), [blocks * 128, 1, 1]);
+            let push = SortPassPush { count, shift: pass * 8, blocks };
+            // One workgroup per block of SORT_BLOCK keys; the scan in one workgroup.
+            recorder.dispatch_groups(&self.histogram, &[Binding::Buffer(from.0), Binding::Buffer(&buffers.histogram)], &push, [blocks, 1, 1]);
             recorder.barrier_compute_to_compute();
-            recorder.dispatch(&self.scan, &[Binding::Buffer(&buffers.histogram)], bytemuck::bytes_of(&entries), [128, 1, 1]);
+            recorder.dispatch_groups(&self.scan, &[Binding::Buffer(&buffers.histogram)], &SortScanPush { entries }, [1, 1, 1]);
             recorder.barrier_compute_to_compute();
             let bindings = [
                 Binding::Buffer(from.0),
@@ -120,7 +144,7 @@ impl RadixSort {
                 Binding::Buffer(to.0),
                 Binding::Buffer(to.1),
             ];
-            recorder.dispatch(&self.scatter, &bindings, bytemuck::bytes_of(&push), [blocks * 128, 1, 1]);
+            recorder.dispatch_groups(&self.scatter, &bindings, &push, [blocks, 1, 1]);
             recorder.barrier_compute_to_compute();
             std::mem::swap(&mut from, &mut to);
         }

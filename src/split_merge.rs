@@ -13,7 +13,7 @@ impl SplitMerge {
     pub fn new(ctx: &Context) -> Result<SplitMerge, GpuError> {
         let kernel = Kernel::new(
             ctx,
-            &KernelDesc { name: "split_merge", spirv: shaders::SPLIT_MERGE, bindings: &[BindingKind::StorageBuffer; 6], push_constant_bytes: 0, spec_constants: &[] },
+            &KernelDesc { name: "split_merge", spirv: shaders::SPLIT_MERGE, bindings: &[BindingKind::StorageBuffer; 6], push: &[], spec_constants: &[] },
         )?;
         Ok(SplitMerge { kernel })
     }
@@ -27,7 +27,8 @@ impl SplitMerge {
             Binding::Buffer(&tree.split_list),
             Binding::Buffer(&tree.leaf_state),
         ];
-        recorder.dispatch(&self.kernel, &bindings, &[], [64, 1, 1]);
+        // One workgroup applies the operations the condition listed.
+        recorder.dispatch_groups(&self.kernel, &bindings, &(), [1, 1, 1]);
         recorder.barrier_compute_to_compute();
     }
 }

@@ -81,7 +81,7 @@ pub fn probe(ctx: &Context, workgroup: u32, required: Option<u32>) -> Result<Sub
             .map(|(_, spirv)| *spirv)
             .ok_or_else(|| GpuError::Unsupported(format!("probing a workgroup of {workgroup} invocations (built: 32, 48, 64, 128, 256)")))?
     };
-    let desc = KernelDesc { name: "subgroup_probe", spirv, bindings: &[BindingKind::StorageBuffer; 2], push_constant_bytes: 0, spec_constants: &[] };
+    let desc = KernelDesc { name: "subgroup_probe", spirv, bindings: &[BindingKind::StorageBuffer; 2], push: &[], spec_constants: &[] };
     let kernel = match required {
         Some(size) => Kernel::with_subgroup_size(ctx, &desc, size)?,
         None => Kernel::new(ctx, &desc)?,
@@ -91,7 +91,7 @@ pub fn probe(ctx: &Context, workgroup: u32, required: Option<u32>) -> Result<Sub
     let counts = Buffer::new(ctx, "subgroup_probe.subgroups", 4 * PROBE_WORKGROUPS as u64, BufferUsage::Storage)?;
     {
         let mut recorder = Recorder::new(ctx, "subgroup_probe")?;
-        recorder.dispatch(&kernel, &[Binding::Buffer(&lanes), Binding::Buffer(&counts)], &[], [invocations, 1, 1]);
+        recorder.dispatch(&kernel, &[Binding::Buffer(&lanes), Binding::Buffer(&counts)], &(), [invocations, 1, 1]);
         recorder.barrier_compute_to_transfer();
         recorder.submit()?;
     }

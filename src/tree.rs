@@ -5,13 +5,9 @@
 use crate::gpu::{Buffer, BufferUsage, Context, GpuError};
 use crate::types::{TreeHeader, TreeNode};
 
-/// No node (a root's parent, a leaf's children, an inner node's leaf position).
-pub const NONE: u32 = u32::MAX;
-
-/// Leaf states of the hit test (thesis 3.3.2; see `HitTest`), in atomicMax order.
-pub const LEAF_UNDEFINED: u32 = 0;
-pub const LEAF_MISS: u32 = 1;
-pub const LEAF_HIT: u32 = 2;
+/// No node, and the leaf states of the hit test (thesis 3.3.2; see `HitTest`) in atomicMax
+/// order: `glsl/shared/interface.glsl`.
+pub use crate::shaders::interface::{LEAF_HIT, LEAF_MISS, LEAF_UNDEFINED, NONE};
 
 pub use crate::settings::{HitStates, HitTest, ScoreMode};
 

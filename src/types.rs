@@ -87,3 +87,22 @@ const _: () = {
     assert!(offset_of!(TreeHeader, merge_count) == 4);
     assert!(offset_of!(TreeHeader, split_count) == 8);
 };
+
+/// Per pixel, as `glsl/gradients.comp` keeps it (`PixelGradient` in `glsl/shared/interface.glsl`): `g` = (g_x, g_y, g_t, luminance of the
+/// newest sample), `history` = (iteration of that sample, 1 once there is one, 0, 0).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PixelGradient {
+    pub g: [f32; 4],
+    pub history: [u32; 4],
+}
+
+impl PixelGradient {
+    pub const BYTES: u64 = std::mem::size_of::<PixelGradient>() as u64;
+}
+
+const _: () = {
+    assert!(size_of::<PixelGradient>() == 32);
+    assert!(offset_of!(PixelGradient, g) == 0);
+    assert!(offset_of!(PixelGradient, history) == 16);
+};

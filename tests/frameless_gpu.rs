@@ -72,7 +72,7 @@ fn sample_choices_and_colours_match_the_reference() {
             }
             let meta = renderer.deep_meta().unwrap();
             let colour = renderer.deep_colour().unwrap();
-            let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][1] & 0x8000_0000 != 0).collect();
+            let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
             let wanted: HashSet<u32> = expected.keys().copied().collect();
             assert!(sampled == wanted, "{distribution:?} jitter {jitter}: {} pixels sampled, {} expected", sampled.len(), wanted.len());
             let params = renderer.inputs().params(&camera()).unwrap();
@@ -468,5 +468,48 @@ fn the_loop_is_reproducible_for_every_filter() {
         }
     }
     assert!(failures.is_empty(), "pixels differ between two identical runs: {failures:?}");
+    assert_validation_clean(ctx);
+}
+
+/// What one iteration dispatches, as the recorder saw it (kernel names and specialization
+/// constants), for scenes that ask for different effects: only what a scene calls for is
+/// compiled in and dispatched.
+#[test]
+fn only_the_effects_a_scene_calls_for_are_dispatched() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let base = "[image]\nwidth = 64\nheight = 48\n[sampler]\nleaves = 64\n";
+    // sample.comp's constants: SHADING 0, DISTRIBUTION 3, DEPTH 4, HIT_FEEDBACK 6,
+    // SAMPLE_COUNTS 7, COHERENCE 9, JITTER 13; assess.comp's TEMPORAL 1; reconstruct.comp's
+    // DEPTH 0 and FILTER 1.
+    let spec = |d: &frameless::gpu::Dispatched, id: u32| d.spec_constants.iter().find(|c| c.0 == id).map(|c| c.1);
+    let tree_stages = ["assess", "sort_small", "condition", "split_merge"];
+    let cases: [(&str, &str, &[&str], &[(u32, u32)]); 7] = [
+        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(0, 0), (4, 1), (6, 1), (7, 0), (9, 0), (13, 0)]),
+        ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(0, 1), (13, 0)]),
+        ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_small", "condition", "split_merge"], &[(4, 4), (7, 1)]),
+        ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_small", "condition", "split_merge"], &[(4, 1), (7, 0)]),
+        ("temporal score", "[sampler]\ntemporal = 8.0\n", &["sample", "gradients", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(7, 0)]),
+        ("random sampling", "[sampler]\ndistribution = \"random\"\n", &["sample", "reconstruct.raw"], &[(3, 0), (6, 0), (7, 0)]),
+        ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(13, 1)]),
+    ];
+    for (label, extra, kernels, sample_constants) in cases {
+        let parse = |text: &str| frameless::scene::Scene::parse(text).unwrap_or_else(|e| panic!("{label}: {e}"));
+        let scene = frameless::settings::overlay(&parse(base), &parse(extra)).resolve().unwrap();
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, scene.settings).unwrap();
+        let times = renderer.iterate(&camera()).unwrap();
+        let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
+        assert_eq!(names, kernels, "{label}: the kernels dispatched");
+        let sample = &times.dispatches[0];
+        for &(id, value) in sample_constants {
+            assert_eq!(spec(sample, id), Some(value), "{label}: sample.comp constant {id}");
+        }
+        if let Some(assess) = times.dispatches.iter().find(|d| d.kernel == "assess") {
+            assert_eq!(spec(assess, 1), Some(label.starts_with("temporal") as u32), "{label}: TEMPORAL");
+        }
+        if label == "random sampling" {
+            assert!(names.iter().all(|n| !tree_stages.contains(n)), "{label}: no tree stage");
+        }
+    }
     assert_validation_clean(ctx);
 }

@@ -4,7 +4,8 @@
 mod common;
 
 use common::{assert_validation_clean, gpu};
-use frameless::gpu::{reflect, BindingKind, Buffer, BufferUsage, DescriptorKind, GpuError, Image, Kernel, KernelDesc, SpecConstant, TexelFormat};
+use frameless::gpu::{reflect, BindingKind, Buffer, BufferUsage, DescriptorKind, GpuError, Image, Kernel, KernelDesc, PushConstants, PushField, SpecConstant, TexelFormat};
+use frameless::sample::SamplePush;
 use frameless::shaders;
 use frameless::types::RaycastParams;
 
@@ -22,12 +23,31 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2]);
+    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     assert_eq!(kinds[1], DescriptorKind::CombinedImageSampler);
     assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 5);
     // The Rust mirror has the size the compiler gave the GLSL struct.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
+}
+
+/// The Rust mirrors of the structs of `glsl/shared/` have the size the compiler gave each
+/// array element, in every kernel that reads them.
+#[test]
+fn struct_mirrors_match_the_array_strides_of_every_kernel() {
+    use frameless::types::{PixelGradient, TreeNode};
+    let stride = |kernel: &str, spirv: &[u8], binding: u32| {
+        let reflection = reflect(kernel, spirv).unwrap();
+        reflection.array_strides.iter().find(|(b, _)| *b == binding).map(|(_, s)| *s).unwrap_or_else(|| panic!("{kernel}: binding {binding} is no runtime array"))
+    };
+    let gradient = std::mem::size_of::<PixelGradient>() as u32;
+    for (kernel, spirv, binding) in [("gradients", shaders::GRADIENTS, 3), ("assess", shaders::ASSESS, 7), ("reconstruct", shaders::RECONSTRUCT, 3)] {
+        assert_eq!(stride(kernel, spirv, binding), gradient, "{kernel}: PixelGradient");
+    }
+    let node = std::mem::size_of::<TreeNode>() as u32;
+    for (kernel, spirv, binding) in [("sample", shaders::SAMPLE, 4), ("assess", shaders::ASSESS, 0), ("split_merge", shaders::SPLIT_MERGE, 0), ("leaf_map", shaders::LEAF_MAP, 0)] {
+        assert_eq!(stride(kernel, spirv, binding), node, "{kernel}: TreeNode");
+    }
 }
 
 #[test]
@@ -42,22 +62,57 @@ fn malformed_spirv_is_an_error_not_a_panic() {
 #[test]
 fn kernel_interface_mismatches_are_refused_at_pipeline_creation() {
     let (_guard, ctx) = gpu();
-    let desc = |bindings: &'static [BindingKind], push: u32, spec: &'static [SpecConstant]| KernelDesc {
+    let desc = |bindings: &'static [BindingKind], push: &'static [PushField], spec: &'static [SpecConstant]| KernelDesc {
         name: "raycast",
         spirv: shaders::RAYCAST,
         bindings,
-        push_constant_bytes: push,
+        push,
         spec_constants: spec,
     };
-    assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, 0, &[])).is_ok());
+    assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, &[], &[])).is_ok());
     let too_few = &[BindingKind::StorageBuffer, BindingKind::SampledImage];
     let wrong_kind = &[BindingKind::SampledImage; 6];
-    for bad in [desc(too_few, 0, &[]), desc(wrong_kind, 0, &[]), desc(&RAYCAST_BINDINGS, 16, &[]), desc(&RAYCAST_BINDINGS, 0, &[SpecConstant { id: 9, value: 1 }])] {
+    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 9, value: 1 }])] {
         match Kernel::new(ctx, &bad) {
             Err(GpuError::Interface { kernel, problem }) => assert!(kernel == "raycast" && !problem.is_empty()),
             Err(other) => panic!("wrong error {other}"),
             Ok(_) => panic!("a mismatched interface was accepted"),
         }
+    }
+    assert_validation_clean(ctx);
+}
+
+frameless::push_constants! {
+    /// The sampling kernel's block with two fields swapped: the same size, other fields.
+    pub struct SwappedPush {
+        pub sample_count: u32,
+        pub iteration: u32,
+        pub leaf_count: u32,
+        pub seed: u32,
+    }
+}
+
+frameless::push_constants! {
+    /// The sampling kernel's 16 bytes as one vector.
+    pub struct OneVectorPush {
+        pub words: [u32; 4],
+    }
+}
+
+/// A push-constant block is checked field by field (name, offset, size), not only by size.
+#[test]
+fn push_constant_blocks_are_checked_field_by_field() {
+    let (_guard, ctx) = gpu();
+    let storage = frameless::gpu::BindingKind::StorageBuffer;
+    let mut bindings = [storage; 13];
+    bindings[1] = BindingKind::SampledImage;
+    let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &bindings, push, spec_constants: &[] };
+    let reflected = reflect("sample", shaders::SAMPLE).unwrap().push_constant_fields;
+    let host: Vec<(String, u32, u32)> = SamplePush::FIELDS.iter().map(|f| (f.name.to_string(), f.offset, f.bytes)).collect();
+    assert_eq!(reflected, host, "the SPIR-V carries the block's member names");
+    assert!(Kernel::new(ctx, &desc(SamplePush::FIELDS)).is_ok());
+    for bad in [SwappedPush::FIELDS, OneVectorPush::FIELDS] {
+        assert!(matches!(Kernel::new(ctx, &desc(bad)), Err(GpuError::Interface { .. })), "{bad:?} was accepted");
     }
     assert_validation_clean(ctx);
 }

@@ -24,7 +24,8 @@ use frameless::transfer::TransferFunction;
 use frameless::tree::{Tree, TreeBuffers, TreeLimits};
 use frameless::volume::{procedural, Volume};
 
-const VALID: u32 = 0x8000_0000;
+/// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
+const VALID: u32 = frameless::shaders::interface::SAMPLE_VALID;
 
 /// A deep buffer with its tree, as plain data.
 struct Synthetic {

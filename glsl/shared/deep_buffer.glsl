@@ -5,7 +5,8 @@
 #ifndef DEEP_BUFFER_GLSL
 #define DEEP_BUFFER_GLSL
 
-#define SAMPLE_VALID 0x80000000u
+#extension GL_GOOGLE_include_directive : require
+#include "interface.glsl"
 
 uint pack_offset(vec2 offset) {
     uvec2 q = uvec2(clamp(offset, 0.0, 1.0) * 32767.0 + 0.5);

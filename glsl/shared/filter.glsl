@@ -4,7 +4,8 @@
 #ifndef FILTER_GLSL
 #define FILTER_GLSL
 
-#define MAX_RADIUS 3u
+#extension GL_GOOGLE_include_directive : require
+#include "interface.glsl"
 #define NEVER 0xFFFFFFFFu
 #define LN2 0.69314718
 

@@ -12,14 +12,12 @@
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_GOOGLE_include_directive : require
 #include "scan.glsl"
+#include "interface.glsl"
 
 #define RADIX 256u
-#define SORT_GROUP 128u
 // Subgroups ranked per round of `chunk_rank`: every subgroup at 4 lanes and more in one.
 #define SORT_MAX_SUBGROUPS 32u
-// Elements one workgroup of the multi-workgroup path owns (SORT_CHUNKS chunks of SORT_GROUP).
-#define SORT_CHUNKS 8u
-#define SORT_BLOCK (SORT_GROUP * SORT_CHUNKS)
+// SORT_GROUP, SORT_CHUNKS and SORT_BLOCK: interface.glsl.
 // "No element": invocations past the end carry this digit and are ranked nowhere.
 #define NO_DIGIT RADIX
 // Per-subgroup digit counts, four 8-bit counts to a word (a count is at most the 128 lanes

@@ -4,7 +4,8 @@
 #ifndef TREE_GLSL
 #define TREE_GLSL
 
-#define NONE 0xFFFFFFFFu
+#extension GL_GOOGLE_include_directive : require
+#include "interface.glsl"
 
 struct TreeNode {
     uvec4 bounds;     // x0, y0, x1, y1 (exclusive), pixels
@@ -21,11 +22,7 @@ struct TreeHeader {
     uint pad;
 };
 
-// Leaf states of the bounding-volume hit test (thesis 3.3.2), ordered so atomicMax moves
-// undefined -> miss -> hit and never back.
-#define LEAF_UNDEFINED 0u
-#define LEAF_MISS 1u
-#define LEAF_HIT 2u
+// Leaf states: LEAF_UNDEFINED, LEAF_MISS, LEAF_HIT (interface.glsl).
 
 uint node_area(TreeNode n) {
     return (n.bounds.z - n.bounds.x) * (n.bounds.w - n.bounds.y);

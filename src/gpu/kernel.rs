@@ -7,6 +7,7 @@ use ash::vk;
 
 use super::context::{Context, DeviceShared};
 use super::error::{vk_err, GpuError};
+use super::push::PushField;
 use super::reflect::{reflect, DescriptorKind};
 
 /// What the host binds at one binding slot of set 0 (in slot order).
@@ -50,7 +51,8 @@ pub struct KernelDesc<'a> {
     pub name: &'a str,
     pub spirv: &'a [u8],
     pub bindings: &'a [BindingKind],
-    pub push_constant_bytes: u32,
+    /// The push-constant block's fields (`PushConstants::FIELDS`; `&[]` for none).
+    pub push: &'static [PushField],
     pub spec_constants: &'a [SpecConstant],
 }
 
@@ -61,8 +63,11 @@ pub struct Kernel {
     pub(crate) layout: vk::PipelineLayout,
     set_layout: vk::DescriptorSetLayout,
     pub(crate) bindings: Vec<BindingKind>,
-    pub(crate) push_constant_bytes: u32,
+    pub(crate) push: &'static [PushField],
+    push_constant_bytes: u32,
     local_size: [u32; 3],
+    /// The specialization constants it was built with, for the record of what ran.
+    spec_constants: Vec<SpecConstant>,
     name: String,
 }
 
@@ -93,11 +98,12 @@ impl Kernel {
         if declared.bindings != host {
             return Err(mismatch(format!("shader declares bindings {:?}, host binds {:?}", declared.bindings, host)));
         }
-        if declared.push_constant_bytes != desc.push_constant_bytes {
-            return Err(mismatch(format!(
-                "shader declares {} push-constant bytes, host pushes {}",
-                declared.push_constant_bytes, desc.push_constant_bytes
-            )));
+        let push_constant_bytes = desc.push.iter().map(|f| f.offset + f.bytes).max().unwrap_or(0);
+        let host_fields: Vec<(&str, u32, u32)> = desc.push.iter().map(|f| (f.name, f.offset, f.bytes)).collect();
+        let shader_fields: Vec<(&str, u32, u32)> = declared.push_constant_fields.iter().map(|(n, o, b)| (n.as_str(), *o, *b)).collect();
+        let same_field = |(h, s): (&(&str, u32, u32), &(&str, u32, u32))| h.1 == s.1 && h.2 == s.2 && (s.0.is_empty() || h.0 == s.0);
+        if declared.push_constant_bytes != push_constant_bytes || host_fields.len() != shader_fields.len() || !host_fields.iter().zip(&shader_fields).all(same_field) {
+            return Err(mismatch(format!("shader declares the push constants (name, offset, bytes) {shader_fields:?}, host pushes {host_fields:?}")));
         }
         for constant in desc.spec_constants {
             if !declared.spec_ids.contains(&constant.id) {
@@ -141,10 +147,10 @@ impl Kernel {
         let push_ranges = [vk::PushConstantRange::default()
             .stage_flags(vk::ShaderStageFlags::COMPUTE)
             .offset(0)
-            .size(desc.push_constant_bytes)];
+            .size(push_constant_bytes)];
         let set_layouts = [set_layout];
         let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
-        if desc.push_constant_bytes > 0 {
+        if push_constant_bytes > 0 {
             layout_info = layout_info.push_constant_ranges(&push_ranges);
         }
         let mut kernel = Kernel {
@@ -153,8 +159,10 @@ impl Kernel {
             layout: vk::PipelineLayout::null(),
             set_layout,
             bindings: desc.bindings.to_vec(),
-            push_constant_bytes: desc.push_constant_bytes,
+            push: desc.push,
+            push_constant_bytes,
             local_size: declared.local_size,
+            spec_constants: desc.spec_constants.to_vec(),
             name: desc.name.into(),
         };
         let built = (|| {
@@ -197,6 +205,15 @@ impl Kernel {
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The specialization constants it was built with.
+    pub fn spec_constants(&self) -> &[SpecConstant] {
+        &self.spec_constants
+    }
+
+    pub(crate) fn push_constant_bytes(&self) -> u32 {
+        self.push_constant_bytes
     }
 }
 

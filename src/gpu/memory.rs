@@ -1,4 +1,5 @@
-//! Buffers and 3-D images on gpu-allocator, with staging upload and download.
+//! Buffers and 3-D images on gpu-allocator. Filling and reading them through staging
+//! copies is `transfer`, which records commands; this module records none.
 
 use std::sync::Arc;
 
@@ -8,7 +9,6 @@ use gpu_allocator::MemoryLocation;
 
 use super::context::{Context, DeviceShared};
 use super::error::{vk_err, GpuError};
-use super::recorder::Recorder;
 
 /// Where a buffer lives and what it is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -83,9 +83,9 @@ pub struct Buffer {
     shared: Arc<DeviceShared>,
     pub(crate) buffer: vk::Buffer,
     allocation: Option<Allocation>,
-    size: u64,
-    usage: BufferUsage,
-    name: String,
+    pub(super) size: u64,
+    pub(super) usage: BufferUsage,
+    pub(super) name: String,
 }
 
 impl Buffer {
@@ -114,29 +114,6 @@ impl Buffer {
         bound.map_err(vk_err("vkBindBufferMemory"))?;
         shared.name(buffer, name);
         Ok(result)
-    }
-
-    /// A device-local storage buffer holding `bytes`, uploaded through a staging buffer.
-    pub fn with_data(ctx: &Context, name: &str, bytes: &[u8]) -> Result<Buffer, GpuError> {
-        let buffer = Buffer::new(ctx, name, bytes.len() as u64, BufferUsage::Storage)?;
-        buffer.upload(ctx, bytes)?;
-        Ok(buffer)
-    }
-
-    /// Replaces the start of a device-local buffer with `bytes` through a staging buffer.
-    pub fn upload(&self, ctx: &Context, bytes: &[u8]) -> Result<(), GpuError> {
-        if bytes.len() as u64 > self.size {
-            return Err(GpuError::Interface { kernel: self.name.clone(), problem: format!("upload of {} bytes into {}", bytes.len(), self.size) });
-        }
-        if bytes.is_empty() {
-            return Ok(());
-        }
-        let mut staging = Buffer::new(ctx, &format!("{}.staging", self.name), bytes.len() as u64, BufferUsage::Upload)?;
-        staging.write(0, bytes)?;
-        let mut recorder = Recorder::new(ctx, &format!("upload {}", self.name))?;
-        recorder.copy_buffer(&staging, self, bytes.len() as u64);
-        recorder.submit()?;
-        Ok(())
     }
 
     pub fn size(&self) -> u64 {
@@ -173,17 +150,6 @@ impl Buffer {
             .ok_or_else(|| GpuError::Interface { kernel: self.name.clone(), problem: "buffer is not host-visible".into() })
     }
 
-    /// Copies a device-local buffer back to the host.
-    pub fn download(&self, ctx: &Context) -> Result<Vec<u8>, GpuError> {
-        if self.usage != BufferUsage::Storage {
-            return self.read().map(|s| s.to_vec());
-        }
-        let readback = Buffer::new(ctx, &format!("{}.readback", self.name), self.size, BufferUsage::Readback)?;
-        let mut recorder = Recorder::new(ctx, &format!("download {}", self.name))?;
-        recorder.copy_buffer(self, &readback, self.size);
-        recorder.submit()?;
-        readback.read().map(|s| s.to_vec())
-    }
 }
 
 impl Drop for Buffer {
@@ -232,35 +198,16 @@ pub struct Image {
     pub(crate) view: vk::ImageView,
     pub(crate) sampler: vk::Sampler,
     allocation: Option<Allocation>,
-    extent: [u32; 3],
+    pub(super) extent: [u32; 3],
     three_d: bool,
-    format: TexelFormat,
-    name: String,
+    pub(super) format: TexelFormat,
+    pub(super) name: String,
 }
 
 impl Image {
-    /// A 3-D image filled with `texels` (tightly packed, x fastest) through staging.
-    pub fn new_3d(ctx: &Context, name: &str, extent: [u32; 3], format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
-        let limit = ctx.info().max_image_dimension_3d;
-        if extent.iter().any(|&e| e > limit || e == 0) {
-            return Err(GpuError::Unsupported(format!(
-                "a 3-D image of {}x{}x{} (maxImageDimension3D is {limit}); resample to NAME@{limit} or smaller",
-                extent[0], extent[1], extent[2]
-            )));
-        }
-        Image::create(ctx, name, extent, true, format, texels)
-    }
-
-    /// A 2-D image filled with `texels` (tightly packed rows) through staging.
-    pub fn new_2d(ctx: &Context, name: &str, extent: [u32; 2], format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
-        let limit = ctx.info().max_image_dimension_2d;
-        if extent.iter().any(|&e| e > limit || e == 0) {
-            return Err(GpuError::Unsupported(format!("a 2-D image of {}x{} (maxImageDimension2D is {limit})", extent[0], extent[1])));
-        }
-        Image::create(ctx, name, [extent[0], extent[1], 1], false, format, texels)
-    }
-
-    fn create(ctx: &Context, name: &str, extent: [u32; 3], three_d: bool, format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
+    /// An image of `extent` whose contents are to be uploaded (`transfer`), checked against
+    /// the `texels` that will fill it.
+    pub(super) fn create(ctx: &Context, name: &str, extent: [u32; 3], three_d: bool, format: TexelFormat, texels: &[u8]) -> Result<Image, GpuError> {
         if !ctx.supports_sampled(format.vk()) {
             return Err(GpuError::Unsupported(format!("sampled images of format {:?}", format.vk())));
         }
@@ -322,22 +269,7 @@ impl Image {
         result.sampler = unsafe { device.create_sampler(&sampler_info, None) }.map_err(vk_err("vkCreateSampler"))?;
         shared.name(result.sampler, &format!("{name}.sampler"));
 
-        let mut staging = Buffer::new(ctx, &format!("{name}.staging"), texels.len() as u64, BufferUsage::Upload)?;
-        staging.write(0, texels)?;
-        let mut recorder = Recorder::new(ctx, &format!("upload {name}"))?;
-        recorder.upload_image(&staging, &result);
-        recorder.submit()?;
         Ok(result)
-    }
-
-    /// Copies the image back to the host, tightly packed.
-    pub fn download(&self, ctx: &Context) -> Result<Vec<u8>, GpuError> {
-        let bytes = self.extent.iter().map(|&e| e as u64).product::<u64>() * self.format.bytes();
-        let readback = Buffer::new(ctx, &format!("{}.readback", self.name), bytes, BufferUsage::Readback)?;
-        let mut recorder = Recorder::new(ctx, &format!("download {}", self.name))?;
-        recorder.download_image(self, &readback);
-        recorder.submit()?;
-        readback.read().map(|s| s[..bytes as usize].to_vec())
     }
 
     pub fn extent(&self) -> [u32; 3] {

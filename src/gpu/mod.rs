@@ -13,13 +13,16 @@ mod error;
 mod kernel;
 mod memory;
 mod present;
+mod push;
 mod recorder;
 mod reflect;
+mod transfer;
 
 pub use context::{Context, ContextOptions, DeviceInfo, DeviceKind};
 pub use error::GpuError;
 pub use kernel::{BindingKind, Kernel, KernelDesc, SpecConstant};
 pub use memory::{Buffer, BufferUsage, Image, TexelFormat};
 pub use present::{Presented, Presenter};
-pub use recorder::{Binding, Recorder, StageTimes};
+pub use push::{PushConstants, PushField};
+pub use recorder::{Binding, Dispatched, Recorder, StageTimes};
 pub use reflect::{reflect, DescriptorKind, Reflection};

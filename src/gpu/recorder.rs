@@ -10,6 +10,7 @@ use ash::vk;
 use super::context::{Context, DeviceShared};
 use super::error::{vk_err, GpuError};
 use super::kernel::{BindingKind, Kernel};
+use super::push::PushConstants;
 use super::memory::{color_range, Buffer, Image};
 
 /// Most timestamp scopes one recording may open.
@@ -21,11 +22,23 @@ pub enum Binding<'a> {
     Image(&'a Image),
 }
 
-/// GPU time of each named scope of one submission, in recording order.
+/// One dispatch as it was recorded: the kernel, the specialization constants its pipeline
+/// was built with, and the workgroups (a dispatch of no workgroup is not recorded).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Dispatched {
+    pub kernel: String,
+    /// (constant_id, value) of each specialization constant.
+    pub spec_constants: Vec<(u32, u32)>,
+    pub groups: [u32; 3],
+}
+
+/// GPU time of each named scope of one submission, in recording order, and what it dispatched.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct StageTimes {
     /// (scope name, nanoseconds); a name that recurs appears once per scope.
     pub scopes: Vec<(String, f64)>,
+    /// Every dispatch, in recording order.
+    pub dispatches: Vec<Dispatched>,
 }
 
 impl StageTimes {
@@ -46,6 +59,7 @@ pub struct Recorder<'a> {
     scopes: Vec<String>,
     open: Vec<u32>,
     name: String,
+    dispatches: Vec<Dispatched>,
     _resources: PhantomData<&'a ()>,
 }
 
@@ -66,6 +80,7 @@ impl<'a> Recorder<'a> {
             scopes: Vec::new(),
             open: Vec::new(),
             name: name.into(),
+            dispatches: Vec::new(),
             _resources: PhantomData,
         };
         let info = vk::CommandBufferAllocateInfo::default()
@@ -129,11 +144,14 @@ impl<'a> Recorder<'a> {
         }
     }
 
-    /// Dispatches `kernel` over `items` invocations (not groups), binding `bindings` to
-    /// slots 0.. in order and pushing `push` as the push-constant block.
-    pub fn dispatch(&mut self, kernel: &'a Kernel, bindings: &[Binding<'a>], push: &[u8], items: [u32; 3]) {
+    /// Dispatches `kernel` over `items` invocations (not groups: the groups follow from the
+    /// kernel's reflected local size), binding `bindings` to slots 0.. in order and pushing
+    /// `push`, the kernel's push-constant block (`()` for none).
+    pub fn dispatch<P: PushConstants>(&mut self, kernel: &'a Kernel, bindings: &[Binding<'a>], push: &P, items: [u32; 3]) {
+        debug_assert!(P::FIELDS == kernel.push, "kernel {} is pushed another block than it was built for", kernel.name());
+        let push = bytemuck::bytes_of(push);
         debug_assert_eq!(bindings.len(), kernel.bindings.len(), "kernel {} binding count", kernel.name());
-        debug_assert_eq!(push.len() as u32, kernel.push_constant_bytes, "kernel {} push size", kernel.name());
+        debug_assert_eq!(push.len() as u32, kernel.push_constant_bytes(), "kernel {} push size", kernel.name());
         let device = &self.shared.device;
         let buffer_infos: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
             .iter()
@@ -191,6 +209,17 @@ impl<'a> Recorder<'a> {
                 device.cmd_dispatch(self.command_buffer, groups[0], groups[1], groups[2]);
             }
         }
+        if groups.iter().all(|&g| g > 0) {
+            let spec_constants = kernel.spec_constants().iter().map(|c| (c.id, c.value)).collect();
+            self.dispatches.push(Dispatched { kernel: kernel.name().to_string(), spec_constants, groups });
+        }
+    }
+
+    /// Dispatches `groups` workgroups of `kernel` (its reflected local size each): for
+    /// kernels that give each workgroup a piece of work of its own (a leaf, a sort block).
+    pub fn dispatch_groups<P: PushConstants>(&mut self, kernel: &'a Kernel, bindings: &[Binding<'a>], push: &P, groups: [u32; 3]) {
+        let local = kernel.local_size();
+        self.dispatch(kernel, bindings, push, [groups[0] * local[0], groups[1] * local[1], groups[2] * local[2]]);
     }
 
     fn memory_barrier(&mut self, src: vk::PipelineStageFlags2, src_access: vk::AccessFlags2, dst: vk::PipelineStageFlags2, dst_access: vk::AccessFlags2) {
@@ -325,7 +354,7 @@ impl<'a> Recorder<'a> {
             unsafe { device.queue_submit(self.shared.queue, &submit, self.fence) }.map_err(vk_err("vkQueueSubmit"))?;
         }
         unsafe { device.wait_for_fences(&[self.fence], true, u64::MAX) }.map_err(vk_err("vkWaitForFences"))?;
-        let mut times = StageTimes::default();
+        let mut times = StageTimes { scopes: Vec::new(), dispatches: std::mem::take(&mut self.dispatches) };
         let count = self.scopes.len().min(MAX_SCOPES as usize);
         if self.queries != vk::QueryPool::null() && count > 0 {
             let mut ticks = vec![0u64; 2 * count];

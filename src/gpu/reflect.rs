@@ -22,12 +22,19 @@ pub struct Reflection {
     pub bindings: Vec<(u32, u32, DescriptorKind)>,
     pub local_size: [u32; 3],
     pub push_constant_bytes: u32,
+    /// The push-constant block's members in order: (name, offset, bytes); the name is empty
+    /// where the module carries no debug names.
+    pub push_constant_fields: Vec<(String, u32, u32)>,
     pub spec_ids: Vec<u32>,
     /// (binding, bytes) of each buffer block's fixed part (a trailing runtime array counts 0),
     /// so tests can hold the Rust mirrors of GLSL structs to what the compiler laid out.
     pub block_bytes: Vec<(u32, u32)>,
+    /// (binding, stride) of each buffer block that ends in a runtime array: the size the
+    /// compiler gave one element, for the Rust mirrors of arrays of structs.
+    pub array_strides: Vec<(u32, u32)>,
 }
 
+const OP_MEMBER_NAME: u16 = 6;
 const OP_EXECUTION_MODE: u16 = 16;
 const OP_TYPE_INT: u16 = 21;
 const OP_TYPE_FLOAT: u16 = 22;
@@ -37,6 +44,7 @@ const OP_TYPE_IMAGE: u16 = 25;
 const OP_TYPE_SAMPLER: u16 = 26;
 const OP_TYPE_SAMPLED_IMAGE: u16 = 27;
 const OP_TYPE_ARRAY: u16 = 28;
+const OP_TYPE_RUNTIME_ARRAY: u16 = 29;
 const OP_TYPE_STRUCT: u16 = 30;
 const OP_TYPE_POINTER: u16 = 32;
 const OP_CONSTANT: u16 = 43;
@@ -63,11 +71,18 @@ enum Type {
     Vector(u32, u32),
     Matrix(u32, u32),
     Array(u32, u32),
+    RuntimeArray,
     Struct(Vec<u32>),
     Image { sampled: u32 },
     Sampler,
     SampledImage,
     Pointer(u32),
+}
+
+/// A SPIR-V literal string: UTF-8 bytes packed little-endian into words, NUL-terminated.
+fn literal_string(words: &[u32]) -> String {
+    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).take_while(|&b| b != 0).collect();
+    String::from_utf8_lossy(&bytes).into_owned()
 }
 
 /// Parses a SPIR-V module (as bytes, little-endian words).
@@ -87,6 +102,7 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
     let mut buffer_blocks: Vec<u32> = Vec::new();
     let mut strides: HashMap<u32, u32> = HashMap::new();
     let mut offsets: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut member_names: HashMap<(u32, u32), String> = HashMap::new();
     let mut variables: Vec<(u32, u32, u32)> = Vec::new();
     let mut reflection = Reflection::default();
 
@@ -99,6 +115,9 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
         }
         let op = &words[at + 1..at + count];
         match opcode {
+            OP_MEMBER_NAME if op.len() >= 3 => {
+                member_names.insert((op[0], op[1]), literal_string(&op[2..]));
+            }
             OP_EXECUTION_MODE if op.len() >= 5 && op[1] == EXECUTION_MODE_LOCAL_SIZE => {
                 reflection.local_size = [op[2], op[3], op[4]];
             }
@@ -122,6 +141,9 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
             }
             OP_TYPE_ARRAY if op.len() >= 3 => {
                 types.insert(op[0], Type::Array(op[1], op[2]));
+            }
+            OP_TYPE_RUNTIME_ARRAY if op.len() >= 2 => {
+                types.insert(op[0], Type::RuntimeArray);
             }
             OP_TYPE_STRUCT if !op.is_empty() => {
                 types.insert(op[0], Type::Struct(op[1..].to_vec()));
@@ -181,6 +203,16 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
         };
         if storage == STORAGE_PUSH_CONSTANT {
             reflection.push_constant_bytes = size_of(pointee, &types, &constants, &strides, &offsets);
+            if let Some(Type::Struct(members)) = types.get(&pointee) {
+                reflection.push_constant_fields = members
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &m)| {
+                        let key = (pointee, i as u32);
+                        (member_names.get(&key).cloned().unwrap_or_default(), offsets.get(&key).copied().unwrap_or(0), size_of(m, &types, &constants, &strides, &offsets))
+                    })
+                    .collect();
+            }
             continue;
         }
         let (Some(&binding), Some(&set)) = (bindings.get(&id), sets.get(&id)) else { continue };
@@ -200,12 +232,20 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
         };
         if matches!(kind, DescriptorKind::StorageBuffer | DescriptorKind::UniformBuffer) {
             reflection.block_bytes.push((binding, size_of(pointee, &types, &constants, &strides, &offsets)));
+            if let Some(Type::Struct(members)) = types.get(&pointee) {
+                if let Some(&last) = members.last() {
+                    if let (Some(Type::RuntimeArray), Some(&stride)) = (types.get(&last), strides.get(&last)) {
+                        reflection.array_strides.push((binding, stride));
+                    }
+                }
+            }
         }
         reflection.bindings.push((set, binding, kind));
     }
     reflection.bindings.sort_by_key(|b| (b.0, b.1));
     reflection.spec_ids.sort_unstable();
     reflection.block_bytes.sort_unstable();
+    reflection.array_strides.sort_unstable();
     if reflection.local_size == [0, 0, 0] {
         return Err(bad("no LocalSize execution mode (is it a compute shader?)"));
     }

@@ -3,9 +3,10 @@
 //! channel (the GPU's log2 and fused multiply-adds may round the other way).
 
 use crate::display::{AGE_HEAT, TILES_BY_SCORE, TILES_BY_STATE};
-use crate::tree::{Tree, LEAF_HIT, LEAF_MISS};
+use crate::tree::Tree;
 
-const VALID: u32 = 0x8000_0000;
+/// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
+const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
 
 /// What `display` reads, as plain data.
 pub struct DisplayData<'a> {
@@ -63,11 +64,7 @@ pub fn display(d: &DisplayData, out: [u32; 2], overlay: u32, bgra: bool) -> Vec<
                         rgb = if overlay & TILES_BY_SCORE != 0 {
                             heat(d.leaf_rank[position] as f32 / (d.tree.leaves.len() as u32 - 1).max(1) as f32)
                         } else {
-                            match d.tree.leaf_state[position] {
-                                LEAF_HIT => [0.16, 0.78, 0.24],
-                                LEAF_MISS => [0.78, 0.2, 0.16],
-                                _ => [0.47; 3],
-                            }
+                            crate::display::tile_rgb(d.tree.leaf_state[position]).map(|c| c as f32 / 255.0)
                         };
                     }
                 }

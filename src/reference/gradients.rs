@@ -5,7 +5,8 @@
 use super::reconstruct::DeepSamples;
 use crate::gradients::PixelGradient;
 
-const VALID: u32 = 0x8000_0000;
+/// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
+const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
 
 fn luminance(c: [f32; 4]) -> f32 {
     0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]

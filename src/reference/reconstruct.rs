@@ -6,7 +6,8 @@
 use crate::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruction, MAX_RADIUS};
 use crate::tree::{Tree, LEAF_MISS};
 
-const VALID: u32 = 0x8000_0000;
+/// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
+const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
 const NEVER: u32 = u32::MAX;
 
 /// A deep buffer as the GPU holds it (layer l of pixel p at l * pixels + p).

@@ -2,11 +2,10 @@
 //! samples and with which sub-pixel offset, bit for bit as `glsl/sample.comp` chooses them.
 
 use super::raycast::pcg_hash;
-use crate::sample::{Distribution, JitterPattern};
+use crate::settings::{Distribution, JitterPattern};
 use crate::tree::Tree;
 
-/// Invocations per workgroup of `sample.comp` (SAMPLE_GROUP) unless a variant is chosen.
-pub const SAMPLE_GROUP: u32 = 64;
+pub use crate::sample::SAMPLE_GROUP;
 
 fn below(hash: u32, n: u32) -> u32 {
     ((hash as u64 * n as u64) >> 32) as u32

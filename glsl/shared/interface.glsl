@@ -1,0 +1,58 @@
+// What the kernels and the host share, defined here once. build.rs writes every
+// `#define NAME VALUE` of this file (an integer, or a product of earlier names) as
+// `frameless::shaders::interface::NAME`, with the comment above it, so the host never
+// restates a value; the structs have `#[repr(C)]` mirrors in `frameless::types`, whose sizes
+// and offsets are asserted at compile time and held against the SPIR-V in the tests.
+#ifndef INTERFACE_GLSL
+#define INTERFACE_GLSL
+
+// No node: a root's parent, a leaf's children, an inner node's leaf position.
+#define NONE 0xFFFFFFFFu
+
+// Leaf states of the hit test (thesis 3.3.2), ordered so that atomicMax moves undefined ->
+// miss -> hit and never back.
+#define LEAF_UNDEFINED 0u
+#define LEAF_MISS 1u
+#define LEAF_HIT 2u
+
+// Bit 31 of a deep-buffer sample's meta word: the sample is valid.
+#define SAMPLE_VALID 0x80000000u
+
+// Largest radius of the static Gaussian (7x7).
+#define MAX_RADIUS 3u
+
+// Invocations per workgroup of the sampling kernel unless a variant is chosen.
+#define DEFAULT_SAMPLE_GROUP 64u
+
+// Bins of the per-subgroup SIMD utilisation histogram (bin k holds [k/N, (k+1)/N)).
+#define UTILISATION_BINS 20u
+
+// Invocations per workgroup of the radix sort.
+#define SORT_GROUP 128u
+// Chunks of SORT_GROUP keys one workgroup of the multi-workgroup sort owns.
+#define SORT_CHUNKS 8u
+// Keys one workgroup of the multi-workgroup sort owns.
+#define SORT_BLOCK (SORT_GROUP * SORT_CHUNKS)
+
+// Overlay bits of the display kernel: tile outlines by hit state.
+#define TILES_BY_STATE 1u
+// Tile outlines by the rank of their score.
+#define TILES_BY_SCORE 2u
+// A heat map of the samples' ages.
+#define AGE_HEAT 4u
+
+// Tile outline colours (0xRRGGBB) by hit state, in the viewer and in `frameless run --tiles`.
+#define TILE_HIT_RGB 0x29C73Du
+// A miss tile's outline.
+#define TILE_MISS_RGB 0xC73329u
+// An undefined tile's outline.
+#define TILE_UNDEFINED_RGB 0x787878u
+
+// A pixel's gradient estimate and the samples it came from (the `gradients` stage), read by
+// Dayal's filter and the temporal tile score. g = (g_x, g_y, g_t, luminance).
+struct PixelGradient {
+    vec4 g;
+    uvec4 history;
+};
+
+#endif
