@@ -1,0 +1,146 @@
+#!/usr/bin/env python3
+"""Writes docs/results.md from the recorded runs, and the README's headline table from
+their data; nothing in either is typed.
+
+  scripts/results.py
+
+Each section comes from one folder that scripts/record (or scripts/thesis-suite) wrote: its
+run.txt gives the command, commit, device, start and duration, its report.md (frameless
+bench) or output.md (any other command) the tables. A folder that is not there yet is
+listed as not recorded. The headline rows are computed from the folders' results.json."""
+import json
+import os
+import re
+import sys
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+DOCS = "docs"
+
+# (anchor, title, folder, what it is); in this order in docs/results.md.
+SECTIONS = [
+    ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time (issue: equal time)."),
+    ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
+    ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
+    ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
+    ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
+    ("bench-framed", "Framed rendering, `cargo bench`", "docs/bench/framed", "The framed ray caster per volume, image size and effect."),
+    ("bench-frameless", "Frameless, `cargo bench`", "docs/bench/frameless", "The frameless loop at the thesis' configuration, 20 iterations a configuration."),
+]
+
+THESIS_EXPERIMENTS = ["phases", "distributions", "ratios", "adaptation", "equal_budget", "pareto", "workgroups", "effects", "filters", "quality"]
+
+
+def path(*parts):
+    return os.path.join(ROOT, *parts)
+
+
+def run_txt(folder):
+    """The fields of a folder's run.txt, or None."""
+    f = path(folder, "run.txt")
+    if not os.path.exists(f):
+        return None
+    return dict(line.split(": ", 1) for line in open(f).read().splitlines() if ": " in line)
+
+
+def provenance(folder, run):
+    extra = f"; {run['parts']}" if "parts" in run else ""
+    return f"Made by `{run['command'].strip()}` at commit {run['commit']} on {run['device']}, started {run['started']}, took {run['duration']}{extra}; all files in [{folder}]({os.path.relpath(folder, DOCS)})."
+
+
+def report_sections(report, folder):
+    """The '## ' sections of a frameless bench report, headings made '#### ', plots linked
+    from the folder (relative to docs/)."""
+    parts = [p for p in re.split(r"\n(?=## )", report) if p.startswith("## ")]
+    rel = os.path.relpath(folder, DOCS)
+    out = []
+    for part in parts:
+        part = re.sub(r"!\[([^\]]*)\]\(([^)/]*)\)", lambda m: f"![{m.group(1)}]({rel}/{m.group(2)})", part)
+        out.append("##" + part.strip())
+    return "\n\n".join(out)
+
+
+def output_body(text):
+    """A command's Markdown output, its headings pushed below the section's."""
+    return re.sub(r"^(#+) ", lambda m: "#" * max(len(m.group(1)) + 2, 4) + " ", text.strip(), flags=re.M)
+
+
+def section(anchor, title, folder, about):
+    head = f'<a id="{anchor}"></a>\n## {title}\n\n{about}\n'
+    if anchor == "thesis":
+        blocks = []
+        for experiment in THESIS_EXPERIMENTS:
+            d = f"{folder}/{experiment}"
+            run = run_txt(d)
+            if run is None or not os.path.exists(path(d, "report.md")):
+                blocks.append(f'<a id="thesis-{experiment}"></a>\n### {experiment}\n\nNot recorded yet.')
+                continue
+            blocks.append(f'<a id="thesis-{experiment}"></a>\n### {experiment}\n\n{provenance(d, run)}\n\n' + report_sections(open(path(d, "report.md")).read(), d))
+        return head + "\n" + "\n\n".join(blocks)
+    run = run_txt(folder)
+    if run is None:
+        return head + "\nNot recorded yet.\n"
+    body = ""
+    if os.path.exists(path(folder, "report.md")):
+        body = report_sections(open(path(folder, "report.md")).read(), folder)
+    elif os.path.exists(path(folder, "output.md")):
+        body = output_body(open(path(folder, "output.md")).read())
+    return head + "\n" + provenance(folder, run) + "\n\n" + body
+
+
+def experiments(folder):
+    f = path(folder, "results.json")
+    return json.load(open(f))["experiments"] if os.path.exists(f) else None
+
+
+def headline():
+    """Rows (what, figure, where) computed from the recorded data."""
+    rows = []
+    link = lambda anchor: f"[table](docs/results.md#{anchor})"
+    phases = experiments("docs/thesis/phases")
+    if phases:
+        tree = [sum(c["stage_ms"][s]["mean"] for s in ["assess", "sort", "condition", "split_merge"]) / c["iteration_ms"]["mean"] for c in phases["phases"]]
+        sort = [c["stage_ms"]["sort"]["mean"] / c["iteration_ms"]["mean"] for c in phases["phases"]]
+        rows.append(("Share of a frameless iteration spent on the 2-d tree (assess, our radix sort, split/merge), 1024x768, 3 data sets x 3 motions (thesis: 31 of 46 ms)", f"{100 * min(tree):.1f}-{100 * max(tree):.1f}%, the sort {100 * min(sort):.2f}-{100 * max(sort):.2f}%", link("thesis-phases")))
+    dist = experiments("docs/thesis/distributions")
+    if dist:
+        by = {c["configuration"]: c for c in dist["distributions"]}
+        if all(k in by for k in ["coherent", "tiles", "random"]):
+            ms = lambda k: by[k]["stage_ms"]["sample"]["min"]
+            rows.append(("Sampling time, random / coherent distribution, bucky at 8 lanes, by the minima (thesis: 1.62)", f"{ms('random') / ms('coherent'):.2f}x (SIMD utilisation {by['random']['simd_utilisation']:.3f} against {by['coherent']['simd_utilisation']:.3f})", link("thesis-distributions")))
+    filters = experiments("docs/thesis/filters")
+    if filters:
+        by = {c["configuration"]: c for c in filters["filters"]}
+        age = [by[k]["stage_ms"]["reconstruct"]["min"] / by[k.replace("rotating", "static")]["stage_ms"]["reconstruct"]["min"] for k in by if " age rotating" in k]
+        if age:
+            rows.append(("The age filter's time rotating / static, by the minima, 3 data sets (thesis goal: within 10%)", f"{min(age):.2f}-{max(age):.2f}", link("thesis-filters")))
+    peer = path("docs/peer/vtk/results.json")
+    if os.path.exists(peer):
+        for r in json.load(open(peer)).get("rows", []):
+            rows.append((f"Framed ray casting, {r['case']}: frameless / VTK {r['mapper']}, ms per frame (median)", f"{r['frameless_ms']:.0f} / {r['vtk_ms']:.0f} ms: {r['vtk_ms'] / r['frameless_ms']:.2f}x as fast", link("peer-vtk")))
+    equal = experiments("docs/equal-time")
+    if equal and "equal_time" in equal:
+        for r in equal["equal_time"].get("headline", []):
+            rows.append((r["what"], r["figure"], link("equal-time")))
+    return rows
+
+
+def main():
+    parts = ["# Results\n\nGenerated by `scripts/results.py` from the recorded runs; every section names the command, commit and device that made it (`scripts/record`). Absolute times on lavapipe drift from run to run: compare rows measured in one run.\n"]
+    parts.append("\n".join(f"- [{title}](#{anchor})" for anchor, title, _, _ in SECTIONS) + "\n")
+    for s in SECTIONS:
+        parts.append(section(*s))
+    open(path(DOCS, "results.md"), "w").write("\n\n".join(p.rstrip("\n") for p in parts) + "\n")
+    readme = open(path("README.md")).read()
+    head, tail = "<!-- headline -->", "<!-- end of headline -->"
+    if head in readme:
+        rows = headline()
+        table = "\n| result | measured | full table |\n|---|---|---|\n" + "".join(f"| {a} | {b} | {c} |\n" for a, b, c in rows)
+        i = readme.index(head) + len(head)
+        j = readme.index(tail, i)
+        open(path("README.md"), "w").write(readme[:i] + table + readme[j:])
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1:
+        sys.exit(__doc__)
+    main()
