@@ -66,6 +66,10 @@ layout(std430, set = 0, binding = 11) buffer Coherence {
     uint slots_high;
     uint subgroups;       // subgroups that marched at least one step
     uint histogram[UTILISATION_BINS]; // those subgroups by utilisation, bins of 1/20
+    uint spread_low;      // sum over live lanes of the L1 pixel distance to their subgroup's
+    uint spread_high;     //   centroid (integer, floored): how far apart a subgroup's rays start
+    uint lanes_low;       // live lanes counted in spread
+    uint lanes_high;
 } coherence;
 layout(std430, set = 0, binding = 12) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
 
@@ -116,6 +120,13 @@ void add_steps(uint value) {
 void add_slots(uint value) {
     uint before = atomicAdd(coherence.slots_low, value);
     if (before + value < before) atomicAdd(coherence.slots_high, 1u);
+}
+
+void add_spread(uint value, uint lanes) {
+    uint before = atomicAdd(coherence.spread_low, value);
+    if (before + value < before) atomicAdd(coherence.spread_high, 1u);
+    before = atomicAdd(coherence.lanes_low, lanes);
+    if (before + lanes < before) atomicAdd(coherence.lanes_high, 1u);
 }
 
 void main() {
@@ -211,6 +222,14 @@ void main() {
             bin = min(bin, UTILISATION_BINS - 1u);
             atomicAdd(coherence.histogram[bin], 1u);
         }
+        // Memory divergence, which utilisation does not see: the spread of the subgroup's
+        // pixels around their centroid (neighbouring rays read neighbouring texels).
+        uvec2 xy = uvec2(pixel % params.image.x, pixel / params.image.x);
+        uint lanes = subgroupAdd(live ? 1u : 0u);
+        uvec2 middle = lanes > 0u ? uvec2(subgroupAdd(live ? xy.x : 0u), subgroupAdd(live ? xy.y : 0u)) / lanes : uvec2(0u);
+        uvec2 d = max(xy, middle) - min(xy, middle);
+        uint spread = subgroupAdd(live ? d.x + d.y : 0u);
+        if (subgroupElect() && lanes > 0u) add_spread(spread, lanes);
     }
     if (SAMPLE_COUNTS && leaf_position != NONE) {
         if (DISTRIBUTION == 2u && subgroupAllEqual(leaf_position)) {

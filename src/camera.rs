@@ -82,13 +82,21 @@ pub enum Motion {
     /// Move back and forth between -(right, up) and +(right, up) at constant speed, one
     /// round trip every `period` iterations (a shift that stays in view however long it runs).
     Sway(f64, f64, u32),
+    /// In world time: orbit about an axis, degrees per second.
+    RotateRate(f64, DVec3),
+    /// In world time: move in the image plane, world units per second.
+    ShiftRate(f64, f64),
+    /// In world time: jump by (right, up) at a time in seconds.
+    Jump(f64, f64, f64),
 }
 
 impl Motion {
-    /// `static`, `rotate:DEG` (about the vertical axis) or `rotate:DEG@X,Y,Z`, `shift:DX,DY`, `sudden_shift:DX,DY@ITER`,
-    /// `gradual_shift:DX,DY@START+DURATION`, `zoom:FACTOR`, `sway:DX,DY@PERIOD`.
+    /// Per iteration: `static`, `rotate:DEG` (about the vertical axis) or `rotate:DEG@X,Y,Z`,
+    /// `shift:DX,DY`, `sudden_shift:DX,DY@ITER`, `gradual_shift:DX,DY@START+DURATION`,
+    /// `zoom:FACTOR`, `sway:DX,DY@PERIOD`. In world time (seconds): `rotate:DEG/s[@X,Y,Z]`,
+    /// `shift:DX,DY/s`, `jump:DX,DY@T`.
     pub fn parse(text: &str) -> Result<Motion, String> {
-        let bad = || format!("bad motion '{text}': use static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR or sway:DX,DY@PERIOD");
+        let bad = || format!("bad motion '{text}': use static, rotate:DEG[@X,Y,Z], shift:DX,DY, sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR, sway:DX,DY@PERIOD, or in world time rotate:DEG/s[@X,Y,Z], shift:DX,DY/s, jump:DX,DY@SECONDS");
         let number = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad);
         let pair = |s: &str| -> Result<(f64, f64), String> {
             let (a, b) = s.split_once(',').ok_or_else(bad)?;
@@ -112,11 +120,29 @@ impl Motion {
                     }
                     None => (arguments, DVec3::Y),
                 };
-                Motion::Rotate(number(degrees)?, axis)
+                match degrees.trim().strip_suffix("/s") {
+                    Some(rate) => Motion::RotateRate(number(rate)?, axis),
+                    None => Motion::Rotate(number(degrees)?, axis),
+                }
             }
-            "shift" => {
-                let (dx, dy) = pair(arguments)?;
-                Motion::Shift(dx, dy)
+            "shift" => match arguments.trim().strip_suffix("/s") {
+                Some(rate) => {
+                    let (dx, dy) = pair(rate)?;
+                    Motion::ShiftRate(dx, dy)
+                }
+                None => {
+                    let (dx, dy) = pair(arguments)?;
+                    Motion::Shift(dx, dy)
+                }
+            },
+            "jump" => {
+                let (delta, at) = arguments.split_once('@').ok_or_else(bad)?;
+                let (dx, dy) = pair(delta)?;
+                let at = number(at)?;
+                if at < 0.0 {
+                    return Err(format!("motion '{text}': the jump's time is a number of seconds, 0 or more"));
+                }
+                Motion::Jump(dx, dy, at)
             }
             "sudden_shift" => {
                 let (delta, at) = arguments.split_once('@').ok_or_else(bad)?;
@@ -150,7 +176,39 @@ impl Motion {
         })
     }
 
-    /// The camera at `iteration`.
+    /// Whether the path runs in world time (seconds) rather than per iteration.
+    pub fn is_timed(&self) -> bool {
+        matches!(self, Motion::RotateRate(..) | Motion::ShiftRate(..) | Motion::Jump(..))
+    }
+
+    /// The camera at `iteration`, `seconds` into the run: a per-iteration path reads the
+    /// iteration, a world-time path the seconds (in experiments and `run`, the GPU time the
+    /// renderer has spent so far).
+    pub fn camera_at(&self, base: &Camera, iteration: u32, seconds: f64) -> Camera {
+        let basis = base.basis();
+        let shifted = |dx: f64, dy: f64| {
+            let delta = basis.right * dx + basis.up * dy;
+            Camera { eye: base.eye + delta, target: base.target + delta, ..*base }
+        };
+        match *self {
+            Motion::RotateRate(rate, axis) => {
+                let rotation = glam::DQuat::from_axis_angle(axis, (rate * seconds).to_radians());
+                Camera { eye: base.target + rotation * (base.eye - base.target), ..*base }
+            }
+            Motion::ShiftRate(dx, dy) => shifted(dx * seconds, dy * seconds),
+            Motion::Jump(dx, dy, at) => {
+                if seconds >= at {
+                    shifted(dx, dy)
+                } else {
+                    *base
+                }
+            }
+            _ => self.camera(base, iteration),
+        }
+    }
+
+    /// The camera at `iteration` of a per-iteration path (a world-time path stands at its
+    /// start: use `camera_at`).
     pub fn camera(&self, base: &Camera, iteration: u32) -> Camera {
         let basis = base.basis();
         let shifted = |dx: f64, dy: f64| {
@@ -177,6 +235,7 @@ impl Motion {
                 shifted(dx * t, dy * t)
             }
             Motion::Zoom(factor) => Camera { eye: base.target + (base.eye - base.target) * factor.powf(i), ..*base },
+            Motion::RotateRate(..) | Motion::ShiftRate(..) | Motion::Jump(..) => self.camera_at(base, iteration, 0.0),
             Motion::Sway(dx, dy, period) => {
                 // A triangle wave through 0 at iteration 0: 0 -> 1 -> -1 -> 0 per period.
                 let phase = (iteration % period) as f64 / period as f64;
@@ -206,6 +265,10 @@ impl std::fmt::Display for Motion {
             Motion::GradualShift(dx, dy, start, duration) => write!(f, "gradual_shift:{dx},{dy}@{start}+{duration}"),
             Motion::Zoom(factor) => write!(f, "zoom:{factor}"),
             Motion::Sway(dx, dy, period) => write!(f, "sway:{dx},{dy}@{period}"),
+            Motion::RotateRate(rate, axis) if axis == DVec3::Y => write!(f, "rotate:{rate}/s"),
+            Motion::RotateRate(rate, axis) => write!(f, "rotate:{rate}/s@{},{},{}", axis.x, axis.y, axis.z),
+            Motion::ShiftRate(dx, dy) => write!(f, "shift:{dx},{dy}/s"),
+            Motion::Jump(dx, dy, at) => write!(f, "jump:{dx},{dy}@{at}"),
         }
     }
 }

@@ -70,6 +70,10 @@ struct RenderArgs {
     /// Output PNG.
     #[arg(long, default_value = "frameless.png")]
     out: PathBuf,
+    /// Render this many times in one process and report per stage the min, median and mean
+    /// over the renders after the first (warm timings; the first, cold, is reported on its own).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
     /// Print one JSON object on stdout instead of text.
     #[arg(long)]
     json: bool,
@@ -237,16 +241,28 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
     let mut renderer = FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?;
-    let frame = renderer.render(&scene.camera)?;
+    let mut frame = renderer.render(&scene.camera)?;
+    // Warm timings: the renders after the first, per stage.
+    let first = frame.times.clone();
+    let mut warm: std::collections::BTreeMap<String, Vec<f64>> = std::collections::BTreeMap::new();
+    for _ in 1..args.repeat {
+        frame = renderer.render(&scene.camera)?;
+        for (scope, ns) in &frame.times.scopes {
+            warm.entry(scope.clone()).or_default().push(ns / 1e6);
+        }
+    }
     frame.write_png(&args.out)?;
     let nan_pixels = frame.nan_pixels();
     let validation = ctx.validation_messages();
+    let warm: Vec<(String, Summary)> = warm.into_iter().map(|(scope, v)| (scope, Summary::of(&v))).collect();
     if args.json {
+        // The first (cold) render's times, and with --repeat the warm ones' summaries.
         let mut stage_ms = serde_json::Map::new();
-        for (scope, ns) in &frame.times.scopes {
+        for (scope, ns) in &first.scopes {
             let entry = stage_ms.entry(scope.clone()).or_insert(serde_json::json!(0.0));
             *entry = serde_json::json!(entry.as_f64().unwrap_or(0.0) + ns / 1e6);
         }
+        let stage_ms_repeat: serde_json::Map<String, serde_json::Value> = warm.iter().map(|(scope, s)| (scope.clone(), serde_json::to_value(s).unwrap_or_default())).collect();
         let report = serde_json::json!({
             "device": ctx.info().name,
             "volume": name,
@@ -255,6 +271,8 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "width": frame.width,
             "height": frame.height,
             "stage_ms": stage_ms,
+            "stage_ms_repeat": stage_ms_repeat,
+            "repeat": args.repeat,
             "nan_pixels": nan_pixels,
             "hit_pixels": frame.hit_pixels(),
             "samples": frame.samples(),
@@ -264,8 +282,16 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!("{} {}x{}x{} {} -> {} ({}x{}) on {}", name, dims[0], dims[1], dims[2], voxel_type, args.out.display(), frame.width, frame.height, ctx.info().name);
-        for (scope, ns) in &frame.times.scopes {
-            println!("  {scope:<10} {:9.3} ms", ns / 1e6);
+        if warm.is_empty() {
+            for (scope, ns) in &first.scopes {
+                println!("  {scope:<10} {:9.3} ms", ns / 1e6);
+            }
+        } else {
+            println!("  {:<10} {:>9} {:>9} {:>9} {:>9}   ms, {} warm renders after the first", "stage", "first", "min", "median", "mean", args.repeat - 1);
+            for (scope, s) in &warm {
+                let cold = first.ms(scope);
+                println!("  {scope:<10} {cold:9.3} {:9.3} {:9.3} {:9.3}", s.min, s.median, s.mean);
+            }
         }
         println!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
     }
@@ -290,8 +316,11 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
     let mut timeline = Vec::new();
     let mut frames = Vec::new();
+    // A world-time camera path moves by the GPU time the iterations have taken.
+    let mut seconds = 0.0;
     for i in 0..iterations {
-        let times = renderer.iterate(&scene.motion.camera(&scene.camera, i))?;
+        let times = renderer.iterate(&scene.motion.camera_at(&scene.camera, i, seconds))?;
+        seconds += times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9;
         let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
         let mut fields = vec![i.to_string()];
         fields.extend(row.iter().map(|v| format!("{v:.4}")));

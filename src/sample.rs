@@ -85,11 +85,15 @@ pub struct CoherenceStats {
     pub subgroups: u32,
     /// Subgroups by utilisation, bin k holding [k/20, (k+1)/20) (the last includes 1).
     pub histogram: [u32; UTILISATION_BINS],
+    /// Sum over live lanes of the L1 distance (pixels) from the lane's pixel to its
+    /// subgroup's centroid (integer, floored), and the lanes counted.
+    pub spread: u64,
+    pub lanes: u64,
 }
 
 impl CoherenceStats {
     /// Bytes of the GPU block.
-    pub const BYTES: u64 = 4 * (5 + UTILISATION_BINS as u64);
+    pub const BYTES: u64 = 4 * (5 + UTILISATION_BINS as u64 + 4);
 
     pub fn from_words(words: &[u32]) -> CoherenceStats {
         let mut histogram = [0; UTILISATION_BINS];
@@ -99,6 +103,8 @@ impl CoherenceStats {
             lane_slots: words[2] as u64 | (words[3] as u64) << 32,
             subgroups: words[4],
             histogram,
+            spread: words[5 + UTILISATION_BINS] as u64 | (words[6 + UTILISATION_BINS] as u64) << 32,
+            lanes: words[7 + UTILISATION_BINS] as u64 | (words[8 + UTILISATION_BINS] as u64) << 32,
         }
     }
 
@@ -110,6 +116,15 @@ impl CoherenceStats {
         self.lane_steps as f64 / self.lane_slots as f64
     }
 
+    /// How far apart a subgroup's rays start: the mean L1 distance (pixels) of a lane's pixel
+    /// from its subgroup's centroid; memory divergence that utilisation does not count.
+    pub fn spread_per_lane(&self) -> f64 {
+        if self.lanes == 0 {
+            return 0.0;
+        }
+        self.spread as f64 / self.lanes as f64
+    }
+
     /// Sums over several dispatches.
     pub fn add(&mut self, other: &CoherenceStats) {
         self.lane_steps += other.lane_steps;
@@ -118,6 +133,8 @@ impl CoherenceStats {
         for (a, b) in self.histogram.iter_mut().zip(other.histogram) {
             *a += b;
         }
+        self.spread += other.spread;
+        self.lanes += other.lanes;
     }
 }
 

@@ -355,9 +355,10 @@ pub struct CameraSection {
     #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub up: Option<Vec3>,
-    /// Camera path (run and view): static, rotate:DEG[@X,Y,Z], shift:DX,DY,
+    /// Camera path (run and view): per iteration static, rotate:DEG[@X,Y,Z], shift:DX,DY,
     /// sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR,
-    /// sway:DX,DY@PERIOD (per iteration; shifts in world units).
+    /// sway:DX,DY@PERIOD; in world time rotate:DEG/s[@X,Y,Z], shift:DX,DY/s, jump:DX,DY@SECONDS
+    /// (time runs with the GPU time spent; shifts in world units).
     #[arg(long, allow_hyphen_values = true, value_name = "PATH")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub motion: Option<crate::camera::Motion>,

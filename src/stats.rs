@@ -1,12 +1,16 @@
-//! Summary statistics of repeated GPU timings: mean, sample standard deviation, min, max.
+//! Summary statistics of repeated GPU timings: mean, sample standard deviation, min, max,
+//! median.
 
 /// Summary of one series of measurements.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct Summary {
     pub mean: f64,
     pub sigma: f64,
     pub min: f64,
     pub max: f64,
+    /// The middle value (the mean of the two middle ones for an even count).
+    pub median: f64,
     pub runs: usize,
 }
 
@@ -25,9 +29,12 @@ impl Summary {
         let n = values.len();
         let sigma = if n > 1 { (m2 / (n - 1) as f64).sqrt() } else { 0.0 };
         if n == 0 {
-            return Summary { mean: 0.0, sigma: 0.0, min: 0.0, max: 0.0, runs: 0 };
+            return Summary { mean: 0.0, sigma: 0.0, min: 0.0, max: 0.0, median: 0.0, runs: 0 };
         }
-        Summary { mean, sigma, min, max, runs: n }
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let median = if n % 2 == 1 { sorted[n / 2] } else { (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0 };
+        Summary { mean, sigma, min, max, median, runs: n }
     }
 }
 
@@ -38,7 +45,8 @@ mod tests {
     #[test]
     fn summary_of_a_known_series() {
         let s = Summary::of(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
-        assert_eq!((s.mean, s.min, s.max, s.runs), (5.0, 2.0, 9.0, 8));
+        assert_eq!((s.mean, s.min, s.max, s.median, s.runs), (5.0, 2.0, 9.0, 4.5, 8));
+        assert_eq!(Summary::of(&[3.0, 1.0, 2.0]).median, 2.0);
         assert!((s.sigma - (32.0f64 / 7.0).sqrt()).abs() < 1e-12);
     }
 

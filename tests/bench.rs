@@ -22,6 +22,13 @@ fn bench(args: &[&str]) -> Output {
     output
 }
 
+/// The device's driver name, from `frameless info --json`.
+fn info_driver() -> String {
+    let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(["info", "--json"]).output().expect("run frameless info");
+    let info: serde_json::Value = serde_json::from_slice(&output.stdout).expect("frameless info --json");
+    info["driver_name"].as_str().unwrap_or("").to_string()
+}
+
 #[test]
 fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let out = std::env::temp_dir().join(format!("frameless-bench-{}", std::process::id()));
@@ -30,7 +37,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
 
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Frameless against framed at equal GPU time"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg"] {
@@ -38,7 +45,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "equal_time.csv", "equal_time_times.csv"] {
         let text = std::fs::read_to_string(out.join(csv)).unwrap();
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -65,6 +72,30 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     }
     // Coherent sampling (one tile per subgroup) keeps lanes together better than random.
     assert!(utilisation(0) > utilisation(2), "coherent {} vs random {}", utilisation(0), utilisation(2));
+    // The subgroup sweep: on lavapipe 4, 8 and 16 lanes, 32 and 64 skipped as not delivered;
+    // every data set and distribution at each, with utilisation in (0, 1].
+    let sweep = &results["experiments"]["subgroups"];
+    let rows = sweep["rows"].as_array().unwrap();
+    let mut lanes: Vec<u64> = rows.iter().map(|r| r["subgroup_size"].as_u64().unwrap()).collect();
+    lanes.dedup();
+    if info_driver() == "llvmpipe" {
+        assert_eq!(lanes, [4, 8, 16], "the widths lavapipe delivers");
+        assert_eq!(sweep["skipped"].as_array().unwrap().len(), 2, "32 and 64 advertised, not delivered: {sweep}");
+    }
+    assert_eq!(rows.len(), lanes.len() * 3 * 3, "3 data sets x 3 distributions a width");
+    for r in rows {
+        let u = r["simd_utilisation"].as_f64().unwrap();
+        assert!(u > 0.0 && u <= 1.0 && r["spread_pixels_per_lane"].as_f64().unwrap() >= 0.0, "{r}");
+    }
+    // Equal time: every method of every motion scored at every display instant, finite.
+    let equal = &results["experiments"]["equal_time"];
+    let rows = equal["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3 * 6, "3 motions x 6 methods");
+    for r in rows {
+        assert!(r["images_per_second"].as_f64().unwrap() > 0.0 && r["psnr_db"].as_f64().unwrap().is_finite(), "{r}");
+        assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), 46, "60 Hz from 0.25 s to 1 s, both included");
+    }
+    assert_eq!(equal["headline"].as_array().unwrap().len(), 3);
     let quality = results["experiments"]["quality"].as_object().unwrap();
     assert_eq!(quality.len(), 60, "3 motions x 10 configurations x 2 sample ratios");
     for (name, q) in quality {

@@ -406,16 +406,21 @@ fn simd_utilisation_is_counted_exactly() {
         let layout = renderer.subgroup_layout().clone();
         eprintln!("{distribution:?}, workgroup {workgroup}: {}", layout.describe());
         let invocations = samples.div_ceil(workgroup) * workgroup;
-        let steps: Vec<u32> = (0..invocations)
-            .map(|i| {
-                let choice = reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random);
-                if i < samples { framed.ray_info[choice.pixel as usize] & 0x7FFF_FFFF } else { 0 }
-            })
-            .collect();
+        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random).pixel).collect();
+        let steps: Vec<u32> = (0..invocations).map(|i| if i < samples { framed.ray_info[choices[i as usize] as usize] & 0x7FFF_FFFF } else { 0 }).collect();
         let mut expected = frameless::sample::CoherenceStats::default();
         // Subgroups never span two workgroups; slots count at the advertised width.
-        for group in steps.chunks(workgroup as usize) {
+        for (w, group) in steps.chunks(workgroup as usize).enumerate() {
             for members in &layout.subgroups {
+                // The spread of the live lanes' pixels around their centroid (floored), L1.
+                let live: Vec<u32> = members.iter().map(|&m| w as u32 * workgroup + m).filter(|&i| i < samples).collect();
+                if !live.is_empty() {
+                    let xy: Vec<(u32, u32)> = live.iter().map(|&i| (choices[i as usize] % width, choices[i as usize] / width)).collect();
+                    let n = xy.len() as u32;
+                    let (cx, cy) = (xy.iter().map(|p| p.0).sum::<u32>() / n, xy.iter().map(|p| p.1).sum::<u32>() / n);
+                    expected.spread += xy.iter().map(|p| (p.0.abs_diff(cx) + p.1.abs_diff(cy)) as u64).sum::<u64>();
+                    expected.lanes += n as u64;
+                }
                 let lanes: Vec<u32> = members.iter().map(|&m| group[m as usize]).collect();
                 let (sum, most) = (lanes.iter().sum::<u32>(), *lanes.iter().max().unwrap());
                 if most == 0 {
@@ -432,7 +437,7 @@ fn simd_utilisation_is_counted_exactly() {
         assert_eq!(stats, expected, "{distribution:?}, workgroup {workgroup}");
         let u = stats.utilisation();
         assert!(u > 0.0 && u <= 1.0, "{distribution:?}: utilisation {u}");
-        eprintln!("{distribution:?}, workgroup {workgroup}: SIMD utilisation {u:.3} over {} subgroups", stats.subgroups);
+        eprintln!("{distribution:?}, workgroup {workgroup}: SIMD utilisation {u:.3} over {} subgroups, spread {:.2} pixels a lane", stats.subgroups, stats.spread_per_lane());
     }
     assert_validation_clean(ctx);
 }

@@ -81,7 +81,7 @@ fn a_scene_written_out_reads_back_the_same() {
     let scene = Scene::defaults();
     let text = toml::to_string(&scene).unwrap();
     assert_eq!(Scene::parse(&text).unwrap(), scene, "{text}");
-    for motion in ["rotate:2.5", "rotate:1@1,0,0", "shift:0.01,-0.02", "sudden_shift:0.2,0@40", "gradual_shift:0.2,0@40+20", "zoom:0.99", "sway:0.1,0.05@200", "static"] {
+    for motion in ["rotate:45/s", "rotate:30/s@1,0,0", "shift:0.2,0/s", "jump:0.2,0.1@0.5", "rotate:2.5", "rotate:1@1,0,0", "shift:0.01,-0.02", "sudden_shift:0.2,0@40", "gradual_shift:0.2,0@40+20", "zoom:0.99", "sway:0.1,0.05@200", "static"] {
         assert_eq!(Motion::parse(motion).unwrap().to_string(), motion);
     }
 }
@@ -131,4 +131,22 @@ fn sway_moves_back_and_forth_and_stays_in_range() {
     }
     assert!((0..1000).all(|i| offset(i) <= full + 1e-12));
     assert!(Motion::parse("sway:0.1,0@1").is_err() && Motion::parse("sway:0.1@10").is_err());
+}
+
+#[test]
+fn world_time_paths_move_by_the_seconds_not_the_iterations() {
+    let base = frameless::camera::Camera::orbit(30.0, 20.0, 2.2, 40.0);
+    let per_second = Motion::parse("rotate:90/s").unwrap();
+    let per_iteration = Motion::parse("rotate:90").unwrap();
+    assert!(per_second.is_timed() && !per_iteration.is_timed());
+    // Half a second at 90°/s is 45°, whatever the iteration.
+    let a = per_second.camera_at(&base, 7, 0.5);
+    let b = Motion::parse("rotate:45").unwrap().camera(&base, 1);
+    assert!((a.eye - b.eye).length() < 1e-9);
+    // A per-iteration path ignores the seconds.
+    assert!((per_iteration.camera_at(&base, 1, 3.0).eye - per_iteration.camera(&base, 1).eye).length() < 1e-12);
+    let jump = Motion::parse("jump:0.2,0@0.5").unwrap();
+    assert_eq!(jump.camera_at(&base, 100, 0.49), base);
+    assert!((jump.camera_at(&base, 0, 0.5).target - base.target).length() > 0.19);
+    assert!(Motion::parse("jump:0.2,0@-1").is_err() && Motion::parse("rotate:fast/s").is_err());
 }

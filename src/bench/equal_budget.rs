@@ -54,9 +54,12 @@ pub(super) fn equal_budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
             }
         };
         for (b, &f) in frames.iter().enumerate() {
-            // The frame started at iteration f * (k - 1) is complete and shown during [f k, f (k + 1)).
+            // Frame k uses the camera of iteration f k and takes iterations f k .. f k + f - 1;
+            // like a frameless image it is shown when the iteration that completes it ends, so
+            // after iteration i the newest complete frame is k = (i + 1) / f - 1 (at ratio 1,
+            // the current camera's).
             if measured {
-                score(b * (methods.len() + 1), references.at((f * (i / f)).saturating_sub(f)));
+                score(b * (methods.len() + 1), references.at((f * ((i + 1) / f)).saturating_sub(f)));
             }
             for m in 0..methods.len() {
                 let renderer = &mut renderers[b * methods.len() + m];
@@ -72,7 +75,7 @@ pub(super) fn equal_budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
     names.extend(methods.iter().map(|m| m.0.to_string()));
     let _ = writeln!(
         out.report,
-        "\n## Framed against frameless at equal sample budgets, {spec}, rotating 2°/iteration\n\nMean PSNR (dB) against the framed image at the current camera, after {} iterations of warm-up. A framed renderer at ratio r completes a frame every 1/r iterations and shows the last complete one.\n\n| method | {} | lowest ratio reaching framed rendering's PSNR at ratio 1 |\n|---|{}---|",
+        "\n## Framed against frameless at equal sample budgets, {spec}, rotating 2°/iteration\n\nMean PSNR (dB) against the framed image at the current camera, after {} iterations of warm-up. A framed renderer at ratio r takes 1/r iterations a frame, with the camera of its first, and shows the newest complete one (at ratio 1, the current camera's, as a frameless image is). Samples, not time: see the equal-time experiment for what each costs.\n\n| method | {} | lowest ratio reaching framed rendering's PSNR at ratio 1 |\n|---|{}---|",
         2 * longest,
         ratios.iter().map(|r| format!("ratio {r}")).collect::<Vec<_>>().join(" | "),
         "---|".repeat(ratios.len())

@@ -57,9 +57,12 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
         .collect();
     let mut per_stage: Vec<Vec<Vec<f64>>> = measured.iter().map(|m| vec![Vec::new(); m.stages.len()]).collect();
     let mut per_iteration = vec![Vec::new(); runs.len()];
+    let mut seconds = vec![0.0; runs.len()];
     for i in 0..warmup + iterations {
         for (k, renderer) in renderers.iter_mut().enumerate() {
-            let times = renderer.iterate(&runs[k].motion.camera(&base_camera(), i))?;
+            // A world-time camera path moves by the GPU time this configuration has taken.
+            let times = renderer.iterate(&runs[k].motion.camera_at(&base_camera(), i, seconds[k]))?;
+            seconds[k] += times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9;
             if i < warmup {
                 continue;
             }

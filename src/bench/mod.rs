@@ -11,6 +11,7 @@ mod adaptation;
 mod distributions;
 mod effects;
 mod equal_budget;
+mod equal_time;
 mod filters;
 mod fringe;
 pub mod measure;
@@ -20,12 +21,14 @@ pub mod progress;
 mod quality;
 mod ratios;
 pub mod report;
+mod subgroups;
 mod workgroups;
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
 pub use effects::effects;
+pub use equal_time::{Timeline, DISPLAY_HZ};
 pub use filters::{filter_cells, FILTER_COLUMNS, FILTER_NOTE, TIMED_FILTERS};
 pub use measure::{cell, measure, Measured, Run};
 pub use progress::{Progress, ProgressStyle};
@@ -54,6 +57,8 @@ choice! {
         Distributions = "distributions",
         /// Workgroup and subgroup sizes of the sampling kernel.
         Workgroups = "workgroups",
+        /// The distributions at every subgroup width the device delivers, all data sets.
+        Subgroups = "subgroups",
         /// The cost of each effect on and off.
         Effects = "effects",
         /// Filter times, static and rotating (Tables 5.6, 5.7).
@@ -66,6 +71,8 @@ choice! {
         EqualBudget = "equal_budget",
         /// What accuracy costs in time: the Pareto front.
         Pareto = "pareto",
+        /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
+        EqualTime = "equal_time",
     }
 }
 
@@ -142,6 +149,7 @@ pub(crate) fn base_camera() -> Camera {
 /// What every experiment reads.
 pub(crate) struct Setup<'a> {
     pub(crate) ctx: &'a Context,
+    pub(crate) suite: Suite,
     pub(crate) plan: Plan,
     pub(crate) volumes: Vec<(String, Volume)>,
     pub(crate) bone: TransferFunction,
@@ -174,6 +182,8 @@ impl Setup<'_> {
             Experiment::Adaptation => 2 * (self.plan.shift_at + self.plan.observe) as u64,
             Experiment::EqualBudget => quality,
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
+            Experiment::Subgroups => subgroups::widths(self).len() as u64,
+            Experiment::EqualTime => equal_time::ticks(self),
         }
     }
 }
@@ -191,6 +201,8 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Adaptation => adaptation::adaptation(setup, out),
         Experiment::EqualBudget => equal_budget::equal_budget(setup, out),
         Experiment::Pareto => pareto::pareto(setup, out),
+        Experiment::Subgroups => subgroups::subgroups(setup, out),
+        Experiment::EqualTime => equal_time::equal_time(setup, out),
     }
 }
 
@@ -209,7 +221,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         return Err(Error::Settings("no volume to measure".into()));
     }
     let base = plan.settings();
-    let setup = Setup { ctx, plan, volumes, bone: TransferFunction::from_spec("bone")?, base };
+    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base };
     let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
     let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;
 

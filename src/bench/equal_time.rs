@@ -1,0 +1,246 @@
+//! `equal_time`: what the user sees, at equal GPU time. The camera moves in world time; every
+//! method works back to back, each image starting where the last one ended and costing its
+//! measured GPU time (the timestamps), so a slow method sees the camera move further while it
+//! works. A framed frame uses the camera at its start and is shown from its completion until
+//! the next one completes; a frameless iteration likewise (`Timeline`). The display, 60 Hz,
+//! shows at each instant the newest image completed by then, scored against the exact framed
+//! image at that instant's camera: PSNR, FLIP, and PSNR at the fringe (the band the
+//! silhouette swept over). The scene is one where the question is not trivial: the volume
+//! fills the view and the frameless budgets are well below the pixel count. Every image's
+//! start and GPU time are written to `equal_time_times.csv`, so a run can be replayed.
+
+use std::fmt::Write as _;
+
+use super::report::{Csv, Report};
+use super::Setup;
+use crate::camera::Camera;
+use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::quality;
+use crate::reconstruct::{Filter, Reconstruction};
+use crate::render::FramedRenderer;
+use crate::sample::Distribution;
+use crate::scene::Motion;
+use crate::stats::Summary;
+use crate::Error;
+
+/// Display refresh rate, Hz.
+pub const DISPLAY_HZ: f64 = 60.0;
+
+/// The fringe compares a display instant's reference with the one this many instants before.
+const FRINGE_LAG: usize = 4;
+
+/// When each image of one method is on screen: images run back to back, image k from
+/// `starts[k]` to `ends[k]` (seconds), its camera the one at `starts[k]`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Timeline {
+    pub starts: Vec<f64>,
+    pub ends: Vec<f64>,
+}
+
+impl Timeline {
+    /// Images that take `durations` seconds each, the first starting at 0.
+    pub fn back_to_back(durations: &[f64]) -> Timeline {
+        let mut timeline = Timeline::default();
+        let mut t = 0.0;
+        for &d in durations {
+            timeline.starts.push(t);
+            t += d;
+            timeline.ends.push(t);
+        }
+        timeline
+    }
+
+    /// The image on screen at `t`: the newest completed at or before it (none before the first).
+    pub fn shown(&self, t: f64) -> Option<usize> {
+        self.ends.iter().rposition(|&end| end <= t)
+    }
+}
+
+/// One method's renderer.
+enum Renderer {
+    Framed(Box<FramedRenderer>),
+    Frameless(Box<FramelessRenderer>),
+}
+
+/// One method running on its own clock.
+struct Lane {
+    label: String,
+    renderer: Renderer,
+    /// When its images were made and are shown.
+    timeline: Timeline,
+    /// The images that may still be shown, by index.
+    images: std::collections::VecDeque<(usize, Vec<[f32; 4]>)>,
+    psnr: Vec<f64>,
+    flip: Vec<f64>,
+    fringe: super::fringe::Pooled,
+}
+
+impl Lane {
+    /// Makes the next image, starting when the last one ended.
+    fn make_next(&mut self, motion: &Motion, base: &Camera) -> Result<(), Error> {
+        let start = self.timeline.ends.last().copied().unwrap_or(0.0);
+        let index = self.timeline.starts.len();
+        let camera = motion.camera_at(base, index as u32, start);
+        let (seconds, image) = match &mut self.renderer {
+            Renderer::Framed(r) => {
+                let frame = r.render(&camera)?;
+                (frame.times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9, frame.colour)
+            }
+            Renderer::Frameless(r) => {
+                let times = r.iterate(&camera)?;
+                (times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9, r.image()?)
+            }
+        };
+        self.timeline.starts.push(start);
+        self.timeline.ends.push(start + seconds);
+        self.images.push_back((index, image));
+        Ok(())
+    }
+
+    /// Brings the lane to display instant `t`: makes images until one ends after `t` (so that
+    /// the newest completed by then is known) and drops those no longer shown, so that the
+    /// front of `images` is the one on screen (`Timeline::shown`), if any.
+    fn advance_to(&mut self, t: f64, motion: &Motion, base: &Camera) -> Result<bool, Error> {
+        while self.timeline.ends.last().is_none_or(|&end| end <= t) {
+            self.make_next(motion, base)?;
+        }
+        let Some(shown) = self.timeline.shown(t) else { return Ok(false) };
+        while self.images.front().is_some_and(|(index, _)| *index < shown) {
+            self.images.pop_front();
+        }
+        Ok(true)
+    }
+}
+
+/// The seconds of simulated time per motion, and from when the display is scored.
+fn durations(s: &Setup) -> (f64, f64) {
+    match s.suite {
+        crate::settings::Suite::Quick => (1.0, 0.25),
+        crate::settings::Suite::Thesis => (4.0, 0.5),
+    }
+}
+
+pub(super) fn ticks(s: &Setup) -> u64 {
+    let (duration, _) = durations(s);
+    3 * (duration * DISPLAY_HZ) as u64
+}
+
+pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
+    // The data set that fills the view best: the CT-like body, else the first.
+    let (spec, volume) = s.volumes.iter().find(|(spec, _)| spec.starts_with("chameleon")).map(|(a, b)| (a.as_str(), b)).unwrap_or_else(|| s.first());
+    let (azimuth, elevation, _, fov) = Camera::default_orbit();
+    // Close enough that the volume fills the image.
+    let base = Camera::orbit(azimuth, elevation, 1.1, fov);
+    let (duration, settle) = durations(s);
+    let raw = Reconstruction { filter: Filter::Raw, hit: false };
+    let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
+    let frameless = |ratio: f64, distribution: Distribution, reconstruction: Reconstruction| FramelessSettings { ratio, distribution, reconstruction, ..s.base.clone() };
+    let methods: Vec<(String, Option<FramelessSettings>)> = vec![
+        ("framed (a whole frame an image)".into(), None),
+        ("frameless coherent, raw @0.25".into(), Some(frameless(0.25, Distribution::Coherent, raw))),
+        ("frameless coherent, raw @0.1".into(), Some(frameless(0.1, Distribution::Coherent, raw))),
+        ("frameless coherent, age @0.1".into(), Some(frameless(0.1, Distribution::Coherent, age))),
+        ("frameless coherent, raw @0.05".into(), Some(frameless(0.05, Distribution::Coherent, raw))),
+        ("frameless random (Bishop), raw @0.1".into(), Some(frameless(0.1, Distribution::Random, raw))),
+    ];
+    let motions = [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
+    let (width, height) = (s.base.raycast.width, s.base.raycast.height);
+    let _ = writeln!(
+        out.report,
+        "\n## Frameless against framed at equal GPU time, {spec}, volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. {width}x{height} pixels; ratios in samples per pixel per iteration.\n"
+    );
+    let mut csv_times = Csv::new(&["motion", "method", "image", "start_s", "gpu_ms"]);
+    let mut csv = Csv::new(&["motion", "method", "images_per_s", "mean_gpu_ms", "psnr_db", "min_psnr_db", "flip", "fringe_psnr_db"]);
+    let mut json = Vec::new();
+    let mut headline = Vec::new();
+    let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
+    for (motion_name, motion) in motions {
+        let mut lanes = Vec::new();
+        for (label, settings) in &methods {
+            let renderer = match settings {
+                None => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)),
+                Some(settings) => Renderer::Frameless(Box::new(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?)),
+            };
+            lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default() });
+        }
+        let instants = (duration * DISPLAY_HZ).round() as usize;
+        let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
+        for j in 1..=instants {
+            let t = j as f64 / DISPLAY_HZ;
+            let reference = truth.render(&motion.camera_at(&base, j as u32, t))?.colour;
+            references.push_back(reference);
+            if references.len() > FRINGE_LAG + 1 {
+                references.pop_front();
+            }
+            let scored = t >= settle;
+            let fringe = (scored && references.len() == FRINGE_LAG + 1).then(|| quality::fringe(&references[0], &references[FRINGE_LAG]));
+            let reference = &references[references.len() - 1];
+            // Nothing on screen yet counts as the background.
+            let [red, green, blue] = s.base.raycast.background.map(|c| c as f32);
+            let background = vec![[red, green, blue, 0.0]; reference.len()];
+            for lane in lanes.iter_mut() {
+                let on_screen = lane.advance_to(t, &motion, &base)?;
+                let image = lane.images.front().filter(|_| on_screen).map_or(background.as_slice(), |(_, image)| image.as_slice());
+                if !scored {
+                    continue;
+                }
+                let (psnr, flip) = (quality::psnr(image, reference), quality::flip(image, reference, width, height));
+                if let Some(mask) = &fringe {
+                    lane.fringe.add(image, reference, mask);
+                }
+                lane.psnr.push(psnr);
+                lane.flip.push(flip);
+            }
+            out.progress.tick();
+        }
+        let _ = writeln!(out.report, "| {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
+        let mut scores = Vec::new();
+        for lane in &lanes {
+            let gpu_ms: Vec<f64> = lane.timeline.starts.iter().zip(&lane.timeline.ends).map(|(a, b)| (b - a) * 1e3).collect();
+            for (k, (start, ms)) in lane.timeline.starts.iter().zip(&gpu_ms).enumerate() {
+                csv_times.row(&[motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{ms:.4}")]);
+            }
+            let per_second = lane.timeline.ends.iter().filter(|&&end| end <= duration).count() as f64 / duration;
+            let gpu = Summary::of(&gpu_ms);
+            let pooled = quality::psnr_of_mse(lane.psnr.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / lane.psnr.len().max(1) as f64);
+            let p = Summary::of(&lane.psnr);
+            let f = Summary::of(&lane.flip);
+            let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
+            csv.row(&[motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
+            json.push(serde_json::json!({"motion": motion_name, "method": lane.label, "images_per_second": per_second, "gpu_ms": gpu, "psnr_db": pooled, "min_psnr_db": p.min, "flip": f.mean, "fringe_psnr_db": lane.fringe.psnr(), "psnr_series_db": lane.psnr}));
+            scores.push((lane.label.clone(), pooled));
+        }
+        let _ = writeln!(out.report);
+        // The headline: the best frameless method against framed rendering, in this motion.
+        if let (Some(framed), Some(best)) = (scores.first(), scores[1..].iter().max_by(|a, b| a.1.total_cmp(&b.1))) {
+            headline.push(serde_json::json!({
+                "what": format!("Equal GPU time, {spec} filling the view, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against framed rendering"),
+                "figure": format!("{}: {:.1} dB against {:.1} dB ({:+.1} dB)", best.0, best.1, framed.1, best.1 - framed.1),
+            }));
+        }
+    }
+    out.json("equal_time", serde_json::json!({"rows": json, "headline": headline, "display_hz": DISPLAY_HZ, "duration_s": duration, "scored_from_s": settle}));
+    out.write_csv("equal_time_times.csv", csv_times)?;
+    out.write_csv("equal_time.csv", csv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three frames of 10, 30 and 20 ms, shown on a 60 Hz display (by hand: frame 0 is ready
+    /// at 10 ms, frame 1 at 40 ms, frame 2 at 60 ms).
+    #[test]
+    fn the_display_model_shows_the_newest_completed_image() {
+        let timeline = Timeline::back_to_back(&[0.010, 0.030, 0.020]);
+        assert_eq!(timeline.starts, vec![0.0, 0.010, 0.040]);
+        for (a, b) in timeline.ends.iter().zip([0.010, 0.040, 0.060]) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        let shown: Vec<Option<usize>> = (0..5).map(|j| timeline.shown(j as f64 / DISPLAY_HZ)).collect();
+        // 0 ms: nothing yet; 16.7 and 33.3 ms: frame 0; 50 ms: frame 1; 66.7 ms: frame 2.
+        assert_eq!(shown, vec![None, Some(0), Some(0), Some(1), Some(2)]);
+        // Each image shows the camera of its start: frame 1's at 10 ms, not at 40 ms.
+        assert_eq!(timeline.starts[timeline.shown(0.05).unwrap()], 0.010);
+    }
+}
