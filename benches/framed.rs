@@ -60,9 +60,9 @@ fn main() -> anyhow::Result<()> {
     let cube = VolumeSpec::parse("bucky@256", None)?.load()?;
     let variants = [
         ("plain", plain),
-        ("shading", RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }),
-        ("no skipping", RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false }),
-        ("hardware filter", RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true }),
+        ("shading", RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }),
+        ("no skipping", RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false, ..RaycastVariant::default() }),
+        ("hardware filter", RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true, ..RaycastVariant::default() }),
     ];
     for (label, variant) in variants {
         let (summary, samples) = measure(&ctx, &cube, "bone", 512, 512, variant, runs)?;

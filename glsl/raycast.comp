@@ -8,6 +8,11 @@
 layout(constant_id = 2) const bool HARDWARE_FILTER = false;
 // Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).
 layout(constant_id = 3) const bool JITTER = false;
+// The volume is read from `volume_words` (a storage buffer) instead of the image, its voxels
+// VOXEL_BYTES wide (1: unorm8, 2: unorm16, 4: f32).
+layout(constant_id = 4) const bool VOLUME_BUFFER = false;
+layout(constant_id = 5) const uint VOXEL_BYTES = 1u;
+layout(std430, set = 0, binding = 6) readonly buffer VolumeWords { uint volume_words[]; };
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -34,6 +34,10 @@ layout(constant_id = 11) const bool HIT_MATTER = false;
 layout(constant_id = 12) const uint COHERENT_LANES = 8u;
 // Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).
 layout(constant_id = 13) const bool JITTER = false;
+// The volume in a storage buffer instead of the image (see raycast.comp).
+layout(constant_id = 14) const bool VOLUME_BUFFER = false;
+layout(constant_id = 15) const uint VOXEL_BYTES = 1u;
+layout(std430, set = 0, binding = 13) readonly buffer VolumeWords { uint volume_words[]; };
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

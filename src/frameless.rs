@@ -223,7 +223,7 @@ impl FramelessRenderer {
         let leaves = settings.leaves;
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
-            sample: Sample::new(ctx, SampleVariant::of(&settings))?,
+            sample: Sample::new(ctx, SampleVariant::of(&settings, &inputs.volume_gpu))?,
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
             leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
@@ -268,6 +268,7 @@ impl FramelessRenderer {
             deep: &self.deep,
             leaf_samples: &self.leaf_samples,
             coherence: &self.coherence,
+            words: &self.inputs.volume_gpu.words,
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // A new view: with per-view hit states its samples classify every leaf again.

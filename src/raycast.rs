@@ -8,10 +8,12 @@ use crate::camera::Camera;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant, TexelFormat};
 use crate::shaders;
 use crate::types::RaycastParams;
+use crate::settings::VolumeMemory;
 use crate::volume::{Volume, VoxelData};
 
 /// Edge of a macro cell in voxels.
-pub const CELL_EDGE: u32 = 8;
+pub use crate::shaders::interface::MACRO_CELL_EDGE as CELL_EDGE;
+const _: () = assert!(1 << crate::shaders::interface::MACRO_CELL_SHIFT == CELL_EDGE, "MACRO_CELL_SHIFT is log2 of MACRO_CELL_EDGE");
 
 /// Entries of the transfer-function lookup table.
 pub const LUT_ENTRIES: usize = 1024;
@@ -26,11 +28,13 @@ pub struct RaycastVariant {
     /// Trilinear interpolation by the texture unit instead of eight texelFetch: faster,
     /// but the device's filter precision decides the accuracy.
     pub hardware_filter: bool,
+    /// Where the volume is read from (resolved by `GpuVolume::upload`).
+    pub volume_memory: VolumeMemory,
 }
 
 impl Default for RaycastVariant {
     fn default() -> Self {
-        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false }
+        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto }
     }
 }
 
@@ -197,21 +201,47 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RaycastSettings, lut_
     })
 }
 
-/// The volume as the kernel reads it.
+/// The volume as the kernels read it: a 3-D image, or a storage buffer (`VolumeMemory`);
+/// the other binding holds a placeholder.
 pub struct GpuVolume {
     pub image: Image,
+    pub words: Buffer,
+    /// Whether the kernels read `words` (VOLUME_BUFFER), and the bytes of a voxel.
+    pub in_buffer: bool,
+    pub voxel_bytes: u32,
     pub cells: MacroCells,
 }
 
 impl GpuVolume {
-    pub fn upload(ctx: &Context, volume: &Volume) -> Result<GpuVolume, GpuError> {
-        let format = match volume.data {
-            VoxelData::U8(_) => TexelFormat::R8Unorm,
-            VoxelData::U16(_) => TexelFormat::R16Unorm,
-            VoxelData::F32(_) => TexelFormat::R32Float,
+    /// Uploads the volume where `memory` says, `Auto` resolved for this device: a buffer on a
+    /// CPU device where it fits and the hardware filter is not asked for, an image otherwise.
+    pub fn upload(ctx: &Context, volume: &Volume, memory: VolumeMemory, hardware_filter: bool) -> Result<GpuVolume, GpuError> {
+        let (format, voxel_bytes) = match volume.data {
+            VoxelData::U8(_) => (TexelFormat::R8Unorm, 1),
+            VoxelData::U16(_) => (TexelFormat::R16Unorm, 2),
+            VoxelData::F32(_) => (TexelFormat::R32Float, 4),
         };
-        let image = Image::new_3d(ctx, &format!("volume {}", volume.name), volume.dims, format, volume.data.as_bytes())?;
-        Ok(GpuVolume { image, cells: MacroCells::build(volume) })
+        let bytes = volume.data.as_bytes();
+        let fits = (bytes.len() as u64).next_multiple_of(4) <= ctx.info().max_storage_buffer_range as u64;
+        let in_buffer = match memory {
+            VolumeMemory::Image => false,
+            VolumeMemory::Buffer if hardware_filter => return Err(GpuError::Unsupported("the hardware filter with the volume in a storage buffer (raycast.volume_memory = \"buffer\"): the filter reads an image".into())),
+            VolumeMemory::Buffer if !fits => {
+                return Err(GpuError::Unsupported(format!("a volume of {} bytes in one storage buffer (maxStorageBufferRange is {}): use raycast.volume_memory = \"image\"", bytes.len(), ctx.info().max_storage_buffer_range)))
+            }
+            VolumeMemory::Buffer => true,
+            VolumeMemory::Auto => !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu,
+        };
+        let name = format!("volume {}", volume.name);
+        let (image, words) = if in_buffer {
+            let mut padded = bytes.to_vec();
+            padded.resize(bytes.len().next_multiple_of(4), 0);
+            let placeholder = vec![0u8; voxel_bytes as usize];
+            (Image::new_3d(ctx, &format!("{name} (unused)"), [1, 1, 1], format, &placeholder)?, Buffer::with_data(ctx, &name, &padded)?)
+        } else {
+            (Image::new_3d(ctx, &name, volume.dims, format, bytes)?, Buffer::new(ctx, &format!("{name} (unused)"), 4, crate::gpu::BufferUsage::Storage)?)
+        };
+        Ok(GpuVolume { image, words, in_buffer, voxel_bytes, cells: MacroCells::build(volume) })
     }
 }
 
@@ -229,11 +259,13 @@ pub struct RaycastBindings<'a> {
     pub cell_empty: &'a Buffer,
     pub colour: &'a Buffer,
     pub ray_info: &'a Buffer,
+    /// The volume's storage buffer (a placeholder when it is an image).
+    pub words: &'a Buffer,
 }
 
 impl Raycast {
     /// The kernel of `variant`, with sub-pixel jitter compiled in when `jitter`.
-    pub fn new(ctx: &Context, variant: RaycastVariant, jitter: bool) -> Result<Raycast, GpuError> {
+    pub fn new(ctx: &Context, variant: RaycastVariant, jitter: bool, volume: &GpuVolume) -> Result<Raycast, GpuError> {
         let kernel = Kernel::new(
             ctx,
             &KernelDesc {
@@ -246,6 +278,7 @@ impl Raycast {
                     BindingKind::StorageBuffer, // cell_empty
                     BindingKind::StorageBuffer, // colour
                     BindingKind::StorageBuffer, // ray_info
+                    BindingKind::StorageBuffer, // volume words
                 ],
                 push: &[],
                 spec_constants: &[
@@ -253,6 +286,8 @@ impl Raycast {
                     SpecConstant::bool(1, /* EMPTY_SPACE_SKIPPING= */ variant.empty_space_skipping),
                     SpecConstant::bool(2, /* HARDWARE_FILTER= */ variant.hardware_filter),
                     SpecConstant::bool(3, /* JITTER= */ jitter),
+                    SpecConstant::bool(4, /* VOLUME_BUFFER= */ volume.in_buffer),
+                    SpecConstant { id: 5, value: /* VOXEL_BYTES= */ volume.voxel_bytes },
                 ],
             },
         )?;
@@ -270,6 +305,7 @@ impl Raycast {
                 Binding::Buffer(bindings.cell_empty),
                 Binding::Buffer(bindings.colour),
                 Binding::Buffer(bindings.ray_info),
+                Binding::Buffer(bindings.words),
             ],
             &(),
             [width, height, 1],

@@ -84,7 +84,7 @@ impl RayInputs {
         // Fail on bad settings before anything is uploaded.
         raycast::params(&volume, &Camera::orbit(0.0, 0.0, 2.5, 40.0), &settings, LUT_ENTRIES).map_err(Error::Settings)?;
         let lut = tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range);
-        let volume_gpu = GpuVolume::upload(ctx, &volume)?;
+        let volume_gpu = GpuVolume::upload(ctx, &volume, variant.volume_memory, variant.hardware_filter)?;
         let (offset, scale) = raycast::value_mapping(&volume);
         let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_cells(&lut, offset, scale, volume.dims);
         if !variant.empty_space_skipping {
@@ -136,7 +136,7 @@ impl FramedRenderer {
         let pixels = settings.width as u64 * settings.height as u64;
         let settings_jitter = settings.jitter > 0.0;
         let inputs = RayInputs::new(ctx, volume, tf, settings, variant)?;
-        let raycast = Raycast::new(ctx, variant, settings_jitter)?;
+        let raycast = Raycast::new(ctx, variant, settings_jitter, &inputs.volume_gpu)?;
         let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
         let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
         let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;
@@ -173,6 +173,7 @@ impl FramedRenderer {
             cell_empty: &inputs.cell_empty,
             colour: &self.colour,
             ray_info: &self.ray_info,
+            words: &inputs.volume_gpu.words,
         };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
         recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));

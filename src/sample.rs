@@ -32,11 +32,14 @@ pub struct SampleVariant {
     pub subgroup_size: Option<u32>,
     /// Sub-pixel jitter (an amplitude above 0).
     pub jitter: bool,
+    /// The volume read from its storage buffer, and the bytes of a voxel (`GpuVolume`).
+    pub volume_buffer: bool,
+    pub voxel_bytes: u32,
 }
 
 impl SampleVariant {
-    /// What the settings ask the sampling kernel to compile in.
-    pub fn of(settings: &crate::frameless::FramelessSettings) -> SampleVariant {
+    /// What the settings ask the sampling kernel to compile in, for `volume` as uploaded.
+    pub fn of(settings: &crate::frameless::FramelessSettings, volume: &crate::raycast::GpuVolume) -> SampleVariant {
         SampleVariant {
             raycast: settings.variant,
             distribution: settings.distribution,
@@ -50,6 +53,8 @@ impl SampleVariant {
             half_colour: settings.half_colour,
             subgroup_size: settings.subgroup_size,
             jitter: settings.raycast.jitter > 0.0,
+            volume_buffer: volume.in_buffer,
+            voxel_bytes: volume.voxel_bytes,
         }
     }
 }
@@ -149,6 +154,8 @@ pub struct SampleBindings<'a> {
     pub leaf_samples: &'a Buffer,
     /// The `CoherenceStats` block (a placeholder unless counting).
     pub coherence: &'a Buffer,
+    /// The volume's storage buffer (a placeholder when it is an image).
+    pub words: &'a Buffer,
 }
 
 crate::push_constants! {
@@ -174,7 +181,7 @@ impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let layout = crate::subgroups::probe(ctx, variant.workgroup, variant.subgroup_size)?;
         let storage = BindingKind::StorageBuffer;
-        let mut bindings = vec![storage; 13];
+        let mut bindings = vec![storage; 14];
         bindings[1] = BindingKind::SampledImage;
         let desc = KernelDesc {
                 name: "sample",
@@ -195,6 +202,8 @@ impl Sample {
                     SpecConstant::bool(11, /* HIT_MATTER= */ variant.hit_feedback && variant.hit_test == crate::tree::HitTest::Matter),
                     SpecConstant { id: 12, value: /* COHERENT_LANES= */ layout.delivered() },
                     SpecConstant::bool(13, /* JITTER= */ variant.jitter),
+                    SpecConstant::bool(14, /* VOLUME_BUFFER= */ variant.volume_buffer),
+                    SpecConstant { id: 15, value: /* VOXEL_BYTES= */ variant.voxel_bytes },
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -232,6 +241,7 @@ impl Sample {
             Binding::Buffer(b.coherence),
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
             Binding::Buffer(&b.deep.colour),
+            Binding::Buffer(b.words),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

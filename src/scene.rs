@@ -85,6 +85,7 @@ impl Scene {
                 shading: Some(f.variant.shading),
                 empty_space_skipping: Some(f.variant.empty_space_skipping),
                 hardware_filter: Some(f.variant.hardware_filter),
+                volume_memory: Some(f.variant.volume_memory),
             },
             sampler: SamplerSection {
                 ratio: Some(f.ratio),
@@ -226,6 +227,7 @@ impl Scene {
             shading: r.shading.unwrap_or_else(|| need("raycast.shading")),
             empty_space_skipping: r.empty_space_skipping.unwrap_or_else(|| need("raycast.empty_space_skipping")),
             hardware_filter: r.hardware_filter.unwrap_or_else(|| need("raycast.hardware_filter")),
+            volume_memory: r.volume_memory.unwrap_or_else(|| need("raycast.volume_memory")),
         };
         let subgroup_size = s.subgroup_size.unwrap_or_else(|| need("sampler.subgroup_size"));
         let mut settings = FramelessSettings {

@@ -169,6 +169,21 @@ choice! {
 }
 
 choice! {
+    /// Where the ray-marching kernels read the volume from.
+    VolumeMemory ("volume memory") {
+        /// A storage buffer on a CPU device where the volume fits one (eight buffer loads cost
+        /// far less than eight texel fetches there), a 3-D image otherwise and with the
+        /// hardware filter.
+        Auto = "auto",
+        /// A 3-D image, read with texelFetch (or the texture unit's filter).
+        Image = "image",
+        /// A storage buffer (refused with the hardware filter or where the volume does not
+        /// fit maxStorageBufferRange).
+        Buffer = "buffer",
+    }
+}
+
+choice! {
     /// How big the experiments of `frameless bench` are.
     Suite ("suite") {
         /// Small images and few iterations: minutes on lavapipe (run by a test).
@@ -392,6 +407,10 @@ pub struct RaycastSection {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hardware_filter: Option<bool>,
+    /// Where the kernels read the volume from.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub volume_memory: Option<VolumeMemory>,
 }
 
 /// `[sampler]`: the adaptive frameless sampler (run and view).
@@ -586,6 +605,7 @@ mod tests {
         check(FilterKind::ALL);
         check(Endian::ALL);
         check(RawType::ALL);
+        check(VolumeMemory::ALL);
     }
 
     #[test]

@@ -9,9 +9,10 @@ use frameless::sample::SamplePush;
 use frameless::shaders;
 use frameless::types::RaycastParams;
 
-const RAYCAST_BINDINGS: [BindingKind; 6] = [
+const RAYCAST_BINDINGS: [BindingKind; 7] = [
     BindingKind::StorageBuffer,
     BindingKind::SampledImage,
+    BindingKind::StorageBuffer,
     BindingKind::StorageBuffer,
     BindingKind::StorageBuffer,
     BindingKind::StorageBuffer,
@@ -23,10 +24,10 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3]);
+    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     assert_eq!(kinds[1], DescriptorKind::CombinedImageSampler);
-    assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 5);
+    assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 6);
     // The Rust mirror has the size the compiler gave the GLSL struct.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
 }
@@ -71,7 +72,7 @@ fn kernel_interface_mismatches_are_refused_at_pipeline_creation() {
     };
     assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, &[], &[])).is_ok());
     let too_few = &[BindingKind::StorageBuffer, BindingKind::SampledImage];
-    let wrong_kind = &[BindingKind::SampledImage; 6];
+    let wrong_kind = &[BindingKind::SampledImage; 7];
     for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 9, value: 1 }])] {
         match Kernel::new(ctx, &bad) {
             Err(GpuError::Interface { kernel, problem }) => assert!(kernel == "raycast" && !problem.is_empty()),
@@ -104,7 +105,7 @@ frameless::push_constants! {
 fn push_constant_blocks_are_checked_field_by_field() {
     let (_guard, ctx) = gpu();
     let storage = frameless::gpu::BindingKind::StorageBuffer;
-    let mut bindings = [storage; 13];
+    let mut bindings = [storage; 14];
     bindings[1] = BindingKind::SampledImage;
     let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &bindings, push, spec_constants: &[] };
     let reflected = reflect("sample", shaders::SAMPLE).unwrap().push_constant_fields;

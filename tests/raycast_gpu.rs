@@ -5,6 +5,7 @@ mod common;
 
 use common::{assert_validation_clean, gpu, image_difference, MAX_BOUND, MEAN_BOUND};
 use frameless::camera::Camera;
+use frameless::settings::VolumeMemory;
 use frameless::raycast::{RaycastSettings, RaycastVariant};
 use frameless::reference;
 use frameless::render::FramedRenderer;
@@ -26,12 +27,29 @@ fn small(width: u32, height: u32) -> RaycastSettings {
 }
 
 /// Renders every camera on the GPU and on the CPU and checks the bound, NaN-freedom,
-/// the hit flags and validation.
+/// the hit flags and validation, with the volume in an image and in a storage buffer (the
+/// two agreeing within 1e-5), or in an image only with the hardware filter.
 fn check(case: Case<'_>) {
     let (_guard, ctx) = gpu();
+    let memories: &[VolumeMemory] = if case.variant.hardware_filter { &[VolumeMemory::Image] } else { &[VolumeMemory::Image, VolumeMemory::Buffer] };
+    let mut images: Vec<Vec<Vec<[f32; 4]>>> = Vec::new();
+    for &volume_memory in memories {
+        let variant = RaycastVariant { volume_memory, ..case.variant };
+        images.push(check_one(ctx, &Case { volume: case.volume.clone(), variant, cameras: case.cameras.clone(), settings: case.settings.clone(), ..case }));
+    }
+    for (i, (a, b)) in images[0].iter().zip(images.last().unwrap()).enumerate() {
+        let d = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(d < 1e-5, "{} camera {i}: image and buffer volumes differ by {d}", case.label);
+    }
+    assert_validation_clean(ctx);
+}
+
+/// One renderer of the case: the frames, checked against the reference.
+fn check_one(ctx: &frameless::gpu::Context, case: &Case<'_>) -> Vec<Vec<[f32; 4]>> {
     let tf = TransferFunction::from_spec(case.tf).expect("preset");
     let shading = case.variant.shading;
-    let mut renderer = FramedRenderer::new(ctx, case.volume, &tf, case.settings, case.variant).expect("renderer");
+    let mut renderer = FramedRenderer::new(ctx, case.volume.clone(), &tf, case.settings.clone(), case.variant).expect("renderer");
+    let mut frames = Vec::new();
     for (i, camera) in case.cameras.iter().enumerate() {
         let frame = renderer.render(camera).expect("render");
         assert_eq!(frame.nan_pixels(), 0, "{} camera {i}: NaN or Inf pixels", case.label);
@@ -51,8 +69,9 @@ fn check(case: Case<'_>) {
         // Rays that graze the box within f32 rounding may legitimately differ.
         assert!(disagree * 200 <= hits_gpu.len().max(200), "{} camera {i}: {disagree} hit flags differ", case.label);
         assert!(frame.times.ms("raycast") > 0.0, "no timestamp for raycast");
+        frames.push(frame.colour);
     }
-    assert_validation_clean(ctx);
+    frames
 }
 
 fn orbit_cameras() -> Vec<Camera> {
@@ -100,8 +119,8 @@ fn real_nifti_volume_matches_reference() {
 fn shading_jitter_and_no_skipping_match_reference() {
     let volume = procedural("bucky", None).unwrap();
     let settings = RaycastSettings { jitter: 0.5, jitter_seed: 7, ..small(64, 48) };
-    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
-    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false }, cameras: orbit_cameras() });
+    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
+    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
 }
 
 #[test]
@@ -111,7 +130,7 @@ fn empty_space_skipping_is_exact() {
     let camera = Camera::orbit(40.0, 25.0, 2.0, 40.0);
     let render = |skipping: bool| {
         let volume = procedural("chameleon", Some(48)).unwrap();
-        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96), RaycastVariant { shading: false, empty_space_skipping: skipping, hardware_filter: false }).unwrap();
+        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96), RaycastVariant { shading: false, empty_space_skipping: skipping, hardware_filter: false, ..RaycastVariant::default() }).unwrap();
         renderer.render(&camera).unwrap()
     };
     let (skipped, full) = (render(true), render(false));
@@ -139,7 +158,7 @@ fn axis_parallel_grazing_and_inside_cameras_are_stable() {
         look([0.0, 0.0, 0.5], [0.0, 0.0, 3.0]),  // on a face, looking out
     ];
     check(Case { label: "hard cameras", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant::default(), cameras: cameras.clone() });
-    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras });
+    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras });
 }
 
 #[test]
@@ -165,7 +184,7 @@ fn extreme_spacing_and_steps_are_stable() {
 fn opaque_and_transparent_transfer_functions_are_stable() {
     for tf in ["opaque", "transparent"] {
         check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant::default(), cameras: orbit_cameras() });
-        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
+        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
     }
 }
 
@@ -187,7 +206,7 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
     let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
     assert_eq!((full[0], full[count - 1]), (0, 65535));
     let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
-    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false }, cameras: orbit_cameras() });
+    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -195,7 +214,7 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
 fn hardware_filter_matches_reference() {
     for (spec, tf) in [("bucky", "bone"), ("chameleon@40", "bone")] {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
-        let variant = RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true };
+        let variant = RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true, ..RaycastVariant::default() };
         check(Case { label: spec, volume, tf, settings: small(80, 64), variant, cameras: orbit_cameras() });
     }
 }

@@ -24,6 +24,11 @@
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 
+// Edge of a macro cell of empty-space skipping, in voxels, and its log2 (the kernels find a
+// voxel's cell by a shift: an integer division is scalarized on CPU devices).
+#define MACRO_CELL_EDGE 8u
+#define MACRO_CELL_SHIFT 3u
+
 // Bins of the per-subgroup SIMD utilisation histogram (bin k holds [k/N, (k+1)/N)).
 #define UTILISATION_BINS 20u
 

@@ -32,16 +32,15 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
 }
 
 bool cell_is_empty(vec3 p, out uvec3 cell) {
-    uint edge = params.cell_dims.w;
-    cell = min(uvec3(max(p, vec3(0.0))) / edge, params.cell_dims.xyz - 1u);
+    cell = min(uvec3(max(p, vec3(0.0))) >> MACRO_CELL_SHIFT, params.cell_dims.xyz - 1u);
     uint index = (cell.z * params.cell_dims.y + cell.y) * params.cell_dims.x + cell.x;
     return cell_empty[index] != 0u;
 }
 
 // World-space t at which the ray leaves the macro cell `cell`.
 float cell_exit(vec3 origin, vec3 dir, uvec3 cell) {
-    vec3 lo = vec3(cell * params.cell_dims.w);
-    vec3 hi = lo + float(params.cell_dims.w);
+    vec3 lo = vec3(cell * MACRO_CELL_EDGE);
+    vec3 hi = lo + float(MACRO_CELL_EDGE);
     float t_exit = 3.0e38;
     for (int axis = 0; axis < 3; ++axis) {
         if (dir[axis] > 0.0) t_exit = min(t_exit, (hi[axis] - origin[axis]) / dir[axis]);

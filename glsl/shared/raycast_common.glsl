@@ -1,8 +1,13 @@
 // Helpers shared by every kernel that marches rays: hashing, the robust slab test,
-// trilinear sampling by texelFetch (exact f32 weights, no hardware filter precision loss)
-// and the transfer-function lookup. The CPU reference (`src/reference.rs`) mirrors each one.
+// trilinear sampling by texelFetch or from the volume in a storage buffer (exact f32
+// weights, no hardware filter precision loss) and the transfer-function lookup. The CPU
+// reference (`src/reference/raycast.rs`) mirrors each one. Expects the specialization
+// constants HARDWARE_FILTER, VOLUME_BUFFER and VOXEL_BYTES and the binding `volume_words`.
 #ifndef RAYCAST_COMMON_GLSL
 #define RAYCAST_COMMON_GLSL
+
+#extension GL_GOOGLE_include_directive : require
+#include "interface.glsl"
 
 // PCG hash (O'Neill); the same integer steps run in `reference::pcg_hash`.
 uint pcg_hash(uint v) {
@@ -37,6 +42,14 @@ bool slab_test(vec3 origin, vec3 dir, vec3 box_min, vec3 box_max, out float t_ne
     return t_near <= t_far;
 }
 
+// The raw value of voxel `index` (x fastest) of the volume kept in a storage buffer
+// (VOLUME_BUFFER): bytes, 16-bit words or floats packed into 32-bit words.
+float voxel_word(uint index) {
+    if (VOXEL_BYTES == 1u) return float((volume_words[index >> 2u] >> ((index & 3u) << 3u)) & 0xFFu);
+    if (VOXEL_BYTES == 2u) return float((volume_words[index >> 1u] >> ((index & 1u) << 4u)) & 0xFFFFu);
+    return uintBitsToFloat(volume_words[index]);
+}
+
 // Value at voxel-space position p (voxel centres at i + 0.5), clamp-to-edge.
 float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
     if (HARDWARE_FILTER) return texture(volume, p / vec3(dims)).r;
@@ -45,6 +58,21 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
     vec3 f = q - base;
     ivec3 i0 = clamp(ivec3(base), ivec3(0), dims - 1);
     ivec3 i1 = clamp(ivec3(base) + 1, ivec3(0), dims - 1);
+    if (VOLUME_BUFFER) {
+        // Eight loads from a buffer cost far less than eight texel fetches on a CPU device;
+        // the raw values are interpolated and scaled once (unorm: 1/255, 1/65535).
+        uint row = uint(dims.x);
+        uint slice = row * uint(dims.y);
+        uint x0 = uint(i0.x), x1 = uint(i1.x);
+        uint r00 = uint(i0.y) * row + uint(i0.z) * slice, r10 = uint(i1.y) * row + uint(i0.z) * slice;
+        uint r01 = uint(i0.y) * row + uint(i1.z) * slice, r11 = uint(i1.y) * row + uint(i1.z) * slice;
+        float c00 = mix(voxel_word(r00 + x0), voxel_word(r00 + x1), f.x);
+        float c10 = mix(voxel_word(r10 + x0), voxel_word(r10 + x1), f.x);
+        float c01 = mix(voxel_word(r01 + x0), voxel_word(r01 + x1), f.x);
+        float c11 = mix(voxel_word(r11 + x0), voxel_word(r11 + x1), f.x);
+        float scale = VOXEL_BYTES == 1u ? 1.0 / 255.0 : VOXEL_BYTES == 2u ? 1.0 / 65535.0 : 1.0;
+        return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * scale;
+    }
     float c000 = texelFetch(volume, ivec3(i0.x, i0.y, i0.z), 0).r;
     float c100 = texelFetch(volume, ivec3(i1.x, i0.y, i0.z), 0).r;
     float c010 = texelFetch(volume, ivec3(i0.x, i1.y, i0.z), 0).r;
