@@ -116,7 +116,8 @@ def headline():
     peer = path("docs/peer/vtk/results.json")
     if os.path.exists(peer):
         for r in json.load(open(peer)).get("rows", []):
-            rows.append((f"Framed ray casting, {r['case']}: frameless / VTK {r['mapper']}, ms per frame (median)", f"{r['frameless_ms']:.0f} / {r['vtk_ms']:.0f} ms: {r['vtk_ms'] / r['frameless_ms']:.2f}x as fast", link("peer-vtk")))
+            ratio = r["vtk_ms"] / r["frameless_ms"]
+            rows.append((f"Framed ray casting against VTK's {r['mapper']} (same volume, transfer function, camera, sample distance), {r['case']}, ms per frame (median)", f"frameless {r['frameless_ms']:.0f} ms, VTK {r['vtk_ms']:.0f} ms: frameless {ratio:.2f}x as fast ({'faster' if ratio > 1 else 'slower'})", link("peer-vtk")))
     equal = experiments("docs/equal-time")
     if equal and "equal_time" in equal:
         for r in equal["equal_time"].get("headline", []):
