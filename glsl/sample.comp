@@ -155,9 +155,11 @@ void main() {
         // One tile per run of COHERENT_LANES invocations (a subgroup), tiles rotating with the
         // iteration when there are more tiles than runs in a dispatch. Runs s, s + L, s + 2L, ...
         // share a tile, so this sample is the tile's number (s / L) * lanes + lane of the
-        // iteration, and takes that place of a permutation of the tile's pixels drawn for the
-        // tile and iteration: without replacement, no pixel twice until every pixel of the
-        // tile had its sample.
+        // iteration, and takes that place of an order of the tile's pixels drawn for the tile
+        // and iteration: without replacement, no pixel twice until every pixel of the tile had
+        // its sample. (Keeping a run's lanes on a row segment of the tile instead was tried: it
+        // did not measurably speed sampling up at 1024 leaves, and the hit filter lost its
+        // measured gain after a shift in tests/reconstruct_gpu.rs, so it was taken out.)
         uint leaves_n = push.leaf_count;
         uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
         uint runs = gl_NumWorkGroups.x * runs_per_group;
@@ -204,9 +206,17 @@ void main() {
         }
         store_colour(layer * pixels + pixel, colour);
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
-        if (HIT_FEEDBACK && leaf_position != NONE) {
-            if (HIT_MATTER) hit = colour.a > 0.0;
-            atomicMax(leaf_state[leaf_position], hit ? LEAF_HIT : LEAF_MISS);
+        if (HIT_MATTER) hit = colour.a > 0.0;
+    }
+    if (HIT_FEEDBACK && leaf_position != NONE) {
+        uint state = live ? (hit ? LEAF_HIT : LEAF_MISS) : LEAF_UNDEFINED;
+        if (DISTRIBUTION == 2u && subgroupAllEqual(leaf_position)) {
+            // The whole subgroup shares its tile: one atomic per subgroup (atomics are dear,
+            // and scalar on a CPU device).
+            uint most = subgroupMax(state);
+            if (subgroupElect() && most != LEAF_UNDEFINED) atomicMax(leaf_state[leaf_position], most);
+        } else if (live) {
+            atomicMax(leaf_state[leaf_position], state);
         }
     }
     if (COHERENCE) {

@@ -82,9 +82,11 @@ impl Lane {
         let index = self.timeline.starts.len();
         let camera = motion.camera_at(base, index as u32, start);
         let (seconds, image) = match &mut self.renderer {
+            // The frame's ray casting (not the copy of the image to the host, which a display
+            // would not make).
             Renderer::Framed(r) => {
                 let frame = r.render(&camera)?;
-                (frame.times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9, frame.colour)
+                (frame.times.ms("raycast") / 1e3, frame.colour)
             }
             Renderer::Frameless(r) => {
                 let times = r.iterate(&camera)?;
@@ -134,7 +136,12 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (duration, settle) = durations(s);
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
-    let frameless = |ratio: f64, distribution: Distribution, reconstruction: Reconstruction| FramelessSettings { ratio, distribution, reconstruction, ..s.base.clone() };
+    // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
+    let frameless = |ratio: f64, distribution: Distribution, reconstruction: Reconstruction| {
+        let settings = FramelessSettings { ratio, distribution, reconstruction, ..s.base.clone() };
+        let leaves = (settings.samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
+        FramelessSettings { leaves, ..settings }
+    };
     let methods: Vec<(String, Option<FramelessSettings>)> = vec![
         ("framed (a whole frame an image)".into(), None),
         ("frameless coherent, raw @0.25".into(), Some(frameless(0.25, Distribution::Coherent, raw))),
