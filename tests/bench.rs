@@ -52,12 +52,11 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     }
 
     let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
-    // Every experiment writes its JSON.
-    let mut written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
-    written.sort();
-    let mut all: Vec<&str> = frameless::bench::Experiment::ALL.iter().map(|e| e.name()).collect();
-    all.sort();
-    assert_eq!(written, all);
+    // Every experiment writes its JSON (equal_time also its summary).
+    let written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
+    for experiment in frameless::bench::Experiment::ALL {
+        assert!(written.iter().any(|w| *w == experiment.name()), "{} wrote no JSON", experiment.name());
+    }
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");
     for p in phases {
@@ -90,12 +89,18 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 3 * 6, "3 motions x 6 methods");
+    assert_eq!(rows.len(), 2 * 3 * 6, "jet and chameleon x 3 motions x 6 methods");
     for r in rows {
         assert!(r["images_per_second"].as_f64().unwrap() > 0.0 && r["psnr_db"].as_f64().unwrap().is_finite(), "{r}");
         assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), 46, "60 Hz from 0.25 s to 1 s, both included");
     }
-    assert_eq!(equal["headline"].as_array().unwrap().len(), 3);
+    assert_eq!(equal["headline"].as_array().unwrap().len(), 6);
+    let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
+    assert_eq!(summary.len(), 6);
+    for scene in summary {
+        assert!(scene["time_ratio"].is_null() || scene["time_ratio"].as_f64().unwrap() > 0.0, "{scene}");
+        assert!(report.contains(scene["sentence"].as_str().unwrap()), "the report states each scene's answer");
+    }
     let quality = results["experiments"]["quality"].as_object().unwrap();
     assert_eq!(quality.len(), 60, "3 motions x 10 configurations x 2 sample ratios");
     for (name, q) in quality {

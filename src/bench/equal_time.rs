@@ -124,12 +124,20 @@ fn durations(s: &Setup) -> (f64, f64) {
 
 pub(super) fn ticks(s: &Setup) -> u64 {
     let (duration, _) = durations(s);
-    3 * (duration * DISPLAY_HZ) as u64
+    3 * scenes(s).len() as u64 * (duration * DISPLAY_HZ) as u64
+}
+
+/// The data sets whose close-up fills the view (the CT-like chameleon, the jet), else the first.
+fn scenes<'s>(s: &'s Setup) -> Vec<(&'s str, &'s crate::volume::Volume)> {
+    let chosen: Vec<_> = s.volumes.iter().filter(|(spec, _)| spec.starts_with("chameleon") || spec.starts_with("jet")).map(|(a, b)| (a.as_str(), b)).collect();
+    if chosen.is_empty() {
+        vec![s.first()]
+    } else {
+        chosen
+    }
 }
 
 pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
-    // The data set that fills the view best: the CT-like body, else the first.
-    let (spec, volume) = s.volumes.iter().find(|(spec, _)| spec.starts_with("chameleon")).map(|(a, b)| (a.as_str(), b)).unwrap_or_else(|| s.first());
     let (azimuth, elevation, _, fov) = Camera::default_orbit();
     // Close enough that the volume fills the image.
     let base = Camera::orbit(azimuth, elevation, 1.1, fov);
@@ -152,81 +160,115 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     ];
     let motions = [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.raycast.width, s.base.raycast.height);
+    let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {spec}, volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. {width}x{height} pixels; ratios in samples per pixel per iteration.\n"
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. {width}x{height} pixels; ratios in samples per pixel per iteration. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
+        names.join(", ")
     );
-    let mut csv_times = Csv::new(&["motion", "method", "image", "start_s", "gpu_ms"]);
-    let mut csv = Csv::new(&["motion", "method", "images_per_s", "mean_gpu_ms", "psnr_db", "min_psnr_db", "flip", "fringe_psnr_db"]);
+    let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
+    let mut csv = Csv::new(&["volume", "motion", "method", "images_per_s", "ms_per_image", "psnr_db", "min_psnr_db", "flip", "fringe_psnr_db"]);
     let mut json = Vec::new();
+    let mut summary = Vec::new();
     let mut headline = Vec::new();
-    let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
-    for (motion_name, motion) in motions {
-        let mut lanes = Vec::new();
-        for (label, settings) in &methods {
-            let renderer = match settings {
-                None => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)),
-                Some(settings) => Renderer::Frameless(Box::new(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?)),
-            };
-            lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default() });
-        }
-        let instants = (duration * DISPLAY_HZ).round() as usize;
-        let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
-        for j in 1..=instants {
-            let t = j as f64 / DISPLAY_HZ;
-            let reference = truth.render(&motion.camera_at(&base, j as u32, t))?.colour;
-            references.push_back(reference);
-            if references.len() > FRINGE_LAG + 1 {
-                references.pop_front();
+    for (spec, volume) in scenes(s) {
+        let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
+        for (motion_name, motion) in motions {
+            let mut lanes = Vec::new();
+            for (label, settings) in &methods {
+                let renderer = match settings {
+                    None => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)),
+                    Some(settings) => Renderer::Frameless(Box::new(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?)),
+                };
+                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default() });
             }
-            let scored = t >= settle;
-            let fringe = (scored && references.len() == FRINGE_LAG + 1).then(|| quality::fringe(&references[0], &references[FRINGE_LAG]));
-            let reference = &references[references.len() - 1];
-            // Nothing on screen yet counts as the background.
-            let [red, green, blue] = s.base.raycast.background.map(|c| c as f32);
-            let background = vec![[red, green, blue, 0.0]; reference.len()];
-            for lane in lanes.iter_mut() {
-                let on_screen = lane.advance_to(t, &motion, &base)?;
-                let image = lane.images.front().filter(|_| on_screen).map_or(background.as_slice(), |(_, image)| image.as_slice());
-                if !scored {
-                    continue;
+            let instants = (duration * DISPLAY_HZ).round() as usize;
+            let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
+            for j in 1..=instants {
+                let t = j as f64 / DISPLAY_HZ;
+                let reference = truth.render(&motion.camera_at(&base, j as u32, t))?.colour;
+                references.push_back(reference);
+                if references.len() > FRINGE_LAG + 1 {
+                    references.pop_front();
                 }
-                let (psnr, flip) = (quality::psnr(image, reference), quality::flip(image, reference, width, height));
-                if let Some(mask) = &fringe {
-                    lane.fringe.add(image, reference, mask);
+                let scored = t >= settle;
+                let fringe = (scored && references.len() == FRINGE_LAG + 1).then(|| quality::fringe(&references[0], &references[FRINGE_LAG]));
+                let reference = &references[references.len() - 1];
+                // Nothing on screen yet counts as the background.
+                let [red, green, blue] = s.base.raycast.background.map(|c| c as f32);
+                let background = vec![[red, green, blue, 0.0]; reference.len()];
+                for lane in lanes.iter_mut() {
+                    let on_screen = lane.advance_to(t, &motion, &base)?;
+                    let image = lane.images.front().filter(|_| on_screen).map_or(background.as_slice(), |(_, image)| image.as_slice());
+                    if !scored {
+                        continue;
+                    }
+                    let (psnr, flip) = (quality::psnr(image, reference), quality::flip(image, reference, width, height));
+                    if let Some(mask) = &fringe {
+                        lane.fringe.add(image, reference, mask);
+                    }
+                    lane.psnr.push(psnr);
+                    lane.flip.push(flip);
                 }
-                lane.psnr.push(psnr);
-                lane.flip.push(flip);
+                out.progress.tick();
             }
-            out.progress.tick();
-        }
-        let _ = writeln!(out.report, "| {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
-        let mut scores = Vec::new();
-        for lane in &lanes {
-            let gpu_ms: Vec<f64> = lane.timeline.starts.iter().zip(&lane.timeline.ends).map(|(a, b)| (b - a) * 1e3).collect();
-            for (k, (start, ms)) in lane.timeline.starts.iter().zip(&gpu_ms).enumerate() {
-                csv_times.row(&[motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{ms:.4}")]);
+            let _ = writeln!(out.report, "| {spec}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
+            let mut scores = Vec::new();
+            for lane in &lanes {
+                let gpu_ms: Vec<f64> = lane.timeline.starts.iter().zip(&lane.timeline.ends).map(|(a, b)| (b - a) * 1e3).collect();
+                for (k, (start, ms)) in lane.timeline.starts.iter().zip(&gpu_ms).enumerate() {
+                    csv_times.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{ms:.4}")]);
+                }
+                let per_second = lane.timeline.ends.iter().filter(|&&end| end <= duration).count() as f64 / duration;
+                let gpu = Summary::of(&gpu_ms);
+                let pooled = quality::psnr_of_mse(lane.psnr.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / lane.psnr.len().max(1) as f64);
+                let p = Summary::of(&lane.psnr);
+                let f = Summary::of(&lane.flip);
+                let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
+                csv.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
+                let settings = methods.iter().find(|(label, _)| *label == lane.label).and_then(|(_, s)| s.as_ref());
+                json.push(serde_json::json!({
+                    "volume": spec,
+                    "motion": motion_name,
+                    "method": if settings.is_some() { "frameless" } else { "framed" },
+                    "label": lane.label,
+                    "filter": settings.map(|s| s.reconstruction.name()),
+                    "distribution": settings.map(|s| s.distribution.name()),
+                    "ratio": settings.map(|s| s.ratio),
+                    "leaves": settings.map(|s| s.leaves),
+                    "ms_per_image": gpu.mean,
+                    "gpu_ms": gpu,
+                    "images_per_second": per_second,
+                    "psnr_db": pooled,
+                    "min_psnr_db": p.min,
+                    "flip": f.mean,
+                    "fringe_psnr_db": lane.fringe.psnr(),
+                    "psnr_series_db": lane.psnr,
+                }));
+                scores.push((lane.label.clone(), pooled, gpu.mean));
             }
-            let per_second = lane.timeline.ends.iter().filter(|&&end| end <= duration).count() as f64 / duration;
-            let gpu = Summary::of(&gpu_ms);
-            let pooled = quality::psnr_of_mse(lane.psnr.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / lane.psnr.len().max(1) as f64);
-            let p = Summary::of(&lane.psnr);
-            let f = Summary::of(&lane.flip);
-            let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
-            csv.row(&[motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
-            json.push(serde_json::json!({"motion": motion_name, "method": lane.label, "images_per_second": per_second, "gpu_ms": gpu, "psnr_db": pooled, "min_psnr_db": p.min, "flip": f.mean, "fringe_psnr_db": lane.fringe.psnr(), "psnr_series_db": lane.psnr}));
-            scores.push((lane.label.clone(), pooled));
-        }
-        let _ = writeln!(out.report);
-        // The headline: the best frameless method against framed rendering, in this motion.
-        if let (Some(framed), Some(best)) = (scores.first(), scores[1..].iter().max_by(|a, b| a.1.total_cmp(&b.1))) {
-            headline.push(serde_json::json!({
-                "what": format!("Equal GPU time, {spec} filling the view, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against framed rendering"),
-                "figure": format!("{}: {:.1} dB against {:.1} dB ({:+.1} dB)", best.0, best.1, framed.1, best.1 - framed.1),
-            }));
+            // The answer for this scene: the time ratio, and the best frameless method's error.
+            if let (Some(framed), Some(best)) = (scores.first(), scores[1..].iter().max_by(|a, b| a.1.total_cmp(&b.1))) {
+                let reaching = scores[1..].iter().filter(|m| m.1 >= framed.1).min_by(|a, b| a.2.total_cmp(&b.2));
+                let time_ratio = reaching.map(|m| framed.2 / m.2);
+                let sentence = match reaching {
+                    Some(m) => format!("On {spec}, {motion_name}, frameless rendering ({}) reaches framed rendering's error at {:.2} times less GPU time per displayed image.", m.0, framed.2 / m.2),
+                    None => format!(
+                        "On {spec}, {motion_name}, no frameless method reaches framed rendering's error: the best, {}, shows {:.1} dB against {:.1} dB, at {:.2} ms an image against {:.2} ms.",
+                        best.0, best.1, framed.1, best.2, framed.2
+                    ),
+                };
+                let _ = writeln!(out.report, "\n{sentence}\n");
+                summary.push(serde_json::json!({"volume": spec, "motion": motion_name, "time_ratio": time_ratio, "sentence": sentence}));
+                headline.push(serde_json::json!({
+                    "what": format!("Equal GPU time, {spec} filling the view, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against framed rendering"),
+                    "figure": format!("{}: {:.1} dB against {:.1} dB ({:+.1} dB); time ratio {}", best.0, best.1, framed.1, best.1 - framed.1, time_ratio.map_or("none (not reached)".into(), |r| format!("{r:.2}"))),
+                }));
+            }
         }
     }
     out.json("equal_time", serde_json::json!({"rows": json, "headline": headline, "display_hz": DISPLAY_HZ, "duration_s": duration, "scored_from_s": settle}));
+    out.json("equal_time_summary", serde_json::Value::Array(summary));
     out.write_csv("equal_time_times.csv", csv_times)?;
     out.write_csv("equal_time.csv", csv)
 }
