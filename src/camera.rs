@@ -181,6 +181,12 @@ impl Motion {
         matches!(self, Motion::RotateRate(..) | Motion::ShiftRate(..) | Motion::Jump(..))
     }
 
+    /// The camera at `iteration` of a per-iteration path (a world-time path stands at its
+    /// start: use `camera_at`).
+    pub fn camera(&self, base: &Camera, iteration: u32) -> Camera {
+        self.camera_at(base, iteration, 0.0)
+    }
+
     /// The camera at `iteration`, `seconds` into the run: a per-iteration path reads the
     /// iteration, a world-time path the seconds (in experiments and `run`, the GPU time the
     /// renderer has spent so far).
@@ -190,41 +196,26 @@ impl Motion {
             let delta = basis.right * dx + basis.up * dy;
             Camera { eye: base.eye + delta, target: base.target + delta, ..*base }
         };
+        let rotated = |degrees: f64, axis: DVec3| {
+            let rotation = glam::DQuat::from_axis_angle(axis, degrees.to_radians());
+            Camera { eye: base.target + rotation * (base.eye - base.target), ..*base }
+        };
+        let i = iteration as f64;
         match *self {
-            Motion::RotateRate(rate, axis) => {
-                let rotation = glam::DQuat::from_axis_angle(axis, (rate * seconds).to_radians());
-                Camera { eye: base.target + rotation * (base.eye - base.target), ..*base }
-            }
+            Motion::Static => *base,
+            Motion::Rotate(degrees, axis) => rotated(degrees * i, axis),
+            Motion::RotateRate(rate, axis) => rotated(rate * seconds, axis),
+            Motion::Shift(dx, dy) => shifted(dx * i, dy * i),
             Motion::ShiftRate(dx, dy) => shifted(dx * seconds, dy * seconds),
-            Motion::Jump(dx, dy, at) => {
-                if seconds >= at {
+            Motion::SuddenShift(dx, dy, at) => {
+                if iteration >= at {
                     shifted(dx, dy)
                 } else {
                     *base
                 }
             }
-            _ => self.camera(base, iteration),
-        }
-    }
-
-    /// The camera at `iteration` of a per-iteration path (a world-time path stands at its
-    /// start: use `camera_at`).
-    pub fn camera(&self, base: &Camera, iteration: u32) -> Camera {
-        let basis = base.basis();
-        let shifted = |dx: f64, dy: f64| {
-            let delta = basis.right * dx + basis.up * dy;
-            Camera { eye: base.eye + delta, target: base.target + delta, ..*base }
-        };
-        let i = iteration as f64;
-        match *self {
-            Motion::Static => *base,
-            Motion::Rotate(degrees, axis) => {
-                let rotation = glam::DQuat::from_axis_angle(axis, (degrees * i).to_radians());
-                Camera { eye: base.target + rotation * (base.eye - base.target), ..*base }
-            }
-            Motion::Shift(dx, dy) => shifted(dx * i, dy * i),
-            Motion::SuddenShift(dx, dy, at) => {
-                if iteration >= at {
+            Motion::Jump(dx, dy, at) => {
+                if seconds >= at {
                     shifted(dx, dy)
                 } else {
                     *base
@@ -235,7 +226,6 @@ impl Motion {
                 shifted(dx * t, dy * t)
             }
             Motion::Zoom(factor) => Camera { eye: base.target + (base.eye - base.target) * factor.powf(i), ..*base },
-            Motion::RotateRate(..) | Motion::ShiftRate(..) | Motion::Jump(..) => self.camera_at(base, iteration, 0.0),
             Motion::Sway(dx, dy, period) => {
                 // A triangle wave through 0 at iteration 0: 0 -> 1 -> -1 -> 0 per period.
                 let phase = (iteration % period) as f64 / period as f64;
