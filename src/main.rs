@@ -224,7 +224,7 @@ fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let ctx = open_context()?;
     scene.volume.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
-    let volume = scene.volume.load()?;
+    let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
     }
@@ -439,7 +439,7 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
     }
     let scene = scene_of(&args.scene, &args.settings)?;
     let tf = TransferFunction::from_spec(&scene.tf)?;
-    let volume = scene.volume.load()?;
+    let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
     }

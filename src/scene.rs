@@ -64,6 +64,8 @@ pub struct ResolvedScene {
     pub settings: FramelessSettings,
     pub iterations: u32,
     pub every: u32,
+    /// Whether the loaded volume is turned by its file's stated orientation.
+    pub orientation: crate::settings::Orientation,
 }
 
 impl Scene {
@@ -75,7 +77,15 @@ impl Scene {
         let (gauss_radius, gauss_sigma, age_k, dayal_weighting, dayal_tube) = Filter::DEFAULT_PARAMETERS;
         let c = Camera::default_orbit();
         Scene {
-            volume: VolumeSection { spec: Some("bucky".into()), dims: None, dtype: None, endian: Some(crate::settings::Endian::Little), spacing: None, tf: Some("bone".into()) },
+            volume: VolumeSection {
+                spec: Some("bucky".into()),
+                dims: None,
+                dtype: None,
+                endian: Some(crate::settings::Endian::Little),
+                spacing: None,
+                tf: Some("bone".into()),
+                orientation: Some(crate::settings::Orientation::Anatomical),
+            },
             image: ImageSection { width: Some(r.width), height: Some(r.height), background: Some(Vec3(r.background)) },
             camera: CameraSection { azimuth: Some(c.0), elevation: Some(c.1), distance: Some(c.2), fov: Some(c.3), eye: None, target: None, up: Some(Vec3([0.0, 1.0, 0.0])), motion: Some(Motion::Static) },
             raycast: RaycastSection {
@@ -265,6 +275,7 @@ impl Scene {
             return Err(bad("run.iterations", "at least 1"));
         }
         let tf = v.tf.clone().unwrap_or_else(|| need("volume.tf"));
-        Ok(ResolvedScene { volume, tf, camera, motion, settings, iterations, every: full.run.every.unwrap_or_else(|| need("run.every")) })
+        let orientation = v.orientation.unwrap_or_else(|| need("volume.orientation"));
+        Ok(ResolvedScene { volume, tf, camera, motion, settings, iterations, every: full.run.every.unwrap_or_else(|| need("run.every")), orientation })
     }
 }

@@ -169,6 +169,17 @@ choice! {
 }
 
 choice! {
+    /// Whether a file's stated patient orientation is honoured.
+    Orientation ("orientation") {
+        /// Turn the volume so that the default camera shows a head upright from the front
+        /// (superior up), as ParaView and 3D Slicer do (NIfTI sform/qform, NRRD space).
+        Anatomical = "anatomical",
+        /// The voxel axes as stored: x right, y up, z toward the default camera.
+        AsStored = "as-stored",
+    }
+}
+
+choice! {
     /// Where the ray-marching kernels read the volume from.
     VolumeMemory ("volume memory") {
         /// A storage buffer on a CPU device where the volume fits one (eight buffer loads cost
@@ -318,6 +329,10 @@ pub struct VolumeSection {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tf: Option<String>,
+    /// Whether a medical file's stated orientation turns the volume.
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<Orientation>,
 }
 
 /// `[image]`: the picture.
@@ -606,6 +621,7 @@ mod tests {
         check(Endian::ALL);
         check(RawType::ALL);
         check(VolumeMemory::ALL);
+        check(Orientation::ALL);
     }
 
     #[test]

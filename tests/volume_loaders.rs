@@ -99,7 +99,24 @@ fn nifti_scaling_four_dimensional_and_truncated_files() {
     // A negative size is refused by name, not read as 4 billion voxels.
     let negative = edited_anatomical(&dir, "negative.nii", |b| b[42..44].copy_from_slice(&(-41i16).to_be_bytes())); // dim[1]
     let error = load_file(&negative, None).unwrap_err().to_string();
-    assert!(error.contains("dim[1] = -41"), "{error}");
+    assert!(error.contains("dim[1]") && error.contains("-41 is negative"), "{error}");
+    // Every field the standard constrains is checked and named, not read as something else.
+    for (name, edit, field) in [
+        ("sizeof_hdr.nii", (0usize, 350i32.to_be_bytes().to_vec()), "sizeof_hdr"),
+        ("pair.nii", (344, b"ni1\0".to_vec()), "magic"),
+        ("magic.nii", (344, b"abc\0".to_vec()), "magic"),
+        ("zero_dim.nii", (44, 0i16.to_be_bytes().to_vec()), "dim[2]"),
+        ("bitpix.nii", (72, 8i16.to_be_bytes().to_vec()), "bitpix"),
+        ("pixdim.nii", (80, (-2.0f32).to_be_bytes().to_vec()), "pixdim[1]"),
+        ("nan_pixdim.nii", (84, f32::NAN.to_be_bytes().to_vec()), "pixdim[2]"),
+        ("offset.nii", (108, 100.0f32.to_be_bytes().to_vec()), "vox_offset"),
+        ("qform.nii", (252, 9i16.to_be_bytes().to_vec()), "qform_code"),
+        ("sform.nii", (254, (-1i16).to_be_bytes().to_vec()), "sform_code"),
+    ] {
+        let file = edited_anatomical(&dir, name, |b| b[edit.0..edit.0 + edit.1.len()].copy_from_slice(&edit.1));
+        let error = load_file(&file, None).unwrap_err().to_string();
+        assert!(error.contains(&format!("field {field}")), "{name}: '{error}' does not name {field}");
+    }
 
     let garbage = dir.write("garbage.nii", &[7u8; 400]);
     assert!(load_file(&garbage, None).is_err());
@@ -183,6 +200,13 @@ fn nrrd_raw_gzip_detached_and_malformed() {
         ("bad_sizes.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 x 2\n\n", "sizes"),
         ("bad_line.nrrd", "NRRD0004\nthis line has no colon\n\n", "malformed"),
         ("bad_encoding.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: bzip2\n\n", "encoding"),
+        ("no_dimension.nrrd", "NRRD0004\ntype: uchar\nsizes: 4 3 2\nencoding: raw\n\n", "'dimension'"),
+        ("no_sizes.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nencoding: raw\n\n", "'sizes'"),
+        ("no_encoding.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\n\n", "'encoding'"),
+        ("no_endian.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n\n", "'endian'"),
+        ("twice.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n\n", "given twice"),
+        ("count.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3\nencoding: raw\n\n", "'sizes'"),
+        ("spacings.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nspacings: 1 2\nencoding: raw\n\n", "'spacings'"),
         ("short.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 9\nencoding: raw\n\n", "truncated"),
         // 2^96 voxels: the count overflows 64 bits and is refused, not wrapped.
         ("huge.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4294967295 4294967295 4294967295\nencoding: raw\n\n", "address"),
@@ -206,4 +230,43 @@ fn procedural_specs_parse_and_scale() {
     let bucky = VolumeSpec::parse("bucky", None).unwrap().load().unwrap();
     assert_eq!(bucky.dims, [32, 32, 32]);
     assert!(bucky.value_range.1 > 0.5, "the cage is dense");
+}
+
+/// The real volumes turned anatomically (x left, y superior, z anterior) from the orientation
+/// their files state, and a NRRD in LPS; as stored when asked.
+#[test]
+fn stated_orientations_turn_the_volume_head_up_from_the_front() {
+    use frameless::volume::orientation::Orientation;
+    let value = |v: &frameless::volume::Volume, x: u32, y: u32, z: u32| v.data.value(v.index(x, y, z));
+    // ch2 (MNI, sform identity: x right, y anterior, z superior): x flips, y and z swap.
+    let ch2 = load(&common::data_file("ch2.nii.gz"));
+    assert_eq!(ch2.dims, [181, 217, 181], "as stored");
+    let turned = ch2.clone().oriented(Orientation::Anatomical);
+    assert_eq!(turned.dims, [181, 181, 217]);
+    for (x, y, z) in [(0, 0, 0), (10, 100, 50), (180, 180, 216), (90, 150, 120)] {
+        assert_eq!(value(&turned, x, y, z), value(&ch2, 180 - x, z, y), "ch2 at ({x}, {y}, {z})");
+    }
+    assert_eq!(ch2.clone().oriented(Orientation::AsStored).dims, ch2.dims);
+    // Superior is up: above the top of the skull the MNI box holds only air, while its lowest
+    // rows cut through the neck.
+    let bright_in_row = |v: &frameless::volume::Volume, y: u32| (0..v.dims[0]).any(|x| (0..v.dims[2]).any(|z| value(v, x, y, z) > 0.3));
+    assert!(!bright_in_row(&turned, turned.dims[1] - 1), "the top row is air above the head");
+    assert!(bright_in_row(&turned, 0), "the bottom row cuts the neck");
+    // KmeansTest (sform columns -x, z, y: already left, superior, anterior): unchanged.
+    let kmeans = load(&common::data_file("KmeansTest_T1UCharRaw.nii.gz"));
+    let same = kmeans.clone().oriented(Orientation::Anatomical);
+    assert_eq!((same.dims, &same.data), (kmeans.dims, &kmeans.data));
+    // anatomical.nii (sform diag(-2, 2, 2): left, anterior, superior): y and z swap.
+    let anatomical = load(&common::data_file("anatomical.nii"));
+    let turned = anatomical.clone().oriented(Orientation::Anatomical);
+    assert_eq!(turned.dims, [33, 25, 41]);
+    assert_eq!(value(&turned, 3, 20, 7), value(&anatomical, 3, 7, 20));
+    // A NRRD in LPS with unit directions: left stays, posterior becomes anterior (flipped).
+    let dir = TempDir::new("orientation");
+    let voxels: Vec<u8> = (0..24).collect();
+    let header = "NRRD0005\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nspace: left-posterior-superior\nspace directions: (1,0,0) (0,1,0) (0,0,1)\nencoding: raw\n\n";
+    let lps = load(&dir.write("lps.nrrd", &nrrd(header, &voxels)));
+    let turned = lps.clone().oriented(Orientation::Anatomical);
+    assert_eq!(turned.dims, [4, 2, 3]);
+    assert_eq!(value(&turned, 1, 1, 0), value(&lps, 1, 2, 1), "output (x, y, z) is stored (x, 2 - z, y)");
 }

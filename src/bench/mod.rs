@@ -215,7 +215,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     for spec in &options.volumes {
         let parsed = VolumeSpec::parse(spec, None)?;
         parsed.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
-        volumes.push((spec.clone(), parsed.load()?));
+        volumes.push((spec.clone(), parsed.load()?.oriented(crate::settings::Orientation::Anatomical)));
     }
     if volumes.is_empty() {
         return Err(Error::Settings("no volume to measure".into()));

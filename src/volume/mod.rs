@@ -3,6 +3,7 @@
 
 mod nifti;
 mod nrrd;
+pub mod orientation;
 mod procedural;
 mod raw;
 
@@ -106,6 +107,8 @@ pub struct Volume {
     pub source_range: (f64, f64),
     /// Things the loader fixed and the user should know (NaN voxels, 4-D files).
     pub warnings: Vec<String>,
+    /// The patient directions of the voxel axes, where the file states them (`orientation`).
+    pub directions: Option<orientation::Directions>,
 }
 
 impl Volume {
@@ -133,6 +136,7 @@ impl Volume {
             value_range: (lo, hi),
             source_range: (source_of(lo), source_of(hi)),
             warnings: Vec::new(),
+            directions: None,
         })
     }
 

@@ -4,7 +4,7 @@ use std::io::Read;
 use std::path::Path;
 
 use super::raw::{decode, DataType, Endian};
-use super::{Volume, VolumeError};
+use super::{orientation, Volume, VolumeError};
 
 fn data_type(text: &str) -> Option<DataType> {
     Some(match text {
@@ -20,8 +20,8 @@ fn data_type(text: &str) -> Option<DataType> {
     })
 }
 
-/// Spacing from `space directions: (a,b,c) (d,e,f) (g,h,i)`: the length of each vector.
-fn spacing_from_directions(text: &str) -> Option<Vec<f64>> {
+/// The vectors of `space directions: (a,b,c) (d,e,f) (g,h,i)` (an axis of `none` skipped).
+fn direction_vectors(text: &str) -> Option<Vec<Vec<f64>>> {
     let mut out = Vec::new();
     for vector in text.split(')').map(str::trim).filter(|s| !s.is_empty()) {
         let inner = vector.trim_start_matches('(');
@@ -29,8 +29,7 @@ fn spacing_from_directions(text: &str) -> Option<Vec<f64>> {
             continue;
         }
         let components: Option<Vec<f64>> = inner.split(',').map(|c| c.trim().parse::<f64>().ok()).collect();
-        let c = components?;
-        out.push(c.iter().map(|x| x * x).sum::<f64>().sqrt());
+        out.push(components?);
     }
     Some(out)
 }
@@ -52,13 +51,18 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
         None => return Err(VolumeError::format(path, "NRRD header has no blank line before the data")),
     };
     let header = String::from_utf8_lossy(&bytes[..header_end]);
+    let bad = |field: &str, problem: String| VolumeError::format(path, format!("NRRD field '{field}': {problem}"));
     let mut dtype = None;
     let mut sizes: Vec<u32> = Vec::new();
-    let mut dimension = 0usize;
-    let mut encoding = String::from("raw");
-    let mut endian = Endian::Little;
+    let mut dimension: Option<usize> = None;
+    let mut encoding: Option<String> = None;
+    let mut endian: Option<Endian> = None;
     let mut spacing: Option<Vec<f64>> = None;
+    let mut spacings_given = 0usize;
     let mut data_file: Option<String> = None;
+    let mut seen: Vec<String> = Vec::new();
+    let mut space: Option<String> = None;
+    let mut directions: Option<Vec<Vec<f64>>> = None;
     for line in header.lines().skip(1) {
         let line = line.trim_end_matches('\r');
         if line.starts_with('#') || line.trim().is_empty() || line.contains(":=") {
@@ -68,13 +72,17 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
             return Err(VolumeError::format(path, format!("malformed NRRD header line '{line}'")));
         };
         let value = value.trim();
+        // The format allows each field once.
+        let field = key.trim().to_string();
+        if seen.contains(&field) {
+            return Err(bad(&field, "given twice".into()));
+        }
+        seen.push(field);
         match key.trim() {
             "type" => {
                 dtype = Some(data_type(value).ok_or_else(|| VolumeError::format(path, format!("unsupported NRRD type '{value}'")))?)
             }
-            "dimension" => {
-                dimension = value.parse().map_err(|_| VolumeError::format(path, format!("bad NRRD dimension '{value}'")))?
-            }
+            "dimension" => dimension = Some(value.parse().ok().filter(|&d: &usize| d >= 1).ok_or_else(|| bad("dimension", format!("'{value}' is not a positive integer")))?),
             "sizes" => {
                 sizes = value
                     .split_whitespace()
@@ -82,19 +90,40 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
                     .collect::<Option<Vec<u32>>>()
                     .ok_or_else(|| VolumeError::format(path, format!("bad NRRD sizes '{value}'")))?
             }
-            "encoding" => encoding = value.to_string(),
-            "endian" => {
-                endian = value.parse::<Endian>().map_err(|_| VolumeError::format(path, format!("bad NRRD endian '{value}'")))?
-            }
+            "encoding" => encoding = Some(value.to_string()),
+            "endian" => endian = Some(value.parse::<Endian>().map_err(|_| bad("endian", format!("'{value}': little or big")))?),
             "spacings" => {
+                spacings_given = value.split_whitespace().count();
                 spacing = Some(value.split_whitespace().filter_map(|s| s.parse::<f64>().ok()).filter(|s| s.is_finite()).collect())
             }
-            "space directions" => spacing = spacing_from_directions(value),
+            "space directions" => {
+                let vectors = direction_vectors(value).ok_or_else(|| bad("space directions", format!("'{value}': vectors (x,y,z) or none")))?;
+                spacing = Some(vectors.iter().map(|c| c.iter().map(|x| x * x).sum::<f64>().sqrt()).collect());
+                directions = Some(vectors);
+            }
+            "space" => space = Some(value.to_string()),
             "data file" | "datafile" => data_file = Some(value.to_string()),
             _ => {}
         }
     }
     let dtype = dtype.ok_or_else(|| VolumeError::format(path, "NRRD header has no type field"))?;
+    // The fields the format requires, and their agreement with each other.
+    let dimension = dimension.ok_or_else(|| bad("dimension", "missing (a NRRD header must give it)".into()))?;
+    if sizes.is_empty() {
+        return Err(bad("sizes", "missing (a NRRD header must give it)".into()));
+    }
+    if sizes.len() != dimension {
+        return Err(bad("sizes", format!("{} sizes for dimension {dimension}", sizes.len())));
+    }
+    if spacings_given != 0 && spacings_given != dimension {
+        return Err(bad("spacings", format!("{spacings_given} spacings for dimension {dimension}")));
+    }
+    let encoding = encoding.ok_or_else(|| bad("encoding", "missing (a NRRD header must give it: raw or gzip)".into()))?;
+    let endian = match endian {
+        Some(e) => e,
+        None if dtype.bytes() == 1 => Endian::Little,
+        None => return Err(bad("endian", format!("missing: a {}-byte type needs it", dtype.bytes()))),
+    };
     // A leading axis of size 1 (a scalar channel) is allowed.
     if dimension == 4 && sizes.first() == Some(&1) {
         sizes.remove(0);
@@ -133,7 +162,13 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
         other => return Err(VolumeError::format(path, format!("unsupported NRRD encoding '{other}': use raw or gzip"))),
     };
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
+    let mut volume = decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
         .map_err(|e| VolumeError::format(path, e.to_string()))?
-        .into_volume(&name, dims, spacing)
+        .into_volume(&name, dims, spacing)?;
+    // The stated orientation: `space` and three 3-vectors of `space directions`.
+    if let (Some(space), Some(vectors)) = (&space, &directions) {
+        let vectors: Option<Vec<[f64; 3]>> = vectors.iter().map(|v| <[f64; 3]>::try_from(v.as_slice()).ok()).collect();
+        volume.directions = vectors.and_then(|v| orientation::from_nrrd(space, &v));
+    }
+    Ok(volume)
 }
