@@ -21,6 +21,7 @@ SECTIONS = [
     ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time (issue: equal time)."),
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
+    ("workgroups-16", "Workgroup sizes at 16 lanes", "docs/workgroups-16-lanes", "The sampling kernel's workgroup sizes at lavapipe's 16-lane width (`LP_NATIVE_VECTOR_WIDTH=512`), bucky at the thesis' size."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
     ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
     ("bench-framed", "Framed rendering, `cargo bench`", "docs/bench/framed", "The framed ray caster per volume, image size and effect."),
@@ -107,6 +108,13 @@ def headline():
         if all(k in by for k in ["coherent", "tiles", "random"]):
             ms = lambda k: by[k]["stage_ms"]["sample"]["min"]
             rows.append(("Sampling time, random / coherent distribution, bucky at 8 lanes, by the minima (thesis: 1.62)", f"{ms('random') / ms('coherent'):.2f}x (SIMD utilisation {by['random']['simd_utilisation']:.3f} against {by['coherent']['simd_utilisation']:.3f})", link("thesis-distributions")))
+    sweep = experiments("docs/subgroups")
+    if sweep and "subgroups" in sweep:
+        by = {(r["volume"], r["subgroup_size"], r["distribution"]): r["sample_ms"]["mean"] for r in sweep["subgroups"]["rows"]}
+        widths = sorted({k[1] for k in by})
+        volumes = list(dict.fromkeys(r["volume"] for r in sweep["subgroups"]["rows"]))
+        per_volume = [f"{v} " + "/".join(f"{by[(v, n, 'random')] / by[(v, n, 'coherent')]:.2f}" for n in widths) for v in volumes]
+        rows.append((f"Sampling time random / coherent at {'/'.join(map(str, widths))} lanes, the widths lavapipe delivers (thesis at 32 lanes: bucky 1.62, jet 5.65, chameleon 1.52)", ", ".join(per_volume), link("subgroups")))
     filters = experiments("docs/thesis/filters")
     if filters:
         by = {c["configuration"]: c for c in filters["filters"]}
@@ -119,9 +127,13 @@ def headline():
             ratio = r["vtk_ms"] / r["frameless_ms"]
             rows.append((f"Framed ray casting against VTK's {r['mapper']} (same volume, transfer function, camera, sample distance), {r['case']}, ms per frame (median)", f"frameless {r['frameless_ms']:.0f} ms, VTK {r['vtk_ms']:.0f} ms: frameless {ratio:.2f}x as fast ({'faster' if ratio > 1 else 'slower'})", link("peer-vtk")))
     equal = experiments("docs/equal-time")
-    if equal and "equal_time" in equal:
-        for r in equal["equal_time"].get("headline", []):
-            rows.append((r["what"], r["figure"], link("equal-time")))
+    if equal and "equal_time_summary" in equal:
+        scenes = {}
+        for r in equal["equal_time_summary"]:
+            ratio = r["time_ratio"]
+            scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x" if ratio is not None else f"{r['motion']} not reached")
+        for volume, cells in scenes.items():
+            rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for framed rendering's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
     return rows
 
 
