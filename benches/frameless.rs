@@ -150,6 +150,31 @@ fn main() -> anyhow::Result<()> {
             println!("| {name} | {} | {} |", filter.name(), frameless::bench::filter_cells(&pair[0], &pair[1], cell));
         }
     }
+    println!("\n### The sampler's cost per step against the ray caster's, static, the default camera\n");
+    println!("GPU time per ray-marching step: the coherent `sample` kernel at one sample per pixel (steps counted by its SIMD counter over the measured iterations) against the framed `raycast` kernel (steps from its ray records), the same volume, camera and image, one after the other. Goal of the equal-time issue: within 1.15x.\n");
+    println!("| data set | sample, ns per step | raycast, ns per step | sample / raycast | steps per sample | steps per ray |");
+    println!("|---|---|---|---|---|---|");
+    for (name, volume, tf) in &sets {
+        let settings = FramelessSettings { ratio: 1.0, coherence: true, ..base.clone() };
+        let m = bench.measure_one(volume, tf, settings.clone(), Motion::Static)?;
+        let steps = m.coherence.map_or(0, |c| c.lane_steps);
+        let sample_ns = m.stage("sample").mean * m.stage("sample").runs as f64 * 1e6 / steps.max(1) as f64;
+        let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.raycast.clone(), settings.variant)?;
+        let (azimuth, elevation, distance, fov) = frameless::camera::Camera::default_orbit();
+        let camera = frameless::camera::Camera::orbit(azimuth, elevation, distance, fov);
+        let mut times = Vec::new();
+        let mut ray_steps = 0;
+        for i in 0..bench.warmup.min(3) + bench.iterations {
+            let frame = framed.render(&camera)?;
+            if i >= bench.warmup.min(3) {
+                times.push(frame.times.ms("raycast"));
+                ray_steps = frame.samples();
+            }
+        }
+        let raycast_ns = Summary::of(&times).mean * 1e6 / ray_steps.max(1) as f64;
+        let samples = settings.samples_per_iteration() as f64 * m.stage("sample").runs as f64;
+        println!("| {name} | {sample_ns:.1} | {raycast_ns:.1} | {:.2} | {:.1} | {:.1} |", sample_ns / raycast_ns, steps as f64 / samples, ray_steps as f64 / (width * height) as f64);
+    }
     let messages = bench.ctx.validation_messages();
     if !messages.is_empty() {
         anyhow::bail!("validation reported {} message(s)", messages.len());

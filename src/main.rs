@@ -276,6 +276,9 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "nan_pixels": nan_pixels,
             "hit_pixels": frame.hit_pixels(),
             "samples": frame.samples(),
+            // The ray caster's cost per step (warm median with --repeat), to hold the sampler's against.
+            "rays": frame.width as u64 * frame.height as u64,
+            "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
             "validation_messages": validation.len(),
             "out": args.out.display().to_string(),
         });
@@ -310,8 +313,13 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let iterations = scene.iterations;
     let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
     let mut report = Report::new(&args.out, Progress::new(style, "frameless run", iterations as u64))?;
+    let count = scene.settings.coherence;
     let mut header = vec!["iteration".to_string()];
     header.extend(stages.iter().map(|s| format!("{s}_ms")));
+    if count {
+        header.extend(["rays".to_string(), "steps".to_string()]);
+    }
+    let (mut rays, mut steps) = (Vec::new(), Vec::new());
     let mut csv = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
     let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
     let mut timeline = Vec::new();
@@ -324,6 +332,14 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
         let mut fields = vec![i.to_string()];
         fields.extend(row.iter().map(|v| format!("{v:.4}")));
+        if let Some(c) = renderer.coherence()? {
+            let samples = renderer.settings().samples_per_iteration();
+            fields.extend([samples.to_string(), c.lane_steps.to_string()]);
+            if i > 0 {
+                rays.push(samples as f64);
+                steps.push(c.lane_steps as f64);
+            }
+        }
         csv.row(&fields);
         // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
         if i > 0 {
@@ -373,6 +389,13 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "frames": frames,
         "validation_messages": ctx.validation_messages().len(),
     });
+    let mut summary = summary;
+    if count {
+        let sample_ms: f64 = per_stage[0].iter().sum();
+        summary["rays"] = serde_json::to_value(Summary::of(&rays))?;
+        summary["steps"] = serde_json::to_value(Summary::of(&steps))?;
+        summary["sample_ns_per_step"] = serde_json::json!(sample_ms * 1e6 / steps.iter().sum::<f64>().max(1.0));
+    }
     report.write("summary.json", &serde_json::to_string_pretty(&summary)?)?;
     report.finish(None)?;
     if args.json {

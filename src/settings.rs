@@ -487,6 +487,11 @@ pub struct SamplerSection {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub half_colour: Option<bool>,
+    /// Count the sampler's ray-marching steps (and its SIMD utilisation) each iteration:
+    /// `frameless run` reports rays, steps and nanoseconds per step (compiled in only then).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub count_steps: Option<bool>,
     /// Lanes per subgroup of the sampling kernel where the device lets kernels choose
     /// (`frameless info` shows the range); 0: the device's choice.
     #[arg(long)]

@@ -130,6 +130,14 @@ fn run_writes_frames_stage_times_and_a_summary() {
         let decoder = png::Decoder::new(std::fs::File::open(out.join(frame)).unwrap());
         assert_eq!(decoder.read_info().unwrap().info().width, 48);
     }
+    // --count-steps reports rays and ray-marching steps per iteration, and ns per step.
+    let (ok, stdout, stderr) = frameless(&["run", "--count-steps", "--iterations", "3", "--width", "32", "--height", "32", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(summary["rays"]["mean"], 768.0, "0.75 of 32x32");
+    assert!(summary["steps"]["mean"].as_f64().unwrap() > 0.0 && summary["sample_ns_per_step"].as_f64().unwrap() > 0.0, "{summary}");
+    let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",rays,steps"));
     // Random sampling dispatches no tree stage.
     let (ok, stdout, stderr) = frameless(&["run", "--distribution", "random", "--iterations", "2", "--width", "32", "--height", "32", "--out", out.to_str().unwrap(), "--json"]);
     assert!(ok, "{stderr}");
