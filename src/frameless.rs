@@ -68,6 +68,9 @@ pub struct FramelessSettings {
     /// Subgroups of the sampling kernel this many lanes wide (needs subgroup size control);
     /// the device's choice if `None`.
     pub subgroup_size: Option<u32>,
+    /// GPU time an iteration should take, ms (a `budget::SampleBudget` sets the sample count;
+    /// `ratio` is its start); 0: the ratio's count every iteration.
+    pub budget_ms: f64,
     pub seed: u32,
 }
 
@@ -94,6 +97,7 @@ impl Default for FramelessSettings {
             workgroup: 64,
             half_colour: false,
             subgroup_size: None,
+            budget_ms: 0.0,
             seed: 0,
         }
     }
@@ -134,6 +138,9 @@ impl FramelessSettings {
         }
         if !(1..=65536).contains(&self.leaves) {
             return bad("sampler.leaves", format!("{} leaves: use 1 ..= 65536", self.leaves));
+        }
+        if !(self.budget_ms.is_finite() && (0.0..=1e6).contains(&self.budget_ms)) {
+            return bad("sampler.budget_ms", format!("time budget {} ms: use 0 (off) ..= 1e6", self.budget_ms));
         }
         if !(self.temporal.is_finite() && (0.0..=1e6).contains(&self.temporal)) {
             return bad("sampler.temporal", format!("temporal weight {}: use 0 (off) ..= 1e6", self.temporal));
@@ -211,6 +218,8 @@ pub struct FramelessRenderer {
     iteration: u32,
     /// Iteration of the last camera change, and the camera since then.
     epoch: u32,
+    /// Samples of the next iteration: the settings' ratio, or what a time budget set.
+    samples: u32,
     camera: Option<Camera>,
 }
 
@@ -242,6 +251,7 @@ impl FramelessRenderer {
             inputs,
             iteration: 0,
             epoch: 0,
+            samples: 0,
             camera: None,
         })
     }
@@ -255,7 +265,7 @@ impl FramelessRenderer {
         }
         let s = &self.settings;
         let iteration = self.iteration;
-        let samples = s.samples_per_iteration();
+        let samples = if self.samples > 0 { self.samples } else { s.samples_per_iteration() };
         let width = s.raycast.width;
         let frame = FilterFrame { iteration, epoch: self.epoch, background: s.raycast.background.map(|c| c as f32), width, height: s.raycast.height };
         let uses_tree = s.uses_tree();
@@ -380,6 +390,17 @@ impl FramelessRenderer {
             return Ok(vec![0; self.deep.pixels as usize]);
         }
         Ok(bytemuck::pod_collect_to_vec(&self.deep.ring.download(&self.ctx)?[..self.deep.pixels as usize * 4]))
+    }
+
+    /// Takes `samples` samples from the next iteration on (a time budget's choice; at least 1,
+    /// at most 16 a pixel), instead of the settings' ratio.
+    pub fn set_samples(&mut self, samples: u32) {
+        self.samples = samples.clamp(1, self.settings.pixels().saturating_mul(16).max(1));
+    }
+
+    /// Samples the next iteration takes.
+    pub fn samples(&self) -> u32 {
+        if self.samples > 0 { self.samples } else { self.settings.samples_per_iteration() }
     }
 
     pub fn settings(&self) -> &FramelessSettings {

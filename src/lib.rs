@@ -14,6 +14,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod assess;
+pub mod budget;
 pub mod camera;
 pub mod condition;
 pub mod deep_buffer;

@@ -326,14 +326,24 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut frames = Vec::new();
     // A world-time camera path moves by the GPU time the iterations have taken.
     let mut seconds = 0.0;
+    let pixels = scene.settings.pixels();
+    let mut budget = (scene.settings.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(scene.settings.budget_ms, scene.settings.samples_per_iteration(), 1, pixels.saturating_mul(16)));
+    let mut samples_used = Vec::new();
     for i in 0..iterations {
+        let samples = renderer.samples();
         let times = renderer.iterate(&scene.motion.camera_at(&scene.camera, i, seconds))?;
-        seconds += times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9;
+        let ms = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6;
+        seconds += ms / 1e3;
+        if let Some(budget) = budget.as_mut() {
+            renderer.set_samples(budget.next(ms));
+        }
+        if i > 0 {
+            samples_used.push(samples as f64);
+        }
         let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
         let mut fields = vec![i.to_string()];
         fields.extend(row.iter().map(|v| format!("{v:.4}")));
         if let Some(c) = renderer.coherence()? {
-            let samples = renderer.settings().samples_per_iteration();
             fields.extend([samples.to_string(), c.lane_steps.to_string()]);
             if i > 0 {
                 rays.push(samples as f64);
@@ -390,6 +400,10 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "validation_messages": ctx.validation_messages().len(),
     });
     let mut summary = summary;
+    if scene.settings.budget_ms > 0.0 {
+        summary["budget_ms"] = serde_json::json!(scene.settings.budget_ms);
+        summary["samples_per_iteration"] = serde_json::to_value(Summary::of(&samples_used))?;
+    }
     if count {
         let sample_ms: f64 = per_stage[0].iter().sum();
         summary["rays"] = serde_json::to_value(Summary::of(&rays))?;

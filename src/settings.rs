@@ -487,6 +487,11 @@ pub struct SamplerSection {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub half_colour: Option<bool>,
+    /// GPU time an iteration should take, ms: the sample count of each iteration follows from
+    /// the measured time of the last (`budget::SampleBudget`); 0 keeps the ratio's count.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub budget_ms: Option<f64>,
     /// Count the sampler's ray-marching steps (and its SIMD utilisation) each iteration:
     /// `frameless run` reports rays, steps and nanoseconds per step (compiled in only then).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]

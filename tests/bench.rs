@@ -89,7 +89,9 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 3 * 6, "jet and chameleon x 3 motions x 6 methods");
+    assert_eq!(rows.len(), 2 * 3 * 9, "jet and chameleon x 3 motions x 9 methods");
+    // Every frameless method ran at a time budget: a fraction of a framed frame's time.
+    assert!(rows.iter().filter(|r| r["method"] == "frameless").all(|r| r["budget_ms"].as_f64().is_some_and(|b| b > 0.0) && r["samples_per_image"].as_u64().is_some_and(|n| n >= 1)));
     for r in rows {
         assert!(r["images_per_second"].as_f64().unwrap() > 0.0 && r["psnr_db"].as_f64().unwrap().is_finite(), "{r}");
         assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), 46, "60 Hz from 0.25 s to 1 s, both included");

@@ -20,6 +20,7 @@ use crate::reconstruct::{Filter, Reconstruction};
 use crate::render::FramedRenderer;
 use crate::sample::Distribution;
 use crate::scene::Motion;
+use crate::budget::SampleBudget;
 use crate::stats::Summary;
 use crate::Error;
 
@@ -73,6 +74,8 @@ struct Lane {
     psnr: Vec<f64>,
     flip: Vec<f64>,
     fringe: super::fringe::Pooled,
+    /// A frameless method's time budget, which sets its sample count image by image.
+    budget: Option<SampleBudget>,
 }
 
 impl Lane {
@@ -90,7 +93,11 @@ impl Lane {
             }
             Renderer::Frameless(r) => {
                 let times = r.iterate(&camera)?;
-                (times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9, r.image()?)
+                let seconds = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9;
+                if let Some(budget) = self.budget.as_mut() {
+                    r.set_samples(budget.next(seconds * 1e3));
+                }
+                (seconds, r.image()?)
             }
         };
         self.timeline.starts.push(start);
@@ -144,26 +151,25 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (duration, settle) = durations(s);
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
-    // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
-    let frameless = |ratio: f64, distribution: Distribution, reconstruction: Reconstruction| {
-        let settings = FramelessSettings { ratio, distribution, reconstruction, ..s.base.clone() };
-        let leaves = (settings.samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
-        FramelessSettings { leaves, ..settings }
-    };
-    let methods: Vec<(String, Option<FramelessSettings>)> = vec![
+    let dayal = Reconstruction { filter: Filter::Dayal { weighting: crate::reconstruct::AgeWeighting::Exp, tube: false }, hit: false };
+    // Frameless methods at a time budget: a fraction of a framed frame's measured time.
+    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction)>)> = vec![
         ("framed (a whole frame an image)".into(), None),
-        ("frameless coherent, raw @0.25".into(), Some(frameless(0.25, Distribution::Coherent, raw))),
-        ("frameless coherent, raw @0.1".into(), Some(frameless(0.1, Distribution::Coherent, raw))),
-        ("frameless coherent, age @0.1".into(), Some(frameless(0.1, Distribution::Coherent, age))),
-        ("frameless coherent, raw @0.05".into(), Some(frameless(0.05, Distribution::Coherent, raw))),
-        ("frameless random (Bishop), raw @0.1".into(), Some(frameless(0.1, Distribution::Random, raw))),
+        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw))),
+        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw))),
+        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw))),
+        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw))),
+        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age))),
+        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age))),
+        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal))),
+        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw))),
     ];
     let motions = [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.raycast.width, s.base.raycast.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. {width}x{height} pixels; ratios in samples per pixel per iteration. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
         names.join(", ")
     );
     let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
@@ -173,14 +179,36 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut headline = Vec::new();
     for (spec, volume) in scenes(s) {
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
+        // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
+        let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
+        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction| {
+            // The sample count starts where a sample costs 1.5 framed rays; the budget tunes it.
+            let ratio = (fraction / 1.5).clamp(0.005, 1.0);
+            let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
+            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, ..s.base.clone() };
+            // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
+            let leaves = (settings.samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
+            FramelessSettings { leaves, ..settings }
+        };
         for (motion_name, motion) in motions {
             let mut lanes = Vec::new();
-            for (label, settings) in &methods {
-                let renderer = match settings {
-                    None => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)),
-                    Some(settings) => Renderer::Frameless(Box::new(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?)),
+            for (label, method) in &methods {
+                let (renderer, budget) = match method {
+                    None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)), None),
+                    Some((fraction, distribution, reconstruction)) => {
+                        let settings = frameless(*fraction, *distribution, *reconstruction);
+                        let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
+                        let mut budget = SampleBudget::new(settings.budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16));
+                        // The budget finds its sample count on 30 iterations of the first camera
+                        // before the clock starts.
+                        for _ in 0..30 {
+                            let times = renderer.iterate(&base)?;
+                            renderer.set_samples(budget.next(times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6));
+                        }
+                        (Renderer::Frameless(Box::new(renderer)), Some(budget))
+                    }
                 };
-                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default() });
+                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default(), budget });
             }
             let instants = (duration * DISPLAY_HZ).round() as usize;
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
@@ -226,16 +254,17 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let f = Summary::of(&lane.flip);
                 let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
                 csv.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
-                let settings = methods.iter().find(|(label, _)| *label == lane.label).and_then(|(_, s)| s.as_ref());
+                let method = methods.iter().find(|(label, _)| *label == lane.label).and_then(|(_, m)| m.as_ref());
                 json.push(serde_json::json!({
                     "volume": spec,
                     "motion": motion_name,
-                    "method": if settings.is_some() { "frameless" } else { "framed" },
+                    "method": if method.is_some() { "frameless" } else { "framed" },
                     "label": lane.label,
-                    "filter": settings.map(|s| s.reconstruction.name()),
-                    "distribution": settings.map(|s| s.distribution.name()),
-                    "ratio": settings.map(|s| s.ratio),
-                    "leaves": settings.map(|s| s.leaves),
+                    "filter": method.map(|m| m.2.name()),
+                    "distribution": method.map(|m| m.1.name()),
+                    "budget_ms": method.map(|m| m.0 * frame_ms),
+                    "frame_fraction": method.map(|m| m.0),
+                    "samples_per_image": lane.budget.as_ref().map(|b| b.samples),
                     "ms_per_image": gpu.mean,
                     "gpu_ms": gpu,
                     "images_per_second": per_second,
