@@ -55,9 +55,19 @@ fn struct_mirrors_match_the_array_strides_of_every_kernel() {
 fn malformed_spirv_is_an_error_not_a_panic() {
     assert!(matches!(reflect("x", &[1, 2, 3]), Err(GpuError::Spirv { .. })));
     assert!(matches!(reflect("x", &[0u8; 64]), Err(GpuError::Spirv { .. })));
-    let mut truncated = shaders::RAYCAST.to_vec();
-    truncated.truncate(shaders::RAYCAST.len() / 2);
-    assert!(reflect("x", &truncated).is_err());
+    // Cut anywhere: mid-instruction, and at every instruction boundary (where what is left
+    // parses as whole instructions but is not a module).
+    let module = shaders::RAYCAST;
+    assert!(reflect("x", &module[..module.len() / 2 + 1]).is_err());
+    let word = |i: usize| u32::from_le_bytes(module[4 * i..4 * i + 4].try_into().unwrap());
+    let (mut at, mut boundaries) = (5, 0);
+    while at < module.len() / 4 {
+        assert!(matches!(reflect("x", &module[..4 * at]), Err(GpuError::Spirv { .. })), "cut at word {at} was accepted");
+        at += (word(at) >> 16) as usize;
+        boundaries += 1;
+    }
+    assert!(boundaries > 100, "only {boundaries} instructions in the ray caster");
+    assert!(reflect("x", module).is_ok());
 }
 
 #[test]

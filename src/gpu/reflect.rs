@@ -35,6 +35,7 @@ pub struct Reflection {
 }
 
 const OP_MEMBER_NAME: u16 = 6;
+const OP_ENTRY_POINT: u16 = 15;
 const OP_EXECUTION_MODE: u16 = 16;
 const OP_TYPE_INT: u16 = 21;
 const OP_TYPE_FLOAT: u16 = 22;
@@ -48,6 +49,7 @@ const OP_TYPE_RUNTIME_ARRAY: u16 = 29;
 const OP_TYPE_STRUCT: u16 = 30;
 const OP_TYPE_POINTER: u16 = 32;
 const OP_CONSTANT: u16 = 43;
+const OP_FUNCTION_END: u16 = 56;
 const OP_VARIABLE: u16 = 59;
 const OP_DECORATE: u16 = 71;
 const OP_MEMBER_DECORATE: u16 = 72;
@@ -107,6 +109,8 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
     let mut reflection = Reflection::default();
 
     let mut at = 5;
+    let mut last_opcode = 0u16;
+    let mut entry_points = 0;
     while at < words.len() {
         let count = (words[at] >> 16) as usize;
         let opcode = (words[at] & 0xFFFF) as u16;
@@ -114,7 +118,9 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
             return Err(bad("truncated instruction"));
         }
         let op = &words[at + 1..at + count];
+        last_opcode = opcode;
         match opcode {
+            OP_ENTRY_POINT => entry_points += 1,
             OP_MEMBER_NAME if op.len() >= 3 => {
                 member_names.insert((op[0], op[1]), literal_string(&op[2..]));
             }
@@ -241,6 +247,14 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
             }
         }
         reflection.bindings.push((set, binding, kind));
+    }
+    // A module cut at an instruction boundary parses cleanly up to the cut; a valid one has
+    // an entry point and ends with the end of its last function.
+    if entry_points == 0 {
+        return Err(bad("no entry point"));
+    }
+    if last_opcode != OP_FUNCTION_END {
+        return Err(bad("module does not end with OpFunctionEnd (truncated?)"));
     }
     reflection.bindings.sort_by_key(|b| (b.0, b.1));
     reflection.spec_ids.sort_unstable();
