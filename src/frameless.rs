@@ -2,13 +2,16 @@
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
 //! ```text
-//! sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge
+//! sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge [-> check]
 //! ```
+//!
+//! (`check` every `check_every` iterations, when asked for: its two result words are read back.)
 //!
 //! with no host readback inside it (the stage timestamps aside).
 
 use crate::assess::{tie_rotation, Assess};
 use crate::camera::Camera;
+use crate::check::Check;
 use crate::condition::Condition;
 use crate::deep_buffer::{DeepBuffer, MAX_DEPTH};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
@@ -71,6 +74,8 @@ pub struct FramelessSettings {
     /// GPU time an iteration should take, ms (a `budget::SampleBudget` sets the sample count;
     /// `ratio` is its start); 0: the ratio's count every iteration.
     pub budget_ms: f64,
+    /// The `check` stage every this many iterations (0: neither compiled in nor dispatched).
+    pub check_every: u32,
     pub seed: u32,
 }
 
@@ -98,6 +103,7 @@ impl Default for FramelessSettings {
             half_colour: false,
             subgroup_size: None,
             budget_ms: 0.0,
+            check_every: 0,
             seed: 0,
         }
     }
@@ -145,6 +151,9 @@ impl FramelessSettings {
         if !(self.temporal.is_finite() && (0.0..=1e6).contains(&self.temporal)) {
             return bad("sampler.temporal", format!("temporal weight {}: use 0 (off) ..= 1e6", self.temporal));
         }
+        if self.check_every > 0 && !self.uses_tree() {
+            return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
+        }
         if self.temporal > 0.0 && !self.uses_tree() {
             return bad("sampler.temporal", "the temporal term scores the 2-d tree's tiles, which random sampling does not keep: use tiles or coherent".into());
         }
@@ -191,7 +200,26 @@ impl FramelessSettings {
         if self.uses_tree() {
             stages.extend(&STAGES[2..]);
         }
+        if self.check_every > 0 {
+            stages.push("check");
+        }
         stages
+    }
+}
+
+/// NaN or infinite values in what the loop keeps (`FramelessRenderer::health`): pixels of
+/// the image, deep-buffer samples (any layer), pixel gradients and leaf scores.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Health {
+    pub nan_pixels: u64,
+    pub nan_samples: u64,
+    pub nan_gradients: u64,
+    pub nan_scores: u64,
+}
+
+impl Health {
+    pub fn is_clean(&self) -> bool {
+        *self == Health::default()
     }
 }
 
@@ -207,6 +235,11 @@ pub struct FramelessRenderer {
     sort: RadixSort,
     condition: Condition,
     split_merge: SplitMerge,
+    /// The `check` stage and the leaf sizes it accepts (only when asked for).
+    check: Option<(Check, (u32, u32))>,
+    /// Iterations since the renderer was made, and the checks run.
+    iterations_run: u64,
+    checks_run: u64,
     deep: DeepBuffer,
     tree: TreeBuffers,
     sort_buffers: SortBuffers,
@@ -230,6 +263,17 @@ impl FramelessRenderer {
         let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
         let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;
         let leaves = settings.leaves;
+        let check = match settings.check_every {
+            0 => None,
+            _ => {
+                // What a leaf's area may be: what the initial tiling has, or what splits and
+                // merges within the limits make.
+                let limits = settings.tree_limits();
+                let areas = tree_model.leaves.iter().map(|&slot| crate::tree::area(tree_model.nodes[slot as usize].bounds));
+                let (smallest, largest) = areas.fold((u32::MAX, 0), |(lo, hi), a| (lo.min(a), hi.max(a)));
+                Some((Check::new(ctx, leaves)?, (smallest.min(limits.min_area), largest.max(limits.max_area))))
+            }
+        };
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, SampleVariant::of(&settings, &inputs.volume_gpu))?,
@@ -240,6 +284,9 @@ impl FramelessRenderer {
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
+            check,
+            iterations_run: 0,
+            checks_run: 0,
             deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour)?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
@@ -301,9 +348,25 @@ impl FramelessRenderer {
             r.scope("condition", |r| self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits));
             r.scope("split_merge", |r| self.split_merge.record(r, &self.tree));
         }
+        let check = self.check.as_ref().filter(|_| (self.iterations_run + 1) % s.check_every as u64 == 0);
+        if let Some((check, (min_area, max_area))) = check {
+            r.scope("check", |r| check.record(r, &self.tree, &self.tree.leaf_score, width, s.raycast.height, *min_area, *max_area));
+        }
         let times = r.submit()?;
         self.iteration = self.iteration.wrapping_add(1);
+        self.iterations_run += 1;
+        if let Some((check, _)) = check {
+            self.checks_run += 1;
+            if let Some(broken) = check.report(&self.ctx)?.describe() {
+                return Err(Error::BrokenTree { iteration, problem: broken });
+            }
+        }
         Ok(times)
+    }
+
+    /// How many times the `check` stage has run (all passed: a failure is an error).
+    pub fn checks_run(&self) -> u64 {
+        self.checks_run
     }
 
     /// The reconstructed image (a readback: for output, never inside the loop).
@@ -390,6 +453,23 @@ impl FramelessRenderer {
             return Ok(vec![0; self.deep.pixels as usize]);
         }
         Ok(bytemuck::pod_collect_to_vec(&self.deep.ring.download(&self.ctx)?[..self.deep.pixels as usize * 4]))
+    }
+
+    /// The leaves' scores of the last `assess` (a readback; by leaf position).
+    pub fn leaf_scores(&self) -> Result<Vec<f32>, Error> {
+        Ok(bytemuck::pod_collect_to_vec(&self.tree.leaf_score.download(&self.ctx)?[..self.settings.leaves as usize * 4]))
+    }
+
+    /// Counts the NaN or infinite values in everything the loop keeps (a readback of the
+    /// image, the deep buffer, the gradients and the tree's scores: for tests and reports).
+    pub fn health(&self) -> Result<Health, Error> {
+        let bad4 = |values: &[[f32; 4]]| values.iter().filter(|v| v.iter().any(|c| !c.is_finite())).count() as u64;
+        Ok(Health {
+            nan_pixels: bad4(&self.image()?),
+            nan_samples: bad4(&self.deep_colour()?),
+            nan_gradients: self.deep_gradient()?.iter().filter(|g| g.g.iter().any(|c| !c.is_finite())).count() as u64,
+            nan_scores: if self.settings.uses_tree() { self.leaf_scores()?.iter().filter(|s| !s.is_finite()).count() as u64 } else { 0 },
+        })
     }
 
     /// Takes `samples` samples from the next iteration on (a time budget's choice; at least 1,

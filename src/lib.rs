@@ -5,7 +5,8 @@
 //! [`transfer`], [`camera`], [`scene`]), the GPU stages with their CPU references
 //! ([`reference`](mod@reference)): the framed [`raycast`], and the frameless loop's [`sample`],
 //! [`gradients`], [`leaf_map`], [`reconstruct`], [`assess`], [`sort`], [`condition`],
-//! [`split_merge`] over the [`deep_buffer`] and the [`tree`]; the renderers ([`render`],
+//! [`split_merge`] over the [`deep_buffer`] and the [`tree`], whose invariants [`check`]
+//! verifies on the device when asked; the renderers ([`render`],
 //! [`frameless`]); and what sits on them: the viewer ([`view`], [`display`]) and the
 //! evaluation ([`bench`], one file per experiment, with [`quality`] and [`plot`]); the
 //! settings every command reads are one module, [`settings`], free of the GPU.
@@ -16,6 +17,7 @@
 pub mod assess;
 pub mod budget;
 pub mod camera;
+pub mod check;
 pub mod condition;
 pub mod deep_buffer;
 pub mod display;
@@ -33,6 +35,7 @@ pub mod render;
 pub mod sample;
 pub mod scene;
 pub mod settings;
+pub mod soak;
 pub mod sort;
 pub mod split_merge;
 pub mod stats;
@@ -76,4 +79,24 @@ pub enum Error {
     Settings(String),
     #[error("cannot write output: {0}")]
     Output(String),
+    /// The `check` stage found the 2-d tree broken after this iteration.
+    #[error("iteration {iteration}: the 2-d tree is broken: {problem}")]
+    BrokenTree { iteration: u32, problem: String },
+}
+
+/// Writes `bytes` to `path` whole or not at all: a failure (a full disk, say) leaves what was
+/// there before and no partial file.
+pub fn write_whole(path: &std::path::Path, bytes: &[u8]) -> Result<(), Error> {
+    let failed = |e: std::io::Error| Error::Output(format!("{}: {e}", path.display()));
+    let mut partial = path.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = std::path::PathBuf::from(partial);
+    if let Err(e) = std::fs::write(&partial, bytes) {
+        let _ = std::fs::remove_file(&partial);
+        return Err(failed(e));
+    }
+    std::fs::rename(&partial, path).map_err(|e| {
+        let _ = std::fs::remove_file(&partial);
+        failed(e)
+    })
 }

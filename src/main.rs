@@ -1,4 +1,4 @@
-//! The `frameless` command line: `info` and `render`.
+//! The `frameless` command line: `info`, `render`, `run`, `soak`, `view` and `bench`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,6 +38,12 @@ enum Command {
     /// Run the adaptive frameless renderer for a number of iterations: PNG frames, a CSV of
     /// per-iteration stage times and a JSON summary (mean, sigma, min, max per stage).
     Run(RunArgs),
+    /// Run the frameless loop for a long time and report what it leaves behind: by default
+    /// 10^6 iterations of a 64x64 image under a rotating camera, the 2-d tree verified on the
+    /// device every 1000 iterations, the iteration counter wrapping half way; host and device
+    /// memory after the warm-up and at the end, NaNs, validation messages. The settings of
+    /// run apply.
+    Soak(SoakArgs),
     /// Open a window and explore the volume interactively, rendered frameless (H in the
     /// window lists the keys). Needs X11 or Wayland.
     View(ViewArgs),
@@ -98,6 +104,18 @@ struct RunArgs {
 }
 
 #[derive(Args)]
+struct SoakArgs {
+    /// A scene file (TOML; see examples/scenes/reference.toml). Flags given as well override its keys.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    #[command(flatten)]
+    settings: Scene,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 struct BenchArgs {
     /// quick (small images, minutes on 2 CPU cores) or thesis (1024x768, 589,824 samples,
     /// 1000 iterations per configuration).
@@ -149,9 +167,14 @@ struct ViewArgs {
 /// The scene file (or nothing) with the flags given on the command line laid over it, resolved
 /// over the defaults.
 fn scene_of(file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedScene> {
+    scene_over(&Scene::default(), file, flags)
+}
+
+/// `scene_of` over a command's own defaults `base` (which the file and the flags override).
+fn scene_over(base: &Scene, file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedScene> {
     let scene = match file {
-        Some(path) => Scene::load(path).map_err(anyhow::Error::msg)?,
-        None => Scene::default(),
+        Some(path) => overlay(base, &Scene::load(path).map_err(anyhow::Error::msg)?),
+        None => base.clone(),
     };
     let origin = match file {
         Some(path) => format!("scene {}", path.display()),
@@ -163,9 +186,14 @@ fn scene_of(file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedSce
 /// Appends each flag's default, from `Scene::defaults`, to its help: the defaults are written
 /// once, and `--help` shows them.
 fn with_defaults(command: clap::Command) -> clap::Command {
-    let defaults: std::collections::HashMap<String, String> =
-        keys_of(&Scene::defaults()).into_iter().map(|(key, value)| (key.rsplit('.').next().unwrap_or(&key).to_string(), value)).collect();
+    let by_name = |scene: &Scene| -> std::collections::HashMap<String, String> {
+        keys_of(scene).into_iter().map(|(key, value)| (key.rsplit('.').next().unwrap_or(&key).to_string(), value)).collect()
+    };
+    let defaults = by_name(&Scene::defaults());
+    // The soak's own defaults lie over the common ones.
+    let soak = toml::from_str::<Scene>(frameless::soak::DEFAULTS).map(|s| by_name(&overlay(&Scene::defaults(), &s))).unwrap_or_else(|_| defaults.clone());
     command.mut_subcommands(|sub| {
+        let defaults = if sub.get_name() == "soak" { &soak } else { &defaults };
         sub.mut_args(|arg| match (defaults.get(arg.get_id().as_str()), arg.get_help()) {
             (Some(value), Some(help)) => {
                 let help = format!("{help} [default: {value}]");
@@ -305,14 +333,16 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
 }
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.scene, &args.settings)?)?;
+    let scene = scene_of(&args.scene, &args.settings)?;
+    // The output folder first: a place that cannot be written is refused before any GPU work.
+    let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
+    let mut report = Report::new(&args.out, Progress::new(style, "frameless run", scene.iterations as u64))?;
+    let Setup { ctx, volume, tf, scene } = setup(scene)?;
     let (width, height) = (scene.settings.raycast.width, scene.settings.raycast.height);
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
     let stages = scene.settings.stages();
     let iterations = scene.iterations;
-    let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
-    let mut report = Report::new(&args.out, Progress::new(style, "frameless run", iterations as u64))?;
     let count = scene.settings.coherence;
     let mut header = vec!["iteration".to_string()];
     header.extend(stages.iter().map(|s| format!("{s}_ms")));
@@ -329,50 +359,62 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let pixels = scene.settings.pixels();
     let mut budget = (scene.settings.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(scene.settings.budget_ms, scene.settings.samples_per_iteration(), 1, pixels.saturating_mul(16)));
     let mut samples_used = Vec::new();
-    for i in 0..iterations {
-        let samples = renderer.samples();
-        let times = renderer.iterate(&scene.motion.camera_at(&scene.camera, i, seconds))?;
-        let ms = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6;
-        seconds += ms / 1e3;
-        if let Some(budget) = budget.as_mut() {
-            renderer.set_samples(budget.next(ms));
-        }
-        if i > 0 {
-            samples_used.push(samples as f64);
-        }
-        let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
-        let mut fields = vec![i.to_string()];
-        fields.extend(row.iter().map(|v| format!("{v:.4}")));
-        if let Some(c) = renderer.coherence()? {
-            fields.extend([samples.to_string(), c.lane_steps.to_string()]);
+    // A failure mid-run (a frame that cannot be written, a broken tree) stops the loop; the
+    // iterations done so far still go to stages.csv before the error is reported.
+    let mut done = 0;
+    let outcome: anyhow::Result<()> = 'run: {
+        for i in 0..iterations {
+            let samples = renderer.samples();
+            let times = match renderer.iterate(&scene.motion.camera_at(&scene.camera, i, seconds)) {
+                Ok(times) => times,
+                Err(e) => break 'run Err(e.into()),
+            };
+            let ms = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6;
+            seconds += ms / 1e3;
+            if let Some(budget) = budget.as_mut() {
+                renderer.set_samples(budget.next(ms));
+            }
             if i > 0 {
-                rays.push(samples as f64);
-                steps.push(c.lane_steps as f64);
+                samples_used.push(samples as f64);
             }
+            let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
+            let mut fields = vec![i.to_string()];
+            fields.extend(row.iter().map(|v| format!("{v:.4}")));
+            match renderer.coherence() {
+                Ok(Some(c)) => {
+                    fields.extend([samples.to_string(), c.lane_steps.to_string()]);
+                    if i > 0 {
+                        rays.push(samples as f64);
+                        steps.push(c.lane_steps as f64);
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => break 'run Err(e.into()),
+            }
+            csv.row(&fields);
+            done = i + 1;
+            // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
+            if i > 0 {
+                for (stage, v) in row.iter().enumerate() {
+                    per_stage[stage].push(*v);
+                }
+            }
+            timeline.push(times.scopes);
+            let last = i + 1 == iterations;
+            if last || (scene.every > 0 && (i + 1) % scene.every == 0) {
+                let path = args.out.join(format!("frame_{:06}.png", i + 1));
+                if let Err(e) = write_frame(&renderer, &path, args.tiles) {
+                    break 'run Err(e.context(format!("iteration {}", i + 1)));
+                }
+                frames.push(path.display().to_string());
+            }
+            report.progress.tick();
         }
-        csv.row(&fields);
-        // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
-        if i > 0 {
-            for (stage, v) in row.iter().enumerate() {
-                per_stage[stage].push(*v);
-            }
-        }
-        timeline.push(times.scopes);
-        let last = i + 1 == iterations;
-        if last || (scene.every > 0 && (i + 1) % scene.every == 0) {
-            let path = args.out.join(format!("frame_{:06}.png", i + 1));
-            let image = renderer.image()?;
-            if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
-                bail!("iteration {}: the image has NaN or infinite pixels", i + 1);
-            }
-            let mut rgb: Vec<u8> = image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
-            if args.tiles && renderer.settings().uses_tree() {
-                draw_tiles(&mut rgb, width, &renderer.tree()?);
-            }
-            frameless::render::write_png(&path, width, height, &rgb)?;
-            frames.push(path.display().to_string());
-        }
-        report.progress.tick();
+        Ok(())
+    };
+    if let Err(error) = outcome {
+        report.write_csv("stages.csv", csv)?;
+        return Err(error.context(format!("frameless run stopped; stages.csv holds the {done} iterations done and {} frame(s) were written", frames.len())));
     }
     report.write_csv("stages.csv", csv)?;
     report.trace_timeline(&format!("run: {name}"), "run", &timeline);
@@ -397,9 +439,15 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "stage_ms": stage_ms,
         "iteration_ms": Summary::of(&iteration_ms),
         "frames": frames,
+        "checks": renderer.checks_run(),
         "validation_messages": ctx.validation_messages().len(),
     });
+    // NaN or infinite values left in the last image and in what the loop keeps.
+    let health = renderer.health()?;
     let mut summary = summary;
+    for (key, value) in serde_json::to_value(health)?.as_object().into_iter().flatten() {
+        summary[key.as_str()] = value.clone();
+    }
     if scene.settings.budget_ms > 0.0 {
         summary["budget_ms"] = serde_json::json!(scene.settings.budget_ms);
         summary["samples_per_iteration"] = serde_json::to_value(Summary::of(&samples_used))?;
@@ -422,6 +470,48 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
             println!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
         }
         println!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
+    }
+    if !health.is_clean() {
+        bail!("NaN or infinite values after the last iteration: {health:?}");
+    }
+    Ok(())
+}
+
+fn soak(args: &SoakArgs) -> anyhow::Result<()> {
+    let defaults: Scene = toml::from_str(frameless::soak::DEFAULTS).map_err(|e| anyhow::anyhow!("the soak's defaults: {e}"))?;
+    if args.settings.run.every.is_some() {
+        bail!("--every writes frames of run; soak writes none");
+    }
+    let Setup { ctx, volume, tf, scene } = setup(scene_over(&defaults, &args.scene, &args.settings)?)?;
+    let name = volume.name.clone();
+    let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
+    let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
+    let mut progress = Progress::new(style, "frameless soak", scene.iterations as u64);
+    let report = frameless::soak::soak(&ctx, &mut renderer, &scene.camera, &scene.motion, scene.iterations as u64, &mut progress)?;
+    progress.finish();
+    let s = &scene.settings;
+    if args.json {
+        let mut value = serde_json::to_value(&report)?;
+        value["rss_growth_percent"] = serde_json::json!(report.rss_growth_percent());
+        value["passed"] = serde_json::json!(report.passed());
+        value["device"] = serde_json::json!(ctx.info().name);
+        value["volume"] = serde_json::json!(name);
+        value["width"] = serde_json::json!(s.raycast.width);
+        value["height"] = serde_json::json!(s.raycast.height);
+        value["check_every"] = serde_json::json!(s.check_every);
+        value["motion"] = serde_json::json!(scene.motion.to_string());
+        println!("{value}");
+    } else {
+        println!("{name} {}x{}, {} iterations ({}) from iteration {}, on {}", s.raycast.width, s.raycast.height, report.iterations, scene.motion, report.first_iteration, ctx.info().name);
+        println!("  checks of the tree: {} run, {} failed{}", report.checks, report.checks_failed, report.failure.as_ref().map(|f| format!(": {f}")).unwrap_or_default());
+        println!("  host memory (RSS): {:.1} MB after {} warm-up iterations, {:.1} MB at the end ({:+.2}%), {:.1} MB at most", report.rss_mb_start, report.warmup_iterations, report.rss_mb_end, report.rss_growth_percent(), report.rss_mb_max);
+        println!("  device memory:     {:.1} MB after the warm-up, {:.1} MB at the end", report.device_mb_start, report.device_mb_end);
+        println!("  GPU time {:.1} s, wall time {:.1} s", report.gpu_seconds, report.wall_seconds);
+        let h = report.health;
+        println!("  NaN or infinite: {} pixels, {} samples, {} gradients, {} scores; {} validation messages", h.nan_pixels, h.nan_samples, h.nan_gradients, h.nan_scores, report.validation_messages);
+    }
+    if !report.passed() {
+        bail!("the soak failed: {}", report.failure.clone().unwrap_or_else(|| "NaN values or validation messages (see the report)".into()));
     }
     Ok(())
 }
@@ -494,6 +584,22 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Writes the renderer's image to `path` (with the tiles drawn over it when asked).
+fn write_frame(renderer: &FramelessRenderer, path: &std::path::Path, tiles: bool) -> anyhow::Result<()> {
+    let settings = renderer.settings();
+    let (width, height) = (settings.raycast.width, settings.raycast.height);
+    let image = renderer.image()?;
+    if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
+        bail!("the image has NaN or infinite pixels");
+    }
+    let mut rgb: Vec<u8> = image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
+    if tiles && settings.uses_tree() {
+        draw_tiles(&mut rgb, width, &renderer.tree()?);
+    }
+    frameless::render::write_png(path, width, height, &rgb)?;
+    Ok(())
+}
+
 /// Outlines every leaf's tile in green (hit), red (miss) or grey (undefined).
 fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::tree::Tree) {
     for (position, &slot) in tree.leaves.iter().enumerate() {
@@ -532,6 +638,7 @@ fn main() -> ExitCode {
         Command::Info { json } => info(*json),
         Command::Render(args) => render(args),
         Command::Run(args) => run(args),
+        Command::Soak(args) => soak(args),
         Command::View(args) => view(args),
         Command::Bench(args) => bench(args),
     };

@@ -51,16 +51,18 @@ impl Frame {
     }
 }
 
-/// Writes an 8-bit RGB PNG.
+/// Writes an 8-bit RGB PNG (whole or not at all).
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), Error> {
-    let io = |e: std::io::Error| Error::Output(format!("{}: {e}", path.display()));
-    let file = std::fs::File::create(path).map_err(io)?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    let failed = |e: png::EncodingError| Error::Output(format!("{}: {e}", path.display()));
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().map_err(|e| Error::Output(format!("{}: {e}", path.display())))?;
-    writer.write_image_data(rgb).map_err(|e| Error::Output(format!("{}: {e}", path.display())))?;
-    writer.finish().map_err(|e| Error::Output(format!("{}: {e}", path.display())))
+    let mut writer = encoder.write_header().map_err(failed)?;
+    writer.write_image_data(rgb).map_err(failed)?;
+    writer.finish().map_err(failed)?;
+    // Whole or not at all: a frame cut short by a full disk is never left behind.
+    crate::write_whole(path, &bytes)
 }
 
 /// A volume on the GPU with its transfer function, macro-cell map and ray parameters:

@@ -502,6 +502,12 @@ pub struct SamplerSection {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub subgroup_size: Option<u32>,
+    /// Verify the 2-d tree's invariants on the device every this many iterations (the
+    /// `check` kernel, compiled in only then; a broken tree stops the run and names the
+    /// iteration and the invariant); 0: off.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub check_every: Option<u32>,
     /// Smallest tile a split may create, in pixels (default: from samples / leaves).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]

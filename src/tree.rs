@@ -109,66 +109,15 @@ impl Tree {
 
     /// Checks the invariants: the leaves tile the image exactly, every leaf position is
     /// consistent, parent/child links agree, children halve their parent, and every leaf's
-    /// area lies in `area_range` when given.
+    /// area lies in `area_range` when given; the message names the first broken one. (The
+    /// checks of the `check` kernel, through its CPU reference, scores aside.)
     pub fn check(&self, area_range: Option<(u32, u32)>) -> Result<(), String> {
-        let mut cover = vec![0u8; (self.width * self.height) as usize];
-        for (position, &slot) in self.leaves.iter().enumerate() {
-            let node = self.nodes.get(slot as usize).ok_or(format!("leaf {position} points past the pool"))?;
-            if node.leaf_pos != position as u32 || node.child0 != NONE || node.child1 != NONE {
-                return Err(format!("leaf position {position} (slot {slot}) is inconsistent: {node:?}"));
-            }
-            let b = node.bounds;
-            if b[0] >= b[2] || b[1] >= b[3] || b[2] > self.width || b[3] > self.height {
-                return Err(format!("leaf {position} has bad bounds {b:?}"));
-            }
-            for y in b[1]..b[3] {
-                for x in b[0]..b[2] {
-                    let c = &mut cover[(y * self.width + x) as usize];
-                    *c += 1;
-                    if *c > 1 {
-                        return Err(format!("pixel ({x}, {y}) is covered twice"));
-                    }
-                }
-            }
+        let (min_area, max_area) = area_range.unwrap_or((0, u32::MAX));
+        let scores = vec![0.0; self.leaves.len()];
+        match crate::reference::check::check_tree(self, &scores, min_area, max_area).describe() {
+            Some(problem) => Err(problem),
+            None => Ok(()),
         }
-        if let Some(p) = cover.iter().position(|&c| c == 0) {
-            return Err(format!("pixel ({}, {}) is covered by no leaf", p as u32 % self.width, p as u32 / self.width));
-        }
-        // Walk from the root: every reachable inner node has two children that halve it.
-        let mut stack = vec![self.root];
-        let mut reached_leaves = 0;
-        let mut visited = 0;
-        while let Some(slot) = stack.pop() {
-            visited += 1;
-            if visited > self.nodes.len() {
-                return Err("the tree has a cycle".into());
-            }
-            let node = self.nodes[slot as usize];
-            if node.child0 == NONE {
-                reached_leaves += 1;
-                continue;
-            }
-            let expected = split_bounds(node.bounds).ok_or(format!("inner node {slot} cannot have been split"))?;
-            for (child, bounds) in [(node.child0, expected.0), (node.child1, expected.1)] {
-                let c = self.nodes.get(child as usize).ok_or(format!("node {slot} has child {child} past the pool"))?;
-                if c.parent != slot || c.bounds != bounds {
-                    return Err(format!("node {slot}'s child {child} disagrees: parent {}, bounds {:?} vs {:?}", c.parent, c.bounds, bounds));
-                }
-                stack.push(child);
-            }
-        }
-        if reached_leaves != self.leaves.len() {
-            return Err(format!("{reached_leaves} leaves reachable from the root, {} in the leaf array", self.leaves.len()));
-        }
-        if let Some((min, max)) = area_range {
-            for &slot in &self.leaves {
-                let a = area(self.nodes[slot as usize].bounds);
-                if a < min || a > max {
-                    return Err(format!("a leaf of {a} pixels is outside the size limits {min} ..= {max}"));
-                }
-            }
-        }
-        Ok(())
     }
 }
 

@@ -113,6 +113,9 @@ fn run_writes_frames_stage_times_and_a_summary() {
     assert_eq!(summary["filter"], "age+hit");
     assert_eq!(summary["leaves"], 16);
     assert_eq!(summary["validation_messages"], 0);
+    for key in ["nan_pixels", "nan_samples", "nan_gradients", "nan_scores"] {
+        assert_eq!(summary[key], 0, "{key}");
+    }
     for stage in ["sample", "leaf_map", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"] {
         let s = &summary["stage_ms"][stage];
         assert_eq!(s["runs"], 5, "{stage}: the warm-up iteration is left out");
@@ -213,4 +216,40 @@ fn bad_bench_options_name_the_problem() {
         assert_fails_naming(&full, problem);
     }
     assert!(!std::path::Path::new(out).exists(), "a refused bench wrote its output folder");
+}
+
+#[test]
+fn soak_reports_checks_memory_and_the_counter_wrap() {
+    let (ok, stdout, stderr) = frameless(&["soak", "--iterations", "300", "--check-every", "100", "--width", "24", "--height", "24", "--leaves", "16", "--json"]);
+    assert!(ok, "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
+    assert_eq!(report["iterations"], 300);
+    assert_eq!((report["checks"].as_u64(), report["checks_failed"].as_u64()), (Some(3), Some(0)));
+    assert_eq!(report["validation_messages"], 0);
+    assert_eq!(report["passed"], true);
+    assert!(report["first_iteration"].as_u64().unwrap() > u32::MAX as u64 - 300, "the counter starts near 2^32");
+    for key in ["rss_mb_start", "rss_mb_end", "device_mb_start", "device_mb_end"] {
+        assert!(report[key].as_f64().is_some_and(|v| v > 0.0), "{key}: {}", report[key]);
+    }
+    assert_fails_naming(&["soak", "--every", "5"], "--every");
+    assert_fails_naming(&["soak", "--distribution", "random", "--iterations", "2"], "check_every");
+}
+
+#[test]
+fn output_that_cannot_be_written_is_refused_early_and_nothing_is_left_half_written() {
+    // A place no one can write: refused before the GPU is touched, naming the place.
+    assert_fails_naming(&["run", "--iterations", "2", "--width", "16", "--height", "16", "--out", "/proc/frameless-cannot-write"], "/proc/frameless-cannot-write");
+    // A frame that cannot be written mid-run (its name is taken by a folder): the run stops
+    // with a message, stages.csv holds the iterations done, and no partial file is left.
+    let out = scratch("blocked-run");
+    std::fs::create_dir_all(out.join("frame_000004.png")).unwrap();
+    let (ok, _, stderr) = frameless(&["run", "--iterations", "8", "--every", "2", "--width", "24", "--height", "24", "--leaves", "16", "--out", out.to_str().unwrap()]);
+    assert!(!ok, "the run went on past a frame it could not write");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(stderr.contains("frame_000004.png") && stderr.contains("stages.csv holds the 4 iterations"), "{stderr}");
+    let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    assert!(out.join("frame_000002.png").is_file());
+    let partial: Vec<_> = std::fs::read_dir(&out).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().ends_with(".partial")).collect();
+    assert!(partial.is_empty(), "partial files left: {partial:?}");
 }

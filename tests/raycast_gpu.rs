@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{assert_validation_clean, gpu, image_difference, MAX_BOUND, MEAN_BOUND};
+use common::{assert_validation_clean, ball, gpu, image_difference, look, orbit_cameras, synthetic, MAX_BOUND, MEAN_BOUND};
 use frameless::camera::Camera;
 use frameless::settings::VolumeMemory;
 use frameless::raycast::{RaycastSettings, RaycastVariant};
@@ -11,7 +11,6 @@ use frameless::reference;
 use frameless::render::FramedRenderer;
 use frameless::transfer::TransferFunction;
 use frameless::volume::{procedural, Volume, VolumeSpec, VoxelData};
-use glam::DVec3;
 
 struct Case<'a> {
     label: &'a str,
@@ -74,33 +73,6 @@ fn check_one(ctx: &frameless::gpu::Context, case: &Case<'_>) -> Vec<Vec<[f32; 4]
     frames
 }
 
-fn orbit_cameras() -> Vec<Camera> {
-    vec![
-        Camera::orbit(30.0, 20.0, 2.2, 40.0),
-        Camera::orbit(-120.0, -35.0, 1.8, 50.0),
-        Camera::orbit(90.0, 89.0, 2.5, 30.0),
-    ]
-}
-
-fn synthetic(dims: [u32; 3], spacing: [f64; 3], f: impl Fn(u32, u32, u32) -> u8) -> Volume {
-    let mut data = Vec::new();
-    for z in 0..dims[2] {
-        for y in 0..dims[1] {
-            for x in 0..dims[0] {
-                data.push(f(x, y, z));
-            }
-        }
-    }
-    Volume::new("synthetic", dims, spacing, VoxelData::U8(data), |v| v).expect("volume")
-}
-
-fn ball(dims: [u32; 3]) -> Volume {
-    synthetic(dims, [1.0; 3], |x, y, z| {
-        let c = [x, y, z].iter().zip(dims).map(|(&v, d)| ((v as f64 + 0.5) / d as f64 - 0.5).powi(2)).sum::<f64>();
-        (255.0 * (1.0 - 2.5 * c.sqrt()).clamp(0.0, 1.0)) as u8
-    })
-}
-
 #[test]
 fn procedural_volumes_match_reference() {
     for (spec, tf) in [("bucky", "bone"), ("chameleon@40", "bone"), ("jet@48", "fire")] {
@@ -138,12 +110,6 @@ fn empty_space_skipping_is_exact() {
     assert!(max < 1e-5, "skipping changed the image by {max}");
     assert!(skipped.samples() < full.samples(), "skipping took {} samples, not fewer than {}", skipped.samples(), full.samples());
     assert_validation_clean(ctx);
-}
-
-/// A camera at `eye` looking at `target` whose centre pixel (odd image size) has the exact
-/// direction target - eye, so axis-aligned views produce direction components exactly 0.
-fn look(eye: [f64; 3], target: [f64; 3]) -> Camera {
-    Camera { eye: DVec3::from_array(eye), target: DVec3::from_array(target), up: DVec3::Y, fov_y_degrees: 40.0 }
 }
 
 #[test]

@@ -60,4 +60,29 @@ struct PixelGradient {
     uvec4 history;
 };
 
+// Invariants the `check` kernel verifies, in the order it reports them (the lowest code of
+// any failure is the one named; each index is a leaf position unless said otherwise).
+// The root is not a whole-image node without a parent (index 0).
+#define CHECK_ROOT 1u
+// A leaf position holds a node slot past the pool.
+#define CHECK_LEAF_SLOT 2u
+// A leaf position's node does not name that position back, or has children.
+#define CHECK_LEAF_LINK 3u
+// A leaf's bounds are empty or leave the image.
+#define CHECK_BOUNDS 4u
+// An inner node's children do not halve it or do not name it as parent (index: its slot).
+#define CHECK_CHILD 5u
+// A pixel's walk from the root does not end (a cycle; index: the pixel).
+#define CHECK_CYCLE 6u
+// A pixel's walk ends at a leaf the leaf array does not hold (index: the node slot).
+#define CHECK_UNLISTED 7u
+// A leaf is reached by another number of pixels than its area: a gap or an overlap.
+#define CHECK_COVER 8u
+// A leaf's area lies outside the size limits.
+#define CHECK_AREA 9u
+// A leaf's score is NaN or infinite.
+#define CHECK_SCORE 10u
+// Bits of a check failure word below the code: the index (clamped).
+#define CHECK_INDEX_BITS 24u
+
 #endif

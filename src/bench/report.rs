@@ -52,15 +52,21 @@ pub struct Report {
 }
 
 impl Report {
-    /// A report into `dir`, created if missing.
+    /// A report into `dir`, created if missing; refused at once (before any GPU work) where
+    /// nothing can be written there.
     pub fn new(dir: &Path, progress: Progress) -> Result<Report, Error> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::Output(format!("{}: {e}", dir.display())))?;
+        let refused = |e: std::io::Error| Error::Output(format!("{}: {e}", dir.display()));
+        std::fs::create_dir_all(dir).map_err(refused)?;
+        let probe = dir.join(".frameless-write-probe");
+        std::fs::write(&probe, b"frameless").map_err(refused)?;
+        std::fs::remove_file(&probe).map_err(refused)?;
         Ok(Report { dir: dir.to_path_buf(), report: String::new(), json: serde_json::Map::new(), files: Vec::new(), trace: Vec::new(), trace_threads: 0, progress })
     }
 
+    /// Writes `name` whole or not at all: into a temporary file, then renamed over it.
     pub fn write(&mut self, name: &str, text: &str) -> Result<(), Error> {
         let path = self.dir.join(name);
-        std::fs::write(&path, text).map_err(|e| Error::Output(format!("{}: {e}", path.display())))?;
+        crate::write_whole(&path, text.as_bytes())?;
         self.files.push(path);
         Ok(())
     }

@@ -375,6 +375,19 @@ impl Context {
         self.log.messages.lock().map(|m| m.clone()).unwrap_or_default()
     }
 
+    /// Device memory this program holds now through its allocator, bytes: (in live
+    /// allocations, in the memory blocks they are carved from).
+    pub fn device_memory(&self) -> (u64, u64) {
+        let guard = self.shared.allocator.lock();
+        match guard.as_ref().ok().and_then(|g| g.as_ref()) {
+            Some(allocator) => {
+                let report = allocator.generate_report();
+                (report.total_allocated_bytes, report.total_capacity_bytes)
+            }
+            None => (0, 0),
+        }
+    }
+
     /// Whether a 3-D image of this format can be sampled with texelFetch.
     pub(crate) fn supports_sampled(&self, format: vk::Format) -> bool {
         let props = unsafe { self.shared.instance.get_physical_device_format_properties(self.shared.physical, format) };

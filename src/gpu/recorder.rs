@@ -264,7 +264,13 @@ impl<'a> Recorder<'a> {
 
     /// Fills a whole buffer with the 32-bit `value`, then makes it visible to later work.
     pub fn fill_buffer(&mut self, buffer: &'a Buffer, value: u32) {
-        unsafe { self.shared.device.cmd_fill_buffer(self.command_buffer, buffer.buffer, 0, vk::WHOLE_SIZE, value) };
+        self.fill_buffer_range(buffer, 0, vk::WHOLE_SIZE, value);
+    }
+
+    /// Fills `bytes` (a multiple of 4, or the rest of the buffer with `u64::MAX`) from
+    /// `offset` with the 32-bit `value`, then makes them visible to later work.
+    pub fn fill_buffer_range(&mut self, buffer: &'a Buffer, offset: u64, bytes: u64, value: u32) {
+        unsafe { self.shared.device.cmd_fill_buffer(self.command_buffer, buffer.buffer, offset, bytes, value) };
         self.barrier_transfer_to_all();
     }
 

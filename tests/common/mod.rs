@@ -3,7 +3,10 @@
 
 use std::sync::{Mutex, MutexGuard, OnceLock};
 
+use frameless::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
+use frameless::volume::{Volume, VoxelData};
+use glam::DVec3;
 
 static CONTEXT: OnceLock<Context> = OnceLock::new();
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -58,4 +61,40 @@ pub fn data_file(name: &str) -> std::path::PathBuf {
     let path = data_dir().join(name);
     assert!(path.exists(), "{} is missing: set FRAMELESS_DATA to the folder with the test volumes", path.display());
     path
+}
+
+/// Three ordinary orbits, one of them nearly from the pole.
+pub fn orbit_cameras() -> Vec<Camera> {
+    vec![
+        Camera::orbit(30.0, 20.0, 2.2, 40.0),
+        Camera::orbit(-120.0, -35.0, 1.8, 50.0),
+        Camera::orbit(90.0, 89.0, 2.5, 30.0),
+    ]
+}
+
+/// A u8 volume of `dims` voxels of `spacing`, voxel (x, y, z) = f(x, y, z).
+pub fn synthetic(dims: [u32; 3], spacing: [f64; 3], f: impl Fn(u32, u32, u32) -> u8) -> Volume {
+    let mut data = Vec::new();
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                data.push(f(x, y, z));
+            }
+        }
+    }
+    Volume::new("synthetic", dims, spacing, VoxelData::U8(data), |v| v).expect("volume")
+}
+
+/// A soft ball filling the middle of a `dims` grid.
+pub fn ball(dims: [u32; 3]) -> Volume {
+    synthetic(dims, [1.0; 3], |x, y, z| {
+        let c = [x, y, z].iter().zip(dims).map(|(&v, d)| ((v as f64 + 0.5) / d as f64 - 0.5).powi(2)).sum::<f64>();
+        (255.0 * (1.0 - 2.5 * c.sqrt()).clamp(0.0, 1.0)) as u8
+    })
+}
+
+/// A camera at `eye` looking at `target` whose centre pixel (odd image size) has the exact
+/// direction target - eye, so axis-aligned views produce direction components exactly 0.
+pub fn look(eye: [f64; 3], target: [f64; 3]) -> Camera {
+    Camera { eye: DVec3::from_array(eye), target: DVec3::from_array(target), up: DVec3::Y, fov_y_degrees: 40.0 }
 }

@@ -1,0 +1,262 @@
+//! Reliability: the `check` kernel against its CPU reference on intact and broken trees
+//! (exactly), the hard cases of the framed ray caster through the whole frameless loop (every
+//! filter, depths 1 and 8, f16 colours, every distribution, a camera flying through the
+//! volume while it turns) with nothing NaN and the tree intact, and a soak of 10^4 iterations
+//! across the wrap of the iteration counter with memory flat.
+
+mod common;
+
+use common::{assert_validation_clean, ball, gpu, look, orbit_cameras, synthetic};
+use frameless::camera::{Camera, Motion};
+use frameless::check::Check;
+use frameless::frameless::{FramelessRenderer, FramelessSettings};
+use frameless::gpu::{Context, Recorder};
+use frameless::raycast::RaycastSettings;
+use frameless::reconstruct::Reconstruction;
+use frameless::reference::check::{check_tree, CheckReport};
+use frameless::render::FramedRenderer;
+use frameless::sample::Distribution;
+use frameless::shaders::interface::*;
+use frameless::transfer::TransferFunction;
+use frameless::tree::{Tree, TreeBuffers, NONE};
+use frameless::volume::{Volume, VolumeSpec, VoxelData};
+use glam::DVec3;
+
+/// The GPU check of `tree` with `scores`.
+fn gpu_check(ctx: &Context, tree: &Tree, scores: &[f32], min_area: u32, max_area: u32) -> CheckReport {
+    let buffers = TreeBuffers::new(ctx, tree).unwrap();
+    buffers.leaf_score.upload(ctx, bytemuck::cast_slice(scores)).unwrap();
+    let check = Check::new(ctx, tree.leaves.len() as u32).unwrap();
+    let mut r = Recorder::new(ctx, "check test").unwrap();
+    check.record(&mut r, &buffers, &buffers.leaf_score, tree.width, tree.height, min_area, max_area);
+    r.submit().unwrap();
+    check.report(ctx).unwrap()
+}
+
+#[test]
+fn the_gpu_check_matches_its_reference_on_intact_and_broken_trees() {
+    let (_guard, ctx) = gpu();
+    let (width, height, leaves) = (37, 29, 24);
+    let intact = Tree::build(width, height, leaves).unwrap();
+    let scores: Vec<f32> = (0..leaves).map(|i| i as f32 * 0.5).collect();
+    let inner = intact.nodes.iter().position(|n| n.child0 != NONE && n.parent != NONE).unwrap();
+    let leaf_slot = intact.leaves[5] as usize;
+    type Breaker = Box<dyn Fn(&mut Tree, &mut Vec<f32>, &mut (u32, u32))>;
+    let cases: Vec<(&str, Option<u32>, Breaker)> = vec![
+        ("intact", None, Box::new(|_, _, _| {})),
+        ("root moved", Some(CHECK_ROOT), Box::new(|t, _, _| t.root = 1)),
+        ("leaf slot past the pool", Some(CHECK_LEAF_SLOT), Box::new(|t, _, _| t.leaves[3] = 2 * t.leaves.len() as u32 + 7)),
+        ("leaf names another position", Some(CHECK_LEAF_LINK), Box::new(move |t, _, _| t.nodes[leaf_slot].leaf_pos = 6)),
+        ("leaf bounds leave the image", Some(CHECK_BOUNDS), Box::new(move |t, _, _| t.nodes[leaf_slot].bounds[2] = width + 3)),
+        ("children do not halve", Some(CHECK_CHILD), Box::new(move |t, _, _| t.nodes[inner].bounds[0] += 1)),
+        ("child names another parent", Some(CHECK_CHILD), Box::new(move |t, _, _| {
+            let child = t.nodes[inner].child1 as usize;
+            t.nodes[child].parent = 0;
+        })),
+        // Its node is then unlisted too, but the broken link is the lower code.
+        ("leaf missing from the array", Some(CHECK_LEAF_LINK), Box::new(move |t, _, _| t.leaves[5] = t.leaves[6])),
+        // A leaf grown over its neighbours: its parent no longer halves into it (and the walks
+        // leave part of it unreached).
+        ("overlap", Some(CHECK_CHILD), Box::new(move |t, _, _| {
+            let b = &mut t.nodes[leaf_slot].bounds;
+            b[2] = (b[2] + 2).min(width);
+            b[0] = b[0].saturating_sub(2);
+        })),
+        ("area below the limit", Some(CHECK_AREA), Box::new(|_, _, limits| limits.0 = 1000)),
+        ("NaN score", Some(CHECK_SCORE), Box::new(|_, s, _| s[7] = f32::NAN)),
+        ("infinite score", Some(CHECK_SCORE), Box::new(|_, s, _| s[0] = f32::INFINITY)),
+    ];
+    for (label, expected, breaker) in cases {
+        let (mut tree, mut s, mut limits) = (intact.clone(), scores.clone(), (1, width * height));
+        breaker(&mut tree, &mut s, &mut limits);
+        let reference = check_tree(&tree, &s, limits.0, limits.1);
+        let device = gpu_check(ctx, &tree, &s, limits.0, limits.1);
+        assert_eq!(device, reference, "{label}: the GPU check differs from its reference");
+        assert_eq!(reference.first.map(|f| f.0), expected, "{label}: {:?}", reference.describe());
+        assert_eq!(reference.failures == 0, expected.is_none(), "{label}");
+    }
+    // A cycle: an inner node's child points back at the root, whose halves it cannot be.
+    let mut cyclic = intact.clone();
+    let child = cyclic.nodes[0].child0 as usize;
+    cyclic.nodes[child].child0 = 0;
+    let reference = check_tree(&cyclic, &scores, 1, width * height);
+    assert!(reference.failures > 0);
+    assert_eq!(gpu_check(ctx, &cyclic, &scores, 1, width * height), reference);
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn the_check_runs_inside_the_loop_and_stops_nothing_that_is_intact() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let settings = FramelessSettings { raycast: RaycastSettings { width: 48, height: 40, ..RaycastSettings::default() }, leaves: 64, check_every: 3, ..FramelessSettings::default() };
+    assert!(settings.stages().contains(&"check"));
+    assert!(!FramelessSettings::default().stages().contains(&"check"), "a scene that asks for no check has no check stage");
+    let mut renderer = FramelessRenderer::new(ctx, ball([24, 24, 24]), &tf, settings).unwrap();
+    let motion = Motion::Rotate(7.0, DVec3::Y);
+    let mut checked = 0;
+    for i in 0..30 {
+        let times = renderer.iterate(&motion.camera(&Camera::orbit(30.0, 20.0, 2.0, 40.0), i)).unwrap();
+        checked += (times.ms("check") > 0.0) as u32;
+    }
+    assert_eq!((renderer.checks_run(), checked), (10, 10), "one check every third iteration, each timed");
+    let random = FramelessSettings { distribution: Distribution::Random, check_every: 1, ..FramelessSettings::default() };
+    assert!(random.check().is_err(), "random sampling keeps no tree to check");
+    assert_validation_clean(ctx);
+}
+
+/// One configuration of the loop the hard cases run through.
+struct Config {
+    distribution: Distribution,
+    filter: &'static str,
+    depth: u32,
+    half: bool,
+    temporal: f32,
+}
+
+const CONFIGS: [Config; 9] = [
+    Config { distribution: Distribution::Coherent, filter: "raw", depth: 1, half: false, temporal: 0.0 },
+    Config { distribution: Distribution::Coherent, filter: "gauss", depth: 8, half: true, temporal: 0.0 },
+    Config { distribution: Distribution::Tiles, filter: "adaptive_gauss", depth: 8, half: false, temporal: 0.0 },
+    Config { distribution: Distribution::Coherent, filter: "age", depth: 8, half: true, temporal: 0.0 },
+    Config { distribution: Distribution::Coherent, filter: "dayal", depth: 8, half: false, temporal: 0.0 },
+    Config { distribution: Distribution::Coherent, filter: "dayal+hit", depth: 1, half: true, temporal: 0.0 },
+    Config { distribution: Distribution::Random, filter: "raw", depth: 8, half: true, temporal: 0.0 },
+    Config { distribution: Distribution::Tiles, filter: "raw+hit", depth: 1, half: false, temporal: 1.0 },
+    Config { distribution: Distribution::Random, filter: "gauss", depth: 1, half: false, temporal: 0.0 },
+];
+
+/// A camera flying through the middle of the volume from front to back while it turns
+/// about the vertical: it starts outside, passes the centre and leaves behind it.
+fn fly_through(i: u32) -> Camera {
+    let angle = (i as f64 * 23.0).to_radians();
+    let eye = DVec3::new(0.05, 0.02, 1.5 - 0.3 * i as f64);
+    Camera { eye, target: eye + DVec3::new(angle.sin(), 0.0, -angle.cos()), up: DVec3::Y, fov_y_degrees: 40.0 }
+}
+
+/// Runs one hard case through the frameless loop: first static at `camera` (coherent, raw, one
+/// sample a pixel) until it must equal the framed image, then, for three of the
+/// configurations (chosen by `index`), a flight through the volume with the tree checked on
+/// the device every iteration; nothing may be NaN or infinite and the tree stays intact.
+fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, tf: &str, raycast: RaycastSettings, camera: Camera) {
+    let tf = TransferFunction::from_spec(tf).unwrap();
+    let base = FramelessSettings { raycast: raycast.clone(), leaves: 16, ratio: 1.0, ..FramelessSettings::default() };
+    let framed = FramedRenderer::new(ctx, volume.clone(), &tf, raycast, Default::default()).unwrap().render(&camera).unwrap();
+    assert_eq!(framed.nan_pixels(), 0, "{label}: the framed image has NaN pixels");
+    let mut renderer = FramelessRenderer::new(ctx, volume.clone(), &tf, base.clone()).unwrap();
+    for _ in 0..40 {
+        renderer.iterate(&camera).unwrap();
+    }
+    let health = renderer.health().unwrap();
+    assert!(health.is_clean(), "{label}, static: {health:?}");
+    let image = renderer.image().unwrap();
+    let max = image.iter().zip(&framed.colour).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+    assert!(max < 1e-5, "{label}: the converged frameless image differs from the framed one by {max}");
+
+    for k in 0..3 {
+        let c = &CONFIGS[(3 * index + k) % CONFIGS.len()];
+        let mut s = FramelessSettings { distribution: c.distribution, depth: c.depth, half_colour: c.half, temporal: c.temporal, ratio: 0.3, ..base.clone() };
+        s.reconstruction = Reconstruction::parse(c.filter).unwrap();
+        s.check_every = if s.uses_tree() { 1 } else { 0 };
+        let what = format!("{label}, {:?} {} depth {} f16 {}", c.distribution, c.filter, c.depth, c.half);
+        let mut renderer = FramelessRenderer::new(ctx, volume.clone(), &tf, s.clone()).unwrap_or_else(|e| panic!("{what}: {e}"));
+        for i in 0..11 {
+            renderer.iterate(&fly_through(i)).unwrap_or_else(|e| panic!("{what}, iteration {i}: {e}"));
+        }
+        let health = renderer.health().unwrap();
+        assert!(health.is_clean(), "{what}: {health:?}");
+        if s.uses_tree() {
+            renderer.tree().unwrap().check(None).unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert_eq!(renderer.checks_run(), 11, "{what}");
+        }
+    }
+}
+
+fn small(width: u32, height: u32) -> RaycastSettings {
+    RaycastSettings { width, height, ..RaycastSettings::default() }
+}
+
+#[test]
+fn hard_cameras_through_the_frameless_loop() {
+    let (_guard, ctx) = gpu();
+    let cameras = [
+        ("centre ray along -z", look([0.0, 0.0, 2.0], [0.0, 0.0, 0.0])),
+        ("rays in a face plane", look([0.5, 0.0, 2.0], [0.5, 0.0, 0.0])),
+        ("centre ray along an edge", look([0.5, 0.5, 2.0], [0.5, 0.5, 0.0])),
+        ("centre ray through a corner", look([2.0, 2.0, 2.0], [0.5, 0.5, 0.5])),
+        ("inside the volume", look([0.1, 0.05, 0.0], [1.0, 0.3, 0.2])),
+        ("on a face, looking in", look([0.5, 0.0, 0.0], [0.0, 0.0, 0.0])),
+        ("fov 1", Camera { fov_y_degrees: 1.0, ..Camera::orbit(30.0, 20.0, 2.0, 40.0) }),
+        ("fov 179", Camera { fov_y_degrees: 179.0, ..Camera::orbit(30.0, 20.0, 2.0, 40.0) }),
+    ];
+    for (index, (label, camera)) in cameras.into_iter().enumerate() {
+        through_the_loop(ctx, index, label, &ball([24, 24, 24]), "bone", small(33, 33), camera);
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn hard_volumes_through_the_frameless_loop() {
+    let (_guard, ctx) = gpu();
+    let orbit = orbit_cameras()[0];
+    let mut index = 8;
+    for dims in [[1, 1, 1], [1, 16, 16], [16, 1, 1]] {
+        let volume = synthetic(dims, [1.0; 3], |x, y, z| (40 + 50 * ((x + y + z) % 4)) as u8);
+        through_the_loop(ctx, index, &format!("{dims:?}"), &volume, "grayscale", small(33, 25), orbit);
+        index += 1;
+    }
+    let needle = synthetic([16, 16, 16], [1.0, 1.0, 100.0], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
+    through_the_loop(ctx, index, "spacing 100:1", &needle, "grayscale", small(41, 41), orbit);
+    through_the_loop(ctx, index + 1, "step 0.01", &ball([8, 8, 8]), "bone", RaycastSettings { step_voxels: 0.01, ..small(21, 21) }, orbit);
+    through_the_loop(ctx, index + 2, "step 100", &ball([16, 16, 16]), "opaque", RaycastSettings { step_voxels: 100.0, ..small(33, 33) }, orbit);
+    through_the_loop(ctx, index + 3, "opaque", &ball([20, 20, 20]), "opaque", small(33, 33), orbit);
+    through_the_loop(ctx, index + 4, "transparent", &ball([20, 20, 20]), "transparent", small(33, 33), orbit);
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn hard_data_through_the_frameless_loop() {
+    let (_guard, ctx) = gpu();
+    let orbit = orbit_cameras()[1];
+    let dims = [12u32, 12, 12];
+    let count = (dims[0] * dims[1] * dims[2]) as usize;
+    let dir = std::env::temp_dir().join(format!("frameless-reliability-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Floats spanning 1e-30 .. 1e30, and a float file with NaN and infinite voxels, loaded
+    // from disk as a user's would be.
+    let extreme: Vec<f32> = (0..count).map(|i| 10f64.powf(-30.0 + 60.0 * i as f64 / (count - 1) as f64) as f32).collect();
+    let broken: Vec<f32> = (0..count).map(|i| match i % 7 { 0 => f32::NAN, 3 => f32::INFINITY, 5 => f32::NEG_INFINITY, _ => (i % 50) as f32 }).collect();
+    for (index, (name, values)) in [("extreme", extreme), ("nan_and_inf", broken)].into_iter().enumerate() {
+        let path = dir.join(format!("{name}_12x12x12_float32.raw"));
+        std::fs::write(&path, values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()).unwrap();
+        let volume = VolumeSpec::parse(path.to_str().unwrap(), None).unwrap().load().unwrap();
+        assert_eq!(volume.warnings.is_empty(), name == "extreme", "{name}: {:?}", volume.warnings);
+        through_the_loop(ctx, 17 + index, name, &volume, "grayscale", small(33, 33), orbit);
+    }
+    let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
+    let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
+    through_the_loop(ctx, 19, "u16 full range", &volume, "grayscale", small(33, 33), orbit);
+    std::fs::remove_dir_all(&dir).ok();
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let settings = FramelessSettings { raycast: small(32, 32), leaves: 64, check_every: 500, depth: 4, ..FramelessSettings::default() };
+    let mut renderer = FramelessRenderer::new(ctx, ball([16, 16, 16]), &tf, settings).unwrap();
+    let iterations = 10_000;
+    let mut progress = frameless::bench::Progress::new(frameless::bench::ProgressStyle::Off, "soak", iterations);
+    let report = frameless::soak::soak(ctx, &mut renderer, &Camera::orbit(30.0, 20.0, 2.0, 40.0), &Motion::Rotate(0.5, DVec3::Y), iterations, &mut progress).unwrap();
+    eprintln!("{report:?}");
+    assert_eq!(report.iterations, iterations);
+    assert!(report.first_iteration > u32::MAX - iterations as u32, "the counter starts near 2^32 and wraps");
+    assert_eq!((report.checks, report.checks_failed), (20, 0), "{:?}", report.failure);
+    assert!(report.health.is_clean(), "{:?}", report.health);
+    assert!(report.passed());
+    assert_eq!(report.device_mb_end, report.device_mb_start, "device memory grew");
+    // Host memory: flat within 1% plus a page cache's worth of slack (1 MB) at this length.
+    assert!(report.rss_mb_end <= report.rss_mb_start * 1.01 + 1.0, "host memory grew from {:.1} to {:.1} MB", report.rss_mb_start, report.rss_mb_end);
+    assert_validation_clean(ctx);
+}
