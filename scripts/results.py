@@ -22,6 +22,7 @@ SECTIONS = [
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
     ("workgroups-16", "Workgroup sizes at 16 lanes", "docs/workgroups-16-lanes", "The sampling kernel's workgroup sizes at lavapipe's 16-lane width (`LP_NATIVE_VECTOR_WIDTH=512`), bucky at the thesis' size."),
+    ("soak", "The soak", "docs/soak", "`frameless soak`: the frameless loop for a long time under a rotating camera, the 2-d tree verified on the device every 1000 iterations, the iteration counter wrapping half way, memory sampled after the warm-up and at the end (issue: reliability)."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
     ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
     ("bench-framed", "Framed rendering, `cargo bench`", "docs/bench/framed", "The framed ray caster per volume, image size and effect."),
@@ -84,7 +85,13 @@ def section(anchor, title, folder, about):
     if os.path.exists(path(folder, "report.md")):
         body = report_sections(open(path(folder, "report.md")).read(), folder)
     elif os.path.exists(path(folder, "output.md")):
-        body = output_body(open(path(folder, "output.md")).read())
+        text = open(path(folder, "output.md")).read()
+        try:
+            # A command's JSON report (frameless soak --json, say): one row per field.
+            value = json.loads(text)
+            body = "| field | value |\n|---|---|\n" + "".join(f"| `{k}` | {json.dumps(v) if isinstance(v, (dict, list)) else v} |\n" for k, v in value.items())
+        except ValueError:
+            body = output_body(text)
     return head + "\n" + provenance(folder, run) + "\n\n" + body
 
 
@@ -134,6 +141,10 @@ def headline():
             scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x" if ratio is not None else f"{r['motion']} not reached")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for framed rendering's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
+    soak = path("docs/soak/output.md")
+    if os.path.exists(soak):
+        r = json.load(open(soak))
+        rows.append((f"Soak: the frameless loop under a rotating camera, {r['width']}x{r['height']}, the tree checked on the device every {r['check_every']} iterations, the counter wrapping (goal: 10^6 iterations, memory flat within 1%)", f"{r['iterations']:,} iterations, {r['checks'] - r['checks_failed']} of {r['checks']} checks passed, host memory {r['rss_growth_percent']:+.2f}% after the warm-up, device memory {r['device_mb_start']:.2f} -> {r['device_mb_end']:.2f} MB, {r['health']['nan_pixels']} NaN pixels, {r['validation_messages']} validation messages", link("soak")))
     return rows
 
 

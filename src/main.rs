@@ -146,9 +146,10 @@ struct ViewArgs {
     scene: Option<PathBuf>,
     #[command(flatten)]
     settings: Scene,
-    /// Sampling time per displayed frame, ms (at least one iteration a frame).
+    /// Sampling time per displayed frame, ms (at least one iteration a frame); not
+    /// `--budget-ms`, which sets each iteration's GPU time (`sampler.budget_ms`).
     #[arg(long, default_value_t = 16.0)]
-    budget_ms: f64,
+    frame_ms: f64,
     /// Save the window's image to this PNG after --after displayed frames, then exit.
     #[arg(long)]
     screenshot: Option<PathBuf>,
@@ -546,8 +547,8 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
 }
 
 fn view(args: &ViewArgs) -> anyhow::Result<()> {
-    if !(args.budget_ms.is_finite() && args.budget_ms >= 0.0) {
-        bail!("--budget-ms {}: a time in milliseconds, 0 or more", args.budget_ms);
+    if !(args.frame_ms.is_finite() && args.frame_ms >= 0.0) {
+        bail!("--frame-ms {}: a time in milliseconds, 0 or more", args.frame_ms);
     }
     if args.screenshot.is_some() && args.after == 0 {
         bail!("--after must be at least 1 displayed frame");
@@ -575,7 +576,7 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
         tf,
         settings: scene.settings,
         camera: scene.camera,
-        budget: std::time::Duration::from_secs_f64(args.budget_ms / 1e3),
+        budget: std::time::Duration::from_secs_f64(args.frame_ms / 1e3),
         screenshot: args.screenshot.clone().map(|path| (path, args.after)),
         shots: args.shots.clone(),
         overlay,
@@ -649,5 +650,15 @@ fn main() -> ExitCode {
             eprintln!("error: {}", chain.join(": "));
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// clap's own consistency checks over every subcommand: no two flags of one command share
+    /// a name (a command-specific flag and a scene setting of the same name once did).
+    #[test]
+    fn the_command_line_is_consistent() {
+        super::with_defaults(<super::Cli as clap::CommandFactory>::command()).debug_assert();
     }
 }

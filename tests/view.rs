@@ -85,6 +85,26 @@ struct Viewer {
 }
 
 impl Viewer {
+    /// The viewer's window, once it is mapped; fails (rather than waiting for ever) when the
+    /// viewer exits first, with what it printed, or after two minutes.
+    fn wait_for_window(&mut self) -> String {
+        let start = std::time::Instant::now();
+        loop {
+            let found = Command::new("xdotool").args(["search", "--name", "frameless"]).env("DISPLAY", &self.display).output().expect("run xdotool");
+            if let Some(window) = String::from_utf8_lossy(&found.stdout).lines().next() {
+                return window.to_string();
+            }
+            if let Ok(Some(status)) = self.child.0.try_wait() {
+                let stderr = std::fs::read_to_string(self.shots.join("stderr.txt")).unwrap_or_default();
+                panic!("the viewer exited ({status}) before its window appeared: {stderr}");
+            }
+            assert!(start.elapsed().as_secs() < 120, "no viewer window after two minutes");
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+    }
+}
+
+impl Viewer {
     fn output(&self) -> String {
         let read = |name: &str| std::fs::read_to_string(self.shots.join(name)).unwrap_or_default();
         format!("{}{}", read("stdout.txt"), read("stderr.txt"))
@@ -126,7 +146,7 @@ fn the_viewer_renders_follows_the_mouse_and_keys_resizes_and_closes_cleanly() {
     let shots = std::env::temp_dir().join(format!("frameless-view-{}", std::process::id()));
     std::fs::create_dir_all(&shots).unwrap();
     let child = Command::new(env!("CARGO_BIN_EXE_frameless"))
-        .args(["view", "--width", "160", "--height", "120", "--budget-ms", "0", "--distance", "1.6", "--shots", shots.to_str().unwrap()])
+        .args(["view", "--width", "160", "--height", "120", "--frame-ms", "0", "--distance", "1.6", "--shots", shots.to_str().unwrap()])
         .env("DISPLAY", &display)
         .env_remove("WAYLAND_DISPLAY")
         .env("FRAMELESS_VALIDATION", "1")
@@ -135,8 +155,7 @@ fn the_viewer_renders_follows_the_mouse_and_keys_resizes_and_closes_cleanly() {
         .spawn()
         .expect("start the viewer");
     let mut viewer = Viewer { display: display.clone(), shots, taken: 0, child: Guard(child) };
-    let window = xdotool(&display, &["search", "--sync", "--name", "frameless"]);
-    let window = window.lines().next().unwrap().to_string();
+    let window = viewer.wait_for_window();
     // Without a window manager nobody gives the window the keyboard focus: xdotool does.
     xdotool(&display, &["windowfocus", "--sync", &window]);
     xdotool(&display, &["mousemove", "--window", &window, "80", "60"]);
