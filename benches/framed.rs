@@ -1,5 +1,6 @@
 //! Framed rendering benchmark: each procedural data set at 1024x768 and 512x512, plus a
-//! 256^3 volume at 512x512 (the size of the VTK comparison) and the cost of each effect.
+//! 256^3 volume at 512x512 (the size of the VTK comparison), the cost of each effect and of
+//! each place the volume can be read from.
 //! Prints per-stage GPU timestamps (mean, sigma, min over the runs after one warm-up) as a
 //! Markdown table. `FRAMELESS_BENCH_RUNS` sets the number of runs (default 5).
 
@@ -7,6 +8,7 @@ use frameless::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
 use frameless::raycast::{RaycastSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
+use frameless::settings::VolumeMemory;
 use frameless::stats::Summary;
 use frameless::transfer::TransferFunction;
 use frameless::volume::{Volume, VolumeSpec};
@@ -63,6 +65,10 @@ fn main() -> anyhow::Result<()> {
         ("shading", RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }),
         ("no skipping", RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false, ..RaycastVariant::default() }),
         ("hardware filter", RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true, ..RaycastVariant::default() }),
+        // Where the volume is read from ("plain" is auto: packed neighbours on a CPU device).
+        ("volume as an image", RaycastVariant { volume_memory: VolumeMemory::Image, ..plain }),
+        ("volume in a buffer", RaycastVariant { volume_memory: VolumeMemory::Buffer, ..plain }),
+        ("volume as packed neighbours", RaycastVariant { volume_memory: VolumeMemory::Neighbours, ..plain }),
     ];
     for (label, variant) in variants {
         let (summary, samples) = measure(&ctx, &cube, "bone", 512, 512, variant, runs)?;

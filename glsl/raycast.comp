@@ -12,6 +12,8 @@ layout(constant_id = 3) const bool JITTER = false;
 // VOXEL_BYTES wide (1: unorm8, 2: unorm16, 4: f32).
 layout(constant_id = 4) const bool VOLUME_BUFFER = false;
 layout(constant_id = 5) const uint VOXEL_BYTES = 1u;
+// The buffer holds each voxel packed with its x (and, for 8-bit voxels, y) neighbours.
+layout(constant_id = 6) const bool VOLUME_NEIGHBOURS = false;
 layout(std430, set = 0, binding = 6) readonly buffer VolumeWords { uint volume_words[]; };
 
 #include "raycast_params.glsl"

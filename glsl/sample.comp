@@ -37,6 +37,7 @@ layout(constant_id = 13) const bool JITTER = false;
 // The volume in a storage buffer instead of the image (see raycast.comp).
 layout(constant_id = 14) const bool VOLUME_BUFFER = false;
 layout(constant_id = 15) const uint VOXEL_BYTES = 1u;
+layout(constant_id = 16) const bool VOLUME_NEIGHBOURS = false;
 layout(std430, set = 0, binding = 13) readonly buffer VolumeWords { uint volume_words[]; };
 
 #include "raycast_params.glsl"

@@ -206,8 +206,10 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RaycastSettings, lut_
 pub struct GpuVolume {
     pub image: Image,
     pub words: Buffer,
-    /// Whether the kernels read `words` (VOLUME_BUFFER), and the bytes of a voxel.
+    /// Whether the kernels read `words` (VOLUME_BUFFER), whether it holds packed neighbours
+    /// (VOLUME_NEIGHBOURS), and the bytes of a voxel.
     pub in_buffer: bool,
+    pub neighbours: bool,
     pub voxel_bytes: u32,
     pub cells: MacroCells,
 }
@@ -222,27 +224,76 @@ impl GpuVolume {
             VoxelData::F32(_) => (TexelFormat::R32Float, 4),
         };
         let bytes = volume.data.as_bytes();
-        let fits = (bytes.len() as u64).next_multiple_of(4) <= ctx.info().max_storage_buffer_range as u64;
-        let in_buffer = match memory {
-            VolumeMemory::Image => false,
-            VolumeMemory::Buffer if hardware_filter => return Err(GpuError::Unsupported("the hardware filter with the volume in a storage buffer (raycast.volume_memory = \"buffer\"): the filter reads an image".into())),
-            VolumeMemory::Buffer if !fits => {
-                return Err(GpuError::Unsupported(format!("a volume of {} bytes in one storage buffer (maxStorageBufferRange is {}): use raycast.volume_memory = \"image\"", bytes.len(), ctx.info().max_storage_buffer_range)))
+        let range = ctx.info().max_storage_buffer_range as u64;
+        let fits = (bytes.len() as u64).next_multiple_of(4) <= range;
+        // Packed neighbours: one 32-bit word a voxel, for 8- and 16-bit voxels.
+        let voxels = volume.dims.iter().map(|&d| d as u64).product::<u64>();
+        let packable = voxel_bytes <= 2;
+        let neighbours_fit = packable && voxels * 4 <= range;
+        let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
+        let (in_buffer, neighbours) = match memory {
+            VolumeMemory::Image => (false, false),
+            VolumeMemory::Buffer | VolumeMemory::Neighbours if hardware_filter => {
+                return Err(GpuError::Unsupported(format!("the hardware filter with the volume in a storage buffer (raycast.volume_memory = \"{memory}\"): the filter reads an image")))
             }
-            VolumeMemory::Buffer => true,
-            VolumeMemory::Auto => !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu,
+            VolumeMemory::Buffer if !fits => return Err(refused("in one storage buffer", bytes.len() as u64)),
+            VolumeMemory::Buffer => (true, false),
+            VolumeMemory::Neighbours if !packable => return Err(GpuError::Unsupported("packed neighbours (raycast.volume_memory = \"neighbours\") hold 8- and 16-bit voxels, not floats: use buffer".into())),
+            VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", voxels * 4)),
+            VolumeMemory::Neighbours => (true, true),
+            VolumeMemory::Auto => {
+                let buffer = !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu;
+                (buffer, buffer && neighbours_fit)
+            }
         };
         let name = format!("volume {}", volume.name);
         let (image, words) = if in_buffer {
-            let mut padded = bytes.to_vec();
-            padded.resize(bytes.len().next_multiple_of(4), 0);
+            let words = if neighbours {
+                bytemuck::cast_slice(&pack_neighbours(volume)).to_vec()
+            } else {
+                let mut padded = bytes.to_vec();
+                padded.resize(bytes.len().next_multiple_of(4), 0);
+                padded
+            };
             let placeholder = vec![0u8; voxel_bytes as usize];
-            (Image::new_3d(ctx, &format!("{name} (unused)"), [1, 1, 1], format, &placeholder)?, Buffer::with_data(ctx, &name, &padded)?)
+            (Image::new_3d(ctx, &format!("{name} (unused)"), [1, 1, 1], format, &placeholder)?, Buffer::with_data(ctx, &name, &words)?)
         } else {
             (Image::new_3d(ctx, &name, volume.dims, format, bytes)?, Buffer::new(ctx, &format!("{name} (unused)"), 4, crate::gpu::BufferUsage::Storage)?)
         };
-        Ok(GpuVolume { image, words, in_buffer, voxel_bytes, cells: MacroCells::build(volume) })
+        Ok(GpuVolume { image, words, in_buffer, neighbours, voxel_bytes, cells: MacroCells::build(volume) })
     }
+}
+
+/// The volume as packed neighbours, one word a voxel (x fastest), its neighbours clamped at
+/// the far edges: 8-bit voxels as the bytes (x, y), (x+1, y), (x, y+1), (x+1, y+1); 16-bit
+/// voxels as the halves (x, y), (x+1, y). What `sample_trilinear` reads with
+/// VOLUME_NEIGHBOURS. Float volumes have no packed form (an empty list).
+pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
+    let [w, h, d] = volume.dims.map(|n| n as usize);
+    let mut words = Vec::with_capacity(w * h * d);
+    match &volume.data {
+        VoxelData::U8(v) => {
+            for z in 0..d {
+                for y in 0..h {
+                    let (row, next) = ((z * h + y) * w, (z * h + (y + 1).min(h - 1)) * w);
+                    for x in 0..w {
+                        let x1 = (x + 1).min(w - 1);
+                        words.push(u32::from_le_bytes([v[row + x], v[row + x1], v[next + x], v[next + x1]]));
+                    }
+                }
+            }
+        }
+        VoxelData::U16(v) => {
+            for r in 0..d * h {
+                let row = r * w;
+                for x in 0..w {
+                    words.push(v[row + x] as u32 | (v[row + (x + 1).min(w - 1)] as u32) << 16);
+                }
+            }
+        }
+        VoxelData::F32(_) => {}
+    }
+    words
 }
 
 /// The compiled `raycast` kernel of one variant.
@@ -288,6 +339,7 @@ impl Raycast {
                     SpecConstant::bool(3, /* JITTER= */ jitter),
                     SpecConstant::bool(4, /* VOLUME_BUFFER= */ volume.in_buffer),
                     SpecConstant { id: 5, value: /* VOXEL_BYTES= */ volume.voxel_bytes },
+                    SpecConstant::bool(6, /* VOLUME_NEIGHBOURS= */ volume.neighbours),
                 ],
             },
         )?;

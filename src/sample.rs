@@ -34,6 +34,7 @@ pub struct SampleVariant {
     pub jitter: bool,
     /// The volume read from its storage buffer, and the bytes of a voxel (`GpuVolume`).
     pub volume_buffer: bool,
+    pub volume_neighbours: bool,
     pub voxel_bytes: u32,
 }
 
@@ -54,6 +55,7 @@ impl SampleVariant {
             subgroup_size: settings.subgroup_size,
             jitter: settings.raycast.jitter > 0.0,
             volume_buffer: volume.in_buffer,
+            volume_neighbours: volume.neighbours,
             voxel_bytes: volume.voxel_bytes,
         }
     }
@@ -204,6 +206,7 @@ impl Sample {
                     SpecConstant::bool(13, /* JITTER= */ variant.jitter),
                     SpecConstant::bool(14, /* VOLUME_BUFFER= */ variant.volume_buffer),
                     SpecConstant { id: 15, value: /* VOXEL_BYTES= */ variant.voxel_bytes },
+                    SpecConstant::bool(16, /* VOLUME_NEIGHBOURS= */ variant.volume_neighbours),
                 ],
             };
         let kernel = match variant.subgroup_size {

@@ -182,15 +182,19 @@ choice! {
 choice! {
     /// Where the ray-marching kernels read the volume from.
     VolumeMemory ("volume memory") {
-        /// A storage buffer on a CPU device where the volume fits one (eight buffer loads cost
-        /// far less than eight texel fetches there), a 3-D image otherwise and with the
-        /// hardware filter.
+        /// On a CPU device a storage buffer (eight buffer loads cost far less than eight texel
+        /// fetches there), of packed neighbours where the volume is 8- or 16-bit and that
+        /// fits, plain where it fits; a 3-D image otherwise and with the hardware filter.
         Auto = "auto",
         /// A 3-D image, read with texelFetch (or the texture unit's filter).
         Image = "image",
         /// A storage buffer (refused with the hardware filter or where the volume does not
         /// fit maxStorageBufferRange).
         Buffer = "buffer",
+        /// A storage buffer of each voxel packed with its neighbours (8-bit: the 2x2 block in
+        /// x and y; 16-bit: the pair in x), so a trilinear sample takes 2 or 4 loads instead
+        /// of 8, for 4x (8-bit) or 2x (16-bit) the memory; not for float volumes.
+        Neighbours = "neighbours",
     }
 }
 

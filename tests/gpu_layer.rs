@@ -24,7 +24,7 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5]);
+    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     assert_eq!(kinds[1], DescriptorKind::CombinedImageSampler);
     assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 6);

@@ -26,19 +26,32 @@ fn small(width: u32, height: u32) -> RaycastSettings {
 }
 
 /// Renders every camera on the GPU and on the CPU and checks the bound, NaN-freedom,
-/// the hit flags and validation, with the volume in an image and in a storage buffer (the
-/// two agreeing within 1e-5), or in an image only with the hardware filter.
+/// the hit flags and validation, with the volume in an image, in a storage buffer and (8- and
+/// 16-bit volumes) as packed neighbours (all agreeing within 1e-5, the two buffers bit for
+/// bit), or in an image only with the hardware filter.
 fn check(case: Case<'_>) {
     let (_guard, ctx) = gpu();
-    let memories: &[VolumeMemory] = if case.variant.hardware_filter { &[VolumeMemory::Image] } else { &[VolumeMemory::Image, VolumeMemory::Buffer] };
+    let packable = !matches!(case.volume.data, VoxelData::F32(_));
+    let memories: &[VolumeMemory] = match (case.variant.hardware_filter, packable) {
+        (true, _) => &[VolumeMemory::Image],
+        (false, true) => &[VolumeMemory::Image, VolumeMemory::Buffer, VolumeMemory::Neighbours],
+        (false, false) => &[VolumeMemory::Image, VolumeMemory::Buffer],
+    };
     let mut images: Vec<Vec<Vec<[f32; 4]>>> = Vec::new();
     for &volume_memory in memories {
         let variant = RaycastVariant { volume_memory, ..case.variant };
         images.push(check_one(ctx, &Case { volume: case.volume.clone(), variant, cameras: case.cameras.clone(), settings: case.settings.clone(), ..case }));
     }
-    for (i, (a, b)) in images[0].iter().zip(images.last().unwrap()).enumerate() {
-        let d = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
-        assert!(d < 1e-5, "{} camera {i}: image and buffer volumes differ by {d}", case.label);
+    for (memory, other) in memories.iter().zip(&images).skip(1) {
+        for (i, (a, b)) in images[0].iter().zip(other).enumerate() {
+            let d = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(d < 1e-5, "{} camera {i}: the volume as an image and as {memory} differ by {d}", case.label);
+        }
+    }
+    // Packed neighbours are the plain buffer's values in the plain buffer's order: bit-identical.
+    if memories.len() == 3 {
+        let bits = |images: &Vec<Vec<[f32; 4]>>| images.iter().flatten().flatten().map(|v| v.to_bits()).collect::<Vec<u32>>();
+        assert!(bits(&images[1]) == bits(&images[2]), "{}: packed neighbours differ from the plain buffer", case.label);
     }
     assert_validation_clean(ctx);
 }

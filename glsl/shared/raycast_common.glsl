@@ -2,7 +2,8 @@
 // trilinear sampling by texelFetch or from the volume in a storage buffer (exact f32
 // weights, no hardware filter precision loss) and the transfer-function lookup. The CPU
 // reference (`src/reference/raycast.rs`) mirrors each one. Expects the specialization
-// constants HARDWARE_FILTER, VOLUME_BUFFER and VOXEL_BYTES and the binding `volume_words`.
+// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS and VOXEL_BYTES and the binding
+// `volume_words`.
 #ifndef RAYCAST_COMMON_GLSL
 #define RAYCAST_COMMON_GLSL
 
@@ -50,6 +51,11 @@ float voxel_word(uint index) {
     return uintBitsToFloat(volume_words[index]);
 }
 
+// Field `shift` (bits) of width VOXEL_BYTES of a packed-neighbours word, as a float.
+float neighbour(uint word, uint shift) {
+    return float((word >> shift) & (VOXEL_BYTES == 1u ? 0xFFu : 0xFFFFu));
+}
+
 // Value at voxel-space position p (voxel centres at i + 0.5), clamp-to-edge.
 float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
     if (HARDWARE_FILTER) return texture(volume, p / vec3(dims)).r;
@@ -58,6 +64,40 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
     vec3 f = q - base;
     ivec3 i0 = clamp(ivec3(base), ivec3(0), dims - 1);
     ivec3 i1 = clamp(ivec3(base) + 1, ivec3(0), dims - 1);
+    if (VOLUME_BUFFER && VOLUME_NEIGHBOURS) {
+        // Word i holds voxel i with the neighbours beside it that a sample needs, clamped at
+        // the far edges (`GpuVolume`): 8-bit voxels as the 2x2 block (x, y) (x+1, y) (x, y+1)
+        // (x+1, y+1), a byte each; 16-bit voxels as the pair (x, y) (x+1, y). So a sample
+        // takes 2 or 4 loads instead of 8, and the same values, interpolated in the same
+        // order, as the plain layout. Below the first voxel (base -1) the clamped neighbour is
+        // the voxel itself: its own field is taken twice.
+        uint row = uint(dims.x);
+        uint slice = row * uint(dims.y);
+        uint bits = VOXEL_BYTES * 8u;
+        uint sx = base.x < 0.0 ? 0u : bits;
+        uint scale_bits = VOXEL_BYTES == 1u ? 255u : 65535u;
+        float scale = 1.0 / float(scale_bits);
+        uint x0 = uint(i0.x);
+        if (VOXEL_BYTES == 1u) {
+            uint sy = base.y < 0.0 ? 0u : 2u * bits;
+            uint w0 = volume_words[uint(i0.z) * slice + uint(i0.y) * row + x0];
+            uint w1 = volume_words[uint(i1.z) * slice + uint(i0.y) * row + x0];
+            float c00 = mix(neighbour(w0, 0u), neighbour(w0, sx), f.x);
+            float c10 = mix(neighbour(w0, sy), neighbour(w0, sy + sx), f.x);
+            float c01 = mix(neighbour(w1, 0u), neighbour(w1, sx), f.x);
+            float c11 = mix(neighbour(w1, sy), neighbour(w1, sy + sx), f.x);
+            return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * scale;
+        }
+        uint w00 = volume_words[uint(i0.z) * slice + uint(i0.y) * row + x0];
+        uint w10 = volume_words[uint(i0.z) * slice + uint(i1.y) * row + x0];
+        uint w01 = volume_words[uint(i1.z) * slice + uint(i0.y) * row + x0];
+        uint w11 = volume_words[uint(i1.z) * slice + uint(i1.y) * row + x0];
+        float c00 = mix(neighbour(w00, 0u), neighbour(w00, sx), f.x);
+        float c10 = mix(neighbour(w10, 0u), neighbour(w10, sx), f.x);
+        float c01 = mix(neighbour(w01, 0u), neighbour(w01, sx), f.x);
+        float c11 = mix(neighbour(w11, 0u), neighbour(w11, sx), f.x);
+        return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * scale;
+    }
     if (VOLUME_BUFFER) {
         // Eight loads from a buffer cost far less than eight texel fetches on a CPU device;
         // the raw values are interpolated and scaled once (unorm: 1/255, 1/65535).
