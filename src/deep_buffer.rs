@@ -7,6 +7,14 @@ use crate::gpu::{Buffer, BufferUsage, Context, GpuError, Recorder};
 /// Most samples a pixel keeps.
 pub const MAX_DEPTH: u32 = 8;
 
+/// Bytes of one sample's colour: f16 or f32 RGBA.
+pub const fn colour_bytes(half: bool) -> u64 {
+    if half { 8 } else { 16 }
+}
+
+/// Bytes of one sample's meta word pair (iteration, packed offset).
+pub const META_BYTES: u64 = 8;
+
 pub struct DeepBuffer {
     pub colour: Buffer,
     pub meta: Buffer,
@@ -26,8 +34,8 @@ impl DeepBuffer {
         let pixels = width * height;
         let samples = pixels as u64 * depth as u64;
         let buffer = DeepBuffer {
-            colour: Buffer::new(ctx, "deep_buffer.colour", samples * if half { 8 } else { 16 }, BufferUsage::Storage)?,
-            meta: Buffer::new(ctx, "deep_buffer.meta", samples * 8, BufferUsage::Storage)?,
+            colour: Buffer::new(ctx, "deep_buffer.colour", samples * colour_bytes(half), BufferUsage::Storage)?,
+            meta: Buffer::new(ctx, "deep_buffer.meta", samples * META_BYTES, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
             gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::types::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
             depth,

@@ -184,6 +184,71 @@ impl FramelessSettings {
         self.uses_tree() && (self.score == ScoreMode::WeightedHit || self.reconstruction.hit)
     }
 
+    /// Bytes a pixel takes in each buffer that grows with the image, by buffer name: what
+    /// limits the image size on a device (`check_device`).
+    pub fn per_pixel_buffers(&self) -> Vec<(&'static str, u64)> {
+        let depth = self.depth as u64;
+        let mut buffers = vec![
+            ("deep_buffer.colour", depth * crate::deep_buffer::colour_bytes(self.half_colour)),
+            ("deep_buffer.meta", depth * crate::deep_buffer::META_BYTES),
+            ("reconstruct.image", 16),
+        ];
+        if self.depth > 1 {
+            buffers.push(("deep_buffer.ring", 4));
+        }
+        if self.wants_gradients() {
+            buffers.push(("deep_buffer.gradient", PixelGradient::BYTES));
+        }
+        if matches!(self.reconstruction.filter, crate::reconstruct::Filter::Gauss { .. }) {
+            buffers.push(("reconstruct.gauss_rows", 32));
+        }
+        if self.wants_leaf_map() {
+            buffers.push(("leaf_map.map", 4));
+        }
+        buffers
+    }
+
+    /// The most pixels an image may have on a device with these settings: every per-pixel
+    /// buffer within maxStorageBufferRange, all of them within the device-local heap.
+    pub fn max_pixels(&self, info: &crate::gpu::DeviceInfo) -> u64 {
+        let buffers = self.per_pixel_buffers();
+        let range = info.max_storage_buffer_range as u64;
+        let by_range = buffers.iter().map(|(_, bytes)| range / bytes).min().unwrap_or(u64::MAX);
+        let by_heap = info.device_local_heap_bytes / buffers.iter().map(|(_, bytes)| bytes).sum::<u64>().max(1);
+        by_range.min(by_heap)
+    }
+
+    /// Checks that the image fits the device (`max_pixels`) before anything is allocated; the
+    /// message names the buffer and the limit, the largest image that fits and what else helps.
+    pub fn check_device(&self, info: &crate::gpu::DeviceInfo) -> Result<(), SettingError> {
+        let pixels = self.raycast.width as u64 * self.raycast.height as u64;
+        let most = self.max_pixels(info);
+        if pixels <= most {
+            return Ok(());
+        }
+        let mib = |bytes: u64| bytes as f64 / 1048576.0;
+        let range = info.max_storage_buffer_range as u64;
+        let (name, per_pixel) = self.per_pixel_buffers().into_iter().max_by_key(|(_, bytes)| *bytes).unwrap_or(("reconstruct.image", 16));
+        let limit = if pixels * per_pixel > range {
+            format!("{:.0} MiB for {name} ({per_pixel} bytes a pixel), above the device's maxStorageBufferRange of {:.0} MiB", mib(pixels * per_pixel), mib(range))
+        } else {
+            let total: u64 = self.per_pixel_buffers().iter().map(|(_, b)| b * pixels).sum();
+            format!("{:.0} MiB of buffers, above the device-local heap of {:.0} MiB", mib(total), mib(info.device_local_heap_bytes))
+        };
+        let side = (most as f64).sqrt() as u64;
+        let mut hints = String::new();
+        if self.depth > 1 {
+            hints += ", or a smaller sampler.depth";
+        }
+        if !self.half_colour {
+            hints += ", or sampler.half_colour";
+        }
+        Err(SettingError::new(
+            "image.width",
+            format!("a {}x{} image at depth {} needs {limit}: at most {most} pixels with these settings (about {side}x{side}){hints}", self.raycast.width, self.raycast.height, self.depth),
+        ))
+    }
+
     /// The timing scopes one iteration records, in loop order.
     pub fn stages(&self) -> Vec<&'static str> {
         let mut stages = vec!["sample"];
@@ -259,6 +324,7 @@ pub struct FramelessRenderer {
 impl FramelessRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
         settings.check().map_err(|e| Error::Settings(e.to_string()))?;
+        settings.check_device(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
         let (width, height) = (settings.raycast.width, settings.raycast.height);
         let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
         let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;

@@ -137,6 +137,10 @@ struct BenchArgs {
     /// Output folder.
     #[arg(long, default_value = "frameless-bench")]
     out: PathBuf,
+    /// Take up a run into the same --out that was cut short (Ctrl-C, killed): the experiments
+    /// it finished, with the same options, are not run again.
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Args)]
@@ -214,10 +218,13 @@ fn info(json: bool) -> anyhow::Result<()> {
     let info = ctx.info();
     // What the device really launches, for the sampling kernel's default workgroup.
     let layout = frameless::subgroups::probe(&ctx, 64, None)?;
+    // The largest frameless image the limits allow (default settings, f32 colours).
+    let most = |depth: u32| frameless::frameless::FramelessSettings { depth, ..Default::default() }.max_pixels(info);
     if json {
         let mut value = serde_json::to_value(info)?;
         value["subgroup_size_delivered"] = serde_json::json!(layout.delivered());
         value["subgroup_layout_faithful"] = serde_json::json!(layout.is_faithful());
+        value["frameless_max_pixels"] = serde_json::json!({"depth_1": most(1), "depth_8": most(frameless::deep_buffer::MAX_DEPTH)});
         println!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
@@ -234,6 +241,7 @@ fn info(json: bool) -> anyhow::Result<()> {
     println!("timestamps:        period {} ns, {} valid bits", info.timestamp_period_ns, info.timestamp_valid_bits);
     println!("max 3-D image:     {}", info.max_image_dimension_3d);
     println!("max storage range: {} bytes", info.max_storage_buffer_range);
+    println!("largest frameless image: {} pixels at depth 1, {} at depth {} (default settings, f32 colours)", most(1), most(frameless::deep_buffer::MAX_DEPTH), frameless::deep_buffer::MAX_DEPTH);
     println!("device-local heap: {:.0} MiB", info.device_local_heap_bytes as f64 / 1048576.0);
     println!("push constants:    {} bytes", info.max_push_constants_size);
     println!("workgroup:         {} invocations, size {:?}, {} bytes shared", info.max_compute_workgroup_invocations, info.max_compute_workgroup_size, info.max_compute_shared_memory);
@@ -536,7 +544,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr() };
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume };
     let written = frameless::bench::run(&ctx, &options)?;
     println!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();

@@ -170,3 +170,37 @@ fn only_runs_the_named_experiments() {
     let experiments: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
     assert_eq!(experiments, ["adaptation", "ratios"]);
 }
+
+#[test]
+fn a_bench_cut_short_keeps_its_finished_experiments_and_resumes() {
+    let out = std::env::temp_dir().join(format!("frameless-bench-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let args = ["bench", "--only", "ratios,adaptation", "--volumes", "bucky", "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()];
+    let mut child = Command::new(env!("CARGO_BIN_EXE_frameless")).args(args).env("FRAMELESS_VALIDATION", "1").stderr(std::process::Stdio::null()).spawn().unwrap();
+    // Killed (as by Ctrl-C or a kill) once the first experiment is done.
+    let checkpoint = out.join(".checkpoints/ratios.json");
+    let start = std::time::Instant::now();
+    while !checkpoint.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the bench ended before it could be cut short");
+        assert!(start.elapsed().as_secs() < 600, "no checkpoint of the first experiment after 10 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(out.join("ratios.csv").is_file(), "the finished experiment's files are kept");
+    assert!(!out.join("report.md").exists() && !out.join("results.json").exists(), "a run cut short writes no report");
+    // Taken up: the finished experiment is not run again, and the report is whole.
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    let output = bench(&resumed);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    assert!(stderr.contains("ratios taken up from its checkpoint") && !stderr.contains("adaptation taken up"), "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Samples against sampling time") && report.contains("## Tree adaptation after a shift"), "{report}");
+    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let experiments: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
+    assert_eq!(experiments, ["adaptation", "ratios"]);
+    assert!(!out.join(".checkpoints").exists(), "a whole run leaves no checkpoints");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -197,6 +197,9 @@ fn bad_run_settings_and_scene_files_name_the_key() {
         full.extend(&args);
         assert_fails_naming(&full, problem);
     }
+    // An image larger than any device's storage buffers, refused before anything is allocated.
+    assert_fails_naming(&["run", "--width", "16384", "--height", "16384", "--depth", "8", "--out", out], "maxStorageBufferRange");
+    assert_fails_naming(&["run", "--width", "65536", "--height", "65536", "--out", out], "at most");
 }
 
 #[test]

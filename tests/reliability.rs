@@ -260,3 +260,32 @@ fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     assert!(report.rss_mb_end <= report.rss_mb_start * 1.01 + 1.0, "host memory grew from {:.1} to {:.1} MB", report.rss_mb_start, report.rss_mb_end);
     assert_validation_clean(ctx);
 }
+
+#[test]
+fn the_largest_image_the_device_allows_works_and_one_row_more_is_refused_naming_the_limit() {
+    let (_guard, ctx) = gpu();
+    let info = ctx.info();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let at = |width: u32, height: u32, half_colour: bool| FramelessSettings { raycast: small(width, height), depth: 8, leaves: 64, ratio: 0.01, half_colour, ..FramelessSettings::default() };
+    // Depth 8, f32 colours: 128 bytes a pixel in deep_buffer.colour, 64 in the meta words,
+    // 16 in the image and 4 in the ring.
+    let range = info.max_storage_buffer_range as u64;
+    let most = at(1, 1, false).max_pixels(info);
+    assert_eq!(most, (range / 128).min(info.device_local_heap_bytes / (128 + 64 + 16 + 4)));
+    if at(1, 1, false).max_pixels(info) == range / 128 && range / 64 * (64 + 64 + 16 + 4) <= info.device_local_heap_bytes {
+        assert_eq!(at(1, 1, true).max_pixels(info), range / 64, "f16 colours halve the deep buffer's colour");
+    }
+    let (width, height) = (1024, (most / 1024) as u32);
+    // At the edge (where that is small enough to allocate in a test: lavapipe's 128 MiB range
+    // gives 1024x1024): accepted, and an iteration runs clean.
+    if most * 212 <= 1 << 30 {
+        let mut renderer = FramelessRenderer::new(ctx, ball([16, 16, 16]), &tf, at(width, height, false)).unwrap();
+        renderer.iterate(&Camera::orbit(30.0, 20.0, 2.0, 40.0)).unwrap();
+        assert_eq!(renderer.health().unwrap().nan_pixels, 0);
+    }
+    let refused = FramelessRenderer::new(ctx, ball([16, 16, 16]), &tf, at(width, height + 1, false)).err().expect("one row more than the device allows");
+    let message = refused.to_string();
+    assert!(message.contains(&format!("at most {most} pixels")) && message.contains("image.width"), "{message}");
+    assert!(message.contains("maxStorageBufferRange") || message.contains("heap"), "{message}");
+    assert_validation_clean(ctx);
+}

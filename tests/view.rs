@@ -195,6 +195,20 @@ fn the_viewer_renders_follows_the_mouse_and_keys_resizes_and_closes_cleanly() {
     assert_eq!((resized.width, resized.height), (240, 200));
     assert!(resized.bright_fraction() > 0.03, "nothing visible after the resize");
 
+    // A window of one pixel, and one unmapped (what minimising does) and mapped again: the
+    // viewer goes on, and draws the full picture again afterwards.
+    xdotool(&display, &["windowsize", &window, "1", "1"]);
+    let tiny = viewer.shot(&window);
+    assert_eq!((tiny.width, tiny.height), (1, 1));
+    xdotool(&display, &["windowunmap", "--sync", &window]);
+    sleep(Duration::from_millis(500));
+    xdotool(&display, &["windowmap", "--sync", &window]);
+    xdotool(&display, &["windowsize", &window, "160", "120"]);
+    xdotool(&display, &["windowfocus", "--sync", &window]);
+    let restored = viewer.shot(&window);
+    assert_eq!((restored.width, restored.height), (160, 120));
+    assert!(restored.bright_fraction() > 0.03, "nothing visible after minimising and restoring");
+
     // Escape closes the window; the viewer exits cleanly with nothing from the validation layer.
     xdotool(&display, &["key", "Escape"]);
     let start = Instant::now();

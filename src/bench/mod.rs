@@ -100,6 +100,9 @@ pub struct EvaluationOptions {
     pub only: Vec<Experiment>,
     /// Progress on stderr.
     pub progress: ProgressStyle,
+    /// Take up the experiments a run into the same folder with the same options finished
+    /// before it was cut short, instead of running them again.
+    pub resume: bool,
 }
 
 pub(crate) struct Plan {
@@ -207,7 +210,9 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
 }
 
 /// Runs the suite (or the experiments of `options.only`) and writes `report.md`, the plots,
-/// `*.csv`, `results.json` and `trace.json` into `options.out`.
+/// `*.csv`, `results.json` and `trace.json` into `options.out`. Each finished experiment is
+/// checkpointed there, so that a run cut short (Ctrl-C, killed) keeps it, and
+/// `options.resume` takes it up.
 pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error> {
     let chosen: Vec<Experiment> = Experiment::ALL.iter().copied().filter(|e| options.only.is_empty() || options.only.contains(e)).collect();
     let plan = Plan::of(options);
@@ -222,8 +227,16 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     }
     let base = plan.settings();
     let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base };
+    // What the results depend on: a checkpoint of another run is never taken up.
+    let key = serde_json::json!({
+        "suite": options.suite.name(), "volumes": options.volumes, "size": [setup.plan.width, setup.plan.height],
+        "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"),
+    });
     let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
     let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;
+    if !options.resume {
+        let _ = std::fs::remove_dir_all(options.out.join(report::CHECKPOINTS));
+    }
 
     let plan = &setup.plan;
     let which = if options.only.is_empty() { String::new() } else { format!(" Experiments: {}.", chosen.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ")) };
@@ -242,7 +255,16 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         plan.warmup
     );
     for &experiment in &chosen {
+        if options.resume && out.resume(experiment.name(), &key) {
+            for _ in 0..setup.ticks(experiment) {
+                out.progress.tick();
+            }
+            eprintln!("frameless bench: {} taken up from its checkpoint", experiment.name());
+            continue;
+        }
+        let mark = out.mark();
         run_experiment(experiment, &setup, &mut out)?;
+        out.checkpoint(experiment.name(), &key, &mark)?;
     }
     let header = serde_json::json!({"suite": options.suite.name(), "device": ctx.info().name, "width": plan.width, "height": plan.height, "iterations": plan.iterations, "warmup_iterations": plan.warmup});
     out.finish(Some(header))

@@ -39,6 +39,16 @@ impl Csv {
     }
 }
 
+/// The folder (inside a report's) of the finished experiments of a run not yet whole.
+pub const CHECKPOINTS: &str = ".checkpoints";
+
+/// Where an experiment's part of a report starts.
+pub struct Mark {
+    report: usize,
+    files: usize,
+    trace: usize,
+}
+
 /// What an experiment or a run writes into its folder.
 pub struct Report {
     dir: PathBuf,
@@ -102,6 +112,57 @@ impl Report {
         }
     }
 
+    /// Where an experiment's part of the report starts (`checkpoint`).
+    pub fn mark(&self) -> Mark {
+        Mark { report: self.report.len(), files: self.files.len(), trace: self.trace.len() }
+    }
+
+    /// Writes what the experiment `name` added since `mark` (its Markdown, its JSON entry, its
+    /// trace events and the names of its files, which are already written) to
+    /// `.checkpoints/NAME.json`, tagged with `key` (what the run measures), so that a run cut
+    /// short keeps every finished experiment and `resume` can take it up.
+    pub fn checkpoint(&mut self, name: &str, key: &serde_json::Value, mark: &Mark) -> Result<(), Error> {
+        let files: Vec<String> = self.files[mark.files..].iter().filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned())).collect();
+        let checkpoint = serde_json::json!({
+            "key": key,
+            "report": &self.report[mark.report..],
+            "json": self.json.get(name),
+            "trace": &self.trace[mark.trace..],
+            "files": files,
+        });
+        let dir = self.dir.join(CHECKPOINTS);
+        std::fs::create_dir_all(&dir).map_err(|e| Error::Output(format!("{}: {e}", dir.display())))?;
+        crate::write_whole(&dir.join(format!("{name}.json")), checkpoint.to_string().as_bytes())
+    }
+
+    /// Takes up the experiment `name` from its checkpoint, if one was written for `key` and
+    /// all its files are still there; true when it did (the experiment need not run again).
+    pub fn resume(&mut self, name: &str, key: &serde_json::Value) -> bool {
+        let path = self.dir.join(CHECKPOINTS).join(format!("{name}.json"));
+        let Some(checkpoint) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()) else { return false };
+        let files: Vec<PathBuf> = checkpoint["files"].as_array().into_iter().flatten().filter_map(|f| f.as_str()).map(|f| self.dir.join(f)).collect();
+        if checkpoint["key"] != *key || !files.iter().all(|f| f.is_file()) {
+            return false;
+        }
+        self.report.push_str(checkpoint["report"].as_str().unwrap_or_default());
+        if !checkpoint["json"].is_null() {
+            self.json.insert(name.into(), checkpoint["json"].clone());
+        }
+        // Its trace threads get numbers after those already in the trace.
+        let offset = self.trace_threads;
+        let mut threads = 0;
+        for mut event in checkpoint["trace"].as_array().cloned().unwrap_or_default() {
+            if let Some(tid) = event["tid"].as_u64() {
+                event["tid"] = serde_json::json!(tid as usize + offset);
+                threads = threads.max(tid as usize + 1);
+            }
+            self.trace.push(event);
+        }
+        self.trace_threads = offset + threads;
+        self.files.extend(files);
+        true
+    }
+
     /// Writes `trace.json`, `results.json` (with a `header`: the header's fields and the
     /// experiments' entries under `experiments`) and `report.md` when it has text.
     pub fn finish(mut self, header: Option<serde_json::Value>) -> Result<Written, Error> {
@@ -119,6 +180,8 @@ impl Report {
             let text = std::mem::take(&mut self.report);
             self.write("report.md", &text)?;
         }
+        // The run is whole: its checkpoints have served.
+        let _ = std::fs::remove_dir_all(self.dir.join(CHECKPOINTS));
         Ok(Written { report, files: self.files })
     }
 }
