@@ -504,6 +504,8 @@ fn soak(args: &SoakArgs) -> anyhow::Result<()> {
         value["rss_growth_percent"] = serde_json::json!(report.rss_growth_percent());
         value["passed"] = serde_json::json!(report.passed());
         value["device"] = serde_json::json!(ctx.info().name);
+        // Whether validation_messages could count anything (FRAMELESS_VALIDATION=1).
+        value["validation"] = serde_json::json!(ctx.info().validation);
         value["volume"] = serde_json::json!(name);
         value["width"] = serde_json::json!(s.raycast.width);
         value["height"] = serde_json::json!(s.raycast.height);
