@@ -169,7 +169,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
         names.join(", ")
     );
     let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
@@ -210,6 +210,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 };
                 lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default(), budget });
             }
+            let still = truth.render(&base)?.colour;
             let instants = (duration * DISPLAY_HZ).round() as usize;
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
             for j in 1..=instants {
@@ -222,12 +223,11 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let scored = t >= settle;
                 let fringe = (scored && references.len() == FRINGE_LAG + 1).then(|| quality::fringe(&references[0], &references[FRINGE_LAG]));
                 let reference = &references[references.len() - 1];
-                // Nothing on screen yet counts as the background.
-                let [red, green, blue] = s.base.raycast.background.map(|c| c as f32);
-                let background = vec![[red, green, blue, 0.0]; reference.len()];
                 for lane in lanes.iter_mut() {
                     let on_screen = lane.advance_to(t, &motion, &base)?;
-                    let image = lane.images.front().filter(|_| on_screen).map_or(background.as_slice(), |(_, image)| image.as_slice());
+                    // Until a method's first image completes, the screen still shows what the
+                    // user saw before the motion began: the exact image of the first camera.
+                    let image = lane.images.front().filter(|_| on_screen).map_or(still.as_slice(), |(_, image)| image.as_slice());
                     if !scored {
                         continue;
                     }
