@@ -46,7 +46,8 @@ def run_txt(folder):
 
 def provenance(folder, run):
     extra = f"; {run['parts']}" if "parts" in run else ""
-    return f"Made by `{run['command'].strip()}` at commit {run['commit']} on {run['device']}, started {run['started']}, took {run['duration']}{extra}; all files in [{folder}]({os.path.relpath(folder, DOCS)})."
+    cpu = f" (CPU: {run['cpu']})" if "cpu" in run else ""
+    return f"Made by `{run['command'].strip()}` at commit {run['commit']} on {run['device']}{cpu}, started {run['started']}, took {run['duration']}{extra}; all files in [{folder}]({os.path.relpath(folder, DOCS)})."
 
 
 def report_sections(report, folder):
