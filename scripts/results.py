@@ -137,9 +137,14 @@ def headline():
     equal = experiments("docs/equal-time")
     if equal and "equal_time_summary" in equal:
         scenes = {}
+        # The framed frame's time beside each ratio: on a slow machine few framed frames fit the
+        # scored second, and the ratio says as much about that as about frameless rendering.
+        framed = {(r["volume"], r["motion"]): r["ms_per_image"] for r in equal.get("equal_time", {}).get("rows", []) if r["method"] == "framed"}
         for r in equal["equal_time_summary"]:
             ratio = r["time_ratio"]
-            scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x" if ratio is not None else f"{r['motion']} not reached")
+            frame = framed.get((r["volume"], r["motion"]))
+            at = f" (framed frame {frame:.0f} ms)" if frame is not None else ""
+            scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for framed rendering's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
     soak = path("docs/soak/output.md")
