@@ -90,7 +90,7 @@ def section(anchor, title, folder, about):
         try:
             # A command's JSON report (frameless soak --json, say): one row per field.
             value = json.loads(text)
-            body = "| field | value |\n|---|---|\n" + "".join(f"| `{k}` | {json.dumps(v) if isinstance(v, (dict, list)) else v} |\n" for k, v in value.items())
+            body = "| field | value |\n|---|---|\n" + "".join(f"| `{k}` | {v if isinstance(v, str) else json.dumps(v)} |\n" for k, v in value.items())
         except ValueError:
             body = output_body(text)
     return head + "\n" + provenance(folder, run) + "\n\n" + body
