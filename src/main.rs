@@ -178,14 +178,14 @@ fn scene_of(file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedSce
 /// `scene_of` over a command's own defaults `base` (which the file and the flags override).
 fn scene_over(base: &Scene, file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedScene> {
     let scene = match file {
-        Some(path) => overlay(base, &Scene::load(path).map_err(anyhow::Error::msg)?),
+        Some(path) => overlay(base, &Scene::load(path).map_err(anyhow::Error::msg)?).map_err(|e| anyhow::anyhow!("scene {}: {e}", path.display()))?,
         None => base.clone(),
     };
     let origin = match file {
         Some(path) => format!("scene {}", path.display()),
         None => "settings".into(),
     };
-    overlay(&scene, flags).resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
+    overlay(&scene, flags).map_err(anyhow::Error::msg)?.resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
 }
 
 /// Appends each flag's default, from `Scene::defaults`, to its help: the defaults are written
@@ -196,7 +196,7 @@ fn with_defaults(command: clap::Command) -> clap::Command {
     };
     let defaults = by_name(&Scene::defaults());
     // The soak's own defaults lie over the common ones.
-    let soak = toml::from_str::<Scene>(frameless::soak::DEFAULTS).map(|s| by_name(&overlay(&Scene::defaults(), &s))).unwrap_or_else(|_| defaults.clone());
+    let soak = toml::from_str::<Scene>(frameless::soak::DEFAULTS).ok().and_then(|s| overlay(&Scene::defaults(), &s).ok()).map(|s| by_name(&s)).unwrap_or_else(|| defaults.clone());
     command.mut_subcommands(|sub| {
         let defaults = if sub.get_name() == "soak" { &soak } else { &defaults };
         sub.mut_args(|arg| match (defaults.get(arg.get_id().as_str()), arg.get_help()) {

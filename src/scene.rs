@@ -157,7 +157,7 @@ impl Scene {
 
     /// This scene laid over the defaults, checked, as the renderer's settings.
     pub fn resolve(&self) -> Result<ResolvedScene, SceneError> {
-        let full = overlay(&Scene::defaults(), self);
+        let full = overlay(&Scene::defaults(), self).map_err(|e| bad("scene", e))?;
         let v = &full.volume;
         let raw = match (v.dims, v.dtype) {
             (Some(dims), Some(dtype)) => Some(RawLayout {

@@ -568,8 +568,9 @@ pub struct RunSection {
 }
 
 /// `over` laid over `base`: every key `over` sets replaces `base`'s, section by section.
-/// (Through TOML values, which keep NaN and infinities for the checks to refuse.)
-pub fn overlay<T: Serialize + serde::de::DeserializeOwned>(base: &T, over: &T) -> T {
+/// (Through TOML values, which keep NaN and infinities for the checks to refuse.) An error
+/// names what could not be written as or read back from TOML.
+pub fn overlay<T: Serialize + serde::de::DeserializeOwned>(base: &T, over: &T) -> Result<T, String> {
     fn merge(base: &mut toml::Value, over: toml::Value) {
         match (base, over) {
             (toml::Value::Table(b), toml::Value::Table(o)) => {
@@ -585,9 +586,10 @@ pub fn overlay<T: Serialize + serde::de::DeserializeOwned>(base: &T, over: &T) -
             (slot, value) => *slot = value,
         }
     }
-    let mut value = toml::Value::try_from(base).expect("settings serialize to TOML");
-    merge(&mut value, toml::Value::try_from(over).expect("settings serialize to TOML"));
-    value.try_into().expect("an overlay of two valid settings is valid")
+    let as_toml = |settings: &T| toml::Value::try_from(settings).map_err(|e| format!("the settings cannot be written as TOML: {e}"));
+    let mut value = as_toml(base)?;
+    merge(&mut value, as_toml(over)?);
+    value.try_into().map_err(|e| format!("the settings laid over each other are not valid: {e}"))
 }
 
 /// Every key a value of `T` sets, as (`section.key` or `key`, the value as a flag writes it).
@@ -665,10 +667,10 @@ mod tests {
     fn an_overlay_replaces_only_the_keys_it_sets() {
         let base = SamplerSection { ratio: Some(0.75), leaves: Some(1024), ..Default::default() };
         let over = SamplerSection { leaves: Some(16), depth: Some(4), ..Default::default() };
-        let merged = overlay(&base, &over);
+        let merged = overlay(&base, &over).unwrap();
         assert_eq!((merged.ratio, merged.leaves, merged.depth, merged.seed), (Some(0.75), Some(16), Some(4), None));
         // NaN survives, for the checks to refuse it.
-        let nan = overlay(&base, &SamplerSection { temporal: Some(f32::NAN), ..Default::default() });
+        let nan = overlay(&base, &SamplerSection { temporal: Some(f32::NAN), ..Default::default() }).unwrap();
         assert!(nan.temporal.is_some_and(f32::is_nan));
     }
 }

@@ -103,7 +103,7 @@ pub fn probe(ctx: &Context, workgroup: u32, required: Option<u32>) -> Result<Sub
     if layouts.iter().any(|l| *l != layouts[0]) {
         return Err(GpuError::Unsupported(format!("workgroups of {workgroup} invocations laid out in subgroups differently from one workgroup to the next")));
     }
-    Ok(layouts.into_iter().next().expect("PROBE_WORKGROUPS > 0"))
+    layouts.into_iter().next().ok_or_else(|| GpuError::Unsupported("the subgroup probe ran no workgroup".into()))
 }
 
 /// The layout from the probe's (subgroup, lane, size, launched) per invocation.

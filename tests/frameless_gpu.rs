@@ -501,7 +501,7 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     ];
     for (label, extra, kernels, sample_constants) in cases {
         let parse = |text: &str| frameless::scene::Scene::parse(text).unwrap_or_else(|e| panic!("{label}: {e}"));
-        let scene = frameless::settings::overlay(&parse(base), &parse(extra)).resolve().unwrap();
+        let scene = frameless::settings::overlay(&parse(base), &parse(extra)).unwrap().resolve().unwrap();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, scene.settings).unwrap();
         let times = renderer.iterate(&camera()).unwrap();
         let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
