@@ -110,8 +110,10 @@ impl Default for FramelessSettings {
 }
 
 impl FramelessSettings {
+    /// Pixels of the image (saturating: an image too large for any device is refused by
+    /// `check_device`, which counts in u64).
     pub fn pixels(&self) -> u32 {
-        self.raycast.width * self.raycast.height
+        self.raycast.width.saturating_mul(self.raycast.height)
     }
 
     pub fn samples_per_iteration(&self) -> u32 {
@@ -302,9 +304,8 @@ pub struct FramelessRenderer {
     split_merge: SplitMerge,
     /// The `check` stage and the leaf sizes it accepts (only when asked for).
     check: Option<(Check, (u32, u32))>,
-    /// Iterations since the renderer was made, and the checks run.
+    /// Iterations since the renderer was made (the check runs on every check_every-th).
     iterations_run: u64,
-    checks_run: u64,
     deep: DeepBuffer,
     tree: TreeBuffers,
     sort_buffers: SortBuffers,
@@ -352,7 +353,6 @@ impl FramelessRenderer {
             split_merge: SplitMerge::new(ctx)?,
             check,
             iterations_run: 0,
-            checks_run: 0,
             deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour)?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
@@ -422,7 +422,6 @@ impl FramelessRenderer {
         self.iteration = self.iteration.wrapping_add(1);
         self.iterations_run += 1;
         if let Some((check, _)) = check {
-            self.checks_run += 1;
             if let Some(broken) = check.report(&self.ctx)?.describe() {
                 return Err(Error::BrokenTree { iteration, problem: broken });
             }
@@ -432,7 +431,10 @@ impl FramelessRenderer {
 
     /// How many times the `check` stage has run (all passed: a failure is an error).
     pub fn checks_run(&self) -> u64 {
-        self.checks_run
+        match self.settings.check_every {
+            0 => 0,
+            every => self.iterations_run / every as u64,
+        }
     }
 
     /// The reconstructed image (a readback: for output, never inside the loop).
