@@ -47,6 +47,7 @@ void main() {
     }
     bool hit;
     uint steps;
-    colour[index] = march_ray(vec2(pixel) + offset, hit, steps);
+    float distance;
+    colour[index] = march_ray(vec2(pixel) + offset, hit, steps, distance);
     ray_info[index] = (hit ? 0x80000000u : 0u) | min(steps, 0x7FFFFFFFu);
 }

@@ -38,6 +38,9 @@ layout(constant_id = 13) const bool JITTER = false;
 layout(constant_id = 14) const bool VOLUME_BUFFER = false;
 layout(constant_id = 15) const uint VOXEL_BYTES = 1u;
 layout(constant_id = 16) const bool VOLUME_NEIGHBOURS = false;
+// Keep each sample's distance from the eye (what `reproject` warps it by; only when the
+// scene asks for reprojection).
+layout(constant_id = 17) const bool DISTANCES = false;
 layout(std430, set = 0, binding = 13) readonly buffer VolumeWords { uint volume_words[]; };
 
 #include "raycast_params.glsl"
@@ -77,6 +80,7 @@ layout(std430, set = 0, binding = 11) buffer Coherence {
     uint lanes_high;
 } coherence;
 layout(std430, set = 0, binding = 12) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(std430, set = 0, binding = 14) buffer DeepDistance { float deep_distance[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -192,7 +196,8 @@ void main() {
     vec4 colour = vec4(0.0);
     if (live) {
         uvec2 xy = uvec2(pixel % params.image.x, pixel / params.image.x);
-        colour = march_ray(vec2(xy) + offset, hit, steps);
+        float distance;
+        colour = march_ray(vec2(xy) + offset, hit, steps, distance);
 
         uint layer = 0u;
         if (DEPTH > 1u) {
@@ -207,6 +212,7 @@ void main() {
         }
         store_colour(layer * pixels + pixel, colour);
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
+        if (DISTANCES) deep_distance[layer * pixels + pixel] = distance;
         if (HIT_MATTER) hit = colour.a > 0.0;
     }
     if (HIT_FEEDBACK && leaf_position != NONE) {

@@ -1,6 +1,7 @@
 //! The deep buffer (thesis 3.1.2): `depth` samples per pixel, newest first by a per-pixel
 //! ring index; colour, iteration and sub-pixel offset per sample, gradients when a filter
-//! reads them. Layout in `glsl/shared/deep_buffer.glsl`.
+//! reads them, and the distance of its matter from the eye when `reproject` warps samples.
+//! Layout in `glsl/shared/deep_buffer.glsl`.
 
 use crate::gpu::{Buffer, BufferUsage, Context, GpuError, Recorder};
 
@@ -22,6 +23,9 @@ pub struct DeepBuffer {
     pub ring: Buffer,
     /// The `gradients` stage's record per pixel; a placeholder unless gradients are on.
     pub gradient: Buffer,
+    /// Per sample, the distance (world units) of what its ray met from the eye, negative for
+    /// nothing (`march_ray`); a placeholder unless samples are reprojected.
+    pub distance: Buffer,
     pub depth: u32,
     pub pixels: u32,
     /// Colours as f16 (8 bytes a sample) instead of f32 (16 bytes).
@@ -29,7 +33,7 @@ pub struct DeepBuffer {
 }
 
 impl DeepBuffer {
-    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, gradients: bool, half: bool) -> Result<DeepBuffer, GpuError> {
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, gradients: bool, half: bool, distances: bool) -> Result<DeepBuffer, GpuError> {
         debug_assert!((1..=MAX_DEPTH).contains(&depth));
         let pixels = width * height;
         let samples = pixels as u64 * depth as u64;
@@ -38,6 +42,7 @@ impl DeepBuffer {
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * META_BYTES, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
             gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::types::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
+            distance: Buffer::new(ctx, "deep_buffer.distance", if distances { samples * 4 } else { 4 }, BufferUsage::Storage)?,
             depth,
             pixels,
             half,
@@ -48,6 +53,7 @@ impl DeepBuffer {
         recorder.fill_buffer(&buffer.ring, 0);
         recorder.fill_buffer(&buffer.colour, 0);
         recorder.fill_buffer(&buffer.gradient, 0);
+        recorder.fill_buffer(&buffer.distance, 0);
         recorder.submit()?;
         Ok(buffer)
     }

@@ -2,10 +2,11 @@
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
 //! ```text
-//! sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge [-> check]
+//! [reproject ->] sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge [-> check]
 //! ```
 //!
-//! (`check` every `check_every` iterations, when asked for: its two result words are read back.)
+//! (`reproject` when the camera has changed, when asked for; `check` every `check_every`
+//! iterations, when asked for: its two result words are read back.)
 //!
 //! with no host readback inside it (the stage timestamps aside).
 
@@ -20,6 +21,7 @@ use crate::leaf_map::LeafMap;
 use crate::raycast::{RaycastSettings, RaycastVariant};
 use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
+use crate::reproject::Reproject;
 use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
@@ -76,6 +78,10 @@ pub struct FramelessSettings {
     pub budget_ms: f64,
     /// The `check` stage every this many iterations (0: neither compiled in nor dispatched).
     pub check_every: u32,
+    /// The `reproject` stage: when the camera changes, the deep buffer's samples move to where
+    /// they land in the new view (each sample keeps its distance for it); off: neither
+    /// compiled in nor dispatched, and samples stay at their pixels (the thesis).
+    pub reproject: bool,
     pub seed: u32,
 }
 
@@ -104,6 +110,7 @@ impl Default for FramelessSettings {
             subgroup_size: None,
             budget_ms: 0.0,
             check_every: 0,
+            reproject: false,
             seed: 0,
         }
     }
@@ -207,6 +214,11 @@ impl FramelessSettings {
         if self.wants_leaf_map() {
             buffers.push(("leaf_map.map", 4));
         }
+        if self.reproject {
+            buffers.push(("deep_buffer.distance", depth * 4));
+            buffers.extend([("reproject.claim", 4), ("reproject.winner", 4), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
+            buffers.push(("reproject.landed_colour", crate::deep_buffer::colour_bytes(self.half_colour)));
+        }
         buffers
     }
 
@@ -253,7 +265,11 @@ impl FramelessSettings {
 
     /// The timing scopes one iteration records, in loop order.
     pub fn stages(&self) -> Vec<&'static str> {
-        let mut stages = vec!["sample"];
+        let mut stages = vec![];
+        if self.reproject {
+            stages.push("reproject");
+        }
+        stages.push("sample");
         if self.wants_gradients() {
             stages.push("gradients");
         }
@@ -304,6 +320,8 @@ pub struct FramelessRenderer {
     split_merge: SplitMerge,
     /// The `check` stage and the leaf sizes it accepts (only when asked for).
     check: Option<(Check, (u32, u32))>,
+    /// The `reproject` stage (only when asked for).
+    reproject: Option<Reproject>,
     /// Iterations since the renderer was made (the check runs on every check_every-th).
     iterations_run: u64,
     deep: DeepBuffer,
@@ -352,8 +370,9 @@ impl FramelessRenderer {
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
             check,
+            reproject: if settings.reproject { Some(Reproject::new(ctx, width * height, settings.depth, settings.half_colour)?) } else { None },
             iterations_run: 0,
-            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour)?,
+            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour, settings.reproject)?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
@@ -371,7 +390,14 @@ impl FramelessRenderer {
 
     /// One iteration of the loop for `camera`; returns the GPU time of each stage.
     pub fn iterate(&mut self, camera: &Camera) -> Result<StageTimes, Error> {
+        // A changed camera: the samples so far were taken in the previous view (reprojected
+        // from it when asked for).
+        let mut moved = false;
         if self.camera != Some(*camera) {
+            if let (Some(reproject), Some(previous)) = (&mut self.reproject, self.camera) {
+                reproject.set_previous(&self.inputs.params(&previous)?)?;
+                moved = true;
+            }
             self.inputs.set_camera(camera)?;
             self.camera = Some(*camera);
             self.epoch = self.iteration;
@@ -396,6 +422,9 @@ impl FramelessRenderer {
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // A new view: with per-view hit states its samples classify every leaf again.
         let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;
+        if let (true, Some(reproject)) = (moved, &self.reproject) {
+            r.scope("reproject", |r| reproject.record(r, &self.deep, &self.inputs.params_buffer, iteration));
+        }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
@@ -521,6 +550,15 @@ impl FramelessRenderer {
             return Ok(vec![0; self.deep.pixels as usize]);
         }
         Ok(bytemuck::pod_collect_to_vec(&self.deep.ring.download(&self.ctx)?[..self.deep.pixels as usize * 4]))
+    }
+
+    /// Every sample's distance from the eye (a readback; zeros unless reprojecting).
+    pub fn deep_distance(&self) -> Result<Vec<f32>, Error> {
+        let n = (self.deep.pixels * self.deep.depth) as usize;
+        if !self.settings.reproject {
+            return Ok(vec![0.0; n]);
+        }
+        Ok(bytemuck::pod_collect_to_vec(&self.deep.distance.download(&self.ctx)?[..n * 4]))
     }
 
     /// The leaves' scores of the last `assess` (a readback; by leaf position).

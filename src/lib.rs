@@ -32,6 +32,7 @@ pub mod raycast;
 pub mod reconstruct;
 pub mod reference;
 pub mod render;
+pub mod reproject;
 pub mod sample;
 pub mod scene;
 pub mod settings;

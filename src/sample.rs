@@ -36,6 +36,8 @@ pub struct SampleVariant {
     pub volume_buffer: bool,
     pub volume_neighbours: bool,
     pub voxel_bytes: u32,
+    /// Keep each sample's distance from the eye (for `reproject`).
+    pub distances: bool,
 }
 
 impl SampleVariant {
@@ -57,6 +59,7 @@ impl SampleVariant {
             volume_buffer: volume.in_buffer,
             volume_neighbours: volume.neighbours,
             voxel_bytes: volume.voxel_bytes,
+            distances: settings.reproject,
         }
     }
 }
@@ -183,7 +186,7 @@ impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let layout = crate::subgroups::probe(ctx, variant.workgroup, variant.subgroup_size)?;
         let storage = BindingKind::StorageBuffer;
-        let mut bindings = vec![storage; 14];
+        let mut bindings = vec![storage; 15];
         bindings[1] = BindingKind::SampledImage;
         let desc = KernelDesc {
                 name: "sample",
@@ -207,6 +210,7 @@ impl Sample {
                     SpecConstant::bool(14, /* VOLUME_BUFFER= */ variant.volume_buffer),
                     SpecConstant { id: 15, value: /* VOXEL_BYTES= */ variant.voxel_bytes },
                     SpecConstant::bool(16, /* VOLUME_NEIGHBOURS= */ variant.volume_neighbours),
+                    SpecConstant::bool(17, /* DISTANCES= */ variant.distances),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -245,6 +249,7 @@ impl Sample {
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
             Binding::Buffer(&b.deep.colour),
             Binding::Buffer(b.words),
+            Binding::Buffer(&b.deep.distance),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

@@ -512,6 +512,12 @@ pub struct SamplerSection {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub check_every: Option<u32>,
+    /// When the camera changes, move the deep buffer's samples to where they land in the new
+    /// view (the `reproject` stage, beyond the thesis: each sample keeps its distance from the
+    /// eye for it) instead of leaving them at their pixels until sampling replaces them.
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reproject: Option<bool>,
     /// Smallest tile a split may create, in pixels (default: from samples / leaves).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -102,7 +102,7 @@ impl Synthetic {
 
     /// The deep buffer on the GPU.
     fn upload(&self, ctx: &Context) -> DeepBuffer {
-        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true, self.half).unwrap();
+        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true, self.half, false).unwrap();
         if self.half {
             let halves: Vec<u16> = self.colour.iter().flat_map(|c| c.map(f32_to_f16)).collect();
             deep.colour.upload(ctx, bytemuck::cast_slice(&halves)).unwrap();

@@ -8,6 +8,9 @@ const float AMBIENT = 0.3;
 const float DIFFUSE = 0.7;
 const float SPECULAR = 0.2;
 const float SHININESS = 20.0;
+// A ray's distance where it met no matter: any negative value means none (`reproject` warps
+// such a sample as a direction, a point at infinity).
+const float NO_DISTANCE = -1.0;
 
 vec4 transfer(float value) {
     float x = clamp((value - params.value_offset) * params.value_scale, 0.0, 1.0);
@@ -51,8 +54,11 @@ float cell_exit(vec3 origin, vec3 dir, uvec3 cell) {
 
 // Marches the ray through image position `position` (pixels, (0, 0) the top-left corner):
 // RGB composited over the background and the accumulated opacity; `hit` says whether the
-// ray met the volume box, `steps` how many samples it took.
-vec4 march_ray(vec2 position, out bool hit, out uint steps) {
+// ray met the volume box, `steps` how many samples it took, `distance` how far from the eye
+// (world units along the ray) its matter lies: the opacity-weighted mean of the samples' t,
+// or NO_DISTANCE where it met none (what `reproject` warps a sample by; unused, it is
+// compiled out).
+vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) {
     uint width = params.image.x;
     uint height = params.image.y;
     vec2 ndc = vec2(2.0 * position.x / float(width) - 1.0,
@@ -66,6 +72,7 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps) {
     hit = slab_test(origin, dir, vec3(0.0), params.dims.xyz, t_near, t_far) && t_far >= 0.0;
     vec3 rgb_acc = vec3(0.0);
     float alpha_acc = 0.0;
+    float t_acc = 0.0;
     steps = 0u;
     float skip_near, skip_far;
     if (hit && slab_test(origin, dir, params.skip_box_min.xyz, params.skip_box_max.xyz, skip_near, skip_far)) {
@@ -98,11 +105,13 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps) {
                 float weight = (1.0 - alpha_acc) * s.a;
                 rgb_acc += weight * rgb;
                 alpha_acc += weight;
+                t_acc += weight * t;
                 if (alpha_acc >= params.ert_threshold) break;
             }
             k += 1.0;
         }
     }
+    distance = alpha_acc > 0.0 ? t_acc / alpha_acc : NO_DISTANCE;
     return vec4(rgb_acc + (1.0 - alpha_acc) * params.background.rgb, alpha_acc);
 }
 

@@ -6,6 +6,7 @@ pub mod display;
 pub mod gradients;
 pub mod raycast;
 pub mod reconstruct;
+pub mod reproject;
 pub mod sample;
 pub mod sort;
 pub mod tree;

@@ -78,11 +78,13 @@ fn shade(params: &RaycastParams, volume: &Volume, rgb: DVec3, p: DVec3, view: DV
     (rgb * (0.3 + 0.7 * lambert) + DVec3::splat(0.2 * lambert.powf(20.0))).clamp(DVec3::ZERO, DVec3::ONE)
 }
 
-/// One pixel's result: composited RGBA and whether the ray hit the box.
+/// One pixel's result: composited RGBA, whether the ray hit the box, and the opacity-weighted
+/// distance of its matter from the eye (world units; negative where it met none).
 #[derive(Clone, Copy, Debug)]
 pub struct ReferencePixel {
     pub colour: [f64; 4],
     pub hit: bool,
+    pub distance: f64,
 }
 
 /// Ray casts every pixel of `params.image` in f64 (pixel centres plus the kernel's jitter).
@@ -120,6 +122,7 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: b
     let dir = dir_world * w2v;
     let mut rgb = DVec3::ZERO;
     let mut alpha = 0.0;
+    let mut t_sum = 0.0;
     let hit = match slab_test(origin, dir, DVec3::ZERO, dims) {
         Some((near, far)) if far >= 0.0 => {
             let t_begin = near.max(0.0);
@@ -139,6 +142,7 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: b
                     let weight = (1.0 - alpha) * s[3];
                     rgb += weight * colour;
                     alpha += weight;
+                    t_sum += weight * t;
                     if alpha >= params.ert_threshold as f64 {
                         break;
                     }
@@ -150,5 +154,6 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: b
         _ => false,
     };
     let c = rgb + (1.0 - alpha) * background;
-    ReferencePixel { colour: [c.x, c.y, c.z, alpha], hit }
+    let distance = if alpha > 0.0 { t_sum / alpha } else { -1.0 };
+    ReferencePixel { colour: [c.x, c.y, c.z, alpha], hit, distance }
 }

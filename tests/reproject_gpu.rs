@@ -1,0 +1,319 @@
+//! The `reproject` stage: seeded synthetic deep buffers warped between views on the GPU
+//! against `reference::reproject`, on ordinary and hard camera changes (a camera passing into
+//! the volume, a 180-degree turn, a zoom by 10x, distances of 0 and none); then the stage in
+//! the loop: dispatched only when asked for and the camera changed, and worth it (the image
+//! right after a turn is closer to the framed one than without).
+//!
+//! Tolerances: a pixel's winner is exact, except where f32 rounding may decide otherwise
+//! (a candidate within 2e-4 px of a pixel edge, or candidates of one age whose distances
+//! differ by less than 1e-5 relative: `reference::reproject::ambiguous`), which must be under
+//! 2% of the pixels; the landed offset within 2e-4 px (the 15-bit packing is 3e-5), the new
+//! distance within 1e-4 relative; colours and iterations are copied bit for bit.
+
+mod common;
+
+use common::{assert_validation_clean, gpu};
+use frameless::camera::Camera;
+use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
+use frameless::frameless::{FramelessRenderer, FramelessSettings};
+use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
+use frameless::raycast::RaycastSettings;
+use frameless::reference::pcg_hash;
+use frameless::reference::reproject::{ambiguous, landings, unpack_offset, winners};
+use frameless::render::FramedRenderer;
+use frameless::reproject::Reproject;
+use frameless::transfer::TransferFunction;
+use frameless::types::RaycastParams;
+use frameless::volume::procedural;
+use glam::DVec3;
+
+const VALID: u32 = frameless::shaders::interface::SAMPLE_VALID;
+
+/// A deep buffer as plain data, with the distances reprojection warps by.
+struct Synthetic {
+    width: u32,
+    height: u32,
+    depth: u32,
+    half: bool,
+    colour: Vec<[f32; 4]>,
+    meta: Vec<[u32; 2]>,
+    distance: Vec<f32>,
+}
+
+impl Synthetic {
+    /// Seeded: about 1 in 10 samples empty, ages 0..300 (across the counter's wrap when
+    /// `iteration` is small), distances 0 ..= 4 world units with some exactly 0 and some
+    /// none (-1), distinct colours.
+    fn random(seed: u32, width: u32, height: u32, depth: u32, half: bool, iteration: u32) -> Synthetic {
+        let mut state = seed;
+        let mut next = move || {
+            state = pcg_hash(state.wrapping_add(0x9E37_79B9));
+            state
+        };
+        let unit = |v: u32| (v >> 8) as f32 / 16_777_216.0;
+        let samples = (width * height * depth) as usize;
+        let (mut colour, mut meta, mut distance) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..samples {
+            let mut c = [unit(next()), unit(next()), unit(next()), unit(next())];
+            // Distinct, so that a landed colour names its source.
+            c[0] = i as f32 / samples as f32;
+            if half {
+                c = c.map(|v| f16_to_f32(f32_to_f16(v)));
+            }
+            colour.push(c);
+            let valid = next() % 10 != 0;
+            let age = next() % 300;
+            let offset = (next() & 0x7FFF) | ((next() & 0x7FFF) << 15);
+            meta.push([iteration.wrapping_sub(age), if valid { VALID | offset } else { 0 }]);
+            distance.push(match next() % 16 {
+                0 => -1.0,
+                1 => 0.0,
+                _ => 4.0 * unit(next()),
+            });
+        }
+        Synthetic { width, height, depth, half, colour, meta, distance }
+    }
+
+    fn upload(&self, ctx: &Context) -> DeepBuffer {
+        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, false, self.half, true).unwrap();
+        if self.half {
+            let halves: Vec<u16> = self.colour.iter().flat_map(|c| c.map(f32_to_f16)).collect();
+            deep.colour.upload(ctx, bytemuck::cast_slice(&halves)).unwrap();
+        } else {
+            deep.colour.upload(ctx, bytemuck::cast_slice(&self.colour)).unwrap();
+        }
+        deep.meta.upload(ctx, bytemuck::cast_slice(&self.meta)).unwrap();
+        deep.distance.upload(ctx, bytemuck::cast_slice(&self.distance)).unwrap();
+        if self.depth > 1 {
+            let ring: Vec<u32> = (0..self.width * self.height).map(|p| p % self.depth).collect();
+            deep.ring.upload(ctx, bytemuck::cast_slice(&ring)).unwrap();
+        }
+        deep
+    }
+}
+
+/// What the GPU left in the deep buffer after reprojecting.
+struct Warped {
+    colour: Vec<[f32; 4]>,
+    meta: Vec<[u32; 2]>,
+    distance: Vec<f32>,
+    ring: Vec<u32>,
+}
+
+fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> Warped {
+    let deep = input.upload(ctx);
+    let mut stage = Reproject::new(ctx, input.width * input.height, input.depth, input.half).unwrap();
+    stage.set_previous(previous).unwrap();
+    let mut params = Buffer::new(ctx, "test.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage).unwrap();
+    params.write(0, bytemuck::bytes_of(current)).unwrap();
+    let mut r = Recorder::new(ctx, "test reproject").unwrap();
+    r.scope("reproject", |r| stage.record(r, &deep, &params, iteration));
+    r.submit().unwrap();
+    let n = (input.width * input.height * input.depth) as usize;
+    let colour_bytes = deep.colour.download(ctx).unwrap();
+    let colour = if input.half {
+        let halves: Vec<u16> = bytemuck::pod_collect_to_vec(&colour_bytes[..n * 8]);
+        halves.chunks_exact(4).map(|h| [0, 1, 2, 3].map(|c| f16_to_f32(h[c]))).collect()
+    } else {
+        bytemuck::pod_collect_to_vec(&colour_bytes[..n * 16])
+    };
+    let ring = if input.depth > 1 { bytemuck::pod_collect_to_vec(&deep.ring.download(ctx).unwrap()[..n / input.depth as usize * 4]) } else { vec![0; n] };
+    Warped {
+        colour,
+        meta: bytemuck::pod_collect_to_vec(&deep.meta.download(ctx).unwrap()[..n * 8]),
+        distance: bytemuck::pod_collect_to_vec(&deep.distance.download(ctx).unwrap()[..n * 4]),
+        ring,
+    }
+}
+
+fn view(camera: &Camera, width: u32, height: u32) -> RaycastParams {
+    let settings = RaycastSettings { width, height, ..RaycastSettings::default() };
+    frameless::raycast::params(&procedural("bucky", Some(16)).unwrap(), camera, &settings, 256).unwrap()
+}
+
+/// Compares the GPU's warped buffer with the reference; returns (pixels landed on, holes).
+fn compare(label: &str, input: &Synthetic, warped: &Warped, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> (usize, usize) {
+    let pixels = (input.width * input.height) as usize;
+    let landed = landings(previous, current, iteration, &input.meta, &input.distance);
+    let won = winners(&landed, pixels as u32);
+    let unsure = ambiguous(&landed, &won, input.width, 2e-4, 1e-5);
+    let unsure_count = unsure.iter().filter(|&&u| u).count();
+    assert!(unsure_count * 50 <= pixels, "{label}: {unsure_count} of {pixels} pixels ambiguous");
+    let mut filled = 0;
+    for p in 0..pixels {
+        let (meta, colour, distance) = (warped.meta[p], warped.colour[p], warped.distance[p]);
+        assert!(colour.iter().all(|c| c.is_finite()) && distance.is_finite(), "{label}: pixel {p}: non-finite {colour:?} {distance}");
+        for layer in 1..input.depth as usize {
+            assert_eq!(warped.meta[layer * pixels + p][1] & VALID, 0, "{label}: pixel {p}: layer {layer} is not emptied");
+        }
+        assert_eq!(warped.ring[p], 0, "{label}: pixel {p}: the ring is not reset");
+        filled += (meta[1] & VALID != 0) as usize;
+        if unsure[p] {
+            continue;
+        }
+        let Some(source) = won[p] else {
+            assert_eq!(meta[1] & VALID, 0, "{label}: pixel {p} should be a hole");
+            continue;
+        };
+        let s = source as usize;
+        let l = landed[s].unwrap();
+        assert!(meta[1] & VALID != 0, "{label}: pixel {p}: sample {s} should land here");
+        assert_eq!(colour, input.colour[s], "{label}: pixel {p}: the colour of sample {s} (bit for bit)");
+        assert_eq!(meta[0], input.meta[s][0], "{label}: pixel {p}: sample {s} keeps its iteration");
+        let offset = unpack_offset(meta[1]);
+        let expected = [l.position[0] - l.position[0].floor(), l.position[1] - l.position[1].floor()];
+        assert!((offset[0] - expected[0]).abs() < 2e-4 && (offset[1] - expected[1]).abs() < 2e-4, "{label}: pixel {p}: offset {offset:?}, expected {expected:?}");
+        if l.distance < 0.0 {
+            assert_eq!(distance, -1.0, "{label}: pixel {p}: no matter stays none");
+        } else {
+            assert!((distance as f64 - l.distance).abs() <= 1e-4 * l.distance.max(1e-3), "{label}: pixel {p}: distance {distance}, expected {}", l.distance);
+        }
+    }
+    (filled, pixels - filled)
+}
+
+#[test]
+fn reprojected_samples_match_the_reference() {
+    let (_guard, ctx) = gpu();
+    let (width, height) = (40, 30);
+    let base = Camera::orbit(30.0, 20.0, 2.2, 40.0);
+    let turn = |degrees: f64| Camera { eye: glam::DQuat::from_axis_angle(DVec3::Y, degrees.to_radians()) * base.eye, ..base };
+    let zoomed = Camera { eye: base.eye * 0.1, ..base };
+    let inside = Camera { eye: DVec3::new(0.05, 0.02, 0.1), ..base };
+    let about_face = Camera { target: base.eye * 2.0, ..base };
+    let cases: [(&str, Camera, Camera, u32, bool); 8] = [
+        ("unchanged, depth 1", base, base, 1, false),
+        ("unchanged, depth 4", base, base, 4, false),
+        ("a turn of 3 degrees", base, turn(3.0), 1, false),
+        ("a turn of 3 degrees, depth 8, f16", base, turn(3.0), 8, true),
+        ("a shift", base, Camera { eye: base.eye + DVec3::new(0.2, -0.1, 0.0), target: DVec3::new(0.2, -0.1, 0.0), ..base }, 2, false),
+        ("a zoom by 10x into the volume", base, zoomed, 1, false),
+        ("from inside the volume out", inside, base, 4, true),
+        ("a 180-degree turn in place", base, about_face, 1, false),
+    ];
+    for (case, (label, from, to, depth, half)) in cases.iter().enumerate() {
+        // An iteration counter just past its wrap: some samples are from before it.
+        let iteration = 120;
+        let input = Synthetic::random(case as u32 * 7 + 1, width, height, *depth, *half, iteration);
+        let (previous, current) = (view(from, width, height), view(to, width, height));
+        let warped = reproject_on_gpu(ctx, &input, &previous, &current, iteration);
+        let (filled, holes) = compare(label, &input, &warped, &previous, &current, iteration);
+        match *label {
+            // Nothing lands in front of an eye that turned its back.
+            "a 180-degree turn in place" => assert_eq!(filled, 0, "{label}"),
+            // Every valid sample lands on its own pixel: holes only where no layer holds one
+            // (and where rounding puts a sample over the edge of its pixel, 2% at most).
+            l if l.starts_with("unchanged") => {
+                let pixels = (width * height) as usize;
+                // (A sample at distance 0, at the eye itself, projects nowhere.)
+                let empty = (0..pixels).filter(|p| (0..*depth as usize).all(|l| input.meta[l * pixels + p][1] & VALID == 0 || input.distance[l * pixels + p] == 0.0)).count();
+                assert!(holes <= empty + pixels / 50, "{label}: {holes} holes, {empty} pixels without a sample");
+            }
+            _ => assert!(filled > 0, "{label}: nothing landed"),
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+fn settings(reproject: bool) -> FramelessSettings {
+    FramelessSettings {
+        raycast: RaycastSettings { width: 48, height: 40, ..RaycastSettings::default() },
+        leaves: 32,
+        ratio: 0.1,
+        reproject,
+        ..FramelessSettings::default()
+    }
+}
+
+#[test]
+fn the_stage_runs_only_when_asked_for_and_the_camera_changed() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let a = Camera::orbit(30.0, 20.0, 1.6, 40.0);
+    let b = Camera::orbit(33.0, 20.0, 1.6, 40.0);
+    for reproject in [false, true] {
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(reproject)).unwrap();
+        for (step, camera) in [a, a, b, b].iter().enumerate() {
+            let times = renderer.iterate(camera).unwrap();
+            let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
+            let expected = reproject && step == 2;
+            assert_eq!(names.starts_with(&["reproject.claim", "reproject.elect", "reproject.gather", "sample"]), expected, "reproject {reproject}, step {step}: {names:?}");
+            assert!(expected || names[0] == "sample", "reproject {reproject}, step {step}: {names:?}");
+            let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
+            assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 17).map(|c| c.1), Some(reproject as u32), "DISTANCES");
+        }
+        assert!(renderer.health().unwrap().is_clean());
+        assert!(renderer.settings().stages().contains(&"reproject") == reproject);
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn sample_distances_match_the_reference_ray() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let camera = Camera::orbit(30.0, 20.0, 1.6, 40.0);
+    let mut s = settings(true);
+    s.ratio = 1.0;
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+    renderer.iterate(&camera).unwrap();
+    let (meta, distance) = (renderer.deep_meta().unwrap(), renderer.deep_distance().unwrap());
+    let params = renderer.inputs().params(&camera).unwrap();
+    let (mut with_matter, mut without) = (0, 0);
+    for (p, m) in meta.iter().enumerate() {
+        if m[1] & VALID == 0 {
+            continue;
+        }
+        let o = unpack_offset(m[1]);
+        let position = [(p % 48) as f64 + o[0], (p / 48) as f64 + o[1]];
+        let r = frameless::reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, position);
+        if r.distance < 0.0 {
+            // The f32 march may meet a trace of matter the f64 one does not, or the reverse,
+            // only where the opacity is tiny; then its distance lies on the ray in the box.
+            without += 1;
+            assert!(distance[p] < 0.0 || r.colour[3] < 1e-3, "pixel {p}: GPU distance {} where the reference meets nothing", distance[p]);
+        } else {
+            with_matter += 1;
+            if r.colour[3] > 1e-3 {
+                assert!((distance[p] as f64 - r.distance).abs() < 1e-3 * r.distance.max(1.0), "pixel {p}: distance {} vs reference {}", distance[p], r.distance);
+            }
+        }
+    }
+    assert!(with_matter > 100 && without > 100, "{with_matter} rays with matter, {without} without");
+    assert_validation_clean(ctx);
+}
+
+/// Mean absolute difference from the framed image over RGB.
+fn error(image: &[[f32; 4]], framed: &[[f32; 4]]) -> f64 {
+    image.iter().zip(framed).map(|(a, b)| (0..3).map(|c| (a[c] - b[c]).abs() as f64).sum::<f64>()).sum::<f64>() / (3 * image.len()) as f64
+}
+
+#[test]
+fn after_a_turn_reprojection_is_closer_to_the_framed_image() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let a = Camera::orbit(30.0, 20.0, 1.4, 40.0);
+    let b = Camera::orbit(36.0, 20.0, 1.4, 40.0);
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(false).raycast, Default::default()).unwrap().render(&b).unwrap();
+    let mut errors = Vec::new();
+    for reproject in [false, true] {
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(reproject)).unwrap();
+        // Converged on the first view (ratio 0.1: 40 iterations cover every pixel about 4 times).
+        for _ in 0..40 {
+            renderer.iterate(&a).unwrap();
+        }
+        let mut after = Vec::new();
+        for _ in 0..3 {
+            renderer.iterate(&b).unwrap();
+            after.push(error(&renderer.image().unwrap(), &framed.colour));
+        }
+        assert!(renderer.health().unwrap().is_clean());
+        errors.push(after);
+    }
+    let (thesis, reprojected) = (&errors[0], &errors[1]);
+    eprintln!("mean |error| in the 3 iterations after the turn: without {thesis:?}, with reprojection {reprojected:?}");
+    for i in 0..3 {
+        assert!(reprojected[i] < 0.85 * thesis[i], "iteration {i} after the turn: error {} with reprojection against {} without", reprojected[i], thesis[i]);
+    }
+    assert_validation_clean(ctx);
+}
