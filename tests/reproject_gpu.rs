@@ -5,10 +5,11 @@
 //! right after a turn is closer to the framed one than without).
 //!
 //! Tolerances: a pixel's winner is exact, except where f32 rounding may decide otherwise
-//! (a candidate within 2e-4 px of a pixel edge, or candidates of one age whose distances
-//! differ by less than 1e-5 relative: `reference::reproject::ambiguous`), which must be under
-//! 2% of the pixels; the landed offset within 2e-4 px (the 15-bit packing is 3e-5), the new
-//! distance within 1e-4 relative; colours and iterations are copied bit for bit.
+//! (around a candidate within 5e-5 px of a pixel's edge or middle, which decide the pixels
+//! it covers, or candidates of one kind and age whose distances differ by less than 1e-5
+//! relative: `reference::reproject::ambiguous`), which must be under 5% of the pixels; the
+//! landed offset within 2e-4 px (the 15-bit packing is 3e-5), the new distance within 1e-4
+//! relative; colours and iterations are copied bit for bit.
 
 mod common;
 
@@ -135,10 +136,10 @@ fn view(camera: &Camera, width: u32, height: u32) -> RaycastParams {
 fn compare(label: &str, input: &Synthetic, warped: &Warped, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> (usize, usize) {
     let pixels = (input.width * input.height) as usize;
     let landed = landings(previous, current, iteration, &input.meta, &input.distance);
-    let won = winners(&landed, pixels as u32);
-    let unsure = ambiguous(&landed, &won, input.width, 2e-4, 1e-5);
+    let won = winners(&landed, input.width, input.height);
+    let unsure = ambiguous(&landed, &won, input.width, input.height, 5e-5, 1e-5);
     let unsure_count = unsure.iter().filter(|&&u| u).count();
-    assert!(unsure_count * 50 <= pixels, "{label}: {unsure_count} of {pixels} pixels ambiguous");
+    assert!(unsure_count * 20 <= pixels, "{label}: {unsure_count} of {pixels} pixels ambiguous");
     let mut filled = 0;
     for p in 0..pixels {
         let (meta, colour, distance) = (warped.meta[p], warped.colour[p], warped.distance[p]);
@@ -151,7 +152,7 @@ fn compare(label: &str, input: &Synthetic, warped: &Warped, previous: &RaycastPa
         if unsure[p] {
             continue;
         }
-        let Some(source) = won[p] else {
+        let Some((source, _)) = won[p] else {
             assert_eq!(meta[1] & VALID, 0, "{label}: pixel {p} should be a hole");
             continue;
         };
@@ -161,7 +162,9 @@ fn compare(label: &str, input: &Synthetic, warped: &Warped, previous: &RaycastPa
         assert_eq!(colour, input.colour[s], "{label}: pixel {p}: the colour of sample {s} (bit for bit)");
         assert_eq!(meta[0], input.meta[s][0], "{label}: pixel {p}: sample {s} keeps its iteration");
         let offset = unpack_offset(meta[1]);
-        let expected = [l.position[0] - l.position[0].floor(), l.position[1] - l.position[1].floor()];
+        // Clamped onto the pixel where the sample covers it as a splat.
+        let (x, y) = ((p % input.width as usize) as f64, (p / input.width as usize) as f64);
+        let expected = [(l.position[0] - x).clamp(0.0, 1.0), (l.position[1] - y).clamp(0.0, 1.0)];
         assert!((offset[0] - expected[0]).abs() < 2e-4 && (offset[1] - expected[1]).abs() < 2e-4, "{label}: pixel {p}: offset {offset:?}, expected {expected:?}");
         if l.distance < 0.0 {
             assert_eq!(distance, -1.0, "{label}: pixel {p}: no matter stays none");
@@ -201,13 +204,13 @@ fn reprojected_samples_match_the_reference() {
         match *label {
             // Nothing lands in front of an eye that turned its back.
             "a 180-degree turn in place" => assert_eq!(filled, 0, "{label}"),
-            // Every valid sample lands on its own pixel: holes only where no layer holds one
-            // (and where rounding puts a sample over the edge of its pixel, 2% at most).
+            // Every valid sample lands on its own pixel and splats onto 3 beside it: a hole
+            // only where neither it nor its neighbours hold one (a sample at distance 0, at
+            // the eye itself, projects nowhere).
             l if l.starts_with("unchanged") => {
                 let pixels = (width * height) as usize;
-                // (A sample at distance 0, at the eye itself, projects nowhere.)
                 let empty = (0..pixels).filter(|p| (0..*depth as usize).all(|l| input.meta[l * pixels + p][1] & VALID == 0 || input.distance[l * pixels + p] == 0.0)).count();
-                assert!(holes <= empty + pixels / 50, "{label}: {holes} holes, {empty} pixels without a sample");
+                assert!(holes <= empty && (empty == 0 || holes < empty), "{label}: {holes} holes, {empty} pixels without a sample");
             }
             _ => assert!(filled > 0, "{label}: nothing landed"),
         }

@@ -26,6 +26,8 @@ pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, Fra
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("hit filter: the leaf map it reads", "leaf_map", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("temporal score term (weight 8; needs gradients)", "assess", FramelessSettings { temporal: 8.0, ..base.clone() }),
+        ("reprojection (every iteration: the camera rotates)", "reproject", FramelessSettings { reproject: true, ..base.clone() }),
+        ("reprojection: the distances the sampler keeps", "sample", FramelessSettings { reproject: true, ..base.clone() }),
     ]
 }
 

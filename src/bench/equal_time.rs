@@ -135,7 +135,7 @@ pub(super) fn ticks(s: &Setup) -> u64 {
 }
 
 /// The data sets whose close-up fills the view (the CT-like chameleon, the jet), else the first.
-fn scenes<'s>(s: &'s Setup) -> Vec<(&'s str, &'s crate::volume::Volume)> {
+pub(super) fn scenes<'s>(s: &'s Setup) -> Vec<(&'s str, &'s crate::volume::Volume)> {
     let chosen: Vec<_> = s.volumes.iter().filter(|(spec, _)| spec.starts_with("chameleon") || spec.starts_with("jet")).map(|(a, b)| (a.as_str(), b)).collect();
     if chosen.is_empty() {
         vec![s.first()]
@@ -144,10 +144,14 @@ fn scenes<'s>(s: &'s Setup) -> Vec<(&'s str, &'s crate::volume::Volume)> {
     }
 }
 
-pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
+/// The default orbit, close enough that the volume fills the image.
+pub(super) fn close_up() -> Camera {
     let (azimuth, elevation, _, fov) = Camera::default_orbit();
-    // Close enough that the volume fills the image.
-    let base = Camera::orbit(azimuth, elevation, 1.1, fov);
+    Camera::orbit(azimuth, elevation, 1.1, fov)
+}
+
+pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
+    let base = close_up();
     let (duration, settle) = durations(s);
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };

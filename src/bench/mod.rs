@@ -15,6 +15,7 @@ mod equal_time;
 mod filters;
 mod fringe;
 pub mod measure;
+mod motion;
 mod pareto;
 mod phases;
 pub mod progress;
@@ -73,6 +74,8 @@ choice! {
         Pareto = "pareto",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
+        /// The thesis' loop against reprojection after the camera moves.
+        Motion = "motion",
     }
 }
 
@@ -187,6 +190,7 @@ impl Setup<'_> {
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
             Experiment::Subgroups => subgroups::widths(self).len() as u64,
             Experiment::EqualTime => equal_time::ticks(self),
+            Experiment::Motion => motion::ticks(self),
         }
     }
 }
@@ -206,6 +210,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Pareto => pareto::pareto(setup, out),
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
+        Experiment::Motion => motion::motion(setup, out),
     }
 }
 

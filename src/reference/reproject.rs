@@ -13,27 +13,45 @@ use crate::types::RaycastParams;
 const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
 
 /// Ages above this all order alike (the kernel's AGE_KEY_MAX).
-pub const AGE_KEY_MAX: u32 = 255;
+pub const AGE_KEY_MAX: u32 = 127;
 
 /// Where one sample lands in the new view.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Landing {
-    /// Pixel index in the new view.
-    pub target: u32,
     /// Image position (pixels from the top-left corner) in the new view.
     pub position: [f64; 2],
     /// Distance from the new eye, world units (negative: the ray met no matter).
     pub distance: f64,
-    /// The kernel's landing key: capped age in the top 8 bits, then the distance's top 24 bits.
-    pub key: u32,
+    /// Iterations since the sample was taken.
+    pub age: u32,
 }
 
 impl Landing {
-    /// How far (pixels) the landing point lies from the nearest edge of its pixel.
-    pub fn edge_distance(&self) -> f64 {
+    /// The pixel the landing point lies in (`landing_pixel`).
+    pub fn pixel(&self, width: u32, height: u32) -> [u32; 2] {
+        [(self.position[0] as u32).min(width - 1), (self.position[1] as u32).min(height - 1)]
+    }
+
+    /// The pixels it covers, with its key at each (`footprint`, `landing_key`): the one it
+    /// lies in, then the column and row beside it nearer the landing point.
+    pub fn footprint(&self, width: u32, height: u32) -> Vec<(u32, u32)> {
+        let own = self.pixel(width, height);
+        let side = [0, 1].map(|a| if self.position[a] - (own[a] as f64) < 0.5 { -1i64 } else { 1 });
+        (0..4u32)
+            .filter_map(|k| {
+                let x = own[0] as i64 + if k & 1 != 0 { side[0] } else { 0 };
+                let y = own[1] as i64 + if k & 2 != 0 { side[1] } else { 0 };
+                (x >= 0 && y >= 0 && x < width as i64 && y < height as i64).then(|| ((y as u32) * width + x as u32, landing_key(self.age, self.distance, k != 0)))
+            })
+            .collect()
+    }
+
+    /// How far (pixels) the landing point lies from the nearest line that decides its
+    /// footprint: a pixel edge (which pixel it lies in) or a pixel's middle (which neighbours).
+    pub fn decision_distance(&self) -> f64 {
         let f = |v: f64| {
-            let fraction = v - v.floor();
-            fraction.min(1.0 - fraction)
+            let half = 2.0 * v - (2.0 * v).floor();
+            0.5 * half.min(1.0 - half)
         };
         f(self.position[0]).min(f(self.position[1]))
     }
@@ -48,10 +66,11 @@ pub fn unpack_offset(packed: u32) -> [f64; 2] {
     [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0]
 }
 
-/// The kernel's `landing_key` for a sample of `age` iterations at `distance`.
-pub fn landing_key(age: u32, distance: f64) -> u32 {
+/// The kernel's `landing_key` for a sample of `age` iterations at `distance`, covering a
+/// pixel directly or as a splat.
+pub fn landing_key(age: u32, distance: f64, splat: bool) -> u32 {
     let near = if distance < 0.0 { 0xFF_FFFF } else { (distance as f32).to_bits() >> 7 };
-    (age.min(AGE_KEY_MAX) << 24) | near
+    (if splat { 1 << 31 } else { 0 }) | (age.min(AGE_KEY_MAX) << 24) | near
 }
 
 /// Where sample `index` (layer * pixels + pixel) with `meta` and `distance` lands when the
@@ -79,10 +98,8 @@ pub fn warp(previous: &RaycastParams, current: &RaycastParams, iteration: u32, i
     if !(p[0] >= 0.0 && p[0] < width as f64 && p[1] >= 0.0 && p[1] < height as f64) {
         return None;
     }
-    let q = [(p[0] as u32).min(width - 1), (p[1] as u32).min(height - 1)];
     let distance = if d < 0.0 { -1.0 } else { v.length() };
-    let age = iteration.wrapping_sub(meta[0]);
-    Some(Landing { target: q[1] * width + q[0], position: p, distance, key: landing_key(age, distance) })
+    Some(Landing { position: p, distance, age: iteration.wrapping_sub(meta[0]) })
 }
 
 /// Every sample's landing, by sample index (`depth` layers of `pixels`).
@@ -90,55 +107,55 @@ pub fn landings(previous: &RaycastParams, current: &RaycastParams, iteration: u3
     (0..meta.len()).map(|i| warp(previous, current, iteration, i as u32, meta[i], distance[i])).collect()
 }
 
-/// Per pixel of the new view, the sample that wins it: the smallest key, of equal keys the
-/// lowest index; `None` for a hole.
-pub fn winners(landings: &[Option<Landing>], pixels: u32) -> Vec<Option<u32>> {
-    let mut best: Vec<Option<(u32, u32)>> = vec![None; pixels as usize];
+/// Per pixel of the new view (`width` x `height`), the sample that wins it and its key: the
+/// smallest key, of equal keys the lowest index; `None` for a hole.
+pub fn winners(landings: &[Option<Landing>], width: u32, height: u32) -> Vec<Option<(u32, u32)>> {
+    let mut best: Vec<Option<(u32, u32)>> = vec![None; (width * height) as usize];
     for (index, landing) in landings.iter().enumerate() {
         let Some(l) = landing else { continue };
-        let candidate = (l.key, index as u32);
-        let slot = &mut best[l.target as usize];
-        if slot.is_none_or(|held| candidate < held) {
-            *slot = Some(candidate);
+        for (target, key) in l.footprint(width, height) {
+            let candidate = (key, index as u32);
+            let slot = &mut best[target as usize];
+            if slot.is_none_or(|held| candidate < held) {
+                *slot = Some(candidate);
+            }
         }
     }
-    best.into_iter().map(|b| b.map(|(_, i)| i)).collect()
+    best.into_iter().map(|b| b.map(|(key, i)| (i, key))).collect()
 }
 
-/// Pixels (of an image `width` wide) whose winner f32 rounding may decide otherwise than this
-/// reference: one a candidate lands on, or may land on, within `edge` pixels of a pixel edge,
-/// or one where a candidate of the winner's age has a distance within `relative` of the
-/// winner's (their 24-bit distance keys may order either way).
-pub fn ambiguous(landings: &[Option<Landing>], winners: &[Option<u32>], width: u32, edge: f64, relative: f64) -> Vec<bool> {
-    let mut out = vec![false; winners.len()];
-    let height = winners.len() as u32 / width.max(1);
+/// Pixels (of an image `width` x `height`) whose winner f32 rounding may decide otherwise
+/// than this reference: any pixel around a landing point within `edge` pixels of a line that
+/// decides its footprint (`Landing::decision_distance`), and one where a candidate of the
+/// winner's kind and age has a distance within `relative` of the winner's (their 24-bit
+/// distance keys may order either way).
+pub fn ambiguous(landings: &[Option<Landing>], won: &[Option<(u32, u32)>], width: u32, height: u32, edge: f64, relative: f64) -> Vec<bool> {
+    let mut out = vec![false; won.len()];
     for l in landings.iter().flatten() {
-        if l.edge_distance() >= edge {
+        if l.decision_distance() >= edge {
             continue;
         }
-        // Every pixel within `edge` of the landing point.
-        for dy in [-edge, 0.0, edge] {
-            for dx in [-edge, 0.0, edge] {
-                let (x, y) = (l.position[0] + dx, l.position[1] + dy);
-                if x >= 0.0 && y >= 0.0 && (x as u32) < width && (y as u32) < height {
-                    out[(y as u32 * width + x as u32) as usize] = true;
-                }
+        let own = l.pixel(width, height);
+        for y in own[1].saturating_sub(1)..(own[1] + 2).min(height) {
+            for x in own[0].saturating_sub(1)..(own[0] + 2).min(width) {
+                out[(y * width + x) as usize] = true;
             }
         }
     }
     for (index, landing) in landings.iter().enumerate() {
         let Some(l) = landing else { continue };
-        let t = l.target as usize;
-        let Some(w) = winners[t].and_then(|w| landings[w as usize]) else { continue };
-        if winners[t] == Some(index as u32) || w.key >> 24 != l.key >> 24 {
-            continue;
-        }
-        let close = match (w.distance < 0.0, l.distance < 0.0) {
+        for (target, key) in l.footprint(width, height) {
+            let t = target as usize;
+            let Some((w, winning_key)) = won[t] else { continue };
+            if w == index as u32 || key >> 24 != winning_key >> 24 {
+                continue;
+            }
+            let d = landings[w as usize].map_or(-1.0, |w| w.distance);
             // Both met no matter: equal keys, the index decides, exactly.
-            (false, false) => (l.distance - w.distance).abs() <= relative * w.distance.max(l.distance),
-            _ => false,
-        };
-        out[t] |= close;
+            if d >= 0.0 && l.distance >= 0.0 && (l.distance - d).abs() <= relative * d.max(l.distance) {
+                out[t] = true;
+            }
+        }
     }
     out
 }
@@ -170,23 +187,33 @@ mod tests {
                 continue;
             }
             let landing = landing.unwrap();
-            assert_eq!(landing.target, index, "distance {distance}");
+            let pixel = landing.pixel(32, 24);
+            assert_eq!(pixel[1] * 32 + pixel[0], index, "distance {distance}");
+            // Offset (0.49, 0.27): the splat goes left and up.
+            let covered: Vec<u32> = landing.footprint(32, 24).iter().map(|c| c.0).collect();
+            assert_eq!(covered, [index, index - 1, index - 32, index - 33]);
             // The views are f32: their axes are orthogonal to about 1e-7.
             let dx = landing.position[0] - (index % 32) as f64 - 16000.0 / 32767.0;
             assert!(dx.abs() < 1e-4, "distance {distance}: lands {dx} px off");
             assert!((landing.distance - distance as f64).abs() < 1e-6 * (distance.abs() as f64).max(1.0) || (distance < 0.0 && landing.distance < 0.0));
-            assert_eq!(landing.key >> 24, 5, "the age orders first");
+            assert_eq!(landing.footprint(32, 24)[0].1 >> 24, 5, "the age orders first of a direct landing");
+            assert_eq!(landing.footprint(32, 24)[1].1 >> 24, 0x80 | 5, "a splat after every direct landing");
             assert!(warp(&params, &back, 105, index, meta, distance).is_none(), "behind the eye");
         }
         assert!(warp(&params, &params, 105, 3, [100, 0], 1.0).is_none(), "an empty sample lands nowhere");
     }
 
     #[test]
-    fn the_newest_then_nearest_then_lowest_index_wins() {
-        let at = |target, key| Some(Landing { target, position: [0.5, 0.5], distance: 1.0, key });
-        let landings = [at(0, landing_key(3, 1.0)), at(0, landing_key(2, 5.0)), at(0, landing_key(2, 4.0)), at(1, landing_key(0, 1.0)), at(1, landing_key(0, 1.0)), None];
-        assert_eq!(winners(&landings, 3), [Some(2), Some(3), None]);
-        assert!(landing_key(0, -1.0) > landing_key(0, 1e30), "no matter is farthest");
-        assert!(landing_key(1000, 0.0) == landing_key(AGE_KEY_MAX, 0.0), "ages are capped");
+    fn a_direct_landing_then_the_newest_then_nearest_then_lowest_index_wins() {
+        // A 4x1 image; landing points in the left halves of their pixels splat leftwards.
+        let at = |x: f64, age, distance| Some(Landing { position: [x, 0.2], distance, age });
+        let landings = [at(0.25, 3, 1.0), at(0.3, 2, 5.0), at(0.35, 2, 4.0), at(1.25, 0, 1.0), at(1.3, 0, 1.0), None, at(3.6, 9, 1.0)];
+        let won: Vec<Option<u32>> = winners(&landings, 4, 1).iter().map(|w| w.map(|w| w.0)).collect();
+        // Pixel 0: direct landings of 0, 1, 2 (newest, then nearest: 2) beat 3's and 4's splats;
+        // pixel 1: 3 and 4 alike, the lower index; pixel 2: nothing; pixel 3: 6 (its splat goes right, outside).
+        assert_eq!(won, [Some(2), Some(3), None, Some(6)]);
+        assert!(landing_key(0, -1.0, false) > landing_key(0, 1e30, false), "no matter is farthest");
+        assert!(landing_key(1000, 0.0, false) == landing_key(AGE_KEY_MAX, 0.0, false), "ages are capped");
+        assert!(landing_key(AGE_KEY_MAX, -1.0, false) < landing_key(0, 0.0, true), "a splat after every direct landing");
     }
 }

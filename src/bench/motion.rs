@@ -1,0 +1,122 @@
+//! `motion` (issue 18): the thesis' loop against reprojection (`sampler.reproject`) after the
+//! camera moves, on the close-up views of `equal_time` (the volume filling the view): a slow
+//! rotation, a shift and a jump by a fifth of the volume, at sample ratios 0.1 and 0.25. Per
+//! run: PSNR and FLIP against the framed image at the same camera, PSNR at the fringe, the
+//! iterations until the image is as good as before a jump, and the GPU time per iteration.
+//! (Predictive tiling, the issue's other variant, is not built yet: no rows claim it.)
+
+use std::fmt::Write as _;
+
+use super::fringe::{Pooled, References, FRINGE_LAG};
+use super::report::{Csv, Report};
+use super::Setup;
+use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::quality;
+use crate::render::FramedRenderer;
+use crate::scene::Motion;
+use crate::stats::Summary;
+use crate::Error;
+
+/// Sample ratios the experiment runs.
+const RATIOS: [f64; 2] = [0.1, 0.25];
+
+/// The variants: label (the `variant` key of results.json) and whether samples are reprojected.
+const VARIANTS: [(&str, bool); 2] = [("thesis", false), ("reprojection", true)];
+
+/// After a jump, a run has recovered once its PSNR is within this of its PSNR just before.
+const RECOVERED_DB: f64 = 1.0;
+
+pub(super) fn ticks(s: &Setup) -> u64 {
+    3 * super::equal_time::scenes(s).len() as u64 * s.plan.quality_iterations as u64
+}
+
+pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
+    let base = super::equal_time::close_up();
+    let iterations = s.plan.quality_iterations;
+    let jump_at = iterations / 3;
+    let motions = [
+        ("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y), 5..iterations),
+        ("shifting", Motion::Shift(0.003, 0.0015), 5..iterations),
+        ("jumping by a fifth", Motion::SuddenShift(0.2, 0.1, jump_at), jump_at..(jump_at + 10).min(iterations)),
+    ];
+    let names: Vec<&str> = super::equal_time::scenes(s).iter().map(|(spec, _)| *spec).collect();
+    let _ = writeln!(
+        out.report,
+        "\n## Motion: the thesis' loop against reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it. GPU ms per iteration: mean ± sigma (min) over the same iterations. Raw reconstruction, deep-buffer depth 1, {} leaves. Predictive tiling (the issue's other variant) is not built yet.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|",
+        names.join(", "),
+        s.base.leaves
+    );
+    let mut csv = Csv::new(&["volume", "motion", "ratio", "variant", "iteration", "psnr_db", "gpu_ms"]);
+    let mut rows = Vec::new();
+    for (spec, volume) in super::equal_time::scenes(s) {
+        for (motion_name, motion, window) in &motions {
+            let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
+            let mut runs = Vec::new();
+            for ratio in RATIOS {
+                for (variant, reproject) in VARIANTS {
+                    let settings = FramelessSettings { ratio, reproject, ..s.base.clone() };
+                    runs.push((ratio, variant, FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?));
+                }
+            }
+            let mut psnr = vec![Vec::new(); runs.len()];
+            let mut flip = vec![Vec::new(); runs.len()];
+            let mut gpu_ms = vec![Vec::new(); runs.len()];
+            let mut fringes = vec![Pooled::default(); runs.len()];
+            let mut references = References::new(FRINGE_LAG);
+            for i in 0..iterations {
+                let camera = motion.camera(&base, i);
+                references.push(i, framed.render(&camera)?.colour);
+                let fringe = if window.contains(&i) { references.fringe(i) } else { None };
+                for (k, (ratio, variant, renderer)) in runs.iter_mut().enumerate() {
+                    let times = renderer.iterate(&camera)?;
+                    let ms: f64 = times.scopes.iter().map(|(_, ns)| ns / 1e6).sum();
+                    let image = renderer.image()?;
+                    let reference = references.newest();
+                    let db = quality::psnr(&image, reference);
+                    if let Some(mask) = &fringe {
+                        fringes[k].add(&image, reference, mask);
+                    }
+                    if window.contains(&i) {
+                        flip[k].push(quality::flip(&image, reference, s.plan.width, s.plan.height));
+                        gpu_ms[k].push(ms);
+                    }
+                    psnr[k].push(db);
+                    csv.row(&[spec.to_string(), motion_name.to_string(), ratio.to_string(), variant.to_string(), i.to_string(), format!("{db:.4}"), format!("{ms:.4}")]);
+                }
+                out.progress.tick();
+            }
+            for (k, (ratio, variant, renderer)) in runs.iter().enumerate() {
+                let health = renderer.health()?;
+                if !health.is_clean() {
+                    return Err(Error::Settings(format!("motion, {spec} {motion_name} {variant} @{ratio}: non-finite values {health:?}")));
+                }
+                let settled = &psnr[k][window.start as usize..window.end as usize];
+                // The PSNR of the mean squared error: an exact image (100 dB) does not swamp it.
+                let pooled = quality::psnr_of_mse(settled.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / settled.len().max(1) as f64);
+                let recovery = matches!(motion, Motion::SuddenShift(..)).then(|| {
+                    let before = psnr[k][jump_at.saturating_sub(1) as usize];
+                    psnr[k][jump_at as usize..].iter().position(|&db| db >= before - RECOVERED_DB).map(|n| n as u32)
+                });
+                let time = Summary::of(&gpu_ms[k]);
+                let f = Summary::of(&flip[k]).mean;
+                let recovery_cell = match recovery {
+                    None => "".to_string(),
+                    Some(None) => format!("not within {iterations} iterations"),
+                    Some(Some(n)) => n.to_string(),
+                };
+                let _ = writeln!(out.report, "| {spec} | {motion_name} | {ratio} | {variant} | {pooled:.2} | {} | {f:.4} | {recovery_cell} | {:.3} ± {:.3} ({:.3}) |", fringes[k].cell(), time.mean, time.sigma, time.min);
+                rows.push(serde_json::json!({
+                    "volume": spec, "motion": motion_name, "ratio": ratio, "variant": variant,
+                    "psnr_db": pooled, "fringe_psnr_db": fringes[k].psnr(), "flip": f,
+                    "recovery_iterations": recovery.flatten(), "adapt_iterations": null,
+                    "ms_per_iteration": time.mean, "ms_per_iteration_sigma": time.sigma, "ms_per_iteration_min": time.min,
+                    "psnr_db_per_iteration": psnr[k],
+                }));
+            }
+        }
+    }
+    let _ = writeln!(out.report, "\n`adapt_iterations` (the tree's adaptation, issue 18 item 3) is not measured here yet: null in results.json.");
+    out.write_csv("motion.csv", csv)?;
+    out.json("motion", serde_json::Value::Array(rows));
+    Ok(())
+}
