@@ -22,6 +22,7 @@ SECTIONS = [
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
     ("workgroups-16", "Workgroup sizes at 16 lanes", "docs/workgroups-16-lanes", "The sampling kernel's workgroup sizes at lavapipe's 16-lane width (`LP_NATIVE_VECTOR_WIDTH=512`), bucky at the thesis' size."),
+    ("motion", "Motion: the thesis' loop against reprojection", "docs/motion", "The deep buffer's samples left at their pixels (the thesis) or moved with the camera (`--reproject`) while and after the camera moves, the volume filling the view (issue: motion)."),
     ("soak", "The soak", "docs/soak", "`frameless soak`: the frameless loop for a long time under a rotating camera, the 2-d tree verified on the device every 1000 iterations, the iteration counter wrapping half way, memory sampled after the warm-up and at the end (issue: reliability)."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
     ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
@@ -147,6 +148,19 @@ def headline():
             scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for framed rendering's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
+    motion = experiments("docs/motion")
+    if motion and "motion" in motion:
+        by = {(r["volume"], r["motion"], r["ratio"], r["variant"]): r for r in motion["motion"]}
+        for volume in dict.fromkeys(r["volume"] for r in motion["motion"]):
+            cells = []
+            for name, key in [("jump", "fringe_psnr_db"), ("rotation", "psnr_db")]:
+                m = next((r["motion"] for r in motion["motion"] if r["volume"] == volume and r["motion"].startswith({"jump": "jumping", "rotation": "rotating"}[name])), None)
+                thesis, repro = by.get((volume, m, 0.25, "thesis")), by.get((volume, m, 0.25, "reprojection"))
+                if thesis and repro and thesis[key] is not None and repro[key] is not None:
+                    what = "fringe PSNR after the jump" if name == "jump" else "PSNR rotating 2°/iteration"
+                    cells.append(f"{what} {repro[key] - thesis[key]:+.1f} dB at {repro['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the GPU time per iteration")
+            if cells:
+                rows.append((f"Motion, {volume} filling the view, ratio 0.25: reprojection against the thesis' loop (goals: +6 dB at the fringe after a jump; +3 dB rotating at most 10% more time)", "; ".join(cells), link("motion")))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
