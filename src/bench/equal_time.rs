@@ -30,6 +30,11 @@ pub const DISPLAY_HZ: f64 = 60.0;
 /// The fringe compares a display instant's reference with the one this many instants before.
 const FRINGE_LAG: usize = 4;
 
+/// The scored window holds at least this many framed frames (measured at the first camera),
+/// and scoring starts no earlier than the first framed image can be on screen: on a slow
+/// device the suite's seconds would otherwise score one or two framed images.
+const FRAMED_FRAMES: f64 = 5.0;
+
 /// When each image of one method is on screen: images run back to back, image k from
 /// `starts[k]` to `ends[k]` (seconds), its camera the one at `starts[k]`.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -156,24 +161,28 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
     let dayal = Reconstruction { filter: Filter::Dayal { weighting: crate::reconstruct::AgeWeighting::Exp, tube: false }, hit: false };
-    // Frameless methods at a time budget: a fraction of a framed frame's measured time.
-    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction)>)> = vec![
+    // Frameless methods at a time budget: a fraction of a framed frame's measured time, and
+    // whether samples are reprojected when the camera moves.
+    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction, bool)>)> = vec![
         ("framed (a whole frame an image)".into(), None),
-        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw))),
-        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw))),
-        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw))),
-        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw))),
-        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age))),
-        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age))),
-        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal))),
-        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw))),
+        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false))),
+        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false))),
+        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, false))),
+        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, false))),
+        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true))),
+        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true))),
+        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, true))),
+        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false))),
+        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false))),
+        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false))),
+        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false))),
     ];
-    let motions = [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
+    let motions = |duration: f64| [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.raycast.width, s.base.raycast.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s. A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
         names.join(", ")
     );
     let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
@@ -185,22 +194,24 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
-        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction| {
+        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool| {
             // The sample count starts where a sample costs 1.5 framed rays; the budget tunes it.
             let ratio = (fraction / 1.5).clamp(0.005, 1.0);
             let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
-            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, ..s.base.clone() };
+            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, reproject, ..s.base.clone() };
             // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
             let leaves = (settings.samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
             FramelessSettings { leaves, ..settings }
         };
-        for (motion_name, motion) in motions {
+        // At least FRAMED_FRAMES framed frames scored, from the first framed image on.
+        let (duration, settle) = (duration.max(FRAMED_FRAMES * frame_ms / 1e3), settle.max(frame_ms / 1e3));
+        for (motion_name, motion) in motions(duration) {
             let mut lanes = Vec::new();
             for (label, method) in &methods {
                 let (renderer, budget) = match method {
                     None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)), None),
-                    Some((fraction, distribution, reconstruction)) => {
-                        let settings = frameless(*fraction, *distribution, *reconstruction);
+                    Some((fraction, distribution, reconstruction, reproject)) => {
+                        let settings = frameless(*fraction, *distribution, *reconstruction, *reproject);
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
                         let mut budget = SampleBudget::new(settings.budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16));
                         // The budget finds its sample count on 30 iterations of the first camera
@@ -216,6 +227,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             }
             let still = truth.render(&base)?.colour;
             let instants = (duration * DISPLAY_HZ).round() as usize;
+            // The progress counts the suite's instants (`ticks`), however long the window grew.
+            let ticked = (durations(s).0 * DISPLAY_HZ).round() as usize;
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
             for j in 1..=instants {
                 let t = j as f64 / DISPLAY_HZ;
@@ -242,8 +255,11 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     lane.psnr.push(psnr);
                     lane.flip.push(flip);
                 }
-                out.progress.tick();
+                if j * ticked / instants > (j - 1) * ticked / instants {
+                    out.progress.tick();
+                }
             }
+            let _ = writeln!(out.report, "Scored from {settle:.2} s to {duration:.2} s (framed frame {frame_ms:.0} ms at the first camera).\n");
             let _ = writeln!(out.report, "| {spec}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
             let mut scores = Vec::new();
             for lane in &lanes {
@@ -266,6 +282,9 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "label": lane.label,
                     "filter": method.map(|m| m.2.name()),
                     "distribution": method.map(|m| m.1.name()),
+                    "reproject": method.map(|m| m.3),
+                    "duration_s": duration,
+                    "scored_from_s": settle,
                     "budget_ms": method.map(|m| m.0 * frame_ms),
                     "frame_fraction": method.map(|m| m.0),
                     "samples_per_image": lane.budget.as_ref().map(|b| b.samples),
