@@ -13,34 +13,42 @@
 // than the camera change) and the sampler replaces them.
 //
 // Three passes, one pipeline each (PASS):
-//   0 claim   per sample: the smallest key (splat, age, distance) of what covers each pixel
+//   0 claim   per sample: warps it once, keeps where it lands (`landing`), and the smallest
+//             key (splat, age, distance) of what covers each pixel
 //   1 elect   per sample: of the samples with that key, the lowest index
-//   2 gather  per pixel: the elected sample, warped, into the `landed` buffers
+//   2 gather  per pixel: the elected sample, with its offset from the pixel, into `landed`
 // The host then copies `landed` into layer 0 and marks the older layers empty. Mirrored by
 // `frameless::reference::reproject`.
 #extension GL_GOOGLE_include_directive : require
-#include "raycast_params.glsl"
 #include "deep_buffer.glsl"
 
 layout(constant_id = 0) const uint PASS = 0u;
-layout(constant_id = 1) const uint DEPTH = 1u;
-layout(constant_id = 2) const bool HALF_COLOUR = false;
+layout(constant_id = 1) const bool HALF_COLOUR = false;
 
-#define REPROJECT_GROUP 64u
-layout(local_size_x = REPROJECT_GROUP) in;
+// One invocation per pixel and layer (claim, elect) or pixel (gather), in 8x8 tiles: the
+// pixel follows from the invocation's x and y without an integer division (scalarized on
+// CPU devices), and neighbouring invocations warp neighbouring samples.
+layout(local_size_x = 64) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer Previous { RaycastParams previous; };
-layout(std430, set = 0, binding = 1) readonly buffer Current { RaycastParams current; };
-layout(std430, set = 0, binding = 2) readonly buffer DeepMeta { uvec2 deep_meta[]; };
-layout(std430, set = 0, binding = 3) readonly buffer DeepDistance { float deep_distance[]; };
-layout(std430, set = 0, binding = 4) buffer Claim { uint claim[]; };
-layout(std430, set = 0, binding = 5) buffer Winner { uint winner[]; };
-layout(std430, set = 0, binding = 6) readonly buffer DeepColour { vec4 deep_colour[]; };
-layout(std430, set = 0, binding = 7) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
-layout(std430, set = 0, binding = 8) writeonly buffer LandedColour { vec4 landed_colour[]; };
-layout(std430, set = 0, binding = 9) writeonly buffer LandedColourHalf { uvec2 landed_colour_half[]; };
-layout(std430, set = 0, binding = 10) writeonly buffer LandedMeta { uvec2 landed_meta[]; };
-layout(std430, set = 0, binding = 11) writeonly buffer LandedDistance { float landed_distance[]; };
+layout(std430, set = 0, binding = 0) readonly buffer Warp { WarpParams view; };
+layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };
+layout(std430, set = 0, binding = 2) readonly buffer DeepDistance { float deep_distance[]; };
+layout(std430, set = 0, binding = 3) buffer Claim { uint claim[]; };
+layout(std430, set = 0, binding = 4) buffer Winner { uint winner[]; };
+layout(std430, set = 0, binding = 5) readonly buffer DeepColour { vec4 deep_colour[]; };
+layout(std430, set = 0, binding = 6) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(std430, set = 0, binding = 7) writeonly buffer LandedColour { vec4 landed_colour[]; };
+layout(std430, set = 0, binding = 8) writeonly buffer LandedColourHalf { uvec2 landed_colour_half[]; };
+layout(std430, set = 0, binding = 9) writeonly buffer LandedMeta { uvec2 landed_meta[]; };
+layout(std430, set = 0, binding = 10) writeonly buffer LandedDistance { float landed_distance[]; };
+// Per sample, where it lands: position, distance from the new eye, and its key without the
+// splat bit (NONE: it lands nowhere).
+struct Landing {
+    vec2 position;
+    float distance;
+    uint key;
+};
+layout(std430, set = 0, binding = 11) buffer Landings { Landing landing[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -49,37 +57,29 @@ layout(push_constant) uniform Push {
 // Ages above this all order alike (a key has 7 bits for them).
 const uint AGE_KEY_MAX = 127u;
 
-// Where sample `index` lands in the current view: its image position (pixels from the
-// top-left corner) and distance from the current eye (negative: no matter). False for an
-// empty sample and for one that lands behind the eye or outside the image.
-bool warp(uint index, out vec2 p, out float distance) {
+// Where sample `index`, of the pixel at `xy`, lands in the current view: its image position
+// (pixels from the top-left corner) and distance from the current eye (negative: no matter).
+// False for an empty sample and for one that lands behind the eye or outside the image.
+bool warp(uint index, uvec2 xy, out vec2 p, out float distance) {
     uvec2 meta = deep_meta[index];
     if ((meta.y & SAMPLE_VALID) == 0u) return false;
-    uint width = current.image.x;
-    uint height = current.image.y;
-    uint pixel = index % (width * height);
-    vec2 position = vec2(pixel % width, pixel / width) + unpack_offset(meta.y);
-    vec2 ndc = vec2(2.0 * position.x / float(width) - 1.0, 1.0 - 2.0 * position.y / float(height));
-    vec3 dir = normalize(previous.forward.xyz + ndc.x * previous.right.xyz + ndc.y * previous.up.xyz);
+    vec2 position = vec2(xy) + unpack_offset(meta.y);
+    vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
+    vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
     float d = deep_distance[index];
-    // The shown point relative to the current eye, world units (the eyes' difference from
-    // voxel space: the volume's placement cancels).
-    vec3 v = d < 0.0 ? dir : (previous.eye_voxel.xyz - current.eye_voxel.xyz) / current.world_to_voxel.xyz + d * dir;
-    float z = dot(v, current.forward.xyz);
+    float scale = d * inversesqrt(dot(dir, dir));
+    vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
     // Negated comparisons: NaN lands nowhere.
-    if (!(z > 0.0)) return false;
-    vec3 right = current.right.xyz;
-    vec3 up = current.up.xyz;
-    vec2 landed = vec2(dot(v, right) / (z * dot(right, right)), dot(v, up) / (z * dot(up, up)));
-    p = vec2((landed.x + 1.0) * 0.5 * float(width), (1.0 - landed.y) * 0.5 * float(height));
-    if (!(p.x >= 0.0 && p.x < float(width) && p.y >= 0.0 && p.y < float(height))) return false;
-    distance = d < 0.0 ? -1.0 : length(v);
+    if (!(q.z > 0.0)) return false;
+    p = q.xy / q.z;
+    if (!(p.x >= 0.0 && p.x < float(view.image.x) && p.y >= 0.0 && p.y < float(view.image.y))) return false;
+    distance = d < 0.0 ? -1.0 : length(view.delta.xyz + scale * dir);
     return true;
 }
 
 // The pixel a landing point lies in.
 uvec2 landing_pixel(vec2 p) {
-    return min(uvec2(p), uvec2(current.image.x - 1u, current.image.y - 1u));
+    return min(uvec2(p), uvec2(view.image.x - 1u, view.image.y - 1u));
 }
 
 // Corner k (0..3) of the 2x2 footprint of landing point p: k = 0 the pixel it lies in, bit 0
@@ -88,7 +88,7 @@ bool footprint(vec2 p, uint k, out uvec2 q) {
     uvec2 own = landing_pixel(p);
     ivec2 side = ivec2(p.x - float(own.x) < 0.5 ? -1 : 1, p.y - float(own.y) < 0.5 ? -1 : 1);
     ivec2 c = ivec2(own) + ivec2((k & 1u) != 0u ? side.x : 0, (k & 2u) != 0u ? side.y : 0);
-    if (c.x < 0 || c.y < 0 || c.x >= int(current.image.x) || c.y >= int(current.image.y)) return false;
+    if (c.x < 0 || c.y < 0 || c.x >= int(view.image.x) || c.y >= int(view.image.y)) return false;
     q = uvec2(c);
     return true;
 }
@@ -96,26 +96,39 @@ bool footprint(vec2 p, uint k, out uvec2 q) {
 // The order of samples covering one pixel: a splat (not the pixel landed in) in bit 31, the
 // age (capped) in the next 7 bits, then the distance's top 24 bits (a non-negative float's
 // bits order as its value; no matter last).
+const uint SPLAT = 0x80000000u;
 uint landing_key(uint index, float distance, bool splat) {
     uint age = min(sample_age(push.iteration, deep_meta[index].x), AGE_KEY_MAX);
     uint near = distance < 0.0 ? 0xFFFFFFu : floatBitsToUint(distance) >> 7u;
-    return (splat ? 0x80000000u : 0u) | (age << 24u) | near;
+    return (splat ? SPLAT : 0u) | (age << 24u) | near;
 }
 
 void main() {
-    uint i = gl_GlobalInvocationID.x;
-    uint pixels = current.image.x * current.image.y;
-    uint width = current.image.x;
+    uvec2 xy = gl_GlobalInvocationID.xy;
+    uint width = view.image.x;
+    if (xy.x >= width || xy.y >= view.image.y) return;
+    uint pixels = width * view.image.y;
+    uint pixel = xy.y * width + xy.x;
     if (PASS < 2u) {
-        if (i >= pixels * DEPTH) return;
-        vec2 p;
-        float distance;
-        if (!warp(i, p, distance)) return;
+        // z: the layer.
+        uint i = gl_GlobalInvocationID.z * pixels + pixel;
+        Landing l;
+        if (PASS == 0u) {
+            if (!warp(i, xy, l.position, l.distance)) {
+                landing[i].key = NONE;
+                return;
+            }
+            l.key = landing_key(i, l.distance, false);
+            landing[i] = l;
+        } else {
+            l = landing[i];
+            if (l.key == NONE) return;
+        }
         for (uint k = 0u; k < 4u; ++k) {
             uvec2 q;
-            if (!footprint(p, k, q)) continue;
+            if (!footprint(l.position, k, q)) continue;
             uint target = q.y * width + q.x;
-            uint key = landing_key(i, distance, k != 0u);
+            uint key = l.key | (k != 0u ? SPLAT : 0u);
             if (PASS == 0u) {
                 atomicMin(claim[target], key);
             } else if (claim[target] == key) {
@@ -124,11 +137,9 @@ void main() {
         }
         return;
     }
-    if (i >= pixels) return;
+    uint i = pixel;
     uint source = winner[i];
-    vec2 p;
-    float distance;
-    if (source == NONE || !warp(source, p, distance)) {
+    if (source == NONE) {
         landed_meta[i] = uvec2(0u);
         landed_distance[i] = -1.0;
         if (HALF_COLOUR) landed_colour_half[i] = uvec2(0u);
@@ -136,9 +147,10 @@ void main() {
         return;
     }
     // The landing point's offset from this pixel (clamped onto it for a splat).
-    vec2 offset = clamp(p - vec2(i % width, i / width), 0.0, 1.0);
+    Landing l = landing[source];
+    vec2 offset = clamp(l.position - vec2(xy), 0.0, 1.0);
     landed_meta[i] = uvec2(deep_meta[source].x, pack_offset(offset));
-    landed_distance[i] = distance;
+    landed_distance[i] = l.distance;
     if (HALF_COLOUR) landed_colour_half[i] = deep_colour_half[source];
     else landed_colour[i] = deep_colour[source];
 }

@@ -217,6 +217,7 @@ impl FramelessSettings {
         if self.reproject {
             buffers.push(("deep_buffer.distance", depth * 4));
             buffers.extend([("reproject.claim", 4), ("reproject.winner", 4), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
+            buffers.push(("reproject.landing", depth * crate::reproject::LANDING_BYTES));
             buffers.push(("reproject.landed_colour", crate::deep_buffer::colour_bytes(self.half_colour)));
         }
         buffers
@@ -370,7 +371,7 @@ impl FramelessRenderer {
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
             check,
-            reproject: if settings.reproject { Some(Reproject::new(ctx, width * height, settings.depth, settings.half_colour)?) } else { None },
+            reproject: if settings.reproject { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
             iterations_run: 0,
             deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour, settings.reproject)?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
@@ -395,7 +396,7 @@ impl FramelessRenderer {
         let mut moved = false;
         if self.camera != Some(*camera) {
             if let (Some(reproject), Some(previous)) = (&mut self.reproject, self.camera) {
-                reproject.set_previous(&self.inputs.params(&previous)?)?;
+                reproject.set_views(&self.inputs.params(&previous)?, &self.inputs.params(camera)?)?;
                 moved = true;
             }
             self.inputs.set_camera(camera)?;
@@ -423,7 +424,7 @@ impl FramelessRenderer {
         // A new view: with per-view hit states its samples classify every leaf again.
         let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;
         if let (true, Some(reproject)) = (moved, &self.reproject) {
-            r.scope("reproject", |r| reproject.record(r, &self.deep, &self.inputs.params_buffer, iteration));
+            r.scope("reproject", |r| reproject.record(r, &self.deep, iteration));
         }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
         if let Some(gradients) = &self.gradients {

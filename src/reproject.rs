@@ -1,13 +1,14 @@
 //! The `reproject` stage (beyond the thesis): when the camera changes, every deep-buffer
 //! sample is forward-warped into the new view by the distance its ray kept, newest (then
 //! nearest) winning per pixel; what nothing lands on is left empty. Kernel
-//! `glsl/reproject.comp` (passes claim, elect, gather); CPU reference `reference::reproject`.
+//! `glsl/reproject.comp` (passes claim, splat, elect, gather); CPU reference `reference::reproject`.
 //! Compiled and dispatched only when the scene asks for it (`sampler.reproject`).
 
 use crate::deep_buffer::{colour_bytes, DeepBuffer, META_BYTES};
 use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, PushConstants, Recorder, SpecConstant};
 use crate::shaders;
-use crate::types::RaycastParams;
+use crate::types::{RaycastParams, WarpParams};
+use glam::DVec3;
 
 crate::push_constants! {
     /// `Push` of `glsl/reproject.comp`.
@@ -16,13 +17,16 @@ crate::push_constants! {
     }
 }
 
+/// Bytes of a sample's landing record (`Landing` of `glsl/reproject.comp`).
+pub const LANDING_BYTES: u64 = 16;
+
 /// The passes of `glsl/reproject.comp`, in order.
 const PASSES: [&str; 3] = ["reproject.claim", "reproject.elect", "reproject.gather"];
 
 pub struct Reproject {
     passes: Vec<Kernel>,
-    /// The view the deep buffer's samples were taken in (a host-written `RaycastParams`).
-    previous: Buffer,
+    /// How the previous view maps into the current one (a host-written `WarpParams`).
+    view: Buffer,
     /// Per pixel: the smallest landing key, then the elected sample.
     claim: Buffer,
     winner: Buffer,
@@ -30,12 +34,17 @@ pub struct Reproject {
     landed_colour: Buffer,
     landed_meta: Buffer,
     landed_distance: Buffer,
+    /// Per sample: where it lands and its key (16 bytes; `Landing` in the kernel).
+    landing: Buffer,
+    width: u32,
+    height: u32,
     pixels: u32,
     half: bool,
 }
 
 impl Reproject {
-    pub fn new(ctx: &Context, pixels: u32, depth: u32, half_colour: bool) -> Result<Reproject, GpuError> {
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool) -> Result<Reproject, GpuError> {
+        let pixels = width * height;
         let passes = PASSES
             .iter()
             .enumerate()
@@ -49,8 +58,7 @@ impl Reproject {
                         push: ReprojectPush::FIELDS,
                         spec_constants: &[
                             SpecConstant { id: 0, value: /* PASS= */ pass as u32 },
-                            SpecConstant { id: 1, value: /* DEPTH= */ depth },
-                            SpecConstant::bool(2, /* HALF_COLOUR= */ half_colour),
+                            SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour),
                         ],
                     },
                 )
@@ -59,28 +67,31 @@ impl Reproject {
         let n = pixels as u64;
         Ok(Reproject {
             passes,
-            previous: Buffer::new(ctx, "reproject.previous", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?,
+            view: Buffer::new(ctx, "reproject.view", std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
             claim: Buffer::new(ctx, "reproject.claim", n * 4, BufferUsage::Storage)?,
             winner: Buffer::new(ctx, "reproject.winner", n * 4, BufferUsage::Storage)?,
             landed_colour: Buffer::new(ctx, "reproject.landed_colour", n * colour_bytes(half_colour), BufferUsage::Storage)?,
             landed_meta: Buffer::new(ctx, "reproject.landed_meta", n * META_BYTES, BufferUsage::Storage)?,
             landed_distance: Buffer::new(ctx, "reproject.landed_distance", n * 4, BufferUsage::Storage)?,
+            landing: Buffer::new(ctx, "reproject.landing", n * depth as u64 * LANDING_BYTES, BufferUsage::Storage)?,
+            width,
+            height,
             pixels,
             half: half_colour,
         })
     }
 
-    /// Sets the view the deep buffer's samples were taken in (before the camera changes).
-    pub fn set_previous(&mut self, previous: &RaycastParams) -> Result<(), GpuError> {
-        self.previous.write(0, bytemuck::bytes_of(previous))
+    /// Sets the views the next `record` warps between: the one the deep buffer's samples were
+    /// taken in and the current one.
+    pub fn set_views(&mut self, previous: &RaycastParams, current: &RaycastParams) -> Result<(), GpuError> {
+        self.view.write(0, bytemuck::bytes_of(&WarpParams::between(previous, current)))
     }
 
-    /// Warps `deep` from the previous view into `current` (the params of the new view), at
-    /// `iteration` (which ages the samples' keys).
-    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, current: &'a Buffer, iteration: u32) {
+    /// Warps `deep` between the views `set_views` set, at `iteration` (which ages the
+    /// samples' keys).
+    pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, iteration: u32) {
         let bindings = [
-            Binding::Buffer(&self.previous),
-            Binding::Buffer(current),
+            Binding::Buffer(&self.view),
             Binding::Buffer(&deep.meta),
             Binding::Buffer(&deep.distance),
             Binding::Buffer(&self.claim),
@@ -92,16 +103,16 @@ impl Reproject {
             Binding::Buffer(&self.landed_colour),
             Binding::Buffer(&self.landed_meta),
             Binding::Buffer(&self.landed_distance),
+            Binding::Buffer(&self.landing),
         ];
         let push = ReprojectPush { iteration };
-        let samples = self.pixels * deep.depth;
         r.fill_buffer(&self.claim, u32::MAX);
         r.fill_buffer(&self.winner, u32::MAX);
-        r.dispatch(&self.passes[0], &bindings, &push, [samples, 1, 1]);
+        r.dispatch(&self.passes[0], &bindings, &push, [self.width, self.height, deep.depth]);
         r.barrier_compute_to_compute();
-        r.dispatch(&self.passes[1], &bindings, &push, [samples, 1, 1]);
+        r.dispatch(&self.passes[1], &bindings, &push, [self.width, self.height, deep.depth]);
         r.barrier_compute_to_compute();
-        r.dispatch(&self.passes[2], &bindings, &push, [self.pixels, 1, 1]);
+        r.dispatch(&self.passes[2], &bindings, &push, [self.width, self.height, 1]);
         r.barrier_compute_to_transfer();
         // What landed becomes layer 0, the newest of every pixel; older layers are empty.
         let n = self.pixels as u64;
@@ -112,5 +123,27 @@ impl Reproject {
             r.fill_buffer_range(&deep.meta, n * META_BYTES, (deep.depth as u64 - 1) * n * META_BYTES, 0);
             r.fill_buffer(&deep.ring, 0);
         }
+    }
+}
+
+impl WarpParams {
+    /// The warp from `previous` to `current` (same image size; see `WarpParams` in
+    /// `glsl/shared/interface.glsl`), computed in f64: the previous view's ray direction as a
+    /// linear function of the image position, the current view's projection as a matrix N
+    /// whose rows give (x z, y z, z) in pixels, and N applied to both.
+    pub fn between(previous: &RaycastParams, current: &RaycastParams) -> WarpParams {
+        let v3 = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+        let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        let (width, height) = (current.image[0] as f64, current.image[1] as f64);
+        let (forward, right, up) = (v3(previous.forward), v3(previous.right), v3(previous.up));
+        // dir = forward + ndc.x right + ndc.y up, ndc = (2 x / w - 1, 1 - 2 y / h).
+        let o = forward - right + up;
+        let a = right * (2.0 / width);
+        let b = up * (-2.0 / height);
+        let delta = (v3(previous.eye_voxel) - v3(current.eye_voxel)) / v3(current.world_to_voxel);
+        let (f, r, u) = (v3(current.forward), v3(current.right), v3(current.up));
+        let rows = [(r / r.length_squared() + f) * (0.5 * width), (f - u / u.length_squared()) * (0.5 * height), f];
+        let n = |v: DVec3| DVec3::new(rows[0].dot(v), rows[1].dot(v), rows[2].dot(v));
+        WarpParams { o: v4(o), a: v4(a), b: v4(b), delta: v4(delta), c: v4(n(delta)), e0: v4(n(o)), e1: v4(n(a)), e2: v4(n(b)), image: [current.image[0], current.image[1], 0, 0] }
     }
 }

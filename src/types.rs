@@ -106,3 +106,26 @@ const _: () = {
     assert!(offset_of!(PixelGradient, g) == 0);
     assert!(offset_of!(PixelGradient, history) == 16);
 };
+
+/// Mirror of `WarpParams` in `glsl/shared/interface.glsl`: how `reproject` maps a sample of
+/// the previous view into the current one (`reproject::WarpParams::between`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct WarpParams {
+    pub o: [f32; 4],
+    pub a: [f32; 4],
+    pub b: [f32; 4],
+    pub delta: [f32; 4],
+    pub c: [f32; 4],
+    pub e0: [f32; 4],
+    pub e1: [f32; 4],
+    pub e2: [f32; 4],
+    pub image: [u32; 4],
+}
+
+const _: () = {
+    assert!(size_of::<WarpParams>() == 144);
+    assert!(offset_of!(WarpParams, delta) == 48);
+    assert!(offset_of!(WarpParams, e2) == 112);
+    assert!(offset_of!(WarpParams, image) == 128);
+};

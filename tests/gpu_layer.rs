@@ -115,7 +115,7 @@ frameless::push_constants! {
 fn push_constant_blocks_are_checked_field_by_field() {
     let (_guard, ctx) = gpu();
     let storage = frameless::gpu::BindingKind::StorageBuffer;
-    let mut bindings = [storage; 14];
+    let mut bindings = [storage; 15];
     bindings[1] = BindingKind::SampledImage;
     let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &bindings, push, spec_constants: &[] };
     let reflected = reflect("sample", shaders::SAMPLE).unwrap().push_constant_fields;

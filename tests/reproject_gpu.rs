@@ -17,7 +17,7 @@ use common::{assert_validation_clean, gpu};
 use frameless::camera::Camera;
 use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
+use frameless::gpu::{Context, Recorder};
 use frameless::raycast::RaycastSettings;
 use frameless::reference::pcg_hash;
 use frameless::reference::reproject::{ambiguous, landings, unpack_offset, winners};
@@ -103,12 +103,10 @@ struct Warped {
 
 fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> Warped {
     let deep = input.upload(ctx);
-    let mut stage = Reproject::new(ctx, input.width * input.height, input.depth, input.half).unwrap();
-    stage.set_previous(previous).unwrap();
-    let mut params = Buffer::new(ctx, "test.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage).unwrap();
-    params.write(0, bytemuck::bytes_of(current)).unwrap();
+    let mut stage = Reproject::new(ctx, input.width, input.height, input.depth, input.half).unwrap();
+    stage.set_views(previous, current).unwrap();
     let mut r = Recorder::new(ctx, "test reproject").unwrap();
-    r.scope("reproject", |r| stage.record(r, &deep, &params, iteration));
+    r.scope("reproject", |r| stage.record(r, &deep, iteration));
     r.submit().unwrap();
     let n = (input.width * input.height * input.depth) as usize;
     let colour_bytes = deep.colour.download(ctx).unwrap();

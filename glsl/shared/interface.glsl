@@ -60,6 +60,24 @@ struct PixelGradient {
     uvec4 history;
 };
 
+// How `reproject` warps a sample from the previous view into the current one, computed on
+// the host from both views (`frameless::reproject::WarpParams::between`). A sample at image
+// position p (pixels) of the previous view looks along dir = o + p.x a + p.y b (world, not
+// normalized); at distance d the point it shows lies at delta + d dir / |dir| from the current
+// eye, and lands at q.xy / q.z for q = c + (d / |dir|) (e0 + p.x e1 + p.y e2), in front of the
+// eye where q.z > 0 (for a sample that met no matter, a direction: q = e0 + p.x e1 + p.y e2).
+struct WarpParams {
+    vec4 o;
+    vec4 a;
+    vec4 b;
+    vec4 delta;
+    vec4 c;
+    vec4 e0;
+    vec4 e1;
+    vec4 e2;
+    uvec4 image;   // x: width, y: height
+};
+
 // Invariants the `check` kernel verifies, in the order it reports them (the lowest code of
 // any failure is the one named; each index is a leaf position unless said otherwise).
 // The root is not a whole-image node without a parent (index 0).
