@@ -498,6 +498,14 @@ impl FramelessRenderer {
         Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
     }
 
+    /// The tree as it is on the GPU now and the operations (splits plus merges) the last
+    /// iteration's `split_merge` made (a readback).
+    pub fn tree_and_operations(&self) -> Result<(Tree, u32), Error> {
+        let (tree, header) = self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?;
+        // split_merge applies as many splits as merges: the pairs `condition` found.
+        Ok((tree, 2 * header.merge_count.min(header.split_count)))
+    }
+
     /// How the device lays the sampling kernel's workgroups out in subgroups (probed).
     pub fn subgroup_layout(&self) -> &crate::subgroups::SubgroupLayout {
         &self.sample.layout

@@ -1,5 +1,8 @@
-//! `adaptation`: iterations until the tree has adapted after a sudden and a gradual shift,
-//! per score (thesis Table 5.8).
+//! `adaptation`: how fast the tree adapts after a sudden and a gradual shift (thesis Table
+//! 5.8), measured so that it can tell configurations apart (issue 18 item 3): by the tiling's
+//! error against the framed image, counted in iterations and tree operations from the start
+//! of the motion, on every data set, with the smallest tile and the operations per iteration
+//! as parameters so that a saturated tree shows as one.
 
 use std::fmt::Write as _;
 
@@ -8,26 +11,24 @@ use super::{base_camera, Setup};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::render::FramedRenderer;
 use crate::scene::Motion;
-use crate::tree::{HitStates, HitTest};
+use crate::tree::{HitStates, HitTest, ScoreMode, Tree, TreeLimits};
 use crate::Error;
 
 /// Mean, over the pixels that show the volume (framed opacity above 0.05), of the area of the
 /// tile holding them: small once the tree has refined the volume, large while the volume sits
 /// in tiles made for the background.
-fn tile_area_over_volume(tree: &crate::tree::Tree, framed: &[[f32; 4]]) -> f64 {
-    let mut area_of_pixel = vec![0u32; (tree.width * tree.height) as usize];
+fn tile_area_over_volume(tree: &Tree, framed: &[[f32; 4]]) -> f64 {
+    let (mut sum, mut count) = (0.0, 0u64);
     for &slot in &tree.leaves {
         let b = tree.nodes[slot as usize].bounds;
-        let area = (b[2] - b[0]) * (b[3] - b[1]);
+        let area = ((b[2] - b[0]) * (b[3] - b[1])) as f64;
         for y in b[1]..b[3] {
-            area_of_pixel[(y * tree.width + b[0]) as usize..(y * tree.width + b[2]) as usize].fill(area);
-        }
-    }
-    let (mut sum, mut count) = (0.0, 0u64);
-    for (area, colour) in area_of_pixel.iter().zip(framed) {
-        if colour[3] > 0.05 {
-            sum += *area as f64;
-            count += 1;
+            for colour in &framed[(y * tree.width + b[0]) as usize..(y * tree.width + b[2]) as usize] {
+                if colour[3] > 0.05 {
+                    sum += area;
+                    count += 1;
+                }
+            }
         }
     }
     if count == 0 {
@@ -37,67 +38,143 @@ fn tile_area_over_volume(tree: &crate::tree::Tree, framed: &[[f32; 4]]) -> f64 {
     }
 }
 
-/// 5.2.2 (Table 5.8): iterations until the tree has adapted after a sudden and a gradual
-/// shift, per score. Adapted: the mean tile area over the pixels that show the volume (see
-/// `tile_area_over_volume`) is back within 10% of its mean over the 10 iterations before the
-/// shift; counted from the end of the movement.
+/// The tiling's error on `framed`: the mean squared RGB error of showing each tile as its mean
+/// colour, the variance the tiles leave unresolved (each tile's variance weighted by its area,
+/// the thesis' weighted score, summed and divided by the pixels). A tiling that puts its small
+/// tiles where the image varies has a small one; right after the image moves it is large.
+pub fn tiling_error(tree: &Tree, framed: &[[f32; 4]]) -> f64 {
+    let mut total = 0.0;
+    for &slot in &tree.leaves {
+        let b = tree.nodes[slot as usize].bounds;
+        let (mut sum, mut squares, mut n) = ([0.0f64; 3], 0.0f64, 0.0f64);
+        for y in b[1]..b[3] {
+            for c in &framed[(y * tree.width + b[0]) as usize..(y * tree.width + b[2]) as usize] {
+                for k in 0..3 {
+                    sum[k] += c[k] as f64;
+                    squares += c[k] as f64 * c[k] as f64;
+                }
+                n += 1.0;
+            }
+        }
+        if n > 0.0 {
+            // Sum of squares about the mean, channel by channel (f64: no cancellation to fear
+            // at these sizes and values in [0, 1]).
+            total += (squares - sum.iter().map(|s| s * s).sum::<f64>() / n).max(0.0);
+        }
+    }
+    total / (3.0 * (tree.width * tree.height) as f64)
+}
+
+/// Iterations from `start` until `series` is within 10% of `converged` (the first one at or
+/// below 1.1 x it), or `None`.
+pub fn iterations_to_adapt(series: &[f64], start: usize, converged: f64) -> Option<usize> {
+    (start..series.len()).find(|&i| series[i] <= 1.1 * converged).map(|i| i - start)
+}
+
+/// 5.2.2 (Table 5.8), by the tiling's error (`tiling_error`): per configuration, the error
+/// before the shift, right after it and converged (the mean over the last 10 iterations
+/// watched), the iterations from the start of the motion until it is within 10% of converged,
+/// and the tree operations (splits and merges) the tree made in those iterations.
 pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
-    let (spec, volume) = s.first();
-    use crate::tree::ScoreMode;
-    // Each score with per-view hit states and the box hit test, the hit-check score with the
-    // thesis' sticky states, with the matter test, and with the temporal term.
     let hit_check = ScoreMode::WeightedHit;
+    let limits = base.tree_limits();
+    // Each score with per-view hit states and the box hit test (the first data set only), the
+    // hit-check score with the thesis' sticky states, with the matter test and with the
+    // temporal term; on every data set the default with a quarter of the smallest tile, with
+    // four times the operations, and with reprojection.
     let scores = [
-        ("variance", FramelessSettings { score: ScoreMode::Variance, ..base.clone() }),
-        ("weighted", FramelessSettings { score: ScoreMode::Weighted, ..base.clone() }),
-        ("weighted_hit", FramelessSettings { score: hit_check, ..base.clone() }),
-        ("weighted_hit (sticky hit states)", FramelessSettings { score: hit_check, hit_states: HitStates::Sticky, ..base.clone() }),
-        ("weighted_hit (matter hit test)", FramelessSettings { score: hit_check, hit_test: HitTest::Matter, ..base.clone() }),
-        ("weighted_hit + temporal 32", FramelessSettings { score: hit_check, temporal: 32.0, ..base.clone() }),
+        ("variance".to_string(), FramelessSettings { score: ScoreMode::Variance, ..base.clone() }),
+        ("weighted".to_string(), FramelessSettings { score: ScoreMode::Weighted, ..base.clone() }),
+        ("weighted_hit (sticky hit states)".to_string(), FramelessSettings { score: hit_check, hit_states: HitStates::Sticky, ..base.clone() }),
+        ("weighted_hit (matter hit test)".to_string(), FramelessSettings { score: hit_check, hit_test: HitTest::Matter, ..base.clone() }),
+        ("weighted_hit + temporal 32".to_string(), FramelessSettings { score: hit_check, temporal: 32.0, ..base.clone() }),
+    ];
+    let everywhere = [
+        (format!("weighted_hit (min area {}, {} ops)", limits.min_area, limits.ops), FramelessSettings { score: hit_check, ..base.clone() }),
+        (format!("weighted_hit, min area {}", (limits.min_area / 4).max(1)), FramelessSettings { score: hit_check, limits: Some(TreeLimits { min_area: (limits.min_area / 4).max(1), ..limits }), ..base.clone() }),
+        (format!("weighted_hit, {} ops", (limits.ops * 4).min(base.leaves / 2).max(1)), FramelessSettings { score: hit_check, limits: Some(TreeLimits { ops: (limits.ops * 4).min(base.leaves / 2).max(1), ..limits }), ..base.clone() }),
+        ("weighted_hit + reprojection".to_string(), FramelessSettings { score: hit_check, reproject: true, ..base.clone() }),
     ];
     let duration = 20;
-    let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at), plan.shift_at), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration), plan.shift_at + duration)];
+    let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at)), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration))];
+    let names: Vec<&str> = s.volumes.iter().map(|(spec, _)| spec.as_str()).collect();
     let _ = writeln!(
         out.report,
-        "\n## Tree adaptation after a shift, {spec} (thesis Table 5.8)\n\nThe volume moves by a quarter of its size, suddenly at iteration {} or gradually over {duration} iterations from there. Adapted: the mean tile area over the pixels that show the volume (framed opacity above 0.05) is back within 10% of its mean over the 10 iterations before the shift, counted from the end of the movement; watched for {} iterations.\n\n| shift | score | tile area before | tile area right after | iterations to adapt |\n|---|---|---|---|---|",
-        plan.shift_at, plan.observe
+        "\n## Tree adaptation after a shift, {} (thesis Table 5.8)\n\nThe volume moves by a quarter of its size, suddenly at iteration {} or gradually over {duration} iterations from there. The tiling's error: the mean squared RGB error of showing each tile of the tree as its mean colour of the framed image at the same camera (the variance the tiles leave unresolved). Converged: its mean over the last 10 of {} iterations watched after the shift. Adapted: the error within 10% of converged, counted from the start of the motion, in iterations and in tree operations (splits plus merges). The mean tile area over the volume before the shift, beside the smallest tile a split may make, shows whether the tree was saturated (the old measure: when the tiles over the volume are already the smallest allowed, nothing can adapt faster). {} leaves, {} samples per iteration.\n\n| volume | shift | configuration | tile area over the volume before / min area | error before | error right after | error converged | iterations to adapt | tree operations to adapt |\n|---|---|---|---|---|---|---|---|---|",
+        names.join(", "),
+        plan.shift_at,
+        plan.observe,
+        base.leaves,
+        base.samples_per_iteration()
     );
-    let mut csv = Csv::new(&["shift", "score", "iteration", "mean_tile_area_over_volume"]);
+    let mut csv = Csv::new(&["volume", "shift", "configuration", "iteration", "tiling_error", "mean_tile_area_over_volume", "operations"]);
     let mut json = Vec::new();
-    let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
-    for (name, motion, end) in motions {
-        let mut renderers = Vec::new();
-        for (_, settings) in &scores {
-            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);
-        }
-        let mut areas = vec![Vec::new(); scores.len()];
-        // The framed image of the current camera, rendered again only when the camera moves.
-        let mut shown = (base_camera(), framed.render(&base_camera())?.colour);
-        for i in 0..plan.shift_at + plan.observe {
-            let camera = motion.camera(&base_camera(), i);
-            if shown.0 != camera {
-                shown = (camera, framed.render(&camera)?.colour);
+    for (v, (spec, volume)) in s.volumes.iter().enumerate() {
+        let configurations: Vec<&(String, FramelessSettings)> = if v == 0 { everywhere[..1].iter().chain(&scores).chain(&everywhere[1..]).collect() } else { everywhere.iter().collect() };
+        let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
+        for (name, motion) in motions {
+            let mut renderers = Vec::new();
+            for (_, settings) in &configurations {
+                renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);
             }
-            let info = &shown.1;
-            for (k, renderer) in renderers.iter_mut().enumerate() {
-                renderer.iterate(&camera)?;
-                let area = tile_area_over_volume(&renderer.tree()?, info);
-                areas[k].push(area);
-                csv.row(&[name.to_string(), scores[k].0.to_string(), i.to_string(), format!("{area:.2}")]);
+            let (mut errors, mut areas, mut operations) = (vec![Vec::new(); configurations.len()], vec![Vec::new(); configurations.len()], vec![Vec::new(); configurations.len()]);
+            // The framed image of the current camera, rendered again only when the camera moves.
+            let mut shown = (base_camera(), framed.render(&base_camera())?.colour);
+            for i in 0..plan.shift_at + plan.observe {
+                let camera = motion.camera(&base_camera(), i);
+                if shown.0 != camera {
+                    shown = (camera, framed.render(&camera)?.colour);
+                }
+                for (k, renderer) in renderers.iter_mut().enumerate() {
+                    renderer.iterate(&camera)?;
+                    let (tree, done) = renderer.tree_and_operations()?;
+                    let (error, area) = (tiling_error(&tree, &shown.1), tile_area_over_volume(&tree, &shown.1));
+                    errors[k].push(error);
+                    areas[k].push(area);
+                    operations[k].push(done);
+                    csv.row(&[spec.clone(), name.to_string(), configurations[k].0.clone(), i.to_string(), format!("{error:.6e}"), format!("{area:.2}"), done.to_string()]);
+                }
+                out.progress.tick();
             }
-            out.progress.tick();
-        }
-        for (k, (score, _)) in scores.iter().enumerate() {
-            let before = areas[k][(plan.shift_at - 10) as usize..plan.shift_at as usize].iter().sum::<f64>() / 10.0;
-            let after = areas[k][end as usize];
-            let iterations = (end as usize..areas[k].len()).find(|&i| areas[k][i] <= 1.1 * before).map(|i| i - end as usize);
-            let adapted = iterations.map(|n| n.to_string()).unwrap_or_else(|| format!("not within {}", areas[k].len() - end as usize));
-            let _ = writeln!(out.report, "| {name} | {score} | {before:.1} | {after:.1} | {adapted} |");
-            json.push(serde_json::json!({"shift": name, "score": score, "tile_area_before": before, "tile_area_after": after, "iterations_to_adapt": iterations, "tile_area": areas[k]}));
+            for (k, (configuration, settings)) in configurations.iter().enumerate() {
+                let start = plan.shift_at as usize;
+                let series = &errors[k];
+                let before = series[start - 10..start].iter().sum::<f64>() / 10.0;
+                let converged = series[series.len() - 10..].iter().sum::<f64>() / 10.0;
+                let right_after = series[start];
+                let adapt = iterations_to_adapt(series, start, converged);
+                let ops = adapt.map(|n| operations[k][start..=start + n].iter().map(|&o| o as u64).sum::<u64>());
+                let area_before = areas[k][start - 10..start].iter().sum::<f64>() / 10.0;
+                let min_area = settings.tree_limits().min_area;
+                let cell = |v: Option<u64>| v.map_or_else(|| format!("not within {}", plan.observe), |n| n.to_string());
+                let _ = writeln!(out.report, "| {spec} | {name} | {configuration} | {area_before:.0} / {min_area} | {before:.3e} | {right_after:.3e} | {converged:.3e} | {} | {} |", cell(adapt.map(|n| n as u64)), cell(ops));
+                json.push(serde_json::json!({
+                    "volume": spec, "shift": name, "configuration": configuration, "min_area": min_area, "ops_per_iteration": settings.tree_limits().ops,
+                    "reproject": settings.reproject, "tile_area_before": area_before, "tiling_error_before": before, "tiling_error_after": right_after,
+                    "tiling_error_converged": converged, "adapt_iterations": adapt, "adapt_operations": ops, "tiling_error": series, "operations": operations[k],
+                }));
+            }
         }
     }
     out.json("adaptation", serde_json::Value::Array(json));
     out.write_csv("adaptation.csv", csv)
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tiling_error_is_the_variance_the_tiles_leave() {
+        // A 4x2 image, two tiles of 2x2: the left one flat, the right one half black, half white.
+        let tree = Tree::build(4, 2, 2).unwrap();
+        let grey = [0.5f32, 0.5, 0.5, 1.0];
+        let image: Vec<[f32; 4]> = (0..8).map(|i| if i % 4 < 2 { grey } else if i % 4 == 2 { [0.0, 0.0, 0.0, 1.0] } else { [1.0, 1.0, 1.0, 1.0] }).collect();
+        // Right tile: per channel 4 pixels at distance 0.5 from the mean 0.5: 4 x 0.25 x 3 channels.
+        assert!((tiling_error(&tree, &image) - 3.0 / 24.0).abs() < 1e-12);
+        assert_eq!(tiling_error(&tree, &vec![grey; 8]), 0.0);
+        assert_eq!(iterations_to_adapt(&[5.0, 4.0, 9.0, 3.0, 1.1, 1.0], 2, 1.0), Some(2));
+        assert_eq!(iterations_to_adapt(&[5.0, 4.0], 0, 1.0), None);
+    }
+}

@@ -185,7 +185,7 @@ impl Setup<'_> {
             Experiment::Phases | Experiment::Filters => n * volumes,
             Experiment::Ratios | Experiment::Distributions | Experiment::Workgroups | Experiment::Effects => n,
             Experiment::Quality => 3 * quality,
-            Experiment::Adaptation => 2 * (self.plan.shift_at + self.plan.observe) as u64,
+            Experiment::Adaptation => 2 * volumes * (self.plan.shift_at + self.plan.observe) as u64,
             Experiment::EqualBudget => quality,
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
             Experiment::Subgroups => subgroups::widths(self).len() as u64,

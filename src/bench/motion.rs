@@ -2,7 +2,8 @@
 //! camera moves, on the close-up views of `equal_time` (the volume filling the view): a slow
 //! rotation, a shift and a jump by a fifth of the volume, at sample ratios 0.1 and 0.25. Per
 //! run: PSNR and FLIP against the framed image at the same camera, PSNR at the fringe, the
-//! iterations until the image is as good as before a jump, and the GPU time per iteration.
+//! iterations until the image is as good as before a jump and until the tree has adapted to
+//! it (`adaptation::tiling_error`), and the GPU time per iteration.
 //! (Predictive tiling, the issue's other variant, is not built yet: no rows claim it.)
 
 use std::fmt::Write as _;
@@ -42,7 +43,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let names: Vec<&str> = super::equal_time::scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Motion: the thesis' loop against reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it. GPU ms per iteration: mean ± sigma (min) over the same iterations. Raw reconstruction, deep-buffer depth 1, {} leaves. Predictive tiling (the issue's other variant) is not built yet.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|",
+        "\n## Motion: the thesis' loop against reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last 5 iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Raw reconstruction, deep-buffer depth 1, {} leaves. Predictive tiling (the issue's other variant) is not built yet.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
         names.join(", "),
         s.base.leaves
     );
@@ -62,6 +63,8 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut flip = vec![Vec::new(); runs.len()];
             let mut gpu_ms = vec![Vec::new(); runs.len()];
             let mut fringes = vec![Pooled::default(); runs.len()];
+            let jumping = matches!(motion, Motion::SuddenShift(..));
+            let mut tiling = vec![Vec::new(); runs.len()];
             let mut references = References::new(FRINGE_LAG);
             for i in 0..iterations {
                 let camera = motion.camera(&base, i);
@@ -81,6 +84,9 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         gpu_ms[k].push(ms);
                     }
                     psnr[k].push(db);
+                    if jumping {
+                        tiling[k].push(super::adaptation::tiling_error(&renderer.tree()?, reference));
+                    }
                     csv.row(&[spec.to_string(), motion_name.to_string(), ratio.to_string(), variant.to_string(), i.to_string(), format!("{db:.4}"), format!("{ms:.4}")]);
                 }
                 out.progress.tick();
@@ -93,29 +99,35 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let settled = &psnr[k][window.start as usize..window.end as usize];
                 // The PSNR of the mean squared error: an exact image (100 dB) does not swamp it.
                 let pooled = quality::psnr_of_mse(settled.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / settled.len().max(1) as f64);
-                let recovery = matches!(motion, Motion::SuddenShift(..)).then(|| {
+                // The tree has adapted once its tiling error is within 10% of its mean over the
+                // last 5 iterations.
+                let adapt = jumping.then(|| {
+                    let series = &tiling[k];
+                    let converged = series[series.len() - 5..].iter().sum::<f64>() / 5.0;
+                    super::adaptation::iterations_to_adapt(series, jump_at as usize, converged).map(|n| n as u32)
+                });
+                let recovery = jumping.then(|| {
                     let before = psnr[k][jump_at.saturating_sub(1) as usize];
                     psnr[k][jump_at as usize..].iter().position(|&db| db >= before - RECOVERED_DB).map(|n| n as u32)
                 });
                 let time = Summary::of(&gpu_ms[k]);
                 let f = Summary::of(&flip[k]).mean;
-                let recovery_cell = match recovery {
+                let counted = |v: Option<Option<u32>>| match v {
                     None => "".to_string(),
                     Some(None) => format!("not within {iterations} iterations"),
                     Some(Some(n)) => n.to_string(),
                 };
-                let _ = writeln!(out.report, "| {spec} | {motion_name} | {ratio} | {variant} | {pooled:.2} | {} | {f:.4} | {recovery_cell} | {:.3} ± {:.3} ({:.3}) |", fringes[k].cell(), time.mean, time.sigma, time.min);
+                let _ = writeln!(out.report, "| {spec} | {motion_name} | {ratio} | {variant} | {pooled:.2} | {} | {f:.4} | {} | {} | {:.3} ± {:.3} ({:.3}) |", fringes[k].cell(), counted(recovery), counted(adapt), time.mean, time.sigma, time.min);
                 rows.push(serde_json::json!({
                     "volume": spec, "motion": motion_name, "ratio": ratio, "variant": variant,
                     "psnr_db": pooled, "fringe_psnr_db": fringes[k].psnr(), "flip": f,
-                    "recovery_iterations": recovery.flatten(), "adapt_iterations": null,
+                    "recovery_iterations": recovery.flatten(), "adapt_iterations": adapt.flatten(),
                     "ms_per_iteration": time.mean, "ms_per_iteration_sigma": time.sigma, "ms_per_iteration_min": time.min,
                     "psnr_db_per_iteration": psnr[k],
                 }));
             }
         }
     }
-    let _ = writeln!(out.report, "\n`adapt_iterations` (the tree's adaptation, issue 18 item 3) is not measured here yet: null in results.json.");
     out.write_csv("motion.csv", csv)?;
     out.json("motion", serde_json::Value::Array(rows));
     Ok(())
