@@ -82,6 +82,12 @@ pub struct FramelessSettings {
     /// they land in the new view (each sample keeps its distance for it); off: neither
     /// compiled in nor dispatched, and samples stay at their pixels (the thesis).
     pub reproject: bool,
+    /// Predictive tiling (beyond the thesis; its chapter 6 names it): when the camera
+    /// changes, the tree is updated toward the new view before sampling it, its tiles scored
+    /// on the deep buffer's samples warped into the new view (the `predict` stage: `reproject`'s
+    /// warp, a raw reconstruction of what landed, and the tree update). Off: neither compiled
+    /// in nor dispatched.
+    pub predict: bool,
     pub seed: u32,
 }
 
@@ -111,6 +117,7 @@ impl Default for FramelessSettings {
             budget_ms: 0.0,
             check_every: 0,
             reproject: false,
+            predict: false,
             seed: 0,
         }
     }
@@ -160,6 +167,9 @@ impl FramelessSettings {
         if !(self.temporal.is_finite() && (0.0..=1e6).contains(&self.temporal)) {
             return bad("sampler.temporal", format!("temporal weight {}: use 0 (off) ..= 1e6", self.temporal));
         }
+        if self.predict && !self.uses_tree() {
+            return bad("sampler.predict", "predictive tiling updates the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
+        }
         if self.check_every > 0 && !self.uses_tree() {
             return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
         }
@@ -171,6 +181,11 @@ impl FramelessSettings {
             return bad("filter.name", format!("filter {} reads the 2-d tree, which random sampling does not keep: use tiles or coherent", self.reconstruction.name()));
         }
         Ok(())
+    }
+
+    /// The samples' distances and the warp into a new view: for reprojection or prediction.
+    pub fn wants_warp(&self) -> bool {
+        self.reproject || self.predict
     }
 
     /// The `gradients` stage: asked for, or read by the filter or the temporal score.
@@ -214,7 +229,7 @@ impl FramelessSettings {
         if self.wants_leaf_map() {
             buffers.push(("leaf_map.map", 4));
         }
-        if self.reproject {
+        if self.wants_warp() {
             buffers.push(("deep_buffer.distance", depth * 4));
             buffers.extend([("reproject.claim", 4), ("reproject.winner", 4), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
             buffers.push(("reproject.landing", depth * crate::reproject::LANDING_BYTES));
@@ -267,8 +282,11 @@ impl FramelessSettings {
     /// The timing scopes one iteration records, in loop order.
     pub fn stages(&self) -> Vec<&'static str> {
         let mut stages = vec![];
-        if self.reproject {
+        if self.wants_warp() {
             stages.push("reproject");
+        }
+        if self.predict {
+            stages.push("predict");
         }
         stages.push("sample");
         if self.wants_gradients() {
@@ -321,8 +339,10 @@ pub struct FramelessRenderer {
     split_merge: SplitMerge,
     /// The `check` stage and the leaf sizes it accepts (only when asked for).
     check: Option<(Check, (u32, u32))>,
-    /// The `reproject` stage (only when asked for).
+    /// The `reproject` stage (for reprojection or prediction).
     reproject: Option<Reproject>,
+    /// What the `predict` stage reconstructs what landed with (the raw filter).
+    predict: Option<Reconstruct>,
     /// Iterations since the renderer was made (the check runs on every check_every-th).
     iterations_run: u64,
     deep: DeepBuffer,
@@ -371,9 +391,10 @@ impl FramelessRenderer {
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
             check,
-            reproject: if settings.reproject { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
+            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
+            predict: if settings.predict { Some(Reconstruct::new(ctx, width * height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
-            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour, settings.reproject)?,
+            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour, settings.wants_warp())?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
@@ -424,7 +445,22 @@ impl FramelessRenderer {
         // A new view: with per-view hit states its samples classify every leaf again.
         let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;
         if let (true, Some(reproject)) = (moved, &self.reproject) {
-            r.scope("reproject", |r| reproject.record(r, &self.deep, iteration));
+            r.scope("reproject", |r| {
+                reproject.record_warp(r, &self.deep, iteration);
+                if s.reproject {
+                    reproject.record_apply(r, &self.deep);
+                }
+            });
+            if let Some(predict) = &self.predict {
+                // The tree toward the new view before it is sampled: scored on what landed.
+                r.scope("predict", |r| {
+                    predict.record(r, &reproject.landed, &self.tree, &self.leaf_samples, None, &self.image, frame);
+                    self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers);
+                    self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto);
+                    self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits);
+                    self.split_merge.record(r, &self.tree);
+                });
+            }
         }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
         if let Some(gradients) = &self.gradients {
@@ -564,7 +600,7 @@ impl FramelessRenderer {
     /// Every sample's distance from the eye (a readback; zeros unless reprojecting).
     pub fn deep_distance(&self) -> Result<Vec<f32>, Error> {
         let n = (self.deep.pixels * self.deep.depth) as usize;
-        if !self.settings.reproject {
+        if !self.settings.wants_warp() {
             return Ok(vec![0.0; n]);
         }
         Ok(bytemuck::pod_collect_to_vec(&self.deep.distance.download(&self.ctx)?[..n * 4]))

@@ -30,10 +30,9 @@ pub struct Reproject {
     /// Per pixel: the smallest landing key, then the elected sample.
     claim: Buffer,
     winner: Buffer,
-    /// Per pixel: what landed there (copied into layer 0).
-    landed_colour: Buffer,
-    landed_meta: Buffer,
-    landed_distance: Buffer,
+    /// Per pixel, what landed there: a deep buffer of depth 1 in the new view (copied into
+    /// layer 0 of the loop's to reproject; read as it is to predict the tiling).
+    pub landed: DeepBuffer,
     /// Per sample: where it lands and its key (16 bytes; `Landing` in the kernel).
     landing: Buffer,
     width: u32,
@@ -70,9 +69,7 @@ impl Reproject {
             view: Buffer::new(ctx, "reproject.view", std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
             claim: Buffer::new(ctx, "reproject.claim", n * 4, BufferUsage::Storage)?,
             winner: Buffer::new(ctx, "reproject.winner", n * 4, BufferUsage::Storage)?,
-            landed_colour: Buffer::new(ctx, "reproject.landed_colour", n * colour_bytes(half_colour), BufferUsage::Storage)?,
-            landed_meta: Buffer::new(ctx, "reproject.landed_meta", n * META_BYTES, BufferUsage::Storage)?,
-            landed_distance: Buffer::new(ctx, "reproject.landed_distance", n * 4, BufferUsage::Storage)?,
+            landed: DeepBuffer::new(ctx, width, height, 1, false, half_colour, true)?,
             landing: Buffer::new(ctx, "reproject.landing", n * depth as u64 * LANDING_BYTES, BufferUsage::Storage)?,
             width,
             height,
@@ -88,8 +85,14 @@ impl Reproject {
     }
 
     /// Warps `deep` between the views `set_views` set, at `iteration` (which ages the
-    /// samples' keys).
+    /// samples' keys), and makes what landed the deep buffer's content.
     pub fn record<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, iteration: u32) {
+        self.record_warp(r, deep, iteration);
+        self.record_apply(r, deep);
+    }
+
+    /// Warps `deep` into `landed`, leaving `deep` as it is.
+    pub fn record_warp<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer, iteration: u32) {
         let bindings = [
             Binding::Buffer(&self.view),
             Binding::Buffer(&deep.meta),
@@ -99,10 +102,10 @@ impl Reproject {
             // Colours as vec4 and as packed halves (each kernel reads the one it was built for).
             Binding::Buffer(&deep.colour),
             Binding::Buffer(&deep.colour),
-            Binding::Buffer(&self.landed_colour),
-            Binding::Buffer(&self.landed_colour),
-            Binding::Buffer(&self.landed_meta),
-            Binding::Buffer(&self.landed_distance),
+            Binding::Buffer(&self.landed.colour),
+            Binding::Buffer(&self.landed.colour),
+            Binding::Buffer(&self.landed.meta),
+            Binding::Buffer(&self.landed.distance),
             Binding::Buffer(&self.landing),
         ];
         let push = ReprojectPush { iteration };
@@ -113,12 +116,16 @@ impl Reproject {
         r.dispatch(&self.passes[1], &bindings, &push, [self.width, self.height, deep.depth]);
         r.barrier_compute_to_compute();
         r.dispatch(&self.passes[2], &bindings, &push, [self.width, self.height, 1]);
+        r.barrier_compute_to_compute();
+    }
+
+    /// What landed becomes layer 0 of `deep`, the newest of every pixel; older layers are empty.
+    pub fn record_apply<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer) {
         r.barrier_compute_to_transfer();
-        // What landed becomes layer 0, the newest of every pixel; older layers are empty.
         let n = self.pixels as u64;
-        r.copy_buffer(&self.landed_colour, &deep.colour, n * colour_bytes(self.half));
-        r.copy_buffer(&self.landed_meta, &deep.meta, n * META_BYTES);
-        r.copy_buffer(&self.landed_distance, &deep.distance, n * 4);
+        r.copy_buffer(&self.landed.colour, &deep.colour, n * colour_bytes(self.half));
+        r.copy_buffer(&self.landed.meta, &deep.meta, n * META_BYTES);
+        r.copy_buffer(&self.landed.distance, &deep.distance, n * 4);
         if deep.depth > 1 {
             r.fill_buffer_range(&deep.meta, n * META_BYTES, (deep.depth as u64 - 1) * n * META_BYTES, 0);
             r.fill_buffer(&deep.ring, 0);

@@ -59,7 +59,7 @@ impl SampleVariant {
             volume_buffer: volume.in_buffer,
             volume_neighbours: volume.neighbours,
             voxel_bytes: volume.voxel_bytes,
-            distances: settings.reproject,
+            distances: settings.wants_warp(),
         }
     }
 }

@@ -518,6 +518,12 @@ pub struct SamplerSection {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reproject: Option<bool>,
+    /// Predictive tiling: when the camera changes, update the 2-d tree toward the new view
+    /// before sampling it, its tiles scored on the samples warped into the new view (beyond
+    /// the thesis, which names it as the remedy for motion; with or without --reproject).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predict: Option<bool>,
     /// Smallest tile a split may create, in pixels (default: from samples / leaves).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -107,6 +107,33 @@ impl Tree {
         Ok(Tree { width, height, nodes, leaves, root: 0, leaf_state: vec![LEAF_UNDEFINED; count] })
     }
 
+    /// The tiling's error on `framed`: the mean squared RGB error of showing each tile as its mean
+    /// colour, the variance the tiles leave unresolved (each tile's variance weighted by its area,
+    /// the thesis' weighted score, summed and divided by the pixels). A tiling that puts its small
+    /// tiles where the image varies has a small one; right after the image moves it is large.
+    pub fn tiling_error(&self, framed: &[[f32; 4]]) -> f64 {
+        let mut total = 0.0;
+        for &slot in &self.leaves {
+            let b = self.nodes[slot as usize].bounds;
+            let (mut sum, mut squares, mut n) = ([0.0f64; 3], 0.0f64, 0.0f64);
+            for y in b[1]..b[3] {
+                for c in &framed[(y * self.width + b[0]) as usize..(y * self.width + b[2]) as usize] {
+                    for k in 0..3 {
+                        sum[k] += c[k] as f64;
+                        squares += c[k] as f64 * c[k] as f64;
+                    }
+                    n += 1.0;
+                }
+            }
+            if n > 0.0 {
+                // Sum of squares about the mean, channel by channel (f64: no cancellation to fear
+                // at these sizes and values in [0, 1]).
+                total += (squares - sum.iter().map(|s| s * s).sum::<f64>() / n).max(0.0);
+            }
+        }
+        total / (3.0 * (self.width * self.height) as f64)
+    }
+
     /// Checks the invariants: the leaves tile the image exactly, every leaf position is
     /// consistent, parent/child links agree, children halve their parent, and every leaf's
     /// area lies in `area_range` when given; the message names the first broken one. (The

@@ -2,7 +2,9 @@
 //! against `reference::reproject`, on ordinary and hard camera changes (a camera passing into
 //! the volume, a 180-degree turn, a zoom by 10x, distances of 0 and none); then the stage in
 //! the loop: dispatched only when asked for and the camera changed, and worth it (the image
-//! right after a turn is closer to the framed one than without).
+//! right after a turn is closer to the framed one than without); and predictive tiling: the
+//! tree updated toward the new view before it is sampled, valid, and closer to the new view's
+//! tiling after a jump than the thesis' loop.
 //!
 //! Tolerances: a pixel's winner is exact, except where f32 rounding may decide otherwise
 //! (around a candidate within 5e-5 px of a pixel's edge or middle, which decide the pixels
@@ -316,5 +318,65 @@ fn after_a_turn_reprojection_is_closer_to_the_framed_image() {
     for i in 0..3 {
         assert!(reprojected[i] < 0.85 * thesis[i], "iteration {i} after the turn: error {} with reprojection against {} without", reprojected[i], thesis[i]);
     }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn prediction_updates_the_tree_before_sampling_only_when_the_camera_changed() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let a = Camera::orbit(30.0, 20.0, 1.6, 40.0);
+    let b = Camera::orbit(33.0, 20.0, 1.6, 40.0);
+    let tree_update = ["assess", "sort_small", "condition", "split_merge"];
+    for reproject in [false, true] {
+        let s = FramelessSettings { predict: true, ..settings(reproject) };
+        let limits = s.tree_limits();
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        for (step, camera) in [a, a, b, b].iter().enumerate() {
+            let times = renderer.iterate(camera).unwrap();
+            let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
+            let mut expected = vec![];
+            if step == 2 {
+                expected.extend(["reproject.claim", "reproject.elect", "reproject.gather", "reconstruct.raw"]);
+                expected.extend(tree_update);
+            }
+            expected.extend(["sample", "reconstruct.raw"]);
+            expected.extend(tree_update);
+            assert_eq!(names, expected, "reproject {reproject}, step {step}");
+            assert!(times.ms("predict") > 0.0 || step != 2, "the predict stage is timed");
+            renderer.tree().unwrap().check(Some((1, limits.max_area))).unwrap_or_else(|e| panic!("reproject {reproject}, step {step}: {e}"));
+        }
+        assert!(renderer.health().unwrap().is_clean());
+        assert!(renderer.settings().stages().starts_with(&["reproject", "predict", "sample"]));
+    }
+    assert!(FramelessSettings { predict: true, distribution: frameless::sample::Distribution::Random, ..settings(false) }.check().is_err(), "random sampling keeps no tree to predict");
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let a = Camera::orbit(30.0, 20.0, 1.4, 40.0);
+    // A jump: the volume moves by a fifth of its size in the image plane.
+    let basis = a.basis();
+    let shift = basis.right * 0.2 + basis.up * 0.1;
+    let b = Camera { eye: a.eye + shift, target: a.target + shift, ..a };
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(false).raycast, Default::default()).unwrap().render(&b).unwrap();
+    let mut errors = Vec::new();
+    for predict in [false, true] {
+        // Small tiles allowed, so that the tree has somewhere to go.
+        let mut s = FramelessSettings { predict, leaves: 256, ..settings(false) };
+        s.limits = Some(frameless::tree::TreeLimits { min_area: 2, ops: 32, ..s.tree_limits() });
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        for _ in 0..60 {
+            renderer.iterate(&a).unwrap();
+        }
+        renderer.iterate(&b).unwrap();
+        errors.push(renderer.tree().unwrap().tiling_error(&framed.colour));
+    }
+    eprintln!("tiling error in the new view after the jump's iteration: thesis {:.4e}, predicted {:.4e}", errors[0], errors[1]);
+    // Measured 7.8% lower (256 leaves, 32 operations an iteration).
+    assert!(errors[1] < 0.95 * errors[0], "prediction left the tiling about as far from the new view: {} against {}", errors[1], errors[0]);
     assert_validation_clean(ctx);
 }

@@ -38,40 +38,13 @@ fn tile_area_over_volume(tree: &Tree, framed: &[[f32; 4]]) -> f64 {
     }
 }
 
-/// The tiling's error on `framed`: the mean squared RGB error of showing each tile as its mean
-/// colour, the variance the tiles leave unresolved (each tile's variance weighted by its area,
-/// the thesis' weighted score, summed and divided by the pixels). A tiling that puts its small
-/// tiles where the image varies has a small one; right after the image moves it is large.
-pub fn tiling_error(tree: &Tree, framed: &[[f32; 4]]) -> f64 {
-    let mut total = 0.0;
-    for &slot in &tree.leaves {
-        let b = tree.nodes[slot as usize].bounds;
-        let (mut sum, mut squares, mut n) = ([0.0f64; 3], 0.0f64, 0.0f64);
-        for y in b[1]..b[3] {
-            for c in &framed[(y * tree.width + b[0]) as usize..(y * tree.width + b[2]) as usize] {
-                for k in 0..3 {
-                    sum[k] += c[k] as f64;
-                    squares += c[k] as f64 * c[k] as f64;
-                }
-                n += 1.0;
-            }
-        }
-        if n > 0.0 {
-            // Sum of squares about the mean, channel by channel (f64: no cancellation to fear
-            // at these sizes and values in [0, 1]).
-            total += (squares - sum.iter().map(|s| s * s).sum::<f64>() / n).max(0.0);
-        }
-    }
-    total / (3.0 * (tree.width * tree.height) as f64)
-}
-
 /// Iterations from `start` until `series` is within 10% of `converged` (the first one at or
 /// below 1.1 x it), or `None`.
 pub fn iterations_to_adapt(series: &[f64], start: usize, converged: f64) -> Option<usize> {
     (start..series.len()).find(|&i| series[i] <= 1.1 * converged).map(|i| i - start)
 }
 
-/// 5.2.2 (Table 5.8), by the tiling's error (`tiling_error`): per configuration, the error
+/// 5.2.2 (Table 5.8), by the tiling's error (`Tree::tiling_error`): per configuration, the error
 /// before the shift, right after it and converged (the mean over the last 10 iterations
 /// watched), the iterations from the start of the motion until it is within 10% of converged,
 /// and the tree operations (splits and merges) the tree made in those iterations.
@@ -129,7 +102,7 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 for (k, renderer) in renderers.iter_mut().enumerate() {
                     renderer.iterate(&camera)?;
                     let (tree, done) = renderer.tree_and_operations()?;
-                    let (error, area) = (tiling_error(&tree, &shown.1), tile_area_over_volume(&tree, &shown.1));
+                    let (error, area) = (tree.tiling_error(&shown.1), tile_area_over_volume(&tree, &shown.1));
                     errors[k].push(error);
                     areas[k].push(area);
                     operations[k].push(done);
@@ -172,8 +145,8 @@ mod tests {
         let grey = [0.5f32, 0.5, 0.5, 1.0];
         let image: Vec<[f32; 4]> = (0..8).map(|i| if i % 4 < 2 { grey } else if i % 4 == 2 { [0.0, 0.0, 0.0, 1.0] } else { [1.0, 1.0, 1.0, 1.0] }).collect();
         // Right tile: per channel 4 pixels at distance 0.5 from the mean 0.5: 4 x 0.25 x 3 channels.
-        assert!((tiling_error(&tree, &image) - 3.0 / 24.0).abs() < 1e-12);
-        assert_eq!(tiling_error(&tree, &vec![grey; 8]), 0.0);
+        assert!((tree.tiling_error(&image) - 3.0 / 24.0).abs() < 1e-12);
+        assert_eq!(tree.tiling_error(&vec![grey; 8]), 0.0);
         assert_eq!(iterations_to_adapt(&[5.0, 4.0, 9.0, 3.0, 1.1, 1.0], 2, 1.0), Some(2));
         assert_eq!(iterations_to_adapt(&[5.0, 4.0], 0, 1.0), None);
     }

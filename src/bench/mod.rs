@@ -74,7 +74,7 @@ choice! {
         Pareto = "pareto",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
-        /// The thesis' loop against reprojection after the camera moves.
+        /// The thesis' loop against predictive tiling and reprojection after the camera moves.
         Motion = "motion",
     }
 }

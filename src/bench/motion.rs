@@ -1,10 +1,9 @@
-//! `motion` (issue 18): the thesis' loop against reprojection (`sampler.reproject`) after the
-//! camera moves, on the close-up views of `equal_time` (the volume filling the view): a slow
+//! `motion` (issue 18): the thesis' loop against predictive tiling (`sampler.predict`), against
+//! reprojection (`sampler.reproject`) and against both after the camera moves, on the close-up views of `equal_time` (the volume filling the view): a slow
 //! rotation, a shift and a jump by a fifth of the volume, at sample ratios 0.1 and 0.25. Per
 //! run: PSNR and FLIP against the framed image at the same camera, PSNR at the fringe, the
 //! iterations until the image is as good as before a jump and until the tree has adapted to
-//! it (`adaptation::tiling_error`), and the GPU time per iteration.
-//! (Predictive tiling, the issue's other variant, is not built yet: no rows claim it.)
+//! it (`Tree::tiling_error`), and the GPU time per iteration.
 
 use std::fmt::Write as _;
 
@@ -21,8 +20,9 @@ use crate::Error;
 /// Sample ratios the experiment runs.
 const RATIOS: [f64; 2] = [0.1, 0.25];
 
-/// The variants: label (the `variant` key of results.json) and whether samples are reprojected.
-const VARIANTS: [(&str, bool); 2] = [("thesis", false), ("reprojection", true)];
+/// The variants: label (the `variant` key of results.json), whether samples are reprojected
+/// and whether the tiling is predicted.
+const VARIANTS: [(&str, bool, bool); 4] = [("thesis", false, false), ("predictive", false, true), ("reprojection", true, false), ("both", true, true)];
 
 /// After a jump, a run has recovered once its PSNR is within this of its PSNR just before.
 const RECOVERED_DB: f64 = 1.0;
@@ -43,7 +43,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let names: Vec<&str> = super::equal_time::scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Motion: the thesis' loop against reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last 5 iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Raw reconstruction, deep-buffer depth 1, {} leaves. Predictive tiling (the issue's other variant) is not built yet.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
+        "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last 5 iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both. Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
         names.join(", "),
         s.base.leaves
     );
@@ -54,8 +54,8 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
             let mut runs = Vec::new();
             for ratio in RATIOS {
-                for (variant, reproject) in VARIANTS {
-                    let settings = FramelessSettings { ratio, reproject, ..s.base.clone() };
+                for (variant, reproject, predict) in VARIANTS {
+                    let settings = FramelessSettings { ratio, reproject, predict, ..s.base.clone() };
                     runs.push((ratio, variant, FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?));
                 }
             }
@@ -85,7 +85,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     }
                     psnr[k].push(db);
                     if jumping {
-                        tiling[k].push(super::adaptation::tiling_error(&renderer.tree()?, reference));
+                        tiling[k].push(renderer.tree()?.tiling_error(reference));
                     }
                     csv.row(&[spec.to_string(), motion_name.to_string(), ratio.to_string(), variant.to_string(), i.to_string(), format!("{db:.4}"), format!("{ms:.4}")]);
                 }
