@@ -22,7 +22,8 @@ SECTIONS = [
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
     ("workgroups-16", "Workgroup sizes at 16 lanes", "docs/workgroups-16-lanes", "The sampling kernel's workgroup sizes at lavapipe's 16-lane width (`LP_NATIVE_VECTOR_WIDTH=512`), bucky at the thesis' size."),
-    ("motion", "Motion: the thesis' loop against reprojection", "docs/motion", "The deep buffer's samples left at their pixels (the thesis) or moved with the camera (`--reproject`) while and after the camera moves, the volume filling the view (issue: motion)."),
+    ("motion", "Motion: the thesis' loop against predictive tiling and reprojection", "docs/motion", "While and after the camera moves, the volume filling the view: the thesis' loop, the tree updated toward the new view before it is sampled (`--predict`), the deep buffer's samples moved with the camera (`--reproject`), and both (issue: motion)."),
+    ("adaptation", "Tree adaptation after a shift (Table 5.8, measured by the tiling's error)", "docs/adaptation", "How fast the 2-d tree adapts after a sudden and a gradual shift, on every data set, by the variance its tiles leave unresolved in the framed image, with the smallest tile and the operations per iteration as parameters (issue: motion, item 3)."),
     ("soak", "The soak", "docs/soak", "`frameless soak`: the frameless loop for a long time under a rotating camera, the 2-d tree verified on the device every 1000 iterations, the iteration counter wrapping half way, memory sampled after the warm-up and at the end (issue: reliability)."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
     ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
@@ -161,6 +162,19 @@ def headline():
                     cells.append(f"{what} {repro[key] - thesis[key]:+.1f} dB at {repro['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the GPU time per iteration")
             if cells:
                 rows.append((f"Motion, {volume} filling the view, ratio 0.25: reprojection against the thesis' loop (goals: +6 dB at the fringe after a jump; +3 dB rotating at most 10% more time)", "; ".join(cells), link("motion")))
+    adaptation = experiments("docs/adaptation")
+    if adaptation and "adaptation" in adaptation:
+        cells = []
+        for volume in dict.fromkeys(r["volume"] for r in adaptation["adaptation"]):
+            rows_of = [r for r in adaptation["adaptation"] if r["volume"] == volume and r["shift"] == "sudden"]
+            default = next((r for r in rows_of if r["configuration"].startswith("weighted_hit (min area")), None)
+            more_ops = next((r for r in rows_of if r["configuration"].endswith(" ops") and not r["configuration"].startswith("weighted_hit (")), None)
+            repro = next((r for r in rows_of if r["configuration"] == "weighted_hit + reprojection"), None)
+            n = lambda r: "not reached" if r is None or r["adapt_iterations"] is None else str(r["adapt_iterations"])
+            if default:
+                cells.append(f"{volume} {n(default)} ({default['ops_per_iteration']} ops an iteration), {n(more_ops)} with {more_ops['ops_per_iteration'] if more_ops else '?'} ops, {n(repro)} reprojected")
+        if cells:
+            rows.append(("Tree adaptation after a sudden shift, iterations until the tiling's error is within 10% of converged (goal: half the thesis' loop's with motion compensation)", "; ".join(cells), link("adaptation")))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
