@@ -47,12 +47,8 @@ impl Synthetic {
     /// Seeded: ages 0..40 (some across the counter's wrap), about 1 in 8 samples missing,
     /// leaf rates from 0 to 2, every leaf state.
     fn random(seed: u32, width: u32, height: u32, depth: u32, iteration: u32, epoch_age: u32) -> Synthetic {
-        let mut state = seed;
-        let mut next = move || {
-            state = pcg_hash(state.wrapping_add(0x9E37_79B9));
-            state
-        };
-        let unit = |v: u32| (v >> 8) as f32 / 16_777_216.0;
+        let mut next = common::seeded(seed);
+        let unit = common::unit;
         let pixels = width * height;
         let samples = (pixels * depth) as usize;
         let mut colour = Vec::with_capacity(samples);

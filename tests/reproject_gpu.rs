@@ -21,7 +21,6 @@ use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, Recorder};
 use frameless::raycast::RaycastSettings;
-use frameless::reference::pcg_hash;
 use frameless::reference::reproject::{ambiguous, landings, unpack_offset, winners};
 use frameless::render::FramedRenderer;
 use frameless::reproject::Reproject;
@@ -48,12 +47,8 @@ impl Synthetic {
     /// `iteration` is small), distances 0 ..= 4 world units with some exactly 0 and some
     /// none (-1), distinct colours.
     fn random(seed: u32, width: u32, height: u32, depth: u32, half: bool, iteration: u32) -> Synthetic {
-        let mut state = seed;
-        let mut next = move || {
-            state = pcg_hash(state.wrapping_add(0x9E37_79B9));
-            state
-        };
-        let unit = |v: u32| (v >> 8) as f32 / 16_777_216.0;
+        let mut next = common::seeded(seed);
+        let unit = common::unit;
         let samples = (width * height * depth) as usize;
         let (mut colour, mut meta, mut distance) = (Vec::new(), Vec::new(), Vec::new());
         for i in 0..samples {

@@ -22,6 +22,21 @@ pub fn gpu() -> (MutexGuard<'static, ()>, &'static Context) {
     (guard, ctx)
 }
 
+/// A seeded stream of 32-bit hashes (the kernels' PCG hash, stepped by the golden ratio),
+/// for synthetic test inputs that are the same on every run.
+pub fn seeded(seed: u32) -> impl FnMut() -> u32 {
+    let mut state = seed;
+    move || {
+        state = frameless::reference::pcg_hash(state.wrapping_add(0x9E37_79B9));
+        state
+    }
+}
+
+/// A hash's top 24 bits as a float in [0, 1).
+pub fn unit(v: u32) -> f32 {
+    (v >> 8) as f32 / 16_777_216.0
+}
+
 /// Fails if the validation layer said anything since the context was made.
 pub fn assert_validation_clean(ctx: &Context) {
     let messages = ctx.validation_messages();
