@@ -360,6 +360,15 @@ impl<'a> Recorder<'a> {
             unsafe { device.queue_submit(self.shared.queue, &submit, self.fence) }.map_err(vk_err("vkQueueSubmit"))?;
         }
         unsafe { device.wait_for_fences(&[self.fence], true, u64::MAX) }.map_err(vk_err("vkWaitForFences"))?;
+        {
+            // The fence says the work is done, not that a driver's submit thread (lavapipe's)
+            // has let go of the command buffer, which drop destroys next. Waiting for the queue
+            // to be idle orders that destruction after it: a guard against the heap corruption
+            // seen once in CI under lavapipe and the validation layer, which memcheck (threads
+            // run one at a time) did not find, so a race is what is left; not confirmed.
+            let _queue = self.shared.queue_lock.lock().map_err(|_| GpuError::DeviceLost(self.name.clone()))?;
+            unsafe { device.queue_wait_idle(self.shared.queue) }.map_err(vk_err("vkQueueWaitIdle"))?;
+        }
         let mut times = StageTimes { scopes: Vec::new(), dispatches: std::mem::take(&mut self.dispatches) };
         let count = self.scopes.len().min(MAX_SCOPES as usize);
         if self.queries != vk::QueryPool::null() && count > 0 {
