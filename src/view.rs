@@ -40,6 +40,8 @@ D         sampling distribution: coherent -> tiles -> random
 + / -     sample ratio up / down (x1.25)
 [ / ]     deep-buffer depth down / up (1 ..= 8)
 J         jitter on/off (0.5 pixel)
+W         reprojection on/off (samples move with the camera)
+E         predictive tiling on/off (the tree follows the camera before sampling)
 T         tile overlay: off -> hit state -> score rank
 A         age heat map on/off
 R         reset the camera
@@ -193,6 +195,8 @@ impl Viewer {
                 "]" => self.change(|s| s.depth = (s.depth + 1).min(crate::deep_buffer::MAX_DEPTH))?,
                 "[" => self.change(|s| s.depth = s.depth.saturating_sub(1).max(1))?,
                 "j" | "J" => self.change(|s| s.raycast.jitter = if s.raycast.jitter > 0.0 { 0.0 } else { 0.5 })?,
+                "w" | "W" => self.change(|s| s.reproject = !s.reproject)?,
+                "e" | "E" => self.change(|s| s.predict = !s.predict)?,
                 "m" | "M" => self.change(|s| {
                     s.hit_test = match s.hit_test {
                         HitTest::Box => HitTest::Matter,
@@ -308,7 +312,8 @@ impl Viewer {
 }
 
 fn describe(s: &FramelessSettings) -> String {
-    format!("{} {}, ratio {:.2}, depth {}, jitter {}, hit test {}", s.reconstruction.name(), s.distribution.name(), s.ratio, s.depth, s.raycast.jitter, s.hit_test.name())
+    let on = |b: bool| if b { "on" } else { "off" };
+    format!("{} {}, ratio {:.2}, depth {}, jitter {}, hit test {}, reprojection {}, prediction {}", s.reconstruction.name(), s.distribution.name(), s.ratio, s.depth, s.raycast.jitter, s.hit_test.name(), on(s.reproject), on(s.predict))
 }
 
 impl ApplicationHandler for Viewer {

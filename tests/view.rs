@@ -189,6 +189,17 @@ fn the_viewer_renders_follows_the_mouse_and_keys_resizes_and_closes_cleanly() {
     let ages = viewer.shot(&window);
     assert!(ages.difference(&blurred) > 1.0, "the age heat map is not visible");
 
+    // W and E turn reprojection and predictive tiling on (A the heat map off); a drag then
+    // warps the samples and predicts the tiling on every frame, and the view follows.
+    xdotool(&display, &["key", "a", "w", "e"]);
+    xdotool(&display, &["mousemove", "--window", &window, "140", "60", "mousedown", "1"]);
+    for x in [130, 110, 90, 70, 50] {
+        xdotool(&display, &["mousemove", "--window", &window, &x.to_string(), "60"]);
+    }
+    xdotool(&display, &["mouseup", "1"]);
+    let warped = viewer.shot(&window);
+    assert!(warped.difference(&ages) > 1.0, "with reprojection and prediction on, a drag left the image unchanged");
+
     // Resizing recreates the swapchain; the screenshot has the new size.
     xdotool(&display, &["windowsize", &window, "240", "200"]);
     let resized = viewer.shot(&window);
