@@ -156,25 +156,30 @@ def headline():
             cells = []
             for name, key in [("jump", "fringe_psnr_db"), ("rotation", "psnr_db")]:
                 m = next((r["motion"] for r in motion["motion"] if r["volume"] == volume and r["motion"].startswith({"jump": "jumping", "rotation": "rotating"}[name])), None)
-                thesis, repro = by.get((volume, m, 0.25, "thesis")), by.get((volume, m, 0.25, "reprojection"))
-                if thesis and repro and thesis[key] is not None and repro[key] is not None:
-                    what = "fringe PSNR after the jump" if name == "jump" else "PSNR rotating 2°/iteration"
-                    cells.append(f"{what} {repro[key] - thesis[key]:+.1f} dB at {repro['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the GPU time per iteration")
+                thesis = by.get((volume, m, 0.25, "thesis"))
+                what = "fringe PSNR after the jump" if name == "jump" else "PSNR rotating 2°/iteration"
+                parts = []
+                for variant in ["reprojection", "predictive", "both"]:
+                    other = by.get((volume, m, 0.25, variant))
+                    if thesis and other and thesis[key] is not None and other[key] is not None:
+                        parts.append(f"{variant} {other[key] - thesis[key]:+.1f} dB at {other['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the time")
+                if parts:
+                    cells.append(f"{what}: " + ", ".join(parts))
             if cells:
-                rows.append((f"Motion, {volume} filling the view, ratio 0.25: reprojection against the thesis' loop (goals: +6 dB at the fringe after a jump; +3 dB rotating at most 10% more time)", "; ".join(cells), link("motion")))
+                rows.append((f"Motion, {volume} filling the view, ratio 0.25: against the thesis' loop, GPU time per iteration beside (goals: +6 dB at the fringe after a jump; +3 dB rotating at most 1.10x the time)", "; ".join(cells), link("motion")))
     adaptation = experiments("docs/adaptation")
     if adaptation and "adaptation" in adaptation:
         cells = []
         for volume in dict.fromkeys(r["volume"] for r in adaptation["adaptation"]):
             rows_of = [r for r in adaptation["adaptation"] if r["volume"] == volume and r["shift"] == "sudden"]
             default = next((r for r in rows_of if r["configuration"].startswith("weighted_hit (min area")), None)
+            small = next((r for r in rows_of if r["configuration"].startswith("weighted_hit, min area")), None)
             more_ops = next((r for r in rows_of if r["configuration"].endswith(" ops") and not r["configuration"].startswith("weighted_hit (")), None)
-            repro = next((r for r in rows_of if r["configuration"] == "weighted_hit + reprojection"), None)
             n = lambda r: "not reached" if r is None or r["adapt_iterations"] is None else str(r["adapt_iterations"])
-            if default:
-                cells.append(f"{volume} {n(default)} ({default['ops_per_iteration']} ops an iteration), {n(more_ops)} with {more_ops['ops_per_iteration'] if more_ops else '?'} ops, {n(repro)} reprojected")
+            if default and small and more_ops:
+                cells.append(f"{volume} {n(default)} at the default smallest tile ({default['min_area']} px, {default['tile_area_before']:.0f} px over the volume: saturated), {n(small)} with {small['min_area']} px tiles, {n(more_ops)} with {more_ops['ops_per_iteration']} operations an iteration")
         if cells:
-            rows.append(("Tree adaptation after a sudden shift, iterations until the tiling's error is within 10% of converged (goal: half the thesis' loop's with motion compensation)", "; ".join(cells), link("adaptation")))
+            rows.append(("Tree adaptation after a sudden shift (Table 5.8): iterations until the tiling's error is within 10% of converged", "; ".join(cells), link("adaptation")))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
