@@ -89,14 +89,31 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 3 * 9, "jet and chameleon x 3 motions x 9 methods");
+    assert_eq!(rows.len(), 2 * 3 * 12, "jet and chameleon x 3 motions x 12 methods");
+    assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 3 * 3, "3 reprojected methods");
     // Every frameless method ran at a time budget: a fraction of a framed frame's time.
     assert!(rows.iter().filter(|r| r["method"] == "frameless").all(|r| r["budget_ms"].as_f64().is_some_and(|b| b > 0.0) && r["samples_per_image"].as_u64().is_some_and(|n| n >= 1)));
     for r in rows {
         assert!(r["images_per_second"].as_f64().unwrap() > 0.0 && r["psnr_db"].as_f64().unwrap().is_finite(), "{r}");
-        assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), 46, "60 Hz from 0.25 s to 1 s, both included");
+        // 60 Hz over the scored window: from 0.25 s to 1 s (46 instants, both ends included)
+        // unless a framed frame takes so long that it holds fewer than 5 of them.
+        let (from, to) = (r["scored_from_s"].as_f64().unwrap(), r["duration_s"].as_f64().unwrap());
+        assert!(from >= 0.25 && to >= 1.0 && to >= 4.0 * from, "{from} .. {to}");
+        let instants = (1..=(to * 60.0).round() as u32).filter(|&j| j as f64 / 60.0 >= from).count();
+        assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), instants, "60 Hz from {from} s to {to} s, both included");
     }
     assert_eq!(equal["headline"].as_array().unwrap().len(), 6);
+    // Motion: every variant of every motion at both ratios on both close-ups, scored.
+    let motion = results["experiments"]["motion"].as_array().unwrap();
+    assert_eq!(motion.len(), 2 * 3 * 2 * 4, "jet and chameleon x 3 motions x 2 ratios x 4 variants");
+    for r in motion {
+        assert!(["thesis", "predictive", "reprojection", "both"].contains(&r["variant"].as_str().unwrap()), "{r}");
+        assert!(r["psnr_db"].as_f64().unwrap().is_finite() && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
+        // Adaptation and recovery are counted after the jump only.
+        if !r["motion"].as_str().unwrap().starts_with("jumping") {
+            assert!(r["adapt_iterations"].is_null() && r["recovery_iterations"].is_null(), "{r}");
+        }
+    }
     let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
     assert_eq!(summary.len(), 6);
     for scene in summary {
