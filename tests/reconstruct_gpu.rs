@@ -99,12 +99,7 @@ impl Synthetic {
     /// The deep buffer on the GPU.
     fn upload(&self, ctx: &Context) -> DeepBuffer {
         let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true, self.half, false).unwrap();
-        if self.half {
-            let halves: Vec<u16> = self.colour.iter().flat_map(|c| c.map(f32_to_f16)).collect();
-            deep.colour.upload(ctx, bytemuck::cast_slice(&halves)).unwrap();
-        } else {
-            deep.colour.upload(ctx, bytemuck::cast_slice(&self.colour)).unwrap();
-        }
+        common::upload_colours(ctx, &deep.colour, &self.colour, self.half);
         deep.meta.upload(ctx, bytemuck::cast_slice(&self.meta)).unwrap();
         if self.depth > 1 {
             deep.ring.upload(ctx, bytemuck::cast_slice(&self.ring)).unwrap();

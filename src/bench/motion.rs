@@ -49,6 +49,8 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     );
     let mut csv = Csv::new(&["volume", "motion", "ratio", "variant", "iteration", "psnr_db", "gpu_ms"]);
     let mut rows = Vec::new();
+    // PSNR over the iterations at ratio 0.25, a plot per data set and motion, after the table.
+    let mut plots = Vec::new();
     for (spec, volume) in super::equal_time::scenes(s) {
         for (motion_name, motion, window) in &motions {
             let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
@@ -126,7 +128,20 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "psnr_db_per_iteration": psnr[k],
                 }));
             }
+            let series: Vec<(String, Vec<(f64, f64)>)> = runs
+                .iter()
+                .zip(&psnr)
+                .filter(|((ratio, _, _), _)| *ratio == RATIOS[1])
+                .map(|((_, variant, _), db)| (variant.to_string(), db.iter().enumerate().map(|(i, &v)| (i as f64, v)).collect()))
+                .collect();
+            let file = format!("motion_{}_{}.svg", spec.replace(['@', '/', '.'], "_"), motion_name.split(' ').next().unwrap_or("motion"));
+            out.write(&file, &crate::plot::lines(&format!("PSNR over time, {spec}, {motion_name}, ratio {}", RATIOS[1]), "iteration", "PSNR dB", &series))?;
+            plots.push((format!("{spec}, {motion_name}"), file));
         }
+    }
+    let _ = writeln!(out.report);
+    for (title, file) in plots {
+        let _ = writeln!(out.report, "![motion {title}]({file})\n");
     }
     out.write_csv("motion.csv", csv)?;
     out.json("motion", serde_json::Value::Array(rows));

@@ -37,6 +37,16 @@ pub fn unit(v: u32) -> f32 {
     (v >> 8) as f32 / 16_777_216.0
 }
 
+/// Uploads deep-buffer colours, as f16 where the buffer keeps halves.
+pub fn upload_colours(ctx: &Context, colour: &frameless::gpu::Buffer, values: &[[f32; 4]], half: bool) {
+    if half {
+        let halves: Vec<u16> = values.iter().flat_map(|c| c.map(frameless::deep_buffer::f32_to_f16)).collect();
+        colour.upload(ctx, bytemuck::cast_slice(&halves)).unwrap();
+    } else {
+        colour.upload(ctx, bytemuck::cast_slice(values)).unwrap();
+    }
+}
+
 /// Fails if the validation layer said anything since the context was made.
 pub fn assert_validation_clean(ctx: &Context) {
     let messages = ctx.validation_messages();
