@@ -37,8 +37,6 @@ pub struct Reproject {
     landing: Buffer,
     width: u32,
     height: u32,
-    pixels: u32,
-    half: bool,
 }
 
 impl Reproject {
@@ -73,8 +71,6 @@ impl Reproject {
             landing: Buffer::new(ctx, "reproject.landing", n * depth as u64 * LANDING_BYTES, BufferUsage::Storage)?,
             width,
             height,
-            pixels,
-            half: half_colour,
         })
     }
 
@@ -122,8 +118,8 @@ impl Reproject {
     /// What landed becomes layer 0 of `deep`, the newest of every pixel; older layers are empty.
     pub fn record_apply<'a>(&'a self, r: &mut Recorder<'a>, deep: &'a DeepBuffer) {
         r.barrier_compute_to_transfer();
-        let n = self.pixels as u64;
-        r.copy_buffer(&self.landed.colour, &deep.colour, n * colour_bytes(self.half));
+        let n = self.landed.pixels as u64;
+        r.copy_buffer(&self.landed.colour, &deep.colour, n * colour_bytes(self.landed.half));
         r.copy_buffer(&self.landed.meta, &deep.meta, n * META_BYTES);
         r.copy_buffer(&self.landed.distance, &deep.distance, n * 4);
         if deep.depth > 1 {
