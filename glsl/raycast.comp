@@ -8,13 +8,13 @@
 layout(constant_id = 2) const bool HARDWARE_FILTER = false;
 // Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).
 layout(constant_id = 3) const bool JITTER = false;
-// The volume is read from `volume_words` (a storage buffer) instead of the image, its voxels
+// The volume is read from `volume_words` (a buffer) instead of the image, its voxels
 // VOXEL_BYTES wide (1: unorm8, 2: unorm16, 4: f32).
 layout(constant_id = 4) const bool VOLUME_BUFFER = false;
 layout(constant_id = 5) const uint VOXEL_BYTES = 1u;
 // The buffer holds each voxel packed with its x (and, for 8-bit voxels, y) neighbours.
 layout(constant_id = 6) const bool VOLUME_NEIGHBOURS = false;
-layout(std430, set = 0, binding = 6) readonly buffer VolumeWords { uint volume_words[]; };
+layout(set = 0, binding = 6) uniform usamplerBuffer volume_words;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -26,10 +26,11 @@ layout(local_size_x = RAYCAST_GROUP_X, local_size_y = RAYCAST_GROUP_Y, local_siz
 layout(constant_id = 0) const bool SHADING = false;
 layout(constant_id = 1) const bool EMPTY_SPACE_SKIPPING = true;
 
-layout(std430, set = 0, binding = 0) readonly buffer ParamsBlock { RaycastParams params; };
+layout(std140, set = 0, binding = 0) uniform ParamsBlock { RaycastParams params; };
 layout(set = 0, binding = 1) uniform sampler3D volume;
-layout(std430, set = 0, binding = 2) readonly buffer LutBlock { vec4 lut[]; };
-layout(std430, set = 0, binding = 3) readonly buffer CellBlock { uint cell_empty[]; };
+layout(std140, set = 0, binding = 2) uniform LutBlock { vec4 lut[LUT_ENTRIES]; };
+// Whether each macro cell is empty (non-zero), x fastest.
+layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
 layout(std430, set = 0, binding = 4) writeonly buffer ColourBlock { vec4 colour[]; };
 // bit 31: the ray hit the volume box; bits 0..30: samples taken.
 layout(std430, set = 0, binding = 5) writeonly buffer RayInfoBlock { uint ray_info[]; };

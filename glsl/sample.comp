@@ -41,7 +41,7 @@ layout(constant_id = 16) const bool VOLUME_NEIGHBOURS = false;
 // Keep each sample's distance from the eye (what `reproject` warps it by; only when the
 // scene asks for reprojection).
 layout(constant_id = 17) const bool DISTANCES = false;
-layout(std430, set = 0, binding = 13) readonly buffer VolumeWords { uint volume_words[]; };
+layout(set = 0, binding = 13) uniform usamplerBuffer volume_words;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -55,10 +55,11 @@ layout(std430, set = 0, binding = 13) readonly buffer VolumeWords { uint volume_
 #endif
 layout(local_size_x = SAMPLE_GROUP) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer ParamsBlock { RaycastParams params; };
+layout(std140, set = 0, binding = 0) uniform ParamsBlock { RaycastParams params; };
 layout(set = 0, binding = 1) uniform sampler3D volume;
-layout(std430, set = 0, binding = 2) readonly buffer LutBlock { vec4 lut[]; };
-layout(std430, set = 0, binding = 3) readonly buffer CellBlock { uint cell_empty[]; };
+layout(std140, set = 0, binding = 2) uniform LutBlock { vec4 lut[LUT_ENTRIES]; };
+// Whether each macro cell is empty (non-zero), x fastest.
+layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
 layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Leaves { uint leaves[]; };
 layout(std430, set = 0, binding = 6) buffer DeepColour { vec4 deep_colour[]; };

@@ -16,7 +16,7 @@ pub use crate::shaders::interface::MACRO_CELL_EDGE as CELL_EDGE;
 const _: () = assert!(1 << crate::shaders::interface::MACRO_CELL_SHIFT == CELL_EDGE, "MACRO_CELL_SHIFT is log2 of MACRO_CELL_EDGE");
 
 /// Entries of the transfer-function lookup table.
-pub const LUT_ENTRIES: usize = 1024;
+pub const LUT_ENTRIES: usize = crate::shaders::interface::LUT_ENTRIES as usize;
 
 /// Effects compiled into the kernel (specialization constants).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -260,6 +260,8 @@ impl GpuVolume {
         } else {
             (Image::new_3d(ctx, &name, volume.dims, format, bytes)?, Buffer::new(ctx, &format!("{name} (unused)"), 4, crate::gpu::BufferUsage::Storage)?)
         };
+        let mut words = words;
+        words.add_texel_view(ctx)?;
         Ok(GpuVolume { image, words, in_buffer, neighbours, voxel_bytes, cells: MacroCells::build(volume) })
     }
 }
@@ -296,6 +298,17 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
     words
 }
 
+/// What `raycast` binds, slot by slot.
+pub const BINDINGS: [BindingKind; 7] = [
+    BindingKind::UniformBuffer, // params
+    BindingKind::SampledImage,  // volume
+    BindingKind::UniformBuffer, // lut
+    BindingKind::TexelBuffer,   // cell_empty
+    BindingKind::StorageBuffer, // colour
+    BindingKind::StorageBuffer, // ray_info
+    BindingKind::TexelBuffer,   // volume words
+];
+
 /// The compiled `raycast` kernel of one variant.
 pub struct Raycast {
     kernel: Kernel,
@@ -322,15 +335,7 @@ impl Raycast {
             &KernelDesc {
                 name: "raycast",
                 spirv: shaders::RAYCAST,
-                bindings: &[
-                    BindingKind::StorageBuffer, // params
-                    BindingKind::SampledImage,  // volume
-                    BindingKind::StorageBuffer, // lut
-                    BindingKind::StorageBuffer, // cell_empty
-                    BindingKind::StorageBuffer, // colour
-                    BindingKind::StorageBuffer, // ray_info
-                    BindingKind::StorageBuffer, // volume words
-                ],
+                bindings: &BINDINGS,
                 push: &[],
                 spec_constants: &[
                     SpecConstant::bool(0, /* SHADING= */ variant.shading),

@@ -182,12 +182,22 @@ pub struct Sample {
     pub layout: SubgroupLayout,
 }
 
+/// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
+/// the tree, the deep buffer and the counters, the volume's words, the distances.
+pub const BINDINGS: [BindingKind; 15] = {
+    let mut bindings = [BindingKind::StorageBuffer; 15];
+    bindings[0] = BindingKind::UniformBuffer; // params
+    bindings[1] = BindingKind::SampledImage; // volume
+    bindings[2] = BindingKind::UniformBuffer; // lut
+    bindings[3] = BindingKind::TexelBuffer; // cell_empty
+    bindings[13] = BindingKind::TexelBuffer; // volume words
+    bindings
+};
+
 impl Sample {
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let layout = crate::subgroups::probe(ctx, variant.workgroup, variant.subgroup_size)?;
-        let storage = BindingKind::StorageBuffer;
-        let mut bindings = vec![storage; 15];
-        bindings[1] = BindingKind::SampledImage;
+        let bindings = BINDINGS;
         let desc = KernelDesc {
                 name: "sample",
                 spirv: spirv_for(variant.workgroup)?,

@@ -9,15 +9,7 @@ use frameless::sample::SamplePush;
 use frameless::shaders;
 use frameless::types::RaycastParams;
 
-const RAYCAST_BINDINGS: [BindingKind; 7] = [
-    BindingKind::StorageBuffer,
-    BindingKind::SampledImage,
-    BindingKind::StorageBuffer,
-    BindingKind::StorageBuffer,
-    BindingKind::StorageBuffer,
-    BindingKind::StorageBuffer,
-    BindingKind::StorageBuffer,
-];
+use frameless::raycast::BINDINGS as RAYCAST_BINDINGS;
 
 #[test]
 fn raycast_reflection_matches_the_host_side() {
@@ -26,10 +18,11 @@ fn raycast_reflection_matches_the_host_side() {
     assert_eq!(reflection.push_constant_bytes, 0);
     assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
-    assert_eq!(kinds[1], DescriptorKind::CombinedImageSampler);
-    assert_eq!(kinds.iter().filter(|k| **k == DescriptorKind::StorageBuffer).count(), 6);
-    // The Rust mirror has the size the compiler gave the GLSL struct.
+    use DescriptorKind::*;
+    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer]);
+    // The Rust mirror has the size the compiler gave the GLSL struct; the table is whole.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
+    assert_eq!(reflection.block_bytes[1], (2, 16 * frameless::raycast::LUT_ENTRIES as u32));
 }
 
 /// The Rust mirrors of the structs of `glsl/shared/` have the size the compiler gave each
@@ -114,10 +107,7 @@ frameless::push_constants! {
 #[test]
 fn push_constant_blocks_are_checked_field_by_field() {
     let (_guard, ctx) = gpu();
-    let storage = frameless::gpu::BindingKind::StorageBuffer;
-    let mut bindings = [storage; 15];
-    bindings[1] = BindingKind::SampledImage;
-    let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &bindings, push, spec_constants: &[] };
+    let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &frameless::sample::BINDINGS, push, spec_constants: &[] };
     let reflected = reflect("sample", shaders::SAMPLE).unwrap().push_constant_fields;
     let host: Vec<(String, u32, u32)> = SamplePush::FIELDS.iter().map(|f| (f.name.to_string(), f.offset, f.bytes)).collect();
     assert_eq!(reflected, host, "the SPIR-V carries the block's member names");

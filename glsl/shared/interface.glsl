@@ -29,6 +29,10 @@
 #define MACRO_CELL_EDGE 8u
 #define MACRO_CELL_SHIFT 3u
 
+// Entries of the transfer-function table (a uniform block of vec4: 16 KiB, the least
+// maxUniformBufferRange a Vulkan device may have).
+#define LUT_ENTRIES 1024u
+
 // Bins of the per-subgroup SIMD utilisation histogram (bin k holds [k/N, (k+1)/N)).
 #define UTILISATION_BINS 20u
 

@@ -12,9 +12,10 @@ const float SHININESS = 20.0;
 // such a sample as a direction, a point at infinity).
 const float NO_DISTANCE = -1.0;
 
-vec4 transfer(float value) {
-    float x = clamp((value - params.value_offset) * params.value_scale, 0.0, 1.0);
-    uint last = params.image.z - 1u;
+// The transfer-function lookup; `offset`, `scale` and `last` are the loop-invariant
+// params.value_offset, params.value_scale and params.image.z - 1 (see `march_ray`).
+vec4 transfer(float value, float offset, float scale, uint last) {
+    float x = clamp((value - offset) * scale, 0.0, 1.0);
     float position = x * float(last);
     uint i0 = min(uint(position), last);
     uint i1 = min(i0 + 1u, last);
@@ -34,10 +35,10 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
     return clamp(rgb * (AMBIENT + DIFFUSE * lambert) + SPECULAR * pow(lambert, SHININESS), 0.0, 1.0);
 }
 
-bool cell_is_empty(vec3 p, out uvec3 cell) {
-    cell = min(uvec3(max(p, vec3(0.0))) >> MACRO_CELL_SHIFT, params.cell_dims.xyz - 1u);
-    uint index = (cell.z * params.cell_dims.y + cell.y) * params.cell_dims.x + cell.x;
-    return cell_empty[index] != 0u;
+bool cell_is_empty(vec3 p, uvec3 cell_dims, out uvec3 cell) {
+    cell = min(uvec3(max(p, vec3(0.0))) >> MACRO_CELL_SHIFT, cell_dims - 1u);
+    uint index = (cell.z * cell_dims.y + cell.y) * cell_dims.x + cell.x;
+    return texelFetch(cell_empty, int(index)).r != 0u;
 }
 
 // World-space t at which the ray leaves the macro cell `cell`.
@@ -76,7 +77,15 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
     steps = 0u;
     float skip_near, skip_far;
     if (hit && slab_test(origin, dir, params.skip_box_min.xyz, params.skip_box_max.xyz, skip_near, skip_far)) {
+        // Every parameter the loop reads, read once: on a CPU device each read of the
+        // parameter buffer is a load per lane, and the loop would repeat them every step.
         float dt = params.step_world;
+        uint max_steps = params.max_steps;
+        float ert_threshold = params.ert_threshold;
+        uvec3 cell_dims = params.cell_dims.xyz;
+        float value_offset = params.value_offset;
+        float value_scale = params.value_scale;
+        uint lut_last = params.image.z - 1u;
         float t_begin = max(max(t_near, skip_near), 0.0);
         float t_end = min(t_far, skip_far);
         // Samples sit on the lattice t_k = (k + 0.5) dt anchored at the eye, so skipping
@@ -84,13 +93,13 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
         float k = max(ceil(t_begin / dt - 0.5), 0.0);
         // Samples before t_checked lie in a macro cell already known to be non-empty.
         float t_checked = -1.0;
-        for (uint iteration = 0u; iteration < params.max_steps; ++iteration) {
+        for (uint iteration = 0u; iteration < max_steps; ++iteration) {
             float t = (k + 0.5) * dt;
             if (t > t_end) break;
             vec3 p = origin + t * dir;
             if (EMPTY_SPACE_SKIPPING && t >= t_checked) {
                 uvec3 cell;
-                bool empty = cell_is_empty(p, cell);
+                bool empty = cell_is_empty(p, cell_dims, cell);
                 float t_exit = cell_exit(origin, dir, cell);
                 if (empty) {
                     k = max(k + 1.0, ceil(t_exit / dt - 0.5));
@@ -99,14 +108,14 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
                 t_checked = t_exit;
             }
             steps += 1u;
-            vec4 s = transfer(sample_trilinear(volume, p, dims));
+            vec4 s = transfer(sample_trilinear(volume, p, dims), value_offset, value_scale, lut_last);
             if (s.a > 0.0) {
                 vec3 rgb = SHADING ? shade(s.rgb, p, dims, -dir_world) : s.rgb;
                 float weight = (1.0 - alpha_acc) * s.a;
                 rgb_acc += weight * rgb;
                 alpha_acc += weight;
                 t_acc += weight * t;
-                if (alpha_acc >= params.ert_threshold) break;
+                if (alpha_acc >= ert_threshold) break;
             }
             k += 1.0;
         }

@@ -3,7 +3,7 @@
 // weights, no hardware filter precision loss) and the transfer-function lookup. The CPU
 // reference (`src/reference/raycast.rs`) mirrors each one. Expects the specialization
 // constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS and VOXEL_BYTES and the binding
-// `volume_words`.
+// `volume_words` (a usamplerBuffer).
 #ifndef RAYCAST_COMMON_GLSL
 #define RAYCAST_COMMON_GLSL
 
@@ -43,12 +43,18 @@ bool slab_test(vec3 origin, vec3 dir, vec3 box_min, vec3 box_max, out float t_ne
     return t_near <= t_far;
 }
 
+// Word `index` of the volume kept in a buffer, read as a texel (a uniform texel buffer: on a
+// CPU device a plain gather, where a storage-buffer read costs a bounds-checked load per lane).
+uint volume_word(uint index) {
+    return texelFetch(volume_words, int(index)).r;
+}
+
 // The raw value of voxel `index` (x fastest) of the volume kept in a storage buffer
 // (VOLUME_BUFFER): bytes, 16-bit words or floats packed into 32-bit words.
 float voxel_word(uint index) {
-    if (VOXEL_BYTES == 1u) return float((volume_words[index >> 2u] >> ((index & 3u) << 3u)) & 0xFFu);
-    if (VOXEL_BYTES == 2u) return float((volume_words[index >> 1u] >> ((index & 1u) << 4u)) & 0xFFFFu);
-    return uintBitsToFloat(volume_words[index]);
+    if (VOXEL_BYTES == 1u) return float((volume_word(index >> 2u) >> ((index & 3u) << 3u)) & 0xFFu);
+    if (VOXEL_BYTES == 2u) return float((volume_word(index >> 1u) >> ((index & 1u) << 4u)) & 0xFFFFu);
+    return uintBitsToFloat(volume_word(index));
 }
 
 // Field `shift` (bits) of width VOXEL_BYTES of a packed-neighbours word, as a float.
@@ -80,18 +86,18 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
         uint x0 = uint(i0.x);
         if (VOXEL_BYTES == 1u) {
             uint sy = base.y < 0.0 ? 0u : 2u * bits;
-            uint w0 = volume_words[uint(i0.z) * slice + uint(i0.y) * row + x0];
-            uint w1 = volume_words[uint(i1.z) * slice + uint(i0.y) * row + x0];
+            uint w0 = volume_word(uint(i0.z) * slice + uint(i0.y) * row + x0);
+            uint w1 = volume_word(uint(i1.z) * slice + uint(i0.y) * row + x0);
             float c00 = mix(neighbour(w0, 0u), neighbour(w0, sx), f.x);
             float c10 = mix(neighbour(w0, sy), neighbour(w0, sy + sx), f.x);
             float c01 = mix(neighbour(w1, 0u), neighbour(w1, sx), f.x);
             float c11 = mix(neighbour(w1, sy), neighbour(w1, sy + sx), f.x);
             return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * scale;
         }
-        uint w00 = volume_words[uint(i0.z) * slice + uint(i0.y) * row + x0];
-        uint w10 = volume_words[uint(i0.z) * slice + uint(i1.y) * row + x0];
-        uint w01 = volume_words[uint(i1.z) * slice + uint(i0.y) * row + x0];
-        uint w11 = volume_words[uint(i1.z) * slice + uint(i1.y) * row + x0];
+        uint w00 = volume_word(uint(i0.z) * slice + uint(i0.y) * row + x0);
+        uint w10 = volume_word(uint(i0.z) * slice + uint(i1.y) * row + x0);
+        uint w01 = volume_word(uint(i1.z) * slice + uint(i0.y) * row + x0);
+        uint w11 = volume_word(uint(i1.z) * slice + uint(i1.y) * row + x0);
         float c00 = mix(neighbour(w00, 0u), neighbour(w00, sx), f.x);
         float c10 = mix(neighbour(w10, 0u), neighbour(w10, sx), f.x);
         float c01 = mix(neighbour(w01, 0u), neighbour(w01, sx), f.x);

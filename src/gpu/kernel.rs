@@ -14,6 +14,14 @@ use super::reflect::{reflect, DescriptorKind};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BindingKind {
     StorageBuffer,
+    /// A small read-only block (parameters, the transfer-function table): a uniform buffer,
+    /// which a CPU device reads as one scalar load where every lane reads the same address,
+    /// and as plain gathers otherwise, where a storage buffer costs a bounds-checked load per
+    /// lane.
+    UniformBuffer,
+    /// A buffer read as 32-bit texels (`usamplerBuffer`) through its texel view
+    /// (`Buffer::add_texel_view`): large read-only tables read at a per-lane address.
+    TexelBuffer,
     /// A 3-D image read with texelFetch through a combined image sampler.
     SampledImage,
 }
@@ -22,12 +30,16 @@ impl BindingKind {
     fn descriptor(self) -> DescriptorKind {
         match self {
             BindingKind::StorageBuffer => DescriptorKind::StorageBuffer,
+            BindingKind::UniformBuffer => DescriptorKind::UniformBuffer,
+            BindingKind::TexelBuffer => DescriptorKind::UniformTexelBuffer,
             BindingKind::SampledImage => DescriptorKind::CombinedImageSampler,
         }
     }
     pub(crate) fn vk(self) -> vk::DescriptorType {
         match self {
             BindingKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
+            BindingKind::UniformBuffer => vk::DescriptorType::UNIFORM_BUFFER,
+            BindingKind::TexelBuffer => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
             BindingKind::SampledImage => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
         }
     }

@@ -27,7 +27,9 @@ impl BufferUsage {
     fn flags(self) -> vk::BufferUsageFlags {
         let transfer = vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST;
         match self {
-            BufferUsage::Storage | BufferUsage::HostStorage => vk::BufferUsageFlags::STORAGE_BUFFER | transfer,
+            BufferUsage::Storage | BufferUsage::HostStorage => {
+                vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_BUFFER | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER | transfer
+            }
             BufferUsage::Upload => vk::BufferUsageFlags::TRANSFER_SRC,
             BufferUsage::Readback => vk::BufferUsageFlags::TRANSFER_DST,
         }
@@ -86,6 +88,9 @@ pub struct Buffer {
     pub(super) size: u64,
     pub(super) usage: BufferUsage,
     pub(super) name: String,
+    /// The buffer's words as texels (R32_UINT) for a kernel that reads it as a uniform texel
+    /// buffer (`add_texel_view`); null until then.
+    pub(crate) texel_view: vk::BufferView,
 }
 
 impl Buffer {
@@ -110,7 +115,7 @@ impl Buffer {
             }
         };
         let bound = unsafe { shared.device.bind_buffer_memory(buffer, allocation.memory(), allocation.offset()) };
-        let result = Buffer { shared: shared.clone(), buffer, allocation: Some(allocation), size, usage, name: name.into() };
+        let result = Buffer { shared: shared.clone(), buffer, allocation: Some(allocation), size, usage, name: name.into(), texel_view: vk::BufferView::null() };
         bound.map_err(vk_err("vkBindBufferMemory"))?;
         shared.name(buffer, name);
         Ok(result)
@@ -118,6 +123,22 @@ impl Buffer {
 
     pub fn size(&self) -> u64 {
         self.size
+    }
+
+    /// Lets kernels read the buffer's 32-bit words as the texels of a uniform texel buffer
+    /// (`usamplerBuffer`, `texelFetch`). On a CPU device a texel fetch is a plain gather, where
+    /// a storage-buffer read at a per-lane address is a bounds-checked load per lane.
+    pub fn add_texel_view(&mut self, ctx: &Context) -> Result<(), GpuError> {
+        let texels = self.size / 4;
+        let limit = ctx.info().max_texel_buffer_elements as u64;
+        if texels > limit {
+            return Err(GpuError::Unsupported(format!("{} as {texels} texels (maxTexelBufferElements is {limit})", self.name)));
+        }
+        if self.texel_view == vk::BufferView::null() {
+            let info = vk::BufferViewCreateInfo::default().buffer(self.buffer).format(vk::Format::R32_UINT).offset(0).range(vk::WHOLE_SIZE);
+            self.texel_view = unsafe { self.shared.device.create_buffer_view(&info, None) }.map_err(vk_err("vkCreateBufferView"))?;
+        }
+        Ok(())
     }
 
     pub fn name(&self) -> &str {
@@ -154,7 +175,10 @@ impl Buffer {
 
 impl Drop for Buffer {
     fn drop(&mut self) {
-        unsafe { self.shared.device.destroy_buffer(self.buffer, None) };
+        unsafe {
+            self.shared.device.destroy_buffer_view(self.texel_view, None);
+            self.shared.device.destroy_buffer(self.buffer, None);
+        }
         free(&self.shared, self.allocation.take());
     }
 }

@@ -171,6 +171,13 @@ impl<'a> Recorder<'a> {
                 Binding::Buffer(_) => [vk::DescriptorImageInfo::default()],
             })
             .collect();
+        let texel_views: Vec<[vk::BufferView; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::Buffer(buffer) => [buffer.texel_view],
+                Binding::Image(_) => [vk::BufferView::null()],
+            })
+            .collect();
         let writes: Vec<vk::WriteDescriptorSet> = bindings
             .iter()
             .enumerate()
@@ -178,8 +185,12 @@ impl<'a> Recorder<'a> {
                 let kind = kernel.bindings[slot];
                 let write = vk::WriteDescriptorSet::default().dst_binding(slot as u32).descriptor_type(kind.vk());
                 match (binding, kind) {
-                    (Binding::Buffer(_), BindingKind::StorageBuffer) => write.buffer_info(&buffer_infos[slot]),
+                    (Binding::Buffer(_), BindingKind::StorageBuffer | BindingKind::UniformBuffer) => write.buffer_info(&buffer_infos[slot]),
                     (Binding::Image(_), BindingKind::SampledImage) => write.image_info(&image_infos[slot]),
+                    (Binding::Buffer(buffer), BindingKind::TexelBuffer) => {
+                        debug_assert!(buffer.texel_view != vk::BufferView::null(), "kernel {} slot {slot}: {} has no texel view", kernel.name(), buffer.name());
+                        write.texel_buffer_view(&texel_views[slot])
+                    }
                     _ => {
                         debug_assert!(false, "kernel {} slot {slot}: resource kind does not match", kernel.name());
                         write

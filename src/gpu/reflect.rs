@@ -9,6 +9,7 @@ use std::collections::HashMap;
 pub enum DescriptorKind {
     StorageBuffer,
     UniformBuffer,
+    UniformTexelBuffer,
     CombinedImageSampler,
     SampledImage,
     StorageImage,
@@ -61,6 +62,7 @@ const DECORATION_BINDING: u32 = 33;
 const DECORATION_DESCRIPTOR_SET: u32 = 34;
 const DECORATION_OFFSET: u32 = 35;
 const EXECUTION_MODE_LOCAL_SIZE: u32 = 17;
+const DIM_BUFFER: u32 = 5;
 
 const STORAGE_UNIFORM_CONSTANT: u32 = 0;
 const STORAGE_UNIFORM: u32 = 2;
@@ -75,9 +77,9 @@ enum Type {
     Array(u32, u32),
     RuntimeArray,
     Struct(Vec<u32>),
-    Image { sampled: u32 },
+    Image { sampled: u32, dim: u32 },
     Sampler,
-    SampledImage,
+    SampledImage(u32),
     Pointer(u32),
 }
 
@@ -137,13 +139,13 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
                 types.insert(op[0], Type::Matrix(op[1], op[2]));
             }
             OP_TYPE_IMAGE if op.len() >= 8 => {
-                types.insert(op[0], Type::Image { sampled: op[6] });
+                types.insert(op[0], Type::Image { sampled: op[6], dim: op[2] });
             }
             OP_TYPE_SAMPLER if !op.is_empty() => {
                 types.insert(op[0], Type::Sampler);
             }
-            OP_TYPE_SAMPLED_IMAGE if !op.is_empty() => {
-                types.insert(op[0], Type::SampledImage);
+            OP_TYPE_SAMPLED_IMAGE if op.len() >= 2 => {
+                types.insert(op[0], Type::SampledImage(op[1]));
             }
             OP_TYPE_ARRAY if op.len() >= 3 => {
                 types.insert(op[0], Type::Array(op[1], op[2]));
@@ -230,9 +232,14 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
             (STORAGE_STORAGE_BUFFER, _) => DescriptorKind::StorageBuffer,
             (STORAGE_UNIFORM, _) if buffer_blocks.contains(&pointee) => DescriptorKind::StorageBuffer,
             (STORAGE_UNIFORM, _) => DescriptorKind::UniformBuffer,
-            (STORAGE_UNIFORM_CONSTANT, Some(Type::SampledImage)) => DescriptorKind::CombinedImageSampler,
-            (STORAGE_UNIFORM_CONSTANT, Some(Type::Image { sampled: 2 })) => DescriptorKind::StorageImage,
-            (STORAGE_UNIFORM_CONSTANT, Some(Type::Image { .. })) => DescriptorKind::SampledImage,
+            // A sampled buffer image (`usamplerBuffer`) is a uniform texel buffer.
+            (STORAGE_UNIFORM_CONSTANT, Some(Type::SampledImage(image))) if matches!(types.get(image), Some(Type::Image { dim: DIM_BUFFER, .. })) => {
+                DescriptorKind::UniformTexelBuffer
+            }
+            (STORAGE_UNIFORM_CONSTANT, Some(Type::SampledImage(_))) => DescriptorKind::CombinedImageSampler,
+            (STORAGE_UNIFORM_CONSTANT, Some(Type::Image { sampled: 1, dim: DIM_BUFFER })) => DescriptorKind::UniformTexelBuffer,
+            (STORAGE_UNIFORM_CONSTANT, Some(Type::Image { sampled: 2, dim })) if *dim != DIM_BUFFER => DescriptorKind::StorageImage,
+            (STORAGE_UNIFORM_CONSTANT, Some(Type::Image { dim, .. })) if *dim != DIM_BUFFER => DescriptorKind::SampledImage,
             (STORAGE_UNIFORM_CONSTANT, Some(Type::Sampler)) => DescriptorKind::Sampler,
             _ => return Err(bad(&format!("binding {binding} has a descriptor type this engine does not bind"))),
         };
