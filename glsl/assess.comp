@@ -29,7 +29,9 @@ layout(constant_id = 1) const bool TEMPORAL = false;
 layout(std430, set = 0, binding = 0) readonly buffer Nodes { TreeNode nodes[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Leaves { uint leaves[]; };
 layout(std430, set = 0, binding = 2) readonly buffer LeafState { uint leaf_state[]; };
-layout(std430, set = 0, binding = 3) readonly buffer Image { vec4 image[]; };
+// The reconstructed image (vec4 per pixel) read as words through a texel view: on a CPU
+// device a texel fetch is a gather, a storage-buffer read a bounds-checked load per lane.
+layout(set = 0, binding = 3) uniform usamplerBuffer image_words;
 layout(std430, set = 0, binding = 4) writeonly buffer LeafScore { float leaf_score[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Keys { uint keys[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Values { uint values[]; };
@@ -48,6 +50,11 @@ shared vec4 partial_sum[ASSESS_MAX_SUBGROUPS];
 // Per subgroup: the squared differences (xyz) and, with TEMPORAL, the sum of g_t^2 (w).
 shared vec4 partial_square[ASSESS_MAX_SUBGROUPS];
 
+vec3 image_rgb(uint pixel) {
+    int word = int(4u * pixel);
+    return uintBitsToFloat(uvec3(texelFetch(image_words, word).r, texelFetch(image_words, word + 1).r, texelFetch(image_words, word + 2).r));
+}
+
 uint ordered_key(float value) {
     uint bits = floatBitsToUint(value);
     return (bits & 0x80000000u) != 0u ? ~bits : (bits | 0x80000000u);
@@ -63,19 +70,32 @@ void main() {
         uint phase = push.iteration % stride;
         uint evaluated = (area - phase + stride - 1u) / stride;
         uint pivot_index = (node.bounds.y + phase / w) * push.width + node.bounds.x + phase % w;
-        vec3 pivot = image[pivot_index].rgb;
+        vec3 pivot = image_rgb(pivot_index);
         vec3 sum = vec3(0.0);
         vec3 square = vec3(0.0);
         float change = 0.0;
+        // Pixel k * stride + phase of the tile, walked without a division in the loop (an
+        // integer division is scalarized on CPU devices): each lane starts at its first pixel
+        // and steps ASSESS_GROUP * stride pixels, as (dx, dy) with a carry.
+        uint first = tid * stride + phase;
+        uint x = first % w;
+        uint y = first / w;
+        uint step = ASSESS_GROUP * stride;
+        uint dx = step % w;
+        uint dy = step / w;
         for (uint k = tid; k < evaluated; k += ASSESS_GROUP) {
-            uint linear = k * stride + phase;
-            uint x = node.bounds.x + linear % w;
-            uint y = node.bounds.y + linear / w;
-            vec3 d = image[y * push.width + x].rgb - pivot;
+            uint pixel = (node.bounds.y + y) * push.width + node.bounds.x + x;
+            x += dx;
+            y += dy;
+            if (x >= w) {
+                x -= w;
+                y += 1u;
+            }
+            vec3 d = image_rgb(pixel) - pivot;
             sum += d;
             square += d * d;
             if (TEMPORAL) {
-                float gt = gradients[y * push.width + x].g.z;
+                float gt = gradients[pixel].g.z;
                 change += gt * gt;
             }
         }

@@ -38,6 +38,13 @@ crate::push_constants! {
     }
 }
 
+/// What `assess` binds, slot by slot: the image (3) is read through its texel view.
+const BINDINGS: [BindingKind; 8] = {
+    let mut bindings = [BindingKind::StorageBuffer; 8];
+    bindings[3] = BindingKind::TexelBuffer;
+    bindings
+};
+
 impl Assess {
     pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32) -> Result<Assess, GpuError> {
         let kernel = Kernel::new(
@@ -45,7 +52,7 @@ impl Assess {
             &KernelDesc {
                 name: "assess",
                 spirv: shaders::ASSESS,
-                bindings: &[BindingKind::StorageBuffer; 8],
+                bindings: &BINDINGS,
                 push: AssessPush::FIELDS,
                 spec_constants: &[SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 }, SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0)],
             },

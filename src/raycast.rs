@@ -260,8 +260,10 @@ impl GpuVolume {
         } else {
             (Image::new_3d(ctx, &name, volume.dims, format, bytes)?, Buffer::new(ctx, &format!("{name} (unused)"), 4, crate::gpu::BufferUsage::Storage)?)
         };
-        let mut words = words;
-        words.add_texel_view(ctx)?;
+        if !words.has_texel_view() {
+            let limit = ctx.info().max_texel_buffer_elements;
+            return Err(GpuError::Unsupported(format!("a volume of {} words in a buffer (maxTexelBufferElements is {limit}): use raycast.volume_memory = \"image\"", words.size() / 4)));
+        }
         Ok(GpuVolume { image, words, in_buffer, neighbours, voxel_bytes, cells: MacroCells::build(volume) })
     }
 }

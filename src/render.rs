@@ -99,8 +99,7 @@ impl RayInputs {
             box_max = [-1.0; 3];
         }
         let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&lut))?;
-        let mut cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
-        cell_empty.add_texel_view(ctx)?;
+        let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
         let cell_dims = volume_gpu.cells.dims;
         Ok(RayInputs { volume_gpu, lut, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })

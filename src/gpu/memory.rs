@@ -88,8 +88,8 @@ pub struct Buffer {
     pub(super) size: u64,
     pub(super) usage: BufferUsage,
     pub(super) name: String,
-    /// The buffer's words as texels (R32_UINT) for a kernel that reads it as a uniform texel
-    /// buffer (`add_texel_view`); null until then.
+    /// The buffer's words as texels (R32_UINT) for kernels that read it as a uniform texel
+    /// buffer (`has_texel_view`); null where it has none.
     pub(crate) texel_view: vk::BufferView,
 }
 
@@ -118,6 +118,11 @@ impl Buffer {
         let result = Buffer { shared: shared.clone(), buffer, allocation: Some(allocation), size, usage, name: name.into(), texel_view: vk::BufferView::null() };
         bound.map_err(vk_err("vkBindBufferMemory"))?;
         shared.name(buffer, name);
+        let mut result = result;
+        if usage == BufferUsage::Storage && size / 4 <= ctx.info().max_texel_buffer_elements as u64 {
+            let info = vk::BufferViewCreateInfo::default().buffer(buffer).format(vk::Format::R32_UINT).offset(0).range(vk::WHOLE_SIZE);
+            result.texel_view = unsafe { shared.device.create_buffer_view(&info, None) }.map_err(vk_err("vkCreateBufferView"))?;
+        }
         Ok(result)
     }
 
@@ -125,20 +130,13 @@ impl Buffer {
         self.size
     }
 
-    /// Lets kernels read the buffer's 32-bit words as the texels of a uniform texel buffer
-    /// (`usamplerBuffer`, `texelFetch`). On a CPU device a texel fetch is a plain gather, where
-    /// a storage-buffer read at a per-lane address is a bounds-checked load per lane.
-    pub fn add_texel_view(&mut self, ctx: &Context) -> Result<(), GpuError> {
-        let texels = self.size / 4;
-        let limit = ctx.info().max_texel_buffer_elements as u64;
-        if texels > limit {
-            return Err(GpuError::Unsupported(format!("{} as {texels} texels (maxTexelBufferElements is {limit})", self.name)));
-        }
-        if self.texel_view == vk::BufferView::null() {
-            let info = vk::BufferViewCreateInfo::default().buffer(self.buffer).format(vk::Format::R32_UINT).offset(0).range(vk::WHOLE_SIZE);
-            self.texel_view = unsafe { self.shared.device.create_buffer_view(&info, None) }.map_err(vk_err("vkCreateBufferView"))?;
-        }
-        Ok(())
+    /// Whether kernels can read the buffer's 32-bit words as the texels of a uniform texel
+    /// buffer (`usamplerBuffer`, `texelFetch`): every device-local storage buffer within
+    /// maxTexelBufferElements words has that view. On a CPU device a texel fetch is a plain
+    /// gather, where a storage-buffer read at a per-lane address is a bounds-checked load per
+    /// lane.
+    pub fn has_texel_view(&self) -> bool {
+        self.texel_view != vk::BufferView::null()
     }
 
     pub fn name(&self) -> &str {
