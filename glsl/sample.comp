@@ -60,8 +60,10 @@ layout(set = 0, binding = 1) uniform sampler3D volume;
 layout(std140, set = 0, binding = 2) uniform LutBlock { vec4 lut[LUT_ENTRIES]; };
 // Whether each macro cell is empty (non-zero), x fastest.
 layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
-layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
-layout(std430, set = 0, binding = 5) readonly buffer Leaves { uint leaves[]; };
+// The tree's node pool (TreeNode, TREE_NODE_WORDS words each) and leaf array, read as words
+// through texel views (on a CPU device a gather, not a bounds-checked load per lane).
+layout(set = 0, binding = 4) uniform usamplerBuffer node_words;
+layout(set = 0, binding = 5) uniform usamplerBuffer leaf_words;
 layout(std430, set = 0, binding = 6) buffer DeepColour { vec4 deep_colour[]; };
 layout(std430, set = 0, binding = 7) buffer DeepMeta { uvec2 deep_meta[]; };
 layout(std430, set = 0, binding = 8) buffer Ring { uint ring[]; };
@@ -99,6 +101,13 @@ void store_colour(uint index, vec4 colour) {
     } else {
         deep_colour[index] = colour;
     }
+}
+
+// The bounds of the tile of leaf `position` (TreeNode.bounds, its first four words).
+uvec4 leaf_bounds(uint position) {
+    int node = int(texelFetch(leaf_words, int(position)).r * TREE_NODE_WORDS);
+    return uvec4(texelFetch(node_words, node).r, texelFetch(node_words, node + 1).r,
+                 texelFetch(node_words, node + 2).r, texelFetch(node_words, node + 3).r);
 }
 
 // Uniform integer in [0, n) from a 32-bit hash: the high word of hash * n.
@@ -150,13 +159,17 @@ void main() {
 
     // Which pixel, and in which leaf (NONE for random sampling).
     uint pixel;
+    uvec2 xy;
     uint leaf_position = NONE;
     if (DISTRIBUTION == 0u) {
         pixel = below(h1, pixels);
+        uint row = quotient(pixel, params.image.x);
+        xy = uvec2(pixel - row * params.image.x, row);
     } else if (DISTRIBUTION == 1u) {
         leaf_position = below(h1, push.leaf_count);
-        uvec4 b = nodes[leaves[leaf_position]].bounds;
-        pixel = (b.y + below(h3, b.w - b.y)) * params.image.x + b.x + below(h2, b.z - b.x);
+        uvec4 b = leaf_bounds(leaf_position);
+        xy = uvec2(b.x + below(h2, b.z - b.x), b.y + below(h3, b.w - b.y));
+        pixel = xy.y * params.image.x + xy.x;
     } else {
         // One tile per run of COHERENT_LANES invocations (a subgroup), tiles rotating with the
         // iteration when there are more tiles than runs in a dispatch. Runs s, s + L, s + 2L, ...
@@ -170,14 +183,16 @@ void main() {
         uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
         uint runs = gl_NumWorkGroups.x * runs_per_group;
         uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
-        uint rotation = ((push.iteration % leaves_n) * (runs % leaves_n)) % leaves_n;
-        leaf_position = (run + rotation) % leaves_n;
-        uvec4 b = nodes[leaves[leaf_position]].bounds;
+        uint rotation = remainder(remainder(push.iteration, leaves_n) * remainder(runs, leaves_n), leaves_n);
+        leaf_position = remainder(run + rotation, leaves_n);
+        uvec4 b = leaf_bounds(leaf_position);
         uint tile_width = b.z - b.x;
         uint area = tile_width * (b.w - b.y);
-        uint rank = (run / leaves_n) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
-        uint place = permute(rank % area, area, pcg_hash(seed ^ pcg_hash(leaf_position)));
-        pixel = (b.y + place / tile_width) * params.image.x + b.x + place % tile_width;
+        uint rank = quotient(run, leaves_n) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+        uint place = permute(remainder(rank, area), area, pcg_hash(seed ^ pcg_hash(leaf_position)));
+        uint row = quotient(place, tile_width);
+        xy = uvec2(b.x + place - row * tile_width, b.y + row);
+        pixel = xy.y * params.image.x + xy.x;
     }
 
     vec2 offset = vec2(0.5);
@@ -196,7 +211,6 @@ void main() {
     uint steps = 0u;
     vec4 colour = vec4(0.0);
     if (live) {
-        uvec2 xy = uvec2(pixel % params.image.x, pixel / params.image.x);
         float distance;
         colour = march_ray(vec2(xy) + offset, hit, steps, distance);
 
@@ -246,7 +260,6 @@ void main() {
         }
         // Memory divergence, which utilisation does not see: the spread of the subgroup's
         // pixels around their centroid (neighbouring rays read neighbouring texels).
-        uvec2 xy = uvec2(pixel % params.image.x, pixel / params.image.x);
         uint lanes = subgroupAdd(live ? 1u : 0u);
         uvec2 middle = lanes > 0u ? uvec2(subgroupAdd(live ? xy.x : 0u), subgroupAdd(live ? xy.y : 0u)) / lanes : uvec2(0u);
         uvec2 d = max(xy, middle) - min(xy, middle);

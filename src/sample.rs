@@ -190,6 +190,8 @@ pub const BINDINGS: [BindingKind; 15] = {
     bindings[1] = BindingKind::SampledImage; // volume
     bindings[2] = BindingKind::UniformBuffer; // lut
     bindings[3] = BindingKind::TexelBuffer; // cell_empty
+    bindings[4] = BindingKind::TexelBuffer; // tree nodes
+    bindings[5] = BindingKind::TexelBuffer; // leaves
     bindings[13] = BindingKind::TexelBuffer; // volume words
     bindings
 };

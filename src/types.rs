@@ -76,7 +76,7 @@ pub struct TreeHeader {
 }
 
 const _: () = {
-    assert!(size_of::<TreeNode>() == 32);
+    assert!(size_of::<TreeNode>() == 4 * crate::shaders::interface::TREE_NODE_WORDS as usize);
     assert!(offset_of!(TreeNode, bounds) == 0);
     assert!(offset_of!(TreeNode, parent) == 16);
     assert!(offset_of!(TreeNode, child0) == 20);

@@ -39,7 +39,7 @@ fn struct_mirrors_match_the_array_strides_of_every_kernel() {
         assert_eq!(stride(kernel, spirv, binding), gradient, "{kernel}: PixelGradient");
     }
     let node = std::mem::size_of::<TreeNode>() as u32;
-    for (kernel, spirv, binding) in [("sample", shaders::SAMPLE, 4), ("assess", shaders::ASSESS, 0), ("split_merge", shaders::SPLIT_MERGE, 0), ("leaf_map", shaders::LEAF_MAP, 0)] {
+    for (kernel, spirv, binding) in [("assess", shaders::ASSESS, 0), ("split_merge", shaders::SPLIT_MERGE, 0), ("leaf_map", shaders::LEAF_MAP, 0)] {
         assert_eq!(stride(kernel, spirv, binding), node, "{kernel}: TreeNode");
     }
 }

@@ -33,6 +33,9 @@
 // maxUniformBufferRange a Vulkan device may have).
 #define LUT_ENTRIES 1024u
 
+// 32-bit words of a TreeNode (tree.glsl; the Rust mirror `types::TreeNode` asserts its size).
+#define TREE_NODE_WORDS 8u
+
 // Bins of the per-subgroup SIMD utilisation histogram (bin k holds [k/N, (k+1)/N)).
 #define UTILISATION_BINS 20u
 

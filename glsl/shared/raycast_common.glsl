@@ -17,6 +17,25 @@ uint pcg_hash(uint v) {
     return (word >> 22u) ^ word;
 }
 
+// n / d (d > 0) without an integer division, which a CPU device scalarizes lane by lane: the
+// float quotient of operands below 2^24 (exact in f32, correctly rounded, so less than 1
+// off) corrected by one either way; larger operands divide as integers.
+uint quotient(uint n, uint d) {
+    if (max(n, d) >= (1u << 24)) return n / d;
+    uint q = uint(float(n) / float(d));
+    if (q * d > n) {
+        q -= 1u;
+    } else if (n - q * d >= d) {
+        q += 1u;
+    }
+    return q;
+}
+
+// n % d (d > 0), by `quotient`.
+uint remainder(uint n, uint d) {
+    return n - quotient(n, d) * d;
+}
+
 // Uniform in [0, 1) from the top 24 bits, exact in f32.
 float hash_unit(uint v) {
     return float(pcg_hash(v) >> 8u) * (1.0 / 16777216.0);
