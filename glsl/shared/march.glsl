@@ -41,16 +41,19 @@ bool cell_is_empty(vec3 p, uvec3 cell_dims, out uvec3 cell) {
     return texelFetch(cell_empty, int(index)).r != 0u;
 }
 
-// World-space t at which the ray leaves the macro cell `cell`.
-float cell_exit(vec3 origin, vec3 dir, uvec3 cell) {
+// World-space t at which the ray leaves the macro cell `cell`, never later: `inverse` is
+// 1 / dir (a multiplication a step instead of three divisions), whose two roundings can put
+// t up to 2^-23 (relative) past the true exit, so t is taken 2^-21 short of it. A t short of
+// the exit only costs a second look at the same empty cell; a t past it could skip a sample.
+float cell_exit(vec3 origin, vec3 dir, vec3 inverse, uvec3 cell) {
     vec3 lo = vec3(cell * MACRO_CELL_EDGE);
     vec3 hi = lo + float(MACRO_CELL_EDGE);
     float t_exit = 3.0e38;
     for (int axis = 0; axis < 3; ++axis) {
-        if (dir[axis] > 0.0) t_exit = min(t_exit, (hi[axis] - origin[axis]) / dir[axis]);
-        else if (dir[axis] < 0.0) t_exit = min(t_exit, (lo[axis] - origin[axis]) / dir[axis]);
+        if (dir[axis] > 0.0) t_exit = min(t_exit, (hi[axis] - origin[axis]) * inverse[axis]);
+        else if (dir[axis] < 0.0) t_exit = min(t_exit, (lo[axis] - origin[axis]) * inverse[axis]);
     }
-    return t_exit;
+    return t_exit * (1.0 - 1.0 / 2097152.0);
 }
 
 // Marches the ray through image position `position` (pixels, (0, 0) the top-left corner):
@@ -86,6 +89,8 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
         float value_offset = params.value_offset;
         float value_scale = params.value_scale;
         uint lut_last = params.image.z - 1u;
+        // Zero components give infinities, which cell_exit never reads.
+        vec3 inverse = 1.0 / dir;
         float t_begin = max(max(t_near, skip_near), 0.0);
         float t_end = min(t_far, skip_far);
         // Samples sit on the lattice t_k = (k + 0.5) dt anchored at the eye, so skipping
@@ -100,7 +105,7 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
             if (EMPTY_SPACE_SKIPPING && t >= t_checked) {
                 uvec3 cell;
                 bool empty = cell_is_empty(p, cell_dims, cell);
-                float t_exit = cell_exit(origin, dir, cell);
+                float t_exit = cell_exit(origin, dir, inverse, cell);
                 if (empty) {
                     k = max(k + 1.0, ceil(t_exit / dt - 0.5));
                     continue;
