@@ -1,7 +1,8 @@
 #version 460
 // assess: per-leaf luminance variance (thesis 2.4.2: the variance of the RGB vector, the sum
-// of the channels' variances) of the reconstructed image, one workgroup per leaf with subgroup
-// reductions. Sums are taken of differences from a pivot pixel, so a tile of values
+// of the channels' variances) of the reconstructed image, one subgroup per leaf (its active
+// lanes striding over the tile, a subgroup reduction, no barrier: a workgroup barrier splits a
+// kernel into coroutines on CPU devices). Sums are taken of differences from a pivot pixel, so a tile of values
 // 1000 +- 1e-3 keeps its variance in f32 where E[x^2] - E[x]^2 would cancel to noise.
 // Big tiles are estimated from every stride-th pixel, the phase rotating each iteration.
 // Writes the sort keys (order-preserving bits of the score) and values (leaf positions).
@@ -16,8 +17,10 @@
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #include "tree.glsl"
 
+#extension GL_KHR_shader_subgroup_ballot : require
+
 #define ASSESS_GROUP 64u
-#define ASSESS_MAX_SUBGROUPS 64u
+#define ASSESS_BLOCK 256u
 layout(local_size_x = ASSESS_GROUP) in;
 
 // 0: plain variance, 1: weighted by tile area (thesis 3.2.2), 2: weighted except miss leaves (3.3.3).
@@ -46,10 +49,6 @@ layout(push_constant) uniform Push {
     float temporal;   // weight of the temporal term (read only with TEMPORAL)
 } push;
 
-shared vec4 partial_sum[ASSESS_MAX_SUBGROUPS];
-// Per subgroup: the squared differences (xyz) and, with TEMPORAL, the sum of g_t^2 (w).
-shared vec4 partial_square[ASSESS_MAX_SUBGROUPS];
-
 vec3 image_rgb(uint pixel) {
     int word = int(4u * pixel);
     return uintBitsToFloat(uvec3(texelFetch(image_words, word).r, texelFetch(image_words, word + 1).r, texelFetch(image_words, word + 2).r));
@@ -61,8 +60,13 @@ uint ordered_key(float value) {
 }
 
 void main() {
-    uint tid = gl_LocalInvocationIndex;
-    for (uint position = gl_WorkGroupID.x; position < push.leaf_count; position += gl_NumWorkGroups.x) {
+    // The lanes this subgroup really runs (a partial subgroup runs fewer than
+    // gl_SubgroupSize) and this lane's rank among them.
+    uvec4 ballot = subgroupBallot(true);
+    uint lanes = subgroupBallotBitCount(ballot);
+    uint lane = subgroupBallotExclusiveBitCount(ballot);
+    uint first_position = gl_WorkGroupID.x * gl_NumSubgroups + gl_SubgroupID;
+    for (uint position = first_position; position < push.leaf_count; position += gl_NumWorkGroups.x * gl_NumSubgroups) {
         TreeNode node = nodes[leaves[position]];
         uint w = node.bounds.z - node.bounds.x;
         uint area = node_area(node);
@@ -71,54 +75,57 @@ void main() {
         uint evaluated = (area - phase + stride - 1u) / stride;
         uint pivot_index = (node.bounds.y + phase / w) * push.width + node.bounds.x + phase % w;
         vec3 pivot = image_rgb(pivot_index);
+        // The tile's pixels k * stride + phase, a lane taking every `lanes`-th, in blocks of
+        // ASSESS_BLOCK a lane: a block's sums fold into the totals (an f32 sum of n terms drifts
+        // by up to n ulps; blocked, by about ASSESS_BLOCK + n / ASSESS_BLOCK), and no loop runs
+        // more than 65535 times, where llvmpipe's loop limiter would end it (a million-pixel
+        // tile on 8 lanes is 125,000 pixels a lane).
         vec3 sum = vec3(0.0);
         vec3 square = vec3(0.0);
         float change = 0.0;
-        // Pixel k * stride + phase of the tile, walked without a division in the loop (an
-        // integer division is scalarized on CPU devices): each lane starts at its first pixel
-        // and steps ASSESS_GROUP * stride pixels, as (dx, dy) with a carry.
-        uint first = tid * stride + phase;
+        // Walked without a division in the loop (an integer division is scalarized on CPU
+        // devices): each lane starts at its first pixel and steps `lanes` * stride pixels, as
+        // (dx, dy) with a carry.
+        uint first = lane * stride + phase;
         uint x = first % w;
         uint y = first / w;
-        uint step = ASSESS_GROUP * stride;
+        uint step = lanes * stride;
         uint dx = step % w;
         uint dy = step / w;
-        for (uint k = tid; k < evaluated; k += ASSESS_GROUP) {
-            uint pixel = (node.bounds.y + y) * push.width + node.bounds.x + x;
-            x += dx;
-            y += dy;
-            if (x >= w) {
-                x -= w;
-                y += 1u;
+        for (uint block = lane; block < evaluated; block += lanes * ASSESS_BLOCK) {
+            uint end = min(evaluated, block + lanes * ASSESS_BLOCK);
+            vec3 block_sum = vec3(0.0);
+            vec3 block_square = vec3(0.0);
+            float block_change = 0.0;
+            for (uint k = block; k < end; k += lanes) {
+                uint pixel = (node.bounds.y + y) * push.width + node.bounds.x + x;
+                x += dx;
+                y += dy;
+                if (x >= w) {
+                    x -= w;
+                    y += 1u;
+                }
+                vec3 d = image_rgb(pixel) - pivot;
+                block_sum += d;
+                block_square += d * d;
+                if (TEMPORAL) {
+                    float gt = gradients[pixel].g.z;
+                    block_change += gt * gt;
+                }
             }
-            vec3 d = image_rgb(pixel) - pivot;
-            sum += d;
-            square += d * d;
-            if (TEMPORAL) {
-                float gt = gradients[pixel].g.z;
-                change += gt * gt;
-            }
+            sum += block_sum;
+            square += block_square;
+            change += block_change;
         }
         sum = subgroupAdd(sum);
         square = subgroupAdd(square);
         if (TEMPORAL) change = subgroupAdd(change);
         if (subgroupElect()) {
-            partial_sum[gl_SubgroupID] = vec4(sum, 0.0);
-            partial_square[gl_SubgroupID] = vec4(square, change);
-        }
-        barrier();
-        if (tid == 0u) {
-            vec3 total_sum = vec3(0.0);
-            vec4 total_square = vec4(0.0);
-            for (uint sg = 0u; sg < gl_NumSubgroups; ++sg) {
-                total_sum += partial_sum[sg].xyz;
-                total_square += partial_square[sg];
-            }
             float n = float(max(evaluated, 1u));
-            vec3 mean = total_sum / n;
-            vec3 variance = max(total_square.xyz / n - mean * mean, vec3(0.0));
+            vec3 mean = sum / n;
+            vec3 variance = max(square / n - mean * mean, vec3(0.0));
             float score = variance.r + variance.g + variance.b;
-            if (TEMPORAL) score += push.temporal * (total_square.w / n);
+            if (TEMPORAL) score += push.temporal * (change / n);
             bool weighted = SCORE_MODE == 1u || (SCORE_MODE == 2u && leaf_state[position] != LEAF_MISS);
             if (weighted) score *= float(area);
             leaf_score[position] = score;
@@ -128,6 +135,5 @@ void main() {
             keys[slot] = ordered_key(score);
             values[slot] = position;
         }
-        barrier();
     }
 }

@@ -10,6 +10,22 @@ use crate::tree::{ScoreMode, TreeBuffers};
 /// Workgroups `assess` launches at most; each loops over leaves beyond that.
 const MAX_GROUPS: u32 = 16384;
 
+/// Most pixels one leaf's score reads in an iteration, whatever the budget (a larger tile is
+/// read every stride-th pixel, as a budget would have it): a leaf is one subgroup's, and
+/// llvmpipe ends any loop nest of an invocation after 65535 iterations, so that at its
+/// narrowest width (4 lanes) a lane may read at most 2^15 pixels.
+pub const MAX_EVALUATED: u32 = 4 << 15;
+
+/// The budget `assess` and its reference apply: `budget` (0: every pixel) capped at
+/// `MAX_EVALUATED`.
+pub fn evaluated_budget(budget: u32) -> u32 {
+    if budget == 0 || budget > MAX_EVALUATED {
+        MAX_EVALUATED
+    } else {
+        budget
+    }
+}
+
 /// Where leaf position 0 enters the sort input in `iteration`: a Fibonacci-hash step, so
 /// that among equal scores a different leaf ranks lowest each iteration.
 pub fn tie_rotation(iteration: u32, leaf_count: u32) -> u32 {
@@ -21,6 +37,8 @@ pub struct Assess {
     pub mode: ScoreMode,
     /// Weight of the temporal term; 0: not compiled in (`TEMPORAL` off).
     pub temporal: f32,
+    /// The device's narrowest subgroup: how many leaves a workgroup may score at most.
+    min_subgroup_size: u32,
 }
 
 crate::push_constants! {
@@ -57,7 +75,7 @@ impl Assess {
                 spec_constants: &[SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 }, SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0)],
             },
         )?;
-        Ok(Assess { kernel, mode, temporal })
+        Ok(Assess { kernel, mode, temporal, min_subgroup_size: ctx.info().min_subgroup_size })
     }
 
     /// Scores every leaf from `image` (newest colour per pixel, `width` wide) and, with a
@@ -65,7 +83,7 @@ impl Assess {
     /// most `budget` pixels per leaf (0: all), the subsample's phase following `iteration`.
     #[allow(clippy::too_many_arguments)]
     pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, gradients: &'a Buffer, width: u32, iteration: u32, budget: u32, keys: &'a SortBuffers) {
-        let push = AssessPush { leaf_count: tree.leaf_count, width, iteration, budget, rotation: tie_rotation(iteration, tree.leaf_count), temporal: self.temporal };
+        let push = AssessPush { leaf_count: tree.leaf_count, width, iteration, budget: evaluated_budget(budget), rotation: tie_rotation(iteration, tree.leaf_count), temporal: self.temporal };
         let bindings = [
             Binding::Buffer(&tree.nodes),
             Binding::Buffer(&tree.leaves),
@@ -76,7 +94,10 @@ impl Assess {
             Binding::Buffer(&keys.values),
             Binding::Buffer(gradients),
         ];
-        let groups = tree.leaf_count.min(MAX_GROUPS);
+        // One subgroup a leaf: enough workgroups for subgroups of the device's narrowest width
+        // (a wider device leaves the surplus groups idle; the kernel loops past MAX_GROUPS).
+        let leaves_per_group = (self.kernel.local_size()[0] / self.min_subgroup_size.max(1)).max(1);
+        let groups = tree.leaf_count.div_ceil(leaves_per_group).min(MAX_GROUPS);
         recorder.dispatch_groups(&self.kernel, &bindings, &push, [groups, 1, 1]);
         recorder.barrier_compute_to_compute();
     }

@@ -84,7 +84,16 @@ impl RayInputs {
         let info = ctx.info();
         volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes)?;
         // Fail on bad settings before anything is uploaded.
-        raycast::params(&volume, &Camera::orbit(0.0, 0.0, 2.5, 40.0), &settings, LUT_ENTRIES).map_err(Error::Settings)?;
+        let probe = raycast::params(&volume, &Camera::orbit(0.0, 0.0, 2.5, 40.0), &settings, LUT_ENTRIES).map_err(Error::Settings)?;
+        if let Some(limit) = info.loop_limit().filter(|&limit| probe.max_steps > limit) {
+            return Err(Error::Settings(format!(
+                "step {} voxels gives up to {} samples per ray, and {} ends a loop after {limit} iterations: use a step of at least {:.3} voxels",
+                settings.step_voxels,
+                probe.max_steps,
+                info.driver_name,
+                settings.step_voxels * probe.max_steps as f64 / limit as f64
+            )));
+        }
         let lut = tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range);
         let volume_gpu = GpuVolume::upload(ctx, &volume, variant.volume_memory, variant.hardware_filter)?;
         let (offset, scale) = raycast::value_mapping(&volume);

@@ -95,6 +95,12 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
         (vec!["--width", "0"], "1x1"),
         (vec!["--width", "100000", "--height", "100000"], "maxStorageBufferRange"),
     ];
+    // llvmpipe ends any loop after 65535 iterations: a ray that long is refused there.
+    let (_, info, _) = frameless(&["info", "--json"]);
+    let mut cases = cases;
+    if info.contains("\"driver_name\":\"llvmpipe\"") || info.contains("\"driver_name\": \"llvmpipe\"") {
+        cases.push((vec!["--step", "0.0005"], "ends a loop after 65535 iterations"));
+    }
     for (args, problem) in cases {
         let mut full = vec!["render", "--out", out];
         full.extend(&args);

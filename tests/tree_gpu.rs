@@ -199,10 +199,14 @@ fn assess_is_stable_where_the_naive_formula_cancels() {
     let tree = Tree::build(width, height, 1).unwrap();
     let gpu_score = assess_on_gpu(ctx, &tree, &image, None, 0, 0, ScoreMode::Variance)[0] as f64;
     let expected = reference::assess(&tree, &image, None, 0, 0, ScoreMode::Variance)[0];
-    // Exact two-pass variance of the same f32 values, for the bound.
-    let n = image.len() as f64;
-    let mean = image.iter().map(|p| p[0] as f64).sum::<f64>() / n;
-    let exact = 3.0 * image.iter().map(|p| (p[0] as f64 - mean).powi(2)).sum::<f64>() / n;
+    // Exact two-pass variance of the same f32 values, for the bound: of the pixels assess
+    // reads, every stride-th of a tile above its most (MAX_EVALUATED).
+    let stride = (image.len() as u32).div_ceil(frameless::assess::MAX_EVALUATED) as usize;
+    assert!(stride > 1, "the tile is read in part");
+    let read: Vec<f64> = image.iter().step_by(stride).map(|p| p[0] as f64).collect();
+    let n = read.len() as f64;
+    let mean = read.iter().sum::<f64>() / n;
+    let exact = 3.0 * read.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
     assert!((expected - exact).abs() / exact < 1e-6, "the f64 reference itself: {expected} vs {exact}");
     let relative = (gpu_score - exact).abs() / exact;
     assert!(relative < 1e-3, "GPU variance {gpu_score:e} vs exact {exact:e}: relative error {relative:e}");

@@ -98,6 +98,15 @@ pub struct DeviceInfo {
     pub validation: bool,
 }
 
+impl DeviceInfo {
+    /// The most iterations a loop nest of one invocation may run before the driver ends it,
+    /// where the driver has such a limit: llvmpipe (lavapipe) stops any loop after 65535
+    /// iterations, silently. Kernels whose loops could run longer are refused or bounded.
+    pub fn loop_limit(&self) -> Option<u32> {
+        (self.driver_name == "llvmpipe").then_some(65535)
+    }
+}
+
 /// Validation-layer warnings and errors, collected by the debug messenger.
 #[derive(Default)]
 pub(crate) struct ValidationLog {

@@ -16,7 +16,8 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
             let b = tree.nodes[slot as usize].bounds;
             let w = b[2] - b[0];
             let tile = area(b);
-            let stride = if budget == 0 || tile <= budget { 1 } else { tile.div_ceil(budget) };
+            let budget = crate::assess::evaluated_budget(budget);
+            let stride = if tile <= budget { 1 } else { tile.div_ceil(budget) };
             let phase = iteration % stride;
             // Two passes in f64: the mean, then the squared deviations.
             let indices: Vec<usize> = (phase..tile).step_by(stride as usize).map(|linear| ((b[1] + linear / w) * tree.width + b[0] + linear % w) as usize).collect();
