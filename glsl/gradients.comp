@@ -18,11 +18,13 @@ layout(local_size_x = GRADIENTS_GROUP) in;
 
 // PixelGradient: interface.glsl.
 
-layout(std430, set = 0, binding = 0) readonly buffer DeepColour { vec4 deep_colour[]; };
-layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Ring { uint ring[]; };
+// The deep buffer, read as words through texel views (deep_colour.glsl, DEEP_TEXELS).
+#define DEEP_TEXELS
+layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_words;
+layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
+layout(set = 0, binding = 2) uniform usamplerBuffer deep_ring_words;
 layout(std430, set = 0, binding = 3) buffer Gradients { PixelGradient gradients[]; };
-layout(std430, set = 0, binding = 4) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(set = 0, binding = 4) uniform usamplerBuffer deep_colour_half_words;
 
 layout(push_constant) uniform Push {
     uint width;
@@ -33,13 +35,13 @@ layout(push_constant) uniform Push {
 #include "deep_colour.glsl"
 
 uint newest_index(uint pixel) {
-    return (DEPTH > 1u ? ring[pixel] : 0u) * (push.width * push.height) + pixel;
+    return (DEPTH > 1u ? load_ring(pixel) : 0u) * (push.width * push.height) + pixel;
 }
 
 // |luminance(newest sample of `pixel`) - here|, 0 where the pixel has none.
 float difference(uint pixel, float here) {
     uint index = newest_index(pixel);
-    if ((deep_meta[index].y & SAMPLE_VALID) == 0u) return 0.0;
+    if ((load_meta(index).y & SAMPLE_VALID) == 0u) return 0.0;
     return abs(luminance(load_colour(index).rgb) - here);
 }
 
@@ -47,7 +49,7 @@ void main() {
     uint pixel = gl_GlobalInvocationID.x;
     if (pixel >= push.width * push.height) return;
     uint newest = newest_index(pixel);
-    uvec2 meta = deep_meta[newest];
+    uvec2 meta = load_meta(newest);
     if ((meta.y & SAMPLE_VALID) == 0u || meta.x != push.iteration) return;
     float here = luminance(load_colour(newest).rgb);
     uint x = pixel % push.width;

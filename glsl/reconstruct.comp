@@ -34,9 +34,11 @@ layout(constant_id = 4) const bool HALF_COLOUR = false;
 #define RECONSTRUCT_GROUP 64u
 layout(local_size_x = RECONSTRUCT_GROUP) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer DeepColour { vec4 deep_colour[]; };
-layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Ring { uint ring[]; };
+// The deep buffer, read as words through texel views (deep_colour.glsl, DEEP_TEXELS).
+#define DEEP_TEXELS
+layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_words;
+layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
+layout(set = 0, binding = 2) uniform usamplerBuffer deep_ring_words;
 // PixelGradient: interface.glsl.
 layout(std430, set = 0, binding = 3) readonly buffer Gradients { PixelGradient gradients[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; };
@@ -44,7 +46,7 @@ layout(std430, set = 0, binding = 4) readonly buffer Nodes { TreeNode nodes[]; }
 layout(std430, set = 0, binding = 5) readonly buffer LeafMap { uint leaf_map[]; };
 layout(std430, set = 0, binding = 6) readonly buffer LeafSamples { uint leaf_samples[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer Image { vec4 image[]; };
-layout(std430, set = 0, binding = 8) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(set = 0, binding = 8) uniform usamplerBuffer deep_colour_half_words;
 // gauss: per pixel the row pass' accumulator, (sum) and (weight, top log weight, 0, 0).
 layout(std430, set = 0, binding = 9) buffer GaussRows { vec4 rows[]; };
 
@@ -157,7 +159,7 @@ vec4 dayal(uvec2 xy) {
             for (uint d = 0u; d < layers; ++d) {
                 uint index = sample_index(p, d);
                 if (!is_valid(index)) break;
-                vec2 at = vec2(dx, dy) + unpack_offset(deep_meta[index].y) - 0.5;
+                vec2 at = vec2(dx, dy) + unpack_offset(load_meta(index).y) - 0.5;
                 float spatial = r == 0u ? 0.0 : -dot(at, at) / (2.0 * sigma * sigma);
                 add(acc, load_colour(index), spatial + age_log_weight(int(effective_age(index) - base), d));
             }

@@ -30,13 +30,17 @@ layout(constant_id = 1) const bool HALF_COLOUR = false;
 // CPU devices), and neighbouring invocations warp neighbouring samples.
 layout(local_size_x = 64) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer Warp { WarpParams view; };
-layout(std430, set = 0, binding = 1) readonly buffer DeepMeta { uvec2 deep_meta[]; };
-layout(std430, set = 0, binding = 2) readonly buffer DeepDistance { float deep_distance[]; };
+// The warp, read by every sample alike: a uniform block (one scalar load a field on a CPU
+// device). The deep buffer is read as words through texel views (deep_colour.glsl).
+layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view; };
+#define DEEP_TEXELS
+#define DEEP_NO_RING
+layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
+layout(set = 0, binding = 2) uniform usamplerBuffer deep_distance_words;
 layout(std430, set = 0, binding = 3) buffer Claim { uint claim[]; };
 layout(std430, set = 0, binding = 4) buffer Winner { uint winner[]; };
-layout(std430, set = 0, binding = 5) readonly buffer DeepColour { vec4 deep_colour[]; };
-layout(std430, set = 0, binding = 6) readonly buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(set = 0, binding = 5) uniform usamplerBuffer deep_colour_words;
+layout(set = 0, binding = 6) uniform usamplerBuffer deep_colour_half_words;
 layout(std430, set = 0, binding = 7) writeonly buffer LandedColour { vec4 landed_colour[]; };
 layout(std430, set = 0, binding = 8) writeonly buffer LandedColourHalf { uvec2 landed_colour_half[]; };
 layout(std430, set = 0, binding = 9) writeonly buffer LandedMeta { uvec2 landed_meta[]; };
@@ -54,6 +58,8 @@ layout(push_constant) uniform Push {
     uint iteration;
 } push;
 
+#include "deep_colour.glsl"
+
 // Ages above this all order alike (a key has 7 bits for them).
 const uint AGE_KEY_MAX = 127u;
 
@@ -61,12 +67,12 @@ const uint AGE_KEY_MAX = 127u;
 // (pixels from the top-left corner) and distance from the current eye (negative: no matter).
 // False for an empty sample and for one that lands behind the eye or outside the image.
 bool warp(uint index, uvec2 xy, out vec2 p, out float distance) {
-    uvec2 meta = deep_meta[index];
+    uvec2 meta = load_meta(index);
     if ((meta.y & SAMPLE_VALID) == 0u) return false;
     vec2 position = vec2(xy) + unpack_offset(meta.y);
     vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
     vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
-    float d = deep_distance[index];
+    float d = uintBitsToFloat(deep_word(deep_distance_words, index));
     float scale = d * inversesqrt(dot(dir, dir));
     vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
     // Negated comparisons: NaN lands nowhere.
@@ -98,7 +104,7 @@ bool footprint(vec2 p, uint k, out uvec2 q) {
 // bits order as its value; no matter last).
 const uint SPLAT = 0x80000000u;
 uint landing_key(uint index, float distance, bool splat) {
-    uint age = min(sample_age(push.iteration, deep_meta[index].x), AGE_KEY_MAX);
+    uint age = min(sample_age(push.iteration, load_meta(index).x), AGE_KEY_MAX);
     uint near = distance < 0.0 ? 0xFFFFFFu : floatBitsToUint(distance) >> 7u;
     return (splat ? SPLAT : 0u) | (age << 24u) | near;
 }
@@ -149,8 +155,8 @@ void main() {
     // The landing point's offset from this pixel (clamped onto it for a splat).
     Landing l = landing[source];
     vec2 offset = clamp(l.position - vec2(xy), 0.0, 1.0);
-    landed_meta[i] = uvec2(deep_meta[source].x, pack_offset(offset));
+    landed_meta[i] = uvec2(load_meta(source).x, pack_offset(offset));
     landed_distance[i] = l.distance;
-    if (HALF_COLOUR) landed_colour_half[i] = deep_colour_half[source];
-    else landed_colour[i] = deep_colour[source];
+    if (HALF_COLOUR) landed_colour_half[i] = uvec2(deep_word(deep_colour_half_words, 2u * source), deep_word(deep_colour_half_words, 2u * source + 1u));
+    else landed_colour[i] = load_colour(source);
 }

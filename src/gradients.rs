@@ -22,6 +22,10 @@ crate::push_constants! {
     }
 }
 
+/// What `gradients` binds, slot by slot: the deep buffer's colours (0, and 4 as halves), meta
+/// words (1) and ring (2) are read through their texel views; the gradients (3) are written.
+const BINDINGS: [BindingKind; 5] = [BindingKind::TexelBuffer, BindingKind::TexelBuffer, BindingKind::TexelBuffer, BindingKind::StorageBuffer, BindingKind::TexelBuffer];
+
 impl Gradients {
     pub fn new(ctx: &Context, depth: u32, half_colour: bool) -> Result<Gradients, GpuError> {
         let kernel = Kernel::new(
@@ -29,7 +33,7 @@ impl Gradients {
             &KernelDesc {
                 name: "gradients",
                 spirv: shaders::GRADIENTS,
-                bindings: &[BindingKind::StorageBuffer; 5],
+                bindings: &BINDINGS,
                 push: GradientsPush::FIELDS,
                 spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }, SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour)],
             },

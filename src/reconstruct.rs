@@ -30,6 +30,17 @@ pub enum Filter {
     Age { k: u32 },
 }
 
+/// What `reconstruct` binds, slot by slot: the deep buffer's colours (0, and 8 as halves),
+/// meta words (1) and ring (2) are read through their texel views.
+const BINDINGS: [BindingKind; 10] = {
+    let mut bindings = [BindingKind::StorageBuffer; 10];
+    bindings[0] = BindingKind::TexelBuffer;
+    bindings[1] = BindingKind::TexelBuffer;
+    bindings[2] = BindingKind::TexelBuffer;
+    bindings[8] = BindingKind::TexelBuffer;
+    bindings
+};
+
 impl Filter {
     /// The default parameters: gauss radius and sigma, age k, Dayal's weighting and tube.
     pub const DEFAULT_PARAMETERS: (u32, f32, u32, AgeWeighting, bool) = (MAX_RADIUS, 1.5, 5, AgeWeighting::Exp, false);
@@ -197,7 +208,7 @@ impl Reconstruct {
                 &KernelDesc {
                     name,
                     spirv: shaders::RECONSTRUCT,
-                    bindings: &[BindingKind::StorageBuffer; 10],
+                    bindings: &BINDINGS,
                     push: ReconstructPush::FIELDS,
                     spec_constants: &[
                         SpecConstant { id: 0, value: /* DEPTH= */ depth },

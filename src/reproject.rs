@@ -39,6 +39,18 @@ pub struct Reproject {
     height: u32,
 }
 
+/// What `reproject` binds, slot by slot: the warp (0) as a uniform block; the deep buffer's
+/// meta words (1), distances (2) and colours (5, and 6 as halves) through their texel views.
+const BINDINGS: [BindingKind; 12] = {
+    let mut bindings = [BindingKind::StorageBuffer; 12];
+    bindings[0] = BindingKind::UniformBuffer;
+    bindings[1] = BindingKind::TexelBuffer;
+    bindings[2] = BindingKind::TexelBuffer;
+    bindings[5] = BindingKind::TexelBuffer;
+    bindings[6] = BindingKind::TexelBuffer;
+    bindings
+};
+
 impl Reproject {
     pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool) -> Result<Reproject, GpuError> {
         let pixels = width * height;
@@ -51,7 +63,7 @@ impl Reproject {
                     &KernelDesc {
                         name,
                         spirv: shaders::REPROJECT,
-                        bindings: &[BindingKind::StorageBuffer; 12],
+                        bindings: &BINDINGS,
                         push: ReprojectPush::FIELDS,
                         spec_constants: &[
                             SpecConstant { id: 0, value: /* PASS= */ pass as u32 },

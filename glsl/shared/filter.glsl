@@ -1,5 +1,6 @@
 // Helpers of the reconstruction filters (reconstruct.comp). Expects DEPTH, HALF_COLOUR, the
-// deep-buffer and tree blocks (`nodes`, `leaf_map`, `leaf_samples`), `load_colour`, and `push`
+// deep-buffer reads of deep_colour.glsl with DEEP_TEXELS, the tree blocks (`nodes`, `leaf_map`,
+// `leaf_samples`), and `push`
 // with width, height, iteration, epoch and background.
 #ifndef FILTER_GLSL
 #define FILTER_GLSL
@@ -16,18 +17,18 @@ bool inside(ivec2 q) {
 // Index of the d-th newest sample of `pixel` (d = 0 the newest): the ring holds the newest
 // layer and older ones precede it.
 uint sample_index(uint pixel, uint d) {
-    uint newest = DEPTH > 1u ? ring[pixel] : 0u;
+    uint newest = DEPTH > 1u ? load_ring(pixel) : 0u;
     return ((newest + DEPTH - d) % DEPTH) * (push.width * push.height) + pixel;
 }
 
 bool is_valid(uint index) {
-    return (deep_meta[index].y & SAMPLE_VALID) != 0u;
+    return (load_meta(index).y & SAMPLE_VALID) != 0u;
 }
 
 // Age in iterations, 0 for a sample taken at or after the last camera change (it shows
 // the current scene). Wrapping subtraction keeps it right across the counter's wrap.
 uint effective_age(uint index) {
-    uint age = sample_age(push.iteration, deep_meta[index].x);
+    uint age = sample_age(push.iteration, load_meta(index).x);
     return age <= sample_age(push.iteration, push.epoch) ? 0u : age;
 }
 
