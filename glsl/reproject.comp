@@ -53,12 +53,23 @@ struct Landing {
     uint key;
 };
 layout(std430, set = 0, binding = 11) buffer Landings { Landing landing[]; };
+// What the earlier passes wrote, read by the later ones through texel views of the same
+// buffers: the claims (pass 1), the winners and the landings (passes 1 and 2).
+layout(set = 0, binding = 12) uniform usamplerBuffer claim_words;
+layout(set = 0, binding = 13) uniform usamplerBuffer winner_words;
+layout(set = 0, binding = 14) uniform usamplerBuffer landing_words;
+
+#include "deep_colour.glsl"
+
+Landing load_landing(uint i) {
+    uint w = 4u * i;
+    return Landing(uintBitsToFloat(uvec2(deep_word(landing_words, w), deep_word(landing_words, w + 1u))),
+                   uintBitsToFloat(deep_word(landing_words, w + 2u)), deep_word(landing_words, w + 3u));
+}
 
 layout(push_constant) uniform Push {
     uint iteration;
 } push;
-
-#include "deep_colour.glsl"
 
 // Ages above this all order alike (a key has 7 bits for them).
 const uint AGE_KEY_MAX = 127u;
@@ -127,7 +138,7 @@ void main() {
             l.key = landing_key(i, l.distance, false);
             landing[i] = l;
         } else {
-            l = landing[i];
+            l = load_landing(i);
             if (l.key == NONE) return;
         }
         for (uint k = 0u; k < 4u; ++k) {
@@ -137,14 +148,14 @@ void main() {
             uint key = l.key | (k != 0u ? SPLAT : 0u);
             if (PASS == 0u) {
                 atomicMin(claim[target], key);
-            } else if (claim[target] == key) {
+            } else if (deep_word(claim_words, target) == key) {
                 atomicMin(winner[target], i);
             }
         }
         return;
     }
     uint i = pixel;
-    uint source = winner[i];
+    uint source = deep_word(winner_words, i);
     if (source == NONE) {
         landed_meta[i] = uvec2(0u);
         landed_distance[i] = -1.0;
@@ -153,7 +164,7 @@ void main() {
         return;
     }
     // The landing point's offset from this pixel (clamped onto it for a splat).
-    Landing l = landing[source];
+    Landing l = load_landing(source);
     vec2 offset = clamp(l.position - vec2(xy), 0.0, 1.0);
     landed_meta[i] = uvec2(load_meta(source).x, pack_offset(offset));
     landed_distance[i] = l.distance;

@@ -40,14 +40,18 @@ pub struct Reproject {
 }
 
 /// What `reproject` binds, slot by slot: the warp (0) as a uniform block; the deep buffer's
-/// meta words (1), distances (2) and colours (5, and 6 as halves) through their texel views.
-const BINDINGS: [BindingKind; 12] = {
-    let mut bindings = [BindingKind::StorageBuffer; 12];
+/// meta words (1), distances (2) and colours (5, and 6 as halves) through their texel views;
+/// the claims (3), winners (4), landed buffers (7-10) and landings (11) as storage, and the
+/// claims, winners and landings once more as texels (12-14) for the passes that read them.
+const BINDINGS: [BindingKind; 15] = {
+    let mut bindings = [BindingKind::TexelBuffer; 15];
+    let storage = [3, 4, 7, 8, 9, 10, 11];
+    let mut k = 0;
+    while k < storage.len() {
+        bindings[storage[k]] = BindingKind::StorageBuffer;
+        k += 1;
+    }
     bindings[0] = BindingKind::UniformBuffer;
-    bindings[1] = BindingKind::TexelBuffer;
-    bindings[2] = BindingKind::TexelBuffer;
-    bindings[5] = BindingKind::TexelBuffer;
-    bindings[6] = BindingKind::TexelBuffer;
     bindings
 };
 
@@ -114,6 +118,10 @@ impl Reproject {
             Binding::Buffer(&self.landed.colour),
             Binding::Buffer(&self.landed.meta),
             Binding::Buffer(&self.landed.distance),
+            Binding::Buffer(&self.landing),
+            // The claims, winners and landings again, read as texels by the later passes.
+            Binding::Buffer(&self.claim),
+            Binding::Buffer(&self.winner),
             Binding::Buffer(&self.landing),
         ];
         let push = ReprojectPush { iteration };
