@@ -134,9 +134,12 @@ def headline():
             rows.append(("The age filter's time rotating / static, by the minima, 3 data sets (thesis goal: within 10%)", f"{min(age):.2f}-{max(age):.2f}", link("thesis-filters")))
     peer = path("docs/peer/vtk/results.json")
     if os.path.exists(peer):
+        by_mapper = {}
         for r in json.load(open(peer)).get("rows", []):
-            ratio = r["vtk_ms"] / r["frameless_ms"]
-            rows.append((f"Framed ray casting against VTK's {r['mapper']} (same volume, transfer function, camera, sample distance), {r['case']}, ms per frame (median)", f"frameless {r['frameless_ms']:.0f} ms, VTK {r['vtk_ms']:.0f} ms: frameless {ratio:.2f}x as fast ({'faster' if ratio > 1 else 'slower'})", link("peer-vtk")))
+            by_mapper.setdefault(r["mapper"], []).append(r)
+        for mapper, cases in by_mapper.items():
+            shown = "; ".join(f"{r['case']}: {r['vtk_ms'] / r['frameless_ms']:.2f}x ({r['frameless_ms']:.0f} against {r['vtk_ms']:.0f} ms)" for r in cases)
+            rows.append((f"Framed ray casting against VTK's {mapper} on the same machine (same volume, transfer function, camera, sample distance): how many times as fast, ms per frame (median)", shown, link("peer-vtk")))
     equal = experiments("docs/equal-time")
     if equal and "equal_time_summary" in equal:
         scenes = {}
