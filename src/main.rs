@@ -80,6 +80,12 @@ struct RenderArgs {
     /// over the renders after the first (warm timings; the first, cold, is reported on its own).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     repeat: u32,
+    /// Also write the volume as the renderer holds it (scaled, turned upright) to this file as
+    /// raw voxels, x fastest, little-endian, for another program to read; its size, type and
+    /// spacing are printed (`saved_volume` in the JSON), as `--dims`, `--dtype` and `--spacing`
+    /// take them back.
+    #[arg(long, value_name = "FILE.raw")]
+    save_volume: Option<PathBuf>,
     /// Print one JSON object on stdout instead of text.
     #[arg(long)]
     json: bool,
@@ -277,6 +283,19 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.scene, &flags)?)?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
+    let saved_volume = match &args.save_volume {
+        Some(path) => {
+            frameless::write_whole(path, volume.data.as_bytes())?;
+            let dtype = match volume.data.type_name() {
+                "uint8" => "u8",
+                "uint16" => "u16",
+                _ => "f32",
+            };
+            let spacing = volume.spacing;
+            Some(serde_json::json!({"path": path.display().to_string(), "dims": dims, "dtype": dtype, "spacing": spacing}))
+        }
+        None => None,
+    };
     let mut renderer = FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?;
     let mut frame = renderer.render(&scene.camera)?;
     // Warm timings: the renders after the first, per stage.
@@ -318,6 +337,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
             "validation_messages": validation.len(),
             "out": args.out.display().to_string(),
+            "saved_volume": saved_volume,
         });
         println!("{report}");
     } else {
@@ -334,6 +354,10 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             }
         }
         println!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
+        if let Some(saved) = &saved_volume {
+            let spacing = saved["spacing"].as_array().map(|s| s.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")).unwrap_or_default();
+            println!("  volume written to {}: --dims {}x{}x{} --dtype {} --spacing {spacing}", saved["path"].as_str().unwrap_or(""), dims[0], dims[1], dims[2], saved["dtype"].as_str().unwrap_or(""));
+        }
     }
     if nan_pixels > 0 {
         bail!("{nan_pixels} pixels are NaN or infinite");

@@ -54,6 +54,24 @@ fn render_writes_a_png_and_reports_json() {
     assert_eq!((reader.info().width, reader.info().height), (64, 48));
 }
 
+/// `--save-volume` writes the volume as the renderer holds it, and what it says (dims, type,
+/// spacing) reads it back as a raw file: the same image, bit for bit.
+#[test]
+fn a_saved_volume_reads_back_as_the_same_image() {
+    let (raw, first, second) = (scratch("saved.raw"), scratch("saved-first.png"), scratch("saved-second.png"));
+    let (ok, stdout, stderr) = frameless(&["render", "--volume", "chameleon@40", "--width", "48", "--height", "40", "--save-volume", raw.to_str().unwrap(), "--out", first.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let saved = &serde_json::from_str::<serde_json::Value>(stdout.trim()).unwrap()["saved_volume"];
+    let dims: Vec<u64> = saved["dims"].as_array().unwrap().iter().map(|d| d.as_u64().unwrap()).collect();
+    assert_eq!(saved["dtype"], "u16");
+    assert_eq!(std::fs::metadata(&raw).unwrap().len(), 2 * dims.iter().product::<u64>());
+    let dims_arg = format!("{}x{}x{}", dims[0], dims[1], dims[2]);
+    let spacing: Vec<String> = saved["spacing"].as_array().unwrap().iter().map(|v| v.to_string()).collect();
+    let (ok, _, stderr) = frameless(&["render", "--volume", raw.to_str().unwrap(), "--dims", &dims_arg, "--dtype", "u16", "--spacing", &spacing.join(","), "--width", "48", "--height", "40", "--out", second.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    assert!(std::fs::read(&first).unwrap() == std::fs::read(&second).unwrap(), "the saved volume renders differently");
+}
+
 #[test]
 fn info_prints_device_properties() {
     let (ok, stdout, stderr) = frameless(&["info", "--json"]);
