@@ -226,8 +226,10 @@ fn the_leaf_map_matches_the_cpu_reference_exactly() {
     let (_guard, ctx) = gpu();
     let mut rng = Rng(7);
     // One leaf, every pixel its own leaf, and irregular tilings after CPU tree updates
-    // (tiles from one pixel to large merged ones, odd sizes, the non-power-of-two image).
-    for (width, height, leaves, iterations) in [(7, 5, 1, 0), (7, 5, 35, 0), (160, 120, 256, 60), (1024, 768, 1024, 40), (97, 61, 512, 30), (512, 512, 32768, 3)] {
+    // (tiles from one pixel to large merged ones, odd sizes, the non-power-of-two image), and
+    // one tile of 4.35 million pixels: more than 65535 pixels per invocation of a workgroup,
+    // where llvmpipe would end the loop (the kernel takes rows apart).
+    for (width, height, leaves, iterations) in [(7, 5, 1, 0), (7, 5, 35, 0), (160, 120, 256, 60), (1024, 768, 1024, 40), (97, 61, 512, 30), (512, 512, 32768, 3), (2900, 1500, 1, 0)] {
         let mut tree = Tree::build(width, height, leaves).unwrap();
         let limits = TreeLimits { min_area: 1, max_area: width * height, ops: (leaves / 8).max(1) };
         for iteration in 0..iterations {
