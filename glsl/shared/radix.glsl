@@ -57,8 +57,10 @@ uint chunk_rank(uint digit) {
     uint destination = 0u;
     for (uint first = 0u; first < gl_NumSubgroups; first += SORT_MAX_SUBGROUPS) {
         bool mine = gl_SubgroupID >= first && gl_SubgroupID < first + SORT_MAX_SUBGROUPS;
+        // Only this round's subgroups' rows are used: only they are cleared.
+        uint rounds = min(SORT_MAX_SUBGROUPS, gl_NumSubgroups - first);
         barrier();
-        for (uint i = gl_LocalInvocationIndex; i < SORT_MAX_SUBGROUPS * SORT_COUNT_WORDS; i += SORT_GROUP) {
+        for (uint i = gl_LocalInvocationIndex; i < rounds * SORT_COUNT_WORDS; i += SORT_GROUP) {
             sort_subgroup_counts[i / SORT_COUNT_WORDS][i % SORT_COUNT_WORDS] = 0u;
         }
         barrier();
@@ -69,7 +71,6 @@ uint chunk_rank(uint digit) {
         // Each of the first SORT_COUNT_WORDS invocations turns four digits' counts into
         // exclusive prefixes over this round's subgroups (bytewise: no byte exceeds 128).
         uint totals = 0u;
-        uint rounds = min(SORT_MAX_SUBGROUPS, gl_NumSubgroups - first);
         if (gl_LocalInvocationIndex < SORT_COUNT_WORDS) {
             uint w = gl_LocalInvocationIndex;
             for (uint sg = 0u; sg < rounds; ++sg) {
