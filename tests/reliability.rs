@@ -256,9 +256,20 @@ fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     assert!(report.health.is_clean(), "{:?}", report.health);
     assert!(report.passed());
     assert_eq!(report.device_mb_end, report.device_mb_start, "device memory grew");
-    // Host memory: flat within 1% plus a page cache's worth of slack (1 MB) at this length.
-    assert!(report.rss_mb_end <= report.rss_mb_start * 1.01 + 1.0, "host memory grew from {:.1} to {:.1} MB", report.rss_mb_start, report.rss_mb_end);
     assert_validation_clean(ctx);
+    // Host memory: flat within 1% plus a page cache's worth of slack (1 MB) at this length,
+    // measured in a process of its own without the validation layer, whose own bookkeeping
+    // grows with the dispatches' push descriptors (measured 2026-12-18: +2 MB after 10^4
+    // iterations and +3 MB after 3 x 10^4 under the layer, flat without it).
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_frameless"))
+        .args(["soak", "--iterations", "10000", "--width", "32", "--height", "32", "--leaves", "64", "--depth", "4", "--check-every", "500", "--json"])
+        .env_remove("FRAMELESS_VALIDATION")
+        .output()
+        .expect("run frameless soak");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let own: serde_json::Value = serde_json::from_slice(&output.stdout).expect("one JSON object");
+    let (start, end) = (own["rss_mb_start"].as_f64().unwrap(), own["rss_mb_end"].as_f64().unwrap());
+    assert!(end <= start * 1.01 + 1.0, "host memory grew from {start:.1} to {end:.1} MB");
 }
 
 #[test]
