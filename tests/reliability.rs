@@ -259,8 +259,8 @@ fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     assert_validation_clean(ctx);
     // Host memory: flat within 1% plus a page cache's worth of slack (1 MB) at this length,
     // measured in a process of its own without the validation layer, whose own bookkeeping
-    // grows with the dispatches' push descriptors (measured 2026-12-18: +2 MB after 10^4
-    // iterations and +3 MB after 3 x 10^4 under the layer, flat without it).
+    // grows (measured 2026-12-18: +2 MB after 10^4 iterations and +3 MB after 3 x 10^4 under
+    // the layer, flat without it; probably its tracking of the texel-buffer push descriptors).
     let output = std::process::Command::new(env!("CARGO_BIN_EXE_frameless"))
         .args(["soak", "--iterations", "10000", "--width", "32", "--height", "32", "--leaves", "64", "--depth", "4", "--check-every", "500", "--json"])
         .env_remove("FRAMELESS_VALIDATION")
