@@ -18,8 +18,7 @@ layout(local_size_x = GRADIENTS_GROUP) in;
 
 // PixelGradient: interface.glsl.
 
-// The deep buffer, read as words through texel views (deep_colour.glsl, DEEP_TEXELS).
-#define DEEP_TEXELS
+// The deep buffer, read as words through texel views (deep_colour.glsl).
 layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_words;
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_ring_words;

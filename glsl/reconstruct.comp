@@ -34,8 +34,7 @@ layout(constant_id = 4) const bool HALF_COLOUR = false;
 #define RECONSTRUCT_GROUP 64u
 layout(local_size_x = RECONSTRUCT_GROUP) in;
 
-// The deep buffer, read as words through texel views (deep_colour.glsl, DEEP_TEXELS).
-#define DEEP_TEXELS
+// The deep buffer, read as words through texel views (deep_colour.glsl).
 layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_words;
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_ring_words;

@@ -33,7 +33,6 @@ layout(local_size_x = 64) in;
 // The warp, read by every sample alike: a uniform block (one scalar load a field on a CPU
 // device). The deep buffer is read as words through texel views (deep_colour.glsl).
 layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view; };
-#define DEEP_TEXELS
 #define DEEP_NO_RING
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_distance_words;

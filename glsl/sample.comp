@@ -93,7 +93,6 @@ layout(push_constant) uniform Push {
 } push;
 
 #include "march.glsl"
-#include "deep_colour.glsl"
 
 void store_colour(uint index, vec4 colour) {
     if (HALF_COLOUR) {

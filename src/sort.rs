@@ -1,26 +1,39 @@
 //! The `sort` stage: our own LSD radix sort of (key, value) pairs on the GPU, replacing the
 //! thesis' Thrust sort of leaf variances. Four stable 8-bit passes; subgroup ballots rank
 //! equal digits, subgroup scans build the prefix sums, at any subgroup width and with
-//! partial subgroups (see `glsl/shared/radix.glsl`). Small inputs take one one-workgroup
-//! dispatch (`sort_small`); large ones three dispatches per pass (`sort_histogram`,
-//! `sort_scan`, `sort_scatter`). The CPU reference is `reference::sort`.
+//! partial subgroups (see `glsl/shared/radix.glsl`), three dispatches per pass
+//! (`sort_histogram`, `sort_scan`, `sort_scatter`). A few pairs (the leaf array of a default
+//! tree) are sorted by counting instead (`sort_rank`: each pair counts the pairs before it),
+//! which needs no barrier and fills every core of a CPU device. Measured on lavapipe (8
+//! lanes, 2 cores, `SORT_TIMES=1 cargo test --release --test sort_gpu the_automatic --
+//! --nocapture`): 1024 pairs in 0.48 ms by counting against 3.0 ms by the radix passes and
+//! 2.7 ms by the one-workgroup radix sort this replaced (which was never the fastest of the
+//! three, 256 to 16384 pairs); 2048 pairs 1.7 against 3.0, 4096 pairs 6.6 against 5.7.
+//! The CPU reference is `reference::sort`.
 
 use crate::gpu::{PushConstants, PushField, Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder};
 use crate::shaders;
 
-/// Elements one workgroup of the multi-workgroup path owns (`glsl/shared/interface.glsl`).
+/// Elements one workgroup of the radix passes owns (`glsl/shared/interface.glsl`).
 pub use crate::shaders::interface::SORT_BLOCK;
 
-/// Largest input the one-workgroup path takes by default.
-pub const SMALL_MAX: u32 = 16384;
+/// Largest input the counting sort takes by default (its work grows with the square; the
+/// crossover with the radix passes on lavapipe lies between 2048 and 4096 pairs).
+pub const RANK_MAX: u32 = 2048;
+
+/// Largest input the counting sort takes at all: each invocation's loop reads every key, and
+/// llvmpipe ends a loop nest after 65535 iterations (`DeviceInfo::loop_limit`).
+pub const RANK_LIMIT: u32 = 32768;
 
 /// Which path a sort takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SortPath {
-    /// `sort_small` up to `SMALL_MAX` elements, the multi-workgroup path above.
+    /// `sort_rank` up to `RANK_MAX` elements, the radix passes above.
     Auto,
-    OneWorkgroup,
-    MultiWorkgroup,
+    /// The counting sort, up to `RANK_LIMIT` elements (above it the radix passes).
+    Rank,
+    /// The radix passes.
+    Radix,
 }
 
 /// Key/value arrays and the scratch a sort of up to `capacity` pairs needs.
@@ -53,8 +66,8 @@ impl SortBuffers {
 }
 
 crate::push_constants! {
-    /// `Push` of `glsl/sort_small.comp`.
-    pub struct SortSmallPush {
+    /// `Push` of `glsl/sort_rank.comp`.
+    pub struct SortRankPush {
         pub count: u32,
     }
 }
@@ -77,7 +90,7 @@ crate::push_constants! {
 
 /// The compiled sort kernels.
 pub struct RadixSort {
-    small: Kernel,
+    rank: Kernel,
     histogram: Kernel,
     scan: Kernel,
     scatter: Kernel,
@@ -96,8 +109,9 @@ impl RadixSort {
         let kernel = |name: &str, spirv: &[u8], bindings: &[BindingKind], push: &'static [PushField]| {
             Kernel::new(ctx, &KernelDesc { name, spirv, bindings, push, spec_constants: &[] })
         };
+        let texel = BindingKind::TexelBuffer;
         Ok(RadixSort {
-            small: kernel("sort_small", shaders::SORT_SMALL, &[storage; 4], SortSmallPush::FIELDS)?,
+            rank: kernel("sort_rank", shaders::SORT_RANK, &[texel, texel, storage, storage], SortRankPush::FIELDS)?,
             histogram: kernel("sort_histogram", shaders::SORT_HISTOGRAM, &[storage; 2], SortPassPush::FIELDS)?,
             scan: kernel("sort_scan", shaders::SORT_SCAN, &[storage; 1], SortScanPush::FIELDS)?,
             scatter: kernel("sort_scatter", shaders::SORT_SCATTER, &[storage; 5], SortPassPush::FIELDS)?,
@@ -110,19 +124,23 @@ impl RadixSort {
         if count <= 1 {
             return;
         }
-        let one_workgroup = match path {
-            SortPath::Auto => count <= SMALL_MAX,
-            SortPath::OneWorkgroup => true,
-            SortPath::MultiWorkgroup => false,
+        let path = match path {
+            SortPath::Auto if count <= RANK_MAX => SortPath::Rank,
+            SortPath::Auto => SortPath::Radix,
+            SortPath::Rank if count > RANK_LIMIT => SortPath::Radix,
+            path => path,
         };
-        if one_workgroup {
+        if path == SortPath::Rank {
+            let bytes = count as u64 * 4;
+            recorder.copy_buffer(&buffers.keys, &buffers.scratch_keys, bytes);
+            recorder.copy_buffer(&buffers.values, &buffers.scratch_values, bytes);
             let bindings = [
-                Binding::Buffer(&buffers.keys),
-                Binding::Buffer(&buffers.values),
                 Binding::Buffer(&buffers.scratch_keys),
                 Binding::Buffer(&buffers.scratch_values),
+                Binding::Buffer(&buffers.keys),
+                Binding::Buffer(&buffers.values),
             ];
-            recorder.dispatch_groups(&self.small, &bindings, &SortSmallPush { count }, [1, 1, 1]);
+            recorder.dispatch(&self.rank, &bindings, &SortRankPush { count }, [count, 1, 1]);
             recorder.barrier_compute_to_compute();
             return;
         }

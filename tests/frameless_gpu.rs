@@ -488,16 +488,16 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     // SAMPLE_COUNTS 7, COHERENCE 9, JITTER 13; assess.comp's TEMPORAL 1; reconstruct.comp's
     // DEPTH 0 and FILTER 1.
     let spec = |d: &frameless::gpu::Dispatched, id: u32| d.spec_constants.iter().find(|c| c.0 == id).map(|c| c.1);
-    let tree_stages = ["assess", "sort_small", "condition", "split_merge"];
+    let tree_stages = ["assess", "sort_rank", "condition", "split_merge"];
     let cases: [(&str, &str, &[&str], &[(u32, u32)]); 8] = [
-        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(0, 0), (4, 1), (6, 1), (7, 0), (9, 0), (13, 0)]),
-        ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(0, 1), (13, 0)]),
-        ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_small", "condition", "split_merge"], &[(4, 4), (7, 1)]),
-        ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_small", "condition", "split_merge"], &[(4, 1), (7, 0)]),
-        ("temporal score", "[sampler]\ntemporal = 8.0\n", &["sample", "gradients", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(7, 0)]),
+        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(0, 0), (4, 1), (6, 1), (7, 0), (9, 0), (13, 0)]),
+        ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(0, 1), (13, 0)]),
+        ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[(4, 4), (7, 1)]),
+        ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_rank", "condition", "split_merge"], &[(4, 1), (7, 0)]),
+        ("temporal score", "[sampler]\ntemporal = 8.0\n", &["sample", "gradients", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(7, 0)]),
         ("random sampling", "[sampler]\ndistribution = \"random\"\n", &["sample", "reconstruct.raw"], &[(3, 0), (6, 0), (7, 0)]),
-        ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge"], &[(13, 1)]),
-        ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_small", "condition", "split_merge", "check", "check"], &[(13, 0)]),
+        ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(13, 1)]),
+        ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge", "check", "check"], &[(13, 0)]),
     ];
     for (label, extra, kernels, sample_constants) in cases {
         let parse = |text: &str| frameless::scene::Scene::parse(text).unwrap_or_else(|e| panic!("{label}: {e}"));

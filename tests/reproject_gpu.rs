@@ -317,7 +317,7 @@ fn prediction_updates_the_tree_before_sampling_only_when_the_camera_changed() {
     let tf = TransferFunction::preset("bone").unwrap();
     let a = Camera::orbit(30.0, 20.0, 1.6, 40.0);
     let b = Camera::orbit(33.0, 20.0, 1.6, 40.0);
-    let tree_update = ["assess", "sort_small", "condition", "split_merge"];
+    let tree_update = ["assess", "sort_rank", "condition", "split_merge"];
     for reproject in [false, true] {
         let s = FramelessSettings { predict: true, ..settings(reproject) };
         let limits = s.tree_limits();

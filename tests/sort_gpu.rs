@@ -1,4 +1,4 @@
-//! The `sort` stage against the CPU's stable sort: both paths, sizes 1 .. 2^20, adversarial
+//! The `sort` stage against the CPU's stable sort: all three paths, sizes 1 .. 2^20, adversarial
 //! inputs and the special floats, exact match of keys and values (so stability is checked).
 
 mod common;
@@ -6,7 +6,7 @@ mod common;
 use common::{assert_validation_clean, gpu};
 use frameless::gpu::{Context, Recorder};
 use frameless::reference::sort::{ordered_key, sort_pairs};
-use frameless::sort::{RadixSort, SortBuffers, SortPath, SMALL_MAX};
+use frameless::sort::{RadixSort, SortBuffers, SortPath, RANK_LIMIT, RANK_MAX};
 
 fn gpu_sort(ctx: &Context, sort: &RadixSort, keys: &[u32], path: SortPath) -> (Vec<u32>, Vec<u32>) {
     let count = keys.len() as u32;
@@ -26,7 +26,7 @@ fn gpu_sort(ctx: &Context, sort: &RadixSort, keys: &[u32], path: SortPath) -> (V
 fn check(ctx: &Context, sort: &RadixSort, label: &str, keys: &[u32]) {
     let values: Vec<u32> = (0..keys.len() as u32).collect();
     let expected = sort_pairs(keys, &values);
-    let paths: &[SortPath] = if keys.len() as u32 <= SMALL_MAX { &[SortPath::OneWorkgroup, SortPath::MultiWorkgroup] } else { &[SortPath::MultiWorkgroup] };
+    let paths: &[SortPath] = if keys.len() as u32 <= RANK_LIMIT / 2 { &[SortPath::Rank, SortPath::Radix] } else { &[SortPath::Radix] };
     for &path in paths {
         let got = gpu_sort(ctx, sort, keys, path);
         assert!(got == expected, "{label} ({} pairs, {path:?}): GPU order differs from the stable CPU sort", keys.len());
@@ -91,5 +91,34 @@ fn special_floats_sort_in_float_order_and_nan_deterministically() {
     let first_nan = sorted_keys.iter().position(|&k| k == ordered_key(f32::NAN)).unwrap();
     assert!(sorted_keys[..first_nan].iter().all(|&k| k <= ordered_key(f32::INFINITY)));
     assert!(sorted_keys[first_nan..].iter().all(|&k| k == ordered_key(f32::NAN)));
+    assert_validation_clean(ctx);
+}
+
+/// The kernels a sort of `count` pairs by `path` dispatches, and its time on the GPU clock.
+fn dispatched(ctx: &Context, sort: &RadixSort, count: u32, path: SortPath) -> (Vec<String>, f64) {
+    let buffers = SortBuffers::new(ctx, "test_sort", count).unwrap();
+    buffers.keys.upload(ctx, bytemuck::cast_slice(&random_keys(count as usize, 3, 0))).unwrap();
+    let mut recorder = Recorder::new(ctx, "sort path test").unwrap();
+    recorder.scope("sort", |r| sort.record(r, &buffers, count, path));
+    let times = recorder.submit().unwrap();
+    let mut kernels: Vec<String> = times.dispatches.iter().map(|d| d.kernel.clone()).collect();
+    kernels.dedup();
+    (kernels, times.ms("sort"))
+}
+
+#[test]
+fn the_automatic_path_counts_few_pairs_and_radix_sorts_more() {
+    let (_guard, ctx) = gpu();
+    let sort = RadixSort::new(ctx).unwrap();
+    assert_eq!(dispatched(ctx, &sort, RANK_MAX, SortPath::Auto).0, ["sort_rank"]);
+    assert_eq!(dispatched(ctx, &sort, RANK_MAX + 1, SortPath::Auto).0, ["sort_histogram", "sort_scan", "sort_scatter", "sort_histogram", "sort_scan", "sort_scatter", "sort_histogram", "sort_scan", "sort_scatter", "sort_histogram", "sort_scan", "sort_scatter"]);
+    // Above the loop limit's bound the counting sort is not taken even when asked for.
+    assert_eq!(dispatched(ctx, &sort, RANK_LIMIT + 1, SortPath::Rank).0[0], "sort_histogram");
+    if std::env::var_os("SORT_TIMES").is_some() {
+        for n in [256u32, 1024, 2048, 4096, 8192, 16384] {
+            let t = |p| (0..5).map(|_| dispatched(ctx, &sort, n, p).1).fold(f64::INFINITY, f64::min);
+            eprintln!("{n} pairs: counting {:.3} ms, radix {:.3} ms (min of 5)", t(SortPath::Rank), t(SortPath::Radix));
+        }
+    }
     assert_validation_clean(ctx);
 }

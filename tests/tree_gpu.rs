@@ -90,7 +90,7 @@ fn gpu_tree_update_reproduces_the_cpu_reference_exactly() {
     let (_guard, ctx) = gpu();
     let stages = (RadixSort::new(ctx).unwrap(), Condition::new(ctx).unwrap(), SplitMerge::new(ctx).unwrap());
     let mut rng = Rng(42);
-    for (width, height, leaves, iterations, path) in [(160, 120, 256, 300, SortPath::Auto), (1024, 768, 1024, 20, SortPath::Auto), (512, 512, 32768, 3, SortPath::MultiWorkgroup)] {
+    for (width, height, leaves, iterations, path) in [(160, 120, 256, 300, SortPath::Auto), (1024, 768, 1024, 20, SortPath::Auto), (512, 512, 32768, 3, SortPath::Radix)] {
         let mut tree = Tree::build(width, height, leaves).unwrap();
         for (i, state) in tree.leaf_state.iter_mut().enumerate() {
             *state = [LEAF_MISS, LEAF_HIT][i % 2];

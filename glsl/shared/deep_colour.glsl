@@ -1,14 +1,12 @@
-// Deep-buffer reads. Colours are f32 (`deep_colour`, vec4) or f16 (`deep_colour_half`, two
-// words of packed halves), chosen by the kernel's HALF_COLOUR specialization constant; the
-// kernel declares both over the same buffer and only the chosen one is touched.
-// A kernel that only reads the deep buffer defines DEEP_TEXELS and declares its colours, meta
-// words and ring as uniform texel buffers of words (`deep_colour_words`, `deep_colour_half_words`,
-// `deep_meta_words`, and `deep_ring_words` unless DEEP_NO_RING): on a CPU device a texel fetch is a gather, where a
-// storage-buffer read at a per-lane address is a bounds-checked load per lane.
+// Deep-buffer reads, for the kernels that only read the deep buffer. Colours are f32 (four
+// words) or f16 (two words of packed halves), chosen by the kernel's HALF_COLOUR
+// specialization constant. The kernel declares its colours, meta words and ring as uniform
+// texel buffers of words (`deep_colour_words`, `deep_colour_half_words`, `deep_meta_words`,
+// and `deep_ring_words` unless DEEP_NO_RING): on a CPU device a texel fetch is a gather, where
+// a storage-buffer read at a per-lane address is a bounds-checked load per lane.
 #ifndef DEEP_COLOUR_GLSL
 #define DEEP_COLOUR_GLSL
 
-#ifdef DEEP_TEXELS
 uint deep_word(usamplerBuffer words, uint index) {
     return texelFetch(words, int(index)).r;
 }
@@ -31,15 +29,6 @@ uvec2 load_meta(uint index) {
 // The newest layer of `pixel` (DEPTH > 1).
 uint load_ring(uint pixel) {
     return deep_word(deep_ring_words, pixel);
-}
-#endif
-#else
-vec4 load_colour(uint index) {
-    if (HALF_COLOUR) {
-        uvec2 words = deep_colour_half[index];
-        return vec4(unpackHalf2x16(words.x), unpackHalf2x16(words.y));
-    }
-    return deep_colour[index];
 }
 #endif
 

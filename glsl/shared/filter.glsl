@@ -1,5 +1,5 @@
 // Helpers of the reconstruction filters (reconstruct.comp). Expects DEPTH, HALF_COLOUR, the
-// deep-buffer reads of deep_colour.glsl with DEEP_TEXELS, the tree blocks (`nodes`, `leaf_map`,
+// deep-buffer reads of deep_colour.glsl, the tree blocks (`nodes`, `leaf_map`,
 // `leaf_samples`), and `push`
 // with width, height, iteration, epoch and background.
 #ifndef FILTER_GLSL

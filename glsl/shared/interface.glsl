@@ -41,10 +41,12 @@
 
 // Invocations per workgroup of the radix sort.
 #define SORT_GROUP 128u
-// Chunks of SORT_GROUP keys one workgroup of the multi-workgroup sort owns.
+// Chunks of SORT_GROUP keys one workgroup of the radix sort owns.
 #define SORT_CHUNKS 8u
-// Keys one workgroup of the multi-workgroup sort owns.
+// Keys one workgroup of the radix sort owns.
 #define SORT_BLOCK (SORT_GROUP * SORT_CHUNKS)
+// Invocations per workgroup of the counting sort of small inputs (sort_rank.comp).
+#define SORT_RANK_GROUP 64u
 
 // Overlay bits of the display kernel: tile outlines by hit state.
 #define TILES_BY_STATE 1u

@@ -1,5 +1,5 @@
-// Building blocks of the LSD radix sort (8-bit digits), shared by the one-workgroup
-// `sort_small` kernel and the multi-workgroup `sort_histogram` / `sort_scan` / `sort_scatter`.
+// Building blocks of the LSD radix sort (8-bit digits) of `sort_histogram` / `sort_scan` /
+// `sort_scatter`.
 // Every function here must be called by the whole workgroup in uniform control flow.
 // Any subgroup width (1 to 128 lanes) and partial subgroups are allowed: ranks count the
 // lanes a ballot sees, and subgroups are taken SORT_MAX_SUBGROUPS at a time. Elements are

@@ -16,6 +16,13 @@ use super::memory::{color_range, Buffer, Image};
 /// Most timestamp scopes one recording may open.
 const MAX_SCOPES: u32 = 256;
 
+/// Every way a kernel reads a buffer: storage buffers, texel views (sampled reads) and
+/// uniform blocks. A barrier that makes writes visible to only the first leaves a texel or
+/// uniform cache stale on a GPU that has one.
+const SHADER_READS: vk::AccessFlags2 = vk::AccessFlags2::from_raw(
+    vk::AccessFlags2::SHADER_STORAGE_READ.as_raw() | vk::AccessFlags2::SHADER_SAMPLED_READ.as_raw() | vk::AccessFlags2::UNIFORM_READ.as_raw(),
+);
+
 /// A resource bound to one slot of a dispatch.
 pub enum Binding<'a> {
     Buffer(&'a Buffer),
@@ -243,13 +250,14 @@ impl<'a> Recorder<'a> {
         unsafe { self.shared.device.cmd_pipeline_barrier2(self.command_buffer, &dependency) };
     }
 
-    /// Orders compute-shader writes before later compute-shader reads and writes.
+    /// Orders compute-shader writes before later compute-shader reads (of storage buffers,
+    /// uniform blocks and texel views alike) and writes.
     pub fn barrier_compute_to_compute(&mut self) {
         self.memory_barrier(
             vk::PipelineStageFlags2::COMPUTE_SHADER,
             vk::AccessFlags2::SHADER_STORAGE_WRITE,
             vk::PipelineStageFlags2::COMPUTE_SHADER,
-            vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            SHADER_READS | vk::AccessFlags2::SHADER_STORAGE_WRITE,
         );
     }
 
@@ -269,7 +277,7 @@ impl<'a> Recorder<'a> {
             vk::PipelineStageFlags2::COPY,
             vk::AccessFlags2::TRANSFER_WRITE,
             vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
-            vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE | vk::AccessFlags2::TRANSFER_READ | vk::AccessFlags2::TRANSFER_WRITE,
+            SHADER_READS | vk::AccessFlags2::SHADER_STORAGE_WRITE | vk::AccessFlags2::TRANSFER_READ | vk::AccessFlags2::TRANSFER_WRITE,
         );
     }
 
