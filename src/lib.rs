@@ -80,6 +80,8 @@ pub enum Error {
     Settings(String),
     #[error("cannot write output: {0}")]
     Output(String),
+    #[error("cannot read image: {0}")]
+    Input(String),
     /// The `check` stage found the 2-d tree broken after this iteration.
     #[error("iteration {iteration}: the 2-d tree is broken: {problem}")]
     BrokenTree { iteration: u32, problem: String },

@@ -51,6 +51,21 @@ enum Command {
     /// filter timings and image quality over time; writes report.md, SVG plots, CSV, JSON and
     /// a Chrome trace (open trace.json in Perfetto or chrome://tracing).
     Bench(BenchArgs),
+    /// Compare an image with a reference image (8-bit PNGs of one size): PSNR over RGB, SSIM,
+    /// LDR-FLIP and the absolute differences in levels of 255, as the evaluation scores its
+    /// images. Needs no GPU.
+    Compare(CompareArgs),
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    /// The image to score (PNG).
+    image: PathBuf,
+    /// The reference it is scored against (PNG of the same size).
+    reference: PathBuf,
+    /// Print one JSON object on stdout instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// The sections `render` reads: one image needs no sampler, filter or run.
@@ -252,6 +267,37 @@ fn info(json: bool) -> anyhow::Result<()> {
     println!("push constants:    {} bytes", info.max_push_constants_size);
     println!("workgroup:         {} invocations, size {:?}, {} bytes shared", info.max_compute_workgroup_invocations, info.max_compute_workgroup_size, info.max_compute_shared_memory);
     println!("validation:        {}", if info.validation { "on" } else { "off (FRAMELESS_VALIDATION=1 turns it on)" });
+    Ok(())
+}
+
+fn compare(args: &CompareArgs) -> anyhow::Result<()> {
+    use frameless::quality;
+    let (width, height, image) = frameless::render::read_png(&args.image)?;
+    let (ref_width, ref_height, reference) = frameless::render::read_png(&args.reference)?;
+    if (width, height) != (ref_width, ref_height) {
+        bail!("{} is {width}x{height}, {} is {ref_width}x{ref_height}: only images of one size are compared", args.image.display(), args.reference.display());
+    }
+    // In levels of 255, as the images hold them.
+    let levels: Vec<f64> = image.iter().zip(&reference).map(|(a, b)| (0..3).map(|c| ((a[c] - b[c]).abs() * 255.0).round() as f64).fold(0.0, f64::max)).collect();
+    let channel_sum: f64 = image.iter().zip(&reference).map(|(a, b)| (0..3).map(|c| ((a[c] - b[c]).abs() * 255.0).round() as f64).sum::<f64>()).sum();
+    let pixels = levels.len().max(1) as f64;
+    let value = serde_json::json!({
+        "width": width,
+        "height": height,
+        "psnr_db": quality::psnr(&image, &reference),
+        "ssim": quality::ssim(&image, &reference, width, height),
+        "flip": quality::flip(&image, &reference, width, height),
+        "mean_abs_diff": channel_sum / (3.0 * pixels),
+        "max_abs_diff": levels.iter().cloned().fold(0.0, f64::max),
+        "pixels_over_8_levels": levels.iter().filter(|&&l| l > 8.0).count() as f64 / pixels,
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&value)?);
+    } else {
+        println!("{}x{} pixels: PSNR {:.2} dB, SSIM {:.4}, FLIP {:.4}; RGB differences in levels of 255: mean {:.2}, max {}, {:.2}% of pixels more than 8 apart",
+            width, height, value["psnr_db"].as_f64().unwrap_or(0.0), value["ssim"].as_f64().unwrap_or(0.0), value["flip"].as_f64().unwrap_or(0.0),
+            value["mean_abs_diff"].as_f64().unwrap_or(0.0), value["max_abs_diff"], 100.0 * value["pixels_over_8_levels"].as_f64().unwrap_or(0.0));
+    }
     Ok(())
 }
 
@@ -676,6 +722,7 @@ fn main() -> ExitCode {
         Command::Soak(args) => soak(args),
         Command::View(args) => view(args),
         Command::Bench(args) => bench(args),
+        Command::Compare(args) => compare(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -65,6 +65,34 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(),
     crate::write_whole(path, &bytes)
 }
 
+/// Reads an 8-bit PNG (grey, grey+alpha, RGB or RGBA; alpha ignored) as colours in [0, 1]:
+/// (width, height, pixels, x fastest, top row first).
+pub fn read_png(path: &Path) -> Result<(u32, u32, Vec<[f32; 4]>), Error> {
+    let failed = |e: String| Error::Input(format!("{}: {e}", path.display()));
+    let file = std::fs::File::open(path).map_err(|e| failed(e.to_string()))?;
+    let mut decoder = png::Decoder::new(file);
+    // Palette images become RGB, 16-bit samples 8-bit.
+    decoder.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+    let mut reader = decoder.read_info().map_err(|e| failed(e.to_string()))?;
+    let mut bytes = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut bytes).map_err(|e| failed(e.to_string()))?;
+    let channels = match info.color_type {
+        png::ColorType::Grayscale => 1,
+        png::ColorType::GrayscaleAlpha => 2,
+        png::ColorType::Rgb => 3,
+        png::ColorType::Rgba => 4,
+        other => return Err(failed(format!("colour type {other:?} is not read"))),
+    };
+    let pixels = bytes[..info.buffer_size()]
+        .chunks_exact(channels)
+        .map(|p| {
+            let c = |i: usize| p[if channels < 3 { 0 } else { i }] as f32 / 255.0;
+            [c(0), c(1), c(2), 1.0]
+        })
+        .collect();
+    Ok((info.width, info.height, pixels))
+}
+
 /// A volume on the GPU with its transfer function, macro-cell map and ray parameters:
 /// what every ray-marching stage (`raycast`, `sample`) binds.
 pub struct RayInputs {

@@ -72,6 +72,39 @@ fn a_saved_volume_reads_back_as_the_same_image() {
     assert!(std::fs::read(&first).unwrap() == std::fs::read(&second).unwrap(), "the saved volume renders differently");
 }
 
+/// `compare` scores one PNG against another as the evaluation does: PSNR equal to the one
+/// computed here from the bytes, identical images at 100 dB and no FLIP error, and a clear
+/// error for images of different sizes or a file that is not there.
+#[test]
+fn compare_scores_an_image_against_a_reference() {
+    let (a, b, small) = (scratch("compare-a.png"), scratch("compare-b.png"), scratch("compare-small.png"));
+    for (path, azimuth, width) in [(&a, "30", "48"), (&b, "40", "48"), (&small, "30", "32")] {
+        let (ok, _, stderr) = frameless(&["render", "--volume", "bucky", "--width", width, "--height", "40", "--azimuth", azimuth, "--out", path.to_str().unwrap()]);
+        assert!(ok, "{stderr}");
+    }
+    let score = |image: &PathBuf, reference: &PathBuf| -> serde_json::Value {
+        let (ok, stdout, stderr) = frameless(&["compare", image.to_str().unwrap(), reference.to_str().unwrap(), "--json"]);
+        assert!(ok, "{stderr}");
+        serde_json::from_str(stdout.trim()).expect("one JSON object")
+    };
+    let same = score(&a, &a);
+    assert_eq!((same["psnr_db"].as_f64(), same["flip"].as_f64(), same["max_abs_diff"].as_f64()), (Some(100.0), Some(0.0), Some(0.0)));
+    let rgb = |path: &PathBuf| {
+        let mut reader = png::Decoder::new(std::fs::File::open(path).unwrap()).read_info().unwrap();
+        let mut bytes = vec![0; reader.output_buffer_size()];
+        reader.next_frame(&mut bytes).unwrap();
+        bytes
+    };
+    let (x, y) = (rgb(&a), rgb(&b));
+    let mse = x.iter().zip(&y).map(|(&p, &q)| ((p as f64 - q as f64) / 255.0).powi(2)).sum::<f64>() / x.len() as f64;
+    let differ = score(&a, &b);
+    let psnr = differ["psnr_db"].as_f64().unwrap();
+    assert!(mse > 0.0 && (psnr + 10.0 * mse.log10()).abs() < 1e-4, "PSNR {psnr} against {} from the bytes", -10.0 * mse.log10());
+    assert!(differ["flip"].as_f64().unwrap() > 0.0 && differ["max_abs_diff"].as_f64().unwrap() > 0.0);
+    assert_fails_naming(&["compare", a.to_str().unwrap(), small.to_str().unwrap()], "one size");
+    assert_fails_naming(&["compare", a.to_str().unwrap(), "/nonexistent/reference.png"], "/nonexistent/reference.png");
+}
+
 #[test]
 fn info_prints_device_properties() {
     let (ok, stdout, stderr) = frameless(&["info", "--json"]);
