@@ -140,6 +140,22 @@ def headline():
         for mapper, cases in by_mapper.items():
             shown = "; ".join(f"{r['case']}: {r['vtk_ms'] / r['frameless_ms']:.2f}x ({r['frameless_ms']:.0f} against {r['vtk_ms']:.0f} ms)" for r in cases)
             rows.append((f"Framed ray casting against VTK's {mapper} on the same machine (same volume, transfer function, camera, sample distance): how many times as fast, ms per frame (median)", shown, link("peer-vtk")))
+        interactive = {}
+        for r in json.load(open(peer)).get("interactive_rows", []):
+            interactive.setdefault(r["case"], {}).setdefault(r["mapper"], []).append(r)
+        cells = []
+        short = {"vtkFixedPointVolumeRayCastMapper": "fixed-point", "vtkOpenGLGPUVolumeRayCastMapper": "GPU"}
+        for case, mappers in interactive.items():
+            parts = []
+            for mapper, group in mappers.items():
+                vtk = next((r for r in group if r["renderer"].startswith("VTK")), None)
+                ours = max((r for r in group if not r["renderer"].startswith("VTK")), key=lambda r: r["psnr_db"], default=None)
+                if vtk and ours:
+                    parts.append(f"{short.get(mapper, mapper)} {ours['psnr_db'] - vtk['psnr_db']:+.1f} dB ({ours['psnr_db']:.1f} against {vtk['psnr_db']:.1f} at {vtk['ms_per_image']:.0f} ms)")
+            if parts:
+                cells.append(f"{case.replace(' 256^3 uint8', '').replace(' 243x243x256 uint16', '').replace(' 181x217x181 uint8', '')}: " + ", ".join(parts))
+        if cells:
+            rows.append(("VTK's interactive mode against our frameless images at its frame time, the camera turning 2° an image: our best PSNR minus VTK's, each to its own full-quality image (goal: +3 dB)", "; ".join(cells), link("peer-vtk")))
     equal = experiments("docs/equal-time")
     if equal and "equal_time_summary" in equal:
         scenes = {}
