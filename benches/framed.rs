@@ -69,15 +69,26 @@ fn main() -> anyhow::Result<()> {
         ("volume as an image", RaycastVariant { volume_memory: VolumeMemory::Image, ..plain }),
         ("volume in a buffer", RaycastVariant { volume_memory: VolumeMemory::Buffer, ..plain }),
         ("volume as packed neighbours", RaycastVariant { volume_memory: VolumeMemory::Neighbours, ..plain }),
+        ("volume in bricks", RaycastVariant { volume_memory: VolumeMemory::Bricks, ..plain }),
     ];
-    for (label, variant) in variants {
-        let (summary, samples) = measure(&ctx, &cube, "bone", 512, 512, variant, runs)?;
-        row("bucky@256", &cube, 512, 512, label, summary, samples);
-    }
     let chameleon = VolumeSpec::parse("chameleon@256", None)?.load()?;
-    for (label, variant) in variants {
-        let (summary, samples) = measure(&ctx, &chameleon, "bone", 512, 512, variant, runs)?;
-        row("chameleon@256", &chameleon, 512, 512, label, summary, samples);
+    let mut bricking = Vec::new();
+    for (name, volume) in [("bucky@256", &cube), ("chameleon@256", &chameleon)] {
+        let mut by_label = Vec::new();
+        for (label, variant) in variants {
+            let (summary, samples) = measure(&ctx, volume, "bone", 512, 512, variant, runs)?;
+            row(name, volume, 512, 512, label, summary, samples);
+            by_label.push((label, summary));
+        }
+        let of = |label: &str| by_label.iter().find(|(l, _)| *l == label).map(|(_, s)| *s).expect("measured");
+        bricking.push((name, of("volume in bricks"), of("volume as packed neighbours")));
+    }
+    // Issue: out of core, item 3 (goal: bricks within 15% of the unbricked ray caster).
+    println!("\nBricking's cost on a volume that fits, the same frames in bricks and unbricked (packed neighbours), by the means and the minima:\n");
+    println!("| volume | bricks / neighbours, mean | min |");
+    println!("|---|---|---|");
+    for (name, bricks, plain) in bricking {
+        println!("| {name} | {:.3} | {:.3} |", bricks.mean / plain.mean, bricks.min / plain.min);
     }
     let messages = ctx.validation_messages();
     if !messages.is_empty() {

@@ -15,6 +15,9 @@ layout(constant_id = 5) const uint VOXEL_BYTES = 1u;
 // The buffer holds each voxel packed with its x (and, for 8-bit voxels, y) neighbours.
 layout(constant_id = 6) const bool VOLUME_NEIGHBOURS = false;
 layout(set = 0, binding = 6) uniform usamplerBuffer volume_words;
+// The packed neighbours in bricks, their slots in binding 7 (raycast_common.glsl).
+layout(constant_id = 7) const bool BRICKED = false;
+layout(set = 0, binding = 7) uniform usamplerBuffer brick_slots;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -42,6 +42,9 @@ layout(constant_id = 16) const bool VOLUME_NEIGHBOURS = false;
 // scene asks for reprojection).
 layout(constant_id = 17) const bool DISTANCES = false;
 layout(set = 0, binding = 13) uniform usamplerBuffer volume_words;
+// The packed neighbours in bricks, their slots in binding 15 (raycast_common.glsl).
+layout(constant_id = 18) const bool BRICKED = false;
+layout(set = 0, binding = 15) uniform usamplerBuffer brick_slots;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -440,6 +440,7 @@ impl FramelessRenderer {
             leaf_samples: &self.leaf_samples,
             coherence: &self.coherence,
             words: &self.inputs.volume_gpu.words,
+            brick_slots: &self.inputs.volume_gpu.brick_slots,
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // A new view: with per-view hit states its samples classify every leaf again.

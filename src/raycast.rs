@@ -11,6 +11,10 @@ use crate::types::RaycastParams;
 use crate::settings::VolumeMemory;
 use crate::volume::{Volume, VoxelData};
 
+/// Edge of a brick of a bricked volume in voxels, and the words of its slot.
+pub use crate::shaders::interface::{BRICK_EDGE, BRICK_WORDS};
+const _: () = assert!(1 << crate::shaders::interface::BRICK_SHIFT == BRICK_EDGE && crate::shaders::interface::BRICK_APRON_EDGE == BRICK_EDGE + 1, "BRICK_SHIFT is log2 of BRICK_EDGE, the apron one voxel");
+
 /// Edge of a macro cell in voxels.
 pub use crate::shaders::interface::MACRO_CELL_EDGE as CELL_EDGE;
 const _: () = assert!(1 << crate::shaders::interface::MACRO_CELL_SHIFT == CELL_EDGE, "MACRO_CELL_SHIFT is log2 of MACRO_CELL_EDGE");
@@ -207,10 +211,13 @@ pub struct GpuVolume {
     pub image: Image,
     pub words: Buffer,
     /// Whether the kernels read `words` (VOLUME_BUFFER), whether it holds packed neighbours
-    /// (VOLUME_NEIGHBOURS), and the bytes of a voxel.
+    /// (VOLUME_NEIGHBOURS), whether in bricks (BRICKED), and the bytes of a voxel.
     pub in_buffer: bool,
     pub neighbours: bool,
+    pub bricked: bool,
     pub voxel_bytes: u32,
+    /// The atlas slot of each brick, x fastest (a placeholder unless bricked).
+    pub brick_slots: Buffer,
     pub cells: MacroCells,
 }
 
@@ -231,9 +238,11 @@ impl GpuVolume {
         let packable = voxel_bytes <= 2;
         let neighbours_fit = packable && voxels * 4 <= range;
         let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
+        let atlas_words = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>() * BRICK_WORDS as u64;
+        let bricked = memory == VolumeMemory::Bricks;
         let (in_buffer, neighbours) = match memory {
             VolumeMemory::Image => (false, false),
-            VolumeMemory::Buffer | VolumeMemory::Neighbours if hardware_filter => {
+            VolumeMemory::Buffer | VolumeMemory::Neighbours | VolumeMemory::Bricks if hardware_filter => {
                 return Err(GpuError::Unsupported(format!("the hardware filter with the volume in a storage buffer (raycast.volume_memory = \"{memory}\"): the filter reads an image")))
             }
             VolumeMemory::Buffer if !fits => return Err(refused("in one storage buffer", bytes.len() as u64)),
@@ -241,6 +250,8 @@ impl GpuVolume {
             VolumeMemory::Neighbours if !packable => return Err(GpuError::Unsupported("packed neighbours (raycast.volume_memory = \"neighbours\") hold 8- and 16-bit voxels, not floats: use buffer".into())),
             VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", voxels * 4)),
             VolumeMemory::Neighbours => (true, true),
+            VolumeMemory::Bricks if !packable => return Err(GpuError::Unsupported("bricks (raycast.volume_memory = \"bricks\") hold packed neighbours of 8- and 16-bit voxels, not floats: use buffer or image".into())),
+            VolumeMemory::Bricks => (true, true),
             VolumeMemory::Auto => {
                 let buffer = !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu;
                 (buffer, buffer && neighbours_fit)
@@ -248,7 +259,13 @@ impl GpuVolume {
         };
         let name = format!("volume {}", volume.name);
         let (image, words) = if in_buffer {
-            let words = if neighbours {
+            let words = if bricked {
+                let limit = ctx.info().max_texel_buffer_elements as u64;
+                if atlas_words > limit {
+                    return Err(GpuError::Unsupported(format!("a bricked volume of {atlas_words} words (maxTexelBufferElements is {limit})")));
+                }
+                bytemuck::cast_slice(&brick_atlas(volume.dims, &pack_neighbours(volume))).to_vec()
+            } else if neighbours {
                 bytemuck::cast_slice(&pack_neighbours(volume)).to_vec()
             } else {
                 let mut padded = bytes.to_vec();
@@ -264,8 +281,45 @@ impl GpuVolume {
             let limit = ctx.info().max_texel_buffer_elements;
             return Err(GpuError::Unsupported(format!("a volume of {} words in a buffer (maxTexelBufferElements is {limit}): use raycast.volume_memory = \"image\"", words.size() / 4)));
         }
-        Ok(GpuVolume { image, words, in_buffer, neighbours, voxel_bytes, cells: MacroCells::build(volume) })
+        // Every brick resident, in its own slot.
+        let slots: Vec<u32> = if bricked { (0..bricks_of(volume.dims).iter().product::<u32>()).collect() } else { vec![0] };
+        let brick_slots = Buffer::with_data(ctx, &format!("{name} brick slots"), bytemuck::cast_slice(&slots))?;
+        Ok(GpuVolume { image, words, in_buffer, neighbours, bricked, voxel_bytes, brick_slots, cells: MacroCells::build(volume) })
     }
+}
+
+/// Bricks of a volume of `dims` voxels along each axis.
+pub fn bricks_of(dims: [u32; 3]) -> [u32; 3] {
+    dims.map(|d| d.div_ceil(BRICK_EDGE))
+}
+
+/// The packed-neighbour words of a volume of `dims` (`pack_neighbours`) as bricks, brick b
+/// (x fastest) in slot b: each slot BRICK_EDGE x (BRICK_EDGE + 1) x (BRICK_EDGE + 1) words,
+/// x fastest, the last row and slice the apron (the next brick's first, or the volume's last
+/// clamped), what `sample_trilinear` reads with BRICKED.
+pub fn brick_atlas(dims: [u32; 3], packed: &[u32]) -> Vec<u32> {
+    let [bx, by, bz] = bricks_of(dims);
+    let edge = BRICK_EDGE as usize;
+    let apron = edge + 1;
+    let [w, h, d] = dims.map(|n| n as usize);
+    let mut atlas = Vec::with_capacity((bx * by * bz) as usize * BRICK_WORDS as usize);
+    for brick_z in 0..bz as usize {
+        for brick_y in 0..by as usize {
+            for brick_x in 0..bx as usize {
+                for lz in 0..apron {
+                    let z = (brick_z * edge + lz).min(d - 1);
+                    for ly in 0..apron {
+                        let y = (brick_y * edge + ly).min(h - 1);
+                        let row = (z * h + y) * w;
+                        for lx in 0..edge {
+                            atlas.push(packed[row + (brick_x * edge + lx).min(w - 1)]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    atlas
 }
 
 /// The volume as packed neighbours, one word a voxel (x fastest), its neighbours clamped at
@@ -301,7 +355,7 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
 }
 
 /// What `raycast` binds, slot by slot.
-pub const BINDINGS: [BindingKind; 7] = [
+pub const BINDINGS: [BindingKind; 8] = [
     BindingKind::UniformBuffer, // params
     BindingKind::SampledImage,  // volume
     BindingKind::UniformBuffer, // lut
@@ -309,6 +363,7 @@ pub const BINDINGS: [BindingKind; 7] = [
     BindingKind::StorageBuffer, // colour
     BindingKind::StorageBuffer, // ray_info
     BindingKind::TexelBuffer,   // volume words
+    BindingKind::TexelBuffer,   // brick slots
 ];
 
 /// The compiled `raycast` kernel of one variant.
@@ -327,6 +382,8 @@ pub struct RaycastBindings<'a> {
     pub ray_info: &'a Buffer,
     /// The volume's storage buffer (a placeholder when it is an image).
     pub words: &'a Buffer,
+    /// The slot of each brick (a placeholder unless bricked).
+    pub brick_slots: &'a Buffer,
 }
 
 impl Raycast {
@@ -347,6 +404,7 @@ impl Raycast {
                     SpecConstant::bool(4, /* VOLUME_BUFFER= */ volume.in_buffer),
                     SpecConstant { id: 5, value: /* VOXEL_BYTES= */ volume.voxel_bytes },
                     SpecConstant::bool(6, /* VOLUME_NEIGHBOURS= */ volume.neighbours),
+                    SpecConstant::bool(7, /* BRICKED= */ volume.bricked),
                 ],
             },
         )?;
@@ -365,9 +423,47 @@ impl Raycast {
                 Binding::Buffer(bindings.colour),
                 Binding::Buffer(bindings.ray_info),
                 Binding::Buffer(bindings.words),
+                Binding::Buffer(bindings.brick_slots),
             ],
             &(),
             [width, height, 1],
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every word a sample of voxel (x, y, z) reads, itself and its neighbours one row and one
+    /// slice on (clamped at the volume's far faces), lies in the slot of the voxel's brick at
+    /// the offsets `sample_trilinear` takes with BRICKED.
+    #[test]
+    fn the_brick_atlas_holds_every_voxel_with_its_apron() {
+        for dims in [[1, 1, 1], [70, 33, 65], [32, 32, 32], [33, 1, 64], [5, 40, 2]] {
+            let [w, h, d] = dims.map(|n| n as usize);
+            let packed: Vec<u32> = (0..(w * h * d) as u32).map(|i| i.wrapping_mul(2_654_435_761)).collect();
+            let atlas = brick_atlas(dims, &packed);
+            let bricks = bricks_of(dims);
+            assert_eq!(atlas.len(), bricks.iter().product::<u32>() as usize * BRICK_WORDS as usize);
+            let edge = BRICK_EDGE as usize;
+            let (row, slice) = (edge, edge * (edge + 1));
+            for z in 0..d {
+                for y in 0..h {
+                    for x in 0..w {
+                        let brick = ((z / edge) * bricks[1] as usize + y / edge) * bricks[0] as usize + x / edge;
+                        let first = brick * BRICK_WORDS as usize + (z % edge) * slice + (y % edge) * row + x % edge;
+                        let (y1, z1) = ((y + 1).min(h - 1), (z + 1).min(d - 1));
+                        let global = |y: usize, z: usize| packed[(z * h + y) * w + x];
+                        let (dy, dz) = ((y1 - y) * row, (z1 - z) * slice);
+                        assert_eq!(
+                            [atlas[first], atlas[first + dy], atlas[first + dz], atlas[first + dy + dz]],
+                            [global(y, z), global(y1, z), global(y, z1), global(y1, z1)],
+                            "{dims:?} at ({x}, {y}, {z})"
+                        );
+                    }
+                }
+            }
+        }
     }
 }

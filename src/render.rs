@@ -213,6 +213,7 @@ impl FramedRenderer {
             colour: &self.colour,
             ray_info: &self.ray_info,
             words: &inputs.volume_gpu.words,
+            brick_slots: &inputs.volume_gpu.brick_slots,
         };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
         recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));

@@ -35,6 +35,8 @@ pub struct SampleVariant {
     /// The volume read from its storage buffer, and the bytes of a voxel (`GpuVolume`).
     pub volume_buffer: bool,
     pub volume_neighbours: bool,
+    /// The packed neighbours in bricks (`GpuVolume::bricked`).
+    pub bricked: bool,
     pub voxel_bytes: u32,
     /// Keep each sample's distance from the eye (for `reproject`).
     pub distances: bool,
@@ -58,6 +60,7 @@ impl SampleVariant {
             jitter: settings.raycast.jitter > 0.0,
             volume_buffer: volume.in_buffer,
             volume_neighbours: volume.neighbours,
+            bricked: volume.bricked,
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
         }
@@ -161,6 +164,8 @@ pub struct SampleBindings<'a> {
     pub coherence: &'a Buffer,
     /// The volume's storage buffer (a placeholder when it is an image).
     pub words: &'a Buffer,
+    /// The slot of each brick (a placeholder unless bricked).
+    pub brick_slots: &'a Buffer,
 }
 
 crate::push_constants! {
@@ -184,8 +189,8 @@ pub struct Sample {
 
 /// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
 /// the tree, the deep buffer and the counters, the volume's words, the distances.
-pub const BINDINGS: [BindingKind; 15] = {
-    let mut bindings = [BindingKind::StorageBuffer; 15];
+pub const BINDINGS: [BindingKind; 16] = {
+    let mut bindings = [BindingKind::StorageBuffer; 16];
     bindings[0] = BindingKind::UniformBuffer; // params
     bindings[1] = BindingKind::SampledImage; // volume
     bindings[2] = BindingKind::UniformBuffer; // lut
@@ -193,6 +198,7 @@ pub const BINDINGS: [BindingKind; 15] = {
     bindings[4] = BindingKind::TexelBuffer; // tree nodes
     bindings[5] = BindingKind::TexelBuffer; // leaves
     bindings[13] = BindingKind::TexelBuffer; // volume words
+    bindings[15] = BindingKind::TexelBuffer; // brick slots
     bindings
 };
 
@@ -223,6 +229,7 @@ impl Sample {
                     SpecConstant { id: 15, value: /* VOXEL_BYTES= */ variant.voxel_bytes },
                     SpecConstant::bool(16, /* VOLUME_NEIGHBOURS= */ variant.volume_neighbours),
                     SpecConstant::bool(17, /* DISTANCES= */ variant.distances),
+                    SpecConstant::bool(18, /* BRICKED= */ variant.bricked),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -262,6 +269,7 @@ impl Sample {
             Binding::Buffer(&b.deep.colour),
             Binding::Buffer(b.words),
             Binding::Buffer(&b.deep.distance),
+            Binding::Buffer(b.brick_slots),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

@@ -195,6 +195,10 @@ choice! {
         /// x and y; 16-bit: the pair in x), so a trilinear sample takes 2 or 4 loads instead
         /// of 8, for 4x (8-bit) or 2x (16-bit) the memory; not for float volumes.
         Neighbours = "neighbours",
+        /// The packed neighbours in bricks of 32^3 voxels (with a one-voxel apron) found
+        /// through a table of brick slots: the same image as `neighbours`, bit for bit, at the
+        /// cost of one more lookup a sample; the layout of volumes larger than one buffer.
+        Bricks = "bricks",
     }
 }
 

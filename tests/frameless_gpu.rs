@@ -476,6 +476,40 @@ fn the_loop_is_reproducible_for_every_filter() {
     assert_validation_clean(ctx);
 }
 
+/// The volume in bricks changes nothing the loop shows: the same images, bit for bit, as the
+/// packed neighbours unbricked, for a moving camera over a volume of many partial bricks;
+/// and the sampler is built for bricks only when asked for (BRICKED, constant 18).
+#[test]
+fn a_bricked_volume_gives_the_same_frameless_images() {
+    use frameless::scene::Motion;
+    use frameless::settings::VolumeMemory;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let motion = Motion::Rotate(4.0, glam::DVec3::Y);
+    let run = |memory: VolumeMemory| {
+        let mut s = settings(96, 72, Distribution::Coherent, 64, 0.5);
+        s.variant.volume_memory = memory;
+        let mut renderer = FramelessRenderer::new(ctx, procedural("chameleon", Some(80)).unwrap(), &tf, s).unwrap();
+        let mut bricked = None;
+        let mut images = Vec::new();
+        for i in 0..8 {
+            let times = renderer.iterate(&motion.camera(&camera(), i)).unwrap();
+            let sample = times.dispatches.iter().find(|d| d.kernel == "sample").expect("sample dispatched");
+            bricked = sample.spec_constants.iter().find(|c| c.0 == 18).map(|c| c.1);
+            images.push(renderer.image().unwrap());
+        }
+        (images, bricked)
+    };
+    let (plain, plain_flag) = run(VolumeMemory::Neighbours);
+    let (bricks, bricks_flag) = run(VolumeMemory::Bricks);
+    assert_eq!((plain_flag, bricks_flag), (Some(0), Some(1)));
+    for (i, (a, b)) in plain.iter().zip(&bricks).enumerate() {
+        let differing = a.iter().zip(b).filter(|(p, q)| p.map(f32::to_bits) != q.map(f32::to_bits)).count();
+        assert_eq!(differing, 0, "iteration {i}: {differing} pixels differ between the bricked and the plain volume");
+    }
+    assert_validation_clean(ctx);
+}
+
 /// What one iteration dispatches, as the recorder saw it (kernel names and specialization
 /// constants), for scenes that ask for different effects: only what a scene calls for is
 /// compiled in and dispatched.

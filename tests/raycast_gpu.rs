@@ -27,14 +27,14 @@ fn small(width: u32, height: u32) -> RaycastSettings {
 
 /// Renders every camera on the GPU and on the CPU and checks the bound, NaN-freedom,
 /// the hit flags and validation, with the volume in an image, in a storage buffer and (8- and
-/// 16-bit volumes) as packed neighbours (all agreeing within 1e-5, the two buffers bit for
-/// bit), or in an image only with the hardware filter.
+/// 16-bit volumes) as packed neighbours, plain and in bricks (all agreeing within 1e-5, the
+/// three buffers bit for bit), or in an image only with the hardware filter.
 fn check(case: Case<'_>) {
     let (_guard, ctx) = gpu();
     let packable = !matches!(case.volume.data, VoxelData::F32(_));
     let memories: &[VolumeMemory] = match (case.variant.hardware_filter, packable) {
         (true, _) => &[VolumeMemory::Image],
-        (false, true) => &[VolumeMemory::Image, VolumeMemory::Buffer, VolumeMemory::Neighbours],
+        (false, true) => &[VolumeMemory::Image, VolumeMemory::Buffer, VolumeMemory::Neighbours, VolumeMemory::Bricks],
         (false, false) => &[VolumeMemory::Image, VolumeMemory::Buffer],
     };
     let mut images: Vec<Vec<Vec<[f32; 4]>>> = Vec::new();
@@ -48,10 +48,12 @@ fn check(case: Case<'_>) {
             assert!(d < 1e-5, "{} camera {i}: the volume as an image and as {memory} differ by {d}", case.label);
         }
     }
-    // Packed neighbours are the plain buffer's values in the plain buffer's order: bit-identical.
-    if memories.len() == 3 {
+    // Packed neighbours, plain or in bricks, are the plain buffer's values in the plain
+    // buffer's order: bit-identical.
+    if memories.len() == 4 {
         let bits = |images: &Vec<Vec<[f32; 4]>>| images.iter().flatten().flatten().map(|v| v.to_bits()).collect::<Vec<u32>>();
         assert!(bits(&images[1]) == bits(&images[2]), "{}: packed neighbours differ from the plain buffer", case.label);
+        assert!(bits(&images[1]) == bits(&images[3]), "{}: bricks differ from the plain buffer", case.label);
     }
     assert_validation_clean(ctx);
 }
@@ -92,6 +94,20 @@ fn procedural_volumes_match_reference() {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
         check(Case { label: spec, volume, tf, settings: small(80, 64), variant: RaycastVariant::default(), cameras: orbit_cameras() });
     }
+}
+
+/// Volumes of many bricks, none of whose sides is a multiple of the brick edge (partial
+/// bricks at every far face), 8- and 16-bit: the bricked image is the unbricked one bit for
+/// bit (in `check`), from outside and from inside the volume.
+#[test]
+fn bricked_volumes_of_many_bricks_match() {
+    let cameras = orbit_cameras().into_iter().chain([look([0.1, 0.05, 0.0], [1.0, 0.3, 0.2]), look([0.0, 0.0, 2.0], [0.0, 0.0, 0.0])]).collect::<Vec<_>>();
+    let bytes = synthetic([70, 33, 65], [1.0; 3], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
+    check(Case { label: "70x33x65 u8", volume: bytes, tf: "grayscale", settings: small(48, 40), variant: RaycastVariant::default(), cameras: cameras.clone() });
+    let mut words = procedural("chameleon", Some(80)).unwrap();
+    assert!(matches!(words.data, VoxelData::U16(_)) && words.dims.iter().all(|d| d % 32 != 0), "{:?}", words.dims);
+    words.name = "chameleon@80".into();
+    check(Case { label: "chameleon@80 u16", volume: words, tf: "bone", settings: small(48, 40), variant: RaycastVariant::default(), cameras });
 }
 
 #[test]

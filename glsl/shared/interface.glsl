@@ -29,6 +29,15 @@
 #define MACRO_CELL_EDGE 8u
 #define MACRO_CELL_SHIFT 3u
 
+// Bricked volumes (raycast.volume_memory = "bricks"): bricks of BRICK_EDGE^3 voxels, x
+// fastest, brick b in atlas slot brick_slots[b]; a slot holds the packed-neighbour words of
+// its voxels with a one-voxel apron on the far side in y and z (BRICK_EDGE x BRICK_APRON_EDGE
+// x BRICK_APRON_EDGE words, x fastest), so that a trilinear sample never leaves its brick.
+#define BRICK_EDGE 32u
+#define BRICK_SHIFT 5u
+#define BRICK_APRON_EDGE 33u
+#define BRICK_WORDS (BRICK_EDGE * BRICK_APRON_EDGE * BRICK_APRON_EDGE)
+
 // Entries of the transfer-function table (a uniform block of vec4: 16 KiB, the least
 // maxUniformBufferRange a Vulkan device may have).
 #define LUT_ENTRIES 1024u

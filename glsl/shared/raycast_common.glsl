@@ -2,8 +2,8 @@
 // trilinear sampling by texelFetch or from the volume in a storage buffer (exact f32
 // weights, no hardware filter precision loss) and the transfer-function lookup. The CPU
 // reference (`src/reference/raycast.rs`) mirrors each one. Expects the specialization
-// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS and VOXEL_BYTES and the binding
-// `volume_words` (a usamplerBuffer).
+// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS, BRICKED and VOXEL_BYTES and the
+// bindings `volume_words` and `brick_slots` (usamplerBuffers).
 #ifndef RAYCAST_COMMON_GLSL
 #define RAYCAST_COMMON_GLSL
 
@@ -96,27 +96,44 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
         // takes 2 or 4 loads instead of 8, and the same values, interpolated in the same
         // order, as the plain layout. Below the first voxel (base -1) the clamped neighbour is
         // the voxel itself: its own field is taken twice.
-        uint row = uint(dims.x);
-        uint slice = row * uint(dims.y);
+        //
+        // Bricked (BRICKED), the words of (x0, y0, z0) and its neighbours in y and z lie in the
+        // slot of the brick of (x0, y0, z0), at the same offsets within it whatever the brick.
+        uint first, row, slice;
+        if (BRICKED) {
+            uvec3 voxel = uvec3(i0);
+            uvec3 brick = voxel >> BRICK_SHIFT;
+            uvec3 bricks = (uvec3(dims) + (BRICK_EDGE - 1u)) >> BRICK_SHIFT;
+            uint slot = texelFetch(brick_slots, int((brick.z * bricks.y + brick.y) * bricks.x + brick.x)).r;
+            uvec3 local = voxel & (BRICK_EDGE - 1u);
+            row = BRICK_EDGE;
+            slice = BRICK_EDGE * BRICK_APRON_EDGE;
+            first = slot * BRICK_WORDS + local.z * slice + local.y * row + local.x;
+        } else {
+            row = uint(dims.x);
+            slice = row * uint(dims.y);
+            first = uint(i0.z) * slice + uint(i0.y) * row + uint(i0.x);
+        }
+        uint next_row = uint(i1.y - i0.y) * row;
+        uint next_slice = uint(i1.z - i0.z) * slice;
         uint bits = VOXEL_BYTES * 8u;
         uint sx = base.x < 0.0 ? 0u : bits;
         uint scale_bits = VOXEL_BYTES == 1u ? 255u : 65535u;
         float scale = 1.0 / float(scale_bits);
-        uint x0 = uint(i0.x);
         if (VOXEL_BYTES == 1u) {
             uint sy = base.y < 0.0 ? 0u : 2u * bits;
-            uint w0 = volume_word(uint(i0.z) * slice + uint(i0.y) * row + x0);
-            uint w1 = volume_word(uint(i1.z) * slice + uint(i0.y) * row + x0);
+            uint w0 = volume_word(first);
+            uint w1 = volume_word(first + next_slice);
             float c00 = mix(neighbour(w0, 0u), neighbour(w0, sx), f.x);
             float c10 = mix(neighbour(w0, sy), neighbour(w0, sy + sx), f.x);
             float c01 = mix(neighbour(w1, 0u), neighbour(w1, sx), f.x);
             float c11 = mix(neighbour(w1, sy), neighbour(w1, sy + sx), f.x);
             return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * scale;
         }
-        uint w00 = volume_word(uint(i0.z) * slice + uint(i0.y) * row + x0);
-        uint w10 = volume_word(uint(i0.z) * slice + uint(i1.y) * row + x0);
-        uint w01 = volume_word(uint(i1.z) * slice + uint(i0.y) * row + x0);
-        uint w11 = volume_word(uint(i1.z) * slice + uint(i1.y) * row + x0);
+        uint w00 = volume_word(first);
+        uint w10 = volume_word(first + next_row);
+        uint w01 = volume_word(first + next_slice);
+        uint w11 = volume_word(first + next_slice + next_row);
         float c00 = mix(neighbour(w00, 0u), neighbour(w00, sx), f.x);
         float c10 = mix(neighbour(w10, 0u), neighbour(w10, sx), f.x);
         float c01 = mix(neighbour(w01, 0u), neighbour(w01, sx), f.x);
