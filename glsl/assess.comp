@@ -12,6 +12,8 @@
 // `gradients` stage: the luminance change per iteration at each pixel's newest sample) to
 // the variance before weighting, so that tiles whose content changes, the band a moving
 // silhouette sweeps over among them, keep samples even where the image is flat.
+// With COVERED (sampler.ratio_of = "covered") it also adds up the area of every leaf whose
+// hit state is not a miss (covered[0]): the pixels the next iteration's ratio applies to.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
@@ -26,6 +28,7 @@ layout(local_size_x = ASSESS_GROUP) in;
 // 0: plain variance, 1: weighted by tile area (thesis 3.2.2), 2: weighted except miss leaves (3.3.3).
 layout(constant_id = 0) const uint SCORE_MODE = 1u;
 layout(constant_id = 1) const bool TEMPORAL = false;
+layout(constant_id = 2) const bool COVERED = false;
 
 // PixelGradient: interface.glsl.
 
@@ -39,6 +42,7 @@ layout(std430, set = 0, binding = 4) writeonly buffer LeafScore { float leaf_sco
 layout(std430, set = 0, binding = 5) writeonly buffer Keys { uint keys[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Values { uint values[]; };
 layout(std430, set = 0, binding = 7) readonly buffer Gradients { PixelGradient gradients[]; };
+layout(std430, set = 0, binding = 8) buffer Covered { uint covered[]; };
 
 layout(push_constant) uniform Push {
     uint leaf_count;
@@ -127,6 +131,7 @@ void main() {
             float score = variance.r + variance.g + variance.b;
             if (TEMPORAL) score += push.temporal * (change / n);
             bool weighted = SCORE_MODE == 1u || (SCORE_MODE == 2u && leaf_state[position] != LEAF_MISS);
+            if (COVERED && leaf_state[position] != LEAF_MISS) atomicAdd(covered[0], area);
             if (weighted) score *= float(area);
             leaf_score[position] = score;
             // Rotating where each leaf enters the stable sort rotates which of many equal

@@ -112,7 +112,7 @@ def headline():
     if phases:
         tree = [sum(c["stage_ms"][s]["mean"] for s in ["assess", "sort", "condition", "split_merge"]) / c["iteration_ms"]["mean"] for c in phases["phases"]]
         sort = [c["stage_ms"]["sort"]["mean"] / c["iteration_ms"]["mean"] for c in phases["phases"]]
-        rows.append(("Share of a frameless iteration spent on the 2-d tree (assess, our radix sort, split/merge), 1024x768, 3 data sets x 3 motions (thesis: 31 of 46 ms)", f"{100 * min(tree):.1f}-{100 * max(tree):.1f}%, the sort {100 * min(sort):.2f}-{100 * max(sort):.2f}%", link("thesis-phases")))
+        rows.append(("Share of a frameless iteration spent on the 2-d tree (assess, our sort, split/merge), 1024x768, 3 data sets x 3 motions (thesis: 31 of 46 ms; recorded before the counting sort)", f"{100 * min(tree):.1f}-{100 * max(tree):.1f}%, the sort {100 * min(sort):.2f}-{100 * max(sort):.2f}%", link("thesis-phases")))
     dist = experiments("docs/thesis/distributions")
     if dist:
         by = {c["configuration"]: c for c in dist["distributions"]}

@@ -37,6 +37,8 @@ pub struct Assess {
     pub mode: ScoreMode,
     /// Weight of the temporal term; 0: not compiled in (`TEMPORAL` off).
     pub temporal: f32,
+    /// Count the covered pixels (`COVERED`, for `sampler.ratio_of = "covered"`).
+    pub covered: bool,
     /// The device's narrowest subgroup: how many leaves a workgroup may score at most.
     min_subgroup_size: u32,
 }
@@ -57,14 +59,14 @@ crate::push_constants! {
 }
 
 /// What `assess` binds, slot by slot: the image (3) is read through its texel view.
-const BINDINGS: [BindingKind; 8] = {
-    let mut bindings = [BindingKind::StorageBuffer; 8];
+const BINDINGS: [BindingKind; 9] = {
+    let mut bindings = [BindingKind::StorageBuffer; 9];
     bindings[3] = BindingKind::TexelBuffer;
     bindings
 };
 
 impl Assess {
-    pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32) -> Result<Assess, GpuError> {
+    pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32, covered: bool) -> Result<Assess, GpuError> {
         let kernel = Kernel::new(
             ctx,
             &KernelDesc {
@@ -72,17 +74,23 @@ impl Assess {
                 spirv: shaders::ASSESS,
                 bindings: &BINDINGS,
                 push: AssessPush::FIELDS,
-                spec_constants: &[SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 }, SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0)],
+                spec_constants: &[
+                    SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 },
+                    SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0),
+                    SpecConstant::bool(2, /* COVERED= */ covered),
+                ],
             },
         )?;
-        Ok(Assess { kernel, mode, temporal, min_subgroup_size: ctx.info().min_subgroup_size })
+        Ok(Assess { kernel, mode, temporal, covered, min_subgroup_size: ctx.info().min_subgroup_size })
     }
 
     /// Scores every leaf from `image` (newest colour per pixel, `width` wide) and, with a
     /// temporal weight, `gradients` (one `PixelGradient` a pixel; any buffer otherwise); at
     /// most `budget` pixels per leaf (0: all), the subsample's phase following `iteration`.
+    /// With `covered` compiled in, adds the area of each leaf not known to miss to word 0 of
+    /// `covered` (which the caller clears; any buffer otherwise).
     #[allow(clippy::too_many_arguments)]
-    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, gradients: &'a Buffer, width: u32, iteration: u32, budget: u32, keys: &'a SortBuffers) {
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers, image: &'a Buffer, gradients: &'a Buffer, width: u32, iteration: u32, budget: u32, keys: &'a SortBuffers, covered: &'a Buffer) {
         let push = AssessPush { leaf_count: tree.leaf_count, width, iteration, budget: evaluated_budget(budget), rotation: tie_rotation(iteration, tree.leaf_count), temporal: self.temporal };
         let bindings = [
             Binding::Buffer(&tree.nodes),
@@ -93,6 +101,7 @@ impl Assess {
             Binding::Buffer(&keys.keys),
             Binding::Buffer(&keys.values),
             Binding::Buffer(gradients),
+            Binding::Buffer(covered),
         ];
         // One subgroup a leaf: enough workgroups for subgroups of the device's narrowest width
         // (a wider device leaves the surplus groups idle; the kernel loops past MAX_GROUPS).

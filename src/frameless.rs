@@ -23,6 +23,7 @@ use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::reproject::Reproject;
 use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
+use crate::settings::RatioOf;
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
@@ -76,6 +77,9 @@ pub struct FramelessSettings {
     /// GPU time an iteration should take, ms (a `budget::SampleBudget` sets the sample count;
     /// `ratio` is its start); 0: the ratio's count every iteration.
     pub budget_ms: f64,
+    /// What `ratio` is a fraction of: the image, or the pixels the last iteration's hit
+    /// states found covered (the `covered` stage; thesis 5.2.3).
+    pub ratio_of: RatioOf,
     /// The `check` stage every this many iterations (0: neither compiled in nor dispatched).
     pub check_every: u32,
     /// The `reproject` stage: when the camera changes, the deep buffer's samples move to where
@@ -115,6 +119,7 @@ impl Default for FramelessSettings {
             half_colour: false,
             subgroup_size: None,
             budget_ms: 0.0,
+            ratio_of: RatioOf::Image,
             check_every: 0,
             reproject: false,
             predict: false,
@@ -173,6 +178,12 @@ impl FramelessSettings {
         if self.check_every > 0 && !self.uses_tree() {
             return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
         }
+        if self.ratio_of == RatioOf::Covered && !self.uses_tree() {
+            return bad("sampler.ratio_of", "the covered pixels are counted over the 2-d tree's leaves, which random sampling does not keep: use tiles or coherent".into());
+        }
+        if self.ratio_of == RatioOf::Covered && self.budget_ms > 0.0 {
+            return bad("sampler.ratio_of", "a time budget (sampler.budget_ms) sets each iteration's sample count itself: use it or ratio_of = \"covered\", not both".into());
+        }
         if self.temporal > 0.0 && !self.uses_tree() {
             return bad("sampler.temporal", "the temporal term scores the 2-d tree's tiles, which random sampling does not keep: use tiles or coherent".into());
         }
@@ -205,7 +216,7 @@ impl FramelessSettings {
 
     /// Hit states fed back into the leaves: read by the hit-check score or the hit filter.
     pub fn wants_hit_feedback(&self) -> bool {
-        self.uses_tree() && (self.score == ScoreMode::WeightedHit || self.reconstruction.hit)
+        self.uses_tree() && (self.score == ScoreMode::WeightedHit || self.reconstruction.hit || self.ratio_of == RatioOf::Covered)
     }
 
     /// Bytes a pixel takes in each buffer that grows with the image, by buffer name: what
@@ -351,6 +362,12 @@ pub struct FramelessRenderer {
     leaf_samples: Buffer,
     coherence: Buffer,
     image: Buffer,
+    /// The covered pixels `assess` counts (word 0), and where the host reads them back
+    /// (only for `ratio_of = "covered"`).
+    covered: Buffer,
+    covered_readback: Option<Buffer>,
+    /// What the last iteration counted (`ratio_of = "covered"`).
+    covered_pixels: Option<u32>,
     settings: FramelessSettings,
     limits: TreeLimits,
     iteration: u32,
@@ -359,6 +376,14 @@ pub struct FramelessRenderer {
     /// Samples of the next iteration: the settings' ratio, or what a time budget set.
     samples: u32,
     camera: Option<Camera>,
+}
+
+/// The samples of an iteration under `ratio_of = "covered"`: `ratio` x the `covered` pixels,
+/// rounded, at least one a leaf (so that leaves known to miss still notice change) and at
+/// most what the ratio gives the whole image.
+pub fn covered_samples(ratio: f64, covered: u32, pixels: u32, leaves: u32) -> u32 {
+    let most = ((ratio * pixels as f64).round() as u32).max(1);
+    ((ratio * covered as f64).round() as u32).clamp(leaves.min(most), most)
 }
 
 impl FramelessRenderer {
@@ -386,7 +411,7 @@ impl FramelessRenderer {
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
             leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
-            assess: Assess::new(ctx, settings.score, settings.temporal)?,
+            assess: Assess::new(ctx, settings.score, settings.temporal, settings.ratio_of == RatioOf::Covered)?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
@@ -400,6 +425,9 @@ impl FramelessRenderer {
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
             coherence: Buffer::new(ctx, "sample.coherence", if settings.coherence { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
             image: Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?,
+            covered: Buffer::new(ctx, "assess.covered", 4, BufferUsage::Storage)?,
+            covered_readback: if settings.ratio_of == RatioOf::Covered { Some(Buffer::new(ctx, "assess.covered.readback", 4, BufferUsage::Readback)?) } else { None },
+            covered_pixels: None,
             limits: settings.tree_limits(),
             settings,
             inputs,
@@ -456,7 +484,7 @@ impl FramelessRenderer {
                 // The tree toward the new view before it is sampled: scored on what landed.
                 r.scope("predict", |r| {
                     predict.record(r, &reproject.landed, &self.tree, &self.leaf_samples, None, &self.image, frame);
-                    self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers);
+                    self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers, &self.covered);
                     self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto);
                     self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits);
                     self.split_merge.record(r, &self.tree);
@@ -476,7 +504,12 @@ impl FramelessRenderer {
             r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, map, &self.image, frame));
         }
         if uses_tree {
-            r.scope("assess", |r| self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers));
+            r.scope("assess", |r| {
+                if self.covered_readback.is_some() {
+                    r.fill_buffer(&self.covered, 0);
+                }
+                self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers, &self.covered)
+            });
             r.scope("sort", |r| self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto));
             r.scope("condition", |r| self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits));
             r.scope("split_merge", |r| self.split_merge.record(r, &self.tree));
@@ -485,7 +518,15 @@ impl FramelessRenderer {
         if let Some((check, (min_area, max_area))) = check {
             r.scope("check", |r| check.record(r, &self.tree, &self.tree.leaf_score, width, s.raycast.height, *min_area, *max_area));
         }
+        if let Some(readback) = &self.covered_readback {
+            r.copy_buffer(&self.covered, readback, 4);
+        }
         let times = r.submit()?;
+        if let Some(readback) = &self.covered_readback {
+            let pixels = u32::from_le_bytes(readback.read()?[..4].try_into().expect("4 bytes"));
+            self.covered_pixels = Some(pixels);
+            self.samples = covered_samples(s.ratio, pixels, s.pixels(), s.leaves);
+        }
         self.iteration = self.iteration.wrapping_add(1);
         self.iterations_run += 1;
         if let Some((check, _)) = check {
@@ -628,6 +669,12 @@ impl FramelessRenderer {
     /// at most 16 a pixel), instead of the settings' ratio.
     pub fn set_samples(&mut self, samples: u32) {
         self.samples = samples.clamp(1, self.settings.pixels().saturating_mul(16).max(1));
+    }
+
+    /// The pixels the last iteration found covered (`ratio_of = "covered"`; `None` otherwise
+    /// and before the first iteration).
+    pub fn covered_pixels(&self) -> Option<u32> {
+        self.covered_pixels
     }
 
     /// Samples the next iteration takes.

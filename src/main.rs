@@ -529,7 +529,13 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     if scene.settings.budget_ms > 0.0 {
         summary["budget_ms"] = serde_json::json!(scene.settings.budget_ms);
+    }
+    // Where the count changes from one iteration to the next, its summary.
+    if scene.settings.budget_ms > 0.0 || scene.settings.ratio_of == frameless::settings::RatioOf::Covered {
         summary["samples_per_iteration"] = serde_json::to_value(Summary::of(&samples_used))?;
+    }
+    if let Some(covered) = renderer.covered_pixels() {
+        summary["covered_pixels"] = serde_json::json!(covered);
     }
     if count {
         let sample_ms: f64 = per_stage[0].iter().sum();

@@ -180,6 +180,18 @@ choice! {
 }
 
 choice! {
+    /// What the sample ratio is a fraction of.
+    RatioOf ("ratio base") {
+        /// Every pixel of the image.
+        Image = "image",
+        /// The pixels of the leaves not known to miss the volume (the hit states of the last
+        /// iteration; thesis 5.2.3): a volume small on screen gets fewer samples, at least one
+        /// a leaf.
+        Covered = "covered",
+    }
+}
+
+choice! {
     /// Where the ray-marching kernels read the volume from.
     VolumeMemory ("volume memory") {
         /// On a CPU device a storage buffer (eight buffer loads cost far less than eight texel
@@ -444,6 +456,11 @@ pub struct SamplerSection {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio: Option<f64>,
+    /// What the ratio is a fraction of: the whole image, or the pixels of the leaves the
+    /// volume covers (the `covered` stage counts them each iteration; compiled in only then).
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratio_of: Option<RatioOf>,
     /// Sampling distribution.
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]

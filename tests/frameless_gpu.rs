@@ -476,6 +476,45 @@ fn the_loop_is_reproducible_for_every_filter() {
     assert_validation_clean(ctx);
 }
 
+/// `ratio_of = "covered"` (thesis 5.2.3): the ratio applies to the pixels of the leaves not
+/// known to miss, as `assess` counted them on the tree the iteration sampled (the reference's
+/// count on the same tree: with no tree operations the tree after the iteration is that
+/// tree), so bucky small on screen gets a fraction of the image's samples, never fewer than
+/// one a leaf.
+#[test]
+fn the_ratio_of_the_covered_pixels_follows_the_hit_states() {
+    use frameless::frameless::covered_samples;
+    use frameless::settings::RatioOf;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (128, 96);
+    let far = Camera::orbit(30.0, 20.0, 4.0, 40.0);
+    for ops in [0, 8] {
+        let mut s = settings(width, height, Distribution::Coherent, 64, 0.5);
+        s.ratio_of = RatioOf::Covered;
+        if ops == 0 {
+            s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
+        }
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+        assert_eq!(renderer.samples(), s.samples_per_iteration(), "the first iteration knows nothing covered yet");
+        for _ in 0..12 {
+            renderer.iterate(&far).unwrap();
+            let covered = renderer.covered_pixels().expect("counted");
+            if ops == 0 {
+                assert_eq!(covered, reference::tree::covered_pixels(&renderer.tree().unwrap()), "covered pixels against the reference");
+            }
+            assert_eq!(renderer.samples(), covered_samples(0.5, covered, width * height, 64));
+        }
+        let covered = renderer.covered_pixels().unwrap();
+        assert!(covered > 0 && covered < width * height / 2, "bucky far away covers {covered} of {} pixels", width * height);
+        assert!(renderer.samples() < s.samples_per_iteration() / 2 && renderer.samples() >= 64, "{} samples", renderer.samples());
+    }
+    assert_eq!(covered_samples(0.5, 0, 10_000, 64), 64, "nothing covered: one a leaf");
+    assert_eq!(covered_samples(0.5, 10_000, 10_000, 64), 5_000, "all covered: the image's ratio");
+    assert_eq!(covered_samples(0.001, 0, 1_000, 64), 1, "never more than the image's ratio gives");
+    assert_validation_clean(ctx);
+}
+
 /// The volume in bricks changes nothing the loop shows: the same images, bit for bit, as the
 /// packed neighbours unbricked, for a moving camera over a volume of many partial bricks;
 /// and the sampler is built for bricks only when asked for (BRICKED, constant 18).

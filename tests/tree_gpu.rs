@@ -123,9 +123,9 @@ fn assess_on_gpu(ctx: &Context, tree: &Tree, image: &[[f32; 4]], temporal: Optio
     let placeholder = [PixelGradient::default()];
     let (records, weight) = temporal.unwrap_or((&placeholder, 0.0));
     let gradient_buffer = Buffer::with_data(ctx, "assess_test.gradients", bytemuck::cast_slice(records)).unwrap();
-    let assess = Assess::new(ctx, mode, weight).unwrap();
+    let assess = Assess::new(ctx, mode, weight, false).unwrap();
     let mut recorder = Recorder::new(ctx, "assess test").unwrap();
-    recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradient_buffer, tree.width, iteration, budget, &sort));
+    recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradient_buffer, tree.width, iteration, budget, &sort, &gradient_buffer));
     recorder.submit().unwrap();
     let scores: Vec<f32> = bytemuck::pod_collect_to_vec(&buffers.leaf_score.download(ctx).unwrap()[..tree.leaves.len() * 4]);
     let keys: Vec<u32> = bytemuck::pod_collect_to_vec(&sort.keys.download(ctx).unwrap()[..tree.leaves.len() * 4]);
@@ -133,6 +133,40 @@ fn assess_on_gpu(ctx: &Context, tree: &Tree, image: &[[f32; 4]], temporal: Optio
     let expected = reference::sort_input(&keys_of(&scores), tie_rotation(iteration, tree.leaves.len() as u32));
     assert!((keys, values) == expected, "the sort input is the ordered bits of the scores, rotated");
     scores
+}
+
+/// With COVERED, `assess` adds up the area of every leaf not known to miss, exactly as the
+/// reference counts it, and scores the leaves as without it.
+#[test]
+fn assess_counts_the_covered_pixels() {
+    let (_guard, ctx) = gpu();
+    let (width, height) = (200, 150);
+    let image: Vec<[f32; 4]> = (0..width * height).map(|i| [(i % 97) as f32 / 97.0, 0.5, (i % 13) as f32 / 13.0, 1.0]).collect();
+    let mut tree = Tree::build(width, height, 100).unwrap();
+    for (i, state) in tree.leaf_state.iter_mut().enumerate() {
+        *state = [LEAF_MISS, LEAF_HIT, 0, LEAF_MISS][i % 4];
+    }
+    let expected = reference::covered_pixels(&tree);
+    assert!(expected > 0 && expected < width * height, "{expected}: some leaves miss, some do not");
+    let scores = |covered: bool| {
+        let buffers = TreeBuffers::new(ctx, &tree).unwrap();
+        let sort = SortBuffers::new(ctx, "covered_test", 100).unwrap();
+        let image_buffer = Buffer::with_data(ctx, "covered_test.image", bytemuck::cast_slice(&image)).unwrap();
+        let gradients = Buffer::with_data(ctx, "covered_test.gradients", bytemuck::cast_slice(&[PixelGradient::default()])).unwrap();
+        let count = Buffer::with_data(ctx, "covered_test.count", bytemuck::cast_slice(&[0u32])).unwrap();
+        let assess = Assess::new(ctx, ScoreMode::WeightedHit, 0.0, covered).unwrap();
+        let mut recorder = Recorder::new(ctx, "covered test").unwrap();
+        recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradients, width, 3, 0, &sort, &count));
+        recorder.submit().unwrap();
+        let scores: Vec<u32> = bytemuck::pod_collect_to_vec(&buffers.leaf_score.download(ctx).unwrap()[..400]);
+        (scores, bytemuck::pod_read_unaligned::<u32>(&count.download(ctx).unwrap()[..4]))
+    };
+    let (with, counted) = scores(true);
+    let (without, untouched) = scores(false);
+    assert_eq!(counted, expected, "covered pixels");
+    assert_eq!(untouched, 0, "without COVERED nothing is counted");
+    assert!(with == without, "counting changed the scores");
+    assert_validation_clean(ctx);
 }
 
 #[test]

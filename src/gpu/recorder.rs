@@ -370,6 +370,9 @@ impl<'a> Recorder<'a> {
         while !self.open.is_empty() {
             self.end_scope();
         }
+        // A fence makes the device's writes available to the device only: this barrier makes
+        // every write visible to the host that reads a mapped buffer after the wait.
+        self.memory_barrier(vk::PipelineStageFlags2::ALL_COMMANDS, vk::AccessFlags2::MEMORY_WRITE, vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ);
         let device = &self.shared.device;
         unsafe { device.end_command_buffer(self.command_buffer) }.map_err(vk_err("vkEndCommandBuffer"))?;
         let buffers = [self.command_buffer];

@@ -48,6 +48,17 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
         .collect()
 }
 
+/// The pixels `assess` counts as covered (with COVERED): the area of every leaf whose hit
+/// state is not a miss.
+pub fn covered_pixels(tree: &Tree) -> u32 {
+    tree.leaves
+        .iter()
+        .enumerate()
+        .filter(|&(position, _)| tree.leaf_state[position] != LEAF_MISS)
+        .map(|(_, &slot)| area(tree.nodes[slot as usize].bounds))
+        .sum()
+}
+
 /// Counts of one tree update.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct UpdateCounts {
