@@ -45,6 +45,10 @@ layout(set = 0, binding = 13) uniform usamplerBuffer volume_words;
 // The packed neighbours in bricks, their slots in binding 15 (raycast_common.glsl).
 layout(constant_id = 18) const bool BRICKED = false;
 layout(set = 0, binding = 15) uniform usamplerBuffer brick_slots;
+// Coherent runs shared among the leaves by `allocate` (sampler.allocation = "score"): the
+// first run of each leaf, binding 16; otherwise every leaf gets the same number.
+layout(constant_id = 19) const bool ALLOCATE = false;
+layout(set = 0, binding = 16) uniform usamplerBuffer run_starts;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -185,12 +189,26 @@ void main() {
         uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
         uint runs = gl_NumWorkGroups.x * runs_per_group;
         uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
-        uint rotation = remainder(remainder(push.iteration, leaves_n) * remainder(runs, leaves_n), leaves_n);
-        leaf_position = remainder(run + rotation, leaves_n);
+        uint rank;
+        if (ALLOCATE) {
+            // The leaf whose runs hold this one: the last whose first run is not after it
+            // (a leaf given no run has the same start as the next and is passed over).
+            uint lo = 0u;
+            uint hi = leaves_n;
+            while (hi - lo > 1u) {
+                uint mid = (lo + hi) >> 1u;
+                if (texelFetch(run_starts, int(mid)).r <= run) lo = mid; else hi = mid;
+            }
+            leaf_position = lo;
+            rank = (run - texelFetch(run_starts, int(lo)).r) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+        } else {
+            uint rotation = remainder(remainder(push.iteration, leaves_n) * remainder(runs, leaves_n), leaves_n);
+            leaf_position = remainder(run + rotation, leaves_n);
+            rank = quotient(run, leaves_n) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+        }
         uvec4 b = leaf_bounds(leaf_position);
         uint tile_width = b.z - b.x;
         uint area = tile_width * (b.w - b.y);
-        uint rank = quotient(run, leaves_n) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
         uint place = permute(remainder(rank, area), area, pcg_hash(seed ^ pcg_hash(leaf_position)));
         uint row = quotient(place, tile_width);
         xy = uvec2(b.x + place - row * tile_width, b.y + row);

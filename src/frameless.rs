@@ -2,11 +2,12 @@
 //! `FramelessRenderer::iterate` records one iteration top to bottom:
 //!
 //! ```text
-//! [reproject ->] sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge [-> check]
+//! [reproject ->] [predict ->] [allocate ->] sample [-> gradients] [-> leaf_map] -> reconstruct [-> hit] -> assess -> sort -> condition -> split_merge [-> check]
 //! ```
 //!
-//! (`reproject` when the camera has changed, when asked for; `check` every `check_every`
-//! iterations, when asked for: its two result words are read back.)
+//! (`reproject` and `predict` when the camera has changed, when asked for; `allocate` with
+//! allocation by score; `check` every `check_every` iterations, when asked for: its two
+//! result words are read back, as the covered pixels are with `ratio_of = "covered"`.)
 //!
 //! with no host readback inside it (the stage timestamps aside).
 
@@ -23,7 +24,8 @@ use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::reproject::Reproject;
 use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
-use crate::settings::RatioOf;
+use crate::settings::{Allocation, RatioOf};
+use crate::allocate::Allocate;
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
@@ -80,6 +82,9 @@ pub struct FramelessSettings {
     /// What `ratio` is a fraction of: the image, or the pixels the last iteration's hit
     /// states found covered (the `covered` stage; thesis 5.2.3).
     pub ratio_of: RatioOf,
+    /// How coherent sampling shares an iteration's runs among the leaves: equally (the
+    /// thesis), or by score (the `allocate` stage).
+    pub allocation: Allocation,
     /// The `check` stage every this many iterations (0: neither compiled in nor dispatched).
     pub check_every: u32,
     /// The `reproject` stage: when the camera changes, the deep buffer's samples move to where
@@ -120,6 +125,7 @@ impl Default for FramelessSettings {
             subgroup_size: None,
             budget_ms: 0.0,
             ratio_of: RatioOf::Image,
+            allocation: Allocation::Equal,
             check_every: 0,
             reproject: false,
             predict: false,
@@ -177,6 +183,9 @@ impl FramelessSettings {
         }
         if self.check_every > 0 && !self.uses_tree() {
             return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
+        }
+        if self.allocation == Allocation::Score && self.distribution != Distribution::Coherent {
+            return bad("sampler.allocation", format!("allocation by score shares coherent sampling's runs among the leaves: use distribution = \"coherent\" (not {})", self.distribution.name()));
         }
         if self.ratio_of == RatioOf::Covered && !self.uses_tree() {
             return bad("sampler.ratio_of", "the covered pixels are counted over the 2-d tree's leaves, which random sampling does not keep: use tiles or coherent".into());
@@ -299,6 +308,9 @@ impl FramelessSettings {
         if self.predict {
             stages.push("predict");
         }
+        if self.allocation == Allocation::Score {
+            stages.push("allocate");
+        }
         stages.push("sample");
         if self.wants_gradients() {
             stages.push("gradients");
@@ -352,6 +364,8 @@ pub struct FramelessRenderer {
     check: Option<(Check, (u32, u32))>,
     /// The `reproject` stage (for reprojection or prediction).
     reproject: Option<Reproject>,
+    /// The `allocate` stage (allocation by score only).
+    allocate: Option<Allocate>,
     /// What the `predict` stage reconstructs what landed with (the raw filter).
     predict: Option<Reconstruct>,
     /// Iterations since the renderer was made (the check runs on every check_every-th).
@@ -416,6 +430,7 @@ impl FramelessRenderer {
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
             check,
+            allocate: if settings.allocation == Allocation::Score { Some(Allocate::new(ctx, leaves)?) } else { None },
             reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
             predict: if settings.predict { Some(Reconstruct::new(ctx, width * height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
@@ -469,6 +484,7 @@ impl FramelessRenderer {
             coherence: &self.coherence,
             words: &self.inputs.volume_gpu.words,
             brick_slots: &self.inputs.volume_gpu.brick_slots,
+            run_start: self.allocate.as_ref().map_or(&self.tree.leaves, |a| &a.run_start),
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // A new view: with per-view hit states its samples classify every leaf again.
@@ -490,6 +506,10 @@ impl FramelessRenderer {
                     self.split_merge.record(r, &self.tree);
                 });
             }
+        }
+        if let Some(allocate) = &self.allocate {
+            let runs = crate::allocate::runs_of(samples, s.workgroup, self.sample.layout.delivered());
+            r.scope("allocate", |r| allocate.record(r, &self.tree, runs, iteration));
         }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
         if let Some(gradients) = &self.gradients {
@@ -669,6 +689,15 @@ impl FramelessRenderer {
     /// at most 16 a pixel), instead of the settings' ratio.
     pub fn set_samples(&mut self, samples: u32) {
         self.samples = samples.clamp(1, self.settings.pixels().saturating_mul(16).max(1));
+    }
+
+    /// The first run of each leaf the last `allocate` wrote (allocation by score; `None`
+    /// otherwise): a readback.
+    pub fn run_starts(&self) -> Result<Option<Vec<u32>>, Error> {
+        match &self.allocate {
+            Some(a) => Ok(Some(bytemuck::pod_collect_to_vec(&a.run_start.download(&self.ctx)?[..(self.settings.leaves as usize + 1) * 4]))),
+            None => Ok(None),
+        }
     }
 
     /// The pixels the last iteration found covered (`ratio_of = "covered"`; `None` otherwise

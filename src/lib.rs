@@ -14,6 +14,7 @@
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod allocate;
 pub mod assess;
 pub mod budget;
 pub mod camera;

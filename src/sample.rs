@@ -37,6 +37,8 @@ pub struct SampleVariant {
     pub volume_neighbours: bool,
     /// The packed neighbours in bricks (`GpuVolume::bricked`).
     pub bricked: bool,
+    /// Coherent runs shared among the leaves by `allocate` (`sampler.allocation = "score"`).
+    pub allocate: bool,
     pub voxel_bytes: u32,
     /// Keep each sample's distance from the eye (for `reproject`).
     pub distances: bool,
@@ -61,6 +63,7 @@ impl SampleVariant {
             volume_buffer: volume.in_buffer,
             volume_neighbours: volume.neighbours,
             bricked: volume.bricked,
+            allocate: settings.allocation == crate::settings::Allocation::Score,
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
         }
@@ -166,6 +169,8 @@ pub struct SampleBindings<'a> {
     pub words: &'a Buffer,
     /// The slot of each brick (a placeholder unless bricked).
     pub brick_slots: &'a Buffer,
+    /// The first run of each leaf (`allocate`; a placeholder unless allocating by score).
+    pub run_start: &'a Buffer,
 }
 
 crate::push_constants! {
@@ -189,8 +194,8 @@ pub struct Sample {
 
 /// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
 /// the tree, the deep buffer and the counters, the volume's words, the distances.
-pub const BINDINGS: [BindingKind; 16] = {
-    let mut bindings = [BindingKind::StorageBuffer; 16];
+pub const BINDINGS: [BindingKind; 17] = {
+    let mut bindings = [BindingKind::StorageBuffer; 17];
     bindings[0] = BindingKind::UniformBuffer; // params
     bindings[1] = BindingKind::SampledImage; // volume
     bindings[2] = BindingKind::UniformBuffer; // lut
@@ -199,6 +204,7 @@ pub const BINDINGS: [BindingKind; 16] = {
     bindings[5] = BindingKind::TexelBuffer; // leaves
     bindings[13] = BindingKind::TexelBuffer; // volume words
     bindings[15] = BindingKind::TexelBuffer; // brick slots
+    bindings[16] = BindingKind::TexelBuffer; // first run of each leaf
     bindings
 };
 
@@ -230,6 +236,7 @@ impl Sample {
                     SpecConstant::bool(16, /* VOLUME_NEIGHBOURS= */ variant.volume_neighbours),
                     SpecConstant::bool(17, /* DISTANCES= */ variant.distances),
                     SpecConstant::bool(18, /* BRICKED= */ variant.bricked),
+                    SpecConstant::bool(19, /* ALLOCATE= */ variant.allocate),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -270,6 +277,7 @@ impl Sample {
             Binding::Buffer(b.words),
             Binding::Buffer(&b.deep.distance),
             Binding::Buffer(b.brick_slots),
+            Binding::Buffer(b.run_start),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

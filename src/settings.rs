@@ -180,6 +180,17 @@ choice! {
 }
 
 choice! {
+    /// How an iteration's samples are shared among the leaves (coherent sampling).
+    Allocation ("allocation") {
+        /// Every leaf the same number of runs (the thesis).
+        Equal = "equal",
+        /// A quarter of the runs evenly, the rest in proportion to the leaves' scores from the
+        /// last iteration (the `allocate` stage; beyond the thesis).
+        Score = "score",
+    }
+}
+
+choice! {
     /// What the sample ratio is a fraction of.
     RatioOf ("ratio base") {
         /// Every pixel of the image.
@@ -461,6 +472,11 @@ pub struct SamplerSection {
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio_of: Option<RatioOf>,
+    /// How the samples are shared among the leaves: equally, or by score (coherent only;
+    /// the `allocate` stage, compiled in and dispatched only then).
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub allocation: Option<Allocation>,
     /// Sampling distribution.
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -185,6 +185,8 @@ impl TreeBuffers {
         self.nodes.upload(ctx, bytemuck::cast_slice(&tree.nodes))?;
         self.leaves.upload(ctx, bytemuck::cast_slice(&tree.leaves))?;
         self.leaf_state.upload(ctx, bytemuck::cast_slice(&tree.leaf_state))?;
+        // No score yet (what `allocate` reads before the first `assess`).
+        self.leaf_score.upload(ctx, &vec![0u8; tree.leaves.len() * 4])?;
         let header = TreeHeader { root: tree.root, ..TreeHeader::default() };
         self.header.upload(ctx, bytemuck::bytes_of(&header))
     }

@@ -406,7 +406,7 @@ fn simd_utilisation_is_counted_exactly() {
         let layout = renderer.subgroup_layout().clone();
         eprintln!("{distribution:?}, workgroup {workgroup}: {}", layout.describe());
         let invocations = samples.div_ceil(workgroup) * workgroup;
-        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random).pixel).collect();
+        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random, None).pixel).collect();
         let steps: Vec<u32> = (0..invocations).map(|i| if i < samples { framed.ray_info[choices[i as usize] as usize] & 0x7FFF_FFFF } else { 0 }).collect();
         let mut expected = frameless::sample::CoherenceStats::default();
         // Subgroups never span two workgroups; slots count at the advertised width.
@@ -473,6 +473,59 @@ fn the_loop_is_reproducible_for_every_filter() {
         }
     }
     assert!(failures.is_empty(), "pixels differ between two identical runs: {failures:?}");
+    assert_validation_clean(ctx);
+}
+
+/// Allocation by score: the `allocate` stage against its reference (a start within one run,
+/// the total exact), and the sampler's choices exactly as the reference makes them from the
+/// same starts, in a converging scene whose scores differ from leaf to leaf: the leaves
+/// with the highest scores get more samples than an equal share.
+#[test]
+fn allocation_by_score_shares_the_runs_by_the_scores() {
+    use frameless::allocate::{phase, runs_of, Allocate};
+    use frameless::settings::Allocation;
+    let (_guard, ctx) = gpu();
+    // The stage alone, on scores with zeros, NaN and a wide range.
+    let tree = Tree::build(160, 120, 300).unwrap();
+    let buffers = frameless::tree::TreeBuffers::new(ctx, &tree).unwrap();
+    let scores: Vec<f32> = (0..300).map(|i| match i % 7 { 0 => 0.0, 1 => f32::NAN, 2 => 1e6, _ => (i as f32).sqrt() }).collect();
+    buffers.leaf_score.upload(ctx, bytemuck::cast_slice(&scores)).unwrap();
+    let allocate = Allocate::new(ctx, 300).unwrap();
+    for (runs, iteration) in [(5000, 0), (1234, 5), (150, 17)] {
+        let mut recorder = frameless::gpu::Recorder::new(ctx, "allocate test").unwrap();
+        recorder.scope("allocate", |r| allocate.record(r, &buffers, runs, iteration));
+        recorder.submit().unwrap();
+        let gpu: Vec<u32> = bytemuck::pod_collect_to_vec(&allocate.run_start.download(ctx).unwrap()[..301 * 4]);
+        let expected = reference::allocate::allocate(&scores, runs, phase(iteration));
+        assert_eq!(gpu[300], runs);
+        assert!(gpu.windows(2).all(|w| w[0] <= w[1]), "runs {runs}: the starts do not rise");
+        for (leaf, (&g, &e)) in gpu.iter().zip(&expected).enumerate() {
+            assert!(g.abs_diff(e) <= 1, "runs {runs}, leaf {leaf}: start {g} against {e}");
+        }
+    }
+    // In the loop: the choices of the iteration after 8 converging ones.
+    let tf = TransferFunction::preset("bone").unwrap();
+    let mut s = settings(96, 72, Distribution::Coherent, 64, 0.25);
+    s.allocation = Allocation::Score;
+    s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+    for _ in 0..8 {
+        renderer.iterate(&camera()).unwrap();
+    }
+    let tree = renderer.tree().unwrap();
+    let times = renderer.iterate(&camera()).unwrap();
+    assert!(times.dispatches.iter().any(|d| d.kernel == "allocate"), "allocate dispatched");
+    let starts = renderer.run_starts().unwrap().unwrap();
+    let samples = s.samples_per_iteration();
+    let lanes = renderer.subgroup_layout().delivered();
+    assert_eq!(starts[64], runs_of(samples, s.workgroup, lanes));
+    let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.workgroup, i, samples, 8, s.seed, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts)).pixel).collect();
+    let meta = renderer.deep_meta().unwrap();
+    let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][0] == 8 && meta[p as usize][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
+    assert!(sampled == expected, "{} pixels sampled in iteration 8, {} expected", sampled.len(), expected.len());
+    let counts: Vec<u32> = starts.windows(2).map(|w| w[1] - w[0]).collect();
+    let (least, most) = (counts.iter().min().unwrap(), counts.iter().max().unwrap());
+    assert!(most > &(2 * least.max(&1)), "runs per leaf {least} ..= {most}: the scores should make a difference");
     assert_validation_clean(ctx);
 }
 

@@ -54,6 +54,11 @@
 #define SORT_CHUNKS 8u
 // Keys one workgroup of the radix sort owns.
 #define SORT_BLOCK (SORT_GROUP * SORT_CHUNKS)
+// Invocations of the one workgroup of `allocate`, and the percent of an iteration's runs it
+// spreads over the leaves evenly (the rest by score).
+#define ALLOCATE_GROUP 64u
+#define ALLOCATION_FLOOR_PERCENT 25u
+
 // Invocations per workgroup of the counting sort of small inputs (sort_rank.comp).
 #define SORT_RANK_GROUP 64u
 

@@ -1,6 +1,7 @@
 //! CPU references of the GPU stages, fed the same inputs as the kernels. Integer stages
 //! match exactly; float stages within the tolerance their tests state.
 
+pub mod allocate;
 pub mod check;
 pub mod display;
 pub mod gradients;

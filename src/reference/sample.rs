@@ -44,12 +44,14 @@ pub struct Choice {
 /// (`COHERENT_LANES`: the delivered subgroup width, `Sample::layout`).
 #[allow(clippy::too_many_arguments)]
 pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern) -> Choice {
-    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, lanes, jitter, pattern)
+    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, lanes, jitter, pattern, None)
 }
 
-/// `choose` for workgroups of `workgroup` invocations (a run never spans two).
+/// `choose` for workgroups of `workgroup` invocations (a run never spans two); with
+/// `run_start` (the `allocate` stage's first run of each leaf), coherent runs go to the
+/// leaves as it shares them instead of equally.
 #[allow(clippy::too_many_arguments)]
-pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern) -> Choice {
+pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern, run_start: Option<&[u32]>) -> Choice {
     let width = tree.width;
     let pixels = tree.width * tree.height;
     let leaf_count = tree.leaves.len() as u32;
@@ -70,12 +72,20 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
             let runs = samples.div_ceil(workgroup) * per_group;
             let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
             let lane = (i % workgroup) % lanes;
-            let rotation = ((iteration % leaf_count) * (runs % leaf_count)) % leaf_count;
-            let leaf = (run + rotation) % leaf_count;
+            let (leaf, rank) = match run_start {
+                Some(starts) => {
+                    // The last leaf whose first run is not after this one.
+                    let leaf = starts[..leaf_count as usize].partition_point(|&s| s <= run) as u32 - 1;
+                    (leaf, (run - starts[leaf as usize]) * lanes + lane)
+                }
+                None => {
+                    let rotation = ((iteration % leaf_count) * (runs % leaf_count)) % leaf_count;
+                    ((run + rotation) % leaf_count, (run / leaf_count) * lanes + lane)
+                }
+            };
             let b = bounds(leaf);
             let tile_width = b[2] - b[0];
             let area = tile_width * (b[3] - b[1]);
-            let rank = (run / leaf_count) * lanes + lane;
             let place = permute(rank % area, area, pcg_hash(s ^ pcg_hash(leaf)));
             ((b[1] + place / tile_width) * width + b[0] + place % tile_width, Some(leaf))
         }
