@@ -17,6 +17,7 @@ use crate::camera::Camera;
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::quality;
 use crate::reconstruct::{Filter, Reconstruction};
+use crate::settings::Allocation;
 use crate::render::FramedRenderer;
 use crate::sample::Distribution;
 use crate::scene::Motion;
@@ -163,19 +164,24 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let dayal = Reconstruction { filter: Filter::Dayal { weighting: crate::reconstruct::AgeWeighting::Exp, tube: false }, hit: false };
     // Frameless methods at a time budget: a fraction of a framed frame's measured time, and
     // whether samples are reprojected when the camera moves.
-    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction, bool)>)> = vec![
+    let (equal, by_score) = (Allocation::Equal, Allocation::Score);
+    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction, bool, Allocation)>)> = vec![
         ("framed (a whole frame an image)".into(), None),
-        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false))),
-        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false))),
-        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, false))),
-        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, false))),
-        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true))),
-        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true))),
-        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, true))),
-        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false))),
-        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false))),
-        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false))),
-        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false))),
+        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, equal))),
+        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, equal))),
+        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, false, equal))),
+        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, false, equal))),
+        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, equal))),
+        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, equal))),
+        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, true, equal))),
+        ("frameless coherent by score, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, by_score))),
+        ("frameless coherent by score, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, by_score))),
+        ("frameless coherent by score, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, by_score))),
+        ("frameless coherent by score, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, by_score))),
+        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal))),
+        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false, equal))),
+        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false, equal))),
+        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false, equal))),
     ];
     let motions = |duration: f64| [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.raycast.width, s.base.raycast.height);
@@ -194,11 +200,11 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
-        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool| {
+        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation| {
             // The sample count starts where a sample costs 1.5 framed rays; the budget tunes it.
             let ratio = (fraction / 1.5).clamp(0.005, 1.0);
             let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
-            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, reproject, ..s.base.clone() };
+            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, reproject, allocation, ..s.base.clone() };
             // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
             let leaves = (settings.samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
             FramelessSettings { leaves, ..settings }
@@ -210,8 +216,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             for (label, method) in &methods {
                 let (renderer, budget) = match method {
                     None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)), None),
-                    Some((fraction, distribution, reconstruction, reproject)) => {
-                        let settings = frameless(*fraction, *distribution, *reconstruction, *reproject);
+                    Some((fraction, distribution, reconstruction, reproject, allocation)) => {
+                        let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation);
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
                         let mut budget = SampleBudget::new(settings.budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16));
                         // The budget finds its sample count on 30 iterations of the first camera
@@ -283,6 +289,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "filter": method.map(|m| m.2.name()),
                     "distribution": method.map(|m| m.1.name()),
                     "reproject": method.map(|m| m.3),
+                    "allocation": method.map(|m| m.4.name()),
                     "duration_s": duration,
                     "scored_from_s": settle,
                     "budget_ms": method.map(|m| m.0 * frame_ms),
