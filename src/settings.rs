@@ -468,7 +468,7 @@ pub struct SamplerSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio: Option<f64>,
     /// What the ratio is a fraction of: the whole image, or the pixels of the leaves the
-    /// volume covers (the `covered` stage counts them each iteration; compiled in only then).
+    /// volume covers (`assess` counts them each iteration; compiled in only then).
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio_of: Option<RatioOf>,
