@@ -203,7 +203,7 @@ def headline():
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
-        rows.append((f"Soak: the frameless loop under a rotating camera, {r['width']}x{r['height']}, the tree checked on the device every {r['check_every']} iterations, the counter wrapping (goal: 10^6 iterations, memory flat within 1%)", f"{r['iterations']:,} iterations, {r['checks'] - r['checks_failed']} of {r['checks']} checks passed, host memory {r['rss_growth_percent']:+.2f}% after the warm-up, device memory {r['device_mb_start']:.2f} -> {r['device_mb_end']:.2f} MB, {r['health']['nan_pixels']} NaN pixels, {r['validation_messages']} validation messages", link("soak")))
+        rows.append((f"Soak: the frameless loop under a rotating camera, {r['width']}x{r['height']}, the tree checked on the device every {r['check_every']} iterations, the counter wrapping (goal: 10^6 iterations, memory flat within 1%)", f"{r['iterations']:,} iterations, {r['checks'] - r['checks_failed']} of {r['checks']} checks passed, host memory {r['rss_growth_percent']:+.2f}% after the warm-up, device memory {r['device_mb_start']:.2f} -> {r['device_mb_end']:.2f} MB, {r['health']['nan_pixels']} NaN pixels, " + (f"{r['validation_messages']} validation messages" if r.get('validation') else "without the validation layer (its own bookkeeping grows)"), link("soak")))
     return rows
 
 
