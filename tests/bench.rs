@@ -13,11 +13,25 @@ use std::process::{Command, Output};
 /// other failure, or a second such death, fails the test.
 fn bench(args: &[&str]) -> Output {
     let run = || Command::new(env!("CARGO_BIN_EXE_frameless")).args(args).env("FRAMELESS_VALIDATION", "1").output().expect("run frameless bench");
-    let output = run();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    if !output.status.success() && stderr.contains("cannot catch foreign exceptions") {
-        eprintln!("frameless {args:?} died of a foreign (C++) exception in the Vulkan stack; running it once more. Its stderr:\n{stderr}");
-        return run();
+    // Under the validation layer on lavapipe a long bench dies now and then inside the Vulkan
+    // stack: a C++ exception through a Vulkan call, glibc's malloc_consolidate abort or a
+    // segfault, with no message of ours (reproduced 2026-12-18: 1 to 2 runs in 4 of
+    // `bench --only equal_time` on the MRI at 64x48, four at a time, at this session's start
+    // and end alike; not with descriptor sets instead of push descriptors either, nor with
+    // Mesa's shader cache off). Such a death is run again, twice at most; a bench that fails
+    // with a message of its own, or a validation message, is not.
+    let died_in_the_stack = |output: &Output| {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        !output.status.success() && (output.status.code().is_none() || output.status.code() == Some(134) || stderr.contains("cannot catch foreign exceptions") || stderr.contains("malloc"))
+            && !stderr.lines().any(|l| l.starts_with("error:") || l.contains("validation:"))
+    };
+    let mut output = run();
+    for _ in 0..2 {
+        if !died_in_the_stack(&output) {
+            break;
+        }
+        eprintln!("frameless {args:?} died inside the Vulkan stack ({}); running it again. Its stderr, progress left out:\n{}", output.status, String::from_utf8_lossy(&output.stderr).lines().filter(|l| !l.starts_with("frameless bench: ")).collect::<Vec<_>>().join("\n"));
+        output = run();
     }
     output
 }
@@ -152,7 +166,7 @@ fn a_real_volume_goes_through_the_same_experiments() {
     let out = std::env::temp_dir().join(format!("frameless-bench-mri-{}", std::process::id()));
     let output = bench(&["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    assert!(output.status.success() && !stderr.contains("validation:"), "{} ({})", stderr.lines().filter(|l| !l.starts_with("frameless bench: ")).collect::<Vec<_>>().join("\n"), output.status);
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("KmeansTest_T1UCharRaw"), "the report does not name the MRI");
 }
