@@ -80,7 +80,7 @@ pub struct FramelessSettings {
     /// `ratio` is its start); 0: the ratio's count every iteration.
     pub budget_ms: f64,
     /// What `ratio` is a fraction of: the image, or the pixels the last iteration's hit
-    /// states found covered (the `covered` stage; thesis 5.2.3).
+    /// states found covered (counted by `assess`; thesis 5.2.3).
     pub ratio_of: RatioOf,
     /// How coherent sampling shares an iteration's runs among the leaves: equally (the
     /// thesis), or by score (the `allocate` stage).
@@ -543,7 +543,7 @@ impl FramelessRenderer {
         }
         let times = r.submit()?;
         if let Some(readback) = &self.covered_readback {
-            let pixels = u32::from_le_bytes(readback.read()?[..4].try_into().expect("4 bytes"));
+            let pixels: u32 = bytemuck::pod_read_unaligned(&readback.read()?[..4]);
             self.covered_pixels = Some(pixels);
             self.samples = covered_samples(s.ratio, pixels, s.pixels(), s.leaves);
         }

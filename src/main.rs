@@ -277,9 +277,10 @@ fn compare(args: &CompareArgs) -> anyhow::Result<()> {
     if (width, height) != (ref_width, ref_height) {
         bail!("{} is {width}x{height}, {} is {ref_width}x{ref_height}: only images of one size are compared", args.image.display(), args.reference.display());
     }
-    // In levels of 255, as the images hold them.
-    let levels: Vec<f64> = image.iter().zip(&reference).map(|(a, b)| (0..3).map(|c| ((a[c] - b[c]).abs() * 255.0).round() as f64).fold(0.0, f64::max)).collect();
-    let channel_sum: f64 = image.iter().zip(&reference).map(|(a, b)| (0..3).map(|c| ((a[c] - b[c]).abs() * 255.0).round() as f64).sum::<f64>()).sum();
+    // Per pixel the RGB differences in levels of 255, as the images hold them.
+    let differences: Vec<[f64; 3]> = image.iter().zip(&reference).map(|(a, b)| std::array::from_fn(|c| ((a[c] - b[c]).abs() * 255.0).round() as f64)).collect();
+    let levels: Vec<f64> = differences.iter().map(|d| d.iter().cloned().fold(0.0, f64::max)).collect();
+    let channel_sum: f64 = differences.iter().flatten().sum();
     let pixels = levels.len().max(1) as f64;
     let value = serde_json::json!({
         "width": width,

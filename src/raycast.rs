@@ -239,6 +239,7 @@ impl GpuVolume {
         let neighbours_fit = packable && voxels * 4 <= range;
         let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
         let atlas_words = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>() * BRICK_WORDS as u64;
+        let bricks_fit = packable && atlas_words * 4 <= range;
         let bricked = memory == VolumeMemory::Bricks;
         let (in_buffer, neighbours) = match memory {
             VolumeMemory::Image => (false, false),
@@ -251,6 +252,7 @@ impl GpuVolume {
             VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", voxels * 4)),
             VolumeMemory::Neighbours => (true, true),
             VolumeMemory::Bricks if !packable => return Err(GpuError::Unsupported("bricks (raycast.volume_memory = \"bricks\") hold packed neighbours of 8- and 16-bit voxels, not floats: use buffer or image".into())),
+            VolumeMemory::Bricks if !bricks_fit => return Err(refused("in 32^3 bricks", atlas_words * 4)),
             VolumeMemory::Bricks => (true, true),
             VolumeMemory::Auto => {
                 let buffer = !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu;
@@ -260,10 +262,6 @@ impl GpuVolume {
         let name = format!("volume {}", volume.name);
         let (image, words) = if in_buffer {
             let words = if bricked {
-                let limit = ctx.info().max_texel_buffer_elements as u64;
-                if atlas_words > limit {
-                    return Err(GpuError::Unsupported(format!("a bricked volume of {atlas_words} words (maxTexelBufferElements is {limit})")));
-                }
                 bytemuck::cast_slice(&brick_atlas(volume.dims, &pack_neighbours(volume))).to_vec()
             } else if neighbours {
                 bytemuck::cast_slice(&pack_neighbours(volume)).to_vec()
