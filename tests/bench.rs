@@ -5,35 +5,12 @@ mod common;
 
 use std::process::{Command, Output};
 
-/// Runs `frameless ARGS` under the validation layer. A run that died of a C++ exception
-/// thrown inside the Vulkan stack (the validation layer or the driver: Rust aborts with
-/// "cannot catch foreign exceptions", frameless has no C++ of its own on that path) is shown
-/// and run once more; seen once in CI (Debian's validation layer 1.3.239 on lavapipe), not
-/// reproduced here in 10 runs of the quick suite with 2 and with 16 llvmpipe threads. Any
-/// other failure, or a second such death, fails the test.
+/// Runs `frameless ARGS` under the validation layer, once: a run that dies fails its test.
+/// (Until 2026-12-19 a death inside the Vulkan stack was run again; its cause, a race inside
+/// Debian's validation layer over command buffers' debug labels, is now kept out by
+/// `Recorder::submit`: docs/findings.md, "Deaths inside the Vulkan stack".)
 fn bench(args: &[&str]) -> Output {
-    let run = || Command::new(env!("CARGO_BIN_EXE_frameless")).args(args).env("FRAMELESS_VALIDATION", "1").output().expect("run frameless bench");
-    // Under the validation layer on lavapipe a long bench dies now and then inside the Vulkan
-    // stack: a C++ exception through a Vulkan call, glibc's malloc_consolidate abort or a
-    // segfault, with no message of ours (reproduced 2026-12-18: 1 to 2 runs in 4 of
-    // `bench --only equal_time` on the MRI at 64x48, four at a time, at this session's start
-    // and end alike; not with descriptor sets instead of push descriptors either, nor with
-    // Mesa's shader cache off). Such a death is run again, twice at most; a bench that fails
-    // with a message of its own, or a validation message, is not.
-    let died_in_the_stack = |output: &Output| {
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        !output.status.success() && (output.status.code().is_none() || output.status.code() == Some(134) || stderr.contains("cannot catch foreign exceptions") || stderr.contains("malloc"))
-            && !stderr.lines().any(|l| l.starts_with("error:") || l.contains("validation:"))
-    };
-    let mut output = run();
-    for _ in 0..2 {
-        if !died_in_the_stack(&output) {
-            break;
-        }
-        eprintln!("frameless {args:?} died inside the Vulkan stack ({}); running it again. Its stderr, progress left out:\n{}", output.status, String::from_utf8_lossy(&output.stderr).lines().filter(|l| !l.starts_with("frameless bench: ")).collect::<Vec<_>>().join("\n"));
-        output = run();
-    }
-    output
+    Command::new(env!("CARGO_BIN_EXE_frameless")).args(args).env("FRAMELESS_VALIDATION", "1").output().expect("run frameless bench")
 }
 
 /// The device's driver name, from `frameless info --json`.

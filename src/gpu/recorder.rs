@@ -384,12 +384,26 @@ impl<'a> Recorder<'a> {
         unsafe { device.wait_for_fences(&[self.fence], true, u64::MAX) }.map_err(vk_err("vkWaitForFences"))?;
         {
             // The fence says the work is done, not that a driver's submit thread (lavapipe's)
-            // has let go of the command buffer, which drop destroys next. Waiting for the queue
-            // to be idle orders that destruction after it: a guard against the heap corruption
-            // seen once in CI under lavapipe and the validation layer, which memcheck (threads
-            // run one at a time) did not find, so a race is what is left; not confirmed.
+            // has let go of the command buffer, which drop destroys next: waiting for the queue
+            // to be idle orders that destruction after it.
+            //
+            // And a second wait where debug labels were recorded, for a race inside the
+            // Khronos validation layer (Debian's 1.3.239; docs/findings.md, "Deaths inside the
+            // Vulkan stack"): the layer retires submissions on a thread of its own, which
+            // wakes the first wait before it lets go of its reference to the command buffer's
+            // state. When that reference is the last (drop below destroyed the pool first), the
+            // state's destructor runs on the layer's thread and erases the command buffer's
+            // debug labels from a map without its lock (upstream commit 2a430d9 added the
+            // lock), while this thread records labels into the next command buffer, whose
+            // handle is often the same address: a corrupted map, then a C++ exception thrown
+            // through vkCmdBeginDebugUtilsLabelEXT or a heap corruption found in a later
+            // allocation. The layer releases that reference under its queue lock, which its
+            // next wait takes, so the second wait returns only after the release.
             let _queue = self.shared.queue_lock.lock().map_err(|_| GpuError::DeviceLost(self.name.clone()))?;
             unsafe { device.queue_wait_idle(self.shared.queue) }.map_err(vk_err("vkQueueWaitIdle"))?;
+            if self.shared.debug_device.is_some() {
+                unsafe { device.queue_wait_idle(self.shared.queue) }.map_err(vk_err("vkQueueWaitIdle"))?;
+            }
         }
         let mut times = StageTimes { scopes: Vec::new(), dispatches: std::mem::take(&mut self.dispatches) };
         let count = self.scopes.len().min(MAX_SCOPES as usize);
