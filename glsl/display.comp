@@ -2,7 +2,8 @@
 // display: the reconstructed image scaled (nearest, aspect kept, letterboxed) into the
 // window's pixels, packed to 8 bits in the swapchain's byte order, with the viewer's
 // optional overlays: the 2-d tree's tile boundaries coloured by hit state or by the rank of
-// their score, and a heat map of each pixel's newest-sample age. Display only: nothing here
+// their score, a heat map of each pixel's newest-sample age, and the patient axes (R, A, S)
+// of a volume whose file states its orientation. Display only: nothing here
 // feeds back into sampling. Mirrored by `frameless::reference::display`.
 #extension GL_GOOGLE_include_directive : require
 #include "deep_buffer.glsl"
@@ -22,7 +23,7 @@ layout(std430, set = 0, binding = 5) readonly buffer LeafState { uint leaf_state
 layout(std430, set = 0, binding = 6) readonly buffer LeafRank { uint leaf_rank[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer Pixels { uint pixels[]; };
 
-// Overlay bits: TILES_BY_STATE, TILES_BY_SCORE, AGE_HEAT (interface.glsl).
+// Overlay bits: TILES_BY_STATE, TILES_BY_SCORE, AGE_HEAT, ANATOMY_AXES (interface.glsl).
 
 vec3 unpack_rgb(uint rgb) {
     return vec3(uvec3(rgb >> 16u, rgb >> 8u, rgb) & 0xFFu) / 255.0;
@@ -38,6 +39,12 @@ layout(push_constant) uniform Push {
     uint overlay;
     uint leaf_count;
     uint bgra;
+    // The anatomy axes farthest first (`AnatomyAxes`): (end x, end y, letter x, letter y).
+    ivec4 axis_0;
+    ivec4 axis_1;
+    ivec4 axis_2;
+    // (origin x, origin y, which axis each is as 2 bits, farthest first: 0 R, 1 A, 2 S).
+    ivec4 axes_origin;
 } push;
 
 #include "leaf_lookup.glsl"
@@ -45,6 +52,32 @@ layout(push_constant) uniform Push {
 vec3 heat(float t) {
     t = clamp(t, 0.0, 1.0);
     return clamp(vec3(1.5 - abs(4.0 * t - 3.0), 1.5 - abs(4.0 * t - 2.0), 1.5 - abs(4.0 * t - 1.0)), 0.0, 1.0);
+}
+
+// The colour of window pixel p drawn over `rgb` by the anatomy axes: each a line 1.5 pixels
+// either side of the segment from the origin to its end, and its letter (5 x 6, doubled);
+// integer arithmetic (every product below 2^31 within the 64-pixel box tested first), so
+// that the reference draws the same pixels.
+vec3 anatomy_axes(ivec2 p, vec3 rgb) {
+    ivec2 origin = push.axes_origin.xy;
+    ivec2 q = p - origin;
+    if (abs(q.x) > 64 || abs(q.y) > 64) return rgb;
+    for (uint slot = 0u; slot < 3u; slot++) {
+        ivec4 axis = slot == 0u ? push.axis_0 : slot == 1u ? push.axis_1 : push.axis_2;
+        uint which = (uint(push.axes_origin.z) >> (2u * slot)) & 3u;
+        vec3 colour = unpack_rgb(which == 0u ? AXIS_R_RGB : which == 1u ? AXIS_A_RGB : AXIS_S_RGB);
+        ivec2 e = axis.xy - origin;
+        int along = e.x * q.x + e.y * q.y;
+        int across = e.x * q.y - e.y * q.x;
+        int length2 = e.x * e.x + e.y * e.y;
+        if (along >= 0 && along <= length2 && 4 * across * across <= 9 * length2) rgb = colour;
+        ivec2 g = (p - axis.zw) >> 1;
+        if (all(greaterThanEqual(p, axis.zw)) && g.x < 5 && g.y < 6) {
+            uint glyph = which == 0u ? GLYPH_R : which == 1u ? GLYPH_A : GLYPH_S;
+            if (((glyph >> uint(g.y * 5 + g.x)) & 1u) != 0u) rgb = colour;
+        }
+    }
+    return rgb;
 }
 
 void main() {
@@ -86,6 +119,7 @@ void main() {
             }
         }
     }
+    if ((push.overlay & ANATOMY_AXES) != 0u) rgb = anatomy_axes(ivec2(out_xy), rgb);
     uvec3 q = uvec3(clamp(rgb, 0.0, 1.0) * 255.0 + 0.5);
     pixels[o] = push.bgra != 0u ? (q.b | (q.g << 8u) | (q.r << 16u) | (255u << 24u)) : (q.r | (q.g << 8u) | (q.b << 16u) | (255u << 24u));
 }

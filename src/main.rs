@@ -185,7 +185,8 @@ struct ViewArgs {
     #[arg(long, default_value = ".")]
     shots: PathBuf,
     /// Overlays to start with, comma-separated: tiles (by hit state), scores (tiles by score
-    /// rank), ages (heat map of sample age).
+    /// rank), ages (heat map of sample age), axes (the patient axes R, A, S in a corner);
+    /// without it, axes for a volume whose file states its orientation, none otherwise.
     #[arg(long, value_delimiter = ',')]
     overlay: Vec<String>,
 }
@@ -646,7 +647,8 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
             "tiles" => frameless::display::TILES_BY_STATE,
             "scores" => frameless::display::TILES_BY_SCORE,
             "ages" => frameless::display::AGE_HEAT,
-            other => bail!("unknown overlay '{other}': use tiles, scores or ages"),
+            "axes" => frameless::display::ANATOMY_AXES,
+            other => bail!("unknown overlay '{other}': use tiles, scores, ages or axes"),
         };
     }
     if args.settings.run != Default::default() {
@@ -657,6 +659,9 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
     let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
+    }
+    if args.overlay.is_empty() && volume.directions.is_some() {
+        overlay = frameless::display::ANATOMY_AXES;
     }
     frameless::view::run(frameless::view::ViewOptions {
         volume,

@@ -19,7 +19,7 @@ use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::window::{Window, WindowId};
 
 use crate::camera::Camera;
-use crate::display::{Display, AGE_HEAT, TILES_BY_SCORE, TILES_BY_STATE};
+use crate::display::{AnatomyAxes, Display, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::gpu::{Buffer, BufferUsage, Context, ContextOptions, Presented, Presenter, Recorder};
 use crate::reconstruct::{Filter, Reconstruction};
@@ -44,6 +44,7 @@ W         reprojection on/off (samples move with the camera)
 E         predictive tiling on/off (the tree follows the camera before sampling)
 T         tile overlay: off -> hit state -> score rank
 A         age heat map on/off
+X         patient axes (R, A, S) on/off, for a volume whose file states its orientation
 R         reset the camera
 P         save a screenshot
 H or F1   this list       Q or Escape  quit";
@@ -211,6 +212,8 @@ impl Viewer {
                     }
                 }
                 "a" | "A" => self.overlay ^= AGE_HEAT,
+                "x" | "X" if self.options.volume.directions.is_none() => println!("this volume's file states no orientation: there are no patient axes to show"),
+                "x" | "X" => self.overlay ^= ANATOMY_AXES,
                 "r" | "R" => self.orbit = Orbit::of(&self.options.camera),
                 "p" | "P" => {
                     let path = self.options.shots.join(format!("shot_{:03}.png", self.shots));
@@ -271,7 +274,9 @@ impl Viewer {
         {
             let inputs = session.renderer.display_inputs();
             let mut r = Recorder::new(&session.ctx, "display")?;
-            r.scope("display", |r| session.display.record(r, &inputs, pixels, [width, height], overlay, bgra));
+            let axes = self.options.volume.directions.as_ref().and_then(|d| AnatomyAxes::new(&camera.basis(), d, [width, height]));
+            let overlays = Overlays { bits: overlay, axes };
+            r.scope("display", |r| session.display.record(r, &inputs, pixels, [width, height], &overlays, bgra));
             r.submit()?;
         }
         if session.presenter.present(pixels)? == Presented::OutOfDate {

@@ -259,3 +259,28 @@ fn a_screenshot_after_n_frames_exits_by_itself() {
     assert_eq!((shot.width, shot.height), (96, 64));
     assert!(shot.bright_fraction() > 0.01);
 }
+
+#[test]
+fn a_volume_that_states_its_orientation_shows_the_patient_axes() {
+    let (_server, display) = xvfb();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/anatomical.nii");
+    let count = |overlay: Option<&str>| {
+        let out = std::env::temp_dir().join(format!("frameless-view-axes-{}-{}.png", std::process::id(), overlay.unwrap_or("default")));
+        let mut args = vec!["view", "--volume", data.to_str().unwrap(), "--width", "240", "--height", "200", "--screenshot", out.to_str().unwrap(), "--after", "2"];
+        if let Some(o) = overlay {
+            args.extend(["--overlay", o]);
+        }
+        let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&args).env("DISPLAY", &display).env("FRAMELESS_VALIDATION", "1").output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+        let shot = Shot::read(&out).expect("the screenshot");
+        let _ = std::fs::remove_file(&out);
+        // Pixels of the three axis colours.
+        let colours = [frameless::shaders::interface::AXIS_R_RGB, frameless::shaders::interface::AXIS_A_RGB, frameless::shaders::interface::AXIS_S_RGB];
+        colours.map(|rgb| shot.rgb.chunks_exact(3).filter(|p| p == &[(rgb >> 16) as u8, (rgb >> 8) as u8, rgb as u8]).count())
+    };
+    let shown = count(None);
+    assert!(shown.iter().all(|&n| n >= 10), "R, A and S drawn by default: {shown:?} pixels");
+    let hidden = count(Some("ages"));
+    assert!(hidden.iter().all(|&n| n < 10), "an explicit overlay list without axes hides them: {hidden:?} pixels");
+}

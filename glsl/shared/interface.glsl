@@ -68,6 +68,21 @@
 #define TILES_BY_SCORE 2u
 // A heat map of the samples' ages.
 #define AGE_HEAT 4u
+// The patient axes (R, A, S) of a volume whose file states its orientation, drawn in a corner.
+#define ANATOMY_AXES 8u
+
+// The anatomy axes' colours (0xRRGGBB): right, anterior, superior.
+#define AXIS_R_RGB 0xE8483Cu
+// The anterior axis.
+#define AXIS_A_RGB 0x3CC850u
+// The superior axis.
+#define AXIS_S_RGB 0x4C7CF0u
+// Their letters, 5 x 6 bitmaps, bit (row * 5 + column), row 0 at the top, column 0 at the left.
+#define GLYPH_R 0x2292BE2Fu
+// The letter A.
+#define GLYPH_A 0x231FC62Eu
+// The letter S.
+#define GLYPH_S 0x1F08383Eu
 
 // Tile outline colours (0xRRGGBB) by hit state, in the viewer and in `frameless run --tiles`.
 #define TILE_HIT_RGB 0x29C73Du

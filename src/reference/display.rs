@@ -2,7 +2,8 @@
 //! of window pixels to image pixels and the same overlays, in f32. Tests allow 1 in 255 per
 //! channel (the GPU's log2 and fused multiply-adds may round the other way).
 
-use crate::display::{AGE_HEAT, TILES_BY_SCORE, TILES_BY_STATE};
+use crate::display::{AnatomyAxes, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
+use crate::shaders::interface::{AXIS_A_RGB, AXIS_R_RGB, AXIS_S_RGB, GLYPH_A, GLYPH_R, GLYPH_S};
 use crate::tree::Tree;
 
 /// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
@@ -27,8 +28,38 @@ fn heat(t: f32) -> [f32; 3] {
     [3.0, 2.0, 1.0].map(|c| (1.5 - (4.0 * t - c).abs()).clamp(0.0, 1.0))
 }
 
+/// `anatomy_axes` of `glsl/display.comp`: window pixel p over `rgb`, in the same integers.
+fn anatomy_axes(axes: &AnatomyAxes, p: [i32; 2], mut rgb: [f32; 3]) -> [f32; 3] {
+    let q = [p[0] - axes.origin[0], p[1] - axes.origin[1]];
+    if q[0].abs() > 64 || q[1].abs() > 64 {
+        return rgb;
+    }
+    for slot in 0..3 {
+        let which = axes.which[slot];
+        let colour = [AXIS_R_RGB, AXIS_A_RGB, AXIS_S_RGB][which as usize];
+        let colour = [colour >> 16, colour >> 8, colour].map(|c| (c & 255) as f32 / 255.0);
+        let e = [axes.ends[slot][0] - axes.origin[0], axes.ends[slot][1] - axes.origin[1]];
+        let along = e[0] * q[0] + e[1] * q[1];
+        let across = e[0] * q[1] - e[1] * q[0];
+        let length2 = e[0] * e[0] + e[1] * e[1];
+        if along >= 0 && along <= length2 && 4 * across * across <= 9 * length2 {
+            rgb = colour;
+        }
+        let label = axes.labels[slot];
+        let g = [(p[0] - label[0]) >> 1, (p[1] - label[1]) >> 1];
+        if p[0] >= label[0] && p[1] >= label[1] && g[0] < 5 && g[1] < 6 {
+            let glyph = [GLYPH_R, GLYPH_A, GLYPH_S][which as usize];
+            if (glyph >> (g[1] * 5 + g[0])) & 1 != 0 {
+                rgb = colour;
+            }
+        }
+    }
+    rgb
+}
+
 /// The window's pixels, 4 bytes each in the swapchain's byte order.
-pub fn display(d: &DisplayData, out: [u32; 2], overlay: u32, bgra: bool) -> Vec<u32> {
+pub fn display(d: &DisplayData, out: [u32; 2], overlays: &Overlays, bgra: bool) -> Vec<u32> {
+    let overlay = overlays.drawn();
     let (w, h) = (d.width, d.height);
     let by_width = out[0] * h <= out[1] * w;
     let (num, den) = if by_width { (out[0], w) } else { (out[1], h) };
@@ -68,6 +99,9 @@ pub fn display(d: &DisplayData, out: [u32; 2], overlay: u32, bgra: bool) -> Vec<
                         };
                     }
                 }
+            }
+            if let Some(axes) = overlays.axes.as_ref().filter(|_| overlay & ANATOMY_AXES != 0) {
+                rgb = anatomy_axes(axes, [ox as i32, oy as i32], rgb);
             }
             let q = rgb.map(|c| (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u32);
             pixels.push(if bgra { q[2] | q[1] << 8 | q[0] << 16 | 255 << 24 } else { q[0] | q[1] << 8 | q[2] << 16 | 255 << 24 });
