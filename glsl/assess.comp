@@ -29,6 +29,11 @@ layout(local_size_x = ASSESS_GROUP) in;
 layout(constant_id = 0) const uint SCORE_MODE = 1u;
 layout(constant_id = 1) const bool TEMPORAL = false;
 layout(constant_id = 2) const bool COVERED = false;
+// Streamed bricks (STREAMED): a leaf that `sample` marked pending this iteration (one of its
+// samples took a missing brick's mean) scores at least what the most varied tile of its area
+// could (a variance of 1/4 per channel), so that the sampler returns there until the brick
+// arrives; a bound, not an infinity, so that sums of scores stay finite.
+layout(constant_id = 3) const bool STREAMED = false;
 
 // PixelGradient: interface.glsl.
 
@@ -43,6 +48,7 @@ layout(std430, set = 0, binding = 5) writeonly buffer Keys { uint keys[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Values { uint values[]; };
 layout(std430, set = 0, binding = 7) readonly buffer Gradients { PixelGradient gradients[]; };
 layout(std430, set = 0, binding = 8) buffer Covered { uint covered[]; };
+layout(std430, set = 0, binding = 9) readonly buffer LeafPending { uint leaf_pending[]; };
 
 layout(push_constant) uniform Push {
     uint leaf_count;
@@ -130,6 +136,7 @@ void main() {
             vec3 variance = max(square / n - mean * mean, vec3(0.0));
             float score = variance.r + variance.g + variance.b;
             if (TEMPORAL) score += push.temporal * (change / n);
+            if (STREAMED && leaf_pending[position] == push.iteration + 1u) score = max(score, float(PENDING_SCORE_QUARTERS) / 4.0);
             bool weighted = SCORE_MODE == 1u || (SCORE_MODE == 2u && leaf_state[position] != LEAF_MISS);
             if (COVERED && leaf_state[position] != LEAF_MISS) atomicAdd(covered[0], area);
             if (weighted) score *= float(area);

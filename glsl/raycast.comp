@@ -18,6 +18,10 @@ layout(set = 0, binding = 6) uniform usamplerBuffer volume_words;
 // The packed neighbours in bricks, their slots in binding 7 (raycast_common.glsl).
 layout(constant_id = 7) const bool BRICKED = false;
 layout(set = 0, binding = 7) uniform usamplerBuffer brick_slots;
+// Bricks streamed in as samples need them (a volume larger than the device holds): the marks
+// of the bricks read and missed, binding 8 (raycast_common.glsl).
+layout(constant_id = 8) const bool STREAMED = false;
+layout(std430, set = 0, binding = 8) buffer BrickMarks { uint brick_marks[]; };
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -49,6 +49,12 @@ layout(set = 0, binding = 15) uniform usamplerBuffer brick_slots;
 // first run of each leaf, binding 16; otherwise every leaf gets the same number.
 layout(constant_id = 19) const bool ALLOCATE = false;
 layout(set = 0, binding = 16) uniform usamplerBuffer run_starts;
+// Bricks streamed in as samples need them (a volume larger than the device holds): the marks
+// of the bricks read and missed, binding 17 (raycast_common.glsl); a leaf whose sample took
+// a missing brick's mean is marked pending with the iteration + 1, binding 18 (`assess`).
+layout(constant_id = 20) const bool STREAMED = false;
+layout(std430, set = 0, binding = 17) buffer BrickMarks { uint brick_marks[]; };
+layout(std430, set = 0, binding = 18) buffer LeafPending { uint leaf_pending[]; };
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -249,6 +255,8 @@ void main() {
         deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
         if (DISTANCES) deep_distance[layer * pixels + pixel] = distance;
         if (HIT_MATTER) hit = colour.a > 0.0;
+        // A missing brick's mean went into this sample: its leaf is not converged.
+        if (STREAMED && brick_estimated && leaf_position != NONE) leaf_pending[leaf_position] = push.iteration + 1u;
     }
     if (HIT_FEEDBACK && leaf_position != NONE) {
         uint state = live ? (hit ? LEAF_HIT : LEAF_MISS) : LEAF_UNDEFINED;

@@ -28,6 +28,11 @@ pub fn evaluated_budget(budget: u32) -> u32 {
 
 /// Where leaf position 0 enters the sort input in `iteration`: a Fibonacci-hash step, so
 /// that among equal scores a different leaf ranks lowest each iteration.
+/// The least score (before area weighting) of a leaf whose sample took a missing brick's
+/// mean in this iteration (`STREAMED`): what the most varied tile scores, so that the sampler
+/// returns there until the brick arrives.
+pub const PENDING_SCORE: f64 = crate::shaders::interface::PENDING_SCORE_QUARTERS as f64 / 4.0;
+
 pub fn tie_rotation(iteration: u32, leaf_count: u32) -> u32 {
     iteration.wrapping_mul(0x9E37_79B1) % leaf_count.max(1)
 }
@@ -39,6 +44,8 @@ pub struct Assess {
     pub temporal: f32,
     /// Count the covered pixels (`COVERED`, for `sampler.ratio_of = "covered"`).
     pub covered: bool,
+    /// Leaves pending a streamed brick score at least `PENDING_SCORE` (`STREAMED`).
+    pub streamed: bool,
     /// The device's narrowest subgroup: how many leaves a workgroup may score at most.
     min_subgroup_size: u32,
 }
@@ -59,14 +66,14 @@ crate::push_constants! {
 }
 
 /// What `assess` binds, slot by slot: the image (3) is read through its texel view.
-const BINDINGS: [BindingKind; 9] = {
-    let mut bindings = [BindingKind::StorageBuffer; 9];
+const BINDINGS: [BindingKind; 10] = {
+    let mut bindings = [BindingKind::StorageBuffer; 10];
     bindings[3] = BindingKind::TexelBuffer;
     bindings
 };
 
 impl Assess {
-    pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32, covered: bool) -> Result<Assess, GpuError> {
+    pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32, covered: bool, streamed: bool) -> Result<Assess, GpuError> {
         let kernel = Kernel::new(
             ctx,
             &KernelDesc {
@@ -78,10 +85,11 @@ impl Assess {
                     SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 },
                     SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0),
                     SpecConstant::bool(2, /* COVERED= */ covered),
+                    SpecConstant::bool(3, /* STREAMED= */ streamed),
                 ],
             },
         )?;
-        Ok(Assess { kernel, mode, temporal, covered, min_subgroup_size: ctx.info().min_subgroup_size })
+        Ok(Assess { kernel, mode, temporal, covered, streamed, min_subgroup_size: ctx.info().min_subgroup_size })
     }
 
     /// Scores every leaf from `image` (newest colour per pixel, `width` wide) and, with a
@@ -102,6 +110,7 @@ impl Assess {
             Binding::Buffer(&keys.values),
             Binding::Buffer(gradients),
             Binding::Buffer(covered),
+            Binding::Buffer(&tree.leaf_pending),
         ];
         // One subgroup a leaf: enough workgroups for subgroups of the device's narrowest width
         // (a wider device leaves the surplus groups idle; the kernel loops past MAX_GROUPS).

@@ -12,6 +12,7 @@
 //! with no host readback inside it (the stage timestamps aside).
 
 use crate::assess::{tie_rotation, Assess};
+use crate::stream::StreamStep;
 use crate::camera::Camera;
 use crate::check::Check;
 use crate::condition::Condition;
@@ -390,6 +391,8 @@ pub struct FramelessRenderer {
     /// Samples of the next iteration: the settings' ratio, or what a time budget set.
     samples: u32,
     camera: Option<Camera>,
+    /// What the stream of a streamed volume did after the last iteration.
+    stream_step: Option<StreamStep>,
 }
 
 /// The samples of an iteration under `ratio_of = "covered"`: `ratio` x the `covered` pixels,
@@ -425,7 +428,7 @@ impl FramelessRenderer {
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
             leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width * height, settings.depth, settings.half_colour, settings.reconstruction)?,
-            assess: Assess::new(ctx, settings.score, settings.temporal, settings.ratio_of == RatioOf::Covered)?,
+            assess: Assess::new(ctx, settings.score, settings.temporal, settings.ratio_of == RatioOf::Covered, inputs.volume_gpu.streamed())?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
@@ -450,6 +453,7 @@ impl FramelessRenderer {
             epoch: 0,
             samples: 0,
             camera: None,
+            stream_step: None,
         })
     }
 
@@ -484,9 +488,15 @@ impl FramelessRenderer {
             coherence: &self.coherence,
             words: &self.inputs.volume_gpu.words,
             brick_slots: &self.inputs.volume_gpu.brick_slots,
+            brick_marks: &self.inputs.volume_gpu.brick_marks,
             run_start: self.allocate.as_ref().map_or(&self.tree.leaves, |a| &a.run_start),
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
+        // The bricks the last iteration found missing (a streamed volume).
+        let stream = self.inputs.volume_gpu.stream.as_ref();
+        if let Some(stream) = stream {
+            stream.record_upload(&mut r, &self.inputs.volume_gpu.words, &self.inputs.volume_gpu.brick_slots);
+        }
         // A new view: with per-view hit states its samples classify every leaf again.
         let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;
         if let (true, Some(reproject)) = (moved, &self.reproject) {
@@ -541,7 +551,13 @@ impl FramelessRenderer {
         if let Some(readback) = &self.covered_readback {
             r.copy_buffer(&self.covered, readback, 4);
         }
+        if let Some(stream) = stream {
+            stream.record_marks(&mut r, &self.inputs.volume_gpu.brick_marks);
+        }
         let times = r.submit()?;
+        if let Some(stream) = &mut self.inputs.volume_gpu.stream {
+            self.stream_step = Some(stream.step(&self.inputs.volume)?);
+        }
         if let Some(readback) = &self.covered_readback {
             let pixels: u32 = bytemuck::pod_read_unaligned(&readback.read()?[..4]);
             self.covered_pixels = Some(pixels);
@@ -555,6 +571,17 @@ impl FramelessRenderer {
             }
         }
         Ok(times)
+    }
+
+    /// What the stream did after the last iteration (none unless the volume is streamed):
+    /// the bricks its samples missed and how many came in for the next.
+    pub fn stream_step(&self) -> Option<StreamStep> {
+        self.stream_step
+    }
+
+    /// Whether the volume's bricks are streamed in (`stream`).
+    pub fn streamed(&self) -> bool {
+        self.inputs.volume_gpu.streamed()
     }
 
     /// How many times the `check` stage has run (all passed: a failure is an error).

@@ -41,6 +41,7 @@ pub mod soak;
 pub mod sort;
 pub mod split_merge;
 pub mod stats;
+pub mod stream;
 pub mod subgroups;
 pub mod transfer;
 pub mod tree;

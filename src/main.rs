@@ -314,7 +314,8 @@ struct Setup {
 fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let ctx = open_context()?;
-    scene.volume.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
+    let streamable = scene.settings.variant.streamable();
+    scene.volume.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes, streamable)?;
     let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
         eprintln!("warning: {warning}");
@@ -386,6 +387,8 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "validation_messages": validation.len(),
             "out": args.out.display().to_string(),
             "saved_volume": saved_volume,
+            // A streamed volume: the passes, the first and the complete image's GPU time.
+            "stream": frame.stream,
         });
         println!("{report}");
     } else {
@@ -402,6 +405,13 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             }
         }
         println!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
+        if let Some(s) = &frame.stream {
+            let state = if s.missing == 0 { "complete".to_string() } else { format!("{} bricks still missing: the atlas holds too few", s.missing) };
+            println!(
+                "  streamed: {} passes, first image {:.1} ms, last {:.1} ms ({state}); {} bricks uploaded, {} resident of {} slots, at most {} a pass",
+                s.passes, s.first_ms, s.total_ms, s.uploaded, s.resident, s.atlas_slots, s.upload_bricks
+            );
+        }
         if let Some(saved) = &saved_volume {
             let spacing = saved["spacing"].as_array().map(|s| s.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")).unwrap_or_default();
             println!("  volume written to {}: --dims {}x{}x{} --dtype {} --spacing {spacing}", saved["path"].as_str().unwrap_or(""), dims[0], dims[1], dims[2], saved["dtype"].as_str().unwrap_or(""));
@@ -422,7 +432,11 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let (width, height) = (scene.settings.raycast.width, scene.settings.raycast.height);
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
-    let stages = scene.settings.stages();
+    let mut stages = scene.settings.stages();
+    if renderer.streamed() {
+        // The bricks the last iteration missed come in first.
+        stages.insert(0, "stream");
+    }
     let iterations = scene.iterations;
     let count = scene.settings.coherence;
     let mut header = vec!["iteration".to_string()];
@@ -538,6 +552,10 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     if let Some(covered) = renderer.covered_pixels() {
         summary["covered_pixels"] = serde_json::json!(covered);
+    }
+    if let Some(step) = renderer.stream_step() {
+        // A streamed volume: what the last iteration still missed.
+        summary["stream_last_iteration"] = serde_json::to_value(step)?;
     }
     if count {
         let sample_ms: f64 = per_stage[0].iter().sum();

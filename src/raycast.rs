@@ -9,6 +9,7 @@ use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel,
 use crate::shaders;
 use crate::types::RaycastParams;
 use crate::settings::VolumeMemory;
+use crate::stream::{self, BrickStream};
 use crate::volume::{Volume, VoxelData};
 
 /// Edge of a brick of a bricked volume in voxels, and the words of its slot.
@@ -34,11 +35,24 @@ pub struct RaycastVariant {
     pub hardware_filter: bool,
     /// Where the volume is read from (resolved by `GpuVolume::upload`).
     pub volume_memory: VolumeMemory,
+    /// Largest brick atlas in MiB for a volume in bricks (0: what a storage buffer holds); a
+    /// volume with more bricks than the atlas holds is streamed (`stream`).
+    pub atlas_mb: u32,
+    /// MiB of bricks a streamed volume uploads at most per step (at least one brick).
+    pub upload_mb: u32,
+}
+
+impl RaycastVariant {
+    /// Whether a volume too large for the device may be streamed in bricks (`stream`): the
+    /// volume memory lets it be bricked, and no hardware filter reads an image.
+    pub fn streamable(&self) -> bool {
+        matches!(self.volume_memory, VolumeMemory::Auto | VolumeMemory::Bricks) && !self.hardware_filter
+    }
 }
 
 impl Default for RaycastVariant {
     fn default() -> Self {
-        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto }
+        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto, atlas_mb: 0, upload_mb: 16 }
     }
 }
 
@@ -218,13 +232,21 @@ pub struct GpuVolume {
     pub voxel_bytes: u32,
     /// The atlas slot of each brick, x fastest (a placeholder unless bricked).
     pub brick_slots: Buffer,
+    /// The bricks the kernels read and missed (`stream::mark_words`; a placeholder unless
+    /// streamed).
+    pub brick_marks: Buffer,
+    /// The bricks coming in as samples need them: a bricked volume larger than its atlas.
+    pub stream: Option<BrickStream>,
     pub cells: MacroCells,
 }
 
 impl GpuVolume {
     /// Uploads the volume where `memory` says, `Auto` resolved for this device: a buffer on a
     /// CPU device where it fits and the hardware filter is not asked for, an image otherwise.
-    pub fn upload(ctx: &Context, volume: &Volume, memory: VolumeMemory, hardware_filter: bool) -> Result<GpuVolume, GpuError> {
+    /// A bricked volume with more bricks than the atlas holds (`variant.atlas_mb`, or a storage
+    /// buffer), or one that fits no image (`Auto`), is streamed.
+    pub fn upload(ctx: &Context, volume: &Volume, variant: &RaycastVariant) -> Result<GpuVolume, GpuError> {
+        let (memory, hardware_filter) = (variant.volume_memory, variant.hardware_filter);
         let (format, voxel_bytes) = match volume.data {
             VoxelData::U8(_) => (TexelFormat::R8Unorm, 1),
             VoxelData::U16(_) => (TexelFormat::R16Unorm, 2),
@@ -238,8 +260,17 @@ impl GpuVolume {
         let packable = voxel_bytes <= 2;
         let neighbours_fit = packable && voxels * 4 <= range;
         let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
-        let atlas_words = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>() * BRICK_WORDS as u64;
-        let bricks_fit = packable && atlas_words * 4 <= range;
+        let bricks = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>();
+        let slot_bytes = BRICK_WORDS as u64 * 4;
+        let mut atlas_slots = (range / slot_bytes).min(ctx.info().max_texel_buffer_elements as u64 / BRICK_WORDS as u64);
+        if variant.atlas_mb > 0 {
+            atlas_slots = atlas_slots.min((variant.atlas_mb as u64 * 1048576 / slot_bytes).max(1));
+        }
+        let info = ctx.info();
+        let image_fits = volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, false).is_ok();
+        let streamed = packable && !hardware_filter && bricks > atlas_slots && (memory == VolumeMemory::Bricks || (memory == VolumeMemory::Auto && !image_fits));
+        let memory = if streamed { VolumeMemory::Bricks } else { memory };
+        let bricks_fit = packable && bricks <= atlas_slots;
         let bricked = memory == VolumeMemory::Bricks;
         let (in_buffer, neighbours) = match memory {
             VolumeMemory::Image => (false, false),
@@ -252,7 +283,7 @@ impl GpuVolume {
             VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", voxels * 4)),
             VolumeMemory::Neighbours => (true, true),
             VolumeMemory::Bricks if !packable => return Err(GpuError::Unsupported("bricks (raycast.volume_memory = \"bricks\") hold packed neighbours of 8- and 16-bit voxels, not floats: use buffer or image".into())),
-            VolumeMemory::Bricks if !bricks_fit => return Err(refused("in 32^3 bricks", atlas_words * 4)),
+            VolumeMemory::Bricks if !bricks_fit && !streamed => return Err(refused("in 32^3 bricks", bricks * slot_bytes)),
             VolumeMemory::Bricks => (true, true),
             VolumeMemory::Auto => {
                 let buffer = !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu;
@@ -261,7 +292,10 @@ impl GpuVolume {
         };
         let name = format!("volume {}", volume.name);
         let (image, words) = if in_buffer {
-            let words = if bricked {
+            let words = if streamed {
+                // Filled brick by brick as samples ask (`stream`).
+                vec![0u8; (atlas_slots * slot_bytes) as usize]
+            } else if bricked {
                 bytemuck::cast_slice(&brick_atlas(volume.dims, &pack_neighbours(volume))).to_vec()
             } else if neighbours {
                 bytemuck::cast_slice(&pack_neighbours(volume)).to_vec()
@@ -279,10 +313,24 @@ impl GpuVolume {
             let limit = ctx.info().max_texel_buffer_elements;
             return Err(GpuError::Unsupported(format!("a volume of {} words in a buffer (maxTexelBufferElements is {limit}): use raycast.volume_memory = \"image\"", words.size() / 4)));
         }
-        // Every brick resident, in its own slot.
-        let slots: Vec<u32> = if bricked { (0..bricks_of(volume.dims).iter().product::<u32>()).collect() } else { vec![0] };
+        let marks_words = if streamed { stream::mark_words(bricks as u32) } else { 1 };
+        let brick_marks = Buffer::with_data(ctx, &format!("{name} brick marks"), &vec![0u8; marks_words as usize * 4])?;
+        let (slots, stream) = if streamed {
+            let stream = BrickStream::new(ctx, volume, atlas_slots as u32, variant.upload_mb as f64, &brick_marks)?;
+            (stream.residency.entries.clone(), Some(stream))
+        } else if bricked {
+            // Every brick resident, in its own slot.
+            ((0..bricks as u32).collect(), None)
+        } else {
+            (vec![0], None)
+        };
         let brick_slots = Buffer::with_data(ctx, &format!("{name} brick slots"), bytemuck::cast_slice(&slots))?;
-        Ok(GpuVolume { image, words, in_buffer, neighbours, bricked, voxel_bytes, brick_slots, cells: MacroCells::build(volume) })
+        Ok(GpuVolume { image, words, in_buffer, neighbours, bricked, voxel_bytes, brick_slots, brick_marks, stream, cells: MacroCells::build(volume) })
+    }
+
+    /// Whether bricks are streamed in (STREAMED).
+    pub fn streamed(&self) -> bool {
+        self.stream.is_some()
     }
 }
 
@@ -296,28 +344,30 @@ pub fn bricks_of(dims: [u32; 3]) -> [u32; 3] {
 /// x fastest, the last row and slice the apron (the next brick's first, or the volume's last
 /// clamped), what `sample_trilinear` reads with BRICKED.
 pub fn brick_atlas(dims: [u32; 3], packed: &[u32]) -> Vec<u32> {
-    let [bx, by, bz] = bricks_of(dims);
-    let edge = BRICK_EDGE as usize;
-    let apron = edge + 1;
+    let [w, h, _] = dims.map(|n| n as usize);
+    let bricks = bricks_of(dims).iter().product::<u32>();
+    (0..bricks).flat_map(|brick| brick_slot(dims, brick, |x, y, z| packed[(z * h + y) * w + x])).collect()
+}
+
+/// The words of brick `brick` (x fastest) of a volume of `dims` in its slot's order:
+/// BRICK_EDGE x (BRICK_EDGE + 1) x (BRICK_EDGE + 1), x fastest, coordinates clamped at the
+/// volume's far faces; `word(x, y, z)` is the packed word of voxel (x, y, z).
+pub fn brick_slot(dims: [u32; 3], brick: u32, mut word: impl FnMut(usize, usize, usize) -> u32) -> Vec<u32> {
+    let [bx, by, _] = bricks_of(dims);
+    let origin = [brick % bx, brick / bx % by, brick / (bx * by)].map(|b| (b * BRICK_EDGE) as usize);
     let [w, h, d] = dims.map(|n| n as usize);
-    let mut atlas = Vec::with_capacity((bx * by * bz) as usize * BRICK_WORDS as usize);
-    for brick_z in 0..bz as usize {
-        for brick_y in 0..by as usize {
-            for brick_x in 0..bx as usize {
-                for lz in 0..apron {
-                    let z = (brick_z * edge + lz).min(d - 1);
-                    for ly in 0..apron {
-                        let y = (brick_y * edge + ly).min(h - 1);
-                        let row = (z * h + y) * w;
-                        for lx in 0..edge {
-                            atlas.push(packed[row + (brick_x * edge + lx).min(w - 1)]);
-                        }
-                    }
-                }
+    let edge = BRICK_EDGE as usize;
+    let mut words = Vec::with_capacity(BRICK_WORDS as usize);
+    for lz in 0..=edge {
+        let z = (origin[2] + lz).min(d - 1);
+        for ly in 0..=edge {
+            let y = (origin[1] + ly).min(h - 1);
+            for lx in 0..edge {
+                words.push(word((origin[0] + lx).min(w - 1), y, z));
             }
         }
     }
-    atlas
+    words
 }
 
 /// The volume as packed neighbours, one word a voxel (x fastest), its neighbours clamped at
@@ -353,7 +403,7 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
 }
 
 /// What `raycast` binds, slot by slot.
-pub const BINDINGS: [BindingKind; 8] = [
+pub const BINDINGS: [BindingKind; 9] = [
     BindingKind::UniformBuffer, // params
     BindingKind::SampledImage,  // volume
     BindingKind::UniformBuffer, // lut
@@ -362,6 +412,7 @@ pub const BINDINGS: [BindingKind; 8] = [
     BindingKind::StorageBuffer, // ray_info
     BindingKind::TexelBuffer,   // volume words
     BindingKind::TexelBuffer,   // brick slots
+    BindingKind::StorageBuffer, // brick marks
 ];
 
 /// The compiled `raycast` kernel of one variant.
@@ -382,6 +433,8 @@ pub struct RaycastBindings<'a> {
     pub words: &'a Buffer,
     /// The slot of each brick (a placeholder unless bricked).
     pub brick_slots: &'a Buffer,
+    /// The bricks read and missed (a placeholder unless streamed).
+    pub brick_marks: &'a Buffer,
 }
 
 impl Raycast {
@@ -403,6 +456,7 @@ impl Raycast {
                     SpecConstant { id: 5, value: /* VOXEL_BYTES= */ volume.voxel_bytes },
                     SpecConstant::bool(6, /* VOLUME_NEIGHBOURS= */ volume.neighbours),
                     SpecConstant::bool(7, /* BRICKED= */ volume.bricked),
+                    SpecConstant::bool(8, /* STREAMED= */ volume.streamed()),
                 ],
             },
         )?;
@@ -422,6 +476,7 @@ impl Raycast {
                 Binding::Buffer(bindings.ray_info),
                 Binding::Buffer(bindings.words),
                 Binding::Buffer(bindings.brick_slots),
+                Binding::Buffer(bindings.brick_marks),
             ],
             &(),
             [width, height, 1],

@@ -19,7 +19,27 @@ pub struct Frame {
     pub colour: Vec<[f32; 4]>,
     /// Bit 31: the ray hit the volume box; bits 0..30: samples taken.
     pub ray_info: Vec<u32>,
+    /// The scopes of every pass (a streamed volume renders until its bricks are in).
     pub times: StageTimes,
+    /// How a streamed volume's bricks came in (none unless streamed).
+    pub stream: Option<FramedStream>,
+}
+
+/// The passes of a framed render of a streamed volume: each uploads what the one before it
+/// found missing, until nothing is (or nothing more can be placed).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct FramedStream {
+    pub passes: u32,
+    /// GPU time of the first pass (the first image, with brick means where bricks were
+    /// missing) and of all passes (the complete one).
+    pub first_ms: f64,
+    pub total_ms: f64,
+    /// Bricks missing in the last pass: 0 when the image is complete.
+    pub missing: u32,
+    pub uploaded: u64,
+    pub resident: u32,
+    pub atlas_slots: u32,
+    pub upload_bricks: u32,
 }
 
 impl Frame {
@@ -110,7 +130,7 @@ pub struct RayInputs {
 impl RayInputs {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<RayInputs, Error> {
         let info = ctx.info();
-        volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes)?;
+        volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, variant.streamable())?;
         // Fail on bad settings before anything is uploaded.
         let probe = raycast::params(&volume, &Camera::orbit(0.0, 0.0, 2.5, 40.0), &settings, LUT_ENTRIES).map_err(Error::Settings)?;
         if let Some(limit) = info.loop_limit().filter(|&limit| probe.max_steps > limit) {
@@ -123,7 +143,7 @@ impl RayInputs {
             )));
         }
         let lut = tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range);
-        let volume_gpu = GpuVolume::upload(ctx, &volume, variant.volume_memory, variant.hardware_filter)?;
+        let volume_gpu = GpuVolume::upload(ctx, &volume, &variant)?;
         let (offset, scale) = raycast::value_mapping(&volume);
         let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_cells(&lut, offset, scale, volume.dims);
         if !variant.empty_space_skipping {
@@ -200,9 +220,44 @@ impl FramedRenderer {
         &self.inputs.settings
     }
 
-    /// Renders one framed image: raycast, then copy the results back.
+    /// Renders one framed image: raycast, then copy the results back; a streamed volume
+    /// again while the pass before found bricks missing and could bring some in.
     pub fn render(&mut self, camera: &Camera) -> Result<Frame, Error> {
         self.inputs.set_camera(camera)?;
+        let mut times = StageTimes::default();
+        let mut report = FramedStream::default();
+        loop {
+            let pass = self.pass()?;
+            report.passes += 1;
+            let ms: f64 = pass.scopes.iter().map(|(_, ns)| ns / 1e6).sum();
+            if report.passes == 1 {
+                report.first_ms = ms;
+            }
+            report.total_ms += ms;
+            times.scopes.extend(pass.scopes);
+            times.dispatches.extend(pass.dispatches);
+            let Some(stream) = &mut self.inputs.volume_gpu.stream else { break };
+            let step = stream.step(&self.inputs.volume)?;
+            (report.missing, report.resident, report.atlas_slots, report.upload_bricks) = (step.missing, step.resident, stream.slots, stream.budget);
+            report.uploaded += step.uploaded as u64;
+            // Stop when complete, when nothing more can be placed, or (a safeguard against
+            // bricks that evict each other) after twice the passes all bricks would need.
+            let bricks = stream.residency.entries.len() as u32;
+            if step.missing == 0 || step.uploaded == 0 || report.passes > 2 * bricks.div_ceil(stream.budget) + 2 {
+                break;
+            }
+        }
+        let (width, height) = (self.inputs.settings.width, self.inputs.settings.height);
+        let pixels = (width * height) as usize;
+        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..pixels * 16]);
+        let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
+        let stream = self.inputs.volume_gpu.stream.as_ref().map(|_| report);
+        Ok(Frame { width, height, colour, ray_info, times, stream })
+    }
+
+    /// One pass: the bricks the last pass asked for (streamed), raycast, the marks
+    /// (streamed), the results copied back.
+    fn pass(&self) -> Result<StageTimes, Error> {
         let (width, height) = (self.inputs.settings.width, self.inputs.settings.height);
         let inputs = &self.inputs;
         let bindings = RaycastBindings {
@@ -214,18 +269,22 @@ impl FramedRenderer {
             ray_info: &self.ray_info,
             words: &inputs.volume_gpu.words,
             brick_slots: &inputs.volume_gpu.brick_slots,
+            brick_marks: &inputs.volume_gpu.brick_marks,
         };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
+        let stream = inputs.volume_gpu.stream.as_ref();
+        if let Some(stream) = stream {
+            stream.record_upload(&mut recorder, &inputs.volume_gpu.words, &inputs.volume_gpu.brick_slots);
+        }
         recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));
+        if let Some(stream) = stream {
+            stream.record_marks(&mut recorder, &inputs.volume_gpu.brick_marks);
+        }
         recorder.barrier_compute_to_transfer();
         recorder.scope("readback", |r| {
             r.copy_buffer(&self.colour, &self.colour_readback, self.colour.size());
             r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
         });
-        let times = recorder.submit()?;
-        let pixels = (width * height) as usize;
-        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..pixels * 16]);
-        let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
-        Ok(Frame { width, height, colour, ray_info, times })
+        Ok(recorder.submit()?)
     }
 }

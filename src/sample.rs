@@ -35,8 +35,10 @@ pub struct SampleVariant {
     /// The volume read from its storage buffer, and the bytes of a voxel (`GpuVolume`).
     pub volume_buffer: bool,
     pub volume_neighbours: bool,
-    /// The packed neighbours in bricks (`GpuVolume::bricked`).
+    /// The packed neighbours in bricks (`GpuVolume::bricked`), streamed in as samples need
+    /// them (`GpuVolume::streamed`).
     pub bricked: bool,
+    pub streamed: bool,
     /// Coherent runs shared among the leaves by `allocate` (`sampler.allocation = "score"`).
     pub allocate: bool,
     pub voxel_bytes: u32,
@@ -63,6 +65,7 @@ impl SampleVariant {
             volume_buffer: volume.in_buffer,
             volume_neighbours: volume.neighbours,
             bricked: volume.bricked,
+            streamed: volume.streamed(),
             allocate: settings.allocation == crate::settings::Allocation::Score,
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
@@ -169,6 +172,8 @@ pub struct SampleBindings<'a> {
     pub words: &'a Buffer,
     /// The slot of each brick (a placeholder unless bricked).
     pub brick_slots: &'a Buffer,
+    /// The bricks read and missed (a placeholder unless streamed).
+    pub brick_marks: &'a Buffer,
     /// The first run of each leaf (`allocate`; a placeholder unless allocating by score).
     pub run_start: &'a Buffer,
 }
@@ -194,8 +199,8 @@ pub struct Sample {
 
 /// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
 /// the tree, the deep buffer and the counters, the volume's words, the distances.
-pub const BINDINGS: [BindingKind; 17] = {
-    let mut bindings = [BindingKind::StorageBuffer; 17];
+pub const BINDINGS: [BindingKind; 19] = {
+    let mut bindings = [BindingKind::StorageBuffer; 19];
     bindings[0] = BindingKind::UniformBuffer; // params
     bindings[1] = BindingKind::SampledImage; // volume
     bindings[2] = BindingKind::UniformBuffer; // lut
@@ -237,6 +242,7 @@ impl Sample {
                     SpecConstant::bool(17, /* DISTANCES= */ variant.distances),
                     SpecConstant::bool(18, /* BRICKED= */ variant.bricked),
                     SpecConstant::bool(19, /* ALLOCATE= */ variant.allocate),
+                    SpecConstant::bool(20, /* STREAMED= */ variant.streamed),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -278,6 +284,8 @@ impl Sample {
             Binding::Buffer(&b.deep.distance),
             Binding::Buffer(b.brick_slots),
             Binding::Buffer(b.run_start),
+            Binding::Buffer(b.brick_marks),
+            Binding::Buffer(&b.tree.leaf_pending),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

@@ -96,6 +96,8 @@ impl Scene {
                 empty_space_skipping: Some(f.variant.empty_space_skipping),
                 hardware_filter: Some(f.variant.hardware_filter),
                 volume_memory: Some(f.variant.volume_memory),
+                atlas_mb: Some(f.variant.atlas_mb),
+                upload_mb: Some(f.variant.upload_mb),
             },
             sampler: SamplerSection {
                 ratio: Some(f.ratio),
@@ -245,6 +247,8 @@ impl Scene {
             empty_space_skipping: r.empty_space_skipping.unwrap_or_else(|| need("raycast.empty_space_skipping")),
             hardware_filter: r.hardware_filter.unwrap_or_else(|| need("raycast.hardware_filter")),
             volume_memory: r.volume_memory.unwrap_or_else(|| need("raycast.volume_memory")),
+            atlas_mb: r.atlas_mb.unwrap_or_else(|| need("raycast.atlas_mb")),
+            upload_mb: r.upload_mb.unwrap_or_else(|| need("raycast.upload_mb")),
         };
         let subgroup_size = s.subgroup_size.unwrap_or_else(|| need("sampler.subgroup_size"));
         let mut settings = FramelessSettings {

@@ -457,6 +457,15 @@ pub struct RaycastSection {
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub volume_memory: Option<VolumeMemory>,
+    /// Largest brick atlas in MiB (0: what one storage buffer holds); a volume with more
+    /// bricks than fit is streamed in as samples need them.
+    #[arg(long, value_name = "MIB")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub atlas_mb: Option<u32>,
+    /// MiB of bricks a streamed volume uploads at most per iteration (or framed pass).
+    #[arg(long, value_name = "MIB")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub upload_mb: Option<u32>,
 }
 
 /// `[sampler]`: the adaptive frameless sampler (run and view).

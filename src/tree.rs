@@ -158,6 +158,9 @@ pub struct TreeBuffers {
     pub leaf_rank: Buffer,
     pub merge_list: Buffer,
     pub split_list: Buffer,
+    /// Per leaf position: the iteration + 1 in which a sample of the leaf took a streamed
+    /// brick's mean (`sample` writes it, `assess` reads it; 0 at first).
+    pub leaf_pending: Buffer,
     pub leaf_count: u32,
 }
 
@@ -174,6 +177,7 @@ impl TreeBuffers {
             leaf_rank: Buffer::new(ctx, "tree.leaf_rank", per_leaf, BufferUsage::Storage)?,
             merge_list: Buffer::new(ctx, "tree.merge_list", per_leaf, BufferUsage::Storage)?,
             split_list: Buffer::new(ctx, "tree.split_list", per_leaf, BufferUsage::Storage)?,
+            leaf_pending: Buffer::new(ctx, "tree.leaf_pending", per_leaf, BufferUsage::Storage)?,
             leaf_count,
         };
         buffers.upload(ctx, tree)?;
@@ -187,6 +191,7 @@ impl TreeBuffers {
         self.leaf_state.upload(ctx, bytemuck::cast_slice(&tree.leaf_state))?;
         // No score yet (what `allocate` reads before the first `assess`).
         self.leaf_score.upload(ctx, &vec![0u8; tree.leaves.len() * 4])?;
+        self.leaf_pending.upload(ctx, &vec![0u8; tree.leaves.len() * 4])?;
         let header = TreeHeader { root: tree.root, ..TreeHeader::default() };
         self.header.upload(ctx, bytemuck::bytes_of(&header))
     }

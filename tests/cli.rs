@@ -145,7 +145,7 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
         (vec!["--jitter", "0.7"], "jitter"),
         (vec!["--width", "0"], "1x1"),
         (vec!["--width", "100000", "--height", "100000"], "maxStorageBufferRange"),
-        (vec!["--volume", "bucky@400", "--volume-memory", "bricks"], "in 32^3 bricks"),
+        (vec!["--volume", "bucky@400", "--volume-memory", "neighbours"], "as packed neighbours"),
         (vec!["--volume", "bucky", "--volume-memory", "bricks", "--hardware-filter"], "hardware filter"),
     ];
     // llvmpipe ends any loop after 65535 iterations: a ray that long is refused there.

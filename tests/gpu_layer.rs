@@ -16,10 +16,10 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7]);
+    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;
-    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer]);
+    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer]);
     // The Rust mirror has the size the compiler gave the GLSL struct; the table is whole.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
     assert_eq!(reflection.block_bytes[1], (2, 16 * frameless::raycast::LUT_ENTRIES as u32));

@@ -123,7 +123,7 @@ fn assess_on_gpu(ctx: &Context, tree: &Tree, image: &[[f32; 4]], temporal: Optio
     let placeholder = [PixelGradient::default()];
     let (records, weight) = temporal.unwrap_or((&placeholder, 0.0));
     let gradient_buffer = Buffer::with_data(ctx, "assess_test.gradients", bytemuck::cast_slice(records)).unwrap();
-    let assess = Assess::new(ctx, mode, weight, false).unwrap();
+    let assess = Assess::new(ctx, mode, weight, false, false).unwrap();
     let mut recorder = Recorder::new(ctx, "assess test").unwrap();
     recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradient_buffer, tree.width, iteration, budget, &sort, &gradient_buffer));
     recorder.submit().unwrap();
@@ -154,7 +154,7 @@ fn assess_counts_the_covered_pixels() {
         let image_buffer = Buffer::with_data(ctx, "covered_test.image", bytemuck::cast_slice(&image)).unwrap();
         let gradients = Buffer::with_data(ctx, "covered_test.gradients", bytemuck::cast_slice(&[PixelGradient::default()])).unwrap();
         let count = Buffer::with_data(ctx, "covered_test.count", bytemuck::cast_slice(&[0u32])).unwrap();
-        let assess = Assess::new(ctx, ScoreMode::WeightedHit, 0.0, covered).unwrap();
+        let assess = Assess::new(ctx, ScoreMode::WeightedHit, 0.0, covered, false).unwrap();
         let mut recorder = Recorder::new(ctx, "covered test").unwrap();
         recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradients, width, 3, 0, &sort, &count));
         recorder.submit().unwrap();
@@ -166,6 +166,42 @@ fn assess_counts_the_covered_pixels() {
     assert_eq!(counted, expected, "covered pixels");
     assert_eq!(untouched, 0, "without COVERED nothing is counted");
     assert!(with == without, "counting changed the scores");
+    assert_validation_clean(ctx);
+}
+
+/// With STREAMED, a leaf a sample marked pending in this iteration (it took a missing brick's
+/// mean) scores at least PENDING_SCORE times its area, as the reference does; a mark of an
+/// earlier iteration changes nothing.
+#[test]
+fn assess_raises_the_leaves_pending_a_brick() {
+    let (_guard, ctx) = gpu();
+    let (width, height) = (200, 150);
+    let image: Vec<[f32; 4]> = (0..width * height).map(|i| [(i % 5) as f32 * 0.01, 0.5, (i % 3) as f32 * 0.02, 1.0]).collect();
+    let tree = Tree::build(width, height, 100).unwrap();
+    let iteration = 9u32;
+    let pending: Vec<u32> = (0..100).map(|i| [iteration + 1, iteration, 0][i % 3]).collect();
+    let buffers = TreeBuffers::new(ctx, &tree).unwrap();
+    buffers.leaf_pending.upload(ctx, bytemuck::cast_slice(&pending)).unwrap();
+    let sort = SortBuffers::new(ctx, "pending_test", 100).unwrap();
+    let image_buffer = Buffer::with_data(ctx, "pending_test.image", bytemuck::cast_slice(&image)).unwrap();
+    let gradients = Buffer::with_data(ctx, "pending_test.gradients", bytemuck::cast_slice(&[PixelGradient::default()])).unwrap();
+    let assess = Assess::new(ctx, ScoreMode::Weighted, 0.0, false, true).unwrap();
+    let mut recorder = Recorder::new(ctx, "pending test").unwrap();
+    recorder.scope("assess", |r| assess.record(r, &buffers, &image_buffer, &gradients, width, iteration, 0, &sort, &gradients));
+    recorder.submit().unwrap();
+    let scores: Vec<f32> = bytemuck::pod_collect_to_vec(&buffers.leaf_score.download(ctx).unwrap()[..400]);
+    let expected = reference::assess(&tree, &image, None, Some(&pending), iteration, 0, ScoreMode::Weighted);
+    for (position, (&g, &e)) in scores.iter().zip(&expected).enumerate() {
+        let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
+        let bound = 1e-4 * e.abs() + 1e-6 * tile;
+        assert!(g.is_finite() && (g as f64 - e).abs() <= bound, "leaf {position}: GPU {g} vs {e}");
+        let floor = frameless::assess::PENDING_SCORE * tile;
+        if pending[position] == iteration + 1 {
+            assert!(g as f64 >= floor * (1.0 - 1e-6), "leaf {position} is pending: {g} < {floor}");
+        } else {
+            assert!((g as f64) < 0.01 * floor, "leaf {position} is not pending (mark {}): {g}", pending[position]);
+        }
+    }
     assert_validation_clean(ctx);
 }
 
@@ -202,7 +238,7 @@ fn assess_matches_the_f64_reference() {
             for weight in [0.0, 0.5, 4.0] {
                 let temporal = (weight > 0.0).then_some((gradients.as_slice(), weight));
                 let gpu_scores = assess_on_gpu(ctx, &tree, &image, temporal, iteration, budget, mode);
-                let expected = reference::assess(&tree, &image, temporal, iteration, budget, mode);
+                let expected = reference::assess(&tree, &image, temporal, None, iteration, budget, mode);
                 for (position, (&g, &e)) in gpu_scores.iter().zip(&expected).enumerate() {
                     let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
                     let bound = 1e-4 * e.abs() + 1e-6 * tile;
@@ -212,8 +248,8 @@ fn assess_matches_the_f64_reference() {
         }
     }
     // The term is there: the band's leaves score higher with it than without.
-    let without = reference::assess(&tree, &image, None, 0, 0, ScoreMode::Weighted);
-    let with = reference::assess(&tree, &image, Some((&gradients, 4.0)), 0, 0, ScoreMode::Weighted);
+    let without = reference::assess(&tree, &image, None, None, 0, 0, ScoreMode::Weighted);
+    let with = reference::assess(&tree, &image, Some((&gradients, 4.0)), None, 0, 0, ScoreMode::Weighted);
     let raised = with.iter().zip(&without).filter(|(w, o)| *w > &(**o * 1.5 + 1e-9)).count();
     assert!(raised > 0 && with.iter().zip(&without).all(|(w, o)| w >= o), "the temporal term raised {raised} leaves");
     assert_validation_clean(ctx);
@@ -232,7 +268,7 @@ fn assess_is_stable_where_the_naive_formula_cancels() {
         .collect();
     let tree = Tree::build(width, height, 1).unwrap();
     let gpu_score = assess_on_gpu(ctx, &tree, &image, None, 0, 0, ScoreMode::Variance)[0] as f64;
-    let expected = reference::assess(&tree, &image, None, 0, 0, ScoreMode::Variance)[0];
+    let expected = reference::assess(&tree, &image, None, None, 0, 0, ScoreMode::Variance)[0];
     // Exact two-pass variance of the same f32 values, for the bound: of the pixels assess
     // reads, every stride-th of a tile above its most (MAX_EVALUATED).
     let stride = (image.len() as u32).div_ceil(frameless::assess::MAX_EVALUATED) as usize;

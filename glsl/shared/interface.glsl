@@ -37,6 +37,15 @@
 #define BRICK_SHIFT 5u
 #define BRICK_APRON_EDGE 33u
 #define BRICK_WORDS (BRICK_EDGE * BRICK_APRON_EDGE * BRICK_APRON_EDGE)
+// Streamed bricks (STREAMED: a volume larger than the device holds, `raycast::BrickStream`): a
+// brick_slots entry with this bit set is a brick not resident; its low 16 bits hold the
+// brick's mean raw value, which a sample takes until the brick arrives. Samples mark the
+// bricks they read in `brick_marks`, one bit a brick: words [0, W) the bricks they needed and
+// did not find, words [W, 2W) the resident ones they read, W = (bricks + 31) / 32.
+#define BRICK_NOT_RESIDENT 0x80000000u
+// The least score (before area weighting) of a leaf pending a brick, in quarters: the
+// variance of the most varied tile (1/4 a channel, three channels).
+#define PENDING_SCORE_QUARTERS 3u
 
 // Entries of the transfer-function table (a uniform block of vec4: 16 KiB, the least
 // maxUniformBufferRange a Vulkan device may have).

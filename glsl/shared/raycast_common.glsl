@@ -2,8 +2,9 @@
 // trilinear sampling by texelFetch or from the volume in a storage buffer (exact f32
 // weights, no hardware filter precision loss) and the transfer-function lookup. The CPU
 // reference (`src/reference/raycast.rs`) mirrors each one. Expects the specialization
-// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS, BRICKED and VOXEL_BYTES and the
-// bindings `volume_words` and `brick_slots` (usamplerBuffers).
+// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS, BRICKED, STREAMED and VOXEL_BYTES
+// and the bindings `volume_words` and `brick_slots` (usamplerBuffers) and `brick_marks` (a
+// storage buffer of uints, read only with STREAMED).
 #ifndef RAYCAST_COMMON_GLSL
 #define RAYCAST_COMMON_GLSL
 
@@ -76,6 +77,22 @@ float voxel_word(uint index) {
     return uintBitsToFloat(volume_word(index));
 }
 
+// Streamed bricks (STREAMED): whether a sample of this invocation took a brick's mean for a
+// brick not yet resident, and the last brick it marked (a ray reads a brick for many steps
+// in a row: one look at the marks per brick it enters, not per step).
+bool brick_estimated = false;
+uint brick_marked = NONE;
+
+// Marks brick `index` in `brick_marks`: needed and missing (`missing`) or read. An atomic only
+// where the bit is not set yet.
+void mark_brick(uint index, uint bricks, bool missing) {
+    if (index == brick_marked) return;
+    brick_marked = index;
+    uint word = (index >> 5u) + (missing ? 0u : (bricks + 31u) >> 5u);
+    uint bit = 1u << (index & 31u);
+    if ((brick_marks[word] & bit) == 0u) atomicOr(brick_marks[word], bit);
+}
+
 // Field `shift` (bits) of width VOXEL_BYTES of a packed-neighbours word, as a float.
 float neighbour(uint word, uint shift) {
     return float((word >> shift) & (VOXEL_BYTES == 1u ? 0xFFu : 0xFFFFu));
@@ -104,7 +121,17 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
             uvec3 voxel = uvec3(i0);
             uvec3 brick = voxel >> BRICK_SHIFT;
             uvec3 bricks = (uvec3(dims) + (BRICK_EDGE - 1u)) >> BRICK_SHIFT;
-            uint slot = texelFetch(brick_slots, int((brick.z * bricks.y + brick.y) * bricks.x + brick.x)).r;
+            uint index = (brick.z * bricks.y + brick.y) * bricks.x + brick.x;
+            uint slot = texelFetch(brick_slots, int(index)).r;
+            if (STREAMED) {
+                bool missing = (slot & BRICK_NOT_RESIDENT) != 0u;
+                mark_brick(index, bricks.x * bricks.y * bricks.z, missing);
+                if (missing) {
+                    // Not resident yet: the brick's mean, until it arrives.
+                    brick_estimated = true;
+                    return float(slot & 0xFFFFu) / (VOXEL_BYTES == 1u ? 255.0 : 65535.0);
+                }
+            }
             uvec3 local = voxel & (BRICK_EDGE - 1u);
             row = BRICK_EDGE;
             slice = BRICK_EDGE * BRICK_APRON_EDGE;

@@ -224,7 +224,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let mut volumes = Vec::new();
     for spec in &options.volumes {
         let parsed = VolumeSpec::parse(spec, None)?;
-        parsed.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;
+        parsed.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes, false)?;
         volumes.push((spec.clone(), parsed.load()?.oriented(crate::settings::Orientation::Anatomical)));
     }
     if volumes.is_empty() {

@@ -295,8 +295,17 @@ impl<'a> Recorder<'a> {
 
     /// Copies `bytes` from the start of `src` to the start of `dst`, then makes them visible.
     pub fn copy_buffer(&mut self, src: &'a Buffer, dst: &'a Buffer, bytes: u64) {
-        let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: bytes }];
-        unsafe { self.shared.device.cmd_copy_buffer(self.command_buffer, src.buffer, dst.buffer, &region) };
+        self.copy_buffer_regions(src, dst, &[(0, 0, bytes)]);
+    }
+
+    /// Copies each (source offset, destination offset, bytes) of `regions` from `src` to
+    /// `dst` in one command, then makes them visible.
+    pub fn copy_buffer_regions(&mut self, src: &'a Buffer, dst: &'a Buffer, regions: &[(u64, u64, u64)]) {
+        if regions.is_empty() {
+            return;
+        }
+        let regions: Vec<vk::BufferCopy> = regions.iter().map(|&(src_offset, dst_offset, size)| vk::BufferCopy { src_offset, dst_offset, size }).collect();
+        unsafe { self.shared.device.cmd_copy_buffer(self.command_buffer, src.buffer, dst.buffer, &regions) };
         self.barrier_transfer_to_all();
     }
 

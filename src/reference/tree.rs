@@ -7,8 +7,9 @@ use crate::tree::{area, split_bounds, ScoreMode, Tree, TreeLimits, LEAF_MISS, LE
 use crate::types::TreeNode;
 
 /// Score of every leaf position, as `assess.comp` computes it, in f64; `temporal` = (the
-/// `gradients` stage's records, the weight of the mean squared temporal gradient).
-pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient], f32)>, iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f64> {
+/// `gradients` stage's records, the weight of the mean squared temporal gradient); `pending`
+/// = each leaf's mark of a streamed brick's mean (`TreeBuffers::leaf_pending`, STREAMED).
+pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient], f32)>, pending: Option<&[u32]>, iteration: u32, budget: u32, mode: ScoreMode) -> Vec<f64> {
     tree.leaves
         .iter()
         .enumerate()
@@ -33,7 +34,10 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
                 Some((gradients, weight)) if weight > 0.0 => weight as f64 * indices.iter().map(|&i| (gradients[i].g[2] as f64).powi(2)).sum::<f64>() / n,
                 _ => 0.0,
             };
-            let score = variance + change;
+            let mut score = variance + change;
+            if pending.is_some_and(|p| p[position] == iteration.wrapping_add(1)) {
+                score = score.max(crate::assess::PENDING_SCORE);
+            }
             let weighted = match mode {
                 ScoreMode::Variance => false,
                 ScoreMode::Weighted => true,

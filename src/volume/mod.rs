@@ -161,17 +161,36 @@ impl Volume {
         extent.map(|e| e / longest)
     }
 
-    /// Refuses a volume the device cannot hold, naming the limit and a way out.
-    pub fn check_fits(&self, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
-        check_fits(&self.name, self.dims, self.data.bytes_per_voxel(), self.data.type_name(), max_dimension_3d, heap_bytes)
+    /// Refuses a volume the device cannot hold, naming the limit and a way out (`streamable`:
+    /// see `check_fits`).
+    pub fn check_fits(&self, max_dimension_3d: u32, heap_bytes: u64, streamable: bool) -> Result<(), VolumeError> {
+        check_fits(&self.name, self.dims, self.data.bytes_per_voxel(), self.data.type_name(), max_dimension_3d, heap_bytes, streamable)
     }
 }
 
 /// Refuses a grid of `dims` voxels of `bytes_per_voxel` that the device cannot hold (checked
-/// before a procedural volume is generated, too).
-pub fn check_fits(name: &str, dims: [u32; 3], bytes_per_voxel: u64, type_name: &str, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
+/// before a procedural volume is generated, too). With `streamable` (the scene lets the
+/// volume be streamed in bricks: `raycast.volume_memory` auto or bricks, no hardware filter),
+/// 8- and 16-bit voxels are bounded by host memory only: a streamed volume is held there
+/// whole (at most half of it).
+pub fn check_fits(name: &str, dims: [u32; 3], bytes_per_voxel: u64, type_name: &str, max_dimension_3d: u32, heap_bytes: u64, streamable: bool) -> Result<(), VolumeError> {
     let longest = *dims.iter().max().unwrap_or(&1);
     let too_large = |problem: String| VolumeError::TooLarge { name: name.into(), problem };
+    if streamable && bytes_per_voxel <= 2 {
+        let bytes = dims.iter().fold(bytes_per_voxel, |b, &d| b.saturating_mul(d as u64));
+        let host = host_memory_bytes();
+        if bytes > host / 2 {
+            return Err(too_large(format!(
+                "{}x{}x{} {type_name} is {:.0} MiB, and a volume streamed in bricks is held in host memory ({:.0} MiB, of which half is allowed); use a smaller volume",
+                dims[0],
+                dims[1],
+                dims[2],
+                bytes as f64 / 1048576.0,
+                host as f64 / 1048576.0
+            )));
+        }
+        return Ok(());
+    }
     if longest > max_dimension_3d {
         return Err(too_large(format!(
             "{}x{}x{} exceeds maxImageDimension3D = {max_dimension_3d}; resample it (for procedural volumes: NAME@{max_dimension_3d})",
@@ -194,6 +213,14 @@ pub fn check_fits(name: &str, dims: [u32; 3], bytes_per_voxel: u64, type_name: &
         )));
     }
     Ok(())
+}
+
+/// The host's memory (MemTotal of /proc/meminfo; 8 GiB where it cannot be read).
+fn host_memory_bytes() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|text| text.lines().find(|l| l.starts_with("MemTotal:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok()))
+        .map_or(8 << 30, |kib| kib * 1024)
 }
 
 fn value_range(data: &VoxelData) -> (f64, f64) {
@@ -279,13 +306,13 @@ impl VolumeSpec {
     }
 
     /// Refuses a procedural volume the device cannot hold before generating it.
-    pub fn check_fits_before_load(&self, max_dimension_3d: u32, heap_bytes: u64) -> Result<(), VolumeError> {
+    pub fn check_fits_before_load(&self, max_dimension_3d: u32, heap_bytes: u64, streamable: bool) -> Result<(), VolumeError> {
         match self {
             VolumeSpec::Procedural { name, longest_side } => {
                 let (dims, bytes) = procedural_layout(name, *longest_side)?;
                 let label = longest_side.map(|n| format!("{name}@{n}")).unwrap_or_else(|| name.clone());
                 let type_name = if bytes == 1 { "uint8" } else { "uint16" };
-                check_fits(&label, dims, bytes, type_name, max_dimension_3d, heap_bytes)
+                check_fits(&label, dims, bytes, type_name, max_dimension_3d, heap_bytes, streamable)
             }
             VolumeSpec::File { .. } => Ok(()),
         }
@@ -295,7 +322,7 @@ impl VolumeSpec {
     /// say so on stderr). Returns the volume and the message when the fallback was taken.
     pub fn load_fitting(spec: &str, fallback: &str, max_dimension_3d: u32, heap_bytes: u64) -> Result<(Volume, Option<String>), VolumeError> {
         let parsed = VolumeSpec::parse(spec, None)?;
-        match parsed.check_fits_before_load(max_dimension_3d, heap_bytes) {
+        match parsed.check_fits_before_load(max_dimension_3d, heap_bytes, false) {
             Ok(()) => Ok((parsed.load()?, None)),
             Err(e) => Ok((VolumeSpec::parse(fallback, None)?.load()?, Some(format!("{spec} does not fit this device ({e}); measuring {fallback} instead")))),
         }

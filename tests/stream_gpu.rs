@@ -1,0 +1,125 @@
+//! Streamed bricks (`stream`): a bricked volume with more bricks than its atlas holds, under
+//! validation. A framed render repeats until its bricks are in and then equals the render
+//! with every brick resident bit for bit; an atlas too small for what a view needs ends
+//! with bricks missing and no NaN; the frameless loop brings the bricks in as it samples.
+
+mod common;
+
+use common::{assert_validation_clean, ball, gpu, orbit_cameras};
+use frameless::frameless::{FramelessRenderer, FramelessSettings};
+use frameless::raycast::{bricks_of, RaycastSettings, RaycastVariant};
+use frameless::render::FramedRenderer;
+use frameless::settings::VolumeMemory;
+use frameless::transfer::TransferFunction;
+use frameless::volume::{procedural, Volume};
+
+fn bricks(volume_memory: VolumeMemory, atlas_mb: u32, upload_mb: u32) -> RaycastVariant {
+    RaycastVariant { volume_memory, atlas_mb, upload_mb, ..RaycastVariant::default() }
+}
+
+fn bits(colour: &[[f32; 4]]) -> Vec<u32> {
+    colour.iter().flatten().map(|c| c.to_bits()).collect()
+}
+
+/// Volumes of several bricks along each axis, none a multiple of the brick edge (bricks at
+/// the border), 8- and 16-bit.
+fn volumes() -> Vec<(Volume, &'static str)> {
+    vec![(ball([130, 100, 70]), "bone"), (procedural("chameleon", Some(120)).unwrap(), "bone")]
+}
+
+#[test]
+fn a_streamed_framed_render_completes_and_equals_the_resident_bricks() {
+    let (_guard, ctx) = gpu();
+    let settings = RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() };
+    for (volume, tf) in volumes() {
+        let tf = TransferFunction::preset(tf).unwrap();
+        let count = bricks_of(volume.dims).iter().product::<u32>();
+        let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap();
+        // 6 MiB: 45 slots, fewer than the bricks (60, 64); 1 MiB a pass: 7 bricks.
+        let mut streamed = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 6, 1)).unwrap();
+        for (i, camera) in orbit_cameras().iter().enumerate() {
+            let expected = resident.render(camera).unwrap();
+            assert!(expected.stream.is_none(), "{}: every brick fits, nothing is streamed", volume.name);
+            let frame = streamed.render(camera).unwrap();
+            let report = frame.stream.clone().expect("streamed");
+            assert!(report.atlas_slots < count, "{}: {} slots for {count} bricks", volume.name, report.atlas_slots);
+            assert_eq!(report.missing, 0, "{} camera {i}: complete ({report:?})", volume.name);
+            if i == 0 {
+                assert!(report.passes > 2 && report.uploaded > report.upload_bricks as u64, "{}: several passes of at most {} bricks ({report:?})", volume.name, report.upload_bricks);
+            }
+            assert_eq!(frame.nan_pixels(), 0);
+            assert!(bits(&frame.colour) == bits(&expected.colour), "{} camera {i}: the streamed image differs from the resident one", volume.name);
+            // Once in, a second render needs no more bricks.
+            let again = streamed.render(camera).unwrap();
+            assert_eq!(again.stream.map(|s| (s.passes, s.missing)), Some((1, 0)), "{} camera {i}", volume.name);
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn an_atlas_too_small_for_the_view_ends_with_bricks_missing_and_no_nan() {
+    let (_guard, ctx) = gpu();
+    let settings = RaycastSettings { width: 64, height: 48, ..RaycastSettings::default() };
+    let tf = TransferFunction::preset("bone").unwrap();
+    // 1 MiB: 7 slots, for a view that needs far more.
+    let mut renderer = FramedRenderer::new(ctx, ball([130, 100, 70]), &tf, settings, bricks(VolumeMemory::Bricks, 1, 1)).unwrap();
+    let frame = renderer.render(&orbit_cameras()[0]).unwrap();
+    let report = frame.stream.clone().unwrap();
+    assert_eq!(report.atlas_slots, 7);
+    assert!(report.missing > 0 && report.resident == 7, "{report:?}");
+    assert_eq!(frame.nan_pixels(), 0);
+    assert!(frame.hit_pixels() > 0);
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn the_frameless_loop_brings_its_bricks_in() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let camera = orbit_cameras()[0];
+    let settings = FramelessSettings {
+        raycast: RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() },
+        variant: bricks(VolumeMemory::Bricks, 6, 1),
+        leaves: 64,
+        ratio: 0.25,
+        ..FramelessSettings::default()
+    };
+    let mut renderer = FramelessRenderer::new(ctx, ball([130, 100, 70]), &tf, settings).unwrap();
+    let mut steps = Vec::new();
+    for _ in 0..40 {
+        renderer.iterate(&camera).unwrap();
+        steps.push(renderer.stream_step().expect("streamed"));
+    }
+    assert!(steps[0].missing > 0 && steps[0].uploaded > 0, "the first iteration finds no brick in: {:?}", steps[0]);
+    let last = steps.last().unwrap();
+    assert_eq!(last.missing, 0, "after 40 iterations every brick the view needs is in: {steps:?}");
+    let image = renderer.image().unwrap();
+    assert!(image.iter().flatten().all(|c| c.is_finite()));
+    assert_validation_clean(ctx);
+}
+
+/// Views from opposite sides of an opaque volume need different bricks, more than the atlas
+/// holds together: the least recently read make room, and every view still completes to the
+/// resident image bit for bit.
+#[test]
+fn bricks_read_longest_ago_make_room_for_a_new_view() {
+    let (_guard, ctx) = gpu();
+    let settings = RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() };
+    let tf = TransferFunction::preset("opaque").unwrap();
+    let volume = procedural("chameleon", Some(120)).unwrap();
+    let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap();
+    // 3 MiB: 22 slots.
+    let mut streamed = FramedRenderer::new(ctx, volume, &tf, settings, bricks(VolumeMemory::Bricks, 3, 1)).unwrap();
+    let mut uploaded = 0;
+    for azimuth in [0.0, 180.0, 0.0, 90.0] {
+        let camera = frameless::camera::Camera::orbit(azimuth, 10.0, 2.2, 40.0);
+        let frame = streamed.render(&camera).unwrap();
+        let report = frame.stream.clone().unwrap();
+        assert_eq!(report.missing, 0, "azimuth {azimuth}: {report:?}");
+        assert!(bits(&frame.colour) == bits(&resident.render(&camera).unwrap().colour), "azimuth {azimuth}: the streamed image differs from the resident one");
+        uploaded += report.uploaded;
+    }
+    assert!(uploaded > 22 + 8, "{uploaded} bricks uploaded into 22 slots: bricks were evicted and some brought back");
+    assert_validation_clean(ctx);
+}
