@@ -22,6 +22,13 @@ layout(set = 0, binding = 7) uniform usamplerBuffer brick_slots;
 // of the bricks read and missed, binding 8 (raycast_common.glsl).
 layout(constant_id = 8) const bool STREAMED = false;
 layout(std430, set = 0, binding = 8) buffer BrickMarks { uint brick_marks[]; };
+// A streamed atlas in ATLAS_PAGES pages of ATLAS_PAGE_SLOTS slots (a storage buffer each):
+// page 0 is `volume_words`, pages 1 to 3 bindings 9 to 11 (raycast_common.glsl).
+layout(constant_id = 9) const uint ATLAS_PAGES = 1u;
+layout(constant_id = 10) const uint ATLAS_PAGE_SLOTS = 1u;
+layout(set = 0, binding = 9) uniform usamplerBuffer atlas_page_1;
+layout(set = 0, binding = 10) uniform usamplerBuffer atlas_page_2;
+layout(set = 0, binding = 11) uniform usamplerBuffer atlas_page_3;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

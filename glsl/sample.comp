@@ -55,6 +55,12 @@ layout(set = 0, binding = 16) uniform usamplerBuffer run_starts;
 layout(constant_id = 20) const bool STREAMED = false;
 layout(std430, set = 0, binding = 17) buffer BrickMarks { uint brick_marks[]; };
 layout(std430, set = 0, binding = 18) buffer LeafPending { uint leaf_pending[]; };
+// A streamed atlas in pages (see raycast.comp): pages 1 to 3, bindings 19 to 21.
+layout(constant_id = 21) const uint ATLAS_PAGES = 1u;
+layout(constant_id = 22) const uint ATLAS_PAGE_SLOTS = 1u;
+layout(set = 0, binding = 19) uniform usamplerBuffer atlas_page_1;
+layout(set = 0, binding = 20) uniform usamplerBuffer atlas_page_2;
+layout(set = 0, binding = 21) uniform usamplerBuffer atlas_page_3;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -489,13 +489,14 @@ impl FramelessRenderer {
             words: &self.inputs.volume_gpu.words,
             brick_slots: &self.inputs.volume_gpu.brick_slots,
             brick_marks: &self.inputs.volume_gpu.brick_marks,
+            pages: &self.inputs.volume_gpu.pages,
             run_start: self.allocate.as_ref().map_or(&self.tree.leaves, |a| &a.run_start),
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // The bricks the last iteration found missing (a streamed volume).
         let stream = self.inputs.volume_gpu.stream.as_ref();
         if let Some(stream) = stream {
-            stream.record_upload(&mut r, &self.inputs.volume_gpu.words, &self.inputs.volume_gpu.brick_slots);
+            stream.record_upload(&mut r, &self.inputs.volume_gpu);
         }
         // A new view: with per-view hit states its samples classify every leaf again.
         let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;

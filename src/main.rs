@@ -408,8 +408,8 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         if let Some(s) = &frame.stream {
             let state = if s.missing == 0 { "complete".to_string() } else { format!("{} bricks still missing: the atlas holds too few", s.missing) };
             println!(
-                "  streamed: {} passes, first image {:.1} ms, last {:.1} ms ({state}); {} bricks uploaded, {} resident of {} slots, at most {} a pass",
-                s.passes, s.first_ms, s.total_ms, s.uploaded, s.resident, s.atlas_slots, s.upload_bricks
+                "  streamed: {} passes, first image {:.1} ms, last {:.1} ms ({state}); {} bricks uploaded, {} resident of {} slots in {} buffers, at most {} a pass",
+                s.passes, s.first_ms, s.total_ms, s.uploaded, s.resident, s.atlas_slots, s.atlas_pages, s.upload_bricks
             );
         }
         if let Some(saved) = &saved_volume {

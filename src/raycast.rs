@@ -237,8 +237,16 @@ pub struct GpuVolume {
     pub brick_marks: Buffer,
     /// The bricks coming in as samples need them: a bricked volume larger than its atlas.
     pub stream: Option<BrickStream>,
+    /// A streamed atlas in `atlas_pages` pages of `page_slots` slots: page 0 is `words`,
+    /// pages 1 to 3 these (placeholders where there are fewer pages).
+    pub pages: [Buffer; 3],
+    pub atlas_pages: u32,
+    pub page_slots: u32,
     pub cells: MacroCells,
 }
+
+/// Pages (storage buffers) a streamed atlas may span: one storage buffer's range each.
+pub const MAX_ATLAS_PAGES: u64 = 4;
 
 impl GpuVolume {
     /// Uploads the volume where `memory` says, `Auto` resolved for this device: a buffer on a
@@ -262,11 +270,13 @@ impl GpuVolume {
         let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
         let bricks = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>();
         let slot_bytes = BRICK_WORDS as u64 * 4;
-        let mut atlas_slots = (range / slot_bytes).min(ctx.info().max_texel_buffer_elements as u64 / BRICK_WORDS as u64);
-        if variant.atlas_mb > 0 {
-            atlas_slots = atlas_slots.min((variant.atlas_mb as u64 * 1048576 / slot_bytes).max(1));
-        }
         let info = ctx.info();
+        // One storage buffer's slots; a streamed atlas spans up to MAX_ATLAS_PAGES of them, within
+        // a quarter of the device's heap; `atlas_mb` bounds both.
+        let page_limit = (range / slot_bytes).min(info.max_texel_buffer_elements as u64 / BRICK_WORDS as u64);
+        let asked = if variant.atlas_mb > 0 { (variant.atlas_mb as u64 * 1048576 / slot_bytes).max(1) } else { u64::MAX };
+        let atlas_slots = page_limit.min(asked);
+        let stream_slots = (MAX_ATLAS_PAGES * page_limit).min(info.device_local_heap_bytes / 4 / slot_bytes).min(asked).max(1);
         let image_fits = volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, false).is_ok();
         let streamed = packable && !hardware_filter && bricks > atlas_slots && (memory == VolumeMemory::Bricks || (memory == VolumeMemory::Auto && !image_fits));
         let memory = if streamed { VolumeMemory::Bricks } else { memory };
@@ -291,11 +301,24 @@ impl GpuVolume {
             }
         };
         let name = format!("volume {}", volume.name);
-        let (image, words) = if in_buffer {
-            let words = if streamed {
-                // Filled brick by brick as samples ask (`stream`).
-                vec![0u8; (atlas_slots * slot_bytes) as usize]
-            } else if bricked {
+        // The pages of a streamed atlas: as many as hold `stream_slots`, of equal size.
+        let (atlas_pages, page_slots) = if streamed {
+            let page_slots = stream_slots.div_ceil(MAX_ATLAS_PAGES.min(stream_slots));
+            (stream_slots.div_ceil(page_slots), page_slots)
+        } else {
+            (1, atlas_slots)
+        };
+        let page = |i: u64| -> Result<Buffer, GpuError> {
+            // Filled brick by brick as samples ask (`stream`); never read where not filled.
+            let bytes = if streamed && i < atlas_pages { page_slots * slot_bytes } else { 4 };
+            Buffer::new(ctx, &format!("volume {} atlas page {i}", volume.name), bytes, crate::gpu::BufferUsage::Storage)
+        };
+        let pages = [page(1)?, page(2)?, page(3)?];
+        let (image, words) = if in_buffer && streamed {
+            let placeholder = vec![0u8; voxel_bytes as usize];
+            (Image::new_3d(ctx, &format!("volume {} (unused)", volume.name), [1, 1, 1], format, &placeholder)?, page(0)?)
+        } else if in_buffer {
+            let words = if bricked {
                 bytemuck::cast_slice(&brick_atlas(volume.dims, &pack_neighbours(volume))).to_vec()
             } else if neighbours {
                 bytemuck::cast_slice(&pack_neighbours(volume)).to_vec()
@@ -316,7 +339,7 @@ impl GpuVolume {
         let marks_words = if streamed { stream::mark_words(bricks as u32) } else { 1 };
         let brick_marks = Buffer::with_data(ctx, &format!("{name} brick marks"), &vec![0u8; marks_words as usize * 4])?;
         let (slots, stream) = if streamed {
-            let stream = BrickStream::new(ctx, volume, atlas_slots as u32, variant.upload_mb as f64, &brick_marks)?;
+            let stream = BrickStream::new(ctx, volume, stream_slots as u32, page_slots as u32, variant.upload_mb as f64, &brick_marks)?;
             (stream.residency.entries.clone(), Some(stream))
         } else if bricked {
             // Every brick resident, in its own slot.
@@ -325,7 +348,21 @@ impl GpuVolume {
             (vec![0], None)
         };
         let brick_slots = Buffer::with_data(ctx, &format!("{name} brick slots"), bytemuck::cast_slice(&slots))?;
-        Ok(GpuVolume { image, words, in_buffer, neighbours, bricked, voxel_bytes, brick_slots, brick_marks, stream, cells: MacroCells::build(volume) })
+        Ok(GpuVolume {
+            image,
+            words,
+            in_buffer,
+            neighbours,
+            bricked,
+            voxel_bytes,
+            brick_slots,
+            brick_marks,
+            stream,
+            pages,
+            atlas_pages: atlas_pages as u32,
+            page_slots: page_slots as u32,
+            cells: MacroCells::build(volume),
+        })
     }
 
     /// Whether bricks are streamed in (STREAMED).
@@ -403,7 +440,7 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
 }
 
 /// What `raycast` binds, slot by slot.
-pub const BINDINGS: [BindingKind; 9] = [
+pub const BINDINGS: [BindingKind; 12] = [
     BindingKind::UniformBuffer, // params
     BindingKind::SampledImage,  // volume
     BindingKind::UniformBuffer, // lut
@@ -413,6 +450,9 @@ pub const BINDINGS: [BindingKind; 9] = [
     BindingKind::TexelBuffer,   // volume words
     BindingKind::TexelBuffer,   // brick slots
     BindingKind::StorageBuffer, // brick marks
+    BindingKind::TexelBuffer,   // atlas page 1
+    BindingKind::TexelBuffer,   // atlas page 2
+    BindingKind::TexelBuffer,   // atlas page 3
 ];
 
 /// The compiled `raycast` kernel of one variant.
@@ -435,6 +475,8 @@ pub struct RaycastBindings<'a> {
     pub brick_slots: &'a Buffer,
     /// The bricks read and missed (a placeholder unless streamed).
     pub brick_marks: &'a Buffer,
+    /// Pages 1 to 3 of a streamed atlas (placeholders where it has fewer).
+    pub pages: &'a [Buffer; 3],
 }
 
 impl Raycast {
@@ -457,6 +499,8 @@ impl Raycast {
                     SpecConstant::bool(6, /* VOLUME_NEIGHBOURS= */ volume.neighbours),
                     SpecConstant::bool(7, /* BRICKED= */ volume.bricked),
                     SpecConstant::bool(8, /* STREAMED= */ volume.streamed()),
+                    SpecConstant { id: 9, value: /* ATLAS_PAGES= */ volume.atlas_pages },
+                    SpecConstant { id: 10, value: /* ATLAS_PAGE_SLOTS= */ volume.page_slots },
                 ],
             },
         )?;
@@ -477,6 +521,9 @@ impl Raycast {
                 Binding::Buffer(bindings.words),
                 Binding::Buffer(bindings.brick_slots),
                 Binding::Buffer(bindings.brick_marks),
+                Binding::Buffer(&bindings.pages[0]),
+                Binding::Buffer(&bindings.pages[1]),
+                Binding::Buffer(&bindings.pages[2]),
             ],
             &(),
             [width, height, 1],

@@ -39,6 +39,8 @@ pub struct FramedStream {
     pub uploaded: u64,
     pub resident: u32,
     pub atlas_slots: u32,
+    /// The storage buffers the atlas spans.
+    pub atlas_pages: u32,
     pub upload_bricks: u32,
 }
 
@@ -236,6 +238,7 @@ impl FramedRenderer {
             report.total_ms += ms;
             times.scopes.extend(pass.scopes);
             times.dispatches.extend(pass.dispatches);
+            report.atlas_pages = self.inputs.volume_gpu.atlas_pages;
             let Some(stream) = &mut self.inputs.volume_gpu.stream else { break };
             let step = stream.step(&self.inputs.volume)?;
             (report.missing, report.resident, report.atlas_slots, report.upload_bricks) = (step.missing, step.resident, stream.slots, stream.budget);
@@ -270,11 +273,12 @@ impl FramedRenderer {
             words: &inputs.volume_gpu.words,
             brick_slots: &inputs.volume_gpu.brick_slots,
             brick_marks: &inputs.volume_gpu.brick_marks,
+            pages: &inputs.volume_gpu.pages,
         };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
         let stream = inputs.volume_gpu.stream.as_ref();
         if let Some(stream) = stream {
-            stream.record_upload(&mut recorder, &inputs.volume_gpu.words, &inputs.volume_gpu.brick_slots);
+            stream.record_upload(&mut recorder, &inputs.volume_gpu);
         }
         recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));
         if let Some(stream) = stream {

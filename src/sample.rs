@@ -39,6 +39,9 @@ pub struct SampleVariant {
     /// them (`GpuVolume::streamed`).
     pub bricked: bool,
     pub streamed: bool,
+    /// The pages of a streamed atlas and the slots of each (`GpuVolume::atlas_pages`).
+    pub atlas_pages: u32,
+    pub page_slots: u32,
     /// Coherent runs shared among the leaves by `allocate` (`sampler.allocation = "score"`).
     pub allocate: bool,
     pub voxel_bytes: u32,
@@ -66,6 +69,8 @@ impl SampleVariant {
             volume_neighbours: volume.neighbours,
             bricked: volume.bricked,
             streamed: volume.streamed(),
+            atlas_pages: volume.atlas_pages,
+            page_slots: volume.page_slots,
             allocate: settings.allocation == crate::settings::Allocation::Score,
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
@@ -174,6 +179,8 @@ pub struct SampleBindings<'a> {
     pub brick_slots: &'a Buffer,
     /// The bricks read and missed (a placeholder unless streamed).
     pub brick_marks: &'a Buffer,
+    /// Pages 1 to 3 of a streamed atlas (placeholders where it has fewer).
+    pub pages: &'a [Buffer; 3],
     /// The first run of each leaf (`allocate`; a placeholder unless allocating by score).
     pub run_start: &'a Buffer,
 }
@@ -199,8 +206,8 @@ pub struct Sample {
 
 /// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
 /// the tree, the deep buffer and the counters, the volume's words, the distances.
-pub const BINDINGS: [BindingKind; 19] = {
-    let mut bindings = [BindingKind::StorageBuffer; 19];
+pub const BINDINGS: [BindingKind; 22] = {
+    let mut bindings = [BindingKind::StorageBuffer; 22];
     bindings[0] = BindingKind::UniformBuffer; // params
     bindings[1] = BindingKind::SampledImage; // volume
     bindings[2] = BindingKind::UniformBuffer; // lut
@@ -210,6 +217,9 @@ pub const BINDINGS: [BindingKind; 19] = {
     bindings[13] = BindingKind::TexelBuffer; // volume words
     bindings[15] = BindingKind::TexelBuffer; // brick slots
     bindings[16] = BindingKind::TexelBuffer; // first run of each leaf
+    bindings[19] = BindingKind::TexelBuffer; // atlas page 1
+    bindings[20] = BindingKind::TexelBuffer; // atlas page 2
+    bindings[21] = BindingKind::TexelBuffer; // atlas page 3
     bindings
 };
 
@@ -243,6 +253,8 @@ impl Sample {
                     SpecConstant::bool(18, /* BRICKED= */ variant.bricked),
                     SpecConstant::bool(19, /* ALLOCATE= */ variant.allocate),
                     SpecConstant::bool(20, /* STREAMED= */ variant.streamed),
+                    SpecConstant { id: 21, value: /* ATLAS_PAGES= */ variant.atlas_pages },
+                    SpecConstant { id: 22, value: /* ATLAS_PAGE_SLOTS= */ variant.page_slots },
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -286,6 +298,9 @@ impl Sample {
             Binding::Buffer(b.run_start),
             Binding::Buffer(b.brick_marks),
             Binding::Buffer(&b.tree.leaf_pending),
+            Binding::Buffer(&b.pages[0]),
+            Binding::Buffer(&b.pages[1]),
+            Binding::Buffer(&b.pages[2]),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

@@ -9,7 +9,7 @@
 //! The host keeps the whole volume in memory; reading a file lazily is not done yet.
 
 use crate::gpu::{Buffer, BufferUsage, Context, GpuError, Recorder};
-use crate::raycast::{brick_slot, bricks_of, BRICK_EDGE, BRICK_WORDS};
+use crate::raycast::{brick_slot, bricks_of, GpuVolume, BRICK_EDGE, BRICK_WORDS};
 use crate::shaders::interface::BRICK_NOT_RESIDENT;
 use crate::volume::{Volume, VoxelData};
 
@@ -116,38 +116,45 @@ pub struct StreamStep {
 pub struct BrickStream {
     pub residency: Residency,
     pub slots: u32,
+    /// Slots of each page of the atlas (slot s lies in page s / page_slots).
+    pub page_slots: u32,
     /// Bricks uploaded at most per step.
     pub budget: u32,
     marks_readback: Buffer,
     staging: Buffer,
-    /// The copies of the next upload: (staging offset, atlas offset, bytes); the entries
-    /// follow the bricks in `staging`.
-    pending: Vec<(u64, u64, u64)>,
+    /// The copies of the next upload into each page: (staging offset, page offset, bytes);
+    /// the entries follow the bricks in `staging`.
+    pending: [Vec<(u64, u64, u64)>; 4],
     entries_at: u64,
     pub uploaded_total: u64,
 }
 
 impl BrickStream {
-    /// A stream of `volume`'s bricks into `slots` slots, `upload_mb` MB uploaded at most per
-    /// step (at least one brick); `marks` is the buffer the kernels mark in.
-    pub fn new(ctx: &Context, volume: &Volume, slots: u32, upload_mb: f64, marks: &Buffer) -> Result<BrickStream, GpuError> {
+    /// A stream of `volume`'s bricks into `slots` slots, `page_slots` a page, `upload_mb` MB
+    /// uploaded at most per step (at least one brick); `marks` is the buffer the kernels
+    /// mark in.
+    pub fn new(ctx: &Context, volume: &Volume, slots: u32, page_slots: u32, upload_mb: f64, marks: &Buffer) -> Result<BrickStream, GpuError> {
         let means = brick_means(volume);
         let brick_bytes = BRICK_WORDS as u64 * 4;
         let budget = ((upload_mb * 1048576.0 / brick_bytes as f64) as u32).clamp(1, slots);
         let entries_at = budget as u64 * brick_bytes;
         let staging = Buffer::new(ctx, &format!("stream {} staging", volume.name), entries_at + means.len() as u64 * 4, BufferUsage::Upload)?;
         let marks_readback = Buffer::new(ctx, "stream.marks.readback", marks.size(), BufferUsage::Readback)?;
-        Ok(BrickStream { residency: Residency::new(&means, slots), slots, budget, marks_readback, staging, pending: Vec::new(), entries_at, uploaded_total: 0 })
+        Ok(BrickStream { residency: Residency::new(&means, slots), slots, page_slots, budget, marks_readback, staging, pending: Default::default(), entries_at, uploaded_total: 0 })
     }
 
-    /// Records the upload the last step planned (bricks, then every entry), if any.
-    pub fn record_upload<'a>(&'a self, recorder: &mut Recorder<'a>, atlas: &'a Buffer, brick_slots: &'a Buffer) {
-        if self.pending.is_empty() {
+    /// Records the upload the last step planned into `volume`'s atlas pages and slots
+    /// (bricks, then every entry), if any.
+    pub fn record_upload<'a>(&'a self, recorder: &mut Recorder<'a>, volume: &'a GpuVolume) {
+        if self.pending.iter().all(Vec::is_empty) {
             return;
         }
+        let pages = [&volume.words, &volume.pages[0], &volume.pages[1], &volume.pages[2]];
         recorder.scope("stream", |r| {
-            r.copy_buffer_regions(&self.staging, atlas, &self.pending);
-            r.copy_buffer_regions(&self.staging, brick_slots, &[(self.entries_at, 0, self.residency.entries.len() as u64 * 4)]);
+            for (page, regions) in pages.into_iter().zip(&self.pending) {
+                r.copy_buffer_regions(&self.staging, page, regions);
+            }
+            r.copy_buffer_regions(&self.staging, &volume.brick_slots, &[(self.entries_at, 0, self.residency.entries.len() as u64 * 4)]);
         });
     }
 
@@ -167,11 +174,12 @@ impl BrickStream {
         let missing = marks.missing.iter().map(|w| w.count_ones()).sum();
         let placed = self.residency.step(&marks, self.budget as usize);
         let brick_bytes = BRICK_WORDS as u64 * 4;
-        self.pending.clear();
+        self.pending.iter_mut().for_each(Vec::clear);
         for (i, &(brick, slot)) in placed.iter().enumerate() {
             let at = i as u64 * brick_bytes;
             self.staging.write(at, bytemuck::cast_slice(&brick_words(volume, brick)))?;
-            self.pending.push((at, slot as u64 * brick_bytes, brick_bytes));
+            let (page, within) = (slot / self.page_slots, slot % self.page_slots);
+            self.pending[page as usize].push((at, within as u64 * brick_bytes, brick_bytes));
         }
         if !placed.is_empty() {
             self.staging.write(self.entries_at, bytemuck::cast_slice(&self.residency.entries))?;

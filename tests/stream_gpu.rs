@@ -43,6 +43,7 @@ fn a_streamed_framed_render_completes_and_equals_the_resident_bricks() {
             let frame = streamed.render(camera).unwrap();
             let report = frame.stream.clone().expect("streamed");
             assert!(report.atlas_slots < count, "{}: {} slots for {count} bricks", volume.name, report.atlas_slots);
+            assert_eq!(report.atlas_pages, 4, "45 slots in four pages of 12");
             assert_eq!(report.missing, 0, "{} camera {i}: complete ({report:?})", volume.name);
             if i == 0 {
                 assert!(report.passes > 2 && report.uploaded > report.upload_bricks as u64, "{}: several passes of at most {} bricks ({report:?})", volume.name, report.upload_bricks);

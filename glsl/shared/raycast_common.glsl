@@ -2,9 +2,10 @@
 // trilinear sampling by texelFetch or from the volume in a storage buffer (exact f32
 // weights, no hardware filter precision loss) and the transfer-function lookup. The CPU
 // reference (`src/reference/raycast.rs`) mirrors each one. Expects the specialization
-// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS, BRICKED, STREAMED and VOXEL_BYTES
-// and the bindings `volume_words` and `brick_slots` (usamplerBuffers) and `brick_marks` (a
-// storage buffer of uints, read only with STREAMED).
+// constants HARDWARE_FILTER, VOLUME_BUFFER, VOLUME_NEIGHBOURS, BRICKED, STREAMED, ATLAS_PAGES,
+// ATLAS_PAGE_SLOTS and VOXEL_BYTES and the bindings `volume_words`, `brick_slots` and
+// `atlas_page_1` to `atlas_page_3` (usamplerBuffers) and `brick_marks` (a storage buffer of
+// uints, read only with STREAMED).
 #ifndef RAYCAST_COMMON_GLSL
 #define RAYCAST_COMMON_GLSL
 
@@ -65,7 +66,15 @@ bool slab_test(vec3 origin, vec3 dir, vec3 box_min, vec3 box_max, out float t_ne
 
 // Word `index` of the volume kept in a buffer, read as a texel (a uniform texel buffer: on a
 // CPU device a plain gather, where a storage-buffer read costs a bounds-checked load per lane).
+// A streamed atlas in pages (ATLAS_PAGES > 1): the page the words are read from, set per
+// sample from the brick's slot.
+uint word_page = 0u;
 uint volume_word(uint index) {
+    if (ATLAS_PAGES > 1u) {
+        if (word_page == 1u) return texelFetch(atlas_page_1, int(index)).r;
+        if (word_page == 2u) return texelFetch(atlas_page_2, int(index)).r;
+        if (word_page == 3u) return texelFetch(atlas_page_3, int(index)).r;
+    }
     return texelFetch(volume_words, int(index)).r;
 }
 
@@ -131,6 +140,10 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
                     brick_estimated = true;
                     return float(slot & 0xFFFFu) / (VOXEL_BYTES == 1u ? 255.0 : 65535.0);
                 }
+            }
+            if (ATLAS_PAGES > 1u) {
+                word_page = slot / ATLAS_PAGE_SLOTS;
+                slot -= word_page * ATLAS_PAGE_SLOTS;
             }
             uvec3 local = voxel & (BRICK_EDGE - 1u);
             row = BRICK_EDGE;
