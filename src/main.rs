@@ -454,6 +454,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let pixels = scene.settings.pixels();
     let mut budget = (scene.settings.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(scene.settings.budget_ms, scene.settings.samples_per_iteration(), 1, pixels.saturating_mul(16)));
     let mut samples_used = Vec::new();
+    // A streamed volume: the first iteration whose samples missed no brick, and the GPU time
+    // up to its end; the bricks uploaded.
+    let (mut complete_at, mut uploaded) = (None, 0u64);
     // A failure mid-run (a frame that cannot be written, a broken tree) stops the loop; the
     // iterations done so far still go to stages.csv before the error is reported.
     let mut done = 0;
@@ -465,6 +468,12 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
                 Err(e) => break 'run Err(e.into()),
             };
             let ms = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6;
+            if let Some(step) = renderer.stream_step() {
+                uploaded += step.uploaded as u64;
+                if step.missing == 0 && complete_at.is_none() {
+                    complete_at = Some((i, seconds * 1e3 + ms));
+                }
+            }
             seconds += ms / 1e3;
             if let Some(budget) = budget.as_mut() {
                 renderer.set_samples(budget.next(ms));
@@ -556,6 +565,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     if let Some(step) = renderer.stream_step() {
         // A streamed volume: what the last iteration still missed.
         summary["stream_last_iteration"] = serde_json::to_value(step)?;
+        summary["stream_uploaded"] = serde_json::json!(uploaded);
+        summary["stream_complete_iteration"] = serde_json::json!(complete_at.map(|c| c.0));
+        summary["stream_complete_gpu_ms"] = serde_json::json!(complete_at.map(|c| c.1));
     }
     if count {
         let sample_ms: f64 = per_stage[0].iter().sum();
