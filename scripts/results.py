@@ -203,6 +203,13 @@ def headline():
                 cells.append(f"{volume} {n(default)} at the default smallest tile ({default['min_area']} px, {default['tile_area_before']:.0f} px over the volume: saturated), {n(small)} with {small['min_area']} px tiles, {n(more_ops)} with {more_ops['ops_per_iteration']} operations an iteration")
         if cells:
             rows.append(("Tree adaptation after a sudden shift (Table 5.8): iterations until the tiling's error is within 10% of converged", "; ".join(cells), link("adaptation")))
+    framed, frameless = path("docs/stream/chameleon-render/output.md"), path("docs/stream/chameleon-run/summary.json")
+    if os.path.exists(framed) and os.path.exists(frameless):
+        f, r = json.load(open(framed)), json.load(open(frameless))
+        s = f["stream"]
+        state = "complete" if s["missing"] == 0 else f"{s['missing']} bricks still missing"
+        run = f"frameless: every brick its samples needed in after {r['stream_complete_iteration'] + 1} iterations ({r['stream_complete_gpu_ms'] / 1e3:.1f} s GPU)" if r.get("stream_complete_iteration") is not None else "frameless: bricks still missing after the run"
+        rows.append((f"Out of core: the full-size chameleon ({'x'.join(map(str, f['dims']))} {f['voxel_type']}) on a 2 GiB device heap, {f['width']}x{f['height']}, bricks streamed", f"framed: first image {s['first_ms']:.0f} ms GPU, {state} after {s['passes']} passes ({s['total_ms'] / 1e3:.1f} s GPU, {s['uploaded']} bricks, at most {s['upload_bricks']} a pass); {run}", link("stream-render")))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))

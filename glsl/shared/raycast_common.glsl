@@ -87,16 +87,19 @@ float voxel_word(uint index) {
 }
 
 // Streamed bricks (STREAMED): whether a sample of this invocation took a brick's mean for a
-// brick not yet resident, and the last brick it marked (a ray reads a brick for many steps
-// in a row: one look at the marks per brick it enters, not per step).
+// brick not yet resident.
 bool brick_estimated = false;
-uint brick_marked = NONE;
+
+// Bricked (BRICKED): the brick the invocation's last sample read, its entry (the slot within
+// its page, or the missing brick's entry) and page. A ray reads one brick for many steps in
+// a row: the table, the marks and the page are looked at once per brick it enters.
+uint cached_brick = NONE;
+uint cached_entry = 0u;
+uint cached_page = 0u;
 
 // Marks brick `index` in `brick_marks`: needed and missing (`missing`) or read. An atomic only
 // where the bit is not set yet.
 void mark_brick(uint index, uint bricks, bool missing) {
-    if (index == brick_marked) return;
-    brick_marked = index;
     uint word = (index >> 5u) + (missing ? 0u : (bricks + 31u) >> 5u);
     uint bit = 1u << (index & 31u);
     if ((brick_marks[word] & bit) == 0u) atomicOr(brick_marks[word], bit);
@@ -131,20 +134,23 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
             uvec3 brick = voxel >> BRICK_SHIFT;
             uvec3 bricks = (uvec3(dims) + (BRICK_EDGE - 1u)) >> BRICK_SHIFT;
             uint index = (brick.z * bricks.y + brick.y) * bricks.x + brick.x;
-            uint slot = texelFetch(brick_slots, int(index)).r;
-            if (STREAMED) {
-                bool missing = (slot & BRICK_NOT_RESIDENT) != 0u;
-                mark_brick(index, bricks.x * bricks.y * bricks.z, missing);
-                if (missing) {
-                    // Not resident yet: the brick's mean, until it arrives.
-                    brick_estimated = true;
-                    return float(slot & 0xFFFFu) / (VOXEL_BYTES == 1u ? 255.0 : 65535.0);
+            if (index != cached_brick) {
+                cached_brick = index;
+                cached_entry = texelFetch(brick_slots, int(index)).r;
+                bool missing = STREAMED && (cached_entry & BRICK_NOT_RESIDENT) != 0u;
+                if (STREAMED) mark_brick(index, bricks.x * bricks.y * bricks.z, missing);
+                if (ATLAS_PAGES > 1u && !missing) {
+                    cached_page = cached_entry / ATLAS_PAGE_SLOTS;
+                    cached_entry -= cached_page * ATLAS_PAGE_SLOTS;
                 }
             }
-            if (ATLAS_PAGES > 1u) {
-                word_page = slot / ATLAS_PAGE_SLOTS;
-                slot -= word_page * ATLAS_PAGE_SLOTS;
+            if (STREAMED && (cached_entry & BRICK_NOT_RESIDENT) != 0u) {
+                // Not resident yet: the brick's mean, until it arrives.
+                brick_estimated = true;
+                return float(cached_entry & 0xFFFFu) / (VOXEL_BYTES == 1u ? 255.0 : 65535.0);
             }
+            uint slot = cached_entry;
+            word_page = cached_page;
             uvec3 local = voxel & (BRICK_EDGE - 1u);
             row = BRICK_EDGE;
             slice = BRICK_EDGE * BRICK_APRON_EDGE;
