@@ -200,7 +200,7 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
 
     let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
     assert_eq!((full[0], full[count - 1]), (0, 65535));
-    let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
+    let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full.into()), |v| v * 65535.0).unwrap();
     check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
     std::fs::remove_dir_all(&dir).ok();
 }

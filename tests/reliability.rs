@@ -234,7 +234,7 @@ fn hard_data_through_the_frameless_loop() {
         through_the_loop(ctx, 17 + index, name, &volume, "grayscale", small(33, 33), orbit);
     }
     let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
-    let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full), |v| v * 65535.0).unwrap();
+    let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full.into()), |v| v * 65535.0).unwrap();
     through_the_loop(ctx, 19, "u16 full range", &volume, "grayscale", small(33, 33), orbit);
     std::fs::remove_dir_all(&dir).ok();
     assert_validation_clean(ctx);

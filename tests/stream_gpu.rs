@@ -11,7 +11,7 @@ use frameless::raycast::{bricks_of, RaycastSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
 use frameless::settings::VolumeMemory;
 use frameless::transfer::TransferFunction;
-use frameless::volume::{procedural, Volume};
+use frameless::volume::{load_file, procedural, DataType, Endian, RawLayout, Volume};
 
 fn bricks(volume_memory: VolumeMemory, atlas_mb: u32, upload_mb: u32) -> RaycastVariant {
     RaycastVariant { volume_memory, atlas_mb, upload_mb, ..RaycastVariant::default() }
@@ -122,5 +122,29 @@ fn bricks_read_longest_ago_make_room_for_a_new_view() {
         uploaded += report.uploaded;
     }
     assert!(uploaded > 22 + 8, "{uploaded} bricks uploaded into 22 slots: bricks were evicted and some brought back");
+    assert_validation_clean(ctx);
+}
+
+/// A raw file is mapped, not read, and a streamed render of it reads its bricks from the map:
+/// the same image as the volume in memory with every brick resident.
+#[test]
+fn a_mapped_raw_file_streams_to_the_same_image() {
+    let (_guard, ctx) = gpu();
+    let volume = procedural("chameleon", Some(120)).unwrap();
+    let dir = std::env::temp_dir().join(format!("frameless-stream-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("chameleon.raw");
+    std::fs::write(&path, volume.data.as_bytes()).unwrap();
+    let layout = RawLayout { dims: volume.dims, dtype: DataType::U16, endian: Endian::Little, spacing: volume.spacing };
+    let mapped = load_file(&path, Some(&layout)).unwrap();
+    assert!(mapped.data.is_mapped());
+    let settings = RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() };
+    let tf = TransferFunction::preset("bone").unwrap();
+    let camera = orbit_cameras()[0];
+    let expected = FramedRenderer::new(ctx, volume, &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap().render(&camera).unwrap();
+    let frame = FramedRenderer::new(ctx, mapped, &tf, settings, bricks(VolumeMemory::Bricks, 6, 1)).unwrap().render(&camera).unwrap();
+    assert_eq!(frame.stream.as_ref().map(|s| s.missing), Some(0));
+    assert!(bits(&frame.colour) == bits(&expected.colour), "the mapped, streamed image differs from the resident one");
+    std::fs::remove_dir_all(&dir).ok();
     assert_validation_clean(ctx);
 }

@@ -132,17 +132,27 @@ fn raw_files_with_layouts_and_scivis_names() {
     let path = dir.write("data.bin", &big);
     let layout = RawLayout { dims: [4, 3, 2], dtype: DataType::U16, endian: Endian::Big, spacing: [1.0, 1.0, 2.5] };
     let volume = load_file(&path, Some(&layout)).unwrap();
-    assert_eq!(volume.data, VoxelData::U16(values.clone()));
+    assert_eq!(volume.data, VoxelData::U16(values.clone().into()));
     assert_eq!(volume.spacing, [1.0, 1.0, 2.5]);
+    assert!(!volume.data.is_mapped(), "big-endian voxels are converted, not mapped");
 
+    // Little-endian 16-bit and 8-bit voxels are mapped, not read: the same values and range.
     let little: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
     let named = dir.write("tooth_4x3x2_uint16.raw", &little);
-    assert_eq!(load(&named).data, VoxelData::U16(values));
+    let mapped = load(&named);
+    assert!(mapped.data.is_mapped());
+    assert_eq!(mapped.data, VoxelData::U16(values.clone().into()));
+    assert_eq!(mapped.value_range, volume.value_range);
+    let bytes: Vec<u8> = (0..24).map(|i| (i * 11) as u8).collect();
+    let named = dir.write("b_4x3x2_uint8.raw", &bytes);
+    let mapped = load(&named);
+    assert!(mapped.data.is_mapped());
+    assert_eq!(mapped.data, VoxelData::U8(bytes.into()));
 
     let signed: Vec<u8> = [-32768i16, -1, 0, 32767].iter().flat_map(|v| v.to_le_bytes()).collect();
     let named = dir.write("s_2x2x1_int16.raw", &signed);
     let volume = load(&named);
-    assert_eq!(volume.data, VoxelData::U16(vec![0, 32767, 32768, 65535]));
+    assert_eq!(volume.data, VoxelData::U16(vec![0, 32767, 32768, 65535].into()));
     assert_eq!(volume.source_range, (-32768.0, 32767.0));
 
     let wrong = dir.write("wrong_4x4x4_uint8.raw", &[0u8; 63]);
@@ -182,7 +192,7 @@ fn nrrd_raw_gzip_detached_and_malformed() {
     let header = "NRRD0004\n# comment\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nspacings: 1 2 3\nencoding: raw\n\n";
     let volume = load(&dir.write("a.nrrd", &nrrd(header, &voxels)));
     assert_eq!((volume.dims, volume.spacing), ([4, 3, 2], [1.0, 2.0, 3.0]));
-    assert_eq!(volume.data, VoxelData::U8(voxels.clone()));
+    assert_eq!(volume.data, VoxelData::U8(voxels.clone().into()));
 
     let shorts: Vec<u8> = (0..24i16).flat_map(|v| (v - 5).to_be_bytes()).collect();
     let header = "NRRD0005\ntype: short\ndimension: 3\nsizes: 4 3 2\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,2)\nendian: big\nencoding: gzip\n\n";
@@ -192,7 +202,7 @@ fn nrrd_raw_gzip_detached_and_malformed() {
 
     dir.write("c.raw", &voxels);
     let header = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\nencoding: raw\ndata file: c.raw\n";
-    assert_eq!(load(&dir.write("c.nhdr", header.as_bytes())).data, VoxelData::U8(voxels.clone()));
+    assert_eq!(load(&dir.write("c.nhdr", header.as_bytes())).data, VoxelData::U8(voxels.clone().into()));
 
     for (name, header, problem) in [
         ("bad_magic.nrrd", "NOPE\n\n", "magic"),

@@ -6,9 +6,11 @@ mod nrrd;
 pub mod orientation;
 mod procedural;
 mod raw;
+mod voxels;
 
 pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
 pub use raw::{DataType, Endian, RawLayout, RawType};
+pub use voxels::Voxels;
 
 use std::path::{Path, PathBuf};
 
@@ -45,12 +47,21 @@ impl VolumeError {
 /// or, for floats, normalises to [0, 1] in f64.
 #[derive(Clone, Debug, PartialEq)]
 pub enum VoxelData {
-    U8(Vec<u8>),
-    U16(Vec<u16>),
+    U8(Voxels<u8>),
+    U16(Voxels<u16>),
     F32(Vec<f32>),
 }
 
 impl VoxelData {
+    /// Whether the voxels are read lazily from a mapped file (`Voxels`).
+    pub fn is_mapped(&self) -> bool {
+        match self {
+            VoxelData::U8(v) => v.is_mapped(),
+            VoxelData::U16(v) => v.is_mapped(),
+            VoxelData::F32(_) => false,
+        }
+    }
+
     pub fn len(&self) -> usize {
         match self {
             VoxelData::U8(v) => v.len(),
@@ -80,7 +91,7 @@ impl VoxelData {
     pub fn as_bytes(&self) -> &[u8] {
         match self {
             VoxelData::U8(v) => v,
-            VoxelData::U16(v) => bytemuck::cast_slice(v),
+            VoxelData::U16(v) => bytemuck::cast_slice(&v[..]),
             VoxelData::F32(v) => bytemuck::cast_slice(v),
         }
     }
@@ -164,6 +175,10 @@ impl Volume {
     /// Refuses a volume the device cannot hold, naming the limit and a way out (`streamable`:
     /// see `check_fits`).
     pub fn check_fits(&self, max_dimension_3d: u32, heap_bytes: u64, streamable: bool) -> Result<(), VolumeError> {
+        if streamable && self.data.is_mapped() {
+            // Read from its file as bricks are needed: host memory does not bound it.
+            return Ok(());
+        }
         check_fits(&self.name, self.dims, self.data.bytes_per_voxel(), self.data.type_name(), max_dimension_3d, heap_bytes, streamable)
     }
 }

@@ -110,8 +110,8 @@ impl Volume {
             out
         }
         let data = match &self.data {
-            VoxelData::U8(v) => VoxelData::U8(turn(v, dims, index_of)),
-            VoxelData::U16(v) => VoxelData::U16(turn(v, dims, index_of)),
+            VoxelData::U8(v) => VoxelData::U8(turn(&v[..], dims, index_of).into()),
+            VoxelData::U16(v) => VoxelData::U16(turn(&v[..], dims, index_of).into()),
             VoxelData::F32(v) => VoxelData::F32(turn(v, dims, index_of)),
         };
         let names = ["x", "y", "z"];

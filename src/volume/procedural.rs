@@ -14,9 +14,9 @@ pub fn procedural(name: &str, longest_side: Option<u32>) -> Result<Volume, Volum
         None => name.to_string(),
     };
     let data = match name {
-        "bucky" => VoxelData::U8(generate(dims, bucky_density(), |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)),
-        "jet" => VoxelData::U8(generate(dims, jet_density, |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)),
-        _ => VoxelData::U16(generate(dims, chameleon_density, |v| (v.clamp(0.0, 1.0) * 4095.0).round() as u16)),
+        "bucky" => VoxelData::U8(generate(dims, bucky_density(), |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).into()),
+        "jet" => VoxelData::U8(generate(dims, jet_density, |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).into()),
+        _ => VoxelData::U16(generate(dims, chameleon_density, |v| (v.clamp(0.0, 1.0) * 4095.0).round() as u16).into()),
     };
     Volume::new(&label, dims, [1.0; 3], data, |v| v)
 }

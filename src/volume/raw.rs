@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::{normalise_floats, Volume, VolumeError, VoxelData};
+use super::{normalise_floats, Volume, VolumeError, VoxelData, Voxels};
 
 /// Source voxel types the loaders understand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -154,7 +154,7 @@ pub(crate) fn decode(name: &str, bytes: &[u8], dims: [u32; 3], dtype: DataType, 
         offset: inter + shift * slope,
     };
     Ok(match dtype {
-        DataType::U8 => integer(VoxelData::U8(bytes.to_vec()), 255.0, 0.0),
+        DataType::U8 => integer(VoxelData::U8(bytes.to_vec().into()), 255.0, 0.0),
         DataType::U16 => integer(VoxelData::U16(bytes.chunks_exact(2).map(u16_of).collect()), 65535.0, 0.0),
         DataType::I16 => integer(
             VoxelData::U16(bytes.chunks_exact(2).map(|c| (u16_of(c) as i16 as i32 + 32768) as u16).collect()),
@@ -182,11 +182,28 @@ pub(crate) fn decode(name: &str, bytes: &[u8], dims: [u32; 3], dtype: DataType, 
     })
 }
 
-/// Loads a headerless file; its size must match the layout exactly.
+/// Loads a headerless file; its size must match the layout exactly. Unsigned 8-bit voxels
+/// and little-endian unsigned 16-bit ones (as stored, on a little-endian host) are not read
+/// but mapped (`Voxels`): pages come in as they are touched, so that a volume streamed in
+/// bricks may be larger than host memory. The file must not change while it is open.
 pub(crate) fn load(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeError> {
-    let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let (_, expected) = data_size(&name, layout.dims, layout.dtype)?;
+    let (count, expected) = data_size(&name, layout.dims, layout.dtype)?;
+    let as_stored = layout.dtype == DataType::U8 || (layout.dtype == DataType::U16 && layout.endian == Endian::Little && cfg!(target_endian = "little"));
+    if as_stored {
+        let file = std::fs::File::open(path).map_err(|e| VolumeError::io(path, e))?;
+        let size = file.metadata().map_err(|e| VolumeError::io(path, e))?.len();
+        if size == expected as u64 && size > 0 {
+            // SAFETY: the map is only read; the file is not to change while it is open (above).
+            let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| VolumeError::io(path, e))?;
+            let data = if layout.dtype == DataType::U8 { Voxels::mapped(map, count).map(VoxelData::U8) } else { Voxels::mapped(map, count).map(VoxelData::U16) };
+            if let Some(data) = data {
+                let unit = if layout.dtype == DataType::U8 { 255.0 } else { 65535.0 };
+                return Decoded { data, warnings: vec![], scale: unit, offset: 0.0 }.into_volume(&name, layout.dims, layout.spacing);
+            }
+        }
+    }
+    let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
     if bytes.len() != expected {
         return Err(VolumeError::format(
             path,

@@ -107,7 +107,7 @@ pub fn synthetic(dims: [u32; 3], spacing: [f64; 3], f: impl Fn(u32, u32, u32) ->
             }
         }
     }
-    Volume::new("synthetic", dims, spacing, VoxelData::U8(data), |v| v).expect("volume")
+    Volume::new("synthetic", dims, spacing, VoxelData::U8(data.into()), |v| v).expect("volume")
 }
 
 /// A soft ball filling the middle of a `dims` grid.
