@@ -29,6 +29,11 @@ layout(constant_id = 10) const uint ATLAS_PAGE_SLOTS = 1u;
 layout(set = 0, binding = 9) uniform usamplerBuffer atlas_page_1;
 layout(set = 0, binding = 10) uniform usamplerBuffer atlas_page_2;
 layout(set = 0, binding = 11) uniform usamplerBuffer atlas_page_3;
+// Count the trilinear samples each brick serves (a measurement for `frameless bench --only
+// scaling`: the per-brick cost of sort-last), binding 12; bricked volumes only.
+layout(constant_id = 11) const bool BRICK_STEPS = false;
+layout(std430, set = 0, binding = 12) buffer BrickSteps { uint brick_steps[]; };
+#define COUNTS_BRICK_STEPS
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -40,6 +40,9 @@ pub struct RaycastVariant {
     pub atlas_mb: u32,
     /// MiB of bricks a streamed volume uploads at most per step (at least one brick).
     pub upload_mb: u32,
+    /// Count the samples each brick serves (BRICK_STEPS, a bricked volume; `Frame::brick_steps`):
+    /// a measurement, never on by default.
+    pub brick_steps: bool,
 }
 
 impl RaycastVariant {
@@ -52,7 +55,7 @@ impl RaycastVariant {
 
 impl Default for RaycastVariant {
     fn default() -> Self {
-        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto, atlas_mb: 0, upload_mb: 16 }
+        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto, atlas_mb: 0, upload_mb: 16, brick_steps: false }
     }
 }
 
@@ -440,7 +443,7 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
 }
 
 /// What `raycast` binds, slot by slot.
-pub const BINDINGS: [BindingKind; 12] = [
+pub const BINDINGS: [BindingKind; 13] = [
     BindingKind::UniformBuffer, // params
     BindingKind::SampledImage,  // volume
     BindingKind::UniformBuffer, // lut
@@ -453,6 +456,7 @@ pub const BINDINGS: [BindingKind; 12] = [
     BindingKind::TexelBuffer,   // atlas page 1
     BindingKind::TexelBuffer,   // atlas page 2
     BindingKind::TexelBuffer,   // atlas page 3
+    BindingKind::StorageBuffer, // brick steps
 ];
 
 /// The compiled `raycast` kernel of one variant.
@@ -477,6 +481,8 @@ pub struct RaycastBindings<'a> {
     pub brick_marks: &'a Buffer,
     /// Pages 1 to 3 of a streamed atlas (placeholders where it has fewer).
     pub pages: &'a [Buffer; 3],
+    /// The samples of each brick (with `brick_steps`; a placeholder otherwise).
+    pub brick_steps: &'a Buffer,
 }
 
 impl Raycast {
@@ -501,6 +507,7 @@ impl Raycast {
                     SpecConstant::bool(8, /* STREAMED= */ volume.streamed()),
                     SpecConstant { id: 9, value: /* ATLAS_PAGES= */ volume.atlas_pages },
                     SpecConstant { id: 10, value: /* ATLAS_PAGE_SLOTS= */ volume.page_slots },
+                    SpecConstant::bool(11, /* BRICK_STEPS= */ variant.brick_steps && volume.bricked),
                 ],
             },
         )?;
@@ -524,6 +531,7 @@ impl Raycast {
                 Binding::Buffer(&bindings.pages[0]),
                 Binding::Buffer(&bindings.pages[1]),
                 Binding::Buffer(&bindings.pages[2]),
+                Binding::Buffer(bindings.brick_steps),
             ],
             &(),
             [width, height, 1],

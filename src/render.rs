@@ -23,6 +23,9 @@ pub struct Frame {
     pub times: StageTimes,
     /// How a streamed volume's bricks came in (none unless streamed).
     pub stream: Option<FramedStream>,
+    /// The trilinear samples each brick served, x fastest (`RaycastVariant::brick_steps`, a
+    /// bricked volume; the last pass).
+    pub brick_steps: Option<Vec<u32>>,
 }
 
 /// The passes of a framed render of a streamed volume: each uploads what the one before it
@@ -190,6 +193,9 @@ pub struct FramedRenderer {
     ray_info: Buffer,
     colour_readback: Buffer,
     ray_info_readback: Buffer,
+    /// The samples of each brick and their readback (a placeholder and none unless counted).
+    brick_steps: Buffer,
+    brick_steps_readback: Option<Buffer>,
 }
 
 impl FramedRenderer {
@@ -202,7 +208,11 @@ impl FramedRenderer {
         let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
         let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;
         let ray_info_readback = Buffer::new(ctx, "raycast.ray_info.readback", pixels * 4, BufferUsage::Readback)?;
-        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback })
+        let counted = variant.brick_steps && inputs.volume_gpu.bricked;
+        let bricks = if counted { raycast::bricks_of(inputs.volume.dims).iter().map(|&b| b as u64).product::<u64>() } else { 1 };
+        let brick_steps = Buffer::new(ctx, "raycast.brick_steps", bricks * 4, BufferUsage::Storage)?;
+        let brick_steps_readback = if counted { Some(Buffer::new(ctx, "raycast.brick_steps.readback", bricks * 4, BufferUsage::Readback)?) } else { None };
+        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback })
     }
 
     /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
@@ -255,7 +265,11 @@ impl FramedRenderer {
         let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..pixels * 16]);
         let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
         let stream = self.inputs.volume_gpu.stream.as_ref().map(|_| report);
-        Ok(Frame { width, height, colour, ray_info, times, stream })
+        let brick_steps = match &self.brick_steps_readback {
+            Some(readback) => Some(bytemuck::pod_collect_to_vec(readback.read()?)),
+            None => None,
+        };
+        Ok(Frame { width, height, colour, ray_info, times, stream, brick_steps })
     }
 
     /// One pass: the bricks the last pass asked for (streamed), raycast, the marks
@@ -274,11 +288,15 @@ impl FramedRenderer {
             brick_slots: &inputs.volume_gpu.brick_slots,
             brick_marks: &inputs.volume_gpu.brick_marks,
             pages: &inputs.volume_gpu.pages,
+            brick_steps: &self.brick_steps,
         };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
         let stream = inputs.volume_gpu.stream.as_ref();
         if let Some(stream) = stream {
             stream.record_upload(&mut recorder, &inputs.volume_gpu);
+        }
+        if self.brick_steps_readback.is_some() {
+            recorder.fill_buffer(&self.brick_steps, 0);
         }
         recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));
         if let Some(stream) = stream {
@@ -288,6 +306,9 @@ impl FramedRenderer {
         recorder.scope("readback", |r| {
             r.copy_buffer(&self.colour, &self.colour_readback, self.colour.size());
             r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
+            if let Some(readback) = &self.brick_steps_readback {
+                r.copy_buffer(&self.brick_steps, readback, self.brick_steps.size());
+            }
         });
         Ok(recorder.submit()?)
     }

@@ -249,6 +249,8 @@ impl Scene {
             volume_memory: r.volume_memory.unwrap_or_else(|| need("raycast.volume_memory")),
             atlas_mb: r.atlas_mb.unwrap_or_else(|| need("raycast.atlas_mb")),
             upload_mb: r.upload_mb.unwrap_or_else(|| need("raycast.upload_mb")),
+            // A measurement of `bench --only scaling`, not a scene setting.
+            brick_steps: false,
         };
         let subgroup_size = s.subgroup_size.unwrap_or_else(|| need("sampler.subgroup_size"));
         let mut settings = FramelessSettings {

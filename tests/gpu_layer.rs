@@ -16,10 +16,10 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]);
+    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;
-    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer]);
+    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer]);
     // The Rust mirror has the size the compiler gave the GLSL struct; the table is whole.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
     assert_eq!(reflection.block_bytes[1], (2, 16 * frameless::raycast::LUT_ENTRIES as u32));
@@ -76,7 +76,7 @@ fn kernel_interface_mismatches_are_refused_at_pipeline_creation() {
     assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, &[], &[])).is_ok());
     let too_few = &[BindingKind::StorageBuffer, BindingKind::SampledImage];
     let wrong_kind = &[BindingKind::SampledImage; 7];
-    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 11, value: 1 }])] {
+    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 12, value: 1 }])] {
         match Kernel::new(ctx, &bad) {
             Err(GpuError::Interface { kernel, problem }) => assert!(kernel == "raycast" && !problem.is_empty()),
             Err(other) => panic!("wrong error {other}"),

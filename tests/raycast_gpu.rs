@@ -213,3 +213,25 @@ fn hardware_filter_matches_reference() {
         check(Case { label: spec, volume, tf, settings: small(80, 64), variant, cameras: orbit_cameras() });
     }
 }
+
+/// BRICK_STEPS counts every trilinear sample once, in the brick it read: without shading
+/// (one sample a step) the counts add up to the samples the rays report, exactly, and the
+/// image is the same as without counting.
+#[test]
+fn brick_step_counts_add_up_to_the_samples() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let volume = procedural("chameleon", Some(100)).unwrap();
+    let counted_dims = volume.dims;
+    let variant = |brick_steps| RaycastVariant { volume_memory: VolumeMemory::Bricks, brick_steps, ..RaycastVariant::default() };
+    let camera = orbit_cameras()[0];
+    let counted = FramedRenderer::new(ctx, volume.clone(), &tf, small(80, 64), variant(true)).unwrap().render(&camera).unwrap();
+    let plain = FramedRenderer::new(ctx, volume, &tf, small(80, 64), variant(false)).unwrap().render(&camera).unwrap();
+    let steps = counted.brick_steps.clone().expect("counted");
+    assert_eq!(steps.len(), frameless::raycast::bricks_of(counted_dims).iter().product::<u32>() as usize);
+    assert_eq!(steps.iter().map(|&s| s as u64).sum::<u64>(), counted.samples());
+    assert!(steps.iter().filter(|&&s| s > 0).count() > 1);
+    assert!(plain.brick_steps.is_none());
+    assert!(counted.colour == plain.colour);
+    assert_validation_clean(ctx);
+}

@@ -134,6 +134,9 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
             uvec3 brick = voxel >> BRICK_SHIFT;
             uvec3 bricks = (uvec3(dims) + (BRICK_EDGE - 1u)) >> BRICK_SHIFT;
             uint index = (brick.z * bricks.y + brick.y) * bricks.x + brick.x;
+#ifdef COUNTS_BRICK_STEPS
+            if (BRICK_STEPS) atomicAdd(brick_steps[index], 1u);
+#endif
             if (index != cached_brick) {
                 cached_brick = index;
                 cached_entry = texelFetch(brick_slots, int(index)).r;
