@@ -21,6 +21,7 @@ mod phases;
 pub mod progress;
 mod quality;
 mod ratios;
+mod scaling;
 pub mod report;
 mod subgroups;
 mod workgroups;
@@ -76,6 +77,8 @@ choice! {
         EqualTime = "equal_time",
         /// The thesis' loop against predictive tiling and reprojection after the camera moves.
         Motion = "motion",
+        /// Sort-first and sort-last over several devices, simulated from measured costs.
+        Scaling = "scaling",
     }
 }
 
@@ -191,6 +194,7 @@ impl Setup<'_> {
             Experiment::Subgroups => subgroups::widths(self).len() as u64,
             Experiment::EqualTime => equal_time::ticks(self),
             Experiment::Motion => motion::ticks(self),
+            Experiment::Scaling => volumes * (2 * n + 1),
         }
     }
 }
@@ -211,6 +215,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
         Experiment::Motion => motion::motion(setup, out),
+        Experiment::Scaling => scaling::scaling(setup, out),
     }
 }
 
