@@ -28,6 +28,7 @@ SECTIONS = [
     ("stream-render", "The full-size chameleon streamed, framed", "docs/stream/chameleon-render", "`frameless render` of the chameleon at the thesis' size (1024x1024x1080 uint16, 2.2 GB, generated), larger than lavapipe's 2 GiB heap, its 32^3 bricks streamed into an atlas of up to four storage buffers as the rays need them (issue: out of core, items 2 and 4): `stream` holds the passes, the first image's and the complete image's GPU time, the bricks uploaded and what is still missing."),
     ("stream-run", "The full-size chameleon streamed, frameless", "docs/stream/chameleon-run", "`frameless run` of the same volume: the bricks come in as the samples need them, at most `raycast.upload_mb` an iteration; `stream_complete_iteration` is the first iteration whose samples missed no brick and `stream_complete_gpu_ms` the GPU time up to its end, `stream_last_iteration` what the last iteration still missed, `stage_ms.stream` what the uploads cost."),
     ("stream-mri", "A real MRI streamed, framed", "docs/stream/ch2-render", "`frameless render` of the MNI ch2 head (181x217x181 uint8, in `tests/data`) in bricks with an atlas of 32 MiB (240 slots for its 252 bricks), so that it is streamed: the same image as with every brick resident (`frameless compare` against that render: 100 dB, every pixel equal; `tests/stream_gpu.rs` checks it bit for bit on other volumes)."),
+    ("scaling", "Scaling past one device, simulated from measured costs", "docs/scaling", "`frameless bench --only scaling`: sort-first and sort-last at 1 to 64 devices, predicted from this device's measured per-leaf and per-brick costs; the plan it backs is [scaling.md](scaling.md) (issue: out of core, item 5)."),
     ("soak", "The soak", "docs/soak", "`frameless soak`: the frameless loop for a long time under a rotating camera, the 2-d tree verified on the device every 1000 iterations, the iteration counter wrapping half way, memory sampled after the warm-up and at the end (issue: reliability)."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
     ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
@@ -223,6 +224,19 @@ def main():
     for s in SECTIONS:
         parts.append(section(*s))
     open(path(DOCS, "results.md"), "w").write("\n\n".join(p.rstrip("\n") for p in parts) + "\n")
+    scaling_doc = path(DOCS, "scaling.md")
+    run = run_txt("docs/scaling")
+    if os.path.exists(scaling_doc) and run is not None and os.path.exists(path("docs/scaling", "report.md")):
+        doc = open(scaling_doc).read()
+        head, tail = "<!-- scaling -->", "<!-- end of scaling -->"
+        if head in doc:
+            body = report_sections(open(path("docs/scaling", "report.md")).read(), "docs/scaling")
+            body = re.sub(r"^#+ .*\n", "", body, count=1, flags=re.M)
+            i = doc.index(head) + len(head)
+            j = doc.index(tail, i)
+            text = "\n" + provenance("docs/scaling", run) + "\n\n" + body.strip() + "\n"
+            # Links relative to docs/, where scaling.md lies too.
+            open(scaling_doc, "w").write(doc[:i] + text + doc[j:])
     readme = open(path("README.md")).read()
     head, tail = "<!-- headline -->", "<!-- end of headline -->"
     if head in readme:
