@@ -34,6 +34,11 @@ layout(set = 0, binding = 11) uniform usamplerBuffer atlas_page_3;
 layout(constant_id = 11) const bool BRICK_STEPS = false;
 layout(std430, set = 0, binding = 12) buffer BrickSteps { uint brick_steps[]; };
 #define COUNTS_BRICK_STEPS
+// Streamed (STREAMED): per pixel, whether the ray took a missing brick's mean in the last pass
+// (binding 13, all set before a render's first pass). A ray that did not keeps its colour:
+// every brick it read stayed resident (`stream` never evicts a brick read in the pass before),
+// so casting it again would give the same colour.
+layout(std430, set = 0, binding = 13) buffer RayPending { uint ray_pending[]; };
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -60,6 +65,7 @@ void main() {
     uvec2 pixel = gl_GlobalInvocationID.xy;
     if (pixel.x >= params.image.x || pixel.y >= params.image.y) return;
     uint index = pixel.y * params.image.x + pixel.x;
+    if (STREAMED && ray_pending[index] == 0u) return;
     vec2 offset = vec2(0.5);
     if (JITTER && params.jitter > 0.0) {
         uint h = index * 2u + params.jitter_seed * 0x9E3779B9u;
@@ -70,4 +76,5 @@ void main() {
     float distance;
     colour[index] = march_ray(vec2(pixel) + offset, hit, steps, distance);
     ray_info[index] = (hit ? 0x80000000u : 0u) | min(steps, 0x7FFFFFFFu);
+    if (STREAMED) ray_pending[index] = brick_estimated ? 1u : 0u;
 }

@@ -443,7 +443,7 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
 }
 
 /// What `raycast` binds, slot by slot.
-pub const BINDINGS: [BindingKind; 13] = [
+pub const BINDINGS: [BindingKind; 14] = [
     BindingKind::UniformBuffer, // params
     BindingKind::SampledImage,  // volume
     BindingKind::UniformBuffer, // lut
@@ -457,6 +457,7 @@ pub const BINDINGS: [BindingKind; 13] = [
     BindingKind::TexelBuffer,   // atlas page 2
     BindingKind::TexelBuffer,   // atlas page 3
     BindingKind::StorageBuffer, // brick steps
+    BindingKind::StorageBuffer, // ray pending
 ];
 
 /// The compiled `raycast` kernel of one variant.
@@ -483,6 +484,8 @@ pub struct RaycastBindings<'a> {
     pub pages: &'a [Buffer; 3],
     /// The samples of each brick (with `brick_steps`; a placeholder otherwise).
     pub brick_steps: &'a Buffer,
+    /// Per pixel, whether the ray took a missing brick's mean (streamed; a placeholder otherwise).
+    pub ray_pending: &'a Buffer,
 }
 
 impl Raycast {
@@ -532,6 +535,7 @@ impl Raycast {
                 Binding::Buffer(&bindings.pages[1]),
                 Binding::Buffer(&bindings.pages[2]),
                 Binding::Buffer(bindings.brick_steps),
+                Binding::Buffer(bindings.ray_pending),
             ],
             &(),
             [width, height, 1],

@@ -196,6 +196,9 @@ pub struct FramedRenderer {
     /// The samples of each brick and their readback (a placeholder and none unless counted).
     brick_steps: Buffer,
     brick_steps_readback: Option<Buffer>,
+    /// Per pixel, whether its ray took a missing brick's mean in the last pass (streamed;
+    /// a placeholder otherwise).
+    ray_pending: Buffer,
 }
 
 impl FramedRenderer {
@@ -212,7 +215,8 @@ impl FramedRenderer {
         let bricks = if counted { raycast::bricks_of(inputs.volume.dims).iter().map(|&b| b as u64).product::<u64>() } else { 1 };
         let brick_steps = Buffer::new(ctx, "raycast.brick_steps", bricks * 4, BufferUsage::Storage)?;
         let brick_steps_readback = if counted { Some(Buffer::new(ctx, "raycast.brick_steps.readback", bricks * 4, BufferUsage::Readback)?) } else { None };
-        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback })
+        let ray_pending = Buffer::new(ctx, "raycast.ray_pending", if inputs.volume_gpu.streamed() { pixels * 4 } else { 4 }, BufferUsage::Storage)?;
+        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending })
     }
 
     /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
@@ -238,8 +242,10 @@ impl FramedRenderer {
         self.inputs.set_camera(camera)?;
         let mut times = StageTimes::default();
         let mut report = FramedStream::default();
+        let mut first = true;
         loop {
-            let pass = self.pass()?;
+            let pass = self.pass(first)?;
+            first = false;
             report.passes += 1;
             let ms: f64 = pass.scopes.iter().map(|(_, ns)| ns / 1e6).sum();
             if report.passes == 1 {
@@ -272,9 +278,10 @@ impl FramedRenderer {
         Ok(Frame { width, height, colour, ray_info, times, stream, brick_steps })
     }
 
-    /// One pass: the bricks the last pass asked for (streamed), raycast, the marks
-    /// (streamed), the results copied back.
-    fn pass(&self) -> Result<StageTimes, Error> {
+    /// One pass: the bricks the last pass asked for (streamed), raycast (of every ray in the
+    /// `first` pass, later of the rays that took a mean), the marks (streamed), the results
+    /// copied back.
+    fn pass(&self, first: bool) -> Result<StageTimes, Error> {
         let (width, height) = (self.inputs.settings.width, self.inputs.settings.height);
         let inputs = &self.inputs;
         let bindings = RaycastBindings {
@@ -289,6 +296,7 @@ impl FramedRenderer {
             brick_marks: &inputs.volume_gpu.brick_marks,
             pages: &inputs.volume_gpu.pages,
             brick_steps: &self.brick_steps,
+            ray_pending: &self.ray_pending,
         };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
         let stream = inputs.volume_gpu.stream.as_ref();
@@ -297,6 +305,9 @@ impl FramedRenderer {
         }
         if self.brick_steps_readback.is_some() {
             recorder.fill_buffer(&self.brick_steps, 0);
+        }
+        if first && stream.is_some() {
+            recorder.fill_buffer(&self.ray_pending, 1);
         }
         recorder.scope("raycast", |r| self.raycast.record(r, &bindings, width, height));
         if let Some(stream) = stream {
