@@ -1,7 +1,8 @@
 //! Streamed bricks (`stream`): a bricked volume with more bricks than its atlas holds, under
 //! validation. A framed render repeats until its bricks are in and then equals the render
 //! with every brick resident bit for bit; an atlas too small for what a view needs ends
-//! with bricks missing and no NaN; the frameless loop brings the bricks in as it samples.
+//! with bricks missing and no NaN; the frameless loop brings the bricks in as it samples and
+//! then comes to the image of a run with every brick resident.
 
 mod common;
 
@@ -97,6 +98,15 @@ fn the_frameless_loop_brings_its_bricks_in() {
     assert_eq!(last.missing, 0, "after 40 iterations every brick the view needs is in: {steps:?}");
     let image = renderer.image().unwrap();
     assert!(image.iter().flatten().all(|c| c.is_finite()));
+    // Every sample that took a mean is sampled again: 40 iterations on, the image is the
+    // one a run with every brick resident shows (a static camera without jitter gives each
+    // pixel one colour, whenever it is sampled).
+    let mut resident = FramelessRenderer::new(ctx, ball([130, 100, 70]), &tf, FramelessSettings { variant: bricks(VolumeMemory::Bricks, 0, 16), ..renderer.settings().clone() }).unwrap();
+    for _ in 0..40 {
+        renderer.iterate(&camera).unwrap();
+        resident.iterate(&camera).unwrap();
+    }
+    assert!(bits(&renderer.image().unwrap()) == bits(&resident.image().unwrap()), "the streamed frameless image has not come to the resident one");
     assert_validation_clean(ctx);
 }
 
