@@ -22,9 +22,16 @@ fn tool(name: &str) -> bool {
     Command::new("sh").args(["-c", &format!("command -v {name}")]).stdout(Stdio::null()).status().is_ok_and(|s| s.success())
 }
 
-/// An Xvfb server on a display number it picks itself (`-displayfd`), so tests running at
-/// the same time never share one.
-fn xvfb() -> (Guard, String) {
+/// Held by each test that starts an X server, for the whole test. Servers starting at the same
+/// time race for a display number: once in CI (2026-12-19) a viewer could not connect to the
+/// display its own Xvfb had just reported (Xtrans removes another server's socket file of
+/// the same number before it binds its own), so these tests take turns.
+static ONE_SERVER: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// An Xvfb server on a display number it picks itself (`-displayfd`), and the turn of the
+/// test that holds it (`ONE_SERVER`).
+fn xvfb() -> (std::sync::MutexGuard<'static, ()>, Guard, String) {
+    let turn = ONE_SERVER.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     assert!(tool("Xvfb") && tool("xdotool"), "Xvfb and xdotool are needed (scripts/setup installs them)");
     let mut server = Command::new("Xvfb")
         .args(["-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"])
@@ -40,7 +47,8 @@ fn xvfb() -> (Guard, String) {
     }
     let guard = Guard(server);
     assert!(!number.trim().is_empty(), "Xvfb did not report its display");
-    (guard, format!(":{}", number.trim()))
+    // The turn first, so that a test drops it last, after its server.
+    (turn, guard, format!(":{}", number.trim()))
 }
 
 fn xdotool(display: &str, args: &[&str]) -> String {
@@ -142,7 +150,7 @@ impl Viewer {
 
 #[test]
 fn the_viewer_renders_follows_the_mouse_and_keys_resizes_and_closes_cleanly() {
-    let (_server, display) = xvfb();
+    let (_turn, _server, display) = xvfb();
     let shots = std::env::temp_dir().join(format!("frameless-view-{}", std::process::id()));
     std::fs::create_dir_all(&shots).unwrap();
     let child = Command::new(env!("CARGO_BIN_EXE_frameless"))
@@ -245,7 +253,7 @@ fn without_a_display_the_viewer_points_to_the_headless_commands() {
 
 #[test]
 fn a_screenshot_after_n_frames_exits_by_itself() {
-    let (_server, display) = xvfb();
+    let (_turn, _server, display) = xvfb();
     let out = std::env::temp_dir().join(format!("frameless-view-after-{}.png", std::process::id()));
     let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
         .args(["view", "--width", "96", "--height", "64", "--filter", "age+hit", "--depth", "2", "--screenshot", out.to_str().unwrap(), "--after", "5"])
@@ -262,7 +270,7 @@ fn a_screenshot_after_n_frames_exits_by_itself() {
 
 #[test]
 fn a_volume_that_states_its_orientation_shows_the_patient_axes() {
-    let (_server, display) = xvfb();
+    let (_turn, _server, display) = xvfb();
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/anatomical.nii");
     let count = |overlay: Option<&str>| {
         let out = std::env::temp_dir().join(format!("frameless-view-axes-{}-{}.png", std::process::id(), overlay.unwrap_or("default")));
