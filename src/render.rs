@@ -257,7 +257,7 @@ impl FramedRenderer {
             report.atlas_pages = self.inputs.volume_gpu.atlas_pages;
             let Some(stream) = &mut self.inputs.volume_gpu.stream else { break };
             let step = stream.step(&self.inputs.volume)?;
-            (report.missing, report.resident, report.atlas_slots, report.upload_bricks) = (step.missing, step.resident, stream.slots, stream.budget);
+            (report.missing, report.resident, report.atlas_slots, report.upload_bricks) = (step.missing, step.resident, stream.residency.slots(), stream.budget);
             report.uploaded += step.uploaded as u64;
             // Stop when complete, when nothing more can be placed, or (a safeguard against
             // bricks that evict each other) after twice the passes all bricks would need.

@@ -62,6 +62,11 @@ impl Residency {
         }
     }
 
+    /// Slots of the atlas.
+    pub fn slots(&self) -> u32 {
+        self.slot_brick.len() as u32
+    }
+
     /// Bricks resident now.
     pub fn resident(&self) -> usize {
         self.slot_brick.iter().filter(|&&b| b != NO_BRICK).count()
@@ -80,10 +85,13 @@ impl Residency {
                 }
             }
         }
+        let missing: Vec<u32> = Marks::bricks(&marks.missing).filter(|&b| self.entries.get(b as usize).is_some_and(|e| e & BRICK_NOT_RESIDENT != 0)).collect();
+        if missing.is_empty() {
+            return Vec::new();
+        }
         // Candidate slots: free ones (never read: 0), then by last read, oldest first.
         let mut candidates: Vec<u32> = (0..self.slot_brick.len() as u32).filter(|&s| self.last_read[s as usize] < self.step).collect();
         candidates.sort_by_key(|&s| (self.slot_brick[s as usize] != NO_BRICK, self.last_read[s as usize], s));
-        let missing: Vec<u32> = Marks::bricks(&marks.missing).filter(|&b| self.entries.get(b as usize).is_some_and(|e| e & BRICK_NOT_RESIDENT != 0)).collect();
         let mut placed = Vec::new();
         for (brick, slot) in missing.into_iter().zip(candidates).take(budget) {
             let evicted = self.slot_brick[slot as usize];
@@ -115,7 +123,6 @@ pub struct StreamStep {
 /// the next upload.
 pub struct BrickStream {
     pub residency: Residency,
-    pub slots: u32,
     /// Slots of each page of the atlas (slot s lies in page s / page_slots).
     pub page_slots: u32,
     /// Bricks uploaded at most per step.
@@ -126,7 +133,6 @@ pub struct BrickStream {
     /// the entries follow the bricks in `staging`.
     pending: [Vec<(u64, u64, u64)>; 4],
     entries_at: u64,
-    pub uploaded_total: u64,
 }
 
 impl BrickStream {
@@ -140,7 +146,7 @@ impl BrickStream {
         let entries_at = budget as u64 * brick_bytes;
         let staging = Buffer::new(ctx, &format!("stream {} staging", volume.name), entries_at + means.len() as u64 * 4, BufferUsage::Upload)?;
         let marks_readback = Buffer::new(ctx, "stream.marks.readback", marks.size(), BufferUsage::Readback)?;
-        Ok(BrickStream { residency: Residency::new(&means, slots), slots, page_slots, budget, marks_readback, staging, pending: Default::default(), entries_at, uploaded_total: 0 })
+        Ok(BrickStream { residency: Residency::new(&means, slots), page_slots, budget, marks_readback, staging, pending: Default::default(), entries_at })
     }
 
     /// Records the upload the last step planned into `volume`'s atlas pages and slots
@@ -184,7 +190,6 @@ impl BrickStream {
         if !placed.is_empty() {
             self.staging.write(self.entries_at, bytemuck::cast_slice(&self.residency.entries))?;
         }
-        self.uploaded_total += placed.len() as u64;
         Ok(StreamStep { missing, uploaded: placed.len() as u32, resident: self.residency.resident() as u32 })
     }
 }

@@ -100,21 +100,9 @@ pub fn sort_last(grid: [u32; 3], costs: &[f64], n: u32, single_ms: f64, pixels: 
                 next.push((lo, lo));
                 continue;
             }
-            let slab = |k: u32| -> f64 {
-                let mut c = 0.0;
-                for z in lo[2]..hi[2] {
-                    for y in lo[1]..hi[1] {
-                        for x in lo[0]..hi[0] {
-                            let at = [x, y, z];
-                            if at[axis] == k {
-                                c += costs[((z * grid[1] + y) * grid[0] + x) as usize];
-                            }
-                        }
-                    }
-                }
-                c
-            };
-            let slabs: Vec<f64> = (lo[axis]..hi[axis]).map(slab).collect();
+            // The cost of each slab of the box across `axis`.
+            let mut slabs = vec![0.0; (hi[axis] - lo[axis]) as usize];
+            for_each_brick(lo, hi, |at| slabs[(at[axis] - lo[axis]) as usize] += costs[((at[2] * grid[1] + at[1]) * grid[0] + at[0]) as usize]);
             let half = slabs.iter().sum::<f64>() / 2.0;
             let mut cut = lo[axis] + 1;
             let mut acc = slabs[0];
@@ -130,15 +118,9 @@ pub fn sort_last(grid: [u32; 3], costs: &[f64], n: u32, single_ms: f64, pixels: 
         }
         boxes = next;
     }
-    let load = |(lo, hi): &([u32; 3], [u32; 3])| -> f64 {
+    let load = |&(lo, hi): &([u32; 3], [u32; 3])| -> f64 {
         let mut c = 0.0;
-        for z in lo[2]..hi[2] {
-            for y in lo[1]..hi[1] {
-                for x in lo[0]..hi[0] {
-                    c += costs[((z * grid[1] + y) * grid[0] + x) as usize];
-                }
-            }
-        }
+        for_each_brick(lo, hi, |at| c += costs[((at[2] * grid[1] + at[1]) * grid[0] + at[0]) as usize]);
         c
     };
     let loads: Vec<f64> = boxes.iter().map(load).collect();
@@ -150,6 +132,17 @@ pub fn sort_last(grid: [u32; 3], costs: &[f64], n: u32, single_ms: f64, pixels: 
     let compositing = if n > 1 { 2.0 * link_ms(pixels as f64 * PIXEL_BYTES * share) } else { 0.0 };
     let critical = if n > 1 { busiest + compositing } else { single_ms };
     Prediction { devices: n, critical_ms: critical, compositing_ms: compositing, speedup: single_ms / critical, imbalance: busiest / mean.max(f64::MIN_POSITIVE) }
+}
+
+/// Calls `f` with every brick of the box [lo, hi), x fastest.
+fn for_each_brick(lo: [u32; 3], hi: [u32; 3], mut f: impl FnMut([u32; 3])) {
+    for z in lo[2]..hi[2] {
+        for y in lo[1]..hi[1] {
+            for x in lo[0]..hi[0] {
+                f([x, y, z]);
+            }
+        }
+    }
 }
 
 /// The leaf positions of `tree` in depth-first order (neighbouring tiles next to each other).
