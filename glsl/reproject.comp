@@ -12,20 +12,23 @@
 // treat as empty. The samples keep their iterations, so the filters see them as stale (older
 // than the camera change) and the sampler replaces them.
 //
-// Three passes, one pipeline each (PASS):
-//   0 claim   per sample: warps it once, keeps where it lands (`landing`), and the smallest
-//             key (splat, age, distance) of what covers each pixel
-//   1 elect   per sample: of the samples with that key, the lowest index
-//   2 gather  per pixel: the elected sample, with its offset from the pixel, into `landed`
+// Two passes, one pipeline each (PASS):
+//   0 claim   per sample: warps it, and keeps per pixel it covers the smallest claim, its key
+//             (splat, age, distance) in the high 32 bits and its index in the low: one 64-bit
+//             atomicMin elects the winner of the key's order and, of equal keys, the lowest index
+//   1 gather  per pixel: warps the elected sample again (the same function of the same words:
+//             the same landing point) and writes it, with its offset from the pixel, into `landed`
 // The host then copies `landed` into layer 0 and marks the older layers empty. Mirrored by
 // `frameless::reference::reproject`.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#extension GL_EXT_shader_atomic_int64 : require
 #include "deep_buffer.glsl"
 
 layout(constant_id = 0) const uint PASS = 0u;
 layout(constant_id = 1) const bool HALF_COLOUR = false;
 
-// One invocation per pixel and layer (claim, elect) or pixel (gather), in 8x8 tiles: the
+// One invocation per pixel and layer (claim) or pixel (gather), in rows of 64: the
 // pixel follows from the invocation's x and y without an integer division (scalarized on
 // CPU devices), and neighbouring invocations warp neighbouring samples.
 layout(local_size_x = 64) in;
@@ -36,35 +39,16 @@ layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view; };
 #define DEEP_NO_RING
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_distance_words;
-layout(std430, set = 0, binding = 3) buffer Claim { uint claim[]; };
-layout(std430, set = 0, binding = 4) buffer Winner { uint winner[]; };
-layout(set = 0, binding = 5) uniform usamplerBuffer deep_colour_words;
-layout(set = 0, binding = 6) uniform usamplerBuffer deep_colour_half_words;
-layout(std430, set = 0, binding = 7) writeonly buffer LandedColour { vec4 landed_colour[]; };
-layout(std430, set = 0, binding = 8) writeonly buffer LandedColourHalf { uvec2 landed_colour_half[]; };
-layout(std430, set = 0, binding = 9) writeonly buffer LandedMeta { uvec2 landed_meta[]; };
-layout(std430, set = 0, binding = 10) writeonly buffer LandedDistance { float landed_distance[]; };
-// Per sample, where it lands: position, distance from the new eye, and its key without the
-// splat bit (NONE: it lands nowhere).
-struct Landing {
-    vec2 position;
-    float distance;
-    uint key;
-};
-layout(std430, set = 0, binding = 11) buffer Landings { Landing landing[]; };
-// What the earlier passes wrote, read by the later ones through texel views of the same
-// buffers: the claims (pass 1), the winners and the landings (passes 1 and 2).
-layout(set = 0, binding = 12) uniform usamplerBuffer claim_words;
-layout(set = 0, binding = 13) uniform usamplerBuffer winner_words;
-layout(set = 0, binding = 14) uniform usamplerBuffer landing_words;
+// Per pixel, the smallest claim (all ones: nothing covers it).
+layout(std430, set = 0, binding = 3) buffer Claim { uint64_t claim[]; };
+layout(set = 0, binding = 4) uniform usamplerBuffer deep_colour_words;
+layout(set = 0, binding = 5) uniform usamplerBuffer deep_colour_half_words;
+layout(std430, set = 0, binding = 6) writeonly buffer LandedColour { vec4 landed_colour[]; };
+layout(std430, set = 0, binding = 7) writeonly buffer LandedColourHalf { uvec2 landed_colour_half[]; };
+layout(std430, set = 0, binding = 8) writeonly buffer LandedMeta { uvec2 landed_meta[]; };
+layout(std430, set = 0, binding = 9) writeonly buffer LandedDistance { float landed_distance[]; };
 
 #include "deep_colour.glsl"
-
-Landing load_landing(uint i) {
-    uint w = 4u * i;
-    return Landing(uintBitsToFloat(uvec2(deep_word(landing_words, w), deep_word(landing_words, w + 1u))),
-                   uintBitsToFloat(deep_word(landing_words, w + 2u)), deep_word(landing_words, w + 3u));
-}
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -73,18 +57,19 @@ layout(push_constant) uniform Push {
 // Ages above this all order alike (a key has 7 bits for them).
 const uint AGE_KEY_MAX = 127u;
 
-// Where sample `index`, of the pixel at `xy`, lands in the current view: its image position
-// (pixels from the top-left corner) and distance from the current eye (negative: no matter).
-// False for an empty sample and for one that lands behind the eye or outside the image.
-bool warp(uint index, uvec2 xy, out vec2 p, out float distance) {
-    uvec2 meta = load_meta(index);
+// Where sample `index`, of the pixel at `xy` with meta words `meta`, lands in the current
+// view: its image position (pixels from the top-left corner) and distance from the current eye
+// (negative: no matter). False for an empty sample and for one that lands behind the eye or
+// outside the image.
+bool warp(uint index, uvec2 xy, uvec2 meta, out vec2 p, out float distance) {
     if ((meta.y & SAMPLE_VALID) == 0u) return false;
-    vec2 position = vec2(xy) + unpack_offset(meta.y);
-    vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
-    vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
+    // precise: no contraction, so that claim and gather, compiled apart, land a sample alike.
+    precise vec2 position = vec2(xy) + unpack_offset(meta.y);
+    precise vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
+    precise vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
     float d = uintBitsToFloat(deep_word(deep_distance_words, index));
-    float scale = d * inversesqrt(dot(dir, dir));
-    vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
+    precise float scale = d * inversesqrt(dot(dir, dir));
+    precise vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
     // Negated comparisons: NaN lands nowhere.
     if (!(q.z > 0.0)) return false;
     p = q.xy / q.z;
@@ -113,10 +98,10 @@ bool footprint(vec2 p, uint k, out uvec2 q) {
 // age (capped) in the next 7 bits, then the distance's top 24 bits (a non-negative float's
 // bits order as its value; no matter last).
 const uint SPLAT = 0x80000000u;
-uint landing_key(uint index, float distance, bool splat) {
-    uint age = min(sample_age(push.iteration, load_meta(index).x), AGE_KEY_MAX);
+uint landing_key(uint iteration, float distance) {
+    uint age = min(sample_age(push.iteration, iteration), AGE_KEY_MAX);
     uint near = distance < 0.0 ? 0xFFFFFFu : floatBitsToUint(distance) >> 7u;
-    return (splat ? SPLAT : 0u) | (age << 24u) | near;
+    return (age << 24u) | near;
 }
 
 void main() {
@@ -125,48 +110,41 @@ void main() {
     if (xy.x >= width || xy.y >= view.image.y) return;
     uint pixels = width * view.image.y;
     uint pixel = xy.y * width + xy.x;
-    if (PASS < 2u) {
+    if (PASS == 0u) {
         // z: the layer.
         uint i = gl_GlobalInvocationID.z * pixels + pixel;
-        Landing l;
-        if (PASS == 0u) {
-            if (!warp(i, xy, l.position, l.distance)) {
-                landing[i].key = NONE;
-                return;
-            }
-            l.key = landing_key(i, l.distance, false);
-            landing[i] = l;
-        } else {
-            l = load_landing(i);
-            if (l.key == NONE) return;
-        }
+        uvec2 meta = load_meta(i);
+        vec2 p;
+        float distance;
+        if (!warp(i, xy, meta, p, distance)) return;
+        uint64_t claimed = (uint64_t(landing_key(meta.x, distance)) << 32) | uint64_t(i);
         for (uint k = 0u; k < 4u; ++k) {
             uvec2 q;
-            if (!footprint(l.position, k, q)) continue;
-            uint target = q.y * width + q.x;
-            uint key = l.key | (k != 0u ? SPLAT : 0u);
-            if (PASS == 0u) {
-                atomicMin(claim[target], key);
-            } else if (deep_word(claim_words, target) == key) {
-                atomicMin(winner[target], i);
-            }
+            if (!footprint(p, k, q)) continue;
+            atomicMin(claim[q.y * width + q.x], claimed | (k != 0u ? uint64_t(SPLAT) << 32 : uint64_t(0)));
         }
         return;
     }
     uint i = pixel;
-    uint source = deep_word(winner_words, i);
-    if (source == NONE) {
+    uint64_t claimed = claim[i];
+    if (claimed == ~uint64_t(0)) {
         landed_meta[i] = uvec2(0u);
         landed_distance[i] = -1.0;
         if (HALF_COLOUR) landed_colour_half[i] = uvec2(0u);
         else landed_colour[i] = vec4(0.0);
         return;
     }
-    // The landing point's offset from this pixel (clamped onto it for a splat).
-    Landing l = load_landing(source);
-    vec2 offset = clamp(l.position - vec2(xy), 0.0, 1.0);
-    landed_meta[i] = uvec2(load_meta(source).x, pack_offset(offset));
-    landed_distance[i] = l.distance;
+    // The winner's landing point (it landed, so the warp holds), and its offset from this
+    // pixel (clamped onto it for a splat).
+    uint source = uint(claimed);
+    uint source_pixel = source % pixels;
+    uvec2 meta = load_meta(source);
+    vec2 p;
+    float distance;
+    warp(source, uvec2(source_pixel % width, source_pixel / width), meta, p, distance);
+    vec2 offset = clamp(p - vec2(xy), 0.0, 1.0);
+    landed_meta[i] = uvec2(meta.x, pack_offset(offset));
+    landed_distance[i] = distance;
     if (HALF_COLOUR) landed_colour_half[i] = uvec2(deep_word(deep_colour_half_words, 2u * source), deep_word(deep_colour_half_words, 2u * source + 1u));
     else landed_colour[i] = load_colour(source);
 }

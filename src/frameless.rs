@@ -252,8 +252,7 @@ impl FramelessSettings {
         }
         if self.wants_warp() {
             buffers.push(("deep_buffer.distance", depth * 4));
-            buffers.extend([("reproject.claim", 4), ("reproject.winner", 4), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
-            buffers.push(("reproject.landing", depth * crate::reproject::LANDING_BYTES));
+            buffers.extend([("reproject.claim", crate::reproject::CLAIM_BYTES), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
             buffers.push(("reproject.landed_colour", crate::deep_buffer::colour_bytes(self.half_colour)));
         }
         buffers
@@ -434,7 +433,7 @@ impl FramelessRenderer {
             split_merge: SplitMerge::new(ctx)?,
             check,
             allocate: if settings.allocation == Allocation::Score { Some(Allocate::new(ctx, leaves)?) } else { None },
-            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
+            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.half_colour)?) } else { None },
             predict: if settings.predict { Some(Reconstruct::new(ctx, width * height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
             deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour, settings.wants_warp())?,

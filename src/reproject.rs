@@ -1,7 +1,9 @@
 //! The `reproject` stage (beyond the thesis): when the camera changes, every deep-buffer
 //! sample is forward-warped into the new view by the distance its ray kept, newest (then
 //! nearest) winning per pixel; what nothing lands on is left empty. Kernel
-//! `glsl/reproject.comp` (passes claim, splat, elect, gather); CPU reference `reference::reproject`.
+//! `glsl/reproject.comp` (passes claim and gather); CPU reference `reference::reproject`.
+//! Needs 64-bit atomics (`DeviceInfo::int64_atomics`): a claim is a key and a sample's index
+//! in one word, elected by one atomicMin.
 //! Compiled and dispatched only when the scene asks for it (`sampler.reproject`).
 
 use crate::deep_buffer::{colour_bytes, DeepBuffer, META_BYTES};
@@ -17,35 +19,31 @@ crate::push_constants! {
     }
 }
 
-/// Bytes of a sample's landing record (`Landing` of `glsl/reproject.comp`).
-pub const LANDING_BYTES: u64 = 16;
+/// Bytes of a pixel's claim (a 64-bit word: key and sample index).
+pub const CLAIM_BYTES: u64 = 8;
 
 /// The passes of `glsl/reproject.comp`, in order.
-const PASSES: [&str; 3] = ["reproject.claim", "reproject.elect", "reproject.gather"];
+const PASSES: [&str; 2] = ["reproject.claim", "reproject.gather"];
 
 pub struct Reproject {
     passes: Vec<Kernel>,
     /// How the previous view maps into the current one (a host-written `WarpParams`).
     view: Buffer,
-    /// Per pixel: the smallest landing key, then the elected sample.
+    /// Per pixel: the smallest claim, a landing key and a sample's index.
     claim: Buffer,
-    winner: Buffer,
     /// Per pixel, what landed there: a deep buffer of depth 1 in the new view (copied into
     /// layer 0 of the loop's to reproject; read as it is to predict the tiling).
     pub landed: DeepBuffer,
-    /// Per sample: where it lands and its key (16 bytes; `Landing` in the kernel).
-    landing: Buffer,
     width: u32,
     height: u32,
 }
 
 /// What `reproject` binds, slot by slot: the warp (0) as a uniform block; the deep buffer's
-/// meta words (1), distances (2) and colours (5, and 6 as halves) through their texel views;
-/// the claims (3), winners (4), landed buffers (7-10) and landings (11) as storage, and the
-/// claims, winners and landings once more as texels (12-14) for the passes that read them.
-const BINDINGS: [BindingKind; 15] = {
-    let mut bindings = [BindingKind::TexelBuffer; 15];
-    let storage = [3, 4, 7, 8, 9, 10, 11];
+/// meta words (1), distances (2) and colours (4, and 5 as halves) through their texel views;
+/// the claims (3) and the landed buffers (6-9) as storage.
+const BINDINGS: [BindingKind; 10] = {
+    let mut bindings = [BindingKind::TexelBuffer; 10];
+    let storage = [3, 6, 7, 8, 9];
     let mut k = 0;
     while k < storage.len() {
         bindings[storage[k]] = BindingKind::StorageBuffer;
@@ -56,7 +54,10 @@ const BINDINGS: [BindingKind; 15] = {
 };
 
 impl Reproject {
-    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool) -> Result<Reproject, GpuError> {
+    pub fn new(ctx: &Context, width: u32, height: u32, half_colour: bool) -> Result<Reproject, GpuError> {
+        if !ctx.info().int64_atomics {
+            return Err(GpuError::Unsupported("64-bit storage-buffer atomics (shaderInt64 and shaderBufferInt64Atomics), which reprojection and prediction need".into()));
+        }
         let pixels = width * height;
         let passes = PASSES
             .iter()
@@ -81,10 +82,8 @@ impl Reproject {
         Ok(Reproject {
             passes,
             view: Buffer::new(ctx, "reproject.view", std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
-            claim: Buffer::new(ctx, "reproject.claim", n * 4, BufferUsage::Storage)?,
-            winner: Buffer::new(ctx, "reproject.winner", n * 4, BufferUsage::Storage)?,
+            claim: Buffer::new(ctx, "reproject.claim", n * CLAIM_BYTES, BufferUsage::Storage)?,
             landed: DeepBuffer::new(ctx, width, height, 1, false, half_colour, true)?,
-            landing: Buffer::new(ctx, "reproject.landing", n * depth as u64 * LANDING_BYTES, BufferUsage::Storage)?,
             width,
             height,
         })
@@ -110,7 +109,6 @@ impl Reproject {
             Binding::Buffer(&deep.meta),
             Binding::Buffer(&deep.distance),
             Binding::Buffer(&self.claim),
-            Binding::Buffer(&self.winner),
             // Colours as vec4 and as packed halves (each kernel reads the one it was built for).
             Binding::Buffer(&deep.colour),
             Binding::Buffer(&deep.colour),
@@ -118,20 +116,13 @@ impl Reproject {
             Binding::Buffer(&self.landed.colour),
             Binding::Buffer(&self.landed.meta),
             Binding::Buffer(&self.landed.distance),
-            Binding::Buffer(&self.landing),
-            // The claims, winners and landings again, read as texels by the later passes.
-            Binding::Buffer(&self.claim),
-            Binding::Buffer(&self.winner),
-            Binding::Buffer(&self.landing),
         ];
         let push = ReprojectPush { iteration };
+        // All ones: no claim.
         r.fill_buffer(&self.claim, u32::MAX);
-        r.fill_buffer(&self.winner, u32::MAX);
         r.dispatch(&self.passes[0], &bindings, &push, [self.width, self.height, deep.depth]);
         r.barrier_compute_to_compute();
-        r.dispatch(&self.passes[1], &bindings, &push, [self.width, self.height, deep.depth]);
-        r.barrier_compute_to_compute();
-        r.dispatch(&self.passes[2], &bindings, &push, [self.width, self.height, 1]);
+        r.dispatch(&self.passes[1], &bindings, &push, [self.width, self.height, 1]);
         r.barrier_compute_to_compute();
     }
 

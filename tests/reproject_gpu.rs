@@ -95,7 +95,7 @@ struct Warped {
 
 fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> Warped {
     let deep = input.upload(ctx);
-    let mut stage = Reproject::new(ctx, input.width, input.height, input.depth, input.half).unwrap();
+    let mut stage = Reproject::new(ctx, input.width, input.height, input.half).unwrap();
     stage.set_views(previous, current).unwrap();
     let mut r = Recorder::new(ctx, "test reproject").unwrap();
     r.scope("reproject", |r| stage.record(r, &deep, iteration));
@@ -230,7 +230,7 @@ fn the_stage_runs_only_when_asked_for_and_the_camera_changed() {
             let times = renderer.iterate(camera).unwrap();
             let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
             let expected = reproject && step == 2;
-            assert_eq!(names.starts_with(&["reproject.claim", "reproject.elect", "reproject.gather", "sample"]), expected, "reproject {reproject}, step {step}: {names:?}");
+            assert_eq!(names.starts_with(&["reproject.claim", "reproject.gather", "sample"]), expected, "reproject {reproject}, step {step}: {names:?}");
             assert!(expected || names[0] == "sample", "reproject {reproject}, step {step}: {names:?}");
             let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
             assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 17).map(|c| c.1), Some(reproject as u32), "DISTANCES");
@@ -327,7 +327,7 @@ fn prediction_updates_the_tree_before_sampling_only_when_the_camera_changed() {
             let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
             let mut expected = vec![];
             if step == 2 {
-                expected.extend(["reproject.claim", "reproject.elect", "reproject.gather", "reconstruct.raw"]);
+                expected.extend(["reproject.claim", "reproject.gather", "reconstruct.raw"]);
                 expected.extend(tree_update);
             }
             expected.extend(["sample", "reconstruct.raw"]);

@@ -84,6 +84,9 @@ pub struct DeviceInfo {
     /// Whether a compute kernel may require a subgroup size in [min, max]
     /// (subgroupSizeControl with compute in requiredSubgroupSizeStages).
     pub subgroup_size_control: bool,
+    /// Whether kernels may use 64-bit integers and 64-bit atomics on storage buffers
+    /// (shaderInt64 and shaderBufferInt64Atomics, enabled when supported; `reproject` needs them).
+    pub int64_atomics: bool,
     pub timestamp_period_ns: f32,
     pub timestamp_valid_bits: u32,
     pub max_image_dimension_2d: u32,
@@ -329,11 +332,15 @@ impl Context {
             return Err(GpuError::Unsupported("VK_KHR_push_descriptor".into()));
         }
         let mut supported13 = vk::PhysicalDeviceVulkan13Features::default();
-        let mut supported = vk::PhysicalDeviceFeatures2::default().push_next(&mut supported13);
+        let mut supported12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut supported = vk::PhysicalDeviceFeatures2::default().push_next(&mut supported12).push_next(&mut supported13);
         unsafe { instance.get_physical_device_features2(physical, &mut supported) };
+        let int64 = supported.features.shader_int64 == vk::TRUE;
         let size_control = supported13.subgroup_size_control == vk::TRUE;
+        let int64_atomics = int64 && supported12.shader_buffer_int64_atomics == vk::TRUE;
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default().synchronization2(true).subgroup_size_control(size_control);
-        let mut features12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut features12 = vk::PhysicalDeviceVulkan12Features::default().shader_buffer_int64_atomics(int64_atomics);
+        let mut features = vk::PhysicalDeviceFeatures2::default().features(vk::PhysicalDeviceFeatures::default().shader_int64(int64_atomics));
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
         let mut extension_names = vec![ash::khr::push_descriptor::NAME.as_ptr()];
@@ -346,6 +353,7 @@ impl Context {
         let create = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_extension_names(&extension_names)
+            .push_next(&mut features)
             .push_next(&mut features12)
             .push_next(&mut features13);
         let device = unsafe { instance.create_device(physical, &create, None) }.map_err(vk_err("vkCreateDevice"))?;
@@ -367,6 +375,7 @@ impl Context {
 
         let mut info = describe(&instance, physical, index, name.clone(), kind, timestamp_valid_bits);
         info.subgroup_size_control &= size_control;
+        info.int64_atomics = int64_atomics;
         Ok((DeviceParts { device, physical, queue, queue_family, allocator, push_descriptor, debug_device }, info, devices))
     }
 
@@ -475,6 +484,7 @@ fn describe(
         subgroup_operations: named.iter().filter(|(f, _)| ops.contains(*f)).map(|(_, n)| *n).collect(),
         subgroup_in_compute: subgroup.supported_stages.contains(vk::ShaderStageFlags::COMPUTE),
         subgroup_size_control: props13.required_subgroup_size_stages.contains(vk::ShaderStageFlags::COMPUTE),
+        int64_atomics: false,
         timestamp_period_ns: limits.timestamp_period,
         timestamp_valid_bits,
         max_image_dimension_2d: limits.max_image_dimension2_d,
