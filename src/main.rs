@@ -570,7 +570,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         summary["stream_complete_gpu_ms"] = serde_json::json!(complete_at.map(|c| c.1));
     }
     if count {
-        let sample_ms: f64 = per_stage[0].iter().sum();
+        // The sample stage's own times (not the first stage's: `reproject`, `predict` or
+        // `allocate` may come before it).
+        let sample_ms: f64 = stages.iter().position(|s| *s == "sample").map_or(0.0, |k| per_stage[k].iter().sum());
         summary["rays"] = serde_json::to_value(Summary::of(&rays))?;
         summary["steps"] = serde_json::to_value(Summary::of(&steps))?;
         summary["sample_ns_per_step"] = serde_json::json!(sample_ms * 1e6 / steps.iter().sum::<f64>().max(1.0));

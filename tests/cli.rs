@@ -200,6 +200,14 @@ fn run_writes_frames_stage_times_and_a_summary() {
     assert!(summary["steps"]["mean"].as_f64().unwrap() > 0.0 && summary["sample_ns_per_step"].as_f64().unwrap() > 0.0, "{summary}");
     let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
     assert!(csv.lines().next().unwrap().ends_with(",rays,steps"));
+    // The ns per step are the sample stage's, also where another stage comes first.
+    let (ok, stdout, stderr) = frameless(&["run", "--count-steps", "--allocation", "score", "--iterations", "3", "--width", "32", "--height", "32", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let sample = &summary["stage_ms"]["sample"];
+    let expected = sample["mean"].as_f64().unwrap() * sample["runs"].as_f64().unwrap() * 1e6 / (summary["steps"]["mean"].as_f64().unwrap() * summary["steps"]["runs"].as_f64().unwrap());
+    let reported = summary["sample_ns_per_step"].as_f64().unwrap();
+    assert!((reported - expected).abs() <= 1e-6 * expected, "ns per step {reported}, the sample stage's {expected}: {summary}");
     // Random sampling dispatches no tree stage.
     let (ok, stdout, stderr) = frameless(&["run", "--distribution", "random", "--iterations", "2", "--width", "32", "--height", "32", "--out", out.to_str().unwrap(), "--json"]);
     assert!(ok, "{stderr}");
