@@ -190,16 +190,14 @@ void main() {
         pixel = xy.y * params.image.x + xy.x;
     } else {
         // One tile per run of COHERENT_LANES invocations (a subgroup), tiles rotating with the
-        // iteration when there are more tiles than runs in a dispatch. Runs s, s + L, s + 2L, ...
-        // share a tile, so this sample is the tile's number (s / L) * lanes + lane of the
-        // iteration, and takes that place of an order of the tile's pixels drawn for the tile
-        // and iteration: without replacement, no pixel twice until every pixel of the tile had
-        // its sample. (Keeping a run's lanes on a row segment of the tile instead was tried: it
+        // iteration when there are more tiles than runs in a dispatch. A tile's k-th run takes
+        // its samples k * lanes + lane of the iteration, each that place of an order of the
+        // tile's pixels drawn for the tile and iteration: without replacement, no pixel twice
+        // until every pixel of the tile had its sample. (Keeping a run's lanes on a row segment of the tile instead was tried: it
         // did not measurably speed sampling up at 1024 leaves, and the hit filter lost its
         // measured gain after a shift in tests/reconstruct_gpu.rs, so it was taken out.)
         uint leaves_n = push.leaf_count;
         uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
-        uint runs = gl_NumWorkGroups.x * runs_per_group;
         uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
         uint rank;
         if (ALLOCATE) {
@@ -214,9 +212,31 @@ void main() {
             leaf_position = lo;
             rank = (run - texelFetch(run_starts, int(lo)).r) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
         } else {
-            uint rotation = remainder(remainder(push.iteration, leaves_n) * remainder(runs, leaves_n), leaves_n);
-            leaf_position = remainder(run + rotation, leaves_n);
-            rank = quotient(run, leaves_n) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+            // Each leaf an equal share of the runs that hold a live sample, q or q + 1, the
+            // extra ones rotating with the iteration; a leaf's runs are consecutive, so the
+            // runs of a workgroup march neighbouring rays (CPU devices run a workgroup's
+            // subgroups one after another, through the same caches).
+            uint full = push.sample_count / SAMPLE_GROUP;
+            uint live_runs = full * runs_per_group + (push.sample_count - full * SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
+            uint q = quotient(live_runs, leaves_n);
+            uint r = live_runs - q * leaves_n;
+            uint rotation = remainder(remainder(push.iteration, leaves_n) * r, leaves_n);
+            uint big = r * (q + 1u);
+            uint p, k;
+            if (run < big) {
+                p = quotient(run, q + 1u);
+                k = run - p * (q + 1u);
+            } else if (q > 0u) {
+                uint m = quotient(run - big, q);
+                p = r + m;
+                k = run - big - m * q;
+            } else {
+                // A run past the live ones (no sample).
+                p = run;
+                k = 0u;
+            }
+            leaf_position = remainder(p + rotation, leaves_n);
+            rank = k * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
         }
         uvec4 b = leaf_bounds(leaf_position);
         uint tile_width = b.z - b.x;

@@ -69,7 +69,6 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
         }
         Distribution::Coherent => {
             let per_group = workgroup.div_ceil(lanes);
-            let runs = samples.div_ceil(workgroup) * per_group;
             let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
             let lane = (i % workgroup) % lanes;
             let (leaf, rank) = match run_start {
@@ -79,8 +78,21 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
                     (leaf, (run - starts[leaf as usize]) * lanes + lane)
                 }
                 None => {
-                    let rotation = ((iteration % leaf_count) * (runs % leaf_count)) % leaf_count;
-                    ((run + rotation) % leaf_count, (run / leaf_count) * lanes + lane)
+                    // An equal share of the runs holding a live sample, q or q + 1 a leaf,
+                    // a leaf's runs consecutive, the extra ones rotating with the iteration.
+                    let live_runs = (samples / workgroup) * per_group + (samples % workgroup).div_ceil(lanes);
+                    let (q, r) = (live_runs / leaf_count, live_runs % leaf_count);
+                    let rotation = ((iteration % leaf_count) * r) % leaf_count;
+                    let big = r * (q + 1);
+                    let (p, k) = if run < big {
+                        (run / (q + 1), run % (q + 1))
+                    } else if q > 0 {
+                        (r + (run - big) / q, (run - big) % q)
+                    } else {
+                        // A run past the live ones (no sample).
+                        (run, 0)
+                    };
+                    ((p + rotation) % leaf_count, k * lanes + lane)
                 }
             };
             let b = bounds(leaf);
@@ -126,6 +138,41 @@ mod tests {
                 distinct.dedup();
                 assert_eq!(distinct.len(), pixels.len().min(area), "leaf {leaf}: {} samples, area {area}", pixels.len());
                 assert!(pixels.iter().all(|&p| (b[0]..b[2]).contains(&(p % 40)) && (b[1]..b[3]).contains(&(p / 40))));
+            }
+        }
+    }
+
+    #[test]
+    fn coherent_runs_are_shared_equally_and_a_leafs_runs_are_consecutive() {
+        // 16 leaves; fewer runs than leaves, a few each with a partial workgroup and run at the
+        // end, several each; workgroups of 64 and 48 (a partial run in every workgroup at 32 lanes).
+        let tree = Tree::build(40, 30, 16).unwrap();
+        let leaves = tree.leaves.len();
+        for (workgroup, lanes) in [(64, 8), (48, 32), (64, 16)] {
+            let per_group = u32::div_ceil(workgroup, lanes);
+            for samples in [40, 600, 1000, 2400] {
+                let mut extra = vec![0u32; leaves];
+                for iteration in 0..leaves as u32 {
+                    let mut runs: Vec<Vec<u32>> = vec![Vec::new(); leaves];
+                    for i in 0..samples {
+                        let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
+                        let c = choose_in_workgroups(workgroup, i, samples, iteration, 5, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, None);
+                        let leaf = &mut runs[c.leaf.unwrap() as usize];
+                        if leaf.last() != Some(&run) {
+                            leaf.push(run);
+                        }
+                    }
+                    let live_runs: usize = runs.iter().map(Vec::len).sum();
+                    let share = live_runs / leaves;
+                    for (leaf, r) in runs.iter().enumerate() {
+                        let label = format!("workgroup {workgroup}, {lanes} lanes, {samples} samples, iteration {iteration}, leaf {leaf}: runs {r:?}");
+                        assert!(r.len() == share || r.len() == share + 1, "{label}: not an equal share of {live_runs}");
+                        assert!(r.windows(2).all(|w| w[1] == w[0] + 1), "{label}: not consecutive");
+                        extra[leaf] += (r.len() > share) as u32;
+                    }
+                }
+                // Over as many iterations as leaves, every leaf had the extra run equally often.
+                assert!(extra.iter().all(|&e| e == extra[0]), "workgroup {workgroup}, {lanes} lanes, {samples} samples: extra runs {extra:?}");
             }
         }
     }
