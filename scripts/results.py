@@ -130,6 +130,19 @@ def headline():
         volumes = list(dict.fromkeys(r["volume"] for r in sweep["subgroups"]["rows"]))
         per_volume = [f"{v} " + "/".join(f"{by[(v, n, 'random')] / by[(v, n, 'coherent')]:.2f}" for n in widths) for v in volumes]
         rows.append((f"Sampling time random / coherent at {'/'.join(map(str, widths))} lanes, the widths lavapipe delivers (thesis at 32 lanes: bucky 1.62, jet 5.65, chameleon 1.52)", ", ".join(per_volume), link("subgroups")))
+    bench = path("docs/bench/frameless/output.md")
+    if os.path.exists(bench):
+        # The table of `cargo bench --bench frameless` that sets the sampler's cost per step
+        # against the ray caster's (markdown: its output is not JSON).
+        lines = open(bench).read().split("| data set | sample, ns per step |", 1)
+        if len(lines) == 2:
+            cells = []
+            for line in lines[1].splitlines()[2:]:
+                if not line.startswith("|"):
+                    break
+                c = [x.strip() for x in line.strip("|").split("|")]
+                cells.append(f"{c[0]} {float(c[3]):.2f}x ({c[1]} against {c[2]} ns)")
+            rows.append(("The coherent sampler's GPU time per ray-marching step over the framed ray caster's, one sample a pixel, the default camera (goal: within 1.15x)", ", ".join(cells), link("bench-frameless")))
     filters = experiments("docs/thesis/filters")
     if filters:
         by = {c["configuration"]: c for c in filters["filters"]}
