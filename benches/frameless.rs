@@ -151,13 +151,17 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!("\n### The sampler's cost per step against the ray caster's, static, the default camera\n");
-    println!("GPU time per ray-marching step: the coherent `sample` kernel at one sample per pixel (steps counted by its SIMD counter over the measured iterations) against the framed `raycast` kernel (steps from its ray records), the same volume, camera and image, one after the other. Goal of the equal-time issue: within 1.15x.\n");
+    println!("GPU time per ray-marching step: the coherent `sample` kernel at one sample per pixel (timed without the SIMD counter; its steps counted by the counter in a second run of the same seeded iterations) against the framed `raycast` kernel (steps from its ray records), the same volume, camera and image, one after the other. Goal of the equal-time issue: within 1.15x.\n");
     println!("| data set | sample, ns per step | raycast, ns per step | sample / raycast | steps per sample | steps per ray |");
     println!("|---|---|---|---|---|---|");
     for (name, volume, tf) in &sets {
-        let settings = FramelessSettings { ratio: 1.0, coherence: true, ..base.clone() };
+        // Timed without the SIMD counter (the sampler as it runs), its steps counted in a
+        // second run of the same seeded iterations with it (the same choices, the same rays).
+        let settings = FramelessSettings { ratio: 1.0, coherence: false, ..base.clone() };
         let m = bench.measure_one(volume, tf, settings.clone(), Motion::Static)?;
-        let steps = m.coherence.map_or(0, |c| c.lane_steps);
+        let counted = bench.measure_one(volume, tf, FramelessSettings { coherence: true, ..settings.clone() }, Motion::Static)?;
+        anyhow::ensure!(counted.stage("sample").runs == m.stage("sample").runs, "the counted run measured another number of iterations");
+        let steps = counted.coherence.map_or(0, |c| c.lane_steps);
         let sample_ns = m.stage("sample").mean * m.stage("sample").runs as f64 * 1e6 / steps.max(1) as f64;
         let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.raycast.clone(), settings.variant)?;
         let (azimuth, elevation, distance, fov) = frameless::camera::Camera::default_orbit();
