@@ -151,33 +151,34 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!("\n### The sampler's cost per step against the ray caster's, static, the default camera\n");
-    println!("GPU time per ray-marching step: the coherent `sample` kernel at one sample per pixel (timed without the SIMD counter; its steps counted by the counter in a second run of the same seeded iterations) against the framed `raycast` kernel (steps from its ray records), the same volume, camera and image, one after the other. Goal of the equal-time issue: within 1.15x.\n");
-    println!("| data set | sample, ns per step | raycast, ns per step | sample / raycast | steps per sample | steps per ray |");
-    println!("|---|---|---|---|---|---|");
+    println!("GPU time per ray-marching step: the coherent `sample` kernel at one sample per pixel (timed without the SIMD counter; its steps counted by the counter in a twin renderer of the same seeded iterations, which takes the same rays) against the framed `raycast` kernel (steps from its ray records), the same volume, camera and image, the three taking turns an iteration at a time. Mean ± sigma (min) over the iterations; the ratio of the means and of the minima. Goal of the equal-time issue: within 1.15x.\n");
+    println!("| data set | sample, ns per step | raycast, ns per step | sample / raycast (means) | (minima) | steps per sample | steps per ray |");
+    println!("|---|---|---|---|---|---|---|");
     for (name, volume, tf) in &sets {
-        // Timed without the SIMD counter (the sampler as it runs), its steps counted in a
-        // second run of the same seeded iterations with it (the same choices, the same rays).
         let settings = FramelessSettings { ratio: 1.0, coherence: false, ..base.clone() };
-        let m = bench.measure_one(volume, tf, settings.clone(), Motion::Static)?;
-        let counted = bench.measure_one(volume, tf, FramelessSettings { coherence: true, ..settings.clone() }, Motion::Static)?;
-        anyhow::ensure!(counted.stage("sample").runs == m.stage("sample").runs, "the counted run measured another number of iterations");
-        let steps = counted.coherence.map_or(0, |c| c.lane_steps);
-        let sample_ns = m.stage("sample").mean * m.stage("sample").runs as f64 * 1e6 / steps.max(1) as f64;
+        let mut timed = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.clone())?;
+        let mut counted = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, FramelessSettings { coherence: true, ..settings.clone() })?;
         let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.raycast.clone(), settings.variant)?;
         let (azimuth, elevation, distance, fov) = frameless::camera::Camera::default_orbit();
         let camera = frameless::camera::Camera::orbit(azimuth, elevation, distance, fov);
-        let mut times = Vec::new();
-        let mut ray_steps = 0;
-        for i in 0..bench.warmup.min(3) + bench.iterations {
+        let (mut sample_ns, mut raycast_ns) = (Vec::new(), Vec::new());
+        let (mut steps, mut ray_steps) = (0u64, 0u64);
+        for i in 0..bench.warmup + bench.iterations {
+            let sample_ms = timed.iterate(&camera)?.ms("sample");
+            counted.iterate(&camera)?;
+            let lane_steps = counted.coherence()?.map_or(0, |c| c.lane_steps);
             let frame = framed.render(&camera)?;
-            if i >= bench.warmup.min(3) {
-                times.push(frame.times.ms("raycast"));
+            if i >= bench.warmup {
+                sample_ns.push(sample_ms * 1e6 / lane_steps.max(1) as f64);
+                raycast_ns.push(frame.times.ms("raycast") * 1e6 / frame.samples().max(1) as f64);
+                steps += lane_steps;
                 ray_steps = frame.samples();
             }
         }
-        let raycast_ns = Summary::of(&times).mean * 1e6 / ray_steps.max(1) as f64;
-        let samples = settings.samples_per_iteration() as f64 * m.stage("sample").runs as f64;
-        println!("| {name} | {sample_ns:.1} | {raycast_ns:.1} | {:.2} | {:.1} | {:.1} |", sample_ns / raycast_ns, steps as f64 / samples, ray_steps as f64 / (width * height) as f64);
+        let (sample, raycast) = (Summary::of(&sample_ns), Summary::of(&raycast_ns));
+        let samples = settings.samples_per_iteration() as f64 * bench.iterations as f64;
+        let ns = |s: &Summary| format!("{:.1} ± {:.1} ({:.1})", s.mean, s.sigma, s.min);
+        println!("| {name} | {} | {} | {:.2} | {:.2} | {:.1} | {:.1} |", ns(&sample), ns(&raycast), sample.mean / raycast.mean, sample.min / raycast.min, steps as f64 / samples, ray_steps as f64 / (width * height) as f64);
     }
     let messages = bench.ctx.validation_messages();
     if !messages.is_empty() {
