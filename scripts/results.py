@@ -141,8 +141,8 @@ def headline():
                 if not line.startswith("|"):
                     break
                 c = [x.strip() for x in line.strip("|").split("|")]
-                cells.append(f"{c[0]} {float(c[3]):.2f}x ({c[1]} against {c[2]} ns)")
-            rows.append(("The coherent sampler's GPU time per ray-marching step over the framed ray caster's, one sample a pixel, the default camera (goal: within 1.15x)", ", ".join(cells), link("bench-frameless")))
+                cells.append(f"{c[0]} {float(c[3]):.2f}x by the means, {float(c[4]):.2f}x by the minima")
+            rows.append(("The coherent sampler's GPU time per ray-marching step over the framed ray caster's, one sample a pixel, the default camera, the two taking turns (goal: within 1.15x)", ", ".join(cells), link("bench-frameless")))
     filters = experiments("docs/thesis/filters")
     if filters:
         by = {c["configuration"]: c for c in filters["filters"]}
