@@ -86,8 +86,8 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
                     let big = r * (q + 1);
                     let (p, k) = if run < big {
                         (run / (q + 1), run % (q + 1))
-                    } else if q > 0 {
-                        (r + (run - big) / q, (run - big) % q)
+                    } else if let (Some(m), Some(k)) = ((run - big).checked_div(q), (run - big).checked_rem(q)) {
+                        (r + m, k)
                     } else {
                         // A run past the live ones (no sample).
                         (run, 0)
