@@ -109,6 +109,11 @@ layout(push_constant) uniform Push {
     uint sample_count;
     uint leaf_count;
     uint seed;
+    // Coherent runs shared equally, the same for every invocation (`RunShares` on the host):
+    // runs a leaf, leaves with one more, the first of those.
+    uint run_share;
+    uint run_extra;
+    uint run_rotation;
 } push;
 
 #include "march.glsl"
@@ -216,11 +221,9 @@ void main() {
             // extra ones rotating with the iteration; a leaf's runs are consecutive, so the
             // runs of a workgroup march neighbouring rays (CPU devices run a workgroup's
             // subgroups one after another, through the same caches).
-            uint full = push.sample_count / SAMPLE_GROUP;
-            uint live_runs = full * runs_per_group + (push.sample_count - full * SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
-            uint q = quotient(live_runs, leaves_n);
-            uint r = live_runs - q * leaves_n;
-            uint rotation = remainder(remainder(push.iteration, leaves_n) * r, leaves_n);
+            uint q = push.run_share;
+            uint r = push.run_extra;
+            uint rotation = push.run_rotation;
             uint big = r * (q + 1u);
             uint p, k;
             if (run < big) {
@@ -235,6 +238,7 @@ void main() {
                 p = run;
                 k = 0u;
             }
+            // p < leaves_n for a live run, rotation < leaves_n.
             leaf_position = remainder(p + rotation, leaves_n);
             rank = k * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
         }

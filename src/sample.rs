@@ -192,6 +192,11 @@ crate::push_constants! {
         pub sample_count: u32,
         pub leaf_count: u32,
         pub seed: u32,
+        /// Coherent runs shared equally (`reference::sample::RunShares`, the same for every
+        /// invocation): runs a leaf, leaves with one more, the first of those.
+        pub run_share: u32,
+        pub run_extra: u32,
+        pub run_rotation: u32,
     }
 }
 
@@ -276,7 +281,8 @@ impl Sample {
         if self.variant.coherence {
             recorder.fill_buffer(b.coherence, 0);
         }
-        let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed };
+        let shares = crate::reference::sample::RunShares::new(samples, self.kernel.local_size()[0], self.layout.delivered(), b.tree.leaf_count, iteration);
+        let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
         let bindings = [
             Binding::Buffer(b.params),
             Binding::Image(b.volume),

@@ -39,6 +39,31 @@ pub struct Choice {
     pub offset: [f64; 2],
 }
 
+/// How coherent runs are shared equally among the leaves in an iteration (`sampler.allocation
+/// = "equal"`): of the runs that hold a live sample, every leaf gets `share` and the `extra`
+/// leaves from `rotation` on (mod the leaf count) one more. The same for every invocation, so
+/// the host computes it for `glsl/sample.comp` (push constants run_share, run_extra,
+/// run_rotation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunShares {
+    pub share: u32,
+    pub extra: u32,
+    pub rotation: u32,
+}
+
+impl RunShares {
+    /// For `samples` samples in workgroups of `workgroup` invocations, runs of `lanes`, over
+    /// `leaf_count` leaves (at least 1), in `iteration`.
+    pub fn new(samples: u32, workgroup: u32, lanes: u32, leaf_count: u32, iteration: u32) -> RunShares {
+        let live_runs = (samples / workgroup) * workgroup.div_ceil(lanes) + (samples % workgroup).div_ceil(lanes);
+        let leaves = leaf_count.max(1);
+        let (share, extra) = (live_runs / leaves, live_runs % leaves);
+        // u64: the product of two numbers below the leaf count.
+        let rotation = ((iteration % leaves) as u64 * extra as u64 % leaves as u64) as u32;
+        RunShares { share, extra, rotation }
+    }
+}
+
 /// What sample invocation `i` of `samples` chooses in `iteration`, with the default workgroup
 /// size; coherent sampling gives runs of `lanes` consecutive invocations one tile
 /// (`COHERENT_LANES`: the delivered subgroup width, `Sample::layout`).
@@ -80,9 +105,7 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
                 None => {
                     // An equal share of the runs holding a live sample, q or q + 1 a leaf,
                     // a leaf's runs consecutive, the extra ones rotating with the iteration.
-                    let live_runs = (samples / workgroup) * per_group + (samples % workgroup).div_ceil(lanes);
-                    let (q, r) = (live_runs / leaf_count, live_runs % leaf_count);
-                    let rotation = ((iteration % leaf_count) * r) % leaf_count;
+                    let RunShares { share: q, extra: r, rotation } = RunShares::new(samples, workgroup, lanes, leaf_count, iteration);
                     let big = r * (q + 1);
                     let (p, k) = if run < big {
                         (run / (q + 1), run % (q + 1))
