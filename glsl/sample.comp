@@ -198,9 +198,10 @@ void main() {
         // iteration when there are more tiles than runs in a dispatch. A tile's k-th run takes
         // its samples k * lanes + lane of the iteration, each that place of an order of the
         // tile's pixels drawn for the tile and iteration: without replacement, no pixel twice
-        // until every pixel of the tile had its sample. (Keeping a run's lanes on a row segment of the tile instead was tried: it
-        // did not measurably speed sampling up at 1024 leaves, and the hit filter lost its
-        // measured gain after a shift in tests/reconstruct_gpu.rs, so it was taken out.)
+        // until every pixel of the tile had its sample. (Keeping a run's lanes on a row segment
+        // of the tile instead was tried: it did not measurably speed sampling up at 1024
+        // leaves, and the hit filter lost its measured gain after a shift in
+        // tests/reconstruct_gpu.rs, so it was taken out.)
         uint leaves_n = push.leaf_count;
         uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
         uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;

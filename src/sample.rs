@@ -200,6 +200,31 @@ crate::push_constants! {
     }
 }
 
+/// How coherent runs are shared equally among the leaves in an iteration (`sampler.allocation
+/// = "equal"`): of the runs that hold a live sample, every leaf gets `share` and the `extra`
+/// leaves from `rotation` on (mod the leaf count) one more. The same for every invocation, so
+/// the host computes it for `glsl/sample.comp` (push constants run_share, run_extra,
+/// run_rotation); `reference::sample` takes the same shares and checks what they give.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunShares {
+    pub share: u32,
+    pub extra: u32,
+    pub rotation: u32,
+}
+
+impl RunShares {
+    /// For `samples` samples in workgroups of `workgroup` invocations, runs of `lanes`, over
+    /// `leaf_count` leaves (at least 1), in `iteration`.
+    pub fn new(samples: u32, workgroup: u32, lanes: u32, leaf_count: u32, iteration: u32) -> RunShares {
+        let live_runs = (samples / workgroup) * workgroup.div_ceil(lanes) + (samples % workgroup).div_ceil(lanes);
+        let leaves = leaf_count.max(1);
+        let (share, extra) = (live_runs / leaves, live_runs % leaves);
+        // u64: the product of two numbers below the leaf count.
+        let rotation = ((iteration % leaves) as u64 * extra as u64 % leaves as u64) as u32;
+        RunShares { share, extra, rotation }
+    }
+}
+
 pub struct Sample {
     kernel: Kernel,
     pub variant: SampleVariant,
@@ -281,7 +306,7 @@ impl Sample {
         if self.variant.coherence {
             recorder.fill_buffer(b.coherence, 0);
         }
-        let shares = crate::reference::sample::RunShares::new(samples, self.kernel.local_size()[0], self.layout.delivered(), b.tree.leaf_count, iteration);
+        let shares = RunShares::new(samples, self.kernel.local_size()[0], self.layout.delivered(), b.tree.leaf_count, iteration);
         let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
         let bindings = [
             Binding::Buffer(b.params),

@@ -2,6 +2,7 @@
 //! samples and with which sub-pixel offset, bit for bit as `glsl/sample.comp` chooses them.
 
 use super::raycast::pcg_hash;
+use crate::sample::RunShares;
 use crate::settings::{Distribution, JitterPattern};
 use crate::tree::Tree;
 
@@ -37,31 +38,6 @@ pub struct Choice {
     pub leaf: Option<u32>,
     /// Sub-pixel position in [0, 1)^2 (0.5, 0.5 is the centre).
     pub offset: [f64; 2],
-}
-
-/// How coherent runs are shared equally among the leaves in an iteration (`sampler.allocation
-/// = "equal"`): of the runs that hold a live sample, every leaf gets `share` and the `extra`
-/// leaves from `rotation` on (mod the leaf count) one more. The same for every invocation, so
-/// the host computes it for `glsl/sample.comp` (push constants run_share, run_extra,
-/// run_rotation).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RunShares {
-    pub share: u32,
-    pub extra: u32,
-    pub rotation: u32,
-}
-
-impl RunShares {
-    /// For `samples` samples in workgroups of `workgroup` invocations, runs of `lanes`, over
-    /// `leaf_count` leaves (at least 1), in `iteration`.
-    pub fn new(samples: u32, workgroup: u32, lanes: u32, leaf_count: u32, iteration: u32) -> RunShares {
-        let live_runs = (samples / workgroup) * workgroup.div_ceil(lanes) + (samples % workgroup).div_ceil(lanes);
-        let leaves = leaf_count.max(1);
-        let (share, extra) = (live_runs / leaves, live_runs % leaves);
-        // u64: the product of two numbers below the leaf count.
-        let rotation = ((iteration % leaves) as u64 * extra as u64 % leaves as u64) as u32;
-        RunShares { share, extra, rotation }
-    }
 }
 
 /// What sample invocation `i` of `samples` chooses in `iteration`, with the default workgroup
