@@ -126,6 +126,16 @@ impl MacroCells {
         MacroCells { dims, bounds }
     }
 
+    /// For each cell, how far around it every possible sample maps to opacity exactly 0 (what
+    /// `cell_reach` in glsl/shared/march.glsl reads): 0 for a cell with a visible sample, else
+    /// r + 1 where every cell within Chebyshev distance r (cells; outside the grid included)
+    /// is empty, so a ray may skip the cube of 2r + 1 cells around it at once. And the
+    /// voxel-space box around the non-empty cells (empty box: min > max).
+    pub fn empty_reach(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, volume_dims: [u32; 3]) -> (Vec<u32>, [f32; 3], [f32; 3]) {
+        let (flags, box_min, box_max) = self.empty_cells(lut, value_offset, value_scale, volume_dims);
+        (chessboard_reach(self.dims, &flags), box_min, box_max)
+    }
+
     /// Flags each cell whose every possible sample maps to opacity exactly 0, and returns
     /// the voxel-space box around the other cells (empty box: min > max).
     pub fn empty_cells(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, volume_dims: [u32; 3]) -> (Vec<u32>, [f32; 3], [f32; 3]) {
@@ -152,6 +162,42 @@ impl MacroCells {
         }
         (flags, box_min, box_max)
     }
+}
+
+/// The largest reach `chessboard_reach` gives: a cube of 2 MAX_REACH - 1 cells, far beyond
+/// any volume, whose edge in voxels stays exact in f32 and u32.
+pub const MAX_REACH: u32 = 1 << 16;
+
+/// The reach of each empty cell of a grid of `dims` cells (`empty`: non-zero where empty, x
+/// fastest): 0 where not empty, else its Chebyshev distance (in cells) to the nearest non-empty
+/// cell, at most MAX_REACH (also where there is none); cells outside the grid count as empty. A
+/// breadth-first search from the non-empty cells over the 26 neighbours, which is exact for
+/// the Chebyshev distance.
+pub fn chessboard_reach(dims: [u32; 3], empty: &[u32]) -> Vec<u32> {
+    let [w, h, d] = dims.map(|n| n as usize);
+    let mut reach: Vec<u32> = empty.iter().map(|&e| if e == 0 { 0 } else { MAX_REACH }).collect();
+    let mut frontier: Vec<usize> = (0..reach.len()).filter(|&i| reach[i] == 0).collect();
+    let mut distance = 0;
+    while !frontier.is_empty() && distance < MAX_REACH {
+        distance += 1;
+        let mut next = Vec::new();
+        for &i in &frontier {
+            let (x, y, z) = (i % w, i / w % h, i / (w * h));
+            for nz in z.saturating_sub(1)..(z + 2).min(d) {
+                for ny in y.saturating_sub(1)..(y + 2).min(h) {
+                    for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                        let n = (nz * h + ny) * w + nx;
+                        if reach[n] == MAX_REACH {
+                            reach[n] = distance;
+                            next.push(n);
+                        }
+                    }
+                }
+            }
+        }
+        frontier = next;
+    }
+    reach
 }
 
 /// Transfer-function coordinate mapping: x = (value - offset) * scale spans the value range.
@@ -266,10 +312,9 @@ impl GpuVolume {
         let bytes = volume.data.as_bytes();
         let range = ctx.info().max_storage_buffer_range as u64;
         let fits = (bytes.len() as u64).next_multiple_of(4) <= range;
-        // Packed neighbours: one 32-bit word a voxel, for 8- and 16-bit voxels.
-        let voxels = volume.dims.iter().map(|&d| d as u64).product::<u64>();
         let packable = voxel_bytes <= 2;
-        let neighbours_fit = packable && voxels * 4 <= range;
+        // Packed neighbours: one 32-bit word a voxel (slices padded to whole tiles), 8- and 16-bit.
+        let neighbours_fit = packable && tiled_words(volume.dims) * 4 <= range;
         let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
         let bricks = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>();
         let slot_bytes = BRICK_WORDS as u64 * 4;
@@ -293,7 +338,7 @@ impl GpuVolume {
             VolumeMemory::Buffer if !fits => return Err(refused("in one storage buffer", bytes.len() as u64)),
             VolumeMemory::Buffer => (true, false),
             VolumeMemory::Neighbours if !packable => return Err(GpuError::Unsupported("packed neighbours (raycast.volume_memory = \"neighbours\") hold 8- and 16-bit voxels, not floats: use buffer".into())),
-            VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", voxels * 4)),
+            VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", tiled_words(volume.dims) * 4)),
             VolumeMemory::Neighbours => (true, true),
             VolumeMemory::Bricks if !packable => return Err(GpuError::Unsupported("bricks (raycast.volume_memory = \"bricks\") hold packed neighbours of 8- and 16-bit voxels, not floats: use buffer or image".into())),
             VolumeMemory::Bricks if !bricks_fit && !streamed => return Err(refused("in 32^3 bricks", bricks * slot_bytes)),
@@ -324,7 +369,7 @@ impl GpuVolume {
             let words = if bricked {
                 bytemuck::cast_slice(&brick_atlas(volume.dims, &pack_neighbours(volume))).to_vec()
             } else if neighbours {
-                bytemuck::cast_slice(&pack_neighbours(volume)).to_vec()
+                bytemuck::cast_slice(&tile_words(volume.dims, &pack_neighbours(volume))).to_vec()
             } else {
                 let mut padded = bytes.to_vec();
                 padded.resize(bytes.len().next_multiple_of(4), 0);
@@ -404,6 +449,40 @@ pub fn brick_slot(dims: [u32; 3], brick: u32, mut word: impl FnMut(usize, usize,
             let y = (origin[1] + ly).min(h - 1);
             for lx in 0..edge {
                 words.push(word((origin[0] + lx).min(w - 1), y, z));
+            }
+        }
+    }
+    words
+}
+
+/// Edge of the square tiles (in words) of `tile_words`: 4x4 words of 4 bytes, a cache line.
+pub const WORD_TILE_EDGE: u32 = 4;
+
+/// Words of a volume of `dims` voxels once tiled (`tile_words`): each slice padded to whole
+/// tiles in x and y.
+pub fn tiled_words(dims: [u32; 3]) -> u64 {
+    let tiles = |n: u32| n.div_ceil(WORD_TILE_EDGE) as u64 * WORD_TILE_EDGE as u64;
+    tiles(dims[0]) * tiles(dims[1]) * dims[2] as u64
+}
+
+/// The packed-neighbour words of a volume of `dims` (`pack_neighbours`, x fastest) in the
+/// order the unbricked kernels read them: each slice in tiles of WORD_TILE_EDGE^2 words, tiles
+/// x fastest, words x fastest within a tile; the padding of the last tiles repeats the words
+/// at the far edges (never read: samples clamp to the volume).
+pub fn tile_words(dims: [u32; 3], packed: &[u32]) -> Vec<u32> {
+    let [w, h, d] = dims.map(|n| n as usize);
+    let edge = WORD_TILE_EDGE as usize;
+    let (tiles_x, tiles_y) = (w.div_ceil(edge), h.div_ceil(edge));
+    let mut words = Vec::with_capacity(tiled_words(dims) as usize);
+    for z in 0..d {
+        for ty in 0..tiles_y {
+            for tx in 0..tiles_x {
+                for ly in 0..edge {
+                    let y = (ty * edge + ly).min(h - 1);
+                    for lx in 0..edge {
+                        words.push(packed[(z * h + y) * w + (tx * edge + lx).min(w - 1)]);
+                    }
+                }
             }
         }
     }
@@ -546,6 +625,66 @@ impl Raycast {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every word a sample of voxel (x, y, z) reads unbricked, itself and its neighbours one
+    /// row and one slice on (clamped at the far faces), lies at the offsets `sample_trilinear`
+    /// computes for the tiled layout (the same integer steps, written out here).
+    #[test]
+    fn the_tiled_words_hold_every_voxel_where_the_kernel_reads_it() {
+        for dims in [[1, 1, 1], [70, 33, 65], [4, 4, 4], [5, 1, 3], [1, 9, 2], [17, 18, 19]] {
+            let [w, h, d] = dims.map(|n| n as usize);
+            let packed: Vec<u32> = (0..(w * h * d) as u32).map(|i| i.wrapping_mul(2_654_435_761)).collect();
+            let tiled = tile_words(dims, &packed);
+            assert_eq!(tiled.len() as u64, tiled_words(dims));
+            let tiles_x = (dims[0] + 3) >> 2;
+            let slice = (tiles_x * ((dims[1] + 3) >> 2)) << 4;
+            let at = |x: u32, y: u32| (((y >> 2) * tiles_x) << 4) + ((y & 3) << 2) + (((x >> 2) << 4) | (x & 3));
+            for z in 0..dims[2] {
+                for y in 0..dims[1] {
+                    for x in 0..dims[0] {
+                        let (y1, z1) = ((y + 1).min(dims[1] - 1), (z + 1).min(dims[2] - 1));
+                        let first = z * slice + at(x, y);
+                        let (row, next_slice) = (at(x, y1) - at(x, y), (z1 - z) * slice);
+                        let global = |y: u32, z: u32| packed[((z * dims[1] + y) * dims[0] + x) as usize];
+                        let word = |i: u32| tiled[i as usize];
+                        assert_eq!(
+                            [word(first), word(first + row), word(first + next_slice), word(first + next_slice + row)],
+                            [global(y, z), global(y1, z), global(y, z1), global(y1, z1)],
+                            "{dims:?} at ({x}, {y}, {z})"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The reach of an empty cell is its Chebyshev distance to the nearest non-empty cell
+    /// (brute force), so the cube of reach - 1 cells around it holds only empty cells, and at
+    /// least one cell at distance reach is not empty unless the cap or the grid ends it.
+    #[test]
+    fn the_reach_of_an_empty_cell_is_its_chessboard_distance_to_a_visible_one() {
+        let mut state = 12345u32;
+        for (dims, density) in [([7, 5, 6], 20u32), ([16, 3, 9], 3), ([1, 1, 1], 100), ([4, 4, 4], 0), ([9, 9, 1], 1)] {
+            let [w, h, d] = dims.map(|n| n as usize);
+            let empty: Vec<u32> = (0..w * h * d)
+                .map(|_| {
+                    state = crate::reference::pcg_hash(state);
+                    (state % 100 >= density) as u32
+                })
+                .collect();
+            let reach = chessboard_reach(dims, &empty);
+            let visible: Vec<[i64; 3]> = (0..w * h * d).filter(|&i| empty[i] == 0).map(|i| [(i % w) as i64, (i / w % h) as i64, (i / (w * h)) as i64]).collect();
+            for i in 0..w * h * d {
+                let c = [(i % w) as i64, (i / w % h) as i64, (i / (w * h)) as i64];
+                let nearest = visible.iter().map(|v| (0..3).map(|a| (v[a] - c[a]).abs()).max().unwrap_or(0)).min();
+                let expected = match nearest {
+                    Some(n) => n as u32,
+                    None => MAX_REACH,
+                };
+                assert_eq!(reach[i], expected, "{dims:?} cell {c:?}");
+            }
+        }
+    }
 
     /// Every word a sample of voxel (x, y, z) reads, itself and its neighbours one row and one
     /// slice on (clamped at the volume's far faces), lies in the slot of the voxel's brick at

@@ -150,7 +150,7 @@ impl RayInputs {
         let lut = tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range);
         let volume_gpu = GpuVolume::upload(ctx, &volume, &variant)?;
         let (offset, scale) = raycast::value_mapping(&volume);
-        let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_cells(&lut, offset, scale, volume.dims);
+        let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_reach(&lut, offset, scale, volume.dims);
         if !variant.empty_space_skipping {
             flags.iter_mut().for_each(|f| *f = 0);
             box_min = [0.0; 3];

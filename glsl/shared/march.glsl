@@ -35,19 +35,22 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
     return clamp(rgb * (AMBIENT + DIFFUSE * lambert) + SPECULAR * pow(lambert, SHININESS), 0.0, 1.0);
 }
 
-bool cell_is_empty(vec3 p, uvec3 cell_dims, out uvec3 cell) {
+// The reach of the macro cell `cell` holding p (`MacroCells::empty_reach`): 0 where a sample
+// in it may be visible, else r + 1 where every cell within r cells of it (Chebyshev) is empty.
+uint cell_reach(vec3 p, uvec3 cell_dims, out uvec3 cell) {
     cell = min(uvec3(max(p, vec3(0.0))) >> MACRO_CELL_SHIFT, cell_dims - 1u);
     uint index = (cell.z * cell_dims.y + cell.y) * cell_dims.x + cell.x;
-    return texelFetch(cell_empty, int(index)).r != 0u;
+    return texelFetch(cell_empty, int(index)).r;
 }
 
-// World-space t at which the ray leaves the macro cell `cell`, never later: `inverse` is
-// 1 / dir (a multiplication a step instead of three divisions), whose two roundings can put
-// t up to 2^-23 (relative) past the true exit, so t is taken 2^-21 short of it. A t short of
-// the exit only costs a second look at the same empty cell; a t past it could skip a sample.
-float cell_exit(vec3 origin, vec3 dir, vec3 inverse, uvec3 cell) {
-    vec3 lo = vec3(cell * MACRO_CELL_EDGE);
-    vec3 hi = lo + float(MACRO_CELL_EDGE);
+// World-space t at which the ray leaves the cube of 2 radius + 1 macro cells around `cell`,
+// never later: `inverse` is 1 / dir (a multiplication a step instead of three divisions),
+// whose two roundings can put t up to 2^-23 (relative) past the true exit, so t is taken
+// 2^-21 short of it. A t short of the exit only costs a second look at the same empty cells;
+// a t past it could skip a sample.
+float cell_exit(vec3 origin, vec3 dir, vec3 inverse, uvec3 cell, uint radius) {
+    vec3 lo = (vec3(cell) - float(radius)) * float(MACRO_CELL_EDGE);
+    vec3 hi = lo + float((2u * radius + 1u) * MACRO_CELL_EDGE);
     float t_exit = 3.0e38;
     for (int axis = 0; axis < 3; ++axis) {
         if (dir[axis] > 0.0) t_exit = min(t_exit, (hi[axis] - origin[axis]) * inverse[axis]);
@@ -104,9 +107,11 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
             vec3 p = origin + t * dir;
             if (EMPTY_SPACE_SKIPPING && t >= t_checked) {
                 uvec3 cell;
-                bool empty = cell_is_empty(p, cell_dims, cell);
-                float t_exit = cell_exit(origin, dir, inverse, cell);
+                uint reach = cell_reach(p, cell_dims, cell);
+                bool empty = reach != 0u;
+                float t_exit = cell_exit(origin, dir, inverse, cell, empty ? reach - 1u : 0u);
                 if (empty) {
+                    // Past the empty cube around the cell at once.
                     k = max(k + 1.0, ceil(t_exit / dt - 0.5));
                     continue;
                 }

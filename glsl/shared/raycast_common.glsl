@@ -159,11 +159,20 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
             slice = BRICK_EDGE * BRICK_APRON_EDGE;
             first = slot * BRICK_WORDS + local.z * slice + local.y * row + local.x;
         } else {
-            row = uint(dims.x);
-            slice = row * uint(dims.y);
-            first = uint(i0.z) * slice + uint(i0.y) * row + uint(i0.x);
+            // Unbricked, each slice in tiles of 4x4 words (one cache line of 64 bytes), tiles x
+            // fastest, words x fastest within a tile (`tile_words`): the footprint of a block of
+            // neighbouring rays in a slice lies in one or a few lines, where rows of the volume's
+            // width put each of its rows in a line of its own.
+            uint tiles_x = (uint(dims.x) + 3u) >> 2u;
+            uint x = uint(i0.x), y = uint(i0.y), y1 = uint(i1.y);
+            uint column = ((x >> 2u) << 4u) | (x & 3u);
+            uint at = (((y >> 2u) * tiles_x) << 4u) + ((y & 3u) << 2u) + column;
+            uint at1 = (((y1 >> 2u) * tiles_x) << 4u) + ((y1 & 3u) << 2u) + column;
+            row = at1 - at;
+            slice = (tiles_x * ((uint(dims.y) + 3u) >> 2u)) << 4u;
+            first = uint(i0.z) * slice + at;
         }
-        uint next_row = uint(i1.y - i0.y) * row;
+        uint next_row = BRICKED ? uint(i1.y - i0.y) * row : row;
         uint next_slice = uint(i1.z - i0.z) * slice;
         uint bits = VOXEL_BYTES * 8u;
         uint sx = base.x < 0.0 ? 0u : bits;
