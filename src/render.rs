@@ -127,7 +127,7 @@ pub struct RayInputs {
     pub cell_empty: Buffer,
     pub params_buffer: Buffer,
     skip_box: ([f32; 3], [f32; 3]),
-    cell_dims: [u32; 3],
+    cell_dims: [u32; 4],
     pub settings: RaycastSettings,
     pub volume: Volume,
 }
@@ -163,7 +163,8 @@ impl RayInputs {
         let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&lut))?;
         let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
-        let cell_dims = volume_gpu.cells.dims;
+        let cells = &volume_gpu.cells;
+        let cell_dims = [cells.dims[0], cells.dims[1], cells.dims[2], cells.edge];
         Ok(RayInputs { volume_gpu, lut, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
     }
 
@@ -172,7 +173,7 @@ impl RayInputs {
         let mut params = raycast::params(&self.volume, camera, &self.settings, self.lut.len()).map_err(Error::Settings)?;
         params.skip_box_min = [self.skip_box.0[0], self.skip_box.0[1], self.skip_box.0[2], 0.0];
         params.skip_box_max = [self.skip_box.1[0], self.skip_box.1[1], self.skip_box.1[2], 0.0];
-        params.cell_dims = [self.cell_dims[0], self.cell_dims[1], self.cell_dims[2], raycast::CELL_EDGE];
+        params.cell_dims = self.cell_dims;
         Ok(params)
     }
 

@@ -24,11 +24,6 @@
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 
-// Edge of a macro cell of empty-space skipping, in voxels, and its log2 (the kernels find a
-// voxel's cell by a shift: an integer division is scalarized on CPU devices).
-#define MACRO_CELL_EDGE 8u
-#define MACRO_CELL_SHIFT 3u
-
 // Bricked volumes (raycast.volume_memory = "bricks"): bricks of BRICK_EDGE^3 voxels, x
 // fastest, brick b in atlas slot brick_slots[b]; a slot holds the packed-neighbour words of
 // its voxels with a one-voxel apron on the far side in y and z (BRICK_EDGE x BRICK_APRON_EDGE

@@ -37,8 +37,8 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
 
 // The reach of the macro cell `cell` holding p (`MacroCells::empty_reach`): 0 where a sample
 // in it may be visible, else r + 1 where every cell within r cells of it (Chebyshev) is empty.
-uint cell_reach(vec3 p, uvec3 cell_dims, out uvec3 cell) {
-    cell = min(uvec3(max(p, vec3(0.0))) >> MACRO_CELL_SHIFT, cell_dims - 1u);
+uint cell_reach(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
+    cell = min(uvec3(max(p, vec3(0.0))) >> cell_shift, cell_dims - 1u);
     uint index = (cell.z * cell_dims.y + cell.y) * cell_dims.x + cell.x;
     return texelFetch(cell_empty, int(index)).r;
 }
@@ -48,9 +48,9 @@ uint cell_reach(vec3 p, uvec3 cell_dims, out uvec3 cell) {
 // whose two roundings can put t up to 2^-23 (relative) past the true exit, so t is taken
 // 2^-21 short of it. A t short of the exit only costs a second look at the same empty cells;
 // a t past it could skip a sample.
-float cell_exit(vec3 origin, vec3 dir, vec3 inverse, uvec3 cell, uint radius) {
-    vec3 lo = (vec3(cell) - float(radius)) * float(MACRO_CELL_EDGE);
-    vec3 hi = lo + float((2u * radius + 1u) * MACRO_CELL_EDGE);
+float cell_exit(vec3 origin, vec3 dir, vec3 inverse, uvec3 cell, uint cell_edge, uint radius) {
+    vec3 lo = (vec3(cell) - float(radius)) * float(cell_edge);
+    vec3 hi = lo + float((2u * radius + 1u) * cell_edge);
     float t_exit = 3.0e38;
     for (int axis = 0; axis < 3; ++axis) {
         if (dir[axis] > 0.0) t_exit = min(t_exit, (hi[axis] - origin[axis]) * inverse[axis]);
@@ -89,6 +89,8 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
         uint max_steps = params.max_steps;
         float ert_threshold = params.ert_threshold;
         uvec3 cell_dims = params.cell_dims.xyz;
+        uint cell_edge = params.cell_dims.w;
+        uint cell_shift = uint(findLSB(cell_edge));
         float value_offset = params.value_offset;
         float value_scale = params.value_scale;
         uint lut_last = params.image.z - 1u;
@@ -107,9 +109,9 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
             vec3 p = origin + t * dir;
             if (EMPTY_SPACE_SKIPPING && t >= t_checked) {
                 uvec3 cell;
-                uint reach = cell_reach(p, cell_dims, cell);
+                uint reach = cell_reach(p, cell_dims, cell_shift, cell);
                 bool empty = reach != 0u;
-                float t_exit = cell_exit(origin, dir, inverse, cell, empty ? reach - 1u : 0u);
+                float t_exit = cell_exit(origin, dir, inverse, cell, cell_edge, empty ? reach - 1u : 0u);
                 if (empty) {
                     // Past the empty cube around the cell at once.
                     k = max(k + 1.0, ceil(t_exit / dt - 0.5));
