@@ -48,15 +48,14 @@ uint cell_reach(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
 // whose two roundings can put t up to 2^-23 (relative) past the true exit, so t is taken
 // 2^-21 short of it. A t short of the exit only costs a second look at the same empty cells;
 // a t past it could skip a sample.
-float cell_exit(vec3 origin, vec3 dir, vec3 inverse, uvec3 cell, uint cell_edge, uint radius) {
-    vec3 lo = (vec3(cell) - float(radius)) * float(cell_edge);
-    vec3 hi = lo + float((2u * radius + 1u) * cell_edge);
-    float t_exit = 3.0e38;
-    for (int axis = 0; axis < 3; ++axis) {
-        if (dir[axis] > 0.0) t_exit = min(t_exit, (hi[axis] - origin[axis]) * inverse[axis]);
-        else if (dir[axis] < 0.0) t_exit = min(t_exit, (lo[axis] - origin[axis]) * inverse[axis]);
-    }
-    return t_exit * (1.0 - 1.0 / 2097152.0);
+// Without a branch (a CPU device runs both sides of every branch, and this runs every
+// iteration of the march): `forward` is 1 on the axes the ray moves forward on, 0 elsewhere,
+// `still` the axes it does not move on (the face it leaves by is at infinity).
+float cell_exit(vec3 origin, vec3 forward, vec3 inverse, bvec3 still, uvec3 cell, uint cell_edge, uint radius) {
+    // The face the ray leaves by on each axis: the far one where it moves forward on it.
+    vec3 face = (vec3(cell) + mix(-vec3(float(radius)), vec3(float(radius + 1u)), forward)) * float(cell_edge);
+    vec3 t = mix((face - origin) * inverse, vec3(3.0e38), still);
+    return min(min(t.x, t.y), t.z) * (1.0 - 1.0 / 2097152.0);
 }
 
 // Marches the ray through image position `position` (pixels, (0, 0) the top-left corner):
@@ -94,8 +93,10 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
         float value_offset = params.value_offset;
         float value_scale = params.value_scale;
         uint lut_last = params.image.z - 1u;
-        // Zero components give infinities, which cell_exit never reads.
+        // Zero components give infinities, whose products cell_exit replaces (`still`).
         vec3 inverse = 1.0 / dir;
+        vec3 forward = vec3(greaterThan(dir, vec3(0.0)));
+        bvec3 still = equal(dir, vec3(0.0));
         float t_begin = max(max(t_near, skip_near), 0.0);
         float t_end = min(t_far, skip_far);
         // Samples sit on the lattice t_k = (k + 0.5) dt anchored at the eye, so skipping
@@ -111,7 +112,7 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
                 uvec3 cell;
                 uint reach = cell_reach(p, cell_dims, cell_shift, cell);
                 bool empty = reach != 0u;
-                float t_exit = cell_exit(origin, dir, inverse, cell, cell_edge, empty ? reach - 1u : 0u);
+                float t_exit = cell_exit(origin, forward, inverse, still, cell, cell_edge, empty ? reach - 1u : 0u);
                 if (empty) {
                     // Past the empty cube around the cell at once.
                     k = max(k + 1.0, ceil(t_exit / dt - 0.5));
