@@ -108,17 +108,20 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
             float t = (k + 0.5) * dt;
             if (t > t_end) break;
             vec3 p = origin + t * dir;
-            if (EMPTY_SPACE_SKIPPING && t >= t_checked) {
+            if (EMPTY_SPACE_SKIPPING) {
+                // Looked up every iteration, used where the sample left the cells known to be
+                // non-empty: without a branch, which a CPU device would run whole anyway.
+                bool check = t >= t_checked;
                 uvec3 cell;
                 uint reach = cell_reach(p, cell_dims, cell_shift, cell);
-                bool empty = reach != 0u;
+                bool empty = check && reach != 0u;
                 float t_exit = cell_exit(origin, forward, inverse, still, cell, cell_edge, empty ? reach - 1u : 0u);
+                t_checked = check ? t_exit : t_checked;
                 if (empty) {
                     // Past the empty cube around the cell at once.
                     k = max(k + 1.0, ceil(t_exit / dt - 0.5));
                     continue;
                 }
-                t_checked = t_exit;
             }
             steps += 1u;
             vec4 s = transfer(sample_trilinear(volume, p, dims), value_offset, value_scale, lut_last);
