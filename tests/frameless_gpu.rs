@@ -82,14 +82,13 @@ fn sample_choices_and_colours_match_the_reference() {
                 let offset = [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0];
                 let candidates = &expected[&p];
                 let matched = candidates.iter().find(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
-                matched.unwrap_or_else(|| panic!("{distribution:?}: pixel {p} has offset {offset:?}, expected one of {candidates:?}"));
-                // The colour is that of one of the pixel's samples: where random sampling put two
-                // samples on one pixel, their writes of colour and meta may interleave (seen once
-                // in about twenty runs at 32 lanes with partial subgroups of 16).
+                let o = matched.unwrap_or_else(|| panic!("{distribution:?}: pixel {p} has offset {offset:?}, expected one of {candidates:?}"));
                 let (x, y) = ((p % 48) as f64, (p / 48) as f64);
-                let references: Vec<[f64; 4]> = candidates.iter().map(|o| reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, [x + o[0], y + o[1]]).colour).collect();
-                let agrees = |r: &[f64; 4]| (0..4).all(|c| (colour[p as usize][c] as f64 - r[c]).abs() < 8.0 / 255.0);
-                assert!(references.iter().any(agrees), "{distribution:?}: pixel {p}: GPU {:?} vs the references of its samples {references:?}", colour[p as usize]);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, [x + o[0], y + o[1]]);
+                for c in 0..4 {
+                    let d = (colour[p as usize][c] as f64 - r.colour[c]).abs();
+                    assert!(d < 8.0 / 255.0, "{distribution:?}: pixel {p} channel {c}: GPU {} vs reference {}", colour[p as usize][c], r.colour[c]);
+                }
             }
         }
     }
