@@ -103,6 +103,8 @@ layout(std430, set = 0, binding = 11) buffer Coherence {
 } coherence;
 layout(std430, set = 0, binding = 12) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
 layout(std430, set = 0, binding = 14) buffer DeepDistance { float deep_distance[]; };
+// Per pixel, who may write it this iteration (CLAIM_STAMP_MASK in interface.glsl).
+layout(std430, set = 0, binding = 22) buffer Claim { uint claim[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -117,6 +119,24 @@ layout(push_constant) uniform Push {
 } push;
 
 #include "march.glsl"
+
+// Whether this sample may be stored: at most DEPTH samples of one iteration write a pixel,
+// each a layer of its own, so that no two interleave their colour, meta and distance writes
+// (random sampling can put several samples on one pixel; which are kept is first come).
+bool claim_pixel(uint pixel) {
+    uint stamp = (push.iteration & CLAIM_STAMP_MASK) << CLAIM_COUNT_BITS;
+    if (DEPTH == 1u) return atomicExchange(claim[pixel], stamp) != stamp;
+    uint expected = claim[pixel];
+    while (true) {
+        uint count = expected & CLAIM_COUNT_MASK;
+        bool ours = (expected & ~CLAIM_COUNT_MASK) == stamp && count != CLAIM_COUNT_MASK;
+        if (ours && count + 1u >= DEPTH) return false;
+        uint next = ours ? expected + 1u : stamp;
+        uint seen = atomicCompSwap(claim[pixel], expected, next);
+        if (seen == expected) return true;
+        expected = seen;
+    }
+}
 
 void store_colour(uint index, vec4 colour) {
     if (HALF_COLOUR) {
@@ -270,9 +290,10 @@ void main() {
     if (live) {
         float distance;
         colour = march_ray(vec2(xy) + offset, hit, steps, distance);
+        bool stored = claim_pixel(pixel);
 
         uint layer = 0u;
-        if (DEPTH > 1u) {
+        if (stored && DEPTH > 1u) {
             // Claim the next layer; concurrent samples of one pixel each get their own.
             uint expected = ring[pixel];
             while (true) {
@@ -282,9 +303,11 @@ void main() {
                 expected = seen;
             }
         }
-        store_colour(layer * pixels + pixel, colour);
-        deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
-        if (DISTANCES) deep_distance[layer * pixels + pixel] = distance;
+        if (stored) {
+            store_colour(layer * pixels + pixel, colour);
+            deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
+            if (DISTANCES) deep_distance[layer * pixels + pixel] = distance;
+        }
         if (HIT_MATTER) hit = colour.a > 0.0;
         // A missing brick's mean went into this sample: its leaf is not converged.
         if (STREAMED && brick_estimated && leaf_position != NONE) leaf_pending[leaf_position] = push.iteration + 1u;

@@ -21,6 +21,9 @@ pub struct DeepBuffer {
     pub meta: Buffer,
     /// Newest layer per pixel; a 4-byte placeholder when depth is 1 (no ring work).
     pub ring: Buffer,
+    /// Per pixel, the `sample` stage's claims of the current iteration (`CLAIM_STAMP_MASK` in
+    /// `glsl/shared/interface.glsl`): no two samples of one iteration write one layer.
+    pub claim: Buffer,
     /// The `gradients` stage's record per pixel; a placeholder unless gradients are on.
     pub gradient: Buffer,
     /// Per sample, the distance (world units) of what its ray met from the eye, negative for
@@ -41,22 +44,37 @@ impl DeepBuffer {
             colour: Buffer::new(ctx, "deep_buffer.colour", samples * colour_bytes(half), BufferUsage::Storage)?,
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * META_BYTES, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
+            claim: Buffer::new(ctx, "deep_buffer.claim", pixels as u64 * 4, BufferUsage::Storage)?,
             gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::types::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
             distance: Buffer::new(ctx, "deep_buffer.distance", if distances { samples * 4 } else { 4 }, BufferUsage::Storage)?,
             depth,
             pixels,
             half,
         };
-        // No sample yet: every meta word invalid, every ring at layer 0.
+        // No sample yet: every meta word invalid, every ring at layer 0, no claim.
         let mut recorder = Recorder::new(ctx, "clear deep buffer")?;
         recorder.fill_buffer(&buffer.meta, 0);
         recorder.fill_buffer(&buffer.ring, 0);
+        buffer.record_clear_claims(&mut recorder);
         recorder.fill_buffer(&buffer.colour, 0);
         recorder.fill_buffer(&buffer.gradient, 0);
         recorder.fill_buffer(&buffer.distance, 0);
         recorder.submit()?;
         Ok(buffer)
     }
+
+    /// Forgets every pixel's claims: at the start, and before an iteration whose claim stamp
+    /// is 0 (`claims_expire`) or that does not follow the last one, so that a stamp never
+    /// meets one of an iteration 2^28 before.
+    pub fn record_clear_claims<'a>(&'a self, recorder: &mut Recorder<'a>) {
+        recorder.fill_buffer(&self.claim, crate::shaders::interface::NO_CLAIM);
+    }
+}
+
+/// Whether `iteration`'s claims start a new round of stamps (its stamp is 0): the claims of
+/// the round before must be cleared first.
+pub fn claims_expire(iteration: u32) -> bool {
+    iteration & crate::shaders::interface::CLAIM_STAMP_MASK == 0
 }
 
 /// The f32 value of IEEE half-precision bits (what GLSL's `unpackHalf2x16` gives).

@@ -237,6 +237,7 @@ impl FramelessSettings {
             ("deep_buffer.colour", depth * crate::deep_buffer::colour_bytes(self.half_colour)),
             ("deep_buffer.meta", depth * crate::deep_buffer::META_BYTES),
             ("reconstruct.image", 16),
+            ("deep_buffer.claim", 4),
         ];
         if self.depth > 1 {
             buffers.push(("deep_buffer.ring", 4));
@@ -387,6 +388,9 @@ pub struct FramelessRenderer {
     iteration: u32,
     /// Iteration of the last camera change, and the camera since then.
     epoch: u32,
+    /// Whether the deep buffer's claims may carry the next iteration's stamp (the counter was
+    /// set): cleared before it samples.
+    claims_stale: bool,
     /// Samples of the next iteration: the settings' ratio, or what a time budget set.
     samples: u32,
     camera: Option<Camera>,
@@ -450,6 +454,7 @@ impl FramelessRenderer {
             inputs,
             iteration: 0,
             epoch: 0,
+            claims_stale: false,
             samples: 0,
             camera: None,
             stream_step: None,
@@ -521,6 +526,9 @@ impl FramelessRenderer {
             let runs = crate::allocate::runs_of(samples, s.workgroup, self.sample.layout.delivered());
             r.scope("allocate", |r| allocate.record(r, &self.tree, runs, iteration));
         }
+        if self.claims_stale || crate::deep_buffer::claims_expire(iteration) {
+            self.deep.record_clear_claims(&mut r);
+        }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
@@ -565,6 +573,7 @@ impl FramelessRenderer {
         }
         self.iteration = self.iteration.wrapping_add(1);
         self.iterations_run += 1;
+        self.claims_stale = false;
         if let Some((check, _)) = check {
             if let Some(broken) = check.report(&self.ctx)?.describe() {
                 return Err(Error::BrokenTree { iteration, problem: broken });
@@ -750,6 +759,8 @@ impl FramelessRenderer {
     pub fn set_iteration(&mut self, iteration: u32) {
         self.iteration = iteration;
         self.epoch = iteration;
+        // The claims so far may carry this iteration's stamp.
+        self.claims_stale = true;
     }
 
     pub fn inputs(&self) -> &RayInputs {

@@ -235,9 +235,9 @@ pub struct Sample {
 }
 
 /// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
-/// the tree, the deep buffer and the counters, the volume's words, the distances.
-pub const BINDINGS: [BindingKind; 22] = {
-    let mut bindings = [BindingKind::StorageBuffer; 22];
+/// the tree, the deep buffer and the counters, the volume's words, the distances, the claims.
+pub const BINDINGS: [BindingKind; 23] = {
+    let mut bindings = [BindingKind::StorageBuffer; 23]; // 22: the deep buffer's claims
     bindings[0] = BindingKind::UniformBuffer; // params
     bindings[1] = BindingKind::SampledImage; // volume
     bindings[2] = BindingKind::UniformBuffer; // lut
@@ -332,6 +332,7 @@ impl Sample {
             Binding::Buffer(&b.pages[0]),
             Binding::Buffer(&b.pages[1]),
             Binding::Buffer(&b.pages[2]),
+            Binding::Buffer(&b.deep.claim),
         ];
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();

@@ -95,6 +95,88 @@ fn sample_choices_and_colours_match_the_reference() {
     assert_validation_clean(ctx);
 }
 
+/// Random sampling at 3 samples a pixel puts up to a dozen samples of one iteration on one
+/// pixel: each pixel keeps min(samples, depth) of them, each a layer of its own whose colour,
+/// offset and iteration are one sample's (no two samples' writes interleave).
+#[test]
+fn samples_landing_on_one_pixel_are_kept_whole() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    for depth in [1u32, 2, 4] {
+        let mut s = settings(32, 24, Distribution::Random, 16, 3.0);
+        s.raycast.jitter = 0.4;
+        s.depth = depth;
+        s.seed = 5;
+        let tree = Tree::build(32, 24, 16).unwrap();
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+        renderer.iterate(&camera()).unwrap();
+        let samples = s.samples_per_iteration();
+        let lanes = renderer.subgroup_layout().delivered();
+        let mut expected: HashMap<u32, Vec<[f64; 2]>> = HashMap::new();
+        for i in 0..samples {
+            let c = choose(i, samples, 0, 5, Distribution::Random, &tree, lanes, 0.4, JitterPattern::Random);
+            expected.entry(c.pixel).or_default().push(c.offset);
+        }
+        assert!(expected.values().any(|o| o.len() > depth as usize), "depth {depth}: some pixel has more samples than layers");
+        let meta = renderer.deep_meta().unwrap();
+        let colour = renderer.deep_colour().unwrap();
+        let params = renderer.inputs().params(&camera()).unwrap();
+        let pixels = 32 * 24u32;
+        for p in 0..pixels {
+            let mut candidates = expected.get(&p).cloned().unwrap_or_default();
+            let kept = candidates.len().min(depth as usize);
+            let layers: Vec<usize> = (0..depth).map(|l| (l * pixels + p) as usize).filter(|&i| meta[i][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
+            assert_eq!(layers.len(), kept, "depth {depth}: pixel {p} keeps {} of its {} samples", layers.len(), candidates.len());
+            for i in layers {
+                assert_eq!(meta[i][0], 0, "the iteration is stored");
+                let packed = meta[i][1];
+                let offset = [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0];
+                // Each kept sample is a different one of the pixel's samples.
+                let k = candidates.iter().position(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
+                let o = candidates.swap_remove(k.unwrap_or_else(|| panic!("depth {depth}: pixel {p} layer {i} has offset {offset:?}, none of the samples left")));
+                let (x, y) = ((p % 32) as f64, (p / 32) as f64);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, [x + o[0], y + o[1]]);
+                for c in 0..4 {
+                    let d = (colour[i][c] as f64 - r.colour[c]).abs();
+                    assert!(d < 8.0 / 255.0, "depth {depth}: pixel {p} channel {c}: GPU {} vs the ray of its offset {}", colour[i][c], r.colour[c]);
+                }
+            }
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+/// The claims that keep samples of one pixel apart carry 28 bits of the iteration: a counter
+/// set to an iteration 2^28 after the last one, and the wrap of those bits, must not take the
+/// old claims for its own (which would keep every sample out).
+#[test]
+fn claims_of_an_old_iteration_never_keep_samples_out() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let stamps = frameless::shaders::interface::CLAIM_STAMP_MASK + 1;
+    let s = settings(32, 24, Distribution::Random, 16, 0.5);
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+    let samples = s.samples_per_iteration();
+    let tree = Tree::build(32, 24, 16).unwrap();
+    // 5, then 5 + 2^28 (the same stamp, the counter set), then 2^28 - 1 and its successor in
+    // the loop (the stamp wrapping to 0; the claims are cleared there, which a test cannot
+    // show without 2^28 iterations between two of stamp 0).
+    for (iteration, set) in [(5u32, true), (5 + stamps, true), (stamps - 1, true), (stamps, false)] {
+        if set {
+            renderer.set_iteration(iteration);
+        }
+        assert_eq!(renderer.iteration(), iteration);
+        renderer.iterate(&camera()).unwrap();
+        let lanes = renderer.subgroup_layout().delivered();
+        let wanted: HashSet<u32> = (0..samples).map(|i| choose(i, samples, iteration, s.seed, Distribution::Random, &tree, lanes, s.raycast.jitter, s.jitter_pattern).pixel).collect();
+        let meta = renderer.deep_meta().unwrap();
+        for &p in &wanted {
+            assert_eq!(meta[p as usize][0], iteration, "iteration {iteration}: pixel {p} was sampled but holds a sample of iteration {}", meta[p as usize][0]);
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
 #[test]
 fn distributions_have_the_intended_probabilities() {
     let (_guard, ctx) = gpu();

@@ -18,6 +18,18 @@
 // Bit 31 of a deep-buffer sample's meta word: the sample is valid.
 #define SAMPLE_VALID 0x80000000u
 
+// A pixel's claim word (deep_buffer.claim): which samples of the sampling kernel may write
+// the pixel in this iteration, so that two samples landing on one pixel never interleave
+// their colour, meta and distance writes. The word is the iteration's stamp (its low 28 bits)
+// above the claims so far less one (4 bits); a sample that finds DEPTH claims of its
+// iteration is not stored. NO_CLAIM (count bits 15, above any depth) is no claim at all; the
+// host fills the buffer with it at the start and whenever the stamp wraps to 0, so a stamp
+// never matches one 2^28 iterations old.
+#define CLAIM_COUNT_BITS 4u
+#define CLAIM_COUNT_MASK 0xFu
+#define CLAIM_STAMP_MASK 0x0FFFFFFFu
+#define NO_CLAIM 0xFFFFFFFFu
+
 // Largest radius of the static Gaussian (7x7).
 #define MAX_RADIUS 3u
 
