@@ -22,7 +22,8 @@ pub struct DeepBuffer {
     /// Newest layer per pixel; a 4-byte placeholder when depth is 1 (no ring work).
     pub ring: Buffer,
     /// Per pixel, the `sample` stage's claims of the current iteration (`CLAIM_STAMP_MASK` in
-    /// `glsl/shared/interface.glsl`): no two samples of one iteration write one layer.
+    /// `glsl/shared/interface.glsl`): no two samples of one iteration write one layer; a
+    /// placeholder unless `DeepParts::claims`.
     pub claim: Buffer,
     /// The `gradients` stage's record per pixel; a placeholder unless gradients are on.
     pub gradient: Buffer,
@@ -35,8 +36,22 @@ pub struct DeepBuffer {
     pub half: bool,
 }
 
+/// Which of a deep buffer's optional parts it has (each a placeholder otherwise).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DeepParts {
+    /// The `gradients` stage's record per pixel.
+    pub gradients: bool,
+    /// Colours as f16 instead of f32.
+    pub half: bool,
+    /// Each sample's distance (for `reproject`).
+    pub distances: bool,
+    /// The `sample` stage's claims per pixel (a buffer it writes; not one `reproject` fills).
+    pub claims: bool,
+}
+
 impl DeepBuffer {
-    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, gradients: bool, half: bool, distances: bool) -> Result<DeepBuffer, GpuError> {
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, parts: DeepParts) -> Result<DeepBuffer, GpuError> {
+        let DeepParts { gradients, half, distances, claims } = parts;
         debug_assert!((1..=MAX_DEPTH).contains(&depth));
         let pixels = width * height;
         let samples = pixels as u64 * depth as u64;
@@ -44,7 +59,7 @@ impl DeepBuffer {
             colour: Buffer::new(ctx, "deep_buffer.colour", samples * colour_bytes(half), BufferUsage::Storage)?,
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * META_BYTES, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
-            claim: Buffer::new(ctx, "deep_buffer.claim", pixels as u64 * 4, BufferUsage::Storage)?,
+            claim: Buffer::new(ctx, "deep_buffer.claim", if claims { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
             gradient: Buffer::new(ctx, "deep_buffer.gradient", if gradients { pixels as u64 * crate::types::PixelGradient::BYTES } else { 32 }, BufferUsage::Storage)?,
             distance: Buffer::new(ctx, "deep_buffer.distance", if distances { samples * 4 } else { 4 }, BufferUsage::Storage)?,
             depth,

@@ -16,7 +16,7 @@ use crate::stream::StreamStep;
 use crate::camera::Camera;
 use crate::check::Check;
 use crate::condition::Condition;
-use crate::deep_buffer::{DeepBuffer, MAX_DEPTH};
+use crate::deep_buffer::{DeepBuffer, DeepParts, MAX_DEPTH};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::gradients::{Gradients, PixelGradient};
 use crate::leaf_map::LeafMap;
@@ -440,7 +440,7 @@ impl FramelessRenderer {
             reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.half_colour)?) } else { None },
             predict: if settings.predict { Some(Reconstruct::new(ctx, width * height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
-            deep: DeepBuffer::new(ctx, width, height, settings.depth, settings.wants_gradients(), settings.half_colour, settings.wants_warp())?,
+            deep: DeepBuffer::new(ctx, width, height, settings.depth, DeepParts { gradients: settings.wants_gradients(), half: settings.half_colour, distances: settings.wants_warp(), claims: true })?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,

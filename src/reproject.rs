@@ -6,7 +6,7 @@
 //! in one word, elected by one atomicMin.
 //! Compiled and dispatched only when the scene asks for it (`sampler.reproject`).
 
-use crate::deep_buffer::{colour_bytes, DeepBuffer, META_BYTES};
+use crate::deep_buffer::{colour_bytes, DeepBuffer, DeepParts, META_BYTES};
 use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, PushConstants, Recorder, SpecConstant};
 use crate::shaders;
 use crate::types::{RaycastParams, WarpParams};
@@ -83,7 +83,7 @@ impl Reproject {
             passes,
             view: Buffer::new(ctx, "reproject.view", std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
             claim: Buffer::new(ctx, "reproject.claim", n * CLAIM_BYTES, BufferUsage::Storage)?,
-            landed: DeepBuffer::new(ctx, width, height, 1, false, half_colour, true)?,
+            landed: DeepBuffer::new(ctx, width, height, 1, DeepParts { half: half_colour, distances: true, ..DeepParts::default() })?,
             width,
             height,
         })

@@ -9,7 +9,7 @@ mod common;
 
 use common::{assert_validation_clean, gpu};
 use frameless::camera::Camera;
-use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
+use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
 use frameless::gradients::{Gradients, PixelGradient};
@@ -98,7 +98,7 @@ impl Synthetic {
 
     /// The deep buffer on the GPU.
     fn upload(&self, ctx: &Context) -> DeepBuffer {
-        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, true, self.half, false).unwrap();
+        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, DeepParts { gradients: true, half: self.half, ..DeepParts::default() }).unwrap();
         common::upload_colours(ctx, &deep.colour, &self.colour, self.half);
         deep.meta.upload(ctx, bytemuck::cast_slice(&self.meta)).unwrap();
         if self.depth > 1 {

@@ -17,7 +17,7 @@ mod common;
 
 use common::{assert_validation_clean, gpu};
 use frameless::camera::Camera;
-use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer};
+use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, Recorder};
 use frameless::raycast::RaycastSettings;
@@ -73,7 +73,7 @@ impl Synthetic {
     }
 
     fn upload(&self, ctx: &Context) -> DeepBuffer {
-        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, false, self.half, true).unwrap();
+        let deep = DeepBuffer::new(ctx, self.width, self.height, self.depth, DeepParts { half: self.half, distances: true, ..DeepParts::default() }).unwrap();
         common::upload_colours(ctx, &deep.colour, &self.colour, self.half);
         deep.meta.upload(ctx, bytemuck::cast_slice(&self.meta)).unwrap();
         deep.distance.upload(ctx, bytemuck::cast_slice(&self.distance)).unwrap();
