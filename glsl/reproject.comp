@@ -6,15 +6,15 @@
 // view, and lands at a pixel and offset there. A sample covers the 2x2 pixels nearest its
 // landing point (its bilinear footprint): the pixel it lands in directly, the three beside it
 // as a splat, so that the gaps forward warping leaves where the image stretches are filled.
-// Per pixel a direct landing beats a splat, then the newest sample wins, of equally new ones
-// the nearest, of equally near ones the lowest index; it becomes the pixel's only sample
+// Per pixel a direct landing beats a splat, then matter beats a ray that met none, then the
+// newest sample wins, of equally new ones the nearest, of equally near ones the lowest index; it becomes the pixel's only sample
 // (layer 0). A pixel nothing covers is a hole: no valid sample, which the filters already
 // treat as empty. The samples keep their iterations, so the filters see them as stale (older
 // than the camera change) and the sampler replaces them.
 //
 // Two passes, one pipeline each (PASS):
 //   0 claim   per sample: warps it, and keeps per pixel it covers the smallest claim, its key
-//             (splat, age, distance) in the high 32 bits and its index in the low: one 64-bit
+//             (splat, no matter, age, distance) in the high 32 bits and its index in the low: one 64-bit
 //             atomicMin elects the winner of the key's order and, of equal keys, the lowest index
 //   1 gather  per pixel: warps the elected sample again (the same function of the same words:
 //             the same landing point) and writes it, with its offset from the pixel, into `landed`
@@ -54,8 +54,8 @@ layout(push_constant) uniform Push {
     uint iteration;
 } push;
 
-// Ages above this all order alike (a key has 7 bits for them).
-const uint AGE_KEY_MAX = 127u;
+// Ages above this all order alike (a key has 6 bits for them).
+const uint AGE_KEY_MAX = 63u;
 
 // Where sample `index`, of the pixel at `xy` with meta words `meta`, lands in the current
 // view: its image position (pixels from the top-left corner) and distance from the current eye
@@ -94,13 +94,17 @@ bool footprint(vec2 p, uint k, out uvec2 q) {
     return true;
 }
 
-// The order of samples covering one pixel: a splat (not the pixel landed in) in bit 31, the
-// age (capped) in the next 7 bits, then the distance's top 24 bits (a non-negative float's
-// bits order as its value; no matter last).
+// The order of samples covering one pixel: a splat (not the pixel landed in) in bit 31; a
+// sample whose ray met no matter in bit 30, so that any sample of matter covers it (the
+// volume does not move: matter seen from one view is there in the next, where a ray that
+// met none says nothing of the new ray's points; newest first, rays past the volume's edge
+// would speckle it with background wherever the camera turns); the age (capped) in the next
+// 6 bits; then the distance's top 24 bits (a non-negative float's bits order as its value).
 const uint SPLAT = 0x80000000u;
+const uint NO_MATTER = 0x40000000u;
 uint landing_key(uint iteration, float distance) {
     uint age = min(sample_age(push.iteration, iteration), AGE_KEY_MAX);
-    uint near = distance < 0.0 ? 0xFFFFFFu : floatBitsToUint(distance) >> 7u;
+    uint near = distance < 0.0 ? (NO_MATTER | 0xFFFFFFu) : floatBitsToUint(distance) >> 7u;
     return (age << 24u) | near;
 }
 

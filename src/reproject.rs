@@ -1,6 +1,6 @@
 //! The `reproject` stage (beyond the thesis): when the camera changes, every deep-buffer
-//! sample is forward-warped into the new view by the distance its ray kept, newest (then
-//! nearest) winning per pixel; what nothing lands on is left empty. Kernel
+//! sample is forward-warped into the new view by the distance its ray kept, matter (then the
+//! newest, then the nearest) winning per pixel; what nothing lands on is left empty. Kernel
 //! `glsl/reproject.comp` (passes claim and gather); CPU reference `reference::reproject`.
 //! Needs 64-bit atomics (`DeviceInfo::int64_atomics`): a claim is a key and a sample's index
 //! in one word, elected by one atomicMin.

@@ -13,7 +13,7 @@ use crate::types::RaycastParams;
 const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
 
 /// Ages above this all order alike (the kernel's AGE_KEY_MAX).
-pub const AGE_KEY_MAX: u32 = 127;
+pub const AGE_KEY_MAX: u32 = 63;
 
 /// Where one sample lands in the new view.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -66,10 +66,11 @@ pub fn unpack_offset(packed: u32) -> [f64; 2] {
     [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0]
 }
 
-/// The kernel's `landing_key` for a sample of `age` iterations at `distance`, covering a
-/// pixel directly or as a splat.
+/// The kernel's `landing_key` for a sample of `age` iterations at `distance` (negative: its
+/// ray met no matter), covering a pixel directly or as a splat: a direct landing first, then
+/// matter, then the newest, then the nearest.
 pub fn landing_key(age: u32, distance: f64, splat: bool) -> u32 {
-    let near = if distance < 0.0 { 0xFF_FFFF } else { (distance as f32).to_bits() >> 7 };
+    let near = if distance < 0.0 { (1 << 30) | 0xFF_FFFF } else { (distance as f32).to_bits() >> 7 };
     (if splat { 1 << 31 } else { 0 }) | (age.min(AGE_KEY_MAX) << 24) | near
 }
 
@@ -196,23 +197,26 @@ mod tests {
             let dx = landing.position[0] - (index % 32) as f64 - 16000.0 / 32767.0;
             assert!(dx.abs() < 1e-4, "distance {distance}: lands {dx} px off");
             assert!((landing.distance - distance as f64).abs() < 1e-6 * (distance.abs() as f64).max(1.0) || (distance < 0.0 && landing.distance < 0.0));
-            assert_eq!(landing.footprint(32, 24)[0].1 >> 24, 5, "the age orders first of a direct landing");
-            assert_eq!(landing.footprint(32, 24)[1].1 >> 24, 0x80 | 5, "a splat after every direct landing");
+            let none = if distance < 0.0 { 0x40 } else { 0 };
+            assert_eq!(landing.footprint(32, 24)[0].1 >> 24, none | 5, "matter, then the age order a direct landing");
+            assert_eq!(landing.footprint(32, 24)[1].1 >> 24, 0x80 | none | 5, "a splat after every direct landing");
             assert!(warp(&params, &back, 105, index, meta, distance).is_none(), "behind the eye");
         }
         assert!(warp(&params, &params, 105, 3, [100, 0], 1.0).is_none(), "an empty sample lands nowhere");
     }
 
     #[test]
-    fn a_direct_landing_then_the_newest_then_nearest_then_lowest_index_wins() {
-        // A 4x1 image; landing points in the left halves of their pixels splat leftwards.
+    fn a_direct_landing_then_matter_then_the_newest_then_nearest_then_lowest_index_wins() {
+        // A 5x1 image; landing points in the left halves of their pixels splat leftwards.
         let at = |x: f64, age, distance| Some(Landing { position: [x, 0.2], distance, age });
-        let landings = [at(0.25, 3, 1.0), at(0.3, 2, 5.0), at(0.35, 2, 4.0), at(1.25, 0, 1.0), at(1.3, 0, 1.0), None, at(3.6, 9, 1.0)];
-        let won: Vec<Option<u32>> = winners(&landings, 4, 1).iter().map(|w| w.map(|w| w.0)).collect();
+        let landings = [at(0.25, 3, 1.0), at(0.3, 2, 5.0), at(0.35, 2, 4.0), at(1.25, 0, 1.0), at(1.3, 0, 1.0), None, at(3.6, 9, 1.0), at(4.2, 0, -1.0), at(4.3, 40, 2.0)];
+        let won: Vec<Option<u32>> = winners(&landings, 5, 1).iter().map(|w| w.map(|w| w.0)).collect();
         // Pixel 0: direct landings of 0, 1, 2 (newest, then nearest: 2) beat 3's and 4's splats;
-        // pixel 1: 3 and 4 alike, the lower index; pixel 2: nothing; pixel 3: 6 (its splat goes right, outside).
-        assert_eq!(won, [Some(2), Some(3), None, Some(6)]);
-        assert!(landing_key(0, -1.0, false) > landing_key(0, 1e30, false), "no matter is farthest");
+        // pixel 1: 3 and 4 alike, the lower index; pixel 2: nothing; pixel 3: 6 (its splat goes
+        // right, onto pixel 4); pixel 4: of the direct landings the old one of matter (8) beats
+        // the new one that met none (7).
+        assert_eq!(won, [Some(2), Some(3), None, Some(6), Some(8)]);
+        assert!(landing_key(0, -1.0, false) > landing_key(AGE_KEY_MAX, 1e30, false), "no matter after all matter");
         assert!(landing_key(1000, 0.0, false) == landing_key(AGE_KEY_MAX, 0.0, false), "ages are capped");
         assert!(landing_key(AGE_KEY_MAX, -1.0, false) < landing_key(0, 0.0, true), "a splat after every direct landing");
     }
