@@ -7,15 +7,16 @@
 // landing point (its bilinear footprint): the pixel it lands in directly, the three beside it
 // as a splat, so that the gaps forward warping leaves where the image stretches are filled.
 // Per pixel a direct landing beats a splat, then matter beats a ray that met none, then the
-// newest sample wins, of equally new ones the nearest, of equally near ones the lowest index; it becomes the pixel's only sample
-// (layer 0). A pixel nothing covers is a hole: no valid sample, which the filters already
-// treat as empty. The samples keep their iterations, so the filters see them as stale (older
-// than the camera change) and the sampler replaces them.
+// newest sample wins, of equally new ones the nearest, of equally near ones the lowest index;
+// it becomes the pixel's only sample (layer 0). A pixel nothing covers is a hole: no valid
+// sample, which the filters already treat as empty. The samples keep their iterations, so the
+// filters see them as stale (older than the camera change) and the sampler replaces them.
 //
 // Two passes, one pipeline each (PASS):
 //   0 claim   per sample: warps it, and keeps per pixel it covers the smallest claim, its key
-//             (splat, no matter, age, distance) in the high 32 bits and its index in the low: one 64-bit
-//             atomicMin elects the winner of the key's order and, of equal keys, the lowest index
+//             (splat, no matter, age, distance) in the high 32 bits and its index in the low:
+//             one 64-bit atomicMin elects the winner of the key's order and, of equal keys,
+//             the lowest index
 //   1 gather  per pixel: warps the elected sample again (the same function of the same words:
 //             the same landing point) and writes it, with its offset from the pixel, into `landed`
 // The host then copies `landed` into layer 0 and marks the older layers empty. Mirrored by
