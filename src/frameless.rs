@@ -526,10 +526,7 @@ impl FramelessRenderer {
             let runs = crate::allocate::runs_of(samples, s.workgroup, self.sample.layout.delivered());
             r.scope("allocate", |r| allocate.record(r, &self.tree, runs, iteration));
         }
-        if self.claims_stale || crate::deep_buffer::claims_expire(iteration) {
-            self.deep.record_clear_claims(&mut r);
-        }
-        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states));
+        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states, self.claims_stale));
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
         }

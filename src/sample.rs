@@ -295,8 +295,12 @@ impl Sample {
     }
 
     /// Takes `samples` samples in `iteration`; with `new_hit_states` (and hit feedback) the
-    /// leaves' hit states start again from undefined.
-    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32, new_hit_states: bool) {
+    /// leaves' hit states start again from undefined; with `claims_stale` (the counter was
+    /// set), as where the claims' stamp wraps, the pixels' claims are cleared first.
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32, new_hit_states: bool, claims_stale: bool) {
+        if claims_stale || crate::deep_buffer::claims_expire(iteration) {
+            b.deep.record_clear_claims(recorder);
+        }
         if new_hit_states && self.variant.hit_feedback {
             recorder.fill_buffer(&b.tree.leaf_state, crate::tree::LEAF_UNDEFINED);
         }

@@ -23,8 +23,8 @@
 // their colour, meta and distance writes. The word is the iteration's stamp (its low 28 bits)
 // above the claims so far less one (4 bits); a sample that finds DEPTH claims of its
 // iteration is not stored. NO_CLAIM (count bits 15, above any depth) is no claim at all; the
-// host fills the buffer with it at the start and whenever the stamp wraps to 0, so a stamp
-// never matches one 2^28 iterations old.
+// host fills the buffer with it at the start, whenever the stamp wraps to 0 and after the
+// counter is set, so a stamp never matches one 2^28 iterations old.
 #define CLAIM_COUNT_BITS 4u
 #define CLAIM_COUNT_MASK 0xFu
 #define CLAIM_STAMP_MASK 0x0FFFFFFFu
