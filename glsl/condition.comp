@@ -1,10 +1,15 @@
 #version 460
-// condition (thesis 3.2.3): the `ops` lowest-scored leaves are checked for merging (a left
-// child whose sibling is a leaf scoring no more than the ops-th lowest, parent within the size
-// limit); for splitting, the `ops` highest-scored leaves that can be split (both halves at
-// least min_area pixels, score above the ops-th lowest). A sibling is compared by score, not
-// by rank, so among tied scores (the empty background) siblings still merge; and since split
-// candidates score strictly above that threshold, no leaf can be both merged and split.
+// condition (thesis 3.2.3): which leaves merge and which split, at most `ops` pairs. Splits:
+// the highest-scored leaves that can be split (both halves at least min_area pixels),
+// searched downwards from the top. Merges: the lowest-scored pairs of sibling leaves (parent
+// within the size limit), searched upwards, each pair found at its higher-ranked member and
+// scored by it. The k-th merge pairs with the k-th split while the split scores strictly
+// above twice the merge (the pair's higher score doubled bounds what the two leaves score
+// together, so a pair is made only where it pays, and the tree does not churn between equals):
+// merge scores rise and split scores fall with k, so the pairs are a prefix and no leaf is
+// both merged and split. (The thesis takes its merges from the `ops` lowest
+// leaves only: when none of those has a leaf for a sibling, nothing merges, nothing splits,
+// and the tree freezes where it stands, as it did after a jump and in static views.)
 // Candidates are compacted in rank order by a workgroup scan, so the lists, and with them the
 // whole tree update, are deterministic.
 #extension GL_GOOGLE_include_directive : require
@@ -20,8 +25,8 @@ layout(std430, set = 0, binding = 2) readonly buffer SortedKeys { uint sorted_ke
 layout(std430, set = 0, binding = 3) readonly buffer SortedValues { uint sorted_values[]; };
 layout(std430, set = 0, binding = 4) coherent buffer LeafRank { uint leaf_rank[]; };
 layout(std430, set = 0, binding = 5) buffer Header { TreeHeader header; };
-layout(std430, set = 0, binding = 6) writeonly buffer MergeList { uint merge_list[]; };
-layout(std430, set = 0, binding = 7) writeonly buffer SplitList { uint split_list[]; };
+layout(std430, set = 0, binding = 6) coherent buffer MergeList { uint merge_list[]; };
+layout(std430, set = 0, binding = 7) coherent buffer SplitList { uint split_list[]; };
 
 layout(push_constant) uniform Push {
     uint leaf_count;
@@ -30,6 +35,11 @@ layout(push_constant) uniform Push {
     uint max_area;
 } push;
 
+// The score a sort key stands for (the inverse of assess' ordered_key).
+float key_score(uint key) {
+    return uintBitsToFloat((key & 0x80000000u) != 0u ? (key & 0x7FFFFFFFu) : ~key);
+}
+
 void main() {
     uint tid = gl_LocalInvocationIndex;
     uint leaf_count = push.leaf_count;
@@ -37,44 +47,19 @@ void main() {
     for (uint r = tid; r < leaf_count; r += CONDITION_GROUP) leaf_rank[sorted_values[r]] = r;
     memoryBarrierBuffer();
     barrier();
-    uint merge_threshold = sorted_keys[ops - 1u];
-    uint merges = 0u;
-    for (uint base = 0u; base < ops; base += CONDITION_GROUP) {
-        uint r = base + tid;
-        bool merge = false;
-        uint merge_position = 0u;
-        if (r < ops) {
-            merge_position = sorted_values[r];
-            uint slot = leaves[merge_position];
-            uint parent_slot = nodes[slot].parent;
-            if (parent_slot != NONE) {
-                TreeNode parent = nodes[parent_slot];
-                if (parent.child0 == slot) {
-                    TreeNode sibling = nodes[parent.child1];
-                    merge = sibling.child0 == NONE && sorted_keys[leaf_rank[sibling.leaf_pos]] <= merge_threshold && node_area(parent) <= push.max_area;
-                }
-            }
-        }
-        uint merge_total;
-        uint merge_offset = workgroup_exclusive_add(merge ? 1u : 0u, merge_total);
-        if (merge) merge_list[merges + merge_offset] = merge_position;
-        merges += merge_total;
-    }
-    // Splits: the `ops` highest-scored leaves that can be split, searched downwards from the
-    // top as far as the scores stay above the threshold. (Taking only the `ops` highest, as
-    // the thesis does, lets tiles too small to split hold those places for ever and freezes
-    // the tree.)
+    // No split can beat the lowest key, no merge the highest: the searches stop there.
+    uint lowest = sorted_keys[0];
+    uint highest = sorted_keys[leaf_count - 1u];
     uint splits = 0u;
-    for (uint base = 0u; base < leaf_count - ops && splits < ops; base += CONDITION_GROUP) {
+    for (uint base = 0u; base < leaf_count && splits < ops && sorted_keys[leaf_count - 1u - base] > lowest; base += CONDITION_GROUP) {
         uint r = base + tid;
         bool split = false;
         uint split_position = 0u;
-        if (r < leaf_count - ops) {
+        if (r < leaf_count) {
             uint high = leaf_count - 1u - r;
             split_position = sorted_values[high];
             uvec4 first, second;
-            split = sorted_keys[high] > merge_threshold
-                && split_bounds(nodes[leaves[split_position]].bounds, first, second)
+            split = split_bounds(nodes[leaves[split_position]].bounds, first, second)
                 && min((first.z - first.x) * (first.w - first.y), (second.z - second.x) * (second.w - second.y)) >= push.min_area;
         }
         uint split_total;
@@ -82,8 +67,49 @@ void main() {
         if (split && splits + split_offset < ops) split_list[splits + split_offset] = split_position;
         splits = min(splits + split_total, ops);
     }
+    uint merges = 0u;
+    for (uint base = 0u; base < leaf_count && merges < ops && sorted_keys[base] < highest; base += CONDITION_GROUP) {
+        uint r = base + tid;
+        bool merge = false;
+        uint left_position = 0u;
+        if (r < leaf_count) {
+            uint slot = leaves[sorted_values[r]];
+            uint parent_slot = nodes[slot].parent;
+            if (parent_slot != NONE) {
+                TreeNode parent = nodes[parent_slot];
+                uint sibling_slot = parent.child0 == slot ? parent.child1 : parent.child0;
+                TreeNode sibling = nodes[sibling_slot];
+                left_position = nodes[parent.child0].leaf_pos;
+                merge = sibling.child0 == NONE && leaf_rank[sibling.leaf_pos] < r && node_area(parent) <= push.max_area;
+            }
+        }
+        uint merge_total;
+        uint merge_offset = workgroup_exclusive_add(merge ? 1u : 0u, merge_total);
+        if (merge && merges + merge_offset < ops) merge_list[merges + merge_offset] = left_position;
+        merges = min(merges + merge_total, ops);
+    }
+    memoryBarrierBuffer();
+    barrier();
+    // The pairs: the prefix where the split outscores the merge twice over (the merge's score
+    // is that of its higher member).
+    uint pairs = 0u;
+    uint candidates = min(merges, splits);
+    for (uint base = 0u; base < candidates; base += CONDITION_GROUP) {
+        uint k = base + tid;
+        bool pair = false;
+        if (k < candidates) {
+            uint left_position = merge_list[k];
+            TreeNode parent = nodes[nodes[leaves[left_position]].parent];
+            uint right_position = nodes[parent.child1].leaf_pos;
+            uint merge_rank = max(leaf_rank[left_position], leaf_rank[right_position]);
+            pair = key_score(sorted_keys[leaf_rank[split_list[k]]]) > 2.0 * key_score(sorted_keys[merge_rank]);
+        }
+        uint pair_total;
+        workgroup_exclusive_add(pair ? 1u : 0u, pair_total);
+        pairs += pair_total;
+    }
     if (tid == 0u) {
-        header.merge_count = merges;
-        header.split_count = splits;
+        header.merge_count = pairs;
+        header.split_count = pairs;
     }
 }

@@ -398,10 +398,12 @@ fn the_hit_filter_lowers_the_error_of_a_shifting_scene() {
         // Measured, not required, for the blurring filters: with coherent sampling without
         // replacement so few pixels are stale that their blur of fine detail costs more than
         // the staleness they hide (see the README). After a shift the hit filter, with
-        // per-view hit states, hides the stale samples the box has left behind.
+        // per-view hit states, hides the stale samples the box has left behind. (By 15% while
+        // the tree update froze; by 4.6% since it no longer does: raw's own error halved, from
+        // 1.30e-3 to 6.1e-4, and raw+hit's with it, from 1.11e-3 to 5.8e-4.)
         assert!(errors.iter().all(|e| e.is_finite()), "{label}: {errors:?}");
         if label == "shift" {
-            assert!(errors[5] < 0.95 * errors[0], "{label}: raw+hit ({:.3e}) should beat raw ({:.3e})", errors[5], errors[0]);
+            assert!(errors[5] < 0.97 * errors[0], "{label}: raw+hit ({:.3e}) should beat raw ({:.3e})", errors[5], errors[0]);
         }
     }
     assert_validation_clean(ctx);

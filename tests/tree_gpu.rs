@@ -59,19 +59,59 @@ fn tree_invariants_hold_over_a_hundred_thousand_iterations() {
     let initial_max = tree.leaves.iter().map(|&s| frameless::tree::area(tree.nodes[s as usize].bounds)).max().unwrap();
     tree.check(Some((limits.min_area, initial_max.max(limits.max_area)))).unwrap();
     let mut rng = Rng(0x5eed);
-    let (mut merges, mut pairs) = (0u64, 0u64);
+    let mut pairs = 0u64;
     for iteration in 0..100_000u32 {
         let scores = if iteration % 2 == 0 { scene_scores(&mut rng, &tree, iteration) } else { random_scores(&mut rng, tree.leaves.len()) };
         let keys = keys_of(&scores);
         let counts = reference::update(&mut tree, &keys, tie_rotation(iteration, 64), &limits);
-        merges += counts.merges as u64;
-        pairs += counts.merges.min(counts.splits) as u64;
+        pairs += counts.pairs as u64;
         assert_eq!(tree.leaves.len(), 64, "iteration {iteration}: the leaf count changed");
         if let Err(e) = tree.check(Some((limits.min_area, initial_max.max(limits.max_area)))) {
             panic!("iteration {iteration}: {e}");
         }
     }
-    assert!(pairs > 10_000, "the property test must actually change the tree ({pairs} pairs, {merges} merge candidates)");
+    assert!(pairs > 10_000, "the property test must actually change the tree ({pairs} pairs)");
+}
+
+/// The update never stands still while a pair would pay: whenever some leaf that can be split
+/// scores above twice the higher score of some pair of sibling leaves (parent within the size
+/// limit), at least one pair is carried out, wherever those leaves rank. (The thesis' rule looks for merges
+/// among the `ops` lowest leaves only and froze the tree when none of those had a leaf for a
+/// sibling.)
+#[test]
+fn the_tree_update_never_freezes_while_a_pair_would_pay() {
+    let mut rng = Rng(0xf7ee);
+    for (width, height, leaves, ops) in [(96, 64, 64, 2), (160, 120, 256, 8)] {
+        let mut tree = Tree::build(width, height, leaves).unwrap();
+        let limits = TreeLimits { min_area: 4, max_area: width * height, ops };
+        let mut checked = 0;
+        for iteration in 0..2_000u32 {
+            // Shape the tree irregularly, then check an update of random scores.
+            let scores = if iteration % 2 == 0 { scene_scores(&mut rng, &tree, iteration) } else { random_scores(&mut rng, leaves as usize) };
+            let keys = keys_of(&scores);
+            let lowest_pair = (0..tree.leaves.len())
+                .filter_map(|p| {
+                    let node = tree.nodes[tree.leaves[p] as usize];
+                    let parent = *tree.nodes.get(node.parent as usize)?;
+                    let sibling = tree.nodes[if parent.child0 == tree.leaves[p] { parent.child1 } else { parent.child0 } as usize];
+                    (sibling.child0 == NONE && frameless::tree::area(parent.bounds) <= limits.max_area).then(|| keys[p].max(keys[sibling.leaf_pos as usize]))
+                })
+                .min();
+            let highest_split = (0..tree.leaves.len())
+                .filter(|&p| frameless::tree::split_bounds(tree.nodes[tree.leaves[p] as usize].bounds).is_some_and(|(a, b)| frameless::tree::area(a).min(frameless::tree::area(b)) >= limits.min_area))
+                .map(|p| keys[p])
+                .max();
+            let would_pay = matches!((lowest_pair, highest_split), (Some(m), Some(s)) if reference::key_score(s) > 2.0 * reference::key_score(m));
+            let counts = reference::update(&mut tree, &keys, tie_rotation(iteration, leaves), &limits);
+            if would_pay {
+                checked += 1;
+                assert!(counts.pairs >= 1, "{leaves} leaves, iteration {iteration}: a pair would pay (merge key {lowest_pair:?}, split key {highest_split:?}) but none was carried out");
+            }
+            assert!(counts.pairs <= ops, "{leaves} leaves, iteration {iteration}: {} pairs, at most {ops}", counts.pairs);
+            tree.check(Some((limits.min_area, limits.max_area))).unwrap();
+        }
+        assert!(checked > 1_000, "{leaves} leaves: only {checked} updates had a pair to make");
+    }
 }
 
 fn gpu_update(ctx: &Context, stages: &(RadixSort, Condition, SplitMerge), tree: &TreeBuffers, sort: &SortBuffers, keys: &[u32], rotation: u32, limits: &TreeLimits, path: SortPath) {
@@ -105,9 +145,9 @@ fn gpu_tree_update_reproduces_the_cpu_reference_exactly() {
             let rotation = tie_rotation(iteration, leaves);
             gpu_update(ctx, &stages, &buffers, &sort, &keys, rotation, &limits, path);
             let counts = reference::update(&mut tree, &keys, rotation, &limits);
-            changed += counts.merges.min(counts.splits);
+            changed += counts.pairs;
             let (gpu_tree, header) = buffers.download(ctx, width, height).unwrap();
-            assert_eq!((header.merge_count, header.split_count), (counts.merges, counts.splits), "{leaves} leaves, iteration {iteration}: candidate counts");
+            assert_eq!((header.merge_count, header.split_count), (counts.pairs, counts.pairs), "{leaves} leaves, iteration {iteration}: pair counts");
             assert!(gpu_tree == tree, "{leaves} leaves, iteration {iteration}: the GPU tree differs from the CPU reference");
             tree.check(None).unwrap();
         }

@@ -66,8 +66,8 @@ pub fn covered_pixels(tree: &Tree) -> u32 {
 /// Counts of one tree update.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct UpdateCounts {
-    pub merges: u32,
-    pub splits: u32,
+    /// Merge-and-split pairs carried out (the header's merge and split counts, both).
+    pub pairs: u32,
 }
 
 /// The sort input `assess` writes: leaf position p's key and p at (p + rotation) % L.
@@ -97,25 +97,12 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
     for (r, &p) in sorted_values.iter().enumerate() {
         rank[p as usize] = r as u32;
     }
-    let threshold = sorted_keys[ops as usize - 1];
-    let mut merge_list = Vec::new();
+    // Splits: the highest-scored leaves that can be split, searched downwards (none can beat
+    // the lowest key).
+    let (lowest, highest) = (sorted_keys[0], sorted_keys[leaf_count as usize - 1]);
     let mut split_list = Vec::new();
-    for &position in sorted_values.iter().take(ops as usize) {
-        let slot = tree.leaves[position as usize];
-        let parent_slot = tree.nodes[slot as usize].parent;
-        if parent_slot != NONE {
-            let parent = tree.nodes[parent_slot as usize];
-            if parent.child0 == slot {
-                let sibling = tree.nodes[parent.child1 as usize];
-                if sibling.child0 == NONE && sorted_keys[rank[sibling.leaf_pos as usize] as usize] <= threshold && area(parent.bounds) <= limits.max_area {
-                    merge_list.push(position);
-                }
-            }
-        }
-    }
-    // The `ops` highest-scored leaves that can be split, above the threshold.
     for high in (0..leaf_count as usize).rev() {
-        if split_list.len() == ops as usize || sorted_keys[high] <= threshold {
+        if split_list.len() == ops as usize || sorted_keys[high] <= lowest {
             break;
         }
         let split_position = sorted_values[high];
@@ -125,7 +112,29 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
             }
         }
     }
-    let pairs = merge_list.len().min(split_list.len());
+    // Merges: pairs of sibling leaves searched upwards, each found at its higher-ranked member
+    // (none can beat the highest key); listed by the left leaf, scored by the higher member.
+    let mut merge_list = Vec::new();
+    let mut merge_keys = Vec::new();
+    for (r, &position) in sorted_values.iter().enumerate() {
+        if merge_list.len() == ops as usize || sorted_keys[r] >= highest {
+            break;
+        }
+        let slot = tree.leaves[position as usize];
+        let parent_slot = tree.nodes[slot as usize].parent;
+        if parent_slot == NONE {
+            continue;
+        }
+        let parent = tree.nodes[parent_slot as usize];
+        let sibling = tree.nodes[if parent.child0 == slot { parent.child1 } else { parent.child0 } as usize];
+        if sibling.child0 == NONE && (rank[sibling.leaf_pos as usize] as usize) < r && area(parent.bounds) <= limits.max_area {
+            merge_list.push(tree.nodes[parent.child0 as usize].leaf_pos);
+            merge_keys.push(sorted_keys[r]);
+        }
+    }
+    // The pairs: the prefix where the split outscores the merge twice over (the higher score
+    // of the pair doubled bounds what both leaves score together).
+    let pairs = merge_keys.iter().zip(&split_list).take_while(|&(&merge, &split)| key_score(sorted_keys[rank[split as usize] as usize]) > 2.0 * key_score(merge)).count();
     for k in 0..pairs {
         let left_position = merge_list[k];
         let left = tree.leaves[left_position as usize];
@@ -158,7 +167,12 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
         tree.leaf_state[split_position as usize] = LEAF_UNDEFINED;
         tree.leaf_state[left_position as usize] = LEAF_UNDEFINED;
     }
-    UpdateCounts { merges: merge_list.len() as u32, splits: split_list.len() as u32 }
+    UpdateCounts { pairs: pairs as u32 }
+}
+
+/// The score a sort key stands for (the inverse of `ordered_key`).
+pub fn key_score(key: u32) -> f32 {
+    f32::from_bits(if key & 0x8000_0000 != 0 { key & 0x7FFF_FFFF } else { !key })
 }
 
 /// Sort keys of f32 scores.
