@@ -28,22 +28,35 @@ const VARIANTS: [(&str, bool, bool); 4] = [("thesis", false, false), ("predictiv
 const RECOVERED_DB: f64 = 1.0;
 
 pub(super) fn ticks(s: &Setup) -> u64 {
-    3 * super::equal_time::scenes(s).len() as u64 * s.plan.quality_iterations as u64
+    let (_, jumping) = schedule(s);
+    super::equal_time::scenes(s).len() as u64 * (2 * s.plan.quality_iterations + jumping) as u64
 }
+
+/// The jump's schedule: at the adaptation experiment's iteration (`Plan::shift_at`), once the
+/// tree has settled on the first view, and watched for `JUMP_WATCHED` iterations after it, so
+/// that the tree's converged tiling is that of the new view, not of a tree still settling.
+fn schedule(s: &Setup) -> (u32, u32) {
+    (s.plan.shift_at, s.plan.shift_at + JUMP_WATCHED)
+}
+
+/// Iterations watched after the jump; its tree has converged over the last `CONVERGED` of them.
+const JUMP_WATCHED: u32 = 30;
+const CONVERGED: usize = 10;
 
 pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let base = super::equal_time::close_up();
     let iterations = s.plan.quality_iterations;
-    let jump_at = iterations / 3;
+    let (jump_at, jump_iterations) = schedule(s);
+    // Per motion: the camera, the iterations scored and the iterations run.
     let motions = [
-        ("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y), 5..iterations),
-        ("shifting", Motion::Shift(0.003, 0.0015), 5..iterations),
-        ("jumping by a fifth", Motion::SuddenShift(0.2, 0.1, jump_at), jump_at..(jump_at + 10).min(iterations)),
+        ("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y), 5..iterations, iterations),
+        ("shifting", Motion::Shift(0.003, 0.0015), 5..iterations, iterations),
+        ("jumping by a fifth", Motion::SuddenShift(0.2, 0.1, jump_at), jump_at..jump_at + 10, jump_iterations),
     ];
     let names: Vec<&str> = super::equal_time::scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last 5 iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both. Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
+        "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}, once the tree has settled on the first view; watched for {JUMP_WATCHED} iterations after it). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last {CONVERGED} iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both. Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
         names.join(", "),
         s.base.leaves
     );
@@ -52,7 +65,8 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     // PSNR over the iterations at ratio 0.25, a plot per data set and motion, after the table.
     let mut plots = Vec::new();
     for (spec, volume) in super::equal_time::scenes(s) {
-        for (motion_name, motion, window) in &motions {
+        for (motion_name, motion, window, iterations) in &motions {
+            let iterations = *iterations;
             let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
             let mut runs = Vec::new();
             for ratio in RATIOS {
@@ -102,10 +116,10 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 // The PSNR of the mean squared error: an exact image (100 dB) does not swamp it.
                 let pooled = quality::psnr_of_mse(settled.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / settled.len().max(1) as f64);
                 // The tree has adapted once its tiling error is within 10% of its mean over the
-                // last 5 iterations.
+                // last iterations.
                 let adapt = jumping.then(|| {
                     let series = &tiling[k];
-                    let converged = series[series.len() - 5..].iter().sum::<f64>() / 5.0;
+                    let converged = series[series.len() - CONVERGED..].iter().sum::<f64>() / CONVERGED as f64;
                     super::adaptation::iterations_to_adapt(series, jump_at as usize, converged).map(|n| n as u32)
                 });
                 let recovery = jumping.then(|| {
@@ -126,6 +140,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "recovery_iterations": recovery.flatten(), "adapt_iterations": adapt.flatten(),
                     "ms_per_iteration": time.mean, "ms_per_iteration_sigma": time.sigma, "ms_per_iteration_min": time.min,
                     "psnr_db_per_iteration": psnr[k],
+                    "tiling_error_per_iteration": tiling[k],
                 }));
             }
             let series: Vec<(String, Vec<(f64, f64)>)> = runs
