@@ -65,6 +65,64 @@ impl Camera {
     }
 }
 
+impl Camera {
+    /// Where a world point falls in an image `height` pixels high, in pixels from its centre
+    /// (x right, y up), as the ray caster's pinhole frames it; `None` behind the eye.
+    pub fn project(&self, point: DVec3, height: u32) -> Option<(f64, f64)> {
+        let basis = self.basis();
+        let v = point - self.eye;
+        let depth = v.dot(basis.forward);
+        if depth <= 1e-9 {
+            return None;
+        }
+        let scale = height as f64 / 2.0 / ((self.fov_y_degrees.to_radians() / 2.0).tan() * depth);
+        Some((v.dot(basis.right) * scale, v.dot(basis.up) * scale))
+    }
+
+    /// How far, in pixels of a `width` x `height` image, what a box centred at the origin
+    /// (its half sides `half`) shows moves from this view to `next`: rays of a grid over each
+    /// view's image meet the box (the eye inside: at the target's distance, or the box's far
+    /// side when nearer), and the largest move of those points from one view to the other is
+    /// the motion; infinite when one of them lies behind the other eye; 0 when neither view
+    /// shows the box.
+    pub fn screen_motion(&self, next: &Camera, half: DVec3, width: u32, height: u32) -> f64 {
+        let one_way = |from: &Camera, to: &Camera| {
+            from.box_grid(half, width, height)
+                .map(|point| match (from.project(point, height), to.project(point, height)) {
+                    (Some((x0, y0)), Some((x1, y1))) => (x1 - x0).hypot(y1 - y0),
+                    _ => f64::INFINITY,
+                })
+                .fold(0.0, f64::max)
+        };
+        one_way(self, next).max(one_way(next, self))
+    }
+
+    /// Where the rays of a `SCREEN_MOTION_GRID`-square grid over the image first meet a box
+    /// centred at the origin (see `screen_motion`).
+    fn box_grid(&self, half: DVec3, width: u32, height: u32) -> impl Iterator<Item = DVec3> + '_ {
+        let basis = self.basis();
+        let tan = (self.fov_y_degrees.to_radians() / 2.0).tan();
+        let aspect = width as f64 / height.max(1) as f64;
+        let focus = (self.target - self.eye).length();
+        (0..SCREEN_MOTION_GRID * SCREEN_MOTION_GRID).filter_map(move |k| {
+            let cell = |i: u32| (2.0 * (i as f64 + 0.5) / SCREEN_MOTION_GRID as f64) - 1.0;
+            let (u, v) = (cell(k % SCREEN_MOTION_GRID), cell(k / SCREEN_MOTION_GRID));
+            let direction = (basis.forward + basis.right * (u * tan * aspect) + basis.up * (v * tan)).normalize();
+            // The slab test (an axis-parallel ray: its infinite slab distances compare right).
+            let (t0, t1) = ((-half - self.eye) / direction, (half - self.eye) / direction);
+            let (near, far) = (t0.min(t1).max_element(), t0.max(t1).min_element());
+            if !(far >= near.max(0.0)) {
+                return None;
+            }
+            let t = if near > 0.0 { near } else { far.min(focus) };
+            Some(self.eye + direction * t)
+        })
+    }
+}
+
+/// Rays a side `Camera::screen_motion` casts per view.
+const SCREEN_MOTION_GRID: u32 = 9;
+
 /// A camera path, applied to a base camera at each iteration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Motion {
@@ -263,3 +321,44 @@ impl std::fmt::Display for Motion {
     }
 }
 crate::settings::serde_as_string!(Motion);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_screen_motion_of_a_shift_is_its_length_in_pixels() {
+        let camera = Camera { eye: DVec3::new(0.0, 0.0, 2.0), target: DVec3::ZERO, up: DVec3::Y, fov_y_degrees: 90.0 };
+        let half = DVec3::splat(0.5);
+        assert_eq!(camera.screen_motion(&camera, half, 200, 100), 0.0);
+        // Shifted right by 0.1: the box's front face (depth 1.5) is what the rays meet, and
+        // it moves 0.1 / 1.5 of half the image height (tan 45° = 1) per unit.
+        let shifted = Motion::Shift(0.1, 0.0).camera(&camera, 1);
+        let moved = camera.screen_motion(&shifted, half, 200, 100);
+        assert!((moved - 0.1 / 1.5 * 50.0).abs() < 1e-9, "{moved}");
+        // The point the camera looks at stays in the centre, whichever way it turns.
+        let turned = Motion::Rotate(10.0, DVec3::Y).camera(&camera, 1);
+        let (x, y) = turned.project(DVec3::ZERO, 100).unwrap();
+        assert!(x.abs() < 1e-9 && y.abs() < 1e-9);
+        assert!(camera.screen_motion(&turned, half, 200, 100) > 0.0);
+        // Axis-parallel rays through the middle of the grid meet the box too.
+        let axis = Camera { fov_y_degrees: 1.0, ..camera };
+        assert!((axis.screen_motion(&Motion::Shift(0.01, 0.0).camera(&axis, 1), half, 64, 64) - 0.01 / 1.5 * 32.0 / (0.5f64.to_radians()).tan()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_view_that_loses_the_box_moves_without_bound_and_none_that_never_sees_it_moves() {
+        let camera = Camera { eye: DVec3::new(0.0, 0.0, 2.0), target: DVec3::ZERO, up: DVec3::Y, fov_y_degrees: 60.0 };
+        let half = DVec3::splat(0.5);
+        // Turned around: what the first view shows lies behind the second eye.
+        let away = Camera { target: DVec3::new(0.0, 0.0, 4.0), ..camera };
+        assert_eq!(camera.screen_motion(&away, half, 64, 64), f64::INFINITY);
+        // Neither view shows the box.
+        let elsewhere = Camera { eye: DVec3::new(5.0, 0.0, 0.0), target: DVec3::new(10.0, 0.0, 0.0), ..camera };
+        assert_eq!(elsewhere.screen_motion(&Motion::Shift(0.1, 0.0).camera(&elsewhere, 1), half, 64, 64), 0.0);
+        // Inside the box: finite, and a larger step moves further.
+        let inside = Camera { eye: DVec3::new(0.0, 0.0, 0.2), ..camera };
+        let step = |d: f64| inside.screen_motion(&Motion::Shift(d, 0.0).camera(&inside, 1), half, 64, 64);
+        assert!(step(0.01).is_finite() && step(0.01) > 0.0 && step(0.02) > step(0.01), "{} {}", step(0.01), step(0.02));
+    }
+}

@@ -466,10 +466,14 @@ impl FramelessRenderer {
         // A changed camera: the samples so far were taken in the previous view (reprojected
         // from it when asked for).
         let mut moved = false;
+        // How far the view's content moved, in pixels (what predictive tiling scales with).
+        let mut screen_motion = 0.0;
         if self.camera != Some(*camera) {
             if let (Some(reproject), Some(previous)) = (&mut self.reproject, self.camera) {
                 reproject.set_views(&self.inputs.params(&previous)?, &self.inputs.params(camera)?)?;
                 moved = true;
+                let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
+                screen_motion = previous.screen_motion(camera, half, self.settings.raycast.width, self.settings.raycast.height);
             }
             self.inputs.set_camera(camera)?;
             self.camera = Some(*camera);
@@ -512,13 +516,17 @@ impl FramelessRenderer {
                 }
             });
             if let Some(predict) = &self.predict {
-                // The tree toward the new view before it is sampled: scored on what landed.
+                // The tree toward the new view before it is sampled, scored on what landed: as
+                // many updates, with as many pairs, as the move calls for.
+                let (rounds, limits) = self.limits.for_motion(screen_motion, width, s.raycast.height, s.leaves);
                 r.scope("predict", |r| {
                     predict.record(r, &reproject.landed, &self.tree, &self.leaf_samples, None, &self.image, frame);
-                    self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers, &self.covered);
-                    self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto);
-                    self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits);
-                    self.split_merge.record(r, &self.tree);
+                    for _ in 0..rounds {
+                        self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers, &self.covered);
+                        self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto);
+                        self.condition.record(r, &self.tree, &self.sort_buffers, &limits);
+                        self.split_merge.record(r, &self.tree);
+                    }
                 });
             }
         }

@@ -18,9 +18,12 @@ pub struct TreeLimits {
     pub min_area: u32,
     /// Largest tile a merge may create, in pixels.
     pub max_area: u32,
-    /// The x lowest leaves are checked for merging, the x highest for splitting.
+    /// At most this many merge-and-split pairs per update.
     pub ops: u32,
 }
+
+/// Most updates predictive tiling makes of the tree toward a new view (`TreeLimits::for_motion`).
+pub const MAX_PREDICT_ROUNDS: u32 = 8;
 
 impl TreeLimits {
     /// Defaults after the thesis (3.2.4): with t = samples / L, a tile of t pixels is the
@@ -33,6 +36,27 @@ impl TreeLimits {
             max_area: width * height,
             ops: (leaves / 32).clamp(1, (leaves / 2).max(1)),
         }
+    }
+}
+
+impl TreeLimits {
+    /// How predictive tiling updates the tree toward a view whose content moved `moved`
+    /// pixels (`Camera::screen_motion`), in a `width` x `height` image tiled by `leaves`:
+    /// the number of updates and their limits. A move within the mean tile's side: one update
+    /// at the loop's limits. Further, m tile sides: every tile of the old view may be in the
+    /// wrong place, and a tile reaches a new size by one split or merge a level (two levels
+    /// halve its side), so 1 + 2 ceil(log2 m) updates (at most `MAX_PREDICT_ROUNDS`), each
+    /// with ceil(m) times the pairs (at most a quarter of the leaves).
+    pub fn for_motion(&self, moved: f64, width: u32, height: u32, leaves: u32) -> (u32, TreeLimits) {
+        let tile = (width as f64 * height as f64 / leaves.max(1) as f64).sqrt();
+        let m = moved / tile;
+        if !(m > 1.0) {
+            return (1, *self);
+        }
+        let rounds = if m.is_finite() { (1 + 2 * m.log2().ceil() as u32).min(MAX_PREDICT_ROUNDS) } else { MAX_PREDICT_ROUNDS };
+        let most = (leaves / 4).max(self.ops);
+        let ops = if m.is_finite() { (self.ops as f64 * m.ceil()).min(most as f64) as u32 } else { most };
+        (rounds, TreeLimits { ops, ..*self })
     }
 }
 
@@ -204,5 +228,32 @@ impl TreeBuffers {
         let leaf_state: Vec<u32> = bytemuck::pod_collect_to_vec(&self.leaf_state.download(ctx)?[..n * 4]);
         let header: TreeHeader = bytemuck::pod_read_unaligned(&self.header.download(ctx)?[..16]);
         Ok((Tree { width, height, nodes, leaves, root: header.root, leaf_state }, header))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prediction_updates_more_the_further_the_view_moved() {
+        let limits = TreeLimits { min_area: 3, max_area: 192 * 144, ops: 32 };
+        // 1024 leaves of 27 pixels: a tile side of 5.2 pixels.
+        let plan = |moved: f64| limits.for_motion(moved, 192, 144, 1024);
+        assert_eq!(plan(0.0), (1, limits));
+        assert_eq!(plan(5.0), (1, limits));
+        assert_eq!(plan(f64::NAN), (1, limits));
+        // 2.1 tile sides: 1 + 2 * 2 updates, 3 times the pairs.
+        assert_eq!(plan(11.0), (5, TreeLimits { ops: 96, ..limits }));
+        // 7.7 sides (the motion experiment's jump): 7 updates, the pairs capped at a quarter.
+        assert_eq!(plan(40.0), (7, TreeLimits { ops: 256, ..limits }));
+        assert_eq!(plan(f64::INFINITY), (MAX_PREDICT_ROUNDS, TreeLimits { ops: 256, ..limits }));
+        // Never fewer pairs than the loop's, never more than the tree can pair.
+        let many = TreeLimits { ops: 512, ..limits };
+        assert_eq!(many.for_motion(1e9, 192, 144, 1024).1.ops, 512);
+        for leaves in [1, 2, 3, 64] {
+            let (rounds, l) = TreeLimits { ops: 1, ..limits }.for_motion(1e6, 64, 64, leaves);
+            assert!((1..=MAX_PREDICT_ROUNDS).contains(&rounds) && l.ops >= 1);
+        }
     }
 }

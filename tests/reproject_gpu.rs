@@ -362,11 +362,15 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
         for _ in 0..60 {
             renderer.iterate(&a).unwrap();
         }
-        renderer.iterate(&b).unwrap();
+        let times = renderer.iterate(&b).unwrap();
+        // A jump of several tiles' sides: prediction updates the tree several times over.
+        let updates = times.dispatches.iter().filter(|d| d.kernel == "condition").count();
+        assert!(if predict { updates > 2 } else { updates == 1 }, "predict {predict}: {updates} tree updates in the jump's iteration");
         errors.push(renderer.tree().unwrap().tiling_error(&framed.colour));
     }
     eprintln!("tiling error in the new view after the jump's iteration: thesis {:.4e}, predicted {:.4e}", errors[0], errors[1]);
-    // Measured 7.8% lower (256 leaves, 32 operations an iteration).
-    assert!(errors[1] < 0.95 * errors[0], "prediction left the tiling about as far from the new view: {} against {}", errors[1], errors[0]);
+    // Measured 7.8% lower with one update of 32 pairs, 38% lower with as many as the jump calls
+    // for (256 leaves, 32 pairs an update in the loop).
+    assert!(errors[1] < 0.7 * errors[0], "prediction left the tiling about as far from the new view: {} against {}", errors[1], errors[0]);
     assert_validation_clean(ctx);
 }
