@@ -95,9 +95,9 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), instants, "60 Hz from {from} s to {to} s, both included");
     }
     assert_eq!(equal["headline"].as_array().unwrap().len(), 6);
-    // Motion: every variant of every motion at both ratios on both close-ups, scored.
+    // Motion: every variant of every motion at both ratios on every data set's close-up, scored.
     let motion = results["experiments"]["motion"].as_array().unwrap();
-    assert_eq!(motion.len(), 2 * 3 * 2 * 4, "jet and chameleon x 3 motions x 2 ratios x 4 variants");
+    assert_eq!(motion.len(), 3 * 3 * 2 * 4, "3 volumes x 3 motions x 2 ratios x 4 variants");
     for r in motion {
         assert!(["thesis", "predictive", "reprojection", "both"].contains(&r["variant"].as_str().unwrap()), "{r}");
         assert!(r["psnr_db"].as_f64().unwrap().is_finite() && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");

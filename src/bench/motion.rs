@@ -1,5 +1,6 @@
 //! `motion` (issue 18): the thesis' loop against predictive tiling (`sampler.predict`), against
-//! reprojection (`sampler.reproject`) and against both after the camera moves, on the close-up views of `equal_time` (the volume filling the view): a slow
+//! reprojection (`sampler.reproject`) and against both after the camera moves, on every data set
+//! asked for, in the close-up view of `equal_time` (the volume filling the view): a slow
 //! rotation, a shift and a jump by a fifth of the volume, at sample ratios 0.1 and 0.25. Per
 //! run: PSNR and FLIP against the framed image at the same camera, PSNR at the fringe, the
 //! iterations until the image is as good as before a jump and until the tree has adapted to
@@ -29,7 +30,7 @@ const RECOVERED_DB: f64 = 1.0;
 
 pub(super) fn ticks(s: &Setup) -> u64 {
     let (_, jumping) = schedule(s);
-    super::equal_time::scenes(s).len() as u64 * (2 * s.plan.quality_iterations + jumping) as u64
+    s.volumes.len() as u64 * (2 * s.plan.quality_iterations + jumping) as u64
 }
 
 /// The jump's schedule: at the adaptation experiment's iteration (`Plan::shift_at`), once the
@@ -53,7 +54,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
         ("shifting", Motion::Shift(0.003, 0.0015), 5..iterations, iterations),
         ("jumping by a fifth", Motion::SuddenShift(0.2, 0.1, jump_at), jump_at..jump_at + 10, jump_iterations),
     ];
-    let names: Vec<&str> = super::equal_time::scenes(s).iter().map(|(spec, _)| *spec).collect();
+    let names: Vec<&str> = s.volumes.iter().map(|(spec, _)| spec.as_str()).collect();
     let _ = writeln!(
         out.report,
         "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}, once the tree has settled on the first view; watched for {JUMP_WATCHED} iterations after it). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last {CONVERGED} iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both. Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
@@ -64,7 +65,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut rows = Vec::new();
     // PSNR over the iterations at ratio 0.25, a plot per data set and motion, after the table.
     let mut plots = Vec::new();
-    for (spec, volume) in super::equal_time::scenes(s) {
+    for (spec, volume) in s.volumes.iter().map(|(spec, volume)| (spec.as_str(), volume)) {
         for (motion_name, motion, window, iterations) in &motions {
             let iterations = *iterations;
             let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
