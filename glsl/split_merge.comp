@@ -19,6 +19,7 @@ layout(std430, set = 0, binding = 5) writeonly buffer LeafState { uint leaf_stat
 
 void main() {
     uint pairs = min(header.merge_count, header.split_count);
+    if (gl_LocalInvocationIndex == 0u) header.pairs_made += pairs;
     for (uint k = gl_LocalInvocationIndex; k < pairs; k += SPLIT_MERGE_GROUP) {
         // Merge: the left leaf l and its sibling s become their parent, stored in s's slot.
         uint left_position = merge_list[k];

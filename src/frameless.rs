@@ -637,12 +637,11 @@ impl FramelessRenderer {
         Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
     }
 
-    /// The tree as it is on the GPU now and the operations (splits plus merges) the last
-    /// iteration's `split_merge` made (a readback).
-    pub fn tree_and_operations(&self) -> Result<(Tree, u32), Error> {
+    /// The tree as it is on the GPU now and the merge-and-split pairs carried out since it was
+    /// built, by the loop and by predictive tiling (wrapping; a readback).
+    pub fn tree_and_pairs_made(&self) -> Result<(Tree, u32), Error> {
         let (tree, header) = self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?;
-        // split_merge applies as many splits as merges: the pairs `condition` found.
-        Ok((tree, 2 * header.merge_count.min(header.split_count)))
+        Ok((tree, header.pairs_made))
     }
 
     /// How the device lays the sampling kernel's workgroups out in subgroups (probed).

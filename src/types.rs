@@ -72,7 +72,9 @@ pub struct TreeHeader {
     pub root: u32,
     pub merge_count: u32,
     pub split_count: u32,
-    pub pad: u32,
+    /// Merge-and-split pairs carried out since the tree was built (wrapping): every update,
+    /// the loop's and predictive tiling's.
+    pub pairs_made: u32,
 }
 
 const _: () = {
@@ -86,6 +88,7 @@ const _: () = {
     assert!(offset_of!(TreeHeader, root) == 0);
     assert!(offset_of!(TreeHeader, merge_count) == 4);
     assert!(offset_of!(TreeHeader, split_count) == 8);
+    assert!(offset_of!(TreeHeader, pairs_made) == 12);
 };
 
 /// Per pixel, as `glsl/gradients.comp` keeps it (`PixelGradient` in `glsl/shared/interface.glsl`): `g` = (g_x, g_y, g_t, luminance of the

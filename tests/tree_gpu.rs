@@ -148,6 +148,7 @@ fn gpu_tree_update_reproduces_the_cpu_reference_exactly() {
             changed += counts.pairs;
             let (gpu_tree, header) = buffers.download(ctx, width, height).unwrap();
             assert_eq!((header.merge_count, header.split_count), (counts.pairs, counts.pairs), "{leaves} leaves, iteration {iteration}: pair counts");
+            assert_eq!(header.pairs_made, changed, "{leaves} leaves, iteration {iteration}: the pairs made since the build");
             assert!(gpu_tree == tree, "{leaves} leaves, iteration {iteration}: the GPU tree differs from the CPU reference");
             tree.check(None).unwrap();
         }

@@ -19,7 +19,7 @@ struct TreeHeader {
     uint root;
     uint merge_count;
     uint split_count;
-    uint pad;
+    uint pairs_made;  // pairs carried out since the build, wrapping (split_merge counts them)
 };
 
 // Leaf states: LEAF_UNDEFINED, LEAF_MISS, LEAF_HIT (interface.glsl).

@@ -93,6 +93,7 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);
             }
             let (mut errors, mut areas, mut operations) = (vec![Vec::new(); configurations.len()], vec![Vec::new(); configurations.len()], vec![Vec::new(); configurations.len()]);
+            let mut pairs_made = vec![0u32; configurations.len()];
             // The framed image of the current camera, rendered again only when the camera moves.
             let mut shown = (base_camera(), framed.render(&base_camera())?.colour);
             for i in 0..plan.shift_at + plan.observe {
@@ -102,7 +103,10 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 }
                 for (k, renderer) in renderers.iter_mut().enumerate() {
                     renderer.iterate(&camera)?;
-                    let (tree, done) = renderer.tree_and_operations()?;
+                    // The operations (splits plus merges) of this iteration: twice its pairs.
+                    let (tree, made) = renderer.tree_and_pairs_made()?;
+                    let done = 2 * made.wrapping_sub(pairs_made[k]);
+                    pairs_made[k] = made;
                     let (error, area) = (tree.tiling_error(&shown.1), tile_area_over_volume(&tree, &shown.1));
                     errors[k].push(error);
                     areas[k].push(area);
