@@ -69,6 +69,7 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
         (format!("weighted_hit, {} ops", (limits.ops * 4).min(base.leaves / 2).max(1)), FramelessSettings { score: hit_check, limits: Some(TreeLimits { ops: (limits.ops * 4).min(base.leaves / 2).max(1), ..limits }), ..base.clone() }),
         ("weighted_hit + reprojection".to_string(), FramelessSettings { score: hit_check, reproject: true, ..base.clone() }),
         ("weighted_hit + reprojection + prediction".to_string(), FramelessSettings { score: hit_check, reproject: true, predict: true, ..base.clone() }),
+        (format!("weighted_hit, min area {} + reprojection + prediction", (limits.min_area / 4).max(1)), FramelessSettings { score: hit_check, reproject: true, predict: true, limits: Some(TreeLimits { min_area: (limits.min_area / 4).max(1), ..limits }), ..base.clone() }),
     ];
     let duration = 20;
     let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at)), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration))];
