@@ -202,8 +202,12 @@ def headline():
                         parts.append(f"{variant} {other[key] - thesis[key]:+.1f} dB at {other['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the time")
                 if parts:
                     cells.append(f"{what}: " + ", ".join(parts))
+            jump = next((r["motion"] for r in motion["motion"] if r["volume"] == volume and r["motion"].startswith("jumping")), None)
+            adapted = [(variant, by.get((volume, jump, 0.25, variant), {}).get("adapt_iterations")) for variant in ["thesis", "reprojection", "predictive", "both"]]
+            if all(n is not None for _, n in adapted):
+                cells.append("the tree adapted after the jump in " + ", ".join(f"{n} ({variant})" for variant, n in adapted) + " iterations")
             if cells:
-                rows.append((f"Motion, {volume} filling the view, ratio 0.25: against the thesis' loop, GPU time per iteration beside (goals: +6 dB at the fringe after a jump; +3 dB rotating at most 1.10x the time)", "; ".join(cells), link("motion")))
+                rows.append((f"Motion, {volume} filling the view, ratio 0.25: against the thesis' loop, GPU time per iteration beside (goals: +6 dB at the fringe after a jump; +3 dB rotating at most 1.10x the time; the tree adapted after the jump in at most half the thesis' iterations)", "; ".join(cells), link("motion")))
     adaptation = experiments("docs/adaptation")
     if adaptation and "adaptation" in adaptation:
         cells = []
@@ -211,10 +215,11 @@ def headline():
             rows_of = [r for r in adaptation["adaptation"] if r["volume"] == volume and r["shift"] == "sudden"]
             default = next((r for r in rows_of if r["configuration"].startswith("weighted_hit (min area")), None)
             small = next((r for r in rows_of if r["configuration"].startswith("weighted_hit, min area")), None)
+            small_predicted = next((r for r in rows_of if r["configuration"].startswith("weighted_hit, min area") and r["configuration"].endswith("prediction")), None)
             more_ops = next((r for r in rows_of if r["configuration"].endswith(" ops") and not r["configuration"].startswith("weighted_hit (")), None)
             n = lambda r: "not reached" if r is None or r["adapt_iterations"] is None else str(r["adapt_iterations"])
             if default and small and more_ops:
-                cells.append(f"{volume} {n(default)} at the default smallest tile ({default['min_area']} px, {default['tile_area_before']:.0f} px over the volume: saturated), {n(small)} with {small['min_area']} px tiles, {n(more_ops)} with {more_ops['ops_per_iteration']} operations an iteration")
+                cells.append(f"{volume} {n(default)} at the default smallest tile ({default['min_area']} px, {default['tile_area_before']:.0f} px over the volume: saturated), {n(small)} with {small['min_area']} px tiles" + (f" ({n(small_predicted)} with reprojection and prediction)" if small_predicted else "") + f", {n(more_ops)} with {more_ops['ops_per_iteration']} operations an iteration")
         if cells:
             rows.append(("Tree adaptation after a sudden shift (Table 5.8): iterations until the tiling's error is within 10% of converged", "; ".join(cells), link("adaptation")))
     framed, frameless = path("docs/stream/chameleon-render/output.md"), path("docs/stream/chameleon-run/summary.json")
