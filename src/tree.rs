@@ -37,9 +37,7 @@ impl TreeLimits {
             ops: (leaves / 32).clamp(1, (leaves / 2).max(1)),
         }
     }
-}
 
-impl TreeLimits {
     /// How predictive tiling updates the tree toward a view whose content moved `moved`
     /// pixels (`Camera::screen_motion`), in a `width` x `height` image tiled by `leaves`:
     /// the number of updates and their limits. A move within the mean tile's side: one update
@@ -245,7 +243,7 @@ mod tests {
         assert_eq!(plan(f64::NAN), (1, limits));
         // 2.1 tile sides: 1 + 2 * 2 updates, 3 times the pairs.
         assert_eq!(plan(11.0), (5, TreeLimits { ops: 96, ..limits }));
-        // 7.7 sides (the motion experiment's jump): 7 updates, the pairs capped at a quarter.
+        // 7.7 sides: 7 updates, the pairs capped at a quarter of the leaves.
         assert_eq!(plan(40.0), (7, TreeLimits { ops: 256, ..limits }));
         assert_eq!(plan(f64::INFINITY), (MAX_PREDICT_ROUNDS, TreeLimits { ops: 256, ..limits }));
         // Never fewer pairs than the loop's, never more than the tree can pair.
