@@ -35,9 +35,12 @@ layout(push_constant) uniform Push {
     uint max_area;
 } push;
 
-// The score a sort key stands for (the inverse of assess' ordered_key).
-float key_score(uint key) {
-    return uintBitsToFloat((key & 0x80000000u) != 0u ? (key & 0x7FFFFFFFu) : ~key);
+// Whether a split's key outscores a merge's twice over, in integers (so exact on every device,
+// whatever it does with denormals): for a non-negative score, one more binary exponent is
+// 2^23 more in its key; above a zero merge any normal score pays; keys near the top (infinite,
+// NaN) never pay.
+bool split_pays(uint split_key, uint merge_key) {
+    return merge_key < 0xFF800000u && split_key > merge_key + 0x800000u;
 }
 
 void main() {
@@ -102,7 +105,7 @@ void main() {
             TreeNode parent = nodes[nodes[leaves[left_position]].parent];
             uint right_position = nodes[parent.child1].leaf_pos;
             uint merge_rank = max(leaf_rank[left_position], leaf_rank[right_position]);
-            pair = key_score(sorted_keys[leaf_rank[split_list[k]]]) > 2.0 * key_score(sorted_keys[merge_rank]);
+            pair = split_pays(sorted_keys[leaf_rank[split_list[k]]], sorted_keys[merge_rank]);
         }
         uint pair_total;
         workgroup_exclusive_add(pair ? 1u : 0u, pair_total);

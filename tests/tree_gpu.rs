@@ -80,6 +80,11 @@ fn tree_invariants_hold_over_a_hundred_thousand_iterations() {
 /// sibling.)
 #[test]
 fn the_tree_update_never_freezes_while_a_pair_would_pay() {
+    // What pays, in keys: strictly more than twice the merge's score.
+    let key = |score: f32| keys_of(&[score])[0];
+    assert!(reference::split_pays(key(2.0001), key(1.0)) && !reference::split_pays(key(2.0), key(1.0)));
+    assert!(reference::split_pays(key(1e-30), key(0.0)) && !reference::split_pays(key(0.0), key(0.0)));
+    assert!(!reference::split_pays(u32::MAX, key(f32::INFINITY)) && !reference::split_pays(key(f32::INFINITY), key(f32::NAN)));
     let mut rng = Rng(0xf7ee);
     for (width, height, leaves, ops) in [(96, 64, 64, 2), (160, 120, 256, 8)] {
         let mut tree = Tree::build(width, height, leaves).unwrap();
@@ -101,7 +106,7 @@ fn the_tree_update_never_freezes_while_a_pair_would_pay() {
                 .filter(|&p| frameless::tree::split_bounds(tree.nodes[tree.leaves[p] as usize].bounds).is_some_and(|(a, b)| frameless::tree::area(a).min(frameless::tree::area(b)) >= limits.min_area))
                 .map(|p| keys[p])
                 .max();
-            let would_pay = matches!((lowest_pair, highest_split), (Some(m), Some(s)) if reference::key_score(s) > 2.0 * reference::key_score(m));
+            let would_pay = matches!((lowest_pair, highest_split), (Some(m), Some(s)) if reference::split_pays(s, m));
             let counts = reference::update(&mut tree, &keys, tie_rotation(iteration, leaves), &limits);
             if would_pay {
                 checked += 1;

@@ -134,7 +134,7 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
     }
     // The pairs: the prefix where the split outscores the merge twice over (the higher score
     // of the pair doubled bounds what both leaves score together).
-    let pairs = merge_keys.iter().zip(&split_list).take_while(|&(&merge, &split)| key_score(sorted_keys[rank[split as usize] as usize]) > 2.0 * key_score(merge)).count();
+    let pairs = merge_keys.iter().zip(&split_list).take_while(|&(&merge, &split)| split_pays(sorted_keys[rank[split as usize] as usize], merge)).count();
     for k in 0..pairs {
         let left_position = merge_list[k];
         let left = tree.leaves[left_position as usize];
@@ -170,9 +170,12 @@ pub fn update(tree: &mut Tree, keys_by_position: &[u32], rotation: u32, limits: 
     UpdateCounts { pairs: pairs as u32 }
 }
 
-/// The score a sort key stands for (the inverse of `ordered_key`).
-pub fn key_score(key: u32) -> f32 {
-    f32::from_bits(if key & 0x8000_0000 != 0 { key & 0x7FFF_FFFF } else { !key })
+/// Whether a split's sort key outscores a merge's twice over, in integers as `condition.comp`
+/// compares them: for a non-negative score one more binary exponent is 2^23 more in its key
+/// (exactly twice for normal scores); above a zero merge any normal score pays; keys of
+/// infinite and NaN scores never pay as merges.
+pub fn split_pays(split_key: u32, merge_key: u32) -> bool {
+    merge_key < 0xFF80_0000 && split_key > merge_key + 0x80_0000
 }
 
 /// Sort keys of f32 scores.
