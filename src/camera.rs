@@ -63,9 +63,7 @@ impl Camera {
         let right = forward.cross(up).normalize();
         CameraBasis { forward, right, up: right.cross(forward) }
     }
-}
 
-impl Camera {
     /// Where a world point falls in an image `height` pixels high, in pixels from its centre
     /// (x right, y up), as the ray caster's pinhole frames it; `None` behind the eye.
     pub fn project(&self, point: DVec3, height: u32) -> Option<(f64, f64)> {
@@ -108,10 +106,8 @@ impl Camera {
             let cell = |i: u32| (2.0 * (i as f64 + 0.5) / SCREEN_MOTION_GRID as f64) - 1.0;
             let (u, v) = (cell(k % SCREEN_MOTION_GRID), cell(k / SCREEN_MOTION_GRID));
             let direction = (basis.forward + basis.right * (u * tan * aspect) + basis.up * (v * tan)).normalize();
-            // The slab test (an axis-parallel ray: its infinite slab distances compare right).
-            let (t0, t1) = ((-half - self.eye) / direction, (half - self.eye) / direction);
-            let (near, far) = (t0.min(t1).max_element(), t0.max(t1).min_element());
-            if !(far >= near.max(0.0)) {
+            let (near, far) = crate::reference::slab_test(self.eye, direction, -half, half)?;
+            if far < near.max(0.0) {
                 return None;
             }
             let t = if near > 0.0 { near } else { far.min(focus) };

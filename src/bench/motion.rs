@@ -131,7 +131,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let f = Summary::of(&flip[k]).mean;
                 let counted = |v: Option<Option<u32>>| match v {
                     None => "".to_string(),
-                    Some(None) => format!("not within {iterations} iterations"),
+                    Some(None) => format!("not within {} iterations", iterations - window.start),
                     Some(Some(n)) => n.to_string(),
                 };
                 let _ = writeln!(out.report, "| {spec} | {motion_name} | {ratio} | {variant} | {pooled:.2} | {} | {f:.4} | {} | {} | {:.3} ± {:.3} ({:.3}) |", fringes[k].cell(), counted(recovery), counted(adapt), time.mean, time.sigma, time.min);
