@@ -19,6 +19,7 @@ DOCS = "docs"
 # (anchor, title, folder, what it is); in this order in docs/results.md.
 SECTIONS = [
     ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time (issue: equal time)."),
+    ("budget", "The time budget held", "docs/budget", "`--budget-ms` on the frameless loop: the iteration's GPU time against the budget after the controller's first 10 iterations, static and rotating, the volume filling the view (issue: equal time, item 3)."),
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("bench-commits", "The ray caster's changes, commit by commit", "docs/bench/commits", "The framed ray caster and the frameless stages at each commit of a series, each built and timed side by side in one run with the commits taking turns (`scripts/bench-commits`): what each change cost or saved on this machine (issue: VTK, item 3)."),
     ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
@@ -186,6 +187,16 @@ def headline():
             scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for framed rendering's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
+    budget = experiments("docs/budget")
+    if budget and "budget" in budget:
+        cells = []
+        for volume in dict.fromkeys(r["volume"] for r in budget["budget"]):
+            rows_of = [r for r in budget["budget"] if r["volume"] == volume]
+            ratios = [r["mean_over_budget"] for r in rows_of]
+            held = [r["share_within_tolerance"] for r in rows_of]
+            cells.append(f"{volume}: mean {min(ratios):.3f}-{max(ratios):.3f} of the budget, {100 * min(held):.0f}-{100 * max(held):.0f}% of iterations within 10%")
+        first = budget["budget"][0]
+        rows.append((f"The time budget held (`--budget-ms`), static and rotating 2°/iteration, budgets of half and twice the default iteration's time, after {first['settle_iterations']} iterations (goal: within 10%)", "; ".join(cells), link("budget")))
     motion = experiments("docs/motion")
     if motion and "motion" in motion:
         by = {(r["volume"], r["motion"], r["ratio"], r["variant"]): r for r in motion["motion"]}

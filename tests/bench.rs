@@ -36,7 +36,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "equal_time.csv", "equal_time_times.csv", "motion.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "equal_time.csv", "equal_time_times.csv", "motion.csv", "budget.csv"] {
         let text = std::fs::read_to_string(out.join(csv)).unwrap();
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -105,6 +105,19 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         if !r["motion"].as_str().unwrap().starts_with("jumping") {
             assert!(r["adapt_iterations"].is_null() && r["recovery_iterations"].is_null(), "{r}");
         }
+    }
+    // Budget: every data set static and rotating at both budgets, timed; a budget four times
+    // larger buys more samples (what the controller is for; how close it holds is the record's).
+    let budget = results["experiments"]["budget"].as_array().unwrap();
+    assert_eq!(budget.len(), 3 * 2 * 2, "3 volumes x 2 motions x 2 budgets");
+    for r in budget {
+        assert!(r["budget_ms"].as_f64().unwrap() > 0.0 && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["mean_over_budget"].as_f64().unwrap().is_finite() && (0.0..=1.0).contains(&r["share_within_tolerance"].as_f64().unwrap()), "{r}");
+        assert!(r["samples_mean"].as_f64().unwrap() >= 1.0, "{r}");
+    }
+    for pair in budget.chunks(2) {
+        assert!(pair[1]["budget_ms"].as_f64().unwrap() > pair[0]["budget_ms"].as_f64().unwrap(), "{pair:?}");
+        assert!(pair[1]["samples_mean"].as_f64().unwrap() > pair[0]["samples_mean"].as_f64().unwrap(), "the larger budget takes more samples: {pair:?}");
     }
     let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
     assert_eq!(summary.len(), 6);

@@ -8,6 +8,7 @@
 //! and the number of iterations after the warm-up.
 
 mod adaptation;
+mod budget;
 mod distributions;
 mod effects;
 mod equal_budget;
@@ -75,6 +76,8 @@ choice! {
         Pareto = "pareto",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
+        /// Whether the time budget holds: the iteration time against `--budget-ms`, static and rotating.
+        Budget = "budget",
         /// The thesis' loop against predictive tiling and reprojection after the camera moves.
         Motion = "motion",
         /// Sort-first and sort-last over several devices, simulated from measured costs.
@@ -193,6 +196,7 @@ impl Setup<'_> {
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
             Experiment::Subgroups => subgroups::widths(self).len() as u64,
             Experiment::EqualTime => equal_time::ticks(self),
+            Experiment::Budget => budget::ticks(self),
             Experiment::Motion => motion::ticks(self),
             Experiment::Scaling => volumes * (2 * n + 1),
         }
@@ -214,6 +218,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Pareto => pareto::pareto(setup, out),
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
+        Experiment::Budget => budget::budget(setup, out),
         Experiment::Motion => motion::motion(setup, out),
         Experiment::Scaling => scaling::scaling(setup, out),
     }
