@@ -468,7 +468,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
                 Ok(times) => times,
                 Err(e) => break 'run Err(e.into()),
             };
-            let ms = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6;
+            let ms = times.total_ms();
             if let Some(step) = renderer.stream_step() {
                 uploaded += step.uploaded as u64;
                 if step.missing == 0 && complete_at.is_none() {

@@ -248,7 +248,7 @@ impl FramedRenderer {
             let pass = self.pass(first)?;
             first = false;
             report.passes += 1;
-            let ms: f64 = pass.scopes.iter().map(|(_, ns)| ns / 1e6).sum();
+            let ms = pass.total_ms();
             if report.passes == 1 {
                 report.first_ms = ms;
             }

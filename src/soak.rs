@@ -93,7 +93,7 @@ pub fn soak(ctx: &Context, renderer: &mut FramelessRenderer, camera: &Camera, mo
         let camera_now = motion.camera_at(camera, (i % (u32::MAX as u64)) as u32, seconds);
         match renderer.iterate(&camera_now) {
             Ok(times) => {
-                let ms = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6;
+                let ms = times.total_ms();
                 seconds += ms / 1e3;
             }
             Err(Error::BrokenTree { iteration, problem }) => {

@@ -37,7 +37,7 @@ pub(super) fn ticks(s: &Setup) -> u64 {
 
 /// GPU ms of one iteration: the sum of its stages' timestamps.
 fn iteration_ms(renderer: &mut FramelessRenderer, camera: &crate::camera::Camera) -> Result<f64, Error> {
-    Ok(renderer.iterate(camera)?.scopes.iter().map(|(_, ns)| ns / 1e6).sum())
+    Ok(renderer.iterate(camera)?.total_ms())
 }
 
 pub(super) fn budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
@@ -65,6 +65,9 @@ pub(super) fn budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
             out.progress.tick();
         }
         let default_ms = Summary::of(&probed).median;
+        if !(default_ms.is_finite() && default_ms > 0.0) {
+            return Err(Error::Settings(format!("budget, {spec}: the device timed an iteration at {default_ms} ms; a time budget needs its GPU timestamps")));
+        }
         drop(probe);
         for (motion_name, motion) in motions() {
             for multiple in BUDGETS {

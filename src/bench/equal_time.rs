@@ -99,7 +99,7 @@ impl Lane {
             }
             Renderer::Frameless(r) => {
                 let times = r.iterate(&camera)?;
-                let seconds = times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9;
+                let seconds = times.total_ms() / 1e3;
                 if let Some(budget) = self.budget.as_mut() {
                     r.set_samples(budget.next(seconds * 1e3));
                 }
@@ -224,7 +224,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         // before the clock starts.
                         for _ in 0..30 {
                             let times = renderer.iterate(&base)?;
-                            renderer.set_samples(budget.next(times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e6));
+                            renderer.set_samples(budget.next(times.total_ms()));
                         }
                         (Renderer::Frameless(Box::new(renderer)), Some(budget))
                     }

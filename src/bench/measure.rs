@@ -62,7 +62,7 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
         for (k, renderer) in renderers.iter_mut().enumerate() {
             // A world-time camera path moves by the GPU time this configuration has taken.
             let times = renderer.iterate(&runs[k].motion.camera_at(&base_camera(), i, seconds[k]))?;
-            seconds[k] += times.scopes.iter().map(|(_, ns)| ns).sum::<f64>() / 1e9;
+            seconds[k] += times.total_ms() / 1e3;
             if i < warmup {
                 continue;
             }

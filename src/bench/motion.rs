@@ -89,7 +89,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let fringe = if window.contains(&i) { references.fringe(i) } else { None };
                 for (k, (ratio, variant, renderer)) in runs.iter_mut().enumerate() {
                     let times = renderer.iterate(&camera)?;
-                    let ms: f64 = times.scopes.iter().map(|(_, ns)| ns / 1e6).sum();
+                    let ms = times.total_ms();
                     let image = renderer.image()?;
                     let reference = references.newest();
                     let db = quality::psnr(&image, reference);

@@ -53,7 +53,7 @@ pub(super) fn pareto(s: &Setup, out: &mut Report) -> Result<(), Error> {
         for (k, renderer) in renderers.iter_mut().enumerate() {
             let times = renderer.iterate(&camera)?;
             if i >= 5 {
-                time[k].push(times.scopes.iter().map(|(_, ns)| ns / 1e6).sum::<f64>());
+                time[k].push(times.total_ms());
                 error[k].push(quality::mse(&renderer.image()?, &truth));
             }
             out.progress.tick();

@@ -53,6 +53,11 @@ impl StageTimes {
     pub fn ms(&self, name: &str) -> f64 {
         self.scopes.iter().filter(|(n, _)| n == name).map(|(_, ns)| ns / 1e6).sum()
     }
+
+    /// Sum of every scope, in milliseconds: the submission's GPU time (the scopes do not nest).
+    pub fn total_ms(&self) -> f64 {
+        self.scopes.iter().map(|(_, ns)| ns / 1e6).sum()
+    }
 }
 
 /// One command buffer being recorded; `submit` runs it and waits. Resources bound or
