@@ -47,6 +47,59 @@ impl SampleBudget {
     }
 }
 
+/// How many of a run's last iterations its verdict reads (the controller settles before).
+pub const JUDGED_ITERATIONS: usize = 10;
+/// How far above the budget the median iteration may lie and the budget still count as held.
+pub const TOLERANCE: f64 = 0.1;
+
+/// Whether a run held its budget, read from its last iterations.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Verdict {
+    /// The median GPU time of the judged iterations is within `TOLERANCE` of the budget.
+    pub held: bool,
+    pub judged_iterations: usize,
+    pub median_ms: f64,
+    /// The median time of the stages that do not shrink with the samples: a budget below it
+    /// cannot be held at this image size and with these stages, whatever the count.
+    pub floor_ms: f64,
+    pub median_samples: f64,
+}
+
+impl Verdict {
+    /// From per-iteration GPU times, the part of each that does not shrink with the samples,
+    /// and the sample counts (equal lengths; the last `JUDGED_ITERATIONS` are read). None for
+    /// an empty run or series of unequal lengths.
+    pub fn of(target_ms: f64, iteration_ms: &[f64], fixed_ms: &[f64], samples: &[f64]) -> Option<Verdict> {
+        let n = iteration_ms.len();
+        if n == 0 || fixed_ms.len() != n || samples.len() != n {
+            return None;
+        }
+        let judged = n.min(JUDGED_ITERATIONS);
+        let median = |v: &[f64]| crate::stats::Summary::of(&v[n - judged..]).median;
+        let median_ms = median(iteration_ms);
+        Some(Verdict { held: median_ms <= target_ms * (1.0 + TOLERANCE), judged_iterations: judged, median_ms, floor_ms: median(fixed_ms), median_samples: median(samples) })
+    }
+
+    /// What a user is told where the budget did not hold: why, and what would help.
+    pub fn warning(&self, target_ms: f64, width: u32, height: u32) -> Option<String> {
+        if self.held {
+            return None;
+        }
+        let why = if self.floor_ms >= target_ms {
+            format!(
+                "{:.1} ms of it is in the stages that do not shrink with the samples (all but `sample`) at {width}x{height}: ask for a budget above that, a smaller image, or fewer effects",
+                self.floor_ms
+            )
+        } else {
+            format!("the stages that do not shrink with the samples take {:.1} ms, below the budget: more iterations let the count settle", self.floor_ms)
+        };
+        Some(format!(
+            "the budget of {target_ms} ms was not held: the last {} iterations took a median {:.1} ms with a median {:.0} samples; {why}",
+            self.judged_iterations, self.median_ms, self.median_samples
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,5 +157,28 @@ mod tests {
             huge.next(1.0);
         }
         assert_eq!(huge.samples, 500);
+    }
+
+    #[test]
+    fn the_verdict_reads_the_last_iterations_and_names_the_floor() {
+        // Settling at first (far above), then within the tolerance: held.
+        let times: Vec<f64> = (0..30).map(|i| if i < 20 { 80.0 } else { 21.0 }).collect();
+        let fixed = vec![5.0; 30];
+        let samples = vec![1000.0; 30];
+        let v = Verdict::of(20.0, &times, &fixed, &samples).expect("verdict");
+        assert!(v.held && v.judged_iterations == 10 && v.median_ms == 21.0, "{v:?}");
+        assert_eq!(v.warning(20.0, 64, 64), None);
+        // Stages that cost more than the budget on their own: not held, and the floor named.
+        let v = Verdict::of(20.0, &[60.0; 12], &[55.0; 12], &[16.0; 12]).expect("verdict");
+        assert!(!v.held && v.floor_ms == 55.0 && v.median_samples == 16.0, "{v:?}");
+        let warning = v.warning(20.0, 1024, 768).expect("a warning");
+        assert!(warning.contains("55.0 ms") && warning.contains("1024x768"), "{warning}");
+        // Just outside the tolerance, with a floor below the budget: not held, settling named.
+        let v = Verdict::of(20.0, &[22.5; 5], &[4.0; 5], &[900.0; 5]).expect("verdict");
+        assert!(!v.held && v.judged_iterations == 5);
+        assert!(v.warning(20.0, 64, 64).expect("a warning").contains("settle"));
+        // Nothing to judge, or series that do not line up.
+        assert_eq!(Verdict::of(20.0, &[], &[], &[]), None);
+        assert_eq!(Verdict::of(20.0, &[1.0, 2.0], &[1.0], &[1.0, 2.0]), None);
     }
 }

@@ -555,6 +555,15 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     if scene.settings.budget_ms > 0.0 {
         summary["budget_ms"] = serde_json::json!(scene.settings.budget_ms);
+        // Whether it held, read from the last iterations; where not, the user is told why.
+        let sample_stage = stages.iter().position(|s| *s == "sample");
+        let fixed_ms: Vec<f64> = iteration_ms.iter().enumerate().map(|(i, total)| total - sample_stage.map_or(0.0, |k| per_stage[k][i])).collect();
+        if let Some(verdict) = frameless::budget::Verdict::of(scene.settings.budget_ms, &iteration_ms, &fixed_ms, &samples_used) {
+            if let Some(warning) = verdict.warning(scene.settings.budget_ms, width, height) {
+                eprintln!("warning: {warning}");
+            }
+            summary["budget"] = serde_json::to_value(verdict)?;
+        }
     }
     // Where the count changes from one iteration to the next, its summary.
     if scene.settings.budget_ms > 0.0 || scene.settings.ratio_of == frameless::settings::RatioOf::Covered {

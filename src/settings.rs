@@ -539,6 +539,8 @@ pub struct SamplerSection {
     pub half_colour: Option<bool>,
     /// GPU time an iteration should take, ms: the sample count of each iteration follows from
     /// the measured time of the last (`budget::SampleBudget`); 0 keeps the ratio's count.
+    /// `frameless run` warns, and its summary's `budget` says, where the last iterations did
+    /// not hold it (the stages that do not shrink with the samples may cost more on their own).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub budget_ms: Option<f64>,

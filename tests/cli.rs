@@ -213,6 +213,17 @@ fn run_writes_frames_stage_times_and_a_summary() {
     assert!(ok, "{stderr}");
     let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert!(summary["stage_ms"]["assess"].is_null());
+    // A budget below what the stages that do not shrink with the samples cost: the run still
+    // succeeds, says so on stderr, and its summary names the floor.
+    let (ok, stdout, stderr) = frameless(&["run", "--budget-ms", "0.001", "--iterations", "4", "--width", "32", "--height", "32", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    assert!(stderr.contains("the budget of 0.001 ms was not held") && stderr.contains("32x32"), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let budget = &summary["budget"];
+    assert_eq!(budget["held"], false, "{budget}");
+    assert_eq!(budget["judged_iterations"], 3, "the warm-up iteration is left out: {budget}");
+    let (floor, median) = (budget["floor_ms"].as_f64().unwrap(), budget["median_ms"].as_f64().unwrap());
+    assert!(floor > 0.001 && floor <= median, "{budget}");
 }
 
 #[test]
