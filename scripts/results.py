@@ -167,13 +167,14 @@ def headline():
             parts = []
             for mapper, group in mappers.items():
                 vtk = next((r for r in group if r["renderer"].startswith("VTK")), None)
-                ours = max((r for r in group if not r["renderer"].startswith("VTK")), key=lambda r: r["psnr_db"], default=None)
+                # Only our runs that held VTK's frame time compare at equal time.
+                ours = max((r for r in group if not r["renderer"].startswith("VTK") and r.get("budget_held") is not False), key=lambda r: r["psnr_db"], default=None)
                 if vtk and ours:
                     parts.append(f"{short.get(mapper, mapper)} {ours['psnr_db'] - vtk['psnr_db']:+.1f} dB ({ours['psnr_db']:.1f} against {vtk['psnr_db']:.1f} at {vtk['ms_per_image']:.0f} ms)")
             if parts:
                 cells.append(f"{case.replace(' 256^3 uint8', '').replace(' 243x243x256 uint16', '').replace(' 181x217x181 uint8', '')}: " + ", ".join(parts))
         if cells:
-            rows.append(("VTK's interactive mode against our frameless images at its frame time, the camera turning 2° an image: our best PSNR minus VTK's, each to its own full-quality image (goal: +3 dB)", "; ".join(cells), link("peer-vtk")))
+            rows.append(("VTK's interactive mode against our frameless images at its frame time, the camera turning 2° an image: our best PSNR (of the runs that held its time) minus VTK's, each to its own full-quality image (goal: +3 dB)", "; ".join(cells), link("peer-vtk")))
     equal = experiments("docs/equal-time")
     if equal and "equal_time_summary" in equal:
         scenes = {}
