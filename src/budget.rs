@@ -49,13 +49,14 @@ impl SampleBudget {
 
 /// How many of a run's last iterations its verdict reads (the controller settles before).
 pub const JUDGED_ITERATIONS: usize = 10;
-/// How far above the budget the median iteration may lie and the budget still count as held.
+/// How far from the budget, as a share of it, an iteration may lie and still count as on it
+/// (a `Verdict` counts a median below the budget as held too: the count may be at its cap).
 pub const TOLERANCE: f64 = 0.1;
 
 /// Whether a run held its budget, read from its last iterations.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Verdict {
-    /// The median GPU time of the judged iterations is within `TOLERANCE` of the budget.
+    /// The median GPU time of the judged iterations is at most `TOLERANCE` above the budget.
     pub held: bool,
     pub judged_iterations: usize,
     pub median_ms: f64,

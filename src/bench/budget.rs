@@ -10,7 +10,9 @@ use std::fmt::Write as _;
 use super::equal_time::close_up;
 use super::report::{Csv, Report};
 use super::Setup;
-use crate::budget::SampleBudget;
+// TOLERANCE: how close to the budget an iteration counts as held, the share `frameless run`
+// judges its own budget by.
+use crate::budget::{SampleBudget, TOLERANCE};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::scene::Motion;
 use crate::stats::Summary;
@@ -22,8 +24,6 @@ pub(super) const SETTLE: u32 = 10;
 const PROBE: u32 = 10;
 /// The budgets, as multiples of the probed iteration time.
 const BUDGETS: [f64; 2] = [0.5, 2.0];
-/// How close to the budget an iteration counts as held.
-const TOLERANCE: f64 = 0.10;
 
 fn motions() -> [(&'static str, Motion); 2] {
     [("static", Motion::Static), ("rotating 2°", Motion::Rotate(2.0, glam::DVec3::Y))]
