@@ -14,12 +14,16 @@ const float NO_DISTANCE = -1.0;
 
 // The transfer-function lookup; `offset`, `scale` and `last` are the loop-invariant
 // params.value_offset, params.value_scale and params.image.z - 1 (see `march_ray`).
+// Conversions between floats and integers here and in the cell lookup are signed (the values
+// are non-negative and far below 2^31, so the result is the same): a CPU device without
+// unsigned vector conversions (AVX2) emulates each unsigned one with several instructions, and
+// these run every step of the march.
 vec4 transfer(float value, float offset, float scale, uint last) {
     float x = clamp((value - offset) * scale, 0.0, 1.0);
     float position = x * float(last);
-    uint i0 = min(uint(position), last);
+    uint i0 = uint(min(int(position), int(last)));
     uint i1 = min(i0 + 1u, last);
-    return mix(lut[i0], lut[i1], position - float(i0));
+    return mix(lut[i0], lut[i1], position - float(int(i0)));
 }
 
 vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
@@ -38,7 +42,7 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
 // The reach of the macro cell `cell` holding p (`MacroCells::empty_reach`): 0 where a sample
 // in it may be visible, else r + 1 where every cell within r cells of it (Chebyshev) is empty.
 uint cell_reach(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
-    cell = min(uvec3(max(p, vec3(0.0))) >> cell_shift, cell_dims - 1u);
+    cell = uvec3(min(ivec3(max(p, vec3(0.0))) >> int(cell_shift), ivec3(cell_dims) - 1));
     uint index = (cell.z * cell_dims.y + cell.y) * cell_dims.x + cell.x;
     return texelFetch(cell_empty, int(index)).r;
 }
@@ -53,7 +57,8 @@ uint cell_reach(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
 // `still` the axes it does not move on (the face it leaves by is at infinity).
 float cell_exit(vec3 origin, vec3 forward, vec3 inverse, bvec3 still, uvec3 cell, uint cell_edge, uint radius) {
     // The face the ray leaves by on each axis: the far one where it moves forward on it.
-    vec3 face = (vec3(cell) + mix(-vec3(float(radius)), vec3(float(radius + 1u)), forward)) * float(cell_edge);
+    float r = float(int(radius));
+    vec3 face = (vec3(ivec3(cell)) + mix(-vec3(r), vec3(r + 1.0), forward)) * float(int(cell_edge));
     vec3 t = mix((face - origin) * inverse, vec3(3.0e38), still);
     return min(min(t.x, t.y), t.z) * (1.0 - 1.0 / 2097152.0);
 }
