@@ -100,6 +100,9 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
         uint lut_last = params.image.z - 1u;
         // Zero components give infinities, whose products cell_exit replaces (`still`).
         vec3 inverse = 1.0 / dir;
+        // A multiplication a skip instead of a division: its two roundings stay far inside the
+        // 2^-21 by which cell_exit's t falls short of the exit.
+        float inverse_dt = 1.0 / dt;
         vec3 forward = vec3(greaterThan(dir, vec3(0.0)));
         bvec3 still = equal(dir, vec3(0.0));
         float t_begin = max(max(t_near, skip_near), 0.0);
@@ -124,7 +127,7 @@ vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) 
                 t_checked = check ? t_exit : t_checked;
                 if (empty) {
                     // Past the empty cube around the cell at once.
-                    k = max(k + 1.0, ceil(t_exit / dt - 0.5));
+                    k = max(k + 1.0, ceil(t_exit * inverse_dt - 0.5));
                     continue;
                 }
             }
