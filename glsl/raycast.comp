@@ -4,6 +4,11 @@
 // macro cells and by the macro-cell grid itself. Both skips are exact: a skipped sample
 // would have had opacity 0. Gradient shading only when SHADING is set.
 #extension GL_GOOGLE_include_directive : require
+// Also built without 64-bit integers, for devices without shaderInt64 (lut.glsl).
+// also: NO_INT64
+#ifndef NO_INT64
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#endif
 
 layout(constant_id = 2) const bool HARDWARE_FILTER = false;
 // Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).
@@ -52,7 +57,7 @@ layout(constant_id = 1) const bool EMPTY_SPACE_SKIPPING = true;
 
 layout(std140, set = 0, binding = 0) uniform ParamsBlock { RaycastParams params; };
 layout(set = 0, binding = 1) uniform sampler3D volume;
-layout(std140, set = 0, binding = 2) uniform LutBlock { vec4 lut[LUT_ENTRIES]; };
+#include "lut.glsl"
 // Whether each macro cell is empty (non-zero), x fastest.
 layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
 layout(std430, set = 0, binding = 4) writeonly buffer ColourBlock { vec4 colour[]; };

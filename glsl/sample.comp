@@ -5,6 +5,11 @@
 // Only what the scene asks for is compiled in: ring work for DEPTH > 1, feedback. (Gradients
 // are a stage of their own, `gradients`, which reads the finished deep buffer.)
 #extension GL_GOOGLE_include_directive : require
+// Also built without 64-bit integers, for devices without shaderInt64 (lut.glsl).
+// also: NO_INT64
+#ifndef NO_INT64
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#endif
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
@@ -76,7 +81,7 @@ layout(local_size_x = SAMPLE_GROUP) in;
 
 layout(std140, set = 0, binding = 0) uniform ParamsBlock { RaycastParams params; };
 layout(set = 0, binding = 1) uniform sampler3D volume;
-layout(std140, set = 0, binding = 2) uniform LutBlock { vec4 lut[LUT_ENTRIES]; };
+#include "lut.glsl"
 // Whether each macro cell is empty (non-zero), x fastest.
 layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
 // The tree's node pool (TreeNode, TREE_NODE_WORDS words each) and leaf array, read as words

@@ -586,7 +586,8 @@ impl Raycast {
             ctx,
             &KernelDesc {
                 name: "raycast",
-                spirv: shaders::RAYCAST,
+                // Without shaderInt64, the build that reads the transfer table as floats (lut.glsl).
+                spirv: if ctx.info().int64 { shaders::RAYCAST } else { shaders::RAYCAST_NO_INT64 },
                 bindings: &BINDINGS,
                 push: &[],
                 spec_constants: &[

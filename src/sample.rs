@@ -85,9 +85,13 @@ pub const SAMPLE_GROUP: u32 = crate::shaders::interface::DEFAULT_SAMPLE_GROUP;
 /// kernel settled on 48).
 pub const WORKGROUPS: [u32; 5] = [32, 48, 64, 128, 256];
 
-fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
+fn spirv_for(workgroup: u32, int64: bool) -> Result<&'static [u8], GpuError> {
     if workgroup == SAMPLE_GROUP {
-        return Ok(shaders::SAMPLE);
+        // Without shaderInt64, the build that reads the transfer table as floats (lut.glsl).
+        return Ok(if int64 { shaders::SAMPLE } else { shaders::SAMPLE_NO_INT64 });
+    }
+    if !int64 {
+        return Err(GpuError::Unsupported(format!("a sampling workgroup of {workgroup} invocations without shaderInt64 (built: {SAMPLE_GROUP})")));
     }
     shaders::SAMPLE_VARIANTS
         .iter()
@@ -259,7 +263,7 @@ impl Sample {
         let bindings = BINDINGS;
         let desc = KernelDesc {
                 name: "sample",
-                spirv: spirv_for(variant.workgroup)?,
+                spirv: spirv_for(variant.workgroup, ctx.info().int64)?,
                 bindings: &bindings,
                 push: SamplePush::FIELDS,
                 spec_constants: &[

@@ -1,6 +1,7 @@
 // The ray march shared by `raycast` (one ray per pixel) and `sample` (frameless samples).
 // Expects before its inclusion: the specialization constants SHADING, EMPTY_SPACE_SKIPPING and
-// HARDWARE_FILTER, and the bindings `params` (RaycastParams), `volume`, `lut` and `cell_empty`.
+// HARDWARE_FILTER, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
+// `cell_empty`.
 #ifndef MARCH_GLSL
 #define MARCH_GLSL
 
@@ -23,7 +24,7 @@ vec4 transfer(float value, float offset, float scale, uint last) {
     float position = x * float(last);
     uint i0 = uint(min(int(position), int(last)));
     uint i1 = min(i0 + 1u, last);
-    return mix(lut[i0], lut[i1], position - float(int(i0)));
+    return mix(lut_entry(i0), lut_entry(i1), position - float(int(i0)));
 }
 
 vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
