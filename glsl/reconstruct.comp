@@ -10,7 +10,14 @@
 //   3 dayal           space-time Gaussian over the deep buffer shaped by 1/R and the
 //                     gradients, with age weights (4.1.1, Dayal et al. 2005)
 //   4 age             spot filter by age signature (4.2)
-//   5 gauss_rows      the row pass of gauss
+//   5 pull_push       pull-push interpolation (Gortler et al. 1996) of the newest samples,
+//                     weighted 1 for the current view and almost 0 when stale (beyond the
+//                     thesis): the `pull` passes (7 from the image's samples, 8 above) build
+//                     a pyramid above the image, each level from 2x2 texels of the one
+//                     below, the `push` passes (9) blend each
+//                     level with the bilinear colours of the one above from the top down, and
+//                     this pass blends the image with level 1
+//   6 gauss_rows      the row pass of gauss
 // Staleness: a sample taken at or after `epoch` (the last camera change) shows the current
 // scene and counts as age 0; the adaptive filters leave a pixel whose newest sample is current
 // as it is, so they switch themselves off on a converged static scene. While the camera
@@ -48,6 +55,13 @@ layout(std430, set = 0, binding = 7) writeonly buffer Image { vec4 image[]; };
 layout(set = 0, binding = 8) uniform usamplerBuffer deep_colour_half_words;
 // gauss: per pixel the row pass' accumulator, (sum) and (weight, top log weight, 0, 0).
 layout(std430, set = 0, binding = 9) buffer GaussRows { vec4 rows[]; };
+// pull_push: the pyramid's levels 1 .. top one after another (`pyramid_levels`), a colour and
+// a weight a texel; written as storage, read through texel views of words (a gather on a CPU
+// device, where a storage read is a bounds-checked load per lane).
+layout(std430, set = 0, binding = 10) writeonly buffer PyramidColour { vec4 pyramid_colour[]; };
+layout(std430, set = 0, binding = 11) writeonly buffer PyramidWeight { float pyramid_weight[]; };
+layout(set = 0, binding = 12) uniform usamplerBuffer pyramid_colour_words;
+layout(set = 0, binding = 13) uniform usamplerBuffer pyramid_weight_words;
 
 layout(push_constant) uniform Push {
     vec4 background;
@@ -58,7 +72,7 @@ layout(push_constant) uniform Push {
     float sigma;    // gauss
     uint radius;    // gauss
     uint age_k;     // age: newer neighbours needed
-    uint pad;
+    uint level;     // pull_push: the pyramid level a pass writes
 } push;
 
 #include "deep_colour.glsl"
@@ -195,11 +209,124 @@ vec4 age_filter(uvec2 xy) {
     return newer >= max(push.age_k, 1u) ? sum / weight : raw(pixel);
 }
 
+// The size of pyramid level `level` (0 the image): each level halves the one below, rounding
+// up (`reconstruct::pyramid_levels`).
+uvec2 level_size(uint level) {
+    uvec2 size = uvec2(push.width, push.height);
+    for (uint l = 0u; l < level; ++l) size = (size + 1u) >> 1u;
+    return size;
+}
+
+// Where level `level` >= 1 starts in the pyramid's arrays.
+uint level_start(uint level) {
+    uvec2 size = uvec2(push.width, push.height);
+    uint start = 0u;
+    for (uint l = 1u; l < level; ++l) {
+        size = (size + 1u) >> 1u;
+        start += size.x * size.y;
+    }
+    return start;
+}
+
+vec4 pyramid_colour_at(uint i) {
+    return uintBitsToFloat(uvec4(texelFetch(pyramid_colour_words, int(4u * i)).r, texelFetch(pyramid_colour_words, int(4u * i + 1u)).r,
+                                 texelFetch(pyramid_colour_words, int(4u * i + 2u)).r, texelFetch(pyramid_colour_words, int(4u * i + 3u)).r));
+}
+
+float pyramid_weight_at(uint i) {
+    return uintBitsToFloat(texelFetch(pyramid_weight_words, int(i)).r);
+}
+
+// A pixel's newest sample (`colour`) and its pull_push weight: 1 where it shows the current
+// view, 2^-(PULL_PUSH_STALE_LOG2 age) where stale, 0 without one.
+float pull_push_sample(uint pixel, out vec4 colour) {
+    uint index = sample_index(pixel, 0u);
+    colour = vec4(0.0);
+    if (!is_valid(index)) return 0.0;
+    colour = load_colour(index);
+    return exp2(-float(PULL_PUSH_STALE_LOG2) * float(effective_age(index)));
+}
+
+// Texel `texel` of level `level` >= 1: the weighted mean of its 2x2 texels below, its weight
+// their sum clamped to 1 (the background where they have none).
+void pull(uint level, uint texel) {
+    uvec2 size = level_size(level);
+    uvec2 fine = level_size(level - 1u);
+    uint fine_start = level_start(level - 1u);
+    uvec2 xy = uvec2(texel % size.x, texel / size.x);
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
+    for (uint dy = 0u; dy < 2u; ++dy) {
+        for (uint dx = 0u; dx < 2u; ++dx) {
+            uvec2 q = 2u * xy + uvec2(dx, dy);
+            if (q.x >= fine.x || q.y >= fine.y) continue;
+            uint i = q.y * fine.x + q.x;
+            vec4 c;
+            float w;
+            if (FILTER == 7u) {
+                w = pull_push_sample(i, c);
+            } else {
+                c = pyramid_colour_at(fine_start + i);
+                w = pyramid_weight_at(fine_start + i);
+            }
+            sum += w * c;
+            weight += w;
+        }
+    }
+    uint at = level_start(level) + texel;
+    pyramid_colour[at] = weight > 0.0 ? sum / weight : background_colour();
+    pyramid_weight[at] = min(weight, 1.0);
+}
+
+// The bilinear colour of level `level` + 1's final colours at texel xy of `level`: its centre
+// lies at xy / 2 - 1/4 there, the texels clamped at the edges.
+vec4 from_above(uint level, uvec2 xy) {
+    uvec2 size = level_size(level + 1u);
+    uint start = level_start(level + 1u);
+    vec2 at = vec2(xy) * 0.5 - 0.25;
+    vec2 base = floor(at);
+    vec2 f = at - base;
+    ivec2 i0 = clamp(ivec2(base), ivec2(0), ivec2(size) - 1);
+    ivec2 i1 = clamp(ivec2(base) + 1, ivec2(0), ivec2(size) - 1);
+    vec4 c00 = pyramid_colour_at(start + uint(i0.y) * size.x + uint(i0.x));
+    vec4 c10 = pyramid_colour_at(start + uint(i0.y) * size.x + uint(i1.x));
+    vec4 c01 = pyramid_colour_at(start + uint(i1.y) * size.x + uint(i0.x));
+    vec4 c11 = pyramid_colour_at(start + uint(i1.y) * size.x + uint(i1.x));
+    vec4 top = c00 + f.x * (c10 - c00);
+    vec4 bottom = c01 + f.x * (c11 - c01);
+    return top + f.y * (bottom - top);
+}
+
+// Texel `texel` of level `level` (1 <= level < top) gets its final colour, w c + (1 - w) times
+// the colour from above.
+void push_level(uint level, uint texel) {
+    uvec2 size = level_size(level);
+    uint at = level_start(level) + texel;
+    float w = pyramid_weight_at(at);
+    vec4 from = from_above(level, uvec2(texel % size.x, texel / size.x));
+    pyramid_colour[at] = w * pyramid_colour_at(at) + (1.0 - w) * from;
+}
+
+vec4 pull_push(uvec2 xy) {
+    vec4 c;
+    float w = pull_push_sample(xy.y * push.width + xy.x, c);
+    // A 1x1 image has no pyramid above it.
+    if (push.width == 1u && push.height == 1u) return w > 0.0 ? c : background_colour();
+    return w >= 1.0 ? c : w * c + (1.0 - w) * from_above(0u, xy);
+}
+
 void main() {
+    if (FILTER >= 7u) {
+        uvec2 size = level_size(push.level);
+        uint texel = gl_GlobalInvocationID.x;
+        if (texel >= size.x * size.y) return;
+        if (FILTER == 9u) push_level(push.level, texel); else pull(push.level, texel);
+        return;
+    }
     uint pixel = gl_GlobalInvocationID.x;
     if (pixel >= push.width * push.height) return;
     uvec2 xy = uvec2(pixel % push.width, pixel / push.width);
-    if (FILTER == 5u) {
+    if (FILTER == 6u) {
         gauss_rows(xy, min(push.radius, MAX_RADIUS), push.sigma);
         return;
     }
@@ -209,6 +336,7 @@ void main() {
         case 2u: colour = adaptive_gauss(xy); break;
         case 3u: colour = dayal(xy); break;
         case 4u: colour = age_filter(xy); break;
+        case 5u: colour = pull_push(xy); break;
         default: colour = raw(pixel); break;
     }
     image[pixel] = colour;

@@ -28,16 +28,25 @@ pub enum Filter {
     Dayal { weighting: AgeWeighting, tube: bool },
     /// Spot filter by age signature: at least `k` of 8 neighbours newer (4.2).
     Age { k: u32 },
+    /// Pull-push interpolation (Gortler et al. 1996) of each pixel's newest sample, weighted
+    /// 1 when it shows the current view and 2^-(16 age) when stale: the samples of the current
+    /// view fill the pixels between them, so the image follows a moving camera at the cost
+    /// of resolution instead of showing old views (beyond the thesis). On a converged static
+    /// scene every weight is 1 and the image is the raw one.
+    PullPush,
 }
 
 /// What `reconstruct` binds, slot by slot: the deep buffer's colours (0, and 8 as halves),
 /// meta words (1) and ring (2) are read through their texel views.
-const BINDINGS: [BindingKind; 10] = {
-    let mut bindings = [BindingKind::StorageBuffer; 10];
+/// pull_push's pyramid is written as storage (10, 11) and read through texel views (12, 13).
+const BINDINGS: [BindingKind; 14] = {
+    let mut bindings = [BindingKind::StorageBuffer; 14];
     bindings[0] = BindingKind::TexelBuffer;
     bindings[1] = BindingKind::TexelBuffer;
     bindings[2] = BindingKind::TexelBuffer;
     bindings[8] = BindingKind::TexelBuffer;
+    bindings[12] = BindingKind::TexelBuffer;
+    bindings[13] = BindingKind::TexelBuffer;
     bindings
 };
 
@@ -53,6 +62,7 @@ impl Filter {
             FilterKind::AdaptiveGauss => Filter::AdaptiveGauss,
             FilterKind::Dayal => Filter::Dayal { weighting: dayal_weighting, tube: dayal_tube },
             FilterKind::Age => Filter::Age { k: age_k },
+            FilterKind::PullPush => Filter::PullPush,
         }
     }
 
@@ -69,6 +79,7 @@ impl Filter {
             Filter::AdaptiveGauss => FilterKind::AdaptiveGauss,
             Filter::Dayal { .. } => FilterKind::Dayal,
             Filter::Age { .. } => FilterKind::Age,
+            Filter::PullPush => FilterKind::PullPush,
         }
     }
 
@@ -170,7 +181,8 @@ crate::push_constants! {
         pub radius: u32,
         /// age: newer neighbours needed
         pub age_k: u32,
-        pub pad: u32,
+        /// pull_push: the pyramid level a pass writes (0: the image)
+        pub level: u32,
     }
 }
 
@@ -184,20 +196,52 @@ crate::push_constants! {
 }
 
 /// The kernel code of the static Gaussian's row pass.
-const GAUSS_ROWS: u32 = 5;
+const GAUSS_ROWS: u32 = 6;
+/// The kernel codes of pull_push's passes into the pyramid: pull (level 1 from the image's
+/// samples, and level l > 1 from level l - 1) and push (level l's final colours from level
+/// l + 1's).
+const PULL_IMAGE: u32 = 7;
+const PULL: u32 = 8;
+const PUSH: u32 = 9;
+
+/// The levels of the pull-push pyramid above a `width` x `height` image: level l + 1 halves
+/// level l (rounding up) until 1x1. Mirrored by `levels` in `glsl/reconstruct.comp`.
+pub fn pyramid_levels(width: u32, height: u32) -> Vec<(u32, u32)> {
+    let mut levels = Vec::new();
+    let (mut w, mut h) = (width, height);
+    while w > 1 || h > 1 {
+        w = w.div_ceil(2);
+        h = h.div_ceil(2);
+        levels.push((w, h));
+    }
+    levels
+}
+
+/// pull_push's passes and its pyramid above the image (levels 1 .. top, one after another):
+/// a colour (vec4) and a weight (float) a texel.
+struct Pyramid {
+    pull_image: Kernel,
+    pull: Kernel,
+    push: Kernel,
+    colour: Buffer,
+    weight: Buffer,
+    levels: Vec<(u32, u32)>,
+}
 
 /// The filter kernels of one reconstruction.
 pub struct Reconstruct {
     kernel: Kernel,
     /// The static Gaussian's row pass and the rows it writes (two vec4 a pixel).
     gauss_rows: Option<(Kernel, Buffer)>,
+    pyramid: Option<Pyramid>,
     hit: Option<Kernel>,
     reconstruction: Reconstruction,
 }
 
 impl Reconstruct {
-    /// The kernels for an image of `pixels` pixels.
-    pub fn new(ctx: &Context, pixels: u32, depth: u32, half_colour: bool, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
+    /// The kernels for an image of `width` x `height` pixels.
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
+        let pixels = width * height;
         let (weighting, tube) = match reconstruction.filter {
             Filter::Dayal { weighting, tube } => (weighting as u32, tube as u32),
             _ => (0, 0),
@@ -225,6 +269,27 @@ impl Reconstruct {
             Filter::Gauss { .. } => Some((pass("reconstruct.gauss_rows", GAUSS_ROWS)?, Buffer::new(ctx, "reconstruct.gauss_rows", pixels as u64 * 32, BufferUsage::Storage)?)),
             _ => None,
         };
+        let pyramid = match reconstruction.filter {
+            Filter::PullPush => {
+                let levels = pyramid_levels(width, height);
+                // At least one texel, so that a 1x1 image still binds a buffer.
+                let texels = levels.iter().map(|&(w, h)| (w * h) as u64).sum::<u64>().max(1);
+                let colour = Buffer::new(ctx, "reconstruct.pyramid_colour", texels * 16, BufferUsage::Storage)?;
+                if !colour.has_texel_view() {
+                    let limit = ctx.info().max_texel_buffer_elements;
+                    return Err(GpuError::Unsupported(format!("pull_push's pyramid of {} words for a {width}x{height} image (maxTexelBufferElements is {limit}): use a smaller image or another filter", texels * 4)));
+                }
+                Some(Pyramid {
+                    pull_image: pass("reconstruct.pull_image", PULL_IMAGE)?,
+                    pull: pass("reconstruct.pull", PULL)?,
+                    push: pass("reconstruct.push", PUSH)?,
+                    colour,
+                    weight: Buffer::new(ctx, "reconstruct.pyramid_weight", texels * 4, BufferUsage::Storage)?,
+                    levels,
+                })
+            }
+            _ => None,
+        };
         let hit = if reconstruction.hit {
             Some(Kernel::new(
                 ctx,
@@ -233,7 +298,7 @@ impl Reconstruct {
         } else {
             None
         };
-        Ok(Reconstruct { kernel, gauss_rows, hit, reconstruction })
+        Ok(Reconstruct { kernel, gauss_rows, pyramid, hit, reconstruction })
     }
 
     fn push(&self, frame: &FilterFrame) -> ReconstructPush {
@@ -255,7 +320,7 @@ impl Reconstruct {
             sigma,
             radius,
             age_k,
-            pad: 0,
+            level: 0,
         }
     }
 
@@ -278,11 +343,34 @@ impl Reconstruct {
             Binding::Buffer(&deep.colour),
             // Only the static Gaussian uses rows; the others see the image there, untouched.
             Binding::Buffer(self.gauss_rows.as_ref().map_or(image, |(_, rows)| rows)),
+            // Only pull_push uses the pyramid; the others see the image and the deep buffer's
+            // colours (which have texel views) there, untouched.
+            Binding::Buffer(self.pyramid.as_ref().map_or(image, |p| &p.colour)),
+            Binding::Buffer(self.pyramid.as_ref().map_or(image, |p| &p.weight)),
+            Binding::Buffer(self.pyramid.as_ref().map_or(&deep.colour, |p| &p.colour)),
+            Binding::Buffer(self.pyramid.as_ref().map_or(&deep.colour, |p| &p.weight)),
         ];
         let push = self.push(&frame);
         if let Some((rows, _)) = &self.gauss_rows {
             r.dispatch(rows, &bindings, &push, [frame.width * frame.height, 1, 1]);
             r.barrier_compute_to_compute();
+        }
+        if let Some(pyramid) = &self.pyramid {
+            // Pull up to the top, then push the final colours down to level 1; the main pass
+            // below pushes level 1 into the image.
+            let top = pyramid.levels.len() as u32;
+            let level_push = |level: u32| ReconstructPush { level, ..push };
+            for level in 1..=top {
+                let (w, h) = pyramid.levels[level as usize - 1];
+                let pull = if level == 1 { &pyramid.pull_image } else { &pyramid.pull };
+                r.dispatch(pull, &bindings, &level_push(level), [w * h, 1, 1]);
+                r.barrier_compute_to_compute();
+            }
+            for level in (1..top).rev() {
+                let (w, h) = pyramid.levels[level as usize - 1];
+                r.dispatch(&pyramid.push, &bindings, &level_push(level), [w * h, 1, 1]);
+                r.barrier_compute_to_compute();
+            }
         }
         r.dispatch(&self.kernel, &bindings, &push, [frame.width * frame.height, 1, 1]);
         r.barrier_compute_to_compute();

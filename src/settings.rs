@@ -141,6 +141,8 @@ choice! {
         Dayal = "dayal",
         /// Spot filter by age signature (4.2).
         Age = "age",
+        /// Pull-push interpolation of the samples of the current view (beyond the thesis).
+        PullPush = "pull_push",
     }
 }
 
@@ -586,8 +588,8 @@ pub struct SamplerSection {
 #[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FilterSection {
-    /// Reconstruction filter: raw, gauss, adaptive_gauss, dayal or age, optionally followed
-    /// by the hit filter as NAME+hit.
+    /// Reconstruction filter: raw, gauss, adaptive_gauss, dayal, age or pull_push, optionally
+    /// followed by the hit filter as NAME+hit.
     #[arg(long = "filter", value_name = "NAME[+hit]")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub name: Option<FilterName>,

@@ -34,7 +34,7 @@ use crate::Error;
 /// The keys, as `H` prints them.
 pub const KEYS: &str = "\
 mouse     left drag: orbit   right drag or wheel: zoom   middle or shift+left drag: pan
-1 .. 5    filter: raw, gauss, adaptive_gauss, dayal, age        6  hit filter on/off
+1 .. 5, 7 filter: raw, gauss, adaptive_gauss, dayal, age, pull_push   6  hit filter on/off
 M         hit test: box (the thesis') <-> matter (visible matter only)
 D         sampling distribution: coherent -> tiles -> random
 + / -     sample ratio up / down (x1.25)
@@ -183,6 +183,7 @@ impl Viewer {
                 "3" => self.change(filter(Filter::AdaptiveGauss))?,
                 "4" => self.change(filter(Filter::default_of(FilterKind::Dayal)))?,
                 "5" => self.change(filter(Filter::default_of(FilterKind::Age)))?,
+                "7" => self.change(filter(Filter::PullPush))?,
                 "6" => self.change(|s| s.reconstruction = Reconstruction { hit: !s.reconstruction.hit, ..s.reconstruction })?,
                 "d" | "D" => self.change(|s| {
                     s.distribution = match s.distribution {

@@ -67,12 +67,14 @@ impl Synthetic {
             .map(|_| PixelGradient { g: [unit(next()) * 0.2, unit(next()) * 0.2, unit(next()) * 0.2, unit(next())], history: [iteration.wrapping_sub(1 + next() % 40), (next() % 4 != 0) as u32, 0, 0] })
             .collect();
         let ring = (0..pixels).map(|_| next() % depth).collect();
-        // An irregular tiling: a balanced one after a few updates by random scores.
-        let mut tree = Tree::build(width, height, 64).unwrap();
+        // An irregular tiling: a balanced one after a few updates by random scores (64 leaves,
+        // or a pixel each in a smaller image).
+        let leaves = 64.min(pixels);
+        let mut tree = Tree::build(width, height, leaves).unwrap();
         let limits = TreeLimits { min_area: 1, max_area: width * height, ops: 8 };
         for _ in 0..6 {
-            let keys: Vec<u32> = (0..64).map(|_| next() % 16).collect();
-            let rotation = next() % 64;
+            let keys: Vec<u32> = (0..leaves).map(|_| next() % 16).collect();
+            let rotation = next() % leaves;
             frameless::reference::tree::update(&mut tree, &keys, rotation, &limits);
         }
         for state in tree.leaf_state.iter_mut() {
@@ -115,7 +117,7 @@ impl Synthetic {
         let leaf_samples = Buffer::with_data(ctx, "test.leaf_samples", bytemuck::cast_slice(&self.leaf_samples)).unwrap();
         let pixels = (self.width * self.height) as usize;
         let image = Buffer::new(ctx, "test.image", pixels as u64 * 16, BufferUsage::Storage).unwrap();
-        let kernels = Reconstruct::new(ctx, self.width * self.height, self.depth, self.half, reconstruction).unwrap();
+        let kernels = Reconstruct::new(ctx, self.width, self.height, self.depth, self.half, reconstruction).unwrap();
         let leaf_map = LeafMap::new(ctx, self.width, self.height).unwrap();
         let mut r = Recorder::new(ctx, "test reconstruct").unwrap();
         r.scope("leaf_map", |r| leaf_map.record(r, &tree));
@@ -151,6 +153,7 @@ fn all_filters() -> Vec<Reconstruction> {
         Filter::Age { k: 8 },
         Filter::Age { k: 5 },
         Filter::Age { k: 1 },
+        Filter::PullPush,
     ];
     for filter in mains {
         all.push(Reconstruction { filter, hit: false });
@@ -162,6 +165,7 @@ fn all_filters() -> Vec<Reconstruction> {
     }
     all.push(Reconstruction { filter: Filter::Raw, hit: true });
     all.push(Reconstruction { filter: Filter::Age { k: 5 }, hit: true });
+    all.push(Reconstruction { filter: Filter::PullPush, hit: true });
     all
 }
 
@@ -261,6 +265,37 @@ fn underflowing_weights_and_empty_neighbourhoods_stay_finite() {
     assert_validation_clean(ctx);
 }
 
+#[test]
+fn pull_push_fills_the_image_from_the_current_samples_on_every_shape() {
+    let (_guard, ctx) = gpu();
+    let pull_push = Reconstruction { filter: Filter::PullPush, hit: false };
+    // One current sample among stale and missing ones: its colour everywhere (stale samples
+    // weigh 2^-16 an iteration of age, far below f32's resolution of 1 at every level).
+    let mut data = Synthetic::random(21, 13, 7, 1, 5000, 0);
+    for (i, (c, m)) in data.colour.iter_mut().zip(data.meta.iter_mut()).enumerate() {
+        let current = i == 7 * 13 / 2;
+        if current {
+            *c = [0.2, 0.4, 0.6, 0.8];
+        }
+        m[0] = if current { 5000 } else { 4990 };
+    }
+    let image = data.gpu(ctx, pull_push);
+    let max = max_difference(&image, &vec![[0.2, 0.4, 0.6, 0.8]; image.len()]);
+    assert!(max < 1e-5, "one current sample: the image differs from its colour by {max}");
+    assert!(max_difference(&image, &data.reference(&pull_push)) < 1e-5);
+    // Images of one pixel, one row, one column, odd and even sides: the pyramid's shapes.
+    for (seed, width, height) in [(22, 1, 1), (23, 1, 9), (24, 9, 1), (25, 2, 2), (26, 17, 3), (27, 64, 33)] {
+        for epoch_age in [0, 3] {
+            let data = Synthetic::random(seed, width, height, 2, 100, epoch_age);
+            let gpu_image = data.gpu(ctx, pull_push);
+            assert!(gpu_image.iter().flatten().all(|c| c.is_finite()), "{width}x{height}: NaN or Inf");
+            let max = max_difference(&gpu_image, &data.reference(&pull_push));
+            assert!(max < 1e-4, "{width}x{height}, epoch {epoch_age} back: max |GPU - reference| = {max}");
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
 /// A 9x9 depth-1 buffer, every sample current (age 0) and of colour `up_to_date`, except the
 /// pixels in `stale` (age 10, colour `stale_colour`).
 fn spots(stale: &[(u32, u32)]) -> Synthetic {
@@ -331,6 +366,7 @@ fn filters_switch_themselves_off_on_a_converged_static_scene() {
         Reconstruction { filter: Filter::AdaptiveGauss, hit: false },
         Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false },
         Reconstruction { filter: Filter::Age { k: 5 }, hit: false },
+        Reconstruction { filter: Filter::PullPush, hit: false },
         Reconstruction { filter: Filter::Raw, hit: true },
     ];
     for reconstruction in switching_off {

@@ -33,6 +33,11 @@
 // Largest radius of the static Gaussian (7x7).
 #define MAX_RADIUS 3u
 
+// pull_push: a stale sample `age` iterations old weighs 2^-(PULL_PUSH_STALE_LOG2 age), a current
+// one 1: stale samples only fill what no current sample reaches at any level of the pyramid
+// (measured on a rotating camera, a weight of 2^-age gave 27.8 dB, 16^-age 28.5 and this 29.5).
+#define PULL_PUSH_STALE_LOG2 16u
+
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 

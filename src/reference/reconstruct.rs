@@ -244,9 +244,113 @@ impl View<'_> {
     }
 }
 
+/// pull_push's pyramid level: a colour and a weight a texel, `width` texels a row.
+struct Level {
+    width: u32,
+    height: u32,
+    colour: Vec<[f64; 4]>,
+    weight: Vec<f64>,
+}
+
+impl Level {
+    /// Bilinear interpolation of this level's colours at fine texel (x, y) of the level below:
+    /// its centre lies at (x, y) / 2 - 1/4 here, the texels clamped at the edges.
+    fn below(&self, x: u32, y: u32) -> [f64; 4] {
+        let axis = |v: u32, size: u32| {
+            let at = v as f64 * 0.5 - 0.25;
+            let base = at.floor();
+            let clamp = |i: f64| (i.max(0.0) as u32).min(size - 1);
+            (clamp(base), clamp(base + 1.0), at - base)
+        };
+        let (x0, x1, fx) = axis(x, self.width);
+        let (y0, y1, fy) = axis(y, self.height);
+        let c = |x: u32, y: u32| self.colour[(y * self.width + x) as usize];
+        let lerp = |a: [f64; 4], b: [f64; 4], f: f64| std::array::from_fn(|k| a[k] + f * (b[k] - a[k]));
+        lerp(lerp(c(x0, y0), c(x1, y0), fx), lerp(c(x0, y1), c(x1, y1), fx), fy)
+    }
+}
+
+/// `w c + (1 - w) up`, a texel's own colour where its weight is 1.
+fn blend(w: f64, own: [f64; 4], up: [f64; 4]) -> [f64; 4] {
+    std::array::from_fn(|k| w * own[k] + (1.0 - w) * up[k])
+}
+
+impl View<'_> {
+    /// A pixel's newest sample and its pull_push weight: 1 where it shows the current view,
+    /// 2^-(PULL_PUSH_STALE_LOG2 age) where stale, 0 without one.
+    fn pull_push_sample(&self, pixel: u32) -> ([f64; 4], f64) {
+        let i = self.index(pixel, 0);
+        if !self.valid(i) {
+            return ([0.0; 4], 0.0);
+        }
+        (self.deep.colour[i].map(f64::from), (-(crate::shaders::interface::PULL_PUSH_STALE_LOG2 as f32) * self.effective_age(i) as f32).exp2() as f64)
+    }
+
+    /// Pull-push (Gortler et al. 1996): pull each level from 2x2 texels of the one below
+    /// (weighted mean, weight the sum clamped to 1), then push from the top down: a texel's
+    /// final colour is w c + (1 - w) times the bilinear colour of the level above.
+    fn pull_push(&self) -> Vec<[f32; 4]> {
+        let (width, height) = (self.deep.width, self.deep.height);
+        let image: Vec<([f64; 4], f64)> = (0..self.pixels()).map(|p| self.pull_push_sample(p)).collect();
+        let background = self.background().map(f64::from);
+        let finish = |c: [f64; 4]| c.map(|v| v as f32);
+        if width == 1 && height == 1 {
+            let (c, w) = image[0];
+            return vec![finish(if w > 0.0 { c } else { background })];
+        }
+        let mut levels: Vec<Level> = Vec::new();
+        for (w, h) in crate::reconstruct::pyramid_levels(width, height) {
+            let (fine_width, fine_height) = levels.last().map_or((width, height), |l| (l.width, l.height));
+            let fine = |x: u32, y: u32| match levels.last() {
+                None => image[(y * width + x) as usize],
+                Some(l) => (l.colour[(y * l.width + x) as usize], l.weight[(y * l.width + x) as usize]),
+            };
+            let mut level = Level { width: w, height: h, colour: Vec::new(), weight: Vec::new() };
+            for y in 0..h {
+                for x in 0..w {
+                    let (mut sum, mut weight) = ([0.0; 4], 0.0);
+                    for (qx, qy) in [(2 * x, 2 * y), (2 * x + 1, 2 * y), (2 * x, 2 * y + 1), (2 * x + 1, 2 * y + 1)] {
+                        if qx < fine_width && qy < fine_height {
+                            let (c, wq) = fine(qx, qy);
+                            for k in 0..4 {
+                                sum[k] += wq * c[k];
+                            }
+                            weight += wq;
+                        }
+                    }
+                    level.colour.push(if weight > 0.0 { sum.map(|v| v / weight) } else { background });
+                    level.weight.push(weight.min(1.0));
+                }
+            }
+            levels.push(level);
+        }
+        for l in (0..levels.len() - 1).rev() {
+            let (lower, upper) = levels.split_at_mut(l + 1);
+            let (level, above) = (&mut lower[l], &upper[0]);
+            for y in 0..level.height {
+                for x in 0..level.width {
+                    let i = (y * level.width + x) as usize;
+                    level.colour[i] = blend(level.weight[i], level.colour[i], above.below(x, y));
+                }
+            }
+        }
+        (0..self.pixels())
+            .map(|p| {
+                let (c, w) = image[p as usize];
+                finish(if w >= 1.0 { c } else { blend(w, c, levels[0].below(p % width, p / width)) })
+            })
+            .collect()
+    }
+}
+
 /// The image `reconstruction` makes of `deep` (the main filter, then `hit` if asked for).
 pub fn reconstruct(reconstruction: &Reconstruction, deep: &DeepSamples, leaves: &LeafInputs, frame: FilterFrame) -> Vec<[f32; 4]> {
     let view = View { deep, frame };
+    if reconstruction.filter == Filter::PullPush {
+        let mut image = view.pull_push();
+        hit_filter(reconstruction, &view, leaves, &mut image);
+        return image;
+    }
     let mut image: Vec<[f32; 4]> = (0..view.pixels())
         .map(|pixel| {
             let (x, y) = (pixel % deep.width, pixel / deep.width);
@@ -263,9 +367,16 @@ pub fn reconstruct(reconstruction: &Reconstruction, deep: &DeepSamples, leaves: 
                 }
                 Filter::Dayal { weighting, tube } => view.dayal(x, y, leaves, weighting, tube),
                 Filter::Age { k } => view.age(x, y, k),
+                Filter::PullPush => unreachable!("pull_push is made above"),
             }
         })
         .collect();
+    hit_filter(reconstruction, &view, leaves, &mut image);
+    image
+}
+
+/// The subsequent `hit` filter, where asked for: pixels of missed leaves show the background.
+fn hit_filter(reconstruction: &Reconstruction, view: &View, leaves: &LeafInputs, image: &mut [[f32; 4]]) {
     if reconstruction.hit {
         for (pixel, colour) in image.iter_mut().enumerate() {
             if leaves.state[leaves.leaf_of_pixel[pixel] as usize] == LEAF_MISS {
@@ -273,5 +384,4 @@ pub fn reconstruct(reconstruction: &Reconstruction, deep: &DeepSamples, leaves: 
             }
         }
     }
-    image
 }
