@@ -307,15 +307,50 @@ void push_level(uint level, uint texel) {
     pyramid_colour[at] = w * pyramid_colour_at(at) + (1.0 - w) * from;
 }
 
-vec4 pull_push(uvec2 xy) {
-    vec4 c;
-    float w = pull_push_sample(xy.y * push.width + xy.x, c);
-    // A 1x1 image has no pyramid above it.
-    if (push.width == 1u && push.height == 1u) return w > 0.0 ? c : background_colour();
-    return w >= 1.0 ? c : w * c + (1.0 - w) * from_above(0u, xy);
+// The image's 2x2 pixels below texel `texel` of level 1, each w c + (1 - w) times the
+// bilinear colour of level 1 (`from_above`, whose texels for the four pixels are the 3x3
+// around this one: read once for the block, 9 texels for 4 pixels instead of 16).
+void pull_push_block(uint texel) {
+    uvec2 size = level_size(1u);
+    if (texel >= size.x * size.y) return;
+    if (push.width == 1u && push.height == 1u) {
+        // A 1x1 image has no pyramid above it.
+        vec4 c;
+        float w = pull_push_sample(0u, c);
+        image[0] = w > 0.0 ? c : background_colour();
+        return;
+    }
+    ivec2 t = ivec2(texel % size.x, texel / size.x);
+    ivec3 xs = ivec3(max(t.x - 1, 0), t.x, min(t.x + 1, int(size.x) - 1));
+    ivec3 ys = ivec3(max(t.y - 1, 0), t.y, min(t.y + 1, int(size.y) - 1));
+    vec4 n[3][3];
+    for (int j = 0; j < 3; ++j) {
+        for (int i = 0; i < 3; ++i) n[j][i] = pyramid_colour_at(uint(ys[j]) * size.x + uint(xs[i]));
+    }
+    for (int dy = 0; dy < 2; ++dy) {
+        for (int dx = 0; dx < 2; ++dx) {
+            uvec2 xy = uvec2(2 * t + ivec2(dx, dy));
+            if (xy.x >= push.width || xy.y >= push.height) continue;
+            // Pixel 2t + d lies at t + d/2 - 1/4 on level 1: between texels t - 1 + d and
+            // t + d, a quarter of the way from the second for d = 0, from the first for d = 1.
+            float fx = dx == 0 ? 0.75 : 0.25;
+            float fy = dy == 0 ? 0.75 : 0.25;
+            vec4 top = n[dy][dx] + fx * (n[dy][dx + 1] - n[dy][dx]);
+            vec4 bottom = n[dy + 1][dx] + fx * (n[dy + 1][dx + 1] - n[dy + 1][dx]);
+            vec4 from = top + fy * (bottom - top);
+            uint pixel = xy.y * push.width + xy.x;
+            vec4 c;
+            float w = pull_push_sample(pixel, c);
+            image[pixel] = w >= 1.0 ? c : w * c + (1.0 - w) * from;
+        }
+    }
 }
 
 void main() {
+    if (FILTER == 5u) {
+        pull_push_block(gl_GlobalInvocationID.x);
+        return;
+    }
     if (FILTER >= 7u) {
         uvec2 size = level_size(push.level);
         uint texel = gl_GlobalInvocationID.x;
@@ -336,7 +371,6 @@ void main() {
         case 2u: colour = adaptive_gauss(xy); break;
         case 3u: colour = dayal(xy); break;
         case 4u: colour = age_filter(xy); break;
-        case 5u: colour = pull_push(xy); break;
         default: colour = raw(pixel); break;
     }
     image[pixel] = colour;

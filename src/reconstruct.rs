@@ -357,7 +357,7 @@ impl Reconstruct {
         }
         if let Some(pyramid) = &self.pyramid {
             // Pull up to the top, then push the final colours down to level 1; the main pass
-            // below pushes level 1 into the image.
+            // below pushes level 1 into the image, 2x2 pixels an invocation.
             let top = pyramid.levels.len() as u32;
             let level_push = |level: u32| ReconstructPush { level, ..push };
             for level in 1..=top {
@@ -372,7 +372,12 @@ impl Reconstruct {
                 r.barrier_compute_to_compute();
             }
         }
-        r.dispatch(&self.kernel, &bindings, &push, [frame.width * frame.height, 1, 1]);
+        // pull_push's main pass makes the 2x2 pixels below each texel of level 1.
+        let items = match &self.pyramid {
+            Some(pyramid) => pyramid.levels.first().map_or(1, |&(w, h)| w * h),
+            None => frame.width * frame.height,
+        };
+        r.dispatch(&self.kernel, &bindings, &push, [items, 1, 1]);
         r.barrier_compute_to_compute();
     }
 
