@@ -19,8 +19,8 @@ layout(local_size_x = GRADIENTS_GROUP) in;
 // PixelGradient: interface.glsl.
 
 // The deep buffer, read as words through texel views (deep_colour.glsl).
-layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_words;
-layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
+layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_quads;
+layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_pairs;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_ring_words;
 layout(std430, set = 0, binding = 3) buffer Gradients { PixelGradient gradients[]; };
 layout(set = 0, binding = 4) uniform usamplerBuffer deep_colour_half_words;

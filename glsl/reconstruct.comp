@@ -42,8 +42,8 @@ layout(constant_id = 4) const bool HALF_COLOUR = false;
 layout(local_size_x = RECONSTRUCT_GROUP) in;
 
 // The deep buffer, read as words through texel views (deep_colour.glsl).
-layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_words;
-layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
+layout(set = 0, binding = 0) uniform usamplerBuffer deep_colour_quads;
+layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_pairs;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_ring_words;
 // PixelGradient: interface.glsl.
 layout(std430, set = 0, binding = 3) readonly buffer Gradients { PixelGradient gradients[]; };
@@ -56,11 +56,11 @@ layout(set = 0, binding = 8) uniform usamplerBuffer deep_colour_half_words;
 // gauss: per pixel the row pass' accumulator, (sum) and (weight, top log weight, 0, 0).
 layout(std430, set = 0, binding = 9) buffer GaussRows { vec4 rows[]; };
 // pull_push: the pyramid's levels 1 .. top one after another (`pyramid_levels`), a colour and
-// a weight a texel; written as storage, read through texel views of words (a gather on a CPU
-// device, where a storage read is a bounds-checked load per lane).
+// a weight a texel; written as storage, read through texel views, the colours four words a
+// texel (a gather on a CPU device, where a storage read is a bounds-checked load per lane).
 layout(std430, set = 0, binding = 10) writeonly buffer PyramidColour { vec4 pyramid_colour[]; };
 layout(std430, set = 0, binding = 11) writeonly buffer PyramidWeight { float pyramid_weight[]; };
-layout(set = 0, binding = 12) uniform usamplerBuffer pyramid_colour_words;
+layout(set = 0, binding = 12) uniform usamplerBuffer pyramid_colour_quads;
 layout(set = 0, binding = 13) uniform usamplerBuffer pyramid_weight_words;
 
 layout(push_constant) uniform Push {
@@ -229,8 +229,7 @@ uint level_start(uint level) {
 }
 
 vec4 pyramid_colour_at(uint i) {
-    return uintBitsToFloat(uvec4(texelFetch(pyramid_colour_words, int(4u * i)).r, texelFetch(pyramid_colour_words, int(4u * i + 1u)).r,
-                                 texelFetch(pyramid_colour_words, int(4u * i + 2u)).r, texelFetch(pyramid_colour_words, int(4u * i + 3u)).r));
+    return uintBitsToFloat(texelFetch(pyramid_colour_quads, int(i)));
 }
 
 float pyramid_weight_at(uint i) {

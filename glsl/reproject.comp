@@ -38,11 +38,11 @@ layout(local_size_x = 64) in;
 // device). The deep buffer is read as words through texel views (deep_colour.glsl).
 layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view; };
 #define DEEP_NO_RING
-layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_words;
+layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_pairs;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_distance_words;
 // Per pixel, the smallest claim (all ones: nothing covers it).
 layout(std430, set = 0, binding = 3) buffer Claim { uint64_t claim[]; };
-layout(set = 0, binding = 4) uniform usamplerBuffer deep_colour_words;
+layout(set = 0, binding = 4) uniform usamplerBuffer deep_colour_quads;
 layout(set = 0, binding = 5) uniform usamplerBuffer deep_colour_half_words;
 layout(std430, set = 0, binding = 6) writeonly buffer LandedColour { vec4 landed_colour[]; };
 layout(std430, set = 0, binding = 7) writeonly buffer LandedColourHalf { uvec2 landed_colour_half[]; };

@@ -24,7 +24,8 @@ crate::push_constants! {
 
 /// What `gradients` binds, slot by slot: the deep buffer's colours (0, and 4 as halves), meta
 /// words (1) and ring (2) are read through their texel views; the gradients (3) are written.
-const BINDINGS: [BindingKind; 5] = [BindingKind::TexelBuffer, BindingKind::TexelBuffer, BindingKind::TexelBuffer, BindingKind::StorageBuffer, BindingKind::TexelBuffer];
+/// The deep buffer's colours (four words a texel), meta (two), ring, the records, the halves.
+const BINDINGS: [BindingKind; 5] = [BindingKind::TexelBuffer4, BindingKind::TexelBuffer2, BindingKind::TexelBuffer, BindingKind::StorageBuffer, BindingKind::TexelBuffer];
 
 impl Gradients {
     pub fn new(ctx: &Context, depth: u32, half_colour: bool) -> Result<Gradients, GpuError> {

@@ -36,16 +36,17 @@ pub enum Filter {
     PullPush,
 }
 
-/// What `reconstruct` binds, slot by slot: the deep buffer's colours (0, and 8 as halves),
-/// meta words (1) and ring (2) are read through their texel views.
-/// pull_push's pyramid is written as storage (10, 11) and read through texel views (12, 13).
+/// What `reconstruct` binds, slot by slot: the deep buffer's colours (0, four words a texel,
+/// and 8 as halves), meta words (1, two a texel) and ring (2) are read through their texel
+/// views. pull_push's pyramid is written as storage (10, 11) and read through texel views (12,
+/// its colours four words a texel, and 13).
 const BINDINGS: [BindingKind; 14] = {
     let mut bindings = [BindingKind::StorageBuffer; 14];
-    bindings[0] = BindingKind::TexelBuffer;
-    bindings[1] = BindingKind::TexelBuffer;
+    bindings[0] = BindingKind::TexelBuffer4;
+    bindings[1] = BindingKind::TexelBuffer2;
     bindings[2] = BindingKind::TexelBuffer;
     bindings[8] = BindingKind::TexelBuffer;
-    bindings[12] = BindingKind::TexelBuffer;
+    bindings[12] = BindingKind::TexelBuffer4;
     bindings[13] = BindingKind::TexelBuffer;
     bindings
 };
@@ -275,7 +276,7 @@ impl Reconstruct {
                 // At least one texel, so that a 1x1 image still binds a buffer.
                 let texels = levels.iter().map(|&(w, h)| (w * h) as u64).sum::<u64>().max(1);
                 let colour = Buffer::new(ctx, "reconstruct.pyramid_colour", texels * 16, BufferUsage::Storage)?;
-                if !colour.has_texel_view() {
+                if !colour.has_texel_view_of(4) {
                     let limit = ctx.info().max_texel_buffer_elements;
                     return Err(GpuError::Unsupported(format!("pull_push's pyramid of {} words for a {width}x{height} image (maxTexelBufferElements is {limit}): use a smaller image or another filter", texels * 4)));
                 }
@@ -348,7 +349,7 @@ impl Reconstruct {
             Binding::Buffer(self.pyramid.as_ref().map_or(image, |p| &p.colour)),
             Binding::Buffer(self.pyramid.as_ref().map_or(image, |p| &p.weight)),
             Binding::Buffer(self.pyramid.as_ref().map_or(&deep.colour, |p| &p.colour)),
-            Binding::Buffer(self.pyramid.as_ref().map_or(&deep.colour, |p| &p.weight)),
+            Binding::Buffer(self.pyramid.as_ref().map_or(&deep.meta, |p| &p.weight)),
         ];
         let push = self.push(&frame);
         if let Some((rows, _)) = &self.gauss_rows {

@@ -39,7 +39,8 @@ pub struct Reproject {
 }
 
 /// What `reproject` binds, slot by slot: the warp (0) as a uniform block; the deep buffer's
-/// meta words (1), distances (2) and colours (4, and 5 as halves) through their texel views;
+/// meta words (1, two a texel), distances (2) and colours (4, four words a texel, and 5 as
+/// halves) through their texel views;
 /// the claims (3) and the landed buffers (6-9) as storage.
 const BINDINGS: [BindingKind; 10] = {
     let mut bindings = [BindingKind::TexelBuffer; 10];
@@ -50,6 +51,8 @@ const BINDINGS: [BindingKind; 10] = {
         k += 1;
     }
     bindings[0] = BindingKind::UniformBuffer;
+    bindings[1] = BindingKind::TexelBuffer2;
+    bindings[4] = BindingKind::TexelBuffer4;
     bindings
 };
 

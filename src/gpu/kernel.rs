@@ -20,18 +20,33 @@ pub enum BindingKind {
     /// lane.
     UniformBuffer,
     /// A buffer read as 32-bit texels (`usamplerBuffer`) through its texel view
-    /// (`Buffer::add_texel_view`): large read-only tables read at a per-lane address.
+    /// (`Buffer::has_texel_view`): large read-only tables read at a per-lane address.
     TexelBuffer,
+    /// The same as texels of two 32-bit words (`uvec2` a fetch): on a CPU device one gather
+    /// of 64-bit texels instead of two of words.
+    TexelBuffer2,
+    /// The same as texels of four 32-bit words (`uvec4` a fetch).
+    TexelBuffer4,
     /// A 3-D image read with texelFetch through a combined image sampler.
     SampledImage,
 }
 
 impl BindingKind {
+    /// The 32-bit words of a texel buffer's texel (0 for the other kinds).
+    pub(crate) fn texel_words(self) -> u32 {
+        match self {
+            BindingKind::TexelBuffer => 1,
+            BindingKind::TexelBuffer2 => 2,
+            BindingKind::TexelBuffer4 => 4,
+            _ => 0,
+        }
+    }
+
     fn descriptor(self) -> DescriptorKind {
         match self {
             BindingKind::StorageBuffer => DescriptorKind::StorageBuffer,
             BindingKind::UniformBuffer => DescriptorKind::UniformBuffer,
-            BindingKind::TexelBuffer => DescriptorKind::UniformTexelBuffer,
+            BindingKind::TexelBuffer | BindingKind::TexelBuffer2 | BindingKind::TexelBuffer4 => DescriptorKind::UniformTexelBuffer,
             BindingKind::SampledImage => DescriptorKind::CombinedImageSampler,
         }
     }
@@ -39,7 +54,7 @@ impl BindingKind {
         match self {
             BindingKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
             BindingKind::UniformBuffer => vk::DescriptorType::UNIFORM_BUFFER,
-            BindingKind::TexelBuffer => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+            BindingKind::TexelBuffer | BindingKind::TexelBuffer2 | BindingKind::TexelBuffer4 => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
             BindingKind::SampledImage => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
         }
     }

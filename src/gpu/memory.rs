@@ -88,9 +88,10 @@ pub struct Buffer {
     pub(super) size: u64,
     pub(super) usage: BufferUsage,
     pub(super) name: String,
-    /// The buffer's words as texels (R32_UINT) for kernels that read it as a uniform texel
-    /// buffer (`has_texel_view`); null where it has none.
-    pub(crate) texel_view: vk::BufferView,
+    /// The buffer as texels of one, two and four 32-bit words (R32_UINT, R32G32_UINT,
+    /// R32G32B32A32_UINT) for kernels that read it as a uniform texel buffer
+    /// (`has_texel_view`); null where it has none.
+    pub(crate) texel_views: [vk::BufferView; 3],
 }
 
 impl Buffer {
@@ -115,13 +116,22 @@ impl Buffer {
             }
         };
         let bound = unsafe { shared.device.bind_buffer_memory(buffer, allocation.memory(), allocation.offset()) };
-        let result = Buffer { shared: shared.clone(), buffer, allocation: Some(allocation), size, usage, name: name.into(), texel_view: vk::BufferView::null() };
+        let result = Buffer { shared: shared.clone(), buffer, allocation: Some(allocation), size, usage, name: name.into(), texel_views: [vk::BufferView::null(); 3] };
         bound.map_err(vk_err("vkBindBufferMemory"))?;
         shared.name(buffer, name);
         let mut result = result;
-        if usage == BufferUsage::Storage && size / 4 <= ctx.info().max_texel_buffer_elements as u64 {
-            let info = vk::BufferViewCreateInfo::default().buffer(buffer).format(vk::Format::R32_UINT).offset(0).range(vk::WHOLE_SIZE);
-            result.texel_view = unsafe { shared.device.create_buffer_view(&info, None) }.map_err(vk_err("vkCreateBufferView"))?;
+        if usage == BufferUsage::Storage {
+            // Uniform texel buffers of these formats are required of every device.
+            let formats = [vk::Format::R32_UINT, vk::Format::R32G32_UINT, vk::Format::R32G32B32A32_UINT];
+            for (view, (format, words)) in result.texel_views.iter_mut().zip(formats.into_iter().zip([1u64, 2, 4])) {
+                // The whole texels the buffer holds (a view's range is a multiple of its texel).
+                let texel = 4 * words;
+                let texels = size / texel;
+                if texels > 0 && texels <= ctx.info().max_texel_buffer_elements as u64 {
+                    let info = vk::BufferViewCreateInfo::default().buffer(buffer).format(format).offset(0).range(texels * texel);
+                    *view = unsafe { shared.device.create_buffer_view(&info, None) }.map_err(vk_err("vkCreateBufferView"))?;
+                }
+            }
         }
         Ok(result)
     }
@@ -136,7 +146,25 @@ impl Buffer {
     /// gather, where a storage-buffer read at a per-lane address is a bounds-checked load per
     /// lane.
     pub fn has_texel_view(&self) -> bool {
-        self.texel_view != vk::BufferView::null()
+        self.has_texel_view_of(1)
+    }
+
+    /// Whether kernels can read the buffer as texels of `words` 32-bit words (1, 2 or 4:
+    /// `BindingKind::TexelBuffer`, `TexelBuffer2`, `TexelBuffer4`): the whole texels it holds,
+    /// where it holds at least one and at most maxTexelBufferElements.
+    pub fn has_texel_view_of(&self, words: u32) -> bool {
+        self.texel_view(words) != vk::BufferView::null()
+    }
+
+    /// The view of `words`-word texels (1, 2 or 4: `BindingKind::texel_words`); null where
+    /// the buffer has none.
+    pub(crate) fn texel_view(&self, words: u32) -> vk::BufferView {
+        match words {
+            1 => self.texel_views[0],
+            2 => self.texel_views[1],
+            4 => self.texel_views[2],
+            _ => vk::BufferView::null(),
+        }
     }
 
     pub fn name(&self) -> &str {
@@ -174,7 +202,9 @@ impl Buffer {
 impl Drop for Buffer {
     fn drop(&mut self) {
         unsafe {
-            self.shared.device.destroy_buffer_view(self.texel_view, None);
+            for view in self.texel_views {
+                self.shared.device.destroy_buffer_view(view, None);
+            }
             self.shared.device.destroy_buffer(self.buffer, None);
         }
         free(&self.shared, self.allocation.take());

@@ -185,8 +185,9 @@ impl<'a> Recorder<'a> {
             .collect();
         let texel_views: Vec<[vk::BufferView; 1]> = bindings
             .iter()
-            .map(|b| match b {
-                Binding::Buffer(buffer) => [buffer.texel_view],
+            .enumerate()
+            .map(|(slot, b)| match b {
+                Binding::Buffer(buffer) => [buffer.texel_view(kernel.bindings[slot].texel_words())],
                 Binding::Image(_) => [vk::BufferView::null()],
             })
             .collect();
@@ -199,8 +200,8 @@ impl<'a> Recorder<'a> {
                 match (binding, kind) {
                     (Binding::Buffer(_), BindingKind::StorageBuffer | BindingKind::UniformBuffer) => write.buffer_info(&buffer_infos[slot]),
                     (Binding::Image(_), BindingKind::SampledImage) => write.image_info(&image_infos[slot]),
-                    (Binding::Buffer(buffer), BindingKind::TexelBuffer) => {
-                        debug_assert!(buffer.texel_view != vk::BufferView::null(), "kernel {} slot {slot}: {} has no texel view", kernel.name(), buffer.name());
+                    (Binding::Buffer(buffer), BindingKind::TexelBuffer | BindingKind::TexelBuffer2 | BindingKind::TexelBuffer4) => {
+                        debug_assert!(texel_views[slot][0] != vk::BufferView::null(), "kernel {} slot {slot}: {} has no texel view of {} words", kernel.name(), buffer.name(), kind.texel_words());
                         write.texel_buffer_view(&texel_views[slot])
                     }
                     _ => {
