@@ -42,7 +42,7 @@ layout(std430, set = 0, binding = 1) readonly buffer Leaves { uint leaves[]; };
 layout(std430, set = 0, binding = 2) readonly buffer LeafState { uint leaf_state[]; };
 // The reconstructed image (vec4 per pixel) read as words through a texel view: on a CPU
 // device a texel fetch is a gather, a storage-buffer read a bounds-checked load per lane.
-layout(set = 0, binding = 3) uniform usamplerBuffer image_words;
+layout(set = 0, binding = 3) uniform usamplerBuffer image_quads;
 layout(std430, set = 0, binding = 4) writeonly buffer LeafScore { float leaf_score[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Keys { uint keys[]; };
 layout(std430, set = 0, binding = 6) writeonly buffer Values { uint values[]; };
@@ -60,8 +60,7 @@ layout(push_constant) uniform Push {
 } push;
 
 vec3 image_rgb(uint pixel) {
-    int word = int(4u * pixel);
-    return uintBitsToFloat(uvec3(texelFetch(image_words, word).r, texelFetch(image_words, word + 1).r, texelFetch(image_words, word + 2).r));
+    return uintBitsToFloat(texelFetch(image_quads, int(pixel)).rgb);
 }
 
 uint ordered_key(float value) {

@@ -86,7 +86,7 @@ layout(set = 0, binding = 1) uniform sampler3D volume;
 layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
 // The tree's node pool (TreeNode, TREE_NODE_WORDS words each) and leaf array, read as words
 // through texel views (on a CPU device a gather, not a bounds-checked load per lane).
-layout(set = 0, binding = 4) uniform usamplerBuffer node_words;
+layout(set = 0, binding = 4) uniform usamplerBuffer node_quads;
 layout(set = 0, binding = 5) uniform usamplerBuffer leaf_words;
 layout(std430, set = 0, binding = 6) buffer DeepColour { vec4 deep_colour[]; };
 layout(std430, set = 0, binding = 7) buffer DeepMeta { uvec2 deep_meta[]; };
@@ -153,9 +153,8 @@ void store_colour(uint index, vec4 colour) {
 
 // The bounds of the tile of leaf `position` (TreeNode.bounds, its first four words).
 uvec4 leaf_bounds(uint position) {
-    int node = int(texelFetch(leaf_words, int(position)).r * TREE_NODE_WORDS);
-    return uvec4(texelFetch(node_words, node).r, texelFetch(node_words, node + 1).r,
-                 texelFetch(node_words, node + 2).r, texelFetch(node_words, node + 3).r);
+    // Nodes are TREE_NODE_WORDS words, read as texels of four: the bounds are one fetch.
+    return texelFetch(node_quads, int(texelFetch(leaf_words, int(position)).r * (TREE_NODE_WORDS / 4u)));
 }
 
 // Uniform integer in [0, n) from a 32-bit hash: the high word of hash * n.

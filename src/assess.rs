@@ -65,10 +65,11 @@ crate::push_constants! {
     }
 }
 
-/// What `assess` binds, slot by slot: the image (3) is read through its texel view.
+/// What `assess` binds, slot by slot: the image (3) is read through its texel view of four
+/// words (a pixel a fetch).
 const BINDINGS: [BindingKind; 10] = {
     let mut bindings = [BindingKind::StorageBuffer; 10];
-    bindings[3] = BindingKind::TexelBuffer;
+    bindings[3] = BindingKind::TexelBuffer4;
     bindings
 };
 
