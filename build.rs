@@ -2,8 +2,6 @@
 //! from `glsl/shared/`, and writes `$OUT_DIR/shaders.rs` with one `&[u8]` per kernel.
 //! A kernel with a line `// variants: MACRO=V1,V2,...` is also compiled once per value with
 //! that macro defined (`NAME_V1`, ... and `NAME_VARIANTS`, a list of (value, SPIR-V)).
-//! A line `// also: MACRO` builds it once more with MACRO defined as 1 (`NAME_MACRO`): the
-//! kernel for devices that lack what the default build uses (`NO_INT64`).
 //! A shader error fails the build with `file:line: message` lines.
 
 use std::fmt::Write as _;
@@ -37,11 +35,6 @@ fn main() {
                 builds.push((format!("{}_{value}", name.to_uppercase()), Some((macro_name.trim().to_string(), value.to_string()))));
             }
         }
-        let also: Vec<String> = source.lines().filter_map(|l| l.trim().strip_prefix("// also:")).map(|m| m.trim().to_string()).collect();
-        let variant_builds = builds.len();
-        for macro_name in &also {
-            builds.push((format!("{}_{macro_name}", name.to_uppercase()), Some((macro_name.clone(), "1".to_string()))));
-        }
         for (constant, define) in &builds {
             match compile(&compiler, &shared, &name, &source, define.as_ref()) {
                 Ok(binary) => {
@@ -52,8 +45,8 @@ fn main() {
                 Err(error) => failures.push(error),
             }
         }
-        if variant_builds > 1 {
-            let list: Vec<String> = builds[1..variant_builds].iter().map(|(c, d)| format!("({:?}, {c})", d.as_ref().map(|d| d.1.as_str()).unwrap_or(""))).collect();
+        if builds.len() > 1 {
+            let list: Vec<String> = builds[1..].iter().map(|(c, d)| format!("({:?}, {c})", d.as_ref().map(|d| d.1.as_str()).unwrap_or(""))).collect();
             let _ = writeln!(generated, "pub const {}_VARIANTS: &[(&str, &[u8])] = &[{}];", name.to_uppercase(), list.join(", "));
         }
     }

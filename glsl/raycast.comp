@@ -4,11 +4,6 @@
 // macro cells and by the macro-cell grid itself. Both skips are exact: a skipped sample
 // would have had opacity 0. Gradient shading only when SHADING is set.
 #extension GL_GOOGLE_include_directive : require
-// Also built without 64-bit integers, for devices without shaderInt64 (lut.glsl).
-// also: NO_INT64
-#ifndef NO_INT64
-#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
-#endif
 
 layout(constant_id = 2) const bool HARDWARE_FILTER = false;
 // Sub-pixel jitter (an effect: compiled in only when the scene asks for an amplitude).

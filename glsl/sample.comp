@@ -5,11 +5,6 @@
 // Only what the scene asks for is compiled in: ring work for DEPTH > 1, feedback. (Gradients
 // are a stage of their own, `gradients`, which reads the finished deep buffer.)
 #extension GL_GOOGLE_include_directive : require
-// Also built without 64-bit integers, for devices without shaderInt64 (lut.glsl).
-// also: NO_INT64
-#ifndef NO_INT64
-#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
-#endif
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_arithmetic : require

@@ -260,7 +260,6 @@ fn info(json: bool) -> anyhow::Result<()> {
     println!("subgroup size:     {} advertised (min {}, max {}), in compute: {}", info.subgroup_size, info.min_subgroup_size, info.max_subgroup_size, info.subgroup_in_compute);
     println!("subgroups run:     {}", layout.describe());
     println!("subgroup ops:      {}", info.subgroup_operations.join(", "));
-    println!("64-bit integers:   {}", if info.int64 { "yes (the ray march reads the transfer table as 64-bit words)" } else { "no (the ray march reads the transfer table as floats)" });
     println!("64-bit atomics:    {}", if info.int64_atomics { "yes (--reproject and --predict can run)" } else { "no (--reproject and --predict are refused)" });
     println!("timestamps:        period {} ns, {} valid bits", info.timestamp_period_ns, info.timestamp_valid_bits);
     println!("max 3-D image:     {}", info.max_image_dimension_3d);

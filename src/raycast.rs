@@ -537,7 +537,7 @@ pub fn pack_neighbours(volume: &Volume) -> Vec<u32> {
 pub const BINDINGS: [BindingKind; 14] = [
     BindingKind::UniformBuffer, // params
     BindingKind::SampledImage,  // volume
-    BindingKind::UniformBuffer, // lut
+    BindingKind::TexelBuffer4, // lut
     BindingKind::TexelBuffer,   // cell_empty
     BindingKind::StorageBuffer, // colour
     BindingKind::StorageBuffer, // ray_info
@@ -586,8 +586,7 @@ impl Raycast {
             ctx,
             &KernelDesc {
                 name: "raycast",
-                // Without shaderInt64, the build that reads the transfer table as floats (lut.glsl).
-                spirv: if ctx.info().int64 { shaders::RAYCAST } else { shaders::RAYCAST_NO_INT64 },
+                spirv: shaders::RAYCAST,
                 bindings: &BINDINGS,
                 push: &[],
                 spec_constants: &[

@@ -85,13 +85,9 @@ pub const SAMPLE_GROUP: u32 = crate::shaders::interface::DEFAULT_SAMPLE_GROUP;
 /// kernel settled on 48).
 pub const WORKGROUPS: [u32; 5] = [32, 48, 64, 128, 256];
 
-fn spirv_for(workgroup: u32, int64: bool) -> Result<&'static [u8], GpuError> {
+fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
     if workgroup == SAMPLE_GROUP {
-        // Without shaderInt64, the build that reads the transfer table as floats (lut.glsl).
-        return Ok(if int64 { shaders::SAMPLE } else { shaders::SAMPLE_NO_INT64 });
-    }
-    if !int64 {
-        return Err(GpuError::Unsupported(format!("a sampling workgroup of {workgroup} invocations without shaderInt64 (built: {SAMPLE_GROUP})")));
+        return Ok(shaders::SAMPLE);
     }
     shaders::SAMPLE_VARIANTS
         .iter()
@@ -244,7 +240,7 @@ pub const BINDINGS: [BindingKind; 23] = {
     let mut bindings = [BindingKind::StorageBuffer; 23]; // 22: the deep buffer's claims
     bindings[0] = BindingKind::UniformBuffer; // params
     bindings[1] = BindingKind::SampledImage; // volume
-    bindings[2] = BindingKind::UniformBuffer; // lut
+    bindings[2] = BindingKind::TexelBuffer4; // lut
     bindings[3] = BindingKind::TexelBuffer; // cell_empty
     bindings[4] = BindingKind::TexelBuffer4; // tree nodes, four words a texel
     bindings[5] = BindingKind::TexelBuffer; // leaves
@@ -263,7 +259,7 @@ impl Sample {
         let bindings = BINDINGS;
         let desc = KernelDesc {
                 name: "sample",
-                spirv: spirv_for(variant.workgroup, ctx.info().int64)?,
+                spirv: spirv_for(variant.workgroup)?,
                 bindings: &bindings,
                 push: SamplePush::FIELDS,
                 spec_constants: &[

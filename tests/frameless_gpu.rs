@@ -684,41 +684,6 @@ fn a_bricked_volume_gives_the_same_frameless_images() {
     assert_validation_clean(ctx);
 }
 
-/// Where the device has shaderInt64 the march reads the transfer table as 64-bit words
-/// (glsl/shared/lut.glsl), elsewhere the build without it reads floats: the same bytes, so
-/// framed and frameless images agree bit for bit, on an 8-bit and a 16-bit volume.
-#[test]
-fn the_build_without_int64_gives_the_same_images() {
-    use frameless::scene::Motion;
-    let (_guard, ctx) = gpu();
-    if !ctx.info().int64 {
-        // Both contexts would run the build without 64-bit integers (lavapipe has them).
-        eprintln!("skipped: the device has no shaderInt64, so the default build cannot run here");
-        return;
-    }
-    let plain = common::gpu_without_int64();
-    let tf = TransferFunction::preset("bone").unwrap();
-    let motion = Motion::Rotate(4.0, glam::DVec3::Y);
-    let bits = |image: &[[f32; 4]]| image.iter().flat_map(|p| p.map(f32::to_bits)).collect::<Vec<u32>>();
-    for spec in ["bucky", "chameleon@80"] {
-        let volume = frameless::volume::VolumeSpec::parse(spec, None).unwrap().load().unwrap();
-        let framed = |ctx: &frameless::gpu::Context| {
-            let settings = RaycastSettings { width: 80, height: 64, ..RaycastSettings::default() };
-            FramedRenderer::new(ctx, volume.clone(), &tf, settings, Default::default()).unwrap().render(&camera()).unwrap().colour
-        };
-        assert!(bits(&framed(ctx)) == bits(&framed(&plain)), "{spec}: the framed image differs without int64");
-        let frameless = |ctx: &frameless::gpu::Context| {
-            let mut renderer = FramelessRenderer::new(ctx, volume.clone(), &tf, settings(80, 64, Distribution::Coherent, 64, 0.5)).unwrap();
-            (0..6).map(|i| renderer.iterate(&motion.camera(&camera(), i)).and_then(|_| renderer.image()).unwrap()).collect::<Vec<_>>()
-        };
-        for (i, (a, b)) in frameless(ctx).iter().zip(&frameless(&plain)).enumerate() {
-            assert!(bits(a) == bits(b), "{spec} iteration {i}: the frameless image differs without int64");
-        }
-    }
-    assert_validation_clean(&plain);
-    assert_validation_clean(ctx);
-}
-
 /// What one iteration dispatches, as the recorder saw it (kernel names and specialization
 /// constants), for scenes that ask for different effects: only what a scene calls for is
 /// compiled in and dispatched.

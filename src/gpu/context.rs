@@ -21,9 +21,6 @@ pub struct ContextOptions {
     /// The window system to present to (the viewer): enables its surface extensions and
     /// `VK_KHR_swapchain`, and a queue family that can present.
     pub display: Option<raw_window_handle::RawDisplayHandle>,
-    /// Leave shaderInt64 (and so the 64-bit atomics) off where the device has it: the kernels
-    /// built for devices without it run instead (`FRAMELESS_NO_INT64=1`; tests of that build).
-    pub without_int64: bool,
 }
 
 impl ContextOptions {
@@ -33,7 +30,6 @@ impl ContextOptions {
             validation: std::env::var("FRAMELESS_VALIDATION").is_ok_and(|v| v == "1"),
             device: std::env::var("FRAMELESS_DEVICE").ok().filter(|v| !v.is_empty()),
             display: None,
-            without_int64: std::env::var("FRAMELESS_NO_INT64").is_ok_and(|v| v == "1"),
         }
     }
 }
@@ -88,9 +84,6 @@ pub struct DeviceInfo {
     /// Whether a compute kernel may require a subgroup size in [min, max]
     /// (subgroupSizeControl with compute in requiredSubgroupSizeStages).
     pub subgroup_size_control: bool,
-    /// Whether kernels may use 64-bit integers (shaderInt64, enabled when supported): the
-    /// kernels that march read the transfer table as 64-bit words where they may (lut.glsl).
-    pub int64: bool,
     /// Whether kernels may use 64-bit integers and 64-bit atomics on storage buffers
     /// (shaderInt64 and shaderBufferInt64Atomics, enabled when supported; `reproject` needs them).
     pub int64_atomics: bool,
@@ -342,12 +335,12 @@ impl Context {
         let mut supported12 = vk::PhysicalDeviceVulkan12Features::default();
         let mut supported = vk::PhysicalDeviceFeatures2::default().push_next(&mut supported12).push_next(&mut supported13);
         unsafe { instance.get_physical_device_features2(physical, &mut supported) };
-        let int64 = supported.features.shader_int64 == vk::TRUE && !options.without_int64;
+        let int64 = supported.features.shader_int64 == vk::TRUE;
         let size_control = supported13.subgroup_size_control == vk::TRUE;
         let int64_atomics = int64 && supported12.shader_buffer_int64_atomics == vk::TRUE;
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default().synchronization2(true).subgroup_size_control(size_control);
         let mut features12 = vk::PhysicalDeviceVulkan12Features::default().shader_buffer_int64_atomics(int64_atomics);
-        let mut features = vk::PhysicalDeviceFeatures2::default().features(vk::PhysicalDeviceFeatures::default().shader_int64(int64));
+        let mut features = vk::PhysicalDeviceFeatures2::default().features(vk::PhysicalDeviceFeatures::default().shader_int64(int64_atomics));
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
         let mut extension_names = vec![ash::khr::push_descriptor::NAME.as_ptr()];
@@ -382,7 +375,6 @@ impl Context {
 
         let mut info = describe(&instance, physical, index, name.clone(), kind, timestamp_valid_bits);
         info.subgroup_size_control &= size_control;
-        info.int64 = int64;
         info.int64_atomics = int64_atomics;
         Ok((DeviceParts { device, physical, queue, queue_family, allocator, push_descriptor, debug_device }, info, devices))
     }
@@ -492,7 +484,6 @@ fn describe(
         subgroup_operations: named.iter().filter(|(f, _)| ops.contains(*f)).map(|(_, n)| *n).collect(),
         subgroup_in_compute: subgroup.supported_stages.contains(vk::ShaderStageFlags::COMPUTE),
         subgroup_size_control: props13.required_subgroup_size_stages.contains(vk::ShaderStageFlags::COMPUTE),
-        int64: false,
         int64_atomics: false,
         timestamp_period_ns: limits.timestamp_period,
         timestamp_valid_bits,

@@ -16,22 +16,14 @@ static SERIAL: Mutex<()> = Mutex::new(());
 pub fn gpu() -> (MutexGuard<'static, ()>, &'static Context) {
     let guard = SERIAL.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let ctx = CONTEXT.get_or_init(|| {
-        Context::new(&options(false)).expect("a Vulkan device with the validation layer (run the README's test command, which installs both)")
+        Context::new(&options()).expect("a Vulkan device with the validation layer (run the README's test command, which installs both)")
     });
     (guard, ctx)
 }
 
 /// The tests' context options: validation on, `FRAMELESS_DEVICE`'s device.
-fn options(without_int64: bool) -> ContextOptions {
-    ContextOptions { validation: true, device: std::env::var("FRAMELESS_DEVICE").ok(), display: None, without_int64 }
-}
-
-/// A second context on the same device with shaderInt64 left off (validation on): the kernels
-/// built for devices without 64-bit integers run there. Take it while holding `gpu()`'s guard.
-pub fn gpu_without_int64() -> Context {
-    let ctx = Context::new(&options(true)).expect("a Vulkan device with the validation layer");
-    assert!(!ctx.info().int64 && !ctx.info().int64_atomics, "without_int64 left 64-bit integers on");
-    ctx
+fn options() -> ContextOptions {
+    ContextOptions { validation: true, device: std::env::var("FRAMELESS_DEVICE").ok(), display: None }
 }
 
 /// A seeded stream of 32-bit hashes (the kernels' PCG hash, stepped by the golden ratio),
