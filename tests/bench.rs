@@ -80,7 +80,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 3 * 16, "jet and chameleon x 3 motions x 16 methods");
+    assert_eq!(rows.len(), 2 * 3 * 19, "jet and chameleon x 3 motions x 19 methods");
     assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 3 * 5, "5 reprojected methods");
     assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 3 * 4, "4 methods allocating by score");
     // Every frameless method ran at a time budget: a fraction of a framed frame's time.

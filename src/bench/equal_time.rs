@@ -162,6 +162,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
     let dayal = Reconstruction { filter: Filter::Dayal { weighting: crate::reconstruct::AgeWeighting::Exp, tube: false }, hit: false };
+    let pull_push = Reconstruction { filter: Filter::PullPush, hit: false };
     // Frameless methods at a time budget: a fraction of a framed frame's measured time, and
     // whether samples are reprojected when the camera moves.
     let (equal, by_score) = (Allocation::Equal, Allocation::Score);
@@ -180,6 +181,9 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         ("frameless coherent by score, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, by_score))),
         ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal))),
         ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false, equal))),
+        ("frameless coherent, pull_push, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal))),
+        ("frameless coherent, pull_push, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, pull_push, false, equal))),
+        ("frameless coherent, pull_push, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, pull_push, false, equal))),
         ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false, equal))),
         ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false, equal))),
     ];
