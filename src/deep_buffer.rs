@@ -56,7 +56,9 @@ impl DeepBuffer {
         let pixels = width * height;
         let samples = pixels as u64 * depth as u64;
         let buffer = DeepBuffer {
-            colour: Buffer::new(ctx, "deep_buffer.colour", samples * colour_bytes(half), BufferUsage::Storage)?,
+            // At least one four-word texel: the filters bind it as f32 colour texels also where
+            // they read packed halves (one pixel of halves is 8 bytes).
+            colour: Buffer::new(ctx, "deep_buffer.colour", (samples * colour_bytes(half)).max(16), BufferUsage::Storage)?,
             meta: Buffer::new(ctx, "deep_buffer.meta", samples * META_BYTES, BufferUsage::Storage)?,
             ring: Buffer::new(ctx, "deep_buffer.ring", if depth > 1 { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,
             claim: Buffer::new(ctx, "deep_buffer.claim", if claims { pixels as u64 * 4 } else { 4 }, BufferUsage::Storage)?,

@@ -206,7 +206,7 @@ const PULL: u32 = 8;
 const PUSH: u32 = 9;
 
 /// The levels of the pull-push pyramid above a `width` x `height` image: level l + 1 halves
-/// level l (rounding up) until 1x1. Mirrored by `levels` in `glsl/reconstruct.comp`.
+/// level l (rounding up) until 1x1. Mirrored by `level_size` in `glsl/reconstruct.comp`.
 pub fn pyramid_levels(width: u32, height: u32) -> Vec<(u32, u32)> {
     let mut levels = Vec::new();
     let (mut w, mut h) = (width, height);
@@ -278,7 +278,7 @@ impl Reconstruct {
                 let colour = Buffer::new(ctx, "reconstruct.pyramid_colour", texels * 16, BufferUsage::Storage)?;
                 if !colour.has_texel_view_of(4) {
                     let limit = ctx.info().max_texel_buffer_elements;
-                    return Err(GpuError::Unsupported(format!("pull_push's pyramid of {} words for a {width}x{height} image (maxTexelBufferElements is {limit}): use a smaller image or another filter", texels * 4)));
+                    return Err(GpuError::Unsupported(format!("pull_push's pyramid of {texels} colours for a {width}x{height} image (maxTexelBufferElements is {limit}): use a smaller image or another filter")));
                 }
                 Some(Pyramid {
                     pull_image: pass("reconstruct.pull_image", PULL_IMAGE)?,

@@ -293,6 +293,17 @@ fn pull_push_fills_the_image_from_the_current_samples_on_every_shape() {
             assert!(max < 1e-4, "{width}x{height}, epoch {epoch_age} back: max |GPU - reference| = {max}");
         }
     }
+    // One pixel of packed halves (8 bytes), which every filter still binds as f32 colour
+    // texels of 16 bytes.
+    let mut data = Synthetic::random(28, 1, 1, 1, 100, 0);
+    data.half = true;
+    for c in data.colour.iter_mut() {
+        *c = c.map(|v| f16_to_f32(f32_to_f16(v)));
+    }
+    for reconstruction in all_filters() {
+        let max = max_difference(&data.gpu(ctx, reconstruction), &data.reference(&reconstruction));
+        assert!(max < 1e-4, "{}: one pixel of halves: max |GPU - reference| = {max}", reconstruction.name());
+    }
     assert_validation_clean(ctx);
 }
 
