@@ -19,10 +19,12 @@ fn raycast_reflection_matches_the_host_side() {
     assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;
-    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer]);
-    // The Rust mirror has the size the compiler gave the GLSL struct; the table is whole.
+    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer]);
+    // The Rust mirror has the size the compiler gave the GLSL struct, the only uniform block;
+    // the transfer table (binding 2) is read as texels of four words, an entry each.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));
-    assert_eq!(reflection.block_bytes[1], (2, 16 * frameless::raycast::LUT_ENTRIES as u32));
+    assert!(reflection.block_bytes.iter().all(|&(binding, _)| binding != 2), "the transfer table is no block");
+    assert_eq!(RAYCAST_BINDINGS[2], BindingKind::TexelBuffer4);
 }
 
 /// The Rust mirrors of the structs of `glsl/shared/` have the size the compiler gave each
