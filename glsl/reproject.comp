@@ -13,12 +13,12 @@
 // filters see them as stale (older than the camera change) and the sampler replaces them.
 //
 // Two passes, one pipeline each (PASS):
-//   0 claim   per sample: warps it, and keeps per pixel it covers the smallest claim, its key
-//             (splat, no matter, age, distance) in the high 32 bits and its index in the low:
-//             one 64-bit atomicMin elects the winner of the key's order and, of equal keys,
-//             the lowest index
-//   1 gather  per pixel: warps the elected sample again (the same function of the same words:
-//             the same landing point) and writes it, with its offset from the pixel, into `landed`
+//   0 claim   per sample: warps it, keeps its landing point and distance in `landing`, and
+//             keeps per pixel it covers the smallest claim, its key (splat, no matter, age,
+//             distance) in the high 32 bits and its index in the low: one 64-bit atomicMin
+//             elects the winner of the key's order and, of equal keys, the lowest index
+//   1 gather  per pixel: writes the elected sample, with its offset from the pixel (clamped
+//             onto it for a splat), into `landed`
 // The host then copies `landed` into layer 0 and marks the older layers empty. Mirrored by
 // `frameless::reference::reproject`.
 #extension GL_GOOGLE_include_directive : require
@@ -40,8 +40,15 @@ layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view; };
 #define DEEP_NO_RING
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_pairs;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_distance_words;
-// Per pixel, the smallest claim (all ones: nothing covers it).
+// Per pixel, the smallest claim of a sample covering it (all ones: none), claimed as 64-bit
+// words and read by gather as two-word texels (low word, the index, first).
 layout(std430, set = 0, binding = 3) buffer Claim { uint64_t claim[]; };
+layout(set = 0, binding = 12) uniform usamplerBuffer claim_pairs;
+// Per sample that landed: the landing point's x and y, its distance from the current eye
+// (floats) and its key; written by claim, read by gather (for the winners) as four-word
+// texels, so that a winner is warped once.
+layout(std430, set = 0, binding = 10) writeonly buffer Landing { uvec4 landing[]; };
+layout(set = 0, binding = 11) uniform usamplerBuffer landing_quads;
 layout(set = 0, binding = 4) uniform usamplerBuffer deep_colour_quads;
 layout(set = 0, binding = 5) uniform usamplerBuffer deep_colour_half_words;
 layout(std430, set = 0, binding = 6) writeonly buffer LandedColour { vec4 landed_colour[]; };
@@ -64,13 +71,12 @@ const uint AGE_KEY_MAX = 63u;
 // outside the image.
 bool warp(uint index, uvec2 xy, uvec2 meta, out vec2 p, out float distance) {
     if ((meta.y & SAMPLE_VALID) == 0u) return false;
-    // precise: no contraction, so that claim and gather, compiled apart, land a sample alike.
-    precise vec2 position = vec2(xy) + unpack_offset(meta.y);
-    precise vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
-    precise vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
+    vec2 position = vec2(xy) + unpack_offset(meta.y);
+    vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
+    vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
     float d = uintBitsToFloat(deep_word(deep_distance_words, index));
-    precise float scale = d * inversesqrt(dot(dir, dir));
-    precise vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
+    float scale = d * inversesqrt(dot(dir, dir));
+    vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
     // Negated comparisons: NaN lands nowhere.
     if (!(q.z > 0.0)) return false;
     p = q.xy / q.z;
@@ -109,6 +115,10 @@ uint landing_key(uint iteration, float distance) {
     return (age << 24u) | near;
 }
 
+// A claim's words where no sample covers the pixel (a key may be all ones: a splat of no
+// matter, very old; its index is not).
+const uint NOT_LANDED = 0xFFFFFFFFu;
+
 void main() {
     uvec2 xy = gl_GlobalInvocationID.xy;
     uint width = view.image.x;
@@ -122,7 +132,9 @@ void main() {
         vec2 p;
         float distance;
         if (!warp(i, xy, meta, p, distance)) return;
-        uint64_t claimed = (uint64_t(landing_key(meta.x, distance)) << 32) | uint64_t(i);
+        uint key = landing_key(meta.x, distance);
+        landing[i] = uvec4(floatBitsToUint(p), floatBitsToUint(distance), key);
+        uint64_t claimed = (uint64_t(key) << 32) | uint64_t(i);
         for (uint k = 0u; k < 4u; ++k) {
             uvec2 q;
             if (!footprint(p, k, q)) continue;
@@ -131,25 +143,21 @@ void main() {
         return;
     }
     uint i = pixel;
-    uint64_t claimed = claim[i];
-    if (claimed == ~uint64_t(0)) {
+    uvec2 claimed = texelFetch(claim_pairs, int(i)).xy;
+    if (claimed == uvec2(NOT_LANDED)) {
         landed_meta[i] = uvec2(0u);
         landed_distance[i] = -1.0;
         if (HALF_COLOUR) landed_colour_half[i] = uvec2(0u);
         else landed_colour[i] = vec4(0.0);
         return;
     }
-    // The winner's landing point (it landed, so the warp holds), and its offset from this
-    // pixel (clamped onto it for a splat).
-    uint source = uint(claimed);
-    uint source_pixel = source % pixels;
-    uvec2 meta = load_meta(source);
-    vec2 p;
-    float distance;
-    warp(source, uvec2(source_pixel % width, source_pixel / width), meta, p, distance);
-    vec2 offset = clamp(p - vec2(xy), 0.0, 1.0);
-    landed_meta[i] = uvec2(meta.x, pack_offset(offset));
-    landed_distance[i] = distance;
+    // The winner's landing point and distance, and its offset from this pixel (clamped onto
+    // it for a splat).
+    uint source = claimed.x;
+    uvec4 landed = texelFetch(landing_quads, int(source));
+    vec2 offset = clamp(uintBitsToFloat(landed.xy) - vec2(xy), 0.0, 1.0);
+    landed_meta[i] = uvec2(load_meta(source).x, pack_offset(offset));
+    landed_distance[i] = uintBitsToFloat(landed.z);
     if (HALF_COLOUR) landed_colour_half[i] = uvec2(deep_word(deep_colour_half_words, 2u * source), deep_word(deep_colour_half_words, 2u * source + 1u));
     else landed_colour[i] = load_colour(source);
 }

@@ -253,7 +253,7 @@ impl FramelessSettings {
         }
         if self.wants_warp() {
             buffers.push(("deep_buffer.distance", depth * 4));
-            buffers.extend([("reproject.claim", crate::reproject::CLAIM_BYTES), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
+            buffers.extend([("reproject.claim", crate::reproject::CLAIM_BYTES), ("reproject.landing", depth * crate::reproject::LANDING_BYTES), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
             buffers.push(("reproject.landed_colour", crate::deep_buffer::colour_bytes(self.half_colour)));
         }
         buffers
@@ -437,7 +437,7 @@ impl FramelessRenderer {
             split_merge: SplitMerge::new(ctx)?,
             check,
             allocate: if settings.allocation == Allocation::Score { Some(Allocate::new(ctx, leaves)?) } else { None },
-            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.half_colour)?) } else { None },
+            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
             predict: if settings.predict { Some(Reconstruct::new(ctx, width, height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
             deep: DeepBuffer::new(ctx, width, height, settings.depth, DeepParts { gradients: settings.wants_gradients(), half: settings.half_colour, distances: settings.wants_warp(), claims: true })?,

@@ -22,6 +22,9 @@ crate::push_constants! {
 /// Bytes of a pixel's claim (a 64-bit word: key and sample index).
 pub const CLAIM_BYTES: u64 = 8;
 
+/// Bytes of a sample's landing (point, distance and key: four words).
+pub const LANDING_BYTES: u64 = 16;
+
 /// The passes of `glsl/reproject.comp`, in order.
 const PASSES: [&str; 2] = ["reproject.claim", "reproject.gather"];
 
@@ -29,8 +32,11 @@ pub struct Reproject {
     passes: Vec<Kernel>,
     /// How the previous view maps into the current one (a host-written `WarpParams`).
     view: Buffer,
-    /// Per pixel: the smallest claim, a landing key and a sample's index.
+    /// Per pixel: the smallest claim, a landing key and a sample's index, of the samples
+    /// landing in it.
     claim: Buffer,
+    /// Per sample: where it landed (pass claim's, for gather).
+    landing: Buffer,
     /// Per pixel, what landed there: a deep buffer of depth 1 in the new view (copied into
     /// layer 0 of the loop's to reproject; read as it is to predict the tiling).
     pub landed: DeepBuffer,
@@ -40,11 +46,12 @@ pub struct Reproject {
 
 /// What `reproject` binds, slot by slot: the warp (0) as a uniform block; the deep buffer's
 /// meta words (1, two a texel), distances (2) and colours (4, four words a texel, and 5 as
-/// halves) through their texel views;
-/// the claims (3) and the landed buffers (6-9) as storage.
-const BINDINGS: [BindingKind; 10] = {
-    let mut bindings = [BindingKind::TexelBuffer; 10];
-    let storage = [3, 6, 7, 8, 9];
+/// halves) through their texel views; the claims (3), the landed buffers (6-9) and the
+/// landings (10) as storage, and the landings (11, four words a texel) and the claims (12, two)
+/// again as texels.
+const BINDINGS: [BindingKind; 13] = {
+    let mut bindings = [BindingKind::TexelBuffer; 13];
+    let storage = [3, 6, 7, 8, 9, 10];
     let mut k = 0;
     while k < storage.len() {
         bindings[storage[k]] = BindingKind::StorageBuffer;
@@ -53,11 +60,14 @@ const BINDINGS: [BindingKind; 10] = {
     bindings[0] = BindingKind::UniformBuffer;
     bindings[1] = BindingKind::TexelBuffer2;
     bindings[4] = BindingKind::TexelBuffer4;
+    bindings[11] = BindingKind::TexelBuffer4;
+    bindings[12] = BindingKind::TexelBuffer2;
     bindings
 };
 
 impl Reproject {
-    pub fn new(ctx: &Context, width: u32, height: u32, half_colour: bool) -> Result<Reproject, GpuError> {
+    /// For images of `width` x `height` and deep buffers of `depth` samples a pixel.
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool) -> Result<Reproject, GpuError> {
         if !ctx.info().int64_atomics {
             return Err(GpuError::Unsupported("64-bit storage-buffer atomics (shaderInt64 and shaderBufferInt64Atomics), which reprojection and prediction need".into()));
         }
@@ -86,6 +96,7 @@ impl Reproject {
             passes,
             view: Buffer::new(ctx, "reproject.view", std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
             claim: Buffer::new(ctx, "reproject.claim", n * CLAIM_BYTES, BufferUsage::Storage)?,
+            landing: Buffer::new(ctx, "reproject.landing", n * depth as u64 * LANDING_BYTES, BufferUsage::Storage)?,
             landed: DeepBuffer::new(ctx, width, height, 1, DeepParts { half: half_colour, distances: true, ..DeepParts::default() })?,
             width,
             height,
@@ -119,6 +130,9 @@ impl Reproject {
             Binding::Buffer(&self.landed.colour),
             Binding::Buffer(&self.landed.meta),
             Binding::Buffer(&self.landed.distance),
+            Binding::Buffer(&self.landing),
+            Binding::Buffer(&self.landing),
+            Binding::Buffer(&self.claim),
         ];
         let push = ReprojectPush { iteration };
         // All ones: no claim.

@@ -95,7 +95,7 @@ struct Warped {
 
 fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> Warped {
     let deep = input.upload(ctx);
-    let mut stage = Reproject::new(ctx, input.width, input.height, input.half).unwrap();
+    let mut stage = Reproject::new(ctx, input.width, input.height, input.depth, input.half).unwrap();
     stage.set_views(previous, current).unwrap();
     let mut r = Recorder::new(ctx, "test reproject").unwrap();
     r.scope("reproject", |r| stage.record(r, &deep, iteration));
