@@ -28,15 +28,21 @@
 
 layout(constant_id = 0) const uint PASS = 0u;
 layout(constant_id = 1) const bool HALF_COLOUR = false;
+// The most views the samples may have been taken in (`sampler.reproject_every`): 1 warps every
+// sample from the one previous view.
+layout(constant_id = 2) const uint WARP_SPAN = 1u;
 
 // One invocation per pixel and layer (claim) or pixel (gather), in rows of 64: the
 // pixel follows from the invocation's x and y without an integer division (scalarized on
 // CPU devices), and neighbouring invocations warp neighbouring samples.
 layout(local_size_x = 64) in;
 
-// The warp, read by every sample alike: a uniform block (one scalar load a field on a CPU
-// device). The deep buffer is read as words through texel views (deep_colour.glsl).
-layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view; };
+// The warps into the current view: view[j - 1] from the view of j iterations ago, for the
+// samples of that iteration, view[span - 1] also for all older ones (they were warped into it
+// when it was current). A uniform block: with WARP_SPAN 1 one scalar load a field on a CPU
+// device. The deep buffer is read as words through texel views (deep_colour.glsl).
+const uint MAX_WARP_SPAN = 8u;
+layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view[MAX_WARP_SPAN]; };
 #define DEEP_NO_RING
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_pairs;
 layout(set = 0, binding = 2) uniform usamplerBuffer deep_distance_words;
@@ -60,6 +66,8 @@ layout(std430, set = 0, binding = 9) writeonly buffer LandedDistance { float lan
 
 layout(push_constant) uniform Push {
     uint iteration;
+    // Iterations since the last warp (1 ..= WARP_SPAN): how many views the samples are in.
+    uint span;
 } push;
 
 // Ages above this all order alike (a key has 6 bits for them).
@@ -71,23 +79,26 @@ const uint AGE_KEY_MAX = 63u;
 // outside the image.
 bool warp(uint index, uvec2 xy, uvec2 meta, out vec2 p, out float distance) {
     if ((meta.y & SAMPLE_VALID) == 0u) return false;
+    // The view the sample was taken in, or last warped into.
+    uint j = WARP_SPAN == 1u ? 0u : clamp(sample_age(push.iteration, meta.x), 1u, push.span) - 1u;
     vec2 position = vec2(xy) + unpack_offset(meta.y);
-    vec3 dir = view.o.xyz + position.x * view.a.xyz + position.y * view.b.xyz;
-    vec3 towards = view.e0.xyz + position.x * view.e1.xyz + position.y * view.e2.xyz;
+    vec3 dir = view[j].o.xyz + position.x * view[j].a.xyz + position.y * view[j].b.xyz;
+    vec3 towards = view[j].e0.xyz + position.x * view[j].e1.xyz + position.y * view[j].e2.xyz;
     float d = uintBitsToFloat(deep_word(deep_distance_words, index));
     float scale = d * inversesqrt(dot(dir, dir));
-    vec3 q = d < 0.0 ? towards : view.c.xyz + scale * towards;
+    vec3 q = d < 0.0 ? towards : view[j].c.xyz + scale * towards;
     // Negated comparisons: NaN lands nowhere.
     if (!(q.z > 0.0)) return false;
     p = q.xy / q.z;
-    if (!(p.x >= 0.0 && p.x < float(view.image.x) && p.y >= 0.0 && p.y < float(view.image.y))) return false;
-    distance = d < 0.0 ? -1.0 : length(view.delta.xyz + scale * dir);
+    uvec2 image = view[0].image.xy;
+    if (!(p.x >= 0.0 && p.x < float(image.x) && p.y >= 0.0 && p.y < float(image.y))) return false;
+    distance = d < 0.0 ? -1.0 : length(view[j].delta.xyz + scale * dir);
     return true;
 }
 
 // The pixel a landing point lies in.
 uvec2 landing_pixel(vec2 p) {
-    return min(uvec2(p), uvec2(view.image.x - 1u, view.image.y - 1u));
+    return min(uvec2(p), uvec2(view[0].image.x - 1u, view[0].image.y - 1u));
 }
 
 // Corner k (0..3) of the 2x2 footprint of landing point p: k = 0 the pixel it lies in, bit 0
@@ -96,7 +107,7 @@ bool footprint(vec2 p, uint k, out uvec2 q) {
     uvec2 own = landing_pixel(p);
     ivec2 side = ivec2(p.x - float(own.x) < 0.5 ? -1 : 1, p.y - float(own.y) < 0.5 ? -1 : 1);
     ivec2 c = ivec2(own) + ivec2((k & 1u) != 0u ? side.x : 0, (k & 2u) != 0u ? side.y : 0);
-    if (c.x < 0 || c.y < 0 || c.x >= int(view.image.x) || c.y >= int(view.image.y)) return false;
+    if (c.x < 0 || c.y < 0 || c.x >= int(view[0].image.x) || c.y >= int(view[0].image.y)) return false;
     q = uvec2(c);
     return true;
 }
@@ -121,9 +132,9 @@ const uint NOT_LANDED = 0xFFFFFFFFu;
 
 void main() {
     uvec2 xy = gl_GlobalInvocationID.xy;
-    uint width = view.image.x;
-    if (xy.x >= width || xy.y >= view.image.y) return;
-    uint pixels = width * view.image.y;
+    uint width = view[0].image.x;
+    if (xy.x >= width || xy.y >= view[0].image.y) return;
+    uint pixels = width * view[0].image.y;
     uint pixel = xy.y * width + xy.x;
     if (PASS == 0u) {
         // z: the layer.

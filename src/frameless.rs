@@ -98,6 +98,11 @@ pub struct FramelessSettings {
     /// warp, a raw reconstruction of what landed, and the tree update). Off: neither compiled
     /// in nor dispatched.
     pub predict: bool,
+    /// While the camera keeps moving, reproject (and predict) only every this many
+    /// iterations, each sample warped from the view it was taken in (1: on every change; at
+    /// most `reproject::MAX_WARP_SPAN`). A single change, and the first iteration after the
+    /// camera stopped, warp at once.
+    pub reproject_every: u32,
     pub seed: u32,
 }
 
@@ -130,6 +135,7 @@ impl Default for FramelessSettings {
             check_every: 0,
             reproject: false,
             predict: false,
+            reproject_every: 1,
             seed: 0,
         }
     }
@@ -181,6 +187,9 @@ impl FramelessSettings {
         }
         if self.predict && !self.uses_tree() {
             return bad("sampler.predict", "predictive tiling updates the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
+        }
+        if !(1..=crate::reproject::MAX_WARP_SPAN).contains(&self.reproject_every) {
+            return bad("sampler.reproject_every", format!("{}: use 1 (every change) ..= {}", self.reproject_every, crate::reproject::MAX_WARP_SPAN));
         }
         if self.check_every > 0 && !self.uses_tree() {
             return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
@@ -394,6 +403,11 @@ pub struct FramelessRenderer {
     /// Samples of the next iteration: the settings' ratio, or what a time budget set.
     samples: u32,
     camera: Option<Camera>,
+    /// The views of the iterations since the last warp, oldest first (reprojection or
+    /// prediction): the views the deep buffer's samples are in.
+    warp_views: Vec<Camera>,
+    /// Whether the last iteration's camera differed from the one before.
+    camera_changed: bool,
     /// What the stream of a streamed volume did after the last iteration.
     stream_step: Option<StreamStep>,
 }
@@ -437,7 +451,7 @@ impl FramelessRenderer {
             split_merge: SplitMerge::new(ctx)?,
             check,
             allocate: if settings.allocation == Allocation::Score { Some(Allocate::new(ctx, leaves)?) } else { None },
-            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour)?) } else { None },
+            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour, settings.reproject_every)?) } else { None },
             predict: if settings.predict { Some(Reconstruct::new(ctx, width, height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
             deep: DeepBuffer::new(ctx, width, height, settings.depth, DeepParts { gradients: settings.wants_gradients(), half: settings.half_colour, distances: settings.wants_warp(), claims: true })?,
@@ -457,6 +471,8 @@ impl FramelessRenderer {
             claims_stale: false,
             samples: 0,
             camera: None,
+            warp_views: Vec::new(),
+            camera_changed: false,
             stream_step: None,
         })
     }
@@ -468,13 +484,26 @@ impl FramelessRenderer {
         let mut moved = false;
         // How far the view's content moved, in pixels (what predictive tiling scales with).
         let mut screen_motion = 0.0;
-        if self.camera != Some(*camera) {
-            if let (Some(reproject), Some(previous)) = (&mut self.reproject, self.camera) {
-                reproject.set_views(&self.inputs.params(&previous)?, &self.inputs.params(camera)?)?;
+        if let Some(reproject) = &mut self.reproject {
+            // The samples are in the views of the iterations since the last warp: warped when
+            // one differs from this one, and `reproject_every` of them have passed, or the
+            // camera starts or stops moving (a single change at once).
+            let pending = self.warp_views.iter().any(|v| v != camera);
+            let changed = self.camera.is_some_and(|c| c != *camera);
+            if pending && (self.warp_views.len() as u32 >= self.settings.reproject_every || changed != self.camera_changed) {
+                let previous = self.warp_views.iter().rev().map(|v| self.inputs.params(v)).collect::<Result<Vec<_>, _>>()?;
+                reproject.set_views(&previous, &self.inputs.params(camera)?)?;
                 moved = true;
                 let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
-                screen_motion = previous.screen_motion(camera, half, self.settings.raycast.width, self.settings.raycast.height);
+                screen_motion = self.warp_views[0].screen_motion(camera, half, self.settings.raycast.width, self.settings.raycast.height);
             }
+            if moved || !pending {
+                self.warp_views.clear();
+            }
+            self.warp_views.push(*camera);
+            self.camera_changed = changed;
+        }
+        if self.camera != Some(*camera) {
             self.inputs.set_camera(camera)?;
             self.camera = Some(*camera);
             self.epoch = self.iteration;

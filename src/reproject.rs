@@ -16,8 +16,13 @@ crate::push_constants! {
     /// `Push` of `glsl/reproject.comp`.
     pub struct ReprojectPush {
         pub iteration: u32,
+        pub span: u32,
     }
 }
+
+/// The most views a warp takes samples from (`MAX_WARP_SPAN` in `glsl/reproject.comp`): the
+/// largest `sampler.reproject_every`.
+pub const MAX_WARP_SPAN: u32 = 8;
 
 /// Bytes of a pixel's claim (a 64-bit word: key and sample index).
 pub const CLAIM_BYTES: u64 = 8;
@@ -30,8 +35,12 @@ const PASSES: [&str; 2] = ["reproject.claim", "reproject.gather"];
 
 pub struct Reproject {
     passes: Vec<Kernel>,
-    /// How the previous view maps into the current one (a host-written `WarpParams`).
+    /// How the previous views map into the current one (host-written `WarpParams`, the view
+    /// of one iteration ago first).
     view: Buffer,
+    /// How many views the next warp takes samples from, and the most it was built for.
+    span: u32,
+    max_span: u32,
     /// Per pixel: the smallest claim, a landing key and a sample's index, of the samples
     /// landing in it.
     claim: Buffer,
@@ -66,8 +75,12 @@ const BINDINGS: [BindingKind; 13] = {
 };
 
 impl Reproject {
-    /// For images of `width` x `height` and deep buffers of `depth` samples a pixel.
-    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool) -> Result<Reproject, GpuError> {
+    /// For images of `width` x `height`, deep buffers of `depth` samples a pixel, and samples
+    /// taken in up to `span` views (1 ..= `MAX_WARP_SPAN`; 1: the previous view only).
+    pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool, span: u32) -> Result<Reproject, GpuError> {
+        if !(1..=MAX_WARP_SPAN).contains(&span) {
+            return Err(GpuError::Unsupported(format!("a warp from {span} views (1 ..= {MAX_WARP_SPAN})")));
+        }
         if !ctx.info().int64_atomics {
             return Err(GpuError::Unsupported("64-bit storage-buffer atomics (shaderInt64 and shaderBufferInt64Atomics), which reprojection and prediction need".into()));
         }
@@ -86,6 +99,7 @@ impl Reproject {
                         spec_constants: &[
                             SpecConstant { id: 0, value: /* PASS= */ pass as u32 },
                             SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour),
+                            SpecConstant { id: 2, value: /* WARP_SPAN= */ span },
                         ],
                     },
                 )
@@ -94,7 +108,9 @@ impl Reproject {
         let n = pixels as u64;
         Ok(Reproject {
             passes,
-            view: Buffer::new(ctx, "reproject.view", std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
+            view: Buffer::new(ctx, "reproject.view", MAX_WARP_SPAN as u64 * std::mem::size_of::<WarpParams>() as u64, BufferUsage::HostStorage)?,
+            span: 1,
+            max_span: span,
             claim: Buffer::new(ctx, "reproject.claim", n * CLAIM_BYTES, BufferUsage::Storage)?,
             landing: Buffer::new(ctx, "reproject.landing", n * depth as u64 * LANDING_BYTES, BufferUsage::Storage)?,
             landed: DeepBuffer::new(ctx, width, height, 1, DeepParts { half: half_colour, distances: true, ..DeepParts::default() })?,
@@ -103,10 +119,17 @@ impl Reproject {
         })
     }
 
-    /// Sets the views the next `record` warps between: the one the deep buffer's samples were
-    /// taken in and the current one.
-    pub fn set_views(&mut self, previous: &RaycastParams, current: &RaycastParams) -> Result<(), GpuError> {
-        self.view.write(0, bytemuck::bytes_of(&WarpParams::between(previous, current)))
+    /// Sets the views the next `record` warps between: those the deep buffer's samples were
+    /// taken in, `previous[j - 1]` the view of j iterations ago (for the samples of that
+    /// iteration; the last also for all older ones, warped into it when it was current), and
+    /// the current one.
+    pub fn set_views(&mut self, previous: &[RaycastParams], current: &RaycastParams) -> Result<(), GpuError> {
+        if previous.is_empty() || previous.len() > self.max_span as usize {
+            return Err(GpuError::Unsupported(format!("a warp from {} views (1 ..= {})", previous.len(), self.max_span)));
+        }
+        let warps: Vec<WarpParams> = previous.iter().map(|p| WarpParams::between(p, current)).collect();
+        self.span = previous.len() as u32;
+        self.view.write(0, bytemuck::cast_slice(&warps))
     }
 
     /// Warps `deep` between the views `set_views` set, at `iteration` (which ages the
@@ -134,7 +157,7 @@ impl Reproject {
             Binding::Buffer(&self.landing),
             Binding::Buffer(&self.claim),
         ];
-        let push = ReprojectPush { iteration };
+        let push = ReprojectPush { iteration, span: self.span };
         // All ones: no claim.
         r.fill_buffer(&self.claim, u32::MAX);
         r.dispatch(&self.passes[0], &bindings, &push, [self.width, self.height, deep.depth]);

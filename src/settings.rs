@@ -574,6 +574,13 @@ pub struct SamplerSection {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub predict: Option<bool>,
+    /// While the camera keeps moving, reproject (and predict) only every this many iterations,
+    /// each sample warped from the view it was taken in (1 ..= 8; 1: on every change). Less
+    /// time per iteration, samples up to this many views old between: what accuracy costs in
+    /// time.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reproject_every: Option<u32>,
     /// Smallest tile a split may create, in pixels (default: from samples / leaves).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]

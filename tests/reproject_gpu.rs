@@ -93,9 +93,10 @@ struct Warped {
     ring: Vec<u32>,
 }
 
-fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> Warped {
+/// `previous[j - 1]`: the view of j iterations ago (`Reproject::set_views`).
+fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &[RaycastParams], current: &RaycastParams, iteration: u32) -> Warped {
     let deep = input.upload(ctx);
-    let mut stage = Reproject::new(ctx, input.width, input.height, input.depth, input.half).unwrap();
+    let mut stage = Reproject::new(ctx, input.width, input.height, input.depth, input.half, previous.len() as u32).unwrap();
     stage.set_views(previous, current).unwrap();
     let mut r = Recorder::new(ctx, "test reproject").unwrap();
     r.scope("reproject", |r| stage.record(r, &deep, iteration));
@@ -123,7 +124,7 @@ fn view(camera: &Camera, width: u32, height: u32) -> RaycastParams {
 }
 
 /// Compares the GPU's warped buffer with the reference; returns (pixels landed on, holes).
-fn compare(label: &str, input: &Synthetic, warped: &Warped, previous: &RaycastParams, current: &RaycastParams, iteration: u32) -> (usize, usize) {
+fn compare(label: &str, input: &Synthetic, warped: &Warped, previous: &[RaycastParams], current: &RaycastParams, iteration: u32) -> (usize, usize) {
     let pixels = (input.width * input.height) as usize;
     let landed = landings(previous, current, iteration, &input.meta, &input.distance);
     let won = winners(&landed, input.width, input.height);
@@ -174,21 +175,40 @@ fn reprojected_samples_match_the_reference() {
     let zoomed = Camera { eye: base.eye * 0.1, ..base };
     let inside = Camera { eye: DVec3::new(0.05, 0.02, 0.1), ..base };
     let about_face = Camera { target: base.eye * 2.0, ..base };
-    let cases: [(&str, Camera, Camera, u32, bool); 8] = [
-        ("unchanged, depth 1", base, base, 1, false),
-        ("unchanged, depth 4", base, base, 4, false),
-        ("a turn of 3 degrees", base, turn(3.0), 1, false),
-        ("a turn of 3 degrees, depth 8, f16", base, turn(3.0), 8, true),
-        ("a shift", base, Camera { eye: base.eye + DVec3::new(0.2, -0.1, 0.0), target: DVec3::new(0.2, -0.1, 0.0), ..base }, 2, false),
-        ("a zoom by 10x into the volume", base, zoomed, 1, false),
-        ("from inside the volume out", inside, base, 4, true),
-        ("a 180-degree turn in place", base, about_face, 1, false),
+    // The views the samples were taken in, the one of an iteration ago first (more than one:
+    // `reproject_every` above 1, each sample warped from its own).
+    let turning = [turn(3.0), turn(2.0), turn(1.0), base];
+    let cases: [(&str, &[Camera], Camera, u32, bool); 10] = [
+        ("unchanged, depth 1", &[base], base, 1, false),
+        ("unchanged, depth 4", &[base], base, 4, false),
+        ("a turn of 3 degrees", &[base], turn(3.0), 1, false),
+        ("a turn of 3 degrees, depth 8, f16", &[base], turn(3.0), 8, true),
+        ("a shift", &[base], Camera { eye: base.eye + DVec3::new(0.2, -0.1, 0.0), target: DVec3::new(0.2, -0.1, 0.0), ..base }, 2, false),
+        ("a zoom by 10x into the volume", &[base], zoomed, 1, false),
+        ("from inside the volume out", &[inside], base, 4, true),
+        ("a 180-degree turn in place", &[base], about_face, 1, false),
+        ("four views turning 1 degree an iteration, depth 2", &turning, turn(4.0), 2, false),
+        ("four views, each sample from its own, f16", &turning, turn(4.0), 1, true),
     ];
     for (case, (label, from, to, depth, half)) in cases.iter().enumerate() {
         // An iteration counter just past its wrap: some samples are from before it.
         let iteration = 120;
-        let input = Synthetic::random(case as u32 * 7 + 1, width, height, *depth, *half, iteration);
-        let (previous, current) = (view(from, width, height), view(to, width, height));
+        let mut input = Synthetic::random(case as u32 * 7 + 1, width, height, *depth, *half, iteration);
+        if from.len() > 1 {
+            // Ages 0 ..= 5: samples of each view and older.
+            for m in &mut input.meta {
+                m[0] = iteration.wrapping_sub(iteration.wrapping_sub(m[0]) % 6);
+            }
+        }
+        let previous: Vec<RaycastParams> = from.iter().map(|c| view(c, width, height)).collect();
+        let current = view(to, width, height);
+        if previous.len() > 1 {
+            // The views matter: warped from the oldest alone, many samples land elsewhere.
+            let own = landings(&previous, &current, iteration, &input.meta, &input.distance);
+            let oldest = landings(&previous[previous.len() - 1..], &current, iteration, &input.meta, &input.distance);
+            let moved = own.iter().zip(&oldest).filter(|(a, b)| a.map(|l| l.pixel(width, height)) != b.map(|l| l.pixel(width, height))).count();
+            assert!(moved * 10 > own.len(), "{label}: only {moved} of {} samples land elsewhere from the oldest view", own.len());
+        }
         let warped = reproject_on_gpu(ctx, &input, &previous, &current, iteration);
         let (filled, holes) = compare(label, &input, &warped, &previous, &current, iteration);
         match *label {
@@ -205,6 +225,33 @@ fn reprojected_samples_match_the_reference() {
             _ => assert!(filled > 0, "{label}: nothing landed"),
         }
     }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn with_reproject_every_the_stage_waits_while_the_camera_keeps_moving() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let at = |degrees: f64| Camera::orbit(30.0 + degrees, 20.0, 1.6, 40.0);
+    // Still, turning for six iterations, still again, then a single jump.
+    let path = [at(0.0), at(0.0), at(1.0), at(2.0), at(3.0), at(4.0), at(5.0), at(6.0), at(6.0), at(6.0), at(20.0), at(20.0)];
+    // Warped when the turn starts, every third iteration while it goes on, when it stops,
+    // and at the jump; with reproject_every 1 on every change.
+    let expected: [(u32, &[usize]); 2] = [(3, &[2, 5, 8, 10]), (1, &[2, 3, 4, 5, 6, 7, 10])];
+    for (every, warped_at) in expected {
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, FramelessSettings { reproject_every: every, ..settings(true) }).unwrap();
+        let mut warped = Vec::new();
+        for (step, camera) in path.iter().enumerate() {
+            let times = renderer.iterate(camera).unwrap();
+            if times.dispatches.first().is_some_and(|d| d.kernel == "reproject.claim") {
+                warped.push(step);
+            }
+        }
+        assert_eq!(warped, warped_at, "reproject_every {every}");
+        assert!(renderer.health().unwrap().is_clean());
+    }
+    let bad = FramelessSettings { reproject_every: 9, ..settings(true) };
+    assert!(bad.check().is_err(), "at most 8 views");
     assert_validation_clean(ctx);
 }
 

@@ -103,9 +103,16 @@ pub fn warp(previous: &RaycastParams, current: &RaycastParams, iteration: u32, i
     Some(Landing { position: p, distance, age: iteration.wrapping_sub(meta[0]) })
 }
 
-/// Every sample's landing, by sample index (`depth` layers of `pixels`).
-pub fn landings(previous: &RaycastParams, current: &RaycastParams, iteration: u32, meta: &[[u32; 2]], distance: &[f32]) -> Vec<Option<Landing>> {
-    (0..meta.len()).map(|i| warp(previous, current, iteration, i as u32, meta[i], distance[i])).collect()
+/// Every sample's landing, by sample index (`depth` layers of `pixels`), each warped from the
+/// view it is in: `previous[j - 1]` the view of j iterations ago, for the samples of that
+/// iteration, the last also for all older ones (`Reproject::set_views`).
+pub fn landings(previous: &[RaycastParams], current: &RaycastParams, iteration: u32, meta: &[[u32; 2]], distance: &[f32]) -> Vec<Option<Landing>> {
+    (0..meta.len())
+        .map(|i| {
+            let age = iteration.wrapping_sub(meta[i][0]) as usize;
+            warp(&previous[age.clamp(1, previous.len()) - 1], current, iteration, i as u32, meta[i], distance[i])
+        })
+        .collect()
 }
 
 /// Per pixel of the new view (`width` x `height`), the sample that wins it and its key: the
