@@ -163,6 +163,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
             plots.push((format!("{spec}, {motion_name}"), file));
         }
     }
+    against_the_thesis(&rows, out);
     let _ = writeln!(out.report);
     for (title, file) in plots {
         let _ = writeln!(out.report, "![motion {title}]({file})\n");
@@ -170,4 +171,24 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     out.write_csv("motion.csv", csv)?;
     out.json("motion", serde_json::Value::Array(rows));
     Ok(())
+}
+
+/// The table of what each variant gains over the thesis' loop of the same volume, motion and
+/// ratio, and what it costs: PSNR difference, and time per iteration over the thesis' loop's by
+/// the means (and by the minima).
+fn against_the_thesis(rows: &[serde_json::Value], out: &mut Report) {
+    let others: Vec<&str> = VARIANTS.iter().map(|v| v.0).filter(|&v| v != "thesis").collect();
+    let _ = writeln!(out.report, "\nAgainst the thesis' loop of the same volume, motion and ratio: PSNR gained, and GPU time per iteration over the thesis' loop's by the means (by the minima).\n\n| volume | motion | ratio | {} |\n|---|---|---|{}", others.join(" | "), "---|".repeat(others.len()));
+    let key = |r: &serde_json::Value| (r["volume"].clone(), r["motion"].clone(), r["ratio"].clone());
+    for thesis in rows.iter().filter(|r| r["variant"] == "thesis") {
+        let f = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+        let cells: Vec<String> = others
+            .iter()
+            .map(|&v| match rows.iter().find(|r| key(r) == key(thesis) && r["variant"] == v) {
+                Some(r) => format!("{:+.1} dB, {:.2}x ({:.2}x)", f(r, "psnr_db") - f(thesis, "psnr_db"), f(r, "ms_per_iteration") / f(thesis, "ms_per_iteration"), f(r, "ms_per_iteration_min") / f(thesis, "ms_per_iteration_min")),
+                None => String::new(),
+            })
+            .collect();
+        let _ = writeln!(out.report, "| {} | {} | {} | {} |", thesis["volume"].as_str().unwrap_or(""), thesis["motion"].as_str().unwrap_or(""), thesis["ratio"], cells.join(" | "));
+    }
 }
