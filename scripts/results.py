@@ -209,10 +209,12 @@ def headline():
                 thesis = by.get((volume, m, 0.25, "thesis"))
                 what = "fringe PSNR after the jump" if name == "jump" else "PSNR rotating 2°/iteration"
                 parts = []
-                for variant in ["reprojection", "predictive", "both"]:
+                variants = ["reprojection", "predictive", "both"] + (["reprojection_every_2", "reprojection_every_3"] if name == "rotation" else [])
+                for variant in variants:
                     other = by.get((volume, m, 0.25, variant))
                     if thesis and other and thesis[key] is not None and other[key] is not None:
-                        parts.append(f"{variant} {other[key] - thesis[key]:+.1f} dB at {other['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the time")
+                        label = variant.replace("reprojection_every_", "reprojection every ")
+                        parts.append(f"{label} {other[key] - thesis[key]:+.1f} dB at {other['ms_per_iteration'] / thesis['ms_per_iteration']:.2f}x the time")
                 if parts:
                     cells.append(f"{what}: " + ", ".join(parts))
             jump = next((r["motion"] for r in motion["motion"] if r["volume"] == volume and r["motion"].startswith("jumping")), None)
