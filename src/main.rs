@@ -4,6 +4,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::bail;
+
+/// `println!` that returns the write's error from the function (which returns
+/// `anyhow::Result`) instead of panicking: a closed pipe, a full disk.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        { use std::io::Write as _; writeln!(std::io::stdout().lock(), $($arg)*)? }
+    };
+}
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use frameless::gpu::{Context, ContextOptions};
@@ -247,28 +255,28 @@ fn info(json: bool) -> anyhow::Result<()> {
         value["subgroup_size_delivered"] = serde_json::json!(layout.delivered());
         value["subgroup_layout_faithful"] = serde_json::json!(layout.is_faithful());
         value["frameless_max_pixels"] = serde_json::json!({"depth_1": most(1), "depth_8": most(frameless::deep_buffer::MAX_DEPTH)});
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        say!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
-    println!("devices:");
+    say!("devices:");
     for (i, (name, kind)) in ctx.devices().iter().enumerate() {
-        println!("  [{i}] {name} ({kind:?}){}", if i == info.index { "  <- chosen" } else { "" });
+        say!("  [{i}] {name} ({kind:?}){}", if i == info.index { "  <- chosen" } else { "" });
     }
-    println!("device:            {} ({:?}, vendor {:#06x}, device {:#06x})", info.name, info.kind, info.vendor_id, info.device_id);
-    println!("driver:            {} {}", info.driver_name, info.driver_info);
-    println!("Vulkan API:        {}", info.api_version);
-    println!("subgroup size:     {} advertised (min {}, max {}), in compute: {}", info.subgroup_size, info.min_subgroup_size, info.max_subgroup_size, info.subgroup_in_compute);
-    println!("subgroups run:     {}", layout.describe());
-    println!("subgroup ops:      {}", info.subgroup_operations.join(", "));
-    println!("64-bit atomics:    {}", if info.int64_atomics { "yes (--reproject and --predict can run)" } else { "no (--reproject and --predict are refused)" });
-    println!("timestamps:        period {} ns, {} valid bits", info.timestamp_period_ns, info.timestamp_valid_bits);
-    println!("max 3-D image:     {}", info.max_image_dimension_3d);
-    println!("max storage range: {} bytes", info.max_storage_buffer_range);
-    println!("largest frameless image: {} pixels at depth 1, {} at depth {} (default settings, f32 colours)", most(1), most(frameless::deep_buffer::MAX_DEPTH), frameless::deep_buffer::MAX_DEPTH);
-    println!("device-local heap: {:.0} MiB", info.device_local_heap_bytes as f64 / 1048576.0);
-    println!("push constants:    {} bytes", info.max_push_constants_size);
-    println!("workgroup:         {} invocations, size {:?}, {} bytes shared", info.max_compute_workgroup_invocations, info.max_compute_workgroup_size, info.max_compute_shared_memory);
-    println!("validation:        {}", if info.validation { "on" } else { "off (FRAMELESS_VALIDATION=1 turns it on)" });
+    say!("device:            {} ({:?}, vendor {:#06x}, device {:#06x})", info.name, info.kind, info.vendor_id, info.device_id);
+    say!("driver:            {} {}", info.driver_name, info.driver_info);
+    say!("Vulkan API:        {}", info.api_version);
+    say!("subgroup size:     {} advertised (min {}, max {}), in compute: {}", info.subgroup_size, info.min_subgroup_size, info.max_subgroup_size, info.subgroup_in_compute);
+    say!("subgroups run:     {}", layout.describe());
+    say!("subgroup ops:      {}", info.subgroup_operations.join(", "));
+    say!("64-bit atomics:    {}", if info.int64_atomics { "yes (--reproject and --predict can run)" } else { "no (--reproject and --predict are refused)" });
+    say!("timestamps:        period {} ns, {} valid bits", info.timestamp_period_ns, info.timestamp_valid_bits);
+    say!("max 3-D image:     {}", info.max_image_dimension_3d);
+    say!("max storage range: {} bytes", info.max_storage_buffer_range);
+    say!("largest frameless image: {} pixels at depth 1, {} at depth {} (default settings, f32 colours)", most(1), most(frameless::deep_buffer::MAX_DEPTH), frameless::deep_buffer::MAX_DEPTH);
+    say!("device-local heap: {:.0} MiB", info.device_local_heap_bytes as f64 / 1048576.0);
+    say!("push constants:    {} bytes", info.max_push_constants_size);
+    say!("workgroup:         {} invocations, size {:?}, {} bytes shared", info.max_compute_workgroup_invocations, info.max_compute_workgroup_size, info.max_compute_shared_memory);
+    say!("validation:        {}", if info.validation { "on" } else { "off (FRAMELESS_VALIDATION=1 turns it on)" });
     Ok(())
 }
 
@@ -295,9 +303,9 @@ fn compare(args: &CompareArgs) -> anyhow::Result<()> {
         "pixels_over_8_levels": levels.iter().filter(|&&l| l > 8.0).count() as f64 / pixels,
     });
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        say!("{}", serde_json::to_string_pretty(&value)?);
     } else {
-        println!("{}x{} pixels: PSNR {:.2} dB, SSIM {:.4}, FLIP {:.4}; RGB differences in levels of 255: mean {:.2}, max {}, {:.2}% of pixels more than 8 apart",
+        say!("{}x{} pixels: PSNR {:.2} dB, SSIM {:.4}, FLIP {:.4}; RGB differences in levels of 255: mean {:.2}, max {}, {:.2}% of pixels more than 8 apart",
             width, height, value["psnr_db"].as_f64().unwrap_or(0.0), value["ssim"].as_f64().unwrap_or(0.0), value["flip"].as_f64().unwrap_or(0.0),
             value["mean_abs_diff"].as_f64().unwrap_or(0.0), value["max_abs_diff"], 100.0 * value["pixels_over_8_levels"].as_f64().unwrap_or(0.0));
     }
@@ -391,31 +399,31 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             // A streamed volume: the passes, the first and the complete image's GPU time.
             "stream": frame.stream,
         });
-        println!("{report}");
+        say!("{report}");
     } else {
-        println!("{} {}x{}x{} {} -> {} ({}x{}) on {}", name, dims[0], dims[1], dims[2], voxel_type, args.out.display(), frame.width, frame.height, ctx.info().name);
+        say!("{} {}x{}x{} {} -> {} ({}x{}) on {}", name, dims[0], dims[1], dims[2], voxel_type, args.out.display(), frame.width, frame.height, ctx.info().name);
         if warm.is_empty() {
             for (scope, ns) in &first.scopes {
-                println!("  {scope:<10} {:9.3} ms", ns / 1e6);
+                say!("  {scope:<10} {:9.3} ms", ns / 1e6);
             }
         } else {
-            println!("  {:<10} {:>9} {:>9} {:>9} {:>9}   ms, {} warm renders after the first", "stage", "first", "min", "median", "mean", args.repeat - 1);
+            say!("  {:<10} {:>9} {:>9} {:>9} {:>9}   ms, {} warm renders after the first", "stage", "first", "min", "median", "mean", args.repeat - 1);
             for (scope, s) in &warm {
                 let cold = first.ms(scope);
-                println!("  {scope:<10} {cold:9.3} {:9.3} {:9.3} {:9.3}", s.min, s.median, s.mean);
+                say!("  {scope:<10} {cold:9.3} {:9.3} {:9.3} {:9.3}", s.min, s.median, s.mean);
             }
         }
-        println!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
+        say!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
         if let Some(s) = &frame.stream {
             let state = if s.missing == 0 { "complete".to_string() } else { format!("{} bricks still missing: the atlas holds too few", s.missing) };
-            println!(
+            say!(
                 "  streamed: {} passes, first image {:.1} ms, last {:.1} ms ({state}); {} bricks uploaded, {} resident of {} slots in {} buffers, at most {} a pass",
                 s.passes, s.first_ms, s.total_ms, s.uploaded, s.resident, s.atlas_slots, s.atlas_pages, s.upload_bricks
             );
         }
         if let Some(saved) = &saved_volume {
             let spacing = saved["spacing"].as_array().map(|s| s.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")).unwrap_or_default();
-            println!("  volume written to {}: --dims {}x{}x{} --dtype {} --spacing {spacing}", saved["path"].as_str().unwrap_or(""), dims[0], dims[1], dims[2], saved["dtype"].as_str().unwrap_or(""));
+            say!("  volume written to {}: --dims {}x{}x{} --dtype {} --spacing {spacing}", saved["path"].as_str().unwrap_or(""), dims[0], dims[1], dims[2], saved["dtype"].as_str().unwrap_or(""));
         }
     }
     if nan_pixels > 0 {
@@ -590,15 +598,15 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     report.write("summary.json", &serde_json::to_string_pretty(&summary)?)?;
     report.finish(None)?;
     if args.json {
-        println!("{summary}");
+        say!("{summary}");
     } else {
-        println!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, iterations, renderer.settings().samples_per_iteration(), scene.settings.distribution.name(), ctx.info().name);
-        println!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
+        say!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, iterations, renderer.settings().samples_per_iteration(), scene.settings.distribution.name(), ctx.info().name);
+        say!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
         for (stage, values) in stages.iter().zip(&per_stage) {
             let s = Summary::of(values);
-            println!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
+            say!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
         }
-        println!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
+        say!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
     }
     if !health.is_clean() {
         bail!("NaN or infinite values after the last iteration: {health:?}");
@@ -631,15 +639,15 @@ fn soak(args: &SoakArgs) -> anyhow::Result<()> {
         value["height"] = serde_json::json!(s.raycast.height);
         value["check_every"] = serde_json::json!(s.check_every);
         value["motion"] = serde_json::json!(scene.motion.to_string());
-        println!("{value}");
+        say!("{value}");
     } else {
-        println!("{name} {}x{}, {} iterations ({}) from iteration {}, on {}", s.raycast.width, s.raycast.height, report.iterations, scene.motion, report.first_iteration, ctx.info().name);
-        println!("  checks of the tree: {} run, {} failed{}", report.checks, report.checks_failed, report.failure.as_ref().map(|f| format!(": {f}")).unwrap_or_default());
-        println!("  host memory (RSS): {:.1} MB after {} warm-up iterations, {:.1} MB at the end ({:+.2}%), {:.1} MB at most", report.rss_mb_start, report.warmup_iterations, report.rss_mb_end, report.rss_growth_percent(), report.rss_mb_max);
-        println!("  device memory:     {:.1} MB after the warm-up, {:.1} MB at the end", report.device_mb_start, report.device_mb_end);
-        println!("  GPU time {:.1} s, wall time {:.1} s", report.gpu_seconds, report.wall_seconds);
+        say!("{name} {}x{}, {} iterations ({}) from iteration {}, on {}", s.raycast.width, s.raycast.height, report.iterations, scene.motion, report.first_iteration, ctx.info().name);
+        say!("  checks of the tree: {} run, {} failed{}", report.checks, report.checks_failed, report.failure.as_ref().map(|f| format!(": {f}")).unwrap_or_default());
+        say!("  host memory (RSS): {:.1} MB after {} warm-up iterations, {:.1} MB at the end ({:+.2}%), {:.1} MB at most", report.rss_mb_start, report.warmup_iterations, report.rss_mb_end, report.rss_growth_percent(), report.rss_mb_max);
+        say!("  device memory:     {:.1} MB after the warm-up, {:.1} MB at the end", report.device_mb_start, report.device_mb_end);
+        say!("  GPU time {:.1} s, wall time {:.1} s", report.gpu_seconds, report.wall_seconds);
         let h = report.health;
-        println!("  NaN or infinite: {} pixels, {} samples, {} gradients, {} scores; {} validation messages", h.nan_pixels, h.nan_samples, h.nan_gradients, h.nan_scores, report.validation_messages);
+        say!("  NaN or infinite: {} pixels, {} samples, {} gradients, {} scores; {} validation messages", h.nan_pixels, h.nan_samples, h.nan_gradients, h.nan_scores, report.validation_messages);
     }
     if !report.passed() {
         bail!("the soak failed: {}", report.failure.clone().unwrap_or_else(|| "NaN values or validation messages (see the report)".into()));
@@ -668,7 +676,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     // A bar on a terminal; a line a percent when stderr goes to a log.
     let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume };
     let written = frameless::bench::run(&ctx, &options)?;
-    println!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
+    say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();
     if !messages.is_empty() {
         bail!("the validation layer reported {} message(s)", messages.len());
@@ -780,6 +788,8 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of our output went away (`frameless info | head`): not an error of ours.
+        Err(error) if error.chain().any(|e| e.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)) => ExitCode::SUCCESS,
         Err(error) => {
             let chain: Vec<String> = error.chain().map(|e| e.to_string()).collect();
             eprintln!("error: {}", chain.join(": "));

@@ -116,6 +116,24 @@ fn info_prints_device_properties() {
 }
 
 #[test]
+fn output_to_a_closed_pipe_or_a_full_disk_ends_without_a_panic() {
+    use std::process::Stdio;
+    // The reader goes away before anything is written (`frameless info | true`; the device
+    // takes far longer to open than the pipe to close): a quiet success.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_frameless")).arg("info").stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    drop(child.stdout.take());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("panicked"), "{:?}: {stderr}", output.status);
+    // A full disk: one line naming the problem.
+    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
+        let output = Command::new(env!("CARGO_BIN_EXE_frameless")).arg("info").stdout(full).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.starts_with("error: ") && stderr.contains("No space left") && !stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+#[test]
 fn bad_input_fails_with_one_line_that_names_the_problem() {
     let raw = scratch("vol_8x8x8_uint8.raw");
     std::fs::write(&raw, [0u8; 100]).unwrap();
