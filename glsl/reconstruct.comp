@@ -73,6 +73,7 @@ layout(push_constant) uniform Push {
     uint radius;    // gauss
     uint age_k;     // age: newer neighbours needed
     uint level;     // pull_push: the pyramid level a pass writes
+    float stale_scale;  // pull_push: a stale sample of age a weighs 1 / (1 + (stale_scale a^2)^2)
 } push;
 
 #include "deep_colour.glsl"
@@ -237,13 +238,18 @@ float pyramid_weight_at(uint i) {
 }
 
 // A pixel's newest sample (`colour`) and its pull_push weight: 1 where it shows the current
-// view, 2^-(PULL_PUSH_STALE_LOG2 age) where stale, 0 without one.
+// view, 1 / (1 + (stale_scale age^2)^2) where stale (`FilterFrame::stale_scale`), 0 without one.
 float pull_push_sample(uint pixel, out vec4 colour) {
     uint index = sample_index(pixel, 0u);
     colour = vec4(0.0);
     if (!is_valid(index)) return 0.0;
     colour = load_colour(index);
-    return exp2(-float(PULL_PUSH_STALE_LOG2) * float(effective_age(index)));
+    uint age = effective_age(index);
+    if (age == 0u) return 1.0;
+    // At x >= 2^12 the weight (below 2^-24) is 0: what f32 cannot tell from nothing beside a
+    // current sample's 1; also where the square overflows.
+    float x = push.stale_scale * float(age) * float(age);
+    return x < float(PULL_PUSH_STALE_CUTOFF) ? 1.0 / (1.0 + x * x) : 0.0;
 }
 
 // Texel `texel` of level `level` >= 1: the weighted mean of its 2x2 texels below, its weight

@@ -408,6 +408,8 @@ pub struct FramelessRenderer {
     warp_views: Vec<Camera>,
     /// Whether the last iteration's camera differed from the one before.
     camera_changed: bool,
+    /// How far the image moved at the last camera change, pixels (`Camera::screen_motion`).
+    motion_px: f64,
     /// What the stream of a streamed volume did after the last iteration.
     stream_step: Option<StreamStep>,
 }
@@ -473,6 +475,7 @@ impl FramelessRenderer {
             camera: None,
             warp_views: Vec::new(),
             camera_changed: false,
+            motion_px: 0.0,
             stream_step: None,
         })
     }
@@ -504,6 +507,10 @@ impl FramelessRenderer {
             self.camera_changed = changed;
         }
         if self.camera != Some(*camera) {
+            if let Some(previous) = self.camera {
+                let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
+                self.motion_px = previous.screen_motion(camera, half, self.settings.raycast.width, self.settings.raycast.height);
+            }
             self.inputs.set_camera(camera)?;
             self.camera = Some(*camera);
             self.epoch = self.iteration;
@@ -512,7 +519,11 @@ impl FramelessRenderer {
         let iteration = self.iteration;
         let samples = if self.samples > 0 { self.samples } else { s.samples_per_iteration() };
         let width = s.raycast.width;
-        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.raycast.background.map(|c| c as f32), width, height: s.raycast.height };
+        // The current samples to a pixel once this iteration's are in (all of them since the
+        // camera last changed), against which pull_push weighs the stale ones.
+        let density = samples as f64 * (iteration.wrapping_sub(self.epoch) as f64 + 1.0) / (width as f64 * s.raycast.height as f64);
+        let stale_scale = crate::reconstruct::stale_scale_for(self.motion_px, density);
+        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.raycast.background.map(|c| c as f32), width, height: s.raycast.height, stale_scale };
         let uses_tree = s.uses_tree();
         let sample_bindings = SampleBindings {
             params: &self.inputs.params_buffer,

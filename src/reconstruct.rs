@@ -29,9 +29,11 @@ pub enum Filter {
     /// Spot filter by age signature: at least `k` of 8 neighbours newer (4.2).
     Age { k: u32 },
     /// Pull-push interpolation (Gortler et al. 1996) of each pixel's newest sample, weighted
-    /// 1 when it shows the current view and 2^-(16 age) when stale: the samples of the current
-    /// view fill the pixels between them, so the image follows a moving camera at the cost
-    /// of resolution instead of showing old views (beyond the thesis). On a converged static
+    /// 1 when it shows the current view and less the further a stale one has moved against
+    /// how far apart the current ones lie (`FilterFrame::stale_scale`): the samples of the
+    /// current view fill the pixels between them, so the image follows a moving camera at the
+    /// cost of resolution instead of showing old views (beyond the thesis), and keeps the
+    /// stale ones where the camera moves slowly against the sampling. On a converged static
     /// scene every weight is 1 and the image is the raw one.
     PullPush,
 }
@@ -166,6 +168,19 @@ pub struct FilterFrame {
     pub background: [f32; 3],
     pub width: u32,
     pub height: u32,
+    /// pull_push: a stale sample `a` iterations old weighs 1 / (1 + (stale_scale a^2)^2), a
+    /// step at x = 1 for x^2 = stale_scale a^2 = (how far it moved / how far apart the current
+    /// samples lie)^2 (`stale_scale_for`).
+    pub stale_scale: f32,
+}
+
+/// `FilterFrame::stale_scale` for an image moving `motion` pixels an iteration and current
+/// samples `density` to a pixel: a stale sample has moved about `motion age` pixels, the
+/// current ones lie about 1 / (2 sqrt(density)) apart, so x^2 = 4 density motion^2 age^2.
+/// Finite and non-negative for any input (an unknown motion: infinite, so stale samples weigh 0).
+pub fn stale_scale_for(motion: f64, density: f64) -> f32 {
+    let scale = 4.0 * density.clamp(0.0, 1.0) * motion * motion;
+    if scale.is_finite() { scale.min(f32::MAX as f64) as f32 } else { f32::MAX }
 }
 
 crate::push_constants! {
@@ -184,6 +199,8 @@ crate::push_constants! {
         pub age_k: u32,
         /// pull_push: the pyramid level a pass writes (0: the image)
         pub level: u32,
+        /// pull_push: `FilterFrame::stale_scale`
+        pub stale_scale: f32,
     }
 }
 
@@ -322,6 +339,7 @@ impl Reconstruct {
             radius,
             age_k,
             level: 0,
+            stale_scale: frame.stale_scale,
         }
     }
 

@@ -86,7 +86,8 @@ impl Synthetic {
             next() % (2 * area + 1)
         });
         let leaf_samples = leaf_samples.collect();
-        let frame = FilterFrame { iteration, epoch: iteration.wrapping_sub(epoch_age), background: [0.08, 0.08, 0.1], width, height };
+        // pull_push's stale weights from about 1 (age 1) to about 1/6400 (age 40).
+        let frame = FilterFrame { iteration, epoch: iteration.wrapping_sub(epoch_age), background: [0.08, 0.08, 0.1], width, height, stale_scale: 0.05 };
         Synthetic { width, height, depth, colour, meta, ring, gradient, half: false, tree, leaf_samples, frame }
     }
 
@@ -269,9 +270,10 @@ fn underflowing_weights_and_empty_neighbourhoods_stay_finite() {
 fn pull_push_fills_the_image_from_the_current_samples_on_every_shape() {
     let (_guard, ctx) = gpu();
     let pull_push = Reconstruction { filter: Filter::PullPush, hit: false };
-    // One current sample among stale and missing ones: its colour everywhere (stale samples
-    // weigh 2^-16 an iteration of age, far below f32's resolution of 1 at every level).
+    // One current sample among stale and missing ones: its colour everywhere (a motion too
+    // large to measure: stale samples weigh 0).
     let mut data = Synthetic::random(21, 13, 7, 1, 5000, 0);
+    data.frame.stale_scale = frameless::reconstruct::stale_scale_for(f64::INFINITY, 0.5);
     for (i, (c, m)) in data.colour.iter_mut().zip(data.meta.iter_mut()).enumerate() {
         let current = i == 7 * 13 / 2;
         if current {
@@ -283,6 +285,16 @@ fn pull_push_fills_the_image_from_the_current_samples_on_every_shape() {
     let max = max_difference(&image, &vec![[0.2, 0.4, 0.6, 0.8]; image.len()]);
     assert!(max < 1e-5, "one current sample: the image differs from its colour by {max}");
     assert!(max_difference(&image, &data.reference(&pull_push)) < 1e-5);
+    // A camera that did not move: stale samples weigh as current ones, and where every pixel
+    // has one the image is the raw one.
+    let mut data = Synthetic::random(29, 19, 11, 1, 300, 4);
+    data.frame.stale_scale = frameless::reconstruct::stale_scale_for(0.0, 0.1);
+    for m in data.meta.iter_mut() {
+        m[1] |= VALID;
+    }
+    let raw = data.gpu(ctx, Reconstruction { filter: Filter::Raw, hit: false });
+    let max = max_difference(&data.gpu(ctx, pull_push), &raw);
+    assert!(max < 1e-5, "no motion: pull_push differs from raw by {max}");
     // Images of one pixel, one row, one column, odd and even sides: the pyramid's shapes.
     for (seed, width, height) in [(22, 1, 1), (23, 1, 9), (24, 9, 1), (25, 2, 2), (26, 17, 3), (27, 64, 33)] {
         for epoch_age in [0, 3] {

@@ -30,13 +30,13 @@
 #define CLAIM_STAMP_MASK 0x0FFFFFFFu
 #define NO_CLAIM 0xFFFFFFFFu
 
+// pull_push: a stale sample whose x = stale_scale age^2 is at least this weighs 0 (its weight
+// 1 / (1 + x^2) would be below 2^-24).
+#define PULL_PUSH_STALE_CUTOFF 4096u
+
 // Largest radius of the static Gaussian (7x7).
 #define MAX_RADIUS 3u
 
-// pull_push: a stale sample `age` iterations old weighs 2^-(PULL_PUSH_STALE_LOG2 age), a current
-// one 1: stale samples only fill what no current sample reaches at any level of the pyramid
-// (measured on a rotating camera, a weight of 2^-age gave 27.8 dB, 16^-age 28.5 and this 29.5).
-#define PULL_PUSH_STALE_LOG2 16u
 
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u

@@ -277,13 +277,23 @@ fn blend(w: f64, own: [f64; 4], up: [f64; 4]) -> [f64; 4] {
 
 impl View<'_> {
     /// A pixel's newest sample and its pull_push weight: 1 where it shows the current view,
-    /// 2^-(PULL_PUSH_STALE_LOG2 age) where stale, 0 without one.
+    /// 1 / (1 + x^2), x = stale_scale age^2, where stale (in f32, as the kernel; 0 from
+    /// `PULL_PUSH_STALE_CUTOFF`), 0 without one.
     fn pull_push_sample(&self, pixel: u32) -> ([f64; 4], f64) {
         let i = self.index(pixel, 0);
         if !self.valid(i) {
             return ([0.0; 4], 0.0);
         }
-        (self.deep.colour[i].map(f64::from), (-(crate::shaders::interface::PULL_PUSH_STALE_LOG2 as f32) * self.effective_age(i) as f32).exp2() as f64)
+        let age = self.effective_age(i);
+        let x = self.frame.stale_scale * age as f32 * age as f32;
+        let weight = if age == 0 {
+            1.0
+        } else if x < crate::shaders::interface::PULL_PUSH_STALE_CUTOFF as f32 {
+            (1.0 / (1.0 + x * x)) as f64
+        } else {
+            0.0
+        };
+        (self.deep.colour[i].map(f64::from), weight)
     }
 
     /// Pull-push (Gortler et al. 1996): pull each level from 2x2 texels of the one below
