@@ -41,7 +41,6 @@ layout(local_size_x = 64) in;
 // samples of that iteration, view[span - 1] also for all older ones (they were warped into it
 // when it was current). A uniform block: with WARP_SPAN 1 one scalar load a field on a CPU
 // device. The deep buffer is read as words through texel views (deep_colour.glsl).
-const uint MAX_WARP_SPAN = 8u;
 layout(std140, set = 0, binding = 0) uniform Warp { WarpParams view[MAX_WARP_SPAN]; };
 #define DEEP_NO_RING
 layout(set = 0, binding = 1) uniform usamplerBuffer deep_meta_pairs;

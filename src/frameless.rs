@@ -191,6 +191,9 @@ impl FramelessSettings {
         if !(1..=crate::reproject::MAX_WARP_SPAN).contains(&self.reproject_every) {
             return bad("sampler.reproject_every", format!("{}: use 1 (every change) ..= {}", self.reproject_every, crate::reproject::MAX_WARP_SPAN));
         }
+        if self.reproject_every > 1 && !self.wants_warp() {
+            return bad("sampler.reproject_every", format!("{}: it spaces the warps of reprojection and prediction, and neither is on (sampler.reproject, sampler.predict)", self.reproject_every));
+        }
         if self.check_every > 0 && !self.uses_tree() {
             return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
         }
@@ -408,7 +411,8 @@ pub struct FramelessRenderer {
     warp_views: Vec<Camera>,
     /// Whether the last iteration's camera differed from the one before.
     camera_changed: bool,
-    /// How far the image moved at the last camera change, pixels (`Camera::screen_motion`).
+    /// How far the image moved at the last camera change, pixels (`Camera::screen_motion`;
+    /// pull_push only).
     motion_px: f64,
     /// What the stream of a streamed volume did after the last iteration.
     stream_step: Option<StreamStep>,
@@ -485,8 +489,13 @@ impl FramelessRenderer {
         // A changed camera: the samples so far were taken in the previous view (reprojected
         // from it when asked for).
         let mut moved = false;
-        // How far the view's content moved, in pixels (what predictive tiling scales with).
+        // How far the view's content moved since the views warped from, in pixels (what
+        // predictive tiling scales with).
         let mut screen_motion = 0.0;
+        // How far the image moves between two cameras (`Camera::screen_motion`).
+        let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
+        let (width, height) = (self.settings.raycast.width, self.settings.raycast.height);
+        let image_motion = |from: &Camera, to: &Camera| from.screen_motion(to, half, width, height);
         if let Some(reproject) = &mut self.reproject {
             // The samples are in the views of the iterations since the last warp: warped when
             // one differs from this one, and `reproject_every` of them have passed, or the
@@ -497,8 +506,9 @@ impl FramelessRenderer {
                 let previous = self.warp_views.iter().rev().map(|v| self.inputs.params(v)).collect::<Result<Vec<_>, _>>()?;
                 reproject.set_views(&previous, &self.inputs.params(camera)?)?;
                 moved = true;
-                let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
-                screen_motion = self.warp_views[0].screen_motion(camera, half, self.settings.raycast.width, self.settings.raycast.height);
+                if self.predict.is_some() {
+                    screen_motion = image_motion(&self.warp_views[0], camera);
+                }
             }
             if moved || !pending {
                 self.warp_views.clear();
@@ -507,9 +517,9 @@ impl FramelessRenderer {
             self.camera_changed = changed;
         }
         if self.camera != Some(*camera) {
-            if let Some(previous) = self.camera {
-                let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
-                self.motion_px = previous.screen_motion(camera, half, self.settings.raycast.width, self.settings.raycast.height);
+            // What pull_push weighs its stale samples by.
+            if let (Some(previous), crate::reconstruct::Filter::PullPush) = (self.camera, self.settings.reconstruction.filter) {
+                self.motion_px = image_motion(&previous, camera);
             }
             self.inputs.set_camera(camera)?;
             self.camera = Some(*camera);

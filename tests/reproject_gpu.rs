@@ -252,6 +252,8 @@ fn with_reproject_every_the_stage_waits_while_the_camera_keeps_moving() {
     }
     let bad = FramelessSettings { reproject_every: 9, ..settings(true) };
     assert!(bad.check().is_err(), "at most 8 views");
+    let idle = FramelessSettings { reproject_every: 2, ..settings(false) };
+    assert!(idle.check().is_err_and(|e| e.to_string().contains("sampler.reproject_every")), "refused without reprojection or prediction");
     assert_validation_clean(ctx);
 }
 

@@ -37,6 +37,8 @@
 // Largest radius of the static Gaussian (7x7).
 #define MAX_RADIUS 3u
 
+// reproject: the most views a warp takes samples from (the largest `sampler.reproject_every`).
+#define MAX_WARP_SPAN 8u
 
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
