@@ -61,6 +61,11 @@ layout(constant_id = 22) const uint ATLAS_PAGE_SLOTS = 1u;
 layout(set = 0, binding = 19) uniform usamplerBuffer atlas_page_1;
 layout(set = 0, binding = 20) uniform usamplerBuffer atlas_page_2;
 layout(set = 0, binding = 21) uniform usamplerBuffer atlas_page_3;
+// Holes first (coherent sampling after reprojection): a sample looks at up to HOLE_TRIES
+// places of its tile that no other sample of the iteration takes and goes to the first whose
+// pixel holds no valid sample (a hole the warp left, or a pixel never sampled), else to its
+// own place.
+layout(constant_id = 23) const bool HOLES_FIRST = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -190,6 +195,12 @@ void add_spread(uint value, uint lanes) {
     if (before + lanes < before) atomicAdd(coherence.lanes_high, 1u);
 }
 
+// Whether `pixel`'s newest sample is missing (the ring's layer; after a warp, layer 0).
+bool is_hole(uint pixel, uint pixels) {
+    uint layer = DEPTH > 1u ? ring[pixel] : 0u;
+    return (deep_meta[layer * pixels + pixel].y & SAMPLE_VALID) == 0u;
+}
+
 void main() {
     uint i = gl_GlobalInvocationID.x;
     bool live = i < push.sample_count;
@@ -225,6 +236,8 @@ void main() {
         uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
         uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
         uint rank;
+        // The leaf's runs in this iteration (holes first only).
+        uint leaf_runs = 0u;
         if (ALLOCATE) {
             // The leaf whose runs hold this one: the last whose first run is not after it
             // (a leaf given no run has the same start as the next and is passed over).
@@ -235,7 +248,9 @@ void main() {
                 if (texelFetch(run_starts, int(mid)).r <= run) lo = mid; else hi = mid;
             }
             leaf_position = lo;
-            rank = (run - texelFetch(run_starts, int(lo)).r) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+            uint first = texelFetch(run_starts, int(lo)).r;
+            rank = (run - first) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+            if (HOLES_FIRST) leaf_runs = texelFetch(run_starts, int(lo + 1u)).r - first;
         } else {
             // Each leaf an equal share of the runs that hold a live sample, q or q + 1, the
             // extra ones rotating with the iteration; a leaf's runs are consecutive, so the
@@ -261,11 +276,29 @@ void main() {
             // p < leaves_n for a live run, rotation < leaves_n.
             leaf_position = remainder(p + rotation, leaves_n);
             rank = k * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+            leaf_runs = p < r ? q + 1u : q;
         }
         uvec4 b = leaf_bounds(leaf_position);
         uint tile_width = b.z - b.x;
         uint area = tile_width * (b.w - b.y);
-        uint place = permute(remainder(rank, area), area, pcg_hash(seed ^ pcg_hash(leaf_position)));
+        uint order = pcg_hash(seed ^ pcg_hash(leaf_position));
+        uint place = permute(remainder(rank, area), area, order);
+        // The leaf's samples take ranks below `taken`; where that is less than the area, the
+        // places rank, rank + taken, ... (below the area) are this sample's alone.
+        uint taken = leaf_runs * COHERENT_LANES;
+        if (HOLES_FIRST && live && taken < area) {
+            uint at = rank;
+            for (uint j = 0u; j < HOLE_TRIES; j++) {
+                uint candidate = j == 0u ? place : permute(at, area, order);
+                uint crow = quotient(candidate, tile_width);
+                if (is_hole((b.y + crow) * params.image.x + b.x + candidate - crow * tile_width, pixels)) {
+                    place = candidate;
+                    break;
+                }
+                if (area - at <= taken) break;
+                at += taken;
+            }
+        }
         uint row = quotient(place, tile_width);
         xy = uvec2(b.x + place - row * tile_width, b.y + row);
         pixel = xy.y * params.image.x + xy.x;

@@ -103,6 +103,12 @@ pub struct FramelessSettings {
     /// most `reproject::MAX_WARP_SPAN`). A single change, and the first iteration after the
     /// camera stopped, warp at once.
     pub reproject_every: u32,
+    /// After reprojection, coherent samples go to their tile's holes first: each looks at up
+    /// to `HOLE_TRIES` places of its tile that are its alone in the iteration and takes the
+    /// first pixel with no valid sample (only with `reproject` and coherent sampling; off by
+    /// default: in the motion experiment it gains a little while the camera keeps moving and
+    /// loses after a jump, where the holes are mostly background the foreground left).
+    pub holes_first: bool,
     pub seed: u32,
 }
 
@@ -136,6 +142,7 @@ impl Default for FramelessSettings {
             reproject: false,
             predict: false,
             reproject_every: 1,
+            holes_first: false,
             seed: 0,
         }
     }
@@ -219,6 +226,11 @@ impl FramelessSettings {
     /// The samples' distances and the warp into a new view: for reprojection or prediction.
     pub fn wants_warp(&self) -> bool {
         self.reproject || self.predict
+    }
+
+    /// Whether coherent sampling goes to the holes first: reprojection makes them.
+    pub fn wants_holes_first(&self) -> bool {
+        self.holes_first && self.reproject && self.distribution == Distribution::Coherent
     }
 
     /// The `gradients` stage: asked for, or read by the filter or the temporal score.

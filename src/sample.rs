@@ -47,6 +47,9 @@ pub struct SampleVariant {
     pub voxel_bytes: u32,
     /// Keep each sample's distance from the eye (for `reproject`).
     pub distances: bool,
+    /// Coherent samples go to the holes of their tile first (after reprojection;
+    /// `sampler.holes_first`, `reference::sample::choose_in_workgroups`).
+    pub holes_first: bool,
 }
 
 impl SampleVariant {
@@ -74,6 +77,7 @@ impl SampleVariant {
             allocate: settings.allocation == crate::settings::Allocation::Score,
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
+            holes_first: settings.wants_holes_first(),
         }
     }
 }
@@ -285,6 +289,7 @@ impl Sample {
                     SpecConstant::bool(20, /* STREAMED= */ variant.streamed),
                     SpecConstant { id: 21, value: /* ATLAS_PAGES= */ variant.atlas_pages },
                     SpecConstant { id: 22, value: /* ATLAS_PAGE_SLOTS= */ variant.page_slots },
+                    SpecConstant::bool(23, /* HOLES_FIRST= */ variant.holes_first),
                 ],
             };
         let kernel = match variant.subgroup_size {

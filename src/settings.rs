@@ -581,6 +581,12 @@ pub struct SamplerSection {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reproject_every: Option<u32>,
+    /// After reprojection, coherent samples go to the holes of their tile first (pixels the
+    /// warp left with no sample; default false: uniformly over the tile, as without
+    /// reprojection, which the motion experiment found as good or better after a jump).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub holes_first: Option<bool>,
     /// Smallest tile a split may create, in pixels (default: from samples / leaves).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]

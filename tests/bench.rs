@@ -97,7 +97,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert_eq!(equal["headline"].as_array().unwrap().len(), 6);
     // Motion: every variant of every motion at both ratios on every data set's close-up, scored.
     let motion = results["experiments"]["motion"].as_array().unwrap();
-    assert_eq!(motion.len(), 3 * 3 * 2 * 6, "3 volumes x 3 motions x 2 ratios x 6 variants");
+    assert_eq!(motion.len(), 3 * 3 * 2 * 7, "3 volumes x 3 motions x 2 ratios x 7 variants");
     for r in motion {
         assert!(["thesis", "predictive", "reprojection", "both", "reprojection_every_2", "reprojection_every_3"].contains(&r["variant"].as_str().unwrap()), "{r}");
         assert!(r["psnr_db"].as_f64().unwrap().is_finite() && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");

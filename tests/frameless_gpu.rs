@@ -488,7 +488,7 @@ fn simd_utilisation_is_counted_exactly() {
         let layout = renderer.subgroup_layout().clone();
         eprintln!("{distribution:?}, workgroup {workgroup}: {}", layout.describe());
         let invocations = samples.div_ceil(workgroup) * workgroup;
-        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random, None).pixel).collect();
+        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random, None, None).pixel).collect();
         let steps: Vec<u32> = (0..invocations).map(|i| if i < samples { framed.ray_info[choices[i as usize] as usize] & 0x7FFF_FFFF } else { 0 }).collect();
         let mut expected = frameless::sample::CoherenceStats::default();
         // Subgroups never span two workgroups; slots count at the advertised width.
@@ -601,7 +601,7 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
     let samples = s.samples_per_iteration();
     let lanes = renderer.subgroup_layout().delivered();
     assert_eq!(starts[64], runs_of(samples, s.workgroup, lanes));
-    let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.workgroup, i, samples, 8, s.seed, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts)).pixel).collect();
+    let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.workgroup, i, samples, 8, s.seed, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts), None).pixel).collect();
     let meta = renderer.deep_meta().unwrap();
     let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][0] == 8 && meta[p as usize][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
     assert!(sampled == expected, "{} pixels sampled in iteration 8, {} expected", sampled.len(), expected.len());

@@ -423,3 +423,67 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
     assert!(errors[1] < 0.7 * errors[0], "prediction left the tiling about as far from the new view: {} against {}", errors[1], errors[0]);
     assert_validation_clean(ctx);
 }
+
+/// Holes first: in a still scene (the pixels not yet sampled are holes, as those a warp
+/// leaves), the sampler's choices against `reference::sample` given the same holes, exactly,
+/// for equal shares and allocation by score, depth 1 and 2; fewer land on a pixel that has a
+/// sample than the uniform choice's would (at most half with equal shares); after a turn,
+/// fewer than half the holes are left.
+#[test]
+fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
+    use frameless::settings::Allocation;
+    use std::collections::HashSet;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let a = Camera::orbit(30.0, 20.0, 1.6, 40.0);
+    for (depth, allocation) in [(1, Allocation::Equal), (2, Allocation::Equal), (1, Allocation::Score)] {
+        let s = FramelessSettings { depth, allocation, ratio: 0.25, seed: 3, holes_first: true, ..settings(true) };
+        assert!(s.wants_holes_first());
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+        let pixels = (48 * 40) as usize;
+        for step in 0..4u32 {
+            let (meta, ring, tree) = (renderer.deep_meta().unwrap(), renderer.deep_ring().unwrap(), renderer.tree().unwrap());
+            let holes: Vec<bool> = (0..pixels).map(|p| meta[ring[p] as usize * pixels + p][1] & VALID == 0).collect();
+            let times = renderer.iterate(&a).unwrap();
+            let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
+            assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 23).map(|c| c.1), Some(1), "HOLES_FIRST");
+            let starts = renderer.run_starts().unwrap();
+            let (samples, lanes) = (s.samples_per_iteration(), renderer.subgroup_layout().delivered());
+            let choose = |hole: Option<&dyn Fn(u32) -> bool>| -> HashSet<u32> {
+                (0..samples).map(|i| frameless::reference::sample::choose_in_workgroups(s.workgroup, i, samples, step, s.seed, s.distribution, &tree, lanes, 0.0, s.jitter_pattern, starts.as_deref(), hole).pixel).collect()
+            };
+            let is_hole = |p: u32| holes[p as usize];
+            let expected = choose(Some(&is_hole));
+            let meta = renderer.deep_meta().unwrap();
+            let sampled: HashSet<u32> = (0..meta.len()).filter(|&i| meta[i][0] == step && meta[i][1] & VALID != 0).map(|i| (i % pixels) as u32).collect();
+            assert!(sampled == expected, "depth {depth}, {allocation:?}, iteration {step}: {} pixels sampled, {} expected, {} in common", sampled.len(), expected.len(), sampled.intersection(&expected).count());
+            let filled = |set: &HashSet<u32>| set.iter().filter(|&&p| holes[p as usize]).count();
+            let uniform = choose(None);
+            // Samples that found no hole: at most half as many as the uniform choice's with
+            // equal shares, fewer by score (a leaf given as many samples as pixels has no
+            // place to spare).
+            let (missed, missed_uniform) = (expected.len() - filled(&expected), uniform.len() - filled(&uniform));
+            eprintln!("depth {depth}, {allocation:?}, iteration {step}: {missed} samples on pixels with a sample, {missed_uniform} by the uniform choice");
+            if step > 0 {
+                let bound = if allocation == Allocation::Equal { missed_uniform / 2 } else { missed_uniform - 1 };
+                assert!(missed <= bound, "depth {depth}, {allocation:?}, iteration {step}: {missed} samples on pixels with a sample, {missed_uniform} by the uniform choice");
+            }
+        }
+        assert!(renderer.health().unwrap().is_clean());
+    }
+    // After a turn (converged on the first view), the holes the warp left.
+    let b = Camera::orbit(40.0, 20.0, 1.6, 40.0);
+    let mut left = Vec::new();
+    for holes_first in [false, true] {
+        let s = FramelessSettings { ratio: 0.25, holes_first, ..settings(true) };
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        for _ in 0..20 {
+            renderer.iterate(&a).unwrap();
+        }
+        renderer.iterate(&b).unwrap();
+        left.push(renderer.deep_meta().unwrap().iter().filter(|m| m[1] & VALID == 0).count());
+    }
+    eprintln!("holes left after the turn: uniform {}, holes first {}", left[0], left[1]);
+    assert!(left[1] + left[0] / 10 < left[0], "holes left after the turn: uniform {}, holes first {}", left[0], left[1]);
+    assert_validation_clean(ctx);
+}

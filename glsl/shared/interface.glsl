@@ -40,6 +40,10 @@
 // reproject: the most views a warp takes samples from (the largest `sampler.reproject_every`).
 #define MAX_WARP_SPAN 8u
 
+// sample, holes first (after reprojection): the most places of its tile a coherent sample
+// looks at for a pixel with no valid sample.
+#define HOLE_TRIES 8u
+
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 

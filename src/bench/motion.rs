@@ -23,14 +23,16 @@ const RATIOS: [f64; 2] = [0.1, 0.25];
 
 /// The variants: label (the `variant` key of results.json), whether samples are reprojected,
 /// whether the tiling is predicted, and every how many iterations they warp while the camera
-/// keeps moving (`reproject_every`: what reprojection's accuracy costs in time).
-const VARIANTS: [(&str, bool, bool, u32); 6] = [
-    ("thesis", false, false, 1),
-    ("predictive", false, true, 1),
-    ("reprojection", true, false, 1),
-    ("both", true, true, 1),
-    ("reprojection_every_2", true, false, 2),
-    ("reprojection_every_3", true, false, 3),
+/// keeps moving (`reproject_every`: what reprojection's accuracy costs in time), and whether
+/// the sampler goes to the holes first (`holes_first`).
+const VARIANTS: [(&str, bool, bool, u32, bool); 7] = [
+    ("thesis", false, false, 1, false),
+    ("predictive", false, true, 1, false),
+    ("reprojection", true, false, 1, false),
+    ("both", true, true, 1, false),
+    ("reprojection_every_2", true, false, 2, false),
+    ("reprojection_every_3", true, false, 3, false),
+    ("reprojection_holes_first", true, false, 1, true),
 ];
 
 /// After a jump, a run has recovered once its PSNR is within this of its PSNR just before.
@@ -65,7 +67,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let names: Vec<&str> = s.volumes.iter().map(|(spec, _)| spec.as_str()).collect();
     let _ = writeln!(
         out.report,
-        "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}, once the tree has settled on the first view; watched for {JUMP_WATCHED} iterations after it). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last {CONVERGED} iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both, and reprojection only every 2 or 3 iterations while the camera keeps moving (`reproject_every`, each sample warped from the view it was taken in). Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
+        "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}, once the tree has settled on the first view; watched for {JUMP_WATCHED} iterations after it). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last {CONVERGED} iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both, reprojection only every 2 or 3 iterations while the camera keeps moving (`reproject_every`, each sample warped from the view it was taken in), and reprojection with the sampler going to the holes first (`holes_first`). Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
         names.join(", "),
         s.base.leaves
     );
@@ -79,8 +81,8 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
             let mut runs = Vec::new();
             for ratio in RATIOS {
-                for (variant, reproject, predict, reproject_every) in VARIANTS {
-                    let settings = FramelessSettings { ratio, reproject, predict, reproject_every, ..s.base.clone() };
+                for (variant, reproject, predict, reproject_every, holes_first) in VARIANTS {
+                    let settings = FramelessSettings { ratio, reproject, predict, reproject_every, holes_first, ..s.base.clone() };
                     runs.push((ratio, variant, FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?));
                 }
             }

@@ -45,14 +45,17 @@ pub struct Choice {
 /// (`COHERENT_LANES`: the delivered subgroup width, `Sample::layout`).
 #[allow(clippy::too_many_arguments)]
 pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern) -> Choice {
-    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, lanes, jitter, pattern, None)
+    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, lanes, jitter, pattern, None, None)
 }
 
 /// `choose` for workgroups of `workgroup` invocations (a run never spans two); with
 /// `run_start` (the `allocate` stage's first run of each leaf), coherent runs go to the
-/// leaves as it shares them instead of equally.
+/// leaves as it shares them instead of equally; with `hole` (whether a pixel's newest sample
+/// is missing: `sampler.holes_first`), a coherent sample goes to the first hole among the
+/// places of its tile that are its alone (its rank, rank + the leaf's samples, ..., at most
+/// `HOLE_TRIES`, below the tile's area), else to its own place.
 #[allow(clippy::too_many_arguments)]
-pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern, run_start: Option<&[u32]>) -> Choice {
+pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern, run_start: Option<&[u32]>, hole: Option<&dyn Fn(u32) -> bool>) -> Choice {
     let width = tree.width;
     let pixels = tree.width * tree.height;
     let leaf_count = tree.leaves.len() as u32;
@@ -72,11 +75,12 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
             let per_group = workgroup.div_ceil(lanes);
             let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
             let lane = (i % workgroup) % lanes;
-            let (leaf, rank) = match run_start {
+            let (leaf, rank, leaf_runs) = match run_start {
                 Some(starts) => {
                     // The last leaf whose first run is not after this one.
                     let leaf = starts[..leaf_count as usize].partition_point(|&s| s <= run) as u32 - 1;
-                    (leaf, (run - starts[leaf as usize]) * lanes + lane)
+                    let first = starts[leaf as usize];
+                    (leaf, (run - first) * lanes + lane, starts[leaf as usize + 1] - first)
                 }
                 None => {
                     // An equal share of the runs holding a live sample, q or q + 1 a leaf,
@@ -91,14 +95,23 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
                         // A run past the live ones (no sample).
                         (run, 0)
                     };
-                    ((p + rotation) % leaf_count, k * lanes + lane)
+                    ((p + rotation) % leaf_count, k * lanes + lane, if p < r { q + 1 } else { q })
                 }
             };
             let b = bounds(leaf);
             let tile_width = b[2] - b[0];
             let area = tile_width * (b[3] - b[1]);
-            let place = permute(rank % area, area, pcg_hash(s ^ pcg_hash(leaf)));
-            ((b[1] + place / tile_width) * width + b[0] + place % tile_width, Some(leaf))
+            let order = pcg_hash(s ^ pcg_hash(leaf));
+            let pixel_of = |place: u32| (b[1] + place / tile_width) * width + b[0] + place % tile_width;
+            let mut place = permute(rank % area, area, order);
+            let taken = leaf_runs * lanes;
+            if let (Some(hole), true, true) = (hole, i < samples, taken < area) {
+                let mut ranks = (rank..area).step_by(taken as usize).take(crate::shaders::interface::HOLE_TRIES as usize);
+                if let Some(found) = ranks.find_map(|at| Some(permute(at, area, order)).filter(|&p| hole(pixel_of(p)))) {
+                    place = found;
+                }
+            }
+            (pixel_of(place), Some(leaf))
         }
     };
     let mut offset = [0.5, 0.5];
@@ -155,7 +168,7 @@ mod tests {
                     let mut runs: Vec<Vec<u32>> = vec![Vec::new(); leaves];
                     for i in 0..samples {
                         let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
-                        let c = choose_in_workgroups(workgroup, i, samples, iteration, 5, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, None);
+                        let c = choose_in_workgroups(workgroup, i, samples, iteration, 5, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, None, None);
                         let leaf = &mut runs[c.leaf.unwrap() as usize];
                         if leaf.last() != Some(&run) {
                             leaf.push(run);
