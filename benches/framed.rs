@@ -8,7 +8,7 @@ use frameless::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
 use frameless::raycast::{RaycastSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
-use frameless::settings::VolumeMemory;
+use frameless::settings::{LutPrecision, VolumeMemory};
 use frameless::stats::Summary;
 use frameless::transfer::TransferFunction;
 use frameless::volume::{Volume, VolumeSpec};
@@ -70,6 +70,9 @@ fn main() -> anyhow::Result<()> {
         ("volume in a buffer", RaycastVariant { volume_memory: VolumeMemory::Buffer, ..plain }),
         ("volume as packed neighbours", RaycastVariant { volume_memory: VolumeMemory::Neighbours, ..plain }),
         ("volume in bricks", RaycastVariant { volume_memory: VolumeMemory::Bricks, ..plain }),
+        // The transfer-function table ("plain" is auto: half pairs on a CPU device).
+        ("table of f32 entries", RaycastVariant { lut: LutPrecision::F32, ..plain }),
+        ("table in half pairs", RaycastVariant { lut: LutPrecision::Half, ..plain }),
     ];
     let chameleon = VolumeSpec::parse("chameleon@256", None)?.load()?;
     let mut bricking = Vec::new();

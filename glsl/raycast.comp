@@ -39,6 +39,8 @@ layout(std430, set = 0, binding = 12) buffer BrickSteps { uint brick_steps[]; };
 // every brick it read stayed resident (`stream` never evicts a brick read in the pass before),
 // so casting it again would give the same colour.
 layout(std430, set = 0, binding = 13) buffer RayPending { uint ray_pending[]; };
+// The transfer-function table in half pairs (lut.glsl).
+layout(constant_id = 12) const bool LUT_HALF = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

@@ -66,6 +66,8 @@ layout(set = 0, binding = 21) uniform usamplerBuffer atlas_page_3;
 // pixel holds no valid sample (a hole the warp left, or a pixel never sampled), else to its
 // own place.
 layout(constant_id = 23) const bool HOLES_FIRST = false;
+// The transfer-function table in half pairs (lut.glsl).
+layout(constant_id = 24) const bool LUT_HALF = false;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"

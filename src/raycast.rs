@@ -8,7 +8,7 @@ use crate::camera::Camera;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant, TexelFormat};
 use crate::shaders;
 use crate::types::RaycastParams;
-use crate::settings::VolumeMemory;
+use crate::settings::{LutPrecision, VolumeMemory};
 use crate::stream::{self, BrickStream};
 use crate::volume::{Volume, VoxelData};
 
@@ -52,6 +52,8 @@ pub struct RaycastVariant {
     /// Count the samples each brick serves (BRICK_STEPS, a bricked volume; `Frame::brick_steps`):
     /// a measurement, never on by default.
     pub brick_steps: bool,
+    /// How the transfer-function table is kept (LUT_HALF; resolved by `lut_half`).
+    pub lut: LutPrecision,
 }
 
 impl RaycastVariant {
@@ -60,11 +62,20 @@ impl RaycastVariant {
     pub fn streamable(&self) -> bool {
         matches!(self.volume_memory, VolumeMemory::Auto | VolumeMemory::Bricks) && !self.hardware_filter
     }
+
+    /// Whether the table is kept in half pairs on this device (LUT_HALF, `lut_texels`).
+    pub fn lut_half(&self, info: &crate::gpu::DeviceInfo) -> bool {
+        match self.lut {
+            LutPrecision::Auto => info.kind == crate::gpu::DeviceKind::Cpu,
+            LutPrecision::F32 => false,
+            LutPrecision::Half => true,
+        }
+    }
 }
 
 impl Default for RaycastVariant {
     fn default() -> Self {
-        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto, atlas_mb: 0, upload_mb: 16, brick_steps: false }
+        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto, atlas_mb: 0, upload_mb: 16, brick_steps: false, lut: LutPrecision::Auto }
     }
 }
 
@@ -431,6 +442,32 @@ impl GpuVolume {
     }
 }
 
+/// The transfer-function table as the kernels keep it: with `half` each value rounded to f16
+/// (what LUT_HALF unpacks, so the CPU reference reads the same floats), else as given.
+pub fn lut_as_kept(lut: Vec<[f32; 4]>, half: bool) -> Vec<[f32; 4]> {
+    use crate::deep_buffer::{f16_to_f32, f32_to_f16};
+    if !half {
+        return lut;
+    }
+    lut.into_iter().map(|entry| entry.map(|v| f16_to_f32(f32_to_f16(v)))).collect()
+}
+
+/// The table's texels (`lut.glsl`): four f32 words an entry; with `half`, entry i beside
+/// entry min(i + 1, last) as eight halves, x y of one word the low and high half.
+pub fn lut_texels(lut: &[[f32; 4]], half: bool) -> Vec<u32> {
+    use crate::deep_buffer::f32_to_f16;
+    if !half {
+        return lut.iter().flatten().map(|v| v.to_bits()).collect();
+    }
+    let pack = |a: f32, b: f32| f32_to_f16(a) as u32 | (f32_to_f16(b) as u32) << 16;
+    (0..lut.len())
+        .flat_map(|i| {
+            let (a, b) = (lut[i], lut[(i + 1).min(lut.len() - 1)]);
+            [pack(a[0], a[1]), pack(a[2], a[3]), pack(b[0], b[1]), pack(b[2], b[3])]
+        })
+        .collect()
+}
+
 /// Bricks of a volume of `dims` voxels along each axis.
 pub fn bricks_of(dims: [u32; 3]) -> [u32; 3] {
     dims.map(|d| d.div_ceil(BRICK_EDGE))
@@ -602,6 +639,7 @@ impl Raycast {
                     SpecConstant { id: 9, value: /* ATLAS_PAGES= */ volume.atlas_pages },
                     SpecConstant { id: 10, value: /* ATLAS_PAGE_SLOTS= */ volume.page_slots },
                     SpecConstant::bool(11, /* BRICK_STEPS= */ variant.brick_steps && volume.bricked),
+                    SpecConstant::bool(12, /* LUT_HALF= */ variant.lut_half(ctx.info())),
                 ],
             },
         )?;
@@ -637,6 +675,29 @@ impl Raycast {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// In half pairs, texel i holds entries i and i + 1 (the last entry twice at the end),
+    /// each value as the f16 that `lut_as_kept` rounds it to; f32 texels are the bits.
+    #[test]
+    fn the_table_texels_hold_each_entry_beside_the_next() {
+        use crate::deep_buffer::f16_to_f32;
+        let lut: Vec<[f32; 4]> = (0..5).map(|i| [i as f32 / 7.0, 0.1, 1.0 - i as f32 / 9.0, 1e-5 * i as f32]).collect();
+        let kept = lut_as_kept(lut.clone(), true);
+        let texels = lut_texels(&kept, true);
+        assert_eq!(texels.len(), 4 * lut.len());
+        let halves = |w: u32| [f16_to_f32(w as u16), f16_to_f32((w >> 16) as u16)];
+        for i in 0..lut.len() {
+            let t = &texels[4 * i..4 * i + 4];
+            let (a, b) = ([halves(t[0]), halves(t[1])].concat(), [halves(t[2]), halves(t[3])].concat());
+            assert_eq!(a, kept[i].to_vec(), "entry {i}");
+            assert_eq!(b, kept[(i + 1).min(lut.len() - 1)].to_vec(), "entry after {i}");
+            for c in 0..4 {
+                assert!((kept[i][c] - lut[i][c]).abs() <= lut[i][c].abs() / 2048.0 + 6e-8, "entry {i} channel {c}: {} rounded to {}", lut[i][c], kept[i][c]);
+            }
+        }
+        assert_eq!(lut_texels(&lut, false), lut.iter().flatten().map(|v| v.to_bits()).collect::<Vec<u32>>());
+        assert_eq!(lut_as_kept(lut.clone(), false), lut);
+    }
 
     /// Every word a sample of voxel (x, y, z) reads unbricked, itself and its neighbours one
     /// row and one slice on (clamped at the far faces), lies at the offsets `sample_trilinear`

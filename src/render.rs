@@ -147,7 +147,8 @@ impl RayInputs {
                 settings.step_voxels * probe.max_steps as f64 / limit as f64
             )));
         }
-        let lut = tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range);
+        let lut_half = variant.lut_half(info);
+        let lut = raycast::lut_as_kept(tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range), lut_half);
         let volume_gpu = GpuVolume::upload(ctx, &volume, &variant)?;
         let (offset, scale) = raycast::value_mapping(&volume);
         let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_reach(&lut, offset, scale, volume.dims);
@@ -160,7 +161,7 @@ impl RayInputs {
             box_min = [-2.0; 3];
             box_max = [-1.0; 3];
         }
-        let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&lut))?;
+        let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&raycast::lut_texels(&lut, lut_half)))?;
         let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
         let cells = &volume_gpu.cells;

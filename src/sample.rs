@@ -290,6 +290,7 @@ impl Sample {
                     SpecConstant { id: 21, value: /* ATLAS_PAGES= */ variant.atlas_pages },
                     SpecConstant { id: 22, value: /* ATLAS_PAGE_SLOTS= */ variant.page_slots },
                     SpecConstant::bool(23, /* HOLES_FIRST= */ variant.holes_first),
+                    SpecConstant::bool(24, /* LUT_HALF= */ variant.raycast.lut_half(ctx.info())),
                 ],
             };
         let kernel = match variant.subgroup_size {

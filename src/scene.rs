@@ -96,6 +96,7 @@ impl Scene {
                 empty_space_skipping: Some(f.variant.empty_space_skipping),
                 hardware_filter: Some(f.variant.hardware_filter),
                 volume_memory: Some(f.variant.volume_memory),
+                lut: Some(f.variant.lut),
                 atlas_mb: Some(f.variant.atlas_mb),
                 upload_mb: Some(f.variant.upload_mb),
             },
@@ -249,6 +250,7 @@ impl Scene {
             empty_space_skipping: r.empty_space_skipping.unwrap_or_else(|| need("raycast.empty_space_skipping")),
             hardware_filter: r.hardware_filter.unwrap_or_else(|| need("raycast.hardware_filter")),
             volume_memory: r.volume_memory.unwrap_or_else(|| need("raycast.volume_memory")),
+            lut: r.lut.unwrap_or_else(|| need("raycast.lut")),
             atlas_mb: r.atlas_mb.unwrap_or_else(|| need("raycast.atlas_mb")),
             upload_mb: r.upload_mb.unwrap_or_else(|| need("raycast.upload_mb")),
             // A measurement of `bench --only scaling`, not a scene setting.

@@ -228,6 +228,20 @@ choice! {
 }
 
 choice! {
+    /// How the ray-marching kernels keep the transfer-function table.
+    LutPrecision ("transfer-function table") {
+        /// Half pairs on a CPU device (there a table fetch is a per-lane load, and a sample
+        /// takes one instead of two), f32 entries elsewhere.
+        Auto = "auto",
+        /// Entries of four f32, two fetches a sample (the table as the transfer function gives it).
+        F32 = "f32",
+        /// Each entry beside the next as eight f16 in one texel: one fetch a sample, the
+        /// table's values rounded to f16 (2^-11 relative).
+        Half = "half",
+    }
+}
+
+choice! {
     /// How big the experiments of `frameless bench` are.
     Suite ("suite") {
         /// Small images and few iterations: minutes on lavapipe (run by a test).
@@ -459,6 +473,11 @@ pub struct RaycastSection {
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub volume_memory: Option<VolumeMemory>,
+    /// How the kernels keep the transfer-function table: auto (half pairs on a CPU device,
+    /// f32 elsewhere), f32 (two fetches a sample), half (one fetch, values rounded to f16).
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lut: Option<LutPrecision>,
     /// Largest brick atlas in MiB (0: what one storage buffer holds); a volume with more
     /// bricks than fit is streamed in as samples need them.
     #[arg(long, value_name = "MIB")]

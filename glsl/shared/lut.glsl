@@ -8,10 +8,26 @@
 #ifndef LUT_GLSL
 #define LUT_GLSL
 
+// With LUT_HALF (a specialization constant of the kernel), texel i holds entry i and entry
+// min(i + 1, last) as eight halves (`raycast::lut_texels`): the two entries a sample mixes in
+// one fetch; on llvmpipe a fetch is eight per-lane loads and a transpose, and the second one
+// was about a sixth of the framed ch2 render's time.
 layout(set = 0, binding = 2) uniform usamplerBuffer lut_quads;
 
 vec4 lut_entry(uint i) {
     return uintBitsToFloat(texelFetch(lut_quads, int(i)));
+}
+
+// Entries i0 and i1 = min(i0 + 1, last) of the table.
+void lut_pair(uint i0, uint i1, out vec4 a, out vec4 b) {
+    if (LUT_HALF) {
+        uvec4 w = texelFetch(lut_quads, int(i0));
+        a = vec4(unpackHalf2x16(w.x), unpackHalf2x16(w.y));
+        b = vec4(unpackHalf2x16(w.z), unpackHalf2x16(w.w));
+    } else {
+        a = lut_entry(i0);
+        b = lut_entry(i1);
+    }
 }
 
 #endif

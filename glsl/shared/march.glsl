@@ -24,7 +24,9 @@ vec4 transfer(float value, float offset, float scale, uint last) {
     float position = x * float(last);
     uint i0 = uint(min(int(position), int(last)));
     uint i1 = min(i0 + 1u, last);
-    return mix(lut_entry(i0), lut_entry(i1), position - float(int(i0)));
+    vec4 a, b;
+    lut_pair(i0, i1, a, b);
+    return mix(a, b, position - float(int(i0)));
 }
 
 vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
