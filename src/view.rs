@@ -7,6 +7,15 @@
 //! kernels (filter, distribution, ratio, depth, jitter, hit test) rebuild the renderer when
 //! a key changes them; the camera and the overlays do not.
 
+/// A line on the terminal (stdout, or stderr with `warn!`): the viewer goes on where the
+/// terminal is gone (a closed pipe, a full disk), where `println!` would panic.
+macro_rules! tell {
+    ($($arg:tt)*) => {{ use std::io::Write as _; let _ = writeln!(std::io::stdout().lock(), $($arg)*); }};
+}
+macro_rules! warn {
+    ($($arg:tt)*) => {{ use std::io::Write as _; let _ = writeln!(std::io::stderr().lock(), $($arg)*); }};
+}
+
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -137,7 +146,7 @@ impl Viewer {
         let presenter = Presenter::new(&ctx, display, handle, size.width, size.height)?;
         let renderer = FramelessRenderer::new(&ctx, self.options.volume.clone(), &self.options.tf, self.options.settings.clone())?;
         let display = Display::new(&ctx, self.options.settings.depth)?;
-        println!("frameless view on {}: press H for the keys", ctx.info().name);
+        tell!("frameless view on {}: press H for the keys", ctx.info().name);
         self.session = Some(Session { renderer, display, pixels: None, presenter, ctx, window });
         Ok(())
     }
@@ -148,7 +157,7 @@ impl Viewer {
         edit(&mut settings);
         let Some(session) = self.session.as_mut() else { return Ok(()) };
         if let Err(problem) = settings.check() {
-            eprintln!("not changed: {problem}");
+            warn!("not changed: {problem}");
             return Ok(());
         }
         // Made before the old one goes, so that a renderer the device refuses leaves the
@@ -161,11 +170,11 @@ impl Viewer {
                 session.display = display;
             }
             Err(problem) => {
-                eprintln!("not changed: {problem}");
+                warn!("not changed: {problem}");
                 return Ok(());
             }
         }
-        println!("{}", describe(&settings));
+        tell!("{}", describe(&settings));
         self.options.settings = settings;
         Ok(())
     }
@@ -174,10 +183,10 @@ impl Viewer {
         let filter = |f: Filter| move |s: &mut FramelessSettings| s.reconstruction.filter = f;
         match key {
             Key::Named(NamedKey::Escape) => event_loop.exit(),
-            Key::Named(NamedKey::F1) => println!("{KEYS}"),
+            Key::Named(NamedKey::F1) => tell!("{KEYS}"),
             Key::Character(c) => match c.as_str() {
                 "q" | "Q" => event_loop.exit(),
-                "h" | "H" => println!("{KEYS}"),
+                "h" | "H" => tell!("{KEYS}"),
                 "1" => self.change(filter(Filter::Raw))?,
                 "2" => self.change(filter(Filter::default_of(FilterKind::Gauss)))?,
                 "3" => self.change(filter(Filter::AdaptiveGauss))?,
@@ -213,7 +222,7 @@ impl Viewer {
                     }
                 }
                 "a" | "A" => self.overlay ^= AGE_HEAT,
-                "x" | "X" if self.options.volume.directions.is_none() => println!("this volume's file states no orientation: there are no patient axes to show"),
+                "x" | "X" if self.options.volume.directions.is_none() => tell!("this volume's file states no orientation: there are no patient axes to show"),
                 "x" | "X" => self.overlay ^= ANATOMY_AXES,
                 "r" | "R" => self.orbit = Orbit::of(&self.options.camera),
                 "p" | "P" => {
@@ -221,7 +230,7 @@ impl Viewer {
                     self.shots += 1;
                     // A screenshot that cannot be written is reported; the view goes on.
                     if let Err(problem) = self.save(&path) {
-                        eprintln!("screenshot not saved: {problem}");
+                        warn!("screenshot not saved: {problem}");
                     }
                 }
                 _ => {}
@@ -312,7 +321,7 @@ impl Viewer {
         let bgra = session.presenter.bgra();
         let rgb: Vec<u8> = bytes[..(*width * *height * 4) as usize].chunks_exact(4).flat_map(|p| if bgra { [p[2], p[1], p[0]] } else { [p[0], p[1], p[2]] }).collect();
         write_png(path, *width, *height, &rgb)?;
-        println!("saved {}", path.display());
+        tell!("saved {}", path.display());
         Ok(())
     }
 }
