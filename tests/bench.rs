@@ -99,7 +99,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let motion = results["experiments"]["motion"].as_array().unwrap();
     assert_eq!(motion.len(), 3 * 3 * 2 * 7, "3 volumes x 3 motions x 2 ratios x 7 variants");
     for r in motion {
-        assert!(["thesis", "predictive", "reprojection", "both", "reprojection_every_2", "reprojection_every_3"].contains(&r["variant"].as_str().unwrap()), "{r}");
+        assert!(["thesis", "predictive", "reprojection", "both", "reprojection_every_2", "reprojection_every_3", "reprojection_holes_first"].contains(&r["variant"].as_str().unwrap()), "{r}");
         assert!(r["psnr_db"].as_f64().unwrap().is_finite() && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
         // Adaptation and recovery are counted after the jump only.
         if !r["motion"].as_str().unwrap().starts_with("jumping") {
