@@ -16,7 +16,7 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
+    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]);
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;
     assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer]);
@@ -78,7 +78,7 @@ fn kernel_interface_mismatches_are_refused_at_pipeline_creation() {
     assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, &[], &[])).is_ok());
     let too_few = &[BindingKind::StorageBuffer, BindingKind::SampledImage];
     let wrong_kind = &[BindingKind::SampledImage; 7];
-    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 12, value: 1 }])] {
+    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 13, value: 1 }])] {
         match Kernel::new(ctx, &bad) {
             Err(GpuError::Interface { kernel, problem }) => assert!(kernel == "raycast" && !problem.is_empty()),
             Err(other) => panic!("wrong error {other}"),
