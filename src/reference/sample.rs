@@ -106,8 +106,8 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
             let mut place = permute(rank % area, area, order);
             let taken = leaf_runs * lanes;
             if let (Some(hole), true, true) = (hole, i < samples, taken < area) {
-                let mut ranks = (rank..area).step_by(taken as usize).take(crate::shaders::interface::HOLE_TRIES as usize);
-                if let Some(found) = ranks.find_map(|at| Some(permute(at, area, order)).filter(|&p| hole(pixel_of(p)))) {
+                let mut places = (rank..area).step_by(taken as usize).take(crate::shaders::interface::HOLE_TRIES as usize).map(|at| permute(at, area, order));
+                if let Some(found) = places.find(|&p| hole(pixel_of(p))) {
                     place = found;
                 }
             }
