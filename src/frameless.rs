@@ -11,6 +11,7 @@
 //!
 //! with no host readback inside it (the stage timestamps aside).
 
+use crate::upscale::Upscale;
 use crate::assess::{tie_rotation, Assess};
 use crate::stream::StreamStep;
 use crate::camera::Camera;
@@ -109,8 +110,16 @@ pub struct FramelessSettings {
     /// default: in the motion experiment it gains a little while the camera keeps moving and
     /// loses after a jump, where the holes are mostly background the foreground left).
     pub holes_first: bool,
+    /// The loop's image is made 1/D as wide and high as `raycast` says (rounded, at least a
+    /// pixel; the rays span the same field of view) and the `upscale` stage interpolates it
+    /// bilinearly to that size: VTK's image sample distance (1 ..= `MAX_IMAGE_SAMPLE_DISTANCE`;
+    /// 1: off, neither compiled in nor dispatched). `ratio` is of the made image's pixels.
+    pub image_sample_distance: f64,
     pub seed: u32,
 }
+
+/// The largest `FramelessSettings::image_sample_distance`.
+pub const MAX_IMAGE_SAMPLE_DISTANCE: f64 = 8.0;
 
 impl Default for FramelessSettings {
     fn default() -> Self {
@@ -143,6 +152,7 @@ impl Default for FramelessSettings {
             predict: false,
             reproject_every: 1,
             holes_first: false,
+            image_sample_distance: 1.0,
             seed: 0,
         }
     }
@@ -198,6 +208,9 @@ impl FramelessSettings {
         if !(1..=crate::reproject::MAX_WARP_SPAN).contains(&self.reproject_every) {
             return bad("sampler.reproject_every", format!("{}: use 1 (every change) ..= {}", self.reproject_every, crate::reproject::MAX_WARP_SPAN));
         }
+        if !(self.image_sample_distance.is_finite() && (1.0..=MAX_IMAGE_SAMPLE_DISTANCE).contains(&self.image_sample_distance)) {
+            return bad("sampler.image_sample_distance", format!("{}: use 1 (the image made as shown) ..= {MAX_IMAGE_SAMPLE_DISTANCE}", self.image_sample_distance));
+        }
         if self.reproject_every > 1 && !self.wants_warp() {
             return bad("sampler.reproject_every", format!("{}: it spaces the warps of reprojection and prediction, and neither is on (sampler.reproject, sampler.predict)", self.reproject_every));
         }
@@ -226,6 +239,24 @@ impl FramelessSettings {
     /// The samples' distances and the warp into a new view: for reprojection or prediction.
     pub fn wants_warp(&self) -> bool {
         self.reproject || self.predict
+    }
+
+    /// Whether the loop's image is made smaller than it is shown (the `upscale` stage).
+    pub fn upscales(&self) -> bool {
+        self.image_sample_distance > 1.0
+    }
+
+    /// These settings as the loop runs them: where the image is made smaller than it is shown,
+    /// `raycast`'s size is the made image's (`upscale::made_size`), its rays spanning the shown
+    /// image's field of view; otherwise the same.
+    pub fn made(&self) -> FramelessSettings {
+        if !self.upscales() {
+            return self.clone();
+        }
+        let shown = (self.raycast.width, self.raycast.height);
+        let (width, height) = crate::upscale::made_size(shown, self.image_sample_distance);
+        let aspect = self.raycast.aspect.unwrap_or(shown.0 as f64 / shown.1.max(1) as f64);
+        FramelessSettings { raycast: RaycastSettings { width, height, aspect: Some(aspect), ..self.raycast.clone() }, ..self.clone() }
     }
 
     /// Whether coherent sampling goes to the holes first: reprojection makes them.
@@ -347,6 +378,9 @@ impl FramelessSettings {
         if self.reconstruction.hit {
             stages.push("hit");
         }
+        if self.upscales() {
+            stages.push("upscale");
+        }
         if self.uses_tree() {
             stages.extend(&STAGES[2..]);
         }
@@ -401,6 +435,8 @@ pub struct FramelessRenderer {
     leaf_samples: Buffer,
     coherence: Buffer,
     image: Buffer,
+    /// The made image interpolated to the shown size (`sampler.image_sample_distance` > 1).
+    upscale: Option<Upscale>,
     /// The covered pixels `assess` counts (word 0), and where the host reads them back
     /// (only for `ratio_of = "covered"`).
     covered: Buffer,
@@ -441,6 +477,9 @@ pub fn covered_samples(ratio: f64, covered: u32, pixels: u32, leaves: u32) -> u3
 impl FramelessRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
         settings.check().map_err(|e| Error::Settings(e.to_string()))?;
+        // The loop runs at the made size; `upscale` brings its image to the shown one.
+        let shown = (settings.raycast.width, settings.raycast.height);
+        let settings = settings.made();
         settings.check_device(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
         let (width, height) = (settings.raycast.width, settings.raycast.height);
         let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
@@ -478,6 +517,7 @@ impl FramelessRenderer {
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
             coherence: Buffer::new(ctx, "sample.coherence", if settings.coherence { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
             image: Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?,
+            upscale: if settings.upscales() { Some(Upscale::new(ctx, (width, height), shown)?) } else { None },
             covered: Buffer::new(ctx, "assess.covered", 4, BufferUsage::Storage)?,
             covered_readback: if settings.ratio_of == RatioOf::Covered { Some(Buffer::new(ctx, "assess.covered.readback", 4, BufferUsage::Readback)?) } else { None },
             covered_pixels: None,
@@ -608,6 +648,9 @@ impl FramelessRenderer {
         if let (true, Some(map)) = (s.reconstruction.hit, map) {
             r.scope("hit", |r| self.reconstruct.record_hit(r, &self.tree, map, &self.image, frame));
         }
+        if let Some(upscale) = &self.upscale {
+            r.scope("upscale", |r| upscale.record(r, &self.image));
+        }
         if uses_tree {
             r.scope("assess", |r| {
                 if self.covered_readback.is_some() {
@@ -668,10 +711,25 @@ impl FramelessRenderer {
         }
     }
 
-    /// The reconstructed image (a readback: for output, never inside the loop).
+    /// The image as shown (a readback: for output, never inside the loop): the reconstructed
+    /// one, upscaled where it is made smaller (`shown_size`).
     pub fn image(&self) -> Result<Vec<[f32; 4]>, Error> {
+        let (width, height) = self.shown_size();
+        let buffer = self.upscale.as_ref().map_or(&self.image, |u| &u.shown);
+        Ok(bytemuck::pod_collect_to_vec(&buffer.download(&self.ctx)?[..width as usize * height as usize * 16]))
+    }
+
+    /// The reconstructed image at the size the loop makes it (`settings().raycast`; a
+    /// readback, for tests).
+    pub fn made_image(&self) -> Result<Vec<[f32; 4]>, Error> {
         let pixels = self.settings.pixels() as usize;
         Ok(bytemuck::pod_collect_to_vec(&self.image.download(&self.ctx)?[..pixels * 16]))
+    }
+
+    /// The size `image` has: the settings' image size as given, before `made` (where the
+    /// loop's image is made smaller, `settings()` holds the made size).
+    pub fn shown_size(&self) -> (u32, u32) {
+        self.upscale.as_ref().map_or((self.settings.raycast.width, self.settings.raycast.height), |u| u.shown_size())
     }
 
     /// What the viewer's `display` stage reads: the image of the last iteration and the
@@ -813,6 +871,8 @@ impl FramelessRenderer {
         if self.samples > 0 { self.samples } else { self.settings.samples_per_iteration() }
     }
 
+    /// The settings the loop runs (`FramelessSettings::made`: where the image is made smaller
+    /// than it is shown, `raycast` holds the made size; `shown_size` the shown one).
     pub fn settings(&self) -> &FramelessSettings {
         &self.settings
     }

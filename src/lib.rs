@@ -6,7 +6,8 @@
 //! ([`reference`](mod@reference)): the framed [`raycast`], and the frameless loop's [`sample`],
 //! [`gradients`], [`leaf_map`], [`reconstruct`], [`assess`], [`sort`], [`condition`],
 //! [`split_merge`] over the [`deep_buffer`] and the [`tree`], whose invariants [`check`]
-//! verifies on the device when asked; the renderers ([`render`],
+//! verifies on the device when asked, and [`upscale`] where the loop's image is made smaller
+//! than it is shown; the renderers ([`render`],
 //! [`frameless`]); and what sits on them: the viewer ([`view`], [`display`]) and the
 //! evaluation ([`bench`], one file per experiment, with [`quality`] and [`plot`]); the
 //! settings every command reads are one module, [`settings`], free of the GPU.
@@ -46,6 +47,7 @@ pub mod subgroups;
 pub mod transfer;
 pub mod tree;
 pub mod types;
+pub mod upscale;
 pub mod view;
 pub mod volume;
 

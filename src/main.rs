@@ -460,8 +460,10 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut frames = Vec::new();
     // A world-time camera path moves by the GPU time the iterations have taken.
     let mut seconds = 0.0;
-    let pixels = scene.settings.pixels();
-    let mut budget = (scene.settings.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(scene.settings.budget_ms, scene.settings.samples_per_iteration(), 1, pixels.saturating_mul(16)));
+    // Of the image the loop makes (smaller than the shown one with --image-sample-distance).
+    let made = renderer.settings().clone();
+    let pixels = made.pixels();
+    let mut budget = (made.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(made.budget_ms, made.samples_per_iteration(), 1, pixels.saturating_mul(16)));
     let mut samples_used = Vec::new();
     // A streamed volume: the first iteration whose samples missed no brick, and the GPU time
     // up to its end; the bricks uploaded.
@@ -541,6 +543,9 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "volume": name,
         "width": width,
         "height": height,
+        "image_sample_distance": made.image_sample_distance,
+        "made_width": made.raycast.width,
+        "made_height": made.raycast.height,
         "iterations": iterations,
         "warmup_iterations": 1,
         "samples_per_iteration": renderer.settings().samples_per_iteration(),
@@ -730,7 +735,10 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
 /// Writes the renderer's image to `path` (with the tiles drawn over it when asked).
 fn write_frame(renderer: &FramelessRenderer, path: &std::path::Path, tiles: bool) -> anyhow::Result<()> {
     let settings = renderer.settings();
-    let (width, height) = (settings.raycast.width, settings.raycast.height);
+    let (width, height) = renderer.shown_size();
+    if tiles && settings.upscales() {
+        bail!("--tiles draws the tiles of the image the loop makes, which --image-sample-distance makes smaller than the one shown: use one or the other");
+    }
     let image = renderer.image()?;
     if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
         bail!("the image has NaN or infinite pixels");

@@ -91,6 +91,11 @@ pub struct RaycastSettings {
     pub jitter: f64,
     pub jitter_seed: u32,
     pub background: [f64; 3],
+    /// The shape (width / height) of the image the rays span, where it is not this one's:
+    /// an image made smaller than it is shown (`sampler.image_sample_distance`) keeps the
+    /// shown image's field of view although its rounded sides may differ a little in shape.
+    /// `None`: width / height.
+    pub aspect: Option<f64>,
 }
 
 impl Default for RaycastSettings {
@@ -103,6 +108,7 @@ impl Default for RaycastSettings {
             jitter: 0.0,
             jitter_seed: 0,
             background: [0.08, 0.08, 0.1],
+            aspect: None,
         }
     }
 }
@@ -263,7 +269,7 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RaycastSettings, lut_
     }
     let basis = camera.basis();
     let tan = (camera.fov_y_degrees.to_radians() / 2.0).tan();
-    let aspect = settings.width as f64 / settings.height as f64;
+    let aspect = settings.aspect.unwrap_or(settings.width as f64 / settings.height as f64);
     let eye_voxel = (camera.eye + size / 2.0) * world_to_voxel;
     let (value_offset, value_scale) = value_mapping(volume);
     let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];

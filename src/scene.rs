@@ -124,6 +124,7 @@ impl Scene {
                 predict: Some(f.predict),
                 reproject_every: Some(f.reproject_every),
                 holes_first: Some(f.holes_first),
+                image_sample_distance: Some(f.image_sample_distance),
                 min_area: None,
                 max_area: None,
             },
@@ -244,6 +245,7 @@ impl Scene {
             jitter,
             jitter_seed: seed,
             background,
+            aspect: None,
         };
         let variant = RaycastVariant {
             shading: r.shading.unwrap_or_else(|| need("raycast.shading")),
@@ -282,6 +284,7 @@ impl Scene {
             predict: s.predict.unwrap_or_else(|| need("sampler.predict")),
             reproject_every: s.reproject_every.unwrap_or_else(|| need("sampler.reproject_every")),
             holes_first: s.holes_first.unwrap_or_else(|| need("sampler.holes_first")),
+            image_sample_distance: s.image_sample_distance.unwrap_or_else(|| need("sampler.image_sample_distance")),
             limits: None,
             reconstruction: Reconstruction { filter, hit: name.hit },
             seed,

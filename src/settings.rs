@@ -606,6 +606,13 @@ pub struct SamplerSection {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub holes_first: Option<bool>,
+    /// Make the loop's image (deep buffer, tree, reconstruction) 1/D as wide and high as the
+    /// image shown, which the `upscale` stage interpolates bilinearly to the shown size:
+    /// VTK's image sample distance, its answer to interaction (1 ..= 8; 1: off, nothing
+    /// compiled in). The ratio and the sample count are of the smaller image.
+    #[arg(long, value_name = "D")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub image_sample_distance: Option<f64>,
     /// Smallest tile a split may create, in pixels (default: from samples / leaves).
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -697,7 +697,7 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     // DEPTH 0 and FILTER 1.
     let spec = |d: &frameless::gpu::Dispatched, id: u32| d.spec_constants.iter().find(|c| c.0 == id).map(|c| c.1);
     let tree_stages = ["assess", "sort_rank", "condition", "split_merge"];
-    let cases: [(&str, &str, &[&str], &[(u32, u32)]); 8] = [
+    let cases: [(&str, &str, &[&str], &[(u32, u32)]); 9] = [
         ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(0, 0), (4, 1), (6, 1), (7, 0), (9, 0), (13, 0)]),
         ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(0, 1), (13, 0)]),
         ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[(4, 4), (7, 1)]),
@@ -706,6 +706,7 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
         ("random sampling", "[sampler]\ndistribution = \"random\"\n", &["sample", "reconstruct.raw"], &[(3, 0), (6, 0), (7, 0)]),
         ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(13, 1)]),
         ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge", "check", "check"], &[(13, 0)]),
+        ("image made smaller", "[sampler]\nimage_sample_distance = 2.0\n", &["sample", "reconstruct.raw", "upscale", "assess", "sort_rank", "condition", "split_merge"], &[(13, 0)]),
     ];
     for (label, extra, kernels, sample_constants) in cases {
         let parse = |text: &str| frameless::scene::Scene::parse(text).unwrap_or_else(|e| panic!("{label}: {e}"));
@@ -724,6 +725,59 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
         if label == "random sampling" {
             assert!(names.iter().all(|n| !tree_stages.contains(n)), "{label}: no tree stage");
         }
+    }
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_view() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    // An odd size and a distance that divides neither side.
+    let (width, height, distance) = (101, 77, 2.5);
+    let mut s = settings(width, height, Distribution::Coherent, 16, 1.0);
+    s.image_sample_distance = distance;
+    assert!(s.upscales() && s.stages().contains(&"upscale"));
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+    let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
+    assert_eq!((made_width, made_height), (40, 31));
+    assert_eq!((renderer.settings().raycast.width, renderer.settings().raycast.height), (made_width, made_height));
+    assert_eq!(renderer.shown_size(), (width, height));
+    for _ in 0..60 {
+        let times = renderer.iterate(&camera()).unwrap();
+        assert!(times.ms("upscale") > 0.0);
+    }
+    let unsampled = renderer.deep_meta().unwrap().iter().filter(|m| m[1] & 0x8000_0000 == 0).count();
+    assert_eq!(unsampled, 0, "{unsampled} pixels of the made image never sampled in 60 iterations");
+    let made = renderer.made_image().unwrap();
+    let shown = renderer.image().unwrap();
+    assert_eq!(shown.len(), (width * height) as usize);
+    assert!(shown.iter().flatten().all(|c| c.is_finite()));
+    // The kernel against its reference, fed the same made image: f32 bilinear weights in the
+    // same order, a few roundings apart.
+    let reference = frameless::reference::upscale::upscale(&made, made_width, made_height, width, height);
+    let max = shown.iter().zip(&reference).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+    assert!(max < 1e-6, "upscale differs from its reference by {max}");
+    // The made image is the framed image of the made size whose rays span the shown image's
+    // field of view (its aspect, not the rounded sides'), once every pixel has its sample.
+    let framed = FramedRenderer::new(
+        ctx,
+        procedural("bucky", None).unwrap(),
+        &tf,
+        RaycastSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RaycastSettings::default() },
+        Default::default(),
+    )
+    .unwrap()
+    .render(&camera())
+    .unwrap();
+    let max = made.iter().zip(&framed.colour).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+    assert!(max < 1e-5, "the converged made image differs from the framed one by {max}");
+    // A distance out of range is refused with its key.
+    for bad in [0.5, 9.0, f64::NAN] {
+        let mut s = settings(width, height, Distribution::Coherent, 16, 1.0);
+        s.image_sample_distance = bad;
+        let e = s.check().unwrap_err().to_string();
+        assert!(e.contains("sampler.image_sample_distance"), "{bad}: {e}");
     }
     assert_validation_clean(ctx);
 }

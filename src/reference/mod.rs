@@ -11,5 +11,6 @@ pub mod reproject;
 pub mod sample;
 pub mod sort;
 pub mod tree;
+pub mod upscale;
 
 pub use raycast::{pcg_hash, raycast, sample_trilinear, slab_test, ReferencePixel};
