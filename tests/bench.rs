@@ -80,7 +80,8 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 3 * 19, "jet and chameleon x 3 motions x 19 methods");
+    assert_eq!(rows.len(), 2 * 3 * 21, "jet and chameleon x 3 motions x 21 methods");
+    assert_eq!(rows.iter().filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 3 * 2, "2 methods making the image smaller");
     assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 3 * 5, "5 reprojected methods");
     assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 3 * 4, "4 methods allocating by score");
     // Every frameless method ran at a time budget: a fraction of a framed frame's time.

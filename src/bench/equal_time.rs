@@ -163,36 +163,40 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
     let dayal = Reconstruction { filter: Filter::Dayal { weighting: crate::reconstruct::AgeWeighting::Exp, tube: false }, hit: false };
     let pull_push = Reconstruction { filter: Filter::PullPush, hit: false };
-    // Frameless methods at a time budget: a fraction of a framed frame's measured time, and
-    // whether samples are reprojected when the camera moves.
+    // Frameless methods at a time budget: a fraction of a framed frame's measured time,
+    // whether samples are reprojected when the camera moves, how they are shared among the
+    // leaves, and the image sample distance (the loop's image made that much smaller and
+    // upscaled: VTK's answer to interaction).
     let (equal, by_score) = (Allocation::Equal, Allocation::Score);
-    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction, bool, Allocation)>)> = vec![
+    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction, bool, Allocation, f64)>)> = vec![
         ("framed (a whole frame an image)".into(), None),
-        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, equal))),
-        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, equal))),
-        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, false, equal))),
-        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, false, equal))),
-        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, equal))),
-        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, equal))),
-        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, true, equal))),
-        ("frameless coherent by score, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, by_score))),
-        ("frameless coherent by score, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, by_score))),
-        ("frameless coherent by score, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, by_score))),
-        ("frameless coherent by score, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, by_score))),
-        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal))),
-        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false, equal))),
-        ("frameless coherent, pull_push, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal))),
-        ("frameless coherent, pull_push, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, pull_push, false, equal))),
-        ("frameless coherent, pull_push, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, pull_push, false, equal))),
-        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false, equal))),
-        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false, equal))),
+        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, equal, 1.0))),
+        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, equal, 1.0))),
+        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, true, equal, 1.0))),
+        ("frameless coherent by score, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, by_score, 1.0))),
+        ("frameless coherent by score, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, by_score, 1.0))),
+        ("frameless coherent by score, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, by_score, 1.0))),
+        ("frameless coherent by score, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, by_score, 1.0))),
+        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal, 1.0))),
+        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false, equal, 1.0))),
+        ("frameless coherent, pull_push, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal, 1.0))),
+        ("frameless coherent, pull_push, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, pull_push, false, equal, 1.0))),
+        ("frameless coherent, pull_push, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, pull_push, false, equal, 1.0))),
+        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false, equal, 1.0))),
+        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false, equal, 1.0))),
+        ("frameless coherent, age, image sample distance 2, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal, 2.0))),
+        ("frameless coherent, pull_push, image sample distance 2, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal, 2.0))),
     ];
     let motions = |duration: f64| [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.raycast.width, s.base.raycast.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
         names.join(", ")
     );
     let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
@@ -204,13 +208,15 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
-        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation| {
-            // The sample count starts where a sample costs 1.5 framed rays; the budget tunes it.
-            let ratio = (fraction / 1.5).clamp(0.005, 1.0);
+        let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation, image_sample_distance: f64| {
+            // The sample count starts where a sample costs 1.5 framed rays (of the made image,
+            // which has 1/distance^2 of the pixels: the ratio grows by distance^2); the budget
+            // tunes it.
+            let ratio = (fraction / 1.5 * image_sample_distance * image_sample_distance).clamp(0.005, 1.0);
             let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
-            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, reproject, allocation, ..s.base.clone() };
+            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, reproject, allocation, image_sample_distance, ..s.base.clone() };
             // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
-            let leaves = (settings.samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
+            let leaves = (settings.made().samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
             FramelessSettings { leaves, ..settings }
         };
         // At least FRAMED_FRAMES framed frames scored, from the first framed image on.
@@ -220,10 +226,12 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             for (label, method) in &methods {
                 let (renderer, budget) = match method {
                     None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)), None),
-                    Some((fraction, distribution, reconstruction, reproject, allocation)) => {
-                        let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation);
+                    Some((fraction, distribution, reconstruction, reproject, allocation, distance)) => {
+                        let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation, *distance);
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
-                        let mut budget = SampleBudget::new(settings.budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16));
+                        // Of the image the loop makes.
+                        let made = renderer.settings();
+                        let mut budget = SampleBudget::new(made.budget_ms, made.samples_per_iteration(), 1, made.pixels().saturating_mul(16));
                         // The budget finds its sample count on 30 iterations of the first camera
                         // before the clock starts.
                         for _ in 0..30 {
@@ -294,6 +302,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "distribution": method.map(|m| m.1.name()),
                     "reproject": method.map(|m| m.3),
                     "allocation": method.map(|m| m.4.name()),
+                    "image_sample_distance": method.map(|m| m.5),
                     "duration_s": duration,
                     "scored_from_s": settle,
                     "budget_ms": method.map(|m| m.0 * frame_ms),
