@@ -733,18 +733,25 @@ impl FramelessRenderer {
     }
 
     /// What the viewer's `display` stage reads: the image of the last iteration and the
-    /// deep buffer and tree behind it.
-    pub fn display_inputs(&self) -> crate::display::DisplayInputs<'_> {
+    /// deep buffer and tree behind it. Where the image is made smaller than it is shown
+    /// (`upscale`), the shown image, unless `overlay` draws the tiles or the ages, which are of
+    /// the made image's pixels: then the made one (scaled by `display`, nearest).
+    pub fn display_inputs(&self, overlay: u32) -> crate::display::DisplayInputs<'_> {
+        let per_pixel = overlay & (crate::display::TILES_BY_STATE | crate::display::TILES_BY_SCORE | crate::display::AGE_HEAT) != 0;
+        let (image, (width, height)) = match &self.upscale {
+            Some(upscale) if !per_pixel => (&upscale.shown, upscale.shown_size()),
+            _ => (&self.image, (self.settings.raycast.width, self.settings.raycast.height)),
+        };
         crate::display::DisplayInputs {
-            image: &self.image,
+            image,
             deep_meta: &self.deep.meta,
             ring: &self.deep.ring,
             nodes: &self.tree.nodes,
             header: &self.tree.header,
             leaf_state: &self.tree.leaf_state,
             leaf_rank: &self.tree.leaf_rank,
-            width: self.settings.raycast.width,
-            height: self.settings.raycast.height,
+            width,
+            height,
             depth: self.settings.depth,
             leaf_count: self.settings.leaves,
             iteration: self.iteration.wrapping_sub(1),

@@ -282,7 +282,7 @@ impl Viewer {
         };
         let bgra = session.presenter.bgra();
         {
-            let inputs = session.renderer.display_inputs();
+            let inputs = session.renderer.display_inputs(overlay);
             let mut r = Recorder::new(&session.ctx, "display")?;
             let axes = self.options.volume.directions.as_ref().and_then(|d| AnatomyAxes::new(&camera.basis(), d, [width, height]));
             let overlays = Overlays { bits: overlay, axes };

@@ -25,7 +25,7 @@ fn display_matches_the_cpu_reference() {
     for i in 0..6 {
         renderer.iterate(&Camera::orbit(30.0 + i as f64, 20.0, 1.6, 40.0)).unwrap();
     }
-    let inputs = renderer.display_inputs();
+    let inputs = renderer.display_inputs(0);
     let (image, meta, ring, tree) = (renderer.image().unwrap(), renderer.deep_meta().unwrap(), renderer.deep_ring().unwrap(), renderer.tree().unwrap());
     let leaf_rank: Vec<u32> = bytemuck::pod_collect_to_vec(&inputs.leaf_rank.download(ctx).unwrap()[..32 * 4]);
     let data = DisplayData { width, height, depth: 2, image: &image, meta: &meta, ring: &ring, tree: &tree, leaf_rank: &leaf_rank, iteration: inputs.iteration, background: inputs.background };
@@ -71,5 +71,26 @@ fn display_matches_the_cpu_reference() {
         }
     }
     assert_eq!(drawn, 2, "the axes fit the 240x200 window only");
+    assert_validation_clean(ctx);
+}
+
+#[test]
+fn an_image_made_smaller_is_shown_upscaled_unless_tiles_or_ages_are_drawn_over_it() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (48, 40);
+    let settings = FramelessSettings { raycast: RaycastSettings { width, height, ..RaycastSettings::default() }, leaves: 16, ratio: 0.5, image_sample_distance: 2.0, ..FramelessSettings::default() };
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings).unwrap();
+    for i in 0..4 {
+        renderer.iterate(&Camera::orbit(30.0 + i as f64, 20.0, 1.6, 40.0)).unwrap();
+    }
+    let shown = renderer.display_inputs(ANATOMY_AXES);
+    assert_eq!((shown.width, shown.height), (width, height), "the upscaled image, the axes drawn in window pixels");
+    let shown_colours: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&shown.image.download(ctx).unwrap()[..(width * height * 16) as usize]);
+    assert_eq!(shown_colours, renderer.image().unwrap());
+    for overlay in [TILES_BY_STATE, TILES_BY_SCORE, AGE_HEAT] {
+        let made = renderer.display_inputs(overlay);
+        assert_eq!((made.width, made.height), (24, 20), "overlay {overlay}: the made image, whose pixels the tiles and ages are of");
+    }
     assert_validation_clean(ctx);
 }
