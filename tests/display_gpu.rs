@@ -15,16 +15,21 @@ use frameless::reference::display::{display, DisplayData};
 use frameless::transfer::TransferFunction;
 use frameless::volume::procedural;
 
+/// Bucky (bone) after `iterations` iterations, the camera turning a degree each.
+fn turned(ctx: &frameless::gpu::Context, settings: FramelessSettings, iterations: u32) -> FramelessRenderer {
+    let tf = TransferFunction::preset("bone").unwrap();
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings).unwrap();
+    for i in 0..iterations {
+        renderer.iterate(&Camera::orbit(30.0 + i as f64, 20.0, 1.6, 40.0)).unwrap();
+    }
+    renderer
+}
+
 #[test]
 fn display_matches_the_cpu_reference() {
     let (_guard, ctx) = gpu();
-    let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (48, 40);
-    let settings = FramelessSettings { raycast: RaycastSettings { width, height, ..RaycastSettings::default() }, leaves: 32, depth: 2, ratio: 0.5, ..FramelessSettings::default() };
-    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings).unwrap();
-    for i in 0..6 {
-        renderer.iterate(&Camera::orbit(30.0 + i as f64, 20.0, 1.6, 40.0)).unwrap();
-    }
+    let renderer = turned(ctx, FramelessSettings { raycast: RaycastSettings { width, height, ..RaycastSettings::default() }, leaves: 32, depth: 2, ratio: 0.5, ..FramelessSettings::default() }, 6);
     let inputs = renderer.display_inputs(0);
     let (image, meta, ring, tree) = (renderer.image().unwrap(), renderer.deep_meta().unwrap(), renderer.deep_ring().unwrap(), renderer.tree().unwrap());
     let leaf_rank: Vec<u32> = bytemuck::pod_collect_to_vec(&inputs.leaf_rank.download(ctx).unwrap()[..32 * 4]);
@@ -77,13 +82,8 @@ fn display_matches_the_cpu_reference() {
 #[test]
 fn an_image_made_smaller_is_shown_upscaled_unless_tiles_or_ages_are_drawn_over_it() {
     let (_guard, ctx) = gpu();
-    let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (48, 40);
-    let settings = FramelessSettings { raycast: RaycastSettings { width, height, ..RaycastSettings::default() }, leaves: 16, ratio: 0.5, image_sample_distance: 2.0, ..FramelessSettings::default() };
-    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings).unwrap();
-    for i in 0..4 {
-        renderer.iterate(&Camera::orbit(30.0 + i as f64, 20.0, 1.6, 40.0)).unwrap();
-    }
+    let renderer = turned(ctx, FramelessSettings { raycast: RaycastSettings { width, height, ..RaycastSettings::default() }, leaves: 16, ratio: 0.5, image_sample_distance: 2.0, ..FramelessSettings::default() }, 4);
     let shown = renderer.display_inputs(ANATOMY_AXES);
     assert_eq!((shown.width, shown.height), (width, height), "the upscaled image, the axes drawn in window pixels");
     let shown_colours: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&shown.image.download(ctx).unwrap()[..(width * height * 16) as usize]);
