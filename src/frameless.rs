@@ -496,6 +496,7 @@ impl FramelessRenderer {
                 Some((Check::new(ctx, leaves)?, (smallest.min(limits.min_area), largest.max(limits.max_area))))
             }
         };
+        let image = Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?;
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, SampleVariant::of(&settings, &inputs.volume_gpu))?,
@@ -516,8 +517,8 @@ impl FramelessRenderer {
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
             coherence: Buffer::new(ctx, "sample.coherence", if settings.coherence { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
-            image: Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?,
-            upscale: if settings.upscales() { Some(Upscale::new(ctx, (width, height), shown)?) } else { None },
+            upscale: if settings.upscales() { Some(Upscale::new(ctx, &image, (width, height), shown)?) } else { None },
+            image,
             covered: Buffer::new(ctx, "assess.covered", 4, BufferUsage::Storage)?,
             covered_readback: if settings.ratio_of == RatioOf::Covered { Some(Buffer::new(ctx, "assess.covered.readback", 4, BufferUsage::Readback)?) } else { None },
             covered_pixels: None,

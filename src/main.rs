@@ -434,6 +434,9 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
     let scene = scene_of(&args.scene, &args.settings)?;
+    if args.tiles && scene.settings.upscales() {
+        bail!("--tiles draws the tiles of the image the loop makes, which --image-sample-distance makes smaller than the one shown: use one or the other");
+    }
     // The output folder first: a place that cannot be written is refused before any GPU work.
     let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
     let mut report = Report::new(&args.out, Progress::new(style, "frameless run", scene.iterations as u64))?;
@@ -736,9 +739,6 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
 fn write_frame(renderer: &FramelessRenderer, path: &std::path::Path, tiles: bool) -> anyhow::Result<()> {
     let settings = renderer.settings();
     let (width, height) = renderer.shown_size();
-    if tiles && settings.upscales() {
-        bail!("--tiles draws the tiles of the image the loop makes, which --image-sample-distance makes smaller than the one shown: use one or the other");
-    }
     let image = renderer.image()?;
     if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
         bail!("the image has NaN or infinite pixels");

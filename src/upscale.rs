@@ -33,12 +33,15 @@ pub struct Upscale {
 }
 
 impl Upscale {
-    /// The stage from a `made` image to a `shown` one.
-    pub fn new(ctx: &Context, made: (u32, u32), shown: (u32, u32)) -> Result<Upscale, GpuError> {
-        let texels = made.0 as u64 * made.1 as u64;
-        let limit = ctx.info().max_texel_buffer_elements as u64;
-        if texels > limit {
-            return Err(GpuError::Unsupported(format!("upscale reads the made image of {} x {} pixels as texels, more than maxTexelBufferElements ({limit}): use a larger image sample distance or a smaller image", made.0, made.1)));
+    /// The stage from the `made` image (`image`, read through its texel view) to a `shown` one.
+    pub fn new(ctx: &Context, image: &Buffer, made: (u32, u32), shown: (u32, u32)) -> Result<Upscale, GpuError> {
+        if !image.has_texel_view_of(4) {
+            return Err(GpuError::Unsupported(format!(
+                "upscale reads the made image of {} x {} pixels as texels, more than maxTexelBufferElements ({}): use a larger image sample distance or a smaller image",
+                made.0,
+                made.1,
+                ctx.info().max_texel_buffer_elements
+            )));
         }
         let kernel = Kernel::new(
             ctx,
