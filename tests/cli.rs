@@ -179,7 +179,7 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     }
     // The loop's image made smaller: a distance out of range, and tiles (of the made image)
     // over the shown one, are refused before any iteration.
-    let run_out = scratch("never-run");
+    let run_out = scratch("refused-run");
     let run_out = run_out.to_str().unwrap();
     assert_fails_naming(&["run", "--image-sample-distance", "0.5", "--out", run_out], "sampler.image_sample_distance");
     assert_fails_naming(&["run", "--image-sample-distance", "2", "--tiles", "--out", run_out], "--tiles");
