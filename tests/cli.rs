@@ -183,6 +183,7 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     let run_out = run_out.to_str().unwrap();
     assert_fails_naming(&["run", "--image-sample-distance", "0.5", "--out", run_out], "sampler.image_sample_distance");
     assert_fails_naming(&["run", "--image-sample-distance", "2", "--tiles", "--out", run_out], "--tiles");
+    assert!(!std::path::Path::new(run_out).exists(), "a refused run leaves no folder");
 }
 
 #[test]
