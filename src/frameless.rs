@@ -324,6 +324,20 @@ impl FramelessSettings {
         by_range.min(by_heap)
     }
 
+    /// Where the image is made smaller than it is shown, checks that the shown one
+    /// (`upscale.shown`, 16 bytes a pixel) fits one storage buffer (`check_device` sees the
+    /// made image's buffers only, in `made` settings).
+    pub fn check_shown_image(&self, info: &crate::gpu::DeviceInfo) -> Result<(), SettingError> {
+        let (width, height) = (self.raycast.width, self.raycast.height);
+        let bytes = width as u64 * height as u64 * 16;
+        let range = info.max_storage_buffer_range as u64;
+        if !self.upscales() || bytes <= range {
+            return Ok(());
+        }
+        let mib = |bytes: u64| bytes as f64 / 1048576.0;
+        Err(SettingError::new("image.width", format!("a {width}x{height} image shown upscaled needs {:.0} MiB for upscale.shown (16 bytes a pixel), above the device's maxStorageBufferRange of {:.0} MiB: use a smaller image", mib(bytes), mib(range))))
+    }
+
     /// Checks that the image fits the device (`max_pixels`) before anything is allocated; the
     /// message names the buffer and the limit, the largest image that fits and what else helps.
     pub fn check_device(&self, info: &crate::gpu::DeviceInfo) -> Result<(), SettingError> {
@@ -477,6 +491,7 @@ pub fn covered_samples(ratio: f64, covered: u32, pixels: u32, leaves: u32) -> u3
 impl FramelessRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
         settings.check().map_err(|e| Error::Settings(e.to_string()))?;
+        settings.check_shown_image(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
         // The loop runs at the made size; `upscale` brings its image to the shown one.
         let shown = (settings.raycast.width, settings.raycast.height);
         let settings = settings.made();

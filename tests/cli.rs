@@ -183,7 +183,10 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     let run_out = run_out.to_str().unwrap();
     assert_fails_naming(&["run", "--image-sample-distance", "0.5", "--out", run_out], "sampler.image_sample_distance");
     assert_fails_naming(&["run", "--image-sample-distance", "2", "--tiles", "--out", run_out], "--tiles");
-    assert!(!std::path::Path::new(run_out).exists(), "a refused run leaves no folder");
+    assert!(!std::path::Path::new(run_out).exists(), "a run refused by its settings leaves no folder");
+    // The shown image of a made-smaller loop must fit one storage buffer as well (57 GB here:
+    // on any device).
+    assert_fails_naming(&["run", "--width", "60000", "--height", "60000", "--image-sample-distance", "8", "--out", run_out], "maxStorageBufferRange");
 }
 
 #[test]
