@@ -187,6 +187,7 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     // The shown image of a made-smaller loop must fit one storage buffer as well (57 GB here:
     // on any device).
     assert_fails_naming(&["run", "--width", "60000", "--height", "60000", "--image-sample-distance", "8", "--out", run_out], "maxStorageBufferRange");
+    assert!(!std::path::Path::new(run_out).exists(), "a run refused by a device limit, after its folder was made, leaves no folder");
 }
 
 #[test]

@@ -59,6 +59,18 @@ pub struct Report {
     trace: Vec<serde_json::Value>,
     trace_threads: usize,
     pub progress: Progress,
+    /// Whether `new` made the folder: then it goes again if it is still empty when the
+    /// report is dropped (a run refused after the probe, by a device limit, leaves nothing).
+    created: bool,
+}
+
+impl Drop for Report {
+    fn drop(&mut self) {
+        if self.created {
+            // Fails, as it should, where anything was written into it.
+            let _ = std::fs::remove_dir(&self.dir);
+        }
+    }
 }
 
 impl Report {
@@ -66,11 +78,12 @@ impl Report {
     /// nothing can be written there.
     pub fn new(dir: &Path, progress: Progress) -> Result<Report, Error> {
         let refused = |e: std::io::Error| Error::Output(format!("{}: {e}", dir.display()));
+        let created = !dir.exists();
         std::fs::create_dir_all(dir).map_err(refused)?;
         let probe = dir.join(".frameless-write-probe");
         std::fs::write(&probe, b"frameless").map_err(refused)?;
         std::fs::remove_file(&probe).map_err(refused)?;
-        Ok(Report { dir: dir.to_path_buf(), report: String::new(), json: serde_json::Map::new(), files: Vec::new(), trace: Vec::new(), trace_threads: 0, progress })
+        Ok(Report { dir: dir.to_path_buf(), report: String::new(), json: serde_json::Map::new(), files: Vec::new(), trace: Vec::new(), trace_threads: 0, progress, created })
     }
 
     /// Writes `name` whole or not at all: into a temporary file, then renamed over it.
@@ -182,7 +195,7 @@ impl Report {
         }
         // The run is whole: its checkpoints have served.
         let _ = std::fs::remove_dir_all(self.dir.join(CHECKPOINTS));
-        Ok(Written { report, files: self.files })
+        Ok(Written { report, files: std::mem::take(&mut self.files) })
     }
 }
 
