@@ -208,9 +208,7 @@ impl FramelessSettings {
         if !(1..=crate::reproject::MAX_WARP_SPAN).contains(&self.reproject_every) {
             return bad("sampler.reproject_every", format!("{}: use 1 (every change) ..= {}", self.reproject_every, crate::reproject::MAX_WARP_SPAN));
         }
-        if !(self.image_sample_distance.is_finite() && (1.0..=MAX_IMAGE_SAMPLE_DISTANCE).contains(&self.image_sample_distance)) {
-            return bad("sampler.image_sample_distance", format!("{}: use 1 (the image made as shown) ..= {MAX_IMAGE_SAMPLE_DISTANCE}", self.image_sample_distance));
-        }
+        self.check_image_sample_distance()?;
         if self.reproject_every > 1 && !self.wants_warp() {
             return bad("sampler.reproject_every", format!("{}: it spaces the warps of reprojection and prediction, and neither is on (sampler.reproject, sampler.predict)", self.reproject_every));
         }
@@ -322,6 +320,14 @@ impl FramelessSettings {
         let by_range = buffers.iter().map(|(_, bytes)| range / bytes).min().unwrap_or(u64::MAX);
         let by_heap = info.device_local_heap_bytes / buffers.iter().map(|(_, bytes)| bytes).sum::<u64>().max(1);
         by_range.min(by_heap)
+    }
+
+    /// Checks `image_sample_distance` alone (what `frameless render` takes of these settings).
+    pub fn check_image_sample_distance(&self) -> Result<(), SettingError> {
+        if !(self.image_sample_distance.is_finite() && (1.0..=MAX_IMAGE_SAMPLE_DISTANCE).contains(&self.image_sample_distance)) {
+            return Err(SettingError::new("sampler.image_sample_distance", format!("{}: use 1 (the image made as shown) ..= {MAX_IMAGE_SAMPLE_DISTANCE}", self.image_sample_distance)));
+        }
+        Ok(())
     }
 
     /// Where the image is made smaller than it is shown, checks that the shown one

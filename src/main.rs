@@ -18,7 +18,7 @@ use frameless::gpu::{Context, ContextOptions};
 use frameless::render::FramedRenderer;
 use frameless::bench::report::{Csv, Report};
 use frameless::bench::{Experiment, Progress, ProgressStyle};
-use frameless::frameless::FramelessRenderer;
+use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::scene::{ResolvedScene, Scene};
 use frameless::settings::{keys_of, overlay, CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
 use frameless::transfer::TransferFunction;
@@ -109,6 +109,12 @@ struct RenderArgs {
     /// take them back.
     #[arg(long, value_name = "FILE.raw")]
     save_volume: Option<PathBuf>,
+    /// Cast the rays of an image this many times narrower and lower than the one shown (VTK's
+    /// image sample distance; 1 ..= 8, 1: off), spanning the shown field of view, and show it
+    /// interpolated bilinearly on the GPU (the `upscale` stage, timed on its own): what a
+    /// framed image costs at the coarse sizes VTK's interactive mode renders.
+    #[arg(long, value_name = "D", default_value_t = 1.0)]
+    image_sample_distance: f64,
     /// Print one JSON object on stdout instead of text.
     #[arg(long)]
     json: bool,
@@ -338,7 +344,12 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         bail!("--motion moves the camera of run and view; render draws one image");
     }
     let flags = Scene { volume: f.volume.clone(), image: f.image.clone(), camera: f.camera.clone(), raycast: f.raycast.clone(), ..Scene::default() };
-    let Setup { ctx, volume, tf, scene } = setup(scene_of(&args.scene, &flags)?)?;
+    let scene = scene_of(&args.scene, &flags)?;
+    // The image made smaller and upscaled: refused before any GPU work where out of range.
+    let framed = FramelessSettings { image_sample_distance: args.image_sample_distance, ..scene.settings.clone() };
+    framed.check_image_sample_distance()?;
+    let Setup { ctx, volume, tf, scene } = setup(scene)?;
+    framed.check_shown_image(ctx.info())?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
     let name = volume.name.clone();
     let saved_volume = match &args.save_volume {
@@ -354,7 +365,12 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let mut renderer = FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?;
+    let mut renderer = if framed.upscales() {
+        let shown = (framed.raycast.width, framed.raycast.height);
+        FramedRenderer::upscaled(&ctx, volume, &tf, framed.made().raycast, scene.settings.variant, shown)?
+    } else {
+        FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?
+    };
     let mut frame = renderer.render(&scene.camera)?;
     // Warm timings: the renders after the first, per stage.
     let first = frame.times.clone();
@@ -391,7 +407,8 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "hit_pixels": frame.hit_pixels(),
             "samples": frame.samples(),
             // The ray caster's cost per step (warm median with --repeat), to hold the sampler's against.
-            "rays": frame.width as u64 * frame.height as u64,
+            "rays": frame.ray_info.len(),
+            "image_sample_distance": args.image_sample_distance,
             "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
             "validation_messages": validation.len(),
             "out": args.out.display().to_string(),

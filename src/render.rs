@@ -1,5 +1,6 @@
 //! Framed rendering: everything one `frameless render` needs on the GPU, and the frame
-//! it returns. The frame is recorded top to bottom in `FramedRenderer::render`.
+//! it returns. The frame is recorded top to bottom in `FramedRenderer::render`: `raycast`,
+//! then (an image made smaller than it is shown, `FramedRenderer::upscaled`) `upscale`.
 
 use std::path::Path;
 
@@ -8,11 +9,13 @@ use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::raycast::{self, GpuVolume, Raycast, RaycastBindings, RaycastSettings, RaycastVariant, LUT_ENTRIES};
 use crate::transfer::TransferFunction;
 use crate::types::RaycastParams;
+use crate::upscale::Upscale;
 use crate::volume::Volume;
 use crate::Error;
 
 /// One rendered image with its per-pixel ray statistics and GPU stage times.
 pub struct Frame {
+    /// The shown image's size (`colour`'s); the rays cast (`ray_info`) are of the made one.
     pub width: u32,
     pub height: u32,
     /// Composited over the background; alpha is the accumulated opacity.
@@ -201,10 +204,24 @@ pub struct FramedRenderer {
     /// Per pixel, whether its ray took a missing brick's mean in the last pass (streamed;
     /// a placeholder otherwise).
     ray_pending: Buffer,
+    /// An image made smaller than it is shown: the `upscale` stage and its readback.
+    upscale: Option<(Upscale, Buffer)>,
 }
 
 impl FramedRenderer {
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
+        FramedRenderer::build(ctx, volume, tf, settings, variant, None)
+    }
+
+    /// A renderer whose rays make the image of `settings` (made smaller: its rays span the
+    /// field of view of `settings.aspect`, the shown shape) and whose frames are that image
+    /// interpolated bilinearly to `shown` on the GPU (`upscale`, timed as its own stage), as
+    /// VTK's interactive mode shows its coarse images.
+    pub fn upscaled(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant, shown: (u32, u32)) -> Result<FramedRenderer, Error> {
+        FramedRenderer::build(ctx, volume, tf, settings, variant, Some(shown))
+    }
+
+    fn build(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant, shown: Option<(u32, u32)>) -> Result<FramedRenderer, Error> {
         let pixels = settings.width as u64 * settings.height as u64;
         let settings_jitter = settings.jitter > 0.0;
         let inputs = RayInputs::new(ctx, volume, tf, settings, variant)?;
@@ -218,7 +235,16 @@ impl FramedRenderer {
         let brick_steps = Buffer::new(ctx, "raycast.brick_steps", bricks * 4, BufferUsage::Storage)?;
         let brick_steps_readback = if counted { Some(Buffer::new(ctx, "raycast.brick_steps.readback", bricks * 4, BufferUsage::Readback)?) } else { None };
         let ray_pending = Buffer::new(ctx, "raycast.ray_pending", if inputs.volume_gpu.streamed() { pixels * 4 } else { 4 }, BufferUsage::Storage)?;
-        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending })
+        let upscale = match shown {
+            Some(shown) => {
+                let made = (inputs.settings.width, inputs.settings.height);
+                let upscale = Upscale::new(ctx, &colour, made, shown)?;
+                let readback = Buffer::new(ctx, "upscale.shown.readback", upscale.shown.size(), BufferUsage::Readback)?;
+                Some((upscale, readback))
+            }
+            None => None,
+        };
+        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending, upscale })
     }
 
     /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
@@ -268,10 +294,13 @@ impl FramedRenderer {
                 break;
             }
         }
-        let (width, height) = (self.inputs.settings.width, self.inputs.settings.height);
-        let pixels = (width * height) as usize;
-        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..pixels * 16]);
+        let pixels = (self.inputs.settings.width * self.inputs.settings.height) as usize;
         let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
+        let ((width, height), colour_readback) = match &self.upscale {
+            Some((upscale, readback)) => (upscale.shown_size(), readback),
+            None => ((self.inputs.settings.width, self.inputs.settings.height), &self.colour_readback),
+        };
+        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&colour_readback.read()?[..(width * height) as usize * 16]);
         let stream = self.inputs.volume_gpu.stream.as_ref().map(|_| report);
         let brick_steps = match &self.brick_steps_readback {
             Some(readback) => Some(bytemuck::pod_collect_to_vec(readback.read()?)),
@@ -315,9 +344,16 @@ impl FramedRenderer {
         if let Some(stream) = stream {
             stream.record_marks(&mut recorder, &inputs.volume_gpu.brick_marks);
         }
+        if let Some((upscale, _)) = &self.upscale {
+            recorder.barrier_compute_to_compute();
+            recorder.scope("upscale", |r| upscale.record(r, &self.colour));
+        }
         recorder.barrier_compute_to_transfer();
         recorder.scope("readback", |r| {
-            r.copy_buffer(&self.colour, &self.colour_readback, self.colour.size());
+            match &self.upscale {
+                Some((upscale, readback)) => r.copy_buffer(&upscale.shown, readback, upscale.shown.size()),
+                None => r.copy_buffer(&self.colour, &self.colour_readback, self.colour.size()),
+            }
             r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
             if let Some(readback) = &self.brick_steps_readback {
                 r.copy_buffer(&self.brick_steps, readback, self.brick_steps.size());

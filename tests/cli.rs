@@ -54,6 +54,23 @@ fn render_writes_a_png_and_reports_json() {
     assert_eq!((reader.info().width, reader.info().height), (64, 48));
 }
 
+/// `render --image-sample-distance 2`: the rays of a 32x24 image, shown at 64x48 upscaled
+/// (the `upscale` stage in the times).
+#[test]
+fn render_made_smaller_writes_the_shown_size() {
+    let out = scratch("bucky-upscaled.png");
+    let (ok, stdout, stderr) = frameless(&["render", "--volume", "bucky", "--width", "64", "--height", "48", "--image-sample-distance", "2", "--repeat", "2", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
+    assert_eq!((report["width"].as_u64(), report["height"].as_u64(), report["rays"].as_u64()), (Some(64), Some(48), Some(32 * 24)));
+    assert_eq!(report["image_sample_distance"], 2.0);
+    assert_eq!(report["validation_messages"], 0);
+    assert!(report["stage_ms_repeat"]["upscale"]["median"].as_f64().unwrap() > 0.0);
+    let decoder = png::Decoder::new(std::fs::File::open(&out).unwrap());
+    let reader = decoder.read_info().unwrap();
+    assert_eq!((reader.info().width, reader.info().height), (64, 48));
+}
+
 /// `--save-volume` writes the volume as the renderer holds it, and what it says (dims, type,
 /// spacing) reads it back as a raw file: the same image, bit for bit.
 #[test]
@@ -188,6 +205,11 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     // on any device).
     assert_fails_naming(&["run", "--width", "60000", "--height", "60000", "--image-sample-distance", "8", "--out", run_out], "maxStorageBufferRange");
     assert!(!std::path::Path::new(run_out).exists(), "a run refused by a device limit, after its folder was made, leaves no folder");
+    // render takes the distance too: refused before any GPU work, nothing written.
+    let png = scratch("refused-render.png");
+    let png = png.to_str().unwrap();
+    assert_fails_naming(&["render", "--image-sample-distance", "0.5", "--out", png], "image_sample_distance");
+    assert!(!std::path::Path::new(png).exists());
 }
 
 #[test]

@@ -257,3 +257,31 @@ fn the_table_in_half_pairs_matches_its_reference_and_the_f32_table() {
     }
     assert_validation_clean(ctx);
 }
+
+/// A framed image made smaller and shown upscaled (`FramedRenderer::upscaled`, `render
+/// --image-sample-distance`): its frame is the made image, rendered alone with the shown
+/// aspect, interpolated as `reference::upscale` says (f32 bilinear weights in the same order:
+/// within 1e-6); its rays are the made image's, the `upscale` stage timed on its own.
+#[test]
+fn a_framed_image_made_smaller_is_the_upscaled_made_image() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    // An odd size and a distance that divides neither side.
+    let (width, height, distance) = (101u32, 77u32, 2.5);
+    let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
+    let made = RaycastSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RaycastSettings::default() };
+    let camera = look([0.3, 0.4, 2.2], [0.0, 0.0, 0.0]);
+    let alone = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, made.clone(), RaycastVariant::default()).unwrap().render(&camera).unwrap();
+    let mut upscaled = FramedRenderer::upscaled(ctx, procedural("bucky", None).unwrap(), &tf, made, RaycastVariant::default(), (width, height)).unwrap();
+    let frame = upscaled.render(&camera).unwrap();
+    assert_eq!((frame.width, frame.height), (width, height));
+    assert_eq!(frame.colour.len(), (width * height) as usize);
+    assert_eq!(frame.ray_info, alone.ray_info, "the rays cast are the made image's");
+    assert!(frame.times.ms("upscale") > 0.0 && frame.times.ms("raycast") > 0.0);
+    assert_eq!(frame.nan_pixels(), 0);
+    let reference = reference::upscale::upscale(&alone.colour, made_width, made_height, width, height);
+    let most = frame.colour.iter().zip(&reference).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+    assert!(most < 1e-6, "the upscaled frame differs from its reference by {most}");
+    assert!(alone.hit_pixels() > 0 && alone.hit_pixels() < (made_width * made_height) as usize, "the camera sees the volume and background");
+    assert_validation_clean(ctx);
+}
