@@ -162,20 +162,30 @@ def headline():
         interactive = {}
         for r in json.load(open(peer)).get("interactive_rows", []):
             interactive.setdefault(r["case"], {}).setdefault(r["mapper"], []).append(r)
-        cells = []
+        cells, framed_cells, framed_parts = [], [], []
         short = {"vtkFixedPointVolumeRayCastMapper": "fixed-point", "vtkOpenGLGPUVolumeRayCastMapper": "GPU"}
         for case, mappers in interactive.items():
             parts = []
             for mapper, group in mappers.items():
                 vtk = next((r for r in group if r["renderer"].startswith("VTK")), None)
                 # Only our runs that held VTK's frame time compare at equal time.
-                ours = max((r for r in group if not r["renderer"].startswith("VTK") and r.get("budget_held") is not False), key=lambda r: r["psnr_db"], default=None)
+                held = [r for r in group if not r["renderer"].startswith("VTK") and r.get("budget_held") is not False]
+                best = lambda rows: max(rows, key=lambda r: r["psnr_db"], default=None)
+                ours, framed = best([r for r in held if not r.get("framed")]), best([r for r in held if r.get("framed")])
                 if vtk and ours:
                     parts.append(f"{short.get(mapper, mapper)} {ours['psnr_db'] - vtk['psnr_db']:+.1f} dB ({ours['psnr_db']:.1f} against {vtk['psnr_db']:.1f} at {vtk['ms_per_image']:.0f} ms)")
+                if vtk and framed:
+                    framed_parts.append(f"{short.get(mapper, mapper)} {framed['psnr_db'] - vtk['psnr_db']:+.1f} dB ({framed['psnr_db']:.1f}, {framed['renderer'].split(', ')[1]})")
+            name = case.replace(' 256^3 uint8', '').replace(' 243x243x256 uint16', '').replace(' 181x217x181 uint8', '')
             if parts:
-                cells.append(f"{case.replace(' 256^3 uint8', '').replace(' 243x243x256 uint16', '').replace(' 181x217x181 uint8', '')}: " + ", ".join(parts))
+                cells.append(f"{name}: " + ", ".join(parts))
+            if framed_parts:
+                framed_cells.append(f"{name}: " + ", ".join(framed_parts))
+                framed_parts = []
         if cells:
             rows.append(("VTK's interactive mode against our frameless images at its frame time, the camera turning 2° an image: our best PSNR (of the runs that held its time) minus VTK's, each to its own full-quality image (goal: +3 dB)", "; ".join(cells), link("peer-vtk")))
+        if framed_cells:
+            rows.append(("The same against our framed ray caster at that time, its image made smaller and upscaled (`render --image-sample-distance`): the best that held the time, minus VTK's", "; ".join(framed_cells), link("peer-vtk")))
     equal = experiments("docs/equal-time")
     if equal and "equal_time_summary" in equal:
         scenes = {}
