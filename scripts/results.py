@@ -174,7 +174,10 @@ def headline():
                 ours, framed = best([r for r in held if not r.get("framed")]), best([r for r in held if r.get("framed")])
                 if vtk and ours:
                     parts.append(f"{short.get(mapper, mapper)} {ours['psnr_db'] - vtk['psnr_db']:+.1f} dB ({ours['psnr_db']:.1f} against {vtk['psnr_db']:.1f} at {vtk['ms_per_image']:.0f} ms)")
-                if vtk and framed:
+                if vtk and framed and framed["psnr_db"] >= 99.99:
+                    # `frameless compare` caps identical images at 100 dB.
+                    framed_parts.append(f"{short.get(mapper, mapper)}: our full-quality frame itself, {framed['ms_per_image']:.0f} against {vtk['ms_per_image']:.0f} ms")
+                elif vtk and framed:
                     framed_parts.append(f"{short.get(mapper, mapper)} {framed['psnr_db'] - vtk['psnr_db']:+.1f} dB ({framed['psnr_db']:.1f}, {framed['renderer'].split(', ')[1]})")
             name = case.replace(' 256^3 uint8', '').replace(' 243x243x256 uint16', '').replace(' 181x217x181 uint8', '')
             if parts:
