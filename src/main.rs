@@ -113,8 +113,8 @@ struct RenderArgs {
     /// image sample distance; 1 ..= 8, 1: off), spanning the shown field of view, and show it
     /// interpolated bilinearly on the GPU (the `upscale` stage, timed on its own): what a
     /// framed image costs at the coarse sizes VTK's interactive mode renders.
-    #[arg(long, value_name = "D", default_value_t = 1.0)]
-    image_sample_distance: f64,
+    #[arg(long, value_name = "D")]
+    image_sample_distance: Option<f64>,
     /// Print one JSON object on stdout instead of text.
     #[arg(long)]
     json: bool,
@@ -346,7 +346,8 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let flags = Scene { volume: f.volume.clone(), image: f.image.clone(), camera: f.camera.clone(), raycast: f.raycast.clone(), ..Scene::default() };
     let scene = scene_of(&args.scene, &flags)?;
     // The image made smaller and upscaled: refused before any GPU work where out of range.
-    let framed = FramelessSettings { image_sample_distance: args.image_sample_distance, ..scene.settings.clone() };
+    let distance = args.image_sample_distance.unwrap_or(1.0);
+    let framed = FramelessSettings { image_sample_distance: distance, ..scene.settings.clone() };
     framed.check_image_sample_distance()?;
     let Setup { ctx, volume, tf, scene } = setup(scene)?;
     framed.check_shown_image(ctx.info())?;
@@ -408,7 +409,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "samples": frame.samples(),
             // The ray caster's cost per step (warm median with --repeat), to hold the sampler's against.
             "rays": frame.ray_info.len(),
-            "image_sample_distance": args.image_sample_distance,
+            "image_sample_distance": distance,
             "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
             "validation_messages": validation.len(),
             "out": args.out.display().to_string(),
