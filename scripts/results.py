@@ -162,10 +162,10 @@ def headline():
         interactive = {}
         for r in json.load(open(peer)).get("interactive_rows", []):
             interactive.setdefault(r["case"], {}).setdefault(r["mapper"], []).append(r)
-        cells, framed_cells, framed_parts = [], [], []
+        cells, framed_cells = [], []
         short = {"vtkFixedPointVolumeRayCastMapper": "fixed-point", "vtkOpenGLGPUVolumeRayCastMapper": "GPU"}
         for case, mappers in interactive.items():
-            parts = []
+            parts, framed_parts = [], []
             for mapper, group in mappers.items():
                 vtk = next((r for r in group if r["renderer"].startswith("VTK")), None)
                 # Only our runs that held VTK's frame time compare at equal time.
@@ -184,7 +184,6 @@ def headline():
                 cells.append(f"{name}: " + ", ".join(parts))
             if framed_parts:
                 framed_cells.append(f"{name}: " + ", ".join(framed_parts))
-                framed_parts = []
         if cells:
             rows.append(("VTK's interactive mode against our frameless images at its frame time, the camera turning 2° an image: our best PSNR (of the runs that held its time) minus VTK's, each to its own full-quality image (goal: +3 dB)", "; ".join(cells), link("peer-vtk")))
         if framed_cells:

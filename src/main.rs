@@ -366,11 +366,12 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
+    // The made image's rays (the scene's own where nothing is made smaller).
+    let made = framed.made().raycast;
     let mut renderer = if framed.upscales() {
-        let shown = (framed.raycast.width, framed.raycast.height);
-        FramedRenderer::upscaled(&ctx, volume, &tf, framed.made().raycast, scene.settings.variant, shown)?
+        FramedRenderer::upscaled(&ctx, volume, &tf, made, scene.settings.variant, (framed.raycast.width, framed.raycast.height))?
     } else {
-        FramedRenderer::new(&ctx, volume, &tf, scene.settings.raycast.clone(), scene.settings.variant)?
+        FramedRenderer::new(&ctx, volume, &tf, made, scene.settings.variant)?
     };
     let mut frame = renderer.render(&scene.camera)?;
     // Warm timings: the renders after the first, per stage.

@@ -196,6 +196,7 @@ pub struct FramedRenderer {
     inputs: RayInputs,
     colour: Buffer,
     ray_info: Buffer,
+    /// The shown image's readback: of `colour`, or of the upscaled image.
     colour_readback: Buffer,
     ray_info_readback: Buffer,
     /// The samples of each brick and their readback (a placeholder and none unless counted).
@@ -204,8 +205,8 @@ pub struct FramedRenderer {
     /// Per pixel, whether its ray took a missing brick's mean in the last pass (streamed;
     /// a placeholder otherwise).
     ray_pending: Buffer,
-    /// An image made smaller than it is shown: the `upscale` stage and its readback.
-    upscale: Option<(Upscale, Buffer)>,
+    /// An image made smaller than it is shown: the `upscale` stage.
+    upscale: Option<Upscale>,
 }
 
 impl FramedRenderer {
@@ -228,21 +229,17 @@ impl FramedRenderer {
         let raycast = Raycast::new(ctx, variant, settings_jitter, &inputs.volume_gpu)?;
         let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
         let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
-        let colour_readback = Buffer::new(ctx, "raycast.colour.readback", pixels * 16, BufferUsage::Readback)?;
         let ray_info_readback = Buffer::new(ctx, "raycast.ray_info.readback", pixels * 4, BufferUsage::Readback)?;
         let counted = variant.brick_steps && inputs.volume_gpu.bricked;
         let bricks = if counted { raycast::bricks_of(inputs.volume.dims).iter().map(|&b| b as u64).product::<u64>() } else { 1 };
         let brick_steps = Buffer::new(ctx, "raycast.brick_steps", bricks * 4, BufferUsage::Storage)?;
         let brick_steps_readback = if counted { Some(Buffer::new(ctx, "raycast.brick_steps.readback", bricks * 4, BufferUsage::Readback)?) } else { None };
         let ray_pending = Buffer::new(ctx, "raycast.ray_pending", if inputs.volume_gpu.streamed() { pixels * 4 } else { 4 }, BufferUsage::Storage)?;
-        let upscale = match shown {
-            Some(shown) => {
-                let made = (inputs.settings.width, inputs.settings.height);
-                let upscale = Upscale::new(ctx, &colour, made, shown)?;
-                let readback = Buffer::new(ctx, "upscale.shown.readback", upscale.shown.size(), BufferUsage::Readback)?;
-                Some((upscale, readback))
-            }
-            None => None,
+        let made = (inputs.settings.width, inputs.settings.height);
+        let upscale = shown.map(|shown| Upscale::new(ctx, &colour, made, shown)).transpose()?;
+        let colour_readback = match &upscale {
+            Some(upscale) => Buffer::new(ctx, "upscale.shown.readback", upscale.shown.size(), BufferUsage::Readback)?,
+            None => Buffer::new(ctx, "raycast.colour.readback", colour.size(), BufferUsage::Readback)?,
         };
         Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending, upscale })
     }
@@ -296,11 +293,8 @@ impl FramedRenderer {
         }
         let pixels = (self.inputs.settings.width * self.inputs.settings.height) as usize;
         let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
-        let ((width, height), colour_readback) = match &self.upscale {
-            Some((upscale, readback)) => (upscale.shown_size(), readback),
-            None => ((self.inputs.settings.width, self.inputs.settings.height), &self.colour_readback),
-        };
-        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&colour_readback.read()?[..(width * height) as usize * 16]);
+        let (width, height) = self.upscale.as_ref().map_or((self.inputs.settings.width, self.inputs.settings.height), Upscale::shown_size);
+        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..(width * height) as usize * 16]);
         let stream = self.inputs.volume_gpu.stream.as_ref().map(|_| report);
         let brick_steps = match &self.brick_steps_readback {
             Some(readback) => Some(bytemuck::pod_collect_to_vec(readback.read()?)),
@@ -344,16 +338,14 @@ impl FramedRenderer {
         if let Some(stream) = stream {
             stream.record_marks(&mut recorder, &inputs.volume_gpu.brick_marks);
         }
-        if let Some((upscale, _)) = &self.upscale {
+        if let Some(upscale) = &self.upscale {
             recorder.barrier_compute_to_compute();
             recorder.scope("upscale", |r| upscale.record(r, &self.colour));
         }
         recorder.barrier_compute_to_transfer();
         recorder.scope("readback", |r| {
-            match &self.upscale {
-                Some((upscale, readback)) => r.copy_buffer(&upscale.shown, readback, upscale.shown.size()),
-                None => r.copy_buffer(&self.colour, &self.colour_readback, self.colour.size()),
-            }
+            let shown = self.upscale.as_ref().map_or(&self.colour, |u| &u.shown);
+            r.copy_buffer(shown, &self.colour_readback, shown.size());
             r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
             if let Some(readback) = &self.brick_steps_readback {
                 r.copy_buffer(&self.brick_steps, readback, self.brick_steps.size());
