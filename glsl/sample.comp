@@ -68,6 +68,11 @@ layout(set = 0, binding = 21) uniform usamplerBuffer atlas_page_3;
 layout(constant_id = 23) const bool HOLES_FIRST = false;
 // The transfer-function table in half pairs (lut.glsl).
 layout(constant_id = 24) const bool LUT_HALF = false;
+// The order of a coherent run's places in its tile: 0 a permutation of the tile's pixels drawn
+// for the tile and iteration (a run's lanes anywhere in the tile); 1 strata: the tile's pixels
+// along bands of STRATA_BAND rows, column by column, cut into as many strata as the leaf has
+// samples, each sample a pixel of its own stratum (a run's lanes on neighbouring strata).
+layout(constant_id = 25) const uint ORDER = 0u;
 
 #include "raycast_params.glsl"
 #include "raycast_common.glsl"
@@ -179,6 +184,33 @@ uint permute(uint x, uint n, uint hash) {
     return y;
 }
 
+// The place (row-major in the tile) of the sample of rank `rank` among the `taken` samples of a
+// tile of `area` pixels, `width` x `height`, in the strata order: the tile's pixels along bands
+// of STRATA_BAND rows, each band column by column, rotated by a start drawn from `order`, are cut
+// into `taken` strata of consecutive pixels (the first area % taken one longer) and the sample
+// takes a pixel of its own stratum drawn from `order` and its rank. No two samples of an
+// iteration share a pixel while taken <= area; with more samples than pixels the ranks wrap.
+// Neighbouring ranks (the lanes of a run) land in neighbouring strata.
+uint strata_place(uint rank, uint taken, uint area, uint width, uint height, uint order) {
+    uint along;
+    if (taken >= area) {
+        along = remainder(rank, area);
+    } else {
+        uint size = quotient(area, taken);
+        uint longer = area - size * taken;
+        uint first = rank * size + min(rank, longer);
+        along = first + below(pcg_hash(order ^ rank), size + (rank < longer ? 1u : 0u));
+    }
+    along = remainder(along + below(order, area), area);
+    uint band_pixels = STRATA_BAND * width;
+    uint band = quotient(along, band_pixels);
+    uint rows = min(STRATA_BAND, height - band * STRATA_BAND);
+    uint j = along - band * band_pixels;
+    uint column = quotient(j, rows);
+    uint row = band * STRATA_BAND + j - column * rows;
+    return row * width + column;
+}
+
 // 64-bit atomic adds from 32-bit atomics: the add that wraps the low word carries.
 void add_steps(uint value) {
     uint before = atomicAdd(coherence.steps_low, value);
@@ -252,7 +284,7 @@ void main() {
             leaf_position = lo;
             uint first = texelFetch(run_starts, int(lo)).r;
             rank = (run - first) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
-            if (HOLES_FIRST) leaf_runs = texelFetch(run_starts, int(lo + 1u)).r - first;
+            if (HOLES_FIRST || ORDER == 1u) leaf_runs = texelFetch(run_starts, int(lo + 1u)).r - first;
         } else {
             // Each leaf an equal share of the runs that hold a live sample, q or q + 1, the
             // extra ones rotating with the iteration; a leaf's runs are consecutive, so the
@@ -284,11 +316,17 @@ void main() {
         uint tile_width = b.z - b.x;
         uint area = tile_width * (b.w - b.y);
         uint order = pcg_hash(seed ^ pcg_hash(leaf_position));
-        uint place = permute(remainder(rank, area), area, order);
-        // The leaf's samples take ranks below `taken`; where that is less than the area, the
-        // places rank, rank + taken, ... (below the area) are this sample's alone.
+        // The leaf's samples take ranks below `taken`.
         uint taken = leaf_runs * COHERENT_LANES;
-        if (HOLES_FIRST && live && taken < area) {
+        uint place;
+        if (ORDER == 1u) {
+            place = strata_place(rank, taken, area, tile_width, b.w - b.y, order);
+        } else {
+            place = permute(remainder(rank, area), area, order);
+        }
+        // Where `taken` is less than the area, the places rank, rank + taken, ... (below the
+        // area) are this sample's alone.
+        if (ORDER == 0u && HOLES_FIRST && live && taken < area) {
             uint at = rank;
             for (uint j = 0u; j < HOLE_TRIES; j++) {
                 uint candidate = j == 0u ? place : permute(at, area, order);

@@ -26,7 +26,7 @@ use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::reproject::Reproject;
 use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
-use crate::settings::{Allocation, RatioOf};
+use crate::settings::{Allocation, RatioOf, TileOrder};
 use crate::allocate::Allocate;
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
@@ -49,6 +49,8 @@ pub struct FramelessSettings {
     pub leaves: u32,
     pub depth: u32,
     pub jitter_pattern: JitterPattern,
+    /// Where in its tile each sample of a coherent run goes (`sample.comp`'s ORDER).
+    pub tile_order: TileOrder,
     pub score: ScoreMode,
     /// How long the leaves' hit states hold (for the hit-check score and the hit filter).
     pub hit_states: HitStates,
@@ -131,6 +133,7 @@ impl Default for FramelessSettings {
             leaves: 1024,
             depth: 1,
             jitter_pattern: JitterPattern::Random,
+            tile_order: TileOrder::Permuted,
             score: ScoreMode::WeightedHit,
             hit_states: HitStates::PerView,
             hit_test: HitTest::Box,
@@ -217,6 +220,12 @@ impl FramelessSettings {
         }
         if self.allocation == Allocation::Score && self.distribution != Distribution::Coherent {
             return bad("sampler.allocation", format!("allocation by score shares coherent sampling's runs among the leaves: use distribution = \"coherent\" (not {})", self.distribution.name()));
+        }
+        if self.tile_order == TileOrder::Strata && self.distribution != Distribution::Coherent {
+            return bad("sampler.tile_order", format!("the strata order places the samples of coherent runs in their tiles: use distribution = \"coherent\" (not {})", self.distribution.name()));
+        }
+        if self.tile_order == TileOrder::Strata && self.holes_first {
+            return bad("sampler.holes_first", "holes first looks for a hole among the places the permuted order leaves a sample alone; the strata order has none: use tile_order = \"permuted\" with it".into());
         }
         if self.ratio_of == RatioOf::Covered && !self.uses_tree() {
             return bad("sampler.ratio_of", "the covered pixels are counted over the 2-d tree's leaves, which random sampling does not keep: use tiles or coherent".into());

@@ -50,6 +50,9 @@ pub struct SampleVariant {
     /// Coherent samples go to the holes of their tile first (after reprojection;
     /// `sampler.holes_first`, `reference::sample::choose_in_workgroups`).
     pub holes_first: bool,
+    /// Where in its tile each sample of a coherent run goes (`sampler.tile_order`; the
+    /// permuted order wherever sampling is not coherent).
+    pub tile_order: crate::settings::TileOrder,
 }
 
 impl SampleVariant {
@@ -78,6 +81,7 @@ impl SampleVariant {
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
             holes_first: settings.wants_holes_first(),
+            tile_order: settings.tile_order,
         }
     }
 }
@@ -291,6 +295,7 @@ impl Sample {
                     SpecConstant { id: 22, value: /* ATLAS_PAGE_SLOTS= */ variant.page_slots },
                     SpecConstant::bool(23, /* HOLES_FIRST= */ variant.holes_first),
                     SpecConstant::bool(24, /* LUT_HALF= */ variant.raycast.lut_half(ctx.info())),
+                    SpecConstant { id: 25, value: /* ORDER= */ variant.tile_order as u32 },
                 ],
             };
         let kernel = match variant.subgroup_size {

@@ -78,6 +78,20 @@ choice! {
 }
 
 choice! {
+    /// Where in its tile each sample of a coherent run goes.
+    TileOrder ("tile order") {
+        /// A permutation of the tile's pixels drawn for the tile and iteration: a run's lanes
+        /// anywhere in its tile.
+        Permuted = "permuted",
+        /// Jittered strata (beyond the thesis): the tile's pixels along bands of four rows,
+        /// column by column, cut into as many strata as the tile has samples, each sample a
+        /// pixel of its own; the samples spread evenly and a run's lanes march neighbouring
+        /// rays (cheaper on a CPU device, whose caches they share).
+        Strata = "strata",
+    }
+}
+
+choice! {
     /// How a leaf's score is computed from its luminance variance.
     ScoreMode ("score") {
         /// Variance (thesis 2.4.2).
@@ -541,6 +555,10 @@ pub struct SamplerSection {
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jitter_pattern: Option<JitterPattern>,
+    /// Where in its tile each sample of a coherent run goes (coherent only).
+    #[arg(long, value_enum)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tile_order: Option<TileOrder>,
     /// Seed of the sampling hash.
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -736,6 +754,7 @@ mod tests {
         }
         check(Distribution::ALL);
         check(JitterPattern::ALL);
+        check(TileOrder::ALL);
         check(ScoreMode::ALL);
         check(HitStates::ALL);
         check(HitTest::ALL);

@@ -14,6 +14,7 @@ use frameless::raycast::RaycastSettings;
 use frameless::reference::{self, sample::choose};
 use frameless::render::FramedRenderer;
 use frameless::sample::{Distribution, JitterPattern};
+use frameless::settings::TileOrder;
 use frameless::transfer::TransferFunction;
 use frameless::tree::{HitTest, Tree};
 use frameless::volume::procedural;
@@ -472,8 +473,10 @@ fn simd_utilisation_is_counted_exactly() {
     // The last case asks for the smallest subgroup size the device allows, where it lets
     // kernels choose.
     let required = ctx.info().subgroup_size_control.then_some(ctx.info().min_subgroup_size);
-    for (distribution, workgroup, subgroup_size) in [(Distribution::Random, 64, None), (Distribution::Tiles, 64, None), (Distribution::Coherent, 64, None), (Distribution::Coherent, 48, None), (Distribution::Tiles, 256, None), (Distribution::Coherent, 64, required)] {
+    let strata = TileOrder::Strata;
+    for (distribution, workgroup, subgroup_size, order) in [(Distribution::Random, 64, None, TileOrder::Permuted), (Distribution::Tiles, 64, None, TileOrder::Permuted), (Distribution::Coherent, 64, None, TileOrder::Permuted), (Distribution::Coherent, 48, None, TileOrder::Permuted), (Distribution::Tiles, 256, None, TileOrder::Permuted), (Distribution::Coherent, 64, required, TileOrder::Permuted), (Distribution::Coherent, 64, None, strata), (Distribution::Coherent, 48, required, strata)] {
         let mut s = settings(width, height, distribution, 32, 0.6);
+        s.tile_order = order;
         s.coherence = true;
         s.seed = 5;
         s.workgroup = workgroup;
@@ -488,7 +491,7 @@ fn simd_utilisation_is_counted_exactly() {
         let layout = renderer.subgroup_layout().clone();
         eprintln!("{distribution:?}, workgroup {workgroup}: {}", layout.describe());
         let invocations = samples.div_ceil(workgroup) * workgroup;
-        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, &tree, layout.delivered(), 0.0, JitterPattern::Random, None, None).pixel).collect();
+        let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, order, &tree, layout.delivered(), 0.0, JitterPattern::Random, None, None).pixel).collect();
         let steps: Vec<u32> = (0..invocations).map(|i| if i < samples { framed.ray_info[choices[i as usize] as usize] & 0x7FFF_FFFF } else { 0 }).collect();
         let mut expected = frameless::sample::CoherenceStats::default();
         // Subgroups never span two workgroups; slots count at the advertised width.
@@ -585,29 +588,33 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
             assert!(g.abs_diff(e) <= 1, "runs {runs}, leaf {leaf}: start {g} against {e}");
         }
     }
-    // In the loop: the choices of the iteration after 8 converging ones.
+    // In the loop: the choices of the iteration after 8 converging ones, in either order of
+    // a tile's places.
     let tf = TransferFunction::preset("bone").unwrap();
-    let mut s = settings(96, 72, Distribution::Coherent, 64, 0.25);
-    s.allocation = Allocation::Score;
-    s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
-    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
-    for _ in 0..8 {
-        renderer.iterate(&camera()).unwrap();
+    for &order in TileOrder::ALL {
+        let mut s = settings(96, 72, Distribution::Coherent, 64, 0.25);
+        s.allocation = Allocation::Score;
+        s.tile_order = order;
+        s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
+        for _ in 0..8 {
+            renderer.iterate(&camera()).unwrap();
+        }
+        let tree = renderer.tree().unwrap();
+        let times = renderer.iterate(&camera()).unwrap();
+        assert!(times.dispatches.iter().any(|d| d.kernel == "allocate"), "allocate dispatched");
+        let starts = renderer.run_starts().unwrap().unwrap();
+        let samples = s.samples_per_iteration();
+        let lanes = renderer.subgroup_layout().delivered();
+        assert_eq!(starts[64], runs_of(samples, s.workgroup, lanes));
+        let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.workgroup, i, samples, 8, s.seed, Distribution::Coherent, order, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts), None).pixel).collect();
+        let meta = renderer.deep_meta().unwrap();
+        let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][0] == 8 && meta[p as usize][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
+        assert!(sampled == expected, "{order}: {} pixels sampled in iteration 8, {} expected", sampled.len(), expected.len());
+        let counts: Vec<u32> = starts.windows(2).map(|w| w[1] - w[0]).collect();
+        let (least, most) = (counts.iter().min().unwrap(), counts.iter().max().unwrap());
+        assert!(most > &(2 * least.max(&1)), "{order}: runs per leaf {least} ..= {most}: the scores should make a difference");
     }
-    let tree = renderer.tree().unwrap();
-    let times = renderer.iterate(&camera()).unwrap();
-    assert!(times.dispatches.iter().any(|d| d.kernel == "allocate"), "allocate dispatched");
-    let starts = renderer.run_starts().unwrap().unwrap();
-    let samples = s.samples_per_iteration();
-    let lanes = renderer.subgroup_layout().delivered();
-    assert_eq!(starts[64], runs_of(samples, s.workgroup, lanes));
-    let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.workgroup, i, samples, 8, s.seed, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts), None).pixel).collect();
-    let meta = renderer.deep_meta().unwrap();
-    let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][0] == 8 && meta[p as usize][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
-    assert!(sampled == expected, "{} pixels sampled in iteration 8, {} expected", sampled.len(), expected.len());
-    let counts: Vec<u32> = starts.windows(2).map(|w| w[1] - w[0]).collect();
-    let (least, most) = (counts.iter().min().unwrap(), counts.iter().max().unwrap());
-    assert!(most > &(2 * least.max(&1)), "runs per leaf {least} ..= {most}: the scores should make a difference");
     assert_validation_clean(ctx);
 }
 
@@ -780,4 +787,17 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
         assert!(e.contains("sampler.image_sample_distance"), "{bad}: {e}");
     }
     assert_validation_clean(ctx);
+}
+
+/// The strata order places the samples of coherent runs: refused with another distribution
+/// and with holes first (which looks among the places the permuted order leaves a sample).
+#[test]
+fn the_strata_order_is_refused_where_it_has_nothing_to_order() {
+    for distribution in [Distribution::Random, Distribution::Tiles] {
+        let s = FramelessSettings { tile_order: TileOrder::Strata, ..settings(64, 48, distribution, 16, 0.5) };
+        assert!(s.check().is_err_and(|e| e.to_string().contains("sampler.tile_order")), "{distribution:?}");
+    }
+    let s = FramelessSettings { tile_order: TileOrder::Strata, holes_first: true, reproject: true, ..settings(64, 48, Distribution::Coherent, 16, 0.5) };
+    assert!(s.check().is_err_and(|e| e.to_string().contains("sampler.holes_first")));
+    assert!(FramelessSettings { tile_order: TileOrder::Strata, ..settings(64, 48, Distribution::Coherent, 16, 0.5) }.check().is_ok());
 }

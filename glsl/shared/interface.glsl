@@ -44,6 +44,10 @@
 // looks at for a pixel with no valid sample.
 #define HOLE_TRIES 8u
 
+// sample, the strata order (`sampler.tile_order`): the rows of a band its tile's pixels are
+// laid along.
+#define STRATA_BAND 4u
+
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 

@@ -3,7 +3,7 @@
 
 use super::raycast::pcg_hash;
 use crate::sample::RunShares;
-use crate::settings::{Distribution, JitterPattern};
+use crate::settings::{Distribution, JitterPattern, TileOrder};
 use crate::tree::Tree;
 
 pub use crate::sample::SAMPLE_GROUP;
@@ -30,6 +30,27 @@ pub fn permute(x: u32, n: u32, hash: u32) -> u32 {
     }
 }
 
+/// `strata_place` of sample.comp: the place (row-major in a `width` x `height` tile of `area`
+/// pixels) of the sample of rank `rank` among the tile's `taken` in the strata order: the
+/// tile's pixels along bands of `STRATA_BAND` rows, each band column by column, rotated by a
+/// start drawn from `order`, cut into `taken` strata of consecutive pixels (the first
+/// area % taken one longer), the sample a pixel of its own stratum drawn from `order` and its
+/// rank; with more samples than pixels the ranks wrap.
+pub fn strata_place(rank: u32, taken: u32, area: u32, width: u32, height: u32, order: u32) -> u32 {
+    let band_rows = crate::shaders::interface::STRATA_BAND;
+    let along = if taken >= area {
+        rank % area
+    } else {
+        let (size, longer) = (area / taken, area % taken);
+        rank * size + rank.min(longer) + below(pcg_hash(order ^ rank), size + (rank < longer) as u32)
+    };
+    let along = (along + below(order, area)) % area;
+    let band = along / (band_rows * width);
+    let rows = band_rows.min(height - band * band_rows);
+    let j = along - band * band_rows * width;
+    (band * band_rows + j % rows) * width + j / rows
+}
+
 /// One sample's choice.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Choice {
@@ -45,17 +66,18 @@ pub struct Choice {
 /// (`COHERENT_LANES`: the delivered subgroup width, `Sample::layout`).
 #[allow(clippy::too_many_arguments)]
 pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern) -> Choice {
-    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, tree, lanes, jitter, pattern, None, None)
+    choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, seed, distribution, TileOrder::Permuted, tree, lanes, jitter, pattern, None, None)
 }
 
-/// `choose` for workgroups of `workgroup` invocations (a run never spans two); with
+/// `choose` for workgroups of `workgroup` invocations (a run never spans two), a coherent
+/// run's samples placed in their tile in `order`; with
 /// `run_start` (the `allocate` stage's first run of each leaf), coherent runs go to the
 /// leaves as it shares them instead of equally; with `hole` (whether a pixel's newest sample
 /// is missing: `sampler.holes_first`), a coherent sample goes to the first hole among the
 /// places of its tile that are its alone (its rank, rank + the leaf's samples, ..., at most
 /// `HOLE_TRIES`, below the tile's area), else to its own place.
 #[allow(clippy::too_many_arguments)]
-pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern, run_start: Option<&[u32]>, hole: Option<&dyn Fn(u32) -> bool>) -> Choice {
+pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32, seed: u32, distribution: Distribution, order: TileOrder, tree: &Tree, lanes: u32, jitter: f64, pattern: JitterPattern, run_start: Option<&[u32]>, hole: Option<&dyn Fn(u32) -> bool>) -> Choice {
     let width = tree.width;
     let pixels = tree.width * tree.height;
     let leaf_count = tree.leaves.len() as u32;
@@ -101,12 +123,15 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
             let b = bounds(leaf);
             let tile_width = b[2] - b[0];
             let area = tile_width * (b[3] - b[1]);
-            let order = pcg_hash(s ^ pcg_hash(leaf));
+            let hash = pcg_hash(s ^ pcg_hash(leaf));
             let pixel_of = |place: u32| (b[1] + place / tile_width) * width + b[0] + place % tile_width;
-            let mut place = permute(rank % area, area, order);
             let taken = leaf_runs * lanes;
-            if let (Some(hole), true, true) = (hole, i < samples, taken < area) {
-                let mut places = (rank..area).step_by(taken as usize).take(crate::shaders::interface::HOLE_TRIES as usize).map(|at| permute(at, area, order));
+            let mut place = match order {
+                TileOrder::Permuted => permute(rank % area, area, hash),
+                TileOrder::Strata => strata_place(rank, taken, area, tile_width, b[3] - b[1], hash),
+            };
+            if let (Some(hole), TileOrder::Permuted, true, true) = (hole, order, i < samples, taken < area) {
+                let mut places = (rank..area).step_by(taken as usize).take(crate::shaders::interface::HOLE_TRIES as usize).map(|at| permute(at, area, hash));
                 if let Some(found) = places.find(|&p| hole(pixel_of(p))) {
                     place = found;
                 }
@@ -134,12 +159,13 @@ mod tests {
 
     #[test]
     fn coherent_sampling_takes_no_pixel_of_a_tile_twice_before_all_had_one() {
-        // Tiles of 75 pixels, given fewer, as many and more samples than pixels.
+        // Tiles of about 75 pixels, given fewer, as many and more samples than pixels, in
+        // either order.
         let tree = Tree::build(40, 30, 16).unwrap();
-        for (samples, iteration) in [(600, 0), (1200, 7), (2400, 123)] {
+        for ((samples, iteration), order) in [(600, 0), (1200, 7), (2400, 123), (200, 3)].into_iter().flat_map(|c| TileOrder::ALL.iter().map(move |&o| (c, o))) {
             let mut per_leaf: Vec<Vec<u32>> = vec![Vec::new(); tree.leaves.len()];
             for i in 0..samples {
-                let c = choose(i, samples, iteration, 5, Distribution::Coherent, &tree, 8, 0.0, JitterPattern::Random);
+                let c = choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, 5, Distribution::Coherent, order, &tree, 8, 0.0, JitterPattern::Random, None, None);
                 per_leaf[c.leaf.unwrap() as usize].push(c.pixel);
             }
             for (leaf, pixels) in per_leaf.iter().enumerate() {
@@ -150,6 +176,40 @@ mod tests {
                 distinct.dedup();
                 assert_eq!(distinct.len(), pixels.len().min(area), "leaf {leaf}: {} samples, area {area}", pixels.len());
                 assert!(pixels.iter().all(|&p| (b[0]..b[2]).contains(&(p % 40)) && (b[1]..b[3]).contains(&(p / 40))));
+            }
+        }
+    }
+
+    #[test]
+    fn the_strata_order_gives_every_stratum_one_sample() {
+        let band = crate::shaders::interface::STRATA_BAND;
+        // Tiles with partial bands, a single row or column, and one pixel.
+        for (width, height) in [(10, 7), (13, 9), (1, 5), (6, 1), (1, 1), (32, 4)] {
+            let area = width * height;
+            // Where along the bands a place lies: the inverse of strata_place's walk.
+            let along = |place: u32| {
+                let (row, column) = (place / width, place % width);
+                let first = row / band * band;
+                first * width + column * band.min(height - first) + row - first
+            };
+            for taken in 1..=area + 3 {
+                let order = pcg_hash(taken * 7 + width);
+                let places: Vec<u32> = (0..taken).map(|rank| strata_place(rank, taken, area, width, height, order)).collect();
+                assert!(places.iter().all(|&p| p < area), "{width}x{height}, {taken} samples: {places:?}");
+                let mut distinct = places.clone();
+                distinct.sort_unstable();
+                distinct.dedup();
+                assert_eq!(distinct.len() as u32, taken.min(area), "{width}x{height}, {taken} samples: a pixel twice");
+                if taken <= area {
+                    // Rank k lies in the k-th stratum of the walk rotated by the start.
+                    let (size, longer, start) = (area / taken, area % taken, below(order, area));
+                    for (k, &p) in places.iter().enumerate() {
+                        let k = k as u32;
+                        let at = (along(p) + area - start) % area;
+                        let first = k * size + k.min(longer);
+                        assert!((first..first + size + (k < longer) as u32).contains(&at), "{width}x{height}, {taken} samples: rank {k} at {at}");
+                    }
+                }
             }
         }
     }
@@ -168,7 +228,7 @@ mod tests {
                     let mut runs: Vec<Vec<u32>> = vec![Vec::new(); leaves];
                     for i in 0..samples {
                         let run = (i / workgroup) * per_group + (i % workgroup) / lanes;
-                        let c = choose_in_workgroups(workgroup, i, samples, iteration, 5, Distribution::Coherent, &tree, lanes, 0.0, JitterPattern::Random, None, None);
+                        let c = choose_in_workgroups(workgroup, i, samples, iteration, 5, Distribution::Coherent, TileOrder::Permuted, &tree, lanes, 0.0, JitterPattern::Random, None, None);
                         let leaf = &mut runs[c.leaf.unwrap() as usize];
                         if leaf.last() != Some(&run) {
                             leaf.push(run);
