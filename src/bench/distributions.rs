@@ -1,5 +1,6 @@
 //! `distributions`: the three sampling distributions with their SIMD utilisation counted
-//! exactly by the sampling kernel (thesis Table 5.5).
+//! exactly by the sampling kernel (thesis Table 5.5), and coherent sampling in the strata
+//! order of a tile's places (`sampler.tile_order`).
 
 use std::fmt::Write as _;
 
@@ -10,16 +11,19 @@ use crate::frameless::FramelessSettings;
 use crate::scene::Motion;
 use crate::Error;
 use crate::sample::{Distribution, UTILISATION_BINS};
+use crate::settings::TileOrder;
 
 /// 5.1.3: the sampling distributions with their exact SIMD utilisation (Table 5.5).
 pub(super) fn distributions(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (spec, volume) = s.first();
     let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
-    let runs: Vec<Run> = distributions.iter().map(|&distribution| s.run(distribution.name().into(), volume, FramelessSettings { distribution, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
+    let mut runs: Vec<Run> = distributions.iter().map(|&distribution| s.run(distribution.name().into(), volume, FramelessSettings { distribution, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
+    let strata = FramelessSettings { distribution: Distribution::Coherent, tile_order: TileOrder::Strata, coherence: true, ..s.base.clone() };
+    runs.push(s.run("coherent, strata order".into(), volume, strata, Motion::Static));
     let measured = s.measure(&runs, out)?;
     let _ = writeln!(
         out.report,
-        "\n## Sampling distributions and SIMD utilisation, {spec} (thesis Table 5.5)\n\nUtilisation is counted by the sampling kernel, not inferred from time: the sum of all lanes' ray steps over the sum, per subgroup of {} lanes, of its slowest lane's steps times the subgroup size.\n\n| distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% |\n|---|---|---|---|---|",
+        "\n## Sampling distributions and SIMD utilisation, {spec} (thesis Table 5.5)\n\nUtilisation is counted by the sampling kernel, not inferred from time: the sum of all lanes' ray steps over the sum, per subgroup of {} lanes, of its slowest lane's steps times the subgroup size. Spread: the mean L1 distance in pixels of a subgroup's rays from their centroid (neighbouring rays read neighbouring voxels). The last row is coherent sampling with its samples in the strata order of their tile (`--tile-order strata`) instead of a permutation of it.\n\n| distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread (px) |\n|---|---|---|---|---|---|",
         s.ctx.info().subgroup_size
     );
     let coherent_ms = measured[0].stage("sample").mean;
@@ -27,7 +31,7 @@ pub(super) fn distributions(s: &Setup, out: &mut Report) -> Result<(), Error> {
     for m in &measured {
         let c = m.coherence.unwrap_or_default();
         let below: u32 = c.histogram[..UTILISATION_BINS / 2].iter().sum();
-        let _ = writeln!(out.report, "| {} | {} | {:.2} | {:.3} | {:.1}% |", m.label, cell(m.stage("sample")), m.stage("sample").mean / coherent_ms, c.utilisation(), 100.0 * below as f64 / c.subgroups.max(1) as f64);
+        let _ = writeln!(out.report, "| {} | {} | {:.2} | {:.3} | {:.1}% | {:.1} |", m.label, cell(m.stage("sample")), m.stage("sample").mean / coherent_ms, c.utilisation(), 100.0 * below as f64 / c.subgroups.max(1) as f64, c.spread_per_lane());
         let total = c.subgroups.max(1) as f64;
         histograms.push((m.label.clone(), c.histogram.iter().enumerate().map(|(k, &v)| ((k as f64 + 0.5) / UTILISATION_BINS as f64, v as f64 / total)).collect::<Vec<_>>()));
     }

@@ -221,6 +221,7 @@ pub fn json_of_times(measured: &[Measured]) -> serde_json::Value {
                     entry["simd_utilisation"] = serde_json::json!(c.utilisation());
                     entry["utilisation_histogram"] = serde_json::json!(c.histogram);
                     entry["subgroups"] = serde_json::json!(c.subgroups);
+                    entry["spread_pixels_per_lane"] = serde_json::json!(c.spread_per_lane());
                 }
                 entry
             })
