@@ -54,7 +54,7 @@ impl Upscale {
     /// Interpolates `made` (the reconstructed image, read through its texel view) into `shown`.
     pub fn record<'a>(&'a self, r: &mut Recorder<'a>, made: &'a Buffer) {
         let bindings = [Binding::Buffer(made), Binding::Buffer(&self.shown)];
-        r.dispatch(&self.kernel, &bindings, &self.push, [self.push.shown_width * self.push.shown_height, 1, 1]);
+        r.dispatch(&self.kernel, &bindings, &self.push, [self.push.width * self.push.height, 1, 1]);
         r.barrier_compute_to_compute();
     }
 

@@ -285,3 +285,34 @@ fn a_framed_image_made_smaller_is_the_upscaled_made_image() {
     assert!(alone.hit_pixels() > 0 && alone.hit_pixels() < (made_width * made_height) as usize, "the camera sees the volume and background");
     assert_validation_clean(ctx);
 }
+
+/// The `upscale` stage alone, against its reference on a made image of distinct values, where
+/// each invocation writes the shown pixels of one made pixel's cell: every shown pixel written
+/// once and as the reference says (within 1e-6), at distances just above 1, between and at 8,
+/// sides that divide and do not, and a made image of one pixel.
+#[test]
+fn the_upscale_stage_writes_every_shown_pixel_as_its_reference_says() {
+    use frameless::gpu::{Buffer, BufferUsage, Recorder};
+    let (_guard, ctx) = gpu();
+    for (width, height, distance) in [(101u32, 77u32, 2.5), (64, 48, 1.01), (640, 480, 2.0), (1024, 768, 2.747), (33, 17, 8.0), (7, 5, 8.0), (300, 2, 3.3)] {
+        let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
+        let made: Vec<[f32; 4]> = (0..made_width * made_height).map(|i| [(i % 97) as f32 / 97.0, (i % 13) as f32 * 0.25, (i as f32).sqrt(), 1.0 - (i % 7) as f32 / 7.0]).collect();
+        let image = Buffer::new(ctx, "test made", made.len() as u64 * 16, BufferUsage::Storage).unwrap();
+        image.upload(ctx, bytemuck::cast_slice(&made)).unwrap();
+        let upscale = frameless::upscale::Upscale::new(ctx, &image, (made_width, made_height), (width, height)).unwrap();
+        // A value no pixel is given, so that a pixel left unwritten shows.
+        upscale.shown.upload(ctx, bytemuck::cast_slice(&vec![[f32::NAN; 4]; (width * height) as usize])).unwrap();
+        let mut r = Recorder::new(ctx, "test upscale").unwrap();
+        r.scope("upscale", |r| upscale.record(r, &image));
+        r.submit().unwrap();
+        let shown: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&upscale.shown.download(ctx).unwrap());
+        let reference = reference::upscale::upscale(&made, made_width, made_height, width, height);
+        let label = format!("{width}x{height} from {made_width}x{made_height}");
+        assert_eq!(shown.len(), reference.len(), "{label}");
+        for (p, (a, b)) in shown.iter().zip(&reference).enumerate() {
+            let most = (0..4).map(|c| (a[c] - b[c]).abs()).fold(0f32, f32::max);
+            assert!(a.iter().all(|c| c.is_finite()) && most < 1e-6 * (1.0 + b[2].abs()), "{label}: shown pixel ({}, {}) is {a:?}, its reference {b:?}", p as u32 % width, p as u32 / width);
+        }
+    }
+    assert_validation_clean(ctx);
+}
