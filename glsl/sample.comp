@@ -184,23 +184,31 @@ uint permute(uint x, uint n, uint hash) {
     return y;
 }
 
-// The place (row-major in the tile) of the sample of rank `rank` among the `taken` samples of a
-// tile of `area` pixels, `width` x `height`, in the strata order: the tile's pixels along bands
-// of STRATA_BAND rows, each band column by column, rotated by a start drawn from `order`, are cut
-// into `taken` strata of consecutive pixels (the first area % taken one longer) and the sample
-// takes a pixel of its own stratum drawn from `order` and its rank. No two samples of an
-// iteration share a pixel while taken <= area; with more samples than pixels the ranks wrap.
-// Neighbouring ranks (the lanes of a run) land in neighbouring strata.
-uint strata_place(uint rank, uint taken, uint area, uint width, uint height, uint order) {
-    uint along;
-    if (taken >= area) {
-        along = remainder(rank, area);
+// The strata order: the tile's pixels walked along bands of STRATA_BAND rows, each band column
+// by column, from a start drawn for the tile and iteration, are cut into as many strata of
+// consecutive pixels as the leaf has samples (`taken`; the first area % taken one longer), the
+// sample of rank r taking a pixel of the r-th, drawn from `order` and r: no two samples of an
+// iteration share a pixel while taken <= area (with more samples than pixels the ranks wrap),
+// and neighbouring ranks (the lanes of a run) land in neighbouring strata.
+// The stratum of rank `rank` (its first step along the walk and its length) and the sample's
+// step in it.
+void stratum(uint rank, uint taken, uint area, uint order, out uint first, out uint size, out uint step) {
+    // No samples: a run past the live ones, whose choice is never used.
+    if (taken >= area || taken == 0u) {
+        first = remainder(rank, area);
+        size = 1u;
+        step = 0u;
     } else {
-        uint size = quotient(area, taken);
-        uint longer = area - size * taken;
-        uint first = rank * size + min(rank, longer);
-        along = first + below(pcg_hash(order ^ rank), size + (rank < longer ? 1u : 0u));
+        uint shortest = quotient(area, taken);
+        uint longer = area - shortest * taken;
+        first = rank * shortest + min(rank, longer);
+        size = shortest + (rank < longer ? 1u : 0u);
+        step = below(pcg_hash(order ^ rank), size);
     }
+}
+
+// The place (row-major in the `width` x `height` tile) of step `along` of the walk.
+uint walk_place(uint along, uint area, uint width, uint height, uint order) {
     along = remainder(along + below(order, area), area);
     uint band_pixels = STRATA_BAND * width;
     uint band = quotient(along, band_pixels);
@@ -233,6 +241,12 @@ void add_spread(uint value, uint lanes) {
 bool is_hole(uint pixel, uint pixels) {
     uint layer = DEPTH > 1u ? ring[pixel] : 0u;
     return (deep_meta[layer * pixels + pixel].y & SAMPLE_VALID) == 0u;
+}
+
+// `is_hole` of place `place` (row-major) of the tile with bounds `b`, `width` pixels wide.
+bool is_tile_hole(uint place, uvec4 b, uint width, uint pixels) {
+    uint row = quotient(place, width);
+    return is_hole((b.y + row) * params.image.x + b.x + place - row * width, pixels);
 }
 
 void main() {
@@ -318,25 +332,38 @@ void main() {
         uint order = pcg_hash(seed ^ pcg_hash(leaf_position));
         // The leaf's samples take ranks below `taken`.
         uint taken = leaf_runs * COHERENT_LANES;
+        uint tile_height = b.w - b.y;
         uint place;
         if (ORDER == 1u) {
-            place = strata_place(rank, taken, area, tile_width, b.w - b.y, order);
+            uint first, size, step;
+            stratum(rank, taken, area, order, first, size, step);
+            place = walk_place(first + step, area, tile_width, tile_height, order);
+            // Holes first: the places of its stratum are this sample's alone; it looks at up to
+            // HOLE_TRIES of them, from its own on.
+            if (HOLES_FIRST && live) {
+                for (uint j = 0u; j < min(size, HOLE_TRIES); j++) {
+                    uint candidate = j == 0u ? place : walk_place(first + remainder(step + j, size), area, tile_width, tile_height, order);
+                    if (is_tile_hole(candidate, b, tile_width, pixels)) {
+                        place = candidate;
+                        break;
+                    }
+                }
+            }
         } else {
             place = permute(remainder(rank, area), area, order);
-        }
-        // Where `taken` is less than the area, the places rank, rank + taken, ... (below the
-        // area) are this sample's alone.
-        if (ORDER == 0u && HOLES_FIRST && live && taken < area) {
-            uint at = rank;
-            for (uint j = 0u; j < HOLE_TRIES; j++) {
-                uint candidate = j == 0u ? place : permute(at, area, order);
-                uint crow = quotient(candidate, tile_width);
-                if (is_hole((b.y + crow) * params.image.x + b.x + candidate - crow * tile_width, pixels)) {
-                    place = candidate;
-                    break;
+            // Where `taken` is less than the area, the places rank, rank + taken, ... (below
+            // the area) are this sample's alone.
+            if (HOLES_FIRST && live && taken < area) {
+                uint at = rank;
+                for (uint j = 0u; j < HOLE_TRIES; j++) {
+                    uint candidate = j == 0u ? place : permute(at, area, order);
+                    if (is_tile_hole(candidate, b, tile_width, pixels)) {
+                        place = candidate;
+                        break;
+                    }
+                    if (area - at <= taken) break;
+                    at += taken;
                 }
-                if (area - at <= taken) break;
-                at += taken;
             }
         }
         uint row = quotient(place, tile_width);

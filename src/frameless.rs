@@ -224,9 +224,6 @@ impl FramelessSettings {
         if self.tile_order == TileOrder::Strata && self.distribution != Distribution::Coherent {
             return bad("sampler.tile_order", format!("the strata order places the samples of coherent runs in their tiles: use distribution = \"coherent\" (not {})", self.distribution.name()));
         }
-        if self.tile_order == TileOrder::Strata && self.holes_first {
-            return bad("sampler.holes_first", "holes first looks for a hole among the places the permuted order leaves a sample alone; the strata order has none: use tile_order = \"permuted\" with it".into());
-        }
         if self.ratio_of == RatioOf::Covered && !self.uses_tree() {
             return bad("sampler.ratio_of", "the covered pixels are counted over the 2-d tree's leaves, which random sampling does not keep: use tiles or coherent".into());
         }

@@ -789,15 +789,12 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     assert_validation_clean(ctx);
 }
 
-/// The strata order places the samples of coherent runs: refused with another distribution
-/// and with holes first (which looks among the places the permuted order leaves a sample).
+/// The strata order places the samples of coherent runs: refused with another distribution.
 #[test]
 fn the_strata_order_is_refused_where_it_has_nothing_to_order() {
     for distribution in [Distribution::Random, Distribution::Tiles] {
         let s = FramelessSettings { tile_order: TileOrder::Strata, ..settings(64, 48, distribution, 16, 0.5) };
         assert!(s.check().is_err_and(|e| e.to_string().contains("sampler.tile_order")), "{distribution:?}");
     }
-    let s = FramelessSettings { tile_order: TileOrder::Strata, holes_first: true, reproject: true, ..settings(64, 48, Distribution::Coherent, 16, 0.5) };
-    assert!(s.check().is_err_and(|e| e.to_string().contains("sampler.holes_first")));
     assert!(FramelessSettings { tile_order: TileOrder::Strata, ..settings(64, 48, Distribution::Coherent, 16, 0.5) }.check().is_ok());
 }

@@ -426,7 +426,8 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
 
 /// Holes first: in a still scene (the pixels not yet sampled are holes, as those a warp
 /// leaves), the sampler's choices against `reference::sample` given the same holes, exactly,
-/// for equal shares and allocation by score, depth 1 and 2; fewer land on a pixel that has a
+/// for equal shares and allocation by score, depth 1 and 2, in either order of a tile's places
+/// (the permuted order's alternatives, the strata order's stratum); fewer land on a pixel that has a
 /// sample than the uniform choice's would (at most half with equal shares); after a turn,
 /// fewer than half the holes are left.
 #[test]
@@ -436,8 +437,10 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let a = Camera::orbit(30.0, 20.0, 1.6, 40.0);
-    for (depth, allocation) in [(1, Allocation::Equal), (2, Allocation::Equal), (1, Allocation::Score)] {
-        let s = FramelessSettings { depth, allocation, ratio: 0.25, seed: 3, holes_first: true, ..settings(true) };
+    use frameless::settings::TileOrder;
+    let strata = TileOrder::Strata;
+    for (depth, allocation, tile_order) in [(1, Allocation::Equal, TileOrder::Permuted), (2, Allocation::Equal, TileOrder::Permuted), (1, Allocation::Score, TileOrder::Permuted), (1, Allocation::Equal, strata), (2, Allocation::Score, strata)] {
+        let s = FramelessSettings { depth, allocation, tile_order, ratio: 0.25, seed: 3, holes_first: true, ..settings(true) };
         assert!(s.wants_holes_first());
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
         let pixels = (48 * 40) as usize;
@@ -456,17 +459,17 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
             let expected = choose(Some(&is_hole));
             let meta = renderer.deep_meta().unwrap();
             let sampled: HashSet<u32> = (0..meta.len()).filter(|&i| meta[i][0] == step && meta[i][1] & VALID != 0).map(|i| (i % pixels) as u32).collect();
-            assert!(sampled == expected, "depth {depth}, {allocation:?}, iteration {step}: {} pixels sampled, {} expected, {} in common", sampled.len(), expected.len(), sampled.intersection(&expected).count());
+            assert!(sampled == expected, "depth {depth}, {allocation:?}, {tile_order}, iteration {step}: {} pixels sampled, {} expected, {} in common", sampled.len(), expected.len(), sampled.intersection(&expected).count());
             let filled = |set: &HashSet<u32>| set.iter().filter(|&&p| holes[p as usize]).count();
             let uniform = choose(None);
             // Samples that found no hole: at most half as many as the uniform choice's with
             // equal shares, fewer by score (a leaf given as many samples as pixels has no
             // place to spare).
             let (missed, missed_uniform) = (expected.len() - filled(&expected), uniform.len() - filled(&uniform));
-            eprintln!("depth {depth}, {allocation:?}, iteration {step}: {missed} samples on pixels with a sample, {missed_uniform} by the uniform choice");
+            eprintln!("depth {depth}, {allocation:?}, {tile_order}, iteration {step}: {missed} samples on pixels with a sample, {missed_uniform} by the uniform choice");
             if step > 0 {
                 let bound = if allocation == Allocation::Equal { missed_uniform / 2 } else { missed_uniform - 1 };
-                assert!(missed <= bound, "depth {depth}, {allocation:?}, iteration {step}: {missed} samples on pixels with a sample, {missed_uniform} by the uniform choice");
+                assert!(missed <= bound, "depth {depth}, {allocation:?}, {tile_order}, iteration {step}: {missed} samples on pixels with a sample, {missed_uniform} by the uniform choice");
             }
         }
         assert!(renderer.health().unwrap().is_clean());

@@ -30,20 +30,25 @@ pub fn permute(x: u32, n: u32, hash: u32) -> u32 {
     }
 }
 
-/// `strata_place` of sample.comp: the place (row-major in a `width` x `height` tile of `area`
-/// pixels) of the sample of rank `rank` among the tile's `taken` in the strata order: the
-/// tile's pixels along bands of `STRATA_BAND` rows, each band column by column, rotated by a
-/// start drawn from `order`, cut into `taken` strata of consecutive pixels (the first
-/// area % taken one longer), the sample a pixel of its own stratum drawn from `order` and its
-/// rank; with more samples than pixels the ranks wrap.
-pub fn strata_place(rank: u32, taken: u32, area: u32, width: u32, height: u32, order: u32) -> u32 {
+/// `stratum` of sample.comp: of the sample of rank `rank` among the `taken` of a tile of `area`
+/// pixels in the strata order, its stratum's first step along the walk, its length, and the
+/// sample's step in it (drawn from `order` and the rank; with more samples than pixels the
+/// ranks wrap, a stratum of one).
+pub fn stratum(rank: u32, taken: u32, area: u32, order: u32) -> (u32, u32, u32) {
+    // No samples: a run past the live ones, whose choice is never used.
+    if taken >= area || taken == 0 {
+        return (rank % area, 1, 0);
+    }
+    let (shortest, longer) = (area / taken, area % taken);
+    let size = shortest + (rank < longer) as u32;
+    (rank * shortest + rank.min(longer), size, below(pcg_hash(order ^ rank), size))
+}
+
+/// `walk_place` of sample.comp: the place (row-major in a `width` x `height` tile of `area`
+/// pixels) of step `along` of the strata order's walk: along bands of `STRATA_BAND` rows, each
+/// band column by column, from a start drawn from `order`.
+pub fn walk_place(along: u32, area: u32, width: u32, height: u32, order: u32) -> u32 {
     let band_rows = crate::shaders::interface::STRATA_BAND;
-    let along = if taken >= area {
-        rank % area
-    } else {
-        let (size, longer) = (area / taken, area % taken);
-        rank * size + rank.min(longer) + below(pcg_hash(order ^ rank), size + (rank < longer) as u32)
-    };
     let along = (along + below(order, area)) % area;
     let band = along / (band_rows * width);
     let rows = band_rows.min(height - band * band_rows);
@@ -126,16 +131,21 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
             let hash = pcg_hash(s ^ pcg_hash(leaf));
             let pixel_of = |place: u32| (b[1] + place / tile_width) * width + b[0] + place % tile_width;
             let taken = leaf_runs * lanes;
-            let mut place = match order {
-                TileOrder::Permuted => permute(rank % area, area, hash),
-                TileOrder::Strata => strata_place(rank, taken, area, tile_width, b[3] - b[1], hash),
-            };
-            if let (Some(hole), TileOrder::Permuted, true, true) = (hole, order, i < samples, taken < area) {
-                let mut places = (rank..area).step_by(taken as usize).take(crate::shaders::interface::HOLE_TRIES as usize).map(|at| permute(at, area, hash));
-                if let Some(found) = places.find(|&p| hole(pixel_of(p))) {
-                    place = found;
+            let tile_height = b[3] - b[1];
+            let live_hole = hole.filter(|_| i < samples);
+            let place = match order {
+                TileOrder::Permuted => {
+                    // The places rank, rank + taken, ... below the area are this sample's alone.
+                    let mut places = (rank..area).step_by(taken.max(1) as usize).take(crate::shaders::interface::HOLE_TRIES as usize).map(|at| permute(at, area, hash));
+                    live_hole.filter(|_| taken < area).and_then(|hole| places.find(|&p| hole(pixel_of(p)))).unwrap_or(permute(rank % area, area, hash))
                 }
-            }
+                TileOrder::Strata => {
+                    // The places of its stratum are this sample's alone, from its own on.
+                    let (first, size, step) = stratum(rank, taken, area, hash);
+                    let at = |j: u32| walk_place(first + (step + j) % size, area, tile_width, tile_height, hash);
+                    live_hole.and_then(|hole| (0..size.min(crate::shaders::interface::HOLE_TRIES)).map(at).find(|&p| hole(pixel_of(p)))).unwrap_or(at(0))
+                }
+            };
             (pixel_of(place), Some(leaf))
         }
     };
@@ -186,7 +196,7 @@ mod tests {
         // Tiles with partial bands, a single row or column, and one pixel.
         for (width, height) in [(10, 7), (13, 9), (1, 5), (6, 1), (1, 1), (32, 4)] {
             let area = width * height;
-            // Where along the bands a place lies: the inverse of strata_place's walk.
+            // Where along the bands a place lies: the inverse of walk_place's walk.
             let along = |place: u32| {
                 let (row, column) = (place / width, place % width);
                 let first = row / band * band;
@@ -194,7 +204,10 @@ mod tests {
             };
             for taken in 1..=area + 3 {
                 let order = pcg_hash(taken * 7 + width);
-                let places: Vec<u32> = (0..taken).map(|rank| strata_place(rank, taken, area, width, height, order)).collect();
+                let places: Vec<u32> = (0..taken).map(|rank| {
+                    let (first, _, step) = stratum(rank, taken, area, order);
+                    walk_place(first + step, area, width, height, order)
+                }).collect();
                 assert!(places.iter().all(|&p| p < area), "{width}x{height}, {taken} samples: {places:?}");
                 let mut distinct = places.clone();
                 distinct.sort_unstable();
