@@ -22,7 +22,7 @@ use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::gradients::{Gradients, PixelGradient};
 use crate::leaf_map::LeafMap;
 use crate::raycast::{RaycastSettings, RaycastVariant};
-use crate::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
+use crate::reconstruct::{Filter, FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::reproject::Reproject;
 use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
@@ -49,7 +49,8 @@ pub struct FramelessSettings {
     pub leaves: u32,
     pub depth: u32,
     pub jitter_pattern: JitterPattern,
-    /// Where in its tile each sample of a coherent run goes (`sample.comp`'s ORDER).
+    /// Where in its tile each sample of a coherent run goes (`sample.comp`'s ORDER; the other
+    /// distributions have no runs to place).
     pub tile_order: TileOrder,
     pub score: ScoreMode,
     /// How long the leaves' hit states hold (for the hit-check score and the hit filter).
@@ -133,7 +134,7 @@ impl Default for FramelessSettings {
             leaves: 1024,
             depth: 1,
             jitter_pattern: JitterPattern::Random,
-            tile_order: TileOrder::Permuted,
+            tile_order: TileOrder::Auto,
             score: ScoreMode::WeightedHit,
             hit_states: HitStates::PerView,
             hit_test: HitTest::Box,
@@ -221,9 +222,6 @@ impl FramelessSettings {
         if self.allocation == Allocation::Score && self.distribution != Distribution::Coherent {
             return bad("sampler.allocation", format!("allocation by score shares coherent sampling's runs among the leaves: use distribution = \"coherent\" (not {})", self.distribution.name()));
         }
-        if self.tile_order == TileOrder::Strata && self.distribution != Distribution::Coherent {
-            return bad("sampler.tile_order", format!("the strata order places the samples of coherent runs in their tiles: use distribution = \"coherent\" (not {})", self.distribution.name()));
-        }
         if self.ratio_of == RatioOf::Covered && !self.uses_tree() {
             return bad("sampler.ratio_of", "the covered pixels are counted over the 2-d tree's leaves, which random sampling does not keep: use tiles or coherent".into());
         }
@@ -266,6 +264,20 @@ impl FramelessSettings {
     /// Whether coherent sampling goes to the holes first: reprojection makes them.
     pub fn wants_holes_first(&self) -> bool {
         self.holes_first && self.reproject && self.distribution == Distribution::Coherent
+    }
+
+    /// The tile order the sampling kernel compiles in (`auto` resolved; permuted wherever
+    /// sampling is not coherent, which places no runs). Measured at equal samples, the camera
+    /// turning (docs/findings.md): strata +0.5..+2.0 dB with pull_push, +0.1..+0.3 with age,
+    /// as good with raw, the hit filter's gain after a shift and holes first's after a turn
+    /// smaller.
+    pub fn tile_order(&self) -> TileOrder {
+        match self.tile_order {
+            _ if self.distribution != Distribution::Coherent => TileOrder::Permuted,
+            TileOrder::Auto if matches!(self.reconstruction.filter, Filter::PullPush | Filter::Age { .. }) && !self.wants_holes_first() => TileOrder::Strata,
+            TileOrder::Auto => TileOrder::Permuted,
+            order => order,
+        }
     }
 
     /// The `gradients` stage: asked for, or read by the filter or the temporal score.

@@ -50,8 +50,8 @@ pub struct SampleVariant {
     /// Coherent samples go to the holes of their tile first (after reprojection;
     /// `sampler.holes_first`, `reference::sample::choose_in_workgroups`).
     pub holes_first: bool,
-    /// Where in its tile each sample of a coherent run goes (`sampler.tile_order`; the
-    /// permuted order wherever sampling is not coherent).
+    /// Where in its tile each sample of a coherent run goes (`FramelessSettings::tile_order`:
+    /// `auto` resolved, the permuted order wherever sampling is not coherent).
     pub tile_order: crate::settings::TileOrder,
 }
 
@@ -81,7 +81,7 @@ impl SampleVariant {
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
             holes_first: settings.wants_holes_first(),
-            tile_order: settings.tile_order,
+            tile_order: settings.tile_order(),
         }
     }
 }

@@ -88,6 +88,10 @@ choice! {
         /// pixel of its own; the samples spread evenly and a run's lanes march neighbouring
         /// rays (cheaper on a CPU device, whose caches they share).
         Strata = "strata",
+        /// Strata for the filters that gain by evenly spread samples (pull_push, which
+        /// interpolates between them, and age), unless holes first looks for holes (it finds
+        /// more of them anywhere in the tile than in a stratum); permuted otherwise.
+        Auto = "auto",
     }
 }
 
@@ -555,7 +559,8 @@ pub struct SamplerSection {
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jitter_pattern: Option<JitterPattern>,
-    /// Where in its tile each sample of a coherent run goes (coherent only).
+    /// Where in its tile each sample of a coherent run goes (coherent sampling only: the other
+    /// distributions place no runs).
     #[arg(long, value_enum)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tile_order: Option<TileOrder>,

@@ -66,7 +66,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // together than a permutation of the tile puts them.
     assert_eq!(distributions[3]["configuration"], "coherent, strata order");
     let spread = |i: usize| distributions[i]["spread_pixels_per_lane"].as_f64().unwrap();
-    assert!(utilisation(3) > 0.0 && utilisation(3) <= 1.0 && spread(3) < spread(0), "strata: spread {} against {}", spread(3), spread(0));
+    assert!(utilisation(3) > 0.0 && utilisation(3) <= 1.0 && spread(3) < spread(0), "strata: spread {} against permuted {}", spread(3), spread(0));
     // The subgroup sweep: on lavapipe 4, 8 and 16 lanes, 32 and 64 skipped as not delivered;
     // every data set and distribution at each, with utilisation in (0, 1].
     let sweep = &results["experiments"]["subgroups"];

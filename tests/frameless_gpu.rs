@@ -68,7 +68,7 @@ fn sample_choices_and_colours_match_the_reference() {
             let lanes = renderer.subgroup_layout().delivered();
             let mut expected: HashMap<u32, Vec<[f64; 2]>> = HashMap::new();
             for i in 0..samples {
-                let c = choose(i, samples, 7, 99, distribution, &tree, lanes, jitter, pattern);
+                let c = reference::sample::choose_in_workgroups(s.workgroup, i, samples, 7, 99, distribution, s.tile_order(), &tree, lanes, jitter, pattern, None, None);
                 expected.entry(c.pixel).or_default().push(c.offset);
             }
             let meta = renderer.deep_meta().unwrap();
@@ -591,7 +591,7 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
     // In the loop: the choices of the iteration after 8 converging ones, in either order of
     // a tile's places.
     let tf = TransferFunction::preset("bone").unwrap();
-    for &order in TileOrder::ALL {
+    for order in [TileOrder::Permuted, TileOrder::Strata] {
         let mut s = settings(96, 72, Distribution::Coherent, 64, 0.25);
         s.allocation = Allocation::Score;
         s.tile_order = order;
@@ -789,12 +789,33 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     assert_validation_clean(ctx);
 }
 
-/// The strata order places the samples of coherent runs: refused with another distribution.
+/// The tile order compiled in: `auto` (the default) takes strata with pull_push and age unless
+/// holes first is on, the permuted order otherwise; the distributions without runs compile
+/// the kernel they always did.
 #[test]
-fn the_strata_order_is_refused_where_it_has_nothing_to_order() {
-    for distribution in [Distribution::Random, Distribution::Tiles] {
-        let s = FramelessSettings { tile_order: TileOrder::Strata, ..settings(64, 48, distribution, 16, 0.5) };
-        assert!(s.check().is_err_and(|e| e.to_string().contains("sampler.tile_order")), "{distribution:?}");
+fn the_tile_order_is_compiled_in_for_coherent_runs_only() {
+    use frameless::reconstruct::{Filter, Reconstruction};
+    assert_eq!(FramelessSettings::default().tile_order, TileOrder::Auto);
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (raw, pull_push, age) = (Reconstruction { filter: Filter::Raw, hit: false }, Reconstruction { filter: Filter::PullPush, hit: false }, Reconstruction { filter: Filter::Age { k: 5 }, hit: false });
+    let cases = [
+        (Distribution::Coherent, TileOrder::Auto, raw, false, 0),
+        (Distribution::Coherent, TileOrder::Auto, pull_push, false, 1),
+        (Distribution::Coherent, TileOrder::Auto, age, false, 1),
+        (Distribution::Coherent, TileOrder::Auto, pull_push, true, 0),
+        (Distribution::Coherent, TileOrder::Strata, raw, false, 1),
+        (Distribution::Coherent, TileOrder::Permuted, pull_push, false, 0),
+        (Distribution::Tiles, TileOrder::Strata, raw, false, 0),
+        (Distribution::Random, TileOrder::Auto, pull_push, false, 0),
+    ];
+    for (distribution, tile_order, reconstruction, holes_first, order) in cases {
+        let s = FramelessSettings { tile_order, reconstruction, holes_first, reproject: holes_first, ..settings(64, 48, distribution, 16, 0.5) };
+        assert_eq!(s.tile_order() as u32, order, "{distribution:?}, {tile_order}, {}", reconstruction.name());
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        let times = renderer.iterate(&camera()).unwrap();
+        let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
+        assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 25).map(|c| c.1), Some(order), "{distribution:?}, {tile_order}, {}: ORDER", reconstruction.name());
     }
-    assert!(FramelessSettings { tile_order: TileOrder::Strata, ..settings(64, 48, Distribution::Coherent, 16, 0.5) }.check().is_ok());
+    assert_validation_clean(ctx);
 }

@@ -453,7 +453,7 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
             let starts = renderer.run_starts().unwrap();
             let (samples, lanes) = (s.samples_per_iteration(), renderer.subgroup_layout().delivered());
             let choose = |hole: Option<&dyn Fn(u32) -> bool>| -> HashSet<u32> {
-                (0..samples).map(|i| frameless::reference::sample::choose_in_workgroups(s.workgroup, i, samples, step, s.seed, s.distribution, s.tile_order, &tree, lanes, 0.0, s.jitter_pattern, starts.as_deref(), hole).pixel).collect()
+                (0..samples).map(|i| frameless::reference::sample::choose_in_workgroups(s.workgroup, i, samples, step, s.seed, s.distribution, s.tile_order(), &tree, lanes, 0.0, s.jitter_pattern, starts.as_deref(), hole).pixel).collect()
             };
             let is_hole = |p: u32| holes[p as usize];
             let expected = choose(Some(&is_hole));

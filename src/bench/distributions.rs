@@ -1,6 +1,6 @@
 //! `distributions`: the three sampling distributions with their SIMD utilisation counted
-//! exactly by the sampling kernel (thesis Table 5.5), and coherent sampling in the strata
-//! order of a tile's places (`sampler.tile_order`).
+//! exactly by the sampling kernel (thesis Table 5.5), and coherent sampling with its samples
+//! in strata of their tile instead of a permutation of it (`sampler.tile_order`).
 
 use std::fmt::Write as _;
 
@@ -18,12 +18,13 @@ pub(super) fn distributions(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (spec, volume) = s.first();
     let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
     let mut runs: Vec<Run> = distributions.iter().map(|&distribution| s.run(distribution.name().into(), volume, FramelessSettings { distribution, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
-    let strata = FramelessSettings { distribution: Distribution::Coherent, tile_order: TileOrder::Strata, coherence: true, ..s.base.clone() };
-    runs.push(s.run("coherent, strata order".into(), volume, strata, Motion::Static));
+    let coherent = |tile_order| FramelessSettings { distribution: Distribution::Coherent, tile_order, coherence: true, ..s.base.clone() };
+    runs[0] = s.run(Distribution::Coherent.name().into(), volume, coherent(TileOrder::Permuted), Motion::Static);
+    runs.push(s.run("coherent, strata order".into(), volume, coherent(TileOrder::Strata), Motion::Static));
     let measured = s.measure(&runs, out)?;
     let _ = writeln!(
         out.report,
-        "\n## Sampling distributions and SIMD utilisation, {spec} (thesis Table 5.5)\n\nUtilisation is counted by the sampling kernel, not inferred from time: the sum of all lanes' ray steps over the sum, per subgroup of {} lanes, of its slowest lane's steps times the subgroup size. Spread: the mean L1 distance in pixels of a subgroup's rays from their centroid (neighbouring rays read neighbouring voxels). The last row is coherent sampling with its samples in the strata order of their tile (`--tile-order strata`) instead of a permutation of it.\n\n| distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread (px) |\n|---|---|---|---|---|---|",
+        "\n## Sampling distributions and SIMD utilisation, {spec} (thesis Table 5.5)\n\nUtilisation is counted by the sampling kernel, not inferred from time: the sum of all lanes' ray steps over the sum, per subgroup of {} lanes, of its slowest lane's steps times the subgroup size. Spread: the mean L1 distance in pixels of a subgroup's rays from their centroid (neighbouring rays read neighbouring voxels). Coherent sampling places a run's samples in a permutation of its tile's pixels (`--tile-order permuted`), in the last row in strata of the tile (`--tile-order strata`; `auto`, the default, takes it with the pull_push and age filters).\n\n| distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread (px) |\n|---|---|---|---|---|---|",
         s.ctx.info().subgroup_size
     );
     let coherent_ms = measured[0].stage("sample").mean;

@@ -75,7 +75,8 @@ pub fn choose(i: u32, samples: u32, iteration: u32, seed: u32, distribution: Dis
 }
 
 /// `choose` for workgroups of `workgroup` invocations (a run never spans two), a coherent
-/// run's samples placed in their tile in `order`; with
+/// run's samples placed in their tile in `order` (as compiled in: `auto` resolved by
+/// `FramelessSettings::tile_order`); with
 /// `run_start` (the `allocate` stage's first run of each leaf), coherent runs go to the
 /// leaves as it shares them instead of equally; with `hole` (whether a pixel's newest sample
 /// is missing: `sampler.holes_first`), a coherent sample goes to the first hole among the
@@ -139,6 +140,7 @@ pub fn choose_in_workgroups(workgroup: u32, i: u32, samples: u32, iteration: u32
                     let mut places = (rank..area).step_by(taken.max(1) as usize).take(crate::shaders::interface::HOLE_TRIES as usize).map(|at| permute(at, area, hash));
                     live_hole.filter(|_| taken < area).and_then(|hole| places.find(|&p| hole(pixel_of(p)))).unwrap_or(permute(rank % area, area, hash))
                 }
+                TileOrder::Auto => unreachable!("the kernel compiles in a resolved tile order (FramelessSettings::tile_order), not auto"),
                 TileOrder::Strata => {
                     // The places of its stratum are this sample's alone, from its own on.
                     let (first, size, step) = stratum(rank, taken, area, hash);
@@ -172,7 +174,7 @@ mod tests {
         // Tiles of about 75 pixels, given fewer, as many and more samples than pixels, in
         // either order.
         let tree = Tree::build(40, 30, 16).unwrap();
-        for ((samples, iteration), order) in [(600, 0), (1200, 7), (2400, 123), (200, 3)].into_iter().flat_map(|c| TileOrder::ALL.iter().map(move |&o| (c, o))) {
+        for ((samples, iteration), order) in [(600, 0), (1200, 7), (2400, 123), (200, 3)].into_iter().flat_map(|c| [TileOrder::Permuted, TileOrder::Strata].map(move |o| (c, o))) {
             let mut per_leaf: Vec<Vec<u32>> = vec![Vec::new(); tree.leaves.len()];
             for i in 0..samples {
                 let c = choose_in_workgroups(SAMPLE_GROUP, i, samples, iteration, 5, Distribution::Coherent, order, &tree, 8, 0.0, JitterPattern::Random, None, None);
