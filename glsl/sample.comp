@@ -193,7 +193,8 @@ uint permute(uint x, uint n, uint hash) {
 // The stratum of rank `rank` (its first step along the walk and its length) and the sample's
 // step in it.
 void stratum(uint rank, uint taken, uint area, uint order, out uint first, out uint size, out uint step) {
-    // No samples: a run past the live ones, whose choice is never used.
+    // At least as many samples as pixels: the ranks wrap, a pixel a stratum. No samples (a run
+    // past the live ones, whose choice is never used): the same.
     if (taken >= area || taken == 0u) {
         first = remainder(rank, area);
         size = 1u;

@@ -572,6 +572,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "warmup_iterations": 1,
         "samples_per_iteration": renderer.settings().samples_per_iteration(),
         "distribution": scene.settings.distribution.name(),
+        "tile_order": renderer.settings().tile_order().name(),
         "leaves": scene.settings.leaves,
         "depth": scene.settings.depth,
         "filter": scene.settings.reconstruction.name(),

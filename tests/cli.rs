@@ -221,6 +221,7 @@ fn run_writes_frames_stage_times_and_a_summary() {
     let summary: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
     assert_eq!(summary["iterations"], 6);
     assert_eq!(summary["filter"], "age+hit");
+    assert_eq!(summary["tile_order"], "strata", "auto resolved for the age filter");
     assert_eq!(summary["leaves"], 16);
     assert_eq!(summary["validation_messages"], 0);
     for key in ["nan_pixels", "nan_samples", "nan_gradients", "nan_scores"] {

@@ -35,7 +35,8 @@ pub fn permute(x: u32, n: u32, hash: u32) -> u32 {
 /// sample's step in it (drawn from `order` and the rank; with more samples than pixels the
 /// ranks wrap, a stratum of one).
 pub fn stratum(rank: u32, taken: u32, area: u32, order: u32) -> (u32, u32, u32) {
-    // No samples: a run past the live ones, whose choice is never used.
+    // At least as many samples as pixels: the ranks wrap, a pixel a stratum. No samples (a run
+    // past the live ones, whose choice is never used): the same.
     if taken >= area || taken == 0 {
         return (rank % area, 1, 0);
     }
