@@ -16,11 +16,15 @@ use crate::settings::TileOrder;
 /// 5.1.3: the sampling distributions with their exact SIMD utilisation (Table 5.5).
 pub(super) fn distributions(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (spec, volume) = s.first();
-    let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
-    let mut runs: Vec<Run> = distributions.iter().map(|&distribution| s.run(distribution.name().into(), volume, FramelessSettings { distribution, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
-    let coherent = |tile_order| FramelessSettings { distribution: Distribution::Coherent, tile_order, coherence: true, ..s.base.clone() };
-    runs[0] = s.run(Distribution::Coherent.name().into(), volume, coherent(TileOrder::Permuted), Motion::Static);
-    runs.push(s.run("coherent, strata order".into(), volume, coherent(TileOrder::Strata), Motion::Static));
+    // The thesis' three distributions (coherent runs in the permuted order), then coherent
+    // runs in strata.
+    let configurations = [
+        (Distribution::Coherent.name(), Distribution::Coherent, TileOrder::Permuted),
+        (Distribution::Tiles.name(), Distribution::Tiles, TileOrder::Permuted),
+        (Distribution::Random.name(), Distribution::Random, TileOrder::Permuted),
+        ("coherent, strata order", Distribution::Coherent, TileOrder::Strata),
+    ];
+    let runs: Vec<Run> = configurations.iter().map(|&(label, distribution, tile_order)| s.run(label.into(), volume, FramelessSettings { distribution, tile_order, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
     let measured = s.measure(&runs, out)?;
     let _ = writeln!(
         out.report,
