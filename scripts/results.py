@@ -157,7 +157,7 @@ def headline():
         for r in json.load(open(peer)).get("rows", []):
             by_mapper.setdefault(r["mapper"], []).append(r)
         for mapper, cases in by_mapper.items():
-            shown = "; ".join(f"{r['case']}: {r['vtk_ms'] / r['frameless_ms']:.2f}x ({r['frameless_ms']:.0f} against {r['vtk_ms']:.0f} ms)" for r in cases)
+            shown = "; ".join(f"{r['case']}: {r.get('ratio', r['vtk_ms'] / r['frameless_ms']):.2f}x ({r['frameless_ms']:.0f} against {r['vtk_ms']:.0f} ms)" for r in cases)
             rows.append((f"Framed ray casting against VTK's {mapper} on the same machine (same volume, transfer function, camera, sample distance): how many times as fast, ms per frame (median)", shown, link("peer-vtk")))
         interactive = {}
         for r in json.load(open(peer)).get("interactive_rows", []):
