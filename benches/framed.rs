@@ -6,7 +6,7 @@
 
 use frameless::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::{RaycastSettings, RaycastVariant};
+use frameless::raycast::{RenderSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
 use frameless::settings::{LutPrecision, VolumeMemory};
 use frameless::stats::Summary;
@@ -23,7 +23,7 @@ fn fitting(ctx: &Context, spec: &str, fallback: &str) -> anyhow::Result<Volume> 
 
 fn measure(ctx: &Context, volume: &Volume, tf: &str, width: u32, height: u32, variant: RaycastVariant, runs: usize) -> anyhow::Result<(Summary, u64)> {
     let tf = TransferFunction::from_spec(tf)?;
-    let settings = RaycastSettings { width, height, ..RaycastSettings::default() };
+    let settings = RenderSettings { width, height, ..RenderSettings::default() };
     let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, settings, variant)?;
     let camera = Camera::orbit(30.0, 20.0, 2.2, 40.0);
     renderer.render(&camera)?; // warm-up, excluded

@@ -11,7 +11,7 @@
 use frameless::bench::{Measured, Run};
 use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::RaycastSettings;
+use frameless::raycast::RenderSettings;
 use frameless::reconstruct::{Filter, Reconstruction};
 use frameless::sample::Distribution;
 use frameless::scene::Motion;
@@ -29,7 +29,7 @@ struct Bench {
 
 impl Bench {
     fn settings(&self) -> FramelessSettings {
-        FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, ..FramelessSettings::default() }
+        FramelessSettings { raycast: RenderSettings { width: self.width, height: self.height, ..RenderSettings::default() }, ..FramelessSettings::default() }
     }
 
     /// The configurations side by side (`bench::measure`: an iteration of each in turn).
@@ -79,8 +79,8 @@ fn main() -> anyhow::Result<()> {
         width,
         height,
         base.samples_per_iteration(),
-        base.ratio,
-        base.leaves,
+        base.sampler.ratio,
+        base.sampler.leaves,
         bench.iterations,
         bench.warmup
     );
@@ -106,7 +106,7 @@ fn main() -> anyhow::Result<()> {
     println!("| distribution | sample | iteration | sample / coherent |");
     println!("|---|---|---|---|");
     let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
-    let runs: Vec<_> = distributions.iter().map(|&distribution| (bucky, bucky_tf, FramelessSettings { distribution, ..base.clone() }, Motion::Static)).collect();
+    let runs: Vec<_> = distributions.iter().map(|&distribution| (bucky, bucky_tf, base.with(|c| c.sampler.distribution = distribution), Motion::Static)).collect();
     let measured = bench.measure(&runs)?;
     let coherent_ms = measured[0].stage("sample").mean;
     for (distribution, m) in distributions.iter().zip(&measured) {
@@ -121,7 +121,7 @@ fn main() -> anyhow::Result<()> {
     let effects = frameless::bench::effects(&base);
     // The plain scene scores with the hit check, so it has hit feedback; without it (the
     // variance score) the sample kernel loses its atomics.
-    let variance = FramelessSettings { score: frameless::tree::ScoreMode::Variance, ..base.clone() };
+    let variance = base.with(|c| c.sampler.score = frameless::tree::ScoreMode::Variance);
     let mut runs = vec![(bucky, bucky_tf, base.clone(), rotate), (bucky, bucky_tf, variance, rotate)];
     runs.extend(effects.iter().map(|e| (bucky, bucky_tf, e.2.clone(), rotate)));
     let measured = bench.measure(&runs)?;
@@ -141,7 +141,7 @@ fn main() -> anyhow::Result<()> {
     for (name, volume, tf) in &sets {
         let mut runs = Vec::new();
         for filter in filters {
-            let settings = FramelessSettings { reconstruction: Reconstruction { filter, hit: false }, depth: if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }, ..base.clone() };
+            let settings = base.with(|c| { c.reconstruction = Reconstruction { filter, hit: false }; c.sampler.depth = if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }; });
             runs.push((volume, *tf, settings.clone(), Motion::Static));
             runs.push((volume, *tf, settings, rotate));
         }
@@ -155,9 +155,9 @@ fn main() -> anyhow::Result<()> {
     println!("| data set | sample, ns per step | raycast, ns per step | sample / raycast (means) | (minima) | steps per sample | steps per ray |");
     println!("|---|---|---|---|---|---|---|");
     for (name, volume, tf) in &sets {
-        let settings = FramelessSettings { ratio: 1.0, coherence: false, ..base.clone() };
+        let settings = base.with(|c| { c.sampler.ratio = 1.0; c.sampler.count_steps = false; });
         let mut timed = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.clone())?;
-        let mut counted = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, FramelessSettings { coherence: true, ..settings.clone() })?;
+        let mut counted = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.with(|c| c.sampler.count_steps = true))?;
         let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.raycast.clone(), settings.variant)?;
         let (azimuth, elevation, distance, fov) = frameless::camera::Camera::default_orbit();
         let camera = frameless::camera::Camera::orbit(azimuth, elevation, distance, fov);

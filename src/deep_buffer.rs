@@ -6,7 +6,7 @@
 use crate::gpu::{Buffer, BufferUsage, Context, GpuError, Recorder};
 
 /// Most samples a pixel keeps.
-pub const MAX_DEPTH: u32 = 8;
+pub use crate::settings::MAX_DEPTH;
 
 /// Bytes of one sample's colour: f16 or f32 RGBA.
 pub const fn colour_bytes(half: bool) -> u64 {

@@ -17,21 +17,22 @@ use crate::stream::StreamStep;
 use crate::camera::Camera;
 use crate::check::Check;
 use crate::condition::Condition;
-use crate::deep_buffer::{DeepBuffer, DeepParts, MAX_DEPTH};
+use crate::deep_buffer::{DeepBuffer, DeepParts};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::gradients::{Gradients, PixelGradient};
 use crate::leaf_map::LeafMap;
-use crate::raycast::{RaycastSettings, RaycastVariant};
+use crate::raycast::{RenderSettings, RaycastVariant};
 use crate::reconstruct::{Filter, FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::reproject::Reproject;
-use crate::sample::{CoherenceStats, Distribution, JitterPattern, Sample, SampleBindings, SampleVariant};
-use crate::settings::{Allocation, RatioOf, TileOrder};
+use crate::sample::{CoherenceStats, Distribution, Sample, SampleBindings, SampleVariant};
+use crate::scene::SceneSettings;
+use crate::settings::{Allocation, RatioOf, SamplerSettings, TileOrder};
 use crate::allocate::Allocate;
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
 use crate::transfer::TransferFunction;
-use crate::tree::{HitStates, HitTest, ScoreMode, Tree, TreeBuffers, TreeLimits};
+use crate::tree::{HitStates, ScoreMode, Tree, TreeBuffers, TreeLimits};
 use crate::volume::Volume;
 use crate::{Error, SettingError};
 
@@ -41,29 +42,12 @@ pub const STAGES: [&str; 6] = ["sample", "reconstruct", "assess", "sort", "condi
 /// Everything that decides what one iteration does.
 #[derive(Clone, Debug)]
 pub struct FramelessSettings {
-    pub raycast: RaycastSettings,
+    pub raycast: RenderSettings,
     pub variant: RaycastVariant,
-    /// Samples per iteration / pixels (thesis 3.1.1; 0.75 in its timing runs).
-    pub ratio: f64,
-    pub distribution: Distribution,
-    pub leaves: u32,
-    pub depth: u32,
-    pub jitter_pattern: JitterPattern,
-    /// Where in its tile each sample of a coherent run goes (`sample.comp`'s ORDER; the other
-    /// distributions have no runs to place).
-    pub tile_order: TileOrder,
-    pub score: ScoreMode,
-    /// How long the leaves' hit states hold (for the hit-check score and the hit filter).
-    pub hit_states: HitStates,
-    /// What makes a ray a hit for those states: the volume's box (the thesis') or matter.
-    pub hit_test: HitTest,
-    /// Most pixels `assess` evaluates per leaf and iteration (0: all).
-    pub assess_budget: u32,
-    /// Weight of the temporal term of the tile score (the leaf's mean squared temporal
-    /// gradient, added to its variance; beyond the thesis); 0: off, neither compiled in nor
-    /// the `gradients` stage dispatched for it.
-    pub temporal: f32,
-    /// Size limits and operations per iteration; derived from the budget when `None`.
+    /// The scene's `[sampler]` keys, as `settings::sections` declares them.
+    pub sampler: SamplerSettings,
+    /// Size limits and operations per iteration; derived from the budget when `None`
+    /// (`sampler.min_area` and `sampler.max_area` replace the derived sizes where set).
     pub limits: Option<TreeLimits>,
     /// The `gradients` stage (only filters that read gradients need it).
     pub gradients: bool,
@@ -71,98 +55,46 @@ pub struct FramelessSettings {
     pub sample_counts: bool,
     /// The main reconstruction filter and whether `hit` follows it.
     pub reconstruction: Reconstruction,
-    /// Count the sampler's SIMD utilisation (`FramelessRenderer::coherence`).
-    pub coherence: bool,
-    /// Invocations per workgroup of the sampling kernel (`sample::WORKGROUPS`).
-    pub workgroup: u32,
-    /// Deep-buffer colours in f16 instead of f32 (half the memory and bandwidth; an error
-    /// of at most 2^-11 relative per channel).
-    pub half_colour: bool,
-    /// Subgroups of the sampling kernel this many lanes wide (needs subgroup size control);
-    /// the device's choice if `None`.
-    pub subgroup_size: Option<u32>,
-    /// GPU time an iteration should take, ms (a `budget::SampleBudget` sets the sample count;
-    /// `ratio` is its start); 0: the ratio's count every iteration.
-    pub budget_ms: f64,
-    /// What `ratio` is a fraction of: the image, or the pixels the last iteration's hit
-    /// states found covered (counted by `assess`; thesis 5.2.3).
-    pub ratio_of: RatioOf,
-    /// How coherent sampling shares an iteration's runs among the leaves: equally (the
-    /// thesis), or by score (the `allocate` stage).
-    pub allocation: Allocation,
-    /// The `check` stage every this many iterations (0: neither compiled in nor dispatched).
-    pub check_every: u32,
-    /// The `reproject` stage: when the camera changes, the deep buffer's samples move to where
-    /// they land in the new view (each sample keeps its distance for it); off: neither
-    /// compiled in nor dispatched, and samples stay at their pixels (the thesis).
-    pub reproject: bool,
-    /// Predictive tiling (beyond the thesis; its chapter 6 names it): when the camera
-    /// changes, the tree is updated toward the new view before sampling it, its tiles scored
-    /// on the deep buffer's samples warped into the new view (the `predict` stage: `reproject`'s
-    /// warp, a raw reconstruction of what landed, and the tree update). Off: neither compiled
-    /// in nor dispatched.
-    pub predict: bool,
-    /// While the camera keeps moving, reproject (and predict) only every this many
-    /// iterations, each sample warped from the view it was taken in (1: on every change; at
-    /// most `reproject::MAX_WARP_SPAN`). A single change, and the first iteration after the
-    /// camera stopped, warp at once.
-    pub reproject_every: u32,
-    /// After reprojection, coherent samples go to their tile's holes first: each looks at up
-    /// to `HOLE_TRIES` places of its tile that are its alone in the iteration and takes the
-    /// first pixel with no valid sample (only with `reproject` and coherent sampling; off by
-    /// default: in the motion experiment it gains a little while the camera keeps moving and
-    /// loses after a jump, where the holes are mostly background the foreground left).
-    pub holes_first: bool,
-    /// The loop's image is made 1/D as wide and high as `raycast` says (rounded, at least a
-    /// pixel; the rays span the same field of view) and the `upscale` stage interpolates it
-    /// bilinearly to that size: VTK's image sample distance (1 ..= `MAX_IMAGE_SAMPLE_DISTANCE`;
-    /// 1: off, neither compiled in nor dispatched). `ratio` is of the made image's pixels.
-    pub image_sample_distance: f64,
-    pub seed: u32,
 }
-
-/// The largest `FramelessSettings::image_sample_distance`.
-pub const MAX_IMAGE_SAMPLE_DISTANCE: f64 = 8.0;
 
 impl Default for FramelessSettings {
     fn default() -> Self {
-        FramelessSettings {
-            raycast: RaycastSettings::default(),
-            variant: RaycastVariant::default(),
-            ratio: 0.75,
-            distribution: Distribution::Coherent,
-            leaves: 1024,
-            depth: 1,
-            jitter_pattern: JitterPattern::Random,
-            tile_order: TileOrder::Auto,
-            score: ScoreMode::WeightedHit,
-            hit_states: HitStates::PerView,
-            hit_test: HitTest::Box,
-            assess_budget: 1024,
-            temporal: 0.0,
-            limits: None,
-            gradients: false,
-            sample_counts: false,
-            reconstruction: Reconstruction::default(),
-            coherence: false,
-            workgroup: 64,
-            half_colour: false,
-            subgroup_size: None,
-            budget_ms: 0.0,
-            ratio_of: RatioOf::Image,
-            allocation: Allocation::Equal,
-            check_every: 0,
-            reproject: false,
-            predict: false,
-            reproject_every: 1,
-            holes_first: false,
-            image_sample_distance: 1.0,
-            seed: 0,
-        }
+        FramelessSettings::of(&SceneSettings::default())
     }
 }
 
 impl FramelessSettings {
+    /// The renderer's settings of a resolved scene: the rays of `[image]` and `[raycast]`, the
+    /// sampler's `[sampler]` keys as they are, the filter of `[filter]`.
+    pub fn of(scene: &SceneSettings) -> FramelessSettings {
+        let (image, raycast) = (&scene.image, &scene.raycast);
+        FramelessSettings {
+            raycast: RenderSettings {
+                width: image.width,
+                height: image.height,
+                step_voxels: raycast.step,
+                ert_threshold: raycast.ert,
+                jitter: raycast.jitter,
+                jitter_seed: scene.sampler.seed,
+                background: image.background.0,
+                aspect: None,
+            },
+            variant: RaycastVariant::of(raycast),
+            sampler: scene.sampler.clone(),
+            limits: None,
+            gradients: false,
+            sample_counts: false,
+            reconstruction: Reconstruction::of(&scene.filter),
+        }
+    }
+
+    /// These settings with `change` made to them.
+    pub fn with(&self, change: impl FnOnce(&mut FramelessSettings)) -> FramelessSettings {
+        let mut changed = self.clone();
+        change(&mut changed);
+        changed
+    }
+
     /// Pixels of the image (saturating: an image too large for any device is refused by
     /// `check_device`, which counts in u64).
     pub fn pixels(&self) -> u32 {
@@ -170,65 +102,55 @@ impl FramelessSettings {
     }
 
     pub fn samples_per_iteration(&self) -> u32 {
-        ((self.ratio * self.pixels() as f64).round() as u32).max(1)
+        ((self.sampler.ratio * self.pixels() as f64).round() as u32).max(1)
     }
 
     pub fn tree_limits(&self) -> TreeLimits {
-        self.limits.unwrap_or_else(|| TreeLimits::for_budget(self.raycast.width, self.raycast.height, self.leaves, self.samples_per_iteration()))
+        let limits = self.limits.unwrap_or_else(|| TreeLimits::for_budget(self.raycast.width, self.raycast.height, self.sampler.leaves, self.samples_per_iteration()));
+        TreeLimits { min_area: self.sampler.min_area.unwrap_or(limits.min_area), max_area: self.sampler.max_area.unwrap_or(limits.max_area), ..limits }
+    }
+
+    /// Lanes per subgroup the sampling kernel asks for; `None`: the device's choice.
+    pub fn subgroup_size(&self) -> Option<u32> {
+        (self.sampler.subgroup_size > 0).then_some(self.sampler.subgroup_size)
     }
 
     /// Whether the tree is used at all (random sampling ignores it).
     pub fn uses_tree(&self) -> bool {
-        self.distribution != Distribution::Random
+        self.sampler.distribution != Distribution::Random
     }
 
-    /// Checks the settings; the message names the setting.
+    /// Checks the settings: each `[sampler]` key on its own, then what the keys ask of each
+    /// other; the message names the key.
     pub fn check(&self) -> Result<(), SettingError> {
         let bad = |key, message: String| Err(SettingError::new(key, message));
-        if !(self.ratio > 0.0 && self.ratio <= 16.0) {
-            return bad("sampler.ratio", format!("sample ratio {} must lie in (0, 16]", self.ratio));
+        self.sampler.check_keys()?;
+        let limits = self.tree_limits();
+        if (self.sampler.min_area.is_some() || self.sampler.max_area.is_some()) && (limits.min_area == 0 || limits.min_area > limits.max_area) {
+            return bad("sampler.min_area", format!("tile sizes {} ..= {} pixels: need 1 <= min_area <= max_area", limits.min_area, limits.max_area));
         }
-        if !(1..=MAX_DEPTH).contains(&self.depth) {
-            return bad("sampler.depth", format!("deep-buffer depth {} must lie in 1 ..= {MAX_DEPTH}", self.depth));
-        }
-        if !crate::sample::WORKGROUPS.contains(&self.workgroup) {
-            return bad("sampler.workgroup", format!("sampling workgroup of {} invocations: use one of {:?}", self.workgroup, crate::sample::WORKGROUPS));
-        }
-        if let Some(lanes) = self.subgroup_size.filter(|n| !n.is_power_of_two()) {
-            return bad("sampler.subgroup_size", format!("subgroups of {lanes} lanes: a power of two (or 0 for the device's choice)"));
-        }
-        if !(1..=65536).contains(&self.leaves) {
-            return bad("sampler.leaves", format!("{} leaves: use 1 ..= 65536", self.leaves));
-        }
-        if !(self.budget_ms.is_finite() && (0.0..=1e6).contains(&self.budget_ms)) {
-            return bad("sampler.budget_ms", format!("time budget {} ms: use 0 (off) ..= 1e6", self.budget_ms));
-        }
-        if !(self.temporal.is_finite() && (0.0..=1e6).contains(&self.temporal)) {
-            return bad("sampler.temporal", format!("temporal weight {}: use 0 (off) ..= 1e6", self.temporal));
-        }
-        if self.predict && !self.uses_tree() {
+        if self.sampler.predict && !self.uses_tree() {
             return bad("sampler.predict", "predictive tiling updates the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
         }
-        if !(1..=crate::reproject::MAX_WARP_SPAN).contains(&self.reproject_every) {
-            return bad("sampler.reproject_every", format!("{}: use 1 (every change) ..= {}", self.reproject_every, crate::reproject::MAX_WARP_SPAN));
+        if !(1..=crate::reproject::MAX_WARP_SPAN).contains(&self.sampler.reproject_every) {
+            return bad("sampler.reproject_every", format!("{}: use 1 (every change) ..= {}", self.sampler.reproject_every, crate::reproject::MAX_WARP_SPAN));
         }
-        self.check_image_sample_distance()?;
-        if self.reproject_every > 1 && !self.wants_warp() {
-            return bad("sampler.reproject_every", format!("{}: it spaces the warps of reprojection and prediction, and neither is on (sampler.reproject, sampler.predict)", self.reproject_every));
+        if self.sampler.reproject_every > 1 && !self.wants_warp() {
+            return bad("sampler.reproject_every", format!("{}: it spaces the warps of reprojection and prediction, and neither is on (sampler.reproject, sampler.predict)", self.sampler.reproject_every));
         }
-        if self.check_every > 0 && !self.uses_tree() {
+        if self.sampler.check_every > 0 && !self.uses_tree() {
             return bad("sampler.check_every", "the check verifies the 2-d tree, which random sampling does not keep: use tiles or coherent".into());
         }
-        if self.allocation == Allocation::Score && self.distribution != Distribution::Coherent {
-            return bad("sampler.allocation", format!("allocation by score shares coherent sampling's runs among the leaves: use distribution = \"coherent\" (not {})", self.distribution.name()));
+        if self.sampler.allocation == Allocation::Score && self.sampler.distribution != Distribution::Coherent {
+            return bad("sampler.allocation", format!("allocation by score shares coherent sampling's runs among the leaves: use distribution = \"coherent\" (not {})", self.sampler.distribution.name()));
         }
-        if self.ratio_of == RatioOf::Covered && !self.uses_tree() {
+        if self.sampler.ratio_of == RatioOf::Covered && !self.uses_tree() {
             return bad("sampler.ratio_of", "the covered pixels are counted over the 2-d tree's leaves, which random sampling does not keep: use tiles or coherent".into());
         }
-        if self.ratio_of == RatioOf::Covered && self.budget_ms > 0.0 {
+        if self.sampler.ratio_of == RatioOf::Covered && self.sampler.budget_ms > 0.0 {
             return bad("sampler.ratio_of", "a time budget (sampler.budget_ms) sets each iteration's sample count itself: use it or ratio_of = \"covered\", not both".into());
         }
-        if self.temporal > 0.0 && !self.uses_tree() {
+        if self.sampler.temporal > 0.0 && !self.uses_tree() {
             return bad("sampler.temporal", "the temporal term scores the 2-d tree's tiles, which random sampling does not keep: use tiles or coherent".into());
         }
         self.reconstruction.filter.validate()?;
@@ -240,12 +162,12 @@ impl FramelessSettings {
 
     /// The samples' distances and the warp into a new view: for reprojection or prediction.
     pub fn wants_warp(&self) -> bool {
-        self.reproject || self.predict
+        self.sampler.reproject || self.sampler.predict
     }
 
     /// Whether the loop's image is made smaller than it is shown (the `upscale` stage).
     pub fn upscales(&self) -> bool {
-        self.image_sample_distance > 1.0
+        self.sampler.image_sample_distance > 1.0
     }
 
     /// These settings as the loop runs them: where the image is made smaller than it is shown,
@@ -256,14 +178,14 @@ impl FramelessSettings {
             return self.clone();
         }
         let shown = (self.raycast.width, self.raycast.height);
-        let (width, height) = crate::upscale::made_size(shown, self.image_sample_distance);
+        let (width, height) = crate::upscale::made_size(shown, self.sampler.image_sample_distance);
         let aspect = self.raycast.aspect.unwrap_or(shown.0 as f64 / shown.1.max(1) as f64);
-        FramelessSettings { raycast: RaycastSettings { width, height, aspect: Some(aspect), ..self.raycast.clone() }, ..self.clone() }
+        FramelessSettings { raycast: RenderSettings { width, height, aspect: Some(aspect), ..self.raycast.clone() }, ..self.clone() }
     }
 
     /// Whether coherent sampling goes to the holes first: reprojection makes them.
     pub fn wants_holes_first(&self) -> bool {
-        self.holes_first && self.reproject && self.distribution == Distribution::Coherent
+        self.sampler.holes_first && self.sampler.reproject && self.sampler.distribution == Distribution::Coherent
     }
 
     /// The tile order the sampling kernel compiles in (`auto` resolved; permuted wherever
@@ -272,8 +194,8 @@ impl FramelessSettings {
     /// as good with raw, the hit filter's gain after a shift and holes first's after a turn
     /// smaller.
     pub fn tile_order(&self) -> TileOrder {
-        match self.tile_order {
-            _ if self.distribution != Distribution::Coherent => TileOrder::Permuted,
+        match self.sampler.tile_order {
+            _ if self.sampler.distribution != Distribution::Coherent => TileOrder::Permuted,
             TileOrder::Auto if matches!(self.reconstruction.filter, Filter::PullPush | Filter::Age { .. }) && !self.wants_holes_first() => TileOrder::Strata,
             TileOrder::Auto => TileOrder::Permuted,
             order => order,
@@ -282,7 +204,7 @@ impl FramelessSettings {
 
     /// The `gradients` stage: asked for, or read by the filter or the temporal score.
     pub fn wants_gradients(&self) -> bool {
-        self.gradients || self.reconstruction.filter.needs_gradients() || self.temporal > 0.0
+        self.gradients || self.reconstruction.filter.needs_gradients() || self.sampler.temporal > 0.0
     }
 
     /// Per-leaf sample counts: asked for, or read by the filter (tree distributions only).
@@ -297,20 +219,20 @@ impl FramelessSettings {
 
     /// Hit states fed back into the leaves: read by the hit-check score or the hit filter.
     pub fn wants_hit_feedback(&self) -> bool {
-        self.uses_tree() && (self.score == ScoreMode::WeightedHit || self.reconstruction.hit || self.ratio_of == RatioOf::Covered)
+        self.uses_tree() && (self.sampler.score == ScoreMode::WeightedHit || self.reconstruction.hit || self.sampler.ratio_of == RatioOf::Covered)
     }
 
     /// Bytes a pixel takes in each buffer that grows with the image, by buffer name: what
     /// limits the image size on a device (`check_device`).
     pub fn per_pixel_buffers(&self) -> Vec<(&'static str, u64)> {
-        let depth = self.depth as u64;
+        let depth = self.sampler.depth as u64;
         let mut buffers = vec![
-            ("deep_buffer.colour", depth * crate::deep_buffer::colour_bytes(self.half_colour)),
+            ("deep_buffer.colour", depth * crate::deep_buffer::colour_bytes(self.sampler.half_colour)),
             ("deep_buffer.meta", depth * crate::deep_buffer::META_BYTES),
             ("reconstruct.image", 16),
             ("deep_buffer.claim", 4),
         ];
-        if self.depth > 1 {
+        if self.sampler.depth > 1 {
             buffers.push(("deep_buffer.ring", 4));
         }
         if self.wants_gradients() {
@@ -325,7 +247,7 @@ impl FramelessSettings {
         if self.wants_warp() {
             buffers.push(("deep_buffer.distance", depth * 4));
             buffers.extend([("reproject.claim", crate::reproject::CLAIM_BYTES), ("reproject.landing", depth * crate::reproject::LANDING_BYTES), ("reproject.landed_meta", crate::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
-            buffers.push(("reproject.landed_colour", crate::deep_buffer::colour_bytes(self.half_colour)));
+            buffers.push(("reproject.landed_colour", crate::deep_buffer::colour_bytes(self.sampler.half_colour)));
         }
         buffers
     }
@@ -338,14 +260,6 @@ impl FramelessSettings {
         let by_range = buffers.iter().map(|(_, bytes)| range / bytes).min().unwrap_or(u64::MAX);
         let by_heap = info.device_local_heap_bytes / buffers.iter().map(|(_, bytes)| bytes).sum::<u64>().max(1);
         by_range.min(by_heap)
-    }
-
-    /// Checks `image_sample_distance` alone (what `frameless render` takes of these settings).
-    pub fn check_image_sample_distance(&self) -> Result<(), SettingError> {
-        if !(self.image_sample_distance.is_finite() && (1.0..=MAX_IMAGE_SAMPLE_DISTANCE).contains(&self.image_sample_distance)) {
-            return Err(SettingError::new("sampler.image_sample_distance", format!("{}: use 1 (the image made as shown) ..= {MAX_IMAGE_SAMPLE_DISTANCE}", self.image_sample_distance)));
-        }
-        Ok(())
     }
 
     /// Where the image is made smaller than it is shown, checks that the shown one
@@ -381,15 +295,15 @@ impl FramelessSettings {
         };
         let side = (most as f64).sqrt() as u64;
         let mut hints = String::new();
-        if self.depth > 1 {
+        if self.sampler.depth > 1 {
             hints += ", or a smaller sampler.depth";
         }
-        if !self.half_colour {
+        if !self.sampler.half_colour {
             hints += ", or sampler.half_colour";
         }
         Err(SettingError::new(
             "image.width",
-            format!("a {}x{} image at depth {} needs {limit}: at most {most} pixels with these settings (about {side}x{side}){hints}", self.raycast.width, self.raycast.height, self.depth),
+            format!("a {}x{} image at depth {} needs {limit}: at most {most} pixels with these settings (about {side}x{side}){hints}", self.raycast.width, self.raycast.height, self.sampler.depth),
         ))
     }
 
@@ -399,10 +313,10 @@ impl FramelessSettings {
         if self.wants_warp() {
             stages.push("reproject");
         }
-        if self.predict {
+        if self.sampler.predict {
             stages.push("predict");
         }
-        if self.allocation == Allocation::Score {
+        if self.sampler.allocation == Allocation::Score {
             stages.push("allocate");
         }
         stages.push("sample");
@@ -422,7 +336,7 @@ impl FramelessSettings {
         if self.uses_tree() {
             stages.extend(&STAGES[2..]);
         }
-        if self.check_every > 0 {
+        if self.sampler.check_every > 0 {
             stages.push("check");
         }
         stages
@@ -521,10 +435,10 @@ impl FramelessRenderer {
         let settings = settings.made();
         settings.check_device(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
         let (width, height) = (settings.raycast.width, settings.raycast.height);
-        let tree_model = Tree::build(width, height, settings.leaves).map_err(Error::Settings)?;
+        let tree_model = Tree::build(width, height, settings.sampler.leaves).map_err(Error::Settings)?;
         let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;
-        let leaves = settings.leaves;
-        let check = match settings.check_every {
+        let leaves = settings.sampler.leaves;
+        let check = match settings.sampler.check_every {
             0 => None,
             _ => {
                 // What a leaf's area may be: what the initial tiling has, or what splits and
@@ -539,27 +453,27 @@ impl FramelessRenderer {
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, SampleVariant::of(&settings, &inputs.volume_gpu))?,
-            gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.depth, settings.half_colour)?) } else { None },
+            gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.sampler.depth, settings.sampler.half_colour)?) } else { None },
             leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
-            reconstruct: Reconstruct::new(ctx, width, height, settings.depth, settings.half_colour, settings.reconstruction)?,
-            assess: Assess::new(ctx, settings.score, settings.temporal, settings.ratio_of == RatioOf::Covered, inputs.volume_gpu.streamed())?,
+            reconstruct: Reconstruct::new(ctx, width, height, settings.sampler.depth, settings.sampler.half_colour, settings.reconstruction)?,
+            assess: Assess::new(ctx, settings.sampler.score, settings.sampler.temporal, settings.sampler.ratio_of == RatioOf::Covered, inputs.volume_gpu.streamed())?,
             sort: RadixSort::new(ctx)?,
             condition: Condition::new(ctx)?,
             split_merge: SplitMerge::new(ctx)?,
             check,
-            allocate: if settings.allocation == Allocation::Score { Some(Allocate::new(ctx, leaves)?) } else { None },
-            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.depth, settings.half_colour, settings.reproject_every)?) } else { None },
-            predict: if settings.predict { Some(Reconstruct::new(ctx, width, height, 1, settings.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
+            allocate: if settings.sampler.allocation == Allocation::Score { Some(Allocate::new(ctx, leaves)?) } else { None },
+            reproject: if settings.wants_warp() { Some(Reproject::new(ctx, width, height, settings.sampler.depth, settings.sampler.half_colour, settings.sampler.reproject_every)?) } else { None },
+            predict: if settings.sampler.predict { Some(Reconstruct::new(ctx, width, height, 1, settings.sampler.half_colour, Reconstruction { filter: crate::reconstruct::Filter::Raw, hit: false })?) } else { None },
             iterations_run: 0,
-            deep: DeepBuffer::new(ctx, width, height, settings.depth, DeepParts { gradients: settings.wants_gradients(), half: settings.half_colour, distances: settings.wants_warp(), claims: true })?,
+            deep: DeepBuffer::new(ctx, width, height, settings.sampler.depth, DeepParts { gradients: settings.wants_gradients(), half: settings.sampler.half_colour, distances: settings.wants_warp(), claims: true })?,
             tree: TreeBuffers::new(ctx, &tree_model)?,
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
-            coherence: Buffer::new(ctx, "sample.coherence", if settings.coherence { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
+            coherence: Buffer::new(ctx, "sample.coherence", if settings.sampler.count_steps { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
             upscale: if settings.upscales() { Some(Upscale::new(ctx, &image, (width, height), shown)?) } else { None },
             image,
             covered: Buffer::new(ctx, "assess.covered", 4, BufferUsage::Storage)?,
-            covered_readback: if settings.ratio_of == RatioOf::Covered { Some(Buffer::new(ctx, "assess.covered.readback", 4, BufferUsage::Readback)?) } else { None },
+            covered_readback: if settings.sampler.ratio_of == RatioOf::Covered { Some(Buffer::new(ctx, "assess.covered.readback", 4, BufferUsage::Readback)?) } else { None },
             covered_pixels: None,
             limits: settings.tree_limits(),
             settings,
@@ -594,7 +508,7 @@ impl FramelessRenderer {
             // camera starts or stops moving (a single change at once).
             let pending = self.warp_views.iter().any(|v| v != camera);
             let changed = self.camera.is_some_and(|c| c != *camera);
-            if pending && (self.warp_views.len() as u32 >= self.settings.reproject_every || changed != self.camera_changed) {
+            if pending && (self.warp_views.len() as u32 >= self.settings.sampler.reproject_every || changed != self.camera_changed) {
                 let previous = self.warp_views.iter().rev().map(|v| self.inputs.params(v)).collect::<Result<Vec<_>, _>>()?;
                 reproject.set_views(&previous, &self.inputs.params(camera)?)?;
                 moved = true;
@@ -649,22 +563,22 @@ impl FramelessRenderer {
             stream.record_upload(&mut r, &self.inputs.volume_gpu);
         }
         // A new view: with per-view hit states its samples classify every leaf again.
-        let new_hit_states = s.hit_states == HitStates::PerView && self.epoch == iteration;
+        let new_hit_states = s.sampler.hit_states == HitStates::PerView && self.epoch == iteration;
         if let (true, Some(reproject)) = (moved, &self.reproject) {
             r.scope("reproject", |r| {
                 reproject.record_warp(r, &self.deep, iteration);
-                if s.reproject {
+                if s.sampler.reproject {
                     reproject.record_apply(r, &self.deep);
                 }
             });
             if let Some(predict) = &self.predict {
                 // The tree toward the new view before it is sampled, scored on what landed: as
                 // many updates, with as many pairs, as the move calls for.
-                let (rounds, limits) = self.limits.for_motion(screen_motion, width, s.raycast.height, s.leaves);
+                let (rounds, limits) = self.limits.for_motion(screen_motion, width, s.raycast.height, s.sampler.leaves);
                 r.scope("predict", |r| {
                     predict.record(r, &reproject.landed, &self.tree, &self.leaf_samples, None, &self.image, frame);
                     for _ in 0..rounds {
-                        self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers, &self.covered);
+                        self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.sampler.assess_budget, &self.sort_buffers, &self.covered);
                         self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto);
                         self.condition.record(r, &self.tree, &self.sort_buffers, &limits);
                         self.split_merge.record(r, &self.tree);
@@ -673,10 +587,10 @@ impl FramelessRenderer {
             }
         }
         if let Some(allocate) = &self.allocate {
-            let runs = crate::allocate::runs_of(samples, s.workgroup, self.sample.layout.delivered());
+            let runs = crate::allocate::runs_of(samples, s.sampler.workgroup, self.sample.layout.delivered());
             r.scope("allocate", |r| allocate.record(r, &self.tree, runs, iteration));
         }
-        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.seed, new_hit_states, self.claims_stale));
+        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.sampler.seed, new_hit_states, self.claims_stale));
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
         }
@@ -696,13 +610,13 @@ impl FramelessRenderer {
                 if self.covered_readback.is_some() {
                     r.fill_buffer(&self.covered, 0);
                 }
-                self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.assess_budget, &self.sort_buffers, &self.covered)
+                self.assess.record(r, &self.tree, &self.image, &self.deep.gradient, width, iteration, s.sampler.assess_budget, &self.sort_buffers, &self.covered)
             });
             r.scope("sort", |r| self.sort.record(r, &self.sort_buffers, self.tree.leaf_count, SortPath::Auto));
             r.scope("condition", |r| self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits));
             r.scope("split_merge", |r| self.split_merge.record(r, &self.tree));
         }
-        let check = self.check.as_ref().filter(|_| (self.iterations_run + 1) % s.check_every as u64 == 0);
+        let check = self.check.as_ref().filter(|_| (self.iterations_run + 1) % s.sampler.check_every as u64 == 0);
         if let Some((check, (min_area, max_area))) = check {
             r.scope("check", |r| check.record(r, &self.tree, &self.tree.leaf_score, width, s.raycast.height, *min_area, *max_area));
         }
@@ -719,7 +633,7 @@ impl FramelessRenderer {
         if let Some(readback) = &self.covered_readback {
             let pixels: u32 = bytemuck::pod_read_unaligned(&readback.read()?[..4]);
             self.covered_pixels = Some(pixels);
-            self.samples = covered_samples(s.ratio, pixels, s.pixels(), s.leaves);
+            self.samples = covered_samples(s.sampler.ratio, pixels, s.pixels(), s.sampler.leaves);
         }
         self.iteration = self.iteration.wrapping_add(1);
         self.iterations_run += 1;
@@ -745,7 +659,7 @@ impl FramelessRenderer {
 
     /// How many times the `check` stage has run (all passed: a failure is an error).
     pub fn checks_run(&self) -> u64 {
-        match self.settings.check_every {
+        match self.settings.sampler.check_every {
             0 => 0,
             every => self.iterations_run / every as u64,
         }
@@ -792,8 +706,8 @@ impl FramelessRenderer {
             leaf_rank: &self.tree.leaf_rank,
             width,
             height,
-            depth: self.settings.depth,
-            leaf_count: self.settings.leaves,
+            depth: self.settings.sampler.depth,
+            leaf_count: self.settings.sampler.leaves,
             iteration: self.iteration.wrapping_sub(1),
             background: self.settings.raycast.background.map(|c| c as f32),
         }
@@ -819,7 +733,7 @@ impl FramelessRenderer {
     /// The sampler's SIMD utilisation in the last iteration (a readback; `None` unless
     /// `coherence` is on).
     pub fn coherence(&self) -> Result<Option<CoherenceStats>, Error> {
-        if !self.settings.coherence {
+        if !self.settings.sampler.count_steps {
             return Ok(None);
         }
         let words: Vec<u32> = bytemuck::pod_collect_to_vec(&self.coherence.download(&self.ctx)?[..CoherenceStats::BYTES as usize]);
@@ -828,7 +742,7 @@ impl FramelessRenderer {
 
     /// Per-leaf sample counts of the last iteration (zeros unless `sample_counts`).
     pub fn leaf_samples(&self) -> Result<Vec<u32>, Error> {
-        Ok(bytemuck::pod_collect_to_vec(&self.leaf_samples.download(&self.ctx)?[..self.settings.leaves as usize * 4]))
+        Ok(bytemuck::pod_collect_to_vec(&self.leaf_samples.download(&self.ctx)?[..self.settings.sampler.leaves as usize * 4]))
     }
 
     /// The deep buffer's meta words (iteration, packed offset) of every layer (a readback).
@@ -877,7 +791,7 @@ impl FramelessRenderer {
 
     /// The leaves' scores of the last `assess` (a readback; by leaf position).
     pub fn leaf_scores(&self) -> Result<Vec<f32>, Error> {
-        Ok(bytemuck::pod_collect_to_vec(&self.tree.leaf_score.download(&self.ctx)?[..self.settings.leaves as usize * 4]))
+        Ok(bytemuck::pod_collect_to_vec(&self.tree.leaf_score.download(&self.ctx)?[..self.settings.sampler.leaves as usize * 4]))
     }
 
     /// Counts the NaN or infinite values in everything the loop keeps (a readback of the
@@ -902,7 +816,7 @@ impl FramelessRenderer {
     /// otherwise): a readback.
     pub fn run_starts(&self) -> Result<Option<Vec<u32>>, Error> {
         match &self.allocate {
-            Some(a) => Ok(Some(bytemuck::pod_collect_to_vec(&a.run_start.download(&self.ctx)?[..(self.settings.leaves as usize + 1) * 4]))),
+            Some(a) => Ok(Some(bytemuck::pod_collect_to_vec(&a.run_start.download(&self.ctx)?[..(self.settings.sampler.leaves as usize + 1) * 4]))),
             None => Ok(None),
         }
     }
@@ -942,6 +856,6 @@ impl FramelessRenderer {
 
     /// The tie rotation `assess` used in the iteration just run.
     pub fn last_tie_rotation(&self) -> u32 {
-        tie_rotation(self.iteration.wrapping_sub(1), self.settings.leaves)
+        tie_rotation(self.iteration.wrapping_sub(1), self.settings.sampler.leaves)
     }
 }

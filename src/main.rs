@@ -19,8 +19,8 @@ use frameless::render::FramedRenderer;
 use frameless::bench::report::{Csv, Report};
 use frameless::bench::{Experiment, Progress, ProgressStyle};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::scene::{ResolvedScene, Scene};
-use frameless::settings::{keys_of, overlay, CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
+use frameless::scene::{ResolvedScene, Scene, SceneSettings};
+use frameless::settings::{CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
 use frameless::transfer::TransferFunction;
 use frameless::stats::Summary;
 
@@ -213,26 +213,27 @@ fn scene_of(file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedSce
 
 /// `scene_of` over a command's own defaults `base` (which the file and the flags override).
 fn scene_over(base: &Scene, file: &Option<PathBuf>, flags: &Scene) -> anyhow::Result<ResolvedScene> {
-    let scene = match file {
-        Some(path) => overlay(base, &Scene::load(path).map_err(anyhow::Error::msg)?).map_err(|e| anyhow::anyhow!("scene {}: {e}", path.display()))?,
-        None => base.clone(),
-    };
+    let mut scene = base.clone();
+    if let Some(path) = file {
+        scene.overlay(&Scene::load(path).map_err(anyhow::Error::msg)?);
+    }
+    scene.overlay(flags);
     let origin = match file {
         Some(path) => format!("scene {}", path.display()),
         None => "settings".into(),
     };
-    overlay(&scene, flags).map_err(anyhow::Error::msg)?.resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
+    scene.resolve().map_err(|e| anyhow::anyhow!("{origin}: {e}"))
 }
 
-/// Appends each flag's default, from `Scene::defaults`, to its help: the defaults are written
+/// Appends each flag's default, from the declared keys, to its help: the defaults are written
 /// once, and `--help` shows them.
 fn with_defaults(command: clap::Command) -> clap::Command {
-    let by_name = |scene: &Scene| -> std::collections::HashMap<String, String> {
-        keys_of(scene).into_iter().map(|(key, value)| (key.rsplit('.').next().unwrap_or(&key).to_string(), value)).collect()
+    let by_field = |settings: &SceneSettings| -> std::collections::HashMap<&'static str, String> {
+        settings.keys().into_iter().filter_map(|key| Some((key.field(), key.text?))).collect()
     };
-    let defaults = by_name(&Scene::defaults());
+    let defaults = by_field(&SceneSettings::default());
     // The soak's own defaults lie over the common ones.
-    let soak = toml::from_str::<Scene>(frameless::soak::DEFAULTS).ok().and_then(|s| overlay(&Scene::defaults(), &s).ok()).map(|s| by_name(&s)).unwrap_or_else(|| defaults.clone());
+    let soak = Scene::parse(frameless::soak::DEFAULTS).ok().and_then(|s| s.settings().ok()).map(|s| by_field(&s)).unwrap_or_else(|| defaults.clone());
     command.mut_subcommands(|sub| {
         let defaults = if sub.get_name() == "soak" { &soak } else { &defaults };
         sub.mut_args(|arg| match (defaults.get(arg.get_id().as_str()), arg.get_help()) {
@@ -255,7 +256,7 @@ fn info(json: bool) -> anyhow::Result<()> {
     // What the device really launches, for the sampling kernel's default workgroup.
     let layout = frameless::subgroups::probe(&ctx, 64, None)?;
     // The largest frameless image the limits allow (default settings, f32 colours).
-    let most = |depth: u32| frameless::frameless::FramelessSettings { depth, ..Default::default() }.max_pixels(info);
+    let most = |depth: u32| FramelessSettings::default().with(|c| c.sampler.depth = depth).max_pixels(info);
     if json {
         let mut value = serde_json::to_value(info)?;
         value["subgroup_size_delivered"] = serde_json::json!(layout.delivered());
@@ -347,8 +348,8 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let scene = scene_of(&args.scene, &flags)?;
     // The image made smaller and upscaled: refused before any GPU work where out of range.
     let distance = args.image_sample_distance.unwrap_or(1.0);
-    let framed = FramelessSettings { image_sample_distance: distance, ..scene.settings.clone() };
-    framed.check_image_sample_distance()?;
+    let framed = scene.settings.with(|c| c.sampler.image_sample_distance = distance);
+    framed.sampler.check_keys()?;
     let Setup { ctx, volume, tf, scene } = setup(scene)?;
     framed.check_shown_image(ctx.info())?;
     let (dims, voxel_type) = (volume.dims, volume.data.type_name());
@@ -469,7 +470,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         stages.insert(0, "stream");
     }
     let iterations = scene.iterations;
-    let count = scene.settings.coherence;
+    let count = scene.settings.sampler.count_steps;
     let mut header = vec!["iteration".to_string()];
     header.extend(stages.iter().map(|s| format!("{s}_ms")));
     if count {
@@ -485,7 +486,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     // Of the image the loop makes (smaller than the shown one with --image-sample-distance).
     let made = renderer.settings().clone();
     let pixels = made.pixels();
-    let mut budget = (made.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(made.budget_ms, made.samples_per_iteration(), 1, pixels.saturating_mul(16)));
+    let mut budget = (made.sampler.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(made.sampler.budget_ms, made.samples_per_iteration(), 1, pixels.saturating_mul(16)));
     let mut samples_used = Vec::new();
     // A streamed volume: the first iteration whose samples missed no brick, and the GPU time
     // up to its end; the bricks uploaded.
@@ -565,16 +566,16 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "volume": name,
         "width": width,
         "height": height,
-        "image_sample_distance": made.image_sample_distance,
+        "image_sample_distance": made.sampler.image_sample_distance,
         "made_width": made.raycast.width,
         "made_height": made.raycast.height,
         "iterations": iterations,
         "warmup_iterations": 1,
         "samples_per_iteration": renderer.settings().samples_per_iteration(),
-        "distribution": scene.settings.distribution.name(),
+        "distribution": scene.settings.sampler.distribution.name(),
         "tile_order": renderer.settings().tile_order().name(),
-        "leaves": scene.settings.leaves,
-        "depth": scene.settings.depth,
+        "leaves": scene.settings.sampler.leaves,
+        "depth": scene.settings.sampler.depth,
         "filter": scene.settings.reconstruction.name(),
         "motion": scene.motion.to_string(),
         "stage_ms": stage_ms,
@@ -589,20 +590,20 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     for (key, value) in serde_json::to_value(health)?.as_object().into_iter().flatten() {
         summary[key.as_str()] = value.clone();
     }
-    if scene.settings.budget_ms > 0.0 {
-        summary["budget_ms"] = serde_json::json!(scene.settings.budget_ms);
+    if scene.settings.sampler.budget_ms > 0.0 {
+        summary["budget_ms"] = serde_json::json!(scene.settings.sampler.budget_ms);
         // Whether it held, read from the last iterations; where not, the user is told why.
         let sample_stage = stages.iter().position(|s| *s == "sample");
         let fixed_ms: Vec<f64> = iteration_ms.iter().enumerate().map(|(i, total)| total - sample_stage.map_or(0.0, |k| per_stage[k][i])).collect();
-        if let Some(verdict) = frameless::budget::Verdict::of(scene.settings.budget_ms, &iteration_ms, &fixed_ms, &samples_used) {
-            if let Some(warning) = verdict.warning(scene.settings.budget_ms, width, height) {
+        if let Some(verdict) = frameless::budget::Verdict::of(scene.settings.sampler.budget_ms, &iteration_ms, &fixed_ms, &samples_used) {
+            if let Some(warning) = verdict.warning(scene.settings.sampler.budget_ms, width, height) {
                 eprintln!("warning: {warning}");
             }
             summary["budget"] = serde_json::to_value(verdict)?;
         }
     }
     // Where the count changes from one iteration to the next, its summary.
-    if scene.settings.budget_ms > 0.0 || scene.settings.ratio_of == frameless::settings::RatioOf::Covered {
+    if scene.settings.sampler.budget_ms > 0.0 || scene.settings.sampler.ratio_of == frameless::settings::RatioOf::Covered {
         summary["samples_per_iteration"] = serde_json::to_value(Summary::of(&samples_used))?;
     }
     if let Some(covered) = renderer.covered_pixels() {
@@ -628,7 +629,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     if args.json {
         say!("{summary}");
     } else {
-        say!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, iterations, renderer.settings().samples_per_iteration(), scene.settings.distribution.name(), ctx.info().name);
+        say!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, iterations, renderer.settings().samples_per_iteration(), scene.settings.sampler.distribution.name(), ctx.info().name);
         say!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
         for (stage, values) in stages.iter().zip(&per_stage) {
             let s = Summary::of(values);
@@ -665,7 +666,7 @@ fn soak(args: &SoakArgs) -> anyhow::Result<()> {
         value["volume"] = serde_json::json!(name);
         value["width"] = serde_json::json!(s.raycast.width);
         value["height"] = serde_json::json!(s.raycast.height);
-        value["check_every"] = serde_json::json!(s.check_every);
+        value["check_every"] = serde_json::json!(s.sampler.check_every);
         value["motion"] = serde_json::json!(scene.motion.to_string());
         say!("{value}");
     } else {

@@ -57,6 +57,20 @@ pub struct RaycastVariant {
 }
 
 impl RaycastVariant {
+    /// The effects a scene's `[raycast]` keys ask for.
+    pub fn of(raycast: &crate::settings::RaycastSettings) -> RaycastVariant {
+        RaycastVariant {
+            shading: raycast.shading,
+            empty_space_skipping: raycast.empty_space_skipping,
+            hardware_filter: raycast.hardware_filter,
+            volume_memory: raycast.volume_memory,
+            atlas_mb: raycast.atlas_mb,
+            upload_mb: raycast.upload_mb,
+            brick_steps: false,
+            lut: raycast.lut,
+        }
+    }
+
     /// Whether a volume too large for the device may be streamed in bricks (`stream`): the
     /// volume memory lets it be bricked, and no hardware filter reads an image.
     pub fn streamable(&self) -> bool {
@@ -75,13 +89,13 @@ impl RaycastVariant {
 
 impl Default for RaycastVariant {
     fn default() -> Self {
-        RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: false, volume_memory: VolumeMemory::Auto, atlas_mb: 0, upload_mb: 16, brick_steps: false, lut: LutPrecision::Auto }
+        RaycastVariant::of(&crate::settings::RaycastSettings::default())
     }
 }
 
 /// Image and sampling settings of one render.
 #[derive(Clone, Debug)]
-pub struct RaycastSettings {
+pub struct RenderSettings {
     pub width: u32,
     pub height: u32,
     /// Sample distance along the ray in voxels (of the smallest voxel edge).
@@ -98,18 +112,9 @@ pub struct RaycastSettings {
     pub aspect: Option<f64>,
 }
 
-impl Default for RaycastSettings {
+impl Default for RenderSettings {
     fn default() -> Self {
-        RaycastSettings {
-            width: 512,
-            height: 512,
-            step_voxels: 1.0,
-            ert_threshold: 0.99,
-            jitter: 0.0,
-            jitter_seed: 0,
-            background: [0.08, 0.08, 0.1],
-            aspect: None,
-        }
+        crate::frameless::FramelessSettings::default().raycast
     }
 }
 
@@ -240,7 +245,7 @@ pub fn value_mapping(volume: &Volume) -> (f64, f64) {
 }
 
 /// Builds the kernel's parameters for `camera`; the CPU reference reads the same struct.
-pub fn params(volume: &Volume, camera: &Camera, settings: &RaycastSettings, lut_entries: usize) -> Result<RaycastParams, String> {
+pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_entries: usize) -> Result<RaycastParams, String> {
     camera.validate()?;
     if settings.width == 0 || settings.height == 0 {
         return Err("the image must be at least 1x1 pixels".into());

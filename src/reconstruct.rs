@@ -13,7 +13,7 @@ use crate::SettingError;
 pub use crate::shaders::interface::MAX_RADIUS;
 
 pub use crate::settings::AgeWeighting;
-use crate::settings::{FilterKind, FilterName};
+use crate::settings::{FilterKind, FilterName, FilterSettings};
 
 /// The main reconstruction filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -54,25 +54,21 @@ const BINDINGS: [BindingKind; 14] = {
 };
 
 impl Filter {
-    /// The default parameters: gauss radius and sigma, age k, Dayal's weighting and tube.
-    pub const DEFAULT_PARAMETERS: (u32, f32, u32, AgeWeighting, bool) = (MAX_RADIUS, 1.5, 5, AgeWeighting::Exp, false);
-
-    /// The filter of `kind` with these parameters (each kind takes its own).
-    pub fn of(kind: FilterKind, gauss_radius: u32, gauss_sigma: f32, age_k: u32, dayal_weighting: AgeWeighting, dayal_tube: bool) -> Filter {
+    /// The filter of `kind` with the parameters of `keys` (each kind takes its own).
+    pub fn of(kind: FilterKind, keys: &FilterSettings) -> Filter {
         match kind {
             FilterKind::Raw => Filter::Raw,
-            FilterKind::Gauss => Filter::Gauss { radius: gauss_radius, sigma: gauss_sigma },
+            FilterKind::Gauss => Filter::Gauss { radius: keys.gauss_radius, sigma: keys.gauss_sigma },
             FilterKind::AdaptiveGauss => Filter::AdaptiveGauss,
-            FilterKind::Dayal => Filter::Dayal { weighting: dayal_weighting, tube: dayal_tube },
-            FilterKind::Age => Filter::Age { k: age_k },
+            FilterKind::Dayal => Filter::Dayal { weighting: keys.dayal_weighting, tube: keys.dayal_tube },
+            FilterKind::Age => Filter::Age { k: keys.age_k },
             FilterKind::PullPush => Filter::PullPush,
         }
     }
 
-    /// The filter of `kind` with the default parameters.
+    /// The filter of `kind` with the declared default parameters.
     pub fn default_of(kind: FilterKind) -> Filter {
-        let (radius, sigma, k, weighting, tube) = Filter::DEFAULT_PARAMETERS;
-        Filter::of(kind, radius, sigma, k, weighting, tube)
+        Filter::of(kind, &FilterSettings::default())
     }
 
     pub fn kind(&self) -> FilterKind {
@@ -132,11 +128,16 @@ pub struct Reconstruction {
 
 impl Default for Reconstruction {
     fn default() -> Self {
-        Reconstruction { filter: Filter::Raw, hit: false }
+        Reconstruction::of(&FilterSettings::default())
     }
 }
 
 impl Reconstruction {
+    /// The reconstruction a scene's `[filter]` keys ask for.
+    pub fn of(keys: &FilterSettings) -> Reconstruction {
+        Reconstruction { filter: Filter::of(keys.name.kind, keys), hit: keys.name.hit }
+    }
+
     /// `NAME` or `NAME+hit` (a main filter followed by the hit filter), default parameters.
     pub fn parse(text: &str) -> Result<Reconstruction, String> {
         let name: FilterName = text.parse()?;

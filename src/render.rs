@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::camera::Camera;
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
-use crate::raycast::{self, GpuVolume, Raycast, RaycastBindings, RaycastSettings, RaycastVariant, LUT_ENTRIES};
+use crate::raycast::{self, GpuVolume, Raycast, RaycastBindings, RenderSettings, RaycastVariant, LUT_ENTRIES};
 use crate::transfer::TransferFunction;
 use crate::types::RaycastParams;
 use crate::upscale::Upscale;
@@ -131,12 +131,12 @@ pub struct RayInputs {
     pub params_buffer: Buffer,
     skip_box: ([f32; 3], [f32; 3]),
     cell_dims: [u32; 4],
-    pub settings: RaycastSettings,
+    pub settings: RenderSettings,
     pub volume: Volume,
 }
 
 impl RayInputs {
-    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<RayInputs, Error> {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant) -> Result<RayInputs, Error> {
         let info = ctx.info();
         volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, variant.streamable())?;
         // Fail on bad settings before anything is uploaded.
@@ -210,7 +210,7 @@ pub struct FramedRenderer {
 }
 
 impl FramedRenderer {
-    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
         FramedRenderer::build(ctx, volume, tf, settings, variant, None)
     }
 
@@ -218,11 +218,11 @@ impl FramedRenderer {
     /// field of view of `settings.aspect`, the shown shape) and whose frames are that image
     /// interpolated bilinearly to `shown` on the GPU (`upscale`, timed as its own stage), as
     /// VTK's interactive mode shows its coarse images.
-    pub fn upscaled(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant, shown: (u32, u32)) -> Result<FramedRenderer, Error> {
+    pub fn upscaled(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant, shown: (u32, u32)) -> Result<FramedRenderer, Error> {
         FramedRenderer::build(ctx, volume, tf, settings, variant, Some(shown))
     }
 
-    fn build(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RaycastSettings, variant: RaycastVariant, shown: Option<(u32, u32)>) -> Result<FramedRenderer, Error> {
+    fn build(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant, shown: Option<(u32, u32)>) -> Result<FramedRenderer, Error> {
         let pixels = settings.width as u64 * settings.height as u64;
         let settings_jitter = settings.jitter > 0.0;
         let inputs = RayInputs::new(ctx, volume, tf, settings, variant)?;
@@ -257,7 +257,7 @@ impl FramedRenderer {
         &self.inputs.volume
     }
 
-    pub fn settings(&self) -> &RaycastSettings {
+    pub fn settings(&self) -> &RenderSettings {
         &self.inputs.settings
     }
 

@@ -21,7 +21,7 @@ crate::push_constants! {
 }
 
 /// The most views a warp takes samples from: the largest `sampler.reproject_every`.
-pub const MAX_WARP_SPAN: u32 = crate::shaders::interface::MAX_WARP_SPAN;
+pub use crate::settings::MAX_WARP_SPAN;
 
 /// Bytes of a pixel's claim (a 64-bit word: key and sample index).
 pub const CLAIM_BYTES: u64 = 8;

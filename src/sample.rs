@@ -60,16 +60,16 @@ impl SampleVariant {
     pub fn of(settings: &crate::frameless::FramelessSettings, volume: &crate::raycast::GpuVolume) -> SampleVariant {
         SampleVariant {
             raycast: settings.variant,
-            distribution: settings.distribution,
-            depth: settings.depth,
+            distribution: settings.sampler.distribution,
+            depth: settings.sampler.depth,
             hit_feedback: settings.wants_hit_feedback(),
-            hit_test: settings.hit_test,
+            hit_test: settings.sampler.hit_test,
             sample_counts: settings.wants_sample_counts(),
-            jitter_pattern: settings.jitter_pattern,
-            coherence: settings.coherence,
-            workgroup: settings.workgroup,
-            half_colour: settings.half_colour,
-            subgroup_size: settings.subgroup_size,
+            jitter_pattern: settings.sampler.jitter_pattern,
+            coherence: settings.sampler.count_steps,
+            workgroup: settings.sampler.workgroup,
+            half_colour: settings.sampler.half_colour,
+            subgroup_size: settings.subgroup_size(),
             jitter: settings.raycast.jitter > 0.0,
             volume_buffer: volume.in_buffer,
             volume_neighbours: volume.neighbours,
@@ -77,7 +77,7 @@ impl SampleVariant {
             streamed: volume.streamed(),
             atlas_pages: volume.atlas_pages,
             page_slots: volume.page_slots,
-            allocate: settings.allocation == crate::settings::Allocation::Score,
+            allocate: settings.sampler.allocation == crate::settings::Allocation::Score,
             voxel_bytes: volume.voxel_bytes,
             distances: settings.wants_warp(),
             holes_first: settings.wants_holes_first(),
@@ -91,7 +91,7 @@ pub const SAMPLE_GROUP: u32 = crate::shaders::interface::DEFAULT_SAMPLE_GROUP;
 
 /// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA
 /// kernel settled on 48).
-pub const WORKGROUPS: [u32; 5] = [32, 48, 64, 128, 256];
+pub use crate::settings::WORKGROUPS;
 
 fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
     if workgroup == SAMPLE_GROUP {

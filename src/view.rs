@@ -145,7 +145,7 @@ impl Viewer {
         let size = window.inner_size();
         let presenter = Presenter::new(&ctx, display, handle, size.width, size.height)?;
         let renderer = FramelessRenderer::new(&ctx, self.options.volume.clone(), &self.options.tf, self.options.settings.clone())?;
-        let display = Display::new(&ctx, self.options.settings.depth)?;
+        let display = Display::new(&ctx, self.options.settings.sampler.depth)?;
         tell!("frameless view on {}: press H for the keys", ctx.info().name);
         self.session = Some(Session { renderer, display, pixels: None, presenter, ctx, window });
         Ok(())
@@ -163,7 +163,7 @@ impl Viewer {
         // Made before the old one goes, so that a renderer the device refuses leaves the
         // view as it was.
         let made = FramelessRenderer::new(&session.ctx, self.options.volume.clone(), &self.options.tf, settings.clone())
-            .and_then(|renderer| Ok((renderer, Display::new(&session.ctx, settings.depth)?)));
+            .and_then(|renderer| Ok((renderer, Display::new(&session.ctx, settings.sampler.depth)?)));
         match made {
             Ok((renderer, display)) => {
                 session.renderer = renderer;
@@ -195,21 +195,21 @@ impl Viewer {
                 "7" => self.change(filter(Filter::PullPush))?,
                 "6" => self.change(|s| s.reconstruction = Reconstruction { hit: !s.reconstruction.hit, ..s.reconstruction })?,
                 "d" | "D" => self.change(|s| {
-                    s.distribution = match s.distribution {
+                    s.sampler.distribution = match s.sampler.distribution {
                         Distribution::Coherent => Distribution::Tiles,
                         Distribution::Tiles => Distribution::Random,
                         Distribution::Random => Distribution::Coherent,
                     }
                 })?,
-                "+" | "=" => self.change(|s| s.ratio = (s.ratio * 1.25).min(16.0))?,
-                "-" => self.change(|s| s.ratio = (s.ratio / 1.25).max(0.01))?,
-                "]" => self.change(|s| s.depth = (s.depth + 1).min(crate::deep_buffer::MAX_DEPTH))?,
-                "[" => self.change(|s| s.depth = s.depth.saturating_sub(1).max(1))?,
+                "+" | "=" => self.change(|s| s.sampler.ratio = (s.sampler.ratio * 1.25).min(16.0))?,
+                "-" => self.change(|s| s.sampler.ratio = (s.sampler.ratio / 1.25).max(0.01))?,
+                "]" => self.change(|s| s.sampler.depth = (s.sampler.depth + 1).min(crate::deep_buffer::MAX_DEPTH))?,
+                "[" => self.change(|s| s.sampler.depth = s.sampler.depth.saturating_sub(1).max(1))?,
                 "j" | "J" => self.change(|s| s.raycast.jitter = if s.raycast.jitter > 0.0 { 0.0 } else { 0.5 })?,
-                "w" | "W" => self.change(|s| s.reproject = !s.reproject)?,
-                "e" | "E" => self.change(|s| s.predict = !s.predict)?,
+                "w" | "W" => self.change(|s| s.sampler.reproject = !s.sampler.reproject)?,
+                "e" | "E" => self.change(|s| s.sampler.predict = !s.sampler.predict)?,
                 "m" | "M" => self.change(|s| {
-                    s.hit_test = match s.hit_test {
+                    s.sampler.hit_test = match s.sampler.hit_test {
                         HitTest::Box => HitTest::Matter,
                         HitTest::Matter => HitTest::Box,
                     }
@@ -328,7 +328,7 @@ impl Viewer {
 
 fn describe(s: &FramelessSettings) -> String {
     let on = |b: bool| if b { "on" } else { "off" };
-    format!("{} {}, ratio {:.2}, depth {}, jitter {}, hit test {}, reprojection {}, prediction {}", s.reconstruction.name(), s.distribution.name(), s.ratio, s.depth, s.raycast.jitter, s.hit_test.name(), on(s.reproject), on(s.predict))
+    format!("{} {}, ratio {:.2}, depth {}, jitter {}, hit test {}, reprojection {}, prediction {}", s.reconstruction.name(), s.sampler.distribution.name(), s.sampler.ratio, s.sampler.depth, s.raycast.jitter, s.sampler.hit_test.name(), on(s.sampler.reproject), on(s.sampler.predict))
 }
 
 impl ApplicationHandler for Viewer {

@@ -10,7 +10,7 @@ use std::collections::{HashMap, HashSet};
 use common::{assert_validation_clean, gpu};
 use frameless::camera::Camera;
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::raycast::RaycastSettings;
+use frameless::raycast::RenderSettings;
 use frameless::reference::{self, sample::choose};
 use frameless::render::FramedRenderer;
 use frameless::sample::{Distribution, JitterPattern};
@@ -20,19 +20,13 @@ use frameless::tree::{HitTest, Tree};
 use frameless::volume::procedural;
 
 fn settings(width: u32, height: u32, distribution: Distribution, leaves: u32, ratio: f64) -> FramelessSettings {
-    FramelessSettings {
-        raycast: RaycastSettings { width, height, ..RaycastSettings::default() },
-        distribution,
-        leaves,
-        ratio,
-        ..FramelessSettings::default()
-    }
+    FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width, height, ..RenderSettings::default() }; c.sampler.distribution = distribution; c.sampler.leaves = leaves; c.sampler.ratio = ratio; })
 }
 
 /// The framed image of bucky (bone) as the reference of a converged frameless one.
 fn framed_bucky(ctx: &frameless::gpu::Context, width: u32, height: u32, camera: &Camera) -> frameless::render::Frame {
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = RaycastSettings { width, height, ..RaycastSettings::default() };
+    let settings = RenderSettings { width, height, ..RenderSettings::default() };
     FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings, Default::default()).unwrap().render(camera).unwrap()
 }
 
@@ -58,8 +52,8 @@ fn sample_choices_and_colours_match_the_reference() {
         for (jitter, pattern) in [(0.0, JitterPattern::Random), (0.4, JitterPattern::Random), (0.5, JitterPattern::Regular)] {
             let mut s = settings(48, 40, distribution, 32, 0.5);
             s.raycast.jitter = jitter;
-            s.jitter_pattern = pattern;
-            s.seed = 99;
+            s.sampler.jitter_pattern = pattern;
+            s.sampler.seed = 99;
             let tree = Tree::build(48, 40, 32).unwrap();
             let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
             renderer.set_iteration(7);
@@ -68,7 +62,7 @@ fn sample_choices_and_colours_match_the_reference() {
             let lanes = renderer.subgroup_layout().delivered();
             let mut expected: HashMap<u32, Vec<[f64; 2]>> = HashMap::new();
             for i in 0..samples {
-                let c = reference::sample::choose_in_workgroups(s.workgroup, i, samples, 7, 99, distribution, s.tile_order(), &tree, lanes, jitter, pattern, None, None);
+                let c = reference::sample::choose_in_workgroups(s.sampler.workgroup, i, samples, 7, 99, distribution, s.tile_order(), &tree, lanes, jitter, pattern, None, None);
                 expected.entry(c.pixel).or_default().push(c.offset);
             }
             let meta = renderer.deep_meta().unwrap();
@@ -106,8 +100,8 @@ fn samples_landing_on_one_pixel_are_kept_whole() {
     for depth in [1u32, 2, 4] {
         let mut s = settings(32, 24, Distribution::Random, 16, 3.0);
         s.raycast.jitter = 0.4;
-        s.depth = depth;
-        s.seed = 5;
+        s.sampler.depth = depth;
+        s.sampler.seed = 5;
         let tree = Tree::build(32, 24, 16).unwrap();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
         renderer.iterate(&camera()).unwrap();
@@ -169,7 +163,7 @@ fn claims_of_an_old_iteration_never_keep_samples_out() {
         assert_eq!(renderer.iteration(), iteration);
         renderer.iterate(&camera()).unwrap();
         let lanes = renderer.subgroup_layout().delivered();
-        let wanted: HashSet<u32> = (0..samples).map(|i| choose(i, samples, iteration, s.seed, Distribution::Random, &tree, lanes, s.raycast.jitter, s.jitter_pattern).pixel).collect();
+        let wanted: HashSet<u32> = (0..samples).map(|i| choose(i, samples, iteration, s.sampler.seed, Distribution::Random, &tree, lanes, s.raycast.jitter, s.sampler.jitter_pattern).pixel).collect();
         let meta = renderer.deep_meta().unwrap();
         for &p in &wanted {
             assert_eq!(meta[p as usize][0], iteration, "iteration {iteration}: pixel {p} was sampled but holds a sample of iteration {}", meta[p as usize][0]);
@@ -251,7 +245,7 @@ fn deep_buffer_keeps_newest_first_across_the_counter_wrap() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let mut s = settings(24, 16, Distribution::Random, 8, 1.5);
-    s.depth = 4;
+    s.sampler.depth = 4;
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
     let start = u32::MAX - 3;
     renderer.set_iteration(start);
@@ -296,7 +290,7 @@ fn a_static_scene_converges_to_the_framed_image() {
     let framed = framed_bucky(ctx, width, height, &camera());
     for (distribution, half) in [(Distribution::Random, false), (Distribution::Tiles, false), (Distribution::Coherent, false), (Distribution::Coherent, true)] {
         let mut s = settings(width, height, distribution, 64, 1.0);
-        s.half_colour = half;
+        s.sampler.half_colour = half;
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for iteration in 0..60 {
             let times = renderer.iterate(&camera()).unwrap();
@@ -332,7 +326,7 @@ fn gradients_of_a_converged_static_scene_match_the_framed_image() {
     let (width, height) = (48, 40);
     let framed = framed_bucky(ctx, width, height, &camera());
     let mut s = settings(width, height, Distribution::Tiles, 32, 0.75);
-    s.depth = 2;
+    s.sampler.depth = 2;
     s.gradients = true;
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
     for _ in 0..40 {
@@ -421,7 +415,7 @@ fn matter_hit_states_follow_the_visible_rays() {
     let framed = framed_bucky(ctx, width, height, &view);
     let mut misses = Vec::new();
     for hit_test in [HitTest::Box, HitTest::Matter] {
-        let s = FramelessSettings { hit_test, ..settings(width, height, Distribution::Coherent, 64, 1.0) };
+        let s = (settings(width, height, Distribution::Coherent, 64, 1.0)).with(|c| c.sampler.hit_test = hit_test);
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for _ in 0..10 {
             renderer.iterate(&view).unwrap();
@@ -447,7 +441,7 @@ fn per_view_hit_states_follow_a_change_of_view() {
     let (near, far) = (Camera::orbit(30.0, 20.0, 1.6, 40.0), Camera::orbit(30.0, 20.0, 4.0, 40.0));
     let framed = framed_bucky(ctx, width, height, &far);
     for hit_states in [HitStates::PerView, HitStates::Sticky] {
-        let s = FramelessSettings { hit_states, ..settings(width, height, Distribution::Coherent, 64, 1.0) };
+        let s = (settings(width, height, Distribution::Coherent, 64, 1.0)).with(|c| c.sampler.hit_states = hit_states);
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for _ in 0..10 {
             renderer.iterate(&near).unwrap();
@@ -476,11 +470,11 @@ fn simd_utilisation_is_counted_exactly() {
     let strata = TileOrder::Strata;
     for (distribution, workgroup, subgroup_size, order) in [(Distribution::Random, 64, None, TileOrder::Permuted), (Distribution::Tiles, 64, None, TileOrder::Permuted), (Distribution::Coherent, 64, None, TileOrder::Permuted), (Distribution::Coherent, 48, None, TileOrder::Permuted), (Distribution::Tiles, 256, None, TileOrder::Permuted), (Distribution::Coherent, 64, required, TileOrder::Permuted), (Distribution::Coherent, 64, None, strata), (Distribution::Coherent, 48, required, strata)] {
         let mut s = settings(width, height, distribution, 32, 0.6);
-        s.tile_order = order;
-        s.coherence = true;
-        s.seed = 5;
-        s.workgroup = workgroup;
-        s.subgroup_size = subgroup_size;
+        s.sampler.tile_order = order;
+        s.sampler.count_steps = true;
+        s.sampler.seed = 5;
+        s.sampler.workgroup = workgroup;
+        s.sampler.subgroup_size = subgroup_size.unwrap_or(0);
         let samples = s.samples_per_iteration();
         let tree = Tree::build(width, height, 32).unwrap();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
@@ -542,7 +536,7 @@ fn the_loop_is_reproducible_for_every_filter() {
     for name in ["raw", "gauss", "adaptive_gauss", "age", "dayal", "dayal+hit"] {
         let mut s = settings(160, 120, Distribution::Coherent, 256, 0.75);
         s.reconstruction = Reconstruction::parse(name).unwrap();
-        s.depth = 4;
+        s.sampler.depth = 4;
         let images: Vec<Vec<[f32; 4]>> = (0..2)
             .map(|_| {
                 let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
@@ -593,8 +587,8 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
     let tf = TransferFunction::preset("bone").unwrap();
     for order in [TileOrder::Permuted, TileOrder::Strata] {
         let mut s = settings(96, 72, Distribution::Coherent, 64, 0.25);
-        s.allocation = Allocation::Score;
-        s.tile_order = order;
+        s.sampler.allocation = Allocation::Score;
+        s.sampler.tile_order = order;
         s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
         for _ in 0..8 {
@@ -606,8 +600,8 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
         let starts = renderer.run_starts().unwrap().unwrap();
         let samples = s.samples_per_iteration();
         let lanes = renderer.subgroup_layout().delivered();
-        assert_eq!(starts[64], runs_of(samples, s.workgroup, lanes));
-        let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.workgroup, i, samples, 8, s.seed, Distribution::Coherent, order, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts), None).pixel).collect();
+        assert_eq!(starts[64], runs_of(samples, s.sampler.workgroup, lanes));
+        let expected: HashSet<u32> = (0..samples).map(|i| reference::sample::choose_in_workgroups(s.sampler.workgroup, i, samples, 8, s.sampler.seed, Distribution::Coherent, order, &tree, lanes, 0.0, JitterPattern::Random, Some(&starts), None).pixel).collect();
         let meta = renderer.deep_meta().unwrap();
         let sampled: HashSet<u32> = (0..meta.len() as u32).filter(|&p| meta[p as usize][0] == 8 && meta[p as usize][1] & frameless::shaders::interface::SAMPLE_VALID != 0).collect();
         assert!(sampled == expected, "{order}: {} pixels sampled in iteration 8, {} expected", sampled.len(), expected.len());
@@ -633,7 +627,7 @@ fn the_ratio_of_the_covered_pixels_follows_the_hit_states() {
     let far = Camera::orbit(30.0, 20.0, 4.0, 40.0);
     for ops in [0, 8] {
         let mut s = settings(width, height, Distribution::Coherent, 64, 0.5);
-        s.ratio_of = RatioOf::Covered;
+        s.sampler.ratio_of = RatioOf::Covered;
         if ops == 0 {
             s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
         }
@@ -717,7 +711,9 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     ];
     for (label, extra, kernels, sample_constants) in cases {
         let parse = |text: &str| frameless::scene::Scene::parse(text).unwrap_or_else(|e| panic!("{label}: {e}"));
-        let scene = frameless::settings::overlay(&parse(base), &parse(extra)).unwrap().resolve().unwrap();
+        let mut scene = parse(base);
+        scene.overlay(&parse(extra));
+        let scene = scene.resolve().unwrap();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, scene.settings).unwrap();
         let times = renderer.iterate(&camera()).unwrap();
         let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
@@ -743,7 +739,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     // An odd size and a distance that divides neither side.
     let (width, height, distance) = (101, 77, 2.5);
     let mut s = settings(width, height, Distribution::Coherent, 16, 1.0);
-    s.image_sample_distance = distance;
+    s.sampler.image_sample_distance = distance;
     assert!(s.upscales() && s.stages().contains(&"upscale"));
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
     let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
@@ -771,7 +767,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
         ctx,
         procedural("bucky", None).unwrap(),
         &tf,
-        RaycastSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RaycastSettings::default() },
+        RenderSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RenderSettings::default() },
         Default::default(),
     )
     .unwrap()
@@ -782,7 +778,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     // A distance out of range is refused with its key.
     for bad in [0.5, 9.0, f64::NAN] {
         let mut s = settings(width, height, Distribution::Coherent, 16, 1.0);
-        s.image_sample_distance = bad;
+        s.sampler.image_sample_distance = bad;
         let e = s.check().unwrap_err().to_string();
         assert!(e.contains("sampler.image_sample_distance"), "{bad}: {e}");
     }
@@ -795,7 +791,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
 #[test]
 fn the_tile_order_is_compiled_in_for_coherent_runs_only() {
     use frameless::reconstruct::{Filter, Reconstruction};
-    assert_eq!(FramelessSettings::default().tile_order, TileOrder::Auto);
+    assert_eq!(FramelessSettings::default().sampler.tile_order, TileOrder::Auto);
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (raw, pull_push, age) = (Reconstruction { filter: Filter::Raw, hit: false }, Reconstruction { filter: Filter::PullPush, hit: false }, Reconstruction { filter: Filter::Age { k: 5 }, hit: false });
@@ -810,7 +806,7 @@ fn the_tile_order_is_compiled_in_for_coherent_runs_only() {
         (Distribution::Random, TileOrder::Auto, pull_push, false, 0),
     ];
     for (distribution, tile_order, reconstruction, holes_first, order) in cases {
-        let s = FramelessSettings { tile_order, reconstruction, holes_first, reproject: holes_first, ..settings(64, 48, distribution, 16, 0.5) };
+        let s = (settings(64, 48, distribution, 16, 0.5)).with(|c| { c.sampler.tile_order = tile_order; c.reconstruction = reconstruction; c.sampler.holes_first = holes_first; c.sampler.reproject = holes_first; });
         assert_eq!(s.tile_order() as u32, order, "{distribution:?}, {tile_order}, {}", reconstruction.name());
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         let times = renderer.iterate(&camera()).unwrap();

@@ -6,7 +6,7 @@ mod common;
 use common::{assert_validation_clean, ball, gpu, image_difference, look, orbit_cameras, synthetic, MAX_BOUND, MEAN_BOUND};
 use frameless::camera::Camera;
 use frameless::settings::VolumeMemory;
-use frameless::raycast::{RaycastSettings, RaycastVariant};
+use frameless::raycast::{RenderSettings, RaycastVariant};
 use frameless::reference;
 use frameless::render::FramedRenderer;
 use frameless::transfer::TransferFunction;
@@ -16,13 +16,13 @@ struct Case<'a> {
     label: &'a str,
     volume: Volume,
     tf: &'a str,
-    settings: RaycastSettings,
+    settings: RenderSettings,
     variant: RaycastVariant,
     cameras: Vec<Camera>,
 }
 
-fn small(width: u32, height: u32) -> RaycastSettings {
-    RaycastSettings { width, height, ..RaycastSettings::default() }
+fn small(width: u32, height: u32) -> RenderSettings {
+    RenderSettings { width, height, ..RenderSettings::default() }
 }
 
 /// Renders every camera on the GPU and on the CPU and checks the bound, NaN-freedom,
@@ -119,7 +119,7 @@ fn real_nifti_volume_matches_reference() {
 #[test]
 fn shading_jitter_and_no_skipping_match_reference() {
     let volume = procedural("bucky", None).unwrap();
-    let settings = RaycastSettings { jitter: 0.5, jitter_seed: 7, ..small(64, 48) };
+    let settings = RenderSettings { jitter: 0.5, jitter_seed: 7, ..small(64, 48) };
     check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
     check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
 }
@@ -169,9 +169,9 @@ fn degenerate_volume_shapes_are_stable() {
 fn extreme_spacing_and_steps_are_stable() {
     let needle = synthetic([16, 16, 16], [1.0, 1.0, 100.0], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
     check(Case { label: "spacing 100:1", volume: needle, tf: "grayscale", settings: small(41, 41), variant: RaycastVariant::default(), cameras: orbit_cameras() });
-    let fine = RaycastSettings { step_voxels: 0.01, ..small(21, 21) };
+    let fine = RenderSettings { step_voxels: 0.01, ..small(21, 21) };
     check(Case { label: "step 0.01", volume: ball([8, 8, 8]), tf: "bone", settings: fine, variant: RaycastVariant::default(), cameras: vec![Camera::orbit(20.0, 10.0, 2.0, 40.0)] });
-    let coarse = RaycastSettings { step_voxels: 100.0, ..small(33, 33) };
+    let coarse = RenderSettings { step_voxels: 100.0, ..small(33, 33) };
     check(Case { label: "step 100", volume: ball([16, 16, 16]), tf: "opaque", settings: coarse, variant: RaycastVariant::default(), cameras: orbit_cameras() });
 }
 
@@ -269,7 +269,7 @@ fn a_framed_image_made_smaller_is_the_upscaled_made_image() {
     // An odd size and a distance that divides neither side.
     let (width, height, distance) = (101u32, 77u32, 2.5);
     let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
-    let made = RaycastSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RaycastSettings::default() };
+    let made = RenderSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RenderSettings::default() };
     let camera = look([0.3, 0.4, 2.2], [0.0, 0.0, 0.0]);
     let alone = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, made.clone(), RaycastVariant::default()).unwrap().render(&camera).unwrap();
     let mut upscaled = FramedRenderer::upscaled(ctx, procedural("bucky", None).unwrap(), &tf, made, RaycastVariant::default(), (width, height)).unwrap();

@@ -14,7 +14,7 @@ use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
 use frameless::gradients::{Gradients, PixelGradient};
 use frameless::leaf_map::LeafMap;
-use frameless::raycast::RaycastSettings;
+use frameless::raycast::RenderSettings;
 use frameless::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruct, Reconstruction};
 use frameless::reference::pcg_hash;
 use frameless::reference::reconstruct::{reconstruct, DeepSamples, LeafInputs};
@@ -362,20 +362,13 @@ fn camera() -> Camera {
 
 fn frameless(ctx: &Context, volume: &Volume, reconstruction: Reconstruction, width: u32, height: u32, depth: u32, ratio: f64) -> FramelessRenderer {
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = FramelessSettings {
-        raycast: RaycastSettings { width, height, ..RaycastSettings::default() },
-        leaves: 64,
-        depth,
-        ratio,
-        reconstruction,
-        ..FramelessSettings::default()
-    };
+    let settings = FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width, height, ..RenderSettings::default() }; c.sampler.leaves = 64; c.sampler.depth = depth; c.sampler.ratio = ratio; c.reconstruction = reconstruction; });
     FramelessRenderer::new(ctx, volume.clone(), &tf, settings).unwrap()
 }
 
 fn framed(ctx: &Context, volume: &Volume, camera: &Camera, width: u32, height: u32) -> Vec<[f32; 4]> {
     let tf = TransferFunction::preset("bone").unwrap();
-    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, RaycastSettings { width, height, ..RaycastSettings::default() }, Default::default()).unwrap();
+    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, RenderSettings { width, height, ..RenderSettings::default() }, Default::default()).unwrap();
     renderer.render(camera).unwrap().colour
 }
 

@@ -11,7 +11,7 @@ use frameless::camera::{Camera, Motion};
 use frameless::check::Check;
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, Recorder};
-use frameless::raycast::RaycastSettings;
+use frameless::raycast::RenderSettings;
 use frameless::reconstruct::Reconstruction;
 use frameless::reference::check::{check_tree, CheckReport};
 use frameless::render::FramedRenderer;
@@ -89,7 +89,7 @@ fn the_gpu_check_matches_its_reference_on_intact_and_broken_trees() {
 fn the_check_runs_inside_the_loop_and_stops_nothing_that_is_intact() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = FramelessSettings { raycast: RaycastSettings { width: 48, height: 40, ..RaycastSettings::default() }, leaves: 64, check_every: 3, ..FramelessSettings::default() };
+    let settings = FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width: 48, height: 40, ..RenderSettings::default() }; c.sampler.leaves = 64; c.sampler.check_every = 3; });
     assert!(settings.stages().contains(&"check"));
     assert!(!FramelessSettings::default().stages().contains(&"check"), "a scene that asks for no check has no check stage");
     let mut renderer = FramelessRenderer::new(ctx, ball([24, 24, 24]), &tf, settings).unwrap();
@@ -100,7 +100,7 @@ fn the_check_runs_inside_the_loop_and_stops_nothing_that_is_intact() {
         checked += (times.ms("check") > 0.0) as u32;
     }
     assert_eq!((renderer.checks_run(), checked), (10, 10), "one check every third iteration, each timed");
-    let random = FramelessSettings { distribution: Distribution::Random, check_every: 1, ..FramelessSettings::default() };
+    let random = FramelessSettings::default().with(|c| { c.sampler.distribution = Distribution::Random; c.sampler.check_every = 1; });
     assert!(random.check().is_err(), "random sampling keeps no tree to check");
     assert_validation_clean(ctx);
 }
@@ -138,9 +138,9 @@ fn fly_through(i: u32) -> Camera {
 /// sample a pixel) until it must equal the framed image, then, for three of the
 /// configurations (chosen by `index`), a flight through the volume with the tree checked on
 /// the device every iteration; nothing may be NaN or infinite and the tree stays intact.
-fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, tf: &str, raycast: RaycastSettings, camera: Camera) {
+fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, tf: &str, raycast: RenderSettings, camera: Camera) {
     let tf = TransferFunction::from_spec(tf).unwrap();
-    let base = FramelessSettings { raycast: raycast.clone(), leaves: 16, ratio: 1.0, ..FramelessSettings::default() };
+    let base = FramelessSettings::default().with(|c| { c.raycast = raycast.clone(); c.sampler.leaves = 16; c.sampler.ratio = 1.0; });
     let framed = FramedRenderer::new(ctx, volume.clone(), &tf, raycast, Default::default()).unwrap().render(&camera).unwrap();
     assert_eq!(framed.nan_pixels(), 0, "{label}: the framed image has NaN pixels");
     let mut renderer = FramelessRenderer::new(ctx, volume.clone(), &tf, base.clone()).unwrap();
@@ -155,9 +155,9 @@ fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, t
 
     for k in 0..3 {
         let c = &CONFIGS[(3 * index + k) % CONFIGS.len()];
-        let mut s = FramelessSettings { distribution: c.distribution, depth: c.depth, half_colour: c.half, temporal: c.temporal, ratio: 0.3, ..base.clone() };
+        let mut s = base.with(|n| { n.sampler.distribution = c.distribution; n.sampler.depth = c.depth; n.sampler.half_colour = c.half; n.sampler.temporal = c.temporal; n.sampler.ratio = 0.3; });
         s.reconstruction = Reconstruction::parse(c.filter).unwrap();
-        s.check_every = if s.uses_tree() { 1 } else { 0 };
+        s.sampler.check_every = if s.uses_tree() { 1 } else { 0 };
         let what = format!("{label}, {:?} {} depth {} f16 {}", c.distribution, c.filter, c.depth, c.half);
         let mut renderer = FramelessRenderer::new(ctx, volume.clone(), &tf, s.clone()).unwrap_or_else(|e| panic!("{what}: {e}"));
         for i in 0..11 {
@@ -172,8 +172,8 @@ fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, t
     }
 }
 
-fn small(width: u32, height: u32) -> RaycastSettings {
-    RaycastSettings { width, height, ..RaycastSettings::default() }
+fn small(width: u32, height: u32) -> RenderSettings {
+    RenderSettings { width, height, ..RenderSettings::default() }
 }
 
 #[test]
@@ -207,8 +207,8 @@ fn hard_volumes_through_the_frameless_loop() {
     }
     let needle = synthetic([16, 16, 16], [1.0, 1.0, 100.0], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
     through_the_loop(ctx, index, "spacing 100:1", &needle, "grayscale", small(41, 41), orbit);
-    through_the_loop(ctx, index + 1, "step 0.01", &ball([8, 8, 8]), "bone", RaycastSettings { step_voxels: 0.01, ..small(21, 21) }, orbit);
-    through_the_loop(ctx, index + 2, "step 100", &ball([16, 16, 16]), "opaque", RaycastSettings { step_voxels: 100.0, ..small(33, 33) }, orbit);
+    through_the_loop(ctx, index + 1, "step 0.01", &ball([8, 8, 8]), "bone", RenderSettings { step_voxels: 0.01, ..small(21, 21) }, orbit);
+    through_the_loop(ctx, index + 2, "step 100", &ball([16, 16, 16]), "opaque", RenderSettings { step_voxels: 100.0, ..small(33, 33) }, orbit);
     through_the_loop(ctx, index + 3, "opaque", &ball([20, 20, 20]), "opaque", small(33, 33), orbit);
     through_the_loop(ctx, index + 4, "transparent", &ball([20, 20, 20]), "transparent", small(33, 33), orbit);
     assert_validation_clean(ctx);
@@ -244,7 +244,7 @@ fn hard_data_through_the_frameless_loop() {
 fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = FramelessSettings { raycast: small(32, 32), leaves: 64, check_every: 500, depth: 4, ..FramelessSettings::default() };
+    let settings = FramelessSettings::default().with(|c| { c.raycast = small(32, 32); c.sampler.leaves = 64; c.sampler.check_every = 500; c.sampler.depth = 4; });
     let mut renderer = FramelessRenderer::new(ctx, ball([16, 16, 16]), &tf, settings).unwrap();
     let iterations = 10_000;
     let mut progress = frameless::bench::Progress::new(frameless::bench::ProgressStyle::Off, "soak", iterations);
@@ -277,7 +277,7 @@ fn the_largest_image_the_device_allows_works_and_one_row_more_is_refused_naming_
     let (_guard, ctx) = gpu();
     let info = ctx.info();
     let tf = TransferFunction::preset("bone").unwrap();
-    let at = |width: u32, height: u32, half_colour: bool| FramelessSettings { raycast: small(width, height), depth: 8, leaves: 64, ratio: 0.01, half_colour, ..FramelessSettings::default() };
+    let at = |width: u32, height: u32, half_colour: bool| FramelessSettings::default().with(|c| { c.raycast = small(width, height); c.sampler.depth = 8; c.sampler.leaves = 64; c.sampler.ratio = 0.01; c.sampler.half_colour = half_colour; });
     // Depth 8, f32 colours: 128 bytes a pixel in deep_buffer.colour, 64 in the meta words,
     // 16 in the image and 4 in the ring.
     let range = info.max_storage_buffer_range as u64;

@@ -20,7 +20,7 @@ use frameless::camera::Camera;
 use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, Recorder};
-use frameless::raycast::RaycastSettings;
+use frameless::raycast::RenderSettings;
 use frameless::reference::reproject::{ambiguous, landings, unpack_offset, winners};
 use frameless::render::FramedRenderer;
 use frameless::reproject::Reproject;
@@ -119,7 +119,7 @@ fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &[RaycastParams]
 }
 
 fn view(camera: &Camera, width: u32, height: u32) -> RaycastParams {
-    let settings = RaycastSettings { width, height, ..RaycastSettings::default() };
+    let settings = RenderSettings { width, height, ..RenderSettings::default() };
     frameless::raycast::params(&procedural("bucky", Some(16)).unwrap(), camera, &settings, 256).unwrap()
 }
 
@@ -239,7 +239,7 @@ fn with_reproject_every_the_stage_waits_while_the_camera_keeps_moving() {
     // and at the jump; with reproject_every 1 on every change.
     let expected: [(u32, &[usize]); 2] = [(3, &[2, 5, 8, 10]), (1, &[2, 3, 4, 5, 6, 7, 10])];
     for (every, warped_at) in expected {
-        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, FramelessSettings { reproject_every: every, ..settings(true) }).unwrap();
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, (settings(true)).with(|c| c.sampler.reproject_every = every)).unwrap();
         let mut warped = Vec::new();
         for (step, camera) in path.iter().enumerate() {
             let times = renderer.iterate(camera).unwrap();
@@ -250,21 +250,15 @@ fn with_reproject_every_the_stage_waits_while_the_camera_keeps_moving() {
         assert_eq!(warped, warped_at, "reproject_every {every}");
         assert!(renderer.health().unwrap().is_clean());
     }
-    let bad = FramelessSettings { reproject_every: 9, ..settings(true) };
+    let bad = (settings(true)).with(|c| c.sampler.reproject_every = 9);
     assert!(bad.check().is_err(), "at most 8 views");
-    let idle = FramelessSettings { reproject_every: 2, ..settings(false) };
+    let idle = (settings(false)).with(|c| c.sampler.reproject_every = 2);
     assert!(idle.check().is_err_and(|e| e.to_string().contains("sampler.reproject_every")), "refused without reprojection or prediction");
     assert_validation_clean(ctx);
 }
 
 fn settings(reproject: bool) -> FramelessSettings {
-    FramelessSettings {
-        raycast: RaycastSettings { width: 48, height: 40, ..RaycastSettings::default() },
-        leaves: 32,
-        ratio: 0.1,
-        reproject,
-        ..FramelessSettings::default()
-    }
+    FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width: 48, height: 40, ..RenderSettings::default() }; c.sampler.leaves = 32; c.sampler.ratio = 0.1; c.sampler.reproject = reproject; })
 }
 
 #[test]
@@ -296,7 +290,7 @@ fn sample_distances_match_the_reference_ray() {
     let tf = TransferFunction::preset("bone").unwrap();
     let camera = Camera::orbit(30.0, 20.0, 1.6, 40.0);
     let mut s = settings(true);
-    s.ratio = 1.0;
+    s.sampler.ratio = 1.0;
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
     renderer.iterate(&camera).unwrap();
     let (meta, distance) = (renderer.deep_meta().unwrap(), renderer.deep_distance().unwrap());
@@ -368,7 +362,7 @@ fn prediction_updates_the_tree_before_sampling_only_when_the_camera_changed() {
     let b = Camera::orbit(33.0, 20.0, 1.6, 40.0);
     let tree_update = ["assess", "sort_rank", "condition", "split_merge"];
     for reproject in [false, true] {
-        let s = FramelessSettings { predict: true, ..settings(reproject) };
+        let s = (settings(reproject)).with(|c| c.sampler.predict = true);
         let limits = s.tree_limits();
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for (step, camera) in [a, a, b, b].iter().enumerate() {
@@ -388,7 +382,7 @@ fn prediction_updates_the_tree_before_sampling_only_when_the_camera_changed() {
         assert!(renderer.health().unwrap().is_clean());
         assert!(renderer.settings().stages().starts_with(&["reproject", "predict", "sample"]));
     }
-    assert!(FramelessSettings { predict: true, distribution: frameless::sample::Distribution::Random, ..settings(false) }.check().is_err(), "random sampling keeps no tree to predict");
+    assert!((settings(false)).with(|c| { c.sampler.predict = true; c.sampler.distribution = frameless::sample::Distribution::Random; }).check().is_err(), "random sampling keeps no tree to predict");
     assert_validation_clean(ctx);
 }
 
@@ -405,7 +399,7 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
     let mut errors = Vec::new();
     for predict in [false, true] {
         // Small tiles allowed, so that the tree has somewhere to go.
-        let mut s = FramelessSettings { predict, leaves: 256, ..settings(false) };
+        let mut s = (settings(false)).with(|c| { c.sampler.predict = predict; c.sampler.leaves = 256; });
         s.limits = Some(frameless::tree::TreeLimits { min_area: 2, ops: 32, ..s.tree_limits() });
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for _ in 0..60 {
@@ -440,7 +434,7 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
     use frameless::settings::TileOrder;
     let strata = TileOrder::Strata;
     for (depth, allocation, tile_order) in [(1, Allocation::Equal, TileOrder::Permuted), (2, Allocation::Equal, TileOrder::Permuted), (1, Allocation::Score, TileOrder::Permuted), (1, Allocation::Equal, strata), (2, Allocation::Score, strata)] {
-        let s = FramelessSettings { depth, allocation, tile_order, ratio: 0.25, seed: 3, holes_first: true, ..settings(true) };
+        let s = (settings(true)).with(|c| { c.sampler.depth = depth; c.sampler.allocation = allocation; c.sampler.tile_order = tile_order; c.sampler.ratio = 0.25; c.sampler.seed = 3; c.sampler.holes_first = true; });
         assert!(s.wants_holes_first());
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
         let pixels = (48 * 40) as usize;
@@ -453,7 +447,7 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
             let starts = renderer.run_starts().unwrap();
             let (samples, lanes) = (s.samples_per_iteration(), renderer.subgroup_layout().delivered());
             let choose = |hole: Option<&dyn Fn(u32) -> bool>| -> HashSet<u32> {
-                (0..samples).map(|i| frameless::reference::sample::choose_in_workgroups(s.workgroup, i, samples, step, s.seed, s.distribution, s.tile_order(), &tree, lanes, 0.0, s.jitter_pattern, starts.as_deref(), hole).pixel).collect()
+                (0..samples).map(|i| frameless::reference::sample::choose_in_workgroups(s.sampler.workgroup, i, samples, step, s.sampler.seed, s.sampler.distribution, s.tile_order(), &tree, lanes, 0.0, s.sampler.jitter_pattern, starts.as_deref(), hole).pixel).collect()
             };
             let is_hole = |p: u32| holes[p as usize];
             let expected = choose(Some(&is_hole));
@@ -478,7 +472,7 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
     let b = Camera::orbit(40.0, 20.0, 1.6, 40.0);
     let mut left = Vec::new();
     for holes_first in [false, true] {
-        let s = FramelessSettings { ratio: 0.25, holes_first, ..settings(true) };
+        let s = (settings(true)).with(|c| { c.sampler.ratio = 0.25; c.sampler.holes_first = holes_first; });
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for _ in 0..20 {
             renderer.iterate(&a).unwrap();

@@ -4,36 +4,61 @@
 use std::path::Path;
 
 use frameless::reconstruct::Filter;
-use frameless::scene::{Motion, Scene};
-use frameless::settings::{keys_of, Vec3};
+use frameless::scene::{Motion, Scene, SceneSettings};
 
 fn example(name: &str) -> Scene {
     Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes").join(name)).unwrap()
 }
 
 #[test]
-fn the_reference_scene_states_the_defaults() {
-    // Key by key: the reference file sets exactly the keys that have a default, to it.
-    let reference = example("reference.toml");
-    assert_eq!(keys_of(&reference), keys_of(&Scene::defaults()));
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/reference.toml")).unwrap();
-    // And it names the keys without a default, commented out.
-    let every_key = Scene {
-        volume: frameless::settings::VolumeSection { dims: Some("1x1x1".parse().unwrap()), dtype: Some(frameless::settings::RawType::U8), spacing: Some(Vec3([1.0; 3])), ..Default::default() },
-        camera: frameless::settings::CameraSection { eye: Some(Vec3([0.0; 3])), target: Some(Vec3([0.0; 3])), ..Default::default() },
-        sampler: frameless::settings::SamplerSection { min_area: Some(1), max_area: Some(1), ..Default::default() },
-        ..Default::default()
-    };
-    for (key, _) in keys_of(&every_key) {
-        let name = key.rsplit('.').next().unwrap();
-        assert!(text.contains(&format!("# {name} = ")), "reference.toml does not mention {key}");
+fn the_reference_scene_states_the_declared_defaults() {
+    // Key by key: the reference file sets exactly the keys that have a default, to it, and
+    // names the keys without one, commented out.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/reference.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let file: toml::Table = text.parse().unwrap();
+    let declared = SceneSettings::default().keys();
+    let mut stated = 0;
+    for key in &declared {
+        let (section, name) = key.name.split_once('.').unwrap();
+        let written = file.get(section).and_then(|t| t.get(name));
+        match &key.toml {
+            Some(value) => {
+                assert_eq!(written, Some(value), "reference.toml: {} is not its declared default", key.name);
+                stated += 1;
+            }
+            None => {
+                assert!(written.is_none(), "reference.toml sets {}, which has no default", key.name);
+                assert!(text.contains(&format!("# {name} = ")), "reference.toml does not mention {}", key.name);
+            }
+        }
     }
-    let written = reference.resolve().unwrap();
+    let written: usize = file.values().map(|t| t.as_table().map_or(0, |t| t.len())).sum();
+    assert_eq!(written, stated, "reference.toml sets keys that are not declared");
+    let written = example("reference.toml").resolve().unwrap();
     let defaults = Scene::default().resolve().unwrap();
     assert_eq!(format!("{:?}", written.settings), format!("{:?}", defaults.settings));
     assert_eq!(written.camera, defaults.camera);
     assert_eq!(written.motion, Motion::Static);
     assert_eq!((written.iterations, written.every, written.tf.as_str()), (defaults.iterations, defaults.every, defaults.tf.as_str()));
+}
+
+#[test]
+fn a_layer_replaces_only_the_keys_it_sets() {
+    let mut base = Scene::default();
+    base.sampler.ratio = Some(0.5);
+    base.sampler.leaves = Some(1024);
+    let mut over = Scene::default();
+    over.sampler.leaves = Some(16);
+    over.sampler.depth = Some(4);
+    base.overlay(&over);
+    assert_eq!((base.sampler.ratio, base.sampler.leaves, base.sampler.depth, base.sampler.seed), (Some(0.5), Some(16), Some(4), None));
+    let settings = base.settings().unwrap();
+    assert_eq!((settings.sampler.ratio, settings.sampler.leaves, settings.sampler.depth), (0.5, 16, 4));
+    assert_eq!(settings.sampler.seed, SceneSettings::default().sampler.seed, "a key no layer sets keeps its declared default");
+    // NaN reaches the key's check, which names the key.
+    base.sampler.temporal = Some(f32::NAN);
+    assert!(base.settings().unwrap_err().to_string().contains("sampler.temporal"));
 }
 
 #[test]
@@ -55,11 +80,11 @@ fn every_example_scene_resolves() {
 fn a_scene_compiles_in_only_the_effects_it_names() {
     let plain = Scene::default().resolve().unwrap().settings;
     assert!(!plain.wants_gradients() && !plain.wants_sample_counts() && !plain.wants_leaf_map() && !plain.variant.shading);
-    assert_eq!(plain.depth, 1);
+    assert_eq!(plain.sampler.depth, 1);
     let dayal = example("dayal-antialiasing.toml").resolve().unwrap().settings;
     assert!(dayal.wants_gradients() && dayal.wants_sample_counts() && dayal.wants_leaf_map());
     assert!(matches!(dayal.reconstruction.filter, Filter::Dayal { .. }));
-    assert_eq!(dayal.depth, 8);
+    assert_eq!(dayal.sampler.depth, 8);
     let age = example("rotating-bucky-age.toml").resolve().unwrap();
     assert!(!age.settings.wants_gradients() && !age.settings.wants_sample_counts() && age.settings.wants_hit_feedback());
     assert_eq!(age.settings.stages(), ["sample", "leaf_map", "reconstruct", "hit", "assess", "sort", "condition", "split_merge"]);
@@ -78,9 +103,9 @@ fn a_scene_compiles_in_only_the_effects_it_names() {
 
 #[test]
 fn a_scene_written_out_reads_back_the_same() {
-    let scene = Scene::defaults();
-    let text = toml::to_string(&scene).unwrap();
-    assert_eq!(Scene::parse(&text).unwrap(), scene, "{text}");
+    let defaults = SceneSettings::default();
+    let text = toml::to_string(&defaults).unwrap();
+    assert_eq!(Scene::parse(&text).unwrap().settings().unwrap(), defaults, "{text}");
     for motion in ["rotate:45/s", "rotate:30/s@1,0,0", "shift:0.2,0/s", "jump:0.2,0.1@0.5", "rotate:2.5", "rotate:1@1,0,0", "shift:0.01,-0.02", "sudden_shift:0.2,0@40", "gradual_shift:0.2,0@40+20", "zoom:0.99", "sway:0.1,0.05@200", "static"] {
         assert_eq!(Motion::parse(motion).unwrap().to_string(), motion);
     }

@@ -8,7 +8,7 @@ mod common;
 
 use common::{assert_validation_clean, ball, gpu, orbit_cameras};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::raycast::{bricks_of, RaycastSettings, RaycastVariant};
+use frameless::raycast::{bricks_of, RenderSettings, RaycastVariant};
 use frameless::render::FramedRenderer;
 use frameless::settings::VolumeMemory;
 use frameless::transfer::TransferFunction;
@@ -31,7 +31,7 @@ fn volumes() -> Vec<(Volume, &'static str)> {
 #[test]
 fn a_streamed_framed_render_completes_and_equals_the_resident_bricks() {
     let (_guard, ctx) = gpu();
-    let settings = RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() };
+    let settings = RenderSettings { width: 96, height: 80, ..RenderSettings::default() };
     for (volume, tf) in volumes() {
         let tf = TransferFunction::preset(tf).unwrap();
         let count = bricks_of(volume.dims).iter().product::<u32>();
@@ -62,7 +62,7 @@ fn a_streamed_framed_render_completes_and_equals_the_resident_bricks() {
 #[test]
 fn an_atlas_too_small_for_the_view_ends_with_bricks_missing_and_no_nan() {
     let (_guard, ctx) = gpu();
-    let settings = RaycastSettings { width: 64, height: 48, ..RaycastSettings::default() };
+    let settings = RenderSettings { width: 64, height: 48, ..RenderSettings::default() };
     let tf = TransferFunction::preset("bone").unwrap();
     // 1 MiB: 7 slots, for a view that needs far more.
     let mut renderer = FramedRenderer::new(ctx, ball([130, 100, 70]), &tf, settings, bricks(VolumeMemory::Bricks, 1, 1)).unwrap();
@@ -80,13 +80,7 @@ fn the_frameless_loop_brings_its_bricks_in() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let camera = orbit_cameras()[0];
-    let settings = FramelessSettings {
-        raycast: RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() },
-        variant: bricks(VolumeMemory::Bricks, 6, 1),
-        leaves: 64,
-        ratio: 0.25,
-        ..FramelessSettings::default()
-    };
+    let settings = FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width: 96, height: 80, ..RenderSettings::default() }; c.variant = bricks(VolumeMemory::Bricks, 6, 1); c.sampler.leaves = 64; c.sampler.ratio = 0.25; });
     let mut renderer = FramelessRenderer::new(ctx, ball([130, 100, 70]), &tf, settings).unwrap();
     let mut steps = Vec::new();
     for _ in 0..40 {
@@ -116,7 +110,7 @@ fn the_frameless_loop_brings_its_bricks_in() {
 #[test]
 fn bricks_read_longest_ago_make_room_for_a_new_view() {
     let (_guard, ctx) = gpu();
-    let settings = RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() };
+    let settings = RenderSettings { width: 96, height: 80, ..RenderSettings::default() };
     let tf = TransferFunction::preset("opaque").unwrap();
     let volume = procedural("chameleon", Some(120)).unwrap();
     let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap();
@@ -148,7 +142,7 @@ fn a_mapped_raw_file_streams_to_the_same_image() {
     let layout = RawLayout { dims: volume.dims, dtype: DataType::U16, endian: Endian::Little, spacing: volume.spacing };
     let mapped = load_file(&path, Some(&layout)).unwrap();
     assert!(mapped.data.is_mapped());
-    let settings = RaycastSettings { width: 96, height: 80, ..RaycastSettings::default() };
+    let settings = RenderSettings { width: 96, height: 80, ..RenderSettings::default() };
     let tf = TransferFunction::preset("bone").unwrap();
     let camera = orbit_cameras()[0];
     let expected = FramedRenderer::new(ctx, volume, &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap().render(&camera).unwrap();

@@ -57,19 +57,19 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
     // temporal term; on every data set the default with a quarter of the smallest tile, with
     // four times the operations, and with reprojection.
     let scores = [
-        ("variance".to_string(), FramelessSettings { score: ScoreMode::Variance, ..base.clone() }),
-        ("weighted".to_string(), FramelessSettings { score: ScoreMode::Weighted, ..base.clone() }),
-        ("weighted_hit (sticky hit states)".to_string(), FramelessSettings { score: hit_check, hit_states: HitStates::Sticky, ..base.clone() }),
-        ("weighted_hit (matter hit test)".to_string(), FramelessSettings { score: hit_check, hit_test: HitTest::Matter, ..base.clone() }),
-        ("weighted_hit + temporal 32".to_string(), FramelessSettings { score: hit_check, temporal: 32.0, ..base.clone() }),
+        ("variance".to_string(), base.with(|c| c.sampler.score = ScoreMode::Variance)),
+        ("weighted".to_string(), base.with(|c| c.sampler.score = ScoreMode::Weighted)),
+        ("weighted_hit (sticky hit states)".to_string(), base.with(|c| { c.sampler.score = hit_check; c.sampler.hit_states = HitStates::Sticky; })),
+        ("weighted_hit (matter hit test)".to_string(), base.with(|c| { c.sampler.score = hit_check; c.sampler.hit_test = HitTest::Matter; })),
+        ("weighted_hit + temporal 32".to_string(), base.with(|c| { c.sampler.score = hit_check; c.sampler.temporal = 32.0; })),
     ];
     let everywhere = [
-        (format!("weighted_hit (min area {}, {} ops)", limits.min_area, limits.ops), FramelessSettings { score: hit_check, ..base.clone() }),
-        (format!("weighted_hit, min area {}", (limits.min_area / 4).max(1)), FramelessSettings { score: hit_check, limits: Some(TreeLimits { min_area: (limits.min_area / 4).max(1), ..limits }), ..base.clone() }),
-        (format!("weighted_hit, {} ops", (limits.ops * 4).min(base.leaves / 2).max(1)), FramelessSettings { score: hit_check, limits: Some(TreeLimits { ops: (limits.ops * 4).min(base.leaves / 2).max(1), ..limits }), ..base.clone() }),
-        ("weighted_hit + reprojection".to_string(), FramelessSettings { score: hit_check, reproject: true, ..base.clone() }),
-        ("weighted_hit + reprojection + prediction".to_string(), FramelessSettings { score: hit_check, reproject: true, predict: true, ..base.clone() }),
-        (format!("weighted_hit, min area {} + reprojection + prediction", (limits.min_area / 4).max(1)), FramelessSettings { score: hit_check, reproject: true, predict: true, limits: Some(TreeLimits { min_area: (limits.min_area / 4).max(1), ..limits }), ..base.clone() }),
+        (format!("weighted_hit (min area {}, {} ops)", limits.min_area, limits.ops), base.with(|c| c.sampler.score = hit_check)),
+        (format!("weighted_hit, min area {}", (limits.min_area / 4).max(1)), base.with(|c| { c.sampler.score = hit_check; c.limits = Some(TreeLimits { min_area: (limits.min_area / 4).max(1), ..limits }); })),
+        (format!("weighted_hit, {} ops", (limits.ops * 4).min(base.sampler.leaves / 2).max(1)), base.with(|c| { c.sampler.score = hit_check; c.limits = Some(TreeLimits { ops: (limits.ops * 4).min(base.sampler.leaves / 2).max(1), ..limits }); })),
+        ("weighted_hit + reprojection".to_string(), base.with(|c| { c.sampler.score = hit_check; c.sampler.reproject = true; })),
+        ("weighted_hit + reprojection + prediction".to_string(), base.with(|c| { c.sampler.score = hit_check; c.sampler.reproject = true; c.sampler.predict = true; })),
+        (format!("weighted_hit, min area {} + reprojection + prediction", (limits.min_area / 4).max(1)), base.with(|c| { c.sampler.score = hit_check; c.sampler.reproject = true; c.sampler.predict = true; c.limits = Some(TreeLimits { min_area: (limits.min_area / 4).max(1), ..limits }); })),
     ];
     let duration = 20;
     let motions = [("sudden", Motion::SuddenShift(0.25, 0.0, plan.shift_at)), ("gradual", Motion::GradualShift(0.25, 0.0, plan.shift_at, duration))];
@@ -80,7 +80,7 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
         names.join(", "),
         plan.shift_at,
         plan.observe,
-        base.leaves,
+        base.sampler.leaves,
         base.samples_per_iteration()
     );
     let mut csv = Csv::new(&["volume", "shift", "configuration", "iteration", "tiling_error", "mean_tile_area_over_volume", "operations"]);
@@ -130,7 +130,7 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let _ = writeln!(out.report, "| {spec} | {name} | {configuration} | {area_before:.0} / {min_area} | {before:.3e} | {right_after:.3e} | {converged:.3e} | {} | {} |", cell(adapt.map(|n| n as u64)), cell(ops));
                 json.push(serde_json::json!({
                     "volume": spec, "shift": name, "configuration": configuration, "min_area": min_area, "ops_per_iteration": settings.tree_limits().ops,
-                    "reproject": settings.reproject, "tile_area_before": area_before, "tiling_error_before": before, "tiling_error_after": right_after,
+                    "reproject": settings.sampler.reproject, "tile_area_before": area_before, "tiling_error_before": before, "tiling_error_after": right_after,
                     "tiling_error_converged": converged, "adapt_iterations": adapt, "adapt_operations": ops, "tiling_error": series, "operations": operations[k],
                 }));
             }

@@ -13,7 +13,7 @@ use super::Setup;
 // TOLERANCE: how close to the budget an iteration counts as held, the share `frameless run`
 // judges its own budget by.
 use crate::budget::{SampleBudget, TOLERANCE};
-use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::frameless::FramelessRenderer;
 use crate::scene::Motion;
 use crate::stats::Summary;
 use crate::Error;
@@ -47,7 +47,7 @@ pub(super) fn budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
         out.report,
         "\n## The time budget held, the volume filling the view\n\nThe frameless loop with a time budget (`--budget-ms`): each iteration's sample count follows from the GPU time of the last (`budget::SampleBudget`), starting from the default count ({} samples, ratio {}). Budgets: {} and {} times the median GPU time of {PROBE} static iterations at the default count. Judged over the {judged} iterations after the first {SETTLE}: GPU ms per iteration as mean ± sigma (min), the mean against the budget (goal of the equal-time issue: within {:.0}%), the share of iterations within {:.0}% of the budget, and the samples per iteration the controller chose (mean, and at the last iteration). Rotating: 2° an iteration about the vertical axis.\n\n| volume | motion | budget ms | GPU ms / iteration | mean / budget | iterations within {:.0}% | samples (mean) | samples (last) |\n|---|---|---|---|---|---|---|---|",
         s.base.samples_per_iteration(),
-        s.base.ratio,
+        s.base.sampler.ratio,
         BUDGETS[0],
         BUDGETS[1],
         100.0 * TOLERANCE,
@@ -72,7 +72,7 @@ pub(super) fn budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
         for (motion_name, motion) in motions() {
             for multiple in BUDGETS {
                 let budget_ms = multiple * default_ms;
-                let settings = FramelessSettings { budget_ms, ..s.base.clone() };
+                let settings = s.base.with(|c| c.sampler.budget_ms = budget_ms);
                 let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
                 let mut controller = SampleBudget::new(budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16));
                 let (mut times, mut samples) = (Vec::new(), Vec::new());

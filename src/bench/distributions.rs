@@ -7,7 +7,6 @@ use std::fmt::Write as _;
 use super::measure::{cell, Run};
 use super::report::{csv_of_times, json_of_times, Report};
 use super::Setup;
-use crate::frameless::FramelessSettings;
 use crate::scene::Motion;
 use crate::Error;
 use crate::sample::{Distribution, UTILISATION_BINS};
@@ -24,7 +23,7 @@ pub(super) fn distributions(s: &Setup, out: &mut Report) -> Result<(), Error> {
         (Distribution::Random.name(), Distribution::Random, TileOrder::Permuted),
         ("coherent, strata order", Distribution::Coherent, TileOrder::Strata),
     ];
-    let runs: Vec<Run> = configurations.iter().map(|&(label, distribution, tile_order)| s.run(label.into(), volume, FramelessSettings { distribution, tile_order, coherence: true, ..s.base.clone() }, Motion::Static)).collect();
+    let runs: Vec<Run> = configurations.iter().map(|&(label, distribution, tile_order)| s.run(label.into(), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.tile_order = tile_order; c.sampler.count_steps = true; }), Motion::Static)).collect();
     let measured = s.measure(&runs, out)?;
     let _ = writeln!(
         out.report,

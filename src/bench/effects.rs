@@ -9,7 +9,7 @@ use super::Setup;
 use crate::frameless::FramelessSettings;
 use crate::scene::Motion;
 use crate::Error;
-use crate::raycast::{RaycastSettings, RaycastVariant};
+use crate::raycast::{RenderSettings, RaycastVariant};
 use crate::reconstruct::{Filter, Reconstruction};
 
 /// The scene-declared effects one at a time on top of `base`: (label, the stage that pays for
@@ -18,16 +18,16 @@ pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, Fra
     vec![
         ("none (the plain scene again)", "sample", base.clone()),
         ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
-        ("deep buffer depth 4 (ring)", "sample", FramelessSettings { depth: 4, ..base.clone() }),
+        ("deep buffer depth 4 (ring)", "sample", base.with(|c| c.sampler.depth = 4)),
         ("gradients", "gradients", FramelessSettings { gradients: true, ..base.clone() }),
         ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
-        ("SIMD utilisation counting", "sample", FramelessSettings { coherence: true, ..base.clone() }),
-        ("jitter 0.5", "sample", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("SIMD utilisation counting", "sample", base.with(|c| c.sampler.count_steps = true)),
+        ("jitter 0.5", "sample", FramelessSettings { raycast: RenderSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("hit filter: the leaf map it reads", "leaf_map", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
-        ("temporal score term (weight 8; needs gradients)", "assess", FramelessSettings { temporal: 8.0, ..base.clone() }),
-        ("reprojection (every iteration: the camera rotates)", "reproject", FramelessSettings { reproject: true, ..base.clone() }),
-        ("reprojection: the distances the sampler keeps", "sample", FramelessSettings { reproject: true, ..base.clone() }),
+        ("temporal score term (weight 8; needs gradients)", "assess", base.with(|c| c.sampler.temporal = 8.0)),
+        ("reprojection (every iteration: the camera rotates)", "reproject", base.with(|c| c.sampler.reproject = true)),
+        ("reprojection: the distances the sampler keeps", "sample", base.with(|c| c.sampler.reproject = true)),
     ]
 }
 

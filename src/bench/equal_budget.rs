@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use super::fringe::{Pooled, References, FRINGE_LAG};
 use super::report::{Csv, Report};
 use super::{base_camera, Setup};
-use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::frameless::FramelessRenderer;
 use crate::quality;
 use crate::reconstruct::{Filter, Reconstruction};
 use crate::render::FramedRenderer;
@@ -31,7 +31,7 @@ pub(super) fn equal_budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut renderers = Vec::new();
     for &ratio in &ratios {
         for (_, distribution, reconstruction) in &methods {
-            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, FramelessSettings { ratio, distribution: *distribution, reconstruction: *reconstruction, ..base.clone() })?);
+            renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, base.with(|c| { c.sampler.ratio = ratio; c.sampler.distribution = *distribution; c.reconstruction = *reconstruction; }))?);
         }
     }
     let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;

@@ -14,7 +14,7 @@ use std::fmt::Write as _;
 use super::report::{Csv, Report};
 use super::Setup;
 use crate::camera::Camera;
-use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::frameless::FramelessRenderer;
 use crate::quality;
 use crate::reconstruct::{Filter, Reconstruction};
 use crate::settings::Allocation;
@@ -214,10 +214,10 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             // tunes it.
             let ratio = (fraction / 1.5 * image_sample_distance * image_sample_distance).clamp(0.005, 1.0);
             let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
-            let settings = FramelessSettings { ratio, distribution, reconstruction, budget_ms: fraction * frame_ms, depth, reproject, allocation, image_sample_distance, ..s.base.clone() };
+            let settings = s.base.with(|c| { c.sampler.ratio = ratio; c.sampler.distribution = distribution; c.reconstruction = reconstruction; c.sampler.budget_ms = fraction * frame_ms; c.sampler.depth = depth; c.sampler.reproject = reproject; c.sampler.allocation = allocation; c.sampler.image_sample_distance = image_sample_distance; });
             // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
-            let leaves = (settings.made().samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.leaves);
-            FramelessSettings { leaves, ..settings }
+            let leaves = (settings.made().samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.sampler.leaves);
+            (settings).with(|c| c.sampler.leaves = leaves)
         };
         // At least FRAMED_FRAMES framed frames scored, from the first framed image on.
         let (duration, settle) = (duration.max(FRAMED_FRAMES * frame_ms / 1e3), settle.max(frame_ms / 1e3));
@@ -231,7 +231,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
                         // Of the image the loop makes.
                         let made = renderer.settings();
-                        let mut budget = SampleBudget::new(made.budget_ms, made.samples_per_iteration(), 1, made.pixels().saturating_mul(16));
+                        let mut budget = SampleBudget::new(made.sampler.budget_ms, made.samples_per_iteration(), 1, made.pixels().saturating_mul(16));
                         // The budget finds its sample count on 30 iterations of the first camera
                         // before the clock starts.
                         for _ in 0..30 {

@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use super::measure::{cell, Measured};
 use super::report::{csv_of_times, json_of_times, Report};
 use super::Setup;
-use crate::frameless::FramelessSettings;
 use crate::scene::Motion;
 use crate::Error;
 use crate::reconstruct::{AgeWeighting, Filter, Reconstruction};
@@ -37,7 +36,7 @@ pub(super) fn filter_times(s: &Setup, out: &mut Report) -> Result<(), Error> {
     for (spec, volume) in &s.volumes {
         let mut runs = Vec::new();
         for filter in TIMED_FILTERS {
-            let settings = FramelessSettings { reconstruction: Reconstruction { filter, hit: false }, depth: if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }, ..s.base.clone() };
+            let settings = s.base.with(|c| { c.reconstruction = Reconstruction { filter, hit: false }; c.sampler.depth = if matches!(filter, Filter::Dayal { .. }) { 4 } else { 1 }; });
             runs.push(s.run(format!("{spec} {} static", filter.name()), volume, settings.clone(), Motion::Static));
             runs.push(s.run(format!("{spec} {} rotating", filter.name()), volume, settings, rotate));
         }

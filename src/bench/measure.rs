@@ -46,14 +46,14 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
     for run in runs {
         let renderer = FramelessRenderer::new(ctx, run.volume.clone(), run.tf, run.settings.clone())?;
         // SIMD utilisation is reported at a width: refuse one the device does not deliver.
-        if run.settings.coherence {
+        if run.settings.sampler.count_steps {
             renderer.subgroup_layout().require_delivered()?;
         }
         renderers.push(renderer);
     }
     let mut measured: Vec<Measured> = runs
         .iter()
-        .map(|r| Measured { label: r.label.clone(), stages: r.settings.stages(), times: Vec::new(), iteration: Summary::default(), coherence: r.settings.coherence.then(CoherenceStats::default), timeline: Vec::new() })
+        .map(|r| Measured { label: r.label.clone(), stages: r.settings.stages(), times: Vec::new(), iteration: Summary::default(), coherence: r.settings.sampler.count_steps.then(CoherenceStats::default), timeline: Vec::new() })
         .collect();
     let mut per_stage: Vec<Vec<Vec<f64>>> = measured.iter().map(|m| vec![Vec::new(); m.stages.len()]).collect();
     let mut per_iteration = vec![Vec::new(); runs.len()];

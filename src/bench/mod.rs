@@ -41,7 +41,7 @@ pub use report::{Report, Written};
 use crate::camera::Camera;
 use crate::frameless::FramelessSettings;
 use crate::gpu::Context;
-use crate::raycast::RaycastSettings;
+use crate::raycast::RenderSettings;
 use crate::scene::Motion;
 use crate::settings::choice;
 pub use crate::settings::Suite;
@@ -146,8 +146,8 @@ impl Plan {
     /// The defaults at the plan's size; small images get fewer leaves (at least 2 pixels each).
     fn settings(&self) -> FramelessSettings {
         let defaults = FramelessSettings::default();
-        let leaves = defaults.leaves.min((self.width * self.height / 2).max(1));
-        FramelessSettings { raycast: RaycastSettings { width: self.width, height: self.height, ..RaycastSettings::default() }, leaves, ..defaults }
+        let leaves = defaults.sampler.leaves.min((self.width * self.height / 2).max(1));
+        (defaults).with(|c| { c.raycast = RenderSettings { width: self.width, height: self.height, ..RenderSettings::default() }; c.sampler.leaves = leaves; })
     }
 }
 
@@ -264,8 +264,8 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         plan.width,
         plan.height,
         setup.base.samples_per_iteration(),
-        setup.base.ratio,
-        setup.base.leaves,
+        setup.base.sampler.ratio,
+        setup.base.sampler.leaves,
         plan.iterations,
         plan.warmup
     );

@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 use super::fringe::{Pooled, References, FRINGE_LAG};
 use super::report::{Csv, Report};
 use super::Setup;
-use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::frameless::FramelessRenderer;
 use crate::quality;
 use crate::render::FramedRenderer;
 use crate::scene::Motion;
@@ -69,7 +69,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
         out.report,
         "\n## Motion: the thesis' loop against predictive tiling and reprojection, {}, the volume filling the view\n\nThe camera moves per iteration; each run is scored against the framed image at the same camera. PSNR of the mean error, mean FLIP and fringe PSNR (the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} iterations) over the iterations after the first 5 for the rotation (2° an iteration) and the shift, and over the 10 from the jump (by a fifth of the volume at iteration {jump_at}, once the tree has settled on the first view; watched for {JUMP_WATCHED} iterations after it). Recovery: iterations from the jump until the PSNR is within {RECOVERED_DB} dB of its value just before it; the tree adapted: until its tiling error (the variance its tiles leave unresolved in the framed image, as in the adaptation experiment) is within 10% of its mean over the last {CONVERGED} iterations. GPU ms per iteration: mean ± sigma (min) over the same iterations. Variants: the thesis' loop, predictive tiling (the tree updated toward the new view before it is sampled), reprojection (the samples moved with the camera), both, reprojection only every 2 or 3 iterations while the camera keeps moving (`reproject_every`, each sample warped from the view it was taken in), and reprojection with the sampler going to the holes first (`holes_first`). Raw reconstruction, deep-buffer depth 1, {} leaves.\n\n| volume | motion | ratio | variant | PSNR dB | fringe PSNR dB | FLIP | recovery iterations | tree adapted, iterations | GPU ms / iteration |\n|---|---|---|---|---|---|---|---|---|---|",
         names.join(", "),
-        s.base.leaves
+        s.base.sampler.leaves
     );
     let mut csv = Csv::new(&["volume", "motion", "ratio", "variant", "iteration", "psnr_db", "gpu_ms"]);
     let mut rows = Vec::new();
@@ -82,7 +82,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut runs = Vec::new();
             for ratio in RATIOS {
                 for (variant, reproject, predict, reproject_every, holes_first) in VARIANTS {
-                    let settings = FramelessSettings { ratio, reproject, predict, reproject_every, holes_first, ..s.base.clone() };
+                    let settings = s.base.with(|c| { c.sampler.ratio = ratio; c.sampler.reproject = reproject; c.sampler.predict = predict; c.sampler.reproject_every = reproject_every; c.sampler.holes_first = holes_first; });
                     runs.push((ratio, variant, FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?));
                 }
             }

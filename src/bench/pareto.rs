@@ -7,7 +7,7 @@ use super::report::{Csv, Report};
 use super::{base_camera, Setup};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::quality;
-use crate::raycast::RaycastSettings;
+use crate::raycast::RenderSettings;
 use crate::reconstruct::{AgeWeighting, Filter, Reconstruction};
 use crate::render::FramedRenderer;
 use crate::scene::Motion;
@@ -23,24 +23,24 @@ pub(super) const PARETO_KNOBS: usize = 13;
 pub(super) fn pareto(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
     let (spec, volume) = s.first();
-    let with_step = |step: f64| FramelessSettings { raycast: RaycastSettings { step_voxels: step, ..base.raycast.clone() }, ..base.clone() };
+    let with_step = |step: f64| FramelessSettings { raycast: RenderSettings { step_voxels: step, ..base.raycast.clone() }, ..base.clone() };
     let knobs: [(&str, FramelessSettings); PARETO_KNOBS] = [
         ("default", base.clone()),
         ("step 0.5", with_step(0.5)),
         ("step 2", with_step(2.0)),
-        ("ratio 0.25", FramelessSettings { ratio: 0.25, ..base.clone() }),
-        ("ratio 0.5", FramelessSettings { ratio: 0.5, ..base.clone() }),
-        ("ratio 1.5", FramelessSettings { ratio: 1.5, ..base.clone() }),
-        ("depth 4 + dayal", FramelessSettings { depth: 4, reconstruction: Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false }, ..base.clone() }),
+        ("ratio 0.25", base.with(|c| c.sampler.ratio = 0.25)),
+        ("ratio 0.5", base.with(|c| c.sampler.ratio = 0.5)),
+        ("ratio 1.5", base.with(|c| c.sampler.ratio = 1.5)),
+        ("depth 4 + dayal", base.with(|c| { c.sampler.depth = 4; c.reconstruction = Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false }; })),
         ("age filter", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Age { k: 5 }, hit: false }, ..base.clone() }),
         ("gauss 7x7", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Gauss { radius: 3, sigma: 1.5 }, hit: false }, ..base.clone() }),
-        ("jitter 0.5", FramelessSettings { raycast: RaycastSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
-        ("a quarter of the leaves", FramelessSettings { leaves: (base.leaves / 4).max(1), ..base.clone() }),
-        ("4x the leaves", FramelessSettings { leaves: (base.leaves * 4).min(base.pixels() / 2).max(1), ..base.clone() }),
-        ("f16 deep buffer", FramelessSettings { half_colour: true, ..base.clone() }),
+        ("jitter 0.5", FramelessSettings { raycast: RenderSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("a quarter of the leaves", base.with(|c| c.sampler.leaves = (base.sampler.leaves / 4).max(1))),
+        ("4x the leaves", base.with(|c| c.sampler.leaves = (base.sampler.leaves * 4).min(base.pixels() / 2).max(1))),
+        ("f16 deep buffer", base.with(|c| c.sampler.half_colour = true)),
     ];
     let motion = Motion::Rotate(2.0, glam::DVec3::Y);
-    let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, RaycastSettings { step_voxels: 0.5, ..base.raycast.clone() }, base.variant)?;
+    let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, RenderSettings { step_voxels: 0.5, ..base.raycast.clone() }, base.variant)?;
     let mut renderers = Vec::new();
     for (_, settings) in &knobs {
         renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);
@@ -64,7 +64,7 @@ pub(super) fn pareto(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut sorted_front = front.clone();
     sorted_front.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0));
     let knee = knee_of(&sorted_front.iter().map(|&k| points[k]).collect::<Vec<_>>()).map(|i| sorted_front[i]);
-    let _ = writeln!(out.report, "\n## What accuracy costs in time, {spec}, rotating 2°/iteration\n\nGPU time of an iteration (one displayed image) against the mean squared error of the image, the reference rendered framed at half the step. One knob changed at a time from the default (coherent, ratio 0.75, {} leaves, raw, step 1).\n\n| configuration | ms per image | MSE | PSNR dB | on the Pareto front |\n|---|---|---|---|---|", base.leaves);
+    let _ = writeln!(out.report, "\n## What accuracy costs in time, {spec}, rotating 2°/iteration\n\nGPU time of an iteration (one displayed image) against the mean squared error of the image, the reference rendered framed at half the step. One knob changed at a time from the default (coherent, ratio 0.75, {} leaves, raw, step 1).\n\n| configuration | ms per image | MSE | PSNR dB | on the Pareto front |\n|---|---|---|---|---|", base.sampler.leaves);
     let mut csv = Csv::new(&["configuration", "ms_per_image", "mse"]);
     let mut json = Vec::new();
     for (k, (name, _)) in knobs.iter().enumerate() {

@@ -39,10 +39,10 @@ pub(super) fn quality_over_time(s: &Setup, out: &mut Report) -> Result<(), Error
         .iter()
         .map(|&reconstruction| (reconstruction.name(), FramelessSettings { reconstruction, ..base.clone() }))
         .chain([
-            ("raw+hit (sticky hit states)".to_string(), FramelessSettings { reconstruction: raw_hit, hit_states: HitStates::Sticky, ..base.clone() }),
-            ("raw+hit (matter hit test)".to_string(), FramelessSettings { reconstruction: raw_hit, hit_test: HitTest::Matter, ..base.clone() }),
+            ("raw+hit (sticky hit states)".to_string(), base.with(|c| { c.reconstruction = raw_hit; c.sampler.hit_states = HitStates::Sticky; })),
+            ("raw+hit (matter hit test)".to_string(), base.with(|c| { c.reconstruction = raw_hit; c.sampler.hit_test = HitTest::Matter; })),
         ])
-        .chain(QUALITY_TEMPORAL.iter().map(|&temporal| (format!("raw, temporal score {temporal}"), FramelessSettings { reconstruction: raw, temporal, ..base.clone() })))
+        .chain(QUALITY_TEMPORAL.iter().map(|&temporal| (format!("raw, temporal score {temporal}"), base.with(|c| { c.reconstruction = raw; c.sampler.temporal = temporal; }))))
         .collect();
     // A slow rotation, a slow shift, and a fast motion: a jump by a fifth of the volume's size
     // a third of the way through.
@@ -68,9 +68,9 @@ pub(super) fn quality_over_time(s: &Setup, out: &mut Report) -> Result<(), Error
         let mut renderers = Vec::new();
         // Every filter at the default sample ratio, and at a quarter of the pixels.
         let mut labels = Vec::new();
-        for ratio in [base.ratio, 0.25] {
+        for ratio in [base.sampler.ratio, 0.25] {
             for (name, settings) in &configurations {
-                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, FramelessSettings { depth: 4, ratio, ..settings.clone() })?);
+                renderers.push(FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.with(|c| { c.sampler.depth = 4; c.sampler.ratio = ratio; }))?);
                 labels.push((name.clone(), ratio));
             }
         }
@@ -116,8 +116,8 @@ pub(super) fn quality_over_time(s: &Setup, out: &mut Report) -> Result<(), Error
         }
         let file = format!("quality_{}.svg", motion_name.split(' ').next().unwrap_or("motion"));
         // The plot shows the default ratio (all of them would crowd it); the table has both.
-        let plotted: Vec<(String, Vec<(f64, f64)>)> = series.iter().zip(&labels).filter(|(_, l)| l.1 == base.ratio).map(|(s, _)| s.clone()).collect();
-        out.write(&file, &crate::plot::lines(&format!("PSNR over time, {motion_name}, ratio {}", base.ratio), "iteration", "PSNR dB", &plotted))?;
+        let plotted: Vec<(String, Vec<(f64, f64)>)> = series.iter().zip(&labels).filter(|(_, l)| l.1 == base.sampler.ratio).map(|(s, _)| s.clone()).collect();
+        out.write(&file, &crate::plot::lines(&format!("PSNR over time, {motion_name}, ratio {}", base.sampler.ratio), "iteration", "PSNR dB", &plotted))?;
         let _ = writeln!(out.report, "\n![quality {motion_name}]({file})\n");
     }
     out.write_csv("quality.csv", quality_csv)?;

@@ -24,7 +24,7 @@ use std::fmt::Write as _;
 use super::report::{Csv, Report};
 use super::{base_camera, Setup};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
-use crate::raycast::{bricks_of, RaycastSettings, RaycastVariant};
+use crate::raycast::{bricks_of, RenderSettings, RaycastVariant};
 use crate::render::FramedRenderer;
 use crate::settings::VolumeMemory;
 use crate::tree::{Tree, NONE};
@@ -173,7 +173,7 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
     for (spec, volume) in &s.volumes {
         // The frameless loop: stage times and the tree it adapted; and the loop at a sixteenth
         // of the samples, whose sampling time tells what a dispatch costs whatever its size.
-        let settings = FramelessSettings { coherence: true, ..s.base.clone() };
+        let settings = s.base.with(|c| c.sampler.count_steps = true);
         let stages = settings.stages();
         let mean_times = |settings: &FramelessSettings, out: &mut Report| -> Result<(Vec<f64>, Tree), Error> {
             let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
@@ -190,7 +190,7 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
             Ok((stage_ms, renderer.tree()?))
         };
         let (stage_ms, tree) = mean_times(&settings, out)?;
-        let (small_ms, _) = mean_times(&FramelessSettings { ratio: settings.ratio / 16.0, ..settings.clone() }, out)?;
+        let (small_ms, _) = mean_times(&settings.with(|c| c.sampler.ratio = settings.sampler.ratio / 16.0), out)?;
         let ms = |name: &str| stages.iter().position(|s| *s == name).map_or(0.0, |i| stage_ms[i]);
         let sample_at = |times: &[f64]| stages.iter().position(|s| *s == "sample").map_or(0.0, |i| times[i]);
         // sample = fixed + per-sample x samples, at 1 and 1/16 of the samples.
@@ -200,15 +200,15 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
         // The framed render in bricks: per-pixel steps (termination on) and per-brick
         // samples (termination off); each rendered once first (the first render of a
         // pipeline is slower).
-        let raycast = RaycastSettings { width: s.plan.width, height: s.plan.height, ..RaycastSettings::default() };
+        let raycast = RenderSettings { width: s.plan.width, height: s.plan.height, ..RenderSettings::default() };
         let variant = RaycastVariant { volume_memory: VolumeMemory::Bricks, brick_steps: true, ..RaycastVariant::default() };
-        let warm = |settings: RaycastSettings| -> Result<crate::render::Frame, Error> {
+        let warm = |settings: RenderSettings| -> Result<crate::render::Frame, Error> {
             let mut renderer = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, settings, variant)?;
             renderer.render(&camera)?;
             renderer.render(&camera)
         };
         let frame = warm(raycast.clone())?;
-        let unterminated = warm(RaycastSettings { ert_threshold: 1.0, ..raycast })?;
+        let unterminated = warm(RenderSettings { ert_threshold: 1.0, ..raycast })?;
         let framed_ms = frame.times.ms("raycast");
         let ns_per_step = framed_ms * 1e6 / frame.samples().max(1) as f64;
 
@@ -228,7 +228,7 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let weight_sum: f64 = weights.iter().sum::<f64>().max(f64::MIN_POSITIVE);
         let pixels_total = (s.plan.width * s.plan.height) as f64;
         let leaves_n = tree.leaves.len() as f64;
-        let assessed: Vec<f64> = bounds.iter().map(|&b| crate::tree::area(b).min(settings.assess_budget.max(1)) as f64).collect();
+        let assessed: Vec<f64> = bounds.iter().map(|&b| crate::tree::area(b).min(settings.sampler.assess_budget.max(1)) as f64).collect();
         let assessed_sum: f64 = assessed.iter().sum();
         let tree_ms = ms("sort") + ms("condition") + ms("split_merge");
         let other_ms: f64 = stage_ms.iter().sum::<f64>() - ms("sample") - ms("reconstruct") - ms("assess") - tree_ms;

@@ -13,7 +13,6 @@ use std::process::Command;
 use super::measure::cell;
 use super::report::{Csv, Report};
 use super::Setup;
-use crate::frameless::FramelessSettings;
 use crate::sample::{Distribution, UTILISATION_BINS};
 use crate::scene::Motion;
 use crate::Error;
@@ -92,7 +91,7 @@ pub(super) fn subgroups(s: &Setup, out: &mut Report) -> Result<(), Error> {
 /// The child's part: every data set and distribution at this process's width.
 fn measure_here(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let required = std::env::var(REQUIRE).ok().and_then(|v| v.parse::<u32>().ok());
-    let layout = crate::subgroups::probe(s.ctx, s.base.workgroup, required)?;
+    let layout = crate::subgroups::probe(s.ctx, s.base.sampler.workgroup, required)?;
     if let Err(refused) = layout.require_delivered() {
         out.json("subgroups", serde_json::json!({"skipped": refused.to_string()}));
         return Ok(());
@@ -102,7 +101,7 @@ fn measure_here(s: &Setup, out: &mut Report) -> Result<(), Error> {
     for (spec, volume) in &s.volumes {
         let runs: Vec<_> = distributions
             .iter()
-            .map(|&distribution| s.run(distribution.name().into(), volume, FramelessSettings { distribution, coherence: true, subgroup_size: required, ..s.base.clone() }, Motion::Static))
+            .map(|&distribution| s.run(distribution.name().into(), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.count_steps = true; c.sampler.subgroup_size = required.unwrap_or(0); }), Motion::Static))
             .collect();
         let measured = s.measure(&runs, out)?;
         for m in &measured {

@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use super::measure::cell;
 use super::report::{csv_of_times, json_of_times, Report};
 use super::Setup;
-use crate::frameless::FramelessSettings;
 use crate::scene::Motion;
 use crate::Error;
 use crate::sample::Distribution;
@@ -25,7 +24,7 @@ pub(super) fn workgroups(s: &Setup, out: &mut Report) -> Result<(), Error> {
     for distribution in [Distribution::Coherent, Distribution::Tiles] {
         for &subgroup_size in &subgroup_sizes {
             for workgroup in crate::sample::WORKGROUPS {
-                let settings = FramelessSettings { distribution, workgroup, subgroup_size, coherence: true, ..s.base.clone() };
+                let settings = s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.workgroup = workgroup; c.sampler.subgroup_size = subgroup_size.unwrap_or(0); c.sampler.count_steps = true; });
                 let label = format!("{} {workgroup}/{}", distribution.name(), subgroup_size.unwrap_or(info.subgroup_size));
                 runs.push(s.run(label, volume, settings, Motion::Static));
             }
@@ -47,7 +46,7 @@ pub(super) fn workgroups(s: &Setup, out: &mut Report) -> Result<(), Error> {
     );
     for (run, m) in runs.iter().zip(&measured) {
         let settings = &run.settings;
-        let _ = writeln!(out.report, "| {} | {} | {} | {} | {:.3} |", settings.distribution.name(), settings.workgroup, settings.subgroup_size.unwrap_or(info.subgroup_size), cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
+        let _ = writeln!(out.report, "| {} | {} | {} | {} | {:.3} |", settings.sampler.distribution.name(), settings.sampler.workgroup, settings.subgroup_size().unwrap_or(info.subgroup_size), cell(m.stage("sample")), m.coherence.unwrap_or_default().utilisation());
     }
     out.write_csv("workgroups.csv", csv_of_times(&measured))?;
     out.json("workgroups", json_of_times(&measured));

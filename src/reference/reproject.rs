@@ -172,10 +172,10 @@ pub fn ambiguous(landings: &[Option<Landing>], won: &[Option<(u32, u32)>], width
 mod tests {
     use super::*;
     use crate::camera::Camera;
-    use crate::raycast::RaycastSettings;
+    use crate::raycast::RenderSettings;
 
     fn view(camera: &Camera) -> RaycastParams {
-        let settings = RaycastSettings { width: 32, height: 24, ..RaycastSettings::default() };
+        let settings = RenderSettings { width: 32, height: 24, ..RenderSettings::default() };
         crate::raycast::params(&crate::volume::procedural("bucky", Some(8)).unwrap(), camera, &settings, 16).unwrap()
     }
 
