@@ -136,7 +136,7 @@ void main() {
             float score = variance.r + variance.g + variance.b;
             if (TEMPORAL) score += push.temporal * (change / n);
             if (STREAMED && leaf_pending[position] == push.iteration + 1u) score = max(score, float(PENDING_SCORE_QUARTERS) / 4.0);
-            bool weighted = SCORE_MODE == 1u || (SCORE_MODE == 2u && leaf_state[position] != LEAF_MISS);
+            bool weighted = SCORE_MODE == SCORE_WEIGHTED || (SCORE_MODE == SCORE_WEIGHTED_HIT && leaf_state[position] != LEAF_MISS);
             if (COVERED && leaf_state[position] != LEAF_MISS) atomicAdd(covered[0], area);
             if (weighted) score *= float(area);
             leaf_score[position] = score;

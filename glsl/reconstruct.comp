@@ -31,7 +31,7 @@
 
 layout(constant_id = 0) const uint DEPTH = 1u;
 layout(constant_id = 1) const uint FILTER = 0u;
-// Dayal's age weighting: 0 e^(-3.47 a), 1 2^(-a), 2 2^(-d), 3 newest weighs 1, 4 equal.
+// Dayal's age weighting (WEIGHTING_*: e^(-3.47 a), 2^(-a), 2^(-d), newest weighs 1, equal).
 layout(constant_id = 2) const uint WEIGHTING = 0u;
 // Dayal's "tube": a 2-d Gaussian on the newest layer plus older samples at the pixel only.
 layout(constant_id = 3) const bool TUBE = false;
@@ -144,10 +144,10 @@ vec4 adaptive_gauss(uvec2 xy) {
 // same as with absolute ages.
 float age_log_weight(int age, uint d) {
     switch (WEIGHTING) {
-        case 0u: return -3.47 * float(age);
-        case 1u: return -LN2 * float(age);
-        case 2u: return -LN2 * float(d);
-        case 3u: return d == 0u ? 0.0 : -3.47 * float(age);
+        case WEIGHTING_EXP: return -3.47 * float(age);
+        case WEIGHTING_POW2_AGE: return -LN2 * float(age);
+        case WEIGHTING_POW2_DEPTH: return -LN2 * float(d);
+        case WEIGHTING_NEWEST_ONE: return d == 0u ? 0.0 : -3.47 * float(age);
         default: return 0.0;
     }
 }
@@ -268,7 +268,7 @@ void pull(uint level, uint texel) {
             uint i = q.y * fine.x + q.x;
             vec4 c;
             float w;
-            if (FILTER == 7u) {
+            if (FILTER == FILTER_PULL_IMAGE) {
                 w = pull_push_sample(i, c);
             } else {
                 c = pyramid_colour_at(fine_start + i);
@@ -352,30 +352,30 @@ void pull_push_block(uint texel) {
 }
 
 void main() {
-    if (FILTER == 5u) {
+    if (FILTER == FILTER_PULL_PUSH) {
         pull_push_block(gl_GlobalInvocationID.x);
         return;
     }
-    if (FILTER >= 7u) {
+    if (FILTER == FILTER_PULL_IMAGE || FILTER == FILTER_PULL || FILTER == FILTER_PUSH) {
         uvec2 size = level_size(push.level);
         uint texel = gl_GlobalInvocationID.x;
         if (texel >= size.x * size.y) return;
-        if (FILTER == 9u) push_level(push.level, texel); else pull(push.level, texel);
+        if (FILTER == FILTER_PUSH) push_level(push.level, texel); else pull(push.level, texel);
         return;
     }
     uint pixel = gl_GlobalInvocationID.x;
     if (pixel >= push.width * push.height) return;
     uvec2 xy = uvec2(pixel % push.width, pixel / push.width);
-    if (FILTER == 6u) {
+    if (FILTER == FILTER_GAUSS_ROWS) {
         gauss_rows(xy, min(push.radius, MAX_RADIUS), push.sigma);
         return;
     }
     vec4 colour;
     switch (FILTER) {
-        case 1u: colour = gauss_columns(xy, min(push.radius, MAX_RADIUS), push.sigma); break;
-        case 2u: colour = adaptive_gauss(xy); break;
-        case 3u: colour = dayal(xy); break;
-        case 4u: colour = age_filter(xy); break;
+        case FILTER_GAUSS: colour = gauss_columns(xy, min(push.radius, MAX_RADIUS), push.sigma); break;
+        case FILTER_ADAPTIVE_GAUSS: colour = adaptive_gauss(xy); break;
+        case FILTER_DAYAL: colour = dayal(xy); break;
+        case FILTER_AGE: colour = age_filter(xy); break;
         default: colour = raw(pixel); break;
     }
     image[pixel] = colour;

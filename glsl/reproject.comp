@@ -135,7 +135,7 @@ void main() {
     if (xy.x >= width || xy.y >= view[0].image.y) return;
     uint pixels = width * view[0].image.y;
     uint pixel = xy.y * width + xy.x;
-    if (PASS == 0u) {
+    if (PASS == REPROJECT_CLAIM) {
         // z: the layer.
         uint i = gl_GlobalInvocationID.z * pixels + pixel;
         uvec2 meta = load_meta(i);

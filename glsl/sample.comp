@@ -263,11 +263,11 @@ void main() {
     uint pixel;
     uvec2 xy;
     uint leaf_position = NONE;
-    if (DISTRIBUTION == 0u) {
+    if (DISTRIBUTION == DISTRIBUTION_RANDOM) {
         pixel = below(h1, pixels);
         uint row = quotient(pixel, params.image.x);
         xy = uvec2(pixel - row * params.image.x, row);
-    } else if (DISTRIBUTION == 1u) {
+    } else if (DISTRIBUTION == DISTRIBUTION_TILES) {
         leaf_position = below(h1, push.leaf_count);
         uvec4 b = leaf_bounds(leaf_position);
         xy = uvec2(b.x + below(h2, b.z - b.x), b.y + below(h3, b.w - b.y));
@@ -299,7 +299,7 @@ void main() {
             leaf_position = lo;
             uint first = texelFetch(run_starts, int(lo)).r;
             rank = (run - first) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
-            if (HOLES_FIRST || ORDER == 1u) leaf_runs = texelFetch(run_starts, int(lo + 1u)).r - first;
+            if (HOLES_FIRST || ORDER == ORDER_STRATA) leaf_runs = texelFetch(run_starts, int(lo + 1u)).r - first;
         } else {
             // Each leaf an equal share of the runs that hold a live sample, q or q + 1, the
             // extra ones rotating with the iteration; a leaf's runs are consecutive, so the
@@ -335,7 +335,7 @@ void main() {
         uint taken = leaf_runs * COHERENT_LANES;
         uint tile_height = b.w - b.y;
         uint place;
-        if (ORDER == 1u) {
+        if (ORDER == ORDER_STRATA) {
             uint first, size, step;
             stratum(rank, taken, area, order, first, size, step);
             place = walk_place(first + step, area, tile_width, tile_height, order);
@@ -375,7 +375,7 @@ void main() {
     vec2 offset = vec2(0.5);
     if (JITTER && params.jitter > 0.0) {
         vec2 unit;
-        if (JITTER_PATTERN == 0u) {
+        if (JITTER_PATTERN == JITTER_RANDOM) {
             unit = vec2(hash_unit(h3 ^ 0x68E31DA4u), hash_unit(h2 ^ 0xB5297A4Du));
         } else {
             uint cell = (push.iteration + pixel) & 15u;
@@ -414,7 +414,7 @@ void main() {
     }
     if (HIT_FEEDBACK && leaf_position != NONE) {
         uint state = live ? (hit ? LEAF_HIT : LEAF_MISS) : LEAF_UNDEFINED;
-        if (DISTRIBUTION == 2u && subgroupAllEqual(leaf_position)) {
+        if (DISTRIBUTION == DISTRIBUTION_COHERENT && subgroupAllEqual(leaf_position)) {
             // The whole subgroup shares its tile: one atomic per subgroup (atomics are dear,
             // and scalar on a CPU device).
             uint most = subgroupMax(state);
@@ -449,7 +449,7 @@ void main() {
         if (subgroupElect() && lanes > 0u) add_spread(spread, lanes);
     }
     if (SAMPLE_COUNTS && leaf_position != NONE) {
-        if (DISTRIBUTION == 2u && subgroupAllEqual(leaf_position)) {
+        if (DISTRIBUTION == DISTRIBUTION_COHERENT && subgroupAllEqual(leaf_position)) {
             // The whole subgroup shares its tile (as it does where runs are subgroups): one
             // atomic per subgroup.
             uint count = subgroupBallotBitCount(subgroupBallot(live));

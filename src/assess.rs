@@ -83,10 +83,10 @@ impl Assess {
                 bindings: &BINDINGS,
                 push: AssessPush::FIELDS,
                 spec_constants: &[
-                    SpecConstant { id: 0, value: /* SCORE_MODE= */ mode as u32 },
-                    SpecConstant::bool(1, /* TEMPORAL= */ temporal > 0.0),
-                    SpecConstant::bool(2, /* COVERED= */ covered),
-                    SpecConstant::bool(3, /* STREAMED= */ streamed),
+                    SpecConstant::new("SCORE_MODE", mode.code()),
+                    SpecConstant::bool("TEMPORAL", temporal > 0.0),
+                    SpecConstant::bool("COVERED", covered),
+                    SpecConstant::bool("STREAMED", streamed),
                 ],
             },
         )?;

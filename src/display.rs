@@ -141,7 +141,7 @@ impl Display {
                 spirv: shaders::DISPLAY,
                 bindings: &[BindingKind::StorageBuffer; 8],
                 push: DisplayPush::FIELDS,
-                spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }],
+                spec_constants: &[SpecConstant::new("DEPTH", depth)],
             },
         )?;
         Ok(Display { kernel })

@@ -36,7 +36,7 @@ impl Gradients {
                 spirv: shaders::GRADIENTS,
                 bindings: &BINDINGS,
                 push: GradientsPush::FIELDS,
-                spec_constants: &[SpecConstant { id: 0, value: /* DEPTH= */ depth }, SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour)],
+                spec_constants: &[SpecConstant::new("DEPTH", depth), SpecConstant::bool("HALF_COLOUR", half_colour)],
             },
         )?;
         Ok(Gradients { kernel })

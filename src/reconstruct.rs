@@ -5,7 +5,7 @@
 
 use crate::deep_buffer::DeepBuffer;
 use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
-use crate::shaders;
+use crate::shaders::{self, interface};
 use crate::tree::TreeBuffers;
 use crate::SettingError;
 
@@ -86,9 +86,9 @@ impl Filter {
         self.kind().name()
     }
 
-    /// The kernel's FILTER specialization constant: the kind's declaration order.
+    /// The kernel's FILTER specialization constant: the kind's code (`interface.glsl`).
     fn code(&self) -> u32 {
-        self.kind() as u32
+        self.kind().code()
     }
 
     /// Whether the filter reads the leaves' sampling rates R.
@@ -215,13 +215,27 @@ crate::push_constants! {
 }
 
 /// The kernel code of the static Gaussian's row pass.
-const GAUSS_ROWS: u32 = 6;
+const GAUSS_ROWS: u32 = interface::FILTER_GAUSS_ROWS;
 /// The kernel codes of pull_push's passes into the pyramid: pull (level 1 from the image's
 /// samples, and level l > 1 from level l - 1) and push (level l's final colours from level
 /// l + 1's).
-const PULL_IMAGE: u32 = 7;
-const PULL: u32 = 8;
-const PUSH: u32 = 9;
+const PULL_IMAGE: u32 = interface::FILTER_PULL_IMAGE;
+const PULL: u32 = interface::FILTER_PULL;
+const PUSH: u32 = interface::FILTER_PUSH;
+
+// A pass of its own never takes a main filter's code.
+const _: () = {
+    let passes = [GAUSS_ROWS, PULL_IMAGE, PULL, PUSH];
+    let mut p = 0;
+    while p < passes.len() {
+        let mut k = 0;
+        while k < FilterKind::ALL.len() {
+            assert!(FilterKind::ALL[k].code() != passes[p], "a reconstruct pass shares its FILTER code with a main filter");
+            k += 1;
+        }
+        p += 1;
+    }
+};
 
 /// The levels of the pull-push pyramid above a `width` x `height` image: level l + 1 halves
 /// level l (rounding up) until 1x1. Mirrored by `level_size` in `glsl/reconstruct.comp`.
@@ -262,7 +276,7 @@ impl Reconstruct {
     pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, half_colour: bool, reconstruction: Reconstruction) -> Result<Reconstruct, GpuError> {
         let pixels = width * height;
         let (weighting, tube) = match reconstruction.filter {
-            Filter::Dayal { weighting, tube } => (weighting as u32, tube as u32),
+            Filter::Dayal { weighting, tube } => (weighting.code(), tube as u32),
             _ => (0, 0),
         };
         let pass = |name: &str, code: u32| {
@@ -274,11 +288,11 @@ impl Reconstruct {
                     bindings: &BINDINGS,
                     push: ReconstructPush::FIELDS,
                     spec_constants: &[
-                        SpecConstant { id: 0, value: /* DEPTH= */ depth },
-                        SpecConstant { id: 1, value: /* FILTER= */ code },
-                        SpecConstant { id: 2, value: /* WEIGHTING= */ weighting },
-                        SpecConstant { id: 3, value: /* TUBE= */ tube },
-                        SpecConstant::bool(4, /* HALF_COLOUR= */ half_colour),
+                        SpecConstant::new("DEPTH", depth),
+                        SpecConstant::new("FILTER", code),
+                        SpecConstant::new("WEIGHTING", weighting),
+                        SpecConstant::new("TUBE", tube),
+                        SpecConstant::bool("HALF_COLOUR", half_colour),
                     ],
                 },
             )

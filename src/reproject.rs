@@ -8,7 +8,7 @@
 
 use crate::deep_buffer::{colour_bytes, DeepBuffer, DeepParts, META_BYTES};
 use crate::gpu::{Binding, BindingKind, Buffer, BufferUsage, Context, GpuError, Kernel, KernelDesc, PushConstants, Recorder, SpecConstant};
-use crate::shaders;
+use crate::shaders::{self, interface};
 use crate::types::{RaycastParams, WarpParams};
 use glam::DVec3;
 
@@ -30,7 +30,7 @@ pub const CLAIM_BYTES: u64 = 8;
 pub const LANDING_BYTES: u64 = 16;
 
 /// The passes of `glsl/reproject.comp`, in order.
-const PASSES: [&str; 2] = ["reproject.claim", "reproject.gather"];
+const PASSES: [(&str, u32); 2] = [("reproject.claim", interface::REPROJECT_CLAIM), ("reproject.gather", interface::REPROJECT_GATHER)];
 
 pub struct Reproject {
     passes: Vec<Kernel>,
@@ -86,8 +86,7 @@ impl Reproject {
         let pixels = width * height;
         let passes = PASSES
             .iter()
-            .enumerate()
-            .map(|(pass, name)| {
+            .map(|&(name, pass)| {
                 Kernel::new(
                     ctx,
                     &KernelDesc {
@@ -96,9 +95,9 @@ impl Reproject {
                         bindings: &BINDINGS,
                         push: ReprojectPush::FIELDS,
                         spec_constants: &[
-                            SpecConstant { id: 0, value: /* PASS= */ pass as u32 },
-                            SpecConstant::bool(1, /* HALF_COLOUR= */ half_colour),
-                            SpecConstant { id: 2, value: /* WARP_SPAN= */ span },
+                            SpecConstant::new("PASS", pass),
+                            SpecConstant::bool("HALF_COLOUR", half_colour),
+                            SpecConstant::new("WARP_SPAN", span),
                         ],
                     },
                 )

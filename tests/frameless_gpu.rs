@@ -670,7 +670,7 @@ fn a_bricked_volume_gives_the_same_frameless_images() {
         for i in 0..8 {
             let times = renderer.iterate(&motion.camera(&camera(), i)).unwrap();
             let sample = times.dispatches.iter().find(|d| d.kernel == "sample").expect("sample dispatched");
-            bricked = sample.spec_constants.iter().find(|c| c.0 == 18).map(|c| c.1);
+            bricked = sample.spec_constants.iter().find(|c| c.0 == "BRICKED").map(|c| c.1);
             images.push(renderer.image().unwrap());
         }
         (images, bricked)
@@ -693,21 +693,19 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let base = "[image]\nwidth = 64\nheight = 48\n[sampler]\nleaves = 64\n";
-    // sample.comp's constants: SHADING 0, DISTRIBUTION 3, DEPTH 4, HIT_FEEDBACK 6,
-    // SAMPLE_COUNTS 7, COHERENCE 9, JITTER 13; assess.comp's TEMPORAL 1; reconstruct.comp's
-    // DEPTH 0 and FILTER 1.
-    let spec = |d: &frameless::gpu::Dispatched, id: u32| d.spec_constants.iter().find(|c| c.0 == id).map(|c| c.1);
+    // The specialization constants by their names in the kernels.
+    let spec = |d: &frameless::gpu::Dispatched, name: &str| d.spec_constants.iter().find(|c| c.0 == name).map(|c| c.1);
     let tree_stages = ["assess", "sort_rank", "condition", "split_merge"];
-    let cases: [(&str, &str, &[&str], &[(u32, u32)]); 9] = [
-        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(0, 0), (4, 1), (6, 1), (7, 0), (9, 0), (13, 0)]),
-        ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(0, 1), (13, 0)]),
-        ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[(4, 4), (7, 1)]),
-        ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_rank", "condition", "split_merge"], &[(4, 1), (7, 0)]),
-        ("temporal score", "[sampler]\ntemporal = 8.0\n", &["sample", "gradients", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(7, 0)]),
-        ("random sampling", "[sampler]\ndistribution = \"random\"\n", &["sample", "reconstruct.raw"], &[(3, 0), (6, 0), (7, 0)]),
-        ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[(13, 1)]),
-        ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge", "check", "check"], &[(13, 0)]),
-        ("image made smaller", "[sampler]\nimage_sample_distance = 2.0\n", &["sample", "reconstruct.raw", "upscale", "assess", "sort_rank", "condition", "split_merge"], &[(13, 0)]),
+    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 9] = [
+        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 0), ("DEPTH", 1), ("HIT_FEEDBACK", 1), ("SAMPLE_COUNTS", 0), ("COHERENCE", 0), ("JITTER", 0)]),
+        ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 1), ("JITTER", 0)]),
+        ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 4), ("SAMPLE_COUNTS", 1)]),
+        ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 1), ("SAMPLE_COUNTS", 0)]),
+        ("temporal score", "[sampler]\ntemporal = 8.0\n", &["sample", "gradients", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SAMPLE_COUNTS", 0)]),
+        ("random sampling", "[sampler]\ndistribution = \"random\"\n", &["sample", "reconstruct.raw"], &[("DISTRIBUTION", 0), ("HIT_FEEDBACK", 0), ("SAMPLE_COUNTS", 0)]),
+        ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("JITTER", 1)]),
+        ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge", "check", "check"], &[("JITTER", 0)]),
+        ("image made smaller", "[sampler]\nimage_sample_distance = 2.0\n", &["sample", "reconstruct.raw", "upscale", "assess", "sort_rank", "condition", "split_merge"], &[("JITTER", 0)]),
     ];
     for (label, extra, kernels, sample_constants) in cases {
         let parse = |text: &str| frameless::scene::Scene::parse(text).unwrap_or_else(|e| panic!("{label}: {e}"));
@@ -719,11 +717,11 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
         let names: Vec<&str> = times.dispatches.iter().map(|d| d.kernel.as_str()).collect();
         assert_eq!(names, kernels, "{label}: the kernels dispatched");
         let sample = &times.dispatches[0];
-        for &(id, value) in sample_constants {
-            assert_eq!(spec(sample, id), Some(value), "{label}: sample.comp constant {id}");
+        for &(name, value) in sample_constants {
+            assert_eq!(spec(sample, name), Some(value), "{label}: sample.comp's {name}");
         }
         if let Some(assess) = times.dispatches.iter().find(|d| d.kernel == "assess") {
-            assert_eq!(spec(assess, 1), Some(label.starts_with("temporal") as u32), "{label}: TEMPORAL");
+            assert_eq!(spec(assess, "TEMPORAL"), Some(label.starts_with("temporal") as u32), "{label}: TEMPORAL");
         }
         if label == "random sampling" {
             assert!(names.iter().all(|n| !tree_stages.contains(n)), "{label}: no tree stage");
@@ -811,7 +809,7 @@ fn the_tile_order_is_compiled_in_for_coherent_runs_only() {
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         let times = renderer.iterate(&camera()).unwrap();
         let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
-        assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 25).map(|c| c.1), Some(order), "{distribution:?}, {tile_order}, {}: ORDER", reconstruction.name());
+        assert_eq!(sample.spec_constants.iter().find(|c| c.0 == "ORDER").map(|c| c.1), Some(order), "{distribution:?}, {tile_order}, {}: ORDER", reconstruction.name());
     }
     assert_validation_clean(ctx);
 }

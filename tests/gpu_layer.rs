@@ -16,7 +16,9 @@ fn raycast_reflection_matches_the_host_side() {
     let reflection = reflect("raycast", shaders::RAYCAST).unwrap();
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
-    assert_eq!(reflection.spec_ids, vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]);
+    let spec: Vec<(u32, &str)> = reflection.spec_constants.iter().map(|(id, name)| (*id, name.as_str())).collect();
+    let names = ["SHADING", "EMPTY_SPACE_SKIPPING", "HARDWARE_FILTER", "JITTER", "VOLUME_BUFFER", "VOXEL_BYTES", "VOLUME_NEIGHBOURS", "BRICKED", "STREAMED", "ATLAS_PAGES", "ATLAS_PAGE_SLOTS", "BRICK_STEPS", "LUT_HALF"];
+    assert_eq!(spec, names.iter().enumerate().map(|(id, name)| (id as u32, *name)).collect::<Vec<_>>(), "specialization constants by id, named");
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;
     assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer]);
@@ -78,7 +80,7 @@ fn kernel_interface_mismatches_are_refused_at_pipeline_creation() {
     assert!(Kernel::new(ctx, &desc(&RAYCAST_BINDINGS, &[], &[])).is_ok());
     let too_few = &[BindingKind::StorageBuffer, BindingKind::SampledImage];
     let wrong_kind = &[BindingKind::SampledImage; 7];
-    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { id: 13, value: 1 }])] {
+    for bad in [desc(too_few, &[], &[]), desc(wrong_kind, &[], &[]), desc(&RAYCAST_BINDINGS, SamplePush::FIELDS, &[]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { name: "NO_SUCH_CONSTANT", value: 1 }]), desc(&RAYCAST_BINDINGS, &[], &[SpecConstant { name: "SHADING", value: 1 }, SpecConstant { name: "SHADING", value: 0 }])] {
         match Kernel::new(ctx, &bad) {
             Err(GpuError::Interface { kernel, problem }) => assert!(kernel == "raycast" && !problem.is_empty()),
             Err(other) => panic!("wrong error {other}"),

@@ -276,7 +276,7 @@ fn the_stage_runs_only_when_asked_for_and_the_camera_changed() {
             assert_eq!(names.starts_with(&["reproject.claim", "reproject.gather", "sample"]), expected, "reproject {reproject}, step {step}: {names:?}");
             assert!(expected || names[0] == "sample", "reproject {reproject}, step {step}: {names:?}");
             let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
-            assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 17).map(|c| c.1), Some(reproject as u32), "DISTANCES");
+            assert_eq!(sample.spec_constants.iter().find(|c| c.0 == "DISTANCES").map(|c| c.1), Some(reproject as u32), "DISTANCES");
         }
         assert!(renderer.health().unwrap().is_clean());
         assert!(renderer.settings().stages().contains(&"reproject") == reproject);
@@ -443,7 +443,7 @@ fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
             let holes: Vec<bool> = (0..pixels).map(|p| meta[ring[p] as usize * pixels + p][1] & VALID == 0).collect();
             let times = renderer.iterate(&a).unwrap();
             let sample = times.dispatches.iter().find(|d| d.kernel == "sample").unwrap();
-            assert_eq!(sample.spec_constants.iter().find(|c| c.0 == 23).map(|c| c.1), Some(1), "HOLES_FIRST");
+            assert_eq!(sample.spec_constants.iter().find(|c| c.0 == "HOLES_FIRST").map(|c| c.1), Some(1), "HOLES_FIRST");
             let starts = renderer.run_starts().unwrap();
             let (samples, lanes) = (s.samples_per_iteration(), renderer.subgroup_layout().delivered());
             let choose = |hole: Option<&dyn Fn(u32) -> bool>| -> HashSet<u32> {

@@ -48,6 +48,46 @@
 // laid along.
 #define STRATA_BAND 4u
 
+// Kernel codes: the value of each choice a kernel takes as a specialization constant, written
+// here once. The Rust enums of `frameless::settings` take them as their discriminants, so a
+// code used twice within one choice fails the build.
+// sample.comp's DISTRIBUTION (sampler.distribution).
+#define DISTRIBUTION_RANDOM 0u
+#define DISTRIBUTION_TILES 1u
+#define DISTRIBUTION_COHERENT 2u
+// sample.comp's JITTER_PATTERN (sampler.jitter_pattern).
+#define JITTER_RANDOM 0u
+#define JITTER_REGULAR 1u
+// sample.comp's ORDER (sampler.tile_order; `auto` is resolved on the host and has no code).
+#define ORDER_PERMUTED 0u
+#define ORDER_STRATA 1u
+// assess.comp's SCORE_MODE (sampler.score).
+#define SCORE_VARIANCE 0u
+#define SCORE_WEIGHTED 1u
+#define SCORE_WEIGHTED_HIT 2u
+// reconstruct.comp's WEIGHTING (filter.dayal_weighting).
+#define WEIGHTING_EXP 0u
+#define WEIGHTING_POW2_AGE 1u
+#define WEIGHTING_POW2_DEPTH 2u
+#define WEIGHTING_NEWEST_ONE 3u
+#define WEIGHTING_EQUAL 4u
+// reconstruct.comp's FILTER: each main filter (filter.name; gauss's pass is its columns), then
+// the passes of their own that a filter adds (gauss's rows; pull_push's pull of the image, its
+// pulls and pushes), which no main filter's code may take (asserted in `reconstruct`).
+#define FILTER_RAW 0u
+#define FILTER_GAUSS 1u
+#define FILTER_ADAPTIVE_GAUSS 2u
+#define FILTER_DAYAL 3u
+#define FILTER_AGE 4u
+#define FILTER_PULL_PUSH 5u
+#define FILTER_GAUSS_ROWS 6u
+#define FILTER_PULL_IMAGE 7u
+#define FILTER_PULL 8u
+#define FILTER_PUSH 9u
+// reproject.comp's PASS.
+#define REPROJECT_CLAIM 0u
+#define REPROJECT_GATHER 1u
+
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 

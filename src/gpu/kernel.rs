@@ -60,16 +60,22 @@ impl BindingKind {
     }
 }
 
-/// One specialization constant: its `constant_id` and 32-bit value (bools are 0 or 1).
+/// One specialization constant: its name in the kernel's GLSL and its 32-bit value (bools are
+/// 0 or 1). The kernel finds its `constant_id` by that name in the SPIR-V, so the host never
+/// writes an id.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SpecConstant {
-    pub id: u32,
+    pub name: &'static str,
     pub value: u32,
 }
 
 impl SpecConstant {
-    pub fn bool(id: u32, value: bool) -> Self {
-        SpecConstant { id, value: value as u32 }
+    pub fn new(name: &'static str, value: u32) -> Self {
+        SpecConstant { name, value }
+    }
+
+    pub fn bool(name: &'static str, value: bool) -> Self {
+        SpecConstant { name, value: value as u32 }
     }
 }
 
@@ -99,7 +105,7 @@ pub struct Kernel {
 }
 
 impl Kernel {
-    /// Builds the pipeline after checking bindings, push-constant size and spec ids against the SPIR-V.
+    /// Builds the pipeline after checking bindings, push-constant size and specialization constants (by name) against the SPIR-V.
     pub fn new(ctx: &Context, desc: &KernelDesc<'_>) -> Result<Kernel, GpuError> {
         Self::build(ctx, desc, None)
     }
@@ -132,9 +138,15 @@ impl Kernel {
         if declared.push_constant_bytes != push_constant_bytes || host_fields.len() != shader_fields.len() || !host_fields.iter().zip(&shader_fields).all(same_field) {
             return Err(mismatch(format!("shader declares the push constants (name, offset, bytes) {shader_fields:?}, host pushes {host_fields:?}")));
         }
+        let mut spec_ids = Vec::with_capacity(desc.spec_constants.len());
         for constant in desc.spec_constants {
-            if !declared.spec_ids.contains(&constant.id) {
-                return Err(mismatch(format!("host sets specialization constant {} the shader lacks", constant.id)));
+            match declared.spec_constants.iter().find(|(_, name)| name == constant.name) {
+                Some(&(id, _)) if !spec_ids.contains(&id) => spec_ids.push(id),
+                Some(_) => return Err(mismatch(format!("host sets specialization constant {} twice", constant.name))),
+                None => {
+                    let names: Vec<&str> = declared.spec_constants.iter().map(|(_, n)| n.as_str()).collect();
+                    return Err(mismatch(format!("host sets specialization constant {} the shader lacks (it declares {names:?})", constant.name)));
+                }
             }
         }
         let invocations: u32 = declared.local_size.iter().product();
@@ -197,8 +209,9 @@ impl Kernel {
             let entries: Vec<vk::SpecializationMapEntry> = desc
                 .spec_constants
                 .iter()
+                .zip(&spec_ids)
                 .enumerate()
-                .map(|(i, c)| vk::SpecializationMapEntry { constant_id: c.id, offset: 4 * i as u32, size: 4 })
+                .map(|(i, (_, &id))| vk::SpecializationMapEntry { constant_id: id, offset: 4 * i as u32, size: 4 })
                 .collect();
             let data: Vec<u8> = desc.spec_constants.iter().flat_map(|c| c.value.to_le_bytes()).collect();
             let specialization = vk::SpecializationInfo::default().map_entries(&entries).data(&data);

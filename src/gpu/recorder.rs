@@ -34,8 +34,8 @@ pub enum Binding<'a> {
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Dispatched {
     pub kernel: String,
-    /// (constant_id, value) of each specialization constant.
-    pub spec_constants: Vec<(u32, u32)>,
+    /// (name, value) of each specialization constant the host set.
+    pub spec_constants: Vec<(&'static str, u32)>,
     pub groups: [u32; 3],
 }
 
@@ -234,7 +234,7 @@ impl<'a> Recorder<'a> {
             }
         }
         if groups.iter().all(|&g| g > 0) {
-            let spec_constants = kernel.spec_constants().iter().map(|c| (c.id, c.value)).collect();
+            let spec_constants = kernel.spec_constants().iter().map(|c| (c.name, c.value)).collect();
             self.dispatches.push(Dispatched { kernel: kernel.name().to_string(), spec_constants, groups });
         }
     }

@@ -26,7 +26,9 @@ pub struct Reflection {
     /// The push-constant block's members in order: (name, offset, bytes); the name is empty
     /// where the module carries no debug names.
     pub push_constant_fields: Vec<(String, u32, u32)>,
-    pub spec_ids: Vec<u32>,
+    /// (constant_id, name) of each specialization constant, by id; the name is empty where
+    /// the module carries no debug names.
+    pub spec_constants: Vec<(u32, String)>,
     /// (binding, bytes) of each buffer block's fixed part (a trailing runtime array counts 0),
     /// so tests can hold the Rust mirrors of GLSL structs to what the compiler laid out.
     pub block_bytes: Vec<(u32, u32)>,
@@ -35,6 +37,7 @@ pub struct Reflection {
     pub array_strides: Vec<(u32, u32)>,
 }
 
+const OP_NAME: u16 = 5;
 const OP_MEMBER_NAME: u16 = 6;
 const OP_ENTRY_POINT: u16 = 15;
 const OP_EXECUTION_MODE: u16 = 16;
@@ -107,6 +110,8 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
     let mut strides: HashMap<u32, u32> = HashMap::new();
     let mut offsets: HashMap<(u32, u32), u32> = HashMap::new();
     let mut member_names: HashMap<(u32, u32), String> = HashMap::new();
+    let mut names: HashMap<u32, String> = HashMap::new();
+    let mut spec_targets: Vec<(u32, u32)> = Vec::new();
     let mut variables: Vec<(u32, u32, u32)> = Vec::new();
     let mut reflection = Reflection::default();
 
@@ -123,6 +128,9 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
         last_opcode = opcode;
         match opcode {
             OP_ENTRY_POINT => entry_points += 1,
+            OP_NAME if op.len() >= 2 => {
+                names.insert(op[0], literal_string(&op[1..]));
+            }
             OP_MEMBER_NAME if op.len() >= 3 => {
                 member_names.insert((op[0], op[1]), literal_string(&op[2..]));
             }
@@ -170,7 +178,7 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
                 DECORATION_DESCRIPTOR_SET if op.len() >= 3 => {
                     sets.insert(op[0], op[2]);
                 }
-                DECORATION_SPEC_ID if op.len() >= 3 => reflection.spec_ids.push(op[2]),
+                DECORATION_SPEC_ID if op.len() >= 3 => spec_targets.push((op[2], op[0])),
                 DECORATION_BUFFER_BLOCK => buffer_blocks.push(op[0]),
                 DECORATION_ARRAY_STRIDE if op.len() >= 3 => {
                     strides.insert(op[0], op[2]);
@@ -264,7 +272,8 @@ pub fn reflect(kernel: &str, spirv: &[u8]) -> Result<Reflection, super::GpuError
         return Err(bad("module does not end with OpFunctionEnd (truncated?)"));
     }
     reflection.bindings.sort_by_key(|b| (b.0, b.1));
-    reflection.spec_ids.sort_unstable();
+    reflection.spec_constants = spec_targets.into_iter().map(|(id, target)| (id, names.get(&target).cloned().unwrap_or_default())).collect();
+    reflection.spec_constants.sort_unstable();
     reflection.block_bytes.sort_unstable();
     reflection.array_strides.sort_unstable();
     if reflection.local_size == [0, 0, 0] {

@@ -17,19 +17,26 @@ mod sections;
 pub use declare::Key;
 pub use sections::*;
 
-/// A setting with a fixed set of values, each with one spelling. Declaration order is the
-/// value's code where a kernel takes it as a specialization constant.
+/// A setting with a fixed set of values, each with one spelling. Where a kernel takes the
+/// value as a specialization constant, each value names its code in `glsl/shared/interface.glsl`
+/// (`Coherent = "coherent" => DISTRIBUTION_COHERENT`), which is its discriminant: `code()`.
 macro_rules! choice {
-    ($(#[$meta:meta])* $name:ident ($what:literal) { $($(#[$vmeta:meta])* $variant:ident = $spelling:literal),+ $(,)? }) => {
+    ($(#[$meta:meta])* $name:ident ($what:literal) { $($(#[$vmeta:meta])* $variant:ident = $spelling:literal $(=> $code:ident)?),+ $(,)? }) => {
         $(#[$meta])*
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+        #[repr(u32)]
         pub enum $name {
-            $($(#[$vmeta])* #[value(name = $spelling)] #[serde(rename = $spelling)] $variant,)+
+            $($(#[$vmeta])* #[value(name = $spelling)] #[serde(rename = $spelling)] $variant $(= $crate::shaders::interface::$code)?,)+
         }
 
         impl $name {
             /// Every value, in declaration order.
             pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
+            /// The value's code where a kernel takes it (its `interface.glsl` name).
+            pub const fn code(self) -> u32 {
+                self as u32
+            }
 
             /// The one spelling of this value.
             pub fn name(self) -> &'static str {
@@ -63,11 +70,11 @@ choice! {
     /// How samples are spread over the image (thesis 3.2.5).
     Distribution ("distribution") {
         /// Uniform over all pixels (Bishop et al.); the tree is not used.
-        Random = "random",
+        Random = "random" => DISTRIBUTION_RANDOM,
         /// Every tile equally likely, then a uniform pixel in it; each invocation on its own.
-        Tiles = "tiles",
+        Tiles = "tiles" => DISTRIBUTION_TILES,
         /// The thesis' "fixed per tile": each subgroup samples one tile.
-        Coherent = "coherent",
+        Coherent = "coherent" => DISTRIBUTION_COHERENT,
     }
 }
 
@@ -75,9 +82,9 @@ choice! {
     /// Sub-pixel jitter positions.
     JitterPattern ("jitter pattern") {
         /// A random position per sample.
-        Random = "random",
+        Random = "random" => JITTER_RANDOM,
         /// A regular 4x4 pattern cycled by iteration.
-        Regular = "regular",
+        Regular = "regular" => JITTER_REGULAR,
     }
 }
 
@@ -86,12 +93,12 @@ choice! {
     TileOrder ("tile order") {
         /// A permutation of the tile's pixels drawn for the tile and iteration: a run's lanes
         /// anywhere in its tile.
-        Permuted = "permuted",
+        Permuted = "permuted" => ORDER_PERMUTED,
         /// Jittered strata (beyond the thesis): the tile's pixels along bands of four rows,
         /// column by column, cut into as many strata as the tile has samples, each sample a
         /// pixel of its own; the samples spread evenly and a run's lanes march neighbouring
         /// rays (cheaper on a CPU device, whose caches they share).
-        Strata = "strata",
+        Strata = "strata" => ORDER_STRATA,
         /// Strata for the filters that gain by evenly spread samples (pull_push, which
         /// interpolates between them, and age), unless holes first looks for holes (it finds
         /// more of them anywhere in the tile than in a stratum); permuted otherwise.
@@ -103,11 +110,11 @@ choice! {
     /// How a leaf's score is computed from its luminance variance.
     ScoreMode ("score") {
         /// Variance (thesis 2.4.2).
-        Variance = "variance",
+        Variance = "variance" => SCORE_VARIANCE,
         /// Variance times tile area (thesis 3.2.2).
-        Weighted = "weighted",
+        Weighted = "weighted" => SCORE_WEIGHTED,
         /// Weighted, except leaves in the miss state (thesis 3.3.3).
-        WeightedHit = "weighted_hit",
+        WeightedHit = "weighted_hit" => SCORE_WEIGHTED_HIT,
     }
 }
 
@@ -138,15 +145,15 @@ choice! {
     /// iterations from the filtered pixel's newest sample.
     AgeWeighting ("age weighting") {
         /// e^(-3.47 a), as Dayal et al.
-        Exp = "exp",
+        Exp = "exp" => WEIGHTING_EXP,
         /// 2^(-a).
-        Pow2Age = "pow2_age",
+        Pow2Age = "pow2_age" => WEIGHTING_POW2_AGE,
         /// 2^(-d), d the step into the deep buffer.
-        Pow2Depth = "pow2_depth",
+        Pow2Depth = "pow2_depth" => WEIGHTING_POW2_DEPTH,
         /// The newest sample of each pixel weighs 1, older ones e^(-3.47 a).
-        NewestOne = "newest_one",
+        NewestOne = "newest_one" => WEIGHTING_NEWEST_ONE,
         /// Every sample alike.
-        Equal = "equal",
+        Equal = "equal" => WEIGHTING_EQUAL,
     }
 }
 
@@ -154,17 +161,17 @@ choice! {
     /// The main reconstruction filter (thesis chapter 4); its parameters are keys of their own.
     FilterKind ("filter") {
         /// Newest sample per pixel (4.1.2).
-        Raw = "raw",
+        Raw = "raw" => FILTER_RAW,
         /// Static Gaussian over the newest samples (4.1.3).
-        Gauss = "gauss",
+        Gauss = "gauss" => FILTER_GAUSS,
         /// Gaussian sized by the leaf's sampling rate (4.1.4).
-        AdaptiveGauss = "adaptive_gauss",
+        AdaptiveGauss = "adaptive_gauss" => FILTER_ADAPTIVE_GAUSS,
         /// Dayal et al.'s adaptive space-time filter (4.1.1).
-        Dayal = "dayal",
+        Dayal = "dayal" => FILTER_DAYAL,
         /// Spot filter by age signature (4.2).
-        Age = "age",
+        Age = "age" => FILTER_AGE,
         /// Pull-push interpolation of the samples of the current view (beyond the thesis).
-        PullPush = "pull_push",
+        PullPush = "pull_push" => FILTER_PULL_PUSH,
     }
 }
 
