@@ -107,6 +107,9 @@ def section(anchor, title, folder, about):
 
 def experiments(folder):
     f = path(folder, "results.json")
+    if os.path.exists(f + ".gz"):
+        import gzip
+        return json.load(gzip.open(f + ".gz", "rt"))["experiments"]
     return json.load(open(f))["experiments"] if os.path.exists(f) else None
 
 

@@ -39,6 +39,9 @@ impl Csv {
     }
 }
 
+/// The longest text a report writes as it is (1 MB); a longer one is written as `NAME.gz`.
+pub const COMPRESS_ABOVE: usize = 1_000_000;
+
 /// The folder (inside a report's) of the finished experiments of a run not yet whole.
 pub const CHECKPOINTS: &str = ".checkpoints";
 
@@ -88,14 +91,30 @@ impl Report {
 
     /// Writes `name` whole or not at all: into a temporary file, then renamed over it.
     pub fn write(&mut self, name: &str, text: &str) -> Result<(), Error> {
-        let path = self.dir.join(name);
-        crate::write_whole(&path, text.as_bytes())?;
+        self.write_bytes(self.dir.join(name), text.as_bytes())
+    }
+
+    fn write_bytes(&mut self, path: PathBuf, bytes: &[u8]) -> Result<(), Error> {
+        crate::write_whole(&path, bytes)?;
         self.files.push(path);
         Ok(())
     }
 
+    /// `write`, except that a text over `COMPRESS_ABOVE` bytes (a per-iteration CSV, a long
+    /// trace) is written gzip-compressed as `name.gz` instead, so that a recorded run stays small.
+    pub fn write_compressible(&mut self, name: &str, text: &str) -> Result<(), Error> {
+        if text.len() <= COMPRESS_ABOVE {
+            return self.write(name, text);
+        }
+        use std::io::Write as _;
+        let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        let compressed = encoder.write_all(text.as_bytes()).and_then(|_| encoder.finish()).map_err(|e| Error::Output(format!("{name}: {e}")))?;
+        self.write_bytes(self.dir.join(format!("{name}.gz")), &compressed)
+    }
+
+    /// A CSV file (`write_compressible`: `name.gz` where it is long).
     pub fn write_csv(&mut self, name: &str, csv: Csv) -> Result<(), Error> {
-        self.write(name, &csv.into_text())
+        self.write_compressible(name, &csv.into_text())
     }
 
     /// The entry of `results.json` for `experiment`.
@@ -182,11 +201,14 @@ impl Report {
         self.progress.finish();
         let trace = serde_json::json!({"traceEvents": self.trace, "displayTimeUnit": "ms", "otherData": {"note": "GPU time of each kernel, laid end to end per configuration"}});
         let text = serde_json::to_string(&trace).map_err(|e| Error::Output(e.to_string()))?;
-        self.write("trace.json", &text)?;
+        self.write_compressible("trace.json", &text)?;
         if let Some(mut header) = header {
             header["experiments"] = serde_json::Value::Object(std::mem::take(&mut self.json));
-            let text = serde_json::to_string_pretty(&header).map_err(|e| Error::Output(e.to_string()))?;
-            self.write("results.json", &text)?;
+            // Indented where that keeps it within COMPRESS_ABOVE, on one line otherwise (the
+            // indentation is most of a long run's file); compressed where even that is longer.
+            let pretty = serde_json::to_string_pretty(&header).map_err(|e| Error::Output(e.to_string()))?;
+            let text = if pretty.len() <= COMPRESS_ABOVE { pretty } else { serde_json::to_string(&header).map_err(|e| Error::Output(e.to_string()))? };
+            self.write_compressible("results.json", &text)?;
         }
         let report = self.dir.join("report.md");
         if !self.report.is_empty() {
@@ -239,5 +261,36 @@ mod tests {
         csv.row(&["raw, temporal score 32", "1.5"]);
         csv.row(&["the \"age\" filter", "2"]);
         assert_eq!(csv.into_text(), "configuration,ms\n\"raw, temporal score 32\",1.5\n\"the \"\"age\"\" filter\",2\n");
+    }
+
+    #[test]
+    fn a_long_csv_is_written_compressed_and_reads_back_whole() {
+        use std::io::Read as _;
+        let dir = std::env::temp_dir().join(format!("frameless-report-{}", std::process::id()));
+        let mut report = Report::new(&dir, Progress::new(super::super::progress::ProgressStyle::Off, "report", 1)).unwrap();
+        let mut short = Csv::new(&["iteration", "ms"]);
+        short.row(&["0", "1.5"]);
+        report.write_csv("short.csv", short).unwrap();
+        let mut long = Csv::new(&["iteration", "ms"]);
+        for i in 0..200_000 {
+            long.row(&[i.to_string(), format!("{:.4}", i as f64 * 0.001)]);
+        }
+        let text = {
+            let mut copy = Csv::new(&["iteration", "ms"]);
+            for i in 0..200_000 {
+                copy.row(&[i.to_string(), format!("{:.4}", i as f64 * 0.001)]);
+            }
+            copy.into_text()
+        };
+        assert!(text.len() > COMPRESS_ABOVE);
+        report.write_csv("long.csv", long).unwrap();
+        assert!(dir.join("short.csv").is_file() && !dir.join("long.csv").exists());
+        let compressed = std::fs::read(dir.join("long.csv.gz")).unwrap();
+        assert!(compressed.len() < COMPRESS_ABOVE);
+        let mut read = String::new();
+        flate2::read::GzDecoder::new(&compressed[..]).read_to_string(&mut read).unwrap();
+        assert_eq!(read, text);
+        drop(report);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
