@@ -13,6 +13,19 @@ fn bench(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_frameless")).args(args).env("FRAMELESS_VALIDATION", "1").output().expect("run frameless bench")
 }
 
+/// A file a report wrote: `name`, or `name.gz` where it was long
+/// (`frameless::bench::report::COMPRESS_ABOVE`), decompressed.
+fn read_written(dir: &std::path::Path, name: &str) -> String {
+    use std::io::Read as _;
+    if let Ok(text) = std::fs::read_to_string(dir.join(name)) {
+        return text;
+    }
+    let bytes = std::fs::read(dir.join(format!("{name}.gz"))).unwrap_or_else(|e| panic!("neither {name} nor {name}.gz: {e}"));
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(&bytes[..]).read_to_string(&mut text).unwrap_or_else(|e| panic!("{name}.gz: {e}"));
+    text
+}
+
 /// The device's driver name, from `frameless info --json`.
 fn info_driver() -> String {
     let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(["info", "--json"]).output().expect("run frameless info");
@@ -37,12 +50,12 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
     for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "equal_time.csv", "equal_time_times.csv", "motion.csv", "budget.csv"] {
-        let text = std::fs::read_to_string(out.join(csv)).unwrap();
+        let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
     }
 
-    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
     // Every experiment writes its JSON (equal_time also its summary).
     let written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
     for experiment in frameless::bench::Experiment::ALL {
@@ -148,7 +161,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // The Pareto table marks a front and its knee.
     assert!(report.contains("yes (knee)"), "no knee marked on the Pareto front");
 
-    let trace: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("trace.json")).unwrap()).unwrap();
+    let trace: serde_json::Value = serde_json::from_str(&read_written(&out, "trace.json")).unwrap();
     let events = trace["traceEvents"].as_array().unwrap();
     let kernels: Vec<&serde_json::Value> = events.iter().filter(|e| e["ph"] == "X").collect();
     assert!(kernels.len() > 100);
@@ -194,7 +207,7 @@ fn only_runs_the_named_experiments() {
     }
     assert!(out.join("ratios.csv").exists() && out.join("adaptation.csv").exists());
     assert!(!out.join("phases.csv").exists() && !out.join("pareto.csv").exists());
-    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
     let experiments: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
     assert_eq!(experiments, ["adaptation", "ratios"]);
 }
@@ -226,7 +239,7 @@ fn a_bench_cut_short_keeps_its_finished_experiments_and_resumes() {
     assert!(stderr.contains("ratios taken up from its checkpoint") && !stderr.contains("adaptation taken up"), "{stderr}");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("## Samples against sampling time") && report.contains("## Tree adaptation after a shift"), "{report}");
-    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
     let experiments: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
     assert_eq!(experiments, ["adaptation", "ratios"]);
     assert!(!out.join(".checkpoints").exists(), "a whole run leaves no checkpoints");
