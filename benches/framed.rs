@@ -6,7 +6,8 @@
 
 use frameless::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::{RenderSettings, RaycastVariant};
+use frameless::raycast::RenderSettings;
+use frameless::settings::RaycastSettings;
 use frameless::render::FramedRenderer;
 use frameless::settings::{LutPrecision, VolumeMemory};
 use frameless::stats::Summary;
@@ -21,10 +22,10 @@ fn fitting(ctx: &Context, spec: &str, fallback: &str) -> anyhow::Result<Volume> 
     Ok(volume)
 }
 
-fn measure(ctx: &Context, volume: &Volume, tf: &str, width: u32, height: u32, variant: RaycastVariant, runs: usize) -> anyhow::Result<(Summary, u64)> {
+fn measure(ctx: &Context, volume: &Volume, tf: &str, width: u32, height: u32, variant: RaycastSettings, runs: usize) -> anyhow::Result<(Summary, u64)> {
     let tf = TransferFunction::from_spec(tf)?;
-    let settings = RenderSettings { width, height, ..RenderSettings::default() };
-    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, settings, variant)?;
+    let settings = RenderSettings::sized(width, height);
+    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, settings.with(|s| s.raycast = variant.clone()))?;
     let camera = Camera::orbit(30.0, 20.0, 2.2, 40.0);
     renderer.render(&camera)?; // warm-up, excluded
     let mut raycast_ms = Vec::with_capacity(runs);
@@ -50,35 +51,35 @@ fn main() -> anyhow::Result<()> {
     println!("device: {} ({}), {} runs after 1 warm-up, step 1 voxel, GPU timestamps in ms\n", ctx.info().name, ctx.info().driver_info, runs);
     println!("| volume | grid | image | variant | stage | mean | sigma | min | runs | Msamples |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
-    let plain = RaycastVariant::default();
+    let plain = RaycastSettings::default();
     for (spec, fallback, tf) in [("bucky", "bucky", "bone"), ("jet", "jet@512", "fire"), ("chameleon", "chameleon@512", "bone")] {
         let volume = fitting(&ctx, spec, fallback)?;
         for (width, height) in [(1024, 768), (512, 512)] {
-            let (summary, samples) = measure(&ctx, &volume, tf, width, height, plain, runs)?;
+            let (summary, samples) = measure(&ctx, &volume, tf, width, height, plain.clone(), runs)?;
             row(&volume.name, &volume, width, height, "plain", summary, samples);
         }
     }
     // The VTK comparison: 256^3 uint8 at 512x512, equal sample distance (1 voxel).
     let cube = VolumeSpec::parse("bucky@256", None)?.load()?;
     let variants = [
-        ("plain", plain),
-        ("shading", RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }),
-        ("no skipping", RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false, ..RaycastVariant::default() }),
-        ("hardware filter", RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true, ..RaycastVariant::default() }),
+        ("plain", plain.clone()),
+        ("shading", plain.with(|r| r.shading = true)),
+        ("no skipping", plain.with(|r| r.empty_space_skipping = false)),
+        ("hardware filter", plain.with(|r| r.hardware_filter = true)),
         // Where the volume is read from ("plain" is auto: packed neighbours on a CPU device).
-        ("volume as an image", RaycastVariant { volume_memory: VolumeMemory::Image, ..plain }),
-        ("volume in a buffer", RaycastVariant { volume_memory: VolumeMemory::Buffer, ..plain }),
-        ("volume as packed neighbours", RaycastVariant { volume_memory: VolumeMemory::Neighbours, ..plain }),
-        ("volume in bricks", RaycastVariant { volume_memory: VolumeMemory::Bricks, ..plain }),
+        ("volume as an image", plain.with(|r| r.volume_memory = VolumeMemory::Image)),
+        ("volume in a buffer", plain.with(|r| r.volume_memory = VolumeMemory::Buffer)),
+        ("volume as packed neighbours", plain.with(|r| r.volume_memory = VolumeMemory::Neighbours)),
+        ("volume in bricks", plain.with(|r| r.volume_memory = VolumeMemory::Bricks)),
         // The transfer-function table ("plain" is auto: half pairs on a CPU device).
-        ("table of f32 entries", RaycastVariant { lut: LutPrecision::F32, ..plain }),
-        ("table in half pairs", RaycastVariant { lut: LutPrecision::Half, ..plain }),
+        ("table of f32 entries", plain.with(|r| r.lut = LutPrecision::F32)),
+        ("table in half pairs", plain.with(|r| r.lut = LutPrecision::Half)),
     ];
     let chameleon = VolumeSpec::parse("chameleon@256", None)?.load()?;
     let mut bricking = Vec::new();
     for (name, volume) in [("bucky@256", &cube), ("chameleon@256", &chameleon)] {
         let mut by_label = Vec::new();
-        for (label, variant) in variants {
+        for (label, variant) in variants.clone() {
             let (summary, samples) = measure(&ctx, volume, "bone", 512, 512, variant, runs)?;
             row(name, volume, 512, 512, label, summary, samples);
             by_label.push((label, summary));

@@ -11,7 +11,6 @@
 use frameless::bench::{Measured, Run};
 use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::RenderSettings;
 use frameless::reconstruct::{Filter, Reconstruction};
 use frameless::sample::Distribution;
 use frameless::scene::Motion;
@@ -29,7 +28,7 @@ struct Bench {
 
 impl Bench {
     fn settings(&self) -> FramelessSettings {
-        FramelessSettings { raycast: RenderSettings { width: self.width, height: self.height, ..RenderSettings::default() }, ..FramelessSettings::default() }
+        FramelessSettings::default().with(|c| { c.image.width = self.width; c.image.height = self.height; })
     }
 
     /// The configurations side by side (`bench::measure`: an iteration of each in turn).
@@ -158,7 +157,7 @@ fn main() -> anyhow::Result<()> {
         let settings = base.with(|c| { c.sampler.ratio = 1.0; c.sampler.count_steps = false; });
         let mut timed = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.clone())?;
         let mut counted = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.with(|c| c.sampler.count_steps = true))?;
-        let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.raycast.clone(), settings.variant)?;
+        let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.render())?;
         let (azimuth, elevation, distance, fov) = frameless::camera::Camera::default_orbit();
         let camera = frameless::camera::Camera::orbit(azimuth, elevation, distance, fov);
         let (mut sample_ns, mut raycast_ns) = (Vec::new(), Vec::new());

@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ctx = Context::new(&ContextOptions::from_env())?;
     let volume = VolumeSpec::parse(&input, None)?.load()?.oriented(Orientation::Anatomical);
     let tf = TransferFunction::from_spec("mri")?;
-    let mut renderer = FramedRenderer::new(&ctx, volume, &tf, settings.raycast, settings.variant)?;
+    let mut renderer = FramedRenderer::new(&ctx, volume, &tf, settings.render())?;
     let frame = renderer.render(&Camera::orbit(scene.camera.azimuth, scene.camera.elevation, scene.camera.distance, scene.camera.fov))?;
     frame.write_png(std::path::Path::new(&output))?;
     println!("{input} -> {output}: {:.1} ms of GPU time, {} NaN pixels", frame.times.total_ms(), frame.nan_pixels());

@@ -21,13 +21,12 @@ use crate::deep_buffer::{DeepBuffer, DeepParts};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::gradients::{Gradients, PixelGradient};
 use crate::leaf_map::LeafMap;
-use crate::raycast::{RenderSettings, RaycastVariant};
+use crate::raycast::{RaycastVariant, RenderSettings};
 use crate::reconstruct::{Filter, FilterFrame, Reconstruct, Reconstruction};
 use crate::render::RayInputs;
 use crate::reproject::Reproject;
 use crate::sample::{CoherenceStats, Distribution, Sample, SampleBindings, SampleVariant};
-use crate::scene::SceneSettings;
-use crate::settings::{Allocation, RatioOf, SamplerSettings, TileOrder};
+use crate::settings::{Allocation, ImageSettings, RaycastSettings, RatioOf, SamplerSettings, SceneSettings, TileOrder};
 use crate::allocate::Allocate;
 use crate::sort::{RadixSort, SortBuffers, SortPath};
 use crate::split_merge::SplitMerge;
@@ -42,10 +41,14 @@ pub const STAGES: [&str; 6] = ["sample", "reconstruct", "assess", "sort", "condi
 /// Everything that decides what one iteration does.
 #[derive(Clone, Debug)]
 pub struct FramelessSettings {
-    pub raycast: RenderSettings,
-    pub variant: RaycastVariant,
-    /// The scene's `[sampler]` keys, as `settings::sections` declares them.
+    /// The scene's `[image]`, `[raycast]` and `[sampler]` keys as `settings::sections`
+    /// declares them (`image.width` is `settings.image.width`).
+    pub image: ImageSettings,
+    pub raycast: RaycastSettings,
     pub sampler: SamplerSettings,
+    /// The shape (width / height) of the image the rays span where it is not this one's
+    /// (`RenderSettings::aspect`; `made` sets it); `None`: width / height.
+    pub aspect: Option<f64>,
     /// Size limits and operations per iteration; derived from the budget when `None`
     /// (`sampler.min_area` and `sampler.max_area` replace the derived sizes where set).
     pub limits: Option<TreeLimits>,
@@ -67,20 +70,11 @@ impl FramelessSettings {
     /// The renderer's settings of a resolved scene: the rays of `[image]` and `[raycast]`, the
     /// sampler's `[sampler]` keys as they are, the filter of `[filter]`.
     pub fn of(scene: &SceneSettings) -> FramelessSettings {
-        let (image, raycast) = (&scene.image, &scene.raycast);
         FramelessSettings {
-            raycast: RenderSettings {
-                width: image.width,
-                height: image.height,
-                step_voxels: raycast.step,
-                ert_threshold: raycast.ert,
-                jitter: raycast.jitter,
-                jitter_seed: scene.sampler.seed,
-                background: image.background.0,
-                aspect: None,
-            },
-            variant: RaycastVariant::of(raycast),
+            image: scene.image.clone(),
+            raycast: scene.raycast.clone(),
             sampler: scene.sampler.clone(),
+            aspect: None,
             limits: None,
             gradients: false,
             sample_counts: false,
@@ -95,10 +89,25 @@ impl FramelessSettings {
         changed
     }
 
+    /// What the sampler's rays are cast with: these keys as the framed renderer takes them.
+    pub fn render(&self) -> RenderSettings {
+        RenderSettings { image: self.image.clone(), raycast: self.raycast.clone(), seed: self.sampler.seed, aspect: self.aspect, brick_steps: false }
+    }
+
+    /// The ray-marching variant the sampler compiles.
+    pub fn variant(&self) -> RaycastVariant {
+        RaycastVariant::of(&self.raycast, false)
+    }
+
+    /// Image width and height in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.image.width, self.image.height)
+    }
+
     /// Pixels of the image (saturating: an image too large for any device is refused by
     /// `check_device`, which counts in u64).
     pub fn pixels(&self) -> u32 {
-        self.raycast.width.saturating_mul(self.raycast.height)
+        self.image.width.saturating_mul(self.image.height)
     }
 
     pub fn samples_per_iteration(&self) -> u32 {
@@ -106,7 +115,7 @@ impl FramelessSettings {
     }
 
     pub fn tree_limits(&self) -> TreeLimits {
-        let limits = self.limits.unwrap_or_else(|| TreeLimits::for_budget(self.raycast.width, self.raycast.height, self.sampler.leaves, self.samples_per_iteration()));
+        let limits = self.limits.unwrap_or_else(|| TreeLimits::for_budget(self.image.width, self.image.height, self.sampler.leaves, self.samples_per_iteration()));
         TreeLimits { min_area: self.sampler.min_area.unwrap_or(limits.min_area), max_area: self.sampler.max_area.unwrap_or(limits.max_area), ..limits }
     }
 
@@ -177,10 +186,13 @@ impl FramelessSettings {
         if !self.upscales() {
             return self.clone();
         }
-        let shown = (self.raycast.width, self.raycast.height);
+        let shown = self.size();
         let (width, height) = crate::upscale::made_size(shown, self.sampler.image_sample_distance);
-        let aspect = self.raycast.aspect.unwrap_or(shown.0 as f64 / shown.1.max(1) as f64);
-        FramelessSettings { raycast: RenderSettings { width, height, aspect: Some(aspect), ..self.raycast.clone() }, ..self.clone() }
+        let aspect = self.aspect.unwrap_or(shown.0 as f64 / shown.1.max(1) as f64);
+        self.with(|made| {
+            (made.image.width, made.image.height) = (width, height);
+            made.aspect = Some(aspect);
+        })
     }
 
     /// Whether coherent sampling goes to the holes first: reprojection makes them.
@@ -266,7 +278,7 @@ impl FramelessSettings {
     /// (`upscale.shown`, 16 bytes a pixel) fits one storage buffer (`check_device` sees the
     /// made image's buffers only, in `made` settings).
     pub fn check_shown_image(&self, info: &crate::gpu::DeviceInfo) -> Result<(), SettingError> {
-        let (width, height) = (self.raycast.width, self.raycast.height);
+        let (width, height) = (self.image.width, self.image.height);
         let bytes = width as u64 * height as u64 * 16;
         let range = info.max_storage_buffer_range as u64;
         if !self.upscales() || bytes <= range {
@@ -279,7 +291,7 @@ impl FramelessSettings {
     /// Checks that the image fits the device (`max_pixels`) before anything is allocated; the
     /// message names the buffer and the limit, the largest image that fits and what else helps.
     pub fn check_device(&self, info: &crate::gpu::DeviceInfo) -> Result<(), SettingError> {
-        let pixels = self.raycast.width as u64 * self.raycast.height as u64;
+        let pixels = self.image.width as u64 * self.image.height as u64;
         let most = self.max_pixels(info);
         if pixels <= most {
             return Ok(());
@@ -303,7 +315,7 @@ impl FramelessSettings {
         }
         Err(SettingError::new(
             "image.width",
-            format!("a {}x{} image at depth {} needs {limit}: at most {most} pixels with these settings (about {side}x{side}){hints}", self.raycast.width, self.raycast.height, self.sampler.depth),
+            format!("a {}x{} image at depth {} needs {limit}: at most {most} pixels with these settings (about {side}x{side}){hints}", self.image.width, self.image.height, self.sampler.depth),
         ))
     }
 
@@ -431,12 +443,12 @@ impl FramelessRenderer {
         settings.check().map_err(|e| Error::Settings(e.to_string()))?;
         settings.check_shown_image(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
         // The loop runs at the made size; `upscale` brings its image to the shown one.
-        let shown = (settings.raycast.width, settings.raycast.height);
+        let shown = (settings.image.width, settings.image.height);
         let settings = settings.made();
         settings.check_device(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
-        let (width, height) = (settings.raycast.width, settings.raycast.height);
+        let (width, height) = (settings.image.width, settings.image.height);
         let tree_model = Tree::build(width, height, settings.sampler.leaves).map_err(Error::Settings)?;
-        let inputs = RayInputs::new(ctx, volume, tf, settings.raycast.clone(), settings.variant)?;
+        let inputs = RayInputs::new(ctx, volume, tf, settings.render())?;
         let leaves = settings.sampler.leaves;
         let check = match settings.sampler.check_every {
             0 => None,
@@ -500,7 +512,7 @@ impl FramelessRenderer {
         let mut screen_motion = 0.0;
         // How far the image moves between two cameras (`Camera::screen_motion`).
         let half = glam::DVec3::from_array(self.inputs.volume.world_size()) / 2.0;
-        let (width, height) = (self.settings.raycast.width, self.settings.raycast.height);
+        let (width, height) = (self.settings.image.width, self.settings.image.height);
         let image_motion = |from: &Camera, to: &Camera| from.screen_motion(to, half, width, height);
         if let Some(reproject) = &mut self.reproject {
             // The samples are in the views of the iterations since the last warp: warped when
@@ -534,12 +546,12 @@ impl FramelessRenderer {
         let s = &self.settings;
         let iteration = self.iteration;
         let samples = if self.samples > 0 { self.samples } else { s.samples_per_iteration() };
-        let width = s.raycast.width;
+        let width = s.image.width;
         // The current samples to a pixel once this iteration's are in (all of them since the
         // camera last changed), against which pull_push weighs the stale ones.
-        let density = samples as f64 * (iteration.wrapping_sub(self.epoch) as f64 + 1.0) / (width as f64 * s.raycast.height as f64);
+        let density = samples as f64 * (iteration.wrapping_sub(self.epoch) as f64 + 1.0) / (width as f64 * s.image.height as f64);
         let stale_scale = crate::reconstruct::stale_scale_for(self.motion_px, density);
-        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.raycast.background.map(|c| c as f32), width, height: s.raycast.height, stale_scale };
+        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.image.background.0.map(|c| c as f32), width, height: s.image.height, stale_scale };
         let uses_tree = s.uses_tree();
         let sample_bindings = SampleBindings {
             params: &self.inputs.params_buffer,
@@ -574,7 +586,7 @@ impl FramelessRenderer {
             if let Some(predict) = &self.predict {
                 // The tree toward the new view before it is sampled, scored on what landed: as
                 // many updates, with as many pairs, as the move calls for.
-                let (rounds, limits) = self.limits.for_motion(screen_motion, width, s.raycast.height, s.sampler.leaves);
+                let (rounds, limits) = self.limits.for_motion(screen_motion, width, s.image.height, s.sampler.leaves);
                 r.scope("predict", |r| {
                     predict.record(r, &reproject.landed, &self.tree, &self.leaf_samples, None, &self.image, frame);
                     for _ in 0..rounds {
@@ -592,7 +604,7 @@ impl FramelessRenderer {
         }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.sampler.seed, new_hit_states, self.claims_stale));
         if let Some(gradients) = &self.gradients {
-            r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.raycast.height, iteration));
+            r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.image.height, iteration));
         }
         if let Some(leaf_map) = &self.leaf_map {
             r.scope("leaf_map", |r| leaf_map.record(r, &self.tree));
@@ -618,7 +630,7 @@ impl FramelessRenderer {
         }
         let check = self.check.as_ref().filter(|_| (self.iterations_run + 1) % s.sampler.check_every as u64 == 0);
         if let Some((check, (min_area, max_area))) = check {
-            r.scope("check", |r| check.record(r, &self.tree, &self.tree.leaf_score, width, s.raycast.height, *min_area, *max_area));
+            r.scope("check", |r| check.record(r, &self.tree, &self.tree.leaf_score, width, s.image.height, *min_area, *max_area));
         }
         if let Some(readback) = &self.covered_readback {
             r.copy_buffer(&self.covered, readback, 4);
@@ -683,7 +695,7 @@ impl FramelessRenderer {
     /// The size `image` has: the settings' image size as given, before `made` (where the
     /// loop's image is made smaller, `settings()` holds the made size).
     pub fn shown_size(&self) -> (u32, u32) {
-        self.upscale.as_ref().map_or((self.settings.raycast.width, self.settings.raycast.height), |u| u.shown_size())
+        self.upscale.as_ref().map_or((self.settings.image.width, self.settings.image.height), |u| u.shown_size())
     }
 
     /// What the viewer's `display` stage reads: the image of the last iteration and the
@@ -694,7 +706,7 @@ impl FramelessRenderer {
         let per_pixel = overlay & (crate::display::TILES_BY_STATE | crate::display::TILES_BY_SCORE | crate::display::AGE_HEAT) != 0;
         let (image, (width, height)) = match &self.upscale {
             Some(upscale) if !per_pixel => (&upscale.shown, upscale.shown_size()),
-            _ => (&self.image, (self.settings.raycast.width, self.settings.raycast.height)),
+            _ => (&self.image, (self.settings.image.width, self.settings.image.height)),
         };
         crate::display::DisplayInputs {
             image,
@@ -709,19 +721,19 @@ impl FramelessRenderer {
             depth: self.settings.sampler.depth,
             leaf_count: self.settings.sampler.leaves,
             iteration: self.iteration.wrapping_sub(1),
-            background: self.settings.raycast.background.map(|c| c as f32),
+            background: self.settings.image.background.0.map(|c| c as f32),
         }
     }
 
     /// The tree as it is on the GPU now (a readback).
     pub fn tree(&self) -> Result<Tree, Error> {
-        Ok(self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?.0)
+        Ok(self.tree.download(&self.ctx, self.settings.image.width, self.settings.image.height)?.0)
     }
 
     /// The tree as it is on the GPU now and the merge-and-split pairs carried out since it was
     /// built, by the loop and by predictive tiling (wrapping; a readback).
     pub fn tree_and_pairs_made(&self) -> Result<(Tree, u32), Error> {
-        let (tree, header) = self.tree.download(&self.ctx, self.settings.raycast.width, self.settings.raycast.height)?;
+        let (tree, header) = self.tree.download(&self.ctx, self.settings.image.width, self.settings.image.height)?;
         Ok((tree, header.pairs_made))
     }
 

@@ -330,7 +330,7 @@ struct Setup {
 fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let ctx = open_context()?;
-    let streamable = scene.settings.variant.streamable();
+    let streamable = frameless::raycast::streamable(&scene.settings.raycast);
     scene.volume.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes, streamable)?;
     let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
@@ -368,11 +368,11 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         None => None,
     };
     // The made image's rays (the scene's own where nothing is made smaller).
-    let made = framed.made().raycast;
+    let made = framed.made().render();
     let mut renderer = if framed.upscales() {
-        FramedRenderer::upscaled(&ctx, volume, &tf, made, scene.settings.variant, (framed.raycast.width, framed.raycast.height))?
+        FramedRenderer::upscaled(&ctx, volume, &tf, made, framed.size())?
     } else {
-        FramedRenderer::new(&ctx, volume, &tf, made, scene.settings.variant)?
+        FramedRenderer::new(&ctx, volume, &tf, made)?
     };
     let mut frame = renderer.render(&scene.camera)?;
     // Warm timings: the renders after the first, per stage.
@@ -461,7 +461,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
     let mut report = Report::new(&args.out, Progress::new(style, "frameless run", scene.iterations as u64))?;
     let Setup { ctx, volume, tf, scene } = setup(scene)?;
-    let (width, height) = (scene.settings.raycast.width, scene.settings.raycast.height);
+    let (width, height) = (scene.settings.image.width, scene.settings.image.height);
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
     let mut stages = scene.settings.stages();
@@ -567,8 +567,8 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         "width": width,
         "height": height,
         "image_sample_distance": made.sampler.image_sample_distance,
-        "made_width": made.raycast.width,
-        "made_height": made.raycast.height,
+        "made_width": made.image.width,
+        "made_height": made.image.height,
         "iterations": iterations,
         "warmup_iterations": 1,
         "samples_per_iteration": renderer.settings().samples_per_iteration(),
@@ -664,13 +664,13 @@ fn soak(args: &SoakArgs) -> anyhow::Result<()> {
         // Whether validation_messages could count anything (FRAMELESS_VALIDATION=1).
         value["validation"] = serde_json::json!(ctx.info().validation);
         value["volume"] = serde_json::json!(name);
-        value["width"] = serde_json::json!(s.raycast.width);
-        value["height"] = serde_json::json!(s.raycast.height);
+        value["width"] = serde_json::json!(s.image.width);
+        value["height"] = serde_json::json!(s.image.height);
         value["check_every"] = serde_json::json!(s.sampler.check_every);
         value["motion"] = serde_json::json!(scene.motion.to_string());
         say!("{value}");
     } else {
-        say!("{name} {}x{}, {} iterations ({}) from iteration {}, on {}", s.raycast.width, s.raycast.height, report.iterations, scene.motion, report.first_iteration, ctx.info().name);
+        say!("{name} {}x{}, {} iterations ({}) from iteration {}, on {}", s.image.width, s.image.height, report.iterations, scene.motion, report.first_iteration, ctx.info().name);
         say!("  checks of the tree: {} run, {} failed{}", report.checks, report.checks_failed, report.failure.as_ref().map(|f| format!(": {f}")).unwrap_or_default());
         say!("  host memory (RSS): {:.1} MB after {} warm-up iterations, {:.1} MB at the end ({:+.2}%), {:.1} MB at most", report.rss_mb_start, report.warmup_iterations, report.rss_mb_end, report.rss_growth_percent(), report.rss_mb_max);
         say!("  device memory:     {:.1} MB after the warm-up, {:.1} MB at the end", report.device_mb_start, report.device_mb_end);

@@ -8,7 +8,7 @@ use crate::camera::Camera;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant, TexelFormat};
 use crate::shaders;
 use crate::types::RaycastParams;
-use crate::settings::{LutPrecision, VolumeMemory};
+use crate::settings::{ImageSettings, LutPrecision, RaycastSettings, SamplerSettings, VolumeMemory};
 use crate::stream::{self, BrickStream};
 use crate::volume::{Volume, VoxelData};
 
@@ -32,7 +32,8 @@ pub fn cell_edge(dims: [u32; 3]) -> u32 {
 /// Entries of the transfer-function lookup table.
 pub const LUT_ENTRIES: usize = crate::shaders::interface::LUT_ENTRIES as usize;
 
-/// Effects compiled into the kernel (specialization constants).
+/// Effects compiled into the kernel (specialization constants), derived from the scene's
+/// `[raycast]` keys by `of`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RaycastVariant {
     /// Gradient (central difference) Blinn-Phong shading with a headlight.
@@ -57,8 +58,8 @@ pub struct RaycastVariant {
 }
 
 impl RaycastVariant {
-    /// The effects a scene's `[raycast]` keys ask for.
-    pub fn of(raycast: &crate::settings::RaycastSettings) -> RaycastVariant {
+    /// The effects `[raycast]` asks for, with BRICK_STEPS where `brick_steps` (a measurement).
+    pub fn of(raycast: &RaycastSettings, brick_steps: bool) -> RaycastVariant {
         RaycastVariant {
             shading: raycast.shading,
             empty_space_skipping: raycast.empty_space_skipping,
@@ -66,15 +67,9 @@ impl RaycastVariant {
             volume_memory: raycast.volume_memory,
             atlas_mb: raycast.atlas_mb,
             upload_mb: raycast.upload_mb,
-            brick_steps: false,
+            brick_steps,
             lut: raycast.lut,
         }
-    }
-
-    /// Whether a volume too large for the device may be streamed in bricks (`stream`): the
-    /// volume memory lets it be bricked, and no hardware filter reads an image.
-    pub fn streamable(&self) -> bool {
-        matches!(self.volume_memory, VolumeMemory::Auto | VolumeMemory::Bricks) && !self.hardware_filter
     }
 
     /// Whether the table is kept in half pairs on this device (LUT_HALF, `lut_texels`).
@@ -87,34 +82,61 @@ impl RaycastVariant {
     }
 }
 
-impl Default for RaycastVariant {
-    fn default() -> Self {
-        RaycastVariant::of(&crate::settings::RaycastSettings::default())
-    }
+/// Whether a volume too large for the device may be streamed in bricks (`stream`): the volume
+/// memory `raycast` asks for lets it be bricked, and no hardware filter reads an image.
+pub fn streamable(raycast: &RaycastSettings) -> bool {
+    matches!(raycast.volume_memory, VolumeMemory::Auto | VolumeMemory::Bricks) && !raycast.hardware_filter
 }
 
-/// Image and sampling settings of one render.
-#[derive(Clone, Debug)]
+/// What one framed render draws: the scene's `[image]` and `[raycast]` keys as they are
+/// (`settings::sections` declares them), the jitter's seed (`sampler.seed`), the shape of the
+/// image the rays span and a measurement.
+#[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
-    pub width: u32,
-    pub height: u32,
-    /// Sample distance along the ray in voxels (of the smallest voxel edge).
-    pub step_voxels: f64,
-    pub ert_threshold: f64,
-    /// Sub-pixel jitter amplitude in pixels, 0 .. 0.5.
-    pub jitter: f64,
-    pub jitter_seed: u32,
-    pub background: [f64; 3],
+    pub image: ImageSettings,
+    pub raycast: RaycastSettings,
+    /// Seed of the sub-pixel jitter's hash.
+    pub seed: u32,
     /// The shape (width / height) of the image the rays span, where it is not this one's:
     /// an image made smaller than it is shown (`sampler.image_sample_distance`) keeps the
     /// shown image's field of view although its rounded sides may differ a little in shape.
     /// `None`: width / height.
     pub aspect: Option<f64>,
+    /// Count the samples each brick serves (`RaycastVariant::brick_steps`): a measurement of
+    /// `bench --only scaling`, not a scene key.
+    pub brick_steps: bool,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        crate::frameless::FramelessSettings::default().raycast
+        RenderSettings { image: ImageSettings::default(), raycast: RaycastSettings::default(), seed: SamplerSettings::default().seed, aspect: None, brick_steps: false }
+    }
+}
+
+impl RenderSettings {
+    /// The defaults at another image size.
+    pub fn sized(width: u32, height: u32) -> RenderSettings {
+        RenderSettings::default().with(|s| {
+            s.image.width = width;
+            s.image.height = height;
+        })
+    }
+
+    /// These settings with `change` made to them.
+    pub fn with(&self, change: impl FnOnce(&mut RenderSettings)) -> RenderSettings {
+        let mut changed = self.clone();
+        change(&mut changed);
+        changed
+    }
+
+    /// The kernel variant these settings compile.
+    pub fn variant(&self) -> RaycastVariant {
+        RaycastVariant::of(&self.raycast, self.brick_steps)
+    }
+
+    /// Image width and height in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.image.width, self.image.height)
     }
 }
 
@@ -247,38 +269,40 @@ pub fn value_mapping(volume: &Volume) -> (f64, f64) {
 /// Builds the kernel's parameters for `camera`; the CPU reference reads the same struct.
 pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_entries: usize) -> Result<RaycastParams, String> {
     camera.validate()?;
-    if settings.width == 0 || settings.height == 0 {
+    let (width, height) = settings.size();
+    if width == 0 || height == 0 {
         return Err("the image must be at least 1x1 pixels".into());
     }
-    if !(settings.step_voxels.is_finite() && settings.step_voxels > 0.0) {
-        return Err(format!("step {} must be a positive number of voxels", settings.step_voxels));
+    let r = &settings.raycast;
+    if !(r.step.is_finite() && r.step > 0.0) {
+        return Err(format!("step {} must be a positive number of voxels", r.step));
     }
-    if !(0.0..=0.5).contains(&settings.jitter) {
-        return Err(format!("jitter {} must lie in 0 .. 0.5 pixels", settings.jitter));
+    if !(0.0..=0.5).contains(&r.jitter) {
+        return Err(format!("jitter {} must lie in 0 .. 0.5 pixels", r.jitter));
     }
-    if !(settings.ert_threshold > 0.0 && settings.ert_threshold <= 1.0) {
-        return Err(format!("early-termination threshold {} must lie in (0, 1]", settings.ert_threshold));
+    if !(r.ert > 0.0 && r.ert <= 1.0) {
+        return Err(format!("early-termination threshold {} must lie in (0, 1]", r.ert));
     }
     let size = DVec3::from_array(volume.world_size());
     let dims = DVec3::new(volume.dims[0] as f64, volume.dims[1] as f64, volume.dims[2] as f64);
     let world_to_voxel = dims / size;
     let voxel_world = (size / dims).min_element();
-    let step_world = settings.step_voxels * voxel_world;
+    let step_world = r.step * voxel_world;
     let diagonal = size.length();
     let lattice = (diagonal / step_world).ceil() + 4.0;
     if lattice > MAX_STEPS as f64 {
         return Err(format!(
             "step {} voxels gives {lattice:.0} samples per ray, more than the {MAX_STEPS} allowed; use a larger step",
-            settings.step_voxels
+            r.step
         ));
     }
     let basis = camera.basis();
     let tan = (camera.fov_y_degrees.to_radians() / 2.0).tan();
-    let aspect = settings.aspect.unwrap_or(settings.width as f64 / settings.height as f64);
+    let aspect = settings.aspect.unwrap_or(width as f64 / height as f64);
     let eye_voxel = (camera.eye + size / 2.0) * world_to_voxel;
     let (value_offset, value_scale) = value_mapping(volume);
     let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
-    let bg = settings.background;
+    let bg = settings.image.background.0;
     Ok(RaycastParams {
         eye_voxel: v4(eye_voxel),
         forward: v4(basis.forward),
@@ -290,13 +314,13 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_e
         skip_box_max: v4(dims),
         background: [bg[0] as f32, bg[1] as f32, bg[2] as f32, 1.0],
         cell_dims: [1, 1, 1, cell_edge(volume.dims)],
-        image: [settings.width, settings.height, lut_entries as u32, 0],
+        image: [width, height, lut_entries as u32, 0],
         step_world: step_world as f32,
-        ert_threshold: settings.ert_threshold as f32,
+        ert_threshold: r.ert as f32,
         value_offset: value_offset as f32,
         value_scale: value_scale as f32,
-        jitter: settings.jitter as f32,
-        jitter_seed: settings.jitter_seed,
+        jitter: r.jitter as f32,
+        jitter_seed: settings.seed,
         max_steps: lattice as u32,
         pad0: 0,
     })

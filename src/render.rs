@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::camera::Camera;
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
-use crate::raycast::{self, GpuVolume, Raycast, RaycastBindings, RenderSettings, RaycastVariant, LUT_ENTRIES};
+use crate::raycast::{self, GpuVolume, Raycast, RaycastBindings, RenderSettings, LUT_ENTRIES};
 use crate::transfer::TransferFunction;
 use crate::types::RaycastParams;
 use crate::upscale::Upscale;
@@ -136,22 +136,23 @@ pub struct RayInputs {
 }
 
 impl RayInputs {
-    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant) -> Result<RayInputs, Error> {
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings) -> Result<RayInputs, Error> {
         let info = ctx.info();
-        volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, variant.streamable())?;
+        let variant = settings.variant();
+        volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, raycast::streamable(&settings.raycast))?;
         // Fail on bad settings before anything is uploaded.
         let probe = raycast::params(&volume, &Camera::orbit(0.0, 0.0, 2.5, 40.0), &settings, LUT_ENTRIES).map_err(Error::Settings)?;
         if let Some(limit) = info.loop_limit().filter(|&limit| probe.max_steps > limit) {
             return Err(Error::Settings(format!(
                 "step {} voxels gives up to {} samples per ray, and {} ends a loop after {limit} iterations: use a step of at least {:.3} voxels",
-                settings.step_voxels,
+                settings.raycast.step,
                 probe.max_steps,
                 info.driver_name,
-                settings.step_voxels * probe.max_steps as f64 / limit as f64
+                settings.raycast.step * probe.max_steps as f64 / limit as f64
             )));
         }
         let lut_half = variant.lut_half(info);
-        let lut = raycast::lut_as_kept(tf.lut(LUT_ENTRIES, settings.step_voxels, volume.source_range), lut_half);
+        let lut = raycast::lut_as_kept(tf.lut(LUT_ENTRIES, settings.raycast.step, volume.source_range), lut_half);
         let volume_gpu = GpuVolume::upload(ctx, &volume, &variant)?;
         let (offset, scale) = raycast::value_mapping(&volume);
         let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_reach(&lut, offset, scale, volume.dims);
@@ -210,22 +211,23 @@ pub struct FramedRenderer {
 }
 
 impl FramedRenderer {
-    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant) -> Result<FramedRenderer, Error> {
-        FramedRenderer::build(ctx, volume, tf, settings, variant, None)
+    pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings) -> Result<FramedRenderer, Error> {
+        FramedRenderer::build(ctx, volume, tf, settings, None)
     }
 
     /// A renderer whose rays make the image of `settings` (made smaller: its rays span the
     /// field of view of `settings.aspect`, the shown shape) and whose frames are that image
     /// interpolated bilinearly to `shown` on the GPU (`upscale`, timed as its own stage), as
     /// VTK's interactive mode shows its coarse images.
-    pub fn upscaled(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant, shown: (u32, u32)) -> Result<FramedRenderer, Error> {
-        FramedRenderer::build(ctx, volume, tf, settings, variant, Some(shown))
+    pub fn upscaled(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, shown: (u32, u32)) -> Result<FramedRenderer, Error> {
+        FramedRenderer::build(ctx, volume, tf, settings, Some(shown))
     }
 
-    fn build(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, variant: RaycastVariant, shown: Option<(u32, u32)>) -> Result<FramedRenderer, Error> {
-        let pixels = settings.width as u64 * settings.height as u64;
-        let settings_jitter = settings.jitter > 0.0;
-        let inputs = RayInputs::new(ctx, volume, tf, settings, variant)?;
+    fn build(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings, shown: Option<(u32, u32)>) -> Result<FramedRenderer, Error> {
+        let pixels = settings.image.width as u64 * settings.image.height as u64;
+        let settings_jitter = settings.raycast.jitter > 0.0;
+        let variant = settings.variant();
+        let inputs = RayInputs::new(ctx, volume, tf, settings)?;
         let raycast = Raycast::new(ctx, variant, settings_jitter, &inputs.volume_gpu)?;
         let colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
         let ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
@@ -235,7 +237,7 @@ impl FramedRenderer {
         let brick_steps = Buffer::new(ctx, "raycast.brick_steps", bricks * 4, BufferUsage::Storage)?;
         let brick_steps_readback = if counted { Some(Buffer::new(ctx, "raycast.brick_steps.readback", bricks * 4, BufferUsage::Readback)?) } else { None };
         let ray_pending = Buffer::new(ctx, "raycast.ray_pending", if inputs.volume_gpu.streamed() { pixels * 4 } else { 4 }, BufferUsage::Storage)?;
-        let made = (inputs.settings.width, inputs.settings.height);
+        let made = inputs.settings.size();
         let upscale = shown.map(|shown| Upscale::new(ctx, &colour, made, shown)).transpose()?;
         let colour_readback = match &upscale {
             Some(upscale) => Buffer::new(ctx, "upscale.shown.readback", upscale.shown.size(), BufferUsage::Readback)?,
@@ -291,9 +293,9 @@ impl FramedRenderer {
                 break;
             }
         }
-        let pixels = (self.inputs.settings.width * self.inputs.settings.height) as usize;
+        let pixels = (self.inputs.settings.image.width * self.inputs.settings.image.height) as usize;
         let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
-        let (width, height) = self.upscale.as_ref().map_or((self.inputs.settings.width, self.inputs.settings.height), Upscale::shown_size);
+        let (width, height) = self.upscale.as_ref().map_or(self.inputs.settings.size(), Upscale::shown_size);
         let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..(width * height) as usize * 16]);
         let stream = self.inputs.volume_gpu.stream.as_ref().map(|_| report);
         let brick_steps = match &self.brick_steps_readback {
@@ -307,7 +309,7 @@ impl FramedRenderer {
     /// `first` pass, later of the rays that took a mean), the marks (streamed), the results
     /// copied back.
     fn pass(&self, first: bool) -> Result<StageTimes, Error> {
-        let (width, height) = (self.inputs.settings.width, self.inputs.settings.height);
+        let (width, height) = self.inputs.settings.size();
         let inputs = &self.inputs;
         let bindings = RaycastBindings {
             params: &inputs.params_buffer,

@@ -59,7 +59,7 @@ impl SampleVariant {
     /// What the settings ask the sampling kernel to compile in, for `volume` as uploaded.
     pub fn of(settings: &crate::frameless::FramelessSettings, volume: &crate::raycast::GpuVolume) -> SampleVariant {
         SampleVariant {
-            raycast: settings.variant,
+            raycast: settings.variant(),
             distribution: settings.sampler.distribution,
             depth: settings.sampler.depth,
             hit_feedback: settings.wants_hit_feedback(),

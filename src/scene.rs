@@ -15,6 +15,8 @@ pub use crate::camera::Motion;
 use crate::camera::Camera;
 use crate::frameless::FramelessSettings;
 use crate::settings::*;
+
+pub use crate::settings::SceneSettings;
 use crate::volume::{RawLayout, VolumeSpec};
 
 /// A bad scene: the key (`section.name`) and what is wrong with it.
@@ -44,25 +46,6 @@ pub struct Scene {
     pub filter: FilterSection,
     #[command(flatten, next_help_heading = "Run (run)")]
     pub run: RunSection,
-}
-
-/// Every section resolved: each key's value, checked key by key.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct SceneSettings {
-    pub volume: VolumeSettings,
-    pub image: ImageSettings,
-    pub camera: CameraSettings,
-    pub raycast: RaycastSettings,
-    pub sampler: SamplerSettings,
-    pub filter: FilterSettings,
-    pub run: RunSettings,
-}
-
-impl SceneSettings {
-    /// Every key with its value, section by section.
-    pub fn keys(&self) -> Vec<Key> {
-        [self.volume.keys(), self.image.keys(), self.camera.keys(), self.raycast.keys(), self.sampler.keys(), self.filter.keys(), self.run.keys()].concat()
-    }
 }
 
 /// Everything a renderer needs, checked.

@@ -134,7 +134,7 @@ impl Viewer {
         let s = &self.options.settings;
         let attributes = Window::default_attributes()
             .with_title("frameless")
-            .with_inner_size(winit::dpi::PhysicalSize::new(s.raycast.width, s.raycast.height));
+            .with_inner_size(winit::dpi::PhysicalSize::new(s.image.width, s.image.height));
         let window = event_loop.create_window(attributes).map_err(|e| Error::Settings(format!("cannot open a window: {e}")))?;
         let display = event_loop.display_handle().map_err(|e| Error::Settings(format!("no display handle: {e}")))?.as_raw();
         let handle = window.window_handle().map_err(|e| Error::Settings(format!("no window handle: {e}")))?.as_raw();

@@ -10,7 +10,7 @@ use frameless::camera::Camera;
 use frameless::display::{AnatomyAxes, Display, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Recorder};
-use frameless::raycast::RenderSettings;
+
 use frameless::reference::display::{display, DisplayData};
 use frameless::transfer::TransferFunction;
 use frameless::volume::procedural;
@@ -29,7 +29,7 @@ fn turned(ctx: &frameless::gpu::Context, settings: FramelessSettings, iterations
 fn display_matches_the_cpu_reference() {
     let (_guard, ctx) = gpu();
     let (width, height) = (48, 40);
-    let renderer = turned(ctx, FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width, height, ..RenderSettings::default() }; c.sampler.leaves = 32; c.sampler.depth = 2; c.sampler.ratio = 0.5; }), 6);
+    let renderer = turned(ctx, FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (width, height); c.sampler.leaves = 32; c.sampler.depth = 2; c.sampler.ratio = 0.5; }), 6);
     let inputs = renderer.display_inputs(0);
     let (image, meta, ring, tree) = (renderer.image().unwrap(), renderer.deep_meta().unwrap(), renderer.deep_ring().unwrap(), renderer.tree().unwrap());
     let leaf_rank: Vec<u32> = bytemuck::pod_collect_to_vec(&inputs.leaf_rank.download(ctx).unwrap()[..32 * 4]);
@@ -83,7 +83,7 @@ fn display_matches_the_cpu_reference() {
 fn an_image_made_smaller_is_shown_upscaled_unless_tiles_or_ages_are_drawn_over_it() {
     let (_guard, ctx) = gpu();
     let (width, height) = (48, 40);
-    let renderer = turned(ctx, FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width, height, ..RenderSettings::default() }; c.sampler.leaves = 16; c.sampler.ratio = 0.5; c.sampler.image_sample_distance = 2.0; }), 4);
+    let renderer = turned(ctx, FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (width, height); c.sampler.leaves = 16; c.sampler.ratio = 0.5; c.sampler.image_sample_distance = 2.0; }), 4);
     let shown = renderer.display_inputs(ANATOMY_AXES);
     assert_eq!((shown.width, shown.height), (width, height), "the upscaled image, the axes drawn in window pixels");
     let shown_colours: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&shown.image.download(ctx).unwrap()[..(width * height * 16) as usize]);

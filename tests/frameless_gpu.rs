@@ -20,14 +20,14 @@ use frameless::tree::{HitTest, Tree};
 use frameless::volume::procedural;
 
 fn settings(width: u32, height: u32, distribution: Distribution, leaves: u32, ratio: f64) -> FramelessSettings {
-    FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width, height, ..RenderSettings::default() }; c.sampler.distribution = distribution; c.sampler.leaves = leaves; c.sampler.ratio = ratio; })
+    FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (width, height); c.sampler.distribution = distribution; c.sampler.leaves = leaves; c.sampler.ratio = ratio; })
 }
 
 /// The framed image of bucky (bone) as the reference of a converged frameless one.
 fn framed_bucky(ctx: &frameless::gpu::Context, width: u32, height: u32, camera: &Camera) -> frameless::render::Frame {
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = RenderSettings { width, height, ..RenderSettings::default() };
-    FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings, Default::default()).unwrap().render(camera).unwrap()
+    let settings = RenderSettings::sized(width, height);
+    FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings).unwrap().render(camera).unwrap()
 }
 
 fn camera() -> Camera {
@@ -663,7 +663,7 @@ fn a_bricked_volume_gives_the_same_frameless_images() {
     let motion = Motion::Rotate(4.0, glam::DVec3::Y);
     let run = |memory: VolumeMemory| {
         let mut s = settings(96, 72, Distribution::Coherent, 64, 0.5);
-        s.variant.volume_memory = memory;
+        s.raycast.volume_memory = memory;
         let mut renderer = FramelessRenderer::new(ctx, procedural("chameleon", Some(80)).unwrap(), &tf, s).unwrap();
         let mut bricked = None;
         let mut images = Vec::new();
@@ -742,7 +742,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
     let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
     assert_eq!((made_width, made_height), (40, 31));
-    assert_eq!((renderer.settings().raycast.width, renderer.settings().raycast.height), (made_width, made_height));
+    assert_eq!((renderer.settings().image.width, renderer.settings().image.height), (made_width, made_height));
     assert_eq!(renderer.shown_size(), (width, height));
     for _ in 0..60 {
         let times = renderer.iterate(&camera()).unwrap();
@@ -761,13 +761,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     assert!(max < 1e-6, "upscale differs from its reference by {max}");
     // The made image is the framed image of the made size whose rays span the shown image's
     // field of view (its aspect, not the rounded sides'), once every pixel has its sample.
-    let framed = FramedRenderer::new(
-        ctx,
-        procedural("bucky", None).unwrap(),
-        &tf,
-        RenderSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RenderSettings::default() },
-        Default::default(),
-    )
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RenderSettings::default().with(|r| { r.image.width = made_width; r.image.height = made_height; r.aspect = Some(width as f64 / height as f64); }))
     .unwrap()
     .render(&camera())
     .unwrap();

@@ -6,7 +6,8 @@ mod common;
 use common::{assert_validation_clean, ball, gpu, image_difference, look, orbit_cameras, synthetic, MAX_BOUND, MEAN_BOUND};
 use frameless::camera::Camera;
 use frameless::settings::VolumeMemory;
-use frameless::raycast::{RenderSettings, RaycastVariant};
+use frameless::raycast::RenderSettings;
+use frameless::settings::RaycastSettings;
 use frameless::reference;
 use frameless::render::FramedRenderer;
 use frameless::transfer::TransferFunction;
@@ -17,12 +18,12 @@ struct Case<'a> {
     volume: Volume,
     tf: &'a str,
     settings: RenderSettings,
-    variant: RaycastVariant,
+    variant: RaycastSettings,
     cameras: Vec<Camera>,
 }
 
 fn small(width: u32, height: u32) -> RenderSettings {
-    RenderSettings { width, height, ..RenderSettings::default() }
+    RenderSettings::sized(width, height)
 }
 
 /// Renders every camera on the GPU and on the CPU and checks the bound, NaN-freedom,
@@ -39,7 +40,7 @@ fn check(case: Case<'_>) {
     };
     let mut images: Vec<Vec<Vec<[f32; 4]>>> = Vec::new();
     for &volume_memory in memories {
-        let variant = RaycastVariant { volume_memory, ..case.variant };
+        let variant = case.variant.with(|r| r.volume_memory = volume_memory);
         images.push(check_one(ctx, &Case { volume: case.volume.clone(), variant, cameras: case.cameras.clone(), settings: case.settings.clone(), ..case }));
     }
     for (memory, other) in memories.iter().zip(&images).skip(1) {
@@ -62,7 +63,7 @@ fn check(case: Case<'_>) {
 fn check_one(ctx: &frameless::gpu::Context, case: &Case<'_>) -> Vec<Vec<[f32; 4]>> {
     let tf = TransferFunction::from_spec(case.tf).expect("preset");
     let shading = case.variant.shading;
-    let mut renderer = FramedRenderer::new(ctx, case.volume.clone(), &tf, case.settings.clone(), case.variant).expect("renderer");
+    let mut renderer = FramedRenderer::new(ctx, case.volume.clone(), &tf, case.settings.clone().with(|s| s.raycast = case.variant.clone())).expect("renderer");
     let mut frames = Vec::new();
     for (i, camera) in case.cameras.iter().enumerate() {
         let frame = renderer.render(camera).expect("render");
@@ -92,7 +93,7 @@ fn check_one(ctx: &frameless::gpu::Context, case: &Case<'_>) -> Vec<Vec<[f32; 4]
 fn procedural_volumes_match_reference() {
     for (spec, tf) in [("bucky", "bone"), ("chameleon@40", "bone"), ("jet@48", "fire")] {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
-        check(Case { label: spec, volume, tf, settings: small(80, 64), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+        check(Case { label: spec, volume, tf, settings: small(80, 64), variant: RaycastSettings::default(), cameras: orbit_cameras() });
     }
 }
 
@@ -103,25 +104,25 @@ fn procedural_volumes_match_reference() {
 fn bricked_volumes_of_many_bricks_match() {
     let cameras = orbit_cameras().into_iter().chain([look([0.1, 0.05, 0.0], [1.0, 0.3, 0.2]), look([0.0, 0.0, 2.0], [0.0, 0.0, 0.0])]).collect::<Vec<_>>();
     let bytes = synthetic([70, 33, 65], [1.0; 3], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
-    check(Case { label: "70x33x65 u8", volume: bytes, tf: "grayscale", settings: small(48, 40), variant: RaycastVariant::default(), cameras: cameras.clone() });
+    check(Case { label: "70x33x65 u8", volume: bytes, tf: "grayscale", settings: small(48, 40), variant: RaycastSettings::default(), cameras: cameras.clone() });
     let mut words = procedural("chameleon", Some(80)).unwrap();
     assert!(matches!(words.data, VoxelData::U16(_)) && words.dims.iter().all(|d| d % 32 != 0), "{:?}", words.dims);
     words.name = "chameleon@80".into();
-    check(Case { label: "chameleon@80 u16", volume: words, tf: "bone", settings: small(48, 40), variant: RaycastVariant::default(), cameras });
+    check(Case { label: "chameleon@80 u16", volume: words, tf: "bone", settings: small(48, 40), variant: RaycastSettings::default(), cameras });
 }
 
 #[test]
 fn real_nifti_volume_matches_reference() {
     let volume = VolumeSpec::parse(common::data_file("anatomical.nii").to_str().unwrap(), None).unwrap().load().unwrap();
-    check(Case { label: "anatomical.nii", volume, tf: "mri", settings: small(64, 64), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+    check(Case { label: "anatomical.nii", volume, tf: "mri", settings: small(64, 64), variant: RaycastSettings::default(), cameras: orbit_cameras() });
 }
 
 #[test]
 fn shading_jitter_and_no_skipping_match_reference() {
     let volume = procedural("bucky", None).unwrap();
-    let settings = RenderSettings { jitter: 0.5, jitter_seed: 7, ..small(64, 48) };
-    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
-    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastVariant { shading: false, empty_space_skipping: false, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
+    let settings = small(64, 48).with(|r| { r.raycast.jitter = 0.5; r.seed = 7; });
+    check(Case { label: "shaded", volume: volume.clone(), tf: "bone", settings, variant: RaycastSettings::default().with(|r| { r.shading = true; r.empty_space_skipping = true; r.hardware_filter = false; }), cameras: orbit_cameras() });
+    check(Case { label: "unskipped", volume, tf: "bone", settings: small(64, 48), variant: RaycastSettings::default().with(|r| { r.shading = false; r.empty_space_skipping = false; r.hardware_filter = false; }), cameras: orbit_cameras() });
 }
 
 #[test]
@@ -131,7 +132,7 @@ fn empty_space_skipping_is_exact() {
     let camera = Camera::orbit(40.0, 25.0, 2.0, 40.0);
     let render = |skipping: bool| {
         let volume = procedural("chameleon", Some(48)).unwrap();
-        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96), RaycastVariant { shading: false, empty_space_skipping: skipping, hardware_filter: false, ..RaycastVariant::default() }).unwrap();
+        let mut renderer = FramedRenderer::new(ctx, volume, &tf, small(96, 96).with(|s| s.raycast.empty_space_skipping = skipping)).unwrap();
         renderer.render(&camera).unwrap()
     };
     let (skipped, full) = (render(true), render(false));
@@ -152,8 +153,8 @@ fn axis_parallel_grazing_and_inside_cameras_are_stable() {
         look([0.5, 0.0, 0.0], [0.0, 0.0, 0.0]),  // on a face, looking in
         look([0.0, 0.0, 0.5], [0.0, 0.0, 3.0]),  // on a face, looking out
     ];
-    check(Case { label: "hard cameras", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant::default(), cameras: cameras.clone() });
-    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras });
+    check(Case { label: "hard cameras", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastSettings::default(), cameras: cameras.clone() });
+    check(Case { label: "hard cameras shaded", volume: ball([24, 24, 24]), tf: "bone", settings: small(33, 33), variant: RaycastSettings::default().with(|r| { r.shading = true; r.empty_space_skipping = true; r.hardware_filter = false; }), cameras });
 }
 
 #[test]
@@ -161,25 +162,25 @@ fn degenerate_volume_shapes_are_stable() {
     let cameras = orbit_cameras().into_iter().chain([look([0.0, 0.0, 2.0], [0.0, 0.0, 0.0]), look([2.0, 0.0, 0.0], [0.0, 0.0, 0.0])]).collect::<Vec<_>>();
     for dims in [[1, 1, 1], [1, 16, 16], [16, 1, 1], [2, 1, 1]] {
         let volume = synthetic(dims, [1.0; 3], |x, y, z| (40 + 50 * ((x + y + z) % 4)) as u8);
-        check(Case { label: &format!("{dims:?}"), volume, tf: "grayscale", settings: small(33, 25), variant: RaycastVariant::default(), cameras: cameras.clone() });
+        check(Case { label: &format!("{dims:?}"), volume, tf: "grayscale", settings: small(33, 25), variant: RaycastSettings::default(), cameras: cameras.clone() });
     }
 }
 
 #[test]
 fn extreme_spacing_and_steps_are_stable() {
     let needle = synthetic([16, 16, 16], [1.0, 1.0, 100.0], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
-    check(Case { label: "spacing 100:1", volume: needle, tf: "grayscale", settings: small(41, 41), variant: RaycastVariant::default(), cameras: orbit_cameras() });
-    let fine = RenderSettings { step_voxels: 0.01, ..small(21, 21) };
-    check(Case { label: "step 0.01", volume: ball([8, 8, 8]), tf: "bone", settings: fine, variant: RaycastVariant::default(), cameras: vec![Camera::orbit(20.0, 10.0, 2.0, 40.0)] });
-    let coarse = RenderSettings { step_voxels: 100.0, ..small(33, 33) };
-    check(Case { label: "step 100", volume: ball([16, 16, 16]), tf: "opaque", settings: coarse, variant: RaycastVariant::default(), cameras: orbit_cameras() });
+    check(Case { label: "spacing 100:1", volume: needle, tf: "grayscale", settings: small(41, 41), variant: RaycastSettings::default(), cameras: orbit_cameras() });
+    let fine = small(21, 21).with(|r| r.raycast.step = 0.01);
+    check(Case { label: "step 0.01", volume: ball([8, 8, 8]), tf: "bone", settings: fine, variant: RaycastSettings::default(), cameras: vec![Camera::orbit(20.0, 10.0, 2.0, 40.0)] });
+    let coarse = small(33, 33).with(|r| r.raycast.step = 100.0);
+    check(Case { label: "step 100", volume: ball([16, 16, 16]), tf: "opaque", settings: coarse, variant: RaycastSettings::default(), cameras: orbit_cameras() });
 }
 
 #[test]
 fn opaque_and_transparent_transfer_functions_are_stable() {
     for tf in ["opaque", "transparent"] {
-        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant::default(), cameras: orbit_cameras() });
-        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
+        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastSettings::default(), cameras: orbit_cameras() });
+        check(Case { label: tf, volume: ball([20, 20, 20]), tf, settings: small(33, 33), variant: RaycastSettings::default().with(|r| { r.shading = true; r.empty_space_skipping = true; r.hardware_filter = false; }), cameras: orbit_cameras() });
     }
 }
 
@@ -196,12 +197,12 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
     std::fs::write(&path, bytes).unwrap();
     let volume = VolumeSpec::parse(path.to_str().unwrap(), None).unwrap().load().unwrap();
     assert!(volume.warnings.is_empty());
-    check(Case { label: "floats 1e-30..1e30", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant::default(), cameras: orbit_cameras() });
+    check(Case { label: "floats 1e-30..1e30", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastSettings::default(), cameras: orbit_cameras() });
 
     let full: Vec<u16> = (0..count).map(|i| ((i * 65535) / (count - 1)) as u16).collect();
     assert_eq!((full[0], full[count - 1]), (0, 65535));
     let volume = Volume::new("u16 full range", dims, [1.0; 3], VoxelData::U16(full.into()), |v| v * 65535.0).unwrap();
-    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastVariant { shading: true, empty_space_skipping: true, hardware_filter: false, ..RaycastVariant::default() }, cameras: orbit_cameras() });
+    check(Case { label: "u16 full range", volume, tf: "grayscale", settings: small(33, 33), variant: RaycastSettings::default().with(|r| { r.shading = true; r.empty_space_skipping = true; r.hardware_filter = false; }), cameras: orbit_cameras() });
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -209,7 +210,7 @@ fn extreme_float_and_full_range_16_bit_data_are_stable() {
 fn hardware_filter_matches_reference() {
     for (spec, tf) in [("bucky", "bone"), ("chameleon@40", "bone")] {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
-        let variant = RaycastVariant { shading: false, empty_space_skipping: true, hardware_filter: true, ..RaycastVariant::default() };
+        let variant = RaycastSettings::default().with(|r| { r.shading = false; r.empty_space_skipping = true; r.hardware_filter = true; });
         check(Case { label: spec, volume, tf, settings: small(80, 64), variant, cameras: orbit_cameras() });
     }
 }
@@ -223,10 +224,13 @@ fn brick_step_counts_add_up_to_the_samples() {
     let tf = TransferFunction::preset("bone").unwrap();
     let volume = procedural("chameleon", Some(100)).unwrap();
     let counted_dims = volume.dims;
-    let variant = |brick_steps| RaycastVariant { volume_memory: VolumeMemory::Bricks, brick_steps, ..RaycastVariant::default() };
+    let bricked = |brick_steps| small(80, 64).with(|s| {
+        s.raycast.volume_memory = VolumeMemory::Bricks;
+        s.brick_steps = brick_steps;
+    });
     let camera = orbit_cameras()[0];
-    let counted = FramedRenderer::new(ctx, volume.clone(), &tf, small(80, 64), variant(true)).unwrap().render(&camera).unwrap();
-    let plain = FramedRenderer::new(ctx, volume, &tf, small(80, 64), variant(false)).unwrap().render(&camera).unwrap();
+    let counted = FramedRenderer::new(ctx, volume.clone(), &tf, bricked(true)).unwrap().render(&camera).unwrap();
+    let plain = FramedRenderer::new(ctx, volume, &tf, bricked(false)).unwrap().render(&camera).unwrap();
     let steps = counted.brick_steps.clone().expect("counted");
     assert_eq!(steps.len(), frameless::raycast::bricks_of(counted_dims).iter().product::<u32>() as usize);
     assert_eq!(steps.iter().map(|&s| s as u64).sum::<u64>(), counted.samples());
@@ -247,7 +251,7 @@ fn the_table_in_half_pairs_matches_its_reference_and_the_f32_table() {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
         let frames: Vec<Vec<Vec<[f32; 4]>>> = [LutPrecision::F32, LutPrecision::Half]
             .map(|lut| {
-                let case = Case { label: spec, volume: volume.clone(), tf, settings: small(64, 48), variant: RaycastVariant { lut, ..RaycastVariant::default() }, cameras: orbit_cameras() };
+                let case = Case { label: spec, volume: volume.clone(), tf, settings: small(64, 48), variant: RaycastSettings::default().with(|r| r.lut = lut), cameras: orbit_cameras() };
                 check_one(ctx, &case)
             })
             .into();
@@ -269,10 +273,10 @@ fn a_framed_image_made_smaller_is_the_upscaled_made_image() {
     // An odd size and a distance that divides neither side.
     let (width, height, distance) = (101u32, 77u32, 2.5);
     let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
-    let made = RenderSettings { width: made_width, height: made_height, aspect: Some(width as f64 / height as f64), ..RenderSettings::default() };
+    let made = RenderSettings::default().with(|r| { r.image.width = made_width; r.image.height = made_height; r.aspect = Some(width as f64 / height as f64); });
     let camera = look([0.3, 0.4, 2.2], [0.0, 0.0, 0.0]);
-    let alone = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, made.clone(), RaycastVariant::default()).unwrap().render(&camera).unwrap();
-    let mut upscaled = FramedRenderer::upscaled(ctx, procedural("bucky", None).unwrap(), &tf, made, RaycastVariant::default(), (width, height)).unwrap();
+    let alone = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, made.clone()).unwrap().render(&camera).unwrap();
+    let mut upscaled = FramedRenderer::upscaled(ctx, procedural("bucky", None).unwrap(), &tf, made, (width, height)).unwrap();
     let frame = upscaled.render(&camera).unwrap();
     assert_eq!((frame.width, frame.height), (width, height));
     assert_eq!(frame.colour.len(), (width * height) as usize);

@@ -362,13 +362,13 @@ fn camera() -> Camera {
 
 fn frameless(ctx: &Context, volume: &Volume, reconstruction: Reconstruction, width: u32, height: u32, depth: u32, ratio: f64) -> FramelessRenderer {
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width, height, ..RenderSettings::default() }; c.sampler.leaves = 64; c.sampler.depth = depth; c.sampler.ratio = ratio; c.reconstruction = reconstruction; });
+    let settings = FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (width, height); c.sampler.leaves = 64; c.sampler.depth = depth; c.sampler.ratio = ratio; c.reconstruction = reconstruction; });
     FramelessRenderer::new(ctx, volume.clone(), &tf, settings).unwrap()
 }
 
 fn framed(ctx: &Context, volume: &Volume, camera: &Camera, width: u32, height: u32) -> Vec<[f32; 4]> {
     let tf = TransferFunction::preset("bone").unwrap();
-    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, RenderSettings { width, height, ..RenderSettings::default() }, Default::default()).unwrap();
+    let mut renderer = FramedRenderer::new(ctx, volume.clone(), &tf, RenderSettings::sized(width, height)).unwrap();
     renderer.render(camera).unwrap().colour
 }
 

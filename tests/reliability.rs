@@ -89,7 +89,7 @@ fn the_gpu_check_matches_its_reference_on_intact_and_broken_trees() {
 fn the_check_runs_inside_the_loop_and_stops_nothing_that_is_intact() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width: 48, height: 40, ..RenderSettings::default() }; c.sampler.leaves = 64; c.sampler.check_every = 3; });
+    let settings = FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (48, 40); c.sampler.leaves = 64; c.sampler.check_every = 3; });
     assert!(settings.stages().contains(&"check"));
     assert!(!FramelessSettings::default().stages().contains(&"check"), "a scene that asks for no check has no check stage");
     let mut renderer = FramelessRenderer::new(ctx, ball([24, 24, 24]), &tf, settings).unwrap();
@@ -140,8 +140,8 @@ fn fly_through(i: u32) -> Camera {
 /// the device every iteration; nothing may be NaN or infinite and the tree stays intact.
 fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, tf: &str, raycast: RenderSettings, camera: Camera) {
     let tf = TransferFunction::from_spec(tf).unwrap();
-    let base = FramelessSettings::default().with(|c| { c.raycast = raycast.clone(); c.sampler.leaves = 16; c.sampler.ratio = 1.0; });
-    let framed = FramedRenderer::new(ctx, volume.clone(), &tf, raycast, Default::default()).unwrap().render(&camera).unwrap();
+    let base = FramelessSettings::default().with(|c| { c.image = raycast.image.clone(); c.raycast = raycast.raycast.clone(); c.sampler.seed = raycast.seed; c.sampler.leaves = 16; c.sampler.ratio = 1.0; });
+    let framed = FramedRenderer::new(ctx, volume.clone(), &tf, raycast).unwrap().render(&camera).unwrap();
     assert_eq!(framed.nan_pixels(), 0, "{label}: the framed image has NaN pixels");
     let mut renderer = FramelessRenderer::new(ctx, volume.clone(), &tf, base.clone()).unwrap();
     for _ in 0..40 {
@@ -173,7 +173,7 @@ fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, t
 }
 
 fn small(width: u32, height: u32) -> RenderSettings {
-    RenderSettings { width, height, ..RenderSettings::default() }
+    RenderSettings::sized(width, height)
 }
 
 #[test]
@@ -207,8 +207,8 @@ fn hard_volumes_through_the_frameless_loop() {
     }
     let needle = synthetic([16, 16, 16], [1.0, 1.0, 100.0], |x, y, z| ((x * 7 + y * 13 + z * 29) % 256) as u8);
     through_the_loop(ctx, index, "spacing 100:1", &needle, "grayscale", small(41, 41), orbit);
-    through_the_loop(ctx, index + 1, "step 0.01", &ball([8, 8, 8]), "bone", RenderSettings { step_voxels: 0.01, ..small(21, 21) }, orbit);
-    through_the_loop(ctx, index + 2, "step 100", &ball([16, 16, 16]), "opaque", RenderSettings { step_voxels: 100.0, ..small(33, 33) }, orbit);
+    through_the_loop(ctx, index + 1, "step 0.01", &ball([8, 8, 8]), "bone", small(21, 21).with(|r| r.raycast.step = 0.01), orbit);
+    through_the_loop(ctx, index + 2, "step 100", &ball([16, 16, 16]), "opaque", small(33, 33).with(|r| r.raycast.step = 100.0), orbit);
     through_the_loop(ctx, index + 3, "opaque", &ball([20, 20, 20]), "opaque", small(33, 33), orbit);
     through_the_loop(ctx, index + 4, "transparent", &ball([20, 20, 20]), "transparent", small(33, 33), orbit);
     assert_validation_clean(ctx);
@@ -244,7 +244,7 @@ fn hard_data_through_the_frameless_loop() {
 fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
-    let settings = FramelessSettings::default().with(|c| { c.raycast = small(32, 32); c.sampler.leaves = 64; c.sampler.check_every = 500; c.sampler.depth = 4; });
+    let settings = FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (32, 32); c.sampler.leaves = 64; c.sampler.check_every = 500; c.sampler.depth = 4; });
     let mut renderer = FramelessRenderer::new(ctx, ball([16, 16, 16]), &tf, settings).unwrap();
     let iterations = 10_000;
     let mut progress = frameless::bench::Progress::new(frameless::bench::ProgressStyle::Off, "soak", iterations);
@@ -277,7 +277,7 @@ fn the_largest_image_the_device_allows_works_and_one_row_more_is_refused_naming_
     let (_guard, ctx) = gpu();
     let info = ctx.info();
     let tf = TransferFunction::preset("bone").unwrap();
-    let at = |width: u32, height: u32, half_colour: bool| FramelessSettings::default().with(|c| { c.raycast = small(width, height); c.sampler.depth = 8; c.sampler.leaves = 64; c.sampler.ratio = 0.01; c.sampler.half_colour = half_colour; });
+    let at = |width: u32, height: u32, half_colour: bool| FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (width, height); c.sampler.depth = 8; c.sampler.leaves = 64; c.sampler.ratio = 0.01; c.sampler.half_colour = half_colour; });
     // Depth 8, f32 colours: 128 bytes a pixel in deep_buffer.colour, 64 in the meta words,
     // 16 in the image and 4 in the ring.
     let range = info.max_storage_buffer_range as u64;

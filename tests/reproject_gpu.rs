@@ -119,7 +119,7 @@ fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &[RaycastParams]
 }
 
 fn view(camera: &Camera, width: u32, height: u32) -> RaycastParams {
-    let settings = RenderSettings { width, height, ..RenderSettings::default() };
+    let settings = RenderSettings::sized(width, height);
     frameless::raycast::params(&procedural("bucky", Some(16)).unwrap(), camera, &settings, 256).unwrap()
 }
 
@@ -258,7 +258,7 @@ fn with_reproject_every_the_stage_waits_while_the_camera_keeps_moving() {
 }
 
 fn settings(reproject: bool) -> FramelessSettings {
-    FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width: 48, height: 40, ..RenderSettings::default() }; c.sampler.leaves = 32; c.sampler.ratio = 0.1; c.sampler.reproject = reproject; })
+    FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (48, 40); c.sampler.leaves = 32; c.sampler.ratio = 0.1; c.sampler.reproject = reproject; })
 }
 
 #[test]
@@ -330,7 +330,7 @@ fn after_a_turn_reprojection_is_closer_to_the_framed_image() {
     let tf = TransferFunction::preset("bone").unwrap();
     let a = Camera::orbit(30.0, 20.0, 1.4, 40.0);
     let b = Camera::orbit(36.0, 20.0, 1.4, 40.0);
-    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(false).raycast, Default::default()).unwrap().render(&b).unwrap();
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(false).render()).unwrap().render(&b).unwrap();
     let mut errors = Vec::new();
     for reproject in [false, true] {
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(reproject)).unwrap();
@@ -395,7 +395,7 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
     let basis = a.basis();
     let shift = basis.right * 0.2 + basis.up * 0.1;
     let b = Camera { eye: a.eye + shift, target: a.target + shift, ..a };
-    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(false).raycast, Default::default()).unwrap().render(&b).unwrap();
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings(false).render()).unwrap().render(&b).unwrap();
     let mut errors = Vec::new();
     for predict in [false, true] {
         // Small tiles allowed, so that the tree has somewhere to go.

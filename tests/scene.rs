@@ -79,7 +79,7 @@ fn every_example_scene_resolves() {
 #[test]
 fn a_scene_compiles_in_only_the_effects_it_names() {
     let plain = Scene::default().resolve().unwrap().settings;
-    assert!(!plain.wants_gradients() && !plain.wants_sample_counts() && !plain.wants_leaf_map() && !plain.variant.shading);
+    assert!(!plain.wants_gradients() && !plain.wants_sample_counts() && !plain.wants_leaf_map() && !plain.raycast.shading);
     assert_eq!(plain.sampler.depth, 1);
     let dayal = example("dayal-antialiasing.toml").resolve().unwrap().settings;
     assert!(dayal.wants_gradients() && dayal.wants_sample_counts() && dayal.wants_leaf_map());

@@ -8,14 +8,15 @@ mod common;
 
 use common::{assert_validation_clean, ball, gpu, orbit_cameras};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::raycast::{bricks_of, RenderSettings, RaycastVariant};
+use frameless::raycast::{bricks_of, RenderSettings};
+use frameless::settings::RaycastSettings;
 use frameless::render::FramedRenderer;
 use frameless::settings::VolumeMemory;
 use frameless::transfer::TransferFunction;
 use frameless::volume::{load_file, procedural, DataType, Endian, RawLayout, Volume};
 
-fn bricks(volume_memory: VolumeMemory, atlas_mb: u32, upload_mb: u32) -> RaycastVariant {
-    RaycastVariant { volume_memory, atlas_mb, upload_mb, ..RaycastVariant::default() }
+fn bricks(volume_memory: VolumeMemory, atlas_mb: u32, upload_mb: u32) -> RaycastSettings {
+    RaycastSettings::default().with(|r| { r.volume_memory = volume_memory; r.atlas_mb = atlas_mb; r.upload_mb = upload_mb; })
 }
 
 fn bits(colour: &[[f32; 4]]) -> Vec<u32> {
@@ -31,13 +32,13 @@ fn volumes() -> Vec<(Volume, &'static str)> {
 #[test]
 fn a_streamed_framed_render_completes_and_equals_the_resident_bricks() {
     let (_guard, ctx) = gpu();
-    let settings = RenderSettings { width: 96, height: 80, ..RenderSettings::default() };
+    let settings = RenderSettings::sized(96, 80);
     for (volume, tf) in volumes() {
         let tf = TransferFunction::preset(tf).unwrap();
         let count = bricks_of(volume.dims).iter().product::<u32>();
-        let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap();
+        let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone().with(|s| s.raycast = bricks(VolumeMemory::Bricks, 0, 16))).unwrap();
         // 6 MiB: 45 slots, fewer than the bricks (60, 64); 1 MiB a pass: 7 bricks.
-        let mut streamed = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 6, 1)).unwrap();
+        let mut streamed = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone().with(|s| s.raycast = bricks(VolumeMemory::Bricks, 6, 1))).unwrap();
         for (i, camera) in orbit_cameras().iter().enumerate() {
             let expected = resident.render(camera).unwrap();
             assert!(expected.stream.is_none(), "{}: every brick fits, nothing is streamed", volume.name);
@@ -62,10 +63,10 @@ fn a_streamed_framed_render_completes_and_equals_the_resident_bricks() {
 #[test]
 fn an_atlas_too_small_for_the_view_ends_with_bricks_missing_and_no_nan() {
     let (_guard, ctx) = gpu();
-    let settings = RenderSettings { width: 64, height: 48, ..RenderSettings::default() };
+    let settings = RenderSettings::sized(64, 48);
     let tf = TransferFunction::preset("bone").unwrap();
     // 1 MiB: 7 slots, for a view that needs far more.
-    let mut renderer = FramedRenderer::new(ctx, ball([130, 100, 70]), &tf, settings, bricks(VolumeMemory::Bricks, 1, 1)).unwrap();
+    let mut renderer = FramedRenderer::new(ctx, ball([130, 100, 70]), &tf, settings.with(|s| s.raycast = bricks(VolumeMemory::Bricks, 1, 1))).unwrap();
     let frame = renderer.render(&orbit_cameras()[0]).unwrap();
     let report = frame.stream.clone().unwrap();
     assert_eq!(report.atlas_slots, 7);
@@ -80,7 +81,7 @@ fn the_frameless_loop_brings_its_bricks_in() {
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let camera = orbit_cameras()[0];
-    let settings = FramelessSettings::default().with(|c| { c.raycast = RenderSettings { width: 96, height: 80, ..RenderSettings::default() }; c.variant = bricks(VolumeMemory::Bricks, 6, 1); c.sampler.leaves = 64; c.sampler.ratio = 0.25; });
+    let settings = FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (96, 80); c.raycast = bricks(VolumeMemory::Bricks, 6, 1); c.sampler.leaves = 64; c.sampler.ratio = 0.25; });
     let mut renderer = FramelessRenderer::new(ctx, ball([130, 100, 70]), &tf, settings).unwrap();
     let mut steps = Vec::new();
     for _ in 0..40 {
@@ -95,7 +96,7 @@ fn the_frameless_loop_brings_its_bricks_in() {
     // Every sample that took a mean is sampled again: 40 iterations on, the image is the
     // one a run with every brick resident shows (a static camera without jitter gives each
     // pixel one colour, whenever it is sampled).
-    let mut resident = FramelessRenderer::new(ctx, ball([130, 100, 70]), &tf, FramelessSettings { variant: bricks(VolumeMemory::Bricks, 0, 16), ..renderer.settings().clone() }).unwrap();
+    let mut resident = FramelessRenderer::new(ctx, ball([130, 100, 70]), &tf, renderer.settings().with(|c| c.raycast = bricks(VolumeMemory::Bricks, 0, 16))).unwrap();
     for _ in 0..40 {
         renderer.iterate(&camera).unwrap();
         resident.iterate(&camera).unwrap();
@@ -110,12 +111,12 @@ fn the_frameless_loop_brings_its_bricks_in() {
 #[test]
 fn bricks_read_longest_ago_make_room_for_a_new_view() {
     let (_guard, ctx) = gpu();
-    let settings = RenderSettings { width: 96, height: 80, ..RenderSettings::default() };
+    let settings = RenderSettings::sized(96, 80);
     let tf = TransferFunction::preset("opaque").unwrap();
     let volume = procedural("chameleon", Some(120)).unwrap();
-    let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap();
+    let mut resident = FramedRenderer::new(ctx, volume.clone(), &tf, settings.clone().with(|s| s.raycast = bricks(VolumeMemory::Bricks, 0, 16))).unwrap();
     // 3 MiB: 22 slots.
-    let mut streamed = FramedRenderer::new(ctx, volume, &tf, settings, bricks(VolumeMemory::Bricks, 3, 1)).unwrap();
+    let mut streamed = FramedRenderer::new(ctx, volume, &tf, settings.with(|s| s.raycast = bricks(VolumeMemory::Bricks, 3, 1))).unwrap();
     let mut uploaded = 0;
     for azimuth in [0.0, 180.0, 0.0, 90.0] {
         let camera = frameless::camera::Camera::orbit(azimuth, 10.0, 2.2, 40.0);
@@ -142,11 +143,11 @@ fn a_mapped_raw_file_streams_to_the_same_image() {
     let layout = RawLayout { dims: volume.dims, dtype: DataType::U16, endian: Endian::Little, spacing: volume.spacing };
     let mapped = load_file(&path, Some(&layout)).unwrap();
     assert!(mapped.data.is_mapped());
-    let settings = RenderSettings { width: 96, height: 80, ..RenderSettings::default() };
+    let settings = RenderSettings::sized(96, 80);
     let tf = TransferFunction::preset("bone").unwrap();
     let camera = orbit_cameras()[0];
-    let expected = FramedRenderer::new(ctx, volume, &tf, settings.clone(), bricks(VolumeMemory::Bricks, 0, 16)).unwrap().render(&camera).unwrap();
-    let frame = FramedRenderer::new(ctx, mapped, &tf, settings, bricks(VolumeMemory::Bricks, 6, 1)).unwrap().render(&camera).unwrap();
+    let expected = FramedRenderer::new(ctx, volume, &tf, settings.clone().with(|s| s.raycast = bricks(VolumeMemory::Bricks, 0, 16))).unwrap().render(&camera).unwrap();
+    let frame = FramedRenderer::new(ctx, mapped, &tf, settings.with(|s| s.raycast = bricks(VolumeMemory::Bricks, 6, 1))).unwrap().render(&camera).unwrap();
     assert_eq!(frame.stream.as_ref().map(|s| s.missing), Some(0));
     assert!(bits(&frame.colour) == bits(&expected.colour), "the mapped, streamed image differs from the resident one");
     std::fs::remove_dir_all(&dir).ok();

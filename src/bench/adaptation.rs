@@ -87,7 +87,7 @@ pub(super) fn adaptation(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut json = Vec::new();
     for (v, (spec, volume)) in s.volumes.iter().enumerate() {
         let configurations: Vec<&(String, FramelessSettings)> = if v == 0 { everywhere[..1].iter().chain(&scores).chain(&everywhere[1..]).collect() } else { everywhere.iter().collect() };
-        let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
+        let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.render())?;
         for (name, motion) in motions {
             let mut renderers = Vec::new();
             for (_, settings) in &configurations {

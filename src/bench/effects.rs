@@ -9,7 +9,7 @@ use super::Setup;
 use crate::frameless::FramelessSettings;
 use crate::scene::Motion;
 use crate::Error;
-use crate::raycast::{RenderSettings, RaycastVariant};
+
 use crate::reconstruct::{Filter, Reconstruction};
 
 /// The scene-declared effects one at a time on top of `base`: (label, the stage that pays for
@@ -17,12 +17,12 @@ use crate::reconstruct::{Filter, Reconstruction};
 pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, FramelessSettings)> {
     vec![
         ("none (the plain scene again)", "sample", base.clone()),
-        ("shading", "sample", FramelessSettings { variant: RaycastVariant { shading: true, ..base.variant }, ..base.clone() }),
+        ("shading", "sample", base.with(|c| c.raycast.shading = true)),
         ("deep buffer depth 4 (ring)", "sample", base.with(|c| c.sampler.depth = 4)),
         ("gradients", "gradients", FramelessSettings { gradients: true, ..base.clone() }),
         ("per-leaf sample counts", "sample", FramelessSettings { sample_counts: true, ..base.clone() }),
         ("SIMD utilisation counting", "sample", base.with(|c| c.sampler.count_steps = true)),
-        ("jitter 0.5", "sample", FramelessSettings { raycast: RenderSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("jitter 0.5", "sample", base.with(|c| c.raycast.jitter = 0.5)),
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("hit filter: the leaf map it reads", "leaf_map", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("temporal score term (weight 8; needs gradients)", "assess", base.with(|c| c.sampler.temporal = 8.0)),

@@ -34,7 +34,7 @@ pub(super) fn equal_budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
             renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, base.with(|c| { c.sampler.ratio = ratio; c.sampler.distribution = *distribution; c.reconstruction = *reconstruction; }))?);
         }
     }
-    let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.raycast.clone(), base.variant)?;
+    let mut framed = FramedRenderer::new(ctx, volume.clone(), tf, base.render())?;
     let frames: Vec<u32> = ratios.iter().map(|r| (1.0 / r).round() as u32).collect();
     let longest = *frames.iter().max().unwrap_or(&1);
     // The oldest frame a framed renderer shows is 2 f - 1 iterations old.

@@ -192,7 +192,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         ("frameless coherent, pull_push, image sample distance 2, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal, 2.0))),
     ];
     let motions = |duration: f64| [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
-    let (width, height) = (s.base.raycast.width, s.base.raycast.height);
+    let (width, height) = (s.base.image.width, s.base.image.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
@@ -205,7 +205,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut summary = Vec::new();
     let mut headline = Vec::new();
     for (spec, volume) in scenes(s) {
-        let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
+        let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
         let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation, image_sample_distance: f64| {
@@ -225,7 +225,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut lanes = Vec::new();
             for (label, method) in &methods {
                 let (renderer, budget) = match method {
-                    None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?)), None),
+                    None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?)), None),
                     Some((fraction, distribution, reconstruction, reproject, allocation, distance)) => {
                         let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation, *distance);
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;

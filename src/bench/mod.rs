@@ -41,7 +41,7 @@ pub use report::{Report, Written};
 use crate::camera::Camera;
 use crate::frameless::FramelessSettings;
 use crate::gpu::Context;
-use crate::raycast::RenderSettings;
+
 use crate::scene::Motion;
 use crate::settings::choice;
 pub use crate::settings::Suite;
@@ -147,7 +147,7 @@ impl Plan {
     fn settings(&self) -> FramelessSettings {
         let defaults = FramelessSettings::default();
         let leaves = defaults.sampler.leaves.min((self.width * self.height / 2).max(1));
-        (defaults).with(|c| { c.raycast = RenderSettings { width: self.width, height: self.height, ..RenderSettings::default() }; c.sampler.leaves = leaves; })
+        (defaults).with(|c| { (c.image.width, c.image.height) = (self.width, self.height); c.sampler.leaves = leaves; })
     }
 }
 

@@ -78,7 +78,7 @@ pub(super) fn motion(s: &Setup, out: &mut Report) -> Result<(), Error> {
     for (spec, volume) in s.volumes.iter().map(|(spec, volume)| (spec.as_str(), volume)) {
         for (motion_name, motion, window, iterations) in &motions {
             let iterations = *iterations;
-            let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.raycast.clone(), s.base.variant)?;
+            let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?;
             let mut runs = Vec::new();
             for ratio in RATIOS {
                 for (variant, reproject, predict, reproject_every, holes_first) in VARIANTS {

@@ -7,7 +7,7 @@ use super::report::{Csv, Report};
 use super::{base_camera, Setup};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::quality;
-use crate::raycast::RenderSettings;
+
 use crate::reconstruct::{AgeWeighting, Filter, Reconstruction};
 use crate::render::FramedRenderer;
 use crate::scene::Motion;
@@ -23,7 +23,7 @@ pub(super) const PARETO_KNOBS: usize = 13;
 pub(super) fn pareto(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let (ctx, plan, tf, base) = (s.ctx, &s.plan, &s.bone, &s.base);
     let (spec, volume) = s.first();
-    let with_step = |step: f64| FramelessSettings { raycast: RenderSettings { step_voxels: step, ..base.raycast.clone() }, ..base.clone() };
+    let with_step = |step: f64| base.with(|c| c.raycast.step = step);
     let knobs: [(&str, FramelessSettings); PARETO_KNOBS] = [
         ("default", base.clone()),
         ("step 0.5", with_step(0.5)),
@@ -34,13 +34,13 @@ pub(super) fn pareto(s: &Setup, out: &mut Report) -> Result<(), Error> {
         ("depth 4 + dayal", base.with(|c| { c.sampler.depth = 4; c.reconstruction = Reconstruction { filter: Filter::Dayal { weighting: AgeWeighting::Exp, tube: false }, hit: false }; })),
         ("age filter", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Age { k: 5 }, hit: false }, ..base.clone() }),
         ("gauss 7x7", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Gauss { radius: 3, sigma: 1.5 }, hit: false }, ..base.clone() }),
-        ("jitter 0.5", FramelessSettings { raycast: RenderSettings { jitter: 0.5, ..base.raycast.clone() }, ..base.clone() }),
+        ("jitter 0.5", base.with(|c| c.raycast.jitter = 0.5)),
         ("a quarter of the leaves", base.with(|c| c.sampler.leaves = (base.sampler.leaves / 4).max(1))),
         ("4x the leaves", base.with(|c| c.sampler.leaves = (base.sampler.leaves * 4).min(base.pixels() / 2).max(1))),
         ("f16 deep buffer", base.with(|c| c.sampler.half_colour = true)),
     ];
     let motion = Motion::Rotate(2.0, glam::DVec3::Y);
-    let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, RenderSettings { step_voxels: 0.5, ..base.raycast.clone() }, base.variant)?;
+    let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, base.render().with(|r| r.raycast.step = 0.5))?;
     let mut renderers = Vec::new();
     for (_, settings) in &knobs {
         renderers.push(FramelessRenderer::new(ctx, volume.clone(), tf, settings.clone())?);

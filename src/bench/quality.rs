@@ -64,7 +64,7 @@ pub(super) fn quality_over_time(s: &Setup, out: &mut Report) -> Result<(), Error
         let every = if count > 50 { plan.perceptual_every.max(1) } else { 1 };
         let perceptual = |i: u32| window.contains(&i) && (i - window.start) % every == 0;
         let perceptual_iterations: Vec<u32> = window.clone().filter(|&i| perceptual(i)).collect();
-        let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, base.raycast.clone(), base.variant)?;
+        let mut framed = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, base.render())?;
         let mut renderers = Vec::new();
         // Every filter at the default sample ratio, and at a quarter of the pixels.
         let mut labels = Vec::new();

@@ -24,7 +24,7 @@ use std::fmt::Write as _;
 use super::report::{Csv, Report};
 use super::{base_camera, Setup};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
-use crate::raycast::{bricks_of, RenderSettings, RaycastVariant};
+use crate::raycast::{bricks_of, RenderSettings};
 use crate::render::FramedRenderer;
 use crate::settings::VolumeMemory;
 use crate::tree::{Tree, NONE};
@@ -200,15 +200,17 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
         // The framed render in bricks: per-pixel steps (termination on) and per-brick
         // samples (termination off); each rendered once first (the first render of a
         // pipeline is slower).
-        let raycast = RenderSettings { width: s.plan.width, height: s.plan.height, ..RenderSettings::default() };
-        let variant = RaycastVariant { volume_memory: VolumeMemory::Bricks, brick_steps: true, ..RaycastVariant::default() };
+        let raycast = RenderSettings::sized(s.plan.width, s.plan.height).with(|r| {
+            r.raycast.volume_memory = VolumeMemory::Bricks;
+            r.brick_steps = true;
+        });
         let warm = |settings: RenderSettings| -> Result<crate::render::Frame, Error> {
-            let mut renderer = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, settings, variant)?;
+            let mut renderer = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?;
             renderer.render(&camera)?;
             renderer.render(&camera)
         };
         let frame = warm(raycast.clone())?;
-        let unterminated = warm(RenderSettings { ert_threshold: 1.0, ..raycast })?;
+        let unterminated = warm(raycast.with(|r| r.raycast.ert = 1.0))?;
         let framed_ms = frame.times.ms("raycast");
         let ns_per_step = framed_ms * 1e6 / frame.samples().max(1) as f64;
 

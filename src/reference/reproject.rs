@@ -175,7 +175,7 @@ mod tests {
     use crate::raycast::RenderSettings;
 
     fn view(camera: &Camera) -> RaycastParams {
-        let settings = RenderSettings { width: 32, height: 24, ..RenderSettings::default() };
+        let settings = RenderSettings::sized(32, 24);
         crate::raycast::params(&crate::volume::procedural("bucky", Some(8)).unwrap(), camera, &settings, 16).unwrap()
     }
 

@@ -150,6 +150,13 @@ macro_rules! section {
                 Ok(())
             }
 
+            /// These settings with `change` made to them.
+            pub fn with(&self, change: impl FnOnce(&mut $resolved)) -> $resolved {
+                let mut changed = self.clone();
+                change(&mut changed);
+                changed
+            }
+
             /// Every key with its value here, in declaration order.
             pub fn keys(&self) -> Vec<$crate::settings::Key> {
                 vec![

@@ -374,6 +374,26 @@ impl fmt::Display for Dims {
 serde_as_string!(Dims);
 
 
+/// Every section resolved: each key's value, checked key by key.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SceneSettings {
+    pub volume: VolumeSettings,
+    pub image: ImageSettings,
+    pub camera: CameraSettings,
+    pub raycast: RaycastSettings,
+    pub sampler: SamplerSettings,
+    pub filter: FilterSettings,
+    pub run: RunSettings,
+}
+
+impl SceneSettings {
+    /// Every key with its value, section by section.
+    pub fn keys(&self) -> Vec<Key> {
+        [self.volume.keys(), self.image.keys(), self.camera.keys(), self.raycast.keys(), self.sampler.keys(), self.filter.keys(), self.run.keys()].concat()
+    }
+}
+
+
 #[cfg(test)]
 mod tests {
     use super::*;
