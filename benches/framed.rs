@@ -4,15 +4,15 @@
 //! Prints per-stage GPU timestamps (mean, sigma, min over the runs after one warm-up) as a
 //! Markdown table. `FRAMELESS_BENCH_RUNS` sets the number of runs (default 5).
 
-use frameless::camera::Camera;
+use frameless::data::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::raycast::RenderSettings;
-use frameless::settings::RaycastSettings;
-use frameless::render::FramedRenderer;
-use frameless::settings::{LutPrecision, VolumeMemory};
-use frameless::stats::Summary;
-use frameless::transfer::TransferFunction;
-use frameless::volume::{Volume, VolumeSpec};
+use frameless::framed::raycast::RenderSettings;
+use frameless::data::settings::RaycastSettings;
+use frameless::framed::render::FramedRenderer;
+use frameless::data::settings::{LutPrecision, VolumeMemory};
+use frameless::measure::stats::Summary;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::{Volume, VolumeSpec};
 
 fn fitting(ctx: &Context, spec: &str, fallback: &str) -> anyhow::Result<Volume> {
     let (volume, note) = VolumeSpec::load_fitting(spec, fallback, ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes)?;

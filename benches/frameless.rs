@@ -8,15 +8,15 @@
 //! `FRAMELESS_BENCH_SIZE=WxH` another image size. Configurations that a table compares run
 //! side by side, an iteration of each in turn.
 
-use frameless::bench::{Measured, Run};
+use frameless::app::bench::{Measured, Run};
 use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::reconstruct::{Filter, Reconstruction};
-use frameless::sample::Distribution;
+use frameless::frameless::reconstruct::{Filter, Reconstruction};
+use frameless::frameless::sample::Distribution;
 use frameless::scene::Motion;
-use frameless::stats::Summary;
-use frameless::transfer::TransferFunction;
-use frameless::volume::{Volume, VolumeSpec};
+use frameless::measure::stats::Summary;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::{Volume, VolumeSpec};
 
 struct Bench {
     ctx: Context,
@@ -34,7 +34,7 @@ impl Bench {
     /// The configurations side by side (`bench::measure`: an iteration of each in turn).
     fn measure(&self, runs: &[(&Volume, &TransferFunction, FramelessSettings, Motion)]) -> anyhow::Result<Vec<Measured>> {
         let runs: Vec<Run> = runs.iter().map(|(volume, tf, settings, motion)| Run { label: String::new(), volume, tf, settings: settings.clone(), motion: *motion }).collect();
-        Ok(frameless::bench::measure(&self.ctx, &runs, self.warmup, self.iterations, || {})?)
+        Ok(frameless::app::bench::measure(&self.ctx, &runs, self.warmup, self.iterations, || {})?)
     }
 
     fn measure_one(&self, volume: &Volume, tf: &TransferFunction, settings: FramelessSettings, motion: Motion) -> anyhow::Result<Measured> {
@@ -117,10 +117,10 @@ fn main() -> anyhow::Result<()> {
     println!("| effect | stage | off | on | on / off |");
     println!("|---|---|---|---|---|");
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let effects = frameless::bench::effects(&base);
+    let effects = frameless::app::bench::effects(&base);
     // The plain scene scores with the hit check, so it has hit feedback; without it (the
     // variance score) the sample kernel loses its atomics.
-    let variance = base.with(|c| c.sampler.score = frameless::tree::ScoreMode::Variance);
+    let variance = base.with(|c| c.sampler.score = frameless::frameless::tree::ScoreMode::Variance);
     let mut runs = vec![(bucky, bucky_tf, base.clone(), rotate), (bucky, bucky_tf, variance, rotate)];
     runs.extend(effects.iter().map(|e| (bucky, bucky_tf, e.2.clone(), rotate)));
     let measured = bench.measure(&runs)?;
@@ -133,10 +133,10 @@ fn main() -> anyhow::Result<()> {
     println!("| hit feedback (off: variance score) | sample | {} | {} | {:.3} |", cell(variance.stage("sample")), cell(plain.stage("sample")), plain.stage("sample").mean / variance.stage("sample").mean);
 
     println!("\n### Reconstruction filters, static and rotating 1°/iteration (thesis Tables 5.6, 5.7)\n");
-    println!("{}\n", frameless::bench::FILTER_NOTE);
-    println!("| data set | filter | {} |", frameless::bench::FILTER_COLUMNS);
+    println!("{}\n", frameless::app::bench::FILTER_NOTE);
+    println!("| data set | filter | {} |", frameless::app::bench::FILTER_COLUMNS);
     println!("|---|---|---|---|---|---|---|");
-    let filters = frameless::bench::TIMED_FILTERS;
+    let filters = frameless::app::bench::TIMED_FILTERS;
     for (name, volume, tf) in &sets {
         let mut runs = Vec::new();
         for filter in filters {
@@ -146,7 +146,7 @@ fn main() -> anyhow::Result<()> {
         }
         let measured = bench.measure(&runs)?;
         for (filter, pair) in filters.iter().zip(measured.chunks(2)) {
-            println!("| {name} | {} | {} |", filter.name(), frameless::bench::filter_cells(&pair[0], &pair[1], cell));
+            println!("| {name} | {} | {} |", filter.name(), frameless::app::bench::filter_cells(&pair[0], &pair[1], cell));
         }
     }
     println!("\n### The sampler's cost per step against the ray caster's, static, the default camera\n");
@@ -157,9 +157,9 @@ fn main() -> anyhow::Result<()> {
         let settings = base.with(|c| { c.sampler.ratio = 1.0; c.sampler.count_steps = false; });
         let mut timed = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.clone())?;
         let mut counted = frameless::frameless::FramelessRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.with(|c| c.sampler.count_steps = true))?;
-        let mut framed = frameless::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.render())?;
-        let (azimuth, elevation, distance, fov) = frameless::camera::Camera::default_orbit();
-        let camera = frameless::camera::Camera::orbit(azimuth, elevation, distance, fov);
+        let mut framed = frameless::framed::render::FramedRenderer::new(&bench.ctx, (*volume).clone(), tf, settings.render())?;
+        let (azimuth, elevation, distance, fov) = frameless::data::camera::Camera::default_orbit();
+        let camera = frameless::data::camera::Camera::orbit(azimuth, elevation, distance, fov);
         let (mut sample_ns, mut raycast_ns) = (Vec::new(), Vec::new());
         let (mut steps, mut ray_steps) = (0u64, 0u64);
         for i in 0..bench.warmup + bench.iterations {

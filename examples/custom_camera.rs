@@ -4,12 +4,12 @@
 //!
 //!     cargo run --release --example custom_camera
 
-use frameless::camera::Camera;
+use frameless::data::camera::Camera;
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, ContextOptions};
 use frameless::scene::SceneSettings;
-use frameless::transfer::TransferFunction;
-use frameless::volume::procedural;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::procedural;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut scene = SceneSettings::default();

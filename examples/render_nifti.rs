@@ -3,14 +3,14 @@
 //!
 //!     cargo run --release --example render_nifti -- tests/data/ch2.nii.gz head.png
 
-use frameless::camera::Camera;
+use frameless::data::camera::Camera;
 use frameless::frameless::FramelessSettings;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::render::FramedRenderer;
+use frameless::framed::render::FramedRenderer;
 use frameless::scene::SceneSettings;
-use frameless::settings::Orientation;
-use frameless::transfer::TransferFunction;
-use frameless::volume::VolumeSpec;
+use frameless::data::settings::Orientation;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::VolumeSpec;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

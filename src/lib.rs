@@ -1,55 +1,32 @@
 //! frameless: adaptive frameless ray casting of volume data on a hand-written Vulkan
 //! compute engine.
 //!
-//! Layers, bottom up: [`gpu`] (the only code that speaks `ash`), plain data ([`volume`],
-//! [`transfer`], [`camera`], [`scene`]), the GPU stages with their CPU references
-//! ([`reference`](mod@reference)): the framed [`raycast`], and the frameless loop's [`sample`],
-//! [`gradients`], [`leaf_map`], [`reconstruct`], [`assess`], [`sort`], [`condition`],
-//! [`split_merge`] over the [`deep_buffer`] and the [`tree`], whose invariants [`check`]
-//! verifies on the device when asked, and [`upscale`] where the loop's image is made smaller
-//! than it is shown; the renderers ([`render`],
-//! [`frameless`]); and what sits on them: the viewer ([`view`], [`display`]) and the
-//! evaluation ([`bench`], one file per experiment, with [`quality`] and [`plot`]); the
-//! settings every command reads are one module, [`settings`], free of the GPU.
+//! Layers, bottom up (a module imports only those below it, or beside it in one layer):
+//! - [`gpu`]: the engine, the only code that speaks `ash`;
+//! - [`data`]: plain data, no GPU: volumes and their readers, the camera and its paths,
+//!   transfer functions, and the settings, each scene key declared once;
+//! - [`framed`]: the framed ray caster (the `raycast` stage, the volume on the device and its
+//!   streaming, `FramedRenderer`);
+//! - [`frameless`]: the frameless loop, `FramelessRenderer::iterate` top to bottom, one module
+//!   a stage (`sample`, `reconstruct`, `assess`, `sort`, `condition`, `split_merge`, ...) and
+//!   what they share (the deep buffer, the tree, the sample budget);
+//! - [`reference`]: the CPU reference of each stage, which the tests hold the GPU to;
+//! - [`measure`]: the subgroup probe, image quality metrics, statistics and plots;
+//! - [`scene`]: a scene file and the command line's flags resolved into a renderer's settings;
+//! - [`app`]: what sits on top and owns no algorithm: the viewer, the evaluation suite, the soak.
 
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod allocate;
-pub mod assess;
-pub mod budget;
-pub mod camera;
-pub mod check;
-pub mod condition;
-pub mod deep_buffer;
-pub mod display;
-pub mod bench;
+pub mod app;
+pub mod data;
+pub mod framed;
 pub mod frameless;
 pub mod gpu;
-pub mod gradients;
-pub mod leaf_map;
-pub mod plot;
-pub mod quality;
-pub mod raycast;
-pub mod reconstruct;
+pub mod measure;
 pub mod reference;
-pub mod render;
-pub mod reproject;
-pub mod sample;
 pub mod scene;
-pub mod settings;
-pub mod soak;
-pub mod sort;
-pub mod split_merge;
-pub mod stats;
-pub mod stream;
-pub mod subgroups;
-pub mod transfer;
-pub mod tree;
 pub mod types;
-pub mod upscale;
-pub mod view;
-pub mod volume;
 
 /// SPIR-V of every `glsl/*.comp`, compiled by `build.rs`.
 pub mod shaders {
@@ -77,9 +54,9 @@ pub enum Error {
     #[error(transparent)]
     Gpu(#[from] gpu::GpuError),
     #[error(transparent)]
-    Volume(#[from] volume::VolumeError),
+    Volume(#[from] data::volume::VolumeError),
     #[error(transparent)]
-    Transfer(#[from] transfer::TransferError),
+    Transfer(#[from] data::transfer::TransferError),
     #[error("{0}")]
     Settings(String),
     #[error("cannot write output: {0}")]

@@ -15,14 +15,14 @@ macro_rules! say {
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use frameless::gpu::{Context, ContextOptions};
-use frameless::render::FramedRenderer;
-use frameless::bench::report::{Csv, Report};
-use frameless::bench::{Experiment, Progress, ProgressStyle};
+use frameless::framed::render::FramedRenderer;
+use frameless::app::bench::report::{Csv, Report};
+use frameless::app::bench::{Experiment, Progress, ProgressStyle};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::scene::{ResolvedScene, Scene, SceneSettings};
-use frameless::settings::{CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
-use frameless::transfer::TransferFunction;
-use frameless::stats::Summary;
+use frameless::data::settings::{CameraSection, ImageSection, RaycastSection, Suite, VolumeSection};
+use frameless::data::transfer::TransferFunction;
+use frameless::measure::stats::Summary;
 
 #[derive(Parser)]
 #[command(name = "frameless", version, about = "Adaptive frameless ray casting of volume data on Vulkan compute.",
@@ -233,7 +233,7 @@ fn with_defaults(command: clap::Command) -> clap::Command {
     };
     let defaults = by_field(&SceneSettings::default());
     // The soak's own defaults lie over the common ones.
-    let soak = Scene::parse(frameless::soak::DEFAULTS).ok().and_then(|s| s.settings().ok()).map(|s| by_field(&s)).unwrap_or_else(|| defaults.clone());
+    let soak = Scene::parse(frameless::app::soak::DEFAULTS).ok().and_then(|s| s.settings().ok()).map(|s| by_field(&s)).unwrap_or_else(|| defaults.clone());
     command.mut_subcommands(|sub| {
         let defaults = if sub.get_name() == "soak" { &soak } else { &defaults };
         sub.mut_args(|arg| match (defaults.get(arg.get_id().as_str()), arg.get_help()) {
@@ -254,14 +254,14 @@ fn info(json: bool) -> anyhow::Result<()> {
     let ctx = open_context()?;
     let info = ctx.info();
     // What the device really launches, for the sampling kernel's default workgroup.
-    let layout = frameless::subgroups::probe(&ctx, 64, None)?;
+    let layout = frameless::measure::subgroups::probe(&ctx, 64, None)?;
     // The largest frameless image the limits allow (default settings, f32 colours).
     let most = |depth: u32| FramelessSettings::default().with(|c| c.sampler.depth = depth).max_pixels(info);
     if json {
         let mut value = serde_json::to_value(info)?;
         value["subgroup_size_delivered"] = serde_json::json!(layout.delivered());
         value["subgroup_layout_faithful"] = serde_json::json!(layout.is_faithful());
-        value["frameless_max_pixels"] = serde_json::json!({"depth_1": most(1), "depth_8": most(frameless::deep_buffer::MAX_DEPTH)});
+        value["frameless_max_pixels"] = serde_json::json!({"depth_1": most(1), "depth_8": most(frameless::frameless::deep_buffer::MAX_DEPTH)});
         say!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
@@ -279,7 +279,7 @@ fn info(json: bool) -> anyhow::Result<()> {
     say!("timestamps:        period {} ns, {} valid bits", info.timestamp_period_ns, info.timestamp_valid_bits);
     say!("max 3-D image:     {}", info.max_image_dimension_3d);
     say!("max storage range: {} bytes", info.max_storage_buffer_range);
-    say!("largest frameless image: {} pixels at depth 1, {} at depth {} (default settings, f32 colours)", most(1), most(frameless::deep_buffer::MAX_DEPTH), frameless::deep_buffer::MAX_DEPTH);
+    say!("largest frameless image: {} pixels at depth 1, {} at depth {} (default settings, f32 colours)", most(1), most(frameless::frameless::deep_buffer::MAX_DEPTH), frameless::frameless::deep_buffer::MAX_DEPTH);
     say!("device-local heap: {:.0} MiB", info.device_local_heap_bytes as f64 / 1048576.0);
     say!("push constants:    {} bytes", info.max_push_constants_size);
     say!("workgroup:         {} invocations, size {:?}, {} bytes shared", info.max_compute_workgroup_invocations, info.max_compute_workgroup_size, info.max_compute_shared_memory);
@@ -288,9 +288,9 @@ fn info(json: bool) -> anyhow::Result<()> {
 }
 
 fn compare(args: &CompareArgs) -> anyhow::Result<()> {
-    use frameless::quality;
-    let (width, height, image) = frameless::render::read_png(&args.image)?;
-    let (ref_width, ref_height, reference) = frameless::render::read_png(&args.reference)?;
+    use frameless::measure::quality;
+    let (width, height, image) = frameless::framed::render::read_png(&args.image)?;
+    let (ref_width, ref_height, reference) = frameless::framed::render::read_png(&args.reference)?;
     if (width, height) != (ref_width, ref_height) {
         bail!("{} is {width}x{height}, {} is {ref_width}x{ref_height}: only images of one size are compared", args.image.display(), args.reference.display());
     }
@@ -322,7 +322,7 @@ fn compare(args: &CompareArgs) -> anyhow::Result<()> {
 /// What both `render` and `run` set up.
 struct Setup {
     ctx: Context,
-    volume: frameless::volume::Volume,
+    volume: frameless::data::volume::Volume,
     tf: TransferFunction,
     scene: ResolvedScene,
 }
@@ -330,7 +330,7 @@ struct Setup {
 fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let ctx = open_context()?;
-    let streamable = frameless::raycast::streamable(&scene.settings.raycast);
+    let streamable = frameless::framed::raycast::streamable(&scene.settings.raycast);
     scene.volume.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes, streamable)?;
     let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
@@ -486,7 +486,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     // Of the image the loop makes (smaller than the shown one with --image-sample-distance).
     let made = renderer.settings().clone();
     let pixels = made.pixels();
-    let mut budget = (made.sampler.budget_ms > 0.0).then(|| frameless::budget::SampleBudget::new(made.sampler.budget_ms, made.samples_per_iteration(), 1, pixels.saturating_mul(16)));
+    let mut budget = (made.sampler.budget_ms > 0.0).then(|| frameless::frameless::budget::SampleBudget::new(made.sampler.budget_ms, made.samples_per_iteration(), 1, pixels.saturating_mul(16)));
     let mut samples_used = Vec::new();
     // A streamed volume: the first iteration whose samples missed no brick, and the GPU time
     // up to its end; the bricks uploaded.
@@ -595,7 +595,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         // Whether it held, read from the last iterations; where not, the user is told why.
         let sample_stage = stages.iter().position(|s| *s == "sample");
         let fixed_ms: Vec<f64> = iteration_ms.iter().enumerate().map(|(i, total)| total - sample_stage.map_or(0.0, |k| per_stage[k][i])).collect();
-        if let Some(verdict) = frameless::budget::Verdict::of(scene.settings.sampler.budget_ms, &iteration_ms, &fixed_ms, &samples_used) {
+        if let Some(verdict) = frameless::frameless::budget::Verdict::of(scene.settings.sampler.budget_ms, &iteration_ms, &fixed_ms, &samples_used) {
             if let Some(warning) = verdict.warning(scene.settings.sampler.budget_ms, width, height) {
                 eprintln!("warning: {warning}");
             }
@@ -603,7 +603,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
     }
     // Where the count changes from one iteration to the next, its summary.
-    if scene.settings.sampler.budget_ms > 0.0 || scene.settings.sampler.ratio_of == frameless::settings::RatioOf::Covered {
+    if scene.settings.sampler.budget_ms > 0.0 || scene.settings.sampler.ratio_of == frameless::data::settings::RatioOf::Covered {
         summary["samples_per_iteration"] = serde_json::to_value(Summary::of(&samples_used))?;
     }
     if let Some(covered) = renderer.covered_pixels() {
@@ -644,7 +644,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
 }
 
 fn soak(args: &SoakArgs) -> anyhow::Result<()> {
-    let defaults: Scene = toml::from_str(frameless::soak::DEFAULTS).map_err(|e| anyhow::anyhow!("the soak's defaults: {e}"))?;
+    let defaults: Scene = toml::from_str(frameless::app::soak::DEFAULTS).map_err(|e| anyhow::anyhow!("the soak's defaults: {e}"))?;
     if args.settings.run.every.is_some() {
         bail!("--every writes frames of run; soak writes none");
     }
@@ -653,7 +653,7 @@ fn soak(args: &SoakArgs) -> anyhow::Result<()> {
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
     let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
     let mut progress = Progress::new(style, "frameless soak", scene.iterations as u64);
-    let report = frameless::soak::soak(&ctx, &mut renderer, &scene.camera, &scene.motion, scene.iterations as u64, &mut progress)?;
+    let report = frameless::app::soak::soak(&ctx, &mut renderer, &scene.camera, &scene.motion, scene.iterations as u64, &mut progress)?;
     progress.finish();
     let s = &scene.settings;
     if args.json {
@@ -685,7 +685,7 @@ fn soak(args: &SoakArgs) -> anyhow::Result<()> {
 }
 
 fn bench(args: &BenchArgs) -> anyhow::Result<()> {
-    use frameless::bench::EvaluationOptions;
+    use frameless::app::bench::EvaluationOptions;
     let suite = args.suite;
     let size = match &args.size {
         Some(text) => {
@@ -704,7 +704,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
     let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume };
-    let written = frameless::bench::run(&ctx, &options)?;
+    let written = frameless::app::bench::run(&ctx, &options)?;
     say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();
     if !messages.is_empty() {
@@ -723,10 +723,10 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
     let mut overlay = 0;
     for name in &args.overlay {
         overlay |= match name.as_str() {
-            "tiles" => frameless::display::TILES_BY_STATE,
-            "scores" => frameless::display::TILES_BY_SCORE,
-            "ages" => frameless::display::AGE_HEAT,
-            "axes" => frameless::display::ANATOMY_AXES,
+            "tiles" => frameless::frameless::display::TILES_BY_STATE,
+            "scores" => frameless::frameless::display::TILES_BY_SCORE,
+            "ages" => frameless::frameless::display::AGE_HEAT,
+            "axes" => frameless::frameless::display::ANATOMY_AXES,
             other => bail!("unknown overlay '{other}': use tiles, scores, ages or axes"),
         };
     }
@@ -740,9 +740,9 @@ fn view(args: &ViewArgs) -> anyhow::Result<()> {
         eprintln!("warning: {warning}");
     }
     if args.overlay.is_empty() && volume.directions.is_some() {
-        overlay = frameless::display::ANATOMY_AXES;
+        overlay = frameless::frameless::display::ANATOMY_AXES;
     }
-    frameless::view::run(frameless::view::ViewOptions {
+    frameless::app::view::run(frameless::app::view::ViewOptions {
         volume,
         tf,
         settings: scene.settings,
@@ -768,15 +768,15 @@ fn write_frame(renderer: &FramelessRenderer, path: &std::path::Path, tiles: bool
     if tiles && settings.uses_tree() {
         draw_tiles(&mut rgb, width, &renderer.tree()?);
     }
-    frameless::render::write_png(path, width, height, &rgb)?;
+    frameless::framed::render::write_png(path, width, height, &rgb)?;
     Ok(())
 }
 
 /// Outlines every leaf's tile in green (hit), red (miss) or grey (undefined).
-fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::tree::Tree) {
+fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::frameless::tree::Tree) {
     for (position, &slot) in tree.leaves.iter().enumerate() {
         let b = tree.nodes[slot as usize].bounds;
-        let colour = frameless::display::tile_rgb(tree.leaf_state[position]);
+        let colour = frameless::frameless::display::tile_rgb(tree.leaf_state[position]);
         let mut put = |x: u32, y: u32| {
             let i = ((y * width + x) * 3) as usize;
             rgb[i..i + 3].copy_from_slice(&colour);

@@ -11,13 +11,13 @@ use clap::Args;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-pub use crate::camera::Motion;
-use crate::camera::Camera;
+pub use crate::data::camera::Motion;
+use crate::data::camera::Camera;
 use crate::frameless::FramelessSettings;
-use crate::settings::*;
+use crate::data::settings::*;
 
-pub use crate::settings::SceneSettings;
-use crate::volume::{RawLayout, VolumeSpec};
+pub use crate::data::settings::SceneSettings;
+use crate::data::volume::{RawLayout, VolumeSpec};
 
 /// A bad scene: the key (`section.name`) and what is wrong with it.
 pub type SceneError = crate::SettingError;
@@ -59,7 +59,7 @@ pub struct ResolvedScene {
     pub iterations: u32,
     pub every: u32,
     /// Whether the loaded volume is turned by its file's stated orientation.
-    pub orientation: crate::settings::Orientation,
+    pub orientation: crate::data::settings::Orientation,
 }
 
 impl Scene {

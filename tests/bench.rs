@@ -14,7 +14,7 @@ fn bench(args: &[&str]) -> Output {
 }
 
 /// A file a report wrote: `name`, or `name.gz` where it was long
-/// (`frameless::bench::report::COMPRESS_ABOVE`), decompressed.
+/// (`frameless::app::bench::report::COMPRESS_ABOVE`), decompressed.
 fn read_written(dir: &std::path::Path, name: &str) -> String {
     use std::io::Read as _;
     if let Ok(text) = std::fs::read_to_string(dir.join(name)) {
@@ -58,7 +58,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
     // Every experiment writes its JSON (equal_time also its summary).
     let written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
-    for experiment in frameless::bench::Experiment::ALL {
+    for experiment in frameless::app::bench::Experiment::ALL {
         assert!(written.iter().any(|w| *w == experiment.name()), "{} wrote no JSON", experiment.name());
     }
     let phases = results["experiments"]["phases"].as_array().unwrap();

@@ -6,14 +6,14 @@
 mod common;
 
 use common::{assert_validation_clean, gpu};
-use frameless::camera::Camera;
-use frameless::display::{AnatomyAxes, Display, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
+use frameless::data::camera::Camera;
+use frameless::frameless::display::{AnatomyAxes, Display, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Recorder};
 
 use frameless::reference::display::{display, DisplayData};
-use frameless::transfer::TransferFunction;
-use frameless::volume::procedural;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::procedural;
 
 /// Bucky (bone) after `iterations` iterations, the camera turning a degree each.
 fn turned(ctx: &frameless::gpu::Context, settings: FramelessSettings, iterations: u32) -> FramelessRenderer {

@@ -8,23 +8,23 @@ mod common;
 use std::collections::{HashMap, HashSet};
 
 use common::{assert_validation_clean, gpu};
-use frameless::camera::Camera;
+use frameless::data::camera::Camera;
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::raycast::RenderSettings;
+use frameless::framed::raycast::RenderSettings;
 use frameless::reference::{self, sample::choose};
-use frameless::render::FramedRenderer;
-use frameless::sample::{Distribution, JitterPattern};
-use frameless::settings::TileOrder;
-use frameless::transfer::TransferFunction;
-use frameless::tree::{HitTest, Tree};
-use frameless::volume::procedural;
+use frameless::framed::render::FramedRenderer;
+use frameless::frameless::sample::{Distribution, JitterPattern};
+use frameless::data::settings::TileOrder;
+use frameless::data::transfer::TransferFunction;
+use frameless::frameless::tree::{HitTest, Tree};
+use frameless::data::volume::procedural;
 
 fn settings(width: u32, height: u32, distribution: Distribution, leaves: u32, ratio: f64) -> FramelessSettings {
     FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (width, height); c.sampler.distribution = distribution; c.sampler.leaves = leaves; c.sampler.ratio = ratio; })
 }
 
 /// The framed image of bucky (bone) as the reference of a converged frameless one.
-fn framed_bucky(ctx: &frameless::gpu::Context, width: u32, height: u32, camera: &Camera) -> frameless::render::Frame {
+fn framed_bucky(ctx: &frameless::gpu::Context, width: u32, height: u32, camera: &Camera) -> frameless::framed::render::Frame {
     let tf = TransferFunction::preset("bone").unwrap();
     let settings = RenderSettings::sized(width, height);
     FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, settings).unwrap().render(camera).unwrap()
@@ -176,15 +176,15 @@ fn claims_of_an_old_iteration_never_keep_samples_out() {
 fn distributions_have_the_intended_probabilities() {
     let (_guard, ctx) = gpu();
     // Coherent runs are as wide as the subgroups the device delivers (probed).
-    let subgroup = frameless::subgroups::probe(ctx, 64, None).unwrap().delivered();
+    let subgroup = frameless::measure::subgroups::probe(ctx, 64, None).unwrap().delivered();
     let mut tree = Tree::build(128, 96, 64).unwrap();
     // An uneven tiling: some leaves merged, others split, as after adaptation.
-    let limits = frameless::tree::TreeLimits { min_area: 8, max_area: 128 * 96, ops: 8 };
+    let limits = frameless::frameless::tree::TreeLimits { min_area: 8, max_area: 128 * 96, ops: 8 };
     for k in 0..20u32 {
         let keys: Vec<u32> = (0..64u32).map(|p| if (p + k) % 5 == 0 { 0x8000_0000 } else { 0x8000_0000 + p * 7 + k }).collect();
         reference::tree::update(&mut tree, &keys, 0, &limits);
     }
-    tree.check(None).unwrap();
+    frameless::reference::check::invariants(&tree, None).unwrap();
     let samples = 200_000u32;
     // random: uniform over pixels, binned into 8x8-pixel blocks.
     let mut blocks = vec![0u64; (128 / 8) * (96 / 8)];
@@ -298,7 +298,7 @@ fn a_static_scene_converges_to_the_framed_image() {
             if distribution != Distribution::Random {
                 let tree = renderer.tree().unwrap();
                 assert_eq!(tree.leaves.len(), 64);
-                if let Err(e) = tree.check(None) {
+                if let Err(e) = frameless::reference::check::invariants(&tree, None) {
                     panic!("{distribution:?} iteration {iteration}: {e}");
                 }
             }
@@ -363,7 +363,7 @@ fn gradients_of_a_converged_static_scene_match_the_framed_image() {
 /// bit, or an opacity above 0 for matter): (hit, miss, hit leaves without a hitting ray).
 /// Every leaf is sampled each iteration in the tests that call it, without jitter, so each
 /// sample marches its pixel's framed ray.
-fn hit_states_against_rays(tree: &Tree, framed: &frameless::render::Frame, width: u32, test: HitTest) -> (u32, u32, u32) {
+fn hit_states_against_rays(tree: &Tree, framed: &frameless::framed::render::Frame, width: u32, test: HitTest) -> (u32, u32, u32) {
     let hits = |p: usize| match test {
         HitTest::Box => framed.ray_info[p] & 0x8000_0000 != 0,
         HitTest::Matter => framed.colour[p][3] > 0.0,
@@ -375,12 +375,12 @@ fn hit_states_against_rays(tree: &Tree, framed: &frameless::render::Frame, width
         let state = tree.leaf_state[position];
         // Every ray a hit means hit (or undefined: a leaf the last split_merge created).
         if rays.iter().all(|&h| h) {
-            assert_ne!(state, frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits ({test:?})");
+            assert_ne!(state, frameless::frameless::tree::LEAF_MISS, "leaf {position} {b:?}: every ray hits ({test:?})");
         }
-        if state == frameless::tree::LEAF_HIT {
+        if state == frameless::frameless::tree::LEAF_HIT {
             hit += 1;
             stale += rays.iter().all(|&h| !h) as u32;
-        } else if state == frameless::tree::LEAF_MISS {
+        } else if state == frameless::frameless::tree::LEAF_MISS {
             miss += 1;
         }
     }
@@ -434,7 +434,7 @@ fn matter_hit_states_follow_the_visible_rays() {
 /// iteration; the thesis' sticky ones keep leaves the box has left in the hit state.
 #[test]
 fn per_view_hit_states_follow_a_change_of_view() {
-    use frameless::tree::HitStates;
+    use frameless::frameless::tree::HitStates;
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (64, 48);
@@ -487,7 +487,7 @@ fn simd_utilisation_is_counted_exactly() {
         let invocations = samples.div_ceil(workgroup) * workgroup;
         let choices: Vec<u32> = (0..invocations).map(|i| reference::sample::choose_in_workgroups(workgroup, i, samples, 0, 5, distribution, order, &tree, layout.delivered(), 0.0, JitterPattern::Random, None, None).pixel).collect();
         let steps: Vec<u32> = (0..invocations).map(|i| if i < samples { framed.ray_info[choices[i as usize] as usize] & 0x7FFF_FFFF } else { 0 }).collect();
-        let mut expected = frameless::sample::CoherenceStats::default();
+        let mut expected = frameless::frameless::sample::CoherenceStats::default();
         // Subgroups never span two workgroups; slots count at the advertised width.
         for (w, group) in steps.chunks(workgroup as usize).enumerate() {
             for members in &layout.subgroups {
@@ -527,7 +527,7 @@ fn simd_utilisation_is_counted_exactly() {
 /// the order in which they take ring layers does not show (with jitter it does; see README).
 #[test]
 fn the_loop_is_reproducible_for_every_filter() {
-    use frameless::reconstruct::Reconstruction;
+    use frameless::frameless::reconstruct::Reconstruction;
     use frameless::scene::Motion;
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
@@ -561,12 +561,12 @@ fn the_loop_is_reproducible_for_every_filter() {
 /// with the highest scores get more samples than an equal share.
 #[test]
 fn allocation_by_score_shares_the_runs_by_the_scores() {
-    use frameless::allocate::{phase, runs_of, Allocate};
-    use frameless::settings::Allocation;
+    use frameless::frameless::allocate::{phase, runs_of, Allocate};
+    use frameless::data::settings::Allocation;
     let (_guard, ctx) = gpu();
     // The stage alone, on scores with zeros, NaN and a wide range.
     let tree = Tree::build(160, 120, 300).unwrap();
-    let buffers = frameless::tree::TreeBuffers::new(ctx, &tree).unwrap();
+    let buffers = frameless::frameless::tree::TreeBuffers::new(ctx, &tree).unwrap();
     let scores: Vec<f32> = (0..300).map(|i| match i % 7 { 0 => 0.0, 1 => f32::NAN, 2 => 1e6, _ => (i as f32).sqrt() }).collect();
     buffers.leaf_score.upload(ctx, bytemuck::cast_slice(&scores)).unwrap();
     let allocate = Allocate::new(ctx, 300).unwrap();
@@ -589,7 +589,7 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
         let mut s = settings(96, 72, Distribution::Coherent, 64, 0.25);
         s.sampler.allocation = Allocation::Score;
         s.sampler.tile_order = order;
-        s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
+        s.limits = Some(frameless::frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
         for _ in 0..8 {
             renderer.iterate(&camera()).unwrap();
@@ -620,7 +620,7 @@ fn allocation_by_score_shares_the_runs_by_the_scores() {
 #[test]
 fn the_ratio_of_the_covered_pixels_follows_the_hit_states() {
     use frameless::frameless::covered_samples;
-    use frameless::settings::RatioOf;
+    use frameless::data::settings::RatioOf;
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let (width, height) = (128, 96);
@@ -629,7 +629,7 @@ fn the_ratio_of_the_covered_pixels_follows_the_hit_states() {
         let mut s = settings(width, height, Distribution::Coherent, 64, 0.5);
         s.sampler.ratio_of = RatioOf::Covered;
         if ops == 0 {
-            s.limits = Some(frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
+            s.limits = Some(frameless::frameless::tree::TreeLimits { min_area: 1, max_area: u32::MAX, ops: 0 });
         }
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s.clone()).unwrap();
         assert_eq!(renderer.samples(), s.samples_per_iteration(), "the first iteration knows nothing covered yet");
@@ -657,7 +657,7 @@ fn the_ratio_of_the_covered_pixels_follows_the_hit_states() {
 #[test]
 fn a_bricked_volume_gives_the_same_frameless_images() {
     use frameless::scene::Motion;
-    use frameless::settings::VolumeMemory;
+    use frameless::data::settings::VolumeMemory;
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let motion = Motion::Rotate(4.0, glam::DVec3::Y);
@@ -740,7 +740,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
     s.sampler.image_sample_distance = distance;
     assert!(s.upscales() && s.stages().contains(&"upscale"));
     let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
-    let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
+    let (made_width, made_height) = frameless::framed::upscale::made_size((width, height), distance);
     assert_eq!((made_width, made_height), (40, 31));
     assert_eq!((renderer.settings().image.width, renderer.settings().image.height), (made_width, made_height));
     assert_eq!(renderer.shown_size(), (width, height));
@@ -782,7 +782,7 @@ fn an_image_made_smaller_is_upscaled_as_its_reference_says_and_spans_the_shown_v
 /// the kernel they always did.
 #[test]
 fn the_tile_order_is_compiled_in_for_coherent_runs_only() {
-    use frameless::reconstruct::{Filter, Reconstruction};
+    use frameless::frameless::reconstruct::{Filter, Reconstruction};
     assert_eq!(FramelessSettings::default().sampler.tile_order, TileOrder::Auto);
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();

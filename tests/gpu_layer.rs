@@ -5,11 +5,11 @@ mod common;
 
 use common::{assert_validation_clean, gpu};
 use frameless::gpu::{reflect, BindingKind, Buffer, BufferUsage, DescriptorKind, GpuError, Image, Kernel, KernelDesc, PushConstants, PushField, SpecConstant, TexelFormat};
-use frameless::sample::SamplePush;
+use frameless::frameless::sample::SamplePush;
 use frameless::shaders;
 use frameless::types::RaycastParams;
 
-use frameless::raycast::BINDINGS as RAYCAST_BINDINGS;
+use frameless::framed::raycast::BINDINGS as RAYCAST_BINDINGS;
 
 #[test]
 fn raycast_reflection_matches_the_host_side() {
@@ -111,7 +111,7 @@ frameless::push_constants! {
 #[test]
 fn push_constant_blocks_are_checked_field_by_field() {
     let (_guard, ctx) = gpu();
-    let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &frameless::sample::BINDINGS, push, spec_constants: &[] };
+    let desc = |push: &'static [PushField]| KernelDesc { name: "sample", spirv: shaders::SAMPLE, bindings: &frameless::frameless::sample::BINDINGS, push, spec_constants: &[] };
     let reflected = reflect("sample", shaders::SAMPLE).unwrap().push_constant_fields;
     let host: Vec<(String, u32, u32)> = SamplePush::FIELDS.iter().map(|f| (f.name.to_string(), f.offset, f.bytes)).collect();
     assert_eq!(reflected, host, "the SPIR-V carries the block's member names");
@@ -151,8 +151,8 @@ fn device_reports_subgroups_and_timestamps() {
 fn the_subgroup_probe_accounts_for_every_invocation() {
     let (_guard, ctx) = gpu();
     let expect_partial = std::env::var("FRAMELESS_EXPECT_PARTIAL_SUBGROUPS").is_ok_and(|v| v == "1");
-    for workgroup in frameless::sample::WORKGROUPS {
-        let layout = frameless::subgroups::probe(ctx, workgroup, None).unwrap();
+    for workgroup in frameless::frameless::sample::WORKGROUPS {
+        let layout = frameless::measure::subgroups::probe(ctx, workgroup, None).unwrap();
         eprintln!("workgroup {workgroup}: {}", layout.describe());
         assert_eq!(layout.advertised, ctx.info().subgroup_size);
         let mut seen: Vec<u32> = layout.subgroups.iter().flatten().copied().collect();

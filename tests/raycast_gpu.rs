@@ -4,14 +4,14 @@
 mod common;
 
 use common::{assert_validation_clean, ball, gpu, image_difference, look, orbit_cameras, synthetic, MAX_BOUND, MEAN_BOUND};
-use frameless::camera::Camera;
-use frameless::settings::VolumeMemory;
-use frameless::raycast::RenderSettings;
-use frameless::settings::RaycastSettings;
+use frameless::data::camera::Camera;
+use frameless::data::settings::VolumeMemory;
+use frameless::framed::raycast::RenderSettings;
+use frameless::data::settings::RaycastSettings;
 use frameless::reference;
-use frameless::render::FramedRenderer;
-use frameless::transfer::TransferFunction;
-use frameless::volume::{procedural, Volume, VolumeSpec, VoxelData};
+use frameless::framed::render::FramedRenderer;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::{procedural, Volume, VolumeSpec, VoxelData};
 
 struct Case<'a> {
     label: &'a str,
@@ -232,7 +232,7 @@ fn brick_step_counts_add_up_to_the_samples() {
     let counted = FramedRenderer::new(ctx, volume.clone(), &tf, bricked(true)).unwrap().render(&camera).unwrap();
     let plain = FramedRenderer::new(ctx, volume, &tf, bricked(false)).unwrap().render(&camera).unwrap();
     let steps = counted.brick_steps.clone().expect("counted");
-    assert_eq!(steps.len(), frameless::raycast::bricks_of(counted_dims).iter().product::<u32>() as usize);
+    assert_eq!(steps.len(), frameless::framed::bricks::bricks_of(counted_dims).iter().product::<u32>() as usize);
     assert_eq!(steps.iter().map(|&s| s as u64).sum::<u64>(), counted.samples());
     assert!(steps.iter().filter(|&&s| s > 0).count() > 1);
     assert!(plain.brick_steps.is_none());
@@ -245,7 +245,7 @@ fn brick_step_counts_add_up_to_the_samples() {
 /// the images differ (the rounding shows), by at most 2e-3 a channel.
 #[test]
 fn the_table_in_half_pairs_matches_its_reference_and_the_f32_table() {
-    use frameless::settings::LutPrecision;
+    use frameless::data::settings::LutPrecision;
     let (_guard, ctx) = gpu();
     for (spec, tf) in [("chameleon@40", "bone"), ("jet@48", "fire")] {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
@@ -272,7 +272,7 @@ fn a_framed_image_made_smaller_is_the_upscaled_made_image() {
     let tf = TransferFunction::preset("bone").unwrap();
     // An odd size and a distance that divides neither side.
     let (width, height, distance) = (101u32, 77u32, 2.5);
-    let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
+    let (made_width, made_height) = frameless::framed::upscale::made_size((width, height), distance);
     let made = RenderSettings::default().with(|r| { r.image.width = made_width; r.image.height = made_height; r.aspect = Some(width as f64 / height as f64); });
     let camera = look([0.3, 0.4, 2.2], [0.0, 0.0, 0.0]);
     let alone = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, made.clone()).unwrap().render(&camera).unwrap();
@@ -299,11 +299,11 @@ fn the_upscale_stage_writes_every_shown_pixel_as_its_reference_says() {
     use frameless::gpu::{Buffer, BufferUsage, Recorder};
     let (_guard, ctx) = gpu();
     for (width, height, distance) in [(101u32, 77u32, 2.5), (64, 48, 1.01), (640, 480, 2.0), (1024, 768, 2.747), (33, 17, 8.0), (7, 5, 8.0), (300, 2, 3.3)] {
-        let (made_width, made_height) = frameless::upscale::made_size((width, height), distance);
+        let (made_width, made_height) = frameless::framed::upscale::made_size((width, height), distance);
         let made: Vec<[f32; 4]> = (0..made_width * made_height).map(|i| [(i % 97) as f32 / 97.0, (i % 13) as f32 * 0.25, (i as f32).sqrt(), 1.0 - (i % 7) as f32 / 7.0]).collect();
         let image = Buffer::new(ctx, "test made", made.len() as u64 * 16, BufferUsage::Storage).unwrap();
         image.upload(ctx, bytemuck::cast_slice(&made)).unwrap();
-        let upscale = frameless::upscale::Upscale::new(ctx, &image, (made_width, made_height), (width, height)).unwrap();
+        let upscale = frameless::framed::upscale::Upscale::new(ctx, &image, (made_width, made_height), (width, height)).unwrap();
         // A value no pixel is given, so that a pixel left unwritten shows.
         upscale.shown.upload(ctx, bytemuck::cast_slice(&vec![[f32::NAN; 4]; (width * height) as usize])).unwrap();
         let mut r = Recorder::new(ctx, "test upscale").unwrap();

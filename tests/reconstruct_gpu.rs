@@ -8,21 +8,21 @@
 mod common;
 
 use common::{assert_validation_clean, gpu};
-use frameless::camera::Camera;
-use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
+use frameless::data::camera::Camera;
+use frameless::frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Buffer, BufferUsage, Context, Recorder};
-use frameless::gradients::{Gradients, PixelGradient};
-use frameless::leaf_map::LeafMap;
-use frameless::raycast::RenderSettings;
-use frameless::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruct, Reconstruction};
+use frameless::frameless::gradients::{Gradients, PixelGradient};
+use frameless::frameless::leaf_map::LeafMap;
+use frameless::framed::raycast::RenderSettings;
+use frameless::frameless::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruct, Reconstruction};
 use frameless::reference::pcg_hash;
 use frameless::reference::reconstruct::{reconstruct, DeepSamples, LeafInputs};
-use frameless::render::FramedRenderer;
+use frameless::framed::render::FramedRenderer;
 use frameless::scene::Motion;
-use frameless::transfer::TransferFunction;
-use frameless::tree::{Tree, TreeBuffers, TreeLimits};
-use frameless::volume::{procedural, Volume};
+use frameless::data::transfer::TransferFunction;
+use frameless::frameless::tree::{Tree, TreeBuffers, TreeLimits};
+use frameless::data::volume::{procedural, Volume};
 
 /// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
 const VALID: u32 = frameless::shaders::interface::SAMPLE_VALID;
@@ -273,7 +273,7 @@ fn pull_push_fills_the_image_from_the_current_samples_on_every_shape() {
     // One current sample among stale and missing ones: its colour everywhere (a motion too
     // large to measure: stale samples weigh 0).
     let mut data = Synthetic::random(21, 13, 7, 1, 5000, 0);
-    data.frame.stale_scale = frameless::reconstruct::stale_scale_for(f64::INFINITY, 0.5);
+    data.frame.stale_scale = frameless::frameless::reconstruct::stale_scale_for(f64::INFINITY, 0.5);
     for (i, (c, m)) in data.colour.iter_mut().zip(data.meta.iter_mut()).enumerate() {
         let current = i == 7 * 13 / 2;
         if current {
@@ -288,7 +288,7 @@ fn pull_push_fills_the_image_from_the_current_samples_on_every_shape() {
     // A camera that did not move: stale samples weigh as current ones, and where every pixel
     // has one the image is the raw one.
     let mut data = Synthetic::random(29, 19, 11, 1, 300, 4);
-    data.frame.stale_scale = frameless::reconstruct::stale_scale_for(0.0, 0.1);
+    data.frame.stale_scale = frameless::frameless::reconstruct::stale_scale_for(0.0, 0.1);
     for m in data.meta.iter_mut() {
         m[1] |= VALID;
     }

@@ -7,19 +7,20 @@
 mod common;
 
 use common::{assert_validation_clean, ball, gpu, look, orbit_cameras, synthetic};
-use frameless::camera::{Camera, Motion};
-use frameless::check::Check;
+use frameless::data::camera::{Camera, Motion};
+use frameless::frameless::check::Check;
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, Recorder};
-use frameless::raycast::RenderSettings;
-use frameless::reconstruct::Reconstruction;
-use frameless::reference::check::{check_tree, CheckReport};
-use frameless::render::FramedRenderer;
-use frameless::sample::Distribution;
+use frameless::framed::raycast::RenderSettings;
+use frameless::frameless::reconstruct::Reconstruction;
+use frameless::frameless::check::CheckReport;
+use frameless::reference::check::check_tree;
+use frameless::framed::render::FramedRenderer;
+use frameless::frameless::sample::Distribution;
 use frameless::shaders::interface::*;
-use frameless::transfer::TransferFunction;
-use frameless::tree::{Tree, TreeBuffers, NONE};
-use frameless::volume::{Volume, VolumeSpec, VoxelData};
+use frameless::data::transfer::TransferFunction;
+use frameless::frameless::tree::{Tree, TreeBuffers, NONE};
+use frameless::data::volume::{Volume, VolumeSpec, VoxelData};
 use glam::DVec3;
 
 /// The GPU check of `tree` with `scores`.
@@ -166,7 +167,7 @@ fn through_the_loop(ctx: &Context, index: usize, label: &str, volume: &Volume, t
         let health = renderer.health().unwrap();
         assert!(health.is_clean(), "{what}: {health:?}");
         if s.uses_tree() {
-            renderer.tree().unwrap().check(None).unwrap_or_else(|e| panic!("{what}: {e}"));
+            frameless::reference::check::invariants(&renderer.tree().unwrap(), None).unwrap_or_else(|e| panic!("{what}: {e}"));
             assert_eq!(renderer.checks_run(), 11, "{what}");
         }
     }
@@ -247,8 +248,8 @@ fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     let settings = FramelessSettings::default().with(|c| { (c.image.width, c.image.height) = (32, 32); c.sampler.leaves = 64; c.sampler.check_every = 500; c.sampler.depth = 4; });
     let mut renderer = FramelessRenderer::new(ctx, ball([16, 16, 16]), &tf, settings).unwrap();
     let iterations = 10_000;
-    let mut progress = frameless::bench::Progress::new(frameless::bench::ProgressStyle::Off, "soak", iterations);
-    let report = frameless::soak::soak(ctx, &mut renderer, &Camera::orbit(30.0, 20.0, 2.0, 40.0), &Motion::Rotate(0.5, DVec3::Y), iterations, &mut progress).unwrap();
+    let mut progress = frameless::app::bench::Progress::new(frameless::app::bench::ProgressStyle::Off, "soak", iterations);
+    let report = frameless::app::soak::soak(ctx, &mut renderer, &Camera::orbit(30.0, 20.0, 2.0, 40.0), &Motion::Rotate(0.5, DVec3::Y), iterations, &mut progress).unwrap();
     eprintln!("{report:?}");
     assert_eq!(report.iterations, iterations);
     assert!(report.first_iteration > u32::MAX - iterations as u32, "the counter starts near 2^32 and wraps");

@@ -16,17 +16,17 @@
 mod common;
 
 use common::{assert_validation_clean, gpu};
-use frameless::camera::Camera;
-use frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
+use frameless::data::camera::Camera;
+use frameless::frameless::deep_buffer::{f16_to_f32, f32_to_f16, DeepBuffer, DeepParts};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
 use frameless::gpu::{Context, Recorder};
-use frameless::raycast::RenderSettings;
+use frameless::framed::raycast::RenderSettings;
 use frameless::reference::reproject::{ambiguous, landings, unpack_offset, winners};
-use frameless::render::FramedRenderer;
-use frameless::reproject::Reproject;
-use frameless::transfer::TransferFunction;
+use frameless::framed::render::FramedRenderer;
+use frameless::frameless::reproject::Reproject;
+use frameless::data::transfer::TransferFunction;
 use frameless::types::RaycastParams;
-use frameless::volume::procedural;
+use frameless::data::volume::procedural;
 use glam::DVec3;
 
 const VALID: u32 = frameless::shaders::interface::SAMPLE_VALID;
@@ -120,7 +120,7 @@ fn reproject_on_gpu(ctx: &Context, input: &Synthetic, previous: &[RaycastParams]
 
 fn view(camera: &Camera, width: u32, height: u32) -> RaycastParams {
     let settings = RenderSettings::sized(width, height);
-    frameless::raycast::params(&procedural("bucky", Some(16)).unwrap(), camera, &settings, 256).unwrap()
+    frameless::framed::raycast::params(&procedural("bucky", Some(16)).unwrap(), camera, &settings, 256).unwrap()
 }
 
 /// Compares the GPU's warped buffer with the reference; returns (pixels landed on, holes).
@@ -377,12 +377,12 @@ fn prediction_updates_the_tree_before_sampling_only_when_the_camera_changed() {
             expected.extend(tree_update);
             assert_eq!(names, expected, "reproject {reproject}, step {step}");
             assert!(times.ms("predict") > 0.0 || step != 2, "the predict stage is timed");
-            renderer.tree().unwrap().check(Some((1, limits.max_area))).unwrap_or_else(|e| panic!("reproject {reproject}, step {step}: {e}"));
+            frameless::reference::check::invariants(&renderer.tree().unwrap(), Some((1, limits.max_area))).unwrap_or_else(|e| panic!("reproject {reproject}, step {step}: {e}"));
         }
         assert!(renderer.health().unwrap().is_clean());
         assert!(renderer.settings().stages().starts_with(&["reproject", "predict", "sample"]));
     }
-    assert!((settings(false)).with(|c| { c.sampler.predict = true; c.sampler.distribution = frameless::sample::Distribution::Random; }).check().is_err(), "random sampling keeps no tree to predict");
+    assert!((settings(false)).with(|c| { c.sampler.predict = true; c.sampler.distribution = frameless::frameless::sample::Distribution::Random; }).check().is_err(), "random sampling keeps no tree to predict");
     assert_validation_clean(ctx);
 }
 
@@ -400,7 +400,7 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
     for predict in [false, true] {
         // Small tiles allowed, so that the tree has somewhere to go.
         let mut s = (settings(false)).with(|c| { c.sampler.predict = predict; c.sampler.leaves = 256; });
-        s.limits = Some(frameless::tree::TreeLimits { min_area: 2, ops: 32, ..s.tree_limits() });
+        s.limits = Some(frameless::frameless::tree::TreeLimits { min_area: 2, ops: 32, ..s.tree_limits() });
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         for _ in 0..60 {
             renderer.iterate(&a).unwrap();
@@ -426,12 +426,12 @@ fn after_a_jump_the_predicted_tiling_is_closer_to_the_new_view() {
 /// fewer than half the holes are left.
 #[test]
 fn holes_first_sends_samples_to_the_pixels_with_no_sample() {
-    use frameless::settings::Allocation;
+    use frameless::data::settings::Allocation;
     use std::collections::HashSet;
     let (_guard, ctx) = gpu();
     let tf = TransferFunction::preset("bone").unwrap();
     let a = Camera::orbit(30.0, 20.0, 1.6, 40.0);
-    use frameless::settings::TileOrder;
+    use frameless::data::settings::TileOrder;
     let strata = TileOrder::Strata;
     for (depth, allocation, tile_order) in [(1, Allocation::Equal, TileOrder::Permuted), (2, Allocation::Equal, TileOrder::Permuted), (1, Allocation::Score, TileOrder::Permuted), (1, Allocation::Equal, strata), (2, Allocation::Score, strata)] {
         let s = (settings(true)).with(|c| { c.sampler.depth = depth; c.sampler.allocation = allocation; c.sampler.tile_order = tile_order; c.sampler.ratio = 0.25; c.sampler.seed = 3; c.sampler.holes_first = true; });

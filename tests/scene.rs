@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use frameless::reconstruct::Filter;
+use frameless::frameless::reconstruct::Filter;
 use frameless::scene::{Motion, Scene, SceneSettings};
 
 fn example(name: &str) -> Scene {
@@ -91,7 +91,7 @@ fn a_scene_compiles_in_only_the_effects_it_names() {
     assert!(matches!(age.motion, Motion::Rotate(d, _) if d == 1.0));
     // Without the hit-check score and the hit filter, no hit feedback.
     let mut variance = Scene::default();
-    variance.sampler.score = Some(frameless::settings::ScoreMode::Variance);
+    variance.sampler.score = Some(frameless::data::settings::ScoreMode::Variance);
     assert!(!variance.resolve().unwrap().settings.wants_hit_feedback());
     // The temporal score needs the gradients stage, and only it.
     let mut temporal = Scene::default();
@@ -142,7 +142,7 @@ fn bad_keys_are_named() {
 fn sway_moves_back_and_forth_and_stays_in_range() {
     let motion = Motion::parse("sway:0.1,0.05@200").unwrap();
     assert_eq!(motion, Motion::Sway(0.1, 0.05, 200));
-    let base = frameless::camera::Camera::orbit(30.0, 20.0, 2.2, 40.0);
+    let base = frameless::data::camera::Camera::orbit(30.0, 20.0, 2.2, 40.0);
     let offset = |i: u32| {
         let c = motion.camera(&base, i);
         let d = c.target - base.target;
@@ -160,7 +160,7 @@ fn sway_moves_back_and_forth_and_stays_in_range() {
 
 #[test]
 fn world_time_paths_move_by_the_seconds_not_the_iterations() {
-    let base = frameless::camera::Camera::orbit(30.0, 20.0, 2.2, 40.0);
+    let base = frameless::data::camera::Camera::orbit(30.0, 20.0, 2.2, 40.0);
     let per_second = Motion::parse("rotate:90/s").unwrap();
     let per_iteration = Motion::parse("rotate:90").unwrap();
     assert!(per_second.is_timed() && !per_iteration.is_timed());

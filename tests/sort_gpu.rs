@@ -6,7 +6,7 @@ mod common;
 use common::{assert_validation_clean, gpu};
 use frameless::gpu::{Context, Recorder};
 use frameless::reference::sort::{ordered_key, sort_pairs};
-use frameless::sort::{RadixSort, SortBuffers, SortPath, RANK_LIMIT, RANK_MAX};
+use frameless::frameless::sort::{RadixSort, SortBuffers, SortPath, RANK_LIMIT, RANK_MAX};
 
 fn gpu_sort(ctx: &Context, sort: &RadixSort, keys: &[u32], path: SortPath) -> (Vec<u32>, Vec<u32>) {
     let count = keys.len() as u32;

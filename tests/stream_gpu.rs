@@ -8,12 +8,13 @@ mod common;
 
 use common::{assert_validation_clean, ball, gpu, orbit_cameras};
 use frameless::frameless::{FramelessRenderer, FramelessSettings};
-use frameless::raycast::{bricks_of, RenderSettings};
-use frameless::settings::RaycastSettings;
-use frameless::render::FramedRenderer;
-use frameless::settings::VolumeMemory;
-use frameless::transfer::TransferFunction;
-use frameless::volume::{load_file, procedural, DataType, Endian, RawLayout, Volume};
+use frameless::framed::raycast::RenderSettings;
+use frameless::framed::bricks::bricks_of;
+use frameless::data::settings::RaycastSettings;
+use frameless::framed::render::FramedRenderer;
+use frameless::data::settings::VolumeMemory;
+use frameless::data::transfer::TransferFunction;
+use frameless::data::volume::{load_file, procedural, DataType, Endian, RawLayout, Volume};
 
 fn bricks(volume_memory: VolumeMemory, atlas_mb: u32, upload_mb: u32) -> RaycastSettings {
     RaycastSettings::default().with(|r| { r.volume_memory = volume_memory; r.atlas_mb = atlas_mb; r.upload_mb = upload_mb; })
@@ -119,7 +120,7 @@ fn bricks_read_longest_ago_make_room_for_a_new_view() {
     let mut streamed = FramedRenderer::new(ctx, volume, &tf, settings.with(|s| s.raycast = bricks(VolumeMemory::Bricks, 3, 1))).unwrap();
     let mut uploaded = 0;
     for azimuth in [0.0, 180.0, 0.0, 90.0] {
-        let camera = frameless::camera::Camera::orbit(azimuth, 10.0, 2.2, 40.0);
+        let camera = frameless::data::camera::Camera::orbit(azimuth, 10.0, 2.2, 40.0);
         let frame = streamed.render(&camera).unwrap();
         let report = frame.stream.clone().unwrap();
         assert_eq!(report.missing, 0, "azimuth {azimuth}: {report:?}");

@@ -6,15 +6,15 @@
 mod common;
 
 use common::{assert_validation_clean, gpu};
-use frameless::assess::{tie_rotation, Assess};
-use frameless::condition::Condition;
+use frameless::frameless::assess::{tie_rotation, Assess};
+use frameless::frameless::condition::Condition;
 use frameless::gpu::{Buffer, Context, Recorder};
-use frameless::gradients::PixelGradient;
-use frameless::leaf_map::LeafMap;
+use frameless::frameless::gradients::PixelGradient;
+use frameless::frameless::leaf_map::LeafMap;
 use frameless::reference::tree::{self as reference, keys_of};
-use frameless::sort::{RadixSort, SortBuffers, SortPath};
-use frameless::split_merge::SplitMerge;
-use frameless::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits, LEAF_HIT, LEAF_MISS, NONE};
+use frameless::frameless::sort::{RadixSort, SortBuffers, SortPath};
+use frameless::frameless::split_merge::SplitMerge;
+use frameless::frameless::tree::{ScoreMode, Tree, TreeBuffers, TreeLimits, LEAF_HIT, LEAF_MISS, NONE};
 
 struct Rng(u64);
 
@@ -47,7 +47,7 @@ fn scene_scores(rng: &mut Rng, tree: &Tree, iteration: u32) -> Vec<f32> {
             let b = tree.nodes[slot as usize].bounds;
             let (x, y) = ((b[0] + b[2]) as f32 / 2.0, (b[1] + b[3]) as f32 / 2.0);
             let inside = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt() < radius;
-            if inside { frameless::tree::area(b) as f32 * (0.5 + rng.unit()) } else { 0.0 }
+            if inside { frameless::frameless::tree::area(b) as f32 * (0.5 + rng.unit()) } else { 0.0 }
         })
         .collect()
 }
@@ -56,8 +56,8 @@ fn scene_scores(rng: &mut Rng, tree: &Tree, iteration: u32) -> Vec<f32> {
 fn tree_invariants_hold_over_a_hundred_thousand_iterations() {
     let mut tree = Tree::build(96, 64, 64).unwrap();
     let limits = TreeLimits { min_area: 4, max_area: 2048, ops: 8 };
-    let initial_max = tree.leaves.iter().map(|&s| frameless::tree::area(tree.nodes[s as usize].bounds)).max().unwrap();
-    tree.check(Some((limits.min_area, initial_max.max(limits.max_area)))).unwrap();
+    let initial_max = tree.leaves.iter().map(|&s| frameless::frameless::tree::area(tree.nodes[s as usize].bounds)).max().unwrap();
+    frameless::reference::check::invariants(&tree, Some((limits.min_area, initial_max.max(limits.max_area)))).unwrap();
     let mut rng = Rng(0x5eed);
     let mut pairs = 0u64;
     for iteration in 0..100_000u32 {
@@ -66,7 +66,7 @@ fn tree_invariants_hold_over_a_hundred_thousand_iterations() {
         let counts = reference::update(&mut tree, &keys, tie_rotation(iteration, 64), &limits);
         pairs += counts.pairs as u64;
         assert_eq!(tree.leaves.len(), 64, "iteration {iteration}: the leaf count changed");
-        if let Err(e) = tree.check(Some((limits.min_area, initial_max.max(limits.max_area)))) {
+        if let Err(e) = frameless::reference::check::invariants(&tree, Some((limits.min_area, initial_max.max(limits.max_area)))) {
             panic!("iteration {iteration}: {e}");
         }
     }
@@ -99,11 +99,11 @@ fn the_tree_update_never_freezes_while_a_pair_would_pay() {
                     let node = tree.nodes[tree.leaves[p] as usize];
                     let parent = *tree.nodes.get(node.parent as usize)?;
                     let sibling = tree.nodes[if parent.child0 == tree.leaves[p] { parent.child1 } else { parent.child0 } as usize];
-                    (sibling.child0 == NONE && frameless::tree::area(parent.bounds) <= limits.max_area).then(|| keys[p].max(keys[sibling.leaf_pos as usize]))
+                    (sibling.child0 == NONE && frameless::frameless::tree::area(parent.bounds) <= limits.max_area).then(|| keys[p].max(keys[sibling.leaf_pos as usize]))
                 })
                 .min();
             let highest_split = (0..tree.leaves.len())
-                .filter(|&p| frameless::tree::split_bounds(tree.nodes[tree.leaves[p] as usize].bounds).is_some_and(|(a, b)| frameless::tree::area(a).min(frameless::tree::area(b)) >= limits.min_area))
+                .filter(|&p| frameless::frameless::tree::split_bounds(tree.nodes[tree.leaves[p] as usize].bounds).is_some_and(|(a, b)| frameless::frameless::tree::area(a).min(frameless::frameless::tree::area(b)) >= limits.min_area))
                 .map(|p| keys[p])
                 .max();
             let would_pay = matches!((lowest_pair, highest_split), (Some(m), Some(s)) if reference::split_pays(s, m));
@@ -113,7 +113,7 @@ fn the_tree_update_never_freezes_while_a_pair_would_pay() {
                 assert!(counts.pairs >= 1, "{leaves} leaves, iteration {iteration}: a pair would pay (merge key {lowest_pair:?}, split key {highest_split:?}) but none was carried out");
             }
             assert!(counts.pairs <= ops, "{leaves} leaves, iteration {iteration}: {} pairs, at most {ops}", counts.pairs);
-            tree.check(Some((limits.min_area, limits.max_area))).unwrap();
+            frameless::reference::check::invariants(&tree, Some((limits.min_area, limits.max_area))).unwrap();
         }
         assert!(checked > 1_000, "{leaves} leaves: only {checked} updates had a pair to make");
     }
@@ -155,7 +155,7 @@ fn gpu_tree_update_reproduces_the_cpu_reference_exactly() {
             assert_eq!((header.merge_count, header.split_count), (counts.pairs, counts.pairs), "{leaves} leaves, iteration {iteration}: pair counts");
             assert_eq!(header.pairs_made, changed, "{leaves} leaves, iteration {iteration}: the pairs made since the build");
             assert!(gpu_tree == tree, "{leaves} leaves, iteration {iteration}: the GPU tree differs from the CPU reference");
-            tree.check(None).unwrap();
+            frameless::reference::check::invariants(&tree, None).unwrap();
         }
         assert!(changed > 0, "{leaves} leaves: no pair was carried out");
     }
@@ -238,10 +238,10 @@ fn assess_raises_the_leaves_pending_a_brick() {
     let scores: Vec<f32> = bytemuck::pod_collect_to_vec(&buffers.leaf_score.download(ctx).unwrap()[..400]);
     let expected = reference::assess(&tree, &image, None, Some(&pending), iteration, 0, ScoreMode::Weighted);
     for (position, (&g, &e)) in scores.iter().zip(&expected).enumerate() {
-        let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
+        let tile = frameless::frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
         let bound = 1e-4 * e.abs() + 1e-6 * tile;
         assert!(g.is_finite() && (g as f64 - e).abs() <= bound, "leaf {position}: GPU {g} vs {e}");
-        let floor = frameless::assess::PENDING_SCORE * tile;
+        let floor = frameless::frameless::assess::PENDING_SCORE * tile;
         if pending[position] == iteration + 1 {
             assert!(g as f64 >= floor * (1.0 - 1e-6), "leaf {position} is pending: {g} < {floor}");
         } else {
@@ -286,7 +286,7 @@ fn assess_matches_the_f64_reference() {
                 let gpu_scores = assess_on_gpu(ctx, &tree, &image, temporal, iteration, budget, mode);
                 let expected = reference::assess(&tree, &image, temporal, None, iteration, budget, mode);
                 for (position, (&g, &e)) in gpu_scores.iter().zip(&expected).enumerate() {
-                    let tile = frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
+                    let tile = frameless::frameless::tree::area(tree.nodes[tree.leaves[position] as usize].bounds) as f64;
                     let bound = 1e-4 * e.abs() + 1e-6 * tile;
                     assert!(g.is_finite() && (g as f64 - e).abs() <= bound, "{mode:?} budget {budget} weight {weight} leaf {position}: GPU {g} vs {e} (bound {bound:e})");
                 }
@@ -317,7 +317,7 @@ fn assess_is_stable_where_the_naive_formula_cancels() {
     let expected = reference::assess(&tree, &image, None, None, 0, 0, ScoreMode::Variance)[0];
     // Exact two-pass variance of the same f32 values, for the bound: of the pixels assess
     // reads, every stride-th of a tile above its most (MAX_EVALUATED).
-    let stride = (image.len() as u32).div_ceil(frameless::assess::MAX_EVALUATED) as usize;
+    let stride = (image.len() as u32).div_ceil(frameless::frameless::assess::MAX_EVALUATED) as usize;
     assert!(stride > 1, "the tile is read in part");
     let read: Vec<f64> = image.iter().step_by(stride).map(|p| p[0] as f64).collect();
     let n = read.len() as f64;
@@ -352,7 +352,7 @@ fn the_leaf_map_matches_the_cpu_reference_exactly() {
             let scores = if iteration % 2 == 0 { scene_scores(&mut rng, &tree, iteration) } else { random_scores(&mut rng, leaves as usize) };
             reference::update(&mut tree, &keys_of(&scores), tie_rotation(iteration, leaves), &limits);
         }
-        tree.check(None).unwrap();
+        frameless::reference::check::invariants(&tree, None).unwrap();
         let buffers = TreeBuffers::new(ctx, &tree).unwrap();
         let stage = LeafMap::new(ctx, width, height).unwrap();
         let mut recorder = Recorder::new(ctx, "leaf_map test").unwrap();

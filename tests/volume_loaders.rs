@@ -6,7 +6,7 @@ mod common;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use frameless::volume::{load_file, DataType, Endian, RawLayout, VolumeError, VolumeSpec, VoxelData};
+use frameless::data::volume::{load_file, DataType, Endian, RawLayout, VolumeError, VolumeSpec, VoxelData};
 
 struct TempDir(PathBuf);
 
@@ -35,7 +35,7 @@ fn gzip(bytes: &[u8]) -> Vec<u8> {
     encoder.finish().unwrap()
 }
 
-fn load(path: &Path) -> frameless::volume::Volume {
+fn load(path: &Path) -> frameless::data::volume::Volume {
     load_file(path, None).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
@@ -246,8 +246,8 @@ fn procedural_specs_parse_and_scale() {
 /// their files state, and a NRRD in LPS; as stored when asked.
 #[test]
 fn stated_orientations_turn_the_volume_head_up_from_the_front() {
-    use frameless::volume::orientation::Orientation;
-    let value = |v: &frameless::volume::Volume, x: u32, y: u32, z: u32| v.data.value(v.index(x, y, z));
+    use frameless::data::volume::orientation::Orientation;
+    let value = |v: &frameless::data::volume::Volume, x: u32, y: u32, z: u32| v.data.value(v.index(x, y, z));
     // ch2 (MNI, sform identity: x right, y anterior, z superior): x flips, y and z swap.
     let ch2 = load(&common::data_file("ch2.nii.gz"));
     assert_eq!(ch2.dims, [181, 217, 181], "as stored");
@@ -259,7 +259,7 @@ fn stated_orientations_turn_the_volume_head_up_from_the_front() {
     assert_eq!(ch2.clone().oriented(Orientation::AsStored).dims, ch2.dims);
     // Superior is up: above the top of the skull the MNI box holds only air, while its lowest
     // rows cut through the neck.
-    let bright_in_row = |v: &frameless::volume::Volume, y: u32| (0..v.dims[0]).any(|x| (0..v.dims[2]).any(|z| value(v, x, y, z) > 0.3));
+    let bright_in_row = |v: &frameless::data::volume::Volume, y: u32| (0..v.dims[0]).any(|x| (0..v.dims[2]).any(|z| value(v, x, y, z) > 0.3));
     assert!(!bright_in_row(&turned, turned.dims[1] - 1), "the top row is air above the head");
     assert!(bright_in_row(&turned, 0), "the bottom row cuts the neck");
     // KmeansTest (sform columns -x, z, y: already left, superior, anterior): unchanged.

@@ -1,50 +1,9 @@
 //! CPU reference of the `check` kernel (`glsl/check.comp`): the same walks and leaf checks,
 //! the same failure count and the same lowest failure word, so the two match exactly.
 
-use crate::shaders::interface::{
-    CHECK_AREA, CHECK_BOUNDS, CHECK_CHILD, CHECK_COVER, CHECK_CYCLE, CHECK_INDEX_BITS, CHECK_LEAF_LINK, CHECK_LEAF_SLOT, CHECK_ROOT, CHECK_SCORE, CHECK_UNLISTED,
-};
-use crate::tree::{area, split_bounds, Tree, NONE};
-
-/// What a check found: how many checks failed, and the lowest (code, index) among them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct CheckReport {
-    pub failures: u32,
-    pub first: Option<(u32, u32)>,
-}
-
-impl CheckReport {
-    /// From the kernel's result words: the count and the lowest failure word.
-    pub fn from_words(failures: u32, first: u32) -> CheckReport {
-        let first = (first != u32::MAX).then(|| (first >> CHECK_INDEX_BITS, first & ((1 << CHECK_INDEX_BITS) - 1)));
-        CheckReport { failures, first }
-    }
-
-    fn fail(&mut self, code: u32, index: u32) {
-        self.failures += 1;
-        let word = (code, index.min((1 << CHECK_INDEX_BITS) - 1));
-        self.first = Some(self.first.map_or(word, |f| f.min(word)));
-    }
-
-    /// The broken invariant in words, `None` when every check passed.
-    pub fn describe(&self) -> Option<String> {
-        let (code, index) = self.first?;
-        let what = match code {
-            CHECK_ROOT => "the root is not a whole-image node without a parent".to_string(),
-            CHECK_LEAF_SLOT => format!("leaf position {index} holds a node slot past the pool"),
-            CHECK_LEAF_LINK => format!("leaf position {index}'s node does not name it back or has children"),
-            CHECK_BOUNDS => format!("leaf {index}'s bounds are empty or leave the image"),
-            CHECK_CHILD => format!("inner node {index}'s children do not halve it or do not name it as parent"),
-            CHECK_CYCLE => format!("the walk from the root to pixel {index} does not end (a cycle)"),
-            CHECK_UNLISTED => format!("node {index} is a leaf the leaf array does not hold"),
-            CHECK_COVER => format!("leaf {index} is reached by another number of pixels than its area (a gap or an overlap)"),
-            CHECK_AREA => format!("leaf {index}'s area lies outside the size limits"),
-            CHECK_SCORE => format!("leaf {index}'s score is NaN or infinite"),
-            other => format!("unknown check {other} at {index}"),
-        };
-        Some(format!("{what} ({} failed check(s))", self.failures))
-    }
-}
+use crate::shaders::interface::{CHECK_AREA, CHECK_BOUNDS, CHECK_CHILD, CHECK_COVER, CHECK_CYCLE, CHECK_LEAF_LINK, CHECK_LEAF_SLOT, CHECK_ROOT, CHECK_SCORE, CHECK_UNLISTED};
+use crate::frameless::check::CheckReport;
+use crate::frameless::tree::{area, split_bounds, Tree, NONE};
 
 /// Checks `tree` (its node pool of 2L - 1 slots, leaf array and root) with leaf scores
 /// `scores`, every leaf's area to lie in `min_area ..= max_area`.
@@ -127,4 +86,17 @@ pub fn check_tree(tree: &Tree, scores: &[f32], min_area: u32, max_area: u32) -> 
         }
     }
     report
+}
+
+/// Checks the invariants of `tree`: the leaves tile the image exactly, every leaf position is
+/// consistent, parent/child links agree, children halve their parent, and every leaf's area
+/// lies in `area_range` when given; the message names the first broken one (`check_tree`'s
+/// checks, scores aside).
+pub fn invariants(tree: &Tree, area_range: Option<(u32, u32)>) -> Result<(), String> {
+    let (min_area, max_area) = area_range.unwrap_or((0, u32::MAX));
+    let scores = vec![0.0; tree.leaves.len()];
+    match check_tree(tree, &scores, min_area, max_area).describe() {
+        Some(problem) => Err(problem),
+        None => Ok(()),
+    }
 }

@@ -2,9 +2,9 @@
 //! of window pixels to image pixels and the same overlays, in f32. Tests allow 1 in 255 per
 //! channel (the GPU's log2 and fused multiply-adds may round the other way).
 
-use crate::display::{AnatomyAxes, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
+use crate::frameless::display::{AnatomyAxes, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
 use crate::shaders::interface::{AXIS_A_RGB, AXIS_R_RGB, AXIS_S_RGB, GLYPH_A, GLYPH_R, GLYPH_S};
-use crate::tree::Tree;
+use crate::frameless::tree::Tree;
 
 /// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
 const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
@@ -95,7 +95,7 @@ pub fn display(d: &DisplayData, out: [u32; 2], overlays: &Overlays, bgra: bool) 
                         rgb = if overlay & TILES_BY_SCORE != 0 {
                             heat(d.leaf_rank[position] as f32 / (d.tree.leaves.len() as u32 - 1).max(1) as f32)
                         } else {
-                            crate::display::tile_rgb(d.tree.leaf_state[position]).map(|c| c as f32 / 255.0)
+                            crate::frameless::display::tile_rgb(d.tree.leaf_state[position]).map(|c| c as f32 / 255.0)
                         };
                     }
                 }

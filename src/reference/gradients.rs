@@ -3,7 +3,7 @@
 //! bound).
 
 use super::reconstruct::DeepSamples;
-use crate::gradients::PixelGradient;
+use crate::frameless::gradients::PixelGradient;
 
 /// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
 const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;

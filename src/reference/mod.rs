@@ -13,4 +13,5 @@ pub mod sort;
 pub mod tree;
 pub mod upscale;
 
-pub use raycast::{pcg_hash, raycast, sample_trilinear, slab_test, ReferencePixel};
+pub use crate::data::camera::slab_test;
+pub use raycast::{pcg_hash, raycast, sample_trilinear, ReferencePixel};

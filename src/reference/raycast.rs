@@ -2,10 +2,11 @@
 //! `raycast` mirrors `glsl/raycast.comp` without empty-space skipping (which must not
 //! change the image), so agreement also checks that the skipping is exact.
 
+use crate::data::camera::slab_test;
 use glam::DVec3;
 
 use crate::types::RaycastParams;
-use crate::volume::Volume;
+use crate::data::volume::Volume;
 
 /// The kernel's PCG hash, bit for bit.
 pub fn pcg_hash(v: u32) -> u32 {
@@ -18,24 +19,6 @@ fn hash_unit(v: u32) -> f64 {
     (pcg_hash(v) >> 8) as f64 / 16_777_216.0
 }
 
-/// The kernel's slab test in f64.
-pub fn slab_test(origin: DVec3, dir: DVec3, box_min: DVec3, box_max: DVec3) -> Option<(f64, f64)> {
-    let (mut near, mut far) = (f64::NEG_INFINITY, f64::INFINITY);
-    for axis in 0..3 {
-        let (o, d) = (origin[axis], dir[axis]);
-        if d == 0.0 {
-            if o < box_min[axis] || o > box_max[axis] {
-                return None;
-            }
-        } else {
-            let t0 = (box_min[axis] - o) / d;
-            let t1 = (box_max[axis] - o) / d;
-            near = near.max(t0.min(t1));
-            far = far.min(t0.max(t1));
-        }
-    }
-    (near <= far).then_some((near, far))
-}
 
 /// Trilinear value at voxel-space `p`, clamp-to-edge, voxel centres at i + 0.5.
 pub fn sample_trilinear(volume: &Volume, p: DVec3) -> f64 {

@@ -3,8 +3,8 @@
 //! box) are made in f32 exactly as the kernel makes them; weighted means are computed in f64,
 //! so the GPU matches within the f32 rounding of its sums (tests state the bound).
 
-use crate::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruction, MAX_RADIUS};
-use crate::tree::{Tree, LEAF_MISS};
+use crate::frameless::reconstruct::{AgeWeighting, Filter, FilterFrame, Reconstruction, MAX_RADIUS};
+use crate::frameless::tree::{Tree, LEAF_MISS};
 
 /// A valid deep-buffer sample (`SAMPLE_VALID` of `glsl/shared/interface.glsl`).
 const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
@@ -21,7 +21,7 @@ pub struct DeepSamples<'a> {
     /// Newest layer per pixel (ignored at depth 1).
     pub ring: &'a [u32],
     /// The `gradients` stage's record per pixel; may be empty unless Dayal's filter reads it.
-    pub gradient: &'a [crate::gradients::PixelGradient],
+    pub gradient: &'a [crate::frameless::gradients::PixelGradient],
 }
 
 /// What the filters read of the tree: the leaf of every pixel, and per leaf its tile area,
@@ -37,7 +37,7 @@ impl LeafInputs {
     /// The leaf of each pixel from the `leaf_map` stage's reference.
     pub fn new(tree: &Tree, samples: &[u32]) -> LeafInputs {
         let leaf_of_pixel = super::tree::leaf_map(tree).iter().map(|&slot| tree.nodes[slot as usize].leaf_pos).collect();
-        let area = tree.leaves.iter().map(|&slot| crate::tree::area(tree.nodes[slot as usize].bounds)).collect();
+        let area = tree.leaves.iter().map(|&slot| crate::frameless::tree::area(tree.nodes[slot as usize].bounds)).collect();
         LeafInputs { leaf_of_pixel, area, samples: samples.to_vec(), state: tree.leaf_state.clone() }
     }
 
@@ -309,7 +309,7 @@ impl View<'_> {
             return vec![finish(if w > 0.0 { c } else { background })];
         }
         let mut levels: Vec<Level> = Vec::new();
-        for (w, h) in crate::reconstruct::pyramid_levels(width, height) {
+        for (w, h) in crate::frameless::reconstruct::pyramid_levels(width, height) {
             let (fine_width, fine_height) = levels.last().map_or((width, height), |l| (l.width, l.height));
             let fine = |x: u32, y: u32| match levels.last() {
                 None => image[(y * width + x) as usize],

@@ -171,12 +171,12 @@ pub fn ambiguous(landings: &[Option<Landing>], won: &[Option<(u32, u32)>], width
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Camera;
-    use crate::raycast::RenderSettings;
+    use crate::data::camera::Camera;
+    use crate::framed::raycast::RenderSettings;
 
     fn view(camera: &Camera) -> RaycastParams {
         let settings = RenderSettings::sized(32, 24);
-        crate::raycast::params(&crate::volume::procedural("bucky", Some(8)).unwrap(), camera, &settings, 16).unwrap()
+        crate::framed::raycast::params(&crate::data::volume::procedural("bucky", Some(8)).unwrap(), camera, &settings, 16).unwrap()
     }
 
     #[test]

@@ -2,11 +2,11 @@
 //! samples and with which sub-pixel offset, bit for bit as `glsl/sample.comp` chooses them.
 
 use super::raycast::pcg_hash;
-use crate::sample::RunShares;
-use crate::settings::{Distribution, JitterPattern, TileOrder};
-use crate::tree::Tree;
+use crate::frameless::sample::RunShares;
+use crate::data::settings::{Distribution, JitterPattern, TileOrder};
+use crate::frameless::tree::Tree;
 
-pub use crate::sample::SAMPLE_GROUP;
+pub use crate::frameless::sample::SAMPLE_GROUP;
 
 fn below(hash: u32, n: u32) -> u32 {
     ((hash as u64 * n as u64) >> 32) as u32

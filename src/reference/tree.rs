@@ -2,8 +2,8 @@
 //! (`sort` -> `condition` -> `split_merge`), which must reproduce the GPU's tree exactly.
 
 use super::sort::{ordered_key, sort_pairs};
-use crate::gradients::PixelGradient;
-use crate::tree::{area, split_bounds, ScoreMode, Tree, TreeLimits, LEAF_MISS, LEAF_UNDEFINED, NONE};
+use crate::frameless::gradients::PixelGradient;
+use crate::frameless::tree::{area, split_bounds, ScoreMode, Tree, TreeLimits, LEAF_MISS, LEAF_UNDEFINED, NONE};
 use crate::types::TreeNode;
 
 /// Score of every leaf position, as `assess.comp` computes it, in f64; `temporal` = (the
@@ -17,7 +17,7 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
             let b = tree.nodes[slot as usize].bounds;
             let w = b[2] - b[0];
             let tile = area(b);
-            let budget = crate::assess::evaluated_budget(budget);
+            let budget = crate::frameless::assess::evaluated_budget(budget);
             let stride = if tile <= budget { 1 } else { tile.div_ceil(budget) };
             let phase = iteration % stride;
             // Two passes in f64: the mean, then the squared deviations.
@@ -36,7 +36,7 @@ pub fn assess(tree: &Tree, image: &[[f32; 4]], temporal: Option<(&[PixelGradient
             };
             let mut score = variance + change;
             if pending.is_some_and(|p| p[position] == iteration.wrapping_add(1)) {
-                score = score.max(crate::assess::PENDING_SCORE);
+                score = score.max(crate::frameless::assess::PENDING_SCORE);
             }
             let weighted = match mode {
                 ScoreMode::Variance => false,

@@ -55,7 +55,7 @@ mod tests {
 
     #[test]
     fn the_made_size_divides_each_side_and_keeps_a_pixel() {
-        use crate::upscale::made_size;
+        use crate::framed::upscale::made_size;
         assert_eq!(made_size((512, 512), 2.131), (240, 240));
         assert_eq!(made_size((1024, 768), 3.406), (301, 225));
         assert_eq!(made_size((512, 384), 1.0), (512, 384));

@@ -3,9 +3,9 @@
 
 use std::sync::{Mutex, MutexGuard, OnceLock};
 
-use frameless::camera::Camera;
+use frameless::data::camera::Camera;
 use frameless::gpu::{Context, ContextOptions};
-use frameless::volume::{Volume, VoxelData};
+use frameless::data::volume::{Volume, VoxelData};
 use glam::DVec3;
 
 static CONTEXT: OnceLock<Context> = OnceLock::new();
@@ -44,7 +44,7 @@ pub fn unit(v: u32) -> f32 {
 /// Uploads deep-buffer colours, as f16 where the buffer keeps halves.
 pub fn upload_colours(ctx: &Context, colour: &frameless::gpu::Buffer, values: &[[f32; 4]], half: bool) {
     if half {
-        let halves: Vec<u16> = values.iter().flat_map(|c| c.map(frameless::deep_buffer::f32_to_f16)).collect();
+        let halves: Vec<u16> = values.iter().flat_map(|c| c.map(frameless::frameless::deep_buffer::f32_to_f16)).collect();
         colour.upload(ctx, bytemuck::cast_slice(&halves)).unwrap();
     } else {
         colour.upload(ctx, bytemuck::cast_slice(values)).unwrap();

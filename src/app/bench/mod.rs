@@ -1,0 +1,286 @@
+//! `frameless bench`: the thesis' chapter-5 experiments and ours, measured with GPU
+//! timestamps, written as a Markdown report with SVG plots, CSV and JSON data and a Chrome
+//! trace of the kernels (`report`). One file per experiment; `Experiment` lists them in the
+//! order a run takes them, and `run` dispatches each by its variant.
+//!
+//! Configurations that an experiment compares run side by side, an iteration of each in turn
+//! (`measure`), so that drift of the machine hits them alike. Every time is mean, sigma, min
+//! and the number of iterations after the warm-up.
+
+mod adaptation;
+mod budget;
+mod distributions;
+mod effects;
+mod equal_budget;
+mod equal_time;
+mod filters;
+mod fringe;
+pub mod measure;
+mod motion;
+mod pareto;
+mod phases;
+pub mod progress;
+mod quality;
+mod ratios;
+mod scaling;
+pub mod report;
+mod subgroups;
+mod workgroups;
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+pub use effects::effects;
+pub use equal_time::{Timeline, DISPLAY_HZ};
+pub use filters::{filter_cells, FILTER_COLUMNS, FILTER_NOTE, TIMED_FILTERS};
+pub use measure::{cell, measure, Measured, Run};
+pub use progress::{Progress, ProgressStyle};
+pub use quality::QUALITY_TEMPORAL;
+pub use report::{Report, Written};
+
+use crate::data::camera::Camera;
+use crate::frameless::FramelessSettings;
+use crate::gpu::Context;
+
+use crate::scene::Motion;
+use crate::data::settings::choice;
+pub use crate::data::settings::Suite;
+use crate::data::transfer::TransferFunction;
+use crate::data::volume::{Volume, VolumeSpec};
+use crate::Error;
+
+choice! {
+    /// The experiments, in the order a run takes them (`--only` picks some).
+    Experiment ("experiment") {
+        /// Phase times per data set and motion, with their shares (thesis Tables 5.1-5.3, Figure 5.1).
+        Phases = "phases",
+        /// Samples against sampling time (Table 5.4).
+        Ratios = "ratios",
+        /// The sampling distributions with their exact SIMD utilisation (Table 5.5).
+        Distributions = "distributions",
+        /// Workgroup and subgroup sizes of the sampling kernel.
+        Workgroups = "workgroups",
+        /// The distributions at every subgroup width the device delivers, all data sets.
+        Subgroups = "subgroups",
+        /// The cost of each effect on and off.
+        Effects = "effects",
+        /// Filter times, static and rotating (Tables 5.6, 5.7).
+        Filters = "filters",
+        /// Image quality over time against the framed image, and at the fringe.
+        Quality = "quality",
+        /// Iterations until the tree has adapted after a shift (Table 5.8).
+        Adaptation = "adaptation",
+        /// Framed against frameless rendering at equal sample budgets.
+        EqualBudget = "equal_budget",
+        /// What accuracy costs in time: the Pareto front.
+        Pareto = "pareto",
+        /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
+        EqualTime = "equal_time",
+        /// Whether the time budget holds: the iteration time against `--budget-ms`, static and rotating.
+        Budget = "budget",
+        /// The thesis' loop against predictive tiling and reprojection after the camera moves.
+        Motion = "motion",
+        /// Sort-first and sort-last over several devices, simulated from measured costs.
+        Scaling = "scaling",
+    }
+}
+
+impl Suite {
+    pub fn default_volumes(self) -> Vec<String> {
+        let names: &[&str] = match self {
+            Suite::Quick => &["bucky", "jet@64", "chameleon@64"],
+            Suite::Thesis => &["bucky", "jet@256", "chameleon@256"],
+        };
+        names.iter().map(|s| s.to_string()).collect()
+    }
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct EvaluationOptions {
+    pub suite: Suite,
+    pub volumes: Vec<String>,
+    pub out: PathBuf,
+    /// Overrides the suite's image size.
+    pub size: Option<(u32, u32)>,
+    /// Overrides the suite's measured iterations per configuration.
+    pub iterations: Option<u32>,
+    /// Only these experiments; all when empty.
+    pub only: Vec<Experiment>,
+    /// Progress on stderr.
+    pub progress: ProgressStyle,
+    /// Take up the experiments a run into the same folder with the same options finished
+    /// before it was cut short, instead of running them again.
+    pub resume: bool,
+}
+
+pub(crate) struct Plan {
+    pub(crate) width: u32,
+    pub(crate) height: u32,
+    pub(crate) warmup: u32,
+    pub(crate) iterations: u32,
+    pub(crate) quality_iterations: u32,
+    /// SSIM and FLIP (seconds an image on the CPU at the thesis' size) every this many
+    /// iterations of a long quality window; PSNR every iteration.
+    pub(crate) perceptual_every: u32,
+    /// Adaptation: the shift happens here and is watched this long.
+    pub(crate) shift_at: u32,
+    pub(crate) observe: u32,
+}
+
+impl Plan {
+    fn of(options: &EvaluationOptions) -> Plan {
+        let (width, height, warmup, iterations, quality_iterations, perceptual_every) = match options.suite {
+            Suite::Quick => (192, 144, 5, 15, 30, 1),
+            Suite::Thesis => (1024, 768, 10, 1000, 200, 10),
+        };
+        let (width, height) = options.size.unwrap_or((width, height));
+        let iterations = options.iterations.unwrap_or(iterations).max(2);
+        let (shift_at, observe) = match options.suite {
+            Suite::Quick => (40, 80),
+            Suite::Thesis => (100, 300),
+        };
+        Plan { width, height, warmup, iterations, quality_iterations, perceptual_every, shift_at, observe }
+    }
+
+    /// The defaults at the plan's size; small images get fewer leaves (at least 2 pixels each).
+    fn settings(&self) -> FramelessSettings {
+        let defaults = FramelessSettings::default();
+        let leaves = defaults.sampler.leaves.min((self.width * self.height / 2).max(1));
+        (defaults).with(|c| { (c.image.width, c.image.height) = (self.width, self.height); c.sampler.leaves = leaves; })
+    }
+}
+
+
+/// The camera every experiment starts from.
+pub(crate) fn base_camera() -> Camera {
+    let (azimuth, elevation, distance, fov) = Camera::default_orbit();
+    Camera::orbit(azimuth, elevation, distance, fov)
+}
+
+/// What every experiment reads.
+pub(crate) struct Setup<'a> {
+    pub(crate) ctx: &'a Context,
+    pub(crate) suite: Suite,
+    pub(crate) plan: Plan,
+    pub(crate) volumes: Vec<(String, Volume)>,
+    pub(crate) bone: TransferFunction,
+    pub(crate) base: FramelessSettings,
+}
+
+impl Setup<'_> {
+    /// The data set the single-volume experiments use.
+    pub(crate) fn first(&self) -> (&str, &Volume) {
+        (&self.volumes[0].0, &self.volumes[0].1)
+    }
+
+    pub(crate) fn run<'s>(&'s self, label: String, volume: &'s Volume, settings: FramelessSettings, motion: Motion) -> Run<'s> {
+        Run { label, volume, tf: &self.bone, settings, motion }
+    }
+
+    pub(crate) fn measure(&self, runs: &[Run], out: &mut Report) -> Result<Vec<Measured>, Error> {
+        measure(self.ctx, runs, self.plan.warmup, self.plan.iterations, || out.progress.tick())
+    }
+
+    /// Progress ticks an experiment takes.
+    fn ticks(&self, experiment: Experiment) -> u64 {
+        let n = (self.plan.warmup + self.plan.iterations) as u64;
+        let volumes = self.volumes.len() as u64;
+        let quality = self.plan.quality_iterations as u64;
+        match experiment {
+            Experiment::Phases | Experiment::Filters => n * volumes,
+            Experiment::Ratios | Experiment::Distributions | Experiment::Workgroups | Experiment::Effects => n,
+            Experiment::Quality => 3 * quality,
+            Experiment::Adaptation => 2 * volumes * (self.plan.shift_at + self.plan.observe) as u64,
+            Experiment::EqualBudget => quality,
+            Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
+            Experiment::Subgroups => subgroups::widths(self).len() as u64,
+            Experiment::EqualTime => equal_time::ticks(self),
+            Experiment::Budget => budget::ticks(self),
+            Experiment::Motion => motion::ticks(self),
+            Experiment::Scaling => volumes * (2 * n + 1),
+        }
+    }
+}
+
+/// Runs one experiment into the report.
+fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Result<(), Error> {
+    match experiment {
+        Experiment::Phases => phases::phases(setup, out),
+        Experiment::Ratios => ratios::ratios(setup, out),
+        Experiment::Distributions => distributions::distributions(setup, out),
+        Experiment::Workgroups => workgroups::workgroups(setup, out),
+        Experiment::Effects => effects::effects_on_and_off(setup, out),
+        Experiment::Filters => filters::filter_times(setup, out),
+        Experiment::Quality => quality::quality_over_time(setup, out),
+        Experiment::Adaptation => adaptation::adaptation(setup, out),
+        Experiment::EqualBudget => equal_budget::equal_budget(setup, out),
+        Experiment::Pareto => pareto::pareto(setup, out),
+        Experiment::Subgroups => subgroups::subgroups(setup, out),
+        Experiment::EqualTime => equal_time::equal_time(setup, out),
+        Experiment::Budget => budget::budget(setup, out),
+        Experiment::Motion => motion::motion(setup, out),
+        Experiment::Scaling => scaling::scaling(setup, out),
+    }
+}
+
+/// Runs the suite (or the experiments of `options.only`) and writes `report.md`, the plots,
+/// `*.csv`, `results.json` and `trace.json` into `options.out`. Each finished experiment is
+/// checkpointed there, so that a run cut short (Ctrl-C, killed) keeps it, and
+/// `options.resume` takes it up.
+pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error> {
+    let chosen: Vec<Experiment> = Experiment::ALL.iter().copied().filter(|e| options.only.is_empty() || options.only.contains(e)).collect();
+    let plan = Plan::of(options);
+    let mut volumes = Vec::new();
+    for spec in &options.volumes {
+        let parsed = VolumeSpec::parse(spec, None)?;
+        parsed.check_fits_before_load(ctx.info().max_image_dimension_3d, ctx.info().device_local_heap_bytes, false)?;
+        volumes.push((spec.clone(), parsed.load()?.oriented(crate::data::settings::Orientation::Anatomical)));
+    }
+    if volumes.is_empty() {
+        return Err(Error::Settings("no volume to measure".into()));
+    }
+    let base = plan.settings();
+    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base };
+    // What the results depend on: a checkpoint of another run is never taken up.
+    let key = serde_json::json!({
+        "suite": options.suite.name(), "volumes": options.volumes, "size": [setup.plan.width, setup.plan.height],
+        "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"),
+    });
+    let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
+    let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;
+    if !options.resume {
+        let _ = std::fs::remove_dir_all(options.out.join(report::CHECKPOINTS));
+    }
+
+    let plan = &setup.plan;
+    let which = if options.only.is_empty() { String::new() } else { format!(" Experiments: {}.", chosen.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ")) };
+    let _ = writeln!(
+        out.report,
+        "# frameless bench ({} suite)\n\nDevice: {} ({}). Image {}x{}, {} samples per iteration (ratio {}), {} leaves, coherent sampling and raw reconstruction unless a table says otherwise. {} iterations per configuration after {} warm-up; GPU timestamps in ms as mean ± sigma (min, n). Configurations within a table ran side by side.{which}\n",
+        options.suite,
+        ctx.info().name,
+        ctx.info().driver_info,
+        plan.width,
+        plan.height,
+        setup.base.samples_per_iteration(),
+        setup.base.sampler.ratio,
+        setup.base.sampler.leaves,
+        plan.iterations,
+        plan.warmup
+    );
+    for &experiment in &chosen {
+        if options.resume && out.resume(experiment.name(), &key) {
+            for _ in 0..setup.ticks(experiment) {
+                out.progress.tick();
+            }
+            eprintln!("frameless bench: {} taken up from its checkpoint", experiment.name());
+            continue;
+        }
+        let mark = out.mark();
+        run_experiment(experiment, &setup, &mut out)?;
+        out.checkpoint(experiment.name(), &key, &mark)?;
+    }
+    let header = serde_json::json!({"suite": options.suite.name(), "device": ctx.info().name, "width": plan.width, "height": plan.height, "iterations": plan.iterations, "warmup_iterations": plan.warmup});
+    out.finish(Some(header))
+}

@@ -1,0 +1,292 @@
+//! The volume on the device: its voxels where the kernels read them (`GpuVolume::upload`:
+//! a 3-D image, a buffer of plain, packed or bricked words, a streamed atlas of bricks), and
+//! its macro cells (value bounds per cell, the empty cells' reach) for empty-space skipping.
+
+use crate::data::settings::{RaycastSettings, VolumeMemory};
+use crate::data::volume::{Volume, VoxelData};
+use crate::framed::bricks::{brick_atlas, bricks_of, pack_neighbours, tile_words, tiled_words, BRICK_WORDS};
+use crate::framed::stream::{self, BrickStream};
+use crate::gpu::{Buffer, Context, GpuError, Image, TexelFormat};
+
+/// Edge of a macro cell in voxels: FINE_CELL_EDGE where the volume has at most FINE_CELLS of
+/// them, CELL_EDGE otherwise (`cell_edge`). Finer cells skip more of the transparent samples
+/// (blobs 256^3: 25% fewer) for 8x the cells; a power of two (the kernels find a cell by a shift).
+pub const CELL_EDGE: u32 = 8;
+pub const FINE_CELL_EDGE: u32 = 4;
+pub const FINE_CELLS: u64 = 1 << 22;
+
+/// The macro-cell edge of a volume of `dims` voxels (see CELL_EDGE).
+pub fn cell_edge(dims: [u32; 3]) -> u32 {
+    let cells = dims.iter().map(|&d| d.div_ceil(FINE_CELL_EDGE) as u64).product::<u64>();
+    if cells <= FINE_CELLS { FINE_CELL_EDGE } else { CELL_EDGE }
+}
+
+/// Per-cell value bounds of a volume, including the one-voxel apron that trilinear
+/// interpolation reads, so a cell's bounds hold every value sampled inside it.
+pub struct MacroCells {
+    pub dims: [u32; 3],
+    /// Edge of a cell in voxels (`cell_edge`).
+    pub edge: u32,
+    pub bounds: Vec<(f64, f64)>,
+}
+
+impl MacroCells {
+    pub fn build(volume: &Volume) -> MacroCells {
+        let edge = cell_edge(volume.dims);
+        let dims = volume.dims.map(|d| d.div_ceil(edge));
+        let mut bounds = Vec::with_capacity(dims.iter().map(|&d| d as usize).product());
+        let last = volume.dims.map(|d| d - 1);
+        for cz in 0..dims[2] {
+            for cy in 0..dims[1] {
+                for cx in 0..dims[0] {
+                    let c = [cx, cy, cz];
+                    let lo = c.map(|v| (v * edge).saturating_sub(1));
+                    let hi: [u32; 3] = std::array::from_fn(|i| ((c[i] + 1) * edge).min(last[i]));
+                    let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
+                    for z in lo[2]..=hi[2] {
+                        for y in lo[1]..=hi[1] {
+                            let row = volume.index(0, y, z);
+                            for x in lo[0]..=hi[0] {
+                                let v = volume.data.value(row + x as usize);
+                                min = min.min(v);
+                                max = max.max(v);
+                            }
+                        }
+                    }
+                    bounds.push((min, max));
+                }
+            }
+        }
+        MacroCells { dims, edge, bounds }
+    }
+
+    /// For each cell, how far around it every possible sample maps to opacity exactly 0 (what
+    /// `cell_reach` in glsl/shared/march.glsl reads): 0 for a cell with a visible sample, else
+    /// r + 1 where every cell within Chebyshev distance r (cells; outside the grid included)
+    /// is empty, so a ray may skip the cube of 2r + 1 cells around it at once. And the
+    /// voxel-space box around the non-empty cells (empty box: min > max).
+    pub fn empty_reach(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, volume_dims: [u32; 3]) -> (Vec<u32>, [f32; 3], [f32; 3]) {
+        let (flags, box_min, box_max) = self.empty_cells(lut, value_offset, value_scale, volume_dims);
+        (chessboard_reach(self.dims, &flags), box_min, box_max)
+    }
+
+    /// Flags each cell whose every possible sample maps to opacity exactly 0, and returns
+    /// the voxel-space box around the other cells (empty box: min > max).
+    pub fn empty_cells(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, volume_dims: [u32; 3]) -> (Vec<u32>, [f32; 3], [f32; 3]) {
+        let last = lut.len() - 1;
+        let position = |v: f64| ((v - value_offset) * value_scale).clamp(0.0, 1.0) * last as f64;
+        let mut box_min = [f32::MAX; 3];
+        let mut box_max = [f32::MIN; 3];
+        let mut flags = Vec::with_capacity(self.bounds.len());
+        for (i, &(lo, hi)) in self.bounds.iter().enumerate() {
+            // One entry of margin each side absorbs f32 rounding in the kernel's lookup.
+            let first = (position(lo).floor() as usize).saturating_sub(1);
+            let end = ((position(hi).ceil() as usize) + 1).min(last);
+            let empty = lut[first..=end].iter().all(|e| e[3] == 0.0);
+            flags.push(empty as u32);
+            if !empty {
+                let cx = i as u32 % self.dims[0];
+                let cy = (i as u32 / self.dims[0]) % self.dims[1];
+                let cz = i as u32 / (self.dims[0] * self.dims[1]);
+                for (axis, c) in [cx, cy, cz].into_iter().enumerate() {
+                    box_min[axis] = box_min[axis].min((c * self.edge) as f32);
+                    box_max[axis] = box_max[axis].max((((c + 1) * self.edge).min(volume_dims[axis])) as f32);
+                }
+            }
+        }
+        (flags, box_min, box_max)
+    }
+}
+
+/// The largest reach `chessboard_reach` gives: a cube of 2 MAX_REACH - 1 cells, far beyond
+/// any volume, whose edge in voxels stays exact in f32 and u32.
+pub const MAX_REACH: u32 = 1 << 16;
+
+/// The reach of each empty cell of a grid of `dims` cells (`empty`: non-zero where empty, x
+/// fastest): 0 where not empty, else its Chebyshev distance (in cells) to the nearest non-empty
+/// cell, at most MAX_REACH (also where there is none); cells outside the grid count as empty. A
+/// breadth-first search from the non-empty cells over the 26 neighbours, which is exact for
+/// the Chebyshev distance.
+pub fn chessboard_reach(dims: [u32; 3], empty: &[u32]) -> Vec<u32> {
+    let [w, h, d] = dims.map(|n| n as usize);
+    let mut reach: Vec<u32> = empty.iter().map(|&e| if e == 0 { 0 } else { MAX_REACH }).collect();
+    let mut frontier: Vec<usize> = (0..reach.len()).filter(|&i| reach[i] == 0).collect();
+    let mut distance = 0;
+    while !frontier.is_empty() && distance < MAX_REACH {
+        distance += 1;
+        let mut next = Vec::new();
+        for &i in &frontier {
+            let (x, y, z) = (i % w, i / w % h, i / (w * h));
+            for nz in z.saturating_sub(1)..(z + 2).min(d) {
+                for ny in y.saturating_sub(1)..(y + 2).min(h) {
+                    for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                        let n = (nz * h + ny) * w + nx;
+                        if reach[n] == MAX_REACH {
+                            reach[n] = distance;
+                            next.push(n);
+                        }
+                    }
+                }
+            }
+        }
+        frontier = next;
+    }
+    reach
+}
+
+/// The volume as the kernels read it: a 3-D image, or a storage buffer (`VolumeMemory`);
+/// the other binding holds a placeholder.
+pub struct GpuVolume {
+    pub image: Image,
+    pub words: Buffer,
+    /// Whether the kernels read `words` (VOLUME_BUFFER), whether it holds packed neighbours
+    /// (VOLUME_NEIGHBOURS), whether in bricks (BRICKED), and the bytes of a voxel.
+    pub in_buffer: bool,
+    pub neighbours: bool,
+    pub bricked: bool,
+    pub voxel_bytes: u32,
+    /// The atlas slot of each brick, x fastest (a placeholder unless bricked).
+    pub brick_slots: Buffer,
+    /// The bricks the kernels read and missed (`stream::mark_words`; a placeholder unless
+    /// streamed).
+    pub brick_marks: Buffer,
+    /// The bricks coming in as samples need them: a bricked volume larger than its atlas.
+    pub stream: Option<BrickStream>,
+    /// A streamed atlas in `atlas_pages` pages of `page_slots` slots: page 0 is `words`,
+    /// pages 1 to 3 these (placeholders where there are fewer pages).
+    pub pages: [Buffer; 3],
+    pub atlas_pages: u32,
+    pub page_slots: u32,
+    pub cells: MacroCells,
+}
+
+/// Pages (storage buffers) a streamed atlas may span: one storage buffer's range each.
+pub const MAX_ATLAS_PAGES: u64 = 4;
+
+impl GpuVolume {
+    /// The buffers a streamed atlas is uploaded into: its pages (the first is `words`) and the
+    /// table of brick slots.
+    pub fn atlas(&self) -> ([&Buffer; 4], &Buffer) {
+        ([&self.words, &self.pages[0], &self.pages[1], &self.pages[2]], &self.brick_slots)
+    }
+
+    /// Uploads the volume where `memory` says, `Auto` resolved for this device: a buffer on a
+    /// CPU device where it fits and the hardware filter is not asked for, an image otherwise.
+    /// A bricked volume with more bricks than the atlas holds (`raycast.atlas_mb`, or a storage
+    /// buffer), or one that fits no image (`Auto`), is streamed.
+    pub fn upload(ctx: &Context, volume: &Volume, raycast: &RaycastSettings) -> Result<GpuVolume, GpuError> {
+        let (memory, hardware_filter) = (raycast.volume_memory, raycast.hardware_filter);
+        let (format, voxel_bytes) = match volume.data {
+            VoxelData::U8(_) => (TexelFormat::R8Unorm, 1),
+            VoxelData::U16(_) => (TexelFormat::R16Unorm, 2),
+            VoxelData::F32(_) => (TexelFormat::R32Float, 4),
+        };
+        let bytes = volume.data.as_bytes();
+        let range = ctx.info().max_storage_buffer_range as u64;
+        let fits = (bytes.len() as u64).next_multiple_of(4) <= range;
+        let packable = voxel_bytes <= 2;
+        // Packed neighbours: one 32-bit word a voxel (slices padded to whole tiles), 8- and 16-bit.
+        let neighbours_fit = packable && tiled_words(volume.dims) * 4 <= range;
+        let refused = |what: &str, bytes: u64| GpuError::Unsupported(format!("a volume of {bytes} bytes {what} (maxStorageBufferRange is {range}): use raycast.volume_memory = \"image\""));
+        let bricks = bricks_of(volume.dims).iter().map(|&b| b as u64).product::<u64>();
+        let slot_bytes = BRICK_WORDS as u64 * 4;
+        let info = ctx.info();
+        // One storage buffer's slots; a streamed atlas spans up to MAX_ATLAS_PAGES of them, within
+        // a quarter of the device's heap; `atlas_mb` bounds both.
+        let page_limit = (range / slot_bytes).min(info.max_texel_buffer_elements as u64 / BRICK_WORDS as u64);
+        let asked = if raycast.atlas_mb > 0 { (raycast.atlas_mb as u64 * 1048576 / slot_bytes).max(1) } else { u64::MAX };
+        let atlas_slots = page_limit.min(asked);
+        let stream_slots = (MAX_ATLAS_PAGES * page_limit).min(info.device_local_heap_bytes / 4 / slot_bytes).min(asked).max(1);
+        let image_fits = volume.check_fits(info.max_image_dimension_3d, info.device_local_heap_bytes, false).is_ok();
+        let streamed = packable && !hardware_filter && bricks > atlas_slots && (memory == VolumeMemory::Bricks || (memory == VolumeMemory::Auto && !image_fits));
+        let memory = if streamed { VolumeMemory::Bricks } else { memory };
+        let bricks_fit = packable && bricks <= atlas_slots;
+        let bricked = memory == VolumeMemory::Bricks;
+        let (in_buffer, neighbours) = match memory {
+            VolumeMemory::Image => (false, false),
+            VolumeMemory::Buffer | VolumeMemory::Neighbours | VolumeMemory::Bricks if hardware_filter => {
+                return Err(GpuError::Unsupported(format!("the hardware filter with the volume in a storage buffer (raycast.volume_memory = \"{memory}\"): the filter reads an image")))
+            }
+            VolumeMemory::Buffer if !fits => return Err(refused("in one storage buffer", bytes.len() as u64)),
+            VolumeMemory::Buffer => (true, false),
+            VolumeMemory::Neighbours if !packable => return Err(GpuError::Unsupported("packed neighbours (raycast.volume_memory = \"neighbours\") hold 8- and 16-bit voxels, not floats: use buffer".into())),
+            VolumeMemory::Neighbours if !neighbours_fit => return Err(refused("as packed neighbours", tiled_words(volume.dims) * 4)),
+            VolumeMemory::Neighbours => (true, true),
+            VolumeMemory::Bricks if !packable => return Err(GpuError::Unsupported("bricks (raycast.volume_memory = \"bricks\") hold packed neighbours of 8- and 16-bit voxels, not floats: use buffer or image".into())),
+            VolumeMemory::Bricks if !bricks_fit && !streamed => return Err(refused("in 32^3 bricks", bricks * slot_bytes)),
+            VolumeMemory::Bricks => (true, true),
+            VolumeMemory::Auto => {
+                let buffer = !hardware_filter && fits && ctx.info().kind == crate::gpu::DeviceKind::Cpu;
+                (buffer, buffer && neighbours_fit)
+            }
+        };
+        let name = format!("volume {}", volume.name);
+        // The pages of a streamed atlas: as many as hold `stream_slots`, of equal size.
+        let (atlas_pages, page_slots) = if streamed {
+            let page_slots = stream_slots.div_ceil(MAX_ATLAS_PAGES.min(stream_slots));
+            (stream_slots.div_ceil(page_slots), page_slots)
+        } else {
+            (1, atlas_slots)
+        };
+        let page = |i: u64| -> Result<Buffer, GpuError> {
+            // Filled brick by brick as samples ask (`stream`); never read where not filled.
+            let bytes = if streamed && i < atlas_pages { page_slots * slot_bytes } else { 4 };
+            Buffer::new(ctx, &format!("volume {} atlas page {i}", volume.name), bytes, crate::gpu::BufferUsage::Storage)
+        };
+        let pages = [page(1)?, page(2)?, page(3)?];
+        let (image, words) = if in_buffer && streamed {
+            let placeholder = vec![0u8; voxel_bytes as usize];
+            (Image::new_3d(ctx, &format!("volume {} (unused)", volume.name), [1, 1, 1], format, &placeholder)?, page(0)?)
+        } else if in_buffer {
+            let words = if bricked {
+                bytemuck::cast_slice(&brick_atlas(volume.dims, &pack_neighbours(volume))).to_vec()
+            } else if neighbours {
+                bytemuck::cast_slice(&tile_words(volume.dims, &pack_neighbours(volume))).to_vec()
+            } else {
+                let mut padded = bytes.to_vec();
+                padded.resize(bytes.len().next_multiple_of(4), 0);
+                padded
+            };
+            let placeholder = vec![0u8; voxel_bytes as usize];
+            (Image::new_3d(ctx, &format!("{name} (unused)"), [1, 1, 1], format, &placeholder)?, Buffer::with_data(ctx, &name, &words)?)
+        } else {
+            (Image::new_3d(ctx, &name, volume.dims, format, bytes)?, Buffer::new(ctx, &format!("{name} (unused)"), 4, crate::gpu::BufferUsage::Storage)?)
+        };
+        if !words.has_texel_view() {
+            let limit = ctx.info().max_texel_buffer_elements;
+            return Err(GpuError::Unsupported(format!("a volume of {} words in a buffer (maxTexelBufferElements is {limit}): use raycast.volume_memory = \"image\"", words.size() / 4)));
+        }
+        let marks_words = if streamed { stream::mark_words(bricks as u32) } else { 1 };
+        let brick_marks = Buffer::with_data(ctx, &format!("{name} brick marks"), &vec![0u8; marks_words as usize * 4])?;
+        let (slots, stream) = if streamed {
+            let stream = BrickStream::new(ctx, volume, stream_slots as u32, page_slots as u32, raycast.upload_mb as f64, &brick_marks)?;
+            (stream.residency.entries.clone(), Some(stream))
+        } else if bricked {
+            // Every brick resident, in its own slot.
+            ((0..bricks as u32).collect(), None)
+        } else {
+            (vec![0], None)
+        };
+        let brick_slots = Buffer::with_data(ctx, &format!("{name} brick slots"), bytemuck::cast_slice(&slots))?;
+        Ok(GpuVolume {
+            image,
+            words,
+            in_buffer,
+            neighbours,
+            bricked,
+            voxel_bytes,
+            brick_slots,
+            brick_marks,
+            stream,
+            pages,
+            atlas_pages: atlas_pages as u32,
+            page_slots: page_slots as u32,
+            cells: MacroCells::build(volume),
+        })
+    }
+
+    /// Whether bricks are streamed in (STREAMED).
+    pub fn streamed(&self) -> bool {
+        self.stream.is_some()
+    }
+}

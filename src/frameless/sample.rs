@@ -1,0 +1,325 @@
+//! The `sample` stage: frameless samples chosen by a sampling distribution, marched, pushed
+//! into the deep buffer, with feedback to the tree. CPU references: `reference::sample`
+//! (pixel choice, exact) and `reference::raycast` (the marched colour).
+
+use crate::frameless::deep_buffer::DeepBuffer;
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::framed::raycast::RaycastVariant;
+use crate::shaders;
+use crate::measure::subgroups::SubgroupLayout;
+use crate::frameless::tree::TreeBuffers;
+
+pub use crate::data::settings::{Distribution, JitterPattern};
+
+/// What the sampling kernel is compiled with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SampleVariant {
+    pub raycast: RaycastVariant,
+    pub distribution: Distribution,
+    pub depth: u32,
+    pub hit_feedback: bool,
+    /// What counts as a hit in that feedback (compiled in only with it).
+    pub hit_test: crate::frameless::tree::HitTest,
+    pub sample_counts: bool,
+    pub jitter_pattern: JitterPattern,
+    /// Count SIMD utilisation (per-subgroup sums and maxima of ray steps).
+    pub coherence: bool,
+    /// Invocations per workgroup: 64, or a size of `WORKGROUPS`.
+    pub workgroup: u32,
+    /// Deep-buffer colours stored as f16.
+    pub half_colour: bool,
+    /// Subgroups of this many lanes (subgroup size control); the device's choice if `None`.
+    pub subgroup_size: Option<u32>,
+    /// Sub-pixel jitter (an amplitude above 0).
+    pub jitter: bool,
+    /// The volume read from its storage buffer, and the bytes of a voxel (`GpuVolume`).
+    pub volume_buffer: bool,
+    pub volume_neighbours: bool,
+    /// The packed neighbours in bricks (`GpuVolume::bricked`), streamed in as samples need
+    /// them (`GpuVolume::streamed`).
+    pub bricked: bool,
+    pub streamed: bool,
+    /// The pages of a streamed atlas and the slots of each (`GpuVolume::atlas_pages`).
+    pub atlas_pages: u32,
+    pub page_slots: u32,
+    /// Coherent runs shared among the leaves by `allocate` (`sampler.allocation = "score"`).
+    pub allocate: bool,
+    pub voxel_bytes: u32,
+    /// Keep each sample's distance from the eye (for `reproject`).
+    pub distances: bool,
+    /// Coherent samples go to the holes of their tile first (after reprojection;
+    /// `sampler.holes_first`, `reference::sample::choose_in_workgroups`).
+    pub holes_first: bool,
+    /// Where in its tile each sample of a coherent run goes (`FramelessSettings::tile_order`:
+    /// `auto` resolved, the permuted order wherever sampling is not coherent).
+    pub tile_order: crate::data::settings::TileOrder,
+}
+
+
+/// Invocations per workgroup of `sample.comp` unless a variant is chosen.
+pub const SAMPLE_GROUP: u32 = crate::shaders::interface::DEFAULT_SAMPLE_GROUP;
+
+/// The workgroup sizes the sampling kernel is built for (64 the default; the thesis' CUDA
+/// kernel settled on 48).
+pub use crate::data::settings::WORKGROUPS;
+
+fn spirv_for(workgroup: u32) -> Result<&'static [u8], GpuError> {
+    if workgroup == SAMPLE_GROUP {
+        return Ok(shaders::SAMPLE);
+    }
+    shaders::SAMPLE_VARIANTS
+        .iter()
+        .find(|(size, _)| size.parse::<u32>().ok() == Some(workgroup))
+        .map(|(_, spirv)| *spirv)
+        .ok_or_else(|| GpuError::Unsupported(format!("a sampling workgroup of {workgroup} invocations (built: {WORKGROUPS:?})")))
+}
+
+/// Bins of the per-subgroup utilisation histogram.
+pub const UTILISATION_BINS: usize = crate::shaders::interface::UTILISATION_BINS as usize;
+
+/// SIMD utilisation of one sampling dispatch, counted exactly by the kernel: each subgroup
+/// adds its lanes' ray steps and its slowest lane's steps times the subgroup size (what the
+/// SIMD unit spends). Mirror of the `Coherence` block of `glsl/sample.comp`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CoherenceStats {
+    pub lane_steps: u64,
+    pub lane_slots: u64,
+    pub subgroups: u32,
+    /// Subgroups by utilisation, bin k holding [k/20, (k+1)/20) (the last includes 1).
+    pub histogram: [u32; UTILISATION_BINS],
+    /// Sum over live lanes of the L1 distance (pixels) from the lane's pixel to its
+    /// subgroup's centroid (integer, floored), and the lanes counted.
+    pub spread: u64,
+    pub lanes: u64,
+}
+
+impl CoherenceStats {
+    /// Bytes of the GPU block.
+    pub const BYTES: u64 = 4 * (5 + UTILISATION_BINS as u64 + 4);
+
+    pub fn from_words(words: &[u32]) -> CoherenceStats {
+        let mut histogram = [0; UTILISATION_BINS];
+        histogram.copy_from_slice(&words[5..5 + UTILISATION_BINS]);
+        CoherenceStats {
+            lane_steps: words[0] as u64 | (words[1] as u64) << 32,
+            lane_slots: words[2] as u64 | (words[3] as u64) << 32,
+            subgroups: words[4],
+            histogram,
+            spread: words[5 + UTILISATION_BINS] as u64 | (words[6 + UTILISATION_BINS] as u64) << 32,
+            lanes: words[7 + UTILISATION_BINS] as u64 | (words[8 + UTILISATION_BINS] as u64) << 32,
+        }
+    }
+
+    /// Useful lane steps over the lane steps the subgroups occupied (1: perfectly coherent).
+    pub fn utilisation(&self) -> f64 {
+        if self.lane_slots == 0 {
+            return 1.0;
+        }
+        self.lane_steps as f64 / self.lane_slots as f64
+    }
+
+    /// How far apart a subgroup's rays start: the mean L1 distance (pixels) of a lane's pixel
+    /// from its subgroup's centroid; memory divergence that utilisation does not count.
+    pub fn spread_per_lane(&self) -> f64 {
+        if self.lanes == 0 {
+            return 0.0;
+        }
+        self.spread as f64 / self.lanes as f64
+    }
+
+    /// Sums over several dispatches.
+    pub fn add(&mut self, other: &CoherenceStats) {
+        self.lane_steps += other.lane_steps;
+        self.lane_slots += other.lane_slots;
+        self.subgroups += other.subgroups;
+        for (a, b) in self.histogram.iter_mut().zip(other.histogram) {
+            *a += b;
+        }
+        self.spread += other.spread;
+        self.lanes += other.lanes;
+    }
+}
+
+/// Everything one sampling dispatch binds.
+pub struct SampleBindings<'a> {
+    pub params: &'a Buffer,
+    pub volume: &'a Image,
+    pub lut: &'a Buffer,
+    pub cell_empty: &'a Buffer,
+    pub tree: &'a TreeBuffers,
+    pub deep: &'a DeepBuffer,
+    pub leaf_samples: &'a Buffer,
+    /// The `CoherenceStats` block (a placeholder unless counting).
+    pub coherence: &'a Buffer,
+    /// The volume's storage buffer (a placeholder when it is an image).
+    pub words: &'a Buffer,
+    /// The slot of each brick (a placeholder unless bricked).
+    pub brick_slots: &'a Buffer,
+    /// The bricks read and missed (a placeholder unless streamed).
+    pub brick_marks: &'a Buffer,
+    /// Pages 1 to 3 of a streamed atlas (placeholders where it has fewer).
+    pub pages: &'a [Buffer; 3],
+    /// The first run of each leaf (`allocate`; a placeholder unless allocating by score).
+    pub run_start: &'a Buffer,
+}
+
+crate::push_constants! {
+    /// `Push` of `glsl/sample.comp`.
+    pub struct SamplePush {
+        pub iteration: u32,
+        pub sample_count: u32,
+        pub leaf_count: u32,
+        pub seed: u32,
+        /// Coherent runs shared equally (`reference::sample::RunShares`, the same for every
+        /// invocation): runs a leaf, leaves with one more, the first of those.
+        pub run_share: u32,
+        pub run_extra: u32,
+        pub run_rotation: u32,
+    }
+}
+
+/// How coherent runs are shared equally among the leaves in an iteration (`sampler.allocation
+/// = "equal"`): of the runs that hold a live sample, every leaf gets `share` and the `extra`
+/// leaves from `rotation` on (mod the leaf count) one more. The same for every invocation, so
+/// the host computes it for `glsl/sample.comp` (push constants run_share, run_extra,
+/// run_rotation); `reference::sample` takes the same shares and checks what they give.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunShares {
+    pub share: u32,
+    pub extra: u32,
+    pub rotation: u32,
+}
+
+impl RunShares {
+    /// For `samples` samples in workgroups of `workgroup` invocations, runs of `lanes`, over
+    /// `leaf_count` leaves (at least 1), in `iteration`.
+    pub fn new(samples: u32, workgroup: u32, lanes: u32, leaf_count: u32, iteration: u32) -> RunShares {
+        let live_runs = (samples / workgroup) * workgroup.div_ceil(lanes) + (samples % workgroup).div_ceil(lanes);
+        let leaves = leaf_count.max(1);
+        let (share, extra) = (live_runs / leaves, live_runs % leaves);
+        // u64: the product of two numbers below the leaf count.
+        let rotation = ((iteration % leaves) as u64 * extra as u64 % leaves as u64) as u32;
+        RunShares { share, extra, rotation }
+    }
+}
+
+pub struct Sample {
+    kernel: Kernel,
+    pub variant: SampleVariant,
+    /// How the device lays this kernel's workgroups out in subgroups (probed): coherent
+    /// sampling runs `layout.delivered()` invocations per tile, and CPU references and
+    /// counts take it.
+    pub layout: SubgroupLayout,
+}
+
+/// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
+/// the tree, the deep buffer and the counters, the volume's words, the distances, the claims.
+pub const BINDINGS: [BindingKind; 23] = {
+    let mut bindings = [BindingKind::StorageBuffer; 23]; // 22: the deep buffer's claims
+    bindings[0] = BindingKind::UniformBuffer; // params
+    bindings[1] = BindingKind::SampledImage; // volume
+    bindings[2] = BindingKind::TexelBuffer4; // lut
+    bindings[3] = BindingKind::TexelBuffer; // cell_empty
+    bindings[4] = BindingKind::TexelBuffer4; // tree nodes, four words a texel
+    bindings[5] = BindingKind::TexelBuffer; // leaves
+    bindings[13] = BindingKind::TexelBuffer; // volume words
+    bindings[15] = BindingKind::TexelBuffer; // brick slots
+    bindings[16] = BindingKind::TexelBuffer; // first run of each leaf
+    bindings[19] = BindingKind::TexelBuffer; // atlas page 1
+    bindings[20] = BindingKind::TexelBuffer; // atlas page 2
+    bindings[21] = BindingKind::TexelBuffer; // atlas page 3
+    bindings
+};
+
+impl Sample {
+    pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
+        let layout = crate::measure::subgroups::probe(ctx, variant.workgroup, variant.subgroup_size)?;
+        let bindings = BINDINGS;
+        let desc = KernelDesc {
+                name: "sample",
+                spirv: spirv_for(variant.workgroup)?,
+                bindings: &bindings,
+                push: SamplePush::FIELDS,
+                spec_constants: &[
+                    SpecConstant::bool("SHADING", variant.raycast.shading),
+                    SpecConstant::bool("EMPTY_SPACE_SKIPPING", variant.raycast.empty_space_skipping),
+                    SpecConstant::bool("HARDWARE_FILTER", variant.raycast.hardware_filter),
+                    SpecConstant::new("DISTRIBUTION", variant.distribution.code()),
+                    SpecConstant::new("DEPTH", variant.depth),
+                    SpecConstant::bool("HIT_FEEDBACK", variant.hit_feedback),
+                    SpecConstant::bool("SAMPLE_COUNTS", variant.sample_counts),
+                    SpecConstant::new("JITTER_PATTERN", variant.jitter_pattern.code()),
+                    SpecConstant::bool("COHERENCE", variant.coherence),
+                    SpecConstant::bool("HALF_COLOUR", variant.half_colour),
+                    SpecConstant::bool("HIT_MATTER", variant.hit_feedback && variant.hit_test == crate::frameless::tree::HitTest::Matter),
+                    SpecConstant::new("COHERENT_LANES", layout.delivered()),
+                    SpecConstant::bool("JITTER", variant.jitter),
+                    SpecConstant::bool("VOLUME_BUFFER", variant.volume_buffer),
+                    SpecConstant::new("VOXEL_BYTES", variant.voxel_bytes),
+                    SpecConstant::bool("VOLUME_NEIGHBOURS", variant.volume_neighbours),
+                    SpecConstant::bool("DISTANCES", variant.distances),
+                    SpecConstant::bool("BRICKED", variant.bricked),
+                    SpecConstant::bool("ALLOCATE", variant.allocate),
+                    SpecConstant::bool("STREAMED", variant.streamed),
+                    SpecConstant::new("ATLAS_PAGES", variant.atlas_pages),
+                    SpecConstant::new("ATLAS_PAGE_SLOTS", variant.page_slots),
+                    SpecConstant::bool("HOLES_FIRST", variant.holes_first),
+                    SpecConstant::bool("LUT_HALF", variant.raycast.lut_half(ctx.info())),
+                    SpecConstant::new("ORDER", variant.tile_order.code()),
+                ],
+            };
+        let kernel = match variant.subgroup_size {
+            Some(size) => Kernel::with_subgroup_size(ctx, &desc, size)?,
+            None => Kernel::new(ctx, &desc)?,
+        };
+        Ok(Sample { kernel, variant, layout })
+    }
+
+    /// Takes `samples` samples in `iteration`; with `new_hit_states` (and hit feedback) the
+    /// leaves' hit states start again from undefined; with `claims_stale` (the counter was
+    /// set), as where the claims' stamp wraps, the pixels' claims are cleared first.
+    pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, b: &SampleBindings<'a>, iteration: u32, samples: u32, seed: u32, new_hit_states: bool, claims_stale: bool) {
+        if claims_stale || crate::frameless::deep_buffer::claims_expire(iteration) {
+            b.deep.record_clear_claims(recorder);
+        }
+        if new_hit_states && self.variant.hit_feedback {
+            recorder.fill_buffer(&b.tree.leaf_state, crate::frameless::tree::LEAF_UNDEFINED);
+        }
+        if self.variant.sample_counts {
+            recorder.fill_buffer(b.leaf_samples, 0);
+        }
+        if self.variant.coherence {
+            recorder.fill_buffer(b.coherence, 0);
+        }
+        let shares = RunShares::new(samples, self.kernel.local_size()[0], self.layout.delivered(), b.tree.leaf_count, iteration);
+        let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
+        let bindings = [
+            Binding::Buffer(b.params),
+            Binding::Image(b.volume),
+            Binding::Buffer(b.lut),
+            Binding::Buffer(b.cell_empty),
+            Binding::Buffer(&b.tree.nodes),
+            Binding::Buffer(&b.tree.leaves),
+            Binding::Buffer(&b.deep.colour),
+            Binding::Buffer(&b.deep.meta),
+            Binding::Buffer(&b.deep.ring),
+            Binding::Buffer(&b.tree.leaf_state),
+            Binding::Buffer(b.leaf_samples),
+            Binding::Buffer(b.coherence),
+            // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
+            Binding::Buffer(&b.deep.colour),
+            Binding::Buffer(b.words),
+            Binding::Buffer(&b.deep.distance),
+            Binding::Buffer(b.brick_slots),
+            Binding::Buffer(b.run_start),
+            Binding::Buffer(b.brick_marks),
+            Binding::Buffer(&b.tree.leaf_pending),
+            Binding::Buffer(&b.pages[0]),
+            Binding::Buffer(&b.pages[1]),
+            Binding::Buffer(&b.pages[2]),
+            Binding::Buffer(&b.deep.claim),
+        ];
+        recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
+        recorder.barrier_compute_to_compute();
+    }
+}

@@ -1,0 +1,244 @@
+//! The 2-d tree that tiles the image (thesis 3.2.1): the plain-data tree with its initial
+//! build and invariants, and its GPU buffers. The stages that change it are `assess`,
+//! `sort`, `condition` and `split_merge`.
+
+use crate::gpu::{Buffer, BufferUsage, Context, GpuError};
+use crate::types::{TreeHeader, TreeNode};
+
+/// No node, and the leaf states of the hit test (thesis 3.3.2; see `HitTest`) in atomicMax
+/// order: `glsl/shared/interface.glsl`.
+pub use crate::shaders::interface::{LEAF_HIT, LEAF_MISS, LEAF_UNDEFINED, NONE};
+
+pub use crate::data::settings::{HitStates, HitTest, ScoreMode};
+
+/// Size limits and the number of leaves examined per iteration for each operation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TreeLimits {
+    /// Smallest tile a split may create, in pixels.
+    pub min_area: u32,
+    /// Largest tile a merge may create, in pixels.
+    pub max_area: u32,
+    /// At most this many merge-and-split pairs per update.
+    pub ops: u32,
+}
+
+/// Most updates predictive tiling makes of the tree toward a new view (`TreeLimits::for_motion`).
+pub const MAX_PREDICT_ROUNDS: u32 = 8;
+
+impl TreeLimits {
+    /// Defaults after the thesis (3.2.4): with t = samples / L, a tile of t pixels is the
+    /// smallest that may still be split (so the children are at least t/2). Requiring children
+    /// of t would forbid every split of a balanced tiling at sample ratios above 1/2, and
+    /// merges only happen paired with splits. No upper limit; x = L/32.
+    pub fn for_budget(width: u32, height: u32, leaves: u32, samples: u32) -> TreeLimits {
+        TreeLimits {
+            min_area: (samples / leaves.max(1) / 2).max(1),
+            max_area: width * height,
+            ops: (leaves / 32).clamp(1, (leaves / 2).max(1)),
+        }
+    }
+
+    /// How predictive tiling updates the tree toward a view whose content moved `moved`
+    /// pixels (`Camera::screen_motion`), in a `width` x `height` image tiled by `leaves`:
+    /// the number of updates and their limits. A move within the mean tile's side: one update
+    /// at the loop's limits. Further, m tile sides: every tile of the old view may be in the
+    /// wrong place, and a tile reaches a new size by one split or merge a level (two levels
+    /// halve its side), so 1 + 2 ceil(log2 m) updates (at most `MAX_PREDICT_ROUNDS`), each
+    /// with ceil(m) times the pairs (at most a quarter of the leaves).
+    pub fn for_motion(&self, moved: f64, width: u32, height: u32, leaves: u32) -> (u32, TreeLimits) {
+        let tile = (width as f64 * height as f64 / leaves.max(1) as f64).sqrt();
+        let m = moved / tile;
+        if !(m > 1.0) {
+            return (1, *self);
+        }
+        let rounds = if m.is_finite() { (1 + 2 * m.log2().ceil() as u32).min(MAX_PREDICT_ROUNDS) } else { MAX_PREDICT_ROUNDS };
+        let most = (leaves / 4).max(self.ops);
+        let ops = if m.is_finite() { (self.ops as f64 * m.ceil()).min(most as f64) as u32 } else { most };
+        (rounds, TreeLimits { ops, ..*self })
+    }
+}
+
+/// Halves the longer side (x on ties); `None` when that side is a single pixel.
+pub fn split_bounds(b: [u32; 4]) -> Option<([u32; 4], [u32; 4])> {
+    let (w, h) = (b[2] - b[0], b[3] - b[1]);
+    if w >= h {
+        (w >= 2).then(|| {
+            let mid = b[0] + w / 2;
+            ([b[0], b[1], mid, b[3]], [mid, b[1], b[2], b[3]])
+        })
+    } else {
+        (h >= 2).then(|| {
+            let mid = b[1] + h / 2;
+            ([b[0], b[1], b[2], mid], [b[0], mid, b[2], b[3]])
+        })
+    }
+}
+
+pub fn area(b: [u32; 4]) -> u32 {
+    (b[2] - b[0]) * (b[3] - b[1])
+}
+
+/// The tree as plain data, laid out exactly as on the GPU.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Tree {
+    pub width: u32,
+    pub height: u32,
+    pub nodes: Vec<TreeNode>,
+    /// Node slot of each leaf position.
+    pub leaves: Vec<u32>,
+    pub root: u32,
+    /// Hit state per leaf position.
+    pub leaf_state: Vec<u32>,
+}
+
+impl Tree {
+    /// A balanced tiling of `width` x `height` with `leaf_count` leaves, splitting leaves
+    /// breadth first; 2L - 1 node slots.
+    pub fn build(width: u32, height: u32, leaf_count: u32) -> Result<Tree, String> {
+        if width == 0 || height == 0 {
+            return Err("the image must be at least 1x1 pixels".into());
+        }
+        if leaf_count == 0 || leaf_count as u64 > width as u64 * height as u64 {
+            return Err(format!("{leaf_count} leaves cannot tile a {width}x{height} image: use 1 .. {} leaves", width as u64 * height as u64));
+        }
+        let leaf = |bounds, parent, leaf_pos| TreeNode { bounds, parent, child0: NONE, child1: NONE, leaf_pos };
+        let mut nodes = vec![leaf([0, 0, width, height], NONE, 0)];
+        let mut leaves = vec![0u32];
+        // Breadth first: split leaves in the order they were made, so the tiling is balanced.
+        let mut queue = std::collections::VecDeque::from([0usize]);
+        while leaves.len() < leaf_count as usize {
+            let Some(position) = queue.pop_front() else {
+                return Err(format!("{leaf_count} leaves cannot tile a {width}x{height} image"));
+            };
+            let slot = leaves[position];
+            let Some((first, second)) = split_bounds(nodes[slot as usize].bounds) else { continue };
+            let (a, b) = (nodes.len() as u32, nodes.len() as u32 + 1);
+            let new_position = leaves.len();
+            nodes.push(leaf(first, slot, position as u32));
+            nodes.push(leaf(second, slot, new_position as u32));
+            let n = &mut nodes[slot as usize];
+            n.child0 = a;
+            n.child1 = b;
+            n.leaf_pos = NONE;
+            leaves[position] = a;
+            leaves.push(b);
+            queue.push_back(position);
+            queue.push_back(new_position);
+        }
+        let count = leaves.len();
+        Ok(Tree { width, height, nodes, leaves, root: 0, leaf_state: vec![LEAF_UNDEFINED; count] })
+    }
+
+    /// The tiling's error on `framed`: the mean squared RGB error of showing each tile as its mean
+    /// colour, the variance the tiles leave unresolved (each tile's variance weighted by its area,
+    /// the thesis' weighted score, summed and divided by the pixels). A tiling that puts its small
+    /// tiles where the image varies has a small one; right after the image moves it is large.
+    pub fn tiling_error(&self, framed: &[[f32; 4]]) -> f64 {
+        let mut total = 0.0;
+        for &slot in &self.leaves {
+            let b = self.nodes[slot as usize].bounds;
+            let (mut sum, mut squares, mut n) = ([0.0f64; 3], 0.0f64, 0.0f64);
+            for y in b[1]..b[3] {
+                for c in &framed[(y * self.width + b[0]) as usize..(y * self.width + b[2]) as usize] {
+                    for k in 0..3 {
+                        sum[k] += c[k] as f64;
+                        squares += c[k] as f64 * c[k] as f64;
+                    }
+                    n += 1.0;
+                }
+            }
+            if n > 0.0 {
+                // Sum of squares about the mean, channel by channel (f64: no cancellation to fear
+                // at these sizes and values in [0, 1]).
+                total += (squares - sum.iter().map(|s| s * s).sum::<f64>() / n).max(0.0);
+            }
+        }
+        total / (3.0 * (self.width * self.height) as f64)
+    }
+}
+
+/// The tree on the GPU, with the per-leaf arrays and the lists `condition` fills.
+pub struct TreeBuffers {
+    pub nodes: Buffer,
+    pub leaves: Buffer,
+    pub header: Buffer,
+    pub leaf_state: Buffer,
+    pub leaf_score: Buffer,
+    pub leaf_rank: Buffer,
+    pub merge_list: Buffer,
+    pub split_list: Buffer,
+    /// Per leaf position: the iteration + 1 in which a sample of the leaf took a streamed
+    /// brick's mean (`sample` writes it, `assess` reads it; 0 at first).
+    pub leaf_pending: Buffer,
+    pub leaf_count: u32,
+}
+
+impl TreeBuffers {
+    pub fn new(ctx: &Context, tree: &Tree) -> Result<TreeBuffers, GpuError> {
+        let leaf_count = tree.leaves.len() as u32;
+        let per_leaf = leaf_count as u64 * 4;
+        let buffers = TreeBuffers {
+            nodes: Buffer::new(ctx, "tree.nodes", (2 * leaf_count as u64) * 32, BufferUsage::Storage)?,
+            leaves: Buffer::new(ctx, "tree.leaves", per_leaf, BufferUsage::Storage)?,
+            header: Buffer::new(ctx, "tree.header", 16, BufferUsage::Storage)?,
+            leaf_state: Buffer::new(ctx, "tree.leaf_state", per_leaf, BufferUsage::Storage)?,
+            leaf_score: Buffer::new(ctx, "tree.leaf_score", per_leaf, BufferUsage::Storage)?,
+            leaf_rank: Buffer::new(ctx, "tree.leaf_rank", per_leaf, BufferUsage::Storage)?,
+            merge_list: Buffer::new(ctx, "tree.merge_list", per_leaf, BufferUsage::Storage)?,
+            split_list: Buffer::new(ctx, "tree.split_list", per_leaf, BufferUsage::Storage)?,
+            leaf_pending: Buffer::new(ctx, "tree.leaf_pending", per_leaf, BufferUsage::Storage)?,
+            leaf_count,
+        };
+        buffers.upload(ctx, tree)?;
+        Ok(buffers)
+    }
+
+    /// Replaces the GPU tree with `tree` (same leaf count).
+    pub fn upload(&self, ctx: &Context, tree: &Tree) -> Result<(), GpuError> {
+        self.nodes.upload(ctx, bytemuck::cast_slice(&tree.nodes))?;
+        self.leaves.upload(ctx, bytemuck::cast_slice(&tree.leaves))?;
+        self.leaf_state.upload(ctx, bytemuck::cast_slice(&tree.leaf_state))?;
+        // No score yet (what `allocate` reads before the first `assess`).
+        self.leaf_score.upload(ctx, &vec![0u8; tree.leaves.len() * 4])?;
+        self.leaf_pending.upload(ctx, &vec![0u8; tree.leaves.len() * 4])?;
+        let header = TreeHeader { root: tree.root, ..TreeHeader::default() };
+        self.header.upload(ctx, bytemuck::bytes_of(&header))
+    }
+
+    /// Reads the GPU tree back (tests and debugging only, never inside the frame loop).
+    pub fn download(&self, ctx: &Context, width: u32, height: u32) -> Result<(Tree, TreeHeader), GpuError> {
+        let n = self.leaf_count as usize;
+        let nodes: Vec<TreeNode> = bytemuck::pod_collect_to_vec(&self.nodes.download(ctx)?[..(2 * n - 1) * 32]);
+        let leaves: Vec<u32> = bytemuck::pod_collect_to_vec(&self.leaves.download(ctx)?[..n * 4]);
+        let leaf_state: Vec<u32> = bytemuck::pod_collect_to_vec(&self.leaf_state.download(ctx)?[..n * 4]);
+        let header: TreeHeader = bytemuck::pod_read_unaligned(&self.header.download(ctx)?[..16]);
+        Ok((Tree { width, height, nodes, leaves, root: header.root, leaf_state }, header))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prediction_updates_more_the_further_the_view_moved() {
+        let limits = TreeLimits { min_area: 3, max_area: 192 * 144, ops: 32 };
+        // 1024 leaves of 27 pixels: a tile side of 5.2 pixels.
+        let plan = |moved: f64| limits.for_motion(moved, 192, 144, 1024);
+        assert_eq!(plan(0.0), (1, limits));
+        assert_eq!(plan(5.0), (1, limits));
+        assert_eq!(plan(f64::NAN), (1, limits));
+        // 2.1 tile sides: 1 + 2 * 2 updates, 3 times the pairs.
+        assert_eq!(plan(11.0), (5, TreeLimits { ops: 96, ..limits }));
+        // 7.7 sides: 7 updates, the pairs capped at a quarter of the leaves.
+        assert_eq!(plan(40.0), (7, TreeLimits { ops: 256, ..limits }));
+        assert_eq!(plan(f64::INFINITY), (MAX_PREDICT_ROUNDS, TreeLimits { ops: 256, ..limits }));
+        // Never fewer pairs than the loop's, never more than the tree can pair.
+        let many = TreeLimits { ops: 512, ..limits };
+        assert_eq!(many.for_motion(1e9, 192, 144, 1024).1.ops, 512);
+        for leaves in [1, 2, 3, 64] {
+            let (rounds, l) = TreeLimits { ops: 1, ..limits }.for_motion(1e6, 64, 64, leaves);
+            assert!((1..=MAX_PREDICT_ROUNDS).contains(&rounds) && l.ops >= 1);
+        }
+    }
+}
