@@ -1,0 +1,68 @@
+//! `frameless bench`: the evaluation suite.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clap::Args;
+
+use frameless::app::bench::{Experiment, ProgressStyle};
+use frameless::data::settings::Suite;
+
+use crate::common::*;
+
+#[derive(Args)]
+pub(crate) struct BenchArgs {
+    /// quick (small images, minutes on 2 CPU cores) or thesis (1024x768, 589,824 samples,
+    /// 1000 iterations per configuration).
+    #[arg(long, value_enum, default_value_t = Suite::Quick)]
+    suite: Suite,
+    /// Volumes, comma-separated [default: bucky,jet@64,chameleon@64 (quick) or
+    /// bucky,jet@256,chameleon@256 (thesis)].
+    #[arg(long, value_delimiter = ',')]
+    volumes: Vec<String>,
+    /// Image size WxH instead of the suite's.
+    #[arg(long)]
+    size: Option<String>,
+    /// Measured iterations per configuration instead of the suite's.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Only these experiments, comma-separated [default: all].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    only: Vec<Experiment>,
+    /// Output folder.
+    #[arg(long, default_value = "frameless-bench")]
+    out: PathBuf,
+    /// Take up a run into the same --out that was cut short (Ctrl-C, killed): the experiments
+    /// it finished, with the same options, are not run again.
+    #[arg(long)]
+    resume: bool,
+}
+
+pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    use frameless::app::bench::EvaluationOptions;
+    let suite = args.suite;
+    let size = match &args.size {
+        Some(text) => {
+            let parsed = text.split_once('x').and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)));
+            match parsed {
+                Some((w, h)) if w > 0 && h > 0 => Some((w, h)),
+                _ => bail!("--size '{text}': expected WxH, for example 512x384"),
+            }
+        }
+        None => None,
+    };
+    if args.iterations == Some(0) {
+        bail!("--iterations must be at least 1");
+    }
+    let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
+    let ctx = open_context()?;
+    // A bar on a terminal; a line a percent when stderr goes to a log.
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume };
+    let written = frameless::app::bench::run(&ctx, &options)?;
+    say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
+    let messages = ctx.validation_messages();
+    if !messages.is_empty() {
+        bail!("the validation layer reported {} message(s)", messages.len());
+    }
+    Ok(())
+}

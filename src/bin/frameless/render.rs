@@ -1,0 +1,170 @@
+//! `frameless render`: one framed image, its stages' GPU times.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clap::Args;
+
+use frameless::data::settings::{CameraSection, ImageSection, RaycastSection, VolumeSection};
+use frameless::framed::render::FramedRenderer;
+use frameless::measure::stats::Summary;
+use frameless::scene::Scene;
+
+use crate::common::*;
+
+/// The sections `render` reads: one image needs no sampler, filter or run.
+#[derive(Args)]
+pub(crate) struct FramedScene {
+    #[command(flatten, next_help_heading = "Volume")]
+    volume: VolumeSection,
+    #[command(flatten, next_help_heading = "Image")]
+    image: ImageSection,
+    #[command(flatten, next_help_heading = "Camera")]
+    camera: CameraSection,
+    #[command(flatten, next_help_heading = "Ray casting")]
+    raycast: RaycastSection,
+}
+
+#[derive(Args)]
+pub(crate) struct RenderArgs {
+    /// A scene file (TOML; see examples/scenes/reference.toml). Flags given as well override its keys.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    #[command(flatten)]
+    settings: FramedScene,
+    /// Output PNG.
+    #[arg(long, default_value = "frameless.png")]
+    out: PathBuf,
+    /// Render this many times in one process and report per stage the min, median and mean
+    /// over the renders after the first (warm timings; the first, cold, is reported on its own).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
+    /// Also write the volume as the renderer holds it (scaled, turned upright) to this file as
+    /// raw voxels, x fastest, little-endian, for another program to read; its size, type and
+    /// spacing are printed (`saved_volume` in the JSON), as `--dims`, `--dtype` and `--spacing`
+    /// take them back.
+    #[arg(long, value_name = "FILE.raw")]
+    save_volume: Option<PathBuf>,
+    /// Cast the rays of an image this many times narrower and lower than the one shown (VTK's
+    /// image sample distance; 1 ..= 8, 1: off), spanning the shown field of view, and show it
+    /// interpolated bilinearly on the GPU (the `upscale` stage, timed on its own): what a
+    /// framed image costs at the coarse sizes VTK's interactive mode renders.
+    #[arg(long, value_name = "D")]
+    image_sample_distance: Option<f64>,
+    /// Print one JSON object on stdout instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    let f = &args.settings;
+    if f.camera.motion.is_some() {
+        bail!("--motion moves the camera of run and view; render draws one image");
+    }
+    let flags = Scene { volume: f.volume.clone(), image: f.image.clone(), camera: f.camera.clone(), raycast: f.raycast.clone(), ..Scene::default() };
+    let scene = scene_of(&args.scene, &flags)?;
+    // The image made smaller and upscaled: refused before any GPU work where out of range.
+    let distance = args.image_sample_distance.unwrap_or(1.0);
+    let framed = scene.settings.with(|c| c.sampler.image_sample_distance = distance);
+    framed.sampler.check_keys()?;
+    let Setup { ctx, volume, tf, scene } = setup(scene)?;
+    framed.check_shown_image(ctx.info())?;
+    let (dims, voxel_type) = (volume.dims, volume.data.type_name());
+    let name = volume.name.clone();
+    let saved_volume = match &args.save_volume {
+        Some(path) => {
+            frameless::write_whole(path, volume.data.as_bytes())?;
+            let dtype = match volume.data.type_name() {
+                "uint8" => "u8",
+                "uint16" => "u16",
+                _ => "f32",
+            };
+            let spacing = volume.spacing;
+            Some(serde_json::json!({"path": path.display().to_string(), "dims": dims, "dtype": dtype, "spacing": spacing}))
+        }
+        None => None,
+    };
+    // The made image's rays (the scene's own where nothing is made smaller).
+    let made = framed.made().render();
+    let mut renderer = if framed.upscales() {
+        FramedRenderer::upscaled(&ctx, volume, &tf, made, framed.size())?
+    } else {
+        FramedRenderer::new(&ctx, volume, &tf, made)?
+    };
+    let mut frame = renderer.render(&scene.camera)?;
+    // Warm timings: the renders after the first, per stage.
+    let first = frame.times.clone();
+    let mut warm: std::collections::BTreeMap<String, Vec<f64>> = std::collections::BTreeMap::new();
+    for _ in 1..args.repeat {
+        frame = renderer.render(&scene.camera)?;
+        for (scope, ns) in &frame.times.scopes {
+            warm.entry(scope.clone()).or_default().push(ns / 1e6);
+        }
+    }
+    frame.write_png(&args.out)?;
+    let nan_pixels = frame.nan_pixels();
+    let validation = ctx.validation_messages();
+    let warm: Vec<(String, Summary)> = warm.into_iter().map(|(scope, v)| (scope, Summary::of(&v))).collect();
+    if args.json {
+        // The first (cold) render's times, and with --repeat the warm ones' summaries.
+        let mut stage_ms = serde_json::Map::new();
+        for (scope, ns) in &first.scopes {
+            let entry = stage_ms.entry(scope.clone()).or_insert(serde_json::json!(0.0));
+            *entry = serde_json::json!(entry.as_f64().unwrap_or(0.0) + ns / 1e6);
+        }
+        let stage_ms_repeat: serde_json::Map<String, serde_json::Value> = warm.iter().map(|(scope, s)| (scope.clone(), serde_json::to_value(s).unwrap_or_default())).collect();
+        let report = serde_json::json!({
+            "device": ctx.info().name,
+            "volume": name,
+            "dims": dims,
+            "voxel_type": voxel_type,
+            "width": frame.width,
+            "height": frame.height,
+            "stage_ms": stage_ms,
+            "stage_ms_repeat": stage_ms_repeat,
+            "repeat": args.repeat,
+            "nan_pixels": nan_pixels,
+            "hit_pixels": frame.hit_pixels(),
+            "samples": frame.samples(),
+            // The ray caster's cost per step (warm median with --repeat), to hold the sampler's against.
+            "rays": frame.ray_info.len(),
+            "image_sample_distance": distance,
+            "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
+            "validation_messages": validation.len(),
+            "out": args.out.display().to_string(),
+            "saved_volume": saved_volume,
+            // A streamed volume: the passes, the first and the complete image's GPU time.
+            "stream": frame.stream,
+        });
+        say!("{report}");
+    } else {
+        say!("{} {}x{}x{} {} -> {} ({}x{}) on {}", name, dims[0], dims[1], dims[2], voxel_type, args.out.display(), frame.width, frame.height, ctx.info().name);
+        if warm.is_empty() {
+            for (scope, ns) in &first.scopes {
+                say!("  {scope:<10} {:9.3} ms", ns / 1e6);
+            }
+        } else {
+            say!("  {:<10} {:>9} {:>9} {:>9} {:>9}   ms, {} warm renders after the first", "stage", "first", "min", "median", "mean", args.repeat - 1);
+            for (scope, s) in &warm {
+                let cold = first.ms(scope);
+                say!("  {scope:<10} {cold:9.3} {:9.3} {:9.3} {:9.3}", s.min, s.median, s.mean);
+            }
+        }
+        say!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
+        if let Some(s) = &frame.stream {
+            let state = if s.missing == 0 { "complete".to_string() } else { format!("{} bricks still missing: the atlas holds too few", s.missing) };
+            say!(
+                "  streamed: {} passes, first image {:.1} ms, last {:.1} ms ({state}); {} bricks uploaded, {} resident of {} slots in {} buffers, at most {} a pass",
+                s.passes, s.first_ms, s.total_ms, s.uploaded, s.resident, s.atlas_slots, s.atlas_pages, s.upload_bricks
+            );
+        }
+        if let Some(saved) = &saved_volume {
+            let spacing = saved["spacing"].as_array().map(|s| s.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")).unwrap_or_default();
+            say!("  volume written to {}: --dims {}x{}x{} --dtype {} --spacing {spacing}", saved["path"].as_str().unwrap_or(""), dims[0], dims[1], dims[2], saved["dtype"].as_str().unwrap_or(""));
+        }
+    }
+    if nan_pixels > 0 {
+        bail!("{nan_pixels} pixels are NaN or infinite");
+    }
+    Ok(())
+}
