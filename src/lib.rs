@@ -10,7 +10,7 @@
 //! - [`frameless`]: the frameless loop, `FramelessRenderer::iterate` top to bottom, one module
 //!   a stage (`sample`, `reconstruct`, `assess`, `sort`, `condition`, `split_merge`, ...) and
 //!   what they share (the deep buffer, the tree, the sample budget);
-//! - [`reference`]: the CPU reference of each stage, which the tests hold the GPU to;
+//! - [`reference`](mod@reference): the CPU reference of each stage, which the tests hold the GPU to;
 //! - [`measure`]: the subgroup probe, image quality metrics, statistics and plots;
 //! - [`scene`]: a scene file and the command line's flags resolved into a renderer's settings;
 //! - [`app`]: what sits on top and owns no algorithm: the viewer, the evaluation suite, the soak.
@@ -18,6 +18,7 @@
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+#[cfg(feature = "apps")]
 pub mod app;
 pub mod data;
 pub mod framed;

@@ -1,5 +1,6 @@
 //! `frameless bench --suite quick`, whole, under the validation layer: every file of the
 //! report is written and holds what it should.
+#![cfg(feature = "apps")]
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! The command line: a render that works, and bad input that exits non-zero with a
 //! one-line message naming the problem, never a panic.
+#![cfg(feature = "apps")]
 
 mod common;
 

@@ -241,6 +241,7 @@ fn hard_data_through_the_frameless_loop() {
     assert_validation_clean(ctx);
 }
 
+#[cfg(feature = "apps")]
 #[test]
 fn a_soak_across_the_counter_wrap_keeps_memory_flat_and_the_tree_intact() {
     let (_guard, ctx) = gpu();

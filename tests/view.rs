@@ -2,6 +2,7 @@
 //! drags and key presses, checked by its own screenshots (the P key). The validation layer is
 //! on; the viewer exits non-zero if it reported anything. Needs Xvfb and xdotool, which the
 //! README's test command installs.
+#![cfg(feature = "apps")]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

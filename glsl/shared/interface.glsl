@@ -92,7 +92,7 @@
 #define DEFAULT_SAMPLE_GROUP 64u
 
 // Bricked volumes (raycast.volume_memory = "bricks"): bricks of BRICK_EDGE^3 voxels, x
-// fastest, brick b in atlas slot brick_slots[b]; a slot holds the packed-neighbour words of
+// fastest, brick b in atlas slot `brick_slots[b]`; a slot holds the packed-neighbour words of
 // its voxels with a one-voxel apron on the far side in y and z (BRICK_EDGE x BRICK_APRON_EDGE
 // x BRICK_APRON_EDGE words, x fastest), so that a trilinear sample never leaves its brick.
 #define BRICK_EDGE 32u

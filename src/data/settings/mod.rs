@@ -64,6 +64,7 @@ macro_rules! choice {
     };
 }
 
+#[cfg(feature = "apps")]
 pub(crate) use choice;
 
 choice! {

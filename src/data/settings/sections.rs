@@ -77,10 +77,10 @@ section! {
         /// Up direction of the explicit camera, X,Y,Z.
         #[arg(allow_hyphen_values = true, value_name = "X,Y,Z")]
         up: Vec3 = Vec3([0.0, 1.0, 0.0]);
-        /// Camera path (run and view): per iteration static, rotate:DEG[@X,Y,Z], shift:DX,DY,
-        /// sudden_shift:DX,DY@ITER, gradual_shift:DX,DY@START+DURATION, zoom:FACTOR,
-        /// sway:DX,DY@PERIOD; in world time rotate:DEG/s[@X,Y,Z], shift:DX,DY/s, jump:DX,DY@SECONDS
-        /// (time runs with the GPU time spent; shifts in world units).
+        /// Camera path (run and view): per iteration `static`, `rotate:DEG[@X,Y,Z]`, `shift:DX,DY`,
+        /// `sudden_shift:DX,DY@ITER`, `gradual_shift:DX,DY@START+DURATION`, `zoom:FACTOR`,
+        /// `sway:DX,DY@PERIOD`; in world time `rotate:DEG/s[@X,Y,Z]`, `shift:DX,DY/s`,
+        /// `jump:DX,DY@SECONDS` (time runs with the GPU time spent; shifts in world units).
         #[arg(allow_hyphen_values = true, value_name = "PATH")]
         motion: Motion = Motion::Static;
     }

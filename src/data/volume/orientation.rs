@@ -22,7 +22,7 @@ pub fn from_sform(srow: [[f32; 4]; 3]) -> Directions {
 }
 
 /// The directions of a NIfTI-1 `qform`: the quaternion (b, c, d) with a = sqrt(1 - b² - c² -
-/// d²), the third axis negated when qfac (pixdim[0]) is -1.
+/// d²), the third axis negated when qfac (`pixdim[0]`) is -1.
 pub fn from_qform(b: f32, c: f32, d: f32, qfac: f32) -> Directions {
     let (b, c, d) = (b as f64, c as f64, d as f64);
     let a = (1.0 - b * b - c * c - d * d).max(0.0).sqrt();
