@@ -807,3 +807,30 @@ fn the_tile_order_is_compiled_in_for_coherent_runs_only() {
     }
     assert_validation_clean(ctx);
 }
+
+/// A time budget (`sampler.budget_ms`) is the renderer's own: each iteration's sample count
+/// follows from the GPU time of the last, down to one sample under a budget no iteration can
+/// hold and up toward 16 a pixel under one every iteration undershoots.
+#[test]
+fn the_renderer_holds_its_own_time_budget() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let base = settings(48, 40, Distribution::Coherent, 16, 0.25);
+    let start = base.samples_per_iteration();
+    for (budget_ms, falls) in [(1e-6, true), (1e5, false)] {
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, base.with(|c| c.sampler.budget_ms = budget_ms)).unwrap();
+        assert_eq!(renderer.samples(), start, "the ratio's count first");
+        let mut counts = Vec::new();
+        for _ in 0..12 {
+            renderer.iterate(&camera()).unwrap();
+            counts.push(renderer.samples());
+        }
+        if falls {
+            assert!(counts.windows(2).all(|w| w[1] <= w[0]) && *counts.last().unwrap() == 1, "budget {budget_ms} ms: {counts:?}");
+        } else {
+            assert!(counts.windows(2).all(|w| w[1] >= w[0]) && *counts.last().unwrap() > start, "budget {budget_ms} ms: {counts:?}");
+            assert!(*counts.last().unwrap() <= 16 * 48 * 40, "at most 16 samples a pixel: {counts:?}");
+        }
+    }
+    assert_validation_clean(ctx);
+}

@@ -46,6 +46,7 @@ use crate::frameless::reproject::Reproject;
 use crate::frameless::sample::{CoherenceStats, Sample, SampleBindings};
 use crate::data::settings::{Allocation, RatioOf};
 use crate::frameless::allocate::Allocate;
+use crate::frameless::budget::SampleBudget;
 use crate::frameless::sort::{RadixSort, SortBuffers, SortPath};
 use crate::frameless::split_merge::SplitMerge;
 use crate::data::transfer::TransferFunction;
@@ -118,6 +119,9 @@ pub struct FramelessRenderer {
     claims_stale: bool,
     /// Samples of the next iteration: the settings' ratio, or what a time budget set.
     samples: u32,
+    /// The time budget (`sampler.budget_ms` > 0): each iteration's sample count follows from
+    /// the GPU time of the last.
+    budget: Option<SampleBudget>,
     camera: Option<Camera>,
     /// The views of the iterations since the last warp, oldest first (reprojection or
     /// prediction): the views the deep buffer's samples are in.
@@ -163,6 +167,7 @@ impl FramelessRenderer {
             }
         };
         let image = Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?;
+        let budget = (settings.sampler.budget_ms > 0.0).then(|| SampleBudget::new(settings.sampler.budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16)));
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, settings.sample_variant(&inputs.volume_gpu))?,
@@ -195,6 +200,7 @@ impl FramelessRenderer {
             epoch: 0,
             claims_stale: false,
             samples: 0,
+            budget,
             camera: None,
             warp_views: Vec::new(),
             camera_changed: false,
@@ -347,6 +353,9 @@ impl FramelessRenderer {
             let pixels: u32 = bytemuck::pod_read_unaligned(&readback.read()?[..4]);
             self.covered_pixels = Some(pixels);
             self.samples = covered_samples(s.sampler.ratio, pixels, s.pixels(), s.sampler.leaves);
+        }
+        if let Some(budget) = &mut self.budget {
+            self.samples = budget.next(times.total_ms());
         }
         self.iteration = self.iteration.wrapping_add(1);
         self.iterations_run += 1;
@@ -519,10 +528,13 @@ impl FramelessRenderer {
         })
     }
 
-    /// Takes `samples` samples from the next iteration on (a time budget's choice; at least 1,
-    /// at most 16 a pixel), instead of the settings' ratio.
+    /// Takes `samples` samples from the next iteration on (at least 1, at most 16 a pixel),
+    /// instead of the settings' ratio; a time budget goes on from there.
     pub fn set_samples(&mut self, samples: u32) {
         self.samples = samples.clamp(1, self.settings.pixels().saturating_mul(16).max(1));
+        if let Some(budget) = &mut self.budget {
+            budget.samples = self.samples;
+        }
     }
 
     /// The first run of each leaf the last `allocate` wrote (allocation by score; `None`

@@ -12,7 +12,7 @@ use super::report::{Csv, Report};
 use super::Setup;
 // TOLERANCE: how close to the budget an iteration counts as held, the share `frameless run`
 // judges its own budget by.
-use crate::frameless::budget::{SampleBudget, TOLERANCE};
+use crate::frameless::budget::TOLERANCE;
 use crate::frameless::FramelessRenderer;
 use crate::scene::Motion;
 use crate::measure::stats::Summary;
@@ -73,14 +73,12 @@ pub(super) fn budget(s: &Setup, out: &mut Report) -> Result<(), Error> {
             for multiple in BUDGETS {
                 let budget_ms = multiple * default_ms;
                 let settings = s.base.with(|c| c.sampler.budget_ms = budget_ms);
-                let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
-                let mut controller = SampleBudget::new(budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16));
+                // The renderer's own budget (`SampleBudget`) sets each iteration's samples.
+                let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?;
                 let (mut times, mut samples) = (Vec::new(), Vec::new());
                 for i in 0..SETTLE + judged {
-                    let taken = controller.samples;
-                    renderer.set_samples(taken);
+                    let taken = renderer.samples();
                     let ms = iteration_ms(&mut renderer, &motion.camera(&base, i))?;
-                    controller.next(ms);
                     csv.row(&[spec.to_string(), motion_name.to_string(), format!("{budget_ms:.4}"), i.to_string(), taken.to_string(), format!("{ms:.4}")]);
                     if i >= SETTLE {
                         times.push(ms);

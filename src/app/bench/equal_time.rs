@@ -21,7 +21,6 @@ use crate::data::settings::Allocation;
 use crate::framed::render::FramedRenderer;
 use crate::frameless::sample::Distribution;
 use crate::scene::Motion;
-use crate::frameless::budget::SampleBudget;
 use crate::measure::stats::Summary;
 use crate::Error;
 
@@ -80,8 +79,6 @@ struct Lane {
     psnr: Vec<f64>,
     flip: Vec<f64>,
     fringe: super::fringe::Pooled,
-    /// A frameless method's time budget, which sets its sample count image by image.
-    budget: Option<SampleBudget>,
 }
 
 impl Lane {
@@ -98,12 +95,9 @@ impl Lane {
                 (frame.times.ms("raycast") / 1e3, frame.colour)
             }
             Renderer::Frameless(r) => {
+                // Its time budget sets the sample count of the next image.
                 let times = r.iterate(&camera)?;
-                let seconds = times.total_ms() / 1e3;
-                if let Some(budget) = self.budget.as_mut() {
-                    r.set_samples(budget.next(seconds * 1e3));
-                }
-                (seconds, r.image()?)
+                (times.total_ms() / 1e3, r.image()?)
             }
         };
         self.timeline.starts.push(start);
@@ -224,24 +218,20 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         for (motion_name, motion) in motions(duration) {
             let mut lanes = Vec::new();
             for (label, method) in &methods {
-                let (renderer, budget) = match method {
-                    None => (Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?)), None),
+                let renderer = match method {
+                    None => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?)),
                     Some((fraction, distribution, reconstruction, reproject, allocation, distance)) => {
                         let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation, *distance);
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
-                        // Of the image the loop makes.
-                        let made = renderer.settings();
-                        let mut budget = SampleBudget::new(made.sampler.budget_ms, made.samples_per_iteration(), 1, made.pixels().saturating_mul(16));
                         // The budget finds its sample count on 30 iterations of the first camera
                         // before the clock starts.
                         for _ in 0..30 {
-                            let times = renderer.iterate(&base)?;
-                            renderer.set_samples(budget.next(times.total_ms()));
+                            renderer.iterate(&base)?;
                         }
-                        (Renderer::Frameless(Box::new(renderer)), Some(budget))
+                        Renderer::Frameless(Box::new(renderer))
                     }
                 };
-                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default(), budget });
+                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default() });
             }
             let still = truth.render(&base)?.colour;
             let instants = (duration * DISPLAY_HZ).round() as usize;
@@ -307,7 +297,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "scored_from_s": settle,
                     "budget_ms": method.map(|m| m.0 * frame_ms),
                     "frame_fraction": method.map(|m| m.0),
-                    "samples_per_image": lane.budget.as_ref().map(|b| b.samples),
+                    "samples_per_image": match &lane.renderer { Renderer::Frameless(r) => Some(r.samples()), Renderer::Framed(_) => None },
                     "ms_per_image": gpu.mean,
                     "gpu_ms": gpu,
                     "images_per_second": per_second,

@@ -65,8 +65,6 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut seconds = 0.0;
     // Of the image the loop makes (smaller than the shown one with --image-sample-distance).
     let made = renderer.settings().clone();
-    let pixels = made.pixels();
-    let mut budget = (made.sampler.budget_ms > 0.0).then(|| frameless::frameless::budget::SampleBudget::new(made.sampler.budget_ms, made.samples_per_iteration(), 1, pixels.saturating_mul(16)));
     let mut samples_used = Vec::new();
     // A streamed volume: the first iteration whose samples missed no brick, and the GPU time
     // up to its end; the bricks uploaded.
@@ -89,9 +87,6 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
                 }
             }
             seconds += ms / 1e3;
-            if let Some(budget) = budget.as_mut() {
-                renderer.set_samples(budget.next(ms));
-            }
             if i > 0 {
                 samples_used.push(samples as f64);
             }
