@@ -12,29 +12,16 @@ fn example(name: &str) -> Scene {
 
 #[test]
 fn the_reference_scene_states_the_declared_defaults() {
-    // Key by key: the reference file sets exactly the keys that have a default, to it, and
-    // names the keys without one, commented out.
+    // The file is what the declarations make of the defaults (`frameless keys`), to the byte.
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/reference.toml");
     let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text == SceneSettings::default().reference_toml(), "examples/scenes/reference.toml is not what the declarations make: regenerate it with `frameless keys > examples/scenes/reference.toml`");
+    // Key by key: it sets exactly the keys that have a default, to it.
     let file: toml::Table = text.parse().unwrap();
-    let declared = SceneSettings::default().keys();
-    let mut stated = 0;
-    for key in &declared {
+    for key in SceneSettings::default().keys() {
         let (section, name) = key.name.split_once('.').unwrap();
-        let written = file.get(section).and_then(|t| t.get(name));
-        match &key.toml {
-            Some(value) => {
-                assert_eq!(written, Some(value), "reference.toml: {} is not its declared default", key.name);
-                stated += 1;
-            }
-            None => {
-                assert!(written.is_none(), "reference.toml sets {}, which has no default", key.name);
-                assert!(text.contains(&format!("# {name} = ")), "reference.toml does not mention {}", key.name);
-            }
-        }
+        assert_eq!(file.get(section).and_then(|t| t.get(name)), key.toml.as_ref(), "reference.toml: {}", key.name);
     }
-    let written: usize = file.values().map(|t| t.as_table().map_or(0, |t| t.len())).sum();
-    assert_eq!(written, stated, "reference.toml sets keys that are not declared");
     let written = example("reference.toml").resolve().unwrap();
     let defaults = Scene::default().resolve().unwrap();
     assert_eq!(format!("{:?}", written.settings), format!("{:?}", defaults.settings));

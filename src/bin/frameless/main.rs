@@ -62,6 +62,16 @@ enum Command {
     /// LDR-FLIP and the absolute differences in levels of 255, as the evaluation scores its
     /// images. Needs no GPU.
     Compare(compare::CompareArgs),
+    /// Print every scene key with its default, under its documentation, as a scene file (what
+    /// examples/scenes/reference.toml holds). Needs no GPU.
+    Keys,
+}
+
+/// `frameless keys`: the declared defaults as a scene file.
+fn keys() -> anyhow::Result<()> {
+    use std::io::Write as _;
+    std::io::stdout().lock().write_all(frameless::data::settings::SceneSettings::default().reference_toml().as_bytes())?;
+    Ok(())
 }
 
 /// Help and version as clap writes them; a usage error as one line (the problem and the
@@ -88,6 +98,7 @@ fn main() -> ExitCode {
         Command::View(args) => view::view(args),
         Command::Bench(args) => bench::bench(args),
         Command::Compare(args) => compare::compare(args),
+        Command::Keys => keys(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,15 +8,17 @@
 //! - the resolved section (`XSettings`): every key with its value, `Default` from the declared
 //!   defaults, a layer laid over it key by key (`XSection::apply`), each key's check with an
 //!   error that names the key (`check_keys`);
-//! - the key table (`XSettings::keys`): name, doc line, default and value as the flag writes
-//!   it, for `--help`, `reference.toml` and reports.
+//! - the key table (`XSettings::keys`): name, doc comment, default and value as the flag
+//!   writes it, for `--help`'s defaults and `examples/scenes/reference.toml`
+//!   (`SceneSettings::reference_toml`, which `frameless keys` prints).
 //!
 //! Keys under `optional` have no default: their resolved value is an `Option`.
 
 use std::fmt::Display;
 
-/// One key of a resolved section: `section.name`, its doc line, and its value as a flag writes
-/// it and as TOML holds it (`None`: a key without a value, an optional one unset).
+/// One key of a resolved section: `section.name`, its doc comment (its lines joined by `\n`),
+/// and its value as a flag writes it and as TOML holds it (`None`: a key without a value, an
+/// optional one unset).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Key {
     pub name: &'static str,
@@ -37,13 +39,6 @@ impl Key {
     }
 }
 
-/// The first line of a key's doc comment.
-pub const fn first_line(doc: &'static [&'static str]) -> &'static str {
-    match doc.first() {
-        Some(line) => line,
-        None => "",
-    }
-}
 
 /// Declares a scene section once (see the module's documentation).
 macro_rules! section {
@@ -162,12 +157,12 @@ macro_rules! section {
                 vec![
                     $($crate::data::settings::Key::of(
                         concat!($section, ".", stringify!($key)),
-                        $crate::data::settings::declare::first_line(&[$($doc),*]),
+                        concat!($($doc, "\n"),*),
                         Some(&self.$key),
                     ),)*
                     $($($crate::data::settings::Key::of(
                         concat!($section, ".", stringify!($okey)),
-                        $crate::data::settings::declare::first_line(&[$($odoc),*]),
+                        concat!($($odoc, "\n"),*),
                         self.$okey.as_ref(),
                     ),)*)?
                 ]

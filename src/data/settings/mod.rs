@@ -375,6 +375,25 @@ impl fmt::Display for Dims {
 serde_as_string!(Dims);
 
 
+/// A layer of every section, for the flags' own account of the values a choice takes.
+#[derive(clap::Args)]
+struct SceneLayers {
+    #[command(flatten)]
+    volume: VolumeSection,
+    #[command(flatten)]
+    image: ImageSection,
+    #[command(flatten)]
+    camera: CameraSection,
+    #[command(flatten)]
+    raycast: RaycastSection,
+    #[command(flatten)]
+    sampler: SamplerSection,
+    #[command(flatten)]
+    filter: FilterSection,
+    #[command(flatten)]
+    run: RunSection,
+}
+
 /// Every section resolved: each key's value, checked key by key.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct SceneSettings {
@@ -391,6 +410,44 @@ impl SceneSettings {
     /// Every key with its value, section by section.
     pub fn keys(&self) -> Vec<Key> {
         [self.volume.keys(), self.image.keys(), self.camera.keys(), self.raycast.keys(), self.sampler.keys(), self.filter.keys(), self.run.keys()].concat()
+    }
+
+    /// Every key with its value as a scene file, each under its doc comment; a key without a
+    /// value commented out. Of the defaults, what `examples/scenes/reference.toml` holds
+    /// (`frameless keys` prints it; a test holds the file to it).
+    pub fn reference_toml(&self) -> String {
+        let mut text = String::from(
+            "# Every key a scene file may set, with its default, as `frameless keys` prints them from\n\
+             # their declarations (src/data/settings/sections.rs). A scene names only what it changes;\n\
+             # the command-line flag of the same name (`--hit-states` for sampler.hit_states; `--volume`\n\
+             # for volume.spec, `--filter` for filter.name) overrides a key. Effects not asked for are\n\
+             # not compiled into the kernels and not dispatched.\n",
+        );
+        // The values a choice takes, as its flag lists them.
+        let flags = <SceneLayers as clap::Args>::augment_args(clap::Command::new("scene"));
+        let values = |field: &str| -> Vec<String> {
+            flags.get_arguments().find(|a| a.get_id() == field).map(|a| a.get_possible_values().iter().map(|v| v.get_name().to_string()).collect()).unwrap_or_default()
+        };
+        let mut section = "";
+        for key in self.keys() {
+            let (this, name) = key.name.split_once('.').unwrap_or(("", key.name));
+            if this != section {
+                text += &format!("\n[{this}]\n");
+                section = this;
+            }
+            for line in key.doc.lines() {
+                text += &format!("#{}\n", if line.is_empty() { String::new() } else { format!(" {}", line.trim()) });
+            }
+            let choices = values(key.field());
+            if !choices.is_empty() && choices != ["true", "false"] {
+                text += &format!("# One of: {}.\n", choices.join(", "));
+            }
+            match &key.toml {
+                Some(value) => text += &format!("{name} = {value}\n"),
+                None => text += &format!("# {name} = (no default: unset)\n"),
+            }
+        }
+        text
     }
 }
 
