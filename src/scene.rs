@@ -56,8 +56,8 @@ pub struct ResolvedScene {
     pub camera: Camera,
     pub motion: Motion,
     pub settings: FramelessSettings,
-    pub iterations: u32,
-    pub every: u32,
+    /// The `[run]` keys (how long `frameless run` runs and what it writes).
+    pub run: RunSettings,
     /// Whether the loaded volume is turned by its file's stated orientation.
     pub orientation: crate::data::settings::Orientation,
 }
@@ -135,6 +135,6 @@ impl Scene {
 
         let settings = FramelessSettings::of(&full);
         settings.check()?;
-        Ok(ResolvedScene { volume, tf: v.tf.clone(), camera, motion: c.motion, settings, iterations: full.run.iterations, every: full.run.every, orientation: v.orientation })
+        Ok(ResolvedScene { volume, tf: v.tf.clone(), camera, motion: c.motion, settings, run: full.run.clone(), orientation: v.orientation })
     }
 }

@@ -27,7 +27,7 @@ fn the_reference_scene_states_the_declared_defaults() {
     assert_eq!(format!("{:?}", written.settings), format!("{:?}", defaults.settings));
     assert_eq!(written.camera, defaults.camera);
     assert_eq!(written.motion, Motion::Static);
-    assert_eq!((written.iterations, written.every, written.tf.as_str()), (defaults.iterations, defaults.every, defaults.tf.as_str()));
+    assert_eq!((&written.run, written.tf.as_str()), (&defaults.run, defaults.tf.as_str()));
 }
 
 #[test]

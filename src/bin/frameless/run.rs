@@ -39,7 +39,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     // The output folder first: a place that cannot be written is refused before any GPU work.
     let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
-    let mut report = Report::new(&args.out, Progress::new(style, "frameless run", scene.iterations as u64))?;
+    let mut report = Report::new(&args.out, Progress::new(style, "frameless run", scene.run.iterations as u64))?;
     let Setup { ctx, volume, tf, scene } = setup(scene)?;
     let (width, height) = (scene.settings.image.width, scene.settings.image.height);
     let name = volume.name.clone();
@@ -49,7 +49,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         // The bricks the last iteration missed come in first.
         stages.insert(0, "stream");
     }
-    let iterations = scene.iterations;
+    let iterations = scene.run.iterations;
     let count = scene.settings.sampler.count_steps;
     let mut header = vec!["iteration".to_string()];
     header.extend(stages.iter().map(|s| format!("{s}_ms")));
@@ -114,7 +114,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
             }
             timeline.push(times.scopes);
             let last = i + 1 == iterations;
-            if last || (scene.every > 0 && (i + 1) % scene.every == 0) {
+            if last || (scene.run.every > 0 && (i + 1) % scene.run.every == 0) {
                 let path = args.out.join(format!("frame_{:06}.png", i + 1));
                 if let Err(e) = write_frame(&renderer, &path, args.tiles) {
                     break 'run Err(e.context(format!("iteration {}", i + 1)));

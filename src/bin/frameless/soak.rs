@@ -32,8 +32,8 @@ pub(crate) fn soak(args: &SoakArgs) -> anyhow::Result<()> {
     let name = volume.name.clone();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
     let style = if args.json { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
-    let mut progress = Progress::new(style, "frameless soak", scene.iterations as u64);
-    let report = frameless::app::soak::soak(&ctx, &mut renderer, &scene.camera, &scene.motion, scene.iterations as u64, &mut progress)?;
+    let mut progress = Progress::new(style, "frameless soak", scene.run.iterations as u64);
+    let report = frameless::app::soak::soak(&ctx, &mut renderer, &scene.camera, &scene.motion, scene.run.iterations as u64, &mut progress)?;
     progress.finish();
     let s = &scene.settings;
     if args.json {
