@@ -21,9 +21,6 @@ pub(crate) struct RunArgs {
     scene: Option<PathBuf>,
     #[command(flatten)]
     settings: Scene,
-    /// Draw the 2-d tree's tile boundaries over the written frames.
-    #[arg(long)]
-    tiles: bool,
     /// Output folder.
     #[arg(long, default_value = "frameless-run")]
     out: PathBuf,
@@ -34,7 +31,7 @@ pub(crate) struct RunArgs {
 
 pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     let scene = scene_of(&args.scene, &args.settings)?;
-    if args.tiles && scene.settings.upscales() {
+    if scene.run.tiles && scene.settings.upscales() {
         bail!("--tiles draws the tiles of the image the loop makes, which --image-sample-distance makes smaller than the one shown: use one or the other");
     }
     // The output folder first: a place that cannot be written is refused before any GPU work.
@@ -116,7 +113,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
             let last = i + 1 == iterations;
             if last || (scene.run.every > 0 && (i + 1) % scene.run.every == 0) {
                 let path = args.out.join(format!("frame_{:06}.png", i + 1));
-                if let Err(e) = write_frame(&renderer, &path, args.tiles) {
+                if let Err(e) = write_frame(&renderer, &path, scene.run.tiles) {
                     break 'run Err(e.context(format!("iteration {}", i + 1)));
                 }
                 frames.push(path.display().to_string());

@@ -25,8 +25,8 @@ pub(crate) struct SoakArgs {
 
 pub(crate) fn soak(args: &SoakArgs) -> anyhow::Result<()> {
     let defaults: Scene = toml::from_str(frameless::app::soak::DEFAULTS).map_err(|e| anyhow::anyhow!("the soak's defaults: {e}"))?;
-    if args.settings.run.every.is_some() {
-        bail!("--every writes frames of run; soak writes none");
+    if args.settings.run.every.is_some() || args.settings.run.tiles.is_some() {
+        bail!("--every and --tiles are of the frames run writes; soak writes none");
     }
     let Setup { ctx, volume, tf, scene } = setup(scene_over(&defaults, &args.scene, &args.settings)?)?;
     let name = volume.name.clone();

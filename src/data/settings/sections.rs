@@ -261,5 +261,9 @@ section! {
         iterations: u32 = 100, check |n| if *n > 0 { Ok(()) } else { Err("at least 1".into()) };
         /// Write a PNG every this many iterations (0: only the last).
         every: u32 = 0;
+        /// Draw the 2-d tree's tile boundaries over the frames written (not where the image is
+        /// made smaller than it is shown: the tiles are of the smaller image).
+        #[arg(num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+        tiles: bool = false;
     }
 }
