@@ -11,6 +11,7 @@ listed as not recorded. The headline rows are computed from the folders' results
 import json
 import os
 import re
+import subprocess
 import sys
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
@@ -111,6 +112,29 @@ def experiments(folder):
         import gzip
         return json.load(gzip.open(f + ".gz", "rt"))["experiments"]
     return json.load(open(f))["experiments"] if os.path.exists(f) else None
+
+
+CODE = ["src", "glsl", "build.rs", "Cargo.toml"]
+
+
+def recorded(link):
+    """The commit a headline row's record was made at, and whether the code has changed since
+    (a commit after it touches src, glsl, build.rs or Cargo.toml), from the row's link."""
+    anchor = re.search(r"#([\w-]+)\)", link).group(1)
+    folder = next((f for a, _, f, _ in SECTIONS if a == anchor), None)
+    if folder is None and anchor.startswith("thesis-"):
+        folder = "docs/thesis/" + anchor[len("thesis-"):]
+    run = run_txt(folder) if folder else None
+    commits = re.findall(r"\b[0-9a-f]{7,40}\b", run["commit"]) if run and "commit" in run else []
+    if not commits:
+        return "not recorded by scripts/record"
+    made = commits[-1]
+    try:
+        later = subprocess.run(["git", "rev-list", "--count", f"{made}..HEAD", "--", *CODE], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        last = subprocess.run(["git", "log", "-1", "--format=%h", "--", *CODE], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return f"{made}"
+    return f"{made}" if later == "0" else f"{made}; older than the code ({later} commits since change it, the last {last})"
 
 
 def headline():
@@ -289,7 +313,7 @@ def main():
     head, tail = "<!-- headline -->", "<!-- end of headline -->"
     if head in readme:
         rows = headline()
-        table = "\n| result | measured | full table |\n|---|---|---|\n" + "".join(f"| {a} | {b} | {c} |\n" for a, b, c in rows)
+        table = "\n| result | measured | recorded at | full table |\n|---|---|---|---|\n" + "".join(f"| {a} | {b} | {recorded(c)} | {c} |\n" for a, b, c in rows)
         i = readme.index(head) + len(head)
         j = readme.index(tail, i)
         open(path("README.md"), "w").write(readme[:i] + table + readme[j:])
