@@ -51,6 +51,11 @@ fn main() {
             Ok(binary) => {
                 let spv = out.join(format!("{}.spv", job.constant));
                 std::fs::write(&spv, binary).expect("write SPIR-V to OUT_DIR");
+                let built = match &job.define {
+                    Some((macro_name, value)) => format!(" with {macro_name} = {value}"),
+                    None => String::new(),
+                };
+                let _ = writeln!(generated, "/// SPIR-V of `glsl/{}.comp`{built}.", job.name);
                 let _ = writeln!(generated, "pub const {}: &[u8] = include_bytes!({:?});", job.constant, spv.display().to_string());
             }
             Err(error) => failures.push(error),
@@ -58,6 +63,7 @@ fn main() {
     }
     for (kernel, list) in &lists {
         let list: Vec<String> = list.iter().map(|(value, constant)| format!("({value:?}, {constant})")).collect();
+        let _ = writeln!(generated, "/// Each variant of `{kernel}`: the value its macro was defined to and its SPIR-V.");
         let _ = writeln!(generated, "pub const {kernel}_VARIANTS: &[(&str, &[u8])] = &[{}];", list.join(", "));
     }
     if !failures.is_empty() {
@@ -105,6 +111,9 @@ fn interface(path: &Path) -> String {
             };
             for text in &doc {
                 let _ = writeln!(module, "    /// {text}");
+            }
+            if doc.is_empty() {
+                let _ = writeln!(module, "    /// `#define {name}` of `interface.glsl`.");
             }
             let _ = writeln!(module, "    pub const {name}: u32 = {value:#x};");
             values.push((name.to_string(), value));

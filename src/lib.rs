@@ -17,16 +17,26 @@
 
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![warn(missing_docs)]
 
+// The public API is documented, `missing_docs` warned on it; the modules allowed below still
+// have undocumented public items (the house issue's item 4 lists what is left).
 #[cfg(feature = "apps")]
+#[allow(missing_docs)]
 pub mod app;
+#[allow(missing_docs)]
 pub mod data;
+#[allow(missing_docs)]
 pub mod framed;
+#[allow(missing_docs)]
 pub mod frameless;
+#[allow(missing_docs)]
 pub mod gpu;
 pub mod measure;
+#[allow(missing_docs)]
 pub mod reference;
 pub mod scene;
+#[allow(missing_docs)]
 pub mod types;
 
 /// SPIR-V of every `glsl/*.comp`, compiled by `build.rs`.
@@ -39,11 +49,14 @@ pub mod shaders {
 #[derive(Debug, thiserror::Error)]
 #[error("`{key}`: {message}")]
 pub struct SettingError {
+    /// The key, `section.name`.
     pub key: &'static str,
+    /// What is wrong with its value.
     pub message: String,
 }
 
 impl SettingError {
+    /// The error of `key` (`section.name`) with `message`.
     pub fn new(key: &'static str, message: impl std::fmt::Display) -> SettingError {
         SettingError { key, message: message.to_string() }
     }
@@ -52,21 +65,32 @@ impl SettingError {
 /// Everything the library reports to its callers.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// The device refused or failed (the engine's error).
     #[error(transparent)]
     Gpu(#[from] gpu::GpuError),
+    /// A volume file that cannot be read or used.
     #[error(transparent)]
     Volume(#[from] data::volume::VolumeError),
+    /// A transfer function that cannot be read or used.
     #[error(transparent)]
     Transfer(#[from] data::transfer::TransferError),
+    /// Settings the renderer cannot run (the message names the key).
     #[error("{0}")]
     Settings(String),
+    /// An output that cannot be written.
     #[error("cannot write output: {0}")]
     Output(String),
+    /// An image that cannot be read.
     #[error("cannot read image: {0}")]
     Input(String),
     /// The `check` stage found the 2-d tree broken after this iteration.
     #[error("iteration {iteration}: the 2-d tree is broken: {problem}")]
-    BrokenTree { iteration: u32, problem: String },
+    BrokenTree {
+        /// The iteration after which the check ran.
+        iteration: u32,
+        /// The broken invariant, in words.
+        problem: String,
+    },
 }
 
 /// Writes `bytes` to `path` whole or not at all: a failure (a full disk, say) leaves what was

@@ -31,6 +31,7 @@ fn bad(key: &'static str, message: impl std::fmt::Display) -> SceneError {
 /// lists every key with its default (`settings::sections` declares them).
 #[derive(Clone, Debug, Default, PartialEq, Args, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+#[allow(missing_docs)] // each field is the layer of the section of its name
 pub struct Scene {
     #[command(flatten, next_help_heading = "Volume")]
     pub volume: VolumeSection,
@@ -51,10 +52,15 @@ pub struct Scene {
 /// Everything a renderer needs, checked.
 #[derive(Clone, Debug)]
 pub struct ResolvedScene {
+    /// The volume to load (`volume.spec` with a raw file's layout).
     pub volume: VolumeSpec,
+    /// The transfer function (`volume.tf`): a preset's name or a file.
     pub tf: String,
+    /// The camera at the start (`[camera]`: the orbit, or the explicit eye and target).
     pub camera: Camera,
+    /// The camera path (`camera.motion`).
     pub motion: Motion,
+    /// The frameless renderer's settings (the framed renderer's: `settings.render()`).
     pub settings: FramelessSettings,
     /// The `[run]` keys (how long `frameless run` runs and what it writes).
     pub run: RunSettings,

@@ -5,12 +5,17 @@
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct Summary {
+    /// The mean.
     pub mean: f64,
+    /// The sample standard deviation (0 for fewer than two values).
     pub sigma: f64,
+    /// The smallest value.
     pub min: f64,
+    /// The largest value.
     pub max: f64,
     /// The middle value (the mean of the two middle ones for an even count).
     pub median: f64,
+    /// How many values.
     pub runs: usize,
 }
 
