@@ -30,7 +30,6 @@ pub mod data;
 pub mod framed;
 #[allow(missing_docs)]
 pub mod frameless;
-#[allow(missing_docs)]
 pub mod gpu;
 pub mod measure;
 #[allow(missing_docs)]

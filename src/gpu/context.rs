@@ -37,10 +37,15 @@ impl ContextOptions {
 /// Kind of physical device, in the order of preference.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum DeviceKind {
+    /// A discrete GPU.
     Discrete,
+    /// A GPU integrated with the CPU.
     Integrated,
+    /// A virtual GPU.
     Virtual,
+    /// A CPU implementation (lavapipe).
     Cpu,
+    /// Anything else.
     Other,
 }
 
@@ -68,18 +73,31 @@ impl DeviceKind {
 /// What the chosen device is and can do (printed by `frameless info`).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct DeviceInfo {
+    /// The device's index among those the instance lists (`FRAMELESS_DEVICE` takes it).
     pub index: usize,
+    /// The device's name.
     pub name: String,
+    /// What kind of device it is.
     pub kind: DeviceKind,
+    /// The driver's name (`llvmpipe` for lavapipe).
     pub driver_name: String,
+    /// The driver's version string.
     pub driver_info: String,
+    /// The Vulkan version the device supports.
     pub api_version: String,
+    /// PCI vendor id.
     pub vendor_id: u32,
+    /// PCI device id.
     pub device_id: u32,
+    /// The subgroup size the device advertises.
     pub subgroup_size: u32,
+    /// The smallest subgroup size a kernel may require.
     pub min_subgroup_size: u32,
+    /// The largest subgroup size a kernel may require.
     pub max_subgroup_size: u32,
+    /// The subgroup operations supported (basic, vote, arithmetic, ballot, shuffle, ...).
     pub subgroup_operations: Vec<&'static str>,
+    /// Whether compute kernels have subgroup operations.
     pub subgroup_in_compute: bool,
     /// Whether a compute kernel may require a subgroup size in [min, max]
     /// (subgroupSizeControl with compute in requiredSubgroupSizeStages).
@@ -87,17 +105,29 @@ pub struct DeviceInfo {
     /// Whether kernels may use 64-bit integers and 64-bit atomics on storage buffers
     /// (shaderInt64 and shaderBufferInt64Atomics, enabled when supported; `reproject` needs them).
     pub int64_atomics: bool,
+    /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
+    /// Valid bits of a timestamp of the compute queue.
     pub timestamp_valid_bits: u32,
+    /// maxImageDimension2D.
     pub max_image_dimension_2d: u32,
+    /// maxImageDimension3D.
     pub max_image_dimension_3d: u32,
+    /// maxStorageBufferRange, bytes.
     pub max_storage_buffer_range: u32,
+    /// maxTexelBufferElements.
     pub max_texel_buffer_elements: u32,
+    /// maxPushConstantsSize, bytes.
     pub max_push_constants_size: u32,
+    /// maxComputeWorkGroupInvocations.
     pub max_compute_workgroup_invocations: u32,
+    /// maxComputeWorkGroupSize.
     pub max_compute_workgroup_size: [u32; 3],
+    /// maxComputeSharedMemorySize, bytes.
     pub max_compute_shared_memory: u32,
+    /// The largest device-local memory heap, bytes.
     pub device_local_heap_bytes: u64,
+    /// Whether the Khronos validation layer is on.
     pub validation: bool,
 }
 

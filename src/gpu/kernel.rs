@@ -13,6 +13,7 @@ use super::reflect::{reflect, DescriptorKind};
 /// What the host binds at one binding slot of set 0 (in slot order).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BindingKind {
+    /// A storage buffer.
     StorageBuffer,
     /// A small read-only block (parameters, the transfer-function table): a uniform buffer,
     /// which a CPU device reads as one scalar load where every lane reads the same address,
@@ -65,15 +66,19 @@ impl BindingKind {
 /// writes an id.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SpecConstant {
+    /// The constant's name in the kernel's GLSL.
     pub name: &'static str,
+    /// Its value (bools 0 or 1).
     pub value: u32,
 }
 
 impl SpecConstant {
+    /// The constant `name` set to `value`.
     pub fn new(name: &'static str, value: u32) -> Self {
         SpecConstant { name, value }
     }
 
+    /// The boolean constant `name` set to `value`.
     pub fn bool(name: &'static str, value: bool) -> Self {
         SpecConstant { name, value: value as u32 }
     }
@@ -81,11 +86,15 @@ impl SpecConstant {
 
 /// Everything the host says about a kernel; checked against its SPIR-V.
 pub struct KernelDesc<'a> {
+    /// The kernel's name, as its debug label and errors say it.
     pub name: &'a str,
+    /// Its SPIR-V.
     pub spirv: &'a [u8],
+    /// What the host binds at each slot of set 0, in slot order.
     pub bindings: &'a [BindingKind],
     /// The push-constant block's fields (`PushConstants::FIELDS`; `&[]` for none).
     pub push: &'static [PushField],
+    /// The specialization constants set, by name.
     pub spec_constants: &'a [SpecConstant],
 }
 
@@ -243,6 +252,7 @@ impl Kernel {
         self.local_size
     }
 
+    /// The kernel's name.
     pub fn name(&self) -> &str {
         &self.name
     }

@@ -136,6 +136,7 @@ impl Buffer {
         Ok(result)
     }
 
+    /// Its size in bytes.
     pub fn size(&self) -> u64 {
         self.size
     }
@@ -167,6 +168,7 @@ impl Buffer {
         }
     }
 
+    /// Its debug name.
     pub fn name(&self) -> &str {
         &self.name
     }
@@ -214,10 +216,15 @@ impl Drop for Buffer {
 /// Texel formats of sampled images.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TexelFormat {
+    /// One 8-bit channel, normalized.
     R8Unorm,
+    /// One 16-bit channel, normalized.
     R16Unorm,
+    /// One 32-bit float channel.
     R32Float,
+    /// Four 8-bit channels, normalized.
     Rgba8Unorm,
+    /// Four 32-bit float channels.
     Rgba32Float,
 }
 
@@ -231,6 +238,7 @@ impl TexelFormat {
             TexelFormat::Rgba32Float => vk::Format::R32G32B32A32_SFLOAT,
         }
     }
+    /// Bytes of one texel.
     pub fn bytes(self) -> u64 {
         match self {
             TexelFormat::R8Unorm => 1,
@@ -324,10 +332,12 @@ impl Image {
         Ok(result)
     }
 
+    /// Its width, height and depth in texels.
     pub fn extent(&self) -> [u32; 3] {
         self.extent
     }
 
+    /// Whether it is a 3-D image.
     pub fn is_3d(&self) -> bool {
         self.three_d
     }

@@ -12,6 +12,7 @@ use super::memory::{color_range, Buffer};
 /// What became of a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Presented {
+    /// The frame was shown.
     Shown,
     /// The window changed: call `resize` with its new size before the next frame.
     OutOfDate,

@@ -5,8 +5,11 @@
 /// One field of a push-constant block.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PushField {
+    /// The field's name, as in the GLSL block.
     pub name: &'static str,
+    /// Its byte offset.
     pub offset: u32,
+    /// Its size in bytes.
     pub bytes: u32,
 }
 

@@ -25,7 +25,9 @@ const SHADER_READS: vk::AccessFlags2 = vk::AccessFlags2::from_raw(
 
 /// A resource bound to one slot of a dispatch.
 pub enum Binding<'a> {
+    /// A buffer (its texel view where the slot is a texel buffer).
     Buffer(&'a Buffer),
+    /// An image (with its sampler where the slot samples it).
     Image(&'a Image),
 }
 
@@ -33,9 +35,11 @@ pub enum Binding<'a> {
 /// was built with, and the workgroups (a dispatch of no workgroup is not recorded).
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Dispatched {
+    /// The kernel's name.
     pub kernel: String,
     /// (name, value) of each specialization constant the host set.
     pub spec_constants: Vec<(&'static str, u32)>,
+    /// The workgroups dispatched.
     pub groups: [u32; 3],
 }
 
@@ -76,6 +80,7 @@ pub struct Recorder<'a> {
 }
 
 impl<'a> Recorder<'a> {
+    /// A command buffer named `name`, recording.
     pub fn new(ctx: &Context, name: &str) -> Result<Recorder<'a>, GpuError> {
         let shared = ctx.shared.clone();
         let device = &shared.device;

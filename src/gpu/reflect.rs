@@ -7,12 +7,19 @@ use std::collections::HashMap;
 /// The kind of a declared descriptor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DescriptorKind {
+    /// A storage buffer.
     StorageBuffer,
+    /// A uniform buffer.
     UniformBuffer,
+    /// A uniform texel buffer.
     UniformTexelBuffer,
+    /// A sampled image with its sampler.
     CombinedImageSampler,
+    /// A sampled image.
     SampledImage,
+    /// A storage image.
     StorageImage,
+    /// A sampler.
     Sampler,
 }
 
@@ -21,7 +28,9 @@ pub enum DescriptorKind {
 pub struct Reflection {
     /// (set, binding, kind), sorted.
     pub bindings: Vec<(u32, u32, DescriptorKind)>,
+    /// The workgroup size (LocalSize).
     pub local_size: [u32; 3],
+    /// Bytes of the push-constant block.
     pub push_constant_bytes: u32,
     /// The push-constant block's members in order: (name, offset, bytes); the name is empty
     /// where the module carries no debug names.
