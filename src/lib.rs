@@ -35,7 +35,6 @@ pub mod measure;
 #[allow(missing_docs)]
 pub mod reference;
 pub mod scene;
-#[allow(missing_docs)]
 pub mod types;
 
 /// SPIR-V of every `glsl/*.comp`, compiled by `build.rs`.

@@ -9,24 +9,43 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct RaycastParams {
+    /// xyz: the eye in voxel space.
     pub eye_voxel: [f32; 4],
+    /// xyz: the camera's forward direction (world, unit).
     pub forward: [f32; 4],
+    /// xyz: the camera's right (world), scaled by tan(fov/2) x aspect.
     pub right: [f32; 4],
+    /// xyz: the camera's up (world), scaled by tan(fov/2).
     pub up: [f32; 4],
+    /// xyz: voxels per world unit along each axis.
     pub world_to_voxel: [f32; 4],
+    /// xyz: the volume's size in voxels (its box is [0, dims]).
     pub dims: [f32; 4],
+    /// xyz: the voxel-space box holding every non-empty macro cell, its low corner.
     pub skip_box_min: [f32; 4],
+    /// xyz: its high corner.
     pub skip_box_max: [f32; 4],
+    /// rgb: the background colour.
     pub background: [f32; 4],
+    /// xyz: the macro-cell grid; w: a macro cell's edge in voxels.
     pub cell_dims: [u32; 4],
+    /// x: width, y: height, z: transfer-table entries.
     pub image: [u32; 4],
+    /// The sample distance along a ray, world units.
     pub step_world: f32,
+    /// Early ray termination once the accumulated opacity reaches it.
     pub ert_threshold: f32,
+    /// Transfer-function coordinate = (value - offset) x scale.
     pub value_offset: f32,
+    /// See `value_offset`.
     pub value_scale: f32,
+    /// Sub-pixel jitter amplitude in pixels, 0 ..= 0.5.
     pub jitter: f32,
+    /// Seed of the jitter's hash.
     pub jitter_seed: u32,
+    /// Bound on a ray's loop iterations (the lattice's length + 4).
     pub max_steps: u32,
+    /// Padding to the std140 size.
     pub pad0: u32,
 }
 
@@ -59,9 +78,13 @@ const _: () = {
 pub struct TreeNode {
     /// x0, y0, x1, y1 (exclusive), in pixels.
     pub bounds: [u32; 4],
+    /// The parent's slot (`NONE` for the root).
     pub parent: u32,
+    /// The first child's slot (`NONE` for a leaf).
     pub child0: u32,
+    /// The second child's slot (`NONE` for a leaf).
     pub child1: u32,
+    /// A leaf's position in the leaf array (`NONE` for an inner node).
     pub leaf_pos: u32,
 }
 
@@ -69,8 +92,11 @@ pub struct TreeNode {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct TreeHeader {
+    /// The root's slot.
     pub root: u32,
+    /// Merges the last `condition` chose.
     pub merge_count: u32,
+    /// Splits the last `condition` chose.
     pub split_count: u32,
     /// Merge-and-split pairs carried out since the tree was built (wrapping): every update,
     /// the loop's and predictive tiling's.
@@ -96,11 +122,14 @@ const _: () = {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct PixelGradient {
+    /// (g_x, g_y, g_t, luminance of the newest sample).
     pub g: [f32; 4],
+    /// (iteration of that sample, 1 once there is one, 0, 0).
     pub history: [u32; 4],
 }
 
 impl PixelGradient {
+    /// Bytes of one.
     pub const BYTES: u64 = std::mem::size_of::<PixelGradient>() as u64;
 }
 
@@ -115,14 +144,23 @@ const _: () = {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct WarpParams {
+    /// A ray of the previous view looks along o + p.x a + p.y b (world).
     pub o: [f32; 4],
+    /// See `o`.
     pub a: [f32; 4],
+    /// See `o`.
     pub b: [f32; 4],
+    /// The previous eye from the current one (world).
     pub delta: [f32; 4],
+    /// A point at distance d lands at q.xy / q.z, q = c + (d / |dir|) (e0 + p.x e1 + p.y e2).
     pub c: [f32; 4],
+    /// See `c`.
     pub e0: [f32; 4],
+    /// See `c`.
     pub e1: [f32; 4],
+    /// See `c`.
     pub e2: [f32; 4],
+    /// x: width, y: height.
     pub image: [u32; 4],
 }
 
