@@ -26,7 +26,6 @@
 pub mod app;
 #[allow(missing_docs)]
 pub mod data;
-#[allow(missing_docs)]
 pub mod framed;
 #[allow(missing_docs)]
 pub mod frameless;

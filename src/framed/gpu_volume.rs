@@ -12,7 +12,9 @@ use crate::gpu::{Buffer, Context, GpuError, Image, TexelFormat};
 /// them, CELL_EDGE otherwise (`cell_edge`). Finer cells skip more of the transparent samples
 /// (blobs 256^3: 25% fewer) for 8x the cells; a power of two (the kernels find a cell by a shift).
 pub const CELL_EDGE: u32 = 8;
+/// The finer cell edge, for volumes of at most FINE_CELLS such cells.
 pub const FINE_CELL_EDGE: u32 = 4;
+/// The most fine cells a volume may have.
 pub const FINE_CELLS: u64 = 1 << 22;
 
 /// The macro-cell edge of a volume of `dims` voxels (see CELL_EDGE).
@@ -24,13 +26,16 @@ pub fn cell_edge(dims: [u32; 3]) -> u32 {
 /// Per-cell value bounds of a volume, including the one-voxel apron that trilinear
 /// interpolation reads, so a cell's bounds hold every value sampled inside it.
 pub struct MacroCells {
+    /// The grid of cells.
     pub dims: [u32; 3],
     /// Edge of a cell in voxels (`cell_edge`).
     pub edge: u32,
+    /// (min, max) of each cell, x fastest.
     pub bounds: Vec<(f64, f64)>,
 }
 
 impl MacroCells {
+    /// The cells of `volume`.
     pub fn build(volume: &Volume) -> MacroCells {
         let edge = cell_edge(volume.dims);
         let dims = volume.dims.map(|d| d.div_ceil(edge));
@@ -137,13 +142,18 @@ pub fn chessboard_reach(dims: [u32; 3], empty: &[u32]) -> Vec<u32> {
 /// The volume as the kernels read it: a 3-D image, or a storage buffer (`VolumeMemory`);
 /// the other binding holds a placeholder.
 pub struct GpuVolume {
+    /// The volume as a 3-D image (a placeholder where the kernels read `words`).
     pub image: Image,
+    /// The volume's words: plain, packed neighbours or bricks (a placeholder where the kernels read `image`).
     pub words: Buffer,
     /// Whether the kernels read `words` (VOLUME_BUFFER), whether it holds packed neighbours
     /// (VOLUME_NEIGHBOURS), whether in bricks (BRICKED), and the bytes of a voxel.
     pub in_buffer: bool,
+    /// Whether `words` holds packed neighbours.
     pub neighbours: bool,
+    /// Whether in bricks.
     pub bricked: bool,
+    /// Bytes of a voxel as stored.
     pub voxel_bytes: u32,
     /// The atlas slot of each brick, x fastest (a placeholder unless bricked).
     pub brick_slots: Buffer,
@@ -155,8 +165,11 @@ pub struct GpuVolume {
     /// A streamed atlas in `atlas_pages` pages of `page_slots` slots: page 0 is `words`,
     /// pages 1 to 3 these (placeholders where there are fewer pages).
     pub pages: [Buffer; 3],
+    /// How many pages the atlas spans.
     pub atlas_pages: u32,
+    /// Slots of each page.
     pub page_slots: u32,
+    /// The macro cells (value bounds) for empty-space skipping.
     pub cells: MacroCells,
 }
 

@@ -76,7 +76,9 @@ pub fn streamable(raycast: &RaycastSettings) -> bool {
 /// image the rays span and a measurement.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
+    /// The scene's `[image]` keys.
     pub image: ImageSettings,
+    /// The scene's `[raycast]` keys.
     pub raycast: RaycastSettings,
     /// Seed of the sub-pixel jitter's hash.
     pub seed: u32,
@@ -243,16 +245,23 @@ pub const BINDINGS: [BindingKind; 14] = [
 /// The compiled `raycast` kernel of one variant.
 pub struct Raycast {
     kernel: Kernel,
+    /// The variant it was compiled for.
     pub variant: RaycastVariant,
 }
 
 /// Buffers one dispatch reads and writes.
 pub struct RaycastBindings<'a> {
+    /// The `RaycastParams` block.
     pub params: &'a Buffer,
+    /// The volume as an image (a placeholder when it is a buffer).
     pub volume: &'a Image,
+    /// The transfer-function table.
     pub lut: &'a Buffer,
+    /// Each macro cell's reach (0: not empty).
     pub cell_empty: &'a Buffer,
+    /// The image written, four f32 a pixel.
     pub colour: &'a Buffer,
+    /// Each ray's hit bit and samples taken.
     pub ray_info: &'a Buffer,
     /// The volume's storage buffer (a placeholder when it is an image).
     pub words: &'a Buffer,

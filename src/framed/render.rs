@@ -18,6 +18,7 @@ use crate::Error;
 pub struct Frame {
     /// The shown image's size (`colour`'s); the rays cast (`ray_info`) are of the made one.
     pub width: u32,
+    /// See `width`.
     pub height: u32,
     /// Composited over the background; alpha is the accumulated opacity.
     pub colour: Vec<[f32; 4]>,
@@ -36,18 +37,24 @@ pub struct Frame {
 /// found missing, until nothing is (or nothing more can be placed).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct FramedStream {
+    /// Passes rendered.
     pub passes: u32,
     /// GPU time of the first pass (the first image, with brick means where bricks were
     /// missing) and of all passes (the complete one).
     pub first_ms: f64,
+    /// See `first_ms`.
     pub total_ms: f64,
     /// Bricks missing in the last pass: 0 when the image is complete.
     pub missing: u32,
+    /// Bricks uploaded over all passes.
     pub uploaded: u64,
+    /// Bricks resident after the last pass.
     pub resident: u32,
+    /// Slots the atlas holds.
     pub atlas_slots: u32,
     /// The storage buffers the atlas spans.
     pub atlas_pages: u32,
+    /// The most bricks a pass uploads.
     pub upload_bricks: u32,
 }
 
@@ -75,6 +82,7 @@ impl Frame {
             .collect()
     }
 
+    /// Writes the image as an 8-bit RGB PNG, whole or not at all.
     pub fn write_png(&self, path: &Path) -> Result<(), Error> {
         write_png(path, self.width, self.height, &self.rgb8())
     }
@@ -125,18 +133,26 @@ pub fn read_png(path: &Path) -> Result<(u32, u32, Vec<[f32; 4]>), Error> {
 /// A volume on the GPU with its transfer function, macro-cell map and ray parameters:
 /// what every ray-marching stage (`raycast`, `sample`) binds.
 pub struct RayInputs {
+    /// The volume on the device.
     pub volume_gpu: GpuVolume,
+    /// The transfer-function table as the kernels keep it (what the reference reads).
     pub lut: Vec<[f32; 4]>,
+    /// The table on the device.
     pub lut_buffer: Buffer,
+    /// Each macro cell's reach on the device.
     pub cell_empty: Buffer,
+    /// The `RaycastParams` of the current camera.
     pub params_buffer: Buffer,
     skip_box: ([f32; 3], [f32; 3]),
     cell_dims: [u32; 4],
+    /// The settings the rays are cast with.
     pub settings: RenderSettings,
+    /// The volume on the host.
     pub volume: Volume,
 }
 
 impl RayInputs {
+    /// Uploads `volume` and the table of `tf` for `settings`, refused before anything is uploaded where the settings or the device do not allow it.
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings) -> Result<RayInputs, Error> {
         let info = ctx.info();
         let variant = settings.variant();
@@ -212,6 +228,7 @@ pub struct FramedRenderer {
 }
 
 impl FramedRenderer {
+    /// A renderer of `volume` through `tf` with `settings`.
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: RenderSettings) -> Result<FramedRenderer, Error> {
         FramedRenderer::build(ctx, volume, tf, settings, None)
     }
@@ -252,14 +269,17 @@ impl FramedRenderer {
         self.inputs.params(camera)
     }
 
+    /// The transfer-function table as the kernel reads it.
     pub fn lut(&self) -> &[[f32; 4]] {
         &self.inputs.lut
     }
 
+    /// The volume as uploaded.
     pub fn volume(&self) -> &Volume {
         &self.inputs.volume
     }
 
+    /// The settings it renders with.
     pub fn settings(&self) -> &RenderSettings {
         &self.inputs.settings
     }

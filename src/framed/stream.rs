@@ -19,7 +19,9 @@ const NO_BRICK: u32 = u32::MAX;
 /// (what the kernels leave in `brick_marks`: `missing` words, then `read` words).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Marks {
+    /// Bricks needed and not resident.
     pub missing: Vec<u32>,
+    /// Resident bricks read.
     pub read: Vec<u32>,
 }
 
@@ -122,6 +124,7 @@ pub struct StreamStep {
 /// The GPU side of a streamed volume: the marks, their readback, and the staging buffer of
 /// the next upload.
 pub struct BrickStream {
+    /// Which brick lies in which slot, and their ages.
     pub residency: Residency,
     /// Slots of each page of the atlas (slot s lies in page s / page_slots).
     pub page_slots: u32,

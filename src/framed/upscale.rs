@@ -28,6 +28,7 @@ pub fn made_size(shown: (u32, u32), distance: f64) -> (u32, u32) {
 /// The kernel and the shown image it writes (four f32 a pixel, row by row).
 pub struct Upscale {
     kernel: Kernel,
+    /// The shown image.
     pub shown: Buffer,
     push: UpscalePush,
 }

@@ -31,6 +31,7 @@ macro_rules! push_constants {
         $(#[$meta])*
         #[repr(C)]
         #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+        #[allow(missing_docs)] // the fields are the GLSL block's, documented there
         pub struct $name {
             $($(#[$fmeta])* pub $field: $ty,)*
         }
