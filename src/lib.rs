@@ -24,7 +24,6 @@
 #[cfg(feature = "apps")]
 #[allow(missing_docs)]
 pub mod app;
-#[allow(missing_docs)]
 pub mod data;
 pub mod framed;
 #[allow(missing_docs)]

@@ -6,17 +6,24 @@ use glam::DVec3;
 /// Eye, target, up and vertical field of view.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// Where the eye is (world).
     pub eye: DVec3,
+    /// The point it looks at (world).
     pub target: DVec3,
+    /// Its up direction (world; need not be orthogonal to the view).
     pub up: DVec3,
+    /// Vertical field of view in degrees.
     pub fov_y_degrees: f64,
 }
 
 /// An orthonormal camera frame.
 #[derive(Clone, Copy, Debug)]
 pub struct CameraBasis {
+    /// Toward the target.
     pub forward: DVec3,
+    /// To the right of the image.
     pub right: DVec3,
+    /// Up the image.
     pub up: DVec3,
 }
 
@@ -142,6 +149,7 @@ const SCREEN_MOTION_GRID: u32 = 9;
 /// A camera path, applied to a base camera at each iteration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Motion {
+    /// The camera stands still.
     Static,
     /// Orbit about an axis (world coordinates, through the target), degrees per iteration.
     Rotate(f64, DVec3),

@@ -6,10 +6,17 @@ use std::path::Path;
 /// What a user can get wrong about a transfer function.
 #[derive(Debug, thiserror::Error)]
 pub enum TransferError {
+    /// Neither a preset nor a file.
     #[error("unknown transfer function '{0}': use a preset ({presets}) or a ParaView .json colour map", presets = PRESETS.join(", "))]
     Unknown(String),
+    /// A file that cannot be read as a ParaView colour map.
     #[error("{path}: {problem}")]
-    File { path: String, problem: String },
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }
 
 /// Names of the built-in presets.
@@ -27,9 +34,13 @@ pub enum Domain {
 /// Piecewise-linear colour and opacity. Opacity is per voxel length of ray.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TransferFunction {
+    /// Its name (the preset's, or the map's).
     pub name: String,
+    /// Colour control points (x, RGB), x ascending.
     pub colour: Vec<(f64, [f64; 3])>,
+    /// Opacity control points (x, opacity per voxel length), x ascending.
     pub opacity: Vec<(f64, f64)>,
+    /// Where the points' x values live.
     pub domain: Domain,
 }
 

@@ -21,9 +21,13 @@ use std::fmt::Display;
 /// optional one unset).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Key {
+    /// `section.name`.
     pub name: &'static str,
+    /// Its doc comment, lines joined by newlines.
     pub doc: &'static str,
+    /// Its value as a flag writes it.
     pub text: Option<String>,
+    /// Its value as TOML holds it.
     pub toml: Option<toml::Value>,
 }
 

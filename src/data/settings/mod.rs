@@ -302,7 +302,9 @@ pub(crate) use serde_as_string;
 /// The main filter and whether the hit filter follows it: `NAME` or `NAME+hit`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FilterName {
+    /// The main filter.
     pub kind: FilterKind,
+    /// Whether the hit filter follows it.
     pub hit: bool,
 }
 
@@ -397,12 +399,19 @@ struct SceneLayers {
 /// Every section resolved: each key's value, checked key by key.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct SceneSettings {
+    /// `[volume]`.
     pub volume: VolumeSettings,
+    /// `[image]`.
     pub image: ImageSettings,
+    /// `[camera]`.
     pub camera: CameraSettings,
+    /// `[raycast]`.
     pub raycast: RaycastSettings,
+    /// `[sampler]`.
     pub sampler: SamplerSettings,
+    /// `[filter]`.
     pub filter: FilterSettings,
+    /// `[run]`.
     pub run: RunSettings,
 }
 

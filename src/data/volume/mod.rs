@@ -17,20 +17,42 @@ use std::path::{Path, PathBuf};
 /// What a user can get wrong about a volume.
 #[derive(Debug, thiserror::Error)]
 pub enum VolumeError {
+    /// A file that cannot be read.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why it cannot be read.
+        source: std::io::Error,
+    },
+    /// A file that is not what its format says.
     #[error("{path}: {problem}")]
-    Format { path: PathBuf, problem: String },
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// Neither a file nor a procedural volume.
     #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz) or one of bucky, jet, chameleon (optionally NAME@N)")]
     Unknown(String),
+    /// A voxel type no loader takes.
     #[error("unknown data type '{0}': use u8, u16, i16 or f32")]
     DataType(String),
+    /// Dimensions that are not WxHxD of positive integers.
     #[error("bad dimensions '{0}': use WxHxD with positive integers, for example 256x256x128")]
     Dims(String),
+    /// Anything else about the volume (the message says what).
     #[error("{0}")]
     Invalid(String),
+    /// A volume the device cannot hold.
     #[error("volume {name} does not fit the device: {problem}")]
-    TooLarge { name: String, problem: String },
+    TooLarge {
+        /// The volume.
+        name: String,
+        /// Which limit it passes, and what fits.
+        problem: String,
+    },
 }
 
 impl VolumeError {
@@ -47,8 +69,11 @@ impl VolumeError {
 /// or, for floats, normalises to [0, 1] in f64.
 #[derive(Clone, Debug, PartialEq)]
 pub enum VoxelData {
+    /// 8-bit voxels.
     U8(Voxels<u8>),
+    /// 16-bit voxels (signed sources offset by 32768).
     U16(Voxels<u16>),
+    /// Floats, normalised to [0, 1].
     F32(Vec<f32>),
 }
 
@@ -62,6 +87,7 @@ impl VoxelData {
         }
     }
 
+    /// How many voxels.
     pub fn len(&self) -> usize {
         match self {
             VoxelData::U8(v) => v.len(),
@@ -69,6 +95,7 @@ impl VoxelData {
             VoxelData::F32(v) => v.len(),
         }
     }
+    /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -81,6 +108,7 @@ impl VoxelData {
             VoxelData::F32(v) => v[index] as f64,
         }
     }
+    /// Bytes of one voxel as stored.
     pub fn bytes_per_voxel(&self) -> u64 {
         match self {
             VoxelData::U8(_) => 1,
@@ -88,6 +116,7 @@ impl VoxelData {
             VoxelData::F32(_) => 4,
         }
     }
+    /// The voxels as bytes, x fastest, little-endian.
     pub fn as_bytes(&self) -> &[u8] {
         match self {
             VoxelData::U8(v) => v,
@@ -95,6 +124,7 @@ impl VoxelData {
             VoxelData::F32(v) => bytemuck::cast_slice(v),
         }
     }
+    /// `uint8`, `uint16` or `float32`.
     pub fn type_name(&self) -> &'static str {
         match self {
             VoxelData::U8(_) => "uint8",
@@ -107,9 +137,13 @@ impl VoxelData {
 /// A voxel grid: `dims` voxels of `spacing` (any unit, only ratios matter) each.
 #[derive(Clone, Debug)]
 pub struct Volume {
+    /// Its name (the file's, or the procedural one's).
     pub name: String,
+    /// Voxels along x, y, z.
     pub dims: [u32; 3],
+    /// A voxel's size along each axis.
     pub spacing: [f64; 3],
+    /// The voxels, x fastest.
     pub data: VoxelData,
     /// Smallest and largest stored value (as `VoxelData::value` reads them); the
     /// transfer function's [0, 1] domain spans this range.
@@ -151,10 +185,12 @@ impl Volume {
         })
     }
 
+    /// Voxels in all.
     pub fn voxel_count(&self) -> u64 {
         self.dims.iter().map(|&d| d as u64).product()
     }
 
+    /// Bytes of the voxels as stored.
     pub fn bytes(&self) -> u64 {
         self.voxel_count() * self.data.bytes_per_voxel()
     }
@@ -287,8 +323,19 @@ pub(crate) fn normalise_floats(name: &str, values: Vec<f64>) -> Result<(VoxelDat
 #[derive(Clone, Debug, PartialEq)]
 pub enum VolumeSpec {
     /// `bucky`, `jet`, `chameleon`, optionally `@N` (longest side N voxels).
-    Procedural { name: String, longest_side: Option<u32> },
-    File { path: PathBuf, raw: Option<RawLayout> },
+    Procedural {
+        /// Its name.
+        name: String,
+        /// Its longest side in voxels, where scaled.
+        longest_side: Option<u32>,
+    },
+    /// A file, with the layout of a headerless one.
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The layout of a headerless file.
+        raw: Option<RawLayout>,
+    },
 }
 
 impl VolumeSpec {

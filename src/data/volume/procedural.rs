@@ -4,6 +4,7 @@
 
 use super::{Volume, VolumeError, VoxelData};
 
+/// The procedural volumes' names.
 pub const PROCEDURAL_NAMES: [&str; 3] = ["bucky", "jet", "chameleon"];
 
 /// Generates `name` at its native size, or with its longest side scaled to `longest_side`.

@@ -7,13 +7,21 @@ use super::{normalise_floats, Volume, VolumeError, VoxelData, Voxels};
 /// Source voxel types the loaders understand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DataType {
+    /// Unsigned 8-bit.
     U8,
+    /// Signed 8-bit.
     I8,
+    /// Unsigned 16-bit.
     U16,
+    /// Signed 16-bit.
     I16,
+    /// Unsigned 32-bit.
     U32,
+    /// Signed 32-bit.
     I32,
+    /// 32-bit float.
     F32,
+    /// 64-bit float.
     F64,
 }
 
@@ -28,6 +36,7 @@ impl DataType {
             _ => return Err(VolumeError::DataType(text.into())),
         })
     }
+    /// Bytes of one value.
     pub fn bytes(self) -> usize {
         match self {
             DataType::U8 | DataType::I8 => 1,
@@ -54,9 +63,13 @@ pub use crate::data::settings::{Endian, RawType};
 /// Layout of a headerless file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RawLayout {
+    /// Voxels along x, y, z.
     pub dims: [u32; 3],
+    /// The voxel type.
     pub dtype: DataType,
+    /// The byte order.
     pub endian: Endian,
+    /// A voxel's size along each axis.
     pub spacing: [f64; 3],
 }
 
