@@ -30,7 +30,6 @@ pub mod framed;
 pub mod frameless;
 pub mod gpu;
 pub mod measure;
-#[allow(missing_docs)]
 pub mod reference;
 pub mod scene;
 pub mod types;

@@ -11,15 +11,25 @@ const VALID: u32 = crate::shaders::interface::SAMPLE_VALID;
 
 /// What `display` reads, as plain data.
 pub struct DisplayData<'a> {
+    /// The loop's image width.
     pub width: u32,
+    /// Its height.
     pub height: u32,
+    /// The deep buffer's depth.
     pub depth: u32,
+    /// The reconstructed image.
     pub image: &'a [[f32; 4]],
+    /// The deep buffer's meta words (iteration, valid bit | offset).
     pub meta: &'a [[u32; 2]],
+    /// The newest layer of each pixel.
     pub ring: &'a [u32],
+    /// The 2-d tree.
     pub tree: &'a Tree,
+    /// Each leaf's rank by score.
     pub leaf_rank: &'a [u32],
+    /// The current iteration.
     pub iteration: u32,
+    /// The background colour.
     pub background: [f32; 3],
 }
 

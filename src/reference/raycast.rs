@@ -65,8 +65,11 @@ fn shade(params: &RaycastParams, volume: &Volume, rgb: DVec3, p: DVec3, view: DV
 /// distance of its matter from the eye (world units; negative where it met none).
 #[derive(Clone, Copy, Debug)]
 pub struct ReferencePixel {
+    /// Composited RGBA.
     pub colour: [f64; 4],
+    /// Whether the ray hit the volume's box.
     pub hit: bool,
+    /// The opacity-weighted distance of its matter from the eye (negative: none).
     pub distance: f64,
 }
 

@@ -12,9 +12,13 @@ const NEVER: u32 = u32::MAX;
 
 /// A deep buffer as the GPU holds it (layer l of pixel p at l * pixels + p).
 pub struct DeepSamples<'a> {
+    /// Image width.
     pub width: u32,
+    /// Image height.
     pub height: u32,
+    /// Layers.
     pub depth: u32,
+    /// Each sample's colour.
     pub colour: &'a [[f32; 4]],
     /// (iteration, valid bit | packed sub-pixel offset)
     pub meta: &'a [[u32; 2]],
@@ -27,9 +31,13 @@ pub struct DeepSamples<'a> {
 /// What the filters read of the tree: the leaf of every pixel, and per leaf its tile area,
 /// the samples it got in the last iteration and its hit state.
 pub struct LeafInputs {
+    /// The leaf position of each pixel.
     pub leaf_of_pixel: Vec<u32>,
+    /// Each leaf's tile area in pixels.
     pub area: Vec<u32>,
+    /// The samples each leaf got in the last iteration.
     pub samples: Vec<u32>,
+    /// Each leaf's hit state.
     pub state: Vec<u32>,
 }
 
@@ -56,6 +64,7 @@ pub fn adaptive_radius(rate: f32) -> u32 {
     MAX_RADIUS.min((0.5 * size + 0.5).floor() as u32)
 }
 
+/// The adaptive Gaussian's sigma for `radius` (as the kernel takes it).
 pub fn adaptive_sigma(radius: u32) -> f32 {
     0.5 * radius as f32 + 0.25
 }

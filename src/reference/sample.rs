@@ -60,6 +60,7 @@ pub fn walk_place(along: u32, area: u32, width: u32, height: u32, order: u32) ->
 /// One sample's choice.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Choice {
+    /// The pixel sampled.
     pub pixel: u32,
     /// Leaf position, `None` for random sampling.
     pub leaf: Option<u32>,
