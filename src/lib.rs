@@ -26,7 +26,6 @@
 pub mod app;
 pub mod data;
 pub mod framed;
-#[allow(missing_docs)]
 pub mod frameless;
 pub mod gpu;
 pub mod measure;

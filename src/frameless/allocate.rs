@@ -21,6 +21,7 @@ crate::push_constants! {
     }
 }
 
+/// The `allocate` stage: its kernel and the first run of each leaf.
 pub struct Allocate {
     kernel: Kernel,
     /// The first run of each leaf, and `runs` after the last (leaves + 1 words).
@@ -39,6 +40,7 @@ pub fn runs_of(samples: u32, workgroup: u32, lanes: u32) -> u32 {
 }
 
 impl Allocate {
+    /// The stage for `leaves` leaves.
     pub fn new(ctx: &Context, leaves: u32) -> Result<Allocate, GpuError> {
         let kernel = Kernel::new(
             ctx,

@@ -33,12 +33,15 @@ pub fn evaluated_budget(budget: u32) -> u32 {
 /// returns there until the brick arrives.
 pub const PENDING_SCORE: f64 = crate::shaders::interface::PENDING_SCORE_QUARTERS as f64 / 4.0;
 
+/// Where ties in the leaves' scores start in `iteration` (so that no leaf always wins a tie).
 pub fn tie_rotation(iteration: u32, leaf_count: u32) -> u32 {
     iteration.wrapping_mul(0x9E37_79B1) % leaf_count.max(1)
 }
 
+/// The `assess` stage: its kernel and what it scores by.
 pub struct Assess {
     kernel: Kernel,
+    /// The tile score.
     pub mode: ScoreMode,
     /// Weight of the temporal term; 0: not compiled in (`TEMPORAL` off).
     pub temporal: f32,
@@ -74,6 +77,7 @@ const BINDINGS: [BindingKind; 10] = {
 };
 
 impl Assess {
+    /// The stage scoring by `mode`, with the temporal term where `temporal` > 0, the covered pixels counted where `covered`, streamed bricks' means excluded where `streamed`.
     pub fn new(ctx: &Context, mode: ScoreMode, temporal: f32, covered: bool, streamed: bool) -> Result<Assess, GpuError> {
         let kernel = Kernel::new(
             ctx,

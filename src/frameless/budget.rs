@@ -16,7 +16,9 @@ pub struct SampleBudget {
     pub target_ms: f64,
     /// Samples of the next iteration.
     pub samples: u32,
+    /// The fewest samples it gives.
     pub min_samples: u32,
+    /// The most.
     pub max_samples: u32,
 }
 
@@ -58,11 +60,14 @@ pub const TOLERANCE: f64 = 0.1;
 pub struct Verdict {
     /// The median GPU time of the judged iterations is at most `TOLERANCE` above the budget.
     pub held: bool,
+    /// Iterations judged (the last ones).
     pub judged_iterations: usize,
+    /// Their median GPU time.
     pub median_ms: f64,
     /// The median time of the stages that do not shrink with the samples: a budget below it
     /// cannot be held at this image size and with these stages, whatever the count.
     pub floor_ms: f64,
+    /// Their median sample count.
     pub median_samples: f64,
 }
 

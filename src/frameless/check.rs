@@ -12,7 +12,9 @@ use crate::frameless::tree::TreeBuffers;
 /// What a check found: how many checks failed, and the lowest (code, index) among them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CheckReport {
+    /// Checks that failed.
     pub failures: u32,
+    /// The lowest (code, index) among them.
     pub first: Option<(u32, u32)>,
 }
 
@@ -70,6 +72,7 @@ pub struct Check {
 }
 
 impl Check {
+    /// The stage for a tree of `leaf_count` leaves.
     pub fn new(ctx: &Context, leaf_count: u32) -> Result<Check, GpuError> {
         let kernel = Kernel::new(ctx, &KernelDesc { name: "check", spirv: shaders::CHECK, bindings: &[BindingKind::StorageBuffer; 6], push: CheckPush::FIELDS, spec_constants: &[] })?;
         Ok(Check {

@@ -6,6 +6,7 @@ use crate::shaders;
 use crate::frameless::sort::SortBuffers;
 use crate::frameless::tree::{TreeBuffers, TreeLimits};
 
+/// The `condition` stage: its kernel and its scan.
 pub struct Condition {
     kernel: Kernel,
 }
@@ -22,6 +23,7 @@ crate::push_constants! {
 }
 
 impl Condition {
+    /// The stage.
     pub fn new(ctx: &Context) -> Result<Condition, GpuError> {
         let kernel = Kernel::new(
             ctx,

@@ -16,8 +16,11 @@ pub const fn colour_bytes(half: bool) -> u64 {
 /// Bytes of one sample's meta word pair (iteration, packed offset).
 pub const META_BYTES: u64 = 8;
 
+/// The deep buffer: `depth` samples a pixel with their ages (thesis 3.1.2).
 pub struct DeepBuffer {
+    /// Each sample's colour, layer l of pixel p at l x pixels + p.
     pub colour: Buffer,
+    /// Each sample's (iteration, valid bit | sub-pixel offset).
     pub meta: Buffer,
     /// Newest layer per pixel; a 4-byte placeholder when depth is 1 (no ring work).
     pub ring: Buffer,
@@ -30,7 +33,9 @@ pub struct DeepBuffer {
     /// Per sample, the distance (world units) of what its ray met from the eye, negative for
     /// nothing (`march_ray`); a placeholder unless samples are reprojected.
     pub distance: Buffer,
+    /// Samples kept a pixel.
     pub depth: u32,
+    /// Pixels.
     pub pixels: u32,
     /// Colours as f16 (8 bytes a sample) instead of f32 (16 bytes).
     pub half: bool,
@@ -50,6 +55,7 @@ pub struct DeepParts {
 }
 
 impl DeepBuffer {
+    /// A deep buffer of `depth` layers for a `width` x `height` image, with the `parts` asked for.
     pub fn new(ctx: &Context, width: u32, height: u32, depth: u32, parts: DeepParts) -> Result<DeepBuffer, GpuError> {
         let DeepParts { gradients, half, distances, claims } = parts;
         debug_assert!((1..=MAX_DEPTH).contains(&depth));

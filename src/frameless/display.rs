@@ -22,9 +22,11 @@ const AXES_MARGIN: i32 = 46;
 /// same pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AnatomyAxes {
+    /// Where the axes start.
     pub origin: [i32; 2],
     /// Per drawn axis: its end and its letter's top-left corner.
     pub ends: [[i32; 2]; 3],
+    /// Each letter's top-left corner.
     pub labels: [[i32; 2]; 3],
     /// Which axis each is: 0 right, 1 anterior, 2 superior.
     pub which: [u32; 3],
@@ -65,7 +67,9 @@ impl AnatomyAxes {
 /// ANATOMY_AXES, the axes, without which that bit draws nothing.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Overlays {
+    /// Overlay bits.
     pub bits: u32,
+    /// The axes, for ANATOMY_AXES.
     pub axes: Option<AnatomyAxes>,
 }
 
@@ -89,19 +93,31 @@ pub fn tile_rgb(state: u32) -> [u8; 3] {
 
 /// What `display` reads of a frameless renderer.
 pub struct DisplayInputs<'a> {
+    /// The image shown.
     pub image: &'a Buffer,
+    /// The deep buffer's meta words (the ages overlay).
     pub deep_meta: &'a Buffer,
+    /// Each pixel's newest layer.
     pub ring: &'a Buffer,
+    /// The tree's nodes (the tiles overlay).
     pub nodes: &'a Buffer,
+    /// The tree's header.
     pub header: &'a Buffer,
+    /// Each leaf's hit state.
     pub leaf_state: &'a Buffer,
+    /// Each leaf's rank by score.
     pub leaf_rank: &'a Buffer,
+    /// The image's width.
     pub width: u32,
+    /// Its height.
     pub height: u32,
+    /// The deep buffer's depth.
     pub depth: u32,
+    /// Leaves of the tree.
     pub leaf_count: u32,
     /// The iteration the image shows.
     pub iteration: u32,
+    /// The background colour.
     pub background: [f32; 3],
 }
 
@@ -128,11 +144,13 @@ crate::push_constants! {
     }
 }
 
+/// The `display` stage: its kernel.
 pub struct Display {
     kernel: Kernel,
 }
 
 impl Display {
+    /// The stage for a deep buffer of `depth` layers.
     pub fn new(ctx: &Context, depth: u32) -> Result<Display, GpuError> {
         let kernel = Kernel::new(
             ctx,

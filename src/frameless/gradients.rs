@@ -9,6 +9,7 @@ use crate::shaders;
 
 pub use crate::types::PixelGradient;
 
+/// The `gradients` stage: its kernel.
 pub struct Gradients {
     kernel: Kernel,
 }
@@ -28,6 +29,7 @@ crate::push_constants! {
 const BINDINGS: [BindingKind; 5] = [BindingKind::TexelBuffer4, BindingKind::TexelBuffer2, BindingKind::TexelBuffer, BindingKind::StorageBuffer, BindingKind::TexelBuffer];
 
 impl Gradients {
+    /// The stage for a deep buffer of `depth` layers (f16 colours where `half_colour`).
     pub fn new(ctx: &Context, depth: u32, half_colour: bool) -> Result<Gradients, GpuError> {
         let kernel = Kernel::new(
             ctx,

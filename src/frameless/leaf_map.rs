@@ -11,6 +11,7 @@ use crate::frameless::tree::TreeBuffers;
 /// The kernel and the map it paints (a u32 node slot per pixel, row by row).
 pub struct LeafMap {
     kernel: Kernel,
+    /// The map: each pixel's leaf node slot.
     pub map: Buffer,
     width: u32,
     pixels: usize,

@@ -61,13 +61,18 @@ pub use settings::{FramelessSettings, STAGES};
 /// the image, deep-buffer samples (any layer), pixel gradients and leaf scores.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Health {
+    /// Pixels of the image.
     pub nan_pixels: u64,
+    /// Deep-buffer samples, any layer.
     pub nan_samples: u64,
+    /// Pixel gradients.
     pub nan_gradients: u64,
+    /// Leaf scores.
     pub nan_scores: u64,
 }
 
 impl Health {
+    /// Whether nothing is NaN or infinite.
     pub fn is_clean(&self) -> bool {
         *self == Health::default()
     }
@@ -144,6 +149,7 @@ pub fn covered_samples(ratio: f64, covered: u32, pixels: u32, leaves: u32) -> u3
 }
 
 impl FramelessRenderer {
+    /// A renderer of `volume` through `tf` with `settings`, checked against the settings' own rules and the device's limits before anything is allocated.
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
         settings.check().map_err(|e| Error::Settings(e.to_string()))?;
         settings.check_shown_image(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
@@ -563,6 +569,7 @@ impl FramelessRenderer {
         &self.settings
     }
 
+    /// The iteration counter (wrapping).
     pub fn iteration(&self) -> u32 {
         self.iteration
     }
@@ -575,6 +582,7 @@ impl FramelessRenderer {
         self.claims_stale = true;
     }
 
+    /// What the sampler's rays read: the volume on the device, the table, the parameters.
     pub fn inputs(&self) -> &RayInputs {
         &self.inputs
     }

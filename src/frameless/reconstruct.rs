@@ -21,13 +21,26 @@ pub enum Filter {
     /// Newest sample per pixel (4.1.2).
     Raw,
     /// Static Gaussian over the newest samples (4.1.3).
-    Gauss { radius: u32, sigma: f32 },
+    Gauss {
+        /// Its radius in pixels.
+        radius: u32,
+        /// Its sigma in pixels.
+        sigma: f32,
+    },
     /// Gaussian sized by the leaf's sampling rate (4.1.4).
     AdaptiveGauss,
     /// Dayal et al.'s adaptive space-time filter (4.1.1).
-    Dayal { weighting: AgeWeighting, tube: bool },
+    Dayal {
+        /// How older samples weigh.
+        weighting: AgeWeighting,
+        /// The "tube" shape.
+        tube: bool,
+    },
     /// Spot filter by age signature: at least `k` of 8 neighbours newer (4.2).
-    Age { k: u32 },
+    Age {
+        /// Newer neighbours (of 8) that make a pixel a spot.
+        k: u32,
+    },
     /// Pull-push interpolation (Gortler et al. 1996) of each pixel's newest sample, weighted
     /// 1 when it shows the current view and less the further a stale one has moved against
     /// how far apart the current ones lie (`FilterFrame::stale_scale`): the samples of the
@@ -71,6 +84,7 @@ impl Filter {
         Filter::of(kind, &FilterSettings::default())
     }
 
+    /// The filter's kind, without its parameters.
     pub fn kind(&self) -> FilterKind {
         match self {
             Filter::Raw => FilterKind::Raw,
@@ -82,6 +96,7 @@ impl Filter {
         }
     }
 
+    /// The kind's one spelling.
     pub fn name(&self) -> &'static str {
         self.kind().name()
     }
@@ -101,6 +116,7 @@ impl Filter {
         matches!(self, Filter::Dayal { .. })
     }
 
+    /// Checks the parameters; the error names the key.
     pub fn validate(&self) -> Result<(), SettingError> {
         match *self {
             Filter::Gauss { radius, sigma } => {
@@ -122,7 +138,9 @@ impl Filter {
 /// The main filter and whether the `hit` filter follows it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reconstruction {
+    /// The main filter.
     pub filter: Filter,
+    /// Whether the hit filter follows it.
     pub hit: bool,
 }
 
@@ -149,6 +167,7 @@ impl Reconstruction {
         FilterName { kind: self.filter.kind(), hit: self.hit }
     }
 
+    /// `NAME` or `NAME+hit`.
     pub fn name(&self) -> String {
         self.filter_name().to_string()
     }
@@ -163,11 +182,15 @@ impl Reconstruction {
 /// Per-dispatch inputs of the filters.
 #[derive(Clone, Copy, Debug)]
 pub struct FilterFrame {
+    /// The current iteration.
     pub iteration: u32,
     /// Iteration of the last camera change: samples from then on are current.
     pub epoch: u32,
+    /// The background colour.
     pub background: [f32; 3],
+    /// Image width.
     pub width: u32,
+    /// Image height.
     pub height: u32,
     /// pull_push: a stale sample `a` iterations old weighs 1 / (1 + (stale_scale a^2)^2), a
     /// step at x = 1 for x^2 = stale_scale a^2 = (how far it moved / how far apart the current

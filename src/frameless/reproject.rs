@@ -32,6 +32,7 @@ pub const LANDING_BYTES: u64 = 16;
 /// The passes of `glsl/reproject.comp`, in order.
 const PASSES: [(&str, u32); 2] = [("reproject.claim", interface::REPROJECT_CLAIM), ("reproject.gather", interface::REPROJECT_GATHER)];
 
+/// The `reproject` stage: its two passes and the buffers the samples land in.
 pub struct Reproject {
     passes: Vec<Kernel>,
     /// How the previous views map into the current one (host-written `WarpParams`, the view

@@ -14,13 +14,19 @@ pub use crate::data::settings::{Distribution, JitterPattern};
 /// What the sampling kernel is compiled with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SampleVariant {
+    /// The ray-marching variant.
     pub raycast: RaycastVariant,
+    /// The sampling distribution.
     pub distribution: Distribution,
+    /// The deep buffer's depth.
     pub depth: u32,
+    /// Hit states fed back into the leaves.
     pub hit_feedback: bool,
     /// What counts as a hit in that feedback (compiled in only with it).
     pub hit_test: crate::frameless::tree::HitTest,
+    /// Per-leaf sample counts kept.
     pub sample_counts: bool,
+    /// The jitter positions.
     pub jitter_pattern: JitterPattern,
     /// Count SIMD utilisation (per-subgroup sums and maxima of ray steps).
     pub coherence: bool,
@@ -34,16 +40,20 @@ pub struct SampleVariant {
     pub jitter: bool,
     /// The volume read from its storage buffer, and the bytes of a voxel (`GpuVolume`).
     pub volume_buffer: bool,
+    /// The buffer holds packed neighbours.
     pub volume_neighbours: bool,
     /// The packed neighbours in bricks (`GpuVolume::bricked`), streamed in as samples need
     /// them (`GpuVolume::streamed`).
     pub bricked: bool,
+    /// See `bricked`.
     pub streamed: bool,
     /// The pages of a streamed atlas and the slots of each (`GpuVolume::atlas_pages`).
     pub atlas_pages: u32,
+    /// See `atlas_pages`.
     pub page_slots: u32,
     /// Coherent runs shared among the leaves by `allocate` (`sampler.allocation = "score"`).
     pub allocate: bool,
+    /// Bytes of a voxel.
     pub voxel_bytes: u32,
     /// Keep each sample's distance from the eye (for `reproject`).
     pub distances: bool,
@@ -82,14 +92,18 @@ pub const UTILISATION_BINS: usize = crate::shaders::interface::UTILISATION_BINS 
 /// SIMD unit spends). Mirror of the `Coherence` block of `glsl/sample.comp`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CoherenceStats {
+    /// Sum over lanes of their ray-marching steps.
     pub lane_steps: u64,
+    /// Sum over subgroups of their slowest lane's steps times the subgroup's size.
     pub lane_slots: u64,
+    /// Subgroups counted.
     pub subgroups: u32,
     /// Subgroups by utilisation, bin k holding [k/20, (k+1)/20) (the last includes 1).
     pub histogram: [u32; UTILISATION_BINS],
     /// Sum over live lanes of the L1 distance (pixels) from the lane's pixel to its
     /// subgroup's centroid (integer, floored), and the lanes counted.
     pub spread: u64,
+    /// See `spread`.
     pub lanes: u64,
 }
 
@@ -97,6 +111,7 @@ impl CoherenceStats {
     /// Bytes of the GPU block.
     pub const BYTES: u64 = 4 * (5 + UTILISATION_BINS as u64 + 4);
 
+    /// From the block's words as the kernel left them.
     pub fn from_words(words: &[u32]) -> CoherenceStats {
         let mut histogram = [0; UTILISATION_BINS];
         histogram.copy_from_slice(&words[5..5 + UTILISATION_BINS]);
@@ -142,12 +157,19 @@ impl CoherenceStats {
 
 /// Everything one sampling dispatch binds.
 pub struct SampleBindings<'a> {
+    /// The `RaycastParams` block.
     pub params: &'a Buffer,
+    /// The volume as an image.
     pub volume: &'a Image,
+    /// The transfer-function table.
     pub lut: &'a Buffer,
+    /// Each macro cell's reach.
     pub cell_empty: &'a Buffer,
+    /// The tree.
     pub tree: &'a TreeBuffers,
+    /// The deep buffer.
     pub deep: &'a DeepBuffer,
+    /// Each leaf's samples of the iteration.
     pub leaf_samples: &'a Buffer,
     /// The `CoherenceStats` block (a placeholder unless counting).
     pub coherence: &'a Buffer,
@@ -185,8 +207,11 @@ crate::push_constants! {
 /// run_rotation); `reference::sample` takes the same shares and checks what they give.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RunShares {
+    /// Runs every leaf gets.
     pub share: u32,
+    /// Leaves that get one more.
     pub extra: u32,
+    /// The first of them.
     pub rotation: u32,
 }
 
@@ -203,8 +228,10 @@ impl RunShares {
     }
 }
 
+/// The `sample` stage: its kernel, compiled for a variant.
 pub struct Sample {
     kernel: Kernel,
+    /// What it was compiled with.
     pub variant: SampleVariant,
     /// How the device lays this kernel's workgroups out in subgroups (probed): coherent
     /// sampling runs `layout.delivered()` invocations per tile, and CPU references and
@@ -232,6 +259,7 @@ pub const BINDINGS: [BindingKind; 23] = {
 };
 
 impl Sample {
+    /// The stage compiled for `variant`.
     pub fn new(ctx: &Context, variant: SampleVariant) -> Result<Sample, GpuError> {
         let layout = crate::measure::subgroups::probe(ctx, variant.workgroup, variant.subgroup_size)?;
         let bindings = BINDINGS;

@@ -20,7 +20,9 @@ pub struct FramelessSettings {
     /// The scene's `[image]`, `[raycast]` and `[sampler]` keys as `settings::sections`
     /// declares them (`image.width` is `settings.image.width`).
     pub image: ImageSettings,
+    /// `[raycast]`.
     pub raycast: RaycastSettings,
+    /// `[sampler]`.
     pub sampler: SamplerSettings,
     /// The shape (width / height) of the image the rays span where it is not this one's
     /// (`RenderSettings::aspect`; `made` sets it); `None`: width / height.
@@ -115,10 +117,12 @@ impl FramelessSettings {
         self.image.width.saturating_mul(self.image.height)
     }
 
+    /// The ratio's samples an iteration (at least one).
     pub fn samples_per_iteration(&self) -> u32 {
         ((self.sampler.ratio * self.pixels() as f64).round() as u32).max(1)
     }
 
+    /// The tree's size limits and operations an iteration.
     pub fn tree_limits(&self) -> TreeLimits {
         let limits = self.limits.unwrap_or_else(|| TreeLimits::for_budget(self.image.width, self.image.height, self.sampler.leaves, self.samples_per_iteration()));
         TreeLimits { min_area: self.sampler.min_area.unwrap_or(limits.min_area), max_area: self.sampler.max_area.unwrap_or(limits.max_area), ..limits }

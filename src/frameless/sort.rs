@@ -38,7 +38,9 @@ pub enum SortPath {
 
 /// Key/value arrays and the scratch a sort of up to `capacity` pairs needs.
 pub struct SortBuffers {
+    /// The keys, sorted in place.
     pub keys: Buffer,
+    /// The values, moved with their keys.
     pub values: Buffer,
     scratch_keys: Buffer,
     scratch_values: Buffer,
@@ -47,6 +49,7 @@ pub struct SortBuffers {
 }
 
 impl SortBuffers {
+    /// Buffers named `name` for up to `capacity` pairs.
     pub fn new(ctx: &Context, name: &str, capacity: u32) -> Result<SortBuffers, GpuError> {
         let bytes = capacity.max(1) as u64 * 4;
         let blocks = capacity.div_ceil(SORT_BLOCK).max(1) as u64;
@@ -60,6 +63,7 @@ impl SortBuffers {
         })
     }
 
+    /// The most pairs they hold.
     pub fn capacity(&self) -> u32 {
         self.capacity
     }
@@ -97,6 +101,7 @@ pub struct RadixSort {
 }
 
 impl RadixSort {
+    /// The sort's kernels.
     pub fn new(ctx: &Context) -> Result<RadixSort, GpuError> {
         let info = ctx.info();
         if !info.subgroup_operations.contains(&"ballot") || !info.subgroup_operations.contains(&"arithmetic") {

@@ -5,11 +5,13 @@ use crate::gpu::{Binding, BindingKind, Context, GpuError, Kernel, KernelDesc, Re
 use crate::shaders;
 use crate::frameless::tree::TreeBuffers;
 
+/// The `split_merge` stage: its kernel.
 pub struct SplitMerge {
     kernel: Kernel,
 }
 
 impl SplitMerge {
+    /// The stage.
     pub fn new(ctx: &Context) -> Result<SplitMerge, GpuError> {
         let kernel = Kernel::new(
             ctx,
@@ -18,6 +20,7 @@ impl SplitMerge {
         Ok(SplitMerge { kernel })
     }
 
+    /// Records the splits and merges `condition` chose.
     pub fn record<'a>(&'a self, recorder: &mut Recorder<'a>, tree: &'a TreeBuffers) {
         let bindings = [
             Binding::Buffer(&tree.nodes),

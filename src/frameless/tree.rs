@@ -74,6 +74,7 @@ pub fn split_bounds(b: [u32; 4]) -> Option<([u32; 4], [u32; 4])> {
     }
 }
 
+/// Pixels of the bounds x0, y0, x1, y1 (exclusive).
 pub fn area(b: [u32; 4]) -> u32 {
     (b[2] - b[0]) * (b[3] - b[1])
 }
@@ -81,11 +82,15 @@ pub fn area(b: [u32; 4]) -> u32 {
 /// The tree as plain data, laid out exactly as on the GPU.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Tree {
+    /// Image width.
     pub width: u32,
+    /// Image height.
     pub height: u32,
+    /// The node pool.
     pub nodes: Vec<TreeNode>,
     /// Node slot of each leaf position.
     pub leaves: Vec<u32>,
+    /// The root's slot.
     pub root: u32,
     /// Hit state per leaf position.
     pub leaf_state: Vec<u32>,
@@ -159,21 +164,31 @@ impl Tree {
 
 /// The tree on the GPU, with the per-leaf arrays and the lists `condition` fills.
 pub struct TreeBuffers {
+    /// The node pool.
     pub nodes: Buffer,
+    /// Each leaf position's node slot.
     pub leaves: Buffer,
+    /// The `TreeHeader`.
     pub header: Buffer,
+    /// Each leaf's hit state.
     pub leaf_state: Buffer,
+    /// Each leaf's score.
     pub leaf_score: Buffer,
+    /// The leaves ranked by score (the sort's output).
     pub leaf_rank: Buffer,
+    /// The merges `condition` chose.
     pub merge_list: Buffer,
+    /// The splits `condition` chose.
     pub split_list: Buffer,
     /// Per leaf position: the iteration + 1 in which a sample of the leaf took a streamed
     /// brick's mean (`sample` writes it, `assess` reads it; 0 at first).
     pub leaf_pending: Buffer,
+    /// Leaves.
     pub leaf_count: u32,
 }
 
 impl TreeBuffers {
+    /// `tree` on the device.
     pub fn new(ctx: &Context, tree: &Tree) -> Result<TreeBuffers, GpuError> {
         let leaf_count = tree.leaves.len() as u32;
         let per_leaf = leaf_count as u64 * 4;
