@@ -17,12 +17,10 @@
 
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Every public item is documented; a new one without its documentation is warned about.
 #![warn(missing_docs)]
 
-// The public API is documented, `missing_docs` warned on it; the modules allowed below still
-// have undocumented public items (the house issue's item 4 lists what is left).
 #[cfg(feature = "apps")]
-#[allow(missing_docs)]
 pub mod app;
 pub mod data;
 pub mod framed;

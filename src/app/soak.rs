@@ -28,27 +28,36 @@ iterations = 1000000
 /// What a soak found.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct SoakReport {
+    /// Iterations run.
     pub iterations: u64,
     /// The iteration counter at the start (near 2^32, so it wraps in the run).
     pub first_iteration: u32,
+    /// Tree checks run.
     pub checks: u64,
+    /// Checks that failed.
     pub checks_failed: u64,
     /// The broken invariant, when a check failed (the run stops there).
     pub failure: Option<String>,
     /// Memory after the warm-up and at the end, MB (RSS of this process; device memory in
     /// this program's live allocations).
     pub rss_mb_start: f64,
+    /// See `rss_mb_start`.
     pub rss_mb_end: f64,
+    /// The most, MB.
     pub rss_mb_max: f64,
+    /// See `rss_mb_start`.
     pub device_mb_start: f64,
+    /// See `rss_mb_start`.
     pub device_mb_end: f64,
     /// Iterations before the start figures were taken.
     pub warmup_iterations: u64,
     /// GPU time of all iterations, s, and the wall-clock time, s.
     pub gpu_seconds: f64,
+    /// See `gpu_seconds`.
     pub wall_seconds: f64,
     /// NaN or infinite values in the image, deep buffer, gradients and scores at the end.
     pub health: Health,
+    /// Validation messages (the layer on).
     pub validation_messages: usize,
 }
 

@@ -60,9 +60,13 @@ H or F1   this list       Q or Escape  quit";
 
 /// What the viewer shows and how.
 pub struct ViewOptions {
+    /// The volume.
     pub volume: Volume,
+    /// Its transfer function.
     pub tf: TransferFunction,
+    /// The renderer's settings to start with.
     pub settings: FramelessSettings,
+    /// The camera to start with.
     pub camera: Camera,
     /// Time given to sampling per displayed frame.
     pub budget: Duration,
@@ -72,6 +76,7 @@ pub struct ViewOptions {
     pub shots: PathBuf,
     /// Overlay bits to start with (`display::TILES_BY_STATE`, ...).
     pub overlay: u32,
+    /// Whether the validation layer is on.
     pub validation: bool,
 }
 

@@ -39,7 +39,9 @@ const FRAMED_FRAMES: f64 = 5.0;
 /// `starts[k]` to `ends[k]` (seconds), its camera the one at `starts[k]`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Timeline {
+    /// When each image starts, s.
     pub starts: Vec<f64>,
+    /// When each image is complete, s.
     pub ends: Vec<f64>,
 }
 

@@ -15,9 +15,13 @@ use crate::Error;
 /// Per-stage times of one configuration.
 #[derive(Clone, Debug)]
 pub struct Measured {
+    /// The configuration's label.
     pub label: String,
+    /// Its stages, in loop order.
     pub stages: Vec<&'static str>,
+    /// Each stage's GPU ms over the measured iterations.
     pub times: Vec<Summary>,
+    /// A whole iteration's GPU ms.
     pub iteration: Summary,
     /// Summed over the measured iterations, when counting was on.
     pub coherence: Option<CoherenceStats>,
@@ -26,6 +30,7 @@ pub struct Measured {
 }
 
 impl Measured {
+    /// The summary of stage `name` (empty where it did not run).
     pub fn stage(&self, name: &str) -> Summary {
         self.stages.iter().position(|s| *s == name).map(|i| self.times[i]).unwrap_or_default()
     }
@@ -33,10 +38,15 @@ impl Measured {
 
 /// One configuration of an experiment.
 pub struct Run<'a> {
+    /// Its label in the report.
     pub label: String,
+    /// The volume.
     pub volume: &'a Volume,
+    /// The transfer function.
     pub tf: &'a TransferFunction,
+    /// The renderer's settings.
     pub settings: FramelessSettings,
+    /// The camera path.
     pub motion: Motion,
 }
 

@@ -86,6 +86,7 @@ choice! {
 }
 
 impl Suite {
+    /// The volumes the suite runs unless told others.
     pub fn default_volumes(self) -> Vec<String> {
         let names: &[&str] = match self {
             Suite::Quick => &["bucky", "jet@64", "chameleon@64"],
@@ -98,8 +99,11 @@ impl Suite {
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct EvaluationOptions {
+    /// How big the experiments are.
     pub suite: Suite,
+    /// The volumes (none: the suite's).
     pub volumes: Vec<String>,
+    /// The output folder.
     pub out: PathBuf,
     /// Overrides the suite's image size.
     pub size: Option<(u32, u32)>,

@@ -4,6 +4,7 @@
 /// How a run shows its progress on stderr.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ProgressStyle {
+    /// Nothing shown.
     Off,
     /// A bar redrawn in place, for a terminal.
     Bar,
@@ -33,6 +34,7 @@ pub struct Progress {
 }
 
 impl Progress {
+    /// A progress of `total` steps labelled `label`.
     pub fn new(style: ProgressStyle, label: &str, total: u64) -> Progress {
         let bar = (style == ProgressStyle::Bar).then(|| {
             let bar = indicatif::ProgressBar::new(total);
@@ -46,6 +48,7 @@ impl Progress {
         Progress { style, label: label.into(), bar, done: 0, total, percent: 0 }
     }
 
+    /// One step done.
     pub fn tick(&mut self) {
         self.done += 1;
         match self.style {

@@ -11,7 +11,9 @@ use crate::Error;
 
 /// Everything a run wrote.
 pub struct Written {
+    /// The report's Markdown.
     pub report: PathBuf,
+    /// Every file written.
     pub files: Vec<PathBuf>,
 }
 
@@ -21,12 +23,14 @@ pub struct Csv {
 }
 
 impl Csv {
+    /// A CSV with this header row.
     pub fn new(header: &[&str]) -> Csv {
         let mut csv = Csv { writer: csv::Writer::from_writer(Vec::new()) };
         csv.row(header);
         csv
     }
 
+    /// Adds a row (as many fields as the header).
     pub fn row<S: AsRef<str>>(&mut self, fields: &[S]) {
         // Writing into memory cannot fail; a record of another length is a programmer error.
         let written = self.writer.write_record(fields.iter().map(|f| f.as_ref()));
@@ -61,6 +65,7 @@ pub struct Report {
     files: Vec<PathBuf>,
     trace: Vec<serde_json::Value>,
     trace_threads: usize,
+    /// The progress shown while the report is made.
     pub progress: Progress,
     /// Whether `new` made the folder: then it goes again if it is still empty when the
     /// report is dropped (a run refused after the probe, by a device limit, leaves nothing).
@@ -232,6 +237,7 @@ pub fn csv_of_times(measured: &[Measured]) -> Csv {
     csv
 }
 
+/// Each configuration's stage times as results.json holds them.
 pub fn json_of_times(measured: &[Measured]) -> serde_json::Value {
     serde_json::Value::Array(
         measured
