@@ -14,35 +14,29 @@ layout(constant_id = 4) const bool VOLUME_BUFFER = false;
 layout(constant_id = 5) const uint VOXEL_BYTES = 1u;
 // The buffer holds each voxel packed with its x (and, for 8-bit voxels, y) neighbours.
 layout(constant_id = 6) const bool VOLUME_NEIGHBOURS = false;
-layout(set = 0, binding = 6) uniform usamplerBuffer volume_words;
-// The packed neighbours in bricks, their slots in binding 7 (raycast_common.glsl).
+// The packed neighbours in bricks (their slots: `brick_slots`, volume_bindings.glsl).
 layout(constant_id = 7) const bool BRICKED = false;
-layout(set = 0, binding = 7) uniform usamplerBuffer brick_slots;
-// Bricks streamed in as samples need them (a volume larger than the device holds): the marks
-// of the bricks read and missed, binding 8 (raycast_common.glsl).
+// Bricks streamed in as samples need them (a volume larger than the device holds): the
+// marks of the bricks read and missed (`brick_marks`).
 layout(constant_id = 8) const bool STREAMED = false;
-layout(std430, set = 0, binding = 8) buffer BrickMarks { uint brick_marks[]; };
 // A streamed atlas in ATLAS_PAGES pages of ATLAS_PAGE_SLOTS slots (a storage buffer each):
-// page 0 is `volume_words`, pages 1 to 3 bindings 9 to 11 (raycast_common.glsl).
+// page 0 is `volume_words`, pages 1 to 3 `atlas_page_1` to `atlas_page_3`.
 layout(constant_id = 9) const uint ATLAS_PAGES = 1u;
 layout(constant_id = 10) const uint ATLAS_PAGE_SLOTS = 1u;
-layout(set = 0, binding = 9) uniform usamplerBuffer atlas_page_1;
-layout(set = 0, binding = 10) uniform usamplerBuffer atlas_page_2;
-layout(set = 0, binding = 11) uniform usamplerBuffer atlas_page_3;
 // Count the trilinear samples each brick serves (a measurement for `frameless bench --only
-// scaling`: the per-brick cost of sort-last), binding 12; bricked volumes only.
+// scaling`: the per-brick cost of sort-last); bricked volumes only.
 layout(constant_id = 11) const bool BRICK_STEPS = false;
 layout(std430, set = 0, binding = 12) buffer BrickSteps { uint brick_steps[]; };
 #define COUNTS_BRICK_STEPS
 // Streamed (STREAMED): per pixel, whether the ray took a missing brick's mean in the last pass
-// (binding 13, all set before a render's first pass). A ray that did not keeps its colour:
+// (all set before a render's first pass). A ray that did not keeps its colour:
 // every brick it read stayed resident (`stream` never evicts a brick read in the pass before),
 // so casting it again would give the same colour.
 layout(std430, set = 0, binding = 13) buffer RayPending { uint ray_pending[]; };
 // The transfer-function table in half pairs (lut.glsl).
 layout(constant_id = 12) const bool LUT_HALF = false;
 
-#include "raycast_params.glsl"
+#include "volume_bindings.glsl"
 #include "raycast_common.glsl"
 
 #define RAYCAST_GROUP_X 8
@@ -52,14 +46,11 @@ layout(local_size_x = RAYCAST_GROUP_X, local_size_y = RAYCAST_GROUP_Y, local_siz
 layout(constant_id = 0) const bool SHADING = false;
 layout(constant_id = 1) const bool EMPTY_SPACE_SKIPPING = true;
 
-layout(std140, set = 0, binding = 0) uniform ParamsBlock { RaycastParams params; };
-layout(set = 0, binding = 1) uniform sampler3D volume;
 #include "lut.glsl"
-// Whether each macro cell is empty (non-zero), x fastest.
-layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
-layout(std430, set = 0, binding = 4) writeonly buffer ColourBlock { vec4 colour[]; };
+// Its own bindings, after the volume's (VOLUME_BINDINGS).
+layout(std430, set = 0, binding = 10) writeonly buffer ColourBlock { vec4 colour[]; };
 // bit 31: the ray hit the volume box; bits 0..30: samples taken.
-layout(std430, set = 0, binding = 5) writeonly buffer RayInfoBlock { uint ray_info[]; };
+layout(std430, set = 0, binding = 11) writeonly buffer RayInfoBlock { uint ray_info[]; };
 
 #include "march.glsl"
 

@@ -41,26 +41,18 @@ layout(constant_id = 16) const bool VOLUME_NEIGHBOURS = false;
 // Keep each sample's distance from the eye (what `reproject` warps it by; only when the
 // scene asks for reprojection).
 layout(constant_id = 17) const bool DISTANCES = false;
-layout(set = 0, binding = 13) uniform usamplerBuffer volume_words;
-// The packed neighbours in bricks, their slots in binding 15 (raycast_common.glsl).
+// The packed neighbours in bricks (their slots: `brick_slots`, volume_bindings.glsl).
 layout(constant_id = 18) const bool BRICKED = false;
-layout(set = 0, binding = 15) uniform usamplerBuffer brick_slots;
 // Coherent runs shared among the leaves by `allocate` (sampler.allocation = "score"): the
-// first run of each leaf, binding 16; otherwise every leaf gets the same number.
+// first run of each leaf (`run_starts`); otherwise every leaf gets the same number.
 layout(constant_id = 19) const bool ALLOCATE = false;
-layout(set = 0, binding = 16) uniform usamplerBuffer run_starts;
 // Bricks streamed in as samples need them (a volume larger than the device holds): the marks
-// of the bricks read and missed, binding 17 (raycast_common.glsl); a leaf whose sample took
-// a missing brick's mean is marked pending with the iteration + 1, binding 18 (`assess`).
+// of the bricks read and missed (`brick_marks`); a leaf whose sample took a missing brick's
+// mean is marked pending with the iteration + 1 (`leaf_pending`, read by `assess`).
 layout(constant_id = 20) const bool STREAMED = false;
-layout(std430, set = 0, binding = 17) buffer BrickMarks { uint brick_marks[]; };
-layout(std430, set = 0, binding = 18) buffer LeafPending { uint leaf_pending[]; };
-// A streamed atlas in pages (see raycast.comp): pages 1 to 3, bindings 19 to 21.
+// A streamed atlas in pages (see raycast.comp).
 layout(constant_id = 21) const uint ATLAS_PAGES = 1u;
 layout(constant_id = 22) const uint ATLAS_PAGE_SLOTS = 1u;
-layout(set = 0, binding = 19) uniform usamplerBuffer atlas_page_1;
-layout(set = 0, binding = 20) uniform usamplerBuffer atlas_page_2;
-layout(set = 0, binding = 21) uniform usamplerBuffer atlas_page_3;
 // Holes first (coherent sampling after reprojection): a sample looks at up to HOLE_TRIES
 // places of its tile that no other sample of the iteration takes and goes to the first whose
 // pixel holds no valid sample (a hole the warp left, or a pixel never sampled), else to its
@@ -74,7 +66,7 @@ layout(constant_id = 24) const bool LUT_HALF = false;
 // samples, each sample a pixel of its own stratum (a run's lanes on neighbouring strata).
 layout(constant_id = 25) const uint ORDER = 0u;
 
-#include "raycast_params.glsl"
+#include "volume_bindings.glsl"
 #include "raycast_common.glsl"
 #include "tree.glsl"
 #include "deep_buffer.glsl"
@@ -86,22 +78,19 @@ layout(constant_id = 25) const uint ORDER = 0u;
 #endif
 layout(local_size_x = SAMPLE_GROUP) in;
 
-layout(std140, set = 0, binding = 0) uniform ParamsBlock { RaycastParams params; };
-layout(set = 0, binding = 1) uniform sampler3D volume;
 #include "lut.glsl"
-// Whether each macro cell is empty (non-zero), x fastest.
-layout(set = 0, binding = 3) uniform usamplerBuffer cell_empty;
+// Its own bindings, after the volume's (VOLUME_BINDINGS).
 // The tree's node pool (TreeNode, TREE_NODE_WORDS words each) and leaf array, read as words
 // through texel views (on a CPU device a gather, not a bounds-checked load per lane).
-layout(set = 0, binding = 4) uniform usamplerBuffer node_quads;
-layout(set = 0, binding = 5) uniform usamplerBuffer leaf_words;
-layout(std430, set = 0, binding = 6) buffer DeepColour { vec4 deep_colour[]; };
-layout(std430, set = 0, binding = 7) buffer DeepMeta { uvec2 deep_meta[]; };
-layout(std430, set = 0, binding = 8) buffer Ring { uint ring[]; };
-layout(std430, set = 0, binding = 9) buffer LeafState { uint leaf_state[]; };
-layout(std430, set = 0, binding = 10) buffer LeafSamples { uint leaf_samples[]; };
+layout(set = 0, binding = 10) uniform usamplerBuffer node_quads;
+layout(set = 0, binding = 11) uniform usamplerBuffer leaf_words;
+layout(std430, set = 0, binding = 12) buffer DeepColour { vec4 deep_colour[]; };
+layout(std430, set = 0, binding = 13) buffer DeepMeta { uvec2 deep_meta[]; };
+layout(std430, set = 0, binding = 14) buffer Ring { uint ring[]; };
+layout(std430, set = 0, binding = 15) buffer LeafState { uint leaf_state[]; };
+layout(std430, set = 0, binding = 16) buffer LeafSamples { uint leaf_samples[]; };
 // Mirrored by `frameless::sample::CoherenceStats`; 64-bit sums as low and high words.
-layout(std430, set = 0, binding = 11) buffer Coherence {
+layout(std430, set = 0, binding = 17) buffer Coherence {
     uint steps_low;       // steps taken by all lanes
     uint steps_high;
     uint slots_low;       // sum over subgroups of (most steps of a lane) x subgroup size
@@ -113,8 +102,10 @@ layout(std430, set = 0, binding = 11) buffer Coherence {
     uint lanes_low;       // live lanes counted in spread
     uint lanes_high;
 } coherence;
-layout(std430, set = 0, binding = 12) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
-layout(std430, set = 0, binding = 14) buffer DeepDistance { float deep_distance[]; };
+layout(std430, set = 0, binding = 18) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
+layout(std430, set = 0, binding = 19) buffer DeepDistance { float deep_distance[]; };
+layout(set = 0, binding = 20) uniform usamplerBuffer run_starts;
+layout(std430, set = 0, binding = 21) buffer LeafPending { uint leaf_pending[]; };
 // Per pixel, who may write it this iteration (CLAIM_STAMP_MASK in interface.glsl).
 layout(std430, set = 0, binding = 22) buffer Claim { uint claim[]; };
 

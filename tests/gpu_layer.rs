@@ -21,7 +21,15 @@ fn raycast_reflection_matches_the_host_side() {
     assert_eq!(spec, names.iter().enumerate().map(|(id, name)| (id as u32, *name)).collect::<Vec<_>>(), "specialization constants by id, named");
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;
-    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer]);
+    // The volume's group (params, volume, lut, cell_empty, words, brick slots, brick marks, atlas
+    // pages 1-3), then the image, the rays' record, the brick steps, the pending rays.
+    assert_eq!(kinds, [UniformBuffer, CombinedImageSampler, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, UniformTexelBuffer, UniformTexelBuffer, UniformTexelBuffer, StorageBuffer, StorageBuffer, StorageBuffer, StorageBuffer]);
+    // The group is one description: the sampler declares it at the same slots, as the host binds it.
+    let sample = reflect("sample", shaders::SAMPLE).unwrap();
+    let group = frameless::framed::gpu_volume::VOLUME_BINDING_COUNT;
+    assert_eq!(sample.bindings[..group], reflection.bindings[..group], "the volume's binding group of sample.comp and raycast.comp");
+    assert_eq!(RAYCAST_BINDINGS[..group], frameless::framed::gpu_volume::VOLUME_BINDINGS);
+    assert_eq!(frameless::frameless::sample::BINDINGS[..group], frameless::framed::gpu_volume::VOLUME_BINDINGS);
     // The Rust mirror has the size the compiler gave the GLSL struct, the only uniform block;
     // the transfer table (binding 2) is read as texels of four words, an entry each.
     assert_eq!(reflection.block_bytes[0], (0, std::mem::size_of::<RaycastParams>() as u32));

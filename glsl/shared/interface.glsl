@@ -88,6 +88,10 @@
 #define REPROJECT_CLAIM 0u
 #define REPROJECT_GATHER 1u
 
+// Bindings of the volume group (volume_bindings.glsl), slots 0 to 9 of the kernels that march
+// rays; their own bindings start here.
+#define VOLUME_BINDINGS 10u
+
 // Invocations per workgroup of the sampling kernel unless a variant is chosen.
 #define DEFAULT_SAMPLE_GROUP 64u
 

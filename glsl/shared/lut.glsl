@@ -1,4 +1,5 @@
-// The transfer-function table of the kernels that march (raycast, sample), binding 2, and
+// The transfer-function table of the kernels that march (raycast, sample; `lut_quads`,
+// volume_bindings.glsl), and
 // `lut_entry`, the one way the march reads it: a uniform texel buffer of four-word texels, an
 // entry a fetch. On a CPU device (llvmpipe) that is one gather an entry, where the table as a
 // uniform block of vec4 took four per-lane loads and as 64-bit words two (the table's reads
@@ -12,8 +13,6 @@
 // min(i + 1, last) as eight halves (`raycast::lut_texels`): the two entries a sample mixes in
 // one fetch; on llvmpipe a fetch is eight per-lane loads and a transpose, and the second one
 // was about a sixth of the framed ch2 render's time.
-layout(set = 0, binding = 2) uniform usamplerBuffer lut_quads;
-
 vec4 lut_entry(uint i) {
     return uintBitsToFloat(texelFetch(lut_quads, int(i)));
 }

@@ -6,7 +6,7 @@ use crate::data::settings::{RaycastSettings, VolumeMemory};
 use crate::data::volume::{Volume, VoxelData};
 use crate::framed::bricks::{brick_atlas, bricks_of, pack_neighbours, tile_words, tiled_words, BRICK_WORDS};
 use crate::framed::stream::{self, BrickStream};
-use crate::gpu::{Buffer, Context, GpuError, Image, TexelFormat};
+use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, TexelFormat};
 
 /// Edge of a macro cell in voxels: FINE_CELL_EDGE where the volume has at most FINE_CELLS of
 /// them, CELL_EDGE otherwise (`cell_edge`). Finer cells skip more of the transparent samples
@@ -301,5 +301,67 @@ impl GpuVolume {
     /// Whether bricks are streamed in (STREAMED).
     pub fn streamed(&self) -> bool {
         self.stream.is_some()
+    }
+}
+
+/// Slots of the volume's binding group (`glsl/shared/volume_bindings.glsl`), the first of every
+/// kernel that marches rays; a kernel's own bindings follow.
+pub const VOLUME_BINDING_COUNT: usize = crate::shaders::interface::VOLUME_BINDINGS as usize;
+
+/// The volume's binding group, slot by slot, as `volume_bindings.glsl` declares it.
+pub const VOLUME_BINDINGS: [BindingKind; VOLUME_BINDING_COUNT] = [
+    BindingKind::UniformBuffer, // params
+    BindingKind::SampledImage,  // volume
+    BindingKind::TexelBuffer4,  // lut_quads
+    BindingKind::TexelBuffer,   // cell_empty
+    BindingKind::TexelBuffer,   // volume_words
+    BindingKind::TexelBuffer,   // brick_slots
+    BindingKind::StorageBuffer, // brick_marks
+    BindingKind::TexelBuffer,   // atlas_page_1
+    BindingKind::TexelBuffer,   // atlas_page_2
+    BindingKind::TexelBuffer,   // atlas_page_3
+];
+
+/// `VOLUME_BINDINGS` followed by a kernel's own bindings `own`: its whole list.
+pub const fn with_volume_bindings<const N: usize, const ALL: usize>(own: [BindingKind; N]) -> [BindingKind; ALL] {
+    assert!(ALL == VOLUME_BINDING_COUNT + N, "a kernel's bindings are the volume's and its own");
+    let mut all = [BindingKind::StorageBuffer; ALL];
+    let mut i = 0;
+    while i < ALL {
+        all[i] = if i < VOLUME_BINDING_COUNT { VOLUME_BINDINGS[i] } else { own[i - VOLUME_BINDING_COUNT] };
+        i += 1;
+    }
+    all
+}
+
+/// What the volume's binding group binds (`RayInputs::volume_bindings`).
+#[derive(Clone, Copy)]
+pub struct VolumeBindings<'a> {
+    /// The `RaycastParams` block.
+    pub params: &'a Buffer,
+    /// The transfer-function table.
+    pub lut: &'a Buffer,
+    /// Each macro cell's reach (0: not empty).
+    pub cell_empty: &'a Buffer,
+    /// The volume on the device.
+    pub volume: &'a GpuVolume,
+}
+
+impl<'a> VolumeBindings<'a> {
+    /// The group's bindings in slot order (`VOLUME_BINDINGS`).
+    pub fn list(&self) -> [Binding<'a>; VOLUME_BINDING_COUNT] {
+        let v = self.volume;
+        [
+            Binding::Buffer(self.params),
+            Binding::Image(&v.image),
+            Binding::Buffer(self.lut),
+            Binding::Buffer(self.cell_empty),
+            Binding::Buffer(&v.words),
+            Binding::Buffer(&v.brick_slots),
+            Binding::Buffer(&v.brick_marks),
+            Binding::Buffer(&v.pages[0]),
+            Binding::Buffer(&v.pages[1]),
+            Binding::Buffer(&v.pages[2]),
+        ]
     }
 }

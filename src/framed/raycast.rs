@@ -5,11 +5,11 @@
 use glam::DVec3;
 
 use crate::data::camera::Camera;
-use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 use crate::types::RaycastParams;
 use crate::data::settings::{ImageSettings, LutPrecision, RaycastSettings, SamplerSettings, VolumeMemory};
-use crate::framed::gpu_volume::{cell_edge, GpuVolume};
+use crate::framed::gpu_volume::{cell_edge, with_volume_bindings, GpuVolume, VolumeBindings};
 use crate::data::volume::Volume;
 
 /// Entries of the transfer-function lookup table.
@@ -224,23 +224,9 @@ pub fn lut_texels(lut: &[[f32; 4]], half: bool) -> Vec<u32> {
         .collect()
 }
 
-/// What `raycast` binds, slot by slot.
-pub const BINDINGS: [BindingKind; 14] = [
-    BindingKind::UniformBuffer, // params
-    BindingKind::SampledImage,  // volume
-    BindingKind::TexelBuffer4, // lut
-    BindingKind::TexelBuffer,   // cell_empty
-    BindingKind::StorageBuffer, // colour
-    BindingKind::StorageBuffer, // ray_info
-    BindingKind::TexelBuffer,   // volume words
-    BindingKind::TexelBuffer,   // brick slots
-    BindingKind::StorageBuffer, // brick marks
-    BindingKind::TexelBuffer,   // atlas page 1
-    BindingKind::TexelBuffer,   // atlas page 2
-    BindingKind::TexelBuffer,   // atlas page 3
-    BindingKind::StorageBuffer, // brick steps
-    BindingKind::StorageBuffer, // ray pending
-];
+/// What `raycast` binds, slot by slot: the volume's group, then the image, the rays' record,
+/// the brick steps and the pending rays.
+pub const BINDINGS: [BindingKind; 14] = with_volume_bindings([BindingKind::StorageBuffer; 4]);
 
 /// The compiled `raycast` kernel of one variant.
 pub struct Raycast {
@@ -251,26 +237,12 @@ pub struct Raycast {
 
 /// Buffers one dispatch reads and writes.
 pub struct RaycastBindings<'a> {
-    /// The `RaycastParams` block.
-    pub params: &'a Buffer,
-    /// The volume as an image (a placeholder when it is a buffer).
-    pub volume: &'a Image,
-    /// The transfer-function table.
-    pub lut: &'a Buffer,
-    /// Each macro cell's reach (0: not empty).
-    pub cell_empty: &'a Buffer,
+    /// The volume's binding group.
+    pub volume: VolumeBindings<'a>,
     /// The image written, four f32 a pixel.
     pub colour: &'a Buffer,
     /// Each ray's hit bit and samples taken.
     pub ray_info: &'a Buffer,
-    /// The volume's storage buffer (a placeholder when it is an image).
-    pub words: &'a Buffer,
-    /// The slot of each brick (a placeholder unless bricked).
-    pub brick_slots: &'a Buffer,
-    /// The bricks read and missed (a placeholder unless streamed).
-    pub brick_marks: &'a Buffer,
-    /// Pages 1 to 3 of a streamed atlas (placeholders where it has fewer).
-    pub pages: &'a [Buffer; 3],
     /// The samples of each brick (with `brick_steps`; a placeholder otherwise).
     pub brick_steps: &'a Buffer,
     /// Per pixel, whether the ray took a missing brick's mean (streamed; a placeholder otherwise).
@@ -312,21 +284,10 @@ impl Raycast {
         recorder.dispatch(
             &self.kernel,
             &[
-                Binding::Buffer(bindings.params),
-                Binding::Image(bindings.volume),
-                Binding::Buffer(bindings.lut),
-                Binding::Buffer(bindings.cell_empty),
-                Binding::Buffer(bindings.colour),
-                Binding::Buffer(bindings.ray_info),
-                Binding::Buffer(bindings.words),
-                Binding::Buffer(bindings.brick_slots),
-                Binding::Buffer(bindings.brick_marks),
-                Binding::Buffer(&bindings.pages[0]),
-                Binding::Buffer(&bindings.pages[1]),
-                Binding::Buffer(&bindings.pages[2]),
-                Binding::Buffer(bindings.brick_steps),
-                Binding::Buffer(bindings.ray_pending),
-            ],
+                bindings.volume.list().as_slice(),
+                &[Binding::Buffer(bindings.colour), Binding::Buffer(bindings.ray_info), Binding::Buffer(bindings.brick_steps), Binding::Buffer(bindings.ray_pending)],
+            ]
+            .concat(),
             &(),
             [width, height, 1],
         );

@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::data::camera::Camera;
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::framed::raycast::{self, Raycast, RaycastBindings, RenderSettings, LUT_ENTRIES};
-use crate::framed::gpu_volume::GpuVolume;
+use crate::framed::gpu_volume::{GpuVolume, VolumeBindings};
 use crate::data::transfer::TransferFunction;
 use crate::types::RaycastParams;
 use crate::framed::upscale::Upscale;
@@ -190,6 +190,11 @@ impl RayInputs {
         Ok(RayInputs { volume_gpu, lut, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
     }
 
+    /// The volume's binding group of the kernels that march these rays.
+    pub fn volume_bindings(&self) -> VolumeBindings<'_> {
+        VolumeBindings { params: &self.params_buffer, lut: &self.lut_buffer, cell_empty: &self.cell_empty, volume: &self.volume_gpu }
+    }
+
     /// The parameters the kernels get for `camera` (what the CPU reference is fed too).
     pub fn params(&self, camera: &Camera) -> Result<RaycastParams, Error> {
         let mut params = raycast::params(&self.volume, camera, &self.settings, self.lut.len()).map_err(Error::Settings)?;
@@ -332,20 +337,7 @@ impl FramedRenderer {
     fn pass(&self, first: bool) -> Result<StageTimes, Error> {
         let (width, height) = self.inputs.settings.size();
         let inputs = &self.inputs;
-        let bindings = RaycastBindings {
-            params: &inputs.params_buffer,
-            volume: &inputs.volume_gpu.image,
-            lut: &inputs.lut_buffer,
-            cell_empty: &inputs.cell_empty,
-            colour: &self.colour,
-            ray_info: &self.ray_info,
-            words: &inputs.volume_gpu.words,
-            brick_slots: &inputs.volume_gpu.brick_slots,
-            brick_marks: &inputs.volume_gpu.brick_marks,
-            pages: &inputs.volume_gpu.pages,
-            brick_steps: &self.brick_steps,
-            ray_pending: &self.ray_pending,
-        };
+        let bindings = RaycastBindings { volume: inputs.volume_bindings(), colour: &self.colour, ray_info: &self.ray_info, brick_steps: &self.brick_steps, ray_pending: &self.ray_pending };
         let mut recorder = Recorder::new(&self.ctx, "framed render")?;
         let stream = inputs.volume_gpu.stream.as_ref();
         if let Some(stream) = stream {

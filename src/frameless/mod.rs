@@ -267,18 +267,11 @@ impl FramelessRenderer {
         let frame = FilterFrame { iteration, epoch: self.epoch, background: s.image.background.0.map(|c| c as f32), width, height: s.image.height, stale_scale };
         let uses_tree = s.uses_tree();
         let sample_bindings = SampleBindings {
-            params: &self.inputs.params_buffer,
-            volume: &self.inputs.volume_gpu.image,
-            lut: &self.inputs.lut_buffer,
-            cell_empty: &self.inputs.cell_empty,
+            volume: self.inputs.volume_bindings(),
             tree: &self.tree,
             deep: &self.deep,
             leaf_samples: &self.leaf_samples,
             coherence: &self.coherence,
-            words: &self.inputs.volume_gpu.words,
-            brick_slots: &self.inputs.volume_gpu.brick_slots,
-            brick_marks: &self.inputs.volume_gpu.brick_marks,
-            pages: &self.inputs.volume_gpu.pages,
             run_start: self.allocate.as_ref().map_or(&self.tree.leaves, |a| &a.run_start),
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;

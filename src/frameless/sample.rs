@@ -3,7 +3,8 @@
 //! (pixel choice, exact) and `reference::raycast` (the marched colour).
 
 use crate::frameless::deep_buffer::DeepBuffer;
-use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, Context, GpuError, Image, Kernel, KernelDesc, Recorder, SpecConstant};
+use crate::framed::gpu_volume::{with_volume_bindings, VolumeBindings};
+use crate::gpu::{PushConstants, Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::framed::raycast::RaycastVariant;
 use crate::shaders;
 use crate::measure::subgroups::SubgroupLayout;
@@ -157,14 +158,8 @@ impl CoherenceStats {
 
 /// Everything one sampling dispatch binds.
 pub struct SampleBindings<'a> {
-    /// The `RaycastParams` block.
-    pub params: &'a Buffer,
-    /// The volume as an image.
-    pub volume: &'a Image,
-    /// The transfer-function table.
-    pub lut: &'a Buffer,
-    /// Each macro cell's reach.
-    pub cell_empty: &'a Buffer,
+    /// The volume's binding group.
+    pub volume: VolumeBindings<'a>,
     /// The tree.
     pub tree: &'a TreeBuffers,
     /// The deep buffer.
@@ -173,14 +168,6 @@ pub struct SampleBindings<'a> {
     pub leaf_samples: &'a Buffer,
     /// The `CoherenceStats` block (a placeholder unless counting).
     pub coherence: &'a Buffer,
-    /// The volume's storage buffer (a placeholder when it is an image).
-    pub words: &'a Buffer,
-    /// The slot of each brick (a placeholder unless bricked).
-    pub brick_slots: &'a Buffer,
-    /// The bricks read and missed (a placeholder unless streamed).
-    pub brick_marks: &'a Buffer,
-    /// Pages 1 to 3 of a streamed atlas (placeholders where it has fewer).
-    pub pages: &'a [Buffer; 3],
     /// The first run of each leaf (`allocate`; a placeholder unless allocating by score).
     pub run_start: &'a Buffer,
 }
@@ -239,24 +226,24 @@ pub struct Sample {
     pub layout: SubgroupLayout,
 }
 
-/// What `sample` binds, slot by slot: the ray caster's inputs (params, volume, lut, cell_empty),
-/// the tree, the deep buffer and the counters, the volume's words, the distances, the claims.
-pub const BINDINGS: [BindingKind; 23] = {
-    let mut bindings = [BindingKind::StorageBuffer; 23]; // 22: the deep buffer's claims
-    bindings[0] = BindingKind::UniformBuffer; // params
-    bindings[1] = BindingKind::SampledImage; // volume
-    bindings[2] = BindingKind::TexelBuffer4; // lut
-    bindings[3] = BindingKind::TexelBuffer; // cell_empty
-    bindings[4] = BindingKind::TexelBuffer4; // tree nodes, four words a texel
-    bindings[5] = BindingKind::TexelBuffer; // leaves
-    bindings[13] = BindingKind::TexelBuffer; // volume words
-    bindings[15] = BindingKind::TexelBuffer; // brick slots
-    bindings[16] = BindingKind::TexelBuffer; // first run of each leaf
-    bindings[19] = BindingKind::TexelBuffer; // atlas page 1
-    bindings[20] = BindingKind::TexelBuffer; // atlas page 2
-    bindings[21] = BindingKind::TexelBuffer; // atlas page 3
-    bindings
-};
+/// What `sample` binds, slot by slot: the volume's group, then the tree (nodes, leaves), the
+/// deep buffer (colours, meta, ring), the leaves' states and sample counts, the counters, the
+/// colours again as halves, the distances, the runs' starts, the pending leaves, the claims.
+pub const BINDINGS: [BindingKind; 23] = with_volume_bindings([
+    BindingKind::TexelBuffer4,  // tree nodes, four words a texel
+    BindingKind::TexelBuffer,   // leaves
+    BindingKind::StorageBuffer, // deep colour
+    BindingKind::StorageBuffer, // deep meta
+    BindingKind::StorageBuffer, // ring
+    BindingKind::StorageBuffer, // leaf states
+    BindingKind::StorageBuffer, // leaf samples
+    BindingKind::StorageBuffer, // coherence
+    BindingKind::StorageBuffer, // deep colour as halves
+    BindingKind::StorageBuffer, // deep distance
+    BindingKind::TexelBuffer,   // first run of each leaf
+    BindingKind::StorageBuffer, // leaf pending
+    BindingKind::StorageBuffer, // claims
+]);
 
 impl Sample {
     /// The stage compiled for `variant`.
@@ -321,11 +308,7 @@ impl Sample {
         }
         let shares = RunShares::new(samples, self.kernel.local_size()[0], self.layout.delivered(), b.tree.leaf_count, iteration);
         let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
-        let bindings = [
-            Binding::Buffer(b.params),
-            Binding::Image(b.volume),
-            Binding::Buffer(b.lut),
-            Binding::Buffer(b.cell_empty),
+        let own = [
             Binding::Buffer(&b.tree.nodes),
             Binding::Buffer(&b.tree.leaves),
             Binding::Buffer(&b.deep.colour),
@@ -336,17 +319,12 @@ impl Sample {
             Binding::Buffer(b.coherence),
             // The same colours seen as packed halves (only the HALF_COLOUR kernel uses them).
             Binding::Buffer(&b.deep.colour),
-            Binding::Buffer(b.words),
             Binding::Buffer(&b.deep.distance),
-            Binding::Buffer(b.brick_slots),
             Binding::Buffer(b.run_start),
-            Binding::Buffer(b.brick_marks),
             Binding::Buffer(&b.tree.leaf_pending),
-            Binding::Buffer(&b.pages[0]),
-            Binding::Buffer(&b.pages[1]),
-            Binding::Buffer(&b.pages[2]),
             Binding::Buffer(&b.deep.claim),
         ];
+        let bindings = [b.volume.list().as_slice(), &own].concat();
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
         recorder.barrier_compute_to_compute();
     }

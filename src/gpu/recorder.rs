@@ -24,6 +24,7 @@ const SHADER_READS: vk::AccessFlags2 = vk::AccessFlags2::from_raw(
 );
 
 /// A resource bound to one slot of a dispatch.
+#[derive(Clone, Copy)]
 pub enum Binding<'a> {
     /// A buffer (its texel view where the slot is a texel buffer).
     Buffer(&'a Buffer),
