@@ -277,6 +277,27 @@ fn run_writes_frames_stage_times_and_a_summary() {
     assert_eq!(budget["judged_iterations"], 3, "the warm-up iteration is left out: {budget}");
     let (floor, median) = (budget["floor_ms"].as_f64().unwrap(), budget["median_ms"].as_f64().unwrap());
     assert!(floor > 0.001 && floor <= median, "{budget}");
+    // --tiles: the frame the display stage draws, the leaves' tile edges in their state's
+    // colour over the same image.
+    let rgb = |dir: &PathBuf| {
+        let mut reader = png::Decoder::new(std::fs::File::open(dir.join("frame_000003.png")).unwrap()).read_info().unwrap();
+        let mut bytes = vec![0; reader.output_buffer_size()];
+        reader.next_frame(&mut bytes).unwrap();
+        bytes.chunks_exact(3).map(|p| u32::from(p[0]) << 16 | u32::from(p[1]) << 8 | u32::from(p[2])).collect::<Vec<u32>>()
+    };
+    let tiles = scratch("run-tiles");
+    let plain: Vec<&str> = ["run", "--iterations", "3", "--width", "32", "--height", "32", "--leaves", "16", "--json", "--out"].into();
+    let (ok, _, stderr) = frameless(&[plain.as_slice(), &[out.to_str().unwrap()]].concat());
+    assert!(ok, "{stderr}");
+    let (ok, _, stderr) = frameless(&[plain.as_slice(), &[tiles.to_str().unwrap(), "--tiles"]].concat());
+    assert!(ok, "{stderr}");
+    let (image, drawn) = (rgb(&out), rgb(&tiles));
+    use frameless::shaders::interface::{TILE_HIT_RGB, TILE_MISS_RGB, TILE_UNDEFINED_RGB};
+    let edge = |p: u32| [TILE_HIT_RGB, TILE_MISS_RGB, TILE_UNDEFINED_RGB].contains(&p);
+    assert!(edge(drawn[0]), "the first tile's corner is drawn: {:#08x}", drawn[0]);
+    let changed: Vec<usize> = (0..image.len()).filter(|&i| image[i] != drawn[i]).collect();
+    assert!(changed.len() >= 16 * 4, "16 tiles' edges drawn: {} pixels", changed.len());
+    assert!(changed.iter().all(|&i| edge(drawn[i])), "only tile edges differ from the plain frame");
 }
 
 #[test]

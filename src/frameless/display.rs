@@ -200,6 +200,19 @@ impl Display {
         r.dispatch(&self.kernel, &bindings, &push, [out[0] * out[1], 1, 1]);
         r.barrier_compute_to_transfer();
     }
+
+    /// The image of `inputs` with `overlays` drawn over it, `out` pixels of R-G-B-A bytes, read
+    /// back: what `frameless run --tiles` writes (the kernel the viewer shows, in a buffer).
+    pub fn draw(&self, ctx: &Context, inputs: &DisplayInputs<'_>, out: [u32; 2], overlays: &Overlays) -> Result<Vec<u8>, GpuError> {
+        let bytes = out[0] as u64 * out[1] as u64 * 4;
+        let pixels = Buffer::new(ctx, "display.pixels", bytes, crate::gpu::BufferUsage::Storage)?;
+        let mut r = Recorder::new(ctx, "display")?;
+        r.scope("display", |r| self.record(r, inputs, &pixels, out, overlays, false));
+        r.submit()?;
+        let mut rgba = pixels.download(ctx)?;
+        rgba.truncate(bytes as usize);
+        Ok(rgba)
+    }
 }
 
 #[cfg(test)]

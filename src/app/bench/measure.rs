@@ -36,6 +36,54 @@ impl Measured {
     }
 }
 
+/// The stage times of one renderer's iterations, as `frameless run` and the experiments
+/// record them: each stage's GPU ms an iteration after the first `warmup` (the first touch of
+/// every buffer), their sums, and every recorded iteration's scopes (the trace).
+#[derive(Clone, Debug, Default)]
+pub struct StageRecord {
+    /// The stages, in loop order.
+    pub stages: Vec<&'static str>,
+    warmup: u32,
+    recorded: u32,
+    /// Per stage, its GPU ms of each iteration after the warm-up.
+    pub per_stage: Vec<Vec<f64>>,
+    /// The sum of the stages of each iteration after the warm-up.
+    pub per_iteration: Vec<f64>,
+    /// (scope, GPU ns) of every iteration recorded, warm-up included.
+    pub timeline: Vec<Vec<(String, f64)>>,
+}
+
+impl StageRecord {
+    /// A record of `stages`, the first `warmup` iterations left out of the summaries.
+    pub fn new(stages: Vec<&'static str>, warmup: u32) -> StageRecord {
+        StageRecord { per_stage: vec![Vec::new(); stages.len()], stages, warmup, ..StageRecord::default() }
+    }
+
+    /// Records one iteration's `times`; returns its GPU ms of each stage.
+    pub fn record(&mut self, times: &crate::gpu::StageTimes) -> Vec<f64> {
+        let row: Vec<f64> = self.stages.iter().map(|s| times.ms(s)).collect();
+        if self.recorded >= self.warmup {
+            self.per_iteration.push(row.iter().sum());
+            for (all, v) in self.per_stage.iter_mut().zip(&row) {
+                all.push(*v);
+            }
+        }
+        self.recorded += 1;
+        self.timeline.push(times.scopes.clone());
+        row
+    }
+
+    /// Each stage's summary after the warm-up.
+    pub fn summaries(&self) -> Vec<Summary> {
+        self.per_stage.iter().map(|v| Summary::of(v)).collect()
+    }
+
+    /// A whole iteration's summary after the warm-up.
+    pub fn iteration(&self) -> Summary {
+        Summary::of(&self.per_iteration)
+    }
+}
+
 /// One configuration of an experiment.
 pub struct Run<'a> {
     /// Its label in the report.
@@ -61,12 +109,9 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
         }
         renderers.push(renderer);
     }
-    let mut measured: Vec<Measured> = runs
-        .iter()
-        .map(|r| Measured { label: r.label.clone(), stages: r.settings.stages(), times: Vec::new(), iteration: Summary::default(), coherence: r.settings.sampler.count_steps.then(CoherenceStats::default), timeline: Vec::new() })
-        .collect();
-    let mut per_stage: Vec<Vec<Vec<f64>>> = measured.iter().map(|m| vec![Vec::new(); m.stages.len()]).collect();
-    let mut per_iteration = vec![Vec::new(); runs.len()];
+    // The warm-up iterations are not recorded at all (no trace of them either).
+    let mut records: Vec<StageRecord> = runs.iter().map(|r| StageRecord::new(r.settings.stages(), 0)).collect();
+    let mut coherence: Vec<Option<CoherenceStats>> = runs.iter().map(|r| r.settings.sampler.count_steps.then(CoherenceStats::default)).collect();
     let mut seconds = vec![0.0; runs.len()];
     for i in 0..warmup + iterations {
         for (k, renderer) in renderers.iter_mut().enumerate() {
@@ -76,23 +121,19 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
             if i < warmup {
                 continue;
             }
-            let row: Vec<f64> = measured[k].stages.iter().map(|s| times.ms(s)).collect();
-            per_iteration[k].push(row.iter().sum());
-            for (all, v) in per_stage[k].iter_mut().zip(row) {
-                all.push(v);
-            }
-            if let (Some(total), Some(stats)) = (measured[k].coherence.as_mut(), renderer.coherence()?) {
+            records[k].record(&times);
+            if let (Some(total), Some(stats)) = (coherence[k].as_mut(), renderer.coherence()?) {
                 total.add(&stats);
             }
-            measured[k].timeline.push(times.scopes.clone());
         }
         tick();
     }
-    for (k, m) in measured.iter_mut().enumerate() {
-        m.times = per_stage[k].iter().map(|v| Summary::of(v)).collect();
-        m.iteration = Summary::of(&per_iteration[k]);
-    }
-    Ok(measured)
+    Ok(runs
+        .iter()
+        .zip(records)
+        .zip(coherence)
+        .map(|((run, record), coherence)| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, timeline: record.timeline })
+        .collect())
 }
 
 /// A time as the report prints it.

@@ -33,7 +33,7 @@ use std::path::PathBuf;
 pub use effects::effects;
 pub use equal_time::{Timeline, DISPLAY_HZ};
 pub use filters::{filter_cells, FILTER_COLUMNS, FILTER_NOTE, TIMED_FILTERS};
-pub use measure::{cell, measure, Measured, Run};
+pub use measure::{cell, measure, Measured, Run, StageRecord};
 pub use progress::{Progress, ProgressStyle};
 pub use quality::QUALITY_TEMPORAL;
 pub use report::{Report, Written};

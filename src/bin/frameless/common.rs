@@ -73,3 +73,24 @@ pub(crate) fn setup(scene: ResolvedScene) -> anyhow::Result<Setup> {
     }
     Ok(Setup { ctx, volume, tf, scene })
 }
+
+/// What the JSON summaries of `render` and `run` both begin with: the device, the volume, the
+/// image's size, each stage's GPU ms and the validation layer's message count; each command adds
+/// its own keys to it.
+pub(crate) fn summary(ctx: &Context, volume: &str, size: (u32, u32), stage_ms: serde_json::Map<String, serde_json::Value>) -> serde_json::Value {
+    serde_json::json!({
+        "device": ctx.info().name,
+        "volume": volume,
+        "width": size.0,
+        "height": size.1,
+        "stage_ms": stage_ms,
+        "validation_messages": ctx.validation_messages().len(),
+    })
+}
+
+/// Adds `fields` (a JSON object) to `summary`.
+pub(crate) fn extend(summary: &mut serde_json::Value, fields: serde_json::Value) {
+    if let (Some(into), serde_json::Value::Object(fields)) = (summary.as_object_mut(), fields) {
+        into.extend(fields);
+    }
+}

@@ -103,7 +103,6 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
     }
     frame.write_png(&args.out)?;
     let nan_pixels = frame.nan_pixels();
-    let validation = ctx.validation_messages();
     let warm: Vec<(String, Summary)> = warm.into_iter().map(|(scope, v)| (scope, Summary::of(&v))).collect();
     if args.json {
         // The first (cold) render's times, and with --repeat the warm ones' summaries.
@@ -113,14 +112,10 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
             *entry = serde_json::json!(entry.as_f64().unwrap_or(0.0) + ns / 1e6);
         }
         let stage_ms_repeat: serde_json::Map<String, serde_json::Value> = warm.iter().map(|(scope, s)| (scope.clone(), serde_json::to_value(s).unwrap_or_default())).collect();
-        let report = serde_json::json!({
-            "device": ctx.info().name,
-            "volume": name,
+        let mut report = summary(&ctx, &name, (frame.width, frame.height), stage_ms);
+        extend(&mut report, serde_json::json!({
             "dims": dims,
             "voxel_type": voxel_type,
-            "width": frame.width,
-            "height": frame.height,
-            "stage_ms": stage_ms,
             "stage_ms_repeat": stage_ms_repeat,
             "repeat": args.repeat,
             "nan_pixels": nan_pixels,
@@ -130,12 +125,11 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
             "rays": frame.ray_info.len(),
             "image_sample_distance": distance,
             "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
-            "validation_messages": validation.len(),
             "out": args.out.display().to_string(),
             "saved_volume": saved_volume,
             // A streamed volume: the passes, the first and the complete image's GPU time.
             "stream": frame.stream,
-        });
+        }));
         say!("{report}");
     } else {
         say!("{} {}x{}x{} {} -> {} ({}x{}) on {}", name, dims[0], dims[1], dims[2], voxel_type, args.out.display(), frame.width, frame.height, ctx.info().name);

@@ -7,8 +7,10 @@ use anyhow::bail;
 use clap::Args;
 
 use frameless::app::bench::report::{Csv, Report};
-use frameless::app::bench::{Progress, ProgressStyle};
+use frameless::app::bench::{Progress, ProgressStyle, StageRecord};
+use frameless::frameless::display::{Display, Overlays, TILES_BY_STATE};
 use frameless::frameless::FramelessRenderer;
+use frameless::gpu::Context;
 use frameless::measure::stats::Summary;
 use frameless::scene::Scene;
 
@@ -55,9 +57,11 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let (mut rays, mut steps) = (Vec::new(), Vec::new());
     let mut csv = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
-    let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); stages.len()];
-    let mut timeline = Vec::new();
+    // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
+    let mut record = StageRecord::new(stages.clone(), 1);
     let mut frames = Vec::new();
+    // `--tiles`: the frames written through the viewer's display stage, the tiles drawn over them.
+    let tiles = if scene.run.tiles { Some(Display::new(&ctx, scene.settings.sampler.depth)?) } else { None };
     // A world-time camera path moves by the GPU time the iterations have taken.
     let mut seconds = 0.0;
     // Of the image the loop makes (smaller than the shown one with --image-sample-distance).
@@ -87,7 +91,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
             if i > 0 {
                 samples_used.push(samples as f64);
             }
-            let row: Vec<f64> = stages.iter().map(|s| times.ms(s)).collect();
+            let row = record.record(&times);
             let mut fields = vec![i.to_string()];
             fields.extend(row.iter().map(|v| format!("{v:.4}")));
             match renderer.coherence() {
@@ -103,17 +107,10 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
             }
             csv.row(&fields);
             done = i + 1;
-            // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
-            if i > 0 {
-                for (stage, v) in row.iter().enumerate() {
-                    per_stage[stage].push(*v);
-                }
-            }
-            timeline.push(times.scopes);
             let last = i + 1 == iterations;
             if last || (scene.run.every > 0 && (i + 1) % scene.run.every == 0) {
                 let path = args.out.join(format!("frame_{:06}.png", i + 1));
-                if let Err(e) = write_frame(&renderer, &path, scene.run.tiles) {
+                if let Err(e) = write_frame(&ctx, &renderer, &path, tiles.as_ref()) {
                     break 'run Err(e.context(format!("iteration {}", i + 1)));
                 }
                 frames.push(path.display().to_string());
@@ -127,17 +124,14 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         return Err(error.context(format!("frameless run stopped; stages.csv holds the {done} iterations done and {} frame(s) were written", frames.len())));
     }
     report.write_csv("stages.csv", csv)?;
-    report.trace_timeline(&format!("run: {name}"), "run", &timeline);
+    report.trace_timeline(&format!("run: {name}"), "run", &record.timeline);
     let mut stage_ms = serde_json::Map::new();
-    for (stage, values) in stages.iter().zip(&per_stage) {
-        stage_ms.insert(stage.to_string(), serde_json::to_value(Summary::of(values))?);
+    for (stage, summary) in stages.iter().zip(record.summaries()) {
+        stage_ms.insert(stage.to_string(), serde_json::to_value(summary)?);
     }
-    let iteration_ms: Vec<f64> = (0..per_stage[0].len()).map(|i| per_stage.iter().map(|v| v[i]).sum()).collect();
-    let summary = serde_json::json!({
-        "device": ctx.info().name,
-        "volume": name,
-        "width": width,
-        "height": height,
+    let (per_stage, iteration_ms) = (&record.per_stage, &record.per_iteration);
+    let mut summary = summary(&ctx, &name, (width, height), stage_ms);
+    extend(&mut summary, serde_json::json!({
         "image_sample_distance": made.sampler.image_sample_distance,
         "made_width": made.image.width,
         "made_height": made.image.height,
@@ -150,15 +144,12 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         "depth": scene.settings.sampler.depth,
         "filter": scene.settings.reconstruction.name(),
         "motion": scene.motion.to_string(),
-        "stage_ms": stage_ms,
-        "iteration_ms": Summary::of(&iteration_ms),
+        "iteration_ms": record.iteration(),
         "frames": frames,
         "checks": renderer.checks_run(),
-        "validation_messages": ctx.validation_messages().len(),
-    });
+    }));
     // NaN or infinite values left in the last image and in what the loop keeps.
     let health = renderer.health()?;
-    let mut summary = summary;
     for (key, value) in serde_json::to_value(health)?.as_object().into_iter().flatten() {
         summary[key.as_str()] = value.clone();
     }
@@ -167,7 +158,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         // Whether it held, read from the last iterations; where not, the user is told why.
         let sample_stage = stages.iter().position(|s| *s == "sample");
         let fixed_ms: Vec<f64> = iteration_ms.iter().enumerate().map(|(i, total)| total - sample_stage.map_or(0.0, |k| per_stage[k][i])).collect();
-        if let Some(verdict) = frameless::frameless::budget::Verdict::of(scene.settings.sampler.budget_ms, &iteration_ms, &fixed_ms, &samples_used) {
+        if let Some(verdict) = frameless::frameless::budget::Verdict::of(scene.settings.sampler.budget_ms, iteration_ms, &fixed_ms, &samples_used) {
             if let Some(warning) = verdict.warning(scene.settings.sampler.budget_ms, width, height) {
                 eprintln!("warning: {warning}");
             }
@@ -203,8 +194,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     } else {
         say!("{} {}x{}, {} iterations of {} samples ({}), on {}", name, width, height, iterations, renderer.settings().samples_per_iteration(), scene.settings.sampler.distribution.name(), ctx.info().name);
         say!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
-        for (stage, values) in stages.iter().zip(&per_stage) {
-            let s = Summary::of(values);
+        for (stage, s) in stages.iter().zip(record.summaries()) {
             say!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
         }
         say!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
@@ -215,36 +205,22 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Writes the renderer's image to `path` (with the tiles drawn over it when asked).
-pub(crate) fn write_frame(renderer: &FramelessRenderer, path: &std::path::Path, tiles: bool) -> anyhow::Result<()> {
-    let settings = renderer.settings();
+/// Writes the renderer's image to `path`; with `tiles` (a `display` stage), the leaves' tiles
+/// drawn over it by hit state, as the viewer's `display` kernel draws them.
+pub(crate) fn write_frame(ctx: &Context, renderer: &FramelessRenderer, path: &std::path::Path, tiles: Option<&Display>) -> anyhow::Result<()> {
     let (width, height) = renderer.shown_size();
     let image = renderer.image()?;
     if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
         bail!("the image has NaN or infinite pixels");
     }
-    let mut rgb: Vec<u8> = image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
-    if tiles && settings.uses_tree() {
-        draw_tiles(&mut rgb, width, &renderer.tree()?);
-    }
+    let rgb: Vec<u8> = match tiles {
+        Some(display) if renderer.settings().uses_tree() => {
+            let overlays = Overlays { bits: TILES_BY_STATE, axes: None };
+            let rgba = display.draw(ctx, &renderer.display_inputs(overlays.bits), [width, height], &overlays)?;
+            rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+        }
+        _ => image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect(),
+    };
     frameless::framed::render::write_png(path, width, height, &rgb)?;
     Ok(())
-}
-
-/// Outlines every leaf's tile in green (hit), red (miss) or grey (undefined).
-pub(crate) fn draw_tiles(rgb: &mut [u8], width: u32, tree: &frameless::frameless::tree::Tree) {
-    for (position, &slot) in tree.leaves.iter().enumerate() {
-        let b = tree.nodes[slot as usize].bounds;
-        let colour = frameless::frameless::display::tile_rgb(tree.leaf_state[position]);
-        let mut put = |x: u32, y: u32| {
-            let i = ((y * width + x) * 3) as usize;
-            rgb[i..i + 3].copy_from_slice(&colour);
-        };
-        for x in b[0]..b[2] {
-            put(x, b[1]);
-        }
-        for y in b[1]..b[3] {
-            put(b[0], y);
-        }
-    }
 }
