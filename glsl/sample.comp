@@ -58,6 +58,10 @@ layout(constant_id = 22) const uint ATLAS_PAGE_SLOTS = 1u;
 // pixel holds no valid sample (a hole the warp left, or a pixel never sampled), else to its
 // own place.
 layout(constant_id = 23) const bool HOLES_FIRST = false;
+// Modelled warps (`sampler.model_lanes`): each invocation writes its ray steps and its pixel
+// (`invocations`), from which `model_warps` forms warps of any width; coherent runs are then
+// laid out for that width (COHERENT_LANES), as a device of that width would run them.
+layout(constant_id = 26) const bool MODEL_WARPS = false;
 // The transfer-function table in half pairs (lut.glsl).
 layout(constant_id = 24) const bool LUT_HALF = false;
 // The order of a coherent run's places in its tile: 0 a permutation of the tile's pixels drawn
@@ -89,25 +93,17 @@ layout(std430, set = 0, binding = 13) buffer DeepMeta { uvec2 deep_meta[]; };
 layout(std430, set = 0, binding = 14) buffer Ring { uint ring[]; };
 layout(std430, set = 0, binding = 15) buffer LeafState { uint leaf_state[]; };
 layout(std430, set = 0, binding = 16) buffer LeafSamples { uint leaf_samples[]; };
-// Mirrored by `frameless::sample::CoherenceStats`; 64-bit sums as low and high words.
-layout(std430, set = 0, binding = 17) buffer Coherence {
-    uint steps_low;       // steps taken by all lanes
-    uint steps_high;
-    uint slots_low;       // sum over subgroups of (most steps of a lane) x subgroup size
-    uint slots_high;
-    uint subgroups;       // subgroups that marched at least one step
-    uint histogram[UTILISATION_BINS]; // those subgroups by utilisation, bins of 1/20
-    uint spread_low;      // sum over live lanes of the L1 pixel distance to their subgroup's
-    uint spread_high;     //   centroid (integer, floored): how far apart a subgroup's rays start
-    uint lanes_low;       // live lanes counted in spread
-    uint lanes_high;
-} coherence;
+#define COHERENCE_BINDING 17
+#include "coherence.glsl"
 layout(std430, set = 0, binding = 18) buffer DeepColourHalf { uvec2 deep_colour_half[]; };
 layout(std430, set = 0, binding = 19) buffer DeepDistance { float deep_distance[]; };
 layout(set = 0, binding = 20) uniform usamplerBuffer run_starts;
 layout(std430, set = 0, binding = 21) buffer LeafPending { uint leaf_pending[]; };
 // Per pixel, who may write it this iteration (CLAIM_STAMP_MASK in interface.glsl).
 layout(std430, set = 0, binding = 22) buffer Claim { uint claim[]; };
+// Per invocation of the dispatch (modelled warps only): (ray steps, pixel or NONE where
+// the invocation holds no sample).
+layout(std430, set = 0, binding = 23) writeonly buffer Invocations { uvec2 invocations[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -209,24 +205,6 @@ uint walk_place(uint along, uint area, uint width, uint height, uint order) {
     uint column = quotient(j, rows);
     uint row = band * STRATA_BAND + j - column * rows;
     return row * width + column;
-}
-
-// 64-bit atomic adds from 32-bit atomics: the add that wraps the low word carries.
-void add_steps(uint value) {
-    uint before = atomicAdd(coherence.steps_low, value);
-    if (before + value < before) atomicAdd(coherence.steps_high, 1u);
-}
-
-void add_slots(uint value) {
-    uint before = atomicAdd(coherence.slots_low, value);
-    if (before + value < before) atomicAdd(coherence.slots_high, 1u);
-}
-
-void add_spread(uint value, uint lanes) {
-    uint before = atomicAdd(coherence.spread_low, value);
-    if (before + value < before) atomicAdd(coherence.spread_high, 1u);
-    before = atomicAdd(coherence.lanes_low, lanes);
-    if (before + lanes < before) atomicAdd(coherence.lanes_high, 1u);
 }
 
 // Whether `pixel`'s newest sample is missing (the ring's layer; after a warp, layer 0).
@@ -420,17 +398,7 @@ void main() {
         uint most = subgroupMax(steps);
         // Slots at the advertised width: what a SIMD unit of that width spends, the lanes a
         // partial subgroup did not launch included (the CPU count takes the probed layout).
-        if (subgroupElect() && most > 0u) {
-            uint slots = most * gl_SubgroupSize;
-            add_steps(sum);
-            add_slots(slots);
-            atomicAdd(coherence.subgroups, 1u);
-            // Integer bins, so that the CPU reference finds the same (float only for sums
-            // that would overflow 32 bits times 20).
-            uint bin = sum < (1u << 27) ? sum * UTILISATION_BINS / slots : uint(float(sum) / float(slots) * float(UTILISATION_BINS));
-            bin = min(bin, UTILISATION_BINS - 1u);
-            atomicAdd(coherence.histogram[bin], 1u);
-        }
+        if (subgroupElect()) count_warp(sum, most, gl_SubgroupSize);
         // Memory divergence, which utilisation does not see: the spread of the subgroup's
         // pixels around their centroid (neighbouring rays read neighbouring texels).
         uint lanes = subgroupAdd(live ? 1u : 0u);
@@ -439,6 +407,7 @@ void main() {
         uint spread = subgroupAdd(live ? d.x + d.y : 0u);
         if (subgroupElect() && lanes > 0u) add_spread(spread, lanes);
     }
+    if (MODEL_WARPS) invocations[i] = uvec2(steps, live ? pixel : NONE);
     if (SAMPLE_COUNTS && leaf_position != NONE) {
         if (DISTRIBUTION == DISTRIBUTION_COHERENT && subgroupAllEqual(leaf_position)) {
             // The whole subgroup shares its tile (as it does where runs are subgroups): one

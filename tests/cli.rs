@@ -201,6 +201,9 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
     let run_out = run_out.to_str().unwrap();
     assert_fails_naming(&["run", "--image-sample-distance", "0.5", "--out", run_out], "sampler.image_sample_distance");
     assert_fails_naming(&["run", "--image-sample-distance", "2", "--tiles", "--out", run_out], "--tiles");
+    // Modelled warps: a power of two, and never wider than the workgroup.
+    assert_fails_naming(&["run", "--model-lanes", "12", "--out", run_out], "sampler.model_lanes");
+    assert_fails_naming(&["run", "--model-lanes", "128", "--workgroup", "64", "--out", run_out], "sampler.model_lanes");
     assert!(!std::path::Path::new(run_out).exists(), "a run refused by its settings leaves no folder");
     // The shown image of a made-smaller loop must fit one storage buffer as well (57 GB here:
     // on any device).
@@ -261,6 +264,18 @@ fn run_writes_frames_stage_times_and_a_summary() {
     let expected = sample["mean"].as_f64().unwrap() * sample["runs"].as_f64().unwrap() * 1e6 / (summary["steps"]["mean"].as_f64().unwrap() * summary["steps"]["runs"].as_f64().unwrap());
     let reported = summary["sample_ns_per_step"].as_f64().unwrap();
     assert!((reported - expected).abs() <= 1e-6 * expected, "ns per step {reported}, the sample stage's {expected}: {summary}");
+    // --model-lanes: the model_warps stage timed, its figures per iteration in stages.csv and
+    // summed in the summary, marked as modelled.
+    let (ok, stdout, stderr) = frameless(&["run", "--model-lanes", "32", "--distribution", "coherent", "--iterations", "3", "--width", "32", "--height", "32", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let modelled = &summary["modelled_warps"];
+    assert_eq!((modelled["modelled"].as_bool(), modelled["lanes"].as_u64()), (Some(true), Some(32)), "{summary}");
+    let u = modelled["simd_utilisation"].as_f64().unwrap();
+    assert!(u > 0.0 && u <= 1.0 && modelled["warp_iterations_per_iteration"].as_f64().unwrap() > 0.0, "{modelled}");
+    assert_eq!(summary["stage_ms"]["model_warps"]["runs"], 2, "{summary}");
+    let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",warp_iterations_32,simd_utilisation_32"), "{csv}");
     // Random sampling dispatches no tree stage.
     let (ok, stdout, stderr) = frameless(&["run", "--distribution", "random", "--iterations", "2", "--width", "32", "--height", "32", "--out", out.to_str().unwrap(), "--json"]);
     assert!(ok, "{stderr}");

@@ -521,6 +521,80 @@ fn simd_utilisation_is_counted_exactly() {
     assert_validation_clean(ctx);
 }
 
+/// Modelled warps (`sampler.model_lanes`): at the width the device delivers, the
+/// `model_warps` stage's figures are the native counter's bit for bit, on the counter test's
+/// configurations (distributions, workgroups, subgroup sizes, tile orders) and two volumes,
+/// over iterations whose trees differ; at every width up to the workgroup they are the CPU
+/// reference's from what the sampler wrote; and at 32 and 64 lanes the whole chain is the
+/// CPU's: the pixels as `reference::sample` lays runs out for that width, the steps the framed
+/// renderer's, the figures `reference::model_warps`.
+#[test]
+fn modelled_warps_equal_the_native_counter_and_the_cpu_reference() {
+    use frameless::reference::model_warps::model_warps;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (64, 48);
+    let required = ctx.info().subgroup_size_control.then_some(ctx.info().min_subgroup_size);
+    let strata = TileOrder::Strata;
+    let configurations = [(Distribution::Random, 64, None, TileOrder::Permuted), (Distribution::Tiles, 64, None, TileOrder::Permuted), (Distribution::Coherent, 64, None, TileOrder::Permuted), (Distribution::Coherent, 48, None, TileOrder::Permuted), (Distribution::Tiles, 256, None, TileOrder::Permuted), (Distribution::Coherent, 64, required, TileOrder::Permuted), (Distribution::Coherent, 64, None, strata), (Distribution::Coherent, 48, required, strata)];
+    let base = |distribution, workgroup, subgroup_size: Option<u32>, order, lanes| {
+        settings(width, height, distribution, 32, 0.6).with(|c| { c.sampler.tile_order = order; c.sampler.seed = 5; c.sampler.workgroup = workgroup; c.sampler.subgroup_size = subgroup_size.unwrap_or(0); c.sampler.model_lanes = lanes; })
+    };
+    let mut compared = 0;
+    for volume in ["bucky", "jet"] {
+        for &(distribution, workgroup, subgroup_size, order) in &configurations {
+            let layout = frameless::measure::subgroups::probe(ctx, workgroup, subgroup_size).unwrap();
+            let delivered = layout.delivered();
+            // The native counter forms the device's subgroups: where they are runs of consecutive
+            // invocations at the advertised width, a modelled warp is one.
+            let consecutive = layout.subgroups.iter().all(|s| s.windows(2).all(|w| w[1] == w[0] + 1) && s[0] % delivered == 0) && layout.advertised == delivered;
+            let s = base(distribution, workgroup, subgroup_size, order, delivered).with(|c| c.sampler.count_steps = true);
+            let mut renderer = FramelessRenderer::new(ctx, procedural(volume, Some(48)).unwrap(), &tf, s).unwrap();
+            for i in 0..3 {
+                let samples = renderer.samples();
+                renderer.iterate(&Camera::orbit(30.0 + 7.0 * i as f64, 20.0, 1.6, 40.0)).unwrap();
+                let (native, modelled) = (renderer.coherence().unwrap().unwrap(), renderer.modelled_warps().unwrap().unwrap());
+                let invocations = renderer.model_warps().unwrap().download_invocations(ctx, samples).unwrap();
+                assert_eq!(modelled, model_warps(&invocations, workgroup, delivered, width), "{volume} {distribution:?} {order:?}, workgroup {workgroup}: the stage against its reference");
+                if consecutive {
+                    assert_eq!(modelled, native, "{volume} {distribution:?} {order:?}, workgroup {workgroup}, {delivered} lanes, iteration {i}: modelled against native");
+                    compared += 1;
+                } else {
+                    eprintln!("{volume} {distribution:?}, workgroup {workgroup}: not consecutive subgroups ({}): native not compared", layout.describe());
+                }
+            }
+        }
+    }
+    assert!(compared > 0, "no configuration had consecutive subgroups to compare the native counter with");
+    // The whole chain on the CPU at modelled widths the device need not have.
+    let framed = framed_bucky(ctx, width, height, &camera());
+    let tree = Tree::build(width, height, 32).unwrap();
+    for lanes in [4, 16, 32, 64] {
+        for (distribution, order) in [(Distribution::Random, TileOrder::Permuted), (Distribution::Coherent, TileOrder::Permuted), (Distribution::Coherent, strata)] {
+            let s = base(distribution, 64, None, order, lanes);
+            let samples = s.samples_per_iteration();
+            let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+            renderer.iterate(&camera()).unwrap();
+            let modelled = renderer.modelled_warps().unwrap().unwrap();
+            let invocations: Vec<[u32; 2]> = (0..samples.div_ceil(64) * 64)
+                .map(|i| match i < samples {
+                    true => {
+                        let pixel = reference::sample::choose_in_workgroups(64, i, samples, 0, 5, distribution, order, &tree, lanes, 0.0, JitterPattern::Random, None, None).pixel;
+                        [framed.ray_info[pixel as usize] & 0x7FFF_FFFF, pixel]
+                    }
+                    false => [0, frameless::shaders::interface::NONE],
+                })
+                .collect();
+            assert_eq!(renderer.model_warps().unwrap().download_invocations(ctx, samples).unwrap(), invocations, "{distribution:?} {order:?} at {lanes} lanes: the sampler's pixels and steps");
+            assert_eq!(modelled, model_warps(&invocations, 64, lanes, width), "{distribution:?} {order:?} at {lanes} lanes");
+            let u = modelled.utilisation();
+            assert!(u > 0.0 && u <= 1.0 && modelled.lane_slots % lanes as u64 == 0, "{distribution:?} at {lanes} lanes: utilisation {u}");
+            eprintln!("{distribution:?} {order:?} at {lanes} modelled lanes: utilisation {u:.3}, {} warp iterations, spread {:.2}", modelled.lane_slots / lanes as u64, modelled.spread_per_lane());
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
 /// Two renderers with the same settings and seed, moving the same way, show bit-identical
 /// images: no stage's result depends on the order in which invocations run. Without jitter:
 /// two samples of one pixel in one iteration are then the same ray and the same colour, so

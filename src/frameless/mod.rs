@@ -21,6 +21,7 @@ pub mod deep_buffer;
 pub mod display;
 pub mod gradients;
 pub mod leaf_map;
+pub mod model_warps;
 pub mod reconstruct;
 pub mod reproject;
 pub mod sample;
@@ -40,6 +41,7 @@ use crate::frameless::deep_buffer::{DeepBuffer, DeepParts};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::frameless::gradients::{Gradients, PixelGradient};
 use crate::frameless::leaf_map::LeafMap;
+use crate::frameless::model_warps::ModelWarps;
 use crate::frameless::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::framed::render::RayInputs;
 use crate::frameless::reproject::Reproject;
@@ -105,6 +107,8 @@ pub struct FramelessRenderer {
     sort_buffers: SortBuffers,
     leaf_samples: Buffer,
     coherence: Buffer,
+    /// Modelled warps (`sampler.model_lanes` > 0).
+    model_warps: Option<ModelWarps>,
     image: Buffer,
     /// The made image interpolated to the shown size (`sampler.image_sample_distance` > 1).
     upscale: Option<Upscale>,
@@ -173,7 +177,7 @@ impl FramelessRenderer {
             }
         };
         let image = Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?;
-        let budget = (settings.sampler.budget_ms > 0.0).then(|| SampleBudget::new(settings.sampler.budget_ms, settings.samples_per_iteration(), 1, settings.pixels().saturating_mul(16)));
+        let budget = (settings.sampler.budget_ms > 0.0).then(|| SampleBudget::new(settings.sampler.budget_ms, settings.samples_per_iteration(), 1, settings.max_samples()));
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
             sample: Sample::new(ctx, settings.sample_variant(&inputs.volume_gpu))?,
@@ -194,6 +198,10 @@ impl FramelessRenderer {
             sort_buffers: SortBuffers::new(ctx, "sort", leaves)?,
             leaf_samples: Buffer::new(ctx, "tree.leaf_samples", leaves as u64 * 4, BufferUsage::Storage)?,
             coherence: Buffer::new(ctx, "sample.coherence", if settings.sampler.count_steps { CoherenceStats::BYTES } else { 4 }, BufferUsage::Storage)?,
+            model_warps: match settings.sampler.model_lanes {
+                0 => None,
+                lanes => Some(ModelWarps::new(ctx, lanes, settings.sampler.workgroup, settings.max_samples(), width)?),
+            },
             upscale: if settings.upscales() { Some(Upscale::new(ctx, &image, (width, height), shown)?) } else { None },
             image,
             covered: Buffer::new(ctx, "assess.covered", 4, BufferUsage::Storage)?,
@@ -273,6 +281,7 @@ impl FramelessRenderer {
             leaf_samples: &self.leaf_samples,
             coherence: &self.coherence,
             run_start: self.allocate.as_ref().map_or(&self.tree.leaves, |a| &a.run_start),
+            invocations: self.model_warps.as_ref().map_or(&self.coherence, |m| &m.invocations),
         };
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // The bricks the last iteration found missing (a streamed volume).
@@ -305,10 +314,13 @@ impl FramelessRenderer {
             }
         }
         if let Some(allocate) = &self.allocate {
-            let runs = crate::frameless::allocate::runs_of(samples, s.sampler.workgroup, self.sample.layout.delivered());
+            let runs = crate::frameless::allocate::runs_of(samples, s.sampler.workgroup, self.sample.lanes());
             r.scope("allocate", |r| allocate.record(r, &self.tree, runs, iteration));
         }
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.sampler.seed, new_hit_states, self.claims_stale));
+        if let Some(model_warps) = &self.model_warps {
+            r.scope("model_warps", |r| model_warps.record(r, samples));
+        }
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.image.height, iteration));
         }
@@ -461,6 +473,20 @@ impl FramelessRenderer {
         Ok(Some(CoherenceStats::from_words(&words)))
     }
 
+    /// The sampler's SIMD utilisation in the last iteration as warps of `sampler.model_lanes`
+    /// lanes would see it (a readback; `None` unless warps are modelled).
+    pub fn modelled_warps(&self) -> Result<Option<CoherenceStats>, Error> {
+        Ok(match &self.model_warps {
+            Some(model) => Some(model.download(&self.ctx)?),
+            None => None,
+        })
+    }
+
+    /// The `model_warps` stage, where warps are modelled (what the sampler wrote for it: tests).
+    pub fn model_warps(&self) -> Option<&ModelWarps> {
+        self.model_warps.as_ref()
+    }
+
     /// Per-leaf sample counts of the last iteration (zeros unless `sample_counts`).
     pub fn leaf_samples(&self) -> Result<Vec<u32>, Error> {
         Ok(bytemuck::pod_collect_to_vec(&self.leaf_samples.download(&self.ctx)?[..self.settings.sampler.leaves as usize * 4]))
@@ -530,7 +556,7 @@ impl FramelessRenderer {
     /// Takes `samples` samples from the next iteration on (at least 1, at most 16 a pixel),
     /// instead of the settings' ratio; a time budget goes on from there.
     pub fn set_samples(&mut self, samples: u32) {
-        self.samples = samples.clamp(1, self.settings.pixels().saturating_mul(16).max(1));
+        self.samples = samples.clamp(1, self.settings.max_samples().max(1));
         if let Some(budget) = &mut self.budget {
             budget.samples = self.samples;
         }

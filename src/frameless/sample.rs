@@ -64,6 +64,10 @@ pub struct SampleVariant {
     /// Where in its tile each sample of a coherent run goes (`FramelessSettings::tile_order`:
     /// `auto` resolved, the permuted order wherever sampling is not coherent).
     pub tile_order: crate::data::settings::TileOrder,
+    /// Modelled warps of this many lanes (`sampler.model_lanes`; 0: none): each invocation
+    /// writes its steps and pixel for `model_warps`, and coherent runs are laid out for that
+    /// width instead of the delivered one.
+    pub model_lanes: u32,
 }
 
 
@@ -134,6 +138,19 @@ impl CoherenceStats {
         self.lane_steps as f64 / self.lane_slots as f64
     }
 
+    /// The fraction of the subgroups (or warps) counted whose utilisation is below one half.
+    pub fn below_half(&self) -> f64 {
+        let below: u32 = self.histogram[..UTILISATION_BINS / 2].iter().sum();
+        below as f64 / self.subgroups.max(1) as f64
+    }
+
+    /// Warp iterations: the sum over warps of `lanes` lanes of their slowest lane's steps, the
+    /// march's cost in warp instructions (of the modelled figures, or of the native ones at the
+    /// advertised width).
+    pub fn warp_iterations(&self, lanes: u32) -> u64 {
+        self.lane_slots / lanes.max(1) as u64
+    }
+
     /// How far apart a subgroup's rays start: the mean L1 distance (pixels) of a lane's pixel
     /// from its subgroup's centroid; memory divergence that utilisation does not count.
     pub fn spread_per_lane(&self) -> f64 {
@@ -170,6 +187,8 @@ pub struct SampleBindings<'a> {
     pub coherence: &'a Buffer,
     /// The first run of each leaf (`allocate`; a placeholder unless allocating by score).
     pub run_start: &'a Buffer,
+    /// Each invocation's steps and pixel (`model_warps`; a placeholder unless modelling).
+    pub invocations: &'a Buffer,
 }
 
 crate::push_constants! {
@@ -221,15 +240,16 @@ pub struct Sample {
     /// What it was compiled with.
     pub variant: SampleVariant,
     /// How the device lays this kernel's workgroups out in subgroups (probed): coherent
-    /// sampling runs `layout.delivered()` invocations per tile, and CPU references and
-    /// counts take it.
+    /// sampling runs `lanes()` invocations per tile (the delivered width unless warps are
+    /// modelled), and CPU references and counts take it.
     pub layout: SubgroupLayout,
 }
 
 /// What `sample` binds, slot by slot: the volume's group, then the tree (nodes, leaves), the
 /// deep buffer (colours, meta, ring), the leaves' states and sample counts, the counters, the
-/// colours again as halves, the distances, the runs' starts, the pending leaves, the claims.
-pub const BINDINGS: [BindingKind; 23] = with_volume_bindings([
+/// colours again as halves, the distances, the runs' starts, the pending leaves, the claims,
+/// the invocations' steps and pixels.
+pub const BINDINGS: [BindingKind; 24] = with_volume_bindings([
     BindingKind::TexelBuffer4,  // tree nodes, four words a texel
     BindingKind::TexelBuffer,   // leaves
     BindingKind::StorageBuffer, // deep colour
@@ -243,6 +263,7 @@ pub const BINDINGS: [BindingKind; 23] = with_volume_bindings([
     BindingKind::TexelBuffer,   // first run of each leaf
     BindingKind::StorageBuffer, // leaf pending
     BindingKind::StorageBuffer, // claims
+    BindingKind::StorageBuffer, // invocations (modelled warps)
 ]);
 
 impl Sample {
@@ -267,7 +288,7 @@ impl Sample {
                     SpecConstant::bool("COHERENCE", variant.coherence),
                     SpecConstant::bool("HALF_COLOUR", variant.half_colour),
                     SpecConstant::bool("HIT_MATTER", variant.hit_feedback && variant.hit_test == crate::frameless::tree::HitTest::Matter),
-                    SpecConstant::new("COHERENT_LANES", layout.delivered()),
+                    SpecConstant::new("COHERENT_LANES", if variant.model_lanes > 0 { variant.model_lanes } else { layout.delivered() }),
                     SpecConstant::bool("JITTER", variant.jitter),
                     SpecConstant::bool("VOLUME_BUFFER", variant.volume_buffer),
                     SpecConstant::new("VOXEL_BYTES", variant.voxel_bytes),
@@ -281,6 +302,7 @@ impl Sample {
                     SpecConstant::bool("HOLES_FIRST", variant.holes_first),
                     SpecConstant::bool("LUT_HALF", variant.raycast.lut_half(ctx.info())),
                     SpecConstant::new("ORDER", variant.tile_order.code()),
+                    SpecConstant::bool("MODEL_WARPS", variant.model_lanes > 0),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -288,6 +310,12 @@ impl Sample {
             None => Kernel::new(ctx, &desc)?,
         };
         Ok(Sample { kernel, variant, layout })
+    }
+
+    /// Invocations of a coherent run (one tile each): the modelled warp width where warps are
+    /// modelled, else the width the device delivers.
+    pub fn lanes(&self) -> u32 {
+        if self.variant.model_lanes > 0 { self.variant.model_lanes } else { self.layout.delivered() }
     }
 
     /// Takes `samples` samples in `iteration`; with `new_hit_states` (and hit feedback) the
@@ -306,7 +334,7 @@ impl Sample {
         if self.variant.coherence {
             recorder.fill_buffer(b.coherence, 0);
         }
-        let shares = RunShares::new(samples, self.kernel.local_size()[0], self.layout.delivered(), b.tree.leaf_count, iteration);
+        let shares = RunShares::new(samples, self.kernel.local_size()[0], self.lanes(), b.tree.leaf_count, iteration);
         let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
         let own = [
             Binding::Buffer(&b.tree.nodes),
@@ -323,6 +351,7 @@ impl Sample {
             Binding::Buffer(b.run_start),
             Binding::Buffer(&b.tree.leaf_pending),
             Binding::Buffer(&b.deep.claim),
+            Binding::Buffer(b.invocations),
         ];
         let bindings = [b.volume.list().as_slice(), &own].concat();
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);

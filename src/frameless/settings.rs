@@ -93,6 +93,7 @@ impl FramelessSettings {
             distances: self.wants_warp(),
             holes_first: self.wants_holes_first(),
             tile_order: self.tile_order(),
+            model_lanes: self.sampler.model_lanes,
         }
     }
 
@@ -120,6 +121,12 @@ impl FramelessSettings {
     /// The ratio's samples an iteration (at least one).
     pub fn samples_per_iteration(&self) -> u32 {
         ((self.sampler.ratio * self.pixels() as f64).round() as u32).max(1)
+    }
+
+    /// The most samples an iteration can take: 16 a pixel (the largest ratio, and the time
+    /// budget's ceiling).
+    pub fn max_samples(&self) -> u32 {
+        self.pixels().saturating_mul(16)
     }
 
     /// The tree's size limits and operations an iteration.
@@ -167,6 +174,9 @@ impl FramelessSettings {
         }
         if self.sampler.ratio_of == RatioOf::Covered && self.sampler.budget_ms > 0.0 {
             return bad("sampler.ratio_of", "a time budget (sampler.budget_ms) sets each iteration's sample count itself: use it or ratio_of = \"covered\", not both".into());
+        }
+        if self.sampler.model_lanes > self.sampler.workgroup {
+            return bad("sampler.model_lanes", format!("warps of {} lanes in workgroups of {} invocations: a warp never spans two workgroups (use at most sampler.workgroup)", self.sampler.model_lanes, self.sampler.workgroup));
         }
         if self.sampler.temporal > 0.0 && !self.uses_tree() {
             return bad("sampler.temporal", "the temporal term scores the 2-d tree's tiles, which random sampling does not keep: use tiles or coherent".into());
@@ -341,6 +351,9 @@ impl FramelessSettings {
             stages.push("allocate");
         }
         stages.push("sample");
+        if self.sampler.model_lanes > 0 {
+            stages.push("model_warps");
+        }
         if self.wants_gradients() {
             stages.push("gradients");
         }

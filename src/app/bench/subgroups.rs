@@ -13,7 +13,7 @@ use std::process::Command;
 use super::measure::cell;
 use super::report::{Csv, Report};
 use super::Setup;
-use crate::frameless::sample::{Distribution, UTILISATION_BINS};
+use crate::frameless::sample::Distribution;
 use crate::scene::Motion;
 use crate::Error;
 
@@ -106,14 +106,13 @@ fn measure_here(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let measured = s.measure(&runs, out)?;
         for m in &measured {
             let c = m.coherence.unwrap_or_default();
-            let below: u32 = c.histogram[..UTILISATION_BINS / 2].iter().sum();
             rows.push(serde_json::json!({
                 "volume": spec,
                 "distribution": m.label,
                 "subgroup_size": layout.delivered(),
                 "sample_ms": m.stage("sample"),
                 "simd_utilisation": c.utilisation(),
-                "below_half": below as f64 / c.subgroups.max(1) as f64,
+                "below_half": c.below_half(),
                 "steps": c.lane_steps,
                 "spread_pixels_per_lane": c.spread_per_lane(),
             }));

@@ -9,6 +9,7 @@ use clap::Args;
 use frameless::app::bench::report::{Csv, Report};
 use frameless::app::bench::{Progress, ProgressStyle, StageRecord};
 use frameless::frameless::display::{Display, Overlays, TILES_BY_STATE};
+use frameless::frameless::sample::CoherenceStats;
 use frameless::frameless::FramelessRenderer;
 use frameless::gpu::Context;
 use frameless::measure::stats::Summary;
@@ -55,6 +56,12 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     if count {
         header.extend(["rays".to_string(), "steps".to_string()]);
     }
+    // Modelled warps: their figures summed over the iterations after the warm-up.
+    let lanes = scene.settings.sampler.model_lanes;
+    if lanes > 0 {
+        header.extend([format!("warp_iterations_{lanes}"), format!("simd_utilisation_{lanes}")]);
+    }
+    let mut modelled = CoherenceStats::default();
     let (mut rays, mut steps) = (Vec::new(), Vec::new());
     let mut csv = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
     // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
@@ -100,6 +107,16 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
                     if i > 0 {
                         rays.push(samples as f64);
                         steps.push(c.lane_steps as f64);
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => break 'run Err(e.into()),
+            }
+            match renderer.modelled_warps() {
+                Ok(Some(m)) => {
+                    fields.extend([m.warp_iterations(lanes).to_string(), format!("{:.6}", m.utilisation())]);
+                    if i > 0 {
+                        modelled.add(&m);
                     }
                 }
                 Ok(None) => {}
@@ -187,6 +204,21 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         summary["steps"] = serde_json::to_value(Summary::of(&steps))?;
         summary["sample_ns_per_step"] = serde_json::json!(sample_ms * 1e6 / steps.iter().sum::<f64>().max(1.0));
     }
+    if lanes > 0 {
+        // Modelled, not measured: what warps of this width would do with the same rays.
+        let judged = iterations.saturating_sub(1).max(1) as f64;
+        summary["modelled_warps"] = serde_json::json!({
+            "modelled": true,
+            "lanes": lanes,
+            "simd_utilisation": modelled.utilisation(),
+            "below_half": modelled.below_half(),
+            "warp_iterations_per_iteration": modelled.warp_iterations(lanes) as f64 / judged,
+            "steps_per_iteration": modelled.lane_steps as f64 / judged,
+            "warps_per_iteration": modelled.subgroups as f64 / judged,
+            "spread_pixels_per_lane": modelled.spread_per_lane(),
+            "histogram": modelled.histogram,
+        });
+    }
     report.write("summary.json", &serde_json::to_string_pretty(&summary)?)?;
     report.finish(None)?;
     if args.json {
@@ -196,6 +228,9 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         say!("  {:<12} {:>9} {:>9} {:>9}", "stage", "mean ms", "sigma", "min");
         for (stage, s) in stages.iter().zip(record.summaries()) {
             say!("  {stage:<12} {:9.3} {:9.3} {:9.3}", s.mean, s.sigma, s.min);
+        }
+        if lanes > 0 {
+            say!("  modelled warps of {lanes} lanes: SIMD utilisation {:.3}, {:.0} warp iterations an iteration, {:.1}% of warps below half", modelled.utilisation(), modelled.warp_iterations(lanes) as f64 / iterations.saturating_sub(1).max(1) as f64, 100.0 * modelled.below_half());
         }
         say!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
     }

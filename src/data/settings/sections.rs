@@ -190,6 +190,12 @@ section! {
         /// `frameless run` reports rays, steps and nanoseconds per step (compiled in only then).
         #[arg(num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
         count_steps: bool = false;
+        /// Model the sampler's warps at this many lanes, a power of two up to the workgroup
+        /// (0: off): coherent runs are laid out for that width, and the `model_warps` stage
+        /// counts SIMD utilisation, warp iterations and spread as a device of that width would
+        /// (`frameless run` reports them; compiled in and dispatched only then). Exact: at the
+        /// width the device delivers it equals `--count-steps`' native counter.
+        model_lanes: u32 = 0, check |n| if *n == 0 || (n.is_power_of_two() && *n <= 256) { Ok(()) } else { Err(format!("warps of {n} lanes: a power of two up to the workgroup (or 0: off)")) };
         /// Lanes per subgroup of the sampling kernel where the device lets kernels choose
         /// (`frameless info` shows the range); 0: the device's choice.
         subgroup_size: u32 = 0, check |n| if *n == 0 || n.is_power_of_two() { Ok(()) } else { Err(format!("subgroups of {n} lanes: a power of two (or 0 for the device's choice)")) };
