@@ -84,7 +84,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // The subgroup sweep: on lavapipe 4, 8 and 16 lanes, 32 and 64 skipped as not delivered;
     // every data set and distribution at each, with utilisation in (0, 1].
     let sweep = &results["experiments"]["subgroups"];
-    let rows = sweep["rows"].as_array().unwrap();
+    let (modelled, rows): (Vec<&serde_json::Value>, Vec<&serde_json::Value>) = sweep["rows"].as_array().unwrap().iter().partition(|r| r["modelled"] == true);
     let mut lanes: Vec<u64> = rows.iter().map(|r| r["subgroup_size"].as_u64().unwrap()).collect();
     lanes.dedup();
     if info_driver() == "llvmpipe" {
@@ -92,10 +92,22 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert_eq!(sweep["skipped"].as_array().unwrap().len(), 2, "32 and 64 advertised, not delivered: {sweep}");
     }
     assert_eq!(rows.len(), lanes.len() * 3 * 3, "3 data sets x 3 distributions a width");
-    for r in rows {
+    for r in &rows {
         let u = r["simd_utilisation"].as_f64().unwrap();
         assert!(u > 0.0 && u <= 1.0 && r["spread_pixels_per_lane"].as_f64().unwrap() >= 0.0, "{r}");
     }
+    // Modelled warps at 4 to 64 lanes, every data set and distribution; where a width was
+    // measured natively, its steps and lane slots exactly.
+    assert_eq!(modelled.len(), 5 * 3 * 3, "5 widths x 3 data sets x 3 distributions");
+    for m in &modelled {
+        let (u, lanes) = (m["simd_utilisation"].as_f64().unwrap(), m["subgroup_size"].as_u64().unwrap());
+        assert!(u > 0.0 && u <= 1.0 && m["warp_iterations"].as_u64().unwrap() * lanes == m["slots"].as_u64().unwrap(), "{m}");
+        if let Some(native) = rows.iter().find(|n| n["volume"] == m["volume"] && n["distribution"] == m["distribution"] && n["subgroup_size"] == m["subgroup_size"]) {
+            assert_eq!((&native["steps"], &native["slots"]), (&m["steps"], &m["slots"]), "modelled against native: {m}");
+        }
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("| bucky | 1.62 (7.73 / 4.78) |") && report.contains("Modelled 32 lanes beside the thesis"), "the thesis comparison");
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();

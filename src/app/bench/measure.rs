@@ -25,6 +25,9 @@ pub struct Measured {
     pub iteration: Summary,
     /// Summed over the measured iterations, when counting was on.
     pub coherence: Option<CoherenceStats>,
+    /// The modelled warps' figures (`sampler.model_lanes`) summed over the measured
+    /// iterations, when warps were modelled.
+    pub modelled: Option<CoherenceStats>,
     /// (stage, GPU ns) of every measured iteration, for the trace.
     pub timeline: Vec<Vec<(String, f64)>>,
 }
@@ -112,6 +115,7 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
     // The warm-up iterations are not recorded at all (no trace of them either).
     let mut records: Vec<StageRecord> = runs.iter().map(|r| StageRecord::new(r.settings.stages(), 0)).collect();
     let mut coherence: Vec<Option<CoherenceStats>> = runs.iter().map(|r| r.settings.sampler.count_steps.then(CoherenceStats::default)).collect();
+    let mut modelled: Vec<Option<CoherenceStats>> = runs.iter().map(|r| (r.settings.sampler.model_lanes > 0).then(CoherenceStats::default)).collect();
     let mut seconds = vec![0.0; runs.len()];
     for i in 0..warmup + iterations {
         for (k, renderer) in renderers.iter_mut().enumerate() {
@@ -125,14 +129,17 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
             if let (Some(total), Some(stats)) = (coherence[k].as_mut(), renderer.coherence()?) {
                 total.add(&stats);
             }
+            if let (Some(total), Some(stats)) = (modelled[k].as_mut(), renderer.modelled_warps()?) {
+                total.add(&stats);
+            }
         }
         tick();
     }
     Ok(runs
         .iter()
         .zip(records)
-        .zip(coherence)
-        .map(|((run, record), coherence)| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, timeline: record.timeline })
+        .zip(coherence.into_iter().zip(modelled))
+        .map(|((run, record), (coherence, modelled))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, timeline: record.timeline })
         .collect())
 }
 

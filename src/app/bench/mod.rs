@@ -198,7 +198,7 @@ impl Setup<'_> {
             Experiment::Adaptation => 2 * volumes * (self.plan.shift_at + self.plan.observe) as u64,
             Experiment::EqualBudget => quality,
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
-            Experiment::Subgroups => subgroups::widths(self).len() as u64,
+            Experiment::Subgroups => subgroups::widths(self).len() as u64 + n * volumes,
             Experiment::EqualTime => equal_time::ticks(self),
             Experiment::Budget => budget::ticks(self),
             Experiment::Motion => motion::ticks(self),

@@ -5,7 +5,9 @@
 //! Vulkan instance is made), so the experiment runs one child process per width and gathers
 //! their rows; on a device with subgroup size control each child requires one size. A width
 //! the device advertises but does not deliver (lavapipe at 1024 and 2048 launches 16 lanes)
-//! is skipped with a line saying so.
+//! is skipped with a line saying so. Beside them, modelled rows: warps of 4 to 64 lanes formed
+//! from what every sampling invocation did (`sampler.model_lanes`, the `model_warps` stage),
+//! the 32-lane ones set beside the thesis' measured Table 5.5 (a GTX 680, 32-lane warps).
 
 use std::fmt::Write as _;
 use std::process::Command;
@@ -21,6 +23,14 @@ use crate::Error;
 const CHILD: &str = "FRAMELESS_BENCH_SUBGROUPS_CHILD";
 /// Set in a child on a device with subgroup size control: the size to require.
 const REQUIRE: &str = "FRAMELESS_BENCH_SUBGROUP_SIZE";
+
+/// The warp widths modelled in the parent process, whatever the device delivers (at most the
+/// workgroup).
+pub const MODELLED_LANES: [u32; 5] = [4, 8, 16, 32, 64];
+
+/// The thesis' Table 5.5 (GTX 680, 32-lane warps): per data set, the sampling ms of random and
+/// of spatially close (coherent) sampling, as printed there.
+const THESIS_TABLE_5_5: [(&str, f64, f64); 3] = [("bucky", 7.73, 4.78), ("jet", 69.70, 12.34), ("chameleon", 80.83, 53.15)];
 
 /// lavapipe's vector widths in bits and the subgroup size each advertises.
 const LAVAPIPE_WIDTHS: [(u32, u32); 5] = [(128, 4), (256, 8), (512, 16), (1024, 32), (2048, 64)];
@@ -85,7 +95,44 @@ pub(super) fn subgroups(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let _ = std::fs::remove_dir_all(&dir);
         out.progress.tick();
     }
+    rows.extend(modelled_rows(s, out)?);
     write_table(s, out, &rows, &skipped)
+}
+
+/// Every data set and distribution with warps modelled at each width of `MODELLED_LANES`
+/// (coherent runs laid out for that width): rows marked `modelled`, whose figures are counted,
+/// not timed; their `sample_ms` is this device's time of that layout.
+fn modelled_rows(s: &Setup, out: &mut Report) -> Result<Vec<serde_json::Value>, Error> {
+    let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
+    let lanes: Vec<u32> = MODELLED_LANES.into_iter().filter(|&w| w <= s.base.sampler.workgroup).collect();
+    let mut rows = Vec::new();
+    for (spec, volume) in &s.volumes {
+        let runs: Vec<_> = lanes
+            .iter()
+            .flat_map(|&w| distributions.iter().map(move |&d| (w, d)))
+            .map(|(w, distribution)| s.run(format!("{} {w} modelled", distribution.name()), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.model_lanes = w; }), Motion::Static))
+            .collect();
+        let measured = s.measure(&runs, out)?;
+        for (run, m) in runs.iter().zip(&measured) {
+            let w = run.settings.sampler.model_lanes;
+            let c = m.modelled.unwrap_or_default();
+            rows.push(serde_json::json!({
+                "volume": spec,
+                "distribution": run.settings.sampler.distribution.name(),
+                "subgroup_size": w,
+                "modelled": true,
+                "sample_ms": m.stage("sample"),
+                "simd_utilisation": c.utilisation(),
+                "below_half": c.below_half(),
+                "warp_iterations": c.warp_iterations(w),
+                "steps": c.lane_steps,
+                "slots": c.lane_slots,
+                "spread_pixels_per_lane": c.spread_per_lane(),
+            }));
+        }
+        out.trace(&format!("subgroups modelled, {spec}"), &measured);
+    }
+    Ok(rows)
 }
 
 /// The child's part: every data set and distribution at this process's width.
@@ -114,6 +161,7 @@ fn measure_here(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 "simd_utilisation": c.utilisation(),
                 "below_half": c.below_half(),
                 "steps": c.lane_steps,
+                "slots": c.lane_slots,
                 "spread_pixels_per_lane": c.spread_per_lane(),
             }));
         }
@@ -123,22 +171,26 @@ fn measure_here(s: &Setup, out: &mut Report) -> Result<(), Error> {
     Ok(())
 }
 
-/// The gathered rows as the report's table, CSV and JSON.
+/// The gathered rows as the report's tables, CSV and JSON: the widths measured, the widths
+/// modelled, and the modelled 32 lanes beside the thesis.
 fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped: &[String]) -> Result<(), Error> {
+    let is_modelled = |r: &serde_json::Value| r["modelled"] == true;
+    // Row `r`'s `key` over that of the coherent row of its data set, width and kind.
+    let over_coherent = |r: &serde_json::Value, key: &dyn Fn(&serde_json::Value) -> Option<f64>| {
+        let coherent = rows.iter().find(|o| o["volume"] == r["volume"] && o["subgroup_size"] == r["subgroup_size"] && is_modelled(o) == is_modelled(r) && o["distribution"] == "coherent");
+        key(r).zip(coherent.and_then(key)).map_or(f64::NAN, |(a, b)| a / b)
+    };
+    let sample_mean = |r: &serde_json::Value| r["sample_ms"]["mean"].as_f64();
+    let warp_iterations = |r: &serde_json::Value| r["warp_iterations"].as_f64();
     let _ = writeln!(
         out.report,
         "\n## Sampling distributions at every subgroup width (thesis Table 5.5)\n\nOne child process per width ({}); utilisation counted by the sampling kernel as in Table 5.5; spread: the mean L1 distance in pixels from a lane's pixel to its subgroup's centroid, how far apart the rays a subgroup marches together start (texel-cache divergence, which utilisation does not count).\n\n| data set | lanes | distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread px |\n|---|---|---|---|---|---|---|---|",
         if s.ctx.info().driver_name == "llvmpipe" { "`LP_NATIVE_VECTOR_WIDTH`" } else { "a required subgroup size each" }
     );
-    let mut csv = Csv::new(&["volume", "subgroup_size", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "spread_pixels_per_lane"]);
-    for r in rows {
+    let mut csv = Csv::new(&["volume", "subgroup_size", "modelled", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "warp_iterations", "spread_pixels_per_lane"]);
+    let f = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap_or(f64::NAN);
+    for r in rows.iter().filter(|r| !is_modelled(r)) {
         let sample: crate::measure::stats::Summary = serde_json::from_value(r["sample_ms"].clone()).unwrap_or_default();
-        let coherent = rows
-            .iter()
-            .find(|o| o["volume"] == r["volume"] && o["subgroup_size"] == r["subgroup_size"] && o["distribution"] == "coherent")
-            .and_then(|o| o["sample_ms"]["mean"].as_f64())
-            .unwrap_or(f64::NAN);
-        let f = |key: &str| r[key].as_f64().unwrap_or(f64::NAN);
         let _ = writeln!(
             out.report,
             "| {} | {} | {} | {} | {:.2} | {:.3} | {:.1}% | {:.2} |",
@@ -146,25 +198,88 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             r["subgroup_size"],
             r["distribution"].as_str().unwrap_or(""),
             cell(sample),
-            sample.mean / coherent,
-            f("simd_utilisation"),
-            100.0 * f("below_half"),
-            f("spread_pixels_per_lane")
+            over_coherent(r, &sample_mean),
+            f(r, "simd_utilisation"),
+            100.0 * f(r, "below_half"),
+            f(r, "spread_pixels_per_lane")
         );
-        csv.row(&[
-            r["volume"].as_str().unwrap_or("").to_string(),
-            r["subgroup_size"].to_string(),
-            r["distribution"].as_str().unwrap_or("").to_string(),
-            format!("{:.4}", sample.mean),
-            format!("{:.4}", sample.min),
-            format!("{:.5}", f("simd_utilisation")),
-            format!("{:.5}", f("below_half")),
-            r["steps"].to_string(),
-            format!("{:.4}", f("spread_pixels_per_lane")),
-        ]);
     }
     for line in skipped {
         let _ = writeln!(out.report, "\nNot measured: {line}");
+    }
+    let _ = writeln!(
+        out.report,
+        "\n### Modelled warps, 4 to 64 lanes\n\nCounted, not timed: every sampling invocation writes its ray steps and pixel, and the `model_warps` stage forms warps of W consecutive local invocations as a W-lane device would (coherent runs laid out for W), each costing its slowest lane's steps x W. Warp iterations: the sum over warps of the slowest lane's steps, the march's cost in warp instructions. At the widths this device delivers the modelled figures equal the native counter's (tests/frameless_gpu.rs). The last column is this device's sampling time of the layout for W, not a W-lane device's.\n\n| data set | lanes | distribution | SIMD utilisation | warps below 50% | warp iterations | warp iterations / coherent | spread px | sample here |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    for r in rows.iter().filter(|r| is_modelled(r)) {
+        let sample: crate::measure::stats::Summary = serde_json::from_value(r["sample_ms"].clone()).unwrap_or_default();
+        let _ = writeln!(
+            out.report,
+            "| {} | {} | {} | {:.3} | {:.1}% | {} | {:.2} | {:.2} | {} |",
+            r["volume"].as_str().unwrap_or(""),
+            r["subgroup_size"],
+            r["distribution"].as_str().unwrap_or(""),
+            f(r, "simd_utilisation"),
+            100.0 * f(r, "below_half"),
+            r["warp_iterations"],
+            over_coherent(r, &warp_iterations),
+            f(r, "spread_pixels_per_lane"),
+            cell(sample)
+        );
+    }
+    // Where a width was also measured natively, the counts agree exactly (integers: steps and
+    // slots; the utilisation follows from them).
+    let native_pairs: Vec<bool> = rows
+        .iter()
+        .filter(|r| is_modelled(r))
+        .filter_map(|m| rows.iter().find(|n| !is_modelled(n) && n["volume"] == m["volume"] && n["distribution"] == m["distribution"] && n["subgroup_size"] == m["subgroup_size"]).map(|n| n["steps"] == m["steps"] && n["slots"] == m["slots"]))
+        .collect();
+    if !native_pairs.is_empty() {
+        let _ = writeln!(out.report, "\nAt the widths measured natively above, the modelled steps and lane slots equal the native counter's in {} of {} rows.", native_pairs.iter().filter(|&&same| same).count(), native_pairs.len());
+    }
+    // The modelled 32 lanes beside the thesis' measured ratios.
+    let _ = writeln!(
+        out.report,
+        "\n### Modelled 32 lanes beside the thesis (Table 5.5, GTX 680)\n\nThe thesis measured time; the model counts warp iterations, the SIMD cost alone. What the model does not see is the rest of a GPU's time: memory divergence (random rays start far apart, the spread), the texture cache, latency hiding across warps. Where the thesis' ratio exceeds the modelled one, that rest is the difference. The data sets and image are this run's (the thesis: full-size volumes, 1024x768 pixels).\n\n| data set | thesis random / coherent (ms) | modelled random / coherent | modelled tiles / coherent | utilisation random, coherent | spread random, coherent px | reading |\n|---|---|---|---|---|---|---|"
+    );
+    for (name, random_ms, close_ms) in THESIS_TABLE_5_5 {
+        let of = |distribution: &str| rows.iter().find(|r| is_modelled(r) && r["subgroup_size"] == 32 && r["distribution"] == distribution && r["volume"].as_str().is_some_and(|v| v.split('@').next() == Some(name)));
+        let (Some(random), Some(tiles), Some(coherent)) = (of("random"), of("tiles"), of("coherent")) else { continue };
+        let thesis = random_ms / close_ms;
+        let modelled = over_coherent(random, &warp_iterations);
+        let reading = if modelled >= thesis {
+            "the model predicts more than the thesis measured: its time also holds what does not diverge (choosing, deep-buffer writes) and warps overlapping, which dilute the ratio"
+        } else {
+            "the thesis measured more than the SIMD cost: the rest is memory divergence and caching"
+        };
+        let _ = writeln!(
+            out.report,
+            "| {} | {:.2} ({random_ms} / {close_ms}) | {:.2} | {:.2} | {:.3}, {:.3} | {:.1}, {:.1} | {reading} |",
+            coherent["volume"].as_str().unwrap_or(name),
+            thesis,
+            modelled,
+            over_coherent(tiles, &warp_iterations),
+            f(random, "simd_utilisation"),
+            f(coherent, "simd_utilisation"),
+            f(random, "spread_pixels_per_lane"),
+            f(coherent, "spread_pixels_per_lane")
+        );
+    }
+    for r in rows {
+        let sample: crate::measure::stats::Summary = serde_json::from_value(r["sample_ms"].clone()).unwrap_or_default();
+        csv.row(&[
+            r["volume"].as_str().unwrap_or("").to_string(),
+            r["subgroup_size"].to_string(),
+            is_modelled(r).to_string(),
+            r["distribution"].as_str().unwrap_or("").to_string(),
+            format!("{:.4}", sample.mean),
+            format!("{:.4}", sample.min),
+            format!("{:.5}", f(r, "simd_utilisation")),
+            format!("{:.5}", f(r, "below_half")),
+            r["steps"].to_string(),
+            r["warp_iterations"].as_u64().map_or(String::new(), |w| w.to_string()),
+            format!("{:.4}", f(r, "spread_pixels_per_lane")),
+        ]);
     }
     out.json("subgroups", serde_json::json!({"rows": rows, "skipped": skipped}));
     out.write_csv("subgroups.csv", csv)
