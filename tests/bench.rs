@@ -106,6 +106,13 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
             assert_eq!((&native["steps"], &native["slots"]), (&m["steps"], &m["slots"]), "modelled against native: {m}");
         }
     }
+    // The workgroup sizes at modelled 32 and 64 lanes: a workgroup of 48 ends in a partial
+    // 32-lane warp that costs a whole one.
+    let workgroups = results["experiments"]["workgroups"].as_array().unwrap();
+    let modelled_sizes: Vec<&serde_json::Value> = workgroups.iter().filter(|w| w["modelled_warps"]["modelled"] == true).collect();
+    assert_eq!(modelled_sizes.len(), 2 * (5 + 3), "coherent and tiles x (5 workgroups at 32 lanes, 3 at 64)");
+    let at = |label: &str| modelled_sizes.iter().find(|w| w["configuration"] == label).map(|w| w["modelled_warps"]["simd_utilisation"].as_f64().unwrap()).unwrap();
+    assert!(at("coherent 48/32 modelled") < at("coherent 64/32 modelled"), "partial warps of 48 at 32 lanes");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("| bucky | 1.62 (7.73 / 4.78) |") && report.contains("Modelled 32 lanes beside the thesis"), "the thesis comparison");
     // Equal time: every method of every motion scored at every display instant, finite.

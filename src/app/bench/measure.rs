@@ -28,6 +28,8 @@ pub struct Measured {
     /// The modelled warps' figures (`sampler.model_lanes`) summed over the measured
     /// iterations, when warps were modelled.
     pub modelled: Option<CoherenceStats>,
+    /// The modelled warp width (0: none).
+    pub model_lanes: u32,
     /// (stage, GPU ns) of every measured iteration, for the trace.
     pub timeline: Vec<Vec<(String, f64)>>,
 }
@@ -139,7 +141,7 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
         .iter()
         .zip(records)
         .zip(coherence.into_iter().zip(modelled))
-        .map(|((run, record), (coherence, modelled))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, timeline: record.timeline })
+        .map(|((run, record), (coherence, modelled))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, model_lanes: run.settings.sampler.model_lanes, timeline: record.timeline })
         .collect())
 }
 

@@ -251,6 +251,18 @@ pub fn json_of_times(measured: &[Measured]) -> serde_json::Value {
                     entry["subgroups"] = serde_json::json!(c.subgroups);
                     entry["spread_pixels_per_lane"] = serde_json::json!(c.spread_per_lane());
                 }
+                if let Some(c) = &m.modelled {
+                    // Counted for warps the device need not have: modelled, never measured.
+                    entry["modelled_warps"] = serde_json::json!({
+                        "modelled": true,
+                        "lanes": m.model_lanes,
+                        "simd_utilisation": c.utilisation(),
+                        "below_half": c.below_half(),
+                        "warp_iterations": c.warp_iterations(m.model_lanes),
+                        "steps": c.lane_steps,
+                        "spread_pixels_per_lane": c.spread_per_lane(),
+                    });
+                }
                 entry
             })
             .collect(),
