@@ -423,3 +423,25 @@ fn output_that_cannot_be_written_is_refused_early_and_nothing_is_left_half_writt
     let partial: Vec<_> = std::fs::read_dir(&out).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().ends_with(".partial")).collect();
     assert!(partial.is_empty(), "partial files left: {partial:?}");
 }
+
+#[test]
+fn counters_hold_the_baseline_and_name_what_moved() {
+    let baseline = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/counters/baseline.json");
+    let (ok, stdout, stderr) = frameless(&["counters", "--baseline", baseline]);
+    assert!(ok, "{stdout}{stderr}");
+    assert!(stdout.contains("every count within the tolerance"), "{stdout}");
+    // A baseline whose coherent bucky took fewer steps: the gate names the scene and count.
+    let mut tampered: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(baseline).unwrap()).unwrap();
+    let steps = tampered["scenes"]["bucky coherent"]["steps"].as_u64().unwrap();
+    tampered["scenes"]["bucky coherent"]["steps"] = serde_json::json!(steps / 2);
+    let path = scratch("counters-baseline.json");
+    std::fs::write(&path, tampered.to_string()).unwrap();
+    let (ok, stdout, stderr) = frameless(&["counters", "--baseline", path.to_str().unwrap()]);
+    assert!(!ok && stdout.contains("moved: bucky coherent: steps") && stderr.contains("--record"), "{stdout}{stderr}");
+    // --record writes this device's counts, and they hold.
+    let (ok, _, stderr) = frameless(&["counters", "--baseline", path.to_str().unwrap(), "--record"]);
+    assert!(ok, "{stderr}");
+    let (ok, _, stderr) = frameless(&["counters", "--baseline", path.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    assert_fails_naming(&["counters", "--baseline", "/nonexistent/baseline.json"], "--record writes one");
+}

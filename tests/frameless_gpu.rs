@@ -777,8 +777,8 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     // The specialization constants by their names in the kernels.
     let spec = |d: &frameless::gpu::Dispatched, name: &str| d.spec_constants.iter().find(|c| c.0 == name).map(|c| c.1);
     let tree_stages = ["assess", "sort_rank", "condition", "split_merge"];
-    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 9] = [
-        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 0), ("DEPTH", 1), ("HIT_FEEDBACK", 1), ("SAMPLE_COUNTS", 0), ("COHERENCE", 0), ("JITTER", 0)]),
+    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 10] = [
+        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 0), ("DEPTH", 1), ("HIT_FEEDBACK", 1), ("SAMPLE_COUNTS", 0), ("COHERENCE", 0), ("JITTER", 0), ("MODEL_WARPS", 0)]),
         ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 1), ("JITTER", 0)]),
         ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 4), ("SAMPLE_COUNTS", 1)]),
         ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 1), ("SAMPLE_COUNTS", 0)]),
@@ -786,6 +786,7 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
         ("random sampling", "[sampler]\ndistribution = \"random\"\n", &["sample", "reconstruct.raw"], &[("DISTRIBUTION", 0), ("HIT_FEEDBACK", 0), ("SAMPLE_COUNTS", 0)]),
         ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("JITTER", 1)]),
         ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge", "check", "check"], &[("JITTER", 0)]),
+        ("modelled warps", "[sampler]\nmodel_lanes = 32\n", &["sample", "model_warps", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("MODEL_WARPS", 1), ("COHERENT_LANES", 32), ("COHERENCE", 0)]),
         ("image made smaller", "[sampler]\nimage_sample_distance = 2.0\n", &["sample", "reconstruct.raw", "upscale", "assess", "sort_rank", "condition", "split_merge"], &[("JITTER", 0)]),
     ];
     for (label, extra, kernels, sample_constants) in cases {

@@ -3,6 +3,7 @@
 
 #[cfg(feature = "apps")]
 pub mod plot;
+pub mod counters;
 pub mod quality;
 pub mod stats;
 pub mod subgroups;

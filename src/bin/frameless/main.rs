@@ -15,6 +15,7 @@ macro_rules! say {
 mod bench;
 mod common;
 mod compare;
+mod counters;
 mod info;
 mod render;
 mod run;
@@ -62,6 +63,11 @@ enum Command {
     /// LDR-FLIP and the absolute differences in levels of 255, as the evaluation scores its
     /// images. Needs no GPU.
     Compare(compare::CompareArgs),
+    /// Count the sampler's work on the counter gate's fixed, seeded scenes (steps, and warp
+    /// iterations of modelled 32-lane warps) and hold it against the checked-in baseline:
+    /// prints what moved and fails past the tolerance (exact on the baseline's device);
+    /// --record writes the baseline again.
+    Counters(counters::CountersArgs),
     /// Print every scene key with its default, under its documentation, as a scene file (what
     /// examples/scenes/reference.toml holds). Needs no GPU.
     Keys,
@@ -98,6 +104,7 @@ fn main() -> ExitCode {
         Command::View(args) => view::view(args),
         Command::Bench(args) => bench::bench(args),
         Command::Compare(args) => compare::compare(args),
+        Command::Counters(args) => counters::counters(args),
         Command::Keys => keys(),
     };
     match result {
