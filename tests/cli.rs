@@ -276,6 +276,16 @@ fn run_writes_frames_stage_times_and_a_summary() {
     assert_eq!(summary["stage_ms"]["model_warps"]["runs"], 2, "{summary}");
     let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
     assert!(csv.lines().next().unwrap().ends_with(",warp_iterations_32,simd_utilisation_32"), "{csv}");
+    // With the native counter too, at the width the device delivers: the two are the same.
+    let (_, info, _) = frameless(&["info", "--json"]);
+    let info: serde_json::Value = serde_json::from_str(&info).unwrap();
+    let delivered = info["subgroup_size_delivered"].to_string();
+    let (ok, stdout, stderr) = frameless(&["run", "--count-steps", "--model-lanes", &delivered, "--iterations", "3", "--width", "32", "--height", "32", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    if info["subgroup_size"] == info["subgroup_size_delivered"] {
+        assert_eq!(summary["modelled_warps"]["native_equal"], true, "{summary}");
+    }
     // Random sampling dispatches no tree stage.
     let (ok, stdout, stderr) = frameless(&["run", "--distribution", "random", "--iterations", "2", "--width", "32", "--height", "32", "--out", out.to_str().unwrap(), "--json"]);
     assert!(ok, "{stderr}");

@@ -62,6 +62,8 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         header.extend([format!("warp_iterations_{lanes}"), format!("simd_utilisation_{lanes}")]);
     }
     let mut modelled = CoherenceStats::default();
+    // With --count-steps too: the native counter's sums, to set beside the modelled ones.
+    let mut native = CoherenceStats::default();
     let (mut rays, mut steps) = (Vec::new(), Vec::new());
     let mut csv = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
     // The first iteration is a warm-up (first touch of every buffer); the summary leaves it out.
@@ -105,6 +107,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
                 Ok(Some(c)) => {
                     fields.extend([samples.to_string(), c.lane_steps.to_string()]);
                     if i > 0 {
+                        native.add(&c);
                         rays.push(samples as f64);
                         steps.push(c.lane_steps as f64);
                     }
@@ -218,6 +221,12 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
             "spread_pixels_per_lane": modelled.spread_per_lane(),
             "histogram": modelled.histogram,
         });
+        // At the width the device delivers, in consecutive subgroups at the advertised width,
+        // the modelled figures are the native counter's: say whether they were.
+        let layout = renderer.subgroup_layout();
+        if count && lanes == layout.delivered() && layout.advertised == lanes {
+            summary["modelled_warps"]["native_equal"] = serde_json::json!(native == modelled);
+        }
     }
     report.write("summary.json", &serde_json::to_string_pretty(&summary)?)?;
     report.finish(None)?;
