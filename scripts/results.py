@@ -221,13 +221,24 @@ def headline():
         # The framed frame's time beside each ratio: on a slow machine few framed frames fit the
         # scored second, and the ratio says as much about that as about frameless rendering.
         framed = {(r["volume"], r["motion"]): r["ms_per_image"] for r in equal.get("equal_time", {}).get("rows", []) if r["method"] == "framed"}
+        strongest = {}
         for r in equal["equal_time_summary"]:
-            ratio = r["time_ratio"]
+            # Records before the strongest baselines name the ratio against the full frame
+            # `time_ratio`.
+            ratio = r.get("time_ratio_vs_full_framed", r.get("time_ratio"))
             frame = framed.get((r["volume"], r["motion"]))
             at = f" (framed frame {frame:.0f} ms)" if frame is not None else ""
             scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
+            if "best_framed" in r:
+                best = r["time_ratio_vs_best_framed"]
+                gain = r["gain_db_vs_best_framed"]
+                cell = f"{r['motion']}: {best:.2f}x" if best is not None else f"{r['motion']}: not reached"
+                cell += f" against {r['best_framed']}" + (f", {gain:+.1f} dB at equal time" if gain is not None else ", no framed method at a frameless method's time")
+                strongest.setdefault(r["volume"], []).append(cell)
         for volume, cells in scenes.items():
-            rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for framed rendering's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
+            rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for the whole framed frame's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
+        for volume, cells in strongest.items():
+            rows.append((f"The same against the strongest framed method (smaller images upscaled, VTK's policy), {volume}: the time ratio, and frameless's lead at equal time", "; ".join(cells), link("equal-time")))
     budget = experiments("docs/budget")
     if budget and "budget" in budget:
         cells = []

@@ -118,8 +118,14 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 3 * 21, "jet and chameleon x 3 motions x 21 methods");
-    assert_eq!(rows.iter().filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 3 * 2, "2 methods making the image smaller");
+    assert_eq!(rows.len(), 2 * 3 * 27, "jet and chameleon x 3 motions x 27 methods");
+    let frameless_rows = |r: &&serde_json::Value| r["method"] == "frameless";
+    assert_eq!(rows.iter().filter(frameless_rows).filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 3 * 2, "2 frameless methods making the image smaller");
+    // The framed baselines: the whole frame, 4 smaller images upscaled, VTK's policy at 2 times.
+    let framed: Vec<&serde_json::Value> = rows.iter().filter(|r| r["method"] == "framed").collect();
+    assert_eq!(framed.len(), 2 * 3 * 7, "7 framed methods");
+    assert_eq!(framed.iter().filter(|r| r["policy"] == "vtk").count(), 2 * 3 * 2, "VTK's policy at 1/4 and 1/8 of a frame");
+    assert!(framed.iter().all(|r| r["image_sample_distance"].as_f64().is_some_and(|d| (1.0..=10.0).contains(&d))), "every framed row names its image sample distance");
     assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 3 * 5, "5 reprojected methods");
     assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 3 * 4, "4 methods allocating by score");
     // Every frameless method ran at a time budget: a fraction of a framed frame's time.
@@ -161,7 +167,11 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
     assert_eq!(summary.len(), 6);
     for scene in summary {
-        assert!(scene["time_ratio"].is_null() || scene["time_ratio"].as_f64().unwrap() > 0.0, "{scene}");
+        for key in ["time_ratio_vs_full_framed", "time_ratio_vs_best_framed"] {
+            assert!(scene[key].is_null() || scene[key].as_f64().unwrap() > 0.0, "{key}: {scene}");
+        }
+        assert!(scene["best_framed"].as_str().is_some_and(|b| b.starts_with("framed")), "{scene}");
+        assert!(scene.get("gain_db_vs_best_framed").is_some() && (scene["gain_db_vs_best_framed"].is_null() || scene["gain_db_vs_best_framed"].as_f64().unwrap().is_finite()), "{scene}");
         assert!(report.contains(scene["sentence"].as_str().unwrap()), "the report states each scene's answer");
     }
     let quality = results["experiments"]["quality"].as_object().unwrap();

@@ -269,6 +269,36 @@ impl FramedRenderer {
         Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending, upscale })
     }
 
+    /// An upscaled renderer's image made at image sample distance `distance` from now on (the
+    /// made size `upscale::made_size` of the shown one): its image buffers made again at that
+    /// size, the volume kept. What VTK's interactive render changes from frame to frame
+    /// (`bench --only equal_time`'s VTK policy). A renderer that does not upscale is refused.
+    pub fn set_image_sample_distance(&mut self, distance: f64) -> Result<(), Error> {
+        let Some(shown) = self.upscale.as_ref().map(Upscale::shown_size) else {
+            return Err(Error::Settings("the image sample distance changes only on an upscaled renderer (FramedRenderer::upscaled)".into()));
+        };
+        if !(distance.is_finite() && distance >= 1.0) {
+            return Err(Error::Settings(format!("image sample distance {distance}: at least 1")));
+        }
+        let made = crate::framed::upscale::made_size(shown, distance);
+        if made == self.inputs.settings.size() {
+            return Ok(());
+        }
+        let ctx = &self.ctx;
+        let pixels = made.0 as u64 * made.1 as u64;
+        // The stage that reads the old image goes first.
+        self.upscale = None;
+        (self.inputs.settings.image.width, self.inputs.settings.image.height) = made;
+        self.colour = Buffer::new(ctx, "raycast.colour", pixels * 16, BufferUsage::Storage)?;
+        self.ray_info = Buffer::new(ctx, "raycast.ray_info", pixels * 4, BufferUsage::Storage)?;
+        self.ray_info_readback = Buffer::new(ctx, "raycast.ray_info.readback", pixels * 4, BufferUsage::Readback)?;
+        if self.inputs.volume_gpu.streamed() {
+            self.ray_pending = Buffer::new(ctx, "raycast.ray_pending", pixels * 4, BufferUsage::Storage)?;
+        }
+        self.upscale = Some(Upscale::new(ctx, &self.colour, made, shown)?);
+        Ok(())
+    }
+
     /// The parameters the kernel gets for `camera` (what the CPU reference is fed too).
     pub fn params(&self, camera: &Camera) -> Result<RaycastParams, Error> {
         self.inputs.params(camera)

@@ -67,7 +67,71 @@ impl Timeline {
 /// One method's renderer.
 enum Renderer {
     Framed(Box<FramedRenderer>),
+    /// Framed with VTK's interactive policy: the image sample distance of each frame chosen
+    /// from the last frame's time to hold a desired time (`VtkPolicy`).
+    FramedVtk(Box<FramedRenderer>, VtkPolicy),
     Frameless(Box<FramelessRenderer>),
+}
+
+/// VTK's rule for the image sample distance of an interactive render, as
+/// `vtkFixedPointVolumeRayCastMapper` applies it with `AutoAdjustSampleDistances` on
+/// (`ComputeRequiredImageSampleDistance`, `StoreRenderTime`): with no frame timed yet, half the
+/// maximum distance where the desired time is at most 10 s, the minimum otherwise; after a frame
+/// of time t made at distance d, d x sqrt(t / desired), clamped to [minimum, maximum] (VTK's
+/// defaults 1 and 10). (VTK stores t x d^2 and divides d^2 out again when it computes; the
+/// sample distance along the ray stays the same here, so its 0.66 correction is 1.)
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VtkPolicy {
+    /// The desired time of a frame, ms.
+    pub desired_ms: f64,
+    /// The distance of the next frame.
+    pub distance: f64,
+    /// The last frame's time, ms (none before the first).
+    pub last_ms: Option<f64>,
+}
+
+impl VtkPolicy {
+    /// VTK's MinimumImageSampleDistance and MaximumImageSampleDistance defaults.
+    pub const RANGE: (f64, f64) = (1.0, 10.0);
+
+    /// A policy holding `desired_ms`, no frame timed yet.
+    pub fn new(desired_ms: f64) -> VtkPolicy {
+        let (min, max) = Self::RANGE;
+        let distance = if desired_ms / 1e3 > 10.0 { min } else { max / 2.0 };
+        VtkPolicy { desired_ms, distance, last_ms: None }
+    }
+
+    /// After a frame at `self.distance` took `ms`: the distance of the next.
+    pub fn after_frame(&mut self, ms: f64) {
+        let (min, max) = Self::RANGE;
+        if ms > 0.0 && self.desired_ms > 0.0 {
+            self.distance = (self.distance * (ms / self.desired_ms).sqrt()).clamp(min, max);
+        }
+        self.last_ms = Some(ms);
+    }
+}
+
+/// A frameless method: its time budget as a fraction of a framed frame, distribution, filter,
+/// reprojection, allocation and image sample distance.
+type FramelessMethod = (f64, Distribution, Reconstruction, bool, Allocation, f64);
+
+/// What a lane runs.
+#[derive(Clone, Copy, Debug)]
+enum Method {
+    /// Framed at an image sample distance (1: the whole frame; above: made smaller and upscaled).
+    Framed(f64),
+    /// Framed with VTK's policy holding this fraction of a whole framed frame's time.
+    FramedVtk(f64),
+    Frameless(FramelessMethod),
+}
+
+impl Method {
+    fn frameless(&self) -> Option<&FramelessMethod> {
+        match self {
+            Method::Frameless(m) => Some(m),
+            _ => None,
+        }
+    }
 }
 
 /// One method running on its own clock.
@@ -81,6 +145,8 @@ struct Lane {
     psnr: Vec<f64>,
     flip: Vec<f64>,
     fringe: super::fringe::Pooled,
+    /// The image sample distance of each image (VTK's policy).
+    distances: Vec<f64>,
 }
 
 impl Lane {
@@ -94,7 +160,15 @@ impl Lane {
             // would not make).
             Renderer::Framed(r) => {
                 let frame = r.render(&camera)?;
-                (frame.times.ms("raycast") / 1e3, frame.colour)
+                ((frame.times.ms("raycast") + frame.times.ms("upscale")) / 1e3, frame.colour)
+            }
+            Renderer::FramedVtk(r, policy) => {
+                r.set_image_sample_distance(policy.distance)?;
+                self.distances.push(policy.distance);
+                let frame = r.render(&camera)?;
+                let ms = frame.times.ms("raycast") + frame.times.ms("upscale");
+                policy.after_frame(ms);
+                (ms / 1e3, frame.colour)
             }
             Renderer::Frameless(r) => {
                 // Its time budget sets the sample count of the next image.
@@ -164,35 +238,43 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     // leaves, and the image sample distance (the loop's image made that much smaller and
     // upscaled: VTK's answer to interaction).
     let (equal, by_score) = (Allocation::Equal, Allocation::Score);
-    let methods: Vec<(String, Option<(f64, Distribution, Reconstruction, bool, Allocation, f64)>)> = vec![
-        ("framed (a whole frame an image)".into(), None),
-        ("frameless coherent, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, equal, 1.0))),
-        ("frameless coherent, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, equal, 1.0))),
-        ("frameless coherent, raw, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, false, equal, 1.0))),
-        ("frameless coherent, raw, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, false, equal, 1.0))),
-        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, equal, 1.0))),
-        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, equal, 1.0))),
-        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, raw, true, equal, 1.0))),
-        ("frameless coherent by score, raw, 1/2 of a frame".into(), Some((0.5, Distribution::Coherent, raw, false, by_score, 1.0))),
-        ("frameless coherent by score, raw, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, false, by_score, 1.0))),
-        ("frameless coherent by score, raw, reprojected, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, raw, true, by_score, 1.0))),
-        ("frameless coherent by score, raw, reprojected, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, raw, true, by_score, 1.0))),
-        ("frameless coherent, age, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal, 1.0))),
-        ("frameless coherent, age, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, age, false, equal, 1.0))),
-        ("frameless coherent, pull_push, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal, 1.0))),
-        ("frameless coherent, pull_push, 1/8 of a frame".into(), Some((0.125, Distribution::Coherent, pull_push, false, equal, 1.0))),
-        ("frameless coherent, pull_push, 1/16 of a frame".into(), Some((0.0625, Distribution::Coherent, pull_push, false, equal, 1.0))),
-        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, dayal, false, equal, 1.0))),
-        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Some((0.125, Distribution::Random, raw, false, equal, 1.0))),
-        ("frameless coherent, age, image sample distance 2, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, age, false, equal, 2.0))),
-        ("frameless coherent, pull_push, image sample distance 2, 1/4 of a frame".into(), Some((0.25, Distribution::Coherent, pull_push, false, equal, 2.0))),
+    let methods: Vec<(String, Method)> = vec![
+        ("framed (a whole frame an image)".into(), Method::Framed(1.0)),
+        // The strongest framed baselines: a smaller image upscaled, as VTK and ParaView show
+        // while the user drags, at fixed distances and by VTK's own policy.
+        ("framed, image sample distance 1.5".into(), Method::Framed(1.5)),
+        ("framed, image sample distance 2".into(), Method::Framed(2.0)),
+        ("framed, image sample distance 3".into(), Method::Framed(3.0)),
+        ("framed, image sample distance 4".into(), Method::Framed(4.0)),
+        ("framed, VTK's policy, 1/4 of a frame".into(), Method::FramedVtk(0.25)),
+        ("framed, VTK's policy, 1/8 of a frame".into(), Method::FramedVtk(0.125)),
+        ("frameless coherent, raw, 1/2 of a frame".into(), Method::Frameless((0.5, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, 1/16 of a frame".into(), Method::Frameless((0.0625, Distribution::Coherent, raw, false, equal, 1.0))),
+        ("frameless coherent, raw, reprojected, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, raw, true, equal, 1.0))),
+        ("frameless coherent, raw, reprojected, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Coherent, raw, true, equal, 1.0))),
+        ("frameless coherent, raw, reprojected, 1/16 of a frame".into(), Method::Frameless((0.0625, Distribution::Coherent, raw, true, equal, 1.0))),
+        ("frameless coherent by score, raw, 1/2 of a frame".into(), Method::Frameless((0.5, Distribution::Coherent, raw, false, by_score, 1.0))),
+        ("frameless coherent by score, raw, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, raw, false, by_score, 1.0))),
+        ("frameless coherent by score, raw, reprojected, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, raw, true, by_score, 1.0))),
+        ("frameless coherent by score, raw, reprojected, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Coherent, raw, true, by_score, 1.0))),
+        ("frameless coherent, age, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, age, false, equal, 1.0))),
+        ("frameless coherent, age, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Coherent, age, false, equal, 1.0))),
+        ("frameless coherent, pull_push, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, pull_push, false, equal, 1.0))),
+        ("frameless coherent, pull_push, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Coherent, pull_push, false, equal, 1.0))),
+        ("frameless coherent, pull_push, 1/16 of a frame".into(), Method::Frameless((0.0625, Distribution::Coherent, pull_push, false, equal, 1.0))),
+        ("frameless coherent, dayal (depth 4), 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, dayal, false, equal, 1.0))),
+        ("frameless random (Bishop), raw, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Random, raw, false, equal, 1.0))),
+        ("frameless coherent, age, image sample distance 2, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, age, false, equal, 2.0))),
+        ("frameless coherent, pull_push, image sample distance 2, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, pull_push, false, equal, 2.0))),
     ];
     let motions = |duration: f64| [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.image.width, s.base.image.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). Time ratio: framed rendering's GPU time per image over the smallest of a frameless method that shows an error no worse than framed's (none when no frameless method reaches it).\n",
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two frameless methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). The framed methods are the strongest baselines a viewer fields: the whole frame, the image made smaller at image sample distance 1.5, 2, 3 and 4 and upscaled (the `upscale` stage in their time), and VTK's own policy holding 1/4 and 1/8 of a whole frame's time (vtkFixedPointVolumeRayCastMapper with AutoAdjustSampleDistances: the first frame at half the maximum distance, then each at the last one's distance times the square root of its time over the desired time, within VTK's default 1 to 10). Time ratios: a framed method's GPU time per image over the smallest of a frameless method that shows an error no worse than its (none when no frameless method reaches it), against the whole frame and against the best framed method; at equal time: the largest lead of a frameless method over the best framed method within 10% of its GPU time per image.\n",
         names.join(", ")
     );
     let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
@@ -220,9 +302,19 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         for (motion_name, motion) in motions(duration) {
             let mut lanes = Vec::new();
             for (label, method) in &methods {
+                // A framed image made smaller: its rays span the shown view, upscaled to it.
+                let upscaled = |distance: f64| {
+                    let shown = s.base.with(|c| c.sampler.image_sample_distance = distance);
+                    FramedRenderer::upscaled(s.ctx, volume.clone(), &s.bone, shown.made().render(), shown.size())
+                };
                 let renderer = match method {
-                    None => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?)),
-                    Some((fraction, distribution, reconstruction, reproject, allocation, distance)) => {
+                    Method::Framed(distance) if *distance == 1.0 => Renderer::Framed(Box::new(FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?)),
+                    Method::Framed(distance) => Renderer::Framed(Box::new(upscaled(*distance)?)),
+                    Method::FramedVtk(fraction) => {
+                        let policy = VtkPolicy::new(fraction * frame_ms);
+                        Renderer::FramedVtk(Box::new(upscaled(policy.distance)?), policy)
+                    }
+                    Method::Frameless((fraction, distribution, reconstruction, reproject, allocation, distance)) => {
                         let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation, *distance);
                         let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
                         // The budget finds its sample count on 30 iterations of the first camera
@@ -233,7 +325,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         Renderer::Frameless(Box::new(renderer))
                     }
                 };
-                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default() });
+                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default(), distances: Vec::new() });
             }
             let still = truth.render(&base)?.colour;
             let instants = (duration * DISPLAY_HZ).round() as usize;
@@ -284,22 +376,30 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let f = Summary::of(&lane.flip);
                 let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
                 csv.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
-                let method = methods.iter().find(|(label, _)| *label == lane.label).and_then(|(_, m)| m.as_ref());
+                let kind = methods.iter().find(|(label, _)| *label == lane.label).map(|(_, m)| *m);
+                let method = kind.as_ref().and_then(Method::frameless);
+                // The framed image sample distance (VTK's policy: the mean of its frames').
+                let framed_distance = match kind {
+                    Some(Method::Framed(d)) => Some(d),
+                    Some(Method::FramedVtk(_)) => Some(lane.distances.iter().sum::<f64>() / lane.distances.len().max(1) as f64),
+                    _ => None,
+                };
                 json.push(serde_json::json!({
                     "volume": spec,
                     "motion": motion_name,
                     "method": if method.is_some() { "frameless" } else { "framed" },
+                    "policy": matches!(kind, Some(Method::FramedVtk(_))).then_some("vtk"),
                     "label": lane.label,
                     "filter": method.map(|m| m.2.name()),
                     "distribution": method.map(|m| m.1.name()),
                     "reproject": method.map(|m| m.3),
                     "allocation": method.map(|m| m.4.name()),
-                    "image_sample_distance": method.map(|m| m.5),
+                    "image_sample_distance": method.map(|m| m.5).or(framed_distance),
                     "duration_s": duration,
                     "scored_from_s": settle,
-                    "budget_ms": method.map(|m| m.0 * frame_ms),
-                    "frame_fraction": method.map(|m| m.0),
-                    "samples_per_image": match &lane.renderer { Renderer::Frameless(r) => Some(r.samples()), Renderer::Framed(_) => None },
+                    "budget_ms": method.map(|m| m.0 * frame_ms).or(match kind { Some(Method::FramedVtk(f)) => Some(f * frame_ms), _ => None }),
+                    "frame_fraction": method.map(|m| m.0).or(match kind { Some(Method::FramedVtk(f)) => Some(f), _ => None }),
+                    "samples_per_image": match &lane.renderer { Renderer::Frameless(r) => Some(r.samples()), _ => None },
                     "ms_per_image": gpu.mean,
                     "gpu_ms": gpu,
                     "images_per_second": per_second,
@@ -309,24 +409,29 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "fringe_psnr_db": lane.fringe.psnr(),
                     "psnr_series_db": lane.psnr,
                 }));
-                scores.push((lane.label.clone(), pooled, gpu.mean));
+                scores.push(Score { label: lane.label.clone(), psnr: pooled, ms: gpu.mean, frameless: method.is_some() });
             }
-            // The answer for this scene: the time ratio, and the best frameless method's error.
-            if let (Some(framed), Some(best)) = (scores.first(), scores[1..].iter().max_by(|a, b| a.1.total_cmp(&b.1))) {
-                let reaching = scores[1..].iter().filter(|m| m.1 >= framed.1).min_by(|a, b| a.2.total_cmp(&b.2));
-                let time_ratio = reaching.map(|m| framed.2 / m.2);
-                let sentence = match reaching {
-                    Some(m) => format!("On {spec}, {motion_name}, frameless rendering ({}) reaches framed rendering's error at {:.2} times less GPU time per displayed image.", m.0, framed.2 / m.2),
-                    None => format!(
-                        "On {spec}, {motion_name}, no frameless method reaches framed rendering's error: the best, {}, shows {:.1} dB against {:.1} dB, at {:.2} ms an image against {:.2} ms.",
-                        best.0, best.1, framed.1, best.2, framed.2
-                    ),
-                };
-                let _ = writeln!(out.report, "\n{sentence}\n");
-                summary.push(serde_json::json!({"volume": spec, "motion": motion_name, "time_ratio": time_ratio, "sentence": sentence}));
+            // The answer for this scene, against the full framed frame and against the
+            // strongest framed method (the smaller images included).
+            let answer = Answer::of(&scores);
+            let sentence = answer.sentence(&format!("On {spec}, {motion_name}"));
+            let _ = writeln!(out.report, "\n{sentence}\n");
+            summary.push(serde_json::json!({
+                "volume": spec,
+                "motion": motion_name,
+                "time_ratio_vs_full_framed": answer.vs_full,
+                "best_framed": answer.best_framed.map(|b| b.label.clone()),
+                "best_framed_psnr_db": answer.best_framed.map(|b| b.psnr),
+                "best_framed_ms_per_image": answer.best_framed.map(|b| b.ms),
+                "time_ratio_vs_best_framed": answer.vs_best,
+                "gain_db_vs_best_framed": answer.gain.as_ref().map(|g| g.0),
+                "equal_time_pair": answer.gain.as_ref().map(|g| serde_json::json!({"frameless": g.1.label, "frameless_ms": g.1.ms, "framed": g.2.label, "framed_ms": g.2.ms})),
+                "sentence": sentence,
+            }));
+            if let (Some(best), Some(framed)) = (answer.best_frameless, answer.best_framed) {
                 headline.push(serde_json::json!({
-                    "what": format!("Equal GPU time, {spec} filling the view, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against framed rendering"),
-                    "figure": format!("{}: {:.1} dB against {:.1} dB ({:+.1} dB); time ratio {}", best.0, best.1, framed.1, best.1 - framed.1, time_ratio.map_or("none (not reached)".into(), |r| format!("{r:.2}"))),
+                    "what": format!("Equal GPU time, {spec} filling the view, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against the best framed one (smaller images upscaled and VTK's policy among them)"),
+                    "figure": format!("{}: {:.1} dB against {} {:.1} dB ({:+.1} dB); time ratio against it {}, against the full frame {}", best.label, best.psnr, framed.label, framed.psnr, best.psnr - framed.psnr, answer.vs_best.map_or("none (not reached)".into(), |r| format!("{r:.2}")), answer.vs_full.map_or("none (not reached)".into(), |r| format!("{r:.2}"))),
                 }));
             }
         }
@@ -337,9 +442,121 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     out.write_csv("equal_time.csv", csv)
 }
 
+/// One method's score in a scene: the PSNR of what the display showed and its GPU ms an image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Score {
+    /// The method's label.
+    pub label: String,
+    /// PSNR of the mean error, dB.
+    pub psnr: f64,
+    /// Mean GPU ms an image.
+    pub ms: f64,
+    /// A frameless method (else framed).
+    pub frameless: bool,
+}
+
+/// Methods within this relative difference of ms an image count as at equal time.
+pub const EQUAL_TIME_TOLERANCE: f64 = 0.1;
+
+/// A scene's answer from its methods' scores, the first of which is the whole framed frame.
+#[derive(Debug, PartialEq)]
+pub struct Answer<'a> {
+    /// The whole framed frame's ms an image over the least of a frameless method at least as
+    /// good (none when none is).
+    pub vs_full: Option<f64>,
+    /// The framed method with the highest PSNR (any image sample distance, VTK's policy).
+    pub best_framed: Option<&'a Score>,
+    /// The frameless method with the highest PSNR.
+    pub best_frameless: Option<&'a Score>,
+    /// The best framed method's ms an image over the least of a frameless method at least as
+    /// good (none when none is).
+    pub vs_best: Option<f64>,
+    /// At equal time (ms an image within `EQUAL_TIME_TOLERANCE`): the largest lead of a
+    /// frameless method over the best framed method of its time, dB, with the two (none where
+    /// no framed method runs at a frameless method's time).
+    pub gain: Option<(f64, &'a Score, &'a Score)>,
+}
+
+impl<'a> Answer<'a> {
+    /// The answer of `scores` (the whole framed frame first).
+    pub fn of(scores: &'a [Score]) -> Answer<'a> {
+        let by_psnr = |a: &&Score, b: &&Score| a.psnr.total_cmp(&b.psnr);
+        let framed: Vec<&Score> = scores.iter().filter(|s| !s.frameless).collect();
+        let frameless: Vec<&Score> = scores.iter().filter(|s| s.frameless).collect();
+        let ratio_against = |target: &Score| frameless.iter().filter(|f| f.psnr >= target.psnr).map(|f| f.ms).min_by(f64::total_cmp).map(|ms| target.ms / ms);
+        let best_framed = framed.iter().copied().max_by(by_psnr);
+        let equal = |a: &Score, b: &Score| (a.ms - b.ms).abs() <= EQUAL_TIME_TOLERANCE * a.ms.max(b.ms);
+        let gain = frameless
+            .iter()
+            .filter_map(|f| framed.iter().copied().filter(|g| equal(f, g)).max_by(by_psnr).map(|g| (f.psnr - g.psnr, *f, g)))
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        Answer {
+            vs_full: scores.first().filter(|s| !s.frameless).and_then(ratio_against),
+            best_framed,
+            best_frameless: frameless.iter().copied().max_by(by_psnr),
+            vs_best: best_framed.and_then(ratio_against),
+            gain,
+        }
+    }
+
+    /// The answer in one sentence, after `scene` ("On chameleon@256, rotating").
+    pub fn sentence(&self, scene: &str) -> String {
+        let (Some(framed), Some(best)) = (self.best_framed, self.best_frameless) else { return format!("{scene}, nothing to compare.") };
+        let reach = match self.vs_best {
+            Some(r) => format!("frameless rendering reaches the best framed method's error ({}, {:.1} dB) at {r:.2} times less GPU time per displayed image", framed.label, framed.psnr),
+            None => format!("no frameless method reaches the best framed method's error ({}, {:.1} dB at {:.2} ms an image): the best, {}, shows {:.1} dB at {:.2} ms", framed.label, framed.psnr, framed.ms, best.label, best.psnr, best.ms),
+        };
+        let at_equal_time = match &self.gain {
+            Some((db, f, g)) => format!("; at equal time the best lead is {db:+.1} dB ({} at {:.2} ms against {} at {:.2} ms)", f.label, f.ms, g.label, g.ms),
+            None => String::new(),
+        };
+        let full = match self.vs_full {
+            Some(r) => format!(" (against the whole framed frame: {r:.2} times less)"),
+            None => " (no frameless method reaches even the whole framed frame's error)".into(),
+        };
+        format!("{scene}, {reach}{at_equal_time}{full}.")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_answer_is_against_the_strongest_framed_method() {
+        let score = |label: &str, psnr: f64, ms: f64, frameless: bool| Score { label: label.into(), psnr, ms, frameless };
+        let scores = [score("full", 30.0, 40.0, false), score("framed 2", 33.0, 10.0, false), score("vtk", 32.0, 5.0, false), score("a", 34.0, 8.0, true), score("b", 31.0, 5.2, true), score("c", 29.0, 2.0, true)];
+        let answer = Answer::of(&scores);
+        assert_eq!(answer.best_framed.unwrap().label, "framed 2");
+        assert_eq!(answer.best_frameless.unwrap().label, "a");
+        // Against the full frame (30 dB): a and b reach it, b the faster: 40 / 5.2.
+        assert!((answer.vs_full.unwrap() - 40.0 / 5.2).abs() < 1e-12);
+        // Against framed 2 (33 dB): only a: 10 / 8.
+        assert!((answer.vs_best.unwrap() - 1.25).abs() < 1e-12);
+        // At equal time: b (5.2 ms) against vtk (5 ms), -1 dB; a (8 ms) has no framed method within 10%.
+        let (db, f, g) = answer.gain.unwrap();
+        assert!((db + 1.0).abs() < 1e-12 && f.label == "b" && g.label == "vtk");
+        assert!(answer.sentence("On x").contains("1.25 times less"));
+        // None reaching the best framed method: said so.
+        let scores = [score("full", 30.0, 40.0, false), score("framed 2", 35.0, 10.0, false), score("a", 34.0, 8.0, true)];
+        let answer = Answer::of(&scores);
+        assert_eq!(answer.vs_best, None);
+        assert!(answer.sentence("On x").contains("no frameless method reaches the best framed method's error"));
+    }
+
+    #[test]
+    fn vtk_policy_follows_vtk_s_rule() {
+        let mut policy = VtkPolicy::new(10.0);
+        assert_eq!(policy.distance, 5.0, "no frame timed yet: half the maximum");
+        // A frame at 5 that took 2.5 ms against 10 desired: 5 x sqrt(0.25).
+        policy.after_frame(2.5);
+        assert!((policy.distance - 2.5).abs() < 1e-12);
+        // Far too slow: clamped to the maximum; far too fast: to the minimum.
+        policy.after_frame(1e6);
+        assert_eq!(policy.distance, 10.0);
+        policy.after_frame(1e-6);
+        assert_eq!(policy.distance, 1.0);
+    }
 
     /// Three frames of 10, 30 and 20 ms, shown on a 60 Hz display (by hand: frame 0 is ready
     /// at 10 ms, frame 1 at 40 ms, frame 2 at 60 ms).
