@@ -189,8 +189,9 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
     );
     let mut csv = Csv::new(&["volume", "subgroup_size", "modelled", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "warp_iterations", "spread_pixels_per_lane"]);
     let f = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap_or(f64::NAN);
+    let sample_of = |r: &serde_json::Value| serde_json::from_value::<crate::measure::stats::Summary>(r["sample_ms"].clone()).unwrap_or_default();
     for r in rows.iter().filter(|r| !is_modelled(r)) {
-        let sample: crate::measure::stats::Summary = serde_json::from_value(r["sample_ms"].clone()).unwrap_or_default();
+        let sample = sample_of(r);
         let _ = writeln!(
             out.report,
             "| {} | {} | {} | {} | {:.2} | {:.3} | {:.1}% | {:.2} |",
@@ -212,7 +213,7 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
         "\n### Modelled warps, 4 to 64 lanes\n\nCounted, not timed: every sampling invocation writes its ray steps and pixel, and the `model_warps` stage forms warps of W consecutive local invocations as a W-lane device would (coherent runs laid out for W), each costing its slowest lane's steps x W. Warp iterations: the sum over warps of the slowest lane's steps, the march's cost in warp instructions. At the widths this device delivers the modelled figures equal the native counter's (tests/frameless_gpu.rs). The last column is this device's sampling time of the layout for W, not a W-lane device's.\n\n| data set | lanes | distribution | SIMD utilisation | warps below 50% | warp iterations | warp iterations / coherent | spread px | sample here |\n|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows.iter().filter(|r| is_modelled(r)) {
-        let sample: crate::measure::stats::Summary = serde_json::from_value(r["sample_ms"].clone()).unwrap_or_default();
+        let sample = sample_of(r);
         let _ = writeln!(
             out.report,
             "| {} | {} | {} | {:.3} | {:.1}% | {} | {:.2} | {:.2} | {} |",
@@ -266,7 +267,7 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
         );
     }
     for r in rows {
-        let sample: crate::measure::stats::Summary = serde_json::from_value(r["sample_ms"].clone()).unwrap_or_default();
+        let sample = sample_of(r);
         csv.row(&[
             r["volume"].as_str().unwrap_or("").to_string(),
             r["subgroup_size"].to_string(),
