@@ -1,4 +1,4 @@
-//! The counter gate (`frameless::measure::counters`): the sampler's deterministic counts on
+//! The counter gate (`frameless::app::counters`): the sampler's deterministic counts on
 //! fixed, seeded scenes against the checked-in baseline (`tests/counters/baseline.json`,
 //! written by `frameless counters --record`), and a swapped layout that the gate must catch.
 
@@ -6,7 +6,7 @@ mod common;
 
 use common::{assert_validation_clean, gpu};
 use frameless::data::settings::Distribution;
-use frameless::measure::counters::{self, Baseline};
+use frameless::app::counters::{self, Baseline};
 
 fn baseline() -> Baseline {
     serde_json::from_str(include_str!("counters/baseline.json")).expect("tests/counters/baseline.json is a counter baseline")

@@ -1,6 +1,7 @@
 //! The applications on top of the renderers, owning no algorithm: the viewer (`view`), the
-//! evaluation suite (`bench`, one file an experiment) and the soak.
+//! evaluation suite (`bench`, one file an experiment), the counter gate and the soak.
 
 pub mod bench;
+pub mod counters;
 pub mod soak;
 pub mod view;

@@ -3,7 +3,6 @@
 
 #[cfg(feature = "apps")]
 pub mod plot;
-pub mod counters;
 pub mod quality;
 pub mod stats;
 pub mod subgroups;

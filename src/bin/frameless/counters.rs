@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context as _};
 use clap::Args;
 
-use frameless::measure::counters::{self, Baseline};
+use frameless::app::counters::{self, Baseline};
 
 use crate::common::*;
 
