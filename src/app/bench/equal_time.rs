@@ -503,7 +503,8 @@ impl<'a> Answer<'a> {
     pub fn sentence(&self, scene: &str) -> String {
         let (Some(framed), Some(best)) = (self.best_framed, self.best_frameless) else { return format!("{scene}, nothing to compare.") };
         let reach = match self.vs_best {
-            Some(r) => format!("frameless rendering reaches the best framed method's error ({}, {:.1} dB) at {r:.2} times less GPU time per displayed image", framed.label, framed.psnr),
+            Some(r) if r >= 1.0 => format!("frameless rendering reaches the best framed method's error ({}, {:.1} dB) at {r:.2} times less GPU time per displayed image", framed.label, framed.psnr),
+            Some(r) => format!("frameless rendering reaches the best framed method's error ({}, {:.1} dB) only at {:.2} times its GPU time per displayed image", framed.label, framed.psnr, 1.0 / r),
             None => format!("no frameless method reaches the best framed method's error ({}, {:.1} dB at {:.2} ms an image): the best, {}, shows {:.1} dB at {:.2} ms", framed.label, framed.psnr, framed.ms, best.label, best.psnr, best.ms),
         };
         let at_equal_time = match &self.gain {
@@ -511,7 +512,8 @@ impl<'a> Answer<'a> {
             None => String::new(),
         };
         let full = match self.vs_full {
-            Some(r) => format!(" (against the whole framed frame: {r:.2} times less)"),
+            Some(r) if r >= 1.0 => format!(" (against the whole framed frame: {r:.2} times less)"),
+            Some(r) => format!(" (against the whole framed frame: {:.2} times more)", 1.0 / r),
             None => " (no frameless method reaches even the whole framed frame's error)".into(),
         };
         format!("{scene}, {reach}{at_equal_time}{full}.")
@@ -537,6 +539,9 @@ mod tests {
         let (db, f, g) = answer.gain.unwrap();
         assert!((db + 1.0).abs() < 1e-12 && f.label == "b" && g.label == "vtk");
         assert!(answer.sentence("On x").contains("1.25 times less"));
+        // Reached only at more time: said as such.
+        let slower = [score("full", 30.0, 4.0, false), score("a", 31.0, 5.0, true)];
+        assert!(Answer::of(&slower).sentence("On x").contains("only at 1.25 times its GPU time"), "{}", Answer::of(&slower).sentence("On x"));
         // None reaching the best framed method: said so.
         let scores = [score("full", 30.0, 40.0, false), score("framed 2", 35.0, 10.0, false), score("a", 34.0, 8.0, true)];
         let answer = Answer::of(&scores);
