@@ -19,12 +19,12 @@ DOCS = "docs"
 
 # (anchor, title, folder, what it is); in this order in docs/results.md.
 SECTIONS = [
-    ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time (issue: equal time)."),
+    ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time, against the whole framed frame and the strongest framed baselines: smaller images upscaled and VTK's own policy (issues: equal time, strongest baseline)."),
     ("budget", "The time budget held", "docs/budget", "`--budget-ms` on the frameless loop: the iteration's GPU time against the budget after the controller's first 10 iterations, static and rotating, the volume filling the view (issue: equal time, item 3)."),
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("bench-commits", "The ray caster's changes, commit by commit", "docs/bench/commits", "The framed ray caster and the frameless stages at each commit of a series, each built and timed side by side in one run with the commits taking turns (`scripts/bench-commits`): what each change cost or saved on this machine (issue: VTK, item 3)."),
     ("bench-paired", "The ray caster's changes, each paired with the commit before the series", "docs/bench/paired", "The framed ray caster at each commit of a series rendering at the same time as the series' first commit, one llvmpipe thread and one CPU each (`scripts/bench-commits --paired`): on a host whose speed drifts between runs, the ratio of two processes that share its moments (issue: VTK, item 3)."),
-    ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width."),
+    ("subgroups", "SIMD utilisation at every delivered subgroup width", "docs/subgroups", "The sampling distributions at each width the device delivers, one child process per width, and beside them warps modelled at 4 to 64 lanes (`sampler.model_lanes`), the 32-lane ones set against the thesis' Table 5.5."),
     ("workgroups-16", "Workgroup sizes at 16 lanes", "docs/workgroups-16-lanes", "The sampling kernel's workgroup sizes at lavapipe's 16-lane width (`LP_NATIVE_VECTOR_WIDTH=512`), bucky at the thesis' size."),
     ("motion", "Motion: the thesis' loop against predictive tiling and reprojection", "docs/motion", "While and after the camera moves, the volume filling the view: the thesis' loop, the tree updated toward the new view before it is sampled (`--predict`), the deep buffer's samples moved with the camera (`--reproject`), and both (issue: motion)."),
     ("adaptation", "Tree adaptation after a shift (Table 5.8, measured by the tiling's error)", "docs/adaptation", "How fast the 2-d tree adapts after a sudden and a gradual shift, on every data set, by the variance its tiles leave unresolved in the framed image, with the smallest tile and the operations per iteration as parameters (issue: motion, item 3)."),
@@ -154,11 +154,23 @@ def headline():
             rows.append(("Sampling time, random / coherent distribution, bucky at 8 lanes, by the minima (thesis: 1.62)", f"{ms('random') / ms('coherent'):.2f}x (SIMD utilisation {by['random']['simd_utilisation']:.3f} against {by['coherent']['simd_utilisation']:.3f})", link("thesis-distributions")))
     sweep = experiments("docs/subgroups")
     if sweep and "subgroups" in sweep:
-        by = {(r["volume"], r["subgroup_size"], r["distribution"]): r["sample_ms"]["mean"] for r in sweep["subgroups"]["rows"]}
+        native = [r for r in sweep["subgroups"]["rows"] if not r.get("modelled")]
+        modelled = [r for r in sweep["subgroups"]["rows"] if r.get("modelled")]
+        by = {(r["volume"], r["subgroup_size"], r["distribution"]): r["sample_ms"]["mean"] for r in native}
         widths = sorted({k[1] for k in by})
-        volumes = list(dict.fromkeys(r["volume"] for r in sweep["subgroups"]["rows"]))
+        volumes = list(dict.fromkeys(r["volume"] for r in native))
         per_volume = [f"{v} " + "/".join(f"{by[(v, n, 'random')] / by[(v, n, 'coherent')]:.2f}" for n in widths) for v in volumes]
         rows.append((f"Sampling time random / coherent at {'/'.join(map(str, widths))} lanes, the widths lavapipe delivers (thesis at 32 lanes: bucky 1.62, jet 5.65, chameleon 1.52)", ", ".join(per_volume), link("subgroups")))
+        if modelled:
+            # Counted, not timed: warp iterations of modelled 32-lane warps, with utilisation.
+            at32 = {(r["volume"], r["distribution"]): r for r in modelled if r["subgroup_size"] == 32}
+            cells = []
+            for v in dict.fromkeys(r["volume"] for r in modelled):
+                if all((v, d) in at32 for d in ["random", "tiles", "coherent"]):
+                    w = lambda d: at32[(v, d)]["warp_iterations"]
+                    cells.append(f"{v} {w('random') / w('coherent'):.2f} (tiles {w('tiles') / w('coherent'):.2f}; utilisation {at32[(v, 'random')]['simd_utilisation']:.3f} against {at32[(v, 'coherent')]['simd_utilisation']:.3f})")
+            if cells:
+                rows.append(("Modelled 32-lane warps (counted exactly from every invocation's steps, not timed): warp iterations random / coherent (thesis, measured time at 32 lanes: bucky 1.62, jet 5.65, chameleon 1.52)", ", ".join(cells), link("subgroups")))
     bench = path("docs/bench/frameless/output.md")
     if os.path.exists(bench):
         # The table of `cargo bench --bench frameless` that sets the sampler's cost per step
