@@ -275,6 +275,11 @@ impl FramelessSettings {
         if self.wants_leaf_map() {
             buffers.push(("leaf_map.map", 4));
         }
+        if self.sampler.model_lanes > 0 {
+            // Each invocation's steps and pixel, for as many samples as an iteration may take
+            // (16 a pixel: `max_samples`).
+            buffers.push(("model_warps.invocations", 16 * 8));
+        }
         if self.wants_warp() {
             buffers.push(("deep_buffer.distance", depth * 4));
             buffers.extend([("reproject.claim", crate::frameless::reproject::CLAIM_BYTES), ("reproject.landing", depth * crate::frameless::reproject::LANDING_BYTES), ("reproject.landed_meta", crate::frameless::deep_buffer::META_BYTES), ("reproject.landed_distance", 4)]);
@@ -377,3 +382,20 @@ impl FramelessSettings {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Modelled warps hold each invocation's steps and pixel for the most samples an iteration
+    /// may take: the device check counts that buffer, so a too large image is refused naming
+    /// it rather than failing its allocation.
+    #[test]
+    fn modelled_warps_are_counted_among_the_buffers_a_pixel_needs() {
+        let off = FramelessSettings::default();
+        let on = off.with(|c| c.sampler.model_lanes = 32);
+        assert!(!off.per_pixel_buffers().iter().any(|(name, _)| *name == "model_warps.invocations"));
+        let bytes = on.per_pixel_buffers().iter().find(|(name, _)| *name == "model_warps.invocations").map(|b| b.1);
+        assert_eq!(bytes, Some(on.max_samples() as u64 / on.pixels() as u64 * 8));
+    }
+}
