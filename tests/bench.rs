@@ -118,16 +118,16 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 3 * 27, "jet and chameleon x 3 motions x 27 methods");
+    assert_eq!(rows.len(), 2 * 5 * 27, "jet and chameleon x 5 camera paths (2 of them stopping) x 27 methods");
     let frameless_rows = |r: &&serde_json::Value| r["method"] == "frameless";
-    assert_eq!(rows.iter().filter(frameless_rows).filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 3 * 2, "2 frameless methods making the image smaller");
+    assert_eq!(rows.iter().filter(frameless_rows).filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 5 * 2, "2 frameless methods making the image smaller");
     // The framed baselines: the whole frame, 4 smaller images upscaled, VTK's policy at 2 times.
     let framed: Vec<&serde_json::Value> = rows.iter().filter(|r| r["method"] == "framed").collect();
-    assert_eq!(framed.len(), 2 * 3 * 7, "7 framed methods");
-    assert_eq!(framed.iter().filter(|r| r["policy"] == "vtk").count(), 2 * 3 * 2, "VTK's policy at 1/4 and 1/8 of a frame");
+    assert_eq!(framed.len(), 2 * 5 * 7, "7 framed methods");
+    assert_eq!(framed.iter().filter(|r| r["policy"] == "vtk").count(), 2 * 5 * 2, "VTK's policy at 1/4 and 1/8 of a frame");
     assert!(framed.iter().all(|r| r["image_sample_distance"].as_f64().is_some_and(|d| (1.0..=10.0).contains(&d))), "every framed row names its image sample distance");
-    assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 3 * 5, "5 reprojected methods");
-    assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 3 * 4, "4 methods allocating by score");
+    assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 5 * 5, "5 reprojected methods");
+    assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 5 * 4, "4 methods allocating by score");
     // Every frameless method ran at a time budget: a fraction of a framed frame's time.
     assert!(rows.iter().filter(|r| r["method"] == "frameless").all(|r| r["budget_ms"].as_f64().is_some_and(|b| b > 0.0) && r["samples_per_image"].as_u64().is_some_and(|n| n >= 1)));
     for r in rows {
@@ -138,8 +138,21 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(from >= 0.25 && to >= 1.0 && to >= 4.0 * from, "{from} .. {to}");
         let instants = (1..=(to * 60.0).round() as u32).filter(|&j| j as f64 / 60.0 >= from).count();
         assert_eq!(r["psnr_series_db"].as_array().unwrap().len(), instants, "60 Hz from {from} s to {to} s, both included");
+        // A path that stops: the PSNR 100, 250 and 500 ms after the stop, and each framed
+        // method's still render (the whole frame, made once the camera has stopped) shows the
+        // exact image before the end.
+        match r["stop_s"].as_f64() {
+            Some(stop) => {
+                let after = &r["after_stop"];
+                assert!(stop < to - 0.5 && after["psnr_db"].as_array().unwrap().iter().all(|p| p["psnr_db"].as_f64().is_some_and(f64::is_finite)), "{after}");
+                if r["method"] == "framed" {
+                    assert!(after["exact_ms"].as_f64().is_some_and(|ms| ms >= 0.0), "the still render: {after}");
+                }
+            }
+            None => assert!(r["after_stop"].is_null(), "{r}"),
+        }
     }
-    assert_eq!(equal["headline"].as_array().unwrap().len(), 6);
+    assert_eq!(equal["headline"].as_array().unwrap().len(), 10);
     // Motion: every variant of every motion at both ratios on every data set's close-up, scored.
     let motion = results["experiments"]["motion"].as_array().unwrap();
     assert_eq!(motion.len(), 3 * 3 * 2 * 7, "3 volumes x 3 motions x 2 ratios x 7 variants");
@@ -165,7 +178,8 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(pair[1]["samples_mean"].as_f64().unwrap() > pair[0]["samples_mean"].as_f64().unwrap(), "the larger budget takes more samples: {pair:?}");
     }
     let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
-    assert_eq!(summary.len(), 6);
+    assert_eq!(summary.len(), 10);
+    assert_eq!(summary.iter().filter(|scene| scene["after_stop"].is_object()).count(), 2 * 2, "two stopping paths a volume");
     for scene in summary {
         for key in ["time_ratio_vs_full_framed", "time_ratio_vs_best_framed"] {
             assert!(scene[key].is_null() || scene[key].as_f64().unwrap() > 0.0, "{key}: {scene}");

@@ -24,6 +24,13 @@ use crate::scene::Motion;
 use crate::measure::stats::Summary;
 use crate::Error;
 
+mod answer;
+mod display;
+
+pub use answer::{after_stop_sentence, AfterStop, Answer, Score, AFTER_STOP_MS, EXACT_DB, SETTLED_DB};
+pub use display::{Path, Timeline, VtkPolicy};
+use display::{Lane, Renderer};
+
 /// Display refresh rate, Hz.
 pub const DISPLAY_HZ: f64 = 60.0;
 
@@ -34,82 +41,6 @@ const FRINGE_LAG: usize = 4;
 /// and scoring starts no earlier than the first framed image can be on screen: on a slow
 /// device the suite's seconds would otherwise score one or two framed images.
 const FRAMED_FRAMES: f64 = 5.0;
-
-/// When each image of one method is on screen: images run back to back, image k from
-/// `starts[k]` to `ends[k]` (seconds), its camera the one at `starts[k]`.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Timeline {
-    /// When each image starts, s.
-    pub starts: Vec<f64>,
-    /// When each image is complete, s.
-    pub ends: Vec<f64>,
-}
-
-impl Timeline {
-    /// Images that take `durations` seconds each, the first starting at 0.
-    pub fn back_to_back(durations: &[f64]) -> Timeline {
-        let mut timeline = Timeline::default();
-        let mut t = 0.0;
-        for &d in durations {
-            timeline.starts.push(t);
-            t += d;
-            timeline.ends.push(t);
-        }
-        timeline
-    }
-
-    /// The image on screen at `t`: the newest completed at or before it (none before the first).
-    pub fn shown(&self, t: f64) -> Option<usize> {
-        self.ends.iter().rposition(|&end| end <= t)
-    }
-}
-
-/// One method's renderer.
-enum Renderer {
-    Framed(Box<FramedRenderer>),
-    /// Framed with VTK's interactive policy: the image sample distance of each frame chosen
-    /// from the last frame's time to hold a desired time (`VtkPolicy`).
-    FramedVtk(Box<FramedRenderer>, VtkPolicy),
-    Frameless(Box<FramelessRenderer>),
-}
-
-/// VTK's rule for the image sample distance of an interactive render, as
-/// `vtkFixedPointVolumeRayCastMapper` applies it with `AutoAdjustSampleDistances` on
-/// (`ComputeRequiredImageSampleDistance`, `StoreRenderTime`): with no frame timed yet, half the
-/// maximum distance where the desired time is at most 10 s, the minimum otherwise; after a frame
-/// of time t made at distance d, d x sqrt(t / desired), clamped to [minimum, maximum] (VTK's
-/// defaults 1 and 10). (VTK stores t x d^2 and divides d^2 out again when it computes; the
-/// sample distance along the ray stays the same here, so its 0.66 correction is 1.)
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct VtkPolicy {
-    /// The desired time of a frame, ms.
-    pub desired_ms: f64,
-    /// The distance of the next frame.
-    pub distance: f64,
-    /// The last frame's time, ms (none before the first).
-    pub last_ms: Option<f64>,
-}
-
-impl VtkPolicy {
-    /// VTK's MinimumImageSampleDistance and MaximumImageSampleDistance defaults.
-    pub const RANGE: (f64, f64) = (1.0, 10.0);
-
-    /// A policy holding `desired_ms`, no frame timed yet.
-    pub fn new(desired_ms: f64) -> VtkPolicy {
-        let (min, max) = Self::RANGE;
-        let distance = if desired_ms / 1e3 > 10.0 { min } else { max / 2.0 };
-        VtkPolicy { desired_ms, distance, last_ms: None }
-    }
-
-    /// After a frame at `self.distance` took `ms`: the distance of the next.
-    pub fn after_frame(&mut self, ms: f64) {
-        let (min, max) = Self::RANGE;
-        if ms > 0.0 && self.desired_ms > 0.0 {
-            self.distance = (self.distance * (ms / self.desired_ms).sqrt()).clamp(min, max);
-        }
-        self.last_ms = Some(ms);
-    }
-}
 
 /// A frameless method: its time budget as a fraction of a framed frame, distribution, filter,
 /// reprojection, allocation and image sample distance.
@@ -134,67 +65,10 @@ impl Method {
     }
 }
 
-/// One method running on its own clock.
-struct Lane {
-    label: String,
-    renderer: Renderer,
-    /// When its images were made and are shown.
-    timeline: Timeline,
-    /// The images that may still be shown, by index.
-    images: std::collections::VecDeque<(usize, Vec<[f32; 4]>)>,
-    psnr: Vec<f64>,
-    flip: Vec<f64>,
-    fringe: super::fringe::Pooled,
-    /// The image sample distance of each image (VTK's policy).
-    distances: Vec<f64>,
-}
-
-impl Lane {
-    /// Makes the next image, starting when the last one ended.
-    fn make_next(&mut self, motion: &Motion, base: &Camera) -> Result<(), Error> {
-        let start = self.timeline.ends.last().copied().unwrap_or(0.0);
-        let index = self.timeline.starts.len();
-        let camera = motion.camera_at(base, index as u32, start);
-        let (seconds, image) = match &mut self.renderer {
-            // The frame's ray casting (not the copy of the image to the host, which a display
-            // would not make).
-            Renderer::Framed(r) => {
-                let frame = r.render(&camera)?;
-                ((frame.times.ms("raycast") + frame.times.ms("upscale")) / 1e3, frame.colour)
-            }
-            Renderer::FramedVtk(r, policy) => {
-                r.set_image_sample_distance(policy.distance)?;
-                self.distances.push(policy.distance);
-                let frame = r.render(&camera)?;
-                let ms = frame.times.ms("raycast") + frame.times.ms("upscale");
-                policy.after_frame(ms);
-                (ms / 1e3, frame.colour)
-            }
-            Renderer::Frameless(r) => {
-                // Its time budget sets the sample count of the next image.
-                let times = r.iterate(&camera)?;
-                (times.total_ms() / 1e3, r.image()?)
-            }
-        };
-        self.timeline.starts.push(start);
-        self.timeline.ends.push(start + seconds);
-        self.images.push_back((index, image));
-        Ok(())
-    }
-
-    /// Brings the lane to display instant `t`: makes images until one ends after `t` (so that
-    /// the newest completed by then is known) and drops those no longer shown, so that the
-    /// front of `images` is the one on screen (`Timeline::shown`), if any.
-    fn advance_to(&mut self, t: f64, motion: &Motion, base: &Camera) -> Result<bool, Error> {
-        while self.timeline.ends.last().is_none_or(|&end| end <= t) {
-            self.make_next(motion, base)?;
-        }
-        let Some(shown) = self.timeline.shown(t) else { return Ok(false) };
-        while self.images.front().is_some_and(|(index, _)| *index < shown) {
-            self.images.pop_front();
-        }
-        Ok(true)
-    }
+/// The PSNR of the mean error over display instants, from each instant's PSNR.
+fn pooled_psnr<'a>(psnr: impl Iterator<Item = &'a f64>) -> f64 {
+    let (sum, count) = psnr.fold((0.0, 0usize), |(sum, count), db| (sum + 10f64.powf(-db / 10.0), count + 1));
+    quality::psnr_of_mse(sum / count.max(1) as f64)
 }
 
 /// The seconds of simulated time per motion, and from when the display is scored.
@@ -206,8 +80,25 @@ fn durations(s: &Setup) -> (f64, f64) {
 }
 
 pub(super) fn ticks(s: &Setup) -> u64 {
-    let (duration, _) = durations(s);
-    3 * scenes(s).len() as u64 * (duration * DISPLAY_HZ) as u64
+    let (duration, settle) = durations(s);
+    let instants: u64 = paths(duration, settle).iter().map(|(_, _, end)| (end * DISPLAY_HZ).round() as u64).sum();
+    scenes(s).len() as u64 * instants
+}
+
+/// The camera paths of a scene, each with its name and end (s), for motions of `duration` s
+/// scored from `settle` s: rotating, shifting and jumping as long as `duration`, and two that
+/// stop, after which the camera stands still for `duration` (rotating until `duration`; a
+/// jump when scoring starts, so that all of it is after the stop).
+pub fn paths(duration: f64, settle: f64) -> [(&'static str, Path, f64); 5] {
+    let moving = |motion| Path { motion, stop: None };
+    let rotate = Motion::RotateRate(45.0, glam::DVec3::Y);
+    [
+        ("rotating 45°/s", moving(rotate), duration),
+        ("shifting 0.2/s", moving(Motion::ShiftRate(0.2, 0.1)), duration),
+        ("jumping by a fifth", moving(Motion::Jump(0.2, 0.1, duration / 2.0)), duration),
+        ("rotating 45°/s, then still", Path { motion: rotate, stop: Some(duration) }, 2.0 * duration),
+        ("jumping by a fifth, then still", Path { motion: Motion::Jump(0.2, 0.1, settle), stop: Some(settle) }, settle + duration),
+    ]
 }
 
 /// The data sets whose close-up fills the view (the CT-like chameleon, the jet), else the first.
@@ -269,7 +160,6 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         ("frameless coherent, age, image sample distance 2, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, age, false, equal, 2.0))),
         ("frameless coherent, pull_push, image sample distance 2, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, pull_push, false, equal, 2.0))),
     ];
-    let motions = |duration: f64| [("rotating 45°/s", Motion::RotateRate(45.0, glam::DVec3::Y)), ("shifting 0.2/s", Motion::ShiftRate(0.2, 0.1)), ("jumping by a fifth", Motion::Jump(0.2, 0.1, duration / 2.0))];
     let (width, height) = (s.base.image.width, s.base.image.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
@@ -299,7 +189,9 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         };
         // At least FRAMED_FRAMES framed frames scored, from the first framed image on.
         let (duration, settle) = (duration.max(FRAMED_FRAMES * frame_ms / 1e3), settle.max(frame_ms / 1e3));
-        for (motion_name, motion) in motions(duration) {
+        // The progress counts the suite's instants (`ticks`), however long the window grew.
+        let suite_ends = { let (d, w) = durations(s); paths(d, w).map(|(_, _, end)| end) };
+        for ((motion_name, path, end), suite_end) in paths(duration, settle).into_iter().zip(suite_ends) {
             let mut lanes = Vec::new();
             for (label, method) in &methods {
                 // A framed image made smaller: its rays span the shown view, upscaled to it.
@@ -325,16 +217,17 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         Renderer::Frameless(Box::new(renderer))
                     }
                 };
-                lanes.push(Lane { label: label.clone(), renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Default::default(), distances: Vec::new() });
+                lanes.push(Lane::new(label.clone(), renderer));
             }
             let still = truth.render(&base)?.colour;
-            let instants = (duration * DISPLAY_HZ).round() as usize;
-            // The progress counts the suite's instants (`ticks`), however long the window grew.
-            let ticked = (durations(s).0 * DISPLAY_HZ).round() as usize;
+            let instants = (end * DISPLAY_HZ).round() as usize;
+            let ticked = (suite_end * DISPLAY_HZ).round() as usize;
+            // The scored instants, s.
+            let mut scored_at = Vec::new();
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
             for j in 1..=instants {
                 let t = j as f64 / DISPLAY_HZ;
-                let reference = truth.render(&motion.camera_at(&base, j as u32, t))?.colour;
+                let reference = truth.render(&path.camera(&base, j as u32, t))?.colour;
                 references.push_back(reference);
                 if references.len() > FRINGE_LAG + 1 {
                     references.pop_front();
@@ -342,8 +235,11 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let scored = t >= settle;
                 let fringe = (scored && references.len() == FRINGE_LAG + 1).then(|| quality::fringe(&references[0], &references[FRINGE_LAG]));
                 let reference = &references[references.len() - 1];
+                if scored {
+                    scored_at.push(t);
+                }
                 for lane in lanes.iter_mut() {
-                    let on_screen = lane.advance_to(t, &motion, &base)?;
+                    let on_screen = lane.advance_to(t, &path, &base, &mut truth)?;
                     // Until a method's first image completes, the screen still shows what the
                     // user saw before the motion began: the exact image of the first camera.
                     let image = lane.images.front().filter(|_| on_screen).map_or(still.as_slice(), |(_, image)| image.as_slice());
@@ -361,17 +257,25 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     out.progress.tick();
                 }
             }
-            let _ = writeln!(out.report, "Scored from {settle:.2} s to {duration:.2} s (framed frame {frame_ms:.0} ms at the first camera).\n");
+            let stop = path.stop.map_or(String::new(), |stop| format!("; the camera stops at {stop:.2} s, after which each framed method makes the whole frame once (VTK's still render) and frameless refines on"));
+            let _ = writeln!(out.report, "Scored from {settle:.2} s to {end:.2} s (framed frame {frame_ms:.0} ms at the first camera{stop}).\n");
+            // While the camera moves: the instants before the stop (all where it does not stop).
+            let moving: Vec<bool> = scored_at.iter().map(|t| !path.stopped(*t)).collect();
+            let mut stops = Vec::new();
             let _ = writeln!(out.report, "| {spec}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
             let mut scores = Vec::new();
             for lane in &lanes {
-                let gpu_ms: Vec<f64> = lane.timeline.starts.iter().zip(&lane.timeline.ends).map(|(a, b)| (b - a) * 1e3).collect();
-                for (k, (start, ms)) in lane.timeline.starts.iter().zip(&gpu_ms).enumerate() {
-                    csv_times.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{ms:.4}")]);
+                for (k, (start, finish)) in lane.timeline.starts.iter().zip(&lane.timeline.ends).enumerate() {
+                    csv_times.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{:.4}", (finish - start) * 1e3)]);
                 }
-                let per_second = lane.timeline.ends.iter().filter(|&&end| end <= duration).count() as f64 / duration;
-                let gpu = Summary::of(&gpu_ms);
-                let pooled = quality::psnr_of_mse(lane.psnr.iter().map(|db| 10f64.powf(-db / 10.0)).sum::<f64>() / lane.psnr.len().max(1) as f64);
+                // Images a second and GPU ms an image while the camera moves: a framed
+                // method's still render is not one of its interactive frames.
+                let moved = path.stop.unwrap_or(end).min(end);
+                let per_second = if moved > 0.0 { lane.timeline.ends.iter().filter(|&&finish| finish <= moved).count() as f64 / moved } else { 0.0 };
+                let gpu = Summary::of(&lane.moving_ms(&path));
+                let pooled = pooled_psnr(lane.psnr.iter());
+                let moving_psnr = moving.iter().any(|m| *m).then(|| pooled_psnr(lane.psnr.iter().zip(&moving).filter(|(_, m)| **m).map(|(p, _)| p)));
+                let after_stop = path.stop.map(|stop| AfterStop::of(&scored_at, &lane.psnr, stop));
                 let p = Summary::of(&lane.psnr);
                 let f = Summary::of(&lane.flip);
                 let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
@@ -395,7 +299,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "reproject": method.map(|m| m.3),
                     "allocation": method.map(|m| m.4.name()),
                     "image_sample_distance": method.map(|m| m.5).or(framed_distance),
-                    "duration_s": duration,
+                    "duration_s": end,
+                    "stop_s": path.stop,
                     "scored_from_s": settle,
                     "budget_ms": method.map(|m| m.0 * frame_ms).or(match kind { Some(Method::FramedVtk(f)) => Some(f * frame_ms), _ => None }),
                     "frame_fraction": method.map(|m| m.0).or(match kind { Some(Method::FramedVtk(f)) => Some(f), _ => None }),
@@ -404,18 +309,41 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "gpu_ms": gpu,
                     "images_per_second": per_second,
                     "psnr_db": pooled,
+                    "moving_psnr_db": moving_psnr,
+                    "after_stop": after_stop.as_ref().map(|a| serde_json::json!({"settled_ms": a.settled_ms, "exact_ms": a.exact_ms, "settled_db": SETTLED_DB, "exact_db": EXACT_DB, "psnr_db": AFTER_STOP_MS.iter().zip(a.psnr_db).map(|(ms, db)| serde_json::json!({"after_ms": ms, "psnr_db": db})).collect::<Vec<_>>()})),
                     "min_psnr_db": p.min,
                     "flip": f.mean,
                     "fringe_psnr_db": lane.fringe.psnr(),
                     "psnr_series_db": lane.psnr,
                 }));
-                scores.push(Score { label: lane.label.clone(), psnr: pooled, ms: gpu.mean, frameless: method.is_some() });
+                // Where the camera moves before it stops, the methods compare while it moves;
+                // after the stop they compare by `after_stop`.
+                scores.push(Score { label: lane.label.clone(), psnr: moving_psnr.unwrap_or(pooled), ms: gpu.mean, frameless: method.is_some() });
+                if let Some(a) = after_stop {
+                    stops.push((lane.label.clone(), method.is_some(), a));
+                }
             }
             // The answer for this scene, against the full framed frame and against the
             // strongest framed method (the smaller images included).
             let answer = Answer::of(&scores);
-            let sentence = answer.sentence(&format!("On {spec}, {motion_name}"));
+            // Where the camera stops, the answer is for the phase before the stop (for a path
+            // that stops when scoring starts, the whole window after it).
+            let phase = match path.stop {
+                Some(_) if moving.iter().any(|m| *m) => ", while the camera moves",
+                Some(_) => ", all of it after the stop",
+                None => "",
+            };
+            let sentence = answer.sentence(&format!("On {spec}, {motion_name}{phase}"));
             let _ = writeln!(out.report, "\n{sentence}\n");
+            let stopped = (!stops.is_empty()).then(|| after_stop_sentence(&format!("On {spec}, {motion_name}"), &stops));
+            if let Some(stopped) = &stopped {
+                let delays: Vec<String> = AFTER_STOP_MS.iter().map(|ms| format!("PSNR {ms} ms after dB")).collect();
+                let _ = writeln!(out.report, "| {spec}, {motion_name}: after the stop | settled (at least {SETTLED_DB:.0} dB) after ms | exact (at least {EXACT_DB:.0} dB) after ms | {} |\n|---|---|---|---|---|---|", delays.join(" | "));
+                for (label, _, a) in &stops {
+                    let _ = writeln!(out.report, "| {label} | {} |", a.cells());
+                }
+                let _ = writeln!(out.report, "\n{stopped}\n");
+            }
             summary.push(serde_json::json!({
                 "volume": spec,
                 "motion": motion_name,
@@ -427,6 +355,12 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 "gain_db_vs_best_framed": answer.gain.as_ref().map(|g| g.0),
                 "equal_time_pair": answer.gain.as_ref().map(|g| serde_json::json!({"frameless": g.1.label, "frameless_ms": g.1.ms, "framed": g.2.label, "framed_ms": g.2.ms})),
                 "sentence": sentence,
+                "after_stop_sentence": stopped,
+                "after_stop": (!stops.is_empty()).then(|| {
+                    let earliest = |frameless: bool, pick: fn(&AfterStop) -> Option<f64>| stops.iter().filter(|s| s.1 == frameless).filter_map(|s| pick(&s.2).map(|ms| (ms, s.0.clone()))).min_by(|a, b| a.0.total_cmp(&b.0));
+                    let named = |found: Option<(f64, String)>| found.map(|(ms, label)| serde_json::json!({"ms": ms, "label": label}));
+                    serde_json::json!({"framed_still_render_exact": named(earliest(false, |a| a.exact_ms)), "frameless_settled": named(earliest(true, |a| a.settled_ms)), "frameless_exact": named(earliest(true, |a| a.exact_ms))})
+                }),
             }));
             if let (Some(best), Some(framed)) = (answer.best_frameless, answer.best_framed) {
                 headline.push(serde_json::json!({
@@ -442,140 +376,3 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     out.write_csv("equal_time.csv", csv)
 }
 
-/// One method's score in a scene: the PSNR of what the display showed and its GPU ms an image.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Score {
-    /// The method's label.
-    pub label: String,
-    /// PSNR of the mean error, dB.
-    pub psnr: f64,
-    /// Mean GPU ms an image.
-    pub ms: f64,
-    /// A frameless method (else framed).
-    pub frameless: bool,
-}
-
-/// Methods within this relative difference of ms an image count as at equal time.
-pub const EQUAL_TIME_TOLERANCE: f64 = 0.1;
-
-/// A scene's answer from its methods' scores, the first of which is the whole framed frame.
-#[derive(Debug, PartialEq)]
-pub struct Answer<'a> {
-    /// The whole framed frame's ms an image over the least of a frameless method at least as
-    /// good (none when none is).
-    pub vs_full: Option<f64>,
-    /// The framed method with the highest PSNR (any image sample distance, VTK's policy).
-    pub best_framed: Option<&'a Score>,
-    /// The frameless method with the highest PSNR.
-    pub best_frameless: Option<&'a Score>,
-    /// The best framed method's ms an image over the least of a frameless method at least as
-    /// good (none when none is).
-    pub vs_best: Option<f64>,
-    /// At equal time (ms an image within `EQUAL_TIME_TOLERANCE`): the largest lead of a
-    /// frameless method over the best framed method of its time, dB, with the two (none where
-    /// no framed method runs at a frameless method's time).
-    pub gain: Option<(f64, &'a Score, &'a Score)>,
-}
-
-impl<'a> Answer<'a> {
-    /// The answer of `scores` (the whole framed frame first).
-    pub fn of(scores: &'a [Score]) -> Answer<'a> {
-        let by_psnr = |a: &&Score, b: &&Score| a.psnr.total_cmp(&b.psnr);
-        let framed: Vec<&Score> = scores.iter().filter(|s| !s.frameless).collect();
-        let frameless: Vec<&Score> = scores.iter().filter(|s| s.frameless).collect();
-        let ratio_against = |target: &Score| frameless.iter().filter(|f| f.psnr >= target.psnr).map(|f| f.ms).min_by(f64::total_cmp).map(|ms| target.ms / ms);
-        let best_framed = framed.iter().copied().max_by(by_psnr);
-        let equal = |a: &Score, b: &Score| (a.ms - b.ms).abs() <= EQUAL_TIME_TOLERANCE * a.ms.max(b.ms);
-        let gain = frameless
-            .iter()
-            .filter_map(|f| framed.iter().copied().filter(|g| equal(f, g)).max_by(by_psnr).map(|g| (f.psnr - g.psnr, *f, g)))
-            .max_by(|a, b| a.0.total_cmp(&b.0));
-        Answer {
-            vs_full: scores.first().filter(|s| !s.frameless).and_then(ratio_against),
-            best_framed,
-            best_frameless: frameless.iter().copied().max_by(by_psnr),
-            vs_best: best_framed.and_then(ratio_against),
-            gain,
-        }
-    }
-
-    /// The answer in one sentence, after `scene` ("On chameleon@256, rotating").
-    pub fn sentence(&self, scene: &str) -> String {
-        let (Some(framed), Some(best)) = (self.best_framed, self.best_frameless) else { return format!("{scene}, nothing to compare.") };
-        let reach = match self.vs_best {
-            Some(r) if r >= 1.0 => format!("frameless rendering reaches the best framed method's error ({}, {:.1} dB) at {r:.2} times less GPU time per displayed image", framed.label, framed.psnr),
-            Some(r) => format!("frameless rendering reaches the best framed method's error ({}, {:.1} dB) only at {:.2} times its GPU time per displayed image", framed.label, framed.psnr, 1.0 / r),
-            None => format!("no frameless method reaches the best framed method's error ({}, {:.1} dB at {:.2} ms an image): the best, {}, shows {:.1} dB at {:.2} ms", framed.label, framed.psnr, framed.ms, best.label, best.psnr, best.ms),
-        };
-        let at_equal_time = match &self.gain {
-            Some((db, f, g)) => format!("; at equal time the best lead is {db:+.1} dB ({} at {:.2} ms against {} at {:.2} ms)", f.label, f.ms, g.label, g.ms),
-            None => String::new(),
-        };
-        let full = match self.vs_full {
-            Some(r) if r >= 1.0 => format!(" (against the whole framed frame: {r:.2} times less)"),
-            Some(r) => format!(" (against the whole framed frame: {:.2} times more)", 1.0 / r),
-            None => " (no frameless method reaches even the whole framed frame's error)".into(),
-        };
-        format!("{scene}, {reach}{at_equal_time}{full}.")
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_answer_is_against_the_strongest_framed_method() {
-        let score = |label: &str, psnr: f64, ms: f64, frameless: bool| Score { label: label.into(), psnr, ms, frameless };
-        let scores = [score("full", 30.0, 40.0, false), score("framed 2", 33.0, 10.0, false), score("vtk", 32.0, 5.0, false), score("a", 34.0, 8.0, true), score("b", 31.0, 5.2, true), score("c", 29.0, 2.0, true)];
-        let answer = Answer::of(&scores);
-        assert_eq!(answer.best_framed.unwrap().label, "framed 2");
-        assert_eq!(answer.best_frameless.unwrap().label, "a");
-        // Against the full frame (30 dB): a and b reach it, b the faster: 40 / 5.2.
-        assert!((answer.vs_full.unwrap() - 40.0 / 5.2).abs() < 1e-12);
-        // Against framed 2 (33 dB): only a: 10 / 8.
-        assert!((answer.vs_best.unwrap() - 1.25).abs() < 1e-12);
-        // At equal time: b (5.2 ms) against vtk (5 ms), -1 dB; a (8 ms) has no framed method within 10%.
-        let (db, f, g) = answer.gain.unwrap();
-        assert!((db + 1.0).abs() < 1e-12 && f.label == "b" && g.label == "vtk");
-        assert!(answer.sentence("On x").contains("1.25 times less"));
-        // Reached only at more time: said as such.
-        let slower = [score("full", 30.0, 4.0, false), score("a", 31.0, 5.0, true)];
-        assert!(Answer::of(&slower).sentence("On x").contains("only at 1.25 times its GPU time"), "{}", Answer::of(&slower).sentence("On x"));
-        // None reaching the best framed method: said so.
-        let scores = [score("full", 30.0, 40.0, false), score("framed 2", 35.0, 10.0, false), score("a", 34.0, 8.0, true)];
-        let answer = Answer::of(&scores);
-        assert_eq!(answer.vs_best, None);
-        assert!(answer.sentence("On x").contains("no frameless method reaches the best framed method's error"));
-    }
-
-    #[test]
-    fn vtk_policy_follows_vtk_s_rule() {
-        let mut policy = VtkPolicy::new(10.0);
-        assert_eq!(policy.distance, 5.0, "no frame timed yet: half the maximum");
-        // A frame at 5 that took 2.5 ms against 10 desired: 5 x sqrt(0.25).
-        policy.after_frame(2.5);
-        assert!((policy.distance - 2.5).abs() < 1e-12);
-        // Far too slow: clamped to the maximum; far too fast: to the minimum.
-        policy.after_frame(1e6);
-        assert_eq!(policy.distance, 10.0);
-        policy.after_frame(1e-6);
-        assert_eq!(policy.distance, 1.0);
-    }
-
-    /// Three frames of 10, 30 and 20 ms, shown on a 60 Hz display (by hand: frame 0 is ready
-    /// at 10 ms, frame 1 at 40 ms, frame 2 at 60 ms).
-    #[test]
-    fn the_display_model_shows_the_newest_completed_image() {
-        let timeline = Timeline::back_to_back(&[0.010, 0.030, 0.020]);
-        assert_eq!(timeline.starts, vec![0.0, 0.010, 0.040]);
-        for (a, b) in timeline.ends.iter().zip([0.010, 0.040, 0.060]) {
-            assert!((a - b).abs() < 1e-12);
-        }
-        let shown: Vec<Option<usize>> = (0..5).map(|j| timeline.shown(j as f64 / DISPLAY_HZ)).collect();
-        // 0 ms: nothing yet; 16.7 and 33.3 ms: frame 0; 50 ms: frame 1; 66.7 ms: frame 2.
-        assert_eq!(shown, vec![None, Some(0), Some(0), Some(1), Some(2)]);
-        // Each image shows the camera of its start: frame 1's at 10 ms, not at 40 ms.
-        assert_eq!(timeline.starts[timeline.shown(0.05).unwrap()], 0.010);
-    }
-}
