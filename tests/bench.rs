@@ -181,6 +181,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert_eq!(summary.len(), 10);
     assert_eq!(summary.iter().filter(|scene| scene["after_stop"].is_object()).count(), 2 * 2, "two stopping paths a volume");
     for scene in summary {
+        assert!(scene["coverage"].as_f64().is_some_and(|c| (0.8..=1.0).contains(&c)), "the close-up shows the box in at least 80% of the pixels: {scene}");
         for key in ["time_ratio_vs_full_framed", "time_ratio_vs_best_framed"] {
             assert!(scene[key].is_null() || scene[key].as_f64().unwrap() > 0.0, "{key}: {scene}");
         }

@@ -104,6 +104,23 @@ impl Camera {
         Some((v.dot(basis.right) * scale, v.dot(basis.up) * scale))
     }
 
+    /// The share of the pixels of a `width` x `height` image whose rays (through the pixel
+    /// centres) meet a box centred at the origin, its half sides `half`, in front of the eye.
+    pub fn box_coverage(&self, half: DVec3, width: u32, height: u32) -> f64 {
+        let basis = self.basis();
+        let tan = (self.fov_y_degrees.to_radians() / 2.0).tan();
+        let aspect = width as f64 / height.max(1) as f64;
+        let centre = |i: u32, n: u32| 2.0 * (i as f64 + 0.5) / n as f64 - 1.0;
+        let hits = (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let direction = (basis.forward + basis.right * (centre(x, width) * tan * aspect) + basis.up * (centre(y, height) * tan)).normalize();
+                slab_test(self.eye, direction, -half, half).is_some_and(|(near, far)| far >= near.max(0.0))
+            })
+            .count();
+        hits as f64 / (width as u64 * height as u64).max(1) as f64
+    }
+
     /// How far, in pixels of a `width` x `height` image, what a box centred at the origin
     /// (its half sides `half`) shows moves from this view to `next`: rays of a grid over each
     /// view's image meet the box (the eye inside: at the target's distance, or the box's far
@@ -349,6 +366,25 @@ crate::data::settings::serde_as_string!(Motion);
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn box_coverage_counts_the_pixels_whose_rays_meet_the_box() {
+        let half = DVec3::splat(0.5);
+        // Inside the box every ray meets it; far away it covers a few pixels; looking away, none.
+        let inside = Camera { eye: DVec3::ZERO, target: DVec3::Z, up: DVec3::Y, fov_y_degrees: 40.0 };
+        assert_eq!(inside.box_coverage(half, 32, 16), 1.0);
+        let far = Camera { eye: DVec3::new(0.0, 0.0, 100.0), target: DVec3::ZERO, up: DVec3::Y, fov_y_degrees: 40.0 };
+        let covered = far.box_coverage(half, 64, 64);
+        // The near face spans 0.5 / 99.5 of a half-field of tan 20°: under half a pixel of 64 on each side.
+        assert!(covered <= 1.0 / 4096.0 + 1e-12, "{covered}");
+        let away = Camera { target: DVec3::new(0.0, 0.0, 200.0), ..far };
+        assert_eq!(away.box_coverage(half, 64, 64), 0.0);
+        // Face-on from 2 with a 90° field: the near face, 1.5 away, spans u and v within
+        // 0.5 / 1.5 = 1/3 of tan 45° (the sides and the back fall inside it), so 1/9 of the pixels.
+        let face_on = Camera { eye: DVec3::new(0.0, 0.0, 2.0), target: DVec3::ZERO, up: DVec3::Y, fov_y_degrees: 90.0 };
+        let share = face_on.box_coverage(half, 300, 300);
+        assert!((share - 1.0 / 9.0).abs() < 0.005, "{share}");
+    }
 
     #[test]
     fn the_screen_motion_of_a_shift_is_its_length_in_pixels() {

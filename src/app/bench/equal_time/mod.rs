@@ -101,14 +101,37 @@ pub fn paths(duration: f64, settle: f64) -> [(&'static str, Path, f64); 5] {
     ]
 }
 
-/// The data sets whose close-up fills the view (the CT-like chameleon, the jet), else the first.
+/// The data sets whose close-up fills the view: the CT-like chameleon, the jet and real scans
+/// (a file, such as tests/data/ch2.nii.gz), else the first.
 pub(super) fn scenes<'s>(s: &'s Setup) -> Vec<(&'s str, &'s crate::data::volume::Volume)> {
-    let chosen: Vec<_> = s.volumes.iter().filter(|(spec, _)| spec.starts_with("chameleon") || spec.starts_with("jet")).map(|(a, b)| (a.as_str(), b)).collect();
+    let fills = |spec: &str| spec.starts_with("chameleon") || spec.starts_with("jet") || std::path::Path::new(spec).is_file();
+    let chosen: Vec<_> = s.volumes.iter().filter(|(spec, _)| fills(spec)).map(|(a, b)| (a.as_str(), b)).collect();
     if chosen.is_empty() {
         vec![s.first()]
     } else {
         chosen
     }
+}
+
+/// The share of the image's pixels a close-up must show the volume's box in.
+pub const CLOSE_UP_COVERAGE: f64 = 0.8;
+
+/// The close-up of `volume` in a `width` x `height` image: `close_up`, moved nearer (by 5% a
+/// step, the eye kept outside the box) until the box covers at least `CLOSE_UP_COVERAGE` of the
+/// pixels; with the share it covers.
+pub fn close_up_of(volume: &crate::data::volume::Volume, width: u32, height: u32) -> (Camera, f64) {
+    let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
+    let mut camera = close_up();
+    let mut coverage = camera.box_coverage(half, width, height);
+    while coverage < CLOSE_UP_COVERAGE {
+        let nearer = Camera { eye: camera.target + (camera.eye - camera.target) * 0.95, ..camera };
+        if nearer.eye.abs().cmple(half).all() {
+            break;
+        }
+        camera = nearer;
+        coverage = camera.box_coverage(half, width, height);
+    }
+    (camera, coverage)
 }
 
 /// The default orbit, close enough that the volume fills the image.
@@ -118,7 +141,6 @@ pub(super) fn close_up() -> Camera {
 }
 
 pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
-    let base = close_up();
     let (duration, settle) = durations(s);
     let raw = Reconstruction { filter: Filter::Raw, hit: false };
     let age = Reconstruction { filter: Filter::Age { k: 5 }, hit: false };
@@ -164,8 +186,9 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two frameless methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). The framed methods are the strongest baselines a viewer fields: the whole frame, the image made smaller at image sample distance 1.5, 2, 3 and 4 and upscaled (the `upscale` stage in their time), and VTK's own policy holding 1/4 and 1/8 of a whole frame's time (vtkFixedPointVolumeRayCastMapper with AutoAdjustSampleDistances: the first frame at half the maximum distance, then each at the last one's distance times the square root of its time over the desired time, within VTK's default 1 to 10). Time ratios: a framed method's GPU time per image over the smallest of a frameless method that shows an error no worse than its (none when no frameless method reaches it), against the whole frame and against the best framed method; at equal time: the largest lead of a frameless method over the best framed method within 10% of its GPU time per image.\n",
-        names.join(", ")
+        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Two of the camera paths stop: rotating 45°/s for the motion's time, then still for as long; and a jump when scoring starts, then still. Once the camera has stopped, each framed method makes the whole frame once (VTK's still render, which a viewer draws when the interaction ends) and then rests; frameless refines on. Those paths are scored while the camera moves (the PSNR of the table and the answer; the whole window after a jump) and after the stop: the time until the shown image is settled (at least {SETTLED_DB:.0} dB against the exact image, and stays so) and exact (at least {EXACT_DB:.0} dB: within 1 dB of the 100 dB no error reports), and its PSNR {AFTER_STOP_MS:?} ms after the stop. Each close-up is checked to show the volume's box in at least {coverage:.0}% of the pixels (nearer where it does not). Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two frameless methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). The framed methods are the strongest baselines a viewer fields: the whole frame, the image made smaller at image sample distance 1.5, 2, 3 and 4 and upscaled (the `upscale` stage in their time), and VTK's own policy holding 1/4 and 1/8 of a whole frame's time (vtkFixedPointVolumeRayCastMapper with AutoAdjustSampleDistances: the first frame at half the maximum distance, then each at the last one's distance times the square root of its time over the desired time, within VTK's default 1 to 10). Time ratios: a framed method's GPU time per image over the smallest of a frameless method that shows an error no worse than its (none when no frameless method reaches it), against the whole frame and against the best framed method; at equal time: the largest lead of a frameless method over the best framed method within 10% of its GPU time per image.\n",
+        names.join(", "),
+        coverage = 100.0 * CLOSE_UP_COVERAGE
     );
     let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
     let mut csv = Csv::new(&["volume", "motion", "method", "images_per_s", "ms_per_image", "psnr_db", "min_psnr_db", "flip", "fringe_psnr_db"]);
@@ -173,6 +196,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut summary = Vec::new();
     let mut headline = Vec::new();
     for (spec, volume) in scenes(s) {
+        let (base, coverage) = close_up_of(volume, width, height);
+        let _ = writeln!(out.report, "{spec}: the close-up shows the volume's box in {:.1}% of the pixels (at least {:.0}% asked for).\n", 100.0 * coverage, 100.0 * CLOSE_UP_COVERAGE);
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
@@ -347,6 +372,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             summary.push(serde_json::json!({
                 "volume": spec,
                 "motion": motion_name,
+                "coverage": coverage,
                 "time_ratio_vs_full_framed": answer.vs_full,
                 "best_framed": answer.best_framed.map(|b| b.label.clone()),
                 "best_framed_psnr_db": answer.best_framed.map(|b| b.psnr),
