@@ -38,6 +38,14 @@ pub fn fringe(before: &[[f32; 4]], now: &[[f32; 4]]) -> Vec<bool> {
     before.iter().zip(now).map(|(a, b)| (clamp(a[3]) - clamp(b[3])).abs() > 0.1).collect()
 }
 
+/// The share of the pixels whose colour (RGB, clamped to [0, 1]) differs between `before` and
+/// `now` by more than `above` in some channel.
+pub fn changed_share(before: &[[f32; 4]], now: &[[f32; 4]], above: f32) -> f64 {
+    assert_eq!(before.len(), now.len(), "images of different sizes");
+    let changed = before.iter().zip(now).filter(|(a, b)| (0..3).any(|c| (clamp(a[c]) - clamp(b[c])).abs() > f64::from(above))).count();
+    changed as f64 / before.len().max(1) as f64
+}
+
 /// Summed squared RGB error and the number of channels summed over the pixels of `mask`,
 /// to be pooled over several images (mean = sum / count).
 pub fn masked_squared_error(image: &[[f32; 4]], reference: &[[f32; 4]], mask: &[bool]) -> (f64, u64) {
@@ -137,6 +145,18 @@ mod tests {
                 [v, v * 0.8, v * 0.6, 1.0]
             })
             .collect()
+    }
+
+    #[test]
+    fn the_changed_share_counts_pixels_past_the_threshold() {
+        let a = vec![[0.5, 0.5, 0.5, 1.0]; 4];
+        let mut b = a.clone();
+        b[1][2] += 0.01;
+        b[3][0] += 0.001;
+        // Alpha is not a colour; values past 1 clamp.
+        b[2][3] = 0.0;
+        assert_eq!(changed_share(&a, &b, 1.0 / 255.0), 0.25);
+        assert_eq!(changed_share(&[[2.0, 0.0, 0.0, 1.0]], &[[1.5, 0.0, 0.0, 1.0]], 0.0), 0.0);
     }
 
     #[test]

@@ -119,11 +119,26 @@ pub(super) struct Lane {
     pub distances: Vec<f64>,
     /// A framed method after its still render: nothing to draw until the camera moves again.
     idle: bool,
+    /// A frameless method: the samples of each image.
+    pub samples: Vec<u32>,
+    /// The last score: the image index shown (none: the screen before the first) and its PSNR
+    /// and FLIP, reused while neither the image nor the reference changes.
+    last_score: Option<(Option<usize>, f64, f64)>,
+}
+
+/// What scoring one lane at a display instant reads and writes (disjoint from its renderer,
+/// so that lanes are scored on several threads).
+pub(super) struct Scoring<'a> {
+    pub image: Option<(usize, &'a [[f32; 4]])>,
+    pub psnr: &'a mut Vec<f64>,
+    pub flip: &'a mut Vec<f64>,
+    pub fringe: &'a mut Pooled,
+    pub last_score: &'a mut Option<(Option<usize>, f64, f64)>,
 }
 
 impl Lane {
     pub fn new(label: String, renderer: Renderer) -> Lane {
-        Lane { label, renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Pooled::default(), distances: Vec::new(), idle: false }
+        Lane { label, renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Pooled::default(), distances: Vec::new(), idle: false, samples: Vec::new(), last_score: None }
     }
 
     /// Makes the next image, starting when the last one ended. Once the camera has stopped, a
@@ -156,7 +171,9 @@ impl Lane {
             }
             Renderer::Frameless(r) => {
                 // Its time budget sets the sample count of the next image.
+                let samples = r.samples();
                 let times = r.iterate(&camera)?;
+                self.samples.push(samples);
                 (times.total_ms() / 1e3, r.image()?)
             }
         };
@@ -179,6 +196,13 @@ impl Lane {
             self.images.pop_front();
         }
         Ok(true)
+    }
+
+    /// What scoring reads and writes, the image on screen (after `advance_to`; none before the
+    /// first completes).
+    pub fn scoring(&mut self, on_screen: bool) -> Scoring<'_> {
+        let image = self.images.front().filter(|_| on_screen).map(|(index, image)| (*index, image.as_slice()));
+        Scoring { image, psnr: &mut self.psnr, flip: &mut self.flip, fringe: &mut self.fringe, last_score: &mut self.last_score }
     }
 
     /// The GPU ms of each image that started while the camera moved (every image where the

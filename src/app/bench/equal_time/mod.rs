@@ -65,6 +65,28 @@ impl Method {
     }
 }
 
+/// A pixel counts as changed between display instants where a channel moves by more than this
+/// (one level of 255).
+const CHANGED_ABOVE: f32 = 1.0 / 255.0;
+
+/// Scores what one lane shows at a display instant against `reference`: its PSNR, FLIP and the
+/// fringe's error. Until the lane's first image completes, the screen still shows what the user
+/// saw before the motion began, the exact image of the first camera (`still`). Where neither the
+/// image nor the reference changed since the last instant, the last PSNR and FLIP stand.
+fn score(lane: &mut display::Scoring, still: &[[f32; 4]], reference: &[[f32; 4]], fringe: Option<&[bool]>, same_reference: bool, width: u32, height: u32) {
+    let (index, image) = lane.image.map_or((None, still), |(index, image)| (Some(index), image));
+    let (psnr, flip) = match *lane.last_score {
+        Some((last, psnr, flip)) if same_reference && last == index => (psnr, flip),
+        _ => (quality::psnr(image, reference), quality::flip(image, reference, width, height)),
+    };
+    *lane.last_score = Some((index, psnr, flip));
+    if let Some(mask) = fringe {
+        lane.fringe.add(image, reference, mask);
+    }
+    lane.psnr.push(psnr);
+    lane.flip.push(flip);
+}
+
 /// The PSNR of the mean error over display instants, from each instant's PSNR.
 fn pooled_psnr<'a>(psnr: impl Iterator<Item = &'a f64>) -> f64 {
     let (sum, count) = psnr.fold((0.0, 0usize), |(sum, count), db| (sum + 10f64.powf(-db / 10.0), count + 1));
@@ -249,6 +271,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let ticked = (suite_end * DISPLAY_HZ).round() as usize;
             // The scored instants, s.
             let mut scored_at = Vec::new();
+            let mut changed = Vec::new();
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
             for j in 1..=instants {
                 let t = j as f64 / DISPLAY_HZ;
@@ -263,24 +286,38 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 if scored {
                     scored_at.push(t);
                 }
+                let mut on_screen = Vec::with_capacity(lanes.len());
                 for lane in lanes.iter_mut() {
-                    let on_screen = lane.advance_to(t, &path, &base, &mut truth)?;
-                    // Until a method's first image completes, the screen still shows what the
-                    // user saw before the motion began: the exact image of the first camera.
-                    let image = lane.images.front().filter(|_| on_screen).map_or(still.as_slice(), |(_, image)| image.as_slice());
-                    if !scored {
-                        continue;
-                    }
-                    let (psnr, flip) = (quality::psnr(image, reference), quality::flip(image, reference, width, height));
-                    if let Some(mask) = &fringe {
-                        lane.fringe.add(image, reference, mask);
-                    }
-                    lane.psnr.push(psnr);
-                    lane.flip.push(flip);
+                    on_screen.push(lane.advance_to(t, &path, &base, &mut truth)?);
                 }
                 if j * ticked / instants > (j - 1) * ticked / instants {
                     out.progress.tick();
                 }
+                if !scored {
+                    continue;
+                }
+                // While the camera moves: the share of the pixels whose exact image changed
+                // since the last display instant.
+                if !path.stopped(t) && references.len() > 1 {
+                    changed.push(quality::changed_share(&references[references.len() - 2], reference, CHANGED_ABOVE));
+                }
+                // The reference is the last instant's where the camera stood still for both.
+                let same_reference = path.stopped(t - 1.0 / DISPLAY_HZ) && references.len() > 1;
+                let scoring: Vec<display::Scoring> = lanes.iter_mut().zip(on_screen).map(|(lane, on)| lane.scoring(on)).collect();
+                // PSNR and FLIP on the CPU, the lanes split among its cores.
+                let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let chunk = scoring.len().div_ceil(threads).max(1);
+                let mut scoring = scoring;
+                std::thread::scope(|scope| {
+                    for part in scoring.chunks_mut(chunk) {
+                        let (still, fringe) = (still.as_slice(), fringe.as_deref());
+                        scope.spawn(move || {
+                            for lane in part {
+                                score(lane, still, reference, fringe, same_reference, width, height);
+                            }
+                        });
+                    }
+                });
             }
             let stop = path.stop.map_or(String::new(), |stop| format!("; the camera stops at {stop:.2} s, after which each framed method makes the whole frame once (VTK's still render) and frameless refines on"));
             let _ = writeln!(out.report, "Scored from {settle:.2} s to {end:.2} s (framed frame {frame_ms:.0} ms at the first camera{stop}).\n");
@@ -289,6 +326,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut stops = Vec::new();
             let _ = writeln!(out.report, "| {spec}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
             let mut scores = Vec::new();
+            // Each method's GPU ms an image and (frameless) samples an image, for the why.
+            let mut costs: Vec<(String, f64, Option<f64>)> = Vec::new();
             for lane in &lanes {
                 for (k, (start, finish)) in lane.timeline.starts.iter().zip(&lane.timeline.ends).enumerate() {
                     csv_times.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{:.4}", (finish - start) * 1e3)]);
@@ -298,6 +337,12 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let moved = path.stop.unwrap_or(end).min(end);
                 let per_second = if moved > 0.0 { lane.timeline.ends.iter().filter(|&&finish| finish <= moved).count() as f64 / moved } else { 0.0 };
                 let gpu = Summary::of(&lane.moving_ms(&path));
+                // A frameless method's mean samples an image while the camera moved.
+                let mean_samples = (!lane.samples.is_empty()).then(|| {
+                    let moving: Vec<f64> = lane.samples.iter().zip(&lane.timeline.starts).filter(|(_, start)| !path.stopped(**start)).map(|(n, _)| *n as f64).collect();
+                    if moving.is_empty() { lane.samples.iter().map(|n| *n as f64).sum::<f64>() / lane.samples.len() as f64 } else { moving.iter().sum::<f64>() / moving.len() as f64 }
+                });
+                costs.push((lane.label.clone(), gpu.mean, mean_samples));
                 let pooled = pooled_psnr(lane.psnr.iter());
                 let moving_psnr = moving.iter().any(|m| *m).then(|| pooled_psnr(lane.psnr.iter().zip(&moving).filter(|(_, m)| **m).map(|(p, _)| p)));
                 let after_stop = path.stop.map(|stop| AfterStop::of(&scored_at, &lane.psnr, stop));
@@ -329,7 +374,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "scored_from_s": settle,
                     "budget_ms": method.map(|m| m.0 * frame_ms).or(match kind { Some(Method::FramedVtk(f)) => Some(f * frame_ms), _ => None }),
                     "frame_fraction": method.map(|m| m.0).or(match kind { Some(Method::FramedVtk(f)) => Some(f), _ => None }),
-                    "samples_per_image": match &lane.renderer { Renderer::Frameless(r) => Some(r.samples()), _ => None },
+                    "samples_per_image": mean_samples,
                     "ms_per_image": gpu.mean,
                     "gpu_ms": gpu,
                     "images_per_second": per_second,
@@ -358,7 +403,17 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 Some(_) => ", all of it after the stop",
                 None => "",
             };
-            let sentence = answer.sentence(&format!("On {spec}, {motion_name}{phase}"));
+            // Why: what a frameless sample costs against a framed ray (the best frameless
+            // method's GPU ms over its samples, the whole frame's over its pixels), and how much
+            // of the image changes between display frames while the camera moves.
+            let per_ray_ms = costs.first().map(|c| c.1 / (width as f64 * height as f64));
+            let per_sample_ms = answer.best_frameless.and_then(|best| costs.iter().find(|c| c.0 == best.label)).and_then(|c| c.2.map(|n| c.1 / n.max(1.0)));
+            let changed_share = (!changed.is_empty()).then(|| changed.iter().sum::<f64>() / changed.len() as f64);
+            let why = match (per_sample_ms, per_ray_ms) {
+                (Some(sample), Some(ray)) => format!(" Why: a sample of the best frameless method costs {:.2} times a framed ray ({:.3} against {:.3} µs of GPU time){}", sample / ray, sample * 1e3, ray * 1e3, changed_share.map_or(".".into(), |c| format!(", and {:.0}% of the pixels change between display frames while the camera moves.", 100.0 * c))),
+                _ => String::new(),
+            };
+            let sentence = answer.sentence(&format!("On {spec}, {motion_name}{phase}")) + &why;
             let _ = writeln!(out.report, "\n{sentence}\n");
             let stopped = (!stops.is_empty()).then(|| after_stop_sentence(&format!("On {spec}, {motion_name}"), &stops));
             if let Some(stopped) = &stopped {
@@ -373,6 +428,10 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 "volume": spec,
                 "motion": motion_name,
                 "coverage": coverage,
+                "per_sample_ms": per_sample_ms,
+                "per_ray_ms": per_ray_ms,
+                "sample_to_ray_cost": per_sample_ms.zip(per_ray_ms).map(|(a, b)| a / b),
+                "changed_share": changed_share,
                 "time_ratio_vs_full_framed": answer.vs_full,
                 "best_framed": answer.best_framed.map(|b| b.label.clone()),
                 "best_framed_psnr_db": answer.best_framed.map(|b| b.psnr),
