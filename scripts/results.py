@@ -234,6 +234,7 @@ def headline():
         # scored second, and the ratio says as much about that as about frameless rendering.
         framed = {(r["volume"], r["motion"]): r["ms_per_image"] for r in equal.get("equal_time", {}).get("rows", []) if r["method"] == "framed"}
         strongest = {}
+        stopped = {}
         for r in equal["equal_time_summary"]:
             # Records before the strongest baselines name the ratio against the full frame
             # `time_ratio`.
@@ -246,11 +247,27 @@ def headline():
                 gain = r["gain_db_vs_best_framed"]
                 cell = f"{r['motion']}: {best:.2f}x" if best is not None else f"{r['motion']}: not reached"
                 cell += f" against {r['best_framed']}" + (f", {gain:+.1f} dB at equal time" if gain is not None else ", no framed method at a frameless method's time")
+                # Why (records since the stopping paths): a frameless sample's cost against a
+                # framed ray's, and the share of the image that changes a display frame.
+                why = []
+                if r.get("sample_to_ray_cost") is not None:
+                    why.append(f"a sample {r['sample_to_ray_cost']:.1f}x a ray")
+                if r.get("changed_share") is not None:
+                    why.append(f"{100 * r['changed_share']:.0f}% of pixels change a frame")
+                if why:
+                    cell += " (" + ", ".join(why) + ")"
                 strongest.setdefault(r["volume"], []).append(cell)
+            stop = r.get("after_stop")
+            if stop:
+                said = lambda found: f"{found['ms']:.0f} ms" if found else "not by the end"
+                settled = stop["frameless_settled"]
+                stopped.setdefault(r["volume"], []).append(f"{r['motion']}: framed's still render exact after {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) after {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact after {said(stop['frameless_exact'])}")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for the whole framed frame's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
         for volume, cells in strongest.items():
             rows.append((f"The same against the strongest framed method (smaller images upscaled, VTK's policy), {volume}: the time ratio, and frameless's lead at equal time", "; ".join(cells), link("equal-time")))
+        for volume, cells in stopped.items():
+            rows.append((f"After the camera stops, {volume}: framed methods make the whole frame once (VTK's still render), frameless refines on; time from the stop", "; ".join(cells), link("equal-time")))
     budget = experiments("docs/budget")
     if budget and "budget" in budget:
         cells = []
