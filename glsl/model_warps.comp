@@ -13,8 +13,8 @@
 #define MODEL_GROUP 64u
 layout(local_size_x = MODEL_GROUP) in;
 
-// (ray steps, pixel or NONE) per invocation of the sampling dispatch.
-layout(std430, set = 0, binding = 0) readonly buffer Invocations { uvec2 invocations[]; };
+// (ray steps, pixel or NONE, the sub-pixel offset) per invocation of the sampling dispatch.
+layout(std430, set = 0, binding = 0) readonly buffer Invocations { uvec4 invocations[]; };
 #define COHERENCE_BINDING 1
 #include "coherence.glsl"
 
@@ -38,7 +38,7 @@ void main() {
     uint live = 0u;
     uvec2 total = uvec2(0u);
     for (uint k = 0u; k < count; k++) {
-        uvec2 lane = invocations[first + k];
+        uvec2 lane = invocations[first + k].xy;
         sum += lane.x;
         most = max(most, lane.x);
         if (lane.y != NONE) {

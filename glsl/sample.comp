@@ -102,8 +102,9 @@ layout(std430, set = 0, binding = 21) buffer LeafPending { uint leaf_pending[]; 
 // Per pixel, who may write it this iteration (CLAIM_STAMP_MASK in interface.glsl).
 layout(std430, set = 0, binding = 22) buffer Claim { uint claim[]; };
 // Per invocation of the dispatch (modelled warps only): (ray steps, pixel or NONE where
-// the invocation holds no sample).
-layout(std430, set = 0, binding = 23) writeonly buffer Invocations { uvec2 invocations[]; };
+// the invocation holds no sample, the sub-pixel offset's x and y as float bits: what
+// `model_lines` replays the ray from).
+layout(std430, set = 0, binding = 23) writeonly buffer Invocations { uvec4 invocations[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -407,7 +408,7 @@ void main() {
         uint spread = subgroupAdd(live ? d.x + d.y : 0u);
         if (subgroupElect() && lanes > 0u) add_spread(spread, lanes);
     }
-    if (MODEL_WARPS) invocations[i] = uvec2(steps, live ? pixel : NONE);
+    if (MODEL_WARPS) invocations[i] = uvec4(steps, live ? pixel : NONE, floatBitsToUint(offset));
     if (SAMPLE_COUNTS && leaf_position != NONE) {
         if (DISTRIBUTION == DISTRIBUTION_COHERENT && subgroupAllEqual(leaf_position)) {
             // The whole subgroup shares its tile (as it does where runs are subgroups): one

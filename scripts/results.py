@@ -259,9 +259,9 @@ def headline():
                 strongest.setdefault(r["volume"], []).append(cell)
             stop = r.get("after_stop")
             if stop:
-                said = lambda found: f"{found['ms']:.0f} ms" if found else "not by the end"
+                said = lambda found: f"after {found['ms']:.0f} ms" if found else "not by the end"
                 settled = stop["frameless_settled"]
-                stopped.setdefault(r["volume"], []).append(f"{r['motion']}: framed's still render exact after {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) after {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact after {said(stop['frameless_exact'])}")
+                stopped.setdefault(r["volume"], []).append(f"{r['motion']}: framed's still render exact {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact {said(stop['frameless_exact'])}")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for the whole framed frame's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
         for volume, cells in strongest.items():

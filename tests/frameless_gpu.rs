@@ -602,6 +602,59 @@ fn modelled_warps_equal_the_native_counter_and_the_cpu_reference() {
     assert_validation_clean(ctx);
 }
 
+/// Modelled lines (`sampler.model_lines`): the replay is the sampler's march (every lane's
+/// steps as the sampler recorded them), in every volume layout, with and without shading and
+/// empty-space skipping; the counts equal `reference::model_lines`' from the kernel's trace of
+/// what each lane read, at 4 to 64 lanes; and a coherent layout reads fewer lines a request
+/// than random sampling's.
+#[test]
+fn modelled_lines_replay_the_sampler_and_count_as_the_cpu_reference() {
+    use frameless::data::settings::VolumeMemory;
+    use frameless::reference::model_lines::model_lines;
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    // 64 samples: one sampling workgroup, one replaying workgroup, every round of it traced.
+    let (width, height) = (16, 16);
+    let rounds = 600;
+    let layouts = [(VolumeMemory::Image, false, true), (VolumeMemory::Buffer, false, true), (VolumeMemory::Neighbours, true, true), (VolumeMemory::Bricks, false, true), (VolumeMemory::Neighbours, false, false)];
+    for (memory, shading, skipping) in layouts {
+        // Every width for one layout, 8 and 32 lanes for the others.
+        let widths: &[u32] = if shading { &[4, 8, 16, 32, 64] } else { &[8, 32] };
+        for &lanes in widths {
+            let s = settings(width, height, Distribution::Coherent, 16, 0.25).with(|c| { c.raycast.volume_memory = memory; c.raycast.shading = shading; c.raycast.empty_space_skipping = skipping; c.sampler.model_lanes = lanes; c.sampler.model_lines = true; c.sampler.seed = 3; });
+            assert_eq!(s.samples_per_iteration(), 64);
+            let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+            renderer.trace_model_lines(rounds).unwrap();
+            renderer.iterate(&camera()).unwrap();
+            let stats = renderer.modelled_lines().unwrap().unwrap();
+            let (trace, reads) = renderer.model_lines_trace().unwrap().unwrap();
+            let round_words = (reads as usize + 1) * 64;
+            assert!(trace[trace.len() - round_words..].iter().all(|&w| w == frameless::shaders::interface::NONE), "{memory:?}: more than {rounds} rounds");
+            let recorded: u64 = renderer.model_warps().unwrap().download_invocations(ctx, 64).unwrap().iter().map(|i| i[0] as u64).sum();
+            let what = format!("{memory:?}, shading {shading}, skipping {skipping}, {lanes} lanes");
+            assert_eq!((stats.mismatches, stats.steps), (0, recorded), "{what}: the replay takes the sampler's steps");
+            assert!(stats.steps > 0 && stats.requests > 0, "{what}: {stats:?}");
+            let cpu = model_lines(&trace, reads, lanes);
+            assert_eq!((stats.lines, stats.requests, stats.cells, stats.rounds), (cpu.lines, cpu.requests, cpu.cells, cpu.rounds), "{what}: the stage against its reference");
+            assert_eq!(stats.cells > 0, skipping, "{what}: macro cells looked up only with empty-space skipping");
+            eprintln!("{what}: {:.2} lines a request, {:.2} a warp step, {:.2} cells a warp step", stats.lines_per_request(), stats.lines_per_step(), stats.cells_per_step());
+        }
+    }
+    // Neighbouring rays read neighbouring words: coherent runs touch fewer lines a request than
+    // random samples, at 32 lanes.
+    let per_request = |distribution| {
+        let s = settings(64, 48, distribution, 32, 0.6).with(|c| { c.sampler.model_lanes = 32; c.sampler.model_lines = true; c.sampler.seed = 5; });
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        renderer.iterate(&camera()).unwrap();
+        let stats = renderer.modelled_lines().unwrap().unwrap();
+        assert_eq!(stats.mismatches, 0);
+        stats.lines_per_request()
+    };
+    let (random, coherent) = (per_request(Distribution::Random), per_request(Distribution::Coherent));
+    assert!(coherent < random, "coherent {coherent:.2} lines a request against random {random:.2}");
+    assert_validation_clean(ctx);
+}
+
 /// Two renderers with the same settings and seed, moving the same way, show bit-identical
 /// images: no stage's result depends on the order in which invocations run. Without jitter:
 /// two samples of one pixel in one iteration are then the same ray and the same colour, so
@@ -777,7 +830,7 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     // The specialization constants by their names in the kernels.
     let spec = |d: &frameless::gpu::Dispatched, name: &str| d.spec_constants.iter().find(|c| c.0 == name).map(|c| c.1);
     let tree_stages = ["assess", "sort_rank", "condition", "split_merge"];
-    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 10] = [
+    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 11] = [
         ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 0), ("DEPTH", 1), ("HIT_FEEDBACK", 1), ("SAMPLE_COUNTS", 0), ("COHERENCE", 0), ("JITTER", 0), ("MODEL_WARPS", 0)]),
         ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 1), ("JITTER", 0)]),
         ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 4), ("SAMPLE_COUNTS", 1)]),
@@ -787,6 +840,7 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
         ("jitter", "[raycast]\njitter = 0.3\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("JITTER", 1)]),
         ("tree check", "[sampler]\ncheck_every = 1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge", "check", "check"], &[("JITTER", 0)]),
         ("modelled warps", "[sampler]\nmodel_lanes = 32\n", &["sample", "model_warps", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("MODEL_WARPS", 1), ("COHERENT_LANES", 32), ("COHERENCE", 0)]),
+        ("modelled lines", "[sampler]\nmodel_lanes = 32\nmodel_lines = true\n", &["sample", "model_warps", "model_lines", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("MODEL_WARPS", 1), ("COHERENT_LANES", 32)]),
         ("image made smaller", "[sampler]\nimage_sample_distance = 2.0\n", &["sample", "reconstruct.raw", "upscale", "assess", "sort_rank", "condition", "split_merge"], &[("JITTER", 0)]),
     ];
     for (label, extra, kernels, sample_constants) in cases {

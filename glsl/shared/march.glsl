@@ -5,6 +5,12 @@
 #ifndef MARCH_GLSL
 #define MARCH_GLSL
 
+// What `model_lines` records of each iteration (raycast_common.glsl): nothing elsewhere.
+#ifndef MODEL_SITE
+#define MODEL_SITE(site)
+#define MODEL_CELL(index)
+#endif
+
 const float AMBIENT = 0.3;
 const float DIFFUSE = 0.7;
 const float SPECULAR = 0.2;
@@ -29,11 +35,17 @@ vec4 transfer(float value, float offset, float scale, uint last) {
     return mix(a, b, position - float(int(i0)));
 }
 
+// The gradient's six samples are read sites 1 to 6 of a march iteration (`MODEL_SITE`).
+float shade_sample(vec3 p, ivec3 dims, uint site) {
+    MODEL_SITE(site);
+    return sample_trilinear(volume, p, dims);
+}
+
 vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
     vec3 g = vec3(
-        sample_trilinear(volume, p + vec3(1, 0, 0), dims) - sample_trilinear(volume, p - vec3(1, 0, 0), dims),
-        sample_trilinear(volume, p + vec3(0, 1, 0), dims) - sample_trilinear(volume, p - vec3(0, 1, 0), dims),
-        sample_trilinear(volume, p + vec3(0, 0, 1), dims) - sample_trilinear(volume, p - vec3(0, 0, 1), dims));
+        shade_sample(p + vec3(1, 0, 0), dims, 1u) - shade_sample(p - vec3(1, 0, 0), dims, 2u),
+        shade_sample(p + vec3(0, 1, 0), dims, 3u) - shade_sample(p - vec3(0, 1, 0), dims, 4u),
+        shade_sample(p + vec3(0, 0, 1), dims, 5u) - shade_sample(p - vec3(0, 0, 1), dims, 6u));
     vec3 g_world = 0.5 * g * params.world_to_voxel.xyz;
     float len = length(g_world);
     if (!(len > 1e-6)) return rgb;
@@ -47,6 +59,7 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
 uint cell_reach(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
     cell = uvec3(min(ivec3(max(p, vec3(0.0))) >> int(cell_shift), ivec3(cell_dims) - 1));
     uint index = (cell.z * cell_dims.y + cell.y) * cell_dims.x + cell.x;
+    MODEL_CELL(index);
     return texelFetch(cell_empty, int(index)).r;
 }
 
@@ -66,6 +79,145 @@ float cell_exit(vec3 origin, vec3 forward, vec3 inverse, bvec3 still, uvec3 cell
     return min(min(t.x, t.y), t.z) * (1.0 - 1.0 / 2097152.0);
 }
 
+// One ray's march, advanced one loop iteration at a time (`march_begin`, `march_next`,
+// `march_end`): `march_ray` runs it to the end, and `model_lines` replays a workgroup's rays
+// with them in lock step. Every parameter the loop reads is read once into it: on a CPU device
+// each read of the parameter buffer is a load per lane, and the loop would repeat them every
+// step.
+struct March {
+    vec3 origin;
+    vec3 dir;
+    vec3 dir_world;
+    ivec3 dims;
+    float dt;
+    uint max_steps;
+    float ert_threshold;
+    uvec3 cell_dims;
+    uint cell_edge;
+    uint cell_shift;
+    float value_offset;
+    float value_scale;
+    uint lut_last;
+    // Zero components give infinities, whose products cell_exit replaces (`still`).
+    vec3 inverse;
+    // A multiplication a skip instead of a division: its two roundings stay far inside the
+    // 2^-21 by which cell_exit's t falls short of the exit.
+    float inverse_dt;
+    vec3 forward;
+    bvec3 still;
+    float t_end;
+    // Samples sit on the lattice t_k = (k + 0.5) dt anchored at the eye, so skipping never
+    // shifts the samples that are taken.
+    float k;
+    // Samples before t_checked lie in a macro cell already known to be non-empty.
+    float t_checked;
+    uint iteration;
+    bool running;
+    vec3 rgb;
+    float alpha;
+    float t_acc;
+    uint steps;
+};
+
+// The march of the ray through image position `position` (pixels, (0, 0) the top-left
+// corner), before its first iteration; `hit` says whether the ray meets the volume box.
+March march_begin(vec2 position, out bool hit) {
+    March m;
+    uint width = params.image.x;
+    uint height = params.image.y;
+    vec2 ndc = vec2(2.0 * position.x / float(width) - 1.0,
+                    1.0 - 2.0 * position.y / float(height));
+    m.dir_world = normalize(params.forward.xyz + ndc.x * params.right.xyz + ndc.y * params.up.xyz);
+    m.origin = params.eye_voxel.xyz;
+    m.dir = m.dir_world * params.world_to_voxel.xyz;
+    m.dims = ivec3(params.dims.xyz);
+    m.rgb = vec3(0.0);
+    m.alpha = 0.0;
+    m.t_acc = 0.0;
+    m.steps = 0u;
+    m.iteration = 0u;
+    float t_near, t_far;
+    hit = slab_test(m.origin, m.dir, vec3(0.0), params.dims.xyz, t_near, t_far) && t_far >= 0.0;
+    float skip_near, skip_far;
+    m.running = hit && slab_test(m.origin, m.dir, params.skip_box_min.xyz, params.skip_box_max.xyz, skip_near, skip_far);
+    if (m.running) {
+        m.dt = params.step_world;
+        m.max_steps = params.max_steps;
+        m.ert_threshold = params.ert_threshold;
+        m.cell_dims = params.cell_dims.xyz;
+        m.cell_edge = params.cell_dims.w;
+        m.cell_shift = uint(findLSB(m.cell_edge));
+        m.value_offset = params.value_offset;
+        m.value_scale = params.value_scale;
+        m.lut_last = params.image.z - 1u;
+        m.inverse = 1.0 / m.dir;
+        m.inverse_dt = 1.0 / m.dt;
+        m.forward = vec3(greaterThan(m.dir, vec3(0.0)));
+        m.still = equal(m.dir, vec3(0.0));
+        float t_begin = max(max(t_near, skip_near), 0.0);
+        m.t_end = min(t_far, skip_far);
+        m.k = max(ceil(t_begin / m.dt - 0.5), 0.0);
+        m.t_checked = -1.0;
+    }
+    return m;
+}
+
+// One iteration of the march of `m` (a sample, or a skip past empty macro cells), written
+// once for both loops that run it: END where the ray ends (past the box, or opaque), SKIP
+// where it skips past empty macro cells. `march_ray` runs it in a loop of its own, which
+// breaks and continues (a flag-driven loop costs the sampler a sixth of its time on a CPU
+// device); `march_next` one iteration at a time.
+#define MARCH_ITERATION(m, END, SKIP) \
+    float t = (m.k + 0.5) * m.dt; \
+    if (t > m.t_end) END; \
+    vec3 p = m.origin + t * m.dir; \
+    if (EMPTY_SPACE_SKIPPING) { \
+        /* Looked up every iteration, used where the sample left the cells known to be \
+           non-empty: without a branch, which a CPU device would run whole anyway. */ \
+        bool check = t >= m.t_checked; \
+        uvec3 cell; \
+        uint reach = cell_reach(p, m.cell_dims, m.cell_shift, cell); \
+        bool empty = check && reach != 0u; \
+        float t_exit = cell_exit(m.origin, m.forward, m.inverse, m.still, cell, m.cell_edge, empty ? reach - 1u : 0u); \
+        m.t_checked = check ? t_exit : m.t_checked; \
+        if (empty) { \
+            /* Past the empty cube around the cell at once. */ \
+            m.k = max(m.k + 1.0, ceil(t_exit * m.inverse_dt - 0.5)); \
+            SKIP; \
+        } \
+    } \
+    m.steps += 1u; \
+    MODEL_SITE(0u); \
+    vec4 s = transfer(sample_trilinear(volume, p, m.dims), m.value_offset, m.value_scale, m.lut_last); \
+    if (s.a > 0.0) { \
+        vec3 rgb = SHADING ? shade(s.rgb, p, m.dims, -m.dir_world) : s.rgb; \
+        float weight = (1.0 - m.alpha) * s.a; \
+        m.rgb += weight * rgb; \
+        m.alpha += weight; \
+        m.t_acc += weight * t; \
+        if (m.alpha >= m.ert_threshold) END; \
+    } \
+    m.k += 1.0;
+
+// One iteration of the march; clears `running` where the ray ends: past the box, at the step
+// limit, or opaque (`model_lines` replays rays with it in lock step).
+void march_next(inout March m) {
+    if (m.iteration >= m.max_steps) {
+        m.running = false;
+        return;
+    }
+    m.iteration += 1u;
+    MARCH_ITERATION(m, { m.running = false; return; }, return)
+}
+
+// The march's result: RGB composited over the background and the accumulated opacity;
+// `distance` how far from the eye (world units along the ray) its matter lies: the
+// opacity-weighted mean of the samples' t, or NO_DISTANCE where it met none.
+vec4 march_end(March m, out float distance) {
+    distance = m.alpha > 0.0 ? m.t_acc / m.alpha : NO_DISTANCE;
+    return vec4(m.rgb + (1.0 - m.alpha) * params.background.rgb, m.alpha);
+}
+
 // Marches the ray through image position `position` (pixels, (0, 0) the top-left corner):
 // RGB composited over the background and the accumulated opacity; `hit` says whether the
 // ray met the volume box, `steps` how many samples it took, `distance` how far from the eye
@@ -73,82 +225,14 @@ float cell_exit(vec3 origin, vec3 forward, vec3 inverse, bvec3 still, uvec3 cell
 // or NO_DISTANCE where it met none (what `reproject` warps a sample by; unused, it is
 // compiled out).
 vec4 march_ray(vec2 position, out bool hit, out uint steps, out float distance) {
-    uint width = params.image.x;
-    uint height = params.image.y;
-    vec2 ndc = vec2(2.0 * position.x / float(width) - 1.0,
-                    1.0 - 2.0 * position.y / float(height));
-    vec3 dir_world = normalize(params.forward.xyz + ndc.x * params.right.xyz + ndc.y * params.up.xyz);
-    vec3 origin = params.eye_voxel.xyz;
-    vec3 dir = dir_world * params.world_to_voxel.xyz;
-    ivec3 dims = ivec3(params.dims.xyz);
-
-    float t_near, t_far;
-    hit = slab_test(origin, dir, vec3(0.0), params.dims.xyz, t_near, t_far) && t_far >= 0.0;
-    vec3 rgb_acc = vec3(0.0);
-    float alpha_acc = 0.0;
-    float t_acc = 0.0;
-    steps = 0u;
-    float skip_near, skip_far;
-    if (hit && slab_test(origin, dir, params.skip_box_min.xyz, params.skip_box_max.xyz, skip_near, skip_far)) {
-        // Every parameter the loop reads, read once: on a CPU device each read of the
-        // parameter buffer is a load per lane, and the loop would repeat them every step.
-        float dt = params.step_world;
-        uint max_steps = params.max_steps;
-        float ert_threshold = params.ert_threshold;
-        uvec3 cell_dims = params.cell_dims.xyz;
-        uint cell_edge = params.cell_dims.w;
-        uint cell_shift = uint(findLSB(cell_edge));
-        float value_offset = params.value_offset;
-        float value_scale = params.value_scale;
-        uint lut_last = params.image.z - 1u;
-        // Zero components give infinities, whose products cell_exit replaces (`still`).
-        vec3 inverse = 1.0 / dir;
-        // A multiplication a skip instead of a division: its two roundings stay far inside the
-        // 2^-21 by which cell_exit's t falls short of the exit.
-        float inverse_dt = 1.0 / dt;
-        vec3 forward = vec3(greaterThan(dir, vec3(0.0)));
-        bvec3 still = equal(dir, vec3(0.0));
-        float t_begin = max(max(t_near, skip_near), 0.0);
-        float t_end = min(t_far, skip_far);
-        // Samples sit on the lattice t_k = (k + 0.5) dt anchored at the eye, so skipping
-        // never shifts the samples that are taken.
-        float k = max(ceil(t_begin / dt - 0.5), 0.0);
-        // Samples before t_checked lie in a macro cell already known to be non-empty.
-        float t_checked = -1.0;
-        for (uint iteration = 0u; iteration < max_steps; ++iteration) {
-            float t = (k + 0.5) * dt;
-            if (t > t_end) break;
-            vec3 p = origin + t * dir;
-            if (EMPTY_SPACE_SKIPPING) {
-                // Looked up every iteration, used where the sample left the cells known to be
-                // non-empty: without a branch, which a CPU device would run whole anyway.
-                bool check = t >= t_checked;
-                uvec3 cell;
-                uint reach = cell_reach(p, cell_dims, cell_shift, cell);
-                bool empty = check && reach != 0u;
-                float t_exit = cell_exit(origin, forward, inverse, still, cell, cell_edge, empty ? reach - 1u : 0u);
-                t_checked = check ? t_exit : t_checked;
-                if (empty) {
-                    // Past the empty cube around the cell at once.
-                    k = max(k + 1.0, ceil(t_exit * inverse_dt - 0.5));
-                    continue;
-                }
-            }
-            steps += 1u;
-            vec4 s = transfer(sample_trilinear(volume, p, dims), value_offset, value_scale, lut_last);
-            if (s.a > 0.0) {
-                vec3 rgb = SHADING ? shade(s.rgb, p, dims, -dir_world) : s.rgb;
-                float weight = (1.0 - alpha_acc) * s.a;
-                rgb_acc += weight * rgb;
-                alpha_acc += weight;
-                t_acc += weight * t;
-                if (alpha_acc >= ert_threshold) break;
-            }
-            k += 1.0;
+    March m = march_begin(position, hit);
+    if (m.running) {
+        for (uint iteration = 0u; iteration < m.max_steps; ++iteration) {
+            MARCH_ITERATION(m, break, continue)
         }
     }
-    distance = alpha_acc > 0.0 ? t_acc / alpha_acc : NO_DISTANCE;
-    return vec4(rgb_acc + (1.0 - alpha_acc) * params.background.rgb, alpha_acc);
+    steps = m.steps;
+    return march_end(m, distance);
 }
 
 #endif

@@ -12,6 +12,19 @@
 #extension GL_GOOGLE_include_directive : require
 #include "interface.glsl"
 
+// What `model_lines` records of each volume read: the 64-byte line it falls in (nothing
+// elsewhere).
+#ifndef MODEL_READ
+#define MODEL_READ(line)
+#endif
+
+// The line of texel `index` (x fastest) of the volume as an image of VOXEL_BYTES texels, laid
+// out linearly.
+uint texel_line(ivec3 texel, ivec3 dims) {
+    uint index = (uint(texel.z) * uint(dims.y) + uint(texel.y)) * uint(dims.x) + uint(texel.x);
+    return index >> (VOXEL_BYTES == 1u ? 6u : VOXEL_BYTES == 2u ? 5u : 4u);
+}
+
 // PCG hash (O'Neill); the same integer steps run in `reference::pcg_hash`.
 uint pcg_hash(uint v) {
     uint state = v * 747796405u + 2891336453u;
@@ -70,6 +83,8 @@ bool slab_test(vec3 origin, vec3 dir, vec3 box_min, vec3 box_max, out float t_ne
 // sample from the brick's slot.
 uint word_page = 0u;
 uint volume_word(uint index) {
+    // The line: 16 words of the page (pages apart).
+    MODEL_READ((word_page << 28u) | (index >> 4u));
     if (ATLAS_PAGES > 1u) {
         if (word_page == 1u) return texelFetch(atlas_page_1, int(index)).r;
         if (word_page == 2u) return texelFetch(atlas_page_2, int(index)).r;
@@ -112,6 +127,16 @@ float neighbour(uint word, uint shift) {
 
 // Value at voxel-space position p (voxel centres at i + 0.5), clamp-to-edge.
 float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
+#ifdef MODEL_LINES
+    if (HARDWARE_FILTER) {
+        // The filter's footprint: the eight texels the manual path reads.
+        ivec3 b = ivec3(floor(p - 0.5));
+        for (uint corner = 0u; corner < 8u; corner++) {
+            ivec3 c = clamp(b + ivec3(corner & 1u, (corner >> 1u) & 1u, corner >> 2u), ivec3(0), dims - 1);
+            MODEL_READ(texel_line(c, dims));
+        }
+    }
+#endif
     if (HARDWARE_FILTER) return texture(volume, p / vec3(dims)).r;
     vec3 q = p - 0.5;
     vec3 base = floor(q);
@@ -213,6 +238,11 @@ float sample_trilinear(sampler3D volume, vec3 p, ivec3 dims) {
         float scale = VOXEL_BYTES == 1u ? 1.0 / 255.0 : VOXEL_BYTES == 2u ? 1.0 / 65535.0 : 1.0;
         return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z) * scale;
     }
+#ifdef MODEL_LINES
+    for (uint corner = 0u; corner < 8u; corner++) {
+        MODEL_READ(texel_line(ivec3((corner & 1u) != 0u ? i1.x : i0.x, (corner & 2u) != 0u ? i1.y : i0.y, (corner & 4u) != 0u ? i1.z : i0.z), dims));
+    }
+#endif
     float c000 = texelFetch(volume, ivec3(i0.x, i0.y, i0.z), 0).r;
     float c100 = texelFetch(volume, ivec3(i1.x, i0.y, i0.z), 0).r;
     float c010 = texelFetch(volume, ivec3(i0.x, i1.y, i0.z), 0).r;

@@ -1,5 +1,6 @@
 //! The counter gate: deterministic counts of the sampler's work on a few fixed, seeded scenes
-//! (ray-marching steps, and the warp iterations and warps of modelled 32-lane warps), held
+//! (ray-marching steps, the warp iterations and warps of modelled 32-lane warps, and the
+//! distinct 64-byte lines of volume memory their reads touch), held
 //! against a checked-in baseline (`tests/counters/baseline.json`). Counts do not suffer the
 //! timing noise of a shared CPU device, so a change that costs the sampler work (a worse layout,
 //! more steps a ray) fails a test even where a benchmark could not tell. `frameless counters`
@@ -13,6 +14,7 @@ use crate::data::camera::Camera;
 use crate::data::settings::{Distribution, TileOrder};
 use crate::data::transfer::TransferFunction;
 use crate::data::volume::procedural;
+use crate::frameless::model_lines::LineStats;
 use crate::frameless::sample::CoherenceStats;
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::gpu::Context;
@@ -62,16 +64,22 @@ pub struct Counts {
     pub warps: u64,
     /// Sum over live lanes of the L1 pixel distance to their warp's centroid.
     pub spread: u64,
+    /// Distinct 64-byte lines of volume memory the warps' reads touched (`model_lines`).
+    #[serde(default)]
+    pub lines: u64,
+    /// The warps' reads (requests) that touched them.
+    #[serde(default)]
+    pub requests: u64,
 }
 
 impl Counts {
-    fn of(stats: &CoherenceStats) -> Counts {
-        Counts { steps: stats.lane_steps, warp_iterations: stats.warp_iterations(GATE_LANES), warps: stats.subgroups as u64, spread: stats.spread }
+    fn of(stats: &CoherenceStats, lines: &LineStats) -> Counts {
+        Counts { steps: stats.lane_steps, warp_iterations: stats.warp_iterations(GATE_LANES), warps: stats.subgroups as u64, spread: stats.spread, lines: lines.lines, requests: lines.requests }
     }
 
     /// Each count by name.
-    pub fn named(&self) -> [(&'static str, u64); 4] {
-        [("steps", self.steps), ("warp_iterations", self.warp_iterations), ("warps", self.warps), ("spread", self.spread)]
+    pub fn named(&self) -> [(&'static str, u64); 6] {
+        [("steps", self.steps), ("warp_iterations", self.warp_iterations), ("warps", self.warps), ("spread", self.spread), ("lines", self.lines), ("requests", self.requests)]
     }
 }
 
@@ -95,14 +103,18 @@ pub struct Baseline {
 pub fn count(ctx: &Context, scene: &GateScene) -> Result<Counts, Error> {
     let tf = TransferFunction::preset("bone").map_err(|e| Error::Settings(e.to_string()))?;
     let volume = procedural(scene.volume.0, Some(scene.volume.1)).map_err(|e| Error::Settings(e.to_string()))?;
-    let settings = scene.settings.clone().with(|c| c.sampler.model_lanes = GATE_LANES);
+    let settings = scene.settings.clone().with(|c| { c.sampler.model_lanes = GATE_LANES; c.sampler.model_lines = true; });
     let mut renderer = FramelessRenderer::new(ctx, volume, &tf, settings)?;
-    let mut total = CoherenceStats::default();
+    let (mut total, mut lines) = (CoherenceStats::default(), LineStats::default());
     for i in 0..GATE_ITERATIONS {
         renderer.iterate(&Camera::orbit(30.0 + 5.0 * i as f64, 20.0, 1.6, 40.0))?;
         total.add(&renderer.modelled_warps()?.unwrap_or_default());
+        lines.add(&renderer.modelled_lines()?.unwrap_or_default());
     }
-    Ok(Counts::of(&total))
+    if lines.mismatches > 0 {
+        return Err(Error::Settings(format!("{}: the modelled lines' replay took other steps than the sampler in {} lanes", scene.name, lines.mismatches)));
+    }
+    Ok(Counts::of(&total, &lines))
 }
 
 /// Every scene's counts on `ctx`, as a baseline.
@@ -138,7 +150,7 @@ mod tests {
 
     #[test]
     fn a_count_moves_only_past_its_tolerance() {
-        let then = Counts { steps: 1000, warp_iterations: 200, warps: 10, spread: 50 };
+        let then = Counts { steps: 1000, warp_iterations: 200, warps: 10, spread: 50, lines: 400, requests: 300 };
         assert!(moved("s", &then, &then, 0.0).is_empty());
         let now = Counts { steps: 1010, ..then };
         assert_eq!(moved("s", &then, &now, 0.0), ["s: steps 1000 -> 1010 (+1.00%)"]);

@@ -21,6 +21,7 @@ pub mod deep_buffer;
 pub mod display;
 pub mod gradients;
 pub mod leaf_map;
+pub mod model_lines;
 pub mod model_warps;
 pub mod reconstruct;
 mod readback;
@@ -42,6 +43,7 @@ use crate::frameless::deep_buffer::{DeepBuffer, DeepParts};
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
 use crate::frameless::gradients::Gradients;
 use crate::frameless::leaf_map::LeafMap;
+use crate::frameless::model_lines::ModelLines;
 use crate::frameless::model_warps::ModelWarps;
 use crate::frameless::reconstruct::{FilterFrame, Reconstruct, Reconstruction};
 use crate::framed::render::RayInputs;
@@ -91,6 +93,7 @@ pub struct FramelessRenderer {
     coherence: Buffer,
     /// Modelled warps (`sampler.model_lanes` > 0).
     model_warps: Option<ModelWarps>,
+    model_lines: Option<ModelLines>,
     image: Buffer,
     /// The made image interpolated to the shown size (`sampler.image_sample_distance` > 1).
     upscale: Option<Upscale>,
@@ -184,6 +187,7 @@ impl FramelessRenderer {
                 0 => None,
                 lanes => Some(ModelWarps::new(ctx, lanes, settings.sampler.workgroup, settings.max_samples(), width)?),
             },
+            model_lines: if settings.sampler.model_lines { Some(ModelLines::new(ctx, &settings.sample_variant(&inputs.volume_gpu), settings.sampler.model_lanes, width, 0)?) } else { None },
             upscale: if settings.upscales() { Some(Upscale::new(ctx, &image, (width, height), shown)?) } else { None },
             image,
             covered: Buffer::new(ctx, "assess.covered", 4, BufferUsage::Storage)?,
@@ -302,6 +306,9 @@ impl FramelessRenderer {
         r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.sampler.seed, new_hit_states, self.claims_stale));
         if let Some(model_warps) = &self.model_warps {
             r.scope("model_warps", |r| model_warps.record(r, samples));
+        }
+        if let (Some(model_lines), Some(model_warps)) = (&self.model_lines, &self.model_warps) {
+            r.scope("model_lines", |r| model_lines.record(r, &sample_bindings.volume, &model_warps.invocations, samples));
         }
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.image.height, iteration));

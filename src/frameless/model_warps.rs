@@ -22,11 +22,15 @@ crate::push_constants! {
     }
 }
 
+/// Bytes the sampler writes per invocation: steps, pixel and the sub-pixel offset (`uvec4`).
+pub const INVOCATION_BYTES: u64 = 16;
+
 /// The stage: its kernel, what the sampler writes for it and the figures it counts.
 pub struct ModelWarps {
     kernel: Kernel,
-    /// Per invocation of the sampling dispatch, (ray steps, pixel or `NONE`), written by
-    /// `sample` compiled with `MODEL_WARPS`.
+    /// Per invocation of the sampling dispatch, (ray steps, pixel or `NONE`, the sub-pixel
+    /// offset's x and y as f32 bits: what `model_lines` replays), written by `sample` compiled
+    /// with `MODEL_WARPS`.
     pub invocations: Buffer,
     /// The modelled figures (`CoherenceStats`' block).
     pub stats: Buffer,
@@ -47,7 +51,7 @@ impl ModelWarps {
         let invocations = max_samples.div_ceil(group) as u64 * group as u64;
         Ok(ModelWarps {
             kernel,
-            invocations: Buffer::new(ctx, "model_warps.invocations", invocations * 8, BufferUsage::Storage)?,
+            invocations: Buffer::new(ctx, "model_warps.invocations", invocations * INVOCATION_BYTES, BufferUsage::Storage)?,
             stats: Buffer::new(ctx, "model_warps.stats", CoherenceStats::BYTES, BufferUsage::Storage)?,
             lanes,
             group,
@@ -75,6 +79,7 @@ impl ModelWarps {
     /// invocation of its dispatch (a readback, for tests).
     pub fn download_invocations(&self, ctx: &Context, samples: u32) -> Result<Vec<[u32; 2]>, GpuError> {
         let invocations = samples.div_ceil(self.group) as usize * self.group as usize;
-        Ok(bytemuck::pod_collect_to_vec(&self.invocations.download(ctx)?[..invocations * 8]))
+        let words: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&self.invocations.download(ctx)?[..invocations * INVOCATION_BYTES as usize]);
+        Ok(words.iter().map(|w| [w[0], w[1]]).collect())
     }
 }

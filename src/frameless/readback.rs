@@ -114,6 +114,35 @@ impl FramelessRenderer {
         })
     }
 
+    /// The memory coherence of the last iteration's rays as warps of `sampler.model_lanes`
+    /// lanes would see it (a readback; `None` unless `sampler.model_lines`).
+    pub fn modelled_lines(&self) -> Result<Option<crate::frameless::model_lines::LineStats>, Error> {
+        Ok(match &self.model_lines {
+            Some(model) => Some(model.download(&self.ctx)?),
+            None => None,
+        })
+    }
+
+    /// Keeps the first replaying workgroup's first `rounds` rounds of the `model_lines` stage
+    /// from the next iteration on (`model_lines_trace`; tests). Where lines are not modelled, an
+    /// error naming the setting.
+    pub fn trace_model_lines(&mut self, rounds: u32) -> Result<(), Error> {
+        if !self.settings.sampler.model_lines {
+            return Err(Error::Settings("sampler.model_lines: a trace of the modelled lines needs them modelled".into()));
+        }
+        let variant = self.settings.sample_variant(&self.inputs.volume_gpu);
+        self.model_lines = Some(crate::frameless::model_lines::ModelLines::new(&self.ctx, &variant, self.settings.sampler.model_lanes, self.settings.image.width, rounds)?);
+        Ok(())
+    }
+
+    /// The traced rounds of the last iteration and the reads a round (`trace_model_lines`).
+    pub fn model_lines_trace(&self) -> Result<Option<(Vec<u32>, u32)>, Error> {
+        Ok(match &self.model_lines {
+            Some(model) => Some(model.download_trace(&self.ctx)?),
+            None => None,
+        })
+    }
+
     /// The `model_warps` stage, where warps are modelled (what the sampler wrote for it: tests).
     pub fn model_warps(&self) -> Option<&ModelWarps> {
         self.model_warps.as_ref()

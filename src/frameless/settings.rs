@@ -178,6 +178,9 @@ impl FramelessSettings {
         if self.sampler.model_lanes > self.sampler.workgroup {
             return bad("sampler.model_lanes", format!("warps of {} lanes in workgroups of {} invocations: a warp never spans two workgroups (use at most sampler.workgroup)", self.sampler.model_lanes, self.sampler.workgroup));
         }
+        if self.sampler.model_lines && !(1..=crate::frameless::model_lines::MODEL_GROUP).contains(&self.sampler.model_lanes) {
+            return bad("sampler.model_lines", format!("modelled lines count the warps of sampler.model_lanes: set it to a power of two up to {} (not {})", crate::frameless::model_lines::MODEL_GROUP, self.sampler.model_lanes));
+        }
         if self.sampler.temporal > 0.0 && !self.uses_tree() {
             return bad("sampler.temporal", "the temporal term scores the 2-d tree's tiles, which random sampling does not keep: use tiles or coherent".into());
         }
@@ -276,9 +279,9 @@ impl FramelessSettings {
             buffers.push(("leaf_map.map", 4));
         }
         if self.sampler.model_lanes > 0 {
-            // Each invocation's steps and pixel, for as many samples as an iteration may take
+            // Each invocation's steps, pixel and offset, for as many samples as an iteration may take
             // (16 a pixel: `max_samples`).
-            buffers.push(("model_warps.invocations", 16 * 8));
+            buffers.push(("model_warps.invocations", 16 * crate::frameless::model_warps::INVOCATION_BYTES));
         }
         if self.wants_warp() {
             buffers.push(("deep_buffer.distance", depth * 4));
@@ -359,6 +362,9 @@ impl FramelessSettings {
         if self.sampler.model_lanes > 0 {
             stages.push("model_warps");
         }
+        if self.sampler.model_lines {
+            stages.push("model_lines");
+        }
         if self.wants_gradients() {
             stages.push("gradients");
         }
@@ -396,6 +402,6 @@ mod tests {
         let on = off.with(|c| c.sampler.model_lanes = 32);
         assert!(!off.per_pixel_buffers().iter().any(|(name, _)| *name == "model_warps.invocations"));
         let bytes = on.per_pixel_buffers().iter().find(|(name, _)| *name == "model_warps.invocations").map(|b| b.1);
-        assert_eq!(bytes, Some(on.max_samples() as u64 / on.pixels() as u64 * 8));
+        assert_eq!(bytes, Some(on.max_samples() as u64 / on.pixels() as u64 * crate::frameless::model_warps::INVOCATION_BYTES));
     }
 }

@@ -5,6 +5,7 @@ pub mod allocate;
 pub mod check;
 pub mod display;
 pub mod gradients;
+pub mod model_lines;
 pub mod model_warps;
 pub mod raycast;
 pub mod reconstruct;

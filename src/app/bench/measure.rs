@@ -30,6 +30,9 @@ pub struct Measured {
     pub modelled: Option<CoherenceStats>,
     /// The modelled warp width (0: none).
     pub model_lanes: u32,
+    /// The modelled lines' figures (`sampler.model_lines`) summed over the measured
+    /// iterations, when lines were modelled.
+    pub lines: Option<crate::frameless::model_lines::LineStats>,
     /// (stage, GPU ns) of every measured iteration, for the trace.
     pub timeline: Vec<Vec<(String, f64)>>,
 }
@@ -118,6 +121,7 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
     let mut records: Vec<StageRecord> = runs.iter().map(|r| StageRecord::new(r.settings.stages(), 0)).collect();
     let mut coherence: Vec<Option<CoherenceStats>> = runs.iter().map(|r| r.settings.sampler.count_steps.then(CoherenceStats::default)).collect();
     let mut modelled: Vec<Option<CoherenceStats>> = runs.iter().map(|r| (r.settings.sampler.model_lanes > 0).then(CoherenceStats::default)).collect();
+    let mut lines: Vec<Option<crate::frameless::model_lines::LineStats>> = runs.iter().map(|r| r.settings.sampler.model_lines.then(Default::default)).collect();
     let mut seconds = vec![0.0; runs.len()];
     for i in 0..warmup + iterations {
         for (k, renderer) in renderers.iter_mut().enumerate() {
@@ -134,14 +138,17 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
             if let (Some(total), Some(stats)) = (modelled[k].as_mut(), renderer.modelled_warps()?) {
                 total.add(&stats);
             }
+            if let (Some(total), Some(stats)) = (lines[k].as_mut(), renderer.modelled_lines()?) {
+                total.add(&stats);
+            }
         }
         tick();
     }
     Ok(runs
         .iter()
         .zip(records)
-        .zip(coherence.into_iter().zip(modelled))
-        .map(|((run, record), (coherence, modelled))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, model_lanes: run.settings.sampler.model_lanes, timeline: record.timeline })
+        .zip(coherence.into_iter().zip(modelled).zip(lines))
+        .map(|((run, record), ((coherence, modelled), lines))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, model_lanes: run.settings.sampler.model_lanes, lines, timeline: record.timeline })
         .collect())
 }
 

@@ -99,6 +99,11 @@ pub(super) fn subgroups(s: &Setup, out: &mut Report) -> Result<(), Error> {
     write_table(s, out, &rows, &skipped)
 }
 
+/// Whether the modelled rows at `lanes` lanes count lines too (`model_lines`): up to 64 lanes.
+fn lines_modelled(lanes: u32) -> bool {
+    lanes <= crate::frameless::model_lines::MODEL_GROUP
+}
+
 /// Every data set and distribution with warps modelled at each width of `MODELLED_LANES`
 /// (coherent runs laid out for that width): rows marked `modelled`, whose figures are counted,
 /// not timed; their `sample_ms` is this device's time of that layout.
@@ -110,12 +115,13 @@ fn modelled_rows(s: &Setup, out: &mut Report) -> Result<Vec<serde_json::Value>, 
         let runs: Vec<_> = lanes
             .iter()
             .flat_map(|&w| distributions.iter().map(move |&d| (w, d)))
-            .map(|(w, distribution)| s.run(format!("{} {w} modelled", distribution.name()), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.model_lanes = w; }), Motion::Static))
+            .map(|(w, distribution)| s.run(format!("{} {w} modelled", distribution.name()), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.model_lanes = w; c.sampler.model_lines = lines_modelled(w); }), Motion::Static))
             .collect();
         let measured = s.measure(&runs, out)?;
         for (run, m) in runs.iter().zip(&measured) {
             let w = run.settings.sampler.model_lanes;
             let c = m.modelled.unwrap_or_default();
+            let lines = m.lines.filter(|l| l.mismatches == 0);
             rows.push(serde_json::json!({
                 "volume": spec,
                 "distribution": run.settings.sampler.distribution.name(),
@@ -128,6 +134,10 @@ fn modelled_rows(s: &Setup, out: &mut Report) -> Result<Vec<serde_json::Value>, 
                 "steps": c.lane_steps,
                 "slots": c.lane_slots,
                 "spread_pixels_per_lane": c.spread_per_lane(),
+                "lines_per_request": lines.map(|l| l.lines_per_request()),
+                "lines_per_step": lines.map(|l| l.lines_per_step()),
+                "cells_per_step": lines.map(|l| l.cells_per_step()),
+                "replay_mismatches": m.lines.map(|l| l.mismatches),
             }));
         }
         out.trace(&format!("subgroups modelled, {spec}"), &measured);
@@ -187,8 +197,10 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
         "\n## Sampling distributions at every subgroup width (thesis Table 5.5)\n\nOne child process per width ({}); utilisation counted by the sampling kernel as in Table 5.5; spread: the mean L1 distance in pixels from a lane's pixel to its subgroup's centroid, how far apart the rays a subgroup marches together start (texel-cache divergence, which utilisation does not count).\n\n| data set | lanes | distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread px |\n|---|---|---|---|---|---|---|---|",
         if s.ctx.info().driver_name == "llvmpipe" { "`LP_NATIVE_VECTOR_WIDTH`" } else { "a required subgroup size each" }
     );
-    let mut csv = Csv::new(&["volume", "subgroup_size", "modelled", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "warp_iterations", "spread_pixels_per_lane"]);
+    let mut csv = Csv::new(&["volume", "subgroup_size", "modelled", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "warp_iterations", "spread_pixels_per_lane", "lines_per_request", "lines_per_step", "cells_per_step"]);
     let f = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap_or(f64::NAN);
+    // A figure not every row has (lines: up to 64 lanes, not of a streamed volume).
+    let optional = |r: &serde_json::Value, key: &str| r[key].as_f64().map_or("-".to_string(), |v| format!("{v:.2}"));
     let sample_of = |r: &serde_json::Value| serde_json::from_value::<crate::measure::stats::Summary>(r["sample_ms"].clone()).unwrap_or_default();
     for r in rows.iter().filter(|r| !is_modelled(r)) {
         let sample = sample_of(r);
@@ -210,13 +222,13 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
     }
     let _ = writeln!(
         out.report,
-        "\n### Modelled warps, 4 to 64 lanes\n\nCounted, not timed: every sampling invocation writes its ray steps and pixel, and the `model_warps` stage forms warps of W consecutive local invocations as a W-lane device would (coherent runs laid out for W), each costing its slowest lane's steps x W. Warp iterations: the sum over warps of the slowest lane's steps, the march's cost in warp instructions. At the widths this device delivers the modelled figures equal the native counter's (tests/frameless_gpu.rs). The last column is this device's sampling time of the layout for W, not a W-lane device's.\n\n| data set | lanes | distribution | SIMD utilisation | warps below 50% | warp iterations | warp iterations / coherent | spread px | sample here |\n|---|---|---|---|---|---|---|---|---|"
+        "\n### Modelled warps, 4 to 64 lanes\n\nCounted, not timed: every sampling invocation writes its ray steps and pixel, and the `model_warps` stage forms warps of W consecutive local invocations as a W-lane device would (coherent runs laid out for W), each costing its slowest lane's steps x W. Warp iterations: the sum over warps of the slowest lane's steps, the march's cost in warp instructions. At the widths this device delivers the modelled figures equal the native counter's (tests/frameless_gpu.rs). Lines: the `model_lines` stage marches the rays again in lock step, one march iteration a round, and counts per warp and read (the same read instruction in every lane: a request) the distinct 64-byte lines of the volume's memory its active lanes touch, as the volume's layout stores it, and per warp step the distinct macro cells it looks up: memory divergence, which utilisation does not see (the replay takes every lane's recorded steps, or the row has no lines). The last column is this device's sampling time of the layout for W, not a W-lane device's.\n\n| data set | lanes | distribution | SIMD utilisation | warps below 50% | warp iterations | warp iterations / coherent | spread px | lines a request | lines a warp step | macro cells a warp step | sample here |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows.iter().filter(|r| is_modelled(r)) {
         let sample = sample_of(r);
         let _ = writeln!(
             out.report,
-            "| {} | {} | {} | {:.3} | {:.1}% | {} | {:.2} | {:.2} | {} |",
+            "| {} | {} | {} | {:.3} | {:.1}% | {} | {:.2} | {:.2} | {} | {} | {} | {} |",
             r["volume"].as_str().unwrap_or(""),
             r["subgroup_size"],
             r["distribution"].as_str().unwrap_or(""),
@@ -225,6 +237,9 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             r["warp_iterations"],
             over_coherent(r, &warp_iterations),
             f(r, "spread_pixels_per_lane"),
+            optional(r, "lines_per_request"),
+            optional(r, "lines_per_step"),
+            optional(r, "cells_per_step"),
             cell(sample)
         );
     }
@@ -241,21 +256,22 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
     // The modelled 32 lanes beside the thesis' measured ratios.
     let _ = writeln!(
         out.report,
-        "\n### Modelled 32 lanes beside the thesis (Table 5.5, GTX 680)\n\nThe thesis measured time; the model counts warp iterations, the SIMD cost alone. What the model does not see is the rest of a GPU's time: memory divergence (random rays start far apart, the spread), the texture cache, latency hiding across warps. Where the thesis' ratio exceeds the modelled one, that rest is the difference. The data sets and image are this run's (the thesis: full-size volumes, 1024x768 pixels).\n\n| data set | thesis random / coherent (ms) | modelled random / coherent | modelled tiles / coherent | utilisation random, coherent | spread random, coherent px | reading |\n|---|---|---|---|---|---|---|"
+        "\n### Modelled 32 lanes beside the thesis (Table 5.5, GTX 680)\n\nThe thesis measured time; the model counts warp iterations, the SIMD cost alone. What the model does not see is the rest of a GPU's time: memory divergence (random rays start far apart, the spread), the texture cache, latency hiding across warps. Where the thesis' ratio exceeds the modelled one, that rest is the difference. The data sets and image are this run's (the thesis: full-size volumes, 1024x768 pixels).\n\n| data set | thesis random / coherent (ms) | modelled random / coherent | modelled tiles / coherent | utilisation random, coherent | spread random, coherent px | lines a request random, coherent | reading |\n|---|---|---|---|---|---|---|---|"
     );
     for (name, random_ms, close_ms) in THESIS_TABLE_5_5 {
         let of = |distribution: &str| rows.iter().find(|r| is_modelled(r) && r["subgroup_size"] == 32 && r["distribution"] == distribution && r["volume"].as_str().is_some_and(|v| v.split('@').next() == Some(name)));
         let (Some(random), Some(tiles), Some(coherent)) = (of("random"), of("tiles"), of("coherent")) else { continue };
         let thesis = random_ms / close_ms;
         let modelled = over_coherent(random, &warp_iterations);
+        let lines = random["lines_per_request"].as_f64().zip(coherent["lines_per_request"].as_f64()).map_or(String::new(), |(r, c)| format!(" (random rays touch {:.1}x the lines a request of coherent ones)", r / c));
         let reading = if modelled >= thesis {
-            "the model predicts more than the thesis measured: its time also holds what does not diverge (choosing, deep-buffer writes) and warps overlapping, which dilute the ratio"
+            "the model predicts more than the thesis measured: its time also holds what does not diverge (choosing, deep-buffer writes) and warps overlapping, which dilute the ratio".to_string()
         } else {
-            "the thesis measured more than the SIMD cost: the rest is memory divergence and caching"
+            format!("the thesis measured more than the SIMD cost: the rest is memory divergence{lines} and caching")
         };
         let _ = writeln!(
             out.report,
-            "| {} | {:.2} ({random_ms} / {close_ms}) | {:.2} | {:.2} | {:.3}, {:.3} | {:.1}, {:.1} | {reading} |",
+            "| {} | {:.2} ({random_ms} / {close_ms}) | {:.2} | {:.2} | {:.3}, {:.3} | {:.1}, {:.1} | {}, {} | {reading} |",
             coherent["volume"].as_str().unwrap_or(name),
             thesis,
             modelled,
@@ -263,7 +279,9 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             f(random, "simd_utilisation"),
             f(coherent, "simd_utilisation"),
             f(random, "spread_pixels_per_lane"),
-            f(coherent, "spread_pixels_per_lane")
+            f(coherent, "spread_pixels_per_lane"),
+            optional(random, "lines_per_request"),
+            optional(coherent, "lines_per_request")
         );
     }
     for r in rows {
@@ -280,6 +298,9 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             r["steps"].to_string(),
             r["warp_iterations"].as_u64().map_or(String::new(), |w| w.to_string()),
             format!("{:.4}", f(r, "spread_pixels_per_lane")),
+            r["lines_per_request"].as_f64().map_or(String::new(), |v| format!("{v:.4}")),
+            r["lines_per_step"].as_f64().map_or(String::new(), |v| format!("{v:.4}")),
+            r["cells_per_step"].as_f64().map_or(String::new(), |v| format!("{v:.4}")),
         ]);
     }
     out.json("subgroups", serde_json::json!({"rows": rows, "skipped": skipped}));

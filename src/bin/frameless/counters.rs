@@ -30,9 +30,9 @@ pub(crate) fn counters(args: &CountersArgs) -> anyhow::Result<()> {
     let now = counters::record(&ctx)?;
     let tolerance = then.as_ref().map_or(0.0, |b| counters::tolerance(b, &ctx));
     let mut moved = Vec::new();
-    say!("{:<24} {:>12} {:>16} {:>8} {:>10}  ({} iterations, {}-lane modelled warps, on {})", "scene", "steps", "warp iterations", "warps", "spread", now.iterations, now.lanes, now.device);
+    say!("{:<24} {:>12} {:>16} {:>8} {:>10} {:>10} {:>10}  ({} iterations, {}-lane modelled warps, on {})", "scene", "steps", "warp iterations", "warps", "spread", "lines", "requests", now.iterations, now.lanes, now.device);
     for (name, counts) in &now.scenes {
-        say!("{name:<24} {:>12} {:>16} {:>8} {:>10}", counts.steps, counts.warp_iterations, counts.warps, counts.spread);
+        say!("{name:<24} {:>12} {:>16} {:>8} {:>10} {:>10} {:>10}", counts.steps, counts.warp_iterations, counts.warps, counts.spread, counts.lines, counts.requests);
         match then.as_ref().and_then(|b| b.scenes.get(name)) {
             Some(before) => moved.extend(counters::moved(name, before, counts, tolerance)),
             None => moved.push(format!("{name}: not in the baseline")),

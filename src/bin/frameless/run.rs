@@ -61,7 +61,12 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     if lanes > 0 {
         header.extend([format!("warp_iterations_{lanes}"), format!("simd_utilisation_{lanes}")]);
     }
+    let model_lines = scene.settings.sampler.model_lines;
+    if model_lines {
+        header.extend([format!("lines_per_request_{lanes}"), format!("lines_per_step_{lanes}")]);
+    }
     let mut modelled = CoherenceStats::default();
+    let mut lines = frameless::frameless::model_lines::LineStats::default();
     // With --count-steps too: the native counter's sums, to set beside the modelled ones.
     let mut native = CoherenceStats::default();
     let (mut rays, mut steps) = (Vec::new(), Vec::new());
@@ -120,6 +125,16 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
                     fields.extend([m.warp_iterations(lanes).to_string(), format!("{:.6}", m.utilisation())]);
                     if i > 0 {
                         modelled.add(&m);
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => break 'run Err(e.into()),
+            }
+            match renderer.modelled_lines() {
+                Ok(Some(m)) => {
+                    fields.extend([format!("{:.6}", m.lines_per_request()), format!("{:.6}", m.lines_per_step())]);
+                    if i > 0 {
+                        lines.add(&m);
                     }
                 }
                 Ok(None) => {}
@@ -221,6 +236,18 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
             "spread_pixels_per_lane": modelled.spread_per_lane(),
             "histogram": modelled.histogram,
         });
+        if model_lines {
+            // The replay checks itself: every lane's steps as the sampler recorded them.
+            summary["modelled_warps"]["lines"] = serde_json::json!({
+                "lines_per_request": lines.lines_per_request(),
+                "lines_per_step": lines.lines_per_step(),
+                "cells_per_step": lines.cells_per_step(),
+                "requests_per_iteration": lines.requests as f64 / judged,
+                "warp_steps_per_iteration": lines.rounds as f64 / judged,
+                "replayed_steps_per_iteration": lines.steps as f64 / judged,
+                "replay_mismatches": lines.mismatches,
+            });
+        }
         // At the width the device delivers, in consecutive subgroups at the advertised width,
         // the modelled figures are the native counter's: say whether they were.
         let layout = renderer.subgroup_layout();
@@ -240,6 +267,9 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
         if lanes > 0 {
             say!("  modelled warps of {lanes} lanes: SIMD utilisation {:.3}, {:.0} warp iterations an iteration, {:.1}% of warps below half", modelled.utilisation(), modelled.warp_iterations(lanes) as f64 / iterations.saturating_sub(1).max(1) as f64, 100.0 * modelled.below_half());
+            if model_lines {
+                say!("  modelled lines at {lanes} lanes: {:.2} distinct 64-byte lines a request, {:.2} a warp step, {:.2} macro cells a warp step", lines.lines_per_request(), lines.lines_per_step(), lines.cells_per_step());
+            }
         }
         say!("  wrote {} frame(s), stages.csv, summary.json and trace.json to {}", frames.len(), args.out.display());
     }

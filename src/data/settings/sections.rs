@@ -196,6 +196,14 @@ section! {
         /// (`frameless run` reports them; compiled in and dispatched only then). Exact: at the
         /// width the device delivers it equals `--count-steps`' native counter.
         model_lanes: u32 = 0, check |n| if *n == 0 || (n.is_power_of_two() && *n <= 256) { Ok(()) } else { Err(format!("warps of {n} lanes: a power of two up to the workgroup (or 0: off)")) };
+        /// Model the memory coherence of those warps too (needs `model_lanes`, at most 64): the
+        /// `model_lines` stage marches each iteration's rays again in lock step and counts, per
+        /// modelled warp and read, the distinct 64-byte lines of volume memory its lanes touch
+        /// (as `--volume-memory` lays it out) and the distinct macro cells it looks up
+        /// (`frameless run` reports lines per request and per warp step; compiled in and
+        /// dispatched only then; not for a streamed volume).
+        #[arg(num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+        model_lines: bool = false;
         /// Lanes per subgroup of the sampling kernel where the device lets kernels choose
         /// (`frameless info` shows the range); 0: the device's choice.
         subgroup_size: u32 = 0, check |n| if *n == 0 || n.is_power_of_two() { Ok(()) } else { Err(format!("subgroups of {n} lanes: a power of two (or 0 for the device's choice)")) };
