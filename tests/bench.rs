@@ -128,8 +128,9 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert!(framed.iter().all(|r| r["image_sample_distance"].as_f64().is_some_and(|d| (1.0..=10.0).contains(&d))), "every framed row names its image sample distance");
     assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 5 * 5, "5 reprojected methods");
     assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 5 * 4, "4 methods allocating by score");
-    // Every frameless method ran at a time budget: a fraction of a framed frame's time.
-    assert!(rows.iter().filter(|r| r["method"] == "frameless").all(|r| r["budget_ms"].as_f64().is_some_and(|b| b > 0.0) && r["samples_per_image"].as_u64().is_some_and(|n| n >= 1)));
+    // Every frameless method ran at a time budget: a fraction of a framed frame's time (its
+    // samples an image the mean over the images it made while the camera moved).
+    assert!(rows.iter().filter(|r| r["method"] == "frameless").all(|r| r["budget_ms"].as_f64().is_some_and(|b| b > 0.0) && r["samples_per_image"].as_f64().is_some_and(|n| n >= 1.0)), "every frameless method's mean samples an image, at least 1");
     for r in rows {
         assert!(r["images_per_second"].as_f64().unwrap() > 0.0 && r["psnr_db"].as_f64().unwrap().is_finite(), "{r}");
         // 60 Hz over the scored window: from 0.25 s to 1 s (46 instants, both ends included)
