@@ -127,12 +127,18 @@ impl AfterStop {
     }
 }
 
+/// Of the frameless (or framed) methods in `stops` (label, frameless, `AfterStop`), the one
+/// whose figure `pick` is the least after the stop: (ms, label); none where none has it.
+pub fn earliest_after_stop(stops: &[(String, bool, AfterStop)], frameless: bool, pick: fn(&AfterStop) -> Option<f64>) -> Option<(f64, &str)> {
+    stops.iter().filter(|s| s.1 == frameless).filter_map(|s| pick(&s.2).map(|ms| (ms, s.0.as_str()))).min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 /// After the stop, the answer in one sentence: when the framed still render is on screen
 /// (the earliest of the framed methods', each of which makes one) against when the first
 /// frameless method settles and is exact. `stops` holds each method's label, whether it is
 /// frameless, and its `AfterStop`.
 pub fn after_stop_sentence(scene: &str, stops: &[(String, bool, AfterStop)]) -> String {
-    let earliest = |frameless: bool, pick: fn(&AfterStop) -> Option<f64>| stops.iter().filter(|s| s.1 == frameless).filter_map(|s| pick(&s.2).map(|ms| (ms, s.0.as_str()))).min_by(|a, b| a.0.total_cmp(&b.0));
+    let earliest = |frameless, pick| earliest_after_stop(stops, frameless, pick);
     let said = |found: Option<(f64, &str)>| found.map_or("not by the end".into(), |(ms, label)| format!("{ms:.0} ms after it ({label})"));
     format!(
         "{scene}, after the stop: the framed still render shows the exact image {}; frameless is settled (at least {SETTLED_DB:.0} dB) {} and exact {} (the first of its methods to be so and stay so).",

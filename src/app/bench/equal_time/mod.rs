@@ -27,7 +27,7 @@ use crate::Error;
 mod answer;
 mod display;
 
-pub use answer::{after_stop_sentence, AfterStop, Answer, Score, AFTER_STOP_MS, EXACT_DB, SETTLED_DB};
+pub use answer::{after_stop_sentence, earliest_after_stop, AfterStop, Answer, Score, AFTER_STOP_MS, EXACT_DB, SETTLED_DB};
 pub use display::{Path, Timeline, VtkPolicy};
 use display::{Lane, Renderer};
 
@@ -442,8 +442,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 "sentence": sentence,
                 "after_stop_sentence": stopped,
                 "after_stop": (!stops.is_empty()).then(|| {
-                    let earliest = |frameless: bool, pick: fn(&AfterStop) -> Option<f64>| stops.iter().filter(|s| s.1 == frameless).filter_map(|s| pick(&s.2).map(|ms| (ms, s.0.clone()))).min_by(|a, b| a.0.total_cmp(&b.0));
-                    let named = |found: Option<(f64, String)>| found.map(|(ms, label)| serde_json::json!({"ms": ms, "label": label}));
+                    let earliest = |frameless, pick| earliest_after_stop(&stops, frameless, pick);
+                    let named = |found: Option<(f64, &str)>| found.map(|(ms, label)| serde_json::json!({"ms": ms, "label": label}));
                     serde_json::json!({"framed_still_render_exact": named(earliest(false, |a| a.exact_ms)), "frameless_settled": named(earliest(true, |a| a.settled_ms)), "frameless_exact": named(earliest(true, |a| a.exact_ms))})
                 }),
             }));
