@@ -91,18 +91,30 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert_eq!(lanes, [4, 8, 16], "the widths lavapipe delivers");
         assert_eq!(sweep["skipped"].as_array().unwrap().len(), 2, "32 and 64 advertised, not delivered: {sweep}");
     }
-    assert_eq!(rows.len(), lanes.len() * 3 * 3, "3 data sets x 3 distributions a width");
+    assert_eq!(rows.len(), lanes.len() * 3 * 3 * 2, "3 data sets x 3 distributions x 2 ratios a width");
     for r in &rows {
         let u = r["simd_utilisation"].as_f64().unwrap();
         assert!(u > 0.0 && u <= 1.0 && r["spread_pixels_per_lane"].as_f64().unwrap() >= 0.0, "{r}");
+        // Each run also models its warps at the delivered width (the same counts) and their lines.
+        assert!(r["warp_iterations"].as_u64().is_some() && r["lines_per_iteration"].as_f64().is_some_and(|l| l > 0.0), "{r}");
     }
+    // The cost model: fitted to every native run, tested on the runs and widths left out,
+    // its prediction at every modelled width marked modelled, finite.
+    let model = &sweep["cost_model"];
+    assert!(model["fitted"] == true && model["points"].as_u64() == Some(rows.len() as u64), "{model}");
+    for held in ["leave_one_out", "leave_one_width_out"] {
+        assert!(model[held]["r2"].as_f64().is_some_and(f64::is_finite) && model[held]["max_relative_error"].as_f64().is_some_and(|e| e.is_finite() && e >= 0.0), "{held}: {model}");
+    }
+    let predictions = model["predictions"].as_array().unwrap();
+    assert_eq!(predictions.len(), 5 * 3 * 3, "a prediction for every modelled row");
+    assert!(predictions.iter().all(|p| p["modelled"] == true && p["predicted_sample_ms"].as_f64().is_some_and(f64::is_finite)), "{model}");
     // Modelled warps at 4 to 64 lanes, every data set and distribution; where a width was
     // measured natively, its steps and lane slots exactly.
     assert_eq!(modelled.len(), 5 * 3 * 3, "5 widths x 3 data sets x 3 distributions");
     for m in &modelled {
         let (u, lanes) = (m["simd_utilisation"].as_f64().unwrap(), m["subgroup_size"].as_u64().unwrap());
         assert!(u > 0.0 && u <= 1.0 && m["warp_iterations"].as_u64().unwrap() * lanes == m["slots"].as_u64().unwrap(), "{m}");
-        if let Some(native) = rows.iter().find(|n| n["volume"] == m["volume"] && n["distribution"] == m["distribution"] && n["subgroup_size"] == m["subgroup_size"]) {
+        if let Some(native) = rows.iter().find(|n| n["volume"] == m["volume"] && n["distribution"] == m["distribution"] && n["subgroup_size"] == m["subgroup_size"] && n["ratio"] == m["ratio"]) {
             assert_eq!((&native["steps"], &native["slots"]), (&m["steps"], &m["slots"]), "modelled against native: {m}");
         }
     }
@@ -115,6 +127,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert!(at("coherent 48/32 modelled") < at("coherent 64/32 modelled"), "partial warps of 48 at 32 lanes");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("| bucky | 1.62 (7.73 / 4.78) |") && report.contains("Modelled 32 lanes beside the thesis"), "the thesis comparison");
+    assert!(report.contains("### A cost model of the sampling kernel") && report.contains("Predicted random / coherent sampling time at 32 lanes (modelled): bucky"), "the cost model's section");
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();

@@ -307,7 +307,7 @@ impl FramelessRenderer {
         if let Some(model_warps) = &self.model_warps {
             r.scope("model_warps", |r| model_warps.record(r, samples));
         }
-        if let (Some(model_lines), Some(model_warps)) = (&self.model_lines, &self.model_warps) {
+        if let (Some(model_lines), Some(model_warps), true) = (&self.model_lines, &self.model_warps, s.replays_lines(iteration)) {
             r.scope("model_lines", |r| model_lines.record(r, &sample_bindings.volume, &model_warps.invocations, samples));
         }
         if let Some(gradients) = &self.gradients {

@@ -115,11 +115,12 @@ impl FramelessRenderer {
     }
 
     /// The memory coherence of the last iteration's rays as warps of `sampler.model_lanes`
-    /// lanes would see it (a readback; `None` unless `sampler.model_lines`).
+    /// lanes would see it (a readback; `None` unless `sampler.model_lines` and the last
+    /// iteration replayed, every `sampler.model_lines_every`).
     pub fn modelled_lines(&self) -> Result<Option<crate::frameless::model_lines::LineStats>, Error> {
         Ok(match &self.model_lines {
-            Some(model) => Some(model.download(&self.ctx)?),
-            None => None,
+            Some(model) if self.settings.replays_lines(self.iteration.wrapping_sub(1)) => Some(model.download(&self.ctx)?),
+            _ => None,
         })
     }
 

@@ -140,6 +140,12 @@ impl FramelessSettings {
         (self.sampler.subgroup_size > 0).then_some(self.sampler.subgroup_size)
     }
 
+    /// Whether iteration `iteration` replays its rays for lines (`model_lines`, every
+    /// `model_lines_every`).
+    pub fn replays_lines(&self, iteration: u32) -> bool {
+        self.sampler.model_lines && iteration % self.sampler.model_lines_every.max(1) == 0
+    }
+
     /// Whether the tree is used at all (random sampling ignores it).
     pub fn uses_tree(&self) -> bool {
         self.sampler.distribution != Distribution::Random

@@ -56,7 +56,8 @@ pub struct StageTimes {
 impl StageTimes {
     /// Sum of all scopes named `name`, in milliseconds.
     pub fn ms(&self, name: &str) -> f64 {
-        self.scopes.iter().filter(|(n, _)| n == name).map(|(_, ns)| ns / 1e6).sum()
+        // Folded from +0 (an empty `sum` of f64 is -0, printed "-0.0000" for a stage that did not run).
+        self.scopes.iter().filter(|(n, _)| n == name).map(|(_, ns)| ns / 1e6).fold(0.0, |a, b| a + b)
     }
 
     /// Sum of every scope, in milliseconds: the submission's GPU time (the scopes do not nest).

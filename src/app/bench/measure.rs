@@ -33,6 +33,8 @@ pub struct Measured {
     /// The modelled lines' figures (`sampler.model_lines`) summed over the measured
     /// iterations, when lines were modelled.
     pub lines: Option<crate::frameless::model_lines::LineStats>,
+    /// The measured iterations that replayed for lines (every `sampler.model_lines_every`).
+    pub lines_iterations: u32,
     /// (stage, GPU ns) of every measured iteration, for the trace.
     pub timeline: Vec<Vec<(String, f64)>>,
 }
@@ -122,6 +124,7 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
     let mut coherence: Vec<Option<CoherenceStats>> = runs.iter().map(|r| r.settings.sampler.count_steps.then(CoherenceStats::default)).collect();
     let mut modelled: Vec<Option<CoherenceStats>> = runs.iter().map(|r| (r.settings.sampler.model_lanes > 0).then(CoherenceStats::default)).collect();
     let mut lines: Vec<Option<crate::frameless::model_lines::LineStats>> = runs.iter().map(|r| r.settings.sampler.model_lines.then(Default::default)).collect();
+    let mut replayed = vec![0u32; runs.len()];
     let mut seconds = vec![0.0; runs.len()];
     for i in 0..warmup + iterations {
         for (k, renderer) in renderers.iter_mut().enumerate() {
@@ -140,6 +143,7 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
             }
             if let (Some(total), Some(stats)) = (lines[k].as_mut(), renderer.modelled_lines()?) {
                 total.add(&stats);
+                replayed[k] += 1;
             }
         }
         tick();
@@ -147,8 +151,8 @@ pub fn measure(ctx: &Context, runs: &[Run], warmup: u32, iterations: u32, mut ti
     Ok(runs
         .iter()
         .zip(records)
-        .zip(coherence.into_iter().zip(modelled).zip(lines))
-        .map(|((run, record), ((coherence, modelled), lines))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, model_lanes: run.settings.sampler.model_lanes, lines, timeline: record.timeline })
+        .zip(coherence.into_iter().zip(modelled).zip(lines.into_iter().zip(replayed)))
+        .map(|((run, record), ((coherence, modelled), (lines, lines_iterations)))| Measured { label: run.label.clone(), times: record.summaries(), iteration: record.iteration(), stages: record.stages, coherence, modelled, model_lanes: run.settings.sampler.model_lanes, lines, lines_iterations, timeline: record.timeline })
         .collect())
 }
 

@@ -9,6 +9,7 @@
 
 mod adaptation;
 mod budget;
+mod cost_model;
 mod distributions;
 mod effects;
 mod equal_budget;

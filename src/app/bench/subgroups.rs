@@ -12,6 +12,7 @@
 use std::fmt::Write as _;
 use std::process::Command;
 
+use super::cost_model::cost_model;
 use super::measure::cell;
 use super::report::{Csv, Report};
 use super::Setup;
@@ -99,6 +100,11 @@ pub(super) fn subgroups(s: &Setup, out: &mut Report) -> Result<(), Error> {
     write_table(s, out, &rows, &skipped)
 }
 
+/// The experiment's runs replay their rays for lines every this many iterations
+/// (`sampler.model_lines_every`): the replay costs some 20 times the sampling, and a layout's
+/// lines change slowly as the tree adapts.
+const LINES_EVERY: u32 = 5;
+
 /// Whether the modelled rows at `lanes` lanes count lines too (`model_lines`): up to 64 lanes.
 fn lines_modelled(lanes: u32) -> bool {
     lanes <= crate::frameless::model_lines::MODEL_GROUP
@@ -115,7 +121,7 @@ fn modelled_rows(s: &Setup, out: &mut Report) -> Result<Vec<serde_json::Value>, 
         let runs: Vec<_> = lanes
             .iter()
             .flat_map(|&w| distributions.iter().map(move |&d| (w, d)))
-            .map(|(w, distribution)| s.run(format!("{} {w} modelled", distribution.name()), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.model_lanes = w; c.sampler.model_lines = lines_modelled(w); }), Motion::Static))
+            .map(|(w, distribution)| s.run(format!("{} {w} modelled", distribution.name()), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.model_lanes = w; c.sampler.model_lines = lines_modelled(w); c.sampler.model_lines_every = LINES_EVERY; }), Motion::Static))
             .collect();
         let measured = s.measure(&runs, out)?;
         for (run, m) in runs.iter().zip(&measured) {
@@ -125,6 +131,9 @@ fn modelled_rows(s: &Setup, out: &mut Report) -> Result<Vec<serde_json::Value>, 
             rows.push(serde_json::json!({
                 "volume": spec,
                 "distribution": run.settings.sampler.distribution.name(),
+                "ratio": run.settings.sampler.ratio,
+                "rays": run.settings.samples_per_iteration(),
+                "iterations": m.stage("sample").runs,
                 "subgroup_size": w,
                 "modelled": true,
                 "sample_ms": m.stage("sample"),
@@ -134,6 +143,7 @@ fn modelled_rows(s: &Setup, out: &mut Report) -> Result<Vec<serde_json::Value>, 
                 "steps": c.lane_steps,
                 "slots": c.lane_slots,
                 "spread_pixels_per_lane": c.spread_per_lane(),
+                "lines_per_iteration": lines.map(|l| l.lines as f64 / m.lines_iterations.max(1) as f64),
                 "lines_per_request": lines.map(|l| l.lines_per_request()),
                 "lines_per_step": lines.map(|l| l.lines_per_step()),
                 "cells_per_step": lines.map(|l| l.cells_per_step()),
@@ -154,24 +164,51 @@ fn measure_here(s: &Setup, out: &mut Report) -> Result<(), Error> {
         return Ok(());
     }
     let distributions = [Distribution::Coherent, Distribution::Tiles, Distribution::Random];
+    // The cost model's points: each run also models its warps at the delivered width (the
+    // same warps, counted by `model_warps`) and their lines, at two sample ratios.
+    let delivered = layout.delivered();
+    let model = delivered.is_power_of_two() && delivered <= s.base.sampler.workgroup;
+    let ratios = [s.base.sampler.ratio, s.base.sampler.ratio / 3.0];
     let mut rows = Vec::new();
     for (spec, volume) in &s.volumes {
-        let runs: Vec<_> = distributions
+        let runs: Vec<_> = ratios
             .iter()
-            .map(|&distribution| s.run(distribution.name().into(), volume, s.base.with(|c| { c.sampler.distribution = distribution; c.sampler.count_steps = true; c.sampler.subgroup_size = required.unwrap_or(0); }), Motion::Static))
+            .flat_map(|&ratio| distributions.iter().map(move |&d| (ratio, d)))
+            .map(|(ratio, distribution)| {
+                let settings = s.base.with(|c| {
+                    c.sampler.distribution = distribution;
+                    c.sampler.ratio = ratio;
+                    c.sampler.count_steps = true;
+                    c.sampler.subgroup_size = required.unwrap_or(0);
+                    if model {
+                        c.sampler.model_lanes = delivered;
+                        c.sampler.model_lines = lines_modelled(delivered);
+                        c.sampler.model_lines_every = LINES_EVERY;
+                    }
+                });
+                s.run(format!("{} ratio {ratio}", distribution.name()), volume, settings, Motion::Static)
+            })
             .collect();
         let measured = s.measure(&runs, out)?;
-        for m in &measured {
+        for (run, m) in runs.iter().zip(&measured) {
             let c = m.coherence.unwrap_or_default();
+            let modelled = m.modelled.filter(|w| w.lane_steps == c.lane_steps && w.lane_slots == c.lane_slots);
+            let lines = m.lines.filter(|l| l.mismatches == 0);
             rows.push(serde_json::json!({
                 "volume": spec,
-                "distribution": m.label,
-                "subgroup_size": layout.delivered(),
+                "distribution": run.settings.sampler.distribution.name(),
+                "ratio": run.settings.sampler.ratio,
+                "rays": run.settings.samples_per_iteration(),
+                "iterations": m.stage("sample").runs,
+                "subgroup_size": delivered,
                 "sample_ms": m.stage("sample"),
                 "simd_utilisation": c.utilisation(),
                 "below_half": c.below_half(),
                 "steps": c.lane_steps,
                 "slots": c.lane_slots,
+                "warp_iterations": modelled.map(|w| w.warp_iterations(delivered)),
+                "lines_per_iteration": lines.map(|l| l.lines as f64 / m.lines_iterations.max(1) as f64),
+                "lines_per_request": lines.map(|l| l.lines_per_request()),
                 "spread_pixels_per_lane": c.spread_per_lane(),
             }));
         }
@@ -187,17 +224,17 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
     let is_modelled = |r: &serde_json::Value| r["modelled"] == true;
     // Row `r`'s `key` over that of the coherent row of its data set, width and kind.
     let over_coherent = |r: &serde_json::Value, key: &dyn Fn(&serde_json::Value) -> Option<f64>| {
-        let coherent = rows.iter().find(|o| o["volume"] == r["volume"] && o["subgroup_size"] == r["subgroup_size"] && is_modelled(o) == is_modelled(r) && o["distribution"] == "coherent");
+        let coherent = rows.iter().find(|o| o["volume"] == r["volume"] && o["subgroup_size"] == r["subgroup_size"] && o["ratio"] == r["ratio"] && is_modelled(o) == is_modelled(r) && o["distribution"] == "coherent");
         key(r).zip(coherent.and_then(key)).map_or(f64::NAN, |(a, b)| a / b)
     };
     let sample_mean = |r: &serde_json::Value| r["sample_ms"]["mean"].as_f64();
     let warp_iterations = |r: &serde_json::Value| r["warp_iterations"].as_f64();
     let _ = writeln!(
         out.report,
-        "\n## Sampling distributions at every subgroup width (thesis Table 5.5)\n\nOne child process per width ({}); utilisation counted by the sampling kernel as in Table 5.5; spread: the mean L1 distance in pixels from a lane's pixel to its subgroup's centroid, how far apart the rays a subgroup marches together start (texel-cache divergence, which utilisation does not count).\n\n| data set | lanes | distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread px |\n|---|---|---|---|---|---|---|---|",
+        "\n## Sampling distributions at every subgroup width (thesis Table 5.5)\n\nOne child process per width ({}), each data set and distribution at two sample ratios; utilisation counted by the sampling kernel as in Table 5.5; spread: the mean L1 distance in pixels from a lane's pixel to its subgroup's centroid, how far apart the rays a subgroup marches together start (texel-cache divergence, which utilisation does not count). Each run also models its warps at the delivered width and counts their lines (the cost model's points, below): its sampling time includes writing each invocation's 16-byte record.\n\n| data set | lanes | ratio | distribution | sample | sample / coherent | SIMD utilisation | subgroups below 50% | spread px | lines a request |\n|---|---|---|---|---|---|---|---|---|---|",
         if s.ctx.info().driver_name == "llvmpipe" { "`LP_NATIVE_VECTOR_WIDTH`" } else { "a required subgroup size each" }
     );
-    let mut csv = Csv::new(&["volume", "subgroup_size", "modelled", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "warp_iterations", "spread_pixels_per_lane", "lines_per_request", "lines_per_step", "cells_per_step"]);
+    let mut csv = Csv::new(&["volume", "subgroup_size", "modelled", "ratio", "distribution", "sample_mean_ms", "sample_min_ms", "simd_utilisation", "below_half", "steps", "warp_iterations", "spread_pixels_per_lane", "lines_per_request", "lines_per_step", "cells_per_step"]);
     let f = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap_or(f64::NAN);
     // A figure not every row has (lines: up to 64 lanes, not of a streamed volume).
     let optional = |r: &serde_json::Value, key: &str| r[key].as_f64().map_or("-".to_string(), |v| format!("{v:.2}"));
@@ -206,15 +243,17 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
         let sample = sample_of(r);
         let _ = writeln!(
             out.report,
-            "| {} | {} | {} | {} | {:.2} | {:.3} | {:.1}% | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.2} | {:.3} | {:.1}% | {:.2} | {} |",
             r["volume"].as_str().unwrap_or(""),
             r["subgroup_size"],
+            r["ratio"],
             r["distribution"].as_str().unwrap_or(""),
             cell(sample),
             over_coherent(r, &sample_mean),
             f(r, "simd_utilisation"),
             100.0 * f(r, "below_half"),
-            f(r, "spread_pixels_per_lane")
+            f(r, "spread_pixels_per_lane"),
+            optional(r, "lines_per_request")
         );
     }
     for line in skipped {
@@ -222,7 +261,7 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
     }
     let _ = writeln!(
         out.report,
-        "\n### Modelled warps, 4 to 64 lanes\n\nCounted, not timed: every sampling invocation writes its ray steps and pixel, and the `model_warps` stage forms warps of W consecutive local invocations as a W-lane device would (coherent runs laid out for W), each costing its slowest lane's steps x W. Warp iterations: the sum over warps of the slowest lane's steps, the march's cost in warp instructions. At the widths this device delivers the modelled figures equal the native counter's (tests/frameless_gpu.rs). Lines: the `model_lines` stage marches the rays again in lock step, one march iteration a round, and counts per warp and read (the same read instruction in every lane: a request) the distinct 64-byte lines of the volume's memory its active lanes touch, as the volume's layout stores it, and per warp step the distinct macro cells it looks up: memory divergence, which utilisation does not see (the replay takes every lane's recorded steps, or the row has no lines). The last column is this device's sampling time of the layout for W, not a W-lane device's.\n\n| data set | lanes | distribution | SIMD utilisation | warps below 50% | warp iterations | warp iterations / coherent | spread px | lines a request | lines a warp step | macro cells a warp step | sample here |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "\n### Modelled warps, 4 to 64 lanes\n\nCounted, not timed: every sampling invocation writes its ray steps and pixel, and the `model_warps` stage forms warps of W consecutive local invocations as a W-lane device would (coherent runs laid out for W), each costing its slowest lane's steps x W. Warp iterations: the sum over warps of the slowest lane's steps, the march's cost in warp instructions. At the widths this device delivers the modelled figures equal the native counter's (tests/frameless_gpu.rs). Lines: the `model_lines` stage marches the rays again in lock step (every {LINES_EVERY}th iteration), one march iteration a round, and counts per warp and read (the same read instruction in every lane: a request) the distinct 64-byte lines of the volume's memory its active lanes touch, as the volume's layout stores it, and per warp step the distinct macro cells it looks up: memory divergence, which utilisation does not see (the replay takes every lane's recorded steps, or the row has no lines). The last column is this device's sampling time of the layout for W, not a W-lane device's.\n\n| data set | lanes | distribution | SIMD utilisation | warps below 50% | warp iterations | warp iterations / coherent | spread px | lines a request | lines a warp step | macro cells a warp step | sample here |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows.iter().filter(|r| is_modelled(r)) {
         let sample = sample_of(r);
@@ -248,7 +287,7 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
     let native_pairs: Vec<bool> = rows
         .iter()
         .filter(|r| is_modelled(r))
-        .filter_map(|m| rows.iter().find(|n| !is_modelled(n) && n["volume"] == m["volume"] && n["distribution"] == m["distribution"] && n["subgroup_size"] == m["subgroup_size"]).map(|n| n["steps"] == m["steps"] && n["slots"] == m["slots"]))
+        .filter_map(|m| rows.iter().find(|n| !is_modelled(n) && n["volume"] == m["volume"] && n["distribution"] == m["distribution"] && n["subgroup_size"] == m["subgroup_size"] && n["ratio"] == m["ratio"]).map(|n| n["steps"] == m["steps"] && n["slots"] == m["slots"]))
         .collect();
     if !native_pairs.is_empty() {
         let _ = writeln!(out.report, "\nAt the widths measured natively above, the modelled steps and lane slots equal the native counter's in {} of {} rows.", native_pairs.iter().filter(|&&same| same).count(), native_pairs.len());
@@ -290,6 +329,7 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             r["volume"].as_str().unwrap_or("").to_string(),
             r["subgroup_size"].to_string(),
             is_modelled(r).to_string(),
+            r["ratio"].to_string(),
             r["distribution"].as_str().unwrap_or("").to_string(),
             format!("{:.4}", sample.mean),
             format!("{:.4}", sample.min),
@@ -303,6 +343,19 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             r["cells_per_step"].as_f64().map_or(String::new(), |v| format!("{v:.4}")),
         ]);
     }
-    out.json("subgroups", serde_json::json!({"rows": rows, "skipped": skipped}));
+    let model = cost_model(rows, &mut out.report);
+    // The predicted 32-lane random / coherent beside the thesis' measured ratio.
+    let predicted = |name: &str, distribution: &str| {
+        model["predictions"].as_array().and_then(|p| p.iter().find(|r| r["subgroup_size"] == 32 && r["distribution"] == distribution && r["volume"].as_str().is_some_and(|v| v.split('@').next() == Some(name)))).and_then(|r| r["predicted_over_coherent"].as_f64())
+    };
+    let beside: Vec<String> = THESIS_TABLE_5_5
+        .iter()
+        .filter_map(|&(name, random_ms, close_ms)| predicted(name, "random").map(|p| format!("{name} {p:.2} (thesis {:.2}; tiles / coherent {})", random_ms / close_ms, predicted(name, "tiles").map_or("-".to_string(), |t| format!("{t:.2}")))))
+        .collect();
+    if !beside.is_empty() {
+        let _ = writeln!(out.report, "
+Predicted random / coherent sampling time at 32 lanes (modelled): {}.", beside.join(", "));
+    }
+    out.json("subgroups", serde_json::json!({"rows": rows, "skipped": skipped, "cost_model": model}));
     out.write_csv("subgroups.csv", csv)
 }

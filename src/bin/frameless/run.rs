@@ -67,6 +67,8 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let mut modelled = CoherenceStats::default();
     let mut lines = frameless::frameless::model_lines::LineStats::default();
+    // The iterations after the warm-up that replayed (every `model_lines_every`).
+    let mut replayed = 0u32;
     // With --count-steps too: the native counter's sums, to set beside the modelled ones.
     let mut native = CoherenceStats::default();
     let (mut rays, mut steps) = (Vec::new(), Vec::new());
@@ -135,8 +137,11 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
                     fields.extend([format!("{:.6}", m.lines_per_request()), format!("{:.6}", m.lines_per_step())]);
                     if i > 0 {
                         lines.add(&m);
+                        replayed += 1;
                     }
                 }
+                // An iteration that did not replay (`model_lines_every`): empty cells.
+                Ok(None) if model_lines => fields.extend([String::new(), String::new()]),
                 Ok(None) => {}
                 Err(e) => break 'run Err(e.into()),
             }
@@ -242,10 +247,11 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
                 "lines_per_request": lines.lines_per_request(),
                 "lines_per_step": lines.lines_per_step(),
                 "cells_per_step": lines.cells_per_step(),
-                "requests_per_iteration": lines.requests as f64 / judged,
-                "warp_steps_per_iteration": lines.rounds as f64 / judged,
-                "replayed_steps_per_iteration": lines.steps as f64 / judged,
+                "requests_per_iteration": lines.requests as f64 / replayed.max(1) as f64,
+                "warp_steps_per_iteration": lines.rounds as f64 / replayed.max(1) as f64,
+                "replayed_steps_per_iteration": lines.steps as f64 / replayed.max(1) as f64,
                 "replay_mismatches": lines.mismatches,
+                "replayed_iterations": replayed,
             });
         }
         // At the width the device delivers, in consecutive subgroups at the advertised width,

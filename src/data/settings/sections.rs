@@ -204,6 +204,10 @@ section! {
         /// dispatched only then; not for a streamed volume).
         #[arg(num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
         model_lines: bool = false;
+        /// Replay for lines only every this many iterations (the replay costs some 20 times
+        /// the sampling; a layout's lines change slowly as the tree adapts): figures over the
+        /// iterations replayed.
+        model_lines_every: u32 = 1, check |n| if *n >= 1 { Ok(()) } else { Err("replay every 0 iterations: at least 1 (every iteration)".to_string()) };
         /// Lanes per subgroup of the sampling kernel where the device lets kernels choose
         /// (`frameless info` shows the range); 0: the device's choice.
         subgroup_size: u32 = 0, check |n| if *n == 0 || n.is_power_of_two() { Ok(()) } else { Err(format!("subgroups of {n} lanes: a power of two (or 0 for the device's choice)")) };
