@@ -13,6 +13,8 @@
 //! - [`reference`](mod@reference): the CPU reference of each stage, which the tests hold the GPU to;
 //! - [`measure`]: the subgroup probe, image quality metrics, statistics and plots;
 //! - [`scene`]: a scene file and the command line's flags resolved into a renderer's settings;
+//! - [`strategy`]: which method makes each displayed frame (`--strategy auto`: by a calibration
+//!   table of the device);
 //! - [`app`]: what sits on top and owns no algorithm: the viewer, the evaluation suite, the soak.
 
 // `!(x > limit)` is deliberate throughout: it is also true for NaN, which these checks reject.
@@ -29,6 +31,7 @@ pub mod gpu;
 pub mod measure;
 pub mod reference;
 pub mod scene;
+pub mod strategy;
 pub mod types;
 
 /// SPIR-V of every `glsl/*.comp`, compiled by `build.rs`.

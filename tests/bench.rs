@@ -232,7 +232,11 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
 fn a_real_volume_goes_through_the_same_experiments() {
     let mri = common::data_file("KmeansTest_T1UCharRaw.nii.gz");
     let out = std::env::temp_dir().join(format!("frameless-bench-mri-{}", std::process::id()));
-    let output = bench(&["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--out", out.to_str().unwrap()]);
+    // Every experiment but equal_time, whose camera paths run in world time (7 s of GPU time a
+    // method, whatever the image's size: minutes here); the quick suite runs it, and
+    // docs/equal-time records a real scan (tests/data/ch2.nii.gz) through it.
+    let only = "phases,ratios,distributions,workgroups,subgroups,effects,filters,quality,adaptation,equal_budget,pareto,budget,motion,scaling";
+    let output = bench(&["bench", "--volumes", mri.to_str().unwrap(), "--size", "64x48", "--iterations", "2", "--only", only, "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && !stderr.contains("validation:"), "{} ({})", stderr.lines().filter(|l| !l.starts_with("frameless bench: ")).collect::<Vec<_>>().join("\n"), output.status);
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
