@@ -155,6 +155,9 @@ def headline():
     sweep = experiments("docs/subgroups")
     if sweep and "subgroups" in sweep:
         native = [r for r in sweep["subgroups"]["rows"] if not r.get("modelled")]
+        # The children run two sample ratios (the cost model's points): the table's is the suite's.
+        base_ratio = max((r.get("ratio", 0) for r in native), default=0)
+        native = [r for r in native if r.get("ratio", 0) == base_ratio]
         modelled = [r for r in sweep["subgroups"]["rows"] if r.get("modelled")]
         by = {(r["volume"], r["subgroup_size"], r["distribution"]): r["sample_ms"]["mean"] for r in native}
         widths = sorted({k[1] for k in by})
@@ -168,9 +171,22 @@ def headline():
             for v in dict.fromkeys(r["volume"] for r in modelled):
                 if all((v, d) in at32 for d in ["random", "tiles", "coherent"]):
                     w = lambda d: at32[(v, d)]["warp_iterations"]
-                    cells.append(f"{v} {w('random') / w('coherent'):.2f} (tiles {w('tiles') / w('coherent'):.2f}; utilisation {at32[(v, 'random')]['simd_utilisation']:.3f} against {at32[(v, 'coherent')]['simd_utilisation']:.3f})")
+                    lines = lambda d: at32[(v, d)].get("lines_per_request")
+                    read = f"; lines a request {lines('random'):.2f} against {lines('coherent'):.2f}" if lines("random") and lines("coherent") else ""
+                    cells.append(f"{v} {w('random') / w('coherent'):.2f} (tiles {w('tiles') / w('coherent'):.2f}; utilisation {at32[(v, 'random')]['simd_utilisation']:.3f} against {at32[(v, 'coherent')]['simd_utilisation']:.3f}{read})")
             if cells:
                 rows.append(("Modelled 32-lane warps (counted exactly from every invocation's steps, not timed): warp iterations random / coherent (thesis, measured time at 32 lanes: bucky 1.62, jet 5.65, chameleon 1.52)", ", ".join(cells), link("subgroups")))
+        model = sweep["subgroups"].get("cost_model")
+        if model and model.get("fitted"):
+            # The sample stage's time fitted to warp iterations, lane slots, lines and rays,
+            # tested on runs left out; its 32-lane prediction is modelled, not measured.
+            held = lambda k: model.get(k) or {}
+            at32 = {(p["volume"], p["distribution"]): p for p in model["predictions"] if p["subgroup_size"] == 32}
+            predicted = [f"{v} {at32[(v, 'random')]['predicted_over_coherent']:.2f}" for v in dict.fromkeys(p["volume"] for p in model["predictions"]) if (v, "random") in at32 and at32[(v, "random")].get("predicted_over_coherent")]
+            rows.append((
+                f"Cost model of the sample stage ({model['points']} runs at {'/'.join(map(str, model['widths']))} lanes): largest relative error held out, by run / by width; predicted random / coherent at 32 lanes (modelled, thesis measured: bucky 1.62, jet 5.65, chameleon 1.52)",
+                f"{100 * held('leave_one_out').get('max_relative_error', float('nan')):.1f}% / {100 * held('leave_one_width_out').get('max_relative_error', float('nan')):.1f}% (goal {100 * model['held_out_goal']:.0f}%; R² held out {held('leave_one_out').get('r2', float('nan')):.3f}); {', '.join(predicted)}",
+                link("subgroups")))
     bench = path("docs/bench/frameless/output.md")
     if os.path.exists(bench):
         # The table of `cargo bench --bench frameless` that sets the sampler's cost per step

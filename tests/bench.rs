@@ -131,7 +131,20 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 5 * 27, "jet and chameleon x 5 camera paths (2 of them stopping) x 27 methods");
+    assert_eq!(rows.len(), 2 * 5 * 28, "jet and chameleon x 5 camera paths (2 of them stopping) x 28 methods (the auto strategy among them)");
+    // The auto strategy: a row a scene naming what it chose by and how often it chose what;
+    // once the camera stops it makes the whole frame (the built-in table's still method).
+    let auto: Vec<&serde_json::Value> = rows.iter().filter(|r| r["method"] == "auto").collect();
+    assert_eq!(auto.len(), 2 * 5);
+    for r in &auto {
+        assert!(r["calibration"].as_str().is_some_and(|c| c.starts_with("built in")) && r["choices"].as_object().is_some_and(|c| !c.is_empty()), "{r}");
+        if r["stop_s"].is_number() {
+            assert!(r["after_stop"]["exact_ms"].as_f64().is_some_and(|ms| ms >= 0.0), "auto after the stop: {r}");
+        }
+    }
+    // This run's calibration table, for the device it ran on: one the renderer reads back.
+    let table = frameless::strategy::Calibration::parse(&std::fs::read_to_string(out.join("calibration.json")).unwrap()).unwrap();
+    assert!(!table.moving.is_empty() && table.moving.iter().all(|e| e.screen_motion > 0.0 && e.frames_per_display > 0.0), "{table:?}");
     let frameless_rows = |r: &&serde_json::Value| r["method"] == "frameless";
     assert_eq!(rows.iter().filter(frameless_rows).filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 5 * 2, "2 frameless methods making the image smaller");
     // The framed baselines: the whole frame, 4 smaller images upscaled, VTK's policy at 2 times.
@@ -202,6 +215,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(scene["best_framed"].as_str().is_some_and(|b| b.starts_with("framed")), "{scene}");
         assert!(scene.get("gain_db_vs_best_framed").is_some() && (scene["gain_db_vs_best_framed"].is_null() || scene["gain_db_vs_best_framed"].as_f64().unwrap().is_finite()), "{scene}");
         assert!(report.contains(scene["sentence"].as_str().unwrap()), "the report states each scene's answer");
+        assert!(scene["auto"]["psnr_db"].as_f64().is_some_and(f64::is_finite) && scene["auto"]["vs_best_single_db"].as_f64().is_some_and(f64::is_finite), "the auto strategy beside the best single method: {scene}");
     }
     let quality = results["experiments"]["quality"].as_object().unwrap();
     assert_eq!(quality.len(), 60, "3 motions x 10 configurations x 2 sample ratios");

@@ -49,9 +49,11 @@ impl LinearFit {
 /// all the others.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeldOut {
-    /// Each row's prediction from the fit without its group.
-    pub predictions: Vec<f64>,
-    /// 1 - (the held-out squared errors' sum) / (the total sum of squares): the predictive R².
+    /// Each row's prediction from the fit without its group (none where that fit is not
+    /// determined: the other groups alone cannot tell its terms apart).
+    pub predictions: Vec<Option<f64>>,
+    /// 1 - (the held-out squared errors' sum) / (the total sum of squares) over the rows
+    /// predicted: the predictive R².
     pub r2: f64,
     /// The largest |prediction - y| / y.
     pub max_relative_error: f64,
@@ -60,27 +62,29 @@ pub struct HeldOut {
 }
 
 /// Leaves out each group in turn (`group[i]`: row i's; one group a row is leave-one-out) and
-/// predicts it from `fit` (`LinearFit::of` or `LinearFit::relative`) of the rest; `None` when
-/// a fit without some group is not determined or a `y` is not positive (a relative error
-/// needs one).
+/// predicts it from `fit` (`LinearFit::of` or `LinearFit::relative`) of the rest; a group
+/// whose fit without it is not determined is not predicted. `None` when no group is, or a `y`
+/// is not positive (a relative error needs one).
 pub fn held_out(x: &[Vec<f64>], y: &[f64], group: &[usize], fit: fn(&[Vec<f64>], &[f64]) -> Option<LinearFit>) -> Option<HeldOut> {
     if x.len() != y.len() || group.len() != y.len() || y.iter().any(|&v| !(v > 0.0)) {
         return None;
     }
-    let mut predictions = vec![0.0; y.len()];
+    let mut predictions = vec![None; y.len()];
     let mut groups: Vec<usize> = group.to_vec();
     groups.sort_unstable();
     groups.dedup();
     for g in groups {
         let kept: Vec<usize> = (0..y.len()).filter(|&i| group[i] != g).collect();
-        let without = fit(&kept.iter().map(|&i| x[i].clone()).collect::<Vec<_>>(), &kept.iter().map(|&i| y[i]).collect::<Vec<_>>())?;
+        let Some(without) = fit(&kept.iter().map(|&i| x[i].clone()).collect::<Vec<_>>(), &kept.iter().map(|&i| y[i]).collect::<Vec<_>>()) else { continue };
         for i in (0..y.len()).filter(|&i| group[i] == g) {
-            predictions[i] = without.predict(&x[i]);
+            predictions[i] = Some(without.predict(&x[i]));
         }
     }
-    let relative: Vec<f64> = predictions.iter().zip(y).map(|(p, v)| (p - v).abs() / v).collect();
-    let worst = (0..relative.len()).max_by(|&a, &b| relative[a].total_cmp(&relative[b]))?;
-    Some(HeldOut { r2: r_squared(y, &predictions), max_relative_error: relative[worst], worst, predictions })
+    let predicted: Vec<usize> = (0..y.len()).filter(|&i| predictions[i].is_some()).collect();
+    let relative = |i: usize| predictions[i].map_or(0.0, |p| (p - y[i]).abs() / y[i]);
+    let worst = predicted.iter().copied().max_by(|&a, &b| relative(a).total_cmp(&relative(b)))?;
+    let (ys, ps): (Vec<f64>, Vec<f64>) = predicted.iter().map(|&i| (y[i], predictions[i].unwrap_or(0.0))).unzip();
+    Some(HeldOut { r2: r_squared(&ys, &ps), max_relative_error: relative(worst), worst, predictions })
 }
 
 /// 1 - Σ(y - p)² / Σ(y - ȳ)²; 0 when every y is the same (nothing to explain) and the
@@ -176,7 +180,7 @@ mod tests {
         assert!(loo.r2 < fit.r2 && loo.max_relative_error > 0.1, "{loo:?} against R² {}", fit.r2);
         // Left out in groups of three (as by width): every row still predicted.
         let grouped = held_out(&x, &y, &(0..12).map(|i| i / 3).collect::<Vec<_>>(), LinearFit::relative).unwrap();
-        assert!(grouped.predictions.iter().all(|p| p.is_finite()));
+        assert!(grouped.predictions.iter().all(|p| p.is_some_and(f64::is_finite)));
     }
 
     #[test]
@@ -189,6 +193,16 @@ mod tests {
         let worst = |fit: &LinearFit| (0..9).map(|i| (fit.predict(&x[i]) - y[i]).abs() / y[i]).fold(0.0, f64::max);
         let (plain, relative) = (LinearFit::of(&x, &y).unwrap(), LinearFit::relative(&x, &y).unwrap());
         assert!(worst(&relative) < 0.01 && worst(&plain) > worst(&relative), "relative {} plain {}", worst(&relative), worst(&plain));
+    }
+
+    #[test]
+    fn a_group_the_others_cannot_determine_is_left_unpredicted() {
+        // y = 2a + 3b + 1, where b is 0 except in the last group: without it, b is not determined.
+        let x: Vec<Vec<f64>> = (0..9).map(|i| vec![i as f64, if i >= 6 { (i - 5) as f64 } else { 0.0 }, 1.0]).collect();
+        let y: Vec<f64> = x.iter().map(|r| 2.0 * r[0] + 3.0 * r[1] + 1.0).collect();
+        let h = held_out(&x, &y, &(0..9).map(|i| i / 3).collect::<Vec<_>>(), LinearFit::of).unwrap();
+        assert!(h.predictions[..6].iter().all(|p| p.is_some()) && h.predictions[6..].iter().all(|p| p.is_none()), "{h:?}");
+        assert!(h.max_relative_error < 1e-9 && h.worst < 6);
     }
 
     #[test]

@@ -117,6 +117,8 @@ pub struct EvaluationOptions {
     /// Take up the experiments a run into the same folder with the same options finished
     /// before it was cut short, instead of running them again.
     pub resume: bool,
+    /// The calibration table equal_time's auto strategy chooses by (none: the built-in one).
+    pub calibration: Option<PathBuf>,
 }
 
 pub(crate) struct Plan {
@@ -171,6 +173,8 @@ pub(crate) struct Setup<'a> {
     pub(crate) volumes: Vec<(String, Volume)>,
     pub(crate) bone: TransferFunction,
     pub(crate) base: FramelessSettings,
+    /// What equal_time's auto strategy chooses by.
+    pub(crate) calibration: crate::strategy::Calibration,
 }
 
 impl Setup<'_> {
@@ -246,11 +250,15 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         return Err(Error::Settings("no volume to measure".into()));
     }
     let base = plan.settings();
-    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base };
+    let calibration = match &options.calibration {
+        Some(path) => crate::strategy::Calibration::load(path)?,
+        None => crate::strategy::Calibration::builtin(),
+    };
+    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration };
     // What the results depend on: a checkpoint of another run is never taken up.
     let key = serde_json::json!({
         "suite": options.suite.name(), "volumes": options.volumes, "size": [setup.plan.width, setup.plan.height],
-        "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"),
+        "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"), "calibration": setup.calibration.source,
     });
     let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
     let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;

@@ -343,7 +343,7 @@ fn write_table(s: &Setup, out: &mut Report, rows: &[serde_json::Value], skipped:
             r["cells_per_step"].as_f64().map_or(String::new(), |v| format!("{v:.4}")),
         ]);
     }
-    let model = cost_model(rows, &mut out.report);
+    let model = cost_model(rows, s.ctx.info().subgroup_size, &mut out.report);
     // The predicted 32-lane random / coherent beside the thesis' measured ratio.
     let predicted = |name: &str, distribution: &str| {
         model["predictions"].as_array().and_then(|p| p.iter().find(|r| r["subgroup_size"] == 32 && r["distribution"] == distribution && r["volume"].as_str().is_some_and(|v| v.split('@').next() == Some(name)))).and_then(|r| r["predicted_over_coherent"].as_f64())

@@ -36,6 +36,10 @@ pub(crate) struct BenchArgs {
     /// it finished, with the same options, are not run again.
     #[arg(long)]
     resume: bool,
+    /// The calibration table (JSON) equal_time's auto strategy chooses its method by, as an
+    /// equal_time run writes it (calibration.json) [default: the built-in table].
+    #[arg(long, value_name = "FILE")]
+    calibration: Option<PathBuf>,
 }
 
 pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
@@ -57,7 +61,7 @@ pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume };
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone() };
     let written = frameless::app::bench::run(&ctx, &options)?;
     say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();

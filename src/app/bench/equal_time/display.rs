@@ -6,6 +6,7 @@ use crate::data::camera::Camera;
 use crate::framed::render::FramedRenderer;
 use crate::frameless::FramelessRenderer;
 use crate::scene::Motion;
+use crate::strategy::{Calibration, Method as StrategyMethod, Situation};
 use crate::Error;
 
 /// When each image of one method is on screen: images run back to back, image k from
@@ -44,6 +45,40 @@ pub(super) enum Renderer {
     /// from the last frame's time to hold a desired time (`VtkPolicy`).
     FramedVtk(Box<FramedRenderer>, VtkPolicy),
     Frameless(Box<FramelessRenderer>),
+    /// `--strategy auto`: per image the method its calibration table names.
+    Auto(Box<Auto>),
+}
+
+/// `--strategy auto` in the display model: per image the method its calibration table names
+/// for the camera's move since the image shown (`Calibration::choose`): the whole frame once
+/// where the camera has not moved (then nothing until it moves), a framed image made smaller
+/// (one upscaled renderer, its distance set per image), or a frameless one (a renderer for
+/// each frameless method of the table, each keeping its deep buffer while another runs).
+pub(super) struct Auto {
+    pub table: Calibration,
+    pub framed: Box<FramedRenderer>,
+    pub frameless: Vec<(StrategyMethod, FramelessRenderer)>,
+    /// A whole framed frame's time over the display's interval.
+    pub frames_per_display: f64,
+    /// The volume box's half sides and the image's size, for the move on screen.
+    pub half: glam::DVec3,
+    pub size: (u32, u32),
+    /// The camera last looked at, and when (s): an image's start, or a display instant
+    /// while resting.
+    pub seen: (f64, Camera),
+    /// The method of each image (`Method::describe`).
+    pub chosen: Vec<String>,
+}
+
+impl Auto {
+    /// The move on screen from the camera last seen to `camera` at `t`, per display frame, as
+    /// a share of the image's height; `camera` becomes the one seen.
+    fn look(&mut self, t: f64, camera: &Camera) -> Situation {
+        let (t0, c0) = self.seen;
+        let moved = if c0 == *camera { 0.0 } else { c0.screen_motion(camera, self.half, self.size.0, self.size.1) / self.size.1.max(1) as f64 / ((t - t0) * super::DISPLAY_HZ).max(1.0) };
+        self.seen = (t, *camera);
+        Situation { screen_motion: moved, frames_per_display: self.frames_per_display }
+    }
 }
 
 /// VTK's rule for the image sample distance of an interactive render, as
@@ -119,6 +154,9 @@ pub(super) struct Lane {
     pub distances: Vec<f64>,
     /// A framed method after its still render: nothing to draw until the camera moves again.
     idle: bool,
+    /// When the next image may start at the earliest, s (the auto strategy resting until the
+    /// camera moves: the display instant it saw the move).
+    resume_at: f64,
     /// A frameless method: the samples of each image.
     pub samples: Vec<u32>,
     /// The last score: the image index shown (none: the screen before the first) and its PSNR
@@ -138,14 +176,14 @@ pub(super) struct Scoring<'a> {
 
 impl Lane {
     pub fn new(label: String, renderer: Renderer) -> Lane {
-        Lane { label, renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Pooled::default(), distances: Vec::new(), idle: false, samples: Vec::new(), last_score: None }
+        Lane { label, renderer, timeline: Timeline::default(), images: Default::default(), psnr: Vec::new(), flip: Vec::new(), fringe: Pooled::default(), distances: Vec::new(), idle: false, resume_at: 0.0, samples: Vec::new(), last_score: None }
     }
 
     /// Makes the next image, starting when the last one ended. Once the camera has stopped, a
     /// framed method makes the whole frame once with `still` (VTK's still render, which a
     /// viewer draws when the interaction ends) and then rests; a frameless one refines on.
     fn make_next(&mut self, path: &Path, base: &Camera, still: &mut FramedRenderer) -> Result<(), Error> {
-        let start = self.timeline.ends.last().copied().unwrap_or(0.0);
+        let start = self.timeline.ends.last().copied().unwrap_or(0.0).max(self.resume_at);
         let index = self.timeline.starts.len();
         let camera = path.camera(base, index as u32, start);
         // The frame's ray casting (not the copy of the image to the host, which a display
@@ -176,6 +214,34 @@ impl Lane {
                 self.samples.push(samples);
                 (times.total_ms() / 1e3, r.image()?)
             }
+            Renderer::Auto(auto) => {
+                let situation = auto.look(start, &camera);
+                let (method, _) = auto.table.choose(&situation);
+                auto.chosen.push(method.describe());
+                match method {
+                    StrategyMethod::Still => {
+                        let frame = still.render(&camera)?;
+                        self.idle = true;
+                        (framed_ms(&frame) / 1e3, frame.colour)
+                    }
+                    StrategyMethod::Framed { image_sample_distance } if image_sample_distance <= 1.0 => {
+                        let frame = still.render(&camera)?;
+                        (framed_ms(&frame) / 1e3, frame.colour)
+                    }
+                    StrategyMethod::Framed { image_sample_distance } => {
+                        auto.framed.set_image_sample_distance(image_sample_distance)?;
+                        let frame = auto.framed.render(&camera)?;
+                        (framed_ms(&frame) / 1e3, frame.colour)
+                    }
+                    StrategyMethod::Frameless { .. } => {
+                        let Some((_, r)) = auto.frameless.iter_mut().find(|(m, _)| *m == method) else {
+                            return Err(Error::Settings(format!("the auto strategy chose {}, which it has no renderer for", method.describe())));
+                        };
+                        let times = r.iterate(&camera)?;
+                        (times.total_ms() / 1e3, r.image()?)
+                    }
+                }
+            }
         };
         self.timeline.starts.push(start);
         self.timeline.ends.push(start + seconds);
@@ -188,6 +254,17 @@ impl Lane {
     /// those no longer shown, so that the front of `images` is the one on screen
     /// (`Timeline::shown`), if any.
     pub fn advance_to(&mut self, t: f64, path: &Path, base: &Camera, still: &mut FramedRenderer) -> Result<bool, Error> {
+        // The auto strategy at rest looks at the camera each display instant and starts again
+        // once it has moved.
+        if let (true, Renderer::Auto(auto)) = (self.idle, &mut self.renderer) {
+            let camera = path.camera(base, self.timeline.starts.len() as u32, t);
+            if auto.seen.1 != camera {
+                self.idle = false;
+                self.resume_at = t;
+            } else {
+                auto.seen.0 = t;
+            }
+        }
         while !self.idle && self.timeline.ends.last().is_none_or(|&end| end <= t) {
             self.make_next(path, base, still)?;
         }

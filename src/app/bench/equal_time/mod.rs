@@ -22,6 +22,7 @@ use crate::framed::render::FramedRenderer;
 use crate::frameless::sample::Distribution;
 use crate::scene::Motion;
 use crate::measure::stats::Summary;
+use crate::strategy::{Calibration, Entry, Method as StrategyMethod};
 use crate::Error;
 
 mod answer;
@@ -33,6 +34,9 @@ use display::{Lane, Renderer};
 
 /// Display refresh rate, Hz.
 pub const DISPLAY_HZ: f64 = 60.0;
+
+/// The auto strategy's row.
+const AUTO_LABEL: &str = "auto (per image the calibration table's choice)";
 
 /// The fringe compares a display instant's reference with the one this many instants before.
 const FRINGE_LAG: usize = 4;
@@ -54,6 +58,8 @@ enum Method {
     /// Framed with VTK's policy holding this fraction of a whole framed frame's time.
     FramedVtk(f64),
     Frameless(FramelessMethod),
+    /// `--strategy auto`: per image the method the calibration table names.
+    Auto,
 }
 
 impl Method {
@@ -203,6 +209,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         ("frameless random (Bishop), raw, 1/8 of a frame".into(), Method::Frameless((0.125, Distribution::Random, raw, false, equal, 1.0))),
         ("frameless coherent, age, image sample distance 2, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, age, false, equal, 2.0))),
         ("frameless coherent, pull_push, image sample distance 2, 1/4 of a frame".into(), Method::Frameless((0.25, Distribution::Coherent, pull_push, false, equal, 2.0))),
+        (AUTO_LABEL.into(), Method::Auto),
     ];
     let (width, height) = (s.base.image.width, s.base.image.height);
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
@@ -217,6 +224,10 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut json = Vec::new();
     let mut summary = Vec::new();
     let mut headline = Vec::new();
+    // This run's calibration table: each moving scene's best method, and whether the framed
+    // still render reached the exact image after every stop.
+    let mut entries = Vec::new();
+    let mut still_exact = true;
     for (spec, volume) in scenes(s) {
         let (base, coverage) = close_up_of(volume, width, height);
         let _ = writeln!(out.report, "{spec}: the close-up shows the volume's box in {:.1}% of the pixels (at least {:.0}% asked for).\n", 100.0 * coverage, 100.0 * CLOSE_UP_COVERAGE);
@@ -240,6 +251,15 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let suite_ends = { let (d, w) = durations(s); paths(d, w).map(|(_, _, end)| end) };
         for ((motion_name, path, end), suite_end) in paths(duration, settle).into_iter().zip(suite_ends) {
             let mut lanes = Vec::new();
+            // A frameless renderer whose budget found its sample count on 30 iterations of the
+            // first camera before the clock starts.
+            let tuned = |settings: crate::frameless::FramelessSettings| -> Result<FramelessRenderer, Error> {
+                let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings)?;
+                for _ in 0..30 {
+                    renderer.iterate(&base)?;
+                }
+                Ok(renderer)
+            };
             for (label, method) in &methods {
                 // A framed image made smaller: its rays span the shown view, upscaled to it.
                 let upscaled = |distance: f64| {
@@ -255,13 +275,22 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     }
                     Method::Frameless((fraction, distribution, reconstruction, reproject, allocation, distance)) => {
                         let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation, *distance);
-                        let mut renderer = FramelessRenderer::new(s.ctx, volume.clone(), &s.bone, settings.clone())?;
-                        // The budget finds its sample count on 30 iterations of the first camera
-                        // before the clock starts.
-                        for _ in 0..30 {
-                            renderer.iterate(&base)?;
+                        Renderer::Frameless(Box::new(tuned(settings)?))
+                    }
+                    Method::Auto => {
+                        // A renderer for each frameless method of the table, tuned as the others.
+                        let mut renderers = Vec::new();
+                        for entry in &s.calibration.moving {
+                            if let StrategyMethod::Frameless { distribution, filter, reproject, allocation, image_sample_distance, frame_fraction } = entry.method {
+                                if renderers.iter().any(|(m, _)| *m == entry.method) {
+                                    continue;
+                                }
+                                let reconstruction = Reconstruction { filter: Filter::default_of(filter.kind), hit: filter.hit };
+                                renderers.push((entry.method, tuned(frameless(frame_fraction, distribution, reconstruction, reproject, allocation, image_sample_distance))?));
+                            }
                         }
-                        Renderer::Frameless(Box::new(renderer))
+                        let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
+                        Renderer::Auto(Box::new(display::Auto { table: s.calibration.clone(), framed: Box::new(upscaled(2.0)?), frameless: renderers, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: (width, height), seen: (0.0, base), chosen: Vec::new() }))
                     }
                 };
                 lanes.push(Lane::new(label.clone(), renderer));
@@ -273,9 +302,19 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut scored_at = Vec::new();
             let mut changed = Vec::new();
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
+            // The move on screen between display instants while the camera moves (a share of
+            // the image's height; where it moved): the calibration table's measure.
+            let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
+            let mut moves = Vec::new();
+            let mut last_camera = base;
             for j in 1..=instants {
                 let t = j as f64 / DISPLAY_HZ;
-                let reference = truth.render(&path.camera(&base, j as u32, t))?.colour;
+                let camera = path.camera(&base, j as u32, t);
+                if !path.stopped(t) && camera != last_camera {
+                    moves.push(last_camera.screen_motion(&camera, half, width, height) / height as f64);
+                }
+                last_camera = camera;
+                let reference = truth.render(&camera)?.colour;
                 references.push_back(reference);
                 if references.len() > FRINGE_LAG + 1 {
                     references.pop_front();
@@ -326,6 +365,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut stops = Vec::new();
             let _ = writeln!(out.report, "| {spec}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
             let mut scores = Vec::new();
+            let mut as_strategy: Vec<(String, StrategyMethod)> = Vec::new();
+            let mut auto_score: Option<(f64, f64, Option<AfterStop>)> = None;
             // Each method's GPU ms an image and (frameless) samples an image, for the why.
             let mut costs: Vec<(String, f64, Option<f64>)> = Vec::new();
             for lane in &lanes {
@@ -352,16 +393,28 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 csv.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
                 let kind = methods.iter().find(|(label, _)| *label == lane.label).map(|(_, m)| *m);
                 let method = kind.as_ref().and_then(Method::frameless);
+                let auto = match &lane.renderer {
+                    Renderer::Auto(a) => Some(a),
+                    _ => None,
+                };
                 // The framed image sample distance (VTK's policy: the mean of its frames').
                 let framed_distance = match kind {
                     Some(Method::Framed(d)) => Some(d),
                     Some(Method::FramedVtk(_)) => Some(lane.distances.iter().sum::<f64>() / lane.distances.len().max(1) as f64),
                     _ => None,
                 };
+                // The method as a calibration table names it (VTK's policy: framed at its mean distance).
+                if let Some(k) = kind {
+                    if let Some(m) = strategy_method(&k, framed_distance) {
+                        as_strategy.push((lane.label.clone(), m));
+                    }
+                }
                 json.push(serde_json::json!({
                     "volume": spec,
                     "motion": motion_name,
-                    "method": if method.is_some() { "frameless" } else { "framed" },
+                    "method": if auto.is_some() { "auto" } else if method.is_some() { "frameless" } else { "framed" },
+                    "choices": auto.map(|a| choices(&a.chosen)),
+                    "calibration": auto.map(|a| a.table.source.clone()),
                     "policy": matches!(kind, Some(Method::FramedVtk(_))).then_some("vtk"),
                     "label": lane.label,
                     "filter": method.map(|m| m.2.name()),
@@ -388,6 +441,11 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 }));
                 // Where the camera moves before it stops, the methods compare while it moves;
                 // after the stop they compare by `after_stop`.
+                // The auto strategy is scored beside the single methods, not among them.
+                if auto.is_some() {
+                    auto_score = Some((moving_psnr.unwrap_or(pooled), gpu.mean, after_stop));
+                    continue;
+                }
                 scores.push(Score { label: lane.label.clone(), psnr: moving_psnr.unwrap_or(pooled), ms: gpu.mean, frameless: method.is_some() });
                 if let Some(a) = after_stop {
                     stops.push((lane.label.clone(), method.is_some(), a));
@@ -415,6 +473,31 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             };
             let sentence = answer.sentence(&format!("On {spec}, {motion_name}{phase}")) + &why;
             let _ = writeln!(out.report, "\n{sentence}\n");
+            // The auto strategy against the best single method and the best framed one.
+            let best_single = answer.best_framed.into_iter().chain(answer.best_frameless).max_by(|a, b| a.psnr.total_cmp(&b.psnr));
+            let auto_json = auto_score.as_ref().map(|(psnr, ms, after)| {
+                let vs_single = best_single.map(|b| psnr - b.psnr);
+                let vs_framed = answer.best_framed.map(|b| psnr - b.psnr);
+                let _ = writeln!(
+                    out.report,
+                    "The auto strategy: {psnr:.2} dB at {ms:.2} GPU ms an image, {} against the best single method{}, {} against the best framed one{}.\n",
+                    vs_single.map_or("-".into(), |d| format!("{d:+.2} dB")),
+                    best_single.map_or(String::new(), |b| format!(" ({})", b.label)),
+                    vs_framed.map_or("-".into(), |d| format!("{d:+.2} dB")),
+                    after.as_ref().map_or(String::new(), |a| format!("; after the stop exact after {}", a.exact_ms.map_or("never".into(), |ms| format!("{ms:.0} ms"))))
+                );
+                serde_json::json!({"psnr_db": psnr, "ms_per_image": ms, "vs_best_single_db": vs_single, "best_single": best_single.map(|b| b.label.clone()), "vs_best_framed_db": vs_framed, "after_stop_exact_ms": after.as_ref().and_then(|a| a.exact_ms), "after_stop_settled_ms": after.as_ref().and_then(|a| a.settled_ms)})
+            });
+            // This scene's entry of the calibration table: its move and its best method.
+            if let (Some(best), false) = (best_single, moves.is_empty()) {
+                let other = if best.frameless { answer.best_framed } else { answer.best_frameless };
+                if let Some((_, m)) = as_strategy.iter().find(|(label, _)| *label == best.label) {
+                    entries.push(Entry { scene: format!("{spec}, {motion_name}"), screen_motion: Summary::of(&moves).median, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, method: *m, label: best.label.clone(), psnr_db: best.psnr, lead_db: other.map_or(0.0, |o| best.psnr - o.psnr) });
+                }
+            }
+            if !stops.is_empty() {
+                still_exact &= earliest_after_stop(&stops, false, |a| a.exact_ms).is_some();
+            }
             let stopped = (!stops.is_empty()).then(|| after_stop_sentence(&format!("On {spec}, {motion_name}"), &stops));
             if let Some(stopped) = &stopped {
                 let delays: Vec<String> = AFTER_STOP_MS.iter().map(|ms| format!("PSNR {ms} ms after dB")).collect();
@@ -440,6 +523,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 "gain_db_vs_best_framed": answer.gain.as_ref().map(|g| g.0),
                 "equal_time_pair": answer.gain.as_ref().map(|g| serde_json::json!({"frameless": g.1.label, "frameless_ms": g.1.ms, "framed": g.2.label, "framed_ms": g.2.ms})),
                 "sentence": sentence,
+                "auto": auto_json,
                 "after_stop_sentence": stopped,
                 "after_stop": (!stops.is_empty()).then(|| {
                     let earliest = |frameless, pick| earliest_after_stop(&stops, frameless, pick);
@@ -455,9 +539,46 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             }
         }
     }
-    out.json("equal_time", serde_json::json!({"rows": json, "headline": headline, "display_hz": DISPLAY_HZ, "duration_s": duration, "scored_from_s": settle}));
+    let table = (!entries.is_empty()).then(|| Calibration {
+        format: Calibration::FORMAT,
+        device: s.ctx.info().name.clone(),
+        source: format!("frameless bench --only equal_time, {} {}x{}, frameless {}", names.join(","), width, height, env!("CARGO_PKG_VERSION")),
+        display_hz: DISPLAY_HZ,
+        moving: entries,
+        still: if still_exact { StrategyMethod::Still } else { StrategyMethod::Framed { image_sample_distance: 1.0 } },
+    });
+    let _ = writeln!(
+        out.report,
+        "The auto strategy chose by: {}. This run's table (each moving scene's best method at its move on screen, the whole frame once still) is calibration.json{}.\n",
+        s.calibration.source,
+        if table.is_some() { "" } else { " (not written: no scene moved)" }
+    );
+    if let Some(table) = &table {
+        out.write("calibration.json", &table.to_json())?;
+    }
+    out.json("equal_time", serde_json::json!({"rows": json, "headline": headline, "display_hz": DISPLAY_HZ, "duration_s": duration, "scored_from_s": settle, "calibration": table}));
     out.json("equal_time_summary", serde_json::Value::Array(summary));
     out.write_csv("equal_time_times.csv", csv_times)?;
     out.write_csv("equal_time.csv", csv)
 }
 
+/// A single method as a calibration table names it (`framed_distance`: a framed method's, VTK's
+/// policy's mean); none for the auto strategy itself.
+fn strategy_method(method: &Method, framed_distance: Option<f64>) -> Option<StrategyMethod> {
+    match *method {
+        Method::Framed(_) | Method::FramedVtk(_) => framed_distance.map(|d| StrategyMethod::Framed { image_sample_distance: d.max(1.0) }),
+        Method::Frameless((frame_fraction, distribution, reconstruction, reproject, allocation, image_sample_distance)) => {
+            Some(StrategyMethod::Frameless { distribution, filter: reconstruction.filter_name(), reproject, allocation, image_sample_distance, frame_fraction })
+        }
+        Method::Auto => None,
+    }
+}
+
+/// How often the auto strategy chose each method, by name.
+fn choices(chosen: &[String]) -> serde_json::Value {
+    let mut counts: std::collections::BTreeMap<&str, u32> = std::collections::BTreeMap::new();
+    for c in chosen {
+        *counts.entry(c.as_str()).or_default() += 1;
+    }
+    serde_json::json!(counts)
+}
