@@ -64,7 +64,6 @@ macro_rules! choice {
     };
 }
 
-#[cfg(feature = "apps")]
 pub(crate) use choice;
 
 choice! {
