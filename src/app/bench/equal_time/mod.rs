@@ -249,6 +249,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let (duration, settle) = (duration.max(FRAMED_FRAMES * frame_ms / 1e3), settle.max(frame_ms / 1e3));
         // The progress counts the suite's instants (`ticks`), however long the window grew.
         let suite_ends = { let (d, w) = durations(s); paths(d, w).map(|(_, _, end)| end) };
+        // The volume box's half sides, for moves on screen.
+        let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
         for ((motion_name, path, end), suite_end) in paths(duration, settle).into_iter().zip(suite_ends) {
             let mut lanes = Vec::new();
             // A frameless renderer whose budget found its sample count on 30 iterations of the
@@ -289,7 +291,6 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                                 renderers.push((entry.method, tuned(frameless(frame_fraction, distribution, reconstruction, reproject, allocation, image_sample_distance))?));
                             }
                         }
-                        let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
                         Renderer::Auto(Box::new(display::Auto { table: s.calibration.clone(), framed: Box::new(upscaled(2.0)?), frameless: renderers, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: (width, height), seen: (0.0, base), chosen: Vec::new() }))
                     }
                 };
@@ -303,15 +304,18 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut changed = Vec::new();
             let mut references: std::collections::VecDeque<Vec<[f32; 4]>> = std::collections::VecDeque::new();
             // The move on screen between display instants while the camera moves (a share of
-            // the image's height; where it moved): the calibration table's measure.
-            let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
+            // the image's height; where it moved, and finite: a point behind the other eye is
+            // no measure): the calibration table's measure.
             let mut moves = Vec::new();
             let mut last_camera = base;
             for j in 1..=instants {
                 let t = j as f64 / DISPLAY_HZ;
                 let camera = path.camera(&base, j as u32, t);
                 if !path.stopped(t) && camera != last_camera {
-                    moves.push(last_camera.screen_motion(&camera, half, width, height) / height as f64);
+                    let moved = last_camera.screen_motion(&camera, half, width, height) / height as f64;
+                    if moved.is_finite() {
+                        moves.push(moved);
+                    }
                 }
                 last_camera = camera;
                 let reference = truth.render(&camera)?.colour;
@@ -439,13 +443,13 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                     "fringe_psnr_db": lane.fringe.psnr(),
                     "psnr_series_db": lane.psnr,
                 }));
-                // Where the camera moves before it stops, the methods compare while it moves;
-                // after the stop they compare by `after_stop`.
                 // The auto strategy is scored beside the single methods, not among them.
                 if auto.is_some() {
                     auto_score = Some((moving_psnr.unwrap_or(pooled), gpu.mean, after_stop));
                     continue;
                 }
+                // Where the camera moves before it stops, the methods compare while it moves;
+                // after the stop they compare by `after_stop`.
                 scores.push(Score { label: lane.label.clone(), psnr: moving_psnr.unwrap_or(pooled), ms: gpu.mean, frameless: method.is_some() });
                 if let Some(a) = after_stop {
                     stops.push((lane.label.clone(), method.is_some(), a));
