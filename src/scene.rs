@@ -17,7 +17,7 @@ use crate::frameless::FramelessSettings;
 use crate::data::settings::*;
 
 pub use crate::data::settings::SceneSettings;
-use crate::data::volume::{RawLayout, VolumeSpec};
+use crate::data::volume::{RawLayout, ReadOptions, VolumeSpec};
 
 /// A bad scene: the key (`section.name`) and what is wrong with it.
 pub type SceneError = crate::SettingError;
@@ -128,7 +128,7 @@ impl Scene {
             (None, Some(_)) => return Err(bad("volume.dims", "a raw file needs both dims (WxHxD) and dtype")),
             (Some(_), None) => return Err(bad("volume.dtype", "a raw file needs both dims (WxHxD) and dtype")),
         };
-        let volume = VolumeSpec::parse(&v.spec, raw).map_err(|e| bad("volume.spec", e))?;
+        let volume = VolumeSpec::parse(&v.spec, raw).map_err(|e| bad("volume.spec", e))?.reading(ReadOptions { allow_trailing: v.allow_trailing });
 
         let c = &full.camera;
         let camera = match (c.eye, c.target) {

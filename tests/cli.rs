@@ -88,6 +88,28 @@ fn a_saved_volume_reads_back_as_the_same_image() {
     let (ok, _, stderr) = frameless(&["render", "--volume", raw.to_str().unwrap(), "--dims", &dims_arg, "--dtype", "u16", "--spacing", &spacing.join(","), "--width", "48", "--height", "40", "--out", second.to_str().unwrap()]);
     assert!(ok, "{stderr}");
     assert!(std::fs::read(&first).unwrap() == std::fs::read(&second).unwrap(), "the saved volume renders differently");
+    // The same voxels through a MetaImage header (.mhd beside the raw file): the same image.
+    let size = dims.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" ");
+    let header = format!("ObjectType = Image\nNDims = 3\nDimSize = {size}\nElementSpacing = {}\nElementType = MET_USHORT\nElementDataFile = saved.raw\n", spacing.join(" "));
+    let (mhd, third) = (scratch("saved.mhd"), scratch("saved-third.png"));
+    std::fs::write(&mhd, header).unwrap();
+    let render = |volume: &std::path::Path, extra: &[&str]| {
+        let mut args = vec!["render", "--volume", volume.to_str().unwrap(), "--width", "48", "--height", "40", "--out", third.to_str().unwrap()];
+        args.extend(extra);
+        frameless(&args)
+    };
+    let (ok, _, stderr) = render(&mhd, &[]);
+    assert!(ok, "{stderr}");
+    assert!(std::fs::read(&first).unwrap() == std::fs::read(&third).unwrap(), "the MetaImage renders differently");
+    // Two bytes more than the header describes: refused with the sizes, read with --allow-trailing.
+    let mut longer = std::fs::read(&raw).unwrap();
+    longer.extend_from_slice(&[0, 0]);
+    std::fs::write(&raw, longer).unwrap();
+    let (ok, _, stderr) = render(&mhd, &[]);
+    assert!(!ok && stderr.contains("DimSize") && stderr.contains("--allow-trailing") && !stderr.contains("panicked"), "{stderr}");
+    let (ok, _, stderr) = render(&mhd, &["--allow-trailing"]);
+    assert!(ok, "{stderr}");
+    assert!(std::fs::read(&first).unwrap() == std::fs::read(&third).unwrap(), "the longer file renders differently");
 }
 
 /// `compare` scores one PNG against another as the evaluation does: PSNR equal to the one

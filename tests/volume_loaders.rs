@@ -1,12 +1,14 @@
 //! Loaders against the real NIfTI volumes and against files written here: raw, Open
-//! SciVis names, NRRD raw/gzip/detached, NaN handling, scaling, 4-D files and bad input.
+//! SciVis names, NRRD raw/gzip/detached (one file, LIST, numbered) with line and byte skips,
+//! MetaImage (.mha, .mhd, zlib, HeaderSize), NaN handling, scaling, 4-D files, trailing
+//! bytes and bad input.
 
 mod common;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use frameless::data::volume::{load_file, DataType, Endian, RawLayout, VolumeError, VolumeSpec, VoxelData};
+use frameless::data::volume::{load_file, load_file_with, DataType, Endian, RawLayout, ReadOptions, VolumeError, VolumeSpec, VoxelData};
 
 struct TempDir(PathBuf);
 
@@ -28,6 +30,14 @@ impl Drop for TempDir {
         std::fs::remove_dir_all(&self.0).ok();
     }
 }
+
+fn zlib(bytes: &[u8]) -> Vec<u8> {
+    let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+    encoder.write_all(bytes).unwrap();
+    encoder.finish().unwrap()
+}
+
+const TRAILING: ReadOptions = ReadOptions { allow_trailing: true };
 
 fn gzip(bytes: &[u8]) -> Vec<u8> {
     let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
@@ -155,6 +165,22 @@ fn raw_files_with_layouts_and_scivis_names() {
     assert_eq!(volume.data, VoxelData::U16(vec![0, 32767, 32768, 65535].into()));
     assert_eq!(volume.source_range, (-32768.0, 32767.0));
 
+    // Trailing bytes: refused with both sizes, read from the start where allowed (mapped or not).
+    let mut longer = little.clone();
+    longer.extend_from_slice(&[9, 9, 9]);
+    let named = dir.write("long_4x3x2_uint16.raw", &longer);
+    let error = load_file(&named, None).unwrap_err().to_string();
+    assert!(error.contains("48 bytes") && error.contains("51") && error.contains("--allow-trailing"), "{error}");
+    let allowed = load_file_with(&named, None, &TRAILING).unwrap();
+    assert!(allowed.data.is_mapped());
+    assert_eq!(allowed.data, VoxelData::U16(values.clone().into()));
+    let mut longer = big.clone();
+    longer.push(1);
+    let path = dir.write("long.bin", &longer);
+    assert!(load_file(&path, Some(&layout)).unwrap_err().to_string().contains("49"));
+    assert_eq!(load_file_with(&path, Some(&layout), &TRAILING).unwrap().data, VoxelData::U16(values.clone().into()));
+    let path = dir.write("data.bin", &big);
+
     let wrong = dir.write("wrong_4x4x4_uint8.raw", &[0u8; 63]);
     let error = load_file(&wrong, None).unwrap_err().to_string();
     assert!(error.contains("64 bytes") && error.contains("63"), "{error}");
@@ -227,6 +253,143 @@ fn nrrd_raw_gzip_detached_and_malformed() {
     let corrupt = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: gzip\n\n";
     let error = load_file(&dir.write("corrupt.nrrd", &nrrd(corrupt, &[0x1f, 0x8b, 8, 0, 1, 2, 3])), None).unwrap_err().to_string();
     assert!(error.contains("gzip"), "{error}");
+}
+
+#[test]
+fn nrrd_skips_lists_patterns_and_trailing_bytes() {
+    let dir = TempDir::new("nrrd-skip");
+    let voxels: Vec<u8> = (0..24).collect();
+    let base = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n";
+    let with = |extra: &str| format!("{base}{extra}\n");
+    // byte skip, line skip (before the byte skip) and -1 (the last bytes), attached.
+    let mut skipped = vec![7u8; 5];
+    skipped.extend_from_slice(&voxels);
+    assert_eq!(load(&dir.write("bs.nrrd", &nrrd(&with("byte skip: 5\n"), &skipped))).data, VoxelData::U8(voxels.clone().into()));
+    let mut lines = b"a text header\nof two lines\n".to_vec();
+    lines.extend_from_slice(&[1, 2]);
+    lines.extend_from_slice(&voxels);
+    assert_eq!(load(&dir.write("ls.nrrd", &nrrd(&with("line skip: 2\nbyte skip: 2\n"), &lines))).data, VoxelData::U8(voxels.clone().into()));
+    assert_eq!(load(&dir.write("last.nrrd", &nrrd(&with("byte skip: -1\n"), &skipped))).data, VoxelData::U8(voxels.clone().into()));
+    // Data longer than sizes x type: refused with the fields' sizes, unless allowed.
+    let error = load_file(&dir.write("long.nrrd", &nrrd(&with(""), &skipped)), None).unwrap_err().to_string();
+    assert!(error.contains("sizes 4 3 2") && error.contains("24 bytes") && error.contains("29"), "{error}");
+    let allowed = load_file_with(&dir.write("long.nrrd", &nrrd(&with(""), &skipped)), None, &TRAILING).unwrap();
+    assert_eq!(allowed.data, VoxelData::U8(skipped[..24].to_vec().into()));
+    // gzip: the byte skip counts decompressed bytes; -1 is for raw data only.
+    let gz = format!("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: gzip\nbyte skip: 5\n\n");
+    assert_eq!(load(&dir.write("gz.nrrd", &nrrd(&gz, &gzip(&skipped)))).data, VoxelData::U8(voxels.clone().into()));
+    let gz_last = gz.replace("byte skip: 5", "byte skip: -1");
+    assert!(load_file(&dir.write("gzl.nrrd", &nrrd(&gz_last, &gzip(&skipped))), None).unwrap_err().to_string().contains("only for raw"));
+    // Detached: a LIST of files and a numbered pattern, each holding a slice after its skip.
+    for (i, slice) in voxels.chunks(12).enumerate() {
+        let mut file = vec![0xAA; 3];
+        file.extend_from_slice(slice);
+        dir.write(&format!("slice{:02}.raw", i + 1), &file);
+    }
+    let list = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nbyte skip: 3\ndata file: LIST\nslice01.raw\nslice02.raw\n";
+    assert_eq!(load(&dir.write("list.nhdr", list.as_bytes())).data, VoxelData::U8(voxels.clone().into()));
+    let numbered = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nbyte skip: -1\ndata file: slice%02d.raw 1 2 1 2\n";
+    assert_eq!(load(&dir.write("numbered.nhdr", numbered.as_bytes())).data, VoxelData::U8(voxels.clone().into()));
+    let backwards = numbered.replace("1 2 1 2", "2 1 -1 2");
+    let mut swapped = voxels[12..].to_vec();
+    swapped.extend_from_slice(&voxels[..12]);
+    assert_eq!(load(&dir.write("backwards.nhdr", backwards.as_bytes())).data, VoxelData::U8(swapped.into()));
+    for (name, header, problem) in [
+        ("skip_past.nrrd", with("byte skip: 99\n"), "past the end"),
+        ("skip_bad.nrrd", with("byte skip: -3\n"), "'byte skip'"),
+        ("lines.nrrd", with("line skip: 5\n"), "line skip 5: the data has only 1 newline"),
+        ("empty_list.nhdr", format!("{base}data file: LIST\n"), "LIST names no files"),
+        ("five.nhdr", format!("{base}data file: slice%02d.raw 1 5 1\n"), "cannot share"),
+        ("pattern.nhdr", format!("{base}data file: slice%02d.raw 1\n"), "min, max and step"),
+        ("missing.nhdr", format!("{base}byte skip: 3\ndata file: slice%02d.raw 1 4 3\n"), "slice04.raw"),
+    ] {
+        let payload = if name.ends_with(".nhdr") { &[][..] } else { &skipped[..] };
+        let error = load_file(&dir.write(name, &nrrd(&header, payload)), None).unwrap_err().to_string();
+        assert!(error.contains(problem), "{name}: {error}");
+    }
+    // A slice file longer than its share is refused, not read into the next slice's place.
+    dir.write("slice02.raw", &[&[0xAA; 3][..], &voxels[12..], &[5]].concat());
+    let error = load_file(&dir.write("list.nhdr", list.as_bytes()), None).unwrap_err().to_string();
+    assert!(error.contains("slice02.raw") && error.contains("2 data files"), "{error}");
+}
+
+fn mha(header: &str, payload: &[u8]) -> Vec<u8> {
+    [header.as_bytes(), payload].concat()
+}
+
+#[test]
+fn metaimage_local_detached_compressed_and_malformed() {
+    use frameless::data::volume::orientation::Orientation;
+    let dir = TempDir::new("metaimage");
+    let voxels: Vec<u8> = (0..24).map(|i| i * 3).collect();
+    let head = "ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\nElementSpacing = 0.5 1 2\nElementType = MET_UCHAR\n";
+    let local = format!("{head}ElementDataFile = LOCAL\n");
+    let volume = load(&dir.write("a.mha", &mha(&local, &voxels)));
+    assert_eq!((volume.dims, volume.spacing), ([4, 3, 2], [0.5, 1.0, 2.0]));
+    assert_eq!(volume.data, VoxelData::U8(voxels.clone().into()));
+    assert!(volume.directions.is_none());
+
+    // Detached big-endian shorts after a HeaderSize, and as the file's last bytes (-1).
+    let shorts: Vec<i16> = (0..24).map(|i| i * 100 - 700).collect();
+    let mut file = vec![0u8; 10];
+    file.extend(shorts.iter().flat_map(|v| v.to_be_bytes()));
+    dir.write("b.raw", &file);
+    let detached = "NDims = 3\nDimSize = 4 3 2\nElementType = MET_SHORT\nBinaryDataByteOrderMSB = True\nHeaderSize = 10\nElementDataFile = b.raw\n";
+    let volume = load(&dir.write("b.mhd", detached.as_bytes()));
+    assert_eq!(volume.source_range, (-700.0, 1600.0));
+    let last = load(&dir.write("c.mhd", detached.replace("HeaderSize = 10", "HeaderSize = -1").as_bytes()));
+    assert_eq!(last.data, volume.data);
+
+    // zlib-compressed floats, with and without CompressedDataSize; a LIST of two files.
+    let floats: Vec<f32> = (0..24).map(|i| i as f32 * 0.25).collect();
+    let packed = zlib(&floats.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>());
+    let compressed = format!("NDims = 3\nDimSize = 4 3 2\nElementType = MET_FLOAT\nCompressedData = True\nCompressedDataSize = {}\nElementDataFile = LOCAL\n", packed.len());
+    let volume = load(&dir.write("z.mha", &mha(&compressed, &packed)));
+    assert_eq!(volume.source_range, (0.0, 5.75));
+    let unsized_header = compressed.replace(&format!("CompressedDataSize = {}\n", packed.len()), "");
+    assert_eq!(load(&dir.write("z2.mha", &mha(&unsized_header, &packed))).data, volume.data);
+    dir.write("part1.raw", &voxels[..12]);
+    dir.write("part2.raw", &voxels[12..]);
+    let list = format!("{head}ElementDataFile = LIST 2\npart1.raw\npart2.raw\n");
+    assert_eq!(load(&dir.write("list.mhd", list.as_bytes())).data, VoxelData::U8(voxels.clone().into()));
+    let pattern = format!("{head}ElementDataFile = part%d.raw 1 2 1\n");
+    assert_eq!(load(&dir.write("pattern.mhd", pattern.as_bytes())).data, VoxelData::U8(voxels.clone().into()));
+
+    // TransformMatrix in LPS: the identity turns as the NRRD in LPS does (posterior flips to anterior).
+    let oriented = format!("{head}TransformMatrix = 1 0 0 0 1 0 0 0 1\nElementDataFile = LOCAL\n");
+    let volume = load(&dir.write("lps.mha", &mha(&oriented, &voxels)));
+    let turned = volume.clone().oriented(Orientation::Anatomical);
+    assert_eq!(turned.dims, [4, 2, 3]);
+    assert_eq!(turned.data.value(turned.index(1, 1, 0)), volume.data.value(volume.index(1, 2, 1)));
+
+    // Trailing bytes refused unless allowed; every malformed header names its field.
+    let longer = [&voxels[..], &[1, 2]].concat();
+    let error = load_file(&dir.write("long.mha", &mha(&local, &longer)), None).unwrap_err().to_string();
+    assert!(error.contains("DimSize 4 3 2") && error.contains("26"), "{error}");
+    assert_eq!(load_file_with(&dir.write("long.mha", &mha(&local, &longer)), None, &TRAILING).unwrap().data, VoxelData::U8(voxels.clone().into()));
+    for (name, header, payload, problem) in [
+        ("no_ndims.mha", local.replace("NDims = 3\n", ""), voxels.clone(), "NDims: missing"),
+        ("four.mha", local.replace("NDims = 3", "NDims = 4"), voxels.clone(), "NDims: 4"),
+        ("sizes.mha", local.replace("DimSize = 4 3 2", "DimSize = 4 3"), voxels.clone(), "DimSize: 2 sizes"),
+        ("zero.mha", local.replace("DimSize = 4 3 2", "DimSize = 4 0 2"), voxels.clone(), "DimSize"),
+        ("type.mha", local.replace("MET_UCHAR", "MET_UCHAR_ARRAY"), voxels.clone(), "ElementType"),
+        ("channels.mha", local.replace("ElementType", "ElementNumberOfChannels = 3\nElementType"), voxels.clone(), "ElementNumberOfChannels"),
+        ("ascii.mha", local.replace("ElementType", "BinaryData = False\nElementType"), voxels.clone(), "BinaryData"),
+        ("spacing.mha", local.replace("0.5 1 2", "0.5 -1 2"), voxels.clone(), "ElementSpacing"),
+        ("object.mha", local.replace("Image", "Mesh"), voxels.clone(), "ObjectType"),
+        ("twice.mha", local.replace("NDims = 3\n", "NDims = 3\nNDims = 3\n"), voxels.clone(), "given twice"),
+        ("no_data.mha", head.to_string(), voxels.clone(), "ElementDataFile"),
+        ("matrix.mha", local.replace("ElementType", "TransformMatrix = 1 0 0 1\nElementType"), voxels.clone(), "TransformMatrix: 4 numbers"),
+        ("short.mha", local.clone(), voxels[..20].to_vec(), "truncated"),
+        ("header.mhd", detached.replace("HeaderSize = 10", "HeaderSize = -2"), vec![], "HeaderSize"),
+        ("gz_last.mha", compressed.replace("ElementDataFile", "HeaderSize = -1\nElementDataFile"), packed.clone(), "HeaderSize"),
+        ("csize.mha", compressed.replace(&format!("= {}\n", packed.len()), "= 9999\n"), packed.clone(), "CompressedDataSize"),
+        ("corrupt.mha", compressed.clone(), vec![0u8; packed.len()], "zlib"),
+        ("missing.mhd", format!("{head}ElementDataFile = nowhere.raw\n"), vec![], "nowhere.raw"),
+    ] {
+        let error = load_file(&dir.write(name, &mha(&header, &payload)), None).unwrap_err().to_string();
+        assert!(error.contains(problem), "{name}: {error}");
+    }
 }
 
 #[test]

@@ -22,8 +22,8 @@ section! {
     /// `[volume]`: what is rendered.
     VolumeSection => VolumeSettings, "volume" {
         /// The volume: bucky, jet or chameleon (NAME@N: longest side N voxels), or a file (.nii,
-        /// .nii.gz, .nrrd, .nhdr, or .raw with dims and dtype or an Open SciVis name); in a scene
-        /// file, relative to it.
+        /// .nii.gz, .nrrd, .nhdr, .mha, .mhd, or .raw with dims and dtype or an Open SciVis
+        /// name); in a scene file, relative to it.
         #[arg(long = "volume", value_name = "SPEC")]
         spec: String = "bucky".into();
         /// Byte order of a headerless raw file.
@@ -35,6 +35,10 @@ section! {
         /// Whether a medical file's stated orientation turns the volume.
         #[arg(value_enum)]
         orientation: Orientation = Orientation::Anatomical;
+        /// Read a file whose data is longer than its header (or dims and dtype) describe from
+        /// its start, instead of refusing it.
+        #[arg(num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+        allow_trailing: bool = false;
     }
     optional {
         /// Size of a headerless raw file, WxHxD.

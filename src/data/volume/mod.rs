@@ -1,6 +1,8 @@
-//! Volumes as plain data: voxel grids with spacing, loaded from raw, NRRD and NIfTI-1
-//! files or generated procedurally, and checked against a device before upload.
+//! Volumes as plain data: voxel grids with spacing, loaded from raw, NRRD, NIfTI-1 and
+//! MetaImage files or generated procedurally, and checked against a device before upload.
 
+mod detached;
+mod metaimage;
 mod nifti;
 mod nrrd;
 pub mod orientation;
@@ -34,7 +36,7 @@ pub enum VolumeError {
         problem: String,
     },
     /// Neither a file nor a procedural volume.
-    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz) or one of bucky, jet, chameleon (optionally NAME@N)")]
+    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz, .mha, .mhd) or one of bucky, jet, chameleon (optionally NAME@N)")]
     Unknown(String),
     /// A voxel type no loader takes.
     #[error("unknown data type '{0}': use u8, u16, i16 or f32")]
@@ -61,6 +63,34 @@ impl VolumeError {
     }
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         VolumeError::Io { path: path.to_path_buf(), source }
+    }
+}
+
+/// How strictly a file is read: every reader checks the data its header describes against
+/// the data the file holds, and refuses a difference with the field that says otherwise.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReadOptions {
+    /// Data longer than the header's grid needs is read from its start (the rest ignored)
+    /// instead of refused (`volume.allow_trailing`).
+    pub allow_trailing: bool,
+}
+
+impl ReadOptions {
+    /// `data` cut to the `needed` bytes the header describes: longer data is refused (unless
+    /// allowed), naming the file, the fields that give the size (`what`) and both sizes.
+    /// Shorter data is left to `decode`, which says it is truncated.
+    pub(crate) fn exact<'a>(&self, path: &Path, what: &str, data: &'a [u8], needed: usize) -> Result<&'a [u8], VolumeError> {
+        if data.len() > needed && !self.allow_trailing {
+            return Err(VolumeError::format(
+                path,
+                format!(
+                    "{what} need {needed} bytes but the data holds {} ({} more): the header does not describe this file (to read its first {needed} bytes anyway: --allow-trailing)",
+                    data.len(),
+                    data.len() - needed
+                ),
+            ));
+        }
+        Ok(&data[..needed.min(data.len())])
     }
 }
 
@@ -335,6 +365,8 @@ pub enum VolumeSpec {
         path: PathBuf,
         /// The layout of a headerless file.
         raw: Option<RawLayout>,
+        /// How strictly it is read.
+        options: ReadOptions,
     },
 }
 
@@ -364,7 +396,15 @@ impl VolumeSpec {
             }
             return Err(VolumeError::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")));
         }
-        Ok(VolumeSpec::File { path, raw })
+        Ok(VolumeSpec::File { path, raw, options: ReadOptions::default() })
+    }
+
+    /// The same volume, a file read with `options`.
+    pub fn reading(self, options: ReadOptions) -> VolumeSpec {
+        match self {
+            VolumeSpec::File { path, raw, .. } => VolumeSpec::File { path, raw, options },
+            procedural => procedural,
+        }
     }
 
     /// Refuses a procedural volume the device cannot hold before generating it.
@@ -394,20 +434,29 @@ impl VolumeSpec {
     pub fn load(&self) -> Result<Volume, VolumeError> {
         match self {
             VolumeSpec::Procedural { name, longest_side } => procedural(name, *longest_side),
-            VolumeSpec::File { path, raw } => load_file(path, raw.as_ref()),
+            VolumeSpec::File { path, raw, options } => load_file_with(path, raw.as_ref(), options),
         }
     }
 }
 
-/// Loads a file by its name: NIfTI-1, NRRD, or raw (with a layout or an Open SciVis name).
+/// Loads a file by its name: NIfTI-1, NRRD, MetaImage, or raw (with a layout or an Open
+/// SciVis name), read strictly (`ReadOptions::default`).
 pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, VolumeError> {
+    load_file_with(path, raw_layout, &ReadOptions::default())
+}
+
+/// `load_file` with `options`.
+pub fn load_file_with(path: &Path, raw_layout: Option<&RawLayout>, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let lower = name.to_lowercase();
     if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
         return nifti::load(path);
     }
     if lower.ends_with(".nrrd") || lower.ends_with(".nhdr") {
-        return nrrd::load(path);
+        return nrrd::load(path, options);
+    }
+    if lower.ends_with(".mha") || lower.ends_with(".mhd") {
+        return metaimage::load(path, options);
     }
     let layout = match raw_layout {
         Some(layout) => layout.clone(),
@@ -418,5 +467,5 @@ pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, 
             )
         })?,
     };
-    raw::load(path, &layout)
+    raw::load(path, &layout, options)
 }

@@ -1,10 +1,14 @@
-//! NRRD (`.nrrd` attached, `.nhdr` detached) with raw and gzip encodings.
+//! NRRD (`.nrrd` attached, `.nhdr` detached) with raw and gzip encodings; detached data in
+//! one file, a `LIST` of them or a numbered pattern, after `line skip` lines and `byte skip`
+//! bytes (-1: the data is the file's last bytes; with gzip the bytes are skipped after
+//! decompression, as teem does).
 
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use super::detached::{self, Skip, Source};
 use super::raw::{decode, DataType, Endian};
-use super::{orientation, Volume, VolumeError};
+use super::{orientation, ReadOptions, Volume, VolumeError};
 
 fn data_type(text: &str) -> Option<DataType> {
     Some(match text {
@@ -34,7 +38,7 @@ fn direction_vectors(text: &str) -> Option<Vec<Vec<f64>>> {
     Some(out)
 }
 
-pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
+pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
     if !bytes.starts_with(b"NRRD000") {
         return Err(VolumeError::format(path, "not a NRRD file (no NRRD000X magic line)"));
@@ -59,12 +63,22 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
     let mut endian: Option<Endian> = None;
     let mut spacing: Option<Vec<f64>> = None;
     let mut spacings_given = 0usize;
-    let mut data_file: Option<String> = None;
+    let mut data_files: Option<Vec<PathBuf>> = None;
+    let mut listing = false;
+    let mut line_skip = 0usize;
+    let mut byte_skip = Skip::Bytes(0);
     let mut seen: Vec<String> = Vec::new();
     let mut space: Option<String> = None;
     let mut directions: Option<Vec<Vec<f64>>> = None;
     for line in header.lines().skip(1) {
         let line = line.trim_end_matches('\r');
+        // After `data file: LIST` every line names a data file.
+        if listing {
+            if !line.trim().is_empty() {
+                data_files.get_or_insert_with(Vec::new).push(detached::beside(path, line.trim()));
+            }
+            continue;
+        }
         if line.starts_with('#') || line.trim().is_empty() || line.contains(":=") {
             continue;
         }
@@ -102,7 +116,23 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
                 directions = Some(vectors);
             }
             "space" => space = Some(value.to_string()),
-            "data file" | "datafile" => data_file = Some(value.to_string()),
+            "data file" | "datafile" => {
+                let words: Vec<&str> = value.split_whitespace().collect();
+                match words.as_slice() {
+                    ["LIST", ..] => listing = true,
+                    [pattern, min, max, step, ..] if pattern.contains('%') => {
+                        let number = |w: &str| w.parse::<i64>().map_err(|_| bad("data file", format!("'{value}': {w} is not an integer (pattern min max step)")));
+                        let names = detached::numbered(pattern, number(min)?, number(max)?, number(step)?).map_err(|e| bad("data file", e))?;
+                        data_files = Some(names.iter().map(|n| detached::beside(path, n)).collect());
+                    }
+                    [pattern, ..] if pattern.contains('%') => return Err(bad("data file", format!("'{value}': a pattern needs min, max and step"))),
+                    [] => return Err(bad("data file", "empty".into())),
+                    _ => data_files = Some(vec![detached::beside(path, value)]),
+                }
+            }
+            "line skip" | "lineskip" => line_skip = value.parse().map_err(|_| bad("line skip", format!("'{value}' is not a count of lines")))?,
+            "byte skip" | "byteskip" => byte_skip = Skip::parse(value, "byte skip").map_err(|e| bad("byte skip", e))?,
+            // The remaining fields (content, kinds, space origin, ...) do not change the voxels.
             _ => {}
         }
     }
@@ -143,25 +173,47 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
         Some(s) if s.len() == 3 && s.iter().all(|v| *v > 0.0) => [s[0], s[1], s[2]],
         _ => [1.0; 3],
     };
-    let payload = match data_file {
-        Some(file) => {
-            let detached = path.parent().unwrap_or(Path::new(".")).join(file);
-            std::fs::read(&detached).map_err(|e| VolumeError::io(&detached, e))?
-        }
-        None => bytes[data_start..].to_vec(),
-    };
-    let payload = match encoding.as_str() {
-        "raw" => payload,
-        "gzip" | "gz" => {
-            let mut out = Vec::new();
-            flate2::read::MultiGzDecoder::new(payload.as_slice())
-                .read_to_end(&mut out)
-                .map_err(|e| VolumeError::format(path, format!("gzip data is corrupt: {e}")))?;
-            out
-        }
+    if listing && data_files.is_none() {
+        return Err(bad("data file", "LIST names no files on the lines after it".into()));
+    }
+    let gzip = match encoding.as_str() {
+        "raw" => false,
+        "gzip" | "gz" => true,
         other => return Err(VolumeError::format(path, format!("unsupported NRRD encoding '{other}': use raw or gzip"))),
     };
+    if gzip && byte_skip == Skip::Last {
+        return Err(bad("byte skip", "-1 (the data is the file's last bytes) is only for raw encoding, not gzip".into()));
+    }
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (_, needed) = super::raw::data_size(&name, [sizes[0], sizes[1], sizes[2]], dtype)?;
+    // Each data file (the attached data counts as one) holds an equal share of the voxels.
+    let source = match data_files {
+        Some(files) => Source::Files(files),
+        None => Source::Attached(&bytes[data_start..]),
+    };
+    let what = format!("sizes {} {} {} of type {dtype:?}", sizes[0], sizes[1], sizes[2]);
+    let what = if source.len() > 1 { format!("{what} in {} data files", source.len()) } else { what };
+    let mut payload = Vec::with_capacity(needed);
+    source.each(path, "data file", needed, |file, data, share| {
+        let data = detached::skip_lines(file, "line skip", data, line_skip)?;
+        let decompressed;
+        let data = if gzip {
+            let mut out = Vec::new();
+            flate2::read::MultiGzDecoder::new(data)
+                .read_to_end(&mut out)
+                .map_err(|e| VolumeError::format(file, format!("gzip data is corrupt: {e}")))?;
+            decompressed = out;
+            &decompressed[..]
+        } else {
+            data
+        };
+        let data = byte_skip.apply(file, "byte skip", data, share)?;
+        if data.len() < share {
+            return Err(VolumeError::format(file, format!("NRRD data is truncated: {what} need {share} bytes here, the data has {}", data.len())));
+        }
+        payload.extend_from_slice(options.exact(file, &what, data, share)?);
+        Ok(())
+    })?;
     let mut volume = decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
         .map_err(|e| VolumeError::format(path, e.to_string()))?
         .into_volume(&name, dims, spacing)?;

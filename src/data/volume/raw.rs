@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::{normalise_floats, Volume, VolumeError, VoxelData, Voxels};
+use super::{normalise_floats, ReadOptions, Volume, VolumeError, VoxelData, Voxels};
 
 /// Source voxel types the loaders understand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -195,20 +195,22 @@ pub(crate) fn decode(name: &str, bytes: &[u8], dims: [u32; 3], dtype: DataType, 
     })
 }
 
-/// Loads a headerless file; its size must match the layout exactly. Unsigned 8-bit voxels
-/// and little-endian unsigned 16-bit ones (as stored, on a little-endian host) are not read
-/// but mapped (`Voxels`): pages come in as they are touched, so that a volume streamed in
-/// bricks may be larger than host memory. The file must not change while it is open.
-pub(crate) fn load(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeError> {
+/// Loads a headerless file; its size must match the layout exactly (a longer file is read
+/// from its start where `options` allow trailing bytes). Unsigned 8-bit voxels and
+/// little-endian unsigned 16-bit ones (as stored, on a little-endian host) are not read but
+/// mapped (`Voxels`): pages come in as they are touched, so that a volume streamed in bricks
+/// may be larger than host memory. The file must not change while it is open.
+pub(crate) fn load(path: &Path, layout: &RawLayout, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let (count, expected) = data_size(&name, layout.dims, layout.dtype)?;
+    let what = format!("dims {}x{}x{} of {:?}", layout.dims[0], layout.dims[1], layout.dims[2], layout.dtype);
     let as_stored = layout.dtype == DataType::U8 || (layout.dtype == DataType::U16 && layout.endian == Endian::Little && cfg!(target_endian = "little"));
     if as_stored {
         let file = std::fs::File::open(path).map_err(|e| VolumeError::io(path, e))?;
         let size = file.metadata().map_err(|e| VolumeError::io(path, e))?.len();
-        if size == expected as u64 && size > 0 {
+        if (size == expected as u64 || (options.allow_trailing && size > expected as u64)) && expected > 0 {
             // SAFETY: the map is only read; the file is not to change while it is open (above).
-            let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| VolumeError::io(path, e))?;
+            let map = unsafe { memmap2::MmapOptions::new().len(expected).map(&file) }.map_err(|e| VolumeError::io(path, e))?;
             let data = if layout.dtype == DataType::U8 { Voxels::mapped(map, count).map(VoxelData::U8) } else { Voxels::mapped(map, count).map(VoxelData::U16) };
             if let Some(data) = data {
                 let unit = if layout.dtype == DataType::U8 { 255.0 } else { 65535.0 };
@@ -217,18 +219,9 @@ pub(crate) fn load(path: &Path, layout: &RawLayout) -> Result<Volume, VolumeErro
         }
     }
     let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
-    if bytes.len() != expected {
-        return Err(VolumeError::format(
-            path,
-            format!(
-                "dims {}x{}x{} of {:?} need {expected} bytes but the file has {} bytes",
-                layout.dims[0],
-                layout.dims[1],
-                layout.dims[2],
-                layout.dtype,
-                bytes.len()
-            ),
-        ));
+    if bytes.len() < expected {
+        return Err(VolumeError::format(path, format!("{what} need {expected} bytes but the file has {} bytes", bytes.len())));
     }
-    decode(&name, &bytes, layout.dims, layout.dtype, layout.endian, 1.0, 0.0)?.into_volume(&name, layout.dims, layout.spacing)
+    let bytes = options.exact(path, &what, &bytes, expected)?;
+    decode(&name, bytes, layout.dims, layout.dtype, layout.endian, 1.0, 0.0)?.into_volume(&name, layout.dims, layout.spacing)
 }
