@@ -128,7 +128,7 @@ impl Scene {
             (None, Some(_)) => return Err(bad("volume.dims", "a raw file needs both dims (WxHxD) and dtype")),
             (Some(_), None) => return Err(bad("volume.dtype", "a raw file needs both dims (WxHxD) and dtype")),
         };
-        let volume = VolumeSpec::parse(&v.spec, raw).map_err(|e| bad("volume.spec", e))?.reading(ReadOptions { allow_trailing: v.allow_trailing });
+        let volume = VolumeSpec::parse(&v.spec, raw).map_err(|e| bad("volume.spec", e))?.reading(ReadOptions { allow_trailing: v.allow_trailing, array: v.array.clone() });
 
         let c = &full.camera;
         let camera = match (c.eye, c.target) {

@@ -37,7 +37,7 @@ fn zlib(bytes: &[u8]) -> Vec<u8> {
     encoder.finish().unwrap()
 }
 
-const TRAILING: ReadOptions = ReadOptions { allow_trailing: true };
+const TRAILING: ReadOptions = ReadOptions { allow_trailing: true, array: None };
 
 fn gzip(bytes: &[u8]) -> Vec<u8> {
     let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
@@ -390,6 +390,139 @@ fn metaimage_local_detached_compressed_and_malformed() {
         let error = load_file(&dir.write(name, &mha(&header, &payload)), None).unwrap_err().to_string();
         assert!(error.contains(problem), "{name}: {error}");
     }
+}
+
+/// A .vti of one piece holding `arrays` (name, type, format, text inside the DataArray),
+/// with `appended` after the XML.
+fn vti(extent: &str, root_attributes: &str, scalars: &str, arrays: &[(&str, &str, &str, String)], appended: &[u8]) -> Vec<u8> {
+    let mut text = format!("<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" {root_attributes}>\n  <ImageData WholeExtent=\"{extent}\" Origin=\"0 0 0\" Spacing=\"0.5 1 2\">\n    <Piece Extent=\"{extent}\">\n      <PointData Scalars=\"{scalars}\">\n");
+    for (name, t, format, inner) in arrays {
+        text += &format!("        <DataArray type=\"{t}\" Name=\"{name}\" format=\"{format}\"{}>{}</DataArray>\n", if *format == "appended" { format!(" offset=\"{inner}\"") } else { String::new() }, if *format == "appended" { "" } else { inner });
+    }
+    text += "      </PointData>\n    </Piece>\n  </ImageData>\n";
+    let mut bytes = text.into_bytes();
+    if !appended.is_empty() {
+        bytes.extend_from_slice(b"  <AppendedData encoding=\"raw\">\n   _");
+        bytes.extend_from_slice(appended);
+        bytes.extend_from_slice(b"\n  </AppendedData>\n");
+    }
+    bytes.extend_from_slice(b"</VTKFile>\n");
+    bytes
+}
+
+fn base64(bytes: &[u8]) -> String {
+    use base64::Engine;
+    base64::engine::general_purpose::STANDARD.encode(bytes)
+}
+
+#[test]
+fn vti_ascii_binary_appended_compressed_and_malformed() {
+    let dir = TempDir::new("vti");
+    let values: Vec<u16> = (0..24).map(|i| 100 + i * 9).collect();
+    let le: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let expected = VoxelData::U16(values.clone().into());
+    let extent = "0 3 0 2 0 1";
+    let ascii = values.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" ");
+    let file = vti(extent, "", "density", &[("other", "Float32", "ascii", "1 2 3".into()), ("density", "UInt16", "ascii", ascii.clone())], &[]);
+    let volume = load(&dir.write("ascii.vti", &file));
+    assert_eq!((volume.dims, volume.spacing), ([4, 3, 2], [0.5, 1.0, 2.0]));
+    assert_eq!(volume.data, expected);
+
+    // Inline base64: the byte count and the data in one stream (UInt32 and UInt64 headers).
+    let inline32 = base64(&[&(le.len() as u32).to_le_bytes()[..], &le].concat());
+    assert_eq!(load(&dir.write("b32.vti", &vti(extent, "byte_order=\"LittleEndian\"", "density", &[("density", "UInt16", "binary", inline32)], &[]))).data, expected);
+    let inline64 = base64(&[&(le.len() as u64).to_le_bytes()[..], &le].concat());
+    assert_eq!(load(&dir.write("b64.vti", &vti(extent, "header_type=\"UInt64\"", "density", &[("density", "UInt16", "binary", inline64)], &[]))).data, expected);
+    // Big-endian data and header.
+    let be: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let inline_be = base64(&[&(be.len() as u32).to_be_bytes()[..], &be].concat());
+    assert_eq!(load(&dir.write("be.vti", &vti(extent, "byte_order=\"BigEndian\"", "density", &[("density", "UInt16", "binary", inline_be)], &[]))).data, expected);
+
+    // Raw appended data: two arrays, the second chosen by --array.
+    let floats: Vec<f32> = (0..24).map(|i| i as f32 / 4.0).collect();
+    let fle: Vec<u8> = floats.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let appended = [&(le.len() as u32).to_le_bytes()[..], &le, &(fle.len() as u32).to_le_bytes()[..], &fle].concat();
+    let arrays = [("density", "UInt16", "appended", "0".to_string()), ("speed", "Float32", "appended", (4 + le.len()).to_string())];
+    let file = dir.write("appended.vti", &vti(extent, "", "density", &arrays, &appended));
+    assert_eq!(load(&file).data, expected);
+    let speed = load_file_with(&file, None, &ReadOptions { allow_trailing: false, array: Some("speed".into()) }).unwrap();
+    assert_eq!(speed.source_range, (0.0, 5.75));
+    let error = load_file_with(&file, None, &ReadOptions { allow_trailing: false, array: Some("pressure".into()) }).unwrap_err().to_string();
+    assert!(error.contains("'pressure'") && error.contains("speed"), "{error}");
+
+    // zlib blocks of 20 bytes (the last 8), raw appended and inline base64 (the table apart).
+    let blocks: Vec<Vec<u8>> = le.chunks(20).map(zlib).collect();
+    let table: Vec<u8> = [blocks.len() as u32, 20, (le.len() % 20) as u32].into_iter().chain(blocks.iter().map(|b| b.len() as u32)).flat_map(|v| v.to_le_bytes()).collect();
+    let packed = [table.clone(), blocks.concat()].concat();
+    let zlib_root = "compressor=\"vtkZLibDataCompressor\"";
+    let file = vti(extent, zlib_root, "density", &[("density", "UInt16", "appended", "0".into())], &packed);
+    assert_eq!(load(&dir.write("zlib.vti", &file)).data, expected);
+    let inline = format!("{}{}", base64(&table), base64(&blocks.concat()));
+    assert_eq!(load(&dir.write("zlib64.vti", &vti(extent, zlib_root, "density", &[("density", "UInt16", "binary", inline)], &[]))).data, expected);
+
+    // Two pieces sharing their boundary plane z = 1 make the whole extent.
+    let two = String::from_utf8(vti("0 3 0 2 0 2", "", "d", &[], &[])).unwrap();
+    let piece = |e: &str, v: &[u16]| format!("<Piece Extent=\"{e}\"><PointData Scalars=\"d\"><DataArray type=\"UInt16\" Name=\"d\" format=\"ascii\">{}</DataArray></PointData></Piece>", v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" "));
+    let all: Vec<u16> = (0..36).collect();
+    let two = two.replacen(&two[two.find("<Piece").unwrap()..two.find("</Piece>").unwrap() + 8], &(piece("0 3 0 2 0 1", &all[..24]) + &piece("0 3 0 2 1 2", &all[12..])), 1);
+    assert_eq!(load(&dir.write("pieces.vti", two.as_bytes())).data, VoxelData::U16(all.into()));
+
+    let short = base64(&[&(le.len() as u32 - 2).to_le_bytes()[..], &le[..46]].concat());
+    let long_ascii = format!("{ascii} 7");
+    for (name, file, problem) in [
+        ("not_image.vti", String::from_utf8(vti(extent, "", "d", &[], &[])).unwrap().replace("ImageData\" version", "PolyData\" version"), "ImageData expected"),
+        ("missing.vti", String::from_utf8(vti(extent, "", "density", &[("other", "UInt8", "ascii", "1".into())], &[])).unwrap(), "no point-data array 'density'"),
+        ("vector.vti", String::from_utf8(vti(extent, "", "v", &[("v", "Float32", "ascii", "1".into())], &[])).unwrap().replace("format=\"ascii\"", "NumberOfComponents=\"3\" format=\"ascii\""), "3 components"),
+        ("type.vti", String::from_utf8(vti(extent, "", "d", &[("d", "Int64", "ascii", "1".into())], &[])).unwrap(), "type 'Int64'"),
+        ("short.vti", String::from_utf8(vti(extent, "", "d", &[("d", "UInt16", "binary", short)], &[])).unwrap(), "needs 48"),
+        ("long.vti", String::from_utf8(vti(extent, "", "d", &[("d", "UInt16", "ascii", long_ascii.clone())], &[])).unwrap(), "25 values"),
+        ("range.vti", String::from_utf8(vti(extent, "", "d", &[("d", "UInt8", "ascii", ascii.clone())], &[])).unwrap(), "not a U8 value"),
+        ("extent.vti", String::from_utf8(vti("0 3 0 2 1 0", "", "d", &[], &[])).unwrap(), "last >= first"),
+        ("lz4.vti", String::from_utf8(vti(extent, "compressor=\"vtkLZ4DataCompressor\"", "d", &[], &[])).unwrap(), "vtkLZ4DataCompressor"),
+        ("xml.vti", "<VTKFile type=\"ImageData\"><ImageData".to_string(), "malformed XML"),
+        ("no_appended.vti", String::from_utf8(vti(extent, "", "d", &[("d", "UInt16", "appended", "0".into())], &[])).unwrap(), "no AppendedData"),
+    ] {
+        let error = load_file(&dir.write(name, file.as_bytes()), None).unwrap_err().to_string();
+        assert!(error.contains(problem), "{name}: {error}");
+    }
+    let long = dir.write("long.vti", &vti(extent, "", "d", &[("d", "UInt16", "ascii", long_ascii)], &[]));
+    assert_eq!(load_file_with(&long, None, &TRAILING).unwrap().data, expected);
+    // A corrupt zlib block and a block table longer than the data.
+    let mut corrupt = packed.clone();
+    let at = table.len() + 3;
+    corrupt[at] ^= 0xff;
+    let error = load_file(&dir.write("corrupt.vti", &vti(extent, zlib_root, "d", &[("d", "UInt16", "appended", "0".into())], &corrupt)), None).unwrap_err().to_string();
+    assert!(error.contains("block 0"), "{error}");
+    let error = load_file(&dir.write("table.vti", &vti(extent, zlib_root, "d", &[("d", "UInt16", "appended", "0".into())], &[200, 0, 0, 0, 1])), None).unwrap_err().to_string();
+    assert!(error.contains("200 blocks"), "{error}");
+}
+
+/// The files VTK's own writers made (scripts/vtk-fixtures): every mode of
+/// vtkXMLImageDataWriter and vtkMetaImageWriter reads as the same 5x4x3 grid.
+#[test]
+fn files_written_by_vtk_read_as_the_grid_it_wrote() {
+    let density: Vec<u16> = (0..3u16).flat_map(|k| (0..4u16).flat_map(move |j| (0..5u16).map(move |i| 1000 + 7 * i + 50 * j + 300 * k))).collect();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vtk");
+    let mut read = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let Some(ext) = path.extension().and_then(|e| e.to_str()) else { continue };
+        if ext != "vti" && ext != "mhd" {
+            continue;
+        }
+        let volume = load(&path);
+        assert_eq!((volume.dims, volume.spacing), ([5, 4, 3], [0.5, 1.0, 2.0]), "{}", path.display());
+        assert_eq!(volume.data, VoxelData::U16(density.clone().into()), "{}", path.display());
+        assert!(volume.directions.is_none(), "{}: VTK states no anatomy", path.display());
+        if ext == "vti" {
+            let speed = load_file_with(&path, None, &ReadOptions { allow_trailing: false, array: Some("speed".into()) }).unwrap();
+            assert_eq!(speed.source_range, (0.0, 2.25), "{}", path.display());
+            let error = load_file_with(&path, None, &ReadOptions { allow_trailing: false, array: Some("velocity".into()) }).unwrap_err().to_string();
+            assert!(error.contains("3 components"), "{}: {error}", path.display());
+        }
+        read += 1;
+    }
+    assert_eq!(read, 12, "10 .vti and 2 .mhd in {}", dir.display());
 }
 
 #[test]

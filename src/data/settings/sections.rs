@@ -22,8 +22,8 @@ section! {
     /// `[volume]`: what is rendered.
     VolumeSection => VolumeSettings, "volume" {
         /// The volume: bucky, jet or chameleon (NAME@N: longest side N voxels), or a file (.nii,
-        /// .nii.gz, .nrrd, .nhdr, .mha, .mhd, or .raw with dims and dtype or an Open SciVis
-        /// name); in a scene file, relative to it.
+        /// .nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, or .raw with dims and dtype or an Open
+        /// SciVis name); in a scene file, relative to it.
         #[arg(long = "volume", value_name = "SPEC")]
         spec: String = "bucky".into();
         /// Byte order of a headerless raw file.
@@ -49,6 +49,10 @@ section! {
         /// Voxel spacing of a headerless raw file, X,Y,Z.
         #[arg(value_name = "X,Y,Z")]
         spacing: Vec3, check |s| if s.0.iter().all(|s| s.is_finite() && *s > 0.0) { Ok(()) } else { Err(format!("{:?}: spacings must be positive", s.0)) };
+        /// The point-data array of a VTK image data file (.vti) by name (unset: its active
+        /// scalars, else its first scalar array).
+        #[arg(value_name = "NAME")]
+        array: String;
     }
 }
 

@@ -4,8 +4,9 @@
 //! `ElementSpacing` (or `ElementSize`), `BinaryDataByteOrderMSB` (or `ElementByteOrderMSB`),
 //! `CompressedData` (zlib) with `CompressedDataSize`, `HeaderSize` (the bytes before the
 //! voxels in each data file; -1: they are its last bytes) and `TransformMatrix` (the
-//! directions of the voxel axes, three at a time, in ITK's LPS space). `ElementDataFile`
-//! ends the header, as MetaIO requires.
+//! directions of the voxel axes, three at a time, in ITK's LPS space; not where
+//! `AnatomicalOrientation` is `???`, as VTK writes it). `ElementDataFile` ends the header, as
+//! MetaIO requires.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -149,7 +150,10 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     if compressed && skip == Skip::Last {
         return Err(bad("HeaderSize", "-1 (the data is the file's last bytes) needs uncompressed data".into()));
     }
+    // An AnatomicalOrientation of `???` (VTK writes it) says the axes have no anatomy.
+    let anatomy_unknown = field("AnatomicalOrientation").is_some_and(|o| o.contains('?'));
     let directions = match either("TransformMatrix", "Rotation").or_else(|| field("Orientation").map(|v| ("Orientation", v))) {
+        Some(_) if anatomy_unknown => None,
         Some((name, value)) => {
             let m = numbers(name, value)?;
             if m.len() != 9 {

@@ -1,5 +1,5 @@
-//! Volumes as plain data: voxel grids with spacing, loaded from raw, NRRD, NIfTI-1 and
-//! MetaImage files or generated procedurally, and checked against a device before upload.
+//! Volumes as plain data: voxel grids with spacing, loaded from raw, NRRD, NIfTI-1,
+//! MetaImage and VTK image data files or generated procedurally, and checked against a device before upload.
 
 mod detached;
 mod metaimage;
@@ -9,6 +9,7 @@ pub mod orientation;
 mod procedural;
 mod raw;
 mod voxels;
+mod vti;
 
 pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
 pub use raw::{DataType, Endian, RawLayout, RawType};
@@ -36,7 +37,7 @@ pub enum VolumeError {
         problem: String,
     },
     /// Neither a file nor a procedural volume.
-    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz, .mha, .mhd) or one of bucky, jet, chameleon (optionally NAME@N)")]
+    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz, .mha, .mhd, .vti) or one of bucky, jet, chameleon (optionally NAME@N)")]
     Unknown(String),
     /// A voxel type no loader takes.
     #[error("unknown data type '{0}': use u8, u16, i16 or f32")]
@@ -73,6 +74,9 @@ pub struct ReadOptions {
     /// Data longer than the header's grid needs is read from its start (the rest ignored)
     /// instead of refused (`volume.allow_trailing`).
     pub allow_trailing: bool,
+    /// The point-data array of a VTK image data file (`volume.array`; None: its active
+    /// scalars, else its first scalar array).
+    pub array: Option<String>,
 }
 
 impl ReadOptions {
@@ -439,7 +443,7 @@ impl VolumeSpec {
     }
 }
 
-/// Loads a file by its name: NIfTI-1, NRRD, MetaImage, or raw (with a layout or an Open
+/// Loads a file by its name: NIfTI-1, NRRD, MetaImage, VTK image data, or raw (with a layout or an Open
 /// SciVis name), read strictly (`ReadOptions::default`).
 pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, VolumeError> {
     load_file_with(path, raw_layout, &ReadOptions::default())
@@ -457,6 +461,9 @@ pub fn load_file_with(path: &Path, raw_layout: Option<&RawLayout>, options: &Rea
     }
     if lower.ends_with(".mha") || lower.ends_with(".mhd") {
         return metaimage::load(path, options);
+    }
+    if lower.ends_with(".vti") {
+        return vti::load(path, options);
     }
     let layout = match raw_layout {
         Some(layout) => layout.clone(),
