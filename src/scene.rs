@@ -100,8 +100,8 @@ impl Scene {
         // A relative volume path is relative to the scene file.
         if let Some(spec) = &scene.volume.spec {
             let relative = Path::new(spec);
-            if relative.is_relative() && relative.extension().is_some() {
-                if let Some(dir) = path.parent() {
+            if relative.is_relative() {
+                if let Some(dir) = path.parent().filter(|dir| relative.extension().is_some() || dir.join(relative).is_dir()) {
                     scene.volume.spec = Some(dir.join(relative).display().to_string());
                 }
             }
@@ -128,7 +128,7 @@ impl Scene {
             (None, Some(_)) => return Err(bad("volume.dims", "a raw file needs both dims (WxHxD) and dtype")),
             (Some(_), None) => return Err(bad("volume.dtype", "a raw file needs both dims (WxHxD) and dtype")),
         };
-        let volume = VolumeSpec::parse(&v.spec, raw).map_err(|e| bad("volume.spec", e))?.reading(ReadOptions { allow_trailing: v.allow_trailing, array: v.array.clone() });
+        let volume = VolumeSpec::parse(&v.spec, raw).map_err(|e| bad("volume.spec", e))?.reading(ReadOptions { allow_trailing: v.allow_trailing, array: v.array.clone(), series: v.series.clone() });
 
         let c = &full.camera;
         let camera = match (c.eye, c.target) {

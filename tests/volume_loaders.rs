@@ -37,7 +37,7 @@ fn zlib(bytes: &[u8]) -> Vec<u8> {
     encoder.finish().unwrap()
 }
 
-const TRAILING: ReadOptions = ReadOptions { allow_trailing: true, array: None };
+const TRAILING: ReadOptions = ReadOptions { allow_trailing: true, array: None, series: None };
 
 fn gzip(bytes: &[u8]) -> Vec<u8> {
     let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
@@ -445,9 +445,9 @@ fn vti_ascii_binary_appended_compressed_and_malformed() {
     let arrays = [("density", "UInt16", "appended", "0".to_string()), ("speed", "Float32", "appended", (4 + le.len()).to_string())];
     let file = dir.write("appended.vti", &vti(extent, "", "density", &arrays, &appended));
     assert_eq!(load(&file).data, expected);
-    let speed = load_file_with(&file, None, &ReadOptions { allow_trailing: false, array: Some("speed".into()) }).unwrap();
+    let speed = load_file_with(&file, None, &ReadOptions { allow_trailing: false, series: None, array: Some("speed".into()) }).unwrap();
     assert_eq!(speed.source_range, (0.0, 5.75));
-    let error = load_file_with(&file, None, &ReadOptions { allow_trailing: false, array: Some("pressure".into()) }).unwrap_err().to_string();
+    let error = load_file_with(&file, None, &ReadOptions { allow_trailing: false, series: None, array: Some("pressure".into()) }).unwrap_err().to_string();
     assert!(error.contains("'pressure'") && error.contains("speed"), "{error}");
 
     // zlib blocks of 20 bytes (the last 8), raw appended and inline base64 (the table apart).
@@ -515,14 +515,92 @@ fn files_written_by_vtk_read_as_the_grid_it_wrote() {
         assert_eq!(volume.data, VoxelData::U16(density.clone().into()), "{}", path.display());
         assert!(volume.directions.is_none(), "{}: VTK states no anatomy", path.display());
         if ext == "vti" {
-            let speed = load_file_with(&path, None, &ReadOptions { allow_trailing: false, array: Some("speed".into()) }).unwrap();
+            let speed = load_file_with(&path, None, &ReadOptions { allow_trailing: false, series: None, array: Some("speed".into()) }).unwrap();
             assert_eq!(speed.source_range, (0.0, 2.25), "{}", path.display());
-            let error = load_file_with(&path, None, &ReadOptions { allow_trailing: false, array: Some("velocity".into()) }).unwrap_err().to_string();
+            let error = load_file_with(&path, None, &ReadOptions { allow_trailing: false, series: None, array: Some("velocity".into()) }).unwrap_err().to_string();
             assert!(error.contains("3 components"), "{}: {error}", path.display());
         }
         read += 1;
     }
     assert_eq!(read, 12, "10 .vti and 2 .mhd in {}", dir.display());
+}
+
+/// DICOM (scripts/dicom-fixtures): pydicom's MR slice in every transfer syntax dicom-rs
+/// decodes, a series of slices out of order in three transfer syntaxes, multi-frame RT doses,
+/// and the series faults: several series, a missing slice, JPEG 2000 (not decoded here).
+#[test]
+fn dicom_slices_series_and_multi_frame_files() {
+    use frameless::data::volume::orientation::Orientation;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom");
+    let reference = load(&dir.join("single/MR_small/MR_small.dcm"));
+    assert_eq!((reference.dims, reference.spacing.map(|s| (s * 1e4).round() / 1e4)), ([64, 64, 1], [0.3125, 0.3125, 1.0]));
+    for name in ["MR_small_implicit.dcm", "MR_small_bigendian.dcm", "MR_small_RLE.dcm"] {
+        let other = load(&dir.join("single").join(name.trim_end_matches(".dcm")).join(name));
+        assert!((other.dims, &other.data, other.source_range) == (reference.dims, &reference.data, reference.source_range), "{name} reads otherwise than MR_small.dcm");
+    }
+    // JPEG baseline (lossy) against the same 8-bit slice uncompressed: within a few levels.
+    let plain = load(&dir.join("single/MR_small_8bit"));
+    let jpeg = load(&dir.join("single/MR_small_8bit_jpeg_baseline"));
+    assert_eq!(jpeg.dims, plain.dims);
+    let (VoxelData::U8(a), VoxelData::U8(b)) = (&plain.data, &jpeg.data) else { panic!("8-bit slices stay 8-bit") };
+    let mse = a.iter().zip(b.iter()).map(|(x, y)| (*x as f64 - *y as f64).powi(2)).sum::<f64>() / a.len() as f64;
+    assert!(mse > 0.0 && 10.0 * (255.0f64 * 255.0 / mse).log10() > 30.0, "JPEG baseline decoded with MSE {mse}");
+    for (name, syntax) in [("MR_small_jp2klossless", "JPEG 2000"), ("JPGExtended", "JPEG extended")] {
+        let error = load_file(&dir.join("single").join(name), None).unwrap_err().to_string();
+        assert!(error.contains("cannot be decoded") && error.contains(syntax) && error.contains(name), "{error}");
+    }
+
+    // The series: sorted by position along the normal (file names and instance numbers are
+    // out of order), 3 mm apart, slice k = the reference + 100 k; the same from any of its
+    // files, and in JPEG lossless and RLE.
+    let (source_lo, _) = reference.source_range;
+    let stored = |v: &frameless::data::volume::Volume, x: u32, y: u32, z: u32| {
+        let (lo, hi) = v.source_range;
+        let (a, b) = v.value_range;
+        lo + (v.data.value(v.index(x, y, z)) - a) / (b - a) * (hi - lo)
+    };
+    let series = load(&dir.join("series"));
+    assert_eq!(series.dims, [64, 64, 5]);
+    assert!((series.spacing[2] - 3.0).abs() < 1e-3, "{:?}", series.spacing);
+    assert!(series.warnings.iter().any(|w| w.contains("1 file(s) that are not DICOM")), "{:?}", series.warnings);
+    for (x, y) in [(0, 0), (10, 40), (63, 63), (32, 20)] {
+        let r = stored(&reference, x, y, 0);
+        for z in 0..5 {
+            assert!((stored(&series, x, y, z) - (r + 100.0 * z as f64)).abs() < 1e-6, "({x}, {y}, {z}): {} against {}", stored(&series, x, y, z), r + 100.0 * z as f64);
+        }
+    }
+    assert!(source_lo.is_finite());
+    for other in ["series/IM0002", "series-jpeg-lossless", "series-rle"] {
+        let volume = load(&dir.join(other));
+        assert!((volume.dims, &volume.data) == (series.dims, &series.data), "{other} reads otherwise than series/");
+    }
+    assert!(series.directions.is_some(), "DICOM states its patient directions");
+    assert_eq!(series.clone().oriented(Orientation::AsStored).dims, series.dims);
+
+    // Several series: refused naming them, chosen by UID; a missing slice refused by its gap.
+    let error = load_file(&dir.join("mixed"), None).unwrap_err().to_string();
+    assert!(error.contains("2 series") && error.contains("another series") && error.contains("--series"), "{error}");
+    let uid = std::fs::read_to_string(dir.join("mixed/SERIES_UID")).unwrap().trim().to_string();
+    let chosen = load_file_with(&dir.join("mixed"), None, &ReadOptions { series: Some(uid), ..ReadOptions::default() }).unwrap();
+    assert_eq!(chosen.data, series.data);
+    let error = load_file_with(&dir.join("mixed"), None, &ReadOptions { series: Some("1.2.3".into()), ..ReadOptions::default() }).unwrap_err().to_string();
+    assert!(error.contains("no series 1.2.3"), "{error}");
+    let error = load_file(&dir.join("gap"), None).unwrap_err().to_string();
+    assert!(error.contains("6.000 mm") && error.contains("3.000 mm apart"), "{error}");
+    let error = load_file(&dir.join("../vtk"), None).unwrap_err().to_string();
+    assert!(error.contains("no DICOM images"), "{error}");
+
+    // Multi-frame RT doses: frames placed by the Grid Frame Offset Vector, little and big endian.
+    let dose = load(&dir.join("multi/rtdose.dcm"));
+    assert_eq!((dose.dims, dose.spacing), ([10, 10, 15], [10.0, 10.0, 5.0]));
+    assert!((dose.source_range.0 - 0.795).abs() < 1e-9 && (dose.source_range.1 - 1.254).abs() < 1e-9, "Gy: stored x Dose Grid Scaling {:?}", dose.source_range);
+    // dicom-rs 0.10 does not decode 32-bit RLE: refused, naming the syntax.
+    let error = load_file(&dir.join("multi/rtdose_rle.dcm"), None).unwrap_err().to_string();
+    assert!(error.contains("RLE lossless") && error.contains("cannot be decoded"), "{error}");
+    for name in ["rtdose_expb.dcm"] {
+        let other = load(&dir.join("multi").join(name));
+        assert!((other.dims, &other.data, other.spacing) == (dose.dims, &dose.data, dose.spacing), "{name} reads otherwise than rtdose.dcm");
+    }
 }
 
 #[test]

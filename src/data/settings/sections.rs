@@ -22,8 +22,8 @@ section! {
     /// `[volume]`: what is rendered.
     VolumeSection => VolumeSettings, "volume" {
         /// The volume: bucky, jet or chameleon (NAME@N: longest side N voxels), or a file (.nii,
-        /// .nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, or .raw with dims and dtype or an Open
-        /// SciVis name); in a scene file, relative to it.
+        /// .nii.gz, .nrrd, .nhdr, .mha, .mhd, .vti, DICOM, or .raw with dims and dtype or an
+        /// Open SciVis name) or a folder of a DICOM series; in a scene file, relative to it.
         #[arg(long = "volume", value_name = "SPEC")]
         spec: String = "bucky".into();
         /// Byte order of a headerless raw file.
@@ -53,6 +53,10 @@ section! {
         /// scalars, else its first scalar array).
         #[arg(value_name = "NAME")]
         array: String;
+        /// The series of a DICOM folder by its Series Instance UID (unset: the folder's only
+        /// series, or the series of the DICOM file given).
+        #[arg(value_name = "UID")]
+        series: String;
     }
 }
 

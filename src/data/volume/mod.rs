@@ -1,7 +1,8 @@
 //! Volumes as plain data: voxel grids with spacing, loaded from raw, NRRD, NIfTI-1,
-//! MetaImage and VTK image data files or generated procedurally, and checked against a device before upload.
+//! MetaImage, VTK image data and DICOM files (a series in a folder, or multi-frame) or generated procedurally, and checked against a device before upload.
 
 mod detached;
+mod dicom;
 mod metaimage;
 mod nifti;
 mod nrrd;
@@ -37,7 +38,7 @@ pub enum VolumeError {
         problem: String,
     },
     /// Neither a file nor a procedural volume.
-    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz, .mha, .mhd, .vti) or one of bucky, jet, chameleon (optionally NAME@N)")]
+    #[error("unknown volume '{0}': give a file (.raw, .nrrd, .nhdr, .nii, .nii.gz, .mha, .mhd, .vti, DICOM) or a DICOM folder or one of bucky, jet, chameleon (optionally NAME@N)")]
     Unknown(String),
     /// A voxel type no loader takes.
     #[error("unknown data type '{0}': use u8, u16, i16 or f32")]
@@ -77,6 +78,9 @@ pub struct ReadOptions {
     /// The point-data array of a VTK image data file (`volume.array`; None: its active
     /// scalars, else its first scalar array).
     pub array: Option<String>,
+    /// The series of a DICOM folder by its Series Instance UID (`volume.series`; None: the
+    /// folder's one series, or the series of the file given).
+    pub series: Option<String>,
 }
 
 impl ReadOptions {
@@ -443,7 +447,7 @@ impl VolumeSpec {
     }
 }
 
-/// Loads a file by its name: NIfTI-1, NRRD, MetaImage, VTK image data, or raw (with a layout or an Open
+/// Loads a file by its name (or a DICOM folder): DICOM, NIfTI-1, NRRD, MetaImage, VTK image data, or raw (with a layout or an Open
 /// SciVis name), read strictly (`ReadOptions::default`).
 pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, VolumeError> {
     load_file_with(path, raw_layout, &ReadOptions::default())
@@ -453,6 +457,9 @@ pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, 
 pub fn load_file_with(path: &Path, raw_layout: Option<&RawLayout>, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let lower = name.to_lowercase();
+    if path.is_dir() || lower.ends_with(".dcm") || dicom::is_dicom(path) {
+        return dicom::load(path, options);
+    }
     if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
         return nifti::load(path);
     }
