@@ -215,7 +215,13 @@ impl Lane {
                 (times.total_ms() / 1e3, r.image()?)
             }
             Renderer::Auto(auto) => {
-                let situation = auto.look(start, &camera);
+                let mut situation = auto.look(start, &camera);
+                // The end of an interaction is an event a viewer receives (VTK's
+                // EndInteraction), as the framed methods' still render knows it: from the stop
+                // on the camera is still, before a second look would measure no move.
+                if path.stopped(start) {
+                    situation.screen_motion = 0.0;
+                }
                 let (method, _) = auto.table.choose(&situation);
                 auto.chosen.push(method.describe());
                 match method {
