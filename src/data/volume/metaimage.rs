@@ -196,11 +196,7 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
         } else {
             data
         };
-        if data.len() < share {
-            return Err(VolumeError::format(file, format!("MetaImage data is truncated: {what} need {share} bytes here, the data has {}", data.len())));
-        }
-        payload.extend_from_slice(options.exact(file, &what, data, share)?);
-        Ok(())
+        options.take(file, "MetaImage", &what, data, share, &mut payload)
     })?;
     let mut volume = decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
         .map_err(|e| VolumeError::format(path, e.to_string()))?

@@ -100,6 +100,16 @@ impl ReadOptions {
         }
         Ok(&data[..needed.min(data.len())])
     }
+
+    /// Appends the `needed` bytes of one data file's `data` to `payload`: shorter data is
+    /// refused as truncated (a `format` file), longer as `exact` says.
+    pub(crate) fn take(&self, file: &Path, format: &str, what: &str, data: &[u8], needed: usize, payload: &mut Vec<u8>) -> Result<(), VolumeError> {
+        if data.len() < needed {
+            return Err(VolumeError::format(file, format!("{format} data is truncated: {what} need {needed} bytes here, the data has {}", data.len())));
+        }
+        payload.extend_from_slice(self.exact(file, what, data, needed)?);
+        Ok(())
+    }
 }
 
 /// Voxel values as they are stored on the GPU: unsigned normalised integers or floats.

@@ -208,11 +208,7 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
             data
         };
         let data = byte_skip.apply(file, "byte skip", data, share)?;
-        if data.len() < share {
-            return Err(VolumeError::format(file, format!("NRRD data is truncated: {what} need {share} bytes here, the data has {}", data.len())));
-        }
-        payload.extend_from_slice(options.exact(file, &what, data, share)?);
-        Ok(())
+        options.take(file, "NRRD", &what, data, share, &mut payload)
     })?;
     let mut volume = decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
         .map_err(|e| VolumeError::format(path, e.to_string()))?
