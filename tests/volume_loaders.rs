@@ -286,6 +286,13 @@ fn nrrd_skips_lists_patterns_and_trailing_bytes() {
         file.extend_from_slice(slice);
         dir.write(&format!("slice{:02}.raw", i + 1), &file);
     }
+    // One detached raw file after a byte skip: mapped, as a raw file is (and -1 alike).
+    dir.write("one.raw", &[&[0xAA; 3][..], &voxels].concat());
+    for skip in ["3", "-1"] {
+        let one = load(&dir.write("one.nhdr", format!("{base}byte skip: {skip}\ndata file: one.raw\n").as_bytes()));
+        assert!(one.data.is_mapped(), "byte skip {skip}");
+        assert_eq!(one.data, VoxelData::U8(voxels.clone().into()));
+    }
     let list = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nbyte skip: 3\ndata file: LIST\nslice01.raw\nslice02.raw\n";
     assert_eq!(load(&dir.write("list.nhdr", list.as_bytes())).data, VoxelData::U8(voxels.clone().into()));
     let numbered = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 3 2\nencoding: raw\nbyte skip: -1\ndata file: slice%02d.raw 1 2 1 2\n";
@@ -514,6 +521,8 @@ fn files_written_by_vtk_read_as_the_grid_it_wrote() {
         assert_eq!((volume.dims, volume.spacing), ([5, 4, 3], [0.5, 1.0, 2.0]), "{}", path.display());
         assert_eq!(volume.data, VoxelData::U16(density.clone().into()), "{}", path.display());
         assert!(volume.directions.is_none(), "{}: VTK states no anatomy", path.display());
+        // An uncompressed MetaImage data file of 16-bit voxels is mapped, as a raw file is.
+        assert_eq!(volume.data.is_mapped(), path.ends_with("meta.mhd"), "{}", path.display());
         if ext == "vti" {
             let speed = load_file_with(&path, None, &ReadOptions { allow_trailing: false, series: None, array: Some("speed".into()) }).unwrap();
             assert_eq!(speed.source_range, (0.0, 2.25), "{}", path.display());

@@ -85,6 +85,16 @@ impl Skip {
         }
     }
 
+    /// Where in `file` its `needed` voxel bytes begin (None: the file is shorter, which reading
+    /// it reports).
+    pub(crate) fn offset(self, file: &Path, needed: usize) -> Result<Option<u64>, VolumeError> {
+        let size = std::fs::metadata(file).map_err(|e| VolumeError::io(file, e))?.len();
+        Ok(match self {
+            Skip::Bytes(n) => Some(n as u64),
+            Skip::Last => size.checked_sub(needed as u64),
+        })
+    }
+
     /// `data` from where its voxels begin: after `self`'s bytes, or its last `share` bytes.
     pub(crate) fn apply<'a>(self, path: &Path, field: &str, data: &'a [u8], share: usize) -> Result<&'a [u8], VolumeError> {
         match self {
@@ -140,6 +150,14 @@ impl Source<'_> {
                 }
                 Ok(())
             }
+        }
+    }
+
+    /// The one data file, where there is one (the voxels may then be mapped from it).
+    pub(crate) fn single_file(&self) -> Option<&Path> {
+        match self {
+            Source::Files(files) if files.len() == 1 => Some(&files[0]),
+            _ => None,
         }
     }
 

@@ -177,30 +177,42 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
         return Err(bad("CompressedData", format!("True with {} data files: compressed voxels are read from one file", source.len())));
     }
     let what = format!("DimSize {} {} {} of {type_text}", dims[0], dims[1], dims[2]);
-    let mut payload = Vec::with_capacity(needed);
-    source.each(path, "ElementDataFile", needed, |file, data, share| {
-        let data = if local { data } else { skip.apply(file, "HeaderSize", data, share)? };
-        let inflated;
-        let data = if compressed {
-            let stream = match compressed_size {
-                Some(n) if n > data.len() => return Err(bad("CompressedDataSize", format!("{n} bytes, but the file holds {} after the header", data.len()))),
-                Some(n) => options.exact(file, &format!("CompressedDataSize {n}"), data, n)?,
-                None => data,
-            };
-            let mut out = Vec::new();
-            flate2::read::ZlibDecoder::new(stream)
-                .read_to_end(&mut out)
-                .map_err(|e| bad("CompressedData", format!("the zlib data is corrupt: {e}")))?;
-            inflated = out;
-            &inflated[..]
-        } else {
-            data
-        };
-        options.take(file, "MetaImage", &what, data, share, &mut payload)
-    })?;
-    let mut volume = decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
-        .map_err(|e| VolumeError::format(path, e.to_string()))?
-        .into_volume(&name, dims, spacing)?;
+    // One uncompressed data file: its 8- and 16-bit voxels are mapped, as a raw file's.
+    let mapped = match (compressed, source.single_file()) {
+        (false, Some(file)) => match skip.offset(file, needed)? {
+            Some(offset) => super::raw::mapped(file, offset, dims, dtype, endian, options)?,
+            None => None,
+        },
+        _ => None,
+    };
+    let decoded = match mapped {
+        Some(decoded) => decoded,
+        None => {
+            let mut payload = Vec::with_capacity(needed);
+            source.each(path, "ElementDataFile", needed, |file, data, share| {
+                let data = if local { data } else { skip.apply(file, "HeaderSize", data, share)? };
+                let inflated;
+                let data = if compressed {
+                    let stream = match compressed_size {
+                        Some(n) if n > data.len() => return Err(bad("CompressedDataSize", format!("{n} bytes, but the file holds {} after the header", data.len()))),
+                        Some(n) => options.exact(file, &format!("CompressedDataSize {n}"), data, n)?,
+                        None => data,
+                    };
+                    let mut out = Vec::new();
+                    flate2::read::ZlibDecoder::new(stream)
+                        .read_to_end(&mut out)
+                        .map_err(|e| bad("CompressedData", format!("the zlib data is corrupt: {e}")))?;
+                    inflated = out;
+                    &inflated[..]
+                } else {
+                    data
+                };
+                options.take(file, "MetaImage", &what, data, share, &mut payload)
+            })?;
+            decode(&name, &payload, dims, dtype, endian, 1.0, 0.0).map_err(|e| VolumeError::format(path, e.to_string()))?
+        }
+    };
+    let mut volume = decoded.into_volume(&name, dims, spacing)?;
     volume.directions = directions;
     Ok(volume)
 }

@@ -193,26 +193,38 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     };
     let what = format!("sizes {} {} {} of type {dtype:?}", sizes[0], sizes[1], sizes[2]);
     let what = if source.len() > 1 { format!("{what} in {} data files", source.len()) } else { what };
-    let mut payload = Vec::with_capacity(needed);
-    source.each(path, "data file", needed, |file, data, share| {
-        let data = detached::skip_lines(file, "line skip", data, line_skip)?;
-        let decompressed;
-        let data = if gzip {
-            let mut out = Vec::new();
-            flate2::read::MultiGzDecoder::new(data)
-                .read_to_end(&mut out)
-                .map_err(|e| VolumeError::format(file, format!("gzip data is corrupt: {e}")))?;
-            decompressed = out;
-            &decompressed[..]
-        } else {
-            data
-        };
-        let data = byte_skip.apply(file, "byte skip", data, share)?;
-        options.take(file, "NRRD", &what, data, share, &mut payload)
-    })?;
-    let mut volume = decode(&name, &payload, dims, dtype, endian, 1.0, 0.0)
-        .map_err(|e| VolumeError::format(path, e.to_string()))?
-        .into_volume(&name, dims, spacing)?;
+    // One raw data file, no lines to skip: its 8- and 16-bit voxels are mapped, as a raw file's.
+    let mapped = match (gzip, line_skip, source.single_file()) {
+        (false, 0, Some(file)) => match byte_skip.offset(file, needed)? {
+            Some(offset) => super::raw::mapped(file, offset, dims, dtype, endian, options)?,
+            None => None,
+        },
+        _ => None,
+    };
+    let decoded = match mapped {
+        Some(decoded) => decoded,
+        None => {
+            let mut payload = Vec::with_capacity(needed);
+            source.each(path, "data file", needed, |file, data, share| {
+                let data = detached::skip_lines(file, "line skip", data, line_skip)?;
+                let decompressed;
+                let data = if gzip {
+                    let mut out = Vec::new();
+                    flate2::read::MultiGzDecoder::new(data)
+                        .read_to_end(&mut out)
+                        .map_err(|e| VolumeError::format(file, format!("gzip data is corrupt: {e}")))?;
+                    decompressed = out;
+                    &decompressed[..]
+                } else {
+                    data
+                };
+                let data = byte_skip.apply(file, "byte skip", data, share)?;
+                options.take(file, "NRRD", &what, data, share, &mut payload)
+            })?;
+            decode(&name, &payload, dims, dtype, endian, 1.0, 0.0).map_err(|e| VolumeError::format(path, e.to_string()))?
+        }
+    };
+    let mut volume = decoded.into_volume(&name, dims, spacing)?;
     // The stated orientation: `space` and three 3-vectors of `space directions`.
     if let (Some(space), Some(vectors)) = (&space, &directions) {
         let vectors: Option<Vec<[f64; 3]>> = vectors.iter().map(|v| <[f64; 3]>::try_from(v.as_slice()).ok()).collect();

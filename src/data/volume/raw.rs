@@ -195,28 +195,41 @@ pub(crate) fn decode(name: &str, bytes: &[u8], dims: [u32; 3], dtype: DataType, 
     })
 }
 
+/// The voxels of `path` from byte `offset` on, mapped rather than read (`Voxels`: pages come
+/// in as they are touched, so that a volume streamed in bricks may be larger than host
+/// memory) where they are stored as the GPU takes them (unsigned 8-bit; unsigned 16-bit
+/// little-endian on a little-endian host, at an even offset) and the file holds exactly them
+/// after `offset` (or more, where `options` allow trailing bytes). None where they are not:
+/// the caller reads them. The file must not change while it is open.
+pub(crate) fn mapped(path: &Path, offset: u64, dims: [u32; 3], dtype: DataType, endian: Endian, options: &ReadOptions) -> Result<Option<Decoded>, VolumeError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (count, expected) = data_size(&name, dims, dtype)?;
+    let as_stored = dtype == DataType::U8 || (dtype == DataType::U16 && endian == Endian::Little && cfg!(target_endian = "little") && offset % 2 == 0);
+    if !as_stored || expected == 0 {
+        return Ok(None);
+    }
+    let file = std::fs::File::open(path).map_err(|e| VolumeError::io(path, e))?;
+    let size = file.metadata().map_err(|e| VolumeError::io(path, e))?.len();
+    let held = size.saturating_sub(offset);
+    if !(held == expected as u64 || (options.allow_trailing && held > expected as u64)) {
+        return Ok(None);
+    }
+    // SAFETY: the map is only read; the file is not to change while it is open (above).
+    let map = unsafe { memmap2::MmapOptions::new().offset(offset).len(expected).map(&file) }.map_err(|e| VolumeError::io(path, e))?;
+    let data = if dtype == DataType::U8 { Voxels::mapped(map, count).map(VoxelData::U8) } else { Voxels::mapped(map, count).map(VoxelData::U16) };
+    let unit = if dtype == DataType::U8 { 255.0 } else { 65535.0 };
+    Ok(data.map(|data| Decoded { data, warnings: vec![], scale: unit, offset: 0.0 }))
+}
+
 /// Loads a headerless file; its size must match the layout exactly (a longer file is read
-/// from its start where `options` allow trailing bytes). Unsigned 8-bit voxels and
-/// little-endian unsigned 16-bit ones (as stored, on a little-endian host) are not read but
-/// mapped (`Voxels`): pages come in as they are touched, so that a volume streamed in bricks
-/// may be larger than host memory. The file must not change while it is open.
+/// from its start where `options` allow trailing bytes); 8- and 16-bit voxels as stored are
+/// mapped (`mapped`).
 pub(crate) fn load(path: &Path, layout: &RawLayout, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let (count, expected) = data_size(&name, layout.dims, layout.dtype)?;
+    let (_, expected) = data_size(&name, layout.dims, layout.dtype)?;
     let what = format!("dims {}x{}x{} of {:?}", layout.dims[0], layout.dims[1], layout.dims[2], layout.dtype);
-    let as_stored = layout.dtype == DataType::U8 || (layout.dtype == DataType::U16 && layout.endian == Endian::Little && cfg!(target_endian = "little"));
-    if as_stored {
-        let file = std::fs::File::open(path).map_err(|e| VolumeError::io(path, e))?;
-        let size = file.metadata().map_err(|e| VolumeError::io(path, e))?.len();
-        if (size == expected as u64 || (options.allow_trailing && size > expected as u64)) && expected > 0 {
-            // SAFETY: the map is only read; the file is not to change while it is open (above).
-            let map = unsafe { memmap2::MmapOptions::new().len(expected).map(&file) }.map_err(|e| VolumeError::io(path, e))?;
-            let data = if layout.dtype == DataType::U8 { Voxels::mapped(map, count).map(VoxelData::U8) } else { Voxels::mapped(map, count).map(VoxelData::U16) };
-            if let Some(data) = data {
-                let unit = if layout.dtype == DataType::U8 { 255.0 } else { 65535.0 };
-                return Decoded { data, warnings: vec![], scale: unit, offset: 0.0 }.into_volume(&name, layout.dims, layout.spacing);
-            }
-        }
+    if let Some(decoded) = mapped(path, 0, layout.dims, layout.dtype, layout.endian, options)? {
+        return decoded.into_volume(&name, layout.dims, layout.spacing);
     }
     let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
     if bytes.len() < expected {
