@@ -112,6 +112,27 @@ fn a_saved_volume_reads_back_as_the_same_image() {
     assert!(std::fs::read(&first).unwrap() == std::fs::read(&third).unwrap(), "the longer file renders differently");
 }
 
+/// The same volume saved by other tools (scripts/same-volume-fixtures: SimpleITK's MetaImage
+/// and DICOM writers, VTK's image data writer) renders as the NIfTI does, bit for bit,
+/// turned by its stated orientation (VTK image data states none: compared as stored).
+#[test]
+fn the_same_volume_in_every_format_renders_as_its_nifti() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let render = |volume: &std::path::Path, orientation: &str, out: &std::path::Path| {
+        let (ok, _, stderr) = frameless(&["render", "--volume", volume.to_str().unwrap(), "--orientation", orientation, "--tf", "mri", "--width", "48", "--height", "40", "--out", out.to_str().unwrap()]);
+        assert!(ok && !stderr.contains("validation:"), "{}: {stderr}", volume.display());
+        std::fs::read(out).unwrap()
+    };
+    let nifti = data.join("anatomical.nii");
+    let turned = render(&nifti, "anatomical", &scratch("anatomical-nii.png"));
+    for other in ["anatomical/anatomical.mha", "anatomical/anatomical.mhd", "anatomical/dicom"] {
+        let out = scratch(&format!("anatomical-{}.png", other.replace('/', "-")));
+        assert!(render(&data.join(other), "anatomical", &out) == turned, "{other} renders otherwise than anatomical.nii");
+    }
+    let stored = render(&nifti, "as-stored", &scratch("anatomical-nii-stored.png"));
+    assert!(render(&data.join("anatomical/anatomical.vti"), "as-stored", &scratch("anatomical-vti.png")) == stored, "anatomical.vti renders otherwise than anatomical.nii as stored");
+}
+
 /// `compare` scores one PNG against another as the evaluation does: PSNR equal to the one
 /// computed here from the bytes, identical images at 100 dB and no FLIP error, and a clear
 /// error for images of different sizes or a file that is not there.
