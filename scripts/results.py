@@ -251,6 +251,12 @@ def headline():
         framed = {(r["volume"], r["motion"]): r["ms_per_image"] for r in equal.get("equal_time", {}).get("rows", []) if r["method"] == "framed"}
         strongest = {}
         stopped = {}
+        autos = {}
+        # The table auto read: this device's (written by an equal_time run, of these scenes
+        # where its source names them) or the built-in one.
+        source = (equal.get("equal_time", {}).get("calibration") or {}).get("source", "")
+        table = "this device's, written by an equal_time run of the same scenes" if source.startswith("frameless bench") else "the built-in one"
+
         for r in equal["equal_time_summary"]:
             # Records before the strongest baselines name the ratio against the full frame
             # `time_ratio`.
@@ -273,6 +279,14 @@ def headline():
                 if why:
                     cell += " (" + ", ".join(why) + ")"
                 strongest.setdefault(r["volume"], []).append(cell)
+            auto_of = r.get("auto")
+            if auto_of and auto_of.get("vs_best_single_db") is not None:
+                cell = f"{r['motion']}: {auto_of['vs_best_single_db']:+.1f} dB against the best single method ({auto_of['best_single']}), {auto_of['vs_best_framed_db']:+.1f} dB against the best framed"
+                if r.get("after_stop") is not None:
+                    still = (r["after_stop"].get("framed_still_render_exact") or {}).get("ms")
+                    exact = auto_of.get("after_stop_exact_ms")
+                    cell += ", exact " + (f"{exact:.0f} ms" if exact is not None else "not") + " after the stop" + (f" (framed's still render {still:.0f} ms)" if still is not None else "")
+                autos.setdefault(r["volume"], []).append(cell)
             stop = r.get("after_stop")
             if stop:
                 said = lambda found: f"after {found['ms']:.0f} ms" if found else "not by the end"
@@ -284,6 +298,8 @@ def headline():
             rows.append((f"The same against the strongest framed method (smaller images upscaled, VTK's policy), {volume}: the time ratio, and frameless's lead at equal time", "; ".join(cells), link("equal-time")))
         for volume, cells in stopped.items():
             rows.append((f"After the camera stops, {volume}: framed methods make the whole frame once (VTK's still render), frameless refines on; time from the stop", "; ".join(cells), link("equal-time")))
+        for volume, cells in autos.items():
+            rows.append((f"The auto strategy (per image the method its calibration table names for the camera's move on screen; table: {table}), {volume}: its PSNR at the display minus the best single method's and the best framed method's (goals: within 0.5 dB; +1 dB over framed in three scenes; exact after a stop no later than framed's still render)", "; ".join(cells), link("equal-time")))
     budget = experiments("docs/budget")
     if budget and "budget" in budget:
         cells = []
