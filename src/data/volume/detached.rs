@@ -5,7 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use super::VolumeError;
+use super::raw::{DataType, Decoded, Endian};
+use super::{ReadOptions, VolumeError};
 
 /// The most files a numbered pattern may name (a slip in min, max or step, not a volume).
 const MAX_FILES: i64 = 1 << 16;
@@ -153,11 +154,16 @@ impl Source<'_> {
         }
     }
 
-    /// The one data file, where there is one (the voxels may then be mapped from it).
-    pub(crate) fn single_file(&self) -> Option<&Path> {
-        match self {
-            Source::Files(files) if files.len() == 1 => Some(&files[0]),
-            _ => None,
+    /// The voxels of the one data file after `skip`, mapped as a raw file's are where
+    /// `raw::mapped` can (None: there are several files, the data is attached, or the voxels
+    /// are not stored as the GPU takes them; read them). Uncompressed data only.
+    pub(crate) fn mapped(&self, skip: Skip, dims: [u32; 3], dtype: DataType, endian: Endian, options: &ReadOptions) -> Result<Option<Decoded>, VolumeError> {
+        let Source::Files(files) = self else { return Ok(None) };
+        let [file] = files.as_slice() else { return Ok(None) };
+        let (_, needed) = super::raw::data_size(&file.display().to_string(), dims, dtype)?;
+        match skip.offset(file, needed)? {
+            Some(offset) => super::raw::mapped(file, offset, dims, dtype, endian, options),
+            None => Ok(None),
         }
     }
 

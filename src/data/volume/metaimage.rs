@@ -178,13 +178,7 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     }
     let what = format!("DimSize {} {} {} of {type_text}", dims[0], dims[1], dims[2]);
     // One uncompressed data file: its 8- and 16-bit voxels are mapped, as a raw file's.
-    let mapped = match (compressed, source.single_file()) {
-        (false, Some(file)) => match skip.offset(file, needed)? {
-            Some(offset) => super::raw::mapped(file, offset, dims, dtype, endian, options)?,
-            None => None,
-        },
-        _ => None,
-    };
+    let mapped = if compressed { None } else { source.mapped(skip, dims, dtype, endian, options)? };
     let decoded = match mapped {
         Some(decoded) => decoded,
         None => {

@@ -194,13 +194,7 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     let what = format!("sizes {} {} {} of type {dtype:?}", sizes[0], sizes[1], sizes[2]);
     let what = if source.len() > 1 { format!("{what} in {} data files", source.len()) } else { what };
     // One raw data file, no lines to skip: its 8- and 16-bit voxels are mapped, as a raw file's.
-    let mapped = match (gzip, line_skip, source.single_file()) {
-        (false, 0, Some(file)) => match byte_skip.offset(file, needed)? {
-            Some(offset) => super::raw::mapped(file, offset, dims, dtype, endian, options)?,
-            None => None,
-        },
-        _ => None,
-    };
+    let mapped = if gzip || line_skip > 0 { None } else { source.mapped(byte_skip, dims, dtype, endian, options)? };
     let decoded = match mapped {
         Some(decoded) => decoded,
         None => {
