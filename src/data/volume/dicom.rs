@@ -216,6 +216,7 @@ fn series_volume(folder: &Path, mut slices: Vec<Slice>, options: &ReadOptions) -
             return Err(bad(&s.path, "Bits Allocated or Pixel Representation differs from the series' first slice".into()));
         }
     }
+    let [row_spacing, column_spacing] = pixel_spacing(&slices[0])?;
     let key = |s: &Slice| dot(s.position.unwrap_or_default(), normal);
     slices.sort_by(|a, b| key(a).total_cmp(&key(b)));
     let keys: Vec<f64> = slices.iter().map(key).collect();
@@ -232,7 +233,7 @@ fn series_volume(folder: &Path, mut slices: Vec<Slice>, options: &ReadOptions) -
         }
         // Stacked along the normal: a tilted gantry shifts each slice within its plane.
         let p0 = slices[0].position.unwrap_or_default();
-        let in_plane = pixel_spacing(&slices[0])?.iter().cloned().fold(f64::INFINITY, f64::min) * 0.5;
+        let in_plane = row_spacing.min(column_spacing) * 0.5;
         for (s, k) in slices.iter().zip(&keys) {
             let p = s.position.unwrap_or_default();
             let off = [0, 1, 2].map(|a| p[a] - p0[a] - (k - keys[0]) * normal[a]);
@@ -244,13 +245,11 @@ fn series_volume(folder: &Path, mut slices: Vec<Slice>, options: &ReadOptions) -
     } else {
         1.0
     };
-    let [row_spacing, column_spacing] = pixel_spacing(&slices[0])?;
     let dims = [columns, rows, slices.len() as u32];
     let directions = stated.and_then(|_| orientation::from_nrrd("LPS", &[row, column, normal]));
     let name = folder.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let files: Vec<(PathBuf, u32)> = slices.iter().map(|s| (s.path.clone(), 0)).collect();
-    let rescales: Vec<(f64, f64)> = slices.iter().map(|s| s.rescale).collect();
-    let mut volume = voxels(&name, &files, &rescales, dims, [column_spacing, row_spacing, spacing_z], bits, signed, options)?;
+    let frames: Vec<(PathBuf, u32, (f64, f64))> = slices.iter().map(|s| (s.path.clone(), 0, s.rescale)).collect();
+    let mut volume = voxels(&name, &frames, dims, [column_spacing, row_spacing, spacing_z], bits, signed, options)?;
     volume.directions = directions;
     Ok(volume)
 }
@@ -306,9 +305,8 @@ fn multi_frame(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeError
     let [row_spacing, column_spacing] = pixel_spacing(&slice)?;
     let dims = [slice.columns, slice.rows, slice.frames];
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let files: Vec<(PathBuf, u32)> = (0..slice.frames).map(|f| (path.to_path_buf(), f)).collect();
-    let rescales = vec![slice.rescale; frames];
-    let mut volume = voxels(&name, &files, &rescales, dims, [column_spacing, row_spacing, spacing_z], slice.bits, slice.signed, options)?;
+    let frame_list: Vec<(PathBuf, u32, (f64, f64))> = (0..slice.frames).map(|f| (path.to_path_buf(), f, slice.rescale)).collect();
+    let mut volume = voxels(&name, &frame_list, dims, [column_spacing, row_spacing, spacing_z], slice.bits, slice.signed, options)?;
     volume.warnings.extend(warnings);
     volume.directions = match (orientation, normal) {
         (Some(o), Some(n)) => orientation::from_nrrd("LPS", &[[o[0], o[1], o[2]], [o[3], o[4], o[5]], n]),
@@ -317,12 +315,13 @@ fn multi_frame(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeError
     Ok(volume)
 }
 
-/// The frames (file, frame) decoded in order: stored values kept as 8 or 16 bits where every
-/// slice shares one rescale, physical values (f64) otherwise.
-#[allow(clippy::too_many_arguments)]
-fn voxels(name: &str, frames: &[(PathBuf, u32)], rescales: &[(f64, f64)], dims: [u32; 3], spacing: [f64; 3], bits: u16, signed: bool, options: &ReadOptions) -> Result<Volume, VolumeError> {
+/// The frames (file, frame, rescale slope and intercept) decoded in order, each file's pixel
+/// data once: stored values kept as 8 or 16 bits where every slice shares one rescale,
+/// physical values (f64) otherwise.
+fn voxels(name: &str, frames: &[(PathBuf, u32, (f64, f64))], dims: [u32; 3], spacing: [f64; 3], bits: u16, signed: bool, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let per_slice = dims[0] as usize * dims[1] as usize;
-    let shared = rescales.iter().all(|r| *r == rescales[0]);
+    let first_rescale = frames.first().map_or((1.0, 0.0), |f| f.2);
+    let shared = frames.iter().all(|f| f.2 == first_rescale);
     let dtype = match (shared, bits, signed) {
         (true, 8, false) => DataType::U8,
         (true, 8, true) => DataType::I8,
@@ -332,42 +331,44 @@ fn voxels(name: &str, frames: &[(PathBuf, u32)], rescales: &[(f64, f64)], dims: 
     };
     let mut bytes = Vec::with_capacity(per_slice * frames.len() * dtype.bytes());
     let raw = ConvertOptions::new().with_modality_lut(ModalityLutOption::None);
-    let mut open_file: Option<(PathBuf, dicom_object::DefaultDicomObject)> = None;
-    for ((file, frame), (slope, intercept)) in frames.iter().zip(rescales) {
-        if open_file.as_ref().is_none_or(|(p, _)| p != file) {
-            open_file = Some((file.clone(), open(file, false)?));
-        }
-        let object = &open_file.as_ref().map(|(_, o)| o).ok_or_else(|| VolumeError::Invalid("no file open".into()))?;
-        let pixels = object.decode_pixel_data_frame(*frame).map_err(|e| {
-            let uid = object.meta().transfer_syntax().trim_end_matches('\0');
-            VolumeError::format(file, format!("DICOM pixel data cannot be decoded ({}, transfer syntax {uid}): {e}", syntax_name(uid)))
-        })?;
-        // dicom-pixeldata converts 8- and 16-bit samples; 32-bit ones (RT dose) are read here.
-        let values: Vec<f64> = if bits == 32 {
-            // From explicit VR big endian, dicom-rs hands the pixel data over as 16-bit words
-            // in host order (OW): the two halves of each 32-bit sample stay in the file's order.
-            let big = object.meta().transfer_syntax().trim_end_matches('\0') == "1.2.840.10008.1.2.2";
-            pixels.data().chunks_exact(4).map(|c| {
-                let word = if big { [c[2], c[3], c[0], c[1]] } else { [c[0], c[1], c[2], c[3]] };
-                if signed { i32::from_le_bytes(word) as f64 } else { u32::from_le_bytes(word) as f64 }
-            }).collect()
-        } else {
-            pixels.to_vec_with_options(&raw).map_err(|e| VolumeError::format(file, format!("DICOM pixel data cannot be converted: {e}")))?
-        };
-        if values.len() < per_slice || (values.len() > per_slice && !options.allow_trailing) {
-            return Err(VolumeError::format(file, format!("DICOM frame {frame} holds {} pixels, Rows x Columns is {per_slice}", values.len())));
-        }
-        for &v in &values[..per_slice] {
-            match dtype {
-                DataType::U8 => bytes.push(v as u8),
-                DataType::I8 => bytes.push(v as i8 as u8),
-                DataType::U16 => bytes.extend((v as u16).to_le_bytes()),
-                DataType::I16 => bytes.extend((v as i16).to_le_bytes()),
-                _ => bytes.extend((slope * v + intercept).to_le_bytes()),
+    for of_one_file in frames.chunk_by(|a, b| a.0 == b.0) {
+        let file = &of_one_file[0].0;
+        let object = open(file, false)?;
+        let uid = object.meta().transfer_syntax().trim_end_matches('\0').to_string();
+        let pixels = object
+            .decode_pixel_data()
+            .map_err(|e| VolumeError::format(file, format!("DICOM pixel data cannot be decoded ({}, transfer syntax {uid}): {e}", syntax_name(&uid))))?;
+        for (_, frame, (slope, intercept)) in of_one_file {
+            // dicom-pixeldata converts 8- and 16-bit samples; 32-bit ones (RT dose) are read here.
+            let values: Vec<f64> = if bits == 32 {
+                // From explicit VR big endian, dicom-rs hands the pixel data over as 16-bit words
+                // in host order (OW): the two halves of each 32-bit sample stay in the file's order.
+                let big = uid == "1.2.840.10008.1.2.2";
+                let data = pixels.frame_data(*frame).map_err(|e| VolumeError::format(file, format!("DICOM frame {frame}: {e}")))?;
+                data.chunks_exact(4)
+                    .map(|c| {
+                        let word = if big { [c[2], c[3], c[0], c[1]] } else { [c[0], c[1], c[2], c[3]] };
+                        if signed { i32::from_le_bytes(word) as f64 } else { u32::from_le_bytes(word) as f64 }
+                    })
+                    .collect()
+            } else {
+                pixels.to_vec_frame_with_options(*frame, &raw).map_err(|e| VolumeError::format(file, format!("DICOM pixel data cannot be converted: {e}")))?
+            };
+            if values.len() < per_slice || (values.len() > per_slice && !options.allow_trailing) {
+                return Err(VolumeError::format(file, format!("DICOM frame {frame} holds {} pixels, Rows x Columns is {per_slice}", values.len())));
+            }
+            for &v in &values[..per_slice] {
+                match dtype {
+                    DataType::U8 => bytes.push(v as u8),
+                    DataType::I8 => bytes.push(v as i8 as u8),
+                    DataType::U16 => bytes.extend((v as u16).to_le_bytes()),
+                    DataType::I16 => bytes.extend((v as i16).to_le_bytes()),
+                    _ => bytes.extend((slope * v + intercept).to_le_bytes()),
+                }
             }
         }
     }
-    let (slope, intercept) = if dtype == DataType::F64 { (1.0, 0.0) } else { rescales[0] };
+    let (slope, intercept) = if dtype == DataType::F64 { (1.0, 0.0) } else { first_rescale };
     decode(name, &bytes, dims, dtype, Endian::Little, slope, intercept)?.into_volume(name, dims, spacing)
 }
 

@@ -467,7 +467,7 @@ pub fn load_file(path: &Path, raw_layout: Option<&RawLayout>) -> Result<Volume, 
 pub fn load_file_with(path: &Path, raw_layout: Option<&RawLayout>, options: &ReadOptions) -> Result<Volume, VolumeError> {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let lower = name.to_lowercase();
-    if path.is_dir() || lower.ends_with(".dcm") || dicom::is_dicom(path) {
+    if path.is_dir() || lower.ends_with(".dcm") {
         return dicom::load(path, options);
     }
     if lower.ends_with(".nii") || lower.ends_with(".nii.gz") {
@@ -481,6 +481,10 @@ pub fn load_file_with(path: &Path, raw_layout: Option<&RawLayout>, options: &Rea
     }
     if lower.ends_with(".vti") {
         return vti::load(path, options);
+    }
+    // DICOM files often have no extension (IM0001): known by their DICM preamble.
+    if dicom::is_dicom(path) {
+        return dicom::load(path, options);
     }
     let layout = match raw_layout {
         Some(layout) => layout.clone(),
