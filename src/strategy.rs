@@ -21,7 +21,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::settings::{choice, Allocation, FilterKind, FilterName};
+use crate::data::settings::{choice, Allocation, FilterName};
 use crate::frameless::sample::Distribution;
 use crate::Error;
 
@@ -144,29 +144,12 @@ impl Calibration {
     /// The table format this build reads and writes.
     pub const FORMAT: u32 = 1;
 
-    /// The table for devices that have none: the choices of docs/equal-time (lavapipe, commit
-    /// b35a43e, 256x256 close-ups of chameleon@256, jet@256 and ch2) with their moves rounded
-    /// (a rotation of 45°/s moves a close-up by about a hundredth of the image a display frame,
-    /// a jump by a fifth of the view by a fifth) and a framed frame of about 2.5 display
-    /// intervals: while the camera rotates or shifts, the image made smaller (framed at image
-    /// sample distance 2); after a jump, frameless reprojected; once still, the whole frame
-    /// (exact after one frame, which no frameless method reached within a second). A table
-    /// measured on the device (`calibration.json` of `bench --only equal_time`) replaces it.
-    pub fn builtin() -> Calibration {
-        let entry = |scene: &str, screen_motion: f64, method: Method, label: &str| Entry { scene: scene.into(), screen_motion, frames_per_display: 2.5, method, label: label.into(), psnr_db: 0.0, lead_db: 0.0 };
-        let reprojected = Method::Frameless { distribution: Distribution::Coherent, filter: FilterName { kind: FilterKind::Raw, hit: false }, reproject: true, allocation: Allocation::Equal, image_sample_distance: 1.0, frame_fraction: 0.25 };
-        Calibration {
-            format: Calibration::FORMAT,
-            device: "any".into(),
-            source: "built in (docs/equal-time, lavapipe, b35a43e)".into(),
-            display_hz: 60.0,
-            moving: vec![
-                entry("rotating 45°/s", 0.01, Method::Framed { image_sample_distance: 2.0 }, "framed, image sample distance 2"),
-                entry("shifting 0.2/s", 0.005, Method::Framed { image_sample_distance: 2.0 }, "framed, image sample distance 2"),
-                entry("jumping by a fifth", 0.2, reprojected, "frameless coherent, raw, reprojected, 1/4 of a frame"),
-            ],
-            still: Method::Still,
-        }
+    /// The table for devices that have none: the one the newest docs/equal-time run wrote
+    /// (lavapipe, 256x256 close-ups of chameleon@256, jet@256 and ch2; its `source` says what
+    /// made it), compiled in. A table measured on the device (`calibration.json` of `bench
+    /// --only equal_time`) replaces it.
+    pub fn builtin() -> Result<Calibration, Error> {
+        Calibration::parse(include_str!("../docs/equal-time/calibration.json")).map_err(|e| Error::Settings(format!("the built-in calibration table (docs/equal-time/calibration.json): {e}")))
     }
 
     /// Reads a table; refuses another format, an empty or non-finite one, naming the field.
@@ -222,6 +205,36 @@ impl Calibration {
     }
 }
 
+/// The first display instant (of a display at `display_hz` whose instants are the multiples of
+/// its interval) that shows an image completed at `t` s: the newest image completed at or
+/// before an instant is on screen.
+fn shown_at(t: f64, display_hz: f64) -> f64 {
+    // An image completed on an instant, to a rounding error, is shown at it.
+    (t * display_hz - 1e-9).ceil()
+}
+
+/// The image sample distances a preview may use, cheapest first.
+pub const PREVIEW_DISTANCES: [f64; 4] = [4.0, 3.0, 2.0, 1.5];
+
+/// Once the camera has stopped at a view the screen does not show yet, the whole frame takes
+/// `still_s` s and would be shown at the display instant after it: the framed image made
+/// smaller to show first, if any. A preview at distance d takes `preview_s(d)` s (the time it
+/// took last, none where unknown); it is made only where it completes at an earlier instant
+/// than the whole frame would alone and the whole frame after it still shows at that same
+/// instant (a preview never delays the exact image). Of those that fit, the nearest to the
+/// whole frame (the smallest distance), all images starting at `start_s`.
+pub fn preview_before_still(start_s: f64, still_s: f64, display_hz: f64, preview_s: impl Fn(f64) -> Option<f64>) -> Option<f64> {
+    if !(start_s.is_finite() && still_s.is_finite() && display_hz > 0.0) {
+        return None;
+    }
+    let alone = shown_at(start_s + still_s, display_hz);
+    PREVIEW_DISTANCES
+        .iter()
+        .rev()
+        .copied()
+        .find(|&d| preview_s(d).is_some_and(|p| p.is_finite() && p >= 0.0 && shown_at(start_s + p, display_hz) < alone && shown_at(start_s + p + still_s, display_hz) <= alone))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,10 +270,34 @@ mod tests {
     }
 
     #[test]
+    fn a_preview_shows_first_and_never_delays_the_whole_frame() {
+        let hz = 60.0;
+        let ms = |v: f64| v / 1e3;
+        // A whole frame of 24 ms from an instant is shown 2 instants on (33.3 ms): a preview of
+        // up to 9.3 ms fits before it; the nearest to the whole frame that does is chosen.
+        let times = |d: f64| Some(ms(24.0 / (d * d) + 1.0));
+        assert_eq!(preview_before_still(0.0, ms(24.0), hz, times), Some(2.0), "1.5: 11.7 ms does not fit, 2: 7 ms does");
+        // A whole frame of 32 ms leaves 1.3 ms: none fits.
+        assert_eq!(preview_before_still(0.0, ms(32.0), hz, times), None);
+        // A whole frame shown at the next instant leaves no earlier instant for a preview.
+        assert_eq!(preview_before_still(0.0, ms(10.0), hz, times), None);
+        // Starting between instants: 42.6 ms from 5 ms completes at 47.6, shown at 50 ms; a
+        // preview may take at most 2.4 ms (at 3: 2.2 ms; at 2: 5 ms).
+        assert_eq!(preview_before_still(ms(5.0), ms(42.6), hz, |d| Some(ms(20.0 / (d * d)))), Some(3.0));
+        // Unknown times (a distance never run) and broken numbers: no preview.
+        assert_eq!(preview_before_still(0.0, ms(24.0), hz, |_| None), None);
+        assert_eq!(preview_before_still(0.0, ms(24.0), hz, |_| Some(f64::NAN)), None);
+        assert_eq!(preview_before_still(f64::NAN, ms(24.0), hz, times), None);
+        // An image completing exactly on an instant is shown at it.
+        assert_eq!(shown_at(2.0 / hz, hz), 2.0);
+    }
+
+    #[test]
     fn the_table_round_trips_and_bad_fields_are_named() {
         let t = table();
         assert_eq!(Calibration::parse(&t.to_json()).unwrap(), t);
-        assert_eq!(Calibration::parse(&Calibration::builtin().to_json()).unwrap(), Calibration::builtin());
+        let builtin = Calibration::builtin().unwrap();
+        assert_eq!(Calibration::parse(&builtin.to_json()).unwrap(), builtin);
         let broken = |edit: &dyn Fn(&mut Calibration)| {
             let mut b = table();
             edit(&mut b);

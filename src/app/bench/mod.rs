@@ -252,7 +252,7 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
     let base = plan.settings();
     let calibration = match &options.calibration {
         Some(path) => crate::strategy::Calibration::load(path)?,
-        None => crate::strategy::Calibration::builtin(),
+        None => crate::strategy::Calibration::builtin()?,
     };
     let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration };
     // What the results depend on: a checkpoint of another run is never taken up.

@@ -68,6 +68,11 @@ pub(super) struct Auto {
     pub seen: (f64, Camera),
     /// The method of each image (`Method::describe`).
     pub chosen: Vec<String>,
+    /// The GPU time of the last whole frame, s (at first the median at the first camera).
+    pub still_s: f64,
+    /// The GPU time of the last framed image made smaller at each distance, s (at first the
+    /// median of 3 at the first camera), for the preview before a still render.
+    pub framed_s: Vec<(f64, f64)>,
 }
 
 impl Auto {
@@ -78,6 +83,19 @@ impl Auto {
         let moved = if c0 == *camera { 0.0 } else { c0.screen_motion(camera, self.half, self.size.0, self.size.1) / self.size.1.max(1) as f64 / ((t - t0) * super::DISPLAY_HZ).max(1.0) };
         self.seen = (t, *camera);
         Situation { screen_motion: moved, frames_per_display: self.frames_per_display }
+    }
+
+    /// The last GPU time of the framed image made smaller at `distance`, s.
+    fn framed_time(&self, distance: f64) -> Option<f64> {
+        self.framed_s.iter().find(|(d, _)| *d == distance).map(|(_, s)| *s)
+    }
+
+    /// Keeps `seconds` as the last GPU time at `distance`.
+    fn timed(&mut self, distance: f64, seconds: f64) {
+        match self.framed_s.iter_mut().find(|(d, _)| *d == distance) {
+            Some(entry) => entry.1 = seconds,
+            None => self.framed_s.push((distance, seconds)),
+        }
     }
 }
 
@@ -218,26 +236,37 @@ impl Lane {
                 let mut situation = auto.look(start, &camera);
                 // The end of an interaction is an event a viewer receives (VTK's
                 // EndInteraction), as the framed methods' still render knows it: from the stop
-                // on the camera is still, before a second look would measure no move.
+                // on the camera is still, before a second look would measure no move. Where the
+                // screen does not show the stopped view yet, a framed image made smaller comes
+                // first if it fits before the whole frame's display instant.
+                let mut method = None;
                 if path.stopped(start) {
+                    if situation.screen_motion > 0.0 && auto.table.still == StrategyMethod::Still {
+                        let hz = super::DISPLAY_HZ;
+                        method = crate::strategy::preview_before_still(start, auto.still_s, hz, |d| auto.framed_time(d)).map(|d| StrategyMethod::Framed { image_sample_distance: d });
+                    }
                     situation.screen_motion = 0.0;
                 }
-                let (method, _) = auto.table.choose(&situation);
+                let method = method.unwrap_or_else(|| auto.table.choose(&situation).0);
                 auto.chosen.push(method.describe());
                 match method {
                     StrategyMethod::Still => {
                         let frame = still.render(&camera)?;
                         self.idle = true;
-                        (framed_ms(&frame) / 1e3, frame.colour)
+                        auto.still_s = framed_ms(&frame) / 1e3;
+                        (auto.still_s, frame.colour)
                     }
                     StrategyMethod::Framed { image_sample_distance } if image_sample_distance <= 1.0 => {
                         let frame = still.render(&camera)?;
-                        (framed_ms(&frame) / 1e3, frame.colour)
+                        auto.still_s = framed_ms(&frame) / 1e3;
+                        (auto.still_s, frame.colour)
                     }
                     StrategyMethod::Framed { image_sample_distance } => {
                         auto.framed.set_image_sample_distance(image_sample_distance)?;
                         let frame = auto.framed.render(&camera)?;
-                        (framed_ms(&frame) / 1e3, frame.colour)
+                        let seconds = framed_ms(&frame) / 1e3;
+                        auto.timed(image_sample_distance, seconds);
+                        (seconds, frame.colour)
                     }
                     StrategyMethod::Frameless { .. } => {
                         let Some((_, r)) = auto.frameless.iter_mut().find(|(m, _)| *m == method) else {

@@ -291,7 +291,16 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                                 renderers.push((entry.method, tuned(frameless(frame_fraction, distribution, reconstruction, reproject, allocation, image_sample_distance))?));
                             }
                         }
-                        Renderer::Auto(Box::new(display::Auto { table: s.calibration.clone(), framed: Box::new(upscaled(2.0)?), frameless: renderers, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: (width, height), seen: (0.0, base), chosen: Vec::new() }))
+                        // The framed image made smaller at each preview distance, timed (the
+                        // median of 3) at the first camera before the clock starts.
+                        let mut framed = upscaled(2.0)?;
+                        let mut framed_s = Vec::new();
+                        for d in crate::strategy::PREVIEW_DISTANCES {
+                            framed.set_image_sample_distance(d)?;
+                            let ms = (0..3).map(|_| framed.render(&base).map(|f| f.times.ms("raycast") + f.times.ms("upscale"))).collect::<Result<Vec<_>, _>>()?;
+                            framed_s.push((d, Summary::of(&ms).median / 1e3));
+                        }
+                        Renderer::Auto(Box::new(display::Auto { table: s.calibration.clone(), framed: Box::new(framed), frameless: renderers, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: (width, height), seen: (0.0, base), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s }))
                     }
                 };
                 lanes.push(Lane::new(label.clone(), renderer));
