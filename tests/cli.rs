@@ -8,9 +8,15 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn frameless(args: &[&str]) -> (bool, String, String) {
+    frameless_with(args, &[])
+}
+
+/// `frameless` with more environment variables set.
+fn frameless_with(args: &[&str], env: &[(&str, &str)]) -> (bool, String, String) {
     let output = Command::new(env!("CARGO_BIN_EXE_frameless"))
         .args(args)
         .env("FRAMELESS_VALIDATION", "1")
+        .envs(env.iter().copied())
         .output()
         .expect("run frameless");
     (
@@ -497,4 +503,60 @@ fn counters_hold_the_baseline_and_name_what_moved() {
     let (ok, _, stderr) = frameless(&["counters", "--baseline", path.to_str().unwrap()]);
     assert!(ok, "{stderr}");
     assert_fails_naming(&["counters", "--baseline", "/nonexistent/baseline.json"], "--record writes one");
+}
+
+/// The hard cases through `frameless run`, as a user would meet them, for every filter with
+/// and without the hit filter: a float volume with NaN and infinite voxels seen from inside
+/// while the camera turns, and one spanning 1e-30 .. 1e30 seen along a face plane, the tree
+/// checked on the device every iteration, under the validation layer; nothing NaN or infinite
+/// in the image, the deep buffer, the gradients or the scores.
+#[test]
+fn hard_cases_through_run_for_every_filter_with_and_without_hit() {
+    let count = 12 * 12 * 12;
+    let broken: Vec<f32> = (0..count).map(|i| match i % 7 { 0 => f32::NAN, 3 => f32::INFINITY, 5 => f32::NEG_INFINITY, _ => (i % 50) as f32 }).collect();
+    let extreme: Vec<f32> = (0..count).map(|i| 10f64.powf(-30.0 + 60.0 * i as f64 / (count - 1) as f64) as f32).collect();
+    let cases = [("nan_and_inf_12x12x12_float32.raw", broken, ["--eye", "0.1,0.05,0", "--target", "1,0.3,0.2", "--motion", "rotate:23"]), ("extreme_12x12x12_float32.raw", extreme, ["--eye", "0.5,0,2", "--target", "0.5,0,0", "--motion", "shift:0.01,0"])];
+    for (name, values, camera) in cases {
+        let volume = scratch(name);
+        std::fs::write(&volume, values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()).unwrap();
+        for filter in ["raw", "gauss", "adaptive_gauss", "dayal", "age", "pull_push"] {
+            for hit in ["", "+hit"] {
+                let filter = format!("{filter}{hit}");
+                let out = scratch(&format!("hard-{name}-{filter}"));
+                let mut args = vec!["run", "--volume", volume.to_str().unwrap(), "--tf", "grayscale", "--filter", &filter, "--depth", "4", "--check-every", "1", "--iterations", "8", "--width", "33", "--height", "33", "--leaves", "16", "--out", out.to_str().unwrap(), "--json"];
+                args.extend(camera);
+                let (ok, stdout, stderr) = frameless(&args);
+                assert!(ok && !stderr.contains("panicked"), "{name}, {filter}: {stderr}");
+                let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{name}, {filter}: {e}: {stdout}"));
+                assert_eq!(summary["validation_messages"], 0, "{name}, {filter}");
+                assert_eq!(summary["filter"], filter.as_str());
+                for key in ["nan_pixels", "nan_samples", "nan_gradients", "nan_scores"] {
+                    assert_eq!(summary[key], 0, "{name}, {filter}: {key}");
+                }
+                std::fs::remove_dir_all(&out).ok();
+            }
+        }
+    }
+}
+
+/// Device memory running out at an allocation (made to, by a limit of 1 MiB on what the
+/// context allocates): one line naming the buffer and its size, no panic, no image and no
+/// half-written file left.
+#[test]
+fn out_of_device_memory_names_the_buffer_and_leaves_nothing_half_written() {
+    let limit = [("FRAMELESS_MEMORY_LIMIT_MB", "1")];
+    let png = scratch("oom.png");
+    let (ok, _, stderr) = frameless_with(&["render", "--volume", "bucky", "--width", "512", "--height", "512", "--out", png.to_str().unwrap()], &limit);
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("WARNING: lavapipe")).collect();
+    assert!(!ok && !stderr.contains("panicked") && lines.len() == 1, "{stderr}");
+    assert!(lines[0].contains("out of device memory allocating") && lines[0].contains(" bytes)"), "{stderr}");
+    assert!(!png.exists(), "an image was written");
+    let out = scratch("oom-run");
+    let (ok, _, stderr) = frameless_with(&["run", "--volume", "bucky", "--width", "512", "--height", "512", "--iterations", "3", "--out", out.to_str().unwrap()], &limit);
+    assert!(!ok && !stderr.contains("panicked") && stderr.contains("out of device memory allocating"), "{stderr}");
+    let left: Vec<_> = std::fs::read_dir(&out).into_iter().flatten().filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
+    assert!(left.is_empty(), "files left by a run that could not start: {left:?}");
+    // The same commands with room enough succeed.
+    let (ok, _, stderr) = frameless_with(&["render", "--volume", "bucky", "--width", "512", "--height", "512", "--out", png.to_str().unwrap()], &[("FRAMELESS_MEMORY_LIMIT_MB", "512")]);
+    assert!(ok && png.is_file(), "{stderr}");
 }

@@ -73,6 +73,41 @@ fn real_nifti_volumes_load_with_their_grids_ranges_and_spacing() {
     assert!((lo + 610.0).abs() < 1e-9 && (hi - 30393.0).abs() < 1e-9, "big-endian int16 range {lo} {hi}");
 }
 
+/// An uncompressed NIfTI of 8-bit voxels is mapped where its voxels lie, not read: the same
+/// values, range and scaling as the gzip file it came from, a 4-D file's first volume too.
+#[test]
+fn uncompressed_nifti_voxels_are_mapped() {
+    let dir = TempDir::new("nifti-mapped");
+    let gz = std::fs::read(common::data_file("ch2.nii.gz")).unwrap();
+    let mut plain = Vec::new();
+    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(gz.as_slice()), &mut plain).unwrap();
+    let read = load(&common::data_file("ch2.nii.gz"));
+    assert!(!read.data.is_mapped(), "a gzip file is decompressed");
+    let mapped = load(&dir.write("ch2.nii", &plain));
+    assert!(mapped.data.is_mapped());
+    assert_eq!((mapped.dims, &mapped.data, mapped.source_range, mapped.spacing), (read.dims, &read.data, read.source_range, read.spacing));
+    // The header's byte order (little) and scaling apply to the map as to a read file.
+    let mut scaled = plain.clone();
+    scaled[112..116].copy_from_slice(&2.0f32.to_le_bytes()); // scl_slope
+    scaled[116..120].copy_from_slice(&10.0f32.to_le_bytes()); // scl_inter
+    let scaled_map = load(&dir.write("scaled.nii", &scaled));
+    let scaled_read = load(&dir.write("scaled.nii.gz", &gzip(&scaled)));
+    assert!(scaled_map.data.is_mapped() && !scaled_read.data.is_mapped());
+    assert_eq!(scaled_map.source_range, scaled_read.source_range);
+    assert_eq!(scaled_map.source_range, (10.0, 518.0));
+    // A 4-D file: its first volume mapped, the rest ignored (with the warning).
+    let mut four_d = plain.clone();
+    four_d[40..42].copy_from_slice(&4i16.to_le_bytes()); // dim[0]
+    four_d[48..50].copy_from_slice(&2i16.to_le_bytes()); // dim[4]
+    let voxels = four_d[352..].to_vec();
+    four_d.extend(voxels.iter().map(|v| v.wrapping_add(1)));
+    let first = load(&dir.write("four_d.nii", &four_d));
+    assert!(first.data.is_mapped() && first.data == read.data && first.warnings.iter().any(|w| w.contains("first")));
+    // Short of its voxels: refused as truncated, not mapped past the end.
+    let error = load_file(&dir.write("short.nii", &plain[..plain.len() - 10]), None).unwrap_err().to_string();
+    assert!(error.contains("truncated"), "{error}");
+}
+
 /// A copy of anatomical.nii with its header changed by `edit` (offsets of NIfTI-1, big-endian).
 fn edited_anatomical(dir: &TempDir, name: &str, edit: impl Fn(&mut Vec<u8>)) -> PathBuf {
     let mut bytes = std::fs::read(common::data_file("anatomical.nii")).unwrap();

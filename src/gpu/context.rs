@@ -21,6 +21,10 @@ pub struct ContextOptions {
     /// The window system to present to (the viewer): enables its surface extensions and
     /// `VK_KHR_swapchain`, and a queue family that can present.
     pub display: Option<raw_window_handle::RawDisplayHandle>,
+    /// At most this many bytes of buffers and images at once (`FRAMELESS_MEMORY_LIMIT_MB`):
+    /// an allocation past it fails as the device's memory running out would, naming the
+    /// buffer and its size (to test that path, or to keep a shared device's use bounded).
+    pub memory_limit: Option<u64>,
 }
 
 impl ContextOptions {
@@ -30,6 +34,20 @@ impl ContextOptions {
             validation: std::env::var("FRAMELESS_VALIDATION").is_ok_and(|v| v == "1"),
             device: std::env::var("FRAMELESS_DEVICE").ok().filter(|v| !v.is_empty()),
             display: None,
+            memory_limit: memory_limit_from_env(),
+        }
+    }
+}
+
+/// `FRAMELESS_MEMORY_LIMIT_MB` in bytes: a whole number of MiB (anything else: no limit, with
+/// a warning).
+fn memory_limit_from_env() -> Option<u64> {
+    let text = std::env::var("FRAMELESS_MEMORY_LIMIT_MB").ok().filter(|v| !v.is_empty())?;
+    match text.trim().parse::<u64>() {
+        Ok(mb) => Some(mb.saturating_mul(1 << 20)),
+        Err(_) => {
+            eprintln!("warning: FRAMELESS_MEMORY_LIMIT_MB={text} is not a whole number of MiB; no limit set");
+            None
         }
     }
 }
@@ -154,6 +172,10 @@ pub(crate) struct DeviceShared {
     pub(crate) queue_family: u32,
     pub(crate) queue_lock: Mutex<()>,
     pub(crate) allocator: Mutex<Option<Allocator>>,
+    /// The bytes allocated now and the most allowed (`ContextOptions::memory_limit`), kept
+    /// under the allocator's lock.
+    pub(crate) allocated: std::sync::atomic::AtomicU64,
+    pub(crate) memory_limit: Option<u64>,
     pub(crate) debug_device: Option<ash::ext::debug_utils::Device>,
     pub(crate) push_descriptor: ash::khr::push_descriptor::Device,
     pub(crate) timestamp_period_ns: f64,
@@ -291,6 +313,8 @@ impl Context {
                     queue_family,
                     queue_lock: Mutex::new(()),
                     allocator: Mutex::new(Some(allocator)),
+                    allocated: std::sync::atomic::AtomicU64::new(0),
+                    memory_limit: options.memory_limit,
                     debug_device,
                     push_descriptor,
                     timestamp_period_ns: info.timestamp_period_ns as f64,

@@ -6,6 +6,7 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
+use std::sync::atomic::Ordering;
 
 use super::context::{Context, DeviceShared};
 use super::error::{vk_err, GpuError};
@@ -55,7 +56,11 @@ fn allocate(
         message: "allocator lock poisoned".into(),
     })?;
     let allocator = guard.as_mut().ok_or_else(|| GpuError::Allocation { what: name.into(), message: "device closed".into() })?;
-    allocator
+    let allocated = shared.allocated.load(Ordering::Relaxed);
+    if shared.memory_limit.is_some_and(|limit| allocated.saturating_add(requirements.size) > limit) {
+        return Err(GpuError::OutOfMemory { what: name.into(), bytes: requirements.size });
+    }
+    let allocation = allocator
         .allocate(&AllocationCreateDesc {
             name,
             requirements,
@@ -68,12 +73,15 @@ fn allocate(
                 GpuError::OutOfMemory { what: name.into(), bytes: requirements.size }
             }
             other => GpuError::Allocation { what: name.into(), message: other.to_string() },
-        })
+        })?;
+    shared.allocated.fetch_add(allocation.size(), Ordering::Relaxed);
+    Ok(allocation)
 }
 
 fn free(shared: &DeviceShared, allocation: Option<Allocation>) {
     if let (Some(allocation), Ok(mut guard)) = (allocation, shared.allocator.lock()) {
         if let Some(allocator) = guard.as_mut() {
+            shared.allocated.fetch_sub(allocation.size().min(shared.allocated.load(Ordering::Relaxed)), Ordering::Relaxed);
             // Freeing can only fail for an allocation of another allocator; ours never is.
             let _ = allocator.free(allocation);
         }

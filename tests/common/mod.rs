@@ -23,7 +23,7 @@ pub fn gpu() -> (MutexGuard<'static, ()>, &'static Context) {
 
 /// The tests' context options: validation on, `FRAMELESS_DEVICE`'s device.
 fn options() -> ContextOptions {
-    ContextOptions { validation: true, device: std::env::var("FRAMELESS_DEVICE").ok(), display: None }
+    ContextOptions { validation: true, device: std::env::var("FRAMELESS_DEVICE").ok(), display: None, memory_limit: None }
 }
 
 /// A seeded stream of 32-bit hashes (the kernels' PCG hash, stepped by the golden ratio),

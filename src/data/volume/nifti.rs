@@ -6,20 +6,31 @@ use std::path::Path;
 
 use ::nifti::{NiftiHeader, NiftiType};
 
-use super::raw::{decode, DataType, Endian};
-use super::{orientation, Volume, VolumeError};
+use super::raw::{self, decode, DataType, Endian};
+use super::{orientation, ReadOptions, Volume, VolumeError};
 
+/// Loads a `.nii` or `.nii.gz`. An uncompressed file's header is read first; its 8-bit and
+/// little-endian 16-bit voxels are then mapped where they lie (`raw::mapped`, the first volume
+/// of a 4-D file), other files read whole.
 pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
-    let file = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
-    let bytes = if file.starts_with(&[0x1f, 0x8b]) {
+    let mut file = std::fs::File::open(path).map_err(|e| VolumeError::io(path, e))?;
+    let length = file.metadata().map_err(|e| VolumeError::io(path, e))?.len();
+    let mut head = Vec::new();
+    file.by_ref().take(348).read_to_end(&mut head).map_err(|e| VolumeError::io(path, e))?;
+    // A gzip file is decompressed whole; a plain one is read whole only where it is not mapped.
+    let whole = if head.starts_with(&[0x1f, 0x8b]) {
+        let mut compressed = head.clone();
+        file.read_to_end(&mut compressed).map_err(|e| VolumeError::io(path, e))?;
         let mut out = Vec::new();
-        flate2::read::MultiGzDecoder::new(file.as_slice())
+        flate2::read::MultiGzDecoder::new(compressed.as_slice())
             .read_to_end(&mut out)
             .map_err(|e| VolumeError::format(path, format!("gzip data is corrupt: {e}")))?;
-        out
+        Some(out)
     } else {
-        file
+        None
     };
+    let bytes = whole.as_deref().unwrap_or(&head);
+    let data_length = whole.as_ref().map_or(length, |w| w.len() as u64);
     if bytes.len() < 348 {
         return Err(VolumeError::format(path, format!("{} bytes is too short for a NIfTI-1 header (348)", bytes.len())));
     }
@@ -83,9 +94,9 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
     if !(offset.is_finite() && offset >= 352.0 && offset.fract() == 0.0) {
         return bad("vox_offset", format!("{offset} (a .nii's voxels start at a whole byte offset of at least 352)"));
     }
-    let start = offset as usize;
-    if start > bytes.len() {
-        return Err(VolumeError::format(path, format!("vox_offset {start} is past the end of the file ({} bytes)", bytes.len())));
+    let start = offset as u64;
+    if start > data_length {
+        return Err(VolumeError::format(path, format!("vox_offset {start} is past the end of the file ({data_length} bytes)")));
     }
     let (slope, inter) = match (header.scl_slope as f64, header.scl_inter as f64) {
         (s, i) if s.is_finite() && s != 0.0 && i.is_finite() => (s, i),
@@ -97,8 +108,23 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
     }
     let spacing = [1, 2, 3].map(|i| if i <= rank { header.pixdim[i] as f64 } else { 1.0 });
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut decoded = decode(&name, &bytes[start..], dims, dtype, endian, slope, inter)
-        .map_err(|e| VolumeError::format(path, e.to_string()))?;
+    // The extra volumes of a 4-D file follow the first: trailing by design.
+    let mapped = match whole {
+        Some(_) => None,
+        None => raw::mapped(path, start, dims, dtype, endian, &ReadOptions { allow_trailing: true, ..ReadOptions::default() })?,
+    };
+    let mut decoded = match (mapped, whole) {
+        (Some(mut m), _) => {
+            (m.scale, m.offset) = (m.scale * slope, inter);
+            m
+        }
+        (None, Some(w)) => decode(&name, &w[start as usize..], dims, dtype, endian, slope, inter).map_err(|e| VolumeError::format(path, e.to_string()))?,
+        (None, None) => {
+            let all = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
+            let from = (start as usize).min(all.len());
+            decode(&name, &all[from..], dims, dtype, endian, slope, inter).map_err(|e| VolumeError::format(path, e.to_string()))?
+        }
+    };
     decoded.warnings.extend(warnings);
     let mut volume = decoded.into_volume(&name, dims, spacing)?;
     // The stated orientation: the sform where its code says it is set, else the qform.
