@@ -131,7 +131,7 @@ fn bricks_read_longest_ago_make_room_for_a_new_view() {
     assert_validation_clean(ctx);
 }
 
-/// A raw file is mapped, not read, and a streamed render of it reads its bricks from the map:
+/// A raw file (and an uncompressed NIfTI) is mapped, not read, and a streamed render of it reads its bricks from the map:
 /// the same image as the volume in memory with every brick resident.
 #[test]
 fn a_mapped_raw_file_streams_to_the_same_image() {
@@ -151,6 +151,32 @@ fn a_mapped_raw_file_streams_to_the_same_image() {
     let frame = FramedRenderer::new(ctx, mapped, &tf, settings.with(|s| s.raycast = bricks(VolumeMemory::Bricks, 6, 1))).unwrap().render(&camera).unwrap();
     assert_eq!(frame.stream.as_ref().map(|s| s.missing), Some(0));
     assert!(bits(&frame.colour) == bits(&expected.colour), "the mapped, streamed image differs from the resident one");
+    // The same voxels in an uncompressed NIfTI: mapped after its header, streamed alike.
+    let path = dir.join("chameleon.nii");
+    std::fs::write(&path, [nifti_header(layout.dims, layout.spacing).as_slice(), &std::fs::read(dir.join("chameleon.raw")).unwrap()].concat()).unwrap();
+    let mapped = load_file(&path, None).unwrap();
+    assert!(mapped.data.is_mapped());
+    let frame = FramedRenderer::new(ctx, mapped, &tf, RenderSettings::sized(96, 80).with(|s| s.raycast = bricks(VolumeMemory::Bricks, 6, 1))).unwrap().render(&camera).unwrap();
+    assert_eq!(frame.stream.as_ref().map(|s| s.missing), Some(0));
+    assert!(bits(&frame.colour) == bits(&expected.colour), "the mapped NIfTI, streamed, differs from the resident volume");
     std::fs::remove_dir_all(&dir).ok();
     assert_validation_clean(ctx);
+}
+
+/// A NIfTI-1 header (little-endian, 352 bytes with the extension flag) for unsigned 16-bit
+/// voxels of `dims` and `spacing` right after it, no orientation stated.
+fn nifti_header(dims: [u32; 3], spacing: [f64; 3]) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in [3, dims[0] as i16, dims[1] as i16, dims[2] as i16, 1, 1, 1, 1].into_iter().enumerate() {
+        h[40 + 2 * i..42 + 2 * i].copy_from_slice(&(d as i16).to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&512i16.to_le_bytes()); // datatype: NIFTI_TYPE_UINT16
+    h[72..74].copy_from_slice(&16i16.to_le_bytes()); // bitpix
+    for (i, p) in [1.0, spacing[0], spacing[1], spacing[2]].into_iter().enumerate() {
+        h[76 + 4 * i..80 + 4 * i].copy_from_slice(&(p as f32).to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes()); // vox_offset
+    h[344..348].copy_from_slice(b"n+1\0");
+    h
 }
