@@ -698,3 +698,33 @@ fn stated_orientations_turn_the_volume_head_up_from_the_front() {
     assert_eq!(turned.dims, [4, 2, 3]);
     assert_eq!(value(&turned, 1, 1, 0), value(&lps, 1, 2, 1), "output (x, y, z) is stored (x, 2 - z, y)");
 }
+
+/// A mapped file truncated under its map: reading past its new end ends the process with
+/// exit status 74 and one line naming the file, not SIGBUS. The reading runs in a child (this
+/// test binary again, told by FRAMELESS_TEST_TRUNCATE which file to map and cut).
+#[test]
+fn a_mapped_file_that_shrinks_ends_with_a_line_naming_it_not_sigbus() {
+    let name = "a_mapped_file_that_shrinks_ends_with_a_line_naming_it_not_sigbus";
+    if let Ok(path) = std::env::var("FRAMELESS_TEST_TRUNCATE") {
+        let path = PathBuf::from(path);
+        let volume = load(&path);
+        assert!(volume.data.is_mapped());
+        std::fs::OpenOptions::new().write(true).open(&path).unwrap().set_len(0).unwrap();
+        let VoxelData::U8(voxels) = &volume.data else { panic!("8-bit voxels") };
+        let sum: u64 = voxels.iter().map(|&v| v as u64).sum();
+        // Not reached: the read above faults.
+        println!("read {sum} after the truncation");
+        return;
+    }
+    let dir = TempDir::new("shrinking");
+    let path = dir.write("shrinks_64x64x64_uint8.raw", &vec![7u8; 64 * 64 * 64]);
+    let output = std::process::Command::new(std::env::current_exe().unwrap()).args(["--exact", name, "--nocapture", "--test-threads", "1"]).env("FRAMELESS_TEST_TRUNCATE", &path).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(74), "status {:?}: {stderr}", output.status);
+    assert!(stderr.contains("shrinks_64x64x64_uint8.raw") && stderr.contains("shrank while it was read"), "{stderr}");
+    assert!(!String::from_utf8_lossy(&output.stdout).contains("after the truncation"));
+    // Untouched, the same file maps and reads whole.
+    let path = dir.write("whole_64x64x64_uint8.raw", &vec![7u8; 64 * 64 * 64]);
+    let VoxelData::U8(voxels) = load(&path).data else { panic!("8-bit voxels") };
+    assert_eq!(voxels.iter().map(|&v| v as u64).sum::<u64>(), 7 * 64 * 64 * 64);
+}

@@ -7,6 +7,7 @@ mod metaimage;
 mod nifti;
 mod nrrd;
 pub mod orientation;
+mod map_guard;
 mod procedural;
 mod raw;
 mod voxels;

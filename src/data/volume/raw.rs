@@ -214,9 +214,10 @@ pub(crate) fn mapped(path: &Path, offset: u64, dims: [u32; 3], dtype: DataType, 
     if !(held == expected as u64 || (options.allow_trailing && held > expected as u64)) {
         return Ok(None);
     }
-    // SAFETY: the map is only read; the file is not to change while it is open (above).
+    // SAFETY: the map is only read; a file that shrinks while it is open ends the process with
+    // a line naming it (`map_guard`), not SIGBUS.
     let map = unsafe { memmap2::MmapOptions::new().offset(offset).len(expected).map(&file) }.map_err(|e| VolumeError::io(path, e))?;
-    let data = if dtype == DataType::U8 { Voxels::mapped(map, count).map(VoxelData::U8) } else { Voxels::mapped(map, count).map(VoxelData::U16) };
+    let data = if dtype == DataType::U8 { Voxels::mapped(map, count, path).map(VoxelData::U8) } else { Voxels::mapped(map, count, path).map(VoxelData::U16) };
     let unit = if dtype == DataType::U8 { 255.0 } else { 65535.0 };
     Ok(data.map(|data| Decoded { data, warnings: vec![], scale: unit, offset: 0.0 }))
 }
