@@ -491,6 +491,15 @@ fn vti_ascii_binary_appended_compressed_and_malformed() {
     assert_eq!(speed.source_range, (0.0, 5.75));
     let error = load_file_with(&file, None, &ReadOptions { allow_trailing: false, series: None, array: Some("pressure".into()) }).unwrap_err().to_string();
     assert!(error.contains("'pressure'") && error.contains("speed"), "{error}");
+    // A raw appended array of 8 or 16 bits is mapped where it lies (16 bits where its values
+    // start at an even byte), not copied.
+    let start = std::fs::read(&file).unwrap().iter().position(|&b| b == b'_').unwrap() + 1 + 4;
+    assert_eq!(load(&file).data.is_mapped(), start % 2 == 0);
+    let bytes8: Vec<u8> = (0..24).map(|i| i * 7).collect();
+    let file8 = dir.write("appended8.vti", &vti(extent, "", "d", &[("d", "UInt8", "appended", "0".into())], &[&24u32.to_le_bytes()[..], &bytes8].concat()));
+    let mapped = load(&file8);
+    assert!(mapped.data.is_mapped());
+    assert_eq!(mapped.data, VoxelData::U8(bytes8.into()));
 
     // zlib blocks of 20 bytes (the last 8), raw appended and inline base64 (the table apart).
     let blocks: Vec<Vec<u8>> = le.chunks(20).map(zlib).collect();
@@ -556,8 +565,10 @@ fn files_written_by_vtk_read_as_the_grid_it_wrote() {
         assert_eq!((volume.dims, volume.spacing), ([5, 4, 3], [0.5, 1.0, 2.0]), "{}", path.display());
         assert_eq!(volume.data, VoxelData::U16(density.clone().into()), "{}", path.display());
         assert!(volume.directions.is_none(), "{}: VTK states no anatomy", path.display());
-        // An uncompressed MetaImage data file of 16-bit voxels is mapped, as a raw file is.
-        assert_eq!(volume.data.is_mapped(), path.ends_with("meta.mhd"), "{}", path.display());
+        // An uncompressed MetaImage data file of 16-bit voxels is mapped, as a raw file is, and
+        // so is a raw appended array VTK wrote (uncompressed, at an even byte).
+        let mapped = ["meta.mhd", "appended-raw.vti", "appended-raw-uint64.vti"].iter().any(|n| path.ends_with(n));
+        assert_eq!(volume.data.is_mapped(), mapped, "{}", path.display());
         if ext == "vti" {
             let speed = load_file_with(&path, None, &ReadOptions { allow_trailing: false, series: None, array: Some("speed".into()) }).unwrap();
             assert_eq!(speed.source_range, (0.0, 2.25), "{}", path.display());

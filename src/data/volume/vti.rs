@@ -45,7 +45,14 @@ enum Appended<'a> {
 }
 
 pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeError> {
-    let bytes = std::fs::read(path).map_err(|e| VolumeError::io(path, e))?;
+    // The file mapped, not read: only the XML before any appended data is scanned and parsed,
+    // and a raw appended array that can be mapped itself is never copied.
+    let file = std::fs::File::open(path).map_err(|e| VolumeError::io(path, e))?;
+    // SAFETY: the map is only read; a file that shrinks while it is read ends the process with
+    // a line naming it (`map_guard`), not SIGBUS.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| VolumeError::io(path, e))?;
+    let _guard = super::map_guard::guard(&map, path);
+    let bytes: &[u8] = &map;
     let bad = |problem: String| VolumeError::format(path, format!("VTK image data: {problem}"));
     // Raw appended bytes are not XML: parse what comes before them, closed.
     let (xml, appended) = match find(&bytes, b"<AppendedData") {
@@ -66,7 +73,7 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
             };
             (xml, appended)
         }
-        None => (bytes.clone(), Appended::None),
+        None => (bytes.to_vec(), Appended::None),
     };
     let text = std::str::from_utf8(&xml).map_err(|_| bad("the XML is not UTF-8".into()))?;
     let document = roxmltree::Document::parse(text).map_err(|e| bad(format!("malformed XML: {e}")))?;
@@ -149,6 +156,16 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
         let piece_dims = [0, 1, 2].map(|a| (piece_extent[2 * a + 1] - piece_extent[2 * a] + 1) as usize);
         let points = piece_dims.iter().product::<usize>();
         let needed = points * t.bytes();
+        // One piece of the whole extent in raw appended data, 8-bit or little-endian 16-bit:
+        // mapped where it lies (streamable), not copied.
+        if pieces.len() == 1 && piece_extent == whole {
+            if let Some(decoded) = mapped_array(path, bytes, *array, &layout, dims, t, needed, options)? {
+                let mut volume = decoded.into_volume(&name, dims, spacing)?;
+                volume.warnings.extend(warnings);
+                volume.warnings.push(format!("{}: point-data array '{chosen}'", path.display()));
+                return Ok(volume);
+            }
+        }
         let values = array_values(path, *array, &layout, t, &what, needed, options)?;
         if whole_bytes.is_empty() {
             let (count, size) = super::raw::data_size(&name, dims, t)?;
@@ -176,6 +193,29 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     let mut volume = decoded.into_volume(&name, dims, spacing)?;
     volume.warnings.push(format!("{}: point-data array '{chosen}'", path.display()));
     Ok(volume)
+}
+
+/// A raw appended array (uncompressed, little-endian, 8- or 16-bit) mapped where it lies in
+/// the file (`bytes`, the file's map): none where it is of another kind or its byte count is
+/// not `needed` (`array_values` then reads it, or names what is wrong).
+#[allow(clippy::too_many_arguments)]
+fn mapped_array(path: &Path, bytes: &[u8], array: roxmltree::Node, layout: &Layout, dims: [u32; 3], dtype: DataType, needed: usize, options: &ReadOptions) -> Result<Option<super::raw::Decoded>, VolumeError> {
+    let Appended::Raw(data) = layout.appended else { return Ok(None) };
+    if layout.compressed || layout.endian != Endian::Little || !matches!(dtype, DataType::U8 | DataType::U16) || array.attribute("format") != Some("appended") {
+        return Ok(None);
+    }
+    let Some(offset) = array.attribute("offset").and_then(|o| o.trim().parse::<usize>().ok()) else { return Ok(None) };
+    let Some(count) = data.get(offset..).and_then(|d| header_value(layout, d, 0)) else { return Ok(None) };
+    if !(count == needed || (options.allow_trailing && count > needed)) {
+        return Ok(None);
+    }
+    // Where the array's values begin in the file: after the appended data's underscore, the
+    // array's offset and its byte count.
+    let start = (data.as_ptr() as usize - bytes.as_ptr() as usize) + offset + layout.header_bytes;
+    if start + needed > bytes.len() {
+        return Ok(None);
+    }
+    super::raw::mapped(path, start as u64, dims, dtype, Endian::Little, &ReadOptions { allow_trailing: true, ..ReadOptions::default() })
 }
 
 /// The `needed` bytes of one data array, little-endian.
