@@ -149,7 +149,8 @@ impl Calibration {
     /// made it), compiled in. A table measured on the device (`calibration.json` of `bench
     /// --only equal_time`) replaces it.
     pub fn builtin() -> Result<Calibration, Error> {
-        Calibration::parse(include_str!("../docs/equal-time/calibration.json")).map_err(|e| Error::Settings(format!("the built-in calibration table (docs/equal-time/calibration.json): {e}")))
+        let table = Calibration::parse(include_str!("../docs/equal-time/calibration.json")).map_err(|e| Error::Settings(format!("the built-in calibration table (docs/equal-time/calibration.json): {e}")))?;
+        Ok(Calibration { source: format!("built in (docs/equal-time/calibration.json: {})", table.source), ..table })
     }
 
     /// Reads a table; refuses another format, an empty or non-finite one, naming the field.
@@ -298,6 +299,7 @@ mod tests {
         assert_eq!(Calibration::parse(&t.to_json()).unwrap(), t);
         let builtin = Calibration::builtin().unwrap();
         assert_eq!(Calibration::parse(&builtin.to_json()).unwrap(), builtin);
+        assert!(builtin.source.starts_with("built in"), "{}", builtin.source);
         let broken = |edit: &dyn Fn(&mut Calibration)| {
             let mut b = table();
             edit(&mut b);
