@@ -107,6 +107,13 @@ fn a_saved_volume_reads_back_as_the_same_image() {
     let (ok, _, stderr) = render(&mhd, &[]);
     assert!(ok, "{stderr}");
     assert!(std::fs::read(&first).unwrap() == std::fs::read(&third).unwrap(), "the MetaImage renders differently");
+    // The volume exported as NIfTI (mapped when read): the same image.
+    let nii = scratch("saved-export.nii");
+    let (ok, stdout, stderr) = frameless(&["export", "--volume", "chameleon@40", "--out", nii.to_str().unwrap()]);
+    assert!(ok && stdout.contains("wrote"), "{stderr}");
+    let (ok, _, stderr) = render(&nii, &[]);
+    assert!(ok, "{stderr}");
+    assert!(std::fs::read(&first).unwrap() == std::fs::read(&third).unwrap(), "the exported NIfTI renders differently");
     // Two bytes more than the header describes: refused with the sizes, read with --allow-trailing.
     let mut longer = std::fs::read(&raw).unwrap();
     longer.extend_from_slice(&[0, 0]);

@@ -739,3 +739,57 @@ fn a_mapped_file_that_shrinks_ends_with_a_line_naming_it_not_sigbus() {
     let VoxelData::U8(voxels) = load(&path).data else { panic!("8-bit voxels") };
     assert_eq!(voxels.iter().map(|&v| v as u64).sum::<u64>(), 7 * 64 * 64 * 64);
 }
+
+/// `write_nifti` (`frameless export`) and the loader agree: a procedural volume of each voxel
+/// type and the real head (with its orientation and scaling) read back as the same volume,
+/// mapped where uncompressed; a bad name is refused and no partial file is left behind.
+#[test]
+fn exported_nifti_reads_back_as_the_same_volume() {
+    use frameless::data::volume::{procedural, write_nifti};
+    let dir = TempDir::new("export");
+    let head = load(&common::data_file("ch2.nii.gz"));
+    let floats = {
+        let mut v = procedural("bucky", Some(24)).unwrap();
+        let values: Vec<f32> = (0..v.data.len()).map(|i| v.data.value(i) as f32).collect();
+        v.data = VoxelData::F32(values);
+        v
+    };
+    for (label, volume) in [("bucky", procedural("bucky", Some(24)).unwrap()), ("chameleon", procedural("chameleon", Some(24)).unwrap()), ("head", head), ("floats", floats)] {
+        for name in [format!("{label}.nii"), format!("{label}.nii.gz")] {
+            let path = dir.0.join(&name);
+            let mut calls = 0;
+            write_nifti(&volume, &path, |_| calls += 1).unwrap();
+            assert!(calls >= 1 && !dir.0.join(format!("{name}.partial")).exists(), "{name}");
+            let back = load(&path);
+            assert_eq!((back.dims, back.data.bytes_per_voxel()), (volume.dims, volume.data.bytes_per_voxel()), "{name}");
+            assert!(back.data == volume.data, "{name}: the voxels differ");
+            assert_eq!(back.data.is_mapped(), !name.ends_with(".gz") && !matches!(volume.data, VoxelData::F32(_)), "{name}: mapped where uncompressed");
+            for (a, b) in back.spacing.iter().zip(volume.spacing) {
+                assert!((a - b).abs() <= 1e-6 * b, "{name}: spacing {:?} against {:?}", back.spacing, volume.spacing);
+            }
+            assert_eq!(back.value_range, volume.value_range, "{name}");
+            let (lo, hi) = volume.source_range;
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * (hi - lo).abs().max(1.0);
+            assert!(close(back.source_range.0, lo) && close(back.source_range.1, hi), "{name}: source range {:?} against {:?}", back.source_range, volume.source_range);
+            match (back.directions, volume.directions) {
+                (None, None) => {}
+                (Some(a), Some(b)) => {
+                    for i in 0..3 {
+                        let length = b[i].iter().map(|c| c * c).sum::<f64>().sqrt();
+                        let along = back.spacing[i];
+                        for r in 0..3 {
+                            assert!((a[i][r] - b[i][r] * along / length).abs() < 1e-5 * along.max(1.0), "{name}: directions {a:?} against {b:?}");
+                        }
+                    }
+                }
+                (a, b) => panic!("{name}: directions {a:?} against {b:?}"),
+            }
+        }
+    }
+    let error = write_nifti(&procedural("bucky", Some(8)).unwrap(), &dir.0.join("bucky.raw"), |_| {}).unwrap_err().to_string();
+    assert!(error.contains(".nii"), "{error}");
+    // A folder that cannot hold the file: an error naming it, nothing left behind.
+    let missing = dir.0.join("no such folder").join("bucky.nii");
+    let error = write_nifti(&procedural("bucky", Some(8)).unwrap(), &missing, |_| {}).unwrap_err().to_string();
+    assert!(error.contains("no such folder"), "{error}");
+}

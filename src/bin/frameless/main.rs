@@ -16,6 +16,7 @@ mod bench;
 mod common;
 mod compare;
 mod counters;
+mod export;
 mod info;
 mod render;
 mod run;
@@ -68,6 +69,10 @@ enum Command {
     /// prints what moved and fails past the tolerance (exact on the baseline's device);
     /// --record writes the baseline again.
     Counters(counters::CountersArgs),
+    /// Write a volume (a procedural one such as the thesis-size `chameleon`, or any file the
+    /// loaders read) as a NIfTI-1 file, which `--volume` then maps and streams where it is
+    /// uncompressed. Needs no GPU.
+    Export(export::ExportArgs),
     /// Print every scene key with its default, under its documentation, as a scene file (what
     /// examples/scenes/reference.toml holds). Needs no GPU.
     Keys,
@@ -105,6 +110,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::bench(args),
         Command::Compare(args) => compare::compare(args),
         Command::Counters(args) => counters::counters(args),
+        Command::Export(args) => export::export(args),
         Command::Keys => keys(),
     };
     match result {

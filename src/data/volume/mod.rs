@@ -2,6 +2,7 @@
 //! MetaImage, VTK image data and DICOM files (a series in a folder, or multi-frame) or generated procedurally, and checked against a device before upload.
 
 mod detached;
+mod export;
 mod dicom;
 mod metaimage;
 mod nifti;
@@ -13,6 +14,7 @@ mod raw;
 mod voxels;
 mod vti;
 
+pub use export::{nifti_header, write_nifti};
 pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
 pub use raw::{DataType, Endian, RawLayout, RawType};
 pub use voxels::Voxels;
