@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use frameless::app::bench::{Progress, ProgressStyle};
+use frameless::data::settings::VolumeSection;
 use frameless::scene::Scene;
 
 use crate::common::*;
@@ -15,8 +16,8 @@ pub(crate) struct ExportArgs {
     /// A scene file (TOML) whose volume is written; its other keys do not apply.
     #[arg(long)]
     scene: Option<PathBuf>,
-    #[command(flatten)]
-    settings: Scene,
+    #[command(flatten, next_help_heading = "Volume")]
+    volume: VolumeSection,
     /// The file to write: NAME.nii (uncompressed: mapped and streamed when read) or
     /// NAME.nii.gz. It appears whole or not at all.
     #[arg(long)]
@@ -24,7 +25,7 @@ pub(crate) struct ExportArgs {
 }
 
 pub(crate) fn export(args: &ExportArgs) -> anyhow::Result<()> {
-    let scene = scene_of(&args.scene, &args.settings)?;
+    let scene = scene_of(&args.scene, &Scene { volume: args.volume.clone(), ..Scene::default() })?;
     // The voxels as the file or the generator has them: not turned by a stated orientation,
     // which the file written states again.
     let volume = scene.volume.load()?;

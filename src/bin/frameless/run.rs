@@ -43,6 +43,8 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     let Setup { ctx, volume, tf, scene } = setup(scene)?;
     let (width, height) = (scene.settings.image.width, scene.settings.image.height);
     let name = volume.name.clone();
+    // Read where it lies in its file (an uncompressed raw or NIfTI file), not held in memory.
+    let mapped = volume.data.is_mapped();
     let mut renderer = FramelessRenderer::new(&ctx, volume, &tf, scene.settings.clone())?;
     let mut stages = scene.settings.stages();
     if renderer.streamed() {
@@ -173,6 +175,7 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut summary = summary(&ctx, &name, (width, height), stage_ms);
     extend(&mut summary, serde_json::json!({
         "image_sample_distance": made.sampler.image_sample_distance,
+        "volume_mapped": mapped,
         "made_width": made.image.width,
         "made_height": made.image.height,
         "iterations": iterations,
