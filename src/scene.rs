@@ -47,6 +47,8 @@ pub struct Scene {
     pub filter: FilterSection,
     #[command(flatten, next_help_heading = "Run (run)")]
     pub run: RunSection,
+    #[command(flatten, next_help_heading = "Strategy (run)")]
+    pub strategy: StrategySection,
 }
 
 /// Everything a renderer needs, checked.
@@ -66,6 +68,8 @@ pub struct ResolvedScene {
     pub run: RunSettings,
     /// Whether the loaded volume is turned by its file's stated orientation.
     pub orientation: crate::data::settings::Orientation,
+    /// The `[strategy]` keys (which method makes each image).
+    pub strategy: StrategySettings,
 }
 
 impl Scene {
@@ -78,6 +82,7 @@ impl Scene {
         self.sampler.overlay(&over.sampler);
         self.filter.overlay(&over.filter);
         self.run.overlay(&over.run);
+        self.strategy.overlay(&over.strategy);
     }
 
     /// This scene over the declared defaults, each key checked.
@@ -90,6 +95,7 @@ impl Scene {
             sampler: self.sampler.resolve()?,
             filter: self.filter.resolve()?,
             run: self.run.resolve()?,
+            strategy: self.strategy.resolve()?,
         })
     }
 
@@ -104,6 +110,11 @@ impl Scene {
                 if let Some(dir) = path.parent().filter(|dir| relative.extension().is_some() || dir.join(relative).is_dir()) {
                     scene.volume.spec = Some(dir.join(relative).display().to_string());
                 }
+            }
+        }
+        if let (Some(table), Some(dir)) = (&scene.strategy.calibration, path.parent()) {
+            if Path::new(table).is_relative() {
+                scene.strategy.calibration = Some(dir.join(table).display().to_string());
             }
         }
         Ok(scene)
@@ -141,6 +152,6 @@ impl Scene {
 
         let settings = FramelessSettings::of(&full);
         settings.check()?;
-        Ok(ResolvedScene { volume, tf: v.tf.clone(), camera, motion: c.motion, settings, run: full.run.clone(), orientation: v.orientation })
+        Ok(ResolvedScene { volume, tf: v.tf.clone(), camera, motion: c.motion, settings, run: full.run.clone(), orientation: v.orientation, strategy: full.strategy.clone() })
     }
 }

@@ -567,3 +567,54 @@ fn out_of_device_memory_names_the_buffer_and_leaves_nothing_half_written() {
     let (ok, _, stderr) = frameless_with(&["render", "--volume", "bucky", "--width", "512", "--height", "512", "--out", png.to_str().unwrap()], &[("FRAMELESS_MEMORY_LIMIT_MB", "512")]);
     assert!(ok && png.is_file(), "{stderr}");
 }
+
+/// `run --strategy auto` makes each image by the method its table names (the built-in one, or
+/// a file): the whole frame once where the camera stands still, then nothing until it moves;
+/// a frameless loop of the table while it moves. `--strategy framed` makes the framed image
+/// made smaller. What does not apply is refused by name.
+#[test]
+fn run_with_a_strategy_makes_each_image_by_its_method() {
+    let small = ["--volume", "chameleon@40", "--width", "48", "--height", "40", "--json"];
+    let run = |out: &str, extra: &[&str]| {
+        let out = scratch(out);
+        let mut args = vec!["run", "--out", out.to_str().unwrap()];
+        args.extend(small);
+        args.extend(extra);
+        let (ok, stdout, stderr) = frameless(&args);
+        assert!(ok, "{extra:?}: {stderr}");
+        let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+        assert_eq!(summary["validation_messages"], 0, "{summary}");
+        assert!(out.join("frame_000004.png").is_file() && out.join("images.csv").is_file(), "{extra:?}");
+        summary
+    };
+    let count = |summary: &serde_json::Value, prefix: &str| summary["methods"].as_object().unwrap().iter().filter(|(k, _)| k.starts_with(prefix)).map(|(_, v)| v.as_u64().unwrap()).sum::<u64>();
+    // The camera still: the still render, then three iterations at rest.
+    let still = run("strategy-still", &["--strategy", "auto", "--iterations", "4"]);
+    assert!(still["calibration"].as_str().unwrap().starts_with("built in"), "{still}");
+    assert_eq!((count(&still, "framed still render"), count(&still, "rest"), still["images_made"].as_u64()), (1, 3, Some(1)), "{still}");
+    // A hand-made table of one frameless entry: every image after the first (at the first
+    // camera, not moved yet: the still render) is that loop's.
+    let table = scratch("strategy-table.json");
+    let entry = serde_json::json!({"scene": "hand-made", "screen_motion": 0.01, "frames_per_display": 1.0, "method": {"kind": "frameless", "distribution": "coherent", "filter": "age", "reproject": false, "allocation": "equal", "image_sample_distance": 1.0, "frame_fraction": 0.25}, "label": "frameless", "psnr_db": 30.0, "lead_db": 1.0});
+    let mut json = serde_json::json!({"format": 1, "device": "test", "source": "hand-made", "display_hz": 60.0, "moving": [entry], "still": {"kind": "still"}});
+    std::fs::write(&table, json.to_string()).unwrap();
+    let moving = run("strategy-moving", &["--strategy", "auto", "--calibration", table.to_str().unwrap(), "--motion", "rotate:5", "--iterations", "4"]);
+    assert_eq!((count(&moving, "framed still render"), count(&moving, "frameless coherent, age"), moving["images_made"].as_u64()), (1, 3, Some(4)), "{moving}");
+    assert_eq!(moving["calibration"], "hand-made");
+    let framed = run("strategy-framed", &["--strategy", "framed", "--image-sample-distance", "2", "--iterations", "4"]);
+    assert_eq!(count(&framed, "framed at image sample distance 2"), 4, "{framed}");
+    // Refused, naming the problem: a table's bad field, a table without auto, the loop's tiles.
+    json["moving"][0]["screen_motion"] = serde_json::json!(-1.0);
+    std::fs::write(&table, json.to_string()).unwrap();
+    let out = scratch("strategy-refused");
+    for (extra, problem) in [
+        (vec!["--strategy", "auto", "--calibration", table.to_str().unwrap()], "moving[0].screen_motion"),
+        (vec!["--calibration", table.to_str().unwrap()], "--strategy auto"),
+        (vec!["--strategy", "framed", "--tiles"], "--tiles"),
+    ] {
+        let mut args = vec!["run", "--out", out.to_str().unwrap(), "--iterations", "2"];
+        args.extend(small);
+        args.extend(extra);
+        assert_fails_naming(&args, problem);
+    }
+}

@@ -4,4 +4,5 @@
 pub mod bench;
 pub mod counters;
 pub mod soak;
+pub mod strategy;
 pub mod view;

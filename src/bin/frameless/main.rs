@@ -21,6 +21,7 @@ mod info;
 mod render;
 mod run;
 mod soak;
+mod strategy;
 mod view;
 
 use common::with_defaults;

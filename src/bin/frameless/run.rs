@@ -34,6 +34,12 @@ pub(crate) struct RunArgs {
 
 pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     let scene = scene_of(&args.scene, &args.settings)?;
+    if scene.strategy.method != frameless::strategy::Strategy::Frameless {
+        return crate::strategy::run(scene, &args.out, args.json);
+    }
+    if scene.strategy.calibration.is_some() {
+        bail!("--calibration is the table of --strategy auto");
+    }
     if scene.run.tiles && scene.settings.upscales() {
         bail!("--tiles draws the tiles of the image the loop makes, which --image-sample-distance makes smaller than the one shown: use one or the other");
     }
@@ -292,17 +298,15 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
 /// drawn over it by hit state, as the viewer's `display` kernel draws them.
 pub(crate) fn write_frame(ctx: &Context, renderer: &FramelessRenderer, path: &std::path::Path, tiles: Option<&Display>) -> anyhow::Result<()> {
     let (width, height) = renderer.shown_size();
-    let image = renderer.image()?;
-    if image.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
-        bail!("the image has NaN or infinite pixels");
-    }
+    // Refused where a pixel is NaN or infinite, with the tiles drawn over it or not.
+    let plain = crate::strategy::rgb_of(&renderer.image()?)?;
     let rgb: Vec<u8> = match tiles {
         Some(display) if renderer.settings().uses_tree() => {
             let overlays = Overlays { bits: TILES_BY_STATE, axes: None };
             let rgba = display.draw(ctx, &renderer.display_inputs(overlays.bits), [width, height], &overlays)?;
             rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
         }
-        _ => image.iter().flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect(),
+        _ => plain,
     };
     frameless::framed::render::write_png(path, width, height, &rgb)?;
     Ok(())

@@ -58,6 +58,9 @@ pub(crate) fn view(args: &ViewArgs) -> anyhow::Result<()> {
         bail!("--iterations and --every are for run; view runs until its window closes");
     }
     let scene = scene_of(&args.scene, &args.settings)?;
+    if scene.strategy.method != frameless::strategy::Strategy::Frameless || scene.strategy.calibration.is_some() {
+        bail!("the viewer renders frameless only so far: --strategy framed and auto (and --calibration) are for run and bench");
+    }
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {

@@ -393,6 +393,8 @@ struct SceneLayers {
     filter: FilterSection,
     #[command(flatten)]
     run: RunSection,
+    #[command(flatten)]
+    strategy: StrategySection,
 }
 
 /// Every section resolved: each key's value, checked key by key.
@@ -412,12 +414,14 @@ pub struct SceneSettings {
     pub filter: FilterSettings,
     /// `[run]`.
     pub run: RunSettings,
+    /// `[strategy]`.
+    pub strategy: StrategySettings,
 }
 
 impl SceneSettings {
     /// Every key with its value, section by section.
     pub fn keys(&self) -> Vec<Key> {
-        [self.volume.keys(), self.image.keys(), self.camera.keys(), self.raycast.keys(), self.sampler.keys(), self.filter.keys(), self.run.keys()].concat()
+        [self.volume.keys(), self.image.keys(), self.camera.keys(), self.raycast.keys(), self.sampler.keys(), self.filter.keys(), self.run.keys(), self.strategy.keys()].concat()
     }
 
     /// Every key with its value as a scene file, each under its doc comment; a key without a

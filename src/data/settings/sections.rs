@@ -5,6 +5,7 @@
 use super::declare::section;
 use super::*;
 use crate::data::camera::Motion;
+use crate::strategy::Strategy;
 
 /// The deepest deep buffer (samples kept per pixel).
 pub const MAX_DEPTH: u32 = 8;
@@ -295,5 +296,26 @@ section! {
         /// made smaller than it is shown: the tiles are of the smaller image).
         #[arg(num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
         tiles: bool = false;
+    }
+}
+
+section! {
+    /// `[strategy]`: which method makes each image (run; the viewer renders frameless only
+    /// so far).
+    StrategySection => StrategySettings, "strategy" {
+        /// frameless (the adaptive loop, every image), framed (the whole framed image at
+        /// sampler.image_sample_distance, every image), or auto: per image the method a
+        /// calibration table names for the camera's move on screen and a framed frame's cost,
+        /// the whole framed frame once the camera stands still (see `frameless bench --only
+        /// equal_time`, which writes the table for its device).
+        #[arg(long = "strategy", value_enum)]
+        method: Strategy = Strategy::Frameless;
+    }
+    optional {
+        /// The calibration table (JSON, as `bench --only equal_time` writes calibration.json)
+        /// auto chooses by (unset: the built-in table, measured on lavapipe); in a scene file,
+        /// relative to it.
+        #[arg(value_name = "FILE")]
+        calibration: String;
     }
 }

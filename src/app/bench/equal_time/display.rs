@@ -6,7 +6,7 @@ use crate::data::camera::Camera;
 use crate::framed::render::FramedRenderer;
 use crate::frameless::FramelessRenderer;
 use crate::scene::Motion;
-use crate::strategy::{Calibration, Method as StrategyMethod, Situation};
+use crate::app::strategy::AutoRenderer;
 use crate::Error;
 
 /// When each image of one method is on screen: images run back to back, image k from
@@ -46,57 +46,7 @@ pub(super) enum Renderer {
     FramedVtk(Box<FramedRenderer>, VtkPolicy),
     Frameless(Box<FramelessRenderer>),
     /// `--strategy auto`: per image the method its calibration table names.
-    Auto(Box<Auto>),
-}
-
-/// `--strategy auto` in the display model: per image the method its calibration table names
-/// for the camera's move since the image shown (`Calibration::choose`): the whole frame once
-/// where the camera has not moved (then nothing until it moves), a framed image made smaller
-/// (one upscaled renderer, its distance set per image), or a frameless one (a renderer for
-/// each frameless method of the table, each keeping its deep buffer while another runs).
-pub(super) struct Auto {
-    pub table: Calibration,
-    pub framed: Box<FramedRenderer>,
-    pub frameless: Vec<(StrategyMethod, FramelessRenderer)>,
-    /// A whole framed frame's time over the display's interval.
-    pub frames_per_display: f64,
-    /// The volume box's half sides and the image's size, for the move on screen.
-    pub half: glam::DVec3,
-    pub size: (u32, u32),
-    /// The camera last looked at, and when (s): an image's start, or a display instant
-    /// while resting.
-    pub seen: (f64, Camera),
-    /// The method of each image (`Method::describe`).
-    pub chosen: Vec<String>,
-    /// The GPU time of the last whole frame, s (at first the median at the first camera).
-    pub still_s: f64,
-    /// The GPU time of the last framed image made smaller at each distance, s (at first the
-    /// median of 3 at the first camera), for the preview before a still render.
-    pub framed_s: Vec<(f64, f64)>,
-}
-
-impl Auto {
-    /// The move on screen from the camera last seen to `camera` at `t`, per display frame, as
-    /// a share of the image's height; `camera` becomes the one seen.
-    fn look(&mut self, t: f64, camera: &Camera) -> Situation {
-        let (t0, c0) = self.seen;
-        let moved = if c0 == *camera { 0.0 } else { c0.screen_motion(camera, self.half, self.size.0, self.size.1) / self.size.1.max(1) as f64 / ((t - t0) * super::DISPLAY_HZ).max(1.0) };
-        self.seen = (t, *camera);
-        Situation { screen_motion: moved, frames_per_display: self.frames_per_display }
-    }
-
-    /// The last GPU time of the framed image made smaller at `distance`, s.
-    fn framed_time(&self, distance: f64) -> Option<f64> {
-        self.framed_s.iter().find(|(d, _)| *d == distance).map(|(_, s)| *s)
-    }
-
-    /// Keeps `seconds` as the last GPU time at `distance`.
-    fn timed(&mut self, distance: f64, seconds: f64) {
-        match self.framed_s.iter_mut().find(|(d, _)| *d == distance) {
-            Some(entry) => entry.1 = seconds,
-            None => self.framed_s.push((distance, seconds)),
-        }
-    }
+    Auto(Box<AutoRenderer>),
 }
 
 /// VTK's rule for the image sample distance of an interactive render, as
@@ -206,7 +156,7 @@ impl Lane {
         let camera = path.camera(base, index as u32, start);
         // The frame's ray casting (not the copy of the image to the host, which a display
         // would not make).
-        let framed_ms = |frame: &crate::framed::render::Frame| frame.times.ms("raycast") + frame.times.ms("upscale");
+        let framed_ms = |frame: &crate::framed::render::Frame| crate::app::strategy::framed_seconds(frame) * 1e3;
         let (seconds, image) = match &mut self.renderer {
             Renderer::Framed(_) | Renderer::FramedVtk(..) if path.stopped(start) => {
                 let frame = still.render(&camera)?;
@@ -233,49 +183,9 @@ impl Lane {
                 (times.total_ms() / 1e3, r.image()?)
             }
             Renderer::Auto(auto) => {
-                let mut situation = auto.look(start, &camera);
-                // The end of an interaction is an event a viewer receives (VTK's
-                // EndInteraction), as the framed methods' still render knows it: from the stop
-                // on the camera is still, before a second look would measure no move. Where the
-                // screen does not show the stopped view yet, a framed image made smaller comes
-                // first if it fits before the whole frame's display instant.
-                let mut method = None;
-                if path.stopped(start) {
-                    if situation.screen_motion > 0.0 && auto.table.still == StrategyMethod::Still {
-                        let hz = super::DISPLAY_HZ;
-                        method = crate::strategy::preview_before_still(start, auto.still_s, hz, |d| auto.framed_time(d)).map(|d| StrategyMethod::Framed { image_sample_distance: d });
-                    }
-                    situation.screen_motion = 0.0;
-                }
-                let method = method.unwrap_or_else(|| auto.table.choose(&situation).0);
-                auto.chosen.push(method.describe());
-                match method {
-                    StrategyMethod::Still => {
-                        let frame = still.render(&camera)?;
-                        self.idle = true;
-                        auto.still_s = framed_ms(&frame) / 1e3;
-                        (auto.still_s, frame.colour)
-                    }
-                    StrategyMethod::Framed { image_sample_distance } if image_sample_distance <= 1.0 => {
-                        let frame = still.render(&camera)?;
-                        auto.still_s = framed_ms(&frame) / 1e3;
-                        (auto.still_s, frame.colour)
-                    }
-                    StrategyMethod::Framed { image_sample_distance } => {
-                        auto.framed.set_image_sample_distance(image_sample_distance)?;
-                        let frame = auto.framed.render(&camera)?;
-                        let seconds = framed_ms(&frame) / 1e3;
-                        auto.timed(image_sample_distance, seconds);
-                        (seconds, frame.colour)
-                    }
-                    StrategyMethod::Frameless { .. } => {
-                        let Some((_, r)) = auto.frameless.iter_mut().find(|(m, _)| *m == method) else {
-                            return Err(Error::Settings(format!("the auto strategy chose {}, which it has no renderer for", method.describe())));
-                        };
-                        let times = r.iterate(&camera)?;
-                        (times.total_ms() / 1e3, r.image()?)
-                    }
-                }
+                let made = auto.make(start, &camera, path.stopped(start), still)?;
+                self.idle = made.rests;
+                (made.seconds, made.image)
             }
         };
         self.timeline.starts.push(start);
@@ -293,11 +203,9 @@ impl Lane {
         // once it has moved.
         if let (true, Renderer::Auto(auto)) = (self.idle, &mut self.renderer) {
             let camera = path.camera(base, self.timeline.starts.len() as u32, t);
-            if auto.seen.1 != camera {
+            if auto.moved(t, &camera) {
                 self.idle = false;
                 self.resume_at = t;
-            } else {
-                auto.seen.0 = t;
             }
         }
         while !self.idle && self.timeline.ends.last().is_none_or(|&end| end <= t) {

@@ -33,7 +33,7 @@ pub use display::{Path, Timeline, VtkPolicy};
 use display::{Lane, Renderer};
 
 /// Display refresh rate, Hz.
-pub const DISPLAY_HZ: f64 = 60.0;
+pub use crate::app::strategy::DISPLAY_HZ;
 
 /// The auto strategy's row.
 const AUTO_LABEL: &str = "auto (per image the calibration table's choice)";
@@ -235,15 +235,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
         let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation, image_sample_distance: f64| {
-            // The sample count starts where a sample costs 1.5 framed rays (of the made image,
-            // which has 1/distance^2 of the pixels: the ratio grows by distance^2); the budget
-            // tunes it.
-            let ratio = (fraction / 1.5 * image_sample_distance * image_sample_distance).clamp(0.005, 1.0);
-            let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
-            let settings = s.base.with(|c| { c.sampler.ratio = ratio; c.sampler.distribution = distribution; c.reconstruction = reconstruction; c.sampler.budget_ms = fraction * frame_ms; c.sampler.depth = depth; c.sampler.reproject = reproject; c.sampler.allocation = allocation; c.sampler.image_sample_distance = image_sample_distance; });
-            // Leaves for the budget: about 64 samples a leaf (8 subgroup runs), at most the suite's.
-            let leaves = (settings.made().samples_per_iteration() / 64).next_power_of_two().clamp(16, s.base.sampler.leaves);
-            (settings).with(|c| c.sampler.leaves = leaves)
+            crate::app::strategy::frameless_settings(&s.base, frame_ms, fraction, distribution, reconstruction, reproject, allocation, image_sample_distance)
         };
         // At least FRAMED_FRAMES framed frames scored, from the first framed image on.
         let (duration, settle) = (duration.max(FRAMED_FRAMES * frame_ms / 1e3), settle.max(frame_ms / 1e3));
@@ -279,29 +271,8 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         let settings = frameless(*fraction, *distribution, *reconstruction, *reproject, *allocation, *distance);
                         Renderer::Frameless(Box::new(tuned(settings)?))
                     }
-                    Method::Auto => {
-                        // A renderer for each frameless method of the table, tuned as the others.
-                        let mut renderers = Vec::new();
-                        for entry in &s.calibration.moving {
-                            if let StrategyMethod::Frameless { distribution, filter, reproject, allocation, image_sample_distance, frame_fraction } = entry.method {
-                                if renderers.iter().any(|(m, _)| *m == entry.method) {
-                                    continue;
-                                }
-                                let reconstruction = Reconstruction { filter: Filter::default_of(filter.kind), hit: filter.hit };
-                                renderers.push((entry.method, tuned(frameless(frame_fraction, distribution, reconstruction, reproject, allocation, image_sample_distance))?));
-                            }
-                        }
-                        // The framed image made smaller at each preview distance, timed (the
-                        // median of 3) at the first camera before the clock starts.
-                        let mut framed = upscaled(2.0)?;
-                        let mut framed_s = Vec::new();
-                        for d in crate::strategy::PREVIEW_DISTANCES {
-                            framed.set_image_sample_distance(d)?;
-                            let ms = (0..3).map(|_| framed.render(&base).map(|f| f.times.ms("raycast") + f.times.ms("upscale"))).collect::<Result<Vec<_>, _>>()?;
-                            framed_s.push((d, Summary::of(&ms).median / 1e3));
-                        }
-                        Renderer::Auto(Box::new(display::Auto { table: s.calibration.clone(), framed: Box::new(framed), frameless: renderers, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: (width, height), seen: (0.0, base), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s }))
-                    }
+                    // A renderer for each frameless method of the table, tuned as the others.
+                    Method::Auto => Renderer::Auto(Box::new(crate::app::strategy::AutoRenderer::new(s.ctx, volume, &s.bone, &s.base, s.calibration.clone(), &base, frame_ms, 30)?)),
                 };
                 lanes.push(Lane::new(label.clone(), renderer));
             }

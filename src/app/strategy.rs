@@ -1,0 +1,195 @@
+//! `--strategy auto` on the renderers: per image the method `strategy::Calibration` names for
+//! the camera's move on screen (framed at some image sample distance, a frameless loop of the
+//! table, or the whole framed frame once the camera stands still, which is then not made again
+//! until the camera moves), with the preview before a still render
+//! (`strategy::preview_before_still`). `frameless run --strategy auto` and equal_time's auto
+//! lane both make their images here; the frameless renderers keep their deep buffers while
+//! another method runs.
+
+use crate::data::camera::Camera;
+use crate::data::settings::Allocation;
+use crate::data::transfer::TransferFunction;
+use crate::data::volume::Volume;
+use crate::framed::render::{Frame, FramedRenderer};
+use crate::frameless::reconstruct::{Filter, Reconstruction};
+use crate::frameless::sample::Distribution;
+use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::gpu::Context;
+use crate::measure::stats::Summary;
+use crate::strategy::{Calibration, Method, Situation, PREVIEW_DISTANCES};
+use crate::Error;
+
+/// The display's rate the move on screen is measured per frame of, Hz (the table's moves are
+/// per display frame of this rate).
+pub const DISPLAY_HZ: f64 = 60.0;
+
+/// A frameless method's settings over `base`: its time budget `fraction` of a framed frame's
+/// `frame_ms`, the sample count to start from where a sample costs 1.5 framed rays (of the
+/// made image, which has 1/distance^2 of the pixels), depth 4 for Dayal's filter, and about 64
+/// samples a leaf (at most `base`'s leaves).
+pub fn frameless_settings(base: &FramelessSettings, frame_ms: f64, fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation, image_sample_distance: f64) -> FramelessSettings {
+    let ratio = (fraction / 1.5 * image_sample_distance * image_sample_distance).clamp(0.005, 1.0);
+    let depth = if matches!(reconstruction.filter, Filter::Dayal { .. }) { 4 } else { 1 };
+    let settings = base.with(|c| {
+        c.sampler.ratio = ratio;
+        c.sampler.distribution = distribution;
+        c.reconstruction = reconstruction;
+        c.sampler.budget_ms = fraction * frame_ms;
+        c.sampler.depth = depth;
+        c.sampler.reproject = reproject;
+        c.sampler.allocation = allocation;
+        c.sampler.image_sample_distance = image_sample_distance;
+    });
+    let leaves = (settings.made().samples_per_iteration() / 64).next_power_of_two().clamp(16, base.sampler.leaves);
+    settings.with(|c| c.sampler.leaves = leaves)
+}
+
+/// The GPU time of a framed image: its ray casting and upscaling (not the copy to the host,
+/// which a display would not make), s.
+pub fn framed_seconds(frame: &Frame) -> f64 {
+    (frame.times.ms("raycast") + frame.times.ms("upscale")) / 1e3
+}
+
+/// One image the auto strategy made.
+pub struct Made {
+    /// The method that made it.
+    pub method: Method,
+    /// Its GPU time, s.
+    pub seconds: f64,
+    /// The image at the shown size.
+    pub image: Vec<[f32; 4]>,
+    /// Whether it was the still render: nothing more to make until the camera moves.
+    pub rests: bool,
+}
+
+/// The auto strategy's renderers and what it has seen.
+pub struct AutoRenderer {
+    /// The table it chooses by.
+    pub table: Calibration,
+    /// The framed image made smaller (upscaled to the shown size).
+    framed: Box<FramedRenderer>,
+    /// A renderer for each frameless method of the table.
+    frameless: Vec<(Method, FramelessRenderer)>,
+    /// A whole framed frame's time over the display's interval.
+    frames_per_display: f64,
+    /// The volume box's half sides and the shown image's size, for the move on screen.
+    half: glam::DVec3,
+    size: (u32, u32),
+    /// The camera last looked at, and when (s).
+    seen: (f64, Camera),
+    /// The method of each image (`Method::describe`).
+    pub chosen: Vec<String>,
+    /// The GPU time of the last whole frame, s (at first a framed frame's time at the first
+    /// camera).
+    still_s: f64,
+    /// The GPU time of the last framed image made smaller at each distance, s (at first the
+    /// median of 3 at the first camera), for the preview before a still render.
+    framed_s: Vec<(f64, f64)>,
+}
+
+impl AutoRenderer {
+    /// The renderers of `table` for `volume` shown as `base` says (its size, its settings
+    /// under each frameless method's), a framed frame taking `frame_ms` at `first` (the first
+    /// camera): each frameless renderer is tuned on `tune` iterations of it, the preview
+    /// distances timed there (the median of 3).
+    pub fn new(ctx: &Context, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, table: Calibration, first: &Camera, frame_ms: f64, tune: u32) -> Result<AutoRenderer, Error> {
+        let mut frameless: Vec<(Method, FramelessRenderer)> = Vec::new();
+        for entry in &table.moving {
+            if let Method::Frameless { distribution, filter, reproject, allocation, image_sample_distance, frame_fraction } = entry.method {
+                if frameless.iter().any(|(m, _)| *m == entry.method) {
+                    continue;
+                }
+                let reconstruction = Reconstruction { filter: Filter::default_of(filter.kind), hit: filter.hit };
+                let settings = frameless_settings(base, frame_ms, frame_fraction, distribution, reconstruction, reproject, allocation, image_sample_distance);
+                let mut renderer = FramelessRenderer::new(ctx, volume.clone(), tf, settings)?;
+                for _ in 0..tune {
+                    renderer.iterate(first)?;
+                }
+                frameless.push((entry.method, renderer));
+            }
+        }
+        let shown = base.with(|c| c.sampler.image_sample_distance = 2.0);
+        let mut framed = FramedRenderer::upscaled(ctx, volume.clone(), tf, shown.made().render(), shown.size())?;
+        let mut framed_s = Vec::new();
+        for d in PREVIEW_DISTANCES {
+            framed.set_image_sample_distance(d)?;
+            let seconds = (0..3).map(|_| framed.render(first).map(|f| framed_seconds(&f))).collect::<Result<Vec<_>, _>>()?;
+            framed_s.push((d, Summary::of(&seconds).median));
+        }
+        let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
+        Ok(AutoRenderer { table, framed: Box::new(framed), frameless, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+    }
+
+    /// Whether `camera` differs from the one last looked at; where it does not, `t` is when it
+    /// was last seen (the auto strategy at rest looks at the camera each display instant).
+    pub fn moved(&mut self, t: f64, camera: &Camera) -> bool {
+        if self.seen.1 == *camera {
+            self.seen.0 = t;
+            return false;
+        }
+        true
+    }
+
+    /// The move on screen from the camera last seen to `camera` at `t`, per display frame, as
+    /// a share of the image's height; `camera` becomes the one seen.
+    fn look(&mut self, t: f64, camera: &Camera) -> Situation {
+        let (t0, c0) = self.seen;
+        let moved = if c0 == *camera { 0.0 } else { c0.screen_motion(camera, self.half, self.size.0, self.size.1) / self.size.1.max(1) as f64 / ((t - t0) * DISPLAY_HZ).max(1.0) };
+        self.seen = (t, *camera);
+        Situation { screen_motion: moved, frames_per_display: self.frames_per_display }
+    }
+
+    /// The last GPU time of the framed image made smaller at `distance`, s.
+    fn framed_time(&self, distance: f64) -> Option<f64> {
+        self.framed_s.iter().find(|(d, _)| *d == distance).map(|(_, s)| *s)
+    }
+
+    /// Keeps `seconds` as the last GPU time at `distance`.
+    fn timed(&mut self, distance: f64, seconds: f64) {
+        match self.framed_s.iter_mut().find(|(d, _)| *d == distance) {
+            Some(entry) => entry.1 = seconds,
+            None => self.framed_s.push((distance, seconds)),
+        }
+    }
+
+    /// Makes the image that starts at `start` s with `camera`, `stopped` where the camera
+    /// stands still from then on (the end of an interaction, an event a viewer receives, as
+    /// VTK's EndInteraction); `still` makes the whole framed frame. Where the screen does not
+    /// show the stopped view yet, a framed image made smaller comes first if it fits before
+    /// the whole frame's display instant.
+    pub fn make(&mut self, start: f64, camera: &Camera, stopped: bool, still: &mut FramedRenderer) -> Result<Made, Error> {
+        let mut situation = self.look(start, camera);
+        let mut method = None;
+        if stopped {
+            if situation.screen_motion > 0.0 && self.table.still == Method::Still {
+                method = crate::strategy::preview_before_still(start, self.still_s, DISPLAY_HZ, |d| self.framed_time(d)).map(|d| Method::Framed { image_sample_distance: d });
+            }
+            situation.screen_motion = 0.0;
+        }
+        let method = method.unwrap_or_else(|| self.table.choose(&situation).0);
+        self.chosen.push(method.describe());
+        let (seconds, image, rests) = match method {
+            Method::Framed { image_sample_distance } if image_sample_distance > 1.0 => {
+                self.framed.set_image_sample_distance(image_sample_distance)?;
+                let frame = self.framed.render(camera)?;
+                let seconds = framed_seconds(&frame);
+                self.timed(image_sample_distance, seconds);
+                (seconds, frame.colour, false)
+            }
+            // The still render, or framed at distance 1: the whole frame.
+            Method::Still | Method::Framed { .. } => {
+                let frame = still.render(camera)?;
+                self.still_s = framed_seconds(&frame);
+                (self.still_s, frame.colour, method == Method::Still)
+            }
+            Method::Frameless { .. } => {
+                let Some((_, r)) = self.frameless.iter_mut().find(|(m, _)| *m == method) else {
+                    return Err(Error::Settings(format!("the auto strategy chose {}, which it has no renderer for", method.describe())));
+                };
+                let times = r.iterate(camera)?;
+                (times.total_ms() / 1e3, r.image()?, false)
+            }
+        };
+        Ok(Made { method, seconds, image, rests })
+    }
+}
