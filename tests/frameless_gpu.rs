@@ -970,3 +970,59 @@ fn the_renderer_holds_its_own_time_budget() {
     }
     assert_validation_clean(ctx);
 }
+
+/// The `seed` stage against its reference, exactly: a running loop's deep buffer (depth 1 and
+/// 4, f32 and f16 colours, the made image the shown size and half of it) seeded from a framed
+/// image; then the loop goes on from it: at the seed's camera, with the raw filter, every pixel
+/// the next iteration does not sample shows the framed image (no flash back to older samples).
+/// A reprojecting renderer is refused.
+#[test]
+fn the_seed_stage_matches_its_reference_and_the_loop_goes_on_from_it() {
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let (width, height) = (40, 32);
+    let view = Camera::orbit(75.0, 10.0, 1.8, 40.0);
+    let framed = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, RenderSettings::sized(width, height));
+    let mut framed = framed.unwrap();
+    let image = framed.render(&view).unwrap().colour;
+    for (depth, half, distance) in [(1, false, 1.0), (4, false, 1.0), (4, true, 1.0), (1, false, 2.0)] {
+        let s = settings(width, height, Distribution::Coherent, 16, 0.25).with(|c| { c.sampler.depth = depth; c.sampler.half_colour = half; c.sampler.image_sample_distance = distance; });
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        for _ in 0..5 {
+            renderer.iterate(&camera()).unwrap();
+        }
+        let (mut colour, mut meta, mut ring) = (renderer.deep_colour().unwrap(), renderer.deep_meta().unwrap(), renderer.deep_ring().unwrap());
+        let made = (renderer.settings().image.width, renderer.settings().image.height);
+        let (buffer, shown) = framed.shown_image();
+        let times = renderer.seed(&view, buffer, shown).unwrap();
+        assert!(times.ms("seed") >= 0.0);
+        reference::seed::seed(&mut colour, &mut meta, &mut ring, depth, made, &image, shown, renderer.iteration(), half);
+        let label = format!("depth {depth}, half {half}, distance {distance}");
+        assert_eq!(renderer.deep_meta().unwrap(), meta, "{label}: meta");
+        assert_eq!(renderer.deep_ring().unwrap(), ring, "{label}: ring");
+        let gpu_colour = renderer.deep_colour().unwrap();
+        assert!(gpu_colour.iter().zip(&colour).all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())), "{label}: colours differ from the reference");
+        if depth == 1 && distance == 1.0 {
+            // The next iteration at the seed's camera, with the raw filter: every pixel shows
+            // the framed image, the seed where the iteration did not sample, a ray of the same
+            // view (the framed ray's colour) where it did; none its older samples.
+            let s = renderer.settings().clone().with(|c| c.reconstruction = frameless::frameless::reconstruct::Reconstruction { filter: frameless::frameless::reconstruct::Filter::Raw, hit: false });
+            let mut raw = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+            raw.iterate(&camera()).unwrap();
+            raw.seed(&view, buffer, shown).unwrap();
+            let seeded_at = raw.iteration();
+            raw.iterate(&view).unwrap();
+            let (after, meta) = (raw.image().unwrap(), raw.deep_meta().unwrap());
+            assert!(meta.iter().all(|m| m[0] == seeded_at), "every sample is the seed's or the iteration's");
+            for (p, (a, b)) in after.iter().zip(&image).enumerate() {
+                assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6), "pixel {p}: {a:?} against the framed {b:?}");
+            }
+        }
+    }
+    let warping = settings(width, height, Distribution::Coherent, 16, 0.25).with(|c| c.sampler.reproject = true);
+    let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, warping).unwrap();
+    let (buffer, shown) = framed.shown_image();
+    let error = renderer.seed(&view, buffer, shown).unwrap_err().to_string();
+    assert!(error.contains("reproject"), "{error}");
+    assert_validation_clean(ctx);
+}

@@ -4,7 +4,7 @@
 //! until the camera moves), with the preview before a still render
 //! (`strategy::preview_before_still`). `frameless run --strategy auto` and equal_time's auto
 //! lane both make their images here; the frameless renderers keep their deep buffers while
-//! another method runs.
+//! another method runs, and one taking over from a framed image is seeded from it first.
 
 use crate::data::camera::Camera;
 use crate::data::settings::Allocation;
@@ -68,6 +68,11 @@ pub struct AutoRenderer {
     pub table: Calibration,
     /// The framed image made smaller (upscaled to the shown size).
     framed: Box<FramedRenderer>,
+    /// The whole framed frame (the still render).
+    whole: Box<FramedRenderer>,
+    /// Where the last image was framed: whether by `whole`, and its camera (what a frameless
+    /// renderer taking over is seeded from).
+    last_framed: Option<(bool, Camera)>,
     /// A renderer for each frameless method of the table.
     frameless: Vec<(Method, FramelessRenderer)>,
     /// A whole framed frame's time over the display's interval.
@@ -116,8 +121,9 @@ impl AutoRenderer {
             let seconds = (0..3).map(|_| framed.render(first).map(|f| framed_seconds(&f))).collect::<Result<Vec<_>, _>>()?;
             framed_s.push((d, Summary::of(&seconds).median));
         }
+        let whole = FramedRenderer::new(ctx, volume.clone(), tf, base.render())?;
         let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
-        Ok(AutoRenderer { table, framed: Box::new(framed), frameless, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+        Ok(AutoRenderer { table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
     }
 
     /// Whether `camera` differs from the one last looked at; where it does not, `t` is when it
@@ -154,10 +160,12 @@ impl AutoRenderer {
 
     /// Makes the image that starts at `start` s with `camera`, `stopped` where the camera
     /// stands still from then on (the end of an interaction, an event a viewer receives, as
-    /// VTK's EndInteraction); `still` makes the whole framed frame. Where the screen does not
-    /// show the stopped view yet, a framed image made smaller comes first if it fits before
-    /// the whole frame's display instant.
-    pub fn make(&mut self, start: f64, camera: &Camera, stopped: bool, still: &mut FramedRenderer) -> Result<Made, Error> {
+    /// VTK's EndInteraction). Where the screen does not show the stopped view yet, a framed
+    /// image made smaller comes first if it fits before the whole frame's display instant.
+    /// A frameless renderer taking over from a framed image is first seeded from it (the
+    /// `seed` stage, in the image's time; not one that reprojects, whose samples need
+    /// distances), so that the switch does not flash back to its older samples.
+    pub fn make(&mut self, start: f64, camera: &Camera, stopped: bool) -> Result<Made, Error> {
         let mut situation = self.look(start, camera);
         let mut method = None;
         if stopped {
@@ -174,20 +182,29 @@ impl AutoRenderer {
                 let frame = self.framed.render(camera)?;
                 let seconds = framed_seconds(&frame);
                 self.timed(image_sample_distance, seconds);
+                self.last_framed = Some((false, *camera));
                 (seconds, frame.colour, false)
             }
             // The still render, or framed at distance 1: the whole frame.
             Method::Still | Method::Framed { .. } => {
-                let frame = still.render(camera)?;
+                let frame = self.whole.render(camera)?;
                 self.still_s = framed_seconds(&frame);
+                self.last_framed = Some((true, *camera));
                 (self.still_s, frame.colour, method == Method::Still)
             }
             Method::Frameless { .. } => {
                 let Some((_, r)) = self.frameless.iter_mut().find(|(m, _)| *m == method) else {
                     return Err(Error::Settings(format!("the auto strategy chose {}, which it has no renderer for", method.describe())));
                 };
+                let mut seconds = 0.0;
+                if let Some((whole, seen)) = self.last_framed.take() {
+                    if !r.settings().wants_warp() {
+                        let (image, shown) = if whole { self.whole.shown_image() } else { self.framed.shown_image() };
+                        seconds += r.seed(&seen, image, shown)?.total_ms() / 1e3;
+                    }
+                }
                 let times = r.iterate(camera)?;
-                (times.total_ms() / 1e3, r.image()?, false)
+                (seconds + times.total_ms() / 1e3, r.image()?, false)
             }
         };
         Ok(Made { method, seconds, image, rests })

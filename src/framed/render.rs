@@ -269,6 +269,15 @@ impl FramedRenderer {
         Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending, upscale })
     }
 
+    /// The last image at the shown size on the device (f32 RGBA, row by row), and that size:
+    /// the upscaled image where the renderer upscales.
+    pub fn shown_image(&self) -> (&Buffer, (u32, u32)) {
+        match &self.upscale {
+            Some(upscale) => (&upscale.shown, upscale.shown_size()),
+            None => (&self.colour, self.inputs.settings.size()),
+        }
+    }
+
     /// An upscaled renderer's image made at image sample distance `distance` from now on (the
     /// made size `upscale::made_size` of the shown one): its image buffers made again at that
     /// size, the volume kept. What VTK's interactive render changes from frame to frame

@@ -27,6 +27,7 @@ pub mod reconstruct;
 mod readback;
 pub mod reproject;
 pub mod sample;
+pub mod seed;
 pub mod settings;
 pub mod sort;
 pub mod split_merge;
@@ -127,6 +128,8 @@ pub struct FramelessRenderer {
     motion_px: f64,
     /// What the stream of a streamed volume did after the last iteration.
     stream_step: Option<StreamStep>,
+    /// The `seed` stage, built when the renderer is first seeded (`seed`).
+    seed: Option<crate::frameless::seed::Seed>,
 }
 
 /// The samples of an iteration under `ratio_of = "covered"`: `ratio` x the `covered` pixels,
@@ -206,6 +209,7 @@ impl FramelessRenderer {
             camera_changed: false,
             motion_px: 0.0,
             stream_step: None,
+            seed: None,
         })
     }
 
@@ -366,6 +370,36 @@ impl FramelessRenderer {
             }
         }
         Ok(times)
+    }
+
+    /// Seeds the deep buffer from a framed image of `camera` (`framed`: `shown` pixels of f32
+    /// RGBA on this device, as `FramedRenderer::shown_image` holds it): one sample a pixel, the
+    /// shown pixel under its centre, stamped as the coming iteration's, so that the loop goes
+    /// on from the image the screen shows (the `seed` stage). Refused for a renderer that
+    /// warps its samples, which needs each sample's distance that a framed image has not.
+    pub fn seed(&mut self, camera: &Camera, framed: &Buffer, shown: (u32, u32)) -> Result<StageTimes, Error> {
+        if self.reproject.is_some() {
+            return Err(Error::Settings("a renderer that reprojects its samples is not seeded from a framed image: the seed has no distances to warp by".into()));
+        }
+        if shown.0 == 0 || shown.1 == 0 || framed.size() < shown.0 as u64 * shown.1 as u64 * 16 {
+            return Err(Error::Settings(format!("a framed image of {}x{} pixels does not fit its {}-byte buffer", shown.0, shown.1, framed.size())));
+        }
+        if self.seed.is_none() {
+            self.seed = Some(crate::frameless::seed::Seed::new(&self.ctx, self.deep.depth, self.deep.half)?);
+        }
+        // The seed's samples are the new view's first: its camera is the renderer's from now.
+        if self.camera != Some(*camera) {
+            self.inputs.set_camera(camera)?;
+            self.camera = Some(*camera);
+            self.motion_px = 0.0;
+        }
+        self.epoch = self.iteration;
+        let made = (self.settings.image.width, self.settings.image.height);
+        let mut r = Recorder::new(&self.ctx, "seed")?;
+        if let Some(seed) = &self.seed {
+            r.scope("seed", |r| seed.record(r, &self.deep, framed, made, shown, self.iteration));
+        }
+        Ok(r.submit()?)
     }
 
     /// What the stream did after the last iteration (none unless the volume is streamed):

@@ -11,6 +11,7 @@ pub mod raycast;
 pub mod reconstruct;
 pub mod reproject;
 pub mod sample;
+pub mod seed;
 pub mod sort;
 pub mod tree;
 pub mod upscale;

@@ -90,7 +90,7 @@ pub(crate) fn run(scene: ResolvedScene, out: &PathBuf, json: bool) -> anyhow::Re
                 if resting && !auto.moved(seconds, &camera) {
                     (REST.into(), 0.0)
                 } else {
-                    let made = auto.make(seconds, &camera, false, &mut still)?;
+                    let made = auto.make(seconds, &camera, false)?;
                     (resting, image) = (made.rests, made.image);
                     (made.method.describe(), made.seconds * 1e3)
                 }

@@ -183,7 +183,7 @@ impl Lane {
                 (times.total_ms() / 1e3, r.image()?)
             }
             Renderer::Auto(auto) => {
-                let made = auto.make(start, &camera, path.stopped(start), still)?;
+                let made = auto.make(start, &camera, path.stopped(start))?;
                 self.idle = made.rests;
                 (made.seconds, made.image)
             }
