@@ -47,7 +47,7 @@ pub struct Scene {
     pub filter: FilterSection,
     #[command(flatten, next_help_heading = "Run (run)")]
     pub run: RunSection,
-    #[command(flatten, next_help_heading = "Strategy (run)")]
+    #[command(flatten, next_help_heading = "Strategy (run, view)")]
     pub strategy: StrategySection,
 }
 

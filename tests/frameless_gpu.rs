@@ -973,8 +973,9 @@ fn the_renderer_holds_its_own_time_budget() {
 
 /// The `seed` stage against its reference, exactly: a running loop's deep buffer (depth 1 and
 /// 4, f32 and f16 colours, the made image the shown size and half of it) seeded from a framed
-/// image; then the loop goes on from it: at the seed's camera, with the raw filter, every pixel
-/// the next iteration does not sample shows the framed image (no flash back to older samples).
+/// image, stamped as the last iteration's; then the loop goes on from it: at the seed's
+/// camera, with the raw filter, every pixel shows the framed image (no flash back to older
+/// samples).
 /// A reprojecting renderer is refused.
 #[test]
 fn the_seed_stage_matches_its_reference_and_the_loop_goes_on_from_it() {
@@ -996,7 +997,7 @@ fn the_seed_stage_matches_its_reference_and_the_loop_goes_on_from_it() {
         let (buffer, shown) = framed.shown_image();
         let times = renderer.seed(&view, buffer, shown).unwrap();
         assert!(times.ms("seed") >= 0.0);
-        reference::seed::seed(&mut colour, &mut meta, &mut ring, depth, made, &image, shown, renderer.iteration(), half);
+        reference::seed::seed(&mut colour, &mut meta, &mut ring, depth, made, &image, shown, renderer.iteration().wrapping_sub(1), half);
         let label = format!("depth {depth}, half {half}, distance {distance}");
         assert_eq!(renderer.deep_meta().unwrap(), meta, "{label}: meta");
         assert_eq!(renderer.deep_ring().unwrap(), ring, "{label}: ring");
@@ -1010,10 +1011,11 @@ fn the_seed_stage_matches_its_reference_and_the_loop_goes_on_from_it() {
             let mut raw = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
             raw.iterate(&camera()).unwrap();
             raw.seed(&view, buffer, shown).unwrap();
-            let seeded_at = raw.iteration();
+            let next = raw.iteration();
             raw.iterate(&view).unwrap();
             let (after, meta) = (raw.image().unwrap(), raw.deep_meta().unwrap());
-            assert!(meta.iter().all(|m| m[0] == seeded_at), "every sample is the seed's or the iteration's");
+            assert!(meta.iter().all(|m| m[0] == next || m[0] == next.wrapping_sub(1)), "every sample is the seed's or the iteration's");
+            assert!(meta.iter().any(|m| m[0] == next.wrapping_sub(1)), "the seed's samples are kept where the iteration did not sample");
             for (p, (a, b)) in after.iter().zip(&image).enumerate() {
                 assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6), "pixel {p}: {a:?} against the framed {b:?}");
             }

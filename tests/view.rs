@@ -293,3 +293,34 @@ fn a_volume_that_states_its_orientation_shows_the_patient_axes() {
     let hidden = count(Some("ages"));
     assert!(hidden.iter().all(|&n| n < 10), "an explicit overlay list without axes hides them: {hidden:?} pixels");
 }
+
+/// `view --strategy auto` with the camera still: the whole framed frame once (the method on
+/// the terminal), its screenshot the framed image that `render` writes of the same camera;
+/// `--strategy framed` shows the same image.
+#[test]
+fn the_auto_strategy_shows_the_framed_still_render() {
+    let (_turn, _server, display) = xvfb();
+    let dir = std::env::temp_dir().join(format!("frameless-view-strategy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let size = ["--volume", "chameleon@64", "--width", "96", "--height", "64"];
+    let rendered = dir.join("render.png");
+    let mut args = vec!["render", "--out", rendered.to_str().unwrap()];
+    args.extend(size);
+    let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&args).output().unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let reference = Shot::read(&rendered).expect("the rendered image");
+    for strategy in ["auto", "framed"] {
+        let out = dir.join(format!("{strategy}.png"));
+        let mut args = vec!["view", "--strategy", strategy, "--screenshot", out.to_str().unwrap(), "--after", "4"];
+        args.extend(size);
+        let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&args).env("DISPLAY", &display).env("FRAMELESS_VALIDATION", "1").output().unwrap();
+        let (stdout, stderr) = (String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
+        assert!(output.status.success() && !stderr.contains("validation:"), "{strategy}: {stderr}");
+        if strategy == "auto" {
+            assert!(stdout.contains("auto: framed still render") && stdout.contains("built in"), "{stdout}");
+        }
+        let shot = Shot::read(&out).expect("the screenshot");
+        assert!(shot.difference(&reference) < 0.01, "{strategy}: the screenshot differs from the framed image by {} levels", shot.difference(&reference));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -62,8 +62,21 @@ pub struct Made {
     pub rests: bool,
 }
 
+/// Where the last image lies on the device, for a display to draw it.
+pub enum Shown<'a> {
+    /// A framed image at the shown size (f32 RGBA), and that size.
+    Framed(&'a crate::gpu::Buffer, (u32, u32)),
+    /// A frameless renderer's image (`FramelessRenderer::display_inputs`).
+    Frameless(&'a FramelessRenderer),
+}
+
 /// The auto strategy's renderers and what it has seen.
 pub struct AutoRenderer {
+    /// Whether `make` reads each image back to the host (`Made::image`); a viewer that draws
+    /// it on the device (`shown`) needs none of a frameless one.
+    pub readback: bool,
+    /// The method of the last image made (none before the first).
+    last: Option<Method>,
     /// The table it chooses by.
     pub table: Calibration,
     /// The framed image made smaller (upscaled to the shown size).
@@ -123,7 +136,7 @@ impl AutoRenderer {
         }
         let whole = FramedRenderer::new(ctx, volume.clone(), tf, base.render())?;
         let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
-        Ok(AutoRenderer { table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
     }
 
     /// Whether `camera` differs from the one last looked at; where it does not, `t` is when it
@@ -204,9 +217,27 @@ impl AutoRenderer {
                     }
                 }
                 let times = r.iterate(camera)?;
-                (seconds + times.total_ms() / 1e3, r.image()?, false)
+                let image = if self.readback { r.image()? } else { Vec::new() };
+                (seconds + times.total_ms() / 1e3, image, false)
             }
         };
+        self.last = Some(method);
         Ok(Made { method, seconds, image, rests })
+    }
+
+    /// The last image made, where it lies on the device (none before the first).
+    pub fn shown(&self) -> Option<Shown<'_>> {
+        let method = self.last?;
+        Some(match method {
+            Method::Framed { image_sample_distance } if image_sample_distance > 1.0 => {
+                let (buffer, size) = self.framed.shown_image();
+                Shown::Framed(buffer, size)
+            }
+            Method::Still | Method::Framed { .. } => {
+                let (buffer, size) = self.whole.shown_image();
+                Shown::Framed(buffer, size)
+            }
+            Method::Frameless { .. } => Shown::Frameless(&self.frameless.iter().find(|(m, _)| *m == method)?.1),
+        })
     }
 }

@@ -5,7 +5,10 @@
 //! iterations as fit its time budget (at least one) and shows the newest reconstruction;
 //! camera input goes into the very next iteration. Settings that are compiled into the
 //! kernels (filter, distribution, ratio, depth, jitter, hit test) rebuild the renderer when
-//! a key changes them; the camera and the overlays do not.
+//! a key changes them; the camera and the overlays do not. With `--strategy framed` each
+//! displayed frame shows the framed image, made again when the camera moves; with `auto`, the
+//! image of the method the calibration table names (`app::strategy::AutoRenderer`), one a
+//! displayed frame, the method in the window's title and on the terminal when it changes.
 
 /// A line on the terminal (stdout, or stderr with `warn!`): the viewer goes on where the
 /// terminal is gone (a closed pipe, a full disk), where `println!` would panic.
@@ -28,11 +31,12 @@ use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::window::{Window, WindowId};
 
 use crate::data::camera::Camera;
-use crate::frameless::display::{AnatomyAxes, Display, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
+use crate::frameless::display::{AnatomyAxes, Display, DisplayInputs, Overlays, AGE_HEAT, ANATOMY_AXES, TILES_BY_SCORE, TILES_BY_STATE};
 use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::gpu::{Buffer, BufferUsage, Context, ContextOptions, Presented, Presenter, Recorder};
 use crate::frameless::reconstruct::{Filter, Reconstruction};
-use crate::framed::render::write_png;
+use crate::framed::render::{write_png, FramedRenderer};
+use crate::app::strategy::{framed_seconds, AutoRenderer, Shown};
 use crate::frameless::sample::Distribution;
 use crate::data::settings::FilterKind;
 use crate::data::transfer::TransferFunction;
@@ -78,6 +82,22 @@ pub struct ViewOptions {
     pub overlay: u32,
     /// Whether the validation layer is on.
     pub validation: bool,
+    /// Which method makes each image: the frameless loop (the default), framed, or auto by
+    /// this calibration table (`ViewStrategy`).
+    pub strategy: ViewStrategy,
+}
+
+/// The viewer's `--strategy`.
+#[derive(Clone, Debug)]
+pub enum ViewStrategy {
+    /// The frameless loop, as many iterations a displayed frame as its time allows.
+    Frameless,
+    /// The framed image (at `sampler.image_sample_distance`, upscaled), made again when the
+    /// camera moves.
+    Framed,
+    /// Per displayed frame the method this table names for the camera's move, the whole frame
+    /// once the camera stands still (`app::strategy::AutoRenderer`).
+    Auto(crate::strategy::Calibration),
 }
 
 /// The orbit the mouse drives: about `target`, like `Camera::orbit` about the origin.
@@ -103,9 +123,26 @@ impl Orbit {
     }
 }
 
+/// What makes the images (`--strategy`).
+enum Maker {
+    Frameless(FramelessRenderer),
+    /// The framed renderer and the camera of its last image (none before the first).
+    Framed(Box<FramedRenderer>, Option<Camera>),
+    /// The auto strategy, whether it rests (the whole frame shown, the camera still), and the
+    /// method of its last image.
+    Auto(Box<AutoRenderer>, bool, String),
+}
+
+/// Buffers the display binds where it draws a framed image, which has no deep buffer or tree
+/// (it reads them only for the tile and age overlays, which a framed image does not have).
+struct Blank {
+    words: Buffer,
+}
+
 /// Everything that lives while the window does, dropped in this order.
 struct Session {
-    renderer: FramelessRenderer,
+    maker: Maker,
+    blank: Blank,
     display: Display,
     pixels: Option<(Buffer, [u32; 2])>,
     presenter: Presenter,
@@ -126,6 +163,8 @@ struct Viewer {
     shots: u32,
     iterations_since: (u32, Instant),
     last_title: Instant,
+    /// When the viewer started: the auto strategy's clock.
+    started: Instant,
     minimised: bool,
 }
 
@@ -149,10 +188,29 @@ impl Viewer {
         let ctx = Context::new(&context_options)?;
         let size = window.inner_size();
         let presenter = Presenter::new(&ctx, display, handle, size.width, size.height)?;
-        let renderer = FramelessRenderer::new(&ctx, self.options.volume.clone(), &self.options.tf, self.options.settings.clone())?;
+        let (volume, tf, settings) = (&self.options.volume, &self.options.tf, &self.options.settings);
+        let maker = match &self.options.strategy {
+            ViewStrategy::Frameless => Maker::Frameless(FramelessRenderer::new(&ctx, volume.clone(), tf, settings.clone())?),
+            ViewStrategy::Framed if settings.upscales() => Maker::Framed(Box::new(FramedRenderer::upscaled(&ctx, volume.clone(), tf, settings.made().render(), settings.size())?), None),
+            ViewStrategy::Framed => Maker::Framed(Box::new(FramedRenderer::new(&ctx, volume.clone(), tf, settings.render())?), None),
+            ViewStrategy::Auto(table) => {
+                // A whole framed frame's time at the first camera (the median of 5): the frame
+                // cost the table is looked up by, and its frameless methods' budgets.
+                let mut whole = FramedRenderer::new(&ctx, volume.clone(), tf, settings.render())?;
+                let camera = self.orbit.camera();
+                let mut ms = (0..5).map(|_| whole.render(&camera).map(|f| framed_seconds(&f) * 1e3)).collect::<Result<Vec<_>, _>>()?;
+                ms.sort_by(f64::total_cmp);
+                drop(whole);
+                let mut auto = AutoRenderer::new(&ctx, volume, tf, settings, table.clone(), &camera, ms[2], 30)?;
+                auto.readback = false;
+                tell!("auto strategy by the table {}", auto.table.source);
+                Maker::Auto(Box::new(auto), false, String::new())
+            }
+        };
         let display = Display::new(&ctx, self.options.settings.sampler.depth)?;
+        let blank = Blank { words: Buffer::new(&ctx, "view.blank", 256, BufferUsage::Storage)? };
         tell!("frameless view on {}: press H for the keys", ctx.info().name);
-        self.session = Some(Session { renderer, display, pixels: None, presenter, ctx, window });
+        self.session = Some(Session { maker, blank, display, pixels: None, presenter, ctx, window });
         Ok(())
     }
 
@@ -161,6 +219,10 @@ impl Viewer {
         let mut settings = self.options.settings.clone();
         edit(&mut settings);
         let Some(session) = self.session.as_mut() else { return Ok(()) };
+        if !matches!(session.maker, Maker::Frameless(_)) {
+            warn!("not changed: the keys change the frameless loop, and --strategy is not frameless");
+            return Ok(());
+        }
         if let Err(problem) = settings.check() {
             warn!("not changed: {problem}");
             return Ok(());
@@ -171,7 +233,7 @@ impl Viewer {
             .and_then(|renderer| Ok((renderer, Display::new(&session.ctx, settings.sampler.depth)?)));
         match made {
             Ok((renderer, display)) => {
-                session.renderer = renderer;
+                session.maker = Maker::Frameless(renderer);
                 session.display = display;
             }
             Err(problem) => {
@@ -270,11 +332,38 @@ impl Viewer {
             return Ok(());
         }
         let start = Instant::now();
-        let last_times = loop {
-            let times = session.renderer.iterate(&camera)?;
-            self.iterations_since.0 += 1;
-            if start.elapsed() >= budget {
-                break times;
+        // The stage times of the last image made (none where nothing was made this frame),
+        // and the method the title names.
+        let (last_times, method) = match &mut session.maker {
+            Maker::Frameless(renderer) => loop {
+                let times = renderer.iterate(&camera)?;
+                self.iterations_since.0 += 1;
+                if start.elapsed() >= budget {
+                    break (Some(times), String::new());
+                }
+            },
+            Maker::Framed(renderer, seen) if *seen != Some(camera) => {
+                let frame = renderer.render(&camera)?;
+                *seen = Some(camera);
+                self.iterations_since.0 += 1;
+                (Some(frame.times), String::new())
+            }
+            Maker::Framed(..) => (None, String::new()),
+            Maker::Auto(auto, resting, method) => {
+                let t = self.started.elapsed().as_secs_f64();
+                if *resting && !auto.moved(t, &camera) {
+                    (None, method.clone())
+                } else {
+                    let made = auto.make(t, &camera, false)?;
+                    *resting = made.rests;
+                    let described = made.method.describe();
+                    if described != *method {
+                        tell!("auto: {described}");
+                        *method = described;
+                    }
+                    self.iterations_since.0 += 1;
+                    (None, method.clone())
+                }
             }
         };
         // The window's pixels, remade when its size changes (the old buffer is freed first).
@@ -287,7 +376,23 @@ impl Viewer {
         };
         let bgra = session.presenter.bgra();
         {
-            let inputs = session.renderer.display_inputs(overlay);
+            let blank = &session.blank.words;
+            let background = self.options.settings.image.background.0.map(|c| c as f32);
+            let framed = |image, size| framed_inputs(image, size, blank, background);
+            // A framed image has no tiles or ages to draw.
+            let framed_overlay = overlay & ANATOMY_AXES;
+            let (inputs, overlay) = match &session.maker {
+                Maker::Frameless(renderer) => (renderer.display_inputs(overlay), overlay),
+                Maker::Framed(renderer, _) => {
+                    let (image, size) = renderer.shown_image();
+                    (framed(image, size), framed_overlay)
+                }
+                Maker::Auto(auto, ..) => match auto.shown() {
+                    Some(Shown::Frameless(renderer)) => (renderer.display_inputs(overlay), overlay),
+                    Some(Shown::Framed(image, size)) => (framed(image, size), framed_overlay),
+                    None => return Ok(()),
+                },
+            };
             let mut r = Recorder::new(&session.ctx, "display")?;
             let axes = self.options.volume.directions.as_ref().and_then(|d| AnatomyAxes::new(&camera.basis(), d, [width, height]));
             let overlays = Overlays { bits: overlay, axes };
@@ -302,8 +407,13 @@ impl Viewer {
         if self.last_title.elapsed() >= Duration::from_millis(500) {
             let seconds = self.iterations_since.1.elapsed().as_secs_f64().max(1e-9);
             let rate = self.iterations_since.0 as f64 / seconds;
-            let stages = last_times.scopes.iter().map(|(name, ns)| format!("{name} {:.1}", ns / 1e6)).collect::<Vec<_>>().join(" ");
-            session.window.set_title(&format!("frameless: {:.1} it/s, {} ms | {} | H: keys", rate, stages, describe(&self.options.settings)));
+            let stages = last_times.map(|t| t.scopes.iter().map(|(name, ns)| format!("{name} {:.1}", ns / 1e6)).collect::<Vec<_>>().join(" ")).unwrap_or_default();
+            let title = match &self.options.strategy {
+                ViewStrategy::Frameless => format!("frameless: {rate:.1} it/s, {stages} ms | {} | H: keys", describe(&self.options.settings)),
+                ViewStrategy::Framed => format!("frameless (--strategy framed): {rate:.1} images/s, {stages} ms | H: keys"),
+                ViewStrategy::Auto(_) => format!("frameless (--strategy auto): {method} | {rate:.1} images/s | H: keys"),
+            };
+            session.window.set_title(&title);
             self.iterations_since = (0, Instant::now());
             self.last_title = Instant::now();
         }
@@ -329,6 +439,12 @@ impl Viewer {
         tell!("saved {}", path.display());
         Ok(())
     }
+}
+
+/// What the display reads to draw a framed image (`size` pixels of f32 RGBA): `blank` where it
+/// would read a deep buffer or a tree, which only the tile and age overlays do.
+fn framed_inputs<'a>(image: &'a Buffer, (width, height): (u32, u32), blank: &'a Buffer, background: [f32; 3]) -> DisplayInputs<'a> {
+    DisplayInputs { image, deep_meta: blank, ring: blank, nodes: blank, header: blank, leaf_state: blank, leaf_rank: blank, width, height, depth: 1, leaf_count: 0, iteration: 0, background }
 }
 
 fn describe(s: &FramelessSettings) -> String {
@@ -454,6 +570,7 @@ pub fn run(options: ViewOptions) -> Result<(), Error> {
         shots: 0,
         iterations_since: (0, Instant::now()),
         last_title: Instant::now(),
+        started: Instant::now(),
         minimised: false,
     };
     event_loop.run_app(&mut viewer).map_err(|e| Error::Settings(format!("the window's event loop failed: {e}")))?;

@@ -374,8 +374,9 @@ impl FramelessRenderer {
 
     /// Seeds the deep buffer from a framed image of `camera` (`framed`: `shown` pixels of f32
     /// RGBA on this device, as `FramedRenderer::shown_image` holds it): one sample a pixel, the
-    /// shown pixel under its centre, stamped as the coming iteration's, so that the loop goes
-    /// on from the image the screen shows (the `seed` stage). Refused for a renderer that
+    /// shown pixel under its centre, stamped as the last iteration's (the start of the seed
+    /// view's epoch), so that the loop goes on from the image the screen shows (the `seed`
+    /// stage). Refused for a renderer that
     /// warps its samples, which needs each sample's distance that a framed image has not.
     pub fn seed(&mut self, camera: &Camera, framed: &Buffer, shown: (u32, u32)) -> Result<StageTimes, Error> {
         if self.reproject.is_some() {
@@ -387,17 +388,21 @@ impl FramelessRenderer {
         if self.seed.is_none() {
             self.seed = Some(crate::frameless::seed::Seed::new(&self.ctx, self.deep.depth, self.deep.half)?);
         }
-        // The seed's samples are the new view's first: its camera is the renderer's from now.
+        // The seed's samples are its view's, stamped as the last iteration's, which starts that
+        // view's epoch: the coming iteration at the same camera finds them current (one
+        // iteration old), one at another camera stale (it starts the next epoch), as any
+        // samples of the view before.
+        let stamp = self.iteration.wrapping_sub(1);
         if self.camera != Some(*camera) {
             self.inputs.set_camera(camera)?;
             self.camera = Some(*camera);
             self.motion_px = 0.0;
         }
-        self.epoch = self.iteration;
+        self.epoch = stamp;
         let made = (self.settings.image.width, self.settings.image.height);
         let mut r = Recorder::new(&self.ctx, "seed")?;
         if let Some(seed) = &self.seed {
-            r.scope("seed", |r| seed.record(r, &self.deep, framed, made, shown, self.iteration));
+            r.scope("seed", |r| seed.record(r, &self.deep, framed, made, shown, stamp));
         }
         Ok(r.submit()?)
     }

@@ -58,9 +58,15 @@ pub(crate) fn view(args: &ViewArgs) -> anyhow::Result<()> {
         bail!("--iterations and --every are for run; view runs until its window closes");
     }
     let scene = scene_of(&args.scene, &args.settings)?;
-    if scene.strategy.method != frameless::strategy::Strategy::Frameless || scene.strategy.calibration.is_some() {
-        bail!("the viewer renders frameless only so far: --strategy framed and auto (and --calibration) are for run and bench");
-    }
+    use frameless::app::view::ViewStrategy;
+    use frameless::strategy::{Calibration, Strategy};
+    let strategy = match (scene.strategy.method, &scene.strategy.calibration) {
+        (Strategy::Auto, Some(path)) => ViewStrategy::Auto(Calibration::load(std::path::Path::new(path))?),
+        (Strategy::Auto, None) => ViewStrategy::Auto(Calibration::builtin()?),
+        (_, Some(_)) => bail!("--calibration is the table of --strategy auto"),
+        (Strategy::Framed, None) => ViewStrategy::Framed,
+        (Strategy::Frameless, None) => ViewStrategy::Frameless,
+    };
     let tf = TransferFunction::from_spec(&scene.tf)?;
     let volume = scene.volume.load()?.oriented(scene.orientation);
     for warning in &volume.warnings {
@@ -79,6 +85,7 @@ pub(crate) fn view(args: &ViewArgs) -> anyhow::Result<()> {
         shots: args.shots.clone(),
         overlay,
         validation: false,
+        strategy,
     })?;
     Ok(())
 }

@@ -300,8 +300,7 @@ section! {
 }
 
 section! {
-    /// `[strategy]`: which method makes each image (run; the viewer renders frameless only
-    /// so far).
+    /// `[strategy]`: which method makes each image (run and view).
     StrategySection => StrategySettings, "strategy" {
         /// frameless (the adaptive loop, every image), framed (the whole framed image at
         /// sampler.image_sample_distance, every image), or auto: per image the method a
