@@ -793,3 +793,37 @@ fn exported_nifti_reads_back_as_the_same_volume() {
     let error = write_nifti(&procedural("bucky", Some(8)).unwrap(), &missing, |_| {}).unwrap_err().to_string();
     assert!(error.contains("no such folder"), "{error}");
 }
+
+/// A compressed file is held in memory whole once inflated: one whose header claims more than
+/// the memory free is refused before any of it is inflated, saying what to do (NIfTI, NRRD,
+/// MetaImage; VTK image data's zlib blocks take the same check).
+#[test]
+fn compressed_data_larger_than_free_memory_is_refused_before_it_is_inflated() {
+    let dir = TempDir::new("inflate");
+    let gzip = |bytes: &[u8]| {
+        let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        encoder.write_all(bytes).unwrap();
+        encoder.finish().unwrap()
+    };
+    // anatomical.nii (big-endian) claiming 30000^3 voxels of 16 bits: 54 TB.
+    let mut nifti = std::fs::read(common::data_file("anatomical.nii")).unwrap();
+    for at in [42, 44, 46] {
+        nifti[at..at + 2].copy_from_slice(&30000i16.to_be_bytes());
+    }
+    let huge = dir.write("huge.nii.gz", &gzip(&nifti));
+    let nrrd = [b"NRRD0004\ntype: uint16\ndimension: 3\nsizes: 30000 30000 30000\nendian: little\nencoding: gzip\n\n".to_vec(), gzip(&[0u8; 1000])].concat();
+    let huge_nrrd = dir.write("huge.nrrd", &nrrd);
+    let zlib = {
+        let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+        encoder.write_all(&[0u8; 1000]).unwrap();
+        encoder.finish().unwrap()
+    };
+    let mha = [b"ObjectType = Image\nNDims = 3\nDimSize = 30000 30000 30000\nElementType = MET_USHORT\nCompressedData = True\nElementDataFile = LOCAL\n".to_vec(), zlib].concat();
+    let huge_mha = dir.write("huge.mha", &mha);
+    for path in [huge, huge_nrrd, huge_mha] {
+        let error = load_file(&path, None).unwrap_err().to_string();
+        assert!(error.contains("memory free") && error.contains("uncompressed") && error.contains("inflates to 54000000000"), "{}: {error}", path.display());
+    }
+    // One that fits is read as before (the real head, compressed).
+    assert_eq!(load(&common::data_file("ch2.nii.gz")).dims, [181, 217, 181]);
+}

@@ -182,6 +182,9 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     let decoded = match mapped {
         Some(decoded) => decoded,
         None => {
+            if compressed {
+                super::check_inflated_fits(path, needed as u64)?;
+            }
             let mut payload = Vec::with_capacity(needed);
             source.each(path, "ElementDataFile", needed, |file, data, share| {
                 let data = if local { data } else { skip.apply(file, "HeaderSize", data, share)? };

@@ -325,6 +325,30 @@ fn host_memory_bytes() -> u64 {
         .map_or(8 << 30, |kib| kib * 1024)
 }
 
+/// The host memory free now, bytes (`MemAvailable` of /proc/meminfo; none where the system
+/// does not say).
+fn memory_available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kib| kib * 1024)
+}
+
+/// A compressed file's data is decompressed into host memory whole (it cannot be mapped and
+/// streamed from the file as an uncompressed one is): refused before any of it is inflated
+/// where the `bytes` its header claims are more than the host has free, with what to do.
+pub(crate) fn check_inflated_fits(path: &Path, bytes: u64) -> Result<(), VolumeError> {
+    match memory_available() {
+        Some(free) if bytes > free => Err(VolumeError::format(
+            path,
+            format!(
+                "its compressed data inflates to {bytes} bytes, more than the {free} bytes of memory free: a compressed file is held in memory whole; \
+                 write it uncompressed (gunzip for a .nii.gz, or save it without compression) to have it mapped and streamed from the file"
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 fn value_range(data: &VoxelData) -> (f64, f64) {
     let (lo, hi) = match data {
         VoxelData::U8(v) => v.iter().fold((u8::MAX, 0), |(a, b), &x| (a.min(x), b.max(x))),

@@ -17,20 +17,19 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
     let length = file.metadata().map_err(|e| VolumeError::io(path, e))?.len();
     let mut head = Vec::new();
     file.by_ref().take(348).read_to_end(&mut head).map_err(|e| VolumeError::io(path, e))?;
-    // A gzip file is decompressed whole; a plain one is read whole only where it is not mapped.
-    let whole = if head.starts_with(&[0x1f, 0x8b]) {
+    // A gzip file's header is inflated first, then (once the header says how much that is and
+    // it fits in memory) the rest whole; a plain one is read whole only where it is not mapped.
+    let corrupt = |e: std::io::Error| VolumeError::format(path, format!("gzip data is corrupt: {e}"));
+    let mut decoder = None;
+    if head.starts_with(&[0x1f, 0x8b]) {
         let mut compressed = head.clone();
         file.read_to_end(&mut compressed).map_err(|e| VolumeError::io(path, e))?;
-        let mut out = Vec::new();
-        flate2::read::MultiGzDecoder::new(compressed.as_slice())
-            .read_to_end(&mut out)
-            .map_err(|e| VolumeError::format(path, format!("gzip data is corrupt: {e}")))?;
-        Some(out)
-    } else {
-        None
-    };
-    let bytes = whole.as_deref().unwrap_or(&head);
-    let data_length = whole.as_ref().map_or(length, |w| w.len() as u64);
+        let mut inflating = flate2::read::MultiGzDecoder::new(std::io::Cursor::new(compressed));
+        head.clear();
+        inflating.by_ref().take(348).read_to_end(&mut head).map_err(corrupt)?;
+        decoder = Some(inflating);
+    }
+    let bytes = &head;
     if bytes.len() < 348 {
         return Err(VolumeError::format(path, format!("{} bytes is too short for a NIfTI-1 header (348)", bytes.len())));
     }
@@ -95,6 +94,19 @@ pub(crate) fn load(path: &Path) -> Result<Volume, VolumeError> {
         return bad("vox_offset", format!("{offset} (a .nii's voxels start at a whole byte offset of at least 352)"));
     }
     let start = offset as u64;
+    // A compressed file: the rest inflated, every volume of it (refused first where more than
+    // the memory free).
+    let whole = match decoder {
+        Some(mut inflating) => {
+            let voxels: u64 = (1..=rank).map(|i| size(i) as u64).product();
+            super::check_inflated_fits(path, start.saturating_add(voxels.saturating_mul(bits as u64 / 8)))?;
+            let mut out = head.clone();
+            inflating.read_to_end(&mut out).map_err(corrupt)?;
+            Some(out)
+        }
+        None => None,
+    };
+    let data_length = whole.as_ref().map_or(length, |w| w.len() as u64);
     if start > data_length {
         return Err(VolumeError::format(path, format!("vox_offset {start} is past the end of the file ({data_length} bytes)")));
     }

@@ -198,6 +198,9 @@ pub(crate) fn load(path: &Path, options: &ReadOptions) -> Result<Volume, VolumeE
     let decoded = match mapped {
         Some(decoded) => decoded,
         None => {
+            if gzip {
+                super::check_inflated_fits(path, needed as u64)?;
+            }
             let mut payload = Vec::with_capacity(needed);
             source.each(path, "data file", needed, |file, data, share| {
                 let data = detached::skip_lines(file, "line skip", data, line_skip)?;

@@ -222,6 +222,9 @@ fn mapped_array(path: &Path, bytes: &[u8], array: roxmltree::Node, layout: &Layo
 fn array_values(path: &Path, array: roxmltree::Node, layout: &Layout, dtype: DataType, what: &str, needed: usize, options: &ReadOptions) -> Result<Vec<u8>, VolumeError> {
     let bad = |problem: String| VolumeError::format(path, format!("VTK image data: {what}: {problem}"));
     let format = array.attribute("format").unwrap_or("ascii");
+    if layout.compressed && format != "ascii" {
+        super::check_inflated_fits(path, needed as u64)?;
+    }
     let mut bytes = match format {
         "ascii" => return ascii_values(array.text().unwrap_or(""), dtype, needed / dtype.bytes(), options).map_err(bad),
         "binary" => base64_array(array.text().unwrap_or("").as_bytes(), layout).map_err(bad)?,
