@@ -2,8 +2,8 @@
 //! the camera's move on screen (framed at some image sample distance, a frameless loop of the
 //! table, or the whole framed frame once the camera stands still, which is then not made again
 //! until the camera moves), with the preview before a still render
-//! (`strategy::preview_before_still`). `frameless run --strategy auto` and equal_time's auto
-//! lane both make their images here; the frameless renderers keep their deep buffers while
+//! (`strategy::preview_before_still`). `frameless run --strategy auto`, `frameless view
+//! --strategy auto` and equal_time's auto lane make their images here; the frameless renderers keep their deep buffers while
 //! another method runs, and one taking over from a framed image is seeded from it first.
 
 use crate::data::camera::Camera;
