@@ -50,6 +50,13 @@ pub fn framed_seconds(frame: &Frame) -> f64 {
     (frame.times.ms("raycast") + frame.times.ms("upscale")) / 1e3
 }
 
+/// A whole framed frame's GPU time at `camera`, ms: the median of 5 renders (the frame cost
+/// the calibration table is looked up by, and what its frameless methods' budgets divide).
+pub fn frame_ms(renderer: &mut FramedRenderer, camera: &Camera) -> Result<f64, Error> {
+    let ms = (0..5).map(|_| renderer.render(camera).map(|f| framed_seconds(&f) * 1e3)).collect::<Result<Vec<_>, _>>()?;
+    Ok(Summary::of(&ms).median)
+}
+
 /// One image the auto strategy made.
 pub struct Made {
     /// The method that made it.
@@ -88,8 +95,8 @@ pub struct AutoRenderer {
     last_framed: Option<(bool, Camera)>,
     /// A renderer for each frameless method of the table.
     frameless: Vec<(Method, FramelessRenderer)>,
-    /// A whole framed frame's time over the display's interval.
-    frames_per_display: f64,
+    /// A whole framed frame's GPU time at the first camera, ms (`frame_ms`, or as given).
+    pub frame_ms: f64,
     /// The volume box's half sides and the shown image's size, for the move on screen.
     half: glam::DVec3,
     size: (u32, u32),
@@ -107,10 +114,15 @@ pub struct AutoRenderer {
 
 impl AutoRenderer {
     /// The renderers of `table` for `volume` shown as `base` says (its size, its settings
-    /// under each frameless method's), a framed frame taking `frame_ms` at `first` (the first
-    /// camera): each frameless renderer is tuned on `tune` iterations of it, the preview
-    /// distances timed there (the median of 3).
-    pub fn new(ctx: &Context, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, table: Calibration, first: &Camera, frame_ms: f64, tune: u32) -> Result<AutoRenderer, Error> {
+    /// under each frameless method's), a whole framed frame taking `frame_ms` at `first` (the
+    /// first camera; none: measured here, `frame_ms`): each frameless renderer is tuned on
+    /// `tune` iterations of it, the preview distances timed there (the median of 3).
+    pub fn new(ctx: &Context, volume: &Volume, tf: &TransferFunction, base: &FramelessSettings, table: Calibration, first: &Camera, frame_ms: Option<f64>, tune: u32) -> Result<AutoRenderer, Error> {
+        let mut whole = FramedRenderer::new(ctx, volume.clone(), tf, base.render())?;
+        let frame_ms = match frame_ms {
+            Some(ms) => ms,
+            None => self::frame_ms(&mut whole, first)?,
+        };
         let mut frameless: Vec<(Method, FramelessRenderer)> = Vec::new();
         for entry in &table.moving {
             if let Method::Frameless { distribution, filter, reproject, allocation, image_sample_distance, frame_fraction } = entry.method {
@@ -134,9 +146,29 @@ impl AutoRenderer {
             let seconds = (0..3).map(|_| framed.render(first).map(|f| framed_seconds(&f))).collect::<Result<Vec<_>, _>>()?;
             framed_s.push((d, Summary::of(&seconds).median));
         }
-        let whole = FramedRenderer::new(ctx, volume.clone(), tf, base.render())?;
         let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
-        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frame_ms, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+    }
+
+    /// Whether it rests: the last image was the still render, and nothing is made again until
+    /// the camera moves.
+    pub fn resting(&self) -> bool {
+        self.last == Some(Method::Still)
+    }
+
+    /// The method of the last image made (none before the first).
+    pub fn last(&self) -> Option<Method> {
+        self.last
+    }
+
+    /// The next image of an interactive caller (`run`, `view`) at `t` s: none where it rests
+    /// and the camera has not moved, else the image `make` makes (the camera's stop is seen
+    /// one look later, as no move).
+    pub fn next(&mut self, t: f64, camera: &Camera) -> Result<Option<Made>, Error> {
+        if self.resting() && !self.moved(t, camera) {
+            return Ok(None);
+        }
+        self.make(t, camera, false).map(Some)
     }
 
     /// Whether `camera` differs from the one last looked at; where it does not, `t` is when it
@@ -155,7 +187,7 @@ impl AutoRenderer {
         let (t0, c0) = self.seen;
         let moved = if c0 == *camera { 0.0 } else { c0.screen_motion(camera, self.half, self.size.0, self.size.1) / self.size.1.max(1) as f64 / ((t - t0) * DISPLAY_HZ).max(1.0) };
         self.seen = (t, *camera);
-        Situation { screen_motion: moved, frames_per_display: self.frames_per_display }
+        Situation { screen_motion: moved, frames_per_display: self.frame_ms * DISPLAY_HZ / 1e3 }
     }
 
     /// The last GPU time of the framed image made smaller at `distance`, s.

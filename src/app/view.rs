@@ -36,7 +36,7 @@ use crate::frameless::{FramelessRenderer, FramelessSettings};
 use crate::gpu::{Buffer, BufferUsage, Context, ContextOptions, Presented, Presenter, Recorder};
 use crate::frameless::reconstruct::{Filter, Reconstruction};
 use crate::framed::render::{write_png, FramedRenderer};
-use crate::app::strategy::{framed_seconds, AutoRenderer, Shown};
+use crate::app::strategy::{AutoRenderer, Shown};
 use crate::frameless::sample::Distribution;
 use crate::data::settings::FilterKind;
 use crate::data::transfer::TransferFunction;
@@ -128,21 +128,16 @@ enum Maker {
     Frameless(FramelessRenderer),
     /// The framed renderer and the camera of its last image (none before the first).
     Framed(Box<FramedRenderer>, Option<Camera>),
-    /// The auto strategy, whether it rests (the whole frame shown, the camera still), and the
-    /// method of its last image.
-    Auto(Box<AutoRenderer>, bool, String),
-}
-
-/// Buffers the display binds where it draws a framed image, which has no deep buffer or tree
-/// (it reads them only for the tile and age overlays, which a framed image does not have).
-struct Blank {
-    words: Buffer,
+    /// The auto strategy.
+    Auto(Box<AutoRenderer>),
 }
 
 /// Everything that lives while the window does, dropped in this order.
 struct Session {
     maker: Maker,
-    blank: Blank,
+    /// What the display binds for a deep buffer and a tree where it draws a framed image,
+    /// which has neither (it reads them only for the tile and age overlays, not drawn there).
+    blank: Buffer,
     display: Display,
     pixels: Option<(Buffer, [u32; 2])>,
     presenter: Presenter,
@@ -194,21 +189,14 @@ impl Viewer {
             ViewStrategy::Framed if settings.upscales() => Maker::Framed(Box::new(FramedRenderer::upscaled(&ctx, volume.clone(), tf, settings.made().render(), settings.size())?), None),
             ViewStrategy::Framed => Maker::Framed(Box::new(FramedRenderer::new(&ctx, volume.clone(), tf, settings.render())?), None),
             ViewStrategy::Auto(table) => {
-                // A whole framed frame's time at the first camera (the median of 5): the frame
-                // cost the table is looked up by, and its frameless methods' budgets.
-                let mut whole = FramedRenderer::new(&ctx, volume.clone(), tf, settings.render())?;
-                let camera = self.orbit.camera();
-                let mut ms = (0..5).map(|_| whole.render(&camera).map(|f| framed_seconds(&f) * 1e3)).collect::<Result<Vec<_>, _>>()?;
-                ms.sort_by(f64::total_cmp);
-                drop(whole);
-                let mut auto = AutoRenderer::new(&ctx, volume, tf, settings, table.clone(), &camera, ms[2], 30)?;
+                let mut auto = AutoRenderer::new(&ctx, volume, tf, settings, table.clone(), &self.orbit.camera(), None, 30)?;
                 auto.readback = false;
                 tell!("auto strategy by the table {}", auto.table.source);
-                Maker::Auto(Box::new(auto), false, String::new())
+                Maker::Auto(Box::new(auto))
             }
         };
         let display = Display::new(&ctx, self.options.settings.sampler.depth)?;
-        let blank = Blank { words: Buffer::new(&ctx, "view.blank", 256, BufferUsage::Storage)? };
+        let blank = Buffer::new(&ctx, "view.blank", 256, BufferUsage::Storage)?;
         tell!("frameless view on {}: press H for the keys", ctx.info().name);
         self.session = Some(Session { maker, blank, display, pixels: None, presenter, ctx, window });
         Ok(())
@@ -349,21 +337,15 @@ impl Viewer {
                 (Some(frame.times), String::new())
             }
             Maker::Framed(..) => (None, String::new()),
-            Maker::Auto(auto, resting, method) => {
-                let t = self.started.elapsed().as_secs_f64();
-                if *resting && !auto.moved(t, &camera) {
-                    (None, method.clone())
-                } else {
-                    let made = auto.make(t, &camera, false)?;
-                    *resting = made.rests;
-                    let described = made.method.describe();
-                    if described != *method {
-                        tell!("auto: {described}");
-                        *method = described;
+            Maker::Auto(auto) => {
+                let before = auto.last();
+                if let Some(made) = auto.next(self.started.elapsed().as_secs_f64(), &camera)? {
+                    if before != Some(made.method) {
+                        tell!("auto: {}", made.method.describe());
                     }
                     self.iterations_since.0 += 1;
-                    (None, method.clone())
                 }
+                (None, auto.last().map(|m| m.describe()).unwrap_or_default())
             }
         };
         // The window's pixels, remade when its size changes (the old buffer is freed first).
@@ -376,7 +358,7 @@ impl Viewer {
         };
         let bgra = session.presenter.bgra();
         {
-            let blank = &session.blank.words;
+            let blank = &session.blank;
             let background = self.options.settings.image.background.0.map(|c| c as f32);
             let framed = |image, size| framed_inputs(image, size, blank, background);
             // A framed image has no tiles or ages to draw.
@@ -387,7 +369,7 @@ impl Viewer {
                     let (image, size) = renderer.shown_image();
                     (framed(image, size), framed_overlay)
                 }
-                Maker::Auto(auto, ..) => match auto.shown() {
+                Maker::Auto(auto) => match auto.shown() {
                     Some(Shown::Frameless(renderer)) => (renderer.display_inputs(overlay), overlay),
                     Some(Shown::Framed(image, size)) => (framed(image, size), framed_overlay),
                     None => return Ok(()),

@@ -8,7 +8,7 @@ use anyhow::bail;
 
 use frameless::app::bench::report::{Csv, Report};
 use frameless::app::bench::{Progress, ProgressStyle};
-use frameless::app::strategy::{framed_seconds, AutoRenderer, DISPLAY_HZ};
+use frameless::app::strategy::{frame_ms, framed_seconds, AutoRenderer, DISPLAY_HZ};
 use frameless::framed::render::FramedRenderer;
 use frameless::measure::stats::Summary;
 use frameless::scene::ResolvedScene;
@@ -34,8 +34,8 @@ pub(crate) fn rgb_of(image: &[[f32; 4]]) -> anyhow::Result<Vec<u8>> {
 
 /// The renderer of a strategy other than frameless.
 enum Maker {
-    /// The image made smaller and upscaled (none: the whole frame, by the still renderer).
-    Framed(Option<Box<FramedRenderer>>),
+    /// The framed renderer (upscaled where the image is made smaller).
+    Framed(Box<FramedRenderer>),
     Auto(Box<AutoRenderer>),
 }
 
@@ -61,45 +61,52 @@ pub(crate) fn run(scene: ResolvedScene, out: &PathBuf, json: bool) -> anyhow::Re
     let settings = &scene.settings;
     let (width, height) = settings.size();
     let name = volume.name.clone();
-    let mut still = FramedRenderer::new(&ctx, volume.clone(), &tf, settings.render())?;
-    // A whole framed frame's GPU time at the first camera (the median of 5): the auto
-    // strategy's frame cost and its frameless methods' budgets.
-    let frame_ms = Summary::of(&(0..5).map(|_| still.render(&scene.camera).map(|f| framed_seconds(&f) * 1e3)).collect::<Result<Vec<_>, _>>()?).median;
     let distance = settings.sampler.image_sample_distance;
-    let mut maker = match table {
-        Some(table) => Maker::Auto(Box::new(AutoRenderer::new(&ctx, &volume, &tf, settings, table, &scene.camera, frame_ms, TUNE_ITERATIONS)?)),
-        None if distance > 1.0 => Maker::Framed(Some(Box::new(FramedRenderer::upscaled(&ctx, volume.clone(), &tf, settings.made().render(), settings.size())?))),
-        None => Maker::Framed(None),
+    // A whole framed frame's GPU time at the first camera (`app::strategy::frame_ms`): the
+    // auto strategy's frame cost and its frameless methods' budgets (measured by its own
+    // whole-frame renderer), and what the summary reports.
+    let (mut maker, frame_ms) = match table {
+        Some(table) => {
+            let auto = AutoRenderer::new(&ctx, &volume, &tf, settings, table, &scene.camera, None, TUNE_ITERATIONS)?;
+            let ms = auto.frame_ms;
+            (Maker::Auto(Box::new(auto)), ms)
+        }
+        None => {
+            let mut whole = FramedRenderer::new(&ctx, volume.clone(), &tf, settings.render())?;
+            let ms = frame_ms(&mut whole, &scene.camera)?;
+            let renderer = if distance > 1.0 { FramedRenderer::upscaled(&ctx, volume.clone(), &tf, settings.made().render(), settings.size())? } else { whole };
+            (Maker::Framed(Box::new(renderer)), ms)
+        }
     };
     let mut csv = Csv::new(&["iteration", "method", "gpu_ms"]);
     // World time: the GPU time of the images made, and a display frame for each iteration the
     // auto strategy rests (the camera still, the whole frame shown).
     let mut seconds = 0.0;
-    let (mut resting, mut image) = (false, Vec::new());
+    let mut image = Vec::new();
     let (mut made_ms, mut frames, mut chosen) = (Vec::new(), Vec::new(), std::collections::BTreeMap::<String, u32>::new());
     for i in 0..iterations {
         let camera = scene.motion.camera_at(&scene.camera, i, seconds);
         let (method, ms) = match &mut maker {
-            Maker::Framed(smaller) => {
-                let frame = smaller.as_deref_mut().unwrap_or(&mut still).render(&camera)?;
+            Maker::Framed(renderer) => {
+                let frame = renderer.render(&camera)?;
                 let ms = framed_seconds(&frame) * 1e3;
                 image = frame.colour;
-                (if distance > 1.0 { format!("framed at image sample distance {distance}") } else { "framed".into() }, ms)
+                (Some(if distance > 1.0 { format!("framed at image sample distance {distance}") } else { "framed".into() }), ms)
             }
-            Maker::Auto(auto) => {
-                if resting && !auto.moved(seconds, &camera) {
-                    (REST.into(), 0.0)
-                } else {
-                    let made = auto.make(seconds, &camera, false)?;
-                    (resting, image) = (made.rests, made.image);
-                    (made.method.describe(), made.seconds * 1e3)
+            Maker::Auto(auto) => match auto.next(seconds, &camera)? {
+                Some(made) => {
+                    image = made.image;
+                    (Some(made.method.describe()), made.seconds * 1e3)
                 }
-            }
+                None => (None, 0.0),
+            },
         };
-        seconds += if method == REST { 1.0 / DISPLAY_HZ } else { ms / 1e3 };
-        if method != REST {
+        // An iteration at rest waits a display frame of world time.
+        seconds += if method.is_some() { ms / 1e3 } else { 1.0 / DISPLAY_HZ };
+        if method.is_some() {
             made_ms.push(ms);
         }
+        let method = method.unwrap_or_else(|| REST.into());
         *chosen.entry(method.clone()).or_default() += 1;
         csv.row(&[i.to_string(), method, format!("{ms:.4}")]);
         if i + 1 == iterations || (scene.run.every > 0 && (i + 1) % scene.run.every == 0) {

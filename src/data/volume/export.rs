@@ -19,7 +19,7 @@ compile_error!("write_nifti writes the voxels as they lie in memory: little-endi
 const CHUNK: usize = 64 << 20;
 
 /// The NIfTI-1 header (348 bytes) and the 4 extension bytes of `volume`, little-endian.
-pub fn nifti_header(volume: &Volume) -> [u8; 352] {
+fn nifti_header(volume: &Volume) -> [u8; 352] {
     let mut h = [0u8; 352];
     let put = |h: &mut [u8; 352], at: usize, bytes: &[u8]| h[at..at + bytes.len()].copy_from_slice(bytes);
     put(&mut h, 0, &348i32.to_le_bytes()); // sizeof_hdr

@@ -14,7 +14,7 @@ mod raw;
 mod voxels;
 mod vti;
 
-pub use export::{nifti_header, write_nifti};
+pub use export::write_nifti;
 pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
 pub use raw::{DataType, Endian, RawLayout, RawType};
 pub use voxels::Voxels;

@@ -233,7 +233,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let _ = writeln!(out.report, "{spec}: the close-up shows the volume's box in {:.1}% of the pixels (at least {:.0}% asked for).\n", 100.0 * coverage, 100.0 * CLOSE_UP_COVERAGE);
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
-        let frame_ms = Summary::of(&(0..5).map(|_| truth.render(&base).map(|f| f.times.ms("raycast"))).collect::<Result<Vec<_>, _>>()?).median;
+        let frame_ms = crate::app::strategy::frame_ms(&mut truth, &base)?;
         let frameless = |fraction: f64, distribution: Distribution, reconstruction: Reconstruction, reproject: bool, allocation: Allocation, image_sample_distance: f64| {
             crate::app::strategy::frameless_settings(&s.base, frame_ms, fraction, distribution, reconstruction, reproject, allocation, image_sample_distance)
         };
@@ -272,7 +272,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                         Renderer::Frameless(Box::new(tuned(settings)?))
                     }
                     // A renderer for each frameless method of the table, tuned as the others.
-                    Method::Auto => Renderer::Auto(Box::new(crate::app::strategy::AutoRenderer::new(s.ctx, volume, &s.bone, &s.base, s.calibration.clone(), &base, frame_ms, 30)?)),
+                    Method::Auto => Renderer::Auto(Box::new(crate::app::strategy::AutoRenderer::new(s.ctx, volume, &s.bone, &s.base, s.calibration.clone(), &base, Some(frame_ms), 30)?)),
                 };
                 lanes.push(Lane::new(label.clone(), renderer));
             }
