@@ -79,9 +79,8 @@ pub enum Shown<'a> {
 
 /// The auto strategy's renderers and what it has seen.
 pub struct AutoRenderer {
-    /// Whether `make` reads each image back to the host (`Made::image`); a viewer that draws
-    /// it on the device (`shown`) needs none of a frameless one.
-    pub readback: bool,
+    /// Whether `make` reads each image back to the host (`Made::image`; `set_readback`).
+    readback: bool,
     /// The method of the last image made (none before the first).
     last: Option<Method>,
     /// The table it chooses by.
@@ -148,6 +147,14 @@ impl AutoRenderer {
         }
         let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
         Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frame_ms, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+    }
+
+    /// Whether `make` reads each image back to the host (on at first); off, `Made::image` is
+    /// empty and the image stays on the device for a display to draw (`shown`).
+    pub fn set_readback(&mut self, on: bool) {
+        self.readback = on;
+        self.framed.set_readback(on);
+        self.whole.set_readback(on);
     }
 
     /// Whether it rests: the last image was the still render, and nothing is made again until

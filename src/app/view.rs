@@ -186,11 +186,15 @@ impl Viewer {
         let (volume, tf, settings) = (&self.options.volume, &self.options.tf, &self.options.settings);
         let maker = match &self.options.strategy {
             ViewStrategy::Frameless => Maker::Frameless(FramelessRenderer::new(&ctx, volume.clone(), tf, settings.clone())?),
-            ViewStrategy::Framed if settings.upscales() => Maker::Framed(Box::new(FramedRenderer::upscaled(&ctx, volume.clone(), tf, settings.made().render(), settings.size())?), None),
-            ViewStrategy::Framed => Maker::Framed(Box::new(FramedRenderer::new(&ctx, volume.clone(), tf, settings.render())?), None),
+            ViewStrategy::Framed => {
+                let mut renderer = if settings.upscales() { FramedRenderer::upscaled(&ctx, volume.clone(), tf, settings.made().render(), settings.size())? } else { FramedRenderer::new(&ctx, volume.clone(), tf, settings.render())? };
+                // Drawn from the device: no copy to the host a frame.
+                renderer.set_readback(false);
+                Maker::Framed(Box::new(renderer), None)
+            }
             ViewStrategy::Auto(table) => {
                 let mut auto = AutoRenderer::new(&ctx, volume, tf, settings, table.clone(), &self.orbit.camera(), None, 30)?;
-                auto.readback = false;
+                auto.set_readback(false);
                 tell!("auto strategy by the table {}", auto.table.source);
                 Maker::Auto(Box::new(auto))
             }

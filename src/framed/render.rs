@@ -230,6 +230,10 @@ pub struct FramedRenderer {
     ray_pending: Buffer,
     /// An image made smaller than it is shown: the `upscale` stage.
     upscale: Option<Upscale>,
+    /// Whether `render` copies the image and the ray info to the host (`Frame::colour`,
+    /// `Frame::ray_info`); a viewer that draws the image on the device (`shown_image`) needs
+    /// neither (`set_readback`).
+    readback: bool,
 }
 
 impl FramedRenderer {
@@ -266,7 +270,7 @@ impl FramedRenderer {
             Some(upscale) => Buffer::new(ctx, "upscale.shown.readback", upscale.shown.size(), BufferUsage::Readback)?,
             None => Buffer::new(ctx, "raycast.colour.readback", colour.size(), BufferUsage::Readback)?,
         };
-        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending, upscale })
+        Ok(FramedRenderer { ctx: ctx.clone(), raycast, inputs, colour, ray_info, colour_readback, ray_info_readback, brick_steps, brick_steps_readback, ray_pending, upscale, readback: true })
     }
 
     /// The last image at the shown size on the device (f32 RGBA, row by row), and that size:
@@ -276,6 +280,12 @@ impl FramedRenderer {
             Some(upscale) => (&upscale.shown, upscale.shown_size()),
             None => (&self.colour, self.inputs.settings.size()),
         }
+    }
+
+    /// Whether `render` copies its image and ray info to the host (on at first); off, its
+    /// `Frame` has them empty and the image stays on the device (`shown_image`).
+    pub fn set_readback(&mut self, on: bool) {
+        self.readback = on;
     }
 
     /// An upscaled renderer's image made at image sample distance `distance` from now on (the
@@ -359,9 +369,12 @@ impl FramedRenderer {
             }
         }
         let pixels = (self.inputs.settings.image.width * self.inputs.settings.image.height) as usize;
-        let ray_info: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]);
         let (width, height) = self.upscale.as_ref().map_or(self.inputs.settings.size(), Upscale::shown_size);
-        let colour: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..(width * height) as usize * 16]);
+        let (colour, ray_info): (Vec<[f32; 4]>, Vec<u32>) = if self.readback {
+            (bytemuck::pod_collect_to_vec(&self.colour_readback.read()?[..(width * height) as usize * 16]), bytemuck::pod_collect_to_vec(&self.ray_info_readback.read()?[..pixels * 4]))
+        } else {
+            (Vec::new(), Vec::new())
+        };
         let stream = self.inputs.volume_gpu.stream.as_ref().map(|_| report);
         let brick_steps = match &self.brick_steps_readback {
             Some(readback) => Some(bytemuck::pod_collect_to_vec(readback.read()?)),
@@ -396,15 +409,20 @@ impl FramedRenderer {
             recorder.barrier_compute_to_compute();
             recorder.scope("upscale", |r| upscale.record(r, &self.colour));
         }
-        recorder.barrier_compute_to_transfer();
-        recorder.scope("readback", |r| {
-            let shown = self.upscale.as_ref().map_or(&self.colour, |u| &u.shown);
-            r.copy_buffer(shown, &self.colour_readback, shown.size());
-            r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
-            if let Some(readback) = &self.brick_steps_readback {
-                r.copy_buffer(&self.brick_steps, readback, self.brick_steps.size());
-            }
-        });
+        let counted = self.brick_steps_readback.as_ref();
+        if self.readback || counted.is_some() {
+            recorder.barrier_compute_to_transfer();
+            recorder.scope("readback", |r| {
+                if self.readback {
+                    let shown = self.upscale.as_ref().map_or(&self.colour, |u| &u.shown);
+                    r.copy_buffer(shown, &self.colour_readback, shown.size());
+                    r.copy_buffer(&self.ray_info, &self.ray_info_readback, self.ray_info.size());
+                }
+                if let Some(readback) = counted {
+                    r.copy_buffer(&self.brick_steps, readback, self.brick_steps.size());
+                }
+            });
+        }
         Ok(recorder.submit()?)
     }
 }
