@@ -12,7 +12,7 @@ use frameless::app::strategy::{frame_ms, framed_seconds, AutoRenderer, DISPLAY_H
 use frameless::framed::render::FramedRenderer;
 use frameless::measure::stats::Summary;
 use frameless::scene::ResolvedScene;
-use frameless::strategy::{Calibration, Strategy};
+use frameless::strategy::{Calibration, Method, Strategy};
 
 use crate::common::*;
 
@@ -91,7 +91,7 @@ pub(crate) fn run(scene: ResolvedScene, out: &PathBuf, json: bool) -> anyhow::Re
                 let frame = renderer.render(&camera)?;
                 let ms = framed_seconds(&frame) * 1e3;
                 image = frame.colour;
-                (Some(if distance > 1.0 { format!("framed at image sample distance {distance}") } else { "framed".into() }), ms)
+                (Some(Method::Framed { image_sample_distance: distance }.describe()), ms)
             }
             Maker::Auto(auto) => match auto.next(seconds, &camera)? {
                 Some(made) => {
