@@ -247,9 +247,12 @@ def headline():
     equal = experiments("docs/equal-time")
     if equal and "equal_time_summary" in equal:
         scenes = {}
-        # The framed frame's time beside each ratio: on a slow machine few framed frames fit the
-        # scored second, and the ratio says as much about that as about frameless rendering.
-        framed = {(r["volume"], r["motion"]): r["ms_per_image"] for r in equal.get("equal_time", {}).get("rows", []) if r["method"] == "framed"}
+        # The whole framed frame's time beside each ratio: on a slow machine few framed frames fit
+        # the scored second, and the ratio says as much about that as about frameless rendering
+        # (not the smaller framed images' or VTK's policy's, which have rows of their own).
+        # A scene is a data set and its view (records before the default view ran: close-ups).
+        scene_of = lambda r: f"{r['volume']}, {r.get('view', 'close-up')}"
+        framed = {(scene_of(r), r["motion"]): r["ms_per_image"] for r in equal.get("equal_time", {}).get("rows", []) if r["method"] == "framed" and r.get("image_sample_distance") in (None, 1.0) and r.get("policy") is None}
         strongest = {}
         stopped = {}
         autos = {}
@@ -262,9 +265,9 @@ def headline():
             # Records before the strongest baselines name the ratio against the full frame
             # `time_ratio`.
             ratio = r.get("time_ratio_vs_full_framed", r.get("time_ratio"))
-            frame = framed.get((r["volume"], r["motion"]))
+            frame = framed.get((scene_of(r), r["motion"]))
             at = f" (framed frame {frame:.0f} ms)" if frame is not None else ""
-            scenes.setdefault(r["volume"], []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
+            scenes.setdefault(scene_of(r), []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
             if "best_framed" in r:
                 best = r["time_ratio_vs_best_framed"]
                 gain = r["gain_db_vs_best_framed"]
@@ -279,7 +282,7 @@ def headline():
                     why.append(f"{100 * r['changed_share']:.0f}% of pixels change a frame")
                 if why:
                     cell += " (" + ", ".join(why) + ")"
-                strongest.setdefault(r["volume"], []).append(cell)
+                strongest.setdefault(scene_of(r), []).append(cell)
             auto_of = r.get("auto")
             if auto_of and auto_of.get("vs_best_single_db") is not None:
                 cell = f"{r['motion']}: {auto_of['vs_best_single_db']:+.1f} dB against the best single method ({auto_of['best_single']}), {auto_of['vs_best_framed_db']:+.1f} dB against the best framed"
@@ -287,14 +290,14 @@ def headline():
                     still = (r["after_stop"].get("framed_still_render_exact") or {}).get("ms")
                     exact = auto_of.get("after_stop_exact_ms")
                     cell += ", exact " + (f"{exact:.0f} ms" if exact is not None else "not") + " after the stop" + (f" (framed's still render {still:.0f} ms)" if still is not None else "")
-                autos.setdefault(r["volume"], []).append(cell)
+                autos.setdefault(scene_of(r), []).append(cell)
             stop = r.get("after_stop")
             if stop:
                 said = lambda found: f"after {found['ms']:.0f} ms" if found else "not by the end"
                 settled = stop["frameless_settled"]
-                stopped.setdefault(r["volume"], []).append(f"{r['motion']}: framed's still render exact {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact {said(stop['frameless_exact'])}")
+                stopped.setdefault(scene_of(r), []).append(f"{r['motion']}: framed's still render exact {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact {said(stop['frameless_exact'])}")
         for volume, cells in scenes.items():
-            rows.append((f"Equal GPU time, {volume} filling the view, 60 Hz display: how much less GPU time per image frameless rendering needs for the whole framed frame's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
+            rows.append((f"Equal GPU time, {volume}, 60 Hz display: how much less GPU time per image frameless rendering needs for the whole framed frame's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
         for volume, cells in strongest.items():
             rows.append((f"The same against the strongest framed method (smaller images upscaled, VTK's policy), {volume}: the time ratio, and frameless's lead at equal time", "; ".join(cells), link("equal-time")))
         for volume, cells in stopped.items():

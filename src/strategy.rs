@@ -184,6 +184,22 @@ impl Calibration {
         Ok(table)
     }
 
+    /// Several tables of one device and display rate as one (the runs of different scenes: their
+    /// entries together; the still method the first's), its source naming each; refuses tables
+    /// of different devices or rates, naming both.
+    pub fn joined(tables: Vec<Calibration>) -> Result<Calibration, Error> {
+        let mut tables = tables.into_iter();
+        let Some(mut joined) = tables.next() else { return Err(Error::Settings("no calibration table to join".into())) };
+        for table in tables {
+            if table.device != joined.device || table.display_hz != joined.display_hz {
+                return Err(Error::Settings(format!("calibration tables of {} at {} Hz and {} at {} Hz: join only one device's tables at one rate", joined.device, joined.display_hz, table.device, table.display_hz)));
+            }
+            joined.source = format!("{} + {}", joined.source, table.source);
+            joined.moving.extend(table.moving);
+        }
+        Ok(joined)
+    }
+
     /// The table as the file holds it.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()
@@ -310,5 +326,9 @@ mod tests {
         assert!(broken(&|b| b.moving[1].screen_motion = 0.0).contains("moving[1].screen_motion"));
         assert!(broken(&|b| b.moving[0].method = Method::Framed { image_sample_distance: 0.5 }).contains("moving[0].method: image_sample_distance"));
         assert!(Calibration::parse("{\"format\": 1}").unwrap_err().contains("not a calibration table"));
+        // Two runs' tables of one device join; another device's is refused.
+        let joined = Calibration::joined(vec![t.clone(), Calibration { source: "other".into(), ..t.clone() }]).unwrap();
+        assert_eq!((joined.moving.len(), joined.source.as_str(), joined.still), (2 * t.moving.len(), "hand-made + other", t.still));
+        assert!(Calibration::joined(vec![t.clone(), Calibration { device: "gpu".into(), ..t.clone() }]).unwrap_err().to_string().contains("one device's tables"));
     }
 }

@@ -37,7 +37,10 @@ fn info_driver() -> String {
 #[test]
 fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let out = std::env::temp_dir().join(format!("frameless-bench-{}", std::process::id()));
-    let output = bench(&["bench", "--suite", "quick", "--out", out.to_str().unwrap()]);
+    // equal_time from the close-ups only: each view costs the same world time of 28 methods
+    // under the validation layer (about 19 minutes here a view of two data sets); the default
+    // view's camera is `View::camera`'s unit test, its rows the same code's.
+    let output = bench(&["bench", "--suite", "quick", "--views", "close-up", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
 
@@ -131,11 +134,14 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2 * 5 * 28, "jet and chameleon x 5 camera paths (2 of them stopping) x 28 methods (the auto strategy among them)");
+    // Scenes: jet and chameleon close up (`--views close-up`).
+    let scenes = 2;
+    assert_eq!(rows.len(), scenes * 5 * 28, "jet and chameleon close up x 5 camera paths (2 of them stopping) x 28 methods (the auto strategy among them)");
+    assert!(rows.iter().all(|r| r["view"] == "close-up"), "every row names its view, the one asked for");
     // The auto strategy: a row a scene naming what it chose by and how often it chose what;
     // once the camera stops it makes the whole frame (the built-in table's still method).
     let auto: Vec<&serde_json::Value> = rows.iter().filter(|r| r["method"] == "auto").collect();
-    assert_eq!(auto.len(), 2 * 5);
+    assert_eq!(auto.len(), scenes * 5);
     for r in &auto {
         assert!(r["calibration"].as_str().is_some_and(|c| c.starts_with("built in")) && r["choices"].as_object().is_some_and(|c| !c.is_empty()), "{r}");
         if r["stop_s"].is_number() {
@@ -146,14 +152,14 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let table = frameless::strategy::Calibration::parse(&std::fs::read_to_string(out.join("calibration.json")).unwrap()).unwrap();
     assert!(!table.moving.is_empty() && table.moving.iter().all(|e| e.screen_motion > 0.0 && e.frames_per_display > 0.0), "{table:?}");
     let frameless_rows = |r: &&serde_json::Value| r["method"] == "frameless";
-    assert_eq!(rows.iter().filter(frameless_rows).filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), 2 * 5 * 2, "2 frameless methods making the image smaller");
+    assert_eq!(rows.iter().filter(frameless_rows).filter(|r| r["image_sample_distance"].as_f64().is_some_and(|d| d > 1.0)).count(), scenes * 5 * 2, "2 frameless methods making the image smaller");
     // The framed baselines: the whole frame, 4 smaller images upscaled, VTK's policy at 2 times.
     let framed: Vec<&serde_json::Value> = rows.iter().filter(|r| r["method"] == "framed").collect();
-    assert_eq!(framed.len(), 2 * 5 * 7, "7 framed methods");
-    assert_eq!(framed.iter().filter(|r| r["policy"] == "vtk").count(), 2 * 5 * 2, "VTK's policy at 1/4 and 1/8 of a frame");
+    assert_eq!(framed.len(), scenes * 5 * 7, "7 framed methods");
+    assert_eq!(framed.iter().filter(|r| r["policy"] == "vtk").count(), scenes * 5 * 2, "VTK's policy at 1/4 and 1/8 of a frame");
     assert!(framed.iter().all(|r| r["image_sample_distance"].as_f64().is_some_and(|d| (1.0..=10.0).contains(&d))), "every framed row names its image sample distance");
-    assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), 2 * 5 * 5, "5 reprojected methods");
-    assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), 2 * 5 * 4, "4 methods allocating by score");
+    assert_eq!(rows.iter().filter(|r| r["reproject"] == true).count(), scenes * 5 * 5, "5 reprojected methods");
+    assert_eq!(rows.iter().filter(|r| r["allocation"] == "score").count(), scenes * 5 * 4, "4 methods allocating by score");
     // Every frameless method ran at a time budget: a fraction of a framed frame's time (its
     // samples an image the mean over the images it made while the camera moved).
     assert!(rows.iter().filter(|r| r["method"] == "frameless").all(|r| r["budget_ms"].as_f64().is_some_and(|b| b > 0.0) && r["samples_per_image"].as_f64().is_some_and(|n| n >= 1.0)), "every frameless method's mean samples an image, at least 1");
@@ -179,7 +185,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
             None => assert!(r["after_stop"].is_null(), "{r}"),
         }
     }
-    assert_eq!(equal["headline"].as_array().unwrap().len(), 10);
+    assert_eq!(equal["headline"].as_array().unwrap().len(), scenes * 5);
     // Motion: every variant of every motion at both ratios on every data set's close-up, scored.
     let motion = results["experiments"]["motion"].as_array().unwrap();
     assert_eq!(motion.len(), 3 * 3 * 2 * 7, "3 volumes x 3 motions x 2 ratios x 7 variants");
@@ -205,10 +211,16 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(pair[1]["samples_mean"].as_f64().unwrap() > pair[0]["samples_mean"].as_f64().unwrap(), "the larger budget takes more samples: {pair:?}");
     }
     let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
-    assert_eq!(summary.len(), 10);
-    assert_eq!(summary.iter().filter(|scene| scene["after_stop"].is_object()).count(), 2 * 2, "two stopping paths a volume");
+    assert_eq!(summary.len(), scenes * 5);
+    assert_eq!(summary.iter().filter(|scene| scene["after_stop"].is_object()).count(), scenes * 2, "two stopping paths a scene");
     for scene in summary {
-        assert!(scene["coverage"].as_f64().is_some_and(|c| (0.8..=1.0).contains(&c)), "the close-up shows the box in at least 80% of the pixels: {scene}");
+        // The close-up shows the box in at least 80% of the pixels; the default view in fewer.
+        let coverage = scene["coverage"].as_f64().unwrap();
+        if scene["view"] == "close-up" {
+            assert!((0.8..=1.0).contains(&coverage), "the close-up: {scene}");
+        } else {
+            assert!(scene["view"] == "default-view" && coverage > 0.05 && coverage < 0.8, "the default view: {scene}");
+        }
         for key in ["time_ratio_vs_full_framed", "time_ratio_vs_best_framed"] {
             assert!(scene[key].is_null() || scene[key].as_f64().unwrap() > 0.0, "{key}: {scene}");
         }

@@ -109,7 +109,15 @@ pub struct AutoRenderer {
     /// The GPU time of the last framed image made smaller at each distance, s (at first the
     /// median of 3 at the first camera), for the preview before a still render.
     framed_s: Vec<(f64, f64)>,
+    /// The whole frame's GPU time over the framed image's at each distance at the first camera:
+    /// what scales a smaller image's time at the current view to the whole frame's there.
+    whole_over: Vec<(f64, f64)>,
 }
+
+/// The whole frame at a stop is taken to cost this much more than its estimate when a preview
+/// is fitted before it: a view's cost is only known once it is rendered, and a preview that
+/// pushes the exact image past its display instant costs a display frame.
+const STILL_MARGIN: f64 = 1.15;
 
 impl AutoRenderer {
     /// The renderers of `table` for `volume` shown as `base` says (its size, its settings
@@ -145,8 +153,9 @@ impl AutoRenderer {
             let seconds = (0..3).map(|_| framed.render(first).map(|f| framed_seconds(&f))).collect::<Result<Vec<_>, _>>()?;
             framed_s.push((d, Summary::of(&seconds).median));
         }
+        let whole_over = framed_s.iter().map(|&(d, s)| (d, frame_ms / 1e3 / s.max(1e-9))).collect();
         let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
-        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frame_ms, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s })
+        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frame_ms, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s, whole_over })
     }
 
     /// Whether `make` reads each image back to the host (on at first); off, `Made::image` is
@@ -202,6 +211,17 @@ impl AutoRenderer {
         self.framed_s.iter().find(|(d, _)| *d == distance).map(|(_, s)| *s)
     }
 
+    /// The whole frame's GPU time at the camera of the last image, s, as far as it is known: the
+    /// last whole frame's, or more where the last image was framed smaller and its time, scaled
+    /// by the two's ratio at the first camera, says the view has grown dearer since.
+    fn still_estimate(&self) -> f64 {
+        let scaled = match self.last {
+            Some(Method::Framed { image_sample_distance: d }) if d > 1.0 => self.framed_time(d).zip(self.whole_over.iter().find(|(e, _)| *e == d).map(|(_, r)| *r)).map(|(s, r)| s * r),
+            _ => None,
+        };
+        scaled.map_or(self.still_s, |s| s.max(self.still_s))
+    }
+
     /// Keeps `seconds` as the last GPU time at `distance`.
     fn timed(&mut self, distance: f64, seconds: f64) {
         match self.framed_s.iter_mut().find(|(d, _)| *d == distance) {
@@ -222,7 +242,7 @@ impl AutoRenderer {
         let mut method = None;
         if stopped {
             if situation.screen_motion > 0.0 && self.table.still == Method::Still {
-                method = crate::strategy::preview_before_still(start, self.still_s, DISPLAY_HZ, |d| self.framed_time(d)).map(|d| Method::Framed { image_sample_distance: d });
+                method = crate::strategy::preview_before_still(start, STILL_MARGIN * self.still_estimate(), DISPLAY_HZ, |d| self.framed_time(d)).map(|d| Method::Framed { image_sample_distance: d });
             }
             situation.screen_motion = 0.0;
         }

@@ -32,7 +32,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 pub use effects::effects;
-pub use equal_time::{Timeline, DISPLAY_HZ};
+pub use equal_time::{Timeline, View, DISPLAY_HZ};
 pub use filters::{filter_cells, FILTER_COLUMNS, FILTER_NOTE, TIMED_FILTERS};
 pub use measure::{cell, measure, Measured, Run, StageRecord};
 pub use progress::{Progress, ProgressStyle};
@@ -117,8 +117,11 @@ pub struct EvaluationOptions {
     /// Take up the experiments a run into the same folder with the same options finished
     /// before it was cut short, instead of running them again.
     pub resume: bool,
-    /// The calibration table equal_time's auto strategy chooses by (none: the built-in one).
-    pub calibration: Option<PathBuf>,
+    /// The calibration tables equal_time's auto strategy chooses by, joined (none: the built-in
+    /// one).
+    pub calibration: Vec<PathBuf>,
+    /// The views equal_time sees each data set from (none: all).
+    pub views: Vec<View>,
 }
 
 pub(crate) struct Plan {
@@ -175,6 +178,8 @@ pub(crate) struct Setup<'a> {
     pub(crate) base: FramelessSettings,
     /// What equal_time's auto strategy chooses by.
     pub(crate) calibration: crate::strategy::Calibration,
+    /// The views equal_time sees each data set from, in `View::ALL`'s order.
+    pub(crate) views: Vec<View>,
 }
 
 impl Setup<'_> {
@@ -250,15 +255,17 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         return Err(Error::Settings("no volume to measure".into()));
     }
     let base = plan.settings();
-    let calibration = match &options.calibration {
-        Some(path) => crate::strategy::Calibration::load(path)?,
-        None => crate::strategy::Calibration::builtin()?,
+    let calibration = match options.calibration.as_slice() {
+        [] => crate::strategy::Calibration::builtin()?,
+        paths => crate::strategy::Calibration::joined(paths.iter().map(|p| crate::strategy::Calibration::load(p)).collect::<Result<_, _>>()?)?,
     };
-    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration };
+    let views = if options.views.is_empty() { View::ALL.to_vec() } else { View::ALL.iter().copied().filter(|v| options.views.contains(v)).collect() };
+    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views };
     // What the results depend on: a checkpoint of another run is never taken up.
     let key = serde_json::json!({
         "suite": options.suite.name(), "volumes": options.volumes, "size": [setup.plan.width, setup.plan.height],
         "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"), "calibration": setup.calibration.source,
+        "views": setup.views.iter().map(|v| v.name()).collect::<Vec<_>>(),
     });
     let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
     let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use clap::Args;
 
-use frameless::app::bench::{Experiment, ProgressStyle};
+use frameless::app::bench::{Experiment, ProgressStyle, View};
 use frameless::data::settings::Suite;
 
 use crate::common::*;
@@ -37,9 +37,15 @@ pub(crate) struct BenchArgs {
     #[arg(long)]
     resume: bool,
     /// The calibration table (JSON) equal_time's auto strategy chooses its method by, as an
-    /// equal_time run writes it (calibration.json) [default: the built-in table].
-    #[arg(long, value_name = "FILE")]
-    calibration: Option<PathBuf>,
+    /// equal_time run writes it (calibration.json); several, comma-separated, are joined (runs
+    /// of different scenes on one device) [default: the built-in table].
+    #[arg(long, value_name = "FILE", value_delimiter = ',')]
+    calibration: Vec<PathBuf>,
+    /// The views equal_time sees each data set from, comma-separated: close-up (the volume
+    /// filling the view) and default-view (the thesis' view, the volume about half the image's
+    /// height) [default: both].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    views: Vec<View>,
 }
 
 pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
@@ -61,7 +67,7 @@ pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone() };
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone(), views: args.views.clone() };
     let written = frameless::app::bench::run(&ctx, &options)?;
     say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();

@@ -5,8 +5,9 @@
 //! the next one completes; a frameless iteration likewise (`Timeline`). The display, 60 Hz,
 //! shows at each instant the newest image completed by then, scored against the exact framed
 //! image at that instant's camera: PSNR, FLIP, and PSNR at the fringe (the band the
-//! silhouette swept over). The scene is one where the question is not trivial: the volume
-//! fills the view and the frameless budgets are well below the pixel count. Every image's
+//! silhouette swept over). Each data set is seen close up, where the question is hardest (the
+//! volume fills the view and the frameless budgets are well below the pixel count), and from the
+//! thesis' default view (`View`). Every image's
 //! start and GPU time are written to `equal_time_times.csv`, so a run can be replayed.
 
 use std::fmt::Write as _;
@@ -14,6 +15,7 @@ use std::fmt::Write as _;
 use super::report::{Csv, Report};
 use super::Setup;
 use crate::data::camera::Camera;
+use crate::data::settings::choice;
 use crate::frameless::FramelessRenderer;
 use crate::measure::quality;
 use crate::frameless::reconstruct::{Filter, Reconstruction};
@@ -110,7 +112,7 @@ fn durations(s: &Setup) -> (f64, f64) {
 pub(super) fn ticks(s: &Setup) -> u64 {
     let (duration, settle) = durations(s);
     let instants: u64 = paths(duration, settle).iter().map(|(_, _, end)| (end * DISPLAY_HZ).round() as u64).sum();
-    scenes(s).len() as u64 * instants
+    (scenes(s).len() * s.views.len()) as u64 * instants
 }
 
 /// The camera paths of a scene, each with its name and end (s), for motions of `duration` s
@@ -138,6 +140,33 @@ pub(super) fn scenes<'s>(s: &'s Setup) -> Vec<(&'s str, &'s crate::data::volume:
         vec![s.first()]
     } else {
         chosen
+    }
+}
+
+choice! {
+    /// Where each data set is seen from (`bench --views`): its close-up (the box in at least
+    /// `CLOSE_UP_COVERAGE` of the pixels, where the question is hardest) and the thesis' default
+    /// view (`Camera::default_orbit`: the volume about half the image's height, background
+    /// around it).
+    View ("view") {
+        /// Close up, the volume filling the view.
+        CloseUp = "close-up",
+        /// The thesis' default view.
+        Default = "default-view",
+    }
+}
+
+impl View {
+    /// The first camera of `volume` in a `width` x `height` image, with the share of the pixels
+    /// that show its box.
+    pub fn camera(self, volume: &crate::data::volume::Volume, width: u32, height: u32) -> (Camera, f64) {
+        match self {
+            View::CloseUp => close_up_of(volume, width, height),
+            View::Default => {
+                let camera = super::base_camera();
+                (camera, camera.box_coverage(glam::DVec3::from_array(volume.world_size()) / 2.0, width, height))
+            }
+        }
     }
 }
 
@@ -215,12 +244,12 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let names: Vec<&str> = scenes(s).iter().map(|(spec, _)| *spec).collect();
     let _ = writeln!(
         out.report,
-        "\n## Frameless against framed at equal GPU time, {}, the volume filling the view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Two of the camera paths stop: rotating 45°/s for the motion's time, then still for as long; and a jump when scoring starts, then still. Once the camera has stopped, each framed method makes the whole frame once (VTK's still render, which a viewer draws when the interaction ends) and then rests; frameless refines on. Those paths are scored while the camera moves (the PSNR of the table and the answer; the whole window after a jump) and after the stop: the time until the shown image is settled (at least {SETTLED_DB:.0} dB against the exact image, and stays so) and exact (at least {EXACT_DB:.0} dB: within 1 dB of the 100 dB no error reports), and its PSNR {AFTER_STOP_MS:?} ms after the stop. Each close-up is checked to show the volume's box in at least {coverage:.0}% of the pixels (nearer where it does not). Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two frameless methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). The framed methods are the strongest baselines a viewer fields: the whole frame, the image made smaller at image sample distance 1.5, 2, 3 and 4 and upscaled (the `upscale` stage in their time), and VTK's own policy holding 1/4 and 1/8 of a whole frame's time (vtkFixedPointVolumeRayCastMapper with AutoAdjustSampleDistances: the first frame at half the maximum distance, then each at the last one's distance times the square root of its time over the desired time, within VTK's default 1 to 10). Time ratios: a framed method's GPU time per image over the smallest of a frameless method that shows an error no worse than its (none when no frameless method reaches it), against the whole frame and against the best framed method; at equal time: the largest lead of a frameless method over the best framed method within 10% of its GPU time per image.\n",
+        "\n## Frameless against framed at equal GPU time, {}, close up and from the thesis' default view\n\nThe camera moves in world time; each method makes images back to back, each costing its measured GPU time, and the {DISPLAY_HZ:.0} Hz display shows the newest image completed at each instant, scored against the exact framed image of that instant's camera (PSNR of the mean error, FLIP, and PSNR at the fringe: the pixels whose framed opacity changed by more than 0.1 in the last {FRINGE_LAG} instants), from {settle} s to {duration} s, or where a framed frame takes longer, from one framed frame's time to {FRAMED_FRAMES} framed frames' (each table says its window). A framed frame uses the camera at its start. Two of the camera paths stop: rotating 45°/s for the motion's time, then still for as long; and a jump when scoring starts, then still. Once the camera has stopped, each framed method makes the whole frame once (VTK's still render, which a viewer draws when the interaction ends) and then rests; frameless refines on. Those paths are scored while the camera moves (the PSNR of the table and the answer; the whole window after a jump) and after the stop: the time until the shown image is settled (at least {SETTLED_DB:.0} dB against the exact image, and stays so) and exact (at least {EXACT_DB:.0} dB: within 1 dB of the 100 dB no error reports), and its PSNR {AFTER_STOP_MS:?} ms after the stop. Each data set is seen from two views: close up, checked to show the volume's box in at least {coverage:.0}% of the pixels (nearer where it does not), and from the thesis' default view (the volume about half the image's height, background around it; the share of the pixels its box covers is stated). Until a method's first image completes, the screen shows the exact image of the first camera (what was on it before the motion began). {width}x{height} pixels. A frameless method's time budget is a fraction of a framed frame's GPU time measured at the first camera; its sample count follows the measured time of each iteration (`budget::SampleBudget`), tuned on 30 iterations of the first camera before the clock starts. Two frameless methods make the loop's image at image sample distance 2 (half the width and height) and upscale it bilinearly to the shown size, the `upscale` stage in their time (`sampler.image_sample_distance`, VTK's answer to interaction). The framed methods are the strongest baselines a viewer fields: the whole frame, the image made smaller at image sample distance 1.5, 2, 3 and 4 and upscaled (the `upscale` stage in their time), and VTK's own policy holding 1/4 and 1/8 of a whole frame's time (vtkFixedPointVolumeRayCastMapper with AutoAdjustSampleDistances: the first frame at half the maximum distance, then each at the last one's distance times the square root of its time over the desired time, within VTK's default 1 to 10). Time ratios: a framed method's GPU time per image over the smallest of a frameless method that shows an error no worse than its (none when no frameless method reaches it), against the whole frame and against the best framed method; at equal time: the largest lead of a frameless method over the best framed method within 10% of its GPU time per image.\n",
         names.join(", "),
         coverage = 100.0 * CLOSE_UP_COVERAGE
     );
-    let mut csv_times = Csv::new(&["volume", "motion", "method", "image", "start_s", "gpu_ms"]);
-    let mut csv = Csv::new(&["volume", "motion", "method", "images_per_s", "ms_per_image", "psnr_db", "min_psnr_db", "flip", "fringe_psnr_db"]);
+    let mut csv_times = Csv::new(&["volume", "view", "motion", "method", "image", "start_s", "gpu_ms"]);
+    let mut csv = Csv::new(&["volume", "view", "motion", "method", "images_per_s", "ms_per_image", "psnr_db", "min_psnr_db", "flip", "fringe_psnr_db"]);
     let mut json = Vec::new();
     let mut summary = Vec::new();
     let mut headline = Vec::new();
@@ -228,9 +257,12 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
     // still render reached the exact image after every stop.
     let mut entries = Vec::new();
     let mut still_exact = true;
-    for (spec, volume) in scenes(s) {
-        let (base, coverage) = close_up_of(volume, width, height);
-        let _ = writeln!(out.report, "{spec}: the close-up shows the volume's box in {:.1}% of the pixels (at least {:.0}% asked for).\n", 100.0 * coverage, 100.0 * CLOSE_UP_COVERAGE);
+    // Each data set from each view: `scene` names the two in tables and sentences.
+    for ((spec, volume), view) in scenes(s).into_iter().flat_map(|scene| s.views.iter().map(move |&view| (scene, view))) {
+        let scene = format!("{spec}, {}", view.name());
+        let (base, coverage) = view.camera(volume, width, height);
+        let asked = if view == View::CloseUp { format!(" (at least {:.0}% asked for)", 100.0 * CLOSE_UP_COVERAGE) } else { String::new() };
+        let _ = writeln!(out.report, "{scene}: the box shows in {:.1}% of the pixels{asked}.\n", 100.0 * coverage);
         let mut truth = FramedRenderer::new(s.ctx, volume.clone(), &s.bone, s.base.render())?;
         // A framed frame's GPU time at the first camera (the median of 5), which the budgets divide.
         let frame_ms = crate::app::strategy::frame_ms(&mut truth, &base)?;
@@ -347,7 +379,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             // While the camera moves: the instants before the stop (all where it does not stop).
             let moving: Vec<bool> = scored_at.iter().map(|t| !path.stopped(*t)).collect();
             let mut stops = Vec::new();
-            let _ = writeln!(out.report, "| {spec}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
+            let _ = writeln!(out.report, "| {scene}, {motion_name} | images a second | mean GPU ms an image | PSNR of the mean error dB | min PSNR dB | mean FLIP | fringe PSNR dB |\n|---|---|---|---|---|---|---|");
             let mut scores = Vec::new();
             let mut as_strategy: Vec<(String, StrategyMethod)> = Vec::new();
             let mut auto_score: Option<(f64, f64, Option<AfterStop>)> = None;
@@ -355,7 +387,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             let mut costs: Vec<(String, f64, Option<f64>)> = Vec::new();
             for lane in &lanes {
                 for (k, (start, finish)) in lane.timeline.starts.iter().zip(&lane.timeline.ends).enumerate() {
-                    csv_times.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{:.4}", (finish - start) * 1e3)]);
+                    csv_times.row(&[spec.to_string(), view.name().to_string(), motion_name.to_string(), lane.label.clone(), k.to_string(), format!("{start:.6}"), format!("{:.4}", (finish - start) * 1e3)]);
                 }
                 // Images a second and GPU ms an image while the camera moves: a framed
                 // method's still render is not one of its interactive frames.
@@ -374,7 +406,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 let p = Summary::of(&lane.psnr);
                 let f = Summary::of(&lane.flip);
                 let _ = writeln!(out.report, "| {} | {per_second:.1} | {:.2} | {pooled:.2} | {:.2} | {:.4} | {} |", lane.label, gpu.mean, p.min, f.mean, lane.fringe.cell());
-                csv.row(&[spec.to_string(), motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
+                csv.row(&[spec.to_string(), view.name().to_string(), motion_name.to_string(), lane.label.clone(), format!("{per_second:.3}"), format!("{:.4}", gpu.mean), format!("{pooled:.4}"), format!("{:.4}", p.min), format!("{:.5}", f.mean), lane.fringe.psnr().map_or_else(String::new, |v| format!("{v:.4}"))]);
                 let kind = methods.iter().find(|(label, _)| *label == lane.label).map(|(_, m)| *m);
                 let method = kind.as_ref().and_then(Method::frameless);
                 let auto = match &lane.renderer {
@@ -395,6 +427,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 }
                 json.push(serde_json::json!({
                     "volume": spec,
+                    "view": view.name(),
                     "motion": motion_name,
                     "method": if auto.is_some() { "auto" } else if method.is_some() { "frameless" } else { "framed" },
                     "choices": auto.map(|a| choices(&a.chosen)),
@@ -455,7 +488,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
                 (Some(sample), Some(ray)) => format!(" Why: a sample of the best frameless method costs {:.2} times a framed ray ({:.3} against {:.3} µs of GPU time){}", sample / ray, sample * 1e3, ray * 1e3, changed_share.map_or(".".into(), |c| format!(", and {:.0}% of the pixels change between display frames while the camera moves.", 100.0 * c))),
                 _ => String::new(),
             };
-            let sentence = answer.sentence(&format!("On {spec}, {motion_name}{phase}")) + &why;
+            let sentence = answer.sentence(&format!("On {scene}, {motion_name}{phase}")) + &why;
             let _ = writeln!(out.report, "\n{sentence}\n");
             // The auto strategy against the best single method and the best framed one.
             let best_single = answer.best_framed.into_iter().chain(answer.best_frameless).max_by(|a, b| a.psnr.total_cmp(&b.psnr));
@@ -476,16 +509,16 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             if let (Some(best), false) = (best_single, moves.is_empty()) {
                 let other = if best.frameless { answer.best_framed } else { answer.best_frameless };
                 if let Some((_, m)) = as_strategy.iter().find(|(label, _)| *label == best.label) {
-                    entries.push(Entry { scene: format!("{spec}, {motion_name}"), screen_motion: Summary::of(&moves).median, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, method: *m, label: best.label.clone(), psnr_db: best.psnr, lead_db: other.map_or(0.0, |o| best.psnr - o.psnr) });
+                    entries.push(Entry { scene: format!("{scene}, {motion_name}"), screen_motion: Summary::of(&moves).median, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, method: *m, label: best.label.clone(), psnr_db: best.psnr, lead_db: other.map_or(0.0, |o| best.psnr - o.psnr) });
                 }
             }
             if !stops.is_empty() {
                 still_exact &= earliest_after_stop(&stops, false, |a| a.exact_ms).is_some();
             }
-            let stopped = (!stops.is_empty()).then(|| after_stop_sentence(&format!("On {spec}, {motion_name}"), &stops));
+            let stopped = (!stops.is_empty()).then(|| after_stop_sentence(&format!("On {scene}, {motion_name}"), &stops));
             if let Some(stopped) = &stopped {
                 let delays: Vec<String> = AFTER_STOP_MS.iter().map(|ms| format!("PSNR {ms} ms after dB")).collect();
-                let _ = writeln!(out.report, "| {spec}, {motion_name}: after the stop | settled (at least {SETTLED_DB:.0} dB) after ms | exact (at least {EXACT_DB:.0} dB) after ms | {} |\n|---|---|---|---|---|---|", delays.join(" | "));
+                let _ = writeln!(out.report, "| {scene}, {motion_name}: after the stop | settled (at least {SETTLED_DB:.0} dB) after ms | exact (at least {EXACT_DB:.0} dB) after ms | {} |\n|---|---|---|---|---|---|", delays.join(" | "));
                 for (label, _, a) in &stops {
                     let _ = writeln!(out.report, "| {label} | {} |", a.cells());
                 }
@@ -493,6 +526,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             }
             summary.push(serde_json::json!({
                 "volume": spec,
+                "view": view.name(),
                 "motion": motion_name,
                 "coverage": coverage,
                 "per_sample_ms": per_sample_ms,
@@ -517,7 +551,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             }));
             if let (Some(best), Some(framed)) = (answer.best_frameless, answer.best_framed) {
                 headline.push(serde_json::json!({
-                    "what": format!("Equal GPU time, {spec} filling the view, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against the best framed one (smaller images upscaled and VTK's policy among them)"),
+                    "what": format!("Equal GPU time, {scene}, {motion_name}, {DISPLAY_HZ:.0} Hz display, {width}x{height}: PSNR of what is shown, the best frameless method against the best framed one (smaller images upscaled and VTK's policy among them)"),
                     "figure": format!("{}: {:.1} dB against {} {:.1} dB ({:+.1} dB); time ratio against it {}, against the full frame {}", best.label, best.psnr, framed.label, framed.psnr, best.psnr - framed.psnr, answer.vs_best.map_or("none (not reached)".into(), |r| format!("{r:.2}")), answer.vs_full.map_or("none (not reached)".into(), |r| format!("{r:.2}"))),
                 }));
             }
@@ -565,4 +599,30 @@ fn choices(chosen: &[String]) -> serde_json::Value {
         *counts.entry(c.as_str()).or_default() += 1;
     }
     serde_json::json!(counts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::volume::VolumeSpec;
+
+    /// The two views of the quick suite's data sets at the record's and the quick suite's sizes:
+    /// the close-up shows the box in at least 80% of the pixels, the default view is the
+    /// experiments' base camera and shows it in a smaller share, background around it.
+    #[test]
+    fn each_view_shows_the_box_as_it_says() {
+        for spec in ["chameleon@64", "jet@64"] {
+            let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
+            for (width, height) in [(256, 256), (192, 144)] {
+                let (close, near) = View::CloseUp.camera(&volume, width, height);
+                let (default, far) = View::Default.camera(&volume, width, height);
+                assert!(near >= CLOSE_UP_COVERAGE && near <= 1.0, "{spec} close up: {near}");
+                assert_eq!(default, super::super::base_camera(), "{spec}");
+                assert!(far > 0.05 && far < near && far < CLOSE_UP_COVERAGE, "{spec} default view: {far}");
+                assert!((close.eye - close.target).length() < (default.eye - default.target).length());
+            }
+        }
+        assert_eq!("default-view".parse::<View>().unwrap(), View::Default);
+        assert!("far".parse::<View>().unwrap_err().contains("close-up, default-view"));
+    }
 }
