@@ -261,17 +261,19 @@ def headline():
         source = (equal.get("equal_time", {}).get("calibration") or {}).get("source", "")
         table = "this device's, written by an equal_time run of the same scenes" if source.startswith("frameless bench") else "the built-in one"
 
+        # A row a data set, its cells by view and camera path.
+        name = lambda r: (f"{r['view']}, " if "view" in r else "") + r["motion"]
         for r in equal["equal_time_summary"]:
             # Records before the strongest baselines name the ratio against the full frame
             # `time_ratio`.
             ratio = r.get("time_ratio_vs_full_framed", r.get("time_ratio"))
             frame = framed.get((scene_of(r), r["motion"]))
             at = f" (framed frame {frame:.0f} ms)" if frame is not None else ""
-            scenes.setdefault(scene_of(r), []).append(f"{r['motion']} {ratio:.1f}x{at}" if ratio is not None else f"{r['motion']} not reached{at}")
+            scenes.setdefault(r["volume"], []).append(f"{name(r)} {ratio:.1f}x{at}" if ratio is not None else f"{name(r)} not reached{at}")
             if "best_framed" in r:
                 best = r["time_ratio_vs_best_framed"]
                 gain = r["gain_db_vs_best_framed"]
-                cell = f"{r['motion']}: {best:.2f}x" if best is not None else f"{r['motion']}: not reached"
+                cell = f"{name(r)}: {best:.2f}x" if best is not None else f"{name(r)}: not reached"
                 cell += f" against {r['best_framed']}" + (f", {gain:+.1f} dB at equal time" if gain is not None else ", no framed method at a frameless method's time")
                 # Why (records since the stopping paths): a frameless sample's cost against a
                 # framed ray's, and the share of the image that changes a display frame.
@@ -282,20 +284,20 @@ def headline():
                     why.append(f"{100 * r['changed_share']:.0f}% of pixels change a frame")
                 if why:
                     cell += " (" + ", ".join(why) + ")"
-                strongest.setdefault(scene_of(r), []).append(cell)
+                strongest.setdefault(r["volume"], []).append(cell)
             auto_of = r.get("auto")
             if auto_of and auto_of.get("vs_best_single_db") is not None:
-                cell = f"{r['motion']}: {auto_of['vs_best_single_db']:+.1f} dB against the best single method ({auto_of['best_single']}), {auto_of['vs_best_framed_db']:+.1f} dB against the best framed"
+                cell = f"{name(r)}: {auto_of['vs_best_single_db']:+.1f} dB against the best single method ({auto_of['best_single']}), {auto_of['vs_best_framed_db']:+.1f} dB against the best framed"
                 if r.get("after_stop") is not None:
                     still = (r["after_stop"].get("framed_still_render_exact") or {}).get("ms")
                     exact = auto_of.get("after_stop_exact_ms")
                     cell += ", exact " + (f"{exact:.0f} ms" if exact is not None else "not") + " after the stop" + (f" (framed's still render {still:.0f} ms)" if still is not None else "")
-                autos.setdefault(scene_of(r), []).append(cell)
+                autos.setdefault(r["volume"], []).append(cell)
             stop = r.get("after_stop")
             if stop:
                 said = lambda found: f"after {found['ms']:.0f} ms" if found else "not by the end"
                 settled = stop["frameless_settled"]
-                stopped.setdefault(scene_of(r), []).append(f"{r['motion']}: framed's still render exact {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact {said(stop['frameless_exact'])}")
+                stopped.setdefault(r["volume"], []).append(f"{name(r)}: framed's still render exact {said(stop['framed_still_render_exact'])}, frameless settled (40 dB) {said(settled)}" + (f" ({settled['label']})" if settled else "") + f" and exact {said(stop['frameless_exact'])}")
         for volume, cells in scenes.items():
             rows.append((f"Equal GPU time, {volume}, 60 Hz display: how much less GPU time per image frameless rendering needs for the whole framed frame's error (goal: 4x rotating)", ", ".join(cells), link("equal-time")))
         for volume, cells in strongest.items():

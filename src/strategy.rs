@@ -234,22 +234,25 @@ fn shown_at(t: f64, display_hz: f64) -> f64 {
 pub const PREVIEW_DISTANCES: [f64; 4] = [4.0, 3.0, 2.0, 1.5];
 
 /// Once the camera has stopped at a view the screen does not show yet, the whole frame takes
-/// `still_s` s and would be shown at the display instant after it: the framed image made
+/// about `still_s` s and would be shown at the display instant after it: the framed image made
 /// smaller to show first, if any. A preview at distance d takes `preview_s(d)` s (the time it
 /// took last, none where unknown); it is made only where it completes at an earlier instant
-/// than the whole frame would alone and the whole frame after it still shows at that same
-/// instant (a preview never delays the exact image). Of those that fit, the nearest to the
+/// than the whole frame would alone and the whole frame after it, taking `margin` times
+/// `still_s` (at least 1: the view's cost is known only once rendered), still shows at that same
+/// instant: a preview never delays the exact image, even where the whole frame alone took
+/// `still_s` and after the preview `margin` times as long. Of those that fit, the nearest to the
 /// whole frame (the smallest distance), all images starting at `start_s`.
-pub fn preview_before_still(start_s: f64, still_s: f64, display_hz: f64, preview_s: impl Fn(f64) -> Option<f64>) -> Option<f64> {
-    if !(start_s.is_finite() && still_s.is_finite() && display_hz > 0.0) {
+pub fn preview_before_still(start_s: f64, still_s: f64, margin: f64, display_hz: f64, preview_s: impl Fn(f64) -> Option<f64>) -> Option<f64> {
+    if !(start_s.is_finite() && still_s.is_finite() && margin.is_finite() && display_hz > 0.0) {
         return None;
     }
     let alone = shown_at(start_s + still_s, display_hz);
+    let after = still_s * margin.max(1.0);
     PREVIEW_DISTANCES
         .iter()
         .rev()
         .copied()
-        .find(|&d| preview_s(d).is_some_and(|p| p.is_finite() && p >= 0.0 && shown_at(start_s + p, display_hz) < alone && shown_at(start_s + p + still_s, display_hz) <= alone))
+        .find(|&d| preview_s(d).is_some_and(|p| p.is_finite() && p >= 0.0 && shown_at(start_s + p, display_hz) < alone && shown_at(start_s + p + after, display_hz) <= alone))
 }
 
 #[cfg(test)]
@@ -293,18 +296,25 @@ mod tests {
         // A whole frame of 24 ms from an instant is shown 2 instants on (33.3 ms): a preview of
         // up to 9.3 ms fits before it; the nearest to the whole frame that does is chosen.
         let times = |d: f64| Some(ms(24.0 / (d * d) + 1.0));
-        assert_eq!(preview_before_still(0.0, ms(24.0), hz, times), Some(2.0), "1.5: 11.7 ms does not fit, 2: 7 ms does");
+        assert_eq!(preview_before_still(0.0, ms(24.0), 1.0, hz, times), Some(2.0), "1.5: 11.7 ms does not fit, 2: 7 ms does");
+        // With a margin of 1.15 the whole frame after a preview is taken to cost 27.6 ms: 5.7 ms
+        // are left, and at 3 (3.7 ms) a preview still fits.
+        assert_eq!(preview_before_still(0.0, ms(24.0), 1.15, hz, times), Some(3.0));
         // A whole frame of 32 ms leaves 1.3 ms: none fits.
-        assert_eq!(preview_before_still(0.0, ms(32.0), hz, times), None);
-        // A whole frame shown at the next instant leaves no earlier instant for a preview.
-        assert_eq!(preview_before_still(0.0, ms(10.0), hz, times), None);
+        assert_eq!(preview_before_still(0.0, ms(32.0), 1.0, hz, times), None);
+        // A whole frame shown at the next instant leaves no earlier instant for a preview, and
+        // the margin does not make one: 14 ms alone shows at 16.7, with the margin (16.1 ms) it
+        // would not, but the exact image is not put off for a preview (a run of 75de0b3 did so).
+        assert_eq!(preview_before_still(0.0, ms(10.0), 1.0, hz, times), None);
+        assert_eq!(preview_before_still(ms(0.5), ms(14.0), 1.15, hz, times), None);
         // Starting between instants: 42.6 ms from 5 ms completes at 47.6, shown at 50 ms; a
         // preview may take at most 2.4 ms (at 3: 2.2 ms; at 2: 5 ms).
-        assert_eq!(preview_before_still(ms(5.0), ms(42.6), hz, |d| Some(ms(20.0 / (d * d)))), Some(3.0));
+        assert_eq!(preview_before_still(ms(5.0), ms(42.6), 1.0, hz, |d| Some(ms(20.0 / (d * d)))), Some(3.0));
         // Unknown times (a distance never run) and broken numbers: no preview.
-        assert_eq!(preview_before_still(0.0, ms(24.0), hz, |_| None), None);
-        assert_eq!(preview_before_still(0.0, ms(24.0), hz, |_| Some(f64::NAN)), None);
-        assert_eq!(preview_before_still(f64::NAN, ms(24.0), hz, times), None);
+        assert_eq!(preview_before_still(0.0, ms(24.0), 1.0, hz, |_| None), None);
+        assert_eq!(preview_before_still(0.0, ms(24.0), 1.0, hz, |_| Some(f64::NAN)), None);
+        assert_eq!(preview_before_still(f64::NAN, ms(24.0), 1.0, hz, times), None);
+        assert_eq!(preview_before_still(0.0, ms(24.0), f64::NAN, hz, times), None);
         // An image completing exactly on an instant is shown at it.
         assert_eq!(shown_at(2.0 / hz, hz), 2.0);
     }

@@ -1,5 +1,5 @@
-//! `frameless bench --suite quick`, whole, under the validation layer: every file of the
-//! report is written and holds what it should.
+//! `frameless bench --suite quick` under the validation layer, in two runs side by side (the
+//! experiments and equal_time): every file of the report is written and holds what it should.
 #![cfg(feature = "apps")]
 
 mod common;
@@ -34,18 +34,29 @@ fn info_driver() -> String {
     info["driver_name"].as_str().unwrap_or("").to_string()
 }
 
-#[test]
-fn the_quick_suite_writes_its_report_data_plots_and_trace() {
-    let out = std::env::temp_dir().join(format!("frameless-bench-{}", std::process::id()));
-    // equal_time from the close-ups only: each view costs the same world time of 28 methods
-    // under the validation layer (about 19 minutes here a view of two data sets); the default
-    // view's camera is `View::camera`'s unit test, its rows the same code's.
-    let output = bench(&["bench", "--suite", "quick", "--views", "close-up", "--out", out.to_str().unwrap()]);
+/// Runs the quick suite's experiments `only` (comma-separated) with `extra` arguments into a
+/// folder of its own, under the validation layer: the folder, the report and results.json.
+fn quick(name: &str, only: &str, extra: &[&str]) -> (std::path::PathBuf, String, serde_json::Value) {
+    let out = std::env::temp_dir().join(format!("frameless-bench-{name}-{}", std::process::id()));
+    let mut args = vec!["bench", "--suite", "quick", "--only", only, "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let output = bench(&args);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
-
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Frameless against framed at equal GPU time", "## Motion: the thesis' loop against predictive tiling and reprojection"] {
+    let results = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
+    (out, report, results)
+}
+
+/// The quick suite in two runs side by side (equal_time, the longest, in
+/// `the_quick_suite_s_equal_time_scores_every_method_at_the_display`; on two cores the two take
+/// about the time of the longer): every experiment's report, plots, data and trace.
+#[test]
+fn the_quick_suite_writes_its_report_data_plots_and_trace() {
+    use frameless::app::bench::Experiment;
+    let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
+    let (out, report, results) = quick("suite", &only.join(","), &[]);
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -53,17 +64,16 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "equal_time.csv", "equal_time_times.csv", "motion.csv", "budget.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
     }
 
-    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
-    // Every experiment writes its JSON (equal_time also its summary).
+    // Every experiment writes its JSON.
     let written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
-    for experiment in frameless::app::bench::Experiment::ALL {
-        assert!(written.iter().any(|w| *w == experiment.name()), "{} wrote no JSON", experiment.name());
+    for experiment in &only {
+        assert!(written.iter().any(|w| w == experiment), "{experiment} wrote no JSON");
     }
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");
@@ -128,9 +138,70 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert_eq!(modelled_sizes.len(), 2 * (5 + 3), "coherent and tiles x (5 workgroups at 32 lanes, 3 at 64)");
     let at = |label: &str| modelled_sizes.iter().find(|w| w["configuration"] == label).map(|w| w["modelled_warps"]["simd_utilisation"].as_f64().unwrap()).unwrap();
     assert!(at("coherent 48/32 modelled") < at("coherent 64/32 modelled"), "partial warps of 48 at 32 lanes");
-    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("| bucky | 1.62 (7.73 / 4.78) |") && report.contains("Modelled 32 lanes beside the thesis"), "the thesis comparison");
     assert!(report.contains("### A cost model of the sampling kernel") && report.contains("Predicted random / coherent sampling time at 32 lanes (modelled): bucky"), "the cost model's section");
+    // Motion: every variant of every motion at both ratios on every data set's close-up, scored.
+    let motion = results["experiments"]["motion"].as_array().unwrap();
+    assert_eq!(motion.len(), 3 * 3 * 2 * 7, "3 volumes x 3 motions x 2 ratios x 7 variants");
+    for r in motion {
+        assert!(["thesis", "predictive", "reprojection", "both", "reprojection_every_2", "reprojection_every_3", "reprojection_holes_first"].contains(&r["variant"].as_str().unwrap()), "{r}");
+        assert!(r["psnr_db"].as_f64().unwrap().is_finite() && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
+        // Adaptation and recovery are counted after the jump only.
+        if !r["motion"].as_str().unwrap().starts_with("jumping") {
+            assert!(r["adapt_iterations"].is_null() && r["recovery_iterations"].is_null(), "{r}");
+        }
+    }
+    // Budget: every data set static and rotating at both budgets, timed; a budget four times
+    // larger buys more samples (what the controller is for; how close it holds is the record's).
+    let budget = results["experiments"]["budget"].as_array().unwrap();
+    assert_eq!(budget.len(), 3 * 2 * 2, "3 volumes x 2 motions x 2 budgets");
+    for r in budget {
+        assert!(r["budget_ms"].as_f64().unwrap() > 0.0 && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["mean_over_budget"].as_f64().unwrap().is_finite() && (0.0..=1.0).contains(&r["share_within_tolerance"].as_f64().unwrap()), "{r}");
+        assert!(r["samples_mean"].as_f64().unwrap() >= 1.0, "{r}");
+    }
+    for pair in budget.chunks(2) {
+        assert!(pair[1]["budget_ms"].as_f64().unwrap() > pair[0]["budget_ms"].as_f64().unwrap(), "{pair:?}");
+        assert!(pair[1]["samples_mean"].as_f64().unwrap() > pair[0]["samples_mean"].as_f64().unwrap(), "the larger budget takes more samples: {pair:?}");
+    }
+    let quality = results["experiments"]["quality"].as_object().unwrap();
+    assert_eq!(quality.len(), 60, "3 motions x 10 configurations x 2 sample ratios");
+    for (name, q) in quality {
+        for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()).chain(q["flip"].as_array().unwrap()) {
+            assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");
+        }
+    }
+
+    // The fringe (the band the silhouette swept over) is measured in both quality tables.
+    assert!(report.contains("| fringe PSNR dB |") && report.contains("At the fringe (PSNR pooled"), "no fringe error in the report");
+    for (name, q) in quality {
+        assert!(q["fringe_psnr_db"].as_f64().is_some_and(f64::is_finite), "{name}: fringe PSNR {}", q["fringe_psnr_db"]);
+    }
+
+    // The Pareto table marks a front and its knee.
+    assert!(report.contains("yes (knee)"), "no knee marked on the Pareto front");
+
+    let trace: serde_json::Value = serde_json::from_str(&read_written(&out, "trace.json")).unwrap();
+    let events = trace["traceEvents"].as_array().unwrap();
+    let kernels: Vec<&serde_json::Value> = events.iter().filter(|e| e["ph"] == "X").collect();
+    assert!(kernels.len() > 100);
+    assert!(kernels.iter().all(|e| e["dur"].as_f64().is_some_and(|d| d >= 0.0) && e["name"].is_string()));
+    assert!(kernels.iter().any(|e| e["name"] == "sort") && kernels.iter().any(|e| e["name"] == "sample"));
+}
+
+/// equal_time of the quick suite from the close-ups only (each view costs the same world time of
+/// 28 methods under the validation layer, about 19 minutes here a view of two data sets; the
+/// default view's camera is `View::camera`'s unit test, its rows the same code's): every method
+/// of every camera path scored at every display instant, finite, and the summary's keys.
+#[test]
+fn the_quick_suite_s_equal_time_scores_every_method_at_the_display() {
+    let (out, report, results) = quick("equal-time", "equal_time", &["--views", "close-up"]);
+    assert!(report.contains("## Frameless against framed at equal GPU time"), "report.md lacks equal_time's section");
+    for csv in ["equal_time.csv", "equal_time_times.csv"] {
+        let text = read_written(&out, csv);
+        assert!(text.lines().count() > 2, "{csv} holds no rows");
+        assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
+    }
     // Equal time: every method of every motion scored at every display instant, finite.
     let equal = &results["experiments"]["equal_time"];
     let rows = equal["rows"].as_array().unwrap();
@@ -186,41 +257,11 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         }
     }
     assert_eq!(equal["headline"].as_array().unwrap().len(), scenes * 5);
-    // Motion: every variant of every motion at both ratios on every data set's close-up, scored.
-    let motion = results["experiments"]["motion"].as_array().unwrap();
-    assert_eq!(motion.len(), 3 * 3 * 2 * 7, "3 volumes x 3 motions x 2 ratios x 7 variants");
-    for r in motion {
-        assert!(["thesis", "predictive", "reprojection", "both", "reprojection_every_2", "reprojection_every_3", "reprojection_holes_first"].contains(&r["variant"].as_str().unwrap()), "{r}");
-        assert!(r["psnr_db"].as_f64().unwrap().is_finite() && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
-        // Adaptation and recovery are counted after the jump only.
-        if !r["motion"].as_str().unwrap().starts_with("jumping") {
-            assert!(r["adapt_iterations"].is_null() && r["recovery_iterations"].is_null(), "{r}");
-        }
-    }
-    // Budget: every data set static and rotating at both budgets, timed; a budget four times
-    // larger buys more samples (what the controller is for; how close it holds is the record's).
-    let budget = results["experiments"]["budget"].as_array().unwrap();
-    assert_eq!(budget.len(), 3 * 2 * 2, "3 volumes x 2 motions x 2 budgets");
-    for r in budget {
-        assert!(r["budget_ms"].as_f64().unwrap() > 0.0 && r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{r}");
-        assert!(r["mean_over_budget"].as_f64().unwrap().is_finite() && (0.0..=1.0).contains(&r["share_within_tolerance"].as_f64().unwrap()), "{r}");
-        assert!(r["samples_mean"].as_f64().unwrap() >= 1.0, "{r}");
-    }
-    for pair in budget.chunks(2) {
-        assert!(pair[1]["budget_ms"].as_f64().unwrap() > pair[0]["budget_ms"].as_f64().unwrap(), "{pair:?}");
-        assert!(pair[1]["samples_mean"].as_f64().unwrap() > pair[0]["samples_mean"].as_f64().unwrap(), "the larger budget takes more samples: {pair:?}");
-    }
     let summary = results["experiments"]["equal_time_summary"].as_array().unwrap();
     assert_eq!(summary.len(), scenes * 5);
     assert_eq!(summary.iter().filter(|scene| scene["after_stop"].is_object()).count(), scenes * 2, "two stopping paths a scene");
     for scene in summary {
-        // The close-up shows the box in at least 80% of the pixels; the default view in fewer.
-        let coverage = scene["coverage"].as_f64().unwrap();
-        if scene["view"] == "close-up" {
-            assert!((0.8..=1.0).contains(&coverage), "the close-up: {scene}");
-        } else {
-            assert!(scene["view"] == "default-view" && coverage > 0.05 && coverage < 0.8, "the default view: {scene}");
-        }
+        assert!(scene["view"] == "close-up" && scene["coverage"].as_f64().is_some_and(|c| (0.8..=1.0).contains(&c)), "the close-up shows the box in at least 80% of the pixels: {scene}");
         for key in ["time_ratio_vs_full_framed", "time_ratio_vs_best_framed"] {
             assert!(scene[key].is_null() || scene[key].as_f64().unwrap() > 0.0, "{key}: {scene}");
         }
@@ -229,29 +270,6 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(report.contains(scene["sentence"].as_str().unwrap()), "the report states each scene's answer");
         assert!(scene["auto"]["psnr_db"].as_f64().is_some_and(f64::is_finite) && scene["auto"]["vs_best_single_db"].as_f64().is_some_and(f64::is_finite), "the auto strategy beside the best single method: {scene}");
     }
-    let quality = results["experiments"]["quality"].as_object().unwrap();
-    assert_eq!(quality.len(), 60, "3 motions x 10 configurations x 2 sample ratios");
-    for (name, q) in quality {
-        for v in q["psnr_db"].as_array().unwrap().iter().chain(q["ssim"].as_array().unwrap()).chain(q["flip"].as_array().unwrap()) {
-            assert!(v.as_f64().is_some_and(f64::is_finite), "{name}: {v}");
-        }
-    }
-
-    // The fringe (the band the silhouette swept over) is measured in both quality tables.
-    assert!(report.contains("| fringe PSNR dB |") && report.contains("At the fringe (PSNR pooled"), "no fringe error in the report");
-    for (name, q) in quality {
-        assert!(q["fringe_psnr_db"].as_f64().is_some_and(f64::is_finite), "{name}: fringe PSNR {}", q["fringe_psnr_db"]);
-    }
-
-    // The Pareto table marks a front and its knee.
-    assert!(report.contains("yes (knee)"), "no knee marked on the Pareto front");
-
-    let trace: serde_json::Value = serde_json::from_str(&read_written(&out, "trace.json")).unwrap();
-    let events = trace["traceEvents"].as_array().unwrap();
-    let kernels: Vec<&serde_json::Value> = events.iter().filter(|e| e["ph"] == "X").collect();
-    assert!(kernels.len() > 100);
-    assert!(kernels.iter().all(|e| e["dur"].as_f64().is_some_and(|d| d >= 0.0) && e["name"].is_string()));
-    assert!(kernels.iter().any(|e| e["name"] == "sort") && kernels.iter().any(|e| e["name"] == "sample"));
 }
 
 #[test]

@@ -114,9 +114,10 @@ pub struct AutoRenderer {
     whole_over: Vec<(f64, f64)>,
 }
 
-/// The whole frame at a stop is taken to cost this much more than its estimate when a preview
-/// is fitted before it: a view's cost is only known once it is rendered, and a preview that
-/// pushes the exact image past its display instant costs a display frame.
+/// The whole frame after a preview is taken to cost this much more than its estimate
+/// (`strategy::preview_before_still`'s margin): a view's cost is only known once it is
+/// rendered, and a preview that pushes the exact image past its display instant costs a
+/// display frame.
 const STILL_MARGIN: f64 = 1.15;
 
 impl AutoRenderer {
@@ -242,7 +243,7 @@ impl AutoRenderer {
         let mut method = None;
         if stopped {
             if situation.screen_motion > 0.0 && self.table.still == Method::Still {
-                method = crate::strategy::preview_before_still(start, STILL_MARGIN * self.still_estimate(), DISPLAY_HZ, |d| self.framed_time(d)).map(|d| Method::Framed { image_sample_distance: d });
+                method = crate::strategy::preview_before_still(start, self.still_estimate(), STILL_MARGIN, DISPLAY_HZ, |d| self.framed_time(d)).map(|d| Method::Framed { image_sample_distance: d });
             }
             situation.screen_motion = 0.0;
         }
