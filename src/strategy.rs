@@ -9,8 +9,10 @@
 //! The table's format (JSON, `format` 1): `device`, `source` (what made it), `display_hz`,
 //! `moving` (entries: `scene`, `screen_motion` (the largest move on screen between display
 //! frames, as a share of the image's height, while the camera moved), `frames_per_display`
-//! (a whole framed frame's time over the display's interval), `method`, `label`, `psnr_db`,
-//! `lead_db` (over the best method of the other kind)) and `still` (the method once the camera
+//! (a whole framed frame's time over the display's interval), optionally `coverage` (the share
+//! of the pixels that show the volume's box at the scene's first camera; tables without it are
+//! matched without it), `method`, `label`, `psnr_db`, `lead_db` (over the best method of the
+//! other kind)) and `still` (the method once the camera
 //! stands still). A method is `{"kind": "framed", "image_sample_distance": D}`, `{"kind":
 //! "still"}` (the whole framed frame once, then nothing until the camera moves: VTK's still
 //! render) or `{"kind": "frameless", "distribution", "filter", "reproject", "allocation",
@@ -102,6 +104,10 @@ pub struct Entry {
     pub screen_motion: f64,
     /// A whole framed frame's GPU time over the display's interval.
     pub frames_per_display: f64,
+    /// The share of the pixels that show the volume's box at the scene's first camera (none in
+    /// tables written before it was measured: such an entry is matched by the other two).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage: Option<f64>,
     /// The method that showed the smallest error at the display there.
     pub method: Method,
     /// That method as the bench named it.
@@ -138,7 +144,12 @@ pub struct Situation {
     pub screen_motion: f64,
     /// A whole framed frame's GPU time over the display's interval.
     pub frames_per_display: f64,
+    /// The share of the pixels that show the volume's box.
+    pub coverage: f64,
 }
+
+/// Shares of the image below this compare as this (a box out of view is no logarithm).
+const LEAST_COVERAGE: f64 = 1e-3;
 
 impl Calibration {
     /// The table format this build reads and writes.
@@ -178,6 +189,9 @@ impl Calibration {
             if !(e.frames_per_display.is_finite() && e.frames_per_display > 0.0) {
                 return Err(format!("moving[{k}].frames_per_display {}: positive", e.frames_per_display));
             }
+            if let Some(c) = e.coverage.filter(|c| !(c.is_finite() && (0.0..=1.0).contains(c))) {
+                return Err(format!("moving[{k}].coverage {c}: a share of the image, in [0, 1]"));
+            }
             e.method.check().map_err(|m| format!("moving[{k}].method: {m}"))?;
         }
         table.still.check().map_err(|m| format!("still: {m}"))?;
@@ -206,15 +220,18 @@ impl Calibration {
     }
 
     /// The method for `now`: `still` where the camera has not moved; else the entry nearest
-    /// in screen motion and in frame cost, both compared as ratios (the sum of the absolute
-    /// logarithms), with the entry chosen.
+    /// in screen motion, in frame cost and in the box's share of the image (where the entry
+    /// has one), each compared as a ratio (the sum of the absolute logarithms), with the entry
+    /// chosen.
     pub fn choose(&self, now: &Situation) -> (Method, Option<&Entry>) {
         if !(now.screen_motion > 0.0) {
             return (self.still, None);
         }
         // An infinite move (a point behind the other eye) compares as the fastest entry.
         let motion = now.screen_motion.min(1e6);
-        let distance = |e: &Entry| (motion / e.screen_motion).ln().abs() + (now.frames_per_display.max(1e-9) / e.frames_per_display).ln().abs();
+        let ratio = |a: f64, b: f64| (a / b).ln().abs();
+        let covered = |c: f64| if c.is_finite() { c.max(LEAST_COVERAGE) } else { 1.0 };
+        let distance = |e: &Entry| ratio(motion, e.screen_motion) + ratio(now.frames_per_display.max(1e-9), e.frames_per_display) + e.coverage.map_or(0.0, |c| ratio(covered(now.coverage), covered(c)));
         match self.moving.iter().min_by(|a, b| distance(a).total_cmp(&distance(b))) {
             Some(e) => (e.method, Some(e)),
             None => (self.still, None),
@@ -263,7 +280,7 @@ mod tests {
     /// frame; at two frame costs for the slow motion.
     fn table() -> Calibration {
         let frameless = Method::Frameless { distribution: Distribution::Coherent, filter: "age".parse().unwrap(), reproject: true, allocation: Allocation::Equal, image_sample_distance: 1.0, frame_fraction: 0.25 };
-        let entry = |screen_motion: f64, frames_per_display: f64, method: Method| Entry { scene: "hand-made".into(), screen_motion, frames_per_display, method, label: method.describe(), psnr_db: 30.0, lead_db: 1.0 };
+        let entry = |screen_motion: f64, frames_per_display: f64, method: Method| Entry { scene: "hand-made".into(), screen_motion, frames_per_display, coverage: None, method, label: method.describe(), psnr_db: 30.0, lead_db: 1.0 };
         Calibration {
             format: 1,
             device: "test".into(),
@@ -277,7 +294,7 @@ mod tests {
     #[test]
     fn auto_follows_the_table() {
         let t = table();
-        let at = |screen_motion: f64, frames_per_display: f64| t.choose(&Situation { screen_motion, frames_per_display }).0;
+        let at = |screen_motion: f64, frames_per_display: f64| t.choose(&Situation { screen_motion, frames_per_display, coverage: 1.0 }).0;
         // Still: the whole frame; a slow rotation on a fast device: framed at 2; the same
         // rotation where a frame costs 6 display intervals: framed at 4; a jump: frameless.
         assert_eq!(at(0.0, 1.0), Method::Still);
@@ -287,6 +304,31 @@ mod tests {
         // A camera behind the eye moves infinitely far on screen: the fastest entry, no NaN.
         assert!(matches!(at(f64::INFINITY, 2.0), Method::Frameless { .. }));
         assert_eq!(at(f64::NAN, 2.0), Method::Still, "no motion measured: treated as still");
+    }
+
+    #[test]
+    fn the_box_share_tells_apart_scenes_alike_in_motion_and_cost() {
+        // Two data sets that move and cost alike: a close-up (the box in every pixel) best at
+        // distance 3, a view from afar (the box in a fifth of them) best at 1.5.
+        let mut t = table();
+        let entry = |coverage: f64, d: f64| Entry { coverage: Some(coverage), method: Method::Framed { image_sample_distance: d }, ..t.moving[0].clone() };
+        t.moving = vec![entry(1.0, 3.0), entry(0.2, 1.5)];
+        let at = |coverage: f64| t.choose(&Situation { screen_motion: 0.01, frames_per_display: 1.0, coverage }).0;
+        assert_eq!(at(0.9), Method::Framed { image_sample_distance: 3.0 });
+        assert_eq!(at(0.25), Method::Framed { image_sample_distance: 1.5 });
+        // ln(1 / 0.45) = 0.80 against ln(0.45 / 0.2) = 0.81: still the close-up's.
+        assert_eq!(at(0.45), Method::Framed { image_sample_distance: 3.0 });
+        // The box out of view, or a broken share: no NaN, one of the two.
+        assert_eq!(at(0.0), Method::Framed { image_sample_distance: 1.5 });
+        assert!(matches!(at(f64::NAN), Method::Framed { .. }));
+        // A table without shares (format 1 as written before them) matches by the other two:
+        // the motion decides against a nearer share.
+        let mut old = table();
+        old.moving[0].coverage = None;
+        old.moving[2].coverage = Some(0.2);
+        let now = Situation { screen_motion: 0.012, frames_per_display: 1.2, coverage: 0.2 };
+        assert_eq!(old.choose(&now).0, Method::Framed { image_sample_distance: 2.0 });
+        assert!(!old.to_json().contains("\"coverage\": null"), "an unknown share is left out of the file");
     }
 
     #[test]
@@ -334,6 +376,7 @@ mod tests {
         assert!(broken(&|b| b.format = 2).contains("format 2"));
         assert!(broken(&|b| b.moving.clear()).contains("moving: no entries"));
         assert!(broken(&|b| b.moving[1].screen_motion = 0.0).contains("moving[1].screen_motion"));
+        assert!(broken(&|b| b.moving[2].coverage = Some(1.5)).contains("moving[2].coverage 1.5"));
         assert!(broken(&|b| b.moving[0].method = Method::Framed { image_sample_distance: 0.5 }).contains("moving[0].method: image_sample_distance"));
         assert!(Calibration::parse("{\"format\": 1}").unwrap_err().contains("not a calibration table"));
         // Two runs' tables of one device join; another device's is refused.

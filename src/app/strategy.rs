@@ -77,6 +77,61 @@ pub enum Shown<'a> {
     Frameless(&'a FramelessRenderer),
 }
 
+/// The cameras the auto strategy looked at and when (s), the oldest first: from the newest one
+/// at least a display interval old to the last.
+pub struct Looks(std::collections::VecDeque<(f64, Camera)>);
+
+impl Looks {
+    /// The first camera, looked at at 0 s.
+    pub fn new(first: Camera) -> Looks {
+        Looks(std::collections::VecDeque::from([(0.0, first)]))
+    }
+
+    /// Whether `camera` differs from the one last looked at; where it does not, it is looked at
+    /// again at `t`.
+    pub fn moved(&mut self, t: f64, camera: &Camera) -> bool {
+        if self.0.back().is_some_and(|(_, c)| c == camera) {
+            self.remember(t, camera);
+            return false;
+        }
+        true
+    }
+
+    /// Keeps `camera` as looked at at `t` (`forget`ting first).
+    fn remember(&mut self, t: f64, camera: &Camera) {
+        self.forget(t);
+        self.0.push_back((t, *camera));
+    }
+
+    /// Of the looks before `t`, keeps those from the newest one at least a display interval
+    /// before it on.
+    fn forget(&mut self, t: f64) {
+        while self.0.len() > 1 && t - self.0[1].0 >= 1.0 / DISPLAY_HZ - 1e-9 {
+            self.0.pop_front();
+        }
+    }
+
+    /// Looks at `camera` at `t` for a box centred at the origin with half sides `half`, shown
+    /// in an image of `size`: the move on screen per display frame, as a share of the image's
+    /// height (0 where the camera is the last one's), measured from the newest camera looked at
+    /// at least a display interval before (the oldest where none is: the table's moves are
+    /// between display frames, and images made faster than the display would see a fraction of
+    /// them); and the share of the pixels that show the box (on a grid of at most 64 rows).
+    pub fn look(&mut self, t: f64, camera: &Camera, half: glam::DVec3, size: (u32, u32)) -> (f64, f64) {
+        let (width, height) = size;
+        self.forget(t);
+        let moved = match (self.0.back(), self.0.front()) {
+            (Some((_, last)), _) if last == camera => 0.0,
+            (_, Some(&(t0, c0))) => c0.screen_motion(camera, half, width, height) / height.max(1) as f64 / ((t - t0) * DISPLAY_HZ).max(1.0),
+            _ => 0.0,
+        };
+        self.remember(t, camera);
+        let rows = height.clamp(1, 64);
+        let columns = ((width as u64 * rows as u64) / height.max(1) as u64).max(1) as u32;
+        (moved, camera.box_coverage(half, columns, rows))
+    }
+}
+
 /// The auto strategy's renderers and what it has seen.
 pub struct AutoRenderer {
     /// Whether `make` reads each image back to the host (`Made::image`; `set_readback`).
@@ -99,8 +154,8 @@ pub struct AutoRenderer {
     /// The volume box's half sides and the shown image's size, for the move on screen.
     half: glam::DVec3,
     size: (u32, u32),
-    /// The camera last looked at, and when (s).
-    seen: (f64, Camera),
+    /// The cameras looked at.
+    seen: Looks,
     /// The method of each image (`Method::describe`).
     pub chosen: Vec<String>,
     /// The GPU time of the last whole frame, s (at first a framed frame's time at the first
@@ -156,7 +211,7 @@ impl AutoRenderer {
         }
         let whole_over = framed_s.iter().map(|&(d, s)| (d, frame_ms / 1e3 / s.max(1e-9))).collect();
         let half = glam::DVec3::from_array(volume.world_size()) / 2.0;
-        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frame_ms, half, size: base.size(), seen: (0.0, *first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s, whole_over })
+        Ok(AutoRenderer { readback: true, last: None, table, framed: Box::new(framed), whole: Box::new(whole), last_framed: None, frameless, frame_ms, half, size: base.size(), seen: Looks::new(*first), chosen: Vec::new(), still_s: frame_ms / 1e3, framed_s, whole_over })
     }
 
     /// Whether `make` reads each image back to the host (on at first); off, `Made::image` is
@@ -188,23 +243,17 @@ impl AutoRenderer {
         self.make(t, camera, false).map(Some)
     }
 
-    /// Whether `camera` differs from the one last looked at; where it does not, `t` is when it
-    /// was last seen (the auto strategy at rest looks at the camera each display instant).
+    /// Whether `camera` differs from the one last looked at; where it does not, it is looked at
+    /// again at `t` (the auto strategy at rest looks at the camera each display instant).
     pub fn moved(&mut self, t: f64, camera: &Camera) -> bool {
-        if self.seen.1 == *camera {
-            self.seen.0 = t;
-            return false;
-        }
-        true
+        self.seen.moved(t, camera)
     }
 
-    /// The move on screen from the camera last seen to `camera` at `t`, per display frame, as
-    /// a share of the image's height; `camera` becomes the one seen.
+    /// What the table is looked up by at `t` with `camera` (`Looks::look`), which becomes the
+    /// last camera looked at.
     fn look(&mut self, t: f64, camera: &Camera) -> Situation {
-        let (t0, c0) = self.seen;
-        let moved = if c0 == *camera { 0.0 } else { c0.screen_motion(camera, self.half, self.size.0, self.size.1) / self.size.1.max(1) as f64 / ((t - t0) * DISPLAY_HZ).max(1.0) };
-        self.seen = (t, *camera);
-        Situation { screen_motion: moved, frames_per_display: self.frame_ms * DISPLAY_HZ / 1e3 }
+        let (screen_motion, coverage) = self.seen.look(t, camera, self.half, self.size);
+        Situation { screen_motion, frames_per_display: self.frame_ms * DISPLAY_HZ / 1e3, coverage }
     }
 
     /// The last GPU time of the framed image made smaller at `distance`, s.
@@ -299,5 +348,51 @@ impl AutoRenderer {
             }
             Method::Frameless { .. } => Shown::Frameless(&self.frameless.iter().find(|(m, _)| *m == method)?.1),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::camera::Motion;
+
+    #[test]
+    fn the_move_is_per_display_frame_however_fast_the_images() {
+        let half = glam::DVec3::splat(0.5);
+        let size = (128, 64);
+        let first = crate::app::bench::base_camera();
+        let path = Motion::ShiftRate(0.3, 0.0);
+        let at = |t: f64| path.camera_at(&first, 0, t);
+        // The move of one display frame, measured directly.
+        let frame = first.screen_motion(&at(1.0 / DISPLAY_HZ), half, size.0, size.1) / size.1 as f64;
+        assert!(frame > 0.0);
+        // Images every 4 ms (four a display frame) and every 25 ms (1.5 display frames): from
+        // the second display frame on, each look reports one display frame's move, to a few
+        // per cent (the shift moves the box's points at its depth evenly).
+        for step in [0.004, 0.025] {
+            let mut looks = Looks::new(first);
+            let mut t = 0.0;
+            let mut seen = Vec::new();
+            while t < 0.2 {
+                t += step;
+                let (moved, coverage) = looks.look(t, &at(t), half, size);
+                assert!((0.0..=1.0).contains(&coverage), "{coverage}");
+                if t > 2.0 / DISPLAY_HZ {
+                    seen.push(moved);
+                }
+            }
+            for moved in seen {
+                assert!((moved / frame - 1.0).abs() < 0.05, "images every {step} s: {moved} against {frame} a display frame");
+            }
+        }
+        // The camera unchanged since the last look: no move; a jump is measured from the newest
+        // look a display frame old (at 0.01 s: 1.2 display frames before 0.03 s).
+        let mut looks = Looks::new(first);
+        assert_eq!(looks.look(0.01, &first, half, size).0, 0.0);
+        assert!(!looks.moved(0.02, &first));
+        let jumped = Motion::Jump(0.2, 0.0, 0.0).camera_at(&first, 0, 1.0);
+        let jump = first.screen_motion(&jumped, half, size.0, size.1) / size.1 as f64;
+        assert!(looks.moved(0.03, &jumped));
+        assert!((looks.look(0.03, &jumped, half, size).0 - jump / 1.2).abs() < 1e-9);
     }
 }

@@ -513,7 +513,7 @@ pub(super) fn equal_time(s: &Setup, out: &mut Report) -> Result<(), Error> {
             if let (Some(best), false) = (best_single, moves.is_empty()) {
                 let other = if best.frameless { answer.best_framed } else { answer.best_frameless };
                 if let Some((_, m)) = as_strategy.iter().find(|(label, _)| *label == best.label) {
-                    entries.push(Entry { scene: format!("{scene}, {motion_name}"), screen_motion: Summary::of(&moves).median, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, method: *m, label: best.label.clone(), psnr_db: best.psnr, lead_db: other.map_or(0.0, |o| best.psnr - o.psnr) });
+                    entries.push(Entry { scene: format!("{scene}, {motion_name}"), screen_motion: Summary::of(&moves).median, frames_per_display: frame_ms * DISPLAY_HZ / 1e3, coverage: Some(coverage), method: *m, label: best.label.clone(), psnr_db: best.psnr, lead_db: other.map_or(0.0, |o| best.psnr - o.psnr) });
                 }
             }
             if !stops.is_empty() {
