@@ -25,6 +25,9 @@ layout(constant_id = 20) const bool STREAMED = false;
 layout(constant_id = 21) const uint ATLAS_PAGES = 1u;
 layout(constant_id = 22) const uint ATLAS_PAGE_SLOTS = 1u;
 layout(constant_id = 24) const bool LUT_HALF = false;
+// The march it replays classifies each sample (`model_lines` refuses a pre-integrated one,
+// whose read after a skip is a site this model does not count).
+const bool PREINTEGRATED = false;
 
 #define MODEL_LINES 1
 #define MODEL_GROUP 64u

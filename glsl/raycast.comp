@@ -35,6 +35,8 @@ layout(std430, set = 0, binding = 12) buffer BrickSteps { uint brick_steps[]; };
 layout(std430, set = 0, binding = 13) buffer RayPending { uint ray_pending[]; };
 // The transfer-function table in half pairs (lut.glsl).
 layout(constant_id = 12) const bool LUT_HALF = false;
+// Each step's segment through the pre-integrated table (march.glsl, `preintegrate`).
+layout(constant_id = 13) const bool PREINTEGRATED = false;
 
 #include "volume_bindings.glsl"
 #include "raycast_common.glsl"

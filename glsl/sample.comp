@@ -64,6 +64,8 @@ layout(constant_id = 23) const bool HOLES_FIRST = false;
 layout(constant_id = 26) const bool MODEL_WARPS = false;
 // The transfer-function table in half pairs (lut.glsl).
 layout(constant_id = 24) const bool LUT_HALF = false;
+// Each step's segment through the pre-integrated table (march.glsl, `preintegrate`).
+layout(constant_id = 27) const bool PREINTEGRATED = false;
 // The order of a coherent run's places in its tile: 0 a permutation of the tile's pixels drawn
 // for the tile and iteration (a run's lanes anywhere in the tile); 1 strata: the tile's pixels
 // along bands of STRATA_BAND rows, column by column, cut into as many strata as the leaf has

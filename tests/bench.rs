@@ -56,7 +56,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     use frameless::app::bench::Experiment;
     let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
     let (out, report, results) = quick("suite", &only.join(","), &[]);
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -64,7 +64,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -74,6 +74,22 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     let written: Vec<&String> = results["experiments"].as_object().unwrap().keys().collect();
     for experiment in &only {
         assert!(written.iter().any(|w| w == experiment), "{experiment} wrote no JSON");
+    }
+    // Post against pre-integrated: six configurations a data set, each timed and scored; the
+    // summary's comparison of pre-integrated at step 2 with post-classified at step 1 per data set
+    // and transfer function.
+    let classification = &results["experiments"]["classification"];
+    let rows = classification["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3 * 2 * 6, "3 volumes x 2 transfer functions x 6 configurations");
+    for r in rows {
+        let ms = &r["ms"];
+        assert!(ms["min"].as_f64().is_some_and(|m| m > 0.0) && ms["min"].as_f64() <= ms["mean"].as_f64() && r["psnr_db"].as_f64().is_some_and(f64::is_finite), "{r}");
+        assert_eq!(r["table_ms"].is_null(), r["classification"] == "post", "a table built exactly where pre-integrated: {r}");
+    }
+    let summary = classification["summary"].as_array().unwrap();
+    assert_eq!(summary.len(), 3 * 2);
+    for v in summary {
+        assert!(["pre2_vs_post1_db", "pre2_over_post1_time", "pre2_over_post1_time_min", "reference_spread_db"].iter().all(|k| v[*k].as_f64().is_some_and(f64::is_finite)) && v["met"].is_boolean(), "{v}");
     }
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");

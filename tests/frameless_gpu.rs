@@ -79,7 +79,7 @@ fn sample_choices_and_colours_match_the_reference() {
                 let matched = candidates.iter().find(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
                 let o = matched.unwrap_or_else(|| panic!("{distribution:?}: pixel {p} has offset {offset:?}, expected one of {candidates:?}"));
                 let (x, y) = ((p % 48) as f64, (p / 48) as f64);
-                let r = reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, [x + o[0], y + o[1]]);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, [x + o[0], y + o[1]]);
                 for c in 0..4 {
                     let d = (colour[p as usize][c] as f64 - r.colour[c]).abs();
                     assert!(d < 8.0 / 255.0, "{distribution:?}: pixel {p} channel {c}: GPU {} vs reference {}", colour[p as usize][c], r.colour[c]);
@@ -130,7 +130,7 @@ fn samples_landing_on_one_pixel_are_kept_whole() {
                 let k = candidates.iter().position(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
                 let o = candidates.swap_remove(k.unwrap_or_else(|| panic!("depth {depth}: pixel {p} layer {i} has offset {offset:?}, none of the samples left")));
                 let (x, y) = ((p % 32) as f64, (p / 32) as f64);
-                let r = reference::raycast::ray(&params, &renderer.inputs().volume, &renderer.inputs().lut, false, [x + o[0], y + o[1]]);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, [x + o[0], y + o[1]]);
                 for c in 0..4 {
                     let d = (colour[i][c] as f64 - r.colour[c]).abs();
                     assert!(d < 8.0 / 255.0, "depth {depth}: pixel {p} channel {c}: GPU {} vs the ray of its offset {}", colour[i][c], r.colour[c]);

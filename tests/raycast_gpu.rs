@@ -69,7 +69,7 @@ fn check_one(ctx: &frameless::gpu::Context, case: &Case<'_>) -> Vec<Vec<[f32; 4]
         let frame = renderer.render(camera).expect("render");
         assert_eq!(frame.nan_pixels(), 0, "{} camera {i}: NaN or Inf pixels", case.label);
         let params = renderer.params(camera).expect("params");
-        let expected = reference::raycast(&params, renderer.volume(), renderer.lut(), shading);
+        let expected = reference::raycast(&params, renderer.volume(), renderer.table(), shading);
         let colours: Vec<[f64; 4]> = expected.iter().map(|p| p.colour).collect();
         let (mean, max) = image_difference(&frame.colour, &colours);
         eprintln!("{} camera {i}: mean |diff| {mean:.2e}, max {max:.2e}", case.label);
@@ -317,6 +317,73 @@ fn the_upscale_stage_writes_every_shown_pixel_as_its_reference_says() {
             let most = (0..4).map(|c| (a[c] - b[c]).abs()).fold(0f32, f32::max);
             assert!(a.iter().all(|c| c.is_finite()) && most < 1e-6 * (1.0 + b[2].abs()), "{label}: shown pixel ({}, {}) is {a:?}, its reference {b:?}", p as u32 % width, p as u32 / width);
         }
+    }
+    assert_validation_clean(ctx);
+}
+
+/// The `preintegrate` stage against its f64 reference (`reference::preintegrate`, fed the same
+/// 1-D table): every preset at steps of a half, one and two voxels, each entry (a fifth of
+/// them, spread over the table) within 2e-4 a channel (the kernel's two-point quadrature of one
+/// smooth integral, and f32); no entry NaN, none outside [0, 1], no colour above its opacity.
+#[test]
+fn the_preintegrated_table_matches_its_f64_reference() {
+    use frameless::data::transfer::PRESETS;
+    use frameless::framed::preintegrate::{preintegrate, read_table, PREINTEGRATED_ENTRIES};
+    let (_guard, ctx) = gpu();
+    let n = PREINTEGRATED_ENTRIES;
+    for name in PRESETS {
+        let tf = TransferFunction::preset(name).unwrap().lut(n, 1.0, (0.0, 1.0));
+        for step in [0.5, 1.0, 2.0] {
+            let (buffer, times) = preintegrate(ctx, &tf, step).expect("preintegrate");
+            assert!(times.ms("preintegrate") > 0.0, "no timestamp for preintegrate");
+            let table = read_table(ctx, &buffer).unwrap();
+            assert_eq!(table.len(), n * n);
+            assert!(table.iter().all(|e| e.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)) && e[..3].iter().all(|c| *c <= e[3] + 1e-6)), "{name} at {step}: an entry out of range");
+            let mut most = 0.0f64;
+            for i in (0..n * n).step_by(5) {
+                let expected = reference::preintegrate::entry(&tf, step, i / n, i % n, 1);
+                for c in 0..4 {
+                    most = most.max((table[i][c] as f64 - expected[c]).abs());
+                }
+            }
+            eprintln!("{name} at step {step}: the table within {most:.2e} of its reference");
+            assert!(most < 2e-4, "{name} at step {step}: the table differs from its reference by {most}");
+        }
+    }
+    assert_validation_clean(ctx);
+}
+
+/// The march with pre-integrated classification (`raycast.classification = preintegrated`)
+/// against the reference fed the table the kernel read (bilinear in front and back, the front
+/// after a skip read a step before): procedural and real volumes, shaded, in every volume
+/// memory, through the bone ramps and a thin shell; and skipping empty space stays exact (the
+/// front read after a skip is the sample the unskipped march took there, and the step out of a
+/// non-empty cell into an empty one is taken).
+#[test]
+fn preintegrated_classification_matches_reference() {
+    use frameless::data::settings::Classification;
+    let pre = RaycastSettings::default().with(|r| r.classification = Classification::Preintegrated);
+    for (spec, tf) in [("bucky", "bone"), ("jet@48", "fire")] {
+        let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
+        check(Case { label: spec, volume, tf, settings: small(72, 56), variant: pre.clone(), cameras: orbit_cameras() });
+    }
+    let volume = VolumeSpec::parse(common::data_file("anatomical.nii").to_str().unwrap(), None).unwrap().load().unwrap();
+    check(Case { label: "anatomical.nii", volume, tf: "mri", settings: small(56, 56), variant: pre.clone(), cameras: orbit_cameras() });
+    check(Case { label: "shaded", volume: procedural("bucky", None).unwrap(), tf: "bone", settings: small(64, 48), variant: pre.with(|r| r.shading = true), cameras: orbit_cameras() });
+    check(Case { label: "chameleon@40 shell", volume: procedural("chameleon", Some(40)).unwrap(), tf: "shell", settings: small(64, 48), variant: pre.clone(), cameras: orbit_cameras() });
+    let (_guard, ctx) = gpu();
+    let camera = Camera::orbit(40.0, 25.0, 2.0, 40.0);
+    for (name, step) in [("bone", 1.0), ("shell", 1.0), ("bone", 4.0), ("shell", 4.0)] {
+        let tf = TransferFunction::preset(name).unwrap();
+        let render = |skipping: bool| {
+            let settings = small(96, 96).with(|s| s.raycast = pre.with(|r| { r.empty_space_skipping = skipping; r.step = step; }));
+            FramedRenderer::new(ctx, procedural("chameleon", Some(48)).unwrap(), &tf, settings).unwrap().render(&camera).unwrap()
+        };
+        let (skipped, full) = (render(true), render(false));
+        let max = skipped.colour.iter().zip(&full.colour).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+        eprintln!("{name} at step {step}: skipping changed the pre-integrated image by {max:.2e}, {} samples against {}", skipped.samples(), full.samples());
+        assert!(max < 1e-5, "{name} at step {step}: skipping changed the pre-integrated image by {max}");
+        assert!(skipped.samples() < full.samples());
     }
     assert_validation_clean(ctx);
 }

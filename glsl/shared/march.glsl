@@ -1,6 +1,6 @@
 // The ray march shared by `raycast` (one ray per pixel) and `sample` (frameless samples).
-// Expects before its inclusion: the specialization constants SHADING, EMPTY_SPACE_SKIPPING and
-// HARDWARE_FILTER, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
+// Expects before its inclusion: the specialization constants SHADING, EMPTY_SPACE_SKIPPING,
+// HARDWARE_FILTER and PREINTEGRATED, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
 // `cell_empty`.
 #ifndef MARCH_GLSL
 #define MARCH_GLSL
@@ -33,6 +33,14 @@ vec4 transfer(float value, float offset, float scale, uint last) {
     vec4 a, b;
     lut_pair(i0, i1, a, b);
     return mix(a, b, position - float(int(i0)));
+}
+
+// The pre-integrated lookup (PREINTEGRATED) of the step whose value moves from `front` to
+// `back`: its colour (premultiplied) and opacity, the table's side `last` + 1.
+vec4 transfer_segment(float front, float back, float offset, float scale, uint last) {
+    float f = clamp((front - offset) * scale, 0.0, 1.0) * float(last);
+    float b = clamp((back - offset) * scale, 0.0, 1.0) * float(last);
+    return lut_segment(f, b, last);
 }
 
 // The gradient's six samples are read sites 1 to 6 of a march iteration (`MODEL_SITE`).
@@ -112,6 +120,13 @@ struct March {
     // Samples before t_checked lie in a macro cell already known to be non-empty.
     float t_checked;
     uint iteration;
+    // PREINTEGRATED: the lattice index and value of the last sample taken (a step's front),
+    // whether it lay in a macro cell not known to be empty, and where the ray enters the
+    // volume's box (the first step's front is not taken before it).
+    float k_last;
+    float value_last;
+    bool front_solid;
+    float t_box;
     bool running;
     vec3 rgb;
     float alpha;
@@ -136,8 +151,12 @@ March march_begin(vec2 position, out bool hit) {
     m.t_acc = 0.0;
     m.steps = 0u;
     m.iteration = 0u;
+    m.k_last = -2.0;
+    m.value_last = 0.0;
+    m.front_solid = false;
     float t_near, t_far;
     hit = slab_test(m.origin, m.dir, vec3(0.0), params.dims.xyz, t_near, t_far) && t_far >= 0.0;
+    m.t_box = max(t_near, 0.0);
     float skip_near, skip_far;
     m.running = hit && slab_test(m.origin, m.dir, params.skip_box_min.xyz, params.skip_box_max.xyz, skip_near, skip_far);
     if (m.running) {
@@ -155,7 +174,9 @@ March march_begin(vec2 position, out bool hit) {
         m.forward = vec3(greaterThan(m.dir, vec3(0.0)));
         m.still = equal(m.dir, vec3(0.0));
         float t_begin = max(max(t_near, skip_near), 0.0);
-        m.t_end = min(t_far, skip_far);
+        // Pre-integrated, the step out of the box of non-empty cells may still show (its front
+        // lies inside): the march goes a step past it, where the unskipped march would.
+        m.t_end = min(t_far, PREINTEGRATED ? skip_far + m.dt : skip_far);
         m.k = max(ceil(t_begin / m.dt - 0.5), 0.0);
         m.t_checked = -1.0;
     }
@@ -171,6 +192,7 @@ March march_begin(vec2 position, out bool hit) {
     float t = (m.k + 0.5) * m.dt; \
     if (t > m.t_end) END; \
     vec3 p = m.origin + t * m.dir; \
+    bool step_out = false; \
     if (EMPTY_SPACE_SKIPPING) { \
         /* Looked up every iteration, used where the sample left the cells known to be \
            non-empty: without a branch, which a CPU device would run whole anyway. */ \
@@ -178,8 +200,13 @@ March march_begin(vec2 position, out bool hit) {
         uvec3 cell; \
         uint reach = cell_reach(p, m.cell_dims, m.cell_shift, cell); \
         bool empty = check && reach != 0u; \
+        /* Pre-integrated, the step into an empty cell from a sample in a cell not known to be \
+           empty may still show (its front is that sample's value): it is taken, and the next \
+           lattice point looked up again. */ \
+        step_out = PREINTEGRATED && empty && m.front_solid && m.k_last == m.k - 1.0; \
+        empty = empty && !step_out; \
         float t_exit = cell_exit(m.origin, m.forward, m.inverse, m.still, cell, m.cell_edge, empty ? reach - 1u : 0u); \
-        m.t_checked = check ? t_exit : m.t_checked; \
+        m.t_checked = step_out ? t : (check ? t_exit : m.t_checked); \
         if (empty) { \
             /* Past the empty cube around the cell at once. */ \
             m.k = max(m.k + 1.0, ceil(t_exit * m.inverse_dt - 0.5)); \
@@ -188,7 +215,25 @@ March march_begin(vec2 position, out bool hit) {
     } \
     m.steps += 1u; \
     MODEL_SITE(0u); \
-    vec4 s = transfer(sample_trilinear(volume, p, m.dims), m.value_offset, m.value_scale, m.lut_last); \
+    float value = sample_trilinear(volume, p, m.dims); \
+    vec4 s; \
+    if (PREINTEGRATED) { \
+        /* The step from the sample before: its value where it was taken, else read a step \
+           back (the first sample after a skip), or where the ray enters the box (the ray's \
+           first sample: a shorter step, its opacity 1 - (1 - a)^(length / step)). */ \
+        bool taken = m.k == m.k_last + 1.0; \
+        float t_front = taken ? t - m.dt : max(t - m.dt, m.t_box); \
+        float front = taken ? m.value_last : sample_trilinear(volume, m.origin + t_front * m.dir, m.dims); \
+        m.k_last = m.k; \
+        m.value_last = value; \
+        m.front_solid = !step_out; \
+        s = transfer_segment(front, value, m.value_offset, m.value_scale, m.lut_last); \
+        float share = t_front > t - m.dt ? (t - t_front) * m.inverse_dt : 1.0; \
+        s.rgb = s.a > 0.0 ? s.rgb / s.a : vec3(0.0); \
+        s.a = share < 1.0 ? 1.0 - pow(1.0 - s.a, share) : s.a; \
+    } else { \
+        s = transfer(value, m.value_offset, m.value_scale, m.lut_last); \
+    } \
     if (s.a > 0.0) { \
         vec3 rgb = SHADING ? shade(s.rgb, p, m.dims, -m.dir_world) : s.rgb; \
         float weight = (1.0 - m.alpha) * s.a; \

@@ -20,7 +20,7 @@ pub enum TransferError {
 }
 
 /// Names of the built-in presets.
-pub const PRESETS: [&str; 7] = ["grayscale", "bone", "mri", "fire", "cool-warm", "opaque", "transparent"];
+pub const PRESETS: [&str; 8] = ["grayscale", "bone", "mri", "fire", "cool-warm", "shell", "opaque", "transparent"];
 
 /// Where the control points' x values live.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -85,6 +85,10 @@ impl TransferFunction {
                 vec![(0.0, [0.23, 0.3, 0.75]), (0.5, [0.87, 0.87, 0.87]), (1.0, [0.71, 0.02, 0.15])],
                 vec![(0.0, 0.0), (0.1, 0.0), (1.0, 0.5)],
             ),
+            // A thin shell where the value crosses the middle of its range (an iso-surface's
+            // look): the transfer function with the detail between samples that pre-integrated
+            // classification is for.
+            "shell" => (vec![(0.0, [0.95, 0.8, 0.65])], vec![(0.0, 0.0), (0.47, 0.0), (0.5, 0.6), (0.53, 0.0), (1.0, 0.0)]),
             "opaque" => (vec![(0.0, [1.0; 3])], vec![(0.0, 1.0)]),
             "transparent" => (vec![(0.0, [1.0; 3])], vec![(0.0, 0.0)]),
             _ => return Err(TransferError::Unknown(name.into())),

@@ -8,12 +8,32 @@ use crate::data::camera::Camera;
 use crate::gpu::{Binding, BindingKind, Buffer, Context, GpuError, Kernel, KernelDesc, Recorder, SpecConstant};
 use crate::shaders;
 use crate::types::RaycastParams;
-use crate::data::settings::{ImageSettings, LutPrecision, RaycastSettings, SamplerSettings, VolumeMemory};
+use crate::data::settings::{Classification, ImageSettings, LutPrecision, RaycastSettings, SamplerSettings, VolumeMemory};
 use crate::framed::gpu_volume::{cell_edge, with_volume_bindings, GpuVolume, VolumeBindings};
 use crate::data::volume::Volume;
 
 /// Entries of the transfer-function lookup table.
 pub const LUT_ENTRIES: usize = crate::shaders::interface::LUT_ENTRIES as usize;
+
+/// The table the march classifies by, as the kernels read it (and the CPU reference).
+#[derive(Clone, Copy, Debug)]
+pub enum Table<'a> {
+    /// Each sample's value through the 1-D table, linear between entries.
+    Post(&'a [[f32; 4]]),
+    /// Each step's segment through the pre-integrated table (`preintegrate`): N x N entries,
+    /// front-major, colour premultiplied, bilinear between entries.
+    Preintegrated(&'a [[f32; 4]]),
+}
+
+impl Table<'_> {
+    /// The entries a side: the 1-D table's length, the pre-integrated table's side.
+    pub fn side(&self) -> usize {
+        match self {
+            Table::Post(lut) => lut.len(),
+            Table::Preintegrated(table) => (table.len() as f64).sqrt().round() as usize,
+        }
+    }
+}
 
 /// Effects compiled into the kernel (specialization constants), derived from the scene's
 /// `[raycast]` keys by `of`.
@@ -38,6 +58,9 @@ pub struct RaycastVariant {
     pub brick_steps: bool,
     /// How the transfer-function table is kept (LUT_HALF; resolved by `lut_half`).
     pub lut: LutPrecision,
+    /// Each step's segment classified by the pre-integrated table (PREINTEGRATED,
+    /// `preintegrate`), not each sample by the 1-D table.
+    pub preintegrated: bool,
 }
 
 impl RaycastVariant {
@@ -52,11 +75,16 @@ impl RaycastVariant {
             upload_mb: raycast.upload_mb,
             brick_steps,
             lut: raycast.lut,
+            preintegrated: raycast.classification == Classification::Preintegrated,
         }
     }
 
-    /// Whether the table is kept in half pairs on this device (LUT_HALF, `lut_texels`).
+    /// Whether the table is kept in half pairs on this device (LUT_HALF, `lut_texels`): never the
+    /// pre-integrated one, whose entries are four f32.
     pub fn lut_half(&self, info: &crate::gpu::DeviceInfo) -> bool {
+        if self.preintegrated {
+            return false;
+        }
         match self.lut {
             LutPrecision::Auto => info.kind == crate::gpu::DeviceKind::Cpu,
             LutPrecision::F32 => false,
@@ -273,6 +301,7 @@ impl Raycast {
                     SpecConstant::new("ATLAS_PAGE_SLOTS", volume.page_slots),
                     SpecConstant::bool("BRICK_STEPS", variant.brick_steps && volume.bricked),
                     SpecConstant::bool("LUT_HALF", variant.lut_half(ctx.info())),
+                    SpecConstant::bool("PREINTEGRATED", variant.preintegrated),
                 ],
             },
         )?;

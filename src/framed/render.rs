@@ -6,10 +6,11 @@ use std::path::Path;
 
 use crate::data::camera::Camera;
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
-use crate::framed::raycast::{self, Raycast, RaycastBindings, RenderSettings, LUT_ENTRIES};
+use crate::framed::raycast::{self, Raycast, RaycastBindings, RenderSettings, Table, LUT_ENTRIES};
 use crate::framed::gpu_volume::{GpuVolume, VolumeBindings};
 use crate::data::transfer::TransferFunction;
 use crate::types::RaycastParams;
+use crate::framed::preintegrate::{self, PREINTEGRATED_ENTRIES};
 use crate::framed::upscale::Upscale;
 use crate::data::volume::Volume;
 use crate::Error;
@@ -135,8 +136,12 @@ pub fn read_png(path: &Path) -> Result<(u32, u32, Vec<[f32; 4]>), Error> {
 pub struct RayInputs {
     /// The volume on the device.
     pub volume_gpu: GpuVolume,
-    /// The transfer-function table as the kernels keep it (what the reference reads).
+    /// The transfer-function table as the kernels keep it (what the reference reads): the 1-D
+    /// table, or the pre-integrated one read back from the device (`preintegrated`).
     pub lut: Vec<[f32; 4]>,
+    /// Whether `lut` is the pre-integrated table (`raycast.classification`), and the GPU time
+    /// its `preintegrate` stage took, ms.
+    pub preintegrated: Option<f64>,
     /// The table on the device.
     pub lut_buffer: Buffer,
     /// Each macro cell's reach on the device.
@@ -169,10 +174,21 @@ impl RayInputs {
             )));
         }
         let lut_half = variant.lut_half(info);
-        let lut = raycast::lut_as_kept(tf.lut(LUT_ENTRIES, settings.raycast.step, volume.source_range), lut_half);
+        // The table the march reads, on the device and as kept, and the 1-D table whose
+        // transparent entries make the empty macro cells (the pre-integrated table's own: a
+        // step between values the 1-D table makes transparent is transparent).
+        let (lut, lut_buffer, transparent, preintegrated) = if variant.preintegrated {
+            let tf1d = tf.lut(PREINTEGRATED_ENTRIES, 1.0, volume.source_range);
+            let (table, times) = preintegrate::preintegrate(ctx, &tf1d, settings.raycast.step)?;
+            (preintegrate::read_table(ctx, &table)?, table, tf1d, Some(times.ms("preintegrate")))
+        } else {
+            let lut = raycast::lut_as_kept(tf.lut(LUT_ENTRIES, settings.raycast.step, volume.source_range), lut_half);
+            let buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&raycast::lut_texels(&lut, lut_half)))?;
+            (lut.clone(), buffer, lut, None)
+        };
         let volume_gpu = GpuVolume::upload(ctx, &volume, &settings.raycast)?;
         let (offset, scale) = raycast::value_mapping(&volume);
-        let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_reach(&lut, offset, scale, volume.dims);
+        let (mut flags, mut box_min, mut box_max) = volume_gpu.cells.empty_reach(&transparent, offset, scale, volume.dims);
         if !variant.empty_space_skipping {
             flags.iter_mut().for_each(|f| *f = 0);
             box_min = [0.0; 3];
@@ -182,12 +198,19 @@ impl RayInputs {
             box_min = [-2.0; 3];
             box_max = [-1.0; 3];
         }
-        let lut_buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&raycast::lut_texels(&lut, lut_half)))?;
         let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
         let cells = &volume_gpu.cells;
         let cell_dims = [cells.dims[0], cells.dims[1], cells.dims[2], cells.edge];
-        Ok(RayInputs { volume_gpu, lut, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
+        Ok(RayInputs { volume_gpu, lut, preintegrated, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
+    }
+
+    /// The table the march classifies by, as the CPU reference reads it.
+    pub fn table(&self) -> Table<'_> {
+        match self.preintegrated {
+            Some(_) => Table::Preintegrated(&self.lut),
+            None => Table::Post(&self.lut),
+        }
     }
 
     /// The volume's binding group of the kernels that march these rays.
@@ -197,7 +220,7 @@ impl RayInputs {
 
     /// The parameters the kernels get for `camera` (what the CPU reference is fed too).
     pub fn params(&self, camera: &Camera) -> Result<RaycastParams, Error> {
-        let mut params = raycast::params(&self.volume, camera, &self.settings, self.lut.len()).map_err(Error::Settings)?;
+        let mut params = raycast::params(&self.volume, camera, &self.settings, self.table().side()).map_err(Error::Settings)?;
         params.skip_box_min = [self.skip_box.0[0], self.skip_box.0[1], self.skip_box.0[2], 0.0];
         params.skip_box_max = [self.skip_box.1[0], self.skip_box.1[1], self.skip_box.1[2], 0.0];
         params.cell_dims = self.cell_dims;
@@ -323,9 +346,15 @@ impl FramedRenderer {
         self.inputs.params(camera)
     }
 
-    /// The transfer-function table as the kernel reads it.
-    pub fn lut(&self) -> &[[f32; 4]] {
-        &self.inputs.lut
+    /// The table the kernel classifies by, as the CPU reference reads it.
+    pub fn table(&self) -> Table<'_> {
+        self.inputs.table()
+    }
+
+    /// The GPU time the `preintegrate` stage took to build the pre-integrated table, ms (none
+    /// where samples are post-classified).
+    pub fn preintegrate_ms(&self) -> Option<f64> {
+        self.inputs.preintegrated
     }
 
     /// The volume as uploaded.

@@ -116,6 +116,9 @@ impl ModelLines {
         if variant.streamed {
             return Err(GpuError::Unsupported("modelled lines of a streamed volume (the replay would mark the bricks it reads): model them on a volume the device holds".into()));
         }
+        if variant.raycast.preintegrated {
+            return Err(GpuError::Unsupported("modelled lines of a pre-integrated march (its read of the sample before, after a skip, is a site the model does not count): model them with classification post".into()));
+        }
         if lanes == 0 || lanes > MODEL_GROUP || !lanes.is_power_of_two() {
             return Err(GpuError::Unsupported(format!("modelled lines at {lanes} lanes: a power of two up to {MODEL_GROUP}")));
         }

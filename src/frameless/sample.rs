@@ -303,6 +303,7 @@ impl Sample {
                     SpecConstant::bool("LUT_HALF", variant.raycast.lut_half(ctx.info())),
                     SpecConstant::new("ORDER", variant.tile_order.code()),
                     SpecConstant::bool("MODEL_WARPS", variant.model_lanes > 0),
+                    SpecConstant::bool("PREINTEGRATED", variant.raycast.preintegrated),
                 ],
             };
         let kernel = match variant.subgroup_size {

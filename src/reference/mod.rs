@@ -7,6 +7,7 @@ pub mod display;
 pub mod gradients;
 pub mod model_lines;
 pub mod model_warps;
+pub mod preintegrate;
 pub mod raycast;
 pub mod reconstruct;
 pub mod reproject;

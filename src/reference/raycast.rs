@@ -5,6 +5,7 @@
 use crate::data::camera::slab_test;
 use glam::DVec3;
 
+use crate::framed::raycast::Table;
 use crate::types::RaycastParams;
 use crate::data::volume::Volume;
 
@@ -38,14 +39,32 @@ pub fn sample_trilinear(volume: &Volume, p: DVec3) -> f64 {
     lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
 }
 
-fn transfer(params: &RaycastParams, lut: &[[f32; 4]], value: f64) -> [f64; 4] {
+/// The table position of `value` (in [0, last]), and the entry below it and the one after.
+fn position(params: &RaycastParams, value: f64, last: usize) -> (f64, usize, usize) {
     let x = ((value - params.value_offset as f64) * params.value_scale as f64).clamp(0.0, 1.0);
-    let last = lut.len() - 1;
     let position = x * last as f64;
     let i0 = (position as usize).min(last);
-    let i1 = (i0 + 1).min(last);
+    (position, i0, (i0 + 1).min(last))
+}
+
+fn transfer(params: &RaycastParams, lut: &[[f32; 4]], value: f64) -> [f64; 4] {
+    let (position, i0, i1) = self::position(params, value, lut.len() - 1);
     let t = position - i0 as f64;
     std::array::from_fn(|c| lut[i0][c] as f64 + (lut[i1][c] as f64 - lut[i0][c] as f64) * t)
+}
+
+/// The pre-integrated table's entry for a step from `front` to `back` (colour premultiplied),
+/// bilinear between entries as `lut_segment` (glsl/shared/lut.glsl).
+fn transfer_segment(params: &RaycastParams, table: &[[f32; 4]], side: usize, front: f64, back: f64) -> [f64; 4] {
+    let (f, f0, f1) = position(params, front, side - 1);
+    let (b, b0, b1) = position(params, back, side - 1);
+    let (s, t) = (f - f0 as f64, b - b0 as f64);
+    let at = |i: usize, j: usize, c: usize| table[i * side + j][c] as f64;
+    std::array::from_fn(|c| {
+        let near = at(f0, b0, c) + (at(f0, b1, c) - at(f0, b0, c)) * t;
+        let far = at(f1, b0, c) + (at(f1, b1, c) - at(f1, b0, c)) * t;
+        near + (far - near) * s
+    })
 }
 
 fn shade(params: &RaycastParams, volume: &Volume, rgb: DVec3, p: DVec3, view: DVec3) -> DVec3 {
@@ -74,7 +93,7 @@ pub struct ReferencePixel {
 }
 
 /// Ray casts every pixel of `params.image` in f64 (pixel centres plus the kernel's jitter).
-pub fn raycast(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: bool) -> Vec<ReferencePixel> {
+pub fn raycast(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: bool) -> Vec<ReferencePixel> {
     let (width, height) = (params.image[0], params.image[1]);
     let mut out = Vec::with_capacity((width * height) as usize);
     for y in 0..height {
@@ -93,8 +112,11 @@ pub fn raycast(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shadin
 }
 
 /// One ray through image position `position` (pixels from the top-left corner), as
-/// `march_ray` in glsl/shared/march.glsl.
-pub fn ray(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: bool, position: [f64; 2]) -> ReferencePixel {
+/// `march_ray` in glsl/shared/march.glsl: each sample classified through the 1-D table, or
+/// (pre-integrated) each step from the sample before, the first step from where the ray enters
+/// the box (the kernel reads the front a step back after a skip: the sample this march takes
+/// there).
+pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: bool, position: [f64; 2]) -> ReferencePixel {
     let v3 = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
     let (width, height) = (params.image[0], params.image[1]);
     let dims = v3(params.dims);
@@ -113,13 +135,30 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: &[[f32; 4]], shading: b
         Some((near, far)) if far >= 0.0 => {
             let t_begin = near.max(0.0);
             let mut k = (t_begin / dt - 0.5).ceil().max(0.0);
+            // The last sample's value (pre-integrated: the next step's front).
+            let mut front_value: Option<f64> = None;
+            let side = lut.side();
             for _ in 0..params.max_steps {
                 let t = (k + 0.5) * dt;
                 if t > far {
                     break;
                 }
                 let p = origin + t * dir;
-                let s = transfer(params, lut, sample_trilinear(volume, p));
+                let value = sample_trilinear(volume, p);
+                let s = match lut {
+                    Table::Post(lut) => transfer(params, lut, value),
+                    Table::Preintegrated(table) => {
+                        // The first step begins where the ray enters the box, a shorter step
+                        // whose opacity is 1 - (1 - a)^(length / step).
+                        let t_front = (t - dt).max(t_begin);
+                        let front = front_value.unwrap_or_else(|| sample_trilinear(volume, origin + t_front * dir));
+                        let share = if front_value.is_none() && t_front > t - dt { (t - t_front) / dt } else { 1.0 };
+                        front_value = Some(value);
+                        let s = transfer_segment(params, table, side, front, value);
+                        let colour = if s[3] > 0.0 { [s[0] / s[3], s[1] / s[3], s[2] / s[3]] } else { [0.0; 3] };
+                        [colour[0], colour[1], colour[2], 1.0 - (1.0 - s[3]).powf(share)]
+                    }
+                };
                 if s[3] > 0.0 {
                     let mut colour = DVec3::new(s[0], s[1], s[2]);
                     if shading {

@@ -19,6 +19,7 @@ mod fringe;
 pub mod measure;
 mod motion;
 mod pareto;
+mod classification;
 mod phases;
 pub mod progress;
 mod quality;
@@ -75,6 +76,8 @@ choice! {
         EqualBudget = "equal_budget",
         /// What accuracy costs in time: the Pareto front.
         Pareto = "pareto",
+        /// Post-classified against pre-integrated framed images at each step: GPU time and error.
+        Classification = "classification",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
         /// Whether the time budget holds: the iteration time against `--budget-ms`, static and rotating.
@@ -208,6 +211,7 @@ impl Setup<'_> {
             Experiment::Adaptation => 2 * volumes * (self.plan.shift_at + self.plan.observe) as u64,
             Experiment::EqualBudget => quality,
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
+            Experiment::Classification => classification::ticks(self),
             Experiment::Subgroups => subgroups::widths(self).len() as u64 + n * volumes,
             Experiment::EqualTime => equal_time::ticks(self),
             Experiment::Budget => budget::ticks(self),
@@ -230,6 +234,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Adaptation => adaptation::adaptation(setup, out),
         Experiment::EqualBudget => equal_budget::equal_budget(setup, out),
         Experiment::Pareto => pareto::pareto(setup, out),
+        Experiment::Classification => classification::classification(setup, out),
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
         Experiment::Budget => budget::budget(setup, out),

@@ -257,6 +257,18 @@ choice! {
 }
 
 choice! {
+    /// How a ray's samples are classified by the transfer function.
+    Classification ("classification") {
+        /// Each sample's value through the 1-D table, its opacity corrected for the step.
+        Post = "post",
+        /// Each step's segment, from the sample before to this one, through the pre-integrated
+        /// table (`preintegrate`): the colour and opacity of the value moving linearly between
+        /// the two, integrated exactly, so thin features between samples still show.
+        Preintegrated = "preintegrated",
+    }
+}
+
+choice! {
     /// How the ray-marching kernels keep the transfer-function table.
     LutPrecision ("transfer-function table") {
         /// Half pairs on a CPU device (there a table fetch is a per-lane load, and a sample

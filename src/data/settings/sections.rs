@@ -30,7 +30,7 @@ section! {
         /// Byte order of a headerless raw file.
         #[arg(value_enum)]
         endian: Endian = Endian::Little;
-        /// Transfer function: a preset (grayscale, bone, mri, fire, cool-warm, opaque,
+        /// Transfer function: a preset (grayscale, bone, mri, fire, cool-warm, shell, opaque,
         /// transparent) or a ParaView colour-map .json.
         tf: String = "bone".into();
         /// Whether a medical file's stated orientation turns the volume.
@@ -134,6 +134,11 @@ section! {
         /// f32 elsewhere), f32 (two fetches a sample), half (one fetch, values rounded to f16).
         #[arg(value_enum)]
         lut: LutPrecision = LutPrecision::Auto;
+        /// How samples are classified: post (each sample through the 1-D table) or
+        /// preintegrated (each step's segment through a 256 x 256 table built on the GPU; the
+        /// 1-D table precision does not apply).
+        #[arg(value_enum)]
+        classification: Classification = Classification::Post;
         /// Largest brick atlas in MiB (0: what one storage buffer holds); a volume with more
         /// bricks than fit is streamed in as samples need them.
         #[arg(value_name = "MIB")]
