@@ -242,22 +242,24 @@ fn brick_step_counts_add_up_to_the_samples() {
 
 /// The transfer-function table in half pairs (`raycast.lut = "half"`, LUT_HALF) against its
 /// reference (the table rounded to f16 as the kernel unpacks it) and against the f32 table:
-/// the images differ (the rounding shows), by at most 2e-3 a channel.
+/// the images differ (the rounding shows), by at most 2e-3 a channel; the pre-integrated table
+/// too (its pairs along a row).
 #[test]
 fn the_table_in_half_pairs_matches_its_reference_and_the_f32_table() {
     use frameless::data::settings::LutPrecision;
     let (_guard, ctx) = gpu();
-    for (spec, tf) in [("chameleon@40", "bone"), ("jet@48", "fire")] {
+    use frameless::data::settings::Classification;
+    for (spec, tf, classification) in [("chameleon@40", "bone", Classification::Post), ("jet@48", "fire", Classification::Post), ("chameleon@40", "shell", Classification::Preintegrated)] {
         let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
         let frames: Vec<Vec<Vec<[f32; 4]>>> = [LutPrecision::F32, LutPrecision::Half]
             .map(|lut| {
-                let case = Case { label: spec, volume: volume.clone(), tf, settings: small(64, 48), variant: RaycastSettings::default().with(|r| r.lut = lut), cameras: orbit_cameras() };
+                let case = Case { label: spec, volume: volume.clone(), tf, settings: small(64, 48), variant: RaycastSettings::default().with(|r| { r.lut = lut; r.classification = classification; }), cameras: orbit_cameras() };
                 check_one(ctx, &case)
             })
             .into();
         let most = frames[0].iter().flatten().flatten().zip(frames[1].iter().flatten().flatten()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-        eprintln!("{spec}: f32 and half tables differ by at most {most:.2e}");
-        assert!(most > 0.0 && most < 2e-3, "{spec}: the f32 and half tables' images differ by {most}");
+        eprintln!("{spec}, {tf}, {classification}: f32 and half tables differ by at most {most:.2e}");
+        assert!(most > 0.0 && most < 2e-3, "{spec}, {tf}, {classification}: the f32 and half tables' images differ by {most}");
     }
     assert_validation_clean(ctx);
 }

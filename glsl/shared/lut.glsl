@@ -31,18 +31,19 @@ void lut_pair(uint i0, uint i1, out vec4 a, out vec4 b) {
 
 // The pre-integrated table (PREINTEGRATED): entry (f, b) of `last` + 1 a side, front-major,
 // the colour (premultiplied) and opacity of a step whose value moves from table position f to
-// b, read bilinearly at the positions `front` and `back` (in [0, last]).
+// b, read bilinearly at the positions `front` and `back` (in [0, last]): two pairs of entries,
+// each one fetch with LUT_HALF (a texel holds entry (f, b) beside (f, b + 1) there).
 vec4 lut_segment(float front, float back, uint last) {
     uint f0 = uint(min(int(front), int(last)));
     uint b0 = uint(min(int(back), int(last)));
     uint f1 = min(f0 + 1u, last);
     uint b1 = min(b0 + 1u, last);
     uint side = last + 1u;
-    float s = front - float(int(f0));
+    vec4 a00, a01, a10, a11;
+    lut_pair(f0 * side + b0, f0 * side + b1, a00, a01);
+    lut_pair(f1 * side + b0, f1 * side + b1, a10, a11);
     float t = back - float(int(b0));
-    vec4 near = mix(lut_entry(f0 * side + b0), lut_entry(f0 * side + b1), t);
-    vec4 far = mix(lut_entry(f1 * side + b0), lut_entry(f1 * side + b1), t);
-    return mix(near, far, s);
+    return mix(mix(a00, a01, t), mix(a10, a11, t), front - float(int(f0)));
 }
 
 #endif

@@ -79,12 +79,9 @@ impl RaycastVariant {
         }
     }
 
-    /// Whether the table is kept in half pairs on this device (LUT_HALF, `lut_texels`): never the
-    /// pre-integrated one, whose entries are four f32.
+    /// Whether the table is kept in half pairs on this device (LUT_HALF, `table_texels`; the
+    /// pre-integrated table too, its pairs along a row).
     pub fn lut_half(&self, info: &crate::gpu::DeviceInfo) -> bool {
-        if self.preintegrated {
-            return false;
-        }
         match self.lut {
             LutPrecision::Auto => info.kind == crate::gpu::DeviceKind::Cpu,
             LutPrecision::F32 => false,
@@ -236,17 +233,24 @@ pub fn lut_as_kept(lut: Vec<[f32; 4]>, half: bool) -> Vec<[f32; 4]> {
     lut.into_iter().map(|entry| entry.map(|v| f16_to_f32(f32_to_f16(v)))).collect()
 }
 
-/// The table's texels (`lut.glsl`): four f32 words an entry; with `half`, entry i beside
-/// entry min(i + 1, last) as eight halves, x y of one word the low and high half.
+/// The 1-D table's texels (`lut.glsl`): `table_texels` of one row.
 pub fn lut_texels(lut: &[[f32; 4]], half: bool) -> Vec<u32> {
+    table_texels(lut, lut.len().max(1), half)
+}
+
+/// A table's texels (`lut.glsl`), its entries in rows of `side`: four f32 words an entry; with
+/// `half`, each entry beside the next of its row (the last beside itself) as eight halves, x y
+/// of one word the low and high half.
+pub fn table_texels(table: &[[f32; 4]], side: usize, half: bool) -> Vec<u32> {
     use crate::frameless::deep_buffer::f32_to_f16;
     if !half {
-        return lut.iter().flatten().map(|v| v.to_bits()).collect();
+        return table.iter().flatten().map(|v| v.to_bits()).collect();
     }
     let pack = |a: f32, b: f32| f32_to_f16(a) as u32 | (f32_to_f16(b) as u32) << 16;
-    (0..lut.len())
+    (0..table.len())
         .flat_map(|i| {
-            let (a, b) = (lut[i], lut[(i + 1).min(lut.len() - 1)]);
+            let next = if (i + 1) % side == 0 || i + 1 == table.len() { i } else { i + 1 };
+            let (a, b) = (table[i], table[next]);
             [pack(a[0], a[1]), pack(a[2], a[3]), pack(b[0], b[1]), pack(b[2], b[3])]
         })
         .collect()
@@ -349,6 +353,12 @@ mod tests {
             }
         }
         assert_eq!(lut_texels(&lut, false), lut.iter().flatten().map(|v| v.to_bits()).collect::<Vec<u32>>());
+        // A table of rows (the pre-integrated one): each entry beside the next of its row, the
+        // row's last beside itself.
+        let square: Vec<[f32; 4]> = (0..9).map(|i| [i as f32, 0.0, 0.0, 0.5]).collect();
+        let texels = table_texels(&square, 3, true);
+        let pairs: Vec<(f32, f32)> = (0..9).map(|i| (f16_to_f32(texels[4 * i] as u16), f16_to_f32(texels[4 * i + 2] as u16))).collect();
+        assert_eq!(pairs, [(0.0, 1.0), (1.0, 2.0), (2.0, 2.0), (3.0, 4.0), (4.0, 5.0), (5.0, 5.0), (6.0, 7.0), (7.0, 8.0), (8.0, 8.0)]);
         assert_eq!(lut_as_kept(lut.clone(), false), lut);
     }
 

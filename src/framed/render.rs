@@ -180,7 +180,15 @@ impl RayInputs {
         let (lut, lut_buffer, transparent, preintegrated) = if variant.preintegrated {
             let tf1d = tf.lut(PREINTEGRATED_ENTRIES, 1.0, volume.source_range);
             let (table, times) = preintegrate::preintegrate(ctx, &tf1d, settings.raycast.step)?;
-            (preintegrate::read_table(ctx, &table)?, table, tf1d, Some(times.ms("preintegrate")))
+            let ms = Some(times.ms("preintegrate"));
+            let kept = raycast::lut_as_kept(preintegrate::read_table(ctx, &table)?, lut_half);
+            if lut_half {
+                // In half pairs along each row, from the table read back.
+                let texels = raycast::table_texels(&kept, PREINTEGRATED_ENTRIES, true);
+                (kept, Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&texels))?, tf1d, ms)
+            } else {
+                (kept, table, tf1d, ms)
+            }
         } else {
             let lut = raycast::lut_as_kept(tf.lut(LUT_ENTRIES, settings.raycast.step, volume.source_range), lut_half);
             let buffer = Buffer::with_data(ctx, "raycast.lut", bytemuck::cast_slice(&raycast::lut_texels(&lut, lut_half)))?;
