@@ -61,6 +61,20 @@ fn render_writes_a_png_and_reports_json() {
     assert_eq!((reader.info().width, reader.info().height), (64, 48));
 }
 
+/// `render --classification preintegrated --tf shell`: the pre-integrated table's build timed
+/// (`preintegrate_ms`), none where samples are post-classified.
+#[test]
+fn render_preintegrated_reports_the_table_s_build() {
+    let out = scratch("bucky-preintegrated.png");
+    for (classification, built) in [("preintegrated", true), ("post", false)] {
+        let (ok, stdout, stderr) = frameless(&["render", "--volume", "bucky", "--tf", "shell", "--width", "48", "--height", "40", "--classification", classification, "--out", out.to_str().unwrap(), "--json"]);
+        assert!(ok && !stderr.contains("validation:"), "{stderr}");
+        let report: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
+        assert_eq!(report["nan_pixels"], 0);
+        assert_eq!(report["preintegrate_ms"].as_f64().is_some_and(|ms| ms > 0.0), built, "{classification}: {}", report["preintegrate_ms"]);
+    }
+}
+
 /// `render --image-sample-distance 2`: the rays of a 32x24 image, shown at 64x48 upscaled
 /// (the `upscale` stage in the times).
 #[test]

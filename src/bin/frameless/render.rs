@@ -124,6 +124,8 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
             // The ray caster's cost per step (warm median with --repeat), to hold the sampler's against.
             "rays": frame.ray_info.len(),
             "image_sample_distance": distance,
+            // The pre-integrated table's build (`preintegrate`, once when the renderer is made).
+            "preintegrate_ms": renderer.preintegrate_ms(),
             "raycast_ns_per_step": warm.iter().find(|(s, _)| s == "raycast").map_or(first.ms("raycast"), |(_, s)| s.median) * 1e6 / frame.samples().max(1) as f64,
             "out": args.out.display().to_string(),
             "saved_volume": saved_volume,
@@ -143,6 +145,9 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
                 let cold = first.ms(scope);
                 say!("  {scope:<10} {cold:9.3} {:9.3} {:9.3} {:9.3}", s.min, s.median, s.mean);
             }
+        }
+        if let Some(ms) = renderer.preintegrate_ms() {
+            say!("  {:<10} {ms:9.3} ms (the pre-integrated table, built once)", "preintegrate");
         }
         say!("  rays hit {} of {}, {} samples, {} NaN pixels", frame.hit_pixels(), frame.colour.len(), frame.samples(), nan_pixels);
         if let Some(s) = &frame.stream {
