@@ -247,8 +247,11 @@ fn shown_at(t: f64, display_hz: f64) -> f64 {
     (t * display_hz - 1e-9).ceil()
 }
 
-/// The image sample distances a preview may use, cheapest first.
-pub const PREVIEW_DISTANCES: [f64; 4] = [4.0, 3.0, 2.0, 1.5];
+/// The image sample distances a preview may use, cheapest first: those of the table's framed
+/// methods and, coarser, 6 and 8 (within VTK's 1 to 10), which fit before the whole frame's
+/// display instant where the finer ones do not (after a jump the screen shows the old view
+/// until then: a coarse image of the new one is nearer).
+pub const PREVIEW_DISTANCES: [f64; 6] = [8.0, 6.0, 4.0, 3.0, 2.0, 1.5];
 
 /// Once the camera has stopped at a view the screen does not show yet, the whole frame takes
 /// about `still_s` s and would be shown at the display instant after it: the framed image made
@@ -342,7 +345,9 @@ mod tests {
         // With a margin of 1.15 the whole frame after a preview is taken to cost 27.6 ms: 5.7 ms
         // are left, and at 3 (3.7 ms) a preview still fits.
         assert_eq!(preview_before_still(0.0, ms(24.0), 1.15, hz, times), Some(3.0));
-        // A whole frame of 32 ms leaves 1.3 ms: none fits.
+        // A whole frame of 31 ms leaves 2.3 ms: at 4 a preview takes 2.5, at 6 1.7 and fits.
+        assert_eq!(preview_before_still(0.0, ms(31.0), 1.0, hz, times), Some(6.0));
+        // A whole frame of 32 ms leaves 1.3 ms: none fits (at 8 it takes 1.4).
         assert_eq!(preview_before_still(0.0, ms(32.0), 1.0, hz, times), None);
         // A whole frame shown at the next instant leaves no earlier instant for a preview, and
         // the margin does not make one: 14 ms alone shows at 16.7, with the margin (16.1 ms) it
