@@ -90,6 +90,37 @@ fn sample_choices_and_colours_match_the_reference() {
     assert_validation_clean(ctx);
 }
 
+/// The sampler's march pre-integrated (`raycast.classification = preintegrated`, the table the
+/// framed ray caster reads): each sample's colour is the reference ray's at the sample's
+/// position, fed the same table, through a thin shell and the bone ramps.
+#[test]
+fn preintegrated_samples_match_the_reference() {
+    let (_guard, ctx) = gpu();
+    for name in ["shell", "bone"] {
+        let tf = TransferFunction::preset(name).unwrap();
+        let s = settings(48, 40, Distribution::Coherent, 32, 0.5).with(|c| c.raycast.classification = frameless::data::settings::Classification::Preintegrated);
+        let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
+        renderer.iterate(&camera()).unwrap();
+        assert!(renderer.inputs().preintegrated.is_some(), "the table was built");
+        let (meta, colour) = (renderer.deep_meta().unwrap(), renderer.deep_colour().unwrap());
+        let params = renderer.inputs().params(&camera()).unwrap();
+        let mut checked = 0;
+        for p in (0..meta.len()).filter(|&p| meta[p][1] & frameless::shaders::interface::SAMPLE_VALID != 0) {
+            let packed = meta[p][1];
+            let offset = [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0];
+            let (x, y) = ((p % 48) as f64, (p / 48) as f64);
+            let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, [x + offset[0], y + offset[1]]);
+            for c in 0..4 {
+                let d = (colour[p][c] as f64 - r.colour[c]).abs();
+                assert!(d < 8.0 / 255.0, "{name}: pixel {p} channel {c}: GPU {} vs reference {}", colour[p][c], r.colour[c]);
+            }
+            checked += 1;
+        }
+        assert!(checked > 400, "{name}: {checked} samples checked");
+    }
+    assert_validation_clean(ctx);
+}
+
 /// Random sampling at 3 samples a pixel puts up to a dozen samples of one iteration on one
 /// pixel: each pixel keeps min(samples, depth) of them, each a layer of its own whose colour,
 /// offset and iteration are one sample's (no two samples' writes interleave).
