@@ -28,6 +28,8 @@ layout(constant_id = 24) const bool LUT_HALF = false;
 // The march it replays classifies each sample (`model_lines` refuses a pre-integrated one,
 // whose read after a skip is a site this model does not count).
 const bool PREINTEGRATED = false;
+// Adaptive steps read no site beyond the cell lookup the model counts.
+layout(constant_id = 28) const bool ADAPTIVE = false;
 
 #define MODEL_LINES 1
 #define MODEL_GROUP 64u

@@ -37,6 +37,8 @@ layout(std430, set = 0, binding = 13) buffer RayPending { uint ray_pending[]; };
 layout(constant_id = 12) const bool LUT_HALF = false;
 // Each step's segment through the pre-integrated table (march.glsl, `preintegrate`).
 layout(constant_id = 13) const bool PREINTEGRATED = false;
+// Steps lengthened where the macro cell allows (march.glsl, `MacroCells::strides`).
+layout(constant_id = 14) const bool ADAPTIVE = false;
 
 #include "volume_bindings.glsl"
 #include "raycast_common.glsl"

@@ -253,6 +253,8 @@ fn bad_input_fails_with_one_line_that_names_the_problem() {
         (vec!["--width", "100000", "--height", "100000"], "maxStorageBufferRange"),
         (vec!["--volume", "bucky@400", "--volume-memory", "neighbours"], "as packed neighbours"),
         (vec!["--volume", "bucky", "--volume-memory", "bricks", "--hardware-filter"], "hardware filter"),
+        (vec!["--adaptive", "1.5"], "raycast.adaptive"),
+        (vec!["--adaptive", "0.1", "--empty-space-skipping", "false"], "raycast.empty_space_skipping"),
     ];
     // llvmpipe ends any loop after 65535 iterations: a ray that long is refused there.
     let (_, info, _) = frameless(&["info", "--json"]);

@@ -79,7 +79,7 @@ fn sample_choices_and_colours_match_the_reference() {
                 let matched = candidates.iter().find(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
                 let o = matched.unwrap_or_else(|| panic!("{distribution:?}: pixel {p} has offset {offset:?}, expected one of {candidates:?}"));
                 let (x, y) = ((p % 48) as f64, (p / 48) as f64);
-                let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, [x + o[0], y + o[1]]);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), renderer.inputs().steps(), false, [x + o[0], y + o[1]]);
                 for c in 0..4 {
                     let d = (colour[p as usize][c] as f64 - r.colour[c]).abs();
                     assert!(d < 8.0 / 255.0, "{distribution:?}: pixel {p} channel {c}: GPU {} vs reference {}", colour[p as usize][c], r.colour[c]);
@@ -91,17 +91,21 @@ fn sample_choices_and_colours_match_the_reference() {
 }
 
 /// The sampler's march pre-integrated (`raycast.classification = preintegrated`, the table the
-/// framed ray caster reads): each sample's colour is the reference ray's at the sample's
-/// position, fed the same table, through a thin shell and the bone ramps.
+/// framed ray caster reads) and with adaptive steps (`raycast.adaptive`, the macro cells' words
+/// it reads): each sample's colour is the reference ray's at the sample's position, fed the
+/// same table and words, through a thin shell and the bone ramps.
 #[test]
-fn preintegrated_samples_match_the_reference() {
+fn preintegrated_and_adaptive_samples_match_the_reference() {
+    use frameless::data::settings::Classification;
     let (_guard, ctx) = gpu();
-    for name in ["shell", "bone"] {
+    for (name, classification, adaptive) in [("shell", Classification::Preintegrated, 0.0), ("bone", Classification::Preintegrated, 0.0), ("bone", Classification::Post, 0.1), ("bone", Classification::Preintegrated, 0.1)] {
         let tf = TransferFunction::preset(name).unwrap();
-        let s = settings(48, 40, Distribution::Coherent, 32, 0.5).with(|c| c.raycast.classification = frameless::data::settings::Classification::Preintegrated);
+        let s = settings(48, 40, Distribution::Coherent, 32, 0.5).with(|c| { c.raycast.classification = classification; c.raycast.adaptive = adaptive; });
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         renderer.iterate(&camera()).unwrap();
-        assert!(renderer.inputs().preintegrated.is_some(), "the table was built");
+        assert_eq!(renderer.inputs().preintegrated.is_some(), classification == Classification::Preintegrated, "the table was built where pre-integrated");
+        assert_eq!(renderer.inputs().cell_words.is_some(), adaptive > 0.0, "the words were kept where adaptive");
+        let name = format!("{name}, {classification}, adaptive {adaptive}");
         let (meta, colour) = (renderer.deep_meta().unwrap(), renderer.deep_colour().unwrap());
         let params = renderer.inputs().params(&camera()).unwrap();
         let mut checked = 0;
@@ -109,7 +113,7 @@ fn preintegrated_samples_match_the_reference() {
             let packed = meta[p][1];
             let offset = [(packed & 0x7FFF) as f64 / 32767.0, ((packed >> 15) & 0x7FFF) as f64 / 32767.0];
             let (x, y) = ((p % 48) as f64, (p / 48) as f64);
-            let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, [x + offset[0], y + offset[1]]);
+            let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), renderer.inputs().steps(), false, [x + offset[0], y + offset[1]]);
             for c in 0..4 {
                 let d = (colour[p][c] as f64 - r.colour[c]).abs();
                 assert!(d < 8.0 / 255.0, "{name}: pixel {p} channel {c}: GPU {} vs reference {}", colour[p][c], r.colour[c]);
@@ -161,7 +165,7 @@ fn samples_landing_on_one_pixel_are_kept_whole() {
                 let k = candidates.iter().position(|o| (o[0] - offset[0]).abs() < 2e-4 && (o[1] - offset[1]).abs() < 2e-4);
                 let o = candidates.swap_remove(k.unwrap_or_else(|| panic!("depth {depth}: pixel {p} layer {i} has offset {offset:?}, none of the samples left")));
                 let (x, y) = ((p % 32) as f64, (p / 32) as f64);
-                let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, [x + o[0], y + o[1]]);
+                let r = reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), renderer.inputs().steps(), false, [x + o[0], y + o[1]]);
                 for c in 0..4 {
                     let d = (colour[i][c] as f64 - r.colour[c]).abs();
                     assert!(d < 8.0 / 255.0, "depth {depth}: pixel {p} channel {c}: GPU {} vs the ray of its offset {}", colour[i][c], r.colour[c]);
@@ -635,7 +639,7 @@ fn modelled_warps_equal_the_native_counter_and_the_cpu_reference() {
 
 /// Modelled lines (`sampler.model_lines`): the replay is the sampler's march (every lane's
 /// steps as the sampler recorded them), in every volume layout, with and without shading and
-/// empty-space skipping; the counts equal `reference::model_lines`' from the kernel's trace of
+/// empty-space skipping, and with adaptive steps; the counts equal `reference::model_lines`' from the kernel's trace of
 /// what each lane read, at 4 to 64 lanes; and a coherent layout reads fewer lines a request
 /// than random sampling's.
 #[test]
@@ -647,12 +651,12 @@ fn modelled_lines_replay_the_sampler_and_count_as_the_cpu_reference() {
     // 64 samples: one sampling workgroup, one replaying workgroup, every round of it traced.
     let (width, height) = (16, 16);
     let rounds = 600;
-    let layouts = [(VolumeMemory::Image, false, true), (VolumeMemory::Buffer, false, true), (VolumeMemory::Neighbours, true, true), (VolumeMemory::Bricks, false, true), (VolumeMemory::Neighbours, false, false)];
-    for (memory, shading, skipping) in layouts {
+    let layouts = [(VolumeMemory::Image, false, true, 0.0), (VolumeMemory::Buffer, false, true, 0.0), (VolumeMemory::Neighbours, true, true, 0.0), (VolumeMemory::Bricks, false, true, 0.0), (VolumeMemory::Neighbours, false, false, 0.0), (VolumeMemory::Image, false, true, 0.1)];
+    for (memory, shading, skipping, adaptive) in layouts {
         // Every width for one layout, 8 and 32 lanes for the others.
         let widths: &[u32] = if shading { &[4, 8, 16, 32, 64] } else { &[8, 32] };
         for &lanes in widths {
-            let s = settings(width, height, Distribution::Coherent, 16, 0.25).with(|c| { c.raycast.volume_memory = memory; c.raycast.shading = shading; c.raycast.empty_space_skipping = skipping; c.sampler.model_lanes = lanes; c.sampler.model_lines = true; c.sampler.seed = 3; });
+            let s = settings(width, height, Distribution::Coherent, 16, 0.25).with(|c| { c.raycast.volume_memory = memory; c.raycast.shading = shading; c.raycast.empty_space_skipping = skipping; c.raycast.adaptive = adaptive; c.sampler.model_lanes = lanes; c.sampler.model_lines = true; c.sampler.seed = 3; });
             assert_eq!(s.samples_per_iteration(), 64);
             let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
             renderer.trace_model_lines(rounds).unwrap();
@@ -662,7 +666,7 @@ fn modelled_lines_replay_the_sampler_and_count_as_the_cpu_reference() {
             let round_words = (reads as usize + 1) * 64;
             assert!(trace[trace.len() - round_words..].iter().all(|&w| w == frameless::shaders::interface::NONE), "{memory:?}: more than {rounds} rounds");
             let recorded: u64 = renderer.model_warps().unwrap().download_invocations(ctx, 64).unwrap().iter().map(|i| i[0] as u64).sum();
-            let what = format!("{memory:?}, shading {shading}, skipping {skipping}, {lanes} lanes");
+            let what = format!("{memory:?}, shading {shading}, skipping {skipping}, adaptive {adaptive}, {lanes} lanes");
             assert_eq!((stats.mismatches, stats.steps), (0, recorded), "{what}: the replay takes the sampler's steps");
             assert!(stats.steps > 0 && stats.requests > 0, "{what}: {stats:?}");
             let cpu = model_lines(&trace, reads, lanes);
@@ -861,8 +865,9 @@ fn only_the_effects_a_scene_calls_for_are_dispatched() {
     // The specialization constants by their names in the kernels.
     let spec = |d: &frameless::gpu::Dispatched, name: &str| d.spec_constants.iter().find(|c| c.0 == name).map(|c| c.1);
     let tree_stages = ["assess", "sort_rank", "condition", "split_merge"];
-    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 11] = [
-        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 0), ("DEPTH", 1), ("HIT_FEEDBACK", 1), ("SAMPLE_COUNTS", 0), ("COHERENCE", 0), ("JITTER", 0), ("MODEL_WARPS", 0)]),
+    let cases: [(&str, &str, &[&str], &[(&str, u32)]); 12] = [
+        ("plain static", "", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 0), ("DEPTH", 1), ("HIT_FEEDBACK", 1), ("SAMPLE_COUNTS", 0), ("COHERENCE", 0), ("JITTER", 0), ("MODEL_WARPS", 0), ("ADAPTIVE", 0)]),
+        ("adaptive steps", "[raycast]\nadaptive = 0.1\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("ADAPTIVE", 1), ("PREINTEGRATED", 0)]),
         ("shading", "[raycast]\nshading = true\n", &["sample", "reconstruct.raw", "assess", "sort_rank", "condition", "split_merge"], &[("SHADING", 1), ("JITTER", 0)]),
         ("depth 4 with Dayal", "[sampler]\ndepth = 4\n[filter]\nname = \"dayal\"\n", &["sample", "gradients", "leaf_map", "reconstruct.dayal", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 4), ("SAMPLE_COUNTS", 1)]),
         ("age+hit", "[filter]\nname = \"age+hit\"\n", &["sample", "leaf_map", "reconstruct.age", "hit", "assess", "sort_rank", "condition", "split_merge"], &[("DEPTH", 1), ("SAMPLE_COUNTS", 0)]),

@@ -69,7 +69,7 @@ fn check_one(ctx: &frameless::gpu::Context, case: &Case<'_>) -> Vec<Vec<[f32; 4]
         let frame = renderer.render(camera).expect("render");
         assert_eq!(frame.nan_pixels(), 0, "{} camera {i}: NaN or Inf pixels", case.label);
         let params = renderer.params(camera).expect("params");
-        let expected = reference::raycast(&params, renderer.volume(), renderer.table(), shading);
+        let expected = reference::raycast(&params, renderer.volume(), renderer.table(), renderer.steps(), shading);
         let colours: Vec<[f64; 4]> = expected.iter().map(|p| p.colour).collect();
         let (mean, max) = image_difference(&frame.colour, &colours);
         eprintln!("{} camera {i}: mean |diff| {mean:.2e}, max {max:.2e}", case.label);
@@ -386,6 +386,67 @@ fn preintegrated_classification_matches_reference() {
         eprintln!("{name} at step {step}: skipping changed the pre-integrated image by {max:.2e}, {} samples against {}", skipped.samples(), full.samples());
         assert!(max < 1e-5, "{name} at step {step}: skipping changed the pre-integrated image by {max}");
         assert!(skipped.samples() < full.samples());
+    }
+    assert_validation_clean(ctx);
+}
+
+/// Adaptive steps (`raycast.adaptive`) against the reference fed the same macro-cell words
+/// (the stride each cell allows, each long step ending at the first lattice point past its
+/// cell): post-classified and pre-integrated, shaded, in every volume memory. The kernel takes
+/// a cell's exit 2^-21 short, so a lattice point at a cell's face may start the next step one
+/// cell early: within the bounds, as every other rounding of the march.
+#[test]
+fn adaptive_steps_match_reference() {
+    use frameless::data::settings::Classification;
+    let adaptive = RaycastSettings::default().with(|r| r.adaptive = 0.1);
+    for (spec, tf) in [("bucky", "bone"), ("jet@48", "fire")] {
+        let volume = VolumeSpec::parse(spec, None).unwrap().load().unwrap();
+        check(Case { label: spec, volume, tf, settings: small(72, 56), variant: adaptive.clone(), cameras: orbit_cameras() });
+    }
+    check(Case { label: "shaded", volume: procedural("bucky", None).unwrap(), tf: "bone", settings: small(64, 48), variant: adaptive.with(|r| r.shading = true), cameras: orbit_cameras() });
+    let pre = adaptive.with(|r| r.classification = Classification::Preintegrated);
+    check(Case { label: "chameleon@40 pre-integrated", volume: procedural("chameleon", Some(40)).unwrap(), tf: "bone", settings: small(64, 48), variant: pre, cameras: orbit_cameras() });
+    // The steps the cases took are longer: fewer samples than at the fixed step.
+    let (_guard, ctx) = gpu();
+    let tf = TransferFunction::preset("bone").unwrap();
+    let samples = |error: f64| FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, small(72, 56).with(|s| s.raycast.adaptive = error)).unwrap().render(&orbit_cameras()[0]).unwrap().samples();
+    let (fixed, adaptive) = (samples(0.0), samples(0.1));
+    eprintln!("bucky, bone: {adaptive} samples adaptive against {fixed}");
+    assert!(adaptive < fixed, "adaptive steps took {adaptive} samples against {fixed}");
+    assert_validation_clean(ctx);
+}
+
+/// A ball whose value falls from the middle out, through a faint haze with a thin shell at the
+/// middle value (opacity 0.8 per voxel over 0.06 of the range: about a voxel thick) and
+/// rendered at step 1: adaptive steps take the longest steps in the haze and every step where a
+/// cell's values reach the shell, so the image keeps the shell (its image without the shell
+/// differs by far more) within 2/255 of the fixed step's, for fewer samples. Both ways
+/// (post-classified and pre-integrated).
+#[test]
+fn adaptive_steps_keep_a_thin_shell() {
+    use frameless::data::settings::Classification;
+    use frameless::data::transfer::Domain;
+    let (_guard, ctx) = gpu();
+    let shell = |peak: f64| TransferFunction {
+        name: "haze and shell".into(),
+        colour: vec![(0.0, [0.9, 0.8, 0.7])],
+        opacity: vec![(0.0, 0.0), (0.05, 0.0), (0.1, 0.01), (0.47, 0.01), (0.5, peak), (0.53, 0.01), (1.0, 0.01)],
+        domain: Domain::Normalised,
+    };
+    let camera = Camera::orbit(30.0, 20.0, 2.0, 40.0);
+    for classification in [Classification::Post, Classification::Preintegrated] {
+        let render = |adaptive: f64, peak: f64| {
+            let settings = small(96, 96).with(|s| { s.raycast.adaptive = adaptive; s.raycast.classification = classification; });
+            FramedRenderer::new(ctx, ball([48; 3]), &shell(peak), settings).unwrap().render(&camera).unwrap()
+        };
+        let (fixed, adaptive, bare) = (render(0.0, 0.8), render(0.02, 0.8), render(0.0, 0.01));
+        let most = |a: &[[f32; 4]], b: &[[f32; 4]]| a.iter().zip(b).flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs())).fold(0f32, f32::max);
+        let (error, shown) = (most(&adaptive.colour, &fixed.colour), most(&bare.colour, &fixed.colour));
+        eprintln!("{classification}: adaptive steps differ by {error:.2e} ({} samples against {}); the shell shows by {shown:.2}", adaptive.samples(), fixed.samples());
+        assert_eq!(adaptive.nan_pixels(), 0);
+        assert!(shown > 0.3, "{classification}: the shell changes the image by only {shown}");
+        assert!(error < 2.0 / 255.0, "{classification}: adaptive steps changed the image by {error}");
+        assert!(adaptive.samples() * 10 < fixed.samples() * 8, "{classification}: adaptive steps took {} samples against {}", adaptive.samples(), fixed.samples());
     }
     assert_validation_clean(ctx);
 }

@@ -302,7 +302,7 @@ fn sample_distances_match_the_reference_ray() {
         }
         let o = unpack_offset(m[1]);
         let position = [(p % 48) as f64 + o[0], (p / 48) as f64 + o[1]];
-        let r = frameless::reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), false, position);
+        let r = frameless::reference::raycast::ray(&params, &renderer.inputs().volume, renderer.inputs().table(), renderer.inputs().steps(), false, position);
         if r.distance < 0.0 {
             // The f32 march may meet a trace of matter the f64 one does not, or the reverse,
             // only where the opacity is tiny; then its distance lies on the ray in the box.

@@ -1,6 +1,6 @@
 // The ray march shared by `raycast` (one ray per pixel) and `sample` (frameless samples).
 // Expects before its inclusion: the specialization constants SHADING, EMPTY_SPACE_SKIPPING,
-// HARDWARE_FILTER and PREINTEGRATED, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
+// HARDWARE_FILTER, PREINTEGRATED and ADAPTIVE, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
 // `cell_empty`.
 #ifndef MARCH_GLSL
 #define MARCH_GLSL
@@ -62,9 +62,10 @@ vec3 shade(vec3 rgb, vec3 p, ivec3 dims, vec3 view_dir) {
     return clamp(rgb * (AMBIENT + DIFFUSE * lambert) + SPECULAR * pow(lambert, SHININESS), 0.0, 1.0);
 }
 
-// The reach of the macro cell `cell` holding p (`MacroCells::empty_reach`): 0 where a sample
-// in it may be visible, else r + 1 where every cell within r cells of it (Chebyshev) is empty.
-uint cell_reach(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
+// The word of the macro cell `cell` holding p (`MacroCells::empty_reach`): its reach 0 where a
+// sample in it may be visible, else r + 1 where every cell within r cells of it (Chebyshev) is
+// empty; with ADAPTIVE its stride above CELL_STRIDE_SHIFT (`MacroCells::strides`).
+uint cell_word(vec3 p, uvec3 cell_dims, uint cell_shift, out uvec3 cell) {
     cell = uvec3(min(ivec3(max(p, vec3(0.0))) >> int(cell_shift), ivec3(cell_dims) - 1));
     uint index = (cell.z * cell_dims.y + cell.y) * cell_dims.x + cell.x;
     MODEL_CELL(index);
@@ -121,9 +122,10 @@ struct March {
     float t_checked;
     uint iteration;
     // PREINTEGRATED: the lattice index and value of the last sample taken (a step's front),
-    // whether it lay in a macro cell not known to be empty, and where the ray enters the
-    // volume's box (the first step's front is not taken before it).
+    // the index its step led to, whether it lay in a macro cell not known to be empty, and
+    // where the ray enters the volume's box (the first step's front is not taken before it).
     float k_last;
+    float k_follow;
     float value_last;
     bool front_solid;
     float t_box;
@@ -152,6 +154,7 @@ March march_begin(vec2 position, out bool hit) {
     m.steps = 0u;
     m.iteration = 0u;
     m.k_last = -2.0;
+    m.k_follow = -1.0;
     m.value_last = 0.0;
     m.front_solid = false;
     float t_near, t_far;
@@ -193,20 +196,30 @@ March march_begin(vec2 position, out bool hit) {
     if (t > m.t_end) END; \
     vec3 p = m.origin + t * m.dir; \
     bool step_out = false; \
+    /* The lattice index of the next sample: the next one, or with ADAPTIVE up to the cell's \
+       stride on, never past the first one beyond the cell (its exit). */ \
+    float k_next = m.k + 1.0; \
     if (EMPTY_SPACE_SKIPPING) { \
         /* Looked up every iteration, used where the sample left the cells known to be \
            non-empty: without a branch, which a CPU device would run whole anyway. */ \
         bool check = t >= m.t_checked; \
         uvec3 cell; \
-        uint reach = cell_reach(p, m.cell_dims, m.cell_shift, cell); \
+        uint word = cell_word(p, m.cell_dims, m.cell_shift, cell); \
+        uint reach = ADAPTIVE ? word & CELL_REACH_MASK : word; \
         bool empty = check && reach != 0u; \
         /* Pre-integrated, the step into an empty cell from a sample in a cell not known to be \
            empty may still show (its front is that sample's value): it is taken, and the next \
            lattice point looked up again. */ \
-        step_out = PREINTEGRATED && empty && m.front_solid && m.k_last == m.k - 1.0; \
+        step_out = PREINTEGRATED && empty && m.front_solid && m.k_follow == m.k; \
         empty = empty && !step_out; \
         float t_exit = cell_exit(m.origin, m.forward, m.inverse, m.still, cell, m.cell_edge, empty ? reach - 1u : 0u); \
         m.t_checked = step_out ? t : (check ? t_exit : m.t_checked); \
+        if (ADAPTIVE) { \
+            /* A non-empty cell's exit (radius 0): the step ends at the first lattice point \
+               past it at the latest, so no step spans part of another cell. */ \
+            float stride = float(int(1u << (word >> CELL_STRIDE_SHIFT))); \
+            k_next = min(m.k + stride, max(m.k + 1.0, ceil(t_exit * m.inverse_dt - 0.5))); \
+        } \
         if (empty) { \
             /* Past the empty cube around the cell at once. */ \
             m.k = max(m.k + 1.0, ceil(t_exit * m.inverse_dt - 0.5)); \
@@ -218,21 +231,27 @@ March march_begin(vec2 position, out bool hit) {
     float value = sample_trilinear(volume, p, m.dims); \
     vec4 s; \
     if (PREINTEGRATED) { \
-        /* The step from the sample before: its value where it was taken, else read a step \
-           back (the first sample after a skip), or where the ray enters the box (the ray's \
-           first sample: a shorter step, its opacity 1 - (1 - a)^(length / step)). */ \
-        bool taken = m.k == m.k_last + 1.0; \
-        float t_front = taken ? t - m.dt : max(t - m.dt, m.t_box); \
+        /* The step from the sample before: its value where its step led here, else read a \
+           step back (the first sample after a skip), or where the ray enters the box (the \
+           ray's first sample: a shorter step). A step of `share` steps (shorter, or with \
+           ADAPTIVE longer) has the opacity 1 - (1 - a)^share. */ \
+        bool taken = m.k == m.k_follow; \
+        float share = taken ? m.k - m.k_last : 1.0; \
+        float t_front = taken ? t - share * m.dt : max(t - m.dt, m.t_box); \
         float front = taken ? m.value_last : sample_trilinear(volume, m.origin + t_front * m.dir, m.dims); \
         m.k_last = m.k; \
+        m.k_follow = k_next; \
         m.value_last = value; \
         m.front_solid = !step_out; \
         s = transfer_segment(front, value, m.value_offset, m.value_scale, m.lut_last); \
-        float share = t_front > t - m.dt ? (t - t_front) * m.inverse_dt : 1.0; \
+        share = t_front > t - m.dt ? (t - t_front) * m.inverse_dt : share; \
         s.rgb = s.a > 0.0 ? s.rgb / s.a : vec3(0.0); \
-        s.a = share < 1.0 ? 1.0 - pow(1.0 - s.a, share) : s.a; \
+        s.a = share != 1.0 ? 1.0 - pow(max(1.0 - s.a, 0.0), share) : s.a; \
     } else { \
         s = transfer(value, m.value_offset, m.value_scale, m.lut_last); \
+        /* ADAPTIVE: the sample stands for its step on, k_next - k steps long. */ \
+        float span = k_next - m.k; \
+        s.a = ADAPTIVE && span != 1.0 ? 1.0 - pow(max(1.0 - s.a, 0.0), span) : s.a; \
     } \
     if (s.a > 0.0) { \
         vec3 rgb = SHADING ? shade(s.rgb, p, m.dims, -m.dir_world) : s.rgb; \
@@ -242,7 +261,7 @@ March march_begin(vec2 position, out bool hit) {
         m.t_acc += weight * t; \
         if (m.alpha >= m.ert_threshold) END; \
     } \
-    m.k += 1.0;
+    m.k = k_next;
 
 // One iteration of the march; clears `running` where the ray ends: past the box, at the step
 // limit, or opaque (`model_lines` replays rays with it in lock step).

@@ -101,6 +101,46 @@ impl MacroCells {
         }
         (flags, box_min, box_max)
     }
+
+    /// For each cell, the log2 of the most steps one step may span in it with adaptive steps
+    /// (`raycast.adaptive`; `CELL_STRIDE_SHIFT` in glsl/shared/interface.glsl): `lut` is the
+    /// 1-D table with each entry's opacity that of one step. Over the entries a cell's values
+    /// reach (one of margin each side, as `empty_cells`), `most` is the largest opacity and
+    /// `spread` the largest range of a premultiplied channel or the opacity; a step spanning S
+    /// steps changes what the cell shows by at most S min(most, spread) (nearly transparent:
+    /// S steps' opacity at most S most; nearly uniform: each step's contribution within
+    /// `spread` of the first's, and a uniform cell's long step is exact, its opacity
+    /// 1 - (1 - a)^S), and the stride is the largest power of two up to 2^MAX_STRIDE_LOG2
+    /// that keeps it within `tolerance`. The rule covers every value sampled in the cell (the
+    /// bounds hold its apron), so a thin feature of any value the cell holds keeps the cell at
+    /// one step; the march also ends a long step at the first step past the cell (march.glsl),
+    /// so no step spans part of a cell of a shorter stride. Shading is not in the bound (a
+    /// uniform cell may hold varying normals).
+    pub fn strides(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, tolerance: f64) -> Vec<u32> {
+        use crate::shaders::interface::MAX_STRIDE_LOG2;
+        let last = lut.len() - 1;
+        let position = |v: f64| ((v - value_offset) * value_scale).clamp(0.0, 1.0) * last as f64;
+        self.bounds
+            .iter()
+            .map(|&(lo, hi)| {
+                let first = (position(lo).floor() as usize).saturating_sub(1);
+                let end = ((position(hi).ceil() as usize) + 1).min(last);
+                let premultiplied = |e: &[f32; 4]| [e[0] as f64 * e[3] as f64, e[1] as f64 * e[3] as f64, e[2] as f64 * e[3] as f64, e[3] as f64];
+                let mut low = [f64::INFINITY; 4];
+                let mut high = [f64::NEG_INFINITY; 4];
+                for entry in &lut[first..=end] {
+                    let q = premultiplied(entry);
+                    for c in 0..4 {
+                        low[c] = low[c].min(q[c]);
+                        high[c] = high[c].max(q[c]);
+                    }
+                }
+                let spread = (0..4).map(|c| high[c] - low[c]).fold(0.0, f64::max);
+                let change = high[3].min(spread);
+                (0..=MAX_STRIDE_LOG2).rev().find(|&s| (1u32 << s) as f64 * change <= tolerance).unwrap_or(0)
+            })
+            .collect()
+    }
 }
 
 /// The largest reach `chessboard_reach` gives: a cube of 2 MAX_REACH - 1 cells, far beyond
@@ -363,5 +403,37 @@ impl<'a> VolumeBindings<'a> {
             Binding::Buffer(&v.pages[1]),
             Binding::Buffer(&v.pages[2]),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::MacroCells;
+    use crate::data::transfer::{Domain, TransferFunction};
+    use crate::shaders::interface::MAX_STRIDE_LOG2;
+
+    /// A faint haze with a thin, nearly opaque shell at the middle value: a cell in the haze
+    /// takes the longest step, one whose values reach the shell one step, however little of the
+    /// shell it holds, and a cell of one value any stride.
+    #[test]
+    fn a_cell_that_reaches_the_shell_keeps_the_finest_step() {
+        let haze = TransferFunction {
+            name: "haze".into(),
+            colour: vec![(0.0, [0.9, 0.8, 0.7])],
+            opacity: vec![(0.0, 0.01), (0.47, 0.01), (0.5, 0.8), (0.53, 0.01), (1.0, 0.01)],
+            domain: Domain::Normalised,
+        };
+        let lut = haze.lut(256, 1.0, (0.0, 1.0));
+        let cells = MacroCells { dims: [4, 1, 1], edge: 4, bounds: vec![(0.1, 0.4), (0.3, 0.48), (0.6, 0.9), (0.75, 0.75)] };
+        assert_eq!(cells.strides(&lut, 0.0, 1.0, 0.02), vec![MAX_STRIDE_LOG2, 0, MAX_STRIDE_LOG2, MAX_STRIDE_LOG2]);
+        // No tolerance: only a cell whose every value looks the same takes a longer step.
+        assert_eq!(cells.strides(&lut, 0.0, 1.0, 0.0), vec![MAX_STRIDE_LOG2, 0, MAX_STRIDE_LOG2, MAX_STRIDE_LOG2]);
+        // A cell that spans a ramp of opacity from 0.01 to 0.5: 0.49 per step, no longer step
+        // within 0.02, two within 1.
+        let ramp = TransferFunction { opacity: vec![(0.0, 0.01), (1.0, 0.5)], ..haze };
+        let lut = ramp.lut(256, 1.0, (0.0, 1.0));
+        let cells = MacroCells { dims: [1, 1, 1], edge: 4, bounds: vec![(0.0, 1.0)] };
+        assert_eq!(cells.strides(&lut, 0.0, 1.0, 0.02), vec![0]);
+        assert_eq!(cells.strides(&lut, 0.0, 1.0, 1.0), vec![1]);
     }
 }

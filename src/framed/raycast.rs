@@ -35,6 +35,17 @@ impl Table<'_> {
     }
 }
 
+/// How long the march's steps are, as the kernels take them (and the CPU reference).
+#[derive(Clone, Copy, Debug)]
+pub enum Steps<'a> {
+    /// Every step `raycast.step` long.
+    Fixed,
+    /// Adaptive steps (`raycast.adaptive`): each macro cell's word, x fastest, whose bits from
+    /// CELL_STRIDE_SHIFT up hold the log2 of the most steps a step may span in the cell
+    /// (`MacroCells::strides`).
+    Adaptive(&'a [u32]),
+}
+
 /// Effects compiled into the kernel (specialization constants), derived from the scene's
 /// `[raycast]` keys by `of`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,6 +72,9 @@ pub struct RaycastVariant {
     /// Each step's segment classified by the pre-integrated table (PREINTEGRATED,
     /// `preintegrate`), not each sample by the 1-D table.
     pub preintegrated: bool,
+    /// Steps lengthened where the macro cell allows (ADAPTIVE, `raycast.adaptive` above 0;
+    /// `MacroCells::strides`).
+    pub adaptive: bool,
 }
 
 impl RaycastVariant {
@@ -76,6 +90,7 @@ impl RaycastVariant {
             brick_steps,
             lut: raycast.lut,
             preintegrated: raycast.classification == Classification::Preintegrated,
+            adaptive: raycast.adaptive > 0.0,
         }
     }
 
@@ -179,6 +194,12 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_e
     }
     if !(r.ert > 0.0 && r.ert <= 1.0) {
         return Err(format!("early-termination threshold {} must lie in (0, 1]", r.ert));
+    }
+    if !(0.0..=1.0).contains(&r.adaptive) {
+        return Err(format!("adaptive steps' error {} must lie in 0 (off) ..= 1", r.adaptive));
+    }
+    if r.adaptive > 0.0 && !r.empty_space_skipping {
+        return Err("adaptive steps read the macro cells of empty-space skipping: turn it on (raycast.empty_space_skipping = true) or the adaptive steps off (raycast.adaptive = 0)".into());
     }
     let size = DVec3::from_array(volume.world_size());
     let dims = DVec3::new(volume.dims[0] as f64, volume.dims[1] as f64, volume.dims[2] as f64);
@@ -306,6 +327,7 @@ impl Raycast {
                     SpecConstant::bool("BRICK_STEPS", variant.brick_steps && volume.bricked),
                     SpecConstant::bool("LUT_HALF", variant.lut_half(ctx.info())),
                     SpecConstant::bool("PREINTEGRATED", variant.preintegrated),
+                    SpecConstant::bool("ADAPTIVE", variant.adaptive),
                 ],
             },
         )?;

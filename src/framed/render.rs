@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::data::camera::Camera;
 use crate::gpu::{Buffer, BufferUsage, Context, Recorder, StageTimes};
-use crate::framed::raycast::{self, Raycast, RaycastBindings, RenderSettings, Table, LUT_ENTRIES};
+use crate::framed::raycast::{self, Raycast, RaycastBindings, RenderSettings, Steps, Table, LUT_ENTRIES};
 use crate::framed::gpu_volume::{GpuVolume, VolumeBindings};
 use crate::data::transfer::TransferFunction;
 use crate::types::RaycastParams;
@@ -144,8 +144,11 @@ pub struct RayInputs {
     pub preintegrated: Option<f64>,
     /// The table on the device.
     pub lut_buffer: Buffer,
-    /// Each macro cell's reach on the device.
+    /// Each macro cell's word on the device: its reach, and with adaptive steps its stride.
     pub cell_empty: Buffer,
+    /// The macro cells' words as uploaded, kept with adaptive steps (what the CPU reference
+    /// reads the strides from).
+    pub cell_words: Option<Vec<u32>>,
     /// The `RaycastParams` of the current camera.
     pub params_buffer: Buffer,
     skip_box: ([f32; 3], [f32; 3]),
@@ -206,11 +209,24 @@ impl RayInputs {
             box_min = [-2.0; 3];
             box_max = [-1.0; 3];
         }
+        let cell_words = if variant.adaptive {
+            // The 1-D table at the step (the pre-integrated one's 1-D table is per voxel).
+            let per_step = tf.lut(LUT_ENTRIES, settings.raycast.step, volume.source_range);
+            let strides = volume_gpu.cells.strides(&per_step, offset, scale, settings.raycast.adaptive);
+            for (word, stride) in flags.iter_mut().zip(strides) {
+                if *word == 0 {
+                    *word = stride << crate::shaders::interface::CELL_STRIDE_SHIFT;
+                }
+            }
+            Some(flags.clone())
+        } else {
+            None
+        };
         let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
         let cells = &volume_gpu.cells;
         let cell_dims = [cells.dims[0], cells.dims[1], cells.dims[2], cells.edge];
-        Ok(RayInputs { volume_gpu, lut, preintegrated, lut_buffer, cell_empty, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
+        Ok(RayInputs { volume_gpu, lut, preintegrated, lut_buffer, cell_empty, cell_words, params_buffer, skip_box: (box_min, box_max), cell_dims, settings, volume })
     }
 
     /// The table the march classifies by, as the CPU reference reads it.
@@ -218,6 +234,14 @@ impl RayInputs {
         match self.preintegrated {
             Some(_) => Table::Preintegrated(&self.lut),
             None => Table::Post(&self.lut),
+        }
+    }
+
+    /// How long the march's steps are, as the CPU reference reads them.
+    pub fn steps(&self) -> Steps<'_> {
+        match &self.cell_words {
+            Some(words) => Steps::Adaptive(words),
+            None => Steps::Fixed,
         }
     }
 
@@ -357,6 +381,11 @@ impl FramedRenderer {
     /// The table the kernel classifies by, as the CPU reference reads it.
     pub fn table(&self) -> Table<'_> {
         self.inputs.table()
+    }
+
+    /// How long the kernel's steps are, as the CPU reference reads them.
+    pub fn steps(&self) -> Steps<'_> {
+        self.inputs.steps()
     }
 
     /// The GPU time the `preintegrate` stage took to build the pre-integrated table, ms (none

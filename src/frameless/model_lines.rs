@@ -141,6 +141,7 @@ impl ModelLines {
                     SpecConstant::new("ATLAS_PAGES", variant.atlas_pages),
                     SpecConstant::new("ATLAS_PAGE_SLOTS", variant.page_slots),
                     SpecConstant::bool("LUT_HALF", r.lut_half(ctx.info())),
+                    SpecConstant::bool("ADAPTIVE", r.adaptive),
                 ],
             },
         )?;

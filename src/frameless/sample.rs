@@ -304,6 +304,7 @@ impl Sample {
                     SpecConstant::new("ORDER", variant.tile_order.code()),
                     SpecConstant::bool("MODEL_WARPS", variant.model_lanes > 0),
                     SpecConstant::bool("PREINTEGRATED", variant.raycast.preintegrated),
+                    SpecConstant::bool("ADAPTIVE", variant.raycast.adaptive),
                 ],
             };
         let kernel = match variant.subgroup_size {

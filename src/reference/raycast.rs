@@ -1,11 +1,12 @@
 //! Reference of the `raycast` stage, in f64, fed the same inputs as the kernel.
 //! `raycast` mirrors `glsl/raycast.comp` without empty-space skipping (which must not
-//! change the image), so agreement also checks that the skipping is exact.
+//! change the image), so agreement also checks that the skipping is exact; with adaptive steps
+//! it takes the steps the macro cells' words allow, as the kernel does.
 
 use crate::data::camera::slab_test;
 use glam::DVec3;
 
-use crate::framed::raycast::Table;
+use crate::framed::raycast::{Steps, Table};
 use crate::types::RaycastParams;
 use crate::data::volume::Volume;
 
@@ -93,7 +94,7 @@ pub struct ReferencePixel {
 }
 
 /// Ray casts every pixel of `params.image` in f64 (pixel centres plus the kernel's jitter).
-pub fn raycast(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: bool) -> Vec<ReferencePixel> {
+pub fn raycast(params: &RaycastParams, volume: &Volume, lut: Table<'_>, steps: Steps<'_>, shading: bool) -> Vec<ReferencePixel> {
     let (width, height) = (params.image[0], params.image[1]);
     let mut out = Vec::with_capacity((width * height) as usize);
     for y in 0..height {
@@ -105,7 +106,7 @@ pub fn raycast(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading:
                 offset[0] += params.jitter as f64 * (2.0 * hash_unit(h) - 1.0);
                 offset[1] += params.jitter as f64 * (2.0 * hash_unit(h.wrapping_add(1)) - 1.0);
             }
-            out.push(ray(params, volume, lut, shading, [x as f64 + offset[0], y as f64 + offset[1]]));
+            out.push(ray(params, volume, lut, steps, shading, [x as f64 + offset[0], y as f64 + offset[1]]));
         }
     }
     out
@@ -115,8 +116,11 @@ pub fn raycast(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading:
 /// `march_ray` in glsl/shared/march.glsl: each sample classified through the 1-D table, or
 /// (pre-integrated) each step from the sample before, the first step from where the ray enters
 /// the box (the kernel reads the front a step back after a skip: the sample this march takes
-/// there).
-pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: bool, position: [f64; 2]) -> ReferencePixel {
+/// there). With adaptive steps each step from a sample in a non-empty macro cell spans up to
+/// the cell's stride, ending at the first lattice point past the cell at the latest; a
+/// post-classified sample stands for its step on (opacity 1 - (1 - a)^span), a pre-integrated
+/// step for the segment from the sample before.
+pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, steps: Steps<'_>, shading: bool, position: [f64; 2]) -> ReferencePixel {
     let v3 = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
     let (width, height) = (params.image[0], params.image[1]);
     let dims = v3(params.dims);
@@ -135,8 +139,8 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: boo
         Some((near, far)) if far >= 0.0 => {
             let t_begin = near.max(0.0);
             let mut k = (t_begin / dt - 0.5).ceil().max(0.0);
-            // The last sample's value (pre-integrated: the next step's front).
-            let mut front_value: Option<f64> = None;
+            // The last sample's value and lattice index (pre-integrated: the next step's front).
+            let mut front_value: Option<(f64, f64)> = None;
             let side = lut.side();
             for _ in 0..params.max_steps {
                 let t = (k + 0.5) * dt;
@@ -144,16 +148,23 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: boo
                     break;
                 }
                 let p = origin + t * dir;
+                let k_next = next_sample(params, steps, origin, dir, p, k);
                 let value = sample_trilinear(volume, p);
                 let s = match lut {
-                    Table::Post(lut) => transfer(params, lut, value),
+                    Table::Post(lut) => {
+                        let s = transfer(params, lut, value);
+                        let span = k_next - k;
+                        [s[0], s[1], s[2], if span != 1.0 { 1.0 - (1.0 - s[3]).max(0.0).powf(span) } else { s[3] }]
+                    }
                     Table::Preintegrated(table) => {
                         // The first step begins where the ray enters the box, a shorter step
-                        // whose opacity is 1 - (1 - a)^(length / step).
+                        // whose opacity is 1 - (1 - a)^(length / step), as a longer one's.
                         let t_front = (t - dt).max(t_begin);
-                        let front = front_value.unwrap_or_else(|| sample_trilinear(volume, origin + t_front * dir));
-                        let share = if front_value.is_none() && t_front > t - dt { (t - t_front) / dt } else { 1.0 };
-                        front_value = Some(value);
+                        let (front, share) = match front_value {
+                            Some((front, k_last)) => (front, k - k_last),
+                            None => (sample_trilinear(volume, origin + t_front * dir), if t_front > t - dt { (t - t_front) / dt } else { 1.0 }),
+                        };
+                        front_value = Some((value, k));
                         let s = transfer_segment(params, table, side, front, value);
                         let colour = if s[3] > 0.0 { [s[0] / s[3], s[1] / s[3], s[2] / s[3]] } else { [0.0; 3] };
                         [colour[0], colour[1], colour[2], 1.0 - (1.0 - s[3]).powf(share)]
@@ -172,7 +183,7 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: boo
                         break;
                     }
                 }
-                k += 1.0;
+                k = k_next;
             }
             true
         }
@@ -181,4 +192,29 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, shading: boo
     let c = rgb + (1.0 - alpha) * background;
     let distance = if alpha > 0.0 { t_sum / alpha } else { -1.0 };
     ReferencePixel { colour: [c.x, c.y, c.z, alpha], hit, distance }
+}
+
+/// The lattice index of the sample after the one at index `k`, at `p`: the next, or with
+/// adaptive steps in a non-empty macro cell up to its stride on, never past the first lattice
+/// point beyond the cell (`k_next` in glsl/shared/march.glsl, the cell's exit exact here).
+fn next_sample(params: &RaycastParams, steps: Steps<'_>, origin: DVec3, dir: DVec3, p: DVec3, k: f64) -> f64 {
+    use crate::shaders::interface::{CELL_REACH_MASK, CELL_STRIDE_SHIFT};
+    let Steps::Adaptive(words) = steps else { return k + 1.0 };
+    let edge = params.cell_dims[3] as f64;
+    let cell: [f64; 3] = std::array::from_fn(|i| ((p[i].max(0.0).floor() / edge).floor()).min(params.cell_dims[i] as f64 - 1.0));
+    let index = ((cell[2] as usize * params.cell_dims[1] as usize) + cell[1] as usize) * params.cell_dims[0] as usize + cell[0] as usize;
+    let word = words[index];
+    if word & CELL_REACH_MASK != 0 {
+        return k + 1.0;
+    }
+    let stride = (1u32 << (word >> CELL_STRIDE_SHIFT)) as f64;
+    let exit = (0..3)
+        .map(|i| match dir[i] {
+            d if d > 0.0 => ((cell[i] + 1.0) * edge - origin[i]) / d,
+            d if d < 0.0 => (cell[i] * edge - origin[i]) / d,
+            _ => f64::INFINITY,
+        })
+        .fold(f64::INFINITY, f64::min);
+    let dt = params.step_world as f64;
+    (k + stride).min((k + 1.0).max((exit / dt - 0.5).ceil()))
 }

@@ -139,6 +139,12 @@ section! {
         /// 1-D table precision does not apply).
         #[arg(value_enum)]
         classification: Classification = Classification::Post;
+        /// Adaptive steps: the most a step lengthened (to 2, 4 or 8 steps, within a macro cell
+        /// the transfer function makes nearly transparent or nearly uniform) may change the
+        /// cell's colour or opacity, 0 ..= 1 (0: off, every step `step` long; compiled in only
+        /// when on). Needs empty-space skipping (its macro cells).
+        #[arg(value_name = "ERROR")]
+        adaptive: f64 = 0.0, check |e| if (0.0..=1.0).contains(e) { Ok(()) } else { Err(format!("{e}: the adaptive steps' error lies in 0 (off) ..= 1")) };
         /// Largest brick atlas in MiB (0: what one storage buffer holds); a volume with more
         /// bricks than fit is streamed in as samples need them.
         #[arg(value_name = "MIB")]
