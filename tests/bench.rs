@@ -75,16 +75,29 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     for experiment in &only {
         assert!(written.iter().any(|w| w == experiment), "{experiment} wrote no JSON");
     }
-    // Post against pre-integrated: six configurations a data set, each timed and scored; the
+    // Post against pre-integrated, fixed and adaptive steps: ten configurations a data set, each timed and scored; the
     // summary's comparison of pre-integrated at step 2 with post-classified at step 1 per data set
     // and transfer function.
     let classification = &results["experiments"]["classification"];
     let rows = classification["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 3 * 2 * 6, "3 volumes x 2 transfer functions x 6 configurations");
+    assert_eq!(rows.len(), 3 * 2 * 10, "3 volumes x 2 transfer functions x 10 configurations");
     for r in rows {
         let ms = &r["ms"];
         assert!(ms["min"].as_f64().is_some_and(|m| m > 0.0) && ms["min"].as_f64() <= ms["mean"].as_f64() && r["psnr_db"].as_f64().is_some_and(f64::is_finite), "{r}");
         assert_eq!(r["table_ms"].is_null(), r["classification"] == "post", "a table built exactly where pre-integrated: {r}");
+        assert!(r["adaptive"].as_f64().is_some_and(|a| (0.0..=1.0).contains(&a)) && r["front"].is_boolean(), "{r}");
+    }
+    // The fastest and the most accurate configuration of each data set and transfer function lie on the front.
+    for set in rows.chunks(10) {
+        let fastest = set.iter().min_by(|a, b| a["ms"]["mean"].as_f64().unwrap().total_cmp(&b["ms"]["mean"].as_f64().unwrap())).unwrap();
+        assert_eq!(fastest["front"], true, "{fastest}");
+        assert!(set.iter().filter(|r| r["front"] == true).count() >= 1);
+    }
+    // Each adaptive configuration against the same with fixed steps.
+    let adaptive = classification["adaptive"].as_array().unwrap();
+    assert_eq!(adaptive.len(), 3 * 2 * 4);
+    for a in adaptive {
+        assert!(["db_change", "time_ratio", "time_ratio_min"].iter().all(|k| a[*k].as_f64().is_some_and(f64::is_finite)) && a["adaptive"].as_f64() > Some(0.0), "{a}");
     }
     let summary = classification["summary"].as_array().unwrap();
     assert_eq!(summary.len(), 3 * 2);

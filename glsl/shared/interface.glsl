@@ -34,9 +34,9 @@
 // 1 / (1 + x^2) would be below 2^-24).
 #define PULL_PUSH_STALE_CUTOFF 4096u
 
-// A macro cell's word (`cell_empty`, `MacroCells::words`): its empty reach in the low
-// CELL_STRIDE_SHIFT bits (0: may be visible), and above them, with adaptive steps, the log2 of
-// the most steps one step may span in it (`MacroCells::strides`: 0 to MAX_STRIDE_LOG2).
+// A macro cell's word (`cell_empty`): its empty reach in the low CELL_STRIDE_SHIFT bits (0: may
+// be visible), and above them, with adaptive steps, the log2 of the most steps one step from
+// the cell may span (`MacroCells::strides`: 0 to MAX_STRIDE_LOG2).
 #define CELL_STRIDE_SHIFT 28u
 #define CELL_REACH_MASK 0x0FFFFFFFu
 #define MAX_STRIDE_LOG2 3u

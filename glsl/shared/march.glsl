@@ -88,6 +88,17 @@ float cell_exit(vec3 origin, vec3 forward, vec3 inverse, bvec3 still, uvec3 cell
     return min(min(t.x, t.y), t.z) * (1.0 - 1.0 / 2097152.0);
 }
 
+// The opacity of a step `span` steps long (ADAPTIVE: 1, 2, 4 or 8) whose one step's opacity
+// is `a`: 1 - (1 - a)^span, the power by squaring (a CPU device would run a pow for every lane
+// of every iteration where any lane takes a long step).
+float span_opacity(float a, float span) {
+    float clear = max(1.0 - a, 0.0);
+    clear = span >= 2.0 ? clear * clear : clear;
+    clear = span >= 4.0 ? clear * clear : clear;
+    clear = span >= 8.0 ? clear * clear : clear;
+    return span > 1.0 ? 1.0 - clear : a;
+}
+
 // One ray's march, advanced one loop iteration at a time (`march_begin`, `march_next`,
 // `march_end`): `march_ray` runs it to the end, and `model_lines` replays a workgroup's rays
 // with them in lock step. Every parameter the loop reads is read once into it: on a CPU device
@@ -196,8 +207,7 @@ March march_begin(vec2 position, out bool hit) {
     if (t > m.t_end) END; \
     vec3 p = m.origin + t * m.dir; \
     bool step_out = false; \
-    /* The lattice index of the next sample: the next one, or with ADAPTIVE up to the cell's \
-       stride on, never past the first one beyond the cell (its exit). */ \
+    /* The lattice index of the next sample: the next one, or with ADAPTIVE a power of two on. */ \
     float k_next = m.k + 1.0; \
     if (EMPTY_SPACE_SKIPPING) { \
         /* Looked up every iteration, used where the sample left the cells known to be \
@@ -215,10 +225,11 @@ March march_begin(vec2 position, out bool hit) {
         float t_exit = cell_exit(m.origin, m.forward, m.inverse, m.still, cell, m.cell_edge, empty ? reach - 1u : 0u); \
         m.t_checked = step_out ? t : (check ? t_exit : m.t_checked); \
         if (ADAPTIVE) { \
-            /* A non-empty cell's exit (radius 0): the step ends at the first lattice point \
-               past it at the latest, so no step spans part of another cell. */ \
-            float stride = float(int(1u << (word >> CELL_STRIDE_SHIFT))); \
-            k_next = min(m.k + stride, max(m.k + 1.0, ceil(t_exit * m.inverse_dt - 0.5))); \
+            /* A power of two steps (`MacroCells::strides`): the cell's stride or the longest \
+               that does not pass the first lattice point beyond the cell (t_exit, radius 0 \
+               here), so a step spans no more than one step of another cell. */ \
+            int to_exit = int(max(ceil(t_exit * m.inverse_dt - 0.5) - m.k, 1.0)); \
+            k_next = m.k + float(1 << min(int(word >> CELL_STRIDE_SHIFT), findMSB(to_exit))); \
         } \
         if (empty) { \
             /* Past the empty cube around the cell at once. */ \
@@ -246,12 +257,15 @@ March march_begin(vec2 position, out bool hit) {
         s = transfer_segment(front, value, m.value_offset, m.value_scale, m.lut_last); \
         share = t_front > t - m.dt ? (t - t_front) * m.inverse_dt : share; \
         s.rgb = s.a > 0.0 ? s.rgb / s.a : vec3(0.0); \
-        s.a = share != 1.0 ? 1.0 - pow(max(1.0 - s.a, 0.0), share) : s.a; \
+        if (ADAPTIVE) { \
+            s.a = share < 1.0 ? 1.0 - pow(max(1.0 - s.a, 0.0), share) : span_opacity(s.a, share); \
+        } else { \
+            s.a = share < 1.0 ? 1.0 - pow(1.0 - s.a, share) : s.a; \
+        } \
     } else { \
         s = transfer(value, m.value_offset, m.value_scale, m.lut_last); \
         /* ADAPTIVE: the sample stands for its step on, k_next - k steps long. */ \
-        float span = k_next - m.k; \
-        s.a = ADAPTIVE && span != 1.0 ? 1.0 - pow(max(1.0 - s.a, 0.0), span) : s.a; \
+        if (ADAPTIVE) s.a = span_opacity(s.a, k_next - m.k); \
     } \
     if (s.a > 0.0) { \
         vec3 rgb = SHADING ? shade(s.rgb, p, m.dims, -m.dir_world) : s.rgb; \

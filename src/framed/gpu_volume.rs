@@ -113,8 +113,9 @@ impl MacroCells {
     /// 1 - (1 - a)^S), and the stride is the largest power of two up to 2^MAX_STRIDE_LOG2
     /// that keeps it within `tolerance`. The rule covers every value sampled in the cell (the
     /// bounds hold its apron), so a thin feature of any value the cell holds keeps the cell at
-    /// one step; the march also ends a long step at the first step past the cell (march.glsl),
-    /// so no step spans part of a cell of a shorter stride. Shading is not in the bound (a
+    /// one step; the march takes a long step only as far as the first lattice point past the
+    /// cell (the longest power of two up to the stride that does not pass it: march.glsl), so a
+    /// step spans no more than one step of a cell of a shorter stride. Shading is not in the bound (a
     /// uniform cell may hold varying normals).
     pub fn strides(&self, lut: &[[f32; 4]], value_offset: f64, value_scale: f64, tolerance: f64) -> Vec<u32> {
         use crate::shaders::interface::MAX_STRIDE_LOG2;

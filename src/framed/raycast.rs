@@ -41,7 +41,7 @@ pub enum Steps<'a> {
     /// Every step `raycast.step` long.
     Fixed,
     /// Adaptive steps (`raycast.adaptive`): each macro cell's word, x fastest, whose bits from
-    /// CELL_STRIDE_SHIFT up hold the log2 of the most steps a step may span in the cell
+    /// CELL_STRIDE_SHIFT up hold the log2 of the most steps a step from the cell may span
     /// (`MacroCells::strides`).
     Adaptive(&'a [u32]),
 }

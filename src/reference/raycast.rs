@@ -116,8 +116,9 @@ pub fn raycast(params: &RaycastParams, volume: &Volume, lut: Table<'_>, steps: S
 /// `march_ray` in glsl/shared/march.glsl: each sample classified through the 1-D table, or
 /// (pre-integrated) each step from the sample before, the first step from where the ray enters
 /// the box (the kernel reads the front a step back after a skip: the sample this march takes
-/// there). With adaptive steps each step from a sample in a non-empty macro cell spans up to
-/// the cell's stride, ending at the first lattice point past the cell at the latest; a
+/// there). With adaptive steps each step from a sample in a non-empty macro cell spans a power
+/// of two up to the cell's stride, ending at the first lattice point past the cell at the
+/// latest (`next_sample`); a
 /// post-classified sample stands for its step on (opacity 1 - (1 - a)^span), a pre-integrated
 /// step for the segment from the sample before.
 pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, steps: Steps<'_>, shading: bool, position: [f64; 2]) -> ReferencePixel {
@@ -195,8 +196,9 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, steps: Steps
 }
 
 /// The lattice index of the sample after the one at index `k`, at `p`: the next, or with
-/// adaptive steps in a non-empty macro cell up to its stride on, never past the first lattice
-/// point beyond the cell (`k_next` in glsl/shared/march.glsl, the cell's exit exact here).
+/// adaptive steps in a non-empty macro cell a power of two on: the cell's stride, or the longest
+/// that does not pass the first lattice point beyond the cell (`k_next` in
+/// glsl/shared/march.glsl, the cell's exit exact here).
 fn next_sample(params: &RaycastParams, steps: Steps<'_>, origin: DVec3, dir: DVec3, p: DVec3, k: f64) -> f64 {
     use crate::shaders::interface::{CELL_REACH_MASK, CELL_STRIDE_SHIFT};
     let Steps::Adaptive(words) = steps else { return k + 1.0 };
@@ -207,7 +209,6 @@ fn next_sample(params: &RaycastParams, steps: Steps<'_>, origin: DVec3, dir: DVe
     if word & CELL_REACH_MASK != 0 {
         return k + 1.0;
     }
-    let stride = (1u32 << (word >> CELL_STRIDE_SHIFT)) as f64;
     let exit = (0..3)
         .map(|i| match dir[i] {
             d if d > 0.0 => ((cell[i] + 1.0) * edge - origin[i]) / d,
@@ -215,6 +216,6 @@ fn next_sample(params: &RaycastParams, steps: Steps<'_>, origin: DVec3, dir: DVe
             _ => f64::INFINITY,
         })
         .fold(f64::INFINITY, f64::min);
-    let dt = params.step_world as f64;
-    (k + stride).min((k + 1.0).max((exit / dt - 0.5).ceil()))
+    let to_exit = ((exit / params.step_world as f64 - 0.5).ceil() - k).max(1.0) as u32;
+    k + (1u32 << (word >> CELL_STRIDE_SHIFT).min(to_exit.ilog2())) as f64
 }

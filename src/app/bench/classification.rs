@@ -1,5 +1,6 @@
-//! `classification`: what pre-integration buys: the framed ray caster's GPU time and error at
-//! each step, each sample classified (post) and each step's segment pre-integrated, on every
+//! `classification`: what pre-integration and adaptive steps buy: the framed ray caster's GPU
+//! time and error at each step, each sample classified (post) and each step's segment
+//! pre-integrated, with fixed and adaptive steps (`raycast.adaptive`), on every
 //! data set, through the default transfer function (bone: smooth ramps) and through a thin
 //! shell (`shell`: a narrow peak, the detail between samples pre-integration is for). The error is against a framed image at step 1/8, pre-integrated: both
 //! classifications converge to the same integral of the trilinear field as the step shrinks,
@@ -20,9 +21,22 @@ use crate::measure::stats::Summary;
 use crate::scene::Motion;
 use crate::Error;
 
-/// The configurations measured: (classification, step in voxels).
-pub(super) const CONFIGURATIONS: [(Classification, f64); 6] =
-    [(Classification::Post, 0.5), (Classification::Post, 1.0), (Classification::Post, 2.0), (Classification::Preintegrated, 1.0), (Classification::Preintegrated, 2.0), (Classification::Preintegrated, 4.0)];
+/// The configurations measured: (classification, step in voxels, adaptive steps' error; 0 off).
+pub(super) const CONFIGURATIONS: [(Classification, f64, f64); 10] = [
+    (Classification::Post, 0.5, 0.0),
+    (Classification::Post, 1.0, 0.0),
+    (Classification::Post, 2.0, 0.0),
+    (Classification::Preintegrated, 1.0, 0.0),
+    (Classification::Preintegrated, 2.0, 0.0),
+    (Classification::Preintegrated, 4.0, 0.0),
+    (Classification::Post, 0.5, ADAPTIVE),
+    (Classification::Post, 1.0, ADAPTIVE),
+    (Classification::Preintegrated, 1.0, ADAPTIVE),
+    (Classification::Preintegrated, 2.0, ADAPTIVE),
+];
+
+/// The adaptive steps' error measured (`raycast.adaptive`).
+const ADAPTIVE: f64 = 0.1;
 
 /// The reference's step, voxels.
 const REFERENCE_STEP: f64 = 0.125;
@@ -43,55 +57,74 @@ pub(super) fn ticks(s: &Setup) -> u64 {
 /// Renders each configuration `s.plan.iterations` times at each camera (timed; the first image
 /// scored), per data set and transfer function, and writes the table, `classification.csv` and the JSON rows with a
 /// summary: pre-integrated at step 2 against post-classified at step 1 (the goal: at
-/// least as accurate at no more than 0.6x the time).
+/// least as accurate at no more than 0.6x the time), and each adaptive configuration against
+/// the same with fixed steps.
 pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let base = s.base.render();
-    let with = |classification: Classification, step: f64| -> RenderSettings { base.with(|r| { r.raycast.classification = classification; r.raycast.step = step; }) };
+    let with = |classification: Classification, step: f64, adaptive: f64| -> RenderSettings { base.with(|r| { r.raycast.classification = classification; r.raycast.step = step; r.raycast.adaptive = adaptive; }) };
     let cameras: Vec<_> = (0..CAMERAS).map(|i| Motion::Rotate(TURN_DEGREES, glam::DVec3::Y).camera(&base_camera(), i)).collect();
-    let mut csv = Csv::new(&["volume", "tf", "classification", "step", "ms_mean", "ms_sigma", "ms_min", "psnr_db"]);
+    let mut csv = Csv::new(&["volume", "tf", "classification", "step", "adaptive", "ms_mean", "ms_sigma", "ms_min", "psnr_db", "front"]);
     let mut rows = Vec::new();
     let mut summary = Vec::new();
+    let mut adaptive_summary = Vec::new();
     let _ = writeln!(
         out.report,
-        "\n## Classification: post against pre-integrated, at each step\n\nThe framed ray caster at {}x{}, {CAMERAS} cameras ({TURN_DEGREES}° apart about the vertical axis), {} timed renders each (GPU time of the `raycast` stage: mean ± sigma, min, n); the error (PSNR of the mean squared error over the cameras) against a framed image at step {REFERENCE_STEP}, pre-integrated. Pre-integration's table (256 x 256 entries, the `preintegrate` stage) is built once when the renderer is made, its time beside.\n",
+        "\n## Classification: post against pre-integrated, at each step\n\nThe framed ray caster at {}x{}, {CAMERAS} cameras ({TURN_DEGREES}° apart about the vertical axis), {} timed renders each (GPU time of the `raycast` stage: mean ± sigma, min, n); the configurations' renders interleaved; the error (PSNR of the mean squared error over the cameras) against a framed image at step {REFERENCE_STEP}, pre-integrated. Pre-integration's table (256 x 256 entries, the `preintegrate` stage) is built once when the renderer is made, its time beside; `on the front`: no other configuration is as fast (by the mean) and as accurate, and better in one. Adaptive steps (`raycast.adaptive = {ADAPTIVE}`): a step spans up to 8 where a macro cell's values are nearly transparent or nearly uniform under the transfer function; `step` is then the shortest.\n",
         base.image.width, base.image.height, s.plan.iterations
     );
     let tfs: Vec<(&str, TransferFunction)> = TRANSFER_FUNCTIONS.iter().map(|&name| TransferFunction::preset(name).map(|tf| (name, tf))).collect::<Result<_, _>>().map_err(|e| Error::Settings(e.to_string()))?;
     for ((spec, volume), (tf_name, tf)) in s.volumes.iter().flat_map(|v| tfs.iter().map(move |t| (v, t))) {
         let tf_name = *tf_name;
-        let mut reference = FramedRenderer::new(s.ctx, volume.clone(), tf, with(Classification::Preintegrated, REFERENCE_STEP))?;
+        let mut reference = FramedRenderer::new(s.ctx, volume.clone(), tf, with(Classification::Preintegrated, REFERENCE_STEP, 0.0))?;
         let truth: Vec<Vec<[f32; 4]>> = cameras.iter().map(|c| reference.render(c).map(|f| f.colour)).collect::<Result<_, _>>()?;
-        let mut post_reference = FramedRenderer::new(s.ctx, volume.clone(), tf, with(Classification::Post, REFERENCE_STEP))?;
+        let mut post_reference = FramedRenderer::new(s.ctx, volume.clone(), tf, with(Classification::Post, REFERENCE_STEP, 0.0))?;
         let spread: Vec<f64> = cameras.iter().zip(&truth).map(|(c, t)| post_reference.render(c).map(|f| quality::mse(&f.colour, t))).collect::<Result<_, _>>()?;
         let spread_db = quality::psnr_of_mse(spread.iter().sum::<f64>() / spread.len() as f64);
-        let _ = writeln!(out.report, "{spec}, {tf_name}: post-classified at step {REFERENCE_STEP} shows {spread_db:.1} dB against the reference.\n\n| {spec}, {tf_name} | step | GPU ms (raycast) | PSNR dB | table built, ms |\n|---|---|---|---|---|");
-        let mut measured = Vec::new();
-        for &(classification, step) in &CONFIGURATIONS {
-            let mut renderer = FramedRenderer::new(s.ctx, volume.clone(), tf, with(classification, step))?;
-            let built = renderer.preintegrate_ms();
-            let mut ms = Vec::new();
-            let mut errors = Vec::new();
-            for (camera, truth) in cameras.iter().zip(&truth) {
-                for k in 0..s.plan.iterations {
+        let _ = writeln!(out.report, "{spec}, {tf_name}: post-classified at step {REFERENCE_STEP} shows {spread_db:.1} dB against the reference.\n\n| {spec}, {tf_name} | step | adaptive | GPU ms (raycast) | PSNR dB | table built, ms | on the front |\n|---|---|---|---|---|---|---|");
+        // Every configuration's renderer at once, their renders interleaved (one of each in
+        // turn), so that the host's drift falls on all of them alike.
+        let mut renderers: Vec<FramedRenderer> = CONFIGURATIONS.iter().map(|&(classification, step, adaptive)| FramedRenderer::new(s.ctx, volume.clone(), tf, with(classification, step, adaptive))).collect::<Result<_, _>>()?;
+        let mut ms = vec![Vec::new(); CONFIGURATIONS.len()];
+        let mut errors = vec![Vec::new(); CONFIGURATIONS.len()];
+        for (camera, truth) in cameras.iter().zip(&truth) {
+            for k in 0..s.plan.iterations {
+                for (i, renderer) in renderers.iter_mut().enumerate() {
                     let frame = renderer.render(camera)?;
-                    ms.push(frame.times.ms("raycast"));
+                    ms[i].push(frame.times.ms("raycast"));
                     if k == 0 {
-                        errors.push(quality::mse(&frame.colour, truth));
+                        errors[i].push(quality::mse(&frame.colour, truth));
                     }
                 }
-                out.progress.tick();
             }
-            let time = Summary::of(&ms);
-            let psnr = quality::psnr_of_mse(errors.iter().sum::<f64>() / errors.len() as f64);
-            let built_cell = built.map_or("(none)".to_string(), |b| format!("{b:.2}"));
-            let _ = writeln!(out.report, "| {} | {step} | {} | {psnr:.2} | {built_cell} |", classification.name(), cell(time));
-            csv.row(&[spec.clone(), tf_name.to_string(), classification.name().to_string(), step.to_string(), format!("{:.4}", time.mean), format!("{:.4}", time.sigma), format!("{:.4}", time.min), format!("{psnr:.4}")]);
-            rows.push(serde_json::json!({ "volume": spec, "tf": tf_name, "classification": classification.name(), "step": step, "ms": { "mean": time.mean, "sigma": time.sigma, "min": time.min, "runs": time.runs }, "psnr_db": psnr, "table_ms": built }));
-            measured.push((classification, step, time, psnr));
+            (0..CONFIGURATIONS.len()).for_each(|_| out.progress.tick());
         }
-        let find = |c: Classification, step: f64| measured.iter().find(|m| m.0 == c && m.1 == step);
-        if let (Some(post), Some(pre)) = (find(Classification::Post, 1.0), find(Classification::Preintegrated, 2.0)) {
-            let (gain, ratio, ratio_min) = (pre.3 - post.3, pre.2.mean / post.2.mean, pre.2.min / post.2.min);
+        let measured: Vec<_> = CONFIGURATIONS.iter().enumerate().map(|(i, &(classification, step, adaptive))| (classification, step, adaptive, Summary::of(&ms[i]), quality::psnr_of_mse(errors[i].iter().sum::<f64>() / errors[i].len() as f64))).collect();
+        // The front of time against error: no other configuration as fast (mean) and as
+        // accurate, and better in one.
+        let on_front = |m: &(Classification, f64, f64, Summary, f64)| !measured.iter().any(|o| o.3.mean <= m.3.mean && o.4 >= m.4 && (o.3.mean < m.3.mean || o.4 > m.4));
+        for (renderer, m) in renderers.iter().zip(&measured) {
+            let &(classification, step, adaptive, time, psnr) = m;
+            let (built, front) = (renderer.preintegrate_ms(), on_front(m));
+            let built_cell = built.map_or("(none)".to_string(), |b| format!("{b:.2}"));
+            let adaptive_cell = if adaptive > 0.0 { adaptive.to_string() } else { "off".to_string() };
+            let _ = writeln!(out.report, "| {} | {step} | {adaptive_cell} | {} | {psnr:.2} | {built_cell} | {} |", classification.name(), cell(time), if front { "yes" } else { "" });
+            csv.row(&[spec.clone(), tf_name.to_string(), classification.name().to_string(), step.to_string(), adaptive.to_string(), format!("{:.4}", time.mean), format!("{:.4}", time.sigma), format!("{:.4}", time.min), format!("{psnr:.4}"), front.to_string()]);
+            rows.push(serde_json::json!({ "volume": spec, "tf": tf_name, "classification": classification.name(), "step": step, "adaptive": adaptive, "ms": { "mean": time.mean, "sigma": time.sigma, "min": time.min, "runs": time.runs }, "psnr_db": psnr, "table_ms": built, "front": front }));
+        }
+        let find = |c: Classification, step: f64, adaptive: f64| measured.iter().find(|m| m.0 == c && m.1 == step && m.2 == adaptive).map(|m| (m.3, m.4));
+        let mut compared = Vec::new();
+        for &(classification, step, adaptive) in CONFIGURATIONS.iter().filter(|c| c.2 > 0.0) {
+            if let (Some(fixed), Some(long)) = (find(classification, step, 0.0), find(classification, step, adaptive)) {
+                let (change, ratio, ratio_min) = (long.1 - fixed.1, long.0.mean / fixed.0.mean, long.0.min / fixed.0.min);
+                compared.push(format!("{} at step {step}: {change:+.2} dB at {ratio:.2}x the time ({ratio_min:.2}x by the minima)", classification.name()));
+                adaptive_summary.push(serde_json::json!({ "volume": spec, "tf": tf_name, "classification": classification.name(), "step": step, "adaptive": adaptive, "db_change": change, "time_ratio": ratio, "time_ratio_min": ratio_min }));
+            }
+        }
+        if !compared.is_empty() {
+            let _ = writeln!(out.report, "\n{spec}, {tf_name}: adaptive steps against fixed ones: {}.", compared.join("; "));
+        }
+        if let (Some(post), Some(pre)) = (find(Classification::Post, 1.0, 0.0), find(Classification::Preintegrated, 2.0, 0.0)) {
+            let (gain, ratio, ratio_min) = (pre.1 - post.1, pre.0.mean / post.0.mean, pre.0.min / post.0.min);
             let _ = writeln!(
                 out.report,
                 "\n{spec}, {tf_name}: pre-integrated at step 2 against post-classified at step 1: {gain:+.2} dB at {ratio:.2}x the time ({ratio_min:.2}x by the minima); the goal (at least as accurate at no more than 0.6x the time) is {}.\n",
@@ -101,6 +134,6 @@ pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
         }
     }
     out.write_csv("classification.csv", csv)?;
-    out.json("classification", serde_json::json!({ "reference": format!("framed, pre-integrated, step {REFERENCE_STEP}"), "rows": rows, "summary": summary }));
+    out.json("classification", serde_json::json!({ "reference": format!("framed, pre-integrated, step {REFERENCE_STEP}"), "rows": rows, "summary": summary, "adaptive": adaptive_summary }));
     Ok(())
 }

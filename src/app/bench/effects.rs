@@ -27,6 +27,7 @@ pub fn effects(base: &FramelessSettings) -> Vec<(&'static str, &'static str, Fra
         ("modelled 32-lane lines: the model_lines stage (the rays marched again in lock step)", "model_lines", base.with(|c| { c.sampler.model_lanes = 32; c.sampler.model_lines = true; })),
         ("jitter 0.5", "sample", base.with(|c| c.raycast.jitter = 0.5)),
         ("pre-integrated classification", "sample", base.with(|c| c.raycast.classification = crate::data::settings::Classification::Preintegrated)),
+        ("adaptive steps (error 0.1)", "sample", base.with(|c| c.raycast.adaptive = 0.1)),
         ("hit filter", "hit", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("hit filter: the leaf map it reads", "leaf_map", FramelessSettings { reconstruction: Reconstruction { filter: Filter::Raw, hit: true }, ..base.clone() }),
         ("temporal score term (weight 8; needs gradients)", "assess", base.with(|c| c.sampler.temporal = 8.0)),
