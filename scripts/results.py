@@ -20,7 +20,7 @@ DOCS = "docs"
 # (anchor, title, folder, what it is); in this order in docs/results.md.
 SECTIONS = [
     ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time, against the whole framed frame and the strongest framed baselines: smaller images upscaled and VTK's own policy (issues: equal time, strongest baseline)."),
-    ("classification", "Post-classified against pre-integrated", "docs/classification", "The framed ray caster's GPU time and error at steps of 0.5 to 4 voxels, each sample classified (post) or each step's segment pre-integrated (`raycast.classification`), against a framed image at step 1/8, through the default transfer function and a thin shell (issue: equal error, item 1 and its second goal)."),
+    ("classification", "Post-classified against pre-integrated, fixed and adaptive steps", "docs/classification", "The framed ray caster's GPU time and error at steps of 0.5 to 4 voxels, each sample classified (post) or each step's segment pre-integrated (`raycast.classification`), with fixed and adaptive steps (`raycast.adaptive`), against a framed image at step 1/8, through the default transfer function and a thin shell; the front of time against error marked (issue: equal error, items 1 and 2 and its second goal)."),
     ("budget", "The time budget held", "docs/budget", "`--budget-ms` on the frameless loop: the iteration's GPU time against the budget after the controller's first 10 iterations, static and rotating, the volume filling the view (issue: equal time, item 3)."),
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("bench-commits", "The ray caster's changes, commit by commit", "docs/bench/commits", "The framed ray caster and the frameless stages at each commit of a series, each built and timed side by side in one run with the commits taking turns (`scripts/bench-commits`): what each change cost or saved on this machine (issue: VTK, item 3)."),
@@ -251,6 +251,10 @@ def headline():
         c = classification["classification"]
         cells = [f"{v['volume']}, {v['tf']}: {v['pre2_vs_post1_db']:+.1f} dB at {v['pre2_over_post1_time']:.2f}x the time ({v['pre2_over_post1_time_min']:.2f}x by the minima){'' if v['met'] else ', not met'}" for v in c["summary"]]
         rows.append(("Pre-integrated classification at step 2 against post-classified at step 1, framed (goal: at least as accurate at no more than 0.6x the time)", "; ".join(cells), link("classification")))
+        adaptive = [v for v in c.get("adaptive", []) if v["classification"] == "post" and v["step"] == 0.5 and v["tf"] == "bone"]
+        if adaptive:
+            cells = [f"{v['volume']}: {v['db_change']:+.1f} dB at {v['time_ratio']:.2f}x the time ({v['time_ratio_min']:.2f}x by the minima)" for v in adaptive]
+            rows.append((f"Adaptive steps (`--adaptive {adaptive[0]['adaptive']}`) against fixed ones, framed, post-classified at step 0.5 through bone", "; ".join(cells), link("classification")))
     if equal and "equal_time_summary" in equal:
         scenes = {}
         # The whole framed frame's time beside each ratio: on a slow machine few framed frames fit
