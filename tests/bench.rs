@@ -56,7 +56,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     use frameless::app::bench::Experiment;
     let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
     let (out, report, results) = quick("suite", &only.join(","), &[]);
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -64,7 +64,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -103,6 +103,15 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     assert_eq!(summary.len(), 3 * 2);
     for v in summary {
         assert!(["pre2_vs_post1_db", "pre2_over_post1_time", "pre2_over_post1_time_min", "reference_spread_db"].iter().all(|k| v[*k].as_f64().is_some_and(f64::is_finite)) && v["met"].is_boolean(), "{v}");
+    }
+    // The ceiling: the CPU kernel takes the kernel's samples (within 0.5%: a lattice point at a
+    // cell's face may fall either side), each timed.
+    let ceiling = results["experiments"]["ceiling"].as_array().unwrap();
+    assert_eq!(ceiling.len(), 3);
+    for c in ceiling {
+        let (gpu, cpu) = (c["gpu_steps"].as_u64().unwrap(), c["cpu_steps"].as_u64().unwrap());
+        assert!(gpu > 0 && gpu.abs_diff(cpu) * 200 <= gpu, "{c}");
+        assert!(["gpu_ns_per_step", "cpu_ns_per_step", "gpu_over_cpu", "gpu_over_cpu_min"].iter().all(|k| c[*k].as_f64().is_some_and(|v| v.is_finite() && v > 0.0)), "{c}");
     }
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");

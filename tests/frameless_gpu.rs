@@ -104,7 +104,7 @@ fn preintegrated_and_adaptive_samples_match_the_reference() {
         let mut renderer = FramelessRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, s).unwrap();
         renderer.iterate(&camera()).unwrap();
         assert_eq!(renderer.inputs().preintegrated.is_some(), classification == Classification::Preintegrated, "the table was built where pre-integrated");
-        assert_eq!(renderer.inputs().cell_words.is_some(), adaptive > 0.0, "the words were kept where adaptive");
+        assert_eq!(matches!(renderer.inputs().steps(), frameless::framed::raycast::Steps::Adaptive(_)), adaptive > 0.0, "the steps adaptive where asked");
         let name = format!("{name}, {classification}, adaptive {adaptive}");
         let (meta, colour) = (renderer.deep_meta().unwrap(), renderer.deep_colour().unwrap());
         let params = renderer.inputs().params(&camera()).unwrap();

@@ -450,3 +450,34 @@ fn adaptive_steps_keep_a_thin_shell() {
     }
     assert_validation_clean(ctx);
 }
+
+/// `cpu_march`, the march as a plain Rust CPU kernel (the ceiling `bench --only ceiling`
+/// measures lavapipe's code against), draws the kernel's image from the same table and macro
+/// cells: within 1e-4 a channel (both f32, their roundings apart; measured 4.8e-7), the same
+/// samples within 0.5% (a lattice point at a cell's face may fall either side), on two
+/// threads as on one; what it does not do it refuses.
+#[test]
+fn the_cpu_kernel_draws_the_kernel_s_image() {
+    use frameless::framed::cpu_march::CpuMarch;
+    let (_guard, ctx) = gpu();
+    for (spec, tf) in [("bucky", "bone"), ("jet@48", "fire"), ("chameleon@40", "bone")] {
+        let tf = TransferFunction::preset(tf).unwrap();
+        let mut renderer = FramedRenderer::new(ctx, VolumeSpec::parse(spec, None).unwrap().load().unwrap(), &tf, small(72, 56)).unwrap();
+        let cpu = CpuMarch::new(&renderer).unwrap();
+        for (i, camera) in orbit_cameras().iter().enumerate() {
+            let frame = renderer.render(camera).unwrap();
+            let params = renderer.params(camera).unwrap();
+            let (one, two) = (cpu.image(&params, 1), cpu.image(&params, 2));
+            assert!(one.colour == two.colour && one.steps == two.steps, "{spec} camera {i}: the threads changed the image");
+            let colours: Vec<[f64; 4]> = one.colour.iter().map(|c| c.map(|v| v as f64)).collect();
+            let (mean, max) = image_difference(&frame.colour, &colours);
+            eprintln!("{spec} camera {i}: mean |diff| {mean:.2e}, max {max:.2e}; {} samples against the kernel's {}", one.steps, frame.samples());
+            assert!(mean < 1e-6 && max < 1e-4, "{spec} camera {i}: mean {mean}, max {max}");
+            assert!(one.steps.abs_diff(frame.samples()) * 200 <= frame.samples(), "{spec} camera {i}: {} samples against {}", one.steps, frame.samples());
+        }
+    }
+    let tf = TransferFunction::preset("bone").unwrap();
+    let shaded = FramedRenderer::new(ctx, procedural("bucky", None).unwrap(), &tf, small(16, 16).with(|s| s.raycast.shading = true)).unwrap();
+    assert!(CpuMarch::new(&shaded).is_err_and(|e| e.contains("raycast.shading")));
+    assert_validation_clean(ctx);
+}

@@ -146,9 +146,9 @@ pub struct RayInputs {
     pub lut_buffer: Buffer,
     /// Each macro cell's word on the device: its reach, and with adaptive steps its stride.
     pub cell_empty: Buffer,
-    /// The macro cells' words as uploaded, kept with adaptive steps (what the CPU reference
-    /// reads the strides from).
-    pub cell_words: Option<Vec<u32>>,
+    /// The macro cells' words as uploaded (what the CPU reference reads adaptive steps' strides
+    /// from, and `cpu_march` the reach).
+    pub cell_words: Vec<u32>,
     /// The `RaycastParams` of the current camera.
     pub params_buffer: Buffer,
     skip_box: ([f32; 3], [f32; 3]),
@@ -209,7 +209,7 @@ impl RayInputs {
             box_min = [-2.0; 3];
             box_max = [-1.0; 3];
         }
-        let cell_words = if variant.adaptive {
+        if variant.adaptive {
             // The 1-D table at the step (the pre-integrated one's 1-D table is per voxel).
             let per_step = tf.lut(LUT_ENTRIES, settings.raycast.step, volume.source_range);
             let strides = volume_gpu.cells.strides(&per_step, offset, scale, settings.raycast.adaptive);
@@ -218,11 +218,9 @@ impl RayInputs {
                     *word = stride << crate::shaders::interface::CELL_STRIDE_SHIFT;
                 }
             }
-            Some(flags.clone())
-        } else {
-            None
-        };
+        }
         let cell_empty = Buffer::with_data(ctx, "raycast.cell_empty", bytemuck::cast_slice(&flags))?;
+        let cell_words = flags;
         let params_buffer = Buffer::new(ctx, "raycast.params", std::mem::size_of::<RaycastParams>() as u64, BufferUsage::HostStorage)?;
         let cells = &volume_gpu.cells;
         let cell_dims = [cells.dims[0], cells.dims[1], cells.dims[2], cells.edge];
@@ -239,10 +237,7 @@ impl RayInputs {
 
     /// How long the march's steps are, as the CPU reference reads them.
     pub fn steps(&self) -> Steps<'_> {
-        match &self.cell_words {
-            Some(words) => Steps::Adaptive(words),
-            None => Steps::Fixed,
-        }
+        if self.settings.variant().adaptive { Steps::Adaptive(&self.cell_words) } else { Steps::Fixed }
     }
 
     /// The volume's binding group of the kernels that march these rays.
@@ -386,6 +381,11 @@ impl FramedRenderer {
     /// How long the kernel's steps are, as the CPU reference reads them.
     pub fn steps(&self) -> Steps<'_> {
         self.inputs.steps()
+    }
+
+    /// The macro cells' words as the kernel reads them (`RayInputs::cell_words`).
+    pub fn cell_words(&self) -> &[u32] {
+        &self.inputs.cell_words
     }
 
     /// The GPU time the `preintegrate` stage took to build the pre-integrated table, ms (none

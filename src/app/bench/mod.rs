@@ -19,6 +19,7 @@ mod fringe;
 pub mod measure;
 mod motion;
 mod pareto;
+mod ceiling;
 mod classification;
 mod phases;
 pub mod progress;
@@ -78,6 +79,8 @@ choice! {
         Pareto = "pareto",
         /// Post-classified against pre-integrated framed images at each step: GPU time and error.
         Classification = "classification",
+        /// The ray march beside the same march as a plain Rust CPU kernel: ns a sample.
+        Ceiling = "ceiling",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
         /// Whether the time budget holds: the iteration time against `--budget-ms`, static and rotating.
@@ -212,6 +215,7 @@ impl Setup<'_> {
             Experiment::EqualBudget => quality,
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
             Experiment::Classification => classification::ticks(self),
+            Experiment::Ceiling => ceiling::ticks(self),
             Experiment::Subgroups => subgroups::widths(self).len() as u64 + n * volumes,
             Experiment::EqualTime => equal_time::ticks(self),
             Experiment::Budget => budget::ticks(self),
@@ -235,6 +239,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::EqualBudget => equal_budget::equal_budget(setup, out),
         Experiment::Pareto => pareto::pareto(setup, out),
         Experiment::Classification => classification::classification(setup, out),
+        Experiment::Ceiling => ceiling::ceiling(setup, out),
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
         Experiment::Budget => budget::budget(setup, out),
