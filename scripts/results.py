@@ -20,6 +20,7 @@ DOCS = "docs"
 # (anchor, title, folder, what it is); in this order in docs/results.md.
 SECTIONS = [
     ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time, against the whole framed frame and the strongest framed baselines: smaller images upscaled and VTK's own policy (issues: equal time, strongest baseline)."),
+    ("ceiling", "The ray march against a plain Rust CPU kernel", "docs/ceiling", "The framed ray caster's `raycast` stage on lavapipe beside the same march as a Rust CPU kernel (`cpu_march`: eight rays in lock step, AVX2 and FMA, both cores), the same samples: ns a sample of each (issue: equal error, item 5)."),
     ("classification", "Post-classified against pre-integrated, fixed and adaptive steps", "docs/classification", "The framed ray caster's GPU time and error at steps of 0.5 to 4 voxels, each sample classified (post) or each step's segment pre-integrated (`raycast.classification`), with fixed and adaptive steps (`raycast.adaptive`), against a framed image at step 1/8, through the default transfer function and a thin shell; the front of time against error marked (issue: equal error, items 1 and 2 and its second goal)."),
     ("budget", "The time budget held", "docs/budget", "`--budget-ms` on the frameless loop: the iteration's GPU time against the budget after the controller's first 10 iterations, static and rotating, the volume filling the view (issue: equal time, item 3)."),
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
@@ -255,6 +256,10 @@ def headline():
         if adaptive:
             cells = [f"{v['volume']}: {v['db_change']:+.1f} dB at {v['time_ratio']:.2f}x the time ({v['time_ratio_min']:.2f}x by the minima)" for v in adaptive]
             rows.append((f"Adaptive steps (`--adaptive {adaptive[0]['adaptive']}`) against fixed ones, framed, post-classified at step 0.5 through bone", "; ".join(cells), link("classification")))
+    ceiling = experiments("docs/ceiling")
+    if ceiling and "ceiling" in ceiling:
+        cells = [f"{c['volume']}: {c['gpu_ns_per_step']:.1f} against {c['cpu_ns_per_step']:.1f} ns ({c['gpu_over_cpu']:.2f}x; {c['gpu_over_cpu_min']:.2f}x by the minima)" for c in ceiling["ceiling"]]
+        rows.append(("The framed ray caster's ns a sample on lavapipe against the same march as a plain Rust CPU kernel (eight rays in lock step, AVX2, both cores; below 1x: lavapipe's code is the faster)", "; ".join(cells), link("ceiling")))
     if equal and "equal_time_summary" in equal:
         scenes = {}
         # The whole framed frame's time beside each ratio: on a slow machine few framed frames fit
