@@ -56,7 +56,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     use frameless::app::bench::Experiment;
     let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
     let (out, report, results) = quick("suite", &only.join(","), &[]);
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -64,7 +64,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -113,6 +113,18 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert!(gpu > 0 && gpu.abs_diff(cpu) * 200 <= gpu, "{c}");
         assert!(["gpu_ns_per_step", "cpu_ns_per_step", "gpu_over_cpu", "gpu_over_cpu_min"].iter().all(|k| c[*k].as_f64().is_some_and(|v| v.is_finite() && v > 0.0)), "{c}");
     }
+    // Defaults: every table and every memory the volume allows (floats in neither neighbours nor
+    // bricks), each timed; per data set a verdict on the table and the memory, and bricks against
+    // the defaults where the volume may be bricked.
+    let defaults = &results["experiments"]["defaults"];
+    let rows = defaults["rows"].as_array().unwrap();
+    assert!(rows.len() >= 3 * 5, "{}", rows.len());
+    assert!(rows.iter().all(|r| r["ms"]["min"].as_f64().is_some_and(|m| m > 0.0) && r["resolved"].as_str().is_some_and(|s| s.contains(", "))), "{rows:?}");
+    let verdicts = defaults["verdicts"].as_array().unwrap();
+    for setting in ["lut", "volume_memory"] {
+        assert_eq!(verdicts.iter().filter(|v| v["setting"] == setting).count(), 3, "{setting}");
+    }
+    assert!(verdicts.iter().filter(|v| v["setting"] == "lut").all(|v| v["auto"] == "f32" || v["auto"] == "half"), "{verdicts:?}");
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");
     for p in phases {

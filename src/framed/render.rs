@@ -394,6 +394,11 @@ impl FramedRenderer {
         self.inputs.preintegrated
     }
 
+    /// The volume on the device: where the kernels read it from, as resolved.
+    pub fn gpu_volume(&self) -> &GpuVolume {
+        &self.inputs.volume_gpu
+    }
+
     /// The volume as uploaded.
     pub fn volume(&self) -> &Volume {
         &self.inputs.volume

@@ -21,6 +21,7 @@ mod motion;
 mod pareto;
 mod ceiling;
 mod classification;
+mod defaults;
 mod phases;
 pub mod progress;
 mod quality;
@@ -81,6 +82,8 @@ choice! {
         Classification = "classification",
         /// The ray march beside the same march as a plain Rust CPU kernel: ns a sample.
         Ceiling = "ceiling",
+        /// Each way of reading the table and the volume against what `auto` chooses.
+        Defaults = "defaults",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
         /// Whether the time budget holds: the iteration time against `--budget-ms`, static and rotating.
@@ -216,6 +219,7 @@ impl Setup<'_> {
             Experiment::Pareto => pareto::PARETO_KNOBS as u64 * quality,
             Experiment::Classification => classification::ticks(self),
             Experiment::Ceiling => ceiling::ticks(self),
+            Experiment::Defaults => defaults::ticks(self),
             Experiment::Subgroups => subgroups::widths(self).len() as u64 + n * volumes,
             Experiment::EqualTime => equal_time::ticks(self),
             Experiment::Budget => budget::ticks(self),
@@ -240,6 +244,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Pareto => pareto::pareto(setup, out),
         Experiment::Classification => classification::classification(setup, out),
         Experiment::Ceiling => ceiling::ceiling(setup, out),
+        Experiment::Defaults => defaults::defaults(setup, out),
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
         Experiment::Budget => budget::budget(setup, out),
