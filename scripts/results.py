@@ -20,6 +20,7 @@ DOCS = "docs"
 # (anchor, title, folder, what it is); in this order in docs/results.md.
 SECTIONS = [
     ("equal-time", "Frameless against framed rendering at equal GPU time", "docs/equal-time", "What the user sees at 60 Hz when the camera moves in world time and every method is charged its measured GPU time, against the whole framed frame and the strongest framed baselines: smaller images upscaled and VTK's own policy (issues: equal time, strongest baseline)."),
+    ("defaults", "Defaults: each way of reading the table and the volume", "docs/defaults", "The framed ray caster with every transfer-function table (`--lut`) and volume memory (`--volume-memory`) the volume allows against what `auto` resolves to on this device, renders interleaved (issue: equal error, item 4)."),
     ("ceiling", "The ray march against a plain Rust CPU kernel", "docs/ceiling", "The framed ray caster's `raycast` stage on lavapipe beside the same march as a Rust CPU kernel (`cpu_march`: eight rays in lock step, AVX2 and FMA, both cores), the same samples: ns a sample of each (issue: equal error, item 5)."),
     ("classification", "Post-classified against pre-integrated, fixed and adaptive steps", "docs/classification", "The framed ray caster's GPU time and error at steps of 0.5 to 4 voxels, each sample classified (post) or each step's segment pre-integrated (`raycast.classification`), with fixed and adaptive steps (`raycast.adaptive`), against a framed image at step 1/8, through the default transfer function and a thin shell; the front of time against error marked (issue: equal error, items 1 and 2 and its second goal)."),
     ("budget", "The time budget held", "docs/budget", "`--budget-ms` on the frameless loop: the iteration's GPU time against the budget after the controller's first 10 iterations, static and rotating, the volume filling the view (issue: equal time, item 3)."),
@@ -256,6 +257,16 @@ def headline():
         if adaptive:
             cells = [f"{v['volume']}: {v['db_change']:+.1f} dB at {v['time_ratio']:.2f}x the time ({v['time_ratio_min']:.2f}x by the minima)" for v in adaptive]
             rows.append((f"Adaptive steps (`--adaptive {adaptive[0]['adaptive']}`) against fixed ones, framed, post-classified at step 0.5 through bone", "; ".join(cells), link("classification")))
+    defaults = experiments("docs/defaults")
+    if defaults and "defaults" in defaults:
+        verdicts = defaults["defaults"]["verdicts"]
+        cells = []
+        for v in verdicts:
+            if v["setting"] == "bricks":
+                cells.append(f"{v['volume']}: bricks {v['bricks_over_default']:.2f}x ({v['bricks_over_default_min']:.2f}x by the minima)")
+            else:
+                cells.append(f"{v['volume']}, {v['setting']}: auto ({v['auto']}) {v['auto_over_fastest_mean']:.2f}x the fastest ({v['fastest_mean']})")
+        rows.append(("Each default against the fastest choice, framed: the table and the volume memory `auto` resolves to, and bricks against the defaults (goals: the default the measured best; bricks within 1.15x)", "; ".join(cells), link("defaults")))
     ceiling = experiments("docs/ceiling")
     if ceiling and "ceiling" in ceiling:
         cells = [f"{c['volume']}: {c['gpu_ns_per_step']:.1f} against {c['cpu_ns_per_step']:.1f} ns ({c['gpu_over_cpu']:.2f}x; {c['gpu_over_cpu_min']:.2f}x by the minima)" for c in ceiling["ceiling"]]
