@@ -117,7 +117,9 @@ fn main() -> anyhow::Result<()> {
     println!("| effect | stage | off | on | on / off |");
     println!("|---|---|---|---|---|");
     let rotate = Motion::Rotate(1.0, glam::DVec3::Y);
-    let effects = frameless::app::bench::effects(&base);
+    // An effect this device refuses at this size (modelled warps' records at 1024x768 above a
+    // maxStorageBufferRange of 128 MiB) gets a row saying so, and is not measured.
+    let (effects, refused): (Vec<_>, Vec<_>) = frameless::app::bench::effects(&base).into_iter().partition(|e| e.2.check_device(bench.ctx.info()).is_ok());
     // The plain scene scores with the hit check, so it has hit feedback; without it (the
     // variance score) the sample kernel loses its atomics.
     let variance = base.with(|c| c.sampler.score = frameless::frameless::tree::ScoreMode::Variance);
@@ -129,6 +131,10 @@ fn main() -> anyhow::Result<()> {
         let (off, on) = (plain.stage(stage), m.stage(stage));
         let ratio = if off.mean > 0.0 { format!("{:.3}", on.mean / off.mean) } else { "(not dispatched when off)".into() };
         println!("| {label} | {stage} | {} | {} | {ratio} |", cell(off), cell(on));
+    }
+    for (label, stage, settings) in &refused {
+        let why = settings.check_device(bench.ctx.info()).err().map(|e| e.to_string()).unwrap_or_default();
+        println!("| {label} | {stage} | | (refused at this size: {why}) | |");
     }
     println!("| hit feedback (off: variance score) | sample | {} | {} | {:.3} |", cell(variance.stage("sample")), cell(plain.stage("sample")), plain.stage("sample").mean / variance.stage("sample").mean);
 
