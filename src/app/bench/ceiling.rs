@@ -8,17 +8,11 @@ use std::fmt::Write as _;
 
 use super::measure::cell;
 use super::report::{Csv, Report};
-use super::{base_camera, Setup};
+use super::{turned_cameras, Setup, TURNED_CAMERAS as CAMERAS, TURN_DEGREES};
 use crate::framed::cpu_march::CpuMarch;
 use crate::framed::render::FramedRenderer;
 use crate::measure::stats::Summary;
-use crate::scene::Motion;
 use crate::Error;
-
-/// The cameras: the experiments' base camera turned about the vertical axis by this many
-/// degrees each.
-const CAMERAS: u32 = 4;
-const TURN_DEGREES: f64 = 37.0;
 
 /// Progress ticks: each camera of each data set.
 pub(super) fn ticks(s: &Setup) -> u64 {
@@ -30,7 +24,7 @@ pub(super) fn ticks(s: &Setup) -> u64 {
 pub(super) fn ceiling(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let settings = s.base.render();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let cameras: Vec<_> = (0..CAMERAS).map(|i| Motion::Rotate(TURN_DEGREES, glam::DVec3::Y).camera(&base_camera(), i)).collect();
+    let cameras = turned_cameras();
     let mut csv = Csv::new(&["volume", "gpu_ms_mean", "gpu_ms_min", "cpu_ms_mean", "cpu_ms_min", "gpu_steps", "cpu_steps", "gpu_ns_per_step", "cpu_ns_per_step", "gpu_ns_per_step_min", "cpu_ns_per_step_min"]);
     let mut rows = Vec::new();
     let _ = writeln!(

@@ -11,14 +11,13 @@ use std::fmt::Write as _;
 
 use super::measure::cell;
 use super::report::{Csv, Report};
-use super::{base_camera, Setup};
+use super::{turned_cameras, Setup, TURNED_CAMERAS as CAMERAS, TURN_DEGREES};
 use crate::data::settings::Classification;
 use crate::data::transfer::TransferFunction;
 use crate::framed::raycast::RenderSettings;
 use crate::framed::render::FramedRenderer;
 use crate::measure::quality;
 use crate::measure::stats::Summary;
-use crate::scene::Motion;
 use crate::Error;
 
 /// The configurations measured: (classification, step in voxels, adaptive steps' error; 0 off).
@@ -41,11 +40,6 @@ const ADAPTIVE: f64 = 0.1;
 /// The reference's step, voxels.
 const REFERENCE_STEP: f64 = 0.125;
 
-/// The cameras each configuration is measured at: the experiments' base camera turned about
-/// the vertical axis by this many degrees each.
-const CAMERAS: u32 = 4;
-const TURN_DEGREES: f64 = 37.0;
-
 /// The transfer functions: the experiments' default and a thin shell.
 const TRANSFER_FUNCTIONS: [&str; 2] = ["bone", "shell"];
 
@@ -62,7 +56,7 @@ pub(super) fn ticks(s: &Setup) -> u64 {
 pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let base = s.base.render();
     let with = |classification: Classification, step: f64, adaptive: f64| -> RenderSettings { base.with(|r| { r.raycast.classification = classification; r.raycast.step = step; r.raycast.adaptive = adaptive; }) };
-    let cameras: Vec<_> = (0..CAMERAS).map(|i| Motion::Rotate(TURN_DEGREES, glam::DVec3::Y).camera(&base_camera(), i)).collect();
+    let cameras = turned_cameras();
     let mut csv = Csv::new(&["volume", "tf", "classification", "step", "adaptive", "ms_mean", "ms_sigma", "ms_min", "psnr_db", "front"]);
     let mut rows = Vec::new();
     let mut summary = Vec::new();

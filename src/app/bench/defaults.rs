@@ -9,22 +9,16 @@ use std::fmt::Write as _;
 
 use super::measure::cell;
 use super::report::{Csv, Report};
-use super::{base_camera, Setup};
+use super::{turned_cameras, Setup, TURNED_CAMERAS as CAMERAS, TURN_DEGREES};
 use crate::data::settings::{LutPrecision, VolumeMemory};
 use crate::framed::raycast::RenderSettings;
 use crate::framed::render::FramedRenderer;
 use crate::measure::stats::Summary;
-use crate::scene::Motion;
 use crate::Error;
 
 /// The choices measured, `auto` first.
 const LUTS: [LutPrecision; 3] = [LutPrecision::Auto, LutPrecision::F32, LutPrecision::Half];
 const MEMORIES: [VolumeMemory; 5] = [VolumeMemory::Auto, VolumeMemory::Image, VolumeMemory::Buffer, VolumeMemory::Neighbours, VolumeMemory::Bricks];
-
-/// The cameras: the experiments' base camera turned about the vertical axis by this many
-/// degrees each.
-const CAMERAS: u32 = 4;
-const TURN_DEGREES: f64 = 37.0;
 
 /// Progress ticks: each camera of each data set.
 pub(super) fn ticks(s: &Setup) -> u64 {
@@ -43,7 +37,7 @@ struct Choice {
 /// each in turn; the table, `defaults.csv` and the JSON rows with a verdict per data set.
 pub(super) fn defaults(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let base = s.base.render();
-    let cameras: Vec<_> = (0..CAMERAS).map(|i| Motion::Rotate(TURN_DEGREES, glam::DVec3::Y).camera(&base_camera(), i)).collect();
+    let cameras = turned_cameras();
     let mut csv = Csv::new(&["volume", "lut", "volume_memory", "resolved", "ms_mean", "ms_sigma", "ms_min"]);
     let (mut rows, mut verdicts) = (Vec::new(), Vec::new());
     let _ = writeln!(

@@ -177,6 +177,17 @@ pub(crate) fn base_camera() -> Camera {
     Camera::orbit(azimuth, elevation, distance, fov)
 }
 
+/// The cameras of the experiments that measure the framed march (`classification`, `ceiling`,
+/// `defaults`): the base camera turned about the vertical axis TURN_DEGREES at a time.
+pub(crate) const TURNED_CAMERAS: u32 = 4;
+/// See TURNED_CAMERAS.
+pub(crate) const TURN_DEGREES: f64 = 37.0;
+
+/// The TURNED_CAMERAS cameras.
+pub(crate) fn turned_cameras() -> Vec<Camera> {
+    (0..TURNED_CAMERAS).map(|i| crate::scene::Motion::Rotate(TURN_DEGREES, glam::DVec3::Y).camera(&base_camera(), i)).collect()
+}
+
 /// What every experiment reads.
 pub(crate) struct Setup<'a> {
     pub(crate) ctx: &'a Context,
