@@ -35,10 +35,10 @@ pub(super) const CONFIGURATIONS: [(Classification, f64, f64); 10] = [
 ];
 
 /// The adaptive steps' error measured (`raycast.adaptive`).
-const ADAPTIVE: f64 = 0.1;
+pub(super) const ADAPTIVE: f64 = 0.1;
 
 /// The reference's step, voxels.
-const REFERENCE_STEP: f64 = 0.125;
+pub(super) const REFERENCE_STEP: f64 = 0.125;
 
 /// The transfer functions: the experiments' default and a thin shell.
 const TRANSFER_FUNCTIONS: [&str; 2] = ["bone", "shell"];
@@ -93,12 +93,10 @@ pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
             (0..CONFIGURATIONS.len()).for_each(|_| out.progress.tick());
         }
         let measured: Vec<_> = CONFIGURATIONS.iter().enumerate().map(|(i, &(classification, step, adaptive))| (classification, step, adaptive, Summary::of(&ms[i]), quality::psnr_of_mse(errors[i].iter().sum::<f64>() / errors[i].len() as f64))).collect();
-        // The front of time against error: no other configuration as fast (mean) and as
-        // accurate, and better in one.
-        let on_front = |m: &(Classification, f64, f64, Summary, f64)| !measured.iter().any(|o| o.3.mean <= m.3.mean && o.4 >= m.4 && (o.3.mean < m.3.mean || o.4 > m.4));
-        for (renderer, m) in renderers.iter().zip(&measured) {
+        let fronts = front_of(&measured.iter().map(|m| (m.3.mean, m.4)).collect::<Vec<_>>());
+        for ((renderer, m), &front) in renderers.iter().zip(&measured).zip(&fronts) {
             let &(classification, step, adaptive, time, psnr) = m;
-            let (built, front) = (renderer.preintegrate_ms(), on_front(m));
+            let built = renderer.preintegrate_ms();
             let built_cell = built.map_or("(none)".to_string(), |b| format!("{b:.2}"));
             let adaptive_cell = if adaptive > 0.0 { adaptive.to_string() } else { "off".to_string() };
             let _ = writeln!(out.report, "| {} | {step} | {adaptive_cell} | {} | {psnr:.2} | {built_cell} | {} |", classification.name(), cell(time), if front { "yes" } else { "" });
@@ -130,4 +128,10 @@ pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
     out.write_csv("classification.csv", csv)?;
     out.json("classification", serde_json::json!({ "reference": format!("framed, pre-integrated, step {REFERENCE_STEP}"), "rows": rows, "summary": summary, "adaptive": adaptive_summary }));
     Ok(())
+}
+
+/// The front of time against error over (time, PSNR) points: whether each is on it, no other
+/// point as fast and as accurate, and better in one.
+pub(super) fn front_of(points: &[(f64, f64)]) -> Vec<bool> {
+    points.iter().map(|&(t, e)| !points.iter().any(|&(ot, oe)| ot <= t && oe >= e && (ot < t || oe > e))).collect()
 }

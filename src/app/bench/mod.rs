@@ -13,6 +13,7 @@ mod cost_model;
 mod distributions;
 mod effects;
 mod equal_budget;
+mod equal_error;
 mod equal_time;
 mod filters;
 mod fringe;
@@ -35,6 +36,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 pub use effects::effects;
+pub use equal_error::PeerFile;
 pub use equal_time::{Timeline, View, DISPLAY_HZ};
 pub use filters::{filter_cells, FILTER_COLUMNS, FILTER_NOTE, TIMED_FILTERS};
 pub use measure::{cell, measure, Measured, Run, StageRecord};
@@ -84,6 +86,8 @@ choice! {
         Ceiling = "ceiling",
         /// Each way of reading the table and the volume against what `auto` chooses.
         Defaults = "defaults",
+        /// The time to reach a peer's error (or our default's), and the front of time against error.
+        EqualError = "equal_error",
         /// Frameless against framed at equal GPU time, on a 60 Hz display, in world time.
         EqualTime = "equal_time",
         /// Whether the time budget holds: the iteration time against `--budget-ms`, static and rotating.
@@ -131,6 +135,8 @@ pub struct EvaluationOptions {
     pub calibration: Vec<PathBuf>,
     /// The views equal_time sees each data set from (none: all).
     pub views: Vec<View>,
+    /// The peer file equal_error matches (none: our own default is the peer).
+    pub peers: Option<PathBuf>,
 }
 
 pub(crate) struct Plan {
@@ -200,6 +206,8 @@ pub(crate) struct Setup<'a> {
     pub(crate) calibration: crate::strategy::Calibration,
     /// The views equal_time sees each data set from, in `View::ALL`'s order.
     pub(crate) views: Vec<View>,
+    /// equal_error's cases from the peer file (none: the run's data sets, our default the peer).
+    pub(crate) peers: Option<Vec<equal_error::Case>>,
 }
 
 impl Setup<'_> {
@@ -231,6 +239,7 @@ impl Setup<'_> {
             Experiment::Classification => classification::ticks(self),
             Experiment::Ceiling => ceiling::ticks(self),
             Experiment::Defaults => defaults::ticks(self),
+            Experiment::EqualError => equal_error::ticks(self),
             Experiment::Subgroups => subgroups::widths(self).len() as u64 + n * volumes,
             Experiment::EqualTime => equal_time::ticks(self),
             Experiment::Budget => budget::ticks(self),
@@ -256,6 +265,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Classification => classification::classification(setup, out),
         Experiment::Ceiling => ceiling::ceiling(setup, out),
         Experiment::Defaults => defaults::defaults(setup, out),
+        Experiment::EqualError => equal_error::equal_error(setup, out),
         Experiment::Subgroups => subgroups::subgroups(setup, out),
         Experiment::EqualTime => equal_time::equal_time(setup, out),
         Experiment::Budget => budget::budget(setup, out),
@@ -286,12 +296,18 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         paths => crate::strategy::Calibration::joined(paths.iter().map(|p| crate::strategy::Calibration::load(p)).collect::<Result<_, _>>()?)?,
     };
     let views = if options.views.is_empty() { View::ALL.to_vec() } else { View::ALL.iter().copied().filter(|v| options.views.contains(v)).collect() };
-    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views };
+    // The peer file's cases, read only when equal_error runs.
+    let peers = match &options.peers {
+        Some(path) if chosen.contains(&Experiment::EqualError) => Some(equal_error::cases_of(&PeerFile::load(path)?, ctx)?),
+        Some(_) => return Err(Error::Settings("a peer file (--peer) is for the equal_error experiment, which this run does not take".into())),
+        None => None,
+    };
+    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views, peers };
     // What the results depend on: a checkpoint of another run is never taken up.
     let key = serde_json::json!({
         "suite": options.suite.name(), "volumes": options.volumes, "size": [setup.plan.width, setup.plan.height],
         "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"), "calibration": setup.calibration.source,
-        "views": setup.views.iter().map(|v| v.name()).collect::<Vec<_>>(),
+        "views": setup.views.iter().map(|v| v.name()).collect::<Vec<_>>(), "peers": options.peers,
     });
     let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
     let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;

@@ -46,6 +46,11 @@ pub(crate) struct BenchArgs {
     /// height) [default: both].
     #[arg(long, value_enum, value_delimiter = ',')]
     views: Vec<View>,
+    /// The peer file equal_error matches (JSON, as `scripts/peer-vtk --equal-error` writes it:
+    /// each case a scene file and the peers' ms and PSNR at their default step) [default: our
+    /// own default configuration is the peer, on each --volumes data set].
+    #[arg(long, value_name = "FILE")]
+    peer: Option<PathBuf>,
 }
 
 pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
@@ -67,7 +72,7 @@ pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone(), views: args.views.clone() };
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone(), views: args.views.clone(), peers: args.peer.clone() };
     let written = frameless::app::bench::run(&ctx, &options)?;
     say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();
