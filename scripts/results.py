@@ -25,6 +25,7 @@ SECTIONS = [
     ("ceiling", "The ray march against a plain Rust CPU kernel", "docs/ceiling", "The framed ray caster's `raycast` stage on lavapipe beside the same march as a Rust CPU kernel (`cpu_march`: eight rays in lock step, AVX2 and FMA, both cores), the same samples: ns a sample of each (issue: equal error, item 5)."),
     ("classification", "Post-classified against pre-integrated, fixed and adaptive steps", "docs/classification", "The framed ray caster's GPU time and error at steps of 0.5 to 4 voxels, each sample classified (post) or each step's segment pre-integrated (`raycast.classification`), with fixed and adaptive steps (`raycast.adaptive`), against a framed image at step 1/8, through the default transfer function and a thin shell; the front of time against error marked (issue: equal error, items 1 and 2 and its second goal)."),
     ("budget", "The time budget held", "docs/budget", "`--budget-ms` on the frameless loop: the iteration's GPU time against the budget after the controller's first 10 iterations, static and rotating, the volume filling the view (issue: equal time, item 3)."),
+    ("equal-error", "The framed ray caster against VTK's at equal error", "docs/equal-error", "Each renderer's full-quality image scored against its own converged image of the same camera (VTK at sample distance 1/8, ours at step 1/8 pre-integrated), and the cheapest of our configurations (step, classification, adaptive steps) at least as accurate as VTK's, with the front of time against error (`scripts/peer-vtk --equal-error`, `frameless bench --only equal_error --peer`; issue: equal error, item 3)."),
     ("peer-vtk", "The framed ray caster against VTK's", "docs/peer/vtk", "The same volume, transfer function, camera, image size and sample distance rendered by frameless and by VTK's ray casters, side by side in one run (`scripts/peer-vtk`)."),
     ("bench-commits", "The ray caster's changes, commit by commit", "docs/bench/commits", "The framed ray caster and the frameless stages at each commit of a series, each built and timed side by side in one run with the commits taking turns (`scripts/bench-commits`): what each change cost or saved on this machine (issue: VTK, item 3)."),
     ("bench-paired", "The ray caster's changes, each paired with the commit before the series", "docs/bench/paired", "The framed ray caster at each commit of a series rendering at the same time as the series' first commit, one llvmpipe thread and one CPU each (`scripts/bench-commits --paired`): on a host whose speed drifts between runs, the ratio of two processes that share its moments (issue: VTK, item 3)."),
@@ -248,6 +249,15 @@ def headline():
             rows.append(("VTK's interactive mode against our frameless images at its frame time, the camera turning 2° an image: our best PSNR (of the runs that held its time) minus VTK's, each to its own full-quality image (goal: +3 dB)", "; ".join(cells), link("peer-vtk")))
         if framed_cells:
             rows.append(("The same against our framed ray caster at that time, its image made smaller and upscaled (`render --image-sample-distance`): the best that held the time, minus VTK's", "; ".join(framed_cells), link("peer-vtk")))
+    equal_error = path("docs/equal-error/results.json")
+    if os.path.exists(equal_error):
+        by_mapper = {}
+        for e in json.load(open(equal_error)).get("equal_error_rows", []):
+            by_mapper.setdefault(e["peer"], []).append(e)
+        for mapper, cases in by_mapper.items():
+            goal = cases[0].get("goal")
+            shown = "; ".join(f"{e['volume'].rsplit(', ', 1)[0]}: " + (f"{e['speedup']:.2f}x ({e['speedup_min']:.2f}x by our minima; step {e['step']:g} {e['classification']}{', adaptive' if e['adaptive'] else ''}, {e['ours_psnr_db']:.1f} against {e['peer_psnr_db']:.1f} dB)" if e["speedup"] is not None else f"not reached (best {e['ours_psnr_db']:.1f} against {e['peer_psnr_db']:.1f} dB)") for e in cases)
+            rows.append((f"Framed ray casting against VTK's {mapper} at equal error (each against its own converged image): how many times as fast{f' (goal: {goal:g}x)' if goal else ''}", shown, link("equal-error")))
     equal = experiments("docs/equal-time")
     classification = experiments("docs/classification")
     if classification and "classification" in classification:

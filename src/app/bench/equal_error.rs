@@ -46,6 +46,17 @@ fn configurations() -> Vec<(Classification, f64, f64)> {
 /// The default configuration, against which the peer's time was taken in turns.
 const DEFAULT: (Classification, f64, f64) = (Classification::Post, 1.0, 0.0);
 
+/// The ways of stepping searched at a peer's error: each classification with fixed and with
+/// adaptive steps (the adaptive steps' error; 0 off).
+const MODES: [(Classification, f64); 4] = [(Classification::Post, 0.0), (Classification::Post, ADAPTIVE), (Classification::Preintegrated, 0.0), (Classification::Preintegrated, ADAPTIVE)];
+
+/// The longest step searched for, voxels; the shortest is the reference's.
+const LONGEST_STEP: f64 = 8.0;
+
+/// Bisection rounds on the step's logarithm: the step found lies within 2^(6/2^7), 3%, of the
+/// longest that reaches the error (the error falls as the step grows on every grid measured).
+const SEARCH_ROUNDS: u32 = 7;
+
 /// A peer file: the cases `scripts/peer-vtk --equal-error` measured.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -135,13 +146,48 @@ fn own_cases(s: &Setup) -> Vec<Case> {
     s.volumes.iter().map(|(spec, volume)| Case { label: spec.clone(), volume: volume.clone(), tf: s.bone.clone(), settings: s.base.render(), cameras: turned_cameras(), peers: None }).collect()
 }
 
-/// Progress ticks: each configuration at each camera of each case.
+/// Progress ticks: each configuration of the grid at each camera of each case, then per peer
+/// each search's rounds and the candidates' timing.
 pub(super) fn ticks(s: &Setup) -> u64 {
-    let cameras: usize = match &s.peers {
-        Some(cases) => cases.iter().map(|c| c.cameras.len()).sum(),
-        None => s.volumes.len() * turned_cameras().len(),
+    let (cameras, peers): (usize, usize) = match &s.peers {
+        Some(cases) => (cases.iter().map(|c| c.cameras.len()).sum(), cases.iter().map(|c| c.peers.as_ref().map_or(1, |p| p.len())).sum()),
+        None => (s.volumes.len() * turned_cameras().len(), s.volumes.len()),
     };
-    (cameras * configurations().len()) as u64
+    (cameras * configurations().len() + peers * (MODES.len() * (SEARCH_ROUNDS as usize + 1) + 1)) as u64
+}
+
+/// The error of one configuration on a case: the PSNR of the mean squared error over its
+/// cameras against `truth`.
+fn psnr_of(s: &Setup, case: &Case, truth: &[Vec<[f32; 4]>], settings: RenderSettings) -> Result<f64, Error> {
+    let mut renderer = FramedRenderer::new(s.ctx, case.volume.clone(), &case.tf, settings)?;
+    let errors: Vec<f64> = case.cameras.iter().zip(truth).map(|(c, t)| renderer.render(c).map(|f| quality::mse(&f.colour, t))).collect::<Result<_, _>>()?;
+    Ok(mean_psnr(&errors))
+}
+
+/// The longest step, to within SEARCH_ROUNDS of bisection on its logarithm between the
+/// reference's step and LONGEST_STEP, at which `settings_at(step)` is at least `target` dB:
+/// (step, its PSNR), or none where the shortest is not.
+fn longest_step(s: &Setup, case: &Case, truth: &[Vec<[f32; 4]>], target: f64, settings_at: impl Fn(f64) -> RenderSettings, tick: &mut dyn FnMut()) -> Result<Option<(f64, f64)>, Error> {
+    let (mut low, mut high) = (REFERENCE_STEP.log2(), LONGEST_STEP.log2());
+    let mut reached = psnr_of(s, case, truth, settings_at(REFERENCE_STEP))?;
+    tick();
+    if reached < target {
+        (0..SEARCH_ROUNDS).for_each(|_| tick());
+        return Ok(None);
+    }
+    for _ in 0..SEARCH_ROUNDS {
+        let middle = 0.5 * (low + high);
+        // A step of four decimals, as a setting is written.
+        let step = (middle.exp2() * 1e4).round() / 1e4;
+        let psnr = psnr_of(s, case, truth, settings_at(step))?;
+        if psnr >= target {
+            (low, reached) = (step.log2(), psnr);
+        } else {
+            high = middle;
+        }
+        tick();
+    }
+    Ok(Some((low.exp2(), reached)))
 }
 
 /// One configuration measured on a case.
@@ -171,7 +217,7 @@ pub(super) fn equal_error(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let mut rows_json = Vec::new();
     let _ = writeln!(
         out.report,
-        "\n## Equal error: the time to reach a peer's error\n\nThe framed ray caster, {} images at each configuration and camera (GPU time of the `raycast` stage: mean ± sigma, min, n), the configurations' renders interleaved: post-classified and pre-integrated, fixed and adaptive steps (`raycast.adaptive = {ADAPTIVE}`), at steps {}. The error: PSNR of the mean squared error over the cameras against our framed image at step {REFERENCE_STEP}, pre-integrated; a peer's against its own image at step {REFERENCE_STEP}. `on the front`: no other configuration as fast (by the mean) and as accurate, and better in one. At each peer's error, the cheapest configuration (by the mean) at least as accurate; its speed-up is the peer's time over ours at the default configuration (post, step 1, taken in turns by the peer script, or measured here) times our default's time over the chosen one's (both here, interleaved).\n",
+        "\n## Equal error: the time to reach a peer's error\n\nThe framed ray caster, {} images at each configuration and camera (GPU time of the `raycast` stage: mean ± sigma, min, n), the configurations' renders interleaved: post-classified and pre-integrated, fixed and adaptive steps (`raycast.adaptive = {ADAPTIVE}`), at steps {}. The error: PSNR of the mean squared error over the cameras against our framed image at step {REFERENCE_STEP}, pre-integrated; a peer's against its own image at step {REFERENCE_STEP}. `on the front`: no other configuration as fast (by the mean) and as accurate, and better in one. At each peer's error, for each way of stepping (post-classified or pre-integrated, fixed or adaptive steps) the longest step at least as accurate, found by bisection ({SEARCH_ROUNDS} rounds on the step's logarithm between {REFERENCE_STEP} and {LONGEST_STEP}, images scored, not timed); those and the default (post, step 1) then timed side by side, the fastest by the mean chosen; its speed-up is the peer's time over ours at the default (taken in turns by the peer script, or measured here) times our default's time over the chosen one's.\n",
         s.plan.iterations,
         STEPS.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ")
     );
@@ -184,28 +230,8 @@ pub(super) fn equal_error(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let spread: Vec<f64> = case.cameras.iter().zip(&truth).map(|(c, t)| post_reference.render(c).map(|f| quality::mse(&f.colour, t))).collect::<Result<_, _>>()?;
         drop(post_reference);
         let spread_db = mean_psnr(&spread);
-        let mut renderers: Vec<FramedRenderer> = configurations.iter().map(|&c| FramedRenderer::new(s.ctx, case.volume.clone(), &case.tf, with(c))).collect::<Result<_, _>>()?;
-        let mut ms = vec![Vec::new(); configurations.len()];
-        let mut errors = vec![Vec::new(); configurations.len()];
-        for (camera, truth) in case.cameras.iter().zip(&truth) {
-            // One unmeasured image of each first, so that no configuration pays the first
-            // dispatch's cost.
-            for renderer in renderers.iter_mut() {
-                renderer.render(camera)?;
-            }
-            for k in 0..s.plan.iterations {
-                for (i, renderer) in renderers.iter_mut().enumerate() {
-                    let frame = renderer.render(camera)?;
-                    ms[i].push(frame.times.ms("raycast"));
-                    if k == 0 {
-                        errors[i].push(quality::mse(&frame.colour, truth));
-                    }
-                }
-            }
-            (0..configurations.len()).for_each(|_| out.progress.tick());
-        }
-        drop(renderers);
-        let points: Vec<Point> = configurations.iter().enumerate().map(|(i, &(classification, step, adaptive))| Point { classification, step, adaptive, time: Summary::of(&ms[i]), psnr_db: mean_psnr(&errors[i]) }).collect();
+        let (times, errors) = interleaved(s, case, &configurations.iter().map(|&c| with(c)).collect::<Vec<_>>(), &truth, &mut || (0..configurations.len()).for_each(|_| out.progress.tick()))?;
+        let points: Vec<Point> = configurations.iter().enumerate().map(|(i, &(classification, step, adaptive))| Point { classification, step, adaptive, time: times[i], psnr_db: mean_psnr(&errors[i]) }).collect();
         let front = front_of(&points.iter().map(|p| (p.time.mean, p.psnr_db)).collect::<Vec<_>>());
         let _ = writeln!(
             out.report,
@@ -222,22 +248,44 @@ pub(super) fn equal_error(s: &Setup, out: &mut Report) -> Result<(), Error> {
         }
         let default = points.iter().find(|p| (p.classification, p.step, p.adaptive) == DEFAULT).ok_or_else(|| Error::Settings("equal_error: the default configuration is not searched".into()))?;
         let peers = case.peers.clone().unwrap_or_else(|| vec![Peer { peer: "frameless default (post, step 1)".into(), ms: default.time.mean, psnr_db: default.psnr_db, ratio_at_default: Some(1.0), goal: None }]);
-        let _ = writeln!(out.report, "\n| {} | peer ms | peer PSNR dB | ours ms | ours PSNR dB | step | classification | adaptive | speed-up (means; minima) | goal |\n|---|---|---|---|---|---|---|---|---|---|", case.label);
+        let _ = writeln!(out.report, "\n| {} | peer ms | peer PSNR dB | ours ms | ours PSNR dB | step | classification | adaptive | speed-up (means; minima) | goal | the other ways of stepping at that error |\n|---|---|---|---|---|---|---|---|---|---|---|", case.label);
         for peer in &peers {
-            // The cheapest configuration at least as accurate as the peer.
-            let chosen = points.iter().filter(|p| p.psnr_db >= peer.psnr_db).min_by(|a, b| a.time.mean.total_cmp(&b.time.mean));
-            let at_default = peer.ratio_at_default.unwrap_or(peer.ms / default.time.mean);
+            // Per way of stepping, the longest step at least as accurate as the peer; then those
+            // and the default timed side by side.
+            let mut found = Vec::new();
+            for &(classification, adaptive) in &MODES {
+                if let Some((step, psnr)) = longest_step(s, case, &truth, peer.psnr_db, |step| with((classification, step, adaptive)), &mut || out.progress.tick())? {
+                    found.push(((classification, step, adaptive), psnr));
+                }
+            }
+            // The default first, each configuration once (a search may end at the default).
+            let mut timed: Vec<(Classification, f64, f64)> = vec![DEFAULT];
+            for f in &found {
+                if !timed.contains(&f.0) {
+                    timed.push(f.0);
+                }
+            }
+            let (times, _) = interleaved(s, case, &timed.iter().map(|&c| with(c)).collect::<Vec<_>>(), &truth, &mut || ())?;
+            out.progress.tick();
+            let default_time = times[0];
+            let candidates: Vec<Summary> = found.iter().map(|f| times[timed.iter().position(|&c| c == f.0).unwrap_or(0)]).collect();
+            let candidates = &candidates[..];
+            let at_default = peer.ratio_at_default.unwrap_or(peer.ms / default_time.mean);
+            let goal_of = |speedup: f64, speedup_min: f64| peer.goal.map(|g| speedup >= g && speedup_min >= g);
+            let chosen = found.iter().zip(candidates).min_by(|a, b| a.1.mean.total_cmp(&b.1.mean));
+            let others: Vec<serde_json::Value> = found.iter().zip(candidates).map(|(((c, step, adaptive), psnr), t)| serde_json::json!({ "classification": c.name(), "step": step, "adaptive": adaptive, "psnr_db": psnr, "ms": { "mean": t.mean, "sigma": t.sigma, "min": t.min, "runs": t.runs } })).collect();
+            let others_cell = found.iter().zip(candidates).map(|(((c, step, adaptive), psnr), t)| format!("{} {step:.3}{}: {:.2} ms, {psnr:.2} dB", c.name(), if *adaptive > 0.0 { " adaptive" } else { "" }, t.mean)).collect::<Vec<_>>().join("; ");
             match chosen {
-                Some(p) => {
-                    let (speedup, speedup_min) = (at_default * default.time.mean / p.time.mean, at_default * default.time.min / p.time.min);
-                    let goal = peer.goal.map_or(String::new(), |g| format!("{g}x: {}", if speedup >= g && speedup_min >= g { "met" } else { "not met" }));
-                    let _ = writeln!(out.report, "| {} | {:.1} | {:.2} | {} | {:.2} | {} | {} | {} | {speedup:.2}x; {speedup_min:.2}x | {goal} |", peer.peer, peer.ms, peer.psnr_db, cell(p.time), p.psnr_db, p.step, p.classification.name(), adaptive_cell(p.adaptive));
-                    rows_json.push(serde_json::json!({ "volume": case.label, "peer": peer.peer, "peer_ms": peer.ms, "peer_psnr_db": peer.psnr_db, "ours_ms": p.time.mean, "ours_ms_min": p.time.min, "ours_ms_sigma": p.time.sigma, "ours_psnr_db": p.psnr_db, "step": p.step, "classification": p.classification.name(), "adaptive": p.adaptive, "ratio_at_default": at_default, "speedup": speedup, "speedup_min": speedup_min, "goal": peer.goal, "met": peer.goal.map(|g| speedup >= g && speedup_min >= g) }));
+                Some((&((classification, step, adaptive), psnr), &time)) => {
+                    let (speedup, speedup_min) = (at_default * default_time.mean / time.mean, at_default * default_time.min / time.min);
+                    let goal = peer.goal.map_or(String::new(), |g| format!("{g}x: {}", if goal_of(speedup, speedup_min) == Some(true) { "met" } else { "not met" }));
+                    let _ = writeln!(out.report, "| {} | {:.1} | {:.2} | {} | {psnr:.2} | {step:.3} | {} | {} | {speedup:.2}x; {speedup_min:.2}x | {goal} | {others_cell} |", peer.peer, peer.ms, peer.psnr_db, cell(time), classification.name(), adaptive_cell(adaptive));
+                    rows_json.push(serde_json::json!({ "volume": case.label, "peer": peer.peer, "peer_ms": peer.ms, "peer_psnr_db": peer.psnr_db, "ours_ms": time.mean, "ours_ms_min": time.min, "ours_ms_sigma": time.sigma, "ours_psnr_db": psnr, "step": step, "classification": classification.name(), "adaptive": adaptive, "default_ms": { "mean": default_time.mean, "min": default_time.min }, "ratio_at_default": at_default, "speedup": speedup, "speedup_min": speedup_min, "goal": peer.goal, "met": goal_of(speedup, speedup_min), "candidates": others }));
                 }
                 None => {
                     let best = points.iter().map(|p| p.psnr_db).fold(f64::NEG_INFINITY, f64::max);
-                    let _ = writeln!(out.report, "| {} | {:.1} | {:.2} | (not reached: at most {best:.2} dB) | | | | | | {} |", peer.peer, peer.ms, peer.psnr_db, peer.goal.map_or(String::new(), |g| format!("{g}x: not met")));
-                    rows_json.push(serde_json::json!({ "volume": case.label, "peer": peer.peer, "peer_ms": peer.ms, "peer_psnr_db": peer.psnr_db, "ours_ms": null, "ours_psnr_db": best, "step": null, "classification": null, "adaptive": null, "ratio_at_default": at_default, "speedup": null, "speedup_min": null, "goal": peer.goal, "met": peer.goal.map(|_| false) }));
+                    let _ = writeln!(out.report, "| {} | {:.1} | {:.2} | (not reached: at most {best:.2} dB on the grid) | | | | | | {} | |", peer.peer, peer.ms, peer.psnr_db, peer.goal.map_or(String::new(), |g| format!("{g}x: not met")));
+                    rows_json.push(serde_json::json!({ "volume": case.label, "peer": peer.peer, "peer_ms": peer.ms, "peer_psnr_db": peer.psnr_db, "ours_ms": null, "ours_psnr_db": best, "step": null, "classification": null, "adaptive": null, "ratio_at_default": at_default, "speedup": null, "speedup_min": null, "goal": peer.goal, "met": peer.goal.map(|_| false), "candidates": others }));
                 }
             }
         }
@@ -246,6 +294,32 @@ pub(super) fn equal_error(s: &Setup, out: &mut Report) -> Result<(), Error> {
     out.write_csv("equal_error.csv", csv)?;
     out.json("equal_error", serde_json::json!({ "reference": format!("framed, pre-integrated, step {REFERENCE_STEP}"), "peers": if s.peers.is_some() { "peer file" } else { "our default" }, "grid": grid_json, "rows": rows_json }));
     Ok(())
+}
+
+/// Each of `settings` rendered `s.plan.iterations` times at each camera of the case after one
+/// unmeasured image each, the renders interleaved (one of each in turn, so that the host's
+/// drift falls on all alike): the `raycast` stage's GPU time of each, and each one's squared
+/// error against `truth` at each camera (its first measured image); `tick` after each camera.
+fn interleaved(s: &Setup, case: &Case, settings: &[RenderSettings], truth: &[Vec<[f32; 4]>], tick: &mut dyn FnMut()) -> Result<(Vec<Summary>, Vec<Vec<f64>>), Error> {
+    let mut renderers: Vec<FramedRenderer> = settings.iter().map(|c| FramedRenderer::new(s.ctx, case.volume.clone(), &case.tf, c.clone())).collect::<Result<_, _>>()?;
+    let mut ms = vec![Vec::new(); renderers.len()];
+    let mut errors = vec![Vec::new(); renderers.len()];
+    for (camera, truth) in case.cameras.iter().zip(truth) {
+        for renderer in renderers.iter_mut() {
+            renderer.render(camera)?;
+        }
+        for k in 0..s.plan.iterations {
+            for (i, renderer) in renderers.iter_mut().enumerate() {
+                let frame = renderer.render(camera)?;
+                ms[i].push(frame.times.ms("raycast"));
+                if k == 0 {
+                    errors[i].push(quality::mse(&frame.colour, truth));
+                }
+            }
+        }
+        tick();
+    }
+    Ok((ms.iter().map(|m| Summary::of(m)).collect(), errors))
 }
 
 /// PSNR of the mean of mean squared errors.
