@@ -256,7 +256,9 @@ def headline():
             by_mapper.setdefault(e["peer"], []).append(e)
         for mapper, cases in by_mapper.items():
             goal = cases[0].get("goal")
-            shown = "; ".join(f"{e['volume'].rsplit(', ', 1)[0]}: " + (f"{e['speedup']:.2f}x ({e['speedup_min']:.2f}x by our minima; step {e['step']:g} {e['classification']}{', adaptive' if e['adaptive'] else ''}, {e['ours_psnr_db']:.1f} against {e['peer_psnr_db']:.1f} dB)" if e["speedup"] is not None else f"not reached (best {e['ours_psnr_db']:.1f} against {e['peer_psnr_db']:.1f} dB)") for e in cases)
+            # "peer's blobs 256^3 uint8, 512x512, fixed" -> "peer's blobs, 512x512"
+            name = lambda e: re.sub(r" \d+(\^3|x\d+x\d+) \w+", "", e["volume"].rsplit(", ", 1)[0])
+            shown = "; ".join(f"{name(e)}: " + (f"{e['speedup']:.2f}x ({e['speedup_min']:.2f}x by our minima; step {e['step']:.3g} {e['classification']}{', adaptive' if e['adaptive'] else ''}, {e['ours_psnr_db']:.1f} against {e['peer_psnr_db']:.1f} dB)" if e["speedup"] is not None else f"not reached (best {e['ours_psnr_db']:.1f} against {e['peer_psnr_db']:.1f} dB)") for e in cases)
             rows.append((f"Framed ray casting against VTK's {mapper} at equal error (each against its own converged image): how many times as fast{f' (goal: {goal:g}x)' if goal else ''}", shown, link("equal-error")))
     equal = experiments("docs/equal-time")
     classification = experiments("docs/classification")

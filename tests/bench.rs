@@ -56,7 +56,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     use frameless::app::bench::Experiment;
     let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
     let (out, report, results) = quick("suite", &only.join(","), &[]);
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume", "## Equal error: the time to reach a peer's error"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -64,7 +64,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv", "equal_error.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -125,6 +125,23 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         assert_eq!(verdicts.iter().filter(|v| v["setting"] == setting).count(), 3, "{setting}");
     }
     assert!(verdicts.iter().filter(|v| v["setting"] == "lut").all(|v| v["auto"] == "f32" || v["auto"] == "half"), "{verdicts:?}");
+    // Equal error, our default the peer: per data set the grid (each configuration timed and
+    // scored, a front), and a configuration at least as accurate as the default, no slower
+    // than it by more than the noise of two identical configurations.
+    let equal = &results["experiments"]["equal_error"];
+    let grid = equal["grid"].as_array().unwrap();
+    assert_eq!(grid.len(), 3 * 32);
+    assert!(grid.iter().all(|g| g["ms"]["min"].as_f64().is_some_and(|m| m > 0.0) && g["psnr_db"].as_f64().is_some_and(f64::is_finite)), "{grid:?}");
+    for volume in ["bucky", "jet@64", "chameleon@64"] {
+        assert!(grid.iter().any(|g| g["case"] == volume && g["front"] == true), "{volume}: no front");
+    }
+    let rows = equal["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for r in rows {
+        let (ours, peer) = (r["ours_psnr_db"].as_f64().unwrap(), r["peer_psnr_db"].as_f64().unwrap());
+        assert!(ours >= peer && r["step"].as_f64().is_some_and(|s| s > 0.0) && r["speedup"].as_f64().is_some_and(|v| v.is_finite() && v > 0.5), "{r}");
+        assert_eq!(r["candidates"].as_array().unwrap().len(), 4, "every way of stepping reaches the default's error: {r}");
+    }
     let phases = results["experiments"]["phases"].as_array().unwrap();
     assert_eq!(phases.len(), 9, "3 volumes x 3 motions");
     for p in phases {
@@ -343,6 +360,47 @@ fn bad_bench_arguments_are_refused() {
         let mut full = vec!["bench", "--out", "/tmp/frameless-bench-never"];
         full.extend(&args);
         let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
+/// A peer file as `scripts/peer-vtk --equal-error` writes it: bucky from an explicit camera,
+/// a peer that the reference's step reaches and one that no step does.
+#[test]
+fn equal_error_matches_a_peer_file_s_errors() {
+    let dir = std::env::temp_dir().join(format!("frameless-bench-peer-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("bucky.toml"), "[volume]\nspec = \"bucky\"\n\n[image]\nwidth = 64\nheight = 48\n\n[camera]\neye = [1.2, 0.6, 1.5]\ntarget = [0.0, 0.0, 0.0]\nfov = 30.0\n\n[raycast]\nert = 0.99\n").unwrap();
+    let peers = r#"{"cases": [{"label": "bucky, 64x48", "scene": "bucky.toml", "peers": [
+        {"peer": "a peer", "ms": 10.0, "psnr_db": 30.0, "ratio_at_default": 2.0, "goal": 3.0},
+        {"peer": "a perfect peer", "ms": 10.0, "psnr_db": 100.5, "goal": 3.0}]}]}"#;
+    std::fs::write(dir.join("peers.json"), peers).unwrap();
+    let out = dir.join("out");
+    let output = bench(&["bench", "--only", "equal_error", "--peer", dir.join("peers.json").to_str().unwrap(), "--iterations", "2", "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
+    let rows = results["experiments"]["equal_error"]["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    let (reached, perfect) = (&rows[0], &rows[1]);
+    // The step found reaches the peer's error, and its speed-up is the peer's ratio at the
+    // default times our default's time over the chosen one's.
+    let psnr = reached["ours_psnr_db"].as_f64().unwrap();
+    assert!(psnr >= 30.0 && reached["step"].as_f64().unwrap() > 1.0, "a step longer than 1 reaches 30 dB on bucky: {reached}");
+    let (default, chosen) = (reached["default_ms"]["mean"].as_f64().unwrap(), reached["ours_ms"].as_f64().unwrap());
+    assert!((reached["speedup"].as_f64().unwrap() - 2.0 * default / chosen).abs() < 1e-9, "{reached}");
+    assert!(reached["met"].is_boolean());
+    // No configuration reaches 100.5 dB (identical images count as 100).
+    assert!(perfect["ours_ms"].is_null() && perfect["met"] == false, "{perfect}");
+    // A peer file the run has no use for, one that is not there, and a scene with a bad key are
+    // refused, naming the problem.
+    std::fs::write(dir.join("bad.toml"), "[raycast]\nstep = -1\n").unwrap();
+    std::fs::write(dir.join("bad.json"), r#"{"cases": [{"label": "bad", "scene": "bad.toml", "peers": []}]}"#).unwrap();
+    for (args, problem) in [(vec!["--only", "ratios", "--peer", "peers.json"], "equal_error"), (vec!["--only", "equal_error", "--peer", "missing.json"], "missing.json"), (vec!["--only", "equal_error", "--peer", "bad.json"], "raycast.step")] {
+        let mut full = vec!["bench", "--out", "/tmp/frameless-bench-never", "--volumes", "bucky"];
+        full.extend(&args);
+        let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).current_dir(&dir).output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
     }
