@@ -69,30 +69,11 @@ pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
     let tfs: Vec<(&str, TransferFunction)> = TRANSFER_FUNCTIONS.iter().map(|&name| TransferFunction::preset(name).map(|tf| (name, tf))).collect::<Result<_, _>>().map_err(|e| Error::Settings(e.to_string()))?;
     for ((spec, volume), (tf_name, tf)) in s.volumes.iter().flat_map(|v| tfs.iter().map(move |t| (v, t))) {
         let tf_name = *tf_name;
-        let mut reference = FramedRenderer::new(s.ctx, volume.clone(), tf, with(Classification::Preintegrated, REFERENCE_STEP, 0.0))?;
-        let truth: Vec<Vec<[f32; 4]>> = cameras.iter().map(|c| reference.render(c).map(|f| f.colour)).collect::<Result<_, _>>()?;
-        let mut post_reference = FramedRenderer::new(s.ctx, volume.clone(), tf, with(Classification::Post, REFERENCE_STEP, 0.0))?;
-        let spread: Vec<f64> = cameras.iter().zip(&truth).map(|(c, t)| post_reference.render(c).map(|f| quality::mse(&f.colour, t))).collect::<Result<_, _>>()?;
-        let spread_db = quality::psnr_of_mse(spread.iter().sum::<f64>() / spread.len() as f64);
+        let (truth, spread_db) = converged(s.ctx, volume, tf, &cameras, |c| with(c, REFERENCE_STEP, 0.0))?;
         let _ = writeln!(out.report, "{spec}, {tf_name}: post-classified at step {REFERENCE_STEP} shows {spread_db:.1} dB against the reference.\n\n| {spec}, {tf_name} | step | adaptive | GPU ms (raycast) | PSNR dB | table built, ms | on the front |\n|---|---|---|---|---|---|---|");
-        // Every configuration's renderer at once, their renders interleaved (one of each in
-        // turn), so that the host's drift falls on all of them alike.
         let mut renderers: Vec<FramedRenderer> = CONFIGURATIONS.iter().map(|&(classification, step, adaptive)| FramedRenderer::new(s.ctx, volume.clone(), tf, with(classification, step, adaptive))).collect::<Result<_, _>>()?;
-        let mut ms = vec![Vec::new(); CONFIGURATIONS.len()];
-        let mut errors = vec![Vec::new(); CONFIGURATIONS.len()];
-        for (camera, truth) in cameras.iter().zip(&truth) {
-            for k in 0..s.plan.iterations {
-                for (i, renderer) in renderers.iter_mut().enumerate() {
-                    let frame = renderer.render(camera)?;
-                    ms[i].push(frame.times.ms("raycast"));
-                    if k == 0 {
-                        errors[i].push(quality::mse(&frame.colour, truth));
-                    }
-                }
-            }
-            (0..CONFIGURATIONS.len()).for_each(|_| out.progress.tick());
-        }
-        let measured: Vec<_> = CONFIGURATIONS.iter().enumerate().map(|(i, &(classification, step, adaptive))| (classification, step, adaptive, Summary::of(&ms[i]), quality::psnr_of_mse(errors[i].iter().sum::<f64>() / errors[i].len() as f64))).collect();
+        let (times, errors) = interleaved(&mut renderers, &cameras, &truth, s.plan.iterations, &mut || (0..CONFIGURATIONS.len()).for_each(|_| out.progress.tick()))?;
+        let measured: Vec<_> = CONFIGURATIONS.iter().enumerate().map(|(i, &(classification, step, adaptive))| (classification, step, adaptive, times[i], quality::psnr_of_mse(errors[i].iter().sum::<f64>() / errors[i].len() as f64))).collect();
         let fronts = front_of(&measured.iter().map(|m| (m.3.mean, m.4)).collect::<Vec<_>>());
         for ((renderer, m), &front) in renderers.iter().zip(&measured).zip(&fronts) {
             let &(classification, step, adaptive, time, psnr) = m;
@@ -134,4 +115,43 @@ pub(super) fn classification(s: &Setup, out: &mut Report) -> Result<(), Error> {
 /// point as fast and as accurate, and better in one.
 pub(super) fn front_of(points: &[(f64, f64)]) -> Vec<bool> {
     points.iter().map(|&(t, e)| !points.iter().any(|&(ot, oe)| ot <= t && oe >= e && (ot < t || oe > e))).collect()
+}
+
+/// The reference of a data set, transfer function and cameras: the framed images at step
+/// REFERENCE_STEP pre-integrated (`at(classification)` the settings at that step), and how far
+/// the post-classified images at that step lie from them (PSNR of the mean squared error over
+/// the cameras: the reference's own uncertainty).
+pub(super) fn converged(ctx: &crate::gpu::Context, volume: &crate::data::volume::Volume, tf: &TransferFunction, cameras: &[crate::data::camera::Camera], at: impl Fn(Classification) -> RenderSettings) -> Result<(Vec<Vec<[f32; 4]>>, f64), Error> {
+    let truth: Vec<Vec<[f32; 4]>> = {
+        let mut reference = FramedRenderer::new(ctx, volume.clone(), tf, at(Classification::Preintegrated))?;
+        cameras.iter().map(|c| reference.render(c).map(|f| f.colour)).collect::<Result<_, _>>()?
+    };
+    let mut post = FramedRenderer::new(ctx, volume.clone(), tf, at(Classification::Post))?;
+    let spread: Vec<f64> = cameras.iter().zip(&truth).map(|(c, t)| post.render(c).map(|f| quality::mse(&f.colour, t))).collect::<Result<_, _>>()?;
+    Ok((truth, quality::psnr_of_mse(spread.iter().sum::<f64>() / spread.len().max(1) as f64)))
+}
+
+/// Each renderer `iterations` times at each camera after one unmeasured image each, the
+/// renders interleaved (one of each in turn, so that the host's drift falls on all alike): the
+/// `raycast` stage's GPU time of each, and each one's squared error against `truth` at each
+/// camera (its first measured image); `tick` after each camera.
+pub(super) fn interleaved(renderers: &mut [FramedRenderer], cameras: &[crate::data::camera::Camera], truth: &[Vec<[f32; 4]>], iterations: u32, tick: &mut dyn FnMut()) -> Result<(Vec<Summary>, Vec<Vec<f64>>), Error> {
+    let mut ms = vec![Vec::new(); renderers.len()];
+    let mut errors = vec![Vec::new(); renderers.len()];
+    for (camera, truth) in cameras.iter().zip(truth) {
+        for renderer in renderers.iter_mut() {
+            renderer.render(camera)?;
+        }
+        for k in 0..iterations {
+            for (i, renderer) in renderers.iter_mut().enumerate() {
+                let frame = renderer.render(camera)?;
+                ms[i].push(frame.times.ms("raycast"));
+                if k == 0 {
+                    errors[i].push(quality::mse(&frame.colour, truth));
+                }
+            }
+        }
+        tick();
+    }
+    Ok((ms.iter().map(|m| Summary::of(m)).collect(), errors))
 }

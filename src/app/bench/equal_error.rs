@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::classification::{front_of, ADAPTIVE, REFERENCE_STEP};
+use super::classification::{self, front_of, ADAPTIVE, REFERENCE_STEP};
 use super::measure::cell;
 use super::report::{Csv, Report};
 use super::{turned_cameras, Setup};
@@ -223,13 +223,7 @@ pub(super) fn equal_error(s: &Setup, out: &mut Report) -> Result<(), Error> {
     );
     for case in cases {
         let with = |(classification, step, adaptive): (Classification, f64, f64)| -> RenderSettings { case.settings.with(|r| { r.raycast.classification = classification; r.raycast.step = step; r.raycast.adaptive = adaptive; }) };
-        let mut reference = FramedRenderer::new(s.ctx, case.volume.clone(), &case.tf, with((Classification::Preintegrated, REFERENCE_STEP, 0.0)))?;
-        let truth: Vec<Vec<[f32; 4]>> = case.cameras.iter().map(|c| reference.render(c).map(|f| f.colour)).collect::<Result<_, _>>()?;
-        drop(reference);
-        let mut post_reference = FramedRenderer::new(s.ctx, case.volume.clone(), &case.tf, with((Classification::Post, REFERENCE_STEP, 0.0)))?;
-        let spread: Vec<f64> = case.cameras.iter().zip(&truth).map(|(c, t)| post_reference.render(c).map(|f| quality::mse(&f.colour, t))).collect::<Result<_, _>>()?;
-        drop(post_reference);
-        let spread_db = mean_psnr(&spread);
+        let (truth, spread_db) = classification::converged(s.ctx, &case.volume, &case.tf, &case.cameras, |c| with((c, REFERENCE_STEP, 0.0)))?;
         let (times, errors) = interleaved(s, case, &configurations.iter().map(|&c| with(c)).collect::<Vec<_>>(), &truth, &mut || (0..configurations.len()).for_each(|_| out.progress.tick()))?;
         let points: Vec<Point> = configurations.iter().enumerate().map(|(i, &(classification, step, adaptive))| Point { classification, step, adaptive, time: times[i], psnr_db: mean_psnr(&errors[i]) }).collect();
         let front = front_of(&points.iter().map(|p| (p.time.mean, p.psnr_db)).collect::<Vec<_>>());
@@ -296,30 +290,10 @@ pub(super) fn equal_error(s: &Setup, out: &mut Report) -> Result<(), Error> {
     Ok(())
 }
 
-/// Each of `settings` rendered `s.plan.iterations` times at each camera of the case after one
-/// unmeasured image each, the renders interleaved (one of each in turn, so that the host's
-/// drift falls on all alike): the `raycast` stage's GPU time of each, and each one's squared
-/// error against `truth` at each camera (its first measured image); `tick` after each camera.
+/// Each of `settings` timed and scored on the case (`classification::interleaved`).
 fn interleaved(s: &Setup, case: &Case, settings: &[RenderSettings], truth: &[Vec<[f32; 4]>], tick: &mut dyn FnMut()) -> Result<(Vec<Summary>, Vec<Vec<f64>>), Error> {
     let mut renderers: Vec<FramedRenderer> = settings.iter().map(|c| FramedRenderer::new(s.ctx, case.volume.clone(), &case.tf, c.clone())).collect::<Result<_, _>>()?;
-    let mut ms = vec![Vec::new(); renderers.len()];
-    let mut errors = vec![Vec::new(); renderers.len()];
-    for (camera, truth) in case.cameras.iter().zip(truth) {
-        for renderer in renderers.iter_mut() {
-            renderer.render(camera)?;
-        }
-        for k in 0..s.plan.iterations {
-            for (i, renderer) in renderers.iter_mut().enumerate() {
-                let frame = renderer.render(camera)?;
-                ms[i].push(frame.times.ms("raycast"));
-                if k == 0 {
-                    errors[i].push(quality::mse(&frame.colour, truth));
-                }
-            }
-        }
-        tick();
-    }
-    Ok((ms.iter().map(|m| Summary::of(m)).collect(), errors))
+    classification::interleaved(&mut renderers, &case.cameras, truth, s.plan.iterations, tick)
 }
 
 /// PSNR of the mean of mean squared errors.
