@@ -393,11 +393,12 @@ fn equal_error_matches_a_peer_file_s_errors() {
     assert!(reached["met"].is_boolean());
     // No configuration reaches 100.5 dB (identical images count as 100).
     assert!(perfect["ours_ms"].is_null() && perfect["met"] == false, "{perfect}");
-    // A peer file the run has no use for, one that is not there, and a scene with a bad key are
-    // refused, naming the problem.
+    // A peer file the run has no use for, one that is not there, a scene with a bad key and a
+    // peer's time that is not positive are refused, naming the problem.
     std::fs::write(dir.join("bad.toml"), "[raycast]\nstep = -1\n").unwrap();
     std::fs::write(dir.join("bad.json"), r#"{"cases": [{"label": "bad", "scene": "bad.toml", "peers": []}]}"#).unwrap();
-    for (args, problem) in [(vec!["--only", "ratios", "--peer", "peers.json"], "equal_error"), (vec!["--only", "equal_error", "--peer", "missing.json"], "missing.json"), (vec!["--only", "equal_error", "--peer", "bad.json"], "raycast.step")] {
+    std::fs::write(dir.join("negative.json"), r#"{"cases": [{"label": "bucky", "scene": "bucky.toml", "peers": [{"peer": "p", "ms": -1.0, "psnr_db": 30.0}]}]}"#).unwrap();
+    for (args, problem) in [(vec!["--only", "ratios", "--peer", "peers.json"], "equal_error"), (vec!["--only", "equal_error", "--peer", "missing.json"], "missing.json"), (vec!["--only", "equal_error", "--peer", "bad.json"], "raycast.step"), (vec!["--only", "equal_error", "--peer", "negative.json"], "must be positive")] {
         let mut full = vec!["bench", "--out", "/tmp/frameless-bench-never", "--volumes", "bucky"];
         full.extend(&args);
         let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).current_dir(&dir).output().unwrap();

@@ -111,6 +111,14 @@ impl PeerFile {
         if file.cases.is_empty() {
             return Err(Error::Settings(format!("peer file {}: no cases", path.display())));
         }
+        for case in &file.cases {
+            for peer in &case.peers {
+                let positive = |v: f64| v.is_finite() && v > 0.0;
+                if !positive(peer.ms) || !peer.psnr_db.is_finite() || !peer.ratio_at_default.map_or(true, positive) || !peer.goal.map_or(true, positive) {
+                    return Err(Error::Settings(format!("peer file {}: case {:?}, peer {:?}: ms, ratio_at_default and goal must be positive and psnr_db finite", path.display(), case.label, peer.peer)));
+                }
+            }
+        }
         Ok(file)
     }
 }
