@@ -30,6 +30,8 @@ layout(constant_id = 24) const bool LUT_HALF = false;
 const bool PREINTEGRATED = false;
 // Adaptive steps read no site beyond the cell lookup the model counts.
 layout(constant_id = 28) const bool ADAPTIVE = false;
+// The replayed march is the whole volume's (sort-last parts are not modelled).
+const bool CLIPPED = false;
 
 #define MODEL_LINES 1
 #define MODEL_GROUP 64u

@@ -39,6 +39,8 @@ layout(constant_id = 12) const bool LUT_HALF = false;
 layout(constant_id = 13) const bool PREINTEGRATED = false;
 // Steps lengthened where the macro cell allows (march.glsl, `MacroCells::strides`).
 layout(constant_id = 14) const bool ADAPTIVE = false;
+// Sort-last: the march clipped to one part's box of the volume (march.glsl, `framed::part`).
+layout(constant_id = 15) const bool CLIPPED = false;
 
 #include "volume_bindings.glsl"
 #include "raycast_common.glsl"

@@ -68,6 +68,8 @@ layout(constant_id = 24) const bool LUT_HALF = false;
 layout(constant_id = 27) const bool PREINTEGRATED = false;
 // Steps lengthened where the macro cell allows (march.glsl, `MacroCells::strides`).
 layout(constant_id = 28) const bool ADAPTIVE = false;
+// Frameless samples are never clipped to a part of the volume (sort-last is framed).
+const bool CLIPPED = false;
 // The order of a coherent run's places in its tile: 0 a permutation of the tile's pixels drawn
 // for the tile and iteration (a run's lanes anywhere in the tile); 1 strata: the tile's pixels
 // along bands of STRATA_BAND rows, column by column, cut into as many strata as the leaf has

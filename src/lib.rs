@@ -10,6 +10,8 @@
 //! - [`frameless`]: the frameless loop, `FramelessRenderer::iterate` top to bottom, one module
 //!   a stage (`sample`, `reconstruct`, `assess`, `sort`, `condition`, `split_merge`, ...) and
 //!   what they share (the deep buffer, the tree, the sample budget);
+//! - [`distributed`]: past one device: sort-last framed rendering, a volume split among
+//!   renderers and their images composited by binary swap (over MPI with the feature `mpi`);
 //! - [`reference`](mod@reference): the CPU reference of each stage, which the tests hold the GPU to;
 //! - [`measure`]: the subgroup probe, image quality metrics, statistics and plots;
 //! - [`scene`]: a scene file and the command line's flags resolved into a renderer's settings;
@@ -25,6 +27,7 @@
 #[cfg(feature = "apps")]
 pub mod app;
 pub mod data;
+pub mod distributed;
 pub mod framed;
 pub mod frameless;
 pub mod gpu;

@@ -47,10 +47,19 @@ pub struct RaycastParams {
     pub max_steps: u32,
     /// Padding to the std140 size.
     pub pad0: u32,
+    /// Sort-last (CLIPPED): xyz the eye in the whole volume's voxel space (as `eye_voxel` is for a
+    /// whole volume, so every part computes the same t where a ray crosses a face between
+    /// parts); w 1 where the march is clipped to a part, else 0 (what the CPU reference reads).
+    pub part_eye: [f32; 4],
+    /// xyz: the low corner of the part's box in the whole volume's voxel space.
+    pub part_min: [f32; 4],
+    /// xyz: its high corner; w: the axes (bit a for axis a) whose high face it shares with
+    /// another part (a ray in such a face's plane is the other part's).
+    pub part_max: [f32; 4],
 }
 
 const _: () = {
-    assert!(size_of::<RaycastParams>() == 208);
+    assert!(size_of::<RaycastParams>() == 256);
     assert!(offset_of!(RaycastParams, eye_voxel) == 0);
     assert!(offset_of!(RaycastParams, forward) == 16);
     assert!(offset_of!(RaycastParams, right) == 32);
@@ -70,6 +79,9 @@ const _: () = {
     assert!(offset_of!(RaycastParams, jitter_seed) == 196);
     assert!(offset_of!(RaycastParams, max_steps) == 200);
     assert!(offset_of!(RaycastParams, pad0) == 204);
+    assert!(offset_of!(RaycastParams, part_eye) == 208);
+    assert!(offset_of!(RaycastParams, part_min) == 224);
+    assert!(offset_of!(RaycastParams, part_max) == 240);
 };
 
 /// Mirror of `TreeNode` in `glsl/shared/tree.glsl`.

@@ -17,7 +17,7 @@ fn raycast_reflection_matches_the_host_side() {
     assert_eq!(reflection.local_size, [8, 8, 1]);
     assert_eq!(reflection.push_constant_bytes, 0);
     let spec: Vec<(u32, &str)> = reflection.spec_constants.iter().map(|(id, name)| (*id, name.as_str())).collect();
-    let names = ["SHADING", "EMPTY_SPACE_SKIPPING", "HARDWARE_FILTER", "JITTER", "VOLUME_BUFFER", "VOXEL_BYTES", "VOLUME_NEIGHBOURS", "BRICKED", "STREAMED", "ATLAS_PAGES", "ATLAS_PAGE_SLOTS", "BRICK_STEPS", "LUT_HALF", "PREINTEGRATED", "ADAPTIVE"];
+    let names = ["SHADING", "EMPTY_SPACE_SKIPPING", "HARDWARE_FILTER", "JITTER", "VOLUME_BUFFER", "VOXEL_BYTES", "VOLUME_NEIGHBOURS", "BRICKED", "STREAMED", "ATLAS_PAGES", "ATLAS_PAGE_SLOTS", "BRICK_STEPS", "LUT_HALF", "PREINTEGRATED", "ADAPTIVE", "CLIPPED"];
     assert_eq!(spec, names.iter().enumerate().map(|(id, name)| (id as u32, *name)).collect::<Vec<_>>(), "specialization constants by id, named");
     let kinds: Vec<DescriptorKind> = reflection.bindings.iter().map(|b| b.2).collect();
     use DescriptorKind::*;

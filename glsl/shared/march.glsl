@@ -1,6 +1,6 @@
 // The ray march shared by `raycast` (one ray per pixel) and `sample` (frameless samples).
 // Expects before its inclusion: the specialization constants SHADING, EMPTY_SPACE_SKIPPING,
-// HARDWARE_FILTER, PREINTEGRATED and ADAPTIVE, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
+// HARDWARE_FILTER, PREINTEGRATED, ADAPTIVE and CLIPPED, and the bindings `params` (RaycastParams), `volume`, the table of lut.glsl and
 // `cell_empty`.
 #ifndef MARCH_GLSL
 #define MARCH_GLSL
@@ -140,6 +140,8 @@ struct March {
     float value_last;
     bool front_solid;
     float t_box;
+    // CLIPPED: the first lattice index past the part's box (the march ends there).
+    float k_stop;
     bool running;
     vec3 rgb;
     float alpha;
@@ -191,6 +193,24 @@ March march_begin(vec2 position, out bool hit) {
         // Pre-integrated, the step out of the box of non-empty cells may still show (its front
         // lies inside): the march goes a step past it, where the unskipped march would.
         m.t_end = min(t_far, PREINTEGRATED ? skip_far + m.dt : skip_far);
+        m.k_stop = 3.0e38;
+        if (CLIPPED) {
+            // Sort-last: the march takes only the lattice points in its part's box, k in
+            // [ceil(near / dt - 0.5), ceil(far / dt - 0.5)). The box's t are computed from the
+            // whole volume's eye and faces, the same floats in every part, so a face two parts
+            // share gives both the same index and every lattice point belongs to one part.
+            // A ray in the plane of a face between two parts (parallel to it) belongs to the
+            // part above the face: the low part's face is open where part_max.w's bit of the
+            // axis says another part lies beyond it.
+            float part_near, part_far;
+            bool crosses = slab_test(params.part_eye.xyz, m.dir, params.part_min.xyz, params.part_max.xyz, part_near, part_far) && part_far >= 0.0;
+            uint inner = uint(params.part_max.w);
+            vec3 shared_face = vec3(uvec3(inner, inner >> 1u, inner >> 2u) & 1u);
+            vec3 in_face = vec3(equal(m.dir, vec3(0.0))) * vec3(greaterThanEqual(params.part_eye.xyz, params.part_max.xyz)) * shared_face;
+            crosses = crosses && max(max(in_face.x, in_face.y), in_face.z) == 0.0;
+            t_begin = max(max(part_near, skip_near), 0.0);
+            m.k_stop = crosses ? ceil(part_far / m.dt - 0.5) : 0.0;
+        }
         m.k = max(ceil(t_begin / m.dt - 0.5), 0.0);
         m.t_checked = -1.0;
     }
@@ -205,6 +225,7 @@ March march_begin(vec2 position, out bool hit) {
 #define MARCH_ITERATION(m, END, SKIP) \
     float t = (m.k + 0.5) * m.dt; \
     if (t > m.t_end) END; \
+    if (CLIPPED && m.k >= m.k_stop) END; \
     vec3 p = m.origin + t * m.dir; \
     bool step_out = false; \
     /* The lattice index of the next sample: the next one, or with ADAPTIVE a power of two on. */ \

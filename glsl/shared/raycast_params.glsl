@@ -25,6 +25,9 @@ struct RaycastParams {
     uint jitter_seed;
     uint max_steps;        // bound on loop iterations per ray (host: lattice length + 4)
     uint pad0;
+    vec4 part_eye;         // sort-last (CLIPPED): xyz the eye in the whole volume's voxel space
+    vec4 part_min;         // xyz: the part's box in the whole volume's voxel space
+    vec4 part_max;
 };
 
 #endif

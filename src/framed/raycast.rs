@@ -11,6 +11,7 @@ use crate::types::RaycastParams;
 use crate::data::settings::{Classification, ImageSettings, LutPrecision, RaycastSettings, SamplerSettings, VolumeMemory};
 use crate::framed::gpu_volume::{cell_edge, with_volume_bindings, GpuVolume, VolumeBindings};
 use crate::data::volume::Volume;
+use crate::framed::part::Part;
 
 /// Entries of the transfer-function lookup table.
 pub const LUT_ENTRIES: usize = crate::shaders::interface::LUT_ENTRIES as usize;
@@ -75,6 +76,8 @@ pub struct RaycastVariant {
     /// Steps lengthened where the macro cell allows (ADAPTIVE, `raycast.adaptive` above 0;
     /// `MacroCells::strides`).
     pub adaptive: bool,
+    /// The march clipped to a part of the volume (CLIPPED, sort-last: `RenderSettings::part`).
+    pub clipped: bool,
 }
 
 impl RaycastVariant {
@@ -91,6 +94,7 @@ impl RaycastVariant {
             lut: raycast.lut,
             preintegrated: raycast.classification == Classification::Preintegrated,
             adaptive: raycast.adaptive > 0.0,
+            clipped: false,
         }
     }
 
@@ -130,11 +134,14 @@ pub struct RenderSettings {
     /// Count the samples each brick serves (`RaycastVariant::brick_steps`): a measurement of
     /// `bench --only scaling`, not a scene key.
     pub brick_steps: bool,
+    /// The part of the volume these rays are cast through, where the volume rendered is one
+    /// part of a whole (sort-last, `distributed`): not a scene key.
+    pub part: Option<Part>,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { image: ImageSettings::default(), raycast: RaycastSettings::default(), seed: SamplerSettings::default().seed, aspect: None, brick_steps: false }
+        RenderSettings { image: ImageSettings::default(), raycast: RaycastSettings::default(), seed: SamplerSettings::default().seed, aspect: None, brick_steps: false, part: None }
     }
 }
 
@@ -156,7 +163,7 @@ impl RenderSettings {
 
     /// The kernel variant these settings compile.
     pub fn variant(&self) -> RaycastVariant {
-        RaycastVariant::of(&self.raycast, self.brick_steps)
+        RaycastVariant { clipped: self.part.is_some(), ..RaycastVariant::of(&self.raycast, self.brick_steps) }
     }
 
     /// Image width and height in pixels.
@@ -201,8 +208,19 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_e
     if r.adaptive > 0.0 && !r.empty_space_skipping {
         return Err("adaptive steps read the macro cells of empty-space skipping: turn it on (raycast.empty_space_skipping = true) or the adaptive steps off (raycast.adaptive = 0)".into());
     }
-    let size = DVec3::from_array(volume.world_size());
-    let dims = DVec3::new(volume.dims[0] as f64, volume.dims[1] as f64, volume.dims[2] as f64);
+    // A part (sort-last) lies in the whole volume's world box, its voxels as the whole's.
+    let whole_dims = settings.part.map_or(volume.dims, |part| part.whole_dims);
+    if let Some(part) = settings.part {
+        if part.dims != volume.dims {
+            return Err(format!("a part of {:?} voxels given a volume of {:?}", part.dims, volume.dims));
+        }
+        if r.classification == Classification::Preintegrated || r.adaptive > 0.0 {
+            return Err("a part of a volume (sort-last) is rendered post-classified with fixed steps: its steps at the faces between parts would differ from the whole volume's".into());
+        }
+    }
+    let as_dvec = |d: [u32; 3]| DVec3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+    let size = DVec3::from_array(crate::data::volume::world_size(whole_dims, volume.spacing));
+    let dims = as_dvec(whole_dims);
     let world_to_voxel = dims / size;
     let voxel_world = (size / dims).min_element();
     let step_world = r.step * voxel_world;
@@ -218,18 +236,20 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_e
     let tan = (camera.fov_y_degrees.to_radians() / 2.0).tan();
     let aspect = settings.aspect.unwrap_or(width as f64 / height as f64);
     let eye_voxel = (camera.eye + size / 2.0) * world_to_voxel;
+    let origin = settings.part.map_or(DVec3::ZERO, |part| as_dvec(part.origin));
+    let local_dims = as_dvec(volume.dims);
     let (value_offset, value_scale) = value_mapping(volume);
     let v4 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
     let bg = settings.image.background.0;
     Ok(RaycastParams {
-        eye_voxel: v4(eye_voxel),
+        eye_voxel: v4(eye_voxel - origin),
         forward: v4(basis.forward),
         right: v4(basis.right * tan * aspect),
         up: v4(basis.up * tan),
         world_to_voxel: v4(world_to_voxel),
-        dims: v4(dims),
+        dims: v4(local_dims),
         skip_box_min: [0.0; 4],
-        skip_box_max: v4(dims),
+        skip_box_max: v4(local_dims),
         background: [bg[0] as f32, bg[1] as f32, bg[2] as f32, 1.0],
         cell_dims: [1, 1, 1, cell_edge(volume.dims)],
         image: [width, height, lut_entries as u32, 0],
@@ -241,6 +261,16 @@ pub fn params(volume: &Volume, camera: &Camera, settings: &RenderSettings, lut_e
         jitter_seed: settings.seed,
         max_steps: lattice as u32,
         pad0: 0,
+        part_eye: match settings.part {
+            Some(_) => [eye_voxel.x as f32, eye_voxel.y as f32, eye_voxel.z as f32, 1.0],
+            None => [0.0; 4],
+        },
+        part_min: settings.part.map_or([0.0; 4], |part| v4(as_dvec(part.min))),
+        // w: the axes whose high face the part shares with another (bit a for axis a).
+        part_max: settings.part.map_or([0.0; 4], |part| {
+            let shared = (0..3).filter(|&a| part.max[a] < part.whole_dims[a]).map(|a| 1 << a).sum::<u32>();
+            [part.max[0] as f32, part.max[1] as f32, part.max[2] as f32, shared as f32]
+        }),
     })
 }
 
@@ -328,6 +358,7 @@ impl Raycast {
                     SpecConstant::bool("LUT_HALF", variant.lut_half(ctx.info())),
                     SpecConstant::bool("PREINTEGRATED", variant.preintegrated),
                     SpecConstant::bool("ADAPTIVE", variant.adaptive),
+                    SpecConstant::bool("CLIPPED", variant.clipped),
                 ],
             },
         )?;

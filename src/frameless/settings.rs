@@ -99,7 +99,7 @@ impl FramelessSettings {
 
     /// What the sampler's rays are cast with: these keys as the framed renderer takes them.
     pub fn render(&self) -> RenderSettings {
-        RenderSettings { image: self.image.clone(), raycast: self.raycast.clone(), seed: self.sampler.seed, aspect: self.aspect, brick_steps: false }
+        RenderSettings { image: self.image.clone(), raycast: self.raycast.clone(), seed: self.sampler.seed, aspect: self.aspect, brick_steps: false, part: None }
     }
 
     /// The ray-marching variant the sampler compiles.

@@ -138,14 +138,26 @@ pub fn ray(params: &RaycastParams, volume: &Volume, lut: Table<'_>, steps: Steps
     let mut t_sum = 0.0;
     let hit = match slab_test(origin, dir, DVec3::ZERO, dims) {
         Some((near, far)) if far >= 0.0 => {
-            let t_begin = near.max(0.0);
+            // A part of a volume (sort-last, `part_eye.w` 1): only the lattice points in its
+            // box, its t from the whole volume's eye; its first index past the box ends it.
+            let (t_begin, k_stop) = if params.part_eye[3] != 0.0 {
+                let (eye, max, shared) = (v3(params.part_eye), v3(params.part_max), params.part_max[3] as u32);
+                // A ray in the plane of a face shared with the part beyond is that part's.
+                let in_face = (0..3).any(|a| dir[a] == 0.0 && eye[a] >= max[a] && shared >> a & 1 == 1);
+                match slab_test(eye, dir, v3(params.part_min), max) {
+                    Some((part_near, part_far)) if part_far >= 0.0 && !in_face => (part_near.max(0.0), (part_far / dt - 0.5).ceil()),
+                    _ => (0.0, 0.0),
+                }
+            } else {
+                (near.max(0.0), f64::INFINITY)
+            };
             let mut k = (t_begin / dt - 0.5).ceil().max(0.0);
             // The last sample's value and lattice index (pre-integrated: the next step's front).
             let mut front_value: Option<(f64, f64)> = None;
             let side = lut.side();
             for _ in 0..params.max_steps {
                 let t = (k + 0.5) * dt;
-                if t > far {
+                if t > far || k >= k_stop {
                     break;
                 }
                 let p = origin + t * dir;

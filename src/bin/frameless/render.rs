@@ -54,6 +54,22 @@ pub(crate) struct RenderArgs {
     /// Print one JSON object on stdout instead of text.
     #[arg(long)]
     json: bool,
+    /// Render past one device, one process a part under MPI: `mpirun -np N frameless render
+    /// --distributed sort-last ...` (N a power of two) splits the volume's voxels among the
+    /// ranks by a k-d tree, each rank generates or reads only its part (and a halo of one voxel,
+    /// two with shading) and casts its rays through it on its own Vulkan device, binary swap
+    /// composites the parts' images, and rank 0 writes the PNG and the report (each rank's GPU
+    /// time, compositing time, bytes sent). Post-classified, fixed steps. Needs a frameless
+    /// built with the feature `mpi`.
+    #[arg(long, value_enum, value_name = "MODE")]
+    distributed: Option<Distributed>,
+}
+
+/// How `render --distributed` divides the work.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Distributed {
+    /// Each rank a part of the volume; the images composited in visibility order.
+    SortLast,
 }
 
 pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
@@ -63,6 +79,9 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
     }
     let flags = Scene { volume: f.volume.clone(), image: f.image.clone(), camera: f.camera.clone(), raycast: f.raycast.clone(), ..Scene::default() };
     let scene = scene_of(&args.scene, &flags)?;
+    if args.distributed.is_some() {
+        return render_sort_last(args, scene);
+    }
     // The image made smaller and upscaled: refused before any GPU work where out of range.
     let distance = args.image_sample_distance.unwrap_or(1.0);
     let framed = scene.settings.with(|c| c.sampler.image_sample_distance = distance);
@@ -161,6 +180,68 @@ pub(crate) fn render(args: &RenderArgs) -> anyhow::Result<()> {
             let spacing = saved["spacing"].as_array().map(|s| s.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")).unwrap_or_default();
             say!("  volume written to {}: --dims {}x{}x{} --dtype {} --spacing {spacing}", saved["path"].as_str().unwrap_or(""), dims[0], dims[1], dims[2], saved["dtype"].as_str().unwrap_or(""));
         }
+    }
+    if nan_pixels > 0 {
+        bail!("{nan_pixels} pixels are NaN or infinite");
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "mpi"))]
+fn render_sort_last(_args: &RenderArgs, _scene: frameless::scene::ResolvedScene) -> anyhow::Result<()> {
+    bail!("--distributed needs a frameless built with MPI: `cargo build --release --features mpi` (`FRAMELESS_MPI=1 scripts/setup` installs OpenMPI and libclang), then `mpirun -np N frameless render --distributed sort-last ...`")
+}
+
+/// `render --distributed sort-last`: this process one rank of the MPI run.
+#[cfg(feature = "mpi")]
+fn render_sort_last(args: &RenderArgs, scene: frameless::scene::ResolvedScene) -> anyhow::Result<()> {
+    use frameless::distributed::mpi::render_sort_last;
+    use frameless::distributed::sort_last::PartSource;
+
+    if args.image_sample_distance.is_some_and(|d| d != 1.0) || args.repeat > 1 || args.save_volume.is_some() {
+        bail!("--distributed renders one image at full size: --image-sample-distance, --repeat and --save-volume are not taken with it");
+    }
+    let Some(universe) = mpi::initialize() else { bail!("MPI could not be initialised (is this process started by mpirun, and MPI not initialised twice?)") };
+    let world = universe.world();
+    let tf = frameless::data::transfer::TransferFunction::from_spec(&scene.tf)?;
+    let ctx = open_context()?;
+    let source = PartSource::open(&scene.volume, scene.orientation)?;
+    let settings = scene.settings.render();
+    let Some(image) = render_sort_last(&world, &ctx, &source, &tf, &settings, &scene.camera)? else { return Ok(()) };
+    let (width, height) = settings.size();
+    let frame = frameless::framed::render::Frame { width, height, colour: image.colour, ray_info: Vec::new(), times: Default::default(), stream: None, brick_steps: None };
+    frame.write_png(&args.out)?;
+    let nan_pixels = frame.nan_pixels();
+    let dims = source.dims();
+    let whole_voxels: u64 = dims.iter().map(|&d| d as u64).product();
+    let ranks = image.ranks.len() as u64;
+    // The largest part's voxels against an equal share of the whole.
+    let largest_share = image.ranks.iter().map(|r| r.voxels).max().unwrap_or(0) as f64 / (whole_voxels as f64 / ranks as f64);
+    let slowest = image.ranks.iter().map(|r| r.raycast_ms).fold(0.0, f64::max);
+    if args.json {
+        let report = serde_json::json!({
+            "device": ctx.info().name,
+            "volume": source.name(),
+            "dims": dims,
+            "width": width,
+            "height": height,
+            "distributed": "sort-last",
+            "ranks": image.ranks,
+            "largest_part_share": largest_share,
+            "slowest_raycast_ms": slowest,
+            "validation_messages": ctx.validation_messages().len(),
+            "nan_pixels": nan_pixels,
+            "out": args.out.display().to_string(),
+        });
+        say!("{report}");
+    } else {
+        say!("sort-last over {ranks} ranks: {} {}x{}x{} -> {} ({width}x{height}) on {}", source.name(), dims[0], dims[1], dims[2], args.out.display(), ctx.info().name);
+        say!("  {:>4} {:>24} {:>12} {:>10} {:>12} {:>9} {:>12}", "rank", "part", "voxels", "raycast", "composite", "gather", "bytes sent");
+        for r in &image.ranks {
+            let part = format!("{:?}..{:?}", r.min, r.max);
+            say!("  {:>4} {part:>24} {:>12} {:>7.2} ms {:>9.2} ms {:>6.2} ms {:>12}", r.rank, r.voxels, r.raycast_ms, r.composite_ms, r.gather_ms, r.bytes_sent);
+        }
+        say!("  largest part {largest_share:.3} of an equal share (with its halo), {nan_pixels} NaN pixels");
     }
     if nan_pixels > 0 {
         bail!("{nan_pixels} pixels are NaN or infinite");

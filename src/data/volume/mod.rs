@@ -15,7 +15,7 @@ mod voxels;
 mod vti;
 
 pub use export::write_nifti;
-pub use procedural::{procedural, procedural_layout, PROCEDURAL_NAMES};
+pub use procedural::{procedural, procedural_box, procedural_layout, PROCEDURAL_NAMES};
 pub use raw::{DataType, Endian, RawLayout, RawType};
 pub use voxels::Voxels;
 
@@ -254,9 +254,7 @@ impl Volume {
 
     /// Size of the volume's box in world units: proportional to dims x spacing, longest side 1.
     pub fn world_size(&self) -> [f64; 3] {
-        let extent = [0, 1, 2].map(|i| self.dims[i] as f64 * self.spacing[i]);
-        let longest = extent.iter().cloned().fold(0.0, f64::max);
-        extent.map(|e| e / longest)
+        world_size(self.dims, self.spacing)
     }
 
     /// Refuses a volume the device cannot hold, naming the limit and a way out (`streamable`:
@@ -268,6 +266,15 @@ impl Volume {
         }
         check_fits(&self.name, self.dims, self.data.bytes_per_voxel(), self.data.type_name(), max_dimension_3d, heap_bytes, streamable)
     }
+}
+
+/// Size in world units of the box of a volume of `dims` voxels of `spacing`: proportional to
+/// dims x spacing, longest side 1 (`Volume::world_size`; a part's renderer places its voxels
+/// in the whole volume's box by it).
+pub fn world_size(dims: [u32; 3], spacing: [f64; 3]) -> [f64; 3] {
+    let extent = [0, 1, 2].map(|i| dims[i] as f64 * spacing[i]);
+    let longest = extent.iter().cloned().fold(0.0, f64::max);
+    extent.map(|e| e / longest)
 }
 
 /// Refuses a grid of `dims` voxels of `bytes_per_voxel` that the device cannot hold (checked

@@ -10,14 +10,25 @@ pub const PROCEDURAL_NAMES: [&str; 3] = ["bucky", "jet", "chameleon"];
 /// Generates `name` at its native size, or with its longest side scaled to `longest_side`.
 pub fn procedural(name: &str, longest_side: Option<u32>) -> Result<Volume, VolumeError> {
     let (dims, _) = procedural_layout(name, longest_side)?;
+    procedural_box(name, longest_side, [0; 3], dims)
+}
+
+/// The box of `dims` voxels from voxel `origin` of `name` (as `procedural` makes it), generated
+/// alone: what one part of a volume split among renderers holds (sort-last). Its value range
+/// is the box's own.
+pub fn procedural_box(name: &str, longest_side: Option<u32>, origin: [u32; 3], dims: [u32; 3]) -> Result<Volume, VolumeError> {
+    let (whole, _) = procedural_layout(name, longest_side)?;
+    if (0..3).any(|a| dims[a] == 0 || origin[a] as u64 + dims[a] as u64 > whole[a] as u64) {
+        return Err(VolumeError::Invalid(format!("box {dims:?} at {origin:?} leaves {name}'s {whole:?} voxels")));
+    }
     let label = match longest_side {
         Some(n) => format!("{name}@{n}"),
         None => name.to_string(),
     };
     let data = match name {
-        "bucky" => VoxelData::U8(generate(dims, bucky_density(), |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).into()),
-        "jet" => VoxelData::U8(generate(dims, jet_density, |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).into()),
-        _ => VoxelData::U16(generate(dims, chameleon_density, |v| (v.clamp(0.0, 1.0) * 4095.0).round() as u16).into()),
+        "bucky" => VoxelData::U8(generate(whole, origin, dims, bucky_density(), |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).into()),
+        "jet" => VoxelData::U8(generate(whole, origin, dims, jet_density, |v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).into()),
+        _ => VoxelData::U16(generate(whole, origin, dims, chameleon_density, |v| (v.clamp(0.0, 1.0) * 4095.0).round() as u16).into()),
     };
     Volume::new(&label, dims, [1.0; 3], data, |v| v)
 }
@@ -40,13 +51,16 @@ pub fn procedural_layout(name: &str, longest_side: Option<u32>) -> Result<([u32;
     Ok((dims, bytes))
 }
 
-/// Evaluates `density` at every voxel centre, in coordinates normalised to [-1, 1] per
-/// axis, on all cores (z slabs per thread). Large volumes show a progress bar on a terminal.
-fn generate<T: Copy + Default + Send>(dims: [u32; 3], density: impl Fn([f64; 3]) -> f64 + Sync, store: impl Fn(f64) -> T + Sync) -> Vec<T> {
+/// Evaluates `density` at every voxel centre of the box of `dims` voxels from `origin` in a
+/// volume of `whole` voxels, in the whole's coordinates normalised to [-1, 1] per axis, on all
+/// cores (z slabs per thread). Large volumes show a progress bar on a terminal.
+fn generate<T: Copy + Default + Send>(whole: [u32; 3], origin: [u32; 3], dims: [u32; 3], density: impl Fn([f64; 3]) -> f64 + Sync, store: impl Fn(f64) -> T + Sync) -> Vec<T> {
     use std::io::IsTerminal;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     let [w, h, d] = dims.map(|v| v as usize);
+    let [ww, wh, wd] = whole.map(|v| v as f64);
+    let [ox, oy, oz] = origin.map(|v| v as usize);
     let mut out = vec![T::default(); w * h * d];
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(d.max(1));
     let slab = d.div_ceil(threads) * w * h;
@@ -64,9 +78,9 @@ fn generate<T: Copy + Default + Send>(dims: [u32; 3], density: impl Fn([f64; 3])
                     for (i, voxel) in plane.iter_mut().enumerate() {
                         let (x, y) = (i % w, i / w);
                         let p = [
-                            2.0 * (x as f64 + 0.5) / w as f64 - 1.0,
-                            2.0 * (y as f64 + 0.5) / h as f64 - 1.0,
-                            2.0 * (z as f64 + 0.5) / d as f64 - 1.0,
+                            2.0 * ((x + ox) as f64 + 0.5) / ww - 1.0,
+                            2.0 * ((y + oy) as f64 + 0.5) / wh - 1.0,
+                            2.0 * ((z + oz) as f64 + 0.5) / wd - 1.0,
                         ];
                         *voxel = store(density(p));
                     }
