@@ -42,6 +42,8 @@ pub struct RankReport {
     pub gather_ms: f64,
     /// Bytes it sent over MPI, in binary swap and the gather.
     pub bytes_sent: u64,
+    /// Messages its device's validation layer gave (where it runs under validation).
+    pub validation_messages: u64,
 }
 
 /// The image sort-last made, on rank 0.
@@ -118,7 +120,7 @@ pub fn render_sort_last(world: &SimpleCommunicator, ctx: &Context, source: &Part
 
     // Every rank's report to rank 0, as numbers.
     let mine = [part.min.map(f64::from), part.max.map(f64::from)].concat();
-    let numbers: Vec<f64> = [mine, vec![rendered.voxels as f64, rendered.raycast_ms, rendered.samples as f64, composite_ms, gather_ms, bytes_sent as f64]].concat();
+    let numbers: Vec<f64> = [mine, vec![rendered.voxels as f64, rendered.raycast_ms, rendered.samples as f64, composite_ms, gather_ms, bytes_sent as f64, ctx.validation_messages().len() as f64]].concat();
     let width = numbers.len();
     if rank != 0 {
         root.gather_into(&numbers[..]);
@@ -139,6 +141,7 @@ pub fn render_sort_last(world: &SimpleCommunicator, ctx: &Context, source: &Part
             composite_ms: n[9],
             gather_ms: n[10],
             bytes_sent: n[11] as u64,
+            validation_messages: n[12] as u64,
         })
         .collect();
     let background = settings.image.background.0.map(|c| c as f32);
