@@ -56,7 +56,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     use frameless::app::bench::Experiment;
     let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
     let (out, report, results) = quick("suite", &only.join(","), &[]);
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume", "## Equal error: the time to reach a peer's error"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume", "## Equal error: the time to reach a peer's error", "## Sort-last over N devices, predicted from parts rendered here"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -64,7 +64,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv", "equal_error.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv", "equal_error.csv", "sort_last.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -402,6 +402,45 @@ fn equal_error_matches_a_peer_file_s_errors() {
         let mut full = vec!["bench", "--out", "/tmp/frameless-bench-never", "--volumes", "bucky"];
         full.extend(&args);
         let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).current_dir(&dir).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
+/// sort_last over a given link on a host of two cores: each split's parts rendered here, and
+/// the prediction what its rule says of them (the parts at once, or time-shared on the cores,
+/// then binary swap and the gather over the link).
+#[test]
+fn sort_last_predicts_from_the_parts_rendered_here() {
+    let out = std::env::temp_dir().join(format!("frameless-bench-sort-last-{}", std::process::id()));
+    let output = bench(&["bench", "--only", "sort_last", "--volumes", "bucky", "--size", "64x48", "--link", "2,4", "--host-cores", "2", "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
+    let sort_last = &results["experiments"]["sort_last"];
+    assert!(sort_last["link_measured"] == true && sort_last["link"]["latency_us"] == 2.0 && sort_last["host_cores"] == 2, "{sort_last}");
+    let rows = sort_last["rows"].as_array().unwrap();
+    assert_eq!(rows.iter().map(|r| r["devices"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2, 4]);
+    for row in rows {
+        let n = row["devices"].as_f64().unwrap();
+        let parts: Vec<f64> = row["part_ms"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert_eq!(parts.len() as f64, n);
+        assert!(parts.iter().all(|&ms| ms > 0.0), "{row}");
+        let (slowest, sum) = (parts.iter().cloned().fold(0.0, f64::max), parts.iter().sum::<f64>());
+        let work = slowest.max(sum / n.min(2.0));
+        let predicted = row["predicted_ms"].as_f64().unwrap();
+        let exchange = row["compositing_ms"].as_f64().unwrap() + row["gather_ms"].as_f64().unwrap();
+        assert!((predicted - work - exchange).abs() < 1e-6 * predicted, "{row}");
+        // Over a link of 2 µs, each message costs at least that.
+        assert!(n == 1.0 && exchange == 0.0 || exchange >= (n.log2() + n - 1.0) * 2e-3, "{row}");
+        // The parts hold the volume, each at most its box and a halo.
+        let voxels: u64 = row["part_voxels"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum();
+        assert!(voxels >= 32 * 32 * 32, "{row}");
+    }
+    for (args, problem) in [(vec!["--only", "ratios", "--link", "1,2"], "sort_last"), (vec!["--only", "sort_last", "--link", "1"], "--link"), (vec!["--only", "sort_last", "--link", "1,0"], "--link")] {
+        let mut full = vec!["bench", "--out", "/tmp/frameless-bench-never", "--volumes", "bucky"];
+        full.extend(&args);
+        let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
     }

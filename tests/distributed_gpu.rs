@@ -102,7 +102,7 @@ fn each_part_matches_the_reference() {
     let volume = procedural("chameleon", Some(48)).unwrap();
     let tf = TransferFunction::from_spec("bone").unwrap();
     let settings = sized(33);
-    let split = Split::new(volume.dims, 4, 32).unwrap();
+    let split = Split::new(volume.dims, 4).unwrap();
     let source = PartSource::whole(volume.clone());
     for index in 0..4 {
         let part = split.part(index, Part::halo(false)).unwrap();

@@ -49,6 +49,48 @@ pub fn over_background(image: &[[f32; 4]], background: [f32; 3]) -> Vec<[f32; 4]
     image.iter().map(|p| [p[0] + (1.0 - p[3]) * background[0], p[1] + (1.0 - p[3]) * background[1], p[2] + (1.0 - p[3]) * background[2], p[3]]).collect()
 }
 
+/// A link between two renderers: measured between ranks 0 and 1 by ping-pong
+/// (`distributed::mpi::measure_link`: the one-way latency of an 8-byte message, half the mean
+/// round trip, and the bandwidth of a message of `bytes`), or given (`bytes` 0).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Link {
+    /// One-way latency of an 8-byte message, µs.
+    pub latency_us: f64,
+    /// One-way bandwidth, GB/s.
+    pub gb_per_s: f64,
+    /// The message the bandwidth was measured with, bytes (0: assumed).
+    pub bytes: u64,
+}
+
+impl Link {
+    /// ms to send one message of `bytes`.
+    pub fn ms(&self, bytes: f64) -> f64 {
+        self.latency_us * 1e-3 + bytes / (self.gb_per_s * 1e9) * 1e3
+    }
+}
+
+/// Bytes a pixel of a part's image takes on the link (premultiplied RGBA, f32).
+pub const PIXEL_BYTES: u64 = 16;
+
+/// What binary swap and the gather of an image of `pixels` among `parts` renderers cost over
+/// `link`, ms, by the schedule `swap` and `held_after` give (each round one message each way
+/// at once, then the over operator at `over_ns` a pixel on what is kept; the gather's messages
+/// one after another at the part that writes the image): (compositing, gather).
+pub fn predicted_ms(pixels: usize, parts: u32, link: &Link, over_ns: f64) -> (f64, f64) {
+    if parts < 2 {
+        return (0.0, 0.0);
+    }
+    let rounds = parts.trailing_zeros();
+    let compositing = (0..rounds)
+        .map(|round| {
+            let (keep, send) = swap(0, round, pixels);
+            link.ms((send.len() as u64 * PIXEL_BYTES) as f64) + keep.len() as f64 * over_ns * 1e-6
+        })
+        .sum();
+    let gather = (1..parts).map(|part| link.ms((held_after(part, rounds, pixels).len() as u64 * PIXEL_BYTES) as f64)).sum();
+    (compositing, gather)
+}
+
 /// Binary swap of the parts' premultiplied images (part i's at `images[i]`) in one process,
 /// the exchange in memory: the rounds the MPI transport runs between processes, then the
 /// shares gathered. The eye in the whole volume's voxels orders each round's pair.
@@ -117,8 +159,19 @@ mod tests {
     }
 
     #[test]
+    fn the_predicted_exchange_follows_the_schedule() {
+        let link = Link { latency_us: 10.0, gb_per_s: 1.0, bytes: 0 };
+        // 4 parts, 1000 pixels: rounds send 500 and 250 pixels, the gather three shares of 250.
+        let (compositing, gather) = predicted_ms(1000, 4, &link, 2.0);
+        let ms = |pixels: f64| 0.01 + pixels * 16.0 / 1e9 * 1e3;
+        assert!((compositing - (ms(500.0) + ms(250.0) + (500.0 + 250.0) * 2e-6)).abs() < 1e-12, "{compositing}");
+        assert!((gather - 3.0 * ms(250.0)).abs() < 1e-12, "{gather}");
+        assert_eq!(predicted_ms(1000, 1, &link, 2.0), (0.0, 0.0));
+    }
+
+    #[test]
     fn binary_swap_matches_compositing_in_visibility_order() {
-        let split = Split::new([64, 48, 40], 8, 8).unwrap();
+        let split = Split::new([64, 48, 40], 8).unwrap();
         let mut next = seeded(7);
         let images: Vec<Vec<[f32; 4]>> = (0..8)
             .map(|_| {

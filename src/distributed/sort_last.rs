@@ -100,6 +100,9 @@ pub struct PartImage {
     pub eye_voxel: [f64; 3],
     /// The `raycast` stage's GPU time, ms.
     pub raycast_ms: f64,
+    /// The GPU time of the whole render (raycast and the image's readback, and a streamed
+    /// volume's uploads), ms: what a part costs its device.
+    pub gpu_ms: f64,
     /// Voxels the part's volume holds (its box and halo).
     pub voxels: u64,
     /// The samples its rays took.
@@ -117,7 +120,7 @@ pub fn part_renderer(ctx: &Context, source: &PartSource, part: Part, ranges: ((f
 /// A part's image from `camera` by its renderer (`part_renderer`).
 pub fn render_part(renderer: &mut FramedRenderer, camera: &Camera) -> Result<PartImage, Error> {
     let frame = renderer.render(camera)?;
-    Ok(PartImage { eye_voxel: eye_voxel(renderer, camera)?, raycast_ms: frame.times.ms("raycast"), voxels: renderer.volume().voxel_count(), samples: frame.samples(), image: frame.colour })
+    Ok(PartImage { eye_voxel: eye_voxel(renderer, camera)?, raycast_ms: frame.times.ms("raycast"), gpu_ms: frame.times.total_ms(), voxels: renderer.volume().voxel_count(), samples: frame.samples(), image: frame.colour })
 }
 
 /// Every part of a split on one device, rendered in turn and composited by binary swap in
@@ -131,7 +134,7 @@ pub struct InProcess {
 impl InProcess {
     /// The renderers of the split of `source` into `parts` on `ctx`, through `tf` with `settings`.
     pub fn new(ctx: &Context, source: &PartSource, parts: u32, tf: &TransferFunction, settings: &RenderSettings) -> Result<InProcess, Error> {
-        let split = Split::new(source.dims(), parts, crate::framed::bricks::BRICK_EDGE).map_err(Error::Settings)?;
+        let split = Split::new(source.dims(), parts).map_err(Error::Settings)?;
         let halo = Part::halo(settings.raycast.shading);
         let boxes: Vec<Part> = (0..parts).map(|i| split.part(i, halo)).collect::<Result<_, _>>().map_err(Error::Settings)?;
         let mut ranges = Vec::new();

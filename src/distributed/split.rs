@@ -1,9 +1,9 @@
 //! The k-d split of a volume's voxels among N renderers (N a power of two) and the visibility
 //! order of its parts from an eye: no GPU.
 //!
-//! The split halves the box of the voxels in its longest side, at a brick face where the side
-//! spans two bricks or more (so each part holds whole bricks but at the far faces), else at its
-//! middle voxel, and recurses into both halves until there are N parts. Part i is the i-th leaf
+//! The split halves the box of the voxels in its longest side at its middle voxel and recurses
+//! into both halves until there are N parts: each part's volume is bricked from its own origin
+//! (`framed::part`), so its bricks are its share of the whole's, whatever the whole's grid. Part i is the i-th leaf
 //! from the left: at the split of depth d the bit (levels - 1 - d) of i says which half (0 the
 //! low side). Binary swap pairs the parts that differ in bit j in its round j, the halves of
 //! the split at depth levels - 1 - j, so every round composites two boxes that are neighbours
@@ -34,13 +34,12 @@ pub struct Split {
 
 impl Split {
     /// The split of a volume of `dims` voxels into `parts` boxes (a power of two, at most the
-    /// voxels along the axes allow), halving at faces of bricks of `brick_edge` voxels where it
-    /// can.
-    pub fn new(dims: [u32; 3], parts: u32, brick_edge: u32) -> Result<Split, String> {
+    /// voxels along the axes allow).
+    pub fn new(dims: [u32; 3], parts: u32) -> Result<Split, String> {
         if parts == 0 || !parts.is_power_of_two() {
             return Err(format!("{parts} parts: sort-last's binary swap takes a power of two (1, 2, 4, 8, ...)"));
         }
-        if dims.contains(&0) || brick_edge == 0 {
+        if dims.contains(&0) {
             return Err(format!("a volume of {dims:?} voxels cannot be split"));
         }
         let mut planes = vec![Plane { axis: 0, at: 0 }; parts as usize];
@@ -54,8 +53,7 @@ impl Split {
                 if extent[axis] < 2 {
                     return Err(format!("a volume of {dims:?} voxels has too few voxels for {parts} parts"));
                 }
-                let bricks = extent[axis].div_ceil(brick_edge);
-                let at = if bricks >= 2 { min[axis] + bricks / 2 * brick_edge } else { min[axis] + extent[axis] / 2 };
+                let at = min[axis] + extent[axis] / 2;
                 planes[node] = Plane { axis, at };
                 let (mut low_max, mut high_min) = (max, min);
                 low_max[axis] = at;
@@ -117,24 +115,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_boxes_tile_the_volume_at_brick_faces() {
-        let dims = [100, 64, 70];
-        let split = Split::new(dims, 4, 32).unwrap();
-        // x (100) at the second brick face, then each half's z (70) at the first.
-        assert_eq!(split.boxes, vec![([0, 0, 0], [64, 64, 32]), ([0, 0, 32], [64, 64, 70]), ([64, 0, 0], [100, 64, 32]), ([64, 0, 32], [100, 64, 70])]);
+    fn the_boxes_halve_the_longest_side_and_tile_the_volume() {
+        let dims = [100, 64, 71];
+        let split = Split::new(dims, 4).unwrap();
+        // x (100) at 50, then each half's z (71) at 35.
+        assert_eq!(split.boxes, vec![([0, 0, 0], [50, 64, 35]), ([0, 0, 35], [50, 64, 71]), ([50, 0, 0], [100, 64, 35]), ([50, 0, 35], [100, 64, 71])]);
         // Each voxel in one box.
         let volume: u64 = split.boxes.iter().map(|(min, max)| (0..3).map(|a| (max[a] - min[a]) as u64).product::<u64>()).sum();
-        assert_eq!(volume, 100 * 64 * 70);
-        assert_eq!(Split::new(dims, 1, 32).unwrap().boxes, vec![([0; 3], dims)]);
-        assert!(Split::new(dims, 3, 32).is_err());
-        assert!(Split::new([1, 1, 1], 2, 32).is_err());
-        // A side of one brick is halved at its middle voxel.
-        assert_eq!(Split::new([20, 10, 10], 2, 32).unwrap().boxes[0].1, [10, 10, 10]);
+        assert_eq!(volume, 100 * 64 * 71);
+        assert_eq!(Split::new(dims, 1).unwrap().boxes, vec![([0; 3], dims)]);
+        assert!(Split::new(dims, 3).is_err());
+        assert!(Split::new([1, 1, 1], 2).is_err());
     }
 
     #[test]
     fn the_visibility_order_puts_the_eye_s_side_first() {
-        let split = Split::new([64, 64, 64], 4, 16).unwrap();
+        let split = Split::new([64, 64, 64], 4).unwrap();
         // Root splits x at 32, then y at 32: parts 0 (x low, y low), 1 (x low, y high), 2, 3.
         assert_eq!(split.visibility_order([-10.0, -10.0, 32.0]), vec![0, 1, 2, 3]);
         assert_eq!(split.visibility_order([100.0, 50.0, 32.0]), vec![3, 2, 1, 0]);

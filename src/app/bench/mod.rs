@@ -28,6 +28,7 @@ pub mod progress;
 mod quality;
 mod ratios;
 mod scaling;
+mod sort_last;
 pub mod report;
 mod subgroups;
 mod workgroups;
@@ -96,6 +97,8 @@ choice! {
         Motion = "motion",
         /// Sort-first and sort-last over several devices, simulated from measured costs.
         Scaling = "scaling",
+        /// Sort-last over N devices predicted from every part rendered here and a measured link.
+        SortLast = "sort_last",
     }
 }
 
@@ -137,6 +140,11 @@ pub struct EvaluationOptions {
     pub views: Vec<View>,
     /// The peer file equal_error matches (none: our own default is the peer).
     pub peers: Option<PathBuf>,
+    /// The link sort_last predicts over, as `render --distributed sort-last --measure-link`
+    /// measured it (none: an assumed one, stated).
+    pub link: Option<crate::distributed::composite::Link>,
+    /// The cores sort_last's devices share on one host (none: each device its own).
+    pub host_cores: Option<u32>,
 }
 
 pub(crate) struct Plan {
@@ -208,6 +216,9 @@ pub(crate) struct Setup<'a> {
     pub(crate) views: Vec<View>,
     /// equal_error's cases from the peer file (none: the run's data sets, our default the peer).
     pub(crate) peers: Option<Vec<equal_error::Case>>,
+    /// sort_last's link (none: `sort_last::ASSUMED_LINK`) and the cores its devices share.
+    pub(crate) link: Option<crate::distributed::composite::Link>,
+    pub(crate) host_cores: Option<u32>,
 }
 
 impl Setup<'_> {
@@ -245,6 +256,7 @@ impl Setup<'_> {
             Experiment::Budget => budget::ticks(self),
             Experiment::Motion => motion::ticks(self),
             Experiment::Scaling => volumes * (2 * n + 1),
+            Experiment::SortLast => sort_last::ticks(self),
         }
     }
 }
@@ -271,6 +283,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Budget => budget::budget(setup, out),
         Experiment::Motion => motion::motion(setup, out),
         Experiment::Scaling => scaling::scaling(setup, out),
+        Experiment::SortLast => sort_last::sort_last(setup, out),
     }
 }
 
@@ -302,12 +315,15 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         Some(_) => return Err(Error::Settings("a peer file (--peer) is for the equal_error experiment, which this run does not take".into())),
         None => None,
     };
-    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views, peers };
+    if (options.link.is_some() || options.host_cores.is_some()) && !chosen.contains(&Experiment::SortLast) {
+        return Err(Error::Settings("a link (--link) and host cores (--host-cores) are for the sort_last experiment, which this run does not take".into()));
+    }
+    let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views, peers, link: options.link, host_cores: options.host_cores };
     // What the results depend on: a checkpoint of another run is never taken up.
     let key = serde_json::json!({
         "suite": options.suite.name(), "volumes": options.volumes, "size": [setup.plan.width, setup.plan.height],
         "iterations": setup.plan.iterations, "device": ctx.info().name, "version": env!("CARGO_PKG_VERSION"), "calibration": setup.calibration.source,
-        "views": setup.views.iter().map(|v| v.name()).collect::<Vec<_>>(), "peers": options.peers,
+        "views": setup.views.iter().map(|v| v.name()).collect::<Vec<_>>(), "peers": options.peers, "link": options.link, "host_cores": options.host_cores,
     });
     let total = chosen.iter().map(|&e| setup.ticks(e)).sum();
     let mut out = Report::new(&options.out, Progress::new(options.progress, "frameless bench", total))?;

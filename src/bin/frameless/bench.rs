@@ -51,6 +51,15 @@ pub(crate) struct BenchArgs {
     /// own default configuration is the peer, on each --volumes data set].
     #[arg(long, value_name = "FILE")]
     peer: Option<PathBuf>,
+    /// The link sort_last predicts binary swap over: one-way latency in µs and bandwidth in
+    /// GB/s, as `mpirun -np 2 frameless render --distributed sort-last --measure-link` reports
+    /// them (`link` in its JSON) [default: an assumed 25 GB/s without latency, stated].
+    #[arg(long, value_name = "US,GBPS")]
+    link: Option<String>,
+    /// The cores sort_last's devices share on one host (lavapipe devices of one thread each,
+    /// LP_NUM_THREADS=1): their parts' time shared out [default: each device its own].
+    #[arg(long, value_name = "C", value_parser = clap::value_parser!(u32).range(1..))]
+    host_cores: Option<u32>,
 }
 
 pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
@@ -70,9 +79,21 @@ pub(crate) fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         bail!("--iterations must be at least 1");
     }
     let volumes = if args.volumes.is_empty() { suite.default_volumes() } else { args.volumes.clone() };
+    let link = match &args.link {
+        Some(text) => {
+            let parsed = text.split_once(',').and_then(|(l, b)| Some((l.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?)));
+            match parsed {
+                Some((latency_us, gb_per_s)) if latency_us >= 0.0 && latency_us.is_finite() && gb_per_s > 0.0 && gb_per_s.is_finite() => {
+                    Some(frameless::distributed::composite::Link { latency_us, gb_per_s, bytes: 0 })
+                }
+                _ => bail!("--link '{text}': expected LATENCY_US,GB_PER_S (a latency of at least 0, a positive bandwidth), for example 0.6,7.1"),
+            }
+        }
+        None => None,
+    };
     let ctx = open_context()?;
     // A bar on a terminal; a line a percent when stderr goes to a log.
-    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone(), views: args.views.clone(), peers: args.peer.clone() };
+    let options = EvaluationOptions { suite, volumes, out: args.out.clone(), size, iterations: args.iterations, only: args.only.clone(), progress: ProgressStyle::for_stderr(), resume: args.resume, calibration: args.calibration.clone(), views: args.views.clone(), peers: args.peer.clone(), link, host_cores: args.host_cores };
     let written = frameless::app::bench::run(&ctx, &options)?;
     say!("wrote {} and {} other files to {}", written.report.display(), written.files.len() - 1, args.out.display());
     let messages = ctx.validation_messages();

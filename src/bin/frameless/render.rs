@@ -37,6 +37,7 @@ pub(crate) struct RenderArgs {
     out: PathBuf,
     /// Render this many times in one process and report per stage the min, median and mean
     /// over the renders after the first (warm timings; the first, cold, is reported on its own).
+    /// With --distributed: each rank's means over the renders after the first.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     repeat: u32,
     /// Also write the volume as the renderer holds it (scaled, turned upright) to this file as
@@ -63,6 +64,10 @@ pub(crate) struct RenderArgs {
     /// built with the feature `mpi`.
     #[arg(long, value_enum, value_name = "MODE")]
     distributed: Option<Distributed>,
+    /// With --distributed over two ranks or more: also measure the link between ranks 0 and 1
+    /// by ping-pong (latency of 8 bytes, bandwidth of an image's worth), `link` in the report.
+    #[arg(long, requires = "distributed")]
+    measure_link: bool,
 }
 
 /// How `render --distributed` divides the work.
@@ -195,11 +200,11 @@ fn render_sort_last(_args: &RenderArgs, _scene: frameless::scene::ResolvedScene)
 /// `render --distributed sort-last`: this process one rank of the MPI run.
 #[cfg(feature = "mpi")]
 fn render_sort_last(args: &RenderArgs, scene: frameless::scene::ResolvedScene) -> anyhow::Result<()> {
-    use frameless::distributed::mpi::render_sort_last;
+    use frameless::distributed::mpi::{measure_link, render_sort_last};
     use frameless::distributed::sort_last::PartSource;
 
-    if args.image_sample_distance.is_some_and(|d| d != 1.0) || args.repeat > 1 || args.save_volume.is_some() {
-        bail!("--distributed renders one image at full size: --image-sample-distance, --repeat and --save-volume are not taken with it");
+    if args.image_sample_distance.is_some_and(|d| d != 1.0) || args.save_volume.is_some() {
+        bail!("--distributed renders the image at full size from the parts: --image-sample-distance and --save-volume are not taken with it");
     }
     let Some(universe) = mpi::initialize() else { bail!("MPI could not be initialised (is this process started by mpirun, and MPI not initialised twice?)") };
     let world = universe.world();
@@ -207,8 +212,10 @@ fn render_sort_last(args: &RenderArgs, scene: frameless::scene::ResolvedScene) -
     let ctx = open_context()?;
     let source = PartSource::open(&scene.volume, scene.orientation)?;
     let settings = scene.settings.render();
-    let Some(image) = render_sort_last(&world, &ctx, &source, &tf, &settings, &scene.camera)? else { return Ok(()) };
+    let rendered = render_sort_last(&world, &ctx, &source, &tf, &settings, &scene.camera, args.repeat)?;
     let (width, height) = settings.size();
+    let link = if args.measure_link { measure_link(&world, width as usize * height as usize * 16) } else { None };
+    let Some(image) = rendered else { return Ok(()) };
     let frame = frameless::framed::render::Frame { width, height, colour: image.colour, ray_info: Vec::new(), times: Default::default(), stream: None, brick_steps: None };
     frame.write_png(&args.out)?;
     let nan_pixels = frame.nan_pixels();
@@ -226,9 +233,11 @@ fn render_sort_last(args: &RenderArgs, scene: frameless::scene::ResolvedScene) -
             "width": width,
             "height": height,
             "distributed": "sort-last",
+            "repeat": args.repeat,
             "ranks": image.ranks,
             "largest_part_share": largest_share,
             "slowest_raycast_ms": slowest,
+            "link": link,
             "validation_messages": ctx.validation_messages().len(),
             "nan_pixels": nan_pixels,
             "out": args.out.display().to_string(),
@@ -236,12 +245,16 @@ fn render_sort_last(args: &RenderArgs, scene: frameless::scene::ResolvedScene) -
         say!("{report}");
     } else {
         say!("sort-last over {ranks} ranks: {} {}x{}x{} -> {} ({width}x{height}) on {}", source.name(), dims[0], dims[1], dims[2], args.out.display(), ctx.info().name);
-        say!("  {:>4} {:>24} {:>12} {:>10} {:>12} {:>9} {:>12}", "rank", "part", "voxels", "raycast", "composite", "gather", "bytes sent");
+        say!("  {:>4} {:>24} {:>12} {:>10} {:>12} {:>9} {:>10} {:>12}", "rank", "part", "voxels", "raycast", "composite", "gather", "image", "bytes sent");
         for r in &image.ranks {
             let part = format!("{:?}..{:?}", r.min, r.max);
-            say!("  {:>4} {part:>24} {:>12} {:>7.2} ms {:>9.2} ms {:>6.2} ms {:>12}", r.rank, r.voxels, r.raycast_ms, r.composite_ms, r.gather_ms, r.bytes_sent);
+            say!("  {:>4} {part:>24} {:>12} {:>7.2} ms {:>9.2} ms {:>6.2} ms {:>7.2} ms {:>12}", r.rank, r.voxels, r.raycast_ms, r.composite_ms, r.gather_ms, r.image_ms, r.bytes_sent);
         }
+        say!("  the image on rank 0 {:.2} ms after the ranks started (host clock)", image.ranks[0].image_ms);
         say!("  largest part {largest_share:.3} of an equal share (with its halo), {nan_pixels} NaN pixels");
+        if let Some(link) = link {
+            say!("  link between ranks 0 and 1: {:.1} µs one way (8 bytes), {:.2} GB/s ({} bytes)", link.latency_us, link.gb_per_s, link.bytes);
+        }
     }
     if nan_pixels > 0 {
         bail!("{nan_pixels} pixels are NaN or infinite");
