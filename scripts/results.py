@@ -38,6 +38,7 @@ SECTIONS = [
     ("stream-nifti", "The full-size chameleon streamed from a NIfTI file", "docs/stream/chameleon-nifti", "`scripts/stream-from-nifti`: the same chameleon written out by `frameless export` as an uncompressed NIfTI-1 file (2.2 GB) and run streamed from it (`volume_mapped`: its voxels read where they lie in the file, not held in memory), beside the same volume generated in memory, with the arguments of the run above: the bricks it uploaded, when every brick its samples needed was in, and the file's last frame against the generated one's (`compare.json`; 100 dB: every pixel equal)."),
     ("stream-mri", "A real MRI streamed, framed", "docs/stream/ch2-render", "`frameless render` of the MNI ch2 head (181x217x181 uint8, in `tests/data`) in bricks with an atlas of 32 MiB (240 slots for its 252 bricks), so that it is streamed: the same image as with every brick resident (`frameless compare` against that render: 100 dB, every pixel equal; `tests/stream_gpu.rs` checks it bit for bit on other volumes)."),
     ("scaling", "Scaling past one device, simulated from measured costs", "docs/scaling", "`frameless bench --only scaling`: sort-first and sort-last at 1 to 64 devices, predicted from this device's measured per-leaf and per-brick costs; the plan it backs is [scaling.md](scaling.md) (issue: out of core, item 5)."),
+    ("sort-last", "Sort-last over MPI, measured", "docs/sort-last", "`scripts/sort-last`: `mpirun -np 2` and `-np 4` of `frameless render --distributed sort-last` (each rank its own lavapipe device, its part of a k-d split of the voxels and a halo; binary swap) against one device, on the full-size chameleon without early termination; then, every device one thread, each MPI run's time against `frameless bench --only sort_last`'s prediction from every part rendered alone and the link the run measured (issue: MPI, items 2, 4 and 5)."),
     ("soak", "The soak", "docs/soak", "`frameless soak`: the frameless loop for a long time under a rotating camera, the 2-d tree verified on the device every 1000 iterations, the iteration counter wrapping half way, memory sampled after the warm-up and at the end (issue: reliability)."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
     ("thesis", "The thesis suite", "docs/thesis", "`frameless bench --suite thesis` at the thesis' sizes (1024x768, 589,824 samples, 1000 iterations a configuration), experiment by experiment (`scripts/thesis-suite`)."),
@@ -400,6 +401,12 @@ def headline():
         state = "complete" if s["missing"] == 0 else f"{s['missing']} bricks still missing"
         run = f"frameless: every brick its samples needed in after {r['stream_complete_iteration'] + 1} iterations ({r['stream_complete_gpu_ms'] / 1e3:.1f} s GPU)" if r.get("stream_complete_iteration") is not None else "frameless: bricks still missing after the run"
         rows.append((f"Out of core: the full-size chameleon ({'x'.join(map(str, f['dims']))} {f['voxel_type']}) on a 2 GiB device heap, {f['width']}x{f['height']}, bricks streamed", f"framed: first image {s['first_ms']:.0f} ms GPU, {state} after {s['passes']} passes ({s['total_ms'] / 1e3:.1f} s GPU, {s['uploaded']} bricks, at most {s['upload_bricks']} a pass); {run}", link("stream-render")))
+    sort_last = path("docs/sort-last/results.json")
+    if os.path.exists(sort_last):
+        r = json.load(open(sort_last))
+        exact = "; ".join(f"{e['ranks']} ranks: at most {e['max_levels_apart']:.0f} level{'s' if e['max_levels_apart'] != 1 else ''} apart, largest part {e['largest_part_share']:.3f} of an equal share" for e in r["exactness"])
+        check = ", ".join(f"{c['ranks']} ranks {c['predicted_over_measured']:.2f}" for c in r["check"])
+        rows.append((f"Sort-last over MPI: {r['volume']} split among ranks, each its own lavapipe device, against one device (goal: within 1 level; the prediction within 20% of the measured time)", f"{exact}; predicted over measured time ({r['check_volume']}, one thread a device): {check}", link("sort-last")))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
@@ -413,19 +420,28 @@ def main():
     for s in SECTIONS:
         parts.append(section(*s))
     open(path(DOCS, "results.md"), "w").write("\n\n".join(p.rstrip("\n") for p in parts) + "\n")
+    # The recorded tables scaling.md shows between its markers.
     scaling_doc = path(DOCS, "scaling.md")
-    run = run_txt("docs/scaling")
-    if os.path.exists(scaling_doc) and run is not None and os.path.exists(path("docs/scaling", "report.md")):
+    for marker, folder in [("scaling", "docs/scaling"), ("sort-last", "docs/sort-last")]:
+        run = run_txt(folder)
+        if not os.path.exists(scaling_doc) or run is None:
+            continue
         doc = open(scaling_doc).read()
-        head, tail = "<!-- scaling -->", "<!-- end of scaling -->"
-        if head in doc:
-            body = report_sections(open(path("docs/scaling", "report.md")).read(), "docs/scaling")
+        head, tail = f"<!-- {marker} -->", f"<!-- end of {marker} -->"
+        if head not in doc:
+            continue
+        if os.path.exists(path(folder, "report.md")):
+            body = report_sections(open(path(folder, "report.md")).read(), folder)
             body = re.sub(r"^#+ .*\n", "", body, count=1, flags=re.M)
-            i = doc.index(head) + len(head)
-            j = doc.index(tail, i)
-            text = "\n" + provenance("docs/scaling", run) + "\n\n" + body.strip() + "\n"
-            # Links relative to docs/, where scaling.md lies too.
-            open(scaling_doc, "w").write(doc[:i] + text + doc[j:])
+        elif os.path.exists(path(folder, "output.md")):
+            body = re.sub(r"^#+ .*\n", "", output_body(open(path(folder, "output.md")).read()), count=1, flags=re.M)
+        else:
+            continue
+        i = doc.index(head) + len(head)
+        j = doc.index(tail, i)
+        text = "\n" + provenance(folder, run) + "\n\n" + body.strip() + "\n"
+        # Links relative to docs/, where scaling.md lies too.
+        open(scaling_doc, "w").write(doc[:i] + text + doc[j:])
     readme = open(path("README.md")).read()
     head, tail = "<!-- headline -->", "<!-- end of headline -->"
     if head in readme:
