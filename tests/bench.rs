@@ -431,6 +431,7 @@ fn sort_last_predicts_from_the_parts_rendered_here() {
         let predicted = row["predicted_ms"].as_f64().unwrap();
         let exchange = row["compositing_ms"].as_f64().unwrap() + row["gather_ms"].as_f64().unwrap();
         assert!((predicted - work - exchange).abs() < 1e-6 * predicted, "{row}");
+        assert!(row["part_gpu_ms"].as_array().unwrap().iter().zip(&parts).all(|(gpu, &host)| gpu.as_f64().unwrap() > 0.0 && gpu.as_f64().unwrap() <= host), "a part's host time holds its GPU time: {row}");
         // Over a link of 2 µs, each message costs at least that.
         assert!(n == 1.0 && exchange == 0.0 || exchange >= (n.log2() + n - 1.0) * 2e-3, "{row}");
         // The parts hold the volume, each at most its box and a halo.

@@ -101,8 +101,11 @@ pub struct PartImage {
     /// The `raycast` stage's GPU time, ms.
     pub raycast_ms: f64,
     /// The GPU time of the whole render (raycast and the image's readback, and a streamed
-    /// volume's uploads), ms: what a part costs its device.
+    /// volume's uploads), ms.
     pub gpu_ms: f64,
+    /// Host time of the render, from its submission to its image in host memory (the GPU work,
+    /// the driver's and the readback's), ms: what a part costs its device and process.
+    pub host_ms: f64,
     /// Voxels the part's volume holds (its box and halo).
     pub voxels: u64,
     /// The samples its rays took.
@@ -119,8 +122,10 @@ pub fn part_renderer(ctx: &Context, source: &PartSource, part: Part, ranges: ((f
 
 /// A part's image from `camera` by its renderer (`part_renderer`).
 pub fn render_part(renderer: &mut FramedRenderer, camera: &Camera) -> Result<PartImage, Error> {
+    let started = std::time::Instant::now();
     let frame = renderer.render(camera)?;
-    Ok(PartImage { eye_voxel: eye_voxel(renderer, camera)?, raycast_ms: frame.times.ms("raycast"), gpu_ms: frame.times.total_ms(), voxels: renderer.volume().voxel_count(), samples: frame.samples(), image: frame.colour })
+    let host_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(PartImage { eye_voxel: eye_voxel(renderer, camera)?, raycast_ms: frame.times.ms("raycast"), gpu_ms: frame.times.total_ms(), host_ms, voxels: renderer.volume().voxel_count(), samples: frame.samples(), image: frame.colour })
 }
 
 /// Every part of a split on one device, rendered in turn and composited by binary swap in
