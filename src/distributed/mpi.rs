@@ -121,11 +121,10 @@ pub fn render_sort_last(world: &SimpleCommunicator, ctx: &Context, source: &Part
     // The whole volume's value ranges: the union of the parts' (one volume generated or cut a rank).
     let volume = all_ok(world, source.volume(&part))?;
     let local = [volume.value_range.0, volume.source_range.0, -volume.value_range.1, -volume.source_range.1];
-    drop(volume);
     let mut lowest = [0.0f64; 4];
     world.all_reduce_into(&local[..], &mut lowest[..], SystemOperation::min());
     let ranges = ((lowest[0], -lowest[2]), (lowest[1], -lowest[3]));
-    let mut renderer = all_ok(world, part_renderer(ctx, source, part, ranges, tf, settings))?;
+    let mut renderer = all_ok(world, part_renderer(ctx, volume, part, ranges, tf, settings))?;
     let renders = renders.max(1);
     let measured = if renders > 1 { renders - 1 } else { 1 };
     let (mut raycast_ms, mut gpu_ms, mut image_ms, mut composite_ms, mut gather_ms, mut bytes_sent) = (0.0, 0.0, 0.0, 0.0, 0.0, 0u64);

@@ -112,10 +112,9 @@ pub struct PartImage {
     pub samples: u64,
 }
 
-/// The renderer of part `part` of `source` through `tf` on `ctx`, its volume given the whole's
-/// value ranges `ranges` (`union_of_ranges`).
-pub fn part_renderer(ctx: &Context, source: &PartSource, part: Part, ranges: ((f64, f64), (f64, f64)), tf: &TransferFunction, settings: &RenderSettings) -> Result<FramedRenderer, Error> {
-    let mut volume = source.volume(&part)?;
+/// The renderer of part `part` (`volume`, as `PartSource::volume` gives it) through `tf` on
+/// `ctx`, its volume given the whole's value ranges `ranges` (`union_of_ranges`).
+pub fn part_renderer(ctx: &Context, mut volume: Volume, part: Part, ranges: ((f64, f64), (f64, f64)), tf: &TransferFunction, settings: &RenderSettings) -> Result<FramedRenderer, Error> {
     (volume.value_range, volume.source_range) = ranges;
     FramedRenderer::new(ctx, volume, tf, part_settings(settings, part))
 }
@@ -142,13 +141,10 @@ impl InProcess {
         let split = Split::new(source.dims(), parts).map_err(Error::Settings)?;
         let halo = Part::halo(settings.raycast.shading);
         let boxes: Vec<Part> = (0..parts).map(|i| split.part(i, halo)).collect::<Result<_, _>>().map_err(Error::Settings)?;
-        let mut ranges = Vec::new();
-        for part in &boxes {
-            let volume = source.volume(part)?;
-            ranges.push((volume.value_range, volume.source_range));
-        }
-        let ranges = union_of_ranges(&ranges);
-        let renderers = boxes.iter().map(|&part| part_renderer(ctx, source, part, ranges, tf, settings)).collect::<Result<_, _>>()?;
+        // Each part's volume made once: its range first, then its renderer.
+        let volumes: Vec<Volume> = boxes.iter().map(|part| source.volume(part)).collect::<Result<_, _>>()?;
+        let ranges = union_of_ranges(&volumes.iter().map(|v| (v.value_range, v.source_range)).collect::<Vec<_>>());
+        let renderers = volumes.into_iter().zip(&boxes).map(|(volume, &part)| part_renderer(ctx, volume, part, ranges, tf, settings)).collect::<Result<_, _>>()?;
         Ok(InProcess { split, renderers, background: settings.image.background.0.map(|c| c as f32) })
     }
 
