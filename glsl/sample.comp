@@ -75,6 +75,11 @@ const bool CLIPPED = false;
 // along bands of STRATA_BAND rows, column by column, cut into as many strata as the leaf has
 // samples, each sample a pixel of its own stratum (a run's lanes on neighbouring strata).
 layout(constant_id = 25) const uint ORDER = 0u;
+// Sort-first (`distributed::sort_first`): this renderer samples only the leaves `leaf_owned`
+// marks (the rest of the budget's invocations return at once, so that every sample keeps the
+// index, pixel and offset the single renderer gives it) and lists every sample it stores
+// (`shared_list`), which the display rank's `gather` stage writes into its deep buffer.
+layout(constant_id = 29) const bool SHARED = false;
 
 #include "volume_bindings.glsl"
 #include "raycast_common.glsl"
@@ -111,6 +116,11 @@ layout(std430, set = 0, binding = 22) buffer Claim { uint claim[]; };
 // the invocation holds no sample, the sub-pixel offset's x and y as float bits: what
 // `model_lines` replays the ray from).
 layout(std430, set = 0, binding = 23) writeonly buffer Invocations { uvec4 invocations[]; };
+// Sort-first only: per leaf position 1 where this renderer samples the leaf, and the list of
+// the samples it stored: a count, then two quads a sample, (pixel, meta.x, meta.y, 0) and
+// its colour's f32 bits (SHARED_SAMPLE_QUADS in interface.glsl).
+layout(set = 0, binding = 24) uniform usamplerBuffer leaf_owned;
+layout(std430, set = 0, binding = 25) buffer SharedList { uint shared_count; uint shared_pad[3]; uvec4 shared_samples[]; };
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -347,6 +357,8 @@ void main() {
         xy = uvec2(b.x + place - row * tile_width, b.y + row);
         pixel = xy.y * params.image.x + xy.x;
     }
+    // Another renderer's leaf: it takes this sample.
+    if (SHARED && leaf_position != NONE && texelFetch(leaf_owned, int(leaf_position)).r == 0u) return;
 
     vec2 offset = vec2(0.5);
     if (JITTER && params.jitter > 0.0) {
@@ -383,6 +395,11 @@ void main() {
             store_colour(layer * pixels + pixel, colour);
             deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
             if (DISTANCES) deep_distance[layer * pixels + pixel] = distance;
+            if (SHARED) {
+                uint k = atomicAdd(shared_count, 1u);
+                shared_samples[SHARED_SAMPLE_QUADS * k] = uvec4(pixel, push.iteration, pack_offset(offset), 0u);
+                shared_samples[SHARED_SAMPLE_QUADS * k + 1u] = floatBitsToUint(colour);
+            }
         }
         if (HIT_MATTER) hit = colour.a > 0.0;
         // A missing brick's mean went into this sample: its leaf is not converged.

@@ -54,6 +54,8 @@
 // sample, the strata order (`sampler.tile_order`): the rows of a band its tile's pixels are
 // laid along.
 #define STRATA_BAND 4u
+// Sort-first: quads of one listed sample (sample.comp's `shared_list`, gather.comp).
+#define SHARED_SAMPLE_QUADS 2u
 
 // Kernel codes: the value of each choice a kernel takes as a specialization constant, written
 // here once. The Rust enums of `frameless::settings` take them as their discriminants, so a

@@ -19,6 +19,7 @@ pub mod check;
 pub mod condition;
 pub mod deep_buffer;
 pub mod display;
+pub mod gather;
 pub mod gradients;
 pub mod leaf_map;
 pub mod model_lines;
@@ -130,6 +131,59 @@ pub struct FramelessRenderer {
     stream_step: Option<StreamStep>,
     /// The `seed` stage, built when the renderer is first seeded (`seed`).
     seed: Option<crate::frameless::seed::Seed>,
+    /// Sort-first: what a rank's share of an iteration needs (`new_shared`).
+    share: Option<Share>,
+    /// Sort-first: the iteration begun by `sample_share`, ended by `finish_share` or `skip_image`.
+    pending: Option<Plan>,
+}
+
+/// What an iteration decided before it recorded anything (`FramelessRenderer::begin`).
+#[derive(Clone, Copy, Debug)]
+struct Plan {
+    iteration: u32,
+    samples: u32,
+    frame: FilterFrame,
+    /// The samples were warped toward this view (reprojection or prediction).
+    moved: bool,
+    /// How far the view's content moved since the views warped from, pixels (prediction).
+    screen_motion: f64,
+    /// The leaves' hit states start again (a new view with per-view hit states).
+    new_hit_states: bool,
+    /// The `check` stage runs in this iteration.
+    check: bool,
+}
+
+/// A sort-first rank's buffers (`distributed::sort_first`): the leaves it samples, the list its
+/// `sample` stage fills and where the host reads it and the leaves' feedback, and on the
+/// display rank the `gather` stage with the other ranks' samples.
+struct Share {
+    /// Per leaf position 1 where this rank samples the leaf.
+    owned: Buffer,
+    /// `sample`'s list: a count, then `ListedSample`s (at most the iteration's samples).
+    list: Buffer,
+    list_readback: Buffer,
+    /// The hit states, then the sample counts, per leaf position.
+    leaves_readback: Buffer,
+    /// The other ranks' samples (the display rank's `gather`).
+    incoming: Buffer,
+    gather: crate::frameless::gather::Gather,
+    /// The most samples an iteration takes (the list's capacity).
+    capacity: u32,
+}
+
+/// What one rank took in its share of a sort-first iteration (`FramelessRenderer::sample_share`).
+#[derive(Clone, Debug, Default)]
+pub struct Taken {
+    /// The samples it stored, as its `sample` stage listed them.
+    pub listed: Vec<crate::frameless::gather::ListedSample>,
+    /// Per leaf position, the hit state after its samples (what the tree held for the leaves
+    /// of others).
+    pub leaf_state: Vec<u32>,
+    /// Per leaf position, the samples it took in the iteration (0 for the leaves of others;
+    /// kept only where a filter reads them).
+    pub leaf_samples: Vec<u32>,
+    /// The GPU time of its stages.
+    pub times: StageTimes,
 }
 
 /// The samples of an iteration under `ratio_of = "covered"`: `ratio` x the `covered` pixels,
@@ -143,6 +197,42 @@ pub fn covered_samples(ratio: f64, covered: u32, pixels: u32, leaves: u32) -> u3
 impl FramelessRenderer {
     /// A renderer of `volume` through `tf` with `settings`, checked against the settings' own rules and the device's limits before anything is allocated.
     pub fn new(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
+        FramelessRenderer::build(ctx, volume, tf, settings, false)
+    }
+
+    /// A renderer for one rank of a sort-first run (`distributed::sort_first`): its `sample`
+    /// stage samples only the leaves `sample_share` is given and lists what it stored; the
+    /// display rank gathers the others' lists (`finish_share`). Refused for what would make a
+    /// rank's samples differ from the single renderer's or depend on another rank's: random
+    /// sampling (no tiles to own), reprojection and prediction (a warp moves samples between
+    /// tiles), allocation by score, a time budget and the covered ratio (the display rank's
+    /// figures), modelled warps and a streamed volume.
+    pub fn new_shared(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings) -> Result<FramelessRenderer, Error> {
+        let refuse = |what: &str| Err(Error::Settings(format!("sort-first does not take {what}")));
+        let sampler = &settings.sampler;
+        if !settings.uses_tree() {
+            return refuse("random sampling (distribution = \"random\" has no tiles to share among ranks)");
+        }
+        if settings.wants_warp() {
+            return refuse("reprojection or prediction (a warp moves samples between the ranks' tiles)");
+        }
+        if sampler.allocation == Allocation::Score {
+            return refuse("allocation by score (allocation = \"equal\" only)");
+        }
+        if sampler.budget_ms > 0.0 || sampler.ratio_of == RatioOf::Covered {
+            return refuse("a time budget or ratio_of = \"covered\" (every rank takes the ratio's samples of the whole image)");
+        }
+        if sampler.model_lanes > 0 {
+            return refuse("modelled warps (model_lanes = 0)");
+        }
+        let renderer = FramelessRenderer::build(ctx, volume, tf, settings, true)?;
+        if renderer.streamed() {
+            return refuse("a streamed volume (every rank holds the whole volume)");
+        }
+        Ok(renderer)
+    }
+
+    fn build(ctx: &Context, volume: Volume, tf: &TransferFunction, settings: FramelessSettings, shared: bool) -> Result<FramelessRenderer, Error> {
         settings.check().map_err(|e| Error::Settings(e.to_string()))?;
         settings.check_shown_image(ctx.info()).map_err(|e| Error::Settings(e.to_string()))?;
         // The loop runs at the made size; `upscale` brings its image to the shown one.
@@ -166,9 +256,27 @@ impl FramelessRenderer {
         };
         let image = Buffer::new(ctx, "reconstruct.image", width as u64 * height as u64 * 16, BufferUsage::Storage)?;
         let budget = (settings.sampler.budget_ms > 0.0).then(|| SampleBudget::new(settings.sampler.budget_ms, settings.samples_per_iteration(), 1, settings.max_samples()));
+        let share = match shared {
+            false => None,
+            true => {
+                let capacity = settings.samples_per_iteration();
+                let list_bytes = (crate::frameless::gather::LIST_HEADER_BYTES + capacity as usize * crate::frameless::gather::LISTED_BYTES) as u64;
+                Some(Share {
+                    owned: Buffer::new(ctx, "share.owned", leaves as u64 * 4, BufferUsage::Storage)?,
+                    list: Buffer::new(ctx, "share.list", list_bytes, BufferUsage::Storage)?,
+                    list_readback: Buffer::new(ctx, "share.list.readback", list_bytes, BufferUsage::Readback)?,
+                    leaves_readback: Buffer::new(ctx, "share.leaves.readback", leaves as u64 * 8, BufferUsage::Readback)?,
+                    incoming: Buffer::new(ctx, "gather.listed", capacity as u64 * crate::frameless::gather::LISTED_BYTES as u64, BufferUsage::Storage)?,
+                    gather: crate::frameless::gather::Gather::new(ctx, settings.sampler.depth, settings.sampler.half_colour)?,
+                    capacity,
+                })
+            }
+        };
+        let mut variant = settings.sample_variant(&inputs.volume_gpu);
+        variant.shared = shared;
         Ok(FramelessRenderer {
             ctx: ctx.clone(),
-            sample: Sample::new(ctx, settings.sample_variant(&inputs.volume_gpu))?,
+            sample: Sample::new(ctx, variant)?,
             gradients: if settings.wants_gradients() { Some(Gradients::new(ctx, settings.sampler.depth, settings.sampler.half_colour)?) } else { None },
             leaf_map: if settings.wants_leaf_map() { Some(LeafMap::new(ctx, width, height)?) } else { None },
             reconstruct: Reconstruct::new(ctx, width, height, settings.sampler.depth, settings.sampler.half_colour, settings.reconstruction)?,
@@ -210,11 +318,25 @@ impl FramelessRenderer {
             motion_px: 0.0,
             stream_step: None,
             seed: None,
+            share,
+            pending: None,
         })
     }
 
     /// One iteration of the loop for `camera`; returns the GPU time of each stage.
     pub fn iterate(&mut self, camera: &Camera) -> Result<StageTimes, Error> {
+        let plan = self.begin(camera)?;
+        let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
+        self.record_sampling(&mut r, &plan);
+        self.record_image(&mut r, &plan);
+        let times = r.submit()?;
+        self.finish(&plan, times)
+    }
+
+    /// What an iteration for `camera` does, decided before anything is recorded: the camera's
+    /// change (the samples warped toward it where asked for), the samples it takes, what the
+    /// filters weigh by, whether the `check` stage runs.
+    fn begin(&mut self, camera: &Camera) -> Result<Plan, Error> {
         // A changed camera: the samples so far were taken in the previous view (reprojected
         // from it when asked for).
         let mut moved = false;
@@ -257,13 +379,30 @@ impl FramelessRenderer {
         let s = &self.settings;
         let iteration = self.iteration;
         let samples = if self.samples > 0 { self.samples } else { s.samples_per_iteration() };
-        let width = s.image.width;
         // The current samples to a pixel once this iteration's are in (all of them since the
         // camera last changed), against which pull_push weighs the stale ones.
-        let density = samples as f64 * (iteration.wrapping_sub(self.epoch) as f64 + 1.0) / (width as f64 * s.image.height as f64);
+        let density = samples as f64 * (iteration.wrapping_sub(self.epoch) as f64 + 1.0) / (width as f64 * height as f64);
         let stale_scale = crate::frameless::reconstruct::stale_scale_for(self.motion_px, density);
-        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.image.background.0.map(|c| c as f32), width, height: s.image.height, stale_scale };
-        let uses_tree = s.uses_tree();
+        let frame = FilterFrame { iteration, epoch: self.epoch, background: s.image.background.0.map(|c| c as f32), width, height, stale_scale };
+        Ok(Plan {
+            iteration,
+            samples,
+            frame,
+            moved,
+            screen_motion,
+            // A new view: with per-view hit states its samples classify every leaf again.
+            new_hit_states: s.sampler.hit_states == HitStates::PerView && self.epoch == iteration,
+            check: self.check.is_some() && (self.iterations_run + 1) % s.sampler.check_every.max(1) as u64 == 0,
+        })
+    }
+
+    /// The iteration's front, up to its samples in the deep buffer: the bricks the last
+    /// iteration missed, the warp toward a new view and predictive tiling, `allocate`,
+    /// `sample` (and the modelled warps' stages that read what it did).
+    fn record_sampling<'a>(&'a self, r: &mut Recorder<'a>, plan: &Plan) {
+        let s = &self.settings;
+        let (iteration, samples, frame) = (plan.iteration, plan.samples, plan.frame);
+        let width = s.image.width;
         let sample_bindings = SampleBindings {
             volume: self.inputs.volume_bindings(),
             tree: &self.tree,
@@ -272,16 +411,14 @@ impl FramelessRenderer {
             coherence: &self.coherence,
             run_start: self.allocate.as_ref().map_or(&self.tree.leaves, |a| &a.run_start),
             invocations: self.model_warps.as_ref().map_or(&self.coherence, |m| &m.invocations),
+            owned: self.share.as_ref().map_or(&self.tree.leaves, |share| &share.owned),
+            shared_list: self.share.as_ref().map_or(&self.tree.header, |share| &share.list),
         };
-        let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         // The bricks the last iteration found missing (a streamed volume).
-        let stream = self.inputs.volume_gpu.stream.as_ref();
-        if let Some(stream) = stream {
-            stream.record_upload(&mut r, self.inputs.volume_gpu.atlas());
+        if let Some(stream) = self.inputs.volume_gpu.stream.as_ref() {
+            stream.record_upload(r, self.inputs.volume_gpu.atlas());
         }
-        // A new view: with per-view hit states its samples classify every leaf again.
-        let new_hit_states = s.sampler.hit_states == HitStates::PerView && self.epoch == iteration;
-        if let (true, Some(reproject)) = (moved, &self.reproject) {
+        if let (true, Some(reproject)) = (plan.moved, &self.reproject) {
             r.scope("reproject", |r| {
                 reproject.record_warp(r, &self.deep, iteration);
                 if s.sampler.reproject {
@@ -291,7 +428,7 @@ impl FramelessRenderer {
             if let Some(predict) = &self.predict {
                 // The tree toward the new view before it is sampled, scored on what landed: as
                 // many updates, with as many pairs, as the move calls for.
-                let (rounds, limits) = self.limits.for_motion(screen_motion, width, s.image.height, s.sampler.leaves);
+                let (rounds, limits) = self.limits.for_motion(plan.screen_motion, width, s.image.height, s.sampler.leaves);
                 r.scope("predict", |r| {
                     predict.record(r, &reproject.landed, &self.tree, &self.leaf_samples, None, &self.image, frame);
                     for _ in 0..rounds {
@@ -307,13 +444,22 @@ impl FramelessRenderer {
             let runs = crate::frameless::allocate::runs_of(samples, s.sampler.workgroup, self.sample.lanes());
             r.scope("allocate", |r| allocate.record(r, &self.tree, runs, iteration));
         }
-        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.sampler.seed, new_hit_states, self.claims_stale));
+        r.scope("sample", |r| self.sample.record(r, &sample_bindings, iteration, samples, s.sampler.seed, plan.new_hit_states, self.claims_stale));
         if let Some(model_warps) = &self.model_warps {
             r.scope("model_warps", |r| model_warps.record(r, samples));
         }
         if let (Some(model_lines), Some(model_warps), true) = (&self.model_lines, &self.model_warps, s.replays_lines(iteration)) {
             r.scope("model_lines", |r| model_lines.record(r, &sample_bindings.volume, &model_warps.invocations, samples));
         }
+    }
+
+    /// The iteration's back, from the deep buffer to the displayed image and the tree's
+    /// update: `gradients`, `leaf_map`, `reconstruct`, `hit`, `upscale`, then `assess`, `sort`,
+    /// `condition`, `split_merge` and `check`.
+    fn record_image<'a>(&'a self, r: &mut Recorder<'a>, plan: &Plan) {
+        let s = &self.settings;
+        let (iteration, frame) = (plan.iteration, plan.frame);
+        let width = s.image.width;
         if let Some(gradients) = &self.gradients {
             r.scope("gradients", |r| gradients.record(r, &self.deep, width, s.image.height, iteration));
         }
@@ -328,7 +474,7 @@ impl FramelessRenderer {
         if let Some(upscale) = &self.upscale {
             r.scope("upscale", |r| upscale.record(r, &self.image));
         }
-        if uses_tree {
+        if s.uses_tree() {
             r.scope("assess", |r| {
                 if self.covered_readback.is_some() {
                     r.fill_buffer(&self.covered, 0);
@@ -339,17 +485,21 @@ impl FramelessRenderer {
             r.scope("condition", |r| self.condition.record(r, &self.tree, &self.sort_buffers, &self.limits));
             r.scope("split_merge", |r| self.split_merge.record(r, &self.tree));
         }
-        let check = self.check.as_ref().filter(|_| (self.iterations_run + 1) % s.sampler.check_every as u64 == 0);
-        if let Some((check, (min_area, max_area))) = check {
+        if let (true, Some((check, (min_area, max_area)))) = (plan.check, &self.check) {
             r.scope("check", |r| check.record(r, &self.tree, &self.tree.leaf_score, width, s.image.height, *min_area, *max_area));
         }
         if let Some(readback) = &self.covered_readback {
             r.copy_buffer(&self.covered, readback, 4);
         }
-        if let Some(stream) = stream {
-            stream.record_marks(&mut r, &self.inputs.volume_gpu.brick_marks);
+        if let Some(stream) = self.inputs.volume_gpu.stream.as_ref() {
+            stream.record_marks(r, &self.inputs.volume_gpu.brick_marks);
         }
-        let times = r.submit()?;
+    }
+
+    /// After the iteration's work ran (`times`): the stream's step, the next iteration's
+    /// samples (covered pixels or the time budget), the counters, the check's verdict.
+    fn finish(&mut self, plan: &Plan, times: StageTimes) -> Result<StageTimes, Error> {
+        let s = &self.settings;
         if let Some(stream) = &mut self.inputs.volume_gpu.stream {
             self.stream_step = Some(stream.step(&self.inputs.volume)?);
         }
@@ -364,12 +514,93 @@ impl FramelessRenderer {
         self.iteration = self.iteration.wrapping_add(1);
         self.iterations_run += 1;
         self.claims_stale = false;
-        if let Some((check, _)) = check {
+        if let (true, Some((check, _))) = (plan.check, &self.check) {
             if let Some(broken) = check.report(&self.ctx)?.describe() {
-                return Err(Error::BrokenTree { iteration, problem: broken });
+                return Err(Error::BrokenTree { iteration: plan.iteration, problem: broken });
             }
         }
         Ok(times)
+    }
+
+    /// Sort-first, every rank: this rank's share of an iteration for `camera`, the samples of
+    /// the leaves `owned` marks (1 a leaf position it samples, 0 elsewhere): its `sample`
+    /// stage, then what it stored and the leaves' feedback read back. The display rank goes
+    /// on with `finish_share`, every other rank with `skip_image`.
+    pub fn sample_share(&mut self, camera: &Camera, owned: &[u32]) -> Result<Taken, Error> {
+        let leaves = self.settings.sampler.leaves as usize;
+        let Some(share) = &self.share else {
+            return Err(Error::Settings("a renderer not made for sort-first (FramelessRenderer::new_shared) does not take a share".into()));
+        };
+        if owned.len() != leaves {
+            return Err(Error::Settings(format!("{} owned marks for {leaves} leaves", owned.len())));
+        }
+        if self.pending.is_some() {
+            return Err(Error::Settings("a sort-first iteration was begun and not finished".into()));
+        }
+        share.owned.upload(&self.ctx, bytemuck::cast_slice(owned))?;
+        let plan = self.begin(camera)?;
+        let share = self.share.as_ref().ok_or_else(|| Error::Settings("a sort-first renderer without its share".into()))?;
+        let mut r = Recorder::new(&self.ctx, "sort-first sample")?;
+        self.record_sampling(&mut r, &plan);
+        r.barrier_compute_to_transfer();
+        r.copy_buffer(&share.list, &share.list_readback, share.list.size());
+        let per_leaf = leaves as u64 * 4;
+        r.copy_buffer_regions(&self.tree.leaf_state, &share.leaves_readback, &[(0, 0, per_leaf)]);
+        r.copy_buffer_regions(&self.leaf_samples, &share.leaves_readback, &[(0, per_leaf, per_leaf)]);
+        let times = r.submit()?;
+        let listed = crate::frameless::gather::listed_of(share.list_readback.read()?, share.capacity as usize);
+        let words: Vec<u32> = bytemuck::pod_collect_to_vec(&share.leaves_readback.read()?[..2 * leaves * 4]);
+        let (leaf_state, leaf_samples) = words.split_at(leaves);
+        self.pending = Some(plan);
+        Ok(Taken { listed, leaf_state: leaf_state.to_vec(), leaf_samples: if self.settings.wants_sample_counts() { leaf_samples.to_vec() } else { vec![0; leaves] }, times })
+    }
+
+    /// Sort-first, the display rank, after its own `sample_share`: the other ranks' samples
+    /// (`others`) into its deep buffer (`gather`), the leaves' hit states and sample counts of
+    /// every rank's share (`leaf_state`, `leaf_samples`, merged), then the rest of the
+    /// iteration (`reconstruct` to `split_merge`). Returns the GPU time of these stages.
+    pub fn finish_share(&mut self, others: &[crate::frameless::gather::ListedSample], leaf_state: &[u32], leaf_samples: &[u32]) -> Result<StageTimes, Error> {
+        let leaves = self.settings.sampler.leaves as usize;
+        let (Some(share), Some(plan)) = (&self.share, self.pending) else {
+            return Err(Error::Settings("finish_share follows the display rank's sample_share".into()));
+        };
+        if others.len() > share.capacity as usize || leaf_state.len() != leaves || leaf_samples.len() != leaves {
+            return Err(Error::Settings(format!("{} samples gathered for an iteration of {} ({} and {} leaf words for {leaves} leaves)", others.len(), share.capacity, leaf_state.len(), leaf_samples.len())));
+        }
+        self.pending = None;
+        share.incoming.upload(&self.ctx, bytemuck::cast_slice(others))?;
+        self.tree.leaf_state.upload(&self.ctx, bytemuck::cast_slice(leaf_state))?;
+        if self.settings.wants_sample_counts() {
+            self.leaf_samples.upload(&self.ctx, bytemuck::cast_slice(leaf_samples))?;
+        }
+        let mut r = Recorder::new(&self.ctx, "sort-first image")?;
+        r.scope("gather", |r| share.gather.record(r, &self.deep, &share.incoming, others.len() as u32));
+        self.record_image(&mut r, &plan);
+        let times = r.submit()?;
+        self.finish(&plan, times)
+    }
+
+    /// Sort-first, every rank but the display rank, after its `sample_share`: the iteration
+    /// ends here (the display rank makes the image and updates the tree, `set_tree_state`
+    /// brings its tree).
+    pub fn skip_image(&mut self) -> Result<(), Error> {
+        let Some(mut plan) = self.pending.take() else {
+            return Err(Error::Settings("skip_image follows sample_share".into()));
+        };
+        plan.check = false;
+        self.finish(&plan, StageTimes::default())?;
+        Ok(())
+    }
+
+    /// What `sample` reads of the tree (sort-first: the display rank's, for the others).
+    pub fn tree_state(&self) -> Result<crate::frameless::tree::TreeState, Error> {
+        Ok(self.tree.download_state(&self.ctx)?)
+    }
+
+    /// Replaces what `sample` reads of the tree with `state` (sort-first: every rank but the
+    /// display rank, before its share of an iteration).
+    pub fn set_tree_state(&mut self, state: &crate::frameless::tree::TreeState) -> Result<(), Error> {
+        Ok(self.tree.upload_state(&self.ctx, state)?)
     }
 
     /// Seeds the deep buffer from a framed image of `camera` (`framed`: `shown` pixels of f32

@@ -68,6 +68,9 @@ pub struct SampleVariant {
     /// writes its steps and pixel for `model_warps`, and coherent runs are laid out for that
     /// width instead of the delivered one.
     pub model_lanes: u32,
+    /// Sort-first (`distributed::sort_first`): only the leaves the renderer owns are sampled
+    /// and every stored sample is listed for the display rank's `gather`.
+    pub shared: bool,
 }
 
 
@@ -189,6 +192,11 @@ pub struct SampleBindings<'a> {
     pub run_start: &'a Buffer,
     /// Each invocation's steps and pixel (`model_warps`; a placeholder unless modelling).
     pub invocations: &'a Buffer,
+    /// Sort-first: per leaf position 1 where this renderer samples it, and the list of the
+    /// samples it stored (placeholders unless shared).
+    pub owned: &'a Buffer,
+    /// See `owned`.
+    pub shared_list: &'a Buffer,
 }
 
 crate::push_constants! {
@@ -248,8 +256,8 @@ pub struct Sample {
 /// What `sample` binds, slot by slot: the volume's group, then the tree (nodes, leaves), the
 /// deep buffer (colours, meta, ring), the leaves' states and sample counts, the counters, the
 /// colours again as halves, the distances, the runs' starts, the pending leaves, the claims,
-/// the invocations' steps and pixels.
-pub const BINDINGS: [BindingKind; 24] = with_volume_bindings([
+/// the invocations' steps and pixels, the owned leaves and the listed samples (sort-first).
+pub const BINDINGS: [BindingKind; 26] = with_volume_bindings([
     BindingKind::TexelBuffer4,  // tree nodes, four words a texel
     BindingKind::TexelBuffer,   // leaves
     BindingKind::StorageBuffer, // deep colour
@@ -264,6 +272,8 @@ pub const BINDINGS: [BindingKind; 24] = with_volume_bindings([
     BindingKind::StorageBuffer, // leaf pending
     BindingKind::StorageBuffer, // claims
     BindingKind::StorageBuffer, // invocations (modelled warps)
+    BindingKind::TexelBuffer,   // owned leaves (sort-first)
+    BindingKind::StorageBuffer, // listed samples (sort-first)
 ]);
 
 impl Sample {
@@ -305,6 +315,7 @@ impl Sample {
                     SpecConstant::bool("MODEL_WARPS", variant.model_lanes > 0),
                     SpecConstant::bool("PREINTEGRATED", variant.raycast.preintegrated),
                     SpecConstant::bool("ADAPTIVE", variant.raycast.adaptive),
+                    SpecConstant::bool("SHARED", variant.shared),
                 ],
             };
         let kernel = match variant.subgroup_size {
@@ -336,6 +347,10 @@ impl Sample {
         if self.variant.coherence {
             recorder.fill_buffer(b.coherence, 0);
         }
+        if self.variant.shared {
+            // The list's count: none listed yet.
+            recorder.fill_buffer_range(b.shared_list, 0, 16, 0);
+        }
         let shares = RunShares::new(samples, self.kernel.local_size()[0], self.lanes(), b.tree.leaf_count, iteration);
         let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
         let own = [
@@ -354,6 +369,8 @@ impl Sample {
             Binding::Buffer(&b.tree.leaf_pending),
             Binding::Buffer(&b.deep.claim),
             Binding::Buffer(b.invocations),
+            Binding::Buffer(b.owned),
+            Binding::Buffer(b.shared_list),
         ];
         let bindings = [b.volume.list().as_slice(), &own].concat();
         recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);

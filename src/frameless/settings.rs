@@ -94,6 +94,7 @@ impl FramelessSettings {
             holes_first: self.wants_holes_first(),
             tile_order: self.tile_order(),
             model_lanes: self.sampler.model_lanes,
+            shared: false,
         }
     }
 

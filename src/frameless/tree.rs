@@ -162,6 +162,76 @@ impl Tree {
     }
 }
 
+/// What `sample` reads of the tree: its nodes, leaf array, header and the leaves' hit states.
+/// In a sort-first run the display rank sends it to every other rank after each iteration's
+/// update (`distributed::sort_first`), so that all sample the same tiles.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TreeState {
+    /// The node pool (2L - 1 slots).
+    pub nodes: Vec<TreeNode>,
+    /// Node slot of each leaf position.
+    pub leaves: Vec<u32>,
+    /// The `TreeHeader` (its root).
+    pub header: TreeHeader,
+    /// Hit state per leaf position.
+    pub leaf_state: Vec<u32>,
+}
+
+impl TreeState {
+    /// Bytes of the state of a tree of `leaf_count` leaves.
+    pub fn bytes_for(leaf_count: u32) -> usize {
+        let n = leaf_count as usize;
+        (2 * n - 1) * 32 + n * 4 + 16 + n * 4
+    }
+
+    /// The state as bytes: nodes, leaves, header, hit states.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        [bytemuck::cast_slice(&self.nodes), bytemuck::cast_slice(&self.leaves), bytemuck::bytes_of(&self.header), bytemuck::cast_slice(&self.leaf_state)].concat()
+    }
+
+    /// The state of a tree of `leaf_count` leaves from `to_bytes`' bytes.
+    pub fn from_bytes(bytes: &[u8], leaf_count: u32) -> Result<TreeState, String> {
+        let n = leaf_count as usize;
+        if n == 0 || bytes.len() != TreeState::bytes_for(leaf_count) {
+            return Err(format!("a tree state of {} bytes is not one of {leaf_count} leaves ({} bytes)", bytes.len(), if n == 0 { 0 } else { TreeState::bytes_for(leaf_count) }));
+        }
+        let (nodes, rest) = bytes.split_at((2 * n - 1) * 32);
+        let (leaves, rest) = rest.split_at(n * 4);
+        let (header, leaf_state) = rest.split_at(16);
+        Ok(TreeState { nodes: bytemuck::pod_collect_to_vec(nodes), leaves: bytemuck::pod_collect_to_vec(leaves), header: bytemuck::pod_read_unaligned(header), leaf_state: bytemuck::pod_collect_to_vec(leaf_state) })
+    }
+
+    /// The leaf positions in depth-first order from the root (first child first): neighbours
+    /// in this order are neighbours on screen, and a run of them is a union of subtrees. An
+    /// error where the nodes do not form a tree over every leaf once.
+    pub fn leaves_depth_first(&self) -> Result<Vec<u32>, String> {
+        let mut order = Vec::with_capacity(self.leaves.len());
+        let mut stack = vec![self.header.root];
+        let mut visited = 0usize;
+        while let Some(slot) = stack.pop() {
+            visited += 1;
+            let node = self.nodes.get(slot as usize).filter(|_| visited <= self.nodes.len()).ok_or_else(|| format!("tree node {slot} is not in the pool of {} (or the nodes loop)", self.nodes.len()))?;
+            if node.child0 == NONE {
+                order.push(node.leaf_pos);
+            } else {
+                stack.push(node.child1);
+                stack.push(node.child0);
+            }
+        }
+        let mut seen = vec![false; self.leaves.len()];
+        for &p in &order {
+            match seen.get_mut(p as usize) {
+                Some(s) if !*s => *s = true,
+                _ => return Err(format!("leaf position {p} is out of range or reached twice")),
+            }
+        }
+        if order.len() != self.leaves.len() {
+            return Err(format!("{} of {} leaves reached from the root", order.len(), self.leaves.len()));
+        }
+        Ok(order)
+    }
+}
+
 /// The tree on the GPU, with the per-leaf arrays and the lists `condition` fills.
 pub struct TreeBuffers {
     /// The node pool.
@@ -218,6 +288,30 @@ impl TreeBuffers {
         self.leaf_pending.upload(ctx, &vec![0u8; tree.leaves.len() * 4])?;
         let header = TreeHeader { root: tree.root, ..TreeHeader::default() };
         self.header.upload(ctx, bytemuck::bytes_of(&header))
+    }
+
+    /// Reads what `sample` reads of the tree back (`TreeState`; the sort-first display rank).
+    pub fn download_state(&self, ctx: &Context) -> Result<TreeState, GpuError> {
+        let n = self.leaf_count as usize;
+        Ok(TreeState {
+            nodes: bytemuck::pod_collect_to_vec(&self.nodes.download(ctx)?[..(2 * n - 1) * 32]),
+            leaves: bytemuck::pod_collect_to_vec(&self.leaves.download(ctx)?[..n * 4]),
+            header: bytemuck::pod_read_unaligned(&self.header.download(ctx)?[..16]),
+            leaf_state: bytemuck::pod_collect_to_vec(&self.leaf_state.download(ctx)?[..n * 4]),
+        })
+    }
+
+    /// Replaces what `sample` reads of the tree with `state` (the sort-first ranks that sample
+    /// for the display rank); an error where its leaf count differs.
+    pub fn upload_state(&self, ctx: &Context, state: &TreeState) -> Result<(), GpuError> {
+        let n = self.leaf_count as usize;
+        if state.leaves.len() != n || state.leaf_state.len() != n || state.nodes.len() != 2 * n - 1 {
+            return Err(GpuError::Interface { kernel: "tree".into(), problem: format!("a tree state of {} leaves for a tree of {n}", state.leaves.len()) });
+        }
+        self.nodes.upload(ctx, bytemuck::cast_slice(&state.nodes))?;
+        self.leaves.upload(ctx, bytemuck::cast_slice(&state.leaves))?;
+        self.header.upload(ctx, bytemuck::bytes_of(&state.header))?;
+        self.leaf_state.upload(ctx, bytemuck::cast_slice(&state.leaf_state))
     }
 
     /// Reads the GPU tree back (tests and debugging only, never inside the frame loop).

@@ -4,6 +4,7 @@
 pub mod allocate;
 pub mod check;
 pub mod display;
+pub mod gather;
 pub mod gradients;
 pub mod model_lines;
 pub mod model_warps;
