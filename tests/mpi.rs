@@ -1,6 +1,8 @@
-//! Sort-last over MPI (the feature `mpi`): `mpirun -np 2` and `-np 4` of `frameless render
-//! --distributed sort-last` against the single-device `frameless render`, each rank on its own
-//! lavapipe device under validation. Skipped, with a line saying so, where `mpirun` is missing.
+//! Sort-last and sort-first over MPI (the feature `mpi`): `mpirun -np 2` and `-np 4` of
+//! `frameless render --distributed sort-last` against the single-device `frameless render`, and
+//! of `frameless run --distributed sort-first` against the single-device `frameless run`, each
+//! rank on its own lavapipe device under validation. Skipped, with a line saying so, where
+//! `mpirun` is missing.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -90,4 +92,43 @@ fn ranks_that_are_not_a_power_of_two_are_refused_by_every_rank() {
     assert!(!run.status.success());
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("power of two"), "{stderr}");
+}
+
+/// A moving camera, then a still one, over a feature-rich volume: the tree splits and merges,
+/// the cuts move every 3 iterations.
+const RUN_SCENE: [&str; 16] = ["--volume", "bucky@48", "--width", "64", "--height", "48", "--leaves", "128", "--filter", "adaptive_gauss", "--motion", "sudden_shift:0.05,0.02@6", "--iterations", "12", "--distribution", "coherent"];
+
+#[test]
+fn sort_first_over_two_and_four_ranks_is_the_single_device_run() {
+    let Some(_) = mpirun() else {
+        println!("mpi: mpirun not found, the two- and four-rank sort-first test is skipped");
+        return;
+    };
+    let dir = scratch("sort-first");
+    let single = dir.join("single");
+    let status = Command::new(BIN).args(["run", "--json", "--out"]).arg(&single).args(RUN_SCENE).output().unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let frame = "frame_000012.png";
+    let (_, _, expected) = read_png(&single.join(frame)).unwrap();
+    for ranks in [2u32, 4] {
+        let out = dir.join(format!("ranks{ranks}"));
+        let mut command = mpirun().unwrap();
+        command.args(["-np", &ranks.to_string(), BIN, "run", "--distributed", "sort-first", "--balance-every", "3", "--json", "--out"]).arg(&out).args(RUN_SCENE);
+        let run = command.output().expect("mpirun runs");
+        assert!(run.status.success(), "{ranks} ranks: {}", String::from_utf8_lossy(&run.stderr));
+        let summary: serde_json::Value = serde_json::from_slice(&run.stdout).expect("rank 0's JSON summary, alone on stdout");
+        let per_rank = summary["ranks"].as_array().unwrap();
+        assert_eq!(per_rank.len(), ranks as usize);
+        for r in per_rank {
+            assert!(r["sample_ms"].as_f64().unwrap() > 0.0 && r["samples"].as_f64().unwrap() > 0.0, "{r}");
+            assert_eq!(r["validation_messages"].as_u64(), Some(0), "{r}");
+        }
+        let leaves: f64 = per_rank.iter().map(|r| r["leaves"].as_f64().unwrap()).sum();
+        assert!((leaves - 128.0).abs() < 1e-9, "{ranks} ranks share {leaves} leaves");
+        assert_eq!(summary["nan_pixels"].as_u64(), Some(0));
+        let (_, _, image) = read_png(&out.join(frame)).unwrap();
+        let differing = image.iter().zip(&expected).filter(|(a, b)| a != b).count();
+        assert_eq!(differing, 0, "{ranks} ranks: {differing} pixels differ from the single device's run");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

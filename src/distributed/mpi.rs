@@ -1,7 +1,9 @@
-//! Sort-last over MPI (the cargo feature `mpi`, the `mpi` crate over the system's MPI): one
-//! renderer a process (rank), each with its own Vulkan device, renders its part of the k-d
-//! split, the ranks composite by binary swap (one exchange with a partner a round), and rank 0
-//! gathers the shares and writes the image. No rank holds more than its part and halo.
+//! Sort-last and sort-first over MPI (the cargo feature `mpi`, the `mpi` crate over the
+//! system's MPI): one renderer a process (rank), each with its own Vulkan device. Sort-last:
+//! each renders its part of the k-d split, the ranks composite by binary swap (one exchange
+//! with a partner a round), and rank 0 gathers the shares and writes the image; no rank holds
+//! more than its part and halo. Sort-first (`run_sort_first`): rank 0 sends its tree and cuts,
+//! each rank samples its run of leaves, rank 0 gathers the samples and makes the image.
 
 use std::time::Instant;
 
@@ -14,10 +16,14 @@ use crate::data::camera::Camera;
 use crate::data::transfer::TransferFunction;
 use crate::framed::part::Part;
 use crate::framed::raycast::RenderSettings;
-use crate::gpu::Context;
+use crate::data::volume::Volume;
+use crate::frameless::gather::ListedSample;
+use crate::frameless::{FramelessRenderer, FramelessSettings};
+use crate::gpu::{Context, StageTimes};
 use crate::Error;
 
 use super::composite::{self, Link};
+use super::sort_first::{display_rank, message, sample_rank, Balance, Message};
 use super::sort_last::{part_renderer, render_part, PartSource};
 use super::split::Split;
 
@@ -213,4 +219,148 @@ pub fn measure_link(world: &SimpleCommunicator, bytes: usize) -> Option<Link> {
     };
     world.barrier();
     link.filter(|_| rank == 0)
+}
+
+/// What one rank did in a sort-first run: means over the iterations after the first.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SortFirstRank {
+    /// The rank.
+    pub rank: u32,
+    /// Leaves it sampled, mean over the iterations.
+    pub leaves: f64,
+    /// Samples it stored an iteration.
+    pub samples: f64,
+    /// Its `sample` stage's GPU time, ms.
+    pub sample_ms: f64,
+    /// Host time of an iteration's messages here: rank 0's tree and cuts, the samples and the
+    /// leaves' feedback to rank 0 (waiting for a slower rank included), ms.
+    pub exchange_ms: f64,
+    /// Bytes it sent over MPI an iteration.
+    pub bytes_sent: f64,
+    /// Messages its device's validation layer gave (where it runs under validation).
+    pub validation_messages: u64,
+}
+
+/// A sort-first run as rank 0 saw it.
+pub struct SortFirstRun {
+    /// Rank 0's renderer after the last iteration (its image is the displayed one).
+    pub display: FramelessRenderer,
+    /// Every rank's means, by rank.
+    pub ranks: Vec<SortFirstRank>,
+    /// Rank 0's image stages (`gather` to `split_merge`) per iteration, GPU ms: every iteration's.
+    pub image_times: Vec<StageTimes>,
+    /// Host time of each iteration on rank 0, from its message to its image, ms.
+    pub iteration_ms: Vec<f64>,
+    /// The cuts after the last iteration.
+    pub cuts: Vec<u32>,
+}
+
+fn camera_words(c: &Camera) -> [f64; 10] {
+    [c.eye.x, c.eye.y, c.eye.z, c.target.x, c.target.y, c.target.z, c.up.x, c.up.y, c.up.z, c.fov_y_degrees]
+}
+
+fn camera_of(w: &[f64; 10]) -> Camera {
+    Camera { eye: glam::DVec3::new(w[0], w[1], w[2]), target: glam::DVec3::new(w[3], w[4], w[5]), up: glam::DVec3::new(w[6], w[7], w[8]), fov_y_degrees: w[9] }
+}
+
+/// Sort-first over the ranks of `world`: every rank renders `volume` (the whole of it) through
+/// `tf` with `settings` on `ctx`, `iterations` iterations; rank 0 picks each iteration's camera
+/// (`camera_at` of the iteration and the GPU seconds its iterations took, sent to every rank),
+/// its tree and cuts go to every rank, each samples its run of leaves, rank 0 gathers the
+/// samples and makes the image; the cuts move every `every` iterations. Rank 0 calls `done`
+/// after each iteration (a progress bar) and gets the run, the other ranks `None`.
+#[allow(clippy::too_many_arguments)]
+pub fn run_sort_first(world: &SimpleCommunicator, ctx: &Context, volume: Volume, tf: &TransferFunction, settings: &FramelessSettings, iterations: u32, every: u32, camera_at: &dyn Fn(u32, f64) -> Camera, done: &mut dyn FnMut(u32)) -> Result<Option<SortFirstRun>, Error> {
+    let (rank, size) = (world.rank() as u32, world.size() as u32);
+    let leaves = settings.sampler.leaves;
+    let mut balance = all_ok(world, Balance::new(size, leaves, every).map_err(Error::Settings))?;
+    let mut renderer = all_ok(world, FramelessRenderer::new_shared(ctx, volume, tf, settings.clone()))?;
+    let root = world.process_at_rank(0);
+    let measured = iterations.saturating_sub(1).max(1) as f64;
+    let (mut leaves_sum, mut samples_sum, mut sample_ms_sum, mut exchange_ms_sum, mut bytes_sum) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut image_times, mut iteration_ms) = (Vec::new(), Vec::new());
+    let mut seconds = 0.0;
+    for i in 0..iterations {
+        let started = Instant::now();
+        // Rank 0's camera, cuts and tree to every rank.
+        let mut words = [0.0f64; 10];
+        let mut bytes = vec![0u8; Message::bytes_for(size, leaves)];
+        let made = if rank == 0 {
+            words = camera_words(&camera_at(i, seconds));
+            message(&renderer, &balance).map(|m| bytes = m.to_bytes())
+        } else {
+            Ok(())
+        };
+        all_ok(world, made)?;
+        root.broadcast_into(&mut words[..]);
+        root.broadcast_into(&mut bytes[..]);
+        let mut exchange_ms = started.elapsed().as_secs_f64() * 1e3;
+        let camera = camera_of(&words);
+        let taken = Message::from_bytes(&bytes, size, leaves).map_err(Error::Settings).and_then(|m| {
+            let leaves_here = (m.cuts[rank as usize + 1] - m.cuts[rank as usize]) as f64;
+            sample_rank(&mut renderer, &balance, &m, rank, &camera).map(|t| (t, leaves_here))
+        });
+        let (taken, leaves_here) = all_ok(world, taken)?;
+
+        // The samples, the leaves' feedback and the sample times to rank 0.
+        let exchanged = Instant::now();
+        let listed: &[u32] = bytemuck::cast_slice(&taken.listed);
+        let count = listed.len() as i32;
+        let sample_ms = taken.times.ms("sample");
+        let mut sent = (listed.len() + 2 * taken.leaf_state.len()) * 4 + 4 + 8;
+        let image = if rank == 0 {
+            let mut counts = vec![0i32; size as usize];
+            root.gather_into_root(&count, &mut counts[..]);
+            let displs: Vec<i32> = counts.iter().scan(0, |at, &c| { let d = *at; *at += c; Some(d) }).collect();
+            let mut all = vec![0u32; counts.iter().map(|&c| c as usize).sum()];
+            root.gather_varcount_into_root(listed, &mut mpi::datatype::PartitionMut::new(&mut all[..], &counts[..], &displs[..]));
+            let (mut state, mut samples) = (vec![0u32; leaves as usize], vec![0u32; leaves as usize]);
+            root.reduce_into_root(&taken.leaf_state[..], &mut state[..], SystemOperation::max());
+            root.reduce_into_root(&taken.leaf_samples[..], &mut samples[..], SystemOperation::sum());
+            let mut times_ms = vec![0.0f64; size as usize];
+            root.gather_into_root(&sample_ms, &mut times_ms[..]);
+            sent = 0;
+            exchange_ms += exchanged.elapsed().as_secs_f64() * 1e3;
+            // Rank 0's own samples are in its deep buffer already: the others' after them.
+            let others: Vec<ListedSample> = bytemuck::pod_collect_to_vec(bytemuck::cast_slice::<u32, u8>(&all[counts[0] as usize..]));
+            let times = display_rank(&mut renderer, &others, &[&state], &[&samples]);
+            balance.measured(&times_ms);
+            times
+        } else {
+            root.gather_into(&count);
+            root.gather_varcount_into(listed);
+            root.reduce_into(&taken.leaf_state[..], SystemOperation::max());
+            root.reduce_into(&taken.leaf_samples[..], SystemOperation::sum());
+            root.gather_into(&sample_ms);
+            exchange_ms += exchanged.elapsed().as_secs_f64() * 1e3;
+            renderer.skip_image().map(|_| StageTimes::default())
+        };
+        let image = all_ok(world, image)?;
+        if rank == 0 {
+            seconds += (taken.times.total_ms() + image.total_ms()) / 1e3;
+            iteration_ms.push(started.elapsed().as_secs_f64() * 1e3);
+            image_times.push(image);
+            done(i);
+        }
+        if iterations == 1 || i > 0 {
+            leaves_sum += leaves_here;
+            samples_sum += taken.listed.len() as f64;
+            sample_ms_sum += sample_ms;
+            exchange_ms_sum += exchange_ms;
+            bytes_sum += sent as f64;
+        }
+    }
+    let numbers = [leaves_sum / measured, samples_sum / measured, sample_ms_sum / measured, exchange_ms_sum / measured, bytes_sum / measured, ctx.validation_messages().len() as f64];
+    if rank != 0 {
+        root.gather_into(&numbers[..]);
+        return Ok(None);
+    }
+    let mut all = vec![0.0f64; numbers.len() * size as usize];
+    root.gather_into_root(&numbers[..], &mut all[..]);
+    let ranks = all
+        .chunks_exact(numbers.len())
+        .enumerate()
+        .map(|(r, n)| SortFirstRank { rank: r as u32, leaves: n[0], samples: n[1], sample_ms: n[2], exchange_ms: n[3], bytes_sent: n[4], validation_messages: n[5] as u64 })
+        .collect();
+    Ok(Some(SortFirstRun { display: renderer, ranks, image_times, iteration_ms, cuts: balance.cuts().to_vec() }))
 }

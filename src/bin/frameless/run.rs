@@ -30,6 +30,27 @@ pub(crate) struct RunArgs {
     /// Print the JSON summary on stdout.
     #[arg(long)]
     json: bool,
+    /// Run past one device, one process a rank under MPI: `mpirun -np N frameless run
+    /// --distributed sort-first ...` shares the 2-d tree's leaves among the ranks (runs of the
+    /// leaves in depth-first order, neighbours on screen), each rank holds the whole volume on
+    /// its own Vulkan device and samples only its leaves, rank 0 gathers the samples into its
+    /// deep buffer, makes the image (the single device's for the same samples) and updates the
+    /// tree, which it sends every rank before the next iteration. Writes the last frame and
+    /// summary.json (each rank's sample time, exchange time, bytes). Needs a frameless built
+    /// with the feature `mpi`.
+    #[arg(long, value_enum, value_name = "MODE")]
+    distributed: Option<DistributedRun>,
+    /// With --distributed: move the cuts between the ranks' leaves every N iterations, by the
+    /// ranks' measured sample times (0: never).
+    #[arg(long, value_name = "N", default_value_t = frameless::distributed::sort_first::DEFAULT_BALANCE_EVERY, requires = "distributed")]
+    balance_every: u32,
+}
+
+/// How `run --distributed` divides the work.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum DistributedRun {
+    /// Each rank a run of the 2-d tree's leaves; rank 0 gathers the samples.
+    SortFirst,
 }
 
 pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
@@ -39,6 +60,9 @@ pub(crate) fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     if scene.strategy.calibration.is_some() {
         bail!("--calibration is the table of --strategy auto");
+    }
+    if args.distributed.is_some() {
+        return run_sort_first(args, scene);
     }
     if scene.run.tiles && scene.settings.upscales() {
         bail!("--tiles draws the tiles of the image the loop makes, which --image-sample-distance makes smaller than the one shown: use one or the other");
@@ -309,5 +333,90 @@ pub(crate) fn write_frame(ctx: &Context, renderer: &FramelessRenderer, path: &st
         _ => plain,
     };
     frameless::framed::render::write_png(path, width, height, &rgb)?;
+    Ok(())
+}
+
+#[cfg(not(feature = "mpi"))]
+fn run_sort_first(_args: &RunArgs, _scene: frameless::scene::ResolvedScene) -> anyhow::Result<()> {
+    bail!("--distributed needs a frameless built with MPI: `cargo build --release --features mpi` (`FRAMELESS_MPI=1 scripts/setup` installs OpenMPI and libclang), then `mpirun -np N frameless run --distributed sort-first ...`")
+}
+
+/// `run --distributed sort-first`: this process one rank of the MPI run; rank 0 writes the
+/// last frame and the summary.
+#[cfg(feature = "mpi")]
+fn run_sort_first(args: &RunArgs, scene: frameless::scene::ResolvedScene) -> anyhow::Result<()> {
+    use frameless::distributed::mpi::run_sort_first;
+    use mpi::traits::Communicator;
+
+    if scene.run.tiles {
+        bail!("--tiles is not drawn by --distributed (rank 0 writes the plain frame)");
+    }
+    let Some(universe) = mpi::initialize() else { bail!("MPI could not be initialised (is this process started by mpirun, and MPI not initialised twice?)") };
+    let world = universe.world();
+    let rank0 = world.rank() == 0;
+    let iterations = scene.run.iterations;
+    // Only rank 0 writes: its folder is checked before any GPU work.
+    let style = if args.json || !rank0 { ProgressStyle::Off } else { ProgressStyle::for_stderr() };
+    let mut report = if rank0 { Some(Report::new(&args.out, Progress::new(style, "frameless run --distributed sort-first", iterations as u64))?) } else { None };
+    let Setup { ctx, volume, tf, scene } = setup(scene)?;
+    let name = volume.name.clone();
+    let (motion, base) = (scene.motion.clone(), scene.camera);
+    let camera_at = move |i: u32, seconds: f64| motion.camera_at(&base, i, seconds);
+    let mut tick = |_: u32| {
+        if let Some(report) = &mut report {
+            report.progress.tick();
+        }
+    };
+    let run = run_sort_first(&world, &ctx, volume, &tf, &scene.settings, iterations, args.balance_every, &camera_at, &mut tick)?;
+    let (Some(run), Some(mut report)) = (run, report) else { return Ok(()) };
+    let path = args.out.join(format!("frame_{iterations:06}.png"));
+    write_frame(&ctx, &run.display, &path, None)?;
+    // The image stages' GPU times and the host iteration times, after the first iteration.
+    let warm = |v: &[f64]| Summary::of(if v.len() > 1 { &v[1..] } else { v });
+    let mut stage_ms = serde_json::Map::new();
+    let image_stages: Vec<&str> = run.image_times.last().map(|t| t.scopes.iter().map(|(n, _)| n.as_str()).collect()).unwrap_or_default();
+    for stage in &image_stages {
+        let ms: Vec<f64> = run.image_times.iter().map(|t| t.ms(stage)).collect();
+        stage_ms.insert(stage.to_string(), serde_json::to_value(warm(&ms))?);
+    }
+    let image_ms: Vec<f64> = run.image_times.iter().map(|t| t.total_ms()).collect();
+    let (width, height) = (scene.settings.image.width, scene.settings.image.height);
+    let health = run.display.health()?;
+    let mut summary = summary(&ctx, &name, (width, height), stage_ms);
+    extend(&mut summary, serde_json::json!({
+        "distributed": "sort-first",
+        "iterations": iterations,
+        "warmup_iterations": 1,
+        "samples_per_iteration": scene.settings.samples_per_iteration(),
+        "leaves": scene.settings.sampler.leaves,
+        "depth": scene.settings.sampler.depth,
+        "filter": scene.settings.reconstruction.name(),
+        "motion": scene.motion.to_string(),
+        "balance_every": args.balance_every,
+        "ranks": run.ranks,
+        "cuts": run.cuts,
+        "rank0_image_ms": warm(&image_ms),
+        "iteration_host_ms": warm(&run.iteration_ms),
+        "frames": [path.display().to_string()],
+    }));
+    for (key, value) in serde_json::to_value(health)?.as_object().into_iter().flatten() {
+        summary[key.as_str()] = value.clone();
+    }
+    report.write("summary.json", &serde_json::to_string_pretty(&summary)?)?;
+    report.finish(None)?;
+    if args.json {
+        say!("{summary}");
+    } else {
+        say!("sort-first over {} ranks: {name} {width}x{height}, {iterations} iterations of {} samples, on {}", run.ranks.len(), scene.settings.samples_per_iteration(), ctx.info().name);
+        say!("  {:>4} {:>8} {:>9} {:>11} {:>12} {:>12}", "rank", "leaves", "samples", "sample ms", "exchange ms", "bytes sent");
+        for r in &run.ranks {
+            say!("  {:>4} {:>8.1} {:>9.1} {:>11.3} {:>12.3} {:>12.0}", r.rank, r.leaves, r.samples, r.sample_ms, r.exchange_ms, r.bytes_sent);
+        }
+        say!("  rank 0's image stages {:.3} ms an iteration (GPU), an iteration {:.3} ms (host clock, rank 0)", warm(&image_ms).mean, warm(&run.iteration_ms).mean);
+        say!("  wrote {} and summary.json to {}", path.display(), args.out.display());
+    }
+    if !health.is_clean() {
+        bail!("NaN or infinite values after the last iteration: {health:?}");
+    }
     Ok(())
 }
