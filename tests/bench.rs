@@ -56,7 +56,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
     use frameless::app::bench::Experiment;
     let only: Vec<&str> = Experiment::ALL.iter().filter(|e| **e != Experiment::EqualTime).map(|e| e.name()).collect();
     let (out, report, results) = quick("suite", &only.join(","), &[]);
-    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume", "## Equal error: the time to reach a peer's error", "## Sort-last over N devices, predicted from parts rendered here"] {
+    for heading in ["## Phase times", "## Samples against sampling time", "## Sampling distributions and SIMD utilisation", "## Workgroup and subgroup sizes", "## Sampling distributions at every subgroup width", "## Effects on and off", "## Filter times", "## Image quality over time", "## Tree adaptation after a shift", "## Framed against frameless at equal sample budgets", "## What accuracy costs in time", "## Motion: the thesis' loop against predictive tiling and reprojection", "## Classification: post against pre-integrated", "## The ceiling: the ray march as a plain Rust CPU kernel", "## Defaults: each way of reading the table and the volume", "## Equal error: the time to reach a peer's error", "## Sort-last over N devices, predicted from parts rendered here", "## Sort-first over N devices, predicted from shares run here"] {
         assert!(report.contains(heading), "report.md lacks '{heading}'");
     }
     for plot in ["phase_shares.svg", "utilisation.svg", "quality_rotating.svg", "quality_shifting.svg", "quality_jumping.svg", "pareto.svg", "motion_jet_64_rotating.svg", "motion_chameleon_64_jumping.svg"] {
@@ -64,7 +64,7 @@ fn the_quick_suite_writes_its_report_data_plots_and_trace() {
         let svg = std::fs::read_to_string(out.join(plot)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{plot} is not an SVG");
     }
-    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv", "equal_error.csv", "sort_last.csv"] {
+    for csv in ["phases.csv", "ratios.csv", "distributions.csv", "effects.csv", "filters.csv", "quality.csv", "workgroups.csv", "subgroups.csv", "adaptation.csv", "equal_budget.csv", "pareto.csv", "motion.csv", "budget.csv", "classification.csv", "ceiling.csv", "defaults.csv", "equal_error.csv", "sort_last.csv", "sort_first.csv"] {
         let text = read_written(&out, csv);
         assert!(text.lines().count() > 2, "{csv} holds no rows");
         assert!(!text.contains("NaN") && !text.contains("inf"), "{csv} has a non-finite value");
@@ -404,6 +404,37 @@ fn equal_error_matches_a_peer_file_s_errors() {
         let output = Command::new(env!("CARGO_BIN_EXE_frameless")).args(&full).current_dir(&dir).output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(!output.status.success() && stderr.contains(problem) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
+/// sort_first over a given link on a host of two cores: every rank's share run here, and the
+/// prediction what its rule says of them (rank 0's message, the shares at once or time-shared
+/// on the cores, the transfers over the link, rank 0's image).
+#[test]
+fn sort_first_predicts_from_the_shares_run_here() {
+    let out = std::env::temp_dir().join(format!("frameless-bench-sort-first-{}", std::process::id()));
+    let output = bench(&["bench", "--only", "sort_first", "--volumes", "bucky", "--size", "64x48", "--iterations", "6", "--link", "2,4", "--host-cores", "2", "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success() && !stderr.contains("validation:"), "{stderr}");
+    let results: serde_json::Value = serde_json::from_str(&read_written(&out, "results.json")).unwrap();
+    let sort_first = &results["experiments"]["sort_first"];
+    assert!(sort_first["link_measured"] == true && sort_first["host_cores"] == 2, "{sort_first}");
+    let rows = sort_first["rows"].as_array().unwrap();
+    assert_eq!(rows.iter().map(|r| r["devices"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2, 4]);
+    let leaves = frameless::frameless::FramelessSettings::default().sampler.leaves as f64;
+    for row in rows {
+        let n = row["devices"].as_f64().unwrap();
+        let value = |key: &str| row[key].as_f64().unwrap();
+        let shares: Vec<f64> = row["share_ms"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert_eq!(shares.len() as f64, n);
+        assert!(shares.iter().all(|&ms| ms > 0.0) && value("display_ms") > 0.0 && value("message_ms") > 0.0, "{row}");
+        let owned: f64 = row["leaves"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
+        assert!((owned - leaves).abs() < 1e-6, "the ranks share every leaf: {row}");
+        let work = shares.iter().cloned().fold(0.0, f64::max).max(shares.iter().sum::<f64>() / n.min(2.0));
+        let predicted = value("predicted_ms");
+        assert!((predicted - value("message_ms") - work - value("transfers_ms") - value("display_ms")).abs() < 1e-6 * predicted, "{row}");
+        // Over a link of 2 µs: the broadcast and two reductions cross log2 n links, n - 1 ranks send samples.
+        assert!(n == 1.0 && value("transfers_ms") == 0.0 || value("transfers_ms") >= (3.0 * n.log2() + n - 1.0) * 2e-3, "{row}");
     }
 }
 

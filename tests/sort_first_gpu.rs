@@ -52,7 +52,8 @@ fn sort_first_shows_the_single_renderers_image_bit_for_bit() {
             let tree = single.tree().unwrap();
             for (k, run) in runs.iter_mut().enumerate() {
                 let before = run.balance().cuts().to_vec();
-                let (times, ranks) = run.iterate(&camera).unwrap();
+                let done = run.iterate(&camera).unwrap();
+                let (times, ranks) = (done.image, done.ranks);
                 moved[k] |= run.balance().cuts() != before;
                 assert!(times.ms("gather") >= 0.0 && times.ms("reconstruct") >= 0.0);
                 assert_eq!(ranks.iter().map(|r| r.leaves).sum::<u32>(), 64);

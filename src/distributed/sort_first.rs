@@ -205,6 +205,25 @@ pub struct RankIteration {
     pub samples: u32,
     /// Its `sample` stage's GPU time, ms.
     pub sample_ms: f64,
+    /// Host time of its share (rank 0's tree taken, its samples' submission, the list and the
+    /// leaves' feedback in host memory), ms.
+    pub host_ms: f64,
+}
+
+/// One iteration of `InProcess`: rank 0's image stages and host times, each rank's share.
+#[derive(Clone, Debug, Default)]
+pub struct Iteration {
+    /// Rank 0's image stages (`gather` to `split_merge`), GPU time.
+    pub image: StageTimes,
+    /// Host time of rank 0's message (its tree read back), ms.
+    pub message_ms: f64,
+    /// Host time of rank 0's end of the iteration (the others' samples and the leaves'
+    /// feedback uploaded, the image stages' submission), ms.
+    pub display_ms: f64,
+    /// Bytes of the message.
+    pub message_bytes: usize,
+    /// Each rank's share.
+    pub ranks: Vec<RankIteration>,
 }
 
 /// Every rank of a sort-first run in one process (tests, and the single machine): one
@@ -223,12 +242,17 @@ impl InProcess {
         Ok(InProcess { renderers, balance })
     }
 
-    /// One iteration for `camera`: rank 0's image stages' times and each rank's share.
-    pub fn iterate(&mut self, camera: &Camera) -> Result<(StageTimes, Vec<RankIteration>), Error> {
+    /// One iteration for `camera`, every rank's share in turn.
+    pub fn iterate(&mut self, camera: &Camera) -> Result<Iteration, Error> {
+        let started = std::time::Instant::now();
         let message = message(&self.renderers[0], &self.balance)?;
+        let message_ms = started.elapsed().as_secs_f64() * 1e3;
         let mut taken = Vec::with_capacity(self.renderers.len());
+        let mut host_ms = Vec::with_capacity(self.renderers.len());
         for (rank, renderer) in self.renderers.iter_mut().enumerate() {
+            let started = std::time::Instant::now();
             taken.push(sample_rank(renderer, &self.balance, &message, rank as u32, camera)?);
+            host_ms.push(started.elapsed().as_secs_f64() * 1e3);
         }
         for renderer in self.renderers.iter_mut().skip(1) {
             renderer.skip_image()?;
@@ -236,10 +260,17 @@ impl InProcess {
         let others: Vec<ListedSample> = taken.iter().skip(1).flat_map(|t| t.listed.iter().copied()).collect();
         let states: Vec<&[u32]> = taken.iter().map(|t| t.leaf_state.as_slice()).collect();
         let counts: Vec<&[u32]> = taken.iter().map(|t| t.leaf_samples.as_slice()).collect();
-        let times = display_rank(&mut self.renderers[0], &others, &states, &counts)?;
-        let ranks: Vec<RankIteration> = taken.iter().enumerate().map(|(r, t)| RankIteration { leaves: message.cuts[r + 1] - message.cuts[r], samples: t.listed.len() as u32, sample_ms: t.times.ms("sample") }).collect();
+        let started = std::time::Instant::now();
+        let image = display_rank(&mut self.renderers[0], &others, &states, &counts)?;
+        let display_ms = started.elapsed().as_secs_f64() * 1e3;
+        let ranks: Vec<RankIteration> = taken
+            .iter()
+            .zip(host_ms)
+            .enumerate()
+            .map(|(r, (t, host_ms))| RankIteration { leaves: message.cuts[r + 1] - message.cuts[r], samples: t.listed.len() as u32, sample_ms: t.times.ms("sample"), host_ms })
+            .collect();
         self.balance.measured(&ranks.iter().map(|r| r.sample_ms).collect::<Vec<_>>());
-        Ok((times, ranks))
+        Ok(Iteration { image, message_ms, display_ms, message_bytes: Message::bytes_for(self.balance.ranks(), message.tree.leaves.len() as u32), ranks })
     }
 
     /// Rank 0's renderer: the displayed image, the tree.

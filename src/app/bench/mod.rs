@@ -28,6 +28,7 @@ pub mod progress;
 mod quality;
 mod ratios;
 mod scaling;
+mod sort_first;
 mod sort_last;
 pub mod report;
 mod subgroups;
@@ -99,6 +100,8 @@ choice! {
         Scaling = "scaling",
         /// Sort-last over N devices predicted from every part rendered here and a measured link.
         SortLast = "sort_last",
+        /// Sort-first over N devices predicted from every rank's share run here and a measured link.
+        SortFirst = "sort_first",
     }
 }
 
@@ -140,10 +143,10 @@ pub struct EvaluationOptions {
     pub views: Vec<View>,
     /// The peer file equal_error matches (none: our own default is the peer).
     pub peers: Option<PathBuf>,
-    /// The link sort_last predicts over, as `render --distributed sort-last --measure-link`
-    /// measured it (none: an assumed one, stated).
+    /// The link sort_last and sort_first predict over, as `render --distributed sort-last
+    /// --measure-link` measured it (none: an assumed one, stated).
     pub link: Option<crate::distributed::composite::Link>,
-    /// The cores sort_last's devices share on one host (none: each device its own).
+    /// The cores sort_last's and sort_first's devices share on one host (none: each device its own).
     pub host_cores: Option<u32>,
 }
 
@@ -216,7 +219,8 @@ pub(crate) struct Setup<'a> {
     pub(crate) views: Vec<View>,
     /// equal_error's cases from the peer file (none: the run's data sets, our default the peer).
     pub(crate) peers: Option<Vec<equal_error::Case>>,
-    /// sort_last's link (none: `sort_last::ASSUMED_LINK`) and the cores its devices share.
+    /// sort_last's and sort_first's link (none: `sort_last::ASSUMED_LINK`) and the cores their
+    /// devices share.
     pub(crate) link: Option<crate::distributed::composite::Link>,
     pub(crate) host_cores: Option<u32>,
 }
@@ -257,6 +261,7 @@ impl Setup<'_> {
             Experiment::Motion => motion::ticks(self),
             Experiment::Scaling => volumes * (2 * n + 1),
             Experiment::SortLast => sort_last::ticks(self),
+            Experiment::SortFirst => sort_first::ticks(self),
         }
     }
 }
@@ -284,6 +289,7 @@ fn run_experiment(experiment: Experiment, setup: &Setup, out: &mut Report) -> Re
         Experiment::Motion => motion::motion(setup, out),
         Experiment::Scaling => scaling::scaling(setup, out),
         Experiment::SortLast => sort_last::sort_last(setup, out),
+        Experiment::SortFirst => sort_first::sort_first(setup, out),
     }
 }
 
@@ -315,8 +321,8 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         Some(_) => return Err(Error::Settings("a peer file (--peer) is for the equal_error experiment, which this run does not take".into())),
         None => None,
     };
-    if (options.link.is_some() || options.host_cores.is_some()) && !chosen.contains(&Experiment::SortLast) {
-        return Err(Error::Settings("a link (--link) and host cores (--host-cores) are for the sort_last experiment, which this run does not take".into()));
+    if (options.link.is_some() || options.host_cores.is_some()) && !chosen.iter().any(|e| matches!(e, Experiment::SortLast | Experiment::SortFirst)) {
+        return Err(Error::Settings("a link (--link) and host cores (--host-cores) are for the sort_last and sort_first experiments, which this run does not take".into()));
     }
     let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views, peers, link: options.link, host_cores: options.host_cores };
     // What the results depend on: a checkpoint of another run is never taken up.

@@ -51,13 +51,14 @@ pub(crate) struct BenchArgs {
     /// own default configuration is the peer, on each --volumes data set].
     #[arg(long, value_name = "FILE")]
     peer: Option<PathBuf>,
-    /// The link sort_last predicts binary swap over: one-way latency in µs and bandwidth in
+    /// The link sort_last predicts binary swap over (and sort_first its messages): one-way latency in µs and bandwidth in
     /// GB/s, as `mpirun -np 2 frameless render --distributed sort-last --measure-link` reports
     /// them (`link` in its JSON) [default: an assumed 25 GB/s without latency, stated].
     #[arg(long, value_name = "US,GBPS")]
     link: Option<String>,
-    /// The cores sort_last's devices share on one host (lavapipe devices of one thread each,
-    /// LP_NUM_THREADS=1): their parts' time shared out [default: each device its own].
+    /// The cores sort_last's and sort_first's devices share on one host (lavapipe devices of
+    /// one thread each, LP_NUM_THREADS=1): their parts' or shares' time shared out [default:
+    /// each device its own].
     #[arg(long, value_name = "C", value_parser = clap::value_parser!(u32).range(1..))]
     host_cores: Option<u32>,
 }
