@@ -76,9 +76,11 @@ const bool CLIPPED = false;
 // samples, each sample a pixel of its own stratum (a run's lanes on neighbouring strata).
 layout(constant_id = 25) const uint ORDER = 0u;
 // Sort-first (`distributed::sort_first`): this renderer samples only the leaves `leaf_owned`
-// marks (the rest of the budget's invocations return at once, so that every sample keeps the
-// index, pixel and offset the single renderer gives it) and lists every sample it stores
-// (`shared_list`), which the display rank's `gather` stage writes into its deep buffer.
+// marks, every sample with the index, pixel and offset the single renderer gives it, and
+// lists every sample it stores (`shared_list`), which the display rank's `gather` stage
+// writes into its deep buffer. Coherent sampling dispatches only the owned leaves' runs
+// (`owned_runs`, push.owned_run_count of them; each invocation takes the index it has in the
+// whole budget's dispatch); elsewhere the invocations of the others' leaves return at once.
 layout(constant_id = 29) const bool SHARED = false;
 
 #include "volume_bindings.glsl"
@@ -121,6 +123,8 @@ layout(std430, set = 0, binding = 23) writeonly buffer Invocations { uvec4 invoc
 // its colour's f32 bits (SHARED_SAMPLE_QUADS in interface.glsl).
 layout(set = 0, binding = 24) uniform usamplerBuffer leaf_owned;
 layout(std430, set = 0, binding = 25) buffer SharedList { uint shared_count; uint shared_pad[3]; uvec4 shared_samples[]; };
+// Sort-first, coherent: the owned leaves' runs by their index in the whole budget's dispatch.
+layout(set = 0, binding = 26) uniform usamplerBuffer owned_runs;
 
 layout(push_constant) uniform Push {
     uint iteration;
@@ -132,6 +136,9 @@ layout(push_constant) uniform Push {
     uint run_share;
     uint run_extra;
     uint run_rotation;
+    // Sort-first, coherent: the runs `owned_runs` holds; NONE where the whole budget is
+    // dispatched (and otherwise unused).
+    uint owned_run_count;
 } push;
 
 #include "march.glsl"
@@ -236,8 +243,34 @@ bool is_tile_hole(uint place, uvec4 b, uint width, uint pixels) {
     return is_hole((b.y + row) * params.image.x + b.x + place - row * width, pixels);
 }
 
+// Whether the dispatch holds only the owned leaves' runs (sort-first, coherent, where runs
+// fill whole workgroups; push.owned_run_count is NONE where the whole budget is dispatched).
+bool compact_runs() {
+    return SHARED && DISTRIBUTION == DISTRIBUTION_COHERENT && push.owned_run_count != NONE;
+}
+
+// The run of coherent sampling an invocation takes: its own in the whole budget's dispatch,
+// or in sort-first the owned run its place in the compact dispatch names.
+uint coherent_run(uint runs_per_group) {
+    uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
+    if (compact_runs()) {
+        run = run < push.owned_run_count ? texelFetch(owned_runs, int(run)).r : NONE;
+    }
+    return run;
+}
+
 void main() {
     uint i = gl_GlobalInvocationID.x;
+    uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
+    if (compact_runs()) {
+        // The index this lane has in the whole budget's dispatch (its run's workgroup, the
+        // run's first lane there, its lane); the host compacts only where runs fill whole
+        // workgroups (SAMPLE_GROUP a multiple of COHERENT_LANES).
+        uint run = coherent_run(runs_per_group);
+        if (run == NONE) return;
+        uint group = run / runs_per_group;
+        i = group * SAMPLE_GROUP + (run - group * runs_per_group) * COHERENT_LANES + gl_LocalInvocationIndex % COHERENT_LANES;
+    }
     bool live = i < push.sample_count;
     uint pixels = params.image.x * params.image.y;
     uint seed = pcg_hash(push.iteration * 0x9E3779B9u + push.seed);
@@ -268,8 +301,7 @@ void main() {
         // leaves, and the hit filter lost its measured gain after a shift in
         // tests/reconstruct_gpu.rs, so it was taken out.)
         uint leaves_n = push.leaf_count;
-        uint runs_per_group = (SAMPLE_GROUP + COHERENT_LANES - 1u) / COHERENT_LANES;
-        uint run = gl_WorkGroupID.x * runs_per_group + gl_LocalInvocationIndex / COHERENT_LANES;
+        uint run = coherent_run(runs_per_group);
         uint rank;
         // The leaf's runs in this iteration (holes first only).
         uint leaf_runs = 0u;

@@ -39,6 +39,8 @@ SECTIONS = [
     ("stream-mri", "A real MRI streamed, framed", "docs/stream/ch2-render", "`frameless render` of the MNI ch2 head (181x217x181 uint8, in `tests/data`) in bricks with an atlas of 32 MiB (240 slots for its 252 bricks), so that it is streamed: the same image as with every brick resident (`frameless compare` against that render: 100 dB, every pixel equal; `tests/stream_gpu.rs` checks it bit for bit on other volumes)."),
     ("scaling", "Scaling past one device, simulated from measured costs", "docs/scaling", "`frameless bench --only scaling`: sort-first and sort-last at 1 to 64 devices, predicted from this device's measured per-leaf and per-brick costs; the plan it backs is [scaling.md](scaling.md) (issue: out of core, item 5)."),
     ("sort-last", "Sort-last over MPI, measured", "docs/sort-last", "`scripts/sort-last`: `mpirun -np 2` and `-np 4` of `frameless render --distributed sort-last` (each rank its own lavapipe device, its part of a k-d split of the voxels and a halo; binary swap) against one device, on the full-size chameleon without early termination; then, every device one thread, each MPI run's time against `frameless bench --only sort_last`'s prediction from every part rendered alone and the link the run measured (issue: MPI, items 2, 4 and 5)."),
+    ("sort-first", "Sort-first over MPI, measured", "docs/sort-first", "`scripts/sort-first`: `mpirun -np 2` and `-np 4` of `frameless run --distributed sort-first` (each rank its own lavapipe device and the whole volume, a run of the tree's leaves; rank 0 gathers the samples and makes the image) against one device's `frameless run`, the camera rotating; then, every device one thread, each MPI run's iteration time against `frameless bench --only sort_first`'s prediction from every rank's share run here and the link the run measured (issue: MPI, items 3, 4 and 5)."),
+    ("sort-first-scaling", "Sort-first at 1 to 64 devices, predicted from shares run here", "docs/sort-first-scaling", "`frameless bench --suite thesis --only sort_first` over the link `scripts/sort-first` measured between two ranks of this host (shared memory, not a network): every rank's share of 24 iterations run here at 1 to 8 devices, 16 to 64 from the line fitted to them; the model [docs/sort-first](#sort-first) holds to MPI runs (issue: MPI, item 5)."),
     ("sort-last-scaling", "Sort-last at 1 to 64 devices, predicted from parts rendered here", "docs/sort-last-scaling", "`frameless bench --only sort_last` over the link `scripts/sort-last` measured between two ranks of this host (shared memory, not a network): every part of the real k-d split rendered alone here, the devices taken to render at once, binary swap and the gather over that link; the model [docs/sort-last](#sort-last) holds to MPI runs (issue: MPI, item 5)."),
     ("soak", "The soak", "docs/soak", "`frameless soak`: the frameless loop for a long time under a rotating camera, the 2-d tree verified on the device every 1000 iterations, the iteration counter wrapping half way, memory sampled after the warm-up and at the end (issue: reliability)."),
     ("quick", "The quick suite", "docs/quick", "`frameless bench --suite quick`: every experiment at 192x144, minutes on 2 cores (the test suite runs it too)."),
@@ -408,6 +410,12 @@ def headline():
         exact = "; ".join(f"{e['ranks']} ranks: at most {e['max_levels_apart']:.0f} level{'s' if e['max_levels_apart'] != 1 else ''} apart, largest part {e['largest_part_share']:.3f} of an equal share" for e in r["exactness"])
         check = ", ".join(f"{c['ranks']} ranks {c['predicted_over_measured']:.2f}" for c in r["check"])
         rows.append((f"Sort-last over MPI: {r['volume']} split among ranks, each its own lavapipe device, against one device (goal: within 1 level; the prediction within 20% of the measured time)", f"{exact}; predicted over measured time ({r['check_volume']}, one thread a device): {check}", link("sort-last")))
+    sort_first = path("docs/sort-first/results.json")
+    if os.path.exists(sort_first):
+        r = json.load(open(sort_first))
+        exact = "; ".join(f"{e['ranks']} ranks: {e['max_levels_apart']:.0f} levels apart" for e in r["exactness"])
+        check = ", ".join(f"{c['ranks']} ranks {c['predicted_over_measured']:.2f}" for c in r["check"])
+        rows.append((f"Sort-first over MPI: {r['volume']}, {r['width']}x{r['height']}, the tree's leaves shared among ranks, each its own lavapipe device, rank 0 gathering the samples, against one device (goal: the same image for the same samples; the prediction within 20% of the measured time)", f"{exact} after {r['iterations']} iterations, camera {r['motion']}; predicted over measured iteration time (one thread a device): {check}", link("sort-first")))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
@@ -423,7 +431,7 @@ def main():
     open(path(DOCS, "results.md"), "w").write("\n\n".join(p.rstrip("\n") for p in parts) + "\n")
     # The recorded tables scaling.md shows between its markers.
     scaling_doc = path(DOCS, "scaling.md")
-    for marker, folder in [("scaling", "docs/scaling"), ("sort-last", "docs/sort-last")]:
+    for marker, folder in [("scaling", "docs/scaling"), ("sort-last", "docs/sort-last"), ("sort-first", "docs/sort-first")]:
         run = run_txt(folder)
         if not os.path.exists(scaling_doc) or run is None:
             continue

@@ -159,6 +159,8 @@ struct Plan {
 struct Share {
     /// Per leaf position 1 where this rank samples the leaf.
     owned: Buffer,
+    /// Coherent sampling: the owned leaves' runs (`RunShares::owned_runs`).
+    owned_runs: Buffer,
     /// `sample`'s list: a count, then `ListedSample`s (at most the iteration's samples).
     list: Buffer,
     list_readback: Buffer,
@@ -263,6 +265,8 @@ impl FramelessRenderer {
                 let list_bytes = (crate::frameless::gather::LIST_HEADER_BYTES + capacity as usize * crate::frameless::gather::LISTED_BYTES) as u64;
                 Some(Share {
                     owned: Buffer::new(ctx, "share.owned", leaves as u64 * 4, BufferUsage::Storage)?,
+                    // A run holds at least one live sample.
+                    owned_runs: Buffer::new(ctx, "share.owned_runs", capacity as u64 * 4, BufferUsage::Storage)?,
                     list: Buffer::new(ctx, "share.list", list_bytes, BufferUsage::Storage)?,
                     list_readback: Buffer::new(ctx, "share.list.readback", list_bytes, BufferUsage::Readback)?,
                     leaves_readback: Buffer::new(ctx, "share.leaves.readback", leaves as u64 * 8, BufferUsage::Readback)?,
@@ -327,7 +331,7 @@ impl FramelessRenderer {
     pub fn iterate(&mut self, camera: &Camera) -> Result<StageTimes, Error> {
         let plan = self.begin(camera)?;
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
-        self.record_sampling(&mut r, &plan);
+        self.record_sampling(&mut r, &plan, None);
         self.record_image(&mut r, &plan);
         let times = r.submit()?;
         self.finish(&plan, times)
@@ -399,7 +403,8 @@ impl FramelessRenderer {
     /// The iteration's front, up to its samples in the deep buffer: the bricks the last
     /// iteration missed, the warp toward a new view and predictive tiling, `allocate`,
     /// `sample` (and the modelled warps' stages that read what it did).
-    fn record_sampling<'a>(&'a self, r: &mut Recorder<'a>, plan: &Plan) {
+    /// (`owned_run_count`: sort-first's owned runs alone, where they are dispatched alone.)
+    fn record_sampling<'a>(&'a self, r: &mut Recorder<'a>, plan: &Plan, owned_run_count: Option<u32>) {
         let s = &self.settings;
         let (iteration, samples, frame) = (plan.iteration, plan.samples, plan.frame);
         let width = s.image.width;
@@ -413,6 +418,8 @@ impl FramelessRenderer {
             invocations: self.model_warps.as_ref().map_or(&self.coherence, |m| &m.invocations),
             owned: self.share.as_ref().map_or(&self.tree.leaves, |share| &share.owned),
             shared_list: self.share.as_ref().map_or(&self.tree.header, |share| &share.list),
+            owned_runs: self.share.as_ref().map_or(&self.tree.leaves, |share| &share.owned_runs),
+            owned_run_count,
         };
         // The bricks the last iteration found missing (a streamed volume).
         if let Some(stream) = self.inputs.volume_gpu.stream.as_ref() {
@@ -540,10 +547,24 @@ impl FramelessRenderer {
         share.owned.upload(&self.ctx, bytemuck::cast_slice(owned))?;
         let plan = self.begin(camera)?;
         let share = self.share.as_ref().ok_or_else(|| Error::Settings("a sort-first renderer without its share".into()))?;
+        // Coherent sampling: only the owned leaves' runs are dispatched, and at most their
+        // lanes' samples listed.
+        let mut most = share.capacity as usize;
+        let owned_run_count = if self.sample.compacts_runs() {
+            let lanes = self.sample.lanes();
+            let shares = self.sample.run_shares(plan.samples, self.tree.leaf_count, plan.iteration);
+            let runs = shares.owned_runs(owned, self.tree.leaf_count);
+            share.owned_runs.upload(&self.ctx, bytemuck::cast_slice(&runs))?;
+            most = most.min(runs.len() * lanes as usize);
+            Some(runs.len() as u32)
+        } else {
+            None
+        };
         let mut r = Recorder::new(&self.ctx, "sort-first sample")?;
-        self.record_sampling(&mut r, &plan);
+        self.record_sampling(&mut r, &plan, owned_run_count);
         r.barrier_compute_to_transfer();
-        r.copy_buffer(&share.list, &share.list_readback, share.list.size());
+        let listed_bytes = (crate::frameless::gather::LIST_HEADER_BYTES + most * crate::frameless::gather::LISTED_BYTES) as u64;
+        r.copy_buffer(&share.list, &share.list_readback, listed_bytes.min(share.list.size()));
         let per_leaf = leaves as u64 * 4;
         r.copy_buffer_regions(&self.tree.leaf_state, &share.leaves_readback, &[(0, 0, per_leaf)]);
         r.copy_buffer_regions(&self.leaf_samples, &share.leaves_readback, &[(0, per_leaf, per_leaf)]);

@@ -197,6 +197,11 @@ pub struct SampleBindings<'a> {
     pub owned: &'a Buffer,
     /// See `owned`.
     pub shared_list: &'a Buffer,
+    /// Sort-first, coherent: the owned leaves' runs (`RunShares::owned_runs`), and how many
+    /// there are where only they are dispatched (`None`: the whole budget is).
+    pub owned_runs: &'a Buffer,
+    /// See `owned_runs`.
+    pub owned_run_count: Option<u32>,
 }
 
 crate::push_constants! {
@@ -211,6 +216,9 @@ crate::push_constants! {
         pub run_share: u32,
         pub run_extra: u32,
         pub run_rotation: u32,
+        /// Sort-first, coherent: the runs `owned_runs` holds; NONE where the whole budget is
+        /// dispatched.
+        pub owned_run_count: u32,
     }
 }
 
@@ -240,6 +248,23 @@ impl RunShares {
         let rotation = ((iteration % leaves) as u64 * extra as u64 % leaves as u64) as u32;
         RunShares { share, extra, rotation }
     }
+
+    /// The runs (by index in the whole budget's dispatch) of the leaf positions `owned` marks
+    /// (1) among `leaf_count`, ascending: what a sort-first rank dispatches alone. Leaf position
+    /// l holds the block of slot p = l - rotation (mod the leaf count): share + 1 runs for the
+    /// first `extra` slots, share after them.
+    pub fn owned_runs(&self, owned: &[u32], leaf_count: u32) -> Vec<u32> {
+        let leaves = leaf_count.max(1);
+        let (q, r) = (self.share, self.extra);
+        let mut runs: Vec<u32> = Vec::new();
+        for (position, _) in owned.iter().enumerate().filter(|(_, &o)| o != 0).take(leaves as usize) {
+            let p = ((position as u64 + leaves as u64 - self.rotation as u64 % leaves as u64) % leaves as u64) as u32;
+            let (first, count) = if p < r { (p * (q + 1), q + 1) } else { (r * (q + 1) + (p - r) * q, q) };
+            runs.extend(first..first + count);
+        }
+        runs.sort_unstable();
+        runs
+    }
 }
 
 /// The `sample` stage: its kernel, compiled for a variant.
@@ -256,8 +281,9 @@ pub struct Sample {
 /// What `sample` binds, slot by slot: the volume's group, then the tree (nodes, leaves), the
 /// deep buffer (colours, meta, ring), the leaves' states and sample counts, the counters, the
 /// colours again as halves, the distances, the runs' starts, the pending leaves, the claims,
-/// the invocations' steps and pixels, the owned leaves and the listed samples (sort-first).
-pub const BINDINGS: [BindingKind; 26] = with_volume_bindings([
+/// the invocations' steps and pixels, the owned leaves, the listed samples and the owned runs
+/// (sort-first).
+pub const BINDINGS: [BindingKind; 27] = with_volume_bindings([
     BindingKind::TexelBuffer4,  // tree nodes, four words a texel
     BindingKind::TexelBuffer,   // leaves
     BindingKind::StorageBuffer, // deep colour
@@ -274,6 +300,7 @@ pub const BINDINGS: [BindingKind; 26] = with_volume_bindings([
     BindingKind::StorageBuffer, // invocations (modelled warps)
     BindingKind::TexelBuffer,   // owned leaves (sort-first)
     BindingKind::StorageBuffer, // listed samples (sort-first)
+    BindingKind::TexelBuffer,   // owned runs (sort-first, coherent)
 ]);
 
 impl Sample {
@@ -325,6 +352,18 @@ impl Sample {
         Ok(Sample { kernel, variant, layout })
     }
 
+    /// How the coherent runs of `samples` samples are shared among `leaf_count` leaves in
+    /// `iteration` (equal allocation), for this kernel's workgroup and run width.
+    pub fn run_shares(&self, samples: u32, leaf_count: u32, iteration: u32) -> RunShares {
+        RunShares::new(samples, self.kernel.local_size()[0], self.lanes(), leaf_count, iteration)
+    }
+
+    /// Whether a sort-first rank may dispatch only its owned runs (`RunShares::owned_runs`):
+    /// coherent sampling compiled `SHARED`, its runs filling whole workgroups.
+    pub fn compacts_runs(&self) -> bool {
+        self.variant.shared && self.variant.distribution == Distribution::Coherent && !self.variant.allocate && self.kernel.local_size()[0] % self.lanes() == 0
+    }
+
     /// Invocations of a coherent run (one tile each): the modelled warp width where warps are
     /// modelled, else the width the device delivers.
     pub fn lanes(&self) -> u32 {
@@ -351,8 +390,9 @@ impl Sample {
             // The list's count: none listed yet.
             recorder.fill_buffer_range(b.shared_list, 0, 16, 0);
         }
-        let shares = RunShares::new(samples, self.kernel.local_size()[0], self.lanes(), b.tree.leaf_count, iteration);
-        let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation };
+        let shares = self.run_shares(samples, b.tree.leaf_count, iteration);
+        let owned_run_count = b.owned_run_count.unwrap_or(crate::frameless::tree::NONE);
+        let push = SamplePush { iteration, sample_count: samples, leaf_count: b.tree.leaf_count, seed, run_share: shares.share, run_extra: shares.extra, run_rotation: shares.rotation, owned_run_count };
         let own = [
             Binding::Buffer(&b.tree.nodes),
             Binding::Buffer(&b.tree.leaves),
@@ -371,9 +411,44 @@ impl Sample {
             Binding::Buffer(b.invocations),
             Binding::Buffer(b.owned),
             Binding::Buffer(b.shared_list),
+            Binding::Buffer(b.owned_runs),
         ];
         let bindings = [b.volume.list().as_slice(), &own].concat();
-        recorder.dispatch(&self.kernel, &bindings, &push, [samples, 1, 1]);
+        // Sort-first, coherent: only the owned runs, a run a subgroup's worth of invocations.
+        let items = b.owned_run_count.map_or(samples, |runs| runs * self.lanes());
+        if items > 0 {
+            recorder.dispatch(&self.kernel, &bindings, &push, [items, 1, 1]);
+        }
         recorder.barrier_compute_to_compute();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The owned runs of a partition of the leaves are a partition of the live runs, each
+    /// leaf's block where its slot puts it.
+    #[test]
+    fn owned_runs_partition_the_live_runs() {
+        for (samples, leaves, iteration) in [(1000, 7, 3), (64, 16, 0), (50_000, 1024, 12345), (8, 3, 1)] {
+            let shares = RunShares::new(samples, 64, 8, leaves, iteration);
+            let live = (samples / 64) * 8 + (samples % 64).div_ceil(8);
+            let all = shares.owned_runs(&vec![1; leaves as usize], leaves);
+            assert_eq!(all, (0..live).collect::<Vec<_>>(), "{samples} samples, {leaves} leaves");
+            let (even, odd): (Vec<u32>, Vec<u32>) = ((0..leaves).map(|l| (l % 2 == 0) as u32).collect(), (0..leaves).map(|l| (l % 2 == 1) as u32).collect());
+            let mut joined = [shares.owned_runs(&even, leaves), shares.owned_runs(&odd, leaves)].concat();
+            joined.sort_unstable();
+            assert_eq!(joined, all);
+        }
+        // Leaf position 0 holds the block of slot -rotation: with 7 leaves, 3 extra from slot 0.
+        let shares = RunShares { share: 2, extra: 3, rotation: 5 };
+        let mut one = vec![0; 7];
+        one[5] = 1;
+        assert_eq!(shares.owned_runs(&one, 7), vec![0, 1, 2]);
+        one = vec![0; 7];
+        one[1] = 1;
+        // Position 1 is slot 3: after three blocks of 3.
+        assert_eq!(shares.owned_runs(&one, 7), vec![9, 10]);
     }
 }

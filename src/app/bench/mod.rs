@@ -321,8 +321,11 @@ pub fn run(ctx: &Context, options: &EvaluationOptions) -> Result<Written, Error>
         Some(_) => return Err(Error::Settings("a peer file (--peer) is for the equal_error experiment, which this run does not take".into())),
         None => None,
     };
-    if (options.link.is_some() || options.host_cores.is_some()) && !chosen.iter().any(|e| matches!(e, Experiment::SortLast | Experiment::SortFirst)) {
-        return Err(Error::Settings("a link (--link) and host cores (--host-cores) are for the sort_last and sort_first experiments, which this run does not take".into()));
+    if options.link.is_some() && !chosen.iter().any(|e| matches!(e, Experiment::SortLast | Experiment::SortFirst | Experiment::Scaling)) {
+        return Err(Error::Settings("a link (--link) is for the sort_last, sort_first and scaling experiments, which this run does not take".into()));
+    }
+    if options.host_cores.is_some() && !chosen.iter().any(|e| matches!(e, Experiment::SortLast | Experiment::SortFirst)) {
+        return Err(Error::Settings("host cores (--host-cores) are for the sort_last and sort_first experiments, which this run does not take".into()));
     }
     let setup = Setup { ctx, suite: options.suite, plan, volumes, bone: TransferFunction::from_spec("bone")?, base, calibration, views, peers, link: options.link, host_cores: options.host_cores };
     // What the results depend on: a checkpoint of another run is never taken up.

@@ -16,8 +16,10 @@
 //!   termination off (`BRICK_STEPS`: a device cannot know how opaque the boxes in front of it
 //!   are), at the ray caster's measured time per sample (with termination on, one device).
 //!
-//! The link between devices is not measured here (one device): `LINK_GB_PER_S` is a stated
-//! assumption, the compositing time follows from it and the bytes moved.
+//! The link between devices is `--link`'s, as `render --distributed sort-last --measure-link`
+//! measures it between two ranks, or `LINK_GB_PER_S` without latency, a stated assumption; the
+//! compositing time follows from it and the bytes moved. (Both schemes now run over MPI:
+//! `sort_first` and `sort_last` predict them as built, from shares and parts run here.)
 
 use std::fmt::Write as _;
 
@@ -28,6 +30,7 @@ use crate::framed::raycast::RenderSettings;
 use crate::framed::bricks::bricks_of;
 use crate::framed::render::FramedRenderer;
 use crate::data::settings::VolumeMemory;
+use crate::distributed::composite::Link;
 use crate::frameless::tree::{Tree, NONE};
 use crate::Error;
 
@@ -58,15 +61,11 @@ pub struct Prediction {
     pub imbalance: f64,
 }
 
-/// ms to move `bytes` over the assumed link.
-fn link_ms(bytes: f64) -> f64 {
-    bytes / (LINK_GB_PER_S * 1e9) * 1e3
-}
 
 /// Sort-first: `leaves` in depth-first order cut into `n` runs of balanced cost (a leaf goes
 /// to the device whose share its middle falls in); every device also pays `fixed_ms` (what a
 /// dispatch costs whatever its size), and the display device gathers the others' pixels.
-pub fn sort_first(leaves: &[LeafCost], fixed_ms: f64, n: u32) -> Prediction {
+pub fn sort_first(leaves: &[LeafCost], fixed_ms: f64, n: u32, link: &Link) -> Prediction {
     let total: f64 = leaves.iter().map(|l| l.ms).sum();
     let pixels: u32 = leaves.iter().map(|l| l.pixels).sum();
     let mut loads = vec![(0.0f64, 0u32); n as usize];
@@ -80,7 +79,7 @@ pub fn sort_first(leaves: &[LeafCost], fixed_ms: f64, n: u32) -> Prediction {
     }
     let busiest = loads.iter().map(|l| l.0).fold(0.0, f64::max);
     let own = loads[0].1;
-    let compositing = if n > 1 { link_ms((pixels - own) as f64 * PIXEL_BYTES) } else { 0.0 };
+    let compositing = if n > 1 { link.ms((pixels - own) as f64 * PIXEL_BYTES) } else { 0.0 };
     let critical = busiest + fixed_ms + compositing;
     Prediction { devices: n, critical_ms: critical, compositing_ms: compositing, speedup: (total + fixed_ms) / critical, imbalance: busiest / (total / n as f64) }
 }
@@ -89,7 +88,7 @@ pub fn sort_first(leaves: &[LeafCost], fixed_ms: f64, n: u32) -> Prediction {
 /// longest axis at the cost median into `n` (a power of two) boxes, each box's device
 /// costing what its bricks cost (`costs`, ms); `single_ms` what one device takes with early
 /// termination; binary-swap compositing of `pixels` then the gather at the display.
-pub fn sort_last(grid: [u32; 3], costs: &[f64], n: u32, single_ms: f64, pixels: u32) -> Prediction {
+pub fn sort_last(grid: [u32; 3], costs: &[f64], n: u32, single_ms: f64, pixels: u32, link: &Link) -> Prediction {
     let mut boxes = vec![([0u32; 3], grid)];
     while boxes.len() < n as usize {
         let mut next = Vec::new();
@@ -130,7 +129,7 @@ pub fn sort_last(grid: [u32; 3], costs: &[f64], n: u32, single_ms: f64, pixels: 
     // Binary swap sends half the current image each of log2 n rounds (1 - 1/n of it in all);
     // the display gathers the other n - 1 pieces.
     let share = 1.0 - 1.0 / n as f64;
-    let compositing = if n > 1 { 2.0 * link_ms(pixels as f64 * PIXEL_BYTES * share) } else { 0.0 };
+    let compositing = if n > 1 { 2.0 * link.ms(pixels as f64 * PIXEL_BYTES * share) } else { 0.0 };
     let critical = if n > 1 { busiest + compositing } else { single_ms };
     Prediction { devices: n, critical_ms: critical, compositing_ms: compositing, speedup: single_ms / critical, imbalance: busiest / mean.max(f64::MIN_POSITIVE) }
 }
@@ -163,9 +162,14 @@ fn depth_first(tree: &Tree) -> Vec<u32> {
 }
 
 pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
+    let link = s.link.unwrap_or(super::sort_last::ASSUMED_LINK);
+    let link_text = match s.link {
+        Some(l) => format!("as measured: {:.2} µs one way, {:.2} GB/s", l.latency_us, l.gb_per_s),
+        None => format!("assumed at {LINK_GB_PER_S} GB/s (not measured; `--link` takes a measured one)"),
+    };
     let _ = writeln!(
         out.report,
-        "\n## Scaling past one device, simulated from measured costs\n\nSort-first (frameless, each device a subtree of the 2-d tree, cut by measured per-leaf cost) and sort-last (framed, each device a box of bricks, binary-swap compositing); costs from this device's GPU timestamps and step counters, the link between devices assumed at {LINK_GB_PER_S} GB/s (not measured). Speed-up against one device; efficiency = speed-up / devices; imbalance = busiest device / mean device.\n\n| data set | scheme | devices | ms | of which compositing | speed-up | efficiency | imbalance |\n|---|---|---|---|---|---|---|---|"
+        "\n## Scaling past one device, simulated from measured costs\n\nSort-first (frameless, each device a subtree of the 2-d tree, cut by measured per-leaf cost) and sort-last (framed, each device a box of bricks, binary-swap compositing); costs from this device's GPU timestamps and step counters, the link between devices {link_text}. Speed-up against one device; efficiency = speed-up / devices; imbalance = busiest device / mean device.\n\n| data set | scheme | devices | ms | of which compositing | speed-up | efficiency | imbalance |\n|---|---|---|---|---|---|---|---|"
     );
     let mut csv = Csv::new(&["volume", "scheme", "devices", "critical_ms", "compositing_ms", "speedup", "efficiency", "imbalance"]);
     let mut rows = Vec::new();
@@ -252,8 +256,8 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
         let grid = bricks_of(volume.dims);
         let brick_costs: Vec<f64> = unterminated.brick_steps.clone().unwrap_or_default().iter().map(|&n| n as f64 * ns_per_step / 1e6).collect();
         for (scheme, predict) in [
-            ("sort-first, frameless", &(|n: u32| sort_first(&leaf_costs, fixed_ms, n)) as &dyn Fn(u32) -> Prediction),
-            ("sort-last, framed", &|n: u32| sort_last(grid, &brick_costs, n, framed_ms, s.plan.width * s.plan.height)),
+            ("sort-first, frameless", &(|n: u32| sort_first(&leaf_costs, fixed_ms, n, &link)) as &dyn Fn(u32) -> Prediction),
+            ("sort-last, framed", &|n: u32| sort_last(grid, &brick_costs, n, framed_ms, s.plan.width * s.plan.height, &link)),
         ] {
             let mut stop = None;
             for n in DEVICES {
@@ -278,31 +282,32 @@ pub(super) fn scaling(s: &Setup, out: &mut Report) -> Result<(), Error> {
         out.progress.tick();
     }
     let _ = writeln!(out.report, "\nWhere scaling stops: {}.", stops.join("; "));
-    out.json("scaling", serde_json::json!({"link_gb_per_s": LINK_GB_PER_S, "rows": rows, "stops": stops}));
+    out.json("scaling", serde_json::json!({"link": link, "link_measured": s.link.is_some(), "link_gb_per_s": link.gb_per_s, "rows": rows, "stops": stops}));
     out.write_csv("scaling.csv", csv)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    const ASSUMED: Link = crate::app::bench::sort_last::ASSUMED_LINK;
 
     /// Four equal leaves of 100 pixels, 1 ms each: two devices take two each, and the display
     /// device gathers the other's 200 pixels (3200 bytes at 25 GB/s: 1.28e-4 ms).
     #[test]
     fn sort_first_splits_by_cost_and_pays_the_gather() {
         let leaves = [LeafCost { pixels: 100, ms: 1.0 }; 4];
-        let p = sort_first(&leaves, 0.0, 2);
+        let p = sort_first(&leaves, 0.0, 2, &ASSUMED);
         assert!((p.compositing_ms - 200.0 * 16.0 / 25e9 * 1e3).abs() < 1e-12);
         assert!((p.critical_ms - (2.0 + p.compositing_ms)).abs() < 1e-12);
         assert!((p.speedup - 4.0 / p.critical_ms).abs() < 1e-12 && (p.imbalance - 1.0).abs() < 1e-12);
         // A fixed cost every device pays: (4 + 1) / (2 + 1 + gather).
-        let fixed = sort_first(&leaves, 1.0, 2);
+        let fixed = sort_first(&leaves, 1.0, 2, &ASSUMED);
         assert!((fixed.speedup - 5.0 / (3.0 + fixed.compositing_ms)).abs() < 1e-12);
         // One leaf as dear as the rest together: it alone bounds two devices.
         let uneven = [LeafCost { pixels: 1, ms: 3.0 }, LeafCost { pixels: 1, ms: 1.0 }, LeafCost { pixels: 1, ms: 1.0 }, LeafCost { pixels: 1, ms: 1.0 }];
-        let p = sort_first(&uneven, 0.0, 2);
+        let p = sort_first(&uneven, 0.0, 2, &ASSUMED);
         assert!(p.critical_ms - 3.0 < 1e-5 && p.critical_ms >= 3.0, "{p:?}");
-        assert_eq!(sort_first(&leaves, 0.5, 1).speedup, 1.0);
+        assert_eq!(sort_first(&leaves, 0.5, 1, &ASSUMED).speedup, 1.0);
     }
 
     /// A 4x1x1 grid of bricks costing 1, 1, 1, 5: two devices cut it at the median (the
@@ -311,12 +316,12 @@ mod tests {
     #[test]
     fn sort_last_bisects_at_the_cost_median() {
         let costs = [1.0, 1.0, 1.0, 5.0];
-        let two = sort_last([4, 1, 1], &costs, 2, 8.0, 1000);
+        let two = sort_last([4, 1, 1], &costs, 2, 8.0, 1000, &ASSUMED);
         let link = |share: f64| 2.0 * 1000.0 * 16.0 * share / 25e9 * 1e3;
         assert!((two.critical_ms - (5.0 + link(0.5))).abs() < 1e-12, "{two:?}");
-        let four = sort_last([4, 1, 1], &costs, 4, 8.0, 1000);
+        let four = sort_last([4, 1, 1], &costs, 4, 8.0, 1000, &ASSUMED);
         assert!((four.critical_ms - (5.0 + link(0.75))).abs() < 1e-12, "{four:?}");
         assert!((four.imbalance - 2.5).abs() < 1e-12);
-        assert_eq!(sort_last([4, 1, 1], &costs, 1, 8.0, 1000).speedup, 1.0);
+        assert_eq!(sort_last([4, 1, 1], &costs, 1, 8.0, 1000, &ASSUMED).speedup, 1.0);
     }
 }

@@ -51,7 +51,8 @@ pub(crate) struct BenchArgs {
     /// own default configuration is the peer, on each --volumes data set].
     #[arg(long, value_name = "FILE")]
     peer: Option<PathBuf>,
-    /// The link sort_last predicts binary swap over (and sort_first its messages): one-way latency in µs and bandwidth in
+    /// The link sort_last predicts binary swap over (sort_first its messages, scaling its
+    /// gathers and compositing): one-way latency in µs and bandwidth in
     /// GB/s, as `mpirun -np 2 frameless render --distributed sort-last --measure-link` reports
     /// them (`link` in its JSON) [default: an assumed 25 GB/s without latency, stated].
     #[arg(long, value_name = "US,GBPS")]
