@@ -138,6 +138,14 @@ fn buffers_round_trip_and_refuse_oversized_storage() {
     assert_eq!(&buffer.download(ctx).unwrap()[..data.len()], &data[..]);
     let limit = ctx.info().max_storage_buffer_range as u64;
     assert!(matches!(Buffer::new(ctx, "too_big", limit + 4, BufferUsage::Storage), Err(GpuError::Unsupported(_))));
+    // Several buffers in one submission each way, an empty part among them; an upload larger
+    // than its buffer refused before anything is written.
+    let (a, b) = (Buffer::new(ctx, "many_a", 64, BufferUsage::Storage).unwrap(), Buffer::new(ctx, "many_b", 4096, BufferUsage::Storage).unwrap());
+    Buffer::upload_many(ctx, &[(&a, &data[..36]), (&buffer, &[]), (&b, &data[1000..5096])]).unwrap();
+    let back = Buffer::download_many(ctx, &[(&b, 4096), (&a, 36), (&buffer, 0)]).unwrap();
+    assert_eq!((&back[0][..], &back[1][..], back[2].len()), (&data[1000..5096], &data[..36], 0));
+    assert!(matches!(Buffer::upload_many(ctx, &[(&a, &data[..68])]), Err(GpuError::Interface { .. })));
+    assert_eq!(&a.download(ctx).unwrap()[..36], &data[..36]);
     assert_validation_clean(ctx);
 }
 

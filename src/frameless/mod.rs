@@ -535,16 +535,15 @@ impl FramelessRenderer {
     /// on with `finish_share`, every other rank with `skip_image`.
     pub fn sample_share(&mut self, camera: &Camera, owned: &[u32]) -> Result<Taken, Error> {
         let leaves = self.settings.sampler.leaves as usize;
-        let Some(share) = &self.share else {
+        if self.share.is_none() {
             return Err(Error::Settings("a renderer not made for sort-first (FramelessRenderer::new_shared) does not take a share".into()));
-        };
+        }
         if owned.len() != leaves {
             return Err(Error::Settings(format!("{} owned marks for {leaves} leaves", owned.len())));
         }
         if self.pending.is_some() {
             return Err(Error::Settings("a sort-first iteration was begun and not finished".into()));
         }
-        share.owned.upload(&self.ctx, bytemuck::cast_slice(owned))?;
         let plan = self.begin(camera)?;
         let share = self.share.as_ref().ok_or_else(|| Error::Settings("a sort-first renderer without its share".into()))?;
         // Coherent sampling: only the owned leaves' runs are dispatched, and at most their
@@ -554,10 +553,11 @@ impl FramelessRenderer {
             let lanes = self.sample.lanes();
             let shares = self.sample.run_shares(plan.samples, self.tree.leaf_count, plan.iteration);
             let runs = shares.owned_runs(owned, self.tree.leaf_count);
-            share.owned_runs.upload(&self.ctx, bytemuck::cast_slice(&runs))?;
+            Buffer::upload_many(&self.ctx, &[(&share.owned, bytemuck::cast_slice(owned)), (&share.owned_runs, bytemuck::cast_slice(&runs))])?;
             most = most.min(runs.len() * lanes as usize);
             Some(runs.len() as u32)
         } else {
+            share.owned.upload(&self.ctx, bytemuck::cast_slice(owned))?;
             None
         };
         let mut r = Recorder::new(&self.ctx, "sort-first sample")?;
@@ -589,11 +589,8 @@ impl FramelessRenderer {
             return Err(Error::Settings(format!("{} samples gathered for an iteration of {} ({} and {} leaf words for {leaves} leaves)", others.len(), share.capacity, leaf_state.len(), leaf_samples.len())));
         }
         self.pending = None;
-        share.incoming.upload(&self.ctx, bytemuck::cast_slice(others))?;
-        self.tree.leaf_state.upload(&self.ctx, bytemuck::cast_slice(leaf_state))?;
-        if self.settings.wants_sample_counts() {
-            self.leaf_samples.upload(&self.ctx, bytemuck::cast_slice(leaf_samples))?;
-        }
+        let counts: &[u8] = if self.settings.wants_sample_counts() { bytemuck::cast_slice(leaf_samples) } else { &[] };
+        Buffer::upload_many(&self.ctx, &[(&share.incoming, bytemuck::cast_slice(others)), (&self.tree.leaf_state, bytemuck::cast_slice(leaf_state)), (&self.leaf_samples, counts)])?;
         let mut r = Recorder::new(&self.ctx, "sort-first image")?;
         r.scope("gather", |r| share.gather.record(r, &self.deep, &share.incoming, others.len() as u32));
         self.record_image(&mut r, &plan);

@@ -290,28 +290,22 @@ impl TreeBuffers {
         self.header.upload(ctx, bytemuck::bytes_of(&header))
     }
 
-    /// Reads what `sample` reads of the tree back (`TreeState`; the sort-first display rank).
+    /// Reads what `sample` reads of the tree back (`TreeState`; the sort-first display rank),
+    /// in one submission.
     pub fn download_state(&self, ctx: &Context) -> Result<TreeState, GpuError> {
-        let n = self.leaf_count as usize;
-        Ok(TreeState {
-            nodes: bytemuck::pod_collect_to_vec(&self.nodes.download(ctx)?[..(2 * n - 1) * 32]),
-            leaves: bytemuck::pod_collect_to_vec(&self.leaves.download(ctx)?[..n * 4]),
-            header: bytemuck::pod_read_unaligned(&self.header.download(ctx)?[..16]),
-            leaf_state: bytemuck::pod_collect_to_vec(&self.leaf_state.download(ctx)?[..n * 4]),
-        })
+        let n = self.leaf_count as u64;
+        let parts = Buffer::download_many(ctx, &[(&self.nodes, (2 * n - 1) * 32), (&self.leaves, n * 4), (&self.header, 16), (&self.leaf_state, n * 4)])?;
+        Ok(TreeState { nodes: bytemuck::pod_collect_to_vec(&parts[0]), leaves: bytemuck::pod_collect_to_vec(&parts[1]), header: bytemuck::pod_read_unaligned(&parts[2]), leaf_state: bytemuck::pod_collect_to_vec(&parts[3]) })
     }
 
     /// Replaces what `sample` reads of the tree with `state` (the sort-first ranks that sample
-    /// for the display rank); an error where its leaf count differs.
+    /// for the display rank), in one submission; an error where its leaf count differs.
     pub fn upload_state(&self, ctx: &Context, state: &TreeState) -> Result<(), GpuError> {
         let n = self.leaf_count as usize;
         if state.leaves.len() != n || state.leaf_state.len() != n || state.nodes.len() != 2 * n - 1 {
             return Err(GpuError::Interface { kernel: "tree".into(), problem: format!("a tree state of {} leaves for a tree of {n}", state.leaves.len()) });
         }
-        self.nodes.upload(ctx, bytemuck::cast_slice(&state.nodes))?;
-        self.leaves.upload(ctx, bytemuck::cast_slice(&state.leaves))?;
-        self.header.upload(ctx, bytemuck::bytes_of(&state.header))?;
-        self.leaf_state.upload(ctx, bytemuck::cast_slice(&state.leaf_state))
+        Buffer::upload_many(ctx, &[(&self.nodes, bytemuck::cast_slice(&state.nodes)), (&self.leaves, bytemuck::cast_slice(&state.leaves)), (&self.header, bytemuck::bytes_of(&state.header)), (&self.leaf_state, bytemuck::cast_slice(&state.leaf_state))])
     }
 
     /// Reads the GPU tree back (tests and debugging only, never inside the frame loop).

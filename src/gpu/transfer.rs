@@ -30,6 +30,53 @@ impl Buffer {
         Ok(())
     }
 
+    /// Replaces the start of each device-local buffer of `parts` with its bytes through one
+    /// staging buffer and one submission (what several `upload`s do with one each).
+    pub fn upload_many(ctx: &Context, parts: &[(&Buffer, &[u8])]) -> Result<(), GpuError> {
+        if let Some((buffer, bytes)) = parts.iter().find(|(b, bytes)| bytes.len() as u64 > b.size) {
+            return Err(GpuError::Interface { kernel: buffer.name.clone(), problem: format!("upload of {} bytes into {}", bytes.len(), buffer.size) });
+        }
+        let total: usize = parts.iter().map(|(_, bytes)| bytes.len().next_multiple_of(4)).sum();
+        if total == 0 {
+            return Ok(());
+        }
+        let mut staging = Buffer::new(ctx, "upload_many.staging", total as u64, BufferUsage::Upload)?;
+        let mut offset = 0u64;
+        let mut regions = Vec::with_capacity(parts.len());
+        for (buffer, bytes) in parts {
+            staging.write(offset, bytes)?;
+            regions.push((*buffer, offset, bytes.len() as u64));
+            offset += bytes.len().next_multiple_of(4) as u64;
+        }
+        let mut recorder = Recorder::new(ctx, "upload many")?;
+        for (buffer, from, bytes) in regions.iter().filter(|r| r.2 > 0) {
+            recorder.copy_buffer_regions(&staging, buffer, &[(*from, 0, *bytes)]);
+        }
+        recorder.submit()?;
+        Ok(())
+    }
+
+    /// The first bytes of each device-local buffer of `parts` (a buffer and how many bytes,
+    /// at most its size) read back through one readback buffer and one submission.
+    pub fn download_many(ctx: &Context, parts: &[(&Buffer, u64)]) -> Result<Vec<Vec<u8>>, GpuError> {
+        let sizes: Vec<u64> = parts.iter().map(|(b, n)| (*n).min(b.size)).collect();
+        let total: u64 = sizes.iter().map(|n| n.next_multiple_of(4)).sum();
+        let readback = Buffer::new(ctx, "download_many.readback", total.max(4), BufferUsage::Readback)?;
+        let mut recorder = Recorder::new(ctx, "download many")?;
+        let mut offset = 0u64;
+        let mut at = Vec::with_capacity(parts.len());
+        for ((buffer, _), &n) in parts.iter().zip(&sizes) {
+            if n > 0 {
+                recorder.copy_buffer_regions(buffer, &readback, &[(0, offset, n)]);
+            }
+            at.push((offset as usize, n as usize));
+            offset += n.next_multiple_of(4);
+        }
+        recorder.submit()?;
+        let bytes = readback.read()?;
+        Ok(at.into_iter().map(|(from, n)| bytes[from..from + n].to_vec()).collect())
+    }
+
     /// Copies a device-local buffer back to the host.
     pub fn download(&self, ctx: &Context) -> Result<Vec<u8>, GpuError> {
         if self.usage != BufferUsage::Storage {
