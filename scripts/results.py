@@ -404,18 +404,23 @@ def headline():
         state = "complete" if s["missing"] == 0 else f"{s['missing']} bricks still missing"
         run = f"frameless: every brick its samples needed in after {r['stream_complete_iteration'] + 1} iterations ({r['stream_complete_gpu_ms'] / 1e3:.1f} s GPU)" if r.get("stream_complete_iteration") is not None else "frameless: bricks still missing after the run"
         rows.append((f"Out of core: the full-size chameleon ({'x'.join(map(str, f['dims']))} {f['voxel_type']}) on a 2 GiB device heap, {f['width']}x{f['height']}, bricks streamed", f"framed: first image {s['first_ms']:.0f} ms GPU, {state} after {s['passes']} passes ({s['total_ms'] / 1e3:.1f} s GPU, {s['uploaded']} bricks, at most {s['upload_bricks']} a pass); {run}", link("stream-render")))
-    sort_last = path("docs/sort-last/results.json")
-    if os.path.exists(sort_last):
-        r = json.load(open(sort_last))
-        exact = "; ".join(f"{e['ranks']} ranks: at most {e['max_levels_apart']:.0f} level{'s' if e['max_levels_apart'] != 1 else ''} apart, largest part {e['largest_part_share']:.3f} of an equal share" for e in r["exactness"])
-        check = ", ".join(f"{c['ranks']} ranks {c['predicted_over_measured']:.2f}" for c in r["check"])
-        rows.append((f"Sort-last over MPI: {r['volume']} split among ranks, each its own lavapipe device, against one device (goal: within 1 level; the prediction within 20% of the measured time)", f"{exact}; predicted over measured time ({r['check_volume']}, one thread a device): {check}", link("sort-last")))
-    sort_first = path("docs/sort-first/results.json")
-    if os.path.exists(sort_first):
-        r = json.load(open(sort_first))
-        exact = "; ".join(f"{e['ranks']} ranks: {e['max_levels_apart']:.0f} levels apart" for e in r["exactness"])
-        check = ", ".join(f"{c['ranks']} ranks {c['predicted_over_measured']:.2f}" for c in r["check"])
-        rows.append((f"Sort-first over MPI: {r['volume']}, {r['width']}x{r['height']}, the tree's leaves shared among ranks, each its own lavapipe device, rank 0 gathering the samples, against one device (goal: the same image for the same samples; the prediction within 20% of the measured time)", f"{exact} after {r['iterations']} iterations, camera {r['motion']}; predicted over measured iteration time (one thread a device): {check}", link("sort-first")))
+    # The MPI runs: each rank count's exactness, and the prediction held to the measured time.
+    mpi_runs = [
+        ("sort-last", lambda r, e: f"at most {e['max_levels_apart']:.0f} level{'s' if e['max_levels_apart'] != 1 else ''} apart, largest part {e['largest_part_share']:.3f} of an equal share",
+         lambda r: f"Sort-last over MPI: {r['volume']} split among ranks, each its own lavapipe device, against one device (goal: within 1 level; the prediction within 20% of the measured time)",
+         lambda r: f"predicted over measured time ({r['check_volume']}, one thread a device)"),
+        ("sort-first", lambda r, e: f"{e['max_levels_apart']:.0f} levels apart",
+         lambda r: f"Sort-first over MPI: {r['volume']}, {r['width']}x{r['height']}, the tree's leaves shared among ranks, each its own lavapipe device, rank 0 gathering the samples, against one device (goal: the same image for the same samples; the prediction within 20% of the measured time)",
+         lambda r: f"after {r['iterations']} iterations, camera {r['motion']}; predicted over measured iteration time (one thread a device)"),
+    ]
+    for folder, exactness, title, checked in mpi_runs:
+        results = path(f"docs/{folder}/results.json")
+        if os.path.exists(results):
+            r = json.load(open(results))
+            exact = "; ".join(f"{e['ranks']} ranks: {exactness(r, e)}" for e in r["exactness"])
+            check = ", ".join(f"{c['ranks']} ranks {c['predicted_over_measured']:.2f}" for c in r["check"])
+            separator = " " if folder == "sort-first" else "; "
+            rows.append((title(r), f"{exact}{separator}{checked(r)}: {check}", link(folder)))
     soak = path("docs/soak/output.md")
     if os.path.exists(soak):
         r = json.load(open(soak))
