@@ -106,7 +106,8 @@ fn the_gather_stage_matches_its_reference() {
 }
 
 /// What would make a rank's samples differ from the single renderer's is refused, with a
-/// reason, before anything runs; a renderer not made for sort-first takes no share.
+/// reason, before anything runs; a renderer not made for sort-first takes no share, and a
+/// rank's renderer takes its halves only in their order.
 #[test]
 fn sort_first_refuses_what_it_cannot_share() {
     let (_guard, ctx) = gpu();
@@ -125,6 +126,13 @@ fn sort_first_refuses_what_it_cannot_share() {
     }
     let mut plain = FramelessRenderer::new(ctx, volume.clone(), &tf, base.clone()).unwrap();
     assert!(plain.sample_share(&camera_at(0), &[1; 64]).is_err());
+    // A rank's renderer iterates only by its share; the halves in their order.
+    let mut rank = FramelessRenderer::new_shared(ctx, volume.clone(), &tf, base.clone()).unwrap();
+    assert!(rank.iterate(&camera_at(0)).is_err() && rank.skip_image().is_err() && rank.finish_share(&[], &[0; 64], &[0; 64]).is_err());
+    assert!(rank.sample_share(&camera_at(0), &[1; 63]).is_err(), "a mark a leaf");
+    rank.sample_share(&camera_at(0), &[1; 64]).unwrap();
+    assert!(rank.sample_share(&camera_at(0), &[1; 64]).is_err(), "an iteration begun and not finished");
+    rank.skip_image().unwrap();
     assert!(InProcess::new(ctx, &volume, &tf, &base, 65, 1).is_err(), "more ranks than leaves");
     assert_validation_clean(ctx);
 }

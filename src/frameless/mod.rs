@@ -329,6 +329,9 @@ impl FramelessRenderer {
 
     /// One iteration of the loop for `camera`; returns the GPU time of each stage.
     pub fn iterate(&mut self, camera: &Camera) -> Result<StageTimes, Error> {
+        if self.share.is_some() {
+            return Err(Error::Settings("a sort-first renderer (FramelessRenderer::new_shared) iterates by its share: sample_share, then finish_share or skip_image".into()));
+        }
         let plan = self.begin(camera)?;
         let mut r = Recorder::new(&self.ctx, "frameless iteration")?;
         self.record_sampling(&mut r, &plan, None);
