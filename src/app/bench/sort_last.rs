@@ -21,7 +21,7 @@ use crate::Error;
 /// The link taken where none was measured: the bandwidth `scaling` assumes, no latency.
 pub const ASSUMED_LINK: Link = Link { latency_us: 0.0, gb_per_s: super::scaling::LINK_GB_PER_S, bytes: 0 };
 /// Measured renders of each split after one unmeasured.
-const RENDERS: usize = 3;
+const RENDERS: usize = 8;
 
 /// The device counts predicted.
 fn devices(s: &Setup) -> &'static [u32] {
