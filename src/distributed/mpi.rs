@@ -235,7 +235,8 @@ pub struct SortFirstRank {
     /// Host time of an iteration's messages here: rank 0's tree and cuts, the samples and the
     /// leaves' feedback to rank 0 (waiting for a slower rank included), ms.
     pub exchange_ms: f64,
-    /// Bytes it sent over MPI an iteration.
+    /// Bytes it sent over MPI an iteration: rank 0 its camera and message (the broadcast's
+    /// payload once), the others their samples, leaves' feedback and sample time.
     pub bytes_sent: f64,
     /// Messages its device's validation layer gave (where it runs under validation).
     pub validation_messages: u64,
@@ -319,7 +320,8 @@ pub fn run_sort_first(world: &SimpleCommunicator, ctx: &Context, volume: Volume,
             root.reduce_into_root(&taken.leaf_samples[..], &mut samples[..], SystemOperation::sum());
             let mut times_ms = vec![0.0f64; size as usize];
             root.gather_into_root(&sample_ms, &mut times_ms[..]);
-            sent = 0;
+            // Rank 0 sends its camera and message (the broadcast's payload, counted once).
+            sent = bytes.len() + std::mem::size_of_val(&words);
             exchange_ms += exchanged.elapsed().as_secs_f64() * 1e3;
             // Rank 0's own samples are in its deep buffer already: the others' after them.
             let others: Vec<ListedSample> = bytemuck::pod_collect_to_vec(bytemuck::cast_slice::<u32, u8>(&all[counts[0] as usize..]));

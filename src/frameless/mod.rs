@@ -9,7 +9,11 @@
 //! allocation by score; `check` every `check_every` iterations, when asked for: its two
 //! result words are read back, as the covered pixels are with `ratio_of = "covered"`.)
 //!
-//! with no host readback inside it (the stage timestamps aside).
+//! with no host readback inside it (the stage timestamps aside). A sort-first rank
+//! (`distributed::sort_first`) runs the same two halves apart: `sample_share` records the
+//! front up to `sample` and reads its samples back, the display rank's `finish_share` records
+//! `gather` (the other ranks' samples into its deep buffer) and then the back from `gradients`
+//! on (`record_sampling`, `record_image`).
 
 
 pub mod allocate;
