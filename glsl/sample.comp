@@ -428,9 +428,12 @@ void main() {
             deep_meta[layer * pixels + pixel] = uvec2(push.iteration, pack_offset(offset));
             if (DISTANCES) deep_distance[layer * pixels + pixel] = distance;
             if (SHARED) {
+                // Never past the list (the host refuses more samples than it holds).
                 uint k = atomicAdd(shared_count, 1u);
-                shared_samples[SHARED_SAMPLE_QUADS * k] = uvec4(pixel, push.iteration, pack_offset(offset), 0u);
-                shared_samples[SHARED_SAMPLE_QUADS * k + 1u] = floatBitsToUint(colour);
+                if (SHARED_SAMPLE_QUADS * k + 1u < uint(shared_samples.length())) {
+                    shared_samples[SHARED_SAMPLE_QUADS * k] = uvec4(pixel, push.iteration, pack_offset(offset), 0u);
+                    shared_samples[SHARED_SAMPLE_QUADS * k + 1u] = floatBitsToUint(colour);
+                }
             }
         }
         if (HIT_MATTER) hit = colour.a > 0.0;

@@ -133,6 +133,9 @@ fn sort_first_refuses_what_it_cannot_share() {
     rank.sample_share(&camera_at(0), &[1; 64]).unwrap();
     assert!(rank.sample_share(&camera_at(0), &[1; 64]).is_err(), "an iteration begun and not finished");
     rank.skip_image().unwrap();
+    // More samples than its list holds: refused, not written past it.
+    rank.set_samples(base.samples_per_iteration() + 1);
+    assert!(rank.sample_share(&camera_at(1), &[1; 64]).is_err());
     assert!(InProcess::new(ctx, &volume, &tf, &base, 65, 1).is_err(), "more ranks than leaves");
     assert_validation_clean(ctx);
 }

@@ -551,6 +551,10 @@ impl FramelessRenderer {
         if self.pending.is_some() {
             return Err(Error::Settings("a sort-first iteration was begun and not finished".into()));
         }
+        let capacity = self.share.as_ref().map_or(0, |share| share.capacity);
+        if self.samples() > capacity {
+            return Err(Error::Settings(format!("a sort-first rank takes the ratio's {capacity} samples an iteration, not {} (set_samples)", self.samples())));
+        }
         let plan = self.begin(camera)?;
         let share = self.share.as_ref().ok_or_else(|| Error::Settings("a sort-first renderer without its share".into()))?;
         // Coherent sampling: only the owned leaves' runs are dispatched, and at most their
